@@ -1,0 +1,149 @@
+"""The ``sakuga-render`` command line: argument parsing and wiring only.
+
+Exit status: 0 on success, 2 on bad input (one line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import SakugaError
+from .jsondoc import load_json
+from .timing import Spacing
+
+EPILOG = "Docs: README.md (commands), docs/formats.md (rig, motion and shot files)."
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as one line with exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _add_inputs(p: argparse.ArgumentParser) -> None:
+    p.add_argument("inputs", nargs="+", metavar="SHOT | RIG MOTION",
+                   help="a .shot.json file, or a rig.json and a .motion.json")
+    g = p.add_argument_group("sakuga settings (override the shot file)")
+    g.add_argument("--smooth", action="store_true",
+                   help="render the original motion unchanged (no koma, no repaint)")
+    g.add_argument("--koma", type=int, help="frames each drawing is held: 1, 2, 3, 4 ...")
+    g.add_argument("--spacing", choices=[s.value for s in Spacing],
+                   help="inbetween spacing of every segment")
+    g.add_argument("--tame", type=float, metavar="S",
+                   help="tame (slow out of the start key) of strength S > 1")
+    g.add_argument("--tsume", type=float, metavar="S",
+                   help="tsume (slow into the end key) of strength S > 1")
+    g.add_argument("--keys", metavar="LIST", help="key frames, e.g. 0,10,25,35 (or 'auto')")
+    g.add_argument("--seed", type=int, help="seed of the mouth's random shapes")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sakuga-render", epilog=EPILOG,
+                     description="Render cut-out character motion with Japanese limited-"
+                     "animation timing (koma, tame/tsume, three-shape mouth, blinks).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("render", help="render frames to PNG / OpenEXR sequences", epilog=EPILOG,
+                       description="Render a shot (or a rig and a motion) to image sequences "
+                       "NAME.####.png / NAME.####.exr in --out.")
+    _add_inputs(r)
+    o = r.add_argument_group("output")
+    o.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    o.add_argument("--format", default="png,exr", help="comma-separated: png, exr (default both)")
+    o.add_argument("--frames", metavar="A-B", help="inclusive frame range (default: all)")
+    o.add_argument("--name", help="frame file name prefix (default: the shot's name)")
+    o.add_argument("--scale", type=float, default=1.0,
+                   help="proxy resolution factor in (0, 1], e.g. 0.5 for 960x540")
+    o.add_argument("--png-level", type=int, default=1, help="PNG zlib level 0-9 (default 1: fast)")
+    o.add_argument("--exr-compression", default="zip", help="zip (default), none, piz, dwaa")
+    o.add_argument("--background", help="'#RRGGBB', '#RRGGBBAA' or 'transparent' (default: rig)")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    p = sub.add_parser("plan", help="print the per-frame timing plan (JSON or CSV)",
+                       epilog=EPILOG, description="Compute the whole-shot plan: body source time, "
+                       "drawing numbers, keys, mouth and eye values and shapes, and a summary.")
+    _add_inputs(p)
+    p.add_argument("--format", choices=["json", "csv"], default="json")
+    p.add_argument("-o", "--output", type=Path, metavar="FILE", help="write to FILE, not stdout")
+    return parser
+
+
+def load_inputs(args: argparse.Namespace):
+    """Resolve the inputs and flags to (shot, rig, motion, plan)."""
+    from .motion import load_motion
+    from .plan import build_plan
+    from .rig import load_rig
+    from .shot import SakugaSettings, Shot, apply_overrides, load_shot, parse_keys_flag
+
+    if len(args.inputs) == 1:
+        shot = load_shot(args.inputs[0])
+    elif len(args.inputs) == 2:
+        rig_path, motion_path = map(Path, args.inputs)
+        doc = load_json(rig_path)
+        if isinstance(doc, dict) and doc.get("schema") == "sakuga_render.motion":
+            rig_path, motion_path = motion_path, rig_path
+        shot = Shot(motion_path.name.split(".")[0], rig_path, motion_path, SakugaSettings())
+    else:
+        raise SakugaError(f"expected a shot file, or a rig and a motion (got {len(args.inputs)} "
+                          "paths)")
+    keys = parse_keys_flag(args.keys) if args.keys is not None else "unset"
+    settings = apply_overrides(shot.settings, koma=args.koma,
+                               spacing=Spacing(args.spacing) if args.spacing else None,
+                               tame=args.tame, tsume=args.tsume, keys=keys, seed=args.seed,
+                               smooth=args.smooth)
+    rig = load_rig(shot.rig_path)
+    motion = load_motion(shot.motion_path, rig)
+    origin = "--keys" if args.keys is not None else (str(shot.path) if shot.path else None)
+    plan = build_plan(shot.name, rig, motion, settings, settings_file=origin)
+    return shot, rig, motion, plan
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from .render import RenderOptions, check_options, parse_formats, parse_frames, render
+    from .rig import parse_colour
+    from .jsondoc import Node
+
+    formats = parse_formats(args.format)
+    shot, rig, motion, plan = load_inputs(args)
+    frames = parse_frames(args.frames, plan.n_frames) if args.frames else None
+    background = (parse_colour(Node({"background": args.background}, "--background"),
+                               "background", "transparent") if args.background else None)
+    opts = RenderOptions(args.out, formats, frames, args.scale, args.png_level,
+                         args.exr_compression, args.name, background)
+    check_options(opts)
+    summary = render(rig, plan, opts)
+    if not args.quiet:
+        print(summary.line(args.out))
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from .io.atomic import write_text
+
+    shot, rig, motion, plan = load_inputs(args)
+    text = plan.to_json() if args.format == "json" else plan.to_csv()
+    if args.output:
+        write_text(args.output, text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return {"render": cmd_render, "plan": cmd_plan}[args.command](args)
+    except SakugaError as exc:
+        print(f"sakuga-render: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("sakuga-render: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Readers and writers: image sequences, plans and (later) foreign formats."""

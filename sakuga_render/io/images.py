@@ -1,0 +1,78 @@
+"""Frame writers: PNG (8-bit sRGB, straight alpha) and OpenEXR (half, linear, premultiplied).
+
+Frames of a sequence are named ``<name>.####.<ext>`` so ffmpeg, oiiotool and
+review players read them as one clip.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from ..errors import OutputError
+from .atomic import atomic_path
+
+FORMATS = ("png", "exr")
+EXR_COMPRESSIONS = ("zip", "none", "piz", "dwaa")
+#: OpenEXR colour-space tag of the linear data (Color Interop Forum id, read by OIIO 3)
+EXR_COLORSPACE = "lin_rec709_scene"
+
+
+def frame_path(folder: str | Path, name: str, frame: int, ext: str) -> Path:
+    """``folder/name.0012.ext``: four digits, more when the frame number needs them."""
+    return Path(folder) / f"{name}.{frame:04d}.{ext}"
+
+
+def encode_png(rgba8: np.ndarray, compress_level: int = 1) -> bytes:
+    """Encode straight-alpha sRGB uint8 RGBA as PNG bytes (deterministic: no timestamps)."""
+    buf = io.BytesIO()
+    Image.fromarray(rgba8, "RGBA").save(buf, format="PNG", compress_level=compress_level)
+    return buf.getvalue()
+
+
+def write_exr(path: str | Path, linear_premultiplied: np.ndarray, *, frame: int | None = None,
+              compression: str = "zip", fps: int = 24) -> None:
+    """Write scene-linear premultiplied float RGBA as a half-float OpenEXR, atomically."""
+    import OpenImageIO as oiio  # imported here: loading it is slow and only EXR needs it
+
+    h, w, _ = linear_premultiplied.shape
+    spec = oiio.ImageSpec(w, h, 4, "half")
+    spec.channelnames = ("R", "G", "B", "A")
+    spec.alpha_channel = 3
+    spec.attribute("compression", compression)
+    spec.attribute("oiio:ColorSpace", EXR_COLORSPACE)
+    spec.attribute("FramesPerSecond", oiio.TypeDesc("rational"), (fps, 1))
+    spec.attribute("DateTime", "")  # no timestamp: same inputs, same bytes
+    if frame is not None:
+        spec.attribute("sakuga:frame", int(frame))
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None:
+            raise OutputError(f"OpenImageIO cannot create an EXR writer ({oiio.geterror()})",
+                              file=path)
+        ok = out.open(str(tmp), spec) and out.write_image(
+            np.ascontiguousarray(linear_premultiplied, dtype=np.float32))
+        err = out.geterror()
+        out.close()
+        if not ok:
+            raise OSError(0, err or "OpenEXR write failed")
+
+
+def ensure_output_folder(folder: str | Path) -> Path:
+    """Create ``folder`` if needed and check it is writable; raise `OutputError` if not."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError("exists and is not a folder; choose another --out", file=folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the output folder: {exc.strerror}; choose another "
+                          "--out", file=folder) from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError("the output folder is not writable; choose another --out or fix its "
+                          "permissions", file=folder)
+    return folder

@@ -1,0 +1,221 @@
+"""Reading JSON documents with exact, one-line errors (file, JSON path, fix).
+
+The loaders of rigs, motions and shots walk their document with `Node`, which
+knows where it is (``bones[3].parent``) and reports a missing field, a wrong
+type, a non-finite number or an unknown field (with a "did you mean"
+suggestion) as a `SchemaError`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from .errors import JsonSyntaxError, SchemaError, SakugaError, did_you_mean
+
+_MISSING = object()
+
+KIND_NAMES = {
+    "number": "a number",
+    "integer": "an integer",
+    "string": "a string",
+    "boolean": "true or false",
+    "object": "an object",
+    "array": "an array",
+}
+
+
+def _reject_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    seen: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in seen:
+            raise _DuplicateKey(key)
+        seen[key] = value
+    return seen
+
+
+class _DuplicateKey(Exception):
+    pass
+
+
+def load_json(path: str | Path) -> Any:
+    """Read and parse a JSON file; raise a one-line `SakugaError` on any problem.
+
+    Syntax errors name the line and column; an object with the same key twice
+    is an error (JSON parsers would silently keep the last one).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SakugaError("file not found; check the path", file=path) from None
+    except IsADirectoryError:
+        raise SakugaError("is a folder, expected a JSON file", file=path) from None
+    except UnicodeDecodeError as exc:
+        raise JsonSyntaxError(
+            f"not UTF-8 text (byte {exc.start}); save the file as UTF-8 JSON", file=path
+        ) from None
+    except OSError as exc:
+        raise SakugaError(f"cannot read: {exc.strerror}", file=path) from None
+    try:
+        return json.loads(text, object_pairs_hook=_reject_duplicate_keys)
+    except json.JSONDecodeError as exc:
+        raise JsonSyntaxError(
+            f"invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}; fix the syntax there",
+            file=path,
+        ) from None
+    except _DuplicateKey as exc:
+        raise JsonSyntaxError(
+            f"the key '{exc.args[0]}' appears twice in one object; keep one of them", file=path
+        ) from None
+    except RecursionError:
+        raise JsonSyntaxError("nested too deeply to be a valid document", file=path) from None
+
+
+def _describe(value: Any) -> str:
+    text = json.dumps(value) if not isinstance(value, float) or math.isfinite(value) else str(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _is_kind(value: Any, kind: str) -> bool:
+    if kind == "number":
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind == "integer":
+        if isinstance(value, bool):
+            return False
+        return isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+    if kind == "string":
+        return isinstance(value, str)
+    if kind == "boolean":
+        return isinstance(value, bool)
+    if kind == "object":
+        return isinstance(value, dict)
+    if kind == "array":
+        return isinstance(value, list)
+    raise ValueError(kind)
+
+
+class Node:
+    """A value in a JSON document together with its file and JSON path."""
+
+    def __init__(self, value: Any, file: str | Path, path: str = ""):
+        self.value = value
+        self.file = str(file)
+        self.path = path
+        self._used: set[str] = set()
+
+    # -- errors ---------------------------------------------------------------
+    def error(self, message: str, cls: type[SakugaError] = SchemaError) -> SakugaError:
+        where = f"{self.path} " if self.path else ""
+        return cls(f"{where}{message}", file=self.file)
+
+    def child_path(self, key: str | int) -> str:
+        if isinstance(key, int):
+            return f"{self.path}[{key}]"
+        return f"{self.path}.{key}" if self.path else key
+
+    # -- typed access ---------------------------------------------------------
+    def expect(self, kind: str) -> Any:
+        """Return the value if it is of ``kind``, else raise naming the expected type."""
+        value = self.value
+        if not _is_kind(value, kind):
+            raise self.error(f"is {_describe(value)}, expected {KIND_NAMES[kind]}")
+        if kind in ("number", "integer") and not math.isfinite(value):
+            raise self.error(f"is {value}, expected a finite number")
+        if kind == "integer":
+            return int(value)
+        return value
+
+    def has(self, key: str) -> bool:
+        return isinstance(self.value, dict) and key in self.value
+
+    def get(self, key: str, kind: str | tuple[str, ...], default: Any = _MISSING,
+            *, nullable: bool = False) -> Any:
+        """Read field ``key`` of this object as ``kind`` (or one of several kinds)."""
+        obj = self.expect("object")
+        self._used.add(key)
+        if key not in obj:
+            if default is _MISSING:
+                kinds = (kind,) if isinstance(kind, str) else kind
+                what = " or ".join(KIND_NAMES[k] for k in kinds)
+                where = f"{self.path}: " if self.path else ""
+                raise SchemaError(f"{where}missing field '{key}' ({what}); add it", file=self.file)
+            return default
+        value = obj[key]
+        if value is None and nullable:
+            return None
+        child = Node(value, self.file, self.child_path(key))
+        kinds = (kind,) if isinstance(kind, str) else kind
+        for k in kinds:
+            if _is_kind(value, k):
+                return child.expect(k)
+        what = " or ".join(KIND_NAMES[k] for k in kinds) + (" or null" if nullable else "")
+        raise child.error(f"is {_describe(value)}, expected {what}")
+
+    def node(self, key: str, kind: str, default: Any = _MISSING) -> Node | None:
+        """Like `get`, but return a `Node` (None when missing and ``default`` is None)."""
+        value = self.get(key, kind, default)
+        if value is None:
+            return None
+        return Node(value, self.file, self.child_path(key))
+
+    def elements(self, key: str, default: Any = _MISSING) -> Iterator[Node]:
+        """Iterate over the elements of array field ``key`` as Nodes."""
+        values = self.get(key, "array", default)
+        for i, value in enumerate(values or []):
+            yield Node(value, self.file, f"{self.child_path(key)}[{i}]")
+
+    def items(self) -> Iterator[Node]:
+        """Iterate over the elements of this array as Nodes."""
+        for i, value in enumerate(self.expect("array")):
+            yield Node(value, self.file, f"{self.path}[{i}]")
+
+    def point(self, key: str, default: Any = _MISSING) -> tuple[float, float] | None:
+        """Read ``[x, y]``: an array of two finite numbers."""
+        value = self.get(key, "array", default)
+        if value is None or value is default:
+            return value
+        node = Node(value, self.file, self.child_path(key))
+        if len(value) != 2:
+            raise node.error(f"is {_describe(value)}, expected [x, y] (two numbers)")
+        return tuple(Node(v, self.file, f"{node.path}[{i}]").expect("number") for i, v in enumerate(value))
+
+    def finish(self) -> None:
+        """Raise on any field of this object that was never read (unknown field)."""
+        obj = self.expect("object")
+        for key in obj:
+            if key not in self._used:
+                where = f"{self.path}: " if self.path else ""
+                hint = did_you_mean(key, sorted(self._used))
+                raise SchemaError(
+                    f"{where}unknown field '{key}'{hint or '; remove it'}", file=self.file
+                )
+
+    def header(self, schema: str, version: int) -> None:
+        """Check the ``schema`` and ``version`` header of a document."""
+        name = self.get("schema", "string")
+        if name != schema:
+            raise Node(name, self.file, "schema").error(
+                f"is '{name}', expected '{schema}' (is this the right kind of file?)"
+            )
+        got = self.get("version", "integer")
+        if got != version:
+            raise Node(got, self.file, "version").error(
+                f"is {got}, this sakuga_render reads version {version}"
+            )
+
+
+def one_of(node: Node, key: str, choices: list[str] | tuple[str, ...], default: Any = _MISSING) -> Any:
+    """Read a string field restricted to ``choices`` ("did you mean" on a typo)."""
+    value = node.get(key, "string", default)
+    if value is default and default is not _MISSING:
+        return value
+    if value not in choices:
+        hint = did_you_mean(value, choices)
+        raise Node(value, node.file, node.child_path(key)).error(
+            f"is '{value}', expected one of {', '.join(choices)}{hint}"
+        )
+    return value

@@ -1,0 +1,215 @@
+"""Keyframed channels and their curves (linear, bezier, stepped), and the motion loader.
+
+A channel drives one scalar of the rig: a bone property, a part's opacity, or
+a parameter. Its value at a source time ``t`` (float frames at 24 fps) is
+evaluated by `Channel.evaluate`, vectorised over arrays of times.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ReferenceError_, SchemaError, did_you_mean
+from .jsondoc import Node, load_json, one_of
+from .rig import Rig
+from .transform import AFFINE_FIELDS
+
+MOTION_SCHEMA = "sakuga_render.motion"
+MOTION_VERSION = 1
+BONE_PROPERTIES = AFFINE_FIELDS
+PART_PROPERTIES = ("opacity",)
+
+
+class Interp(str, enum.Enum):
+    """How the segment leaving a key interpolates."""
+
+    LINEAR = "linear"
+    BEZIER = "bezier"
+    STEPPED = "stepped"
+
+
+@dataclass(frozen=True)
+class Target:
+    """What a channel drives: ``kind`` is ``bone``, ``part`` or ``parameter``."""
+
+    kind: str
+    name: str
+    prop: str | None = None
+
+    @property
+    def label(self) -> str:
+        """``arm_l_upper.rotation_deg``, ``mouth_open``, ``blush.opacity``."""
+        return f"{self.name}.{self.prop}" if self.prop else self.name
+
+
+@dataclass(frozen=True)
+class Key:
+    """A keyframe: time (frames), value, and the interpolation of the segment it starts.
+
+    ``out_handle`` / ``in_handle`` are bezier handles ``(dt_frames, dvalue)``
+    relative to the key (None: the default ease).
+    """
+
+    frame: float
+    value: float
+    interp: Interp = Interp.LINEAR
+    out_handle: tuple[float, float] | None = None
+    in_handle: tuple[float, float] | None = None
+
+
+def _bezier_segment(t: np.ndarray, k0: Key, k1: Key) -> np.ndarray:
+    """Evaluate the cubic bezier segment k0 -> k1 at times ``t`` (inside the segment)."""
+    length = k1.frame - k0.frame
+    odt, odv = k0.out_handle if k0.out_handle is not None else (length / 3.0, 0.0)
+    idt, idv = k1.in_handle if k1.in_handle is not None else (-length / 3.0, 0.0)
+    odt = min(max(odt, 0.0), length)
+    idt = max(min(idt, 0.0), -length)
+    reach = odt - idt
+    if reach > length:  # handles overlap in time: shrink both (keeps x(s) monotonic)
+        f = length / reach
+        odt, odv, idt, idv = odt * f, odv * f, idt * f, idv * f
+    x1, x2 = odt / length, 1.0 + idt / length  # normalised control times
+    y0, y1, y2, y3 = k0.value, k0.value + odv, k1.value + idv, k1.value
+    u = (t - k0.frame) / length
+    # solve x(s) = u by bisection: x is monotonic in s; 52 halvings reach float precision
+    lo = np.zeros_like(u)
+    hi = np.ones_like(u)
+    for _ in range(52):
+        s = 0.5 * (lo + hi)
+        x = 3 * (1 - s) ** 2 * s * x1 + 3 * (1 - s) * s ** 2 * x2 + s ** 3
+        below = x < u
+        lo = np.where(below, s, lo)
+        hi = np.where(below, hi, s)
+    s = 0.5 * (lo + hi)
+    return (1 - s) ** 3 * y0 + 3 * (1 - s) ** 2 * s * y1 + 3 * (1 - s) * s ** 2 * y2 + s ** 3 * y3
+
+
+@dataclass(frozen=True)
+class Channel:
+    """A keyframed scalar channel. Keys are sorted by strictly increasing frame."""
+
+    target: Target
+    keys: tuple[Key, ...]
+
+    @property
+    def key_frames(self) -> tuple[float, ...]:
+        return tuple(k.frame for k in self.keys)
+
+    def evaluate(self, t: float | np.ndarray) -> np.ndarray:
+        """Value at source time(s) ``t``; the first/last value holds outside the keys.
+
+        >>> ch = Channel(Target("parameter", "p"), (Key(0, 0.0), Key(10, 1.0)))
+        >>> ch.evaluate(np.array([-1.0, 2.5, 10.0, 12.0])).tolist()
+        [0.0, 0.25, 1.0, 1.0]
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        keys = self.keys
+        out = np.full(t.shape, keys[-1].value, dtype=np.float64)
+        out[t < keys[0].frame] = keys[0].value
+        frames = np.array([k.frame for k in keys])
+        seg = np.searchsorted(frames, t, side="right") - 1
+        for i, (k0, k1) in enumerate(zip(keys, keys[1:])):
+            mask = seg == i
+            if not mask.any():
+                continue
+            ts = t[mask]
+            if k0.interp is Interp.STEPPED:
+                out[mask] = k0.value
+            elif k0.interp is Interp.LINEAR:
+                out[mask] = k0.value + (k1.value - k0.value) * (ts - k0.frame) / (k1.frame - k0.frame)
+            else:
+                out[mask] = _bezier_segment(ts, k0, k1)
+        return out
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A validated motion: channels over ``n_frames`` output frames at 24 fps."""
+
+    name: str
+    path: Path
+    n_frames: int
+    channels: tuple[Channel, ...]
+
+    def channel(self, target: Target) -> Channel | None:
+        return next((c for c in self.channels if c.target == target), None)
+
+
+def _read_handle(kn: Node, key: str, sign: int) -> tuple[float, float] | None:
+    h = kn.point(key, None)
+    if h is None:
+        return None
+    if sign * h[0] < 0:
+        raise Node(h, kn.file, kn.child_path(key)).error(
+            f"time {h[0]} points the wrong way; an '{key}' handle needs dt "
+            f"{'>= 0' if sign > 0 else '<= 0'}")
+    return (float(h[0]), float(h[1]))
+
+
+def _read_target(n: Node, rig: Rig) -> Target:
+    kinds = [k for k in ("bone", "part", "parameter") if n.has(k)]
+    if len(kinds) != 1:
+        found = ", ".join(kinds) if kinds else "none"
+        raise n.error(f"needs exactly one of 'bone', 'part', 'parameter' (found: {found})")
+    kind = kinds[0]
+    name = n.get(kind, "string")
+    names = {"bone": [b.name for b in rig.bones], "part": [p.name for p in rig.parts],
+             "parameter": [p.name for p in rig.parameters]}[kind]
+    if name not in names:
+        raise ReferenceError_(
+            f"{n.child_path(kind)} '{name}' is not a {kind} of the rig {rig.path.name} "
+            f"({kind}s: {', '.join(names) or 'none'}){did_you_mean(name, names)}", file=n.file)
+    prop = None
+    if kind == "bone":
+        prop = one_of(n, "property", list(BONE_PROPERTIES))
+    elif kind == "part":
+        prop = one_of(n, "property", list(PART_PROPERTIES), "opacity")
+    return Target(kind, name, prop)
+
+
+def load_motion(path: str | Path, rig: Rig) -> Motion:
+    """Load and validate a ``.motion.json`` against ``rig``."""
+    path = Path(path)
+    doc = Node(load_json(path), path)
+    doc.expect("object")
+    doc.header(MOTION_SCHEMA, MOTION_VERSION)
+    name = doc.get("name", "string", path.name.split(".")[0])
+    fps = doc.get("fps", "integer", 24)
+    if fps != 24:
+        raise Node(fps, path, "fps").error(
+            f"is {fps}; motion files are at 24 fps (convert other rates when importing)")
+    n_frames = doc.get("duration_frames", "integer")
+    if n_frames < 1:
+        raise Node(n_frames, path, "duration_frames").error(
+            f"is {n_frames}, expected a positive number of frames")
+    channels: list[Channel] = []
+    seen: dict[Target, str] = {}
+    for n in doc.elements("channels"):
+        target = _read_target(n, rig)
+        if target in seen:
+            raise SchemaError(f"{n.path} drives {target.label} again (already {seen[target]}); "
+                              "merge the two channels", file=path)
+        seen[target] = n.path
+        keys: list[Key] = []
+        for kn in n.elements("keys"):
+            frame = kn.get("frame", "number")
+            value = kn.get("value", "number")
+            interp = Interp(one_of(kn, "interp", [i.value for i in Interp], "linear"))
+            out_h = _read_handle(kn, "out", +1)
+            in_h = _read_handle(kn, "in", -1)
+            if keys and frame <= keys[-1].frame:
+                word = "twice" if frame == keys[-1].frame else "out of order"
+                raise kn.error(f"frame {frame:g} is {word} (the previous key is at "
+                               f"{keys[-1].frame:g}); keys need strictly increasing frames")
+            keys.append(Key(float(frame), float(value), interp, out_h, in_h))
+            kn.finish()
+        if not keys:
+            raise n.error("keys is empty; give at least one key")
+        n.finish()
+        channels.append(Channel(target, tuple(keys)))
+    doc.finish()
+    return Motion(name, path, n_frames, tuple(channels))

@@ -1,0 +1,77 @@
+"""Pose evaluation: rig + channel values at one frame -> a matrix, drawing and opacity per part.
+
+The rig (setup pose) is never changed; a `Pose` is a new immutable value.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .motion import Target
+from .rig import Rig
+from .transform import AFFINE_FIELDS, Affine, translate
+
+
+@dataclass(frozen=True)
+class PartPose:
+    """One part in one frame: which drawing, its image->canvas matrix, its opacity."""
+
+    name: str
+    drawing: int
+    matrix: np.ndarray
+    opacity: float
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Every visible part of one frame, in draw order."""
+
+    parts: tuple[PartPose, ...]
+
+    def fingerprint(self) -> bytes:
+        """Bytes that are equal exactly when two poses render the same image."""
+        chunks = []
+        for p in self.parts:
+            chunks.append(p.name.encode() + b"\0" + p.drawing.to_bytes(4, "little"))
+            chunks.append(np.asarray(p.matrix[:2], dtype=np.float64).tobytes())
+            chunks.append(np.float64(p.opacity).tobytes())
+        return b"".join(chunks)
+
+
+def bone_world_matrices(rig: Rig, values: Mapping[Target, float]) -> dict[str, np.ndarray]:
+    """World matrix (bone space -> canvas px) of every bone, parents composed first."""
+    world: dict[str, np.ndarray] = {}
+    for bone in rig.bones:  # sorted parents first by the loader
+        setup = bone.setup
+        local = Affine(*(values.get(Target("bone", bone.name, f), getattr(setup, f))
+                         for f in AFFINE_FIELDS)).matrix()
+        world[bone.name] = world[bone.parent] @ local if bone.parent else local
+    return world
+
+
+def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | None = None) -> Pose:
+    """Pose every part: ``matrix = root @ bone.world @ T(offset) @ D(value) @ T(-pivot)``.
+
+    ``values`` maps channel targets to this frame's values (missing: setup);
+    ``root`` is an optional canvas matrix (e.g. a proxy scale).
+    """
+    world = bone_world_matrices(rig, values)
+    params = {p.name: values.get(Target("parameter", p.name), p.default) for p in rig.parameters}
+    parts = []
+    for part in rig.parts:
+        opacity = values.get(Target("part", part.name, "opacity"), part.opacity)
+        opacity = min(max(float(opacity), 0.0), 1.0)
+        if opacity <= 0.0:
+            continue
+        drawing = part.drawing_index(params[part.switch_parameter]) if part.switch_parameter else 0
+        m = world[part.bone] @ translate(*part.offset)
+        if part.deform_parameter:
+            m = m @ part.deform(params[part.deform_parameter]).matrix()
+        m = m @ translate(-part.pivot[0], -part.pivot[1])
+        if root is not None:
+            m = root @ m
+        parts.append(PartPose(part.name, drawing, m, opacity))
+    return Pose(tuple(parts))

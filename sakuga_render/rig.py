@@ -1,0 +1,382 @@
+"""The rig model (bones, parts, parameters: the setup pose) and its loader.
+
+A `Rig` is immutable and validated: bones are sorted parents first, every
+reference resolves, every image exists inside the rig's image root and is a
+readable image of a sane size. The format is documented in ``docs/formats.md``.
+"""
+
+from __future__ import annotations
+
+import enum
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from PIL import Image
+
+from .errors import (CycleError, DuplicateNameError, ImageError, ReferenceError_, SchemaError,
+                     did_you_mean)
+from .jsondoc import Node, load_json, one_of
+from .transform import AFFINE_FIELDS, Affine
+
+RIG_SCHEMA = "sakuga_render.rig"
+RIG_VERSION = 1
+#: Largest part image accepted (pixels); a guard against decompression bombs.
+MAX_IMAGE_PIXELS = 64 * 1024 * 1024
+
+
+class Role(str, enum.Enum):
+    """Which repaint of the sakuga stage drives a parameter."""
+
+    MOUTH_OPEN = "mouth_open"
+    EYE_OPEN = "eye_open"
+
+
+@dataclass(frozen=True)
+class Canvas:
+    """Output frame size (px), rate (fps) and background (RGBA, 0..255)."""
+
+    width: int
+    height: int
+    fps: int
+    background: tuple[int, int, int, int]
+
+
+@dataclass(frozen=True)
+class BoneData:
+    """A bone's setup pose: local transform relative to its parent (or the canvas)."""
+
+    name: str
+    parent: str | None
+    setup: Affine
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A rig parameter: a named scalar with a range, a setup value and a role."""
+
+    name: str
+    min: float
+    max: float
+    default: float
+    role: Role | None
+
+
+@dataclass(frozen=True)
+class Drawing:
+    """One drawing of a part: its image, and the parameter value it stands for."""
+
+    at: float
+    image: Path
+    size: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class DeformKey:
+    at: float
+    affine: Affine
+
+
+@dataclass(frozen=True)
+class PartData:
+    """A part's setup: bone, drawings, pivot (image px), offset (bone px), order, opacity."""
+
+    name: str
+    bone: str
+    drawings: tuple[Drawing, ...]
+    switch_parameter: str | None
+    pivot: tuple[float, float]
+    offset: tuple[float, float]
+    order: float
+    opacity: float
+    deform_parameter: str | None
+    deform_keys: tuple[DeformKey, ...]
+
+    def drawing_index(self, value: float) -> int:
+        """Index of the drawing whose ``at`` is nearest ``value`` (ties: the earlier one)."""
+        if len(self.drawings) == 1:
+            return 0
+        best, best_d = 0, None
+        for i, d in enumerate(self.drawings):
+            dist = abs(d.at - value)
+            if best_d is None or dist < best_d:
+                best, best_d = i, dist
+        return best
+
+    def deform(self, value: float) -> Affine:
+        """The deform at parameter ``value``: piecewise linear in the keys, clamped."""
+        keys = self.deform_keys
+        if not keys:
+            return Affine()
+        if value < keys[0].at:
+            return keys[0].affine
+        if value >= keys[-1].at:
+            return keys[-1].affine
+        # the segment [k_i, k_{i+1}) containing value; at a jump (equal at) the later key wins
+        for a, b in zip(keys, keys[1:]):
+            if a.at <= value < b.at:
+                t = (value - a.at) / (b.at - a.at)
+                va, vb = a.affine.as_tuple(), b.affine.as_tuple()
+                return Affine(*(p + (q - p) * t for p, q in zip(va, vb)))
+        return keys[-1].affine
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A validated rig. ``bones`` are sorted parents first, ``parts`` in draw order."""
+
+    name: str
+    path: Path
+    canvas: Canvas
+    bones: tuple[BoneData, ...]
+    parameters: tuple[Parameter, ...]
+    parts: tuple[PartData, ...]
+
+    def bone(self, name: str) -> BoneData:
+        return next(b for b in self.bones if b.name == name)
+
+    def parameter(self, name: str) -> Parameter:
+        return next(p for p in self.parameters if p.name == name)
+
+    def part(self, name: str) -> PartData:
+        return next(p for p in self.parts if p.name == name)
+
+
+def parse_colour(node: Node, key: str, default: str) -> tuple[int, int, int, int]:
+    """Parse ``#RRGGBB``, ``#RRGGBBAA`` or ``transparent``."""
+    text = node.get(key, "string", default)
+    if text == "transparent":
+        return (0, 0, 0, 0)
+    hexpart = text[1:] if text.startswith("#") else ""
+    if len(hexpart) in (6, 8):
+        try:
+            rgba = [int(hexpart[i:i + 2], 16) for i in range(0, len(hexpart), 2)]
+        except ValueError:
+            rgba = []
+        if rgba:
+            return tuple(rgba + [255] * (4 - len(rgba)))  # type: ignore[return-value]
+    raise Node(text, node.file, node.child_path(key)).error(
+        f"is '{text}', expected a colour '#RRGGBB', '#RRGGBBAA' or 'transparent'"
+    )
+
+
+def read_affine(node: Node, defaults: Affine = Affine()) -> Affine:
+    """Read the optional affine fields of a bone or deform key."""
+    return Affine(*(node.get(f, "number", getattr(defaults, f)) for f in AFFINE_FIELDS))
+
+
+def _unique(nodes: list[Node], what: str) -> dict[str, Node]:
+    seen: dict[str, Node] = {}
+    for n in nodes:
+        name = n.get("name", "string")
+        if name in seen:
+            raise DuplicateNameError(
+                f"{n.path}.name '{name}' is already the name of {seen[name].path}; "
+                f"give every {what} its own name", file=n.file)
+        seen[name] = n
+    return seen
+
+
+def _sort_bones(bones: dict[str, BoneData], nodes: dict[str, Node], file: str) -> tuple[BoneData, ...]:
+    order: list[BoneData] = []
+    state: dict[str, int] = {}  # 1 = visiting, 2 = done
+    for start in bones:
+        chain: list[str] = []
+        name: str | None = start
+        while name is not None and state.get(name) != 2:
+            if state.get(name) == 1:
+                cycle = chain[chain.index(name):] + [name]
+                raise CycleError(
+                    f"{nodes[name].path}.parent: bones form a cycle ({' -> '.join(cycle)}); "
+                    "make one of them a root (parent null) or re-parent it", file=file)
+            state[name] = 1
+            chain.append(name)
+            name = bones[name].parent
+        for n in reversed(chain):
+            state[n] = 2
+            order.append(bones[n])
+    return tuple(order)
+
+
+def resolve_image(root: Path, rel: str, node: Node) -> Path:
+    """Resolve an image path inside ``root``; refuse anything that leaves it."""
+    if not rel:
+        raise node.error("is empty, expected an image path")
+    p = Path(rel)
+    if p.is_absolute() or rel.startswith(("/", "\\")) or (len(rel) > 1 and rel[1] == ":"):
+        raise node.error(f"'{rel}' is an absolute path; give a path relative to the image root "
+                         f"({root})", ImageError)
+    if ".." in p.parts:
+        raise node.error(f"'{rel}' leaves the image root with '..'; keep images inside {root}",
+                         ImageError)
+    full = root / p
+    real_root = Path(os.path.realpath(root))
+    real = Path(os.path.realpath(full))
+    if real != real_root and real_root not in real.parents:
+        raise node.error(f"'{rel}' resolves outside the image root (a symlink to {real}); "
+                         f"copy the image into {root}", ImageError)
+    if not full.exists():
+        raise node.error(f"image '{rel}' does not exist in {root}; check the file name", ImageError)
+    if not full.is_file():
+        raise node.error(f"image '{rel}' is not a file", ImageError)
+    return full
+
+
+def probe_image(path: Path, node: Node) -> tuple[int, int]:
+    """Check that ``path`` is a readable image of a sane size; return ``(width, height)``."""
+    try:
+        with Image.open(path) as im:
+            w, h = im.size
+            if w * h > MAX_IMAGE_PIXELS:
+                raise node.error(f"image '{path.name}' is {w}x{h} pixels, over the limit of "
+                                 f"{MAX_IMAGE_PIXELS} pixels; scale it down", ImageError)
+            im.verify()
+    except ImageError:
+        raise
+    except Image.DecompressionBombError:
+        raise node.error(f"image '{path.name}' is too large to decode safely; scale it down",
+                         ImageError) from None
+    except Exception as exc:  # Pillow raises many types for broken files
+        raise node.error(f"'{path.name}' is not a readable image ({type(exc).__name__}: "
+                         f"{str(exc)[:80]}); export it again as PNG", ImageError) from None
+    return w, h
+
+
+def load_rig(path: str | Path) -> Rig:
+    """Load and validate ``rig.json``; raise a one-line `SakugaError` on bad input."""
+    path = Path(path)
+    doc = Node(load_json(path), path)
+    doc.expect("object")
+    doc.header(RIG_SCHEMA, RIG_VERSION)
+    name = doc.get("name", "string", path.parent.name)
+
+    cn = doc.node("canvas", "object")
+    width = cn.get("width", "integer")
+    height = cn.get("height", "integer")
+    for key, val in (("width", width), ("height", height)):
+        if not 1 <= val <= 16384:
+            raise Node(val, path, f"canvas.{key}").error(f"is {val}, expected 1..16384 pixels")
+    fps = cn.get("fps", "integer", 24)
+    if fps != 24:
+        raise Node(fps, path, "canvas.fps").error(
+            f"is {fps}; the output timeline is 24 fps, set it to 24")
+    background = parse_colour(cn, "background", "transparent")
+    cn.finish()
+    canvas = Canvas(width, height, fps, background)
+
+    root_rel = doc.get("image_root", "string", ".")
+    image_root = (path.parent / root_rel)
+    if not image_root.is_dir():
+        raise Node(root_rel, path, "image_root").error(
+            f"'{root_rel}' is not a folder next to the rig; point it at the part images")
+
+    # bones
+    bone_nodes = list(doc.elements("bones"))
+    if not bone_nodes:
+        raise SchemaError("bones is empty; a rig needs at least one bone", file=path)
+    by_name = _unique(bone_nodes, "bone")
+    bones: dict[str, BoneData] = {}
+    for bname, n in by_name.items():
+        parent = n.get("parent", "string", None, nullable=True)
+        if parent is not None and parent not in by_name:
+            raise ReferenceError_(
+                f"{n.path}.parent '{parent}' is not a bone (bones: {', '.join(by_name)})"
+                f"{did_you_mean(parent, by_name)}", file=path)
+        bones[bname] = BoneData(bname, parent, read_affine(n))
+        n.finish()
+    sorted_bones = _sort_bones(bones, by_name, str(path))
+
+    # parameters
+    param_nodes = list(doc.elements("parameters", []))
+    params: dict[str, Parameter] = {}
+    for pname, n in _unique(param_nodes, "parameter").items():
+        lo = n.get("min", "number", 0.0)
+        hi = n.get("max", "number", 1.0)
+        if not lo < hi:
+            raise n.error(f"min {lo} must be below max {hi}")
+        default = n.get("default", "number", lo)
+        if not lo <= default <= hi:
+            raise n.error(f"default {default} is outside min..max ({lo}..{hi})")
+        role = n.get("role", "string", None, nullable=True)
+        if role is not None:
+            role = Role(one_of(n, "role", [r.value for r in Role]))
+        params[pname] = Parameter(pname, float(lo), float(hi), float(default), role)
+        n.finish()
+
+    def param_ref(n: Node, key: str) -> str:
+        pname = n.get(key, "string")
+        if pname not in params:
+            raise ReferenceError_(
+                f"{n.child_path(key)} '{pname}' is not a parameter of the rig "
+                f"(parameters: {', '.join(params) or 'none'}){did_you_mean(pname, params)}",
+                file=path)
+        return pname
+
+    # parts
+    part_nodes = list(doc.elements("parts"))
+    parts: list[tuple[float, int, PartData]] = []
+    for idx, (pname, n) in enumerate(_unique(part_nodes, "part").items()):
+        bone = n.get("bone", "string")
+        if bone not in bones:
+            raise ReferenceError_(
+                f"{n.path}.bone '{bone}' is not a bone (bones: {', '.join(bones)})"
+                f"{did_you_mean(bone, bones)}", file=path)
+        drawings: list[Drawing] = []
+        switch = None
+        if n.has("image") and n.has("drawings"):
+            raise n.error("has both 'image' and 'drawings'; keep one")
+        if n.has("drawings"):
+            dn = n.node("drawings", "object")
+            switch = param_ref(dn, "parameter")
+            for en in dn.elements("images"):
+                at = en.get("at", "number")
+                rel = en.get("image", "string")
+                full = resolve_image(image_root, rel, Node(rel, path, en.child_path("image")))
+                size = probe_image(full, Node(rel, path, en.child_path("image")))
+                drawings.append(Drawing(float(at), full, size))
+                en.finish()
+            dn.finish()
+            if not drawings:
+                raise dn.error("images is empty; list at least one drawing")
+            for d, en in zip(drawings[1:], list(dn.elements("images"))[1:]):
+                if d.size != drawings[0].size:
+                    raise en.error(
+                        f"image is {d.size[0]}x{d.size[1]} but the first drawing is "
+                        f"{drawings[0].size[0]}x{drawings[0].size[1]}; draw all of a part's "
+                        "drawings on canvases of the same size", ImageError)
+        else:
+            rel = n.get("image", "string")
+            inode = Node(rel, path, n.child_path("image"))
+            full = resolve_image(image_root, rel, inode)
+            drawings.append(Drawing(0.0, full, probe_image(full, inode)))
+        w, h = drawings[0].size
+        pivot = n.point("pivot", (w / 2.0, h / 2.0))
+        offset = n.point("offset", (0.0, 0.0))
+        order = n.get("order", "number", 0)
+        opacity = n.get("opacity", "number", 1.0)
+        if not 0.0 <= opacity <= 1.0:
+            raise Node(opacity, path, n.child_path("opacity")).error(
+                f"is {opacity}, expected 0..1")
+        deform_param = None
+        keys: list[DeformKey] = []
+        if n.has("deform"):
+            dfn = n.node("deform", "object")
+            deform_param = param_ref(dfn, "parameter")
+            last = None
+            for kn in dfn.elements("keys"):
+                at = kn.get("at", "number")
+                if last is not None and at < last:
+                    raise kn.error(f"at {at} comes after {last}; sort the deform keys by 'at'")
+                last = at
+                keys.append(DeformKey(float(at), read_affine(kn)))
+                kn.finish()
+            dfn.finish()
+        n.finish()
+        parts.append((float(order), idx, PartData(
+            pname, bone, tuple(drawings), switch, (float(pivot[0]), float(pivot[1])),
+            (float(offset[0]), float(offset[1])), float(order), float(opacity),
+            deform_param, tuple(keys))))
+    doc.finish()
+    parts.sort(key=lambda t: (t[0], t[1]))
+    return Rig(name, path, canvas, sorted_bones, tuple(params.values()),
+               tuple(p for _, _, p in parts))

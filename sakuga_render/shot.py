@@ -1,0 +1,274 @@
+"""Shots: a rig, a motion and the sakuga settings, from a ``.shot.json`` file and CLI flags.
+
+The settings are plain frozen values; `apply_overrides` returns new settings
+with the CLI's flags applied (a flag replaces the shot-wide value and the
+same setting in every per-segment override).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from .errors import SettingsError
+from .jsondoc import Node, load_json, one_of
+from .timing import SegmentSpec, Spacing
+
+SHOT_SCHEMA = "sakuga_render.shot"
+SHOT_VERSION = 1
+SEGMENT_FIELDS = ("koma", "spacing", "tame", "tsume")
+
+
+@dataclass(frozen=True)
+class MouthSettings:
+    """Three-shape mouth: hold length (frames), mid ratio, speech tolerance, optional cues."""
+
+    koma: int = 3
+    r_mid: float = 0.5
+    tolerance: float = 0.05
+    cues: tuple[tuple[int, int], ...] | None = None
+
+
+@dataclass(frozen=True)
+class EyeSettings:
+    """Blink repaint: mid ratio and the open/closed tolerance (fraction of the range)."""
+
+    r_mid: float = 0.5
+    tolerance: float = 0.05
+
+
+@dataclass(frozen=True)
+class SakugaSettings:
+    """Everything the plan needs besides the rig and the motion.
+
+    ``keys`` None means automatic (the body channels' keyframe times, or keys
+    found from the motion when it is baked). ``segments`` maps a segment's
+    start key to the fields it overrides (a subset of koma/spacing/tame/tsume).
+    """
+
+    keys: tuple[int, ...] | None = None
+    keys_min_spacing: int = 6
+    koma: int = 3
+    spacing: Spacing = Spacing.EVEN
+    tame: float = 2.0
+    tsume: float = 2.0
+    segments: tuple[tuple[int, tuple[tuple[str, Any], ...]], ...] = ()
+    mouth: MouthSettings = field(default_factory=MouthSettings)
+    eyes: EyeSettings = field(default_factory=EyeSettings)
+    seed: int = 0
+    smooth: bool = False
+
+    def default_spec(self) -> SegmentSpec:
+        return SegmentSpec(self.koma, self.spacing, self.tame, self.tsume)
+
+    def segment_specs(self) -> dict[int, SegmentSpec]:
+        base = {"koma": self.koma, "spacing": self.spacing, "tame": self.tame, "tsume": self.tsume}
+        return {k: SegmentSpec(**{**base, **dict(fields)}) for k, fields in self.segments}
+
+    def to_json(self) -> dict[str, Any]:
+        """The resolved settings, as the plan reports them."""
+        return {
+            "keys": list(self.keys) if self.keys is not None else "auto",
+            "keys_min_spacing": self.keys_min_spacing,
+            "koma": self.koma, "spacing": self.spacing.value,
+            "tame": self.tame, "tsume": self.tsume,
+            "segments": [{"key": k, **{f: (v.value if isinstance(v, Spacing) else v)
+                                       for f, v in fields}} for k, fields in self.segments],
+            "mouth": {"koma": self.mouth.koma, "r_mid": self.mouth.r_mid,
+                      "tolerance": self.mouth.tolerance,
+                      "cues": [list(c) for c in self.mouth.cues] if self.mouth.cues else None},
+            "eyes": {"r_mid": self.eyes.r_mid, "tolerance": self.eyes.tolerance},
+            "seed": self.seed, "smooth": self.smooth,
+        }
+
+
+@dataclass(frozen=True)
+class Shot:
+    """A rig file, a motion file, a name for the frames, and the settings."""
+
+    name: str
+    rig_path: Path
+    motion_path: Path
+    settings: SakugaSettings
+    path: Path | None = None
+
+
+def _ratio(node: Node, key: str, default: float) -> float:
+    value = node.get(key, "number", default)
+    if not 0.0 < value < 1.0:
+        raise Node(value, node.file, node.child_path(key)).error(
+            f"is {value}, expected a fraction strictly between 0 and 1", SettingsError)
+    return float(value)
+
+
+def _strength(node: Node, key: str, default: float) -> float:
+    value = node.get(key, "number", default)
+    if not value > 1.0:
+        raise Node(value, node.file, node.child_path(key)).error(
+            f"is {value}; a {key} strength must be > 1 (2 halves each step); "
+            "use spacing 'even' for evenly spaced inbetweens", SettingsError)
+    return float(value)
+
+
+def _koma(node: Node, key: str, default: int) -> int:
+    value = node.get(key, "integer", default)
+    if value < 1:
+        raise Node(value, node.file, node.child_path(key)).error(
+            f"is {value}; koma is the frames each drawing is held, an integer >= 1", SettingsError)
+    return value
+
+
+def _spacing(node: Node, key: str, default: str) -> Spacing:
+    return Spacing(one_of(node, key, [s.value for s in Spacing], default))
+
+
+def _read_keys(node: Node) -> tuple[int, ...] | None:
+    if not node.has("keys"):
+        return None
+    raw = node.get("keys", ("string", "array"))
+    if isinstance(raw, str):
+        if raw != "auto":
+            raise Node(raw, node.file, "sakuga.keys").error(
+                f"is '{raw}', expected \"auto\" or a list of frame numbers", SettingsError)
+        return None
+    keys = []
+    for kn in node.elements("keys"):
+        keys.append(kn.expect("integer"))
+    return tuple(keys)
+
+
+def load_shot(path: str | Path) -> Shot:
+    """Load a ``.shot.json`` file; rig and motion paths are relative to it."""
+    path = Path(path)
+    doc = Node(load_json(path), path)
+    doc.expect("object")
+    doc.header(SHOT_SCHEMA, SHOT_VERSION)
+    name = doc.get("name", "string", path.name.split(".")[0])
+    rig_rel = doc.get("rig", "string")
+    motion_rel = doc.get("motion", "string")
+    settings = SakugaSettings()
+    sn = doc.node("sakuga", "object", None)
+    if sn is not None:
+        settings = read_settings(sn)
+    doc.finish()
+    return Shot(name, path.parent / rig_rel, path.parent / motion_rel, settings, path)
+
+
+def read_settings(sn: Node) -> SakugaSettings:
+    """Read the ``sakuga`` object of a shot file."""
+    keys = _read_keys(sn)
+    min_spacing = sn.get("keys_min_spacing", "integer", 6)
+    if min_spacing < 1:
+        raise Node(min_spacing, sn.file, sn.child_path("keys_min_spacing")).error(
+            f"is {min_spacing}, expected an integer >= 1", SettingsError)
+    koma = _koma(sn, "koma", 3)
+    spacing = _spacing(sn, "spacing", "even")
+    tame = _strength(sn, "tame", 2.0)
+    tsume = _strength(sn, "tsume", 2.0)
+    segments = []
+    for seg in sn.elements("segments", []):
+        key = seg.get("key", "integer")
+        fields: list[tuple[str, Any]] = []
+        if seg.has("koma"):
+            fields.append(("koma", _koma(seg, "koma", 3)))
+        if seg.has("spacing"):
+            fields.append(("spacing", _spacing(seg, "spacing", "even")))
+        for f in ("tame", "tsume"):
+            if seg.has(f):
+                fields.append((f, _strength(seg, f, 2.0)))
+        seg.finish()
+        segments.append((key, tuple(fields)))
+    mouth = MouthSettings()
+    mn = sn.node("mouth", "object", None)
+    if mn is not None:
+        cues = None
+        if mn.has("cues"):
+            cues = []
+            for cn in mn.elements("cues"):
+                pair = cn.expect("array")
+                if len(pair) != 2:
+                    raise cn.error("expected [first_frame, last_frame]", SettingsError)
+                a, b = (Node(v, cn.file, f"{cn.path}[{i}]").expect("integer")
+                        for i, v in enumerate(pair))
+                if b < a:
+                    raise cn.error(f"ends ({b}) before it starts ({a}); give [first, last]",
+                                   SettingsError)
+                cues.append((a, b))
+            cues = tuple(cues)
+        mouth = MouthSettings(_koma(mn, "koma", 3), _ratio(mn, "r_mid", 0.5),
+                              _ratio(mn, "tolerance", 0.05), cues)
+        mn.finish()
+    eyes = EyeSettings()
+    en = sn.node("eyes", "object", None)
+    if en is not None:
+        eyes = EyeSettings(_ratio(en, "r_mid", 0.5), _ratio(en, "tolerance", 0.05))
+        en.finish()
+    seed = sn.get("seed", "integer", 0)
+    smooth = sn.get("smooth", "boolean", False)
+    sn.finish()
+    return SakugaSettings(keys, min_spacing, koma, spacing, tame, tsume, tuple(segments),
+                          mouth, eyes, seed, smooth)
+
+
+def parse_keys_flag(text: str) -> tuple[int, ...] | None:
+    """Parse ``--keys 0,10,25`` (or ``auto``)."""
+    if text.strip() == "auto":
+        return None
+    keys = []
+    for item in text.split(","):
+        item = item.strip()
+        try:
+            value = float(item)
+        except ValueError:
+            raise SettingsError(f"--keys: '{item}' is not a frame number; give a comma-separated "
+                                "list like 0,10,25 or 'auto'") from None
+        if not math.isfinite(value) or not value.is_integer():
+            raise SettingsError(f"--keys: {item} is not a whole frame number")
+        keys.append(int(value))
+    return tuple(keys)
+
+
+def apply_overrides(settings: SakugaSettings, *, koma: int | None = None,
+                    spacing: Spacing | None = None, tame: float | None = None,
+                    tsume: float | None = None, keys: tuple[int, ...] | None | str = "unset",
+                    seed: int | None = None, smooth: bool | None = None) -> SakugaSettings:
+    """Return ``settings`` with CLI flags applied.
+
+    ``--tame S`` alone means tame spacing of strength S everywhere, ``--tsume S``
+    alone tsume, both together ``both``; ``--spacing`` names a spacing directly.
+    A flag also removes the same field from every per-segment override.
+    """
+    changes: dict[str, Any] = {}
+    cleared: set[str] = set()
+    if koma is not None:
+        if koma < 1:
+            raise SettingsError(f"--koma {koma}: koma is the frames each drawing is held, "
+                                "an integer >= 1")
+        changes["koma"] = koma
+        cleared.add("koma")
+    for flag, value in (("tame", tame), ("tsume", tsume)):
+        if value is not None:
+            if not (math.isfinite(value) and value > 1.0):
+                raise SettingsError(f"--{flag} {value:g}: a {flag} strength must be > 1 (2 halves "
+                                    "each step); use --spacing even for evenly spaced inbetweens")
+            changes[flag] = float(value)
+            cleared.add(flag)
+    if spacing is None and (tame is not None or tsume is not None):
+        spacing = (Spacing.BOTH if tame is not None and tsume is not None
+                   else Spacing.TAME if tame is not None else Spacing.TSUME)
+    if spacing is not None:
+        changes["spacing"] = spacing
+        cleared.add("spacing")
+    if keys != "unset":
+        changes["keys"] = keys
+    if seed is not None:
+        changes["seed"] = seed
+    if smooth:
+        changes["smooth"] = True
+    if cleared:
+        changes["segments"] = tuple(
+            (k, tuple((f, v) for f, v in fields if f not in cleared))
+            for k, fields in settings.segments)
+    return replace(settings, **changes)

@@ -1,0 +1,123 @@
+"""Compositing: exact warps, anti-aliased edges, no dark fringes, PNG and EXR agree."""
+
+import numpy as np
+import pytest
+
+from sakuga_render.io.images import encode_png, write_exr
+from sakuga_render.motion import Target
+from sakuga_render.pose import evaluate_pose
+from sakuga_render.raster import (composite, load_sources, srgb_to_linear,
+                                  to_linear_premultiplied, to_straight_rgba8)
+from sakuga_render.rig import load_rig
+
+from rigkit import rig_doc, solid, write_rig
+
+
+def random_image(w, h, seed=1):
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 256, size=(h, w, 4), dtype=np.uint8)
+    img[..., 3] = 255
+    return img
+
+
+def render(rig, values, bg=(0, 0, 0, 0)):
+    pose = evaluate_pose(rig, values)
+    size = (rig.canvas.width, rig.canvas.height)
+    return to_straight_rgba8(composite(pose, load_sources(rig), size, bg))
+
+
+@pytest.mark.parametrize("angle,k", [(0, 0), (90, -1), (180, 2), (-90, 1), (270, 1)])
+def test_quarter_turns_equal_rot90(tmp_path, angle, k):
+    img = random_image(8, 6)
+    doc = rig_doc(bones=[{"name": "root", "parent": None, "x": 32, "y": 24, "rotation_deg": angle}],
+                  parts=[{"name": "box", "bone": "root", "image": "box.png", "pivot": [4, 3]}])
+    rig = load_rig(write_rig(tmp_path, doc, {"box.png": img}))
+    out = render(rig, {})
+    expected = np.rot90(img, k)
+    h, w = expected.shape[:2]
+    y0, x0 = 24 - h // 2, 32 - w // 2
+    assert np.array_equal(out[y0:y0 + h, x0:x0 + w], expected)
+    # nothing outside the part's footprint
+    mask = np.ones(out.shape[:2], bool)
+    mask[y0:y0 + h, x0:x0 + w] = False
+    assert out[mask].max() == 0
+
+
+def test_translation_by_whole_pixels_is_exact(tmp_path):
+    img = random_image(5, 7, seed=3)
+    doc = rig_doc(parts=[{"name": "box", "bone": "root", "image": "box.png", "pivot": [0, 0],
+                          "offset": [-10, -4]}])
+    rig = load_rig(write_rig(tmp_path, doc, {"box.png": img}))
+    out = render(rig, {})
+    assert np.array_equal(out[20:27, 22:27], img)
+
+
+def tilted_white_box(tmp_path, angle=33.0, scale=1.37):
+    doc = rig_doc(canvas={"width": 64, "height": 48, "fps": 24, "background": "#808080"},
+                  bones=[{"name": "root", "parent": None, "x": 31.3, "y": 23.7,
+                          "rotation_deg": angle, "scale_x": scale, "scale_y": scale}],
+                  parts=[{"name": "box", "bone": "root", "image": "box.png"}])
+    return load_rig(write_rig(tmp_path, doc, {"box.png": solid(20, 14)}))
+
+
+def test_no_dark_fringe_white_over_grey(tmp_path):
+    rig = tilted_white_box(tmp_path)
+    out = render(rig, {}, bg=rig.canvas.background)
+    assert out[..., :3].min() >= 128  # never darker than the grey
+    assert out[..., 3].min() == 255
+
+
+def test_edges_are_antialiased(tmp_path):
+    rig = tilted_white_box(tmp_path)
+    out = render(rig, {}, bg=rig.canvas.background)
+    grey = out[..., 0]
+    between = (grey > 130) & (grey < 253)
+    # a staircase edge would have (almost) no intermediate values; a filtered edge
+    # has about one ring of them around the rotated rectangle's perimeter
+    perimeter = 2 * (20 + 14) * 1.37
+    assert between.sum() > 0.6 * perimeter
+    # and transparent background: alpha ramps at the edge too
+    out_t = render(rig, {}, bg=(0, 0, 0, 0))
+    alpha = out_t[..., 3]
+    assert ((alpha > 0) & (alpha < 255)).sum() > 0.6 * perimeter
+    # the straight colour of partly covered pixels stays white (no black mixed in)
+    assert out_t[..., :3][alpha > 0].min() >= 250
+
+
+def test_opacity_channel(tmp_path):
+    rig = tilted_white_box(tmp_path, angle=0, scale=1)
+    out = render(rig, {Target("part", "box", "opacity"): 0.5}, bg=(0, 0, 0, 255))
+    assert out[24, 31, 0] in (127, 128)
+
+
+def test_png_and_exr_hold_the_same_picture(tmp_path):
+    import OpenImageIO as oiio
+    from PIL import Image
+    import io
+
+    rig = tilted_white_box(tmp_path)
+    pose = evaluate_pose(rig, {})
+    rgba8 = to_straight_rgba8(composite(pose, load_sources(rig), (64, 48), (40, 90, 200, 128)))
+    png = np.asarray(Image.open(io.BytesIO(encode_png(rgba8))))
+    assert np.array_equal(png, rgba8)
+    path = tmp_path / "f.0001.exr"
+    write_exr(path, to_linear_premultiplied(rgba8), frame=1)
+    inp = oiio.ImageInput.open(str(path))
+    spec = inp.spec()
+    exr = inp.read_image("float")
+    inp.close()
+    assert spec.format == oiio.TypeDesc("half")
+    assert list(spec.channelnames) == ["R", "G", "B", "A"]
+    assert spec.get_string_attribute("oiio:ColorSpace") == "lin_rec709_scene"
+    assert spec.get_string_attribute("compression") == "zip"
+    a = png[..., 3:4] / 255.0
+    linear = srgb_to_linear(png[..., :3] / 255.0) * a
+    assert np.abs(exr[..., :3] - linear).max() < 1e-3
+    assert np.abs(exr[..., 3:] - a).max() < 1e-3
+
+
+def test_exr_bytes_are_deterministic(tmp_path):
+    data = np.random.default_rng(0).random((8, 8, 4), dtype=np.float32)
+    write_exr(tmp_path / "a.exr", data)
+    write_exr(tmp_path / "b.exr", data)
+    assert (tmp_path / "a.exr").read_bytes() == (tmp_path / "b.exr").read_bytes()
