@@ -265,7 +265,7 @@ def load_rig(path: str | Path) -> Rig:
     canvas = Canvas(width, height, fps, background)
 
     root_rel = doc.get("image_root", "string", ".")
-    image_root = (path.parent / root_rel)
+    image_root = Path(os.path.normpath(path.parent / root_rel))
     if not image_root.is_dir():
         raise Node(root_rel, path, "image_root").error(
             f"'{root_rel}' is not a folder next to the rig; point it at the part images")

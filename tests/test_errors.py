@@ -1,0 +1,233 @@
+"""The bad-input catalogue of the loaders: exact one-line messages (file, place, fix)."""
+
+import copy
+import os
+
+import pytest
+
+from sakuga_render.errors import (CycleError, DuplicateNameError, ImageError, JsonSyntaxError,
+                                  ReferenceError_, SakugaError, SchemaError)
+from sakuga_render.motion import load_motion
+from sakuga_render.rig import load_rig
+
+from rigkit import motion_doc, rig_doc, solid, write_json, write_png, write_rig
+
+
+def rig_error(tmp_path, doc, images=None):
+    path = write_rig(tmp_path, doc, images)
+    with pytest.raises(SakugaError) as info:
+        load_rig(path)
+    msg = str(info.value)
+    assert "\n" not in msg
+    return info.value, msg.replace(str(path), "RIG")
+
+
+def test_malformed_json_reports_line_and_column(tmp_path):
+    path = tmp_path / "rig.json"
+    path.write_text('{\n  "schema": "sakuga_render.rig",\n  "version": 1\n  "name": "x"\n}\n')
+    with pytest.raises(JsonSyntaxError) as info:
+        load_rig(path)
+    assert str(info.value) == (f"{path}: invalid JSON at line 4, column 3: Expecting ',' "
+                               "delimiter; fix the syntax there")
+
+
+def test_duplicate_json_key(tmp_path):
+    path = tmp_path / "rig.json"
+    path.write_text('{"schema": "a", "schema": "b"}')
+    with pytest.raises(JsonSyntaxError, match="the key 'schema' appears twice"):
+        load_rig(path)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(SakugaError, match="file not found; check the path"):
+        load_rig(tmp_path / "nope.json")
+
+
+@pytest.mark.parametrize("mutate,expected", [
+    (lambda d: d.pop("canvas"), "RIG: missing field 'canvas' (an object); add it"),
+    (lambda d: d["bones"][0].pop("name"), "RIG: bones[0]: missing field 'name' (a string); add it"),
+    (lambda d: d["bones"][0].update(x="left"), 'RIG: bones[0].x is "left", expected a number'),
+    (lambda d: d["bones"][0].update(rotaton_deg=3),
+     "RIG: bones[0]: unknown field 'rotaton_deg'; did you mean 'rotation_deg'?"),
+    (lambda d: d["bones"][0].update(x=float("nan")), "RIG: bones[0].x is nan, expected a finite number"),
+    (lambda d: d.update(schema="sakuga_render.motion"),
+     "RIG: schema is 'sakuga_render.motion', expected 'sakuga_render.rig' (is this the right kind of file?)"),
+    (lambda d: d["canvas"].update(fps=30), "RIG: canvas.fps is 30; the output timeline is 24 fps, set it to 24"),
+    (lambda d: d["canvas"].update(background="blue"),
+     "RIG: canvas.background is 'blue', expected a colour '#RRGGBB', '#RRGGBBAA' or 'transparent'"),
+])
+def test_schema_errors(tmp_path, mutate, expected):
+    doc = copy.deepcopy(rig_doc())
+    mutate(doc)
+    err, msg = rig_error(tmp_path, doc)
+    assert isinstance(err, SchemaError)
+    assert msg == expected
+
+
+def test_missing_parent(tmp_path):
+    doc = rig_doc(bones=[{"name": "root", "parent": None}, {"name": "head", "parent": "nek"},
+                         {"name": "neck", "parent": "root"}])
+    err, msg = rig_error(tmp_path, doc)
+    assert isinstance(err, ReferenceError_)
+    assert msg == ("RIG: bones[1].parent 'nek' is not a bone (bones: root, head, neck); "
+                   "did you mean 'neck'?")
+
+
+def test_bone_cycle(tmp_path):
+    doc = rig_doc(bones=[{"name": "root", "parent": None}, {"name": "a", "parent": "c"},
+                         {"name": "b", "parent": "a"}, {"name": "c", "parent": "b"}])
+    err, msg = rig_error(tmp_path, doc)
+    assert isinstance(err, CycleError)
+    assert msg == ("RIG: bones[1].parent: bones form a cycle (a -> c -> b -> a); make one of "
+                   "them a root (parent null) or re-parent it")
+
+
+def test_self_parent_is_a_cycle(tmp_path):
+    doc = rig_doc(bones=[{"name": "root", "parent": "root"}])
+    err, msg = rig_error(tmp_path, doc)
+    assert isinstance(err, CycleError) and "(root -> root)" in msg
+
+
+@pytest.mark.parametrize("section,what", [("bones", "bone"), ("parts", "part"),
+                                          ("parameters", "parameter")])
+def test_duplicate_names(tmp_path, section, what):
+    doc = rig_doc(parameters=[{"name": "p", "min": 0, "max": 1}])
+    doc[section].append(copy.deepcopy(doc[section][0]))
+    err, msg = rig_error(tmp_path, doc)
+    assert isinstance(err, DuplicateNameError)
+    first = doc[section][0]["name"]
+    assert msg == (f"RIG: {section}[1].name '{first}' is already the name of {section}[0]; "
+                   f"give every {what} its own name")
+
+
+def test_part_on_unknown_bone(tmp_path):
+    doc = rig_doc(parts=[{"name": "box", "bone": "rot", "image": "box.png"}])
+    err, msg = rig_error(tmp_path, doc)
+    assert isinstance(err, ReferenceError_)
+    assert msg == "RIG: parts[0].bone 'rot' is not a bone (bones: root); did you mean 'root'?"
+
+
+def test_unknown_role(tmp_path):
+    doc = rig_doc(parameters=[{"name": "p", "role": "mouth"}])
+    err, msg = rig_error(tmp_path, doc)
+    assert msg == ("RIG: parameters[0].role is 'mouth', expected one of mouth_open, eye_open; "
+                   "did you mean 'mouth_open'?")
+
+
+def test_missing_part_image(tmp_path):
+    doc = rig_doc(parts=[{"name": "box", "bone": "root", "image": "bx.png"}])
+    err, msg = rig_error(tmp_path, doc)
+    assert isinstance(err, ImageError)
+    assert msg == (f"RIG: parts[0].image image 'bx.png' does not exist in {tmp_path}; "
+                   "check the file name")
+
+
+def test_part_file_that_is_not_an_image(tmp_path):
+    (tmp_path / "box.png").write_text("not a png")
+    doc = rig_doc()
+    path = tmp_path / "rig.json"
+    write_json(path, doc)
+    with pytest.raises(ImageError) as info:
+        load_rig(path)
+    assert str(info.value).startswith(f"{path}: parts[0].image 'box.png' is not a readable image (")
+    assert str(info.value).endswith("); export it again as PNG")
+
+
+def test_truncated_image(tmp_path):
+    write_png(tmp_path / "full.png", solid(64, 64, (10, 200, 30, 255)))
+    data = (tmp_path / "full.png").read_bytes()
+    (tmp_path / "box.png").write_bytes(data[: len(data) // 2])
+    path = write_json(tmp_path / "rig.json", rig_doc())
+    with pytest.raises(ImageError, match="is not a readable image"):
+        load_rig(path)
+
+
+@pytest.mark.parametrize("rel,expected", [
+    ("../box.png", "leaves the image root with '..'"),
+    ("/etc/passwd", "is an absolute path"),
+])
+def test_image_paths_may_not_escape(tmp_path, rel, expected):
+    doc = rig_doc(parts=[{"name": "box", "bone": "root", "image": rel}])
+    err, msg = rig_error(tmp_path / "rig", doc)
+    assert isinstance(err, ImageError) and expected in msg
+
+
+def test_symlink_out_of_the_image_root(tmp_path):
+    write_png(tmp_path / "outside.png", solid(4, 4))
+    (tmp_path / "rig").mkdir()
+    os.symlink(tmp_path / "outside.png", tmp_path / "rig" / "box.png")
+    path = write_json(tmp_path / "rig" / "rig.json", rig_doc())
+    with pytest.raises(ImageError, match="resolves outside the image root"):
+        load_rig(path)
+
+
+def test_drawings_of_different_sizes(tmp_path):
+    images = {"a.png": solid(4, 4), "b.png": solid(5, 4)}
+    doc = rig_doc(parameters=[{"name": "p"}], parts=[{"name": "box", "bone": "root", "drawings": {
+        "parameter": "p", "images": [{"at": 0, "image": "a.png"}, {"at": 1, "image": "b.png"}]}}])
+    err, msg = rig_error(tmp_path, doc, images)
+    assert msg == ("RIG: parts[0].drawings.images[1] image is 5x4 but the first drawing is 4x4; "
+                   "draw all of a part's drawings on canvases of the same size")
+
+
+# -- motion -------------------------------------------------------------------
+
+def motion_error(tmp_path, channels, **over):
+    rig = load_rig(write_rig(tmp_path / "rig", rig_doc(
+        parameters=[{"name": "mouth_open", "role": "mouth_open"}])))
+    path = write_json(tmp_path / "m.motion.json", motion_doc(channels, **over))
+    with pytest.raises(SakugaError) as info:
+        load_motion(path, rig)
+    msg = str(info.value)
+    assert "\n" not in msg
+    return info.value, msg.replace(str(path), "MOTION")
+
+
+def key(frame, value, **kw):
+    return {"frame": frame, "value": value, **kw}
+
+
+@pytest.mark.parametrize("value,expected", [
+    (float("nan"), "nan"), (float("inf"), "inf"), (float("-inf"), "-inf")])
+def test_non_finite_key_values(tmp_path, value, expected):
+    _, msg = motion_error(tmp_path, [{"parameter": "mouth_open", "keys": [key(0, 0), key(4, value)]}])
+    assert msg == f"MOTION: channels[0].keys[1].value is {expected}, expected a finite number"
+
+
+def test_unknown_interpolation(tmp_path):
+    _, msg = motion_error(tmp_path, [{"parameter": "mouth_open",
+                                      "keys": [key(0, 0, interp="bezeir"), key(4, 1)]}])
+    assert msg == ("MOTION: channels[0].keys[0].interp is 'bezeir', expected one of linear, "
+                   "bezier, stepped; did you mean 'bezier'?")
+
+
+@pytest.mark.parametrize("frames,word", [([0, 4, 4], "twice"), ([0, 6, 4], "out of order")])
+def test_keys_unsorted_or_duplicated(tmp_path, frames, word):
+    _, msg = motion_error(tmp_path, [{"parameter": "mouth_open",
+                                      "keys": [key(f, 0) for f in frames]}])
+    assert msg == (f"MOTION: channels[0].keys[2] frame 4 is {word} (the previous key is at "
+                   f"{frames[1]}); keys need strictly increasing frames")
+
+
+def test_channel_for_unknown_bone(tmp_path):
+    _, msg = motion_error(tmp_path, [{"bone": "arm", "property": "x", "keys": [key(0, 0)]}])
+    assert msg == "MOTION: channels[0].bone 'arm' is not a bone of the rig rig.json (bones: root)"
+
+
+def test_channel_for_unknown_parameter(tmp_path):
+    _, msg = motion_error(tmp_path, [{"parameter": "mouth", "keys": [key(0, 0)]}])
+    assert msg == ("MOTION: channels[0].parameter 'mouth' is not a parameter of the rig rig.json "
+                   "(parameters: mouth_open); did you mean 'mouth_open'?")
+
+
+def test_unknown_bone_property(tmp_path):
+    _, msg = motion_error(tmp_path, [{"bone": "root", "property": "rotation", "keys": [key(0, 0)]}])
+    assert msg == ("MOTION: channels[0].property is 'rotation', expected one of x, y, "
+                   "rotation_deg, scale_x, scale_y, shear_x_deg, shear_y_deg; did you mean "
+                   "'rotation_deg'?")
+
+
+@pytest.mark.parametrize("n", [0, -5])
+def test_zero_or_negative_duration(tmp_path, n):
+    _, msg = motion_error(tmp_path, [], duration_frames=n)
+    assert msg == f"MOTION: duration_frames is {n}, expected a positive number of frames"
