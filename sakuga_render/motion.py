@@ -84,7 +84,7 @@ def _bezier_segment(t: np.ndarray, k0: Key, k1: Key) -> np.ndarray:
         below = x < u
         lo = np.where(below, s, lo)
         hi = np.where(below, hi, s)
-    s = 0.5 * (lo + hi)
+    s = np.where(u <= 0.0, 0.0, 0.5 * (lo + hi))  # exactly the key's value on the key
     return (1 - s) ** 3 * y0 + 3 * (1 - s) ** 2 * s * y1 + 3 * (1 - s) * s ** 2 * y2 + s ** 3 * y3
 
 
