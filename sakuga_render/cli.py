@@ -6,6 +6,7 @@ Exit status: 0 on success, 2 on bad input (one line on stderr, no traceback).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -60,7 +61,12 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--png-level", type=int, default=1, help="PNG zlib level 0-9 (default 1: fast)")
     o.add_argument("--exr-compression", default="zip", help="zip (default), none, piz, dwaa")
     o.add_argument("--background", help="'#RRGGBB', '#RRGGBBAA' or 'transparent' (default: rig)")
-    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    o.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: the number of cores); output is identical "
+                   "for any value")
+    o.add_argument("--link", action="store_true",
+                   help="hard-link the frames of a held drawing instead of copying them")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress)")
 
     p = sub.add_parser("plan", help="print the per-frame timing plan (JSON or CSV)",
                        epilog=EPILOG, description="Compute the whole-shot plan: body source time, "
@@ -112,12 +118,37 @@ def cmd_render(args: argparse.Namespace) -> int:
     background = (parse_colour(Node({"background": args.background}, "--background"),
                                "background", "transparent") if args.background else None)
     opts = RenderOptions(args.out, formats, frames, args.scale, args.png_level,
-                         args.exr_compression, args.name, background)
+                         args.exr_compression, args.name, background, args.jobs, args.link)
     check_options(opts)
-    summary = render(rig, plan, opts)
+    total = (frames[1] - frames[0] + 1) if frames else plan.n_frames
+    with _progress(total, args.quiet, f"{shot.name}{' (smooth)' if plan.settings.smooth else ''}"
+                   ) as bar:
+        summary = render(rig, plan, opts, progress=bar)
     if not args.quiet:
         print(summary.line(args.out))
     return 0
+
+
+class _progress:
+    """A tqdm progress bar on stderr (frames, frames per second); silent with --quiet."""
+
+    def __init__(self, total: int, quiet: bool, label: str):
+        self.bar = None
+        if not quiet:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, desc=label, unit="frame", file=sys.stderr,
+                            dynamic_ncols=True, leave=False)
+
+    def __enter__(self):
+        return self
+
+    def __call__(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def __exit__(self, *exc) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def cmd_plan(args: argparse.Namespace) -> int:

@@ -52,7 +52,7 @@ class Plan:
     channels: tuple[ChannelPlan, ...]
     speech: tuple[tuple[str, tuple[tuple[int, int], ...]], ...]
     blinks: tuple[Blink, ...]
-    blink_channels: tuple[str, ...]
+    blink_channels: tuple[tuple[str, ...], ...]  # the eye parameters taking part in each blink
 
     def values_at(self, frame: int) -> dict[Target, float]:
         """Every animated channel's value at output ``frame``."""
@@ -100,11 +100,11 @@ class Plan:
             "keys": [{"frame": int(k), "source": self.key_source,
                       **({"reason": found[k]} if k in found else {})} for k in tm.keys],
             "speech_ranges": {label: [list(r) for r in ranges] for label, ranges in self.speech},
-            "blinks": [{"channels": list(self.blink_channels),
+            "blinks": [{"channels": list(members),
                         "closing_start": b.closing_start, "c_start": b.c_start, "c_end": b.c_end,
                         "open_frame": b.open_frame, "o_semi": b.o_semi, "o_term": b.o_term,
                         "n_eye": b.n_eye, "window": [b.closing_start, b.end]}
-                       for b in self.blinks],
+                       for b, members in zip(self.blinks, self.blink_channels)],
         }
 
     def to_json(self) -> str:
@@ -210,6 +210,7 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
     eye_targets = [Target("parameter", p.name) for p in rig.parameters
                    if p.role is Role.EYE_OPEN and motion.channel(Target("parameter", p.name))]
     blinks: list[Blink] = []
+    blink_members: list[tuple[str, list[Blink]]] = []
     eye_info = []
     for target in eye_targets:
         p = rig.parameter(target.name)
@@ -223,24 +224,41 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
         per_channel = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance)
                        for _, v, lv in eye_info]
         blinks = list(merge_blinks(per_channel, n))
-        track = eye_track(n, blinks)
-        in_span = np.zeros(n + 1, dtype=bool)
-        for b in blinks:
-            in_span[b.closing_start:b.end + 1] = True
-        for target, smooth_v, (low, mid, high) in eye_info:
-            body_timed = motion.channel(target).evaluate(tm.tau)
-            # outside blinks the eye follows the body time map, but a held or shifted
-            # source time that lands inside a blink's smooth span shows the eye open
-            span_hit = in_span[np.clip(np.floor(tm.tau).astype(int), 0, n)] | \
-                in_span[np.clip(np.ceil(tm.tau).astype(int), 0, n)]
-            values = np.where(span_hit, high, body_timed)
-            value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
-            shapes = []
-            for i, s in enumerate(track):
-                if s is not None:
-                    values[i] = value_of[s]
-                shapes.append(s)
-            channels.append(ChannelPlan(target, "eye", values, tuple(shapes), (low, mid, high)))
+        for (target, _, (low, mid, high)), own in zip(eye_info, per_channel):
+            # this eye repaints the shared windows it takes part in (a wink stays one-eyed)
+            mine = [b for b in blinks if any(_overlap(b, o) for o in own)]
+            channels.append(_eye_channel(motion, target, tm, mine, (low, mid, high), n))
+            blink_members.append((target.name, mine))
 
+    members = tuple(tuple(name for name, mine in blink_members if b in mine) for b in blinks)
     return Plan(name, n, settings, tm, key_source, tuple(found), tuple(channels),
-                tuple(speech), tuple(blinks), tuple(t.name for t, _, _ in eye_info))
+                tuple(speech), tuple(blinks), members)
+
+
+def _overlap(a: Blink, b: Blink) -> bool:
+    return a.closing_start <= b.end and b.closing_start <= a.end
+
+
+def _eye_channel(motion: Motion, target: Target, tm: TimeMap, blinks: list[Blink],
+                 lv: tuple[float, float, float], n: int) -> ChannelPlan:
+    """An eye channel: the blink pattern inside ``blinks``, the body time map elsewhere.
+
+    Outside blinks the eye is sampled at the body source time; where that time
+    falls inside a blink's smooth window (a held drawing, or a tsume drawing
+    sampled ahead) the eye shows open, so only the three drawings ever appear
+    around a blink.
+    """
+    low, mid, high = lv
+    in_span = np.zeros(n, dtype=bool)
+    for b in blinks:
+        in_span[b.closing_start:b.end + 1] = True
+    tau = tm.tau
+    lo = np.clip(np.floor(tau).astype(int), 0, n - 1)
+    hi = np.clip(np.ceil(tau).astype(int), 0, n - 1)
+    values = np.where(in_span[lo] | in_span[hi], high, motion.channel(target).evaluate(tau))
+    value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
+    shapes = tuple(eye_track(n, blinks))
+    for i, s in enumerate(shapes):
+        if s is not None:
+            values[i] = value_of[s]
+    return ChannelPlan(target, "eye", values, shapes, lv)

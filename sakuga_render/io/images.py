@@ -62,6 +62,23 @@ def write_exr(path: str | Path, linear_premultiplied: np.ndarray, *, frame: int 
             raise OSError(0, err or "OpenEXR write failed")
 
 
+_FRAME_ATTR = b"sakuga:frame\0int\0\x04\0\0\0"
+
+
+def set_exr_frame(data: bytes, frame: int) -> bytes:
+    """Return EXR file bytes with the ``sakuga:frame`` header attribute set to ``frame``.
+
+    A held drawing's EXR frames share their pixel data; only this 4-byte
+    header value differs, so it is patched in place (OpenEXR has no header
+    checksum) instead of encoding the pixels again.
+    """
+    at = data.find(_FRAME_ATTR)
+    if at < 0:
+        raise ValueError("no sakuga:frame attribute in this EXR header")
+    at += len(_FRAME_ATTR)
+    return data[:at] + int(frame).to_bytes(4, "little", signed=True) + data[at + 4:]
+
+
 def ensure_output_folder(folder: str | Path) -> Path:
     """Create ``folder`` if needed and check it is writable; raise `OutputError` if not."""
     folder = Path(folder)

@@ -1,0 +1,923 @@
+"""Body timing: the frame-time map of limited animation (keys, holds, tame/tsume spacing).
+
+Everything here is pure: plain values in, new immutable values out, no I/O.
+Output frames are integers on a 24 fps base; a *source time* ``tau`` is a
+float frame number of the smooth motion. The model is section 3 of
+``shared/docs/sakuga-model.md``:
+
+* a shot is cut into segments by keys ``k_0 = 0 < k_1 < ... < k_m = N - 1``;
+* a segment ``[a, b)`` of ``L = b - a`` frames on ``n``\\ s has
+  ``D = max(1, L // n)`` drawings (``D = 1`` for nakanashi): the key, held
+  ``n + L mod n`` frames (all ``L`` when ``D = 1``), then ``D - 1``
+  inbetweens held ``n`` frames each, phased from the key;
+* drawing ``j`` shows the source at ``tau_j = a + L * u_j`` where ``u`` is the
+  spacing chart (:func:`spacing_chart`);
+* the last key ``k_m`` shows ``tau = k_m`` on its own (single) frame.
+
+It also finds keys in smooth curves (:func:`find_keys`) and tells baked
+motions, whose keyframe times mean nothing, from hand-keyed ones
+(:func:`is_baked`).
+"""
+
+from __future__ import annotations
+
+import bisect
+import enum
+import math
+import numbers
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sakuga_render.errors import SettingsError, did_you_mean
+
+__all__ = [
+    "Spacing",
+    "SegmentSpec",
+    "drawings_in_segment",
+    "spacing_chart",
+    "segment_holds",
+    "normalize_keys",
+    "TimeMap",
+    "body_time_map",
+    "identity_time_map",
+    "FoundKey",
+    "is_baked",
+    "find_keys",
+    "REST_SPEED",
+    "REVERSAL_RETURN",
+    "REST_MIN_FRAMES",
+    "BAKED_MIN_KEYS",
+]
+
+
+# ---------------------------------------------------------------------------
+# small validation helpers
+
+
+def _show(value: object) -> str:
+    """How a bad value appears in a message: strings quoted, numbers plain."""
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def _is_int(value: object) -> bool:
+    """True for integers (Python or numpy), never for ``bool``."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_real(value: object) -> bool:
+    """True for real numbers (Python or numpy), never for ``bool``."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _whole_frame(value: object) -> int | None:
+    """``value`` as an ``int`` frame when it is a whole number, else ``None``.
+
+    Integers and integral finite floats (``12.0``) are whole frames; ``12.5``,
+    NaN, infinities, bools and strings are not.
+    """
+    if _is_int(value):
+        return int(value)
+    if _is_real(value):
+        f = float(value)
+        if math.isfinite(f) and f.is_integer():
+            return int(f)
+    return None
+
+
+def _check_count(name: str, value: object, minimum: int = 1) -> int:
+    """Validate an integer setting ``>= minimum`` and return it as ``int``."""
+    if not _is_int(value) or int(value) < minimum:
+        raise SettingsError(f"{name} must be an integer >= {minimum} (got {_show(value)})")
+    return int(value)
+
+
+# ---------------------------------------------------------------------------
+# segment settings
+
+
+class Spacing(str, enum.Enum):
+    """How the inbetweens of a segment are spaced in source time.
+
+    ``EVEN`` 均等割り, ``TAME`` タメ (bunched toward the start key: slow out),
+    ``TSUME`` ツメ (bunched toward the end key: slow in), ``BOTH`` (tame into
+    the middle, tsume out of it), ``NAKANASHI`` 中無し (no inbetweens: the key
+    is held until the next key).
+    """
+
+    EVEN = "even"
+    TAME = "tame"
+    TSUME = "tsume"
+    BOTH = "both"
+    NAKANASHI = "nakanashi"
+
+
+_SPACING_NAMES = ", ".join(s.value for s in Spacing)
+
+
+@dataclass(frozen=True)
+class SegmentSpec:
+    """The timing of one segment between two keys.
+
+    Parameters
+    ----------
+    koma : int
+        ``n``, frames each drawing is held ("on ``n``\\ s", counted at 24 fps);
+        an integer ``>= 1`` (``bool`` is refused).
+    spacing : Spacing or str
+        The spacing chart of the inbetweens; a string is converted to
+        :class:`Spacing`.
+    tame : float
+        ``s_a``, the tame strength used by ``TAME`` and ``BOTH``: each drawing
+        toward the start key covers ``1/s_a`` of the way of the one after it.
+        Finite and ``> 1`` (only checked when the spacing uses it).
+    tsume : float
+        ``s_b``, the tsume strength used by ``TSUME`` and ``BOTH``; finite and
+        ``> 1`` (only checked when the spacing uses it).
+
+    Raises
+    ------
+    SettingsError
+        With a one-line message naming the bad value, e.g.
+        ``koma must be an integer >= 1 (got 0)`` or ``tame strength must be
+        > 1 (got 1.0); use spacing 'even' for evenly spaced inbetweens``.
+
+    Examples
+    --------
+    >>> SegmentSpec(koma=2, spacing="tsume", tsume=3).spacing
+    <Spacing.TSUME: 'tsume'>
+    >>> SegmentSpec(koma=0)
+    Traceback (most recent call last):
+    ...
+    sakuga_render.errors.SettingsError: koma must be an integer >= 1 (got 0)
+    """
+
+    koma: int = 3
+    spacing: Spacing = Spacing.EVEN
+    tame: float = 2.0
+    tsume: float = 2.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "koma", _check_count("koma", self.koma))
+        spacing = self.spacing
+        if not isinstance(spacing, Spacing):
+            try:
+                spacing = Spacing(spacing)
+            except ValueError:
+                hint = did_you_mean(spacing, [s.value for s in Spacing]) if isinstance(spacing, str) else ""
+                raise SettingsError(
+                    f"spacing must be one of {_SPACING_NAMES} (got {_show(spacing)}){hint}"
+                ) from None
+            object.__setattr__(self, "spacing", spacing)
+        uses = {
+            Spacing.TAME: ("tame",),
+            Spacing.TSUME: ("tsume",),
+            Spacing.BOTH: ("tame", "tsume"),
+        }.get(spacing, ())
+        for name in uses:
+            value = getattr(self, name)
+            if not _is_real(value) or not math.isfinite(float(value)):
+                raise SettingsError(f"{name} strength must be a finite number > 1 (got {_show(value)})")
+            value = float(value)
+            if value <= 1.0:
+                raise SettingsError(
+                    f"{name} strength must be > 1 (got {value}); "
+                    "use spacing 'even' for evenly spaced inbetweens"
+                )
+            object.__setattr__(self, name, value)
+
+
+def _check_spec(spec: object, what: str) -> SegmentSpec:
+    if not isinstance(spec, SegmentSpec):
+        raise SettingsError(f"{what} must be a SegmentSpec (got {type(spec).__name__})")
+    return spec
+
+
+# ---------------------------------------------------------------------------
+# one segment
+
+
+def drawings_in_segment(length: int, spec: SegmentSpec) -> int:
+    """Number of drawings ``D`` in a segment of ``length`` frames.
+
+    ``D = max(1, length // n)`` for ``n = spec.koma``, and ``D = 1`` for
+    nakanashi. Drawing 0 is the start key; drawings ``1 .. D-1`` are
+    inbetweens; the end key belongs to the next segment.
+
+    Parameters
+    ----------
+    length : int
+        ``L = b - a``, the segment's length in frames (``>= 1``).
+    spec : SegmentSpec
+        The segment's timing.
+
+    Returns
+    -------
+    int
+        ``D >= 1``.
+
+    Examples
+    --------
+    >>> drawings_in_segment(10, SegmentSpec(koma=3))
+    3
+    >>> drawings_in_segment(2, SegmentSpec(koma=3))
+    1
+    >>> drawings_in_segment(10, SegmentSpec(koma=1, spacing="nakanashi"))
+    1
+    """
+    length = _check_count("segment length", length)
+    spec = _check_spec(spec, "spec")
+    if spec.spacing is Spacing.NAKANASHI:
+        return 1
+    return max(1, length // spec.koma)
+
+
+def spacing_chart(n_drawings: int, spec: SegmentSpec) -> np.ndarray:
+    """The spacing chart ``u_0 .. u_{D-1}`` of a segment with ``D`` drawings.
+
+    ``u_0 = 0`` (the key) and, for the inbetweens ``1 <= j <= D-1``:
+
+    ============  ===============================================================
+    spacing       ``u_j``
+    ============  ===============================================================
+    even          ``j / D``
+    tame ``s``    ``s**(j - D)``
+    tsume ``s``   ``1 - s**(-j)``
+    both          ``c = D/2``: ``0.5 * s_a**(j - c)`` if ``j <= c``,
+                  else ``1 - 0.5 * s_b**(c - j)``
+    nakanashi     (no inbetweens: ``D`` is 1)
+    ============  ===============================================================
+
+    Mathematically ``0 = u_0 < u_1 < ... < u_{D-1} < 1``. Tame is tsume played
+    backwards (``u_j^tame = 1 - u_{D-j}^tsume``), and ``both`` with
+    ``s_a = s_b`` is symmetric (``u_j + u_{D-j} = 1``) also for odd ``D``,
+    where the paper duplicated the middle drawing (model deviation).
+
+    Parameters
+    ----------
+    n_drawings : int
+        ``D >= 1``, e.g. from :func:`drawings_in_segment`.
+    spec : SegmentSpec
+        Supplies the spacing and the strengths.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 array of length ``D``.
+
+    Notes
+    -----
+    With a strength ``s`` and many drawings (on 1s, long segments) the chart
+    values nearest a key differ from it by ``s**(-D)``, which can be below
+    float64 resolution: they are then *equal* to ``0`` or ``1`` in floating
+    point, though the drawings still exist (they show the key's pose).
+
+    Examples
+    --------
+    The animator's halving chart, 12 frames on 2s with tsume 2:
+
+    >>> spacing_chart(6, SegmentSpec(koma=2, spacing="tsume")).tolist()
+    [0.0, 0.5, 0.75, 0.875, 0.9375, 0.96875]
+    >>> spacing_chart(6, SegmentSpec(koma=2, spacing="both")).tolist()
+    [0.0, 0.125, 0.25, 0.5, 0.75, 0.875]
+    """
+    d = _check_count("n_drawings", n_drawings)
+    spec = _check_spec(spec, "spec")
+    sp = spec.spacing
+    if sp is Spacing.NAKANASHI and d != 1:
+        raise SettingsError(f"nakanashi has one drawing per segment (got n_drawings {d})")
+    if d == 1:
+        return np.zeros(1, dtype=np.float64)
+    j = np.arange(d, dtype=np.float64)
+    if sp is Spacing.EVEN:
+        u = j / d
+    elif sp is Spacing.TAME:
+        u = spec.tame ** (j - d)
+    elif sp is Spacing.TSUME:
+        u = 1.0 - spec.tsume ** (-j)
+    else:  # BOTH
+        c = d / 2.0
+        u = np.where(j <= c, 0.5 * spec.tame ** (j - c), 1.0 - 0.5 * spec.tsume ** (c - j))
+    u[0] = 0.0
+    return u
+
+
+def segment_holds(length: int, spec: SegmentSpec) -> list[int]:
+    """Hold lengths (frames) of the drawings of one segment, key first.
+
+    Every inbetween is held exactly ``n`` frames; the key is held
+    ``n + (L - D*n)`` frames, i.e. ``n + L mod n`` (so ``n .. 2n-1``), or all
+    ``L`` frames when ``D = 1``. Holds are phased from the key (model
+    deviation: the paper's global ``floor(G/n)`` grid gives 1- and 4-frame
+    holds where keys fall off the grid). Integer arithmetic; the holds sum to
+    ``L``.
+
+    Parameters
+    ----------
+    length : int
+        ``L >= 1`` frames.
+    spec : SegmentSpec
+        The segment's timing.
+
+    Returns
+    -------
+    list of int
+        ``D`` hold lengths.
+
+    Examples
+    --------
+    >>> segment_holds(10, SegmentSpec(koma=3))
+    [4, 3, 3]
+    >>> segment_holds(12, SegmentSpec(koma=2))
+    [2, 2, 2, 2, 2, 2]
+    >>> segment_holds(2, SegmentSpec(koma=3))
+    [2]
+    """
+    d = drawings_in_segment(length, spec)
+    if d == 1:
+        return [int(length)]
+    n = spec.koma
+    return [n + (int(length) - d * n)] + [n] * (d - 1)
+
+
+def _drawing_times(a: int, b: int, d: int, spec: SegmentSpec) -> np.ndarray:
+    """Source times ``tau_j = a + L*u_j`` of a segment's ``d`` drawings.
+
+    The same values as ``a + L * spacing_chart(d, spec)`` up to rounding, but
+    computed without cancellation: even spacing as ``a + (L*j)/D`` (so on 1s
+    ``tau_j`` is exactly ``a + j``), and the drawings near the end key as
+    ``b - L*(1 - u_j)``.
+    """
+    length = b - a
+    j = np.arange(d, dtype=np.float64)
+    sp = spec.spacing
+    if d == 1 or sp is Spacing.NAKANASHI:
+        return np.full(1, float(a))
+    if sp is Spacing.EVEN:
+        tau = a + (length * j) / d
+    elif sp is Spacing.TAME:
+        tau = a + length * spec.tame ** (j - d)
+    elif sp is Spacing.TSUME:
+        tau = b - length * spec.tsume ** (-j)
+    else:  # BOTH
+        c = d / 2.0
+        tau = np.where(
+            j <= c,
+            a + length * (0.5 * spec.tame ** (j - c)),
+            b - length * (0.5 * spec.tsume ** (c - j)),
+        )
+    tau[0] = float(a)
+    return tau
+
+
+# ---------------------------------------------------------------------------
+# keys and the whole-shot time map
+
+
+def normalize_keys(keys: Sequence[int], n_frames: int) -> tuple[int, ...]:
+    """Validate key frames and add the shot's first and last frame.
+
+    Parameters
+    ----------
+    keys : sequence of int
+        Key frames in increasing order. Whole-number floats (``12.0``) are
+        accepted; 0 and ``n_frames - 1`` may be left out.
+    n_frames : int
+        Frames in the shot (``>= 1``); frames are ``0 .. n_frames - 1``.
+
+    Returns
+    -------
+    tuple of int
+        ``(0, ..., n_frames - 1)``, strictly increasing.
+
+    Raises
+    ------
+    SettingsError
+        ``key 12.5 is not a whole frame number`` (also NaN, inf, bool,
+        strings), ``key 120 is outside the shot (frames 0-100)``,
+        ``key 10 is listed twice``, ``keys must be in increasing order
+        (25 comes after 35)``; checked in that order.
+
+    Examples
+    --------
+    >>> normalize_keys([10, 25], 101)
+    (0, 10, 25, 100)
+    >>> normalize_keys([35, 25], 101)
+    Traceback (most recent call last):
+    ...
+    sakuga_render.errors.SettingsError: keys must be in increasing order (25 comes after 35)
+    """
+    n_frames = _check_count("n_frames", n_frames)
+    last = n_frames - 1
+    frames: list[int] = []
+    for value in list(keys):
+        frame = _whole_frame(value)
+        if frame is None:
+            raise SettingsError(f"key {_show(value)} is not a whole frame number")
+        if not 0 <= frame <= last:
+            raise SettingsError(f"key {frame} is outside the shot (frames 0-{last})")
+        frames.append(frame)
+    seen: set[int] = set()
+    for frame in frames:
+        if frame in seen:
+            raise SettingsError(f"key {frame} is listed twice")
+        seen.add(frame)
+    for before, after in zip(frames, frames[1:]):
+        if after < before:
+            raise SettingsError(f"keys must be in increasing order ({after} comes after {before})")
+    if not frames or frames[0] != 0:
+        frames.insert(0, 0)
+    if frames[-1] != last:
+        frames.append(last)
+    return tuple(frames)
+
+
+def _frozen(array: np.ndarray, dtype: type) -> np.ndarray:
+    out = np.array(array, dtype=dtype, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class TimeMap:
+    """Which source time every output frame shows, and which drawing it is.
+
+    Attributes
+    ----------
+    keys : tuple of int
+        The key frames, ``0`` first and ``n_frames - 1`` last.
+    tau : numpy.ndarray
+        float64, length ``n_frames``: the source time (float frame) sampled
+        for each output frame.
+    drawing : numpy.ndarray
+        int64 body drawing number per frame, 1-based; it increments on each
+        frame where a new drawing starts.
+    starts : numpy.ndarray
+        bool: this frame starts a new drawing.
+    is_key : numpy.ndarray
+        bool: this frame shows a key drawing (every frame of the key's hold).
+
+    The arrays are read-only copies. Two maps are equal when all fields are.
+    """
+
+    keys: tuple[int, ...]
+    tau: np.ndarray
+    drawing: np.ndarray
+    starts: np.ndarray
+    is_key: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "keys", tuple(int(k) for k in self.keys))
+        object.__setattr__(self, "tau", _frozen(self.tau, np.float64))
+        object.__setattr__(self, "drawing", _frozen(self.drawing, np.int64))
+        object.__setattr__(self, "starts", _frozen(self.starts, np.bool_))
+        object.__setattr__(self, "is_key", _frozen(self.is_key, np.bool_))
+        n = self.tau.shape
+        if len(n) != 1 or any(a.shape != n for a in (self.drawing, self.starts, self.is_key)):
+            raise ValueError("TimeMap arrays must be one-dimensional and of equal length")
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, TimeMap):
+            return NotImplemented
+        return (
+            self.keys == other.keys
+            and np.array_equal(self.tau, other.tau)
+            and np.array_equal(self.drawing, other.drawing)
+            and np.array_equal(self.starts, other.starts)
+            and np.array_equal(self.is_key, other.is_key)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @property
+    def n_frames(self) -> int:
+        """Number of output frames."""
+        return int(self.tau.shape[0])
+
+    @property
+    def n_drawings(self) -> int:
+        """Number of body drawings (the last drawing number)."""
+        return int(self.starts.sum())
+
+    @property
+    def start_frames(self) -> np.ndarray:
+        """int64 frames where a drawing starts (the exposure sheet's marks)."""
+        return np.flatnonzero(self.starts).astype(np.int64)
+
+    @property
+    def holds(self) -> np.ndarray:
+        """int64 hold length (frames) of each drawing, in order."""
+        s = self.start_frames
+        return np.diff(np.append(s, self.n_frames)).astype(np.int64)
+
+
+def body_time_map(
+    keys: Sequence[int],
+    n_frames: int,
+    default: SegmentSpec,
+    segments: Mapping[int, SegmentSpec] | None = None,
+) -> TimeMap:
+    """The body time map ``tau(i)`` of a shot: holds and spacing per segment.
+
+    Parameters
+    ----------
+    keys : sequence of int
+        Key frames (see :func:`normalize_keys`; 0 and ``n_frames - 1`` are
+        added when missing).
+    n_frames : int
+        Frames in the shot, ``>= 1``.
+    default : SegmentSpec
+        Timing of every segment without an override.
+    segments : mapping of int to SegmentSpec, optional
+        Overrides for the segment that **starts** at that key frame.
+
+    Returns
+    -------
+    TimeMap
+        For a segment ``[a, b)`` with holds ``h_0 .. h_{D-1}``
+        (:func:`segment_holds`), drawing ``j`` covers its ``h_j`` frames with
+        ``tau = a + L*u_j``; the last key shows ``tau = k_m`` on its own
+        frame.
+
+    Raises
+    ------
+    SettingsError
+        For bad keys (see :func:`normalize_keys`), and
+        ``segment override at frame 12 does not start a segment (keys: 0, 10,
+        25)`` when an override's frame is not a key or is the last key.
+
+    Examples
+    --------
+    Twelve frames on 2s with tame 2, then the end key:
+
+    >>> tm = body_time_map([0, 12], 13, SegmentSpec(koma=2, spacing="tame"))
+    >>> tm.tau.tolist()
+    [0.0, 0.0, 0.375, 0.375, 0.75, 0.75, 1.5, 1.5, 3.0, 3.0, 6.0, 6.0, 12.0]
+    >>> tm.drawing.tolist()
+    [1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7]
+    >>> tm.holds.tolist()
+    [2, 2, 2, 2, 2, 2, 1]
+    """
+    keys = normalize_keys(keys, n_frames)
+    default = _check_spec(default, "default")
+    overrides: dict[int, SegmentSpec] = {}
+    starts_of_segments = set(keys[:-1])
+    key_list = ", ".join(str(k) for k in keys)
+    for frame, spec in (segments or {}).items():
+        whole = _whole_frame(frame)
+        if whole is None or whole not in starts_of_segments:
+            raise SettingsError(
+                f"segment override at frame {_show(frame)} does not start a segment (keys: {key_list})"
+            )
+        overrides[whole] = _check_spec(spec, f"segment override at frame {whole}")
+
+    n = keys[-1] + 1
+    tau = np.empty(n, dtype=np.float64)
+    starts = np.zeros(n, dtype=np.bool_)
+    is_key = np.zeros(n, dtype=np.bool_)
+    for a, b in zip(keys, keys[1:]):
+        spec = overrides.get(a, default)
+        holds = segment_holds(b - a, spec)
+        times = _drawing_times(a, b, len(holds), spec)
+        frame = a
+        for hold, t in zip(holds, times):
+            tau[frame : frame + hold] = t
+            starts[frame] = True
+            frame += hold
+        is_key[a : a + holds[0]] = True
+    last = keys[-1]
+    tau[last] = float(last)
+    starts[last] = True
+    is_key[last] = True
+    return TimeMap(keys=keys, tau=tau, drawing=np.cumsum(starts), starts=starts, is_key=is_key)
+
+
+def identity_time_map(n_frames: int) -> TimeMap:
+    """The smooth render: ``tau(i) = i`` and every frame is its own drawing.
+
+    Equal to ``body_time_map([], n_frames, SegmentSpec(koma=1))`` (model
+    invariant 5): keys are the first and last frame.
+
+    Examples
+    --------
+    >>> identity_time_map(4).tau.tolist()
+    [0.0, 1.0, 2.0, 3.0]
+    """
+    n_frames = _check_count("n_frames", n_frames)
+    keys = (0,) if n_frames == 1 else (0, n_frames - 1)
+    is_key = np.zeros(n_frames, dtype=np.bool_)
+    is_key[list(keys)] = True
+    return TimeMap(
+        keys=keys,
+        tau=np.arange(n_frames, dtype=np.float64),
+        drawing=np.arange(1, n_frames + 1, dtype=np.int64),
+        starts=np.ones(n_frames, dtype=np.bool_),
+        is_key=is_key,
+    )
+
+
+# ---------------------------------------------------------------------------
+# baked motions and key finding
+
+#: A channel is baked when it has more than this many keys ...
+BAKED_MIN_KEYS = 8
+
+
+def is_baked(key_frames: Sequence[Sequence[float]], n_frames: int) -> bool:
+    """Whether a motion's keyframe times are useless as sakuga keys.
+
+    Rule: the motion is *baked* (sampled per frame by an exporter, or
+    motion-captured) when **some** body channel has keys on at least half of
+    the shot's frames *and* more than :data:`BAKED_MIN_KEYS` (8) keys. A
+    channel's key count is the number of distinct frames ``round(t)`` inside
+    ``0 .. n_frames - 1`` among its key times ``t`` (output frames); keys
+    outside the shot and non-finite times are not counted. When baked, use
+    :func:`find_keys` on the sampled curves instead of the keyframe times.
+
+    Parameters
+    ----------
+    key_frames : sequence of sequence of float
+        Per body channel, its keyframe times in output frames.
+    n_frames : int
+        Frames in the shot.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> is_baked([[0, 10, 25], list(range(60))], 60)
+    True
+    >>> is_baked([[0, 10, 25, 35, 50]], 60)
+    False
+    """
+    n_frames = _check_count("n_frames", n_frames)
+    for times in key_frames:
+        t = np.asarray(list(times), dtype=np.float64)
+        t = t[np.isfinite(t)]
+        frames = np.unique(np.rint(t))
+        count = int(np.count_nonzero((frames >= 0) & (frames <= n_frames - 1)))
+        if count > BAKED_MIN_KEYS and 2 * count >= n_frames:
+            return True
+    return False
+
+
+@dataclass(frozen=True)
+class FoundKey:
+    """A key frame proposed by :func:`find_keys`, with why it was chosen.
+
+    Attributes
+    ----------
+    frame : int
+        Output frame.
+    reason : str
+        ``"start"``, ``"end"``, or one or more of ``"<channel> reverses"``,
+        ``"<channel> comes to rest"``, ``"<channel> starts to move"`` joined
+        with ``"; "``.
+    """
+
+    frame: int
+    reason: str
+
+
+#: A frame is still when the curve moves at most this fraction of the
+#: channel's range per frame.
+REST_SPEED = 0.005
+#: A turn is a reversal when the curve comes back by at least this fraction
+#: of the channel's range (hysteresis against noise).
+REVERSAL_RETURN = 0.05
+#: A rest (hold) must cover at least this many frames.
+REST_MIN_FRAMES = 3
+#: Half-width (frames) of the central difference used to find still frames.
+_SPEED_RADIUS = 2
+
+_REVERSAL, _REST = 0, 1  # kinds, in order of priority
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True as inclusive ``(first, last)`` index pairs."""
+    m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return [(int(s), int(e) - 1) for s, e in zip(edges[::2], edges[1::2])]
+
+
+def _zigzag(x: np.ndarray, h: float) -> list[int]:
+    """Frames of the turning points of ``x`` that reverse by at least ``h``.
+
+    Hysteresis (the "zig-zag" filter): a candidate maximum is confirmed once
+    the curve has fallen ``h`` below it (and a minimum once it has risen
+    ``h``), so wiggles smaller than ``h`` never count. The candidate is the
+    first frame reaching the extreme value. The leg from frame 0 to the first
+    turn must itself be at least ``h`` long; the unconfirmed last candidate
+    and turns at the first/last frame are not reported.
+    """
+    n = len(x)
+    out: list[int] = []
+    hi = lo = 0
+    direction = 0
+    cand = 0
+    for i in range(1, n):
+        xi = x[i]
+        if direction == 0:
+            if xi > x[hi]:
+                hi = i
+            if xi < x[lo]:
+                lo = i
+            if x[hi] - x[lo] >= h:
+                # the first leg is long enough; its end (frame i, the later of
+                # hi and lo) is the first candidate turn, its start is dropped
+                direction, cand = (1, hi) if hi > lo else (-1, lo)
+        elif direction == 1:
+            if xi > x[cand]:
+                cand = i
+            elif x[cand] - xi >= h:
+                out.append(cand)
+                direction, cand = -1, i
+        else:
+            if xi < x[cand]:
+                cand = i
+            elif xi - x[cand] >= h:
+                out.append(cand)
+                direction, cand = 1, i
+    return [f for f in out if 0 < f < n - 1]
+
+
+def _still_runs(x: np.ndarray, threshold: float) -> list[tuple[int, int]]:
+    """Inclusive frame runs where ``x`` is at rest (see :func:`find_keys`)."""
+    n = len(x)
+    idx = np.arange(n)
+    lo = np.clip(idx - _SPEED_RADIUS, 0, n - 1)
+    hi = np.clip(idx + _SPEED_RADIUS, 0, n - 1)
+    speed = np.abs(x[hi] - x[lo]) / (hi - lo)
+    step = np.abs(np.diff(x))  # step[i] = |x[i+1] - x[i]|
+    flat = np.zeros(n, dtype=bool)  # both one-frame steps are small
+    flat[1:-1] = (step[:-1] <= threshold) & (step[1:] <= threshold)
+    runs: list[tuple[int, int]] = []
+    for p, q in _runs((speed <= threshold) | flat):
+        while p > 0 and step[p - 1] <= threshold:
+            p -= 1
+        while q < n - 1 and step[q] <= threshold:
+            q += 1
+        if runs and p <= runs[-1][1] + 1:
+            runs[-1] = (runs[-1][0], max(q, runs[-1][1]))
+        else:
+            runs.append((p, q))
+    return [(p, q) for p, q in runs if q - p + 1 >= REST_MIN_FRAMES]
+
+
+def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str, float]]:
+    """Key candidates of one channel: ``(frame, kind, verb, swing)``.
+
+    ``swing`` is the larger of the moves (as a fraction of the channel's
+    range) between this candidate and the channel's neighbouring candidates
+    (or the first/last frame).
+    """
+    n = len(x)
+    if n < 3:
+        return []
+    span = float(x.max() - x.min())
+    if not span > 1e-9 * max(1.0, float(np.abs(x).max())):
+        return []  # a constant channel
+    turns = _zigzag(x, REVERSAL_RETURN * span)
+    used: set[int] = set()
+    events: list[tuple[int, int, str]] = []
+    for p, q in _still_runs(x, REST_SPEED * span):
+        # turns in (or one frame off, for noise) this still run belong to it
+        inside = [t for t in turns if p - 1 <= t <= q + 1 and t not in used]
+        used.update(inside)
+        if inside and q - p < min_spacing:
+            # a short slow turn: one reversal key, at the middle of the frames
+            # that reach the turn's extreme value
+            t = inside[0]
+            ties = [f for f in range(min(p, t), max(q, t) + 1) if abs(x[f] - x[t]) <= 1e-9 * span]
+            events.append((ties[(len(ties) - 1) // 2], _REVERSAL, "reverses"))
+            continue
+        if p > 0:
+            events.append((p, _REST, "comes to rest"))
+        if q < n - 1:
+            events.append((q, _REST, "starts to move"))
+    events += [(t, _REVERSAL, "reverses") for t in turns if t not in used]
+    events = [e for e in events if 0 < e[0] < n - 1]
+    events.sort()
+    frames = [0] + [e[0] for e in events] + [n - 1]
+    out = []
+    for k, (frame, kind, verb) in enumerate(events, start=1):
+        swing = max(abs(x[frame] - x[frames[k - 1]]), abs(x[frames[k + 1]] - x[frame])) / span
+        out.append((frame, kind, verb, float(swing)))
+    return out
+
+
+def find_keys(curves: Mapping[str, np.ndarray], min_spacing: int = 6) -> list[FoundKey]:
+    """Propose body keys from smooth (or baked) curves.
+
+    Parameters
+    ----------
+    curves : mapping of str to numpy.ndarray
+        Channel name -> its values sampled at integer frames ``0 .. N-1``
+        (all the same length ``N >= 1``, finite).
+    min_spacing : int
+        Minimum distance (frames) between consecutive keys, ``>= 1``.
+
+    Returns
+    -------
+    list of FoundKey
+        Sorted by frame; always starts with ``0`` (``"start"``) and ends with
+        ``N - 1`` (``"end"``; one key ``"start; end"`` when ``N == 1``).
+
+    Notes
+    -----
+    **Candidates, per channel** ``x`` with range ``R = max(x) - min(x)``
+    (channels with ``R`` below ``1e-9`` of their magnitude are constant and
+    ignored; so are curves of fewer than 3 frames):
+
+    * *still frames*: the central speed ``|x[i+2] - x[i-2]| / 4`` (clipped at
+      the ends) is at most ``REST_SPEED * R`` (0.5 % of the range per frame),
+      or both one-frame steps ``|x[i] - x[i-1]|`` and ``|x[i+1] - x[i]|`` are;
+      each run of still frames is widened while the raw one-frame step stays
+      under the same threshold (so a hold starts exactly where the curve
+      stops), and runs of fewer than ``REST_MIN_FRAMES`` (3) frames are
+      dropped. The smoothing makes a noisy hold one run, and a flat top held
+      several frames is one rest, not many extrema;
+    * *reversals*: turning points of a zig-zag filter with hysteresis
+      ``REVERSAL_RETURN * R`` (5 % of the range): a turn counts only when the
+      curve then comes back by at least that much, so noise is no reversal;
+    * a still run ``[p, q]`` that contains a reversal and is shorter than
+      ``min_spacing`` (``q - p < min_spacing``) is **one** key, ``"<channel>
+      reverses"``, at the middle of its frames that reach the extreme value;
+      every other still run gives ``"<channel> comes to rest"`` at ``p`` and
+      ``"<channel> starts to move"`` at ``q`` (neither at the shot's first or
+      last frame); other reversals give ``"<channel> reverses"`` at the
+      turning frame.
+
+    **Merging**: candidates of all channels on the same frame become one key;
+    its reasons are joined with ``"; "``, reversals first, then by larger
+    swing, then by channel name. A candidate's *swing* is the larger of the
+    channel's moves to its neighbouring candidates, as a fraction of the
+    channel's range; a frame's score is the sum of its candidates' swings.
+
+    **Thinning** (deterministic): frames 0 and ``N - 1`` are always kept.
+    The other frames are taken greedily in the order (1) frames with a
+    reversal before frames with only rests/starts, (2) larger score first,
+    (3) earlier frame first; a frame is kept when it is at least
+    ``min_spacing`` frames from every frame kept so far. So consecutive keys
+    are ``>= min_spacing`` apart (except ``0`` and ``N - 1`` themselves when
+    the shot is shorter than ``min_spacing``).
+
+    Examples
+    --------
+    >>> t = np.arange(97)
+    >>> [k.frame for k in find_keys({"arm.rotation_deg": np.sin(2 * np.pi * t / 48)})]
+    [0, 12, 36, 60, 84, 96]
+    >>> find_keys({"arm.rotation_deg": np.sin(2 * np.pi * t / 48)})[1].reason
+    'arm.rotation_deg reverses'
+    """
+    min_spacing = _check_count("min_spacing", min_spacing)
+    if not curves:
+        raise SettingsError("find_keys needs at least one curve")
+    arrays: dict[str, np.ndarray] = {}
+    n = None
+    first = None
+    for name, values in curves.items():
+        x = np.asarray(values, dtype=np.float64)
+        if x.ndim != 1:
+            raise SettingsError(f"curve {_show(name)} must be one-dimensional (got shape {x.shape})")
+        if n is None:
+            n, first = len(x), name
+        elif len(x) != n:
+            raise SettingsError(f"curve {_show(name)} has {len(x)} frames but {_show(first)} has {n}")
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            raise SettingsError(f"curve {_show(name)} has a non-finite value at frame {int(bad[0])}")
+        arrays[str(name)] = x
+    assert n is not None
+    if n == 0:
+        raise SettingsError("curves have no frames")
+    last = n - 1
+    if last == 0:
+        return [FoundKey(0, "start; end")]
+
+    by_frame: dict[int, list[tuple[int, float, str, str]]] = {}
+    for name in sorted(arrays):
+        for frame, kind, verb, swing in _channel_events(arrays[name], min_spacing):
+            by_frame.setdefault(frame, []).append((kind, -swing, name, f"{name} {verb}"))
+
+    def priority(frame: int) -> tuple[int, float, int]:
+        cands = by_frame[frame]
+        kind = min(c[0] for c in cands)
+        score = sum(-c[1] for c in cands)
+        return (kind, -score, frame)
+
+    kept = [0, last]
+    for frame in sorted(by_frame, key=priority):
+        i = bisect.bisect_left(kept, frame)
+        if frame - kept[i - 1] >= min_spacing and kept[i] - frame >= min_spacing:
+            kept.insert(i, frame)
+
+    out = [FoundKey(0, "start")]
+    for frame in kept[1:-1]:
+        reasons = [c[3] for c in sorted(by_frame[frame])]
+        out.append(FoundKey(frame, "; ".join(reasons)))
+    out.append(FoundKey(last, "end"))
+    return out

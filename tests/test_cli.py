@@ -1,0 +1,168 @@
+"""The CLI end to end: real renders into temporary folders, and bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from sakuga_render.cli import main
+
+from rigkit import mini_character
+
+
+def run(*args):
+    """Run the console entry point in a subprocess (a real process: exit code, streams)."""
+    proc = subprocess.run([sys.executable, "-m", "sakuga_render.cli", *map(str, args)],
+                          capture_output=True, text=True)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def test_render_writes_png_and_exr_sequences(tmp_path):
+    _, _, shot = mini_character(tmp_path / "rig")
+    out = tmp_path / "out"
+    code, stdout, stderr = run("render", shot, "--out", out)
+    assert code == 0, stderr
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    exrs = sorted(p.name for p in out.glob("*.exr"))
+    assert pngs == [f"mini.{i:04d}.png" for i in range(24)]
+    assert exrs == [f"mini.{i:04d}.exr" for i in range(24)]
+    assert "rendered 24 frames" in stdout and "48 files" in stdout
+    with Image.open(out / "mini.0000.png") as im:
+        assert im.mode == "RGBA" and im.size == (64, 48)
+    assert not list(out.glob(".*"))  # no temporary files left
+
+
+def test_rig_and_motion_without_a_shot(tmp_path):
+    rig, motion, _ = mini_character(tmp_path / "rig")
+    code, stdout, stderr = run("render", rig, motion, "--out", tmp_path / "o", "--format", "png",
+                               "--frames", "2-4", "--quiet")
+    assert code == 0, stderr
+    assert stdout == ""
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == [f"m.{i:04d}.png" for i in (2, 3, 4)]
+
+
+def test_frame_range_equals_full_render_and_is_deterministic(tmp_path):
+    _, _, shot = mini_character(tmp_path / "rig")
+    assert main(["render", str(shot), "--out", str(tmp_path / "full"), "--quiet"]) == 0
+    assert main(["render", str(shot), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    assert main(["render", str(shot), "--out", str(tmp_path / "part"), "--frames", "7-13",
+                 "--quiet"]) == 0
+    for f in (tmp_path / "part").iterdir():
+        assert f.read_bytes() == (tmp_path / "full" / f.name).read_bytes(), f.name
+    for f in (tmp_path / "full").iterdir():
+        assert f.read_bytes() == (tmp_path / "again" / f.name).read_bytes(), f.name
+
+
+def test_held_frames_are_identical_and_smooth_frames_differ(tmp_path):
+    _, _, shot = mini_character(tmp_path / "rig")
+    main(["render", str(shot), "--out", str(tmp_path / "s"), "--format", "png", "--quiet"])
+    main(["render", str(shot), "--out", str(tmp_path / "m"), "--format", "png", "--smooth",
+          "--quiet"])
+    sak = [(tmp_path / "s" / f"mini.{i:04d}.png").read_bytes() for i in range(24)]
+    smo = [(tmp_path / "m" / f"mini.{i:04d}.png").read_bytes() for i in range(24)]
+    assert len(set(sak)) < len(set(smo))
+    # frames 0-2 are the first key's hold on 3s
+    assert sak[0] == sak[1] == sak[2]
+
+
+def test_plan_json_and_csv(tmp_path, capsys):
+    _, _, shot = mini_character(tmp_path / "rig")
+    assert main(["plan", str(shot)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["schema"] == "sakuga_render.plan" and len(doc["frames"]) == 24
+    assert doc["frames"][0]["key"] is True and doc["frames"][0]["exposure"] == "key"
+    assert set(doc["frames"][0]) >= {"frame", "body_time", "drawing", "key", "mouth_open",
+                                     "eye_l_open", "eye_r_open"}
+    assert main(["plan", str(shot), "--format", "csv", "-o", str(tmp_path / "p.csv")]) == 0
+    lines = (tmp_path / "p.csv").read_text().splitlines()
+    assert lines[0].startswith("frame,body_time,drawing,key,exposure,mouth_open:value")
+    assert len(lines) == 25
+
+
+def test_help_for_every_command():
+    for args in (["--help"], ["render", "--help"], ["plan", "--help"]):
+        code, out, err = run(*args)
+        assert code == 0 and "usage: sakuga-render" in out
+
+
+@pytest.mark.parametrize("breakage,needle", [
+    (lambda p: p.write_text('{"schema": "sakuga_render.rig",\n "version": 1,,}'),
+     "invalid JSON at line 2, column 15: Expecting property name"),
+    (lambda p: p.write_text(p.read_text().replace('"parent": "root"', '"parent": "rooot"')),
+     "bones[1].parent 'rooot' is not a bone (bones: root, arm); did you mean 'root'?"),
+    (lambda p: p.write_text(p.read_text().replace('"image": "body.png"', '"image": "bdy.png"')),
+     "parts[0].image image 'bdy.png' does not exist"),
+    (lambda p: (p.parent / "body.png").write_bytes(b"GIF89a broken"), "is not a readable image"),
+    (lambda p: p.parent.joinpath("m.motion.json").write_text(
+        p.parent.joinpath("m.motion.json").read_text().replace('"value": -120', '"value": NaN')),
+     "channels[0].keys[1].value is nan, expected a finite number"),
+    (lambda p: p.parent.joinpath("m.motion.json").write_text(
+        p.parent.joinpath("m.motion.json").read_text().replace('"bezier"', '"bezzier"', 1)),
+     "channels[0].keys[0].interp is 'bezzier'"),
+])
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, breakage, needle):
+    rig, _, shot = mini_character(tmp_path / "rig")
+    breakage(rig)
+    out = tmp_path / "out"
+    code, stdout, stderr = run("render", shot, "--out", out)
+    assert code == 2
+    assert stderr.count("\n") == 1 and "Traceback" not in stderr
+    assert needle in stderr
+    assert stderr.startswith("sakuga-render: error: ")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--format", "tiff"], "--format: unknown format 'tiff'; choose from png, exr"),
+    (["--frames", "20-40"], "--frames 20-40 is outside the shot (frames 0-23)"),
+    (["--koma", "0"], "--koma 0: koma is the frames each drawing is held, an integer >= 1"),
+    (["--tame", "1"], "--tame 1: a tame strength must be > 1"),
+    (["--keys", "0,30"], "key 30 is outside the shot (frames 0-23)"),
+    (["--scale", "2"], "--scale 2: expected a factor in (0, 1]"),
+])
+def test_bad_flags(tmp_path, args, needle):
+    _, _, shot = mini_character(tmp_path / "rig")
+    code, _, stderr = run("render", shot, "--out", tmp_path / "out", *args)
+    assert code == 2 and needle in stderr and stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_unwritable_output_folder(tmp_path):
+    _, _, shot = mini_character(tmp_path / "rig")
+    (tmp_path / "file").write_text("x")
+    code, _, stderr = run("render", shot, "--out", tmp_path / "file")
+    assert code == 2 and "exists and is not a folder" in stderr
+
+
+def test_jobs_and_link_give_identical_frames(tmp_path):
+    _, _, shot = mini_character(tmp_path / "rig")
+    for name, extra in (("j1", ["--jobs", "1"]), ("j2", ["--jobs", "2"]),
+                        ("ln", ["--jobs", "1", "--link", "--format", "png"])):
+        assert main(["render", str(shot), "--out", str(tmp_path / name), "--quiet", *extra]) == 0
+    j1 = sorted((tmp_path / "j1").iterdir())
+    assert [p.name for p in j1] == sorted(p.name for p in (tmp_path / "j2").iterdir())
+    for p in j1:
+        assert p.read_bytes() == (tmp_path / "j2" / p.name).read_bytes(), p.name
+        if p.suffix == ".png":
+            assert p.read_bytes() == (tmp_path / "ln" / p.name).read_bytes()
+    # held frames are hard links of the run's first frame
+    assert (tmp_path / "ln" / "mini.0001.png").stat().st_ino == \
+        (tmp_path / "ln" / "mini.0000.png").stat().st_ino
+
+
+def test_held_exr_frames_carry_their_own_frame_number(tmp_path):
+    import OpenImageIO as oiio
+
+    _, _, shot = mini_character(tmp_path / "rig")
+    assert main(["render", str(shot), "--out", str(tmp_path / "o"), "--format", "exr",
+                 "--frames", "0-2", "--quiet", "--jobs", "1"]) == 0
+    pixels = []
+    for i in range(3):
+        inp = oiio.ImageInput.open(str(tmp_path / "o" / f"mini.{i:04d}.exr"))
+        assert inp.spec().get_int_attribute("sakuga:frame") == i
+        pixels.append(inp.read_image("float"))
+        inp.close()
+    assert np.array_equal(pixels[0], pixels[2])  # one held drawing

@@ -1,0 +1,486 @@
+"""Tests of sakuga_render.shapes: the model's sections 4 (mouth) and 5 (eyes)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from sakuga_render.errors import SettingsError
+from sakuga_render.shapes import (
+    Blink,
+    Shape,
+    eye_koma,
+    eye_track,
+    find_blinks,
+    levels,
+    merge_blinks,
+    mouth_track,
+    shape_value,
+    speech_ranges,
+)
+
+PROPS = settings(max_examples=150, deadline=None)
+
+C, M, O = Shape.CLOSED, Shape.MID, Shape.OPEN
+
+
+def letters(track) -> str:
+    """A track as a string: c/m/o per frame, '.' outside blink windows."""
+    return "".join(s.value[0] if s is not None else "." for s in track)
+
+
+# ---------------------------------------------------------------------------
+# levels
+
+
+def test_levels_from_the_motion():
+    assert levels(np.array([0.1, 0.3, 0.9, 0.5]), 0.0, 1.0) == pytest.approx((0.1, 0.5, 0.9))
+    assert levels(np.array([0.0, 1.0]), 0.0, 1.0, r_mid=0.25) == (0.0, 0.25, 1.0)
+    # M_mid = M_min + r_mid (M_max - M_min), not r_mid * M_max
+    assert levels(np.array([0.2, 0.6]), 0.0, 1.0)[1] == pytest.approx(0.4)
+
+
+def test_levels_fall_back_to_the_parameter_range():
+    assert levels(np.zeros(10), 0.0, 1.0) == (0.0, 0.5, 1.0)
+    assert levels(np.full(10, 0.7), -1.0, 1.0) == (-1.0, 0.0, 1.0)
+    assert levels(np.array([0.5, 0.5 + 1e-9]), 0.0, 1.0) == (0.0, 0.5, 1.0)
+    assert levels(np.array([]), 0.0, 2.0, r_mid=0.75) == (0.0, 1.5, 2.0)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        ((np.zeros(3), 0.0, 1.0, 0.0), "r_mid must be > 0 and < 1 (got 0.0)"),
+        ((np.zeros(3), 0.0, 1.0, 1), "r_mid must be > 0 and < 1 (got 1)"),
+        ((np.zeros(3), 0.0, 1.0, 1.5), "r_mid must be > 0 and < 1 (got 1.5)"),
+        ((np.zeros(3), 0.0, 1.0, float("nan")), "r_mid must be > 0 and < 1 (got nan)"),
+        ((np.zeros(3), 1.0, 1.0, 0.5), "parameter range must have min < max (got min 1.0, max 1.0)"),
+        ((np.array([0.0, np.inf]), 0.0, 1.0, 0.5), "values: frame 1 is inf (values must be finite)"),
+    ],
+)
+def test_levels_errors(args, message):
+    with pytest.raises(SettingsError) as err:
+        levels(*args)
+    assert str(err.value) == message
+
+
+def test_shape_value():
+    lv = (0.0, 0.4, 0.8)
+    assert [shape_value(s, lv) for s in (C, M, O)] == [0.0, 0.4, 0.8]
+
+
+# ---------------------------------------------------------------------------
+# speech ranges
+
+
+def test_speech_ranges():
+    v = np.array([0, 0, 0.5, 1, 0.2, 0, 0.04, 0.06, 0, 1])
+    assert speech_ranges(v, 0.0, 1.0) == [(2, 4), (7, 7), (9, 9)]
+    assert speech_ranges(v, 0.0, 1.0, tolerance=0.1) == [(2, 4), (9, 9)]
+    assert speech_ranges(np.zeros(5), 0.0, 1.0) == []
+    assert speech_ranges(np.ones(5), 0.0, 1.0) == [(0, 4)]
+
+
+def test_speech_range_errors():
+    with pytest.raises(SettingsError, match=r"^tolerance must be >= 0 and < 1 \(got 1.0\)$"):
+        speech_ranges(np.zeros(3), 0.0, 1.0, tolerance=1.0)
+    with pytest.raises(SettingsError, match=r"^high level must be above low level \(low 1.0, high 1.0\)$"):
+        speech_ranges(np.zeros(3), 1.0, 1.0)
+
+
+# ---------------------------------------------------------------------------
+# mouth: invariants as properties
+
+
+@st.composite
+def speech(draw):
+    n = draw(st.integers(1, 200))
+    cuts = sorted(draw(st.sets(st.integers(0, n), max_size=10)))
+    # alternate gaps and ranges from the cut points
+    bounds = [0] + cuts + [n]
+    ranges = [(a, b - 1) for i, (a, b) in enumerate(zip(bounds, bounds[1:])) if i % 2 == 1 and b > a]
+    return n, ranges
+
+
+def holds_of(track, start, end):
+    """(first, length, shape) runs of equal shapes inside [start, end]."""
+    out = []
+    f = start
+    while f <= end:
+        g = f
+        while g + 1 <= end and track[g + 1] == track[f]:
+            g += 1
+        out.append((f, g - f + 1, track[f]))
+        f = g + 1
+    return out
+
+
+@PROPS
+@given(speech(), st.integers(1, 5), st.integers(-(2**40), 2**40))
+def test_mouth_invariants(shot, n_mouth, seed):
+    n, ranges = shot
+    track = mouth_track(n, ranges, n_mouth=n_mouth, seed=seed)
+    assert len(track) == n
+    inside = set()
+    for s, e in ranges:
+        inside.update(range(s, e + 1))
+        shapes = track[s : e + 1]
+        assert set(shapes) <= {C, M, O}
+        # holds of n_mouth frames from the range's first frame, the last one cut by the range end
+        cuts = list(range(s, e + 1, n_mouth))
+        for k, first in enumerate(cuts):
+            last = min(first + n_mouth, e + 1) - 1
+            assert len(set(track[first : last + 1])) == 1
+            if k + 1 < len(cuts):
+                assert last - first + 1 == n_mouth
+                # no two consecutive holds with the same shape
+                assert track[first] != track[first + n_mouth]
+        # the first hold is mid or open
+        assert track[s] in (M, O)
+    assert all(track[f] is C for f in range(n) if f not in inside)
+    # same seed, same track
+    assert mouth_track(n, list(reversed(ranges)), n_mouth=n_mouth, seed=seed) == track
+
+
+@PROPS
+@given(st.integers(0, 2**32), st.integers(0, 2**32), st.integers(1, 4))
+def test_mouth_different_seed_different_track(seed_a, seed_b, n_mouth):
+    assume(seed_a != seed_b)
+    # 100 frames: at least 25 holds, so two seeds agree with probability <= 2**-25
+    a = mouth_track(120, [(10, 109)], n_mouth=n_mouth, seed=seed_a)
+    b = mouth_track(120, [(10, 109)], n_mouth=n_mouth, seed=seed_b)
+    assert a != b
+
+
+def test_mouth_fixed_seeds_differ():
+    assert mouth_track(100, [(0, 99)], seed=0) != mouth_track(100, [(0, 99)], seed=1)
+
+
+@PROPS
+@given(st.integers(0, 2**20), st.integers(1, 4), st.integers(0, 50), st.integers(1, 60), st.data())
+def test_mouth_range_is_independent_of_other_ranges(seed, n_mouth, start, length, data):
+    n = 300
+    r = (100 + start, 100 + start + length - 1)
+    alone = mouth_track(n, [r], n_mouth=n_mouth, seed=seed)
+    before = data.draw(st.tuples(st.integers(0, 40), st.integers(41, 90)))
+    after = data.draw(st.tuples(st.integers(220, 260), st.integers(261, 299)))
+    more = mouth_track(n, [after, r, before], n_mouth=n_mouth, seed=seed)
+    assert more[r[0] : r[1] + 1] == alone[r[0] : r[1] + 1]
+
+
+def test_mouth_picks_are_uniform():
+    firsts = [mouth_track(3, [(0, 2)], seed=s)[0] for s in range(4000)]
+    share_open = firsts.count(O) / len(firsts)
+    assert 0.46 < share_open < 0.54 and C not in firsts
+    track = mouth_track(30000, [(0, 29999)], n_mouth=1, seed=5)
+    pairs = {}
+    for a, b in zip(track, track[1:]):
+        pairs[(a, b)] = pairs.get((a, b), 0) + 1
+    assert set(pairs) == {(a, b) for a in Shape for b in Shape if a != b}
+    for a in Shape:
+        out = [pairs[(a, b)] for b in Shape if b != a]
+        assert abs(out[0] - out[1]) / sum(out) < 0.05
+
+
+def test_mouth_exact_track_is_stable():
+    # blake2b picks: independent of numpy/python versions, so pinned here
+    assert letters(mouth_track(14, [(2, 11)], n_mouth=3, seed=0)) == "ccooommmcccmcc"
+    assert letters(mouth_track(14, [(2, 11)], n_mouth=3, seed=1)) == "ccooocccmmmccc"
+    assert letters(mouth_track(8, [(0, 7)], n_mouth=2, seed=0)) == letters(mouth_track(8, [(0, 7)], n_mouth=2))
+
+
+def test_mouth_no_ranges_is_closed():
+    assert mouth_track(5, []) == [C] * 5
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"n_frames": 101, "ranges": [(95, 110)]}, "speech range 95-110 is outside the shot (frames 0-100)"),
+        ({"n_frames": 101, "ranges": [(-1, 10)]}, "speech range -1-10 is outside the shot (frames 0-100)"),
+        ({"n_frames": 101, "ranges": [(20, 10)]}, "speech range 20-10 ends before it starts"),
+        ({"n_frames": 101, "ranges": [(10, 20), (15, 30)]}, "speech ranges 10-20 and 15-30 overlap"),
+        ({"n_frames": 101, "ranges": [(1.5, 3)]}, "speech range 1.5-3 must be whole frame numbers"),
+        ({"n_frames": 101, "ranges": [(1, 2, 3)]}, "speech range (1, 2, 3) must be a (first, last) pair of frames"),
+        ({"n_frames": 101, "ranges": [], "n_mouth": 0}, "n_mouth must be an integer >= 1 (got 0)"),
+        ({"n_frames": 101, "ranges": [], "n_mouth": 1.5}, "n_mouth must be an integer >= 1 (got 1.5)"),
+        ({"n_frames": 101, "ranges": [], "seed": 1.5}, "seed must be an integer (got 1.5)"),
+        ({"n_frames": 0, "ranges": []}, "n_frames must be an integer >= 1 (got 0)"),
+    ],
+)
+def test_mouth_errors(kwargs, message):
+    with pytest.raises(SettingsError) as err:
+        mouth_track(**kwargs)
+    assert str(err.value) == message
+
+
+# ---------------------------------------------------------------------------
+# eyes: blink detection
+
+
+def eye_curve(n, blinks):
+    """An eye value curve (1 open, 0 closed) from (close_from, closed_from, closed_to, open_at) tuples.
+
+    Frames close_from .. closed_from-1 ramp down, closed_from .. closed_to are 0,
+    closed_to+1 .. open_at-1 ramp up, open_at on is 1 again.
+    """
+    v = np.ones(n)
+    for close_from, c0, c1, open_at in blinks:
+        down = c0 - close_from
+        for k, f in enumerate(range(close_from, c0)):
+            v[f] = 1 - (k + 1) / (down + 1)
+        v[c0 : c1 + 1] = 0.0
+        up = open_at - c1 - 1
+        for k, f in enumerate(range(c1 + 1, min(open_at, n))):
+            v[f] = (k + 1) / (up + 1)
+    return v
+
+
+def test_eye_koma_eq7():
+    assert [eye_koma(t) for t in range(0, 9)] == [1, 1, 1, 1, 2, 2, 3, 3, 3]
+    with pytest.raises(SettingsError, match=r"^o_term must be an integer >= 0 \(got -1\)$"):
+        eye_koma(-1)
+
+
+def test_fast_blink_gets_one_frame_mid():
+    v = eye_curve(30, [(9, 11, 11, 13)])  # closed on 11 only, open again at 13
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (9, 11, 11, 13)
+    assert (b.o_semi, b.o_term, b.n_eye) == (2, 2, 1)
+    assert (b.closed_end, b.mid_start, b.mid_end, b.end) == (11, 12, 12, 12)
+    assert letters(eye_track(30, [b]))[8:15] == ".oocm.."
+
+
+def test_medium_blink_gets_two_frame_mid():
+    v = eye_curve(30, [(8, 10, 11, 14)])  # closed 10-11, open again at 14
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.o_semi, b.o_term, b.n_eye) == (3, 4, 2)
+    assert letters(eye_track(30, [b]))[7:16] == ".ooccmm.."
+
+
+def test_slow_blink_gets_three_frame_mid():
+    v = eye_curve(40, [(8, 11, 14, 20)])  # closed 11-14, open again at 20
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.o_semi, b.o_term, b.n_eye) == (6, 9, 3)
+    assert (b.closed_end, b.mid_start, b.mid_end, b.end) == (14, 15, 17, 19)
+    assert letters(eye_track(40, [b]))[7:22] == ".oooccccmmmoo.."
+
+
+def test_fast_and_slow_blink_in_one_motion_differ():
+    v = eye_curve(80, [(9, 11, 11, 13), (48, 51, 55, 62)])
+    fast, slow = find_blinks(v, 0.0, 1.0)
+    assert (fast.n_eye, slow.n_eye) == (1, 3)
+
+
+def test_short_closed_run_is_extended_to_n_eye():
+    # closed one frame, slow opening: n_eye 3, so the closed drawing covers 3 frames
+    v = eye_curve(30, [(9, 10, 10, 16)])
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.o_term, b.n_eye, b.closed_end, b.mid_start, b.mid_end, b.end) == (6, 3, 12, 13, 15, 15)
+    assert letters(eye_track(30, [b]))[8:17] == ".occcmmm."
+
+
+def test_blink_thresholds_use_tolerance():
+    v = np.array([1, 1, 0.97, 0.5, 0.04, 0.03, 0.5, 0.96, 1, 1])
+    (b,) = find_blinks(v, 0.0, 1.0, tolerance=0.05)
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (3, 4, 5, 7)
+    # with no tolerance the eye must reach exactly 0 to count as closed
+    assert find_blinks(v, 0.0, 1.0, tolerance=0.0) == []
+
+
+def test_eye_closed_at_frame_zero():
+    v = np.array([0, 0, 0, 0.5, 1, 1, 1, 1])
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (0, 0, 2, 4)
+    assert (b.o_semi, b.o_term, b.n_eye) == (2, 4, 2)
+    assert letters(eye_track(8, [b])) == "cccmm..."
+
+
+def test_eye_never_reopens():
+    v = np.array([1, 1, 1, 0.5, 0, 0, 0, 0])
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (3, 4, 7, 8)
+    assert (b.o_semi, b.o_term, b.n_eye) == (1, 4, 2)
+    assert (b.closed_end, b.mid_start, b.mid_end, b.end) == (7, 8, 7, 7)  # no room for the mid drawing
+    assert letters(eye_track(8, [b])) == "...occcc"
+
+
+def test_eye_half_opens_and_stays():
+    v = np.array([1, 1, 0, 0, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5])
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.c_start, b.c_end, b.open_frame, b.o_semi, b.n_eye) == (2, 3, 10, 7, 3)
+    # closed extended to n_eye frames, n_eye mids, then open (the window runs to open_frame - 1)
+    assert letters(eye_track(10, [b])) == "..cccmmmoo"
+
+
+def test_mid_clipped_at_shot_end():
+    v = np.array([1, 1, 0, 0, 0, 0.5])
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.o_term, b.n_eye, b.closed_end, b.mid_start, b.mid_end, b.end) == (4, 2, 4, 5, 5, 5)
+    assert letters(eye_track(6, [b])) == "..cccm"
+
+
+def test_never_closed_eye_has_no_blinks():
+    assert find_blinks(np.ones(20), 0.0, 1.0) == []
+    assert find_blinks(np.linspace(1, 0.5, 20), 0.0, 1.0) == []
+    assert eye_track(5, []) == [None] * 5
+
+
+def test_closed_runs_without_reopening_are_one_blink():
+    # closed 5-6, half open 7-8, closed 9-10, open at 13
+    v = np.array([1, 1, 1, 1, 0.5, 0, 0, 0.5, 0.6, 0, 0, 0.5, 0.5, 1, 1, 1, 1, 1, 1, 1])
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (4, 5, 10, 13)
+
+
+def test_blinks_whose_windows_would_overlap_are_merged():
+    # closed 10-15 (n_eye 3, mid 16-18) but the eye is open only on 16 and closes again from 17
+    v = np.ones(40)
+    v[10:16] = 0
+    v[16] = 1
+    v[17] = 0.5
+    v[18:21] = 0
+    v[21] = 0.5
+    blinks = find_blinks(v, 0.0, 1.0)
+    assert len(blinks) == 1
+    (b,) = blinks
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (10, 10, 20, 22)
+    assert re.fullmatch(r"\.*c+m{3}o*\.*", letters(eye_track(40, blinks)))
+
+
+def test_find_blinks_errors():
+    with pytest.raises(SettingsError, match=r"^tolerance must be >= 0 and < 0.5 \(got 0.5\)$"):
+        find_blinks(np.ones(3), 0.0, 1.0, tolerance=0.5)
+    with pytest.raises(SettingsError, match=r"^high level must be above low level \(low 1.0, high 0.0\)$"):
+        find_blinks(np.ones(3), 1.0, 0.0)
+    with pytest.raises(SettingsError, match=r"^eye values: frame 2 is nan \(values must be finite\)$"):
+        find_blinks(np.array([1, 1, np.nan]), 0.0, 1.0)
+
+
+# ---------------------------------------------------------------------------
+# eyes: left and right in sync
+
+
+def test_left_right_offset_by_one_frame_share_windows():
+    left = eye_curve(60, [(10, 12, 14, 18)])
+    right = eye_curve(60, [(11, 13, 15, 19)])
+    bl, br = find_blinks(left, 0.0, 1.0), find_blinks(right, 0.0, 1.0)
+    assert bl != br
+    merged = merge_blinks([bl, br], 60)
+    assert merge_blinks([br, bl], 60) == merged
+    (b,) = merged
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (10, 12, 15, 19)
+    assert (b.n_eye, b.end) == (3, 18)
+    assert letters(eye_track(60, merged))[9:21] == ".ooccccmmm.."
+
+
+def test_merge_keeps_separate_blinks_apart():
+    left = find_blinks(eye_curve(80, [(9, 11, 11, 13), (48, 51, 55, 62)]), 0.0, 1.0)
+    right = find_blinks(eye_curve(80, [(10, 12, 12, 14), (49, 52, 56, 63)]), 0.0, 1.0)
+    merged = merge_blinks([left, right], 80)
+    assert [(b.c_start, b.c_end) for b in merged] == [(11, 12), (51, 56)]
+    assert merge_blinks([left], 80) == left
+
+
+def test_merge_blinks_chain_and_growth():
+    # a merged blink's longer n_eye may reach the next blink: merged too
+    a = Blink.from_runs(10, 10, 10, 12, 60)  # window 10-11
+    b = Blink.from_runs(11, 11, 12, 14, 60)  # window 11-13: overlaps a
+    c = Blink.from_runs(14, 14, 14, 15, 60)  # window 14-15: after a and b ...
+    assert (a.end, b.end, c.closing_start) == (11, 13, 14)
+    assert merge_blinks([[a], [b]], 60)[0].end == 14  # ... but a + b has n_eye 2 and reaches 14
+    merged = merge_blinks([[a, c], [b]], 60)
+    assert len(merged) == 1
+    assert (merged[0].c_start, merged[0].c_end, merged[0].open_frame) == (10, 14, 15)
+
+
+# ---------------------------------------------------------------------------
+# eyes: the pattern as a property
+
+
+@st.composite
+def eye_motion(draw):
+    n = draw(st.integers(5, 160))
+    events = []
+    f = draw(st.integers(0, 10))
+    while True:
+        down = draw(st.integers(0, 4))
+        closed = draw(st.integers(1, 6))
+        up = draw(st.integers(0, 8))
+        gap = draw(st.integers(0, 12))
+        close_from, c0 = f, f + down
+        c1 = c0 + closed - 1
+        open_at = c1 + 1 + up
+        if c1 >= n:
+            break
+        events.append((close_from, c0, c1, open_at))
+        f = open_at + 1 + gap
+        if f >= n:
+            break
+    return n, events
+
+
+@PROPS
+@given(eye_motion(), st.integers(0, 3))
+def test_eye_pattern_invariants(motion, offset):
+    n, events = motion
+    left = eye_curve(n, events)
+    right = np.concatenate([np.ones(offset), left])[:n]  # the other eye, `offset` frames late
+    blinks = merge_blinks([find_blinks(left, 0.0, 1.0), find_blinks(right, 0.0, 1.0)], n)
+    track = eye_track(n, blinks)
+    assert len(track) == n
+    for b in blinks:
+        window = letters(track[b.closing_start : b.end + 1])
+        # open -> closed -> mid -> open, with the mid run exactly n_eye (unless cut by the shot's end)
+        m = re.fullmatch(r"(o*)(c+)(m*)(o*)", window)
+        assert m, window
+        assert len(m.group(1)) == b.c_start - b.closing_start
+        assert len(m.group(2)) == b.closed_end - b.c_start + 1
+        assert len(m.group(2)) >= min(b.n_eye, n - b.c_start)
+        if b.closed_end + b.n_eye <= n - 1:
+            assert len(m.group(3)) == b.n_eye
+        else:
+            assert len(m.group(3)) == n - 1 - b.closed_end
+            assert m.group(4) == ""
+        assert b.n_eye == eye_koma(b.o_term) == (1 if b.o_term <= 3 else 2 if b.o_term <= 5 else 3)
+        assert b.o_term == (b.c_end - b.c_start) + (b.open_frame - b.c_end)
+    # every closed frame of either eye is inside some blink window
+    for v in (left, right):
+        for f in np.flatnonzero(v <= 0.05):
+            assert track[f] is C
+    # windows are disjoint and ordered
+    for a, b in zip(blinks, blinks[1:]):
+        assert a.end < b.closing_start
+    # outside windows: None
+    inside = {f for b in blinks for f in range(b.closing_start, b.end + 1)}
+    assert all((track[f] is None) == (f not in inside) for f in range(n))
+
+
+# ---------------------------------------------------------------------------
+# Blink and eye_track validation
+
+
+def test_blink_from_runs_validation():
+    with pytest.raises(SettingsError) as err:
+        Blink.from_runs(12, 10, 11, 14, 100)
+    assert str(err.value) == (
+        "blink frames must satisfy 0 <= closing_start <= c_start <= c_end < open_frame <= n_frames "
+        "(got 12, 10, 11, 14, 100)"
+    )
+    with pytest.raises(SettingsError):
+        Blink.from_runs(8, 10, 11, 101, 100)
+
+
+def test_eye_track_rejects_overlaps_and_outside():
+    a = Blink.from_runs(8, 10, 11, 14, 100)
+    b = Blink.from_runs(12, 13, 14, 16, 100)
+    with pytest.raises(SettingsError) as err:
+        eye_track(100, [a, b])
+    assert str(err.value) == "blink windows 8-13 and 12-15 overlap; merge them with merge_blinks first"
+    with pytest.raises(SettingsError) as err:
+        eye_track(12, [a])
+    assert str(err.value) == "blink window 8-13 is outside the shot (frames 0-11)"
