@@ -5,8 +5,8 @@ Part images are decoded once per shot, converted to premultiplied RGBA
 own rectangle edge resamples to transparency (anti-aliased) and bilinear
 filtering never mixes colour from fully transparent texels (no dark fringes).
 Each part is warped only into its transformed bounding box and composited
-"over" in draw order into a float32 premultiplied canvas (sRGB-encoded values,
-as paint programs and cut-out tools composite).
+"over" in draw order in sRGB-encoded 8-bit values, as paint programs and
+cut-out tools composite.
 """
 
 from __future__ import annotations
@@ -73,18 +73,16 @@ def load_sources(rig: Rig, proxy_scale: float = 1.0) -> dict[str, tuple[Source, 
     return sources
 
 
-def background_premultiplied(rgba8: tuple[int, int, int, int]) -> np.ndarray:
-    """The background colour as premultiplied float32 RGBA."""
-    r, g, b, a = (c / 255.0 for c in rgba8)
-    return np.array([r * a, g * a, b * a, a], dtype=np.float32)
-
-
 def composite(pose: Pose, sources: dict[str, tuple[Source, ...]], size: tuple[int, int],
               background: tuple[int, int, int, int]) -> np.ndarray:
-    """Composite a pose into a ``(height, width, 4)`` float32 premultiplied image in 0..1."""
+    """Composite a pose into a ``(height, width, 4)`` straight-alpha uint8 sRGB image.
+
+    Each part is warped (bilinear, on premultiplied colour) into its own
+    bounding box only, un-premultiplied, and composited "over" the canvas with
+    Pillow's ``alpha_composite``; no full-canvas temporary is made per part.
+    """
     width, height = size
-    canvas = np.empty((height, width, 4), dtype=np.float32)
-    canvas[...] = background_premultiplied(background)
+    canvas = Image.new("RGBA", (width, height), tuple(background))
     for part in pose.parts:
         src = sources[part.name][part.drawing]
         m = part.matrix @ src.to_drawing  # source px -> canvas px
@@ -103,24 +101,11 @@ def composite(pose: Pose, sources: dict[str, tuple[Source, ...]], size: tuple[in
             continue  # a part scaled to zero covers no pixel
         warped = src.image.transform((x1 - x0, y1 - y0), Image.AFFINE,
                                      tuple(inv[:2].ravel()), resample=Image.BILINEAR)
-        layer = np.asarray(warped, dtype=np.float32)
-        layer *= np.float32(part.opacity / 255.0)
-        region = canvas[y0:y1, x0:x1]
-        region *= 1.0 - layer[..., 3:4]
-        region += layer
-    np.clip(canvas, 0.0, 1.0, out=canvas)
-    return canvas
-
-
-def to_straight_rgba8(premultiplied: np.ndarray) -> np.ndarray:
-    """Premultiplied float RGBA -> straight-alpha uint8 RGBA (what PNG stores)."""
-    alpha = premultiplied[..., 3:4]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        straight = np.where(alpha > 0, premultiplied[..., :3] / alpha, 0.0)
-    out = np.empty(premultiplied.shape, dtype=np.uint8)
-    out[..., :3] = np.rint(np.clip(straight, 0.0, 1.0) * 255.0)
-    out[..., 3:] = np.rint(alpha * 255.0)
-    return out
+        if part.opacity < 1.0:
+            k = part.opacity
+            warped = warped.point([round(v * k) for v in range(256)] * 4)  # premultiplied: all bands
+        canvas.alpha_composite(warped.convert("RGBA"), (x0, y0))
+    return np.asarray(canvas)
 
 
 def srgb_to_linear(v: np.ndarray) -> np.ndarray:
@@ -130,16 +115,23 @@ def srgb_to_linear(v: np.ndarray) -> np.ndarray:
 
 
 _LINEAR_LUT = srgb_to_linear(np.arange(256, dtype=np.float32) / 255.0)
+_LINEAR_LUT[255] = 1.0  # exactly white
+_LINEAR_LUT16 = _LINEAR_LUT.astype(np.float16)
+_ALPHA_LUT16 = (np.arange(256, dtype=np.float32) / 255.0).astype(np.float16)
 
 
 def to_linear_premultiplied(rgba8: np.ndarray) -> np.ndarray:
-    """Straight sRGB uint8 RGBA -> scene-linear premultiplied float32 RGBA (what EXR stores).
+    """Straight sRGB uint8 RGBA -> scene-linear premultiplied RGBA as float16 (what EXR stores).
 
     Computed from the PNG's own 8-bit values, so decoding the PNG to linear
     gives the EXR's pixels (to half-float precision).
     """
-    out = np.empty(rgba8.shape, dtype=np.float32)
-    alpha = rgba8[..., 3].astype(np.float32) / 255.0
-    out[..., :3] = _LINEAR_LUT[rgba8[..., :3]] * alpha[..., None]
-    out[..., 3] = alpha
-    return out
+    alpha = rgba8[..., 3]
+    if alpha.min() == 255:  # opaque: two table look-ups, no arithmetic
+        out = np.take(_LINEAR_LUT16, rgba8)
+        out[..., 3] = 1.0
+        return out
+    out32 = np.take(_LINEAR_LUT, rgba8)
+    out32[..., 3] = alpha * np.float32(1 / 255)
+    out32[..., :3] *= out32[..., 3:4]
+    return out32.astype(np.float16)

@@ -28,7 +28,7 @@ from .io.images import (EXR_COMPRESSIONS, FORMATS, encode_png, ensure_output_fol
                         set_exr_frame, write_exr)
 from .plan import Plan
 from .pose import Pose, evaluate_pose
-from .raster import composite, load_sources, to_linear_premultiplied, to_straight_rgba8
+from .raster import composite, load_sources, to_linear_premultiplied
 from .rig import Rig
 from .transform import scale as scale_matrix
 
@@ -138,7 +138,7 @@ def _init_worker(setup: _Setup) -> None:
 def _render_run(pose: Pose, frame: int, paths: list[dict[str, Path]]) -> int:
     """Composite and encode one drawing; write it under every frame name of its run."""
     setup: _Setup = _WORKER["setup"]
-    rgba8 = to_straight_rgba8(composite(pose, _WORKER["sources"], setup.size, setup.background))
+    rgba8 = composite(pose, _WORKER["sources"], setup.size, setup.background)
     first = paths[0]
     png = None
     if "png" in first:
@@ -257,4 +257,4 @@ def render_frame(rig: Rig, plan: Plan, frame: int, proxy_scale: float = 1.0,
     sources = load_sources(rig, min(size[0] / rig.canvas.width, size[1] / rig.canvas.height))
     pose = evaluate_pose(rig, plan.values_at(frame), root)
     bg = background if background is not None else rig.canvas.background
-    return to_straight_rgba8(composite(pose, sources, size, bg))
+    return composite(pose, sources, size, bg)

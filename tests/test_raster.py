@@ -7,7 +7,7 @@ from sakuga_render.io.images import encode_png, write_exr
 from sakuga_render.motion import Target
 from sakuga_render.pose import evaluate_pose
 from sakuga_render.raster import (composite, load_sources, srgb_to_linear,
-                                  to_linear_premultiplied, to_straight_rgba8)
+                                  to_linear_premultiplied)
 from sakuga_render.rig import load_rig
 
 from rigkit import rig_doc, solid, write_rig
@@ -23,7 +23,7 @@ def random_image(w, h, seed=1):
 def render(rig, values, bg=(0, 0, 0, 0)):
     pose = evaluate_pose(rig, values)
     size = (rig.canvas.width, rig.canvas.height)
-    return to_straight_rgba8(composite(pose, load_sources(rig), size, bg))
+    return composite(pose, load_sources(rig), size, bg)
 
 
 @pytest.mark.parametrize("angle,k", [(0, 0), (90, -1), (180, 2), (-90, 1), (270, 1)])
@@ -97,7 +97,7 @@ def test_png_and_exr_hold_the_same_picture(tmp_path):
 
     rig = tilted_white_box(tmp_path)
     pose = evaluate_pose(rig, {})
-    rgba8 = to_straight_rgba8(composite(pose, load_sources(rig), (64, 48), (40, 90, 200, 128)))
+    rgba8 = composite(pose, load_sources(rig), (64, 48), (40, 90, 200, 128))
     png = np.asarray(Image.open(io.BytesIO(encode_png(rgba8))))
     assert np.array_equal(png, rgba8)
     path = tmp_path / "f.0001.exr"

@@ -36,7 +36,10 @@ def encode_png(rgba8: np.ndarray, compress_level: int = 1) -> bytes:
 
 def write_exr(path: str | Path, linear_premultiplied: np.ndarray, *, frame: int | None = None,
               compression: str = "zip", fps: int = 24) -> None:
-    """Write scene-linear premultiplied float RGBA as a half-float OpenEXR, atomically."""
+    """Write scene-linear premultiplied RGBA (float16 or float32) as a half-float OpenEXR.
+
+    The file is written atomically (temporary name, then rename).
+    """
     import OpenImageIO as oiio  # imported here: loading it is slow and only EXR needs it
 
     h, w, _ = linear_premultiplied.shape
@@ -54,8 +57,10 @@ def write_exr(path: str | Path, linear_premultiplied: np.ndarray, *, frame: int 
         if out is None:
             raise OutputError(f"OpenImageIO cannot create an EXR writer ({oiio.geterror()})",
                               file=path)
-        ok = out.open(str(tmp), spec) and out.write_image(
-            np.ascontiguousarray(linear_premultiplied, dtype=np.float32))
+        pixels = linear_premultiplied
+        if pixels.dtype not in (np.float16, np.float32):
+            pixels = pixels.astype(np.float32)
+        ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(pixels))
         err = out.geterror()
         out.close()
         if not ok:

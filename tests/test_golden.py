@@ -1,0 +1,98 @@
+"""Golden frames: a few frames of the sample shot at quarter size against tests/golden/.
+
+Two-level tolerance (as Manim's frame tests): a pixel "differs" when any
+channel differs by more than PIXEL_TOLERANCE, and the test fails when more
+than FRACTION_TOLERANCE of the pixels differ. A missing reference fails;
+``make golden-update`` (pytest --golden-update) rewrites the references; a
+failure writes ``tests/golden/diff/<name>.png`` (reference | render | diff).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from sakuga_render.motion import load_motion
+from sakuga_render.plan import build_plan
+from sakuga_render.render import render_frame
+from sakuga_render.rig import load_rig
+from sakuga_render.shot import apply_overrides, load_shot
+
+ROOT = Path(__file__).resolve().parent.parent
+GOLDEN = ROOT / "tests" / "golden"
+PIXEL_TOLERANCE = 2        # 8-bit levels
+FRACTION_TOLERANCE = 0.001  # of all pixels
+SCALE = 0.25
+# (mode, frame): the key pose, an inbetween of the raise, a mouth-open frame, the fast
+# blink's closed frame, the slow blink's mid frame, and the same frames smooth.
+CASES = [("sakuga", 0), ("sakuga", 5), ("sakuga", 22), ("sakuga", 33), ("sakuga", 73),
+         ("smooth", 5), ("smooth", 33), ("smooth", 68)]
+
+
+@pytest.fixture(scope="module")
+def sample():
+    shot = load_shot(ROOT / "rigs" / "hana" / "wave.shot.json")
+    rig = load_rig(shot.rig_path)
+    motion = load_motion(shot.motion_path, rig)
+    plans = {"sakuga": build_plan(shot.name, rig, motion, shot.settings),
+             "smooth": build_plan(shot.name, rig, motion,
+                                  apply_overrides(shot.settings, smooth=True))}
+    return rig, plans
+
+
+def write_diff(folder: Path, name: str, ref: np.ndarray, got: np.ndarray) -> Path:
+    diff = np.abs(ref.astype(np.int16) - got.astype(np.int16)).max(axis=2)
+    vis = np.zeros_like(ref)
+    vis[..., 0] = np.clip(diff * 16, 0, 255)
+    vis[..., 3] = 255
+    sheet = np.concatenate([ref, got, vis], axis=1)
+    out = folder / "diff" / f"{name}.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(sheet, "RGBA").save(out)
+    return out
+
+
+def check_golden(folder: Path, name: str, got: np.ndarray, update: bool = False) -> None:
+    """Compare ``got`` with ``folder/name.png`` under the two-level tolerance (or rewrite it)."""
+    ref_path = folder / f"{name}.png"
+    if update:
+        folder.mkdir(parents=True, exist_ok=True)
+        Image.fromarray(got, "RGBA").save(ref_path)
+        return
+    if not ref_path.exists():
+        pytest.fail(f"missing reference {ref_path}; run `make golden-update`")
+    with Image.open(ref_path) as im:
+        ref = np.asarray(im.convert("RGBA"))
+    if ref.shape != got.shape:
+        pytest.fail(f"{name}: size {got.shape} differs from the reference {ref.shape}")
+    differs = (np.abs(ref.astype(np.int16) - got.astype(np.int16)) > PIXEL_TOLERANCE).any(axis=2)
+    fraction = differs.mean()
+    if fraction > FRACTION_TOLERANCE:
+        path = write_diff(folder, name, ref, got)
+        pytest.fail(f"{name}: {fraction:.4%} of pixels differ by more than {PIXEL_TOLERANCE} "
+                    f"levels (allowed {FRACTION_TOLERANCE:.2%}); diff image: {path}")
+
+
+@pytest.mark.parametrize("mode,frame", CASES)
+def test_golden_frame(sample, golden_update, mode, frame):
+    rig, plans = sample
+    got = render_frame(rig, plans[mode], frame, proxy_scale=SCALE)
+    check_golden(GOLDEN, f"wave_{mode}_{frame:04d}", got, golden_update)
+
+
+def test_harness_fails_on_missing_and_changed_references(tmp_path):
+    img = np.zeros((20, 30, 4), np.uint8)
+    img[..., 3] = 255
+    with pytest.raises(pytest.fail.Exception, match="missing reference"):
+        check_golden(tmp_path, "a", img)
+    check_golden(tmp_path, "a", img, update=True)
+    check_golden(tmp_path, "a", img)  # equal: passes
+    tweaked = img.copy()
+    tweaked[0, 0, 0] = 2  # within the per-pixel tolerance: passes
+    check_golden(tmp_path, "a", tweaked)
+    tweaked[:5, :5, 1] = 200  # 25 of 600 pixels: fails, writes a diff image
+    with pytest.raises(pytest.fail.Exception, match="of pixels differ"):
+        check_golden(tmp_path, "a", tweaked)
+    with Image.open(tmp_path / "diff" / "a.png") as im:
+        assert im.size == (90, 20)
