@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -66,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "for any value")
     o.add_argument("--link", action="store_true",
                    help="hard-link the frames of a held drawing instead of copying them")
+    o.add_argument("--resume", action="store_true",
+                   help="skip frames already complete for the same inputs (after an interrupt)")
+    o.add_argument("--force", action="store_true",
+                   help="render into a folder that holds another shot's frames")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress)")
 
     p = sub.add_parser("plan", help="print the per-frame timing plan (JSON or CSV)",
@@ -117,14 +122,20 @@ def cmd_render(args: argparse.Namespace) -> int:
     frames = parse_frames(args.frames, plan.n_frames) if args.frames else None
     background = (parse_colour(Node({"background": args.background}, "--background"),
                                "background", "transparent") if args.background else None)
+    source = (str(shot.path.resolve()) if shot.path else
+              f"{shot.rig_path.resolve()} + {shot.motion_path.resolve()}")
     opts = RenderOptions(args.out, formats, frames, args.scale, args.png_level,
-                         args.exr_compression, args.name, background, args.jobs, args.link)
+                         args.exr_compression, args.name, background, args.jobs, args.link,
+                         args.resume, args.force, source)
     check_options(opts)
     total = (frames[1] - frames[0] + 1) if frames else plan.n_frames
     with _progress(total, args.quiet, f"{shot.name}{' (smooth)' if plan.settings.smooth else ''}"
                    ) as bar:
-        summary = render(rig, plan, opts, progress=bar)
+        with _StopOnSignals() as stop:
+            summary = render(rig, plan, opts, progress=bar, stop=stop)
     if not args.quiet:
+        for note in summary.notes:
+            print(f"sakuga-render: {note}", file=sys.stderr)
         print(summary.line(args.out))
     return 0
 
@@ -163,17 +174,50 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM outside a render, handled like Ctrl-C (exit status 143 instead of 130)."""
+
+
+def _on_sigterm(signum, frame):  # pragma: no cover - exercised in a subprocess test
+    raise Terminated()
+
+
+class _StopOnSignals:
+    """During a render, Ctrl-C and SIGTERM ask it to stop between drawings (a callable
+    returning the exit status to use, 0 while no signal came)."""
+
+    def __init__(self):
+        self.code = 0
+
+    def _handler(self, signum, frame):
+        self.code = 143 if signum == signal.SIGTERM else 130
+
+    def __enter__(self):
+        self.saved = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        return lambda: self.code
+
+    def __exit__(self, *exc):
+        for s, h in self.saved.items():
+            signal.signal(s, h)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return {"render": cmd_render, "plan": cmd_plan}[args.command](args)
     except SakugaError as exc:
         print(f"sakuga-render: error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("sakuga-render: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        code = getattr(exc, "exit_code", 143 if isinstance(exc, Terminated) else 130)
+        hint = ("; complete frames are kept: run the same command with --resume to continue"
+                if args.command == "render" else "")
+        print(f"sakuga-render: interrupted{hint}", file=sys.stderr)
+        return code
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

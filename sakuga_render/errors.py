@@ -19,8 +19,17 @@ class SakugaError(Exception):
 
     def __init__(self, message: str, *, file: str | None = None):
         self.file = str(file) if file is not None else None
-        self.detail = message
-        super().__init__(f"{self.file}: {message}" if self.file else message)
+        self.detail = one_line(message)
+        text = f"{self.file}: {message}" if self.file else message
+        super().__init__(one_line(text))
+
+
+def one_line(text: str) -> str:
+    """Escape control characters (a name may hold a newline) so a message stays one line."""
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii")
+                   for ch in text)
 
 
 class JsonSyntaxError(SakugaError):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -24,6 +25,7 @@ import numpy as np
 
 from .errors import OutputError
 from .io.atomic import atomic_path, write_bytes
+from .io.manifest import Manifest, check_folder, inputs_hash, manifest_path, stale_temporaries
 from .io.images import (EXR_COMPRESSIONS, FORMATS, encode_png, ensure_output_folder, frame_path,
                         set_exr_frame, write_exr)
 from .plan import Plan
@@ -47,6 +49,9 @@ class RenderOptions:
     background: tuple[int, int, int, int] | None = None
     jobs: int = 1
     link: bool = False
+    resume: bool = False
+    force: bool = False
+    source: str = ""  # what the frames are of (the shot file, or rig + motion): the manifest's id
 
 
 @dataclass
@@ -57,10 +62,14 @@ class RenderSummary:
     drawings: int = 0
     files: list[Path] = field(default_factory=list)
     seconds: float = 0.0
+    skipped: int = 0  # frames already complete (--resume)
+    total: int = 0  # frames asked for
+    notes: list[str] = field(default_factory=list)
 
     def line(self, out_dir: Path) -> str:
         fps = self.frames / self.seconds if self.seconds > 0 else 0.0
-        return (f"rendered {self.frames} frames ({self.drawings} distinct drawings): "
+        resumed = f", {self.skipped} already complete" if self.skipped else ""
+        return (f"rendered {self.frames} frames ({self.drawings} distinct drawings{resumed}): "
                 f"{len(self.files)} files in {out_dir} in {self.seconds:.1f} s ({fps:.1f} fps)")
 
 
@@ -127,15 +136,22 @@ class _Setup:
 _WORKER: dict = {}
 
 
-def _init_worker(setup: _Setup) -> None:
+def _init_worker(setup: _Setup, worker: bool = False) -> None:
     """Decode, pad and premultiply every part image once per process."""
+    if worker:
+        # Ctrl-C reaches the whole process group: a worker finishes its drawing and the
+        # parent decides when to stop; one OpenImageIO thread per worker process
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        import OpenImageIO as oiio
+        oiio.attribute("threads", 1)
     _WORKER["setup"] = setup
     rig, size = setup.rig, setup.size
     _WORKER["sources"] = load_sources(rig, min(size[0] / rig.canvas.width,
                                                size[1] / rig.canvas.height))
 
 
-def _render_run(pose: Pose, frame: int, paths: list[dict[str, Path]]) -> int:
+def _render_run(pose: Pose, frames: list[int], paths: list[dict[str, Path]]) -> int:
     """Composite and encode one drawing; write it under every frame name of its run."""
     setup: _Setup = _WORKER["setup"]
     rgba8 = composite(pose, _WORKER["sources"], setup.size, setup.background)
@@ -145,20 +161,20 @@ def _render_run(pose: Pose, frame: int, paths: list[dict[str, Path]]) -> int:
         png = encode_png(rgba8, setup.png_level)
         write_bytes(first["png"], png)
     if "exr" in first:
-        write_exr(first["exr"], to_linear_premultiplied(rgba8), frame=frame,
+        write_exr(first["exr"], to_linear_premultiplied(rgba8), frame=frames[0],
                   compression=setup.exr_compression, fps=setup.rig.canvas.fps)
     if len(paths) > 1:
         # a held drawing: the same bytes under the other frames' names (an EXR
         # copy only gets its own frame number patched into the header)
         exr = first["exr"].read_bytes() if "exr" in first and not setup.link else None
-        for k, other in enumerate(paths[1:], start=1):
+        for frame, other in zip(frames[1:], paths[1:]):
             for ext, path in other.items():
                 if setup.link:
                     _link(first[ext], path)
                 elif ext == "png":
                     write_bytes(path, png)
                 else:
-                    write_bytes(path, set_exr_frame(exr, frame + k))
+                    write_bytes(path, set_exr_frame(exr, frame))
     return len(paths)
 
 
@@ -184,12 +200,26 @@ def _runs(rig: Rig, plan: Plan, root: np.ndarray, first: int, last: int
         yield run_pose, run_start, last
 
 
+class Interrupted(KeyboardInterrupt):
+    """The render was asked to stop (Ctrl-C or SIGTERM); complete frames are kept."""
+
+    def __init__(self, exit_code: int = 130):
+        super().__init__(exit_code)
+        self.exit_code = exit_code
+
+
 def render(rig: Rig, plan: Plan, opts: RenderOptions,
-           progress: Callable[[int], None] | None = None) -> RenderSummary:
+           progress: Callable[[int], None] | None = None,
+           stop: Callable[[], int] | None = None) -> RenderSummary:
     """Render ``opts.frames`` of ``plan`` into ``opts.out_dir``; return what was written.
 
-    ``progress``, if given, is called with the number of frames finished each
-    time a run of frames is written.
+    A manifest in the folder records the inputs' digest and the completed
+    frames as runs finish; with ``opts.resume`` frames already complete for the
+    same inputs are skipped. ``progress``, if given, is called with the number
+    of frames finished each time a run of frames is written. ``stop``, if given,
+    is polled between runs: when it returns an exit code (non-zero), the runs
+    being written are finished, the manifest is saved and `Interrupted` is
+    raised with that code. A KeyboardInterrupt is handled the same way.
     """
     check_options(opts)
     start = time.perf_counter()
@@ -199,54 +229,116 @@ def render(rig: Rig, plan: Plan, opts: RenderOptions,
     background = opts.background if opts.background is not None else rig.canvas.background
     setup = _Setup(rig, size, background, opts.png_level, opts.exr_compression, opts.link)
     name = opts.name or plan.name
-    out = ensure_output_folder(opts.out_dir)
-    summary = RenderSummary()
+    out = Path(opts.out_dir)
+    check_folder(out, name, opts.source, opts.force)
+    digest = inputs_hash(rig, plan, {
+        "formats": list(opts.formats), "size": list(size), "png_level": opts.png_level,
+        "exr_compression": opts.exr_compression, "background": list(background),
+        "name": name, "link": opts.link})
+    out = ensure_output_folder(out)
+    summary = RenderSummary(total=last - first + 1)
 
-    def paths_of(a: int, b: int) -> list[dict[str, Path]]:
-        return [{ext: frame_path(out, name, i, ext) for ext in opts.formats}
-                for i in range(a, b + 1)]
+    def paths_of(frame: int) -> dict[str, Path]:
+        return {ext: frame_path(out, name, frame, ext) for ext in opts.formats}
 
-    def done(paths: list[dict[str, Path]]) -> None:
+    previous = Manifest.load(manifest_path(out, name))
+    done_before: set[int] = set()
+    if opts.resume and previous is not None:
+        if previous.inputs == digest:
+            done_before = {f for f in previous.completed if first <= f <= last
+                           and all(p.exists() for p in paths_of(f).values())}
+        else:
+            summary.notes.append("the inputs or settings changed since the last render: "
+                                 "rendering every frame again")
+    for tmp in stale_temporaries(out, name):
+        tmp.unlink(missing_ok=True)
+    keep = previous.completed if previous is not None and previous.inputs == digest else set()
+    manifest = Manifest(opts.source, name, digest, [first, last], list(opts.formats),
+                        set(keep) | done_before)
+    manifest.save(out)
+    summary.skipped = len(done_before)
+    if progress is not None and done_before:
+        progress(len(done_before))
+
+    def work() -> Iterator[tuple[Pose, list[int], list[dict[str, Path]]]]:
+        for pose, a, b in _runs(rig, plan, root, first, last):
+            frames = [i for i in range(a, b + 1) if i not in done_before]
+            if frames:
+                yield pose, frames, [paths_of(i) for i in frames]
+
+    last_save = [time.monotonic()]
+
+    def done(frames: list[int], paths: list[dict[str, Path]]) -> None:
         summary.drawings += 1
         summary.frames += len(paths)
         for p in paths:
             summary.files.extend(p.values())
+        manifest.completed.update(frames)
+        if time.monotonic() - last_save[0] > 0.5:
+            manifest.save(out)
+            last_save[0] = time.monotonic()
         if progress is not None:
             progress(len(paths))
 
-    if opts.jobs == 1:
-        _init_worker(setup)
-        try:
-            for pose, a, b in _runs(rig, plan, root, first, last):
-                paths = paths_of(a, b)
-                _render_run(pose, a, paths)
-                done(paths)
-        finally:
-            _WORKER.clear()
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        window = 2 * opts.jobs  # runs in flight: bounded, so memory stays flat
-        with ProcessPoolExecutor(opts.jobs, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(setup,)) as pool:
-            pending: deque[tuple[Future, list[dict[str, Path]]]] = deque()
+    stop = stop or (lambda: 0)
+    try:
+        if opts.jobs == 1:
+            _init_worker(setup)
             try:
-                for pose, a, b in _runs(rig, plan, root, first, last):
-                    paths = paths_of(a, b)
-                    pending.append((pool.submit(_render_run, pose, a, paths), paths))
-                    while len(pending) >= window:
-                        fut, p = pending.popleft()
-                        fut.result()
-                        done(p)
-                while pending:
-                    fut, p = pending.popleft()
-                    fut.result()
-                    done(p)
-            except BaseException:
-                for fut, _ in pending:
-                    fut.cancel()
-                raise
-    summary.seconds = time.perf_counter() - start
+                for pose, frames, paths in work():
+                    _render_run(pose, frames, paths)
+                    done(frames, paths)
+                    if stop():
+                        raise Interrupted(stop())
+            finally:
+                _WORKER.clear()
+        else:
+            _render_parallel(setup, opts.jobs, work(), done, stop)
+    finally:
+        manifest.save(out)  # also on an interrupt or an error: what is complete is recorded
+        summary.seconds = time.perf_counter() - start
     return summary
+
+
+def _render_parallel(setup: _Setup, jobs: int, work, done, stop) -> None:
+    """Render runs in ``jobs`` spawned processes, a bounded number in flight, in order."""
+    ctx = multiprocessing.get_context("spawn")
+    window = 2 * jobs  # runs in flight: bounded, so memory stays flat
+    pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker,
+                               initargs=(setup, True))
+    pending: deque[tuple[Future, list[int], list[dict[str, Path]]]] = deque()
+
+    def finish_one() -> None:
+        fut, frames, paths = pending[0]
+        fut.result()  # an interrupt here leaves the run pending, to be finished below
+        pending.popleft()
+        done(frames, paths)
+
+    try:
+        for pose, frames, paths in work:
+            pending.append((pool.submit(_render_run, pose, frames, paths), frames, paths))
+            while len(pending) >= window:
+                finish_one()
+            if stop():
+                raise Interrupted(stop())
+        while pending:
+            finish_one()
+            if stop():
+                raise Interrupted(stop())
+    except BaseException:
+        # stop cleanly: queued runs are dropped, runs being written are finished
+        for fut, _, _ in pending:
+            fut.cancel()
+        for fut, frames, paths in pending:
+            if not fut.cancelled():
+                try:
+                    fut.result()
+                    done(frames, paths)
+                except BaseException:
+                    pass
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def render_frame(rig: Rig, plan: Plan, frame: int, proxy_scale: float = 1.0,

@@ -20,6 +20,10 @@ def run(*args):
     return proc.returncode, proc.stdout, proc.stderr
 
 
+def frames_in(folder):
+    return sorted(p for p in folder.iterdir() if p.suffix in (".png", ".exr"))
+
+
 def test_render_writes_png_and_exr_sequences(tmp_path):
     _, _, shot = mini_character(tmp_path / "rig")
     out = tmp_path / "out"
@@ -41,7 +45,8 @@ def test_rig_and_motion_without_a_shot(tmp_path):
                                "--frames", "2-4", "--quiet")
     assert code == 0, stderr
     assert stdout == ""
-    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == [f"m.{i:04d}.png" for i in (2, 3, 4)]
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == \
+        [f"m.{i:04d}.png" for i in (2, 3, 4)] + ["m.manifest.json"]
 
 
 def test_frame_range_equals_full_render_and_is_deterministic(tmp_path):
@@ -50,9 +55,10 @@ def test_frame_range_equals_full_render_and_is_deterministic(tmp_path):
     assert main(["render", str(shot), "--out", str(tmp_path / "again"), "--quiet"]) == 0
     assert main(["render", str(shot), "--out", str(tmp_path / "part"), "--frames", "7-13",
                  "--quiet"]) == 0
-    for f in (tmp_path / "part").iterdir():
+    for f in frames_in(tmp_path / "part"):
         assert f.read_bytes() == (tmp_path / "full" / f.name).read_bytes(), f.name
-    for f in (tmp_path / "full").iterdir():
+    assert len(frames_in(tmp_path / "full")) == 48
+    for f in frames_in(tmp_path / "full"):
         assert f.read_bytes() == (tmp_path / "again" / f.name).read_bytes(), f.name
 
 
@@ -142,8 +148,8 @@ def test_jobs_and_link_give_identical_frames(tmp_path):
     for name, extra in (("j1", ["--jobs", "1"]), ("j2", ["--jobs", "2"]),
                         ("ln", ["--jobs", "1", "--link", "--format", "png"])):
         assert main(["render", str(shot), "--out", str(tmp_path / name), "--quiet", *extra]) == 0
-    j1 = sorted((tmp_path / "j1").iterdir())
-    assert [p.name for p in j1] == sorted(p.name for p in (tmp_path / "j2").iterdir())
+    j1 = frames_in(tmp_path / "j1")
+    assert [p.name for p in j1] == [p.name for p in frames_in(tmp_path / "j2")]
     for p in j1:
         assert p.read_bytes() == (tmp_path / "j2" / p.name).read_bytes(), p.name
         if p.suffix == ".png":
