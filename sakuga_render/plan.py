@@ -130,11 +130,10 @@ class Plan:
         return buf.getvalue()
 
 
-def _role(rig: Rig, target: Target) -> str:
-    if target.kind != "parameter":
+def _role(params: dict, target: Target) -> str:
+    if target.kind != "parameter" or target.name not in params:
         return "body"
-    role = rig.parameter(target.name).role
-    return {Role.MOUTH_OPEN: "mouth", Role.EYE_OPEN: "eye"}.get(role, "body")
+    return {Role.MOUTH_OPEN: "mouth", Role.EYE_OPEN: "eye"}.get(params[target.name].role, "body")
 
 
 def _auto_keys(motion: Motion, body: list, n_frames: int, min_spacing: int
@@ -153,10 +152,17 @@ def _auto_keys(motion: Motion, body: list, n_frames: int, min_spacing: int
 
 def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
                *, settings_file: str | None = None) -> Plan:
-    """Compute the plan of a whole shot (see ``shared/docs/sakuga-model.md``)."""
+    """Compute the plan of a whole shot (see ``shared/docs/sakuga-model.md``).
+
+    ``rig`` is anything with ``.parameters`` (a sequence of `Parameter`: name,
+    range, default, role): a `Rig`, an imported rig, or just the parameters of
+    a motion without a rig. ``motion.channels`` need ``.target``,
+    ``.key_frames`` and ``.evaluate(times)``.
+    """
     n = motion.n_frames
     frames = np.arange(n, dtype=np.float64)
-    roles = {c.target: _role(rig, c.target) for c in motion.channels}
+    params = {p.name: p for p in rig.parameters}
+    roles = {c.target: _role(params, c.target) for c in motion.channels}
     body = [c for c in motion.channels if roles[c.target] == "body"]
 
     def settings_error(where: str, exc: SettingsError) -> SettingsError:
@@ -213,7 +219,7 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
     blink_members: list[tuple[str, list[Blink]]] = []
     eye_info = []
     for target in eye_targets:
-        p = rig.parameter(target.name)
+        p = params[target.name]
         smooth_v = motion.channel(target).evaluate(frames)
         lv = levels(smooth_v, p.min, p.max, settings.eyes.r_mid)
         eye_info.append((target, smooth_v, lv))

@@ -15,14 +15,24 @@ from .rig import Rig
 from .transform import AFFINE_FIELDS, Affine, translate
 
 
+#: Blend modes a part can composite with (as Spine's slots).
+BLEND_MODES = ("normal", "additive", "multiply", "screen")
+
+
 @dataclass(frozen=True)
 class PartPose:
-    """One part in one frame: which drawing, its image->canvas matrix, its opacity."""
+    """One part in one frame: which drawing, its image->canvas matrix, opacity, tint, blend.
+
+    ``tint`` multiplies the drawing's colour (straight RGB factors 0..1, as a
+    Spine slot colour); ``blend`` is one of `BLEND_MODES`.
+    """
 
     name: str
     drawing: int
     matrix: np.ndarray
     opacity: float
+    tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    blend: str = "normal"
 
 
 @dataclass(frozen=True)
@@ -37,7 +47,8 @@ class Pose:
         for p in self.parts:
             chunks.append(p.name.encode() + b"\0" + p.drawing.to_bytes(4, "little"))
             chunks.append(np.asarray(p.matrix[:2], dtype=np.float64).tobytes())
-            chunks.append(np.float64(p.opacity).tobytes())
+            chunks.append(np.array([p.opacity, *p.tint], dtype=np.float64).tobytes())
+            chunks.append(p.blend.encode() + b"\0")
         return b"".join(chunks)
 
 

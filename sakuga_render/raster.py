@@ -101,11 +101,39 @@ def composite(pose: Pose, sources: dict[str, tuple[Source, ...]], size: tuple[in
             continue  # a part scaled to zero covers no pixel
         warped = src.image.transform((x1 - x0, y1 - y0), Image.AFFINE,
                                      tuple(inv[:2].ravel()), resample=Image.BILINEAR)
-        if part.opacity < 1.0:
-            k = part.opacity
-            warped = warped.point([round(v * k) for v in range(256)] * 4)  # premultiplied: all bands
-        canvas.alpha_composite(warped.convert("RGBA"), (x0, y0))
+        factors = (*(t * part.opacity for t in part.tint), part.opacity)
+        if any(f != 1.0 for f in factors):  # premultiplied: colour bands carry the opacity too
+            warped = warped.point([round(v * f) for f in factors for v in range(256)])
+        if part.blend == "normal":
+            canvas.alpha_composite(warped.convert("RGBA"), (x0, y0))
+        else:
+            _blend_into(canvas, warped, (x0, y0), part.blend)
     return np.asarray(canvas)
+
+
+def _blend_into(canvas: Image.Image, layer: Image.Image, at: tuple[int, int], mode: str) -> None:
+    """Composite a premultiplied layer with a non-"over" blend mode (Spine's PMA equations)."""
+    x0, y0 = at
+    box = (x0, y0, x0 + layer.width, y0 + layer.height)
+    dst = np.asarray(canvas.crop(box), dtype=np.float32) / 255.0
+    src = np.asarray(layer, dtype=np.float32) / 255.0
+    d_rgb = dst[..., :3] * dst[..., 3:4]  # to premultiplied
+    s_rgb, s_a, d_a = src[..., :3], src[..., 3:4], dst[..., 3:4]
+    if mode == "additive":  # (ONE, ONE) on colour; alpha unchanged
+        rgb, a = s_rgb + d_rgb, d_a
+    elif mode == "multiply":  # (DST_COLOR, ONE_MINUS_SRC_ALPHA)
+        rgb, a = s_rgb * d_rgb + d_rgb * (1 - s_a), s_a + d_a * (1 - s_a)
+    elif mode == "screen":  # (ONE, ONE_MINUS_SRC_COLOR)
+        rgb, a = s_rgb + d_rgb * (1 - s_rgb), s_a + d_a * (1 - s_a)
+    else:
+        raise ValueError(f"unknown blend mode {mode!r}")
+    a = np.clip(a, 0.0, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        straight = np.where(a > 0, np.clip(rgb, 0.0, None) / a, 0.0)
+    out = np.empty(dst.shape, dtype=np.uint8)
+    out[..., :3] = np.rint(np.clip(straight, 0.0, 1.0) * 255.0)
+    out[..., 3:] = np.rint(a * 255.0)
+    canvas.paste(Image.fromarray(out, "RGBA"), box)
 
 
 def srgb_to_linear(v: np.ndarray) -> np.ndarray:

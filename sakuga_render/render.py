@@ -29,9 +29,9 @@ from .io.manifest import Manifest, check_folder, inputs_hash, manifest_path, sta
 from .io.images import (EXR_COMPRESSIONS, FORMATS, encode_png, ensure_output_folder, frame_path,
                         set_exr_frame, write_exr)
 from .plan import Plan
-from .pose import Pose, evaluate_pose
-from .raster import composite, load_sources, to_linear_premultiplied
-from .rig import Rig
+from .pose import Pose
+from .raster import composite, to_linear_premultiplied
+from .rig import Rig  # or any rig with .canvas, .pose(), .load_sources(), .input_files()
 from .transform import scale as scale_matrix
 
 
@@ -147,8 +147,8 @@ def _init_worker(setup: _Setup, worker: bool = False) -> None:
         oiio.attribute("threads", 1)
     _WORKER["setup"] = setup
     rig, size = setup.rig, setup.size
-    _WORKER["sources"] = load_sources(rig, min(size[0] / rig.canvas.width,
-                                               size[1] / rig.canvas.height))
+    _WORKER["sources"] = rig.load_sources(min(size[0] / rig.canvas.width,
+                                              size[1] / rig.canvas.height))
 
 
 def _render_run(pose: Pose, frames: list[int], paths: list[dict[str, Path]]) -> int:
@@ -190,7 +190,7 @@ def _runs(rig: Rig, plan: Plan, root: np.ndarray, first: int, last: int
     """Consecutive frames with equal poses, as ``(pose, first_frame, last_frame)``."""
     run_pose, run_fp, run_start = None, None, first
     for i in range(first, last + 1):
-        pose = evaluate_pose(rig, plan.values_at(i), root)
+        pose = rig.pose(plan.values_at(i), root)
         fp = pose.fingerprint()
         if fp != run_fp:
             if run_pose is not None:
@@ -346,7 +346,7 @@ def render_frame(rig: Rig, plan: Plan, frame: int, proxy_scale: float = 1.0,
     """Render one frame in memory as straight-alpha uint8 RGBA (for tests and previews)."""
     size = output_size(rig, proxy_scale)
     root = scale_matrix(size[0] / rig.canvas.width, size[1] / rig.canvas.height)
-    sources = load_sources(rig, min(size[0] / rig.canvas.width, size[1] / rig.canvas.height))
-    pose = evaluate_pose(rig, plan.values_at(frame), root)
+    sources = rig.load_sources(min(size[0] / rig.canvas.width, size[1] / rig.canvas.height))
+    pose = rig.pose(plan.values_at(frame), root)
     bg = background if background is not None else rig.canvas.background
     return composite(pose, sources, size, bg)

@@ -141,6 +141,23 @@ class Rig:
     def part(self, name: str) -> PartData:
         return next(p for p in self.parts if p.name == name)
 
+    # -- what the renderer asks of any rig (importers provide the same three) --------
+    def pose(self, values, root=None):
+        """The `Pose` for one frame's channel values (see `sakuga_render.pose`)."""
+        from .pose import evaluate_pose
+
+        return evaluate_pose(self, values, root)
+
+    def load_sources(self, proxy_scale: float = 1.0):
+        """Every part's drawings decoded once (see `sakuga_render.raster.load_sources`)."""
+        from .raster import load_sources
+
+        return load_sources(self, proxy_scale)
+
+    def input_files(self) -> list[Path]:
+        """Every file the rendered pixels depend on (for the render manifest's digest)."""
+        return [self.path, *sorted({d.image for p in self.parts for d in p.drawings})]
+
 
 def parse_colour(node: Node, key: str, default: str) -> tuple[int, int, int, int]:
     """Parse ``#RRGGBB``, ``#RRGGBBAA`` or ``transparent``."""

@@ -121,3 +121,28 @@ def test_exr_bytes_are_deterministic(tmp_path):
     write_exr(tmp_path / "a.exr", data)
     write_exr(tmp_path / "b.exr", data)
     assert (tmp_path / "a.exr").read_bytes() == (tmp_path / "b.exr").read_bytes()
+
+
+def _blend_case(tmp_path, blend, tint=(1, 1, 1)):
+    from sakuga_render.pose import PartPose, Pose
+    from sakuga_render.transform import translate
+
+    doc = rig_doc(canvas={"width": 8, "height": 8, "fps": 24, "background": "#804020"})
+    rig = load_rig(write_rig(tmp_path, doc, {"box.png": solid(4, 4, (100, 200, 50, 255))}))
+    pose = Pose((PartPose("box", 0, translate(2, 2), 1.0, tint, blend),))
+    return composite(pose, load_sources(rig), (8, 8), rig.canvas.background)[4, 4]
+
+
+@pytest.mark.parametrize("blend,expected", [
+    ("normal", (100, 200, 50, 255)),
+    ("additive", (228, 255, 82, 255)),   # 128+100, 64+200 clipped, 32+50
+    ("multiply", (50, 50, 6, 255)),      # 128*100/255, 64*200/255, 32*50/255
+    ("screen", (178, 214, 76, 255)),     # s + d(1-s)
+])
+def test_blend_modes(tmp_path, blend, expected):
+    assert np.abs(_blend_case(tmp_path, blend).astype(int) - expected).max() <= 1
+
+
+def test_tint_multiplies_colour(tmp_path):
+    got = _blend_case(tmp_path, "normal", tint=(1.0, 0.5, 0.0))
+    assert np.abs(got.astype(int) - (100, 100, 0, 255)).max() <= 1

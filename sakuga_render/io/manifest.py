@@ -32,16 +32,14 @@ def manifest_path(folder: Path, name: str) -> Path:
 def inputs_hash(rig, plan, options: dict) -> str:
     """A digest of everything the frames' bytes depend on.
 
-    The rig file and every part image (bytes), the plan's per-frame channel
+    The rig's files (its JSON and every part image, as bytes), the plan's per-frame channel
     values (so any setting that changes the timing changes the hash), the
     output options, and this package's version.
     """
     h = hashlib.sha256()
     h.update(f"sakuga_render {__version__}\n".encode())
-    h.update(Path(rig.path).read_bytes())
-    images = sorted({str(d.image) for p in rig.parts for d in p.drawings})
-    for img in images:
-        h.update(Path(img).read_bytes())
+    for path in rig.input_files():
+        h.update(Path(path).read_bytes())
     for c in plan.channels:
         h.update(c.target.label.encode() + b"\0")
         h.update(np.ascontiguousarray(c.values, dtype=np.float64).tobytes())
