@@ -28,6 +28,10 @@ test: $(STAMP)
 golden-update: $(STAMP)
 	$(BIN)/python -m pytest -q tests/test_golden.py --golden-update
 
+bench: $(STAMP)
+	$(BIN)/python bench/bench.py
+	@echo "results: bench/results.md"
+
 lint: $(STAMP)
 	$(BIN)/ruff check sakuga_render tests
 
