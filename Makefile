@@ -15,12 +15,27 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
+SHOT := rigs/hana/wave.shot.json
+
 preview: $(STAMP)
-	$(BIN)/sakuga-render render rigs/hana/wave.shot.json --smooth --out $(OUT)/smooth
-	$(BIN)/sakuga-render render rigs/hana/wave.shot.json --out $(OUT)/sakuga
-	$(BIN)/sakuga-render plan rigs/hana/wave.shot.json -o $(OUT)/wave.plan.json
-	$(BIN)/sakuga-render plan rigs/hana/wave.shot.json --format csv -o $(OUT)/wave.plan.csv
-	@echo "preview written to $(OUT)/: smooth/ and sakuga/ (PNG + EXR sequences), wave.plan.json, wave.plan.csv"
+	$(BIN)/sakuga-render render $(SHOT) --smooth --out $(OUT)/smooth
+	$(BIN)/sakuga-render render $(SHOT) --out $(OUT)/sakuga
+	$(BIN)/sakuga-render plan $(SHOT) -o $(OUT)/wave.plan.json
+	$(BIN)/sakuga-render plan $(SHOT) --format csv -o $(OUT)/wave.plan.csv
+	$(BIN)/sakuga-render graphs $(SHOT) -o $(OUT)/graphs
+	$(BIN)/sakuga-render sheet $(SHOT) -o $(OUT)/wave.sheet.png
+	$(BIN)/sakuga-render sheet $(SHOT) --crop face -o $(OUT)/wave.sheet-face.png
+	$(BIN)/sakuga-render movie $(SHOT) -o $(OUT)/wave.preview.mp4
+	$(BIN)/sakuga-render timesheet $(SHOT) -o $(OUT)/wave.xdts
+	$(BIN)/sakuga-render timesheet $(SHOT) --format csv -o $(OUT)/wave.exposure.csv
+	@echo
+	@echo "preview written to $(OUT)/:"
+	@echo "  smooth/wave.####.png|exr   the original motion (PNG + OpenEXR sequences)"
+	@echo "  sakuga/wave.####.png|exr   the sakuga version"
+	@echo "  wave.preview.mp4           side by side, smooth | sakuga, with burn-in"
+	@echo "  graphs/wave_*.png          motion graphs (smooth curves vs sakuga steps)"
+	@echo "  wave.sheet.png, wave.sheet-face.png   contact sheets"
+	@echo "  wave.plan.json|csv         the timing plan;  wave.xdts, wave.exposure.csv   timesheets"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -79,6 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_inputs(p)
     p.add_argument("--format", choices=["json", "csv"], default="json")
     p.add_argument("-o", "--output", type=Path, metavar="FILE", help="write to FILE, not stdout")
+
+    from .review.commands import add_commands as add_review_commands
+
+    parser.commands = {"render": cmd_render, "plan": cmd_plan, **add_review_commands(sub)}
     return parser
 
 
@@ -206,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return {"render": cmd_render, "plan": cmd_plan}[args.command](args)
+        return parser.commands[args.command](args)
     except SakugaError as exc:
         print(f"sakuga-render: error: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -25,7 +25,7 @@ from sakuga_render.render import render_frame
 from sakuga_render.rig import load_rig
 from sakuga_render.shot import load_shot
 
-from rigkit import mini_character, write_json
+from rigkit import mini_character
 
 ROOT = Path(__file__).resolve().parent.parent
 SHOT = ROOT / "rigs" / "hana" / "wave.shot.json"

@@ -1,0 +1,213 @@
+"""CLI wiring of the review outputs: the ``graphs``, ``sheet``, ``movie`` and ``timesheet`` commands.
+
+``add_commands(sub)`` adds the four sub-commands to the ``sakuga-render``
+sub-parser and returns ``{"graphs": fn, ...}``; each ``fn(args)`` returns the
+exit status. They take the same inputs and sakuga flags as ``render`` and
+``plan`` (``SHOT`` or ``RIG MOTION``, ``--koma``, ``--spacing`` ...). The
+output path and options are checked before the inputs are loaded, and
+nothing is written when anything is wrong.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+from ..errors import OutputError
+
+__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet",
+           "smooth_plan_of"]
+
+
+def smooth_plan_of(shot, rig, motion, plan):
+    """The smooth plan of the same shot (same settings with ``smooth`` on)."""
+    from ..plan import build_plan
+    from ..shot import apply_overrides
+
+    return build_plan(shot.name, rig, motion, apply_overrides(plan.settings, smooth=True))
+
+
+def _is_folder(out: Path) -> bool:
+    return out.is_dir() or str(out).endswith((os.sep, "/"))
+
+
+def _check_parent(out: Path) -> None:
+    folder = out if _is_folder(out) else out.parent
+    if not folder.is_dir():
+        raise OutputError(f"folder '{folder}' does not exist; create it or choose another --out",
+                          file=out)
+
+
+def _output_file(out: Path, default_name: str) -> Path:
+    return out / default_name if _is_folder(out) else out
+
+
+def _say(args, text: str) -> None:
+    if not args.quiet:
+        print(text)
+
+
+# ---------------------------------------------------------------------------
+# commands
+
+
+def cmd_graphs(args: argparse.Namespace) -> int:
+    """``sakuga-render graphs``: one motion-graph PNG per channel group into ``--out``."""
+    from ..cli import load_inputs
+    from .graphs import write_graphs
+
+    if args.out.exists() and not args.out.is_dir():
+        raise OutputError("--out must be a folder for graphs (one PNG per channel group)",
+                          file=args.out)
+    shot, rig, motion, plan = load_inputs(args)
+    paths = write_graphs(plan, motion, args.out, rig=rig, name=args.name)
+    _say(args, f"wrote {len(paths)} motion graphs into {args.out}: "
+         + ", ".join(p.name for p in paths))
+    return 0
+
+
+def cmd_sheet(args: argparse.Namespace) -> int:
+    """``sakuga-render sheet``: the contact sheet PNG."""
+    from ..cli import load_inputs
+    from .sheet import CROPS, parse_frame_list, write_sheet
+
+    _check_parent(args.out)
+    if not _is_folder(args.out) and args.out.suffix.lower() != ".png":
+        raise OutputError(f"a contact sheet is a PNG; name it {args.out.stem}.png", file=args.out)
+    if args.scale is not None and not 0.0 < args.scale <= 4.0:
+        raise OutputError(f"--scale {args.scale:g}: expected a factor in (0, 4]")
+    if args.columns < 1:
+        raise OutputError(f"--columns {args.columns}: expected an integer >= 1")
+    if args.crop not in CROPS:  # argparse checks choices; kept for direct callers
+        raise OutputError(f"--crop '{args.crop}': choose from {', '.join(CROPS)}")
+    shot, rig, motion, plan = load_inputs(args)
+    frames = parse_frame_list(args.frames, plan.n_frames) if args.frames else None
+    path = _output_file(args.out, f"{shot.name}.sheet.png")
+    result = write_sheet(rig, plan, smooth_plan_of(shot, rig, motion, plan), path, frames,
+                         scale=args.scale, columns=args.columns, crop=args.crop)
+    _say(args, result.line())
+    return 0
+
+
+def cmd_movie(args: argparse.Namespace) -> int:
+    """``sakuga-render movie``: the side-by-side preview movie."""
+    from ..cli import load_inputs
+    from .movie import MOVIE_FORMATS, movie_format, write_movie
+
+    _check_parent(args.out)
+    if not 0.0 < args.scale <= 1.0:
+        raise OutputError(f"--scale {args.scale:g}: expected a factor in (0, 1], e.g. 0.5 for "
+                          "960x540 per side")
+    if not _is_folder(args.out):
+        movie_format(args.out, args.format)  # check the suffix before loading anything
+    shot, rig, motion, plan = load_inputs(args)
+    fmt = args.format or "mp4"
+    path = _output_file(args.out, f"{shot.name}.preview{MOVIE_FORMATS[fmt]}")
+    result = write_movie(rig, plan, smooth_plan_of(shot, rig, motion, plan), path,
+                         scale=args.scale, burn_in=args.burn_in, fmt=args.format)
+    _say(args, result.line())
+    return 0
+
+
+def cmd_timesheet(args: argparse.Namespace) -> int:
+    """``sakuga-render timesheet``: the XDTS or CSV exposure sheet."""
+    from ..cli import load_inputs
+    from .timesheet import check_header, sheet_tracks, timesheet_format, write_timesheet
+
+    _check_parent(args.out)
+    check_header(args.cut, args.scene)
+    if not _is_folder(args.out):
+        timesheet_format(args.out, args.format)
+    shot, rig, motion, plan = load_inputs(args)
+    fmt = args.format or "xdts"
+    default = f"{shot.name}.xdts" if fmt == "xdts" else f"{shot.name}.exposure.csv"
+    path = _output_file(args.out, default)
+    write_timesheet(plan, path, args.format, cut=args.cut, scene=args.scene)
+    tracks = sheet_tracks(plan)
+    _say(args, f"wrote {path} ({plan.n_frames} frames; tracks: "
+         + ", ".join(f"{t.name} {len(set(t.ids))} drawings" for t in tracks) + ")")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# parsers
+
+
+def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
+    """Add ``graphs``, ``sheet``, ``movie`` and ``timesheet`` to ``sub`` (argparse sub-parsers).
+
+    Returns ``{"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
+    "timesheet": cmd_timesheet}`` for the CLI's dispatch.
+    """
+    from ..cli import EPILOG, _add_inputs
+
+    g = sub.add_parser(
+        "graphs", help="motion graphs: smooth curves vs sakuga steps (PNG per channel group)",
+        epilog=EPILOG, description="Plot every animated channel: the smooth original as a line, "
+        "the sakuga values as steps, keys in red, on a frame axis at 24 fps; one PNG per "
+        "channel group (body, each limb, mouth, eyes) named NAME_GROUP.png in --out.")
+    _add_inputs(g)
+    o = g.add_argument_group("output")
+    o.add_argument("-o", "--out", required=True, type=Path, metavar="DIR",
+                   help="output folder (created if needed)")
+    o.add_argument("--name", help="file prefix (default: the shot's name)")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    s = sub.add_parser(
+        "sheet", help="contact sheet: chosen frames, smooth above and sakuga below (PNG)",
+        epilog=EPILOG, description="Render chosen frames smooth (top row) and sakuga (bottom "
+        "row), each numbered and marked KEY / INBETWEEN / HELD. Default frames: the 16 "
+        "consecutive frames with the most whole blinks, then keys, then new drawings.")
+    _add_inputs(s)
+    o = s.add_argument_group("output")
+    o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
+                   help="the PNG, or a folder for NAME.sheet.png")
+    o.add_argument("--frames", metavar="A-B|LIST", help="frames to show: 10-25 or 0,3,6 "
+                   "(default: a window around keys and blinks)")
+    o.add_argument("--scale", type=float, metavar="S",
+                   help="cell render scale in (0, 4] (default: cells about 300 px tall)")
+    o.add_argument("--columns", type=int, default=8, metavar="N",
+                   help="frames per strip (default 8)")
+    o.add_argument("--crop", choices=["character", "face", "canvas"], default="character",
+                   help="what a cell shows: the character (default), a close-up of the face "
+                   "(mouth and eyes), or the whole canvas")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    m = sub.add_parser(
+        "movie", help="side-by-side preview movie, smooth | sakuga (MP4, GIF or animated PNG)",
+        epilog=EPILOG, description="Write the smooth and the sakuga versions side by side at "
+        "24 fps: H.264 MP4 (yuv420p, plays everywhere), or GIF / animated PNG. Without an "
+        "ffmpeg, an MP4 request writes an animated PNG instead.")
+    _add_inputs(m)
+    o = m.add_argument_group("output")
+    o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
+                   help="the movie (.mp4, .gif, .png), or a folder for NAME.preview.mp4")
+    o.add_argument("--format", choices=["mp4", "gif", "png"],
+                   help="mp4 (default), gif, or png (animated PNG); default: from the file name")
+    o.add_argument("--scale", type=float, default=0.5, metavar="S",
+                   help="panel size as a fraction of the canvas, in (0, 1] (default 0.5: "
+                   "960x540 per side for a 1920x1080 rig)")
+    o.add_argument("--burn-in", action=argparse.BooleanOptionalAction, default=True,
+                   help="draw frame number, drawing number and a red dot where a new drawing "
+                   "starts (default on)")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    t = sub.add_parser(
+        "timesheet", help="exposure sheet: XDTS (OpenToonz, CLIP STUDIO) or CSV",
+        epilog=EPILOG, description="Write the timing as an exposure sheet: tracks body (the "
+        "body drawing numbers), mouth and eyes (1 closed, 2 mid, 3 open). XDTS lists the "
+        "frames where a drawing changes; CSV lists every frame.")
+    _add_inputs(t)
+    o = t.add_argument_group("output")
+    o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
+                   help="the .xdts or .csv file, or a folder for NAME.xdts / NAME.exposure.csv")
+    o.add_argument("--format", choices=["xdts", "csv"],
+                   help="xdts (default) or csv; default: from the file name")
+    o.add_argument("--cut", default="1", help="XDTS cut number, 1-4 digits (default 1)")
+    o.add_argument("--scene", default="1", help="XDTS scene number, 1-4 digits (default 1)")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    return {"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
+            "timesheet": cmd_timesheet}

@@ -1,0 +1,236 @@
+"""Timesheets: the plan's drawings as an XDTS exchange timesheet and a CSV exposure sheet.
+
+An anime production reads timing off an exposure sheet (タイムシート): one
+column per layer, one row per frame, a drawing number where a new drawing
+starts. Both files here hold the same tracks (:func:`sheet_tracks`):
+
+* ``body``: the plan's body drawing numbers ``1, 2, 3 ...`` (every channel
+  except mouth and eyes follows it);
+* one track per mouth parameter (``mouth`` when there is one), drawings
+  ``1`` closed, ``2`` mid, ``3`` open;
+* ``eyes``, one track for all eye parameters when they show the same drawing
+  on every frame (else one per eye parameter), drawings numbered like the
+  mouth. Outside blinks an eye follows the body time map; it is then given
+  the drawing of the level (closed / mid / open) nearest its value.
+
+**XDTS** (read by OpenToonz and CLIP STUDIO PAINT): the line
+``exchangeDigitalTimeSheet Save Data``, then JSON: ``header`` (cut, scene),
+``version`` 5 and one ``timeTables`` entry with the shot's ``name``,
+``duration`` (frames), one cell field (``fieldId`` 0) whose tracks list only
+the frames where the drawing changes (0-based) and end with
+``SYMBOL_NULL_CELL`` at ``frame = duration``, and ``timeTableHeaders`` with
+the track names by ``trackNo``.
+
+**CSV**: a header ``frame,<track>,...`` and one row per frame (0-based, as
+the plan) with every track's drawing id on every frame.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OutputError, SakugaError
+from ..io.atomic import write_text
+from ..plan import ChannelPlan, Plan
+from ..shapes import Shape
+
+__all__ = [
+    "XDTS_HEADER",
+    "XDTS_VERSION",
+    "NULL_CELL",
+    "SHAPE_IDS",
+    "TIMESHEET_FORMATS",
+    "Track",
+    "sheet_tracks",
+    "check_header",
+    "to_xdts",
+    "to_exposure_csv",
+    "read_xdts",
+    "timesheet_format",
+    "write_timesheet",
+]
+
+XDTS_HEADER = "exchangeDigitalTimeSheet Save Data"
+XDTS_VERSION = 5
+NULL_CELL = "SYMBOL_NULL_CELL"
+#: Drawing ids of the three mouth / eye drawings.
+SHAPE_IDS = {Shape.CLOSED: "1", Shape.MID: "2", Shape.OPEN: "3"}
+#: ``--format`` choices and their file suffixes.
+TIMESHEET_FORMATS = {"xdts": ".xdts", "csv": ".csv"}
+_ORDER = (Shape.CLOSED, Shape.MID, Shape.OPEN)
+
+
+@dataclass(frozen=True)
+class Track:
+    """One timesheet column: its name and the drawing id shown on every frame."""
+
+    name: str
+    ids: tuple[str, ...]
+
+    def changes(self) -> list[tuple[int, str]]:
+        """``(frame, id)`` where the drawing changes (the first frame always).
+
+        >>> Track("body", ("1", "1", "2", "2", "2", "3")).changes()
+        [(0, '1'), (2, '2'), (5, '3')]
+        """
+        out = []
+        for i, d in enumerate(self.ids):
+            if i == 0 or d != self.ids[i - 1]:
+                out.append((i, d))
+        return out
+
+
+def _shape_ids(c: ChannelPlan) -> tuple[str, ...]:
+    """A mouth / eye channel's drawing per frame: its shape, or the nearest level."""
+    levels = np.asarray(c.levels if c.levels is not None else (0.0, 0.5, 1.0), dtype=np.float64)
+    ids = []
+    for i, v in enumerate(c.values):
+        shape = c.shapes[i] if c.shapes is not None else None
+        if shape is None:
+            shape = _ORDER[int(np.argmin(np.abs(levels - float(v))))]
+        ids.append(SHAPE_IDS[Shape(shape)])
+    return tuple(ids)
+
+
+def sheet_tracks(plan: Plan) -> list[Track]:
+    """The timesheet's tracks: ``body``, the mouth track(s), the eye track(s), in that order."""
+    tracks = [Track("body", tuple(str(int(d)) for d in plan.time_map.drawing))]
+    mouths = [c for c in plan.channels if c.role == "mouth"]
+    eyes = [c for c in plan.channels if c.role == "eye"]
+    if len(mouths) == 1:
+        tracks.append(Track("mouth", _shape_ids(mouths[0])))
+    else:
+        tracks += [Track(c.target.name, _shape_ids(c)) for c in mouths]
+    eye_ids = [_shape_ids(c) for c in eyes]
+    if eyes and all(ids == eye_ids[0] for ids in eye_ids):
+        tracks.append(Track("eyes", eye_ids[0]))
+    else:
+        tracks += [Track(c.target.name, ids) for c, ids in zip(eyes, eye_ids)]
+    return tracks
+
+
+def check_header(cut: str, scene: str) -> None:
+    """Refuse an XDTS cut or scene number that is not 1 to 4 digits (OpenToonz's pattern)."""
+    for what, value in (("cut", cut), ("scene", scene)):
+        if not re.fullmatch(r"\d{1,4}", str(value)):
+            raise OutputError(f"--{what} '{value}': XDTS wants 1 to 4 digits, e.g. --{what} 12")
+
+
+def to_xdts(plan: Plan, *, cut: str = "1", scene: str = "1") -> str:
+    """The plan as XDTS text (header line, then JSON), see the module docstring.
+
+    ``cut`` and ``scene`` are 1 to 4 digits (what OpenToonz accepts).
+    """
+    check_header(cut, scene)
+    tracks = sheet_tracks(plan)
+    n = plan.n_frames
+    frames_of = [[{"data": [{"id": 0, "values": [d]}], "frame": f} for f, d in t.changes()]
+                 + [{"data": [{"id": 0, "values": [NULL_CELL]}], "frame": n}] for t in tracks]
+    doc = {
+        "header": {"cut": str(cut), "scene": str(scene)},
+        "timeTables": [{
+            "duration": n,
+            "fields": [{
+                "fieldId": 0,
+                "tracks": [{
+                    "frames": f"\0frames{no}\0",  # placeholder: one line per frame entry
+                    "trackNo": no,
+                } for no in range(len(tracks))],
+            }],
+            "name": plan.name,
+            "timeTableHeaders": [{"fieldId": 0, "names": [t.name for t in tracks]}],
+        }],
+        "version": XDTS_VERSION,
+    }
+    text = json.dumps(doc, indent=2, ensure_ascii=False)
+    for no, frames in enumerate(frames_of):
+        placeholder = json.dumps(f"\0frames{no}\0")
+        at = text.index(placeholder)
+        indent = " " * (at - text.rindex("\n", 0, at) - 1 - len('"frames": '))
+        body = (",\n" + indent + "  ").join(json.dumps(fr, ensure_ascii=False) for fr in frames)
+        text = text.replace(placeholder, "[\n" + indent + "  " + body + "\n" + indent + "]")
+    return XDTS_HEADER + "\n" + text + "\n"
+
+
+def read_xdts(text: str) -> tuple[str, int, dict[str, list[str | None]]]:
+    """Parse XDTS text: ``(name, duration, {track name: drawing id per frame})``.
+
+    Holds are expanded (a drawing lasts until the next change); frames after
+    ``SYMBOL_NULL_CELL`` are ``None``; ``SYMBOL_HYPHEN`` continues the drawing.
+    Reads the first time table's cell field, as OpenToonz does.
+    """
+    first, _, body = text.partition("\n")
+    if first.strip() != XDTS_HEADER:
+        raise SakugaError(f"not an XDTS file: the first line is not '{XDTS_HEADER}'")
+    doc = json.loads(body)
+    table = doc["timeTables"][0]
+    duration = int(table["duration"])
+    names = next(h["names"] for h in table["timeTableHeaders"] if h["fieldId"] == 0)
+    field = next(f for f in table["fields"] if f["fieldId"] == 0)
+    out: dict[str, list[str | None]] = {}
+    for track in field["tracks"]:
+        cells: list[str | None] = [None] * duration
+        changes = sorted((int(fr["frame"]), fr["data"][0]["values"][0]) for fr in track["frames"])
+        current: str | None = None
+        k = 0
+        for i in range(duration):
+            while k < len(changes) and changes[k][0] <= i:
+                value = changes[k][1]
+                current = None if value == NULL_CELL else current if value == "SYMBOL_HYPHEN" \
+                    else value
+                k += 1
+            cells[i] = current
+        out[names[int(track["trackNo"])]] = cells
+    return str(table.get("name", "")), duration, out
+
+
+def to_exposure_csv(plan: Plan) -> str:
+    """The plan as a CSV exposure sheet: ``frame,<track>,...``, one row per frame.
+
+    >>> # frame,body,mouth,eyes
+    >>> # 0,1,1,3
+    """
+    tracks = sheet_tracks(plan)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["frame"] + [t.name for t in tracks])
+    for i in range(plan.n_frames):
+        w.writerow([i] + [t.ids[i] for t in tracks])
+    return buf.getvalue()
+
+
+def timesheet_format(path: Path, fmt: str | None) -> str:
+    """``xdts`` or ``csv``: ``fmt`` if given (it must agree with the suffix), else the suffix."""
+    suffix = path.suffix.lower()
+    by_suffix = {".xdts": "xdts", ".csv": "csv"}
+    if fmt is not None:
+        if fmt not in TIMESHEET_FORMATS:
+            raise OutputError(f"--format '{fmt}': choose from {', '.join(TIMESHEET_FORMATS)}")
+        if by_suffix.get(suffix) != fmt:
+            raise OutputError(f"--format {fmt} does not match the file name; name it "
+                              f"{path.stem}{TIMESHEET_FORMATS[fmt]}", file=path)
+        return fmt
+    if suffix not in by_suffix:
+        raise OutputError(f"unknown timesheet suffix '{suffix or '(none)'}'; use .xdts or .csv",
+                          file=path)
+    return by_suffix[suffix]
+
+
+def write_timesheet(plan: Plan, path: str | Path, fmt: str | None = None, *,
+                    cut: str = "1", scene: str = "1") -> Path:
+    """Write the XDTS or CSV timesheet of ``plan`` to ``path`` (atomically); return the path."""
+    path = Path(path)
+    fmt = timesheet_format(path, fmt)
+    if not path.parent.is_dir():
+        raise OutputError(f"folder '{path.parent}' does not exist; create it or choose another "
+                          "--out", file=path)
+    text = to_xdts(plan, cut=cut, scene=scene) if fmt == "xdts" else to_exposure_csv(plan)
+    write_text(path, text)
+    return path
