@@ -16,6 +16,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 SHOT := rigs/hana/wave.shot.json
+TALK := rigs/hana/talk.shot.json
 
 preview: $(STAMP)
 	$(BIN)/sakuga-render render $(SHOT) --smooth --out $(OUT)/smooth
@@ -28,6 +29,9 @@ preview: $(STAMP)
 	$(BIN)/sakuga-render movie $(SHOT) -o $(OUT)/wave.preview.mp4
 	$(BIN)/sakuga-render timesheet $(SHOT) -o $(OUT)/wave.xdts
 	$(BIN)/sakuga-render timesheet $(SHOT) --format csv -o $(OUT)/wave.exposure.csv
+	$(BIN)/sakuga-render plan $(TALK) -o $(OUT)/talk.plan.json
+	$(BIN)/sakuga-render graphs $(TALK) -o $(OUT)/graphs
+	$(BIN)/sakuga-render movie $(TALK) -o $(OUT)/talk.preview.mp4
 	@echo
 	@echo "preview written to $(OUT)/:"
 	@echo "  smooth/wave.####.png|exr   the original motion (PNG + OpenEXR sequences)"
@@ -36,6 +40,8 @@ preview: $(STAMP)
 	@echo "  graphs/wave_*.png          motion graphs (smooth curves vs sakuga steps)"
 	@echo "  wave.sheet.png, wave.sheet-face.png   contact sheets"
 	@echo "  wave.plan.json|csv         the timing plan;  wave.xdts, wave.exposure.csv   timesheets"
+	@echo "  talk.preview.mp4           the mouth driven by rigs/hana/dialogue.wav, with sound"
+	@echo "  talk.plan.json, graphs/talk_mouth.png   its plan and mouth graph (audio envelope)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

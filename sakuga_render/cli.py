@@ -40,6 +40,12 @@ def _add_inputs(p: argparse.ArgumentParser) -> None:
                    help="tsume (slow into the end key) of strength S > 1")
     g.add_argument("--keys", metavar="LIST", help="key frames, e.g. 0,10,25,35 (or 'auto')")
     g.add_argument("--seed", type=int, help="seed of the mouth's random shapes")
+    g.add_argument("--audio", type=Path, metavar="FILE",
+                   help="dialogue WAV that drives the mouth (PCM or float, mono or stereo); "
+                   "replaces the shot's cues")
+    g.add_argument("--audio-offset", type=int, metavar="N",
+                   help="frames the mouth drawing leads the sound by (default 1; negative: "
+                   "lags)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -108,7 +114,8 @@ def load_inputs(args: argparse.Namespace):
     settings = apply_overrides(shot.settings, koma=args.koma,
                                spacing=Spacing(args.spacing) if args.spacing else None,
                                tame=args.tame, tsume=args.tsume, keys=keys, seed=args.seed,
-                               smooth=args.smooth)
+                               smooth=args.smooth, audio=getattr(args, "audio", None),
+                               audio_offset=getattr(args, "audio_offset", None))
     rig = load_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
     origin = "--keys" if args.keys is not None else (str(shot.path) if shot.path else None)

@@ -12,7 +12,7 @@ import io
 import json
 from collections import Counter
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from .shapes import (Blink, Shape, eye_track, find_blinks, levels, merge_blinks,
                      speech_ranges)
 from .shot import SakugaSettings
 from .timing import FoundKey, TimeMap, body_time_map, find_keys, identity_time_map, is_baked
+
+if TYPE_CHECKING:
+    from .audio import MouthAudio
 
 PLAN_SCHEMA = "sakuga_render.plan"
 PLAN_VERSION = 1
@@ -53,6 +56,7 @@ class Plan:
     speech: tuple[tuple[str, tuple[tuple[int, int], ...]], ...]
     blinks: tuple[Blink, ...]
     blink_channels: tuple[tuple[str, ...], ...]  # the eye parameters taking part in each blink
+    audio: MouthAudio | None = None  # the dialogue that drives the mouth, when one is given
 
     def values_at(self, frame: int) -> dict[Target, float]:
         """Every animated channel's value at output ``frame``."""
@@ -105,6 +109,7 @@ class Plan:
                         "open_frame": b.open_frame, "o_semi": b.o_semi, "o_term": b.o_term,
                         "n_eye": b.n_eye, "window": [b.closing_start, b.end]}
                        for b, members in zip(self.blinks, self.blink_channels)],
+            **({"audio": self.audio.summary()} if self.audio is not None else {}),
         }
 
     def to_json(self) -> str:
@@ -186,19 +191,30 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
                                    for c in body]
     speech: list[tuple[str, tuple[tuple[int, int], ...]]] = []
 
-    # mouth: every mouth_open parameter that is animated (or has cues)
+    # mouth: every mouth_open parameter that is animated (or has cues or audio)
     mouth_params = [p for p in rig.parameters if p.role is Role.MOUTH_OPEN]
+    audio = None
+    if settings.mouth.audio is not None and not settings.smooth:
+        from .audio import mouth_from_audio, read_wav
+
+        try:
+            audio = mouth_from_audio(read_wav(settings.mouth.audio), n, settings.mouth.koma,
+                                     settings.mouth.audio_offset, settings.mouth.audio_thresholds)
+        except SettingsError as exc:
+            raise settings_error("sakuga.mouth", exc) from None
     for p in mouth_params:
         target = Target("parameter", p.name)
         ch = motion.channel(target)
-        if ch is None and settings.mouth.cues is None:
+        if ch is None and settings.mouth.cues is None and audio is None:
             continue
         smooth_v = ch.evaluate(frames) if ch is not None else np.full(n, p.default)
         low, mid, high = levels(smooth_v, p.min, p.max, settings.mouth.r_mid)
         if settings.smooth:
             channels.append(ChannelPlan(target, "mouth", smooth_v, None, (low, mid, high)))
             continue
-        if settings.mouth.cues is not None:
+        if audio is not None:
+            ranges, shapes = audio.ranges, audio.shapes
+        elif settings.mouth.cues is not None:
             for a, b in settings.mouth.cues:
                 if not (0 <= a and b <= n - 1):
                     raise SettingsError(f"sakuga.mouth.cues: [{a}, {b}] is outside the shot "
@@ -206,7 +222,8 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
             ranges = tuple(settings.mouth.cues)
         else:
             ranges = tuple(speech_ranges(smooth_v, low, high, settings.mouth.tolerance))
-        shapes = tuple(mouth_track(n, ranges, settings.mouth.koma, settings.seed))
+        if audio is None:
+            shapes = tuple(mouth_track(n, ranges, settings.mouth.koma, settings.seed))
         value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
         values = np.array([value_of[s] for s in shapes], dtype=np.float64)
         channels.append(ChannelPlan(target, "mouth", values, shapes, (low, mid, high)))
@@ -238,7 +255,7 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
 
     members = tuple(tuple(name for name, mine in blink_members if b in mine) for b in blinks)
     return Plan(name, n, settings, tm, key_source, tuple(found), tuple(channels),
-                tuple(speech), tuple(blinks), members)
+                tuple(speech), tuple(blinks), members, audio)
 
 
 def _overlap(a: Blink, b: Blink) -> bool:

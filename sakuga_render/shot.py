@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .audio import MAX_OFFSET, AudioThresholds
 from .errors import SettingsError
 from .jsondoc import Node, load_json, one_of
 from .timing import SegmentSpec, Spacing
@@ -23,12 +24,21 @@ SEGMENT_FIELDS = ("koma", "spacing", "tame", "tsume")
 
 @dataclass(frozen=True)
 class MouthSettings:
-    """Three-shape mouth: hold length (frames), mid ratio, speech tolerance, optional cues."""
+    """Three-shape mouth: hold length (frames), mid ratio, speech tolerance, optional cues.
+
+    ``audio`` (a WAV) replaces the speech ranges and random shapes with ones that
+    follow the dialogue (see ``sakuga_render.audio`` and ``docs/audio.md``);
+    ``audio_offset`` frames the mouth drawing leads the sound by (negative:
+    lags); ``audio_thresholds`` the loudness thresholds.
+    """
 
     koma: int = 3
     r_mid: float = 0.5
     tolerance: float = 0.05
     cues: tuple[tuple[int, int], ...] | None = None
+    audio: Path | None = None
+    audio_offset: int = 1
+    audio_thresholds: AudioThresholds = field(default_factory=AudioThresholds)
 
 
 @dataclass(frozen=True)
@@ -78,7 +88,10 @@ class SakugaSettings:
                                        for f, v in fields}} for k, fields in self.segments],
             "mouth": {"koma": self.mouth.koma, "r_mid": self.mouth.r_mid,
                       "tolerance": self.mouth.tolerance,
-                      "cues": [list(c) for c in self.mouth.cues] if self.mouth.cues else None},
+                      "cues": [list(c) for c in self.mouth.cues] if self.mouth.cues else None,
+                      "audio": str(self.mouth.audio) if self.mouth.audio is not None else None,
+                      "audio_offset": self.mouth.audio_offset,
+                      "audio_thresholds": self.mouth.audio_thresholds.to_json()},
             "eyes": {"r_mid": self.eyes.r_mid, "tolerance": self.eyes.tolerance},
             "seed": self.seed, "smooth": self.smooth,
         }
@@ -139,6 +152,37 @@ def _read_keys(node: Node) -> tuple[int, ...] | None:
     return tuple(keys)
 
 
+def _audio_offset(mn: Node) -> int:
+    value = mn.get("audio_offset", "integer", 1)
+    if abs(value) > MAX_OFFSET:
+        raise Node(value, mn.file, mn.child_path("audio_offset")).error(
+            f"is {value}; give frames the mouth leads the sound by, from -{MAX_OFFSET} to "
+            f"{MAX_OFFSET} (1 or 2 is usual; not milliseconds)", SettingsError)
+    return value
+
+
+def _audio_thresholds(mn: Node) -> AudioThresholds:
+    tn = mn.node("audio_thresholds", "object", None)
+    if tn is None:
+        return AudioThresholds()
+    d = AudioThresholds()
+    values = {k: _ratio(tn, k, getattr(d, k)) for k in ("speech_on", "speech_off", "mid", "open")}
+    gap = tn.get("gap", "integer", None, nullable=True)
+    if gap is not None and gap < 0:
+        raise Node(gap, tn.file, tn.child_path("gap")).error(
+            "is negative; give the frames of silence bridged inside speech (>= 0), or null "
+            "for the mouth's koma", SettingsError)
+    tn.finish()
+    if values["speech_off"] > values["speech_on"]:
+        raise tn.error(f"speech_off {values['speech_off']:g} is above speech_on "
+                       f"{values['speech_on']:g}; the hysteresis needs speech_off <= speech_on",
+                       SettingsError)
+    if values["mid"] >= values["open"]:
+        raise tn.error(f"mid {values['mid']:g} is not below open {values['open']:g}; give "
+                       "mid < open", SettingsError)
+    return AudioThresholds(gap=gap, **values)
+
+
 def load_shot(path: str | Path) -> Shot:
     """Load a ``.shot.json`` file; rig and motion paths are relative to it."""
     path = Path(path)
@@ -197,8 +241,19 @@ def read_settings(sn: Node) -> SakugaSettings:
                                    SettingsError)
                 cues.append((a, b))
             cues = tuple(cues)
+        audio = mn.get("audio", "string", None, nullable=True)
+        if audio is not None:
+            if not audio.strip():
+                raise Node(audio, mn.file, mn.child_path("audio")).error(
+                    "is empty; give a WAV file's path, relative to the shot file", SettingsError)
+            if cues is not None:
+                raise mn.error("has both cues and audio; the speech comes from one of them: "
+                               "remove one", SettingsError)
+            audio = Path(mn.file).parent / audio
+        offset = _audio_offset(mn)
+        thresholds = _audio_thresholds(mn)
         mouth = MouthSettings(_koma(mn, "koma", 3), _ratio(mn, "r_mid", 0.5),
-                              _ratio(mn, "tolerance", 0.05), cues)
+                              _ratio(mn, "tolerance", 0.05), cues, audio, offset, thresholds)
         mn.finish()
     eyes = EyeSettings()
     en = sn.node("eyes", "object", None)
@@ -233,8 +288,13 @@ def parse_keys_flag(text: str) -> tuple[int, ...] | None:
 def apply_overrides(settings: SakugaSettings, *, koma: int | None = None,
                     spacing: Spacing | None = None, tame: float | None = None,
                     tsume: float | None = None, keys: tuple[int, ...] | None | str = "unset",
-                    seed: int | None = None, smooth: bool | None = None) -> SakugaSettings:
+                    seed: int | None = None, smooth: bool | None = None,
+                    audio: str | Path | None = None,
+                    audio_offset: int | None = None) -> SakugaSettings:
     """Return ``settings`` with CLI flags applied.
+
+    ``--audio FILE`` drives the mouth from a dialogue WAV (and replaces the
+    shot's cues); ``--audio-offset N`` sets the frames the mouth leads the sound by.
 
     ``--tame S`` alone means tame spacing of strength S everywhere, ``--tsume S``
     alone tsume, both together ``both``; ``--spacing`` names a spacing directly.
@@ -267,6 +327,20 @@ def apply_overrides(settings: SakugaSettings, *, koma: int | None = None,
         changes["seed"] = seed
     if smooth:
         changes["smooth"] = True
+    if audio is not None or audio_offset is not None:
+        mouth = settings.mouth
+        if audio is not None:
+            if not str(audio).strip():
+                raise SettingsError("--audio: empty path; give a WAV file")
+            mouth = replace(mouth, audio=Path(audio), cues=None)
+        if audio_offset is not None:
+            if isinstance(audio_offset, bool) or not isinstance(audio_offset, int) or \
+                    abs(audio_offset) > MAX_OFFSET:
+                raise SettingsError(f"--audio-offset {audio_offset}: give frames the mouth leads "
+                                    f"the sound by, from -{MAX_OFFSET} to {MAX_OFFSET} (1 or 2 "
+                                    "is usual; not milliseconds)")
+            mouth = replace(mouth, audio_offset=audio_offset)
+        changes["mouth"] = mouth
     if cleared:
         changes["segments"] = tuple(
             (k, tuple((f, v) for f, v in fields if f not in cleared))

@@ -6,7 +6,13 @@ moves, the original smooth curve as a line, the sakuga values as steps
 drawings as dots and keys as red dots with red frame numbers, on a frame axis
 at 24 fps. The mouth figure shades the speech ranges and the eye figure the
 blink windows, and both draw the three levels (closed / mid / open) as faint
-lines.
+lines. When the mouth follows a dialogue WAV, an extra row under the mouth
+channel shows the sound: its envelope (RMS in 1/192 s bins, grey), the
+per-frame envelope the speech ranges are found on (steps), each mouth hold's
+loudness (the value that picked its shape, drawn on the mouth's frames, so
+it leads the sound by the offset), and the thresholds, all as fractions of
+the clip's loud level. Sound frame ``j`` (the window centred on ``j / 24`` s)
+is drawn over the cell ``[j, j + 1)``, like the drawing of frame ``j``.
 
 Groups (:func:`channel_groups`):
 
@@ -61,6 +67,8 @@ SAKUGA_COLOUR = "#222222"
 KEY_COLOUR = "#d62728"
 SPEECH_COLOUR = "#f2c14e"
 BLINK_COLOUR = "#8fb8e8"
+AUDIO_COLOUR = "#9a9a9a"
+HOLD_COLOUR = "#b5651d"
 LEVEL_NAMES = ("closed", "mid", "open")
 
 _SIDES = {"l", "r", "left", "right"}
@@ -247,12 +255,52 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: Motion | None, n: int,
     ax.tick_params(labelsize=8.5)
 
 
+def _draw_audio(ax, plan: Plan, n: int) -> None:
+    """The dialogue row under the mouth channel (see the module docstring)."""
+    from ..audio import FINE
+
+    a = plan.audio
+    th = a.thresholds
+    x_fine = (np.arange(a.fine.size) + 0.5) / FINE
+    ax.fill_between(x_fine, 0.0, a.fine, color=AUDIO_COLOUR, alpha=0.45, lw=0, zorder=1,
+                    label=f"sound envelope ({a.wav.path.name})")
+    ax.plot(np.arange(n + 1), np.append(a.heard, a.heard[-1]), drawstyle="steps-post",
+            color="#555555", lw=1.0, zorder=2, label="frame loudness (sound time)")
+    for i, h in enumerate(a.holds):
+        ax.plot([h.first, h.last + 1], [h.loudness, h.loudness], color=HOLD_COLOUR, lw=2.2,
+                solid_capstyle="butt", zorder=3,
+                label=f"hold loudness (mouth leads by {a.offset})" if i == 0 else None)
+    lines = [(th.speech_on, "speech on", (0, (5, 3))), (th.speech_off, "speech off", (0, (2, 2))),
+             (th.mid, "mid", (0, (1, 2))), (th.open, "open", (0, (1, 2)))]
+    lines.sort(key=lambda t: t[0])
+    for i, (v, name, style) in enumerate(lines):
+        ax.axhline(v, color="#777777", lw=0.8, ls=style, zorder=1)
+        # neighbouring labels closer than a label's height are nudged apart
+        near_below = i > 0 and v - lines[i - 1][0] < 0.08
+        near_above = i + 1 < len(lines) and lines[i + 1][0] - v < 0.08
+        dy = 4 if near_below else -4 if near_above else 0
+        ax.annotate(f"{name} {v:g}", xy=(1.0, v), xycoords=("axes fraction", "data"),
+                    xytext=(4, dy), textcoords="offset points", va="center", fontsize=7.5,
+                    color="#666666")
+    for s_, e in a.ranges:
+        ax.axvspan(s_, e + 1, color=SPEECH_COLOUR, alpha=0.18, lw=0, zorder=0)
+    top = max(1.25, float(np.max(a.fine, initial=0.0))) * 1.3  # room for the legend
+    ax.set_ylim(0.0, min(top, 3.5))
+    ax.set_ylabel("dialogue\n(x loud level)", fontsize=9)
+    ax.tick_params(labelsize=8.5)
+    ax.legend(loc="upper right", fontsize=8, frameon=True, framealpha=0.85, ncol=3)
+    if a.level == 0.0:
+        ax.annotate("silent clip: the mouth stays closed", xy=(0.5, 0.5),
+                    xycoords="axes fraction", ha="center", fontsize=9, color="#666666")
+
+
 def _figure(group: ChannelGroup, plan: Plan, motion: Motion | None):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     n = plan.n_frames
-    rows = len(group.channels)
+    audio_row = group.name == "mouth" and plan.audio is not None
+    rows = len(group.channels) + (1 if audio_row else 0)
     w, h = figure_size_px(rows)
     fig = Figure(figsize=(w / DPI, h / DPI), dpi=DPI)
     FigureCanvasAgg(fig)
@@ -263,11 +311,14 @@ def _figure(group: ChannelGroup, plan: Plan, motion: Motion | None):
     for i, (ax, c) in enumerate(zip(axes, group.channels)):
         _draw_channel(ax, c, plan, motion, n, top=(i == 0))
         _frame_axis(ax, n, plan.settings.koma)
+    if audio_row:
+        _draw_audio(axes[-1], plan, n)
+        _frame_axis(axes[-1], n, plan.settings.mouth.koma)
     axes[-1].set_xlabel("frame (24 fps)", fontsize=9.5)
     fig.suptitle(f"{plan.name}: {group.name}    smooth vs sakuga ({_settings_text(plan)}); "
                  "red = keys", x=0.11, ha="left", y=1 - 0.12 / (h / DPI), va="top", fontsize=11.5)
     handles, labels = {}, []
-    for ax in axes:
+    for ax in axes[:len(group.channels)]:
         for hd, lb in zip(*ax.get_legend_handles_labels()):
             if lb not in handles:
                 handles[lb] = hd

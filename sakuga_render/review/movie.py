@@ -7,7 +7,9 @@ every frame where a new sakuga drawing starts).
 
 * **MP4**: H.264 (libx264), yuv420p, even width and height, 24 fps, written
   through imageio with the ffmpeg executable that the imageio-ffmpeg wheel
-  ships; every player opens it.
+  ships; every player opens it. When the shot's mouth follows a dialogue WAV
+  (``sakuga.mouth.audio`` / ``--audio``) the sound is muxed in as AAC, cut
+  or padded with silence to exactly the video's length.
 * **APNG** (``png``) and **GIF**: written frame by frame by this module (the
   fallback when no ffmpeg is available). APNG frames last exactly 1/24 s
   (delay 1/24); GIF delays alternate 4 and 5 centiseconds so they add up to
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import io
 import struct
+import tempfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -449,20 +452,44 @@ class MovieResult:
     frames: int
     size: tuple[int, int]
     note: str | None = None
+    audio: Path | None = None  # the dialogue muxed in (MP4 only)
 
     def line(self) -> str:
         what = {"mp4": "H.264 MP4", "png": "animated PNG", "gif": "GIF"}[self.format]
+        sound = f", with the audio of {self.audio.name} (AAC)" if self.audio else ""
         text = (f"wrote {self.path} ({what}, {self.frames} frames at {FPS} fps, "
-                f"{self.size[0]}x{self.size[1]}: smooth | sakuga)")
+                f"{self.size[0]}x{self.size[1]}: smooth | sakuga{sound})")
         return text + (f"; {self.note}" if self.note else "")
 
 
-def _mp4_writer(tmp: Path):
+#: Sample rates the AAC encoder takes as they are; others are resampled to 48 kHz.
+AAC_RATES = (8000, 11025, 12000, 16000, 22050, 24000, 32000, 44100, 48000, 64000, 88200, 96000)
+
+
+def _mp4_writer(tmp: Path, audio: tuple[Path, int] | None = None):
+    """The imageio H.264 writer; ``audio`` (a WAV and its rate) is muxed in as AAC."""
     import imageio.v2 as iio
 
+    params = list(X264_PARAMS)
+    extra = {}
+    if audio is not None:
+        wav_path, rate = audio
+        params += ["-b:a", "128k"] + ([] if rate in AAC_RATES else ["-ar", "48000"])
+        extra = {"audio_path": str(wav_path), "audio_codec": "aac"}
     return iio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=FPS, codec="libx264",
                           pixelformat="yuv420p", macro_block_size=2, quality=None,
-                          ffmpeg_log_level="error", output_params=list(X264_PARAMS))
+                          ffmpeg_log_level="error", output_params=params, **extra)
+
+
+def _dialogue(plan: Plan):
+    """The WAV the plan's mouth follows (read again for a smooth plan), or None."""
+    if plan.audio is not None:
+        return plan.audio.wav
+    if plan.settings.mouth.audio is not None:
+        from ..audio import read_wav
+
+        return read_wav(plan.settings.mouth.audio)
+    return None
 
 
 def write_movie(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path, *,
@@ -500,11 +527,16 @@ def write_movie(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path, *,
                           f"{plan.n_frames}; build both from the same shot", file=path)
     size = panel_size(rig, scale)
     note = None
+    wav = _dialogue(plan)  # a broken WAV stops here, before anything is written
     if fmt == "mp4" and ffmpeg_exe() is None:
         path = path.with_suffix(".png")
         fmt = "png"
         note = ("no ffmpeg found (the imageio-ffmpeg wheel ships one: pip install "
                 "imageio-ffmpeg); wrote an animated PNG instead")
+    if wav is not None and fmt != "mp4":
+        note = ((note + "; ") if note else "") + (
+            f"{'an animated PNG' if fmt == 'png' else 'a GIF'} has no sound: the audio of "
+            f"{wav.path.name} is not in it (write an .mp4 to hear it)")
     if not path.parent.is_dir():
         raise OutputError(f"folder '{path.parent}' does not exist; create it or choose another "
                           "--out", file=path)
@@ -519,10 +551,16 @@ def write_movie(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path, *,
         for i in range(n):
             yield i, compose_frame(left.rgb(i), right.rgb(i), i, plan, burn_in=burn_in)
 
-    with atomic_path(path) as tmp:
+    with atomic_path(path) as tmp, tempfile.TemporaryDirectory(prefix="sakuga-audio-") as td:
+        sound = None
+        if fmt == "mp4" and wav is not None:
+            from ..audio import shot_samples, write_pcm16
+
+            sound = (Path(td) / "dialogue.wav", wav.rate)
+            write_pcm16(sound[0], shot_samples(wav, n), wav.rate)
         if fmt == "mp4":
             try:
-                writer = _mp4_writer(tmp)
+                writer = _mp4_writer(tmp, sound)
             except Exception as exc:  # noqa: BLE001 - any backend failure is one message
                 raise OutputError(f"cannot start the H.264 encoder ({type(exc).__name__}: "
                                   f"{str(exc)[:120]}); try --format png", file=path) from None
@@ -553,4 +591,5 @@ def write_movie(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path, *,
                     if progress is not None:
                         progress(i)
                 w.close()
-    return MovieResult(path, fmt, n, out_size, note)
+    return MovieResult(path, fmt, n, out_size, note,
+                       wav.path if wav is not None and fmt == "mp4" else None)

@@ -1,0 +1,692 @@
+"""Audio-driven mouth: three-shape lip flaps (口パク) that follow a dialogue WAV.
+
+The paper's mouth is random; its future work asks for consistency with the
+voice. This module reads a dialogue recording and turns it into the mouth's
+speech ranges and shapes while keeping the anime rules of
+``shared/docs/sakuga-model.md`` section 4 (three shapes, holds of
+``n_mouth`` frames, never the same shape twice in a row, closed outside
+speech). ``docs/audio.md`` explains the design; in short:
+
+* **Reading** (:func:`read_wav`): RIFF/WAVE, PCM 8/16/24/32-bit integer or
+  32/64-bit IEEE float, plain or ``WAVE_FORMAT_EXTENSIBLE``, mono or stereo
+  (mixed to mono), any sample rate from 1000 Hz. Anything else (ADPCM,
+  mu-law, 12-bit, more than two channels, a truncated file ...) is one
+  :class:`AudioError` line naming the file, what is wrong and the fix.
+* **Envelope**: the RMS of the samples in a 1/24 s window centred on each
+  frame's time ``i / 24`` (samples outside the clip count as silence; the
+  sound after the shot's end, ``n_frames / 24`` s, is ignored), normalised
+  to the clip's **loud level**: the 95th percentile of the voiced frames
+  (frames within 20 dB of the loudest frame and above -60 dBFS).
+* **Speech ranges** (:func:`find_speech`): hysteresis, a range starts at a
+  frame whose envelope reaches ``speech_on`` and ends before the first
+  frame below ``speech_off``; gaps of at most ``gap`` frames (default: the
+  mouth's koma) are bridged, longer silences close the mouth; a range of a
+  single frame (a click) is dropped.
+* **Offset**: the mouth drawing leads the sound by ``offset`` frames
+  (default 1): mouth frame ``m`` shows the sound heard at frame
+  ``m + offset``, so a burst starting at ``t`` seconds opens the mouth at
+  frame ``round(24 t) - offset`` (clamped to the shot). A negative offset
+  makes the mouth lag.
+* **Shapes** (:func:`pick_shape`, :func:`avoid_repeat`): each hold's
+  loudness (the RMS over the hold's samples, normalised like the envelope)
+  is closed below ``mid``, mid below ``open``, else open. A pick equal to
+  the previous hold's shape moves to the nearest other shape: closed ->
+  mid, open -> mid, mid -> closed or open, whichever threshold the loudness
+  is closer to (a tie goes to open). The mouth is closed before a range, so
+  the first hold of a range is never closed. No randomness: the same audio
+  gives the same frames.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import wave
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import SakugaError, SettingsError
+from .shapes import Shape
+
+__all__ = [
+    "FPS",
+    "AudioError",
+    "Wav",
+    "read_wav",
+    "write_pcm16",
+    "AudioThresholds",
+    "Hold",
+    "MouthAudio",
+    "frame_envelope",
+    "loud_level",
+    "find_speech",
+    "pick_shape",
+    "avoid_repeat",
+    "mouth_from_audio",
+    "shape_levels",
+    "shot_samples",
+    "MIN_RATE",
+    "MAX_OFFSET",
+    "SILENCE_DBFS",
+    "VOICED_DB",
+    "LOUD_PERCENTILE",
+    "MIN_SPEECH_FRAMES",
+    "FINE",
+]
+
+FPS = 24
+#: The lowest sample rate read (a 1/24 s frame then holds at least 41 samples).
+MIN_RATE = 1000
+#: ``|audio_offset|`` at most one second: a larger number is usually milliseconds.
+MAX_OFFSET = 24
+#: A clip whose loudest frame is below this is silent (the mouth stays closed).
+SILENCE_DBFS = -60.0
+#: Voiced frames: within this many dB of the loudest frame (and above SILENCE_DBFS).
+VOICED_DB = 20.0
+#: The loud level is this percentile of the voiced frames' RMS.
+LOUD_PERCENTILE = 95.0
+#: Speech ranges shorter than this (a click, a breath) do not open the mouth.
+MIN_SPEECH_FRAMES = 2
+#: Bins per frame of the fine envelope drawn in the motion graphs.
+FINE = 8
+
+_CONVERT = "convert it, e.g. ffmpeg -i IN -ac 1 -c:a pcm_s16le OUT.wav"
+_REEXPORT = "re-export or re-copy the file"
+_GUID_TAIL = b"\x00\x00\x00\x00\x10\x00\x80\x00\x00\xaa\x00\x38\x9b\x71"
+_FORMAT_NAMES = {
+    0x0001: "PCM", 0x0002: "Microsoft ADPCM", 0x0003: "IEEE float", 0x0006: "A-law",
+    0x0007: "mu-law", 0x0011: "IMA ADPCM", 0x0016: "ITU G.723 ADPCM", 0x0031: "GSM 6.10",
+    0x0040: "G.721 ADPCM", 0x0050: "MPEG", 0x0055: "MP3", 0x00FF: "AAC", 0x0161: "WMA",
+    0x2000: "AC-3", 0x674F: "Vorbis", 0xF1AC: "FLAC",
+}
+_MAGIC = {b"OggS": "an Ogg file", b"fLaC": "a FLAC file", b"ID3": "an MP3 file",
+          b"FORM": "an AIFF file", b"\xff\xfb": "an MP3 file", b"\xff\xf3": "an MP3 file",
+          b"\xff\xf1": "an AAC file", b"\xff\xf9": "an AAC file"}
+
+
+class AudioError(SakugaError):
+    """A dialogue WAV cannot be used: missing, not a WAV, damaged, or an unsupported format."""
+
+
+# ---------------------------------------------------------------------------
+# reading
+
+
+@dataclass(frozen=True)
+class Wav:
+    """A decoded WAV: the mono mix in ``[-1, 1]`` (float64) and what the file holds.
+
+    Attributes
+    ----------
+    path : Path
+    rate : int
+        Samples per second.
+    channels : int
+        Channels in the file (1 or 2; ``samples`` is their mean).
+    bits : int
+        Bits per sample of the container (8, 16, 24, 32 or 64).
+    encoding : str
+        ``"pcm"`` (integers) or ``"float"``.
+    samples : numpy.ndarray
+        One float64 per sample frame; PCM is scaled by ``2**(bits-1)`` (8-bit
+        is unsigned, offset 128), float is taken as is.
+    """
+
+    path: Path
+    rate: int
+    channels: int
+    bits: int
+    encoding: str
+    samples: np.ndarray = field(repr=False, compare=False)
+
+    @property
+    def duration(self) -> float:
+        """Length in seconds."""
+        return len(self.samples) / self.rate
+
+    def describe(self) -> str:
+        """``"PCM 16-bit, mono, 16000 Hz"``."""
+        kind = "PCM" if self.encoding == "pcm" else "float"
+        chans = {1: "mono", 2: "stereo"}.get(self.channels, f"{self.channels} channels")
+        return f"{kind} {self.bits}-bit, {chans}, {self.rate} Hz"
+
+
+def _fail(path: Path, message: str) -> AudioError:
+    return AudioError(message, file=path)
+
+
+def _chunk_name(cid: bytes) -> str:
+    return cid.decode("latin-1")
+
+
+def read_wav(path: str | Path) -> Wav:
+    """Read a dialogue WAV and mix it to mono.
+
+    Supported: RIFF/WAVE with format tag 1 (PCM: 8-bit unsigned, 16, 24 or
+    32-bit signed little-endian), 3 (IEEE float, 32 or 64-bit) or 0xFFFE
+    (``WAVE_FORMAT_EXTENSIBLE`` whose sub-format is PCM or float); one or two
+    channels; a sample rate of at least :data:`MIN_RATE`. Chunks other than
+    ``fmt `` and ``data`` (``LIST``, ``fact``, ``bext``, ``cue `` ...) are
+    skipped, in any order. The RIFF size field is not trusted (many writers
+    get it wrong); a chunk that runs past the end of the file is.
+
+    Raises
+    ------
+    AudioError
+        One line naming the file, what is wrong and the fix, e.g.
+        ``talk.wav: format mu-law (format tag 7) is not supported (PCM 8/16/24/32-bit
+        or float 32/64-bit); convert it, e.g. ffmpeg -i IN -ac 1 -c:a pcm_s16le OUT.wav``.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise _fail(path, "audio file not found; check the path (sakuga.mouth.audio is "
+                    "relative to the shot file, --audio to the current folder)") from None
+    except IsADirectoryError:
+        raise _fail(path, "is a folder, expected a WAV file") from None
+    except OSError as exc:
+        raise _fail(path, f"cannot read: {exc.strerror or exc}; check the file's "
+                    "permissions") from None
+
+    head = data[:4]
+    if len(data) < 12 or head != b"RIFF" or data[8:12] != b"WAVE":
+        if head in (b"RF64", b"BW64"):
+            raise _fail(path, f"is an {head.decode()} WAV (the over-4-GB variant), not "
+                        f"supported; {_CONVERT}")
+        if head == b"RIFX":
+            raise _fail(path, f"is a big-endian RIFX WAV, not supported; {_CONVERT}")
+        if head == b"RIFF" and len(data) >= 12:
+            raise _fail(path, f"is a RIFF file of type '{_chunk_name(data[8:12])}', not WAVE; "
+                        f"give a WAV file, or {_CONVERT}")
+        if head == b"RIFF" or (len(data) < 12 and b"RIFF".startswith(head) and head):
+            raise _fail(path, f"truncated: {len(data)} bytes, shorter than a WAV header; "
+                        f"{_REEXPORT}")
+        if not data:
+            raise _fail(path, "is empty (0 bytes): not a WAV file; " + _REEXPORT)
+        what = next((name for magic, name in _MAGIC.items() if data.startswith(magic)), None)
+        if what is not None:
+            raise _fail(path, f"is {what}, not a WAV; {_CONVERT}")
+        raise _fail(path, f"not a WAV file (no RIFF/WAVE header); give a PCM or float WAV, or "
+                    f"{_CONVERT}")
+
+    fmt: bytes | None = None
+    body: tuple[int, int] | None = None
+    pos, end = 12, len(data)
+    while pos + 8 <= end:
+        cid = data[pos:pos + 4]
+        size = int.from_bytes(data[pos + 4:pos + 8], "little")
+        start = pos + 8
+        available = end - start
+        if size > available:
+            if cid == b"data":
+                raise _fail(path, f"truncated: the data chunk declares {size} bytes but only "
+                            f"{available} follow; {_REEXPORT}")
+            if fmt is not None and body is not None:
+                break  # a damaged chunk after the audio: the audio is whole
+            raise _fail(path, f"truncated: chunk '{_chunk_name(cid)}' at byte {pos} declares "
+                        f"{size} bytes but only {available} follow; {_REEXPORT}")
+        if cid == b"fmt ":
+            fmt = data[start:start + size]
+        elif cid == b"data":
+            body = (start, size)
+        if fmt is not None and body is not None:
+            break
+        pos = start + size + (size & 1)
+    if fmt is None:
+        raise _fail(path, "has no 'fmt ' chunk: a damaged or truncated WAV; " + _REEXPORT)
+    if body is None:
+        raise _fail(path, "has no 'data' chunk (no audio): a damaged or truncated WAV; "
+                    + _REEXPORT)
+    if len(fmt) < 16:
+        raise _fail(path, f"the 'fmt ' chunk is {len(fmt)} bytes, a WAV needs at least 16; "
+                    + _REEXPORT)
+
+    tag, channels, rate, _byte_rate, block_align, bits = struct.unpack("<HHIIHH", fmt[:16])
+    kind = f"format tag {tag}"
+    if tag == 0xFFFE:
+        if len(fmt) < 40:
+            raise _fail(path, f"the extensible 'fmt ' chunk is {len(fmt)} bytes, expected 40; "
+                        + _REEXPORT)
+        guid = fmt[24:40]
+        if guid[2:] != _GUID_TAIL:
+            raise _fail(path, f"extensible sub-format {guid.hex()} is not PCM or float; "
+                        + _CONVERT)
+        tag = int.from_bytes(guid[:2], "little")
+        kind = f"extensible sub-format {tag}"
+    if tag not in (1, 3):
+        name = _FORMAT_NAMES.get(tag, "unknown")
+        raise _fail(path, f"format {name} ({kind}) is not supported (PCM 8/16/24/32-bit or "
+                    f"float 32/64-bit); {_CONVERT}")
+    encoding = "pcm" if tag == 1 else "float"
+    if channels == 0:
+        raise _fail(path, "has 0 channels: a damaged header; " + _REEXPORT)
+    if channels > 2:
+        raise _fail(path, f"has {channels} channels; give a mono or stereo dialogue track "
+                    "(e.g. ffmpeg -i IN -ac 1 -c:a pcm_s16le OUT.wav, or pick the dialogue "
+                    "channel with -af pan)")
+    if rate == 0:
+        raise _fail(path, "has a sample rate of 0 Hz: a damaged header; " + _REEXPORT)
+    if rate < MIN_RATE:
+        raise _fail(path, f"has a sample rate of {rate} Hz, below {MIN_RATE} Hz; resample it, "
+                    "e.g. ffmpeg -i IN -ar 16000 -c:a pcm_s16le OUT.wav")
+    if encoding == "pcm" and bits not in (8, 16, 24, 32):
+        raise _fail(path, f"{bits}-bit PCM is not supported (8, 16, 24 or 32-bit); " + _CONVERT)
+    if encoding == "float" and bits not in (32, 64):
+        raise _fail(path, f"{bits}-bit float is not supported (32 or 64-bit); " + _CONVERT)
+    width = bits // 8
+    if block_align != channels * width:
+        raise _fail(path, f"block align is {block_align} bytes, but {channels} channel(s) of "
+                    f"{bits}-bit samples need {channels * width}: a damaged header; "
+                    + _REEXPORT)
+    start, size = body
+    if size % block_align:
+        raise _fail(path, f"truncated: the data chunk ({size} bytes) ends inside a sample frame "
+                    f"of {block_align} bytes; {_REEXPORT}")
+
+    count = size // width
+    if encoding == "float":
+        x = np.frombuffer(data, dtype="<f4" if bits == 32 else "<f8", count=count,
+                          offset=start).astype(np.float64)
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            raise _fail(path, f"sample frame {int(bad[0]) // channels} is not a finite number "
+                        "(NaN or infinity); fix or re-export the file")
+    elif bits == 8:
+        x = (np.frombuffer(data, dtype=np.uint8, count=count, offset=start)
+             .astype(np.float64) - 128.0) / 128.0
+    elif bits == 16:
+        x = np.frombuffer(data, dtype="<i2", count=count, offset=start) / 32768.0
+    elif bits == 24:
+        b = np.frombuffer(data, dtype=np.uint8, count=size, offset=start).reshape(-1, 3)
+        v = b[:, 0].astype(np.int32) | (b[:, 1].astype(np.int32) << 8) | (
+            b[:, 2].astype(np.int32) << 16)
+        v = np.where(v >= 1 << 23, v - (1 << 24), v)
+        x = v / float(1 << 23)
+    else:
+        x = np.frombuffer(data, dtype="<i4", count=count, offset=start) / float(1 << 31)
+    x = np.asarray(x, dtype=np.float64)
+    if channels > 1:
+        x = x.reshape(-1, channels).mean(axis=1)
+    x.setflags(write=False)
+    return Wav(path, int(rate), int(channels), int(bits), encoding, x)
+
+
+def write_pcm16(path: str | Path, samples: np.ndarray, rate: int) -> None:
+    """Write mono ``samples`` (float, clipped to ``[-1, 1]``) as a 16-bit PCM WAV."""
+    x = np.clip(np.asarray(samples, dtype=np.float64), -1.0, 1.0)
+    pcm = np.round(x * 32767.0).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(int(rate))
+        w.writeframes(pcm.tobytes())
+
+
+def shot_samples(wav: Wav, n_frames: int) -> np.ndarray:
+    """The mono samples of exactly the shot's length, ``round(n_frames * rate / 24)``: the
+    audio cut after the shot's end, or padded with silence when it is shorter."""
+    n = int(_sample_at(2 * int(n_frames), wav.rate))
+    x = wav.samples[:n]
+    if len(x) < n:
+        x = np.concatenate([x, np.zeros(n - len(x))])
+    return x
+
+
+# ---------------------------------------------------------------------------
+# envelope and speech
+
+
+@dataclass(frozen=True)
+class AudioThresholds:
+    """The audio mouth's thresholds, as fractions of the clip's loud level (RMS).
+
+    Attributes
+    ----------
+    speech_on : float
+        A speech range starts at a frame whose envelope reaches this (0.25, -12 dB).
+    speech_off : float
+        ... and ends before the first frame below this (0.12, -18.4 dB), ``<= speech_on``.
+    mid : float
+        A hold quieter than this is closed (0.30, -10.5 dB).
+    open : float
+        A hold at least this loud is open (0.60, -4.4 dB), ``> mid``; between: mid.
+    gap : int or None
+        Silences of at most this many frames inside speech are bridged (the
+        mouth keeps flapping); longer ones close it. None: the mouth's koma.
+    """
+
+    speech_on: float = 0.25
+    speech_off: float = 0.12
+    mid: float = 0.30
+    open: float = 0.60
+    gap: int | None = None
+
+    def check(self) -> AudioThresholds:
+        """Raise `SettingsError` unless ``0 < speech_off <= speech_on < 1``, ``0 < mid < open
+        < 1`` and ``gap >= 0``; return self."""
+        for name in ("speech_on", "speech_off", "mid", "open"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool)
+                    and math.isfinite(v) and 0.0 < v < 1.0):
+                raise SettingsError(f"audio threshold {name} is {v!r}, expected a fraction of "
+                                    "the loud level strictly between 0 and 1")
+        if self.speech_off > self.speech_on:
+            raise SettingsError(f"audio threshold speech_off {self.speech_off:g} is above "
+                                f"speech_on {self.speech_on:g}; the hysteresis needs off <= on")
+        if self.mid >= self.open:
+            raise SettingsError(f"audio threshold mid {self.mid:g} is not below open "
+                                f"{self.open:g}; give mid < open")
+        if self.gap is not None and (not isinstance(self.gap, int) or isinstance(self.gap, bool)
+                                     or self.gap < 0):
+            raise SettingsError(f"audio threshold gap is {self.gap!r}, expected an integer "
+                                ">= 0 (frames of silence bridged inside speech)")
+        return self
+
+    def to_json(self) -> dict[str, Any]:
+        return {"speech_on": self.speech_on, "speech_off": self.speech_off, "mid": self.mid,
+                "open": self.open, "gap": self.gap}
+
+
+def _sample_at(half_frames, rate: int) -> np.ndarray:
+    """The sample index of the time ``half_frames / 48`` s, rounded half up, in integers."""
+    return (np.asarray(half_frames, dtype=np.int64) * int(rate) + 24) // 48
+
+
+class _Energy:
+    """Sums of squares of a signal over any sample window; samples outside it are silence."""
+
+    def __init__(self, x: np.ndarray):
+        self.n = len(x)
+        self.c = np.concatenate(([0.0], np.cumsum(np.square(x, dtype=np.float64))))
+
+    def rms(self, s0: np.ndarray, s1: np.ndarray) -> np.ndarray:
+        s0 = np.asarray(s0, dtype=np.int64)
+        s1 = np.asarray(s1, dtype=np.int64)
+        a = np.clip(s0, 0, self.n)
+        b = np.clip(s1, 0, self.n)
+        e = np.maximum(self.c[b] - self.c[a], 0.0)
+        return np.sqrt(e / np.maximum(s1 - s0, 1))
+
+
+def frame_envelope(samples: np.ndarray, rate: int, frames: np.ndarray) -> np.ndarray:
+    """The RMS of ``samples`` in the 1/24 s window centred on each frame's time ``i / 24``.
+
+    Window of frame ``i``: samples ``[round((i - 1/2) rate / 24), round((i + 1/2) rate / 24))``;
+    samples before 0 or after the end count as silence (the RMS divides by the
+    window's full length).
+
+    Examples
+    --------
+    >>> env = frame_envelope(np.ones(2400), 2400, np.arange(-1, 2))
+    >>> [round(float(v), 3) for v in env]
+    [0.0, 0.707, 1.0]
+    """
+    frames = np.asarray(frames, dtype=np.int64)
+    energy = _Energy(np.asarray(samples, dtype=np.float64))
+    return energy.rms(_sample_at(2 * frames - 1, rate), _sample_at(2 * frames + 1, rate))
+
+
+def loud_level(envelope: np.ndarray) -> float:
+    """The clip's loud level: the 95th percentile of its voiced frames' RMS (0.0 when silent).
+
+    Voiced frames are those within :data:`VOICED_DB` dB of the loudest frame; a
+    clip whose loudest frame is below :data:`SILENCE_DBFS` is silent.
+
+    Examples
+    --------
+    >>> loud_level(np.array([0.0, 0.001, 0.5, 0.5, 0.5]))
+    0.5
+    >>> loud_level(np.zeros(4))
+    0.0
+    """
+    env = np.asarray(envelope, dtype=np.float64)
+    if env.size == 0:
+        return 0.0
+    peak = float(env.max())
+    if peak < 10.0 ** (SILENCE_DBFS / 20.0):
+        return 0.0
+    voiced = env[env >= peak * 10.0 ** (-VOICED_DB / 20.0)]
+    return float(np.percentile(voiced, LOUD_PERCENTILE))
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return [(int(s), int(e) - 1) for s, e in zip(edges[::2], edges[1::2])]
+
+
+def find_speech(envelope: np.ndarray, on: float, off: float, gap: int,
+                min_frames: int = MIN_SPEECH_FRAMES) -> list[tuple[int, int]]:
+    """Speech ranges of a normalised frame envelope: hysteresis, bridged gaps, no clicks.
+
+    A range starts at a frame with ``envelope >= on`` and lasts while
+    ``envelope >= off``; two ranges separated by at most ``gap`` frames are
+    joined; ranges shorter than ``min_frames`` are dropped.
+
+    Returns
+    -------
+    list of (int, int)
+        Inclusive ``(first, last)`` frames, in order.
+
+    Examples
+    --------
+    >>> env = np.array([0, .3, .2, .13, .05, .5, .4, 0, 0, 0, 0, .9, 0, 0, .6, .6])
+    >>> find_speech(env, on=0.25, off=0.12, gap=1)
+    [(1, 6), (14, 15)]
+    """
+    env = np.asarray(envelope, dtype=np.float64)
+    mask = np.zeros(env.size, dtype=bool)
+    talking = False
+    for i, v in enumerate(env):
+        talking = v >= on if not talking else v >= off
+        mask[i] = talking
+    merged: list[tuple[int, int]] = []
+    for s, e in _runs(mask):
+        if merged and s - merged[-1][1] - 1 <= gap:
+            merged[-1] = (merged[-1][0], e)
+        else:
+            merged.append((s, e))
+    return [(s, e) for s, e in merged if e - s + 1 >= min_frames]
+
+
+_NAMED = {Shape.CLOSED: 0, Shape.MID: 1, Shape.OPEN: 2}
+
+
+def pick_shape(loudness: float, mid: float, open_: float) -> Shape:
+    """The shape of a hold's loudness: closed below ``mid``, open from ``open_``, else mid.
+
+    >>> [pick_shape(r, 0.3, 0.6).value for r in (0.1, 0.3, 0.59, 0.6, 1.4)]
+    ['closed', 'mid', 'mid', 'open', 'open']
+    """
+    if loudness < mid:
+        return Shape.CLOSED
+    return Shape.MID if loudness < open_ else Shape.OPEN
+
+
+def avoid_repeat(shape: Shape, previous: Shape | None, loudness: float, mid: float,
+                 open_: float) -> Shape:
+    """The no-repeat rule: a pick equal to ``previous`` moves to the nearest other shape.
+
+    closed -> mid and open -> mid; mid -> closed when the loudness is closer
+    to the ``mid`` threshold than to ``open_``, else open (a tie goes to open).
+
+    >>> [avoid_repeat(Shape.MID, Shape.MID, r, 0.3, 0.6).value for r in (0.4, 0.45, 0.5)]
+    ['closed', 'open', 'open']
+    >>> avoid_repeat(Shape.OPEN, Shape.OPEN, 0.9, 0.3, 0.6).value
+    'mid'
+    >>> avoid_repeat(Shape.OPEN, Shape.MID, 0.9, 0.3, 0.6).value
+    'open'
+    """
+    if shape is not previous:
+        return shape
+    if shape is not Shape.MID:
+        return Shape.MID
+    return Shape.CLOSED if (loudness - mid) < (open_ - loudness) else Shape.OPEN
+
+
+# ---------------------------------------------------------------------------
+# the mouth track
+
+
+@dataclass(frozen=True)
+class Hold:
+    """One mouth hold inside speech: frames, loudness, the threshold pick and the shape shown."""
+
+    first: int
+    last: int
+    loudness: float
+    pick: Shape
+    shape: Shape
+
+
+@dataclass(frozen=True)
+class MouthAudio:
+    """The audio-driven mouth of one shot: what was read, found and chosen.
+
+    Frames ``ranges``, ``holds`` and ``shapes`` are mouth frames (the drawing
+    shown at output frame ``i``); ``heard`` and ``audio_ranges`` are on the
+    sound's own frame grid (frame ``j`` is the sound at ``j / 24`` s): mouth
+    frame ``m`` follows sound frame ``m + offset``.
+    """
+
+    wav: Wav
+    n_frames: int
+    koma: int
+    offset: int
+    thresholds: AudioThresholds
+    gap: int
+    level: float  # the loud level (linear RMS), 0.0 for a silent clip
+    heard: np.ndarray = field(repr=False, compare=False)  # normalised envelope, sound frames
+    fine: np.ndarray = field(repr=False, compare=False)  # normalised, FINE bins per frame
+    audio_ranges: tuple[tuple[int, int], ...] = ()
+    ranges: tuple[tuple[int, int], ...] = ()
+    holds: tuple[Hold, ...] = ()
+    shapes: tuple[Shape, ...] = ()
+
+    @property
+    def shot_duration(self) -> float:
+        return self.n_frames / FPS
+
+    def coverage(self) -> str:
+        """How the audio's length compares with the shot's, in words."""
+        a, s = self.wav.duration, self.shot_duration
+        if abs(a - s) < 0.5 / FPS:
+            return "the audio and the shot have the same length"
+        if a > s:
+            return (f"the audio is {a - s:.2f} s longer than the shot: the sound after "
+                    f"{s:.2f} s (frame {self.n_frames}) is ignored")
+        return (f"the audio is {s - a:.2f} s shorter than the shot: silence after {a:.2f} s "
+                f"(frame {math.ceil(a * FPS)})")
+
+    def summary(self) -> dict[str, Any]:
+        """The plan summary's ``audio`` entry."""
+        lead = ("the mouth leads the sound by" if self.offset >= 0 else
+                "the mouth lags the sound by")
+        return {
+            "file": str(self.wav.path),
+            "format": self.wav.describe(),
+            "duration_s": round(self.wav.duration, 4),
+            "shot_duration_s": round(self.shot_duration, 4),
+            "coverage": self.coverage(),
+            "offset_frames": self.offset,
+            "offset": f"{lead} {abs(self.offset)} frame{'s' if abs(self.offset) != 1 else ''}",
+            "loud_level_dbfs": (round(20.0 * math.log10(self.level), 2) if self.level > 0
+                                else None),
+            "silent": self.level == 0.0,
+            "thresholds": {**self.thresholds.to_json(), "gap": self.gap,
+                           "min_speech_frames": MIN_SPEECH_FRAMES,
+                           "unit": f"RMS as a fraction of the loud level (the "
+                                   f"{LOUD_PERCENTILE:g}th percentile of voiced frames)"},
+            "speech_ranges_audio": [list(r) for r in self.audio_ranges],
+            "speech_ranges": [list(r) for r in self.ranges],
+            "holds": [{"frames": [h.first, h.last], "loudness": round(h.loudness, 4),
+                       "pick": h.pick.value, "shape": h.shape.value} for h in self.holds],
+        }
+
+
+def _check_int(name: str, value: object, minimum: int, maximum: int | None = None) -> int:
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+    if ok:
+        ok = int(value) >= minimum and (maximum is None or int(value) <= maximum)
+    if not ok:
+        rng = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
+        raise SettingsError(f"{name} must be an integer {rng} (got {value!r})")
+    return int(value)
+
+
+def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
+                     thresholds: AudioThresholds | None = None) -> MouthAudio:
+    """The mouth of a shot of ``n_frames`` frames from a dialogue recording.
+
+    Parameters
+    ----------
+    wav : Wav
+        From :func:`read_wav`. Its sound after ``n_frames / 24`` s is ignored;
+        a shorter clip is silence after its end.
+    n_frames : int
+        Frames in the shot (24 fps), ``>= 1``.
+    koma : int
+        Frames per mouth drawing (``n_mouth``), ``>= 1``.
+    offset : int
+        Frames the mouth drawing leads the sound by (negative: lags), at most
+        :data:`MAX_OFFSET` either way.
+    thresholds : AudioThresholds, optional
+        Default :class:`AudioThresholds` ().
+
+    Returns
+    -------
+    MouthAudio
+        ``shapes`` has one shape per frame: closed outside ``ranges``; inside,
+        holds of ``koma`` frames from each range's first frame (the last one
+        cut short), shaped by their loudness, never twice the same in a row.
+    """
+    n = _check_int("n_frames", n_frames, 1)
+    koma = _check_int("mouth koma", koma, 1)
+    offset = _check_int("audio offset", offset, -MAX_OFFSET, MAX_OFFSET)
+    th = (thresholds if thresholds is not None else AudioThresholds()).check()
+    gap = koma if th.gap is None else th.gap
+
+    x = shot_samples(wav, n)
+    energy = _Energy(x)
+    rate = wav.rate
+    heard_rms = frame_envelope(x, rate, np.arange(n))
+    level = loud_level(heard_rms)
+    scale = 1.0 / level if level > 0 else 0.0
+    heard = heard_rms * scale
+    bins = np.arange(n * FINE + 1, dtype=np.int64)
+    edges = (bins * 2 - FINE) * rate  # bin b starts at (b / FINE - 1/2) frames
+    edges = (edges + 24 * FINE) // (48 * FINE)
+    fine = energy.rms(edges[:-1], edges[1:]) * scale
+
+    audio_ranges = tuple(find_speech(heard, th.speech_on, th.speech_off, gap))
+    # the mouth frame m shows the sound of frame m + offset
+    mouth_env = frame_envelope(x, rate, np.arange(n) + offset) * scale
+    ranges = tuple(find_speech(mouth_env, th.speech_on, th.speech_off, gap))
+
+    shapes = [Shape.CLOSED] * n
+    holds: list[Hold] = []
+    for s, e in ranges:
+        previous = Shape.CLOSED  # the mouth is closed before speech: a range opens
+        for first in range(s, e + 1, koma):
+            last = min(first + koma - 1, e)
+            r = float(energy.rms(_sample_at(2 * (first + offset) - 1, rate),
+                                 _sample_at(2 * (last + offset) + 1, rate)) * scale)
+            pick = pick_shape(r, th.mid, th.open)
+            shape = avoid_repeat(pick, previous, r, th.mid, th.open)
+            shapes[first:last + 1] = [shape] * (last - first + 1)
+            holds.append(Hold(first, last, r, pick, shape))
+            previous = shape
+    heard.setflags(write=False)
+    fine.setflags(write=False)
+    return MouthAudio(wav, n, koma, offset, th, gap, level, heard, fine, audio_ranges, ranges,
+                      tuple(holds), tuple(shapes))
+
+
+def shape_levels(shapes: Sequence[Shape]) -> np.ndarray:
+    """0 / 1 / 2 for closed / mid / open (how open the mouth is), for statistics."""
+    return np.array([_NAMED[s] for s in shapes], dtype=np.int64)
