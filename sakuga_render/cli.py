@@ -25,12 +25,13 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _add_inputs(p: argparse.ArgumentParser) -> None:
-    p.add_argument("inputs", nargs="+", metavar="SHOT | RIG MOTION",
-                   help="a .shot.json file, or a rig.json and a .motion.json")
+def add_sakuga_flags(p: argparse.ArgumentParser, *, audio: bool = True):
+    """The sakuga settings flags (shared by every command that plans a shot); returns the group."""
+    from .live2d_commands import add_role_flags
+
     g = p.add_argument_group("sakuga settings (override the shot file)")
     g.add_argument("--smooth", action="store_true",
-                   help="render the original motion unchanged (no koma, no repaint)")
+                   help="the original motion unchanged (no koma, no repaint)")
     g.add_argument("--koma", type=int, help="frames each drawing is held: 1, 2, 3, 4 ...")
     g.add_argument("--spacing", choices=[s.value for s in Spacing],
                    help="inbetween spacing of every segment")
@@ -40,12 +41,37 @@ def _add_inputs(p: argparse.ArgumentParser) -> None:
                    help="tsume (slow into the end key) of strength S > 1")
     g.add_argument("--keys", metavar="LIST", help="key frames, e.g. 0,10,25,35 (or 'auto')")
     g.add_argument("--seed", type=int, help="seed of the mouth's random shapes")
-    g.add_argument("--audio", type=Path, metavar="FILE",
-                   help="dialogue WAV that drives the mouth (PCM or float, mono or stereo); "
-                   "replaces the shot's cues")
-    g.add_argument("--audio-offset", type=int, metavar="N",
-                   help="frames the mouth drawing leads the sound by (default 1; negative: "
-                   "lags)")
+    if audio:
+        g.add_argument("--audio", type=Path, metavar="FILE",
+                       help="dialogue WAV that drives the mouth (PCM or float, mono or stereo); "
+                       "replaces the shot's cues")
+        g.add_argument("--audio-offset", type=int, metavar="N",
+                       help="frames the mouth drawing leads the sound by (default 1; negative: "
+                       "lags)")
+    add_role_flags(g)
+    return g
+
+
+def settings_with_flags(settings, args: argparse.Namespace):
+    """``settings`` with the sakuga flags of ``args`` applied (flags not given change nothing)."""
+    from .shot import apply_overrides, parse_keys_flag
+
+    keys = parse_keys_flag(args.keys) if getattr(args, "keys", None) is not None else "unset"
+    spacing = getattr(args, "spacing", None)
+    return apply_overrides(settings, koma=getattr(args, "koma", None),
+                           spacing=Spacing(spacing) if spacing else None,
+                           tame=getattr(args, "tame", None), tsume=getattr(args, "tsume", None),
+                           keys=keys, seed=getattr(args, "seed", None),
+                           smooth=getattr(args, "smooth", False),
+                           audio=getattr(args, "audio", None),
+                           audio_offset=getattr(args, "audio_offset", None))
+
+
+def _add_inputs(p: argparse.ArgumentParser) -> None:
+    p.add_argument("inputs", nargs="+", metavar="SHOT | RIG MOTION",
+                   help="a .shot.json file, or a rig.json and a .motion.json (plan, graphs and "
+                   "timesheet also take a Live2D .motion3.json alone)")
+    add_sakuga_flags(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,19 +112,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=["json", "csv"], default="json")
     p.add_argument("-o", "--output", type=Path, metavar="FILE", help="write to FILE, not stdout")
 
+    from .live2d_commands import add_commands as add_live2d_commands
     from .review.commands import add_commands as add_review_commands
 
-    parser.commands = {"render": cmd_render, "plan": cmd_plan, **add_review_commands(sub)}
+    parser.commands = {"render": cmd_render, "plan": cmd_plan, **add_review_commands(sub),
+                       **add_live2d_commands(sub)}
     return parser
 
 
-def load_inputs(args: argparse.Namespace):
-    """Resolve the inputs and flags to (shot, rig, motion, plan)."""
+def load_inputs(args: argparse.Namespace, *, renderable: bool = False):
+    """Resolve the inputs and flags to (shot, rig, motion, plan).
+
+    A Live2D ``.motion3.json`` alone plans without a rig (its parameters only);
+    ``renderable=True`` (render, sheet, movie) refuses it with a one-line error.
+    """
     from .motion import load_motion
     from .plan import build_plan
     from .rig import load_rig
-    from .shot import SakugaSettings, Shot, apply_overrides, load_shot, parse_keys_flag
+    from .shot import SakugaSettings, Shot, load_shot
 
+    if len(args.inputs) == 1 and str(args.inputs[0]).endswith(".motion3.json"):
+        from .live2d_commands import load_live2d_inputs, print_notes
+
+        path = Path(args.inputs[0])
+        if renderable:
+            raise SakugaError(f"{path}: a motion3.json has no model to draw; use `sakuga-render "
+                              "live2d convert` for the motion, or plan, graphs and timesheet")
+        name, rig, motion, plan = load_live2d_inputs(path, args)
+        print_notes(motion, getattr(args, "quiet", False))
+        return Shot(name, path, path, plan.settings, path), rig, motion, plan
     if len(args.inputs) == 1:
         shot = load_shot(args.inputs[0])
     elif len(args.inputs) == 2:
@@ -110,12 +152,10 @@ def load_inputs(args: argparse.Namespace):
     else:
         raise SakugaError(f"expected a shot file, or a rig and a motion (got {len(args.inputs)} "
                           "paths)")
-    keys = parse_keys_flag(args.keys) if args.keys is not None else "unset"
-    settings = apply_overrides(shot.settings, koma=args.koma,
-                               spacing=Spacing(args.spacing) if args.spacing else None,
-                               tame=args.tame, tsume=args.tsume, keys=keys, seed=args.seed,
-                               smooth=args.smooth, audio=getattr(args, "audio", None),
-                               audio_offset=getattr(args, "audio_offset", None))
+    if getattr(args, "mouth", None) or getattr(args, "eyes", None):
+        raise SakugaError("--mouth and --eyes name the roles of a Live2D motion's parameters; "
+                          "a rig gives its parameters roles in rig.json")
+    settings = settings_with_flags(shot.settings, args)
     rig = load_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
     origin = "--keys" if args.keys is not None else (str(shot.path) if shot.path else None)
@@ -129,7 +169,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from .jsondoc import Node
 
     formats = parse_formats(args.format)
-    shot, rig, motion, plan = load_inputs(args)
+    shot, rig, motion, plan = load_inputs(args, renderable=True)
     frames = parse_frames(args.frames, plan.n_frames) if args.frames else None
     background = (parse_colour(Node({"background": args.background}, "--background"),
                                "background", "transparent") if args.background else None)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .errors import OutputError
 
-__all__ = ["add_commands", "add_sakuga_flags", "add_role_flags", "settings_from_args",
+__all__ = ["add_commands", "add_role_flags", "settings_from_args",
            "load_live2d_inputs", "cmd_convert", "cmd_plan", "run", "print_notes"]
 
 DESCRIPTION = ("Convert a Live2D Cubism motion (.motion3.json) to limited-animation timing: "
@@ -40,38 +40,12 @@ def add_role_flags(group) -> None:
                        "repaint)")
 
 
-def add_sakuga_flags(p: argparse.ArgumentParser) -> None:
-    """The sakuga flag group of ``render`` / ``plan`` (without their positional inputs), plus roles."""
-    from .timing import Spacing
-
-    g = p.add_argument_group("sakuga settings")
-    g.add_argument("--smooth", action="store_true",
-                   help="no sakuga stage: every curve is copied unchanged (counts repaired)")
-    g.add_argument("--koma", type=int, help="frames (at 24 fps) each drawing is held: 1, 2, 3 ...")
-    g.add_argument("--spacing", choices=[s.value for s in Spacing],
-                   help="inbetween spacing of every segment")
-    g.add_argument("--tame", type=float, metavar="S",
-                   help="tame (slow out of the start key) of strength S > 1")
-    g.add_argument("--tsume", type=float, metavar="S",
-                   help="tsume (slow into the end key) of strength S > 1")
-    g.add_argument("--keys", metavar="LIST",
-                   help="key frames at 24 fps, e.g. 0,12,30 (or 'auto': the curves' points)")
-    g.add_argument("--seed", type=int, help="seed of the mouth's random shapes")
-    add_role_flags(g)
-
-
 def settings_from_args(args: argparse.Namespace):
     """The `SakugaSettings` of the flags (defaults for those not given)."""
-    from .shot import SakugaSettings, apply_overrides, parse_keys_flag
-    from .timing import Spacing
+    from .cli import settings_with_flags
+    from .shot import SakugaSettings
 
-    keys = parse_keys_flag(args.keys) if getattr(args, "keys", None) is not None else "unset"
-    spacing = getattr(args, "spacing", None)
-    return apply_overrides(SakugaSettings(), koma=getattr(args, "koma", None),
-                           spacing=Spacing(spacing) if spacing else None,
-                           tame=getattr(args, "tame", None), tsume=getattr(args, "tsume", None),
-                           keys=keys, seed=getattr(args, "seed", None),
-                           smooth=getattr(args, "smooth", False))
+    return settings_with_flags(SakugaSettings(), args)
 
 
 def load_live2d_inputs(path, args: argparse.Namespace):
@@ -175,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
 
 def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
     """Add ``live2d`` (sub-commands ``convert``, ``plan``) to ``sub``; return ``{"live2d": run}``."""
-    from .cli import EPILOG, _Parser
+    from .cli import EPILOG, _Parser, add_sakuga_flags
 
     epilog = EPILOG.rstrip(".") + ", docs/live2d.md (Live2D)."
     l2 = sub.add_parser("live2d", help="convert Live2D Cubism motions (.motion3.json)",
@@ -188,14 +162,14 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
     c.add_argument("input", metavar="IN.motion3.json", help="the Live2D motion")
     c.add_argument("-o", "--output", required=True, metavar="OUT.motion3.json",
                    help="the converted motion (or a folder for NAME.sakuga.motion3.json)")
-    add_sakuga_flags(c)
+    add_sakuga_flags(c, audio=False)
     c.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p = lsub.add_parser("plan", help="print the per-frame timing plan of a motion3.json",
                         description="The whole motion's plan on the 24 fps timeline: body source "
                         "time, drawings, keys, mouth and eye values and shapes, and a summary.",
                         epilog=epilog)
     p.add_argument("input", metavar="IN.motion3.json", help="the Live2D motion")
-    add_sakuga_flags(p)
+    add_sakuga_flags(p, audio=False)
     p.add_argument("--format", choices=["json", "csv"], default="json")
     p.add_argument("-o", "--output", type=Path, metavar="FILE", help="write to FILE, not stdout")
     return {"live2d": run}

@@ -172,3 +172,24 @@ def test_held_exr_frames_carry_their_own_frame_number(tmp_path):
         pixels.append(inp.read_image("float"))
         inp.close()
     assert np.array_equal(pixels[0], pixels[2])  # one held drawing
+
+
+def test_live2d_motion_through_the_main_commands(tmp_path):
+    from live2d_kit import talking_motion, write
+
+    src = write(tmp_path / "talk.motion3.json", talking_motion(fps=30))
+    code, out, err = run("live2d", "convert", src, "-o", tmp_path / "out.motion3.json", "--koma", "2")
+    assert code == 0, err
+    assert json.loads((tmp_path / "out.motion3.json").read_text())["Version"] == 3
+    assert "warning" in err  # the kit writes wrong meta counts on purpose
+    code, out, err = run("plan", src, "--format", "csv")
+    assert code == 0, err
+    assert out.splitlines()[0].startswith("frame,body_time,drawing,key,exposure,ParamMouthOpenY:value")
+    code, out, err = run("graphs", src, "-o", tmp_path / "graphs", "--quiet")
+    assert code == 0, err
+    assert {p.name for p in (tmp_path / "graphs").iterdir()} >= {"talk_mouth.png", "talk_eyes.png"}
+    code, out, err = run("render", src, "--out", tmp_path / "frames")
+    assert code == 2 and "a motion3.json has no model to draw" in err
+    assert not (tmp_path / "frames").exists()
+    code, out, err = run("plan", src, "--mouth", "ParamMouthOpen")
+    assert code == 2 and err.count("\n") == 1 and "ParamMouthOpenY" in err

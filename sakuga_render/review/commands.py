@@ -82,7 +82,7 @@ def cmd_sheet(args: argparse.Namespace) -> int:
         raise OutputError(f"--columns {args.columns}: expected an integer >= 1")
     if args.crop not in CROPS:  # argparse checks choices; kept for direct callers
         raise OutputError(f"--crop '{args.crop}': choose from {', '.join(CROPS)}")
-    shot, rig, motion, plan = load_inputs(args)
+    shot, rig, motion, plan = load_inputs(args, renderable=True)
     frames = parse_frame_list(args.frames, plan.n_frames) if args.frames else None
     path = _output_file(args.out, f"{shot.name}.sheet.png")
     result = write_sheet(rig, plan, smooth_plan_of(shot, rig, motion, plan), path, frames,
@@ -102,7 +102,7 @@ def cmd_movie(args: argparse.Namespace) -> int:
                           "960x540 per side")
     if not _is_folder(args.out):
         movie_format(args.out, args.format)  # check the suffix before loading anything
-    shot, rig, motion, plan = load_inputs(args)
+    shot, rig, motion, plan = load_inputs(args, renderable=True)
     fmt = args.format or "mp4"
     path = _output_file(args.out, f"{shot.name}.preview{MOVIE_FORMATS[fmt]}")
     result = write_movie(rig, plan, smooth_plan_of(shot, rig, motion, plan), path,
