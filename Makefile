@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT := out/preview
 
-.PHONY: install preview test golden-update lint bench clean
+.PHONY: install preview test golden-update lint bench spine-reference clean
 
 install: $(STAMP)
 
@@ -52,6 +52,11 @@ golden-update: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bench.py
 	@echo "results: bench/results.md"
+
+# Reference world transforms from the official Spine runtimes (needs Node.js and npm; not run in CI)
+spine-reference: $(STAMP)
+	$(BIN)/python tests/spine/make_fixtures.py
+	cd tools/spine_reference && npm ci && node reference.mjs
 
 lint: $(STAMP)
 	$(BIN)/ruff check sakuga_render tests

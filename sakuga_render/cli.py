@@ -25,9 +25,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def add_sakuga_flags(p: argparse.ArgumentParser, *, audio: bool = True):
+def add_sakuga_flags(p: argparse.ArgumentParser, *, audio: bool = True, live2d_roles: bool = True):
     """The sakuga settings flags (shared by every command that plans a shot); returns the group."""
-    from .live2d_commands import add_role_flags
 
     g = p.add_argument_group("sakuga settings (override the shot file)")
     g.add_argument("--smooth", action="store_true",
@@ -48,7 +47,10 @@ def add_sakuga_flags(p: argparse.ArgumentParser, *, audio: bool = True):
         g.add_argument("--audio-offset", type=int, metavar="N",
                        help="frames the mouth drawing leads the sound by (default 1; negative: "
                        "lags)")
-    add_role_flags(g)
+    if live2d_roles:
+        from .live2d_commands import add_role_flags
+
+        add_role_flags(g)
     return g
 
 
@@ -74,16 +76,8 @@ def _add_inputs(p: argparse.ArgumentParser) -> None:
     add_sakuga_flags(p)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="sakuga-render", epilog=EPILOG,
-                     description="Render cut-out character motion with Japanese limited-"
-                     "animation timing (koma, tame/tsume, three-shape mouth, blinks).")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
-    r = sub.add_parser("render", help="render frames to PNG / OpenEXR sequences", epilog=EPILOG,
-                       description="Render a shot (or a rig and a motion) to image sequences "
-                       "NAME.####.png / NAME.####.exr in --out.")
-    _add_inputs(r)
+def add_render_output_flags(r: argparse.ArgumentParser) -> None:
+    """The output options of every command that renders frames (``render``, ``spine render``)."""
     o = r.add_argument_group("output")
     o.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     o.add_argument("--format", default="png,exr", help="comma-separated: png, exr (default both)")
@@ -105,6 +99,52 @@ def build_parser() -> argparse.ArgumentParser:
                    help="render into a folder that holds another shot's frames")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress)")
 
+
+def background_flag(args: argparse.Namespace):
+    """``--background`` as RGBA, or None for the rig's own."""
+    from .jsondoc import Node
+    from .rig import parse_colour
+
+    if not getattr(args, "background", None):
+        return None
+    return parse_colour(Node({"background": args.background}, "--background"), "background",
+                        "transparent")
+
+
+def render_with_args(args: argparse.Namespace, rig, plan, source: str) -> int:
+    """Render ``plan`` with the output flags: progress bar, clean stop, summary line."""
+    from .render import RenderOptions, check_options, parse_formats, parse_frames, render
+
+    formats = parse_formats(args.format)
+    frames = parse_frames(args.frames, plan.n_frames) if args.frames else None
+    opts = RenderOptions(args.out, formats, frames, args.scale, args.png_level,
+                         args.exr_compression, args.name, background_flag(args), args.jobs,
+                         args.link, args.resume, args.force, source)
+    check_options(opts)
+    total = (frames[1] - frames[0] + 1) if frames else plan.n_frames
+    label = f"{plan.name}{' (smooth)' if plan.settings.smooth else ''}"
+    with _progress(total, args.quiet, label) as bar:
+        with _StopOnSignals() as stop:
+            summary = render(rig, plan, opts, progress=bar, stop=stop)
+    if not args.quiet:
+        for note in summary.notes:
+            print(f"sakuga-render: {note}", file=sys.stderr)
+        print(summary.line(args.out))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sakuga-render", epilog=EPILOG,
+                     description="Render cut-out character motion with Japanese limited-"
+                     "animation timing (koma, tame/tsume, three-shape mouth, blinks).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("render", help="render frames to PNG / OpenEXR sequences", epilog=EPILOG,
+                       description="Render a shot (or a rig and a motion) to image sequences "
+                       "NAME.####.png / NAME.####.exr in --out.")
+    _add_inputs(r)
+    add_render_output_flags(r)
+
     p = sub.add_parser("plan", help="print the per-frame timing plan (JSON or CSV)",
                        epilog=EPILOG, description="Compute the whole-shot plan: body source time, "
                        "drawing numbers, keys, mouth and eye values and shapes, and a summary.")
@@ -114,9 +154,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .live2d_commands import add_commands as add_live2d_commands
     from .review.commands import add_commands as add_review_commands
+    from .spine_commands import add_commands as add_spine_commands
 
     parser.commands = {"render": cmd_render, "plan": cmd_plan, **add_review_commands(sub),
-                       **add_live2d_commands(sub)}
+                       **add_live2d_commands(sub), **add_spine_commands(sub)}
     return parser
 
 
@@ -164,30 +205,25 @@ def load_inputs(args: argparse.Namespace, *, renderable: bool = False):
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from .render import RenderOptions, check_options, parse_formats, parse_frames, render
-    from .rig import parse_colour
-    from .jsondoc import Node
+    from .render import parse_formats
 
-    formats = parse_formats(args.format)
+    parse_formats(args.format)  # an unknown format is refused before anything is loaded
+    background_flag(args)
     shot, rig, motion, plan = load_inputs(args, renderable=True)
-    frames = parse_frames(args.frames, plan.n_frames) if args.frames else None
-    background = (parse_colour(Node({"background": args.background}, "--background"),
-                               "background", "transparent") if args.background else None)
     source = (str(shot.path.resolve()) if shot.path else
               f"{shot.rig_path.resolve()} + {shot.motion_path.resolve()}")
-    opts = RenderOptions(args.out, formats, frames, args.scale, args.png_level,
-                         args.exr_compression, args.name, background, args.jobs, args.link,
-                         args.resume, args.force, source)
-    check_options(opts)
-    total = (frames[1] - frames[0] + 1) if frames else plan.n_frames
-    with _progress(total, args.quiet, f"{shot.name}{' (smooth)' if plan.settings.smooth else ''}"
-                   ) as bar:
-        with _StopOnSignals() as stop:
-            summary = render(rig, plan, opts, progress=bar, stop=stop)
-    if not args.quiet:
-        for note in summary.notes:
-            print(f"sakuga-render: {note}", file=sys.stderr)
-        print(summary.line(args.out))
+    return render_with_args(args, rig, plan, source)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from .io.atomic import write_text
+
+    shot, rig, motion, plan = load_inputs(args)
+    text = plan.to_json() if args.format == "json" else plan.to_csv()
+    if args.output:
+        write_text(args.output, text)
+    else:
+        sys.stdout.write(text)
     return 0
 
 
@@ -211,18 +247,6 @@ class _progress:
     def __exit__(self, *exc) -> None:
         if self.bar is not None:
             self.bar.close()
-
-
-def cmd_plan(args: argparse.Namespace) -> int:
-    from .io.atomic import write_text
-
-    shot, rig, motion, plan = load_inputs(args)
-    text = plan.to_json() if args.format == "json" else plan.to_csv()
-    if args.output:
-        write_text(args.output, text)
-    else:
-        sys.stdout.write(text)
-    return 0
 
 
 class Terminated(KeyboardInterrupt):
@@ -263,8 +287,9 @@ def main(argv: list[str] | None = None) -> int:
         return exc.exit_code
     except KeyboardInterrupt as exc:
         code = getattr(exc, "exit_code", 143 if isinstance(exc, Terminated) else 130)
+        rendering = args.command == "render" or getattr(args, "spine_command", None) == "render"
         hint = ("; complete frames are kept: run the same command with --resume to continue"
-                if args.command == "render" else "")
+                if rendering else "")
         print(f"sakuga-render: interrupted{hint}", file=sys.stderr)
         return code
     finally:

@@ -1,0 +1,25 @@
+"""Spine import and export: region-attachment skeletons in, baked sakuga timing out.
+
+* `load_spine` reads a Spine 3.7 / 3.8 / 4.x skeleton JSON with its atlas or
+  loose images into a `SpineRig` (what the renderer poses and draws) and a
+  `SpineMotion` (an animation as channels for `sakuga_render.plan.build_plan`);
+* `export_spine` writes the skeleton back with a new animation whose keys are
+  the plan's drawings (stepped), so a Spine runtime plays the sakuga timing.
+
+See ``docs/spine.md`` for what is supported and how roles (mouth, eyes) are
+assigned.
+"""
+
+from .atlas import Page, Region, read_atlas
+from .bones import INHERIT_MODES, BoneLocal, world_transform
+from .curves import FPS, Curve, SpineChannel
+from .export import export_spine, export_document
+from .rig import RoleSpec, SpineImport, SpineMotion, SpineRig, load_spine
+from .skeleton import DRAW_ORDER, Issue, read_animation, read_skeleton
+
+__all__ = [
+    "FPS", "DRAW_ORDER", "INHERIT_MODES", "BoneLocal", "Curve", "Issue", "Page", "Region",
+    "RoleSpec", "SpineChannel", "SpineImport", "SpineMotion", "SpineRig", "export_document",
+    "export_spine", "load_spine", "read_animation", "read_atlas", "read_skeleton",
+    "world_transform",
+]

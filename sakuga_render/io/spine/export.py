@@ -1,0 +1,226 @@
+"""Export the sakuga plan back to Spine JSON: one new animation of stepped keys.
+
+`export_document` copies the skeleton JSON as it was read (every section, the
+original animations, the version's own syntax) and adds one animation, by
+default ``<animation>_sakuga`` (``replace=True`` overwrites the source
+animation instead):
+
+* every animated bone value and slot colour gets a key at **each drawing
+  start** of the plan (``exposure`` key or inbetween), holding the value the
+  plan shows, with ``"curve": "stepped"``; a value the plan never changes gets
+  one key at time 0;
+* slot attachments, draw order and (4.2) inheritance get a key where they
+  change;
+* a mouth or eye slot role gets an attachment key wherever the plan's shape
+  changes (closed / mid / open); a bone role's value gets a key wherever it
+  changes;
+* event keys are copied unchanged.
+
+Key times are ``frame / 24`` seconds, written as the largest float32 value
+not above it (the runtimes store key times as float32), so a runtime sampling
+exactly at a frame's time shows that frame's drawing. 3.x files get 3.x
+timelines (``angle``, combined ``translate``/``scale``/``shear``, ``color``);
+4.x files get 4.x per-axis timelines (``translatex``...) and ``rgba``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...errors import SakugaError
+from ...io.atomic import write_text
+from ...motion import Target
+from ...plan import Plan
+from .bones import INHERIT_MODES
+from .curves import FPS
+from .rig import ROLE_LEVELS, SpineImport
+from .skeleton import DRAW_ORDER
+
+_AXIS_4 = {"rotation": ("rotate", "value"), "x": ("translatex", "value"),
+           "y": ("translatey", "value"), "scaleX": ("scalex", "value"),
+           "scaleY": ("scaley", "value"), "shearX": ("shearx", "value"),
+           "shearY": ("sheary", "value")}
+_COMBINED_3 = (("rotate", ("rotation",), ("angle",)), ("translate", ("x", "y"), ("x", "y")),
+               ("scale", ("scaleX", "scaleY"), ("x", "y")),
+               ("shear", ("shearX", "shearY"), ("x", "y")))
+
+
+def spine_time(frame: int) -> float:
+    """``frame / 24`` as the largest float32 (and its shortest decimal) not above it.
+
+    >>> spine_time(10), spine_time(12)
+    (0.41666666, 0.5)
+    """
+    exact = frame / FPS
+    t32 = np.float32(exact)
+    while True:
+        if float(t32) <= exact:
+            text = np.format_float_positional(t32, unique=True, trim="-")
+            value = float(text)
+            if value <= exact and float(np.float32(value)) <= exact:
+                return value
+        t32 = np.nextafter(t32, np.float32(-np.inf))
+
+
+def _num(v: float) -> float | int:
+    r = round(float(v), 9)
+    return int(r) if r.is_integer() and abs(r) < 2 ** 53 else r
+
+
+def _hex(rgba) -> str:
+    return "".join(f"{int(round(min(max(c, 0.0), 1.0) * 255)):02x}" for c in rgba)
+
+
+def _changes(values: np.ndarray) -> list[int]:
+    """Frame 0 and every frame whose value differs from the frame before."""
+    return [0] + [int(i) for i in np.flatnonzero(values[1:] != values[:-1]) + 1]
+
+
+def _stepped(frames: list[int], fields: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Keys at ``frames`` with ``fields``, every segment stepped (the last key has no curve)."""
+    out = []
+    for i, (f, extra) in enumerate(zip(frames, fields)):
+        key: dict[str, Any] = {"time": spine_time(f), **extra}
+        if i < len(frames) - 1:
+            key["curve"] = "stepped"
+        out.append(key)
+    return out
+
+
+def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
+                    replace: bool = False) -> tuple[dict, str]:
+    """The skeleton document with the plan's animation added; returns ``(doc, name)``."""
+    rig, skel = imp.rig, imp.skeleton
+    source = rig.animation
+    if source is None:
+        raise SakugaError("the skeleton has no animation to export a sakuga version of",
+                          file=skel.path)
+    new_name = source if replace else (name or f"{source}_sakuga")
+    starts = [int(i) for i in np.flatnonzero(plan.time_map.starts)]
+    values = {c.target: np.asarray(c.values, dtype=np.float64) for c in plan.channels}
+    four = skel.is_4x
+
+    def frames_of(target: Target, step: bool) -> list[int] | None:
+        v = values.get(target)
+        if v is None:
+            return None
+        if step or target.kind == "parameter":
+            return _changes(v)
+        return [0] if np.all(v == v[0]) else starts
+
+    # bone values: body channels and bone roles
+    bone_frames: dict[tuple[int, str], list[int]] = {}
+    bone_values: dict[tuple[int, str], np.ndarray] = {}
+    for bi, bone in enumerate(rig.bones):
+        for prop in ("rotation", "x", "y", "scaleX", "scaleY", "shearX", "shearY"):
+            t = Target("bone", bone.name, prop)
+            fr = frames_of(t, False)
+            if fr is not None:
+                bone_frames[(bi, prop)], bone_values[(bi, prop)] = fr, values[t]
+    for r in rig.roles:
+        if r.bone is not None:
+            t = Target("parameter", r.parameter)
+            if t in values:
+                bone_frames[(r.bone, r.prop)] = _changes(values[t])
+                bone_values[(r.bone, r.prop)] = values[t]
+
+    def raw(bi: int, prop: str, f: int) -> float | int:
+        """Bone ``bi``'s ``prop`` at frame ``f`` as the timeline writes it."""
+        setup = getattr(rig.bones[bi].setup, prop)
+        v = bone_values.get((bi, prop))
+        if v is None:  # a combined 3.x timeline's other value, not animated: the setup pose
+            return 1 if prop.startswith("scale") else 0
+        if prop.startswith("scale"):
+            return _num(v[f] / setup) if setup != 0 else 1
+        return _num(v[f] - setup)
+
+    bones_out: dict[str, dict] = {}
+    for bi, bone in enumerate(rig.bones):
+        tls: dict[str, list] = {}
+        if four:  # per-axis timelines
+            for prop, (tl, field) in _AXIS_4.items():
+                frames = bone_frames.get((bi, prop))
+                if frames is not None:
+                    tls[tl] = _stepped(frames, [{field: raw(bi, prop, f)} for f in frames])
+        else:  # combined timelines
+            for tl, props, fields in _COMBINED_3:
+                present = [bone_frames[(bi, p)] for p in props if (bi, p) in bone_frames]
+                if present:
+                    frames = sorted(set().union(*present))
+                    tls[tl] = _stepped(frames, [{fld: raw(bi, p, f) for p, fld in zip(props, fields)}
+                                                for f in frames])
+        inherit = values.get(Target("bone", bone.name, "inherit"))
+        if inherit is not None:
+            tls["inherit"] = [{"time": spine_time(f), "inherit": INHERIT_MODES[int(round(
+                inherit[f]))]} for f in _changes(inherit)]
+        if tls:
+            bones_out[bone.name] = tls
+
+    slots_out: dict[str, dict] = {}
+    role_slots = {r.slot: r for r in rig.roles if r.slot is not None}
+    for si, slot in enumerate(rig.slots):
+        tls = {}
+        r = role_slots.get(si)
+        if r is not None:
+            t = Target("parameter", r.parameter)
+            if t in values:  # the plan's shapes: nearest of the three levels
+                idx = np.abs(values[t][:, None] - np.array(ROLE_LEVELS)[None, :]).argmin(axis=1)
+                tls["attachment"] = [{"time": spine_time(f), "name": r.attachments[idx[f]]}
+                                     for f in _changes(idx)]
+        else:
+            t = Target("part", slot.name, "attachment")
+            if t in values:
+                v = values[t]
+                names = rig.attachment_names[si]
+                tls["attachment"] = [{"time": spine_time(f), "name": names[int(round(v[f]))]}
+                                     for f in _changes(v)]
+        colour = {c: values[Target("part", slot.name, c)] for c in "rgba"
+                  if Target("part", slot.name, c) in values}
+        if colour:
+            frames = sorted(set().union(*(frames_of(Target("part", slot.name, c), False)
+                                          for c in colour)))
+            fields_at = [{"color": _hex([colour[c][f] if c in colour else slot.color[k]
+                                         for k, c in enumerate("rgba")])} for f in frames]
+            tls["rgba" if four else "color"] = _stepped(frames, fields_at)
+        if tls:
+            slots_out[slot.name] = tls
+
+    anim: dict[str, Any] = {}
+    if slots_out:
+        anim["slots"] = slots_out
+    if bones_out:
+        anim["bones"] = bones_out
+    order = values.get(DRAW_ORDER)
+    if order is not None:
+        keys = []
+        for f in _changes(order):
+            perm = rig.draw_orders[int(round(order[f]))]
+            key: dict[str, Any] = {"time": spine_time(f)}
+            offsets = [{"slot": rig.slots[si].name, "offset": pos - si}
+                       for si in range(len(perm)) for pos in [perm.index(si)] if pos != si]
+            if offsets:
+                key["offsets"] = offsets
+            keys.append(key)
+        anim["drawOrder"] = keys
+    src_anim = skel.doc["animations"][source]
+    if "events" in src_anim:
+        anim["events"] = copy.deepcopy(src_anim["events"])
+
+    doc = copy.deepcopy(skel.doc)
+    anims = doc.setdefault("animations", {})
+    anims[new_name] = anim
+    return doc, new_name
+
+
+def export_spine(imp: SpineImport, plan: Plan, out: str | Path, *, name: str | None = None,
+                 replace: bool = False) -> tuple[Path, str]:
+    """Write `export_document` to ``out`` atomically; returns ``(path, animation name)``."""
+    doc, new_name = export_document(imp, plan, name=name, replace=replace)
+    out = Path(out)
+    write_text(out, json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
+    return out, new_name

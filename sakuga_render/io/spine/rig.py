@@ -1,0 +1,766 @@
+"""`SpineRig` and `SpineMotion`: a Spine skeleton and animation as the renderer and the plan see them.
+
+`load_spine` reads a skeleton JSON, its images (a ``.atlas`` or a folder of
+loose PNGs), one skin and one animation, and returns:
+
+* a `SpineRig`, which provides what the renderer asks of any rig: ``name``,
+  ``path``, ``canvas``, ``parameters``, ``pose(values, root)``,
+  ``load_sources(proxy_scale)`` and ``input_files()``. It is a frozen,
+  picklable value (render workers receive it);
+* a `SpineMotion` (what `sakuga_render.plan.build_plan` reads): the
+  animation's timelines as scalar channels, ``n_frames`` at 24 fps
+  (``t_s = frame / 24``; frames ``0 .. floor(duration * 24)``).
+
+Channel targets (all values are what the pose consumes):
+
+=====================================  ===========================================
+``Target("bone", B, P)``               bone ``B``'s local ``P``: ``x``, ``y`` (world
+                                       units, y up), ``rotation``, ``shearX``,
+                                       ``shearY`` (degrees CCW), ``scaleX``,
+                                       ``scaleY``; ``inherit`` (index into
+                                       `INHERIT_MODES`, 4.2 inherit timelines)
+``Target("part", S, "attachment")``    slot ``S``'s attachment: an index into
+                                       ``SpineRig.attachment_names[slot]`` (0: none)
+``Target("part", S, "r"|"g"|"b"|"a")``  slot ``S``'s colour, 0..1
+``DRAW_ORDER``                         index into ``SpineRig.draw_orders`` (0: setup)
+``Target("parameter", NAME)``          a mouth or eye role (see below)
+=====================================  ===========================================
+
+Roles. A *slot role* names a slot whose attachment switches among three
+drawings (mouth: closed, mid, open; eye: closed, half, open). The rig exposes a
+`Parameter` named after the slot, range 0..1, whose value picks the drawing
+(nearest of 0, 0.5, 1) and whose smooth value is the slot's attachment
+timeline mapped to 0 / 0.5 / 1, so the plan's mouth flap and blink repaint
+apply unchanged. A *bone role* names one bone value (``jaw.scaleY``) whose
+timeline is the mouth or eye channel itself: the parameter ``jaw.scaleY``
+ranges over the values the animation gives it.
+
+Coordinates: Spine's world is y-up; the canvas is y-down pixels. World
+``(x, y)`` lands at canvas ``(x + ox, oy - y)`` (``SpineRig.to_canvas``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from ...errors import ImageError, ReferenceError_, SakugaError, SettingsError, did_you_mean
+from ...motion import Target
+from ...pose import PartPose, Pose
+from ...raster import PAD_PX, Source
+from ...rig import Canvas, Parameter, Role, probe_image
+from ...jsondoc import Node
+from ...transform import scale as scale_matrix
+from ...transform import translate
+from .atlas import Region, decode_page, loose_region, read_atlas, region_image
+from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
+from .curves import FPS, SpineChannel
+from .skeleton import (DRAW_ORDER, AnimationData, AttachmentData, BoneData, Issue, SkeletonData,
+                       SlotData, attachment_issue, check_animation_name, read_animation,
+                       read_skeleton)
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
+#: The three drawings of a role, low to high parameter value.
+ROLE_SHAPES = {Role.MOUTH_OPEN: ("closed", "mid", "open"), Role.EYE_OPEN: ("closed", "half", "open")}
+ROLE_LEVELS = (0.0, 0.5, 1.0)
+_NAME_PATTERNS = {  # tried in this order: "half_open" is a mid drawing, not an open one
+    "mid": r"mid|half|semi|middle", "half": r"mid|half|semi|middle",
+    "closed": r"clos|shut", "open": r"open",
+}
+
+
+# -- roles ------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RoleSpec:
+    """A role asked for on the command line or in a shot: a slot (with its three
+    attachment names, or None to infer them) or a bone value ``bone.property``."""
+
+    role: Role
+    slot: str | None = None
+    attachments: tuple[str, str, str] | None = None
+    bone_value: str | None = None  # "bone.property"
+    origin: str = ""  # the flag or shot field it came from, for messages
+
+    @property
+    def label(self) -> str:
+        return self.slot if self.slot is not None else str(self.bone_value)
+
+
+@dataclass(frozen=True)
+class RoleBinding:
+    """A resolved role: the parameter it exposes and what that parameter drives."""
+
+    parameter: str
+    role: Role
+    slot: int | None = None
+    attachments: tuple[str, str, str] | None = None
+    bone: int | None = None
+    prop: str | None = None
+
+
+@dataclass(frozen=True)
+class RoleChannel:
+    """A slot role's smooth value: its attachment timeline mapped to 0 / 0.5 / 1."""
+
+    target: Target
+    base: SpineChannel
+    levels: tuple[float, ...]  # per attachment-channel index
+
+    @property
+    def key_frames(self) -> tuple[float, ...]:
+        return self.base.key_frames
+
+    def at_seconds(self, t) -> np.ndarray:
+        idx = np.rint(self.base.at_seconds(t)).astype(int)
+        return np.asarray(self.levels, dtype=np.float64)[idx]
+
+    def evaluate(self, t) -> np.ndarray:
+        """The role's value (0, 0.5 or 1) at source times ``t`` in frames at 24 fps."""
+        return self.at_seconds(np.asarray(t, dtype=np.float64) / FPS)
+
+
+# -- the rig ----------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Drawable:
+    """A region attachment a slot can show: geometry (drawing px -> bone space) and pixels.
+
+    ``key`` is its name in the skin (what slots and attachment timelines name),
+    ``name`` the attachment's own name (``name`` in the JSON, default the key).
+    """
+
+    key: str
+    name: str
+    where: str
+    region: Region
+    local: np.ndarray
+    color: tuple[float, float, float, float]
+    density: float  # skeleton units per drawing pixel (the largest axis)
+
+    @property
+    def source_key(self) -> str:
+        r = self.region
+        return f"{r.page.image}\0{r.name}\0{r.x},{r.y},{r.width},{r.height},{r.rotate}"
+
+
+def drawable_local(att: AttachmentData, region: Region) -> np.ndarray:
+    """Drawing pixels (the region's original frame, y down) -> the slot bone's space (y up).
+
+    The frame ``original_width x original_height`` maps onto the attachment's
+    ``width x height`` rectangle centred on the origin, scaled by
+    ``scaleX/scaleY``, turned by ``rotation`` (degrees CCW) and moved to
+    ``(x, y)``.
+    """
+    ow, oh = region.original_width, region.original_height
+    w = att.width if att.width is not None else ow
+    h = att.height if att.height is not None else oh
+    sx, sy = w * att.scale_x / ow, h * att.scale_y / oh
+    frame = np.array([[sx, 0.0, -w * att.scale_x / 2], [0.0, -sy, h * att.scale_y / 2],
+                      [0.0, 0.0, 1.0]])
+    r = att.rotation * DEG_RAD
+    c, s = math.cos(r), math.sin(r)
+    place = np.array([[c, -s, att.x], [s, c, att.y], [0.0, 0.0, 1.0]])
+    return place @ frame
+
+
+@dataclass(frozen=True, eq=False)
+class SpineRig:
+    """A Spine skeleton with one skin, ready to pose and render (see the module docstring)."""
+
+    name: str
+    path: Path
+    canvas: Canvas
+    parameters: tuple[Parameter, ...]
+    bones: tuple[BoneData, ...]
+    slots: tuple[SlotData, ...]
+    drawables: tuple[tuple[Drawable, ...], ...]  # per slot
+    lookup: tuple[dict, ...]  # per slot: attachment name -> index into drawables[slot]
+    attachment_names: tuple[tuple[str | None, ...], ...]  # per slot: channel index -> name
+    draw_orders: tuple[tuple[int, ...], ...]
+    active_bones: tuple[bool, ...]
+    roles: tuple[RoleBinding, ...]
+    to_canvas: np.ndarray
+    files: tuple[Path, ...]
+    version: tuple[int, int] = (4, 2)
+    skin: str | None = None
+    animation: str | None = None
+
+    # -- bones -----------------------------------------------------------------------------
+    def locals(self, values: Mapping[Target, float]) -> list[BoneLocal]:
+        """Every bone's local values for one frame (setup where ``values`` has none)."""
+        out = []
+        overrides = {(r.bone, r.prop): values.get(Target("parameter", r.parameter))
+                     for r in self.roles if r.bone is not None}
+        for i, b in enumerate(self.bones):
+            s = b.setup
+            vals = {}
+            for prop in ("x", "y", "rotation", "scaleX", "scaleY", "shearX", "shearY"):
+                v = overrides.get((i, prop))
+                if v is None:
+                    v = values.get(Target("bone", b.name, prop), getattr(s, prop))
+                vals[prop] = float(v)
+            mode = values.get(Target("bone", b.name, "inherit"))
+            inherit = INHERIT_MODES[int(round(mode))] if mode is not None else s.inherit
+            out.append(BoneLocal(**vals, inherit=inherit))
+        return out
+
+    def world(self, values: Mapping[Target, float]) -> list[World]:
+        """Every bone's world transform ``(a, b, c, d, world_x, world_y)`` (Spine world, y up)."""
+        world: list[World] = []
+        for b, local in zip(self.bones, self.locals(values)):
+            world.append(world_transform(local, world[b.parent_index] if b.parent_index >= 0
+                                         else None))
+        return world
+
+    # -- slots -----------------------------------------------------------------------------
+    def attachment_of(self, slot: int, values: Mapping[Target, float]) -> str | None:
+        """The attachment name slot ``slot`` shows for ``values``."""
+        for r in self.roles:
+            if r.slot == slot:
+                v = values.get(Target("parameter", r.parameter))
+                if v is None:
+                    break
+                best = min(range(3), key=lambda k: (abs(ROLE_LEVELS[k] - v), k))
+                return r.attachments[best]  # type: ignore[index]
+        idx = values.get(Target("part", self.slots[slot].name, "attachment"))
+        if idx is None:
+            return self.slots[slot].attachment
+        return self.attachment_names[slot][int(round(idx))]
+
+    def draw_order(self, values: Mapping[Target, float]) -> tuple[int, ...]:
+        return self.draw_orders[int(round(values.get(DRAW_ORDER, 0.0)))]
+
+    def pose(self, values: Mapping[Target, float], root: np.ndarray | None = None) -> Pose:
+        """Pose every visible region attachment, in draw order.
+
+        ``matrix = root @ to_canvas @ bone.world @ attachment``; colour = slot
+        colour x attachment colour (``tint`` = RGB, ``opacity`` = alpha).
+        """
+        world = self.world(values)
+        base = self.to_canvas if root is None else root @ self.to_canvas
+        parts = []
+        for si in self.draw_order(values):
+            slot = self.slots[si]
+            if not self.active_bones[slot.bone]:
+                continue
+            name = self.attachment_of(si, values)
+            if name is None:
+                continue
+            di = self.lookup[si].get(name)
+            if di is None:
+                continue
+            d = self.drawables[si][di]
+            rgba = [values.get(Target("part", slot.name, c), slot.color[k])
+                    for k, c in enumerate("rgba")]
+            rgba = [min(max(float(v) * f, 0.0), 1.0) for v, f in zip(rgba, d.color)]
+            if rgba[3] <= 0.0:
+                continue
+            a, b, c, dd, wx, wy = world[slot.bone]
+            w = np.array([[a, b, wx], [c, dd, wy], [0.0, 0.0, 1.0]])
+            parts.append(PartPose(slot.name, di, base @ w @ d.local, rgba[3], tuple(rgba[:3]),
+                                  slot.blend))
+        return Pose(tuple(parts))
+
+    # -- pixels ----------------------------------------------------------------------------
+    def load_sources(self, proxy_scale: float = 1.0) -> dict[str, tuple[Source, ...]]:
+        """Every drawable's region decoded once: upright, premultiplied, padded.
+
+        A region is pre-reduced (Lanczos) only where it would be drawn smaller
+        than its pixels (``proxy_scale`` x its attachment's density < 1).
+        """
+        pages: dict[Path, Image.Image] = {}
+        cache: dict[tuple, Source] = {}
+        out: dict[str, tuple[Source, ...]] = {}
+        for slot, drawables in zip(self.slots, self.drawables):
+            sources = []
+            for d in drawables:
+                r = d.region
+                k = min(1.0, proxy_scale * d.density)
+                w, h = r.width, r.height
+                nw, nh = (w, h) if k >= 1.0 else (max(1, round(w * k)), max(1, round(h * k)))
+                key = (d.source_key, nw, nh)
+                if key not in cache:
+                    if r.page.image not in pages:
+                        pages[r.page.image] = decode_page(r.page)
+                    im = region_image(r, pages[r.page.image])
+                    to_drawing = translate(*r.trim_origin)
+                    if (nw, nh) != (w, h):
+                        im = im.resize((nw, nh), Image.LANCZOS)
+                        to_drawing = to_drawing @ scale_matrix(w / nw, h / nh)
+                    padded = Image.new("RGBa", (nw + 2 * PAD_PX, nh + 2 * PAD_PX))
+                    padded.paste(im, (PAD_PX, PAD_PX))
+                    cache[key] = Source(padded, to_drawing @ translate(-PAD_PX, -PAD_PX))
+                sources.append(cache[key])
+            out[slot.name] = tuple(sources)
+        return out
+
+    def input_files(self) -> list[Path]:
+        """The skeleton JSON, the atlas and every image the pixels depend on."""
+        return list(self.files)
+
+    def slot_index(self, name: str) -> int:
+        return next(i for i, s in enumerate(self.slots) if s.name == name)
+
+
+@dataclass(frozen=True)
+class SpineMotion:
+    """An animation as channels over ``n_frames`` output frames at 24 fps (duck-types `Motion`)."""
+
+    name: str
+    path: Path
+    n_frames: int
+    channels: tuple
+    duration: float = 0.0  # seconds
+
+    def channel(self, target: Target):
+        return next((c for c in self.channels if c.target == target), None)
+
+
+@dataclass
+class SpineImport:
+    """What `load_spine` read: the rig, the motion, the parsed data and the warnings."""
+
+    rig: SpineRig
+    motion: SpineMotion
+    skeleton: SkeletonData
+    animation: AnimationData | None
+    warnings: list[str] = field(default_factory=list)
+
+
+# -- loading ----------------------------------------------------------------------------------
+
+def n_frames_of(duration: float) -> int:
+    """Frames of an animation of ``duration`` seconds at 24 fps: ``0 .. floor(24 d)``."""
+    return int(math.floor(duration * FPS + 1e-6)) + 1
+
+
+def _find_image(folder: Path, rel: str, where: str, file: Path) -> Path | None:
+    """``folder/rel`` with an image suffix; a path leaving the folder is refused."""
+    if Path(rel).is_absolute() or ".." in Path(rel).parts:
+        raise ImageError(f"{where}.path '{rel}' leaves the images folder; keep the images inside "
+                         f"{folder}", file=file)
+    for suffix in IMAGE_SUFFIXES:
+        p = folder / f"{rel}{suffix}"
+        if p.is_file():
+            return p
+    p = folder / rel
+    return p if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES else None
+
+
+def _image_source(skel: SkeletonData, atlas: Path | None, images: Path | None
+                  ) -> tuple[str, Path]:
+    """``("atlas", path)`` or ``("images", folder)``: given, or found next to the skeleton."""
+    if atlas is not None and images is not None:
+        raise SettingsError("give --atlas or --images, not both")
+    if atlas is not None:
+        return "atlas", Path(atlas)
+    if images is not None:
+        folder = Path(images)
+        if not folder.is_dir():
+            raise SettingsError(f"--images {folder}: not a folder; point it at the folder of the "
+                                "part PNGs")
+        return "images", folder
+    here = skel.path.parent
+    same = skel.path.with_suffix(".atlas")
+    if same.is_file():
+        return "atlas", same
+    candidates = [here / skel.images] if skel.images else []
+    candidates.append(here / "images")
+    for c in candidates:
+        if c.is_dir():
+            return "images", c
+    raise SettingsError(f"{skel.path}: no images found (no {same.name}, no images folder); "
+                        "pass --atlas FILE.atlas or --images DIR")
+
+
+def _infer_attachments(role: Role, slot: str, candidates: Sequence[str], origin: str
+                       ) -> tuple[str, str, str]:
+    shapes = ROLE_SHAPES[role]
+    found: dict[str, list[str]] = {s: [] for s in shapes}
+    for name in candidates:
+        low = name.lower()
+        for shape in (shapes[1], shapes[0], shapes[2]):
+            if re.search(_NAME_PATTERNS[shape], low):
+                found[shape].append(name)
+                break
+    if all(len(found[s]) == 1 for s in shapes):
+        return tuple(found[s][0] for s in shapes)  # type: ignore[return-value]
+    flag = "--mouth-attachments" if role is Role.MOUTH_OPEN else "--eye-attachments"
+    order = ",".join(s.upper() for s in shapes)
+    raise SettingsError(f"{origin} {slot}: cannot tell the {', '.join(shapes)} drawings apart "
+                        f"from the slot's attachment names ({', '.join(candidates) or 'none'}); "
+                        f"name them in that order with {flag} {order}")
+
+
+def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
+               images: str | Path | None = None, animation: str | None = None,
+               skin: str | None = None, roles: Sequence[RoleSpec] = (),
+               skip_unsupported: bool = False, canvas_size: tuple[int, int] | None = None,
+               origin: tuple[float, float] | None = None, margin: float | None = None,
+               background: tuple[int, int, int, int] = (0, 0, 0, 0),
+               name: str | None = None) -> SpineImport:
+    """Read a Spine skeleton, its images, a skin and an animation as a rig and a motion.
+
+    Parameters
+    ----------
+    skeleton : path
+        The skeleton ``.json`` (Spine 3.7, 3.8 or 4.x).
+    atlas, images : path, optional
+        A ``.atlas`` file, or a folder of loose images named after the
+        attachments' paths; default: ``<skeleton>.atlas``, else the skeleton's
+        ``images`` folder, else ``images/`` beside it.
+    animation : str, optional
+        Default: the first animation (none: the setup pose, one frame).
+    skin : str, optional
+        The active skin; attachments it lacks come from ``default``.
+    roles : sequence of RoleSpec
+        Mouth and eye roles (see the module docstring).
+    skip_unsupported : bool
+        Render without unsupported visible features instead of refusing
+        (each is named in the returned warnings).
+    canvas_size, origin, margin :
+        The canvas: by default the bounds of every attachment over the setup
+        pose and every frame of the animation, plus ``margin`` (default 5 %
+        of the larger side, at least 16 px). ``origin`` is where the world
+        origin sits on the canvas (pixels, y down); with a size alone the
+        content is centred.
+
+    Raises
+    ------
+    SakugaError
+        One line naming the file, the place and the fix.
+    """
+    skel = read_skeleton(skeleton)
+    warnings: list[str] = []
+    file = skel.path
+    anim_name = check_animation_name(skel, animation)
+    anim = read_animation(skel, anim_name) if anim_name is not None else None
+
+    # skins: the active one, then "default"
+    default = skel.skin("default")
+    active = None
+    if skin is not None:
+        active = skel.skin(skin)
+        if active is None:
+            names = [s.name for s in skel.skins]
+            raise SakugaError(f"--skin '{skin}' is not a skin of the skeleton (skins: "
+                              f"{', '.join(names) or 'none'}){did_you_mean(skin, names)}", file=file)
+    elif default is None and skel.skins:
+        names = [s.name for s in skel.skins]
+        raise SakugaError(f"the skeleton has no 'default' skin; choose one with --skin (skins: "
+                          f"{', '.join(names)})", file=file)
+    if active is not None:
+        chain = [active] + ([default] if default is not None and default is not active else [])
+    else:
+        chain = [default] if default is not None else []
+
+    def resolve(slot: int, name: str) -> AttachmentData | None:
+        for s in chain:
+            a = s.attachments.get((slot, name))
+            if a is not None:
+                return a
+        return None
+
+    # bones a skin requires
+    active_bones = [not b.skin_required for b in skel.bones]
+    for s in chain[:1] if active is not None else []:
+        for bi in s.bones:
+            while bi >= 0:
+                active_bones[bi] = True
+                bi = skel.bones[bi].parent_index
+
+    attachment_names: list[tuple[str | None, ...]] = []
+    for si, slot in enumerate(skel.slots):
+        names = anim.attachment_names.get(si) if anim is not None else None
+        attachment_names.append(names if names is not None else (None, slot.attachment))
+
+    # roles
+    bindings, role_channels, replaced = _bind_roles(skel, anim, roles, chain, attachment_names)
+
+    # which attachments can appear: each slot's setup attachment, the names its
+    # attachment timeline switches to, and its role drawings
+    used: dict[int, set[str]] = {}
+    for si, slot in enumerate(skel.slots):
+        names = {n for n in attachment_names[si] if n is not None}
+        if slot.attachment is not None:
+            names.add(slot.attachment)
+        used[si] = names
+    for b in bindings:
+        if b.slot is not None:
+            used[b.slot].update(b.attachments or ())
+
+    errors: list[Issue] = []
+
+    def report(issue: Issue, shown: bool) -> None:
+        if issue.visible and shown:
+            if skip_unsupported:
+                warnings.append(f"{file}: skipped: {issue.text()}")
+            else:
+                errors.append(issue)
+        else:
+            warnings.append(f"{file}: warning: {issue.text()}"
+                            + ("" if shown or not issue.visible else " (not shown by this "
+                               "animation and skin)"))
+
+    for issue in skel.issues:
+        report(issue, True)
+    if anim is not None:
+        for issue in anim.issues:
+            report(issue, True)
+
+    # images
+    kind, where = _image_source(skel, Path(atlas) if atlas else None,
+                                Path(images) if images else None)
+    files: list[Path] = [file]
+    regions: dict[str, Region] = {}
+    if kind == "atlas":
+        pages, atlas_regions = read_atlas(where)
+        files.append(where)
+        for r in atlas_regions:
+            regions.setdefault(r.name, r)
+        files.extend(p.image for p in pages)
+
+    drawables: list[tuple[Drawable, ...]] = []
+    lookups: list[dict] = []
+    loose: dict[str, Region] = {}
+    for si, slot in enumerate(skel.slots):
+        items: list[Drawable] = []
+        lookup: dict[str, int] = {}
+        keys = []
+        for s in chain:
+            keys.extend(k for (i, k) in s.attachments if i == si and k not in keys)
+        for key in keys:
+            att = resolve(si, key)
+            assert att is not None
+            shown = key in used[si]
+            issue = attachment_issue(att)
+            if issue is not None:
+                report(issue, shown)
+                continue
+            region = None
+            if kind == "atlas":
+                region = regions.get(att.path)
+                if region is None:
+                    msg = (f"{att.where} needs the region '{att.path}', which is not in "
+                           f"{where.name}; pack the atlas again with that image")
+                    if shown:
+                        raise ImageError(msg, file=file)
+                    warnings.append(f"{file}: warning: {msg} (not shown by this animation)")
+                    continue
+            else:
+                region = loose.get(att.path)
+                if region is None:
+                    img = _find_image(where, att.path, att.where, file)
+                    if img is None:
+                        msg = (f"{att.where} needs the image '{att.path}.png', which is not in "
+                               f"{where}; copy it there or pass --atlas")
+                        if shown:
+                            raise ImageError(msg, file=file)
+                        warnings.append(f"{file}: warning: {msg} (not shown by this animation)")
+                        continue
+                    size = probe_image(img, Node(att.path, file, att.where))
+                    region = loose[att.path] = loose_region(att.path, img, size)
+                    files.append(img)
+            if region.original_width <= 0 or region.original_height <= 0:
+                raise ImageError(f"region '{region.name}' has no size; export the atlas again",
+                                 file=where)
+            local = drawable_local(att, region)
+            density = max(math.hypot(local[0, 0], local[1, 0]), math.hypot(local[0, 1],
+                                                                           local[1, 1]))
+            lookup[key] = len(items)
+            items.append(Drawable(key, att.name, att.where, region, local, att.color, density))
+        for missing in sorted(used[si] - set(keys)):
+            warnings.append(f"{file}: warning: slot '{slot.name}' shows attachment '{missing}', "
+                            "which no skin in use has (the slot draws nothing then, as in Spine)")
+        drawables.append(tuple(items))
+        lookups.append(lookup)
+    if errors:
+        first = errors[0].text()
+        more = "" if len(errors) == 1 else (f"; and {len(errors) - 1} more: "
+                                            + "; ".join(e.where for e in errors[1:6])
+                                            + ("; ..." if len(errors) > 6 else ""))
+        raise SakugaError(f"{first}{more}; or pass --skip-unsupported to render without them",
+                          file=file)
+
+    # the motion
+    if anim is not None:
+        channels = [c for c in anim.channels if c.target not in replaced] + role_channels
+        n_frames = n_frames_of(anim.duration)
+        draw_orders = anim.draw_orders
+        duration = anim.duration
+    else:
+        channels, n_frames, duration = [], 1, 0.0
+        draw_orders = (tuple(range(len(skel.slots))),)
+    motion = SpineMotion(anim_name or "setup", file, n_frames, tuple(channels), duration)
+
+    parameters = []
+    for b in bindings:
+        if b.slot is not None:
+            setup = skel.slots[b.slot].attachment
+            default_v = (ROLE_LEVELS[b.attachments.index(setup)]  # type: ignore[union-attr]
+                         if setup in (b.attachments or ()) else
+                         (0.0 if b.role is Role.MOUTH_OPEN else 1.0))
+            parameters.append(Parameter(b.parameter, 0.0, 1.0, default_v, b.role))
+        else:
+            ch = next(c for c in role_channels if c.target.name == b.parameter)
+            v = ch.evaluate(np.arange(n_frames, dtype=np.float64))
+            lo, hi = float(v.min()), float(v.max())
+            setup = getattr(skel.bones[b.bone].setup, b.prop)  # type: ignore[index,arg-type]
+            lo, hi = min(lo, setup), max(hi, setup)
+            if hi <= lo:
+                hi = lo + 1.0
+            parameters.append(Parameter(b.parameter, lo, hi, float(setup), b.role))
+
+    rig = SpineRig(name or (anim_name and f"{file.stem}_{anim_name}") or file.stem, file,
+                   Canvas(1, 1, FPS, background), tuple(parameters), skel.bones, skel.slots,
+                   tuple(drawables), tuple(lookups), tuple(attachment_names), draw_orders,
+                   tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),
+                   tuple(dict.fromkeys(files)), skel.version, skin, anim_name)
+    rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
+    return SpineImport(rig, motion, skel, anim, warnings)
+
+
+def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[RoleSpec],
+                chain, attachment_names) -> tuple[list[RoleBinding], list, set[Target]]:
+    bindings: list[RoleBinding] = []
+    channels: list = []
+    replaced: set[Target] = set()
+    seen: dict[str, str] = {}
+    slots = {s.name: i for i, s in enumerate(skel.slots)}
+    bones = {b.name: i for i, b in enumerate(skel.bones)}
+    for spec in roles:
+        label = spec.label
+        if label in seen:
+            raise SettingsError(f"{spec.origin} {label}: already given a role by {seen[label]}")
+        seen[label] = spec.origin
+        if spec.slot is not None:
+            if spec.slot not in slots:
+                raise ReferenceError_(f"{spec.origin} {spec.slot}: not a slot of the skeleton "
+                                      f"(slots: {', '.join(slots)}){did_you_mean(spec.slot, slots)}",
+                                      file=skel.path)
+            si = slots[spec.slot]
+            candidates = []
+            for s in chain:
+                for (i, k), a in s.attachments.items():
+                    if i == si and a.kind == "region" and k not in candidates:
+                        candidates.append(k)
+            if spec.attachments is not None:
+                names = tuple(spec.attachments)
+                if len(names) != 3:
+                    raise SettingsError(f"{spec.origin}: give three attachment names "
+                                        f"({', '.join(ROLE_SHAPES[spec.role])}), got {len(names)}")
+                for n in names:
+                    if n not in candidates:
+                        raise SettingsError(f"{spec.origin}: '{n}' is not an attachment of slot "
+                                            f"'{spec.slot}' (attachments: "
+                                            f"{', '.join(candidates) or 'none'})"
+                                            f"{did_you_mean(n, candidates)}")
+            else:
+                names = _infer_attachments(spec.role, spec.slot, candidates, spec.origin)
+            bindings.append(RoleBinding(spec.slot, spec.role, slot=si, attachments=names))
+            target = Target("part", spec.slot, "attachment")
+            base = next((c for c in anim.channels if c.target == target), None) if anim else None
+            if base is not None:
+                table = attachment_names[si]
+                shown_idx = {int(v) for v in base.raw}
+                if base.times[0] > 0:
+                    shown_idx.add(int(base.setup))  # the setup attachment shows before the first key
+                levels = []
+                for k, n in enumerate(table):
+                    if n in names:
+                        levels.append(ROLE_LEVELS[names.index(n)])
+                    elif k not in shown_idx:
+                        levels.append(0.0)  # a table entry the animation never shows
+                    else:
+                        shown = "no attachment" if n is None else f"attachment '{n}'"
+                        drawings = ", ".join(f"{sh} '{a}'" for sh, a in zip(ROLE_SHAPES[spec.role],
+                                                                           names))
+                        raise SettingsError(
+                            f"{spec.origin} {spec.slot}: the animation '{anim.name}' shows "
+                            f"{shown} in the slot ({base.where}), which is none of its three "
+                            f"drawings ({drawings}); key only those three in the slot's "
+                            "attachment timeline")
+                channels.append(RoleChannel(Target("parameter", spec.slot), base, tuple(levels)))
+                replaced.add(target)
+        else:
+            text = spec.bone_value or ""
+            bone, _, prop = text.rpartition(".")
+            if bone not in bones or prop not in ("x", "y", "rotation", "scaleX", "scaleY",
+                                                 "shearX", "shearY"):
+                raise SettingsError(f"{spec.origin} {text}: expected BONE.PROPERTY with a bone of "
+                                    f"the skeleton and a property x, y, rotation, scaleX, scaleY, "
+                                    f"shearX or shearY{did_you_mean(bone, bones)}")
+            target = Target("bone", bone, prop)
+            base = next((c for c in anim.channels if c.target == target), None) if anim else None
+            if base is None:
+                raise SettingsError(f"{spec.origin} {text}: the animation does not animate "
+                                    f"{text}; choose a bone value it keys")
+            bindings.append(RoleBinding(text, spec.role, bone=bones[bone], prop=prop))
+            channels.append(replace(base, target=Target("parameter", text)))
+            replaced.add(target)
+    return bindings, channels, replaced
+
+
+def _place_on_canvas(rig: SpineRig, motion: SpineMotion, size, origin, margin) -> SpineRig:
+    """Choose the canvas and the world -> canvas matrix (see `load_spine`)."""
+    if size is not None and origin is not None:
+        w, h = size
+        ox, oy = origin
+    else:
+        lo, hi = content_bounds(rig, motion)
+        if size is not None:
+            w, h = size
+            ox = w / 2 - (lo[0] + hi[0]) / 2
+            oy = h / 2 + (lo[1] + hi[1]) / 2
+        else:
+            m = margin if margin is not None else max(16.0, 0.05 * max(hi[0] - lo[0],
+                                                                       hi[1] - lo[1]))
+            w = int(math.ceil(hi[0] - lo[0] + 2 * m))
+            h = int(math.ceil(hi[1] - lo[1] + 2 * m))
+            w, h = w + w % 2, h + h % 2
+            ox = (w - (hi[0] - lo[0])) / 2 - lo[0]
+            oy = (h - (hi[1] - lo[1])) / 2 + hi[1]
+            if origin is not None:
+                ox, oy = origin
+    if not (1 <= w <= 16384 and 1 <= h <= 16384):
+        raise SettingsError(f"the canvas would be {w}x{h} pixels (limit 16384); give --canvas WxH "
+                            "and --origin X,Y")
+    to_canvas = np.array([[1.0, 0.0, ox], [0.0, -1.0, oy], [0.0, 0.0, 1.0]])
+    return replace(rig, canvas=replace(rig.canvas, width=int(w), height=int(h)),
+                   to_canvas=to_canvas)
+
+
+def content_bounds(rig: SpineRig, motion: SpineMotion) -> tuple[np.ndarray, np.ndarray]:
+    """World-space (y up) bounds of every drawn attachment over the setup pose and the
+    animation's frames (sampled smooth, every frame)."""
+    probe = replace(rig, to_canvas=np.eye(3))
+    frames = np.arange(motion.n_frames, dtype=np.float64)
+    curves = {c.target: c.evaluate(frames) for c in motion.channels}
+    lo = np.array([np.inf, np.inf])
+    hi = -lo
+    for f in [None, *range(motion.n_frames)]:
+        values = {} if f is None else {t: float(v[f]) for t, v in curves.items()}
+        for part in probe.pose(values).parts:
+            d = probe.drawables[probe.slot_index(part.name)][part.drawing]
+            ow, oh = d.region.original_width, d.region.original_height
+            pts = np.array([[0, 0, 1], [ow, 0, 1], [0, oh, 1], [ow, oh, 1]]) @ part.matrix.T
+            lo = np.minimum(lo, pts[:, :2].min(axis=0))
+            hi = np.maximum(hi, pts[:, :2].max(axis=0))
+    if not np.isfinite(lo).all():
+        return np.array([-32.0, -32.0]), np.array([32.0, 32.0])
+    return lo, hi
+
+
+def print_warnings(warnings: Sequence[str], stream=None) -> None:
+    """Each warning on its own line on stderr, prefixed like the CLI's messages."""
+    stream = stream or sys.stderr
+    for w in warnings:
+        print(f"sakuga-render: {w}", file=stream)

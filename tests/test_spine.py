@@ -1,0 +1,663 @@
+"""Spine import, sakuga stage and export.
+
+The conformance tests compare the importer with reference poses computed by
+the Spine runtimes (``tools/spine_reference``, ``make spine-reference``) for
+the test skeletons of ``tests/spine`` (written by ``tests/spine/make_fixtures.py``).
+Node.js is not needed here: only the committed references are read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from sakuga_render.errors import SakugaError
+from sakuga_render.io.spine import (DRAW_ORDER, RoleSpec, export_document, export_spine,
+                                    load_spine, read_atlas, read_skeleton)
+from sakuga_render.io.spine.atlas import decode_page, region_image
+from sakuga_render.io.spine.bones import BoneLocal, world_transform
+from sakuga_render.io.spine.curves import (BEZIER, Curve, SpineChannel, bezier_from_normalised,
+                                           unwrap_rotations, wrap_degrees)
+from sakuga_render.io.spine.export import spine_time
+from sakuga_render.io.spine.skeleton import read_animation
+from sakuga_render.motion import Target
+from sakuga_render.plan import build_plan
+from sakuga_render.render import render_frame
+from sakuga_render.rig import Role
+from sakuga_render.shot import SakugaSettings
+from sakuga_render.timing import Spacing
+
+FIX = Path(__file__).parent / "spine"
+CASES = json.loads((FIX / "cases.json").read_text())
+TOL_PX = 1e-4
+ROLES = (RoleSpec(Role.MOUTH_OPEN, slot="mouth", origin="--mouth-slot"),
+         RoleSpec(Role.EYE_OPEN, slot="eye_l", origin="--eye-slots"),
+         RoleSpec(Role.EYE_OPEN, slot="eye_r", origin="--eye-slots"))
+
+def _images(case: dict) -> dict:
+    return {"atlas": FIX / case["atlas"]} if "atlas" in case else {"images": FIX / case["images"]}
+
+
+_LOADED: dict = {}
+
+
+def _load(case: dict, skin, animation, roles=()):
+    key = (case["name"], skin, animation, roles)
+    if key not in _LOADED:
+        _LOADED[key] = load_spine(FIX / case["skeleton"], skin=skin, animation=animation,
+                                  roles=roles, **_images(case))
+    return _LOADED[key]
+
+
+def _values_at_seconds(motion, t: float) -> dict:
+    return {c.target: float(c.at_seconds(t)[0]) for c in motion.channels}
+
+
+# -- conformance with the official runtimes ---------------------------------------------------
+
+@pytest.mark.parametrize("case", CASES["cases"], ids=lambda c: c["name"])
+def test_world_transforms_match_the_runtime(case):
+    ref = json.loads((FIX / "reference" / f"{case['name']}.json").read_text())
+    worst = 0.0
+    compared_bones: set[str] = set()
+    for s in ref["samples"]:
+        imp = _load(case, s["skin"], s["animation"])
+        rig = imp.rig
+        assert [b.name for b in rig.bones] == ref["bones"]
+        assert [sl.name for sl in rig.slots] == ref["slots"]
+        values = _values_at_seconds(imp.motion, s["t"])
+        world = rig.world(values)
+        for b, w, active, expected in zip(rig.bones, world, rig.active_bones, s["bones"]):
+            if not active:  # a skin-required bone outside the skin: the runtime skips it too
+                continue
+            compared_bones.add(b.name)
+            err = float(np.max(np.abs(np.array(w) - np.array(expected))))
+            worst = max(worst, err)
+            assert err <= TOL_PX, (s["skin"], s["animation"], s["t"], b.name, w, expected)
+        assert list(rig.draw_order(values)) == s["order"], (s["animation"], s["t"])
+        for si, (slot, (ref_att, ref_rgba, *verts)) in enumerate(zip(rig.slots, s["slots"])):
+            name = rig.attachment_of(si, values)
+            di = rig.lookup[si].get(name) if name is not None else None
+            mine = rig.drawables[si][di] if di is not None else None
+            assert (mine.name if mine else None) == ref_att, (s["t"], slot.name)
+            rgba = [values.get(Target("part", slot.name, c), slot.color[k])
+                    for k, c in enumerate("rgba")]
+            assert np.allclose(rgba, ref_rgba, atol=1e-5), (s["t"], slot.name)
+            if verts and mine is not None:  # the region's corners and texture coordinates
+                vertices, uvs = verts
+                a, b, c, d, wx, wy = world[slot.bone]
+                m = np.array([[a, b, wx], [c, d, wy], [0, 0, 1]]) @ mine.local
+                pw, ph = mine.region.page.size
+                for k in range(4):
+                    dx, dy = mine.region.page_to_drawing(uvs[2 * k] * pw, uvs[2 * k + 1] * ph)
+                    p = m @ [dx, dy, 1.0]
+                    assert abs(p[0] - vertices[2 * k]) <= TOL_PX, (s["t"], slot.name, k)
+                    assert abs(p[1] - vertices[2 * k + 1]) <= TOL_PX, (s["t"], slot.name, k)
+    assert "ribbon" in compared_bones or case["runtime"] == "3.7"  # the alt skin's bone
+    assert worst < TOL_PX
+
+
+@pytest.mark.parametrize("export", CASES["exports"], ids=lambda e: e["name"])
+def test_the_runtime_plays_the_export_with_the_plan_timing(export):
+    """The runtime's poses of a committed export = the importer's poses of it (always), and
+    = the plan's poses (when the committed export is what the exporter writes today)."""
+    ref = json.loads((FIX / "reference" / f"{export['name']}.json").read_text())
+    exported = load_spine(FIX / export["skeleton"], atlas=FIX / export["atlas"],
+                          animation=export["animation_played"])
+    assert ref["duration"] == pytest.approx(exported.motion.duration, abs=1e-6)
+    frames = np.array([s["frame"] for s in ref["samples"]], dtype=np.float64)
+    curves = {c.target: c.evaluate(frames) for c in exported.motion.channels}
+    rig = exported.rig
+    for i, s in enumerate(ref["samples"]):
+        values = {t: float(v[i]) for t, v in curves.items()}
+        for b, w, active, expected in zip(rig.bones, rig.world(values), rig.active_bones,
+                                          s["bones"]):
+            if active:
+                assert np.max(np.abs(np.array(w) - expected)) <= TOL_PX, (s["frame"], b.name)
+        assert list(rig.draw_order(values)) == s["order"]
+        for si, slot in enumerate(rig.slots):
+            name = rig.attachment_of(si, values)
+            if name is not None and name not in rig.lookup[si]:
+                name = None
+            assert name == s["slots"][si][0], (s["frame"], slot.name)
+
+    imp = load_spine(FIX / export["source"], atlas=FIX / export["atlas"],
+                     animation=export["animation"], roles=ROLES)
+    settings = SakugaSettings(koma=export["koma"], spacing=Spacing(export["spacing"]))
+    plan = build_plan(export["name"], imp.rig, imp.motion, settings)
+    doc, name = export_document(imp, plan)
+    assert name == export["animation_played"]
+    committed = json.loads((FIX / export["skeleton"]).read_text())
+    if committed != json.loads(json.dumps(doc)):
+        pytest.fail("tests/spine/exported is older than the exporter or the plan: run "
+                    "make spine-reference (needs Node.js) to play the new export in the runtime")
+    for s in ref["samples"]:
+        values = plan.values_at(s["frame"])
+        for b, w, active, expected in zip(imp.rig.bones, imp.rig.world(values),
+                                          imp.rig.active_bones, s["bones"]):
+            if active:
+                assert np.max(np.abs(np.array(w) - expected)) <= TOL_PX, (s["frame"], b.name)
+
+
+# -- curves and timelines ---------------------------------------------------------------------
+
+def _channel(times, raw, curves, setup=0.0, **kw):
+    return SpineChannel(Target("bone", "b", "rotation"), tuple(times), tuple(raw), tuple(curves),
+                        setup, **kw)
+
+
+def test_bezier_is_the_runtimes_ten_step_polyline():
+    curve = Curve(BEZIER, (0.1, 10.0, 0.3, 50.0))
+    ch = _channel([0.0, 1.0], [0.0, 90.0], [curve, Curve()], offset=0.0)
+    s = np.arange(11) / 10
+    bx = 3 * (1 - s) ** 2 * s * 0.1 + 3 * (1 - s) * s ** 2 * 0.3 + s ** 3
+    by = 3 * (1 - s) ** 2 * s * 10 + 3 * (1 - s) * s ** 2 * 50 + s ** 3 * 90
+    # exactly on the curve at the ten steps, straight between them
+    assert np.allclose(ch.at_seconds(bx[1:]), by[1:], atol=1e-12)
+    mid = (bx[3] + bx[4]) / 2
+    assert ch.at_seconds(mid)[0] == pytest.approx((by[3] + by[4]) / 2, abs=1e-12)
+    # the official 4.2 runtime at t = 0.5 gives 55.27489674 deg (it stores the polyline as
+    # float32, hence the tolerance)
+    assert ch.at_seconds(0.5)[0] == pytest.approx(55.2748967448, abs=1e-5)
+
+
+def test_normalised_38_curve_is_the_same_as_absolute_points():
+    a = bezier_from_normalised(0.25, 0.0, 0.75, 1.0, 1.0, 10.0, 3.0, 30.0)
+    assert a.points == (1.5, 10.0, 2.5, 30.0)
+    c38 = _channel([1.0, 3.0], [10.0, 30.0], [a, Curve()])
+    t = np.linspace(1.0, 3.0, 41)
+    lin = _channel([1.0, 3.0], [10.0, 30.0], [Curve(), Curve()])
+    # an ease with symmetric handles meets the straight line half way
+    assert c38.at_seconds(2.0)[0] == pytest.approx(lin.at_seconds(2.0)[0], abs=1e-9)
+    assert np.all(np.diff(c38.at_seconds(t)) >= 0)
+
+
+def test_setup_before_the_first_key_last_value_after_stepped_holds():
+    ch = _channel([0.5, 1.0, 2.0], [10.0, 20.0, 30.0], [Curve("stepped"), Curve(), Curve()],
+                  setup=5.0, offset=5.0)
+    got = ch.at_seconds(np.array([0.0, 0.49, 0.5, 0.99, 1.0, 1.5, 2.0, 9.0]))
+    assert got.tolist() == [5.0, 5.0, 15.0, 15.0, 25.0, 30.0, 35.0, 35.0]
+    assert ch.key_frames == (12.0, 24.0, 48.0)
+    assert ch.evaluate(np.array([36.0]))[0] == 30.0  # frames at 24 fps
+
+
+def test_38_rotation_turns_the_short_way_and_4x_does_not():
+    assert wrap_degrees(-340.0) == 20.0 and wrap_degrees(180.0) == -180.0
+    assert unwrap_rotations([170.0, -170.0, 160.0]) == [170.0, 190.0, 160.0]
+    skel38 = read_skeleton(FIX / "kumo38.json")
+    skel42 = read_skeleton(FIX / "kumo42.json")
+    t = Target("bone", "arm_r_upper", "rotation")
+    c38 = next(c for c in read_animation(skel38, "wrap").channels if c.target == t)
+    c42 = next(c for c in read_animation(skel42, "wrap").channels if c.target == t)
+    setup = -160.0
+    # half way from 170 to -170: 3.8 passes through 180, 4.x through 0
+    lin38 = c38.at_seconds(0.25)[0] - setup
+    lin42 = c42.at_seconds(0.25)[0] - setup
+    assert lin38 == pytest.approx(180.0) and lin42 == pytest.approx(0.0)
+
+
+def test_per_axis_and_combined_timelines_read_alike():
+    skel41 = read_skeleton(FIX / "kumo41.json")  # hip: translatex / translatey
+    skel38 = read_skeleton(FIX / "kumo38.json")  # hip: translate
+    a41 = {c.target: c for c in read_animation(skel41, "talk").channels}
+    a38 = {c.target: c for c in read_animation(skel38, "talk").channels}
+    t = np.linspace(0, 2, 97)
+    for prop in ("x", "y"):
+        target = Target("bone", "hip", prop)
+        assert np.allclose(a41[target].at_seconds(t), a38[target].at_seconds(t), atol=1e-5)
+
+
+def test_draw_order_offsets():
+    skel = read_skeleton(FIX / "kumo42.json")
+    anim = read_animation(skel, "talk")
+    names = [s.name for s in skel.slots]
+    moved = [names[i] for i in anim.draw_orders[1]]
+    # the left arm goes 8 places back, behind the torso; the others keep their order
+    assert moved.index("arm_l_upper") == names.index("arm_l_upper") - 8
+    assert moved.index("torso") > moved.index("hand_l")
+    rest = [n for n in moved if n not in ("arm_l_upper", "arm_l_lower", "hand_l")]
+    assert rest == [n for n in names if n not in ("arm_l_upper", "arm_l_lower", "hand_l")]
+    ch = next(c for c in anim.channels if c.target == DRAW_ORDER)
+    assert ch.at_seconds(np.array([0.9, 1.0, 1.49, 1.5])).tolist() == [0.0, 1.0, 1.0, 0.0]
+
+
+def test_inheritance_modes_of_a_reflected_parent():
+    parent = world_transform(BoneLocal(rotation=30, scaleX=2, scaleY=-1), None)
+    child = BoneLocal(x=10, rotation=20)
+    normal = world_transform(child, parent)
+    only = world_transform(BoneLocal(x=10, rotation=20, inherit="onlyTranslation"), parent)
+    no_scale = world_transform(BoneLocal(x=10, rotation=20, inherit="noScale"), parent)
+    no_refl = world_transform(BoneLocal(x=10, rotation=20, inherit="noScaleOrReflection"), parent)
+    # position always follows the parent
+    for w in (normal, only, no_scale, no_refl):
+        assert w[4:] == pytest.approx((2 * 10 * math.cos(math.radians(30)),
+                                       2 * 10 * math.sin(math.radians(30))), abs=1e-5)
+    assert only[:4] == pytest.approx((math.cos(math.radians(20)), -math.sin(math.radians(20)),
+                                      math.sin(math.radians(20)), math.cos(math.radians(20))),
+                                     abs=1e-6)
+    det = lambda w: w[0] * w[3] - w[1] * w[2]  # noqa: E731
+    assert det(normal) == pytest.approx(-2.0, abs=1e-6)
+    assert det(no_scale) == pytest.approx(-1.0, abs=1e-6)  # keeps the reflection
+    assert det(no_refl) == pytest.approx(1.0, abs=1e-6)
+
+
+# -- atlas and images -------------------------------------------------------------------------
+
+def _pattern(w: int, h: int) -> np.ndarray:
+    a = np.zeros((h, w, 4), np.uint8)
+    a[..., 0] = np.arange(w)[None, :] * 9
+    a[..., 1] = np.arange(h)[:, None] * 13
+    a[..., 2] = 200
+    a[..., 3] = 255
+    return a
+
+
+def test_atlas_rotated_and_trimmed_regions_come_back_upright(tmp_path):
+    full = _pattern(6, 4)  # the image as drawn
+    page = np.zeros((16, 16, 4), np.uint8)
+    page[1:1 + 6, 2:2 + 4] = np.rot90(full, k=1)  # stored a quarter turn counter-clockwise
+    trimmed = np.zeros((8, 10, 4), np.uint8)
+    trimmed[3:6, 2:7] = _pattern(5, 3)  # a 10x8 image whose content is 5x3
+    page[10:13, 8:13] = trimmed[3:6, 2:7]
+    Image.fromarray(page).save(tmp_path / "p.png")
+    (tmp_path / "a.atlas").write_text(
+        "p.png\nsize:16,16\nfilter:Linear,Linear\n"
+        "turned\nbounds:2,1,6,4\nrotate:90\n"
+        "trim\nbounds:8,10,5,3\noffsets:2,2,10,8\n")
+    pages, regions = read_atlas(tmp_path / "a.atlas")
+    turned, trim = regions
+    im = decode_page(pages[0])
+    got = np.asarray(region_image(turned, im).convert("RGBA"))
+    assert np.array_equal(got, full)
+    assert np.array_equal(np.asarray(region_image(trim, im).convert("RGBA")), _pattern(5, 3))
+    # the trimmed rectangle sits 2 from the left and 2 from the bottom of its 10x8 frame
+    assert trim.trim_origin == (2.0, 3.0)
+    # page pixel -> drawing pixel: the page corner of the turned region is the image's top-right
+    assert turned.page_to_drawing(2, 1) == (6, 0)
+    assert turned.page_to_drawing(2, 7) == (0, 0)
+    assert trim.page_to_drawing(8, 10) == (2.0, 3.0)
+
+
+def test_old_atlas_syntax_and_pma_pages(tmp_path):
+    page = np.zeros((4, 4, 4), np.uint8)
+    page[0, 0] = (100, 50, 25, 128)  # premultiplied: colour <= alpha
+    Image.fromarray(page).save(tmp_path / "p.png")
+    (tmp_path / "a.atlas").write_text(
+        "\np.png\nsize: 4,4\nformat: RGBA8888\nfilter: Linear,Linear\nrepeat: none\npma: true\n"
+        "dot\n  rotate: false\n  xy: 0, 0\n  size: 2, 2\n  orig: 2, 2\n  offset: 0, 0\n"
+        "  index: -1\n")
+    pages, (dot,) = read_atlas(tmp_path / "a.atlas")
+    assert pages[0].pma and (dot.x, dot.y, dot.width, dot.height) == (0, 0, 2, 2)
+    im = region_image(dot, decode_page(pages[0]))
+    assert im.mode == "RGBa" and im.getpixel((0, 0)) == (100, 50, 25, 128)  # taken as it is
+
+
+def test_atlas_errors_name_the_line(tmp_path):
+    Image.new("RGBA", (4, 4)).save(tmp_path / "p.png")
+    (tmp_path / "a.atlas").write_text("p.png\nsize:4,4\nr\nbounds:1,2,3\n")
+    with pytest.raises(SakugaError) as e:
+        read_atlas(tmp_path / "a.atlas")
+    assert str(e.value) == (f"{tmp_path / 'a.atlas'}: line 4: 'bounds' needs 4 comma-separated "
+                            "numbers, got '1,2,3'; fix the atlas line")
+    (tmp_path / "b.atlas").write_text("q.png\nsize:4,4\n")
+    with pytest.raises(SakugaError, match="page image 'q.png' does not exist next to the atlas"):
+        read_atlas(tmp_path / "b.atlas")
+
+
+def test_sources_place_trimmed_regions_in_their_original_frame():
+    imp = _load(CASES["cases"][1], None, "talk")  # kumo38: an atlas at scale 1
+    rig = imp.rig
+    sources = rig.load_sources(1.0)
+    si = rig.slot_index("star")
+    d = rig.drawables[si][rig.lookup[si]["star"]]
+    src = sources["star"][rig.lookup[si]["star"]]
+    original = np.asarray(Image.open(FIX / "images" / "star.png").convert("RGBa"))
+    # every source pixel lands on the same pixel of the original (untrimmed) image
+    h, w = np.asarray(src.image).shape[:2]
+    ys, xs = np.mgrid[0:h, 0:w]
+    pts = np.stack([xs.ravel(), ys.ravel(), np.ones(xs.size)])
+    dx, dy = (src.to_drawing @ pts)[:2].round().astype(int)
+    inside = (dx >= 0) & (dy >= 0) & (dx < 30) & (dy < 24)
+    got = np.asarray(src.image).reshape(-1, 4)[inside]
+    assert np.array_equal(got, original[dy[inside], dx[inside]])
+    assert d.region.original_width == 30 and d.region.width < 30  # it was trimmed
+
+
+# -- rendering --------------------------------------------------------------------------------
+
+def test_render_a_frame_and_atlas_and_loose_images_agree(tmp_path):
+    bg = (235, 238, 244, 255)
+    frames = {}
+    for case in CASES["cases"][1:3]:  # kumo38 (atlas, scale 1) and kumo41 (loose PNGs)
+        imp = load_spine(FIX / case["skeleton"], animation="talk", background=bg,
+                         **_images(case))
+        plan = build_plan("t", imp.rig, imp.motion, SakugaSettings(smooth=True))
+        frames[case["name"]] = render_frame(imp.rig, plan, 9)
+        rig = imp.rig
+    a, b = frames["kumo38"].astype(int), frames["kumo41"].astype(int)
+    assert a.shape == b.shape == (rig.canvas.height, rig.canvas.width, 4)
+    assert np.abs(a - b).max() <= 2  # the same picture from an atlas and from loose images
+    Image.fromarray(frames["kumo38"]).save(tmp_path / "kumo38_0009.png")
+    # y-up: the head (skin colour) is above the shadow (grey-blue) on the canvas
+    world = rig.world(plan.values_at(9))
+    head = rig.to_canvas @ [*world[rig.bones.index(next(x for x in rig.bones if x.name == "head"))][4:], 1]
+    shadow = rig.to_canvas @ [*world[[x.name for x in rig.bones].index("shadow")][4:], 1]
+    assert head[1] < shadow[1]
+    hx, hy, _ = rig.to_canvas @ [*_attachment_centre(rig, world, "head"), 1]
+    assert tuple(a[int(round(hy)), int(round(hx))][:3]) == pytest.approx((250, 214, 180), abs=3)
+
+
+def _attachment_centre(rig, world, slot_name):
+    si = rig.slot_index(slot_name)
+    d = rig.drawables[si][0]
+    a, b, c, dd, wx, wy = world[rig.slots[si].bone]
+    m = np.array([[a, b, wx], [c, dd, wy], [0, 0, 1]]) @ d.local
+    return (m @ [d.region.original_width / 2, d.region.original_height / 2, 1])[:2]
+
+
+def test_blend_modes_and_colours_reach_the_pose():
+    imp = _load(CASES["cases"][3], None, "talk")
+    rig = imp.rig
+    pose = rig.pose(_values_at_seconds(imp.motion, 1.0))
+    parts = {p.name: p for p in pose.parts}
+    assert parts["shadow"].blend == "multiply" and parts["glow"].blend == "screen"
+    assert parts["blush"].blend == "additive" and parts["blush"].opacity == pytest.approx(1.0)
+    assert parts["torso"].tint == pytest.approx((1.0, 0xb0 / 255, 0xb0 / 255))  # stepped colour
+    assert parts["glow"].opacity == pytest.approx(0xc0 / 255)
+    assert "star" in parts and "ribbon" not in parts  # ribbon: only in the alt skin
+    pose0 = rig.pose(_values_at_seconds(imp.motion, 0.0))
+    assert "blush" not in {p.name for p in pose0.parts}  # alpha 0 draws nothing
+
+
+def test_spine_rig_pickles():
+    imp = _load(CASES["cases"][3], "alt", "talk", ROLES)
+    rig = pickle.loads(pickle.dumps(imp.rig))
+    values = _values_at_seconds(imp.motion, 0.5)
+    assert rig.pose(values).fingerprint() == imp.rig.pose(values).fingerprint()
+    assert all(Path(f).is_file() for f in rig.input_files())
+    assert rig.input_files()[:2] == [FIX / "kumo42.json", FIX / "kumo42.atlas"]
+
+
+# -- the sakuga stage -------------------------------------------------------------------------
+
+def test_plan_keys_are_the_animations_key_times_and_holds_are_on_koma():
+    imp = _load(CASES["cases"][3], None, "talk", ROLES)
+    plan = build_plan("kumo", imp.rig, imp.motion, SakugaSettings(koma=2))
+    assert plan.n_frames == 49 and plan.key_source == "keyframes"
+    expected = {0, 48}
+    for c in imp.motion.channels:
+        if c.target.kind != "parameter":
+            expected |= {round(f) for f in c.key_frames if 0 <= round(f) <= 48}
+    assert set(int(k) for k in plan.time_map.keys) == expected
+    starts = np.flatnonzero(plan.time_map.starts)
+    holds = np.diff(np.append(starts, plan.n_frames))
+    assert set(holds[:-1]) <= {2, 3}  # on 2s (a key hold absorbs the odd frame)
+    # the mouth flaps among its three shapes during speech, never repeating a shape
+    mouth = next(c for c in plan.channels if c.target == Target("parameter", "mouth"))
+    assert set(mouth.values) == {0.0, 0.5, 1.0}
+    shapes = [s.value for s in mouth.shapes]
+    runs = [shapes[i] for i in range(len(shapes)) if i == 0 or shapes[i] != shapes[i - 1]]
+    assert all(a != b for a, b in zip(runs, runs[1:]))
+    # two blinks (a fast and a slow one), both eyes in sync
+    assert len(plan.blinks) == 2 and all(m == ("eye_l", "eye_r") for m in plan.blink_channels)
+
+
+def test_role_attachments_inferred_from_names_or_given():
+    imp = _load(CASES["cases"][3], None, "talk", ROLES)
+    mouth = next(r for r in imp.rig.roles if r.parameter == "mouth")
+    assert mouth.attachments == ("mouth_closed", "mouth_mid", "mouth_open")
+    eye = next(r for r in imp.rig.roles if r.parameter == "eye_l")
+    assert eye.attachments == ("eye_closed", "eye_half", "eye_open")
+    assert {p.name: p.role for p in imp.rig.parameters} == {
+        "mouth": Role.MOUTH_OPEN, "eye_l": Role.EYE_OPEN, "eye_r": Role.EYE_OPEN}
+    ch = imp.motion.channel(Target("parameter", "mouth"))
+    assert ch.evaluate(np.array([0.0, 6.0, 9.0, 12.0])).tolist() == [0.0, 1.0, 0.5, 1.0]
+    with pytest.raises(SakugaError) as e:
+        load_spine(FIX / "kumo42.json", animation="talk", roles=[
+            RoleSpec(Role.MOUTH_OPEN, slot="mouth", attachments=("mouth_closed", "mouth_mid",
+                                                                 "mouth_opn"),
+                     origin="--mouth-attachments")])
+    assert str(e.value) == ("--mouth-attachments: 'mouth_opn' is not an attachment of slot "
+                            "'mouth' (attachments: mouth_closed, mouth_mid, mouth_open); did you "
+                            "mean 'mouth_open'?")
+    with pytest.raises(SakugaError, match="cannot tell the closed, mid, open drawings apart"):
+        load_spine(FIX / "kumo42.json", roles=[RoleSpec(Role.MOUTH_OPEN, slot="hair",
+                                                        origin="--mouth-slot")])
+
+
+def test_bone_role_drives_a_bone_value():
+    imp = load_spine(FIX / "kumo42.json", animation="talk",
+                     roles=[RoleSpec(Role.MOUTH_OPEN, bone_value="torso.scaleY",
+                                     origin="--mouth-bone")])
+    p = imp.rig.parameters[0]
+    assert (p.name, p.role) == ("torso.scaleY", Role.MOUTH_OPEN)
+    assert p.min == pytest.approx(0.93) and p.max == pytest.approx(1.0)
+    assert imp.motion.channel(Target("bone", "torso", "scaleY")) is None  # not a body channel
+    plan = build_plan("k", imp.rig, imp.motion, SakugaSettings())
+    v = plan.values_at(8)[Target("parameter", "torso.scaleY")]
+    assert imp.rig.locals(plan.values_at(8))[2].scaleY == v
+
+
+def test_export_reimports_to_the_plans_values(tmp_path):
+    for case in (CASES["cases"][1], CASES["cases"][3]):  # 3.8 and 4.2 syntax
+        imp = _load(case, None, "talk", ROLES)
+        plan = build_plan("k", imp.rig, imp.motion, SakugaSettings(koma=3, spacing=Spacing.BOTH,
+                                                                    seed=4))
+        out, name = export_spine(imp, plan, tmp_path / f"{case['name']}.json")
+        doc = json.loads(out.read_text())
+        assert list(doc["animations"]) == ["talk", "wrap", "talk_sakuga"]
+        assert doc["skeleton"] == json.loads((FIX / case["skeleton"]).read_text())["skeleton"]
+        again = load_spine(out, animation=name, **_images(case))
+        frames = np.arange(plan.n_frames, dtype=np.float64)
+        exported = {c.target: c.evaluate(frames) for c in again.motion.channels}
+        for c in plan.channels:
+            if c.role == "body":
+                got = exported[c.target]
+                tol = 0.5 / 255 + 1e-9 if c.target.prop in tuple("rgba") else 1e-6
+                assert np.allclose(got, c.values, atol=tol), c.target
+            else:  # mouth and eyes: the attachment switches show the plan's shapes
+                role = next(r for r in imp.rig.roles if r.parameter == c.target.name)
+                att = exported[Target("part", c.target.name, "attachment")]
+                names = [again.rig.attachment_names[role.slot][int(i)] for i in att]
+                want = [role.attachments[int(round(v * 2))] for v in c.values]
+                assert names == want, c.target
+        anim = doc["animations"]["talk_sakuga"]
+        steps = [k.get("curve") for k in anim["bones"]["torso"]["rotate"]]
+        assert set(steps[:-1]) == {"stepped"} and steps[-1] is None
+        if case["runtime"] == "3.8":
+            assert "angle" in anim["bones"]["torso"]["rotate"][1]
+            assert "color" in anim["slots"]["torso"]
+        else:
+            assert "value" in anim["bones"]["torso"]["rotate"][1]
+            assert "translatey" in anim["bones"]["hip"] and "rgba" in anim["slots"]["torso"]
+
+
+def test_export_key_times_are_safe_in_float32():
+    for f in range(0, 24 * 60):
+        t = spine_time(f)
+        assert t <= f / 24 and float(np.float32(t)) <= f / 24
+        assert f / 24 - t <= 2 * float(np.spacing(np.float32(f / 24)))
+
+
+# -- unsupported features and bad input -------------------------------------------------------
+
+def _mini(tmp_path, **over) -> Path:
+    from rigkit import write_png, solid
+    write_png(tmp_path / "images" / "box.png", solid(8, 6))
+    doc = {"skeleton": {"spine": "4.1.20"},
+           "bones": [{"name": "root"}, {"name": "arm", "parent": "root", "x": 5}],
+           "slots": [{"name": "body", "bone": "root", "attachment": "box"},
+                     {"name": "face", "bone": "arm", "attachment": "face"}],
+           "skins": [{"name": "default", "attachments": {
+               "body": {"box": {"width": 8, "height": 6}},
+               "face": {"face": {"type": "mesh", "uvs": [], "vertices": [], "triangles": []},
+                        "hit": {"type": "boundingbox", "vertexCount": 0, "vertices": []}}}}],
+           "animations": {"idle": {"bones": {"arm": {"rotate": [{"value": 0}, {"time": 1,
+                                                                             "value": 30}]}}}}}
+    doc.update(over)
+    path = tmp_path / "skel.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_a_visible_unsupported_attachment_is_an_error(tmp_path):
+    path = _mini(tmp_path)
+    with pytest.raises(SakugaError) as e:
+        load_spine(path)
+    assert str(e.value) == (f"{path}: skins[0].attachments.face.face is a mesh attachment (not "
+                            "supported: render it as a region or remove it); or pass "
+                            "--skip-unsupported to render without them")
+    imp = load_spine(path, skip_unsupported=True)
+    assert f"{path}: skipped: skins[0].attachments.face.face is a mesh attachment (not supported: " \
+           "render it as a region or remove it)" in imp.warnings
+    assert f"{path}: warning: skins[0].attachments.face.hit is a boundingbox attachment (draws " \
+           "nothing; ignored)" in imp.warnings
+    assert [p.name for p in imp.rig.pose({}).parts] == ["body"]
+
+
+def test_constraints_and_unshown_meshes(tmp_path):
+    path = _mini(tmp_path, slots=[{"name": "body", "bone": "root", "attachment": "box"},
+                                  {"name": "face", "bone": "arm"}],
+                 ik=[{"name": "aim", "bones": ["arm"], "target": "root"}])
+    with pytest.raises(SakugaError) as e:
+        load_spine(path)
+    assert str(e.value) == (f"{path}: ik[0] 'aim' is an IK constraint (not supported: bake it into "
+                            "the animation's bone keys in Spine, or remove it); or pass "
+                            "--skip-unsupported to render without them")
+    imp = load_spine(path, skip_unsupported=True)
+    assert any("skins[0].attachments.face.face is a mesh attachment" in w
+               and w.endswith("(not shown by this animation and skin)") for w in imp.warnings)
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"skins": [{"name": "default", "attachments": {
+        "body": {"box": {"width": 8, "height": 6}},
+        "face": {"face": {"type": "clipping", "end": "body", "vertexCount": 0, "vertices": []}}}}]},
+     "skins[0].attachments.face.face is a clipping attachment (not supported: remove it "
+     "(clipping is not supported))"),
+    ({"skins": [{"name": "default", "attachments": {
+        "body": {"box": {"width": 8, "height": 6}},
+        "face": {"face": {"width": 8, "height": 6, "sequence": {"count": 3}}}}}]},
+     "skins[0].attachments.face.face is a region attachment with an image sequence (not "
+     "supported: use one image, or switch attachments with an attachment timeline)"),
+    ({"physics": [{"name": "sway", "bone": "arm"}]},
+     "physics[0] 'sway' is a physics constraint (not supported: bake it into the animation's bone "
+     "keys in Spine, or remove it)"),
+    ({"animations": {"idle": {"attachments": {"default": {}}}}},
+     "animations.idle.attachments is a deform or sequence timeline (not supported)"),
+])
+def test_each_unsupported_feature_is_named(tmp_path, change, message):
+    change.setdefault("slots", [{"name": "body", "bone": "root", "attachment": "box"},
+                                {"name": "face", "bone": "arm", "attachment": "face"}])
+    path = _mini(tmp_path, **change)
+    with pytest.raises(SakugaError) as e:
+        load_spine(path)
+    assert str(e.value).startswith(f"{path}: {message}")
+    assert str(e.value).endswith("; or pass --skip-unsupported to render without them")
+    imp = load_spine(path, skip_unsupported=True)
+    assert f"{path}: skipped: {message}" in imp.warnings
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"bones": [{"name": "root"}, {"name": "arm", "parent": "rot"}]},
+     "bones[1].parent 'rot' is not a bone (bones: root, arm); did you mean 'root'?"),
+    ({"bones": [{"name": "arm", "parent": "root"}, {"name": "root"}]},
+     "bones[0].parent 'root' comes after the bone 'arm'; Spine lists parents before their "
+     "children (export the skeleton again from Spine)"),
+    ({"skeleton": {"spine": "3.6.53"}},
+     "skeleton.spine '3.6.53': Spine 3.6 files are not supported (3.7, 3.8 and 4.x are); export "
+     "the skeleton again from Spine 3.8 or 4.x"),
+    ({"slots": [{"name": "body", "bone": "root", "attachment": "box", "blend": "add"}]},
+     "slots[0].blend is 'add', expected one of normal, additive, multiply, screen"),
+    ({"animations": {"idle": {"bones": {"arm": {"rotate": [
+        {"value": 0, "curve": [0.1, 2]}, {"time": 1}]}}}}},
+     "animations.idle.bones.arm.rotate[0].curve expected \"stepped\" or 4 numbers (cx1, cy1, "
+     "cx2, cy2 for each of the key's 1 value)"),
+])
+def test_bad_skeletons_give_one_line_errors(tmp_path, change, message):
+    path = _mini(tmp_path, **change)
+    with pytest.raises(SakugaError) as e:
+        load_spine(path, skip_unsupported=True)
+    assert str(e.value) == f"{path}: {message}"
+
+
+def test_skin_and_animation_names_are_checked():
+    with pytest.raises(SakugaError) as e:
+        load_spine(FIX / "kumo42.json", skin="atl")
+    assert str(e.value) == (f"{FIX / 'kumo42.json'}: --skin 'atl' is not a skin of the skeleton "
+                            "(skins: default, alt); did you mean 'alt'?")
+    with pytest.raises(SakugaError, match="--animation 'tlak' is not an animation of the "
+                       r"skeleton \(animations: talk, wrap\); did you mean 'talk'\?"):
+        load_spine(FIX / "kumo42.json", animation="tlak")
+
+
+def test_dict_skins_fall_back_to_default():
+    imp = _load(CASES["cases"][0], "alt", "talk")  # 3.7: dict skins
+    rig = imp.rig
+    pose = {p.name: p for p in rig.pose(_values_at_seconds(imp.motion, 0.0)).parts}
+    hair = rig.drawables[rig.slot_index("hair")][pose["hair"].drawing]
+    head = rig.drawables[rig.slot_index("head")][pose["head"].drawing]
+    assert hair.region.name == "hair_alt" and hair.color[1] == pytest.approx(0xf0 / 255)
+    assert head.region.name == "head"  # not in alt: from default
+
+
+# -- the command line -------------------------------------------------------------------------
+
+def _run(argv):
+    from sakuga_render.spine_commands import add_commands
+    parser = argparse.ArgumentParser(prog="sakuga-render")
+    sub = parser.add_subparsers(dest="command", required=True)
+    commands = add_commands(sub)
+    args = parser.parse_args(argv)
+    return commands[args.command](args)
+
+
+def test_cli_plan_and_export(tmp_path, capsys):
+    skel = str(FIX / "kumo42.json")
+    assert _run(["spine", "plan", skel, "--animation", "talk", "--mouth-slot", "mouth",
+                 "--eye-slots", "eye_l,eye_r", "--koma", "2", "-o", str(tmp_path / "p.json")]) == 0
+    plan = json.loads((tmp_path / "p.json").read_text())
+    assert plan["summary"]["frames"] == 49 and plan["settings"]["koma"] == 2
+    assert plan["frames"][12]["eye_l"]["shape"] == "closed"
+    err = capsys.readouterr().err
+    assert "slot 'ribbon' shows attachment 'ribbon', which no skin in use has" in err
+    out = tmp_path / "out.json"
+    assert _run(["export-spine", skel, "--mouth-slot", "mouth", "--eye-slots", "eye_l,eye_r",
+                 "-o", str(out), "--export-name", "talk_anime"]) == 0
+    assert "talk_anime" in json.loads(out.read_text())["animations"]
+    assert capsys.readouterr().out.startswith(f"wrote {out}: animation 'talk_anime' (")
+
+
+def test_cli_render_frames_and_shot_file(tmp_path, capsys):
+    shot = tmp_path / "kumo.spine-shot.json"
+    shot.write_text(json.dumps({
+        "schema": "sakuga_render.spine_shot", "version": 1, "name": "kumo",
+        "skeleton": str(FIX / "kumo41.json"), "images": str(FIX / "images"),
+        "animation": "talk", "roles": {"mouth": {"slot": "mouth"},
+                                       "eyes": [{"slot": "eye_l"}, {"slot": "eye_r"}]},
+        "canvas": {"width": 300, "height": 400, "origin": [150, 380], "background": "#ffffff"},
+        "sakuga": {"koma": 3}}))
+    assert _run(["spine", "render", str(shot), "--out", str(tmp_path / "out"), "--format", "png",
+                 "--frames", "10-13", "--jobs", "1", "--quiet"]) == 0
+    files = sorted(p.name for p in (tmp_path / "out").glob("*.png"))
+    assert files == [f"kumo.{i:04d}.png" for i in range(10, 14)]
+    im = np.asarray(Image.open(tmp_path / "out" / "kumo.0010.png"))
+    assert im.shape == (400, 300, 4) and tuple(im[0, 0]) == (255, 255, 255, 255)
+    # the world origin (the character's feet) sits at canvas (150, 380): the shadow is there
+    assert im[378, 150, 2] < 200
+
+
+def test_cli_errors_are_one_line(tmp_path):
+    with pytest.raises(SakugaError) as e:
+        _run(["spine", "plan", str(FIX / "kumo42.json"), "--mouth-attachments", "a,b,c"])
+    assert str(e.value) == "--mouth-attachments needs --mouth-slot SLOT"
+    with pytest.raises(SakugaError) as e:
+        _run(["spine", "plan", str(FIX / "kumo42.json"), "--canvas", "wide"])
+    assert str(e.value) == "--canvas 'wide': expected two numbers like 1920x1080"

@@ -1,0 +1,198 @@
+// Reference poses from the Spine runtimes, for tests/test_spine.py.
+//
+// For every case of tests/spine/cases.json it loads the skeleton with the runtime
+// whose major.minor matches the data, applies each animation at each sample
+// time (setup pose, then Animation.apply with alpha 1 and MixBlend.setup, then
+// updateWorldTransform) and records, per bone, the world transform
+// [a, b, c, d, worldX, worldY]; per slot its attachment name, colour and, for
+// every fourth sample, its region attachment's world vertices and UVs; and the
+// draw order (slot indices). Bones and slots are listed by index (names once per file). It also plays the sakuga exports (tests/spine/exported/) at every
+// 24 fps frame. Output: tests/spine/reference/<case>.json (committed).
+//
+// Runtimes (package.json pins them exactly):
+//   4.1, 4.2  the official @esotericsoftware/spine-core releases;
+//   3.7, 3.8  npm has no official spine-core before 4.0: @pixi-spine/runtime-3.x,
+//             pixi-spine's port of the official spine-ts 3.x core, with its
+//             y-down option turned off (settings.yDown = false) so it computes
+//             what spine-ts computes.
+//
+// Run: make spine-reference   (cd tools/spine_reference && npm ci && node reference.mjs)
+
+import fs from "node:fs";
+import path from "node:path";
+import { fileURLToPath } from "node:url";
+
+import * as s41 from "spine-core-4.1";
+import * as s42 from "spine-core-4.2";
+import * as s37 from "@pixi-spine/runtime-3.7";
+import * as s38 from "@pixi-spine/runtime-3.8";
+import { settings as pixiSettings, MixBlend as PixiMixBlend, MixDirection as PixiMixDirection } from "@pixi-spine/base";
+
+pixiSettings.yDown = false;
+
+const HERE = path.dirname(fileURLToPath(import.meta.url));
+const FIXTURES = path.resolve(HERE, "../../tests/spine");
+const OUT = path.join(FIXTURES, "reference");
+
+const RUNTIMES = {
+  "3.7": { S: s37, pixi: true, version: "@pixi-spine/runtime-3.7" },
+  "3.8": { S: s38, pixi: true, version: "@pixi-spine/runtime-3.8" },
+  "4.1": { S: s41, pixi: false, version: "spine-core-4.1" },
+  "4.2": { S: s42, pixi: false, version: "spine-core-4.2" },
+};
+
+function packageVersion(name) {
+  const file = path.join(HERE, "node_modules", name, "package.json");
+  return JSON.parse(fs.readFileSync(file, "utf8")).version;
+}
+
+function pngSize(file) {
+  const b = fs.readFileSync(file);
+  return [b.readUInt32BE(16), b.readUInt32BE(20)];
+}
+
+const round = (v) => Math.round(v * 1e7) / 1e7; // far below the tests' 1e-4 px
+
+// Regions for the stub attachment loader: from an atlas (read by spine-core's own
+// TextureAtlas, which reads both the 3.x and the 4.x syntax) or from loose PNGs.
+function regionTable(c, skeletonDir) {
+  if (c.atlas) {
+    const atlas = new s42.TextureAtlas(fs.readFileSync(path.join(skeletonDir, c.atlas), "utf8"));
+    const table = {};
+    for (const r of atlas.regions) {
+      if (!(r.name in table)) {
+        table[r.name] = {
+          u: r.u, v: r.v, u2: r.u2, v2: r.v2, width: r.width, height: r.height,
+          originalWidth: r.originalWidth, originalHeight: r.originalHeight,
+          offsetX: r.offsetX, offsetY: r.offsetY, degrees: r.degrees, rotate: r.degrees == 90,
+        };
+      }
+    }
+    return (p) => table[p];
+  }
+  const dir = path.join(skeletonDir, c.images);
+  return (p) => {
+    const [w, h] = pngSize(path.join(dir, p + ".png"));
+    return { u: 0, v: 0, u2: 1, v2: 1, width: w, height: h, originalWidth: w, originalHeight: h,
+             offsetX: 0, offsetY: 0, degrees: 0, rotate: false };
+  };
+}
+
+function stubLoader(S, regionOf, pixi) {
+  return {
+    newRegionAttachment(skin, name, p) {
+      const region = regionOf(p);
+      if (!region) throw new Error(`no region ${p}`);
+      const a = pixi ? new S.RegionAttachment(name) : new S.RegionAttachment(name, p);
+      if (pixi) a.setRegion(region);
+      else a.region = region;
+      return a;
+    },
+    newMeshAttachment() { return null; },
+    newBoundingBoxAttachment() { return null; },
+    newPathAttachment() { return null; },
+    newPointAttachment() { return null; },
+    newClippingAttachment() { return null; },
+  };
+}
+
+function loadSkeleton(c, file) {
+  const rt = RUNTIMES[c.runtime];
+  const S = rt.S;
+  const text = fs.readFileSync(file, "utf8");
+  let loader;
+  if (!rt.pixi && c.atlas) { // the official atlas loader over the real atlas (fake textures)
+    const atlas = new S.TextureAtlas(fs.readFileSync(path.join(FIXTURES, c.atlas), "utf8"));
+    const texture = { setFilters() {}, setWraps() {}, dispose() {} };
+    for (const page of atlas.pages) page.setTexture(texture);
+    loader = new S.AtlasAttachmentLoader(atlas);
+  } else {
+    loader = stubLoader(S, regionTable(c, FIXTURES), rt.pixi);
+  }
+  const json = new S.SkeletonJson(loader);
+  const data = json.readSkeletonData(rt.pixi ? JSON.parse(text) : text);
+  if (rt.pixi) { // pixi-spine leaves the region offsets to its renderer: compute them as spine-ts does
+    for (const skin of data.skins) {
+      for (const perSlot of skin.attachments) { // one dictionary per slot index
+        for (const a of Object.values(perSlot || {})) {
+          if (a instanceof S.RegionAttachment) a.updateOffset();
+        }
+      }
+    }
+  }
+  return { S, rt, data };
+}
+
+function boneWorld(rt, b) {
+  if (rt.pixi) { // pixi's Matrix: a, c on the first row (Spine's a, b), b, d on the second
+    const m = b.matrix;
+    return [m.a, m.c, m.b, m.d, m.tx, m.ty];
+  }
+  return [b.a, b.b, b.c, b.d, b.worldX, b.worldY];
+}
+
+function pose(ctx, skeleton, anim, t, withVertices) {
+  const { S, rt } = ctx;
+  skeleton.setToSetupPose();
+  if (anim) {
+    const blend = rt.pixi ? PixiMixBlend.setup : S.MixBlend.setup;
+    const dir = rt.pixi ? PixiMixDirection.mixIn : S.MixDirection.mixIn;
+    anim.apply(skeleton, t, t, false, [], 1, blend, dir);
+  }
+  if (S.Physics) skeleton.updateWorldTransform(S.Physics.update);
+  else skeleton.updateWorldTransform();
+  const bones = skeleton.bones.map((b) => boneWorld(rt, b).map(round));
+  const slots = skeleton.slots.map((slot) => {
+    const a = slot.getAttachment();
+    const entry = [a ? a.name : null, [slot.color.r, slot.color.g, slot.color.b, slot.color.a].map(round)];
+    if (withVertices && a && a instanceof S.RegionAttachment) {
+      const v = new Array(8).fill(0);
+      a.computeWorldVertices(rt.pixi ? slot.bone : slot, v, 0, 2);
+      entry.push(v.map(round), Array.from(a.uvs).map(round));
+    }
+    return entry;
+  });
+  return { t, bones, order: skeleton.drawOrder.map((s) => s.data.index), slots };
+}
+
+// Samples list bones and slots by index: these are their names, in setup order.
+function names(data) {
+  return { bones: data.bones.map((b) => b.name), slots: data.slots.map((s) => s.name) };
+}
+
+function run() {
+  const cases = JSON.parse(fs.readFileSync(path.join(FIXTURES, "cases.json"), "utf8"));
+  fs.mkdirSync(OUT, { recursive: true });
+  for (const c of cases.cases) {
+    const ctx = loadSkeleton(c, path.join(FIXTURES, c.skeleton));
+    const result = { case: c.name, runtime: c.runtime,
+                     package: `${ctx.rt.version}@${packageVersion(ctx.rt.version)}`,
+                     ...names(ctx.data), samples: [] };
+    for (const group of c.samples) {
+      const skeleton = new ctx.S.Skeleton(ctx.data);
+      if (group.skin) skeleton.setSkinByName(group.skin);
+      skeleton.setSlotsToSetupPose();
+      const anim = ctx.data.findAnimation(group.animation);
+      group.times.forEach((t, i) => {
+        const p = pose(ctx, skeleton, anim, t, i % 4 == 0);
+        result.samples.push({ skin: group.skin, animation: group.animation, ...p });
+      });
+    }
+    fs.writeFileSync(path.join(OUT, `${c.name}.json`), JSON.stringify(result) + "\n");
+    console.log(`${c.name}: ${result.samples.length} samples with ${result.package}`);
+  }
+  for (const e of cases.exports) {
+    const ctx = loadSkeleton(e, path.join(FIXTURES, e.skeleton));
+    const skeleton = new ctx.S.Skeleton(ctx.data);
+    skeleton.setSlotsToSetupPose();
+    const anim = ctx.data.findAnimation(e.animation_played);
+    const result = { case: e.name, runtime: e.runtime, animation: e.animation_played,
+                     package: `${ctx.rt.version}@${packageVersion(ctx.rt.version)}`,
+                     duration: anim.duration, ...names(ctx.data), samples: [] };
+    for (const f of e.frames) result.samples.push({ frame: f, ...pose(ctx, skeleton, anim, f / 24, false) });
+    fs.writeFileSync(path.join(OUT, `${e.name}.json`), JSON.stringify(result) + "\n");
+    console.log(`${e.name}: ${result.samples.length} frames with ${result.package}`);
+  }
+}
+
+run();
