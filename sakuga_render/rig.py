@@ -215,6 +215,20 @@ def _sort_bones(bones: dict[str, BoneData], nodes: dict[str, Node], file: str) -
     return tuple(order)
 
 
+def project_folder(rig_path: Path) -> Path:
+    """The folder a rig's images must stay in: the project holding its ``rigs/`` folder.
+
+    For ``PROJECT/rigs/NAME/rig.json`` that is ``PROJECT`` (so a rig may keep its
+    images in a shared ``PROJECT/sample_parts/``); a rig outside any ``rigs/``
+    folder may only use images in and below its own folder.
+    """
+    real = Path(os.path.realpath(rig_path))
+    for parent in real.parents:
+        if parent.name == "rigs":
+            return parent.parent
+    return real.parent
+
+
 def resolve_image(root: Path, rel: str, node: Node) -> Path:
     """Resolve an image path inside ``root``; refuse anything that leaves it."""
     if not rel:
@@ -282,9 +296,18 @@ def load_rig(path: str | Path) -> Rig:
     canvas = Canvas(width, height, fps, background)
 
     root_rel = doc.get("image_root", "string", ".")
+    root_node = Node(root_rel, path, "image_root")
+    if Path(root_rel).is_absolute() or root_rel.startswith(("/", "\\")):
+        raise root_node.error(f"'{root_rel}' is an absolute path; give a folder relative to the "
+                              "rig file", ImageError)
     image_root = Path(os.path.normpath(path.parent / root_rel))
+    project = project_folder(path)
+    real_root = Path(os.path.realpath(image_root))
+    if real_root != project and project not in real_root.parents:
+        raise root_node.error(f"'{root_rel}' leaves the project folder {project}; keep the part "
+                              "images inside it", ImageError)
     if not image_root.is_dir():
-        raise Node(root_rel, path, "image_root").error(
+        raise root_node.error(
             f"'{root_rel}' is not a folder next to the rig; point it at the part images")
 
     # bones

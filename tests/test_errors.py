@@ -231,3 +231,25 @@ def test_unknown_bone_property(tmp_path):
 def test_zero_or_negative_duration(tmp_path, n):
     _, msg = motion_error(tmp_path, [], duration_frames=n)
     assert msg == f"MOTION: duration_frames is {n}, expected a positive number of frames"
+
+
+@pytest.mark.parametrize("root,expected", [
+    ("/etc", "image_root '/etc' is an absolute path; give a folder relative to the rig file"),
+    ("../..", "image_root '../..' leaves the project folder"),
+])
+def test_image_root_may_not_leave_the_project(tmp_path, root, expected):
+    doc = rig_doc(image_root=root)
+    err, msg = rig_error(tmp_path / "a" / "b", doc)
+    assert isinstance(err, ImageError) and msg.startswith(f"RIG: {expected}")
+
+
+def test_image_root_may_be_shared_inside_the_project(tmp_path):
+    # PROJECT/rigs/hana/rig.json may use PROJECT/parts/ (as the sample uses sample_parts/)
+    write_png(tmp_path / "parts" / "box.png", solid(4, 4))
+    doc = rig_doc(image_root="../../parts")
+    path = write_json(tmp_path / "rigs" / "hana" / "rig.json", doc)
+    assert load_rig(path).parts[0].drawings[0].image == tmp_path / "parts" / "box.png"
+    doc = rig_doc(image_root="../../..")
+    path = write_json(tmp_path / "rigs" / "evil" / "rig.json", doc)
+    with pytest.raises(ImageError, match="leaves the project folder"):
+        load_rig(path)
