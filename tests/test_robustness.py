@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -255,3 +256,30 @@ def test_valid_documents_render(mini_docs, tmp_path):
         os.link(p, tmp_path / p.name)
     plan = load_and_render(tmp_path, docs)
     assert plan.n_frames == 24 and np.all(np.isfinite(plan.time_map.tau))
+
+
+def test_killed_render_resumes_to_the_same_frames(tmp_path):
+    """SIGKILL (no chance to clean up) at some moment, then --resume: same files as a full render."""
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "sakuga_render.cli", "render", str(SHOT), "--out", str(out),
+           "--format", "png,exr", "--jobs", "2", "--quiet", "--scale", "0.5"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(out.glob("*.png"))) < 20:
+        time.sleep(0.02)
+    proc.kill()
+    proc.wait(timeout=30)
+    # whatever is visible under a frame name is a whole file (temporaries are hidden names)
+    for p in frames_in(out):
+        if p.suffix == ".png":
+            with Image.open(p) as im:
+                im.load()
+    res = subprocess.run(cmd + ["--resume"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert not list(out.glob(".*"))
+    ref = tmp_path / "ref"
+    assert main(["render", str(SHOT), "--out", str(ref), "--format", "png,exr", "--quiet",
+                 "--scale", "0.5"]) == 0
+    assert [p.name for p in frames_in(out)] == [p.name for p in frames_in(ref)]
+    for p in frames_in(ref):
+        assert p.read_bytes() == (out / p.name).read_bytes(), p.name
