@@ -35,8 +35,8 @@ from PIL import Image, ImageDraw, ImageFont
 from ..errors import OutputError, SakugaError
 from ..io.atomic import atomic_path
 from ..plan import Plan
-from ..pose import Pose, evaluate_pose
-from ..raster import composite, load_sources
+from ..pose import Pose
+from ..raster import composite
 from ..rig import Rig
 from ..transform import scale as scale_matrix
 from ..transform import translate
@@ -124,14 +124,14 @@ class FrameRenderer:
         x0, y0, x1, y1 = box if box is not None else (0, 0, rig.canvas.width, rig.canvas.height)
         sx, sy = self.size[0] / (x1 - x0), self.size[1] / (y1 - y0)
         self.root = scale_matrix(sx, sy) @ translate(-x0, -y0)
-        self.sources = sources if sources is not None else load_sources(rig, min(1.0, min(sx, sy)))
+        self.sources = sources if sources is not None else rig.load_sources(min(1.0, min(sx, sy)))
         self.background = background if background is not None else opaque_background(
             rig.canvas.background)
         self._last: tuple[bytes, np.ndarray] | None = None
 
     def pose(self, frame: int) -> Pose:
         """The pose of ``frame`` in output pixels."""
-        return evaluate_pose(self.rig, self.plan.values_at(frame), self.root)
+        return self.rig.pose(self.plan.values_at(frame), self.root)
 
     def rgba(self, frame: int) -> np.ndarray:
         """Frame ``frame`` as straight-alpha uint8 RGBA ``(h, w, 4)``."""
@@ -541,7 +541,7 @@ def write_movie(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path, *,
         raise OutputError(f"folder '{path.parent}' does not exist; create it or choose another "
                           "--out", file=path)
     sx, sy = size[0] / rig.canvas.width, size[1] / rig.canvas.height
-    sources = load_sources(rig, min(1.0, min(sx, sy)))
+    sources = rig.load_sources(min(1.0, min(sx, sy)))
     left = FrameRenderer(rig, smooth_plan, size, sources=sources)
     right = FrameRenderer(rig, plan, size, sources=sources)
     n = plan.n_frames

@@ -24,7 +24,6 @@ from PIL import Image, ImageDraw
 from ..errors import OutputError
 from ..io.atomic import write_bytes
 from ..plan import Plan
-from ..raster import load_sources
 from ..rig import Rig
 from .movie import EXPOSURE_COLOURS, FrameRenderer, label_font
 from .timesheet import Track, sheet_tracks
@@ -125,15 +124,13 @@ def character_box(rig: Rig, plans: list[Plan], frames: list[int], pad: float = 0
     given), padded by ``pad`` times the larger side, clipped to the canvas;
     the whole canvas when nothing is visible.
     """
-    from ..pose import evaluate_pose
-
     W, H = rig.canvas.width, rig.canvas.height
     sizes = {p.name: p.drawings for p in rig.parts}
     lo = np.array([np.inf, np.inf])
     hi = np.array([-np.inf, -np.inf])
     for plan in plans:
         for f in frames:
-            for part in evaluate_pose(rig, plan.values_at(f)).parts:
+            for part in rig.pose(plan.values_at(f)).parts:
                 if parts is not None and part.name not in parts:
                     continue
                 w, h = sizes[part.name][part.drawing].size
@@ -279,7 +276,7 @@ def write_sheet(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path,
         scale = min(MAX_SCALE, CELL_HEIGHT_PX / bh)
     if not 0.0 < scale <= MAX_SCALE:
         raise OutputError(f"--scale {scale:g}: expected a factor in (0, {MAX_SCALE:g}]")
-    sources = load_sources(rig, min(1.0, scale))
+    sources = rig.load_sources(min(1.0, scale))
     top = _render_cells(rig, smooth_plan, frames, box, scale, sources)
     bottom = _render_cells(rig, plan, frames, box, scale, sources)
     ch, cw = top[0].shape[:2]
