@@ -49,8 +49,10 @@ from typing import Any
 
 import numpy as np
 
+from . import checks
 from .errors import SakugaError, SettingsError
 from .shapes import Shape
+from .timebase import FPS
 
 __all__ = [
     "FPS",
@@ -78,11 +80,10 @@ __all__ = [
     "FINE",
 ]
 
-FPS = 24
 #: The lowest sample rate read (a 1/24 s frame then holds at least 41 samples).
 MIN_RATE = 1000
 #: ``|audio_offset|`` at most one second: a larger number is usually milliseconds.
-MAX_OFFSET = 24
+MAX_OFFSET = checks.MAX_AUDIO_OFFSET
 #: A clip whose loudest frame is below this is silent (the mouth stays closed).
 SILENCE_DBFS = -60.0
 #: Voiced frames: within this many dB of the loudest frame (and above SILENCE_DBFS).
@@ -646,8 +647,8 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
         cut short), shaped by their loudness, never twice the same in a row.
     """
     n = _check_int("n_frames", n_frames, 1)
-    koma = _check_int("mouth koma", koma, 1)
-    offset = _check_int("audio offset", offset, -MAX_OFFSET, MAX_OFFSET)
+    koma = int(checks.MOUTH_KOMA.check(koma))
+    offset = int(checks.AUDIO_OFFSET.check(offset))
     th = (thresholds if thresholds is not None else AudioThresholds()).check()
     gap = koma if th.gap is None else th.gap
 

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from .audio import MAX_OFFSET, AudioThresholds
+from . import checks
+from .audio import AudioThresholds
 from .errors import SettingsError
 from .jsondoc import Node, load_json, one_of
 from .timing import SegmentSpec, Spacing
@@ -109,28 +110,16 @@ class Shot:
 
 
 def _ratio(node: Node, key: str, default: float) -> float:
-    value = node.get(key, "number", default)
-    if not 0.0 < value < 1.0:
-        raise Node(value, node.file, node.child_path(key)).error(
-            f"is {value}, expected a fraction strictly between 0 and 1", SettingsError)
-    return float(value)
+    return float(checks.RATIO.check_field(node, key, node.get(key, "number", default)))
 
 
 def _strength(node: Node, key: str, default: float) -> float:
-    value = node.get(key, "number", default)
-    if not value > 1.0:
-        raise Node(value, node.file, node.child_path(key)).error(
-            f"is {value}; a {key} strength must be > 1 (2 halves each step); "
-            "use spacing 'even' for evenly spaced inbetweens", SettingsError)
-    return float(value)
+    rule = checks.TAME if key == "tame" else checks.TSUME
+    return float(rule.check_field(node, key, node.get(key, "number", default)))
 
 
 def _koma(node: Node, key: str, default: int) -> int:
-    value = node.get(key, "integer", default)
-    if value < 1:
-        raise Node(value, node.file, node.child_path(key)).error(
-            f"is {value}; koma is the frames each drawing is held, an integer >= 1", SettingsError)
-    return value
+    return int(checks.KOMA.check_field(node, key, node.get(key, "integer", default)))
 
 
 def _spacing(node: Node, key: str, default: str) -> Spacing:
@@ -153,12 +142,8 @@ def _read_keys(node: Node) -> tuple[int, ...] | None:
 
 
 def _audio_offset(mn: Node) -> int:
-    value = mn.get("audio_offset", "integer", 1)
-    if abs(value) > MAX_OFFSET:
-        raise Node(value, mn.file, mn.child_path("audio_offset")).error(
-            f"is {value}; give frames the mouth leads the sound by, from -{MAX_OFFSET} to "
-            f"{MAX_OFFSET} (1 or 2 is usual; not milliseconds)", SettingsError)
-    return value
+    return int(checks.AUDIO_OFFSET.check_field(mn, "audio_offset",
+                                               mn.get("audio_offset", "integer", 1)))
 
 
 def _audio_thresholds(mn: Node) -> AudioThresholds:
@@ -203,10 +188,8 @@ def load_shot(path: str | Path) -> Shot:
 def read_settings(sn: Node) -> SakugaSettings:
     """Read the ``sakuga`` object of a shot file."""
     keys = _read_keys(sn)
-    min_spacing = sn.get("keys_min_spacing", "integer", 6)
-    if min_spacing < 1:
-        raise Node(min_spacing, sn.file, sn.child_path("keys_min_spacing")).error(
-            f"is {min_spacing}, expected an integer >= 1", SettingsError)
+    min_spacing = checks.KEYS_MIN_SPACING.check_field(
+        sn, "keys_min_spacing", sn.get("keys_min_spacing", "integer", 6))
     koma = _koma(sn, "koma", 3)
     spacing = _spacing(sn, "spacing", "even")
     tame = _strength(sn, "tame", 2.0)
@@ -303,17 +286,12 @@ def apply_overrides(settings: SakugaSettings, *, koma: int | None = None,
     changes: dict[str, Any] = {}
     cleared: set[str] = set()
     if koma is not None:
-        if koma < 1:
-            raise SettingsError(f"--koma {koma}: koma is the frames each drawing is held, "
-                                "an integer >= 1")
-        changes["koma"] = koma
+        changes["koma"] = checks.KOMA.check(koma, flag="--koma")
         cleared.add("koma")
     for flag, value in (("tame", tame), ("tsume", tsume)):
         if value is not None:
-            if not (math.isfinite(value) and value > 1.0):
-                raise SettingsError(f"--{flag} {value:g}: a {flag} strength must be > 1 (2 halves "
-                                    "each step); use --spacing even for evenly spaced inbetweens")
-            changes[flag] = float(value)
+            rule = checks.TAME if flag == "tame" else checks.TSUME
+            changes[flag] = float(rule.check(value, flag=f"--{flag}"))
             cleared.add(flag)
     if spacing is None and (tame is not None or tsume is not None):
         spacing = (Spacing.BOTH if tame is not None and tsume is not None
@@ -334,11 +312,7 @@ def apply_overrides(settings: SakugaSettings, *, koma: int | None = None,
                 raise SettingsError("--audio: empty path; give a WAV file")
             mouth = replace(mouth, audio=Path(audio), cues=None)
         if audio_offset is not None:
-            if isinstance(audio_offset, bool) or not isinstance(audio_offset, int) or \
-                    abs(audio_offset) > MAX_OFFSET:
-                raise SettingsError(f"--audio-offset {audio_offset}: give frames the mouth leads "
-                                    f"the sound by, from -{MAX_OFFSET} to {MAX_OFFSET} (1 or 2 "
-                                    "is usual; not milliseconds)")
+            checks.AUDIO_OFFSET.check(audio_offset, flag="--audio-offset")
             mouth = replace(mouth, audio_offset=audio_offset)
         changes["mouth"] = mouth
     if cleared:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sakuga_render import checks
 from sakuga_render.errors import SettingsError, did_you_mean
 
 __all__ = [
@@ -159,7 +160,7 @@ class SegmentSpec:
     tsume: float = 2.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "koma", _check_count("koma", self.koma))
+        object.__setattr__(self, "koma", int(checks.KOMA.check(self.koma)))
         spacing = self.spacing
         if not isinstance(spacing, Spacing):
             try:
@@ -176,16 +177,8 @@ class SegmentSpec:
             Spacing.BOTH: ("tame", "tsume"),
         }.get(spacing, ())
         for name in uses:
-            value = getattr(self, name)
-            if not _is_real(value) or not math.isfinite(float(value)):
-                raise SettingsError(f"{name} strength must be a finite number > 1 (got {_show(value)})")
-            value = float(value)
-            if value <= 1.0:
-                raise SettingsError(
-                    f"{name} strength must be > 1 (got {value}); "
-                    "use spacing 'even' for evenly spaced inbetweens"
-                )
-            object.__setattr__(self, name, value)
+            rule = checks.TAME if name == "tame" else checks.TSUME
+            object.__setattr__(self, name, float(rule.check(getattr(self, name))))
 
 
 def _check_spec(spec: object, what: str) -> SegmentSpec:

@@ -59,6 +59,8 @@ from ..errors import SchemaError, SettingsError, did_you_mean
 from ..jsondoc import Node, load_json, one_of
 from ..motion import Target
 from ..rig import Parameter, Role
+from ..timebase import FPS as OUTPUT_FPS
+from ..timebase import FRAME_EPSILON, n_frames_of
 
 __all__ = [
     "OUTPUT_FPS",
@@ -88,8 +90,6 @@ __all__ = [
     "is_motion3",
 ]
 
-#: The rate of the sakuga stage's output timeline (koma are counted on it).
-OUTPUT_FPS = 24
 #: Segment type codes of the flat ``Segments`` array.
 LINEAR, BEZIER, STEPPED, INVERSE_STEPPED = 0, 1, 2, 3
 SEGMENT_NAMES = {LINEAR: "linear", BEZIER: "bezier", STEPPED: "stepped",
@@ -112,7 +112,7 @@ MAX_DURATION_S = 3600
 #: |a| below which the SDK treats the time cubic of a bezier as a quadratic.
 _CUBIC_EPSILON = 1e-5
 #: Tolerance (frames) of ``floor(Duration * 24)`` against rounding in ``Duration``.
-_FRAME_EPSILON = 1e-6
+_FRAME_EPSILON = FRAME_EPSILON
 
 
 # ---------------------------------------------------------------------------
@@ -398,18 +398,6 @@ class Motion3:
     @property
     def n_frames(self) -> int:
         return n_frames_of(self.duration)
-
-
-def n_frames_of(duration_s: float) -> int:
-    """Output frames of a motion of ``duration_s`` seconds: ``floor(duration * 24 + 1e-6) + 1``.
-
-    Frames ``0 .. N-1`` at 24 fps; frame ``i`` starts at ``i / 24`` s, and the
-    last one starts at (or within rounding before) ``Duration``.
-
-    >>> n_frames_of(4.0), n_frames_of(125 / 30), n_frames_of(0.5)
-    (97, 101, 13)
-    """
-    return int(math.floor(duration_s * OUTPUT_FPS + _FRAME_EPSILON)) + 1
 
 
 def _user_data_size(items: Sequence[dict]) -> int:

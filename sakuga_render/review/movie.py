@@ -38,6 +38,7 @@ from ..plan import Plan
 from ..pose import Pose
 from ..raster import composite
 from ..rig import Rig
+from ..timebase import FPS
 from ..transform import scale as scale_matrix
 from ..transform import translate
 
@@ -61,7 +62,6 @@ __all__ = [
 
 #: ``--format`` choices and the file suffix each writes.
 MOVIE_FORMATS = {"mp4": ".mp4", "gif": ".gif", "png": ".png"}
-FPS = 24
 
 #: Colours of the review outputs (the paper marks keys red).
 KEY_RED = (214, 39, 40)

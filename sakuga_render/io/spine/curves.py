@@ -30,9 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...motion import Target
+from ...timebase import FPS  # Spine seconds are sampled on the 24 fps output timeline
 
-#: Output (and sampling) rate: Spine seconds are converted to 24 fps frames.
-FPS = 24
 #: Parameter steps of the runtimes' Bezier polyline.
 BEZIER_STEPS = 10
 

@@ -61,6 +61,7 @@ from ...transform import scale as scale_matrix
 from ...transform import translate
 from .atlas import Region, decode_page, loose_region, read_atlas, region_image
 from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
+from ...timebase import n_frames_of
 from .curves import FPS, SpineChannel
 from .skeleton import (DRAW_ORDER, AnimationData, AttachmentData, BoneData, Issue, SkeletonData,
                        SlotData, attachment_issue, check_animation_name, read_animation,
@@ -336,11 +337,6 @@ class SpineImport:
 
 
 # -- loading ----------------------------------------------------------------------------------
-
-def n_frames_of(duration: float) -> int:
-    """Frames of an animation of ``duration`` seconds at 24 fps: ``0 .. floor(24 d)``."""
-    return int(math.floor(duration * FPS + 1e-6)) + 1
-
 
 def _find_image(folder: Path, rel: str, where: str, file: Path) -> Path | None:
     """``folder/rel`` with an image suffix; a path leaving the folder is refused."""

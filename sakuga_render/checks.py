@@ -1,0 +1,143 @@
+"""The setting rules, defined once: what each sakuga setting accepts and how a bad value is told.
+
+A setting can arrive from three places: a shot file's field (``sakuga.koma``),
+a CLI flag (``--koma``) or a direct call of a pure stage
+(``SegmentSpec(koma=0)``). Each `Rule` holds the one test and the one
+explanation of a setting; the place only changes how the location is named:
+
+* a field: ``shot.json: sakuga.koma is 0; koma is the frames each drawing is held, an integer >= 1``
+* a flag: ``--koma 0: koma is the frames each drawing is held, an integer >= 1``
+* a call: ``koma must be an integer >= 1 (got 0)``
+
+>>> KOMA.check(3)
+3
+>>> KOMA.check(0, flag="--koma")
+Traceback (most recent call last):
+...
+sakuga_render.errors.SettingsError: --koma 0: koma is the frames each drawing is held, an integer >= 1
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from .errors import SettingsError
+
+if TYPE_CHECKING:
+    from .jsondoc import Node
+
+__all__ = ["Rule", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET", "KEYS_MIN_SPACING",
+           "RATIO", "MAX_AUDIO_OFFSET", "is_int", "is_real", "show"]
+
+#: ``|audio_offset|`` at most one second: a larger number is usually milliseconds.
+MAX_AUDIO_OFFSET = 24
+
+
+def is_int(value: object) -> bool:
+    """True for integers (Python or numpy), never for ``bool``."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool) and \
+        type(value).__name__ != "bool_"
+
+
+def is_real(value: object) -> bool:
+    """True for real numbers (Python or numpy), never for ``bool``."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and \
+        type(value).__name__ != "bool_"
+
+
+def show(value: object) -> str:
+    """How a bad value appears in a message: strings quoted, numbers plain."""
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def _flag_value(value: object) -> str:
+    return f"{value:g}" if isinstance(value, float) else show(value)
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One setting's test and explanation.
+
+    ``valid(value)`` tests a value; ``explain`` follows the value in a field
+    or flag message (it says what the setting means and how to fix it);
+    ``requirement`` completes ``NAME must be ...`` in a call's message, and
+    ``fix`` (optional) is appended to it.
+    """
+
+    name: str
+    valid: Callable[[Any], bool]
+    explain: str
+    requirement: str
+    fix: str = ""
+    #: a call's message for a value of the wrong kind (e.g. not finite), if it differs
+    kind_valid: Callable[[Any], bool] | None = None
+    kind_requirement: str = ""
+    #: joins the value and ``explain`` in a field message ("; " or ", expected ")
+    joiner: str = "; "
+
+    def message(self, value: object, *, flag: str | None = None) -> str:
+        """The message for a bad ``value`` given by ``flag`` (or by a call when ``flag`` is None)."""
+        if flag is not None:
+            return f"{flag} {_flag_value(value)}: {self.explain}"
+        if self.kind_valid is not None:
+            if not self.kind_valid(value):
+                return f"{self.name} must be {self.kind_requirement} (got {show(value)})"
+            value = float(value)  # a number of the right kind is shown as the float it is read as
+        fix = f"; {self.fix}" if self.fix else ""
+        return f"{self.name} must be {self.requirement} (got {show(value)}){fix}"
+
+    def check(self, value: Any, *, flag: str | None = None) -> Any:
+        """Return ``value`` if valid, else raise `SettingsError` (named by ``flag`` or as a call)."""
+        if not self.valid(value):
+            raise SettingsError(self.message(value, flag=flag))
+        return value
+
+    def check_field(self, node: Node, key: str, value: Any) -> Any:
+        """Return ``value`` (read from ``node[key]``) if valid, else a field error naming the file."""
+        from .jsondoc import Node
+
+        if not self.valid(value):
+            raise Node(value, node.file, node.child_path(key)).error(
+                f"is {value}{self.joiner}{self.explain}", SettingsError)
+        return value
+
+
+def _count(minimum: int) -> Callable[[Any], bool]:
+    return lambda v: is_int(v) and int(v) >= minimum
+
+
+def _strength(v: Any) -> bool:
+    return is_real(v) and math.isfinite(float(v)) and float(v) > 1.0
+
+
+def _finite(v: Any) -> bool:
+    return is_real(v) and math.isfinite(float(v))
+
+
+def _strength_rule(name: str) -> Rule:
+    return Rule(f"{name} strength", _strength,
+                f"a {name} strength must be > 1 (2 halves each step); use spacing 'even' for "
+                "evenly spaced inbetweens",
+                "> 1", "use spacing 'even' for evenly spaced inbetweens",
+                kind_valid=_finite, kind_requirement="a finite number > 1")
+
+
+KOMA = Rule("koma", _count(1), "koma is the frames each drawing is held, an integer >= 1",
+            "an integer >= 1")
+MOUTH_KOMA = Rule("mouth koma", _count(1), KOMA.explain, "an integer >= 1")
+TAME = _strength_rule("tame")
+TSUME = _strength_rule("tsume")
+AUDIO_OFFSET = Rule(
+    "audio offset", lambda v: is_int(v) and abs(int(v)) <= MAX_AUDIO_OFFSET,
+    f"give frames the mouth leads the sound by, from -{MAX_AUDIO_OFFSET} to {MAX_AUDIO_OFFSET} "
+    "(1 or 2 is usual; not milliseconds)",
+    f"an integer from -{MAX_AUDIO_OFFSET} to {MAX_AUDIO_OFFSET}")
+KEYS_MIN_SPACING = Rule("keys_min_spacing", _count(1), "an integer >= 1", "an integer >= 1",
+                        joiner=", expected ")
+RATIO = Rule("ratio", lambda v: is_real(v) and 0.0 < float(v) < 1.0,
+             "a fraction strictly between 0 and 1", "a fraction strictly between 0 and 1",
+             joiner=", expected ")
