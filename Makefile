@@ -60,6 +60,7 @@ spine-reference: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check sakuga_render tests
+	$(BIN)/mypy
 
 clean:
 	rm -rf out $(VENV)

@@ -86,7 +86,7 @@ class Rule:
         if self.kind_valid is not None:
             if not self.kind_valid(value):
                 return f"{self.name} must be {self.kind_requirement} (got {show(value)})"
-            value = float(value)  # a number of the right kind is shown as the float it is read as
+            value = float(value)  # type: ignore[arg-type]  # kind_valid: a real number; of the right kind is shown as the float it is read as
         fix = f"; {self.fix}" if self.fix else ""
         return f"{self.name} must be {self.requirement} (got {show(value)}){fix}"
 

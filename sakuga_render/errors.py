@@ -9,6 +9,7 @@ a bone (bones: root, torso, neck); did you mean 'neck'?``. The CLI prints
 from __future__ import annotations
 
 import difflib
+import os
 from collections.abc import Iterable
 
 
@@ -17,8 +18,13 @@ class SakugaError(Exception):
 
     exit_code = 2
 
-    def __init__(self, message: str, *, file: str | None = None):
+    def __init__(self, message: str, *, file: str | os.PathLike[str] | None = None,
+                 field: str | None = None):
+        #: the file the bad input came from (None: a flag or a direct call)
         self.file = str(file) if file is not None else None
+        #: the JSON path of the bad setting relative to the settings it belongs to
+        #: (e.g. ``keys`` or ``segments``), when the raiser knows it
+        self.field = field
         self.detail = one_line(message)
         text = f"{self.file}: {message}" if self.file else message
         super().__init__(one_line(text))

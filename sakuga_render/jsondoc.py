@@ -12,7 +12,7 @@ import json
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 from .errors import JsonSyntaxError, SchemaError, SakugaError, did_you_mean
 
@@ -155,6 +155,12 @@ class Node:
         what = " or ".join(KIND_NAMES[k] for k in kinds) + (" or null" if nullable else "")
         raise child.error(f"is {_describe(value)}, expected {what}")
 
+    @overload
+    def node(self, key: str, kind: str) -> Node: ...
+
+    @overload
+    def node(self, key: str, kind: str, default: Any) -> Node | None: ...
+
     def node(self, key: str, kind: str, default: Any = _MISSING) -> Node | None:
         """Like `get`, but return a `Node` (None when missing and ``default`` is None)."""
         value = self.get(key, kind, default)
@@ -172,6 +178,12 @@ class Node:
         """Iterate over the elements of this array as Nodes."""
         for i, value in enumerate(self.expect("array")):
             yield Node(value, self.file, f"{self.path}[{i}]")
+
+    @overload
+    def point(self, key: str) -> tuple[float, float]: ...
+
+    @overload
+    def point(self, key: str, default: Any) -> tuple[float, float] | None: ...
 
     def point(self, key: str, default: Any = _MISSING) -> tuple[float, float] | None:
         """Read ``[x, y]``: an array of two finite numbers."""

@@ -8,14 +8,17 @@ evaluated by `Channel.evaluate`, vectorised over arrays of times.
 from __future__ import annotations
 
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from .errors import ReferenceError_, SchemaError, did_you_mean
 from .jsondoc import Node, load_json, one_of
-from .rig import Rig
+from .rig import BoneData, Parameter, PartData
+from .timebase import FPS
 from .transform import AFFINE_FIELDS
 
 MOTION_SCHEMA = "sakuga_render.motion"
@@ -150,7 +153,23 @@ def _read_handle(kn: Node, key: str, sign: int) -> tuple[float, float] | None:
     return (float(h[0]), float(h[1]))
 
 
-def _read_target(n: Node, rig: Rig) -> Target:
+class RigNames(Protocol):
+    """What a motion is validated against: the rig's file and the names of what it can drive."""
+
+    @property
+    def path(self) -> Path: ...
+
+    @property
+    def bones(self) -> Sequence[BoneData]: ...
+
+    @property
+    def parts(self) -> Sequence[PartData]: ...
+
+    @property
+    def parameters(self) -> Sequence[Parameter]: ...
+
+
+def _read_target(n: Node, rig: RigNames) -> Target:
     kinds = [k for k in ("bone", "part", "parameter") if n.has(k)]
     if len(kinds) != 1:
         found = ", ".join(kinds) if kinds else "none"
@@ -171,15 +190,15 @@ def _read_target(n: Node, rig: Rig) -> Target:
     return Target(kind, name, prop)
 
 
-def load_motion(path: str | Path, rig: Rig) -> Motion:
+def load_motion(path: str | Path, rig: RigNames) -> Motion:
     """Load and validate a ``.motion.json`` against ``rig``."""
     path = Path(path)
     doc = Node(load_json(path), path)
     doc.expect("object")
     doc.header(MOTION_SCHEMA, MOTION_VERSION)
     name = doc.get("name", "string", path.name.split(".")[0])
-    fps = doc.get("fps", "integer", 24)
-    if fps != 24:
+    fps = doc.get("fps", "integer", FPS)
+    if fps != FPS:
         raise Node(fps, path, "fps").error(
             f"is {fps}; motion files are at 24 fps (convert other rates when importing)")
     n_frames = doc.get("duration_frames", "integer")

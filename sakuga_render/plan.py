@@ -17,15 +17,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import SettingsError
-from .motion import Motion, Target
-from .rig import Rig, Role
+from .interfaces import HasParameters, MotionSource
+from .motion import Target
+from .rig import Role
 from .shapes import (Blink, Shape, eye_track, find_blinks, levels, merge_blinks, mouth_track,
                      speech_ranges)
 from .shot import SakugaSettings
 from .timing import FoundKey, TimeMap, body_time_map, find_keys, identity_time_map, is_baked
 
 if TYPE_CHECKING:
-    from .audio import MouthAudio
+    from .audio import MouthAudio, Wav
 
 PLAN_SCHEMA = "sakuga_render.plan"
 PLAN_VERSION = 1
@@ -61,6 +62,20 @@ class Plan:
     def values_at(self, frame: int) -> dict[Target, float]:
         """Every animated channel's value at output ``frame``."""
         return {c.target: float(c.values[frame]) for c in self.channels}
+
+    def shapes_at(self, frame: int) -> dict[str, Shape]:
+        """The mouth and eye shapes the plan paints at ``frame`` (parameter name -> `Shape`).
+
+        A rig maps these to its drawings; a channel showing its smooth value
+        at ``frame`` (an eye outside a blink) has no shape there.
+        """
+        out: dict[str, Shape] = {}
+        for c in self.channels:
+            if c.shapes is not None:
+                s = c.shapes[frame]
+                if s is not None:
+                    out[c.target.name] = s
+        return out
 
     def exposure(self, frame: int) -> str:
         """``key`` / ``inbetween`` when a new body drawing starts at ``frame``, else ``held``."""
@@ -141,7 +156,7 @@ def _role(params: dict, target: Target) -> str:
     return {Role.MOUTH_OPEN: "mouth", Role.EYE_OPEN: "eye"}.get(params[target.name].role, "body")
 
 
-def _auto_keys(motion: Motion, body: list, n_frames: int, min_spacing: int
+def _auto_keys(motion: MotionSource, body: list, n_frames: int, min_spacing: int
                ) -> tuple[tuple[int, ...], str, tuple[FoundKey, ...]]:
     key_frames = [c.key_frames for c in body]
     if body and is_baked(key_frames, n_frames):
@@ -155,14 +170,18 @@ def _auto_keys(motion: Motion, body: list, n_frames: int, min_spacing: int
     return tuple(sorted(keys)), "keyframes", ()
 
 
-def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
-               *, settings_file: str | None = None) -> Plan:
-    """Compute the plan of a whole shot (see ``shared/docs/sakuga-model.md``).
+def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: SakugaSettings,
+               *, settings_file: str | None = None, dialogue: Wav | None = None) -> Plan:
+    """Compute the plan of a whole shot (see ``docs/timing-model.md``). Pure: no file is read.
 
     ``rig`` is anything with ``.parameters`` (a sequence of `Parameter`: name,
     range, default, role): a `Rig`, an imported rig, or just the parameters of
     a motion without a rig. ``motion.channels`` need ``.target``,
-    ``.key_frames`` and ``.evaluate(times)``.
+    ``.key_frames`` and ``.evaluate(times)`` (see `MotionSource`).
+    ``dialogue`` is the decoded WAV that ``settings.mouth.audio`` names
+    (`sakuga_render.audio.read_wav`; `sakuga_render.api` reads it for you).
+    Errors are `SettingsError` whose message names ``settings_file`` and
+    the setting's JSON path.
     """
     n = motion.n_frames
     frames = np.arange(n, dtype=np.float64)
@@ -173,6 +192,7 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
     def settings_error(where: str, exc: SettingsError) -> SettingsError:
         return SettingsError(f"{where}: {exc.detail}", file=settings_file)
 
+    found: tuple[FoundKey, ...]
     if settings.smooth:
         tm = identity_time_map(n)
         key_source, found = "smooth", ()
@@ -184,8 +204,7 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
         try:
             tm = body_time_map(keys, n, settings.default_spec(), settings.segment_specs())
         except SettingsError as exc:
-            raise settings_error("sakuga.keys" if "segment" not in exc.detail
-                                 else "sakuga.segments", exc) from None
+            raise settings_error(f"sakuga.{exc.field or 'keys'}", exc) from None
 
     channels: list[ChannelPlan] = [ChannelPlan(c.target, "body", c.evaluate(tm.tau))
                                    for c in body]
@@ -195,10 +214,14 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
     mouth_params = [p for p in rig.parameters if p.role is Role.MOUTH_OPEN]
     audio = None
     if settings.mouth.audio is not None and not settings.smooth:
-        from .audio import mouth_from_audio, read_wav
+        from .audio import mouth_from_audio
 
+        if dialogue is None:
+            raise SettingsError(f"sakuga.mouth.audio names {settings.mouth.audio} but no decoded "
+                                "dialogue was given: pass dialogue=read_wav(path) (or plan the "
+                                "shot with sakuga_render.api)", file=settings_file)
         try:
-            audio = mouth_from_audio(read_wav(settings.mouth.audio), n, settings.mouth.koma,
+            audio = mouth_from_audio(dialogue, n, settings.mouth.koma,
                                      settings.mouth.audio_offset, settings.mouth.audio_thresholds)
         except SettingsError as exc:
             raise settings_error("sakuga.mouth", exc) from None
@@ -237,7 +260,9 @@ def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
     eye_info = []
     for target in eye_targets:
         p = params[target.name]
-        smooth_v = motion.channel(target).evaluate(frames)
+        channel = motion.channel(target)
+        assert channel is not None  # eye_targets are the animated eye parameters
+        smooth_v = channel.evaluate(frames)
         lv = levels(smooth_v, p.min, p.max, settings.eyes.r_mid)
         eye_info.append((target, smooth_v, lv))
     if settings.smooth:
@@ -262,7 +287,7 @@ def _overlap(a: Blink, b: Blink) -> bool:
     return a.closing_start <= b.end and b.closing_start <= a.end
 
 
-def _eye_channel(motion: Motion, target: Target, tm: TimeMap, blinks: list[Blink],
+def _eye_channel(motion: MotionSource, target: Target, tm: TimeMap, blinks: list[Blink],
                  lv: tuple[float, float, float], n: int) -> ChannelPlan:
     """An eye channel: the blink pattern inside ``blinks``, the body time map elsewhere.
 
@@ -278,7 +303,9 @@ def _eye_channel(motion: Motion, target: Target, tm: TimeMap, blinks: list[Blink
     tau = tm.tau
     lo = np.clip(np.floor(tau).astype(int), 0, n - 1)
     hi = np.clip(np.ceil(tau).astype(int), 0, n - 1)
-    values = np.where(in_span[lo] | in_span[hi], high, motion.channel(target).evaluate(tau))
+    channel = motion.channel(target)
+    assert channel is not None  # an eye channel is an animated eye parameter
+    values = np.where(in_span[lo] | in_span[hi], high, channel.evaluate(tau))
     value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
     shapes = tuple(eye_track(n, blinks))
     for i, s in enumerate(shapes):

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .motion import Target
-from .rig import Rig
+from .rig import PartData, Rig
+from .shapes import Shape
 from .transform import AFFINE_FIELDS, Affine, translate
 
 
@@ -63,11 +64,29 @@ def bone_world_matrices(rig: Rig, values: Mapping[Target, float]) -> dict[str, n
     return world
 
 
-def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | None = None) -> Pose:
+def shape_drawing(part: PartData, shape: Shape) -> int:
+    """The drawing of a switched part that shows ``shape`` (the cut-out rig's one mapping).
+
+    The part's drawings in order of their ``at`` value: closed is the lowest,
+    open the highest, mid the middle one (with two drawings, the first).
+    """
+    order = sorted(range(len(part.drawings)), key=lambda i: (part.drawings[i].at, i))
+    if shape is Shape.CLOSED:
+        return order[0]
+    if shape is Shape.OPEN:
+        return order[-1]
+    return order[(len(order) - 1) // 2]
+
+
+def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | None = None,
+                  shapes: Mapping[str, Shape] | None = None) -> Pose:
     """Pose every part: ``matrix = root @ bone.world @ T(offset) @ D(value) @ T(-pivot)``.
 
     ``values`` maps channel targets to this frame's values (missing: setup);
-    ``root`` is an optional canvas matrix (e.g. a proxy scale).
+    ``root`` is an optional canvas matrix (e.g. a proxy scale); ``shapes``
+    (parameter name -> `Shape`, from `Plan.shapes_at`) picks the drawing of
+    a part switched by a repainted parameter (`shape_drawing`); other
+    switched parts show the drawing whose ``at`` is nearest the value.
     """
     world = bone_world_matrices(rig, values)
     params = {p.name: values.get(Target("parameter", p.name), p.default) for p in rig.parameters}
@@ -77,7 +96,11 @@ def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | N
         opacity = min(max(float(opacity), 0.0), 1.0)
         if opacity <= 0.0:
             continue
-        drawing = part.drawing_index(params[part.switch_parameter]) if part.switch_parameter else 0
+        drawing = 0
+        if part.switch_parameter is not None:
+            shape = shapes.get(part.switch_parameter) if shapes else None
+            drawing = (shape_drawing(part, shape) if shape is not None
+                       else part.drawing_index(params[part.switch_parameter]))
         m = world[part.bone] @ translate(*part.offset)
         if part.deform_parameter:
             m = m @ part.deform(params[part.deform_parameter]).matrix()

@@ -45,35 +45,58 @@ def _decode(path) -> Image.Image:
                          "export it again as PNG", file=path) from None
 
 
-def load_sources(rig: Rig, proxy_scale: float = 1.0) -> dict[str, tuple[Source, ...]]:
-    """Decode every drawing of every part once, premultiplied and padded.
+#: Every part's prepared drawings: part (or slot) name -> one `Source` per drawing.
+Sources = dict[str, tuple[Source, ...]]
 
-    With ``proxy_scale < 1`` the images are first reduced (Lanczos on
-    premultiplied colour), so a proxy render is filtered rather than aliased.
+
+def prepare_source(image: Image.Image, size: tuple[int, int] | None = None,
+                   to_drawing: np.ndarray | None = None) -> Source:
+    """Prepare one drawing for `composite`: premultiplied, reduced if asked, padded.
+
+    This is the one source preparation every rig uses. ``image`` is any
+    Pillow image (converted to premultiplied ``RGBa``); ``size``, if it
+    differs from the image's, reduces it first (Lanczos on premultiplied
+    colour, so a proxy is filtered rather than aliased); ``to_drawing`` maps
+    the image's pixels to the drawing's (identity by default; a Spine region
+    passes its trim offset). The `PAD_PX` transparent border makes a warped
+    part's own edge resample to transparency.
     """
-    sources: dict[str, tuple[Source, ...]] = {}
+    im = image if image.mode == "RGBa" else image.convert("RGBA").convert("RGBa")
+    m = np.eye(3) if to_drawing is None else to_drawing
+    w, h = im.size
+    if size is not None and size != (w, h):
+        nw, nh = size
+        im = im.resize((nw, nh), Image.Resampling.LANCZOS)
+        m = m @ scale_matrix(w / nw, h / nh)
+    padded = Image.new("RGBa", (im.width + 2 * PAD_PX, im.height + 2 * PAD_PX))
+    padded.paste(im, (PAD_PX, PAD_PX))
+    return Source(padded, m @ translate(-PAD_PX, -PAD_PX))
+
+
+def load_sources(rig: Rig, proxy_scale: float = 1.0) -> Sources:
+    """Decode every drawing of every part of ``rig`` once and prepare it (`prepare_source`).
+
+    With ``proxy_scale < 1`` the images are first reduced by that factor.
+    """
+    sources: Sources = {}
     cache: dict[str, Source] = {}
     for part in rig.parts:
         drawn = []
         for d in part.drawings:
             key = str(d.image)
             if key not in cache:
-                im = _decode(d.image).convert("RGBa")
+                im = _decode(d.image)
                 w, h = im.size
-                to_drawing = np.eye(3)
+                size = None
                 if proxy_scale < 1.0:
-                    nw, nh = max(1, round(w * proxy_scale)), max(1, round(h * proxy_scale))
-                    im = im.resize((nw, nh), Image.LANCZOS)
-                    to_drawing = scale_matrix(w / nw, h / nh)
-                padded = Image.new("RGBa", (im.width + 2 * PAD_PX, im.height + 2 * PAD_PX))
-                padded.paste(im, (PAD_PX, PAD_PX))
-                cache[key] = Source(padded, to_drawing @ translate(-PAD_PX, -PAD_PX))
+                    size = (max(1, round(w * proxy_scale)), max(1, round(h * proxy_scale)))
+                cache[key] = prepare_source(im, size)
             drawn.append(cache[key])
         sources[part.name] = tuple(drawn)
     return sources
 
 
-def composite(pose: Pose, sources: dict[str, tuple[Source, ...]], size: tuple[int, int],
+def composite(pose: Pose, sources: Sources, size: tuple[int, int],
               background: tuple[int, int, int, int]) -> np.ndarray:
     """Composite a pose into a ``(height, width, 4)`` straight-alpha uint8 sRGB image.
 
@@ -99,8 +122,8 @@ def composite(pose: Pose, sources: dict[str, tuple[Source, ...]], size: tuple[in
             inv = np.linalg.inv(m) @ translate(x0, y0)
         except np.linalg.LinAlgError:
             continue  # a part scaled to zero covers no pixel
-        warped = src.image.transform((x1 - x0, y1 - y0), Image.AFFINE,
-                                     tuple(inv[:2].ravel()), resample=Image.BILINEAR)
+        warped = src.image.transform((x1 - x0, y1 - y0), Image.Transform.AFFINE,
+                                     tuple(inv[:2].ravel()), resample=Image.Resampling.BILINEAR)
         factors = (*(t * part.opacity for t in part.tint), part.opacity)
         if any(f != 1.0 for f in factors):  # premultiplied: colour bands carry the opacity too
             warped = warped.point([round(v * f) for f in factors for v in range(256)])

@@ -24,15 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from .errors import OutputError
+from .frames import FrameSource, output_size
+from .interfaces import RenderableRig
 from .io.atomic import atomic_path, write_bytes
+from .io.images import ensure_output_folder, frame_path
 from .io.manifest import Manifest, check_folder, inputs_hash, manifest_path, stale_temporaries
-from .io.images import (EXR_COMPRESSIONS, FORMATS, encode_png, ensure_output_folder, frame_path,
-                        set_exr_frame, write_exr)
+from .io.writers import WRITERS, FrameWriter, WriterOptions, make_writers
 from .plan import Plan
 from .pose import Pose
-from .raster import composite, to_linear_premultiplied
-from .rig import Rig  # or any rig with .canvas, .pose(), .load_sources(), .input_files()
-from .transform import scale as scale_matrix
 
 
 @dataclass(frozen=True)
@@ -77,10 +76,10 @@ def parse_formats(text: str) -> tuple[str, ...]:
     """``"png,exr"`` -> ``("png", "exr")``; an unknown format is an `OutputError`."""
     formats = tuple(f.strip().lower() for f in text.split(",") if f.strip())
     for f in formats:
-        if f not in FORMATS:
-            raise OutputError(f"--format: unknown format '{f}'; choose from {', '.join(FORMATS)}")
+        if f not in WRITERS:
+            raise OutputError(f"--format: unknown format '{f}'; choose from {', '.join(WRITERS)}")
     if not formats:
-        raise OutputError(f"--format is empty; choose from {', '.join(FORMATS)}")
+        raise OutputError(f"--format is empty; choose from {', '.join(WRITERS)}")
     return tuple(dict.fromkeys(formats))
 
 
@@ -102,21 +101,18 @@ def parse_frames(text: str, n_frames: int) -> tuple[int, int]:
     return a, b
 
 
-def output_size(rig: Rig, proxy_scale: float) -> tuple[int, int]:
-    """Frame size in pixels at a proxy scale."""
-    w, h = rig.canvas.width, rig.canvas.height
-    return max(1, round(w * proxy_scale)), max(1, round(h * proxy_scale))
+def _writer_options(opts: RenderOptions, rig: RenderableRig) -> WriterOptions:
+    return WriterOptions(opts.png_level, opts.exr_compression, rig.canvas.fps)
 
 
 def check_options(opts: RenderOptions) -> None:
     """Validate render options (raise `OutputError` naming the flag)."""
     if not 0.0 < opts.proxy_scale <= 1.0:
         raise OutputError(f"--scale {opts.proxy_scale:g}: expected a factor in (0, 1]")
-    if not 0 <= opts.png_level <= 9:
-        raise OutputError(f"--png-level {opts.png_level}: expected 0 (fastest) to 9 (smallest)")
-    if opts.exr_compression not in EXR_COMPRESSIONS:
-        raise OutputError(f"--exr-compression: unknown '{opts.exr_compression}'; choose from "
-                          f"{', '.join(EXR_COMPRESSIONS)}")
+    options = WriterOptions(opts.png_level, opts.exr_compression)
+    for writer in WRITERS.values():  # every output flag is checked, whichever formats are asked
+        writer.configure(options)
+    make_writers(opts.formats, options)
     if opts.jobs < 1:
         raise OutputError(f"--jobs {opts.jobs}: expected 1 or more worker processes")
 
@@ -125,11 +121,11 @@ def check_options(opts: RenderOptions) -> None:
 
 @dataclass(frozen=True)
 class _Setup:
-    rig: Rig
+    rig: RenderableRig
+    plan: Plan
     size: tuple[int, int]
     background: tuple[int, int, int, int]
-    png_level: int
-    exr_compression: str
+    writers: tuple[FrameWriter, ...]
     link: bool
 
 
@@ -146,35 +142,28 @@ def _init_worker(setup: _Setup, worker: bool = False) -> None:
         import OpenImageIO as oiio
         oiio.attribute("threads", 1)
     _WORKER["setup"] = setup
-    rig, size = setup.rig, setup.size
-    _WORKER["sources"] = rig.load_sources(min(size[0] / rig.canvas.width,
-                                              size[1] / rig.canvas.height))
+    source = FrameSource(setup.rig, setup.plan, setup.size, background=setup.background)
+    source.sources  # noqa: B018 - load the part images now, once per process
+    _WORKER["source"] = source
 
 
 def _render_run(pose: Pose, frames: list[int], paths: list[dict[str, Path]]) -> int:
     """Composite and encode one drawing; write it under every frame name of its run."""
     setup: _Setup = _WORKER["setup"]
-    rgba8 = composite(pose, _WORKER["sources"], setup.size, setup.background)
+    source: FrameSource = _WORKER["source"]
+    rgba8 = source.composite(pose)
     first = paths[0]
-    png = None
-    if "png" in first:
-        png = encode_png(rgba8, setup.png_level)
-        write_bytes(first["png"], png)
-    if "exr" in first:
-        write_exr(first["exr"], to_linear_premultiplied(rgba8), frame=frames[0],
-                  compression=setup.exr_compression, fps=setup.rig.canvas.fps)
-    if len(paths) > 1:
-        # a held drawing: the same bytes under the other frames' names (an EXR
-        # copy only gets its own frame number patched into the header)
-        exr = first["exr"].read_bytes() if "exr" in first and not setup.link else None
-        for frame, other in zip(frames[1:], paths[1:]):
-            for ext, path in other.items():
-                if setup.link:
-                    _link(first[ext], path)
-                elif ext == "png":
-                    write_bytes(path, png)
-                else:
-                    write_bytes(path, set_exr_frame(exr, frame))
+    encoded = {w.name: w.encode(rgba8, frames[0]) for w in setup.writers}
+    for w in setup.writers:
+        write_bytes(first[w.name], encoded[w.name])
+    # a held drawing: the same drawing under the other frames' names (re-targeted to
+    # each frame number: an EXR copy gets its own frame number in the header), or linked
+    for frame, other in zip(frames[1:], paths[1:]):
+        for w in setup.writers:
+            if setup.link:
+                _link(first[w.name], other[w.name])
+            else:
+                write_bytes(other[w.name], w.retarget(encoded[w.name], frame))
     return len(paths)
 
 
@@ -185,21 +174,6 @@ def _link(src: Path, dst: Path) -> None:
 
 # -- the driver -----------------------------------------------------------------
 
-def _runs(rig: Rig, plan: Plan, root: np.ndarray, first: int, last: int
-          ) -> Iterator[tuple[Pose, int, int]]:
-    """Consecutive frames with equal poses, as ``(pose, first_frame, last_frame)``."""
-    run_pose, run_fp, run_start = None, None, first
-    for i in range(first, last + 1):
-        pose = rig.pose(plan.values_at(i), root)
-        fp = pose.fingerprint()
-        if fp != run_fp:
-            if run_pose is not None:
-                yield run_pose, run_start, i - 1
-            run_pose, run_fp, run_start = pose, fp, i
-    if run_pose is not None:
-        yield run_pose, run_start, last
-
-
 class Interrupted(KeyboardInterrupt):
     """The render was asked to stop (Ctrl-C or SIGTERM); complete frames are kept."""
 
@@ -208,7 +182,7 @@ class Interrupted(KeyboardInterrupt):
         self.exit_code = exit_code
 
 
-def render(rig: Rig, plan: Plan, opts: RenderOptions,
+def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
            progress: Callable[[int], None] | None = None,
            stop: Callable[[], int] | None = None) -> RenderSummary:
     """Render ``opts.frames`` of ``plan`` into ``opts.out_dir``; return what was written.
@@ -225,9 +199,10 @@ def render(rig: Rig, plan: Plan, opts: RenderOptions,
     start = time.perf_counter()
     first, last = opts.frames if opts.frames is not None else (0, plan.n_frames - 1)
     size = output_size(rig, opts.proxy_scale)
-    root = scale_matrix(size[0] / rig.canvas.width, size[1] / rig.canvas.height)
     background = opts.background if opts.background is not None else rig.canvas.background
-    setup = _Setup(rig, size, background, opts.png_level, opts.exr_compression, opts.link)
+    writers = make_writers(opts.formats, _writer_options(opts, rig))
+    setup = _Setup(rig, plan, size, background, writers, opts.link)
+    frames_of = FrameSource(rig, plan, size, background=background)
     name = opts.name or plan.name
     out = Path(opts.out_dir)
     check_folder(out, name, opts.source, opts.force)
@@ -239,7 +214,7 @@ def render(rig: Rig, plan: Plan, opts: RenderOptions,
     summary = RenderSummary(total=last - first + 1)
 
     def paths_of(frame: int) -> dict[str, Path]:
-        return {ext: frame_path(out, name, frame, ext) for ext in opts.formats}
+        return {w.name: frame_path(out, name, frame, w.suffix) for w in writers}
 
     previous = Manifest.load(manifest_path(out, name))
     done_before: set[int] = set()
@@ -261,7 +236,7 @@ def render(rig: Rig, plan: Plan, opts: RenderOptions,
         progress(len(done_before))
 
     def work() -> Iterator[tuple[Pose, list[int], list[dict[str, Path]]]]:
-        for pose, a, b in _runs(rig, plan, root, first, last):
+        for pose, a, b in frames_of.runs(first, last):
             frames = [i for i in range(a, b + 1) if i not in done_before]
             if frames:
                 yield pose, frames, [paths_of(i) for i in frames]
@@ -341,12 +316,8 @@ def _render_parallel(setup: _Setup, jobs: int, work, done, stop) -> None:
     pool.shutdown(wait=True)
 
 
-def render_frame(rig: Rig, plan: Plan, frame: int, proxy_scale: float = 1.0,
+def render_frame(rig: RenderableRig, plan: Plan, frame: int, proxy_scale: float = 1.0,
                  background: tuple[int, int, int, int] | None = None) -> np.ndarray:
     """Render one frame in memory as straight-alpha uint8 RGBA (for tests and previews)."""
-    size = output_size(rig, proxy_scale)
-    root = scale_matrix(size[0] / rig.canvas.width, size[1] / rig.canvas.height)
-    sources = rig.load_sources(min(size[0] / rig.canvas.width, size[1] / rig.canvas.height))
-    pose = rig.pose(plan.values_at(frame), root)
-    bg = background if background is not None else rig.canvas.background
-    return composite(pose, sources, size, bg)
+    return np.array(FrameSource(rig, plan, output_size(rig, proxy_scale),
+                                background=background).rgba(frame))

@@ -17,6 +17,7 @@ from PIL import Image
 from .errors import (CycleError, DuplicateNameError, ImageError, ReferenceError_, SchemaError,
                      did_you_mean)
 from .jsondoc import Node, load_json, one_of
+from .timebase import FPS
 from .transform import AFFINE_FIELDS, Affine
 
 RIG_SCHEMA = "sakuga_render.rig"
@@ -140,19 +141,6 @@ class Rig:
 
     def part(self, name: str) -> PartData:
         return next(p for p in self.parts if p.name == name)
-
-    # -- what the renderer asks of any rig (importers provide the same three) --------
-    def pose(self, values, root=None):
-        """The `Pose` for one frame's channel values (see `sakuga_render.pose`)."""
-        from .pose import evaluate_pose
-
-        return evaluate_pose(self, values, root)
-
-    def load_sources(self, proxy_scale: float = 1.0):
-        """Every part's drawings decoded once (see `sakuga_render.raster.load_sources`)."""
-        from .raster import load_sources
-
-        return load_sources(self, proxy_scale)
 
     def input_files(self) -> list[Path]:
         """Every file the rendered pixels depend on (for the render manifest's digest)."""
@@ -287,8 +275,8 @@ def load_rig(path: str | Path) -> Rig:
     for key, val in (("width", width), ("height", height)):
         if not 1 <= val <= 16384:
             raise Node(val, path, f"canvas.{key}").error(f"is {val}, expected 1..16384 pixels")
-    fps = cn.get("fps", "integer", 24)
-    if fps != 24:
+    fps = cn.get("fps", "integer", FPS)
+    if fps != FPS:
         raise Node(fps, path, "canvas.fps").error(
             f"is {fps}; the output timeline is 24 fps, set it to 24")
     background = parse_colour(cn, "background", "transparent")
@@ -390,8 +378,8 @@ def load_rig(path: str | Path) -> Rig:
             full = resolve_image(image_root, rel, inode)
             drawings.append(Drawing(0.0, full, probe_image(full, inode)))
         w, h = drawings[0].size
-        pivot = n.point("pivot", (w / 2.0, h / 2.0))
-        offset = n.point("offset", (0.0, 0.0))
+        pivot = n.point("pivot", (w / 2.0, h / 2.0)) or (w / 2.0, h / 2.0)
+        offset = n.point("offset", (0.0, 0.0)) or (0.0, 0.0)
         order = n.get("order", "number", 0)
         opacity = n.get("opacity", "number", 1.0)
         if not 0.0 <= opacity <= 1.0:

@@ -210,9 +210,9 @@ def read_settings(sn: Node) -> SakugaSettings:
     mouth = MouthSettings()
     mn = sn.node("mouth", "object", None)
     if mn is not None:
-        cues = None
+        cues: tuple[tuple[int, int], ...] | None = None
         if mn.has("cues"):
-            cues = []
+            pairs: list[tuple[int, int]] = []
             for cn in mn.elements("cues"):
                 pair = cn.expect("array")
                 if len(pair) != 2:
@@ -222,8 +222,8 @@ def read_settings(sn: Node) -> SakugaSettings:
                 if b < a:
                     raise cn.error(f"ends ({b}) before it starts ({a}); give [first, last]",
                                    SettingsError)
-                cues.append((a, b))
-            cues = tuple(cues)
+                pairs.append((a, b))
+            cues = tuple(pairs)
         audio = mn.get("audio", "string", None, nullable=True)
         if audio is not None:
             if not audio.strip():

@@ -407,18 +407,19 @@ def normalize_keys(keys: Sequence[int], n_frames: int) -> tuple[int, ...]:
     for value in list(keys):
         frame = _whole_frame(value)
         if frame is None:
-            raise SettingsError(f"key {_show(value)} is not a whole frame number")
+            raise SettingsError(f"key {_show(value)} is not a whole frame number", field="keys")
         if not 0 <= frame <= last:
-            raise SettingsError(f"key {frame} is outside the shot (frames 0-{last})")
+            raise SettingsError(f"key {frame} is outside the shot (frames 0-{last})", field="keys")
         frames.append(frame)
     seen: set[int] = set()
     for frame in frames:
         if frame in seen:
-            raise SettingsError(f"key {frame} is listed twice")
+            raise SettingsError(f"key {frame} is listed twice", field="keys")
         seen.add(frame)
     for before, after in zip(frames, frames[1:]):
         if after < before:
-            raise SettingsError(f"keys must be in increasing order ({after} comes after {before})")
+            raise SettingsError(f"keys must be in increasing order ({after} comes after {before})",
+                                field="keys")
     if not frames or frames[0] != 0:
         frames.insert(0, 0)
     if frames[-1] != last:
@@ -561,7 +562,8 @@ def body_time_map(
         whole = _whole_frame(frame)
         if whole is None or whole not in starts_of_segments:
             raise SettingsError(
-                f"segment override at frame {_show(frame)} does not start a segment (keys: {key_list})"
+                f"segment override at frame {_show(frame)} does not start a segment (keys: {key_list})",
+                field="segments",
             )
         overrides[whole] = _check_spec(spec, f"segment override at frame {whole}")
 

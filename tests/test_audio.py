@@ -24,9 +24,10 @@ from sakuga_render.audio import (AudioError, AudioThresholds, avoid_repeat, find
 from sakuga_render.cli import main
 from sakuga_render.errors import SakugaError, SchemaError, SettingsError
 from sakuga_render.motion import load_motion
+from sakuga_render.api import plan_for
 from sakuga_render.plan import build_plan
 from sakuga_render.review import graphs, movie
-from sakuga_render.rig import load_rig
+from sakuga_render.cutout import open_rig
 from sakuga_render.shapes import Shape
 from sakuga_render.shot import MouthSettings, apply_overrides, load_shot
 
@@ -425,11 +426,11 @@ def test_the_same_audio_gives_the_same_frames(tmp_path):
     assert a.shapes == b.shapes and a.holds == b.holds and a.summary() == b.summary()
     np.testing.assert_array_equal(a.heard, b.heard)
     shot = load_shot(TALK)
-    rig = load_rig(shot.rig_path)
+    rig = open_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
-    p1 = build_plan(shot.name, rig, motion, shot.settings)
-    p2 = build_plan(shot.name, rig, motion, apply_overrides(shot.settings, seed=99))
-    assert p1.to_json() == build_plan(shot.name, rig, motion, shot.settings).to_json()
+    p1 = plan_for(shot.name, rig, motion, shot.settings)
+    p2 = plan_for(shot.name, rig, motion, apply_overrides(shot.settings, seed=99))
+    assert p1.to_json() == plan_for(shot.name, rig, motion, shot.settings).to_json()
     # the seed only drives the random mouth: with audio it changes nothing in the mouth
     mouth = [c for c in p1.channels if c.role == "mouth"][0]
     assert [c for c in p2.channels if c.role == "mouth"][0].shapes == mouth.shapes
@@ -541,8 +542,8 @@ def test_a_motion_without_a_mouth_channel_talks_from_the_audio(tmp_path):
     doc["channels"] = [c for c in doc["channels"] if c.get("parameter") != "mouth_open"]
     write_json(motion_path, doc)
     wav = write_wav(tmp_path / "d.wav", bursts(16000, 1.0, [(0.25, 0.6, 0.9)]), 16000)
-    rig = load_rig(rig_path)
-    plan = build_plan("m", rig, load_motion(motion_path, rig),
+    rig = open_rig(rig_path)
+    plan = plan_for("m", rig, load_motion(motion_path, rig),
                       apply_overrides(load_shot(shot).settings, audio=wav, audio_offset=0))
     mouth = [c for c in plan.channels if c.role == "mouth"]
     assert len(mouth) == 1 and first_open(mouth[0].shapes) == 6
@@ -558,10 +559,10 @@ def _mini_with_audio(tmp_path, duration=1.0):
     wav = write_wav(tmp_path / "talk.wav",
                     bursts(22050, duration, [(0.1, 0.4, 0.9), (0.5, 0.8, 0.4)]), 22050)
     shot = load_shot(shot_path)
-    rig = load_rig(shot.rig_path)
+    rig = open_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
     settings_ = apply_overrides(shot.settings, audio=wav)
-    plan = build_plan(shot.name, rig, motion, settings_)
+    plan = plan_for(shot.name, rig, motion, settings_)
     smooth = build_plan(shot.name, rig, motion, apply_overrides(settings_, smooth=True))
     return rig, motion, plan, smooth, wav
 

@@ -16,7 +16,7 @@ from PIL import Image
 from sakuga_render.motion import load_motion
 from sakuga_render.plan import build_plan
 from sakuga_render.render import render_frame
-from sakuga_render.rig import load_rig
+from sakuga_render.cutout import open_rig
 from sakuga_render.shot import apply_overrides, load_shot
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,7 +33,7 @@ CASES = [("sakuga", 0), ("sakuga", 5), ("sakuga", 22), ("sakuga", 33), ("sakuga"
 @pytest.fixture(scope="module")
 def sample():
     shot = load_shot(ROOT / "rigs" / "hana" / "wave.shot.json")
-    rig = load_rig(shot.rig_path)
+    rig = open_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
     plans = {"sakuga": build_plan(shot.name, rig, motion, shot.settings),
              "smooth": build_plan(shot.name, rig, motion,

@@ -19,10 +19,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import live2d_kit as kit
-from sakuga_render.cli import _Parser
+from sakuga_render.cli import Parser as _Parser
 from sakuga_render.errors import SakugaError, SchemaError
 from sakuga_render.io import live2d as l2
-from sakuga_render.live2d_commands import add_commands, load_live2d_inputs
+from sakuga_render.cli.live2d import add_commands, load_live2d_inputs
 from sakuga_render.motion import Target
 from sakuga_render.rig import Role
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from sakuga_render.errors import SakugaError
 from sakuga_render.motion import Channel, Interp, Key, Motion, Target, load_motion
 from sakuga_render.plan import build_plan
-from sakuga_render.rig import load_rig
+from sakuga_render.cutout import open_rig
 from sakuga_render.shapes import Shape
 from sakuga_render.shot import SakugaSettings, apply_overrides, load_shot
 from sakuga_render.timing import Spacing
@@ -25,7 +25,7 @@ PAPER_KEYS = (0, 10, 25, 35, 50, 60, 75, 85, 100)
 @pytest.fixture(scope="module")
 def sample():
     shot = load_shot(ROOT / "rigs" / "hana" / "wave.shot.json")
-    rig = load_rig(shot.rig_path)
+    rig = open_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
     return shot, rig, motion
 
@@ -180,7 +180,7 @@ def test_a_wink_stays_one_eyed(tmp_path):
     doc = json.loads(motion_path.read_text())
     doc["channels"][3]["keys"] = [{"frame": 0, "value": 1}]  # right eye never blinks
     write_json(motion_path, doc)
-    rig = load_rig(rig_path)
+    rig = open_rig(rig_path)
     plan = build_plan("m", rig, load_motion(motion_path, rig), SakugaSettings())
     assert len(plan.blinks) == 1 and plan.blink_channels == (("eye_l_open",),)
     assert np.all(channel(plan, "eye_r_open").values == 1.0)
@@ -254,7 +254,7 @@ def shots(draw):
 @pytest.fixture(scope="module")
 def mini_rig(tmp_path_factory):
     rig_path, _, _ = mini_character(tmp_path_factory.mktemp("mini"))
-    return load_rig(rig_path)
+    return open_rig(rig_path)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

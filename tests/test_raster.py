@@ -8,7 +8,7 @@ from sakuga_render.motion import Target
 from sakuga_render.pose import evaluate_pose
 from sakuga_render.raster import (composite, load_sources, srgb_to_linear,
                                   to_linear_premultiplied)
-from sakuga_render.rig import load_rig
+from sakuga_render.cutout import open_rig
 
 from rigkit import rig_doc, solid, write_rig
 
@@ -31,7 +31,7 @@ def test_quarter_turns_equal_rot90(tmp_path, angle, k):
     img = random_image(8, 6)
     doc = rig_doc(bones=[{"name": "root", "parent": None, "x": 32, "y": 24, "rotation_deg": angle}],
                   parts=[{"name": "box", "bone": "root", "image": "box.png", "pivot": [4, 3]}])
-    rig = load_rig(write_rig(tmp_path, doc, {"box.png": img}))
+    rig = open_rig(write_rig(tmp_path, doc, {"box.png": img}))
     out = render(rig, {})
     expected = np.rot90(img, k)
     h, w = expected.shape[:2]
@@ -47,7 +47,7 @@ def test_translation_by_whole_pixels_is_exact(tmp_path):
     img = random_image(5, 7, seed=3)
     doc = rig_doc(parts=[{"name": "box", "bone": "root", "image": "box.png", "pivot": [0, 0],
                           "offset": [-10, -4]}])
-    rig = load_rig(write_rig(tmp_path, doc, {"box.png": img}))
+    rig = open_rig(write_rig(tmp_path, doc, {"box.png": img}))
     out = render(rig, {})
     assert np.array_equal(out[20:27, 22:27], img)
 
@@ -57,7 +57,7 @@ def tilted_white_box(tmp_path, angle=33.0, scale=1.37):
                   bones=[{"name": "root", "parent": None, "x": 31.3, "y": 23.7,
                           "rotation_deg": angle, "scale_x": scale, "scale_y": scale}],
                   parts=[{"name": "box", "bone": "root", "image": "box.png"}])
-    return load_rig(write_rig(tmp_path, doc, {"box.png": solid(20, 14)}))
+    return open_rig(write_rig(tmp_path, doc, {"box.png": solid(20, 14)}))
 
 
 def test_no_dark_fringe_white_over_grey(tmp_path):
@@ -128,7 +128,7 @@ def _blend_case(tmp_path, blend, tint=(1, 1, 1)):
     from sakuga_render.transform import translate
 
     doc = rig_doc(canvas={"width": 8, "height": 8, "fps": 24, "background": "#804020"})
-    rig = load_rig(write_rig(tmp_path, doc, {"box.png": solid(4, 4, (100, 200, 50, 255))}))
+    rig = open_rig(write_rig(tmp_path, doc, {"box.png": solid(4, 4, (100, 200, 50, 255))}))
     pose = Pose((PartPose("box", 0, translate(2, 2), 1.0, tint, blend),))
     return composite(pose, load_sources(rig), (8, 8), rig.canvas.background)[4, 4]
 

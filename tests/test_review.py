@@ -19,8 +19,8 @@ from sakuga_render.errors import OutputError, SakugaError
 from sakuga_render.motion import load_motion
 from sakuga_render.plan import build_plan
 from sakuga_render.review import graphs, movie, sheet, timesheet
-from sakuga_render.review.commands import add_commands
-from sakuga_render.rig import load_rig
+from sakuga_render.cli.review import add_commands
+from sakuga_render.cutout import open_rig
 from sakuga_render.shapes import Shape
 from sakuga_render.shot import apply_overrides, load_shot
 
@@ -44,7 +44,7 @@ def mini(tmp_path_factory):
     folder = tmp_path_factory.mktemp("mini")
     _, _, shot_path = mini_character(folder)
     shot = load_shot(shot_path)
-    rig = load_rig(shot.rig_path)
+    rig = open_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
     plan = build_plan(shot.name, rig, motion, shot.settings)
     smooth = build_plan(shot.name, rig, motion, apply_overrides(shot.settings, smooth=True))
@@ -103,7 +103,7 @@ def test_channel_groups_follow_limbs_and_skip_still_channels(tmp_path):
     parts = [{"name": b["name"], "bone": b["name"], "image": "box.png", "order": i}
              for i, b in enumerate(bones)]
     rig_path = write_rig(tmp_path, rig_doc(bones=bones, parts=parts), {"box.png": solid(4, 4)})
-    rig = load_rig(rig_path)
+    rig = open_rig(rig_path)
 
     def rot(bone, *values):
         return {"bone": bone, "property": "rotation_deg",
@@ -374,7 +374,7 @@ def test_timesheet_bad_output(mini, tmp_path):
 
 def _run(argv):
     """Parse and run a review command with a parser like the CLI's; (status, error text)."""
-    from sakuga_render.cli import _Parser
+    from sakuga_render.cli import Parser as _Parser
 
     parser = _Parser(prog="sakuga-render")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

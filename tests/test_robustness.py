@@ -23,7 +23,7 @@ from sakuga_render.io import atomic
 from sakuga_render.motion import load_motion
 from sakuga_render.plan import build_plan
 from sakuga_render.render import render_frame
-from sakuga_render.rig import load_rig
+from sakuga_render.cutout import open_rig
 from sakuga_render.shot import load_shot
 
 from rigkit import mini_character
@@ -162,7 +162,7 @@ def test_decompression_bomb_guard(tmp_path, monkeypatch):
     monkeypatch.setattr(rig_module, "MAX_IMAGE_PIXELS", 100)
     with pytest.raises(SakugaError, match=r"image 'body.png' is 20x30 pixels, over the limit of "
                                           r"100 pixels; scale it down"):
-        load_rig(rig)
+        open_rig(rig)
 
 
 # -- fuzzing: only the project's own errors escape; valid documents render --------------
@@ -222,7 +222,7 @@ def load_and_render(folder, docs):
         (folder / {"rig": "rig.json", "motion": "m.motion.json", "shot": "m.shot.json"}[name]
          ).write_text(text)
     shot = load_shot(folder / "m.shot.json")
-    rig = load_rig(shot.rig_path)
+    rig = open_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
     plan = build_plan(shot.name, rig, motion, shot.settings)
     for f in {0, plan.n_frames // 2, plan.n_frames - 1}:

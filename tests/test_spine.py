@@ -611,7 +611,7 @@ def test_dict_skins_fall_back_to_default():
 # -- the command line -------------------------------------------------------------------------
 
 def _run(argv):
-    from sakuga_render.spine_commands import add_commands
+    from sakuga_render.cli.spine import add_commands
     parser = argparse.ArgumentParser(prog="sakuga-render")
     sub = parser.add_subparsers(dest="command", required=True)
     commands = add_commands(sub)

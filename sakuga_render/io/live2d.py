@@ -81,7 +81,6 @@ __all__ = [
     "read_motion3",
     "motion_of",
     "rig_of",
-    "parse_ids",
     "n_frames_of",
     "stepped_segments",
     "count_segments",
@@ -593,25 +592,6 @@ def motion_of(doc: Motion3) -> Live2DMotion:
     channels = tuple(Live2DChannel(_target_of(c), c) for c in doc.curves
                      if c.target in ("Parameter", "PartOpacity"))
     return Live2DMotion(doc.name, doc.path, doc.n_frames, channels, doc)
-
-
-def parse_ids(text: str | None, flag: str) -> tuple[str, ...] | None:
-    """Parse ``--mouth ParamMouthOpenY`` / ``--eyes ParamEyeLOpen,ParamEyeROpen`` (``none``: no ids).
-
-    >>> parse_ids("ParamEyeLOpen, ParamEyeROpen", "--eyes")
-    ('ParamEyeLOpen', 'ParamEyeROpen')
-    >>> parse_ids("none", "--mouth"), parse_ids(None, "--mouth")
-    ((), None)
-    """
-    if text is None:
-        return None
-    if text.strip().lower() == "none":
-        return ()
-    ids = tuple(item.strip() for item in text.split(","))
-    if any(not item for item in ids):
-        raise SettingsError(f"{flag} '{text}': give parameter ids separated by commas, e.g. "
-                            f"{flag} ParamEyeLOpen,ParamEyeROpen (or 'none')")
-    return ids
 
 
 def rig_of(motion: Live2DMotion, mouth_ids: Sequence[str] | None = None,

@@ -41,9 +41,8 @@ import numpy as np
 
 from ..errors import OutputError
 from ..io.atomic import write_bytes
-from ..motion import Motion
+from ..interfaces import HasBones, MotionSource
 from ..plan import ChannelPlan, Plan
-from ..rig import Rig
 
 __all__ = [
     "DPI",
@@ -102,7 +101,7 @@ def _limb_name(name: str) -> str:
     return "_".join(toks)
 
 
-def _bone_group(rig: Rig | None, bone: str) -> str:
+def _bone_group(rig: HasBones | None, bone: str) -> str:
     side = _side(bone)
     if side is None:
         return "body"
@@ -110,8 +109,9 @@ def _bone_group(rig: Rig | None, bone: str) -> str:
         return _limb_name(bone)
     parents = {b.name: b.parent for b in rig.bones}
     top = bone
-    while parents.get(top) is not None and _side(parents[top]) == side:
-        top = parents[top]
+    parent = parents.get(top)
+    while parent is not None and _side(parent) == side:
+        top, parent = parent, parents.get(parent)
     return _limb_name(top)
 
 
@@ -121,7 +121,7 @@ def moves(values: np.ndarray, tol: float = 1e-9) -> bool:
     return v.size > 0 and bool(np.ptp(v) > tol * max(1.0, float(np.abs(v).max())))
 
 
-def channel_groups(plan: Plan, rig: Rig | None = None, motion: Motion | None = None
+def channel_groups(plan: Plan, rig: HasBones | None = None, motion: MotionSource | None = None
                    ) -> list[ChannelGroup]:
     """Group the plan's channels into figures; channels that do not move are left out.
 
@@ -134,8 +134,9 @@ def channel_groups(plan: Plan, rig: Rig | None = None, motion: Motion | None = N
     groups: dict[str, list[tuple[float, int, ChannelPlan]]] = {}
     for idx, c in enumerate(plan.channels):
         smooth = None
-        if motion is not None and motion.channel(c.target) is not None:
-            smooth = motion.channel(c.target).evaluate(np.arange(n, dtype=np.float64))
+        source = motion.channel(c.target) if motion is not None else None
+        if source is not None:
+            smooth = source.evaluate(np.arange(n, dtype=np.float64))
         if not (moves(c.values) or (smooth is not None and moves(smooth))):
             continue
         if c.role == "mouth":
@@ -198,7 +199,7 @@ def _frame_axis(ax, n: int, koma: int) -> None:
     ax.set_axisbelow(True)
 
 
-def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: Motion | None, n: int,
+def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n: int,
                   top: bool) -> None:
     tm = plan.time_map
     ch = motion.channel(c.target) if motion is not None else None
@@ -244,10 +245,11 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: Motion | None, n: int,
     if c.role == "eye":
         mine = [b for b, members in zip(plan.blinks, plan.blink_channels)
                 if c.target.name in members]
-        for i, b in enumerate(mine):
-            ax.axvspan(b.closing_start, b.end + 1, color=BLINK_COLOUR, alpha=0.25, lw=0,
+        for i, blink in enumerate(mine):
+            b_ = blink
+            ax.axvspan(b_.closing_start, b_.end + 1, color=BLINK_COLOUR, alpha=0.25, lw=0,
                        zorder=0, label="blink window" if i == 0 else None)
-            ax.annotate(f"n_eye={b.n_eye}", xy=((b.closing_start + b.end + 1) / 2, 0.0),
+            ax.annotate(f"n_eye={b_.n_eye}", xy=((b_.closing_start + b_.end + 1) / 2, 0.0),
                         xycoords=("data", "axes fraction"), xytext=(0, 3),
                         textcoords="offset points", ha="center", va="bottom", fontsize=8,
                         color="#3b6ea8")
@@ -260,6 +262,7 @@ def _draw_audio(ax, plan: Plan, n: int) -> None:
     from ..audio import FINE
 
     a = plan.audio
+    assert a is not None  # drawn only for a plan with dialogue
     th = a.thresholds
     x_fine = (np.arange(a.fine.size) + 0.5) / FINE
     ax.fill_between(x_fine, 0.0, a.fine, color=AUDIO_COLOUR, alpha=0.45, lw=0, zorder=1,
@@ -294,7 +297,7 @@ def _draw_audio(ax, plan: Plan, n: int) -> None:
                     xycoords="axes fraction", ha="center", fontsize=9, color="#666666")
 
 
-def _figure(group: ChannelGroup, plan: Plan, motion: Motion | None):
+def _figure(group: ChannelGroup, plan: Plan, motion: MotionSource | None):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -329,19 +332,19 @@ def _figure(group: ChannelGroup, plan: Plan, motion: Motion | None):
     return fig
 
 
-def write_graphs(plan: Plan, motion: Motion | None, out_dir: str | Path, *,
-                 rig: Rig | None = None, name: str | None = None) -> list[Path]:
+def write_graphs(plan: Plan, motion: MotionSource | None, out_dir: str | Path, *,
+                 rig: HasBones | None = None, name: str | None = None) -> list[Path]:
     """Write one motion-graph PNG per channel group into ``out_dir``; return their paths.
 
     Parameters
     ----------
     plan : Plan
         The sakuga plan (its values are drawn as steps).
-    motion : Motion or None
+    motion : MotionSource or None
         The smooth motion (its curves are drawn as lines); None draws steps only.
     out_dir : path
         The folder (created if needed). Files are ``<name>_<group>.png``.
-    rig : Rig, optional
+    rig : HasBones, optional
         Used to group bones by limb (see the module docstring).
     name : str, optional
         File prefix, default the plan's name.

@@ -35,12 +35,10 @@ from PIL import Image, ImageDraw, ImageFont
 from ..errors import OutputError, SakugaError
 from ..io.atomic import atomic_path
 from ..plan import Plan
-from ..pose import Pose
-from ..raster import composite
-from ..rig import Rig
+from ..frames import FrameSource
+from ..interfaces import RenderableRig
+from ..raster import Sources
 from ..timebase import FPS
-from ..transform import scale as scale_matrix
-from ..transform import translate
 
 __all__ = [
     "MOVIE_FORMATS",
@@ -93,62 +91,22 @@ def opaque_background(rgba: tuple[int, int, int, int]) -> tuple[int, int, int, i
     return (mix[0], mix[1], mix[2], 255)
 
 
-class FrameRenderer:
-    """Render the frames of one plan at one size, loading the part images once.
+class FrameRenderer(FrameSource):
+    """A `sakuga_render.frames.FrameSource` on an opaque background, as the review outputs show frames.
 
-    Parameters
-    ----------
-    rig, plan
-        The rig and the plan whose frames to render.
-    size : (int, int)
-        Output ``(width, height)`` in pixels (the canvas, or ``box``, is scaled to it).
-    box : (x0, y0, x1, y1), optional
-        The region of the canvas to render, in canvas pixels (default: all of it).
-    sources : dict, optional
-        Part images from :func:`sakuga_render.raster.load_sources`, to share
-        between two renderers of the same rig and size.
-    background : RGBA tuple, optional
-        Default: the rig's canvas colour made opaque (:func:`opaque_background`).
-
-    A frame whose pose equals the previous frame's (a held drawing) is not
-    composited again. The arrays returned are read-only; copy before editing.
+    The background defaults to the rig's canvas colour made opaque
+    (:func:`opaque_background`), so a frame's RGB is all there is to it.
     """
 
-    def __init__(self, rig: Rig, plan: Plan, size: tuple[int, int], *,
-                 box: tuple[int, int, int, int] | None = None,
-                 sources: dict | None = None,
+    def __init__(self, rig: RenderableRig, plan: Plan, size: tuple[int, int], *,
+                 box: tuple[int, int, int, int] | None = None, sources: Sources | None = None,
                  background: tuple[int, int, int, int] | None = None):
-        self.rig = rig
-        self.plan = plan
-        self.size = (int(size[0]), int(size[1]))
-        x0, y0, x1, y1 = box if box is not None else (0, 0, rig.canvas.width, rig.canvas.height)
-        sx, sy = self.size[0] / (x1 - x0), self.size[1] / (y1 - y0)
-        self.root = scale_matrix(sx, sy) @ translate(-x0, -y0)
-        self.sources = sources if sources is not None else rig.load_sources(min(1.0, min(sx, sy)))
-        self.background = background if background is not None else opaque_background(
-            rig.canvas.background)
-        self._last: tuple[bytes, np.ndarray] | None = None
-
-    def pose(self, frame: int) -> Pose:
-        """The pose of ``frame`` in output pixels."""
-        return self.rig.pose(self.plan.values_at(frame), self.root)
-
-    def rgba(self, frame: int) -> np.ndarray:
-        """Frame ``frame`` as straight-alpha uint8 RGBA ``(h, w, 4)``."""
-        pose = self.pose(frame)
-        fp = pose.fingerprint()
-        if self._last is None or self._last[0] != fp:
-            img = composite(pose, self.sources, self.size, self.background)
-            img.setflags(write=False)
-            self._last = (fp, img)
-        return self._last[1]
-
-    def rgb(self, frame: int) -> np.ndarray:
-        """Frame ``frame`` as uint8 RGB (the background is opaque, so nothing is lost)."""
-        return self.rgba(frame)[..., :3]
+        super().__init__(rig, plan, size, box=box, sources=sources,
+                         background=background if background is not None
+                         else opaque_background(rig.canvas.background))
 
 
-def label_font(size_px: int) -> ImageFont.ImageFont:
+def label_font(size_px: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     """Pillow's bundled scalable font at ``size_px`` (no system fonts needed)."""
     return ImageFont.load_default(size=max(6, int(size_px)))
 
@@ -157,7 +115,7 @@ def _even(v: float) -> int:
     return max(2, 2 * int(round(v / 2.0)))
 
 
-def panel_size(rig: Rig, scale: float) -> tuple[int, int]:
+def panel_size(rig: RenderableRig, scale: float) -> tuple[int, int]:
     """One panel's ``(width, height)``: the canvas times ``scale``, rounded to even numbers.
 
     ``scale`` 0.5 of a 1920x1080 canvas is 960x540.
@@ -168,7 +126,7 @@ def panel_size(rig: Rig, scale: float) -> tuple[int, int]:
     return _even(rig.canvas.width * scale), _even(rig.canvas.height * scale)
 
 
-def movie_size(rig: Rig, scale: float) -> tuple[int, int]:
+def movie_size(rig: RenderableRig, scale: float) -> tuple[int, int]:
     """The whole movie frame: two panels side by side (both numbers even)."""
     w, h = panel_size(rig, scale)
     return 2 * w, h
@@ -216,7 +174,7 @@ def _text_box(draw: ImageDraw.ImageDraw, xy: tuple[int, int], text: str, font,
     """Draw ``text`` on a dark box; return the box (x0, y0, x1, y1)."""
     l, t, r, b = draw.textbbox(xy, text, font=font, anchor=anchor)
     pad = max(2, font.size // 5) if hasattr(font, "size") else 2
-    rect = (l - pad, t - pad, r + pad, b + pad)
+    rect = (int(l - pad), int(t - pad), int(r + pad), int(b + pad))
     draw.rectangle(rect, fill=box)
     draw.text(xy, text, font=font, fill=fill, anchor=anchor)
     return rect
@@ -492,7 +450,7 @@ def _dialogue(plan: Plan):
     return None
 
 
-def write_movie(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path, *,
+def write_movie(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | Path, *,
                 scale: float = 0.5, burn_in: bool = True, fmt: str | None = None,
                 progress=None) -> MovieResult:
     """Write the side-by-side preview of ``smooth_plan`` (left) and ``plan`` (right).
@@ -540,10 +498,8 @@ def write_movie(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path, *,
     if not path.parent.is_dir():
         raise OutputError(f"folder '{path.parent}' does not exist; create it or choose another "
                           "--out", file=path)
-    sx, sy = size[0] / rig.canvas.width, size[1] / rig.canvas.height
-    sources = rig.load_sources(min(1.0, min(sx, sy)))
-    left = FrameRenderer(rig, smooth_plan, size, sources=sources)
-    right = FrameRenderer(rig, plan, size, sources=sources)
+    left = FrameRenderer(rig, smooth_plan, size)
+    right = FrameRenderer(rig, plan, size, sources=left.sources)
     n = plan.n_frames
     out_size = (2 * size[0], size[1])
 

@@ -24,7 +24,7 @@ from PIL import Image, ImageDraw
 from ..errors import OutputError
 from ..io.atomic import write_bytes
 from ..plan import Plan
-from ..rig import Rig
+from ..interfaces import RenderableRig
 from .movie import EXPOSURE_COLOURS, FrameRenderer, label_font
 from .timesheet import Track, sheet_tracks
 
@@ -107,16 +107,7 @@ def parse_frame_list(text: str, n_frames: int) -> list[int]:
 CROPS = ("character", "face", "canvas")
 
 
-def _face_parts(rig: Rig) -> set[str]:
-    """Parts driven by a mouth or eye parameter (drawing switch or deform)."""
-    from ..rig import Role
-
-    params = {p.name for p in rig.parameters if p.role in (Role.MOUTH_OPEN, Role.EYE_OPEN)}
-    return {p.name for p in rig.parts
-            if p.switch_parameter in params or p.deform_parameter in params}
-
-
-def character_box(rig: Rig, plans: list[Plan], frames: list[int], pad: float = 0.04,
+def character_box(rig: RenderableRig, plans: list[Plan], frames: list[int], pad: float = 0.04,
                   parts: set[str] | None = None) -> tuple[int, int, int, int]:
     """Canvas-pixel box ``(x0, y0, x1, y1)`` around the parts in ``frames`` of ``plans``.
 
@@ -125,15 +116,14 @@ def character_box(rig: Rig, plans: list[Plan], frames: list[int], pad: float = 0
     the whole canvas when nothing is visible.
     """
     W, H = rig.canvas.width, rig.canvas.height
-    sizes = {p.name: p.drawings for p in rig.parts}
     lo = np.array([np.inf, np.inf])
     hi = np.array([-np.inf, -np.inf])
     for plan in plans:
         for f in frames:
-            for part in rig.pose(plan.values_at(f)).parts:
+            for part in rig.pose(plan.values_at(f), None, plan.shapes_at(f)).parts:
                 if parts is not None and part.name not in parts:
                     continue
-                w, h = sizes[part.name][part.drawing].size
+                w, h = rig.drawing_size(part)
                 pts = np.array([[0, 0, 1], [w, 0, 1], [0, h, 1], [w, h, 1]], float) @ part.matrix.T
                 lo = np.minimum(lo, pts[:, :2].min(axis=0))
                 hi = np.maximum(hi, pts[:, :2].max(axis=0))
@@ -147,7 +137,7 @@ def character_box(rig: Rig, plans: list[Plan], frames: list[int], pad: float = 0
     return x0, y0, x1, y1
 
 
-def crop_box(rig: Rig, plans: list[Plan], frames: list[int], crop: str
+def crop_box(rig: RenderableRig, plans: list[Plan], frames: list[int], crop: str
              ) -> tuple[int, int, int, int]:
     """The canvas region the cells show, for ``crop`` in :data:`CROPS`.
 
@@ -160,7 +150,7 @@ def crop_box(rig: Rig, plans: list[Plan], frames: list[int], crop: str
     if crop == "canvas":
         return 0, 0, rig.canvas.width, rig.canvas.height
     if crop == "face":
-        face = _face_parts(rig)
+        face = rig.face_parts()
         if face:
             return character_box(rig, plans, frames, pad=0.6, parts=face)
     return character_box(rig, plans, frames)
@@ -191,7 +181,7 @@ class SheetResult:
                 "smooth above, sakuga below)")
 
 
-def _render_cells(rig: Rig, plan: Plan, frames: list[int], box, scale: float,
+def _render_cells(rig: RenderableRig, plan: Plan, frames: list[int], box, scale: float,
                   sources) -> list[np.ndarray]:
     x0, y0, x1, y1 = box
     size = (max(1, round((x1 - x0) * scale)), max(1, round((y1 - y0) * scale)))
@@ -235,14 +225,14 @@ def _draw_features(draw: ImageDraw.ImageDraw, features: list[Track], f: int,
         x += w
 
 
-def write_sheet(rig: Rig, plan: Plan, smooth_plan: Plan, path: str | Path,
+def write_sheet(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | Path,
                 frames: list[int] | None = None, *, scale: float | None = None,
                 columns: int = 8, crop: str = "character") -> SheetResult:
     """Write the contact sheet PNG of ``frames`` (default :func:`default_frames`).
 
     Parameters
     ----------
-    rig : Rig
+    rig : RenderableRig
     plan, smooth_plan : Plan
         The sakuga plan (bottom row) and the smooth plan (top row) of one shot.
     path : path

@@ -38,7 +38,7 @@ from ...motion import Target
 from ...plan import Plan
 from .bones import INHERIT_MODES
 from .curves import FPS
-from .rig import ROLE_LEVELS, SpineImport
+from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
 from .skeleton import DRAW_ORDER
 
 _AXIS_4 = {"rotation": ("rotate", "value"), "x": ("translatex", "value"),
@@ -103,6 +103,7 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
     new_name = source if replace else (name or f"{source}_sakuga")
     starts = [int(i) for i in np.flatnonzero(plan.time_map.starts)]
     values = {c.target: np.asarray(c.values, dtype=np.float64) for c in plan.channels}
+    shapes_of = {c.target: c.shapes for c in plan.channels if c.shapes is not None}
     four = skel.is_4x
 
     def frames_of(target: Target, step: bool) -> list[int] | None:
@@ -168,8 +169,12 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
         r = role_slots.get(si)
         if r is not None:
             t = Target("parameter", r.parameter)
-            if t in values:  # the plan's shapes: nearest of the three levels
+            if t in values:  # the plan's shapes (a smooth plan: the nearest of the three levels)
                 idx = np.abs(values[t][:, None] - np.array(ROLE_LEVELS)[None, :]).argmin(axis=1)
+                shapes = shapes_of.get(t)
+                if shapes is not None:
+                    idx = np.array([SHAPE_ORDER.index(sh) if sh is not None else k
+                                    for sh, k in zip(shapes, idx)])
                 tls["attachment"] = [{"time": spine_time(f), "name": r.attachments[idx[f]]}
                                      for f in _changes(idx)]
         else:

@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import math
 import re
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -54,10 +53,10 @@ from PIL import Image
 from ...errors import ImageError, ReferenceError_, SakugaError, SettingsError, did_you_mean
 from ...motion import Target
 from ...pose import PartPose, Pose
-from ...raster import PAD_PX, Source
+from ...raster import Source, Sources, prepare_source
 from ...rig import Canvas, Parameter, Role, probe_image
+from ...shapes import Shape
 from ...jsondoc import Node
-from ...transform import scale as scale_matrix
 from ...transform import translate
 from .atlas import Region, decode_page, loose_region, read_atlas, region_image
 from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
@@ -71,6 +70,8 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
 #: The three drawings of a role, low to high parameter value.
 ROLE_SHAPES = {Role.MOUTH_OPEN: ("closed", "mid", "open"), Role.EYE_OPEN: ("closed", "half", "open")}
 ROLE_LEVELS = (0.0, 0.5, 1.0)
+#: The plan's shapes in the order of a role's three attachments.
+SHAPE_ORDER = (Shape.CLOSED, Shape.MID, Shape.OPEN)
 _NAME_PATTERNS = {  # tried in this order: "half_open" is a mid drawing, not an open one
     "mid": r"mid|half|semi|middle", "half": r"mid|half|semi|middle",
     "closed": r"clos|shut", "open": r"open",
@@ -222,10 +223,19 @@ class SpineRig:
         return world
 
     # -- slots -----------------------------------------------------------------------------
-    def attachment_of(self, slot: int, values: Mapping[Target, float]) -> str | None:
-        """The attachment name slot ``slot`` shows for ``values``."""
+    def attachment_of(self, slot: int, values: Mapping[Target, float],
+                      shapes: Mapping[str, Shape] | None = None) -> str | None:
+        """The attachment name slot ``slot`` shows for ``values`` (and the plan's ``shapes``).
+
+        A slot with a mouth or eye role shows the attachment of its shape
+        (closed, mid, open); without a shape (a smooth plan), the attachment
+        whose level is nearest the parameter's value.
+        """
         for r in self.roles:
             if r.slot == slot:
+                shape = shapes.get(r.parameter) if shapes else None
+                if shape is not None and r.attachments is not None:
+                    return r.attachments[SHAPE_ORDER.index(shape)]
                 v = values.get(Target("parameter", r.parameter))
                 if v is None:
                     break
@@ -239,7 +249,8 @@ class SpineRig:
     def draw_order(self, values: Mapping[Target, float]) -> tuple[int, ...]:
         return self.draw_orders[int(round(values.get(DRAW_ORDER, 0.0)))]
 
-    def pose(self, values: Mapping[Target, float], root: np.ndarray | None = None) -> Pose:
+    def pose(self, values: Mapping[Target, float], root: np.ndarray | None = None,
+             shapes: Mapping[str, Shape] | None = None) -> Pose:
         """Pose every visible region attachment, in draw order.
 
         ``matrix = root @ to_canvas @ bone.world @ attachment``; colour = slot
@@ -252,7 +263,7 @@ class SpineRig:
             slot = self.slots[si]
             if not self.active_bones[slot.bone]:
                 continue
-            name = self.attachment_of(si, values)
+            name = self.attachment_of(si, values, shapes)
             if name is None:
                 continue
             di = self.lookup[si].get(name)
@@ -271,7 +282,7 @@ class SpineRig:
         return Pose(tuple(parts))
 
     # -- pixels ----------------------------------------------------------------------------
-    def load_sources(self, proxy_scale: float = 1.0) -> dict[str, tuple[Source, ...]]:
+    def load_sources(self, proxy_scale: float = 1.0) -> Sources:
         """Every drawable's region decoded once: upright, premultiplied, padded.
 
         A region is pre-reduced (Lanczos) only where it would be drawn smaller
@@ -292,13 +303,7 @@ class SpineRig:
                     if r.page.image not in pages:
                         pages[r.page.image] = decode_page(r.page)
                     im = region_image(r, pages[r.page.image])
-                    to_drawing = translate(*r.trim_origin)
-                    if (nw, nh) != (w, h):
-                        im = im.resize((nw, nh), Image.LANCZOS)
-                        to_drawing = to_drawing @ scale_matrix(w / nw, h / nh)
-                    padded = Image.new("RGBa", (nw + 2 * PAD_PX, nh + 2 * PAD_PX))
-                    padded.paste(im, (PAD_PX, PAD_PX))
-                    cache[key] = Source(padded, to_drawing @ translate(-PAD_PX, -PAD_PX))
+                    cache[key] = prepare_source(im, (nw, nh), translate(*r.trim_origin))
                 sources.append(cache[key])
             out[slot.name] = tuple(sources)
         return out
@@ -306,6 +311,15 @@ class SpineRig:
     def input_files(self) -> list[Path]:
         """The skeleton JSON, the atlas and every image the pixels depend on."""
         return list(self.files)
+
+    def drawing_size(self, part: PartPose) -> tuple[int, int]:
+        """The pixel size of the drawing ``part`` shows (its region's original frame)."""
+        r = self.drawables[self.slot_index(part.name)][part.drawing].region
+        return r.original_width, r.original_height
+
+    def face_parts(self) -> set[str]:
+        """The slots a mouth or eye role switches."""
+        return {self.slots[r.slot].name for r in self.roles if r.slot is not None}
 
     def slot_index(self, name: str) -> int:
         return next(i for i, s in enumerate(self.slots) if s.name == name)
@@ -753,10 +767,3 @@ def content_bounds(rig: SpineRig, motion: SpineMotion) -> tuple[np.ndarray, np.n
     if not np.isfinite(lo).all():
         return np.array([-32.0, -32.0]), np.array([32.0, 32.0])
     return lo, hi
-
-
-def print_warnings(warnings: Sequence[str], stream=None) -> None:
-    """Each warning on its own line on stderr, prefixed like the CLI's messages."""
-    stream = stream or sys.stderr
-    for w in warnings:
-        print(f"sakuga-render: {w}", file=stream)

@@ -1,11 +1,11 @@
-"""CLI wiring of the review outputs: the ``graphs``, ``sheet``, ``movie`` and ``timesheet`` commands.
+"""The review commands: ``graphs``, ``sheet``, ``movie`` and ``timesheet``.
 
 ``add_commands(sub)`` adds the four sub-commands to the ``sakuga-render``
 sub-parser and returns ``{"graphs": fn, ...}``; each ``fn(args)`` returns the
-exit status. They take the same inputs and sakuga flags as ``render`` and
-``plan`` (``SHOT`` or ``RIG MOTION``, ``--koma``, ``--spacing`` ...). The
-output path and options are checked before the inputs are loaded, and
-nothing is written when anything is wrong.
+exit status. They take the same inputs and flags as ``render`` and ``plan``
+(any input format, ``--koma``, ``--spacing`` ...). The output path and
+options are checked before the inputs are loaded, and nothing is written when
+anything is wrong. The work is done by `sakuga_render.api`.
 """
 
 from __future__ import annotations
@@ -14,19 +14,13 @@ import argparse
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+from .. import api
 from ..errors import OutputError
+from .common import EPILOG, add_input_flags, open_from_args
 
-__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet",
-           "smooth_plan_of"]
-
-
-def smooth_plan_of(shot, rig, motion, plan):
-    """The smooth plan of the same shot (same settings with ``smooth`` on)."""
-    from ..plan import build_plan
-    from ..shot import apply_overrides
-
-    return build_plan(shot.name, rig, motion, apply_overrides(plan.settings, smooth=True))
+__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet"]
 
 
 def _is_folder(out: Path) -> bool:
@@ -55,14 +49,10 @@ def _say(args, text: str) -> None:
 
 def cmd_graphs(args: argparse.Namespace) -> int:
     """``sakuga-render graphs``: one motion-graph PNG per channel group into ``--out``."""
-    from ..cli import load_inputs
-    from .graphs import write_graphs
-
     if args.out.exists() and not args.out.is_dir():
         raise OutputError("--out must be a folder for graphs (one PNG per channel group)",
                           file=args.out)
-    shot, rig, motion, plan = load_inputs(args)
-    paths = write_graphs(plan, motion, args.out, rig=rig, name=args.name)
+    paths = api.write_graphs(open_from_args(args), args.out, name=args.name)
     _say(args, f"wrote {len(paths)} motion graphs into {args.out}: "
          + ", ".join(p.name for p in paths))
     return 0
@@ -70,8 +60,7 @@ def cmd_graphs(args: argparse.Namespace) -> int:
 
 def cmd_sheet(args: argparse.Namespace) -> int:
     """``sakuga-render sheet``: the contact sheet PNG."""
-    from ..cli import load_inputs
-    from .sheet import CROPS, parse_frame_list, write_sheet
+    from ..review.sheet import CROPS, parse_frame_list
 
     _check_parent(args.out)
     if not _is_folder(args.out) and args.out.suffix.lower() != ".png":
@@ -82,19 +71,18 @@ def cmd_sheet(args: argparse.Namespace) -> int:
         raise OutputError(f"--columns {args.columns}: expected an integer >= 1")
     if args.crop not in CROPS:  # argparse checks choices; kept for direct callers
         raise OutputError(f"--crop '{args.crop}': choose from {', '.join(CROPS)}")
-    shot, rig, motion, plan = load_inputs(args, renderable=True)
-    frames = parse_frame_list(args.frames, plan.n_frames) if args.frames else None
+    shot = open_from_args(args, renderable=True)
+    frames = parse_frame_list(args.frames, shot.plan.n_frames) if args.frames else None
     path = _output_file(args.out, f"{shot.name}.sheet.png")
-    result = write_sheet(rig, plan, smooth_plan_of(shot, rig, motion, plan), path, frames,
-                         scale=args.scale, columns=args.columns, crop=args.crop)
+    result = api.write_sheet(shot, path, frames, scale=args.scale, columns=args.columns,
+                             crop=args.crop)
     _say(args, result.line())
     return 0
 
 
 def cmd_movie(args: argparse.Namespace) -> int:
     """``sakuga-render movie``: the side-by-side preview movie."""
-    from ..cli import load_inputs
-    from .movie import MOVIE_FORMATS, movie_format, write_movie
+    from ..review.movie import MOVIE_FORMATS, movie_format
 
     _check_parent(args.out)
     if not 0.0 < args.scale <= 1.0:
@@ -102,31 +90,29 @@ def cmd_movie(args: argparse.Namespace) -> int:
                           "960x540 per side")
     if not _is_folder(args.out):
         movie_format(args.out, args.format)  # check the suffix before loading anything
-    shot, rig, motion, plan = load_inputs(args, renderable=True)
+    shot = open_from_args(args, renderable=True)
     fmt = args.format or "mp4"
     path = _output_file(args.out, f"{shot.name}.preview{MOVIE_FORMATS[fmt]}")
-    result = write_movie(rig, plan, smooth_plan_of(shot, rig, motion, plan), path,
-                         scale=args.scale, burn_in=args.burn_in, fmt=args.format)
+    result = api.write_movie(shot, path, scale=args.scale, burn_in=args.burn_in, fmt=args.format)
     _say(args, result.line())
     return 0
 
 
 def cmd_timesheet(args: argparse.Namespace) -> int:
     """``sakuga-render timesheet``: the XDTS or CSV exposure sheet."""
-    from ..cli import load_inputs
-    from .timesheet import check_header, sheet_tracks, timesheet_format, write_timesheet
+    from ..review.timesheet import check_header, sheet_tracks, timesheet_format
 
     _check_parent(args.out)
     check_header(args.cut, args.scene)
     if not _is_folder(args.out):
         timesheet_format(args.out, args.format)
-    shot, rig, motion, plan = load_inputs(args)
+    shot = open_from_args(args)
     fmt = args.format or "xdts"
     default = f"{shot.name}.xdts" if fmt == "xdts" else f"{shot.name}.exposure.csv"
     path = _output_file(args.out, default)
-    write_timesheet(plan, path, args.format, cut=args.cut, scene=args.scene)
-    tracks = sheet_tracks(plan)
-    _say(args, f"wrote {path} ({plan.n_frames} frames; tracks: "
+    api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene)
+    tracks = sheet_tracks(shot.plan)
+    _say(args, f"wrote {path} ({shot.plan.n_frames} frames; tracks: "
          + ", ".join(f"{t.name} {len(set(t.ids))} drawings" for t in tracks) + ")")
     return 0
 
@@ -135,20 +121,18 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
 # parsers
 
 
-def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
+def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     """Add ``graphs``, ``sheet``, ``movie`` and ``timesheet`` to ``sub`` (argparse sub-parsers).
 
     Returns ``{"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
     "timesheet": cmd_timesheet}`` for the CLI's dispatch.
     """
-    from ..cli import EPILOG, _add_inputs
-
     g = sub.add_parser(
         "graphs", help="motion graphs: smooth curves vs sakuga steps (PNG per channel group)",
         epilog=EPILOG, description="Plot every animated channel: the smooth original as a line, "
         "the sakuga values as steps, keys in red, on a frame axis at 24 fps; one PNG per "
         "channel group (body, each limb, mouth, eyes) named NAME_GROUP.png in --out.")
-    _add_inputs(g)
+    add_input_flags(g)
     o = g.add_argument_group("output")
     o.add_argument("-o", "--out", required=True, type=Path, metavar="DIR",
                    help="output folder (created if needed)")
@@ -160,7 +144,7 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
         epilog=EPILOG, description="Render chosen frames smooth (top row) and sakuga (bottom "
         "row), each numbered and marked KEY / INBETWEEN / HELD. Default frames: the 16 "
         "consecutive frames with the most whole blinks, then keys, then new drawings.")
-    _add_inputs(s)
+    add_input_flags(s)
     o = s.add_argument_group("output")
     o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
                    help="the PNG, or a folder for NAME.sheet.png")
@@ -180,7 +164,7 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
         epilog=EPILOG, description="Write the smooth and the sakuga versions side by side at "
         "24 fps: H.264 MP4 (yuv420p, plays everywhere), or GIF / animated PNG. Without an "
         "ffmpeg, an MP4 request writes an animated PNG instead.")
-    _add_inputs(m)
+    add_input_flags(m)
     o = m.add_argument_group("output")
     o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
                    help="the movie (.mp4, .gif, .png), or a folder for NAME.preview.mp4")
@@ -199,7 +183,7 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
         epilog=EPILOG, description="Write the timing as an exposure sheet: tracks body (the "
         "body drawing numbers), mouth and eyes (1 closed, 2 mid, 3 open). XDTS lists the "
         "frames where a drawing changes; CSV lists every frame.")
-    _add_inputs(t)
+    add_input_flags(t)
     o = t.add_argument_group("output")
     o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
                    help="the .xdts or .csv file, or a folder for NAME.xdts / NAME.exposure.csv")
@@ -209,5 +193,7 @@ def add_commands(sub) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("--scene", default="1", help="XDTS scene number, 1-4 digits (default 1)")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
+    for parser, func in ((g, cmd_graphs), (s, cmd_sheet), (m, cmd_movie), (t, cmd_timesheet)):
+        parser.set_defaults(func=func)
     return {"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
             "timesheet": cmd_timesheet}

@@ -1,0 +1,161 @@
+"""The Python API: open a shot, plan it, render it, write its review outputs, without argparse.
+
+The command line is a thin layer over these functions, so a pipeline gets
+the same checks, messages and bytes::
+
+    from sakuga_render import api
+
+    shot = api.open_shot("rigs/hana/wave.shot.json", koma=2)
+    print(shot.plan.summary()["drawings"])
+    api.render_shot(shot, "out/wave", formats=("png",), scale=0.25)
+    api.write_timesheet(shot, "out/wave.xdts")
+
+Inputs are resolved by `sakuga_render.formats` (our shot, a rig and a motion,
+a Spine skeleton or Spine shot, a Live2D motion); the sakuga settings the
+files carry are overridden by keyword (the flags' names: ``koma``,
+``spacing``, ``tame``, ``tsume``, ``keys``, ``seed``, ``smooth``, ``audio``,
+``audio_offset``). Every error is a one-line `sakuga_render.errors.SakugaError`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .audio import Wav, read_wav
+from .errors import SakugaError
+from .formats import InputOptions, Opened, open_inputs
+from .interfaces import HasBones, HasParameters, MotionSource, RenderableRig
+from .plan import Plan, build_plan
+from .shot import SakugaSettings, apply_overrides
+
+__all__ = ["OpenShot", "open_shot", "plan_for", "dialogue_of", "smooth_plan", "render_shot",
+           "write_graphs", "write_sheet", "write_movie", "write_timesheet"]
+
+
+@dataclass(frozen=True)
+class OpenShot:
+    """Opened inputs with their resolved settings and plan."""
+
+    opened: Opened
+    settings: SakugaSettings
+    plan: Plan
+
+    @property
+    def name(self) -> str:
+        return self.opened.name
+
+    @property
+    def rig(self) -> HasParameters:
+        return self.opened.rig
+
+    @property
+    def motion(self) -> MotionSource:
+        return self.opened.motion
+
+    @property
+    def path(self) -> Path | None:
+        """The shot file, if the inputs were one."""
+        return self.opened.path
+
+    @property
+    def source(self) -> str:
+        """What the render manifest records as the frames' source."""
+        return self.opened.source
+
+    def renderable_rig(self) -> RenderableRig:
+        """The rig, if it can be drawn; a one-line error otherwise (a Live2D motion alone)."""
+        rig = self.opened.rig
+        if not isinstance(rig, RenderableRig):
+            given = self.opened.inputs[0] if self.opened.inputs else self.source
+            raise SakugaError(f"{given}: a motion3.json has no model to draw; use "
+                              "`sakuga-render live2d convert` for the motion, or plan, graphs and "
+                              "timesheet")
+        return rig
+
+
+def dialogue_of(settings: SakugaSettings) -> Wav | None:
+    """The decoded dialogue the settings' mouth follows (None without audio, or when smooth)."""
+    if settings.mouth.audio is None or settings.smooth:
+        return None
+    return read_wav(settings.mouth.audio)
+
+
+def plan_for(name: str, rig: HasParameters, motion: MotionSource, settings: SakugaSettings,
+             *, settings_file: str | None = None) -> Plan:
+    """`sakuga_render.plan.build_plan` with the settings' dialogue read (the edge does the I/O)."""
+    return build_plan(name, rig, motion, settings, settings_file=settings_file,
+                      dialogue=dialogue_of(settings))
+
+
+def open_shot(*inputs: str | Path, options: InputOptions | None = None,
+              **overrides: Any) -> OpenShot:
+    """Open ``inputs`` (a shot; a rig and a motion; a Spine skeleton; a Live2D motion) and plan them.
+
+    ``overrides`` are applied to the files' sakuga settings as the flags of
+    the same names are (`sakuga_render.shot.apply_overrides`); ``keys`` may be
+    a tuple of frames or None (automatic).
+    """
+    opened = open_inputs(list(inputs), options)
+    settings = apply_overrides(opened.settings, **overrides) if overrides else opened.settings
+    origin = "--keys" if overrides.get("keys", "unset") not in ("unset", None) \
+        else opened.settings_file
+    return OpenShot(opened, settings,
+                    plan_for(opened.name, opened.rig, opened.motion, settings,
+                             settings_file=origin))
+
+
+def smooth_plan(shot: OpenShot) -> Plan:
+    """The smooth plan of the same shot (same settings with ``smooth`` on)."""
+    return build_plan(shot.name, shot.rig, shot.motion, apply_overrides(shot.settings, smooth=True))
+
+
+def render_shot(shot: OpenShot, out: str | Path, *, formats: Sequence[str] = ("png", "exr"),
+                frames: tuple[int, int] | None = None, scale: float = 1.0, png_level: int = 1,
+                exr_compression: str = "zip", name: str | None = None,
+                background: tuple[int, int, int, int] | None = None, jobs: int = 1,
+                link: bool = False, resume: bool = False, force: bool = False,
+                progress: Callable[[int], None] | None = None,
+                stop: Callable[[], int] | None = None):
+    """Render the shot's frames to ``out`` (`sakuga_render.render.render`); return its summary."""
+    from .render import RenderOptions, render
+
+    opts = RenderOptions(Path(out), tuple(formats), frames, scale, png_level, exr_compression,
+                         name, background, jobs, link, resume, force, shot.source)
+    return render(shot.renderable_rig(), shot.plan, opts, progress=progress, stop=stop)
+
+
+def write_graphs(shot: OpenShot, out: str | Path, *, name: str | None = None) -> list[Path]:
+    """One motion-graph PNG per channel group into the folder ``out``."""
+    from .review.graphs import write_graphs as write
+
+    rig = shot.rig if isinstance(shot.rig, HasBones) else None
+    return write(shot.plan, shot.motion, out, rig=rig, name=name)
+
+
+def write_sheet(shot: OpenShot, path: str | Path, frames: list[int] | None = None, *,
+                scale: float | None = None, columns: int = 8, crop: str = "character"):
+    """The contact sheet PNG (smooth above, sakuga below)."""
+    from .review.sheet import write_sheet as write
+
+    return write(shot.renderable_rig(), shot.plan, smooth_plan(shot), path, frames, scale=scale,
+                 columns=columns, crop=crop)
+
+
+def write_movie(shot: OpenShot, path: str | Path, *, scale: float = 0.5, burn_in: bool = True,
+                fmt: str | None = None):
+    """The side-by-side preview movie (MP4, GIF or animated PNG)."""
+    from .review.movie import write_movie as write
+
+    return write(shot.renderable_rig(), shot.plan, smooth_plan(shot), path, scale=scale,
+                 burn_in=burn_in, fmt=fmt)
+
+
+def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
+                    cut: str = "1", scene: str = "1") -> Path:
+    """The XDTS or CSV exposure sheet."""
+    from .review.timesheet import write_timesheet as write
+
+    return write(shot.plan, path, fmt, cut=cut, scene=scene)

@@ -1,0 +1,367 @@
+"""What the command groups share: the parser class, the flag groups, flags -> API arguments, progress.
+
+Nothing here does stage work: flags are turned into the arguments of
+`sakuga_render.api` (`input_options`, `overrides`), and `open_from_args`
+calls `sakuga_render.api.open_shot`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from pathlib import Path
+from typing import Any, NoReturn
+
+from ..api import OpenShot, open_shot
+from ..errors import SakugaError
+from ..formats import InputOptions
+from ..jsondoc import Node
+from ..rig import Role, parse_colour
+from ..shot import parse_keys_flag
+from ..timing import Spacing
+
+__all__ = ["EPILOG", "Parser", "add_sakuga_flags", "add_input_flags", "add_spine_input_flags",
+           "add_live2d_role_flags", "add_render_output_flags", "overrides", "input_options",
+           "open_from_args", "background_flag", "render_with_args", "print_warnings",
+           "parse_ids", "pair", "dispatcher"]
+
+EPILOG = "Docs: README.md (commands), docs/formats.md (rig, motion and shot files)."
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as one line with exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def dispatcher(name: str):
+    """``{name: run}`` for a command group whose leaf parsers ``set_defaults(func=...)``."""
+    def run(args: argparse.Namespace) -> int:
+        return int(args.func(args))
+    return {name: run}
+
+
+# -- flag groups ------------------------------------------------------------------------------
+
+def add_sakuga_flags(p: argparse.ArgumentParser, *, audio: bool = True) -> Any:
+    """The sakuga settings flags (shared by every command that plans a shot); returns the group."""
+    g = p.add_argument_group("sakuga settings (override the shot file)")
+    g.add_argument("--smooth", action="store_true",
+                   help="the original motion unchanged (no koma, no repaint)")
+    g.add_argument("--koma", type=int, help="frames each drawing is held: 1, 2, 3, 4 ...")
+    g.add_argument("--spacing", choices=[s.value for s in Spacing],
+                   help="inbetween spacing of every segment")
+    g.add_argument("--tame", type=float, metavar="S",
+                   help="tame (slow out of the start key) of strength S > 1")
+    g.add_argument("--tsume", type=float, metavar="S",
+                   help="tsume (slow into the end key) of strength S > 1")
+    g.add_argument("--keys", metavar="LIST", help="key frames, e.g. 0,10,25,35 (or 'auto')")
+    g.add_argument("--seed", type=int, help="seed of the mouth's random shapes")
+    if audio:
+        g.add_argument("--audio", type=Path, metavar="FILE",
+                       help="dialogue WAV that drives the mouth (PCM or float, mono or stereo); "
+                       "replaces the shot's cues")
+        g.add_argument("--audio-offset", type=int, metavar="N",
+                       help="frames the mouth drawing leads the sound by (default 1; negative: "
+                       "lags)")
+    return g
+
+
+def add_live2d_role_flags(group: Any) -> None:
+    """``--mouth`` and ``--eyes``: which Live2D parameter ids are repainted as mouth and eyes."""
+    group.add_argument("--mouth", metavar="ID[,ID]",
+                       help="Live2D: mouth parameter ids (default ParamMouthOpenY, "
+                       "PARAM_MOUTH_OPEN_Y; 'none': no mouth repaint)")
+    group.add_argument("--eyes", metavar="ID[,ID]",
+                       help="Live2D: eye parameter ids, blinking in sync (default ParamEyeLOpen, "
+                       "ParamEyeROpen, PARAM_EYE_L_OPEN, PARAM_EYE_R_OPEN; 'none': no blink "
+                       "repaint)")
+
+
+def add_spine_input_flags(p: argparse.ArgumentParser) -> None:
+    """The options of a Spine skeleton input (images, animation, skin, canvas, roles)."""
+    g = p.add_argument_group("Spine input (a Spine skeleton .json or .spine-shot.json)")
+    src = g.add_mutually_exclusive_group()
+    src.add_argument("--atlas", type=Path, metavar="FILE", help="the .atlas of the skeleton's "
+                     "images (default: SKELETON.atlas if it exists)")
+    src.add_argument("--images", type=Path, metavar="DIR", help="a folder of loose part images "
+                     "(default: the skeleton's images folder)")
+    g.add_argument("--animation", metavar="NAME", help="the animation (default: the first one)")
+    g.add_argument("--skin", metavar="NAME", help="the skin (attachments it lacks come from "
+                   "'default')")
+    g.add_argument("--skip-unsupported", action="store_true",
+                   help="render without meshes, clipping, constraints ... (each is named on "
+                   "stderr) instead of refusing")
+    g.add_argument("--canvas", metavar="WxH", help="canvas size in pixels (default: the "
+                   "animation's bounds plus a margin)")
+    g.add_argument("--origin", metavar="X,Y", help="canvas pixel (y down) of the Spine world "
+                   "origin (default: the content centred)")
+    g.add_argument("--margin", type=float, metavar="PX", help="margin around the content "
+                   "(default 5%% of the larger side, at least 16)")
+    r = p.add_argument_group("Spine roles (mouth and eyes for the sakuga repaint)")
+    r.add_argument("--mouth-slot", metavar="SLOT", help="slot whose attachment switches among "
+                   "the three mouth drawings")
+    r.add_argument("--mouth-attachments", metavar="CLOSED,MID,OPEN",
+                   help="the mouth slot's three attachment names (default: found by name)")
+    r.add_argument("--mouth-bone", metavar="BONE.PROP", help="or: a bone value that opens the "
+                   "mouth, e.g. jaw.scaleY")
+    r.add_argument("--eye-slots", metavar="SLOT,SLOT", help="slots whose attachment switches "
+                   "among the three eye drawings")
+    r.add_argument("--eye-attachments", metavar="CLOSED,HALF,OPEN",
+                   help="the eye slots' three attachment names (default: found by name)")
+    r.add_argument("--eye-bones", metavar="BONE.PROP,...", help="or: bone values that open the "
+                   "eyes, e.g. lid_l.scaleY,lid_r.scaleY")
+
+
+def add_input_flags(p: argparse.ArgumentParser) -> None:
+    """The inputs of every command that plans a shot: the files, the sakuga and format flags."""
+    p.add_argument("inputs", nargs="+", metavar="SHOT | RIG MOTION | SKELETON | MOTION3",
+                   help="a .shot.json; a rig.json and a .motion.json; a Spine skeleton .json or "
+                   ".spine-shot.json; or a Live2D .motion3.json (plan, graphs and timesheet)")
+    g = add_sakuga_flags(p)
+    add_live2d_role_flags(g)
+    add_spine_input_flags(p)
+
+
+def add_render_output_flags(r: argparse.ArgumentParser) -> None:
+    """The output options of every command that renders frames (``render``, ``spine render``)."""
+    o = r.add_argument_group("output")
+    o.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    o.add_argument("--format", default="png,exr", help="comma-separated: png, exr (default both)")
+    o.add_argument("--frames", metavar="A-B", help="inclusive frame range (default: all)")
+    o.add_argument("--name", help="frame file name prefix (default: the shot's name)")
+    o.add_argument("--scale", type=float, default=1.0,
+                   help="proxy resolution factor in (0, 1], e.g. 0.5 for 960x540")
+    o.add_argument("--png-level", type=int, default=1, help="PNG zlib level 0-9 (default 1: fast)")
+    o.add_argument("--exr-compression", default="zip", help="zip (default), none, piz, dwaa")
+    o.add_argument("--background", help="'#RRGGBB', '#RRGGBBAA' or 'transparent' (default: rig)")
+    o.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: the number of cores); output is identical "
+                   "for any value")
+    o.add_argument("--link", action="store_true",
+                   help="hard-link the frames of a held drawing instead of copying them")
+    o.add_argument("--resume", action="store_true",
+                   help="skip frames already complete for the same inputs (after an interrupt)")
+    o.add_argument("--force", action="store_true",
+                   help="render into a folder that holds another shot's frames")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress)")
+    r.set_defaults(renders=True)
+
+
+# -- flags -> API arguments -------------------------------------------------------------------
+
+def overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The sakuga flags that were given, as `sakuga_render.api.open_shot` keywords."""
+    out: dict[str, Any] = {}
+    for flag in ("koma", "tame", "tsume", "seed", "audio", "audio_offset"):
+        value = getattr(args, flag, None)
+        if value is not None:
+            out[flag] = value
+    if getattr(args, "spacing", None):
+        out["spacing"] = Spacing(args.spacing)
+    if getattr(args, "keys", None) is not None:
+        out["keys"] = parse_keys_flag(args.keys)
+    if getattr(args, "smooth", False):
+        out["smooth"] = True
+    return out
+
+
+def pair(text: str, flag: str, kind: type = float, seps: str = ",") -> tuple[Any, Any]:
+    """``"1920x1080"`` / ``"960,1040"`` -> two numbers (one-line error otherwise)."""
+    example = "1920x1080" if "x" in seps else "960,1040"
+    parts = [text]
+    for sep in seps:
+        parts = [piece for part in parts for piece in part.split(sep)]
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = (kind(p.strip()) for p in parts)
+        return a, b
+    except ValueError:
+        raise SakugaError(f"{flag} '{text}': expected two numbers like {example}") from None
+
+
+def _list(text: str) -> list[str]:
+    return [item.strip() for item in text.split(",") if item.strip()]
+
+
+def parse_ids(text: str | None, flag: str) -> tuple[str, ...] | None:
+    """Parse ``--mouth ParamMouthOpenY`` / ``--eyes ParamEyeLOpen,ParamEyeROpen`` (``none``: no ids).
+
+    >>> parse_ids("ParamEyeLOpen, ParamEyeROpen", "--eyes")
+    ('ParamEyeLOpen', 'ParamEyeROpen')
+    >>> parse_ids("none", "--mouth"), parse_ids(None, "--mouth")
+    ((), None)
+    """
+    from ..errors import SettingsError
+
+    if text is None:
+        return None
+    if text.strip().lower() == "none":
+        return ()
+    ids = tuple(item.strip() for item in text.split(","))
+    if any(not item for item in ids):
+        raise SettingsError(f"{flag} '{text}': give parameter ids separated by commas, e.g. "
+                            f"{flag} ParamEyeLOpen,ParamEyeROpen (or 'none')")
+    return ids
+
+
+def _spine_roles(args: argparse.Namespace) -> tuple[Any, ...]:
+    """The roles given by ``--mouth-slot`` ... ``--eye-bones`` (empty: none given)."""
+    if not any(getattr(args, f, None) for f in ("mouth_slot", "mouth_attachments", "mouth_bone",
+                                                 "eye_slots", "eye_attachments", "eye_bones")):
+        return ()
+    from ..io.spine.rig import RoleSpec
+
+    def names(text: str | None, flag: str) -> tuple[str, str, str] | None:
+        if text is None:
+            return None
+        items = _list(text)
+        if len(items) != 3:
+            raise SakugaError(f"{flag} '{text}': expected three attachment names, closed to open "
+                              "(e.g. mouth_closed,mouth_mid,mouth_open)")
+        return items[0], items[1], items[2]
+
+    if args.mouth_attachments and not args.mouth_slot:
+        raise SakugaError("--mouth-attachments needs --mouth-slot SLOT")
+    if args.eye_attachments and not args.eye_slots:
+        raise SakugaError("--eye-attachments needs --eye-slots SLOT,SLOT")
+    if args.mouth_slot and args.mouth_bone:
+        raise SakugaError("give --mouth-slot or --mouth-bone, not both")
+    if args.eye_slots and args.eye_bones:
+        raise SakugaError("give --eye-slots or --eye-bones, not both")
+    roles = []
+    if args.mouth_slot:
+        roles.append(RoleSpec(Role.MOUTH_OPEN, slot=args.mouth_slot,
+                              attachments=names(args.mouth_attachments, "--mouth-attachments"),
+                              origin="--mouth-slot"))
+    if args.mouth_bone:
+        roles.append(RoleSpec(Role.MOUTH_OPEN, bone_value=args.mouth_bone, origin="--mouth-bone"))
+    for slot in _list(args.eye_slots or ""):
+        roles.append(RoleSpec(Role.EYE_OPEN, slot=slot,
+                              attachments=names(args.eye_attachments, "--eye-attachments"),
+                              origin="--eye-slots"))
+    for bone in _list(args.eye_bones or ""):
+        roles.append(RoleSpec(Role.EYE_OPEN, bone_value=bone, origin="--eye-bones"))
+    return tuple(roles)
+
+
+def background_flag(args: argparse.Namespace) -> tuple[int, int, int, int] | None:
+    """``--background`` as RGBA, or None for the rig's own."""
+    if not getattr(args, "background", None):
+        return None
+    return parse_colour(Node({"background": args.background}, "--background"), "background",
+                        "transparent")
+
+
+def input_options(args: argparse.Namespace) -> InputOptions:
+    """The format options of the flags (Spine images, animation, roles; Live2D ids)."""
+    canvas = pair(args.canvas, "--canvas", int, "x,") if getattr(args, "canvas", None) else None
+    origin = pair(args.origin, "--origin") if getattr(args, "origin", None) else None
+    return InputOptions(
+        atlas=getattr(args, "atlas", None), images=getattr(args, "images", None),
+        animation=getattr(args, "animation", None), skin=getattr(args, "skin", None),
+        roles=_spine_roles(args), skip_unsupported=getattr(args, "skip_unsupported", False),
+        canvas=canvas, origin=origin, margin=getattr(args, "margin", None),
+        background=background_flag(args),
+        mouth_ids=parse_ids(getattr(args, "mouth", None), "--mouth"),
+        eye_ids=parse_ids(getattr(args, "eyes", None), "--eyes"))
+
+
+def print_warnings(warnings: tuple[str, ...] | list[str], quiet: bool = False) -> None:
+    """Warnings on stderr, one line each; with ``quiet`` only what was skipped is named."""
+    for w in warnings:
+        if not quiet or ": skipped: " in w:
+            print(f"sakuga-render: {w}", file=sys.stderr)
+
+
+def open_from_args(args: argparse.Namespace, *, renderable: bool = False) -> OpenShot:
+    """Open the inputs named by ``args`` with their flags (and refuse what cannot be drawn)."""
+    inputs = getattr(args, "inputs", None) or [args.skeleton]
+    shot = open_shot(*inputs, options=input_options(args), **overrides(args))
+    if renderable:
+        shot.renderable_rig()
+    print_warnings(shot.opened.warnings, getattr(args, "quiet", False))
+    return shot
+
+
+# -- running a render -------------------------------------------------------------------------
+
+def render_with_args(args: argparse.Namespace, shot: OpenShot) -> int:
+    """Render ``shot`` with the output flags: progress bar, clean stop, summary line."""
+    from ..api import render_shot
+    from ..render import parse_formats, parse_frames
+
+    plan = shot.plan
+    formats = parse_formats(args.format)
+    frames = parse_frames(args.frames, plan.n_frames) if args.frames else None
+    total = (frames[1] - frames[0] + 1) if frames else plan.n_frames
+    label = f"{plan.name}{' (smooth)' if plan.settings.smooth else ''}"
+    with Progress(total, args.quiet, label) as bar:
+        with StopOnSignals() as stop:
+            summary = render_shot(shot, args.out, formats=formats, frames=frames,
+                                  scale=args.scale, png_level=args.png_level,
+                                  exr_compression=args.exr_compression, name=args.name,
+                                  background=background_flag(args), jobs=args.jobs,
+                                  link=args.link, resume=args.resume, force=args.force,
+                                  progress=bar, stop=stop)
+    if not args.quiet:
+        for note in summary.notes:
+            print(f"sakuga-render: {note}", file=sys.stderr)
+        print(summary.line(args.out))
+    return 0
+
+
+def check_render_flags(args: argparse.Namespace) -> None:
+    """The output flags that can be checked before any input is loaded."""
+    from ..render import RenderOptions, check_options, parse_formats
+
+    formats = parse_formats(args.format)
+    background_flag(args)
+    check_options(RenderOptions(args.out, formats, None, args.scale, args.png_level,
+                                args.exr_compression, args.name, None, args.jobs))
+
+
+class Progress:
+    """A tqdm progress bar on stderr (frames, frames per second); silent with --quiet."""
+
+    def __init__(self, total: int, quiet: bool, label: str):
+        self.bar = None
+        if not quiet:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, desc=label, unit="frame", file=sys.stderr,
+                            dynamic_ncols=True, leave=False)
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __call__(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class StopOnSignals:
+    """During a render, Ctrl-C and SIGTERM ask it to stop between drawings (a callable
+    returning the exit status to use, 0 while no signal came)."""
+
+    def __init__(self) -> None:
+        self.code = 0
+        self.saved: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: object) -> None:
+        self.code = 143 if signum == signal.SIGTERM else 130
+
+    def __enter__(self):
+        self.saved = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        return lambda: self.code
+
+    def __exit__(self, *exc: object) -> None:
+        for s, h in self.saved.items():
+            signal.signal(s, h)

@@ -1,0 +1,55 @@
+"""The ``render`` and ``plan`` commands (any input format: see `sakuga_render.formats`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..io.atomic import write_text
+from .common import (EPILOG, add_input_flags, add_render_output_flags, check_render_flags,
+                     open_from_args, render_with_args)
+
+__all__ = ["add_commands", "cmd_render", "cmd_plan", "write_plan"]
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    check_render_flags(args)  # bad output flags are refused before anything is loaded
+    return render_with_args(args, open_from_args(args, renderable=True))
+
+
+def write_plan(plan: Any, fmt: str, output: Path | None) -> None:
+    """The plan as JSON or CSV, to a file (atomically) or to stdout."""
+    text = plan.to_json() if fmt == "json" else plan.to_csv()
+    if output:
+        write_text(output, text)
+    else:
+        sys.stdout.write(text)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    write_plan(open_from_args(args).plan, args.format, args.output)
+    return 0
+
+
+def add_plan_output_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--format", choices=["json", "csv"], default="json")
+    p.add_argument("-o", "--output", type=Path, metavar="FILE", help="write to FILE, not stdout")
+
+
+def add_commands(sub: Any) -> dict[str, Any]:
+    r = sub.add_parser("render", help="render frames to PNG / OpenEXR sequences", epilog=EPILOG,
+                       description="Render a shot (or a rig and a motion, or a Spine skeleton) to "
+                       "image sequences NAME.####.png / NAME.####.exr in --out.")
+    add_input_flags(r)
+    add_render_output_flags(r)
+    r.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("plan", help="print the per-frame timing plan (JSON or CSV)",
+                       epilog=EPILOG, description="Compute the whole-shot plan: body source time, "
+                       "drawing numbers, keys, mouth and eye values and shapes, and a summary.")
+    add_input_flags(p)
+    add_plan_output_flags(p)
+    p.set_defaults(func=cmd_plan)
+    return {"render": cmd_render, "plan": cmd_plan}

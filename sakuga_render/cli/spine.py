@@ -1,0 +1,106 @@
+"""The Spine commands: ``spine render``, ``spine plan`` and ``export-spine``.
+
+Wiring only (the work is in `sakuga_render.io.spine`; inputs are opened by
+`sakuga_render.formats`, so ``render`` and ``plan`` take a skeleton too).
+`add_commands` adds the parsers to the CLI's sub-parsers and returns
+``{command: function}``::
+
+    sakuga-render spine render SKELETON.json [--atlas A.atlas | --images DIR] --out DIR
+    sakuga-render spine plan   SKELETON.json [...] [--format json|csv] [-o FILE]
+    sakuga-render export-spine SKELETON.json [...] -o OUT.json
+
+``SKELETON`` may also be a Spine shot file (``"schema": "sakuga_render.spine_shot"``)
+naming the skeleton, images, animation, skin, roles, canvas and sakuga
+settings; flags override it. See ``docs/spine.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ..errors import SakugaError
+from .common import (EPILOG as MAIN_EPILOG, Parser, add_render_output_flags, add_sakuga_flags,
+                     add_spine_input_flags, check_render_flags, dispatcher, open_from_args,
+                     render_with_args)
+from .core import add_plan_output_flags, write_plan
+
+__all__ = ["add_commands", "cmd_export_spine"]
+
+EPILOG = "Docs: docs/spine.md (Spine import, roles, export)."
+
+
+def _add_import_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("skeleton", type=Path, metavar="SKELETON",
+                   help="a Spine skeleton .json (3.7, 3.8, 4.x) or a .spine-shot.json")
+    add_spine_input_flags(p)
+    add_sakuga_flags(p)
+
+
+def _open(args: argparse.Namespace, renderable: bool = False) -> Any:
+    shot = open_from_args(args, renderable=renderable)
+    if shot.opened.format != "Spine skeleton":
+        raise SakugaError(f"{args.skeleton}: not a Spine skeleton ({shot.opened.format}); use "
+                          "`sakuga-render render` / `plan` for it")
+    return shot
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    check_render_flags(args)
+    return render_with_args(args, _open(args, renderable=True))
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    write_plan(_open(args).plan, args.format, args.output)
+    return 0
+
+
+def cmd_export_spine(args: argparse.Namespace) -> int:
+    from ..io.spine import export_spine
+
+    shot = _open(args)
+    imp, plan = shot.opened.native, shot.plan
+    if imp.rig.animation is None:
+        raise SakugaError("the skeleton has no animations; nothing to export", file=imp.rig.path)
+    out, name = export_spine(imp, plan, args.output, name=args.export_name, replace=args.replace)
+    summary = plan.summary()
+    print(f"wrote {out}: animation '{name}' ({summary['drawings']} drawings over "
+          f"{plan.n_frames} frames at 24 fps)")
+    return 0
+
+
+def add_commands(sub: Any) -> dict[str, Any]:
+    """Add ``spine`` (``render``, ``plan``) and ``export-spine``; return ``{command: function}``."""
+    epilog = f"{MAIN_EPILOG} {EPILOG}"
+    sp = sub.add_parser("spine", help="render or plan a Spine skeleton's animation",
+                        epilog=epilog, description="Import a Spine JSON skeleton (3.7, 3.8, 4.x) "
+                        "with region attachments and apply the sakuga stage to one animation.")
+    ssub = sp.add_subparsers(dest="spine_command", required=True, parser_class=Parser,
+                             metavar="{render,plan}")
+    r = ssub.add_parser("render", help="render the animation to PNG / OpenEXR sequences",
+                        epilog=epilog, description="Render a Spine animation with sakuga timing "
+                        "to NAME.####.png / NAME.####.exr in --out.")
+    _add_import_flags(r)
+    add_render_output_flags(r)
+    r.set_defaults(func=_cmd_render)
+    p = ssub.add_parser("plan", help="print the per-frame timing plan (JSON or CSV)",
+                        epilog=epilog, description="The whole animation's plan on the 24 fps "
+                        "timeline: body source time, drawings, keys, mouth and eye values.")
+    _add_import_flags(p)
+    add_plan_output_flags(p)
+    p.set_defaults(func=_cmd_plan)
+    e = sub.add_parser("export-spine", help="write the sakuga timing back into a Spine JSON",
+                       epilog=epilog, description="Write the skeleton JSON with one more "
+                       "animation: stepped keys at each drawing of the sakuga plan, and the "
+                       "mouth and eye attachment switches.")
+    _add_import_flags(e)
+    o = e.add_argument_group("export")
+    o.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.json",
+                   help="the skeleton JSON to write (may be the input itself)")
+    o.add_argument("--export-name", metavar="NAME",
+                   help="name of the new animation (default: ANIMATION_sakuga)")
+    o.add_argument("--replace", action="store_true",
+                   help="replace the source animation instead of adding one")
+    e.set_defaults(func=cmd_export_spine)
+    return {**dispatcher("spine"), "export-spine": cmd_export_spine}

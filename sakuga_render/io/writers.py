@@ -1,0 +1,126 @@
+"""Frame writers: one class per image format, behind one interface (`FrameWriter`).
+
+A writer turns one composited frame (straight-alpha sRGB uint8 RGBA) into
+the bytes of its file, and re-targets those bytes to another frame number
+for a held drawing's copies (a PNG copy is the same bytes; an EXR copy gets
+its own ``sakuga:frame`` header value). The renderer writes the bytes
+atomically under ``NAME.####.SUFFIX``; it knows nothing else of a format.
+
+Adding an image format is one class here and one line in `WRITERS`.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from ..errors import OutputError
+from ..timebase import FPS
+from .images import EXR_COMPRESSIONS, encode_png, set_exr_frame, write_exr
+
+__all__ = ["FrameWriter", "WriterOptions", "PngWriter", "ExrWriter", "WRITERS", "make_writers"]
+
+
+@dataclass(frozen=True)
+class WriterOptions:
+    """The output flags writers read (each writer takes what concerns it)."""
+
+    png_level: int = 1
+    exr_compression: str = "zip"
+    fps: int = FPS
+
+
+class FrameWriter(Protocol):
+    """What the renderer needs of an image format."""
+
+    @property
+    def name(self) -> str:
+        """The format's name as ``--format`` spells it (``png``)."""
+        ...
+
+    @property
+    def suffix(self) -> str:
+        """The file suffix without the dot (``png``)."""
+        ...
+
+    def encode(self, rgba8: np.ndarray, frame: int) -> bytes:
+        """The file's bytes for frame number ``frame`` showing ``rgba8``."""
+        ...
+
+    def retarget(self, data: bytes, frame: int) -> bytes:
+        """``data`` (from `encode`) as the file of frame ``frame`` showing the same drawing."""
+        ...
+
+
+@dataclass(frozen=True)
+class PngWriter:
+    """8-bit sRGB PNG, straight alpha, zlib ``level`` 0-9 (deterministic: no timestamps)."""
+
+    level: int = 1
+    name: str = "png"
+    suffix: str = "png"
+
+    @classmethod
+    def configure(cls, opts: WriterOptions) -> PngWriter:
+        if not 0 <= opts.png_level <= 9:
+            raise OutputError(f"--png-level {opts.png_level}: expected 0 (fastest) to 9 (smallest)")
+        return cls(opts.png_level)
+
+    def encode(self, rgba8: np.ndarray, frame: int) -> bytes:
+        return encode_png(rgba8, self.level)
+
+    def retarget(self, data: bytes, frame: int) -> bytes:
+        return data
+
+
+@dataclass(frozen=True)
+class ExrWriter:
+    """Half-float OpenEXR: scene-linear Rec.709, premultiplied (the PNG's pixels, linearised).
+
+    The frame number is in the ``sakuga:frame`` header attribute and the
+    rate in ``FramesPerSecond``; there is no timestamp, so the bytes are
+    deterministic.
+    """
+
+    compression: str = "zip"
+    fps: int = FPS
+    name: str = "exr"
+    suffix: str = "exr"
+
+    @classmethod
+    def configure(cls, opts: WriterOptions) -> ExrWriter:
+        if opts.exr_compression not in EXR_COMPRESSIONS:
+            raise OutputError(f"--exr-compression: unknown '{opts.exr_compression}'; choose from "
+                              f"{', '.join(EXR_COMPRESSIONS)}")
+        return cls(opts.exr_compression, opts.fps)
+
+    def encode(self, rgba8: np.ndarray, frame: int) -> bytes:
+        from ..raster import to_linear_premultiplied
+
+        with tempfile.TemporaryDirectory(prefix="sakuga-exr-") as folder:
+            path = Path(folder) / "frame.exr"
+            write_exr(path, to_linear_premultiplied(rgba8), frame=frame,
+                      compression=self.compression, fps=self.fps)
+            return path.read_bytes()
+
+    def retarget(self, data: bytes, frame: int) -> bytes:
+        return set_exr_frame(data, frame)
+
+
+#: Every image format by ``--format`` name.
+WRITERS: dict[str, type[PngWriter] | type[ExrWriter]] = {"png": PngWriter, "exr": ExrWriter}
+
+
+def make_writers(names: tuple[str, ...], opts: WriterOptions = WriterOptions()
+                 ) -> tuple[FrameWriter, ...]:
+    """The configured writers of ``names`` (from ``--format``); an unknown name is an error."""
+    out: list[FrameWriter] = []
+    for name in names:
+        if name not in WRITERS:
+            raise OutputError(f"--format: unknown format '{name}'; choose from {', '.join(WRITERS)}")
+        out.append(WRITERS[name].configure(opts))
+    return tuple(out)

@@ -1,0 +1,143 @@
+"""The shape of the code: no import cycle between the package's modules, every dependency used.
+
+The import graph is read from the source (every ``import`` statement,
+including those inside functions and under ``TYPE_CHECKING``), so an import
+that only runs on some code path still counts.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "sakuga_render"
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+
+
+def _resolve(module: str, is_package: bool, level: int, name: str | None) -> str:
+    base = module.split(".") if is_package else module.split(".")[:-1]
+    if level > 1:
+        base = base[: len(base) - (level - 1)]
+    return ".".join(base + ([name] if name else []))
+
+
+def import_graph() -> dict[str, set[str]]:
+    """``module -> the package modules it imports`` (a ``from pkg import name`` of a submodule
+    counts as importing that submodule; importing a package counts as importing its ``__init__``)."""
+    mods = _modules()
+    graph: dict[str, set[str]] = {m: set() for m in mods}
+    for mod, path in mods.items():
+        is_package = path.name == "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = (_resolve(mod, is_package, node.level, node.module) if node.level
+                        else node.module or "")
+                targets = [base] + [f"{base}.{a.name}" for a in node.names]
+            for t in targets:
+                if t in mods and t != mod:
+                    graph[mod].add(t)
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> list[str] | None:
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                return stack[stack.index(n):] + [n]
+            if n not in state:
+                found = visit(n)
+                if found:
+                    return found
+        stack.pop()
+        state[m] = 2
+        return None
+
+    for m in sorted(graph):
+        if m not in state:
+            found = visit(m)
+            if found:
+                return found
+    return None
+
+
+def _package_of_module(mod: str) -> bool:
+    return (PACKAGE / Path(*mod.split(".")[1:]) / "__init__.py").exists()
+
+
+def test_no_import_cycle():
+    graph = import_graph()
+    # a package's __init__ re-exporting its submodules is not a cycle with them: a submodule
+    # importing a sibling through the package is resolved to the sibling itself above
+    for mod in list(graph):
+        if _package_of_module(mod):
+            graph[mod] = {m for m in graph[mod] if not m.startswith(mod + ".")}
+    cycle = find_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_the_cycle_finder_finds_cycles():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_the_stages_do_not_import_the_edges():
+    """Pure stages import no loader, writer, CLI or API module (data flows one way)."""
+    graph = import_graph()
+    pure = ["sakuga_render.timing", "sakuga_render.shapes", "sakuga_render.plan",
+            "sakuga_render.pose", "sakuga_render.raster", "sakuga_render.rig",
+            "sakuga_render.checks", "sakuga_render.timebase"]
+    edges = ("sakuga_render.cli", "sakuga_render.api", "sakuga_render.formats",
+             "sakuga_render.render", "sakuga_render.review")
+    for mod in pure:
+        bad = sorted(t for t in graph[mod] if t.startswith(edges))
+        assert not bad, f"{mod} imports {bad}"
+
+
+_IMPORT_NAMES = {"pillow": "PIL", "scikit-image": "skimage", "openimageio": "OpenImageIO",
+                 "imageio-ffmpeg": "imageio_ffmpeg"}
+
+
+def _imported_top_names() -> set[str]:
+    names: set[str] = set()
+    for path in [*PACKAGE.rglob("*.py"), *(ROOT / "tests").rglob("*.py")]:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                names.update(a.name.split(".")[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                names.add(node.module.split(".")[0])
+    return names
+
+
+def test_every_declared_dependency_is_imported():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = list(project["dependencies"])
+    imported = _imported_top_names()
+    unused = []
+    for spec in declared:
+        name = re.split(r"[<>=!~\[; ]", spec, maxsplit=1)[0].lower()
+        module = _IMPORT_NAMES.get(name, name.replace("-", "_"))
+        if module not in imported:
+            unused.append(name)
+    assert not unused, f"declared but never imported: {unused}"
