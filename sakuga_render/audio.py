@@ -3,7 +3,7 @@
 The paper's mouth is random; its future work asks for consistency with the
 voice. This module reads a dialogue recording and turns it into the mouth's
 speech ranges and shapes while keeping the anime rules of
-``shared/docs/sakuga-model.md`` section 4 (three shapes, holds of
+``docs/timing-model.md``, Mouth (three shapes, holds of
 ``n_mouth`` frames, never the same shape twice in a row, closed outside
 speech). ``docs/audio.md`` explains the design; in short:
 

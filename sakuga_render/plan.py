@@ -157,7 +157,7 @@ def _auto_keys(motion: Motion, body: list, n_frames: int, min_spacing: int
 
 def build_plan(name: str, rig: Rig, motion: Motion, settings: SakugaSettings,
                *, settings_file: str | None = None) -> Plan:
-    """Compute the plan of a whole shot (see ``shared/docs/sakuga-model.md``).
+    """Compute the plan of a whole shot (see ``docs/timing-model.md``).
 
     ``rig`` is anything with ``.parameters`` (a sequence of `Parameter`: name,
     range, default, role): a `Rig`, an imported rig, or just the parameters of

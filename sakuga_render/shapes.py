@@ -1,8 +1,8 @@
 """Mouth and eye repaint: three drawings per feature (口パク) and the blink pattern (瞬き).
 
 Pure functions over numpy arrays and immutable values, no I/O. Frames are
-integer output frames (24 fps). The model is sections 4 and 5 of
-``shared/docs/sakuga-model.md``:
+integer output frames (24 fps). The model is the Mouth and Eyes sections of
+``docs/timing-model.md``:
 
 * **mouth**: speech ranges are where the smooth mouth value leaves its
   minimum; inside a range, holds of ``n_mouth`` frames show closed / mid /

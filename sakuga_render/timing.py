@@ -2,8 +2,8 @@
 
 Everything here is pure: plain values in, new immutable values out, no I/O.
 Output frames are integers on a 24 fps base; a *source time* ``tau`` is a
-float frame number of the smooth motion. The model is section 3 of
-``shared/docs/sakuga-model.md``:
+float frame number of the smooth motion. The model is the Holds and Spacing sections of
+``docs/timing-model.md``:
 
 * a shot is cut into segments by keys ``k_0 = 0 < k_1 < ... < k_m = N - 1``;
 * a segment ``[a, b)`` of ``L = b - a`` frames on ``n``\\ s has

@@ -3,7 +3,7 @@
 Every motion is written by `live2d_kit` (30 and 60 fps, both values of
 ``AreBeziersRestricted``, wrong counts); the converted files are checked
 against the plan at every 24 fps frame and against the model doc's
-invariants (``shared/docs/sakuga-model.md``).
+invariants (``docs/timing-model.md``).
 """
 
 import itertools
