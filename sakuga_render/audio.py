@@ -611,13 +611,11 @@ class MouthAudio:
 
 
 def _check_int(name: str, value: object, minimum: int, maximum: int | None = None) -> int:
-    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-    if ok:
-        ok = int(value) >= minimum and (maximum is None or int(value) <= maximum)
-    if not ok:
-        rng = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
-        raise SettingsError(f"{name} must be an integer {rng} (got {value!r})")
-    return int(value)
+    if checks.is_int(value) and int(value) >= minimum and (maximum is None or
+                                                           int(value) <= maximum):
+        return int(value)
+    rng = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
+    raise SettingsError(f"{name} must be an integer {rng} (got {value!r})")
 
 
 def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,

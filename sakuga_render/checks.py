@@ -23,7 +23,9 @@ import math
 import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, SupportsFloat, SupportsIndex, TypeGuard
+
+import numpy as np
 
 from .errors import SettingsError
 
@@ -37,16 +39,14 @@ __all__ = ["Rule", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET", "KEYS_
 MAX_AUDIO_OFFSET = 24
 
 
-def is_int(value: object) -> bool:
+def is_int(value: object) -> TypeGuard[SupportsIndex]:
     """True for integers (Python or numpy), never for ``bool``."""
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool) and \
-        type(value).__name__ != "bool_"
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
 
 
-def is_real(value: object) -> bool:
+def is_real(value: object) -> TypeGuard[SupportsFloat]:
     """True for real numbers (Python or numpy), never for ``bool``."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and \
-        type(value).__name__ != "bool_"
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
 
 def show(value: object) -> str:

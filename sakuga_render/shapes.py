@@ -21,12 +21,13 @@ from __future__ import annotations
 import enum
 import hashlib
 import math
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import SupportsFloat, TypeGuard
 
 import numpy as np
 
+from sakuga_render.checks import is_int, is_real, show
 from sakuga_render.errors import SettingsError
 
 __all__ = [
@@ -55,38 +56,26 @@ class Shape(str, enum.Enum):
 # helpers
 
 
-def _show(value: object) -> str:
-    return repr(value) if isinstance(value, str) else str(value)
 
 
-def _is_int(value: object) -> bool:
-    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
 
-
-def _is_real(value: object) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
-
-
-def _finite(value: object) -> bool:
-    return _is_real(value) and math.isfinite(float(value))
+def _finite(value: object) -> TypeGuard[SupportsFloat]:
+    return is_real(value) and math.isfinite(float(value))
 
 
 def _check_count(name: str, value: object, minimum: int = 1) -> int:
-    if not _is_int(value) or int(value) < minimum:
-        raise SettingsError(f"{name} must be an integer >= {minimum} (got {_show(value)})")
+    if not is_int(value) or int(value) < minimum:
+        raise SettingsError(f"{name} must be an integer >= {minimum} (got {show(value)})")
     return int(value)
 
 
 def _check_fraction(name: str, value: object, low: float, high: float, *, low_open: bool) -> float:
     """Validate ``low < value < high`` (``low <= value`` when not ``low_open``)."""
-    ok = _finite(value)
-    if ok:
-        f = float(value)
-        ok = (f > low if low_open else f >= low) and f < high
-    if not ok:
+    f = float(value) if _finite(value) else math.nan
+    if not ((f > low if low_open else f >= low) and f < high):
         left = ">" if low_open else ">="
-        raise SettingsError(f"{name} must be {left} {low:g} and < {high:g} (got {_show(value)})")
-    return float(value)
+        raise SettingsError(f"{name} must be {left} {low:g} and < {high:g} (got {show(value)})")
+    return f
 
 
 def _curve(v: object, what: str) -> np.ndarray:
@@ -100,9 +89,9 @@ def _curve(v: object, what: str) -> np.ndarray:
 
 
 def _check_levels(low: object, high: object) -> tuple[float, float]:
-    if not (_finite(low) and _finite(high) and float(high) > float(low)):
-        raise SettingsError(f"high level must be above low level (low {_show(low)}, high {_show(high)})")
-    return float(low), float(high)
+    if _finite(low) and _finite(high) and float(high) > float(low):
+        return float(low), float(high)
+    raise SettingsError(f"high level must be above low level (low {show(low)}, high {show(high)})")
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -157,7 +146,7 @@ def levels(
     pmin, pmax = param_min, param_max
     if not (_finite(pmin) and _finite(pmax) and float(pmax) > float(pmin)):
         raise SettingsError(
-            f"parameter range must have min < max (got min {_show(pmin)}, max {_show(pmax)})"
+            f"parameter range must have min < max (got min {show(pmin)}, max {show(pmax)})"
         )
     pmin, pmax = float(pmin), float(pmax)
     x = _curve(np.ravel(values), "values")
@@ -275,8 +264,8 @@ def mouth_track(
     """
     n_frames = _check_count("n_frames", n_frames)
     n_mouth = _check_count("n_mouth", n_mouth)
-    if not _is_int(seed):
-        raise SettingsError(f"seed must be an integer (got {_show(seed)})")
+    if not is_int(seed):
+        raise SettingsError(f"seed must be an integer (got {show(seed)})")
     seed = int(seed)
     last = n_frames - 1
     checked: list[tuple[int, int]] = []
@@ -284,9 +273,9 @@ def mouth_track(
         try:
             s, e = r
         except (TypeError, ValueError):
-            raise SettingsError(f"speech range {_show(r)} must be a (first, last) pair of frames") from None
-        if not (_is_int(s) and _is_int(e)):
-            raise SettingsError(f"speech range {_show(s)}-{_show(e)} must be whole frame numbers")
+            raise SettingsError(f"speech range {show(r)} must be a (first, last) pair of frames") from None
+        if not (is_int(s) and is_int(e)):
+            raise SettingsError(f"speech range {show(s)}-{show(e)} must be whole frame numbers")
         s, e = int(s), int(e)
         if e < s:
             raise SettingsError(f"speech range {s}-{e} ends before it starts")
@@ -401,8 +390,8 @@ class Blink:
         """
         n_frames = _check_count("n_frames", n_frames)
         values = (closing_start, c_start, c_end, open_frame)
-        if not all(_is_int(v) for v in values):
-            raise SettingsError(f"blink frames must be integers (got {', '.join(map(_show, values))})")
+        if not all(is_int(v) for v in values):
+            raise SettingsError(f"blink frames must be integers (got {', '.join(map(show, values))})")
         closing_start, c_start, c_end, open_frame = (int(v) for v in values)
         if not 0 <= closing_start <= c_start <= c_end < open_frame <= n_frames:
             raise SettingsError(

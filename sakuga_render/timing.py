@@ -24,13 +24,13 @@ from __future__ import annotations
 import bisect
 import enum
 import math
-import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from sakuga_render import checks
+from sakuga_render.checks import is_int, is_real, show
 from sakuga_render.errors import SettingsError, did_you_mean
 
 __all__ = [
@@ -57,19 +57,7 @@ __all__ = [
 # small validation helpers
 
 
-def _show(value: object) -> str:
-    """How a bad value appears in a message: strings quoted, numbers plain."""
-    return repr(value) if isinstance(value, str) else str(value)
 
-
-def _is_int(value: object) -> bool:
-    """True for integers (Python or numpy), never for ``bool``."""
-    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
-
-
-def _is_real(value: object) -> bool:
-    """True for real numbers (Python or numpy), never for ``bool``."""
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
 
 def _whole_frame(value: object) -> int | None:
@@ -78,9 +66,9 @@ def _whole_frame(value: object) -> int | None:
     Integers and integral finite floats (``12.0``) are whole frames; ``12.5``,
     NaN, infinities, bools and strings are not.
     """
-    if _is_int(value):
+    if is_int(value):
         return int(value)
-    if _is_real(value):
+    if is_real(value):
         f = float(value)
         if math.isfinite(f) and f.is_integer():
             return int(f)
@@ -89,8 +77,8 @@ def _whole_frame(value: object) -> int | None:
 
 def _check_count(name: str, value: object, minimum: int = 1) -> int:
     """Validate an integer setting ``>= minimum`` and return it as ``int``."""
-    if not _is_int(value) or int(value) < minimum:
-        raise SettingsError(f"{name} must be an integer >= {minimum} (got {_show(value)})")
+    if not is_int(value) or int(value) < minimum:
+        raise SettingsError(f"{name} must be an integer >= {minimum} (got {show(value)})")
     return int(value)
 
 
@@ -168,7 +156,7 @@ class SegmentSpec:
             except ValueError:
                 hint = did_you_mean(spacing, [s.value for s in Spacing]) if isinstance(spacing, str) else ""
                 raise SettingsError(
-                    f"spacing must be one of {_SPACING_NAMES} (got {_show(spacing)}){hint}"
+                    f"spacing must be one of {_SPACING_NAMES} (got {show(spacing)}){hint}"
                 ) from None
             object.__setattr__(self, "spacing", spacing)
         uses = {
@@ -407,7 +395,7 @@ def normalize_keys(keys: Sequence[int], n_frames: int) -> tuple[int, ...]:
     for value in list(keys):
         frame = _whole_frame(value)
         if frame is None:
-            raise SettingsError(f"key {_show(value)} is not a whole frame number", field="keys")
+            raise SettingsError(f"key {show(value)} is not a whole frame number", field="keys")
         if not 0 <= frame <= last:
             raise SettingsError(f"key {frame} is outside the shot (frames 0-{last})", field="keys")
         frames.append(frame)
@@ -428,7 +416,7 @@ def normalize_keys(keys: Sequence[int], n_frames: int) -> tuple[int, ...]:
 
 
 def _frozen(array: np.ndarray, dtype: type) -> np.ndarray:
-    out = np.array(array, dtype=dtype, copy=True)
+    out: np.ndarray = np.array(array, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out
 
@@ -562,7 +550,7 @@ def body_time_map(
         whole = _whole_frame(frame)
         if whole is None or whole not in starts_of_segments:
             raise SettingsError(
-                f"segment override at frame {_show(frame)} does not start a segment (keys: {key_list})",
+                f"segment override at frame {show(frame)} does not start a segment (keys: {key_list})",
                 field="segments",
             )
         overrides[whole] = _check_spec(spec, f"segment override at frame {whole}")
@@ -877,14 +865,14 @@ def find_keys(curves: Mapping[str, np.ndarray], min_spacing: int = 6) -> list[Fo
     for name, values in curves.items():
         x = np.asarray(values, dtype=np.float64)
         if x.ndim != 1:
-            raise SettingsError(f"curve {_show(name)} must be one-dimensional (got shape {x.shape})")
+            raise SettingsError(f"curve {show(name)} must be one-dimensional (got shape {x.shape})")
         if n is None:
             n, first = len(x), name
         elif len(x) != n:
-            raise SettingsError(f"curve {_show(name)} has {len(x)} frames but {_show(first)} has {n}")
+            raise SettingsError(f"curve {show(name)} has {len(x)} frames but {show(first)} has {n}")
         bad = np.flatnonzero(~np.isfinite(x))
         if bad.size:
-            raise SettingsError(f"curve {_show(name)} has a non-finite value at frame {int(bad[0])}")
+            raise SettingsError(f"curve {show(name)} has a non-finite value at frame {int(bad[0])}")
         arrays[str(name)] = x
     assert n is not None
     if n == 0:
