@@ -20,9 +20,10 @@ from .errors import SettingsError
 from .interfaces import HasParameters, MotionSource
 from .motion import Target
 from .rig import Role
-from .shapes import (Blink, Shape, eye_track, find_blinks, levels, merge_blinks, mouth_track,
-                     speech_ranges)
+from .shapes import (Blink, Shape, find_blinks, find_speech, levels, merge_blinks, mouth_track,
+                     repaint_eye)
 from .shot import SakugaSettings
+from .keys import MergedKey, merge_key_times
 from .timing import FoundKey, TimeMap, body_time_map, find_keys, identity_time_map, is_baked
 
 if TYPE_CHECKING:
@@ -58,6 +59,9 @@ class Plan:
     blinks: tuple[Blink, ...]
     blink_channels: tuple[tuple[str, ...], ...]  # the eye parameters taking part in each blink
     audio: MouthAudio | None = None  # the dialogue that drives the mouth, when one is given
+    key_points: tuple[MergedKey, ...] = ()  # keys from point times: the point times merged per key
+    # per mouth parameter, (first, last, rule) of every speech and held range, in order
+    speech_rules: tuple[tuple[str, tuple[tuple[int, int, str], ...]], ...] = ()
 
     def values_at(self, frame: int) -> dict[Target, float]:
         """Every animated channel's value at output ``frame``."""
@@ -112,13 +116,17 @@ class Plan:
         holds = np.diff(np.append(starts, self.n_frames))
         hist = Counter(int(h) for h in holds)
         found = {k.frame: k.reason for k in self.found_keys}
+        points = {k.frame: [round(t, 4) for t in k.points] for k in self.key_points}
         return {
             "frames": self.n_frames,
             "drawings": int(len(starts)),
             "hold_histogram": {str(k): hist[k] for k in sorted(hist)},
             "keys": [{"frame": int(k), "source": self.key_source,
-                      **({"reason": found[k]} if k in found else {})} for k in tm.keys],
+                      **({"reason": found[k]} if k in found else {}),
+                      **({"points": points[k]} if k in points else {})} for k in tm.keys],
             "speech_ranges": {label: [list(r) for r in ranges] for label, ranges in self.speech},
+            "speech_rules": {label: [{"range": [a, b], "rule": rule} for a, b, rule in rules]
+                             for label, rules in self.speech_rules},
             "blinks": [{"channels": list(members),
                         "closing_start": b.closing_start, "c_start": b.c_start, "c_end": b.c_end,
                         "open_frame": b.open_frame, "o_semi": b.o_semi, "o_term": b.o_term,
@@ -156,18 +164,33 @@ def _role(params: dict, target: Target) -> str:
     return {Role.MOUTH_OPEN: "mouth", Role.EYE_OPEN: "eye"}.get(params[target.name].role, "body")
 
 
-def _auto_keys(motion: MotionSource, body: list, n_frames: int, min_spacing: int
-               ) -> tuple[tuple[int, ...], str, tuple[FoundKey, ...]]:
+def _auto_keys(motion: MotionSource, body: list, n_frames: int, settings: SakugaSettings
+               ) -> tuple[tuple[int, ...], str, tuple[FoundKey, ...], tuple[MergedKey, ...]]:
+    """Keys from the motion: found keys (baked), or the merged point times (hand-keyed).
+
+    On ``n``\\ s no segment is shorter than ``n`` (see `sakuga_render.keys`):
+    found keys are at least ``max(keys_min_spacing, koma)`` apart, point times
+    closer than the koma are merged into one key. Segment overrides keep their
+    keys.
+    """
     key_frames = [c.key_frames for c in body]
+    frames = np.arange(n_frames, dtype=np.float64)
     if body and is_baked(key_frames, n_frames):
-        frames = np.arange(n_frames, dtype=np.float64)
         curves = {c.target.label: c.evaluate(frames) for c in body}
-        found = tuple(find_keys(curves, min_spacing=min_spacing))
-        return tuple(k.frame for k in found), "found", found
-    keys = {0, n_frames - 1}
-    for frames in key_frames:
-        keys.update(int(round(f)) for f in frames if 0 <= round(f) <= n_frames - 1)
-    return tuple(sorted(keys)), "keyframes", ()
+        spacing = max(settings.keys_min_spacing, settings.koma)
+        found = tuple(find_keys(curves, min_spacing=spacing))
+        return tuple(k.frame for k in found), "found", found, ()
+    specs = settings.segment_specs()
+    koma = settings.default_spec().koma
+
+    def gap(frame: int) -> int:
+        spec = specs.get(frame)
+        return spec.koma if spec is not None else koma
+
+    curves = {c.target.label: c.evaluate(frames) for c in body}
+    merged = tuple(merge_key_times({c.target.label: c.key_frames for c in body}, n_frames, gap,
+                                   curves=curves, fixed=specs))
+    return tuple(k.frame for k in merged), "keyframes", (), merged
 
 
 def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: SakugaSettings,
@@ -193,15 +216,16 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
         return SettingsError(f"{where}: {exc.detail}", file=settings_file)
 
     found: tuple[FoundKey, ...]
+    merged: tuple[MergedKey, ...] = ()
     if settings.smooth:
         tm = identity_time_map(n)
         key_source, found = "smooth", ()
     else:
-        if settings.keys is not None:
-            keys, key_source, found = settings.keys, "explicit", ()
-        else:
-            keys, key_source, found = _auto_keys(motion, body, n, settings.keys_min_spacing)
         try:
+            if settings.keys is not None:
+                keys, key_source, found = settings.keys, "explicit", ()
+            else:
+                keys, key_source, found, merged = _auto_keys(motion, body, n, settings)
             tm = body_time_map(keys, n, settings.default_spec(), settings.segment_specs())
         except SettingsError as exc:
             raise settings_error(f"sakuga.{exc.field or 'keys'}", exc) from None
@@ -209,6 +233,7 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
     channels: list[ChannelPlan] = [ChannelPlan(c.target, "body", c.evaluate(tm.tau))
                                    for c in body]
     speech: list[tuple[str, tuple[tuple[int, int], ...]]] = []
+    speech_rules: list[tuple[str, tuple[tuple[int, int, str], ...]]] = []
 
     # mouth: every mouth_open parameter that is animated (or has cues or audio)
     mouth_params = [p for p in rig.parameters if p.role is Role.MOUTH_OPEN]
@@ -243,14 +268,25 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
                     raise SettingsError(f"sakuga.mouth.cues: [{a}, {b}] is outside the shot "
                                         f"(frames 0-{n - 1})", file=settings_file)
             ranges = tuple(settings.mouth.cues)
+        held: list = []
+        if audio is not None:
+            rules = tuple((a, b, "audio") for a, b in ranges)
+        elif settings.mouth.cues is not None:
+            rules = tuple((a, b, "cues") for a, b in ranges)
         else:
-            ranges = tuple(speech_ranges(smooth_v, low, high, settings.mouth.tolerance))
+            found_speech, held = find_speech(smooth_v, low, high, settings.mouth.tolerance)
+            ranges = tuple((r.first, r.last) for r in found_speech)
+            rules = tuple((r.first, r.last, r.rule) for r in found_speech + held)
         if audio is None:
             shapes = tuple(mouth_track(n, ranges, settings.mouth.koma, settings.seed))
         value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
         values = np.array([value_of[s] for s in shapes], dtype=np.float64)
+        if held:
+            # a held mouth is not speech: it keeps the original, on the body's holds
+            values, shapes = _held_mouth(ch, tm, held, values, shapes)
         channels.append(ChannelPlan(target, "mouth", values, shapes, (low, mid, high)))
         speech.append((p.name, ranges))
+        speech_rules.append((p.name, tuple(sorted(rules))))
 
     # eyes: blinks found per channel, merged across channels so left and right stay in sync
     eye_targets = [Target("parameter", p.name) for p in rig.parameters
@@ -271,16 +307,52 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
     elif eye_info:
         per_channel = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance)
                        for _, v, lv in eye_info]
-        blinks = list(merge_blinks(per_channel, n))
-        for (target, _, (low, mid, high)), own in zip(eye_info, per_channel):
+        shared = _shared_blinks(per_channel, n)
+        blinks = [b for b, _ in shared]
+        for k, ((target, _, (low, mid, high)), own) in enumerate(zip(eye_info, per_channel)):
             # this eye repaints the shared windows it takes part in (a wink stays one-eyed)
-            mine = [b for b in blinks if any(_overlap(b, o) for o in own)]
-            channels.append(_eye_channel(motion, target, tm, mine, (low, mid, high), n))
+            mine = [b for b, owner in shared
+                    if (owner is None and any(_overlap(b, o) for o in own)) or owner == k]
+            channels.append(_eye_channel(motion, target, tm, mine, (low, mid, high), n,
+                                         settings.eyes.r_mid))
             blink_members.append((target.name, mine))
 
     members = tuple(tuple(name for name, mine in blink_members if b in mine) for b in blinks)
     return Plan(name, n, settings, tm, key_source, tuple(found), tuple(channels),
-                tuple(speech), tuple(blinks), members, audio)
+                tuple(speech), tuple(blinks), members, audio, merged, tuple(speech_rules))
+
+
+def _held_mouth(ch, tm: TimeMap, held: list, values: np.ndarray, shapes: tuple
+                ) -> tuple[np.ndarray, tuple]:
+    """Frames of a held (not talking) mouth show the original at the body time, shape ``None``."""
+    values = values.copy()
+    shapes_l = list(shapes)
+    at_body = ch.evaluate(tm.tau)
+    for r in held:
+        values[r.first:r.last + 1] = at_body[r.first:r.last + 1]
+        shapes_l[r.first:r.last + 1] = [None] * (r.last - r.first + 1)
+    return values, tuple(shapes_l)
+
+
+def _shared_blinks(per_channel: list[list[Blink]], n: int) -> list[tuple[Blink, int | None]]:
+    """The blinks of all eye channels, merged across channels so left and right stay in sync.
+
+    Overlapping blinks of the eyes become one shared window
+    (`merge_blinks`), except where one eye blinks twice while the other is
+    closed once (one eye winks open in the middle): there each eye keeps its
+    own blinks, so an eye is never painted closed while it is open. Each item
+    is ``(blink, None)`` for a shared blink or ``(blink, k)`` for one of
+    channel ``k`` alone.
+    """
+    out: list[tuple[Blink, int | None]] = []
+    for m in merge_blinks(per_channel, n):
+        owns = [[o for o in own if _overlap(m, o)] for own in per_channel]
+        if any(len(o) > 1 for o in owns):
+            out += sorted(((b, k) for k, o in enumerate(owns) for b in o),
+                          key=lambda item: (item[0].closing_start, item[0].end, item[1]))
+        else:
+            out.append((m, None))
+    return out
 
 
 def _overlap(a: Blink, b: Blink) -> bool:
@@ -288,27 +360,12 @@ def _overlap(a: Blink, b: Blink) -> bool:
 
 
 def _eye_channel(motion: MotionSource, target: Target, tm: TimeMap, blinks: list[Blink],
-                 lv: tuple[float, float, float], n: int) -> ChannelPlan:
-    """An eye channel: the blink pattern inside ``blinks``, the body time map elsewhere.
-
-    Outside blinks the eye is sampled at the body source time; where that time
-    falls inside a blink's smooth window (a held drawing, or a tsume drawing
-    sampled ahead) the eye shows open, so only the three drawings ever appear
-    around a blink.
-    """
-    low, mid, high = lv
-    in_span = np.zeros(n, dtype=bool)
-    for b in blinks:
-        in_span[b.closing_start:b.end + 1] = True
-    tau = tm.tau
-    lo = np.clip(np.floor(tau).astype(int), 0, n - 1)
-    hi = np.clip(np.ceil(tau).astype(int), 0, n - 1)
-    channel = motion.channel(target)
-    assert channel is not None  # an eye channel is an animated eye parameter
-    values = np.where(in_span[lo] | in_span[hi], high, channel.evaluate(tau))
-    value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
-    shapes = tuple(eye_track(n, blinks))
-    for i, s in enumerate(shapes):
-        if s is not None:
-            values[i] = value_of[s]
-    return ChannelPlan(target, "eye", values, shapes, lv)
+                 lv: tuple[float, float, float], n: int, r_mid: float) -> ChannelPlan:
+    """An eye channel: three drawings around each blink, the body time map elsewhere
+    (`sakuga_render.shapes.repaint_eye`)."""
+    ch = motion.channel(target)
+    assert ch is not None  # an eye channel is an animated eye parameter
+    smooth = ch.evaluate(np.arange(n, dtype=np.float64))
+    values, shapes = repaint_eye(smooth, ch.evaluate(tm.tau), tm.tau, blinks, lv[0], lv[2], r_mid,
+                                 tm.drawing)
+    return ChannelPlan(target, "eye", values, tuple(shapes), lv)

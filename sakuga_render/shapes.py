@@ -34,10 +34,17 @@ __all__ = [
     "levels",
     "shape_value",
     "speech_ranges",
+    "SpeechRange",
+    "find_speech",
+    "HELD_MOUTH_FRAMES",
     "mouth_track",
     "Blink",
     "eye_koma",
     "find_blinks",
+    "rest_level",
+    "BLINK_GAP_FRAMES",
+    "blink_open_level",
+    "repaint_eye",
     "merge_blinks",
     "eye_track",
 ]
@@ -184,12 +191,166 @@ def shape_value(shape: Shape, level: tuple[float, float, float]) -> float:
 # mouth
 
 
+#: A mouth that stays within the tolerance for this many frames (half a second) is held, not
+#: talking: a held "ah" or a surprised face keeps its own value.
+HELD_MOUTH_FRAMES = 12
+
+
+@dataclass(frozen=True)
+class SpeechRange:
+    """A stretch of the mouth channel and why it is (or is not) speech.
+
+    Attributes
+    ----------
+    first, last : int
+        Inclusive frames.
+    rule : str
+        How the range was classified, e.g. ``"moves: the mouth turns 4 times"``
+        for speech, ``"held: the mouth stays open without moving for 30
+        frames"`` or ``"held: the mouth opens or closes without turning"``.
+    """
+
+    first: int
+    last: int
+    rule: str
+
+
+def _turns(x: np.ndarray, h: float) -> list[int]:
+    """Frames where ``x`` turns (a peak or a trough) by at least ``h`` (zig-zag with hysteresis).
+
+    A candidate extreme is confirmed once the curve has come back ``h`` from
+    it; it is the first frame reaching the extreme value. The first and last
+    frame are never turns.
+    """
+    n = len(x)
+    out: list[int] = []
+    hi = lo = cand = 0
+    direction = 0
+    for i in range(1, n):
+        xi = x[i]
+        if direction == 0:
+            if xi > x[hi]:
+                hi = i
+            if xi < x[lo]:
+                lo = i
+            if x[hi] - x[lo] >= h:
+                direction, cand = (1, hi) if hi > lo else (-1, lo)
+        elif direction == 1:
+            if xi > x[cand]:
+                cand = i
+            elif x[cand] - xi >= h:
+                out.append(cand)
+                direction, cand = -1, i
+        else:
+            if xi < x[cand]:
+                cand = i
+            elif xi - x[cand] >= h:
+                out.append(cand)
+                direction, cand = 1, i
+    return [f for f in out if 0 < f < n - 1]
+
+
+def _held_stretches(x: np.ndarray, first: int, last: int, t: float, min_frames: int
+                    ) -> list[tuple[int, int]]:
+    """Maximal stretches of at least ``min_frames`` frames inside ``first..last`` whose values
+    stay within ``t`` of each other (greedy from the left)."""
+    out = []
+    i = first
+    while i <= last:
+        lo = hi = float(x[i])
+        j = i
+        while j < last and max(hi, x[j + 1]) - min(lo, x[j + 1]) <= t:
+            j += 1
+            lo, hi = min(lo, float(x[j])), max(hi, float(x[j]))
+        if j - i + 1 >= min_frames:
+            out.append((i, j))
+            i = j + 1
+        else:
+            i += 1
+    return out
+
+
+def find_speech(
+    v: np.ndarray, low: float, high: float, tolerance: float = 0.05,
+    held_frames: int = HELD_MOUTH_FRAMES,
+) -> tuple[list[SpeechRange], list[SpeechRange]]:
+    """Speech (where the mouth flaps) and held mouths, found on the smooth mouth channel.
+
+    Speech needs the mouth to **move**: being away from closed is not
+    enough. With ``t = tolerance * (high - low)``:
+
+    1. *open runs*: the maximal runs of frames with ``v - low > t``;
+    2. inside a run, a *held* stretch is at least ``held_frames`` frames
+       (default 12, half a second) whose values stay within ``t`` of each
+       other (a held "ah", a surprised face);
+    3. the rest of the run is cut at the held stretches; a piece is speech
+       when the mouth *turns* inside it (a peak or a trough that comes back
+       by at least ``t``: it goes up and down), otherwise it is held (the
+       mouth only opens or closes).
+
+    Parameters
+    ----------
+    v : numpy.ndarray
+        The smooth mouth value per frame.
+    low, high : float
+        ``M_min`` and ``M_max`` (see :func:`levels`), ``low < high``.
+    tolerance : float
+        Fraction of the range, ``0 <= tolerance < 1`` (default 5 %).
+    held_frames : int
+        The shortest held stretch, ``>= 1``.
+
+    Returns
+    -------
+    (list of SpeechRange, list of SpeechRange)
+        The speech ranges and the held ranges (open but not speech), each
+        in frame order, each with its rule.
+
+    Examples
+    --------
+    >>> speech, held = find_speech(np.array([0, .5, 1, .2, 0, 0, 1, 1, 1, 1]), 0.0, 1.0, held_frames=4)
+    >>> [(r.first, r.last, r.rule) for r in speech]
+    [(1, 3, 'moves: the mouth turns 1 time')]
+    >>> [(r.first, r.last) for r in held]
+    [(6, 9)]
+    """
+    low, high = _check_levels(low, high)
+    tolerance = _check_fraction("tolerance", tolerance, 0.0, 1.0, low_open=False)
+    held_frames = _check_count("held_frames", held_frames)
+    x = _curve(v, "mouth values")
+    t = tolerance * (high - low)
+    turns = np.array(_turns(x, max(t, 1e-6 * (high - low))), dtype=np.int64)
+    speech: list[SpeechRange] = []
+    held: list[SpeechRange] = []
+    for s, e in _runs(x - low > t):
+        stretches = _held_stretches(x, s, e, t, held_frames)
+        pieces: list[tuple[int, int]] = []
+        start = s
+        for p, q in stretches:
+            if p > start:
+                pieces.append((start, p - 1))
+            held.append(SpeechRange(p, q, f"held: the mouth stays open without moving for "
+                                          f"{q - p + 1} frames"))
+            start = q + 1
+        if start <= e:
+            pieces.append((start, e))
+        for p, q in pieces:
+            k = int(np.count_nonzero((turns >= p) & (turns <= q)))
+            if k:
+                speech.append(SpeechRange(p, q, f"moves: the mouth turns {k} "
+                                                f"time{'s' if k != 1 else ''}"))
+            else:
+                held.append(SpeechRange(p, q, "held: the mouth opens or closes without turning"))
+    held.sort(key=lambda r: r.first)
+    return speech, held
+
+
 def speech_ranges(
     v: np.ndarray, low: float, high: float, tolerance: float = 0.05
 ) -> list[tuple[int, int]]:
-    """Frames where the character talks: where the mouth leaves its minimum.
+    """Frames where the character talks: where the mouth moves up and down.
 
-    The maximal runs of frames with ``v - low > tolerance * (high - low)``.
+    The ``(first, last)`` pairs of :func:`find_speech`'s speech ranges: a
+    mouth held open (constant, or only opening or closing) is not speech.
 
     Parameters
     ----------
@@ -208,12 +369,10 @@ def speech_ranges(
     Examples
     --------
     >>> speech_ranges(np.array([0, 0, .5, 1, .2, 0, 0, .9]), 0.0, 1.0)
-    [(2, 4), (7, 7)]
+    [(2, 4)]
     """
-    low, high = _check_levels(low, high)
-    tolerance = _check_fraction("tolerance", tolerance, 0.0, 1.0, low_open=False)
-    x = _curve(v, "mouth values")
-    return _runs(x - low > tolerance * (high - low))
+    speech, _ = find_speech(v, low, high, tolerance)
+    return [(r.first, r.last) for r in speech]
 
 
 def _pick(seed: int, range_start: int, hold: int, choices: Sequence[Shape]) -> Shape:
@@ -428,19 +587,90 @@ class Blink:
         return (self.closing_start, self.end)
 
 
+#: Two closed runs are two blinks when the eye between them is more than half open for at
+#: least this many frames (a quarter second), even if it does not reopen fully.
+BLINK_GAP_FRAMES = 6
+
+
+#: Frames a walk along a blink's closing or opening looks ahead over a flat step.
+_WALK_LOOKAHEAD = 3
+
+
+def _walk(x: np.ndarray, i: int, step: int, eps: float) -> int:
+    """From frame ``i`` follow the curve in direction ``step`` (+1 or -1) while it rises.
+
+    A flat step (equal within ``eps``) is crossed when the curve rises again
+    within :data:`_WALK_LOOKAHEAD` frames (an eased opening that pauses).
+    Returns the frame where the rise stops.
+    """
+    n = len(x)
+    while 0 <= i + step < n:
+        nxt = x[i + step]
+        if nxt > x[i] + eps:
+            i += step
+            continue
+        ahead = x[i + 2 * step: i + step * (_WALK_LOOKAHEAD + 1): step] if step > 0 else \
+            x[max(i - _WALK_LOOKAHEAD, 0): max(i - 1, 0)][::-1]
+        if nxt >= x[i] - eps and ahead.size and ahead.max() > x[i] + eps:
+            i += step
+            continue
+        break
+    return i
+
+
+def _walk_back(x: np.ndarray, i: int, eps: float) -> int:
+    """From frame ``i`` go back while the curve keeps rising backwards (it was descending
+    towards ``i``); the frame where that stops, the top of the descent."""
+    return _walk(x, i, -1, eps)
+
+
+def _walk_forward(x: np.ndarray, i: int, eps: float) -> int:
+    """From frame ``i`` go forward while the curve keeps rising; the top of the rise."""
+    return _walk(x, i, 1, eps)
+
+
+def rest_level(v: np.ndarray, low: float, high: float) -> float:
+    """The eye's resting open level: the median of the frames more than half open.
+
+    Robust to a rare wide-eyed peak (an eye resting at 1.0 that goes to 1.2
+    once rests at 1.0), unlike the motion's maximum.
+
+    >>> rest_level(np.array([1.0, 1.0, 1.2, 0.0, 1.0]), 0.0, 1.2)
+    1.0
+    """
+    low, high = _check_levels(low, high)
+    x = _curve(np.ravel(v), "eye values")
+    upper = x[x >= low + 0.5 * (high - low)]
+    return float(np.median(upper)) if upper.size else float(high)
+
+
 def find_blinks(v: np.ndarray, low: float, high: float, tolerance: float = 0.05) -> list[Blink]:
-    """Find the blinks of one eye channel.
+    """Find the blinks of one eye channel, with open levels taken around each blink.
 
     With ``t = tolerance * (high - low)``, a frame is *closed* when
-    ``v <= low + t`` and *open* when ``v >= high - t``. Each maximal closed
-    run ``[c_start, c_end]`` is a blink; closed runs that are not separated
-    by an open frame (the eye does not open in between) form **one** blink
-    from the first run's start to the last run's end. Its closing starts the
-    frame after the last open frame before ``c_start`` and its
-    ``open_frame`` is the first open frame after ``c_end`` (``len(v)`` when
-    the eye never reopens). Blinks whose windows would overlap (the mid
-    drawing of one reaching into the closing of the next) are merged as in
-    :func:`merge_blinks`, so the result never overlaps.
+    ``v <= low + t``. The eye's open level is not the motion's maximum (a
+    wide-eyed moment must not make the resting eye count as closed) but the
+    level just before and just after each blink:
+
+    * **before**: from the closed run's first frame the curve is followed
+      back while it descends towards it (over flat steps of up to two frames); the top of that descent is the
+      *pre-blink level* and the last frame within ``t`` of it is the last
+      open frame (``closing_start`` is the frame after it, or the closed
+      run's start when the motion starts closed);
+    * **after**: from the closed run's last frame the curve is followed while
+      it rises (over flat steps of up to two frames); the first frame within
+      ``t`` of ``min(pre-blink level, top of the rise)`` is ``open_frame``
+      (``len(v)`` when the eye never reopens, or is still opening, below the
+      pre-blink level, when the motion ends);
+    * consecutive closed runs are **one** blink unless the eye between them
+      reopens: it reaches within ``t`` of ``min(pre-blink level,`` the
+      :func:`rest_level` ``)``, or stays more than half open (above the
+      middle of the closed and that level) for :data:`BLINK_GAP_FRAMES`
+      frames.
+
+    Blinks whose windows would overlap (the mid drawing of one reaching into
+    the closing of the next) are merged as in :func:`merge_blinks`, so the
+    result never overlaps.
 
     Parameters
     ----------
@@ -462,6 +692,13 @@ def find_blinks(v: np.ndarray, low: float, high: float, tolerance: float = 0.05)
     >>> b, = find_blinks(v, 0.0, 1.0)
     >>> (b.closing_start, b.c_start, b.c_end, b.open_frame, b.o_term, b.n_eye)
     (2, 3, 4, 6, 3, 1)
+
+    A wide-eyed peak (1.2) between two blinks of an eye resting at 1.0
+    leaves two blinks:
+
+    >>> v = np.array([1, 1, 0, 0, 1, 1, 1.2, 1.2, 1, 1, 1, 0, 0, 1, 1, 1])
+    >>> [(b.c_start, b.open_frame) for b in find_blinks(v, 0.0, 1.2)]
+    [(2, 4), (11, 13)]
     """
     low, high = _check_levels(low, high)
     tolerance = _check_fraction("tolerance", tolerance, 0.0, 0.5, low_open=False)
@@ -470,21 +707,42 @@ def find_blinks(v: np.ndarray, low: float, high: float, tolerance: float = 0.05)
     if n == 0:
         return []
     t = tolerance * (high - low)
-    closed = x <= low + t
-    is_open = x >= high - t
-    open_frames = np.flatnonzero(is_open)
+    eps = 1e-9 * (high - low)
+    rest = rest_level(x, low, high)
+
+    def pre_level(s: int) -> float | None:
+        return None if s == 0 else float(x[_walk_back(x, s - 1, eps)])
+
     groups: list[list[int]] = []
-    for s, e in _runs(closed):
-        if groups and not is_open[groups[-1][1] + 1 : s].any():
-            groups[-1][1] = e
-        else:
-            groups.append([s, e])
+    for s, e in _runs(x <= low + t):
+        if groups:
+            gap = x[groups[-1][1] + 1 : s]
+            pre = pre_level(groups[-1][0])
+            ref = rest if pre is None else min(pre, rest)
+            half = np.count_nonzero(gap > low + 0.5 * (ref - low))
+            if not (gap.size and (gap.max() >= ref - t or half >= BLINK_GAP_FRAMES)):
+                groups[-1][1] = e
+                continue
+        groups.append([s, e])
     blinks = []
     for s, e in groups:
-        i = np.searchsorted(open_frames, s)  # open frames before s: open_frames[:i]
-        closing_start = int(open_frames[i - 1]) + 1 if i > 0 else s
-        j = np.searchsorted(open_frames, e + 1)
-        open_frame = int(open_frames[j]) if j < open_frames.size else n
+        pre = pre_level(s)
+        if pre is None:
+            closing_start = s
+        else:
+            top = _walk_back(x, s - 1, eps)
+            last_open = top + int(np.flatnonzero(x[top:s] >= pre - t)[-1])
+            closing_start = last_open + 1
+        if e == n - 1:
+            open_frame = n
+        else:
+            peak = _walk_forward(x, e + 1, eps)
+            ref = float(x[peak]) if pre is None else min(pre, float(x[peak]))
+            if peak == n - 1 and pre is not None and x[peak] < pre - t:
+                open_frame = n  # still opening when the motion ends: not open again
+            else:
+                hits = np.flatnonzero(x[e + 1 : peak + 1] >= ref - t)
+                open_frame = e + 1 + int(hits[0]) if hits.size else n
         blinks.append(Blink.from_runs(closing_start, s, e, open_frame, n))
     return merge_blinks([blinks], n)
 
@@ -605,3 +863,118 @@ def eye_track(n_frames: int, blinks: Sequence[Blink]) -> list[Shape | None]:
             track[f] = Shape.OPEN
         previous = b
     return track
+
+
+def blink_open_level(v: np.ndarray, blink: Blink, high: float) -> float:
+    """The open level of one eye for a blink: its level just before the blink.
+
+    The eye's value on the last open frame before the blink (``closing_start
+    - 1``, within the tolerance of the top of the descent into the blink);
+    for a blink at the motion's start (no frame before), the top of the rise
+    after it, or ``high`` when the eye never reopens. The blink's open
+    frames show this value, so a reopened eye returns to the level it had
+    before the blink, never wider.
+
+    >>> v = np.array([0.9, 1.0, 0.5, 0.0, 0.5, 1.2, 1.2])
+    >>> blink_open_level(v, Blink.from_runs(2, 3, 3, 5, 7), 1.2)
+    1.0
+    """
+    x = _curve(v, "eye values")
+    eps = 1e-9 * max(1.0, float(np.abs(x).max())) if x.size else 0.0
+    if blink.closing_start > 0:
+        return float(x[blink.closing_start - 1])
+    if blink.open_frame < len(x):
+        return float(x[_walk_forward(x, blink.open_frame, eps)])
+    return float(high)
+
+
+def repaint_eye(
+    smooth: np.ndarray, at_body: np.ndarray, tau: np.ndarray, blinks: Sequence[Blink],
+    low: float, high: float, r_mid: float = 0.5, drawing: np.ndarray | None = None,
+) -> tuple[np.ndarray, list[Shape | None]]:
+    """One eye channel's sakuga values: three drawings around each blink, the body's holds elsewhere.
+
+    For each blink, with ``open`` its :func:`blink_open_level` (the eye's own
+    level before the blink), ``closed = low`` and ``mid = low + r_mid *
+    (open - low)``, the frames from the **last open frame** before the blink
+    (``closing_start - 1``) to the **first open frame** after it
+    (``open_frame``) show only these three values: open on the last open
+    frame and the closing frames, closed, ``n_eye`` mid frames, open until
+    ``open_frame`` (the :func:`eye_track` pattern, widened by the two open
+    frames that frame it; when the previous blink already painted the last
+    open frame, its open level is this blink's too). Every other frame shows the eye at the body time ``tau`` (the
+    body's holds and spacing), except that a body time falling inside a
+    painted window shows that blink's open level, so a held or tsume-shifted
+    drawing never shows a half-closed eye; and, given the body ``drawing``
+    numbers, each drawing's frames (outside the windows) show the most open
+    of those values and of the original eye over its frames, so outside
+    blinks the eye is never more closed than the original.
+
+    Parameters
+    ----------
+    smooth : numpy.ndarray
+        The eye channel at the output frames ``0 .. N-1``.
+    at_body : numpy.ndarray
+        The eye channel at the body times ``tau``.
+    tau : numpy.ndarray
+        The body time of each output frame.
+    blinks : sequence of Blink
+        Non-overlapping blinks this eye takes part in.
+    low, high : float
+        The closed level and the highest value (used when an eye never opens).
+    r_mid : float
+        Where the mid drawing sits between closed and open.
+    drawing : numpy.ndarray, optional
+        The body drawing number of each frame (`TimeMap.drawing`).
+
+    Returns
+    -------
+    (numpy.ndarray, list of Shape or None)
+        The values and the shapes (``None`` outside the painted windows).
+    """
+    r_mid = _check_fraction("r_mid", r_mid, 0.0, 1.0, low_open=True)
+    x = _curve(smooth, "eye values")
+    n = len(x)
+    values = np.array(_curve(at_body, "eye values at body times"), dtype=np.float64, copy=True)
+    tau = _curve(tau, "body times")
+    track = eye_track(n, blinks)
+    shapes: list[Shape | None] = list(track)
+    painted = np.zeros(n, dtype=bool)
+    level_at = np.zeros(n, dtype=np.float64)
+    for b in sorted(blinks, key=lambda b: b.closing_start):
+        level = blink_open_level(x, b, high)
+        if b.closing_start > 0 and painted[b.closing_start - 1]:
+            # the eye reopened for the previous blink and closes again at once: the same open
+            # drawing, so the frames between the two blinks show one open value
+            level = float(level_at[b.closing_start - 1])
+        level_of = {Shape.CLOSED: float(low), Shape.MID: float(low) + r_mid * (level - float(low)),
+                    Shape.OPEN: level}
+        first = b.closing_start - 1 if b.closing_start > 0 and not painted[b.closing_start - 1] \
+            else b.closing_start
+        last = b.open_frame if b.mid_end < b.open_frame < n else b.end
+        for f in range(first, last + 1):
+            shape = track[f] if track[f] is not None else Shape.OPEN
+            shapes[f] = shape
+            values[f] = level_of[shape]
+        painted[first:last + 1] = True
+        level_at[first:last + 1] = level
+    lo = np.clip(np.floor(tau).astype(int), 0, n - 1)
+    hi = np.clip(np.ceil(tau).astype(int), 0, n - 1)
+    for i in range(n):
+        if painted[i]:
+            continue
+        for j in (lo[i], hi[i]):
+            if painted[j]:
+                values[i] = level_at[j]
+                break
+    if drawing is not None:
+        # each body drawing's eye is its most open value over the frames it is on screen, so a
+        # held drawing never shows the eye more closed than the original (an eye widening
+        # while the body holds shows the wider pose)
+        d = np.asarray(drawing)
+        free = ~painted
+        cut = np.flatnonzero((d[1:] != d[:-1]) | (free[1:] != free[:-1])) + 1
+        for a, b in zip(np.concatenate(([0], cut)), np.concatenate((cut, [n]))):
+            if free[a]:
+                values[a:b] = max(float(values[a:b].max()), float(x[a:b].max()))
+    return values, shapes

@@ -270,8 +270,13 @@ def test_plan_invariants_on_random_shots(mini_rig, spec):
                        tame=strength, tsume=strength, seed=seed)
     plan = build_plan("r", mini_rig, motion, s)
     tm = plan.time_map
-    if plan.key_source != "found":  # a motion keyed on most frames counts as baked
+    if plan.key_source == "explicit":
         assert tm.keys == tuple(keys)
+    elif plan.key_source == "keyframes":
+        # issue 13: point times closer than the koma are merged, so on n's no hold is shorter
+        # than n but the shot's last frame (keys were tm.keys == tuple(keys) before)
+        assert set(tm.keys) <= set(keys) and tm.keys[0] == 0 and tm.keys[-1] == n - 1
+        assert tm.keys == (0, n - 1) or np.all(tm.holds[:-1] >= koma)
     for k in tm.keys:
         assert tm.tau[k] == k
     assert np.all(np.diff(tm.tau) >= 0)
@@ -279,10 +284,16 @@ def test_plan_invariants_on_random_shots(mini_rig, spec):
     assert np.array_equal(arm_plan.values, chans[0].evaluate(tm.tau))
     for c in plan.channels:
         if c.role == "mouth":
-            assert set(np.unique(c.values)) <= set(c.levels)
+            # issue 13: a held (not moving) open mouth keeps the original, shape None
+            shaped = np.array([sh is not None for sh in c.shapes])
+            assert set(np.unique(c.values[shaped])) <= set(c.levels)
+            held = chans[1].evaluate(tm.tau)
+            assert np.array_equal(c.values[~shaped], held[~shaped])
         if c.role == "eye":
             for b in plan.blinks:
-                assert set(c.values[b.closing_start:b.end + 1]) <= set(c.levels)
+                # issue 13: each blink has its own open level (the eye's level before it)
+                window = c.values[b.closing_start:b.end + 1]
+                assert len(set(window)) <= 3 and window.min() >= c.levels[0]
     # the plan is a pure function of its inputs: chunk invariance of everything downstream
     again = build_plan("r", mini_rig, motion, s)
     for c1, c2 in zip(plan.channels, again.channels):

@@ -79,10 +79,12 @@ def test_shape_value():
 
 def test_speech_ranges():
     v = np.array([0, 0, 0.5, 1, 0.2, 0, 0.04, 0.06, 0, 1])
-    assert speech_ranges(v, 0.0, 1.0) == [(2, 4), (7, 7), (9, 9)]
-    assert speech_ranges(v, 0.0, 1.0, tolerance=0.1) == [(2, 4), (9, 9)]
+    # 9 only opens (the motion ends there): no up-and-down, so no speech (issue 13)
+    assert speech_ranges(v, 0.0, 1.0) == [(2, 4), (7, 7)]
+    assert speech_ranges(v, 0.0, 1.0, tolerance=0.1) == [(2, 4)]
     assert speech_ranges(np.zeros(5), 0.0, 1.0) == []
-    assert speech_ranges(np.ones(5), 0.0, 1.0) == [(0, 4)]
+    # a mouth held open is not speech (issue 13; it was [(0, 4)])
+    assert speech_ranges(np.ones(5), 0.0, 1.0) == []
 
 
 def test_speech_range_errors():
@@ -312,9 +314,10 @@ def test_eye_never_reopens():
 def test_eye_half_opens_and_stays():
     v = np.array([1, 1, 0, 0, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5])
     (b,) = find_blinks(v, 0.0, 1.0)
-    assert (b.c_start, b.c_end, b.open_frame, b.o_semi, b.n_eye) == (2, 3, 10, 7, 3)
-    # closed extended to n_eye frames, n_eye mids, then open (the window runs to open_frame - 1)
-    assert letters(eye_track(10, [b])) == "..cccmmmoo"
+    # issue 13: the eye is open again where it reaches its new (half-open) level and stops
+    # there; it was (2, 3, 10, 7, 3): never reopened, and painted wide open to the end
+    assert (b.c_start, b.c_end, b.open_frame, b.o_semi, b.n_eye) == (2, 3, 4, 1, 1)
+    assert letters(eye_track(10, [b])) == "..ccm....."
 
 
 def test_mid_clipped_at_shot_end():
