@@ -55,6 +55,7 @@ class InputOptions:
     # Live2D
     mouth_ids: tuple[str, ...] | None = None
     eye_ids: tuple[str, ...] | None = None
+    live2d_model: Path | None = None  # a .model3.json whose LipSync / EyeBlink groups give the ids
 
     def spine_given(self) -> list[str]:
         """The Spine options that were set, as their flags (to refuse them for other formats)."""
@@ -69,8 +70,8 @@ class InputOptions:
         return given
 
     def live2d_given(self) -> list[str]:
-        return [f for f, v in (("--mouth", self.mouth_ids), ("--eyes", self.eye_ids))
-                if v is not None]
+        return [f for f, v in (("--mouth", self.mouth_ids), ("--eyes", self.eye_ids),
+                               ("--model", self.live2d_model)) if v is not None]
 
 
 @dataclass(frozen=True)
@@ -185,14 +186,15 @@ def _read_spine(paths: Sequence[Path], opts: InputOptions) -> Opened:
 
 
 def _read_live2d(paths: Sequence[Path], opts: InputOptions) -> Opened:
-    from .io.live2d import motion_of, read_motion3, rig_of
+    from .io.live2d import motion_of, read_model3_groups, read_motion3, rig_of
 
     if opts.spine_given():
         raise SettingsError(f"{opts.spine_given()[0]} is an option of a Spine skeleton, not of "
                             "a Live2D motion")
     path = Path(paths[0])
+    model = read_model3_groups(opts.live2d_model) if opts.live2d_model is not None else None
     motion = motion_of(read_motion3(path))
-    rig = rig_of(motion, opts.mouth_ids, opts.eye_ids)
+    rig = rig_of(motion, opts.mouth_ids, opts.eye_ids, model=model)
     return Opened(motion.name, rig, motion, SakugaSettings(), str(path.resolve()),
                   "Live2D motion", None, None,
                   tuple(f"warning: {motion.path}: {note}" for note in motion.notes), motion)

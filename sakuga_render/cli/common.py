@@ -71,7 +71,11 @@ def add_sakuga_flags(p: argparse.ArgumentParser, *, audio: bool = True) -> Any:
 
 
 def add_live2d_role_flags(group: Any) -> None:
-    """``--mouth`` and ``--eyes``: which Live2D parameter ids are repainted as mouth and eyes."""
+    """``--model``, ``--mouth`` and ``--eyes``: which Live2D parameter ids are repainted as mouth
+    and eyes."""
+    group.add_argument("--model", type=Path, metavar="NAME.model3.json",
+                       help="Live2D: take the mouth and eye ids from the model's LipSync and "
+                       "EyeBlink groups (--mouth / --eyes override)")
     group.add_argument("--mouth", metavar="ID[,ID]",
                        help="Live2D: mouth parameter ids (default ParamMouthOpenY, "
                        "PARAM_MOUTH_OPEN_Y; 'none': no mouth repaint)")
@@ -268,7 +272,8 @@ def input_options(args: argparse.Namespace) -> InputOptions:
         canvas=canvas, origin=origin, margin=getattr(args, "margin", None),
         background=background_flag(args),
         mouth_ids=parse_ids(getattr(args, "mouth", None), "--mouth"),
-        eye_ids=parse_ids(getattr(args, "eyes", None), "--eyes"))
+        eye_ids=parse_ids(getattr(args, "eyes", None), "--eyes"),
+        live2d_model=getattr(args, "model", None))
 
 
 def print_warnings(warnings: tuple[str, ...] | list[str], quiet: bool = False) -> None:

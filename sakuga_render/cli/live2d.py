@@ -14,12 +14,13 @@ writes nothing.
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..api import open_shot
-from ..errors import OutputError
+from ..errors import OutputError, SettingsError
 from ..formats import InputOptions
 from ..rig import Role
 from .common import (EPILOG, Parser, add_live2d_role_flags, add_sakuga_flags, dispatcher,
@@ -40,10 +41,12 @@ def load_live2d_inputs(path: str | Path, args: argparse.Namespace) -> tuple[str,
     ``rig`` is a `Live2DRig` (the parameters with their roles, no bones or
     parts), ``motion`` a `Live2DMotion` (``motion.notes`` holds the reader's
     warnings). ``args`` needs the sakuga flags (``koma``, ``spacing``, ``tame``,
-    ``tsume``, ``keys``, ``seed``, ``smooth``); ``mouth`` and ``eyes`` are optional.
+    ``tsume``, ``keys``, ``seed``, ``smooth``); ``model`` (a ``.model3.json`` whose
+    ``LipSync`` / ``EyeBlink`` groups give the ids), ``mouth`` and ``eyes`` are optional.
     """
     options = InputOptions(mouth_ids=parse_ids(getattr(args, "mouth", None), "--mouth"),
-                           eye_ids=parse_ids(getattr(args, "eyes", None), "--eyes"))
+                           eye_ids=parse_ids(getattr(args, "eyes", None), "--eyes"),
+                           live2d_model=getattr(args, "model", None))
     shot = open_shot(Path(path), options=options, **overrides(args))
     if shot.opened.format != "Live2D motion":
         raise OutputError(f"{path}: not a Live2D motion ({shot.opened.format}); use "
@@ -65,20 +68,49 @@ def _output_path(out: Path, source: Path) -> Path:
     return out
 
 
-def _summary(path: Path, motion: Any, rig: Any, plan: Any) -> str:
+def _fade_text(meta: dict, key: str) -> str:
+    from ..io.live2d import RUNTIME_DEFAULT_FADE_S
+
+    value = meta.get(key)
+    if value is None:
+        return f"{RUNTIME_DEFAULT_FADE_S:g} s (none in the file: the runtime's default)"
+    return f"{float(value):g} s"
+
+
+def _summary(path: Path, motion: Any, rig: Any, plan: Any, meta: dict | None = None) -> str:
     doc = motion.doc
     n_model = sum(1 for c in doc.curves if c.target == "Model")
+    sources = dict(getattr(rig, "role_sources", ()))
     mouth = ", ".join(rig.role_ids(Role.MOUTH_OPEN)) or "none"
     eyes = ", ".join(rig.role_ids(Role.EYE_OPEN)) or "none"
+    ids = (f"; mouth ids from {sources['mouth']}, eye ids from {sources['eyes']}"
+           if "mouth" in sources and "eyes" in sources else "")
+    meta = meta if meta is not None else doc.raw.get("Meta", {})
+    fades = (f"; fades in {_fade_text(meta, 'FadeInTime')}, out "
+             f"{_fade_text(meta, 'FadeOutTime')}")
     if plan.settings.smooth:
         return (f"wrote {path}: {len(doc.curves)} curves copied unchanged (smooth), counts "
-                "recounted")
+                f"recounted{fades}")
     s = plan.summary()
     return (f"wrote {path}: {len(motion.channels)} curves stepped at 24 fps on "
             f"{plan.settings.koma}s ({s['drawings']} drawings, {len(s['keys'])} keys), mouth "
             f"{mouth}, eyes {eyes} ({len(plan.blinks)} blinks), {n_model} Model curve"
-            f"{'s' if n_model != 1 else ''} copied; Fps {doc.fps:g} and Duration "
-            f"{doc.duration:g} s kept")
+            f"{'s' if n_model != 1 else ''} copied{ids}; Fps {doc.fps:g} and Duration "
+            f"{doc.duration:g} s kept{fades}")
+
+
+def _fade_seconds(value: str | None, flag: str) -> float | None:
+    """``--fade-in S`` / ``--fade-out S``: seconds, finite and >= 0."""
+    if value is None:
+        return None
+    try:
+        seconds = float(value)
+    except ValueError:
+        seconds = math.nan
+    if not (math.isfinite(seconds) and seconds >= 0.0):
+        raise SettingsError(f"{flag} {value!r}: give the fade in seconds, a number >= 0 (0: no "
+                            "fade, the first drawing shows at once)")
+    return seconds
 
 
 def _notes(motion: Any) -> list[str]:
@@ -92,12 +124,15 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
     source = Path(args.input)
     out = _output_path(Path(args.output), source)
+    fade_in = _fade_seconds(getattr(args, "fade_in", None), "--fade-in")
+    fade_out = _fade_seconds(getattr(args, "fade_out", None), "--fade-out")
     name, rig, motion, plan = load_live2d_inputs(source, args)
-    text = dumps(converted_document(motion.doc, plan))
+    document = converted_document(motion.doc, plan, fade_in=fade_in, fade_out=fade_out)
+    text = dumps(document)
     write_text(out, text)
     if not args.quiet:
         print_warnings(_notes(motion))
-        print(_summary(out, motion, rig, plan))
+        print(_summary(out, motion, rig, plan, document["Meta"]))
     return 0
 
 
@@ -126,6 +161,10 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     c.add_argument("-o", "--output", required=True, metavar="OUT.motion3.json",
                    help="the converted motion (or a folder for NAME.sakuga.motion3.json)")
     add_live2d_role_flags(add_sakuga_flags(c, audio=False))
+    c.add_argument("--fade-in", metavar="S", help="Meta.FadeInTime of the output, seconds (a "
+                   "motion without one is cross-faded over the runtime's default 1 s; 0: the "
+                   "first drawing shows at once)")
+    c.add_argument("--fade-out", metavar="S", help="Meta.FadeOutTime of the output, seconds")
     c.add_argument("--quiet", action="store_true", help="print nothing but errors")
     c.set_defaults(func=cmd_convert)
     p = lsub.add_parser("plan", help="print the per-frame timing plan of a motion3.json",

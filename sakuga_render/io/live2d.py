@@ -73,6 +73,9 @@ __all__ = [
     "TARGETS",
     "DEFAULT_MOUTH_IDS",
     "DEFAULT_EYE_IDS",
+    "RUNTIME_DEFAULT_FADE_S",
+    "ModelGroups",
+    "read_model3_groups",
     "Curve",
     "Motion3",
     "Live2DChannel",
@@ -88,6 +91,9 @@ __all__ = [
     "dumps",
     "is_motion3",
 ]
+
+#: The fade the Cubism runtimes apply when a motion has no FadeInTime / FadeOutTime (seconds).
+RUNTIME_DEFAULT_FADE_S = 1.0
 
 #: Segment type codes of the flat ``Segments`` array.
 LINEAR, BEZIER, STEPPED, INVERSE_STEPPED = 0, 1, 2, 3
@@ -579,6 +585,9 @@ class Live2DRig:
     parameters: tuple[Parameter, ...]
     bones: tuple = ()
     parts: tuple = ()
+    #: ``(("mouth", source), ("eyes", source))``: where the ids of each role came from
+    #: (``--mouth``, ``LipSync of NAME.model3.json``, ``the default ids``)
+    role_sources: tuple[tuple[str, str], ...] = ()
 
     def parameter(self, name: str) -> Parameter:
         return next(p for p in self.parameters if p.name == name)
@@ -594,13 +603,56 @@ def motion_of(doc: Motion3) -> Live2DMotion:
     return Live2DMotion(doc.name, doc.path, doc.n_frames, channels, doc)
 
 
+@dataclass(frozen=True)
+class ModelGroups:
+    """The parameter groups of a ``.model3.json`` that name the mouth and the eyes.
+
+    ``lip_sync`` / ``eye_blink`` are the ``Ids`` of the ``Groups`` entries
+    named ``LipSync`` / ``EyeBlink`` (``Target`` ``Parameter``), or ``None``
+    when the model has no such group (an empty ``Ids`` list means the model
+    has none: no repaint).
+    """
+
+    path: Path
+    lip_sync: tuple[str, ...] | None
+    eye_blink: tuple[str, ...] | None
+
+
+def read_model3_groups(path: str | Path) -> ModelGroups:
+    """Read the ``LipSync`` and ``EyeBlink`` groups of a Cubism ``.model3.json``.
+
+    Only ``Groups`` is read (the model's ``.moc3`` and textures are not
+    needed). Raises a one-line `SchemaError` naming the file and the field
+    for invalid JSON, a ``Groups`` that is not an array, a group without a
+    ``Name`` string or whose ``Ids`` is not an array of strings.
+    """
+    path = Path(path)
+    doc = Node(load_json(path), path)
+    doc.expect("object")
+    found: dict[str, tuple[str, ...]] = {}
+    for g in doc.elements("Groups", []):
+        g.expect("object")
+        name = g.get("Name", "string")
+        target = g.get("Target", "string", "Parameter")
+        ids = []
+        for node in g.elements("Ids", []):
+            ids.append(node.expect("string"))
+        if target == "Parameter" and name in ("LipSync", "EyeBlink") and name not in found:
+            found[name] = tuple(ids)
+    return ModelGroups(path, found.get("LipSync"), found.get("EyeBlink"))
+
+
 def rig_of(motion: Live2DMotion, mouth_ids: Sequence[str] | None = None,
-           eye_ids: Sequence[str] | None = None) -> Live2DRig:
+           eye_ids: Sequence[str] | None = None, *, model: ModelGroups | None = None
+           ) -> Live2DRig:
     """The parameters of ``motion`` with their roles, ranges and defaults.
 
-    Roles come from the parameter ids: ``mouth_ids`` (default
-    `DEFAULT_MOUTH_IDS`) are mouths, ``eye_ids`` (default `DEFAULT_EYE_IDS`)
-    eyes; an explicit id must be a Parameter curve of the motion. Mouth and
+    Roles come from the parameter ids: ``mouth_ids`` are mouths, ``eye_ids``
+    eyes; an explicit id must be a Parameter curve of the motion. Without
+    them, the ``model``'s ``LipSync`` / ``EyeBlink`` groups (when it has the
+    group), else `DEFAULT_MOUTH_IDS` / `DEFAULT_EYE_IDS`; those ids that the
+    motion does not animate are not used. ``role_sources`` of the result
+    says where each role's ids came from. Mouth and
     eye parameters get the Cubism convention range 0..1 (default 0 for a
     mouth, 1 for an eye), widened to the motion's values when they go
     outside it; every other parameter is a body channel whose range is its
@@ -610,9 +662,19 @@ def rig_of(motion: Live2DMotion, mouth_ids: Sequence[str] | None = None,
     params = [c for c in motion.channels if c.target.kind == "parameter"]
     names = [c.target.name for c in params]
     roles: dict[str, Role] = {}
+    sources = []
     for ids, role, flag in ((mouth_ids, Role.MOUTH_OPEN, "--mouth"),
                             (eye_ids, Role.EYE_OPEN, "--eyes")):
-        default = DEFAULT_MOUTH_IDS if role is Role.MOUTH_OPEN else DEFAULT_EYE_IDS
+        mouth = role is Role.MOUTH_OPEN
+        default = DEFAULT_MOUTH_IDS if mouth else DEFAULT_EYE_IDS
+        source = "the default ids"
+        grouped = None if model is None else model.lip_sync if mouth else model.eye_blink
+        if ids is not None:
+            source = flag
+        elif grouped is not None:
+            default = grouped
+            source = f"{'LipSync' if mouth else 'EyeBlink'} of {model.path.name}"
+        sources.append(("mouth" if mouth else "eyes", source))
         for pid in (default if ids is None else ids):
             if pid not in names:
                 if ids is None:
@@ -639,7 +701,7 @@ def rig_of(motion: Live2DMotion, mouth_ids: Sequence[str] | None = None,
         else:
             default = 0.0 if role is Role.MOUTH_OPEN else 1.0
             out.append(Parameter(c.target.name, min(0.0, lo), max(1.0, hi), default, role))
-    return Live2DRig(motion.name, tuple(out))
+    return Live2DRig(motion.name, tuple(out), role_sources=tuple(sources))
 
 
 # ---------------------------------------------------------------------------
@@ -672,7 +734,8 @@ def stepped_segments(values: np.ndarray, duration_s: float) -> list[float]:
     return out
 
 
-def converted_document(doc: Motion3, plan) -> dict:
+def converted_document(doc: Motion3, plan, *, fade_in: float | None = None,
+                       fade_out: float | None = None) -> dict:
     """The output motion3.json (a JSON-ready dict) of ``doc`` converted with ``plan``.
 
     * Parameter and PartOpacity curves: `stepped_segments` of the plan's
@@ -686,6 +749,9 @@ def converted_document(doc: Motion3, plan) -> dict:
       ``AreBeziersRestricted``, fades) with exact ``CurveCount``,
       ``TotalSegmentCount``, ``TotalPointCount`` and, when the file has user
       data, ``UserDataCount`` / ``TotalUserDataSize``; ``UserData`` is kept.
+    * ``fade_in`` / ``fade_out`` (seconds), when given, set ``Meta.FadeInTime``
+      / ``Meta.FadeOutTime`` (per-curve fades are kept). A motion without
+      ``FadeInTime`` is cross-faded over the runtime's default 1 s.
     """
     values = {} if plan is None or plan.settings.smooth else {c.target: c.values
                                                               for c in plan.channels}
@@ -705,6 +771,10 @@ def converted_document(doc: Motion3, plan) -> dict:
         n_seg, n_pts = n_seg + s, n_pts + p
     meta = dict(doc.raw["Meta"])
     meta.setdefault("Fps", doc.fps)
+    if fade_in is not None:
+        meta["FadeInTime"] = float(fade_in)
+    if fade_out is not None:
+        meta["FadeOutTime"] = float(fade_out)
     meta.update({"CurveCount": len(curves), "TotalSegmentCount": n_seg, "TotalPointCount": n_pts})
     user_data = doc.raw.get("UserData")
     if user_data is not None or "UserDataCount" in meta or "TotalUserDataSize" in meta:
