@@ -76,15 +76,15 @@ def merge_key_times(
     union of the point frames, unchanged.
 
     **Significance** of a candidate frame ``f``, from the curves sampled at
-    integer frames (``curves``; without them every candidate weighs 1 per
-    channel): for each channel with a point at ``f``, its *swing*, the
-    larger of its moves from the channel's previous point frame and to its
-    next one, as a fraction of the channel's range; a point where the
-    channel turns (its value at ``f`` is above or below both neighbours) is
-    an *extreme*. Candidates with an extreme come first, then larger summed
-    swing, then more channels, then the earlier frame. So of a head keyed at
-    34 and an arm keyed at 35, the key is where the larger pose change (or
-    the turn) is.
+    integer frames (``curves``): for each channel with a point at ``f``, how
+    far the pose at ``f`` is from the straight line between the channel's
+    previous and next point frames (what the key adds to the motion), as a
+    fraction of the channel's range; a point where the channel turns (its
+    value at ``f`` is above or below both neighbours) is an *extreme*.
+    Candidates with an extreme come first, then the larger summed distance,
+    then more channels keyed there, then the earlier frame. So of a head
+    keyed at 34 and an arm keyed at 35, the key is where a channel turns,
+    or else where the pose departs most from a straight inbetween.
 
     Every point is then assigned to the nearest key (the earlier one on a
     tie), which :attr:`MergedKey.points` reports.
@@ -138,11 +138,11 @@ def merge_key_times(
                 prev_f = frames[i - 1] if i > 0 else 0
                 next_f = frames[i + 1] if i + 1 < len(frames) else last
                 before, after = x[f] - x[prev_f], x[next_f] - x[f]
-                entry[1] += max(abs(before), abs(after)) / span
+                if next_f > prev_f:
+                    straight = x[prev_f] + (x[next_f] - x[prev_f]) * (f - prev_f) / (next_f - prev_f)
+                    entry[1] += abs(x[f] - straight) / span
                 if before * after < 0:
                     entry[0] = 1.0
-            else:
-                entry[1] += 1.0
 
     def order(f: int) -> tuple[float, float, float, int]:
         extreme, swing, count = score[f]

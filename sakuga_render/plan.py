@@ -283,7 +283,8 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
         values = np.array([value_of[s] for s in shapes], dtype=np.float64)
         if held:
             # a held mouth is not speech: it keeps the original, on the body's holds
-            values, shapes = _held_mouth(ch, tm, held, values, shapes)
+            values, shapes = _held_mouth(ch, tm, ranges, values, shapes, low,
+                                         settings.mouth.tolerance * (high - low))
         channels.append(ChannelPlan(target, "mouth", values, shapes, (low, mid, high)))
         speech.append((p.name, ranges))
         speech_rules.append((p.name, tuple(sorted(rules))))
@@ -322,16 +323,24 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
                 tuple(speech), tuple(blinks), members, audio, merged, tuple(speech_rules))
 
 
-def _held_mouth(ch, tm: TimeMap, held: list, values: np.ndarray, shapes: tuple
-                ) -> tuple[np.ndarray, tuple]:
-    """Frames of a held (not talking) mouth show the original at the body time, shape ``None``."""
-    values = values.copy()
-    shapes_l = list(shapes)
+def _held_mouth(ch, tm: TimeMap, ranges: tuple, values: np.ndarray, shapes: tuple,
+                low: float, t: float) -> tuple[np.ndarray, tuple]:
+    """Outside speech, a mouth held open (not talking) keeps the original on the body's holds.
+
+    A frame outside the speech ranges shows the mouth at its body time, shape
+    ``None``, where that value is open (more than ``t`` above ``low``) and
+    the body time is not inside a speech range; elsewhere it stays closed.
+    """
+    n = len(values)
+    speech = np.zeros(n, dtype=bool)
+    for a, b in ranges:
+        speech[a:b + 1] = True
     at_body = ch.evaluate(tm.tau)
-    for r in held:
-        values[r.first:r.last + 1] = at_body[r.first:r.last + 1]
-        shapes_l[r.first:r.last + 1] = [None] * (r.last - r.first + 1)
-    return values, tuple(shapes_l)
+    lo = np.clip(np.floor(tm.tau).astype(int), 0, n - 1)
+    hi = np.clip(np.ceil(tm.tau).astype(int), 0, n - 1)
+    held = ~speech & (at_body - low > t) & ~speech[lo] & ~speech[hi]
+    values = np.where(held, at_body, values)
+    return values, tuple(None if h else s for h, s in zip(held, shapes))
 
 
 def _shared_blinks(per_channel: list[list[Blink]], n: int) -> list[tuple[Blink, int | None]]:

@@ -165,3 +165,112 @@ def write(path, doc):
     path = Path(path)
     path.write_text(json.dumps(doc, indent="\t", ensure_ascii=False) + "\n", encoding="utf-8")
     return path
+
+
+# ---------------------------------------------------------------------------
+# real-motion failure classes (issue 13), each as a small synthetic motion
+
+
+def linear(points):
+    """A flat Segments array through ``(t, value)`` points with linear segments."""
+    return flatten(points[0], [(0, p) for p in points[1:]])
+
+
+def document(curves, duration=4.0, fps=30.0, meta=None):
+    """A motion3.json document from ``{id: Segments}`` Parameter curves, with exact counts."""
+    doc = {"Version": 3,
+           "Meta": {"Duration": duration, "Fps": fps, "Loop": False,
+                    "AreBeziersRestricted": False, "CurveCount": 0, "TotalSegmentCount": 0,
+                    "TotalPointCount": 0, **(meta or {})},
+           "Curves": [{"Target": "Parameter", "Id": cid, "Segments": segs}
+                      for cid, segs in curves.items()]}
+    n_curves, n_seg, n_pts, _, _ = count(doc)
+    doc["Meta"].update({"CurveCount": n_curves, "TotalSegmentCount": n_seg,
+                        "TotalPointCount": n_pts})
+    return doc
+
+
+def blink_points(start, rest=1.0, closing=0.1, closed=0.1, opening=0.15, reopen=None):
+    """The points of one blink from ``rest`` starting at ``start`` s, back to ``reopen``."""
+    reopen = rest if reopen is None else reopen
+    return [(start, rest), (start + closing, 0.0), (start + closing + closed, 0.0),
+            (start + closing + closed + opening, reopen)]
+
+
+def body_curves(duration=4.0):
+    """A head and an arm keyed every half second (on the 24 and 30 fps grids)."""
+    times = [i * 0.5 for i in range(int(duration / 0.5) + 1)]
+    head = [(t, (-1) ** i * 10.0 * (i % 3)) for i, t in enumerate(times)]
+    arm = [(t, 20.0 * ((i % 2) - 0.5)) for i, t in enumerate(times)]
+    return {"ParamAngleX": linear(head), "ParamArmLA": linear(arm)}
+
+
+def wide_eyed_motion():
+    """Eyes resting at 1.0 blink at 0.8 s and 3.0 s; between, a wide-eyed 1.2 at 1.6-2.2 s.
+
+    The motion's maximum (1.2) is not the eyes' open level: taken as such,
+    the resting eye never counts as open, the blinks merge and the eye stays
+    shut from 0.8 to 3.2 s.
+    """
+    eye = [(0.0, 1.0)] + blink_points(0.8) + [(1.5, 1.0), (1.6, 1.2), (2.2, 1.2), (2.4, 1.0)] \
+        + blink_points(3.0) + [(4.0, 1.0)]
+    return document({**body_curves(), "ParamEyeLOpen": linear(eye), "ParamEyeROpen": linear(eye)})
+
+
+def reopen_wider_motion():
+    """A blink from a resting 0.9 that reopens wide (1.2), and one from 1.2 that reopens to 0.9."""
+    eye = [(0.0, 0.9)] + blink_points(1.0, rest=0.9, reopen=1.2) + [(2.0, 1.2)] \
+        + blink_points(2.6, rest=1.2, reopen=0.9) + [(4.0, 0.9)]
+    return document({**body_curves(), "ParamEyeLOpen": linear(eye), "ParamEyeROpen": linear(eye)})
+
+
+def blink_at_boundary_motion(offset_frames):
+    """An eased eye (0.975 just before the closing) blinking ``offset_frames`` source frames
+    (30 fps) after 1.0 s, so the closing falls on every phase of the body's drawings."""
+    start = 1.0 + offset_frames / 30
+    eye = [(0.0, 1.0), (start - 0.2, 1.0), (start - 1 / 30, 0.975), (start, 0.95),
+           (start + 0.1, 0.0), (start + 0.2, 0.0), (start + 0.3, 0.952), (start + 0.4, 1.0),
+           (4.0, 1.0)]
+    return document({**body_curves(), "ParamEyeLOpen": linear(eye), "ParamEyeROpen": linear(eye)})
+
+
+def held_mouth_motion(kind="constant"):
+    """A mouth held open: ``constant`` at 1.0 the whole motion (a surprised face), or
+    ``ah``: opens at 0.5 s, held 2 s, closes at 2.7 s."""
+    if kind == "constant":
+        mouth = linear([(0.0, 1.0), (4.0, 1.0)])
+    else:
+        mouth = linear([(0.0, 0.0), (0.5, 0.0), (0.7, 1.0), (2.5, 1.0), (2.7, 0.0), (4.0, 0.0)])
+    return document({**body_curves(), "ParamMouthOpenY": mouth})
+
+
+def hand_keyed_motion():
+    """Curves keyed a source frame or two apart (34/35, 45/46, 54/55 at 24 fps, via 30 fps
+    times), as hand-keyed editor motions are: the union of their times gives 1- and 2-frame
+    segments."""
+    f = 1 / 24
+    head = linear([(0.0, 0.0), (34 * f, 15.0), (54 * f, -10.0), (80 * f, 5.0), (4.0, 0.0)])
+    body = linear([(0.0, 0.0), (35 * f, 6.0), (45 * f, -3.0), (55 * f, 4.0), (4.0, 0.0)])
+    arm = linear([(0.0, 0.0), (46 * f, 30.0), (81 * f, -20.0), (95 * f, 0.0), (4.0, 0.0)])
+    return document({"ParamAngleX": head, "ParamBodyAngleX": body, "ParamArmLA": arm})
+
+
+def lip_sync_motion():
+    """A model whose lip sync is ``ParamA`` (not ParamMouthOpenY): the vowel flaps 0.5-2 s,
+    ParamMouthOpenY is a held smile-open 0.3 (a body parameter for that model)."""
+    flap = [(0.0, 0.0), (0.5, 0.0)]
+    for k in range(8):
+        flap += [(0.5 + 0.2 * k + 0.1, 1.0 if k % 2 else 0.7), (0.5 + 0.2 * (k + 1), 0.1)]
+    flap += [(2.2, 0.0), (4.0, 0.0)]
+    eye = [(0.0, 1.0)] + blink_points(2.5) + [(4.0, 1.0)]
+    return document({**body_curves(), "ParamA": linear(flap),
+                     "ParamMouthOpenY": linear([(0.0, 0.3), (4.0, 0.3)]),
+                     "ParamEyeLOpen": linear(eye), "ParamEyeROpen": linear(eye)})
+
+
+def model3(lip_sync=("ParamA",), eye_blink=("ParamEyeLOpen", "ParamEyeROpen")):
+    """A minimal ``.model3.json`` document with its LipSync and EyeBlink groups."""
+    return {"Version": 3,
+            "FileReferences": {"Moc": "m.moc3", "Textures": ["t.png"]},
+            "Groups": [{"Target": "Parameter", "Name": "EyeBlink", "Ids": list(eye_blink)},
+                       {"Target": "Parameter", "Name": "LipSync", "Ids": list(lip_sync)}]}

@@ -25,6 +25,7 @@ from sakuga_render.io import live2d as l2
 from sakuga_render.cli.live2d import add_commands, load_live2d_inputs
 from sakuga_render.motion import Target
 from sakuga_render.rig import Role
+from sakuga_render.shapes import Shape
 
 VARIANTS = [(30, False), (30, True), (60, False), (60, True)]
 
@@ -624,3 +625,195 @@ def test_stepped_segments_show_each_frame_value_over_the_whole_frame(values, ext
         assert c.evaluate(t).tolist() == v.tolist()
     assert segs[-2] == max(duration, segs[-2]) and math.isfinite(segs[-1])
     assert l2.count_segments(segs)[0] == (len(segs) - 2) // 3
+
+
+# ---------------------------------------------------------------------------
+# real motions (issue 13): the invariants an animator checks, on one synthetic motion per
+# failure class seen on the Cubism sample motions
+
+
+def plan_of(tmp_path, doc, name="m", **kw):
+    path = kit.write(tmp_path / f"{name}.motion3.json", doc)
+    _, rig, motion, plan = load_live2d_inputs(path, flags(**kw))
+    return motion, plan
+
+
+def eye_windows(plan):
+    """Each blink's window from the last open frame before it to the first open frame after."""
+    n = plan.n_frames
+    return [(b, max(b.closing_start - 1, 0), min(b.open_frame, n - 1)) for b in plan.blinks]
+
+
+def assert_eye_invariants(motion, plan):
+    n = plan.n_frames
+    frames = np.arange(n, dtype=np.float64)
+    eyes = [c for c in plan.channels if c.role == "eye"]
+    assert eyes
+    for c in eyes:
+        original = motion.channel(c.target).evaluate(frames)
+        inside = np.zeros(n, dtype=bool)
+        for b, first, last in eye_windows(plan):
+            inside[first:last + 1] = True
+            window = c.values[first:last + 1]
+            # only open, closed and mid from the last open frame to the first open one
+            assert len(set(window.tolist())) <= 3, (c.target.name, first, last, window)
+            assert c.values[first] == original[first] or b.closing_start == 0
+            # the reopened eye returns to its pre-blink level, never wider
+            reopened = c.values[b.mid_end + 1:last + 1]
+            if b.closing_start > 0 and reopened.size:
+                assert np.all(reopened == original[b.closing_start - 1]), (first, reopened)
+        # outside blinks the converted eye is never more closed than the original
+        assert np.all(c.values[~inside] >= original[~inside] - 1e-12), c.target.name
+
+
+def test_wide_eyed_peak_between_two_blinks_keeps_the_eye_open(tmp_path):
+    motion, plan = plan_of(tmp_path, kit.wide_eyed_motion())
+    assert len(plan.blinks) == 2  # not merged into one 2.4 s "blink"
+    first, second = plan.blinks
+    assert first.c_start <= 24 and second.c_start >= 72
+    left = next(c for c in plan.channels if c.target.name == "ParamEyeLOpen")
+    # between the blinks the eye is open: the resting 1.0 and the wide-eyed 1.2
+    between = left.values[first.open_frame:second.closing_start - 1]
+    assert between.min() >= 1.0 and between.max() == 1.2
+    assert_eye_invariants(motion, plan)
+
+
+def test_reopened_eye_returns_to_its_pre_blink_level(tmp_path):
+    motion, plan = plan_of(tmp_path, kit.reopen_wider_motion())
+    assert len(plan.blinks) == 2
+    left = next(c for c in plan.channels if c.target.name == "ParamEyeLOpen")
+    opens = [left.values[b.mid_end + 1] for b in plan.blinks]
+    assert opens == [0.9, 1.2]  # the level before each blink, not the motion's maximum
+    assert_eye_invariants(motion, plan)
+
+
+@pytest.mark.parametrize("offset", range(6))
+@pytest.mark.parametrize("koma", [2, 3])
+def test_blink_at_a_body_drawing_boundary_shows_three_values(tmp_path, offset, koma):
+    motion, plan = plan_of(tmp_path, kit.blink_at_boundary_motion(offset), koma=koma)
+    (b,) = plan.blinks
+    left = next(c for c in plan.channels if c.target.name == "ParamEyeLOpen")
+    _, first, last = eye_windows(plan)[0]
+    # no 0.975 / 0.952 next to the three drawings: the last open frame shows the open drawing
+    assert set(left.values[first:last + 1].tolist()) <= {left.values[first], 0.0,
+                                                         left.values[first] / 2}
+    assert left.shapes[first] is Shape.OPEN and left.shapes[last] is Shape.OPEN
+    assert_eye_invariants(motion, plan)
+
+
+@pytest.mark.parametrize("kind", ["constant", "ah"])
+def test_held_mouth_is_not_speech(tmp_path, kind):
+    motion, plan = plan_of(tmp_path, kit.held_mouth_motion(kind))
+    mouth = next(c for c in plan.channels if c.role == "mouth")
+    assert dict(plan.speech)["ParamMouthOpenY"] == ()
+    original = motion.channel(mouth.target).evaluate(plan.time_map.tau)
+    # the held mouth keeps the original, on the body's holds: no flapping
+    assert mouth.values.tolist() == original.tolist()
+    rules = plan.summary()["speech_rules"]["ParamMouthOpenY"]
+    assert rules and all(r["rule"].startswith("held: ") for r in rules)
+    if kind == "constant":
+        assert set(mouth.values.tolist()) == {1.0}
+
+
+def test_talking_mouth_rule_is_reported(cases):
+    rules = cases[30, False].plan.summary()["speech_rules"]["ParamMouthOpenY"]
+    speech = [r for r in rules if r["rule"].startswith("moves: the mouth turns")]
+    assert [r["range"] for r in speech] == [list(r) for r in
+                                           dict(cases[30, False].plan.speech)["ParamMouthOpenY"]]
+
+
+@pytest.mark.parametrize("koma", [2, 3, 4])
+def test_curves_keyed_a_frame_apart_are_merged_into_one_key(tmp_path, koma):
+    motion, plan = plan_of(tmp_path, kit.hand_keyed_motion(), koma=koma)
+    tm = plan.time_map
+    assert plan.key_source == "keyframes"
+    # on n's no hold is shorter than n except the shot's last frame
+    holds = tm.holds
+    assert np.all(holds[:-1] >= koma) and holds[-1] == 1
+    assert int(np.count_nonzero(holds < koma)) <= 1
+    keys = plan.summary()["keys"]
+    points = {k["frame"]: k["points"] for k in keys}
+    # 34/35, 45/46, 54/55 and 80/81 each became one key that lists both point times
+    for a in (34, 45, 54, 80):
+        (frame,) = [f for f in points if a <= f <= a + 1]
+        assert points[frame] == [float(a), float(a + 1)], (a, points)
+    # every key still shows the original pose of its frame
+    for c in plan.channels:
+        if c.role == "body":
+            original = motion.channel(c.target).evaluate(np.array(tm.keys, dtype=np.float64))
+            assert c.values[list(tm.keys)].tolist() == original.tolist()
+
+
+def test_keys_already_a_koma_apart_are_unchanged(cases):
+    # the talking motion's keys (5 frames apart at the closest) stay the union of its points
+    summary = cases[30, False].plan.summary()
+    assert [k["frame"] for k in summary["keys"]] == [0, 12, 24, 29, 36, 48, 60, 72, 84, 96]
+    assert next(k for k in summary["keys"] if k["frame"] == 29)["points"] == [28.8]
+
+
+def test_explicit_keys_are_not_merged(tmp_path):
+    _, plan = plan_of(tmp_path, kit.hand_keyed_motion(), keys="0,34,35,96")
+    assert plan.time_map.keys == (0, 34, 35, 96)
+
+
+def test_model_lip_sync_and_eye_blink_groups_give_the_ids(tmp_path, capsys):
+    src = kit.write(tmp_path / "vowel.motion3.json", kit.lip_sync_motion())
+    model = tmp_path / "Mao.model3.json"
+    model.write_text(json.dumps(kit.model3()), encoding="utf-8")
+    out = tmp_path / "out.motion3.json"
+    assert main(["live2d", "convert", src, "-o", out, "--model", model]) == 0
+    said = capsys.readouterr().out
+    assert "mouth ParamA, eyes ParamEyeLOpen, ParamEyeROpen (1 blinks)" in said
+    assert "mouth ids from LipSync of Mao.model3.json, eye ids from EyeBlink of Mao.model3.json" \
+        in said
+    curves = {c.id: c for c in l2.read_motion3(out).curves}
+    t = (np.arange(97) + 0.5) / 24
+    vowel = curves["ParamA"].evaluate(t)
+    assert len(set(vowel.tolist())) == 3  # closed / mid / open
+    assert set(curves["ParamMouthOpenY"].evaluate(t).tolist()) == {0.3}  # a body parameter now
+    # without the model ParamA is a body parameter and ParamMouthOpenY the (held) mouth
+    _, plan = plan_of(tmp_path, kit.lip_sync_motion(), name="again")
+    assert [c.target.name for c in plan.channels if c.role == "mouth"] == ["ParamMouthOpenY"]
+    # --mouth still overrides the model; an empty LipSync group means no mouth repaint
+    _, plan = plan_of(tmp_path, kit.lip_sync_motion(), name="flag", model=model,
+                      mouth="ParamMouthOpenY")
+    assert [c.target.name for c in plan.channels if c.role == "mouth"] == ["ParamMouthOpenY"]
+    model.write_text(json.dumps(kit.model3(lip_sync=(), eye_blink=())), encoding="utf-8")
+    _, plan = plan_of(tmp_path, kit.lip_sync_motion(), name="none", model=model)
+    assert [c.role for c in plan.channels] == ["body"] * 6
+
+
+@pytest.mark.parametrize("content, message", [
+    ("{", r"invalid JSON at line 1"),
+    ('{"Groups": {}}', r"Groups is \{\}, expected an array"),
+    ('{"Groups": [{"Ids": []}]}', r"Groups\[0\]: missing field 'Name'"),
+    ('{"Groups": [{"Name": "LipSync", "Ids": [3]}]}', r"Groups\[0\].Ids\[0\] is 3, expected a string"),
+])
+def test_bad_model_is_one_line_and_writes_nothing(tmp_path, capsys, content, message):
+    src = kit.write(tmp_path / "m.motion3.json", kit.lip_sync_motion())
+    model = tmp_path / "bad.model3.json"
+    model.write_text(content, encoding="utf-8")
+    out = tmp_path / "out.motion3.json"
+    assert main(["live2d", "convert", src, "-o", out, "--model", model]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and str(model) in err
+    assert re.search(message, err), err
+    assert not out.exists()
+
+
+def test_fades_are_reported_and_can_be_set(tmp_path, capsys):
+    src = kit.write(tmp_path / "m.motion3.json", kit.hand_keyed_motion())
+    out = tmp_path / "out.motion3.json"
+    assert main(["live2d", "convert", src, "-o", out]) == 0
+    said = capsys.readouterr().out
+    assert "fades in 1 s (none in the file: the runtime's default)" in said
+    assert "FadeInTime" not in json.loads(out.read_text("utf-8"))["Meta"]
+    assert main(["live2d", "convert", src, "-o", out, "--fade-in", "0", "--fade-out", "0.25"]) == 0
+    assert "fades in 0 s, out 0.25 s" in capsys.readouterr().out
+    doc = json.loads(out.read_text("utf-8"))
+    assert (doc["Meta"]["FadeInTime"], doc["Meta"]["FadeOutTime"]) == (0.0, 0.25)
+    out.unlink()
+    for bad in ("-1", "nan", "soon"):
+        assert main(["live2d", "convert", src, "-o", out, "--fade-in", bad]) == 2
+        assert "--fade-in" in capsys.readouterr().err
+        assert not out.exists()

@@ -298,3 +298,36 @@ def test_plan_invariants_on_random_shots(mini_rig, spec):
     again = build_plan("r", mini_rig, motion, s)
     for c1, c2 in zip(plan.channels, again.channels):
         assert np.array_equal(c1.values, c2.values)
+
+
+# -- issue 13: hand-keyed channels a frame apart, on our own motion format -----------------
+
+def test_our_motion_keyed_a_frame_apart_has_no_short_holds(mini_rig):
+    n = 73
+    arm = tuple(Key(float(f), v) for f, v in ((0, 0.0), (20, 30.0), (45, -20.0), (72, 0.0)))
+    other = tuple(Key(float(f), v) for f, v in ((0, 0.0), (21, 5.0), (46, 8.0), (72, 0.0)))
+    chans = (Channel(Target("bone", "arm", "rotation_deg"), arm),
+             Channel(Target("bone", "arm", "x"), other))
+    motion = Motion("k", Path("k"), n, chans)
+    for koma in (2, 3):
+        plan = build_plan("k", mini_rig, motion, SakugaSettings(koma=koma))
+        assert plan.time_map.keys == (0, 20, 45, 72)  # the arm turns at 20 and 45
+        holds = plan.time_map.holds
+        assert np.all(holds[:-1] >= koma) and holds[-1] == 1
+        points = {k["frame"]: k["points"] for k in plan.summary()["keys"]}
+        assert points == {0: [0.0], 20: [20.0, 21.0], 45: [45.0, 46.0], 72: [72.0]}
+    # on 1s nothing is merged
+    plan = build_plan("k", mini_rig, motion, SakugaSettings(koma=1))
+    assert plan.time_map.keys == (0, 20, 21, 45, 46, 72)
+
+
+def test_segment_override_keeps_its_key(mini_rig):
+    n = 73
+    arm = tuple(Key(float(f), v) for f, v in ((0, 0.0), (20, 30.0), (72, 0.0)))
+    other = tuple(Key(float(f), v) for f, v in ((0, 0.0), (21, 5.0), (72, 0.0)))
+    chans = (Channel(Target("bone", "arm", "rotation_deg"), arm),
+             Channel(Target("bone", "arm", "x"), other))
+    motion = Motion("k", Path("k"), n, chans)
+    s = SakugaSettings(koma=3, segments=((21, (("koma", 2),)),))
+    plan = build_plan("k", mini_rig, motion, s)
+    assert 21 in plan.time_map.keys and 20 not in plan.time_map.keys

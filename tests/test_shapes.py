@@ -13,9 +13,13 @@ from sakuga_render.errors import SettingsError
 from sakuga_render.shapes import (
     Blink,
     Shape,
+    blink_open_level,
     eye_koma,
     eye_track,
     find_blinks,
+    find_speech,
+    repaint_eye,
+    rest_level,
     levels,
     merge_blinks,
     mouth_track,
@@ -487,3 +491,65 @@ def test_eye_track_rejects_overlaps_and_outside():
     with pytest.raises(SettingsError) as err:
         eye_track(12, [a])
     assert str(err.value) == "blink window 8-13 is outside the shot (frames 0-11)"
+
+
+# ---------------------------------------------------------------------------
+# issue 13: speech needs movement, eye levels per blink
+
+
+def test_held_mouth_is_held_not_speech():
+    # opens, holds 20 frames at 1.0, closes: no flapping
+    v = np.concatenate([[0, 0.5], np.ones(20), [0.5, 0, 0]])
+    speech, held = find_speech(v, 0.0, 1.0)
+    assert speech == []
+    assert [(r.first, r.last) for r in held] == [(1, 1), (2, 21), (22, 22)]
+    assert held[1].rule == "held: the mouth stays open without moving for 20 frames"
+    assert held[0].rule == "held: the mouth opens or closes without turning"
+
+
+def test_talking_then_holding_then_talking_flaps_only_where_it_moves():
+    talk = [0.2, 0.9, 0.3, 1.0, 0.2]
+    v = np.array([0] + talk + [0.8] * 15 + talk + [0])
+    speech, held = find_speech(v, 0.0, 1.0)
+    assert [(r.first, r.last) for r in speech] == [(1, 5), (21, 25)]
+    assert speech[0].rule == "moves: the mouth turns 4 times"
+    assert [(r.first, r.last) for r in held] == [(6, 20)]
+
+
+def test_rest_level_ignores_a_rare_wide_peak():
+    v = np.concatenate([np.ones(40), [1.2] * 5, np.ones(40), [0.0] * 3])
+    assert rest_level(v, 0.0, 1.2) == 1.0
+
+
+def test_wide_eyed_peak_between_blinks_leaves_two_blinks():
+    v = np.ones(60)
+    v[10:13] = [0.5, 0, 0.5]
+    v[25:35] = 1.2  # wide-eyed
+    v[45:48] = [0.5, 0, 0.5]
+    a, b = find_blinks(v, 0.0, 1.2)
+    assert (a.closing_start, a.c_start, a.c_end, a.open_frame) == (10, 11, 11, 13)
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (45, 46, 46, 48)
+
+
+def test_eye_reopening_lower_is_open_at_its_new_level():
+    v = np.concatenate([np.ones(10), [0.5, 0, 0, 0.4], np.full(20, 0.8)])
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.c_start, b.c_end, b.open_frame) == (11, 12, 14)
+    assert blink_open_level(v, b, 1.0) == 1.0
+
+
+def test_repaint_eye_three_values_from_last_open_to_first_open_frame():
+    # the eye eases out of 1.0 (0.975 on the last open frame) and back in (0.952)
+    v = np.concatenate([np.ones(8), [0.975, 0.6, 0.0, 0.0, 0.5, 0.952], np.ones(10)])
+    (b,) = find_blinks(v, 0.0, 1.0)
+    assert (b.closing_start, b.c_start, b.c_end, b.open_frame) == (9, 10, 11, 13)
+    tau = np.repeat(np.arange(0, 24, 3), 3).astype(float)  # on 3s
+    drawing = np.repeat(np.arange(1, 9), 3)
+    at_body = np.interp(tau, np.arange(24), v)
+    values, shapes = repaint_eye(v, at_body, tau, [b], 0.0, 1.0, 0.5, drawing)
+    assert values[8:14].tolist() == [0.975, 0.975, 0.0, 0.0, 0.4875, 0.975]
+    assert letters(shapes)[7:15] == ".ooccmo."
+    # outside the window: never more closed than the original (the body's holds, most open)
+    outside = np.ones(24, dtype=bool)
+    outside[8:14] = False
+    assert np.all(values[outside] >= v[outside])
