@@ -193,3 +193,17 @@ def test_live2d_motion_through_the_main_commands(tmp_path):
     assert not (tmp_path / "frames").exists()
     code, out, err = run("plan", src, "--mouth", "ParamMouthOpen")
     assert code == 2 and err.count("\n") == 1 and "ParamMouthOpenY" in err
+
+
+def test_live2d_model_flag_through_plan_and_refused_for_a_rig(tmp_path):
+    from live2d_kit import lip_sync_motion, model3, write
+
+    src = write(tmp_path / "vowel.motion3.json", lip_sync_motion())
+    model = tmp_path / "m.model3.json"
+    model.write_text(json.dumps(model3()), encoding="utf-8")
+    code, out, err = run("plan", src, "--model", model, "--format", "csv")
+    assert code == 0, err
+    assert "ParamA:value" in out.splitlines()[0] and "ParamMouthOpenY:value" not in out
+    _, _, shot = mini_character(tmp_path / "rig")
+    code, out, err = run("plan", shot, "--model", model)
+    assert code == 2 and err.count("\n") == 1 and "--model" in err
