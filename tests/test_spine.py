@@ -661,3 +661,33 @@ def test_cli_errors_are_one_line(tmp_path):
     with pytest.raises(SakugaError) as e:
         _run(["spine", "plan", str(FIX / "kumo42.json"), "--canvas", "wide"])
     assert str(e.value) == "--canvas 'wide': expected two numbers like 1920x1080"
+
+
+def test_timelines_keyed_a_frame_apart_are_one_key(tmp_path):
+    # issue 13: two bones keyed one 24 fps frame apart (24/25, 48/49) give one key each, so on
+    # 3s no hold is shorter than 3 but the last frame; the plan lists both point times
+    from rigkit import solid, write_png
+    write_png(tmp_path / "images" / "box.png", solid(8, 6))
+    f = 1 / 24
+    doc = {"skeleton": {"spine": "4.1.20"},
+           "bones": [{"name": "root"}, {"name": "arm", "parent": "root", "x": 5},
+                     {"name": "leg", "parent": "root", "y": 5}],
+           "slots": [{"name": "body", "bone": "arm", "attachment": "box"}],
+           "skins": [{"name": "default", "attachments": {"body": {"box": {"width": 8,
+                                                                          "height": 6}}}}],
+           "animations": {"walk": {"bones": {
+               "arm": {"rotate": [{"value": 0}, {"time": 24 * f, "value": 30},
+                                  {"time": 48 * f, "value": -10}, {"time": 72 * f, "value": 0}]},
+               "leg": {"rotate": [{"value": 0}, {"time": 25 * f, "value": 10},
+                                  {"time": 49 * f, "value": 20}, {"time": 72 * f, "value": 0}]},
+           }}}}
+    path = tmp_path / "walk.json"
+    path.write_text(json.dumps(doc))
+    imp = load_spine(path, images=tmp_path / "images")
+    plan = build_plan("walk", imp.rig, imp.motion, SakugaSettings(koma=3))
+    assert plan.key_source == "keyframes"
+    # both turn at 48/49; the leg's pose departs more from its straight inbetween, so 49
+    assert plan.time_map.keys == (0, 24, 49, 72)
+    assert np.all(plan.time_map.holds[:-1] >= 3)
+    points = {k["frame"]: k["points"] for k in plan.summary()["keys"]}
+    assert points[24] == [24.0, 25.0] and points[49] == [48.0, 49.0]
