@@ -134,7 +134,7 @@ def merge_key_times(
         for i, f in enumerate(frames):
             entry = score.setdefault(f, [0.0, 0.0, 0.0])
             entry[2] += 1.0
-            if span > 0.0:
+            if x is not None and span > 0.0:
                 prev_f = frames[i - 1] if i > 0 else 0
                 next_f = frames[i + 1] if i + 1 < len(frames) else last
                 before, after = x[f] - x[prev_f], x[next_f] - x[f]

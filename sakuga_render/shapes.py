@@ -942,7 +942,7 @@ def repaint_eye(
             else b.closing_start
         last = b.open_frame if b.mid_end < b.open_frame < n else b.end
         for f in range(first, last + 1):
-            shape = track[f] if track[f] is not None else Shape.OPEN
+            shape = track[f] or Shape.OPEN
             shapes[f] = shape
             values[f] = level_of[shape]
         painted[first:last + 1] = True

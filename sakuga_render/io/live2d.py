@@ -350,7 +350,8 @@ def _parse_segments(values: list, file: str, path: str, restricted: bool, target
                 f"{where}[{pos + need - 1}] time {end_t:g} is before the previous point's "
                 f"{times[-1]:g}; point times must not decrease", file=file)
         if code == BEZIER:
-            handles.append(tuple(float(x) for x in values[pos + 1:pos + 5]))
+            h1x, h1y, h2x, h2y = (float(x) for x in values[pos + 1:pos + 5])
+            handles.append((h1x, h1y, h2x, h2y))
         else:
             handles.append((math.nan,) * 4)
         kinds.append(code)
@@ -484,11 +485,11 @@ def read_motion3(path: str | Path) -> Motion3:
         for key in unknown:
             notes.append(f"{cn.path}.{key} is not a curve field; kept as it is"
                          f"{did_you_mean(key, _CURVE_KNOWN)}")
-        key = (target, curve_id)
-        if key in seen:
+        curve_key = (target, curve_id)
+        if curve_key in seen:
             raise SchemaError(f"{cn.path} is a second {target} curve for '{curve_id}' (the first is "
-                              f"{seen[key]}); keep one of them", file=file)
-        seen[key] = cn.path
+                              f"{seen[curve_key]}); keep one of them", file=file)
+        seen[curve_key] = cn.path
         curves.append(_parse_segments(segments, file, cn.path, restricted, target, curve_id,
                                       cn.value))
 
@@ -666,12 +667,12 @@ def rig_of(motion: Live2DMotion, mouth_ids: Sequence[str] | None = None,
     for ids, role, flag in ((mouth_ids, Role.MOUTH_OPEN, "--mouth"),
                             (eye_ids, Role.EYE_OPEN, "--eyes")):
         mouth = role is Role.MOUTH_OPEN
-        default = DEFAULT_MOUTH_IDS if mouth else DEFAULT_EYE_IDS
+        default: tuple[str, ...] = DEFAULT_MOUTH_IDS if mouth else DEFAULT_EYE_IDS
         source = "the default ids"
         grouped = None if model is None else model.lip_sync if mouth else model.eye_blink
         if ids is not None:
             source = flag
-        elif grouped is not None:
+        elif model is not None and grouped is not None:
             default = grouped
             source = f"{'LipSync' if mouth else 'EyeBlink'} of {model.path.name}"
         sources.append(("mouth" if mouth else "eyes", source))
@@ -693,14 +694,14 @@ def rig_of(motion: Live2DMotion, mouth_ids: Sequence[str] | None = None,
     for c in params:
         v = np.concatenate([c.evaluate(frames), c.curve.values])
         lo, hi = float(v.min()), float(v.max())
-        role = roles.get(c.target.name)
-        if role is None:
+        given = roles.get(c.target.name)
+        if given is None:
             if hi <= lo:
                 lo, hi = lo - 1.0, hi + 1.0
             out.append(Parameter(c.target.name, lo, hi, float(c.evaluate(0.0)[0]), None))
         else:
-            default = 0.0 if role is Role.MOUTH_OPEN else 1.0
-            out.append(Parameter(c.target.name, min(0.0, lo), max(1.0, hi), default, role))
+            setup = 0.0 if given is Role.MOUTH_OPEN else 1.0
+            out.append(Parameter(c.target.name, min(0.0, lo), max(1.0, hi), setup, given))
     return Live2DRig(motion.name, tuple(out), role_sources=tuple(sources))
 
 
