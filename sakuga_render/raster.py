@@ -142,8 +142,8 @@ def _blend_into(canvas: Image.Image, layer: Image.Image, at: tuple[int, int], mo
     src = np.asarray(layer, dtype=np.float32) / 255.0
     d_rgb = dst[..., :3] * dst[..., 3:4]  # to premultiplied
     s_rgb, s_a, d_a = src[..., :3], src[..., 3:4], dst[..., 3:4]
-    if mode == "additive":  # (ONE, ONE) on colour; alpha unchanged
-        rgb, a = s_rgb + d_rgb, d_a
+    if mode == "additive":  # (ONE, ONE) on colour and alpha (GL) / Plus (Skia): alpha adds too
+        rgb, a = s_rgb + d_rgb, s_a + d_a
     elif mode == "multiply":  # (DST_COLOR, ONE_MINUS_SRC_ALPHA)
         rgb, a = s_rgb * d_rgb + d_rgb * (1 - s_a), s_a + d_a * (1 - s_a)
     elif mode == "screen":  # (ONE, ONE_MINUS_SRC_COLOR)

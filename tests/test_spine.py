@@ -691,3 +691,54 @@ def test_timelines_keyed_a_frame_apart_are_one_key(tmp_path):
     assert np.all(plan.time_map.holds[:-1] >= 3)
     points = {k["frame"]: k["points"] for k in plan.summary()["keys"]}
     assert points[24] == [24.0, 25.0] and points[49] == [48.0, 49.0]
+
+
+# -- defects: additive alpha, float32 key times, atlas names, full refusals --------------------
+
+def test_additive_slot_adds_alpha_on_a_transparent_canvas():
+    from sakuga_render.pose import PartPose, Pose
+    from sakuga_render.raster import Source, composite
+    src = Source(Image.new("RGBa", (4, 4), (100, 50, 0, 128)), np.eye(3))
+    pose = Pose((PartPose("glow", 0, np.eye(3), 1.0, blend="additive"),))
+    out = composite(pose, {"glow": (src,)}, (4, 4), (0, 0, 0, 0))
+    # ONE, ONE on colour and alpha: a transparent canvas takes the layer's own alpha
+    assert tuple(out[1, 1]) == pytest.approx((199, 100, 0, 128), abs=1)
+    over = composite(pose, {"glow": (src,)}, (4, 4), (0, 0, 0, 200))
+    assert over[1, 1, 3] == 255  # 128 + 200, clamped
+
+
+def test_key_times_are_float32_as_the_runtimes_store_them(tmp_path):
+    # 4/24 written at full precision is 0.16666667 in float32: after frame 4's time
+    path = _mini(tmp_path, slots=[{"name": "body", "bone": "root", "attachment": "box"}],
+                 skins=[{"name": "default", "attachments": {"body": {"box": {"width": 8,
+                                                                             "height": 6}}}}],
+                 animations={"idle": {"bones": {"arm": {"rotate": [
+                     {"value": 0, "curve": "stepped"}, {"time": 4 / 24, "value": 30},
+                     {"time": 0.5, "value": 30}]}}}})
+    imp = load_spine(path)
+    ch = imp.motion.channel(Target("bone", "arm", "rotation"))
+    assert ch.times[1] == float(np.float32(4 / 24)) > 4 / 24
+    assert list(ch.evaluate(np.array([3.0, 4.0, 5.0]))) == [0.0, 0.0, 30.0]
+
+
+def test_atlas_of_an_edition_suffixed_skeleton_is_found(tmp_path):
+    import shutil
+    for name in ("kumo42.atlas", "kumo42.png"):
+        shutil.copy(FIX / name, tmp_path / name)
+    shutil.copy(FIX / "kumo42.json", tmp_path / "kumo42-pro.json")
+    imp = load_spine(tmp_path / "kumo42-pro.json", animation="talk")
+    assert tmp_path / "kumo42.atlas" in imp.rig.input_files()
+
+
+def test_a_refusal_names_every_kind_of_unsupported_feature(tmp_path):
+    path = _mini(tmp_path, physics=[{"name": "sway", "bone": "arm"}, {"name": "sway2", "bone": "arm"}],
+                 animations={"idle": {"bones": {"arm": {"wobble": [{"time": 0}]}},
+                                      "slots": {"face": {"glitter": [{"time": 0}]}}}})
+    with pytest.raises(SakugaError) as e:
+        load_spine(path)
+    text = str(e.value)
+    assert "\n" not in text
+    for part in ("physics constraint (2: physics[0] 'sway', physics[1] 'sway2')",
+                 "unknown bone timeline (1: animations.idle.bones.arm.wobble)",
+                 "glitter timeline (1: animations.idle.slots.face.glitter)"):
+        assert part in text

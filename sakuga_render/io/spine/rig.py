@@ -63,7 +63,7 @@ from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
 from ...timebase import n_frames_of
 from .curves import FPS, SpineChannel
 from .skeleton import (DRAW_ORDER, AnimationData, AttachmentData, BoneData, Issue, SkeletonData,
-                       SlotData, attachment_issue, check_animation_name, read_animation,
+                       SlotData, attachment_issue, summarise_issues, check_animation_name, read_animation,
                        read_skeleton)
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
@@ -365,6 +365,21 @@ def _find_image(folder: Path, rel: str, where: str, file: Path) -> Path | None:
     return p if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES else None
 
 
+def atlas_candidates(skeleton: Path) -> list[Path]:
+    """The atlases tried for a skeleton, in order: ``NAME.atlas`` beside ``NAME.json``,
+    then, for Spine's edition suffixes (``NAME-ess.json``, ``NAME-pro.json``), ``NAME.atlas``
+    and ``NAME-pma.atlas``.
+
+    >>> [p.name for p in atlas_candidates(Path("hero-pro.json"))]
+    ['hero-pro.atlas', 'hero.atlas', 'hero-pma.atlas']
+    """
+    out = [skeleton.with_suffix(".atlas")]
+    base = re.sub(r"-(ess|pro)$", "", skeleton.stem)
+    if base != skeleton.stem:
+        out += [skeleton.with_name(f"{base}.atlas"), skeleton.with_name(f"{base}-pma.atlas")]
+    return out
+
+
 def _image_source(skel: SkeletonData, atlas: Path | None, images: Path | None
                   ) -> tuple[str, Path]:
     """``("atlas", path)`` or ``("images", folder)``: given, or found next to the skeleton."""
@@ -380,8 +395,9 @@ def _image_source(skel: SkeletonData, atlas: Path | None, images: Path | None
         return "images", folder
     here = skel.path.parent
     same = skel.path.with_suffix(".atlas")
-    if same.is_file():
-        return "atlas", same
+    for candidate in atlas_candidates(skel.path):
+        if candidate.is_file():
+            return "atlas", candidate
     candidates = [here / skel.images] if skel.images else []
     candidates.append(here / "images")
     for c in candidates:
@@ -593,12 +609,8 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
         drawables.append(tuple(items))
         lookups.append(lookup)
     if errors:
-        first = errors[0].text()
-        more = "" if len(errors) == 1 else (f"; and {len(errors) - 1} more: "
-                                            + "; ".join(e.where for e in errors[1:6])
-                                            + ("; ..." if len(errors) > 6 else ""))
-        raise SakugaError(f"{first}{more}; or pass --skip-unsupported to render without them",
-                          file=file)
+        raise SakugaError(f"{summarise_issues(errors)}; or pass --skip-unsupported to render "
+                          "without them", file=file)
 
     # the motion
     if anim is not None:

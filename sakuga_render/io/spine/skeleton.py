@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ...errors import DuplicateNameError, ReferenceError_, SakugaError, SchemaError, did_you_mean
 from ...jsondoc import Node, load_json, one_of
 from ...motion import Target
@@ -51,9 +53,28 @@ class Issue:
     where: str
     what: str
     visible: bool
+    kind: str = ""  # the feature, for the summary of a refusal ("mesh attachment", ...)
 
     def text(self) -> str:
         return f"{self.where} {self.what}"
+
+
+def summarise_issues(issues: list[Issue]) -> str:
+    """One line naming every kind of feature in ``issues`` with how often and where.
+
+    The first issue is given in full (with its fix); every kind follows as
+    ``kind (count: where, where, ...)``, the places shortened after four.
+    """
+    if len(issues) == 1:
+        return issues[0].text()
+    groups: dict[str, list[str]] = {}
+    for issue in issues:
+        groups.setdefault(issue.kind or issue.what, []).append(issue.where)
+    parts = []
+    for kind, wheres in groups.items():
+        shown = ", ".join(wheres[:4]) + (", ..." if len(wheres) > 4 else "")
+        parts.append(f"{kind} ({len(wheres)}: {shown})")
+    return f"{issues[0].text()}; all unsupported features: " + "; ".join(parts)
 
 
 @dataclass(frozen=True)
@@ -282,7 +303,7 @@ def read_skeleton(path: str | Path) -> SkeletonData:
         if n.has("dark"):
             issues.append(Issue(f"{n.path}.dark", f"is the dark colour of slot '{name}' (two-colour "
                                 "tint is not supported: the slot renders with its light colour "
-                                "only)", True))
+                                "only)", True, "two-colour tint"))
         attachment = n.get("attachment", "string", None, nullable=True)
         blend = one_of(n, "blend", list(BLEND_MODES), "normal")
         slots.append(SlotData(name, index[bone], color, attachment, blend))
@@ -296,7 +317,7 @@ def read_skeleton(path: str | Path) -> SkeletonData:
             cname = n.get("name", "string", "?")
             issues.append(Issue(f"{n.path} '{cname}'",
                                 f"is {label} (not supported: bake it into the animation's bone "
-                                "keys in Spine, or remove it)", True))
+                                "keys in Spine, or remove it)", True, label.split(" ", 1)[1]))
 
     anims = doc.node("animations", "object", {}) if doc.has("animations") else None
     names = tuple(anims.value) if anims is not None else ()
@@ -377,14 +398,17 @@ def attachment_issue(a: AttachmentData) -> Issue | None:
     if a.kind == "region":
         if a.sequence:
             return Issue(a.where, "is a region attachment with an image sequence (not supported: "
-                         "use one image, or switch attachments with an attachment timeline)", True)
+                         "use one image, or switch attachments with an attachment timeline)", True,
+                         "region image sequence")
         return None
     article = "an" if a.kind[0] in "aeiou" else "a"
     if a.kind in INVISIBLE_TYPES:
-        return Issue(a.where, f"is {article} {a.kind} attachment (draws nothing; ignored)", False)
+        return Issue(a.where, f"is {article} {a.kind} attachment (draws nothing; ignored)", False,
+                     f"{a.kind} attachment")
     fix = ("remove it (clipping is not supported)" if a.kind == "clipping"
            else "render it as a region or remove it")
-    return Issue(a.where, f"is {article} {a.kind} attachment (not supported: {fix})", True)
+    return Issue(a.where, f"is {article} {a.kind} attachment (not supported: {fix})", True,
+                 f"{a.kind} attachment")
 
 
 # -- animations -----------------------------------------------------------------------------
@@ -398,6 +422,16 @@ _PROPERTY_DEFAULTS = {"rotation": 0.0, "x": 0.0, "y": 0.0, "scaleX": 1.0, "scale
                       "shearX": 0.0, "shearY": 0.0}
 
 
+def f32(value: float) -> float:
+    """``value`` rounded to the nearest float32, as the runtimes store key times and values
+    (a key written as ``0.16666666666666666`` is ``0.16666667``, after frame 4's time).
+
+    >>> f32(0.16666666666666666) > 4 / 24
+    True
+    """
+    return float(np.float32(value))
+
+
 def _max_time(value: Any) -> float:
     """The largest ``time`` of any key anywhere in an animation (its duration)."""
     best = 0.0
@@ -405,7 +439,7 @@ def _max_time(value: Any) -> float:
         for v in value:
             if isinstance(v, dict) and isinstance(v.get("time"), (int, float)) and not isinstance(
                     v.get("time"), bool) and math.isfinite(v["time"]):
-                best = max(best, float(v["time"]))
+                best = max(best, f32(v["time"]))
             best = max(best, _max_time(v))
     elif isinstance(value, dict):
         for v in value.values():
@@ -426,7 +460,7 @@ class _Timeline:
         last = None
         for kn in self.keys:
             kn.expect("object")
-            t = float(kn.get("time", "number", 0.0))
+            t = f32(kn.get("time", "number", 0.0))
             if last is not None and t < last:
                 raise kn.error(f"time {t:g} comes before the previous key's ({last:g}); keys "
                                "need non-decreasing times")
@@ -511,7 +545,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                     continue
                 if tl_name not in table:
                     issues.append(Issue(tnode.path, f"is an unknown bone timeline '{tl_name}' "
-                                        "(ignored)", True))
+                                        "(ignored)", True, "unknown bone timeline"))
                     continue
                 props = table[tl_name]
                 if tl_name == "rotate":
@@ -568,12 +602,13 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                     what = ("is a sequence timeline (not supported: use an attachment timeline)"
                             if tl_name == "sequence" else
                             f"is an unknown slot timeline '{tl_name}' (ignored)")
-                    issues.append(Issue(tnode.path, what, True))
+                    issues.append(Issue(tnode.path, what, True, f"{tl_name} timeline"))
                     continue
                 colour_key, comps, dark, count = colour_layout
                 if dark:
                     issues.append(Issue(tnode.path, "animates a dark colour (two-colour tint is "
-                                        "not supported: only the light colour is rendered)", True))
+                                        "not supported: only the light colour is rendered)", True,
+                                        "two-colour tint"))
                 tl = _Timeline(skel, tnode, (), ())
                 columns: list[list[float]] = [[] for _ in comps]
                 for kn in tl.keys:
@@ -602,7 +637,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
         times, raw = [], []
         for kn in keys:
             kn.expect("object")
-            times.append(float(kn.get("time", "number", 0.0)))
+            times.append(f32(kn.get("time", "number", 0.0)))
             order = _draw_order(kn, skel, slots)
             if order in draw_orders:
                 raw.append(float(draw_orders.index(order)))
@@ -622,7 +657,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                       ("path", "a path constraint timeline (not supported)"),
                       ("physics", "a physics timeline (not supported)")):
         if an.has(key):
-            issues.append(Issue(an.child_path(key), f"is {what}", True))
+            issues.append(Issue(an.child_path(key), f"is {what}", True, f"{key} timeline"))
     return AnimationData(name, _max_time(an.value), tuple(channels.values()), attachment_names,
                          tuple(draw_orders), tuple(issues))
 
