@@ -100,7 +100,8 @@ def test_world_transforms_match_the_runtime(case):
                     p = m @ [dx, dy, 1.0]
                     assert abs(p[0] - vertices[2 * k]) <= TOL_PX, (s["t"], slot.name, k)
                     assert abs(p[1] - vertices[2 * k + 1]) <= TOL_PX, (s["t"], slot.name, k)
-    assert "ribbon" in compared_bones or case["runtime"] == "3.7"  # the alt skin's bone
+    if case["name"].startswith("kumo"):  # the alt skin's bone
+        assert "ribbon" in compared_bones or case["runtime"] == "3.7"
     assert worst < TOL_PX
 
 
@@ -109,8 +110,8 @@ def test_the_runtime_plays_the_export_with_the_plan_timing(export):
     """The runtime's poses of a committed export = the importer's poses of it (always), and
     = the plan's poses (when the committed export is what the exporter writes today)."""
     ref = json.loads((FIX / "reference" / f"{export['name']}.json").read_text())
-    exported = load_spine(FIX / export["skeleton"], atlas=FIX / export["atlas"],
-                          animation=export["animation_played"])
+    exported = load_spine(FIX / export["skeleton"], animation=export["animation_played"],
+                          **_images(export))
     assert ref["duration"] == pytest.approx(exported.motion.duration, abs=1e-6)
     frames = np.array([s["frame"] for s in ref["samples"]], dtype=np.float64)
     curves = {c.target: c.evaluate(frames) for c in exported.motion.channels}
@@ -128,8 +129,8 @@ def test_the_runtime_plays_the_export_with_the_plan_timing(export):
                 name = None
             assert name == s["slots"][si][0], (s["frame"], slot.name)
 
-    imp = load_spine(FIX / export["source"], atlas=FIX / export["atlas"],
-                     animation=export["animation"], roles=ROLES)
+    imp = load_spine(FIX / export["source"], animation=export["animation"],
+                     roles=ROLES if export.get("roles", True) else (), **_images(export))
     settings = SakugaSettings(koma=export["koma"], spacing=Spacing(export["spacing"]))
     plan = build_plan(export["name"], imp.rig, imp.motion, settings)
     doc, name = export_document(imp, plan)
@@ -525,11 +526,11 @@ def test_a_visible_unsupported_attachment_is_an_error(tmp_path):
 def test_constraints_and_unshown_meshes(tmp_path):
     path = _mini(tmp_path, slots=[{"name": "body", "bone": "root", "attachment": "box"},
                                   {"name": "face", "bone": "arm"}],
-                 ik=[{"name": "aim", "bones": ["arm"], "target": "root"}])
+                 path=[{"name": "aim", "bones": ["arm"], "target": "face"}])
     with pytest.raises(SakugaError) as e:
         load_spine(path)
-    assert str(e.value) == (f"{path}: ik[0] 'aim' is an IK constraint (not supported: bake it into "
-                            "the animation's bone keys in Spine, or remove it); or pass "
+    assert str(e.value) == (f"{path}: path[0] 'aim' is a path constraint (not supported: bake it "
+                            "into the animation's bone keys in Spine, or remove it); or pass "
                             "--skip-unsupported to render without them")
     imp = load_spine(path, skip_unsupported=True)
     assert any("skins[0].attachments.face.face is a mesh attachment" in w

@@ -36,6 +36,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import make_rigs  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 
@@ -515,8 +518,10 @@ def export_case(case: dict, out_dir: Path) -> Path:
     roles = [RoleSpec(Role.MOUTH_OPEN, slot="mouth", origin="--mouth-slot"),
              RoleSpec(Role.EYE_OPEN, slot="eye_l", origin="--eye-slots"),
              RoleSpec(Role.EYE_OPEN, slot="eye_r", origin="--eye-slots")]
-    imp = load_spine(HERE / case["source"], atlas=HERE / case["atlas"],
-                     animation=case["animation"], roles=roles)
+    images = ({"atlas": HERE / case["atlas"]} if "atlas" in case
+              else {"images": HERE / case["images"]})
+    imp = load_spine(HERE / case["source"], animation=case["animation"],
+                     roles=roles if case.get("roles", True) else (), **images)
     settings = SakugaSettings(koma=case["koma"], spacing=Spacing(case["spacing"]))
     plan = build_plan(case["name"], imp.rig, imp.motion, settings)
     out = out_dir / f"{case['name']}.json"
@@ -544,10 +549,12 @@ def main() -> None:
     cases = copy.deepcopy(CASES)
     for c in cases:
         c["samples"] = SAMPLES
+    make_rigs.write_rigs()
+    cases += copy.deepcopy(make_rigs.CASES)
     exports = []
     out_dir = HERE / "exported"
     out_dir.mkdir(exist_ok=True)
-    for e in EXPORTS:
+    for e in EXPORTS + make_rigs.EXPORTS:
         export_case(e, out_dir)
         exports.append({**e, "skeleton": f"exported/{e['name']}.json",
                         "animation_played": f"{e['animation']}_sakuga",

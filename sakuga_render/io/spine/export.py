@@ -37,6 +37,7 @@ from ...io.atomic import write_text
 from ...motion import Target
 from ...plan import Plan
 from .bones import INHERIT_MODES
+from .constraints import IK_VALUES, TRANSFORM_VALUES, ik_setup, transform_setup
 from .curves import FPS
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
 from .skeleton import DRAW_ORDER
@@ -212,6 +213,8 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                 key["offsets"] = offsets
             keys.append(key)
         anim["drawOrder"] = keys
+    for key, out in _constraint_timelines(imp, values, frames_of, four).items():
+        anim[key] = out
     src_anim = skel.doc["animations"][source]
     if "events" in src_anim:
         anim["events"] = copy.deepcopy(src_anim["events"])
@@ -220,6 +223,52 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
     anims = doc.setdefault("animations", {})
     anims[new_name] = anim
     return doc, new_name
+
+
+def _constraint_timelines(imp: SpineImport, values: dict, frames_of, four: bool) -> dict:
+    """``{"ik": {...}, "transform": {...}}``: stepped keys of every animated constraint value,
+    at the drawings' starts (flags where they change), every value of the constraint in each
+    key (3.x files get 3.x names: ``rotateMix``, ``translateMix``...)."""
+    skel = imp.skeleton
+    out: dict[str, dict] = {}
+    tables = (("ik", skel.iks, IK_VALUES, ik_setup), ("transform", skel.transforms,
+                                                      TRANSFORM_VALUES, transform_setup))
+    for key, table, props, setup_of in tables:
+        timelines = {}
+        for c in table:
+            present = {p: values[Target(key, c.name, p)] for p in props
+                       if Target(key, c.name, p) in values}
+            if not present:
+                continue
+            flags = ("bendPositive", "compress", "stretch")
+            frames = sorted(set().union(*(frames_of(Target(key, c.name, p), p in flags)
+                                          for p in present)))
+            setup = dict(zip(props, setup_of(c)))
+
+            def at(p: str, f: int, present=present, setup=setup) -> float:
+                return float(present[p][f]) if p in present else setup[p]
+
+            fields = []
+            for f in frames:
+                if key == "ik":
+                    k: dict[str, Any] = {"mix": _num(at("mix", f)),
+                                         "bendPositive": at("bendPositive", f) > 0,
+                                         "compress": at("compress", f) != 0,
+                                         "stretch": at("stretch", f) != 0}
+                    if four:
+                        k["softness"] = _num(at("softness", f))
+                elif four:
+                    k = {p: _num(at(p, f)) for p in props}
+                else:
+                    k = {"rotateMix": _num(at("mixRotate", f)),
+                         "translateMix": _num(at("mixX", f)),
+                         "scaleMix": _num(at("mixScaleX", f)),
+                         "shearMix": _num(at("mixShearY", f))}
+                fields.append(k)
+            timelines[c.name] = _stepped(frames, fields)
+        if timelines:
+            out[key] = timelines
+    return out
 
 
 def export_spine(imp: SpineImport, plan: Plan, out: str | Path, *, name: str | None = None,

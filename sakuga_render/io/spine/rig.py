@@ -61,6 +61,8 @@ from ...transform import translate
 from .atlas import Region, decode_page, loose_region, read_atlas, region_image
 from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
 from ...timebase import n_frames_of
+from .constraints import (IK_VALUES, TRANSFORM_VALUES, IkData, TransformData, ik_setup, solve,
+                          transform_setup, update_cache)
 from .curves import FPS, SpineChannel
 from .skeleton import (DRAW_ORDER, AnimationData, AttachmentData, BoneData, Issue, SkeletonData,
                        SlotData, attachment_issue, summarise_issues, check_animation_name, read_animation,
@@ -194,6 +196,10 @@ class SpineRig:
     version: tuple[int, int] = (4, 2)
     skin: str | None = None
     animation: str | None = None
+    iks: tuple[IkData, ...] = ()
+    transforms: tuple[TransformData, ...] = ()
+    #: the update order (see `constraints.update_cache`); empty: parents first
+    cache: tuple[tuple[str, int], ...] = ()
 
     # -- bones -----------------------------------------------------------------------------
     def locals(self, values: Mapping[Target, float]) -> list[BoneLocal]:
@@ -215,12 +221,22 @@ class SpineRig:
         return out
 
     def world(self, values: Mapping[Target, float]) -> list[World]:
-        """Every bone's world transform ``(a, b, c, d, world_x, world_y)`` (Spine world, y up)."""
-        world: list[World] = []
-        for b, local in zip(self.bones, self.locals(values)):
-            world.append(world_transform(local, world[b.parent_index] if b.parent_index >= 0
-                                         else None))
-        return world
+        """Every bone's world transform ``(a, b, c, d, world_x, world_y)`` (Spine world, y up),
+        constraints applied in the skeleton's update order."""
+        locals_ = self.locals(values)
+        if not self.cache:
+            world: list[World] = []
+            for b, local in zip(self.bones, locals_):
+                world.append(world_transform(local, world[b.parent_index] if b.parent_index >= 0
+                                             else None))
+            return world
+        ik_values = [tuple(float(values.get(Target("ik", c.name, p), v))
+                           for p, v in zip(IK_VALUES, ik_setup(c))) for c in self.iks]
+        tc_values = [tuple(float(values.get(Target("transform", c.name, p), v))
+                           for p, v in zip(TRANSFORM_VALUES, transform_setup(c)))
+                     for c in self.transforms]
+        return solve([b.parent_index for b in self.bones], [b.length for b in self.bones],
+                     locals_, self.cache, self.iks, ik_values, self.transforms, tc_values)
 
     # -- slots -----------------------------------------------------------------------------
     def attachment_of(self, slot: int, values: Mapping[Target, float],
@@ -503,6 +519,12 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 active_bones[bi] = True
                 bi = skel.bones[bi].parent_index
 
+    cache: tuple[tuple[str, int], ...] = ()
+    if skel.iks or skel.transforms:
+        cache, _, _ = update_cache([b.parent_index for b in skel.bones], active_bones, skel.iks,
+                                   skel.transforms, active.constraints if active is not None
+                                   else frozenset())
+
     attachment_names: list[tuple[str | None, ...]] = []
     for si, slot in enumerate(skel.slots):
         names = anim.attachment_names.get(si) if anim is not None else None
@@ -645,7 +667,8 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                    Canvas(1, 1, FPS, background), tuple(parameters), skel.bones, skel.slots,
                    tuple(drawables), tuple(lookups), tuple(attachment_names), draw_orders,
                    tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),
-                   tuple(dict.fromkeys(files)), skel.version, skin, anim_name)
+                   tuple(dict.fromkeys(files)), skel.version, skin, anim_name, skel.iks,
+                   skel.transforms, cache)
     rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
     return SpineImport(rig, motion, skel, anim, warnings)
 

@@ -35,6 +35,8 @@ from ...errors import DuplicateNameError, ReferenceError_, SakugaError, SchemaEr
 from ...jsondoc import Node, load_json, one_of
 from ...motion import Target
 from .bones import INHERIT_MODES, BoneLocal
+from .constraints import (IK_VALUES, TRANSFORM_VALUES, IkData, TransformData, ik_setup,
+                          transform_setup)
 from .curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
                      bezier_from_normalised, unwrap_rotations)
 
@@ -128,6 +130,7 @@ class SkinData:
     attachments: dict  # (slot index, key) -> AttachmentData
     bones: tuple[int, ...]
     where: str
+    constraints: frozenset = frozenset()  # ("ik" | "transform" | ..., name) the skin lists
 
 
 @dataclass(frozen=True)
@@ -145,6 +148,8 @@ class SkeletonData:
     bounds: tuple[float, float, float, float] | None  # x, y, width, height (y up)
     issues: tuple[Issue, ...]
     doc: Any = field(repr=False, compare=False, default=None)
+    iks: tuple[IkData, ...] = ()
+    transforms: tuple[TransformData, ...] = ()
 
     @property
     def is_4x(self) -> bool:
@@ -311,8 +316,9 @@ def read_skeleton(path: str | Path) -> SkeletonData:
 
     skins = _read_skins(doc, path, slot_index, index, issues)
 
-    for key, label in (("ik", "an IK constraint"), ("transform", "a transform constraint"),
-                       ("path", "a path constraint"), ("physics", "a physics constraint")):
+    iks = _read_iks(doc, path, index, version)
+    transforms = _read_transforms(doc, path, index, version)
+    for key, label in (("path", "a path constraint"), ("physics", "a physics constraint")):
         for n in doc.elements(key, []):
             cname = n.get("name", "string", "?")
             issues.append(Issue(f"{n.path} '{cname}'",
@@ -322,7 +328,81 @@ def read_skeleton(path: str | Path) -> SkeletonData:
     anims = doc.node("animations", "object", {}) if doc.has("animations") else None
     names = tuple(anims.value) if anims is not None else ()
     return SkeletonData(path, version, version_text, tuple(bones), tuple(slots), tuple(skins),
-                        names, images, bounds, tuple(issues), doc.value)
+                        names, images, bounds, tuple(issues), doc.value, iks, transforms)
+
+
+def _constraint_bones(n: Node, bone_index: dict[str, int], file: Path, counts: tuple[int, ...]
+                      ) -> tuple[tuple[int, ...], int]:
+    """A constraint's ``bones`` and ``target`` as bone indices (checked)."""
+    names = [bn.expect("string") for bn in n.elements("bones")]
+    if len(names) not in counts and counts:
+        raise n.error(f"has {len(names)} bones; an IK constraint needs 1 or 2 (parent, child)")
+    if not names:
+        raise n.error("has no bones; list the bones the constraint moves")
+    out = []
+    for k, b in enumerate(names):
+        if b not in bone_index:
+            raise ReferenceError_(f"{n.path}.bones[{k}] '{b}' is not a bone"
+                                  f"{did_you_mean(b, bone_index)}", file=file)
+        out.append(bone_index[b])
+    target = n.get("target", "string")
+    if target not in bone_index:
+        raise ReferenceError_(f"{n.path}.target '{target}' is not a bone"
+                              f"{did_you_mean(target, bone_index)}", file=file)
+    return tuple(out), bone_index[target]
+
+
+def _read_iks(doc: Node, file: Path, bone_index: dict[str, int], version) -> tuple[IkData, ...]:
+    out = []
+    parents = {i: p for i, p in enumerate(_parents(doc, bone_index))}
+    for n in doc.elements("ik", []):
+        n.expect("object")
+        bones, target = _constraint_bones(n, bone_index, file, (1, 2))
+        if parents[bones[0]] < 0:
+            raise n.error(f"moves the root bone '{n.value['bones'][0]}'; an IK constraint's "
+                          "first bone needs a parent")
+        if len(bones) == 2 and parents[bones[1]] != bones[0]:
+            raise n.error(f"bones '{n.value['bones'][1]}' is not a child of "
+                          f"'{n.value['bones'][0]}'; a two-bone IK constraint lists a parent "
+                          "and its child")
+        out.append(IkData(n.get("name", "string"), int(n.get("order", "integer", 0)), bones,
+                          target, _number(n, "mix", 1.0), _number(n, "softness", 0.0),
+                          1 if n.get("bendPositive", "boolean", True) else -1,
+                          bool(n.get("compress", "boolean", False)),
+                          bool(n.get("stretch", "boolean", False)),
+                          bool(n.get("uniform", "boolean", False)),
+                          bool(n.get("skin", "boolean", False))))
+    return tuple(out)
+
+
+def _parents(doc: Node, bone_index: dict[str, int]) -> list[int]:
+    return [bone_index.get(b.get("parent"), -1) if isinstance(b, dict) else -1
+            for b in doc.value.get("bones", [])]
+
+
+def _read_transforms(doc: Node, file: Path, bone_index: dict[str, int], version
+                     ) -> tuple[TransformData, ...]:
+    out = []
+    four = version[0] >= 4
+    for n in doc.elements("transform", []):
+        n.expect("object")
+        bones, target = _constraint_bones(n, bone_index, file, ())
+        if four:
+            mix_x = _number(n, "mixX", 1.0)
+            mix_sx = _number(n, "mixScaleX", 1.0)
+            mixes = (_number(n, "mixRotate", 1.0), mix_x, _number(n, "mixY", mix_x), mix_sx,
+                     _number(n, "mixScaleY", mix_sx), _number(n, "mixShearY", 1.0))
+        else:  # 3.x: one mix for both axes of translate and scale
+            t, sc = _number(n, "translateMix", 1.0), _number(n, "scaleMix", 1.0)
+            mixes = (_number(n, "rotateMix", 1.0), t, t, sc, sc, _number(n, "shearMix", 1.0))
+        out.append(TransformData(n.get("name", "string"), int(n.get("order", "integer", 0)),
+                                 bones, target, bool(n.get("local", "boolean", False)),
+                                 bool(n.get("relative", "boolean", False)),
+                                 _number(n, "rotation", 0.0), _number(n, "x", 0.0),
+                                 _number(n, "y", 0.0), _number(n, "scaleX", 0.0),
+                                 _number(n, "scaleY", 0.0), _number(n, "shearY", 0.0), *mixes,
+                                 skin_required=bool(n.get("skin", "boolean", False))))
+    return tuple(out)
 
 
 def _read_attachment(n: Node, skin: str, slot: int, key: str, file: Path) -> AttachmentData:
@@ -351,6 +431,7 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
         return []
     raw = doc.get("skins", ("array", "object"))
     entries: list[tuple[str, Node, str, list[str]]] = []  # name, slot map, where prefix, bones
+    constraints: dict[str, frozenset] = {}
     if isinstance(raw, list):
         for sn in doc.elements("skins"):
             name = sn.get("name", "string")
@@ -361,6 +442,10 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
                 if b not in bone_index:
                     raise ReferenceError_(f"{bn.path} '{b}' is not a bone{did_you_mean(b, bone_index)}",
                                           file=file)
+            listed = frozenset((kind, cn.expect("string")) for kind in
+                               ("ik", "transform", "path", "physics")
+                               for cn in sn.elements(kind, []))
+            constraints[name] = listed
             entries.append((name, att, att.path, bones))
     else:
         sk = doc.node("skins", "object")
@@ -389,7 +474,8 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
                                       f"{', '.join(ATTACHMENT_TYPES)}{did_you_mean(a.kind, ATTACHMENT_TYPES)}",
                                       file=file)
                 attachments[(slot_index[slot_name], key)] = a
-        skins.append(SkinData(name, attachments, tuple(bone_index[b] for b in bones), prefix))
+        skins.append(SkinData(name, attachments, tuple(bone_index[b] for b in bones), prefix,
+                              constraints.get(name, frozenset())))
     return skins
 
 
@@ -650,16 +736,73 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
             put(SpineChannel(DRAW_ORDER, tuple(times), tuple(raw),
                              tuple(STEPPED_CURVE for _ in raw), 0.0, step=True, where=dnode.path))
 
+    _constraint_timelines(skel, an, put)
+
     for key, what in (("deform", "a deform timeline (mesh vertices; not supported)"),
                       ("attachments", "a deform or sequence timeline (not supported)"),
-                      ("ik", "an IK constraint timeline (not supported)"),
-                      ("transform", "a transform constraint timeline (not supported)"),
                       ("path", "a path constraint timeline (not supported)"),
                       ("physics", "a physics timeline (not supported)")):
         if an.has(key):
             issues.append(Issue(an.child_path(key), f"is {what}", True, f"{key} timeline"))
     return AnimationData(name, _max_time(an.value), tuple(channels.values()), attachment_names,
                          tuple(draw_orders), tuple(issues))
+
+
+def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
+    """IK and transform constraint timelines as channels ``Target("ik" | "transform", NAME,
+    VALUE)`` (`IK_VALUES`, `TRANSFORM_VALUES`); the values are absolute (not offsets from the
+    setup pose), flags are stepped: ``bendPositive`` +1/-1, ``compress``/``stretch`` 0/1."""
+    file = skel.path
+    four = skel.is_4x
+    for key, table in (("ik", skel.iks), ("transform", skel.transforms)):
+        if not an.has(key):
+            continue
+        all_tl = an.node(key, "object")
+        by_name = {c.name: c for c in table}
+        for cname in all_tl.value:
+            tnode = all_tl.node(cname, "array")
+            if cname not in by_name:
+                what = "an IK" if key == "ik" else "a transform"
+                raise ReferenceError_(f"{tnode.path} is not {what} constraint of the skeleton"
+                                      f"{did_you_mean(cname, by_name)}", file=file)
+            if not tnode.value:
+                continue  # the runtimes skip an empty constraint timeline
+            c = by_name[cname]
+            tl = _Timeline(skel, tnode, (), ())
+            times = tuple(tl.times)
+            if key == "ik":
+                setup = ik_setup(c)
+                columns = [[float(kn.get("mix", "number", 1.0)) for kn in tl.keys],
+                           [float(kn.get("softness", "number", 0.0)) for kn in tl.keys]]
+                for j, prop in enumerate(IK_VALUES[:2]):
+                    put(SpineChannel(Target("ik", cname, prop), times, tuple(columns[j]),
+                                     tl.curves(j, 2, columns[j]), setup[j], where=tnode.path))
+                for j, (prop, default) in enumerate((("bendPositive", True), ("compress", False),
+                                                     ("stretch", False)), start=2):
+                    flags = [kn.get(prop, "boolean", default) for kn in tl.keys]
+                    raw = tuple((1.0 if f else -1.0) if prop == "bendPositive" else float(f)
+                                for f in flags)
+                    put(SpineChannel(Target("ik", cname, prop), times, raw,
+                                     tuple(STEPPED_CURVE for _ in raw), setup[j], step=True,
+                                     where=tnode.path))
+            else:
+                setup = transform_setup(c)
+                columns = [[] for _ in TRANSFORM_VALUES]
+                for kn in tl.keys:
+                    if four:
+                        mx = _number(kn, "mixX", 1.0)
+                        msx = _number(kn, "mixScaleX", 1.0)
+                        vals = (_number(kn, "mixRotate", 1.0), mx, _number(kn, "mixY", mx), msx,
+                                _number(kn, "mixScaleY", msx), _number(kn, "mixShearY", 1.0))
+                    else:
+                        t, sc = _number(kn, "translateMix", 1.0), _number(kn, "scaleMix", 1.0)
+                        vals = (_number(kn, "rotateMix", 1.0), t, t, sc, sc,
+                                _number(kn, "shearMix", 1.0))
+                    for j, v in enumerate(vals):
+                        columns[j].append(v)
+                for j, prop in enumerate(TRANSFORM_VALUES):
+                    put(SpineChannel(Target("transform", cname, prop), times, tuple(columns[j]),
+                                     tl.curves(j, 6, columns[j]), setup[j], where=tnode.path))
 
 
 def _colour_timeline(name: str, four: bool) -> tuple[str, str, bool, int] | None:

@@ -1,0 +1,554 @@
+"""Spine constraints and the skeleton's update order: IK and transform constraints.
+
+A Spine runtime does not compute bones parent-first and stop: it walks an
+*update cache*, a list of bones and constraints in which every constraint
+comes after the bones it reads, and every bone it moves (and their children)
+is computed again after it. `update_cache` builds that list as spine-core 4.2
+does (``Skeleton.updateCache``):
+
+* constraints are taken in their ``order`` (IK, then transform, path and
+  physics constraints for equal orders); a constraint is active when its
+  target bone is active and, if it is skin-required (``"skin": true``), the
+  active skin lists it;
+* before a constraint, its target and constrained bones (and their parents)
+  are placed; after it, the children of the constrained bones are marked
+  unplaced so they are placed (computed) again later;
+* the remaining bones follow, parents first.
+
+`solve` then computes the world transforms: every bone's *applied* values
+start as its local values (setup pose plus timelines); a bone entry computes
+its world transform from them and its parent's world transform; a constraint
+entry changes the world transforms (and applied values) of its bones.
+
+Semantics follow spine-core 4.2 (``IkConstraint``, ``TransformConstraint``,
+``Bone.updateAppliedTransform``), including its float32 pi (3.1415927) in
+angle conversions, and a skeleton at the origin with scale 1 (the canvas
+places the skeleton).
+
+IK (one bone): the bone turns to point at the target (``mix`` of the way);
+with ``compress``/``stretch`` its x scale shrinks/grows so its length reaches
+the target (``uniform``: y scale too). IK (two bones): the parent and child
+bend (``bendPositive``) to reach the target, ``softness`` easing the last
+pixels before full extension and ``stretch`` growing the parent when the
+target is out of reach.
+
+Transform constraint: each constrained bone moves ``mix`` of the way toward
+the target's rotation, position, scale and shear (plus the offsets), in world
+space or in local (``local``) values, as absolute values or added to the bone's
+own (``relative``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from .bones import DEG_RAD, RAD_DEG, SPINE_PI, BoneLocal, World, world_transform
+
+PI2 = SPINE_PI * 2
+
+
+@dataclass(frozen=True)
+class IkData:
+    """An IK constraint's setup: bones (1 or 2, parent first), target and mix values."""
+
+    name: str
+    order: int
+    bones: tuple[int, ...]
+    target: int
+    mix: float = 1.0
+    softness: float = 0.0
+    bend: int = 1  # +1: bendPositive, -1: negative
+    compress: bool = False
+    stretch: bool = False
+    uniform: bool = False
+    skin_required: bool = False
+
+
+@dataclass(frozen=True)
+class TransformData:
+    """A transform constraint's setup: bones, target, space, offsets and mixes."""
+
+    name: str
+    order: int
+    bones: tuple[int, ...]
+    target: int
+    local: bool = False
+    relative: bool = False
+    offset_rotation: float = 0.0
+    offset_x: float = 0.0
+    offset_y: float = 0.0
+    offset_scale_x: float = 0.0
+    offset_scale_y: float = 0.0
+    offset_shear_y: float = 0.0
+    mix_rotate: float = 1.0
+    mix_x: float = 1.0
+    mix_y: float = 1.0
+    mix_scale_x: float = 1.0
+    mix_scale_y: float = 1.0
+    mix_shear_y: float = 1.0
+    skin_required: bool = False
+
+
+#: The animated values of each constraint kind (its timeline's), in this order.
+IK_VALUES = ("mix", "softness", "bendPositive", "compress", "stretch")
+TRANSFORM_VALUES = ("mixRotate", "mixX", "mixY", "mixScaleX", "mixScaleY", "mixShearY")
+
+
+def ik_setup(c: IkData) -> tuple[float, ...]:
+    """``IK_VALUES`` of the setup pose (bendPositive +1/-1, flags 0/1)."""
+    return (c.mix, c.softness, float(c.bend), float(c.compress), float(c.stretch))
+
+
+def transform_setup(c: TransformData) -> tuple[float, ...]:
+    return (c.mix_rotate, c.mix_x, c.mix_y, c.mix_scale_x, c.mix_scale_y, c.mix_shear_y)
+
+
+# -- the update cache ---------------------------------------------------------------------------
+
+def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[IkData],
+                 transforms: Sequence[TransformData], skin_constraints: frozenset = frozenset()
+                 ) -> tuple[tuple[tuple[str, int], ...], tuple[bool, ...], tuple[bool, ...]]:
+    """The update order: ``(("bone", i) | ("ik", j) | ("transform", j), ...)``, with which
+    IK and transform constraints are active.
+
+    ``active`` tells which bones are active (skin-required bones outside the
+    skin are not); ``skin_constraints`` holds ``("ik", name)`` /
+    ``("transform", name)`` of the constraints the active skin lists.
+    """
+    n = len(parents)
+    children: list[list[int]] = [[] for _ in range(n)]
+    for i, p in enumerate(parents):
+        if p >= 0:
+            children[p].append(i)
+    placed = [not a for a in active]  # inactive bones are never placed
+    cache: list[tuple[str, int]] = []
+
+    def place(i: int) -> None:
+        if placed[i]:
+            return
+        if parents[i] >= 0:
+            place(parents[i])
+        placed[i] = True
+        cache.append(("bone", i))
+
+    def unplace(bones: list[int]) -> None:
+        for b in bones:
+            if not active[b]:
+                continue
+            if placed[b]:
+                unplace(children[b])
+            placed[b] = False
+
+    def is_active(kind: str, c) -> bool:
+        return active[c.target] and (not c.skin_required or (kind, c.name) in skin_constraints)
+
+    ik_active = [is_active("ik", c) for c in iks]
+    tc_active = [is_active("transform", c) for c in transforms]
+    count = len(iks) + len(transforms)
+    for order in range(count):
+        j = next((j for j, c in enumerate(iks) if c.order == order), None)
+        if j is not None:
+            if ik_active[j]:
+                c = iks[j]
+                place(c.target)
+                parent = c.bones[0]
+                place(parent)
+                if len(c.bones) == 1:
+                    cache.append(("ik", j))
+                    unplace(children[parent])
+                else:
+                    child = c.bones[-1]
+                    place(child)
+                    cache.append(("ik", j))
+                    unplace(children[parent])
+                    placed[child] = True
+            continue
+        j = next((j for j, c in enumerate(transforms) if c.order == order), None)
+        if j is not None and tc_active[j]:
+            c = transforms[j]
+            place(c.target)
+            for b in c.bones:
+                if c.local and parents[b] >= 0:
+                    place(parents[b])
+                place(b)
+            cache.append(("transform", j))
+            for b in c.bones:
+                unplace(children[b])
+            for b in c.bones:
+                placed[b] = True
+    for i in range(n):
+        place(i)
+    return tuple(cache), tuple(ik_active), tuple(tc_active)
+
+
+# -- solving ------------------------------------------------------------------------------------
+
+class _Skeleton:
+    """Mutable bone state while one pose is solved: applied values and world transforms."""
+
+    def __init__(self, parents: Sequence[int], lengths: Sequence[float],
+                 locals_: Sequence[BoneLocal]):
+        self.parents = parents
+        self.lengths = lengths
+        self.inherit = [b.inherit for b in locals_]
+        self.applied = [[b.x, b.y, b.rotation, b.scaleX, b.scaleY, b.shearX, b.shearY]
+                        for b in locals_]
+        self.local_rotation = [b.rotation for b in locals_]
+        self.world: list[list[float]] = [[1.0, 0.0, 0.0, 1.0, 0.0, 0.0] for _ in locals_]
+
+    def update(self, i: int, x: float, y: float, rotation: float, sx: float, sy: float,
+               shx: float, shy: float) -> None:
+        """Bone ``i``'s world transform from these applied values (which it keeps)."""
+        self.applied[i] = [x, y, rotation, sx, sy, shx, shy]
+        p = self.parents[i]
+        parent: World | None = tuple(self.world[p]) if p >= 0 else None  # type: ignore[assignment]
+        self.world[i] = list(world_transform(BoneLocal(x, y, rotation, sx, sy, shx, shy,
+                                                       self.inherit[i]), parent))
+
+    def update_applied(self, i: int) -> None:
+        """Applied values that give bone ``i``'s (changed) world transform back."""
+        a, b, c, d, wx, wy = self.world[i]
+        p = self.parents[i]
+        if p < 0:
+            self.applied[i] = [wx, wy, math.atan2(c, a) * RAD_DEG, math.sqrt(a * a + c * c),
+                               math.sqrt(b * b + d * d), 0.0,
+                               math.atan2(a * b + c * d, a * d - b * c) * RAD_DEG]
+            return
+        pa, pb, pc, pd, pwx, pwy = self.world[p]
+        pid = 1 / (pa * pd - pb * pc)
+        ia, ib, ic, id_ = pd * pid, pb * pid, pc * pid, pa * pid
+        dx, dy = wx - pwx, wy - pwy
+        ax, ay = dx * ia - dy * ib, dy * id_ - dx * ic
+        mode = self.inherit[i]
+        if mode == "onlyTranslation":
+            ra, rb, rc, rd = a, b, c, d
+        else:
+            if mode == "noRotationOrReflection":
+                s = abs(pa * pd - pb * pc) / (pa * pa + pc * pc)
+                pb, pd = -pc * s, pa * s
+                pid = 1 / (pa * pd - pb * pc)
+                ia, ib = pd * pid, pb * pid
+            elif mode in ("noScale", "noScaleOrReflection"):
+                r = self.local_rotation[i] * DEG_RAD
+                cos, sin = math.cos(r), math.sin(r)
+                pa, pc = pa * cos + pb * sin, pc * cos + pd * sin
+                s = math.sqrt(pa * pa + pc * pc)
+                if s > 0.00001:
+                    s = 1 / s
+                pa, pc = pa * s, pc * s
+                s = math.sqrt(pa * pa + pc * pc)
+                if mode == "noScale" and pid < 0:
+                    s = -s
+                r = SPINE_PI / 2 + math.atan2(pc, pa)
+                pb, pd = math.cos(r) * s, math.sin(r) * s
+                pid = 1 / (pa * pd - pb * pc)
+                ia, ib, ic, id_ = pd * pid, pb * pid, pc * pid, pa * pid
+            ra, rb = ia * a - ib * c, ia * b - ib * d
+            rc, rd = id_ * c - ic * a, id_ * d - ic * b
+        sx = math.sqrt(ra * ra + rc * rc)
+        if sx > 0.0001:
+            det = ra * rd - rb * rc
+            self.applied[i] = [ax, ay, math.atan2(rc, ra) * RAD_DEG, sx, det / sx, 0.0,
+                               -math.atan2(ra * rb + rc * rd, det) * RAD_DEG]
+        else:
+            self.applied[i] = [ax, ay, 90 - math.atan2(rd, rb) * RAD_DEG, 0.0,
+                               math.sqrt(rb * rb + rd * rd), 0.0, 0.0]
+
+    # -- IK ---------------------------------------------------------------------------------
+    def ik1(self, i: int, tx_w: float, ty_w: float, compress: bool, stretch: bool,
+            uniform: bool, alpha: float) -> None:
+        p = self.parents[i]
+        pa, pb, pc, pd, pwx, pwy = self.world[p]
+        x0, y0, rot, sx, sy, shx, shy = self.applied[i]
+        wa, wb, wc, wd, wx, wy = self.world[i]
+        rotation_ik = -shx - rot
+        mode = self.inherit[i]
+        if mode == "onlyTranslation":
+            tx, ty = tx_w - wx, ty_w - wy
+        else:
+            if mode == "noRotationOrReflection":
+                s = abs(pa * pd - pb * pc) / max(0.0001, pa * pa + pc * pc)
+                pb, pd = -pc * s, pa * s
+                rotation_ik += math.atan2(pc, pa) * RAD_DEG
+            x, y = tx_w - pwx, ty_w - pwy
+            det = pa * pd - pb * pc
+            if abs(det) <= 0.0001:
+                tx = ty = 0.0
+            else:
+                tx = (x * pd - y * pb) / det - x0
+                ty = (y * pa - x * pc) / det - y0
+        rotation_ik += math.atan2(ty, tx) * RAD_DEG
+        if sx < 0:
+            rotation_ik += 180
+        if rotation_ik > 180:
+            rotation_ik -= 360
+        elif rotation_ik < -180:
+            rotation_ik += 360
+        if compress or stretch:
+            if mode in ("noScale", "noScaleOrReflection"):
+                tx, ty = tx_w - wx, ty_w - wy
+            b = self.lengths[i] * sx
+            if b > 0.0001:
+                dd = tx * tx + ty * ty
+                if (compress and dd < b * b) or (stretch and dd > b * b):
+                    s = (math.sqrt(dd) / b - 1) * alpha + 1
+                    sx *= s
+                    if uniform:
+                        sy *= s
+        self.update(i, x0, y0, rot + rotation_ik * alpha, sx, sy, shx, shy)
+
+    def ik2(self, parent: int, child: int, tx_w: float, ty_w: float, bend: int, stretch: bool,
+            uniform: bool, softness: float, alpha: float) -> None:
+        if self.inherit[parent] != "normal" or self.inherit[child] != "normal":
+            return
+        px, py, prot, psx, psy, _, _ = self.applied[parent]
+        sx, sy = psx, psy
+        cx, cy0, crot, csx, csy, cshx, cshy = self.applied[child]
+        csx_abs = csx
+        if psx < 0:
+            psx, os1, s2 = -psx, 180.0, -1
+        else:
+            os1, s2 = 0.0, 1
+        if psy < 0:
+            psy, s2 = -psy, -s2
+        if csx_abs < 0:
+            csx_abs, os2 = -csx_abs, 180.0
+        else:
+            os2 = 0.0
+        a, b, c, d, pwx, pwy = self.world[parent]
+        u = abs(psx - psy) <= 0.0001
+        if not u or stretch:
+            cy = 0.0
+            cwx, cwy = a * cx + pwx, c * cx + pwy
+        else:
+            cy = cy0
+            cwx, cwy = a * cx + b * cy + pwx, c * cx + d * cy + pwy
+        a, b, c, d, ppx, ppy = self.world[self.parents[parent]]
+        inv = a * d - b * c
+        inv = 0.0 if abs(inv) <= 0.0001 else 1 / inv
+        x, y = cwx - ppx, cwy - ppy
+        dx, dy = (x * d - y * b) * inv - px, (y * a - x * c) * inv - py
+        l1 = math.sqrt(dx * dx + dy * dy)
+        l2 = self.lengths[child] * csx_abs
+        if l1 < 0.0001:
+            self.ik1(parent, tx_w, ty_w, False, stretch, False, alpha)
+            self.update(child, cx, cy, 0.0, csx, csy, cshx, cshy)
+            return
+        x, y = tx_w - ppx, ty_w - ppy
+        tx, ty = (x * d - y * b) * inv - px, (y * a - x * c) * inv - py
+        dd = tx * tx + ty * ty
+        if softness != 0:
+            softness *= psx * (csx_abs + 1) * 0.5
+            td = math.sqrt(dd)
+            sd = td - l1 - l2 * psx + softness
+            if sd > 0:
+                q = min(1.0, sd / (softness * 2)) - 1
+                q = (sd - softness * (1 - q * q)) / td
+                tx -= q * tx
+                ty -= q * ty
+                dd = tx * tx + ty * ty
+        if u:
+            l2 *= psx
+            cos = (dd - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+            if cos < -1:
+                cos = -1.0
+                a2 = math.pi * bend
+            elif cos > 1:
+                cos = 1.0
+                a2 = 0.0
+                if stretch:
+                    k = (math.sqrt(dd) / (l1 + l2) - 1) * alpha + 1
+                    sx *= k
+                    if uniform:
+                        sy *= k
+            else:
+                a2 = math.acos(cos) * bend
+            ea = l1 + l2 * cos
+            eb = l2 * math.sin(a2)
+            a1 = math.atan2(ty * ea - tx * eb, tx * ea + ty * eb)
+        else:
+            a1, a2 = self._ik2_nonuniform(psx, psy, l1, l2, tx, ty, dd, bend)
+        os_ = math.atan2(cy, cx) * s2
+        a1 = (a1 - os_) * RAD_DEG + os1 - prot
+        if a1 > 180:
+            a1 -= 360
+        elif a1 < -180:
+            a1 += 360
+        self.update(parent, px, py, prot + a1 * alpha, sx, sy, 0.0, 0.0)
+        a2 = ((a2 + os_) * RAD_DEG - cshx) * s2 + os2 - crot
+        if a2 > 180:
+            a2 -= 360
+        elif a2 < -180:
+            a2 += 360
+        self.update(child, cx, cy, crot + a2 * alpha, csx, csy, cshx, cshy)
+
+    @staticmethod
+    def _ik2_nonuniform(psx: float, psy: float, l1: float, l2: float, tx: float, ty: float,
+                        dd: float, bend: int) -> tuple[float, float]:
+        """Both angles when the parent's scale is not uniform (an ellipse meets the target)."""
+        ea, eb = psx * l2, psy * l2
+        aa, bb, ta = ea * ea, eb * eb, math.atan2(ty, tx)
+        c = bb * l1 * l1 + aa * dd - aa * bb
+        c1, c2 = -2 * bb * l1, bb - aa
+        disc = c1 * c1 - 4 * c2 * c
+        if disc >= 0:
+            q = math.sqrt(disc)
+            if c1 < 0:
+                q = -q
+            q = -(c1 + q) * 0.5
+            r0, r1 = q / c2, c / q
+            r = r0 if abs(r0) < abs(r1) else r1
+            r0 = dd - r * r
+            if r0 >= 0:
+                y = math.sqrt(r0) * bend
+                return ta - math.atan2(y, r), math.atan2(y / psy, (r - l1) / psx)
+        min_angle, min_x, min_y = SPINE_PI, l1 - ea, 0.0
+        min_dist = min_x * min_x
+        max_angle, max_x, max_y = 0.0, l1 + ea, 0.0
+        max_dist = max_x * max_x
+        c = -ea * l1 / (aa - bb)
+        if -1 <= c <= 1:
+            c = math.acos(c)
+            x = ea * math.cos(c) + l1
+            y = eb * math.sin(c)
+            dist = x * x + y * y
+            if dist < min_dist:
+                min_angle, min_dist, min_x, min_y = c, dist, x, y
+            if dist > max_dist:
+                max_angle, max_dist, max_x, max_y = c, dist, x, y
+        if dd <= (min_dist + max_dist) * 0.5:
+            return ta - math.atan2(min_y * bend, min_x), min_angle * bend
+        return ta - math.atan2(max_y * bend, max_x), max_angle * bend
+
+    # -- transform constraints --------------------------------------------------------------
+    def transform(self, c: TransformData, mixes: Sequence[float]) -> None:
+        m_rot, m_x, m_y, m_sx, m_sy, m_shy = mixes
+        if m_rot == 0 and m_x == 0 and m_y == 0 and m_sx == 0 and m_sy == 0 and m_shy == 0:
+            return
+        if c.local:
+            self._transform_local(c, mixes)
+        else:
+            self._transform_world(c, mixes)
+
+    def _transform_world(self, c: TransformData, mixes: Sequence[float]) -> None:
+        m_rot, m_x, m_y, m_sx, m_sy, m_shy = mixes
+        ta, tb, tc, td, twx, twy = self.world[c.target]
+        reflect = DEG_RAD if ta * td - tb * tc > 0 else -DEG_RAD
+        off_rot, off_shy = c.offset_rotation * reflect, c.offset_shear_y * reflect
+        ox = c.offset_x * ta + c.offset_y * tb + twx  # the offset in the target's space
+        oy = c.offset_x * tc + c.offset_y * td + twy
+        for i in c.bones:
+            w = self.world[i]
+            if m_rot != 0:
+                a, b, cc, d = w[0], w[1], w[2], w[3]
+                r = math.atan2(tc, ta) + off_rot
+                if not c.relative:
+                    r -= math.atan2(cc, a)
+                r = _wrap_pi(r) * m_rot
+                cos, sin = math.cos(r), math.sin(r)
+                w[0], w[1] = cos * a - sin * cc, cos * b - sin * d
+                w[2], w[3] = sin * a + cos * cc, sin * b + cos * d
+            if m_x != 0 or m_y != 0:
+                if c.relative:
+                    w[4] += ox * m_x
+                    w[5] += oy * m_y
+                else:
+                    w[4] += (ox - w[4]) * m_x
+                    w[5] += (oy - w[5]) * m_y
+            if m_sx != 0:
+                if c.relative:
+                    s = (math.sqrt(ta * ta + tc * tc) - 1 + c.offset_scale_x) * m_sx + 1
+                else:
+                    s = math.sqrt(w[0] * w[0] + w[2] * w[2])
+                    if s != 0:
+                        s = (s + (math.sqrt(ta * ta + tc * tc) - s + c.offset_scale_x) * m_sx) / s
+                w[0] *= s
+                w[2] *= s
+            if m_sy != 0:
+                if c.relative:
+                    s = (math.sqrt(tb * tb + td * td) - 1 + c.offset_scale_y) * m_sy + 1
+                else:
+                    s = math.sqrt(w[1] * w[1] + w[3] * w[3])
+                    if s != 0:
+                        s = (s + (math.sqrt(tb * tb + td * td) - s + c.offset_scale_y) * m_sy) / s
+                w[1] *= s
+                w[3] *= s
+            if m_shy > 0:
+                b, d = w[1], w[3]
+                by = math.atan2(d, b)
+                if c.relative:
+                    r = _wrap_pi(math.atan2(td, tb) - math.atan2(tc, ta))
+                    r = by + (r - SPINE_PI / 2 + off_shy) * m_shy
+                else:
+                    r = _wrap_pi(math.atan2(td, tb) - math.atan2(tc, ta)
+                                 - (by - math.atan2(w[2], w[0])))
+                    r = by + (r + off_shy) * m_shy
+                s = math.sqrt(b * b + d * d)
+                w[1], w[3] = math.cos(r) * s, math.sin(r) * s
+            self.update_applied(i)
+
+    def _transform_local(self, c: TransformData, mixes: Sequence[float]) -> None:
+        m_rot, m_x, m_y, m_sx, m_sy, m_shy = mixes
+        tx, ty, trot, tsx, tsy, _, tshy = self.applied[c.target]
+        for i in c.bones:
+            x, y, rot, sx, sy, shx, shy = self.applied[i]
+            if c.relative:
+                rot = rot + (trot + c.offset_rotation) * m_rot
+                x = x + (tx + c.offset_x) * m_x
+                y = y + (ty + c.offset_y) * m_y
+                sx = sx * ((tsx - 1 + c.offset_scale_x) * m_sx + 1)
+                sy = sy * ((tsy - 1 + c.offset_scale_y) * m_sy + 1)
+                shy = shy + (tshy + c.offset_shear_y) * m_shy
+            else:
+                if m_rot != 0:
+                    rot += (trot - rot + c.offset_rotation) * m_rot
+                x += (tx - x + c.offset_x) * m_x
+                y += (ty - y + c.offset_y) * m_y
+                # as spine-core 4.2 computes it: the mixed scale divided by the bone's own
+                if m_sx != 0 and sx != 0:
+                    sx = (sx + (tsx - sx + c.offset_scale_x) * m_sx) / sx
+                if m_sy != 0 and sy != 0:
+                    sy = (sy + (tsy - sy + c.offset_scale_y) * m_sy) / sy
+                if m_shy != 0:
+                    shy += (tshy - shy + c.offset_shear_y) * m_shy
+            self.update(i, x, y, rot, sx, sy, shx, shy)
+
+
+def _wrap_pi(r: float) -> float:
+    if r > SPINE_PI:
+        return r - PI2
+    if r < -SPINE_PI:
+        return r + PI2
+    return r
+
+
+def solve(parents: Sequence[int], lengths: Sequence[float], locals_: Sequence[BoneLocal],
+          cache: Sequence[tuple[str, int]], iks: Sequence[IkData],
+          ik_values: Sequence[Sequence[float]], transforms: Sequence[TransformData],
+          transform_values: Sequence[Sequence[float]]) -> list[World]:
+    """Every bone's world transform, walking ``cache`` (see `update_cache`).
+
+    ``ik_values[j]`` are constraint ``j``'s `IK_VALUES` this frame,
+    ``transform_values[j]`` its `TRANSFORM_VALUES`. Bones not in the cache
+    (inactive) keep an identity transform.
+    """
+    sk = _Skeleton(parents, lengths, locals_)
+    for kind, j in cache:
+        if kind == "bone":
+            sk.update(j, *sk.applied[j])
+        elif kind == "ik":
+            c = iks[j]
+            mix, softness, bend, compress, stretch = ik_values[j]
+            if mix == 0:
+                continue
+            tw = sk.world[c.target]
+            if len(c.bones) == 1:
+                sk.ik1(c.bones[0], tw[4], tw[5], compress != 0, stretch != 0, c.uniform, mix)
+            else:
+                sk.ik2(c.bones[0], c.bones[1], tw[4], tw[5], 1 if bend > 0 else -1,
+                       stretch != 0, c.uniform, softness, mix)
+        else:
+            sk.transform(transforms[j], transform_values[j])
+    return [tuple(w) for w in sk.world]  # type: ignore[misc]

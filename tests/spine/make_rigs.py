@@ -1,0 +1,245 @@
+"""Small synthetic Spine 4.2 skeletons, one per runtime feature, for the conformance tests.
+
+`make_fixtures.py` calls `write_rigs` (``make spine-reference``); each skeleton
+uses the loose images of ``tests/spine/images`` and is sampled by the Node.js
+script with the official spine-core. What each one exercises:
+
+``ik42.json``
+    IK constraints: two-bone chains bending both ways, with softness, with a
+    non-uniformly scaled parent (the runtime's ellipse branch), stretching
+    (uniform and not); one-bone constraints with compress and stretch, under a
+    reflected parent, with ``noRotationOrReflection`` and ``noScale``
+    inheritance; a skin-required constraint (only in skin ``alt``); an IK
+    timeline changing mix, softness, bend direction, compress and stretch.
+``transform42.json``
+    Transform constraints in all four modes (world/local x absolute/relative)
+    with every offset and mixes below one, one reading a bone another
+    constraint moved (update order), children of constrained bones; a
+    transform timeline with Bezier curves and the per-key mix defaults.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+SPINE = "4.2.35"
+
+TIMES = [f / 24 for f in range(0, 49)] + [0.0123, 0.3, 0.777, 1.2345, 1.999, 2.5]
+
+
+def _slot(name: str, bone: str, image: str) -> dict:
+    return {"name": name, "bone": bone, "attachment": image}
+
+
+_SIZES = {"leg": (56, 18), "arm_upper": (56, 18), "arm_lower": (56, 18), "hand": (22, 22),
+          "star": (30, 24), "torso": (70, 110)}
+
+
+def _region(image: str, **extra) -> dict:
+    w, h = _SIZES[image]
+    return {"width": w, "height": h, **extra}
+
+
+def ik_doc() -> dict:
+    bones = [
+        {"name": "root"},
+        {"name": "hip", "parent": "root", "y": 100},
+        # two-bone, bend positive, softness
+        {"name": "thigh_l", "parent": "hip", "x": -15, "rotation": -100, "length": 50},
+        {"name": "shin_l", "parent": "thigh_l", "x": 50, "rotation": 15, "length": 48},
+        {"name": "foot_l", "parent": "shin_l", "x": 48, "rotation": -5},
+        {"name": "target_l", "parent": "root", "x": -30, "y": 25},
+        # two-bone, bend negative, non-uniform parent scale (ellipse branch), child offset in y
+        {"name": "thigh_r", "parent": "hip", "x": 15, "rotation": -80, "scaleX": 1.3,
+         "scaleY": 0.8, "length": 50},
+        {"name": "shin_r", "parent": "thigh_r", "x": 50, "y": 4, "rotation": -10, "length": 48},
+        {"name": "target_r", "parent": "root", "x": 45, "y": 15},
+        # two-bone with stretch (uniform), reflected child
+        {"name": "tail_a", "parent": "hip", "x": -10, "y": 20, "rotation": 200, "length": 30},
+        {"name": "tail_b", "parent": "tail_a", "x": 30, "rotation": 20, "scaleX": -1,
+         "length": 30},
+        {"name": "tail_target", "parent": "root", "x": -120, "y": 60},
+        # one-bone: compress + stretch + uniform
+        {"name": "arm", "parent": "hip", "y": 80, "rotation": 60, "length": 40},
+        {"name": "hand", "parent": "arm", "x": 40},
+        {"name": "arm_target", "parent": "root", "x": 60, "y": 150},
+        # one-bone under a reflected parent
+        {"name": "mirror", "parent": "hip", "x": 30, "y": 60, "scaleX": -1, "rotation": 20},
+        {"name": "arm_m", "parent": "mirror", "x": 5, "rotation": 30, "length": 35},
+        # one-bone with other inheritance modes
+        {"name": "squash", "parent": "hip", "x": -30, "y": 60, "rotation": 30, "scaleX": 1.4,
+         "scaleY": 0.6, "shearX": 10},
+        {"name": "arm_nr", "parent": "squash", "x": 10, "inherit": "noRotationOrReflection",
+         "rotation": 10, "length": 30},
+        {"name": "arm_ns", "parent": "squash", "y": 10, "inherit": "noScale", "length": 30},
+        {"name": "arm_ot", "parent": "squash", "y": -10, "inherit": "onlyTranslation",
+         "length": 30},
+        {"name": "look", "parent": "root", "x": -70, "y": 170},
+        # skin-required
+        {"name": "antenna", "parent": "hip", "y": 110, "rotation": 90, "length": 25},
+        {"name": "antenna_target", "parent": "root", "x": 30, "y": 250, "skin": True},
+    ]
+    iks = [
+        {"name": "leg_l", "order": 2, "bones": ["thigh_l", "shin_l"], "target": "target_l",
+         "softness": 8},
+        {"name": "leg_r", "order": 1, "bones": ["thigh_r", "shin_r"], "target": "target_r",
+         "bendPositive": False, "mix": 0.9},
+        {"name": "tail", "order": 0, "bones": ["tail_a", "tail_b"], "target": "tail_target",
+         "stretch": True, "uniform": True},
+        {"name": "reach", "order": 3, "bones": ["arm"], "target": "arm_target",
+         "compress": True, "stretch": True, "uniform": True},
+        {"name": "reach_m", "order": 4, "bones": ["arm_m"], "target": "arm_target",
+         "stretch": True},
+        {"name": "look_nr", "order": 5, "bones": ["arm_nr"], "target": "look", "mix": 0.7},
+        {"name": "look_ns", "order": 6, "bones": ["arm_ns"], "target": "look", "stretch": True},
+        {"name": "look_ot", "order": 7, "bones": ["arm_ot"], "target": "look", "compress": True},
+        {"name": "antenna", "order": 8, "bones": ["antenna"], "target": "antenna_target",
+         "skin": True},
+    ]
+    slots = [_slot("thigh_l", "thigh_l", "leg"), _slot("shin_l", "shin_l", "leg"),
+             _slot("foot_l", "foot_l", "hand"), _slot("thigh_r", "thigh_r", "leg"),
+             _slot("shin_r", "shin_r", "leg"), _slot("tail_a", "tail_a", "arm_upper"),
+             _slot("tail_b", "tail_b", "arm_lower"), _slot("arm", "arm", "arm_upper"),
+             _slot("hand", "hand", "hand"), _slot("arm_m", "arm_m", "arm_lower"),
+             _slot("arm_nr", "arm_nr", "arm_upper"), _slot("arm_ns", "arm_ns", "arm_lower"),
+             _slot("arm_ot", "arm_ot", "arm_upper"), _slot("antenna", "antenna", "star")]
+    default = {s["name"]: {s["attachment"]: _region(s["attachment"], x=20 if s["attachment"] in
+                                                     ("leg", "arm_upper", "arm_lower") else 0)}
+               for s in slots}
+    skins = [{"name": "default", "attachments": default},
+             {"name": "alt", "bones": ["antenna_target"], "ik": ["antenna"], "attachments": {}}]
+    curve = [0.25, 0, 0.75, 1]
+
+    def eased(t0, v0, t1, v1):
+        return [t0 + curve[0] * (t1 - t0), v0, t0 + curve[2] * (t1 - t0), v1]
+
+    anim = {
+        "bones": {
+            "target_l": {"translate": [{"x": 0, "y": 0, "curve": eased(0, 0, 1, 40) +
+                                        eased(0, 0, 1, 30)},
+                                       {"time": 1, "x": 40, "y": 30},
+                                       {"time": 2, "x": -10, "y": 60}]},
+            "target_r": {"translate": [{"x": 0, "y": 0}, {"time": 1, "x": -30, "y": 45},
+                                       {"time": 2, "x": 20, "y": 0}]},
+            "tail_target": {"translate": [{"x": 0, "y": 0}, {"time": 1, "x": 90, "y": -20},
+                                          {"time": 2, "x": -40, "y": 10}]},
+            "arm_target": {"translate": [{"x": 0, "y": 0}, {"time": 0.75, "x": -45, "y": -60},
+                                         {"time": 1.5, "x": 40, "y": 30}, {"time": 2}]},
+            "look": {"translate": [{"x": 0, "y": 0}, {"time": 2, "x": 120, "y": -90}]},
+            "hip": {"rotate": [{"value": 0}, {"time": 1, "value": 12}, {"time": 2, "value": 0}],
+                    "scale": [{"x": 1, "y": 1}, {"time": 1, "x": 1.1, "y": 0.9},
+                              {"time": 2, "x": 1, "y": 1}]},
+            "squash": {"rotate": [{"value": 0}, {"time": 2, "value": -40}]},
+            "arm": {"rotate": [{"value": 0}, {"time": 2, "value": 50}]},
+        },
+        "ik": {
+            "leg_l": [{"mix": 1, "softness": 8, "curve": eased(0, 1, 0.5, 0.4) +
+                       eased(0, 8, 0.5, 30)},
+                      {"time": 0.5, "mix": 0.4, "softness": 30},
+                      {"time": 1, "mix": 1, "softness": 0, "bendPositive": False},
+                      {"time": 1.5, "mix": 1, "softness": 0, "curve": "stepped"},
+                      {"time": 1.75, "mix": 0.6}],
+            "reach": [{"compress": True, "stretch": True},
+                      {"time": 0.5, "mix": 0.8, "compress": False, "stretch": True},
+                      {"time": 1.25, "mix": 1, "compress": True, "stretch": False}],
+            "leg_r": [{"time": 0.25, "mix": 0.9, "bendPositive": False},
+                      {"time": 1.25, "mix": 0.2, "bendPositive": True}],
+        },
+    }
+    return {"skeleton": {"hash": "ik42", "spine": SPINE, "images": "./images/"},
+            "bones": bones, "slots": slots, "ik": iks, "skins": skins,
+            "animations": {"move": anim}}
+
+
+def transform_doc() -> dict:
+    bones = [
+        {"name": "root"},
+        {"name": "body", "parent": "root", "y": 100, "rotation": 5},
+        {"name": "target", "parent": "body", "x": 10, "y": 80, "rotation": 30, "scaleX": 1.5,
+         "scaleY": 0.7, "shearY": 10, "length": 30},
+        {"name": "mirror", "parent": "root", "x": -60, "y": 150, "scaleX": -1.2, "rotation": 15},
+        {"name": "mtarget", "parent": "mirror", "x": 10, "rotation": 20, "length": 30},
+    ]
+    kinds = [("aw", False, False), ("rw", False, True), ("al", True, False), ("rl", True, True)]
+    tcs = []
+    order = 0
+    for k, (name, local, relative) in enumerate(kinds):
+        bones.append({"name": f"{name}_parent", "parent": "body", "x": -80 + 50 * k, "y": 20,
+                      "rotation": 20 * k - 10, "scaleX": 1.1, "shearX": 5})
+        bones.append({"name": name, "parent": f"{name}_parent", "x": 10, "rotation": -15,
+                      "scaleX": 0.9, "scaleY": 1.2, "shearY": -8, "length": 40})
+        bones.append({"name": f"{name}_child", "parent": name, "x": 40, "rotation": 25,
+                      "length": 30})
+        tcs.append({"name": name, "order": order, "bones": [name], "target": "target",
+                    "local": local, "relative": relative, "rotation": 12, "x": 5, "y": -7,
+                    "scaleX": 0.2, "scaleY": -0.1, "shearY": 6, "mixRotate": 0.8,
+                    "mixX": 0.6, "mixY": 0.4, "mixScaleX": 0.7, "mixScaleY": 0.5,
+                    "mixShearY": 1 if name == "rl" else 0.9})  # rl: see its timeline
+        order += 1
+        # the same under a reflected target
+        bones.append({"name": f"{name}_m", "parent": "body", "x": -80 + 50 * k, "y": -30,
+                      "rotation": 10, "length": 30})
+        tcs.append({"name": f"{name}_m", "order": order, "bones": [f"{name}_m"],
+                    "target": "mtarget", "local": local, "relative": relative,
+                    "rotation": -20, "shearY": 4, "mixScaleX": 0.5})
+        order += 1
+    # a chain: "follow" copies "aw" after the "aw" constraint moved it (update order)
+    bones.append({"name": "follow", "parent": "root", "x": 100, "y": 40, "length": 20})
+    tcs.append({"name": "follow", "order": order, "bones": ["follow"], "target": "aw",
+                "mixScaleX": 0, "mixShearY": 0, "mixRotate": 1, "mixX": 0.5})
+    slots = [_slot(b["name"], b["name"], "arm_upper" if "child" not in b["name"] else "hand")
+             for b in bones if b["name"] not in ("root", "body") and "parent" not in b["name"]]
+    default = {s["name"]: {s["attachment"]: _region(s["attachment"], x=15)} for s in slots}
+    anim = {
+        "bones": {
+            "target": {"rotate": [{"value": 0}, {"time": 1, "value": 90},
+                                  {"time": 2, "value": -30}],
+                       "translate": [{"x": 0, "y": 0}, {"time": 2, "x": 40, "y": -20}],
+                       "scale": [{"x": 1, "y": 1}, {"time": 1, "x": 0.6, "y": 1.3},
+                                 {"time": 2, "x": 1, "y": 1}]},
+            "mtarget": {"rotate": [{"value": 0}, {"time": 2, "value": 200}]},
+            "aw_parent": {"rotate": [{"value": 0}, {"time": 2, "value": -60}]},
+            "rl": {"rotate": [{"value": 0}, {"time": 2, "value": 45}]},
+        },
+        "transform": {
+            "aw": [{"mixRotate": 0.8, "mixX": 0.6, "mixY": 0.4, "mixScaleX": 0.7,
+                    "mixScaleY": 0.5, "mixShearY": 0.9,
+                    "curve": [0.25, 0.8, 0.75, 0.1] + [0.25, 0.6, 0.75, 1] * 4 + [0.25, 0.9, 0.75, 0.9]},
+                   {"time": 1, "mixRotate": 0.1, "mixX": 1, "mixScaleX": 0.2, "mixShearY": 0.9},
+                   {"time": 2, "mixRotate": 1, "mixX": 0, "mixY": 0, "mixScaleX": 0,
+                    "mixScaleY": 0, "mixShearY": 0.9}],
+            # mixShearY stays the first key's: spine-ts 4.2 reads every later key's mixShearY
+            # as the first one's (its JSON reader; spine-libgdx and binary files read each key)
+            "rl": [{"time": 0.5}, {"time": 1.5, "mixRotate": 0.5, "mixX": 0.2, "mixY": 0.9,
+                                   "mixScaleX": 0.3, "mixScaleY": 0.6}],
+        },
+    }
+    return {"skeleton": {"hash": "tc42", "spine": SPINE, "images": "./images/"},
+            "bones": bones, "slots": slots, "transform": tcs,
+            "skins": [{"name": "default", "attachments": default}],
+            "animations": {"move": anim}}
+
+
+RIGS = {"ik42": ik_doc, "transform42": transform_doc}
+
+CASES = [
+    {"name": "ik42", "skeleton": "ik42.json", "runtime": "4.2", "images": "images",
+     "samples": [{"skin": None, "animation": "move", "times": TIMES},
+                 {"skin": "alt", "animation": "move", "times": TIMES[:49:4]}]},
+    {"name": "transform42", "skeleton": "transform42.json", "runtime": "4.2", "images": "images",
+     "samples": [{"skin": None, "animation": "move", "times": TIMES}]},
+]
+#: Sakuga exports of these rigs that the runtime plays back (no roles)
+EXPORTS = [
+    {"name": "ik42_sakuga", "source": "ik42.json", "runtime": "4.2", "images": "images",
+     "animation": "move", "koma": 2, "spacing": "both", "roles": False},
+    {"name": "transform42_sakuga", "source": "transform42.json", "runtime": "4.2",
+     "images": "images", "animation": "move", "koma": 3, "spacing": "tame", "roles": False},
+]
+
+
+def write_rigs() -> None:
+    for name, make in RIGS.items():
+        (HERE / f"{name}.json").write_text(json.dumps(make(), indent=1) + "\n")
