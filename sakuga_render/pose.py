@@ -20,6 +20,17 @@ from .transform import AFFINE_FIELDS, Affine, translate
 BLEND_MODES = ("normal", "additive", "multiply", "screen")
 
 
+@dataclass(frozen=True, eq=False)
+class MeshPose:
+    """A part drawn as textured triangles (a Spine mesh): ``source`` ``(n, 2)`` drawing
+    pixels, ``points`` ``(n, 2)`` canvas pixels, ``triangles`` ``(m, 3)`` vertex indices.
+    Each triangle maps its three drawing pixels affinely onto its three canvas points."""
+
+    source: np.ndarray
+    points: np.ndarray
+    triangles: np.ndarray
+
+
 @dataclass(frozen=True)
 class PartPose:
     """One part in one frame: which drawing, its image->canvas matrix, opacity, tint, blend.
@@ -34,6 +45,7 @@ class PartPose:
     opacity: float
     tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
     blend: str = "normal"
+    mesh: MeshPose | None = None  # triangles instead of ``matrix`` (see `MeshPose`)
 
 
 @dataclass(frozen=True)
@@ -50,6 +62,8 @@ class Pose:
             chunks.append(np.asarray(p.matrix[:2], dtype=np.float64).tobytes())
             chunks.append(np.array([p.opacity, *p.tint], dtype=np.float64).tobytes())
             chunks.append(p.blend.encode() + b"\0")
+            if p.mesh is not None:
+                chunks.append(np.asarray(p.mesh.points, dtype=np.float64).tobytes())
         return b"".join(chunks)
 
 

@@ -19,6 +19,7 @@ from PIL import Image
 
 from .errors import ImageError
 from .pose import Pose
+from .raster_mesh import composite_mesh
 from .rig import Rig
 from .transform import scale as scale_matrix
 from .transform import translate
@@ -108,6 +109,9 @@ def composite(pose: Pose, sources: Sources, size: tuple[int, int],
     canvas = Image.new("RGBA", (width, height), tuple(background))
     for part in pose.parts:
         src = sources[part.name][part.drawing]
+        if part.mesh is not None:  # textured triangles (Spine meshes): raster_mesh
+            composite_mesh(canvas, part, src.image, src.to_drawing)
+            continue
         m = part.matrix @ src.to_drawing  # source px -> canvas px
         sw, sh = src.image.size
         corners = np.array([[0, 0, 1], [sw, 0, 1], [0, sh, 1], [sw, sh, 1]], dtype=np.float64)

@@ -67,6 +67,7 @@ def test_world_transforms_match_the_runtime(case):
     ref = json.loads((FIX / "reference" / f"{case['name']}.json").read_text())
     worst = 0.0
     compared_bones: set[str] = set()
+    compared_meshes: set[str] = set()
     for s in ref["samples"]:
         imp = _load(case, s["skin"], s["animation"])
         rig = imp.rig
@@ -90,7 +91,14 @@ def test_world_transforms_match_the_runtime(case):
             rgba = [values.get(Target("part", slot.name, c), slot.color[k])
                     for k, c in enumerate("rgba")]
             assert np.allclose(rgba, ref_rgba, atol=1e-5), (s["t"], slot.name)
-            if verts and mine is not None:  # the region's corners and texture coordinates
+            if verts and mine is not None and verts[1] == "mesh":  # every mesh vertex
+                deforms = {(d.skin, d.slot, d.key): d for d in rig.deforms}
+                pose = rig._mesh_pose(mine.mesh, slot.bone, world, values, deforms, np.eye(3))
+                err = float(np.max(np.abs(pose.points.ravel() - np.array(verts[0]))))
+                worst = max(worst, err)
+                assert err <= TOL_PX, (s["t"], slot.name, err)
+                compared_meshes.add(slot.name)
+            elif verts and mine is not None:  # the region's corners and texture coordinates
                 vertices, uvs = verts
                 a, b, c, d, wx, wy = world[slot.bone]
                 m = np.array([[a, b, wx], [c, d, wy], [0, 0, 1]]) @ mine.local
@@ -100,6 +108,8 @@ def test_world_transforms_match_the_runtime(case):
                     p = m @ [dx, dy, 1.0]
                     assert abs(p[0] - vertices[2 * k]) <= TOL_PX, (s["t"], slot.name, k)
                     assert abs(p[1] - vertices[2 * k + 1]) <= TOL_PX, (s["t"], slot.name, k)
+    if case["name"] == "mesh42":
+        assert compared_meshes == {"body", "arm", "copy"}
     if case["name"].startswith("kumo"):  # the alt skin's bone
         assert "ribbon" in compared_bones or case["runtime"] == "3.7"
     assert worst < TOL_PX
@@ -139,12 +149,22 @@ def test_the_runtime_plays_the_export_with_the_plan_timing(export):
     if committed != json.loads(json.dumps(doc)):
         pytest.fail("tests/spine/exported is older than the exporter or the plan: run "
                     "make spine-reference (needs Node.js) to play the new export in the runtime")
+    meshes = 0
     for s in ref["samples"]:
         values = plan.values_at(s["frame"])
-        for b, w, active, expected in zip(imp.rig.bones, imp.rig.world(values),
-                                          imp.rig.active_bones, s["bones"]):
+        world = imp.rig.world(values)
+        for b, w, active, expected in zip(imp.rig.bones, world, imp.rig.active_bones,
+                                          s["bones"]):
             if active:
                 assert np.max(np.abs(np.array(w) - expected)) <= TOL_PX, (s["frame"], b.name)
+        deforms = {(d.skin, d.slot, d.key): d for d in imp.rig.deforms}
+        for si, (slot, (_, _, *verts)) in enumerate(zip(imp.rig.slots, s["slots"])):
+            if verts and verts[1] == "mesh":  # the plan's deformed mesh = the runtime's
+                d = imp.rig.drawables[si][imp.rig.lookup[si][imp.rig.attachment_of(si, values)]]
+                pose = imp.rig._mesh_pose(d.mesh, slot.bone, world, values, deforms, np.eye(3))
+                assert np.max(np.abs(pose.points.ravel() - verts[0])) <= TOL_PX, s["frame"]
+                meshes += 1
+    assert meshes or not export.get("meshes")
 
 
 # -- curves and timelines ---------------------------------------------------------------------
@@ -498,7 +518,8 @@ def _mini(tmp_path, **over) -> Path:
                      {"name": "face", "bone": "arm", "attachment": "face"}],
            "skins": [{"name": "default", "attachments": {
                "body": {"box": {"width": 8, "height": 6}},
-               "face": {"face": {"type": "mesh", "uvs": [], "vertices": [], "triangles": []},
+               "face": {"face": {"type": "clipping", "end": "body", "vertexCount": 0,
+                                 "vertices": []},
                         "hit": {"type": "boundingbox", "vertexCount": 0, "vertices": []}}}}],
            "animations": {"idle": {"bones": {"arm": {"rotate": [{"value": 0}, {"time": 1,
                                                                              "value": 30}]}}}}}
@@ -512,12 +533,12 @@ def test_a_visible_unsupported_attachment_is_an_error(tmp_path):
     path = _mini(tmp_path)
     with pytest.raises(SakugaError) as e:
         load_spine(path)
-    assert str(e.value) == (f"{path}: skins[0].attachments.face.face is a mesh attachment (not "
-                            "supported: render it as a region or remove it); or pass "
+    assert str(e.value) == (f"{path}: skins[0].attachments.face.face is a clipping attachment "
+                            "(not supported: remove it (clipping is not supported)); or pass "
                             "--skip-unsupported to render without them")
     imp = load_spine(path, skip_unsupported=True)
-    assert f"{path}: skipped: skins[0].attachments.face.face is a mesh attachment (not supported: " \
-           "render it as a region or remove it)" in imp.warnings
+    assert f"{path}: skipped: skins[0].attachments.face.face is a clipping attachment (not " \
+           "supported: remove it (clipping is not supported))" in imp.warnings
     assert f"{path}: warning: skins[0].attachments.face.hit is a boundingbox attachment (draws " \
            "nothing; ignored)" in imp.warnings
     assert [p.name for p in imp.rig.pose({}).parts] == ["body"]
@@ -533,7 +554,7 @@ def test_constraints_and_unshown_meshes(tmp_path):
                             "into the animation's bone keys in Spine, or remove it); or pass "
                             "--skip-unsupported to render without them")
     imp = load_spine(path, skip_unsupported=True)
-    assert any("skins[0].attachments.face.face is a mesh attachment" in w
+    assert any("skins[0].attachments.face.face is a clipping attachment" in w
                and w.endswith("(not shown by this animation and skin)") for w in imp.warnings)
 
 
@@ -551,8 +572,10 @@ def test_constraints_and_unshown_meshes(tmp_path):
     ({"physics": [{"name": "sway", "bone": "arm"}]},
      "physics[0] 'sway' is a physics constraint (not supported: bake it into the animation's bone "
      "keys in Spine, or remove it)"),
-    ({"animations": {"idle": {"attachments": {"default": {}}}}},
-     "animations.idle.attachments is a deform or sequence timeline (not supported)"),
+    ({"animations": {"idle": {"attachments": {"default": {"face": {"face": {
+        "sequence": [{"mode": "loop"}]}}}}}}},
+     "animations.idle.attachments.default.face.face.sequence is a sequence timeline (not "
+     "supported)"),
 ])
 def test_each_unsupported_feature_is_named(tmp_path, change, message):
     change.setdefault("slots", [{"name": "body", "bone": "root", "attachment": "box"},
@@ -743,3 +766,38 @@ def test_a_refusal_names_every_kind_of_unsupported_feature(tmp_path):
                  "unknown bone timeline (1: animations.idle.bones.arm.wobble)",
                  "glitter timeline (1: animations.idle.slots.face.glitter)"):
         assert part in text
+
+
+# -- meshes -----------------------------------------------------------------------------------
+
+def test_mesh_triangles_have_no_seams_and_match_the_region_drawing():
+    from sakuga_render.pose import MeshPose, PartPose, Pose
+    from sakuga_render.raster import Source, composite
+    rng = np.random.default_rng(3)
+    tex = Image.fromarray(np.concatenate([rng.integers(0, 256, (24, 32, 3), dtype=np.uint8),
+                                          np.full((24, 32, 1), 255, np.uint8)], axis=2),
+                          "RGBA").convert("RGBa")
+    padded = Image.new("RGBa", (36, 28))
+    padded.paste(tex, (2, 2))
+    src = Source(padded, np.array([[1.0, 0, -2], [0, 1.0, -2], [0, 0, 1]]))
+    m = np.array([[1.7, 0.4, 10.3], [-0.3, 1.5, 20.6], [0, 0, 1]])  # drawing -> canvas
+    grid = np.array([[x, y] for y in (0, 12, 24) for x in (0, 16, 32)], dtype=np.float64)
+    pts = grid @ m[:2, :2].T + m[:2, 2]
+    tris = np.array([[0, 1, 3], [1, 4, 3], [1, 2, 4], [2, 5, 4], [3, 4, 6], [4, 7, 6],
+                     [4, 5, 7], [5, 8, 7]])
+    mesh = Pose((PartPose("p", 0, np.eye(3), 1.0, mesh=MeshPose(grid, pts, tris)),))
+    plain = Pose((PartPose("p", 0, m, 1.0),))
+    inner = composite(plain, {"p": (src,)}, (90, 80), (0, 0, 0, 0))[..., 3] == 255
+    inner &= np.roll(inner, 2, 0) & np.roll(inner, -2, 0) & np.roll(inner, 2, 1) \
+        & np.roll(inner, -2, 1)
+    for bg in ((0, 0, 0, 0), (40, 90, 200, 255)):
+        a = composite(mesh, {"p": (src,)}, (90, 80), bg).astype(int)
+        b = composite(plain, {"p": (src,)}, (90, 80), bg).astype(int)
+        # inside: fully opaque (no cracks, no double blending on the inner edges) and the
+        # same texture as the affine drawing of the whole region
+        assert (a[inner][:, 3] == 255).all()
+        assert np.abs(a[inner] - b[inner]).max() <= 2
+        # the outline is anti-aliased (partial alpha), covering the region's area
+        if bg[3] == 0:
+            assert ((a[..., 3] > 0) & (a[..., 3] < 255)).sum() > 50
+            assert abs(a[..., 3].sum() / b[..., 3].sum() - 1) < 0.01

@@ -243,3 +243,84 @@ EXPORTS = [
 def write_rigs() -> None:
     for name, make in RIGS.items():
         (HERE / f"{name}.json").write_text(json.dumps(make(), indent=1) + "\n")
+
+
+def mesh_doc() -> dict:
+    """Meshes: unweighted (a 3 x 3 grid over ``torso``), weighted over two bones (a strip over
+    ``arm_upper``), a linked mesh following its parent's deform, deform timelines (offset,
+    Bezier, stepped) on both kinds."""
+    bones = [{"name": "root"},
+             {"name": "body", "parent": "root", "y": 80, "rotation": 10, "scaleX": 1.1},
+             {"name": "arm_a", "parent": "body", "x": 30, "y": 40, "rotation": 20, "length": 28},
+             {"name": "arm_b", "parent": "arm_a", "x": 28, "rotation": -10, "length": 28},
+             {"name": "copy", "parent": "root", "x": -90, "y": 60, "rotation": -15}]
+    grid_uv, grid_v = [], []
+    for j in range(3):
+        for i in range(3):
+            grid_uv += [i / 2, j / 2]
+            grid_v += [-35 + 35 * i, 55 - 55 * j]
+    grid_tris = []
+    for j in range(2):
+        for i in range(2):
+            a = j * 3 + i
+            grid_tris += [a, a + 1, a + 3, a + 1, a + 4, a + 3]
+    # a strip of 2 x 4 vertices along the arm, weighted between arm_a and arm_b
+    strip_uv, strip_v, strip_tris = [], [], []
+    for i in range(4):
+        for j in range(2):
+            strip_uv += [i / 3, j]
+            x, y = 56 * i / 3, 9 - 18 * j
+            wb = i / 3
+            strip_v += [2, 2, x, y, 1 - wb, 3, x - 28, y, wb]
+    for i in range(3):
+        a = 2 * i
+        strip_tris += [a, a + 2, a + 1, a + 1, a + 2, a + 3]
+    attachments = {
+        "body": {"torso": {"type": "mesh", "uvs": grid_uv, "triangles": grid_tris,
+                           "vertices": grid_v, "hull": 8, "width": 70, "height": 110}},
+        "arm": {"arm_upper": {"type": "mesh", "uvs": strip_uv, "triangles": strip_tris,
+                              "vertices": strip_v, "hull": 8, "width": 56, "height": 18,
+                              "color": "ffe0c0ff"}},
+        "copy": {"torso": {"type": "linkedmesh", "parent": "torso", "skin": "default",
+                           "path": "torso_alt", "width": 70, "height": 110}},
+    }
+    slots = [{"name": "body", "bone": "body", "attachment": "torso"},
+             {"name": "arm", "bone": "arm_a", "attachment": "arm_upper"},
+             {"name": "copy", "bone": "copy", "attachment": "torso"}]
+    # the linked mesh's slot needs its parent in the same slot: give "copy" its own parent
+    attachments["copy"] = {"torso": {"type": "mesh", "uvs": grid_uv, "triangles": grid_tris,
+                                     "vertices": grid_v, "hull": 8},
+                           "torso_link": {"type": "linkedmesh", "parent": "torso",
+                                          "path": "torso_alt", "width": 70, "height": 110}}
+    slots[2]["attachment"] = "torso_link"
+    anim = {
+        "bones": {"arm_a": {"rotate": [{"value": 0}, {"time": 1, "value": 40},
+                                       {"time": 2, "value": 0}]},
+                  "arm_b": {"rotate": [{"value": 0}, {"time": 1, "value": -50},
+                                       {"time": 2, "value": 0}]},
+                  "body": {"rotate": [{"value": 0}, {"time": 2, "value": 30}]}},
+        "attachments": {"default": {
+            "body": {"torso": {"deform": [
+                {"time": 0.25, "curve": [0.5, 0, 0.75, 1]},
+                {"time": 1, "offset": 8, "vertices": [12, 8, -6, 10, 0, 0, 15, -5]},
+                {"time": 1.5, "offset": 2, "vertices": [5, 5], "curve": "stepped"},
+                {"time": 1.75}]}},
+            "arm": {"arm_upper": {"deform": [
+                {}, {"time": 1, "offset": 4, "vertices": [3, 4, 0, 0, -2, 6, 0, 0, 5, 5]},
+                {"time": 2}]}},
+            "copy": {"torso": {"deform": [
+                {}, {"time": 1, "vertices": [10, 0, 0, 10, -10, 0]}, {"time": 2}]}},
+        }},
+    }
+    return {"skeleton": {"hash": "mesh42", "spine": SPINE, "images": "./images/"},
+            "bones": bones, "slots": slots,
+            "skins": [{"name": "default", "attachments": attachments}],
+            "animations": {"move": anim}}
+
+
+RIGS["mesh42"] = mesh_doc
+CASES.append({"name": "mesh42", "skeleton": "mesh42.json", "runtime": "4.2", "images": "images",
+              "samples": [{"skin": None, "animation": "move", "times": TIMES}]})
+EXPORTS.append({"name": "mesh42_sakuga", "source": "mesh42.json", "runtime": "4.2",
+                "images": "images", "animation": "move", "koma": 2, "spacing": "both",
+                "roles": False, "meshes": True})

@@ -88,7 +88,13 @@ function stubLoader(S, regionOf, pixi) {
       else a.region = region;
       return a;
     },
-    newMeshAttachment() { return null; },
+    newMeshAttachment(skin, name, p) {
+      const region = regionOf(p);
+      if (!region || pixi) return null;
+      const a = new S.MeshAttachment(name, p);
+      a.region = region;
+      return a;
+    },
     newBoundingBoxAttachment() { return null; },
     newPathAttachment() { return null; },
     newPointAttachment() { return null; },
@@ -149,6 +155,10 @@ function pose(ctx, skeleton, anim, t, withVertices) {
       const v = new Array(8).fill(0);
       a.computeWorldVertices(rt.pixi ? slot.bone : slot, v, 0, 2);
       entry.push(v.map(round), Array.from(a.uvs).map(round));
+    } else if (withVertices && a && !rt.pixi && a instanceof S.MeshAttachment) {
+      const v = new Array(a.worldVerticesLength).fill(0);
+      a.computeWorldVertices(slot, 0, a.worldVerticesLength, v, 0, 2);
+      entry.push(v.map(round), "mesh");
     }
     return entry;
   });
@@ -189,7 +199,7 @@ function run() {
     const result = { case: e.name, runtime: e.runtime, animation: e.animation_played,
                      package: `${ctx.rt.version}@${packageVersion(ctx.rt.version)}`,
                      duration: anim.duration, ...names(ctx.data), samples: [] };
-    for (const f of e.frames) result.samples.push({ frame: f, ...pose(ctx, skeleton, anim, f / 24, false) });
+    for (const f of e.frames) result.samples.push({ frame: f, ...pose(ctx, skeleton, anim, f / 24, !!e.meshes) });
     fs.writeFileSync(path.join(OUT, `${e.name}.json`), JSON.stringify(result) + "\n");
     console.log(`${e.name}: ${result.samples.length} frames with ${result.package}`);
   }

@@ -37,6 +37,7 @@ from ...io.atomic import write_text
 from ...motion import Target
 from ...plan import Plan
 from .bones import INHERIT_MODES
+from .mesh import deform_vector
 from .constraints import IK_VALUES, TRANSFORM_VALUES, ik_setup, transform_setup
 from .curves import FPS
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
@@ -215,6 +216,14 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
         anim["drawOrder"] = keys
     for key, out in _constraint_timelines(imp, values, frames_of, four).items():
         anim[key] = out
+    deform = _deform_timelines(imp, values, frames_of)
+    if deform:
+        if four:
+            anim["attachments"] = {skin: {slot: {att: {"deform": keys} for att, keys in atts.items()}
+                                          for slot, atts in slots.items()}
+                                   for skin, slots in deform.items()}
+        else:
+            anim["deform"] = deform
     src_anim = skel.doc["animations"][source]
     if "events" in src_anim:
         anim["events"] = copy.deepcopy(src_anim["events"])
@@ -268,6 +277,38 @@ def _constraint_timelines(imp: SpineImport, values: dict, frames_of, four: bool)
             timelines[c.name] = _stepped(frames, fields)
         if timelines:
             out[key] = timelines
+    return out
+
+
+def _deform_timelines(imp: SpineImport, values: dict, frames_of) -> dict:
+    """``{skin: {slot: {attachment: keys}}}``: each deform timeline's vertices at the plan's
+    drawing starts (stepped), as offsets from the setup vertices."""
+    rig = imp.rig
+    meshes = {d.mesh.deform_key: d.mesh for ds in rig.drawables for d in ds
+              if d.mesh is not None}
+    out: dict = {}
+    for d in rig.deforms:
+        geo = meshes.get((d.skin, d.slot, d.key))
+        frames = frames_of(d.target, False)
+        if geo is None or frames is None:
+            continue
+        fields = []
+        for f in frames:
+            vec = deform_vector(d, geo, float(values[d.target][f]))
+            if vec is None:
+                fields.append({})
+                continue
+            if geo.local is not None:
+                vec = vec - geo.local.ravel()
+            nz = np.flatnonzero(vec)
+            if not len(nz):
+                fields.append({})
+                continue
+            lo, hi = int(nz[0]), int(nz[-1]) + 1
+            fields.append({"offset": lo, "vertices": [_num(v) for v in vec[lo:hi]]}
+                          if lo else {"vertices": [_num(v) for v in vec[lo:hi]]})
+        slot = rig.slots[d.slot].name
+        out.setdefault(d.skin, {}).setdefault(slot, {})[d.key] = _stepped(frames, fields)
     return out
 
 

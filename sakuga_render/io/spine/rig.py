@@ -52,7 +52,7 @@ from PIL import Image
 
 from ...errors import ImageError, ReferenceError_, SakugaError, SettingsError, did_you_mean
 from ...motion import Target
-from ...pose import PartPose, Pose
+from ...pose import MeshPose, PartPose, Pose
 from ...raster import Source, Sources, prepare_source
 from ...rig import Canvas, Parameter, Role, probe_image
 from ...shapes import Shape
@@ -64,7 +64,8 @@ from ...timebase import n_frames_of
 from .constraints import (IK_VALUES, TRANSFORM_VALUES, IkData, TransformData, ik_setup, solve,
                           transform_setup, update_cache)
 from .curves import FPS, SpineChannel
-from .skeleton import (DRAW_ORDER, AnimationData, AttachmentData, BoneData, Issue, SkeletonData,
+from .mesh import MeshGeometry, deform_vector, mesh_geometry, world_vertices
+from .skeleton import (DRAW_ORDER, AnimationData, DeformData, AttachmentData, BoneData, Issue, SkeletonData,
                        SlotData, attachment_issue, summarise_issues, check_animation_name, read_animation,
                        read_skeleton)
 
@@ -148,6 +149,7 @@ class Drawable:
     local: np.ndarray
     color: tuple[float, float, float, float]
     density: float  # skeleton units per drawing pixel (the largest axis)
+    mesh: MeshGeometry | None = None  # a mesh: drawn as triangles (``local`` unused)
 
     @property
     def source_key(self) -> str:
@@ -200,6 +202,7 @@ class SpineRig:
     transforms: tuple[TransformData, ...] = ()
     #: the update order (see `constraints.update_cache`); empty: parents first
     cache: tuple[tuple[str, int], ...] = ()
+    deforms: tuple[DeformData, ...] = ()
 
     # -- bones -----------------------------------------------------------------------------
     def locals(self, values: Mapping[Target, float]) -> list[BoneLocal]:
@@ -274,6 +277,7 @@ class SpineRig:
         """
         world = self.world(values)
         base = self.to_canvas if root is None else root @ self.to_canvas
+        deforms = {(d.skin, d.slot, d.key): d for d in self.deforms}
         parts = []
         for si in self.draw_order(values):
             slot = self.slots[si]
@@ -291,11 +295,31 @@ class SpineRig:
             rgba = [min(max(float(v) * f, 0.0), 1.0) for v, f in zip(rgba, d.color)]
             if rgba[3] <= 0.0:
                 continue
+            if d.mesh is not None:
+                parts.append(PartPose(slot.name, di, base, rgba[3], tuple(rgba[:3]), slot.blend,
+                                      self._mesh_pose(d.mesh, slot.bone, world, values, deforms,
+                                                      base)))
+                continue
             a, b, c, dd, wx, wy = world[slot.bone]
             w = np.array([[a, b, wx], [c, dd, wy], [0.0, 0.0, 1.0]])
             parts.append(PartPose(slot.name, di, base @ w @ d.local, rgba[3], tuple(rgba[:3]),
                                   slot.blend))
         return Pose(tuple(parts))
+
+    @staticmethod
+    def _mesh_pose(mesh: MeshGeometry, bone: int, world: list[World],
+                   values: Mapping[Target, float], deforms: dict, base: np.ndarray) -> MeshPose:
+        """A mesh's triangles on the canvas: world vertices (deformed when its deform
+        timeline's time channel is past the first key) through ``base``."""
+        dv = None
+        timeline = deforms.get(mesh.deform_key)
+        if timeline is not None:
+            t = values.get(timeline.target)
+            if t is not None:
+                dv = deform_vector(timeline, mesh, float(t))
+        pts = world_vertices(mesh, world[bone], world, dv)
+        canvas = pts @ base[:2, :2].T + base[:2, 2]
+        return MeshPose(mesh.uv_px, canvas, mesh.triangles)
 
     # -- pixels ----------------------------------------------------------------------------
     def load_sources(self, proxy_scale: float = 1.0) -> Sources:
@@ -620,11 +644,17 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
             if region.original_width <= 0 or region.original_height <= 0:
                 raise ImageError(f"region '{region.name}' has no size; export the atlas again",
                                  file=where)
-            local = drawable_local(att, region)
-            density = max(math.hypot(local[0, 0], local[1, 0]), math.hypot(local[0, 1],
-                                                                           local[1, 1]))
+            mesh = None
+            if att.kind in ("mesh", "linkedmesh"):
+                mesh = _mesh_of(skel, att, si, key, region)
+                local, density = np.eye(3), 1.0
+            else:
+                local = drawable_local(att, region)
+                density = max(math.hypot(local[0, 0], local[1, 0]), math.hypot(local[0, 1],
+                                                                               local[1, 1]))
             lookup[key] = len(items)
-            items.append(Drawable(key, att.name, att.where, region, local, att.color, density))
+            items.append(Drawable(key, att.name, att.where, region, local, att.color, density,
+                                  mesh))
         for missing in sorted(used[si] - set(keys)):
             warnings.append(f"{file}: warning: slot '{slot.name}' shows attachment '{missing}', "
                             "which no skin in use has (the slot draws nothing then, as in Spine)")
@@ -668,9 +698,36 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                    tuple(drawables), tuple(lookups), tuple(attachment_names), draw_orders,
                    tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),
                    tuple(dict.fromkeys(files)), skel.version, skin, anim_name, skel.iks,
-                   skel.transforms, cache)
+                   skel.transforms, cache, anim.deforms if anim is not None else ())
     rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
     return SpineImport(rig, motion, skel, anim, warnings)
+
+
+def _mesh_of(skel: SkeletonData, att: AttachmentData, slot: int, key: str, region: Region
+             ) -> MeshGeometry:
+    """A mesh's (or a linked mesh's) geometry, checked against the skeleton."""
+    geo, deform_key = att, (att.skin, slot, key)
+    if att.kind == "linkedmesh":
+        owner = skel.skin(att.parent_skin or "default")
+        parent = owner.attachments.get((slot, att.parent)) if owner is not None else None
+        if parent is None or parent.kind != "mesh":
+            raise ReferenceError_(f"{att.where}.parent '{att.parent}' is not a mesh of slot "
+                                  f"'{skel.slots[slot].name}' in skin "
+                                  f"'{att.parent_skin or 'default'}'; link the mesh to one",
+                                  file=skel.path)
+        geo = parent
+        if att.timelines:
+            deform_key = (parent.skin, slot, parent.key)
+    try:
+        mesh = mesh_geometry(geo, region.original_width, region.original_height, deform_key)
+    except (ValueError, IndexError):
+        raise SakugaError(f"{geo.where}.vertices does not fit its {len(geo.uvs) // 2} uvs; "
+                          "export the skeleton again", file=skel.path) from None
+    if mesh.bones is not None and len(mesh.bones) and mesh.bones.max() >= len(skel.bones):
+        raise SakugaError(f"{geo.where}.vertices names bone {int(mesh.bones.max())}, but the "
+                          f"skeleton has {len(skel.bones)} bones; export the skeleton again",
+                          file=skel.path)
+    return mesh
 
 
 def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[RoleSpec],
@@ -794,6 +851,12 @@ def content_bounds(rig: SpineRig, motion: SpineMotion) -> tuple[np.ndarray, np.n
     for f in [None, *range(motion.n_frames)]:
         values = {} if f is None else {t: float(v[f]) for t, v in curves.items()}
         for part in probe.pose(values).parts:
+            if part.mesh is not None:
+                if not len(part.mesh.points):
+                    continue
+                lo = np.minimum(lo, part.mesh.points.min(axis=0))
+                hi = np.maximum(hi, part.mesh.points.max(axis=0))
+                continue
             d = probe.drawables[probe.slot_index(part.name)][part.drawing]
             ow, oh = d.region.original_width, d.region.original_height
             pts = np.array([[0, 0, 1], [ow, 0, 1], [0, oh, 1], [ow, oh, 1]]) @ part.matrix.T

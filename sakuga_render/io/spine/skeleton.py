@@ -122,6 +122,15 @@ class AttachmentData:
     height: float | None = None
     color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     sequence: bool = False
+    # meshes: region UVs (0..1 of the original frame, y down), triangles (vertex indices),
+    # vertices as written (x, y per vertex, or weighted: count, then bone, x, y, weight ...)
+    uvs: tuple[float, ...] = ()
+    triangles: tuple[int, ...] = ()
+    vertices: tuple[float, ...] = ()
+    # linked meshes: the parent mesh (key in the skin ``parent_skin``, default "default")
+    parent: str | None = None
+    parent_skin: str | None = None
+    timelines: bool = True  # a linked mesh follows its parent's deform timelines
 
 
 @dataclass(frozen=True)
@@ -180,6 +189,27 @@ class AnimationData:
     attachment_names: dict  # slot index -> tuple[str | None, ...]
     draw_orders: tuple[tuple[int, ...], ...]
     issues: tuple[Issue, ...]
+    deforms: tuple[DeformData, ...] = ()
+
+
+@dataclass(frozen=True)
+class DeformData:
+    """A deform timeline of one skin's mesh in one slot: per key, the offset into the vertex
+    values and the values written there (the rest are 0); ``curves`` interpolate the key
+    fraction 0..1. Its channel ``Target("deform", "SKIN/SLOT/KEY", "time")`` carries the
+    animation time (seconds) at which it is read, so the sakuga stage re-times it."""
+
+    skin: str
+    slot: int
+    key: str
+    times: tuple[float, ...]
+    keys: tuple[tuple[int, tuple[float, ...]], ...]
+    curves: tuple[Curve, ...]
+    where: str
+
+    @property
+    def target(self) -> Target:
+        return Target("deform", f"{self.skin}/{self.slot}/{self.key}", "time")
 
 
 # -- small readers ---------------------------------------------------------------------------
@@ -412,6 +442,24 @@ def _read_attachment(n: Node, skin: str, slot: int, key: str, file: Path) -> Att
         kind = "mesh"
     name = n.get("name", "string", key)
     path = n.get("path", "string", name)
+    if kind in ("mesh", "linkedmesh"):
+        color = parse_color(n.get("color", "string", "FFFFFFFF"), f"{n.path}.color", file)
+        if kind == "linkedmesh" or n.has("parent"):
+            return AttachmentData(skin, slot, key, "linkedmesh", name, path, n.path,
+                                  color=color, sequence=n.has("sequence"),
+                                  parent=n.get("parent", "string"),
+                                  parent_skin=n.get("skin", "string", None, nullable=True),
+                                  timelines=bool(n.get("timelines", "boolean",
+                                                       n.get("deform", "boolean", True))))
+        uvs = tuple(f32(n.node("uvs", "array").value[k]) for k in range(len(n.value["uvs"])))
+        tris = tuple(int(v) for v in n.node("triangles", "array").value)
+        verts = tuple(f32(v) for v in n.node("vertices", "array").value)
+        if len(uvs) % 2 or len(tris) % 3 or any(not 0 <= t < len(uvs) // 2 for t in tris):
+            raise n.error("has uvs, triangles and vertices that do not fit together (uvs in "
+                          "pairs, triangles in threes naming vertices); export it again")
+        return AttachmentData(skin, slot, key, kind, name, path, n.path, color=color,
+                              sequence=n.has("sequence"), uvs=uvs, triangles=tris,
+                              vertices=verts)
     if kind != "region":
         return AttachmentData(skin, slot, key, kind, name, path, n.path,
                               sequence=n.has("sequence"))
@@ -481,7 +529,9 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
 
 def attachment_issue(a: AttachmentData) -> Issue | None:
     """Why an attachment cannot be rendered (None: it is a plain region)."""
-    if a.kind == "region":
+    if a.kind in ("mesh", "linkedmesh") and not a.sequence:
+        return None
+    if a.kind in ("region", "mesh", "linkedmesh"):
         if a.sequence:
             return Issue(a.where, "is a region attachment with an image sequence (not supported: "
                          "use one image, or switch attachments with an attachment timeline)", True,
@@ -737,15 +787,76 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                              tuple(STEPPED_CURVE for _ in raw), 0.0, step=True, where=dnode.path))
 
     _constraint_timelines(skel, an, put)
+    deforms = _deform_timelines(skel, an, issues)
+    for d in deforms:
+        put(SpineChannel(d.target, d.times, d.times, tuple(LINEAR_CURVE for _ in d.times), -1.0,
+                         where=d.where))
 
-    for key, what in (("deform", "a deform timeline (mesh vertices; not supported)"),
-                      ("attachments", "a deform or sequence timeline (not supported)"),
-                      ("path", "a path constraint timeline (not supported)"),
+    for key, what in (("path", "a path constraint timeline (not supported)"),
                       ("physics", "a physics timeline (not supported)")):
         if an.has(key):
             issues.append(Issue(an.child_path(key), f"is {what}", True, f"{key} timeline"))
     return AnimationData(name, _max_time(an.value), tuple(channels.values()), attachment_names,
-                         tuple(draw_orders), tuple(issues))
+                         tuple(draw_orders), tuple(issues), tuple(deforms))
+
+
+def _deform_timelines(skel: SkeletonData, an: Node, issues: list[Issue]) -> list[DeformData]:
+    """Deform timelines: 4.x ``attachments.SKIN.SLOT.ATTACHMENT.deform``, 3.x
+    ``deform.SKIN.SLOT.ATTACHMENT`` (sequence timelines are named as unsupported)."""
+    out: list[DeformData] = []
+    key = "attachments" if skel.is_4x else "deform"
+    if not an.has(key):
+        return out
+    slots = {s.name: i for i, s in enumerate(skel.slots)}
+    skins = {s.name for s in skel.skins}
+    root = an.node(key, "object")
+    for skin in root.value:
+        sk = root.node(skin, "object")
+        if skin not in skins:
+            raise ReferenceError_(f"{sk.path} is not a skin of the skeleton"
+                                  f"{did_you_mean(skin, skins)}", file=skel.path)
+        for slot in sk.value:
+            sn = sk.node(slot, "object")
+            if slot not in slots:
+                raise ReferenceError_(f"{sn.path} is not a slot of the skeleton"
+                                      f"{did_you_mean(slot, slots)}", file=skel.path)
+            for att in sn.value:
+                if skel.is_4x:
+                    an_ = sn.node(att, "object")
+                    for tl_name in an_.value:
+                        if tl_name != "deform":
+                            issues.append(Issue(an_.child_path(tl_name),
+                                                f"is a {tl_name} timeline (not supported)", True,
+                                                f"{tl_name} timeline"))
+                    if not an_.has("deform"):
+                        continue
+                    tnode = an_.node("deform", "array")
+                else:
+                    tnode = sn.node(att, "array")
+                if not tnode.value:
+                    continue
+                tl = _Timeline(skel, tnode, (), ())
+                keys = []
+                for kn in tl.keys:
+                    vals = tuple(f32(v) for v in kn.node("vertices", "array").value) \
+                        if kn.has("vertices") else ()
+                    keys.append((int(kn.get("offset", "integer", 0)), vals))
+                # the curves interpolate the key fraction: values 0 -> 1 on every segment
+                curves = tl.curves(0, 1, [0.0 if i % 2 == 0 else 1.0 for i in range(len(keys))])
+                if not skel.is_4x:
+                    curves = tuple(_fraction_curve(c, tl.times, i) for i, c in enumerate(curves))
+                out.append(DeformData(skin, slots[slot], att, tuple(tl.times), tuple(keys),
+                                      curves, tnode.path))
+    return out
+
+
+def _fraction_curve(c: Curve, times: list[float], i: int) -> Curve:
+    """A segment's curve over the fraction 0..1 (3.x curves were made from alternating 0/1
+    values, so an odd segment's runs 1 -> 0: turn it back)."""
+    if c.kind != BEZIER or i % 2 == 0 or i + 1 >= len(times):
+        return c
+    cx1, cy1, cx2, cy2 = c.points  # type: ignore[misc]
+    return Curve(BEZIER, (cx1, 1.0 - cy1, cx2, 1.0 - cy2))
 
 
 def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:

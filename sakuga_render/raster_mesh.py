@@ -1,0 +1,167 @@
+"""Textured triangles (Spine meshes) into one composited layer.
+
+A mesh part (`sakuga_render.pose.MeshPose`) is drawn as one layer over the
+bounding box of its canvas points, then composited once like any part (tint,
+opacity, blend mode), so the mesh's own edges blend with the canvas exactly
+once:
+
+* **coverage**: each pixel is sampled at 4 x 4 points; a sample belongs to the
+  last triangle (in draw order) that contains it, and the pixel's coverage is
+  the fraction of its samples inside the mesh. Neighbouring triangles share
+  their edge's samples (each sample counts once), so a mesh's inner edges
+  have full coverage: no cracks and no doubly blended seams; only the mesh's
+  outline is anti-aliased;
+* **colour**: the pixel centre is mapped through the affine map (canvas ->
+  drawing pixels) of the triangle that owns most of its samples and sampled
+  bilinearly from the premultiplied source. Neighbouring triangles' maps agree
+  on their shared edge, so the texture is continuous across it;
+* premultiplied colour times coverage is the layer, as Pillow's ``RGBa``.
+
+Pixel centres are at ``+0.5`` in canvas and source coordinates, as in
+Pillow's affine transform used for plain parts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from PIL import Image
+
+from .pose import PartPose
+
+#: Samples per pixel side for coverage.
+SUPERSAMPLE = 4
+
+
+def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
+               size: tuple[int, int]) -> tuple[Image.Image, tuple[int, int]] | None:
+    """The premultiplied ``RGBa`` layer of a mesh part and its top-left on the canvas
+    (None: it covers no pixel). ``to_drawing`` maps source pixels to drawing pixels."""
+    mesh = part.mesh
+    assert mesh is not None
+    pts = np.asarray(mesh.points, dtype=np.float64)
+    uv = np.asarray(mesh.source, dtype=np.float64)
+    tris = np.asarray(mesh.triangles, dtype=np.int64)
+    if len(tris) == 0 or not np.isfinite(pts).all():
+        return None
+    width, height = size
+    x0 = max(0, math.floor(pts[:, 0].min()))
+    y0 = max(0, math.floor(pts[:, 1].min()))
+    x1 = min(width, math.ceil(pts[:, 0].max()))
+    y1 = min(height, math.ceil(pts[:, 1].max()))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    w, h = x1 - x0, y1 - y0
+    s = SUPERSAMPLE
+    owner = np.full((h * s, w * s), -1, dtype=np.int32)
+    sub = (np.arange(s) + 0.5) / s
+    inverse = np.zeros((len(tris), 2, 3))
+    valid = np.zeros(len(tris), dtype=bool)
+    for k, (i, j, m) in enumerate(tris):
+        p0, p1, p2 = pts[i], pts[j], pts[m]
+        area = (p1[0] - p0[0]) * (p2[1] - p0[1]) - (p1[1] - p0[1]) * (p2[0] - p0[0])
+        if abs(area) < 1e-12:
+            continue
+        src = np.array([[uv[i, 0], uv[j, 0], uv[m, 0]], [uv[i, 1], uv[j, 1], uv[m, 1]],
+                        [1.0, 1.0, 1.0]])
+        dst = np.array([[p0[0], p1[0], p2[0]], [p0[1], p1[1], p2[1]], [1.0, 1.0, 1.0]])
+        inverse[k] = (src @ np.linalg.inv(dst))[:2]  # canvas -> drawing px
+        valid[k] = True
+        tx0 = max(x0, math.floor(min(p0[0], p1[0], p2[0])))
+        ty0 = max(y0, math.floor(min(p0[1], p1[1], p2[1])))
+        tx1 = min(x1, math.ceil(max(p0[0], p1[0], p2[0])))
+        ty1 = min(y1, math.ceil(max(p0[1], p1[1], p2[1])))
+        if tx1 <= tx0 or ty1 <= ty0:
+            continue
+        xs = (np.arange(tx0, tx1)[:, None] + sub[None, :]).ravel()
+        ys = (np.arange(ty0, ty1)[:, None] + sub[None, :]).ravel()
+        gx, gy = np.meshgrid(xs, ys)
+        sign = 1.0 if area > 0 else -1.0
+
+
+        # a sample on a shared edge is inside both triangles; the later one takes it, so
+        # every sample counts once
+        inside = ((_edge(p0, p1, gx, gy, sign) >= 0) & (_edge(p1, p2, gx, gy, sign) >= 0)
+                  & (_edge(p2, p0, gx, gy, sign) >= 0))
+        view = owner[(ty0 - y0) * s:(ty1 - y0) * s, (tx0 - x0) * s:(tx1 - x0) * s]
+        view[inside] = k
+    blocks = owner.reshape(h, s, w, s).transpose(0, 2, 1, 3).reshape(h, w, s * s)
+    covered = blocks >= 0
+    coverage = covered.mean(axis=2)
+    if not coverage.any():
+        return None
+    # the triangle owning most samples of each pixel
+    tri_of = np.where(covered.any(axis=2), _mode(blocks), -1)
+    yy, xx = np.nonzero(tri_of >= 0)
+    t = tri_of[yy, xx]
+    cx, cy = xx + x0 + 0.5, yy + y0 + 0.5
+    inv = inverse[t]
+    dx = inv[:, 0, 0] * cx + inv[:, 0, 1] * cy + inv[:, 0, 2]
+    dy = inv[:, 1, 0] * cx + inv[:, 1, 1] * cy + inv[:, 1, 2]
+    # an outline pixel's centre may lie outside the mesh: sample the texture inside the
+    # mesh's drawing box (coverage alone anti-aliases the outline, not the padding too)
+    lo, hi = uv.min(axis=0) + 0.5, uv.max(axis=0) - 0.5
+    dx = np.clip(dx, lo[0], max(lo[0], hi[0]))
+    dy = np.clip(dy, lo[1], max(lo[1], hi[1]))
+    from_drawing = np.linalg.inv(to_drawing)
+    sx = from_drawing[0, 0] * dx + from_drawing[0, 1] * dy + from_drawing[0, 2]
+    sy = from_drawing[1, 0] * dx + from_drawing[1, 1] * dy + from_drawing[1, 2]
+    texels = np.asarray(image, dtype=np.float32)
+    colour = _bilinear(texels, sx, sy) * coverage[yy, xx, None].astype(np.float32)
+    out = np.zeros((h, w, 4), dtype=np.float32)
+    out[yy, xx] = colour
+    layer = Image.fromarray(np.clip(np.rint(out), 0, 255).astype(np.uint8), "RGBA")
+    return Image.frombytes("RGBa", layer.size, layer.tobytes()), (x0, y0)
+
+
+def _edge(a, b, gx: np.ndarray, gy: np.ndarray, sign: float) -> np.ndarray:
+    """Signed distance-like edge function of segment a -> b (>= 0: inside a CCW triangle)."""
+    return sign * ((b[0] - a[0]) * (gy - a[1]) - (b[1] - a[1]) * (gx - a[0]))
+
+
+def composite_mesh(canvas: Image.Image, part: PartPose, image: Image.Image,
+                   to_drawing: np.ndarray) -> None:
+    """Draw a mesh part onto ``canvas`` (RGBA): its layer, tinted, with its blend mode."""
+    from .raster import _blend_into  # raster imports this module
+
+    drawn = mesh_layer(part, image, to_drawing, canvas.size)
+    if drawn is None:
+        return
+    layer, at = drawn
+    factors = (*(t * part.opacity for t in part.tint), part.opacity)
+    if any(f != 1.0 for f in factors):  # premultiplied: colour bands carry the opacity too
+        layer = layer.point([round(v * f) for f in factors for v in range(256)])
+    if part.blend == "normal":
+        canvas.alpha_composite(layer.convert("RGBA"), at)
+    else:
+        _blend_into(canvas, layer, at, part.blend)
+
+
+def _mode(blocks: np.ndarray) -> np.ndarray:
+    """The most frequent non-negative value along the last axis (ties: the larger)."""
+    n = blocks.shape[-1]
+    best = np.full(blocks.shape[:-1], -1, dtype=np.int32)
+    best_count = np.zeros(blocks.shape[:-1], dtype=np.int32)
+    for k in range(n):
+        cand = blocks[..., k]
+        count = (blocks == cand[..., None]).sum(axis=-1)
+        better = (cand >= 0) & ((count > best_count) | ((count == best_count) & (cand > best)))
+        best = np.where(better, cand, best)
+        best_count = np.where(better, count, best_count)
+    return best
+
+
+def _bilinear(texels: np.ndarray, sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
+    """Bilinear samples (texel centres at +0.5) of an ``(h, w, 4)`` array; outside: clamped."""
+    h, w = texels.shape[:2]
+    fx, fy = sx - 0.5, sy - 0.5
+    ix, iy = np.floor(fx), np.floor(fy)
+    ax, ay = (fx - ix)[:, None], (fy - iy)[:, None]
+    ix0 = np.clip(ix, 0, w - 1).astype(np.int64)
+    iy0 = np.clip(iy, 0, h - 1).astype(np.int64)
+    ix1 = np.clip(ix + 1, 0, w - 1).astype(np.int64)
+    iy1 = np.clip(iy + 1, 0, h - 1).astype(np.int64)
+    top = texels[iy0, ix0] * (1 - ax) + texels[iy0, ix1] * ax
+    bottom = texels[iy1, ix0] * (1 - ax) + texels[iy1, ix1] * ax
+    return top * (1 - ay) + bottom * ay
