@@ -46,6 +46,7 @@ class PartPose:
     tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
     blend: str = "normal"
     mesh: MeshPose | None = None  # triangles instead of ``matrix`` (see `MeshPose`)
+    clip: np.ndarray | None = None  # a polygon (canvas px, (k, 2)) the part is clipped to
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,8 @@ class Pose:
             chunks.append(p.blend.encode() + b"\0")
             if p.mesh is not None:
                 chunks.append(np.asarray(p.mesh.points, dtype=np.float64).tobytes())
+            if p.clip is not None:
+                chunks.append(b"clip" + np.asarray(p.clip, dtype=np.float64).tobytes())
         return b"".join(chunks)
 
 

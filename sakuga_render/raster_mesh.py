@@ -129,6 +129,8 @@ def composite_mesh(canvas: Image.Image, part: PartPose, image: Image.Image,
     if drawn is None:
         return
     layer, at = drawn
+    if part.clip is not None:
+        layer = clip_layer(layer, at, part.clip)
     factors = (*(t * part.opacity for t in part.tint), part.opacity)
     if any(f != 1.0 for f in factors):  # premultiplied: colour bands carry the opacity too
         layer = layer.point([round(v * f) for f in factors for v in range(256)])
@@ -136,6 +138,24 @@ def composite_mesh(canvas: Image.Image, part: PartPose, image: Image.Image,
         canvas.alpha_composite(layer.convert("RGBA"), at)
     else:
         _blend_into(canvas, layer, at, part.blend)
+
+
+def clip_layer(layer: Image.Image, at: tuple[int, int], polygon: np.ndarray) -> Image.Image:
+    """A premultiplied layer (top-left ``at`` on the canvas) times the coverage of a polygon
+    (canvas px; even-odd fill), sampled 4 x 4 per pixel (a Spine clipping attachment)."""
+    s = SUPERSAMPLE
+    w, h = layer.size
+    mask = Image.new("L", (w * s, h * s), 0)
+    pts = (np.asarray(polygon, dtype=np.float64) - np.asarray(at)) * s
+    if len(pts) >= 3 and np.isfinite(pts).all():
+        from PIL import ImageDraw
+        # Pillow fills pixel (i, j) when its centre (i + 0.5, j + 0.5) is inside
+        ImageDraw.Draw(mask).polygon([(float(x) - 0.5, float(y) - 0.5) for x, y in pts],
+                                     fill=255)
+    coverage = np.asarray(mask, dtype=np.float32).reshape(h, s, w, s).mean(axis=(1, 3)) / 255.0
+    arr = np.asarray(layer, dtype=np.float32) * coverage[..., None]
+    out = Image.fromarray(np.clip(np.rint(arr), 0, 255).astype(np.uint8), "RGBA")
+    return Image.frombytes("RGBa", out.size, out.tobytes())
 
 
 def _mode(blocks: np.ndarray) -> np.ndarray:

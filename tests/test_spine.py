@@ -91,7 +91,7 @@ def test_world_transforms_match_the_runtime(case):
             rgba = [values.get(Target("part", slot.name, c), slot.color[k])
                     for k, c in enumerate("rgba")]
             assert np.allclose(rgba, ref_rgba, atol=1e-5), (s["t"], slot.name)
-            if verts and mine is not None and verts[1] == "mesh":  # every mesh vertex
+            if verts and mine is not None and verts[1] in ("mesh", "clip"):  # every vertex
                 deforms = {(d.skin, d.slot, d.key): d for d in rig.deforms}
                 pose = rig._mesh_pose(mine.mesh, slot.bone, world, values, deforms, np.eye(3))
                 err = float(np.max(np.abs(pose.points.ravel() - np.array(verts[0]))))
@@ -110,6 +110,8 @@ def test_world_transforms_match_the_runtime(case):
                     assert abs(p[1] - vertices[2 * k + 1]) <= TOL_PX, (s["t"], slot.name, k)
     if case["name"] == "mesh42":
         assert compared_meshes == {"body", "arm", "copy"}
+    if case["name"] == "clip42":
+        assert compared_meshes == {"clip", "arm"}
     if case["name"].startswith("kumo"):  # the alt skin's bone
         assert "ribbon" in compared_bones or case["runtime"] == "3.7"
     assert worst < TOL_PX
@@ -801,3 +803,29 @@ def test_mesh_triangles_have_no_seams_and_match_the_region_drawing():
         if bg[3] == 0:
             assert ((a[..., 3] > 0) & (a[..., 3] < 255)).sum() > 50
             assert abs(a[..., 3].sum() / b[..., 3].sum() - 1) < 0.01
+
+
+def test_clipping_masks_the_slots_up_to_its_end_slot():
+    case = next(c for c in CASES["cases"] if c["name"] == "clip42")
+    imp = _load(case, None, "move")
+    rig = imp.rig
+    plan = build_plan("c", rig, imp.motion, SakugaSettings(smooth=True))
+    values = plan.values_at(12)
+    pose = rig.pose(values)
+    clipped = {p.name for p in pose.parts if p.clip is not None}
+    assert clipped == {"torso", "arm"} and "hand" in {p.name for p in pose.parts}
+    frame = render_frame(rig, plan, 12)
+    poly = next(p.clip for p in pose.parts if p.name == "torso")
+    from PIL import ImageDraw
+    inside = Image.new("L", frame.shape[1::-1], 0)
+    ImageDraw.Draw(inside).polygon([tuple(map(float, q)) for q in poly], fill=255)
+    inside = np.asarray(inside) > 0
+    grown = inside | np.roll(inside, 1, 0) | np.roll(inside, -1, 0) | np.roll(inside, 1, 1) \
+        | np.roll(inside, -1, 1)
+    # the torso (70 x 110) is larger than the window: outside it only the unclipped hand shows
+    hand = next(p for p in pose.parts if p.name == "hand")
+    hx, hy = (hand.matrix @ [11, 11, 1])[:2]
+    far = ~grown
+    far[int(hy) - 16:int(hy) + 16, int(hx) - 16:int(hx) + 16] = False
+    assert frame[far][:, 3].max() == 0
+    assert (frame[inside][:, 3] == 255).mean() > 0.5  # the torso fills most of the window

@@ -324,3 +324,43 @@ CASES.append({"name": "mesh42", "skeleton": "mesh42.json", "runtime": "4.2", "im
 EXPORTS.append({"name": "mesh42_sakuga", "source": "mesh42.json", "runtime": "4.2",
                 "images": "images", "animation": "move", "koma": 2, "spacing": "both",
                 "roles": False, "meshes": True})
+
+
+def clip_doc() -> dict:
+    """Clipping: a pentagon on a turning bone clips a region and a mesh up to its end slot;
+    the slot after the end is not clipped; a deform timeline moves one corner."""
+    bones = [{"name": "root"},
+             {"name": "body", "parent": "root", "y": 60},
+             {"name": "window", "parent": "body", "x": 10, "y": 10, "rotation": 15}]
+    pent = []
+    for k in range(5):
+        import math
+        a = math.pi / 2 + 2 * math.pi * k / 5
+        pent += [round(40 * math.cos(a), 3), round(40 * math.sin(a), 3)]
+    quad_uv = [0, 0, 1, 0, 1, 1, 0, 1]
+    quad_v = [-28, 9, 28, 9, 28, -9, -28, -9]
+    slots = [{"name": "clip", "bone": "window", "attachment": "clip"},
+             {"name": "torso", "bone": "body", "attachment": "torso"},
+             {"name": "arm", "bone": "body", "attachment": "arm_upper"},
+             {"name": "hand", "bone": "body", "attachment": "hand"}]
+    attachments = {
+        "clip": {"clip": {"type": "clipping", "end": "arm", "vertexCount": 5, "vertices": pent}},
+        "torso": {"torso": _region("torso")},
+        "arm": {"arm_upper": {"type": "mesh", "uvs": quad_uv, "triangles": [0, 1, 2, 0, 2, 3],
+                              "vertices": quad_v, "hull": 4}},
+        "hand": {"hand": _region("hand", x=30, y=30)},
+    }
+    anim = {"bones": {"window": {"rotate": [{"value": 0}, {"time": 2, "value": 120}],
+                                 "translate": [{"x": 0, "y": 0}, {"time": 1, "x": 25, "y": -10},
+                                               {"time": 2, "x": 0, "y": 0}]}},
+            "attachments": {"default": {"clip": {"clip": {"deform": [
+                {}, {"time": 1, "offset": 2, "vertices": [15, 10]}, {"time": 2}]}}}}}
+    return {"skeleton": {"hash": "clip42", "spine": SPINE, "images": "./images/"},
+            "bones": bones, "slots": slots,
+            "skins": [{"name": "default", "attachments": attachments}],
+            "animations": {"move": anim}}
+
+
+RIGS["clip42"] = clip_doc
+CASES.append({"name": "clip42", "skeleton": "clip42.json", "runtime": "4.2", "images": "images",
+              "samples": [{"skin": None, "animation": "move", "times": TIMES}]})

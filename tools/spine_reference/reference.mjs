@@ -98,7 +98,7 @@ function stubLoader(S, regionOf, pixi) {
     newBoundingBoxAttachment() { return null; },
     newPathAttachment() { return null; },
     newPointAttachment() { return null; },
-    newClippingAttachment() { return null; },
+    newClippingAttachment(skin, name) { return pixi ? null : new S.ClippingAttachment(name); },
   };
 }
 
@@ -155,10 +155,11 @@ function pose(ctx, skeleton, anim, t, withVertices) {
       const v = new Array(8).fill(0);
       a.computeWorldVertices(rt.pixi ? slot.bone : slot, v, 0, 2);
       entry.push(v.map(round), Array.from(a.uvs).map(round));
-    } else if (withVertices && a && !rt.pixi && a instanceof S.MeshAttachment) {
+    } else if (withVertices && a && !rt.pixi && (a instanceof S.MeshAttachment
+                                                  || a instanceof S.ClippingAttachment)) {
       const v = new Array(a.worldVerticesLength).fill(0);
       a.computeWorldVertices(slot, 0, a.worldVerticesLength, v, 0, 2);
-      entry.push(v.map(round), "mesh");
+      entry.push(v.map(round), a instanceof S.MeshAttachment ? "mesh" : "clip");
     }
     return entry;
   });

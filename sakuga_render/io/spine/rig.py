@@ -150,6 +150,7 @@ class Drawable:
     color: tuple[float, float, float, float]
     density: float  # skeleton units per drawing pixel (the largest axis)
     mesh: MeshGeometry | None = None  # a mesh: drawn as triangles (``local`` unused)
+    clip_end: int | None = None  # a clipping polygon (``mesh``): the slot it clips to (-1: all)
 
     @property
     def source_key(self) -> str:
@@ -278,33 +279,48 @@ class SpineRig:
         world = self.world(values)
         base = self.to_canvas if root is None else root @ self.to_canvas
         deforms = {(d.skin, d.slot, d.key): d for d in self.deforms}
-        parts = []
+        parts: list[PartPose] = []
+        clip, clip_end = None, -1
         for si in self.draw_order(values):
-            slot = self.slots[si]
-            if not self.active_bones[slot.bone]:
+            part = self._slot_part(si, values, world, deforms, base, shapes)
+            if isinstance(part, tuple):  # a clipping attachment starts (unless one is on);
+                if clip is None:  # as in the runtimes, its own slot does not end it
+                    clip, clip_end = part
                 continue
-            name = self.attachment_of(si, values, shapes)
-            if name is None:
-                continue
-            di = self.lookup[si].get(name)
-            if di is None:
-                continue
-            d = self.drawables[si][di]
-            rgba = [values.get(Target("part", slot.name, c), slot.color[k])
-                    for k, c in enumerate("rgba")]
-            rgba = [min(max(float(v) * f, 0.0), 1.0) for v, f in zip(rgba, d.color)]
-            if rgba[3] <= 0.0:
-                continue
-            if d.mesh is not None:
-                parts.append(PartPose(slot.name, di, base, rgba[3], tuple(rgba[:3]), slot.blend,
-                                      self._mesh_pose(d.mesh, slot.bone, world, values, deforms,
-                                                      base)))
-                continue
-            a, b, c, dd, wx, wy = world[slot.bone]
-            w = np.array([[a, b, wx], [c, dd, wy], [0.0, 0.0, 1.0]])
-            parts.append(PartPose(slot.name, di, base @ w @ d.local, rgba[3], tuple(rgba[:3]),
-                                  slot.blend))
+            if part is not None:
+                parts.append(part if clip is None else replace(part, clip=clip))
+            if clip is not None and si == clip_end:
+                clip = None
         return Pose(tuple(parts))
+
+    def _slot_part(self, si: int, values: Mapping[Target, float], world: list[World],
+                   deforms: dict, base: np.ndarray, shapes: Mapping[str, Shape] | None = None):
+        """Slot ``si``'s part, or ``(polygon, end slot)`` for a clipping attachment, or None."""
+        slot = self.slots[si]
+        if not self.active_bones[slot.bone]:
+            return None
+        name = self.attachment_of(si, values, shapes)
+        if name is None:
+            return None
+        di = self.lookup[si].get(name)
+        if di is None:
+            return None
+        d = self.drawables[si][di]
+        if d.clip_end is not None:
+            poly = self._mesh_pose(d.mesh, slot.bone, world, values, deforms, base)
+            return poly.points, d.clip_end
+        rgba = [values.get(Target("part", slot.name, c), slot.color[k])
+                for k, c in enumerate("rgba")]
+        rgba = [min(max(float(v) * f, 0.0), 1.0) for v, f in zip(rgba, d.color)]
+        if rgba[3] <= 0.0:
+            return None
+        if d.mesh is not None:
+            return PartPose(slot.name, di, base, rgba[3], tuple(rgba[:3]), slot.blend,
+                            self._mesh_pose(d.mesh, slot.bone, world, values, deforms, base))
+        a, b, c, dd, wx, wy = world[slot.bone]
+        w = np.array([[a, b, wx], [c, dd, wy], [0.0, 0.0, 1.0]])
+        return PartPose(slot.name, di, base @ w @ d.local, rgba[3], tuple(rgba[:3]),
+                        slot.blend)
 
     @staticmethod
     def _mesh_pose(mesh: MeshGeometry, bone: int, world: list[World],
@@ -334,6 +350,9 @@ class SpineRig:
         for slot, drawables in zip(self.slots, self.drawables):
             sources = []
             for d in drawables:
+                if d.region is None:  # a clipping polygon draws nothing
+                    sources.append(Source(Image.new("RGBa", (1, 1)), np.eye(3)))
+                    continue
                 r = d.region
                 k = min(1.0, proxy_scale * d.density)
                 w, h = r.width, r.height
@@ -616,6 +635,13 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
             issue = attachment_issue(att)
             if issue is not None:
                 report(issue, shown)
+                continue
+            if att.kind == "clipping":
+                end = skel.slot_index(att.end) if att.end in {s.name for s in skel.slots} else -1
+                geo = mesh_geometry(att, 0.0, 0.0, (att.skin, si, key))
+                lookup[key] = len(items)
+                items.append(Drawable(key, att.name, att.where, None, np.eye(3), att.color, 1.0,
+                                      geo, end))  # type: ignore[arg-type]
                 continue
             region = None
             if kind == "atlas":

@@ -131,6 +131,7 @@ class AttachmentData:
     parent: str | None = None
     parent_skin: str | None = None
     timelines: bool = True  # a linked mesh follows its parent's deform timelines
+    end: str | None = None  # clipping: the last slot it clips (None: to the end)
 
 
 @dataclass(frozen=True)
@@ -460,6 +461,11 @@ def _read_attachment(n: Node, skin: str, slot: int, key: str, file: Path) -> Att
         return AttachmentData(skin, slot, key, kind, name, path, n.path, color=color,
                               sequence=n.has("sequence"), uvs=uvs, triangles=tris,
                               vertices=verts)
+    if kind == "clipping":
+        count = int(n.get("vertexCount", "integer"))
+        verts = tuple(f32(v) for v in n.node("vertices", "array").value)
+        return AttachmentData(skin, slot, key, kind, name, path, n.path, uvs=(0.0,) * (2 * count),
+                              vertices=verts, end=n.get("end", "string", None, nullable=True))
     if kind != "region":
         return AttachmentData(skin, slot, key, kind, name, path, n.path,
                               sequence=n.has("sequence"))
@@ -529,7 +535,7 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
 
 def attachment_issue(a: AttachmentData) -> Issue | None:
     """Why an attachment cannot be rendered (None: it is a plain region)."""
-    if a.kind in ("mesh", "linkedmesh") and not a.sequence:
+    if a.kind in ("mesh", "linkedmesh", "clipping") and not a.sequence:
         return None
     if a.kind in ("region", "mesh", "linkedmesh"):
         if a.sequence:
