@@ -47,6 +47,7 @@ class PartPose:
     blend: str = "normal"
     mesh: MeshPose | None = None  # triangles instead of ``matrix`` (see `MeshPose`)
     clip: np.ndarray | None = None  # a polygon (canvas px, (k, 2)) the part is clipped to
+    dark: tuple[float, float, float] | None = None  # two-colour tint: the dark colour (RGB)
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,8 @@ class Pose:
             chunks.append(p.blend.encode() + b"\0")
             if p.mesh is not None:
                 chunks.append(np.asarray(p.mesh.points, dtype=np.float64).tobytes())
+            if p.dark is not None:
+                chunks.append(b"dark" + np.array(p.dark, dtype=np.float64).tobytes())
             if p.clip is not None:
                 chunks.append(b"clip" + np.asarray(p.clip, dtype=np.float64).tobytes())
         return b"".join(chunks)

@@ -19,7 +19,7 @@ from PIL import Image
 
 from .errors import ImageError
 from .pose import Pose
-from .raster_mesh import clip_layer, composite_mesh
+from .raster_mesh import clip_layer, composite_mesh, dark_tint
 from .rig import Rig
 from .transform import scale as scale_matrix
 from .transform import translate
@@ -130,6 +130,8 @@ def composite(pose: Pose, sources: Sources, size: tuple[int, int],
                                      tuple(inv[:2].ravel()), resample=Image.Resampling.BILINEAR)
         if part.clip is not None:  # a Spine clipping polygon (raster_mesh)
             warped = clip_layer(warped, (x0, y0), part.clip)
+        if part.dark is not None:  # Spine two-colour tint (raster_mesh)
+            warped, part = dark_tint(warped, part)
         factors = (*(t * part.opacity for t in part.tint), part.opacity)
         if any(f != 1.0 for f in factors):  # premultiplied: colour bands carry the opacity too
             warped = warped.point([round(v * f) for f in factors for v in range(256)])

@@ -131,6 +131,8 @@ def composite_mesh(canvas: Image.Image, part: PartPose, image: Image.Image,
     layer, at = drawn
     if part.clip is not None:
         layer = clip_layer(layer, at, part.clip)
+    if part.dark is not None:
+        layer, part = dark_tint(layer, part)
     factors = (*(t * part.opacity for t in part.tint), part.opacity)
     if any(f != 1.0 for f in factors):  # premultiplied: colour bands carry the opacity too
         layer = layer.point([round(v * f) for f in factors for v in range(256)])
@@ -156,6 +158,21 @@ def clip_layer(layer: Image.Image, at: tuple[int, int], polygon: np.ndarray) -> 
     arr = np.asarray(layer, dtype=np.float32) * coverage[..., None]
     out = Image.fromarray(np.clip(np.rint(arr), 0, 255).astype(np.uint8), "RGBA")
     return Image.frombytes("RGBa", out.size, out.tobytes())
+
+
+def dark_tint(layer: Image.Image, part: PartPose) -> tuple[Image.Image, PartPose]:
+    """Two-colour tint of a premultiplied layer: colour ``c * light + (a - c) * dark`` (the
+    runtimes' tint-black: straight colour ``C light + (1 - C) dark``); returns the layer and
+    the part with its light tint taken out (only opacity left to apply)."""
+    from dataclasses import replace
+
+    arr = np.asarray(layer, dtype=np.float32)
+    a = arr[..., 3:4]
+    light = np.asarray(part.tint, dtype=np.float32)
+    dark = np.asarray(part.dark, dtype=np.float32)
+    arr[..., :3] = arr[..., :3] * light + (a - arr[..., :3]) * dark
+    out = Image.fromarray(np.clip(np.rint(arr), 0, 255).astype(np.uint8), "RGBA")
+    return Image.frombytes("RGBa", out.size, out.tobytes()), replace(part, tint=(1.0, 1.0, 1.0))
 
 
 def _mode(blocks: np.ndarray) -> np.ndarray:

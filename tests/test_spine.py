@@ -91,6 +91,12 @@ def test_world_transforms_match_the_runtime(case):
             rgba = [values.get(Target("part", slot.name, c), slot.color[k])
                     for k, c in enumerate("rgba")]
             assert np.allclose(rgba, ref_rgba, atol=1e-5), (s["t"], slot.name)
+            ref_dark = (s.get("dark") or [None] * len(rig.slots))[si]
+            if ref_dark is not None:  # two-colour tint
+                dark = [values.get(Target("part", slot.name, c), v)
+                        for c, v in zip(("dr", "dg", "db"), slot.dark)]
+                assert np.allclose(dark, ref_dark, atol=1e-5), (s["t"], slot.name)
+                compared_meshes.add(f"dark:{slot.name}")
             if verts and mine is not None and verts[1] in ("mesh", "clip"):  # every vertex
                 deforms = {(d.skin, d.slot, d.key): d for d in rig.deforms}
                 pose = rig._mesh_pose(mine.mesh, slot.bone, world, values, deforms, np.eye(3))
@@ -111,7 +117,7 @@ def test_world_transforms_match_the_runtime(case):
     if case["name"] == "mesh42":
         assert compared_meshes == {"body", "arm", "copy"}
     if case["name"] == "clip42":
-        assert compared_meshes == {"clip", "arm"}
+        assert compared_meshes == {"clip", "arm", "dark:hand"}
     if case["name"].startswith("kumo"):  # the alt skin's bone
         assert "ribbon" in compared_bones or case["runtime"] == "3.7"
     assert worst < TOL_PX
@@ -160,7 +166,14 @@ def test_the_runtime_plays_the_export_with_the_plan_timing(export):
             if active:
                 assert np.max(np.abs(np.array(w) - expected)) <= TOL_PX, (s["frame"], b.name)
         deforms = {(d.skin, d.slot, d.key): d for d in imp.rig.deforms}
-        for si, (slot, (_, _, *verts)) in enumerate(zip(imp.rig.slots, s["slots"])):
+        for si, (slot, (_, ref_rgba, *verts)) in enumerate(zip(imp.rig.slots, s["slots"])):
+            rgba = [values.get(Target("part", slot.name, c), slot.color[k])
+                    for k, c in enumerate("rgba")]
+            assert np.allclose(rgba, ref_rgba, atol=1 / 255), (s["frame"], slot.name)
+            if (s.get("dark") or [None] * (si + 1))[si] is not None:
+                dark = [values.get(Target("part", slot.name, c), v)
+                        for c, v in zip(("dr", "dg", "db"), slot.dark)]
+                assert np.allclose(dark, s["dark"][si], atol=1 / 255), (s["frame"], slot.name)
             if verts and verts[1] == "mesh":  # the plan's deformed mesh = the runtime's
                 d = imp.rig.drawables[si][imp.rig.lookup[si][imp.rig.attachment_of(si, values)]]
                 pose = imp.rig._mesh_pose(d.mesh, slot.bone, world, values, deforms, np.eye(3))
@@ -829,3 +842,17 @@ def test_clipping_masks_the_slots_up_to_its_end_slot():
     far[int(hy) - 16:int(hy) + 16, int(hx) - 16:int(hx) + 16] = False
     assert frame[far][:, 3].max() == 0
     assert (frame[inside][:, 3] == 255).mean() > 0.5  # the torso fills most of the window
+
+
+def test_two_colour_tint_lights_the_light_and_darkens_the_dark():
+    from sakuga_render.pose import PartPose, Pose
+    from sakuga_render.raster import Source, composite
+    arr = np.zeros((2, 2, 4), np.uint8)
+    arr[0, :] = (255, 255, 255, 255)
+    arr[1, :] = (0, 0, 0, 255)
+    src = Source(Image.fromarray(arr, "RGBA").convert("RGBa"), np.eye(3))
+    pose = Pose((PartPose("p", 0, np.eye(3), 1.0, (1.0, 0.5, 0.25), dark=(0.2, 0.4, 0.6)),))
+    out = composite(pose, {"p": (src,)}, (2, 2), (0, 0, 0, 0))
+    # straight colour = texture x light + (1 - texture) x dark
+    assert tuple(out[0, 0]) == (255, 128, 64, 255)
+    assert tuple(out[1, 0]) == (51, 102, 153, 255)

@@ -328,7 +328,8 @@ EXPORTS.append({"name": "mesh42_sakuga", "source": "mesh42.json", "runtime": "4.
 
 def clip_doc() -> dict:
     """Clipping: a pentagon on a turning bone clips a region and a mesh up to its end slot;
-    the slot after the end is not clipped; a deform timeline moves one corner."""
+    the slot after the end is not clipped; a deform timeline moves one corner. The last slot
+    has a two-colour tint with an rgba2 timeline."""
     bones = [{"name": "root"},
              {"name": "body", "parent": "root", "y": 60},
              {"name": "window", "parent": "body", "x": 10, "y": 10, "rotation": 15}]
@@ -342,7 +343,8 @@ def clip_doc() -> dict:
     slots = [{"name": "clip", "bone": "window", "attachment": "clip"},
              {"name": "torso", "bone": "body", "attachment": "torso"},
              {"name": "arm", "bone": "body", "attachment": "arm_upper"},
-             {"name": "hand", "bone": "body", "attachment": "hand"}]
+             {"name": "hand", "bone": "body", "attachment": "hand", "color": "ffe0c0ff",
+              "dark": "203060"}]
     attachments = {
         "clip": {"clip": {"type": "clipping", "end": "arm", "vertexCount": 5, "vertices": pent}},
         "torso": {"torso": _region("torso")},
@@ -353,6 +355,11 @@ def clip_doc() -> dict:
     anim = {"bones": {"window": {"rotate": [{"value": 0}, {"time": 2, "value": 120}],
                                  "translate": [{"x": 0, "y": 0}, {"time": 1, "x": 25, "y": -10},
                                                {"time": 2, "x": 0, "y": 0}]}},
+            "slots": {"hand": {"rgba2": [
+                {"light": "ffffffff", "dark": "000000",
+                 "curve": [0.5, 1, 1.5, 0.2] * 4 + [0.5, 0, 1.5, 0.9] * 3},
+                {"time": 1, "light": "80ff80c0", "dark": "c02040"},
+                {"time": 2, "light": "ffe0c0ff", "dark": "203060"}]}},
             "attachments": {"default": {"clip": {"clip": {"deform": [
                 {}, {"time": 1, "offset": 2, "vertices": [15, 10]}, {"time": 2}]}}}}}
     return {"skeleton": {"hash": "clip42", "spine": SPINE, "images": "./images/"},
@@ -364,3 +371,6 @@ def clip_doc() -> dict:
 RIGS["clip42"] = clip_doc
 CASES.append({"name": "clip42", "skeleton": "clip42.json", "runtime": "4.2", "images": "images",
               "samples": [{"skin": None, "animation": "move", "times": TIMES}]})
+EXPORTS.append({"name": "clip42_sakuga", "source": "clip42.json", "runtime": "4.2",
+                "images": "images", "animation": "move", "koma": 3, "spacing": "even",
+                "roles": False, "meshes": True})

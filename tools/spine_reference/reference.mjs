@@ -163,7 +163,8 @@ function pose(ctx, skeleton, anim, t, withVertices) {
     }
     return entry;
   });
-  return { t, bones, order: skeleton.drawOrder.map((s) => s.data.index), slots };
+  const dark = skeleton.slots.map((s) => (s.darkColor ? [s.darkColor.r, s.darkColor.g, s.darkColor.b].map(round) : null));
+  return { t, bones, order: skeleton.drawOrder.map((s) => s.data.index), slots, dark };
 }
 
 // Samples list bones and slots by index: these are their names, in setup order.

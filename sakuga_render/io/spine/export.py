@@ -41,7 +41,7 @@ from .mesh import deform_vector
 from .constraints import IK_VALUES, TRANSFORM_VALUES, ik_setup, transform_setup
 from .curves import FPS
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
-from .skeleton import DRAW_ORDER
+from .skeleton import DARK, DRAW_ORDER
 
 _AXIS_4 = {"rotation": ("rotate", "value"), "x": ("translatex", "value"),
            "y": ("translatey", "value"), "scaleX": ("scalex", "value"),
@@ -186,14 +186,25 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                 names = rig.attachment_names[si]
                 tls["attachment"] = [{"time": spine_time(f), "name": names[int(round(v[f]))]}
                                      for f in _changes(v)]
-        colour = {c: values[Target("part", slot.name, c)] for c in "rgba"
+        colour = {c: values[Target("part", slot.name, c)] for c in (*"rgba", *DARK)
                   if Target("part", slot.name, c) in values}
         if colour:
             frames = sorted(set().union(*(frames_of(Target("part", slot.name, c), False)
                                           for c in colour)))
-            fields_at = [{"color": _hex([colour[c][f] if c in colour else slot.color[k]
-                                         for k, c in enumerate("rgba")])} for f in frames]
-            tls["rgba" if four else "color"] = _stepped(frames, fields_at)
+            setup = (*slot.color, *(slot.dark or (0.0, 0.0, 0.0)))
+            fields_at = []
+            for f in frames:
+                rgba = [colour[c][f] if c in colour else setup[k] for k, c in enumerate("rgba")]
+                if any(c in colour for c in DARK):  # two-colour tint: light and dark keys
+                    dark = [colour[c][f] if c in colour else setup[4 + k]
+                            for k, c in enumerate(DARK)]
+                    fields_at.append({"light": _hex(rgba), "dark": _hex(dark)})
+                else:
+                    fields_at.append({"color": _hex(rgba)})
+            if any(c in colour for c in DARK):
+                tls["rgba2" if four else "twoColor"] = _stepped(frames, fields_at)
+            else:
+                tls["rgba" if four else "color"] = _stepped(frames, fields_at)
         if tls:
             slots_out[slot.name] = tls
 

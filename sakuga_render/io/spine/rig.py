@@ -65,7 +65,7 @@ from .constraints import (IK_VALUES, TRANSFORM_VALUES, IkData, TransformData, ik
                           transform_setup, update_cache)
 from .curves import FPS, SpineChannel
 from .mesh import MeshGeometry, deform_vector, mesh_geometry, world_vertices
-from .skeleton import (DRAW_ORDER, AnimationData, DeformData, AttachmentData, BoneData, Issue, SkeletonData,
+from .skeleton import (DARK, DRAW_ORDER, AnimationData, DeformData, AttachmentData, BoneData, Issue, SkeletonData,
                        SlotData, attachment_issue, summarise_issues, check_animation_name, read_animation,
                        read_skeleton)
 
@@ -314,13 +314,19 @@ class SpineRig:
         rgba = [min(max(float(v) * f, 0.0), 1.0) for v, f in zip(rgba, d.color)]
         if rgba[3] <= 0.0:
             return None
+        dark = None
+        if slot.dark is not None or Target("part", slot.name, "dr") in values:
+            setup_dark = slot.dark or (0.0, 0.0, 0.0)
+            dark = tuple(min(max(float(values.get(Target("part", slot.name, c), v)), 0.0), 1.0)
+                         for c, v in zip(DARK, setup_dark))
         if d.mesh is not None:
             return PartPose(slot.name, di, base, rgba[3], tuple(rgba[:3]), slot.blend,
-                            self._mesh_pose(d.mesh, slot.bone, world, values, deforms, base))
+                            self._mesh_pose(d.mesh, slot.bone, world, values, deforms, base),
+                            dark=dark)
         a, b, c, dd, wx, wy = world[slot.bone]
         w = np.array([[a, b, wx], [c, dd, wy], [0.0, 0.0, 1.0]])
         return PartPose(slot.name, di, base @ w @ d.local, rgba[3], tuple(rgba[:3]),
-                        slot.blend)
+                        slot.blend, dark=dark)
 
     @staticmethod
     def _mesh_pose(mesh: MeshGeometry, bone: int, world: list[World],

@@ -44,6 +44,8 @@ BLEND_MODES = ("normal", "additive", "multiply", "screen")
 ATTACHMENT_TYPES = ("region", "mesh", "linkedmesh", "boundingbox", "path", "point", "clipping")
 #: Attachments that draw nothing (their absence changes no pixel).
 INVISIBLE_TYPES = ("boundingbox", "path", "point")
+#: Channel properties of a slot's dark colour (two-colour tint), after r, g, b, a.
+DARK = ("dr", "dg", "db")
 #: Target of the draw-order channel (its value indexes `AnimationData.draw_orders`).
 DRAW_ORDER = Target("drawOrder", "drawOrder", "index")
 
@@ -100,6 +102,7 @@ class SlotData:
     color: tuple[float, float, float, float]
     attachment: str | None
     blend: str
+    dark: tuple[float, float, float] | None = None  # two-colour tint: the dark colour (RGB)
 
 
 @dataclass(frozen=True)
@@ -336,13 +339,12 @@ def read_skeleton(path: str | Path) -> SkeletonData:
             raise ReferenceError_(f"{n.path}.bone '{bone}' is not a bone (bones: "
                                   f"{', '.join(by_name)}){did_you_mean(bone, by_name)}", file=path)
         color = parse_color(n.get("color", "string", "FFFFFFFF"), f"{n.path}.color", path)
+        dark = None
         if n.has("dark"):
-            issues.append(Issue(f"{n.path}.dark", f"is the dark colour of slot '{name}' (two-colour "
-                                "tint is not supported: the slot renders with its light colour "
-                                "only)", True, "two-colour tint"))
+            dark = parse_color(n.get("dark", "string"), f"{n.path}.dark", path)[:3]
         attachment = n.get("attachment", "string", None, nullable=True)
         blend = one_of(n, "blend", list(BLEND_MODES), "normal")
-        slots.append(SlotData(name, index[bone], color, attachment, blend))
+        slots.append(SlotData(name, index[bone], color, attachment, blend, dark))
         slot_index[name] = i
 
     skins = _read_skins(doc, path, slot_index, index, issues)
@@ -747,11 +749,19 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                     issues.append(Issue(tnode.path, what, True, f"{tl_name} timeline"))
                     continue
                 colour_key, comps, dark, count = colour_layout
-                if dark:
-                    issues.append(Issue(tnode.path, "animates a dark colour (two-colour tint is "
-                                        "not supported: only the light colour is rendered)", True,
-                                        "two-colour tint"))
                 tl = _Timeline(skel, tnode, (), ())
+                if dark:  # the dark colour's r, g, b follow the light values in each curve
+                    dark_cols: list[list[float]] = [[], [], []]
+                    for kn in tl.keys:
+                        rgb = parse_color(kn.get("dark", "string"), kn.child_path("dark"), file)
+                        for j in range(3):
+                            dark_cols[j].append(rgb[j])
+                    setup_dark = slot.dark or (0.0, 0.0, 0.0)
+                    for j, comp in enumerate(DARK):
+                        put(SpineChannel(Target("part", slot_name, comp), tuple(tl.times),
+                                         tuple(dark_cols[j]),
+                                         tl.curves(len(comps) + j, count, dark_cols[j]),
+                                         setup_dark[j], clamp=(0.0, 1.0), where=tnode.path))
                 columns: list[list[float]] = [[] for _ in comps]
                 for kn in tl.keys:
                     if colour_key == "value":
