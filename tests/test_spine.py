@@ -86,6 +86,15 @@ def test_world_transforms_match_the_runtime(case):
         for si, (slot, (ref_att, ref_rgba, *verts)) in enumerate(zip(rig.slots, s["slots"])):
             name = rig.attachment_of(si, values)
             di = rig.lookup[si].get(name) if name is not None else None
+            if di is not None:  # an image sequence: the frame shown
+                di = rig.frame_of(si, di, values)
+                frames = rig.drawables[si][rig.lookup[si][name]].frames
+                ref_seq = (s.get("seq") or [None] * len(rig.slots))[si]
+                if frames and ref_seq is not None:
+                    shown = frames.index(di)
+                    assert shown == (ref_seq if ref_seq >= 0 else
+                                     rig.drawables[si][frames[0]].seq_setup), (s["t"], slot.name)
+                    compared_meshes.add(f"seq:{slot.name}")
             mine = rig.drawables[si][di] if di is not None else None
             assert (mine.name if mine else None) == ref_att, (s["t"], slot.name)
             rgba = [values.get(Target("part", slot.name, c), slot.color[k])
@@ -116,6 +125,8 @@ def test_world_transforms_match_the_runtime(case):
                     assert abs(p[1] - vertices[2 * k + 1]) <= TOL_PX, (s["t"], slot.name, k)
     if case["name"] == "mesh42":
         assert compared_meshes == {"body", "arm", "copy"}
+    if case["name"] == "seq42":
+        assert {"seq:flag", "seq:cloth", "cloth"} <= compared_meshes
     if case["name"] == "clip42":
         assert compared_meshes == {"clip", "arm", "dark:hand"}
     if case["name"].startswith("kumo"):  # the alt skin's bone
@@ -174,8 +185,17 @@ def test_the_runtime_plays_the_export_with_the_plan_timing(export):
                 dark = [values.get(Target("part", slot.name, c), v)
                         for c, v in zip(("dr", "dg", "db"), slot.dark)]
                 assert np.allclose(dark, s["dark"][si], atol=1 / 255), (s["frame"], slot.name)
+            ref_seq = (s.get("seq") or [None] * (si + 1))[si]
+            name = imp.rig.attachment_of(si, values)
+            if ref_seq is not None and name in imp.rig.lookup[si]:  # the sequence frame
+                di = imp.rig.lookup[si][name]
+                frames = imp.rig.drawables[si][di].frames
+                setup = imp.rig.drawables[si][di].seq_setup
+                assert frames.index(imp.rig.frame_of(si, di, values)) == (
+                    ref_seq if ref_seq >= 0 else setup), (s["frame"], slot.name)
             if verts and verts[1] == "mesh":  # the plan's deformed mesh = the runtime's
-                d = imp.rig.drawables[si][imp.rig.lookup[si][imp.rig.attachment_of(si, values)]]
+                d = imp.rig.drawables[si][imp.rig.frame_of(
+                    si, imp.rig.lookup[si][imp.rig.attachment_of(si, values)], values)]
                 pose = imp.rig._mesh_pose(d.mesh, slot.bone, world, values, deforms, np.eye(3))
                 assert np.max(np.abs(pose.points.ravel() - verts[0])) <= TOL_PX, s["frame"]
                 meshes += 1

@@ -240,9 +240,6 @@ EXPORTS = [
 ]
 
 
-def write_rigs() -> None:
-    for name, make in RIGS.items():
-        (HERE / f"{name}.json").write_text(json.dumps(make(), indent=1) + "\n")
 
 
 def mesh_doc() -> dict:
@@ -373,4 +370,53 @@ CASES.append({"name": "clip42", "skeleton": "clip42.json", "runtime": "4.2", "im
               "samples": [{"skin": None, "animation": "move", "times": TIMES}]})
 EXPORTS.append({"name": "clip42_sakuga", "source": "clip42.json", "runtime": "4.2",
                 "images": "images", "animation": "move", "koma": 3, "spacing": "even",
+                "roles": False, "meshes": True})
+
+
+def sequence_doc() -> dict:
+    """Image sequences: a region (frames ``seq1..seq3`` of different sizes) and a mesh
+    (``seq01..seq03``, two digits, setup frame 1) with sequence timelines in every mode."""
+    bones = [{"name": "root"}, {"name": "flag", "parent": "root", "y": 40, "rotation": 10}]
+    slots = [{"name": "flag", "bone": "flag", "attachment": "seq"},
+             {"name": "cloth", "bone": "flag", "attachment": "cloth"}]
+    attachments = {
+        "flag": {"seq": {"width": 30, "height": 24, "x": 5, "sequence": {"count": 3}}},
+        "cloth": {"cloth": {"type": "mesh", "path": "seq", "uvs": [0, 0, 1, 0, 1, 1, 0, 1],
+                            "triangles": [0, 1, 2, 0, 2, 3],
+                            "vertices": [-20, 30, 20, 30, 20, 5, -20, 5], "hull": 4,
+                            "sequence": {"count": 3, "start": 1, "digits": 2, "setup": 1}}},
+    }
+    modes = ["once", "loop", "pingpong", "onceReverse", "loopReverse", "pingpongReverse"]
+    flag_keys = [{"time": 0.1, "mode": "loop", "delay": 0.1}]
+    for k, mode in enumerate(modes[1:], start=1):
+        flag_keys.append({"time": 0.3 * k + 0.1, "mode": mode, "index": k % 3})
+    flag_keys.append({"time": 1.9, "mode": "hold", "index": 2})
+    anim = {"attachments": {"default": {
+        "flag": {"seq": {"sequence": flag_keys}},
+        "cloth": {"cloth": {"sequence": [{"time": 0.5, "mode": "pingpong", "delay": 0.0833},
+                                         {"time": 1.5, "mode": "once", "index": 1}]}}}},
+        "bones": {"flag": {"rotate": [{"value": 0}, {"time": 2, "value": 30}]}}}
+    return {"skeleton": {"hash": "seq42", "spine": SPINE, "images": "./images/"},
+            "bones": bones, "slots": slots,
+            "skins": [{"name": "default", "attachments": attachments}],
+            "animations": {"move": anim}}
+
+
+#: sequence frames: copies of parts of different sizes
+SEQUENCE_IMAGES = {"seq1": "hand", "seq2": "star", "seq3": "eye_open", "seq01": "leg",
+                   "seq02": "arm_upper", "seq03": "torso"}
+
+RIGS["seq42"] = sequence_doc
+CASES.append({"name": "seq42", "skeleton": "seq42.json", "runtime": "4.2", "images": "images",
+              "samples": [{"skin": None, "animation": "move", "times": TIMES}]})
+
+
+def write_rigs() -> None:
+    import shutil
+    for frame, source in SEQUENCE_IMAGES.items():
+        shutil.copy(HERE / "images" / f"{source}.png", HERE / "images" / f"{frame}.png")
+    for name, make in RIGS.items():
+        (HERE / f"{name}.json").write_text(json.dumps(make(), indent=1) + "\n")
+EXPORTS.append({"name": "seq42_sakuga", "source": "seq42.json", "runtime": "4.2",
+                "images": "images", "animation": "move", "koma": 2, "spacing": "both",
                 "roles": False, "meshes": True})

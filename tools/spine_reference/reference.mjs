@@ -80,7 +80,13 @@ function regionTable(c, skeletonDir) {
 
 function stubLoader(S, regionOf, pixi) {
   return {
-    newRegionAttachment(skin, name, p) {
+    newRegionAttachment(skin, name, p, sequence) {
+      if (sequence && !pixi) { // every frame's region, as the atlas loader does
+        for (let i = 0; i < sequence.regions.length; i++) sequence.regions[i] = regionOf(sequence.getPath(p, i));
+        const a = new S.RegionAttachment(name, p);
+        a.sequence = sequence;
+        return a;
+      }
       const region = regionOf(p);
       if (!region) throw new Error(`no region ${p}`);
       const a = pixi ? new S.RegionAttachment(name) : new S.RegionAttachment(name, p);
@@ -88,10 +94,16 @@ function stubLoader(S, regionOf, pixi) {
       else a.region = region;
       return a;
     },
-    newMeshAttachment(skin, name, p) {
-      const region = regionOf(p);
-      if (!region || pixi) return null;
+    newMeshAttachment(skin, name, p, sequence) {
+      if (pixi) return null;
       const a = new S.MeshAttachment(name, p);
+      if (sequence) {
+        for (let i = 0; i < sequence.regions.length; i++) sequence.regions[i] = regionOf(sequence.getPath(p, i));
+        a.sequence = sequence;
+        return a;
+      }
+      const region = regionOf(p);
+      if (!region) return null;
       a.region = region;
       return a;
     },
@@ -163,8 +175,9 @@ function pose(ctx, skeleton, anim, t, withVertices) {
     }
     return entry;
   });
+  const seq = skeleton.slots.map((s) => (s.getAttachment() && s.getAttachment().sequence ? s.sequenceIndex : null));
   const dark = skeleton.slots.map((s) => (s.darkColor ? [s.darkColor.r, s.darkColor.g, s.darkColor.b].map(round) : null));
-  return { t, bones, order: skeleton.drawOrder.map((s) => s.data.index), slots, dark };
+  return { t, bones, order: skeleton.drawOrder.map((s) => s.data.index), slots, dark, seq };
 }
 
 // Samples list bones and slots by index: these are their names, in setup order.

@@ -235,6 +235,9 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                                    for skin, slots in deform.items()}
         else:
             anim["deform"] = deform
+    for skin, slot, att, keys in _sequence_timelines(imp, values):
+        anim.setdefault("attachments", {}).setdefault(skin, {}).setdefault(slot, {}).setdefault(
+            att, {})["sequence"] = keys
     src_anim = skel.doc["animations"][source]
     if "events" in src_anim:
         anim["events"] = copy.deepcopy(src_anim["events"])
@@ -320,6 +323,24 @@ def _deform_timelines(imp: SpineImport, values: dict, frames_of) -> dict:
                           if lo else {"vertices": [_num(v) for v in vec[lo:hi]]})
         slot = rig.slots[d.slot].name
         out.setdefault(d.skin, {}).setdefault(slot, {})[d.key] = _stepped(frames, fields)
+    return out
+
+
+def _sequence_timelines(imp: SpineImport, values: dict) -> list[tuple[str, str, str, list]]:
+    """Each sequence timeline as ``hold`` keys of the frame the plan shows, where it changes."""
+    rig = imp.rig
+    out = []
+    for q in rig.sequences:
+        v = values.get(q.target)
+        first = next((d for d in rig.drawables[q.slot] if d.frames and d.key == q.key), None)
+        if v is None or first is None:
+            continue
+        count = len(first.frames)
+        shown = np.array([q.index_at(float(t), count) for t in v])
+        shown = np.where(shown < 0, first.seq_setup, np.minimum(shown, count - 1))
+        keys = [{"time": spine_time(f), "mode": "hold", "index": int(shown[f])}
+                for f in _changes(shown)]
+        out.append((q.skin, rig.slots[q.slot].name, q.key, keys))
     return out
 
 

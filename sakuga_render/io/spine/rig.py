@@ -65,9 +65,9 @@ from .constraints import (IK_VALUES, TRANSFORM_VALUES, IkData, TransformData, ik
                           transform_setup, update_cache)
 from .curves import FPS, SpineChannel
 from .mesh import MeshGeometry, deform_vector, mesh_geometry, world_vertices
-from .skeleton import (DARK, DRAW_ORDER, AnimationData, DeformData, AttachmentData, BoneData, Issue, SkeletonData,
-                       SlotData, attachment_issue, summarise_issues, check_animation_name, read_animation,
-                       read_skeleton)
+from .skeleton import (DARK, DRAW_ORDER, AnimationData, AttachmentData, BoneData, DeformData,
+                       Issue, SequenceData, SkeletonData, SlotData, attachment_issue,
+                       check_animation_name, read_animation, read_skeleton, summarise_issues)
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
 #: The three drawings of a role, low to high parameter value.
@@ -151,6 +151,9 @@ class Drawable:
     density: float  # skeleton units per drawing pixel (the largest axis)
     mesh: MeshGeometry | None = None  # a mesh: drawn as triangles (``local`` unused)
     clip_end: int | None = None  # a clipping polygon (``mesh``): the slot it clips to (-1: all)
+    frames: tuple[int, ...] = ()  # a sequence: the slot's drawables of its frames
+    skin: str = ""  # the skin it comes from (what sequence timelines name)
+    seq_setup: int = 0  # a sequence: the frame shown without a sequence timeline
 
     @property
     def source_key(self) -> str:
@@ -204,6 +207,7 @@ class SpineRig:
     #: the update order (see `constraints.update_cache`); empty: parents first
     cache: tuple[tuple[str, int], ...] = ()
     deforms: tuple[DeformData, ...] = ()
+    sequences: tuple[SequenceData, ...] = ()
 
     # -- bones -----------------------------------------------------------------------------
     def locals(self, values: Mapping[Target, float]) -> list[BoneLocal]:
@@ -293,6 +297,19 @@ class SpineRig:
                 clip = None
         return Pose(tuple(parts))
 
+    def frame_of(self, si: int, di: int, values: Mapping[Target, float]) -> int:
+        """The drawable drawn for drawable ``di`` of slot ``si``: itself, or for an image
+        sequence the frame its sequence timeline (or its setup frame) shows."""
+        d = self.drawables[si][di]
+        if not d.frames:
+            return di
+        key = d.mesh.deform_key if d.mesh is not None else (d.skin, si, d.key)
+        seq = next((q for q in self.sequences if (q.skin, q.slot, q.key) == key), None)
+        t = values.get(seq.target) if seq is not None else None
+        index = seq.index_at(float(t), len(d.frames)) if seq is not None and t is not None else -1
+        index = d.seq_setup if index < 0 else index
+        return d.frames[min(index, len(d.frames) - 1)]
+
     def _slot_part(self, si: int, values: Mapping[Target, float], world: list[World],
                    deforms: dict, base: np.ndarray, shapes: Mapping[str, Shape] | None = None):
         """Slot ``si``'s part, or ``(polygon, end slot)`` for a clipping attachment, or None."""
@@ -305,6 +322,7 @@ class SpineRig:
         di = self.lookup[si].get(name)
         if di is None:
             return None
+        di = self.frame_of(si, di, values)
         d = self.drawables[si][di]
         if d.clip_end is not None:
             poly = self._mesh_pose(d.mesh, slot.bone, world, values, deforms, base)
@@ -428,6 +446,17 @@ def _find_image(folder: Path, rel: str, where: str, file: Path) -> Path | None:
             return p
     p = folder / rel
     return p if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES else None
+
+
+def sequence_path(path: str, seq: tuple[int, int, int, int], index: int) -> str:
+    """The image of frame ``index`` of a sequence ``(count, start, digits, setup)``: the path
+    followed by ``start + index`` zero-padded to ``digits``.
+
+    >>> sequence_path("wing", (3, 1, 2, 0), 1)
+    'wing02'
+    """
+    frame = str(seq[1] + index)
+    return path + "0" * max(0, seq[2] - len(frame)) + frame
 
 
 def atlas_candidates(skeleton: Path) -> list[Path]:
@@ -649,44 +678,57 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 items.append(Drawable(key, att.name, att.where, None, np.eye(3), att.color, 1.0,
                                       geo, end))  # type: ignore[arg-type]
                 continue
-            region = None
-            if kind == "atlas":
-                region = regions.get(att.path)
-                if region is None:
-                    msg = (f"{att.where} needs the region '{att.path}', which is not in "
-                           f"{where.name}; pack the atlas again with that image")
-                    if shown:
-                        raise ImageError(msg, file=file)
-                    warnings.append(f"{file}: warning: {msg} (not shown by this animation)")
-                    continue
-            else:
-                region = loose.get(att.path)
-                if region is None:
-                    img = _find_image(where, att.path, att.where, file)
-                    if img is None:
-                        msg = (f"{att.where} needs the image '{att.path}.png', which is not in "
-                               f"{where}; copy it there or pass --atlas")
+            paths = [att.path] if att.seq is None else [
+                sequence_path(att.path, att.seq, i) for i in range(att.seq[0])]
+            made: list[Drawable] | None = []
+            for path in paths:
+                region = None
+                if kind == "atlas":
+                    region = regions.get(path)
+                    if region is None:
+                        msg = (f"{att.where} needs the region '{path}', which is not in "
+                               f"{where.name}; pack the atlas again with that image")
                         if shown:
                             raise ImageError(msg, file=file)
                         warnings.append(f"{file}: warning: {msg} (not shown by this animation)")
-                        continue
-                    size = probe_image(img, Node(att.path, file, att.where))
-                    region = loose[att.path] = loose_region(att.path, img, size)
-                    files.append(img)
-            if region.original_width <= 0 or region.original_height <= 0:
-                raise ImageError(f"region '{region.name}' has no size; export the atlas again",
-                                 file=where)
-            mesh = None
-            if att.kind in ("mesh", "linkedmesh"):
-                mesh = _mesh_of(skel, att, si, key, region)
-                local, density = np.eye(3), 1.0
-            else:
-                local = drawable_local(att, region)
-                density = max(math.hypot(local[0, 0], local[1, 0]), math.hypot(local[0, 1],
-                                                                               local[1, 1]))
+                        made = None
+                        break
+                else:
+                    region = loose.get(path)
+                    if region is None:
+                        img = _find_image(where, path, att.where, file)
+                        if img is None:
+                            msg = (f"{att.where} needs the image '{path}.png', which is not in "
+                                   f"{where}; copy it there or pass --atlas")
+                            if shown:
+                                raise ImageError(msg, file=file)
+                            warnings.append(f"{file}: warning: {msg} (not shown by this "
+                                            "animation)")
+                            made = None
+                            break
+                        size = probe_image(img, Node(path, file, att.where))
+                        region = loose[path] = loose_region(path, img, size)
+                        files.append(img)
+                if region.original_width <= 0 or region.original_height <= 0:
+                    raise ImageError(f"region '{region.name}' has no size; export the atlas again",
+                                     file=where)
+                mesh = None
+                if att.kind in ("mesh", "linkedmesh"):
+                    mesh = _mesh_of(skel, att, si, key, region)
+                    local, density = np.eye(3), 1.0
+                else:
+                    local = drawable_local(att, region)
+                    density = max(math.hypot(local[0, 0], local[1, 0]), math.hypot(local[0, 1],
+                                                                                   local[1, 1]))
+                made.append(Drawable(key, att.name, att.where, region, local, att.color,  # type: ignore[union-attr]
+                                     density, mesh, skin=att.skin))
+            if made is None:
+                continue
             lookup[key] = len(items)
-            items.append(Drawable(key, att.name, att.where, region, local, att.color, density,
-                                  mesh))
+            if att.seq is not None:  # the frames follow the first one
+                frames = tuple(range(len(items), len(items) + len(made)))
+                made[0] = replace(made[0], frames=frames, seq_setup=att.seq[3])
+            items.extend(made)
         for missing in sorted(used[si] - set(keys)):
             warnings.append(f"{file}: warning: slot '{slot.name}' shows attachment '{missing}', "
                             "which no skin in use has (the slot draws nothing then, as in Spine)")
@@ -730,7 +772,8 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                    tuple(drawables), tuple(lookups), tuple(attachment_names), draw_orders,
                    tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),
                    tuple(dict.fromkeys(files)), skel.version, skin, anim_name, skel.iks,
-                   skel.transforms, cache, anim.deforms if anim is not None else ())
+                   skel.transforms, cache, anim.deforms if anim is not None else (),
+                   anim.sequences if anim is not None else ())
     rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
     return SpineImport(rig, motion, skel, anim, warnings)
 

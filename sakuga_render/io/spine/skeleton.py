@@ -135,6 +135,7 @@ class AttachmentData:
     parent_skin: str | None = None
     timelines: bool = True  # a linked mesh follows its parent's deform timelines
     end: str | None = None  # clipping: the last slot it clips (None: to the end)
+    seq: tuple[int, int, int, int] | None = None  # a sequence: count, start, digits, setup
 
 
 @dataclass(frozen=True)
@@ -194,6 +195,7 @@ class AnimationData:
     draw_orders: tuple[tuple[int, ...], ...]
     issues: tuple[Issue, ...]
     deforms: tuple[DeformData, ...] = ()
+    sequences: tuple[SequenceData, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -438,7 +440,28 @@ def _read_transforms(doc: Node, file: Path, bone_index: dict[str, int], version
     return tuple(out)
 
 
+def _sequence(n: Node) -> tuple[int, int, int, int] | None:
+    """An attachment's ``sequence``: (count, start, digits, setup)."""
+    if not n.has("sequence"):
+        return None
+    sn = n.node("sequence", "object")
+    count = int(sn.get("count", "integer", 0))
+    if count < 1:
+        raise sn.error(f"count is {count}; a sequence needs at least one image")
+    return (count, int(sn.get("start", "integer", 1)), int(sn.get("digits", "integer", 0)),
+            int(sn.get("setup", "integer", 0)))
+
+
 def _read_attachment(n: Node, skin: str, slot: int, key: str, file: Path) -> AttachmentData:
+    a = _read_attachment_fields(n, skin, slot, key, file)
+    if a.kind in ("region", "mesh", "linkedmesh") and a.sequence:
+        from dataclasses import replace
+        a = replace(a, seq=_sequence(n))
+    return a
+
+
+def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
+                            ) -> AttachmentData:
     n.expect("object")
     kind = n.get("type", "string", "region")
     if kind == "skinnedmesh" or kind == "weightedmesh":
@@ -537,8 +560,8 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
 
 def attachment_issue(a: AttachmentData) -> Issue | None:
     """Why an attachment cannot be rendered (None: it is a plain region)."""
-    if a.kind in ("mesh", "linkedmesh", "clipping") and not a.sequence:
-        return None
+    if a.kind in ("region", "mesh", "linkedmesh", "clipping"):
+        return None  # (image sequences included)
     if a.kind in ("region", "mesh", "linkedmesh"):
         if a.sequence:
             return Issue(a.where, "is a region attachment with an image sequence (not supported: "
@@ -803,9 +826,12 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                              tuple(STEPPED_CURVE for _ in raw), 0.0, step=True, where=dnode.path))
 
     _constraint_timelines(skel, an, put)
-    deforms = _deform_timelines(skel, an, issues)
-    for d in deforms:
-        put(SpineChannel(d.target, d.times, d.times, tuple(LINEAR_CURVE for _ in d.times), -1.0,
+    sequences: list[SequenceData] = []
+    deforms = _deform_timelines(skel, an, issues, sequences)
+    duration = _max_time(an.value)
+    for d in [*deforms, *sequences]:  # time channels (see DeformData, SequenceData), running
+        times = d.times + ((duration,) if duration > d.times[-1] else ())  # to the end
+        put(SpineChannel(d.target, times, times, tuple(LINEAR_CURVE for _ in times), -1.0,
                          where=d.where))
 
     for key, what in (("path", "a path constraint timeline (not supported)"),
@@ -813,12 +839,79 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
         if an.has(key):
             issues.append(Issue(an.child_path(key), f"is {what}", True, f"{key} timeline"))
     return AnimationData(name, _max_time(an.value), tuple(channels.values()), attachment_names,
-                         tuple(draw_orders), tuple(issues), tuple(deforms))
+                         tuple(draw_orders), tuple(issues), tuple(deforms), tuple(sequences))
 
 
-def _deform_timelines(skel: SkeletonData, an: Node, issues: list[Issue]) -> list[DeformData]:
+SEQUENCE_MODES = ("hold", "once", "loop", "pingpong", "onceReverse", "loopReverse",
+                  "pingpongReverse")
+
+
+@dataclass(frozen=True)
+class SequenceData:
+    """A sequence timeline of one skin's attachment in one slot: per key a mode (index into
+    `SEQUENCE_MODES`), a frame index and a delay (seconds per frame). Its channel
+    ``Target("sequence", "SKIN/SLOT/KEY", "time")`` carries the animation time it is read at."""
+
+    skin: str
+    slot: int
+    key: str
+    times: tuple[float, ...]
+    modes: tuple[int, ...]
+    indices: tuple[int, ...]
+    delays: tuple[float, ...]
+    where: str
+
+    @property
+    def target(self) -> Target:
+        return Target("sequence", f"{self.skin}/{self.slot}/{self.key}", "time")
+
+    def index_at(self, t: float, count: int) -> int:
+        """The frame shown at ``t`` seconds of a sequence of ``count`` frames (-1: before the
+        first key, the setup frame), as the runtimes count it."""
+        if t < self.times[0]:
+            return -1
+        i = int(np.searchsorted(np.asarray(self.times), t, side="right")) - 1
+        index, mode, delay = self.indices[i], SEQUENCE_MODES[self.modes[i]], self.delays[i]
+        if mode == "hold":
+            return index
+        index += int((t - self.times[i]) / delay + 0.00001) if delay > 0 else 0
+        n = 2 * count - 2
+        if mode == "once":
+            return min(count - 1, index)
+        if mode == "loop":
+            return index % count
+        if mode == "pingpong":
+            index = 0 if n == 0 else index % n
+            return n - index if index >= count else index
+        if mode == "onceReverse":
+            return max(count - 1 - index, 0)
+        if mode == "loopReverse":
+            return count - 1 - index % count
+        index = 0 if n == 0 else (index + count - 1) % n  # pingpongReverse
+        return n - index if index >= count else index
+
+
+def _sequence_timeline(skel: SkeletonData, tnode: Node, skin: str, slot: int, key: str
+                       ) -> SequenceData | None:
+    if not tnode.value:
+        return None
+    tl = _Timeline(skel, tnode, (), ())
+    modes, indices, delays = [], [], []
+    last_delay = 0.0
+    for kn in tl.keys:
+        modes.append(SEQUENCE_MODES.index(one_of(kn, "mode", list(SEQUENCE_MODES), "hold")))
+        indices.append(int(kn.get("index", "integer", 0)))
+        last_delay = f32(kn.get("delay", "number", last_delay))
+        delays.append(last_delay)
+    return SequenceData(skin, slot, key, tuple(tl.times), tuple(modes), tuple(indices),
+                        tuple(delays), tnode.path)
+
+
+def _deform_timelines(skel: SkeletonData, an: Node, issues: list[Issue],
+                      sequences: list | None = None) -> list[DeformData]:
     """Deform timelines: 4.x ``attachments.SKIN.SLOT.ATTACHMENT.deform``, 3.x
-    ``deform.SKIN.SLOT.ATTACHMENT`` (sequence timelines are named as unsupported)."""
+    ``deform.SKIN.SLOT.ATTACHMENT``; 4.x sequence timelines go to ``sequences``."""
+    sequences = [] if sequences is None else sequences
     out: list[DeformData] = []
     key = "attachments" if skel.is_4x else "deform"
     if not an.has(key):
@@ -840,7 +933,12 @@ def _deform_timelines(skel: SkeletonData, an: Node, issues: list[Issue]) -> list
                 if skel.is_4x:
                     an_ = sn.node(att, "object")
                     for tl_name in an_.value:
-                        if tl_name != "deform":
+                        if tl_name == "sequence":
+                            seq = _sequence_timeline(skel, an_.node("sequence", "array"), skin,
+                                                     slots[slot], att)
+                            if seq is not None:
+                                sequences.append(seq)
+                        elif tl_name != "deform":
                             issues.append(Issue(an_.child_path(tl_name),
                                                 f"is a {tl_name} timeline (not supported)", True,
                                                 f"{tl_name} timeline"))
