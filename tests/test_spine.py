@@ -564,52 +564,50 @@ def _mini(tmp_path, **over) -> Path:
     return path
 
 
-def test_a_visible_unsupported_attachment_is_an_error(tmp_path):
-    path = _mini(tmp_path)
+def test_a_visible_unsupported_feature_is_an_error(tmp_path):
+    path = _mini(tmp_path, physics=[{"name": "sway", "bone": "arm"}])
     with pytest.raises(SakugaError) as e:
         load_spine(path)
-    assert str(e.value) == (f"{path}: skins[0].attachments.face.face is a clipping attachment "
-                            "(not supported: remove it (clipping is not supported)); or pass "
-                            "--skip-unsupported to render without them")
+    assert str(e.value) == (f"{path}: physics[0] 'sway' is a physics constraint (not supported: "
+                            "bake it into the animation's bone keys in Spine, or remove it); or "
+                            "pass --skip-unsupported to render without them")
     imp = load_spine(path, skip_unsupported=True)
-    assert f"{path}: skipped: skins[0].attachments.face.face is a clipping attachment (not " \
-           "supported: remove it (clipping is not supported))" in imp.warnings
+    assert f"{path}: skipped: physics[0] 'sway' is a physics constraint (not supported: bake it " \
+           "into the animation's bone keys in Spine, or remove it)" in imp.warnings
     assert f"{path}: warning: skins[0].attachments.face.hit is a boundingbox attachment (draws " \
            "nothing; ignored)" in imp.warnings
+    # the clipping attachment draws nothing itself (and no slot follows it)
     assert [p.name for p in imp.rig.pose({}).parts] == ["body"]
 
 
-def test_constraints_and_unshown_meshes(tmp_path):
+def test_constraints_and_unshown_attachments(tmp_path):
     path = _mini(tmp_path, slots=[{"name": "body", "bone": "root", "attachment": "box"},
                                   {"name": "face", "bone": "arm"}],
-                 path=[{"name": "aim", "bones": ["arm"], "target": "face"}])
+                 physics=[{"name": "aim", "bone": "arm"}])
     with pytest.raises(SakugaError) as e:
         load_spine(path)
-    assert str(e.value) == (f"{path}: path[0] 'aim' is a path constraint (not supported: bake it "
-                            "into the animation's bone keys in Spine, or remove it); or pass "
-                            "--skip-unsupported to render without them")
+    assert str(e.value) == (f"{path}: physics[0] 'aim' is a physics constraint (not supported: "
+                            "bake it into the animation's bone keys in Spine, or remove it); or "
+                            "pass --skip-unsupported to render without them")
     imp = load_spine(path, skip_unsupported=True)
-    assert any("skins[0].attachments.face.face is a clipping attachment" in w
-               and w.endswith("(not shown by this animation and skin)") for w in imp.warnings)
+    assert not any("face.face" in w for w in imp.warnings)  # clipping is supported
+    assert any("face.hit is a boundingbox attachment (draws nothing; ignored)" in w
+               for w in imp.warnings)
 
 
 @pytest.mark.parametrize("change, message", [
-    ({"skins": [{"name": "default", "attachments": {
-        "body": {"box": {"width": 8, "height": 6}},
-        "face": {"face": {"type": "clipping", "end": "body", "vertexCount": 0, "vertices": []}}}}]},
-     "skins[0].attachments.face.face is a clipping attachment (not supported: remove it "
-     "(clipping is not supported))"),
-    ({"skins": [{"name": "default", "attachments": {
-        "body": {"box": {"width": 8, "height": 6}},
-        "face": {"face": {"width": 8, "height": 6, "sequence": {"count": 3}}}}}]},
-     "skins[0].attachments.face.face is a region attachment with an image sequence (not "
-     "supported: use one image, or switch attachments with an attachment timeline)"),
+    ({"animations": {"idle": {"slots": {"face": {"glitter": [{"time": 0}]}}}}},
+     "animations.idle.slots.face.glitter is an unknown slot timeline 'glitter' (ignored)"),
+    ({"animations": {"idle": {"physics": {"sway": {"mix": [{"time": 0}]}}}},
+      "physics": [{"name": "sway", "bone": "arm"}]},
+     "physics[0] 'sway' is a physics constraint (not supported: bake it into the animation's "
+     "bone keys in Spine, or remove it)"),
     ({"physics": [{"name": "sway", "bone": "arm"}]},
      "physics[0] 'sway' is a physics constraint (not supported: bake it into the animation's bone "
      "keys in Spine, or remove it)"),
     ({"animations": {"idle": {"attachments": {"default": {"face": {"face": {
-        "sequence": [{"mode": "loop"}]}}}}}}},
-     "animations.idle.attachments.default.face.face.sequence is a sequence timeline (not "
+        "wobble": [{"time": 0}]}}}}}}},
+     "animations.idle.attachments.default.face.face.wobble is a wobble timeline (not "
      "supported)"),
 ])
 def test_each_unsupported_feature_is_named(tmp_path, change, message):

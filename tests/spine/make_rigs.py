@@ -420,3 +420,71 @@ def write_rigs() -> None:
 EXPORTS.append({"name": "seq42_sakuga", "source": "seq42.json", "runtime": "4.2",
                 "images": "images", "animation": "move", "koma": 2, "spacing": "both",
                 "roles": False, "meshes": True})
+
+
+def path_doc() -> dict:
+    """Path constraints: a chain along an open constant-speed path (tangent, percent
+    position, length spacing), a chain along a closed, weighted, variable-speed path
+    (chainScale, proportional), one-bone chains in the fixed/percent/chain modes; path
+    timelines for position, spacing and mix."""
+    bones = [{"name": "root"}, {"name": "base", "parent": "root", "y": 20, "rotation": 5},
+             {"name": "ring", "parent": "root", "x": 120, "y": 80, "rotation": 20},
+             {"name": "ring2", "parent": "ring", "x": 30, "rotation": 10}]
+    for chain, n in (("a", 4), ("b", 3), ("c", 2), ("d", 2)):
+        parent = "root"
+        for k in range(n):
+            bones.append({"name": f"{chain}{k}", "parent": parent, "x": 0 if k == 0 else 25,
+                          "length": 25 if k < n - 1 else 0 if chain == "a" else 20})
+            parent = f"{chain}{k}"
+    open_path = {"type": "path", "vertexCount": 9, "lengths": [80.0, 160.0, 250.0],
+                 "vertices": [-40, 0, -20, 0, 0, 10, 20, 20, 40, 60, 60, 70, 80, 80, 100, 60,
+                              130, 40]}
+    ring = []
+    for k in range(6):  # a closed path over two bones (weighted), 2 curves
+        import math
+        a = 2 * math.pi * k / 6
+        x, y = round(40 * math.cos(a), 3), round(30 * math.sin(a), 3)
+        ring += [2, 2, x, y, 0.6, 3, x - 30, y, 0.4]
+    slots = [{"name": "track", "bone": "base", "attachment": "track"},
+             {"name": "ring", "bone": "ring", "attachment": "ring"}]
+    slots += [{"name": b["name"], "bone": b["name"], "attachment": "arm_upper"}
+              for b in bones if b["name"][0] in "abcd" and len(b["name"]) == 2]
+    attachments = {"track": {"track": {**open_path, "constantSpeed": True}},
+                   "ring": {"ring": {"type": "path", "vertexCount": 6, "closed": True,
+                                     "constantSpeed": False, "lengths": [95.0, 190.0],
+                                     "vertices": ring}}}
+    for s in slots[2:]:
+        attachments[s["name"]] = {"arm_upper": _region("arm_upper", x=12, scaleX=0.5)}
+    paths = [
+        {"name": "pa", "order": 0, "bones": ["a0", "a1", "a2", "a3"], "target": "track",
+         "position": 0.1, "spacing": 2, "mixRotate": 0.9},
+        {"name": "pb", "order": 1, "bones": ["b0", "b1", "b2"], "target": "ring",
+         "spacingMode": "proportional", "rotateMode": "chainScale", "spacing": 0.8,
+         "rotation": 15},
+        {"name": "pc", "order": 2, "bones": ["c0", "c1"], "target": "track",
+         "positionMode": "fixed", "spacingMode": "fixed", "rotateMode": "chain",
+         "position": 30, "spacing": 40, "mixX": 0.7},
+        {"name": "pd", "order": 3, "bones": ["d0", "d1"], "target": "ring",
+         "spacingMode": "percent", "rotateMode": "tangent", "position": 0.9, "spacing": 0.3},
+    ]
+    anim = {"bones": {"base": {"rotate": [{"value": 0}, {"time": 2, "value": 25}]},
+                      "ring2": {"rotate": [{"value": 0}, {"time": 1, "value": 40},
+                                           {"time": 2, "value": 0}]}},
+            "path": {"pa": {"position": [{"value": 0.1}, {"time": 2, "value": 1.2}],
+                            "spacing": [{"value": 2}, {"time": 1, "value": 10}, {"time": 2}],
+                            "mix": [{"mixRotate": 0.9}, {"time": 1, "mixRotate": 0.3,
+                                                         "mixX": 0.5}, {"time": 2}]},
+                     "pd": {"position": [{"time": 0.5, "value": 0.9},
+                                         {"time": 1.5, "value": -0.4}]}}}
+    return {"skeleton": {"hash": "path42", "spine": SPINE, "images": "./images/"},
+            "bones": bones, "slots": slots, "path": paths,
+            "skins": [{"name": "default", "attachments": attachments}],
+            "animations": {"move": anim}}
+
+
+RIGS["path42"] = path_doc
+CASES.append({"name": "path42", "skeleton": "path42.json", "runtime": "4.2", "images": "images",
+              "samples": [{"skin": None, "animation": "move", "times": TIMES}]})
+EXPORTS.append({"name": "path42_sakuga", "source": "path42.json", "runtime": "4.2",
+                "images": "images", "animation": "move", "koma": 2, "spacing": "both",
+                "roles": False})

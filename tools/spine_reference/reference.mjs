@@ -108,7 +108,7 @@ function stubLoader(S, regionOf, pixi) {
       return a;
     },
     newBoundingBoxAttachment() { return null; },
-    newPathAttachment() { return null; },
+    newPathAttachment(skin, name) { return pixi ? null : new S.PathAttachment(name); },
     newPointAttachment() { return null; },
     newClippingAttachment(skin, name) { return pixi ? null : new S.ClippingAttachment(name); },
   };

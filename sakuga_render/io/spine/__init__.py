@@ -1,4 +1,5 @@
-"""Spine import and export: region-attachment skeletons in, baked sakuga timing out.
+"""Spine import and export: skeletons (regions, meshes, clipping, sequences, IK, transform and
+path constraints) in, baked sakuga timing out.
 
 * `load_spine` reads a Spine 3.7 / 3.8 / 4.x skeleton JSON with its atlas or
   loose images into a `SpineRig` (what the renderer poses and draws) and a

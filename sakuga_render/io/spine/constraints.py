@@ -44,6 +44,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from .bones import DEG_RAD, RAD_DEG, SPINE_PI, BoneLocal, World, world_transform
 
 PI2 = SPINE_PI * 2
@@ -108,14 +110,17 @@ def transform_setup(c: TransformData) -> tuple[float, ...]:
 # -- the update cache ---------------------------------------------------------------------------
 
 def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[IkData],
-                 transforms: Sequence[TransformData], skin_constraints: frozenset = frozenset()
+                 transforms: Sequence[TransformData], skin_constraints: frozenset = frozenset(),
+                 paths: Sequence[PathData] = (), path_bones: Sequence[Sequence[int]] = ()
                  ) -> tuple[tuple[tuple[str, int], ...], tuple[bool, ...], tuple[bool, ...]]:
     """The update order: ``(("bone", i) | ("ik", j) | ("transform", j), ...)``, with which
     IK and transform constraints are active.
 
     ``active`` tells which bones are active (skin-required bones outside the
     skin are not); ``skin_constraints`` holds ``("ik", name)`` /
-    ``("transform", name)`` of the constraints the active skin lists.
+    ``("transform", name)`` of the constraints the active skin lists;
+    ``path_bones[j]`` the bones path constraint ``j``'s target slot's path
+    attachments read (its slot bone first: the runtime's ``target`` check).
     """
     n = len(parents)
     children: list[list[int]] = [[] for _ in range(n)]
@@ -146,7 +151,9 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
 
     ik_active = [is_active("ik", c) for c in iks]
     tc_active = [is_active("transform", c) for c in transforms]
-    count = len(iks) + len(transforms)
+    pc_active = [active[pb[0]] and (not c.skin_required or ("path", c.name) in skin_constraints)
+                 for c, pb in zip(paths, path_bones)]
+    count = len(iks) + len(transforms) + len(paths)
     for order in range(count):
         j = next((j for j, c in enumerate(iks) if c.order == order), None)
         if j is not None:
@@ -166,7 +173,21 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
                     placed[child] = True
             continue
         j = next((j for j, c in enumerate(transforms) if c.order == order), None)
-        if j is not None and tc_active[j]:
+        if j is None:
+            j = next((j for j, c in enumerate(paths) if c.order == order), None)
+            if j is not None and pc_active[j]:
+                for b in path_bones[j][1:]:
+                    place(b)
+                c = paths[j]
+                for b in c.bones:
+                    place(b)
+                cache.append(("path", j))
+                for b in c.bones:
+                    unplace(children[b])
+                for b in c.bones:
+                    placed[b] = True
+            continue
+        if tc_active[j]:
             c = transforms[j]
             place(c.target)
             for b in c.bones:
@@ -217,7 +238,7 @@ class _Skeleton:
                                math.atan2(a * b + c * d, a * d - b * c) * RAD_DEG]
             return
         pa, pb, pc, pd, pwx, pwy = self.world[p]
-        pid = 1 / (pa * pd - pb * pc)
+        pid = _div(1.0, pa * pd - pb * pc)
         ia, ib, ic, id_ = pd * pid, pb * pid, pc * pid, pa * pid
         dx, dy = wx - pwx, wy - pwy
         ax, ay = dx * ia - dy * ib, dy * id_ - dx * ic
@@ -226,9 +247,9 @@ class _Skeleton:
             ra, rb, rc, rd = a, b, c, d
         else:
             if mode == "noRotationOrReflection":
-                s = abs(pa * pd - pb * pc) / (pa * pa + pc * pc)
+                s = _div(abs(pa * pd - pb * pc), pa * pa + pc * pc)
                 pb, pd = -pc * s, pa * s
-                pid = 1 / (pa * pd - pb * pc)
+                pid = _div(1.0, pa * pd - pb * pc)
                 ia, ib = pd * pid, pb * pid
             elif mode in ("noScale", "noScaleOrReflection"):
                 r = self.local_rotation[i] * DEG_RAD
@@ -243,7 +264,7 @@ class _Skeleton:
                     s = -s
                 r = SPINE_PI / 2 + math.atan2(pc, pa)
                 pb, pd = math.cos(r) * s, math.sin(r) * s
-                pid = 1 / (pa * pd - pb * pc)
+                pid = _div(1.0, pa * pd - pb * pc)
                 ia, ib, ic, id_ = pd * pid, pb * pid, pc * pid, pa * pid
             ra, rb = ia * a - ib * c, ia * b - ib * d
             rc, rd = id_ * c - ic * a, id_ * d - ic * b
@@ -516,6 +537,15 @@ class _Skeleton:
             self.update(i, x, y, rot, sx, sy, shx, shy)
 
 
+def _div(a: float, b: float) -> float:
+    """``a / b`` with JavaScript's rules for zero (the runtimes do not stop there)."""
+    if b != 0:
+        return a / b
+    if a == 0 or math.isnan(a):
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
 def _wrap_pi(r: float) -> float:
     if r > SPINE_PI:
         return r - PI2
@@ -527,14 +557,22 @@ def _wrap_pi(r: float) -> float:
 def solve(parents: Sequence[int], lengths: Sequence[float], locals_: Sequence[BoneLocal],
           cache: Sequence[tuple[str, int]], iks: Sequence[IkData],
           ik_values: Sequence[Sequence[float]], transforms: Sequence[TransformData],
-          transform_values: Sequence[Sequence[float]]) -> list[World]:
+          transform_values: Sequence[Sequence[float]], paths: Sequence[PathData] = (),
+          path_values: Sequence[Sequence[float]] = (),
+          path_shapes: Sequence[tuple[PathShape, int] | None] = ()) -> list[World]:
     """Every bone's world transform, walking ``cache`` (see `update_cache`).
 
     ``ik_values[j]`` are constraint ``j``'s `IK_VALUES` this frame,
     ``transform_values[j]`` its `TRANSFORM_VALUES`. Bones not in the cache
     (inactive) keep an identity transform.
     """
-    sk = _Skeleton(parents, lengths, locals_)
+    with np.errstate(all="ignore"):  # degenerate bones give inf/nan, as in the runtimes
+        return _solve(_Skeleton(parents, lengths, locals_), cache, iks, ik_values, transforms,
+                      transform_values, paths, path_values, path_shapes)
+
+
+def _solve(sk: _Skeleton, cache, iks, ik_values, transforms, transform_values, paths,
+           path_values, path_shapes) -> list[World]:
     for kind, j in cache:
         if kind == "bone":
             sk.update(j, *sk.applied[j])
@@ -549,6 +587,323 @@ def solve(parents: Sequence[int], lengths: Sequence[float], locals_: Sequence[Bo
             else:
                 sk.ik2(c.bones[0], c.bones[1], tw[4], tw[5], 1 if bend > 0 else -1,
                        stretch != 0, c.uniform, softness, mix)
-        else:
+        elif kind == "transform":
             sk.transform(transforms[j], transform_values[j])
+        else:
+            shape = path_shapes[j]
+            if shape is not None:  # the target slot shows a path attachment
+                _apply_path(sk, paths[j], shape[0], shape[1], path_values[j])
     return [tuple(w) for w in sk.world]  # type: ignore[misc]
+
+
+# -- path constraints ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PathData:
+    """A path constraint: bones placed along the path attachment of slot ``target``."""
+
+    name: str
+    order: int
+    bones: tuple[int, ...]
+    target: int  # a slot
+    position_mode: str = "percent"  # fixed | percent
+    spacing_mode: str = "length"  # length | fixed | percent | proportional
+    rotate_mode: str = "tangent"  # tangent | chain | chainScale
+    offset_rotation: float = 0.0
+    position: float = 0.0
+    spacing: float = 0.0
+    mix_rotate: float = 1.0
+    mix_x: float = 1.0
+    mix_y: float = 1.0
+    skin_required: bool = False
+
+
+PATH_VALUES = ("position", "spacing", "mixRotate", "mixX", "mixY")
+_EPSILON = 0.00001
+
+
+def path_setup(c: PathData) -> tuple[float, ...]:
+    return (c.position, c.spacing, c.mix_rotate, c.mix_x, c.mix_y)
+
+
+@dataclass(frozen=True, eq=False)
+class PathShape:
+    """A path attachment as the constraint reads it: closed, constant speed, the curve
+    lengths and a function giving its world vertices (x, y, ...) from the bones' world."""
+
+    closed: bool
+    constant_speed: bool
+    lengths: tuple[float, ...]
+    vertices: object  # callable(world) -> np.ndarray of 2 * n
+
+
+def _curve_position(p, x1, y1, cx1, cy1, cx2, cy2, x2, y2, tangents):
+    if p == 0 or math.isnan(p):
+        return x1, y1, math.atan2(cy1 - y1, cx1 - x1)
+    tt, u = p * p, 1 - p
+    ttt, uu = tt * p, u * u
+    uuu, ut = uu * u, u * p
+    ut3 = ut * 3
+    uut3, utt3 = u * ut3, ut3 * p
+    x = x1 * uuu + cx1 * uut3 + cx2 * utt3 + x2 * ttt
+    y = y1 * uuu + cy1 * uut3 + cy2 * utt3 + y2 * ttt
+    r = 0.0
+    if tangents:
+        if p < 0.001:
+            r = math.atan2(cy1 - y1, cx1 - x1)
+        else:
+            r = math.atan2(y - (y1 * uu + cy1 * ut * 2 + cy2 * tt),
+                           x - (x1 * uu + cx1 * ut * 2 + cx2 * tt))
+    return x, y, r
+
+
+def _before(p, w, i):
+    x1, y1 = w[i], w[i + 1]
+    r = math.atan2(w[i + 3] - y1, w[i + 2] - x1)
+    return x1 + p * math.cos(r), y1 + p * math.sin(r), r
+
+
+def _after(p, w, i):
+    x1, y1 = w[i + 2], w[i + 3]
+    r = math.atan2(y1 - w[i + 1], x1 - w[i])
+    return x1 + p * math.cos(r), y1 + p * math.sin(r), r
+
+
+def _forward_lengths(x1, y1, cx1, cy1, cx2, cy2, x2, y2, k1, k2, k3, steps):
+    """Cumulative chord lengths of a cubic by forward differences (the runtimes' steps)."""
+    tmpx, tmpy = (x1 - cx1 * 2 + cx2) * k1, (y1 - cy1 * 2 + cy2) * k1
+    dddfx, dddfy = ((cx1 - cx2) * 3 - x1 + x2) * k2, ((cy1 - cy2) * 3 - y1 + y2) * k2
+    ddfx, ddfy = tmpx * 2 + dddfx, tmpy * 2 + dddfy
+    dfx = (cx1 - x1) * k3 + tmpx + dddfx * 0.16666667
+    dfy = (cy1 - y1) * k3 + tmpy + dddfy * 0.16666667
+    out = []
+    total = math.sqrt(dfx * dfx + dfy * dfy)
+    out.append(total)
+    for _ in range(steps - 3):
+        dfx += ddfx
+        dfy += ddfy
+        ddfx += dddfx
+        ddfy += dddfy
+        total += math.sqrt(dfx * dfx + dfy * dfy)
+        out.append(total)
+    dfx += ddfx
+    dfy += ddfy
+    total += math.sqrt(dfx * dfx + dfy * dfy)
+    out.append(total)
+    dfx += ddfx + dddfx
+    dfy += ddfy + dddfy
+    total += math.sqrt(dfx * dfx + dfy * dfy)
+    out.append(total)
+    return out
+
+
+def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tangents):
+    """``3 * len(spaces)`` values: x, y, rotation of each point along the path."""
+    n_spaces = len(spaces)
+    out = [0.0] * (n_spaces * 3 + 2)
+    closed = shape.closed
+    vlen = len(all_w)
+    curve_count = vlen // 6
+    prev_curve = -1
+    if not shape.constant_speed:
+        lengths = shape.lengths
+        curve_count -= 1 if closed else 2
+        path_length = lengths[curve_count]
+        if c.position_mode == "percent":
+            position *= path_length
+        mult = {"percent": path_length, "proportional": path_length / n_spaces}.get(
+            c.spacing_mode, 1.0)
+        w: list[float] = [0.0] * 8
+        curve = 0
+        for i in range(n_spaces):
+            space = spaces[i] * mult
+            position += space
+            p = position
+            if closed:
+                p = math.fmod(p, path_length)
+                if p < 0:
+                    p += path_length
+                curve = 0
+            elif p < 0:
+                out[3 * i:3 * i + 3] = _before(p, all_w[2:6], 0)
+                prev_curve = -2
+                continue
+            elif p > path_length:
+                out[3 * i:3 * i + 3] = _after(p - path_length, all_w[vlen - 6:vlen - 2], 0)
+                prev_curve = -3
+                continue
+            while True:
+                length = lengths[curve]
+                if p > length:
+                    curve += 1
+                    continue
+                p = p / length if curve == 0 else (p - lengths[curve - 1]) / (
+                    length - lengths[curve - 1])
+                break
+            if curve != prev_curve:
+                prev_curve = curve
+                if closed and curve == curve_count:
+                    w = list(all_w[vlen - 4:vlen]) + list(all_w[0:4])
+                else:
+                    w = list(all_w[curve * 6 + 2:curve * 6 + 10])
+            out[3 * i:3 * i + 3] = _curve_position(p, *w, tangents or (i > 0 and space == 0))
+        return out
+    if closed:
+        world = list(all_w[2:vlen]) + list(all_w[0:2]) + [all_w[2], all_w[3]]
+        vlen += 2
+    else:
+        curve_count -= 1
+        vlen -= 4
+        world = list(all_w[2:2 + vlen])
+    curves = []
+    path_length = 0.0
+    x1, y1 = world[0], world[1]
+    for i in range(curve_count):
+        w6 = world[2 + 6 * i:8 + 6 * i]
+        seg = _forward_lengths(x1, y1, *w6, 0.1875, 0.09375, 0.75, 4)
+        path_length += seg[-1]
+        curves.append(path_length)
+        x1, y1 = w6[4], w6[5]
+    if c.position_mode == "percent":
+        position *= path_length
+    mult = {"percent": path_length, "proportional": path_length / n_spaces}.get(
+        c.spacing_mode, 1.0)
+    curve = segment = 0
+    curve_length = 0.0
+    segments: list[float] = []
+    pts = (0.0,) * 8
+    for i in range(n_spaces):
+        space = spaces[i] * mult
+        position += space
+        p = position
+        if closed:
+            p = math.fmod(p, path_length)
+            if p < 0:
+                p += path_length
+            curve = 0
+        elif p < 0:
+            out[3 * i:3 * i + 3] = _before(p, world, 0)
+            continue
+        elif p > path_length:
+            out[3 * i:3 * i + 3] = _after(p - path_length, world, vlen - 4)
+            continue
+        while True:
+            length = curves[curve]
+            if p > length:
+                curve += 1
+                continue
+            p = p / length if curve == 0 else (p - curves[curve - 1]) / (length - curves[curve - 1])
+            break
+        if curve != prev_curve:
+            prev_curve = curve
+            pts = tuple(world[curve * 6:curve * 6 + 8])
+            segments = _forward_lengths(*pts, 0.03, 0.006, 0.3, 10)
+            curve_length = segments[-1]
+            segment = 0
+        p *= curve_length
+        while True:
+            length = segments[segment]
+            if p > length:
+                segment += 1
+                continue
+            p = p / length if segment == 0 else segment + (p - segments[segment - 1]) / (
+                length - segments[segment - 1])
+            break
+        out[3 * i:3 * i + 3] = _curve_position(p * 0.1, *pts, tangents or (i > 0 and space == 0))
+    return out
+
+
+def _apply_path(sk: "_Skeleton", c: PathData, shape: PathShape, slot_bone: int,
+                vals: Sequence[float]) -> None:
+    position, spacing, m_rot, m_x, m_y = vals
+    if m_rot == 0 and m_x == 0 and m_y == 0:
+        return
+    tangents, scale = c.rotate_mode == "tangent", c.rotate_mode == "chainScale"
+    bones = c.bones
+    n = len(bones)
+    n_spaces = n if tangents else n + 1
+    spaces = [0.0] * n_spaces
+    lengths = [0.0] * n
+    if c.spacing_mode == "percent":
+        if scale:
+            for i in range(n_spaces - 1):
+                w = sk.world[bones[i]]
+                x, y = sk.lengths[bones[i]] * w[0], sk.lengths[bones[i]] * w[2]
+                lengths[i] = math.sqrt(x * x + y * y)
+        for i in range(1, n_spaces):
+            spaces[i] = spacing
+    elif c.spacing_mode == "proportional":
+        total = 0.0
+        for i in range(n_spaces - 1):
+            setup_length = sk.lengths[bones[i]]
+            if setup_length < _EPSILON:
+                lengths[i] = 0.0
+                spaces[i + 1] = spacing
+            else:
+                w = sk.world[bones[i]]
+                x, y = setup_length * w[0], setup_length * w[2]
+                length = math.sqrt(x * x + y * y)
+                lengths[i] = length
+                spaces[i + 1] = length
+                total += length
+        if total > 0:
+            total = n_spaces / total * spacing
+            for i in range(1, n_spaces):
+                spaces[i] *= total
+    else:
+        for i in range(n_spaces - 1):
+            setup_length = sk.lengths[bones[i]]
+            if setup_length < _EPSILON:
+                lengths[i] = 0.0
+                spaces[i + 1] = spacing
+            else:
+                w = sk.world[bones[i]]
+                x, y = setup_length * w[0], setup_length * w[2]
+                length = math.sqrt(x * x + y * y)
+                lengths[i] = length
+                spaces[i + 1] = ((setup_length + spacing) if c.spacing_mode == "length"
+                                 else spacing) * length / setup_length
+    verts = list(shape.vertices(sk.world))  # type: ignore[operator]
+    pos = _world_positions(c, shape, verts, spaces, position, tangents)
+    bx, by = pos[0], pos[1]
+    offset = c.offset_rotation
+    if offset == 0:
+        tip = c.rotate_mode == "chain"
+    else:
+        tip = False
+        pa, pb, pc, pd = sk.world[slot_bone][:4]
+        offset *= DEG_RAD if pa * pd - pb * pc > 0 else -DEG_RAD
+    for i in range(n):
+        b = bones[i]
+        w = sk.world[b]
+        w[4] += (bx - w[4]) * m_x
+        w[5] += (by - w[5]) * m_y
+        p = 3 * (i + 1)
+        x, y = pos[p], pos[p + 1]
+        dx, dy = x - bx, y - by
+        if scale and lengths[i] != 0:
+            s = (math.sqrt(dx * dx + dy * dy) / lengths[i] - 1) * m_rot + 1
+            w[0] *= s
+            w[2] *= s
+        bx, by = x, y
+        if m_rot > 0:
+            a, bb, cc, d = w[0], w[1], w[2], w[3]
+            if tangents:
+                r = pos[p - 1]
+            elif spaces[i + 1] == 0:
+                r = pos[p + 2]
+            else:
+                r = math.atan2(dy, dx)
+            r -= math.atan2(cc, a)
+            if tip:
+                cos, sin = math.cos(r), math.sin(r)
+                length = sk.lengths[b]
+                bx += (length * (cos * a - sin * cc) - dx) * m_rot
+                by += (length * (sin * a + cos * cc) - dy) * m_rot
+            else:
+                r += offset
+            r = _wrap_pi(r) * m_rot
+            cos, sin = math.cos(r), math.sin(r)
+            w[0], w[1] = cos * a - sin * cc, cos * bb - sin * d
+            w[2], w[3] = sin * a + cos * cc, sin * bb + cos * d
+        sk.update_applied(b)

@@ -38,7 +38,8 @@ from ...motion import Target
 from ...plan import Plan
 from .bones import INHERIT_MODES
 from .mesh import deform_vector
-from .constraints import IK_VALUES, TRANSFORM_VALUES, ik_setup, transform_setup
+from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, ik_setup, path_setup,
+                          transform_setup)
 from .curves import FPS
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
 from .skeleton import DARK, DRAW_ORDER
@@ -227,6 +228,9 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
         anim["drawOrder"] = keys
     for key, out in _constraint_timelines(imp, values, frames_of, four).items():
         anim[key] = out
+    paths = _path_timelines(imp, values, frames_of, four)
+    if paths:
+        anim["path"] = paths
     deform = _deform_timelines(imp, values, frames_of)
     if deform:
         if four:
@@ -323,6 +327,38 @@ def _deform_timelines(imp: SpineImport, values: dict, frames_of) -> dict:
                           if lo else {"vertices": [_num(v) for v in vec[lo:hi]]})
         slot = rig.slots[d.slot].name
         out.setdefault(d.skin, {}).setdefault(slot, {})[d.key] = _stepped(frames, fields)
+    return out
+
+
+def _path_timelines(imp: SpineImport, values: dict, frames_of, four: bool) -> dict:
+    """Each path constraint's animated values as stepped ``position``, ``spacing`` and
+    ``mix`` timelines at the drawings' starts."""
+    out: dict = {}
+    for c in imp.skeleton.paths:
+        setup = dict(zip(PATH_VALUES, path_setup(c)))
+        tls: dict = {}
+        for group, props in (("position", ("position",)), ("spacing", ("spacing",)),
+                             ("mix", ("mixRotate", "mixX", "mixY"))):
+            present = [p for p in props if Target("path", c.name, p) in values]
+            if not present:
+                continue
+            frames = sorted(set().union(*(frames_of(Target("path", c.name, p), False)
+                                          for p in present)))
+
+            def at(p: str, f: int, c=c, setup=setup) -> float:
+                v = values.get(Target("path", c.name, p))
+                return float(v[f]) if v is not None else setup[p]
+
+            if group == "mix":
+                fields = [({"mixRotate": _num(at("mixRotate", f)), "mixX": _num(at("mixX", f)),
+                            "mixY": _num(at("mixY", f))} if four else
+                           {"rotateMix": _num(at("mixRotate", f)),
+                            "translateMix": _num(at("mixX", f))}) for f in frames]
+            else:
+                fields = [{("value" if four else group): _num(at(group, f))} for f in frames]
+            tls[group] = _stepped(frames, fields)
+        if tls:
+            out[c.name] = tls
     return out
 
 

@@ -61,7 +61,8 @@ from ...transform import translate
 from .atlas import Region, decode_page, loose_region, read_atlas, region_image
 from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
 from ...timebase import n_frames_of
-from .constraints import (IK_VALUES, TRANSFORM_VALUES, IkData, TransformData, ik_setup, solve,
+from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, PathData,
+                          PathShape, TransformData, ik_setup, path_setup, solve,
                           transform_setup, update_cache)
 from .curves import FPS, SpineChannel
 from .mesh import MeshGeometry, deform_vector, mesh_geometry, world_vertices
@@ -154,6 +155,7 @@ class Drawable:
     frames: tuple[int, ...] = ()  # a sequence: the slot's drawables of its frames
     skin: str = ""  # the skin it comes from (what sequence timelines name)
     seq_setup: int = 0  # a sequence: the frame shown without a sequence timeline
+    path: tuple | None = None  # a path attachment (``mesh``): closed, constant speed, lengths
 
     @property
     def source_key(self) -> str:
@@ -208,6 +210,7 @@ class SpineRig:
     cache: tuple[tuple[str, int], ...] = ()
     deforms: tuple[DeformData, ...] = ()
     sequences: tuple[SequenceData, ...] = ()
+    paths: tuple[PathData, ...] = ()
 
     # -- bones -----------------------------------------------------------------------------
     def locals(self, values: Mapping[Target, float]) -> list[BoneLocal]:
@@ -243,8 +246,35 @@ class SpineRig:
         tc_values = [tuple(float(values.get(Target("transform", c.name, p), v))
                            for p, v in zip(TRANSFORM_VALUES, transform_setup(c)))
                      for c in self.transforms]
+        pc_values = [tuple(float(values.get(Target("path", c.name, p), v))
+                           for p, v in zip(PATH_VALUES, path_setup(c))) for c in self.paths]
         return solve([b.parent_index for b in self.bones], [b.length for b in self.bones],
-                     locals_, self.cache, self.iks, ik_values, self.transforms, tc_values)
+                     locals_, self.cache, self.iks, ik_values, self.transforms, tc_values,
+                     self.paths, pc_values, [self._path_shape(c, values) for c in self.paths])
+
+    def _path_shape(self, c: PathData, values: Mapping[Target, float]
+                    ) -> tuple[PathShape, int] | None:
+        """The path attachment constraint ``c``'s target slot shows (None: not a path)."""
+        si = c.target
+        name = self.attachment_of(si, values)
+        di = self.lookup[si].get(name) if name is not None else None
+        if di is None or self.drawables[si][di].path is None:
+            return None
+        d = self.drawables[si][di]
+        mesh = d.mesh
+        assert mesh is not None
+        deforms = {(q.skin, q.slot, q.key): q for q in self.deforms}
+        timeline = deforms.get(mesh.deform_key)
+        t = values.get(timeline.target) if timeline is not None else None
+        dv = deform_vector(timeline, mesh, float(t)) if timeline is not None and t is not None \
+            else None
+        bone = self.slots[si].bone
+
+        def vertices(world):
+            return world_vertices(mesh, tuple(world[bone]), [tuple(w) for w in world], dv).ravel()
+
+        closed, constant_speed, lengths = d.path  # type: ignore[misc]
+        return PathShape(closed, constant_speed, lengths, vertices), bone
 
     # -- slots -----------------------------------------------------------------------------
     def attachment_of(self, slot: int, values: Mapping[Target, float],
@@ -324,6 +354,8 @@ class SpineRig:
             return None
         di = self.frame_of(si, di, values)
         d = self.drawables[si][di]
+        if d.path is not None:  # a path draws nothing
+            return None
         if d.clip_end is not None:
             poly = self._mesh_pose(d.mesh, slot.bone, world, values, deforms, base)
             return poly.points, d.clip_end
@@ -598,10 +630,21 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 bi = skel.bones[bi].parent_index
 
     cache: tuple[tuple[str, int], ...] = ()
-    if skel.iks or skel.transforms:
+    if skel.iks or skel.transforms or skel.paths:
+        path_bones = []
+        for c in skel.paths:  # the bones the target slot's path attachments read (all skins)
+            bone = skel.slots[c.target].bone
+            read = [bone]
+            for s in skel.skins:
+                for (si, _), a in s.attachments.items():
+                    if si != c.target or a.kind != "path":
+                        continue
+                    geo = mesh_geometry(a, 0.0, 0.0, (a.skin, si, a.key))
+                    read += [bone] if geo.bones is None else [int(b) for b in geo.bones]
+            path_bones.append(read)
         cache, _, _ = update_cache([b.parent_index for b in skel.bones], active_bones, skel.iks,
                                    skel.transforms, active.constraints if active is not None
-                                   else frozenset())
+                                   else frozenset(), skel.paths, path_bones)
 
     attachment_names: list[tuple[str | None, ...]] = []
     for si, slot in enumerate(skel.slots):
@@ -670,6 +713,12 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
             issue = attachment_issue(att)
             if issue is not None:
                 report(issue, shown)
+                continue
+            if att.kind == "path":
+                geo = mesh_geometry(att, 0.0, 0.0, (att.skin, si, key))
+                lookup[key] = len(items)
+                items.append(Drawable(key, att.name, att.where, None, np.eye(3), att.color, 1.0,  # type: ignore[arg-type]
+                                      geo, path=(att.closed, att.constant_speed, att.lengths)))
                 continue
             if att.kind == "clipping":
                 end = skel.slot_index(att.end) if att.end in {s.name for s in skel.slots} else -1
@@ -773,7 +822,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                    tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),
                    tuple(dict.fromkeys(files)), skel.version, skin, anim_name, skel.iks,
                    skel.transforms, cache, anim.deforms if anim is not None else (),
-                   anim.sequences if anim is not None else ())
+                   anim.sequences if anim is not None else (), skel.paths)
     rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
     return SpineImport(rig, motion, skel, anim, warnings)
 

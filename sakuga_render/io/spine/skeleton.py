@@ -2,10 +2,10 @@
 
 The reader follows Spine's JSON format (esotericsoftware.com/spine-json-format)
 and its runtimes' behaviour; every problem is a one-line `SakugaError` naming
-the file and the JSON path. What this importer cannot render (meshes,
-clipping, constraints, deform and sequence timelines, two-colour tint) is
-collected as `Issue` values naming each feature and where it is used: the
-loader (`sakuga_render.io.spine.rig.load_spine`) decides which are errors.
+the file and the JSON path. What this importer cannot render (physics
+constraints, unknown timelines) is collected as `Issue` values naming
+each feature and where it is used: the loader
+(`sakuga_render.io.spine.rig.load_spine`) decides which are errors.
 
 Version differences handled here:
 
@@ -35,8 +35,8 @@ from ...errors import DuplicateNameError, ReferenceError_, SakugaError, SchemaEr
 from ...jsondoc import Node, load_json, one_of
 from ...motion import Target
 from .bones import INHERIT_MODES, BoneLocal
-from .constraints import (IK_VALUES, TRANSFORM_VALUES, IkData, TransformData, ik_setup,
-                          transform_setup)
+from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, PathData,
+                          TransformData, ik_setup, path_setup, transform_setup)
 from .curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
                      bezier_from_normalised, unwrap_rotations)
 
@@ -136,6 +136,9 @@ class AttachmentData:
     timelines: bool = True  # a linked mesh follows its parent's deform timelines
     end: str | None = None  # clipping: the last slot it clips (None: to the end)
     seq: tuple[int, int, int, int] | None = None  # a sequence: count, start, digits, setup
+    closed: bool = False  # a path
+    constant_speed: bool = True  # a path
+    lengths: tuple[float, ...] = ()  # a path: the length at the end of each curve
 
 
 @dataclass(frozen=True)
@@ -164,6 +167,7 @@ class SkeletonData:
     doc: Any = field(repr=False, compare=False, default=None)
     iks: tuple[IkData, ...] = ()
     transforms: tuple[TransformData, ...] = ()
+    paths: tuple[PathData, ...] = ()
 
     @property
     def is_4x(self) -> bool:
@@ -353,7 +357,8 @@ def read_skeleton(path: str | Path) -> SkeletonData:
 
     iks = _read_iks(doc, path, index, version)
     transforms = _read_transforms(doc, path, index, version)
-    for key, label in (("path", "a path constraint"), ("physics", "a physics constraint")):
+    paths = _read_paths(doc, path, index, slot_index, version)
+    for key, label in (("physics", "a physics constraint"),):
         for n in doc.elements(key, []):
             cname = n.get("name", "string", "?")
             issues.append(Issue(f"{n.path} '{cname}'",
@@ -363,7 +368,43 @@ def read_skeleton(path: str | Path) -> SkeletonData:
     anims = doc.node("animations", "object", {}) if doc.has("animations") else None
     names = tuple(anims.value) if anims is not None else ()
     return SkeletonData(path, version, version_text, tuple(bones), tuple(slots), tuple(skins),
-                        names, images, bounds, tuple(issues), doc.value, iks, transforms)
+                        names, images, bounds, tuple(issues), doc.value, iks, transforms, paths)
+
+
+def _read_paths(doc: Node, file: Path, bone_index: dict[str, int], slot_index: dict[str, int],
+                version) -> tuple[PathData, ...]:
+    out = []
+    four = version[0] >= 4
+    for n in doc.elements("path", []):
+        n.expect("object")
+        names = [bn.expect("string") for bn in n.elements("bones")]
+        bones = []
+        for k, b in enumerate(names):
+            if b not in bone_index:
+                raise ReferenceError_(f"{n.path}.bones[{k}] '{b}' is not a bone"
+                                      f"{did_you_mean(b, bone_index)}", file=file)
+            bones.append(bone_index[b])
+        target = n.get("target", "string")
+        if target not in slot_index:
+            raise ReferenceError_(f"{n.path}.target '{target}' is not a slot"
+                                  f"{did_you_mean(target, slot_index)}", file=file)
+        if four:
+            mix_x = _number(n, "mixX", 1.0)
+            mixes = (_number(n, "mixRotate", 1.0), mix_x, _number(n, "mixY", mix_x))
+        else:
+            t = _number(n, "translateMix", 1.0)
+            mixes = (_number(n, "rotateMix", 1.0), t, t)
+        out.append(PathData(n.get("name", "string"), int(n.get("order", "integer", 0)),
+                            tuple(bones), slot_index[target],
+                            one_of(n, "positionMode", ["percent", "fixed"], "percent"),
+                            one_of(n, "spacingMode", ["length", "fixed", "percent",
+                                                      "proportional"], "length"),
+                            one_of(n, "rotateMode", ["tangent", "chain", "chainScale"],
+                                   "tangent"),
+                            _number(n, "rotation", 0.0), _number(n, "position", 0.0),
+                            _number(n, "spacing", 0.0), *mixes,
+                            skin_required=bool(n.get("skin", "boolean", False))))
+    return tuple(out)
 
 
 def _constraint_bones(n: Node, bone_index: dict[str, int], file: Path, counts: tuple[int, ...]
@@ -486,6 +527,15 @@ def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
         return AttachmentData(skin, slot, key, kind, name, path, n.path, color=color,
                               sequence=n.has("sequence"), uvs=uvs, triangles=tris,
                               vertices=verts)
+    if kind == "path":
+        count = int(n.get("vertexCount", "integer"))
+        verts = tuple(f32(v) for v in n.node("vertices", "array").value)
+        lengths = [f32(v) for v in n.node("lengths", "array").value] if n.has("lengths") else []
+        lengths += [0.0] * max(0, count // 3 - len(lengths))
+        return AttachmentData(skin, slot, key, kind, name, path, n.path, uvs=(0.0,) * (2 * count),
+                              vertices=verts, closed=bool(n.get("closed", "boolean", False)),
+                              constant_speed=bool(n.get("constantSpeed", "boolean", True)),
+                              lengths=tuple(lengths))
     if kind == "clipping":
         count = int(n.get("vertexCount", "integer"))
         verts = tuple(f32(v) for v in n.node("vertices", "array").value)
@@ -559,22 +609,12 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
 
 
 def attachment_issue(a: AttachmentData) -> Issue | None:
-    """Why an attachment cannot be rendered (None: it is a plain region)."""
-    if a.kind in ("region", "mesh", "linkedmesh", "clipping"):
-        return None  # (image sequences included)
-    if a.kind in ("region", "mesh", "linkedmesh"):
-        if a.sequence:
-            return Issue(a.where, "is a region attachment with an image sequence (not supported: "
-                         "use one image, or switch attachments with an attachment timeline)", True,
-                         "region image sequence")
+    """Why an attachment is not drawn (None: it is drawn: region, mesh, linked mesh or
+    clipping, with or without an image sequence)."""
+    if a.kind in ("region", "mesh", "linkedmesh", "clipping", "path"):  # paths: read by constraints
         return None
     article = "an" if a.kind[0] in "aeiou" else "a"
-    if a.kind in INVISIBLE_TYPES:
-        return Issue(a.where, f"is {article} {a.kind} attachment (draws nothing; ignored)", False,
-                     f"{a.kind} attachment")
-    fix = ("remove it (clipping is not supported)" if a.kind == "clipping"
-           else "render it as a region or remove it")
-    return Issue(a.where, f"is {article} {a.kind} attachment (not supported: {fix})", True,
+    return Issue(a.where, f"is {article} {a.kind} attachment (draws nothing; ignored)", False,
                  f"{a.kind} attachment")
 
 
@@ -834,8 +874,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
         put(SpineChannel(d.target, times, times, tuple(LINEAR_CURVE for _ in times), -1.0,
                          where=d.where))
 
-    for key, what in (("path", "a path constraint timeline (not supported)"),
-                      ("physics", "a physics timeline (not supported)")):
+    for key, what in (("physics", "a physics timeline (not supported)"),):
         if an.has(key):
             issues.append(Issue(an.child_path(key), f"is {what}", True, f"{key} timeline"))
     return AnimationData(name, _max_time(an.value), tuple(channels.values()), attachment_names,
@@ -979,13 +1018,13 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
     setup pose), flags are stepped: ``bendPositive`` +1/-1, ``compress``/``stretch`` 0/1."""
     file = skel.path
     four = skel.is_4x
-    for key, table in (("ik", skel.iks), ("transform", skel.transforms)):
+    for key, table in (("ik", skel.iks), ("transform", skel.transforms), ("path", skel.paths)):
         if not an.has(key):
             continue
         all_tl = an.node(key, "object")
         by_name = {c.name: c for c in table}
         for cname in all_tl.value:
-            tnode = all_tl.node(cname, "array")
+            tnode = all_tl.node(cname, "object" if key == "path" else "array")
             if cname not in by_name:
                 what = "an IK" if key == "ik" else "a transform"
                 raise ReferenceError_(f"{tnode.path} is not {what} constraint of the skeleton"
@@ -993,6 +1032,9 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
             if not tnode.value:
                 continue  # the runtimes skip an empty constraint timeline
             c = by_name[cname]
+            if key == "path":
+                _path_timelines(skel, all_tl.node(cname, "object"), c, put)
+                continue
             tl = _Timeline(skel, tnode, (), ())
             times = tuple(tl.times)
             if key == "ik":
@@ -1028,6 +1070,39 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
                 for j, prop in enumerate(TRANSFORM_VALUES):
                     put(SpineChannel(Target("transform", cname, prop), times, tuple(columns[j]),
                                      tl.curves(j, 6, columns[j]), setup[j], where=tnode.path))
+
+
+def _path_timelines(skel: SkeletonData, node: Node, c: PathData, put) -> None:
+    """A path constraint's ``position``, ``spacing`` and ``mix`` timelines (absolute)."""
+    setup = dict(zip(PATH_VALUES, path_setup(c)))
+    four = skel.is_4x
+    for tl_name in node.value:
+        tnode = node.node(tl_name, "array")
+        if not tnode.value:
+            continue
+        tl = _Timeline(skel, tnode, (), ())
+        if tl_name in ("position", "spacing"):
+            vkey = "value" if four else tl_name
+            col = [_number(kn, vkey, 0.0) for kn in tl.keys]
+            put(SpineChannel(Target("path", c.name, tl_name), tuple(tl.times), tuple(col),
+                             tl.curves(0, 1, col), setup[tl_name], where=tnode.path))
+        elif tl_name == "mix":
+            cols: list[list[float]] = [[], [], []]
+            for kn in tl.keys:
+                if four:
+                    mx = _number(kn, "mixX", 1.0)
+                    vals = (_number(kn, "mixRotate", 1.0), mx, _number(kn, "mixY", mx))
+                else:
+                    t = _number(kn, "translateMix", 1.0)
+                    vals = (_number(kn, "rotateMix", 1.0), t, t)
+                for j, v in enumerate(vals):
+                    cols[j].append(v)
+            for j, prop in enumerate(("mixRotate", "mixX", "mixY")):
+                put(SpineChannel(Target("path", c.name, prop), tuple(tl.times), tuple(cols[j]),
+                                 tl.curves(j, 3, cols[j]), setup[prop], where=tnode.path))
+        else:
+            raise tnode.error(f"is an unknown path constraint timeline '{tl_name}' (expected "
+                              "position, spacing or mix)")
 
 
 def _colour_timeline(name: str, four: bool) -> tuple[str, str, bool, int] | None:
