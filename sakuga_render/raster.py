@@ -110,7 +110,7 @@ def composite(pose: Pose, sources: Sources, size: tuple[int, int],
     for part in pose.parts:
         src = sources[part.name][part.drawing]
         if part.mesh is not None:  # textured triangles (Spine meshes): raster_mesh
-            composite_mesh(canvas, part, src.image, src.to_drawing)
+            composite_mesh(canvas, part, src.image, src.to_drawing, _blend_into)
             continue
         m = part.matrix @ src.to_drawing  # source px -> canvas px
         sw, sh = src.image.size

@@ -121,10 +121,9 @@ def _edge(a, b, gx: np.ndarray, gy: np.ndarray, sign: float) -> np.ndarray:
 
 
 def composite_mesh(canvas: Image.Image, part: PartPose, image: Image.Image,
-                   to_drawing: np.ndarray) -> None:
-    """Draw a mesh part onto ``canvas`` (RGBA): its layer, tinted, with its blend mode."""
-    from .raster import _blend_into  # raster imports this module
-
+                   to_drawing: np.ndarray, blend_into) -> None:
+    """Draw a mesh part onto ``canvas`` (RGBA): its layer, tinted, with its blend mode
+    (``blend_into(canvas, layer, at, mode)`` composites the non-"over" modes)."""
     drawn = mesh_layer(part, image, to_drawing, canvas.size)
     if drawn is None:
         return
@@ -139,7 +138,7 @@ def composite_mesh(canvas: Image.Image, part: PartPose, image: Image.Image,
     if part.blend == "normal":
         canvas.alpha_composite(layer.convert("RGBA"), at)
     else:
-        _blend_into(canvas, layer, at, part.blend)
+        blend_into(canvas, layer, at, part.blend)
 
 
 def clip_layer(layer: Image.Image, at: tuple[int, int], polygon: np.ndarray) -> Image.Image:
