@@ -119,7 +119,7 @@ def world_vertices(geo: MeshGeometry, slot_bone: World, world: Sequence[World],
         a, b, c, d, wx, wy = slot_bone
         return np.column_stack([a * pts[:, 0] + b * pts[:, 1] + wx,
                                 c * pts[:, 0] + d * pts[:, 1] + wy])
-    xy = geo.xy if deform is None else geo.xy + deform.reshape(-1, 2)  # type: ignore[operator]
+    xy = geo.xy if deform is None else geo.xy + deform.reshape(-1, 2)
     m = np.asarray(world, dtype=np.float64)[geo.bones]  # (e, 6)
     px = (xy[:, 0] * m[:, 0] + xy[:, 1] * m[:, 1] + m[:, 4]) * geo.weights  # type: ignore[index]
     py = (xy[:, 0] * m[:, 2] + xy[:, 1] * m[:, 3] + m[:, 5]) * geo.weights  # type: ignore[index]

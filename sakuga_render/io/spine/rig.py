@@ -273,7 +273,7 @@ class SpineRig:
         def vertices(world):
             return world_vertices(mesh, tuple(world[bone]), [tuple(w) for w in world], dv).ravel()
 
-        closed, constant_speed, lengths = d.path  # type: ignore[misc]
+        closed, constant_speed, lengths = d.path
         return PathShape(closed, constant_speed, lengths, vertices), bone
 
     # -- slots -----------------------------------------------------------------------------
@@ -717,7 +717,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
             if att.kind == "path":
                 geo = mesh_geometry(att, 0.0, 0.0, (att.skin, si, key))
                 lookup[key] = len(items)
-                items.append(Drawable(key, att.name, att.where, None, np.eye(3), att.color, 1.0,  # type: ignore[arg-type]
+                items.append(Drawable(key, att.name, att.where, None, np.eye(3), att.color, 1.0,
                                       geo, path=(att.closed, att.constant_speed, att.lengths)))
                 continue
             if att.kind == "clipping":
@@ -725,7 +725,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 geo = mesh_geometry(att, 0.0, 0.0, (att.skin, si, key))
                 lookup[key] = len(items)
                 items.append(Drawable(key, att.name, att.where, None, np.eye(3), att.color, 1.0,
-                                      geo, end))  # type: ignore[arg-type]
+                                      geo, end))
                 continue
             paths = [att.path] if att.seq is None else [
                 sequence_path(att.path, att.seq, i) for i in range(att.seq[0])]
@@ -769,7 +769,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                     local = drawable_local(att, region)
                     density = max(math.hypot(local[0, 0], local[1, 0]), math.hypot(local[0, 1],
                                                                                    local[1, 1]))
-                made.append(Drawable(key, att.name, att.where, region, local, att.color,  # type: ignore[union-attr]
+                made.append(Drawable(key, att.name, att.where, region, local, att.color,
                                      density, mesh, skin=att.skin))
             if made is None:
                 continue
