@@ -20,7 +20,7 @@ from .. import api
 from ..errors import OutputError
 from .common import EPILOG, add_input_flags, open_from_args
 
-__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet"]
+__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet", "cmd_review"]
 
 
 def _is_folder(out: Path) -> bool:
@@ -117,6 +117,38 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_review(args: argparse.Namespace) -> int:
+    """``sakuga-render review``: the static review page, and with ``--serve`` its live mode."""
+    import tempfile
+
+    from ..review.page import LiveSession, check_out, serve, write_page
+
+    if args.out is None and not args.serve:
+        raise OutputError("give -o DIR for the page (or --serve to serve it from a temporary "
+                          "folder)")
+    if not 0.0 < args.scale <= 1.0:
+        raise OutputError(f"--scale {args.scale:g}: expected a factor in (0, 1] (default 0.5)")
+    if not 0 <= args.port <= 65535:
+        raise OutputError(f"--port {args.port}: expected 0-65535 (0 picks a free port)")
+    if args.out is not None:
+        check_out(args.out)
+    shot = open_from_args(args, renderable=True)
+    rig = shot.renderable_rig()
+    with tempfile.TemporaryDirectory(prefix="sakuga-review-") as tmp:
+        folder = args.out if args.out is not None else Path(tmp)
+        result = write_page(folder, shot.name, rig, shot.plan, api.smooth_plan(shot),
+                            scale=args.scale)
+        _say(args, result.line())
+        if not args.serve:
+            return 0
+        origin = "--keys" if args.keys is not None else (str(shot.path) if shot.path else None)
+        session = LiveSession(folder, shot.name, rig, shot.motion, shot.settings,
+                              scale=args.scale, settings_file=origin)
+        serve(session, args.port, quiet=args.quiet,
+              ready=lambda url: print(f"serving {url} (127.0.0.1 only; Ctrl-C stops)", flush=True))
+    return 0
+
+
 # ---------------------------------------------------------------------------
 # parsers
 
@@ -193,7 +225,29 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("--scene", default="1", help="XDTS scene number, 1-4 digits (default 1)")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
-    for parser, func in ((g, cmd_graphs), (s, cmd_sheet), (m, cmd_movie), (t, cmd_timesheet)):
+    v = sub.add_parser(
+        "review", help="review page in the browser: player, smooth | sakuga, onion skin, "
+        "exposure sheet, graphs (static HTML; --serve for live re-timing)",
+        epilog=EPILOG, description="Write a self-contained review page (index.html, data.js, "
+        "img/) that opens from file://: the frames at 24 fps with play, scrub and keys, smooth "
+        "and sakuga side by side, toggled or wiped, onion skin, the exposure sheet, the motion "
+        "graphs and the plan's summary. --serve serves it on 127.0.0.1 with koma, spacing, "
+        "tame, tsume and seed editable in the page.")
+    add_input_flags(v)
+    o = v.add_argument_group("output")
+    o.add_argument("-o", "--out", type=Path, metavar="DIR",
+                   help="the page's folder (created if needed; optional with --serve)")
+    o.add_argument("--scale", type=float, default=0.5, metavar="S",
+                   help="proxy size of the drawings, in (0, 1] (default 0.5: 960x540 for a "
+                   "1920x1080 rig)")
+    o.add_argument("--serve", action="store_true",
+                   help="serve the page on 127.0.0.1 and re-plan live from the page's controls")
+    o.add_argument("--port", type=int, default=8024, help="port of --serve (default 8024; 0: any "
+                   "free port)")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    for parser, func in ((g, cmd_graphs), (s, cmd_sheet), (m, cmd_movie), (t, cmd_timesheet),
+                         (v, cmd_review)):
         parser.set_defaults(func=func)
     return {"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
-            "timesheet": cmd_timesheet}
+            "timesheet": cmd_timesheet, "review": cmd_review}

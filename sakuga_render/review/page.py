@@ -1,0 +1,486 @@
+"""The review page: a self-contained static HTML page of one shot, and its live (served) mode.
+
+``write_page`` writes, into one folder,
+
+* ``index.html``, ``review.js``, ``review.css`` (copied from ``page_assets/``,
+  no external URL: the page opens from ``file://``);
+* ``data.js``: ``window.SAKUGA_REVIEW = {...}``, everything the page shows
+  (a ``<script>`` and not a JSON fetch, because browsers refuse ``fetch`` on
+  ``file://``); the same object is written as ``data.json`` for other tools;
+* ``img/HASH.png``: every distinct drawing of the sakuga and the smooth
+  versions, rendered once at the proxy scale by
+  :class:`sakuga_render.review.movie.FrameRenderer` and referenced by every
+  frame that shows it. ``HASH`` is a digest of the pose (every part's
+  matrix, drawing, opacity, tint, blend) and the image size, so the same
+  drawing has the same file name in every page and every live re-plan.
+
+The data (:func:`page_data`) holds, per version, one image index per frame;
+for the sakuga version also the drawing numbers, drawing starts, keys and
+exposures; the exposure sheet tracks (:func:`sakuga_render.review.timesheet.sheet_tracks`);
+the graph rows (smooth and sakuga values per moving channel, by group);
+the plan's summary and resolved settings.
+
+Live mode (:class:`LiveSession`, :func:`serve`): a stdlib HTTP server on
+127.0.0.1 serves the page and answers ``POST /api/plan`` with
+``{"koma", "spacing", "tame", "tsume", "seed"}``: it re-plans the shot with
+those settings and returns new data. A drawing already rendered keeps its
+image; a new drawing comes as its pose (per part: source image, 2x3 matrix,
+opacity, blend), which the page composites in a canvas from the proxy part
+images (``parts/``), so a re-timing shows in well under a second without
+waiting for the renderer.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import re
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from http import HTTPStatus
+from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from PIL import Image
+
+from ..errors import OutputError, SakugaError
+from ..io.atomic import write_bytes, write_text
+from ..plan import Plan
+from ..rig import Rig
+from .graphs import channel_groups
+from .movie import FPS, FrameRenderer, opaque_background, panel_size
+from .timesheet import sheet_tracks
+
+__all__ = [
+    "PAGE_SCHEMA",
+    "PAGE_ASSETS",
+    "DEFAULT_SCALE",
+    "DrawingPool",
+    "PageResult",
+    "page_data",
+    "write_page",
+    "LiveSession",
+    "serve",
+    "seconds_frames",
+    "check_out",
+]
+
+PAGE_SCHEMA = "sakuga_render.review_page"
+#: The static files of the page (package data).
+PAGE_ASSETS = Path(__file__).with_name("page_assets")
+ASSET_FILES = ("index.html", "review.js", "review.css")
+#: Proxy scale of the page's drawings (960x540 for a 1920x1080 rig).
+DEFAULT_SCALE = 0.5
+_IMG_RE = re.compile(r"^[0-9a-f]{16}\.png$")
+
+
+def seconds_frames(frame: int, fps: int = FPS) -> str:
+    """The exposure-sheet label of a 0-based frame: seconds ``+`` frames.
+
+    >>> seconds_frames(0), seconds_frames(23), seconds_frames(24), seconds_frames(50)
+    ('0+00', '0+23', '1+00', '2+02')
+    """
+    return f"{frame // fps}+{frame % fps:02d}"
+
+
+def _digest(fingerprint: bytes, size: tuple[int, int]) -> str:
+    h = hashlib.blake2b(fingerprint, digest_size=8, person=b"sakuga-page")
+    h.update(f"{size[0]}x{size[1]}".encode())
+    return h.hexdigest()
+
+
+class DrawingPool:
+    """The distinct drawings of one or more plans at one size, each rendered at most once.
+
+    ``index(renderer, frame)`` returns the position of ``frame``'s drawing in
+    :attr:`names` (file names ``HASH.png``); :attr:`png` maps a name to its PNG
+    bytes when :attr:`render` is on. With ``render=False`` nothing is
+    composited: new drawings keep their pose (:attr:`poses`) for the browser.
+    """
+
+    def __init__(self, size: tuple[int, int], *, render: bool = True, png_level: int = 6):
+        self.size = size
+        self.render = render
+        self.png_level = png_level
+        self.names: list[str] = []
+        self.png: dict[str, bytes] = {}
+        self.poses: dict[str, Any] = {}
+        self._by_name: dict[str, int] = {}
+
+    def index(self, renderer: FrameRenderer, frame: int) -> int:
+        pose = renderer.pose(frame)
+        name = _digest(pose.fingerprint(), self.size) + ".png"
+        if name in self._by_name:
+            return self._by_name[name]
+        if self.render:
+            buf = io.BytesIO()
+            Image.fromarray(np.ascontiguousarray(renderer.rgb(frame)), "RGB").save(
+                buf, format="PNG", compress_level=self.png_level)
+            self.png[name] = buf.getvalue()
+        else:
+            self.poses[name] = pose
+        self._by_name[name] = len(self.names)
+        self.names.append(name)
+        return self._by_name[name]
+
+
+def _version(plan: Plan, renderer: FrameRenderer, pool: DrawingPool) -> dict[str, Any]:
+    tm = plan.time_map
+    n = plan.n_frames
+    return {
+        "images": [pool.index(renderer, i) for i in range(n)],
+        "drawing": [int(d) for d in tm.drawing],
+        "starts": [bool(s) for s in tm.starts],
+        "key": [bool(k) for k in tm.is_key],
+        "exposure": [plan.exposure(i) for i in range(n)],
+        "body_time": [round(float(t), 4) for t in tm.tau],
+    }
+
+
+def _xsheet(plan: Plan) -> list[dict[str, Any]]:
+    """Tracks as animators read them: per frame the id, and which frames start a key drawing."""
+    tm = plan.time_map
+    out = []
+    for t in sheet_tracks(plan):
+        body = t.name == "body"
+        out.append({"name": t.name, "ids": list(t.ids),
+                    "keys": [bool(tm.is_key[i] and tm.starts[i]) if body else False
+                             for i in range(plan.n_frames)],
+                    "legend": None if body else {"1": "closed", "2": "mid", "3": "open"}})
+    return out
+
+
+def _round(values) -> list[float]:
+    return [round(float(v), 4) for v in values]
+
+
+def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, Any]]:
+    """Graph rows per channel group.
+
+    Eyes whose sakuga values agree on every frame (blinks in sync) share one
+    row labelled ``eye_l_open = eye_r_open``; the originals of the other eyes
+    are kept in ``smooth_more`` when they differ from the first's.
+    """
+    smooth_of = {c.target: c.values for c in smooth_plan.channels}
+    groups = []
+    for g in channel_groups(plan, rig):
+        rows = []
+        chans = list(g.channels)
+        more: list[list[float]] = []
+        label = None
+        if g.name == "eyes" and len(chans) > 1 and all(
+                np.array_equal(c.values, chans[0].values) for c in chans[1:]):
+            first = smooth_of.get(chans[0].target, chans[0].values)
+            more = [_round(smooth_of[c.target]) for c in chans[1:]
+                    if c.target in smooth_of and not np.array_equal(smooth_of[c.target], first)]
+            label = " = ".join(c.target.label for c in g.channels)
+            chans = [chans[0]]
+        for c in chans:
+            rows.append({"label": label or c.target.label, "role": c.role,
+                         "smooth": _round(smooth_of.get(c.target, c.values)),
+                         "smooth_more": more if label else [],
+                         "sakuga": _round(c.values),
+                         "levels": list(c.levels) if c.levels is not None else None})
+        groups.append({"name": g.name, "rows": rows})
+    return groups
+
+
+def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingPool,
+              sakuga: FrameRenderer, smooth: FrameRenderer) -> dict[str, Any]:
+    """Everything the page shows (see the module docstring); drawings go into ``pool``."""
+    if smooth_plan.n_frames != plan.n_frames:
+        raise OutputError(f"the smooth plan has {smooth_plan.n_frames} frames, the sakuga plan "
+                          f"{plan.n_frames}; build both from the same shot")
+    versions = {"sakuga": _version(plan, sakuga, pool), "smooth": _version(smooth_plan, smooth, pool)}
+    return {
+        "schema": PAGE_SCHEMA, "version": 1, "shot": name, "fps": FPS,
+        "n_frames": plan.n_frames, "size": list(pool.size),
+        "labels": [seconds_frames(i) for i in range(plan.n_frames)],
+        "images": [f"img/{n}" for n in pool.names],
+        "sakuga": versions["sakuga"], "smooth": versions["smooth"],
+        "xsheet": _xsheet(plan), "graphs": _graphs(plan, smooth_plan, rig),
+        "settings": plan.settings.to_json(), "summary": plan.summary(),
+    }
+
+
+@dataclass(frozen=True)
+class PageResult:
+    """What `write_page` wrote: the folder, the frame count, the distinct drawings, the size."""
+
+    folder: Path
+    frames: int
+    drawings: int
+    size: tuple[int, int]
+
+    def line(self) -> str:
+        return (f"wrote {self.folder / 'index.html'} ({self.frames} frames at {FPS} fps, "
+                f"{self.drawings} distinct drawings at {self.size[0]}x{self.size[1]}); "
+                "open it in a browser")
+
+
+def _data_js(data: dict[str, Any]) -> str:
+    text = json.dumps(data, separators=(",", ":"), ensure_ascii=False)
+    return "window.SAKUGA_REVIEW = " + text.replace("</", "<\\/") + ";\n"
+
+
+def _write_assets(folder: Path) -> None:
+    for f in ASSET_FILES:
+        write_bytes(folder / f, (PAGE_ASSETS / f).read_bytes())
+
+
+def check_out(folder: Path) -> None:
+    """Refuse an ``--out`` that is a file (a folder that does not exist yet is created)."""
+    if folder.exists() and not folder.is_dir():
+        raise OutputError("--out must be a folder for the review page (index.html, data.js, "
+                          "img/)", file=folder)
+
+
+def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan: Plan, *,
+               scale: float = DEFAULT_SCALE, progress: Callable[[int], None] | None = None
+               ) -> PageResult:
+    """Write the static review page of ``plan`` (sakuga) and ``smooth_plan`` into ``folder``.
+
+    ``folder`` is created when needed; files of an earlier page there are
+    replaced, and drawings in ``img/`` that this page does not use are removed.
+    ``progress`` is called with 1 per distinct drawing rendered.
+    """
+    folder = Path(folder)
+    check_out(folder)
+    size = panel_size(rig, scale)
+    sources = rig.load_sources(min(1.0, size[0] / rig.canvas.width, size[1] / rig.canvas.height))
+    pool = _ProgressPool(size, progress)
+    data = page_data(name, rig, plan, smooth_plan, pool,
+                     FrameRenderer(rig, plan, size, sources=sources),
+                     FrameRenderer(rig, smooth_plan, size, sources=sources))
+    img = folder / "img"
+    img.mkdir(parents=True, exist_ok=True)
+    for n, png in pool.png.items():
+        target = img / n
+        if not (target.is_file() and target.read_bytes() == png):
+            write_bytes(target, png)
+    for old in img.iterdir():
+        if _IMG_RE.match(old.name) and old.name not in pool.png:
+            old.unlink()
+    _write_assets(folder)
+    write_text(folder / "data.js", _data_js(data))
+    write_text(folder / "data.json", json.dumps(data, indent=1, ensure_ascii=False) + "\n")
+    return PageResult(folder, plan.n_frames, len(pool.names), size)
+
+
+class _ProgressPool(DrawingPool):
+    def __init__(self, size, progress):
+        super().__init__(size)
+        self._progress = progress
+
+    def index(self, renderer, frame):
+        before = len(self.names)
+        i = super().index(renderer, frame)
+        if self._progress is not None and len(self.names) > before:
+            self._progress(1)
+        return i
+
+
+# ---------------------------------------------------------------------------
+# live mode
+
+#: The settings the page can change, and how each is checked (see `LiveSession.replan`).
+LIVE_FIELDS = ("koma", "spacing", "tame", "tsume", "seed")
+_BLENDS = {"normal": "source-over", "additive": "lighter", "multiply": "multiply",
+           "screen": "screen"}
+
+
+class _PoseCache:
+    """A renderer's poses, evaluated once (the smooth version does not change in live mode)."""
+
+    def __init__(self, renderer: FrameRenderer):
+        self._poses = [renderer.pose(i) for i in range(renderer.plan.n_frames)]
+
+    def pose(self, frame: int):
+        return self._poses[frame]
+
+
+class LiveSession:
+    """A shot re-planned on request, for the served page.
+
+    ``write_page`` has written the static page into ``folder``; this keeps the
+    rig, motion and the shot's settings, the proxy part images (written to
+    ``folder/parts/``) and the names of the drawings already on disk.
+    """
+
+    def __init__(self, folder: Path, name: str, rig: Rig, motion, settings, *,
+                 scale: float = DEFAULT_SCALE, settings_file: str | None = None):
+        from ..plan import build_plan
+        from ..shot import apply_overrides
+
+        self.folder, self.name, self.rig, self.motion = Path(folder), name, rig, motion
+        self.settings = settings
+        self.settings_file = settings_file
+        self.size = panel_size(rig, scale)
+        self.proxy = min(1.0, self.size[0] / rig.canvas.width, self.size[1] / rig.canvas.height)
+        self.sources = rig.load_sources(self.proxy)
+        self.lock = threading.Lock()
+        self.smooth_plan = build_plan(name, rig, motion, apply_overrides(settings, smooth=True))
+        self._smooth = _PoseCache(FrameRenderer(rig, self.smooth_plan, self.size,
+                                                sources=self.sources))
+        self.parts = self._write_parts()
+        self.on_disk = {p.name for p in (self.folder / "img").glob("*.png")}
+
+    def _write_parts(self) -> dict[str, list[str]]:
+        out: dict[str, list[str]] = {}
+        parts = self.folder / "parts"
+        parts.mkdir(parents=True, exist_ok=True)
+        self._ids: dict[int, str] = {}
+        for pname, drawn in self.sources.items():
+            urls = []
+            for src in drawn:
+                key = id(src)
+                if key not in self._ids:
+                    buf = io.BytesIO()
+                    src.image.convert("RGBA").save(buf, format="PNG", compress_level=3)
+                    data = buf.getvalue()
+                    fname = hashlib.blake2b(data, digest_size=8).hexdigest() + ".png"
+                    write_bytes(parts / fname, data)
+                    self._ids[key] = f"parts/{fname}"
+                urls.append(self._ids[key])
+            out[pname] = urls
+        return out
+
+    def _pose_json(self, pose) -> list[list[Any]]:
+        layers = []
+        for p in pose.parts:
+            src = self.sources[p.name][p.drawing]
+            m = p.matrix @ src.to_drawing
+            layers.append([self.parts[p.name][p.drawing],
+                           [round(float(v), 6) for v in (m[0, 0], m[1, 0], m[0, 1], m[1, 1],
+                                                         m[0, 2], m[1, 2])],
+                           round(float(p.opacity), 6), _BLENDS.get(p.blend, "source-over")])
+        return layers
+
+    def settings_with(self, changes: dict[str, Any]):
+        """The shot's settings with the page's values (each checked like the CLI flag)."""
+        from ..shot import apply_overrides
+        from ..timing import Spacing
+
+        unknown = sorted(set(changes) - set(LIVE_FIELDS))
+        if unknown:
+            raise SakugaError(f"unknown setting {unknown[0]!r}; the page can change "
+                              + ", ".join(LIVE_FIELDS))
+
+        def num(key, kind):
+            v = changes.get(key)
+            if v is None or v == "":
+                return None
+            try:
+                return kind(v)
+            except (TypeError, ValueError):
+                raise SakugaError(f"{key} {v!r}: expected a number") from None
+
+        spacing = changes.get("spacing") or None
+        if spacing is not None and spacing not in {s.value for s in Spacing}:
+            raise SakugaError(f"spacing {spacing!r}: choose from "
+                              + ", ".join(s.value for s in Spacing))
+        return apply_overrides(self.settings, koma=num("koma", int),
+                               spacing=Spacing(spacing) if spacing else None,
+                               tame=num("tame", float), tsume=num("tsume", float),
+                               seed=num("seed", int))
+
+    def replan(self, changes: dict[str, Any]) -> dict[str, Any]:
+        """The page data for the shot with ``changes``; new drawings as poses (``poses``)."""
+        from ..plan import build_plan
+
+        t0 = time.perf_counter()
+        settings = self.settings_with(changes)
+        with self.lock:
+            plan = build_plan(self.name, self.rig, self.motion, settings,
+                              settings_file=self.settings_file)
+            pool = DrawingPool(self.size, render=False)
+            kw = {"sources": self.sources}
+            data = page_data(self.name, self.rig, plan, self.smooth_plan, pool,
+                             FrameRenderer(self.rig, plan, self.size, **kw), self._smooth)
+        data["images"] = [f"img/{n}" if n in self.on_disk else None for n in pool.names]
+        data["poses"] = {i: self._pose_json(pool.poses[n]) for i, n in enumerate(pool.names)
+                         if n not in self.on_disk}
+        data["live"] = {"ms": round(1000 * (time.perf_counter() - t0)),
+                        "composited": len(data["poses"])}
+        return data
+
+    def session(self) -> dict[str, Any]:
+        """What the page needs to show its live controls."""
+        from ..timing import Spacing
+
+        s = self.settings
+        return {"fields": list(LIVE_FIELDS), "spacings": [x.value for x in Spacing],
+                "values": {"koma": s.koma, "spacing": s.spacing.value, "tame": s.tame,
+                           "tsume": s.tsume, "seed": s.seed},
+                "background": list(opaque_background(self.rig.canvas.background))}
+
+
+def _handler(session: LiveSession, quiet: bool):
+    class Handler(SimpleHTTPRequestHandler):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, directory=str(session.folder), **kw)
+
+        def log_message(self, fmt, *args):  # noqa: D401 - stdlib signature
+            if not quiet:
+                super().log_message(fmt, *args)
+
+        def end_headers(self):
+            self.send_header("Cache-Control", "no-cache")
+            super().end_headers()
+
+        def _json(self, status: int, doc: Any) -> None:
+            body = json.dumps(doc, separators=(",", ":")).encode()
+            self.send_response(status)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def do_GET(self):
+            if self.path == "/api/session":
+                return self._json(HTTPStatus.OK, session.session())
+            return super().do_GET()
+
+        def do_POST(self):
+            if self.path != "/api/plan":
+                return self._json(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint {self.path}"})
+            try:
+                length = int(self.headers.get("Content-Length", "0"))
+                changes = json.loads(self.rfile.read(length) or b"{}")
+                if not isinstance(changes, dict):
+                    raise SakugaError("expected a JSON object of settings")
+                return self._json(HTTPStatus.OK, session.replan(changes))
+            except json.JSONDecodeError as exc:
+                return self._json(HTTPStatus.BAD_REQUEST, {"error": f"bad JSON: {exc}"})
+            except SakugaError as exc:
+                return self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc)})
+
+    return Handler
+
+
+def serve(session: LiveSession, port: int = 8024, *, quiet: bool = False,
+          ready: Callable[[str], None] | None = None) -> None:
+    """Serve the page and its live re-planning on ``127.0.0.1:port`` until interrupted.
+
+    ``port`` 0 picks a free port. ``ready`` is called with the page's URL once
+    the server listens.
+    """
+    try:
+        server = ThreadingHTTPServer(("127.0.0.1", port), _handler(session, quiet))
+    except OSError as exc:
+        raise OutputError(f"cannot listen on 127.0.0.1:{port} ({exc.strerror}); choose another "
+                          "--port (0 picks a free one)") from None
+    server.daemon_threads = True
+    url = f"http://127.0.0.1:{server.server_address[1]}/"
+    if ready is not None:
+        ready(url)
+    try:
+        server.serve_forever()
+    finally:
+        server.server_close()
+

@@ -1,0 +1,376 @@
+"""The review page (`sakuga-render review`): its data and files, and the page in a real browser.
+
+The browser tests drive the system Chromium (Debian's ``chromium`` package,
+which ``.ci/run`` installs) through the DevTools protocol (``tests/cdp.py``).
+Without Chromium they fail: they are part of the suite, not optional.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from sakuga_render.cli import main
+from sakuga_render.motion import load_motion
+from sakuga_render.plan import build_plan
+from sakuga_render.review.commands import smooth_plan_of
+from sakuga_render.review.movie import FrameRenderer, panel_size
+from sakuga_render.review.page import LiveSession, _digest, seconds_frames, write_page
+from sakuga_render.review.timesheet import sheet_tracks
+from sakuga_render.rig import load_rig
+from sakuga_render.shot import apply_overrides, load_shot
+from sakuga_render.timing import Spacing
+
+sys.path.insert(0, str(Path(__file__).parent))
+from cdp import Browser, chromium_path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SHOT = ROOT / "rigs" / "hana" / "wave.shot.json"
+SCALE = 0.2  # 384x216 drawings: small enough to be quick, large enough to tell frames apart
+
+
+@pytest.fixture(scope="module")
+def wave():
+    shot = load_shot(SHOT)
+    rig = load_rig(shot.rig_path)
+    motion = load_motion(shot.motion_path, rig)
+    plan = build_plan(shot.name, rig, motion, shot.settings)
+    return shot, rig, motion, plan, smooth_plan_of(shot, rig, motion, plan)
+
+
+@pytest.fixture(scope="module")
+def page(wave, tmp_path_factory):
+    shot, rig, motion, plan, smooth = wave
+    folder = tmp_path_factory.mktemp("page")
+    result = write_page(folder, shot.name, rig, plan, smooth, scale=SCALE)
+    return folder, result
+
+
+def _data(folder: Path) -> dict:
+    text = (folder / "data.js").read_text()
+    assert text.startswith("window.SAKUGA_REVIEW = ")
+    return json.loads(text[len("window.SAKUGA_REVIEW = "):].rstrip().rstrip(";"))
+
+
+def _expected_name(rig, plan, frame: int, size) -> str:
+    pose = FrameRenderer(rig, plan, size, sources={}).pose(frame)
+    return "img/" + _digest(pose.fingerprint(), size) + ".png"
+
+
+def test_seconds_frames_labels():
+    assert [seconds_frames(f) for f in (0, 1, 23, 24, 25, 48, 100)] == \
+        ["0+00", "0+01", "0+23", "1+00", "1+01", "2+00", "4+04"]
+
+
+def test_page_files_and_data(wave, page):
+    shot, rig, motion, plan, smooth = wave
+    folder, result = page
+    for f in ("index.html", "review.js", "review.css", "data.js", "data.json"):
+        assert (folder / f).is_file(), f
+    html = (folder / "index.html").read_text()
+    js = (folder / "review.js").read_text()
+    # self-contained: no external URL anywhere in the page's own files
+    for text in (html, js, (folder / "review.css").read_text()):
+        assert not re.search(r"(src|href)\s*=\s*[\"']?(https?:)?//", text)
+        assert "http://" not in text.replace("http://www.w3.org/2000/svg", "")
+    data = _data(folder)
+    assert data == json.loads((folder / "data.json").read_text())
+    size = tuple(data["size"])
+    assert size == panel_size(rig, SCALE)
+    n = plan.n_frames
+    assert data["n_frames"] == n and len(data["sakuga"]["images"]) == n
+    # every drawing is a file, each distinct pose rendered once, and every frame points at its own
+    files = sorted(p.name for p in (folder / "img").iterdir())
+    assert sorted(Path(u).name for u in data["images"]) == files
+    assert result.drawings == len(files)
+    for which, p in (("sakuga", plan), ("smooth", smooth)):
+        for f in range(n):
+            assert data["images"][data[which]["images"][f]] == _expected_name(rig, p, f, size)
+    sakuga_distinct = len(set(data["sakuga"]["images"]))
+    assert sakuga_distinct < n and len(set(data["smooth"]["images"])) > 2 * sakuga_distinct
+    # a held frame references the image of its drawing's first frame
+    starts = plan.time_map.starts
+    held = [f for f in range(1, n) if not starts[f]]
+    assert held
+    assert any(data["sakuga"]["images"][f] == data["sakuga"]["images"][f - 1] for f in held)
+    # the drawing matches the renderer's pixels
+    f = 22
+    rendered = FrameRenderer(rig, plan, size).rgb(f)
+    img = np.asarray(Image.open(folder / data["images"][data["sakuga"]["images"][f]]).convert("RGB"))
+    assert np.array_equal(img, rendered)
+    # exposure sheet = the timesheet's tracks; keys marked on the body track where keys start
+    tracks = sheet_tracks(plan)
+    assert [t["name"] for t in data["xsheet"]] == [t.name for t in tracks] == ["body", "mouth", "eyes"]
+    assert [tuple(t["ids"]) for t in data["xsheet"]] == [t.ids for t in tracks]
+    body = data["xsheet"][0]
+    assert [f for f in range(n) if body["keys"][f]] == list(plan.time_map.keys)
+    assert data["labels"][24] == "1+00"
+    # summary: keys, blinks with O_term and n_eye, speech ranges
+    s = data["summary"]
+    assert [k["frame"] for k in s["keys"]] == list(plan.time_map.keys)
+    assert s["blinks"] and all({"o_term", "n_eye", "window"} <= set(b) for b in s["blinks"])
+    assert s["speech_ranges"]
+    # graphs: both eyes blink in sync in the sample: one merged row; no group is empty
+    groups = {g["name"]: g["rows"] for g in data["graphs"]}
+    assert {"body", "mouth", "eyes"} <= set(groups)
+    assert len(groups["eyes"]) == 1 and " = " in groups["eyes"][0]["label"]
+    assert all(len(r["smooth"]) == len(r["sakuga"]) == n for rows in groups.values() for r in rows)
+
+
+def test_page_is_deterministic_and_replaces_stale_drawings(wave, page, tmp_path):
+    shot, rig, motion, plan, smooth = wave
+    folder, _ = page
+    stale = tmp_path / "img" / "0123456789abcdef.png"
+    stale.parent.mkdir()
+    stale.write_bytes(b"old")
+    keep = tmp_path / "img" / "notes.txt"
+    keep.write_text("mine")
+    write_page(tmp_path, shot.name, rig, plan, smooth, scale=SCALE)
+    assert not stale.exists() and keep.exists()
+    for f in ("data.js", "index.html"):
+        assert (tmp_path / f).read_bytes() == (folder / f).read_bytes()
+    for p in (folder / "img").iterdir():
+        assert (tmp_path / "img" / p.name).read_bytes() == p.read_bytes()
+
+
+def test_review_cli_errors(tmp_path, capsys):
+    afile = tmp_path / "a.txt"
+    afile.write_text("x")
+    cases = [
+        (["review", str(SHOT), "-o", str(afile)], "--out must be a folder"),
+        (["review", str(SHOT)], "give -o DIR"),
+        (["review", str(SHOT), "-o", str(tmp_path / "p"), "--scale", "2"], "--scale 2"),
+        (["review", str(SHOT), "-o", str(tmp_path / "p"), "--koma", "0"], "--koma 0"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "p").exists()
+
+
+def test_live_session_replans(wave, page, tmp_path):
+    shot, rig, motion, plan, smooth = wave
+    folder, _ = page
+    shutil.copytree(folder, tmp_path / "live")
+    session = LiveSession(tmp_path / "live", shot.name, rig, motion, shot.settings, scale=SCALE)
+    same = session.replan({})
+    assert same["poses"] == {} and all(same["images"])  # every drawing is already on disk
+    doc = session.replan({"koma": 2, "spacing": "even", "seed": 3})
+    want = build_plan(shot.name, rig, motion,
+                      apply_overrides(shot.settings, koma=2, seed=3, spacing=Spacing.EVEN))
+    assert doc["summary"] == json.loads(json.dumps(want.summary()))
+    assert doc["poses"] and all(doc["images"][int(i)] is None for i in doc["poses"])
+    for layers in doc["poses"].values():
+        for url, m, opacity, blend in layers:
+            assert blend in ("source-over", "lighter", "multiply", "screen")
+            assert (tmp_path / "live" / url).is_file() and len(m) == 6 and 0 < opacity <= 1
+    with pytest.raises(Exception, match="koma is the frames"):
+        session.replan({"koma": 0})
+    with pytest.raises(Exception, match="spacing 'wobbly'"):
+        session.replan({"spacing": "wobbly"})
+    with pytest.raises(Exception, match="unknown setting"):
+        session.replan({"fps": 30})
+
+
+# ---------------------------------------------------------------------------
+# in a real browser
+
+
+@pytest.fixture(scope="module")
+def browser():
+    exe = chromium_path()
+    if exe is None:
+        pytest.fail("the review page tests need Chromium: apt-get install -y chromium "
+                    "(.ci/run installs it)")
+    b = Browser(exe, size=(1800, 1200))
+    yield b
+    b.close()
+
+
+def _canvas_png(b: Browser, canvas_id: str) -> np.ndarray:
+    """The canvas as shown on screen, at its own pixel size (CSS scaling turned off)."""
+    box = b.evaluate(f"(() => {{ const r = document.getElementById('{canvas_id}')"
+                     ".getBoundingClientRect(); return [r.x, r.y, r.width, r.height]; })()")
+    assert all(float(v).is_integer() for v in box), box  # on whole pixels: no resampling
+    png = b.screenshot({"x": box[0], "y": box[1], "width": box[2], "height": box[3]})
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(np.int16)
+
+
+def _natural_size(b: Browser) -> None:
+    b.evaluate("(() => { const s = document.createElement('style'); s.textContent = "
+               "'#panels canvas { width: auto !important; } #panels figure { flex: 0 0 auto; } "
+               "header { height: 40px; overflow: hidden; } #panels figcaption { display: none; }'; "
+               "document.head.appendChild(s); })()")
+
+
+def _settle(b: Browser) -> None:
+    b.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))",
+               await_promise=True)
+
+
+def test_static_page_in_chromium(browser, wave, page):
+    shot, rig, motion, plan, smooth = wave
+    folder, _ = page
+    b = browser
+    b.events.clear()
+    b.navigate((folder / "index.html").as_uri())
+    b.wait_for("document.body.dataset.ready === '1'")
+    _natural_size(b)
+    data = _data(folder)
+    size = tuple(data["size"])
+    n = plan.n_frames
+
+    # scrubbing: the scrub bar's input shows that frame's drawing, and the pixels are the PNG's
+    for f in (0, 22, 57, n - 1):
+        b.evaluate(f"(() => {{ const s = document.getElementById('scrub'); s.value = {f}; "
+                   "s.dispatchEvent(new Event('input', {bubbles: true})); })()")
+        _settle(b)
+        assert b.evaluate("sakugaReview.state.frame") == f
+        assert b.evaluate("document.getElementById('sakuga').dataset.image") == \
+            _expected_name(rig, plan, f, size)
+        assert b.evaluate("document.getElementById('smooth').dataset.image") == \
+            _expected_name(rig, smooth, f, size)
+        shown = _canvas_png(b, "sakuga")
+        want = np.asarray(Image.open(folder / _expected_name(rig, plan, f, size)).convert("RGB"))
+        assert shown.shape == want.shape
+        assert np.abs(shown - want).mean() < 1.0
+        row = b.evaluate("document.querySelector('#xsheet tr.current').dataset.frame")
+        assert int(row) == f
+        assert b.evaluate("document.querySelector('#xsheet tr.current td.sf').textContent") == \
+            seconds_frames(f)
+
+    # keyboard: ] and [ go to the next / previous drawing, arrows step one frame
+    starts = [f for f in range(n) if plan.time_map.starts[f]]
+    b.evaluate("sakugaReview.seek(22)")
+    b.key("]", "BracketRight", 221)
+    nxt = min(s for s in starts if s > 22)
+    assert b.evaluate("sakugaReview.state.frame") == nxt
+    b.key("[", "BracketLeft", 219)
+    b.key("[", "BracketLeft", 219)
+    prev = max(s for s in starts if s < nxt)
+    assert b.evaluate("sakugaReview.state.frame") == max(s for s in starts if s < prev)
+    b.key("ArrowRight", "ArrowRight", 39)
+    assert b.evaluate("sakugaReview.state.frame") == max(s for s in starts if s < prev) + 1
+    b.key("ArrowLeft", "ArrowLeft", 37)
+    b.key("ArrowLeft", "ArrowLeft", 37)
+    assert b.evaluate("sakugaReview.state.frame") == max(s for s in starts if s < prev) - 1
+
+    # toggle: one view; t switches it from sakuga to smooth, and the pixels change
+    f = next(f for f in range(n) if data["sakuga"]["images"][f] != data["smooth"]["images"][f]
+             and f > 30)
+    b.evaluate(f"sakugaReview.seek({f})")
+    b.evaluate("sakugaReview.setMode('toggle')")
+    _settle(b)
+    before = _canvas_png(b, "single")
+    assert b.evaluate("document.getElementById('single').dataset.image") == \
+        _expected_name(rig, plan, f, size)
+    b.key("t", "KeyT", 84)
+    _settle(b)
+    after = _canvas_png(b, "single")
+    assert b.evaluate("document.getElementById('single').dataset.image") == \
+        _expected_name(rig, smooth, f, size)
+    assert np.abs(before - after).mean() > 0.5
+    want = np.asarray(Image.open(folder / _expected_name(rig, smooth, f, size)).convert("RGB"))
+    assert np.abs(after - want).mean() < 1.0
+
+    # wipe: the left half is smooth, the right half sakuga
+    b.evaluate("sakugaReview.setMode('wipe')")
+    _settle(b)
+    wiped = _canvas_png(b, "single")
+    w = size[0]
+    sak = np.asarray(Image.open(folder / _expected_name(rig, plan, f, size)).convert("RGB"))
+    assert np.abs(wiped[:, : w // 2 - 2] - want[:, : w // 2 - 2]).mean() < 1.0
+    assert np.abs(wiped[:, w // 2 + 2:] - sak[:, w // 2 + 2:]).mean() < 1.0
+
+    # onion skin changes the picture of a frame between two different drawings
+    b.evaluate("sakugaReview.setMode('side')")
+    b.evaluate(f"sakugaReview.seek({nxt})")
+    _settle(b)
+    plain = _canvas_png(b, "sakuga")
+    b.key("o", "KeyO", 79)
+    _settle(b)
+    onion = _canvas_png(b, "sakuga")
+    assert np.abs(plain - onion).mean() > 0.3
+
+    # play: space starts, frames advance, space stops
+    b.key("o", "KeyO", 79)
+    b.evaluate("sakugaReview.seek(0)")
+    b.key(" ", "Space", 32)
+    b.wait_for("sakugaReview.state.frame > 5")
+    b.key(" ", "Space", 32)
+    assert b.evaluate("sakugaReview.state.playing") is False
+
+    # the graphs' playhead follows the frame
+    b.evaluate("sakugaReview.seek(50)")
+    x50 = float(b.evaluate("document.querySelector('.playhead').getAttribute('x1')"))
+    b.evaluate("sakugaReview.seek(60)")
+    x60 = float(b.evaluate("document.querySelector('.playhead').getAttribute('x1')"))
+    assert x60 > x50
+    assert b.evaluate("document.getElementById('live').hidden") is True  # no server: no live form
+    assert b.console_errors() == []
+
+
+def test_served_page_replans_live(browser, wave, tmp_path):
+    shot, rig, motion, plan, smooth = wave
+    proc = subprocess.Popen([sys.executable, "-m", "sakuga_render.cli", "review", str(SHOT),
+                             "-o", str(tmp_path / "page"), "--serve", "--port", "0",
+                             "--scale", str(SCALE), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        line = proc.stdout.readline()
+        m = re.match(r"serving (http://127\.0\.0\.1:\d+/) ", line)
+        assert m, (line, proc.stderr.read() if proc.poll() is not None else "")
+        b = browser
+        b.events.clear()
+        b.navigate(m.group(1))
+        b.wait_for("document.body.dataset.ready === '1'")
+        b.wait_for("!document.getElementById('live').hidden")
+        _natural_size(b)
+        assert b.evaluate("document.getElementById('live-koma').value") == "3"
+        assert b.evaluate("sakugaReview.data().summary.drawings") == plan.summary()["drawings"]
+        # change koma in the page, as a user types it
+        b.evaluate("(() => { const k = document.getElementById('live-koma'); k.focus(); k.select(); })()")
+        b.call("Input.insertText", {"text": "2"})
+        b.wait_for("sakugaReview.state.version >= 1")
+        want = build_plan(shot.name, rig, motion, apply_overrides(shot.settings, koma=2))
+        assert b.evaluate("sakugaReview.data().settings.koma") == 2
+        assert b.evaluate("sakugaReview.data().summary.drawings") == want.summary()["drawings"] \
+            != plan.summary()["drawings"]
+        body = b.evaluate("Array.from(document.querySelectorAll('#xsheet tbody tr'))"
+                          ".map(tr => tr.cells[1].textContent)")
+        ids = [str(int(d)) for d in want.time_map.drawing]
+        assert body == [d if i == 0 or d != ids[i - 1] else "" for i, d in enumerate(ids)]
+        # a new drawing is composited in the browser from its pose: it matches the renderer
+        doc = b.evaluate("(() => { const d = sakugaReview.data(); return "
+                         "{images: d.images, frames: d.sakuga.images}; })()")
+        new = [f for f in range(want.n_frames) if doc["images"][doc["frames"][f]] is None]
+        moved = np.abs(want.time_map.tau - plan.time_map.tau)
+        f = max(new, key=lambda i: (moved[i], -i))  # the new drawing furthest from the old one
+        b.evaluate(f"sakugaReview.seek({f})")
+        _settle(b)
+        assert b.evaluate("document.getElementById('sakuga').dataset.image").startswith("pose:")
+        shown = _canvas_png(b, "sakuga")
+        rendered = FrameRenderer(rig, want, panel_size(rig, SCALE)).rgb(f).astype(np.int16)
+        diff = np.abs(shown - rendered)
+        assert diff.mean() < 1.5 and np.percentile(diff, 99) < 40
+        old = FrameRenderer(rig, plan, panel_size(rig, SCALE)).rgb(f).astype(np.int16)
+        assert np.abs(shown - old).mean() > 2 * diff.mean()  # it is the re-timed frame
+        # a bad value is reported in the page, and nothing breaks
+        b.evaluate("(() => { const k = document.getElementById('live-tame'); k.value = '0.5'; "
+                   "k.dispatchEvent(new Event('input', {bubbles: true})); })()")
+        b.wait_for("document.getElementById('live-status').textContent.includes('must be > 1')")
+        errors = [e for e in b.console_errors() if "400 (Bad Request)" not in e]
+        assert errors == []
+    finally:
+        proc.terminate()  # the server this test started, by its own handle
+        proc.communicate(timeout=30)
