@@ -75,7 +75,8 @@
       c.width = w; c.height = h;
       const ctx = c.getContext("2d");
       ctx.drawImage(drawables[idx].el, 0, 0);
-      ctx.globalCompositeOperation = "multiply";
+      // lighten with the tint: the (light) background vanishes, dark lines take the tint
+      ctx.globalCompositeOperation = "lighten";
       ctx.fillStyle = colour;
       ctx.fillRect(0, 0, w, h);
       tinted.set(key, c);
@@ -97,9 +98,11 @@
     ctx.drawImage(d.el, 0, 0);
     if (S.onion) {
       const a = holdStart(v, f), b = nextStart(v, f);
-      ctx.globalAlpha = 0.3;
-      if (a > 0) { const t = tint(v.images[a - 1], "#ff7a7a"); if (t) ctx.drawImage(t, 0, 0); }
-      if (b < D.n_frames) { const t = tint(v.images[b], "#6fd46f"); if (t) ctx.drawImage(t, 0, 0); }
+      // darken: a ghost shows only where it is darker than the frame (its lines and fills)
+      ctx.globalCompositeOperation = "darken";
+      ctx.globalAlpha = 0.6;
+      if (a > 0) { const t = tint(v.images[a - 1], "#ff8c8c"); if (t) ctx.drawImage(t, 0, 0); }
+      if (b < D.n_frames) { const t = tint(v.images[b], "#7ed67e"); if (t) ctx.drawImage(t, 0, 0); }
     }
     ctx.restore();
     return d.name;
