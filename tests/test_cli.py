@@ -207,3 +207,22 @@ def test_live2d_model_flag_through_plan_and_refused_for_a_rig(tmp_path):
     _, _, shot = mini_character(tmp_path / "rig")
     code, out, err = run("plan", shot, "--model", model)
     assert code == 2 and err.count("\n") == 1 and "--model" in err
+
+
+def test_version_and_python_dash_m():
+    """issue 18: ``sakuga-render --version`` and ``python -m sakuga_render``."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    import sakuga_render
+
+    root = Path(__file__).resolve().parents[1]
+    version = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+    assert sakuga_render.__version__ == version
+    r = subprocess.run([sys.executable, "-m", "sakuga_render", "--version"], capture_output=True,
+                       text=True, cwd=root)
+    assert r.returncode == 0 and r.stdout == f"sakuga-render {version}\n"
+    r = subprocess.run([sys.executable, "-m", "sakuga_render", "plan", "--help"],
+                       capture_output=True, text=True, cwd=root)
+    assert r.returncode == 0 and re.search(r"usage: sakuga-render plan", r.stdout)

@@ -407,11 +407,14 @@ def test_commands_write_their_outputs(mini, tmp_path, capsys):
 
 
 def test_commands_refuse_bad_output_before_loading(mini, tmp_path):
-    missing = tmp_path / "nowhere" / "x.mp4"
-    code, msg = _run(["movie", mini.shot_path, "-o", missing])
+    # issue 18: every command creates its output's folder (a file in the way is refused)
+    blocker = tmp_path / "blocker"
+    blocker.write_text("x")
+    code, msg = _run(["movie", mini.shot_path, "-o", blocker / "x.mp4"])
     assert code == 2 and "\n" not in msg
-    assert msg == (f"{missing}: folder '{missing.parent}' does not exist; create it or choose "
-                   "another --out")
+    assert msg == f"{blocker / 'x.mp4'}: '{blocker}' is a file, not a folder; choose another --out"
+    code, msg = _run(["movie", "no-such.shot.json", "-o", tmp_path / "nowhere" / "x.mp4"])
+    assert code == 2 and not (tmp_path / "nowhere").exists()  # bad input: nothing created
     code, msg = _run(["timesheet", "no-such.shot.json", "-o", tmp_path / "t.doc"])
     assert code == 2 and "unknown timesheet suffix '.doc'" in msg  # checked before the inputs
     code, msg = _run(["sheet", mini.shot_path, "-o", tmp_path / "s.png", "--frames", "5-99"])
@@ -419,3 +422,49 @@ def test_commands_refuse_bad_output_before_loading(mini, tmp_path):
     assert not (tmp_path / "s.png").exists()
     code, msg = _run(["movie", mini.shot_path, "-o", tmp_path / "m.mp4", "--scale", "2"])
     assert code == 2 and msg.startswith("--scale 2: expected a factor in (0, 1]")
+
+
+def test_every_command_creates_its_output_folder(mini, tmp_path):
+    shot = mini.shot_path
+    new = tmp_path / "new"
+    assert _run(["movie", shot, "-o", f"{new / 'm'}/", "--format", "gif", "--scale", "1"])[0] == 0
+    assert (new / "m" / "mini.preview.gif").is_file()
+    assert _run(["movie", shot, "-o", new / "m2", "--format", "gif", "--scale", "1"])[0] == 0
+    assert (new / "m2" / "mini.preview.gif").is_file()  # no suffix: a folder
+    assert _run(["sheet", shot, "-o", new / "s" / "x.png", "--frames", "0-3"])[0] == 0
+    assert (new / "s" / "x.png").is_file()
+    assert _run(["timesheet", shot, "-o", f"{new / 't'}/"])[0] == 0
+    assert (new / "t" / "mini.xdts").is_file()
+    assert _run(["graphs", shot, "-o", new / "g"])[0] == 0
+    assert list((new / "g").glob("mini_*.png"))
+    from sakuga_render.cli import main
+
+    assert main(["plan", str(shot), "-o", str(new / "p" / "mini.plan.json")]) == 0
+    assert (new / "p" / "mini.plan.json").is_file()
+
+
+def test_mp4_is_bt709_tv_range_and_tagged(tmp_path):
+    """issue 18: (224, 75, 92) must not turn into (235, 90, 89) in players (BT.601 guessed)."""
+    import subprocess
+
+    exe = movie.ffmpeg_exe()
+    assert exe is not None  # the imageio-ffmpeg wheel is a dependency
+    path = tmp_path / "flat.mp4"
+    w = movie._mp4_writer(path)
+    frame = np.zeros((64, 64, 3), np.uint8)
+    frame[:] = (224, 75, 92)
+    for _ in range(4):
+        w.append_data(frame)
+    w.close()
+    info = subprocess.run([exe, "-hide_banner", "-i", str(path)], capture_output=True,
+                          text=True).stderr
+    assert "yuv420p(tv, bt709, progressive)" in info, info  # matrix, primaries, transfer: bt709
+    raw = subprocess.run([exe, "-v", "error", "-i", str(path), "-frames:v", "1", "-f", "rawvideo",
+                          "-pix_fmt", "yuv420p", "-"], capture_output=True, check=True).stdout
+    y, cb, cr = (np.frombuffer(raw, np.uint8)[a:b].astype(float).mean()
+                 for a, b in ((0, 4096), (4096, 5120), (5120, 6144)))
+    r, g, b = 224 / 255, 75 / 255, 92 / 255
+    ey = 0.2126 * r + 0.7152 * g + 0.0722 * b  # BT.709 luma; BT.601 would give Y 120
+    assert abs(y - (16 + 219 * ey)) < 1.5
+    assert abs(cb - (128 + 224 * (b - ey) / 1.8556)) < 1.5
+    assert abs(cr - (128 + 224 * (r - ey) / 1.5748)) < 1.5

@@ -25,6 +25,9 @@ def build_parser() -> Parser:
     parser = Parser(prog="sakuga-render", epilog=EPILOG,
                     description="Render cut-out character motion with Japanese limited-"
                     "animation timing (koma, tame/tsume, three-shape mouth, blinks).")
+    from .. import __version__
+
+    parser.add_argument("--version", action="version", version=f"sakuga-render {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for group in (core, review, live2d, spine):
         group.add_commands(sub)

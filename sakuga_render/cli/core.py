@@ -23,6 +23,9 @@ def write_plan(plan: Any, fmt: str, output: Path | None) -> None:
     """The plan as JSON or CSV, to a file (atomically) or to stdout."""
     text = plan.to_json() if fmt == "json" else plan.to_csv()
     if output:
+        from ..io.atomic import make_folder
+
+        make_folder(Path(output).parent, "-o")
         write_text(output, text)
     else:
         sys.stdout.write(text)

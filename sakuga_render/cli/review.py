@@ -24,14 +24,26 @@ __all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timeshee
 
 
 def _is_folder(out: Path) -> bool:
-    return out.is_dir() or str(out).endswith((os.sep, "/"))
+    """``-o`` names a folder: an existing one, or a name without a suffix (``-o out/``)."""
+    return out.is_dir() or str(out).endswith((os.sep, "/")) or out.suffix == ""
 
 
 def _check_parent(out: Path) -> None:
+    """Refuse an output whose folder is blocked by a file (a missing folder is created later)."""
     folder = out if _is_folder(out) else out.parent
-    if not folder.is_dir():
-        raise OutputError(f"folder '{folder}' does not exist; create it or choose another --out",
-                          file=out)
+    for p in (folder, *folder.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise OutputError(f"'{p}' is a file, not a folder; choose another --out",
+                                  file=out)
+            return
+
+
+def _make_folder(out: Path) -> None:
+    """Create the output's folder (after the inputs are checked: bad input writes nothing)."""
+    from ..io.atomic import make_folder
+
+    make_folder(out if _is_folder(out) else out.parent)
 
 
 def _output_file(out: Path, default_name: str) -> Path:
@@ -73,6 +85,7 @@ def cmd_sheet(args: argparse.Namespace) -> int:
         raise OutputError(f"--crop '{args.crop}': choose from {', '.join(CROPS)}")
     shot = open_from_args(args, renderable=True)
     frames = parse_frame_list(args.frames, shot.plan.n_frames) if args.frames else None
+    _make_folder(args.out)
     path = _output_file(args.out, f"{shot.name}.sheet.png")
     result = api.write_sheet(shot, path, frames, scale=args.scale, columns=args.columns,
                              crop=args.crop)
@@ -92,6 +105,7 @@ def cmd_movie(args: argparse.Namespace) -> int:
         movie_format(args.out, args.format)  # check the suffix before loading anything
     shot = open_from_args(args, renderable=True)
     fmt = args.format or "mp4"
+    _make_folder(args.out)
     path = _output_file(args.out, f"{shot.name}.preview{MOVIE_FORMATS[fmt]}")
     result = api.write_movie(shot, path, scale=args.scale, burn_in=args.burn_in, fmt=args.format)
     _say(args, result.line())
@@ -108,6 +122,7 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
         timesheet_format(args.out, args.format)
     shot = open_from_args(args)
     fmt = args.format or "xdts"
+    _make_folder(args.out)
     default = f"{shot.name}.xdts" if fmt == "xdts" else f"{shot.name}.exposure.csv"
     path = _output_file(args.out, default)
     api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene)

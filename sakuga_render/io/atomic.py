@@ -57,3 +57,27 @@ def _remove(p: Path) -> None:
         os.unlink(p)
     except FileNotFoundError:
         pass
+
+
+def make_folder(folder: str | Path, flag: str = "--out") -> Path:
+    """Create ``folder`` (and its parents) for a command's output; a file in the way is one error.
+
+    Every command calls this after its inputs and settings are checked, so a bad
+    input still writes nothing, and ``-o new/folder/`` works for every command.
+    """
+    from ..errors import OutputError
+
+    folder = Path(folder)
+    for p in (folder, *folder.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise OutputError(f"'{p}' is a file, not a folder; choose another {flag}",
+                                  file=folder)
+            break
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the folder ({exc.strerror}); choose another {flag}",
+                          file=folder) from None
+    return folder
+

@@ -71,6 +71,12 @@ NEUTRAL_MATTE = (200, 200, 200)
 
 #: H.264 settings: visually lossless for flat cel colours, fast start for web players.
 X264_PARAMS = ["-crf", "18", "-preset", "medium", "-tune", "animation", "-movflags", "+faststart"]
+#: Colour: the RGB frames are converted with the BT.709 matrix to limited ("tv") range, and the
+#: stream says so (matrix, primaries, transfer, range), so players do not guess BT.601.
+BT709_PARAMS = ["-vf", "scale=out_color_matrix=bt709:out_range=tv,format=yuv420p,"
+                "setparams=colorspace=bt709:color_primaries=bt709:color_trc=bt709:range=tv",
+                "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
+                "-color_range", "tv"]
 
 
 # ---------------------------------------------------------------------------
@@ -428,7 +434,7 @@ def _mp4_writer(tmp: Path, audio: tuple[Path, int] | None = None):
     """The imageio H.264 writer; ``audio`` (a WAV and its rate) is muxed in as AAC."""
     import imageio.v2 as iio
 
-    params = list(X264_PARAMS)
+    params = list(X264_PARAMS) + BT709_PARAMS
     extra = {}
     if audio is not None:
         wav_path, rate = audio
