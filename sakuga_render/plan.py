@@ -228,6 +228,10 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
                 keys, key_source, found, merged = _auto_keys(motion, body, n, settings)
             tm = body_time_map(keys, n, settings.default_spec(), settings.segment_specs())
         except SettingsError as exc:
+            if "does not start a segment" in exc.detail:  # name the fix (issue 18)
+                at = exc.detail.split("at frame ", 1)[1].split(" ", 1)[0]
+                exc = SettingsError(f"{exc.detail}; add {at} to the keys, or remove the "
+                                    f"segment override with \"key\": {at}", field=exc.field)
             raise settings_error(f"sakuga.{exc.field or 'keys'}", exc) from None
 
     channels: list[ChannelPlan] = [ChannelPlan(c.target, "body", c.evaluate(tm.tau))

@@ -73,7 +73,8 @@ def _expected_shape_ids(channel):
 def test_graphs_one_png_per_group_of_the_expected_size(mini, tmp_path):
     paths = graphs.write_graphs(mini.plan, mini.motion, tmp_path / "g", rig=mini.rig)
     assert [p.name for p in paths] == ["mini_body.png", "mini_mouth.png", "mini_eyes.png"]
-    rows = {"mini_body.png": 1, "mini_mouth.png": 1, "mini_eyes.png": 2}
+    # issue 18: the two eyes blink in sync, so they share one row (eye_l_open = eye_r_open)
+    rows = {"mini_body.png": 1, "mini_mouth.png": 1, "mini_eyes.png": 1}
     for p in paths:
         with Image.open(p) as im:
             assert im.format == "PNG"
@@ -82,7 +83,10 @@ def test_graphs_one_png_per_group_of_the_expected_size(mini, tmp_path):
         ink = (rgb.sum(axis=2) < 600).mean()  # non-white pixels: axes, curves, text
         assert 0.02 < ink < 0.6
         red = (rgb[..., 0] > 180) & (rgb[..., 1] < 80) & (rgb[..., 2] < 80)
-        assert red.sum() > 50  # the key marks
+        if p.name == "mini_body.png":
+            assert red.sum() > 50  # the key marks
+        else:  # issue 18: the body's keys are left off the mouth and eye plots
+            assert red.sum() == 0
     assert not list((tmp_path / "g").glob(".*"))  # no temporary files left
 
 
@@ -468,3 +472,34 @@ def test_mp4_is_bt709_tv_range_and_tagged(tmp_path):
     assert abs(y - (16 + 219 * ey)) < 1.5
     assert abs(cb - (128 + 224 * (b - ey) / 1.8556)) < 1.5
     assert abs(cr - (128 + 224 * (r - ey) / 1.5748)) < 1.5
+
+
+def test_graphs_eye_rows_merge_only_when_in_sync_and_arc_plot(mini, tmp_path):
+    from sakuga_render.review import arc
+    from sakuga_render.review.commands import smooth_plan_of  # noqa: F401 - the CLI's helper
+
+    group = next(g for g in graphs.channel_groups(mini.plan, mini.rig) if g.name == "eyes")
+    shown, merged = graphs._rows(group)
+    assert len(shown) == 1 and len(merged) == 1
+    eye_r = group.channels[1]
+    wink = graphs.ChannelGroup("eyes", (group.channels[0], type(eye_r)(
+        eye_r.target, eye_r.role, np.ones_like(eye_r.values), eye_r.shapes, eye_r.levels)))
+    assert len(graphs._rows(wink)[0]) == 2  # a wink: two rows
+    # the arc: one point per frame; the spacing fractions run from 0 to 1 in order
+    part = arc.arc_point(mini.rig, mini.smooth)
+    path = arc.arc_path(mini.rig, mini.plan, part)
+    assert path.shape == (mini.plan.n_frames, 2) and np.isfinite(path).all()
+    starts = [int(f) for f in np.flatnonzero(mini.plan.time_map.starts)]
+    a, b = mini.plan.time_map.keys[:2]
+    inside = [f for f in starts if a <= f <= b]
+    fr = arc.spacing_fractions(path, inside, a, b)
+    assert fr[0] == 0.0 and abs(fr[-1] - 1.0) < 1e-9 and fr == sorted(fr)
+    out, used = arc.write_arc(mini.rig, mini.plan, mini.smooth, tmp_path / "arc.png")
+    assert used == part
+    with Image.open(out) as im:
+        assert im.format == "PNG" and im.size[0] == 1200
+    with pytest.raises(OutputError, match=r"--arc 'hnd' is not a part of the rig"):
+        arc.arc_point(mini.rig, mini.smooth, "hnd")
+    assert _run(["graphs", mini.shot_path, "-o", tmp_path / "g", "--arc"])[0] == 0
+    assert (tmp_path / "g" / "mini_arc.png").is_file()
+

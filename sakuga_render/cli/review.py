@@ -64,7 +64,18 @@ def cmd_graphs(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise OutputError("--out must be a folder for graphs (one PNG per channel group)",
                           file=args.out)
-    paths = api.write_graphs(open_from_args(args), args.out, name=args.name)
+    shot = open_from_args(args, renderable=args.arc is not None)
+    if args.arc is not None:
+        from ..review.arc import arc_point
+
+        rig = shot.renderable_rig()
+        arc_part = arc_point(rig, shot.plan, None if args.arc == "auto" else args.arc)  # check first
+    paths = api.write_graphs(shot, args.out, name=args.name)
+    if args.arc is not None:
+        from ..review.arc import write_arc
+
+        paths.append(write_arc(rig, shot.plan, api.smooth_plan(shot),
+                               args.out / f"{args.name or shot.name}_arc.png", part=arc_part)[0])
     _say(args, f"wrote {len(paths)} motion graphs into {args.out}: "
          + ", ".join(p.name for p in paths))
     return 0
@@ -184,6 +195,10 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("-o", "--out", required=True, type=Path, metavar="DIR",
                    help="output folder (created if needed)")
     o.add_argument("--name", help="file prefix (default: the shot's name)")
+    o.add_argument("--arc", nargs="?", const="auto", metavar="PART",
+                   help="also plot the arc of PART's tip (NAME_arc.png): its path, a dot per "
+                   "drawing, spacing charts between keys; PART defaults to the part on the "
+                   "deepest bone (the hand)")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
     s = sub.add_parser(

@@ -200,13 +200,23 @@ def _frame_axis(ax, n: int, koma: int) -> None:
 
 
 def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n: int,
-                  top: bool) -> None:
+                  top: bool, also: tuple[ChannelPlan, ...] = ()) -> None:
     tm = plan.time_map
     ch = motion.channel(c.target) if motion is not None else None
-    if ch is not None:
-        fine = np.linspace(0.0, n - 1, max(2, 8 * (n - 1) + 1))
+    fine = np.linspace(0.0, n - 1, max(2, 8 * (n - 1) + 1))
+    if ch is not None and c.role == "mouth" and plan.audio is not None:
+        # the dialogue drives this mouth: the motion's own curve is shown faint, for reference
+        ax.plot(fine, ch.evaluate(fine), color=SMOOTH_COLOUR, lw=1.2, ls=(0, (3, 2)), alpha=0.7,
+                label="motion's mouth curve (not used: the audio drives the mouth)", zorder=2)
+    elif ch is not None:
         ax.plot(fine, ch.evaluate(fine), color=SMOOTH_COLOUR, lw=2.2, label="smooth (original)",
                 zorder=2)
+    for other in also:  # eyes in sync share this row; their originals may differ
+        och = motion.channel(other.target) if motion is not None else None
+        if och is not None and not np.array_equal(och.evaluate(fine), ch.evaluate(fine)
+                                                  if ch is not None else None):
+            ax.plot(fine, och.evaluate(fine), color=SMOOTH_COLOUR, lw=1.4, ls=(0, (4, 2)),
+                    label="smooth (original), other eye", zorder=2)
     x = np.arange(n + 1)
     y = np.append(c.values, c.values[-1])
     ax.plot(x, y, drawstyle="steps-post", color=SAKUGA_COLOUR, lw=1.6,
@@ -219,12 +229,13 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n
         change[1:] = c.values[1:] != c.values[:-1]
         new, keys = np.flatnonzero(change), np.array([], dtype=int)
     ax.plot(new, c.values[new], "o", ms=3.5, color=SAKUGA_COLOUR, label="new drawing", zorder=4)
-    for k in tm.keys:
-        ax.axvline(k, color=KEY_COLOUR, lw=0.8, alpha=0.35, zorder=1)
+    if c.role == "body":  # the body's keys mean nothing on a mouth or eye row
+        for k in tm.keys:
+            ax.axvline(k, color=KEY_COLOUR, lw=0.8, alpha=0.35, zorder=1)
     if len(keys):
         ax.plot(keys, c.values[keys], "o", ms=6.5, color=KEY_COLOUR, markeredgecolor="white",
                 markeredgewidth=0.8, label="key (genga)", zorder=5)
-    if top:
+    if top and c.role == "body":
         for k in tm.keys:
             ax.annotate(str(k), xy=(k, 1.0), xycoords=("data", "axes fraction"),
                         xytext=(0, 2), textcoords="offset points", ha="center", va="bottom",
@@ -253,7 +264,8 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n
                         xycoords=("data", "axes fraction"), xytext=(0, 3),
                         textcoords="offset points", ha="center", va="bottom", fontsize=8,
                         color="#3b6ea8")
-    ax.set_ylabel(f"{c.target.label}\n({_unit(c)})", fontsize=9)
+    label = " = ".join(x.target.label for x in (c, *also))
+    ax.set_ylabel(f"{label}\n({_unit(c)})", fontsize=9 if not also else 8)
     ax.tick_params(labelsize=8.5)
 
 
@@ -297,13 +309,27 @@ def _draw_audio(ax, plan: Plan, n: int) -> None:
                     xycoords="axes fraction", ha="center", fontsize=9, color="#666666")
 
 
+def _rows(group: ChannelGroup) -> tuple[tuple[ChannelPlan, ...], tuple[ChannelPlan, ...]]:
+    """The channels drawn as rows, and the eyes merged into the first row.
+
+    Eyes whose sakuga values agree on every frame (their blinks are in sync)
+    share one row, labelled ``eye_l_open = eye_r_open``.
+    """
+    chans = group.channels
+    if group.name == "eyes" and len(chans) > 1 and all(
+            np.array_equal(c.values, chans[0].values) for c in chans[1:]):
+        return chans[:1], chans[1:]
+    return chans, ()
+
+
 def _figure(group: ChannelGroup, plan: Plan, motion: MotionSource | None):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     n = plan.n_frames
     audio_row = group.name == "mouth" and plan.audio is not None
-    rows = len(group.channels) + (1 if audio_row else 0)
+    shown, merged = _rows(group)
+    rows = len(shown) + (1 if audio_row else 0)
     w, h = figure_size_px(rows)
     fig = Figure(figsize=(w / DPI, h / DPI), dpi=DPI)
     FigureCanvasAgg(fig)
@@ -311,8 +337,8 @@ def _figure(group: ChannelGroup, plan: Plan, motion: MotionSource | None):
     fig.subplots_adjust(left=0.11, right=0.93, top=1 - top_in / (h / DPI),
                         bottom=bottom_in / (h / DPI), hspace=0.32)
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    for i, (ax, c) in enumerate(zip(axes, group.channels)):
-        _draw_channel(ax, c, plan, motion, n, top=(i == 0))
+    for i, (ax, c) in enumerate(zip(axes, shown)):
+        _draw_channel(ax, c, plan, motion, n, top=(i == 0), also=merged if i == 0 else ())
         _frame_axis(ax, n, plan.settings.koma)
     if audio_row:
         _draw_audio(axes[-1], plan, n)
@@ -321,7 +347,7 @@ def _figure(group: ChannelGroup, plan: Plan, motion: MotionSource | None):
     fig.suptitle(f"{plan.name}: {group.name}    smooth vs sakuga ({_settings_text(plan)}); "
                  "red = keys", x=0.11, ha="left", y=1 - 0.12 / (h / DPI), va="top", fontsize=11.5)
     handles, labels = {}, []
-    for ax in axes[:len(group.channels)]:
+    for ax in axes[:len(shown)]:
         for hd, lb in zip(*ax.get_legend_handles_labels()):
             if lb not in handles:
                 handles[lb] = hd
