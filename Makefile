@@ -23,7 +23,8 @@ preview: $(STAMP)
 	$(BIN)/sakuga-render render $(SHOT) --out $(OUT)/sakuga
 	$(BIN)/sakuga-render plan $(SHOT) -o $(OUT)/wave.plan.json
 	$(BIN)/sakuga-render plan $(SHOT) --format csv -o $(OUT)/wave.plan.csv
-	$(BIN)/sakuga-render graphs $(SHOT) -o $(OUT)/graphs
+	$(BIN)/sakuga-render graphs $(SHOT) -o $(OUT)/graphs --arc
+	$(BIN)/sakuga-render review $(SHOT) -o $(OUT)/review
 	$(BIN)/sakuga-render sheet $(SHOT) -o $(OUT)/wave.sheet.png
 	$(BIN)/sakuga-render sheet $(SHOT) --crop face -o $(OUT)/wave.sheet-face.png
 	$(BIN)/sakuga-render movie $(SHOT) -o $(OUT)/wave.preview.mp4
@@ -36,6 +37,7 @@ preview: $(STAMP)
 	@echo "preview written to $(OUT)/:"
 	@echo "  smooth/wave.####.png|exr   the original motion (PNG + OpenEXR sequences)"
 	@echo "  sakuga/wave.####.png|exr   the sakuga version"
+	@echo "  review/index.html          the review page: open it in a browser"
 	@echo "  wave.preview.mp4           side by side, smooth | sakuga, with burn-in"
 	@echo "  graphs/wave_*.png          motion graphs (smooth curves vs sakuga steps)"
 	@echo "  wave.sheet.png, wave.sheet-face.png   contact sheets"
