@@ -117,13 +117,15 @@ def render_shot(shot: OpenShot, out: str | Path, *, formats: Sequence[str] = ("p
                 exr_compression: str = "zip", name: str | None = None,
                 background: tuple[int, int, int, int] | None = None, jobs: int = 1,
                 link: bool = False, resume: bool = False, force: bool = False,
+                start_number: int = 0,
                 progress: Callable[[int], None] | None = None,
                 stop: Callable[[], int] | None = None):
     """Render the shot's frames to ``out`` (`sakuga_render.render.render`); return its summary."""
     from .render import RenderOptions, render
 
     opts = RenderOptions(Path(out), tuple(formats), frames, scale, png_level, exr_compression,
-                         name, background, jobs, link, resume, force, shot.source)
+                         name, background, jobs, link, resume, force, shot.source,
+                         start_number=start_number)
     return render(shot.renderable_rig(), shot.plan, opts, progress=progress, stop=stop)
 
 

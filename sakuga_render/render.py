@@ -51,6 +51,7 @@ class RenderOptions:
     resume: bool = False
     force: bool = False
     source: str = ""  # what the frames are of (the shot file, or rig + motion): the manifest's id
+    start_number: int = 0  # file number of the shot's frame 0 (Blender and others count from 1)
 
 
 @dataclass
@@ -209,12 +210,14 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     digest = inputs_hash(rig, plan, {
         "formats": list(opts.formats), "size": list(size), "png_level": opts.png_level,
         "exr_compression": opts.exr_compression, "background": list(background),
-        "name": name, "link": opts.link})
+        "name": name, "link": opts.link,
+        **({"start_number": opts.start_number} if opts.start_number else {})})
     out = ensure_output_folder(out)
     summary = RenderSummary(total=last - first + 1)
 
     def paths_of(frame: int) -> dict[str, Path]:
-        return {w.name: frame_path(out, name, frame, w.suffix) for w in writers}
+        return {w.name: frame_path(out, name, frame + opts.start_number, w.suffix)
+                for w in writers}
 
     previous = Manifest.load(manifest_path(out, name))
     done_before: set[int] = set()

@@ -226,3 +226,20 @@ def test_version_and_python_dash_m():
     r = subprocess.run([sys.executable, "-m", "sakuga_render", "plan", "--help"],
                        capture_output=True, text=True, cwd=root)
     assert r.returncode == 0 and re.search(r"usage: sakuga-render plan", r.stdout)
+
+
+def test_start_number_shifts_the_file_numbers_only(tmp_path, capsys):
+    """issue 18: ``--start-number 1`` for tools that count frames from 1 (Blender)."""
+    _, _, shot = mini_character(tmp_path / "rig")
+    assert main(["render", str(shot), "--out", str(tmp_path / "a"), "--frames", "0-3",
+                 "--format", "png", "--quiet", "--jobs", "1"]) == 0
+    assert main(["render", str(shot), "--out", str(tmp_path / "b"), "--frames", "0-3",
+                 "--format", "png", "--quiet", "--jobs", "1", "--start-number", "1"]) == 0
+    names = sorted(p.name for p in (tmp_path / "b").glob("*.png"))
+    assert names == [f"mini.{i:04d}.png" for i in range(1, 5)]
+    for i in range(4):
+        assert (tmp_path / "b" / f"mini.{i + 1:04d}.png").read_bytes() == \
+            (tmp_path / "a" / f"mini.{i:04d}.png").read_bytes()
+    assert main(["render", str(shot), "--out", str(tmp_path / "c"), "--start-number", "-1"]) == 2
+    assert "--start-number -1: expected an integer >= 0" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()

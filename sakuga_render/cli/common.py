@@ -137,6 +137,9 @@ def add_render_output_flags(r: argparse.ArgumentParser) -> None:
     o.add_argument("--format", default="png,exr", help="comma-separated: png, exr (default both)")
     o.add_argument("--frames", metavar="A-B", help="inclusive frame range (default: all)")
     o.add_argument("--name", help="frame file name prefix (default: the shot's name)")
+    o.add_argument("--start-number", type=int, default=0, metavar="N",
+                   help="file number of the shot's frame 0 (default 0; 1 for Blender and "
+                   "tools that count from 1)")
     o.add_argument("--scale", type=float, default=1.0,
                    help="proxy resolution factor in (0, 1], e.g. 0.5 for 960x540")
     o.add_argument("--png-level", type=int, default=1, help="PNG zlib level 0-9 (default 1: fast)")
@@ -312,6 +315,7 @@ def render_with_args(args: argparse.Namespace, shot: OpenShot) -> int:
                                   exr_compression=args.exr_compression, name=args.name,
                                   background=background_flag(args), jobs=args.jobs,
                                   link=args.link, resume=args.resume, force=args.force,
+                                  start_number=getattr(args, "start_number", 0),
                                   progress=bar, stop=stop)
     if not args.quiet:
         for note in summary.notes:
@@ -326,6 +330,9 @@ def check_render_flags(args: argparse.Namespace) -> None:
 
     formats = parse_formats(args.format)
     background_flag(args)
+    start_number = getattr(args, "start_number", 0)
+    if not 0 <= start_number <= 10**8:
+        raise SakugaError(f"--start-number {start_number}: expected an integer >= 0, e.g. 1")
     check_options(RenderOptions(args.out, formats, None, args.scale, args.png_level,
                                 args.exr_compression, args.name, None, args.jobs))
 
