@@ -129,9 +129,35 @@ class DrawingPool:
         return self._by_name[name]
 
 
+class _SameValues:
+    """A renderer whose ``pose(frame)`` is evaluated once per distinct set of channel values.
+
+    The frames of a held drawing have the same values, so on 3s about a
+    third of the poses are evaluated (what makes a live re-plan quick).
+    """
+
+    def __init__(self, renderer):
+        self._r = renderer
+        self._key: tuple | None = None
+        self._pose = None
+
+    def pose(self, frame: int):
+        plan = self._r.plan if hasattr(self._r, "plan") else None
+        if plan is None:
+            return self._r.pose(frame)
+        key = tuple(float(c.values[frame]) for c in plan.channels)
+        if key != self._key:
+            self._key, self._pose = key, self._r.pose(frame)
+        return self._pose
+
+    def rgb(self, frame: int):
+        return self._r.rgb(frame)
+
+
 def _version(plan: Plan, renderer: FrameRenderer, pool: DrawingPool) -> dict[str, Any]:
     tm = plan.time_map
     n = plan.n_frames
+    renderer = _SameValues(renderer)
     return {
         "images": [pool.index(renderer, i) for i in range(n)],
         "drawing": [int(d) for d in tm.drawing],
