@@ -613,7 +613,7 @@ def test_the_mouth_graph_shows_the_audio_envelope(tmp_path):
         with Image.open(p) as im:
             sizes[p.name] = im.size
     assert sizes["mini_mouth.png"] == graphs.figure_size_px(2)  # the mouth and the dialogue
-    assert sizes["mini_eyes.png"] == graphs.figure_size_px(2)
+    assert sizes["mini_eyes.png"] == graphs.figure_size_px(1)  # issue 18: eyes in sync, one row
     with Image.open(tmp_path / "g" / "mini_mouth.png") as im:
         lower = np.asarray(im.convert("RGB"))[im.size[1] // 2:]
     # the envelope's grey fill and the hold-loudness bars are drawn in the lower row

@@ -374,3 +374,19 @@ def test_served_page_replans_live(browser, wave, tmp_path):
     finally:
         proc.terminate()  # the server this test started, by its own handle
         proc.communicate(timeout=30)
+
+
+def test_audio_driven_mouth_row_carries_the_dialogue():
+    from sakuga_render.review.page import _graphs
+
+    shot = load_shot(ROOT / "rigs" / "hana" / "talk.shot.json")
+    rig = load_rig(shot.rig_path)
+    motion = load_motion(shot.motion_path, rig)
+    plan = build_plan(shot.name, rig, motion, shot.settings)
+    groups = {g["name"]: g["rows"] for g in _graphs(plan, smooth_plan_of(shot, rig, motion, plan),
+                                                    rig)}
+    (mouth,) = groups["mouth"]
+    assert mouth["audio"]["file"] == "dialogue.wav"
+    assert mouth["audio"]["loudness"] == [round(float(v), 4) for v in plan.audio.heard]
+    assert all(r["audio"] is None for name, rows in groups.items() if name != "mouth"
+               for r in rows)

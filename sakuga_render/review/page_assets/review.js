@@ -285,6 +285,8 @@
       div.dataset.group = g.name;
       const h3 = document.createElement("h3");
       h3.textContent = g.name;
+      const audioRow = g.rows.find((r) => r.audio);
+      if (audioRow) h3.textContent += `: the mouth follows ${audioRow.audio.file} (grey: its loudness); the dashed curve is the motion's own mouth, not used`;
       div.appendChild(h3);
       const H = TOP + g.rows.length * ROW + AXIS;
       const svg = el("svg", { viewBox: `0 0 ${GW} ${H}`, width: GW, height: H });
@@ -311,7 +313,7 @@
           for (const bl of D.summary.blinks || []) {
             const [a, b] = bl.window;
             el("rect", { x: X(a), y: y0, width: X(b + 1) - X(a), height: y1 - y0, class: "blink" }, svg);
-            const t = el("text", { x: X((a + b + 1) / 2), y: y1 - 2, "text-anchor": "middle", class: "ticklabel" }, svg);
+            const t = el("text", { x: X((a + b + 1) / 2), y: y0 + 7, "text-anchor": "middle", class: "ticklabel" }, svg);
             t.textContent = `n_eye=${bl.n_eye}`;
           }
         }
@@ -321,9 +323,18 @@
           el("line", { x1: X(f), x2: X(f), y1: y0, y2: y1, class: "tick", "stroke-width": f % D.fps ? 0.5 : 1.2 }, svg);
         const lab = el("text", { x: 4, y: (y0 + y1) / 2, class: "label" }, svg);
         lab.textContent = row.label;
+        if (row.audio) {
+          // the dialogue's loudness (grey area, 0 .. the clip's loud level) under the mouth row
+          const top = Math.max(1.0, ...row.audio.loudness);
+          const YA = (v) => y1 - v / top * (y1 - y0) * 0.9;
+          let dA = `M${X(0).toFixed(2)},${y1}`;
+          row.audio.loudness.forEach((v, f) => { dA += `L${X(f).toFixed(2)},${YA(v).toFixed(2)}H${X(f + 1).toFixed(2)}`; });
+          dA += `L${X(n).toFixed(2)},${y1}Z`;
+          el("path", { d: dA, class: "audio" }, svg);
+        }
         for (const other of row.smooth_more || [])
           el("polyline", { points: other.map((v, f) => `${X(f + 0.5).toFixed(2)},${Y(v).toFixed(2)}`).join(" "), class: "smooth", "stroke-dasharray": "3 2" }, svg);
-        el("polyline", { points: row.smooth.map((v, f) => `${X(f + 0.5).toFixed(2)},${Y(v).toFixed(2)}`).join(" "), class: "smooth" }, svg);
+        el("polyline", { points: row.smooth.map((v, f) => `${X(f + 0.5).toFixed(2)},${Y(v).toFixed(2)}`).join(" "), class: row.audio ? "smooth unused" : "smooth" }, svg);
         let d = "";
         row.sakuga.forEach((v, f) => { d += `${f ? "L" : "M"}${X(f).toFixed(2)},${Y(v).toFixed(2)}H${X(f + 1).toFixed(2)}`; });
         el("path", { d, class: "steps" }, svg);
@@ -378,6 +389,11 @@
     p.textContent = `${s.frames} frames, ${s.drawings} body drawings (holds: ${hist}); ` +
       `koma ${st.koma}, spacing ${st.spacing}, tame ${st.tame}, tsume ${st.tsume}, seed ${st.seed}`;
     box.appendChild(p);
+    if (s.audio) {
+      const pa = document.createElement("p");
+      pa.textContent = `dialogue: ${s.audio.file} (${s.audio.format}); ${s.audio.offset}; ${s.audio.coverage}`;
+      box.appendChild(pa);
+    }
     const h = (text) => { const e = document.createElement("h3"); e.textContent = text; box.appendChild(e); };
     h("keys");
     const kt = table(["frame", "sec+fr", "source", "why"],
