@@ -476,7 +476,6 @@ def test_mp4_is_bt709_tv_range_and_tagged(tmp_path):
 
 def test_graphs_eye_rows_merge_only_when_in_sync_and_arc_plot(mini, tmp_path):
     from sakuga_render.review import arc
-    from sakuga_render.review.commands import smooth_plan_of  # noqa: F401 - the CLI's helper
 
     group = next(g for g in graphs.channel_groups(mini.plan, mini.rig) if g.name == "eyes")
     shown, merged = graphs._rows(group)

@@ -20,14 +20,12 @@ import pytest
 from PIL import Image
 
 from sakuga_render.cli import main
-from sakuga_render.motion import load_motion
 from sakuga_render.plan import build_plan
-from sakuga_render.review.commands import smooth_plan_of
+from sakuga_render import api
 from sakuga_render.review.movie import FrameRenderer, panel_size
 from sakuga_render.review.page import LiveSession, _digest, seconds_frames, write_page
 from sakuga_render.review.timesheet import sheet_tracks
-from sakuga_render.rig import load_rig
-from sakuga_render.shot import apply_overrides, load_shot
+from sakuga_render.shot import apply_overrides
 from sakuga_render.timing import Spacing
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -40,11 +38,8 @@ SCALE = 0.2  # 384x216 drawings: small enough to be quick, large enough to tell 
 
 @pytest.fixture(scope="module")
 def wave():
-    shot = load_shot(SHOT)
-    rig = load_rig(shot.rig_path)
-    motion = load_motion(shot.motion_path, rig)
-    plan = build_plan(shot.name, rig, motion, shot.settings)
-    return shot, rig, motion, plan, smooth_plan_of(shot, rig, motion, plan)
+    shot = api.open_shot(SHOT)
+    return shot, shot.renderable_rig(), shot.motion, shot.plan, api.smooth_plan(shot)
 
 
 @pytest.fixture(scope="module")
@@ -379,12 +374,9 @@ def test_served_page_replans_live(browser, wave, tmp_path):
 def test_audio_driven_mouth_row_carries_the_dialogue():
     from sakuga_render.review.page import _graphs
 
-    shot = load_shot(ROOT / "rigs" / "hana" / "talk.shot.json")
-    rig = load_rig(shot.rig_path)
-    motion = load_motion(shot.motion_path, rig)
-    plan = build_plan(shot.name, rig, motion, shot.settings)
-    groups = {g["name"]: g["rows"] for g in _graphs(plan, smooth_plan_of(shot, rig, motion, plan),
-                                                    rig)}
+    shot = api.open_shot(ROOT / "rigs" / "hana" / "talk.shot.json")
+    plan = shot.plan
+    groups = {g["name"]: g["rows"] for g in _graphs(plan, api.smooth_plan(shot), shot.rig)}
     (mouth,) = groups["mouth"]
     assert mouth["audio"]["file"] == "dialogue.wav"
     assert mouth["audio"]["loudness"] == [round(float(v), 4) for v in plan.audio.heard]

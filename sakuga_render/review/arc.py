@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import OutputError
 from ..io.atomic import write_bytes
 from ..plan import Plan
-from ..rig import Rig
+from ..cutout import CutoutRig as Rig  # the arc needs the rig's bones and parts
 from .graphs import DPI, KEY_COLOUR, SAKUGA_COLOUR, SMOOTH_COLOUR
 
 __all__ = ["arc_point", "arc_path", "spacing_fractions", "write_arc"]
@@ -61,7 +61,7 @@ def arc_path(rig: Rig, plan: Plan, part: str) -> np.ndarray:
     tip = _tip(rig, part)
     out = np.full((plan.n_frames, 2), np.nan)
     for f in range(plan.n_frames):
-        pose = rig.pose(plan.values_at(f))
+        pose = rig.pose(plan.values_at(f), None, plan.shapes_at(f))
         for p in pose.parts:
             if p.name == part:
                 out[f] = (p.matrix @ tip)[:2]

@@ -51,7 +51,7 @@ from PIL import Image
 from ..errors import OutputError, SakugaError
 from ..io.atomic import write_bytes, write_text
 from ..plan import Plan
-from ..rig import Rig
+from ..interfaces import RenderableRig as Rig
 from .graphs import channel_groups
 from .movie import FPS, FrameRenderer, opaque_background, panel_size
 from .timesheet import sheet_tracks
@@ -145,7 +145,8 @@ class _SameValues:
         plan = self._r.plan if hasattr(self._r, "plan") else None
         if plan is None:
             return self._r.pose(frame)
-        key = tuple(float(c.values[frame]) for c in plan.channels)
+        key = (tuple(float(c.values[frame]) for c in plan.channels),
+               tuple(sorted((k, str(v)) for k, v in plan.shapes_at(frame).items())))
         if key != self._key:
             self._key, self._pose = key, self._r.pose(frame)
         return self._pose
@@ -357,6 +358,12 @@ class LiveSession:
         self.sources = rig.load_sources(self.proxy)
         self.lock = threading.Lock()
         self.smooth_plan = build_plan(name, rig, motion, apply_overrides(settings, smooth=True))
+        # the page cannot change the dialogue: it is decoded once for every re-plan
+        self.dialogue = None
+        if settings.mouth.audio is not None and not settings.smooth:
+            from ..audio import read_wav
+
+            self.dialogue = read_wav(settings.mouth.audio)
         self._smooth = _PoseCache(FrameRenderer(rig, self.smooth_plan, self.size,
                                                 sources=self.sources))
         self.parts = self._write_parts()
@@ -429,7 +436,7 @@ class LiveSession:
         settings = self.settings_with(changes)
         with self.lock:
             plan = build_plan(self.name, self.rig, self.motion, settings,
-                              settings_file=self.settings_file)
+                              settings_file=self.settings_file, dialogue=self.dialogue)
             pool = DrawingPool(self.size, render=False)
             kw = {"sources": self.sources}
             data = page_data(self.name, self.rig, plan, self.smooth_plan, pool,
