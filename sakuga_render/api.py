@@ -32,7 +32,7 @@ from .plan import Plan, build_plan
 from .shot import SakugaSettings, apply_overrides
 
 __all__ = ["OpenShot", "open_shot", "plan_for", "dialogue_of", "smooth_plan", "render_shot",
-           "write_graphs", "write_sheet", "write_movie", "write_timesheet"]
+           "write_graphs", "write_sheet", "write_movie", "write_timesheet", "write_review_page"]
 
 
 @dataclass(frozen=True)
@@ -161,3 +161,11 @@ def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
     from .review.timesheet import write_timesheet as write
 
     return write(shot.plan, path, fmt, cut=cut, scene=scene)
+
+
+def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5):
+    """The self-contained review page (``index.html``, ``data.js``, ``img/``) in ``folder``."""
+    from .review.page import write_page
+
+    return write_page(folder, shot.name, shot.renderable_rig(), shot.plan, smooth_plan(shot),
+                      scale=scale)

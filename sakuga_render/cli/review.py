@@ -1,4 +1,4 @@
-"""The review commands: ``graphs``, ``sheet``, ``movie`` and ``timesheet``.
+"""The review commands: ``graphs``, ``sheet``, ``movie``, ``timesheet`` and ``review``.
 
 ``add_commands(sub)`` adds the four sub-commands to the ``sakuga-render``
 sub-parser and returns ``{"graphs": fn, ...}``; each ``fn(args)`` returns the
@@ -147,7 +147,7 @@ def cmd_review(args: argparse.Namespace) -> int:
     """``sakuga-render review``: the static review page, and with ``--serve`` its live mode."""
     import tempfile
 
-    from ..review.page import LiveSession, check_out, serve, write_page
+    from ..review.page import LiveSession, check_out, serve
 
     if args.out is None and not args.serve:
         raise OutputError("give -o DIR for the page (or --serve to serve it from a temporary "
@@ -162,8 +162,7 @@ def cmd_review(args: argparse.Namespace) -> int:
     rig = shot.renderable_rig()
     with tempfile.TemporaryDirectory(prefix="sakuga-review-") as tmp:
         folder = args.out if args.out is not None else Path(tmp)
-        result = write_page(folder, shot.name, rig, shot.plan, api.smooth_plan(shot),
-                            scale=args.scale)
+        result = api.write_review_page(shot, folder, scale=args.scale)
         _say(args, result.line())
         if not args.serve:
             return 0
