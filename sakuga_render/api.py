@@ -32,7 +32,7 @@ from .plan import Plan, build_plan
 from .shot import SakugaSettings, apply_overrides
 
 __all__ = ["OpenShot", "open_shot", "plan_for", "dialogue_of", "smooth_plan", "render_shot",
-           "write_graphs", "write_sheet", "write_movie", "write_timesheet"]
+           "write_graphs", "write_sheet", "write_movie", "write_timesheet", "write_review_page"]
 
 
 @dataclass(frozen=True)
@@ -117,13 +117,15 @@ def render_shot(shot: OpenShot, out: str | Path, *, formats: Sequence[str] = ("p
                 exr_compression: str = "zip", name: str | None = None,
                 background: tuple[int, int, int, int] | None = None, jobs: int = 1,
                 link: bool = False, resume: bool = False, force: bool = False,
+                start_number: int = 0,
                 progress: Callable[[int], None] | None = None,
                 stop: Callable[[], int] | None = None):
     """Render the shot's frames to ``out`` (`sakuga_render.render.render`); return its summary."""
     from .render import RenderOptions, render
 
     opts = RenderOptions(Path(out), tuple(formats), frames, scale, png_level, exr_compression,
-                         name, background, jobs, link, resume, force, shot.source)
+                         name, background, jobs, link, resume, force, shot.source,
+                         start_number=start_number)
     return render(shot.renderable_rig(), shot.plan, opts, progress=progress, stop=stop)
 
 
@@ -159,3 +161,11 @@ def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
     from .review.timesheet import write_timesheet as write
 
     return write(shot.plan, path, fmt, cut=cut, scene=scene)
+
+
+def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5):
+    """The self-contained review page (``index.html``, ``data.js``, ``img/``) in ``folder``."""
+    from .review.page import write_page
+
+    return write_page(folder, shot.name, shot.renderable_rig(), shot.plan, smooth_plan(shot),
+                      scale=scale)

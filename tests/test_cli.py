@@ -207,3 +207,39 @@ def test_live2d_model_flag_through_plan_and_refused_for_a_rig(tmp_path):
     _, _, shot = mini_character(tmp_path / "rig")
     code, out, err = run("plan", shot, "--model", model)
     assert code == 2 and err.count("\n") == 1 and "--model" in err
+
+
+def test_version_and_python_dash_m():
+    """issue 18: ``sakuga-render --version`` and ``python -m sakuga_render``."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    import sakuga_render
+
+    root = Path(__file__).resolve().parents[1]
+    version = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+    assert sakuga_render.__version__ == version
+    r = subprocess.run([sys.executable, "-m", "sakuga_render", "--version"], capture_output=True,
+                       text=True, cwd=root)
+    assert r.returncode == 0 and r.stdout == f"sakuga-render {version}\n"
+    r = subprocess.run([sys.executable, "-m", "sakuga_render", "plan", "--help"],
+                       capture_output=True, text=True, cwd=root)
+    assert r.returncode == 0 and re.search(r"usage: sakuga-render plan", r.stdout)
+
+
+def test_start_number_shifts_the_file_numbers_only(tmp_path, capsys):
+    """issue 18: ``--start-number 1`` for tools that count frames from 1 (Blender)."""
+    _, _, shot = mini_character(tmp_path / "rig")
+    assert main(["render", str(shot), "--out", str(tmp_path / "a"), "--frames", "0-3",
+                 "--format", "png", "--quiet", "--jobs", "1"]) == 0
+    assert main(["render", str(shot), "--out", str(tmp_path / "b"), "--frames", "0-3",
+                 "--format", "png", "--quiet", "--jobs", "1", "--start-number", "1"]) == 0
+    names = sorted(p.name for p in (tmp_path / "b").glob("*.png"))
+    assert names == [f"mini.{i:04d}.png" for i in range(1, 5)]
+    for i in range(4):
+        assert (tmp_path / "b" / f"mini.{i + 1:04d}.png").read_bytes() == \
+            (tmp_path / "a" / f"mini.{i:04d}.png").read_bytes()
+    assert main(["render", str(shot), "--out", str(tmp_path / "c"), "--start-number", "-1"]) == 2
+    assert "--start-number -1: expected an integer >= 0" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()

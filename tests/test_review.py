@@ -73,7 +73,8 @@ def _expected_shape_ids(channel):
 def test_graphs_one_png_per_group_of_the_expected_size(mini, tmp_path):
     paths = graphs.write_graphs(mini.plan, mini.motion, tmp_path / "g", rig=mini.rig)
     assert [p.name for p in paths] == ["mini_body.png", "mini_mouth.png", "mini_eyes.png"]
-    rows = {"mini_body.png": 1, "mini_mouth.png": 1, "mini_eyes.png": 2}
+    # issue 18: the two eyes blink in sync, so they share one row (eye_l_open = eye_r_open)
+    rows = {"mini_body.png": 1, "mini_mouth.png": 1, "mini_eyes.png": 1}
     for p in paths:
         with Image.open(p) as im:
             assert im.format == "PNG"
@@ -82,7 +83,10 @@ def test_graphs_one_png_per_group_of_the_expected_size(mini, tmp_path):
         ink = (rgb.sum(axis=2) < 600).mean()  # non-white pixels: axes, curves, text
         assert 0.02 < ink < 0.6
         red = (rgb[..., 0] > 180) & (rgb[..., 1] < 80) & (rgb[..., 2] < 80)
-        assert red.sum() > 50  # the key marks
+        if p.name == "mini_body.png":
+            assert red.sum() > 50  # the key marks
+        else:  # issue 18: the body's keys are left off the mouth and eye plots
+            assert red.sum() == 0
     assert not list((tmp_path / "g").glob(".*"))  # no temporary files left
 
 
@@ -407,11 +411,14 @@ def test_commands_write_their_outputs(mini, tmp_path, capsys):
 
 
 def test_commands_refuse_bad_output_before_loading(mini, tmp_path):
-    missing = tmp_path / "nowhere" / "x.mp4"
-    code, msg = _run(["movie", mini.shot_path, "-o", missing])
+    # issue 18: every command creates its output's folder (a file in the way is refused)
+    blocker = tmp_path / "blocker"
+    blocker.write_text("x")
+    code, msg = _run(["movie", mini.shot_path, "-o", blocker / "x.mp4"])
     assert code == 2 and "\n" not in msg
-    assert msg == (f"{missing}: folder '{missing.parent}' does not exist; create it or choose "
-                   "another --out")
+    assert msg == f"{blocker / 'x.mp4'}: '{blocker}' is a file, not a folder; choose another --out"
+    code, msg = _run(["movie", "no-such.shot.json", "-o", tmp_path / "nowhere" / "x.mp4"])
+    assert code == 2 and not (tmp_path / "nowhere").exists()  # bad input: nothing created
     code, msg = _run(["timesheet", "no-such.shot.json", "-o", tmp_path / "t.doc"])
     assert code == 2 and "unknown timesheet suffix '.doc'" in msg  # checked before the inputs
     code, msg = _run(["sheet", mini.shot_path, "-o", tmp_path / "s.png", "--frames", "5-99"])
@@ -419,3 +426,79 @@ def test_commands_refuse_bad_output_before_loading(mini, tmp_path):
     assert not (tmp_path / "s.png").exists()
     code, msg = _run(["movie", mini.shot_path, "-o", tmp_path / "m.mp4", "--scale", "2"])
     assert code == 2 and msg.startswith("--scale 2: expected a factor in (0, 1]")
+
+
+def test_every_command_creates_its_output_folder(mini, tmp_path):
+    shot = mini.shot_path
+    new = tmp_path / "new"
+    assert _run(["movie", shot, "-o", f"{new / 'm'}/", "--format", "gif", "--scale", "1"])[0] == 0
+    assert (new / "m" / "mini.preview.gif").is_file()
+    assert _run(["movie", shot, "-o", new / "m2", "--format", "gif", "--scale", "1"])[0] == 0
+    assert (new / "m2" / "mini.preview.gif").is_file()  # no suffix: a folder
+    assert _run(["sheet", shot, "-o", new / "s" / "x.png", "--frames", "0-3"])[0] == 0
+    assert (new / "s" / "x.png").is_file()
+    assert _run(["timesheet", shot, "-o", f"{new / 't'}/"])[0] == 0
+    assert (new / "t" / "mini.xdts").is_file()
+    assert _run(["graphs", shot, "-o", new / "g"])[0] == 0
+    assert list((new / "g").glob("mini_*.png"))
+    from sakuga_render.cli import main
+
+    assert main(["plan", str(shot), "-o", str(new / "p" / "mini.plan.json")]) == 0
+    assert (new / "p" / "mini.plan.json").is_file()
+
+
+def test_mp4_is_bt709_tv_range_and_tagged(tmp_path):
+    """issue 18: (224, 75, 92) must not turn into (235, 90, 89) in players (BT.601 guessed)."""
+    import subprocess
+
+    exe = movie.ffmpeg_exe()
+    assert exe is not None  # the imageio-ffmpeg wheel is a dependency
+    path = tmp_path / "flat.mp4"
+    w = movie._mp4_writer(path)
+    frame = np.zeros((64, 64, 3), np.uint8)
+    frame[:] = (224, 75, 92)
+    for _ in range(4):
+        w.append_data(frame)
+    w.close()
+    info = subprocess.run([exe, "-hide_banner", "-i", str(path)], capture_output=True,
+                          text=True).stderr
+    assert "yuv420p(tv, bt709, progressive)" in info, info  # matrix, primaries, transfer: bt709
+    raw = subprocess.run([exe, "-v", "error", "-i", str(path), "-frames:v", "1", "-f", "rawvideo",
+                          "-pix_fmt", "yuv420p", "-"], capture_output=True, check=True).stdout
+    y, cb, cr = (np.frombuffer(raw, np.uint8)[a:b].astype(float).mean()
+                 for a, b in ((0, 4096), (4096, 5120), (5120, 6144)))
+    r, g, b = 224 / 255, 75 / 255, 92 / 255
+    ey = 0.2126 * r + 0.7152 * g + 0.0722 * b  # BT.709 luma; BT.601 would give Y 120
+    assert abs(y - (16 + 219 * ey)) < 1.5
+    assert abs(cb - (128 + 224 * (b - ey) / 1.8556)) < 1.5
+    assert abs(cr - (128 + 224 * (r - ey) / 1.5748)) < 1.5
+
+
+def test_graphs_eye_rows_merge_only_when_in_sync_and_arc_plot(mini, tmp_path):
+    from sakuga_render.review import arc
+
+    group = next(g for g in graphs.channel_groups(mini.plan, mini.rig) if g.name == "eyes")
+    shown, merged = graphs._rows(group)
+    assert len(shown) == 1 and len(merged) == 1
+    eye_r = group.channels[1]
+    wink = graphs.ChannelGroup("eyes", (group.channels[0], type(eye_r)(
+        eye_r.target, eye_r.role, np.ones_like(eye_r.values), eye_r.shapes, eye_r.levels)))
+    assert len(graphs._rows(wink)[0]) == 2  # a wink: two rows
+    # the arc: one point per frame; the spacing fractions run from 0 to 1 in order
+    part = arc.arc_point(mini.rig, mini.smooth)
+    path = arc.arc_path(mini.rig, mini.plan, part)
+    assert path.shape == (mini.plan.n_frames, 2) and np.isfinite(path).all()
+    starts = [int(f) for f in np.flatnonzero(mini.plan.time_map.starts)]
+    a, b = mini.plan.time_map.keys[:2]
+    inside = [f for f in starts if a <= f <= b]
+    fr = arc.spacing_fractions(path, inside, a, b)
+    assert fr[0] == 0.0 and abs(fr[-1] - 1.0) < 1e-9 and fr == sorted(fr)
+    out, used = arc.write_arc(mini.rig, mini.plan, mini.smooth, tmp_path / "arc.png")
+    assert used == part
+    with Image.open(out) as im:
+        assert im.format == "PNG" and im.size[0] == 1200
+    with pytest.raises(OutputError, match=r"--arc 'hnd' is not a part of the rig"):
+        arc.arc_point(mini.rig, mini.smooth, "hnd")
+    assert _run(["graphs", mini.shot_path, "-o", tmp_path / "g", "--arc"])[0] == 0
+    assert (tmp_path / "g" / "mini_arc.png").is_file()
+

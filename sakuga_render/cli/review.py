@@ -1,4 +1,4 @@
-"""The review commands: ``graphs``, ``sheet``, ``movie`` and ``timesheet``.
+"""The review commands: ``graphs``, ``sheet``, ``movie``, ``timesheet`` and ``review``.
 
 ``add_commands(sub)`` adds the four sub-commands to the ``sakuga-render``
 sub-parser and returns ``{"graphs": fn, ...}``; each ``fn(args)`` returns the
@@ -20,18 +20,30 @@ from .. import api
 from ..errors import OutputError
 from .common import EPILOG, add_input_flags, open_from_args
 
-__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet"]
+__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet", "cmd_review"]
 
 
 def _is_folder(out: Path) -> bool:
-    return out.is_dir() or str(out).endswith((os.sep, "/"))
+    """``-o`` names a folder: an existing one, or a name without a suffix (``-o out/``)."""
+    return out.is_dir() or str(out).endswith((os.sep, "/")) or out.suffix == ""
 
 
 def _check_parent(out: Path) -> None:
+    """Refuse an output whose folder is blocked by a file (a missing folder is created later)."""
     folder = out if _is_folder(out) else out.parent
-    if not folder.is_dir():
-        raise OutputError(f"folder '{folder}' does not exist; create it or choose another --out",
-                          file=out)
+    for p in (folder, *folder.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise OutputError(f"'{p}' is a file, not a folder; choose another --out",
+                                  file=out)
+            return
+
+
+def _make_folder(out: Path) -> None:
+    """Create the output's folder (after the inputs are checked: bad input writes nothing)."""
+    from ..io.atomic import make_folder
+
+    make_folder(out if _is_folder(out) else out.parent)
 
 
 def _output_file(out: Path, default_name: str) -> Path:
@@ -52,7 +64,18 @@ def cmd_graphs(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise OutputError("--out must be a folder for graphs (one PNG per channel group)",
                           file=args.out)
-    paths = api.write_graphs(open_from_args(args), args.out, name=args.name)
+    shot = open_from_args(args, renderable=args.arc is not None)
+    if args.arc is not None:
+        from ..review.arc import arc_point
+
+        rig = shot.renderable_rig()
+        arc_part = arc_point(rig, shot.plan, None if args.arc == "auto" else args.arc)  # check first
+    paths = api.write_graphs(shot, args.out, name=args.name)
+    if args.arc is not None:
+        from ..review.arc import write_arc
+
+        paths.append(write_arc(rig, shot.plan, api.smooth_plan(shot),
+                               args.out / f"{args.name or shot.name}_arc.png", part=arc_part)[0])
     _say(args, f"wrote {len(paths)} motion graphs into {args.out}: "
          + ", ".join(p.name for p in paths))
     return 0
@@ -73,6 +96,7 @@ def cmd_sheet(args: argparse.Namespace) -> int:
         raise OutputError(f"--crop '{args.crop}': choose from {', '.join(CROPS)}")
     shot = open_from_args(args, renderable=True)
     frames = parse_frame_list(args.frames, shot.plan.n_frames) if args.frames else None
+    _make_folder(args.out)
     path = _output_file(args.out, f"{shot.name}.sheet.png")
     result = api.write_sheet(shot, path, frames, scale=args.scale, columns=args.columns,
                              crop=args.crop)
@@ -92,6 +116,7 @@ def cmd_movie(args: argparse.Namespace) -> int:
         movie_format(args.out, args.format)  # check the suffix before loading anything
     shot = open_from_args(args, renderable=True)
     fmt = args.format or "mp4"
+    _make_folder(args.out)
     path = _output_file(args.out, f"{shot.name}.preview{MOVIE_FORMATS[fmt]}")
     result = api.write_movie(shot, path, scale=args.scale, burn_in=args.burn_in, fmt=args.format)
     _say(args, result.line())
@@ -108,12 +133,44 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
         timesheet_format(args.out, args.format)
     shot = open_from_args(args)
     fmt = args.format or "xdts"
+    _make_folder(args.out)
     default = f"{shot.name}.xdts" if fmt == "xdts" else f"{shot.name}.exposure.csv"
     path = _output_file(args.out, default)
     api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene)
     tracks = sheet_tracks(shot.plan)
     _say(args, f"wrote {path} ({shot.plan.n_frames} frames; tracks: "
          + ", ".join(f"{t.name} {len(set(t.ids))} drawings" for t in tracks) + ")")
+    return 0
+
+
+def cmd_review(args: argparse.Namespace) -> int:
+    """``sakuga-render review``: the static review page, and with ``--serve`` its live mode."""
+    import tempfile
+
+    from ..review.page import LiveSession, check_out, serve
+
+    if args.out is None and not args.serve:
+        raise OutputError("give -o DIR for the page (or --serve to serve it from a temporary "
+                          "folder)")
+    if not 0.0 < args.scale <= 1.0:
+        raise OutputError(f"--scale {args.scale:g}: expected a factor in (0, 1] (default 0.5)")
+    if not 0 <= args.port <= 65535:
+        raise OutputError(f"--port {args.port}: expected 0-65535 (0 picks a free port)")
+    if args.out is not None:
+        check_out(args.out)
+    shot = open_from_args(args, renderable=True)
+    rig = shot.renderable_rig()
+    with tempfile.TemporaryDirectory(prefix="sakuga-review-") as tmp:
+        folder = args.out if args.out is not None else Path(tmp)
+        result = api.write_review_page(shot, folder, scale=args.scale)
+        _say(args, result.line())
+        if not args.serve:
+            return 0
+        origin = "--keys" if args.keys is not None else (str(shot.path) if shot.path else None)
+        session = LiveSession(folder, shot.name, rig, shot.motion, shot.settings,
+                              scale=args.scale, settings_file=origin)
+        serve(session, args.port, quiet=args.quiet,
+              ready=lambda url: print(f"serving {url} (127.0.0.1 only; Ctrl-C stops)", flush=True))
     return 0
 
 
@@ -137,6 +194,10 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("-o", "--out", required=True, type=Path, metavar="DIR",
                    help="output folder (created if needed)")
     o.add_argument("--name", help="file prefix (default: the shot's name)")
+    o.add_argument("--arc", nargs="?", const="auto", metavar="PART",
+                   help="also plot the arc of PART's tip (NAME_arc.png): its path, a dot per "
+                   "drawing, spacing charts between keys; PART defaults to the part on the "
+                   "deepest bone (the hand)")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
     s = sub.add_parser(
@@ -193,7 +254,29 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("--scene", default="1", help="XDTS scene number, 1-4 digits (default 1)")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
-    for parser, func in ((g, cmd_graphs), (s, cmd_sheet), (m, cmd_movie), (t, cmd_timesheet)):
+    v = sub.add_parser(
+        "review", help="review page in the browser: player, smooth | sakuga, onion skin, "
+        "exposure sheet, graphs (static HTML; --serve for live re-timing)",
+        epilog=EPILOG, description="Write a self-contained review page (index.html, data.js, "
+        "img/) that opens from file://: the frames at 24 fps with play, scrub and keys, smooth "
+        "and sakuga side by side, toggled or wiped, onion skin, the exposure sheet, the motion "
+        "graphs and the plan's summary. --serve serves it on 127.0.0.1 with koma, spacing, "
+        "tame, tsume and seed editable in the page.")
+    add_input_flags(v)
+    o = v.add_argument_group("output")
+    o.add_argument("-o", "--out", type=Path, metavar="DIR",
+                   help="the page's folder (created if needed; optional with --serve)")
+    o.add_argument("--scale", type=float, default=0.5, metavar="S",
+                   help="proxy size of the drawings, in (0, 1] (default 0.5: 960x540 for a "
+                   "1920x1080 rig)")
+    o.add_argument("--serve", action="store_true",
+                   help="serve the page on 127.0.0.1 and re-plan live from the page's controls")
+    o.add_argument("--port", type=int, default=8024, help="port of --serve (default 8024; 0: any "
+                   "free port)")
+    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    for parser, func in ((g, cmd_graphs), (s, cmd_sheet), (m, cmd_movie), (t, cmd_timesheet),
+                         (v, cmd_review)):
         parser.set_defaults(func=func)
     return {"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
-            "timesheet": cmd_timesheet}
+            "timesheet": cmd_timesheet, "review": cmd_review}
