@@ -65,17 +65,22 @@ def cmd_graphs(args: argparse.Namespace) -> int:
         raise OutputError("--out must be a folder for graphs (one PNG per channel group)",
                           file=args.out)
     shot = open_from_args(args, renderable=args.arc is not None)
+    arc = None
     if args.arc is not None:
+        from ..cutout import CutoutRig
         from ..review.arc import arc_point
 
         rig = shot.renderable_rig()
-        arc_part = arc_point(rig, shot.plan, None if args.arc == "auto" else args.arc)  # check first
+        if not isinstance(rig, CutoutRig):
+            raise OutputError(f"--arc follows a part of a sakuga_render rig; {shot.opened.format} "
+                              "inputs have none: leave --arc out")
+        arc = (rig, arc_point(rig, shot.plan, None if args.arc == "auto" else args.arc))
     paths = api.write_graphs(shot, args.out, name=args.name)
-    if args.arc is not None:
+    if arc is not None:
         from ..review.arc import write_arc
 
-        paths.append(write_arc(rig, shot.plan, api.smooth_plan(shot),
-                               args.out / f"{args.name or shot.name}_arc.png", part=arc_part)[0])
+        paths.append(write_arc(arc[0], shot.plan, api.smooth_plan(shot),
+                               args.out / f"{args.name or shot.name}_arc.png", part=arc[1])[0])
     _say(args, f"wrote {len(paths)} motion graphs into {args.out}: "
          + ", ".join(p.name for p in paths))
     return 0

@@ -38,9 +38,9 @@ __all__ = ["arc_point", "arc_path", "spacing_fractions", "write_arc"]
 def _depth(rig: Rig, bone: str) -> int:
     parents = {b.name: b.parent for b in rig.bones}
     d = 0
-    while parents.get(bone):
-        bone = parents[bone]
-        d += 1
+    parent = parents.get(bone)
+    while parent:
+        parent, d = parents.get(parent), d + 1
     return d
 
 

@@ -213,8 +213,8 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n
                 zorder=2)
     for other in also:  # eyes in sync share this row; their originals may differ
         och = motion.channel(other.target) if motion is not None else None
-        if och is not None and not np.array_equal(och.evaluate(fine), ch.evaluate(fine)
-                                                  if ch is not None else None):
+        if och is not None and (ch is None or
+                                not np.array_equal(och.evaluate(fine), ch.evaluate(fine))):
             ax.plot(fine, och.evaluate(fine), color=SMOOTH_COLOUR, lw=1.4, ls=(0, (4, 2)),
                     label="smooth (original), other eye", zorder=2)
     x = np.arange(n + 1)

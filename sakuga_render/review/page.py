@@ -43,15 +43,17 @@ from dataclasses import dataclass
 from http import HTTPStatus
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from PIL import Image
 
 from ..errors import OutputError, SakugaError
 from ..io.atomic import write_bytes, write_text
-from ..plan import Plan
+from ..interfaces import HasBones
 from ..interfaces import RenderableRig as Rig
+from ..plan import Plan
+from ..pose import Pose
 from .graphs import channel_groups
 from .movie import FPS, FrameRenderer, opaque_background, panel_size
 from .timesheet import sheet_tracks
@@ -94,6 +96,15 @@ def _digest(fingerprint: bytes, size: tuple[int, int]) -> str:
     return h.hexdigest()
 
 
+
+class Frames(Protocol):
+    """What the page needs of a frame source: a frame's pose and its pixels."""
+
+    def pose(self, frame: int) -> Pose: ...
+
+    def rgb(self, frame: int) -> np.ndarray: ...
+
+
 class DrawingPool:
     """The distinct drawings of one or more plans at one size, each rendered at most once.
 
@@ -112,7 +123,7 @@ class DrawingPool:
         self.poses: dict[str, Any] = {}
         self._by_name: dict[str, int] = {}
 
-    def index(self, renderer: FrameRenderer, frame: int) -> int:
+    def index(self, renderer: Frames, frame: int) -> int:
         pose = renderer.pose(frame)
         name = _digest(pose.fingerprint(), self.size) + ".png"
         if name in self._by_name:
@@ -155,12 +166,12 @@ class _SameValues:
         return self._r.rgb(frame)
 
 
-def _version(plan: Plan, renderer: FrameRenderer, pool: DrawingPool) -> dict[str, Any]:
+def _version(plan: Plan, renderer: Frames, pool: DrawingPool) -> dict[str, Any]:
     tm = plan.time_map
     n = plan.n_frames
-    renderer = _SameValues(renderer)
+    frames = _SameValues(renderer)
     return {
-        "images": [pool.index(renderer, i) for i in range(n)],
+        "images": [pool.index(frames, i) for i in range(n)],
         "drawing": [int(d) for d in tm.drawing],
         "starts": [bool(s) for s in tm.starts],
         "key": [bool(k) for k in tm.is_key],
@@ -195,7 +206,7 @@ def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, An
     """
     smooth_of = {c.target: c.values for c in smooth_plan.channels}
     groups = []
-    for g in channel_groups(plan, rig):
+    for g in channel_groups(plan, rig if isinstance(rig, HasBones) else None):
         rows = []
         chans = list(g.channels)
         more: list[list[float]] = []
@@ -224,7 +235,7 @@ def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, An
 
 
 def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingPool,
-              sakuga: FrameRenderer, smooth: FrameRenderer) -> dict[str, Any]:
+              sakuga: Frames, smooth: Frames) -> dict[str, Any]:
     """Everything the page shows (see the module docstring); drawings go into ``pool``."""
     if smooth_plan.n_frames != plan.n_frames:
         raise OutputError(f"the smooth plan has {smooth_plan.n_frames} frames, the sakuga plan "
@@ -331,7 +342,11 @@ class _PoseCache:
     """A renderer's poses, evaluated once (the smooth version does not change in live mode)."""
 
     def __init__(self, renderer: FrameRenderer):
+        self._renderer = renderer
         self._poses = [renderer.pose(i) for i in range(renderer.plan.n_frames)]
+
+    def rgb(self, frame: int) -> np.ndarray:
+        return self._renderer.rgb(frame)
 
     def pose(self, frame: int):
         return self._poses[frame]
@@ -438,9 +453,9 @@ class LiveSession:
             plan = build_plan(self.name, self.rig, self.motion, settings,
                               settings_file=self.settings_file, dialogue=self.dialogue)
             pool = DrawingPool(self.size, render=False)
-            kw = {"sources": self.sources}
             data = page_data(self.name, self.rig, plan, self.smooth_plan, pool,
-                             FrameRenderer(self.rig, plan, self.size, **kw), self._smooth)
+                             FrameRenderer(self.rig, plan, self.size, sources=self.sources),
+                             self._smooth)
         data["images"] = [f"img/{n}" if n in self.on_disk else None for n in pool.names]
         data["poses"] = {i: self._pose_json(pool.poses[n]) for i, n in enumerate(pool.names)
                          if n not in self.on_disk}
