@@ -14,7 +14,7 @@ Inputs are resolved by `sakuga_render.formats` (our shot, a rig and a motion,
 a Spine skeleton or Spine shot, a Live2D motion); the sakuga settings the
 files carry are overridden by keyword (the flags' names: ``koma``,
 ``spacing``, ``tame``, ``tsume``, ``keys``, ``seed``, ``smooth``, ``audio``,
-``audio_offset``). Every error is a one-line `sakuga_render.errors.SakugaError`.
+``audio_offset``, ``mouth_phase``). Every error is a one-line `sakuga_render.errors.SakugaError`.
 """
 
 from __future__ import annotations

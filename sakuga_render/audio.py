@@ -51,7 +51,7 @@ import numpy as np
 
 from . import checks
 from .errors import SakugaError, SettingsError
-from .shapes import Shape
+from .shapes import MouthHold, Shape, holds_track, mouth_holds, pause_limits, pause_shape
 from .timebase import FPS
 
 __all__ = [
@@ -64,10 +64,10 @@ __all__ = [
     "Hold",
     "MouthAudio",
     "frame_envelope",
-    "loud_level",
     "find_speech",
     "pick_shape",
     "avoid_repeat",
+    "onset_shape",
     "mouth_from_audio",
     "shape_levels",
     "shot_samples",
@@ -77,6 +77,13 @@ __all__ = [
     "VOICED_DB",
     "LOUD_PERCENTILE",
     "MIN_SPEECH_FRAMES",
+    "FLOOR_PERCENTILE",
+    "FLOOR_MARGIN_DB",
+    "SUB",
+    "SUSTAIN_BINS",
+    "sustained",
+    "noise_floor",
+    "speech_level",
     "FINE",
 ]
 
@@ -90,8 +97,18 @@ SILENCE_DBFS = -60.0
 VOICED_DB = 20.0
 #: The loud level is this percentile of the voiced frames' RMS.
 LOUD_PERCENTILE = 95.0
-#: Speech ranges shorter than this (a click, a breath) do not open the mouth.
+#: :func:`find_speech`'s default: ranges shorter than this are dropped (the audio mouth
+#: instead needs sustained energy, :data:`SUSTAIN_BINS`, and keeps shorter ranges).
 MIN_SPEECH_FRAMES = 2
+#: The noise floor is this percentile of the frames' RMS (frames inside the clip).
+FLOOR_PERCENTILE = 10.0
+#: Voiced frames are at least this many dB above the noise floor.
+FLOOR_MARGIN_DB = 6.0
+#: Sub-windows per frame of the sustained envelope (1/96 s, 10.4 ms).
+SUB = 4
+#: Energy must stay up for this many sub-windows (62.5 ms) to count: shorter bursts
+#: (clicks, pops, lip smacks), wherever they fall against the frame windows, are removed.
+SUSTAIN_BINS = 6
 #: Bins per frame of the fine envelope drawn in the motion graphs.
 FINE = 8
 
@@ -344,21 +361,23 @@ def shot_samples(wav: Wav, n_frames: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class AudioThresholds:
-    """The audio mouth's thresholds, as fractions of the clip's loud level (RMS).
+    """The audio mouth's thresholds, as fractions of the way from the clip's noise floor to
+    its speech level (in RMS): a threshold ``t`` is the RMS ``floor + t * (level - floor)``.
 
     Attributes
     ----------
     speech_on : float
-        A speech range starts at a frame whose envelope reaches this (0.25, -12 dB).
+        A speech range starts at a frame whose sustained envelope reaches this (0.25).
     speech_off : float
-        ... and ends before the first frame below this (0.12, -18.4 dB), ``<= speech_on``.
+        ... and ends before the first frame below this (0.12), ``<= speech_on``.
     mid : float
-        A hold quieter than this is closed (0.30, -10.5 dB).
+        A hold quieter than this is closed (0.30).
     open : float
-        A hold at least this loud is open (0.60, -4.4 dB), ``> mid``; between: mid.
+        A hold at least this loud is open (0.60), ``> mid``; between: mid.
     gap : int or None
-        Silences of at most this many frames inside speech are bridged (the
-        mouth keeps flapping); longer ones close it. None: the mouth's koma.
+        Silences of at most this many frames inside speech are joined into one
+        range (the mouth keeps flapping over them). None: 0, no joining; pauses
+        follow the pause rule of :func:`sakuga_render.shapes.mouth_holds`.
     """
 
     speech_on: float = 0.25
@@ -375,7 +394,8 @@ class AudioThresholds:
             if not (isinstance(v, (int, float)) and not isinstance(v, bool)
                     and math.isfinite(v) and 0.0 < v < 1.0):
                 raise SettingsError(f"audio threshold {name} is {v!r}, expected a fraction of "
-                                    "the loud level strictly between 0 and 1")
+                                    "the way from the noise floor to the speech level, "
+                                    "strictly between 0 and 1")
         if self.speech_off > self.speech_on:
             raise SettingsError(f"audio threshold speech_off {self.speech_off:g} is above "
                                 f"speech_on {self.speech_on:g}; the hysteresis needs off <= on")
@@ -432,27 +452,85 @@ def frame_envelope(samples: np.ndarray, rate: int, frames: np.ndarray) -> np.nda
     return energy.rms(_sample_at(2 * frames - 1, rate), _sample_at(2 * frames + 1, rate))
 
 
-def loud_level(envelope: np.ndarray) -> float:
-    """The clip's loud level: the 95th percentile of its voiced frames' RMS (0.0 when silent).
+def sustained(samples: np.ndarray, rate: int, frames: np.ndarray) -> np.ndarray:
+    """The sustained envelope: each frame's RMS after removing every burst shorter than
+    :data:`SUSTAIN_BINS` sub-windows (62.5 ms).
 
-    Voiced frames are those within :data:`VOICED_DB` dB of the loudest frame; a
-    clip whose loudest frame is below :data:`SILENCE_DBFS` is silent.
+    The frame window of :func:`frame_envelope` is cut into :data:`SUB`
+    sub-windows of 1/96 s; the sub-windows' mean squares go through a
+    morphological opening of :data:`SUSTAIN_BINS` sub-windows (the running
+    minimum over every run of that length, then the running maximum of those
+    minima), so a sub-window keeps its energy only as far as it lies inside a
+    run whose every sub-window is at least that loud. A click or a pop of a
+    few milliseconds, inside one frame window or straddling two, is cut down
+    to the level around it; a vowel keeps its level; the frame's value is the
+    RMS of its opened sub-windows. ``frames`` must be consecutive.
 
     Examples
     --------
-    >>> loud_level(np.array([0.0, 0.001, 0.5, 0.5, 0.5]))
+    A 4 ms click on the boundary of frames 11 and 12 leaves no trace:
+
+    >>> x = np.zeros(24000); x[11460:11540] = 0.9
+    >>> float(sustained(x, 24000, np.arange(24)).max())
+    0.0
+    """
+    frames = np.asarray(frames, dtype=np.int64)
+    if frames.size == 0:
+        return np.zeros(0)
+    pad = SUSTAIN_BINS
+    b = np.arange(SUB * int(frames[0]) - pad, SUB * (int(frames[-1]) + 1) + pad + 1,
+                  dtype=np.int64)
+    # sub-window b covers [b / SUB - 1/2, (b + 1) / SUB - 1/2) frames, rounded half up
+    edges = ((2 * b - SUB) * int(rate) + 24 * SUB) // (48 * SUB)
+    energy = _Energy(np.asarray(samples, dtype=np.float64))
+    ms = np.square(energy.rms(edges[:-1], edges[1:]))
+    runs = np.lib.stride_tricks.sliding_window_view(ms, SUSTAIN_BINS).min(axis=1)
+    padded = np.concatenate([np.zeros(SUSTAIN_BINS - 1), runs, np.zeros(SUSTAIN_BINS - 1)])
+    opened = np.lib.stride_tricks.sliding_window_view(padded, SUSTAIN_BINS).max(axis=1)
+    opened = opened[:ms.size]
+    inner = opened[pad:pad + SUB * frames.size].reshape(frames.size, SUB)
+    return np.sqrt(inner.mean(axis=1))
+
+
+def noise_floor(envelope: np.ndarray) -> float:
+    """The noise floor: the :data:`FLOOR_PERCENTILE` th percentile of the frames' RMS.
+
+    ``envelope`` holds the frames inside the clip (:func:`frame_envelope`).
+    A low percentile is the level the recording falls back to between
+    words: room tone, hiss, hum; 0.0 for a clip with digital silence.
+
+    >>> noise_floor(np.array([0.01] * 3 + [0.5] * 17))
+    0.01
+    """
+    env = np.asarray(envelope, dtype=np.float64)
+    return float(np.percentile(env, FLOOR_PERCENTILE)) if env.size else 0.0
+
+
+def speech_level(envelope: np.ndarray, floor: float = 0.0) -> float:
+    """The clip's speech level: the 95th percentile of its voiced frames' sustained RMS.
+
+    ``envelope`` is :func:`sustained` (bursts shorter than 62.5 ms already
+    removed, so a pop or a click cannot move the level). Voiced frames are
+    within :data:`VOICED_DB` dB of the loudest sustained frame and at least
+    :data:`FLOOR_MARGIN_DB` dB above ``floor``. 0.0 (a silent clip) when the
+    loudest sustained frame is below :data:`SILENCE_DBFS` or not that far above
+    the floor (noise only).
+
+    Examples
+    --------
+    >>> speech_level(np.array([0.0, 0.001, 0.5, 0.5, 0.5]))
     0.5
-    >>> loud_level(np.zeros(4))
+    >>> speech_level(np.array([0.1, 0.11, 0.12]), floor=0.1)
     0.0
     """
     env = np.asarray(envelope, dtype=np.float64)
     if env.size == 0:
         return 0.0
     peak = float(env.max())
-    if peak < 10.0 ** (SILENCE_DBFS / 20.0):
+    gate = max(peak * 10.0 ** (-VOICED_DB / 20.0), floor * 10.0 ** (FLOOR_MARGIN_DB / 20.0))
+    if peak < 10.0 ** (SILENCE_DBFS / 20.0) or peak < gate:
         return 0.0
-    voiced = env[env >= peak * 10.0 ** (-VOICED_DB / 20.0)]
-    return float(np.percentile(voiced, LOUD_PERCENTILE))
+    return float(np.percentile(env[env >= gate], LOUD_PERCENTILE))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -536,13 +614,19 @@ def avoid_repeat(shape: Shape, previous: Shape | None, loudness: float, mid: flo
 
 @dataclass(frozen=True)
 class Hold:
-    """One mouth hold inside speech: frames, loudness, the threshold pick and the shape shown."""
+    """One mouth hold: frames, loudness, the threshold pick and the shape shown.
+
+    ``kind`` is ``"speech"`` (the shape follows the loudness) or ``"pause"``
+    (a medium pause: the mouth rests, :func:`sakuga_render.shapes.pause_shape`;
+    ``pick`` is then that shape too).
+    """
 
     first: int
     last: int
     loudness: float
     pick: Shape
     shape: Shape
+    kind: str = "speech"
 
 
 @dataclass(frozen=True)
@@ -552,7 +636,8 @@ class MouthAudio:
     Frames ``ranges``, ``holds`` and ``shapes`` are mouth frames (the drawing
     shown at output frame ``i``); ``heard`` and ``audio_ranges`` are on the
     sound's own frame grid (frame ``j`` is the sound at ``j / 24`` s): mouth
-    frame ``m`` follows sound frame ``m + offset``.
+    frame ``m`` follows sound frame ``m + offset``. ``heard`` and ``fine`` are
+    normalised: 0 at the noise floor, 1 at the speech level.
     """
 
     wav: Wav
@@ -561,13 +646,15 @@ class MouthAudio:
     offset: int
     thresholds: AudioThresholds
     gap: int
-    level: float  # the loud level (linear RMS), 0.0 for a silent clip
-    heard: np.ndarray = field(repr=False, compare=False)  # normalised envelope, sound frames
+    level: float  # the speech level (linear RMS), 0.0 for a silent clip
+    heard: np.ndarray = field(repr=False, compare=False)  # normalised sustained envelope
     fine: np.ndarray = field(repr=False, compare=False)  # normalised, FINE bins per frame
     audio_ranges: tuple[tuple[int, int], ...] = ()
     ranges: tuple[tuple[int, int], ...] = ()
     holds: tuple[Hold, ...] = ()
     shapes: tuple[Shape, ...] = ()
+    floor: float = 0.0  # the noise floor (linear RMS)
+    phase: str = "speech"
 
     @property
     def shot_duration(self) -> float:
@@ -584,10 +671,20 @@ class MouthAudio:
         return (f"the audio is {s - a:.2f} s shorter than the shot: silence after {a:.2f} s "
                 f"(frame {math.ceil(a * FPS)})")
 
+    def threshold_rms(self, fraction: float) -> float:
+        """The RMS of a threshold: ``floor + fraction * (level - floor)``."""
+        return self.floor + fraction * (self.level - self.floor)
+
     def summary(self) -> dict[str, Any]:
         """The plan summary's ``audio`` entry."""
         lead = ("the mouth leads the sound by" if self.offset >= 0 else
                 "the mouth lags the sound by")
+
+        def dbfs(v: float) -> float | None:
+            return round(20.0 * math.log10(v), 2) if v > 0 else None
+
+        th = self.thresholds
+        short, long_ = pause_limits(self.koma)
         return {
             "file": str(self.wav.path),
             "format": self.wav.describe(),
@@ -596,16 +693,28 @@ class MouthAudio:
             "coverage": self.coverage(),
             "offset_frames": self.offset,
             "offset": f"{lead} {abs(self.offset)} frame{'s' if abs(self.offset) != 1 else ''}",
-            "loud_level_dbfs": (round(20.0 * math.log10(self.level), 2) if self.level > 0
-                                else None),
+            "floor_dbfs": dbfs(self.floor),
+            "speech_level_dbfs": dbfs(self.level) if self.level > 0 else None,
+            "loud_level_dbfs": dbfs(self.level) if self.level > 0 else None,
             "silent": self.level == 0.0,
-            "thresholds": {**self.thresholds.to_json(), "gap": self.gap,
-                           "min_speech_frames": MIN_SPEECH_FRAMES,
-                           "unit": f"RMS as a fraction of the loud level (the "
-                                   f"{LOUD_PERCENTILE:g}th percentile of voiced frames)"},
+            "thresholds": {**th.to_json(), "gap": self.gap,
+                           "sustain_ms": round(1000.0 * SUSTAIN_BINS / (SUB * FPS), 1),
+                           "unit": "RMS as a fraction of the way from the noise floor (the "
+                                   f"{FLOOR_PERCENTILE:g}th percentile of the frames) to the "
+                                   f"speech level (the {LOUD_PERCENTILE:g}th percentile of the "
+                                   "voiced frames' sustained RMS)"},
+            "thresholds_dbfs": ({name: dbfs(self.threshold_rms(getattr(th, name)))
+                                 for name in ("speech_on", "speech_off", "mid", "open")}
+                                if self.level > 0 else None),
+            "pauses": {"held_below": short, "closed_from": long_,
+                       "rule": f"a pause of fewer than {short} frames holds the shape, "
+                               f"{short}-{long_ - 1} frames rests on mid, {long_} or more "
+                               "closes the mouth"},
+            "phase": self.phase,
             "speech_ranges_audio": [list(r) for r in self.audio_ranges],
             "speech_ranges": [list(r) for r in self.ranges],
-            "holds": [{"frames": [h.first, h.last], "loudness": round(h.loudness, 4),
+            "holds": [{"frames": [h.first, h.last], "kind": h.kind,
+                       "loudness": round(h.loudness, 4),
                        "pick": h.pick.value, "shape": h.shape.value} for h in self.holds],
         }
 
@@ -618,8 +727,23 @@ def _check_int(name: str, value: object, minimum: int, maximum: int | None = Non
     raise SettingsError(f"{name} must be an integer {rng} (got {value!r})")
 
 
+def onset_shape(pick: Shape, previous: Shape, loudness: float, mid: float,
+                open_: float) -> Shape:
+    """The first hold of a range: :func:`avoid_repeat`, and never closed (a range opens the
+    mouth): a closed result becomes mid, or open after a mid rest.
+
+    >>> onset_shape(Shape.CLOSED, Shape.MID, 0.1, 0.3, 0.6).value
+    'open'
+    """
+    shape = avoid_repeat(pick, previous, loudness, mid, open_)
+    if shape is Shape.CLOSED:
+        shape = Shape.OPEN if previous is Shape.MID else Shape.MID
+    return shape
+
+
 def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
-                     thresholds: AudioThresholds | None = None) -> MouthAudio:
+                     thresholds: AudioThresholds | None = None, *,
+                     body_starts: Sequence[int] | None = None) -> MouthAudio:
     """The mouth of a shot of ``n_frames`` frames from a dialogue recording.
 
     Parameters
@@ -636,54 +760,107 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
         :data:`MAX_OFFSET` either way.
     thresholds : AudioThresholds, optional
         Default :class:`AudioThresholds` ().
+    body_starts : sequence of int, optional
+        The body's drawing frames: the mouth's changes go on them where the
+        minimum hold allows (the ``body`` phase); None: the ``speech`` phase.
 
     Returns
     -------
     MouthAudio
-        ``shapes`` has one shape per frame: closed outside ``ranges``; inside,
-        holds of ``koma`` frames from each range's first frame (the last one
-        cut short), shaped by their loudness, never twice the same in a row.
+        ``shapes`` has one shape per frame: the holds of
+        :func:`sakuga_render.shapes.mouth_holds` over the speech ranges,
+        shaped by their loudness, never twice the same in a row, closed
+        elsewhere.
     """
     n = _check_int("n_frames", n_frames, 1)
     koma = int(checks.MOUTH_KOMA.check(koma))
     offset = int(checks.AUDIO_OFFSET.check(offset))
     th = (thresholds if thresholds is not None else AudioThresholds()).check()
-    gap = koma if th.gap is None else th.gap
+    gap = 0 if th.gap is None else th.gap
 
     x = shot_samples(wav, n)
-    energy = _Energy(x)
     rate = wav.rate
-    heard_rms = frame_envelope(x, rate, np.arange(n))
-    level = loud_level(heard_rms)
-    scale = 1.0 / level if level > 0 else 0.0
-    heard = heard_rms * scale
+    # the sound frames the shot and its offset mouth look at
+    lo, hi = min(0, offset), n - 1 + max(0, offset)
+    grid = np.arange(lo, hi + 1)
+    env = sustained(x, rate, grid)
+    raw = frame_envelope(x, rate, np.arange(n))
+    # the floor from the frames whose window lies inside the recording
+    inside = _sample_at(2 * np.arange(n) - 1, rate) >= 0
+    inside &= _sample_at(2 * np.arange(n) + 1, rate) <= min(len(wav.samples), len(x))
+    floor = noise_floor(raw[inside] if inside.any() else raw)
+    level = speech_level(env[-lo:-lo + n], floor)
+    if level > 0:
+        floor = min(floor, level * 10.0 ** (-FLOOR_MARGIN_DB / 20.0))
+        span = level - floor
+
+        def norm(v: np.ndarray) -> np.ndarray:
+            return np.maximum(np.asarray(v, dtype=np.float64) - floor, 0.0) / span
+    else:
+        def norm(v: np.ndarray) -> np.ndarray:
+            return np.zeros_like(np.asarray(v, dtype=np.float64))
+
+    heard = norm(env[-lo:-lo + n])
+    energy = _Energy(x)
     bins = np.arange(n * FINE + 1, dtype=np.int64)
     edges = (bins * 2 - FINE) * rate  # bin b starts at (b / FINE - 1/2) frames
     edges = (edges + 24 * FINE) // (48 * FINE)
-    fine = energy.rms(edges[:-1], edges[1:]) * scale
+    fine = norm(energy.rms(edges[:-1], edges[1:]))
 
-    audio_ranges = tuple(find_speech(heard, th.speech_on, th.speech_off, gap))
+    audio_ranges = tuple(find_speech(heard, th.speech_on, th.speech_off, gap, min_frames=1))
     # the mouth frame m shows the sound of frame m + offset
-    mouth_env = frame_envelope(x, rate, np.arange(n) + offset) * scale
-    ranges = tuple(find_speech(mouth_env, th.speech_on, th.speech_off, gap))
+    mouth_env = norm(env[offset - lo:offset - lo + n])
+    ranges = tuple(find_speech(mouth_env, th.speech_on, th.speech_off, gap, min_frames=1))
+    # sub-window energies of the sustained envelope, to measure a hold's loudness
+    sustained_ms = np.square(env)
 
-    shapes = [Shape.CLOSED] * n
+    def loudness(first: int, last: int) -> float:
+        a, b = first + offset - lo, last + offset - lo + 1
+        return float(norm(np.sqrt(np.mean(sustained_ms[a:b])))) if b > a else 0.0
+
+    layout = mouth_holds(n, ranges, koma, body_starts=body_starts)
+
+    def hold_loudness(h: MouthHold) -> float:
+        # the speech under the hold (not the pause it may be held over)
+        s, e = ranges[h.range_index]
+        a, b = max(h.first, s), min(h.last, e)
+        return loudness(a, b) if b >= a else loudness(h.first, h.last)
+
     holds: list[Hold] = []
-    for s, e in ranges:
-        previous = Shape.CLOSED  # the mouth is closed before speech: a range opens
-        for first in range(s, e + 1, koma):
-            last = min(first + koma - 1, e)
-            r = float(energy.rms(_sample_at(2 * (first + offset) - 1, rate),
-                                 _sample_at(2 * (last + offset) + 1, rate)) * scale)
-            pick = pick_shape(r, th.mid, th.open)
-            shape = avoid_repeat(pick, previous, r, th.mid, th.open)
-            shapes[first:last + 1] = [shape] * (last - first + 1)
-            holds.append(Hold(first, last, r, pick, shape))
+    previous = Shape.CLOSED
+    for j, h in enumerate(layout):
+        if h.kind == "closed":
+            previous = Shape.CLOSED
+            continue
+        if h.kind == "pause":
+            shape = pause_shape(previous)
+            after = layout[j + 1] if j + 1 < len(layout) else None
+            if after is not None and after.onset:
+                # the next syllable's own shape: rest on it and the syllable would have to
+                # change shape to be seen; the mouth closes in the pause instead
+                nr = hold_loudness(after)
+                own = pick_shape(nr, th.mid, th.open)
+                if (own if own is not Shape.CLOSED else Shape.MID) is shape:
+                    shape = Shape.CLOSED
+            holds.append(Hold(h.first, h.last, loudness(h.first, h.last), shape, shape,
+                              "pause"))
             previous = shape
+            continue
+        r = hold_loudness(h)
+        pick = pick_shape(r, th.mid, th.open)
+        if h.onset:
+            shape = onset_shape(pick, previous, r, th.mid, th.open)
+        else:
+            shape = avoid_repeat(pick, previous, r, th.mid, th.open)
+        holds.append(Hold(h.first, h.last, r, pick, shape))
+        previous = shape
+    shapes = holds_track(n, [MouthHold(h.first, h.last, h.kind, 0, 0) for h in holds],
+                         [h.shape for h in holds])
     heard.setflags(write=False)
     fine.setflags(write=False)
     return MouthAudio(wav, n, koma, offset, th, gap, level, heard, fine, audio_ranges, ranges,
-                      tuple(holds), tuple(shapes))
+                      tuple(holds), tuple(shapes), floor,
+                      "speech" if body_starts is None else "body")
 
 
 def shape_levels(shapes: Sequence[Shape]) -> np.ndarray:

@@ -117,6 +117,7 @@ class Plan:
         hist = Counter(int(h) for h in holds)
         found = {k.frame: k.reason for k in self.found_keys}
         points = {k.frame: [round(t, 4) for t in k.points] for k in self.key_points}
+        mouth = self.mouth_summary()
         return {
             "frames": self.n_frames,
             "drawings": int(len(starts)),
@@ -132,8 +133,42 @@ class Plan:
                         "open_frame": b.open_frame, "o_semi": b.o_semi, "o_term": b.o_term,
                         "n_eye": b.n_eye, "window": [b.closing_start, b.end]}
                        for b, members in zip(self.blinks, self.blink_channels)],
+            **({"mouth": mouth} if mouth is not None else {}),
             **({"audio": self.audio.summary()} if self.audio is not None else {}),
         }
+
+    def new_image_frames(self) -> np.ndarray:
+        """Frames showing a new image: frame 0 and every frame where any channel's value
+        differs from the frame before (body, mouth or eyes)."""
+        new = np.zeros(self.n_frames, dtype=bool)
+        new[0] = True
+        for c in self.channels:
+            new[1:] |= np.asarray(c.values[1:]) != np.asarray(c.values[:-1])
+        return new
+
+    def mouth_summary(self) -> dict[str, Any] | None:
+        """How the mouth's changes sit against the body's drawings (None without a mouth).
+
+        ``new_image_frames``: frames where the picture changes (any channel);
+        ``body_drawings``: frames where a new body drawing starts; ``mouth_changes``:
+        frames where a mouth shape changes, ``on_body_drawings`` of them on a body drawing
+        frame; ``changes_after_a_change``: new-image frames right after another one.
+        """
+        mouths = [c for c in self.channels if c.role == "mouth" and c.shapes is not None]
+        if not mouths:
+            return None
+        starts = np.asarray(self.time_map.starts, dtype=bool)
+        changes = np.zeros(self.n_frames, dtype=bool)
+        for c in mouths:
+            v = np.asarray(c.values)
+            changes[1:] |= v[1:] != v[:-1]
+        new = self.new_image_frames()
+        return {"phase": self.settings.mouth.phase,
+                "new_image_frames": int(new.sum()),
+                "body_drawings": int(starts.sum()),
+                "mouth_changes": int(changes.sum()),
+                "on_body_drawings": int((changes & starts).sum()),
+                "changes_after_a_change": int((new[1:] & new[:-1]).sum())}
 
     def to_json(self) -> str:
         doc = {"schema": PLAN_SCHEMA, "version": PLAN_VERSION, "shot": self.name,
@@ -238,6 +273,9 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
     # mouth: every mouth_open parameter that is animated (or has cues or audio)
     mouth_params = [p for p in rig.parameters if p.role is Role.MOUTH_OPEN]
     audio = None
+    # the body phase: the mouth changes on the body's drawing frames where it can
+    body_starts = (np.flatnonzero(tm.starts).tolist() if settings.mouth.phase == "body"
+                   else None)
     if settings.mouth.audio is not None and not settings.smooth:
         from .audio import mouth_from_audio
 
@@ -247,7 +285,8 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
                                 "shot with sakuga_render.api)", file=settings_file)
         try:
             audio = mouth_from_audio(dialogue, n, settings.mouth.koma,
-                                     settings.mouth.audio_offset, settings.mouth.audio_thresholds)
+                                     settings.mouth.audio_offset, settings.mouth.audio_thresholds,
+                                     body_starts=body_starts)
         except SettingsError as exc:
             raise settings_error("sakuga.mouth", exc) from None
     for p in mouth_params:
@@ -278,7 +317,8 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
             ranges = tuple((r.first, r.last) for r in found_speech)
             rules = tuple((r.first, r.last, r.rule) for r in found_speech + held)
         if audio is None:
-            shapes = tuple(mouth_track(n, ranges, settings.mouth.koma, settings.seed))
+            shapes = tuple(mouth_track(n, ranges, settings.mouth.koma, settings.seed,
+                                       body_starts=body_starts))
         value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
         values = np.array([value_of[s] for s in shapes], dtype=np.float64)
         if held:

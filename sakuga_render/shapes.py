@@ -18,6 +18,7 @@ shape into a parameter value from the :func:`levels`.
 
 from __future__ import annotations
 
+import bisect
 import enum
 import hashlib
 import math
@@ -39,6 +40,12 @@ __all__ = [
     "find_speech",
     "HELD_MOUTH_FRAMES",
     "mouth_track",
+    "MOUTH_PHASES",
+    "MouthHold",
+    "mouth_holds",
+    "pause_limits",
+    "pause_shape",
+    "holds_track",
     "Blink",
     "eye_koma",
     "find_blinks",
@@ -374,58 +381,8 @@ def _pick(seed: int, range_start: int, hold: int, choices: Sequence[Shape]) -> S
     return choices[int.from_bytes(digest, "big") % len(choices)]
 
 
-def mouth_track(
-    n_frames: int, ranges: Sequence[tuple[int, int]], n_mouth: int = 3, seed: int = 0
-) -> list[Shape]:
-    """The mouth drawing of every frame: random closed/mid/open holds inside speech.
-
-    Inside each range ``(s, e)`` the frames are cut into holds of ``n_mouth``
-    frames starting at ``s`` (the last one cut short at ``e``). Hold ``h`` of
-    the range shows a shape drawn uniformly from the allowed ones: mid or
-    open for the first hold, any shape but the previous hold's for the
-    others (so two consecutive holds never match). Allowed shapes are taken
-    in the order closed, mid, open and one is chosen by
-    ``blake2b(f"{seed}:{s}:{h}") mod 2`` (see ``_pick``): the seed and the
-    range's own start decide, so the track is reproducible across platforms
-    and library versions, and adding another range elsewhere changes nothing
-    in this one. Frames outside every range are closed.
-
-    Parameters
-    ----------
-    n_frames : int
-        Frames in the shot, ``>= 1``.
-    ranges : sequence of (int, int)
-        Inclusive speech ranges inside ``0 .. n_frames - 1``, not overlapping
-        (any order).
-    n_mouth : int
-        Frames per mouth drawing, ``>= 1`` (default 3: on 3s).
-    seed : int
-        Random seed.
-
-    Returns
-    -------
-    list of Shape
-        One shape per frame.
-
-    Raises
-    ------
-    SettingsError
-        For ``n_mouth < 1``, a non-integer seed, or a range that is reversed,
-        outside the shot or overlaps another, e.g. ``speech range 95-110 is
-        outside the shot (frames 0-100)``.
-
-    Examples
-    --------
-    Speech on frames 2-11, on 3s (the last hold is cut to one frame):
-
-    >>> [s.value[0] for s in mouth_track(14, [(2, 11)], n_mouth=3)]
-    ['c', 'c', 'o', 'o', 'o', 'm', 'm', 'm', 'c', 'c', 'c', 'm', 'c', 'c']
-    """
-    n_frames = _check_count("n_frames", n_frames)
-    n_mouth = _check_count("n_mouth", n_mouth)
-    if not is_int(seed):
-        raise SettingsError(f"seed must be an integer (got {show(seed)})")
-    seed = int(seed)
+def _check_ranges(n_frames: int, ranges: Sequence[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Validate speech ranges (inclusive, inside the shot, not overlapping); return them sorted."""
     last = n_frames - 1
     checked: list[tuple[int, int]] = []
     for r in ranges:
@@ -445,17 +402,286 @@ def mouth_track(
     for (s0, e0), (s1, e1) in zip(checked, checked[1:]):
         if s1 <= e0:
             raise SettingsError(f"speech ranges {s0}-{e0} and {s1}-{e1} overlap")
+    return checked
 
+
+#: Mouth phases: ``speech`` starts the holds on each range's first frame; ``body`` puts the
+#: changes on the body's drawing frames where the minimum hold allows.
+MOUTH_PHASES = ("speech", "body")
+
+
+@dataclass(frozen=True)
+class MouthHold:
+    """One hold of the mouth layout (inclusive frames).
+
+    Attributes
+    ----------
+    first, last : int
+        The frames the hold's drawing is shown on.
+    kind : str
+        ``"speech"``: a new shape (picked at random or from the loudness);
+        ``"pause"``: a medium pause, the mouth relaxes (open -> mid, mid and
+        closed stay); ``"closed"``: a long pause or the end of a phrase.
+    range_index : int
+        The speech range the hold belongs to (a pause or closing: the range
+        before it).
+    index : int
+        The hold's number inside its range (0: the onset); -1 for pauses and closings.
+    """
+
+    first: int
+    last: int
+    kind: str
+    range_index: int
+    index: int
+
+    @property
+    def onset(self) -> bool:
+        """True for the first speech hold of a range."""
+        return self.kind == "speech" and self.index == 0
+
+
+def pause_limits(n_mouth: int) -> tuple[int, int]:
+    """``(short, long)``: a pause of fewer than ``short`` frames holds the shape, one of at
+    least ``long`` frames closes the mouth, between the mouth rests on mid.
+
+    ``short = n_mouth`` (a pause shorter than a hold cannot be drawn) and
+    ``long = 3 * n_mouth`` (three holds; 9 frames, 0.375 s, on 3s).
+
+    >>> pause_limits(3)
+    (3, 9)
+    """
+    n_mouth = _check_count("n_mouth", n_mouth)
+    return n_mouth, 3 * n_mouth
+
+
+def mouth_holds(
+    n_frames: int,
+    ranges: Sequence[tuple[int, int]],
+    n_mouth: int = 3,
+    *,
+    body_starts: Sequence[int] | None = None,
+) -> list[MouthHold]:
+    """Lay out the mouth's holds over speech ranges: minimum hold, phrase ends, pauses, phase.
+
+    The rules (``docs/audio.md``, "Mouth timing"):
+
+    * **Minimum hold**: every hold lasts at least ``n_mouth`` frames; only the
+      shot's first and last frames may cut one (the drawing continues in the
+      neighbouring cut). Frames outside the returned holds are closed.
+    * **Grid**: a range's first hold starts on its first frame ("speech"
+      phase) and the mouth changes every ``n_mouth`` frames after it. With
+      ``body_starts`` (the "body" phase) the onset moves to a body drawing
+      frame one frame earlier or later when the range's own first frame is
+      not one, and each next change is the first body drawing frame from
+      ``n_mouth`` to ``2 n_mouth - 1`` frames after the previous change
+      (``n_mouth`` frames after it when there is none).
+    * **Phrase end** (a range followed by a medium or long pause or by the
+      shot's end): the mouth changes on the grid, at whichever grid frame is
+      nearer to the frame after the speech, the start of the last hold (the
+      speech's last frames join the hold before, so it closes early) or the
+      next grid frame (the last hold is completed, so it closes late); a tie
+      closes late; a range shorter than a hold gets one whole hold.
+    * **Pauses** between ranges, of ``g`` frames (:func:`pause_limits`):
+      shorter than a hold, the last shape is held over the pause (its hold
+      runs to the next onset; when that would leave it shorter than a hold it
+      joins the hold before, or, for a range of one hold, the next onset waits
+      until the hold is complete); from a hold to under three holds, a
+      ``pause`` hold (the mouth rests: open -> mid) from the phrase end to the
+      next onset (if that leaves less than a hold, the phrase closes early,
+      else the shape is held); three holds or more, ``closed``.
+
+    Parameters
+    ----------
+    n_frames : int
+        Frames in the shot, ``>= 1``.
+    ranges : sequence of (int, int)
+        Inclusive speech ranges inside the shot, not overlapping, any order
+        (touching ranges are one phrase with a pause of 0 frames).
+    n_mouth : int
+        The mouth's koma, ``>= 1``.
+    body_starts : sequence of int, optional
+        The frames where a new body drawing starts (the "body" phase).
+
+    Returns
+    -------
+    list of MouthHold
+        In frame order, not overlapping, inside the shot.
+
+    Examples
+    --------
+    Speech on frames 2-11 on 3s: holds 2-4, 5-7, 8-11 (the one-frame remainder
+    joins the hold before), closed from 12:
+
+    >>> [(h.first, h.last, h.kind) for h in mouth_holds(16, [(2, 11)], 3)]
+    [(2, 4, 'speech'), (5, 7, 'speech'), (8, 10, 'speech'), (11, 15, 'closed')]
+    """
+    n_frames = _check_count("n_frames", n_frames)
+    koma = _check_count("n_mouth", n_mouth)
+    checked = _check_ranges(n_frames, ranges)
+    short, long_ = pause_limits(koma)
+    starts: list[int] | None = None
+    if body_starts is not None:
+        starts = sorted({int(f) for f in body_starts if 0 <= int(f) < n_frames})
+    start_set = set(starts or ())
+
+    def next_change(c: int) -> int:
+        want = c + koma
+        if starts is None:
+            return want
+        i = bisect.bisect_left(starts, want)
+        if i < len(starts) and starts[i] <= c + 2 * koma - 1:
+            return starts[i]
+        return want
+
+    def onset(s: int, earliest: int) -> int:
+        t = max(s, earliest)
+        if starts is None or t in start_set:
+            return t
+        for cand in (t - 1, t + 1):
+            if cand >= earliest and cand in start_set:
+                return cand
+        return t
+
+    events: list[tuple[int, str, int, int]] = []  # (frame, kind, range index, hold index)
+    for k, (s, e) in enumerate(checked):
+        nxt = checked[k + 1][0] if k + 1 < len(checked) else None
+        gap = nxt - e - 1 if nxt is not None else None
+        free = onset(s, 0)  # where this range's onset goes when nothing is in the way
+        index = 0
+        if events:
+            if (onset(s, events[-1][0] + koma) > free and events[-1][1] == "speech"
+                    and events[-1][3] > 0 and onset(s, events[-2][0] + koma) <= free):
+                events.pop()  # the hold before runs to the onset (it would be too short)
+            if onset(s, events[-1][0] + koma) > free and events[-1][1] == "speech":
+                index = 1  # no room for an onset: this range continues the hold before
+        if index == 0:
+            events.append((onset(s, events[-1][0] + koma if events else 0), "speech", k, 0))
+        while next_change(events[-1][0]) <= e:
+            events.append((next_change(events[-1][0]), "speech", k, index or 1))
+            index = (index or 1) + 1
+        if gap is not None and gap < short:
+            continue  # a short pause: the last shape is held until the next onset
+        c = events[-1][0]
+        late = next_change(c)
+        early = c if events[-1][1] == "speech" and events[-1][3] > 0 else None
+        end = early if early is not None and (e + 1 - early) < (late - (e + 1)) else late
+        kind = "pause" if gap is not None and gap < long_ else "closed"
+        if kind == "pause":
+            free_next = onset(nxt, 0)
+            if onset(nxt, end + koma) > free_next:
+                if end == late and early is not None and onset(nxt, early + koma) <= free_next:
+                    end = early
+                else:
+                    continue  # no room for a rest: hold the shape over the pause
+        if end == early:
+            events.pop()
+        events.append((end, kind, k, -1))
+
+    holds: list[MouthHold] = []
+    for j, (first, kind, k, i) in enumerate(events):
+        if first >= n_frames:
+            break
+        stop = events[j + 1][0] if j + 1 < len(events) else n_frames
+        last = min(stop, n_frames) - 1
+        holds.append(MouthHold(first, last, kind, k, i))
+    return holds
+
+
+def pause_shape(previous: Shape) -> Shape:
+    """The shape of a medium pause: the mouth rests, open -> mid; mid and closed stay.
+
+    >>> [pause_shape(s).value for s in Shape]
+    ['closed', 'mid', 'mid']
+    """
+    return Shape.MID if previous is Shape.OPEN else Shape(previous)
+
+
+def holds_track(n_frames: int, holds: Sequence[MouthHold], shapes: Sequence[Shape]) -> list[Shape]:
+    """One shape per frame from holds and their shapes (closed outside the holds)."""
     track = [Shape.CLOSED] * n_frames
-    for s, e in checked:
-        previous: Shape | None = None
-        for hold, first in enumerate(range(s, e + 1, n_mouth)):
-            banned = Shape.CLOSED if previous is None else previous
-            shape = _pick(seed, s, hold, [sh for sh in Shape if sh is not banned])
-            stop = min(first + n_mouth, e + 1)
-            track[first:stop] = [shape] * (stop - first)
-            previous = shape
+    for h, shape in zip(holds, shapes):
+        track[h.first:h.last + 1] = [shape] * (h.last - h.first + 1)
     return track
+
+
+def mouth_track(
+    n_frames: int,
+    ranges: Sequence[tuple[int, int]],
+    n_mouth: int = 3,
+    seed: int = 0,
+    *,
+    body_starts: Sequence[int] | None = None,
+) -> list[Shape]:
+    """The mouth drawing of every frame: random closed/mid/open holds inside speech.
+
+    The holds are laid out by :func:`mouth_holds` (minimum hold of ``n_mouth``
+    frames, phrase ends on the grid, the pause rule, and with ``body_starts``
+    the body phase). Speech hold ``h`` of range ``(s, e)`` shows a shape drawn
+    uniformly from the allowed ones, by ``blake2b(f"{seed}:{s}:{h}")`` (see
+    ``_pick``; allowed shapes in the order closed, mid, open): never the
+    previous hold's shape, and an onset (a range's first hold) is mid or open.
+    The previous shape is carried over short and medium pauses (so touching
+    ranges never show the same shape twice in a row); a medium pause shows
+    :func:`pause_shape`, a long one closes the mouth. The track is
+    reproducible across platforms and library versions, and a range after a
+    long pause does not depend on the ranges before it. Frames outside every
+    hold are closed.
+
+    Parameters
+    ----------
+    n_frames : int
+        Frames in the shot, ``>= 1``.
+    ranges : sequence of (int, int)
+        Inclusive speech ranges inside ``0 .. n_frames - 1``, not overlapping
+        (any order).
+    n_mouth : int
+        Frames per mouth drawing, ``>= 1`` (default 3: on 3s).
+    seed : int
+        Random seed.
+    body_starts : sequence of int, optional
+        The body's drawing frames: phase the mouth with the body.
+
+    Returns
+    -------
+    list of Shape
+        One shape per frame.
+
+    Raises
+    ------
+    SettingsError
+        For ``n_mouth < 1``, a non-integer seed, or a range that is reversed,
+        outside the shot or overlaps another, e.g. ``speech range 95-110 is
+        outside the shot (frames 0-100)``.
+
+    Examples
+    --------
+    Speech on frames 2-11, on 3s (the one-frame remainder closes early, on the grid):
+
+    >>> [s.value[0] for s in mouth_track(14, [(2, 11)], n_mouth=3)]
+    ['c', 'c', 'o', 'o', 'o', 'm', 'm', 'm', 'c', 'c', 'c', 'c', 'c', 'c']
+    """
+    n_frames = _check_count("n_frames", n_frames)
+    n_mouth = _check_count("n_mouth", n_mouth)
+    if not is_int(seed):
+        raise SettingsError(f"seed must be an integer (got {show(seed)})")
+    seed = int(seed)
+    checked = _check_ranges(n_frames, ranges)
+    holds = mouth_holds(n_frames, checked, n_mouth, body_starts=body_starts)
+    shapes: list[Shape] = []
+    previous = Shape.CLOSED
+    for h in holds:
+        if h.kind == "closed":
+            shape = Shape.CLOSED
+        elif h.kind == "pause":
+            shape = pause_shape(previous)
+        else:
+            banned = {previous, Shape.CLOSED} if h.onset else {previous}
+            shape = _pick(seed, checked[h.range_index][0], h.index,
+                          [sh for sh in Shape if sh not in banned])
+        shapes.append(shape)
+        previous = shape
+    return holds_track(n_frames, holds, shapes)
 
 
 # ---------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from . import checks
 from .audio import AudioThresholds
 from .errors import SettingsError
 from .jsondoc import Node, load_json, one_of
+from .shapes import MOUTH_PHASES
 from .timing import SegmentSpec, Spacing
 
 SHOT_SCHEMA = "sakuga_render.shot"
@@ -30,7 +31,10 @@ class MouthSettings:
     ``audio`` (a WAV) replaces the speech ranges and random shapes with ones that
     follow the dialogue (see ``sakuga_render.audio`` and ``docs/audio.md``);
     ``audio_offset`` frames the mouth drawing leads the sound by (negative:
-    lags); ``audio_thresholds`` the loudness thresholds.
+    lags); ``audio_thresholds`` the loudness thresholds. ``phase`` is where the
+    mouth's changes fall: ``"body"`` (default) on the body's drawing frames where
+    the minimum hold allows, so the whole face changes on the same frames;
+    ``"speech"`` every ``koma`` frames from each speech range's first frame.
     """
 
     koma: int = 3
@@ -40,6 +44,7 @@ class MouthSettings:
     audio: Path | None = None
     audio_offset: int = 1
     audio_thresholds: AudioThresholds = field(default_factory=AudioThresholds)
+    phase: str = "body"
 
 
 @dataclass(frozen=True)
@@ -92,7 +97,8 @@ class SakugaSettings:
                       "cues": [list(c) for c in self.mouth.cues] if self.mouth.cues else None,
                       "audio": str(self.mouth.audio) if self.mouth.audio is not None else None,
                       "audio_offset": self.mouth.audio_offset,
-                      "audio_thresholds": self.mouth.audio_thresholds.to_json()},
+                      "audio_thresholds": self.mouth.audio_thresholds.to_json(),
+                      "phase": self.mouth.phase},
             "eyes": {"r_mid": self.eyes.r_mid, "tolerance": self.eyes.tolerance},
             "seed": self.seed, "smooth": self.smooth,
         }
@@ -235,8 +241,10 @@ def read_settings(sn: Node) -> SakugaSettings:
             audio = Path(mn.file).parent / audio
         offset = _audio_offset(mn)
         thresholds = _audio_thresholds(mn)
+        phase = one_of(mn, "phase", list(MOUTH_PHASES), "body")
         mouth = MouthSettings(_koma(mn, "koma", 3), _ratio(mn, "r_mid", 0.5),
-                              _ratio(mn, "tolerance", 0.05), cues, audio, offset, thresholds)
+                              _ratio(mn, "tolerance", 0.05), cues, audio, offset, thresholds,
+                              phase)
         mn.finish()
     eyes = EyeSettings()
     en = sn.node("eyes", "object", None)
@@ -273,11 +281,13 @@ def apply_overrides(settings: SakugaSettings, *, koma: int | None = None,
                     tsume: float | None = None, keys: tuple[int, ...] | None | str = "unset",
                     seed: int | None = None, smooth: bool | None = None,
                     audio: str | Path | None = None,
-                    audio_offset: int | None = None) -> SakugaSettings:
+                    audio_offset: int | None = None,
+                    mouth_phase: str | None = None) -> SakugaSettings:
     """Return ``settings`` with CLI flags applied.
 
     ``--audio FILE`` drives the mouth from a dialogue WAV (and replaces the
-    shot's cues); ``--audio-offset N`` sets the frames the mouth leads the sound by.
+    shot's cues); ``--audio-offset N`` sets the frames the mouth leads the sound by;
+    ``--mouth-phase speech|body`` where the mouth's changes fall.
 
     ``--tame S`` alone means tame spacing of strength S everywhere, ``--tsume S``
     alone tsume, both together ``both``; ``--spacing`` names a spacing directly.
@@ -315,6 +325,11 @@ def apply_overrides(settings: SakugaSettings, *, koma: int | None = None,
             checks.AUDIO_OFFSET.check(audio_offset, flag="--audio-offset")
             mouth = replace(mouth, audio_offset=audio_offset)
         changes["mouth"] = mouth
+    if mouth_phase is not None:
+        if mouth_phase not in MOUTH_PHASES:
+            raise SettingsError(f"--mouth-phase {mouth_phase}: give one of "
+                                f"{', '.join(MOUTH_PHASES)}")
+        changes["mouth"] = replace(changes.get("mouth", settings.mouth), phase=mouth_phase)
     if cleared:
         changes["segments"] = tuple(
             (k, tuple((f, v) for f, v in fields if f not in cleared))

@@ -20,7 +20,8 @@ from PIL import Image
 
 from sakuga_render import audio
 from sakuga_render.audio import (AudioError, AudioThresholds, avoid_repeat, find_speech,
-                                 mouth_from_audio, pick_shape, read_wav, shape_levels)
+                                 mouth_from_audio, onset_shape, pick_shape, read_wav,
+                                 shape_levels)
 from sakuga_render.cli import main
 from sakuga_render.errors import SakugaError, SchemaError, SettingsError
 from sakuga_render.motion import load_motion
@@ -28,9 +29,10 @@ from sakuga_render.api import plan_for
 from sakuga_render.plan import build_plan
 from sakuga_render.review import graphs, movie
 from sakuga_render.cutout import open_rig
-from sakuga_render.shapes import Shape
+from sakuga_render.shapes import Shape, holds_track, mouth_holds, pause_shape
 from sakuga_render.shot import MouthSettings, apply_overrides, load_shot
 
+from mouthkit import check_layout, check_minimum_hold
 from rigkit import mini_character, write_json
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -321,29 +323,35 @@ def test_the_offset_is_clamped_to_the_shot():
         track(np.zeros(100), 24, offset=30)
 
 
-def _check_invariants(m, n, koma, gap):
+def _check_invariants(m, n, koma, gap, body_starts=None):
     shapes = list(m.shapes)
-    inside = np.zeros(n, dtype=bool)
     for s, e in m.ranges:
-        assert 0 <= s <= e <= n - 1 and e - s + 1 >= audio.MIN_SPEECH_FRAMES
-        inside[s:e + 1] = True
+        assert 0 <= s <= e <= n - 1
     for (_, e0), (s1, _) in zip(m.ranges, m.ranges[1:]):
-        assert s1 - e0 - 1 > gap  # gaps at most `gap` frames are bridged
-    assert all(shapes[i] is C for i in range(n) if not inside[i])
-    holds = iter(m.holds)
-    for s, e in m.ranges:
-        previous = C
-        for first in range(s, e + 1, koma):
-            h = next(holds)
-            last = min(first + koma - 1, e)
-            assert (h.first, h.last) == (first, last)
-            assert set(shapes[first:last + 1]) == {h.shape}
-            assert h.shape is not previous  # no repeat; the first hold is not closed
+        assert s1 - e0 - 1 > gap  # gaps at most `gap` frames are joined
+    layout = mouth_holds(n, m.ranges, koma, body_starts=body_starts)
+    check_layout(n, m.ranges, koma, layout, body_starts is not None)
+    check_minimum_hold(shapes, koma)
+    drawn = [h for h in layout if h.kind != "closed"]
+    assert [(h.first, h.last, h.kind) for h in m.holds] == [(h.first, h.last, h.kind)
+                                                             for h in drawn]
+    assert shapes == holds_track(n, drawn, [h.shape for h in m.holds])
+    previous = C
+    given_holds = iter(m.holds)
+    for lay in layout:
+        if lay.kind == "closed":
+            previous = C
+            continue
+        h = next(given_holds)
+        if h.kind == "pause":
+            assert h.shape in (pause_shape(previous), C)
+        else:
             assert h.pick is pick_shape(h.loudness, m.thresholds.mid, m.thresholds.open)
-            assert h.shape is avoid_repeat(h.pick, previous, h.loudness, m.thresholds.mid,
-                                           m.thresholds.open)
-            previous = h.shape
-    assert next(holds, None) is None
+            rule = onset_shape if lay.onset else avoid_repeat
+            assert h.shape is rule(h.pick, previous, h.loudness, m.thresholds.mid,
+                                   m.thresholds.open)
+            assert h.shape is not previous  # no repeat; an onset is not closed
+        previous = h.shape
 
 
 syllable = st.tuples(st.floats(0.0, 2.4), st.floats(0.03, 0.5), st.floats(0.05, 1.0))
@@ -356,7 +364,7 @@ def test_holds_and_no_repeat_hold_for_any_dialogue(syls, koma, offset, gap):
     x = bursts(RATE, 2.5, [(a, a + d, amp) for a, d, amp in syls])
     n = 60
     m = track(x, n, koma=koma, offset=offset, thresholds=AudioThresholds(gap=gap))
-    _check_invariants(m, n, koma, koma if gap is None else gap)
+    _check_invariants(m, n, koma, 0 if gap is None else gap)
     assert set(m.shapes) <= {C, M, O} and len(m.shapes) == n
 
 
@@ -369,7 +377,10 @@ def test_holds_are_on_koma_from_the_range_start():
     assert [h.shape for h in m.holds] == [O, M, O, M]
     assert [h.pick for h in m.holds] == [O, O, O, O]
     m2 = track(bursts(RATE, 2.0, [(0.5, 0.95, 1.0)]), 48, koma=4, offset=0)
-    assert [(h.first, h.last) for h in m2.holds][-1][1] == m2.ranges[0][1]  # cut short
+    # (before the minimum hold the last hold was cut short at the range's end) the phrase
+    # closes on the grid, at the nearer grid frame: the last hold is whole
+    last = m2.holds[-1]
+    assert last.last - last.first + 1 == 4 and abs(last.last - m2.ranges[0][1]) <= 2
 
 
 def test_no_repeat_rule_and_its_tie():
@@ -393,11 +404,15 @@ def test_hysteresis_gaps_and_clicks():
     assert find_speech(env, 0.25, 0.12, gap=1) == [(2, 6), (12, 13)]
     assert find_speech(env, 0.25, 0.12, gap=5) == [(2, 13)]
     assert find_speech(env, 0.25, 0.25, gap=0) == []  # no hysteresis: only clicks, dropped
-    # through the audio: a pause of a hold or less is held, a longer one closes the mouth
+    # through the audio (pauses are no longer joined by default, the pause rule draws them):
+    # a pause shorter than a hold holds the shape, three holds or more close the mouth
     short = track(bursts(RATE, 2.0, [(0.5, 0.75, 0.9), (0.75 + 2 / 24, 1.1, 0.9)]), 48, offset=0)
-    long = track(bursts(RATE, 2.0, [(0.5, 0.75, 0.9), (0.75 + 6 / 24, 1.3, 0.9)]), 48, offset=0)
-    assert len(short.ranges) == 1 and len(long.ranges) == 2
-    assert all(long.shapes[i] is C for i in range(long.ranges[0][1] + 1, long.ranges[1][0]))
+    long = track(bursts(RATE, 2.0, [(0.5, 0.75, 0.9), (0.75 + 10 / 24, 1.5, 0.9)]), 48, offset=0)
+    assert len(short.ranges) == 2 and len(long.ranges) == 2
+    (_, e0), (s1, _) = short.ranges
+    assert len(set(short.shapes[e0:s1])) == 1 and short.shapes[e0] is not C
+    (_, e0), (s1, _) = long.ranges
+    assert all(long.shapes[i] is C for i in range(e0 + 2, s1))
 
 
 def test_loud_syllables_give_more_open_shapes_than_quiet_ones():
@@ -439,7 +454,8 @@ def test_the_same_audio_gives_the_same_frames(tmp_path):
 def test_audio_shorter_than_the_shot_is_silence_after_it_and_longer_is_ignored():
     x = bursts(RATE, 1.0, [(0.2, 1.0, 0.9)])
     m = track(x, 48, offset=0)
-    assert m.ranges[-1][1] <= 24 and all(s is C for s in m.shapes[25:])
+    # closed after the sound, but for the phrase end's grid (one frame late on 3s)
+    assert m.ranges[-1][1] <= 24 and all(s is C for s in m.shapes[26:])
     assert "shorter than the shot: silence after 1.00 s" in m.coverage()
     longer = np.concatenate([x, bursts(RATE, 2.0, [(0.0, 2.0, 1.0)])])  # loud after the shot
     m2 = track(longer, 24, offset=0)
@@ -520,7 +536,7 @@ def test_cli_plan_reports_the_audio():
     assert a["duration_s"] == 4.5 and a["shot_duration_s"] == pytest.approx(101 / 24, abs=1e-4)
     assert "0.29 s longer than the shot" in a["coverage"] and "ignored" in a["coverage"]
     assert a["offset_frames"] == 1 and a["offset"] == "the mouth leads the sound by 1 frame"
-    assert a["thresholds"]["speech_on"] == 0.25 and a["thresholds"]["gap"] == 3
+    assert a["thresholds"]["speech_on"] == 0.25 and a["thresholds"]["gap"] == 0
     assert len(a["speech_ranges"]) >= 2
     assert doc["summary"]["speech_ranges"]["mouth_open"] == a["speech_ranges"]
     assert [r[0] - 1 for r in a["speech_ranges_audio"]] == [r[0] for r in a["speech_ranges"]]
@@ -543,11 +559,16 @@ def test_a_motion_without_a_mouth_channel_talks_from_the_audio(tmp_path):
     write_json(motion_path, doc)
     wav = write_wav(tmp_path / "d.wav", bursts(16000, 1.0, [(0.25, 0.6, 0.9)]), 16000)
     rig = open_rig(rig_path)
+    settings = apply_overrides(load_shot(shot).settings, audio=wav, audio_offset=0)
     plan = plan_for("m", rig, load_motion(motion_path, rig),
-                      apply_overrides(load_shot(shot).settings, audio=wav, audio_offset=0))
+                    apply_overrides(settings, mouth_phase="speech"))
     mouth = [c for c in plan.channels if c.role == "mouth"]
     assert len(mouth) == 1 and first_open(mouth[0].shapes) == 6
     assert set(mouth[0].values) <= {0.0, 0.5, 1.0}  # the parameter's range
+    # the body phase (the default) may move the onset to a body drawing a frame away
+    plan = plan_for("m", rig, load_motion(motion_path, rig), settings)
+    shapes = [c for c in plan.channels if c.role == "mouth"][0].shapes
+    assert abs(first_open(shapes) - 6) <= 1 and plan.time_map.starts[first_open(shapes)]
 
 
 # ---------------------------------------------------------------------------

@@ -12,10 +12,11 @@ from sakuga_render.errors import SakugaError
 from sakuga_render.motion import Channel, Interp, Key, Motion, Target, load_motion
 from sakuga_render.plan import build_plan
 from sakuga_render.cutout import open_rig
-from sakuga_render.shapes import Shape
+from sakuga_render.shapes import Shape, mouth_holds
 from sakuga_render.shot import SakugaSettings, apply_overrides, load_shot
 from sakuga_render.timing import Spacing
 
+from mouthkit import check_layout, check_minimum_hold, check_shapes
 from rigkit import mini_character, write_json
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,20 +65,18 @@ def test_sample_mouth_three_shapes(sample_plan):
     assert (low, mid, high) == (0.0, 0.5, 1.0)
     ranges = dict(sample_plan.speech)["mouth_open"]
     assert len(ranges) >= 1
-    inside = np.zeros(101, bool)
-    for a, b in ranges:
-        inside[a:b + 1] = True
-        holds = []
-        i = a
-        while i <= b:
-            j = min(i + 3, b + 1)
-            assert len(set(mouth.values[i:j])) == 1
-            holds.append(mouth.values[i])
-            i = j
-        assert holds[0] != low
-        assert all(x != y for x, y in zip(holds, holds[1:]))
-    assert set(np.unique(mouth.values[inside])) <= {low, mid, high}
-    assert np.all(mouth.values[~inside] == low)
+    # (before the minimum hold: holds of 3 from each range's first frame, the last cut short,
+    # closed outside the ranges) the holds of mouth_holds in the body phase, each at least
+    # 3 frames, never the same shape twice in a row, closed in long silences
+    starts = np.flatnonzero(sample_plan.time_map.starts)
+    holds = mouth_holds(101, ranges, 3, body_starts=starts)
+    check_layout(101, ranges, 3, holds, body=True)
+    check_minimum_hold(list(mouth.shapes), 3)
+    check_shapes(holds, [mouth.shapes[h.first] for h in holds])
+    value = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
+    assert np.array_equal(mouth.values, [value[s] for s in mouth.shapes])
+    changes = np.flatnonzero(np.diff(mouth.values)) + 1
+    assert all(sample_plan.time_map.starts[f] for f in changes)  # on the body's drawings
 
 
 def test_sample_blinks_fast_and_slow(sample_plan):
@@ -189,12 +188,20 @@ def test_a_wink_stays_one_eyed(tmp_path):
 
 def test_mouth_cues_replace_the_channels_speech(sample):
     shot, rig, motion = sample
-    s = SakugaSettings(keys=PAPER_KEYS, mouth=shot.settings.mouth.__class__(cues=((5, 20),)))
+    s = SakugaSettings(keys=PAPER_KEYS, mouth=shot.settings.mouth.__class__(cues=((5, 20),),
+                                                                          phase="speech"))
     plan = build_plan(shot.name, rig, motion, s)
     mouth = channel(plan, "mouth_open")
     assert dict(plan.speech)["mouth_open"] == ((5, 20),)
     assert np.all(mouth.values[:5] == 0) and np.all(mouth.values[21:] == 0)
     assert mouth.values[5] != 0
+    # the body phase (the default): the onset moves to the body's drawing at frame 4
+    s = SakugaSettings(keys=PAPER_KEYS, mouth=shot.settings.mouth.__class__(cues=((5, 20),)))
+    plan = build_plan(shot.name, rig, motion, s)
+    mouth = channel(plan, "mouth_open")
+    assert plan.time_map.starts[4] and np.all(mouth.values[:4] == 0) and mouth.values[4] != 0
+    changes = np.flatnonzero(np.diff(mouth.values)) + 1
+    assert all(plan.time_map.starts[f] for f in changes)
 
 
 # -- settings errors name the shot file and the field ----------------------------

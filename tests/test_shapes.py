@@ -20,12 +20,16 @@ from sakuga_render.shapes import (
     find_speech,
     repaint_eye,
     rest_level,
+    holds_track,
     levels,
     merge_blinks,
+    mouth_holds,
     mouth_track,
     shape_value,
     speech_ranges,
 )
+
+from mouthkit import check_layout, check_minimum_hold, check_shapes, runs
 
 PROPS = settings(max_examples=150, deadline=None)
 
@@ -125,31 +129,86 @@ def holds_of(track, start, end):
     return out
 
 
+@st.composite
+def body_starts(draw, n):
+    """Body drawing frames: holds of 1 to 6 frames from frame 0."""
+    starts, f = [], 0
+    while f < n:
+        starts.append(f)
+        f += draw(st.integers(1, 6))
+    return starts
+
+
 @PROPS
-@given(speech(), st.integers(1, 5), st.integers(-(2**40), 2**40))
-def test_mouth_invariants(shot, n_mouth, seed):
+@given(speech(), st.integers(1, 5), st.integers(-(2**40), 2**40), st.booleans(), st.data())
+def test_mouth_invariants(shot, n_mouth, seed, body, data):
     n, ranges = shot
-    track = mouth_track(n, ranges, n_mouth=n_mouth, seed=seed)
-    assert len(track) == n
-    inside = set()
-    for s, e in ranges:
-        inside.update(range(s, e + 1))
-        shapes = track[s : e + 1]
-        assert set(shapes) <= {C, M, O}
-        # holds of n_mouth frames from the range's first frame, the last one cut by the range end
-        cuts = list(range(s, e + 1, n_mouth))
-        for k, first in enumerate(cuts):
-            last = min(first + n_mouth, e + 1) - 1
-            assert len(set(track[first : last + 1])) == 1
-            if k + 1 < len(cuts):
-                assert last - first + 1 == n_mouth
-                # no two consecutive holds with the same shape
-                assert track[first] != track[first + n_mouth]
-        # the first hold is mid or open
-        assert track[s] in (M, O)
-    assert all(track[f] is C for f in range(n) if f not in inside)
+    starts = data.draw(body_starts(n)) if body else None
+    track = mouth_track(n, ranges, n_mouth=n_mouth, seed=seed, body_starts=starts)
+    assert len(track) == n and set(track) <= {C, M, O}
+    holds = mouth_holds(n, ranges, n_mouth, body_starts=starts)
+    check_layout(n, ranges, n_mouth, holds, body)
+    assert holds_track(n, holds, [track[h.first] for h in holds]) == track
+    check_shapes(holds, [track[h.first] for h in holds])
+    check_minimum_hold(track, n_mouth)
+    if not body:
+        # the speech phase: each range's onset is its first frame, or the range continues
+        # the hold before it (a pause too short for a new hold)
+        for s, _ in ranges:
+            assert any(h.first == s for h in holds) or track[s] is not C or \
+                any(h.first <= s <= h.last and h.kind == "speech" for h in holds)
     # same seed, same track
-    assert mouth_track(n, list(reversed(ranges)), n_mouth=n_mouth, seed=seed) == track
+    assert mouth_track(n, list(reversed(ranges)), n_mouth=n_mouth, seed=seed,
+                       body_starts=starts) == track
+
+
+def test_touching_ranges_never_repeat_a_shape():
+    # issue 13 item 5: cues [[2, 7], [8, 13]] on 3s used to show mid on 5-7 and again on 8-10
+    for seed in range(300):
+        track = mouth_track(20, [(2, 7), (8, 13)], n_mouth=3, seed=seed)
+        assert [r[1] - r[0] + 1 for r in runs(track[2:14])] == [3, 3, 3, 3], (seed, track)
+
+
+@pytest.mark.parametrize("gap", range(0, 11))
+def test_pauses_hold_rest_or_close(gap):
+    """Pauses of 0-10 frames on 3s: < 3 held, 3-8 rest on mid (never open), >= 9 closed."""
+    for seed in range(40):
+        a, b = (2, 10), (11 + gap, 22 + gap)
+        track = mouth_track(40, [a, b], n_mouth=3, seed=seed)
+        check_minimum_hold(track, 3)
+        pause = track[a[1] + 1:b[0]]
+        if gap < 3:
+            assert len(set(pause)) <= 1 and (not pause or pause[0] == track[a[1]])
+        elif gap < 9:
+            assert O not in track[a[1] + 2:b[0] - 1], (gap, seed, letters(track))
+        else:
+            assert set(track[a[1] + 3:b[0] - 1]) == {C}
+
+
+def test_phrase_end_closes_on_the_grid():
+    # 2-11 on 3s: holds 2, 5, 8; the one-frame remainder closes early (frame 11 closed)
+    holds = mouth_holds(16, [(2, 11)], 3)
+    assert [(h.first, h.last, h.kind) for h in holds] == [
+        (2, 4, "speech"), (5, 7, "speech"), (8, 10, "speech"), (11, 15, "closed")]
+    # 2-12: a two-frame remainder completes its hold (closes one frame late, at 14)
+    holds = mouth_holds(20, [(2, 12)], 3)
+    assert [(h.first, h.last) for h in holds][-2:] == [(11, 13), (14, 19)]
+    # a range shorter than a hold gets one whole hold
+    assert [(h.first, h.last) for h in mouth_holds(10, [(4, 4)], 3)] == [(4, 6), (7, 9)]
+    # the shot's end may cut the last hold
+    assert [(h.first, h.last) for h in mouth_holds(6, [(4, 5)], 3)] == [(4, 5)]
+
+
+def test_body_phase_puts_changes_on_the_body_drawings():
+    starts = list(range(0, 60, 3))  # the body on 3s from frame 0
+    for s in (10, 11, 12):  # onsets off the grid move by one frame
+        holds = mouth_holds(60, [(s, s + 20)], 3, body_starts=starts)
+        assert all(h.first in starts for h in holds)
+        assert abs(holds[0].first - s) <= 1
+    # a long body hold: the mouth keeps flapping every koma inside it
+    holds = mouth_holds(60, [(0, 30)], 3, body_starts=[0, 3, 6, 18, 21, 24, 27, 30])
+    assert [h.first for h in holds][:6] == [0, 3, 6, 9, 12, 15]
+    assert [h.first for h in holds][6:9] == [18, 21, 24]
 
 
 @PROPS
@@ -172,8 +231,10 @@ def test_mouth_range_is_independent_of_other_ranges(seed, n_mouth, start, length
     n = 300
     r = (100 + start, 100 + start + length - 1)
     alone = mouth_track(n, [r], n_mouth=n_mouth, seed=seed)
-    before = data.draw(st.tuples(st.integers(0, 40), st.integers(41, 90)))
-    after = data.draw(st.tuples(st.integers(220, 260), st.integers(261, 299)))
+    # at least a long pause (3 holds, 12 frames for koma 4) away: shorter pauses carry the
+    # no-repeat rule over, so a range there may change this one's picks
+    before = data.draw(st.tuples(st.integers(0, 40), st.integers(41, 87)))
+    after = data.draw(st.tuples(st.integers(222, 260), st.integers(261, 299)))
     more = mouth_track(n, [after, r, before], n_mouth=n_mouth, seed=seed)
     assert more[r[0] : r[1] + 1] == alone[r[0] : r[1] + 1]
 
@@ -194,7 +255,9 @@ def test_mouth_picks_are_uniform():
 
 def test_mouth_exact_track_is_stable():
     # blake2b picks: independent of numpy/python versions, so pinned here
-    assert letters(mouth_track(14, [(2, 11)], n_mouth=3, seed=0)) == "ccooommmcccmcc"
+    # (before the minimum hold: "ccooommmcccmcc" and "ccooocccmmmccc"; the lone frame 11 now
+    # closes with the phrase, on the grid)
+    assert letters(mouth_track(14, [(2, 11)], n_mouth=3, seed=0)) == "ccooommmcccccc"
     assert letters(mouth_track(14, [(2, 11)], n_mouth=3, seed=1)) == "ccooocccmmmccc"
     assert letters(mouth_track(8, [(0, 7)], n_mouth=2, seed=0)) == letters(mouth_track(8, [(0, 7)], n_mouth=2))
 

@@ -60,6 +60,9 @@ def add_sakuga_flags(p: argparse.ArgumentParser, *, audio: bool = True) -> Any:
                    help="tsume (slow into the end key) of strength S > 1")
     g.add_argument("--keys", metavar="LIST", help="key frames, e.g. 0,10,25,35 (or 'auto')")
     g.add_argument("--seed", type=int, help="seed of the mouth's random shapes")
+    g.add_argument("--mouth-phase", choices=["speech", "body"],
+                   help="where the mouth's changes fall: on the body's drawing frames (body, "
+                   "the default) or every mouth koma from each line's start (speech)")
     if audio:
         g.add_argument("--audio", type=Path, metavar="FILE",
                        help="dialogue WAV that drives the mouth (PCM or float, mono or stereo); "
@@ -160,7 +163,7 @@ def add_render_output_flags(r: argparse.ArgumentParser) -> None:
 def overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The sakuga flags that were given, as `sakuga_render.api.open_shot` keywords."""
     out: dict[str, Any] = {}
-    for flag in ("koma", "tame", "tsume", "seed", "audio", "audio_offset"):
+    for flag in ("koma", "tame", "tsume", "seed", "audio", "audio_offset", "mouth_phase"):
         value = getattr(args, flag, None)
         if value is not None:
             out[flag] = value
