@@ -79,6 +79,7 @@ __all__ = [
     "MIN_SPEECH_FRAMES",
     "FLOOR_PERCENTILE",
     "FLOOR_MARGIN_DB",
+    "FLOOR_MIN_FRAMES",
     "SUB",
     "SUSTAIN_BINS",
     "sustained",
@@ -102,6 +103,8 @@ LOUD_PERCENTILE = 95.0
 MIN_SPEECH_FRAMES = 2
 #: The noise floor is this percentile of the frames' RMS (frames inside the clip).
 FLOOR_PERCENTILE = 10.0
+#: The floor is only estimated from a clip of at least this many frames (1 s) inside the shot.
+FLOOR_MIN_FRAMES = 24
 #: Voiced frames are at least this many dB above the noise floor.
 FLOOR_MARGIN_DB = 6.0
 #: Sub-windows per frame of the sustained envelope (1/96 s, 10.4 ms).
@@ -540,11 +543,14 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def find_speech(envelope: np.ndarray, on: float, off: float, gap: int,
-                min_frames: int = MIN_SPEECH_FRAMES) -> list[tuple[int, int]]:
+                min_frames: int = MIN_SPEECH_FRAMES, *,
+                back: bool = False) -> list[tuple[int, int]]:
     """Speech ranges of a normalised frame envelope: hysteresis, bridged gaps, no clicks.
 
     A range starts at a frame with ``envelope >= on`` and lasts while
-    ``envelope >= off``; two ranges separated by at most ``gap`` frames are
+    ``envelope >= off``; with ``back`` it also reaches back over the frames
+    just before it that are ``>= off`` (the rise of a syllable: the hysteresis
+    on both sides); two ranges separated by at most ``gap`` frames are
     joined; ranges shorter than ``min_frames`` are dropped.
 
     Returns
@@ -564,6 +570,11 @@ def find_speech(envelope: np.ndarray, on: float, off: float, gap: int,
     for i, v in enumerate(env):
         talking = v >= on if not talking else v >= off
         mask[i] = talking
+        if back and talking and (i == 0 or not mask[i - 1]):
+            j = i - 1
+            while j >= 0 and not mask[j] and env[j] >= off:
+                mask[j] = True
+                j -= 1
     merged: list[tuple[int, int]] = []
     for s, e in _runs(mask):
         if merged and s - merged[-1][1] - 1 <= gap:
@@ -788,7 +799,9 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
     # the floor from the frames whose window lies inside the recording
     inside = _sample_at(2 * np.arange(n) - 1, rate) >= 0
     inside &= _sample_at(2 * np.arange(n) + 1, rate) <= min(len(wav.samples), len(x))
-    floor = noise_floor(raw[inside] if inside.any() else raw)
+    # a clip of less than FLOOR_MIN_FRAMES (usually all speech) cannot tell its noise from its
+    # speech: its floor is 0 and the thresholds are fractions of the speech level
+    floor = noise_floor(raw[inside]) if inside.sum() >= FLOOR_MIN_FRAMES else 0.0
     level = speech_level(env[-lo:-lo + n], floor)
     if level > 0:
         floor = min(floor, level * 10.0 ** (-FLOOR_MARGIN_DB / 20.0))
@@ -807,10 +820,12 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
     edges = (edges + 24 * FINE) // (48 * FINE)
     fine = norm(energy.rms(edges[:-1], edges[1:]))
 
-    audio_ranges = tuple(find_speech(heard, th.speech_on, th.speech_off, gap, min_frames=1))
+    audio_ranges = tuple(find_speech(heard, th.speech_on, th.speech_off, gap, min_frames=1,
+                                     back=True))
     # the mouth frame m shows the sound of frame m + offset
     mouth_env = norm(env[offset - lo:offset - lo + n])
-    ranges = tuple(find_speech(mouth_env, th.speech_on, th.speech_off, gap, min_frames=1))
+    ranges = tuple(find_speech(mouth_env, th.speech_on, th.speech_off, gap, min_frames=1,
+                               back=True))
     # sub-window energies of the sustained envelope, to measure a hold's loudness
     sustained_ms = np.square(env)
 
