@@ -212,6 +212,11 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
         "name": name, "link": opts.link})
     out = ensure_output_folder(out)
     summary = RenderSummary(total=last - first + 1)
+    face = plan.mouth_summary()
+    if face is not None:
+        summary.notes.append(f"the mouth ({face['phase']} phase): {face['new_image_frames']} of "
+                             f"{plan.n_frames} frames show a new image, the body has "
+                             f"{face['body_drawings']} drawings")
 
     def paths_of(frame: int) -> dict[str, Path]:
         return {w.name: frame_path(out, name, frame, w.suffix) for w in writers}
