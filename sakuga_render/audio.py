@@ -3,37 +3,43 @@
 The paper's mouth is random; its future work asks for consistency with the
 voice. This module reads a dialogue recording and turns it into the mouth's
 speech ranges and shapes while keeping the anime rules of
-``docs/timing-model.md``, Mouth (three shapes, holds of
-``n_mouth`` frames, never the same shape twice in a row, closed outside
-speech). ``docs/audio.md`` explains the design; in short:
+``docs/timing-model.md``, Mouth (three shapes, holds of at least
+``n_mouth`` frames, never the same shape twice in a row, closed in
+silence). ``docs/audio.md`` explains the design; in short:
 
 * **Reading** (:func:`read_wav`): RIFF/WAVE, PCM 8/16/24/32-bit integer or
   32/64-bit IEEE float, plain or ``WAVE_FORMAT_EXTENSIBLE``, mono or stereo
   (mixed to mono), any sample rate from 1000 Hz. Anything else (ADPCM,
   mu-law, 12-bit, more than two channels, a truncated file ...) is one
   :class:`AudioError` line naming the file, what is wrong and the fix.
-* **Envelope**: the RMS of the samples in a 1/24 s window centred on each
-  frame's time ``i / 24`` (samples outside the clip count as silence; the
-  sound after the shot's end, ``n_frames / 24`` s, is ignored), normalised
-  to the clip's **loud level**: the 95th percentile of the voiced frames
-  (frames within 20 dB of the loudest frame and above -60 dBFS).
-* **Speech ranges** (:func:`find_speech`): hysteresis, a range starts at a
-  frame whose envelope reaches ``speech_on`` and ends before the first
-  frame below ``speech_off``; gaps of at most ``gap`` frames (default: the
-  mouth's koma) are bridged, longer silences close the mouth; a range of a
-  single frame (a click) is dropped.
+* **Envelope** (:func:`sustained`): the RMS of the 1/24 s window centred on
+  each frame's time ``i / 24`` after a 62.5 ms morphological opening of its
+  1/96 s sub-windows, so clicks and pops (inside a window or straddling two)
+  do not count (samples outside the clip are silence; the sound after the
+  shot's end, ``n_frames / 24`` s, is ignored).
+* **Levels**: the **noise floor** (:func:`noise_floor`, the 10th percentile
+  of the frames' RMS) and the **speech level** (:func:`speech_level`, the
+  95th percentile of the voiced frames' sustained RMS, which no transient
+  can move); loudness is normalised to 0 at the floor and 1 at the speech
+  level, and the thresholds are fractions of that span.
+* **Speech ranges** (:func:`find_speech`): hysteresis on both sides, a range
+  is found where the loudness reaches ``speech_on`` and spans the frames
+  around it at or above ``speech_off``; gaps of at most ``gap`` frames
+  (default 0) are joined.
 * **Offset**: the mouth drawing leads the sound by ``offset`` frames
   (default 1): mouth frame ``m`` shows the sound heard at frame
   ``m + offset``, so a burst starting at ``t`` seconds opens the mouth at
   frame ``round(24 t) - offset`` (clamped to the shot). A negative offset
   makes the mouth lag.
-* **Shapes** (:func:`pick_shape`, :func:`avoid_repeat`): each hold's
-  loudness (the RMS over the hold's samples, normalised like the envelope)
-  is closed below ``mid``, mid below ``open``, else open. A pick equal to
-  the previous hold's shape moves to the nearest other shape: closed ->
-  mid, open -> mid, mid -> closed or open, whichever threshold the loudness
-  is closer to (a tie goes to open). The mouth is closed before a range, so
-  the first hold of a range is never closed. No randomness: the same audio
+* **Holds**: :func:`sakuga_render.shapes.mouth_holds` (minimum hold, phrase
+  ends on the grid, the pause rule, the speech or body phase).
+* **Shapes** (:func:`pick_shape`, :func:`avoid_repeat`, :func:`onset_shape`):
+  each speech hold's loudness is closed below ``mid``, mid below ``open``,
+  else open. A pick equal to the previous hold's shape moves to the nearest
+  other shape: closed -> mid, open -> mid, mid -> closed or open, whichever
+  threshold the loudness is closer to (a tie goes to open); a range's first
+  hold is never closed; a medium pause rests (open -> mid), or closes when
+  the next syllable's own shape is the rest's. No randomness: the same audio
   gives the same frames.
 """
 

@@ -33,7 +33,8 @@ if TYPE_CHECKING:
     from .jsondoc import Node
 
 __all__ = ["Rule", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET", "KEYS_MIN_SPACING",
-           "RATIO", "MAX_AUDIO_OFFSET", "is_int", "is_real", "show"]
+           "RATIO", "MOUTH_PHASE", "MOUTH_PHASES", "MAX_AUDIO_OFFSET", "is_int", "is_real",
+           "show"]
 
 #: ``|audio_offset|`` at most one second: a larger number is usually milliseconds.
 MAX_AUDIO_OFFSET = 24
@@ -141,3 +142,8 @@ KEYS_MIN_SPACING = Rule("keys_min_spacing", _count(1), "an integer >= 1", "an in
 RATIO = Rule("ratio", lambda v: is_real(v) and 0.0 < float(v) < 1.0,
              "a fraction strictly between 0 and 1", "a fraction strictly between 0 and 1",
              joiner=", expected ")
+#: Where the mouth's changes fall: on the body's drawing frames, or from each line's start.
+MOUTH_PHASES = ("speech", "body")
+MOUTH_PHASE = Rule("mouth phase", lambda v: v in MOUTH_PHASES,
+                   "give one of speech, body (body: the mouth changes on the body's drawing "
+                   "frames)", "one of speech, body", joiner=", ")

@@ -5,9 +5,12 @@ integer output frames (24 fps). The model is the Mouth and Eyes sections of
 ``docs/timing-model.md``:
 
 * **mouth**: speech ranges are where the smooth mouth value leaves its
-  minimum; inside a range, holds of ``n_mouth`` frames show closed / mid /
-  open, never the same shape twice in a row, starting mid or open; outside,
-  the mouth is closed;
+  minimum; :func:`mouth_holds` lays out the holds (at least ``n_mouth``
+  frames each, phrase ends on the grid, pauses held / resting on mid /
+  closed by length, optionally on the body's drawing frames) and
+  :func:`mouth_track` shows closed / mid / open in them, never the same shape
+  twice in a row, a range starting mid or open; elsewhere the mouth is
+  closed (``docs/audio.md``, "Mouth timing");
 * **eyes**: every closed run is a blink; the closing frames snap to open,
   the eye stays closed, shows the mid drawing for exactly ``n_eye`` frames
   (``n_eye`` from the blink's speed, paper eq. 7) and opens.
@@ -28,6 +31,7 @@ from typing import SupportsFloat, TypeGuard
 
 import numpy as np
 
+from sakuga_render import checks
 from sakuga_render.checks import is_int, is_real, show
 from sakuga_render.errors import SettingsError
 
@@ -406,8 +410,8 @@ def _check_ranges(n_frames: int, ranges: Sequence[tuple[int, int]]) -> list[tupl
 
 
 #: Mouth phases: ``speech`` starts the holds on each range's first frame; ``body`` puts the
-#: changes on the body's drawing frames where the minimum hold allows.
-MOUTH_PHASES = ("speech", "body")
+#: changes on the body's drawing frames where the minimum hold allows (``mouth.phase``).
+MOUTH_PHASES = checks.MOUTH_PHASES
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,6 @@ from . import checks
 from .audio import AudioThresholds
 from .errors import SettingsError
 from .jsondoc import Node, load_json, one_of
-from .shapes import MOUTH_PHASES
 from .timing import SegmentSpec, Spacing
 
 SHOT_SCHEMA = "sakuga_render.shot"
@@ -161,8 +160,8 @@ def _audio_thresholds(mn: Node) -> AudioThresholds:
     gap = tn.get("gap", "integer", None, nullable=True)
     if gap is not None and gap < 0:
         raise Node(gap, tn.file, tn.child_path("gap")).error(
-            "is negative; give the frames of silence bridged inside speech (>= 0), or null "
-            "for the mouth's koma", SettingsError)
+            "is negative; give the frames of silence joined into one speech range (>= 0), "
+            "or null for none (the pause rule draws the pauses)", SettingsError)
     tn.finish()
     if values["speech_off"] > values["speech_on"]:
         raise tn.error(f"speech_off {values['speech_off']:g} is above speech_on "
@@ -241,7 +240,7 @@ def read_settings(sn: Node) -> SakugaSettings:
             audio = Path(mn.file).parent / audio
         offset = _audio_offset(mn)
         thresholds = _audio_thresholds(mn)
-        phase = one_of(mn, "phase", list(MOUTH_PHASES), "body")
+        phase = one_of(mn, "phase", list(checks.MOUTH_PHASES), "body")
         mouth = MouthSettings(_koma(mn, "koma", 3), _ratio(mn, "r_mid", 0.5),
                               _ratio(mn, "tolerance", 0.05), cues, audio, offset, thresholds,
                               phase)
@@ -326,9 +325,7 @@ def apply_overrides(settings: SakugaSettings, *, koma: int | None = None,
             mouth = replace(mouth, audio_offset=audio_offset)
         changes["mouth"] = mouth
     if mouth_phase is not None:
-        if mouth_phase not in MOUTH_PHASES:
-            raise SettingsError(f"--mouth-phase {mouth_phase}: give one of "
-                                f"{', '.join(MOUTH_PHASES)}")
+        checks.MOUTH_PHASE.check(mouth_phase, flag="--mouth-phase")
         changes["mouth"] = replace(changes.get("mouth", settings.mouth), phase=mouth_phase)
     if cleared:
         changes["segments"] = tuple(

@@ -509,6 +509,9 @@ def test_shot_file_reads_the_audio_relative_to_itself(tmp_path):
     ({"audio_thresholds": {"open": 1.5}}, "sakuga.mouth.audio_thresholds.open is 1.5"),
     ({"audio_thresholds": {"gap": -1}}, "sakuga.mouth.audio_thresholds.gap is negative"),
     ({"audio_thresholds": {"opne": 0.5}}, "unknown field 'opne'; did you mean 'open'?"),
+    ({"phase": "bdy"}, "sakuga.mouth.phase is 'bdy', expected one of speech, body; did you "
+                       "mean 'body'?"),
+    ({"phase": 1}, "sakuga.mouth.phase is 1, expected a string"),
 ])
 def test_bad_audio_settings_are_one_line_errors(tmp_path, mouth, expected):
     path = _mini_shot(tmp_path, mouth)
@@ -524,6 +527,14 @@ def test_bad_audio_flags(tmp_path, capsys):
     _, _, shot = mini_character(tmp_path / "rig")
     assert main(["plan", str(shot), "--audio", str(DIALOGUE), "--audio-offset", "99"]) == 2
     assert "--audio-offset 99" in capsys.readouterr().err
+    with pytest.raises(SettingsError, match="--mouth-phase 'bdy': give one of speech, body"):
+        apply_overrides(load_shot(TALK).settings, mouth_phase="bdy")
+    with pytest.raises(SystemExit) as info:  # argparse's own one-line error
+        main(["plan", str(shot), "--mouth-phase", "sound"])
+    assert info.value.code == 2 and "invalid choice: 'sound'" in capsys.readouterr().err
+    # the flag reaches the plan
+    assert apply_overrides(load_shot(TALK).settings, mouth_phase="speech").mouth.phase == "speech"
+    assert load_shot(TALK).settings.mouth.phase == "body"  # the default
 
 
 def test_cli_plan_reports_the_audio():
