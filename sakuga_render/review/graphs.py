@@ -11,8 +11,9 @@ channel shows the sound: its envelope (RMS in 1/192 s bins, grey), the
 per-frame envelope the speech ranges are found on (steps), each mouth hold's
 loudness (the value that picked its shape, drawn on the mouth's frames, so
 it leads the sound by the offset), and the thresholds, all as fractions of
-the clip's loud level. Sound frame ``j`` (the window centred on ``j / 24`` s)
-is drawn over the cell ``[j, j + 1)``, like the drawing of frame ``j``.
+the span from the clip's noise floor (0) to its speech level (1). Sound
+frame ``j`` (the window centred on ``j / 24`` s) is drawn over the cell
+``[j, j + 1)``, like the drawing of frame ``j``.
 
 Groups (:func:`channel_groups`):
 
@@ -289,7 +290,7 @@ def _draw_audio(ax, plan: Plan, n: int) -> None:
         ax.axvspan(s_, e + 1, color=SPEECH_COLOUR, alpha=0.18, lw=0, zorder=0)
     top = max(1.25, float(np.max(a.fine, initial=0.0))) * 1.3  # room for the legend
     ax.set_ylim(0.0, min(top, 3.5))
-    ax.set_ylabel("dialogue\n(x loud level)", fontsize=9)
+    ax.set_ylabel("dialogue\n(floor 0, speech 1)", fontsize=9)
     ax.tick_params(labelsize=8.5)
     ax.legend(loc="upper right", fontsize=8, frameon=True, framealpha=0.85, ncol=3)
     if a.level == 0.0:
