@@ -571,7 +571,7 @@ def mouth_holds(
         early = c if events[-1][1] == "speech" and events[-1][3] > 0 else None
         end = early if early is not None and (e + 1 - early) < (late - (e + 1)) else late
         kind = "pause" if gap is not None and gap < long_ else "closed"
-        if kind == "pause":
+        if kind == "pause" and nxt is not None:
             free_next = onset(nxt, 0)
             if onset(nxt, end + koma) > free_next:
                 if end == late and early is not None and onset(nxt, early + koma) <= free_next:
