@@ -41,7 +41,7 @@ def check_layout(n, ranges, koma, holds: list[MouthHold], body: bool):
     covered = set()
     for h in speaking:
         covered.update(range(h.first, h.last + 1))
-    tail = 2 * koma - 2 if body else koma - 1
+    tail = 2 * koma - 1 if body else koma - 1  # the body phase may open a frame late too
     # long silences (and the shot's edges) are closed, but for the grid's rounding
     bounds = [(-10**9, -1)] + ranges + [(n + 10**9, n + 10**9)]
     for (_, e0), (s1, _) in zip(bounds, bounds[1:]):
