@@ -4,7 +4,10 @@ Measured, never asserted: the sample shot at 1920x1080 to PNG+EXR (smooth and
 sakuga, --jobs 1 and 2), the encode-only limit for the same distinct frames
 (encode and write from memory with the same encoders, in this run), the
 compositing cost alone with a profile summary, and a long synthetic shot
-(about 2400 frames) against a 100-frame one for time growth and peak memory.
+(about 2400 frames) against a 100-frame one for time growth and peak memory;
+the render farm (``farm`` on a local cluster of 2 processes) against
+``render --jobs 2`` of the same shots one after another, and the rate of
+no-op tasks the Dask scheduler sustains (how far the farm scales out).
 Every render runs in a fresh process (the CLI), so peak RSS is per render.
 """
 
@@ -216,12 +219,139 @@ def long_case(repeats: int, jobs: int) -> dict:
             "rss_mb": s["rss_self_kb"] / 1024, "workers_rss_mb": s["rss_children_kb"] / 1024}
 
 
+# -- render farm ------------------------------------------------------------------------
+
+FARM_SHOTS = 4
+FARM_SCALE = "0.5"
+
+
+def write_farm_shots() -> list[Path]:
+    """``FARM_SHOTS`` copies of the sample shot under other names and mouth seeds."""
+    folder = OUT / "farm-shots"
+    folder.mkdir(parents=True, exist_ok=True)
+    doc = json.loads(SHOT.read_text())
+    paths = []
+    for i in range(FARM_SHOTS):
+        p = folder / f"cut{i + 1}.shot.json"
+        p.write_text(json.dumps({**doc, "name": f"cut{i + 1}", "rig": str(SHOT.parent / doc["rig"]),
+                                 "motion": str(SHOT.parent / doc["motion"]),
+                                 "sakuga": {**doc["sakuga"], "seed": 100 + i}}))
+        paths.append(p)
+    return paths
+
+
+def farm_case(repeats: int) -> dict:
+    """Wall time of ``farm`` (cluster start included) vs ``render --jobs 2`` shot by shot."""
+    shots = write_farm_shots()
+    flags = ["--scale", FARM_SCALE, "--quiet"]
+    renders, farms, inner = [], [], []
+    for r in range(repeats):
+        out = OUT / f"farm-render-{r}"
+        t = 0.0
+        for shot in shots:
+            t += run_render(["render", str(shot), "--out", str(out / shot.name.split(".")[0]),
+                             "--jobs", "2", *flags])["wall"]
+        renders.append(t)
+        shutil.rmtree(out, ignore_errors=True)
+        out = OUT / f"farm-{r}"
+        s = run_render(["farm", *map(str, shots), "--out", str(out), "--jobs", "2", *flags[:2]])
+        farms.append(s["wall"])
+        inner.append(float(s["summary"].split(" s (")[0].rsplit(" in ", 1)[1]))
+        shutil.rmtree(out, ignore_errors=True)
+    return {"render": median(renders), "farm": median(farms), "farm_jobs": median(inner),
+            "frames": 101 * FARM_SHOTS, "summary": s["summary"]}
+
+
+def scheduler_rate(n_tasks: int = 2000, threads: int = 8) -> dict:
+    """No-op chunk tasks (carrying a real shot's task description) through a LocalCluster of
+    2 worker processes of ``threads`` threads (enough task slots that the scheduler, not a
+    worker's round trip, is the limit), submitted and gathered as the farm does."""
+    import logging
+
+    from distributed import Client, LocalCluster, as_completed
+
+    from sakuga_render import farm
+
+    with LocalCluster(n_workers=2, threads_per_worker=threads, dashboard_address=None,
+                      host="127.0.0.1", silence_logs=logging.CRITICAL) as cluster, \
+            Client(cluster) as client:
+        shots, _ = farm.prepare_shots([SHOT], farm.FarmOptions(OUT / "noop"))
+        task = shots[0].task
+        client.gather(client.map(farm.noop_chunk, [task] * 20, range(20), range(20), pure=False))
+        t = time.perf_counter()
+        futures = client.map(farm.noop_chunk, [task] * n_tasks, range(n_tasks), range(n_tasks),
+                             pure=False)
+        submitted = time.perf_counter() - t
+        for _ in as_completed(futures):
+            pass
+        wall = time.perf_counter() - t
+    return {"tasks": n_tasks, "rate": n_tasks / wall, "submit_ms": 1000 * submitted / n_tasks,
+            "threads": threads}
+
+
+def farm_section(repeats: int) -> list[str]:
+    """The results' "Render farm" section (its lines)."""
+    from sakuga_render.farm import TARGET_TASK_SECONDS as task_s
+
+    load = os.getloadavg()[0]
+    farm_r = farm_case(repeats)
+    rate = scheduler_rate()
+    load = max(load, os.getloadavg()[0])
+    return ["## Render farm (`sakuga-render farm`, local cluster of 2 worker processes)", "",
+            f"{FARM_SHOTS} shots of 101 frames ({farm_r['frames']} frames) at --scale "
+            f"{FARM_SCALE}, PNG+EXR, default chunks; wall time of each command in a fresh "
+            "process, the farm's including its cluster's start; medians of "
+            f"{repeats} runs. Load average during the runs: up to {load:.1f} on "
+            f"{os.cpu_count()} cores (the machine is shared).", "",
+            "| case | wall s (median) | frames/s | vs render --jobs 2 |", "|---|---|---|---|",
+            f"| `render --jobs 2`, shot after shot | {farm_r['render']:.2f} | "
+            f"{farm_r['frames'] / farm_r['render']:.1f} | 1.00 |",
+            f"| `farm --jobs 2`, all shots | {farm_r['farm']:.2f} | "
+            f"{farm_r['frames'] / farm_r['farm']:.1f} | {farm_r['farm'] / farm_r['render']:.2f} |",
+            f"| the farm's job alone (summary seconds, cluster up) | {farm_r['farm_jobs']:.2f} | "
+            f"{farm_r['frames'] / farm_r['farm_jobs']:.1f} | "
+            f"{farm_r['farm_jobs'] / farm_r['render']:.2f} |", "",
+            f"Last farm summary: `{farm_r['summary']}`", "",
+            f"Scheduler rate: {rate['tasks']} no-op chunk tasks (each carrying a real shot's "
+            "task description, submitted in one map and gathered as the farm does) through 2 "
+            f"worker processes of {rate['threads']} threads on this machine: **{rate['rate']:.0f} tasks/s** "
+            f"({rate['submit_ms']:.2f} ms per task to submit). With the default chunks of about "
+            f"{task_s:.0f} s of work, one scheduler keeps about {rate['rate'] * task_s:.0f} "
+            "worker threads busy before it, not the renders, limits the job (a lower bound: "
+            "here the scheduler shares the cores with the workers and the driver).", ""]
+
+
+def splice_section(text: str, section: list[str]) -> str:
+    """``text`` (results.md) with its "## Render farm" section replaced by ``section``."""
+    lines = text.splitlines()
+    start = next((i for i, ln in enumerate(lines) if ln.startswith("## Render farm")), None)
+    if start is None:
+        start = next((i for i, ln in enumerate(lines) if ln.startswith("## Where compositing")),
+                     len(lines))
+        end = start
+    else:
+        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")),
+                   len(lines))
+    return "\n".join(lines[:start] + section + lines[end:]) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=3, help="runs per case (median reported)")
     ap.add_argument("--long-repeats", type=int, default=24, help="long shot = 100 x this frames")
+    ap.add_argument("--farm-only", action="store_true",
+                    help="run only the render farm section and update it in results.md")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.farm_only:
+        print("bench: render farm ...", flush=True)
+        section = farm_section(args.repeats)
+        stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+        section[2] = f"Measured {stamp} (`bench/bench.py --farm-only`). " + section[2]
+        RESULTS.write_text(splice_section(RESULTS.read_text(), section))
+        shutil.rmtree(OUT, ignore_errors=True)
+        print(f"bench: wrote {RESULTS}")
+        return
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     print("bench: sample renders ...", flush=True)
     cases = []
@@ -235,6 +365,9 @@ def main() -> None:
     print("bench: long shot ...", flush=True)
     short = long_case(1, 2)
     long = long_case(args.long_repeats, 2)
+
+    print("bench: render farm ...", flush=True)
+    farm_lines = farm_section(args.repeats)
 
     print("bench: encode-only limit and compositing ...", flush=True)
     limits = {}
@@ -289,6 +422,7 @@ def main() -> None:
               f"({100 * (long['workers_rss_mb'] / short['workers_rss_mb'] - 1):+.1f} %) (target: within 10 %)",
               f"- compositing alone (1080p, one process): {comp['sakuga']:.1f} ms per distinct "
               f"sakuga frame, {comp['smooth']:.1f} ms per smooth frame", "",
+              *farm_lines,
               "## Where compositing time goes (cProfile, sakuga distinct frames, by own time)", "",
               "```", profile, "```", ""]
     RESULTS.write_text("\n".join(lines))

@@ -149,8 +149,12 @@ def _init_worker(setup: _Setup, worker: bool = False) -> None:
 
 def _render_run(pose: Pose, frames: list[int], paths: list[dict[str, Path]]) -> int:
     """Composite and encode one drawing; write it under every frame name of its run."""
-    setup: _Setup = _WORKER["setup"]
-    source: FrameSource = _WORKER["source"]
+    return _write_run(_WORKER["setup"], _WORKER["source"], pose, frames, paths)
+
+
+def _write_run(setup: _Setup, source: FrameSource, pose: Pose, frames: list[int],
+               paths: list[dict[str, Path]]) -> int:
+    """`_render_run` with its setup and frame source given (no process globals)."""
     rgba8 = source.composite(pose)
     first = paths[0]
     encoded = {w.name: w.encode(rgba8, frames[0]) for w in setup.writers}
@@ -206,10 +210,7 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     name = opts.name or plan.name
     out = Path(opts.out_dir)
     check_folder(out, name, opts.source, opts.force)
-    digest = inputs_hash(rig, plan, {
-        "formats": list(opts.formats), "size": list(size), "png_level": opts.png_level,
-        "exr_compression": opts.exr_compression, "background": list(background),
-        "name": name, "link": opts.link})
+    digest = output_digest(rig, plan, opts)
     out = ensure_output_folder(out)
     summary = RenderSummary(total=last - first + 1)
 
@@ -272,6 +273,60 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     finally:
         manifest.save(out)  # also on an interrupt or an error: what is complete is recorded
         summary.seconds = time.perf_counter() - start
+    return summary
+
+
+def output_digest(rig: RenderableRig, plan: Plan, opts: RenderOptions) -> str:
+    """The manifest's digest of everything the frames' bytes depend on, for these options."""
+    size = output_size(rig, opts.proxy_scale)
+    background = opts.background if opts.background is not None else rig.canvas.background
+    return inputs_hash(rig, plan, {
+        "formats": list(opts.formats), "size": list(size), "png_level": opts.png_level,
+        "exr_compression": opts.exr_compression, "background": list(background),
+        "name": opts.name or plan.name, "link": opts.link})
+
+
+# -- a frame range without manifest (the render farm's task, `sakuga_render.farm`) ---
+
+def render_range(rig: RenderableRig, plan: Plan, opts: RenderOptions, first: int, last: int,
+                 source: FrameSource | None = None) -> RenderSummary:
+    """Render frames ``first..last`` of ``plan`` into the existing ``opts.out_dir``, in this
+    process, and return what was written.
+
+    No manifest is read or written, no folder is checked and nothing is skipped
+    (``opts.resume``, ``opts.force``, ``opts.jobs`` and ``opts.frames`` are
+    ignored): the caller owns the folder and its manifest. The files are
+    byte-identical to the same frames of `render` of the whole shot: a run of
+    equal poses that started before ``first`` is rendered again from its pose,
+    and with ``opts.link`` its EXR carries the run's first frame number, as the
+    hard-linked frames of a whole render do. ``source`` is a `FrameSource` of
+    this rig, plan and size to reuse (its part images stay loaded).
+    """
+    start = time.perf_counter()
+    size = output_size(rig, opts.proxy_scale)
+    background = opts.background if opts.background is not None else rig.canvas.background
+    writers = make_writers(opts.formats, _writer_options(opts, rig))
+    setup = _Setup(rig, plan, size, background, writers, opts.link)
+    source = source or FrameSource(rig, plan, size, background=background)
+    name = opts.name or plan.name
+    summary = RenderSummary(total=last - first + 1)
+    for pose, a, b in source.runs(first, last):
+        frames = list(range(a, b + 1))
+        paths = [{w.name: frame_path(opts.out_dir, name, i, w.suffix) for w in writers}
+                 for i in frames]
+        header = frames
+        if opts.link and a == first and first > 0:
+            # the frame number of the EXR the whole run's frames are linked to
+            fingerprint, origin = pose.fingerprint(), first
+            while origin > 0 and source.pose(origin - 1).fingerprint() == fingerprint:
+                origin -= 1
+            header = [origin, *frames[1:]]
+        _write_run(setup, source, pose, header, paths)
+        summary.drawings += 1
+        summary.frames += len(paths)
+        for p in paths:
+            summary.files.extend(p.values())
+    summary.seconds = time.perf_counter() - start
     return summary
 
 

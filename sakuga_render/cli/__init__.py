@@ -15,7 +15,7 @@ import sys
 from typing import Any
 
 from ..errors import SakugaError
-from . import core, live2d, review, spine
+from . import core, farm, live2d, review, spine
 from .common import EPILOG, Parser
 
 __all__ = ["build_parser", "main", "Parser"]
@@ -26,7 +26,7 @@ def build_parser() -> Parser:
                     description="Render cut-out character motion with Japanese limited-"
                     "animation timing (koma, tame/tsume, three-shape mouth, blinks).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for group in (core, review, live2d, spine):
+    for group in (core, review, live2d, spine, farm):
         group.add_commands(sub)
     return parser
 
