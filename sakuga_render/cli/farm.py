@@ -29,7 +29,7 @@ def add_commands(sub: Any) -> dict[str, Any]:
                        "(--scheduler); each shot goes to DIR/NAME/, byte-identical to "
                        "`render`.")
     f.add_argument("shots", nargs="+", type=Path, metavar="SHOT",
-                   help="a .shot.json (or a .spine-shot.json)")
+                   help="a .shot.json file")
     add_sakuga_flags(f, audio=False)
     add_render_output_flags(f)
     g = f.add_argument_group("farm")
