@@ -1,11 +1,24 @@
 """Benchmarks of the renderer (``make bench``): writes bench/results.md.
 
-Measured, never asserted: the sample shot at 1920x1080 to PNG+EXR (smooth and
-sakuga, --jobs 1 and 2), the encode-only limit for the same distinct frames
-(encode and write from memory with the same encoders, in this run), the
-compositing cost alone with a profile summary, and a long synthetic shot
-(about 2400 frames) against a 100-frame one for time growth and peak memory.
-Every render runs in a fresh process (the CLI), so peak RSS is per render.
+Measured, never asserted. In one run, so both see the same machine load:
+
+* **today** -- the pipeline before the speed work (Pillow's ``transform`` and
+  ``alpha_composite``, Pillow's zlib PNG, OpenImageIO's EXR writer), taken
+  from git (``--baseline``, default the commit before it) into bench/out/ and
+  run from there -- against **new** (this tree) and **new with
+  ``--png-encoder pillow``**;
+* whole renders of the sample shot (101 frames, 1920x1080, 47 distinct
+  drawings on 3s; smooth: 101), each a fresh ``sakuga-render render`` process
+  (process start included), interleaved so both pipelines meet the same
+  load; wall time and CPU time (the process and its workers);
+* each step on one core (one thread) over the sample's distinct drawings, in
+  a fresh process per pipeline: pose, compositing, PNG encode, sRGB to linear
+  half, EXR encode, file writes;
+* a 2401-frame shot against a 101-frame one (new pipeline) for time per frame
+  and peak memory; and a profile of the new compositing.
+
+The machine is shared: the load average is recorded next to every figure, and
+CPU seconds are given beside wall seconds (they move less with the load).
 """
 
 from __future__ import annotations
@@ -21,9 +34,8 @@ import shutil
 import statistics
 import subprocess
 import sys
+import tarfile
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -31,46 +43,115 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from sakuga_render.io.images import encode_png, write_exr  # noqa: E402
-from sakuga_render.motion import load_motion  # noqa: E402
-from sakuga_render.plan import build_plan  # noqa: E402
-from sakuga_render.raster import composite, to_linear_premultiplied  # noqa: E402
-from sakuga_render.render import _runs  # noqa: E402
-from sakuga_render.rig import load_rig  # noqa: E402
-from sakuga_render.shot import apply_overrides, load_shot  # noqa: E402
-from sakuga_render.transform import scale as scale_matrix  # noqa: E402
-
-SHOT = ROOT / "rigs" / "hana" / "wave.shot.json"
+SHOT = "rigs/hana/wave.shot.json"
 OUT = ROOT / "bench" / "out"
 RESULTS = ROOT / "bench" / "results.md"
+#: the last commit of the pipeline before the speed work (issue 17)
+DEFAULT_BASELINE = "1e97c46"
 
 RUNNER = """
-import resource, sys, time, json
-from sakuga_render.cli import main
+import json, resource, sys, time
 t = time.perf_counter()
+from sakuga_render.cli import main
 code = main(sys.argv[1:])
 wall = time.perf_counter() - t
+s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
 hwm = [int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM")][0]
-print(json.dumps({"code": code, "wall": wall,
-                  "rss_self_kb": hwm,
-                  "rss_children_kb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss}))
+print(json.dumps({"code": code, "wall": wall, "rss_self_kb": hwm, "rss_children_kb": c.ru_maxrss,
+                  "cpu": s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime}))
+"""
+
+#: one core, one thread: every step of the pipeline in ``cwd``'s sakuga_render
+STEPS = r"""
+import io, json, os, sys, time
+from pathlib import Path
+import numpy as np
+try:
+    import cv2
+    cv2.setNumThreads(1)
+except ImportError:
+    pass
+try:
+    import OpenImageIO as oiio
+    oiio.attribute("threads", 1)
+except ImportError:
+    pass
+from sakuga_render.raster import composite, to_linear_premultiplied
+from sakuga_render.io import images
+encoder = sys.argv[1]
+out = Path(sys.argv[2]); out.mkdir(parents=True, exist_ok=True)
+clock = time.process_time  # every thread of the process (a writer may use its own)
+try:  # this tree: the Python API and the frame source
+    from sakuga_render.api import open_shot
+    from sakuga_render.frames import FrameSource
+    opened = open_shot("rigs/hana/wave.shot.json")
+    rig, plan = opened.renderable_rig(), opened.plan
+    size = (rig.canvas.width, rig.canvas.height)
+    def all_runs():
+        return list(FrameSource(rig, plan, size, sources={}).runs(0, plan.n_frames - 1))
+except ImportError:  # the baseline's modules
+    from sakuga_render.motion import load_motion
+    from sakuga_render.plan import build_plan
+    from sakuga_render.render import _runs
+    from sakuga_render.rig import load_rig
+    from sakuga_render.shot import load_shot
+    from sakuga_render.transform import scale
+    shot = load_shot(Path("rigs/hana/wave.shot.json"))
+    rig = load_rig(shot.rig_path)
+    plan = build_plan(shot.name, rig, load_motion(shot.motion_path, rig), shot.settings)
+    size = (rig.canvas.width, rig.canvas.height)
+    def all_runs():
+        return list(_runs(rig, plan, scale(1.0), 0, plan.n_frames - 1))
+t = clock(); sources = rig.load_sources(1.0); load_s = clock() - t
+t = clock(); runs = all_runs(); pose_s = clock() - t
+steps = {k: [] for k in ("composite", "png", "linear", "exr", "write")}
+sizes = {"png": [], "exr": []}
+for i, (pose, _, _) in enumerate(runs):
+    t = clock(); img = composite(pose, sources, size, rig.canvas.background); steps["composite"].append(clock() - t)
+    t = clock()
+    png = images.encode_png(img, 1, encoder) if hasattr(images, "PNG_ENCODERS") else images.encode_png(img, 1)
+    steps["png"].append(clock() - t)
+    t = clock(); lin = to_linear_premultiplied(img); steps["linear"].append(clock() - t)
+    path = out / f"s.{i:04d}.exr"
+    if hasattr(images, "encode_exr"):
+        t = clock(); exr = images.encode_exr(lin, frame=i); steps["exr"].append(clock() - t)
+        t = clock(); path.write_bytes(exr); (out / f"s.{i:04d}.png").write_bytes(png)
+        steps["write"].append(clock() - t)
+    else:  # today's writer encodes straight into the file
+        t = clock(); images.write_exr(path, lin, frame=i); steps["exr"].append(clock() - t)
+        t = clock(); (out / f"s.{i:04d}.png").write_bytes(png); steps["write"].append(clock() - t)
+    sizes["png"].append(len(png)); sizes["exr"].append(path.stat().st_size)
+    for p in out.iterdir():
+        p.unlink()
+print(json.dumps({"drawings": len(runs), "frames": plan.n_frames, "load_sources": load_s,
+                  "pose_per_frame": pose_s / plan.n_frames,
+                  "steps": {k: float(np.median(v)) for k, v in steps.items()},
+                  "sizes": {k: float(np.median(v)) for k, v in sizes.items()}}))
 """
 
 
-def run_render(args: list[str]) -> dict:
-    """One render in a fresh process; returns wall seconds, peak RSS (self, workers), summary.
-
-    Peak RSS of the render process is its VmHWM (ru_maxrss would inherit the
-    benchmark's own high-water mark across fork and exec).
-    """
-    proc = subprocess.run([sys.executable, "-c", RUNNER, *args], capture_output=True, text=True,
-                          cwd=ROOT)
+def run_py(code: str, args: list[str], cwd: Path) -> dict:
+    """Run ``code`` in a fresh Python (importing ``cwd``'s sakuga_render); its last line is JSON."""
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                          cwd=cwd)
     if proc.returncode != 0:
-        raise SystemExit(f"bench: render failed: {' '.join(args)}\n{proc.stderr}")
-    lines = proc.stdout.strip().splitlines()
-    stats = json.loads(lines[-1])
-    stats["summary"] = lines[-2] if len(lines) > 1 else ""
-    return stats
+        raise SystemExit(f"bench: failed in {cwd}: {' '.join(args)}\n{proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def baseline_tree(ref: str) -> Path | None:
+    """The sources of ``ref`` unpacked into bench/out/baseline (None without git or that commit)."""
+    folder = OUT / "baseline"
+    shutil.rmtree(folder, ignore_errors=True)
+    try:
+        data = subprocess.run(["git", "archive", "--format=tar", ref], cwd=ROOT, check=True,
+                              capture_output=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    folder.mkdir(parents=True)
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(folder, filter="data")
+    return folder
 
 
 def machine() -> list[str]:
@@ -82,99 +163,56 @@ def machine() -> list[str]:
                 break
     except OSError:
         pass
+    import cv2
+    import fpng
+    import OpenEXR
     import OpenImageIO
     import PIL
 
     mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-    return [f"- CPU: {cpu}, {os.cpu_count()} cores, {mem:.0f} GiB",
+    return [f"- CPU: {cpu}, {os.cpu_count()} cores, {mem:.0f} GiB (shared with other users)",
             f"- {platform.platform()}, Python {platform.python_version()}",
-            f"- numpy {np.__version__}, Pillow {PIL.__version__}, OpenImageIO "
-            f"{OpenImageIO.__version__}"]
+            f"- numpy {np.__version__}, Pillow {PIL.__version__}, OpenCV {cv2.__version__}, "
+            f"fpng {fpng.__version__}, OpenEXR {OpenEXR.__version__ if hasattr(OpenEXR, '__version__') else '?'}, "
+            f"OpenImageIO {OpenImageIO.__version__}"]
 
 
-def median(values):
-    return statistics.median(values)
+CASES = [  # (key, label, flags, frames of output)
+    ("exr2", "sakuga PNG+EXR, --jobs 2", ["--jobs", "2"]),
+    ("png2", "sakuga PNG only, --jobs 2", ["--format", "png", "--jobs", "2"]),
+    ("smooth2", "smooth PNG+EXR, --jobs 2", ["--smooth", "--jobs", "2"]),
+    ("proxy2", "sakuga --scale 0.5 PNG+EXR, --jobs 2", ["--scale", "0.5", "--jobs", "2"]),
+    ("exr1", "sakuga PNG+EXR, --jobs 1", ["--jobs", "1"]),
+]
+#: cases also run with --png-encoder pillow
+PILLOW_CASES = ("png2",)
+TARGET_FPS = {"exr2": 24, "png2": 48, "smooth2": 12, "proxy2": 60}
 
 
-def render_case(label, extra, repeats):
-    times, rss, workers = [], [], []
-    for r in range(repeats):
-        out = OUT / f"{label}-{r}"
-        shutil.rmtree(out, ignore_errors=True)
-        s = run_render(["render", str(SHOT), "--out", str(out), "--quiet", *extra])
-        times.append(s["wall"])
-        rss.append(s["rss_self_kb"])
-        workers.append(s["rss_children_kb"])
-        shutil.rmtree(out, ignore_errors=True)
-    return {"label": label, "wall": median(times), "runs": times, "rss_mb": max(rss) / 1024,
-            "workers_rss_mb": max(workers) / 1024}
-
-
-# -- encode-only limit --------------------------------------------------------------
-
-def distinct_frames(smooth: bool):
-    shot = load_shot(SHOT)
-    rig = load_rig(shot.rig_path)
-    motion = load_motion(shot.motion_path, rig)
-    settings = apply_overrides(shot.settings, smooth=True) if smooth else shot.settings
-    plan = build_plan(shot.name, rig, motion, settings)
-    root = scale_matrix(1.0)
-    sources = rig.load_sources(1.0)
-    size = (rig.canvas.width, rig.canvas.height)
-    runs = list(_runs(rig, plan, root, 0, plan.n_frames - 1))
-    t = time.perf_counter()
-    images = [composite(pose, sources, size, rig.canvas.background) for pose, _, _ in runs]
-    composite_s = time.perf_counter() - t
-    return rig, plan, sources, runs, images, composite_s
-
-
-def _encode_one(args):
-    img, folder, i = args
-    p = Path(folder)
-    (p / f"e.{i:04d}.png").write_bytes(encode_png(img, 1))
-    write_exr(p / f"e.{i:04d}.exr", to_linear_premultiplied(img), frame=i)
-    return i
-
-
-def _init_encoder():
-    import OpenImageIO as oiio
-    oiio.attribute("threads", 1)
-
-
-def encode_only(images, jobs: int, repeats: int) -> float:
-    times = []
-    for r in range(repeats):
-        folder = OUT / f"encode-{jobs}-{r}"
-        shutil.rmtree(folder, ignore_errors=True)
-        folder.mkdir(parents=True)
-        work = [(img, str(folder), i) for i, img in enumerate(images)]
-        if jobs == 1:
-            t = time.perf_counter()
-            for w in work:
-                _encode_one(w)
-            times.append(time.perf_counter() - t)
-        else:
-            with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
-                                     initializer=_init_encoder) as pool:
-                list(pool.map(_encode_one, work[:2]))  # warm the workers up
-                t = time.perf_counter()
-                list(pool.map(_encode_one, work, chunksize=1))
-                times.append(time.perf_counter() - t)
-        shutil.rmtree(folder, ignore_errors=True)
-    return median(times)
-
-
-def profile_composite(runs, sources, size, background) -> str:
-    prof = cProfile.Profile()
-    prof.enable()
-    for pose, _, _ in runs:
-        composite(pose, sources, size, background)
-    prof.disable()
-    buf = io.StringIO()
-    pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(8)
-    lines = [ln for ln in buf.getvalue().splitlines() if ln.strip()]
-    start = next(i for i, ln in enumerate(lines) if ln.strip().startswith("ncalls"))
-    return "\n".join(lines[start:start + 9])
+def render_cases(trees: dict[str, tuple[Path, list[str]]], repeats: int, cases) -> dict:
+    """Every case for every pipeline, ``repeats`` rounds, the pipelines interleaved per case."""
+    results: dict = {}
+    for key, label, flags in cases:
+        for r in range(repeats):
+            for name, (tree, extra) in trees.items():
+                if extra and key not in PILLOW_CASES:
+                    continue
+                out = OUT / f"render-{name}-{key}-{r}"
+                shutil.rmtree(out, ignore_errors=True)
+                load = os.getloadavg()[0]
+                s = run_py(RUNNER, ["render", SHOT, "--out", str(out), "--quiet", *flags, *extra],
+                           tree)
+                shutil.rmtree(out, ignore_errors=True)
+                rec = results.setdefault((key, name), {"wall": [], "cpu": [], "load": [], "rss": [],
+                                                       "wrss": []})
+                rec["wall"].append(s["wall"])
+                rec["cpu"].append(s["cpu"])
+                rec["load"].append(load)
+                rec["rss"].append(s["rss_self_kb"] / 1024)
+                rec["wrss"].append(s["rss_children_kb"] / 1024)
+                print(f"  {label} [{name}] run {r + 1}: {s['wall']:.2f} s wall, {s['cpu']:.2f} s CPU, "
+                      f"load {load:.1f}", flush=True)
+    return results
 
 
 # -- long shot ------------------------------------------------------------------------
@@ -208,92 +246,195 @@ def long_case(repeats: int, jobs: int) -> dict:
     shot = write_long_shot(repeats)
     out = OUT / f"long-out-{repeats}"
     shutil.rmtree(out, ignore_errors=True)
-    s = run_render(["render", str(shot), "--out", str(out), "--quiet", "--format", "png,exr",
-                    "--scale", "0.5", "--jobs", str(jobs)])
+    load = os.getloadavg()[0]
+    s = run_py(RUNNER, ["render", str(shot), "--out", str(out), "--quiet", "--format", "png,exr",
+                        "--scale", "0.5", "--jobs", str(jobs)], ROOT)
     n = 100 * repeats + 1
     shutil.rmtree(out, ignore_errors=True)
-    return {"frames": n, "wall": s["wall"], "per_frame_ms": 1000 * s["wall"] / n,
+    return {"frames": n, "wall": s["wall"], "cpu": s["cpu"], "per_frame_ms": 1000 * s["wall"] / n,
+            "cpu_per_frame_ms": 1000 * s["cpu"] / n, "load": load,
             "rss_mb": s["rss_self_kb"] / 1024, "workers_rss_mb": s["rss_children_kb"] / 1024}
 
 
+def profile_composite() -> str:
+    import cv2
+
+    from sakuga_render.api import open_shot
+    from sakuga_render.frames import FrameSource
+    from sakuga_render.raster import composite
+
+    cv2.setNumThreads(1)
+    opened = open_shot(ROOT / SHOT)
+    rig, plan = opened.renderable_rig(), opened.plan
+    sources = rig.load_sources(1.0)
+    size = (rig.canvas.width, rig.canvas.height)
+    runs = list(FrameSource(rig, plan, size, sources=sources).runs(0, plan.n_frames - 1))
+    prof = cProfile.Profile()
+    prof.enable()
+    for pose, _, _ in runs:
+        composite(pose, sources, size, rig.canvas.background)
+    prof.disable()
+    buf = io.StringIO()
+    pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(10)
+    lines = [ln for ln in buf.getvalue().splitlines() if ln.strip()]
+    start = next(i for i, ln in enumerate(lines) if ln.strip().startswith("ncalls"))
+    return "\n".join(lines[start:start + 11])
+
+
+def med(values) -> float:
+    return statistics.median(values)
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeats", type=int, default=3, help="runs per case (median reported)")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=3, help="runs per case and pipeline (median reported)")
     ap.add_argument("--long-repeats", type=int, default=24, help="long shot = 100 x this frames")
+    ap.add_argument("--baseline", default=DEFAULT_BASELINE,
+                    help=f"git commit of today's pipeline (default {DEFAULT_BASELINE}); 'none' skips it")
+    ap.add_argument("--step-repeats", type=int, help="runs of the per-step measure (default --repeats)")
+    ap.add_argument("--cases", default=",".join(k for k, _, _ in CASES),
+                    help="comma-separated render cases (default all)")
     args = ap.parse_args()
+    cases = [c for c in CASES if c[0] in args.cases.split(",")]
     OUT.mkdir(parents=True, exist_ok=True)
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    load_start = os.getloadavg()
+    trees: dict[str, tuple[Path, list[str]]] = {}
+    base = baseline_tree(args.baseline) if args.baseline != "none" else None
+    if base is not None:
+        trees["today"] = (base, [])
+    trees["new"] = (ROOT, [])
+    trees["new, pillow PNG"] = (ROOT, ["--png-encoder", "pillow"])
+
+    steps: dict = {}
+    renders: dict = {}
+    ctx = {"args": args, "started": started, "load_start": load_start, "trees": trees, "base": base,
+           "steps": steps, "renders": renders, "cases": cases, "short": None, "long": None,
+           "profile": None}
+    print("bench: steps on one core ...", flush=True)
+    for r in range(args.step_repeats or args.repeats):
+        for name, tree, enc in ([("today", base, "pillow")] if base is not None else []) + \
+                [("new", ROOT, "fpng")]:
+            s = run_py(STEPS, [enc, str(OUT / f"steps-{r}")], tree)
+            steps.setdefault(name, []).append(s)
+    write_results(ctx)
     print("bench: sample renders ...", flush=True)
-    cases = []
-    for mode, flags in (("sakuga", []), ("smooth", ["--smooth"])):
-        for jobs in (1, 2):
-            c = render_case(f"{mode}-j{jobs}", [*flags, "--jobs", str(jobs)], args.repeats)
-            c.update(mode=mode, jobs=jobs)
-            cases.append(c)
-            print(f"  {c['label']}: {c['wall']:.2f} s", flush=True)
-
+    for case in cases:  # results written after each case: a stopped bench keeps what it measured
+        renders.update(render_cases(trees, args.repeats, [case]))
+        write_results(ctx)
     print("bench: long shot ...", flush=True)
-    short = long_case(1, 2)
-    long = long_case(args.long_repeats, 2)
-
-    print("bench: encode-only limit and compositing ...", flush=True)
-    limits = {}
-    drawings = {}
-    comp = {}
-    profile = ""
-    for mode in ("sakuga", "smooth"):
-        rig, plan, sources, runs, images, composite_s = distinct_frames(mode == "smooth")
-        drawings[mode] = len(runs)
-        comp[mode] = 1000 * composite_s / len(runs)
-        limits[mode] = {j: encode_only(images, j, args.repeats) for j in (1, 2)}
-        if mode == "sakuga":
-            profile = profile_composite(runs, sources, (rig.canvas.width, rig.canvas.height),
-                                        rig.canvas.background)
-        del images
-
-    frames = 101
-    lines = [f"# Benchmark results ({started})", "", "Written by `make bench` (bench/bench.py); "
-             "medians of {} runs, each render a fresh `sakuga-render render` process.".format(
-                 args.repeats), "", "## Machine", *machine(), "",
-             "## Sample shot: 101 frames, 1920x1080, PNG (level 1) + EXR (half, zip)", "",
-             "| case | jobs | wall s (median) | frames/s | distinct drawings | s per drawing | "
-             "peak RSS main MB | peak RSS worker MB | render / encode-only (same jobs) |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for c in cases:
-        d = drawings[c["mode"]]
-        ratio = c["wall"] / limits[c["mode"]][c["jobs"]]
-        lines.append(f"| {c['mode']} | {c['jobs']} | {c['wall']:.2f} | {frames / c['wall']:.1f} | "
-                     f"{d} | {c['wall'] / d:.3f} | {c['rss_mb']:.0f} | {c['workers_rss_mb']:.0f} | "
-                     f"{ratio:.2f} |")
-    sak2 = next(c for c in cases if c["mode"] == "sakuga" and c["jobs"] == 2)
-    smo2 = next(c for c in cases if c["mode"] == "smooth" and c["jobs"] == 2)
-    lines += ["", "## Encode-only limit (the same distinct frames, encoded and written from memory)",
-              "", "| frames of | jobs | distinct frames | encode+write s (median) |", "|---|---|---|---|"]
-    for mode in ("sakuga", "smooth"):
-        for j in (1, 2):
-            lines.append(f"| {mode} | {j} | {drawings[mode]} | {limits[mode][j]:.2f} |")
-    target = limits["sakuga"][2] / 0.7
-    lines += ["", "## Targets", "",
-              f"- sakuga, --jobs 2: {sak2['wall']:.2f} s against an encode-only limit of "
-              f"{limits['sakuga'][2]:.2f} s: ratio {sak2['wall'] / limits['sakuga'][2]:.2f} "
-              f"(target <= {1 / 0.7:.2f}, i.e. {target:.2f} s): "
-              f"{'met' if sak2['wall'] <= target else 'NOT met'}",
-              f"- sakuga / smooth wall time (--jobs 2): {sak2['wall'] / smo2['wall']:.2f} "
-              f"(distinct drawings {drawings['sakuga']} / {drawings['smooth']} = "
-              f"{drawings['sakuga'] / drawings['smooth']:.2f})",
-              f"- long shot: {long['frames']} frames vs {short['frames']} (960x540, PNG+EXR, jobs 2): "
-              f"{long['per_frame_ms']:.1f} vs {short['per_frame_ms']:.1f} ms per frame; peak RSS "
-              f"main {long['rss_mb']:.0f} vs {short['rss_mb']:.0f} MB "
-              f"({100 * (long['rss_mb'] / short['rss_mb'] - 1):+.1f} %), workers "
-              f"{long['workers_rss_mb']:.0f} vs {short['workers_rss_mb']:.0f} MB "
-              f"({100 * (long['workers_rss_mb'] / short['workers_rss_mb'] - 1):+.1f} %) (target: within 10 %)",
-              f"- compositing alone (1080p, one process): {comp['sakuga']:.1f} ms per distinct "
-              f"sakuga frame, {comp['smooth']:.1f} ms per smooth frame", "",
-              "## Where compositing time goes (cProfile, sakuga distinct frames, by own time)", "",
-              "```", profile, "```", ""]
-    RESULTS.write_text("\n".join(lines))
+    ctx["short"] = long_case(1, 2)
+    ctx["long"] = long_case(args.long_repeats, 2)
+    print("bench: compositing profile ...", flush=True)
+    ctx["profile"] = profile_composite()
+    write_results(ctx)
     shutil.rmtree(OUT, ignore_errors=True)
     print(f"bench: wrote {RESULTS}")
+
+
+def write_results(ctx: dict) -> None:
+    """bench/results.md from what has been measured so far."""
+    args, started, load_start, trees, base = (ctx[k] for k in ("args", "started", "load_start",
+                                                                "trees", "base"))
+    steps, renders, cases, short, long, profile = (ctx[k] for k in ("steps", "renders", "cases",
+                                                                     "short", "long", "profile"))
+    load_end = os.getloadavg()
+    frames = 101
+    names = list(trees)
+    ref = "today" if base is not None else None
+    lines = [f"# Benchmark results ({started})", "",
+             "Written by `make bench` (bench/bench.py). Medians of "
+             f"{args.repeats} runs per case and pipeline (steps: {args.step_repeats or args.repeats}); "
+             "every render is a fresh "
+             "`sakuga-render render` process, process start included. "
+             + (f"**today** = the pipeline of commit `{args.baseline}` (Pillow warp and zlib PNG, "
+                "OpenImageIO EXR), run from a copy of that commit in the same run; " if ref else "")
+             + "**new** = this tree; **new, pillow PNG** = this tree with `--png-encoder pillow`.", "",
+             "## Machine", *machine(),
+             f"- load average (1 min) at start {load_start[0]:.1f}, at end {load_end[0]:.1f}; "
+             "per-run loads below. The machine is shared by several engineers, so wall times "
+             "depend on their load; CPU seconds (process + workers) move less.", "",
+             "## Sample shot, whole renders (101 frames of output, 1920x1080)", "",
+             "| case | pipeline | wall s | frames/s | CPU s | load (median) | target fps | "
+             "wall: today / this | peak RSS main / worker MB |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for key, label, _ in cases:
+        for name in names:
+            if (key, name) not in renders:
+                continue
+            rec = renders[(key, name)]
+            wall = med(rec["wall"])
+            ratio = (f"{med(renders[(key, ref)]['wall']) / wall:.2f}x" if ref and name != ref else "")
+            target = TARGET_FPS.get(key)
+            met = ""
+            if target and name == "new":
+                met = f"{target} ({'met' if frames / wall >= target else 'not met'})"
+            elif target:
+                met = str(target)
+            lines.append(f"| {label} | {name} | {wall:.2f} | {frames / wall:.1f} | "
+                         f"{med(rec['cpu']):.2f} | {med(rec['load']):.1f} | {met} | {ratio} | "
+                         f"{max(rec['rss']):.0f} / {max(rec['wrss']):.0f} |")
+    lines += ["", "Each run: " + "; ".join(
+        f"{key} [{name}] " + ", ".join(f"{w:.2f}" for w in renders[(key, name)]["wall"])
+        for key, _, _ in cases for name in names if (key, name) in renders) + " s.", ""]
+
+    snames = [n for n in names if n in steps]
+    lines += ["## Each step on one core (one thread), per distinct drawing of the sakuga sample",
+              "", "Median over the 47 drawings, then over the runs; CPU time of the process "
+              "(`time.process_time`, one thread asked of every library), so other users' load "
+              "inflates it less than wall time.", "",
+              "| step | " + " | ".join(snames) + (" | today / new |" if ref else " |"),
+              "|---|" + "---|" * len(snames) + ("---|" if ref else "")]
+
+    def step_of(name, k):
+        return 1000 * med([s["steps"][k] for s in steps[name]])
+
+    step_names = {"composite": "compositing (18 parts)", "png": "PNG encode",
+                  "linear": "sRGB -> linear half (EXR pixels)", "exr": "EXR encode (half RGBA, zip)",
+                  "write": "file writes (the PNG and the EXR of one frame)"}
+    for k, label in step_names.items():
+        row = [f"{step_of(n, k):.1f} ms" for n in snames]
+        ratio = f" {step_of(ref, k) / step_of('new', k):.1f}x |" if ref else ""
+        lines.append(f"| {label} | " + " | ".join(row) + " |" + ratio)
+    tot = {n: sum(step_of(n, k) for k in step_names) for n in snames}
+    lines.append("| **per drawing, total** | " + " | ".join(f"**{tot[n]:.1f} ms**" for n in snames)
+                 + (f" | **{tot[ref] / tot['new']:.1f}x** |" if ref else " |"))
+    pose_ms = {n: 1000 * med([s["pose_per_frame"] for s in steps[n]]) for n in snames}
+    load_ms = {n: 1000 * med([s["load_sources"] for s in steps[n]]) for n in snames}
+    lines += ["| pose (per frame, every frame) | " + " | ".join(f"{pose_ms[n]:.2f} ms" for n in snames)
+              + (" |" if ref else "|"),
+              "| decoding the part images (once per process) | "
+              + " | ".join(f"{load_ms[n]:.0f} ms" for n in snames) + (" |" if ref else "|"), "",
+              "Median file sizes: " + "; ".join(
+                  f"{n}: PNG {med([s['sizes']['png'] for s in steps[n]]) / 1024:.0f} KiB, EXR "
+                  f"{med([s['sizes']['exr'] for s in steps[n]]) / 1024:.0f} KiB" for n in snames) + ".", ""]
+    comp_new = step_of("new", "composite")
+    lines += ["## Targets (new pipeline)", "",
+              f"- compositing on one core: {comp_new:.1f} ms per 1080p drawing (target <= 25 ms: "
+              f"{'met' if comp_new <= 25 else 'not met'}"
+              + (f"; today {step_of(ref, 'composite'):.1f} ms)" if ref else ")")]
+    for key, label, _ in cases:
+        if key in TARGET_FPS:
+            if (key, "new") not in renders:
+                continue
+            wall = med(renders[(key, 'new')]["wall"])
+            lines.append(f"- {label}: {frames / wall:.1f} fps ({wall:.2f} s, load "
+                         f"{med(renders[(key, 'new')]['load']):.1f}; target >= {TARGET_FPS[key]} fps: "
+                         f"{'met' if frames / wall >= TARGET_FPS[key] else 'not met'})")
+    if long is None:
+        lines += ["", "(the long shot and the profile were not measured in this run)", ""]
+    else:
+        lines += [f"- long shot: {long['frames']} frames vs {short['frames']} (960x540, PNG+EXR, jobs 2): "
+                  f"{long['cpu_per_frame_ms']:.1f} vs {short['cpu_per_frame_ms']:.1f} ms CPU per frame "
+                  f"({long['per_frame_ms']:.1f} vs {short['per_frame_ms']:.1f} ms wall, load "
+                  f"{long['load']:.1f} / {short['load']:.1f}); peak RSS main {long['rss_mb']:.0f} vs "
+                  f"{short['rss_mb']:.0f} MB ({100 * (long['rss_mb'] / short['rss_mb'] - 1):+.1f} %), workers "
+                  f"{long['workers_rss_mb']:.0f} vs {short['workers_rss_mb']:.0f} MB "
+                  f"({100 * (long['workers_rss_mb'] / short['workers_rss_mb'] - 1):+.1f} %) (target: flat, "
+                  "within 10 %)", "",
+                  "## Where compositing time goes (cProfile, new pipeline, sakuga distinct drawings, by own time)",
+                  "", "```", profile, "```", ""]
+    RESULTS.write_text("\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -118,12 +118,12 @@ def render_shot(shot: OpenShot, out: str | Path, *, formats: Sequence[str] = ("p
                 background: tuple[int, int, int, int] | None = None, jobs: int = 1,
                 link: bool = False, resume: bool = False, force: bool = False,
                 progress: Callable[[int], None] | None = None,
-                stop: Callable[[], int] | None = None):
+                stop: Callable[[], int] | None = None, png_encoder: str = "fpng"):
     """Render the shot's frames to ``out`` (`sakuga_render.render.render`); return its summary."""
     from .render import RenderOptions, render
 
     opts = RenderOptions(Path(out), tuple(formats), frames, scale, png_level, exr_compression,
-                         name, background, jobs, link, resume, force, shot.source)
+                         name, background, jobs, link, resume, force, shot.source, png_encoder)
     return render(shot.renderable_rig(), shot.plan, opts, progress=progress, stop=stop)
 
 

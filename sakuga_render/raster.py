@@ -4,15 +4,19 @@ Part images are decoded once per shot, converted to premultiplied RGBA
 (Pillow mode ``RGBa``) and padded with transparent pixels, so a warped part's
 own rectangle edge resamples to transparency (anti-aliased) and bilinear
 filtering never mixes colour from fully transparent texels (no dark fringes).
-Each part is warped only into its transformed bounding box and composited
-"over" in draw order in sRGB-encoded 8-bit values, as paint programs and
-cut-out tools composite.
+Each part is warped (OpenCV ``warpAffine``, bilinear, on premultiplied
+colour) only into its transformed bounding box and composited "over" in draw
+order onto a premultiplied canvas, in sRGB-encoded 8-bit values, as paint
+programs and cut-out tools composite. The canvas is un-premultiplied once at
+the end (not at all when the background is opaque, as the canvas then stays
+opaque).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from PIL import Image
@@ -26,6 +30,10 @@ from .transform import translate
 #: Transparent border added around every part image (px).
 PAD_PX = 2
 
+# OpenCV's warps index pixels by their centres, Pillow's and ours by their corners
+_CENTRE = translate(0.5, 0.5)
+_UNCENTRE = translate(-0.5, -0.5)
+
 
 @dataclass(frozen=True)
 class Source:
@@ -33,6 +41,11 @@ class Source:
 
     image: Image.Image  # mode "RGBa"
     to_drawing: np.ndarray  # padded/resized source px -> original drawing px
+
+    @cached_property
+    def pixels(self) -> np.ndarray:
+        """The image as a ``(height, width, 4)`` premultiplied uint8 array (made once)."""
+        return np.ascontiguousarray(np.asarray(self.image))
 
 
 def _decode(path) -> Image.Image:
@@ -96,52 +109,122 @@ def load_sources(rig: Rig, proxy_scale: float = 1.0) -> Sources:
     return sources
 
 
+def premultiplied_background(size: tuple[int, int], background: tuple[int, int, int, int]
+                             ) -> np.ndarray:
+    """A ``(height, width, 4)`` premultiplied uint8 canvas filled with ``background`` (straight)."""
+    width, height = size
+    r, g, b, a = (int(v) for v in background)
+    pixel = np.array([*(round(c * a / 255) for c in (r, g, b)), a], dtype=np.uint8)
+    canvas = np.empty((height, width, 4), dtype=np.uint8)
+    canvas.view(np.uint32).fill(pixel.view(np.uint32)[0])  # one 32-bit fill, not a 4-byte broadcast
+    return canvas
+
+
+def warp_part(src: Source, matrix: np.ndarray, size: tuple[int, int]
+              ) -> tuple[int, int, np.ndarray] | None:
+    """Warp a source by ``matrix`` (drawing px -> canvas px) into its canvas bounding box.
+
+    Returns ``(x0, y0, layer)``, ``layer`` a premultiplied uint8 ``(h, w, 4)``
+    array whose top-left pixel is canvas pixel ``(x0, y0)``, or None when the
+    part covers no canvas pixel. Bilinear, on premultiplied colour, with a
+    transparent outside.
+    """
+    width, height = size
+    m = matrix @ src.to_drawing  # source px -> canvas px
+    sh, sw = src.pixels.shape[:2]
+    corners = np.array([[0, 0, 1], [sw, 0, 1], [0, sh, 1], [sw, sh, 1]], dtype=np.float64)
+    pts = corners @ m.T
+    x0 = max(0, math.floor(pts[:, 0].min()))
+    y0 = max(0, math.floor(pts[:, 1].min()))
+    x1 = min(width, math.ceil(pts[:, 0].max()))
+    y1 = min(height, math.ceil(pts[:, 1].max()))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    try:
+        inv = np.linalg.inv(m) @ translate(x0, y0)  # box px -> source px (corner convention)
+    except np.linalg.LinAlgError:
+        return None  # a part scaled to zero covers no pixel
+    inv = _UNCENTRE @ inv @ _CENTRE
+    import cv2  # here, not at module import: a render's parent process never needs it
+    layer = cv2.warpAffine(src.pixels, inv[:2], (x1 - x0, y1 - y0),
+                           flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                           borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
+    return x0, y0, layer
+
+
+def over(canvas: np.ndarray, layer: np.ndarray, x0: int, y0: int, blend: str = "normal") -> None:
+    """Composite a premultiplied ``layer`` onto the premultiplied ``canvas`` at ``(x0, y0)``, in place.
+
+    ``normal`` is Porter-Duff "over" (``dst = src + dst * (1 - src_alpha)``,
+    8-bit, rounded); the other `sakuga_render.pose.BLEND_MODES` use Spine's PMA
+    equations. ``layer`` must lie inside the canvas. Part drawers (warped
+    images, meshes) all end here.
+    """
+    import cv2
+
+    h, w = layer.shape[:2]
+    region = canvas[y0:y0 + h, x0:x0 + w]
+    if blend != "normal":
+        _blend_into(region, layer, blend)
+        return
+    inv = cv2.bitwise_not(cv2.extractChannel(layer, 3))
+    kept = cv2.multiply(region, cv2.merge((inv, inv, inv, inv)), scale=1 / 255)
+    cv2.add(layer, kept, dst=region)  # never saturates: colour <= alpha in both terms
+
+
+def tint_lut(opacity: float, tint: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray | None:
+    """A per-channel 8-bit table scaling premultiplied RGBA by ``tint * opacity`` and ``opacity``.
+
+    None when every factor is 1 (nothing to do).
+    """
+    factors = (*(t * opacity for t in tint), opacity)
+    if all(f == 1.0 for f in factors):
+        return None
+    v = np.arange(256, dtype=np.float64)
+    return np.stack([np.rint(v * f) for f in factors], axis=-1).clip(0, 255).astype(np.uint8)[None]
+
+
 def composite(pose: Pose, sources: Sources, size: tuple[int, int],
               background: tuple[int, int, int, int]) -> np.ndarray:
     """Composite a pose into a ``(height, width, 4)`` straight-alpha uint8 sRGB image.
 
-    Each part is warped (bilinear, on premultiplied colour) into its own
-    bounding box only, un-premultiplied, and composited "over" the canvas with
-    Pillow's ``alpha_composite``; no full-canvas temporary is made per part.
+    Each part is warped into its own bounding box only (`warp_part`) and
+    composited onto a premultiplied canvas (`over`); no full-canvas
+    temporary is made per part.
     """
-    width, height = size
-    canvas = Image.new("RGBA", (width, height), tuple(background))
+    canvas = premultiplied_background(size, background)
     for part in pose.parts:
-        src = sources[part.name][part.drawing]
-        m = part.matrix @ src.to_drawing  # source px -> canvas px
-        sw, sh = src.image.size
-        corners = np.array([[0, 0, 1], [sw, 0, 1], [0, sh, 1], [sw, sh, 1]], dtype=np.float64)
-        pts = corners @ m.T
-        x0 = max(0, math.floor(pts[:, 0].min()))
-        y0 = max(0, math.floor(pts[:, 1].min()))
-        x1 = min(width, math.ceil(pts[:, 0].max()))
-        y1 = min(height, math.ceil(pts[:, 1].max()))
-        if x1 <= x0 or y1 <= y0:
+        placed = warp_part(sources[part.name][part.drawing], part.matrix, size)
+        if placed is None:
             continue
-        try:
-            inv = np.linalg.inv(m) @ translate(x0, y0)
-        except np.linalg.LinAlgError:
-            continue  # a part scaled to zero covers no pixel
-        warped = src.image.transform((x1 - x0, y1 - y0), Image.Transform.AFFINE,
-                                     tuple(inv[:2].ravel()), resample=Image.Resampling.BILINEAR)
-        factors = (*(t * part.opacity for t in part.tint), part.opacity)
-        if any(f != 1.0 for f in factors):  # premultiplied: colour bands carry the opacity too
-            warped = warped.point([round(v * f) for f in factors for v in range(256)])
-        if part.blend == "normal":
-            canvas.alpha_composite(warped.convert("RGBA"), (x0, y0))
-        else:
-            _blend_into(canvas, warped, (x0, y0), part.blend)
-    return np.asarray(canvas)
+        x0, y0, layer = placed
+        lut = tint_lut(part.opacity, part.tint)
+        if lut is not None:  # premultiplied: colour bands carry the opacity too
+            import cv2
+
+            layer = cv2.LUT(layer, lut)
+        over(canvas, layer, x0, y0, part.blend)
+    return unpremultiply(canvas, opaque=background[3] == 255)
 
 
-def _blend_into(canvas: Image.Image, layer: Image.Image, at: tuple[int, int], mode: str) -> None:
+def unpremultiply(canvas: np.ndarray, opaque: bool = False) -> np.ndarray:
+    """Premultiplied uint8 RGBA -> straight alpha (Pillow's ``RGBa`` -> ``RGBA``).
+
+    ``opaque=True`` (every alpha is 255: the two are equal) returns ``canvas`` itself.
+    """
+    if opaque:
+        return canvas
+    h, w = canvas.shape[:2]
+    im = Image.frombuffer("RGBa", (w, h), np.ascontiguousarray(canvas), "raw", "RGBa", 0, 1)
+    return np.asarray(im.convert("RGBA")).copy()
+
+
+def _blend_into(region: np.ndarray, layer: np.ndarray, mode: str) -> None:
     """Composite a premultiplied layer with a non-"over" blend mode (Spine's PMA equations)."""
-    x0, y0 = at
-    box = (x0, y0, x0 + layer.width, y0 + layer.height)
-    dst = np.asarray(canvas.crop(box), dtype=np.float32) / 255.0
-    src = np.asarray(layer, dtype=np.float32) / 255.0
-    d_rgb = dst[..., :3] * dst[..., 3:4]  # to premultiplied
-    s_rgb, s_a, d_a = src[..., :3], src[..., 3:4], dst[..., 3:4]
+    dst = region.astype(np.float32) / 255.0
+    src = layer.astype(np.float32) / 255.0
+    d_rgb, d_a = dst[..., :3], dst[..., 3:4]
+    s_rgb, s_a = src[..., :3], src[..., 3:4]
     if mode == "additive":  # (ONE, ONE) on colour; alpha unchanged
         rgb, a = s_rgb + d_rgb, d_a
     elif mode == "multiply":  # (DST_COLOR, ONE_MINUS_SRC_ALPHA)
@@ -151,12 +234,8 @@ def _blend_into(canvas: Image.Image, layer: Image.Image, at: tuple[int, int], mo
     else:
         raise ValueError(f"unknown blend mode {mode!r}")
     a = np.clip(a, 0.0, 1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        straight = np.where(a > 0, np.clip(rgb, 0.0, None) / a, 0.0)
-    out = np.empty(dst.shape, dtype=np.uint8)
-    out[..., :3] = np.rint(np.clip(straight, 0.0, 1.0) * 255.0)
-    out[..., 3:] = np.rint(a * 255.0)
-    canvas.paste(Image.fromarray(out, "RGBA"), box)
+    region[..., :3] = np.rint(np.clip(rgb, 0.0, a) * 255.0)  # premultiplied: colour <= alpha
+    region[..., 3:] = np.rint(a * 255.0)
 
 
 def srgb_to_linear(v: np.ndarray) -> np.ndarray:
@@ -169,19 +248,24 @@ _LINEAR_LUT = srgb_to_linear(np.arange(256, dtype=np.float32) / 255.0)
 _LINEAR_LUT[255] = 1.0  # exactly white
 _LINEAR_LUT16 = _LINEAR_LUT.astype(np.float16)
 _ALPHA_LUT16 = (np.arange(256, dtype=np.float32) / 255.0).astype(np.float16)
+# one fused per-channel table for opaque frames: sRGB -> linear half on R, G, B and a/255 on A,
+# as the bit patterns of the halves (OpenCV's LUT maps uint8 to uint16)
+_OPAQUE_LUT = np.stack([_LINEAR_LUT16] * 3 + [_ALPHA_LUT16], axis=-1).view(np.uint16)[None].copy()
 
 
 def to_linear_premultiplied(rgba8: np.ndarray) -> np.ndarray:
     """Straight sRGB uint8 RGBA -> scene-linear premultiplied RGBA as float16 (what EXR stores).
 
     Computed from the PNG's own 8-bit values, so decoding the PNG to linear
-    gives the EXR's pixels (to half-float precision).
+    gives the EXR's pixels (to half-float precision). An opaque frame is one
+    table look-up per value.
     """
-    alpha = rgba8[..., 3]
-    if alpha.min() == 255:  # opaque: two table look-ups, no arithmetic
-        out = np.take(_LINEAR_LUT16, rgba8)
-        out[..., 3] = 1.0
-        return out
+    import cv2
+
+    rgba8 = np.ascontiguousarray(rgba8)
+    alpha = cv2.extractChannel(rgba8, 3)
+    if cv2.minMaxLoc(alpha)[0] == 255:  # opaque: premultiplying changes nothing
+        return cv2.LUT(rgba8, _OPAQUE_LUT).view(np.float16)
     out32 = np.take(_LINEAR_LUT, rgba8)
     out32[..., 3] = alpha * np.float32(1 / 255)
     out32[..., :3] *= out32[..., 3:4]

@@ -51,6 +51,7 @@ class RenderOptions:
     resume: bool = False
     force: bool = False
     source: str = ""  # what the frames are of (the shot file, or rig + motion): the manifest's id
+    png_encoder: str = "fpng"  # or "pillow" (zlib at png_level; the PNG bytes differ, not the pixels)
 
 
 @dataclass
@@ -102,14 +103,14 @@ def parse_frames(text: str, n_frames: int) -> tuple[int, int]:
 
 
 def _writer_options(opts: RenderOptions, rig: RenderableRig) -> WriterOptions:
-    return WriterOptions(opts.png_level, opts.exr_compression, rig.canvas.fps)
+    return WriterOptions(opts.png_level, opts.exr_compression, rig.canvas.fps, opts.png_encoder)
 
 
 def check_options(opts: RenderOptions) -> None:
     """Validate render options (raise `OutputError` naming the flag)."""
     if not 0.0 < opts.proxy_scale <= 1.0:
         raise OutputError(f"--scale {opts.proxy_scale:g}: expected a factor in (0, 1]")
-    options = WriterOptions(opts.png_level, opts.exr_compression)
+    options = WriterOptions(opts.png_level, opts.exr_compression, png_encoder=opts.png_encoder)
     for writer in WRITERS.values():  # every output flag is checked, whichever formats are asked
         writer.configure(options)
     make_writers(opts.formats, options)
@@ -139,8 +140,8 @@ def _init_worker(setup: _Setup, worker: bool = False) -> None:
         # parent decides when to stop; one OpenImageIO thread per worker process
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        import OpenImageIO as oiio
-        oiio.attribute("threads", 1)
+        import cv2
+        cv2.setNumThreads(1)  # one thread per worker process (the output is the same)
     _WORKER["setup"] = setup
     source = FrameSource(setup.rig, setup.plan, setup.size, background=setup.background)
     source.sources  # noqa: B018 - load the part images now, once per process
@@ -208,7 +209,8 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     check_folder(out, name, opts.source, opts.force)
     digest = inputs_hash(rig, plan, {
         "formats": list(opts.formats), "size": list(size), "png_level": opts.png_level,
-        "exr_compression": opts.exr_compression, "background": list(background),
+        "exr_compression": opts.exr_compression, "png_encoder": opts.png_encoder,
+        "background": list(background),
         "name": name, "link": opts.link})
     out = ensure_output_folder(out)
     summary = RenderSummary(total=last - first + 1)

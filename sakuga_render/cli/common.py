@@ -139,8 +139,12 @@ def add_render_output_flags(r: argparse.ArgumentParser) -> None:
     o.add_argument("--name", help="frame file name prefix (default: the shot's name)")
     o.add_argument("--scale", type=float, default=1.0,
                    help="proxy resolution factor in (0, 1], e.g. 0.5 for 960x540")
-    o.add_argument("--png-level", type=int, default=1, help="PNG zlib level 0-9 (default 1: fast)")
-    o.add_argument("--exr-compression", default="zip", help="zip (default), none, piz, dwaa")
+    o.add_argument("--png-level", type=int, default=1,
+                   help="PNG zlib level 0-9 of --png-encoder pillow (default 1: fast)")
+    o.add_argument("--png-encoder", default="fpng",
+                   help="fpng (default: fast) or pillow (zlib at --png-level); same pixels")
+    o.add_argument("--exr-compression", default="zip",
+                   help="zip (default), none, rle, zips, piz, dwaa")
     o.add_argument("--background", help="'#RRGGBB', '#RRGGBBAA' or 'transparent' (default: rig)")
     o.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="worker processes (default: the number of cores); output is identical "
@@ -312,7 +316,7 @@ def render_with_args(args: argparse.Namespace, shot: OpenShot) -> int:
                                   exr_compression=args.exr_compression, name=args.name,
                                   background=background_flag(args), jobs=args.jobs,
                                   link=args.link, resume=args.resume, force=args.force,
-                                  progress=bar, stop=stop)
+                                  progress=bar, stop=stop, png_encoder=args.png_encoder)
     if not args.quiet:
         for note in summary.notes:
             print(f"sakuga-render: {note}", file=sys.stderr)
@@ -327,7 +331,8 @@ def check_render_flags(args: argparse.Namespace) -> None:
     formats = parse_formats(args.format)
     background_flag(args)
     check_options(RenderOptions(args.out, formats, None, args.scale, args.png_level,
-                                args.exr_compression, args.name, None, args.jobs))
+                                args.exr_compression, args.name, None, args.jobs,
+                                png_encoder=args.png_encoder))
 
 
 class Progress:

@@ -2,24 +2,47 @@
 
 Frames of a sequence are named ``<name>.####.<ext>`` so ffmpeg, oiiotool and
 review players read them as one clip.
+
+PNG is encoded by fpng (a fast single-pass deflate; the default) or by Pillow
+(zlib at ``--png-level``; today's files before fpng). Both decode to the same
+pixels; the bytes differ between the encoders (fpng's files are also about
+8 % smaller than Pillow level 1's). Either way an ``sRGB`` chunk (rendering
+intent perceptual) follows the header, so colour-managed programs read the
+values as sRGB instead of guessing.
+
+OpenEXR is written with OpenEXR's own Python bindings (to memory, then one
+atomic file write): half RGBA, scene-linear Rec.709 primaries with a D65 white,
+premultiplied; the header holds ``colorInteropID = "lin_rec709_scene"`` (read
+by OpenImageIO 3 as ``oiio:ColorSpace``), ``chromaticities`` (Rec.709/D65, for
+programs that only read that), ``FramesPerSecond`` and ``sakuga:frame``.
 """
 
 from __future__ import annotations
 
 import io
 import os
+import struct
+import zlib
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
 from ..errors import OutputError
-from .atomic import atomic_path
+from .atomic import write_bytes
 
 FORMATS = ("png", "exr")
-EXR_COMPRESSIONS = ("zip", "none", "piz", "dwaa")
+#: PNG encoders: fpng (fast, the default) and Pillow (zlib at a chosen level)
+PNG_ENCODERS = ("fpng", "pillow")
+EXR_COMPRESSIONS = ("zip", "none", "rle", "zips", "piz", "dwaa")
 #: OpenEXR colour-space tag of the linear data (Color Interop Forum id, read by OIIO 3)
 EXR_COLORSPACE = "lin_rec709_scene"
+#: Rec.709 primaries and D65 white (x, y): red, green, blue, white, as EXR's ``chromaticities``
+REC709_CHROMATICITIES = (0.64, 0.33, 0.30, 0.60, 0.15, 0.06, 0.3127, 0.3290)
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_IHDR_END = 8 + 8 + 13 + 4  # signature, IHDR length+type, IHDR data, CRC
 
 
 def frame_path(folder: str | Path, name: str, frame: int, ext: str) -> Path:
@@ -27,44 +50,80 @@ def frame_path(folder: str | Path, name: str, frame: int, ext: str) -> Path:
     return Path(folder) / f"{name}.{frame:04d}.{ext}"
 
 
-def encode_png(rgba8: np.ndarray, compress_level: int = 1) -> bytes:
-    """Encode straight-alpha sRGB uint8 RGBA as PNG bytes (deterministic: no timestamps)."""
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+#: ``sRGB`` chunk, rendering intent 0 (perceptual)
+SRGB_CHUNK = _png_chunk(b"sRGB", b"\x00")
+
+
+def add_srgb_chunk(png: bytes) -> bytes:
+    """Insert an ``sRGB`` chunk right after the IHDR chunk of PNG bytes (before any IDAT)."""
+    if png[:8] != _PNG_SIGNATURE or png[12:16] != b"IHDR":
+        raise ValueError("not a PNG starting with its IHDR chunk")
+    return png[:_IHDR_END] + SRGB_CHUNK + png[_IHDR_END:]
+
+
+def encode_png(rgba8: np.ndarray, compress_level: int = 1, encoder: str = "fpng") -> bytes:
+    """Encode straight-alpha sRGB uint8 RGBA as PNG bytes with an ``sRGB`` chunk.
+
+    ``encoder`` is ``"fpng"`` (fast; ``compress_level`` is not used) or
+    ``"pillow"`` (zlib at ``compress_level`` 0-9). Deterministic: no timestamps.
+    """
+    if encoder == "fpng":
+        import fpng  # imported here: only PNG output needs it
+
+        png = fpng.from_ndarray(np.ascontiguousarray(rgba8))
+    elif encoder == "pillow":
+        buf = io.BytesIO()
+        Image.fromarray(rgba8, "RGBA").save(buf, format="PNG", compress_level=compress_level)
+        png = buf.getvalue()
+    else:
+        raise ValueError(f"unknown PNG encoder {encoder!r}; choose from {', '.join(PNG_ENCODERS)}")
+    return add_srgb_chunk(png)
+
+
+def encode_exr(linear_premultiplied: np.ndarray, *, frame: int | None = None,
+               compression: str = "zip", fps: int = 24) -> bytes:
+    """Scene-linear premultiplied RGBA (float16 or float32) as half-float OpenEXR file bytes.
+
+    Single-threaded (a render runs one process per core). Deterministic: the
+    header holds no timestamp.
+    """
+    import OpenEXR  # imported here: only EXR output needs it
+
+    pixels = linear_premultiplied
+    if pixels.dtype != np.float16:
+        pixels = pixels.astype(np.float16)
+    header = {
+        "compression": _EXR_COMPRESSION_ENUM[compression](OpenEXR),
+        "type": OpenEXR.scanlineimage,
+        "colorInteropID": EXR_COLORSPACE,
+        "chromaticities": REC709_CHROMATICITIES,
+        "FramesPerSecond": Fraction(int(fps), 1),
+    }
+    if frame is not None:
+        header["sakuga:frame"] = int(frame)
+    exr = OpenEXR.File(header, {"RGBA": np.ascontiguousarray(pixels)}, num_threads=0)
     buf = io.BytesIO()
-    Image.fromarray(rgba8, "RGBA").save(buf, format="PNG", compress_level=compress_level)
+    exr.write(buf)
     return buf.getvalue()
 
 
+_EXR_COMPRESSION_ENUM = {
+    "zip": lambda m: m.ZIP_COMPRESSION, "none": lambda m: m.NO_COMPRESSION,
+    "rle": lambda m: m.RLE_COMPRESSION, "zips": lambda m: m.ZIPS_COMPRESSION,
+    "piz": lambda m: m.PIZ_COMPRESSION, "dwaa": lambda m: m.DWAA_COMPRESSION,
+}
+
+
 def write_exr(path: str | Path, linear_premultiplied: np.ndarray, *, frame: int | None = None,
-              compression: str = "zip", fps: int = 24) -> None:
-    """Write scene-linear premultiplied RGBA (float16 or float32) as a half-float OpenEXR.
-
-    The file is written atomically (temporary name, then rename).
-    """
-    import OpenImageIO as oiio  # imported here: loading it is slow and only EXR needs it
-
-    h, w, _ = linear_premultiplied.shape
-    spec = oiio.ImageSpec(w, h, 4, "half")
-    spec.channelnames = ("R", "G", "B", "A")
-    spec.alpha_channel = 3
-    spec.attribute("compression", compression)
-    spec.attribute("oiio:ColorSpace", EXR_COLORSPACE)
-    spec.attribute("FramesPerSecond", oiio.TypeDesc("rational"), (fps, 1))
-    spec.attribute("DateTime", "")  # no timestamp: same inputs, same bytes
-    if frame is not None:
-        spec.attribute("sakuga:frame", int(frame))
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise OutputError(f"OpenImageIO cannot create an EXR writer ({oiio.geterror()})",
-                              file=path)
-        pixels = linear_premultiplied
-        if pixels.dtype not in (np.float16, np.float32):
-            pixels = pixels.astype(np.float32)
-        ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(pixels))
-        err = out.geterror()
-        out.close()
-        if not ok:
-            raise OSError(0, err or "OpenEXR write failed")
+              compression: str = "zip", fps: int = 24) -> bytes:
+    """Write `encode_exr`'s bytes to ``path`` atomically (temporary name, then rename); return them."""
+    data = encode_exr(linear_premultiplied, frame=frame, compression=compression, fps=fps)
+    write_bytes(path, data)
+    return data
 
 
 _FRAME_ATTR = b"sakuga:frame\0int\0\x04\0\0\0"

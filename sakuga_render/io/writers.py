@@ -11,16 +11,14 @@ Adding an image format is one class here and one line in `WRITERS`.
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
 from ..errors import OutputError
 from ..timebase import FPS
-from .images import EXR_COMPRESSIONS, encode_png, set_exr_frame, write_exr
+from .images import EXR_COMPRESSIONS, PNG_ENCODERS, encode_exr, encode_png, set_exr_frame
 
 __all__ = ["FrameWriter", "WriterOptions", "PngWriter", "ExrWriter", "WRITERS", "make_writers"]
 
@@ -32,6 +30,7 @@ class WriterOptions:
     png_level: int = 1
     exr_compression: str = "zip"
     fps: int = FPS
+    png_encoder: str = "fpng"
 
 
 class FrameWriter(Protocol):
@@ -58,20 +57,27 @@ class FrameWriter(Protocol):
 
 @dataclass(frozen=True)
 class PngWriter:
-    """8-bit sRGB PNG, straight alpha, zlib ``level`` 0-9 (deterministic: no timestamps)."""
+    """8-bit sRGB PNG with an ``sRGB`` chunk, straight alpha (deterministic: no timestamps).
+
+    ``encoder`` is fpng (fast) or Pillow (zlib ``level`` 0-9): the same pixels, different bytes.
+    """
 
     level: int = 1
     name: str = "png"
     suffix: str = "png"
+    encoder: str = "fpng"
 
     @classmethod
     def configure(cls, opts: WriterOptions) -> PngWriter:
         if not 0 <= opts.png_level <= 9:
             raise OutputError(f"--png-level {opts.png_level}: expected 0 (fastest) to 9 (smallest)")
-        return cls(opts.png_level)
+        if opts.png_encoder not in PNG_ENCODERS:
+            raise OutputError(f"--png-encoder: unknown '{opts.png_encoder}'; choose from "
+                              f"{', '.join(PNG_ENCODERS)}")
+        return cls(opts.png_level, encoder=opts.png_encoder)
 
     def encode(self, rgba8: np.ndarray, frame: int) -> bytes:
-        return encode_png(rgba8, self.level)
+        return encode_png(rgba8, self.level, self.encoder)
 
     def retarget(self, data: bytes, frame: int) -> bytes:
         return data
@@ -101,11 +107,8 @@ class ExrWriter:
     def encode(self, rgba8: np.ndarray, frame: int) -> bytes:
         from ..raster import to_linear_premultiplied
 
-        with tempfile.TemporaryDirectory(prefix="sakuga-exr-") as folder:
-            path = Path(folder) / "frame.exr"
-            write_exr(path, to_linear_premultiplied(rgba8), frame=frame,
-                      compression=self.compression, fps=self.fps)
-            return path.read_bytes()
+        return encode_exr(to_linear_premultiplied(rgba8), frame=frame,
+                          compression=self.compression, fps=self.fps)
 
     def retarget(self, data: bytes, frame: int) -> bytes:
         return set_exr_frame(data, frame)

@@ -1,0 +1,163 @@
+"""Fast paths and encoders: fpng vs Pillow PNG, the sRGB chunk, the EXR header, the compositor's maths."""
+
+import io
+import struct
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from sakuga_render.cli import main
+from sakuga_render.io.images import (REC709_CHROMATICITIES, SRGB_CHUNK, encode_exr, encode_png,
+                                     set_exr_frame)
+from sakuga_render.pose import PartPose, Pose
+from sakuga_render.raster import (_LINEAR_LUT16, composite, load_sources, over,
+                                  to_linear_premultiplied)
+from sakuga_render.rig import load_rig
+from sakuga_render.transform import affine_matrix
+
+from rigkit import mini_character, rig_doc, write_rig
+
+
+def png_chunks(data: bytes) -> list[bytes]:
+    """The chunk types of PNG bytes, in file order."""
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    kinds, at = [], 8
+    while at < len(data):
+        (length,) = struct.unpack(">I", data[at:at + 4])
+        kinds.append(data[at + 4:at + 8])
+        at += 12 + length
+    return kinds
+
+
+def photo(w=37, h=23, seed=5, opaque=False):
+    img = np.random.default_rng(seed).integers(0, 256, size=(h, w, 4), dtype=np.uint8)
+    if opaque:
+        img[..., 3] = 255
+    return img
+
+
+@pytest.mark.parametrize("encoder", ["fpng", "pillow"])
+def test_png_encoders_are_lossless_and_tag_srgb(encoder):
+    img = photo()
+    data = encode_png(img, 1, encoder)
+    assert np.array_equal(np.asarray(Image.open(io.BytesIO(data))), img)
+    kinds = png_chunks(data)
+    assert kinds[0] == b"IHDR" and kinds[1] == b"sRGB" and kinds[-1] == b"IEND"
+    assert kinds.index(b"sRGB") < kinds.index(b"IDAT")
+    assert SRGB_CHUNK in data
+    assert Image.open(io.BytesIO(data)).info.get("srgb") == 0  # perceptual intent
+    assert encode_png(img, 1, encoder) == data  # deterministic
+
+
+def test_png_encoders_differ_in_bytes_not_pixels():
+    img = photo(opaque=True)
+    fast, slow = encode_png(img, 1, "fpng"), encode_png(img, 1, "pillow")
+    assert fast != slow
+    assert np.array_equal(np.asarray(Image.open(io.BytesIO(fast))),
+                          np.asarray(Image.open(io.BytesIO(slow))))
+    with pytest.raises(ValueError, match="unknown PNG encoder"):
+        encode_png(img, 1, "zopfli")
+
+
+def test_exr_header_chromaticities_and_colour_space(tmp_path):
+    import OpenEXR
+    import OpenImageIO as oiio
+
+    rgba = to_linear_premultiplied(photo())
+    path = tmp_path / "a.exr"
+    path.write_bytes(set_exr_frame(encode_exr(rgba, frame=3, fps=25), 9))
+    header = OpenEXR.File(str(path), header_only=True).header()
+    assert header["colorInteropID"] == "lin_rec709_scene"
+    assert np.allclose(header["chromaticities"], REC709_CHROMATICITIES, atol=1e-6)
+    assert header["sakuga:frame"] == 9 and header["FramesPerSecond"] == 25
+    assert header["compression"] == OpenEXR.ZIP_COMPRESSION
+    inp = oiio.ImageInput.open(str(path))
+    spec = inp.spec()
+    pixels = inp.read_image("half")
+    inp.close()
+    assert spec.get_string_attribute("oiio:ColorSpace") == "lin_rec709_scene"
+    assert np.array_equal(pixels.view(np.uint16), rgba.view(np.uint16))  # half in, same half out
+
+
+@pytest.mark.parametrize("compression", ["none", "rle", "zips", "piz"])
+def test_exr_lossless_compressions_round_trip(tmp_path, compression):
+    import OpenEXR
+
+    rgba = to_linear_premultiplied(photo(seed=2))
+    path = tmp_path / "c.exr"
+    path.write_bytes(encode_exr(rgba, compression=compression))
+    got = OpenEXR.File(str(path)).channels()["RGBA"].pixels
+    assert np.array_equal(got.view(np.uint16), rgba.view(np.uint16))
+
+
+def test_opaque_linear_table_matches_the_float_path():
+    img = photo(opaque=True)
+    got = to_linear_premultiplied(img)
+    assert np.array_equal(got[..., :3].view(np.uint16), np.take(_LINEAR_LUT16, img[..., :3]).view(np.uint16))
+    assert (got[..., 3] == 1.0).all()
+    img[0, 0, 3] = 128  # not opaque: colour premultiplied by alpha
+    got = to_linear_premultiplied(img)
+    assert abs(float(got[0, 0, 3]) - 128 / 255) < 1e-3
+    assert abs(float(got[0, 0, 0]) - float(_LINEAR_LUT16[img[0, 0, 0]]) * 128 / 255) < 2e-3
+
+
+def test_over_is_porter_duff_on_premultiplied_values():
+    rng = np.random.default_rng(3)
+    canvas = rng.integers(0, 256, size=(9, 11, 4), dtype=np.uint8)
+    canvas[..., :3] = np.minimum(canvas[..., :3], canvas[..., 3:])  # valid premultiplied
+    layer = rng.integers(0, 256, size=(4, 5, 4), dtype=np.uint8)
+    layer[..., :3] = np.minimum(layer[..., :3], layer[..., 3:])
+    expected = canvas.astype(np.float64)
+    region = expected[2:6, 3:8]
+    region[:] = layer + region * (1 - layer[..., 3:] / 255.0)
+    got = canvas.copy()
+    over(got, layer, 3, 2)
+    assert np.abs(got.astype(np.float64) - expected).max() <= 0.5 + 1e-9  # rounded once
+    assert np.array_equal(got[:2], canvas[:2])  # nothing outside the layer changes
+
+
+def test_composite_of_a_rotated_part_matches_an_exact_bilinear_reference(tmp_path):
+    """The OpenCV warp samples where the matrix says (pixel-centre convention), to within a level."""
+    img = photo(13, 9, seed=4, opaque=True)
+    doc = rig_doc(parts=[{"name": "box", "bone": "root", "image": "box.png", "order": 0}])
+    rig = load_rig(write_rig(tmp_path, doc, {"box.png": img}))
+    m = affine_matrix(30.4, 20.7, 21.0, 1.6, 1.3)
+    pose = Pose((PartPose("box", 0, m, 1.0),))
+    got = composite(pose, load_sources(rig), (64, 48), (0, 0, 0, 255)).astype(np.float64)
+    # reference: each canvas pixel centre mapped back into the drawing, bilinear on
+    # premultiplied colour with a transparent outside, "over" opaque black
+    inv = np.linalg.inv(m)
+    ys, xs = np.mgrid[0:48, 0:64]
+    pts = np.stack([xs + 0.5, ys + 0.5, np.ones_like(xs)], -1) @ inv.T
+    u, v = pts[..., 0] - 0.5, pts[..., 1] - 0.5
+    padded = np.zeros((9 + 2, 13 + 2, 4))
+    padded[1:-1, 1:-1] = img
+    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
+    fu, fv = (u - u0)[..., None], (v - v0)[..., None]
+
+    def tex(yy, xx):
+        inside = (yy >= -1) & (yy <= 9) & (xx >= -1) & (xx <= 13)
+        return np.where(inside[..., None], padded[np.clip(yy + 1, 0, 10), np.clip(xx + 1, 0, 14)], 0)
+
+    ref = (tex(v0, u0) * (1 - fu) * (1 - fv) + tex(v0, u0 + 1) * fu * (1 - fv)
+           + tex(v0 + 1, u0) * (1 - fu) * fv + tex(v0 + 1, u0 + 1) * fu * fv)
+    ref[..., 3] = 255  # over opaque black: premultiplied colour stays, alpha becomes 1
+    assert np.abs(got - ref).max() <= 1.5
+
+
+def test_png_encoder_flag_same_pixels_and_bad_value(tmp_path, capsys):
+    _, _, shot = mini_character(tmp_path / "rig")
+    outs = {}
+    for enc in ("fpng", "pillow"):
+        out = tmp_path / enc
+        assert main(["render", str(shot), "--out", str(out), "--quiet", "--format", "png",
+                     "--frames", "0-5", "--png-encoder", enc, "--jobs", "1"]) == 0
+        outs[enc] = sorted(out.glob("*.png"))
+    assert [p.name for p in outs["fpng"]] == [p.name for p in outs["pillow"]]
+    for a, b in zip(outs["fpng"], outs["pillow"]):
+        assert np.array_equal(np.asarray(Image.open(a)), np.asarray(Image.open(b)))
+    assert main(["render", str(shot), "--out", str(tmp_path / "bad"), "--png-encoder", "gif"]) == 2
+    err = capsys.readouterr().err
+    assert "--png-encoder: unknown 'gif'; choose from fpng, pillow" in err and err.count("\n") == 1
+    assert not (tmp_path / "bad").exists()
