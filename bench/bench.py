@@ -4,7 +4,7 @@ Measured, never asserted. In one run, so both see the same machine load:
 
 * **today** -- the pipeline before the speed work (Pillow's ``transform`` and
   ``alpha_composite``, Pillow's zlib PNG, OpenImageIO's EXR writer), taken
-  from git (``--baseline``, default the commit before it) into bench/out/ and
+  from git (``--baseline``, default the commit before it) into a temporary folder and
   run from there -- against **new** (this tree) and **new with
   ``--png-encoder pillow``**;
 * whole renders of the sample shot (101 frames, 1920x1080, 47 distinct
@@ -35,6 +35,7 @@ import statistics
 import subprocess
 import sys
 import tarfile
+import tempfile
 import time
 from pathlib import Path
 
@@ -140,15 +141,16 @@ def run_py(code: str, args: list[str], cwd: Path) -> dict:
 
 
 def baseline_tree(ref: str) -> Path | None:
-    """The sources of ``ref`` unpacked into bench/out/baseline (None without git or that commit)."""
-    folder = OUT / "baseline"
-    shutil.rmtree(folder, ignore_errors=True)
+    """The sources of ``ref`` unpacked into a temporary folder (None without git or that commit).
+
+    Outside the repository, so the old tree's files never look like the project's.
+    """
     try:
         data = subprocess.run(["git", "archive", "--format=tar", ref], cwd=ROOT, check=True,
                               capture_output=True).stdout
     except (OSError, subprocess.CalledProcessError):
         return None
-    folder.mkdir(parents=True)
+    folder = Path(tempfile.mkdtemp(prefix="sakuga-bench-baseline-"))
     with tarfile.open(fileobj=io.BytesIO(data)) as tar:
         tar.extractall(folder, filter="data")
     return folder
@@ -329,6 +331,8 @@ def main() -> None:
     ctx["profile"] = profile_composite()
     write_results(ctx)
     shutil.rmtree(OUT, ignore_errors=True)
+    if base is not None:
+        shutil.rmtree(base, ignore_errors=True)
     print(f"bench: wrote {RESULTS}")
 
 

@@ -116,7 +116,8 @@ def test_the_stages_do_not_import_the_edges():
 
 
 _IMPORT_NAMES = {"pillow": "PIL", "scikit-image": "skimage", "openimageio": "OpenImageIO",
-                 "imageio-ffmpeg": "imageio_ffmpeg"}
+                 "imageio-ffmpeg": "imageio_ffmpeg", "openexr": "OpenEXR",
+                 "opencv-python-headless": "cv2"}
 
 
 def _imported_top_names() -> set[str]:
