@@ -35,7 +35,7 @@ SUPERSAMPLE = 4
 
 
 def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
-               size: tuple[int, int]) -> tuple[Image.Image, tuple[int, int]] | None:
+               size: tuple[int, int]) -> tuple[np.ndarray, tuple[int, int]] | None:
     """The premultiplied ``RGBa`` layer of a mesh part and its top-left on the canvas
     (None: it covers no pixel). ``to_drawing`` maps source pixels to drawing pixels."""
     mesh = part.mesh
@@ -111,8 +111,7 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
     colour = _bilinear(texels, sx, sy) * coverage[yy, xx, None].astype(np.float32)
     out = np.zeros((h, w, 4), dtype=np.float32)
     out[yy, xx] = colour
-    layer = Image.fromarray(np.clip(np.rint(out), 0, 255).astype(np.uint8), "RGBA")
-    return Image.frombytes("RGBa", layer.size, layer.tobytes()), (x0, y0)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8), (x0, y0)
 
 
 def _edge(a, b, gx: np.ndarray, gy: np.ndarray, sign: float) -> np.ndarray:
@@ -120,32 +119,11 @@ def _edge(a, b, gx: np.ndarray, gy: np.ndarray, sign: float) -> np.ndarray:
     return sign * ((b[0] - a[0]) * (gy - a[1]) - (b[1] - a[1]) * (gx - a[0]))
 
 
-def composite_mesh(canvas: Image.Image, part: PartPose, image: Image.Image,
-                   to_drawing: np.ndarray, blend_into) -> None:
-    """Draw a mesh part onto ``canvas`` (RGBA): its layer, tinted, with its blend mode
-    (``blend_into(canvas, layer, at, mode)`` composites the non-"over" modes)."""
-    drawn = mesh_layer(part, image, to_drawing, canvas.size)
-    if drawn is None:
-        return
-    layer, at = drawn
-    if part.clip is not None:
-        layer = clip_layer(layer, at, part.clip)
-    if part.dark is not None:
-        layer, part = dark_tint(layer, part)
-    factors = (*(t * part.opacity for t in part.tint), part.opacity)
-    if any(f != 1.0 for f in factors):  # premultiplied: colour bands carry the opacity too
-        layer = layer.point([round(v * f) for f in factors for v in range(256)])
-    if part.blend == "normal":
-        canvas.alpha_composite(layer.convert("RGBA"), at)
-    else:
-        blend_into(canvas, layer, at, part.blend)
-
-
-def clip_layer(layer: Image.Image, at: tuple[int, int], polygon: np.ndarray) -> Image.Image:
+def clip_layer(layer: np.ndarray, at: tuple[int, int], polygon: np.ndarray) -> np.ndarray:
     """A premultiplied layer (top-left ``at`` on the canvas) times the coverage of a polygon
     (canvas px; even-odd fill), sampled 4 x 4 per pixel (a Spine clipping attachment)."""
     s = SUPERSAMPLE
-    w, h = layer.size
+    h, w = layer.shape[:2]
     mask = Image.new("L", (w * s, h * s), 0)
     pts = (np.asarray(polygon, dtype=np.float64) - np.asarray(at)) * s
     if len(pts) >= 3 and np.isfinite(pts).all():
@@ -154,24 +132,22 @@ def clip_layer(layer: Image.Image, at: tuple[int, int], polygon: np.ndarray) -> 
         ImageDraw.Draw(mask).polygon([(float(x) - 0.5, float(y) - 0.5) for x, y in pts],
                                      fill=255)
     coverage = np.asarray(mask, dtype=np.float32).reshape(h, s, w, s).mean(axis=(1, 3)) / 255.0
-    arr = np.asarray(layer, dtype=np.float32) * coverage[..., None]
-    out = Image.fromarray(np.clip(np.rint(arr), 0, 255).astype(np.uint8), "RGBA")
-    return Image.frombytes("RGBa", out.size, out.tobytes())
+    arr = layer.astype(np.float32) * coverage[..., None]
+    return np.clip(np.rint(arr), 0, 255).astype(np.uint8)
 
 
-def dark_tint(layer: Image.Image, part: PartPose) -> tuple[Image.Image, PartPose]:
+def dark_tint(layer: np.ndarray, part: PartPose) -> tuple[np.ndarray, PartPose]:
     """Two-colour tint of a premultiplied layer: colour ``c * light + (a - c) * dark`` (the
     runtimes' tint-black: straight colour ``C light + (1 - C) dark``); returns the layer and
     the part with its light tint taken out (only opacity left to apply)."""
     from dataclasses import replace
 
-    arr = np.asarray(layer, dtype=np.float32)
+    arr = layer.astype(np.float32)
     a = arr[..., 3:4]
     light = np.asarray(part.tint, dtype=np.float32)
     dark = np.asarray(part.dark, dtype=np.float32)
     arr[..., :3] = arr[..., :3] * light + (a - arr[..., :3]) * dark
-    out = Image.fromarray(np.clip(np.rint(arr), 0, 255).astype(np.uint8), "RGBA")
-    return Image.frombytes("RGBa", out.size, out.tobytes()), replace(part, tint=(1.0, 1.0, 1.0))
+    return np.clip(np.rint(arr), 0, 255).astype(np.uint8), replace(part, tint=(1.0, 1.0, 1.0))
 
 
 def _mode(blocks: np.ndarray) -> np.ndarray:
