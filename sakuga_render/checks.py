@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, SupportsFloat, SupportsIndex, TypeGuard
@@ -33,7 +34,7 @@ if TYPE_CHECKING:
     from .jsondoc import Node
 
 __all__ = ["Rule", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET", "KEYS_MIN_SPACING",
-           "RATIO", "MOUTH_PHASE", "MOUTH_PHASES", "MAX_AUDIO_OFFSET", "is_int", "is_real",
+           "RATIO", "LAYER_NAME", "PARALLAX", "MOUTH_PHASE", "MOUTH_PHASES", "MAX_AUDIO_OFFSET", "is_int", "is_real",
            "show"]
 
 #: ``|audio_offset|`` at most one second: a larger number is usually milliseconds.
@@ -147,3 +148,12 @@ MOUTH_PHASES = ("speech", "body")
 MOUTH_PHASE = Rule("mouth phase", lambda v: v in MOUTH_PHASES,
                    "give one of speech, body (body: the mouth changes on the body's drawing "
                    "frames)", "one of speech, body", joiner=", ")
+LAYER_NAME = Rule(
+    "layer name", lambda v: isinstance(v, str) and re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]*", v)
+    is not None and v != "body",
+    "a layer name is a letter then letters, digits, '_' or '-', and not 'body' (the default "
+    "layer, timed by the shot-wide settings)",
+    "a letter then letters, digits, '_' or '-', not 'body'")
+PARALLAX = Rule("parallax", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) >= 0.0,
+                "parallax is how far the painting moves with the camera (1: with the character, "
+                "0.5: half as far, 0: fixed), a number >= 0", "a finite number >= 0")

@@ -25,6 +25,10 @@ MOTION_SCHEMA = "sakuga_render.motion"
 MOTION_VERSION = 1
 BONE_PROPERTIES = AFFINE_FIELDS
 PART_PROPERTIES = ("opacity",)
+#: A 2D camera's channels (``{"camera": "x", ...}``): pan in canvas px, zoom factor, roll.
+CAMERA_PROPERTIES = ("x", "y", "zoom", "rotation_deg")
+#: The camera's rest values (the canvas as laid out).
+CAMERA_REST = {"x": 0.0, "y": 0.0, "zoom": 1.0, "rotation_deg": 0.0}
 
 
 class Interp(str, enum.Enum):
@@ -37,7 +41,10 @@ class Interp(str, enum.Enum):
 
 @dataclass(frozen=True)
 class Target:
-    """What a channel drives: ``kind`` is ``bone``, ``part`` or ``parameter``."""
+    """What a channel drives: ``kind`` is ``bone``, ``part``, ``parameter`` or ``camera``.
+
+    A camera target is ``Target("camera", "camera", prop)`` (label ``camera.x``).
+    """
 
     kind: str
     name: str
@@ -170,11 +177,14 @@ class RigNames(Protocol):
 
 
 def _read_target(n: Node, rig: RigNames) -> Target:
-    kinds = [k for k in ("bone", "part", "parameter") if n.has(k)]
+    kinds = [k for k in ("bone", "part", "parameter", "camera") if n.has(k)]
     if len(kinds) != 1:
         found = ", ".join(kinds) if kinds else "none"
-        raise n.error(f"needs exactly one of 'bone', 'part', 'parameter' (found: {found})")
+        raise n.error(f"needs exactly one of 'bone', 'part', 'parameter', 'camera' "
+                      f"(found: {found})")
     kind = kinds[0]
+    if kind == "camera":
+        return Target("camera", "camera", one_of(n, "camera", list(CAMERA_PROPERTIES)))
     name = n.get(kind, "string")
     names = {"bone": [b.name for b in rig.bones], "part": [p.name for p in rig.parts],
              "parameter": [p.name for p in rig.parameters]}[kind]

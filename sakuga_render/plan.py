@@ -18,6 +18,8 @@ import numpy as np
 
 from .errors import SettingsError
 from .interfaces import HasParameters, MotionSource
+from .layers import (BODY_LAYER, LayerPlan, LayerSettings, assign_layers, exposure_of,
+                     layer_summary)
 from .motion import Target
 from .rig import Role
 from .shapes import (Blink, Shape, find_blinks, find_speech, levels, merge_blinks, mouth_track,
@@ -42,6 +44,7 @@ class ChannelPlan:
     values: np.ndarray
     shapes: tuple[Shape | None, ...] | None = None
     levels: tuple[float, float, float] | None = None  # (low, mid, high) for mouth/eye
+    layer: str = BODY_LAYER  # the timing layer of a body-role channel (`sakuga_render.layers`)
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,17 @@ class Plan:
     key_points: tuple[MergedKey, ...] = ()  # keys from point times: the point times merged per key
     # per mouth parameter, (first, last, rule) of every speech and held range, in order
     speech_rules: tuple[tuple[str, tuple[tuple[int, int, str], ...]], ...] = ()
+    layers: tuple[LayerPlan, ...] = ()  # the named timing layers (the body is `time_map`)
+
+    @property
+    def has_camera(self) -> bool:
+        """Whether the frames go through the camera (camera channels or a background painting)."""
+        return bool(self.settings.backgrounds) or any(c.target.kind == "camera"
+                                                      for c in self.channels)
+
+    def layer_time_maps(self) -> list[tuple[str, TimeMap]]:
+        """``(name, time map)`` of every layer, the body first (only the body without layers)."""
+        return [(BODY_LAYER, self.time_map)] + [(lp.name, lp.time_map) for lp in self.layers]
 
     def values_at(self, frame: int) -> dict[Target, float]:
         """Every animated channel's value at output ``frame``."""
@@ -101,6 +115,10 @@ class Plan:
                 "key": bool(tm.is_key[i]),
                 "exposure": self.exposure(i),
             }
+            if self.layers:
+                row["layers"] = {name: {"drawing": int(ltm.drawing[i]),
+                                        "exposure": exposure_of(ltm, i)}
+                                 for name, ltm in self.layer_time_maps()}
             for c in self.channels:
                 if c.role == "body":
                     continue
@@ -135,6 +153,7 @@ class Plan:
                        for b, members in zip(self.blinks, self.blink_channels)],
             **({"mouth": mouth} if mouth is not None else {}),
             **({"audio": self.audio.summary()} if self.audio is not None else {}),
+            **({"layers": self._layers_summary()} if self.layers else {}),
         }
 
     def new_image_frames(self) -> np.ndarray:
@@ -169,6 +188,17 @@ class Plan:
                 "mouth_changes": int(changes.sum()),
                 "on_body_drawings": int((changes & starts).sum()),
                 "changes_after_a_change": int((new[1:] & new[:-1]).sum())}
+    def _layers_summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        body = [c.target.label for c in self.channels if c.role == "body" and c.layer == BODY_LAYER]
+        out[BODY_LAYER] = {"channels": body, "koma": self.settings.koma,
+                           "spacing": self.settings.spacing.value, "key_source": self.key_source,
+                           **layer_summary(self.time_map, self.n_frames)}
+        for lp in self.layers:
+            out[lp.name] = {"channels": list(lp.labels), "koma": lp.settings.koma,
+                            "spacing": lp.settings.spacing.value, "key_source": lp.key_source,
+                            **layer_summary(lp.time_map, self.n_frames)}
+        return out
 
     def to_json(self) -> str:
         doc = {"schema": PLAN_SCHEMA, "version": PLAN_VERSION, "shot": self.name,
@@ -181,6 +211,8 @@ class Plan:
         cols = ["frame", "body_time", "drawing", "key", "exposure"]
         extra = [c.target.label for c in self.channels if c.role != "body"]
         header = cols + [f"{label}{suffix}" for label in extra for suffix in (":value", ":shape")]
+        names = [name for name, _ in self.layer_time_maps()] if self.layers else []
+        header += [f"layer:{name}{suffix}" for name in names for suffix in (":drawing", ":exposure")]
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(header)
         for row in self.rows():
@@ -189,6 +221,8 @@ class Plan:
             for label in extra:
                 cell = row[label]
                 line += [f"{cell['value']:.6f}", cell["shape"] or ""]
+            for name in names:
+                line += [row["layers"][name]["drawing"], row["layers"][name]["exposure"]]
             w.writerow(line)
         return buf.getvalue()
 
@@ -199,7 +233,8 @@ def _role(params: dict, target: Target) -> str:
     return {Role.MOUTH_OPEN: "mouth", Role.EYE_OPEN: "eye"}.get(params[target.name].role, "body")
 
 
-def _auto_keys(motion: MotionSource, body: list, n_frames: int, settings: SakugaSettings
+def _auto_keys(motion: MotionSource, body: list, n_frames: int,
+               settings: SakugaSettings | LayerSettings
                ) -> tuple[tuple[int, ...], str, tuple[FoundKey, ...], tuple[MergedKey, ...]]:
     """Keys from the motion: found keys (baked), or the merged point times (hand-keyed).
 
@@ -245,7 +280,10 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
     frames = np.arange(n, dtype=np.float64)
     params = {p.name: p for p in rig.parameters}
     roles = {c.target: _role(params, c.target) for c in motion.channels}
-    body = [c for c in motion.channels if roles[c.target] == "body"]
+    named, layer_of = assign_layers([c.target for c in motion.channels], roles, settings.layers,
+                                    file=settings_file)
+    body = [c for c in motion.channels if roles[c.target] == "body"
+            and layer_of[c.target] == BODY_LAYER]
 
     def settings_error(where: str, exc: SettingsError) -> SettingsError:
         return SettingsError(f"{where}: {exc.detail}", file=settings_file)
@@ -271,6 +309,26 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
 
     channels: list[ChannelPlan] = [ChannelPlan(c.target, "body", c.evaluate(tm.tau))
                                    for c in body]
+    layer_plans: list[LayerPlan] = []
+    for layer in named:
+        own = [c for c in motion.channels if layer_of.get(c.target) == layer.name]
+        if settings.smooth:
+            ltm, lsource, lfound = identity_time_map(n), "smooth", ()
+        else:
+            if layer.keys is not None:
+                lkeys, lsource, lfound = layer.keys, "explicit", ()
+            else:
+                lkeys, lsource, lfound, _ = _auto_keys(motion, own, n, layer)
+            try:
+                ltm = body_time_map(lkeys, n, layer.default_spec(), layer.segment_specs())
+            except SettingsError as exc:
+                where = f"{layer.path}.{exc.field or 'keys'}" if layer.path \
+                    else f"layer {layer.name!r}"
+                raise settings_error(where, exc) from None
+        layer_plans.append(LayerPlan(layer.name, layer, ltm, lsource, tuple(lfound),
+                                     tuple(c.target.label for c in own)))
+        channels += [ChannelPlan(c.target, "body", c.evaluate(ltm.tau), layer=layer.name)
+                     for c in own]
     speech: list[tuple[str, tuple[tuple[int, int], ...]]] = []
     speech_rules: list[tuple[str, tuple[tuple[int, int, str], ...]]] = []
 
@@ -364,7 +422,8 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
 
     members = tuple(tuple(name for name, mine in blink_members if b in mine) for b in blinks)
     return Plan(name, n, settings, tm, key_source, tuple(found), tuple(channels),
-                tuple(speech), tuple(blinks), members, audio, merged, tuple(speech_rules))
+                tuple(speech), tuple(blinks), members, audio, merged, tuple(speech_rules),
+                tuple(layer_plans))
 
 
 def _held_mouth(ch, tm: TimeMap, ranges: tuple, values: np.ndarray, shapes: tuple,

@@ -14,8 +14,10 @@ from typing import Any
 
 from . import checks
 from .audio import AudioThresholds
+from .camera import Background
 from .errors import SettingsError
 from .jsondoc import Node, load_json, one_of
+from .layers import CAMERA_LAYER, SELECTOR_KINDS, LayerSettings, Selector
 from .timing import SegmentSpec, Spacing
 
 SHOT_SCHEMA = "sakuga_render.shot"
@@ -74,6 +76,10 @@ class SakugaSettings:
     eyes: EyeSettings = field(default_factory=EyeSettings)
     seed: int = 0
     smooth: bool = False
+    #: named timing layers (``sakuga.layers``); the shot-wide fields above time the body
+    layers: tuple[LayerSettings, ...] = ()
+    #: background paintings (the shot's ``background``), back to front
+    backgrounds: tuple[Background, ...] = ()
 
     def default_spec(self) -> SegmentSpec:
         return SegmentSpec(self.koma, self.spacing, self.tame, self.tsume)
@@ -100,6 +106,9 @@ class SakugaSettings:
                       "phase": self.mouth.phase},
             "eyes": {"r_mid": self.eyes.r_mid, "tolerance": self.eyes.tolerance},
             "seed": self.seed, "smooth": self.smooth,
+            **({"layers": [layer.to_json() for layer in self.layers]} if self.layers else {}),
+            **({"background": [b.to_json() for b in self.backgrounds]}
+               if self.backgrounds else {}),
         }
 
 
@@ -137,7 +146,7 @@ def _read_keys(node: Node) -> tuple[int, ...] | None:
     raw = node.get("keys", ("string", "array"))
     if isinstance(raw, str):
         if raw != "auto":
-            raise Node(raw, node.file, "sakuga.keys").error(
+            raise Node(raw, node.file, node.child_path("keys")).error(
                 f"is '{raw}', expected \"auto\" or a list of frame numbers", SettingsError)
         return None
     keys = []
@@ -186,6 +195,8 @@ def load_shot(path: str | Path) -> Shot:
     sn = doc.node("sakuga", "object", None)
     if sn is not None:
         settings = read_settings(sn)
+    if doc.has("background"):
+        settings = replace(settings, backgrounds=read_backgrounds(doc))
     doc.finish()
     return Shot(name, path.parent / rig_rel, path.parent / motion_rel, settings, path)
 
@@ -199,19 +210,8 @@ def read_settings(sn: Node) -> SakugaSettings:
     spacing = _spacing(sn, "spacing", "even")
     tame = _strength(sn, "tame", 2.0)
     tsume = _strength(sn, "tsume", 2.0)
-    segments = []
-    for seg in sn.elements("segments", []):
-        key = seg.get("key", "integer")
-        fields: list[tuple[str, Any]] = []
-        if seg.has("koma"):
-            fields.append(("koma", _koma(seg, "koma", 3)))
-        if seg.has("spacing"):
-            fields.append(("spacing", _spacing(seg, "spacing", "even")))
-        for f in ("tame", "tsume"):
-            if seg.has(f):
-                fields.append((f, _strength(seg, f, 2.0)))
-        seg.finish()
-        segments.append((key, tuple(fields)))
+    segments = _read_segments(sn)
+    layers = _read_layers(sn)
     mouth = MouthSettings()
     mn = sn.node("mouth", "object", None)
     if mn is not None:
@@ -253,8 +253,97 @@ def read_settings(sn: Node) -> SakugaSettings:
     seed = sn.get("seed", "integer", 0)
     smooth = sn.get("smooth", "boolean", False)
     sn.finish()
-    return SakugaSettings(keys, min_spacing, koma, spacing, tame, tsume, tuple(segments),
-                          mouth, eyes, seed, smooth)
+    return SakugaSettings(keys, min_spacing, koma, spacing, tame, tsume, segments,
+                          mouth, eyes, seed, smooth, layers)
+
+
+def _read_segments(node: Node) -> tuple[tuple[int, tuple[tuple[str, Any], ...]], ...]:
+    segments = []
+    for seg in node.elements("segments", []):
+        key = seg.get("key", "integer")
+        fields: list[tuple[str, Any]] = []
+        if seg.has("koma"):
+            fields.append(("koma", _koma(seg, "koma", 3)))
+        if seg.has("spacing"):
+            fields.append(("spacing", _spacing(seg, "spacing", "even")))
+        for f in ("tame", "tsume"):
+            if seg.has(f):
+                fields.append((f, _strength(seg, f, 2.0)))
+        seg.finish()
+        segments.append((key, tuple(fields)))
+    return tuple(segments)
+
+
+def _read_selector(cn: Node) -> Selector:
+    """A layer's channel: a glob string, or one of ``{"bone"|"part"|"parameter"|"camera"|"glob": name}``."""
+    if isinstance(cn.value, str):
+        pattern = cn.value
+        kind = "glob"
+    else:
+        cn.expect("object")
+        kinds = [k for k in SELECTOR_KINDS if cn.has(k)]
+        if len(kinds) != 1:
+            raise cn.error(f"needs exactly one of {', '.join(SELECTOR_KINDS)} (found: "
+                           f"{', '.join(kinds) or 'none'}), or a glob string like \"hair_*\"",
+                           SettingsError)
+        kind = kinds[0]
+        pattern = cn.get(kind, "string")
+        cn.finish()
+    if not pattern.strip():
+        raise cn.error("is empty; name a channel, or give a glob like \"hair_*\"", SettingsError)
+    return Selector(kind, pattern, cn.path)
+
+
+def _read_layers(sn: Node) -> tuple[LayerSettings, ...]:
+    """The ``layers`` of the sakuga settings: each a name, channels and its own timing."""
+    layers: list[LayerSettings] = []
+    names: dict[str, str] = {}
+    for ln in sn.elements("layers", []):
+        name = ln.get("name", "string")
+        checks.LAYER_NAME.check_field(ln, "name", name)
+        if name in names:
+            raise Node(name, ln.file, ln.child_path("name")).error(
+                f"is '{name}' again (already {names[name]}); give each layer its own name",
+                SettingsError)
+        names[name] = ln.path
+        selectors = tuple(_read_selector(cn) for cn in ln.elements("channels", []))
+        if not selectors and name != CAMERA_LAYER:
+            raise ln.error("has no channels; list the channels it times (a bone, part, "
+                           "parameter, or a glob like \"hair_*\")", SettingsError)
+        is_camera = name == CAMERA_LAYER
+        layers.append(LayerSettings(
+            name, selectors, _read_keys(ln),
+            checks.KEYS_MIN_SPACING.check_field(ln, "keys_min_spacing",
+                                                ln.get("keys_min_spacing", "integer", 6)),
+            _koma(ln, "koma", 1 if is_camera else 3), _spacing(ln, "spacing", "even"),
+            _strength(ln, "tame", 2.0), _strength(ln, "tsume", 2.0), _read_segments(ln),
+            ln.path))
+        ln.finish()
+    return tuple(layers)
+
+
+def read_backgrounds(doc: Node) -> tuple[Background, ...]:
+    """The shot's ``background``: one painting ``{image, x, y, parallax}`` or a list, back to front.
+
+    ``image`` is relative to the shot file; ``x``, ``y`` its top-left corner on
+    the canvas (px); ``parallax`` how far it moves with the camera (default 1).
+    """
+    raw = doc.get("background", ("object", "array"))
+    nodes = [doc.node("background", "object")] if isinstance(raw, dict) \
+        else list(doc.elements("background"))
+    out = []
+    for bn in nodes:
+        bn.expect("object")
+        image = bn.get("image", "string")
+        if not image.strip():
+            raise Node(image, bn.file, bn.child_path("image")).error(
+                "is empty; give the painting's PNG, relative to the shot file", SettingsError)
+        parallax = float(checks.PARALLAX.check_field(bn, "parallax",
+                                                     bn.get("parallax", "number", 1.0)))
+        out.append(Background(Path(bn.file).parent / image, float(bn.get("x", "number", 0.0)),
+                              float(bn.get("y", "number", 0.0)), parallax))
+        bn.finish()
+    return tuple(out)
 
 
 def parse_keys_flag(text: str) -> tuple[int, ...] | None:
