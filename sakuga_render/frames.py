@@ -4,22 +4,62 @@
 sequences, the preview movie, the contact sheet, the review page): it poses
 a frame from the plan's values and shapes, groups consecutive frames with
 equal poses into *runs* (a held drawing), and composites a run once.
+
+A plan with a camera (camera channels, or a background painting) is shown
+through it (`sakuga_render.camera`): the character is composited once per
+distinct character pose into a *character layer* larger than the frame (it
+covers what the camera sees over the whole shot, so the layer does not
+depend on the frames asked for), then every frame maps the backgrounds and
+that layer through the camera with one affine resample each. A run is then
+consecutive frames with an equal character pose *and* an equal camera; a
+held drawing under a moving camera is the same layer resampled.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numpy as np
+from PIL import Image
 
 from .interfaces import RenderableRig
 from .plan import Plan
+from .camera import camera_values, view_matrix
 from .pose import Pose
-from .raster import Sources, composite
+from .raster import Source, Sources, _decode, composite, prepare_source
 from .transform import scale as scale_matrix
 from .transform import translate
 
-__all__ = ["FrameSource", "output_size"]
+__all__ = ["FrameSource", "CameraPose", "output_size"]
+
+#: How the camera resamples the character layer and the paintings (sharper than bilinear).
+CAMERA_RESAMPLE = Image.Resampling.BICUBIC
+
+
+def _affine6(m: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.asarray(m[:2], dtype=np.float64).ravel())
+
+
+@dataclass(frozen=True)
+class CameraPose(Pose):
+    """A frame seen through the camera: the character's parts (in character-layer pixels),
+    the layer -> frame affine, and each background painting's painting -> frame affine.
+
+    Two frames render the same image exactly when their `fingerprint` is equal;
+    `character_fingerprint` is equal when the character layer is.
+    """
+
+    view: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    backdrops: tuple[tuple[float, ...], ...] = ()
+
+    def character_fingerprint(self) -> bytes:
+        return Pose.fingerprint(self)
+
+    def fingerprint(self) -> bytes:
+        extra = np.array([self.view, *self.backdrops], dtype=np.float64).tobytes()
+        return Pose.fingerprint(self) + b"\0camera\0" + extra
 
 
 def output_size(rig: RenderableRig, proxy_scale: float) -> tuple[int, int]:
@@ -63,6 +103,59 @@ class FrameSource:
         self._sources = sources
         self.background = background if background is not None else rig.canvas.background
         self._last: tuple[bytes, np.ndarray] | None = None
+        self._character: tuple[bytes, Image.Image] | None = None
+        self._paintings: list[Source] | None = None
+        self.camera = plan.has_camera
+        if self.camera:
+            self._setup_camera()
+
+    def _setup_camera(self) -> None:
+        """The character layer's grid: what the camera sees over the whole shot, in output px."""
+        canvas = (self.rig.canvas.width, self.rig.canvas.height)
+        root_inv = np.linalg.inv(self.root)
+        w, h = self.size
+        corners = np.array([[0, 0, 1], [w, 0, 1], [0, h, 1], [w, h, 1]], dtype=np.float64)
+        lo, hi = np.array([0.0, 0.0]), np.array([float(w), float(h)])
+        self._views = []
+        for i in range(self.plan.n_frames):
+            cam = camera_values(self.plan.values_at(i))
+            self._views.append(cam)
+            seen = corners @ (self.root @ np.linalg.inv(view_matrix(cam, canvas)) @ root_inv).T
+            lo = np.minimum(lo, seen[:, :2].min(axis=0))
+            hi = np.maximum(hi, seen[:, :2].max(axis=0))
+        x0, y0 = math.floor(lo[0]) - 1, math.floor(lo[1]) - 1
+        self.layer_size = (math.ceil(hi[0]) + 1 - x0, math.ceil(hi[1]) + 1 - y0)
+        self.layer_origin = (x0, y0)
+        #: canvas px -> character-layer px
+        self.layer_root = translate(-x0, -y0) @ self.root
+        self._canvas = canvas
+
+    def frame_views(self, frame: int) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]:
+        """The camera's affines of ``frame``: character layer -> frame, and per painting."""
+        cam = self._views[frame]
+        x0, y0 = self.layer_origin
+        v = self.root @ view_matrix(cam, self._canvas) @ np.linalg.inv(self.root)
+        layer = v @ translate(x0, y0)
+        drops = []
+        for bg, src in zip(self.plan.settings.backgrounds, self.paintings):
+            m = self.root @ view_matrix(cam, self._canvas, bg.parallax) @ translate(bg.x, bg.y)
+            drops.append(_affine6(m @ src.to_drawing))
+        return _affine6(layer), tuple(drops)
+
+    @property
+    def paintings(self) -> list[Source]:
+        """The background paintings, decoded once, reduced to the proxy scale, premultiplied."""
+        if self._paintings is None:
+            out = []
+            for bg in self.plan.settings.backgrounds:
+                im = _decode(bg.image)
+                size = None
+                if self.proxy_scale < 1.0:
+                    size = (max(1, round(im.width * self.proxy_scale)),
+                            max(1, round(im.height * self.proxy_scale)))
+                out.append(prepare_source(im, size))
+            self._paintings = out
+        return self._paintings
 
     @property
     def sources(self) -> Sources:
@@ -74,7 +167,11 @@ class FrameSource:
     def pose(self, frame: int) -> Pose:
         """The pose of ``frame`` in output pixels."""
         plan = self.plan
-        return self.rig.pose(plan.values_at(frame), self.root, plan.shapes_at(frame))
+        if not self.camera:
+            return self.rig.pose(plan.values_at(frame), self.root, plan.shapes_at(frame))
+        pose = self.rig.pose(plan.values_at(frame), self.layer_root, plan.shapes_at(frame))
+        view, drops = self.frame_views(frame)
+        return CameraPose(pose.parts, view, drops)
 
     def runs(self, first: int, last: int) -> Iterator[tuple[Pose, int, int]]:
         """Consecutive frames of ``first..last`` with equal poses, as ``(pose, first, last)``."""
@@ -93,7 +190,35 @@ class FrameSource:
 
     def composite(self, pose: Pose) -> np.ndarray:
         """``pose`` composited: straight-alpha uint8 RGBA ``(h, w, 4)``."""
+        if isinstance(pose, CameraPose):
+            return self._through_camera(pose)
         return composite(pose, self.sources, self.size, self.background)
+
+    def character_layer(self, pose: CameraPose) -> Image.Image:
+        """The character of ``pose`` composited once (premultiplied ``RGBa``), cached while equal."""
+        key = pose.character_fingerprint()
+        if self._character is None or self._character[0] != key:
+            rgba = composite(Pose(pose.parts), self.sources, self.layer_size, (0, 0, 0, 0))
+            self._character = (key, Image.fromarray(rgba, "RGBA").convert("RGBa"))
+        return self._character[1]
+
+    def _through_camera(self, pose: CameraPose) -> np.ndarray:
+        canvas = Image.new("RGBA", self.size, tuple(self.background))
+        layers = [(src.image, m) for src, m in zip(self.paintings, pose.backdrops)]
+        layers.append((self.character_layer(pose), pose.view))
+        for image, m6 in layers:
+            m = np.vstack([np.array(m6).reshape(2, 3), [0.0, 0.0, 1.0]])
+            if np.array_equal(m[:2, :2], np.eye(2)) and float(m[0, 2]).is_integer() \
+                    and float(m[1, 2]).is_integer():
+                # a whole-pixel move: the pixels themselves, no resampling
+                x, y = int(m[0, 2]), int(m[1, 2])
+                seen = image.crop((-x, -y, -x + self.size[0], -y + self.size[1]))
+            else:
+                inv = np.linalg.inv(m)
+                seen = image.transform(self.size, Image.Transform.AFFINE,
+                                       tuple(inv[:2].ravel()), resample=CAMERA_RESAMPLE)
+            canvas.alpha_composite(seen.convert("RGBA"))
+        return np.asarray(canvas)
 
     def rgba(self, frame: int) -> np.ndarray:
         """Frame ``frame`` as straight-alpha uint8 RGBA ``(h, w, 4)``."""

@@ -340,6 +340,10 @@ def read_backgrounds(doc: Node) -> tuple[Background, ...]:
                 "is empty; give the painting's PNG, relative to the shot file", SettingsError)
         parallax = float(checks.PARALLAX.check_field(bn, "parallax",
                                                      bn.get("parallax", "number", 1.0)))
+        if not (Path(bn.file).parent / image).is_file():
+            raise Node(image, bn.file, bn.child_path("image")).error(
+                f"is '{image}', which is not a file; give the painting's PNG, relative to the "
+                "shot file", SettingsError)
         out.append(Background(Path(bn.file).parent / image, float(bn.get("x", "number", 0.0)),
                               float(bn.get("y", "number", 0.0)), parallax))
         bn.finish()

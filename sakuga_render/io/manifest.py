@@ -40,6 +40,8 @@ def inputs_hash(rig, plan, options: dict) -> str:
     h.update(f"sakuga_render {__version__}\n".encode())
     for path in rig.input_files():
         h.update(Path(path).read_bytes())
+    for bg in plan.settings.backgrounds:  # the paintings a camera shot is drawn over
+        h.update(json.dumps(bg.to_json(), sort_keys=True).encode() + Path(bg.image).read_bytes())
     for c in plan.channels:
         h.update(c.target.label.encode() + b"\0")
         h.update(np.ascontiguousarray(c.values, dtype=np.float64).tobytes())
