@@ -1,0 +1,246 @@
+"""Timing layers, the camera and background paintings (issue 19), on the sample pan shot."""
+
+import json
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sakuga_render import api
+from sakuga_render.camera import view_matrix
+from sakuga_render.errors import SakugaError
+from sakuga_render.frames import CameraPose, FrameSource
+from sakuga_render.layers import Selector
+from sakuga_render.motion import Target
+
+ROOT = Path(__file__).resolve().parent.parent
+PAN = ROOT / "rigs" / "hana" / "pan.shot.json"
+WAVE = ROOT / "rigs" / "hana" / "wave.shot.json"
+
+
+@pytest.fixture(scope="module")
+def pan():
+    return api.open_shot(PAN)
+
+
+def _holds(plan, name):
+    """Per layer: the hold length of every drawing, by exposure of its first frame."""
+    rows = plan.rows()
+    starts = [r["frame"] for r in rows if r["layers"][name]["exposure"] != "held"]
+    ends = starts[1:] + [len(rows)]
+    return {r: Counter(b - a for a, b in zip(starts, ends)
+                       if rows[a]["layers"][name]["exposure"] == r)
+            for r in ("key", "inbetween")}
+
+
+def test_pan_plan_times_each_layer_on_its_own_koma(pan):
+    plan = pan.plan
+    rows = plan.rows()
+    assert set(rows[0]["layers"]) == {"body", "hair", "camera"}
+    # the camera: a new drawing on every frame
+    assert all(r["layers"]["camera"]["drawing"] == r["frame"] + 1 for r in rows)
+    assert all(r["layers"]["camera"]["exposure"] != "held" for r in rows)
+    # every inbetween held exactly its layer's koma
+    assert set(_holds(plan, "body")["inbetween"]) == {3}
+    assert set(_holds(plan, "hair")["inbetween"]) == {2}
+    summary = plan.summary()["layers"]
+    assert summary["camera"]["drawings"] == plan.n_frames
+    assert summary["hair"]["koma"] == 2 and summary["hair"]["keys"] == [0, 8, 24, 40, 56, 72,
+                                                                         88, 100]
+    assert "hair_back.rotation_deg" in summary["hair"]["channels"]
+    assert "hair_back.rotation_deg" not in summary["body"]["channels"]
+    # the hair and the body change drawings on different frames
+    hair = [r["layers"]["hair"]["drawing"] for r in rows]
+    body = [r["layers"]["body"]["drawing"] for r in rows]
+    assert hair != body and max(hair) > max(body)
+
+
+def test_layer_channels_follow_their_layer_time_map(pan):
+    plan = pan.plan
+    hair_tm = next(lp.time_map for lp in plan.layers if lp.name == "hair")
+    ch = next(c for c in plan.channels if c.target.label == "hair_back.rotation_deg")
+    motion_ch = pan.motion.channel(ch.target)
+    assert ch.layer == "hair"
+    assert np.array_equal(ch.values, motion_ch.evaluate(hair_tm.tau))
+    arm = next(c for c in plan.channels if c.target.label == "arm_l_upper.rotation_deg")
+    assert np.array_equal(arm.values, pan.motion.channel(arm.target).evaluate(plan.time_map.tau))
+
+
+def test_shot_without_layers_reports_as_before():
+    plan = api.open_shot(WAVE).plan
+    assert plan.layers == () and not plan.has_camera
+    assert "layers" not in plan.rows()[0] and "layers" not in plan.summary()
+    assert "layers" not in plan.settings.to_json()
+    assert "layer:" not in plan.to_csv().splitlines()[0]
+
+
+def test_csv_has_one_column_pair_per_layer(pan):
+    header = pan.plan.to_csv().splitlines()[0].split(",")
+    for name in ("body", "hair", "camera"):
+        assert f"layer:{name}:drawing" in header and f"layer:{name}:exposure" in header
+
+
+def test_smooth_plan_puts_every_layer_on_ones(pan):
+    plan = api.smooth_plan(pan)
+    for _, tm in plan.layer_time_maps():
+        assert tm.starts.all()
+
+
+def test_camera_layer_is_added_on_ones_when_not_named(tmp_path):
+    shot = json.loads(PAN.read_text())
+    shot["sakuga"]["layers"] = [shot["sakuga"]["layers"][0]]  # hair only
+    for key in ("rig", "motion"):
+        shot[key] = str(PAN.parent / shot[key])
+    for bg in shot["background"]:
+        bg["image"] = str((PAN.parent / bg["image"]).resolve())
+    path = tmp_path / "p.shot.json"
+    path.write_text(json.dumps(shot))
+    plan = api.open_shot(path).plan
+    cam = next(lp for lp in plan.layers if lp.name == "camera")
+    assert cam.settings.koma == 1 and cam.time_map.starts.all()
+    assert cam.labels == ("camera.x",)
+
+
+def _shot_with(tmp_path, layers=None, background=None, camera=False):
+    shot = json.loads(PAN.read_text())
+    for key in ("rig", "motion"):
+        shot[key] = str(PAN.parent / shot[key])
+    shot.pop("background")
+    if background is not None:
+        shot["background"] = background
+    if layers is not None:
+        shot["sakuga"]["layers"] = layers
+    path = tmp_path / "bad.shot.json"
+    path.write_text(json.dumps(shot))
+    return path
+
+
+@pytest.mark.parametrize("layers, message", [
+    ([{"name": "hair", "channels": ["nothing_*"]}],
+     "sakuga.layers[0].channels[0]: glob 'nothing_*' names no channel"),
+    ([{"name": "face", "channels": [{"parameter": "mouth_open"}]}],
+     "sakuga.layers[0].channels[0]: mouth_open is the mouth; the mouth and eyes keep"),
+    ([{"name": "a", "channels": [{"bone": "hair_back"}]},
+      {"name": "b", "channels": ["hair_*"]}],
+     "sakuga.layers[1].channels[0]: hair_back.rotation_deg is already in layer 'a'"),
+    ([{"name": "body", "channels": ["hair_*"]}], "sakuga.layers[0].name is body; a layer name"),
+    ([{"name": "a", "channels": ["hair_*"]}, {"name": "a", "channels": ["bangs*"]}],
+     "sakuga.layers[1].name is 'a' again"),
+    ([{"name": "a", "channels": ["hair_*"], "koma": 0}], "sakuga.layers[0].koma is 0; koma is"),
+    ([{"name": "a", "channels": []}], "sakuga.layers[0] has no channels"),
+    ([{"name": "a", "channels": [{"bone": "x", "part": "y"}]}],
+     "sakuga.layers[0].channels[0] needs exactly one of"),
+    ([{"name": "a", "channels": ["hair_*"], "kmoa": 2}], "kmoa"),
+    ([{"name": "a", "channels": ["hair_*"], "keys": [0, 8],
+       "segments": [{"key": 5, "koma": 1}]}],
+     "sakuga.layers[0].segments: segment override at frame 5 does not start a segment"),
+    ([{"name": "a", "channels": ["hair_*"], "keys": [0, 500]}],
+     "sakuga.layers[0].keys: key 500 is outside the shot"),
+])
+def test_bad_layers_are_one_line_errors_naming_the_path(tmp_path, layers, message):
+    path = _shot_with(tmp_path, layers=layers)
+    with pytest.raises(SakugaError) as info:
+        api.open_shot(path)
+    text = str(info.value)
+    assert message in text and "\n" not in text
+    assert str(path) in text or path.name in text
+
+
+@pytest.mark.parametrize("background, message", [
+    ({"image": "nope.png"}, "background.image is 'nope.png', which is not a file"),
+    ([{"image": str(ROOT / "sample_parts" / "bg_far.png"), "parallax": -1}],
+     "background[0].parallax is -1; parallax is"),
+])
+def test_bad_backgrounds(tmp_path, background, message):
+    path = _shot_with(tmp_path, background=background)
+    with pytest.raises(SakugaError) as info:
+        api.open_shot(path)
+    assert message in str(info.value)
+
+
+def test_cli_bad_layer_exits_2_with_one_line(tmp_path):
+    path = _shot_with(tmp_path, layers=[{"name": "a", "channels": ["nothing_*"]}])
+    proc = subprocess.run([sys.executable, "-m", "sakuga_render.cli", "plan", str(path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "names no channel" in proc.stderr
+
+
+def test_motion_camera_target_names_its_properties(tmp_path):
+    motion = json.loads((PAN.parent / "pan.motion.json").read_text())
+    motion["channels"].append({"camera": "pan", "keys": [{"frame": 0, "value": 1}]})
+    (tmp_path / "m.motion.json").write_text(json.dumps(motion))
+    proc = subprocess.run([sys.executable, "-m", "sakuga_render.cli", "plan",
+                           str(PAN.parent / "pan.rig.json"), str(tmp_path / "m.motion.json")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "camera" in proc.stderr and "zoom" in proc.stderr
+
+
+def test_selector_matching():
+    hair = Target("bone", "hair_back", "rotation_deg")
+    assert Selector("glob", "hair_*").matches(hair)
+    assert Selector("glob", "*.rotation_deg").matches(hair)
+    assert not Selector("part", "hair_back").matches(hair)
+    assert Selector("camera", "zoom").matches(Target("camera", "camera", "zoom"))
+    assert not Selector("camera", "zoom").matches(Target("camera", "camera", "x"))
+
+
+def test_view_matrix_pans_zooms_and_rolls_about_the_centre():
+    c = np.array([960.0, 540.0, 1.0])
+    assert np.allclose(view_matrix((0, 0, 2.0, 30.0), (1920, 1080)) @ c, c)
+    pan = view_matrix((100.0, -20.0, 1.0, 0.0), (1920, 1080))
+    assert np.allclose(pan @ c, [860.0, 560.0, 1.0])
+    far = view_matrix((100.0, -20.0, 1.0, 0.0), (1920, 1080), 0.5)
+    assert np.allclose(far @ c, [910.0, 550.0, 1.0])
+
+
+def test_held_character_is_composited_once_and_moved_by_the_camera(pan):
+    rig = pan.renderable_rig()
+    source = FrameSource(rig, pan.plan, (240, 136))
+    rows = pan.plan.rows()
+    # a frame where both the body and the hair hold their drawing
+    f = next(i for i in range(1, len(rows)) if rows[i]["layers"]["body"]["exposure"] == "held"
+             and rows[i]["layers"]["hair"]["exposure"] == "held")
+    a, b = source.pose(f - 1), source.pose(f)
+    assert isinstance(a, CameraPose)
+    assert a.character_fingerprint() == b.character_fingerprint()
+    assert a.fingerprint() != b.fingerprint()  # the camera moved
+    layer = source.character_layer(a)
+    assert source.character_layer(b) is layer  # composited once
+    ia, ib = source.rgba(f - 1).copy(), source.rgba(f)
+    assert not np.array_equal(ia, ib)
+
+
+def test_whole_pixel_pan_moves_the_pixels_exactly(pan):
+    """A camera move of whole output pixels shifts the held frame exactly: no resampling blur."""
+    rig = pan.renderable_rig()
+    source = FrameSource(rig, pan.plan, (240, 136))
+    pose = source.pose(20)
+    layer = source.character_layer(pose)
+    shifted = CameraPose(pose.parts, (1.0, 0.0, -7.0, 0.0, 1.0, -3.0), ())
+    img = source.composite(shifted)
+    ref = np.asarray(layer.convert("RGBA"))
+    # where the character is opaque, the frame is the layer's pixel, shifted
+    ys, xs = np.nonzero(ref[3:100, 7:200, 3] == 255)
+    assert len(ys) > 100
+    assert np.array_equal(img[ys, xs, :3], ref[ys + 3, xs + 7, :3])
+
+
+def _render(tmp_path, name, frames, jobs):
+    out = tmp_path / name
+    api.render_shot(api.open_shot(PAN), out, formats=("png",), frames=frames, scale=0.125,
+                    jobs=jobs)
+    return {p.name: p.read_bytes() for p in sorted(out.glob("*.png"))}
+
+
+def test_pan_render_is_chunk_invariant_and_jobs_identical(tmp_path):
+    whole = _render(tmp_path, "whole", (8, 15), 1)
+    chunk = _render(tmp_path, "chunk", (11, 13), 1)
+    jobs = _render(tmp_path, "jobs", (8, 15), 2)
+    assert jobs == whole
+    assert all(chunk[k] == whole[k] for k in chunk) and len(chunk) == 3
+    frames = list(whole.values())
+    assert all(x != y for x, y in zip(frames, frames[1:]))  # the camera moves every frame
