@@ -311,14 +311,15 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
                                    for c in body]
     layer_plans: list[LayerPlan] = []
     for layer in named:
-        own = [c for c in motion.channels if layer_of.get(c.target) == layer.name]
+        timed = [c for c in motion.channels if layer_of.get(c.target) == layer.name]
+        lfound: tuple[FoundKey, ...]
         if settings.smooth:
             ltm, lsource, lfound = identity_time_map(n), "smooth", ()
         else:
             if layer.keys is not None:
                 lkeys, lsource, lfound = layer.keys, "explicit", ()
             else:
-                lkeys, lsource, lfound, _ = _auto_keys(motion, own, n, layer)
+                lkeys, lsource, lfound, _ = _auto_keys(motion, timed, n, layer)
             try:
                 ltm = body_time_map(lkeys, n, layer.default_spec(), layer.segment_specs())
             except SettingsError as exc:
@@ -326,9 +327,9 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
                     else f"layer {layer.name!r}"
                 raise settings_error(where, exc) from None
         layer_plans.append(LayerPlan(layer.name, layer, ltm, lsource, tuple(lfound),
-                                     tuple(c.target.label for c in own)))
+                                     tuple(c.target.label for c in timed)))
         channels += [ChannelPlan(c.target, "body", c.evaluate(ltm.tau), layer=layer.name)
-                     for c in own]
+                     for c in timed]
     speech: list[tuple[str, tuple[tuple[int, int], ...]]] = []
     speech_rules: list[tuple[str, tuple[tuple[int, int, str], ...]]] = []
 
