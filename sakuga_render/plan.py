@@ -73,6 +73,10 @@ class Plan:
         return bool(self.settings.backgrounds) or any(c.target.kind == "camera"
                                                       for c in self.channels)
 
+    def time_map_of(self, layer: str) -> TimeMap:
+        """The time map of the layer named ``layer`` (``body``: `time_map`)."""
+        return next((lp.time_map for lp in self.layers if lp.name == layer), self.time_map)
+
     def layer_time_maps(self) -> list[tuple[str, TimeMap]]:
         """``(name, time map)`` of every layer, the body first (only the body without layers)."""
         return [(BODY_LAYER, self.time_map)] + [(lp.name, lp.time_map) for lp in self.layers]

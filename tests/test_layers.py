@@ -244,3 +244,22 @@ def test_pan_render_is_chunk_invariant_and_jobs_identical(tmp_path):
     assert all(chunk[k] == whole[k] for k in chunk) and len(chunk) == 3
     frames = list(whole.values())
     assert all(x != y for x, y in zip(frames, frames[1:]))  # the camera moves every frame
+
+
+def test_timesheet_has_one_track_per_layer(pan, tmp_path):
+    from sakuga_render.review.timesheet import read_xdts, sheet_tracks
+
+    names = [t.name for t in sheet_tracks(pan.plan)]
+    assert names[:3] == ["body", "hair", "camera"] and "mouth" in names
+    path = api.write_timesheet(pan, tmp_path / "pan.xdts")
+    _, duration, cells = read_xdts(path.read_text())
+    assert cells["camera"] == [str(i + 1) for i in range(duration)]
+    hair = pan.plan.time_map_of("hair").drawing
+    assert cells["hair"] == [str(int(d)) for d in hair]
+
+
+def test_graphs_step_each_channel_on_its_layer(pan, tmp_path):
+    paths = api.write_graphs(pan, tmp_path)
+    assert any(p.name == "pan_camera.png" for p in paths)
+    assert pan.plan.time_map_of("hair") is not pan.plan.time_map
+    assert pan.plan.time_map_of("nope") is pan.plan.time_map

@@ -146,6 +146,8 @@ def channel_groups(plan: Plan, rig: HasBones | None = None, motion: MotionSource
             name, rank = "eyes", 1e6 + 1
         elif c.target.kind == "bone":
             name, rank = _bone_group(rig, c.target.name), order.get(c.target.name, 1e5 + idx)
+        elif c.target.kind == "camera":
+            name, rank = "camera", 1e6 + 4
         elif c.target.kind == "part":
             name, rank = "parts", 1e6 + 2
         else:
@@ -202,7 +204,7 @@ def _frame_axis(ax, n: int, koma: int) -> None:
 
 def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n: int,
                   top: bool, also: tuple[ChannelPlan, ...] = ()) -> None:
-    tm = plan.time_map
+    tm = plan.time_map_of(c.layer)  # a layer's channel steps on its own layer's drawings
     ch = motion.channel(c.target) if motion is not None else None
     fine = np.linspace(0.0, n - 1, max(2, 8 * (n - 1) + 1))
     if ch is not None and c.role == "mouth" and plan.audio is not None:

@@ -5,7 +5,9 @@ column per layer, one row per frame, a drawing number where a new drawing
 starts. Both files here hold the same tracks (:func:`sheet_tracks`):
 
 * ``body``: the plan's body drawing numbers ``1, 2, 3 ...`` (every channel
-  except mouth and eyes follows it);
+  except mouth, eyes and the named layers' channels follows it);
+* one track per named timing layer (``hair``, ``camera`` ...), after ``body``,
+  with that layer's drawing numbers;
 * one track per mouth parameter (``mouth`` when there is one), drawings
   ``1`` closed, ``2`` mid, ``3`` open;
 * ``eyes``, one track for all eye parameters when they show the same drawing
@@ -100,8 +102,10 @@ def _shape_ids(c: ChannelPlan) -> tuple[str, ...]:
 
 
 def sheet_tracks(plan: Plan) -> list[Track]:
-    """The timesheet's tracks: ``body``, the mouth track(s), the eye track(s), in that order."""
+    """The timesheet's tracks: ``body``, the layers, the mouth track(s), the eye track(s)."""
     tracks = [Track("body", tuple(str(int(d)) for d in plan.time_map.drawing))]
+    tracks += [Track(lp.name, tuple(str(int(d)) for d in lp.time_map.drawing))
+               for lp in plan.layers]
     mouths = [c for c in plan.channels if c.role == "mouth"]
     eyes = [c for c in plan.channels if c.role == "eye"]
     if len(mouths) == 1:
