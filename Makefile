@@ -17,6 +17,7 @@ $(STAMP): pyproject.toml constraints.txt
 
 SHOT := rigs/hana/wave.shot.json
 TALK := rigs/hana/talk.shot.json
+PAN := rigs/hana/pan.shot.json
 
 preview: $(STAMP)
 	$(BIN)/sakuga-render render $(SHOT) --smooth --out $(OUT)/smooth
@@ -33,6 +34,11 @@ preview: $(STAMP)
 	$(BIN)/sakuga-render plan $(TALK) -o $(OUT)/talk.plan.json
 	$(BIN)/sakuga-render graphs $(TALK) -o $(OUT)/graphs
 	$(BIN)/sakuga-render movie $(TALK) -o $(OUT)/talk.preview.mp4
+	$(BIN)/sakuga-render render $(PAN) --format png --scale 0.5 --out $(OUT)/pan
+	$(BIN)/sakuga-render plan $(PAN) -o $(OUT)/pan.plan.json
+	$(BIN)/sakuga-render graphs $(PAN) -o $(OUT)/graphs
+	$(BIN)/sakuga-render movie $(PAN) -o $(OUT)/pan.preview.mp4
+	$(BIN)/sakuga-render timesheet $(PAN) -o $(OUT)/pan.xdts
 	@echo
 	@echo "preview written to $(OUT)/:"
 	@echo "  smooth/wave.####.png|exr   the original motion (PNG + OpenEXR sequences)"
@@ -44,6 +50,8 @@ preview: $(STAMP)
 	@echo "  wave.plan.json|csv         the timing plan;  wave.xdts, wave.exposure.csv   timesheets"
 	@echo "  talk.preview.mp4           the mouth driven by rigs/hana/dialogue.wav, with sound"
 	@echo "  talk.plan.json, graphs/talk_mouth.png   its plan and mouth graph (audio envelope)"
+	@echo "  pan/pan.####.png, pan.preview.mp4   a camera pan over a background: camera on 1s,"
+	@echo "                             body on 3s, hair and ribbon on 2s (pan.plan.json, pan.xdts)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
