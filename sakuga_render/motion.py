@@ -29,6 +29,8 @@ PART_PROPERTIES = ("opacity",)
 CAMERA_PROPERTIES = ("x", "y", "zoom", "rotation_deg")
 #: The camera's rest values (the canvas as laid out).
 CAMERA_REST = {"x": 0.0, "y": 0.0, "zoom": 1.0, "rotation_deg": 0.0}
+#: The zooms a camera key may have (a zoom-out shows ``1/zoom**2`` times the canvas).
+MIN_ZOOM, MAX_ZOOM = 0.25, 16.0
 
 
 class Interp(str, enum.Enum):
@@ -234,6 +236,11 @@ def load_motion(path: str | Path, rig: RigNames) -> Motion:
                 word = "twice" if frame == keys[-1].frame else "out of order"
                 raise kn.error(f"frame {frame:g} is {word} (the previous key is at "
                                f"{keys[-1].frame:g}); keys need strictly increasing frames")
+            if target == Target("camera", "camera", "zoom") and not \
+                    MIN_ZOOM <= value <= MAX_ZOOM:
+                raise Node(value, kn.file, kn.child_path("value")).error(
+                    f"is {value:g}; a camera zoom is a factor from {MIN_ZOOM:g} to {MAX_ZOOM:g} "
+                    "(1 is the canvas as laid out, 2 twice as close)")
             keys.append(Key(float(frame), float(value), interp, out_h, in_h))
             kn.finish()
         if not keys:

@@ -1,5 +1,6 @@
 """Timing layers, the camera and background paintings (issue 19), on the sample pan shot."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -263,3 +264,20 @@ def test_graphs_step_each_channel_on_its_layer(pan, tmp_path):
     assert any(p.name == "pan_camera.png" for p in paths)
     assert pan.plan.time_map_of("hair") is not pan.plan.time_map
     assert pan.plan.time_map_of("nope") is pan.plan.time_map
+
+
+def test_camera_zoom_keys_are_checked(tmp_path):
+    motion = json.loads((PAN.parent / "pan.motion.json").read_text())
+    motion["channels"].append({"camera": "zoom", "keys": [{"frame": 0, "value": 0}]})
+    (tmp_path / "m.motion.json").write_text(json.dumps(motion))
+    with pytest.raises(SakugaError, match=r"keys\[0\]\.value is 0; a camera zoom is a factor"):
+        api.open_shot(PAN.parent / "pan.rig.json", tmp_path / "m.motion.json")
+
+
+def test_movie_burn_in_names_the_layers(pan):
+    from sakuga_render.review.movie import compose_frame
+
+    blank = np.zeros((136, 240, 3), dtype=np.uint8)
+    with_layers = compose_frame(blank, blank, 5, pan.plan)
+    plain = compose_frame(blank, blank, 5, dataclasses.replace(pan.plan, layers=()))
+    assert not np.array_equal(with_layers, plain)

@@ -232,6 +232,10 @@ def compose_frame(smooth: np.ndarray, sakuga: np.ndarray, frame: int, plan: Plan
         pos, length = hold_position(plan, frame)
         _text_box(draw, (2 * w - m, h - m), f"drawing {int(tm.drawing[frame])} ({pos}/{length})"
                   f"  {exposure.upper()}", small, fill=colour, anchor="rd")
+        if plan.layers:  # the named layers' drawings, above the body's
+            text = "  ".join(f"{lp.name} {int(lp.time_map.drawing[frame])}" for lp in plan.layers)
+            _text_box(draw, (2 * w - m, h - m - round(1.6 * max(8, round(fs * 0.85)))), text, small,
+                      fill=(200, 200, 200), anchor="rd")
         if tm.starts[frame]:
             r = max(3, fs // 2)
             cx, cy = 2 * w - m - r, m + r
