@@ -25,6 +25,12 @@ MOTION_SCHEMA = "sakuga_render.motion"
 MOTION_VERSION = 1
 BONE_PROPERTIES = AFFINE_FIELDS
 PART_PROPERTIES = ("opacity",)
+#: A 2D camera's channels (``{"camera": "x", ...}``): pan in canvas px, zoom factor, roll.
+CAMERA_PROPERTIES = ("x", "y", "zoom", "rotation_deg")
+#: The camera's rest values (the canvas as laid out).
+CAMERA_REST = {"x": 0.0, "y": 0.0, "zoom": 1.0, "rotation_deg": 0.0}
+#: The zooms a camera key may have (a zoom-out shows ``1/zoom**2`` times the canvas).
+MIN_ZOOM, MAX_ZOOM = 0.25, 16.0
 
 
 class Interp(str, enum.Enum):
@@ -37,7 +43,10 @@ class Interp(str, enum.Enum):
 
 @dataclass(frozen=True)
 class Target:
-    """What a channel drives: ``kind`` is ``bone``, ``part`` or ``parameter``."""
+    """What a channel drives: ``kind`` is ``bone``, ``part``, ``parameter`` or ``camera``.
+
+    A camera target is ``Target("camera", "camera", prop)`` (label ``camera.x``).
+    """
 
     kind: str
     name: str
@@ -170,11 +179,14 @@ class RigNames(Protocol):
 
 
 def _read_target(n: Node, rig: RigNames) -> Target:
-    kinds = [k for k in ("bone", "part", "parameter") if n.has(k)]
+    kinds = [k for k in ("bone", "part", "parameter", "camera") if n.has(k)]
     if len(kinds) != 1:
         found = ", ".join(kinds) if kinds else "none"
-        raise n.error(f"needs exactly one of 'bone', 'part', 'parameter' (found: {found})")
+        raise n.error(f"needs exactly one of 'bone', 'part', 'parameter', 'camera' "
+                      f"(found: {found})")
     kind = kinds[0]
+    if kind == "camera":
+        return Target("camera", "camera", one_of(n, "camera", list(CAMERA_PROPERTIES)))
     name = n.get(kind, "string")
     names = {"bone": [b.name for b in rig.bones], "part": [p.name for p in rig.parts],
              "parameter": [p.name for p in rig.parameters]}[kind]
@@ -224,6 +236,11 @@ def load_motion(path: str | Path, rig: RigNames) -> Motion:
                 word = "twice" if frame == keys[-1].frame else "out of order"
                 raise kn.error(f"frame {frame:g} is {word} (the previous key is at "
                                f"{keys[-1].frame:g}); keys need strictly increasing frames")
+            if target == Target("camera", "camera", "zoom") and not \
+                    MIN_ZOOM <= value <= MAX_ZOOM:
+                raise Node(value, kn.file, kn.child_path("value")).error(
+                    f"is {value:g}; a camera zoom is a factor from {MIN_ZOOM:g} to {MAX_ZOOM:g} "
+                    "(1 is the canvas as laid out, 2 twice as close)")
             keys.append(Key(float(frame), float(value), interp, out_h, in_h))
             kn.finish()
         if not keys:
