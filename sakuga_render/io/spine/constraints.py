@@ -158,15 +158,15 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
         j = next((j for j, c in enumerate(iks) if c.order == order), None)
         if j is not None:
             if ik_active[j]:
-                c = iks[j]
-                place(c.target)
-                parent = c.bones[0]
+                ik = iks[j]
+                place(ik.target)
+                parent = ik.bones[0]
                 place(parent)
-                if len(c.bones) == 1:
+                if len(ik.bones) == 1:
                     cache.append(("ik", j))
                     unplace(children[parent])
                 else:
-                    child = c.bones[-1]
+                    child = ik.bones[-1]
                     place(child)
                     cache.append(("ik", j))
                     unplace(children[parent])
@@ -178,26 +178,26 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
             if j is not None and pc_active[j]:
                 for b in path_bones[j][1:]:
                     place(b)
-                c = paths[j]
-                for b in c.bones:
+                pc = paths[j]
+                for b in pc.bones:
                     place(b)
                 cache.append(("path", j))
-                for b in c.bones:
+                for b in pc.bones:
                     unplace(children[b])
-                for b in c.bones:
+                for b in pc.bones:
                     placed[b] = True
             continue
         if tc_active[j]:
-            c = transforms[j]
-            place(c.target)
-            for b in c.bones:
-                if c.local and parents[b] >= 0:
+            tc = transforms[j]
+            place(tc.target)
+            for b in tc.bones:
+                if tc.local and parents[b] >= 0:
                     place(parents[b])
                 place(b)
             cache.append(("transform", j))
-            for b in c.bones:
+            for b in tc.bones:
                 unplace(children[b])
-            for b in c.bones:
+            for b in tc.bones:
                 placed[b] = True
     for i in range(n):
         place(i)
@@ -637,7 +637,9 @@ class PathShape:
     vertices: object  # callable(world) -> np.ndarray of 2 * n
 
 
-def _curve_position(p, x1, y1, cx1, cy1, cx2, cy2, x2, y2, tangents):
+def _curve_position(p: float, x1: float, y1: float, cx1: float, cy1: float, cx2: float,
+                    cy2: float, x2: float, y2: float, *, tangents: bool
+                    ) -> tuple[float, float, float]:
     if p == 0 or math.isnan(p):
         return x1, y1, math.atan2(cy1 - y1, cx1 - x1)
     tt, u = p * p, 1 - p
@@ -669,14 +671,16 @@ def _after(p, w, i):
     return x1 + p * math.cos(r), y1 + p * math.sin(r), r
 
 
-def _forward_lengths(x1, y1, cx1, cy1, cx2, cy2, x2, y2, k1, k2, k3, steps):
+def _forward_lengths(x1: float, y1: float, cx1: float, cy1: float, cx2: float, cy2: float,
+                     x2: float, y2: float, *, k1: float, k2: float, k3: float, steps: int
+                     ) -> list[float]:
     """Cumulative chord lengths of a cubic by forward differences (the runtimes' steps)."""
     tmpx, tmpy = (x1 - cx1 * 2 + cx2) * k1, (y1 - cy1 * 2 + cy2) * k1
     dddfx, dddfy = ((cx1 - cx2) * 3 - x1 + x2) * k2, ((cy1 - cy2) * 3 - y1 + y2) * k2
     ddfx, ddfy = tmpx * 2 + dddfx, tmpy * 2 + dddfy
     dfx = (cx1 - x1) * k3 + tmpx + dddfx * 0.16666667
     dfy = (cy1 - y1) * k3 + tmpy + dddfy * 0.16666667
-    out = []
+    out: list[float] = []
     total = math.sqrt(dfx * dfx + dfy * dfy)
     out.append(total)
     for _ in range(steps - 3):
@@ -746,7 +750,8 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
                     w = list(all_w[vlen - 4:vlen]) + list(all_w[0:4])
                 else:
                     w = list(all_w[curve * 6 + 2:curve * 6 + 10])
-            out[3 * i:3 * i + 3] = _curve_position(p, *w, tangents or (i > 0 and space == 0))
+            out[3 * i:3 * i + 3] = _curve_position(
+                p, *w, tangents=tangents or (i > 0 and space == 0))
         return out
     if closed:
         world = list(all_w[2:vlen]) + list(all_w[0:2]) + [all_w[2], all_w[3]]
@@ -760,7 +765,7 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
     x1, y1 = world[0], world[1]
     for i in range(curve_count):
         w6 = world[2 + 6 * i:8 + 6 * i]
-        seg = _forward_lengths(x1, y1, *w6, 0.1875, 0.09375, 0.75, 4)
+        seg = _forward_lengths(x1, y1, *w6, k1=0.1875, k2=0.09375, k3=0.75, steps=4)
         path_length += seg[-1]
         curves.append(path_length)
         x1, y1 = w6[4], w6[5]
@@ -797,7 +802,7 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
         if curve != prev_curve:
             prev_curve = curve
             pts = tuple(world[curve * 6:curve * 6 + 8])
-            segments = _forward_lengths(*pts, 0.03, 0.006, 0.3, 10)
+            segments = _forward_lengths(*pts, k1=0.03, k2=0.006, k3=0.3, steps=10)
             curve_length = segments[-1]
             segment = 0
         p *= curve_length
@@ -809,7 +814,8 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
             p = p / length if segment == 0 else segment + (p - segments[segment - 1]) / (
                 length - segments[segment - 1])
             break
-        out[3 * i:3 * i + 3] = _curve_position(p * 0.1, *pts, tangents or (i > 0 and space == 0))
+        out[3 * i:3 * i + 3] = _curve_position(
+            p * 0.1, *pts, tangents=tangents or (i > 0 and space == 0))
     return out
 
 

@@ -452,8 +452,11 @@ def _read_iks(doc: Node, file: Path, bone_index: dict[str, int], version) -> tup
 
 
 def _parents(doc: Node, bone_index: dict[str, int]) -> list[int]:
-    return [bone_index.get(b.get("parent"), -1) if isinstance(b, dict) else -1
-            for b in doc.value.get("bones", [])]
+    out: list[int] = []
+    for b in doc.value.get("bones", []):
+        parent = b.get("parent") if isinstance(b, dict) else None
+        out.append(bone_index.get(parent, -1) if isinstance(parent, str) else -1)
+    return out
 
 
 def _read_transforms(doc: Node, file: Path, bone_index: dict[str, int], version
@@ -564,7 +567,7 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
     if isinstance(raw, list):
         for sn in doc.elements("skins"):
             name = sn.get("name", "string")
-            att = sn.node("attachments", "object", {}) if sn.has("attachments") else Node(
+            att = sn.node("attachments", "object") if sn.has("attachments") else Node(
                 {}, file, f"{sn.path}.attachments")
             bones = [bn.expect("string") for bn in sn.elements("bones", [])]
             for b, bn in zip(bones, sn.elements("bones", [])):
@@ -698,7 +701,8 @@ class _Timeline:
                         f"expected \"stepped\" or {4 * count} numbers (cx1, cy1, cx2, cy2 for "
                         f"each of the key's {count} value{'s' if count > 1 else ''})")
                 pts = [Node(v, kn.file, f"{where}[{k}]").expect("number") for k, v in enumerate(c)]
-                out.append(Curve(BEZIER, tuple(float(p) for p in pts[4 * j:4 * j + 4])))
+                q = pts[4 * j:4 * j + 4]
+                out.append(Curve(BEZIER, (float(q[0]), float(q[1]), float(q[2]), float(q[3]))))
             else:
                 if isinstance(c, list):  # 3.7: [c1, c2, c3, c4]
                     if len(c) != 4:
@@ -755,6 +759,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                                         "(ignored)", True, "unknown bone timeline"))
                     continue
                 props = table[tl_name]
+                vkeys: tuple[str, ...]
                 if tl_name == "rotate":
                     vkeys = ("value",) if four else ("angle",)
                 elif len(props) == 2:
@@ -792,7 +797,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                     if not keys:
                         raise tnode.error("is empty; a timeline needs at least one key")
                     names = [kn.get("name", "string", None, nullable=True) for kn in keys]
-                    table_names = [None]
+                    table_names: list[str | None] = [None]
                     for nm in [slot.attachment, *names]:
                         if nm not in table_names:
                             table_names.append(nm)
@@ -869,9 +874,10 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
     sequences: list[SequenceData] = []
     deforms = _deform_timelines(skel, an, issues, sequences)
     duration = _max_time(an.value)
-    for d in [*deforms, *sequences]:  # time channels (see DeformData, SequenceData), running
-        times = d.times + ((duration,) if duration > d.times[-1] else ())  # to the end
-        put(SpineChannel(d.target, times, times, tuple(LINEAR_CURVE for _ in times), -1.0,
+    timed: list[DeformData | SequenceData] = [*deforms, *sequences]
+    for d in timed:  # time channels (see DeformData, SequenceData), running
+        run = d.times + ((duration,) if duration > d.times[-1] else ())  # to the end
+        put(SpineChannel(d.target, run, run, tuple(LINEAR_CURVE for _ in run), -1.0,
                          where=d.where))
 
     for key, what in (("physics", "a physics timeline (not supported)"),):
@@ -1033,11 +1039,13 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
                 continue  # the runtimes skip an empty constraint timeline
             c = by_name[cname]
             if key == "path":
+                assert isinstance(c, PathData)
                 _path_timelines(skel, all_tl.node(cname, "object"), c, put)
                 continue
             tl = _Timeline(skel, tnode, (), ())
             times = tuple(tl.times)
             if key == "ik":
+                assert isinstance(c, IkData)
                 setup = ik_setup(c)
                 columns = [[float(kn.get("mix", "number", 1.0)) for kn in tl.keys],
                            [float(kn.get("softness", "number", 0.0)) for kn in tl.keys]]
@@ -1053,6 +1061,7 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
                                      tuple(STEPPED_CURVE for _ in raw), setup[j], step=True,
                                      where=tnode.path))
             else:
+                assert isinstance(c, TransformData)
                 setup = transform_setup(c)
                 columns = [[] for _ in TRANSFORM_VALUES]
                 for kn in tl.keys:
