@@ -140,7 +140,7 @@ class RenderableRig(Protocol):
         """Every file the rendered pixels depend on (for the render manifest's digest)."""
         ...
 
-    def drawing_size(self, part: PartPose) -> tuple[int, int]:
+    def drawing_size(self, part: PartPose) -> tuple[float, float]:
         """The pixel size of the drawing ``part`` shows (what ``part.matrix`` maps from)."""
         ...
 

@@ -119,10 +119,13 @@ def world_vertices(geo: MeshGeometry, slot_bone: World, world: Sequence[World],
         a, b, c, d, wx, wy = slot_bone
         return np.column_stack([a * pts[:, 0] + b * pts[:, 1] + wx,
                                 c * pts[:, 0] + d * pts[:, 1] + wy])
+    # weighted: bones, xy, weights and vertex_of are all set (see MeshGeometry)
+    assert geo.xy is not None and geo.bones is not None
+    assert geo.weights is not None and geo.vertex_of is not None
     xy = geo.xy if deform is None else geo.xy + deform.reshape(-1, 2)
     m = np.asarray(world, dtype=np.float64)[geo.bones]  # (e, 6)
-    px = (xy[:, 0] * m[:, 0] + xy[:, 1] * m[:, 1] + m[:, 4]) * geo.weights  # type: ignore[index]
-    py = (xy[:, 0] * m[:, 2] + xy[:, 1] * m[:, 3] + m[:, 5]) * geo.weights  # type: ignore[index]
+    px = (xy[:, 0] * m[:, 0] + xy[:, 1] * m[:, 1] + m[:, 4]) * geo.weights
+    py = (xy[:, 0] * m[:, 2] + xy[:, 1] * m[:, 3] + m[:, 5]) * geo.weights
     n = len(geo.uv_px)
-    return np.column_stack([np.bincount(geo.vertex_of, px, n),  # type: ignore[arg-type]
-                            np.bincount(geo.vertex_of, py, n)])  # type: ignore[arg-type]
+    return np.column_stack([np.bincount(geo.vertex_of, px, n),
+                            np.bincount(geo.vertex_of, py, n)])

@@ -146,7 +146,7 @@ class Drawable:
     key: str
     name: str
     where: str
-    region: Region
+    region: Region | None  # None: a clipping polygon or a path (they draw nothing)
     local: np.ndarray
     color: tuple[float, float, float, float]
     density: float  # skeleton units per drawing pixel (the largest axis)
@@ -160,6 +160,7 @@ class Drawable:
     @property
     def source_key(self) -> str:
         r = self.region
+        assert r is not None  # only drawables with pixels have a source
         return f"{r.page.image}\0{r.name}\0{r.x},{r.y},{r.width},{r.height},{r.rotate}"
 
 
@@ -357,6 +358,7 @@ class SpineRig:
         if d.path is not None:  # a path draws nothing
             return None
         if d.clip_end is not None:
+            assert d.mesh is not None  # a clipping drawable always has its polygon
             poly = self._mesh_pose(d.mesh, slot.bone, world, values, deforms, base)
             return poly.points, d.clip_end
         rgba = [values.get(Target("part", slot.name, c), slot.color[k])
@@ -364,18 +366,20 @@ class SpineRig:
         rgba = [min(max(float(v) * f, 0.0), 1.0) for v, f in zip(rgba, d.color)]
         if rgba[3] <= 0.0:
             return None
-        dark = None
+        dark: tuple[float, float, float] | None = None
         if slot.dark is not None or Target("part", slot.name, "dr") in values:
             setup_dark = slot.dark or (0.0, 0.0, 0.0)
-            dark = tuple(min(max(float(values.get(Target("part", slot.name, c), v)), 0.0), 1.0)
-                         for c, v in zip(DARK, setup_dark))
+            dr, dg, db = (min(max(float(values.get(Target("part", slot.name, c), v)), 0.0), 1.0)
+                          for c, v in zip(DARK, setup_dark))
+            dark = (dr, dg, db)
+        tint = (rgba[0], rgba[1], rgba[2])
         if d.mesh is not None:
-            return PartPose(slot.name, di, base, rgba[3], tuple(rgba[:3]), slot.blend,
+            return PartPose(slot.name, di, base, rgba[3], tint, slot.blend,
                             self._mesh_pose(d.mesh, slot.bone, world, values, deforms, base),
                             dark=dark)
         a, b, c, dd, wx, wy = world[slot.bone]
         w = np.array([[a, b, wx], [c, dd, wy], [0.0, 0.0, 1.0]])
-        return PartPose(slot.name, di, base @ w @ d.local, rgba[3], tuple(rgba[:3]),
+        return PartPose(slot.name, di, base @ w @ d.local, rgba[3], tint,
                         slot.blend, dark=dark)
 
     @staticmethod
@@ -427,9 +431,10 @@ class SpineRig:
         """The skeleton JSON, the atlas and every image the pixels depend on."""
         return list(self.files)
 
-    def drawing_size(self, part: PartPose) -> tuple[int, int]:
+    def drawing_size(self, part: PartPose) -> tuple[float, float]:
         """The pixel size of the drawing ``part`` shows (its region's original frame)."""
         r = self.drawables[self.slot_index(part.name)][part.drawing].region
+        assert r is not None  # a part is posed only for a drawable with pixels
         return r.original_width, r.original_height
 
     def face_parts(self) -> set[str]:
@@ -648,8 +653,8 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
 
     attachment_names: list[tuple[str | None, ...]] = []
     for si, slot in enumerate(skel.slots):
-        names = anim.attachment_names.get(si) if anim is not None else None
-        attachment_names.append(names if names is not None else (None, slot.attachment))
+        table = anim.attachment_names.get(si) if anim is not None else None
+        attachment_names.append(table if table is not None else (None, slot.attachment))
 
     # roles
     bindings, role_channels, replaced = _bind_roles(skel, anim, roles, chain, attachment_names)
@@ -658,10 +663,10 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
     # attachment timeline switches to, and its role drawings
     used: dict[int, set[str]] = {}
     for si, slot in enumerate(skel.slots):
-        names = {n for n in attachment_names[si] if n is not None}
+        can_show = {n for n in attachment_names[si] if n is not None}
         if slot.attachment is not None:
-            names.add(slot.attachment)
-        used[si] = names
+            can_show.add(slot.attachment)
+        used[si] = can_show
     for b in bindings:
         if b.slot is not None:
             used[b.slot].update(b.attachments or ())
@@ -703,16 +708,16 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
     for si, slot in enumerate(skel.slots):
         items: list[Drawable] = []
         lookup: dict[str, int] = {}
-        keys = []
+        keys: list[str] = []
         for s in chain:
             keys.extend(k for (i, k) in s.attachments if i == si and k not in keys)
         for key in keys:
             att = resolve(si, key)
             assert att is not None
             shown = key in used[si]
-            issue = attachment_issue(att)
-            if issue is not None:
-                report(issue, shown)
+            att_issue = attachment_issue(att)
+            if att_issue is not None:
+                report(att_issue, shown)
                 continue
             if att.kind == "path":
                 geo = mesh_geometry(att, 0.0, 0.0, (att.skin, si, key))
@@ -769,6 +774,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                     local = drawable_local(att, region)
                     density = max(math.hypot(local[0, 0], local[1, 0]), math.hypot(local[0, 1],
                                                                                    local[1, 1]))
+                assert made is not None  # set to None only just before a break
                 made.append(Drawable(key, att.name, att.where, region, local, att.color,
                                      density, mesh, skin=att.skin))
             if made is None:
@@ -895,6 +901,7 @@ def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[
             target = Target("part", spec.slot, "attachment")
             base = next((c for c in anim.channels if c.target == target), None) if anim else None
             if base is not None:
+                assert anim is not None  # base is one of its channels
                 table = attachment_names[si]
                 shown_idx = {int(v) for v in base.raw}
                 if base.times[0] > 0:
@@ -982,6 +989,7 @@ def content_bounds(rig: SpineRig, motion: SpineMotion) -> tuple[np.ndarray, np.n
                 hi = np.maximum(hi, part.mesh.points.max(axis=0))
                 continue
             d = probe.drawables[probe.slot_index(part.name)][part.drawing]
+            assert d.region is not None  # a part is posed only for a drawable with pixels
             ow, oh = d.region.original_width, d.region.original_height
             pts = np.array([[0, 0, 1], [ow, 0, 1], [0, oh, 1], [ow, oh, 1]]) @ part.matrix.T
             lo = np.minimum(lo, pts[:, :2].min(axis=0))
