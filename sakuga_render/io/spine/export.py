@@ -38,8 +38,8 @@ from ...motion import Target
 from ...plan import Plan
 from .bones import INHERIT_MODES
 from .mesh import deform_vector
-from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, ik_setup, path_setup,
-                          transform_setup)
+from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, ik_setup,
+                          path_setup, transform_setup)
 from .curves import FPS
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
 from .skeleton import DARK, DRAW_ORDER
@@ -117,6 +117,12 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
             return _changes(v)
         return [0] if np.all(v == v[0]) else starts
 
+    def present_frames(target: Target, step: bool) -> list[int]:
+        """`frames_of` a target that is in ``values``."""
+        fr = frames_of(target, step)
+        assert fr is not None
+        return fr
+
     # bone values: body channels and bone roles
     bone_frames: dict[tuple[int, str], list[int]] = {}
     bone_values: dict[tuple[int, str], np.ndarray] = {}
@@ -128,6 +134,7 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                 bone_frames[(bi, prop)], bone_values[(bi, prop)] = fr, values[t]
     for r in rig.roles:
         if r.bone is not None:
+            assert r.prop is not None  # a bone role names the property it drives
             t = Target("parameter", r.parameter)
             if t in values:
                 bone_frames[(r.bone, r.prop)] = _changes(values[t])
@@ -169,16 +176,17 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
     role_slots = {r.slot: r for r in rig.roles if r.slot is not None}
     for si, slot in enumerate(rig.slots):
         tls = {}
-        r = role_slots.get(si)
-        if r is not None:
-            t = Target("parameter", r.parameter)
+        role = role_slots.get(si)
+        if role is not None:
+            assert role.attachments is not None  # a slot role has its three drawings
+            t = Target("parameter", role.parameter)
             if t in values:  # the plan's shapes (a smooth plan: the nearest of the three levels)
                 idx = np.abs(values[t][:, None] - np.array(ROLE_LEVELS)[None, :]).argmin(axis=1)
                 shapes = shapes_of.get(t)
                 if shapes is not None:
                     idx = np.array([SHAPE_ORDER.index(sh) if sh is not None else k
                                     for sh, k in zip(shapes, idx)])
-                tls["attachment"] = [{"time": spine_time(f), "name": r.attachments[idx[f]]}
+                tls["attachment"] = [{"time": spine_time(f), "name": role.attachments[idx[f]]}
                                      for f in _changes(idx)]
         else:
             t = Target("part", slot.name, "attachment")
@@ -190,7 +198,7 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
         colour = {c: values[Target("part", slot.name, c)] for c in (*"rgba", *DARK)
                   if Target("part", slot.name, c) in values}
         if colour:
-            frames = sorted(set().union(*(frames_of(Target("part", slot.name, c), False)
+            frames = sorted(set().union(*(present_frames(Target("part", slot.name, c), False)
                                           for c in colour)))
             setup = (*slot.color, *(slot.dark or (0.0, 0.0, 0.0)))
             fields_at = []
@@ -219,12 +227,12 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
         keys = []
         for f in _changes(order):
             perm = rig.draw_orders[int(round(order[f]))]
-            key: dict[str, Any] = {"time": spine_time(f)}
+            entry: dict[str, Any] = {"time": spine_time(f)}
             offsets = [{"slot": rig.slots[si].name, "offset": pos - si}
                        for si in range(len(perm)) for pos in [perm.index(si)] if pos != si]
             if offsets:
-                key["offsets"] = offsets
-            keys.append(key)
+                entry["offsets"] = offsets
+            keys.append(entry)
         anim["drawOrder"] = keys
     for key, out in _constraint_timelines(imp, values, frames_of, four).items():
         anim[key] = out
@@ -239,9 +247,9 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                                    for skin, slots in deform.items()}
         else:
             anim["deform"] = deform
-    for skin, slot, att, keys in _sequence_timelines(imp, values):
-        anim.setdefault("attachments", {}).setdefault(skin, {}).setdefault(slot, {}).setdefault(
-            att, {})["sequence"] = keys
+    for skin, slot_name, att, seq_keys in _sequence_timelines(imp, values):
+        anim.setdefault("attachments", {}).setdefault(skin, {}).setdefault(
+            slot_name, {}).setdefault(att, {})["sequence"] = seq_keys
     src_anim = skel.doc["animations"][source]
     if "events" in src_anim:
         anim["events"] = copy.deepcopy(src_anim["events"])
@@ -258,9 +266,8 @@ def _constraint_timelines(imp: SpineImport, values: dict, frames_of, four: bool)
     key (3.x files get 3.x names: ``rotateMix``, ``translateMix``...)."""
     skel = imp.skeleton
     out: dict[str, dict] = {}
-    tables = (("ik", skel.iks, IK_VALUES, ik_setup), ("transform", skel.transforms,
-                                                      TRANSFORM_VALUES, transform_setup))
-    for key, table, props, setup_of in tables:
+    tables = (("ik", skel.iks, IK_VALUES), ("transform", skel.transforms, TRANSFORM_VALUES))
+    for key, table, props in tables:
         timelines = {}
         for c in table:
             present = {p: values[Target(key, c.name, p)] for p in props
@@ -270,7 +277,7 @@ def _constraint_timelines(imp: SpineImport, values: dict, frames_of, four: bool)
             flags = ("bendPositive", "compress", "stretch")
             frames = sorted(set().union(*(frames_of(Target(key, c.name, p), p in flags)
                                           for p in present)))
-            setup = dict(zip(props, setup_of(c)))
+            setup = dict(zip(props, ik_setup(c) if isinstance(c, IkData) else transform_setup(c)))
 
             def at(p: str, f: int, present=present, setup=setup) -> float:
                 return float(present[p][f]) if p in present else setup[p]
@@ -310,7 +317,7 @@ def _deform_timelines(imp: SpineImport, values: dict, frames_of) -> dict:
         frames = frames_of(d.target, False)
         if geo is None or frames is None:
             continue
-        fields = []
+        fields: list[dict[str, Any]] = []
         for f in frames:
             vec = deform_vector(d, geo, float(values[d.target][f]))
             if vec is None:
