@@ -4,7 +4,10 @@ Measured, never asserted: the sample shot at 1920x1080 to PNG+EXR (smooth and
 sakuga, --jobs 1 and 2), the encode-only limit for the same distinct frames
 (encode and write from memory with the same encoders, in this run), the
 compositing cost alone with a profile summary, and a long synthetic shot
-(about 2400 frames) against a 100-frame one for time growth and peak memory.
+(about 2400 frames) against a 100-frame one for time growth and peak memory,
+and the cost of durable frames (fsync of every file and folder, the default)
+against ``--no-fsync``, interleaved in the same run (``--only-fsync`` runs
+just that and updates its section of bench/results.md).
 Every render runs in a fresh process (the CLI), so peak RSS is per render.
 """
 
@@ -108,6 +111,44 @@ def render_case(label, extra, repeats):
         shutil.rmtree(out, ignore_errors=True)
     return {"label": label, "wall": median(times), "runs": times, "rss_mb": max(rss) / 1024,
             "workers_rss_mb": max(workers) / 1024}
+
+
+# -- durability: fsync (the default) against --no-fsync ----------------------------
+
+def fsync_cases(repeats: int) -> list[str]:
+    """Markdown lines: the sample (sakuga, jobs 2) with and without fsync, runs interleaved
+    so both see the same machine load; at 1080p and at --scale 0.25 (small files, where a
+    per-file cost weighs most)."""
+    lines = ["## Durable frames: fsync of every file and its folder (default) vs --no-fsync", "",
+             f"Sakuga sample, PNG+EXR, --jobs 2, {repeats} interleaved runs each (median).", "",
+             "| size | fsync s | --no-fsync s | cost of fsync |", "|---|---|---|---|"]
+    for label, extra in (("1920x1080", []), ("480x270 (--scale 0.25)", ["--scale", "0.25"])):
+        times: dict[bool, list[float]] = {True: [], False: []}
+        for r in range(repeats):
+            for durable in (True, False):
+                out = OUT / f"fsync-{durable}-{r}"
+                shutil.rmtree(out, ignore_errors=True)
+                flags = [*extra, "--jobs", "2"] + ([] if durable else ["--no-fsync"])
+                times[durable].append(run_render(["render", str(SHOT), "--out", str(out),
+                                                  "--quiet", *flags])["wall"])
+                shutil.rmtree(out, ignore_errors=True)
+        on, off = median(times[True]), median(times[False])
+        lines.append(f"| {label} | {on:.2f} | {off:.2f} | {100 * (on / off - 1):+.1f} % |")
+        print(f"  fsync {label}: {on:.2f} s vs {off:.2f} s", flush=True)
+    return lines + [""]
+
+
+def update_section(lines: list[str]) -> None:
+    """Replace (or append) the section starting with ``lines[0]`` in bench/results.md."""
+    text = RESULTS.read_text() if RESULTS.exists() else ""
+    head = lines[0]
+    if head in text:
+        before, rest = text.split(head, 1)
+        after = rest.split("\n## ", 1)
+        text = before + "\n".join(lines) + ("\n## " + after[1] if len(after) > 1 else "")
+    else:
+        text = text.rstrip("\n") + "\n\n" + "\n".join(lines)
+    RESULTS.write_text(text)
 
 
 # -- encode-only limit --------------------------------------------------------------
@@ -220,8 +261,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=3, help="runs per case (median reported)")
     ap.add_argument("--long-repeats", type=int, default=24, help="long shot = 100 x this frames")
+    ap.add_argument("--only-fsync", action="store_true",
+                    help="only the fsync comparison (updates its section of results.md)")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.only_fsync:
+        print("bench: fsync vs --no-fsync ...", flush=True)
+        update_section(fsync_cases(args.repeats))
+        shutil.rmtree(OUT, ignore_errors=True)
+        print(f"bench: wrote {RESULTS}")
+        return
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     print("bench: sample renders ...", flush=True)
     cases = []
@@ -231,6 +280,9 @@ def main() -> None:
             c.update(mode=mode, jobs=jobs)
             cases.append(c)
             print(f"  {c['label']}: {c['wall']:.2f} s", flush=True)
+
+    print("bench: fsync vs --no-fsync ...", flush=True)
+    durability = fsync_cases(args.repeats)
 
     print("bench: long shot ...", flush=True)
     short = long_case(1, 2)
@@ -290,7 +342,7 @@ def main() -> None:
               f"- compositing alone (1080p, one process): {comp['sakuga']:.1f} ms per distinct "
               f"sakuga frame, {comp['smooth']:.1f} ms per smooth frame", "",
               "## Where compositing time goes (cProfile, sakuga distinct frames, by own time)", "",
-              "```", profile, "```", ""]
+              "```", profile, "```", "", *durability]
     RESULTS.write_text("\n".join(lines))
     shutil.rmtree(OUT, ignore_errors=True)
     print(f"bench: wrote {RESULTS}")

@@ -118,12 +118,17 @@ def render_shot(shot: OpenShot, out: str | Path, *, formats: Sequence[str] = ("p
                 background: tuple[int, int, int, int] | None = None, jobs: int = 1,
                 link: bool = False, resume: bool = False, force: bool = False,
                 progress: Callable[[int], None] | None = None,
-                stop: Callable[[], int] | None = None):
-    """Render the shot's frames to ``out`` (`sakuga_render.render.render`); return its summary."""
+                stop: Callable[[], int] | None = None, inputs: Sequence[Path] = (),
+                durable: bool = True):
+    """Render the shot's frames to ``out`` (`sakuga_render.render.render`); return its summary.
+
+    ``inputs``: files besides the rig's own that no output may replace (shot, motion, WAV);
+    ``durable``: fsync every frame and its folder (`sakuga_render.io.atomic`)."""
     from .render import RenderOptions, render
 
     opts = RenderOptions(Path(out), tuple(formats), frames, scale, png_level, exr_compression,
-                         name, background, jobs, link, resume, force, shot.source)
+                         name, background, jobs, link, resume, force, shot.source,
+                         tuple(inputs), durable)
     return render(shot.renderable_rig(), shot.plan, opts, progress=progress, stop=stop)
 
 

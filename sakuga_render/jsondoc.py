@@ -41,6 +41,31 @@ class _DuplicateKey(Exception):
     pass
 
 
+#: Integers with more digits than this are read as infinities (`HugeNumber`): no float can
+#: hold them, and Python refuses to parse integers of more than 4300 digits.
+MAX_INT_DIGITS = 300
+#: Largest magnitude of an integer field: integers beyond 2**53 are not exact in float64
+#: (nor interoperable in JSON, RFC 7493), and no count, size or frame of ours comes close.
+MAX_INTEGER = 2**53
+
+
+class HugeNumber(float):
+    """An integer literal too long for any number type: an infinity that knows its digits."""
+
+    digits: int
+
+    def __new__(cls, text: str) -> HugeNumber:
+        self = super().__new__(cls, "-inf" if text.startswith("-") else "inf")
+        self.digits = len(text.lstrip("-"))
+        return self
+
+
+def _parse_int(text: str) -> int | float:
+    if len(text) > MAX_INT_DIGITS:
+        return HugeNumber(text)
+    return int(text)
+
+
 def load_json(path: str | Path) -> Any:
     """Read and parse a JSON file; raise a one-line `SakugaError` on any problem.
 
@@ -61,7 +86,7 @@ def load_json(path: str | Path) -> Any:
     except OSError as exc:
         raise SakugaError(f"cannot read: {exc.strerror}", file=path) from None
     try:
-        return json.loads(text, object_pairs_hook=_reject_duplicate_keys)
+        return json.loads(text, object_pairs_hook=_reject_duplicate_keys, parse_int=_parse_int)
     except json.JSONDecodeError as exc:
         raise JsonSyntaxError(
             f"invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}; fix the syntax there",
@@ -76,6 +101,8 @@ def load_json(path: str | Path) -> Any:
 
 
 def _describe(value: Any) -> str:
+    if isinstance(value, HugeNumber):
+        return f"a {value.digits}-digit number"
     text = json.dumps(value) if not isinstance(value, float) or math.isfinite(value) else str(value)
     return text if len(text) <= 40 else text[:37] + "..."
 
@@ -124,8 +151,12 @@ class Node:
         if not _is_kind(value, kind):
             raise self.error(f"is {_describe(value)}, expected {KIND_NAMES[kind]}")
         if kind in ("number", "integer") and not math.isfinite(value):
-            raise self.error(f"is {value}, expected a finite number")
+            shown = _describe(value) if isinstance(value, HugeNumber) else value
+            raise self.error(f"is {shown}, expected a finite number")
         if kind == "integer":
+            if abs(value) > MAX_INTEGER:
+                raise self.error(f"is {_describe(value)}, expected an integer of at most "
+                                 f"{MAX_INTEGER} (2**53) in size")
             return int(value)
         return value
 

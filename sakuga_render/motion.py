@@ -19,6 +19,7 @@ from .errors import ReferenceError_, SchemaError, did_you_mean
 from .jsondoc import Node, load_json, one_of
 from .rig import BoneData, Parameter, PartData
 from .timebase import FPS
+from .limits import MAX_FRAMES
 from .transform import AFFINE_FIELDS
 
 MOTION_SCHEMA = "sakuga_render.motion"
@@ -205,6 +206,10 @@ def load_motion(path: str | Path, rig: RigNames) -> Motion:
     if n_frames < 1:
         raise Node(n_frames, path, "duration_frames").error(
             f"is {n_frames}, expected a positive number of frames")
+    if n_frames > MAX_FRAMES:
+        raise Node(n_frames, path, "duration_frames").error(
+            f"is {n_frames}, over the limit of {MAX_FRAMES} frames (two hours at 24 fps); "
+            "split the motion into shorter shots")
     channels: list[Channel] = []
     seen: dict[Target, str] = {}
     for n in doc.elements("channels"):

@@ -18,6 +18,7 @@ import numpy as np
 
 from .errors import SettingsError
 from .interfaces import HasParameters, MotionSource
+from .limits import MAX_FRAMES
 from .motion import Target
 from .rig import Role
 from .shapes import (Blink, Shape, find_blinks, find_speech, levels, merge_blinks, mouth_track,
@@ -207,6 +208,9 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
     the setting's JSON path.
     """
     n = motion.n_frames
+    if not 1 <= n <= MAX_FRAMES:
+        raise SettingsError(f"the motion has {n} frames; shots have 1 to {MAX_FRAMES} frames "
+                            "(two hours at 24 fps)", file=getattr(motion, "path", None))
     frames = np.arange(n, dtype=np.float64)
     params = {p.name: p for p in rig.parameters}
     roles = {c.target: _role(params, c.target) for c in motion.channels}

@@ -36,13 +36,18 @@ class Source:
 
 
 def _decode(path) -> Image.Image:
+    """The drawing's pixels as straight RGBA, decoded as the rig's loader checked them."""
+    from .io.part_images import ImageTooLarge, UnreadableImage, decode_rgba
+    from .rig import MAX_IMAGE_PIXELS
+
     try:
-        with Image.open(path) as im:
-            im.load()
-            return im.convert("RGBA")
-    except Exception as exc:
-        raise ImageError(f"cannot decode the image ({type(exc).__name__}: {str(exc)[:80]}); "
-                         "export it again as PNG", file=path) from None
+        return decode_rgba(path, MAX_IMAGE_PIXELS)
+    except ImageTooLarge:
+        raise ImageError(f"the image is over the limit of {MAX_IMAGE_PIXELS} pixels; scale it "
+                         "down", file=path) from None
+    except UnreadableImage as exc:
+        raise ImageError(f"cannot decode the image ({exc}); export it again as PNG",
+                         file=path) from None
 
 
 #: Every part's prepared drawings: part (or slot) name -> one `Source` per drawing.

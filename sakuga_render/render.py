@@ -18,18 +18,22 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import OutputError
+from .errors import ImageError, OutputError
 from .frames import FrameSource, output_size
 from .interfaces import RenderableRig
 from .io.atomic import atomic_path, write_bytes
 from .io.images import ensure_output_folder, frame_path
 from .io.manifest import Manifest, check_folder, inputs_hash, manifest_path, stale_temporaries
+from .io.names import name_problem
+from .io.overwrite import check_render_folder
 from .io.writers import WRITERS, FrameWriter, WriterOptions, make_writers
+from .limits import MAX_JOBS
 from .plan import Plan
 from .pose import Pose
 
@@ -51,6 +55,8 @@ class RenderOptions:
     resume: bool = False
     force: bool = False
     source: str = ""  # what the frames are of (the shot file, or rig + motion): the manifest's id
+    inputs: tuple[Path, ...] = ()  # input files besides the rig's own (shot, motion, audio)
+    durable: bool = True  # fsync every file and its folder on rename (see io/atomic.py)
 
 
 @dataclass
@@ -113,8 +119,10 @@ def check_options(opts: RenderOptions) -> None:
     for writer in WRITERS.values():  # every output flag is checked, whichever formats are asked
         writer.configure(options)
     make_writers(opts.formats, options)
-    if opts.jobs < 1:
-        raise OutputError(f"--jobs {opts.jobs}: expected 1 or more worker processes")
+    if not 1 <= opts.jobs <= MAX_JOBS:
+        raise OutputError(f"--jobs {opts.jobs}: expected 1 to {MAX_JOBS} worker processes")
+    if opts.name is not None and (problem := name_problem(opts.name)) is not None:
+        raise OutputError(f"--name '{opts.name}' {problem}")
 
 
 # -- the per-drawing work (runs in a worker process, or inline for jobs=1) ------
@@ -127,6 +135,7 @@ class _Setup:
     background: tuple[int, int, int, int]
     writers: tuple[FrameWriter, ...]
     link: bool
+    durable: bool = True
 
 
 _WORKER: dict = {}
@@ -155,21 +164,44 @@ def _render_run(pose: Pose, frames: list[int], paths: list[dict[str, Path]]) -> 
     first = paths[0]
     encoded = {w.name: w.encode(rgba8, frames[0]) for w in setup.writers}
     for w in setup.writers:
-        write_bytes(first[w.name], encoded[w.name])
+        write_bytes(first[w.name], encoded[w.name], durable=setup.durable)
     # a held drawing: the same drawing under the other frames' names (re-targeted to
     # each frame number: an EXR copy gets its own frame number in the header), or linked
     for frame, other in zip(frames[1:], paths[1:]):
         for w in setup.writers:
             if setup.link:
-                _link(first[w.name], other[w.name])
+                _link(first[w.name], other[w.name], setup.durable)
             else:
-                write_bytes(other[w.name], w.retarget(encoded[w.name], frame))
+                write_bytes(other[w.name], w.retarget(encoded[w.name], frame),
+                            durable=setup.durable)
     return len(paths)
 
 
-def _link(src: Path, dst: Path) -> None:
-    with atomic_path(dst) as tmp:
+def _link(src: Path, dst: Path, durable: bool = True) -> None:
+    with atomic_path(dst, durable=durable) as tmp:
         os.link(src, tmp)
+
+
+#: Input files that are not images (a Spine skeleton and its atlas).
+_NOT_IMAGES = (".json", ".atlas", ".txt")
+
+
+def _check_images_decode(rig: RenderableRig) -> None:
+    """Raise `ImageError` unless every image the rig reads decodes (see `io.part_images`)."""
+    from .io.part_images import ImageTooLarge, UnreadableImage, ensure_decodes
+    from .rig import MAX_IMAGE_PIXELS
+
+    for path in rig.input_files():
+        if Path(path).suffix.lower() in _NOT_IMAGES:
+            continue
+        try:
+            ensure_decodes(path, MAX_IMAGE_PIXELS)
+        except ImageTooLarge:
+            raise ImageError(f"the image is over the limit of {MAX_IMAGE_PIXELS} pixels; "
+                             "scale it down", file=path) from None
+        except UnreadableImage as exc:
+            raise ImageError(f"cannot decode the image ({exc}); export it again as PNG",
+                             file=path) from None
 
 
 # -- the driver -----------------------------------------------------------------
@@ -201,11 +233,19 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     size = output_size(rig, opts.proxy_scale)
     background = opts.background if opts.background is not None else rig.canvas.background
     writers = make_writers(opts.formats, _writer_options(opts, rig))
-    setup = _Setup(rig, plan, size, background, writers, opts.link)
+    setup = _Setup(rig, plan, size, background, writers, opts.link, opts.durable)
     frames_of = FrameSource(rig, plan, size, background=background)
-    name = opts.name or plan.name
+    name = opts.name if opts.name is not None else plan.name
+    if (problem := name_problem(name)) is not None:
+        raise OutputError(f"the shot's name '{name}' {problem}, or give --name",
+                          file=opts.source or None)
     out = Path(opts.out_dir)
+    check_render_folder(out, name, [*rig.input_files(), *opts.inputs])
     check_folder(out, name, opts.source, opts.force)
+    # every image proven to decode before any output exists (those the rig's loader decoded
+    # cost nothing), so a broken one is refused now, not in a worker after the folder and the
+    # manifest are written
+    _check_images_decode(rig)
     digest = inputs_hash(rig, plan, {
         "formats": list(opts.formats), "size": list(size), "png_level": opts.png_level,
         "exr_compression": opts.exr_compression, "background": list(background),
@@ -285,7 +325,12 @@ def _render_parallel(setup: _Setup, jobs: int, work, done, stop) -> None:
 
     def finish_one() -> None:
         fut, frames, paths = pending[0]
-        fut.result()  # an interrupt here leaves the run pending, to be finished below
+        try:
+            fut.result()  # an interrupt here leaves the run pending, to be finished below
+        except BrokenProcessPool:
+            raise OutputError("a worker process stopped unexpectedly (out of memory, or "
+                              "killed); the complete frames are kept: run the same command "
+                              "with --resume, or with --jobs 1 to see the cause") from None
         pending.popleft()
         done(frames, paths)
 

@@ -12,10 +12,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from PIL import Image
-
 from .errors import (CycleError, DuplicateNameError, ImageError, ReferenceError_, SchemaError,
                      did_you_mean)
+from . import limits
 from .jsondoc import Node, load_json, one_of
 from .timebase import FPS
 from .transform import AFFINE_FIELDS, Affine
@@ -23,7 +22,7 @@ from .transform import AFFINE_FIELDS, Affine
 RIG_SCHEMA = "sakuga_render.rig"
 RIG_VERSION = 1
 #: Largest part image accepted (pixels); a guard against decompression bombs.
-MAX_IMAGE_PIXELS = 64 * 1024 * 1024
+MAX_IMAGE_PIXELS = limits.MAX_IMAGE_PIXELS
 
 
 class Role(str, enum.Enum):
@@ -242,23 +241,26 @@ def resolve_image(root: Path, rel: str, node: Node) -> Path:
 
 
 def probe_image(path: Path, node: Node) -> tuple[int, int]:
-    """Check that ``path`` is a readable image of a sane size; return ``(width, height)``."""
+    """Decode ``path`` completely (as the renderer will); return ``(width, height)``.
+
+    Refuses an image over `MAX_IMAGE_PIXELS` (before decoding it), a file that
+    is not a complete image (a bad CRC, pixel data that ends early), and pixel
+    modes that cannot be converted exactly (see `sakuga_render.io.part_images`).
+    """
+    from .io.part_images import ImageTooLarge, UnreadableImage, decode_rgba
+
     try:
-        with Image.open(path) as im:
-            w, h = im.size
-            if w * h > MAX_IMAGE_PIXELS:
-                raise node.error(f"image '{path.name}' is {w}x{h} pixels, over the limit of "
-                                 f"{MAX_IMAGE_PIXELS} pixels; scale it down", ImageError)
-            im.verify()
-    except ImageError:
-        raise
-    except Image.DecompressionBombError:
-        raise node.error(f"image '{path.name}' is too large to decode safely; scale it down",
-                         ImageError) from None
-    except Exception as exc:  # Pillow raises many types for broken files
-        raise node.error(f"'{path.name}' is not a readable image ({type(exc).__name__}: "
-                         f"{str(exc)[:80]}); export it again as PNG", ImageError) from None
-    return w, h
+        return decode_rgba(path, MAX_IMAGE_PIXELS).size
+    except ImageTooLarge as exc:
+        if exc.size is None:
+            raise node.error(f"image '{path.name}' is too large to decode safely; scale it down",
+                             ImageError) from None
+        w, h = exc.size
+        raise node.error(f"image '{path.name}' is {w}x{h} pixels, over the limit of "
+                         f"{MAX_IMAGE_PIXELS} pixels; scale it down", ImageError) from None
+    except UnreadableImage as exc:
+        raise node.error(f"'{path.name}' is not a readable image ({exc}); export it again as "
+                         "PNG", ImageError) from None
 
 
 def load_rig(path: str | Path) -> Rig:
@@ -273,8 +275,13 @@ def load_rig(path: str | Path) -> Rig:
     width = cn.get("width", "integer")
     height = cn.get("height", "integer")
     for key, val in (("width", width), ("height", height)):
-        if not 1 <= val <= 16384:
-            raise Node(val, path, f"canvas.{key}").error(f"is {val}, expected 1..16384 pixels")
+        if not 1 <= val <= limits.MAX_CANVAS_SIDE:
+            raise Node(val, path, f"canvas.{key}").error(
+                f"is {val}, expected 1..{limits.MAX_CANVAS_SIDE} pixels")
+    if width * height > limits.MAX_CANVAS_PIXELS:
+        raise Node(cn.value, path, "canvas").error(
+            f"is {width}x{height} ({width * height} pixels), over the limit of "
+            f"{limits.MAX_CANVAS_PIXELS} pixels (8192x8192); make the canvas smaller")
     fps = cn.get("fps", "integer", FPS)
     if fps != FPS:
         raise Node(fps, path, "canvas.fps").error(

@@ -14,6 +14,7 @@ from typing import Any
 
 from . import checks
 from .audio import AudioThresholds
+from .io.names import name_problem
 from .errors import SettingsError
 from .jsondoc import Node, load_json, one_of
 from .timing import SegmentSpec, Spacing
@@ -175,6 +176,8 @@ def load_shot(path: str | Path) -> Shot:
     doc.expect("object")
     doc.header(SHOT_SCHEMA, SHOT_VERSION)
     name = doc.get("name", "string", path.name.split(".")[0])
+    if doc.has("name") and (problem := name_problem(name)) is not None:
+        raise Node(name, path, "name").error(f"'{name}' {problem}")
     rig_rel = doc.get("rig", "string")
     motion_rel = doc.get("motion", "string")
     settings = SakugaSettings()

@@ -278,8 +278,13 @@ def spacing_chart(n_drawings: int, spec: SegmentSpec) -> np.ndarray:
     elif sp is Spacing.TSUME:
         u = 1.0 - spec.tsume ** (-j)
     else:  # BOTH
+        # each half on its own elements: the other half's power would overflow (np.where
+        # evaluates both), e.g. with a strength of 1e300 or thousands of drawings
         c = d / 2.0
-        u = np.where(j <= c, 0.5 * spec.tame ** (j - c), 1.0 - 0.5 * spec.tsume ** (c - j))
+        first = j <= c
+        u = np.empty_like(j)
+        u[first] = 0.5 * spec.tame ** (j[first] - c)
+        u[~first] = 1.0 - 0.5 * spec.tsume ** (c - j[~first])
     u[0] = 0.0
     return u
 
@@ -343,11 +348,10 @@ def _drawing_times(a: int, b: int, d: int, spec: SegmentSpec) -> np.ndarray:
         tau = b - length * spec.tsume ** (-j)
     else:  # BOTH
         c = d / 2.0
-        tau = np.where(
-            j <= c,
-            a + length * (0.5 * spec.tame ** (j - c)),
-            b - length * (0.5 * spec.tsume ** (c - j)),
-        )
+        first = j <= c  # each half on its own elements (see spacing_chart)
+        tau = np.empty_like(j)
+        tau[first] = a + length * (0.5 * spec.tame ** (j[first] - c))
+        tau[~first] = b - length * (0.5 * spec.tsume ** (c - j[~first]))
     tau[0] = float(a)
     return tau
 

@@ -253,3 +253,161 @@ def test_image_root_may_be_shared_inside_the_project(tmp_path):
     path = write_json(tmp_path / "rigs" / "evil" / "rig.json", doc)
     with pytest.raises(ImageError, match="leaves the project folder"):
         load_rig(path)
+
+
+# -- huge numbers, limits, images that do not decode, names (issue 16) -----------------------
+
+@pytest.mark.parametrize("text,expected", [
+    ('"width": 1' + "0" * 400, "RIG: canvas.width is a 401-digit number, expected an integer"),
+    ('"width": 1' + "0" * 5000, "RIG: canvas.width is a 5001-digit number, expected an integer"),
+    ('"width": -1' + "0" * 5000, "RIG: canvas.width is a 5001-digit number, expected an integer"),
+    ('"width": 1e300', "RIG: canvas.width is 1e+300, expected an integer of at most "
+                       "9007199254740992 (2**53) in size"),
+    ('"width": 9007199254740993', "RIG: canvas.width is 9007199254740993, expected an integer "
+                                  "of at most 9007199254740992 (2**53) in size"),
+    ('"x": 32', None),
+])
+def test_huge_numbers(tmp_path, text, expected):
+    path = write_rig(tmp_path)
+    doc = path.read_text()
+    if expected is None:  # a huge integer in a number field
+        text, expected = '"x": 1' + "0" * 5000, ("RIG: bones[0].x is a 5001-digit number, "
+                                                 "expected a finite number")
+        path.write_text(doc.replace('"x": 32', text))
+    else:
+        path.write_text(doc.replace('"width": 64', text))
+    with pytest.raises(SchemaError) as info:
+        load_rig(path)
+    assert str(info.value).replace(str(path), "RIG") == expected
+
+
+def test_canvas_pixel_limit(tmp_path):
+    err, msg = rig_error(tmp_path, rig_doc(canvas={"width": 16384, "height": 16384}))
+    assert msg == ("RIG: canvas is 16384x16384 (268435456 pixels), over the limit of 67108864 "
+                   "pixels (8192x8192); make the canvas smaller")
+    err, msg = rig_error(tmp_path, rig_doc(canvas={"width": 16385, "height": 1}))
+    assert msg == "RIG: canvas.width is 16385, expected 1..16384 pixels"
+    assert load_rig(write_rig(tmp_path, rig_doc(canvas={"width": 16384, "height": 4096})))
+
+
+def test_frame_limit(tmp_path):
+    _, msg = motion_error(tmp_path, [], duration_frames=10**9)
+    assert msg == ("MOTION: duration_frames is 1000000000, over the limit of 172800 frames (two "
+                   "hours at 24 fps); split the motion into shorter shots")
+
+
+def png_rig_error(tmp_path, data: bytes):
+    (tmp_path / "box.png").write_bytes(data)
+    path = write_json(tmp_path / "rig.json", rig_doc())
+    with pytest.raises(ImageError) as info:
+        load_rig(path)
+    return str(info.value).replace(str(path), "RIG")
+
+
+def test_pixel_data_that_ends_early(tmp_path):
+    """Header and CRCs valid, the zlib stream complete but two rows short: Pillow would fill
+    them with black; the loader refuses the image."""
+    import numpy as np
+    from pngkit import pixel_data, png_bytes
+
+    rgba = np.full((6, 8, 4), 200)
+    short = pixel_data(rgba[:4], 8)
+    assert png_rig_error(tmp_path, png_bytes(rgba, 8, 6, data=short)) == (
+        "RIG: parts[0].image 'box.png' is not a readable image (the pixel data ends early, 132 "
+        "of 198 bytes); export it again as PNG")
+
+
+def test_chunk_with_a_wrong_crc(tmp_path):
+    from pngkit import chunk, chunks, png_bytes
+
+    good = png_bytes(solid(8, 6), 8, 6)
+    parts = chunks(good)
+    bad = b"\x89PNG\r\n\x1a\n" + b"".join(chunk(k, d, 1234 if k == b"IDAT" else None)
+                                         for k, d in parts)
+    msg = png_rig_error(tmp_path, bad)
+    assert msg.startswith("RIG: parts[0].image 'box.png' is not a readable image (")
+    assert "broken PNG file" in msg and msg.endswith("); export it again as PNG")
+
+
+@pytest.mark.parametrize("mode,save,expected", [
+    ("F", "tif", "floating-point pixels (mode F) are not supported; save it as an 8- or 16-bit "
+                 "image"),
+    ("I", "tif", "32-bit integer pixels (mode I) are not supported; save it as an 8- or 16-bit "
+                 "image"),
+])
+def test_pixel_modes_that_cannot_be_converted(tmp_path, mode, save, expected):
+    from PIL import Image
+
+    Image.new(mode, (8, 6)).save(tmp_path / f"box.{save}")
+    doc = rig_doc(parts=[{"name": "box", "bone": "root", "image": f"box.{save}"}])
+    path = write_json(tmp_path / "rig.json", doc)
+    with pytest.raises(ImageError) as info:
+        load_rig(path)
+    assert str(info.value) == (f"{path}: parts[0].image 'box.{save}' is not a readable image "
+                               f"({expected}); export it again as PNG")
+
+
+def test_sixteen_bit_colour_key_is_refused(tmp_path):
+    import struct
+
+    import numpy as np
+    from pngkit import png_bytes
+
+    rgb = np.full((6, 8, 3), 30000)
+    data = png_bytes(rgb, 16, 2, trns=struct.pack(">HHH", 30000, 30000, 30000))
+    assert png_rig_error(tmp_path, data) == (
+        "RIG: parts[0].image 'box.png' is not a readable image (its 16-bit tRNS colour key "
+        "cannot be matched after the reduction to 8 bits; save it with an alpha channel); "
+        "export it again as PNG")
+
+
+def test_image_over_pillows_own_bomb_limit(tmp_path):
+    """A header of 100 Mpx (over Pillow's warning limit): refused from the header, no warning."""
+    import struct
+    import warnings
+
+    from pngkit import chunk
+
+    data = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 10000, 10000, 8, 6, 0,
+                                                              0, 0))
+            + chunk(b"IDAT", b"") + chunk(b"IEND", b""))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert png_rig_error(tmp_path, data) == (
+            "RIG: parts[0].image image 'box.png' is 10000x10000 pixels, over the limit of "
+            "67108864 pixels; scale it down")
+
+
+@pytest.mark.parametrize("name,problem", [
+    ("../x", "contains '/'"),
+    ("a/b", "contains '/'"),
+    ("a\\b", "contains '\\'"),
+    ("..", "contains '..'"),
+    ("a..b", "contains '..'"),
+    (".hidden", "starts with '.' (a hidden file)"),
+    ("a\nb", "contains the control character U+000A"),
+    ("a\x00b", "contains the control character U+0000"),
+    ("\ud800", "contains a lone surrogate U+D800"),
+    ("", "is empty"),
+])
+def test_shot_names_must_be_plain_file_names(tmp_path, name, problem):
+    from sakuga_render.errors import one_line
+    from sakuga_render.shot import load_shot
+
+    path = write_json(tmp_path / "s.shot.json", {
+        "schema": "sakuga_render.shot", "version": 1, "name": name, "rig": "rig.json",
+        "motion": "m.motion.json"})
+    with pytest.raises(SchemaError) as info:
+        load_shot(path)
+    tail = "; give a plain file name such as 'wave'"
+    assert str(info.value) == one_line(f"{path}: name '{name}' {problem}{tail}")
+
+
+def test_long_names_are_refused():
+    from sakuga_render.io.names import name_problem
+
+    assert name_problem("x" * 200) is None
+    assert name_problem("x" * 201) == "is 201 bytes long, over the limit of 200; give a shorter name"
+    assert name_problem("\u3042" * 67) == ("is 201 bytes long, over the limit of 200; give a "
+                                           "shorter name")
+    assert name_problem("ワンカット_01") is None

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -167,8 +168,13 @@ def test_decompression_bomb_guard(tmp_path, monkeypatch):
 
 # -- fuzzing: only the project's own errors escape; valid documents render --------------
 
+#: numbers no float can hold, integers past 2**53, Python's 4300-digit parsing limit
+#: (a 5000-digit integer is written by its stand-in HUGE_LITERAL: Python cannot even repr it)
+HUGE_LITERAL = "\x01five thousand digits"
+HUGE_NUMBERS = st.sampled_from([10**400, -10**400, HUGE_LITERAL, 2**63, 2**53 + 1, -(2**64),
+                                1e300, -1e308, 5e-324])
 JSON_VALUES = st.recursive(
-    st.none() | st.booleans() | st.integers(-10**6, 10**6)
+    st.none() | st.booleans() | st.integers(-10**6, 10**6) | HUGE_NUMBERS
     | st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=6),
     lambda kids: st.lists(kids, max_size=3) | st.dictionaries(st.text(max_size=5), kids, max_size=3),
     max_leaves=6)
@@ -204,7 +210,8 @@ def mutated(draw, doc):
         elif action == "add" and isinstance(parent, dict):
             parent[draw(st.text(min_size=1, max_size=8))] = draw(JSON_VALUES)
         elif isinstance(parent[key], (int, float)) and not isinstance(parent[key], bool):
-            parent[key] = draw(st.sampled_from([0, -1, 1e9, -1e9, 0.5, math.nan, math.inf, 3]))
+            parent[key] = draw(st.sampled_from([0, -1, 1e9, -1e9, 0.5, math.nan, math.inf, 3])
+                               | HUGE_NUMBERS)
     return doc
 
 
@@ -218,7 +225,7 @@ def mini_docs(tmp_path_factory):
 
 def load_and_render(folder, docs):
     for name, doc in docs.items():
-        text = json.dumps(doc, allow_nan=True)
+        text = json.dumps(doc, allow_nan=True).replace(json.dumps(HUGE_LITERAL), "9" * 5000)
         (folder / {"rig": "rig.json", "motion": "m.motion.json", "shot": "m.shot.json"}[name]
          ).write_text(text)
     shot = load_shot(folder / "m.shot.json")
@@ -283,3 +290,447 @@ def test_killed_render_resumes_to_the_same_frames(tmp_path):
     assert [p.name for p in frames_in(out)] == [p.name for p in frames_in(ref)]
     for p in frames_in(ref):
         assert p.read_bytes() == (out / p.name).read_bytes(), p.name
+
+
+# -- issue 16: hostile inputs through the command line ---------------------------------------
+
+def snapshot(folder):
+    """Every file under ``folder`` with its bytes (to prove nothing was written or changed)."""
+    return {p: p.read_bytes() for p in sorted(Path(folder).rglob("*")) if p.is_file()}
+
+
+def refused(tmp_path, capsys, argv, expected):
+    """Run the CLI: exit 2, exactly ``expected`` on stderr (one line), nothing written."""
+    before = snapshot(tmp_path)
+    assert main([str(a) for a in argv]) == 2
+    captured = capsys.readouterr()
+    assert captured.err == f"sakuga-render: error: {expected}\n"
+    assert captured.out == ""
+    assert snapshot(tmp_path) == before
+
+
+def short_idat_png(w=20, h=30):
+    from pngkit import pixel_data, png_bytes
+
+    rgba = np.full((h, w, 4), 180)
+    return png_bytes(rgba, 8, 6, data=pixel_data(rgba[: h // 3], 8))
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_image_whose_pixel_data_ends_early_is_refused_before_any_output(tmp_path, capsys, jobs):
+    rig, _, shot = mini_character(tmp_path / "rig")
+    (tmp_path / "rig" / "body.png").write_bytes(short_idat_png())
+    refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out", "--jobs", jobs],
+            f"{rig}: parts[0].image 'body.png' is not a readable image (the pixel data ends "
+            "early, 810 of 2430 bytes); export it again as PNG")
+
+
+@pytest.mark.parametrize("name,problem", [
+    ("../escaped", "contains '/'"), ("a/b", "contains '/'"), ("..", "contains '..'"),
+    ("a\tb", "contains the control character U+0009"), ("", "is empty"),
+])
+def test_frame_name_flag_may_not_leave_out(tmp_path, capsys, name, problem):
+    _, _, shot = mini_character(tmp_path / "rig")
+    out = tmp_path / "work" / "out"
+    refused(tmp_path, capsys, ["render", shot, "--out", out, "--name", name],
+            SakugaError(f"--name '{name}' {problem}; give a plain file name such as "
+                        "'wave'").args[0])
+    assert not (tmp_path / "work").exists()
+
+
+def test_shot_name_that_leaves_out_is_refused(tmp_path, capsys):
+    _, _, shot = mini_character(tmp_path / "rig")
+    doc = json.loads(shot.read_text())
+    shot.write_text(json.dumps({**doc, "name": "../x"}))
+    refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
+            f"{shot}: name '../x' contains '/'; give a plain file name such as 'wave'")
+
+
+def test_a_default_name_that_is_not_a_file_name_is_refused(tmp_path, capsys):
+    """A rig and a motion: the name comes from the motion's file name (here empty)."""
+    rig, motion, _ = mini_character(tmp_path / "rig")
+    hidden = motion.with_name(".m.motion.json")
+    motion.rename(hidden)
+    refused(tmp_path, capsys, ["render", rig, hidden, "--out", tmp_path / "out"],
+            f"{rig.resolve()} + {hidden.resolve()}: the shot's name '' is empty; give a plain "
+            "file name such as 'wave', or give --name")
+
+
+def test_out_may_not_replace_an_input(tmp_path, capsys):
+    """--out is the image root and a part image is named like a frame of the render."""
+    rig, _, shot = mini_character(tmp_path / "rig")
+    (tmp_path / "rig" / "body.png").rename(tmp_path / "rig" / "mini.0003.png")
+    rig.write_text(rig.read_text().replace('"body.png"', '"mini.0003.png"'))
+    folder = tmp_path / "rig"
+    refused(tmp_path, capsys, ["render", shot, "--out", folder, "--force"],
+            f"--out {folder} holds the input {folder / 'mini.0003.png'}, which this render's "
+            "files mini.####.png|exr and mini.manifest.json would replace; choose another --out "
+            "or --name")
+    # the same folder through another spelling, and a manifest name, are the same entries
+    (tmp_path / "rig" / "mini.0003.png").rename(tmp_path / "rig" / "x.manifest.json")
+    rig.write_text(rig.read_text().replace('"mini.0003.png"', '"x.manifest.json"'))
+    other = tmp_path / "rig" / "." / "sub" / ".."
+    (tmp_path / "rig" / "sub").mkdir()
+    refused(tmp_path, capsys, ["render", shot, "--out", other, "--name", "x", "--force"],
+            f"--out {other} holds the input {tmp_path / 'rig' / 'x.manifest.json'}, which this "
+            "render's files x.####.png|exr and x.manifest.json would replace; choose another "
+            "--out or --name")
+
+
+def test_plan_may_not_overwrite_its_shot(tmp_path, capsys):
+    _, _, shot = mini_character(tmp_path / "rig")
+    refused(tmp_path, capsys, ["plan", shot, "-o", shot],
+            f"-o {shot} is an input of this command ({shot}); writing it would destroy it: "
+            "choose another output path")
+
+
+def test_spine_render_refuses_our_own_rig(tmp_path, capsys):
+    rig, _, shot = mini_character(tmp_path / "rig")
+    refused(tmp_path, capsys, ["spine", "render", rig, "--out", tmp_path / "out"],
+            f"{rig}: a rig alone is not a shot; give a rig and a motion, or a .shot.json naming "
+            "both")
+    refused(tmp_path, capsys, ["spine", "render", shot, "--out", tmp_path / "out"],
+            f"{shot}: not a Spine skeleton (shot); use `sakuga-render render` / `plan` for it")
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"bones": [{"name": "root"}], "parts": []}))
+    before = snapshot(tmp_path)
+    assert main(["spine", "render", str(other), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"sakuga-render: error: {other}: not an input sakuga-render reads")
+    assert err.count("\n") == 1 and snapshot(tmp_path) == before
+    # the Spine reader's own entry check, for callers of the importer
+    from sakuga_render.io.spine.skeleton import read_skeleton
+
+    with pytest.raises(SakugaError) as info:
+        read_skeleton(rig)
+    assert str(info.value) == (f"{rig}: is a sakuga_render rig file (schema "
+                               "'sakuga_render.rig'), not a Spine skeleton; render it with "
+                               "`sakuga-render render`")
+    with pytest.raises(SakugaError) as info:
+        read_skeleton(other)
+    assert str(info.value) == (f"{other}: has the top-level field 'parts', which a Spine "
+                               "skeleton does not have: this is not a Spine skeleton JSON file "
+                               "(export it from Spine with Export > JSON)")
+
+def test_huge_integers_on_the_command_line_path(tmp_path, capsys):
+    rig, _, shot = mini_character(tmp_path / "rig")
+    rig.write_text(rig.read_text().replace('"width": 64', '"width": 1' + "0" * 5000))
+    refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
+            f"{rig}: canvas.width is a 5001-digit number, expected an integer")
+
+
+def test_frame_limit_through_the_command_line(tmp_path, capsys):
+    _, motion, shot = mini_character(tmp_path / "rig")
+    doc = json.loads(motion.read_text())
+    motion.write_text(json.dumps({**doc, "duration_frames": 10**9}))
+    refused(tmp_path, capsys, ["plan", shot],
+            f"{motion}: duration_frames is 1000000000, over the limit of 172800 frames (two "
+            "hours at 24 fps); split the motion into shorter shots")
+
+
+def test_argparse_errors_use_the_same_prefix(tmp_path, capsys):
+    _, _, shot = mini_character(tmp_path / "rig")
+    with pytest.raises(SystemExit) as info:
+        main(["render", str(shot), "--out", str(tmp_path / "out"), "--koma", "x"])
+    assert info.value.code == 2
+    assert capsys.readouterr().err == ("sakuga-render: error: argument --koma: invalid int "
+                                       "value: 'x' (see render --help)\n")
+    with pytest.raises(SystemExit):
+        main(["rendr"])
+    err = capsys.readouterr().err
+    assert err.startswith("sakuga-render: error: argument command: invalid choice: 'rendr'")
+    assert err.endswith(" (see --help)\n") and err.count("\n") == 1
+
+
+def test_resume_removes_a_killed_renders_manifest_temporary(tmp_path, capsys):
+    _, _, shot = mini_character(tmp_path / "rig")
+    out = tmp_path / "o"
+    assert main(["render", str(shot), "--out", str(out), "--quiet", "--format", "png",
+                 "--jobs", "1", "--frames", "0-5"]) == 0
+    (out / ".mini.manifest.tmp4242.json").write_text("{")
+    (out / ".mini.0007.tmp4242.png").write_bytes(b"partial")
+    assert main(["render", str(shot), "--out", str(out), "--quiet", "--format", "png",
+                 "--jobs", "1", "--resume"]) == 0
+    assert not list(out.glob(".*"))
+
+
+@pytest.mark.filterwarnings("error")
+def test_extreme_but_valid_strengths_and_lengths_warn_nothing(tmp_path, capsys):
+    _, motion, shot = mini_character(tmp_path / "rig")
+    assert main(["render", str(shot), "--out", str(tmp_path / "o"), "--quiet", "--format", "png",
+                 "--jobs", "1", "--tame", "1e300", "--tsume", "1e300", "--frames", "0-3"]) == 0
+    doc = json.loads(motion.read_text())
+    motion.write_text(json.dumps({**doc, "duration_frames": 100000}))
+    for koma in ("1", "3"):
+        assert main(["plan", str(shot), "--spacing", "both", "--koma", koma, "--keys",
+                     "0,99999", "-o", str(tmp_path / "p.json")]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_sixteen_bit_greyscale_renders_as_its_eight_bit_equivalent(tmp_path):
+    """``I;16`` (Pillow's convert clips it to white): each value v becomes round(v * 255 /
+    65535), and the tRNS grey is transparent; the frame equals the 8-bit image's frame."""
+    import struct
+
+    from pngkit import png_bytes
+    from rigkit import rig_doc, write_json
+
+    grey16 = np.array([[0, 257 * 10, 30000, 65535, 32767, 65534, 100, 40000]] * 6)
+    eight = (grey16 * 255 + 32767) // 65535
+    alpha = np.where(grey16 == 30000, 0, 255)
+    frames = {}
+    for name, data in (("g16", png_bytes(grey16, 16, 0, trns=struct.pack(">H", 30000))),
+                       ("g8", png_bytes(np.stack([eight, alpha], -1), 8, 4))):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "box.png").write_bytes(data)
+        rig = open_rig(write_json(folder / "rig.json", rig_doc()))
+        motion = write_json(folder / "m.motion.json", {
+            "schema": "sakuga_render.motion", "version": 1, "duration_frames": 2,
+            "channels": []})
+        plan = build_plan("g", rig, load_motion(motion, rig), load_shot_settings())
+        frames[name] = render_frame(rig, plan, 0)
+    assert np.array_equal(frames["g16"], frames["g8"])
+    assert frames["g16"][24, 32, 0] == eight[0, 4] and eight[0, 4] == 127  # not clipped to 255
+
+
+def load_shot_settings():
+    from sakuga_render.shot import SakugaSettings
+
+    return SakugaSettings()
+
+
+def test_frames_are_synced_to_the_disk(tmp_path, monkeypatch):
+    """fsync of the file before the rename and of its folder after; --no-fsync skips both."""
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(atomic.os, "fsync", lambda fd: synced.append(os.readlink(
+        f"/proc/self/fd/{fd}")) or real(fd))
+    atomic.write_bytes(tmp_path / "a.bin", b"x")
+    assert synced == [str(tmp_path / f".a.tmp{os.getpid()}.bin"), str(tmp_path)]
+    synced.clear()
+    atomic.write_bytes(tmp_path / "b.bin", b"x", durable=False)
+    assert synced == [] and (tmp_path / "b.bin").read_bytes() == b"x"
+    _, _, shot = mini_character(tmp_path / "rig")
+    for folder, extra in (("fast", ["--no-fsync"]), ("durable", [])):
+        synced.clear()
+        assert main(["render", str(shot), "--out", str(tmp_path / folder), "--quiet", "--format",
+                     "png", "--jobs", "1", "--frames", "0-2", *extra]) == 0
+        frames = [p for p in synced if p.endswith(".png")]
+        assert len(frames) == (0 if extra else 3)
+        assert len(synced) > len(frames)  # the manifest and the folder are synced anyway
+
+
+# -- fuzzing part images: every colour type and bit depth, interlaced, broken ----------------
+
+@st.composite
+def png_files(draw):
+    """A PNG of any colour type, depth, size and interlace, with its samples; sometimes
+    broken (truncated, a flipped byte, a chunk dropped or with a wrong CRC, short pixel data,
+    the IDAT split, a repeated IHDR, junk after IEND)."""
+    import struct
+
+    from pngkit import CHANNELS, DEPTHS, chunks, png_bytes
+
+    ct = draw(st.sampled_from(sorted(DEPTHS)))
+    depth = draw(st.sampled_from(DEPTHS[ct]))
+    w, h = draw(st.integers(1, 9)), draw(st.integers(1, 9))
+    seed = draw(st.integers(0, 2**32 - 1))
+    samples = np.random.default_rng(seed).integers(0, 2**depth, (h, w, CHANNELS[ct]))
+    trns = None
+    if draw(st.booleans()):
+        if ct == 0:
+            trns = struct.pack(">H", int(samples[0, 0, 0]))
+        elif ct == 2 and depth == 8:
+            trns = struct.pack(">HHH", *map(int, samples[0, 0]))
+        elif ct == 3:
+            trns = bytes(draw(st.lists(st.integers(0, 255), min_size=1, max_size=2**depth)))
+    interlace = draw(st.booleans())
+    data = png_bytes(samples, depth, ct, interlace=interlace, trns=trns)
+    damage = draw(st.sampled_from(["none", "none", "truncate", "flip", "drop", "crc", "short",
+                                   "split", "ihdr twice", "junk"]))
+    parts = chunks(data)
+    if damage == "truncate":
+        data = data[:draw(st.integers(0, len(data) - 1))]
+    elif damage == "flip":
+        at = draw(st.integers(0, len(data) - 1))
+        data = data[:at] + bytes([data[at] ^ draw(st.integers(1, 255))]) + data[at + 1:]
+    elif damage == "drop":
+        parts.pop(draw(st.integers(0, len(parts) - 1)))
+        data = _assemble(parts)
+    elif damage == "crc":
+        from pngkit import chunk
+
+        bad = draw(st.integers(0, len(parts) - 1))
+        data = b"\x89PNG\r\n\x1a\n" + b"".join(
+            chunk(k, d, 0 if i == bad else None) for i, (k, d) in enumerate(parts))
+    elif damage == "short":
+        from pngkit import pixel_data
+
+        stream = pixel_data(samples, depth, interlace)
+        data = png_bytes(samples, depth, ct, interlace=interlace, trns=trns,
+                         data=stream[:draw(st.integers(0, len(stream) - 1))])
+    elif damage == "split":
+        i = next(i for i, (k, _) in enumerate(parts) if k == b"IDAT")
+        idat = parts[i][1]
+        cut = draw(st.integers(0, len(idat)))
+        parts[i:i + 1] = [(b"IDAT", idat[:cut]), (b"IDAT", idat[cut:])]
+        data = _assemble(parts)
+    elif damage == "ihdr twice":
+        parts.insert(1, parts[0])
+        data = _assemble(parts)
+    elif damage == "junk":
+        data += draw(st.binary(min_size=1, max_size=20))
+    return data, samples, depth, ct, trns, damage
+
+
+def _assemble(parts):
+    from pngkit import assemble
+
+    return assemble(parts)
+
+
+def test_fuzzed_part_images_decode_exactly_or_are_refused(tmp_path):
+    """Any PNG either decodes to exactly the pixels its samples mean, or the loader refuses it
+    with one line naming the file; a render of a loaded rig never fails."""
+    from pngkit import expected_rgba
+
+    from sakuga_render.io.part_images import decode_rgba
+
+    _, _, shot_path = mini_character(tmp_path)
+    image = tmp_path / "body.png"
+
+    @settings(max_examples=int(os.environ.get("SAKUGA_FUZZ_EXAMPLES", "120")), deadline=None,
+              suppress_health_check=list(HealthCheck))
+    @given(png_files())
+    def run(case):
+        data, samples, depth, ct, trns, damage = case
+        image.write_bytes(data)
+        try:
+            rig = open_rig(tmp_path / "rig.json")
+        except SakugaError as exc:
+            msg = str(exc)
+            assert "\n" not in msg and msg.startswith(f"{tmp_path / 'rig.json'}: parts[0].image ")
+            assert damage != "none" or "16-bit tRNS" in msg
+            return
+        if damage in ("none", "split", "junk"):
+            got = np.asarray(decode_rgba(image, 10**6))
+            assert np.array_equal(got, expected_rgba(samples, depth, ct, trns=trns)), damage
+        shot = load_shot(shot_path)
+        plan = build_plan(shot.name, rig, load_motion(shot.motion_path, rig), shot.settings)
+        assert render_frame(rig, plan, 5).shape == (48, 64, 4)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning may escape either
+        run()
+
+
+@pytest.mark.parametrize("mode,ext", [
+    ("1", "png"), ("L", "png"), ("LA", "png"), ("P", "png"), ("RGB", "jpg"), ("CMYK", "jpg"),
+    ("I;16", "tif"), ("I;16B", "tif"), ("RGBA", "webp"), ("P", "gif"), ("RGB", "bmp"),
+    ("LA", "tif"), ("YCbCr", "jpg"),
+])
+def test_part_images_of_other_formats_and_modes_load_and_render(tmp_path, mode, ext):
+    """Other formats Pillow reads: load, decode to RGBA and render without a warning."""
+    from PIL import Image
+
+    _, _, shot_path = mini_character(tmp_path)
+    im = Image.new(mode, (20, 30))
+    if mode == "P":
+        im.putpalette([200, 120, 90] * 256)
+        im.info["transparency"] = 0
+    im.save(tmp_path / f"body.{ext}")
+    rig_file = tmp_path / "rig.json"
+    rig_file.write_text(rig_file.read_text().replace('"body.png"', f'"body.{ext}"'))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rig = open_rig(rig_file)
+        shot = load_shot(shot_path)
+        plan = build_plan(shot.name, rig, load_motion(shot.motion_path, rig), shot.settings)
+        assert render_frame(rig, plan, 0).shape == (48, 64, 4)
+
+
+@pytest.mark.parametrize("command", [["sheet"], ["movie", "--format", "png"]])
+def test_review_outputs_may_not_overwrite_a_part_image(tmp_path, capsys, command):
+    rig, _, shot = mini_character(tmp_path / "rig")
+    image = tmp_path / "rig" / "body.png"
+    refused(tmp_path, capsys, [command[0], shot, "-o", image, *command[1:]],
+            f"-o {image} is an input of this command ({image}); writing it would destroy it: "
+            "choose another output path")
+
+
+def test_live2d_convert_may_not_overwrite_its_input(tmp_path, capsys):
+    from live2d_kit import talking_motion, write
+
+    src = tmp_path / "m.motion3.json"
+    write(src, talking_motion())
+    refused(tmp_path, capsys, ["live2d", "convert", src, "-o", src],
+            f"-o {src} is an input of this command ({src}); writing it would destroy it: "
+            "choose another output path")
+
+
+def test_a_dead_worker_is_one_line_and_keeps_complete_frames(tmp_path):
+    """A worker killed mid-render (here: it exits while decoding): an OutputError, not a
+    BrokenProcessPool traceback."""
+    from dying_rig import DyingRig
+
+    from sakuga_render.errors import OutputError
+    from sakuga_render.render import RenderOptions, render
+
+    rig_path, _, shot_path = mini_character(tmp_path / "rig")
+    shot = load_shot(shot_path)
+    rig = open_rig(rig_path)
+    plan = build_plan(shot.name, rig, load_motion(shot.motion_path, rig), shot.settings)
+    with pytest.raises(OutputError) as info:
+        render(DyingRig(rig), plan, RenderOptions(tmp_path / "o", formats=("png",), jobs=2,
+                                                  source="x"))
+    assert str(info.value) == ("a worker process stopped unexpectedly (out of memory, or "
+                               "killed); the complete frames are kept: run the same command "
+                               "with --resume, or with --jobs 1 to see the cause")
+
+
+@pytest.mark.parametrize("jobs", ["0", "100000"])
+def test_worker_count_is_bounded(tmp_path, capsys, jobs):
+    from sakuga_render.limits import MAX_JOBS
+
+    _, _, shot = mini_character(tmp_path / "rig")
+    refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out", "--jobs", jobs],
+            f"--jobs {jobs}: expected 1 to {MAX_JOBS} worker processes")
+
+
+def test_spine_animation_over_the_frame_limit(tmp_path, capsys):
+    """A key at 1e9 s would make a billion frames: refused before anything is sampled."""
+    import shutil
+
+    fix = ROOT / "tests" / "spine"
+    for p in ("kumo42.atlas", "kumo42.png"):
+        shutil.copy(fix / p, tmp_path / p)
+    doc = json.loads((fix / "kumo42.json").read_text())
+    doc["animations"]["talk"]["slots"]["mouth"]["attachment"][-1]["time"] = 1e9
+    skel = tmp_path / "kumo42.json"
+    skel.write_text(json.dumps(doc))
+    refused(tmp_path, capsys, ["spine", "render", skel, "--animation", "talk", "--out",
+                               tmp_path / "out"],
+            f"{skel}: animations.talk lasts 1e+09 s, over the limit of 172800 frames (two hours "
+            "at 24 fps); shorten its last key")
+
+
+def test_spine_atlas_page_that_does_not_decode_is_refused_before_any_output(tmp_path, capsys):
+    import shutil
+
+    from pngkit import assemble, chunks
+
+    fix = ROOT / "tests" / "spine"
+    for p in ("kumo42.json", "kumo42.atlas"):
+        shutil.copy(fix / p, tmp_path / p)
+    parts = chunks((fix / "kumo42.png").read_bytes())
+    parts = [(k, d[: len(d) // 2] if k == b"IDAT" else d) for k, d in parts]
+    (tmp_path / "kumo42.png").write_bytes(assemble(parts))
+    before = snapshot(tmp_path)
+    code = main(["spine", "render", str(tmp_path / "kumo42.json"), "--out", str(tmp_path / "out"),
+                 "--jobs", "2", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"sakuga-render: error: {tmp_path / 'kumo42.png'}: ")
+    assert err.endswith("; export it again as PNG\n")
+    assert snapshot(tmp_path) == before

@@ -34,7 +34,10 @@ class Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line with exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+        # one prefix for every error, argparse's and ours: "sakuga-render: error: ..."; the
+        # subcommand is named in the hint instead
+        prog, _, command = self.prog.partition(" ")
+        self.exit(2, f"{prog}: error: {message} (see {f'{command} ' if command else ''}--help)\n")
 
 
 def dispatcher(name: str):
@@ -152,6 +155,9 @@ def add_render_output_flags(r: argparse.ArgumentParser) -> None:
     o.add_argument("--force", action="store_true",
                    help="render into a folder that holds another shot's frames")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress)")
+    o.add_argument("--no-fsync", dest="fsync", action="store_false",
+                   help="do not flush each frame to the disk before renaming it into place "
+                   "(faster on slow disks; after a power cut a frame may be empty)")
     r.set_defaults(renders=True)
 
 
@@ -312,7 +318,8 @@ def render_with_args(args: argparse.Namespace, shot: OpenShot) -> int:
                                   exr_compression=args.exr_compression, name=args.name,
                                   background=background_flag(args), jobs=args.jobs,
                                   link=args.link, resume=args.resume, force=args.force,
-                                  progress=bar, stop=stop)
+                                  progress=bar, stop=stop, inputs=shot_input_files(shot),
+                                  durable=getattr(args, "fsync", True))
     if not args.quiet:
         for note in summary.notes:
             print(f"sakuga-render: {note}", file=sys.stderr)
@@ -330,20 +337,40 @@ def check_render_flags(args: argparse.Namespace) -> None:
                                 args.exr_compression, args.name, None, args.jobs))
 
 
+def shot_input_files(shot: OpenShot) -> list[Path]:
+    """Every file the opened inputs were read from: the paths given, the shot, rig and motion
+    files, the dialogue WAV and the rig's own files (its images). Outputs may not be these."""
+    files = [*shot.opened.inputs, shot.opened.path, getattr(shot.motion, "path", None),
+             shot.settings.mouth.audio]
+    input_files = getattr(shot.rig, "input_files", None)
+    return [Path(p) for p in files if p] + (list(input_files()) if input_files else [])
+
+
+def check_output_not_input(path: Path, shot: OpenShot, flag: str = "-o") -> None:
+    """Refuse an output file that is one of ``shot``'s inputs (`shot_input_files`)."""
+    from ..io.overwrite import check_output_file
+
+    check_output_file(path, shot_input_files(shot), flag)
+
+
 class Progress:
-    """A tqdm progress bar on stderr (frames, frames per second); silent with --quiet."""
+    """A tqdm progress bar on stderr (frames, frames per second); silent with --quiet.
+
+    The bar appears with the first frames done, so an input refused before any output
+    exists prints its one line alone."""
 
     def __init__(self, total: int, quiet: bool, label: str):
         self.bar = None
-        if not quiet:
-            from tqdm import tqdm
-            self.bar = tqdm(total=total, desc=label, unit="frame", file=sys.stderr,
-                            dynamic_ncols=True, leave=False)
+        self.quiet, self.total, self.label = quiet, total, label
 
     def __enter__(self) -> Progress:
         return self
 
     def __call__(self, n: int) -> None:
+        if self.bar is None and not self.quiet:
+            from tqdm import tqdm
+            self.bar = tqdm(total=self.total, desc=self.label, unit="frame", file=sys.stderr,
+                            dynamic_ncols=True, leave=False)
         if self.bar is not None:
             self.bar.update(n)
 

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from ..io.atomic import write_text
-from .common import (EPILOG, add_input_flags, add_render_output_flags, check_render_flags,
-                     open_from_args, render_with_args)
+from .common import (EPILOG, add_input_flags, add_render_output_flags, check_output_not_input,
+                     check_render_flags, open_from_args, render_with_args)
 
 __all__ = ["add_commands", "cmd_render", "cmd_plan", "write_plan"]
 
@@ -29,7 +29,10 @@ def write_plan(plan: Any, fmt: str, output: Path | None) -> None:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    write_plan(open_from_args(args).plan, args.format, args.output)
+    shot = open_from_args(args)
+    if args.output:
+        check_output_not_input(args.output, shot)
+    write_plan(shot.plan, args.format, args.output)
     return 0
 
 

@@ -124,6 +124,9 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
     source = Path(args.input)
     out = _output_path(Path(args.output), source)
+    from ..io.overwrite import check_output_file
+
+    check_output_file(out, [source], "-o")
     fade_in = _fade_seconds(getattr(args, "fade_in", None), "--fade-in")
     fade_out = _fade_seconds(getattr(args, "fade_out", None), "--fade-out")
     name, rig, motion, plan = load_live2d_inputs(source, args)

@@ -18,7 +18,7 @@ from typing import Any
 
 from .. import api
 from ..errors import OutputError
-from .common import EPILOG, add_input_flags, open_from_args
+from .common import EPILOG, add_input_flags, check_output_not_input, open_from_args
 
 __all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet"]
 
@@ -74,6 +74,7 @@ def cmd_sheet(args: argparse.Namespace) -> int:
     shot = open_from_args(args, renderable=True)
     frames = parse_frame_list(args.frames, shot.plan.n_frames) if args.frames else None
     path = _output_file(args.out, f"{shot.name}.sheet.png")
+    check_output_not_input(path, shot)
     result = api.write_sheet(shot, path, frames, scale=args.scale, columns=args.columns,
                              crop=args.crop)
     _say(args, result.line())
@@ -93,6 +94,7 @@ def cmd_movie(args: argparse.Namespace) -> int:
     shot = open_from_args(args, renderable=True)
     fmt = args.format or "mp4"
     path = _output_file(args.out, f"{shot.name}.preview{MOVIE_FORMATS[fmt]}")
+    check_output_not_input(path, shot)
     result = api.write_movie(shot, path, scale=args.scale, burn_in=args.burn_in, fmt=args.format)
     _say(args, result.line())
     return 0
@@ -110,6 +112,7 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
     fmt = args.format or "xdts"
     default = f"{shot.name}.xdts" if fmt == "xdts" else f"{shot.name}.exposure.csv"
     path = _output_file(args.out, default)
+    check_output_not_input(path, shot)
     api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene)
     tracks = sheet_tracks(shot.plan)
     _say(args, f"wrote {path} ({shot.plan.n_frames} frames; tracks: "

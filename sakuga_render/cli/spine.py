@@ -22,8 +22,8 @@ from typing import Any
 
 from ..errors import SakugaError
 from .common import (EPILOG as MAIN_EPILOG, Parser, add_render_output_flags, add_sakuga_flags,
-                     add_spine_input_flags, check_render_flags, dispatcher, open_from_args,
-                     render_with_args)
+                     add_spine_input_flags, check_output_not_input, check_render_flags, dispatcher,
+                     open_from_args, render_with_args)
 from .core import add_plan_output_flags, write_plan
 
 __all__ = ["add_commands", "cmd_export_spine"]
@@ -52,7 +52,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    write_plan(_open(args).plan, args.format, args.output)
+    shot = _open(args)
+    if args.output:
+        check_output_not_input(args.output, shot)
+    write_plan(shot.plan, args.format, args.output)
     return 0
 
 
@@ -63,6 +66,7 @@ def cmd_export_spine(args: argparse.Namespace) -> int:
     imp, plan = shot.opened.native, shot.plan
     if imp.rig.animation is None:
         raise SakugaError("the skeleton has no animations; nothing to export", file=imp.rig.path)
+    check_output_not_input(args.output, shot)
     out, name = export_spine(imp, plan, args.output, name=args.export_name, replace=args.replace)
     summary = plan.summary()
     print(f"wrote {out}: animation '{name}' ({summary['drawings']} drawings over "

@@ -2,10 +2,16 @@
 
 A reader (an image viewer, a compositor, a render farm's next stage) never
 sees a partial file: it sees the old file, or the new one, whole.
+
+With ``durable=True`` (the default) the file's data is flushed to the disk
+(``fsync``) before the rename, and the folder after it, where the platform
+allows it (POSIX; Windows cannot open a folder, so only the file is synced
+there): after a power cut a frame name holds the whole frame or nothing.
 """
 
 from __future__ import annotations
 
+import errno
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -20,17 +26,22 @@ def temp_name(path: Path) -> Path:
 
 
 @contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
+def atomic_path(path: str | Path, *, durable: bool = True) -> Iterator[Path]:
     """Yield a temporary path to write; on success rename it onto ``path``.
 
     On any error the temporary file is removed and an `OutputError` naming
     ``path`` is raised for OS errors (disk full, permission denied).
+    ``durable``: fsync the written file before the rename and its folder after.
     """
     path = Path(path)
     tmp = temp_name(path)
     try:
         yield tmp
+        if durable:
+            sync_file(tmp)
         os.replace(tmp, path)
+        if durable:
+            sync_folder(path.parent)
     except OSError as exc:
         _remove(tmp)
         raise OutputError(f"cannot write: {exc.strerror or exc}; check free space and "
@@ -40,16 +51,41 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         raise
 
 
-def write_bytes(path: str | Path, data: bytes) -> None:
+def sync_file(path: str | Path) -> None:
+    """Flush a written file's data to the disk (``fsync``)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def sync_folder(folder: str | Path) -> None:
+    """Flush a folder's entries (a rename into it) to the disk, where the platform allows."""
+    flags = os.O_RDONLY | getattr(os, "O_DIRECTORY", 0)
+    try:
+        fd = os.open(folder, flags)
+    except OSError:  # Windows: a folder cannot be opened, its entries need no sync
+        return
+    try:
+        os.fsync(fd)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.EBADF, errno.ENOTSUP):
+            raise  # EINVAL and the like: this file system cannot sync folders
+    finally:
+        os.close(fd)
+
+
+def write_bytes(path: str | Path, data: bytes, *, durable: bool = True) -> None:
     """Write ``data`` to ``path`` atomically."""
-    with atomic_path(path) as tmp:
+    with atomic_path(path, durable=durable) as tmp:
         with open(tmp, "wb") as fh:
             fh.write(data)
 
 
-def write_text(path: str | Path, text: str) -> None:
+def write_text(path: str | Path, text: str, *, durable: bool = True) -> None:
     """Write UTF-8 ``text`` to ``path`` atomically."""
-    write_bytes(path, text.encode("utf-8"))
+    write_bytes(path, text.encode("utf-8"), durable=durable)
 
 
 def _remove(p: Path) -> None:

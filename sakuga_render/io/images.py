@@ -35,10 +35,11 @@ def encode_png(rgba8: np.ndarray, compress_level: int = 1) -> bytes:
 
 
 def write_exr(path: str | Path, linear_premultiplied: np.ndarray, *, frame: int | None = None,
-              compression: str = "zip", fps: int = 24) -> None:
+              compression: str = "zip", fps: int = 24, durable: bool = True) -> None:
     """Write scene-linear premultiplied RGBA (float16 or float32) as a half-float OpenEXR.
 
-    The file is written atomically (temporary name, then rename).
+    The file is written atomically (temporary name, then rename; ``durable``: synced to the
+    disk, see `sakuga_render.io.atomic`).
     """
     import OpenImageIO as oiio  # imported here: loading it is slow and only EXR needs it
 
@@ -52,7 +53,7 @@ def write_exr(path: str | Path, linear_premultiplied: np.ndarray, *, frame: int 
     spec.attribute("DateTime", "")  # no timestamp: same inputs, same bytes
     if frame is not None:
         spec.attribute("sakuga:frame", int(frame))
-    with atomic_path(path) as tmp:
+    with atomic_path(path, durable=durable) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
             raise OutputError(f"OpenImageIO cannot create an EXR writer ({oiio.geterror()})",

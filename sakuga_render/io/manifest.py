@@ -125,8 +125,10 @@ def check_folder(folder: Path, name: str, source: str, force: bool) -> None:
 
 
 def stale_temporaries(folder: Path, name: str) -> list[Path]:
-    """Temporary files an interrupted (killed) render of ``name`` left behind."""
+    """Temporary files an interrupted (killed) render of ``name`` left behind: its frames'
+    (``.NAME.0012.tmpPID.png``) and its manifest's (``.NAME.manifest.tmpPID.json``)."""
     if not folder.is_dir():
         return []
-    pattern = re.compile(rf"^\.{re.escape(name)}\.\d{{4,}}\.tmp\d+\.(png|exr)$")
+    pattern = re.compile(rf"^\.{re.escape(name)}\.(\d{{4,}}\.tmp\d+\.(png|exr)|manifest\.tmp\d+"
+                         r"\.json)$")
     return [p for p in folder.iterdir() if pattern.match(p.name)]

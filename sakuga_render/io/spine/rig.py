@@ -57,6 +57,7 @@ from ...raster import Source, Sources, prepare_source
 from ...rig import Canvas, Parameter, Role, probe_image
 from ...shapes import Shape
 from ...jsondoc import Node
+from ...limits import MAX_FRAMES
 from ...transform import translate
 from .atlas import Region, decode_page, loose_region, read_atlas, region_image
 from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
@@ -453,6 +454,10 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
     file = skel.path
     anim_name = check_animation_name(skel, animation)
     anim = read_animation(skel, anim_name) if anim_name is not None else None
+    if anim is not None and n_frames_of(anim.duration) > MAX_FRAMES:
+        raise SettingsError(f"animations.{anim.name} lasts {anim.duration:g} s, over the limit of "
+                            f"{MAX_FRAMES} frames (two hours at 24 fps); shorten its last key",
+                            file=file)
 
     # skins: the active one, then "default"
     default = skel.skin("default")

@@ -219,14 +219,33 @@ def _unique_names(nodes: list[Node], what: str, file: Path) -> dict[str, Node]:
 
 # -- the skeleton ---------------------------------------------------------------------------
 
+#: The top-level fields of a Spine skeleton JSON (3.7 to 4.2).
+SPINE_TOP_LEVEL = ("skeleton", "bones", "slots", "ik", "transform", "path", "physics", "skins",
+                   "events", "animations")
+
+
+def _check_is_spine(doc: Node, path: Path) -> None:
+    """Refuse a JSON file that is not a Spine skeleton (e.g. a sakuga_render ``rig.json``)."""
+    schema = doc.value.get("schema")
+    if isinstance(schema, str) and schema.startswith("sakuga_render."):
+        kind = schema.split(".", 1)[1]
+        raise SchemaError(f"is a sakuga_render {kind} file (schema '{schema}'), not a Spine "
+                          "skeleton; render it with `sakuga-render render`", file=path)
+    if not doc.has("bones"):
+        raise SchemaError("has no 'bones': this is not a Spine skeleton JSON file (export it from "
+                          "Spine with Export > JSON)", file=path)
+    other = [k for k in doc.value if k not in SPINE_TOP_LEVEL]
+    if other:
+        raise SchemaError(f"has the top-level field '{other[0]}', which a Spine skeleton does not "
+                          "have: this is not a Spine skeleton JSON file (export it from Spine "
+                          "with Export > JSON)", file=path)
+
 def read_skeleton(path: str | Path) -> SkeletonData:
     """Parse a Spine skeleton JSON file (animations are parsed by `read_animation`)."""
     path = Path(path)
     doc = Node(load_json(path), path)
     doc.expect("object")
-    if not doc.has("bones"):
-        raise SchemaError("has no 'bones': this is not a Spine skeleton JSON file (export it from "
-                          "Spine with Export > JSON)", file=path)
+    _check_is_spine(doc, path)
     version, version_text = _version(doc, path)
     issues: list[Issue] = []
 

@@ -1,0 +1,49 @@
+"""Inputs are never overwritten: refuse an output path that is one of a command's inputs.
+
+Paths are compared as directory entries (the real folder, then the name), so
+``--out .`` and ``--out ./parts/..`` are the same folder and a symlinked
+folder is seen through, while a rename onto a symlink (which replaces the
+link, not its target) is still caught as replacing that input's entry.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from ..errors import OutputError
+from .manifest import SEQUENCE_RE
+
+
+def entry(path: str | Path) -> str:
+    """``path`` as a directory entry: the real path of its folder joined with its name."""
+    path = os.path.abspath(path)
+    return os.path.normcase(os.path.join(os.path.realpath(os.path.dirname(path)),
+                                         os.path.basename(path)))
+
+
+def check_output_file(output: str | Path, inputs: Iterable[str | Path], flag: str) -> None:
+    """Raise `OutputError` when the file ``output`` is one of ``inputs``."""
+    target = entry(output)
+    for p in inputs:
+        if entry(p) == target:
+            raise OutputError(f"{flag} {output} is an input of this command ({p}); writing it "
+                              "would destroy it: choose another output path")
+
+
+def check_render_folder(folder: str | Path, name: str, inputs: Iterable[str | Path]) -> None:
+    """Raise `OutputError` when a render named ``name`` into ``folder`` would replace an input
+    (a frame ``NAME.####.png|exr`` or the manifest ``NAME.manifest.json``)."""
+    real = os.path.normcase(os.path.realpath(folder))
+    for p in inputs:
+        e = entry(p)
+        if os.path.dirname(e) != real:
+            continue
+        base = os.path.basename(e)
+        m = SEQUENCE_RE.match(base)
+        if (m and os.path.normcase(m["name"]) == os.path.normcase(name)) or \
+                base == os.path.normcase(f"{name}.manifest.json"):
+            raise OutputError(f"--out {folder} holds the input {p}, which this render's files "
+                              f"{name}.####.png|exr and {name}.manifest.json would replace; "
+                              "choose another --out or --name")

@@ -1,0 +1,23 @@
+"""The documented size limits of every input (README, "Robustness").
+
+Each limit is checked while the inputs are read, before any output exists,
+with a one-line message naming the file, the field and the limit.
+"""
+
+from __future__ import annotations
+
+import os
+
+#: Output frames of one shot: two hours at 24 fps. A plan holds every channel's value on
+#: every frame, so this bounds its memory (about 200 bytes a frame for the sample rig).
+MAX_FRAMES = 2 * 3600 * 24
+#: Width or height of a rig's canvas (pixels).
+MAX_CANVAS_SIDE = 16384
+#: Pixels of a rig's canvas (8192 x 8192): one RGBA frame is then at most 256 MiB, and
+#: its half-float EXR copy 512 MiB.
+MAX_CANVAS_PIXELS = 8192 * 8192
+#: Render worker processes (``--jobs``): each holds the decoded part images, so a
+#: mistyped 1000 would exhaust the memory; the larger of 64 and the core count.
+MAX_JOBS = max(64, os.cpu_count() or 1)
+#: Pixels of one part image (8192 x 8192), checked from the header before decoding.
+MAX_IMAGE_PIXELS = 64 * 1024 * 1024
