@@ -38,10 +38,9 @@ from sakuga_render.io.images import encode_png, write_exr  # noqa: E402
 from sakuga_render.motion import load_motion  # noqa: E402
 from sakuga_render.plan import build_plan  # noqa: E402
 from sakuga_render.raster import composite, to_linear_premultiplied  # noqa: E402
-from sakuga_render.render import _runs  # noqa: E402
-from sakuga_render.rig import load_rig  # noqa: E402
+from sakuga_render.cutout import open_rig  # noqa: E402
+from sakuga_render.frames import FrameSource  # noqa: E402
 from sakuga_render.shot import apply_overrides, load_shot  # noqa: E402
-from sakuga_render.transform import scale as scale_matrix  # noqa: E402
 
 SHOT = ROOT / "rigs" / "hana" / "wave.shot.json"
 OUT = ROOT / "bench" / "out"
@@ -155,14 +154,14 @@ def update_section(lines: list[str]) -> None:
 
 def distinct_frames(smooth: bool):
     shot = load_shot(SHOT)
-    rig = load_rig(shot.rig_path)
+    rig = open_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
     settings = apply_overrides(shot.settings, smooth=True) if smooth else shot.settings
     plan = build_plan(shot.name, rig, motion, settings)
-    root = scale_matrix(1.0)
-    sources = rig.load_sources(1.0)
     size = (rig.canvas.width, rig.canvas.height)
-    runs = list(_runs(rig, plan, root, 0, plan.n_frames - 1))
+    frames = FrameSource(rig, plan, size)
+    sources = frames.sources
+    runs = list(frames.runs(0, plan.n_frames - 1))
     t = time.perf_counter()
     images = [composite(pose, sources, size, rig.canvas.background) for pose, _, _ in runs]
     composite_s = time.perf_counter() - t
