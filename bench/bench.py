@@ -19,6 +19,8 @@ Measured, never asserted. In one run, so both see the same machine load:
 
 The machine is shared: the load average is recorded next to every figure, and
 CPU seconds are given beside wall seconds (they move less with the load).
+* the cost of durable frames (fsync of every file and folder, the default)
+  against ``--no-fsync``, interleaved (``--only-fsync`` runs just that);
 * the render farm (``farm`` on a local cluster of 2 processes) against
   ``render --jobs 2`` of the same shots, and the rate of no-op tasks the Dask
   scheduler sustains (how far the farm scales out).
@@ -287,6 +289,45 @@ def run_render(args: list[str]) -> dict:
     return stats
 
 
+# -- durability: fsync (the default) against --no-fsync ----------------------------
+
+def fsync_cases(repeats: int) -> list[str]:
+    """Markdown lines: the sample (sakuga, jobs 2) with and without fsync, runs interleaved
+    so both see the same machine load; at 1080p and at --scale 0.25 (small files, where a
+    per-file cost weighs most)."""
+    lines = ["## Durable frames: fsync of every file and its folder (default) vs --no-fsync", "",
+             f"Sakuga sample, PNG+EXR, --jobs 2, {repeats} interleaved runs each (median).", "",
+             "| size | fsync s | --no-fsync s | cost of fsync |", "|---|---|---|---|"]
+    for label, extra in (("1920x1080", []), ("480x270 (--scale 0.25)", ["--scale", "0.25"])):
+        times: dict[bool, list[float]] = {True: [], False: []}
+        for r in range(repeats):
+            for durable in (True, False):
+                out = OUT / f"fsync-{durable}-{r}"
+                shutil.rmtree(out, ignore_errors=True)
+                flags = [*extra, "--jobs", "2"] + ([] if durable else ["--no-fsync"])
+                times[durable].append(run_render(["render", str(SHOT), "--out", str(out),
+                                                  "--quiet", *flags])["wall"])
+                shutil.rmtree(out, ignore_errors=True)
+        on, off = med(times[True]), med(times[False])
+        lines.append(f"| {label} | {on:.2f} | {off:.2f} | {100 * (on / off - 1):+.1f} % |")
+        print(f"  fsync {label}: {on:.2f} s vs {off:.2f} s", flush=True)
+    return lines + [""]
+
+
+def update_section(lines: list[str]) -> None:
+    """Replace (or append) the section starting with ``lines[0]`` in bench/results.md."""
+    text = RESULTS.read_text() if RESULTS.exists() else ""
+    head = lines[0]
+    if head in text:
+        before, rest = text.split(head, 1)
+        after = rest.split("\n## ", 1)
+        text = before + "\n".join(lines) + ("\n## " + after[1] if len(after) > 1 else "")
+    else:
+        text = text.rstrip("\n") + "\n\n" + "\n".join(lines)
+    RESULTS.write_text(text)
+
+
+
 # -- render farm ------------------------------------------------------------------------
 
 FARM_SHOTS = 4
@@ -436,6 +477,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3, help="runs per case and pipeline (median reported)")
     ap.add_argument("--long-repeats", type=int, default=24, help="long shot = 100 x this frames")
+    ap.add_argument("--only-fsync", action="store_true",
+                    help="only the fsync comparison (updates its section of results.md)")
     ap.add_argument("--farm-only", action="store_true",
                     help="run only the render farm section and update it in results.md")
     ap.add_argument("--baseline", default=DEFAULT_BASELINE,
@@ -446,6 +489,10 @@ def main() -> None:
     args = ap.parse_args()
     cases = [c for c in CASES if c[0] in args.cases.split(",")]
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.only_fsync:
+        print("bench: fsync vs --no-fsync ...", flush=True)
+        update_section(fsync_cases(args.repeats))
+        return
     if args.farm_only:
         print("bench: render farm ...", flush=True)
         section = farm_section(args.repeats)
@@ -486,6 +533,8 @@ def main() -> None:
     print("bench: compositing profile ...", flush=True)
     ctx["profile"] = profile_composite()
     write_results(ctx)
+    print("bench: fsync vs --no-fsync ...", flush=True)
+    update_section(fsync_cases(args.repeats))
     print("bench: render farm ...", flush=True)
     RESULTS.write_text(splice_section(RESULTS.read_text(), farm_section(args.repeats)))
     shutil.rmtree(OUT, ignore_errors=True)

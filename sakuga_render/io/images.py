@@ -119,10 +119,11 @@ _EXR_COMPRESSION_ENUM = {
 
 
 def write_exr(path: str | Path, linear_premultiplied: np.ndarray, *, frame: int | None = None,
-              compression: str = "zip", fps: int = 24) -> bytes:
-    """Write `encode_exr`'s bytes to ``path`` atomically (temporary name, then rename); return them."""
+              compression: str = "zip", fps: int = 24, durable: bool = True) -> bytes:
+    """Write `encode_exr`'s bytes to ``path`` atomically (temporary name, then rename;
+    ``durable``: synced to the disk, see `sakuga_render.io.atomic`); return them."""
     data = encode_exr(linear_premultiplied, frame=frame, compression=compression, fps=fps)
-    write_bytes(path, data)
+    write_bytes(path, data, durable=durable)
     return data
 
 
