@@ -34,6 +34,7 @@ import numpy as np
 from sakuga_render import checks
 from sakuga_render.checks import is_int, is_real, show
 from sakuga_render.errors import SettingsError
+from sakuga_render.timing import turning_points
 
 __all__ = [
     "Shape",
@@ -215,41 +216,6 @@ class SpeechRange:
     rule: str
 
 
-def _turns(x: np.ndarray, h: float) -> list[int]:
-    """Frames where ``x`` turns (a peak or a trough) by at least ``h`` (zig-zag with hysteresis).
-
-    A candidate extreme is confirmed once the curve has come back ``h`` from
-    it; it is the first frame reaching the extreme value. The first and last
-    frame are never turns.
-    """
-    n = len(x)
-    out: list[int] = []
-    hi = lo = cand = 0
-    direction = 0
-    for i in range(1, n):
-        xi = x[i]
-        if direction == 0:
-            if xi > x[hi]:
-                hi = i
-            if xi < x[lo]:
-                lo = i
-            if x[hi] - x[lo] >= h:
-                direction, cand = (1, hi) if hi > lo else (-1, lo)
-        elif direction == 1:
-            if xi > x[cand]:
-                cand = i
-            elif x[cand] - xi >= h:
-                out.append(cand)
-                direction, cand = -1, i
-        else:
-            if xi < x[cand]:
-                cand = i
-            elif xi - x[cand] >= h:
-                out.append(cand)
-                direction, cand = 1, i
-    return [f for f in out if 0 < f < n - 1]
-
-
 def _held_stretches(x: np.ndarray, first: int, last: int, t: float, min_frames: int
                     ) -> list[tuple[int, int]]:
     """Maximal stretches of at least ``min_frames`` frames inside ``first..last`` whose values
@@ -318,7 +284,7 @@ def find_speech(
     held_frames = _check_count("held_frames", held_frames)
     x = _curve(v, "mouth values")
     t = tolerance * (high - low)
-    turns = np.array(_turns(x, max(t, 1e-6 * (high - low))), dtype=np.int64)
+    turns = np.array(turning_points(x, max(t, 1e-6 * (high - low))), dtype=np.int64)
     speech: list[SpeechRange] = []
     held: list[SpeechRange] = []
     for s, e in _runs(x - low > t):

@@ -46,6 +46,7 @@ __all__ = [
     "FoundKey",
     "is_baked",
     "find_keys",
+    "turning_points",
     "REST_SPEED",
     "REVERSAL_RETURN",
     "REST_MIN_FRAMES",
@@ -690,7 +691,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(s), int(e) - 1) for s, e in zip(edges[::2], edges[1::2])]
 
 
-def _zigzag(x: np.ndarray, h: float) -> list[int]:
+def turning_points(x: np.ndarray, h: float) -> list[int]:
     """Frames of the turning points of ``x`` that reverse by at least ``h``.
 
     Hysteresis (the "zig-zag" filter): a candidate maximum is confirmed once
@@ -767,7 +768,7 @@ def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str
     span = float(x.max() - x.min())
     if not span > 1e-9 * max(1.0, float(np.abs(x).max())):
         return []  # a constant channel
-    turns = _zigzag(x, REVERSAL_RETURN * span)
+    turns = turning_points(x, REVERSAL_RETURN * span)
     used: set[int] = set()
     events: list[tuple[int, int, str]] = []
     for p, q in _still_runs(x, REST_SPEED * span):
