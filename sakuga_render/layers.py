@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import SettingsError
 from .motion import Target
-from .timing import FoundKey, SegmentSpec, Spacing, TimeMap
+from .timing import FoundKey, SegmentTiming, Spacing, TimeMap
 
 __all__ = ["BODY_LAYER", "CAMERA_LAYER", "SELECTOR_KINDS", "Selector", "LayerSettings",
            "LayerPlan", "camera_layer", "assign_layers", "exposure_of", "layer_summary"]
@@ -65,7 +65,7 @@ class Selector:
 
 
 @dataclass(frozen=True)
-class LayerSettings:
+class LayerSettings(SegmentTiming):
     """A named layer's channels and timing (the same fields as the shot-wide timing)."""
 
     name: str
@@ -78,13 +78,6 @@ class LayerSettings:
     tsume: float = 2.0
     segments: tuple[tuple[int, tuple[tuple[str, Any], ...]], ...] = ()
     path: str = ""  # the JSON path, for messages (``sakuga.layers[0]``)
-
-    def default_spec(self) -> SegmentSpec:
-        return SegmentSpec(self.koma, self.spacing, self.tame, self.tsume)
-
-    def segment_specs(self) -> dict[int, SegmentSpec]:
-        base = {"koma": self.koma, "spacing": self.spacing, "tame": self.tame, "tsume": self.tsume}
-        return {k: SegmentSpec(**{**base, **dict(fields)}) for k, fields in self.segments}
 
     def to_json(self) -> dict[str, Any]:
         return {

@@ -19,7 +19,7 @@ from .io.names import name_problem
 from .errors import SettingsError
 from .jsondoc import Node, load_json, one_of
 from .layers import CAMERA_LAYER, SELECTOR_KINDS, LayerSettings, Selector
-from .timing import SegmentSpec, Spacing
+from .timing import SegmentTiming, Spacing
 
 SHOT_SCHEMA = "sakuga_render.shot"
 SHOT_VERSION = 1
@@ -58,7 +58,7 @@ class EyeSettings:
 
 
 @dataclass(frozen=True)
-class SakugaSettings:
+class SakugaSettings(SegmentTiming):
     """Everything the plan needs besides the rig and the motion.
 
     ``keys`` None means automatic (the body channels' keyframe times, or keys
@@ -81,13 +81,6 @@ class SakugaSettings:
     layers: tuple[LayerSettings, ...] = ()
     #: background paintings (the shot's ``background``), back to front
     backgrounds: tuple[Background, ...] = ()
-
-    def default_spec(self) -> SegmentSpec:
-        return SegmentSpec(self.koma, self.spacing, self.tame, self.tsume)
-
-    def segment_specs(self) -> dict[int, SegmentSpec]:
-        base = {"koma": self.koma, "spacing": self.spacing, "tame": self.tame, "tsume": self.tsume}
-        return {k: SegmentSpec(**{**base, **dict(fields)}) for k, fields in self.segments}
 
     def to_json(self) -> dict[str, Any]:
         """The resolved settings, as the plan reports them."""

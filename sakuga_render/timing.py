@@ -26,6 +26,7 @@ import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +37,7 @@ from sakuga_render.errors import SettingsError, did_you_mean
 __all__ = [
     "Spacing",
     "SegmentSpec",
+    "SegmentTiming",
     "drawings_in_segment",
     "spacing_chart",
     "segment_holds",
@@ -178,6 +180,30 @@ def _check_spec(spec: object, what: str) -> SegmentSpec:
 
 # ---------------------------------------------------------------------------
 # one segment
+
+
+class SegmentTiming:
+    """What settings that time segments share (the shot-wide timing and a timing layer).
+
+    A subclass (a frozen dataclass) has the fields ``koma``, ``spacing``,
+    ``tame``, ``tsume`` and ``segments`` (segment start key -> the fields it
+    overrides); this turns them into `SegmentSpec` values for `body_time_map`.
+    """
+
+    koma: int
+    spacing: Spacing
+    tame: float
+    tsume: float
+    segments: tuple[tuple[int, tuple[tuple[str, Any], ...]], ...]
+
+    def default_spec(self) -> SegmentSpec:
+        """The timing of every segment without an override."""
+        return SegmentSpec(self.koma, self.spacing, self.tame, self.tsume)
+
+    def segment_specs(self) -> dict[int, SegmentSpec]:
+        """The overridden segments' timing, by start key."""
+        base = {"koma": self.koma, "spacing": self.spacing, "tame": self.tame, "tsume": self.tsume}
+        return {k: SegmentSpec(**{**base, **dict(fields)}) for k, fields in self.segments}
 
 
 def drawings_in_segment(length: int, spec: SegmentSpec) -> int:
