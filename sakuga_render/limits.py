@@ -19,5 +19,8 @@ MAX_CANVAS_PIXELS = 8192 * 8192
 #: Render worker processes (``--jobs``): each holds the decoded part images, so a
 #: mistyped 1000 would exhaust the memory; the larger of 64 and the core count.
 MAX_JOBS = max(64, os.cpu_count() or 1)
+#: Magnitude of a key's value or handle in a motion (a bone's px or degrees, a scale, a
+#: parameter): far beyond any pose, and small enough that interpolating never overflows.
+MAX_KEY_VALUE = 1e9
 #: Pixels of one part image (8192 x 8192), checked from the header before decoding.
 MAX_IMAGE_PIXELS = 64 * 1024 * 1024

@@ -19,7 +19,7 @@ from .errors import ReferenceError_, SchemaError, did_you_mean
 from .jsondoc import Node, load_json, one_of
 from .rig import BoneData, Parameter, PartData
 from .timebase import FPS
-from .limits import MAX_FRAMES
+from .limits import MAX_FRAMES, MAX_KEY_VALUE
 from .transform import AFFINE_FIELDS
 
 MOTION_SCHEMA = "sakuga_render.motion"
@@ -160,6 +160,10 @@ def _read_handle(kn: Node, key: str, sign: int) -> tuple[float, float] | None:
         raise Node(h, kn.file, kn.child_path(key)).error(
             f"time {h[0]} points the wrong way; an '{key}' handle needs dt "
             f"{'>= 0' if sign > 0 else '<= 0'}")
+    if max(abs(h[0]), abs(h[1])) > MAX_KEY_VALUE:
+        raise Node(h, kn.file, kn.child_path(key)).error(
+            f"is [{h[0]:g}, {h[1]:g}]; handle times and values must be within "
+            f"±{MAX_KEY_VALUE:g}")
     return (float(h[0]), float(h[1]))
 
 
@@ -234,6 +238,9 @@ def load_motion(path: str | Path, rig: RigNames) -> Motion:
         for kn in n.elements("keys"):
             frame = kn.get("frame", "number")
             value = kn.get("value", "number")
+            if abs(value) > MAX_KEY_VALUE:
+                raise Node(value, kn.file, kn.child_path("value")).error(
+                    f"is {value:g}; a key's value must be within ±{MAX_KEY_VALUE:g}")
             interp = Interp(one_of(kn, "interp", [i.value for i in Interp], "linear"))
             out_h = _read_handle(kn, "out", +1)
             in_h = _read_handle(kn, "in", -1)

@@ -734,3 +734,14 @@ def test_spine_atlas_page_that_does_not_decode_is_refused_before_any_output(tmp_
     assert err.startswith(f"sakuga-render: error: {tmp_path / 'kumo42.png'}: ")
     assert err.endswith("; export it again as PNG\n")
     assert snapshot(tmp_path) == before
+
+
+def test_huge_key_values_are_refused_in_one_line(tmp_path):
+    """A key value of -1e308 used to overflow while interpolating (a RuntimeWarning)."""
+    rig_path, motion_path, _ = mini_character(tmp_path)
+    doc = json.loads(motion_path.read_text())
+    doc["channels"][0]["keys"][1]["value"] = -1e308
+    motion_path.write_text(json.dumps(doc))
+    with pytest.raises(SakugaError) as err:
+        load_motion(motion_path, open_rig(rig_path))
+    assert str(err.value).endswith("keys[1].value is -1e+308; a key's value must be within ±1e+09")
