@@ -659,6 +659,15 @@ def test_review_outputs_may_not_overwrite_a_part_image(tmp_path, capsys, command
             "choose another output path")
 
 
+def test_graphs_may_not_overwrite_a_part_image(tmp_path, capsys):
+    """Graphs are NAME_GROUP.png: a folder holding an input of that form is refused."""
+    _, _, shot = mini_character(tmp_path / "rig")
+    folder = tmp_path / "rig"
+    refused(tmp_path, capsys, ["graphs", shot, "-o", folder, "--name", "mouth"],
+            f"--out {folder} holds the input {folder / 'mouth_closed.png'}, which the graphs "
+            "mouth_*.png may replace; choose another --out or --name")
+
+
 def test_live2d_convert_may_not_overwrite_its_input(tmp_path, capsys):
     from live2d_kit import talking_motion, write
 

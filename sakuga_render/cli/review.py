@@ -18,7 +18,7 @@ from typing import Any
 
 from .. import api
 from ..errors import OutputError
-from .common import EPILOG, add_input_flags, check_output_not_input, open_from_args
+from .common import EPILOG, add_input_flags, check_output_not_input, open_from_args, shot_input_files
 
 __all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet", "cmd_review"]
 
@@ -75,6 +75,9 @@ def cmd_graphs(args: argparse.Namespace) -> int:
             raise OutputError(f"--arc follows a part of a sakuga_render rig; {shot.opened.format} "
                               "inputs have none: leave --arc out")
         arc = (rig, arc_point(rig, shot.plan, None if args.arc == "auto" else args.arc))
+    from ..io.overwrite import check_graph_folder
+
+    check_graph_folder(args.out, args.name or shot.name, shot_input_files(shot))
     paths = api.write_graphs(shot, args.out, name=args.name)
     if arc is not None:
         from ..review.arc import write_arc

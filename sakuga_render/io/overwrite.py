@@ -32,18 +32,31 @@ def check_output_file(output: str | Path, inputs: Iterable[str | Path], flag: st
                               "would destroy it: choose another output path")
 
 
+def inputs_in_folder(folder: str | Path, inputs: Iterable[str | Path]) -> list[tuple[str, str | Path]]:
+    """The ``(name, input)`` pairs of the ``inputs`` that are directory entries of ``folder``
+    (names case-folded where the file system folds them)."""
+    real = os.path.normcase(os.path.realpath(folder))
+    return [(os.path.basename(e), p) for p in inputs
+            if os.path.dirname(e := entry(p)) == real]
+
+
 def check_render_folder(folder: str | Path, name: str, inputs: Iterable[str | Path]) -> None:
     """Raise `OutputError` when a render named ``name`` into ``folder`` would replace an input
     (a frame ``NAME.####.png|exr`` or the manifest ``NAME.manifest.json``)."""
-    real = os.path.normcase(os.path.realpath(folder))
-    for p in inputs:
-        e = entry(p)
-        if os.path.dirname(e) != real:
-            continue
-        base = os.path.basename(e)
+    for base, p in inputs_in_folder(folder, inputs):
         m = SEQUENCE_RE.match(base)
         if (m and os.path.normcase(m["name"]) == os.path.normcase(name)) or \
                 base == os.path.normcase(f"{name}.manifest.json"):
             raise OutputError(f"--out {folder} holds the input {p}, which this render's files "
                               f"{name}.####.png|exr and {name}.manifest.json would replace; "
                               "choose another --out or --name")
+
+
+def check_graph_folder(folder: str | Path, prefix: str, inputs: Iterable[str | Path]) -> None:
+    """Raise `OutputError` when the motion graphs ``PREFIX_*.png`` written into ``folder``
+    could replace an input."""
+    start = os.path.normcase(f"{prefix}_")
+    for base, p in inputs_in_folder(folder, inputs):
+        if base.startswith(start) and base.endswith(".png"):
+            raise OutputError(f"--out {folder} holds the input {p}, which the graphs "
+                              f"{prefix}_*.png may replace; choose another --out or --name")
