@@ -157,3 +157,6 @@ LAYER_NAME = Rule(
 PARALLAX = Rule("parallax", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) >= 0.0,
                 "parallax is how far the painting moves with the camera (1: with the character, "
                 "0.5: half as far, 0: fixed), a number >= 0", "a finite number >= 0")
+FADE = Rule("fade", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) >= 0.0,
+            "give the fade in seconds, a number >= 0 (0: no fade, the first drawing shows at once)",
+            "a finite number of seconds >= 0", "0 means no fade")

@@ -825,3 +825,15 @@ def test_fades_are_reported_and_can_be_set(tmp_path, capsys):
         assert main(["live2d", "convert", src, "-o", out, "--fade-in", bad]) == 2
         assert "--fade-in" in capsys.readouterr().err
         assert not out.exists()
+
+
+def test_fade_rule_is_one_rule_for_flags_and_calls(tmp_path):
+    """`checks.FADE` refuses a negative fade from the API as from the flag."""
+    from sakuga_render.errors import SettingsError
+    from sakuga_render.io.live2d import converted_document
+
+    src = kit.write(tmp_path / "m.motion3.json", kit.hand_keyed_motion())
+    name, rig, motion, plan = load_live2d_inputs(src, flags())
+    with pytest.raises(SettingsError, match=r"fade must be a finite number of seconds >= 0 "
+                                            r"\(got -0.5\); 0 means no fade"):
+        converted_document(motion.doc, plan, fade_out=-0.5)

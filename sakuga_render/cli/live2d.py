@@ -14,7 +14,6 @@ writes nothing.
 from __future__ import annotations
 
 import argparse
-import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -100,17 +99,16 @@ def _summary(path: Path, motion: Any, rig: Any, plan: Any, meta: dict | None = N
 
 
 def _fade_seconds(value: str | None, flag: str) -> float | None:
-    """``--fade-in S`` / ``--fade-out S``: seconds, finite and >= 0."""
+    """``--fade-in S`` / ``--fade-out S``: seconds (`checks.FADE`)."""
+    from ..checks import FADE
+
     if value is None:
         return None
     try:
         seconds = float(value)
     except ValueError:
-        seconds = math.nan
-    if not (math.isfinite(seconds) and seconds >= 0.0):
-        raise SettingsError(f"{flag} {value!r}: give the fade in seconds, a number >= 0 (0: no "
-                            "fade, the first drawing shows at once)")
-    return seconds
+        raise SettingsError(FADE.message(value, flag=flag)) from None
+    return float(FADE.check(seconds, flag=flag))
 
 
 def _notes(motion: Any) -> list[str]:

@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import FADE
 from ..errors import SchemaError, SettingsError, did_you_mean
 from ..jsondoc import Node, load_json, one_of
 from ..motion import Target
@@ -773,9 +774,9 @@ def converted_document(doc: Motion3, plan, *, fade_in: float | None = None,
     meta = dict(doc.raw["Meta"])
     meta.setdefault("Fps", doc.fps)
     if fade_in is not None:
-        meta["FadeInTime"] = float(fade_in)
+        meta["FadeInTime"] = float(FADE.check(fade_in))
     if fade_out is not None:
-        meta["FadeOutTime"] = float(fade_out)
+        meta["FadeOutTime"] = float(FADE.check(fade_out))
     meta.update({"CurveCount": len(curves), "TotalSegmentCount": n_seg, "TotalPointCount": n_pts})
     user_data = doc.raw.get("UserData")
     if user_data is not None or "UserDataCount" in meta or "TotalUserDataSize" in meta:
