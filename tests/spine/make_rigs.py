@@ -488,3 +488,118 @@ CASES.append({"name": "path42", "skeleton": "path42.json", "runtime": "4.2", "im
 EXPORTS.append({"name": "path42_sakuga", "source": "path42.json", "runtime": "4.2",
                 "images": "images", "animation": "move", "koma": 2, "spacing": "both",
                 "roles": False})
+
+
+def physics_doc() -> dict:
+    """Physics constraints: a hair chain of four bones turning (one also shearing) with
+    inertia/strength/damping/mass timelines and a global wind timeline; a weight moving in x
+    and y under gravity with a low limit and reset keys (its own and every constraint's); a
+    tail turning and stretching in wind at 30 fps with a mix timeline; a skin-required
+    constraint (skin ``alt``); a transform constraint reading a physics bone (update order);
+    a weighted mesh over two hair bones; the skeleton's referenceScale."""
+    bones = [{"name": "root"},
+             {"name": "body", "parent": "root", "y": 90, "rotation": 5, "length": 40}]
+    parent = "body"
+    for k in range(4):
+        bones.append({"name": f"hair{k}", "parent": parent, "x": 40 if k == 0 else 28,
+                      "rotation": 150 if k == 0 else -8, "length": 28})
+        parent = f"hair{k}"
+    bones += [{"name": "bob", "parent": "body", "x": 20, "y": -20, "rotation": -90,
+               "length": 30},
+              {"name": "tail", "parent": "body", "x": -10, "y": 10, "rotation": 200,
+               "scaleY": 0.9, "length": 45},
+              {"name": "tail_tip", "parent": "tail", "x": 45, "rotation": 15, "length": 20},
+              {"name": "antenna", "parent": "body", "x": 30, "y": 30, "rotation": 80,
+               "length": 25},
+              {"name": "ornament", "parent": "root", "x": 50, "y": 150}]
+    physics = [
+        {"name": "hair0", "order": 0, "bone": "hair0", "rotate": 1, "inertia": 0.6,
+         "strength": 140, "damping": 0.9, "windGlobal": True},
+        {"name": "hair1", "order": 1, "bone": "hair1", "rotate": 0.5, "shearX": 0.5,
+         "inertia": 0.7, "strength": 120, "damping": 0.85, "mass": 1.5, "windGlobal": True},
+        {"name": "hair2", "order": 2, "bone": "hair2", "rotate": 1, "strength": 90,
+         "damping": 0.8, "windGlobal": True, "mixGlobal": True},
+        {"name": "hair3", "order": 3, "bone": "hair3", "rotate": 1, "strength": 70,
+         "damping": 0.8, "mass": 0.8},
+        {"name": "bob", "order": 4, "bone": "bob", "x": 1, "y": 0.8, "limit": 600,
+         "inertia": 0.8, "strength": 60, "damping": 0.7, "gravity": 40, "gravityGlobal": True},
+        {"name": "tail", "order": 6, "bone": "tail", "rotate": 0.8, "scaleX": 1, "fps": 30,
+         "wind": 25, "gravity": 15, "strength": 80, "damping": 0.75, "mix": 0.9},
+        {"name": "antenna", "order": 7, "bone": "antenna", "rotate": 1, "x": 0.5,
+         "skin": True, "strength": 50},
+    ]
+    transforms = [{"name": "follow", "order": 5, "bones": ["ornament"], "target": "hair3",
+                   "mixRotate": 0.5, "mixX": 0.3, "mixScaleX": 0, "mixShearY": 0}]
+    strip_uv, strip_v, strip_tris = [], [], []
+    for i in range(4):  # a strip over hair1 and hair2, weighted between them
+        for j in range(2):
+            strip_uv += [i / 3, j]
+            x, y = 56 * i / 3, 9 - 18 * j
+            wb = i / 3
+            strip_v += [2, 3, x, y, 1 - wb, 4, x - 28, y, wb]
+    for i in range(3):
+        a = 2 * i
+        strip_tris += [a, a + 2, a + 1, a + 1, a + 2, a + 3]
+    slots = [_slot("body", "body", "torso"), _slot("hair0", "hair0", "arm_upper"),
+             _slot("strip", "hair1", "arm_lower"), _slot("hair3", "hair3", "hand"),
+             _slot("bob", "bob", "hand"), _slot("tail", "tail", "leg"),
+             _slot("tail_tip", "tail_tip", "star"), _slot("antenna", "antenna", "arm_lower"),
+             _slot("ornament", "ornament", "star")]
+    attachments = {
+        "body": {"torso": _region("torso", x=10, rotation=-90)},
+        "hair0": {"arm_upper": _region("arm_upper", x=14)},
+        "strip": {"arm_lower": {"type": "mesh", "uvs": strip_uv, "triangles": strip_tris,
+                                "vertices": strip_v, "hull": 8, "width": 56, "height": 18}},
+        "hair3": {"hand": _region("hand", x=11)},
+        "bob": {"hand": _region("hand", x=15)},
+        "tail": {"leg": _region("leg", x=22)},
+        "tail_tip": {"star": _region("star", x=10)},
+        "antenna": {"arm_lower": _region("arm_lower", x=12, scaleX=0.5)},
+        "ornament": {"star": _region("star")},
+    }
+    anim = {
+        "bones": {
+            "body": {"translate": [{"x": 0, "y": 0}, {"time": 0.5, "x": 60, "y": 10},
+                                   {"time": 1, "x": -40, "y": -5},
+                                   {"time": 1.5, "x": 30, "y": 40, "curve": "stepped"},
+                                   {"time": 1.75, "x": -20, "y": 0}, {"time": 2}],
+                     "rotate": [{"value": 0}, {"time": 0.75, "value": 25},
+                                {"time": 1.5, "value": -20}, {"time": 2, "value": 0}]},
+            "tail": {"rotate": [{"value": 0}, {"time": 1, "value": -30}, {"time": 2}]},
+        },
+        "physics": {
+            "hair0": {"inertia": [{"value": 0.6}, {"time": 1, "value": 0.2},
+                                  {"time": 2, "value": 0.9}]},
+            "hair1": {"strength": [{"value": 120, "curve": [0.25, 120, 0.75, 40]},
+                                   {"time": 1, "value": 40}],
+                      "damping": [{"time": 0.5, "value": 0.85}, {"time": 1.5, "value": 0.6}]},
+            "hair3": {"mass": [{"value": 0.8}, {"time": 1, "value": 3}]},
+            "bob": {"reset": [{"time": 1}]},
+            "tail": {"mix": [{"value": 0.9}, {"time": 0.75, "value": 0.3},
+                             {"time": 1.25, "value": 1}]},
+            "": {"wind": [{"value": 0}, {"time": 1, "value": 60, "curve": [1.25, 60, 1.75, 0]},
+                          {"time": 2, "value": 0}],
+                 "mix": [{"time": 0.5, "value": 1}, {"time": 1, "value": 0.5},
+                         {"time": 1.5, "value": 1}],
+                 "gravity": [{"time": 0.25, "value": 40}, {"time": 1.25, "value": -20}],
+                 "reset": [{"time": 1.5}]},
+        },
+    }
+    skins = [{"name": "default", "attachments": attachments},
+             {"name": "alt", "physics": ["antenna"], "attachments": {}}]
+    return {"skeleton": {"hash": "physics42", "spine": SPINE, "images": "./images/",
+                         "referenceScale": 80},
+            "bones": bones, "slots": slots, "transform": transforms, "physics": physics,
+            "skins": skins, "animations": {"move": anim}}
+
+
+RIGS["physics42"] = physics_doc
+#: physics cases are played as a runtime plays them: frame after frame at 24 fps
+PLAYED = [f / 24 for f in range(0, 49)] + [0.0123, 0.3, 0.777, 1.2345, 1.999]  # within the animation
+CASES.append({"name": "physics42", "skeleton": "physics42.json", "runtime": "4.2",
+              "images": "images", "play": True,
+              "samples": [{"skin": None, "animation": "move", "times": PLAYED},
+                          {"skin": "alt", "animation": "move", "times": PLAYED}]})
+EXPORTS.append({"name": "physics42_sakuga", "source": "physics42.json", "runtime": "4.2",
+                "images": "images", "animation": "move", "koma": 2, "spacing": "both",
+                "roles": False, "meshes": True, "play": True})

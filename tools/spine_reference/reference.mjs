@@ -7,7 +7,7 @@
 // [a, b, c, d, worldX, worldY]; per slot its attachment name, colour and, for
 // every fourth sample, its region attachment's world vertices and UVs; and the
 // draw order (slot indices). Bones and slots are listed by index (names once per file). It also plays the sakuga exports (tests/spine/exported/) at every
-// 24 fps frame. Output: tests/spine/reference/<case>.json (committed).
+// 24 fps frame. Cases with physics ("play") are played frame after frame (see `played`). Output: tests/spine/reference/<case>.json (committed).
 //
 // Runtimes (package.json pins them exactly):
 //   4.1, 4.2  the official @esotericsoftware/spine-core releases;
@@ -149,13 +149,16 @@ function boneWorld(rt, b) {
   return [b.a, b.b, b.c, b.d, b.worldX, b.worldY];
 }
 
-function pose(ctx, skeleton, anim, t, withVertices) {
+// `last` and `dt`: a played frame (physics cases): the skeleton's time moves on by dt
+// (skeleton.update) and the animation is applied from `last` to `t` (its reset keys fire).
+function pose(ctx, skeleton, anim, t, withVertices, last = t, dt = 0) {
   const { S, rt } = ctx;
+  if (dt) skeleton.update(dt);
   skeleton.setToSetupPose();
   if (anim) {
     const blend = rt.pixi ? PixiMixBlend.setup : S.MixBlend.setup;
     const dir = rt.pixi ? PixiMixDirection.mixIn : S.MixDirection.mixIn;
-    anim.apply(skeleton, t, t, false, [], 1, blend, dir);
+    anim.apply(skeleton, last, t, false, [], 1, blend, dir);
   }
   if (S.Physics) skeleton.updateWorldTransform(S.Physics.update);
   else skeleton.updateWorldTransform();
@@ -185,6 +188,31 @@ function names(data) {
   return { bones: data.bones.map((b) => b.name), slots: data.slots.map((s) => s.name) };
 }
 
+// Physics: the animation played from frame 0 at 24 fps as a runtime plays it
+// (skeleton.update(1/24), the animation applied at frame / 24 from the frame before,
+// updateWorldTransform(Physics.update)); a time between frames f and f + 1 is one more
+// update by t - f / 24 from frame f, on a skeleton played to frame f.
+const FPS = 24;
+function played(ctx, newSkeleton, anim, times, withVertices) {
+  const out = [];
+  const frames = times.filter((t) => Math.abs(t * FPS - Math.round(t * FPS)) < 1e-9);
+  const n = Math.round(Math.max(...frames) * FPS) + 1;
+  let skeleton = newSkeleton();
+  const byFrame = {};
+  for (let k = 0; k < n; k++) {
+    byFrame[k] = pose(ctx, skeleton, anim, k / FPS, withVertices(k), k ? (k - 1) / FPS : -1, k ? 1 / FPS : 0);
+  }
+  times.forEach((t, i) => {
+    const k = Math.round(t * FPS);
+    if (Math.abs(t * FPS - k) < 1e-9) { out.push({ ...byFrame[k], t }); return; }
+    const f = Math.min(Math.floor(t * FPS), n - 1);
+    skeleton = newSkeleton();
+    for (let j = 0; j <= f; j++) pose(ctx, skeleton, anim, j / FPS, false, j ? (j - 1) / FPS : -1, j ? 1 / FPS : 0);
+    out.push(pose(ctx, skeleton, anim, t, withVertices(i), f / FPS, t - f / FPS));
+  });
+  return out;
+}
+
 function run() {
   const cases = JSON.parse(fs.readFileSync(path.join(FIXTURES, "cases.json"), "utf8"));
   fs.mkdirSync(OUT, { recursive: true });
@@ -198,6 +226,17 @@ function run() {
       if (group.skin) skeleton.setSkinByName(group.skin);
       skeleton.setSlotsToSetupPose();
       const anim = ctx.data.findAnimation(group.animation);
+      if (c.play) {
+        const newSkeleton = () => {
+          const sk = new ctx.S.Skeleton(ctx.data);
+          if (group.skin) sk.setSkinByName(group.skin);
+          sk.setSlotsToSetupPose();
+          return sk;
+        };
+        for (const p of played(ctx, newSkeleton, anim, group.times, (i) => i % 4 == 0))
+          result.samples.push({ skin: group.skin, animation: group.animation, ...p });
+        continue;
+      }
       group.times.forEach((t, i) => {
         const p = pose(ctx, skeleton, anim, t, i % 4 == 0);
         result.samples.push({ skin: group.skin, animation: group.animation, ...p });
@@ -214,7 +253,13 @@ function run() {
     const result = { case: e.name, runtime: e.runtime, animation: e.animation_played,
                      package: `${ctx.rt.version}@${packageVersion(ctx.rt.version)}`,
                      duration: anim.duration, ...names(ctx.data), samples: [] };
-    for (const f of e.frames) result.samples.push({ frame: f, ...pose(ctx, skeleton, anim, f / 24, !!e.meshes) });
+    if (e.play) {
+      const newSkeleton = () => { const sk = new ctx.S.Skeleton(ctx.data); sk.setSlotsToSetupPose(); return sk; };
+      const times = e.frames.map((f) => f / FPS);
+      played(ctx, newSkeleton, anim, times, () => !!e.meshes).forEach((p, i) => result.samples.push({ frame: e.frames[i], ...p }));
+    } else {
+      for (const f of e.frames) result.samples.push({ frame: f, ...pose(ctx, skeleton, anim, f / 24, !!e.meshes) });
+    }
     fs.writeFileSync(path.join(OUT, `${e.name}.json`), JSON.stringify(result) + "\n");
     console.log(`${e.name}: ${result.samples.length} frames with ${result.package}`);
   }

@@ -41,7 +41,7 @@ own (``relative``).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,7 +111,8 @@ def transform_setup(c: TransformData) -> tuple[float, ...]:
 
 def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[IkData],
                  transforms: Sequence[TransformData], skin_constraints: frozenset = frozenset(),
-                 paths: Sequence[PathData] = (), path_bones: Sequence[Sequence[int]] = ()
+                 paths: Sequence[PathData] = (), path_bones: Sequence[Sequence[int]] = (),
+                 physics: Sequence = ()
                  ) -> tuple[tuple[tuple[str, int], ...], tuple[bool, ...], tuple[bool, ...]]:
     """The update order: ``(("bone", i) | ("ik", j) | ("transform", j), ...)``, with which
     IK and transform constraints are active.
@@ -120,7 +121,9 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
     skin are not); ``skin_constraints`` holds ``("ik", name)`` /
     ``("transform", name)`` of the constraints the active skin lists;
     ``path_bones[j]`` the bones path constraint ``j``'s target slot's path
-    attachments read (its slot bone first: the runtime's ``target`` check).
+    attachments read (its slot bone first: the runtime's ``target`` check);
+    ``physics`` the physics constraints (`physics.PhysicsData`), entries
+    ``("physics", j)``: the bone placed before, its children again after.
     """
     n = len(parents)
     children: list[list[int]] = [[] for _ in range(n)]
@@ -153,7 +156,9 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
     tc_active = [is_active("transform", c) for c in transforms]
     pc_active = [active[pb[0]] and (not c.skin_required or ("path", c.name) in skin_constraints)
                  for c, pb in zip(paths, path_bones)]
-    count = len(iks) + len(transforms) + len(paths)
+    ph_active = [active[c.bone] and (not c.skin_required or ("physics", c.name) in
+                                     skin_constraints) for c in physics]
+    count = len(iks) + len(transforms) + len(paths) + len(physics)
     for order in range(count):
         j = next((j for j, c in enumerate(iks) if c.order == order), None)
         if j is not None:
@@ -173,6 +178,15 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
                     placed[child] = True
             continue
         j = next((j for j, c in enumerate(transforms) if c.order == order), None)
+        if j is None and not any(c.order == order for c in paths):
+            j = next((j for j, c in enumerate(physics) if c.order == order), None)
+            if j is not None and ph_active[j]:
+                bone = physics[j].bone
+                place(bone)
+                cache.append(("physics", j))
+                unplace(children[bone])
+                placed[bone] = True
+            continue
         if j is None:
             j = next((j for j, c in enumerate(paths) if c.order == order), None)
             if j is not None and pc_active[j]:
@@ -559,20 +573,22 @@ def solve(parents: Sequence[int], lengths: Sequence[float], locals_: Sequence[Bo
           ik_values: Sequence[Sequence[float]], transforms: Sequence[TransformData],
           transform_values: Sequence[Sequence[float]], paths: Sequence[PathData] = (),
           path_values: Sequence[Sequence[float]] = (),
-          path_shapes: Sequence[tuple[PathShape, int] | None] = ()) -> list[World]:
+          path_shapes: Sequence[tuple[PathShape, int] | None] = (),
+          on_physics: Callable[[_Skeleton, int], None] | None = None) -> list[World]:
     """Every bone's world transform, walking ``cache`` (see `update_cache`).
 
     ``ik_values[j]`` are constraint ``j``'s `IK_VALUES` this frame,
-    ``transform_values[j]`` its `TRANSFORM_VALUES`. Bones not in the cache
-    (inactive) keep an identity transform.
+    ``transform_values[j]`` its `TRANSFORM_VALUES`; ``on_physics(skeleton, j)``
+    applies physics constraint ``j`` (`physics.PhysicsTrack`; None: no physics).
+    Bones not in the cache (inactive) keep an identity transform.
     """
     with np.errstate(all="ignore"):  # degenerate bones give inf/nan, as in the runtimes
         return _solve(_Skeleton(parents, lengths, locals_), cache, iks, ik_values, transforms,
-                      transform_values, paths, path_values, path_shapes)
+                      transform_values, paths, path_values, path_shapes, on_physics)
 
 
 def _solve(sk: _Skeleton, cache, iks, ik_values, transforms, transform_values, paths,
-           path_values, path_shapes) -> list[World]:
+           path_values, path_shapes, on_physics=None) -> list[World]:
     for kind, j in cache:
         if kind == "bone":
             sk.update(j, *sk.applied[j])
@@ -589,6 +605,9 @@ def _solve(sk: _Skeleton, cache, iks, ik_values, transforms, transform_values, p
                        stretch != 0, c.uniform, softness, mix)
         elif kind == "transform":
             sk.transform(transforms[j], transform_values[j])
+        elif kind == "physics":
+            if on_physics is not None:
+                on_physics(sk, j)
         else:
             shape = path_shapes[j]
             if shape is not None:  # the target slot shows a path attachment

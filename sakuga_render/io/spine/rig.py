@@ -66,6 +66,7 @@ from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, Path
                           PathShape, TransformData, ik_setup, path_setup, solve,
                           transform_setup, update_cache)
 from .curves import FPS, SpineChannel
+from .physics import PhysicsTrack, simulate
 from .mesh import MeshGeometry, deform_vector, mesh_geometry, world_vertices
 from .skeleton import (DARK, DRAW_ORDER, AnimationData, AttachmentData, BoneData, DeformData,
                        Issue, SequenceData, SkeletonData, SlotData, attachment_issue,
@@ -213,6 +214,8 @@ class SpineRig:
     deforms: tuple[DeformData, ...] = ()
     sequences: tuple[SequenceData, ...] = ()
     paths: tuple[PathData, ...] = ()
+    #: the physics constraints' simulated states (`physics.PhysicsTrack`); None: no physics
+    physics: PhysicsTrack | None = None
 
     # -- bones -----------------------------------------------------------------------------
     def locals(self, values: Mapping[Target, float]) -> list[BoneLocal]:
@@ -235,7 +238,14 @@ class SpineRig:
 
     def world(self, values: Mapping[Target, float]) -> list[World]:
         """Every bone's world transform ``(a, b, c, d, world_x, world_y)`` (Spine world, y up),
-        constraints applied in the skeleton's update order."""
+        constraints applied in the skeleton's update order (physics: the simulated state at
+        each constraint's time channel, see `physics.PhysicsTrack`)."""
+        if self.physics is None:
+            return self.solve_world(values)
+        return self.solve_world(values, self.physics.pose(values, self.solve_world))
+
+    def solve_world(self, values: Mapping[Target, float], on_physics=None) -> list[World]:
+        """`world` with ``on_physics(skeleton, j)`` applying physics constraint ``j``."""
         locals_ = self.locals(values)
         if not self.cache:
             world: list[World] = []
@@ -252,7 +262,8 @@ class SpineRig:
                            for p, v in zip(PATH_VALUES, path_setup(c))) for c in self.paths]
         return solve([b.parent_index for b in self.bones], [b.length for b in self.bones],
                      locals_, self.cache, self.iks, ik_values, self.transforms, tc_values,
-                     self.paths, pc_values, [self._path_shape(c, values) for c in self.paths])
+                     self.paths, pc_values, [self._path_shape(c, values) for c in self.paths],
+                     on_physics)
 
     def _path_shape(self, c: PathData, values: Mapping[Target, float]
                     ) -> tuple[PathShape, int] | None:
@@ -640,7 +651,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 bi = skel.bones[bi].parent_index
 
     cache: tuple[tuple[str, int], ...] = ()
-    if skel.iks or skel.transforms or skel.paths:
+    if skel.iks or skel.transforms or skel.paths or skel.physics:
         path_bones = []
         for c in skel.paths:  # the bones the target slot's path attachments read (all skins)
             bone = skel.slots[c.target].bone
@@ -654,7 +665,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
             path_bones.append(read)
         cache, _, _ = update_cache([b.parent_index for b in skel.bones], active_bones, skel.iks,
                                    skel.transforms, active.constraints if active is not None
-                                   else frozenset(), skel.paths, path_bones)
+                                   else frozenset(), skel.paths, path_bones, skel.physics)
 
     attachment_names: list[tuple[str | None, ...]] = []
     for si, slot in enumerate(skel.slots):
@@ -834,6 +845,10 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                    tuple(dict.fromkeys(files)), skel.version, skin, anim_name, skel.iks,
                    skel.transforms, cache, anim.deforms if anim is not None else (),
                    anim.sequences if anim is not None else (), skel.paths)
+    if skel.physics:  # the smooth playback, simulated once from frame 0 (docs/spine.md)
+        rig = replace(rig, physics=simulate(
+            skel.physics, anim.physics_resets if anim is not None else (),
+            skel.reference_scale, FPS, motion.channels, n_frames, rig.solve_world))
     rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
     return SpineImport(rig, motion, skel, anim, warnings)
 

@@ -2,8 +2,8 @@
 
 The reader follows Spine's JSON format (esotericsoftware.com/spine-json-format)
 and its runtimes' behaviour; every problem is a one-line `SakugaError` naming
-the file and the JSON path. What this importer cannot render (physics
-constraints, unknown timelines) is collected as `Issue` values naming
+the file and the JSON path. What this importer cannot render (unknown
+timelines) is collected as `Issue` values naming
 each feature and where it is used: the loader
 (`sakuga_render.io.spine.rig.load_spine`) decides which are errors.
 
@@ -37,6 +37,7 @@ from ...motion import Target
 from .bones import INHERIT_MODES, BoneLocal
 from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, PathData,
                           TransformData, ik_setup, path_setup, transform_setup)
+from .physics import PHYSICS_VALUES, PhysicsData, physics_setup
 from .curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
                      bezier_from_normalised, unwrap_rotations)
 
@@ -168,6 +169,8 @@ class SkeletonData:
     iks: tuple[IkData, ...] = ()
     transforms: tuple[TransformData, ...] = ()
     paths: tuple[PathData, ...] = ()
+    physics: tuple[PhysicsData, ...] = ()
+    reference_scale: float = 100.0  # skeleton.referenceScale: physics wind and gravity units
 
     @property
     def is_4x(self) -> bool:
@@ -200,6 +203,8 @@ class AnimationData:
     issues: tuple[Issue, ...]
     deforms: tuple[DeformData, ...] = ()
     sequences: tuple[SequenceData, ...] = ()
+    #: physics reset timelines: (constraint index, or -1 for every one; key times)
+    physics_resets: tuple[tuple[int, tuple[float, ...]], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -377,17 +382,41 @@ def read_skeleton(path: str | Path) -> SkeletonData:
     iks = _read_iks(doc, path, index, version)
     transforms = _read_transforms(doc, path, index, version)
     paths = _read_paths(doc, path, index, slot_index, version)
-    for key, label in (("physics", "a physics constraint"),):
-        for n in doc.elements(key, []):
-            cname = n.get("name", "string", "?")
-            issues.append(Issue(f"{n.path} '{cname}'",
-                                f"is {label} (not supported: bake it into the animation's bone "
-                                "keys in Spine, or remove it)", True, label.split(" ", 1)[1]))
+    physics = _read_physics(doc, path, index)
+    reference_scale = 100.0
+    if doc.has("skeleton"):
+        reference_scale = _number(doc.node("skeleton", "object"), "referenceScale", 100.0)
 
     anims = doc.node("animations", "object", {}) if doc.has("animations") else None
     names = tuple(anims.value) if anims is not None else ()
     return SkeletonData(path, version, version_text, tuple(bones), tuple(slots), tuple(skins),
-                        names, images, bounds, tuple(issues), doc.value, iks, transforms, paths)
+                        names, images, bounds, tuple(issues), doc.value, iks, transforms, paths,
+                        physics, reference_scale)
+
+
+def _read_physics(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[PhysicsData, ...]:
+    """The ``physics`` constraints (4.2) with spine-core's defaults."""
+    out = []
+    for n in doc.elements("physics", []):
+        n.expect("object")
+        bone = n.get("bone", "string")
+        if bone not in bone_index:
+            raise ReferenceError_(f"{n.path}.bone '{bone}' is not a bone"
+                                  f"{did_you_mean(bone, bone_index)}", file=file)
+        fps, mass = _number(n, "fps", 60.0), _number(n, "mass", 1.0)
+        for key, v in (("fps", fps), ("mass", mass)):
+            if not (v > 0 and math.isfinite(v)):
+                raise n.error(f"{key} is {v:g}; a physics constraint needs a positive {key}")
+        globals_ = frozenset(p for p in PHYSICS_VALUES if n.get(f"{p}Global", "boolean", False))
+        out.append(PhysicsData(
+            n.get("name", "string"), int(n.get("order", "integer", 0)), bone_index[bone],
+            _number(n, "x", 0.0), _number(n, "y", 0.0), _number(n, "rotate", 0.0),
+            _number(n, "scaleX", 0.0), _number(n, "shearX", 0.0), _number(n, "limit", 5000.0),
+            1 / fps, _number(n, "inertia", 1.0), _number(n, "strength", 100.0),
+            _number(n, "damping", 1.0), 1 / mass, _number(n, "wind", 0.0),
+            _number(n, "gravity", 0.0), _number(n, "mix", 1.0), globals_,
+            bool(n.get("skin", "boolean", False))))
+    return tuple(out)
 
 
 def _read_paths(doc: Node, file: Path, bone_index: dict[str, int], slot_index: dict[str, int],
@@ -899,11 +928,10 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
         put(SpineChannel(d.target, run, run, tuple(LINEAR_CURVE for _ in run), -1.0,
                          where=d.where))
 
-    for key, what in (("physics", "a physics timeline (not supported)"),):
-        if an.has(key):
-            issues.append(Issue(an.child_path(key), f"is {what}", True, f"{key} timeline"))
+    resets = _physics_timelines(skel, an, put, issues, duration)
     return AnimationData(name, _max_time(an.value), tuple(channels.values()), attachment_names,
-                         tuple(draw_orders), tuple(issues), tuple(deforms), tuple(sequences))
+                         tuple(draw_orders), tuple(issues), tuple(deforms), tuple(sequences),
+                         resets)
 
 
 SEQUENCE_MODES = ("hold", "once", "loop", "pingpong", "onceReverse", "loopReverse",
@@ -1131,6 +1159,56 @@ def _path_timelines(skel: SkeletonData, node: Node, c: PathData, put) -> None:
         else:
             raise tnode.error(f"is an unknown path constraint timeline '{tl_name}' (expected "
                               "position, spacing or mix)")
+
+
+def _physics_timelines(skel: SkeletonData, an: Node, put, issues: list[Issue],
+                       duration: float) -> tuple[tuple[int, tuple[float, ...]], ...]:
+    """Physics timelines: ``Target("physics", NAME, VALUE)`` channels of `PHYSICS_VALUES`
+    (absolute values; ``mass`` is the mass, not its inverse), a timeline of the constraint
+    ``""`` driving every constraint whose ``VALUEGlobal`` flag is set; each constraint's time
+    channel ``Target("physics", NAME, "time")`` (the animation time its simulation is read at,
+    with the reset keys as its keys); returns the reset timelines."""
+    if not skel.physics:
+        if an.has("physics"):
+            raise an.node("physics", "object").error("names physics constraints, but the "
+                                                     "skeleton has none")
+        return ()
+    by_name = {c.name: j for j, c in enumerate(skel.physics)}
+    resets: list[tuple[int, tuple[float, ...]]] = []
+    if an.has("physics"):
+        root = an.node("physics", "object")
+        for cname in root.value:
+            cn = root.node(cname, "object")
+            if cname and cname not in by_name:
+                raise ReferenceError_(f"{cn.path} is not a physics constraint of the skeleton"
+                                      f"{did_you_mean(cname, by_name)}", file=skel.path)
+            for tl_name in cn.value:
+                tnode = cn.node(tl_name, "array")
+                if not tnode.value:
+                    continue  # the runtime skips an empty timeline
+                tl = _Timeline(skel, tnode, ("value",), (0.0,))
+                if tl_name == "reset":
+                    resets.append((by_name[cname] if cname else -1, tuple(tl.times)))
+                    continue
+                if tl_name not in PHYSICS_VALUES:
+                    issues.append(Issue(tnode.path, f"is an unknown physics timeline '{tl_name}' "
+                                        "(ignored, as the runtimes do)", False,
+                                        "unknown physics timeline"))
+                    continue
+                raw = tl.values(0)
+                curves = tl.curves(0, 1, raw)
+                k = PHYSICS_VALUES.index(tl_name)
+                for c in skel.physics:
+                    if (c.name == cname) or (not cname and tl_name in c.globals):
+                        put(SpineChannel(Target("physics", c.name, tl_name), tuple(tl.times),
+                                         tuple(raw), curves, physics_setup(c)[k],
+                                         where=tnode.path))
+    keys = sorted({t for _, ts in resets for t in ts if 0 < t < duration})
+    run = (0.0, *keys, duration) if duration > 0 else (0.0,)
+    for c in skel.physics:
+        put(SpineChannel(Target("physics", c.name, "time"), run, run,
+                         tuple(LINEAR_CURVE for _ in run), 0.0, where=f"physics.{c.name}"))
+    return tuple(resets)
 
 
 def _colour_timeline(name: str, four: bool) -> tuple[str, str, bool, int] | None:

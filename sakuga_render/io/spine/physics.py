@@ -1,0 +1,378 @@
+"""Spine 4.2 physics constraints: the spring simulation, stepped as spine-core steps it.
+
+A physics constraint moves one bone (``x``, ``y``: its position; ``rotate``,
+``shearX``: its x axis; ``scaleX``: its length) as if it were a weight on a
+damped spring that lags behind the animated motion (``inertia``), is pulled
+back (``strength``), loses speed (``damping``, per 1/60 s), weighs ``mass``,
+and feels ``wind`` and ``gravity`` (in units of the skeleton's
+``referenceScale``). ``mix`` blends the result in, ``limit`` caps how far the
+bone's own movement in one update pushes the spring (world units per second),
+and the spring is integrated in fixed steps of ``1 / fps`` seconds (default
+60), the time left over carried to the next update.
+
+The simulation has a state (offsets, velocities, the bone's last position),
+so a pose depends on the frames before it. The rule used here (stated in
+``docs/spine.md`` and ``docs/timing-model.md``): the animation is played
+from frame 0 at 24 fps, as a runtime plays it (``skeleton.update(1/24)``,
+the animation applied at ``frame / 24``, ``updateWorldTransform(Physics.update)``
+per frame); `simulate` records every constraint's state after each frame
+(`PhysicsTrack`), once, when the skeleton is loaded. A pose at a frame's
+time applies that frame's state (spine-core's ``Physics.pose``); a pose at a
+time ``s`` between frames ``f`` and ``f + 1`` applies the state of one more
+runtime update from frame ``f`` by ``s - f / 24`` seconds with the animation
+at ``s`` (`PhysicsTrack.state_at`). Every time ``s`` so has one state, the
+same whatever frame range is rendered.
+
+The formulas follow spine-core 4.2's ``PhysicsConstraint.update`` (learnt
+from it, written anew here), with the skeleton at the origin with scale 1
+and y up.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ...motion import Target
+from .bones import SPINE_PI
+
+PI2 = SPINE_PI * 2
+INV_PI2 = 1 / PI2
+#: The animated values of a physics constraint (its timelines'), in this order.
+PHYSICS_VALUES = ("inertia", "strength", "damping", "mass", "wind", "gravity", "mix")
+#: Frames are told from in-between times to this precision (seconds).
+_SNAP = 1e-9
+
+
+@dataclass(frozen=True)
+class PhysicsData:
+    """A physics constraint's setup: its bone, what it moves and the spring's values."""
+
+    name: str
+    order: int
+    bone: int
+    x: float = 0.0
+    y: float = 0.0
+    rotate: float = 0.0
+    scale_x: float = 0.0
+    shear_x: float = 0.0
+    limit: float = 5000.0
+    step: float = 1 / 60
+    inertia: float = 1.0
+    strength: float = 100.0
+    damping: float = 1.0
+    mass_inverse: float = 1.0
+    wind: float = 0.0
+    gravity: float = 0.0
+    mix: float = 1.0
+    globals: frozenset = frozenset()  # the values a timeline of every constraint ("") sets
+    skin_required: bool = False
+
+
+def physics_setup(c: PhysicsData) -> tuple[float, ...]:
+    """`PHYSICS_VALUES` of the setup pose (``mass`` as the mass)."""
+    return (c.inertia, c.strength, c.damping, 1 / c.mass_inverse, c.wind, c.gravity, c.mix)
+
+
+#: The fields of a constraint's simulation state, in the order `PhysicsTrack` stores them.
+STATE_FIELDS = ("reset", "ux", "uy", "cx", "cy", "tx", "ty", "x_offset", "x_velocity",
+                "y_offset", "y_velocity", "rotate_offset", "rotate_velocity", "scale_offset",
+                "scale_velocity", "remaining", "last_time")
+
+
+class PhysicsState:
+    """One constraint's simulation state (mutable while a frame is solved)."""
+
+    __slots__ = STATE_FIELDS
+
+    def __init__(self, row: Sequence[float] | None = None):
+        if row is None:  # a new constraint: nothing simulated yet
+            row = (1.0,) + (0.0,) * (len(STATE_FIELDS) - 1)
+        for name, v in zip(STATE_FIELDS, row):
+            setattr(self, name, float(v))
+
+    def row(self) -> tuple[float, ...]:
+        return tuple(getattr(self, name) for name in STATE_FIELDS)
+
+    def reset_to(self, time: float) -> None:
+        """The runtime's ``reset``: the spring at rest, restarting at skeleton time ``time``."""
+        self.remaining, self.last_time, self.reset = 0.0, time, 1.0
+        for name in ("x_offset", "x_velocity", "y_offset", "y_velocity", "rotate_offset",
+                     "rotate_velocity", "scale_offset", "scale_velocity"):
+            setattr(self, name, 0.0)
+
+
+def _clamp(v: float, q: float) -> float:
+    return q if v > q else -q if v < -q else v
+
+
+def apply_physics(world: list[float], length: float, c: PhysicsData, st: PhysicsState,
+                  values: Sequence[float], time: float | None, reference_scale: float) -> bool:
+    """Constraint ``c`` on its bone's world transform ``world`` (``[a, b, c, d, x, y]``,
+    changed in place). ``values`` are its `PHYSICS_VALUES`; with a skeleton ``time`` the
+    spring is stepped first (``Physics.update``), without one the state is only applied
+    (``Physics.pose``). Returns whether the bone changed (a zero mix does nothing)."""
+    inertia, strength, damping, mass, wind, gravity, mix = values
+    if mix == 0:
+        return False
+    move_x, move_y = c.x > 0, c.y > 0
+    turn, stretch = c.rotate > 0 or c.shear_x > 0, c.scale_x > 0
+    if time is not None:
+        _step(world, length, c, st, inertia, strength, damping, 1 / mass, wind, gravity, mix,
+              time, reference_scale, move_x, move_y, turn, stretch)
+    else:
+        if move_x:
+            world[4] += st.x_offset * mix * c.x
+        if move_y:
+            world[5] += st.y_offset * mix * c.y
+    if turn:
+        o = st.rotate_offset * mix
+        a, b, cc, d = world[:4]
+        if c.shear_x > 0:
+            r = 0.0
+            if c.rotate > 0:
+                r = o * c.rotate
+                sin, cos = math.sin(r), math.cos(r)
+                b, d = cos * b - sin * d, sin * b + cos * d
+            r += o * c.shear_x
+            sin, cos = math.sin(r), math.cos(r)
+            a, cc = cos * a - sin * cc, sin * a + cos * cc
+        else:
+            o *= c.rotate
+            sin, cos = math.sin(o), math.cos(o)
+            a, cc = cos * a - sin * cc, sin * a + cos * cc
+            b, d = cos * b - sin * d, sin * b + cos * d
+        world[:4] = [a, b, cc, d]
+    if stretch:
+        s = 1 + st.scale_offset * mix * c.scale_x
+        world[0] *= s
+        world[2] *= s
+    if time is not None:
+        st.tx, st.ty = length * world[0], length * world[2]
+    return True
+
+
+def _step(w: list[float], length: float, c: PhysicsData, st: PhysicsState, inertia: float,
+          strength: float, damping: float, mass_inverse: float, wind: float, gravity: float,
+          mix: float, time: float, f: float, move_x: bool, move_y: bool, turn: bool,
+          stretch: bool) -> None:
+    """One ``Physics.update`` of the spring up to skeleton ``time`` (translation applied)."""
+    delta = max(time - st.last_time, 0.0)
+    st.remaining += delta
+    st.last_time = time
+    bx, by = w[4], w[5]
+    if st.reset:
+        st.reset = 0.0
+        st.ux, st.uy = bx, by
+        st.cx, st.cy = w[4], w[5]
+        return
+    left, t, d = st.remaining, c.step, -1.0
+    q = c.limit * delta  # the skeleton's scale is 1
+    if move_x or move_y:
+        if move_x:
+            st.x_offset += _clamp((st.ux - bx) * inertia, q)
+            st.ux = bx
+        if move_y:
+            st.y_offset += _clamp((st.uy - by) * inertia, q)
+            st.uy = by
+        if left >= t:
+            d = damping ** (60 * t)
+            m, wx, gy = mass_inverse * t, wind * f, gravity * f
+            while True:
+                if move_x:
+                    st.x_velocity += (wx - st.x_offset * strength) * m
+                    st.x_offset += st.x_velocity * t
+                    st.x_velocity *= d
+                if move_y:
+                    st.y_velocity -= (gy + st.y_offset * strength) * m
+                    st.y_offset += st.y_velocity * t
+                    st.y_velocity *= d
+                left -= t
+                if left < t:
+                    break
+        if move_x:
+            w[4] += st.x_offset * mix * c.x
+        if move_y:
+            w[5] += st.y_offset * mix * c.y
+    if turn or stretch:
+        ca = math.atan2(w[2], w[0])
+        dx, dy = _clamp(st.cx - w[4], q), _clamp(st.cy - w[5], q)
+        mr = 0.0
+        if turn:
+            mr = (c.rotate + c.shear_x) * mix
+            r = math.atan2(dy + st.ty, dx + st.tx) - ca - st.rotate_offset * mr
+            st.rotate_offset += (r - math.ceil(r * INV_PI2 - 0.5) * PI2) * inertia
+            r = st.rotate_offset * mr + ca
+        else:
+            r = ca
+        cos, sin = math.cos(r), math.sin(r)
+        if stretch:
+            reach = length * math.sqrt(w[0] * w[0] + w[2] * w[2])
+            if reach > 0:
+                st.scale_offset += (dx * cos + dy * sin) * inertia / reach
+        left = st.remaining
+        if left >= t:
+            if d == -1.0:
+                d = damping ** (60 * t)
+            m, h = mass_inverse * t, length / f
+            while True:
+                left -= t
+                if stretch:
+                    st.scale_velocity += (wind * cos - gravity * sin - st.scale_offset
+                                          * strength) * m
+                    st.scale_offset += st.scale_velocity * t
+                    st.scale_velocity *= d
+                if turn:
+                    st.rotate_velocity -= ((wind * sin + gravity * cos) * h + st.rotate_offset
+                                           * strength) * m
+                    st.rotate_offset += st.rotate_velocity * t
+                    st.rotate_velocity *= d
+                if left < t:
+                    break
+                if turn:  # the direction the spring pulls along follows the rotation
+                    r = st.rotate_offset * mr + ca
+                    cos, sin = math.cos(r), math.sin(r)
+    st.remaining = left
+    st.cx, st.cy = w[4], w[5]
+
+
+# -- the simulation of the smooth playback --------------------------------------------------------
+
+#: ``solve(values, on_physics)``: every bone's world transform for channel ``values``, calling
+#: ``on_physics(skeleton, j)`` where physics constraint ``j`` comes in the update order.
+Solver = Callable[[Mapping[Any, float], Callable[[Any, int], None]], Any]
+
+
+def reset_fires(keys: Sequence[float], last: float, time: float) -> bool:
+    """Whether a reset timeline with key times ``keys`` fires when the animation goes from
+    ``last`` to ``time`` (a key in ``(last, time]``, as the runtime's reset timeline tells)."""
+    if not keys or last >= keys[-1] or time < keys[0]:
+        return False
+    if last < keys[0]:
+        return True
+    following = next(k for k in keys if k > last)
+    return time >= following
+
+
+def physics_values(c: PhysicsData, values: Mapping[Any, float]) -> tuple[float, ...]:
+    """Constraint ``c``'s `PHYSICS_VALUES` in ``values`` (``Target("physics", NAME, VALUE)``),
+    its setup values where there is none."""
+    return tuple(float(values.get(Target("physics", c.name, p), v)) for p, v in zip(PHYSICS_VALUES,
+                                                                           physics_setup(c)))
+
+
+@dataclass(frozen=True, eq=False)
+class PhysicsTrack:
+    """Every physics constraint's state after each frame of the smooth playback.
+
+    ``states[f, j]`` is constraint ``j``'s state (`STATE_FIELDS`) after frame
+    ``f``'s update, ``times[f]`` the skeleton time then (``1/fps`` added per
+    frame, as ``skeleton.update`` adds it). ``channels`` are the animation's
+    channels (their smooth values drive a step to a time between frames),
+    ``resets`` its reset timelines. In-between states are kept in ``memo``
+    once computed (the same time always gives the same state).
+    """
+
+    constraints: tuple[PhysicsData, ...]
+    resets: tuple[tuple[int, tuple[float, ...]], ...]
+    reference_scale: float
+    fps: float
+    channels: tuple
+    times: np.ndarray
+    states: np.ndarray
+    memo: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def _smooth_values(self, t: float) -> dict:
+        return {ch.target: float(ch.at_seconds(t)[0]) for ch in self.channels}
+
+    def _stepper(self, states: list[PhysicsState], values: Mapping[Any, float], time: float
+                 ) -> Callable[[Any, int], None]:
+        def on_physics(sk, j: int) -> None:
+            c = self.constraints[j]
+            if apply_physics(sk.world[c.bone], sk.lengths[c.bone], c, states[j],
+                             physics_values(c, values), time, self.reference_scale):
+                sk.update_applied(c.bone)
+        return on_physics
+
+    def _fire_resets(self, states: list[PhysicsState], last: float, t: float,
+                     time: float) -> None:
+        for j, keys in self.resets:
+            if reset_fires(keys, last, t):
+                for k in ([j] if j >= 0 else range(len(states))):
+                    states[k].reset_to(time)
+
+    def frame_of(self, s: float) -> tuple[int, float]:
+        """The frame ``f`` a time ``s`` (seconds) is stepped from and the step ``s - f/fps``
+        (0 at a frame's time)."""
+        n = len(self.states)
+        f = int(round(s * self.fps))
+        if 0 <= f < n and abs(s - f / self.fps) <= _SNAP:
+            return f, 0.0
+        f = min(max(int(math.floor(s * self.fps)), 0), n - 1)
+        return f, max(s - f / self.fps, 0.0)
+
+    def state_at(self, s: float, solve: Solver) -> np.ndarray:
+        """Every constraint's state at animation time ``s`` (seconds): frame ``f``'s, or one
+        more update from frame ``f`` (``f / fps < s``) by ``s - f / fps`` seconds with the
+        animation at ``s``."""
+        f, dt = self.frame_of(s)
+        if dt == 0.0:
+            return self.states[f]
+        key = float(s)
+        hit = self.memo.get(key)
+        if hit is not None:
+            return hit
+        states = [PhysicsState(row) for row in self.states[f]]
+        time = float(self.times[f]) + dt
+        self._fire_resets(states, f / self.fps, s, time)
+        values = self._smooth_values(s)
+        solve(values, self._stepper(states, values, time))
+        out = np.array([st.row() for st in states], dtype=np.float64)
+        if len(self.memo) < 65536:
+            self.memo[key] = out
+        return out
+
+    def pose(self, values: Mapping[Any, float], solve: Solver) -> Callable[[Any, int], None]:
+        """``on_physics`` for one pose: each constraint's state at its time channel's value
+        (none: the constraint is not applied) applied with the pose's ``mix``."""
+        rows: dict[int, np.ndarray] = {}
+        for j, c in enumerate(self.constraints):
+            s = values.get(Target("physics", c.name, "time"))
+            if s is not None:
+                rows[j] = self.state_at(float(s), solve)[j]
+
+        def on_physics(sk, j: int) -> None:
+            row = rows.get(j)
+            if row is None:
+                return
+            c = self.constraints[j]
+            if apply_physics(sk.world[c.bone], sk.lengths[c.bone], c, PhysicsState(row),
+                             physics_values(c, values), None, self.reference_scale):
+                sk.update_applied(c.bone)
+        return on_physics
+
+
+def simulate(constraints: Sequence[PhysicsData], resets, reference_scale: float, fps: float,
+             channels: Sequence, n_frames: int, solve: Solver) -> PhysicsTrack:
+    """Play the animation from frame 0 at ``fps`` as a runtime plays it and record every
+    constraint's state after each frame (see the module docstring)."""
+    frames = np.arange(n_frames, dtype=np.float64)
+    curves = {ch.target: ch.at_seconds(frames / fps) for ch in channels}
+    track = PhysicsTrack(tuple(constraints), tuple(resets), reference_scale, fps,
+                         tuple(channels), np.zeros(n_frames),
+                         np.zeros((n_frames, len(constraints), len(STATE_FIELDS))))
+    states = [PhysicsState() for _ in constraints]
+    time = 0.0
+    for k in range(n_frames):
+        if k:
+            time += 1 / fps
+        values = {t: float(v[k]) for t, v in curves.items()}
+        track._fire_resets(states, (k - 1) / fps if k else -1.0, k / fps, time)
+        solve(values, track._stepper(states, values, time))
+        track.times[k] = time
+        track.states[k] = [st.row() for st in states]
+    return track
