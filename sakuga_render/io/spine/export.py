@@ -36,11 +36,12 @@ from ...errors import SakugaError
 from ...io.atomic import write_text
 from ...motion import Target
 from ...plan import Plan
-from .bones import INHERIT_MODES
+from .bones import BONE_PROPERTIES, INHERIT_MODES
 from .mesh import deform_vector
 from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, ik_setup,
                           path_setup, transform_setup)
 from .curves import FPS
+from .physics import local_of
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
 from .skeleton import DARK, DRAW_ORDER
 
@@ -139,6 +140,10 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
             if t in values:
                 bone_frames[(r.bone, r.prop)] = _changes(values[t])
                 bone_values[(r.bone, r.prop)] = values[t]
+
+    for key, v in _physics_baked(imp, values).items():  # physics: its result, as keys
+        bone_values[key] = v
+        bone_frames[key] = [0] if np.all(v == v[0]) else sorted(set(starts) | set(_changes(v)))
 
     def raw(bi: int, prop: str, f: int) -> float | int:
         """Bone ``bi``'s ``prop`` at frame ``f`` as the timeline writes it."""
@@ -250,6 +255,8 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
     for skin, slot_name, att, seq_keys in _sequence_timelines(imp, values):
         anim.setdefault("attachments", {}).setdefault(skin, {}).setdefault(
             slot_name, {}).setdefault(att, {})["sequence"] = seq_keys
+    if skel.physics:  # baked into the bone keys: the constraints are switched off
+        anim["physics"] = {c.name: {"mix": [{"time": 0.0, "value": 0}]} for c in skel.physics}
     src_anim = skel.doc["animations"][source]
     if "events" in src_anim:
         anim["events"] = copy.deepcopy(src_anim["events"])
@@ -258,6 +265,48 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
     anims = doc.setdefault("animations", {})
     anims[new_name] = anim
     return doc, new_name
+
+
+def _physics_baked(imp: SpineImport, values: dict) -> dict[tuple[int, str], np.ndarray]:
+    """``{(bone, property): value per frame}`` of every bone a physics constraint moves: the
+    local values that give the bone exactly its world transform of the plan's pose
+    (`physics.local_of`; a bone another constraint also moves: its applied values after its
+    last physics constraint), per frame of the plan; where no physics applies (a zero mix),
+    the bone's own values."""
+    rig = imp.rig
+    track = rig.physics
+    if track is None or not values:
+        return {}
+    bones = sorted({c.bone for c in track.constraints})
+    moved = {b for c in (*rig.iks, *rig.transforms, *rig.paths) for b in c.bones}
+    n = len(next(iter(values.values())))
+    out = {b: np.zeros((n, len(BONE_PROPERTIES))) for b in bones}
+    last: tuple | None = None
+    for f in range(n):
+        vals = {t: float(v[f]) for t, v in values.items()}
+        key = tuple(vals.values())
+        if key != last:  # a held drawing is one pose: solve it once
+            last = key
+            applied: dict[int, list[float]] = {}
+            on_physics = track.pose(vals, rig.solve_world)
+
+            def record(sk, j: int, on_physics=on_physics, applied=applied) -> None:
+                on_physics(sk, j)
+                b = track.constraints[j].bone
+                applied[b] = list(sk.applied[b])
+
+            world = rig.solve_world(vals, record)
+            locals_ = rig.locals(vals)
+            rows = {}
+            for b in bones:
+                p = rig.bones[b].parent_index
+                exact = None if b in moved else local_of(
+                    world[b], world[p] if p >= 0 else None, locals_[b].inherit)
+                rows[b] = exact if exact is not None and b in applied else applied.get(
+                    b, [getattr(locals_[b], q) for q in BONE_PROPERTIES])
+        for b in bones:
+            out[b][f] = rows[b]
+    return {(b, p): out[b][:, k] for b in bones for k, p in enumerate(BONE_PROPERTIES)}
 
 
 def _constraint_timelines(imp: SpineImport, values: dict, frames_of, four: bool) -> dict:

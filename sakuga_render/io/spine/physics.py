@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from ...motion import Target
-from .bones import SPINE_PI
+from .bones import RAD_DEG, SPINE_PI
 
 PI2 = SPINE_PI * 2
 INV_PI2 = 1 / PI2
@@ -376,3 +376,35 @@ def simulate(constraints: Sequence[PhysicsData], resets, reference_scale: float,
         track.times[k] = time
         track.states[k] = [st.row() for st in states]
     return track
+
+
+def local_of(world: Sequence[float], parent: Sequence[float] | None, inherit: str
+             ) -> tuple[float, ...] | None:
+    """Local values ``(x, y, rotation, scaleX, scaleY, shearX, shearY)`` that give a bone
+    exactly the world transform ``world`` under ``parent`` (None: a root): what a baked
+    physics result is keyed as. The runtime's own inverse (``updateAppliedTransform``) loses
+    the skew of a sheared bone; this one keeps it (shearX 0, the skew in shearY). Only for
+    the ``normal`` and ``onlyTranslation`` inheritance (None otherwise, or when singular)."""
+    pa, pb, pc, pd, px, py = parent if parent is not None else (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    a, b, c, d, wx, wy = world
+    det_p = pa * pd - pb * pc
+    if det_p == 0 or not all(map(math.isfinite, (*world, det_p))):
+        return None
+    ia, ib, ic, id_ = pd / det_p, -pb / det_p, -pc / det_p, pa / det_p
+    dx, dy = wx - px, wy - py
+    x, y = ia * dx + ib * dy, ic * dx + id_ * dy
+    if inherit == "normal" or parent is None:
+        ra, rb, rc, rd = ia * a + ib * c, ia * b + ib * d, ic * a + id_ * c, ic * b + id_ * d
+    elif inherit == "onlyTranslation":
+        ra, rb, rc, rd = a, b, c, d
+    else:
+        return None
+    sx, sy = math.hypot(ra, rc), math.hypot(rb, rd)
+    if sx == 0 or sy == 0:
+        return None
+    if ra * rd - rb * rc < 0:
+        sy = -sy
+    r = math.atan2(rc, ra)
+    shy = math.atan2(rd / sy, rb / sy) - r - SPINE_PI / 2
+    shy -= PI2 * math.floor(shy / PI2 + 0.5)
+    return x, y, r * RAD_DEG, sx, sy, 0.0, shy * RAD_DEG

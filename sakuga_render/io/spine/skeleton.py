@@ -1195,7 +1195,7 @@ def _physics_timelines(skel: SkeletonData, an: Node, put, issues: list[Issue],
                                         "(ignored, as the runtimes do)", False,
                                         "unknown physics timeline"))
                     continue
-                raw = tl.values(0)
+                raw = [f32(v) for v in tl.values(0)]  # the runtimes store floats
                 curves = tl.curves(0, 1, raw)
                 k = PHYSICS_VALUES.index(tl_name)
                 for c in skel.physics:
