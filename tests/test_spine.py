@@ -565,15 +565,16 @@ def _mini(tmp_path, **over) -> Path:
 
 
 def test_a_visible_unsupported_feature_is_an_error(tmp_path):
-    path = _mini(tmp_path, physics=[{"name": "sway", "bone": "arm"}])
+    # (physics constraints were the example before they were supported)
+    path = _mini(tmp_path, animations={"idle": {"slots": {"face": {"glitter": [{"time": 0}]}}}})
     with pytest.raises(SakugaError) as e:
         load_spine(path)
-    assert str(e.value) == (f"{path}: physics[0] 'sway' is a physics constraint (not supported: "
-                            "bake it into the animation's bone keys in Spine, or remove it); or "
-                            "pass --skip-unsupported to render without them")
+    assert str(e.value) == (f"{path}: animations.idle.slots.face.glitter is an unknown slot "
+                            "timeline 'glitter' (ignored); or pass --skip-unsupported to render "
+                            "without them")
     imp = load_spine(path, skip_unsupported=True)
-    assert f"{path}: skipped: physics[0] 'sway' is a physics constraint (not supported: bake it " \
-           "into the animation's bone keys in Spine, or remove it)" in imp.warnings
+    assert f"{path}: skipped: animations.idle.slots.face.glitter is an unknown slot timeline " \
+           "'glitter' (ignored)" in imp.warnings
     assert f"{path}: warning: skins[0].attachments.face.hit is a boundingbox attachment (draws " \
            "nothing; ignored)" in imp.warnings
     # the clipping attachment draws nothing itself (and no slot follows it)
@@ -583,13 +584,9 @@ def test_a_visible_unsupported_feature_is_an_error(tmp_path):
 def test_constraints_and_unshown_attachments(tmp_path):
     path = _mini(tmp_path, slots=[{"name": "body", "bone": "root", "attachment": "box"},
                                   {"name": "face", "bone": "arm"}],
-                 physics=[{"name": "aim", "bone": "arm"}])
-    with pytest.raises(SakugaError) as e:
-        load_spine(path)
-    assert str(e.value) == (f"{path}: physics[0] 'aim' is a physics constraint (not supported: "
-                            "bake it into the animation's bone keys in Spine, or remove it); or "
-                            "pass --skip-unsupported to render without them")
-    imp = load_spine(path, skip_unsupported=True)
+                 physics=[{"name": "aim", "bone": "arm", "rotate": 1}])
+    imp = load_spine(path)  # physics constraints are supported (they used to be refused)
+    assert [c[0] for c in imp.rig.cache].count("physics") == 1
     assert not any("face.face" in w for w in imp.warnings)  # clipping is supported
     assert any("face.hit is a boundingbox attachment (draws nothing; ignored)" in w
                for w in imp.warnings)
@@ -598,13 +595,8 @@ def test_constraints_and_unshown_attachments(tmp_path):
 @pytest.mark.parametrize("change, message", [
     ({"animations": {"idle": {"slots": {"face": {"glitter": [{"time": 0}]}}}}},
      "animations.idle.slots.face.glitter is an unknown slot timeline 'glitter' (ignored)"),
-    ({"animations": {"idle": {"physics": {"sway": {"mix": [{"time": 0}]}}}},
-      "physics": [{"name": "sway", "bone": "arm"}]},
-     "physics[0] 'sway' is a physics constraint (not supported: bake it into the animation's "
-     "bone keys in Spine, or remove it)"),
-    ({"physics": [{"name": "sway", "bone": "arm"}]},
-     "physics[0] 'sway' is a physics constraint (not supported: bake it into the animation's bone "
-     "keys in Spine, or remove it)"),
+    ({"animations": {"idle": {"bones": {"arm": {"wobble": [{"time": 0}]}}}}},
+     "animations.idle.bones.arm.wobble is an unknown bone timeline 'wobble' (ignored)"),
     ({"animations": {"idle": {"attachments": {"default": {"face": {"face": {
         "wobble": [{"time": 0}]}}}}}}},
      "animations.idle.attachments.default.face.face.wobble is a wobble timeline (not "
@@ -788,15 +780,15 @@ def test_atlas_of_an_edition_suffixed_skeleton_is_found(tmp_path):
 
 
 def test_a_refusal_names_every_kind_of_unsupported_feature(tmp_path):
-    path = _mini(tmp_path, physics=[{"name": "sway", "bone": "arm"}, {"name": "sway2", "bone": "arm"}],
-                 animations={"idle": {"bones": {"arm": {"wobble": [{"time": 0}]}},
-                                      "slots": {"face": {"glitter": [{"time": 0}]}}}})
+    path = _mini(tmp_path, animations={"idle": {"bones": {"arm": {"wobble": [{"time": 0}]},
+                                                         "root": {"wiggle": [{"time": 0}]}},
+                                               "slots": {"face": {"glitter": [{"time": 0}]}}}})
     with pytest.raises(SakugaError) as e:
         load_spine(path)
     text = str(e.value)
     assert "\n" not in text
-    for part in ("physics constraint (2: physics[0] 'sway', physics[1] 'sway2')",
-                 "unknown bone timeline (1: animations.idle.bones.arm.wobble)",
+    for part in ("unknown bone timeline (2: animations.idle.bones.arm.wobble, "
+                 "animations.idle.bones.root.wiggle)",
                  "glitter timeline (1: animations.idle.slots.face.glitter)"):
         assert part in text
 

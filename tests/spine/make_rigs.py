@@ -242,6 +242,24 @@ EXPORTS = [
 
 
 
+def _weighted_strip(bone_a: int, bone_b: int) -> tuple[list, list, list]:
+    """UVs, weighted vertices and triangles of a 56 x 18 strip of 2 x 4 vertices over two
+    28-long bones, each vertex weighted between them by how far along it is."""
+    uvs: list = []
+    vertices: list = []
+    triangles: list = []
+    for i in range(4):
+        for j in range(2):
+            uvs += [i / 3, j]
+            x, y = 56 * i / 3, 9 - 18 * j
+            wb = i / 3
+            vertices += [2, bone_a, x, y, 1 - wb, bone_b, x - 28, y, wb]
+    for i in range(3):
+        a = 2 * i
+        triangles += [a, a + 2, a + 1, a + 1, a + 2, a + 3]
+    return uvs, vertices, triangles
+
+
 def mesh_doc() -> dict:
     """Meshes: unweighted (a 3 x 3 grid over ``torso``), weighted over two bones (a strip over
     ``arm_upper``), a linked mesh following its parent's deform, deform timelines (offset,
@@ -262,16 +280,7 @@ def mesh_doc() -> dict:
             a = j * 3 + i
             grid_tris += [a, a + 1, a + 3, a + 1, a + 4, a + 3]
     # a strip of 2 x 4 vertices along the arm, weighted between arm_a and arm_b
-    strip_uv, strip_v, strip_tris = [], [], []
-    for i in range(4):
-        for j in range(2):
-            strip_uv += [i / 3, j]
-            x, y = 56 * i / 3, 9 - 18 * j
-            wb = i / 3
-            strip_v += [2, 2, x, y, 1 - wb, 3, x - 28, y, wb]
-    for i in range(3):
-        a = 2 * i
-        strip_tris += [a, a + 2, a + 1, a + 1, a + 2, a + 3]
+    strip_uv, strip_v, strip_tris = _weighted_strip(2, 3)
     attachments = {
         "body": {"torso": {"type": "mesh", "uvs": grid_uv, "triangles": grid_tris,
                            "vertices": grid_v, "hull": 8, "width": 70, "height": 110}},
@@ -530,16 +539,7 @@ def physics_doc() -> dict:
     ]
     transforms = [{"name": "follow", "order": 5, "bones": ["ornament"], "target": "hair3",
                    "mixRotate": 0.5, "mixX": 0.3, "mixScaleX": 0, "mixShearY": 0}]
-    strip_uv, strip_v, strip_tris = [], [], []
-    for i in range(4):  # a strip over hair1 and hair2, weighted between them
-        for j in range(2):
-            strip_uv += [i / 3, j]
-            x, y = 56 * i / 3, 9 - 18 * j
-            wb = i / 3
-            strip_v += [2, 3, x, y, 1 - wb, 4, x - 28, y, wb]
-    for i in range(3):
-        a = 2 * i
-        strip_tris += [a, a + 2, a + 1, a + 1, a + 2, a + 3]
+    strip_uv, strip_v, strip_tris = _weighted_strip(3, 4)  # over hair1 and hair2
     slots = [_slot("body", "body", "torso"), _slot("hair0", "hair0", "arm_upper"),
              _slot("strip", "hair1", "arm_lower"), _slot("hair3", "hair3", "hand"),
              _slot("bob", "bob", "hand"), _slot("tail", "tail", "leg"),

@@ -278,7 +278,7 @@ def _physics_baked(imp: SpineImport, values: dict) -> dict[tuple[int, str], np.n
     if track is None or not values:
         return {}
     bones = sorted({c.bone for c in track.constraints})
-    moved = {b for c in (*rig.iks, *rig.transforms, *rig.paths) for b in c.bones}
+    moved = {b for cs in (rig.iks, rig.transforms, rig.paths) for c in cs for b in c.bones}
     n = len(next(iter(values.values())))
     out = {b: np.zeros((n, len(BONE_PROPERTIES))) for b in bones}
     last: tuple | None = None

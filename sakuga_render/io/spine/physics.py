@@ -88,8 +88,25 @@ class PhysicsState:
     """One constraint's simulation state (mutable while a frame is solved)."""
 
     __slots__ = STATE_FIELDS
+    reset: float  # 1: the next update only records the bone's position
+    ux: float
+    uy: float
+    cx: float
+    cy: float
+    tx: float
+    ty: float
+    x_offset: float
+    x_velocity: float
+    y_offset: float
+    y_velocity: float
+    rotate_offset: float
+    rotate_velocity: float
+    scale_offset: float
+    scale_velocity: float
+    remaining: float
+    last_time: float
 
-    def __init__(self, row: Sequence[float] | None = None):
+    def __init__(self, row: Sequence[float] | np.ndarray | None = None):
         if row is None:  # a new constraint: nothing simulated yet
             row = (1.0,) + (0.0,) * (len(STATE_FIELDS) - 1)
         for name, v in zip(STATE_FIELDS, row):
@@ -406,5 +423,5 @@ def local_of(world: Sequence[float], parent: Sequence[float] | None, inherit: st
         sy = -sy
     r = math.atan2(rc, ra)
     shy = math.atan2(rd / sy, rb / sy) - r - SPINE_PI / 2
-    shy -= PI2 * math.floor(shy / PI2 + 0.5)
+    shy -= math.tau * math.floor(shy / math.tau + 0.5)  # a true turn: cos, sin unchanged
     return x, y, r * RAD_DEG, sx, sy, 0.0, shy * RAD_DEG

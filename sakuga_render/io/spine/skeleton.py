@@ -406,7 +406,8 @@ def _read_physics(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[Ph
         fps, mass = _number(n, "fps", 60.0), _number(n, "mass", 1.0)
         for key, v in (("fps", fps), ("mass", mass)):
             if not (v > 0 and math.isfinite(v)):
-                raise n.error(f"{key} is {v:g}; a physics constraint needs a positive {key}")
+                raise SchemaError(f"{n.path}.{key} is {v:g}; a physics constraint needs a "
+                                  f"positive {key}", file=file)
         globals_ = frozenset(p for p in PHYSICS_VALUES if n.get(f"{p}Global", "boolean", False))
         out.append(PhysicsData(
             n.get("name", "string"), int(n.get("order", "integer", 0)), bone_index[bone],
