@@ -122,7 +122,11 @@ def test_export_bakes_physics_and_switches_it_off(imp, tmp_path):
     anim = doc["animations"][name]
     assert anim["physics"] == {c["name"]: {"mix": [{"time": 0.0, "value": 0}]}
                                for c in doc["physics"]}
+    # the whole pose is baked: the transform constraint reading hair3 is off, its bone keyed
+    assert anim["transform"] == {"follow": [{"time": 0.0, "mixRotate": 0, "mixX": 0, "mixY": 0,
+                                             "mixScaleX": 0, "mixScaleY": 0, "mixShearY": 0}]}
     assert {"rotate", "translatex", "scalex", "sheary"} <= set(anim["bones"]["hair1"])
+    assert "rotate" in anim["bones"]["ornament"]
     out = tmp_path / "baked.json"
     out.write_text(json.dumps(doc))
     again = load_spine(out, images=FIX / "images", animation=name)
@@ -138,12 +142,16 @@ def test_export_bakes_physics_and_switches_it_off(imp, tmp_path):
 
 def test_local_of_gives_a_sheared_bone_back_exactly():
     parent = world_transform(BoneLocal(3, 4, 30, 1.2, -0.7, 10, 5), None)
-    for local in (BoneLocal(5, -2, 40, 1.3, 0.8, 12, -20), BoneLocal(1, 2, -150, -1, 1, 0, 70)):
-        w = world_transform(local, parent)
-        back = local_of(w, parent, "normal")
-        again = world_transform(BoneLocal(*back, inherit="normal"), parent)
-        assert np.abs(np.array(again) - np.array(w)).max() < 1e-12
-    assert local_of(w, parent, "noScale") is None
+    for mode in ("normal", "onlyTranslation", "noRotationOrReflection", "noScale",
+                 "noScaleOrReflection"):
+        for local in (BoneLocal(5, -2, 40, 1.3, 0.8, 12, -20, mode),
+                      BoneLocal(1, 2, -150, -1, 1, 0, 70, mode)):
+            w = world_transform(local, parent)
+            back = local_of(w, parent, mode)
+            again = world_transform(BoneLocal(*back, inherit=mode), parent)
+            tol = 1e-12 if mode in ("normal", "onlyTranslation") else 1e-7
+            assert np.abs(np.array(again) - np.array(w)).max() < tol, (mode, local)
+    assert local_of(w, (0.0, 0.0, 0.0, 0.0, 1.0, 1.0), "normal") is None  # a singular parent
 
 
 @pytest.mark.parametrize("change, message", [

@@ -141,7 +141,7 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                 bone_frames[(r.bone, r.prop)] = _changes(values[t])
                 bone_values[(r.bone, r.prop)] = values[t]
 
-    for key, v in _physics_baked(imp, values).items():  # physics: its result, as keys
+    for key, v in _baked_pose(imp, values).items():  # physics: the pose, as keys
         bone_values[key] = v
         bone_frames[key] = [0] if np.all(v == v[0]) else sorted(set(starts) | set(_changes(v)))
 
@@ -255,8 +255,8 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
     for skin, slot_name, att, seq_keys in _sequence_timelines(imp, values):
         anim.setdefault("attachments", {}).setdefault(skin, {}).setdefault(
             slot_name, {}).setdefault(att, {})["sequence"] = seq_keys
-    if skel.physics:  # baked into the bone keys: the constraints are switched off
-        anim["physics"] = {c.name: {"mix": [{"time": 0.0, "value": 0}]} for c in skel.physics}
+    if skel.physics:  # the pose baked into the bone keys: every constraint switched off
+        anim.update(_constraints_off(skel))
     src_anim = skel.doc["animations"][source]
     if "events" in src_anim:
         anim["events"] = copy.deepcopy(src_anim["events"])
@@ -267,46 +267,69 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
     return doc, new_name
 
 
-def _physics_baked(imp: SpineImport, values: dict) -> dict[tuple[int, str], np.ndarray]:
-    """``{(bone, property): value per frame}`` of every bone a physics constraint moves: the
-    local values that give the bone exactly its world transform of the plan's pose
-    (`physics.local_of`; a bone another constraint also moves: its applied values after its
-    last physics constraint), per frame of the plan; where no physics applies (a zero mix),
-    the bone's own values."""
+def _moved_bones(rig, kind: str, j: int) -> tuple[int, ...]:
+    """The bones update-cache entry ``(kind, j)`` moves (none for a bone entry)."""
+    if kind == "physics":
+        return (rig.physics.constraints[j].bone,)
+    table = {"ik": rig.iks, "transform": rig.transforms, "path": rig.paths}.get(kind)
+    return tuple(table[j].bones) if table is not None else ()
+
+
+def _baked_pose(imp: SpineImport, values: dict) -> dict[tuple[int, str], np.ndarray]:
+    """A skeleton with physics: ``{(bone, property): value per frame}`` of every bone a
+    constraint moves (physics, IK, transform, path), the local values that give the bone
+    exactly its world transform in the plan's pose (`physics.local_of`; other inheritance
+    modes: the values the constraints leave it, as the runtime keeps them), per frame of the
+    plan. (Only the whole pose can be baked: a constraint before a physics constraint in the
+    update order sees the bones without that physics.)"""
     rig = imp.rig
     track = rig.physics
     if track is None or not values:
         return {}
-    bones = sorted({c.bone for c in track.constraints})
-    moved = {b for cs in (rig.iks, rig.transforms, rig.paths) for c in cs for b in c.bones}
+    bones = sorted({b for kind, j in rig.cache for b in _moved_bones(rig, kind, j)})
     n = len(next(iter(values.values())))
     out = {b: np.zeros((n, len(BONE_PROPERTIES))) for b in bones}
     last: tuple | None = None
+    rows: dict[int, Any] = {}
     for f in range(n):
         vals = {t: float(v[f]) for t, v in values.items()}
         key = tuple(vals.values())
         if key != last:  # a held drawing is one pose: solve it once
             last = key
-            applied: dict[int, list[float]] = {}
+            seen: list = []
             on_physics = track.pose(vals, rig.solve_world)
 
-            def record(sk, j: int, on_physics=on_physics, applied=applied) -> None:
+            def record(sk, j: int, on_physics=on_physics, seen=seen) -> None:
                 on_physics(sk, j)
-                b = track.constraints[j].bone
-                applied[b] = list(sk.applied[b])
+                seen[:] = [sk]
 
             world = rig.solve_world(vals, record)
             locals_ = rig.locals(vals)
-            rows = {}
             for b in bones:
                 p = rig.bones[b].parent_index
-                exact = None if b in moved else local_of(
-                    world[b], world[p] if p >= 0 else None, locals_[b].inherit)
-                rows[b] = exact if exact is not None and b in applied else applied.get(
-                    b, [getattr(locals_[b], q) for q in BONE_PROPERTIES])
+                exact = local_of(world[b], world[p] if p >= 0 else None, locals_[b].inherit)
+                rows[b] = exact if exact is not None else (
+                    list(seen[0].applied[b]) if seen else
+                    [getattr(locals_[b], q) for q in BONE_PROPERTIES])
         for b in bones:
             out[b][f] = rows[b]
     return {(b, p): out[b][:, k] for b in bones for k, p in enumerate(BONE_PROPERTIES)}
+
+
+def _constraints_off(skel) -> dict[str, dict]:
+    """Timelines of one key at 0 switching every constraint off (mixes 0): what the export
+    of a skeleton with physics plays, its pose baked into the bone keys."""
+    out: dict[str, dict] = {}
+    if skel.iks:
+        out["ik"] = {c.name: [{"time": 0.0, "mix": 0}] for c in skel.iks}
+    if skel.transforms:
+        out["transform"] = {c.name: [{"time": 0.0, **{p: 0 for p in TRANSFORM_VALUES}}]
+                            for c in skel.transforms}
+    if skel.paths:
+        out["path"] = {c.name: {"mix": [{"time": 0.0, "mixRotate": 0, "mixX": 0, "mixY": 0}]}
+                       for c in skel.paths}
+    out["physics"] = {c.name: {"mix": [{"time": 0.0, "value": 0}]} for c in skel.physics}
+    return out
 
 
 def _constraint_timelines(imp: SpineImport, values: dict, frames_of, four: bool) -> dict:

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from ...motion import Target
-from .bones import RAD_DEG, SPINE_PI
+from .bones import RAD_DEG, SPINE_PI, BoneLocal, world_transform
 
 PI2 = SPINE_PI * 2
 INV_PI2 = 1 / PI2
@@ -398,30 +398,59 @@ def simulate(constraints: Sequence[PhysicsData], resets, reference_scale: float,
 def local_of(world: Sequence[float], parent: Sequence[float] | None, inherit: str
              ) -> tuple[float, ...] | None:
     """Local values ``(x, y, rotation, scaleX, scaleY, shearX, shearY)`` that give a bone
-    exactly the world transform ``world`` under ``parent`` (None: a root): what a baked
-    physics result is keyed as. The runtime's own inverse (``updateAppliedTransform``) loses
-    the skew of a sheared bone; this one keeps it (shearX 0, the skew in shearY). Only for
-    the ``normal`` and ``onlyTranslation`` inheritance (None otherwise, or when singular)."""
+    exactly the world transform ``world`` under ``parent`` (None: a root) with inheritance
+    ``inherit``: what a baked pose is keyed as. The runtime's own inverse
+    (``updateAppliedTransform``) loses the skew of a sheared bone; this one keeps it (in
+    ``shearX``/``shearY``). None when the parent or the bone is singular.
+
+    ``normal`` and ``onlyTranslation``: the local matrix is the parent's inverse times the
+    world matrix (or the world matrix), written as rotation 0 with shears. The other modes:
+    the bone's matrix is ``M(rotation) @ K(scaleX, scaleY, shearX, shearY)``, ``M`` what it
+    inherits turned by its rotation (`bones.world_transform` of unit scale), so
+    ``K = M^-1 @ world`` for a rotation taken from the bone's x axis."""
     pa, pb, pc, pd, px, py = parent if parent is not None else (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
     a, b, c, d, wx, wy = world
     det_p = pa * pd - pb * pc
     if det_p == 0 or not all(map(math.isfinite, (*world, det_p))):
         return None
-    ia, ib, ic, id_ = pd / det_p, -pb / det_p, -pc / det_p, pa / det_p
     dx, dy = wx - px, wy - py
-    x, y = ia * dx + ib * dy, ic * dx + id_ * dy
-    if inherit == "normal" or parent is None:
-        ra, rb, rc, rd = ia * a + ib * c, ia * b + ib * d, ic * a + id_ * c, ic * b + id_ * d
-    elif inherit == "onlyTranslation":
-        ra, rb, rc, rd = a, b, c, d
-    else:
-        return None
-    sx, sy = math.hypot(ra, rc), math.hypot(rb, rd)
+    x, y = (pd * dx - pb * dy) / det_p, (pa * dy - pc * dx) / det_p
+
+    def inherited(rotation: float) -> tuple[float, float, float, float] | None:
+        m = world_transform(BoneLocal(0.0, 0.0, rotation, 1.0, 1.0, 0.0, 0.0, inherit),
+                            tuple(parent) if parent is not None else None)  # type: ignore[arg-type]
+        det = m[0] * m[3] - m[1] * m[2]
+        if det == 0 or not math.isfinite(det):
+            return None
+        return m[3] / det, -m[1] / det, -m[2] / det, m[0] / det
+
+    direct = inherit in ("normal", "onlyTranslation") or parent is None
+    if direct:
+        # the local matrix itself (the runtime's degrees: exact to rounding); rotation 0
+        if inherit == "onlyTranslation" and parent is not None:
+            ka, kb, kc, kd = a, b, c, d
+        else:
+            ka, kb = (pd * a - pb * c) / det_p, (pd * b - pb * d) / det_p
+            kc, kd = (pa * c - pc * a) / det_p, (pa * d - pc * b) / det_p
+        rotation = 0.0  # (taken from the x axis below)
+    else:  # K after the inherited, turned matrix (exact to about 1e-8 of the bone's scale)
+        inv = inherited(0.0)
+        if inv is None:
+            return None
+        rotation = math.atan2(inv[2] * a + inv[3] * c, inv[0] * a + inv[1] * c) * RAD_DEG
+        inv = inherited(rotation)
+        if inv is None:
+            return None
+        ka, kb = inv[0] * a + inv[1] * c, inv[0] * b + inv[1] * d
+        kc, kd = inv[2] * a + inv[3] * c, inv[2] * b + inv[3] * d
+    sx, sy = math.hypot(ka, kc), math.hypot(kb, kd)
     if sx == 0 or sy == 0:
         return None
-    if ra * rd - rb * rc < 0:
+    if ka * kd - kb * kc < 0:
         sy = -sy
-    r = math.atan2(rc, ra)
-    shy = math.atan2(rd / sy, rb / sy) - r - SPINE_PI / 2
-    shy -= math.tau * math.floor(shy / math.tau + 0.5)  # a true turn: cos, sin unchanged
-    return x, y, r * RAD_DEG, sx, sy, 0.0, shy * RAD_DEG
+    # the x axis's angle as the rotation (normal, onlyTranslation) or the shearX; the y axis's
+    # angle, in the runtime's degrees, minus what the rotation and 90 degrees give
+    angle_x, angle_y = math.atan2(kc, ka) * RAD_DEG, math.atan2(kd / sy, kb / sy) * RAD_DEG
+    if direct:
+        return x, y, angle_x, sx, sy, 0.0, angle_y - angle_x - 90.0
+    return x, y, rotation, sx, sy, angle_x, angle_y - 90.0
