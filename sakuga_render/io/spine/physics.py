@@ -46,6 +46,8 @@ INV_PI2 = 1 / PI2
 PHYSICS_VALUES = ("inertia", "strength", "damping", "mass", "wind", "gravity", "mix")
 #: Frames are told from in-between times to this precision (seconds).
 _SNAP = 1e-9
+#: In-between states kept at most (then forgotten and computed again when asked).
+_MEMO = 1024
 
 
 @dataclass(frozen=True)
@@ -349,9 +351,14 @@ class PhysicsTrack:
         values = self._smooth_values(s)
         solve(values, self._stepper(states, values, time))
         out = np.array([st.row() for st in states], dtype=np.float64)
-        if len(self.memo) < 65536:
-            self.memo[key] = out
+        if len(self.memo) >= _MEMO:
+            self.memo.clear()
+        self.memo[key] = out
         return out
+
+    def __getstate__(self) -> dict:
+        """Pickled (to render workers) without the in-between states computed so far."""
+        return {**self.__dict__, "memo": {}}
 
     def pose(self, values: Mapping[Any, float], solve: Solver) -> Callable[[Any, int], None]:
         """``on_physics`` for one pose: each constraint's state at its time channel's value
