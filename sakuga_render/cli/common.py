@@ -103,8 +103,8 @@ def add_spine_input_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--skin", metavar="NAME", help="the skin (attachments it lacks come from "
                    "'default')")
     g.add_argument("--skip-unsupported", action="store_true",
-                   help="render without meshes, clipping, constraints ... (each is named on "
-                   "stderr) instead of refusing")
+                   help="render without what the importer does not support (e.g. an unknown "
+                   "timeline; each is named on stderr) instead of refusing")
     g.add_argument("--canvas", metavar="WxH", help="canvas size in pixels (default: the "
                    "animation's bounds plus a margin)")
     g.add_argument("--origin", metavar="X,Y", help="canvas pixel (y down) of the Spine world "
