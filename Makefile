@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT := out/preview
 
-.PHONY: install preview test golden-update lint bench spine-reference clean
+.PHONY: install preview test golden-update lint bench spine-reference spine-conformance spine-pixels clean
 
 install: $(STAMP)
 
@@ -67,6 +67,18 @@ bench: $(STAMP)
 spine-reference: $(STAMP)
 	$(BIN)/python tests/spine/make_fixtures.py
 	cd tools/spine_reference && npm ci && node reference.mjs
+
+# Every official example skeleton against spine-core 4.2.119 (bones and vertices) and
+# spine-canvaskit (pixels); EXAMPLES is the spine-runtimes examples/ folder (not run in CI)
+EXAMPLES ?= examples
+spine-conformance: $(STAMP)
+	cd tools/spine_reference && npm ci
+	$(BIN)/python tools/spine_reference/conformance.py $(EXAMPLES) --markdown
+
+SKELETON ?= tests/spine/mesh42.json
+spine-pixels: $(STAMP)
+	cd tools/spine_reference && npm ci
+	$(BIN)/python tools/spine_reference/pixels.py $(SKELETON)
 
 lint: $(STAMP)
 	$(BIN)/ruff check sakuga_render tests

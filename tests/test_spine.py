@@ -779,6 +779,21 @@ def test_atlas_of_an_edition_suffixed_skeleton_is_found(tmp_path):
     assert tmp_path / "kumo42.atlas" in imp.rig.input_files()
 
 
+def test_images_folder_of_the_spine_project_is_found(tmp_path):
+    # the official examples: NAME/export/NAME-ess.json names "./images/" of the project NAME/
+    from rigkit import solid, write_png
+    write_png(tmp_path / "images" / "box.png", solid(8, 6))
+    (tmp_path / "export").mkdir()
+    skel = _mini(tmp_path / "export", skeleton={"spine": "4.2.22", "images": "./images/"})
+    import shutil
+    shutil.rmtree(tmp_path / "export" / "images")  # _mini writes one beside the skeleton
+    imp = load_spine(skel, skip_unsupported=True)
+    assert tmp_path / "images" / "box.png" in imp.rig.input_files()
+    shutil.rmtree(tmp_path / "images")
+    with pytest.raises(SakugaError, match="no images folder './images/'"):
+        load_spine(skel, skip_unsupported=True)
+
+
 def test_a_refusal_names_every_kind_of_unsupported_feature(tmp_path):
     path = _mini(tmp_path, animations={"idle": {"bones": {"arm": {"wobble": [{"time": 0}]},
                                                          "root": {"wiggle": [{"time": 0}]}},

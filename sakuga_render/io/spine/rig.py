@@ -541,12 +541,15 @@ def _image_source(skel: SkeletonData, atlas: Path | None, images: Path | None
     for candidate in atlas_candidates(skel.path):
         if candidate.is_file():
             return "atlas", candidate
-    candidates = [here / skel.images] if skel.images else []
+    # skeleton.images is written relative to the Spine project, which the export folder
+    # usually sits in (the official examples: NAME/export/NAME.json, NAME/images/)
+    candidates = [here / skel.images, here.parent / skel.images] if skel.images else []
     candidates.append(here / "images")
     for c in candidates:
         if c.is_dir():
             return "images", c
-    raise SettingsError(f"{skel.path}: no images found (no {same.name}, no images folder); "
+    tried = f", no images folder {skel.images!r}" if skel.images else ", no images folder"
+    raise SettingsError(f"{skel.path}: no images found (no {same.name}{tried}); "
                         "pass --atlas FILE.atlas or --images DIR")
 
 

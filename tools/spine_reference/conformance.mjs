@@ -1,0 +1,64 @@
+// Bone world transforms and attachment world vertices of a Spine skeleton, every animation at
+// every 24 fps frame, computed by spine-core 4.2.119: the reference of conformance.py.
+//
+//   node conformance.mjs SKELETON.json ATLAS.atlas OUT.json [--skin NAME]
+//
+// Per animation and frame f (time f / 24 s, frames 0 .. floor(24 * duration)): the setup pose,
+// Animation.apply (alpha 1, MixBlend.setup), updateWorldTransform; then every bone's
+// [a, b, c, d, worldX, worldY] (y up, skeleton at the origin, scale 1) and, per slot, its
+// attachment's name and world vertices (regions: the four corners with their UVs; meshes and
+// clipping polygons: every vertex). Physics constraints are stepped as the runtime steps
+// them when an animation is played from frame 0 at 24 fps (Skeleton.update(1 / 24) between
+// frames, Physics.update). The atlas is read by spine-core's own loader (no textures).
+
+import fs from "node:fs";
+
+import * as S from "spine-core-4.2";
+
+function main() {
+  const [skeletonFile, atlasFile, outFile, ...rest] = process.argv.slice(2);
+  const skinIndex = rest.indexOf("--skin");
+  const skin = skinIndex >= 0 ? rest[skinIndex + 1] : null;
+  const atlas = new S.TextureAtlas(fs.readFileSync(atlasFile, "utf8"));
+  const texture = { setFilters() {}, setWraps() {}, dispose() {} };
+  for (const page of atlas.pages) page.setTexture(texture);
+  const data = new S.SkeletonJson(new S.AtlasAttachmentLoader(atlas))
+    .readSkeletonData(fs.readFileSync(skeletonFile, "utf8"));
+  const out = { package: "@esotericsoftware/spine-core@4.2.119", bones: data.bones.map((b) => b.name),
+                slots: data.slots.map((s) => s.name), animations: {} };
+  const round = (v) => Math.round(v * 1e6) / 1e6;
+  for (const anim of data.animations) {
+    const skeleton = new S.Skeleton(data);
+    if (skin) skeleton.setSkinByName(skin);
+    skeleton.setSlotsToSetupPose();
+    const n = Math.floor(24 * anim.duration + 1e-9) + 1;
+    const frames = [];
+    for (let f = 0; f < n; f++) {
+      if (f > 0) skeleton.update(1 / 24);
+      skeleton.setToSetupPose();
+      anim.apply(skeleton, f / 24, f / 24, false, [], 1, S.MixBlend.setup, S.MixDirection.mixIn);
+      skeleton.updateWorldTransform(S.Physics.update);
+      const bones = skeleton.bones.map((b) => (b.active ? [b.a, b.b, b.c, b.d, b.worldX, b.worldY].map(round) : null));
+      const slots = skeleton.slots.map((slot) => {
+        const a = slot.bone.active ? slot.getAttachment() : null;
+        if (!a) return null;
+        if (a instanceof S.RegionAttachment) {
+          const v = new Array(8).fill(0);
+          a.computeWorldVertices(slot, v, 0, 2);
+          return [a.name, "region", v.map(round), Array.from(a.uvs)];
+        }
+        if (a instanceof S.MeshAttachment || a instanceof S.ClippingAttachment) {
+          const v = new Array(a.worldVerticesLength).fill(0);
+          a.computeWorldVertices(slot, 0, a.worldVerticesLength, v, 0, 2);
+          return [a.name, a instanceof S.MeshAttachment ? "mesh" : "clip", v.map(round)];
+        }
+        return [a.name, "other"];
+      });
+      frames.push({ bones, slots });
+    }
+    out.animations[anim.name] = frames;
+  }
+  fs.writeFileSync(outFile, JSON.stringify(out));
+}
+
+main();
