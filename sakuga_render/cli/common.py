@@ -116,12 +116,18 @@ def add_spine_input_flags(p: argparse.ArgumentParser) -> None:
                    "the three mouth drawings")
     r.add_argument("--mouth-attachments", metavar="CLOSED,MID,OPEN",
                    help="the mouth slot's three attachment names (default: found by name)")
+    r.add_argument("--mouth-frames", metavar="CLOSED,MID,OPEN",
+                   help="or: the mouth slot's image sequence frames (0-based; default 0,1,2 for "
+                   "a slot whose only attachment is a 3-frame sequence)")
     r.add_argument("--mouth-bone", metavar="BONE.PROP", help="or: a bone value that opens the "
                    "mouth, e.g. jaw.scaleY")
     r.add_argument("--eye-slots", metavar="SLOT,SLOT", help="slots whose attachment switches "
                    "among the three eye drawings")
     r.add_argument("--eye-attachments", metavar="CLOSED,HALF,OPEN",
                    help="the eye slots' three attachment names (default: found by name)")
+    r.add_argument("--eye-frames", metavar="CLOSED,HALF,OPEN",
+                   help="or: the eye slots' image sequence frames (0-based; default 0,1,2 for "
+                   "slots whose only attachment is a 3-frame sequence)")
     r.add_argument("--eye-bones", metavar="BONE.PROP,...", help="or: bone values that open the "
                    "eyes, e.g. lid_l.scaleY,lid_r.scaleY")
 
@@ -232,7 +238,8 @@ def parse_ids(text: str | None, flag: str) -> tuple[str, ...] | None:
 def _spine_roles(args: argparse.Namespace) -> tuple[Any, ...]:
     """The roles given by ``--mouth-slot`` ... ``--eye-bones`` (empty: none given)."""
     if not any(getattr(args, f, None) for f in ("mouth_slot", "mouth_attachments", "mouth_bone",
-                                                 "eye_slots", "eye_attachments", "eye_bones")):
+                                                 "mouth_frames", "eye_slots", "eye_attachments",
+                                                 "eye_frames", "eye_bones")):
         return ()
     from ..io.spine.rig import RoleSpec
 
@@ -245,6 +252,19 @@ def _spine_roles(args: argparse.Namespace) -> tuple[Any, ...]:
                               "(e.g. mouth_closed,mouth_mid,mouth_open)")
         return items[0], items[1], items[2]
 
+    def frames(text: str | None, flag: str) -> tuple[int, int, int] | None:
+        if text is None:
+            return None
+        items = _list(text)
+        if len(items) != 3 or not all(i.isdigit() for i in items):
+            raise SakugaError(f"{flag} '{text}': expected three sequence frame numbers (0-based), "
+                              "closed to open (e.g. 0,1,2)")
+        return int(items[0]), int(items[1]), int(items[2])
+
+    if getattr(args, "mouth_frames", None) and not args.mouth_slot:
+        raise SakugaError("--mouth-frames needs --mouth-slot SLOT")
+    if getattr(args, "eye_frames", None) and not args.eye_slots:
+        raise SakugaError("--eye-frames needs --eye-slots SLOT,SLOT")
     if args.mouth_attachments and not args.mouth_slot:
         raise SakugaError("--mouth-attachments needs --mouth-slot SLOT")
     if args.eye_attachments and not args.eye_slots:
@@ -257,12 +277,14 @@ def _spine_roles(args: argparse.Namespace) -> tuple[Any, ...]:
     if args.mouth_slot:
         roles.append(RoleSpec(Role.MOUTH_OPEN, slot=args.mouth_slot,
                               attachments=names(args.mouth_attachments, "--mouth-attachments"),
+                              frames=frames(getattr(args, "mouth_frames", None), "--mouth-frames"),
                               origin="--mouth-slot"))
     if args.mouth_bone:
         roles.append(RoleSpec(Role.MOUTH_OPEN, bone_value=args.mouth_bone, origin="--mouth-bone"))
     for slot in _list(args.eye_slots or ""):
         roles.append(RoleSpec(Role.EYE_OPEN, slot=slot,
                               attachments=names(args.eye_attachments, "--eye-attachments"),
+                              frames=frames(getattr(args, "eye_frames", None), "--eye-frames"),
                               origin="--eye-slots"))
     for bone in _list(args.eye_bones or ""):
         roles.append(RoleSpec(Role.EYE_OPEN, bone_value=bone, origin="--eye-bones"))

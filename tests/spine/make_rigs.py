@@ -603,3 +603,48 @@ CASES.append({"name": "physics42", "skeleton": "physics42.json", "runtime": "4.2
 EXPORTS.append({"name": "physics42_sakuga", "source": "physics42.json", "runtime": "4.2",
                 "images": "images", "animation": "move", "koma": 2, "spacing": "both",
                 "roles": False, "meshes": True, "play": True})
+
+
+def face_doc() -> dict:
+    """Mouth and eyes drawn as image sequences (the roles of `--mouth-slot` / `--eye-slots`
+    on sequences): a region mouth ``mouthseq1..3`` (closed, mid, open), a region left eye
+    and a mesh right eye ``eyeseq0..2`` (closed, half, open; setup frame 2), with sequence
+    timelines that talk and blink, and a nodding head."""
+    bones = [{"name": "root"}, {"name": "head", "parent": "root", "y": 60}]
+    slots = [{"name": "head", "bone": "head", "attachment": "head"},
+             {"name": "mouth", "bone": "head", "attachment": "mouth"},
+             {"name": "eye_l", "bone": "head", "attachment": "eye"},
+             {"name": "eye_r", "bone": "head", "attachment": "eye"}]
+    eye_seq = {"count": 3, "start": 0, "setup": 2}
+    attachments = {
+        "head": {"head": {"width": 90, "height": 90}},
+        "mouth": {"mouth": {"path": "mouthseq", "y": -20, "width": 24, "height": 20,
+                            "sequence": {"count": 3}}},
+        "eye_l": {"eye": {"path": "eyeseq", "x": -18, "y": 8, "width": 20, "height": 16,
+                          "sequence": eye_seq}},
+        "eye_r": {"eye": {"type": "mesh", "path": "eyeseq", "uvs": [1, 1, 0, 1, 0, 0, 1, 0],
+                          "triangles": [0, 1, 2, 0, 2, 3], "hull": 4,
+                          "vertices": [28, 0, 8, 0, 8, 16, 28, 16], "width": 20, "height": 16,
+                          "sequence": eye_seq}},
+    }
+    talk = [(0.25, 2), (0.375, 1), (0.5, 2), (0.625, 0), (0.75, 2), (0.875, 1), (1.0, 0)]
+    blink = [(1.25, 1), (1.3333, 0), (1.4167, 1), (1.5, 2)]
+    anim = {"bones": {"head": {"rotate": [{"value": 0}, {"time": 1, "value": 8},
+                                          {"time": 2, "value": 0}]}},
+            "attachments": {"default": {
+                "mouth": {"mouth": {"sequence": [{"time": t, "mode": "hold", "index": i}
+                                                 for t, i in talk]}},
+                "eye_l": {"eye": {"sequence": [{"time": t, "mode": "hold", "index": i}
+                                               for t, i in blink]}},
+                "eye_r": {"eye": {"sequence": [{"time": t, "mode": "hold", "index": i}
+                                               for t, i in blink]}}}}}
+    return {"skeleton": {"hash": "face42", "spine": SPINE, "images": "./images/"},
+            "bones": bones, "slots": slots,
+            "skins": [{"name": "default", "attachments": attachments}],
+            "animations": {"talk": anim}}
+
+
+RIGS["face42"] = face_doc
+SEQUENCE_IMAGES.update({"mouthseq1": "mouth_closed", "mouthseq2": "mouth_mid",
+                        "mouthseq3": "mouth_open", "eyeseq0": "eye_closed", "eyeseq1": "eye_half",
+                        "eyeseq2": "eye_open"})

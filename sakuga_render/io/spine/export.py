@@ -179,6 +179,7 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
 
     slots_out: dict[str, dict] = {}
     role_slots = {r.slot: r for r in rig.roles if r.slot is not None}
+    role_sequences: list[tuple[str, str, str, list]] = []  # sequence roles' frame keys
     for si, slot in enumerate(rig.slots):
         tls = {}
         role = role_slots.get(si)
@@ -191,8 +192,13 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                 if shapes is not None:
                     idx = np.array([SHAPE_ORDER.index(sh) if sh is not None else k
                                     for sh, k in zip(shapes, idx)])
-                tls["attachment"] = [{"time": spine_time(f), "name": role.attachments[idx[f]]}
-                                     for f in _changes(idx)]
+                if role.frames is not None:  # a sequence role: hold keys of its frames
+                    role_sequences.append((role.skin, slot.name, role.attachments[0], [
+                        {"time": spine_time(f), "mode": "hold", "index": role.frames[idx[f]]}
+                        for f in _changes(idx)]))
+                else:
+                    tls["attachment"] = [{"time": spine_time(f), "name": role.attachments[idx[f]]}
+                                         for f in _changes(idx)]
         else:
             t = Target("part", slot.name, "attachment")
             if t in values:
@@ -252,7 +258,7 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                                    for skin, slots in deform.items()}
         else:
             anim["deform"] = deform
-    for skin, slot_name, att, seq_keys in _sequence_timelines(imp, values):
+    for skin, slot_name, att, seq_keys in _sequence_timelines(imp, values) + role_sequences:
         anim.setdefault("attachments", {}).setdefault(skin, {}).setdefault(
             slot_name, {}).setdefault(att, {})["sequence"] = seq_keys
     if skel.physics:  # the pose baked into the bone keys: every constraint switched off

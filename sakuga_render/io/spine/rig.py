@@ -96,6 +96,8 @@ class RoleSpec:
     attachments: tuple[str, str, str] | None = None
     bone_value: str | None = None  # "bone.property"
     origin: str = ""  # the flag or shot field it came from, for messages
+    #: the closed, mid and open frames (0-based) of the slot's image sequence
+    frames: tuple[int, int, int] | None = None
 
     @property
     def label(self) -> str:
@@ -112,6 +114,10 @@ class RoleBinding:
     attachments: tuple[str, str, str] | None = None
     bone: int | None = None
     prop: str | None = None
+    #: a sequence role: the closed, mid and open frames of the sequence attachment
+    #: ``attachments[0]`` (all three attachments are that one) in skin ``skin``
+    frames: tuple[int, int, int] | None = None
+    skin: str = ""
 
 
 @dataclass(frozen=True)
@@ -129,6 +135,32 @@ class RoleChannel:
     def at_seconds(self, t) -> np.ndarray:
         idx = np.rint(self.base.at_seconds(t)).astype(int)
         return np.asarray(self.levels, dtype=np.float64)[idx]
+
+    def evaluate(self, t) -> np.ndarray:
+        """The role's value (0, 0.5 or 1) at source times ``t`` in frames at 24 fps."""
+        return self.at_seconds(np.asarray(t, dtype=np.float64) / FPS)
+
+
+@dataclass(frozen=True)
+class SequenceRoleChannel:
+    """A sequence role's smooth value: the frame its sequence timeline shows, mapped to
+    0 / 0.5 / 1 (``levels`` per frame index)."""
+
+    target: Target
+    sequence: SequenceData
+    count: int
+    setup: int
+    levels: tuple[float, ...]
+    key_frames: tuple[float, ...]  # the frames where the shown frame changes
+
+    def frame_at(self, t: float) -> int:
+        """The sequence frame shown at ``t`` seconds (the setup frame before the first key)."""
+        i = self.sequence.index_at(float(t), self.count)
+        return self.setup if i < 0 else min(i, self.count - 1)
+
+    def at_seconds(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        return np.array([self.levels[self.frame_at(x)] for x in t], dtype=np.float64)
 
     def evaluate(self, t) -> np.ndarray:
         """The role's value (0, 0.5 or 1) at source times ``t`` in frames at 24 fps."""
@@ -300,14 +332,10 @@ class SpineRig:
         """
         for r in self.roles:
             if r.slot == slot:
-                shape = shapes.get(r.parameter) if shapes else None
-                if shape is not None and r.attachments is not None:
-                    return r.attachments[SHAPE_ORDER.index(shape)]
-                v = values.get(Target("parameter", r.parameter))
-                if v is None:
+                k = role_drawing(r, values, shapes)
+                if k is None:
                     break
-                best = min(range(3), key=lambda k: (abs(ROLE_LEVELS[k] - v), k))
-                return r.attachments[best]  # type: ignore[index]
+                return r.attachments[k]  # type: ignore[index]
         idx = values.get(Target("part", self.slots[slot].name, "attachment"))
         if idx is None:
             return self.slots[slot].attachment
@@ -340,12 +368,20 @@ class SpineRig:
                 clip = None
         return Pose(tuple(parts))
 
-    def frame_of(self, si: int, di: int, values: Mapping[Target, float]) -> int:
+    def frame_of(self, si: int, di: int, values: Mapping[Target, float],
+                 shapes: Mapping[str, Shape] | None = None) -> int:
         """The drawable drawn for drawable ``di`` of slot ``si``: itself, or for an image
-        sequence the frame its sequence timeline (or its setup frame) shows."""
+        sequence the frame its sequence timeline (or its setup frame) shows, or for a
+        sequence role the frame of the role's shape."""
         d = self.drawables[si][di]
         if not d.frames:
             return di
+        for r in self.roles:
+            if r.slot == si and r.frames is not None and r.attachments is not None \
+                    and d.key == r.attachments[0]:
+                k = role_drawing(r, values, shapes)
+                if k is not None:
+                    return d.frames[min(r.frames[k], len(d.frames) - 1)]
         key = d.mesh.deform_key if d.mesh is not None else (d.skin, si, d.key)
         seq = next((q for q in self.sequences if (q.skin, q.slot, q.key) == key), None)
         t = values.get(seq.target) if seq is not None else None
@@ -365,7 +401,7 @@ class SpineRig:
         di = self.lookup[si].get(name)
         if di is None:
             return None
-        di = self.frame_of(si, di, values)
+        di = self.frame_of(si, di, values, shapes)
         d = self.drawables[si][di]
         if d.path is not None:  # a path draws nothing
             return None
@@ -495,6 +531,20 @@ def _find_image(folder: Path, rel: str, where: str, file: Path) -> Path | None:
             return p
     p = folder / rel
     return p if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES else None
+
+
+def role_drawing(r: RoleBinding, values: Mapping[Target, float],
+                 shapes: Mapping[str, Shape] | None = None) -> int | None:
+    """Which of a slot role's three drawings shows (0 closed, 1 mid, 2 open): the plan's
+    shape, or without one (a smooth plan) the level nearest the parameter's value; None
+    when the values do not set the parameter."""
+    shape = shapes.get(r.parameter) if shapes else None
+    if shape is not None and r.attachments is not None:
+        return SHAPE_ORDER.index(shape)
+    v = values.get(Target("parameter", r.parameter))
+    if v is None:
+        return None
+    return min(range(3), key=lambda k: (abs(ROLE_LEVELS[k] - v), k))
 
 
 def sequence_path(path: str, seq: tuple[int, int, int, int], index: int) -> str:
@@ -830,6 +880,11 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
             default_v = (ROLE_LEVELS[b.attachments.index(setup)]  # type: ignore[union-attr]
                          if setup in (b.attachments or ()) else
                          (0.0 if b.role is Role.MOUTH_OPEN else 1.0))
+            if b.frames is not None:  # a sequence role: the level of the setup frame
+                di = lookups[b.slot].get(b.attachments[0])  # type: ignore[index]
+                first = drawables[b.slot][di].seq_setup if di is not None else -1
+                default_v = ROLE_LEVELS[b.frames.index(first)] if first in b.frames else \
+                    (0.0 if b.role is Role.MOUTH_OPEN else 1.0)
             parameters.append(Parameter(b.parameter, 0.0, 1.0, default_v, b.role))
         else:
             ch = next(c for c in role_channels if c.target.name == b.parameter)
@@ -903,10 +958,21 @@ def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[
                                       file=skel.path)
             si = slots[spec.slot]
             candidates = []
+            sequences: dict[str, AttachmentData] = {}
             for s in chain:
                 for (i, k), a in s.attachments.items():
                     if i == si and a.kind == "region" and k not in candidates:
                         candidates.append(k)
+                    if i == si and a.seq is not None and a.kind in ("region", "mesh"):
+                        sequences.setdefault(k, a)
+            seq_att = _sequence_role_attachment(spec, skel.slots[si], candidates, sequences)
+            if seq_att is not None:
+                binding, channel = _bind_sequence_role(spec, si, seq_att, anim)
+                bindings.append(binding)
+                if channel is not None:
+                    channels.append(channel)
+                    replaced.add(channel.sequence.target)
+                continue
             if spec.attachments is not None:
                 names = tuple(spec.attachments)
                 if len(names) != 3:
@@ -963,6 +1029,72 @@ def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[
             channels.append(replace(base, target=Target("parameter", text)))
             replaced.add(target)
     return bindings, channels, replaced
+
+
+def _sequence_role_attachment(spec: RoleSpec, slot: SlotData, regions: Sequence[str],
+                              sequences: Mapping[str, AttachmentData]) -> AttachmentData | None:
+    """The image sequence a slot role switches the frames of, or None for an attachment role.
+
+    A sequence role is asked for with ``frames``, or implied when the slot's only
+    attachment is a sequence (then no three attachments could be named)."""
+    flag = "--mouth-frames" if spec.role is Role.MOUTH_OPEN else "--eye-frames"
+    if spec.frames is None:
+        only = [k for k in dict.fromkeys([*regions, *sequences])]
+        if spec.attachments is not None or len(only) != 1 or only[0] not in sequences:
+            return None
+    elif spec.attachments is not None:
+        raise SettingsError(f"{spec.origin} {spec.slot}: give the three attachments or the "
+                            f"three sequence frames ({flag}), not both")
+    if not sequences:
+        raise SettingsError(f"{spec.origin} {spec.slot}: {flag} needs a slot whose attachment is "
+                            "an image sequence; the slot has none (name three attachments instead)")
+    if len(sequences) > 1 and slot.attachment not in sequences:
+        raise SettingsError(f"{spec.origin} {spec.slot}: the slot has several image sequences "
+                            f"({', '.join(sequences)}) and shows none of them in the setup pose; "
+                            "make the mouth or eye sequence the slot's setup attachment")
+    setup = sequences.get(slot.attachment) if slot.attachment is not None else None
+    return setup if setup is not None else next(iter(sequences.values()))
+
+
+def _bind_sequence_role(spec: RoleSpec, si: int, att: AttachmentData, anim: AnimationData | None
+                        ) -> tuple[RoleBinding, SequenceRoleChannel | None]:
+    """A sequence role's binding and its smooth channel (None without a sequence timeline)."""
+    assert att.seq is not None and spec.slot is not None
+    count, setup = att.seq[0], att.seq[3]
+    flag = "--mouth-frames" if spec.role is Role.MOUTH_OPEN else "--eye-frames"
+    shapes = ROLE_SHAPES[spec.role]
+    frames = spec.frames
+    if frames is None:
+        if count != 3:
+            raise SettingsError(f"{spec.origin} {spec.slot}: its sequence '{att.key}' has "
+                                f"{count} frames; name the {', '.join(shapes)} frames (0-based) "
+                                f"with {flag} {','.join(s.upper() for s in shapes)}")
+        frames = (0, 1, 2)
+    frames = (int(frames[0]), int(frames[1]), int(frames[2]))
+    bad = [f for f in frames if not 0 <= f < count]
+    if bad or len(set(frames)) != 3:
+        raise SettingsError(f"{spec.origin} {spec.slot}: frames {','.join(map(str, frames))} "
+                            f"are not three different frames of the sequence '{att.key}' "
+                            f"(frames 0..{count - 1})")
+    binding = RoleBinding(spec.slot, spec.role, slot=si, attachments=(att.key, att.key, att.key),
+                          frames=frames, skin=att.skin)
+    seq = next((q for q in (anim.sequences if anim is not None else ())
+                if (q.skin, q.slot, q.key) == (att.skin, si, att.key)), None)
+    if seq is None or anim is None:
+        return binding, None
+    n = n_frames_of(anim.duration)
+    levels = tuple(ROLE_LEVELS[frames.index(k)] if k in frames else 0.0 for k in range(count))
+    probe = SequenceRoleChannel(Target("parameter", spec.slot), seq, count, setup, levels, ())
+    shown = [probe.frame_at(f / FPS) for f in range(n)]
+    stray = sorted({k for k in shown if k not in frames})
+    if stray:
+        drawings = ", ".join(f"{sh} {k}" for sh, k in zip(shapes, frames))
+        raise SettingsError(f"{spec.origin} {spec.slot}: the animation '{anim.name}' shows frame "
+                            f"{stray[0]} of the sequence '{att.key}' ({seq.where}), which is none "
+                            f"of its three drawings ({drawings}); key only those frames or name "
+                            f"them with {flag}")
+    changes = tuple(float(f) for f in range(n) if f == 0 or shown[f] != shown[f - 1])
+    return binding, replace(probe, key_frames=changes)
 
 
 def _place_on_canvas(rig: SpineRig, motion: SpineMotion, size, origin, margin) -> SpineRig:

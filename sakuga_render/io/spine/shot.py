@@ -55,6 +55,18 @@ def _names(n: Node, key: str) -> tuple[str, str, str] | None:
     return names[0], names[1], names[2]
 
 
+def _frames(n: Node) -> tuple[int, int, int] | None:
+    """An optional list of three image sequence frames (0-based), closed to open."""
+    if not n.has("frames"):
+        return None
+    node = n.node("frames", "array")
+    items = [item.expect("integer") for item in node.items()]
+    if len(items) != 3 or any(int(v) < 0 for v in items):
+        raise node.error("expected three sequence frames [closed, mid, open], 0-based",
+                         SettingsError)
+    return int(items[0]), int(items[1]), int(items[2])
+
+
 def read_spine_shot(path: Path) -> SpineShot:
     """Load a ``.spine-shot.json`` (one-line errors naming the file and the field)."""
     path = Path(path)
@@ -114,6 +126,6 @@ def _role_from_node(n: Node, role: Role) -> RoleSpec:
         spec = RoleSpec(role, bone_value=n.get("bone", "string"), origin=n.path)
     else:
         spec = RoleSpec(role, slot=n.get("slot", "string"), attachments=_names(n, "attachments"),
-                        origin=n.path)
+                        frames=_frames(n), origin=n.path)
     n.finish()
     return spec
