@@ -23,7 +23,12 @@ CPU seconds are given beside wall seconds (they move less with the load).
   against ``--no-fsync``, interleaved (``--only-fsync`` runs just that);
 * the render farm (``farm`` on a local cluster of 2 processes) against
   ``render --jobs 2`` of the same shots, and the rate of no-op tasks the Dask
-  scheduler sustains (how far the farm scales out).
+  scheduler sustains (how far the farm scales out);
+* Spine: ``sakuga-render spine render --smooth`` against the official
+  spine-canvaskit renderer run headless in Node.js
+  (``tools/spine_reference/render.mjs``) on the same skeletons, frames and
+  camera at 1280x720, PNG files, one process each (``--spine-only`` runs just
+  that; skipped with a one-line reason without node or the npm packages).
 
 """
 
@@ -328,6 +333,77 @@ def update_section(lines: list[str]) -> None:
 
 
 
+# -- Spine: ours against spine-canvaskit ---------------------------------------------------
+
+#: (skeleton, images or atlas, animation) of the committed test rigs
+SPINE_CASES = [("tests/spine/kumo42.json", ("atlas", "tests/spine/kumo42.atlas"), "talk"),
+               ("tests/spine/mesh42.json", ("images", "tests/spine/images"), "move"),
+               ("tests/spine/clip42.json", ("images", "tests/spine/images"), None)]
+SPINE_SIZE = (1280, 720)
+SPINE_TARGET = 4.0  # issue 14: at least 4x faster than spine-canvaskit
+
+
+def spine_section(repeats: int) -> list[str]:
+    """Markdown lines: our Spine render against spine-canvaskit's, interleaved runs."""
+    sys.path.insert(0, str(ROOT / "tools" / "spine_reference"))
+    import pixels  # tools/spine_reference/pixels.py
+
+    head = "## Spine: sakuga-render against spine-canvaskit (1280x720 PNG frames)"
+    why = pixels.node_ready()
+    if why:
+        print(f"bench: Spine case skipped: {why}", flush=True)
+        return [head, "", f"Not measured in this run: {why}.", ""]
+    from sakuga_render.io.spine.skeleton import read_skeleton
+
+    ck_version = json.loads((ROOT / "tools/spine_reference/node_modules/@esotericsoftware/"
+                             "spine-canvaskit/package.json").read_text())["version"]
+    lines = [head, "", f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Every "
+             "frame of the animation, smooth (a new pose each frame), the same camera (ours: "
+             "`--canvas 1280x720`, content centred) and background; **ours** = `sakuga-render "
+             "spine render SKELETON --smooth --format png --jobs 1` in a fresh process, **canvaskit** = "
+             f"`node tools/spine_reference/render.mjs` (@esotericsoftware/spine-canvaskit {ck_version}, "
+             "Skia's CPU raster in WebAssembly, one thread) writing the same PNG files; wall time "
+             f"of each process, start included, medians of {repeats} interleaved runs. "
+             "Both run on one core.", "",
+             "| skeleton | frames | ours s | ours fps | canvaskit s | canvaskit fps | canvaskit "
+             "draw only fps | ours / canvaskit | target |", "|---|---|---|---|---|---|---|---|---|"]
+    for skel_rel, (kind, src), anim in SPINE_CASES:
+        skel = ROOT / skel_rel
+        anim = anim or read_skeleton(skel).animation_names[0]
+        kw = {"atlas": ROOT / src, "images": None} if kind == "atlas" else \
+            {"atlas": None, "images": ROOT / src}
+        cam = pixels.camera(skel, animation=anim, size=SPINE_SIZE, **kw)
+        n = pixels.animation_frames(skel, anim)
+        ours: list[float] = []
+        ck: list[float] = []
+        ck_draw: list[float] = []
+        for r in range(repeats):
+            out = OUT / f"spine-{skel.stem}-{r}"
+            shutil.rmtree(out, ignore_errors=True)
+            flags = ["--atlas", str(ROOT / src)] if kind == "atlas" else ["--images", str(ROOT / src)]
+            ours.append(run_render(["spine", "render", str(skel), *flags, "--animation", anim,
+                                    "--smooth", "--canvas", "x".join(map(str, SPINE_SIZE)),
+                                    "--origin", f"{cam.origin[0]!r},{cam.origin[1]!r}",
+                                    "--background", "#e9eef4", "--format", "png", "--jobs", "1",
+                                    "--no-fsync", "--quiet", "--out", str(out / "ours")])["wall"])
+            t = pixels.render_canvaskit(skel, out / "ck", cam, animation=anim, frames=list(range(n)),
+                                        background="#e9eef4", **kw)
+            ck.append(t["wall"])
+            ck_draw.append(t["seconds"])
+            shutil.rmtree(out, ignore_errors=True)
+        ratio = med(ck) / med(ours)
+        lines.append(f"| {skel.name} ({anim}) | {n} | {med(ours):.2f} | {n / med(ours):.1f} | "
+                     f"{med(ck):.2f} | {n / med(ck):.1f} | {n / med(ck_draw):.1f} | {ratio:.1f}x | "
+                     f">= {SPINE_TARGET:.0f}x ({'met' if ratio >= SPINE_TARGET else 'not met'}) |")
+        print(f"  spine {skel.name}: ours {med(ours):.2f} s, canvaskit {med(ck):.2f} s "
+              f"({ratio:.1f}x)", flush=True)
+    lines += ["", f"Load average (1 min) at the end: {os.getloadavg()[0]:.1f} on 2 cores (shared).",
+              "'canvaskit draw only' counts the posing, drawing and reading back of the pixels "
+              "(no PNG encoding, no process start): Skia's PNG encoder in WebAssembly is most "
+              "of canvaskit's time.", ""]
+    return lines
+
+
 # -- render farm ------------------------------------------------------------------------
 
 FARM_SHOTS = 4
@@ -470,7 +546,7 @@ def profile_composite() -> str:
 
 
 def med(values) -> float:
-    return statistics.med(values)
+    return statistics.median(values)
 
 
 def main() -> None:
@@ -479,6 +555,8 @@ def main() -> None:
     ap.add_argument("--long-repeats", type=int, default=24, help="long shot = 100 x this frames")
     ap.add_argument("--only-fsync", action="store_true",
                     help="only the fsync comparison (updates its section of results.md)")
+    ap.add_argument("--spine-only", action="store_true",
+                    help="run only the Spine vs spine-canvaskit section and update it in results.md")
     ap.add_argument("--farm-only", action="store_true",
                     help="run only the render farm section and update it in results.md")
     ap.add_argument("--baseline", default=DEFAULT_BASELINE,
@@ -492,6 +570,11 @@ def main() -> None:
     if args.only_fsync:
         print("bench: fsync vs --no-fsync ...", flush=True)
         update_section(fsync_cases(args.repeats))
+        return
+    if args.spine_only:
+        print("bench: Spine vs spine-canvaskit ...", flush=True)
+        update_section(spine_section(args.repeats))
+        print(f"bench: wrote {RESULTS}")
         return
     if args.farm_only:
         print("bench: render farm ...", flush=True)
@@ -537,6 +620,8 @@ def main() -> None:
     update_section(fsync_cases(args.repeats))
     print("bench: render farm ...", flush=True)
     RESULTS.write_text(splice_section(RESULTS.read_text(), farm_section(args.repeats)))
+    print("bench: Spine vs spine-canvaskit ...", flush=True)
+    update_section(spine_section(args.repeats))
     shutil.rmtree(OUT, ignore_errors=True)
     if base is not None:
         shutil.rmtree(base, ignore_errors=True)

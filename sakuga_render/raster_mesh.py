@@ -24,6 +24,7 @@ Pillow's affine transform used for plain parts.
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 from PIL import Image
@@ -74,25 +75,22 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
         ty1 = min(y1, math.ceil(max(p0[1], p1[1], p2[1])))
         if tx1 <= tx0 or ty1 <= ty0:
             continue
-        xs = (np.arange(tx0, tx1)[:, None] + sub[None, :]).ravel()
-        ys = (np.arange(ty0, ty1)[:, None] + sub[None, :]).ravel()
-        gx, gy = np.meshgrid(xs, ys)
+        gx = (np.arange(tx0, tx1)[:, None] + sub[None, :]).ravel()[None, :]
+        gy = (np.arange(ty0, ty1)[:, None] + sub[None, :]).ravel()[:, None]
         sign = 1.0 if area > 0 else -1.0
-
-
         # a sample on a shared edge is inside both triangles; the later one takes it, so
         # every sample counts once
         inside = ((_edge(p0, p1, gx, gy, sign) >= 0) & (_edge(p1, p2, gx, gy, sign) >= 0)
                   & (_edge(p2, p0, gx, gy, sign) >= 0))
         view = owner[(ty0 - y0) * s:(ty1 - y0) * s, (tx0 - x0) * s:(tx1 - x0) * s]
         view[inside] = k
-    blocks = owner.reshape(h, s, w, s).transpose(0, 2, 1, 3).reshape(h, w, s * s)
-    covered = blocks >= 0
-    coverage = covered.mean(axis=2)
-    if not coverage.any():
+    grid = owner.reshape(h, s, w, s)
+    counts = (grid >= 0).sum(axis=(1, 3), dtype=np.int32)
+    if not counts.any():
         return None
+    coverage = counts / float(s * s)
     # the triangle owning most samples of each pixel
-    tri_of = np.where(covered.any(axis=2), _mode(blocks), -1)
+    tri_of = np.where(counts > 0, _mode(grid), -1)
     yy, xx = np.nonzero(tri_of >= 0)
     t = tri_of[yy, xx]
     cx, cy = xx + x0 + 0.5, yy + y0 + 0.5
@@ -107,7 +105,7 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
     from_drawing = np.linalg.inv(to_drawing)
     sx = from_drawing[0, 0] * dx + from_drawing[0, 1] * dy + from_drawing[0, 2]
     sy = from_drawing[1, 0] * dx + from_drawing[1, 1] * dy + from_drawing[1, 2]
-    texels = np.asarray(image, dtype=np.float32)
+    texels = _texels(image)
     colour = _bilinear(texels, sx, sy) * coverage[yy, xx, None].astype(np.float32)
     out = np.zeros((h, w, 4), dtype=np.float32)
     out[yy, xx] = colour
@@ -115,8 +113,9 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
 
 
 def _edge(a, b, gx: np.ndarray, gy: np.ndarray, sign: float) -> np.ndarray:
-    """Signed distance-like edge function of segment a -> b (>= 0: inside a CCW triangle)."""
-    return sign * ((b[0] - a[0]) * (gy - a[1]) - (b[1] - a[1]) * (gx - a[0]))
+    """Signed distance-like edge function of segment a -> b (>= 0: inside a CCW triangle),
+    over the grid of sample columns ``gx`` (a row) and rows ``gy`` (a column)."""
+    return (sign * (b[0] - a[0])) * (gy - a[1]) - (sign * (b[1] - a[1])) * (gx - a[0])
 
 
 def clip_layer(layer: np.ndarray, at: tuple[int, int], polygon: np.ndarray) -> np.ndarray:
@@ -150,8 +149,21 @@ def dark_tint(layer: np.ndarray, part: PartPose) -> tuple[np.ndarray, PartPose]:
     return np.clip(np.rint(arr), 0, 255).astype(np.uint8), replace(part, tint=(1.0, 1.0, 1.0))
 
 
-def _mode(blocks: np.ndarray) -> np.ndarray:
-    """The most frequent non-negative value along the last axis (ties: the larger)."""
+def _mode(grid: np.ndarray) -> np.ndarray:
+    """Per pixel of an ``(h, s, w, s)`` grid of samples, the most frequent non-negative
+    value (ties: the larger)."""
+    first = grid[:, 0, :, 0]
+    uniform = (grid == first[:, None, :, None]).all(axis=(1, 3))
+    out = first.astype(np.int32)  # a pixel inside one triangle: that triangle
+    yy, xx = np.nonzero(~uniform)
+    if len(yy):
+        rows = grid.transpose(0, 2, 1, 3)[yy, xx].reshape(len(yy), -1)
+        out[yy, xx] = _mode_of_rows(rows)
+    return out
+
+
+def _mode_of_rows(blocks: np.ndarray) -> np.ndarray:
+    """`_mode` of an ``(n, samples)`` array, counting every candidate."""
     n = blocks.shape[-1]
     best = np.full(blocks.shape[:-1], -1, dtype=np.int32)
     best_count = np.zeros(blocks.shape[:-1], dtype=np.int32)
@@ -162,6 +174,22 @@ def _mode(blocks: np.ndarray) -> np.ndarray:
         best = np.where(better, cand, best)
         best_count = np.where(better, count, best_count)
     return best
+
+
+_TEXELS: dict[int, tuple[weakref.ref, np.ndarray]] = {}
+
+
+def _texels(image: Image.Image) -> np.ndarray:
+    """``image`` as a float32 array, converted once per image (a mesh is drawn every frame)."""
+    hit = _TEXELS.get(id(image))
+    if hit is not None and hit[0]() is image:
+        return hit[1]
+    arr = np.asarray(image, dtype=np.float32)
+    arr.flags.writeable = False
+    if len(_TEXELS) > 256:
+        _TEXELS.clear()
+    _TEXELS[id(image)] = (weakref.ref(image), arr)
+    return arr
 
 
 def _bilinear(texels: np.ndarray, sx: np.ndarray, sy: np.ndarray) -> np.ndarray:

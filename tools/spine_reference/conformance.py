@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent.parent))  # this tree's sakuga_render, not an installed one
 TARGET_PX = 1e-3
 
 

@@ -37,6 +37,7 @@ import numpy as np
 from PIL import Image
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent.parent))  # this tree's sakuga_render, not an installed one
 RENDER_MJS = HERE / "render.mjs"
 IDENTICAL_DB = 99.0
 
