@@ -160,9 +160,49 @@ def animation_frames(skeleton: Path, animation: str | None) -> int:
     return n_frames_of(read_animation(read_skeleton(skeleton), animation).duration)
 
 
+#: The committed spine-canvaskit frames of tests/test_spine_pixels.py: (case, skeleton,
+#: ("atlas" | "images", path), animation, frames), paths relative to tests/spine. kumo42 is
+#: drawn from the straight-alpha kumo38.atlas: spine-canvaskit ignores an atlas's ``pma``
+#: flag (Skia premultiplies the decoded PNG again).
+FIXTURES = [("mesh42", "mesh42.json", ("images", "images"), "move", (0, 24)),
+            ("clip42", "clip42.json", ("images", "images"), "move", (12, 36)),
+            ("seq42", "seq42.json", ("images", "images"), "move", (10, 40)),
+            ("kumo42", "kumo42.json", ("atlas", "kumo38.atlas"), "talk", (6, 30))]
+FIXTURE_BACKGROUNDS = {"opaque": "#e9eef4", "transparent": "transparent"}
+FIXTURE_SIZE = (1280, 720)
+
+
+def write_fixtures(folder: Path) -> None:
+    """Render `FIXTURES` with spine-canvaskit into ``folder`` (tests/spine/canvaskit):
+    ``CASE.BACKGROUND.FRAME.png`` and ``cases.json`` (camera, versions)."""
+    spine = folder.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    cases = []
+    for case, skel_rel, (kind, src), anim, frames in FIXTURES:
+        skel = spine / skel_rel
+        kw = {"atlas": spine / src, "images": None} if kind == "atlas" else \
+            {"atlas": None, "images": spine / src}
+        cam = camera(skel, animation=anim, size=FIXTURE_SIZE, **kw)
+        for label, bg in FIXTURE_BACKGROUNDS.items():
+            with tempfile.TemporaryDirectory() as tmp:
+                render_canvaskit(skel, Path(tmp), cam, animation=anim, frames=list(frames),
+                                 background=bg, **kw)
+                for f in frames:
+                    shutil.copy(Path(tmp) / f"frame.{f:04d}.png", folder / f"{case}.{label}.{f:04d}.png")
+        cases.append({"case": case, "skeleton": skel_rel, kind: src, "animation": anim,
+                      "frames": list(frames), "size": list(FIXTURE_SIZE),
+                      "origin": list(cam.origin)})
+    versions = {p: json.loads((HERE / "node_modules" / p / "package.json").read_text())["version"]
+                for p in ("@esotericsoftware/spine-canvaskit", "canvaskit-wasm")}
+    (folder / "cases.json").write_text(json.dumps(
+        {"renderer": versions, "backgrounds": FIXTURE_BACKGROUNDS, "cases": cases}, indent=1) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("skeleton", type=Path)
+    p.add_argument("skeleton", type=Path, nargs="?")
+    p.add_argument("--fixtures", action="store_true",
+                   help="write the committed reference frames tests/spine/canvaskit/ instead")
     p.add_argument("--atlas", type=Path)
     p.add_argument("--images", type=Path)
     p.add_argument("--animation", action="append", help="default: every animation")
@@ -178,6 +218,11 @@ def main(argv: list[str] | None = None) -> int:
     if why:
         print(f"pixels.py: {why}", file=sys.stderr)
         return 2
+    if args.fixtures:
+        write_fixtures(HERE.parent.parent / "tests" / "spine" / "canvaskit")
+        return 0
+    if args.skeleton is None:
+        p.error("give a SKELETON (or --fixtures)")
     from sakuga_render.io.spine.rig import atlas_candidates
     from sakuga_render.io.spine.skeleton import read_skeleton
 
