@@ -109,32 +109,34 @@ def examples(root: Path) -> list[Path]:
     return sorted(root.glob("*/export/*.json"))
 
 
-def check_skeleton(path: Path) -> list[Result]:
+def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
     """Every animation of one skeleton (one Result with a note if we, or the runtime, refuse it)."""
     from sakuga_render.errors import SakugaError
     from sakuga_render.io.spine import load_spine
     from sakuga_render.io.spine.rig import atlas_candidates
     from sakuga_render.io.spine.skeleton import read_skeleton
 
-    name = path.stem
+    name = path.stem if skin is None else f"{path.stem} ({skin})"
     atlas = next((c for c in atlas_candidates(path) if c.is_file()), None)
     try:
         skel = read_skeleton(path)
-        load_spine(path, atlas=atlas, animation=None) if atlas else load_spine(path)
+        load_spine(path, atlas=atlas, animation=None, skin=skin) if atlas else load_spine(path)
     except SakugaError as e:
         return [Result(name, "-", note=f"refused: {str(e).split(': ', 1)[-1][:120]}")]
     if atlas is None:
         return [Result(name, "-", note="no atlas: the runtime's loader needs one")]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ref.json"
-        done = subprocess.run(["node", str(HERE / "conformance.mjs"), str(path), str(atlas), str(out)],
+        done = subprocess.run(["node", str(HERE / "conformance.mjs"), str(path), str(atlas), str(out),
+                               *(["--skin", skin] if skin else [])],
                               capture_output=True, text=True, cwd=HERE)
         if done.returncode != 0:
             return [Result(name, "-", note=f"runtime failed: {done.stderr.strip()[-200:]}")]
         ref = json.loads(out.read_text())
     results = []
     for anim in skel.animation_names:
-        imp = load_spine(path, atlas=atlas, animation=anim, canvas_size=(64, 64), origin=(0, 0))
+        imp = load_spine(path, atlas=atlas, animation=anim, skin=skin, canvas_size=(64, 64),
+                         origin=(0, 0))
         results.append(compare_animation(imp, ref["animations"][anim], name, anim))
     return results
 
@@ -156,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("examples", type=Path, help="the spine-runtimes examples/ folder")
     p.add_argument("--only", action="append", help="skeleton file stem(s) to check")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table at the end")
+    p.add_argument("--skin", help="the skin to wear (default: the default skin)")
     args = p.parse_args(argv)
     files = [f for f in examples(args.examples) if not args.only or f.stem in args.only]
     if not files:
@@ -163,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     results: list[Result] = []
     for f in files:
-        for r in check_skeleton(f):
+        for r in check_skeleton(f, args.skin):
             results.append(r)
             state = r.note or (f"bones {r.bone_err:.1e} px, vertices {r.vertex_err:.1e} px, "
                                f"{r.attachment_mismatches} attachment mismatches")
