@@ -57,18 +57,21 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
     s = SUPERSAMPLE
     owner = np.full((h * s, w * s), -1, dtype=np.int32)
     sub = (np.arange(s) + 0.5) / s
-    inverse = np.zeros((len(tris), 2, 3))
-    valid = np.zeros(len(tris), dtype=bool)
+    # every triangle's affine map canvas -> drawing px (degenerate ones: none, not drawn)
+    corners = pts[tris]  # (n, 3, 2)
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    areas = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    valid = np.abs(areas) >= 1e-12
+    ones = np.ones((len(tris), 1, 3))
+    dst = np.concatenate([corners.transpose(0, 2, 1), ones], axis=1)
+    src = np.concatenate([uv[tris].transpose(0, 2, 1), ones], axis=1)
+    dst[~valid] = np.eye(3)
+    inverse = (src @ np.linalg.inv(dst))[:, :2]
     for k, (i, j, m) in enumerate(tris):
-        p0, p1, p2 = pts[i], pts[j], pts[m]
-        area = (p1[0] - p0[0]) * (p2[1] - p0[1]) - (p1[1] - p0[1]) * (p2[0] - p0[0])
-        if abs(area) < 1e-12:
+        if not valid[k]:
             continue
-        src = np.array([[uv[i, 0], uv[j, 0], uv[m, 0]], [uv[i, 1], uv[j, 1], uv[m, 1]],
-                        [1.0, 1.0, 1.0]])
-        dst = np.array([[p0[0], p1[0], p2[0]], [p0[1], p1[1], p2[1]], [1.0, 1.0, 1.0]])
-        inverse[k] = (src @ np.linalg.inv(dst))[:2]  # canvas -> drawing px
-        valid[k] = True
+        p0, p1, p2 = pts[i], pts[j], pts[m]
+        area = areas[k]
         tx0 = max(x0, math.floor(min(p0[0], p1[0], p2[0])))
         ty0 = max(y0, math.floor(min(p0[1], p1[1], p2[1])))
         tx1 = min(x1, math.ceil(max(p0[0], p1[0], p2[0])))
@@ -85,12 +88,19 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
         view = owner[(ty0 - y0) * s:(ty1 - y0) * s, (tx0 - x0) * s:(tx1 - x0) * s]
         view[inside] = k
     grid = owner.reshape(h, s, w, s)
-    counts = (grid >= 0).sum(axis=(1, 3), dtype=np.int32)
+    # a pixel whose samples all have one owner (most of them): that triangle, full or no
+    # coverage; the others count their samples
+    lo_id, hi_id = _block_min_max(owner, h, w, s)
+    tri_of = hi_id.copy()
+    counts = np.where(hi_id >= 0, s * s, 0).astype(np.int32)
+    my, mx = np.nonzero(lo_id != hi_id)
+    if len(my):
+        rows = grid.transpose(0, 2, 1, 3)[my, mx].reshape(len(my), -1)
+        counts[my, mx] = (rows >= 0).sum(axis=1)
+        tri_of[my, mx] = _mode_of_rows(rows)  # the triangle owning most samples
     if not counts.any():
         return None
     coverage = counts / float(s * s)
-    # the triangle owning most samples of each pixel
-    tri_of = np.where(counts > 0, _mode(grid), -1)
     yy, xx = np.nonzero(tri_of >= 0)
     t = tri_of[yy, xx]
     cx, cy = xx + x0 + 0.5, yy + y0 + 0.5
@@ -103,8 +113,8 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
     dx = np.clip(dx, lo[0], max(lo[0], hi[0]))
     dy = np.clip(dy, lo[1], max(lo[1], hi[1]))
     from_drawing = np.linalg.inv(to_drawing)
-    sx = from_drawing[0, 0] * dx + from_drawing[0, 1] * dy + from_drawing[0, 2]
-    sy = from_drawing[1, 0] * dx + from_drawing[1, 1] * dy + from_drawing[1, 2]
+    sx = (from_drawing[0, 0] * dx + from_drawing[0, 1] * dy + from_drawing[0, 2]).astype(np.float32)
+    sy = (from_drawing[1, 0] * dx + from_drawing[1, 1] * dy + from_drawing[1, 2]).astype(np.float32)
     texels = _texels(image)
     colour = _bilinear(texels, sx, sy) * coverage[yy, xx, None].astype(np.float32)
     out = np.zeros((h, w, 4), dtype=np.float32)
@@ -149,21 +159,20 @@ def dark_tint(layer: np.ndarray, part: PartPose) -> tuple[np.ndarray, PartPose]:
     return np.clip(np.rint(arr), 0, 255).astype(np.uint8), replace(part, tint=(1.0, 1.0, 1.0))
 
 
-def _mode(grid: np.ndarray) -> np.ndarray:
-    """Per pixel of an ``(h, s, w, s)`` grid of samples, the most frequent non-negative
-    value (ties: the larger)."""
-    first = grid[:, 0, :, 0]
-    uniform = (grid == first[:, None, :, None]).all(axis=(1, 3))
-    out = first.astype(np.int32)  # a pixel inside one triangle: that triangle
-    yy, xx = np.nonzero(~uniform)
-    if len(yy):
-        rows = grid.transpose(0, 2, 1, 3)[yy, xx].reshape(len(yy), -1)
-        out[yy, xx] = _mode_of_rows(rows)
-    return out
+def _block_min_max(owner: np.ndarray, h: int, w: int, s: int) -> tuple[np.ndarray, np.ndarray]:
+    """The least and greatest value of each ``s x s`` block of ``owner`` (``(h s, w s)``)."""
+    rows = owner.reshape(h, s, w * s)
+    lo, hi = rows.min(axis=1), rows.max(axis=1)  # over each block's rows first: contiguous
+    out_lo, out_hi = lo[:, 0::s].copy(), hi[:, 0::s].copy()
+    for k in range(1, s):
+        np.minimum(out_lo, lo[:, k::s], out=out_lo)
+        np.maximum(out_hi, hi[:, k::s], out=out_hi)
+    return out_lo, out_hi
 
 
 def _mode_of_rows(blocks: np.ndarray) -> np.ndarray:
-    """`_mode` of an ``(n, samples)`` array, counting every candidate."""
+    """Per row of an ``(n, samples)`` array, the most frequent non-negative value (ties: the
+    larger)."""
     n = blocks.shape[-1]
     best = np.full(blocks.shape[:-1], -1, dtype=np.int32)
     best_count = np.zeros(blocks.shape[:-1], dtype=np.int32)
@@ -193,15 +202,12 @@ def _texels(image: Image.Image) -> np.ndarray:
 
 
 def _bilinear(texels: np.ndarray, sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
-    """Bilinear samples (texel centres at +0.5) of an ``(h, w, 4)`` array; outside: clamped."""
-    h, w = texels.shape[:2]
-    fx, fy = sx - 0.5, sy - 0.5
-    ix, iy = np.floor(fx), np.floor(fy)
-    ax, ay = (fx - ix)[:, None], (fy - iy)[:, None]
-    ix0 = np.clip(ix, 0, w - 1).astype(np.int64)
-    iy0 = np.clip(iy, 0, h - 1).astype(np.int64)
-    ix1 = np.clip(ix + 1, 0, w - 1).astype(np.int64)
-    iy1 = np.clip(iy + 1, 0, h - 1).astype(np.int64)
-    top = texels[iy0, ix0] * (1 - ax) + texels[iy0, ix1] * ax
-    bottom = texels[iy1, ix0] * (1 - ax) + texels[iy1, ix1] * ax
-    return top * (1 - ay) + bottom * ay
+    """Bilinear samples (texel centres at +0.5) of an ``(h, w, 4)`` float32 array at the
+    points ``(sx, sy)``; outside: clamped to the edge texels (OpenCV's ``remap``, which
+    places the sample point to 1/32 texel)."""
+    import cv2
+
+    mx = np.ascontiguousarray((sx - 0.5).reshape(1, -1), dtype=np.float32)
+    my = np.ascontiguousarray((sy - 0.5).reshape(1, -1), dtype=np.float32)
+    out = cv2.remap(texels, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return out.reshape(-1, texels.shape[2])
