@@ -137,8 +137,8 @@ for i, (pose, _, _) in enumerate(runs):
         p.unlink()
 print(json.dumps({"drawings": len(runs), "frames": plan.n_frames, "load_sources": load_s,
                   "pose_per_frame": pose_s / plan.n_frames,
-                  "steps": {k: float(np.med(v)) for k, v in steps.items()},
-                  "sizes": {k: float(np.med(v)) for k, v in sizes.items()}}))
+                  "steps": {k: float(np.median(v)) for k, v in steps.items()},
+                  "sizes": {k: float(np.median(v)) for k, v in sizes.items()}}))
 """
 
 
