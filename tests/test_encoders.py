@@ -161,3 +161,58 @@ def test_png_encoder_flag_same_pixels_and_bad_value(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--png-encoder: unknown 'gif'; choose from fpng, pillow" in err and err.count("\n") == 1
     assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize("compression", ["zip", "zips", "none"])
+@pytest.mark.parametrize("opaque", [True, False])
+def test_own_exr_writer_round_trips_through_openexr_and_openimageio(tmp_path, compression, opaque):
+    """io/exr.py's files (odd height: a short last ZIP chunk; random pixels: chunks stored
+    uncompressed) decode to exactly the halves of the PNG's values, by both libraries."""
+    import OpenEXR
+    import OpenImageIO as oiio
+
+    from sakuga_render.io import exr
+    from sakuga_render.io.images import exr_attributes
+
+    flat = np.zeros((37, 41, 4), dtype=np.uint8)
+    flat[..., 3] = 255 if opaque else 90
+    flat[5:30, 7:20, :3] = (200, 30, 60)  # compressible
+    for img in (photo(41, 37, seed=8, opaque=opaque), flat):
+        want = to_linear_premultiplied(img)
+        data = exr.encode_srgb8(img, compression, exr_attributes(7, 24))
+        assert data == exr.encode_half(want, compression, exr_attributes(7, 24))
+        assert data == encode_exr(want, frame=7, compression=compression)
+        path = tmp_path / f"{compression}.exr"
+        path.write_bytes(set_exr_frame(data, 8))
+        f = OpenEXR.File(str(path))
+        assert f.header()["compression"] == getattr(OpenEXR, f"{compression.upper()}_COMPRESSION"
+                                                    if compression != "none" else "NO_COMPRESSION")
+        assert f.header()["sakuga:frame"] == 8
+        assert np.array_equal(f.channels()["RGBA"].pixels.view(np.uint16), want.view(np.uint16))
+        inp = oiio.ImageInput.open(str(path))
+        got = inp.read_image("half")
+        inp.close()
+        assert np.array_equal(got.view(np.uint16), want.view(np.uint16))
+
+
+def test_own_exr_writer_compresses_a_flat_frame_and_stores_noise_plain(tmp_path):
+    import OpenEXR
+
+    from sakuga_render.io import exr
+
+    flat = np.full((64, 64, 4), 255, dtype=np.uint8)
+    small = exr.encode_srgb8(flat, "zip", {})
+    assert len(small) < 64 * 64 * 8 / 50  # four chunks of one colour deflate to almost nothing
+    # random finite halves do not shrink: every chunk stored as plain lines
+    bits = np.random.default_rng(9).integers(0, 1 << 16, size=(64, 64, 4), dtype=np.uint16)
+    bits[(bits & 0x7C00) == 0x7C00] &= 0xBFFF  # no infinity, no NaN
+    noise = bits.view(np.float16)
+    plain = exr.encode_half(noise, "zip", {})
+    head = exr.header_bytes(64, 64, "zip", {})
+    offsets = np.frombuffer(plain, dtype="<u8", count=4, offset=len(head))
+    sizes = [int.from_bytes(plain[o + 4:o + 8], "little") for o in offsets]
+    assert sizes == [16 * 64 * 8] * 4
+    path = tmp_path / "n.exr"
+    path.write_bytes(plain)
+    assert np.array_equal(OpenEXR.File(str(path)).channels()["RGBA"].pixels.view(np.uint16), bits)
+    assert exr.encode_half(noise, "zip", {}) == plain  # deterministic

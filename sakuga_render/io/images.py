@@ -10,8 +10,10 @@ pixels; the bytes differ between the encoders (fpng's files are also about
 intent perceptual) follows the header, so colour-managed programs read the
 values as sRGB instead of guessing.
 
-OpenEXR is written with OpenEXR's own Python bindings (to memory, then one
-atomic file write): half RGBA, scene-linear Rec.709 primaries with a D65 white,
+OpenEXR is written to memory, then in one atomic file write: ``zip`` (the
+default), ``zips`` and ``none`` by `sakuga_render.io.exr` (this package's
+own writer of the file layout, with ISA-L's deflate), the other compressions by
+OpenEXR's own Python bindings; either way half RGBA, scene-linear Rec.709 primaries with a D65 white,
 premultiplied; the header holds ``colorInteropID = "lin_rec709_scene"`` (read
 by OpenImageIO 3 as ``oiio:ColorSpace``), ``chromaticities`` (Rec.709/D65, for
 programs that only read that), ``FramesPerSecond`` and ``sakuga:frame``.
@@ -84,30 +86,37 @@ def encode_png(rgba8: np.ndarray, compress_level: int = 1, encoder: str = "fpng"
     return add_srgb_chunk(png)
 
 
+def exr_attributes(frame: int | None = None, fps: int = 24) -> dict:
+    """The header attributes of every EXR this package writes, besides the image's own."""
+    attrs: dict = {"colorInteropID": EXR_COLORSPACE, "chromaticities": REC709_CHROMATICITIES,
+                   "FramesPerSecond": Fraction(int(fps), 1)}
+    if frame is not None:
+        attrs["sakuga:frame"] = int(frame)
+    return attrs
+
+
 def encode_exr(linear_premultiplied: np.ndarray, *, frame: int | None = None,
                compression: str = "zip", fps: int = 24) -> bytes:
     """Scene-linear premultiplied RGBA (float16 or float32) as half-float OpenEXR file bytes.
 
-    Single-threaded (a render runs one process per core). Deterministic: the
-    header holds no timestamp.
+    ``zip``, ``zips`` and ``none`` are written by `sakuga_render.io.exr`, the
+    others by OpenEXR's bindings (single-threaded: a render runs one process
+    per core). Deterministic: the header holds no timestamp.
     """
-    import OpenEXR  # imported here: only EXR output needs it
+    from . import exr
 
     pixels = linear_premultiplied
     if pixels.dtype != np.float16:
         pixels = pixels.astype(np.float16)
-    header = {
-        "compression": _EXR_COMPRESSION_ENUM[compression](OpenEXR),
-        "type": OpenEXR.scanlineimage,
-        "colorInteropID": EXR_COLORSPACE,
-        "chromaticities": REC709_CHROMATICITIES,
-        "FramesPerSecond": Fraction(int(fps), 1),
-    }
-    if frame is not None:
-        header["sakuga:frame"] = int(frame)
-    exr = OpenEXR.File(header, {"RGBA": np.ascontiguousarray(pixels)}, num_threads=0)
+    if compression in exr.LINES_PER_CHUNK:
+        return exr.encode_half(pixels, compression, exr_attributes(frame, fps))
+    import OpenEXR  # imported here: only these compressions need it
+
+    header = {"compression": _EXR_COMPRESSION_ENUM[compression](OpenEXR),
+              "type": OpenEXR.scanlineimage, **exr_attributes(frame, fps)}
+    out = OpenEXR.File(header, {"RGBA": np.ascontiguousarray(pixels)}, num_threads=0)
     buf = io.BytesIO()
-    exr.write(buf)
+    out.write(buf)
     return buf.getvalue()
 
 

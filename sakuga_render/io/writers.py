@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..timebase import FPS
-from .images import EXR_COMPRESSIONS, PNG_ENCODERS, encode_exr, encode_png, set_exr_frame
+from .images import EXR_COMPRESSIONS, PNG_ENCODERS, encode_exr, encode_png, exr_attributes, set_exr_frame
 
 __all__ = ["FrameWriter", "WriterOptions", "PngWriter", "ExrWriter", "WRITERS", "make_writers"]
 
@@ -105,6 +105,10 @@ class ExrWriter:
         return cls(opts.exr_compression, opts.fps)
 
     def encode(self, rgba8: np.ndarray, frame: int) -> bytes:
+        from . import exr
+
+        if self.compression in exr.LINES_PER_CHUNK:  # linearised while laid out, no half copy
+            return exr.encode_srgb8(rgba8, self.compression, exr_attributes(frame, self.fps))
         from ..raster import to_linear_premultiplied
 
         return encode_exr(to_linear_premultiplied(rgba8), frame=frame,

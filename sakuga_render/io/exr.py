@@ -1,0 +1,217 @@
+"""OpenEXR scanline files of half RGBA, written here byte by byte (ZIP, ZIPS, none).
+
+OpenEXR's own Python bindings spend most of a 1080p frame copying and
+compressing 16 MB of halves (about 100 ms with zip on this project's machine,
+34 ms with no compression at all); this writer builds the same kind of file
+from the frame's 8-bit values with a few whole-image array operations and
+deflates each chunk with ISA-L (``isal``, a zlib-compatible deflate several
+times faster than zlib or libdeflate at a similar ratio). Any EXR reader
+(OpenEXR, OpenImageIO's ``oiiotool``, Nuke, Blender) decodes the same halves;
+the bytes differ from OpenEXR's own (another deflate), the pixels do not.
+Compressions this module does not write (``rle``, ``piz``, ``dwaa``) go
+through OpenEXR's bindings (`sakuga_render.io.images.encode_exr`).
+
+The file, as the OpenEXR file layout specifies it for one scanline part:
+
+* the magic number ``76 2f 31 01`` and the version ``2`` (no flags);
+* the header: attributes ``name\\0 type\\0 size(int32) value``, then a zero byte;
+* the offset table: the file offset (uint64) of every chunk;
+* the chunks: ``y`` of its first line (int32), its data size (int32), its data.
+
+A chunk of ``n`` lines (16 for ZIP, 1 for ZIPS and none) holds, uncompressed,
+for each line each channel in name order (A, B, G, R) as ``width``
+little-endian halves. ZIP and ZIPS reorder those bytes (every even byte, then
+every odd one: the low bytes of all halves, then the high bytes), replace
+each byte by its difference to the one before plus 128 (modulo 256), and
+deflate the result as a zlib stream; a chunk that would not get smaller is
+stored uncompressed instead (readers tell the two apart by the size).
+
+Here the low and high bytes are built as eight 8-bit planes (low A, B, G, R,
+then high A, B, G, R): for an opaque frame straight from the sRGB values by
+table look-ups (the colour tables of `sakuga_render.raster`, alpha constant
+1.0), otherwise from the premultiplied halves. Deterministic: no timestamps,
+and the same input bytes give the same file bytes.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from fractions import Fraction
+
+import numpy as np
+
+__all__ = ["LINES_PER_CHUNK", "ZIP_LEVEL", "encode_planes", "encode_half", "encode_srgb8",
+           "half_planes", "srgb8_planes", "header_bytes"]
+
+#: Lines per chunk of the compressions written here (the others go through OpenEXR's bindings).
+LINES_PER_CHUNK = {"zip": 16, "zips": 1, "none": 1}
+#: ISA-L deflate level (0-3): 1 is as fast as 0 for a frame of the sample and ~20 % smaller.
+ZIP_LEVEL = 1
+#: OpenEXR's ``compression`` attribute values.
+COMPRESSION_ID = {"none": 0, "rle": 1, "zips": 2, "zip": 3, "piz": 4, "dwaa": 8}
+#: The channels in the order the file stores them (by name).
+CHANNELS = ("A", "B", "G", "R")
+_HALF = 1  # pixel type of a channel: UINT 0, HALF 1, FLOAT 2
+
+#: A plane of `encode_planes`: an ``(height, width)`` uint8 array, or one byte for the whole plane.
+Plane = np.ndarray | int
+
+
+def _attribute(name: str, kind: str, payload: bytes) -> bytes:
+    return name.encode() + b"\0" + kind.encode() + b"\0" + struct.pack("<i", len(payload)) + payload
+
+
+def header_bytes(width: int, height: int, compression: str,
+                 extra: dict[str, int | str | Fraction | tuple[float, ...]]) -> bytes:
+    """The magic number, version and header of a half RGBA scanline file (no offset table).
+
+    ``extra`` holds further attributes: an ``int`` (``int``), a ``str``
+    (``string``), a `Fraction` (``rational``) or 8 floats (``chromaticities``).
+    """
+    chlist = b"".join(c.encode() + b"\0" + struct.pack("<iB3xii", _HALF, 0, 1, 1)
+                      for c in CHANNELS) + b"\0"
+    box = struct.pack("<4i", 0, 0, width - 1, height - 1)
+    attrs = {
+        "channels": ("chlist", chlist),
+        "compression": ("compression", bytes([COMPRESSION_ID[compression]])),
+        "dataWindow": ("box2i", box),
+        "displayWindow": ("box2i", box),
+        "lineOrder": ("lineOrder", b"\0"),  # increasing y
+        "pixelAspectRatio": ("float", struct.pack("<f", 1.0)),
+        "screenWindowCenter": ("v2f", struct.pack("<2f", 0.0, 0.0)),
+        "screenWindowWidth": ("float", struct.pack("<f", 1.0)),
+    }
+    for name, value in extra.items():
+        if isinstance(value, bool) or not isinstance(value, int | str | Fraction | tuple):
+            raise TypeError(f"EXR attribute {name}: unsupported value {value!r}")
+        if isinstance(value, int):
+            attrs[name] = ("int", struct.pack("<i", value))
+        elif isinstance(value, str):
+            attrs[name] = ("string", value.encode())
+        elif isinstance(value, Fraction):
+            attrs[name] = ("rational", struct.pack("<iI", value.numerator, value.denominator))
+        else:
+            attrs[name] = ("chromaticities", struct.pack("<8f", *value))
+    head = b"".join(_attribute(n, *attrs[n]) for n in sorted(attrs, key=str.encode))
+    return b"\x76\x2f\x31\x01" + struct.pack("<i", 2) + head + b"\0"
+
+
+def _deflate(data: memoryview | np.ndarray) -> bytes:
+    from isal import isal_zlib  # imported here: only EXR output needs it
+
+    return isal_zlib.compress(data, ZIP_LEVEL)
+
+
+def _raw_lines(planes: Sequence[Plane], y0: int, y1: int, width: int) -> np.ndarray:
+    """Lines ``y0..y1-1`` uncompressed, ``(lines, 8 * width)`` bytes: per line A, B, G, R as
+    little-endian halves."""
+    raw = np.empty((y1 - y0, 4, width, 2), dtype=np.uint8)
+    for half in (0, 1):
+        for k in range(4):
+            p = planes[4 * half + k]
+            raw[:, k, :, half] = p if isinstance(p, int) else p[y0:y1]
+    return raw.reshape(y1 - y0, 8 * width)
+
+
+def encode_planes(planes: Sequence[Plane], compression: str,
+                  extra: dict[str, int | str | Fraction | tuple[float, ...]]) -> bytes:
+    """A half RGBA EXR file from its eight byte planes (low A, B, G, R, then high A, B, G, R).
+
+    ``compression`` is one of `LINES_PER_CHUNK`; ``extra``: see `header_bytes`.
+    """
+    shape = next(p.shape for p in planes if not isinstance(p, int))
+    height, width = shape
+    lines = LINES_PER_CHUNK[compression]
+    n_chunks = -(-height // lines)
+    line_bytes = 8 * width
+    datas: list[bytes | memoryview]
+    if compression == "none":
+        datas = [line.data for line in _raw_lines(planes, 0, height, width)]
+    else:
+        # every chunk's bytes reordered (low bytes, then high bytes) in one buffer
+        buf = np.empty(height * line_bytes, dtype=np.uint8)
+        full = height // lines
+        parts = [(buf[:full * lines * line_bytes].reshape(full, 2, lines, 4, width), 0, full * lines)]
+        if height % lines:
+            tail = buf[full * lines * line_bytes:].reshape(1, 2, height % lines, 4, width)
+            parts.append((tail, full * lines, height))
+        for view, y0, y1 in parts:
+            for half in (0, 1):
+                for k in range(4):
+                    p = planes[4 * half + k]
+                    view[:, half, :, k, :] = p if isinstance(p, int) else \
+                        p[y0:y1].reshape(view.shape[0], view.shape[2], width)
+        # the predictor: each byte minus the one before, plus 128; a chunk's first byte as it is
+        delta = np.empty_like(buf)
+        np.subtract(buf[1:], buf[:-1], out=delta[1:])
+        np.add(delta, 128, out=delta)
+        starts = np.arange(n_chunks) * (lines * line_bytes)
+        delta[starts] = buf[starts]
+        datas = []
+        for i, s in enumerate(starts):
+            e = min(int(s) + lines * line_bytes, len(buf))
+            packed = _deflate(delta[s:e])
+            if len(packed) >= e - s:  # incompressible: stored as plain lines
+                raw = _raw_lines(planes, i * lines, min(height, (i + 1) * lines), width)
+                datas.append(raw.reshape(-1).data)
+            else:
+                datas.append(packed)
+    head = header_bytes(width, height, compression, extra)
+    offset = len(head) + 8 * n_chunks
+    offsets = []
+    for data in datas:
+        offsets.append(offset)
+        offset += 8 + len(data)
+    out: list[bytes | memoryview] = [head, np.array(offsets, dtype="<u8").tobytes()]
+    for i, data in enumerate(datas):
+        out.append(struct.pack("<ii", i * lines, len(data)))
+        out.append(data)
+    return b"".join(out)
+
+
+def half_planes(half: np.ndarray) -> list[np.ndarray]:
+    """The eight byte planes of ``(h, w, 4)`` RGBA halves (low A, B, G, R, then high A, B, G, R)."""
+    h, w = half.shape[:2]
+    b = np.ascontiguousarray(half, dtype=np.float16).view(np.uint8).reshape(h, w, 8)
+    # bytes of a pixel: R low, R high, G low, G high, B low, B high, A low, A high
+    return [b[..., 6], b[..., 4], b[..., 2], b[..., 0], b[..., 7], b[..., 5], b[..., 3], b[..., 1]]
+
+
+def srgb8_planes(rgba8: np.ndarray) -> list[Plane] | None:
+    """The byte planes of an opaque straight sRGB uint8 RGBA frame, linearised by table look-ups.
+
+    None when the frame is not opaque (its colour must then be premultiplied).
+    """
+    import cv2
+
+    from ..raster import _LINEAR_LUT16
+
+    rgba8 = np.ascontiguousarray(rgba8)
+    r, g, b, a = cv2.split(rgba8)
+    if cv2.minMaxLoc(a)[0] != 255:
+        return None
+    h, w = a.shape
+    # one look-up per colour plane gives both bytes of each half (little-endian)
+    b2, g2, r2 = (cv2.LUT(c, _LINEAR_LUT16.view(np.uint16)).view(np.uint8).reshape(h, w, 2)
+                  for c in (b, g, r))
+    one = int(np.float16(1.0).view(np.uint16))  # alpha 1.0 everywhere
+    return [one & 0xFF, b2[..., 0], g2[..., 0], r2[..., 0],
+            one >> 8, b2[..., 1], g2[..., 1], r2[..., 1]]
+
+
+def encode_half(half: np.ndarray, compression: str,
+                extra: dict[str, int | str | Fraction | tuple[float, ...]]) -> bytes:
+    """`encode_planes` of ``(h, w, 4)`` RGBA halves (scene-linear, premultiplied)."""
+    return encode_planes(half_planes(half), compression, extra)
+
+
+def encode_srgb8(rgba8: np.ndarray, compression: str,
+                 extra: dict[str, int | str | Fraction | tuple[float, ...]]) -> bytes:
+    """A straight sRGB uint8 RGBA frame as its linear premultiplied half EXR (see the module)."""
+    planes = srgb8_planes(rgba8)
+    if planes is None:
+        from ..raster import to_linear_premultiplied
+
+        return encode_half(to_linear_premultiplied(rgba8), compression, extra)
+    return encode_planes(planes, compression, extra)
