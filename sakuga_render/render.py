@@ -4,9 +4,10 @@ The renderer pays for drawings, not frames: consecutive frames whose whole
 pose (every part's matrix, drawing, opacity and order) is equal form a *run*;
 a run is composited and encoded once, and its bytes are written under every
 frame name of the run (copied, or hard-linked with ``link=True``). Runs are
-rendered in order by ``jobs`` worker processes (``spawn`` start method), at
-most a few runs in flight, so memory stays flat whatever the shot's length;
-the output is byte-identical whatever ``jobs`` is.
+rendered in order by ``jobs`` worker processes (forked where that is safe, so
+they inherit the decoded part images; spawned otherwise), at most a few runs
+in flight, so memory stays flat whatever the shot's length; the output is
+byte-identical whatever ``jobs`` is.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -143,19 +146,38 @@ class _Setup:
 _WORKER: dict = {}
 
 
-def _init_worker(setup: _Setup, worker: bool = False) -> None:
-    """Decode, pad and premultiply every part image once per process."""
+def _load_worker(setup: _Setup) -> None:
+    """Decode, pad and premultiply every part image (and background painting) of ``setup`` once,
+    for the runs this process renders (`_render_run`)."""
+    _WORKER["setup"] = setup
+    source = FrameSource(setup.rig, setup.plan, setup.size, background=setup.background)
+    source.sources  # noqa: B018 - load the part images now, once per process
+    if source.camera:
+        source.paintings  # noqa: B018
+    _WORKER["source"] = source
+
+
+def _init_worker(setup: _Setup | None, worker: bool = False) -> None:
+    """Start a render process: load ``setup`` (None: a forked worker inherited it loaded)."""
     if worker:
         # Ctrl-C reaches the whole process group: a worker finishes its drawing and the
-        # parent decides when to stop; one OpenImageIO thread per worker process
+        # parent decides when to stop
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         import cv2
         cv2.setNumThreads(1)  # one thread per worker process (the output is the same)
-    _WORKER["setup"] = setup
-    source = FrameSource(setup.rig, setup.plan, setup.size, background=setup.background)
-    source.sources  # noqa: B018 - load the part images now, once per process
-    _WORKER["source"] = source
+    if setup is not None:
+        _load_worker(setup)
+
+
+def start_method() -> str:
+    """How `render` starts its worker processes: ``fork`` where that is safe (Linux, and this
+    process runs no other thread), so workers inherit the imported modules and the decoded part
+    images instead of importing and decoding again; ``spawn`` otherwise."""
+    if (sys.platform == "linux" and threading.active_count() == 1
+            and "fork" in multiprocessing.get_all_start_methods()):
+        return "fork"
+    return "spawn"
 
 
 def _render_run(pose: Pose, frames: list[int], paths: list[dict[str, Path]]) -> int:
@@ -307,7 +329,7 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     stop = stop or (lambda: 0)
     try:
         if opts.jobs == 1:
-            _init_worker(setup)
+            _load_worker(setup)
             try:
                 for pose, frames, paths in work():
                     _render_run(pose, frames, paths)
@@ -381,11 +403,29 @@ def render_range(rig: RenderableRig, plan: Plan, opts: RenderOptions, first: int
 
 
 def _render_parallel(setup: _Setup, jobs: int, work, done, stop) -> None:
-    """Render runs in ``jobs`` spawned processes, a bounded number in flight, in order."""
-    ctx = multiprocessing.get_context("spawn")
+    """Render runs in ``jobs`` worker processes (`start_method`), a bounded number in flight,
+    in order."""
+    method = start_method()
+    ctx = multiprocessing.get_context(method)
     window = 2 * jobs  # runs in flight: bounded, so memory stays flat
-    pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker,
-                               initargs=(setup, True))
+    if method == "fork":  # loaded here once; every worker inherits it (copy-on-write)
+        import cv2  # noqa: F401 - imported once for all workers (no OpenCV call before the fork)
+
+        _load_worker(setup)
+    try:
+        pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker,
+                                   initargs=(None if method == "fork" else setup, True))
+        # a forked pool starts all its processes on the first submit; then this process
+        # lets go of the part images
+        _render_in(pool, window, work, done, stop, started=_WORKER.clear)
+    finally:
+        _WORKER.clear()
+
+
+def _render_in(pool: ProcessPoolExecutor, window: int, work, done, stop,
+               started: Callable[[], None]) -> None:
+    """Submit the runs of ``work`` to ``pool``, at most ``window`` in flight, and call ``done``
+    for each in order; ``started`` is called after the first submit (the workers exist)."""
     pending: deque[tuple[Future, list[int], list[dict[str, Path]]]] = deque()
 
     def finish_one() -> None:
@@ -402,6 +442,8 @@ def _render_parallel(setup: _Setup, jobs: int, work, done, stop) -> None:
     try:
         for pose, frames, paths in work:
             pending.append((pool.submit(_render_run, pose, frames, paths), frames, paths))
+            if len(pending) == 1:
+                started()
             while len(pending) >= window:
                 finish_one()
             if stop():

@@ -1,5 +1,5 @@
-"""A rig whose render workers die while decoding (for the dead-worker test; spawned workers
-import this module by name)."""
+"""A rig whose render workers die while drawing (for the dead-worker test; spawned workers
+import this module by name, forked ones inherit the part images the parent decoded)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,17 @@ import multiprocessing
 import os
 
 
+class DyingSources(dict):
+    """Part images whose use ends the process when it is a worker process."""
+
+    def __getitem__(self, key):
+        if multiprocessing.parent_process() is not None:
+            os._exit(3)
+        return super().__getitem__(key)
+
+
 class DyingRig:
-    """Wraps a rig; ``load_sources`` ends the process when called in a worker process."""
+    """Wraps a rig; its part images end the process when a worker process draws with them."""
 
     def __init__(self, rig):
         self.rig = rig
@@ -19,6 +28,4 @@ class DyingRig:
         return getattr(self.rig, key)
 
     def load_sources(self, proxy_scale: float = 1.0):
-        if multiprocessing.parent_process() is not None:
-            os._exit(3)
-        return self.rig.load_sources(proxy_scale)
+        return DyingSources(self.rig.load_sources(proxy_scale))

@@ -159,6 +159,33 @@ def test_jobs_and_link_give_identical_frames(tmp_path):
         (tmp_path / "ln" / "mini.0000.png").stat().st_ino
 
 
+def test_forked_and_spawned_workers_write_the_same_bytes(tmp_path, monkeypatch):
+    """Workers are forked (inheriting the decoded part images) where that is safe, spawned
+    otherwise (another thread running, or not Linux): the files are the same."""
+    import threading
+
+    from sakuga_render import render as render_mod
+
+    _, _, shot = mini_character(tmp_path / "rig")
+    assert render_mod.start_method() == ("fork" if sys.platform == "linux" else "spawn")
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert render_mod.start_method() == "spawn"  # never fork a process with threads
+    finally:
+        stop.set()
+        other.join()
+    for method in ("fork", "spawn"):
+        monkeypatch.setattr(render_mod, "start_method", lambda m=method: m)
+        assert main(["render", str(shot), "--out", str(tmp_path / method), "--quiet",
+                     "--jobs", "2"]) == 0
+    forked = frames_in(tmp_path / "fork")
+    assert [p.name for p in forked] == [p.name for p in frames_in(tmp_path / "spawn")]
+    for p in forked:
+        assert p.read_bytes() == (tmp_path / "spawn" / p.name).read_bytes(), p.name
+
+
 def test_held_exr_frames_carry_their_own_frame_number(tmp_path):
     import OpenImageIO as oiio
 
