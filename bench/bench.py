@@ -90,6 +90,10 @@ except ImportError:
     pass
 from sakuga_render.raster import composite, to_linear_premultiplied
 from sakuga_render.io import images
+try:
+    from sakuga_render.io import exr as own_exr
+except ImportError:  # before the own EXR writer
+    own_exr = None
 encoder = sys.argv[1]
 out = Path(sys.argv[2]); out.mkdir(parents=True, exist_ok=True)
 clock = time.process_time  # every thread of the process (a writer may use its own)
@@ -123,8 +127,17 @@ for i, (pose, _, _) in enumerate(runs):
     t = clock()
     png = images.encode_png(img, 1, encoder) if hasattr(images, "PNG_ENCODERS") else images.encode_png(img, 1)
     steps["png"].append(clock() - t)
-    t = clock(); lin = to_linear_premultiplied(img); steps["linear"].append(clock() - t)
     path = out / f"s.{i:04d}.exr"
+    if own_exr is not None:  # this tree: the writer linearises while it lays the planes out
+        steps["linear"].append(0.0)
+        t = clock(); exr = own_exr.encode_srgb8(img, "zip", images.exr_attributes(i)); steps["exr"].append(clock() - t)
+        t = clock(); path.write_bytes(exr); (out / f"s.{i:04d}.png").write_bytes(png)
+        steps["write"].append(clock() - t)
+        sizes["png"].append(len(png)); sizes["exr"].append(path.stat().st_size)
+        for p in out.iterdir():
+            p.unlink()
+        continue
+    t = clock(); lin = to_linear_premultiplied(img); steps["linear"].append(clock() - t)
     if hasattr(images, "encode_exr"):
         t = clock(); exr = images.encode_exr(lin, frame=i); steps["exr"].append(clock() - t)
         t = clock(); path.write_bytes(exr); (out / f"s.{i:04d}.png").write_bytes(png)

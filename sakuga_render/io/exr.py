@@ -54,8 +54,19 @@ COMPRESSION_ID = {"none": 0, "rle": 1, "zips": 2, "zip": 3, "piz": 4, "dwaa": 8}
 CHANNELS = ("A", "B", "G", "R")
 _HALF = 1  # pixel type of a channel: UINT 0, HALF 1, FLOAT 2
 
-#: A plane of `encode_planes`: an ``(height, width)`` uint8 array, or one byte for the whole plane.
-Plane = np.ndarray | int
+#: A plane of `encode_planes`: an ``(height, width)`` uint8 array, one byte for the whole plane,
+#: or ``(values, table)``: the ``(height, width)`` uint8 ``values`` looked up in a 256-byte table
+#: (done while laying the chunks out, so the looked-up plane is never made on its own).
+Plane = np.ndarray | int | tuple[np.ndarray, np.ndarray]
+
+
+def _rows(plane: Plane, y0: int, y1: int) -> np.ndarray | int:
+    """Lines ``y0..y1-1`` of a plane (a table plane looked up), or its one byte."""
+    if isinstance(plane, tuple):
+        import cv2
+
+        return cv2.LUT(plane[0][y0:y1], plane[1])
+    return plane if isinstance(plane, int) else plane[y0:y1]
 
 
 def _attribute(name: str, kind: str, payload: bytes) -> bytes:
@@ -109,8 +120,7 @@ def _raw_lines(planes: Sequence[Plane], y0: int, y1: int, width: int) -> np.ndar
     raw = np.empty((y1 - y0, 4, width, 2), dtype=np.uint8)
     for half in (0, 1):
         for k in range(4):
-            p = planes[4 * half + k]
-            raw[:, k, :, half] = p if isinstance(p, int) else p[y0:y1]
+            raw[:, k, :, half] = _rows(planes[4 * half + k], y0, y1)
     return raw.reshape(y1 - y0, 8 * width)
 
 
@@ -120,7 +130,8 @@ def encode_planes(planes: Sequence[Plane], compression: str,
 
     ``compression`` is one of `LINES_PER_CHUNK`; ``extra``: see `header_bytes`.
     """
-    shape = next(p.shape for p in planes if not isinstance(p, int))
+    shape = next(p[0].shape if isinstance(p, tuple) else p.shape
+                 for p in planes if not isinstance(p, int))
     height, width = shape
     lines = LINES_PER_CHUNK[compression]
     n_chunks = -(-height // lines)
@@ -131,17 +142,27 @@ def encode_planes(planes: Sequence[Plane], compression: str,
     else:
         # every chunk's bytes reordered (low bytes, then high bytes) in one buffer
         buf = np.empty(height * line_bytes, dtype=np.uint8)
+        by_line = buf.reshape(height, line_bytes)
         full = height // lines
         parts = [(buf[:full * lines * line_bytes].reshape(full, 2, lines, 4, width), 0, full * lines)]
         if height % lines:
             tail = buf[full * lines * line_bytes:].reshape(1, 2, height % lines, 4, width)
             parts.append((tail, full * lines, height))
-        for view, y0, y1 in parts:
-            for half in (0, 1):
-                for k in range(4):
-                    p = planes[4 * half + k]
-                    view[:, half, :, k, :] = p if isinstance(p, int) else \
-                        p[y0:y1].reshape(view.shape[0], view.shape[2], width)
+        for half in (0, 1):
+            for k in range(4):
+                p = planes[4 * half + k]
+                if isinstance(p, tuple) and lines > 1:  # looked up straight into each chunk
+                    import cv2
+
+                    for y0 in range(0, height, lines):
+                        y1 = min(height, y0 + lines)
+                        dst = by_line[y0:y1].reshape(2, y1 - y0, 4, width)[half, :, k, :]
+                        cv2.LUT(p[0][y0:y1], p[1], dst=dst)
+                    continue
+                for view, y0, y1 in parts:
+                    rows = _rows(p, y0, y1)
+                    view[:, half, :, k, :] = rows if isinstance(rows, int) else \
+                        rows.reshape(view.shape[0], view.shape[2], width)
         # the predictor: each byte minus the one before, plus 128; a chunk's first byte as it is
         delta = np.empty_like(buf)
         np.subtract(buf[1:], buf[:-1], out=delta[1:])
@@ -191,13 +212,10 @@ def srgb8_planes(rgba8: np.ndarray) -> list[Plane] | None:
     r, g, b, a = cv2.split(rgba8)
     if cv2.minMaxLoc(a)[0] != 255:
         return None
-    h, w = a.shape
-    # one look-up per colour plane gives both bytes of each half (little-endian)
-    b2, g2, r2 = (cv2.LUT(c, _LINEAR_LUT16.view(np.uint16)).view(np.uint8).reshape(h, w, 2)
-                  for c in (b, g, r))
+    bits = _LINEAR_LUT16.view(np.uint16)
+    lo, hi = (bits & 0xFF).astype(np.uint8), (bits >> 8).astype(np.uint8)
     one = int(np.float16(1.0).view(np.uint16))  # alpha 1.0 everywhere
-    return [one & 0xFF, b2[..., 0], g2[..., 0], r2[..., 0],
-            one >> 8, b2[..., 1], g2[..., 1], r2[..., 1]]
+    return [one & 0xFF, (b, lo), (g, lo), (r, lo), one >> 8, (b, hi), (g, hi), (r, hi)]
 
 
 def encode_half(half: np.ndarray, compression: str,
