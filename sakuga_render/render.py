@@ -180,17 +180,22 @@ def start_method() -> str:
     return "spawn"
 
 
-def _render_run(pose: Pose, frames: list[int], paths: list[dict[str, Path]]) -> int:
-    """Composite and encode one drawing; write it under every frame name of its run."""
-    return _write_run(_WORKER["setup"], _WORKER["source"], pose, frames, paths)
+def _render_run(pose: Pose, frames: list[int]) -> dict[str, bytes]:
+    """Composite and encode one drawing (in a worker process): its files' bytes by format."""
+    return _encode_run(_WORKER["setup"], _WORKER["source"], pose, frames)
 
 
-def _write_run(setup: _Setup, source: FrameSource, pose: Pose, frames: list[int],
-               paths: list[dict[str, Path]]) -> int:
-    """`_render_run` with its setup and frame source given (no process globals)."""
+def _encode_run(setup: _Setup, source: FrameSource, pose: Pose, frames: list[int]
+                ) -> dict[str, bytes]:
+    """The bytes of the run's first frame in every format (`_write_files` writes them)."""
     rgba8 = source.composite(pose)
+    return {w.name: w.encode(rgba8, frames[0]) for w in setup.writers}
+
+
+def _write_files(setup: _Setup, encoded: dict[str, bytes], frames: list[int],
+                 paths: list[dict[str, Path]]) -> int:
+    """Write a run's encoded drawing under every frame name of the run."""
     first = paths[0]
-    encoded = {w.name: w.encode(rgba8, frames[0]) for w in setup.writers}
     for w in setup.writers:
         write_bytes(first[w.name], encoded[w.name], durable=setup.durable)
     # a held drawing: the same drawing under the other frames' names (re-targeted to
@@ -203,6 +208,57 @@ def _write_run(setup: _Setup, source: FrameSource, pose: Pose, frames: list[int]
                 write_bytes(other[w.name], w.retarget(encoded[w.name], frame),
                             durable=setup.durable)
     return len(paths)
+
+
+def _write_run(setup: _Setup, source: FrameSource, pose: Pose, frames: list[int],
+               paths: list[dict[str, Path]]) -> int:
+    """Composite, encode and write one run in this process (no process globals)."""
+    return _write_files(setup, _encode_run(setup, source, pose, frames), frames, paths)
+
+
+#: Threads writing files (each write waits for its fsync: several overlap on the disk).
+WRITE_THREADS = 4
+
+
+class _RunWriter:
+    """Writes encoded runs' files in background threads of the rendering process, so the
+    disk's waits (fsync) overlap each other and the next drawings' compositing.
+
+    ``done(frames, paths)`` is called in this thread, for each run in the order submitted,
+    once all its files are in place; at most ``window`` runs wait to be written.
+    """
+
+    def __init__(self, setup: _Setup, done: Callable[[list[int], list[dict[str, Path]]], None],
+                 window: int = 2 * WRITE_THREADS):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.setup, self.done, self.window = setup, done, window
+        self.pool = ThreadPoolExecutor(WRITE_THREADS, thread_name_prefix="sakuga-write")
+        self.pending: deque[tuple[Future, list[int], list[dict[str, Path]]]] = deque()
+
+    def submit(self, encoded: dict[str, bytes], frames: list[int],
+               paths: list[dict[str, Path]]) -> None:
+        self.pending.append((self.pool.submit(_write_files, self.setup, encoded, frames, paths),
+                             frames, paths))
+        self.collect(limit=self.window)
+
+    def collect(self, limit: int | None = None) -> None:
+        """Report the runs whose files are written, in order; first wait until fewer than
+        ``limit`` runs are pending (0: until none is)."""
+        while self.pending:
+            fut, frames, paths = self.pending[0]
+            if not fut.done() and (limit is None or len(self.pending) < limit):
+                return
+            fut.result()  # a write's error (disk full) is raised here
+            self.pending.popleft()
+            self.done(frames, paths)
+
+    def close(self) -> None:
+        """Wait for every pending run (each reported as it completes), then stop the threads."""
+        try:
+            self.collect(limit=0)
+        finally:
+            self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _link(src: Path, dst: Path, durable: bool = True) -> None:
@@ -327,19 +383,22 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
             progress(len(paths))
 
     stop = stop or (lambda: 0)
+    writer = _RunWriter(setup, done)
     try:
-        if opts.jobs == 1:
-            _load_worker(setup)
-            try:
-                for pose, frames, paths in work():
-                    _render_run(pose, frames, paths)
-                    done(frames, paths)
-                    if stop():
-                        raise Interrupted(stop())
-            finally:
-                _WORKER.clear()
-        else:
-            _render_parallel(setup, opts.jobs, work(), done, stop)
+        try:
+            if opts.jobs == 1:
+                _load_worker(setup)
+                try:
+                    for pose, frames, paths in work():
+                        writer.submit(_render_run(pose, frames), frames, paths)
+                        if stop():
+                            raise Interrupted(stop())
+                finally:
+                    _WORKER.clear()
+            else:
+                _render_parallel(setup, opts.jobs, work(), writer, stop)
+        finally:
+            writer.close()  # the runs encoded are written, also on an interrupt
     finally:
         manifest.save(out)  # also on an interrupt or an error: what is complete is recorded
         summary.seconds = time.perf_counter() - start
@@ -402,9 +461,9 @@ def render_range(rig: RenderableRig, plan: Plan, opts: RenderOptions, first: int
     return summary
 
 
-def _render_parallel(setup: _Setup, jobs: int, work, done, stop) -> None:
-    """Render runs in ``jobs`` worker processes (`start_method`), a bounded number in flight,
-    in order."""
+def _render_parallel(setup: _Setup, jobs: int, work, writer: _RunWriter, stop) -> None:
+    """Encode runs in ``jobs`` worker processes (`start_method`), a bounded number in flight,
+    and hand them to ``writer`` in order."""
     method = start_method()
     ctx = multiprocessing.get_context(method)
     window = 2 * jobs  # runs in flight: bounded, so memory stays flat
@@ -417,50 +476,52 @@ def _render_parallel(setup: _Setup, jobs: int, work, done, stop) -> None:
                                    initargs=(None if method == "fork" else setup, True))
         # a forked pool starts all its processes on the first submit; then this process
         # lets go of the part images
-        _render_in(pool, window, work, done, stop, started=_WORKER.clear)
+        _render_in(pool, window, work, writer, stop, started=_WORKER.clear)
     finally:
         _WORKER.clear()
 
 
-def _render_in(pool: ProcessPoolExecutor, window: int, work, done, stop,
+def _render_in(pool: ProcessPoolExecutor, window: int, work, writer: _RunWriter, stop,
                started: Callable[[], None]) -> None:
-    """Submit the runs of ``work`` to ``pool``, at most ``window`` in flight, and call ``done``
-    for each in order; ``started`` is called after the first submit (the workers exist)."""
+    """Submit the runs of ``work`` to ``pool``, at most ``window`` in flight, and hand each
+    encoded run to ``writer`` in order; ``started`` is called after the first submit (the
+    workers exist)."""
     pending: deque[tuple[Future, list[int], list[dict[str, Path]]]] = deque()
 
     def finish_one() -> None:
         fut, frames, paths = pending[0]
         try:
-            fut.result()  # an interrupt here leaves the run pending, to be finished below
+            encoded = fut.result()  # an interrupt here leaves the run pending, to be finished below
         except BrokenProcessPool:
             raise OutputError("a worker process stopped unexpectedly (out of memory, or "
                               "killed); the complete frames are kept: run the same command "
                               "with --resume, or with --jobs 1 to see the cause") from None
         pending.popleft()
-        done(frames, paths)
+        writer.submit(encoded, frames, paths)
 
     try:
         for pose, frames, paths in work:
-            pending.append((pool.submit(_render_run, pose, frames, paths), frames, paths))
+            pending.append((pool.submit(_render_run, pose, frames), frames, paths))
             if len(pending) == 1:
                 started()
             while len(pending) >= window:
                 finish_one()
+            writer.collect()
             if stop():
                 raise Interrupted(stop())
         while pending:
             finish_one()
+            writer.collect()
             if stop():
                 raise Interrupted(stop())
     except BaseException:
-        # stop cleanly: queued runs are dropped, runs being written are finished
+        # stop cleanly: queued runs are dropped, runs being encoded are finished and written
         for fut, _, _ in pending:
             fut.cancel()
         for fut, frames, paths in pending:
             if not fut.cancelled():
                 try:
-                    fut.result()
-                    done(frames, paths)
+                    writer.submit(fut.result(), frames, paths)
                 except BaseException:
                     pass
         pool.shutdown(wait=True, cancel_futures=True)
