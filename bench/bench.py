@@ -577,6 +577,8 @@ def main() -> None:
     ap.add_argument("--step-repeats", type=int, help="runs of the per-step measure (default --repeats)")
     ap.add_argument("--cases", default=",".join(k for k, _, _ in CASES),
                     help="comma-separated render cases (default all)")
+    ap.add_argument("--quick", action="store_true",
+                    help="only the steps and the sample renders (no long shot, profile, fsync, farm)")
     args = ap.parse_args()
     cases = [c for c in CASES if c[0] in args.cases.split(",")]
     OUT.mkdir(parents=True, exist_ok=True)
@@ -600,6 +602,7 @@ def main() -> None:
         return
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load_start = os.getloadavg()
+    kept = RESULTS.read_text() if RESULTS.exists() else ""
     trees: dict[str, tuple[Path, list[str]]] = {}
     base = baseline_tree(args.baseline) if args.baseline != "none" else None
     if base is not None:
@@ -607,6 +610,10 @@ def main() -> None:
     trees["new"] = (ROOT, [])
     trees["new, pillow PNG"] = (ROOT, ["--png-encoder", "pillow"])
 
+    for tree, _ in trees.values():  # start-up as installed: bytecode cached even where
+        # PYTHONDONTWRITEBYTECODE is set (it would add ~0.2 s of compiling to every process)
+        subprocess.run([sys.executable, "-m", "compileall", "-q", "sakuga_render"], cwd=tree,
+                       check=False, capture_output=True)
     steps: dict = {}
     renders: dict = {}
     ctx = {"args": args, "started": started, "load_start": load_start, "trees": trees, "base": base,
@@ -623,6 +630,17 @@ def main() -> None:
     for case in cases:  # results written after each case: a stopped bench keeps what it measured
         renders.update(render_cases(trees, args.repeats, [case]))
         write_results(ctx)
+    if args.quick:  # the sections not measured are kept from the last full run
+        for head in ("## Durable frames", "## Render farm"):
+            if head in kept:
+                update_section(kept.split(head, 1)[1].split("\n## ", 1)[0].rstrip("\n")
+                               .join([head, ""]).splitlines())
+        shutil.rmtree(OUT, ignore_errors=True)
+        if base is not None:
+            shutil.rmtree(base, ignore_errors=True)
+        print(f"bench: wrote {RESULTS} (--quick: the long shot, profile, fsync and farm "
+              "sections were not measured)")
+        return
     print("bench: long shot ...", flush=True)
     ctx["short"] = long_case(1, 2)
     ctx["long"] = long_case(args.long_repeats, 2)
