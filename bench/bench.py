@@ -631,10 +631,7 @@ def main() -> None:
         renders.update(render_cases(trees, args.repeats, [case]))
         write_results(ctx)
     if args.quick:  # the sections not measured are kept from the last full run
-        for head in ("## Durable frames", "## Render farm"):
-            if head in kept:
-                update_section(kept.split(head, 1)[1].split("\n## ", 1)[0].rstrip("\n")
-                               .join([head, ""]).splitlines())
+        keep_sections(kept, ("## Durable frames", "## Render farm", "## Spine:", NOTES))
         shutil.rmtree(OUT, ignore_errors=True)
         if base is not None:
             shutil.rmtree(base, ignore_errors=True)
@@ -653,10 +650,25 @@ def main() -> None:
     RESULTS.write_text(splice_section(RESULTS.read_text(), farm_section(args.repeats)))
     print("bench: Spine vs spine-canvaskit ...", flush=True)
     update_section(spine_section(args.repeats))
+    keep_sections(kept, (NOTES,))
     shutil.rmtree(OUT, ignore_errors=True)
     if base is not None:
         shutil.rmtree(base, ignore_errors=True)
     print(f"bench: wrote {RESULTS}")
+
+
+#: A hand-written section of results.md (measurements by hand, with their dates) that every
+#: run keeps.
+NOTES = "## Where each millisecond goes"
+
+
+def keep_sections(old_text: str, heads: tuple[str, ...]) -> None:
+    """Put the sections of ``old_text`` (results.md before this run) starting with ``heads``
+    back into results.md."""
+    for head in heads:
+        if head in old_text:
+            body = old_text.split(head, 1)[1].split("\n## ", 1)[0].rstrip("\n")
+            update_section((head + body).splitlines())
 
 
 def write_results(ctx: dict) -> None:
@@ -707,7 +719,9 @@ def write_results(ctx: dict) -> None:
 
     snames = [n for n in names if n in steps]
     lines += ["## Each step on one core (one thread), per distinct drawing of the sakuga sample",
-              "", "Median over the 47 drawings, then over the runs; CPU time of the process "
+              "", "Median over the sample's distinct drawings (this tree: "
+              f"{steps['new'][0]['drawings'] if 'new' in steps else '?'}), then over the runs; "
+              "CPU time of the process "
               "(`time.process_time`, one thread asked of every library), so other users' load "
               "inflates it less than wall time.", "",
               "| step | " + " | ".join(snames) + (" | today / new |" if ref else " |"),
@@ -720,8 +734,12 @@ def write_results(ctx: dict) -> None:
                   "linear": "sRGB -> linear half (EXR pixels)", "exr": "EXR encode (half RGBA, zip)",
                   "write": "file writes (the PNG and the EXR of one frame)"}
     for k, label in step_names.items():
-        row = [f"{step_of(n, k):.1f} ms" for n in snames]
-        ratio = f" {step_of(ref, k) / step_of('new', k):.1f}x |" if ref else ""
+        row = [f"{step_of(n, k):.1f} ms" if step_of(n, k) or k != "linear" else "(in the EXR encode)"
+               for n in snames]
+        ratio = ""
+        if ref:
+            ratio = (f" {step_of(ref, k) / step_of('new', k):.1f}x |" if step_of("new", k)
+                     else " |")
         lines.append(f"| {label} | " + " | ".join(row) + " |" + ratio)
     tot = {n: sum(step_of(n, k) for k in step_names) for n in snames}
     lines.append("| **per drawing, total** | " + " | ".join(f"**{tot[n]:.1f} ms**" for n in snames)
