@@ -170,11 +170,19 @@ def _init_worker(setup: _Setup | None, worker: bool = False) -> None:
         _load_worker(setup)
 
 
+#: Libraries with thread pools of their own that a forked child must not inherit in use
+#: (a forked worker would wait forever for a pool thread that does not exist in it).
+FORK_UNSAFE_MODULES = ("cv2", "OpenImageIO", "OpenEXR")
+
+
 def start_method() -> str:
-    """How `render` starts its worker processes: ``fork`` where that is safe (Linux, and this
-    process runs no other thread), so workers inherit the imported modules and the decoded part
-    images instead of importing and decoding again; ``spawn`` otherwise."""
+    """How `render` starts its worker processes: ``fork`` where that is safe, so workers inherit
+    the imported modules and the decoded part images instead of importing and decoding again;
+    ``spawn`` otherwise. Safe means Linux, no other Python thread running, and none of
+    `FORK_UNSAFE_MODULES` imported yet (the command line's render never imports them before
+    its workers start; a program that composited in-process before has)."""
     if (sys.platform == "linux" and threading.active_count() == 1
+            and not any(m in sys.modules for m in FORK_UNSAFE_MODULES)
             and "fork" in multiprocessing.get_all_start_methods()):
         return "fork"
     return "spawn"
@@ -468,8 +476,6 @@ def _render_parallel(setup: _Setup, jobs: int, work, writer: _RunWriter, stop) -
     ctx = multiprocessing.get_context(method)
     window = 2 * jobs  # runs in flight: bounded, so memory stays flat
     if method == "fork":  # loaded here once; every worker inherits it (copy-on-write)
-        import cv2  # noqa: F401 - imported once for all workers (no OpenCV call before the fork)
-
         _load_worker(setup)
     try:
         pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker,

@@ -160,14 +160,22 @@ def test_jobs_and_link_give_identical_frames(tmp_path):
 
 
 def test_forked_and_spawned_workers_write_the_same_bytes(tmp_path, monkeypatch):
-    """Workers are forked (inheriting the decoded part images) where that is safe, spawned
-    otherwise (another thread running, or not Linux): the files are the same."""
+    """Workers are forked (inheriting the decoded part images) where that is safe: a fresh
+    command-line process on Linux. Spawned otherwise (another thread running, or a library with
+    its own thread pool already imported, as OpenCV is in this test process): the files are the
+    same."""
     import threading
 
     from sakuga_render import render as render_mod
 
     _, _, shot = mini_character(tmp_path / "rig")
-    assert render_mod.start_method() == ("fork" if sys.platform == "linux" else "spawn")
+    fresh = subprocess.run([sys.executable, "-c", "from sakuga_render.render import start_method;"
+                            "print(start_method())"], capture_output=True, text=True, check=True)
+    assert fresh.stdout.strip() == ("fork" if sys.platform == "linux" else "spawn")
+    import cv2  # noqa: F401 - imported here: a forked worker could not use its thread pool
+
+    assert render_mod.start_method() == "spawn"
+    monkeypatch.setattr(render_mod, "FORK_UNSAFE_MODULES", ())
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
     other.start()
@@ -176,13 +184,16 @@ def test_forked_and_spawned_workers_write_the_same_bytes(tmp_path, monkeypatch):
     finally:
         stop.set()
         other.join()
-    for method in ("fork", "spawn"):
-        monkeypatch.setattr(render_mod, "start_method", lambda m=method: m)
-        assert main(["render", str(shot), "--out", str(tmp_path / method), "--quiet",
-                     "--jobs", "2"]) == 0
-    forked = frames_in(tmp_path / "fork")
-    assert [p.name for p in forked] == [p.name for p in frames_in(tmp_path / "spawn")]
-    for p in forked:
+    monkeypatch.undo()
+    forked = subprocess.run([sys.executable, "-m", "sakuga_render.cli", "render", str(shot),
+                             "--out", str(tmp_path / "fork"), "--quiet", "--jobs", "2"],
+                            capture_output=True, text=True)
+    assert forked.returncode == 0, forked.stderr
+    assert main(["render", str(shot), "--out", str(tmp_path / "spawn"), "--quiet",
+                 "--jobs", "2"]) == 0
+    files = frames_in(tmp_path / "fork")
+    assert files and [p.name for p in files] == [p.name for p in frames_in(tmp_path / "spawn")]
+    for p in files:
         assert p.read_bytes() == (tmp_path / "spawn" / p.name).read_bytes(), p.name
 
 
