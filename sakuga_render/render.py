@@ -188,16 +188,37 @@ def start_method() -> str:
     return "spawn"
 
 
-def _render_run(pose: Pose, frames: list[int]) -> dict[str, bytes]:
+def _render_run(pose: Pose, header: int) -> dict[str, bytes]:
     """Composite and encode one drawing (in a worker process): its files' bytes by format."""
-    return _encode_run(_WORKER["setup"], _WORKER["source"], pose, frames)
+    return _encode_run(_WORKER["setup"], _WORKER["source"], pose, header)
 
 
-def _encode_run(setup: _Setup, source: FrameSource, pose: Pose, frames: list[int]
+def _encode_run(setup: _Setup, source: FrameSource, pose: Pose, header: int
                 ) -> dict[str, bytes]:
-    """The bytes of the run's first frame in every format (`_write_files` writes them)."""
+    """The bytes of the run's first file in every format, with frame number ``header``
+    (`header_frame`; `_write_files` writes them)."""
     rgba8 = source.composite(pose)
-    return {w.name: w.encode(rgba8, frames[0]) for w in setup.writers}
+    return {w.name: w.encode(rgba8, header) for w in setup.writers}
+
+
+def header_frame(source: FrameSource, pose: Pose, start: int, frames: list[int], first: int,
+                 link: bool) -> int:
+    """The frame number the encoded drawing of a run carries (the EXR ``sakuga:frame``).
+
+    A run ``start..`` of equal poses writes ``frames`` (its frames of this render). Copied
+    frames carry their own numbers: the first is ``frames[0]``. Linked frames are all the one
+    file of the run's first frame in a whole render, so its number is carried: ``start``,
+    or, for the run a render of ``first..`` begins inside, the frame its poses started at
+    before ``first``. So a frame range, a resumed render and a farm chunk write the bytes
+    of the whole render."""
+    if not link:
+        return frames[0]
+    origin = start
+    if start == first:
+        fingerprint = pose.fingerprint()
+        while origin > 0 and source.pose(origin - 1).fingerprint() == fingerprint:
+            origin -= 1
+    return origin
 
 
 def _write_files(setup: _Setup, encoded: dict[str, bytes], frames: list[int],
@@ -216,12 +237,6 @@ def _write_files(setup: _Setup, encoded: dict[str, bytes], frames: list[int],
                 write_bytes(other[w.name], w.retarget(encoded[w.name], frame),
                             durable=setup.durable)
     return len(paths)
-
-
-def _write_run(setup: _Setup, source: FrameSource, pose: Pose, frames: list[int],
-               paths: list[dict[str, Path]]) -> int:
-    """Composite, encode and write one run in this process (no process globals)."""
-    return _write_files(setup, _encode_run(setup, source, pose, frames), frames, paths)
 
 
 #: Threads writing files (each write waits for its fsync: several overlap on the disk).
@@ -370,11 +385,12 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     if progress is not None and done_before:
         progress(len(done_before))
 
-    def work() -> Iterator[tuple[Pose, list[int], list[dict[str, Path]]]]:
+    def work() -> Iterator[tuple[Pose, int, list[int], list[dict[str, Path]]]]:
         for pose, a, b in frames_of.runs(first, last):
             frames = [i for i in range(a, b + 1) if i not in done_before]
             if frames:
-                yield pose, frames, [paths_of(i) for i in frames]
+                yield (pose, header_frame(frames_of, pose, a, frames, first, opts.link), frames,
+                       [paths_of(i) for i in frames])
 
     last_save = [time.monotonic()]
 
@@ -397,8 +413,8 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
             if opts.jobs == 1:
                 _load_worker(setup)
                 try:
-                    for pose, frames, paths in work():
-                        writer.submit(_render_run(pose, frames), frames, paths)
+                    for pose, header, frames, paths in work():
+                        writer.submit(_render_run(pose, header), frames, paths)
                         if stop():
                             raise Interrupted(stop())
                 finally:
@@ -453,14 +469,8 @@ def render_range(rig: RenderableRig, plan: Plan, opts: RenderOptions, first: int
         paths = [{w.name: frame_path(opts.out_dir, name, i + opts.start_number, w.suffix)
                   for w in writers}
                  for i in frames]
-        header = frames
-        if opts.link and a == first and first > 0:
-            # the frame number of the EXR the whole run's frames are linked to
-            fingerprint, origin = pose.fingerprint(), first
-            while origin > 0 and source.pose(origin - 1).fingerprint() == fingerprint:
-                origin -= 1
-            header = [origin, *frames[1:]]
-        _write_run(setup, source, pose, header, paths)
+        header = header_frame(source, pose, a, frames, first, opts.link)
+        _write_files(setup, _encode_run(setup, source, pose, header), frames, paths)
         summary.drawings += 1
         summary.frames += len(paths)
         for p in paths:
@@ -506,8 +516,8 @@ def _render_in(pool: ProcessPoolExecutor, window: int, work, writer: _RunWriter,
         writer.submit(encoded, frames, paths)
 
     try:
-        for pose, frames, paths in work:
-            pending.append((pool.submit(_render_run, pose, frames), frames, paths))
+        for pose, header, frames, paths in work:
+            pending.append((pool.submit(_render_run, pose, header), frames, paths))
             if len(pending) == 1:
                 started()
             while len(pending) >= window:

@@ -159,6 +159,26 @@ def test_jobs_and_link_give_identical_frames(tmp_path):
         (tmp_path / "ln" / "mini.0000.png").stat().st_ino
 
 
+def test_a_linked_frame_range_starting_inside_a_hold_writes_the_whole_renders_bytes(tmp_path):
+    """With --link every frame of a hold is the file of the hold's first frame: a range that
+    starts inside the hold writes that file's bytes (its EXR carries the hold's first frame
+    number, `render.header_frame`), as the whole render does."""
+    _, _, shot = mini_character(tmp_path / "rig")
+    whole = tmp_path / "whole"
+    assert main(["render", str(shot), "--out", str(whole), "--quiet", "--link"]) == 0
+    inside = [i for i in range(1, 20) if (whole / f"mini.{i:04d}.png").stat().st_ino ==
+              (whole / f"mini.{i - 1:04d}.png").stat().st_ino]
+    assert inside, "the mini character holds drawings"
+    for a in inside[:3]:
+        part = tmp_path / f"from{a}"
+        assert main(["render", str(shot), "--out", str(part), "--quiet", "--link",
+                     "--frames", f"{a}-{a + 3}"]) == 0
+        for i in range(a, a + 4):
+            for ext in ("png", "exr"):
+                name = f"mini.{i:04d}.{ext}"
+                assert (part / name).read_bytes() == (whole / name).read_bytes(), name
+
+
 def test_forked_and_spawned_workers_write_the_same_bytes(tmp_path, monkeypatch):
     """Workers are forked (inheriting the decoded part images) where that is safe: a fresh
     command-line process on Linux. Spawned otherwise (another thread running, or a library with
