@@ -205,9 +205,13 @@ def test_worker_killed_mid_task_loses_nothing(tmp_path, reference):
                      "--no-dashboard", "--scheduler-file", str(sched_file)], env, log)]
     try:
         deadline = time.monotonic() + 60
-        while not sched_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
+        address = None
+        while address is None and time.monotonic() < deadline:
+            try:  # the scheduler writes the file after creating it: wait until it parses
+                address = json.loads(sched_file.read_text())["address"]
+            except (FileNotFoundError, ValueError, KeyError):
+                time.sleep(0.1)
+        assert address is not None, (tmp_path / "cluster.log").read_text()
         for i in range(2):
             procs.append(_start([str(bindir / "dask"), "worker", address, "--nthreads", "1",
                                  "--no-nanny", "--no-dashboard", "--host", "127.0.0.1",
