@@ -38,7 +38,7 @@ preview: $(STAMP)
 	$(BIN)/sakuga-render plan $(PAN) -o $(OUT)/pan.plan.json
 	$(BIN)/sakuga-render graphs $(PAN) -o $(OUT)/graphs
 	$(BIN)/sakuga-render movie $(PAN) -o $(OUT)/pan.preview.mp4
-	$(BIN)/sakuga-render timesheet $(PAN) -o $(OUT)/pan.xdts
+	$(BIN)/sakuga-render timesheet $(PAN) -o $(OUT)/pan/pan.xdts
 	@echo
 	@echo "preview written to $(OUT)/:"
 	@echo "  smooth/wave.####.png|exr   the original motion (PNG + OpenEXR sequences)"
@@ -48,10 +48,11 @@ preview: $(STAMP)
 	@echo "  graphs/wave_*.png          motion graphs (smooth curves vs sakuga steps)"
 	@echo "  wave.sheet.png, wave.sheet-face.png   contact sheets"
 	@echo "  wave.plan.json|csv         the timing plan;  wave.xdts, wave.exposure.csv   timesheets"
+	@echo "  body/, mouth/, eyes/       wave.xdts's drawing levels: import wave.xdts in OpenToonz"
 	@echo "  talk.preview.mp4           the mouth driven by rigs/hana/dialogue.wav, with sound"
 	@echo "  talk.plan.json, graphs/talk_mouth.png   its plan and mouth graph (audio envelope)"
 	@echo "  pan/pan.####.png, pan.preview.mp4   a camera pan over a background: camera on 1s,"
-	@echo "                             body on 3s, hair and ribbon on 2s (pan.plan.json, pan.xdts)"
+	@echo "                             body on 3s, hair and ribbon on 2s (pan.plan.json, pan/pan.xdts)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

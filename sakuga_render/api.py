@@ -161,11 +161,37 @@ def write_movie(shot: OpenShot, path: str | Path, *, scale: float = 0.5, burn_in
 
 
 def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
-                    cut: str = "1", scene: str = "1") -> Path:
-    """The XDTS or CSV exposure sheet."""
-    from .review.timesheet import write_timesheet as write
+                    cut: str = "1", scene: str = "1", levels: bool | None = None,
+                    mark_keys: bool = True) -> Path:
+    """The XDTS or CSV exposure sheet; an XDTS with its drawing levels beside it.
 
-    return write(shot.plan, path, fmt, cut=cut, scene=scene)
+    ``levels``: write one drawing folder per track beside the XDTS
+    (`sakuga_render.review.xdts_levels`); default: for an XDTS of a shot
+    that can be drawn. ``mark_keys``: OpenToonz's key-frame option on the key
+    cells. Every check comes before the first file is written.
+    """
+    from .errors import OutputError
+    from .review.timesheet import check_header, timesheet_format
+    from .review.timesheet import write_timesheet as write
+    from .review.xdts_levels import check_level_folders, level_track_names, write_levels
+
+    path = Path(path)
+    check_header(cut, scene)
+    fmt = timesheet_format(path, fmt)
+    if levels and fmt != "xdts":
+        raise OutputError("--levels: only an XDTS has drawing levels; write NAME.xdts, or drop "
+                          "--levels", file=path)
+    if levels is None:
+        levels = fmt == "xdts" and isinstance(shot.opened.rig, RenderableRig)
+    tracks = None
+    if levels:
+        rig = shot.renderable_rig()
+        if not path.parent.is_dir():
+            raise OutputError(f"folder '{path.parent}' does not exist; create it or choose "
+                              "another --out", file=path)
+        check_level_folders(path, level_track_names(shot.plan))
+        tracks = write_levels(rig, shot.plan, path).tracks
+    return write(shot.plan, path, fmt, cut=cut, scene=scene, tracks=tracks, mark_keys=mark_keys)
 
 
 def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5):

@@ -134,23 +134,30 @@ def cmd_movie(args: argparse.Namespace) -> int:
 
 
 def cmd_timesheet(args: argparse.Namespace) -> int:
-    """``sakuga-render timesheet``: the XDTS or CSV exposure sheet."""
+    """``sakuga-render timesheet``: the XDTS (with its drawing levels) or CSV exposure sheet."""
     from ..review.timesheet import check_header, sheet_tracks, timesheet_format
+    from ..review.xdts_levels import level_summary
 
     _check_parent(args.out)
     check_header(args.cut, args.scene)
     if not _is_folder(args.out):
-        timesheet_format(args.out, args.format)
-    shot = open_from_args(args)
+        fmt = timesheet_format(args.out, args.format)
+        if args.levels and fmt != "xdts":
+            raise OutputError("--levels: only an XDTS has drawing levels; write NAME.xdts, or "
+                              "drop --levels", file=args.out)
+    shot = open_from_args(args, renderable=bool(args.levels))
     fmt = args.format or "xdts"
     _make_folder(args.out)
     default = f"{shot.name}.xdts" if fmt == "xdts" else f"{shot.name}.exposure.csv"
     path = _output_file(args.out, default)
     check_output_not_input(path, shot)
-    api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene)
+    api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene,
+                        levels=args.levels, mark_keys=args.key_marks)
     tracks = sheet_tracks(shot.plan)
+    levels = level_summary(path) if fmt == "xdts" and args.levels is not False else ""
     _say(args, f"wrote {path} ({shot.plan.n_frames} frames; tracks: "
-         + ", ".join(f"{t.name} {len(set(t.ids))} drawings" for t in tracks) + ")")
+         + ", ".join(f"{t.name} {len(set(t.ids))} drawings" for t in tracks) + ")"
+         + (f"; {levels}" if levels else ""))
     return 0
 
 
@@ -263,6 +270,13 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
                    help="xdts (default) or csv; default: from the file name")
     o.add_argument("--cut", default="1", help="XDTS cut number, 1-4 digits (default 1)")
     o.add_argument("--scene", default="1", help="XDTS scene number, 1-4 digits (default 1)")
+    o.add_argument("--levels", action=argparse.BooleanOptionalAction, default=None,
+                   help="beside the XDTS, one folder of drawings per track (body/, mouth/, "
+                   "eyes/) that OpenToonz's XDTS import finds, so the import shows the render "
+                   "(default on for an XDTS of a rig; --no-levels: the sheet alone)")
+    o.add_argument("--key-marks", action=argparse.BooleanOptionalAction, default=True,
+                   help="mark the key drawings with OpenToonz's key-frame option (default on; "
+                   "--no-key-marks: plain XDTS for other programs)")
     o.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
     v = sub.add_parser(

@@ -47,6 +47,8 @@ __all__ = [
     "XDTS_HEADER",
     "XDTS_VERSION",
     "NULL_CELL",
+    "OPTION_KEYFRAME",
+    "XDTS_KEY_SUBVERSION",
     "SHAPE_IDS",
     "TIMESHEET_FORMATS",
     "Track",
@@ -62,6 +64,9 @@ __all__ = [
 XDTS_HEADER = "exchangeDigitalTimeSheet Save Data"
 XDTS_VERSION = 5
 NULL_CELL = "SYMBOL_NULL_CELL"
+#: OpenToonz's key-frame option of a cell, and the subversion that tells its import to read it
+OPTION_KEYFRAME = "OPTION_KEYFRAME"
+XDTS_KEY_SUBVERSION = "p1"
 #: Drawing ids of the three mouth / eye drawings.
 SHAPE_IDS = {Shape.CLOSED: "1", Shape.MID: "2", Shape.OPEN: "3"}
 #: ``--format`` choices and their file suffixes.
@@ -75,6 +80,8 @@ class Track:
 
     name: str
     ids: tuple[str, ...]
+    #: the mouth / eye parameters a face track shows (empty for body and layer tracks)
+    params: tuple[str, ...] = ()
 
     def changes(self) -> list[tuple[int, str]]:
         """``(frame, id)`` where the drawing changes (the first frame always).
@@ -109,14 +116,14 @@ def sheet_tracks(plan: Plan) -> list[Track]:
     mouths = [c for c in plan.channels if c.role == "mouth"]
     eyes = [c for c in plan.channels if c.role == "eye"]
     if len(mouths) == 1:
-        tracks.append(Track("mouth", _shape_ids(mouths[0])))
+        tracks.append(Track("mouth", _shape_ids(mouths[0]), (mouths[0].target.name,)))
     else:
-        tracks += [Track(c.target.name, _shape_ids(c)) for c in mouths]
+        tracks += [Track(c.target.name, _shape_ids(c), (c.target.name,)) for c in mouths]
     eye_ids = [_shape_ids(c) for c in eyes]
     if eyes and all(ids == eye_ids[0] for ids in eye_ids):
-        tracks.append(Track("eyes", eye_ids[0]))
+        tracks.append(Track("eyes", eye_ids[0], tuple(c.target.name for c in eyes)))
     else:
-        tracks += [Track(c.target.name, ids) for c, ids in zip(eyes, eye_ids)]
+        tracks += [Track(c.target.name, ids, (c.target.name,)) for c, ids in zip(eyes, eye_ids)]
     return tracks
 
 
@@ -127,16 +134,34 @@ def check_header(cut: str, scene: str) -> None:
             raise OutputError(f"--{what} '{value}': XDTS wants 1 to 4 digits, e.g. --{what} 12")
 
 
-def to_xdts(plan: Plan, *, cut: str = "1", scene: str = "1") -> str:
+def to_xdts(plan: Plan, *, cut: str = "1", scene: str = "1", tracks: list[Track] | None = None,
+            mark_keys: bool = True) -> str:
     """The plan as XDTS text (header line, then JSON), see the module docstring.
 
     ``cut`` and ``scene`` are 1 to 4 digits (what OpenToonz accepts).
+    ``tracks`` defaults to `sheet_tracks` (`sakuga_render.review.xdts_levels`
+    passes the tracks of its drawing levels). With ``mark_keys`` the cells of
+    the first track where a key drawing starts carry ``"options":
+    ["OPTION_KEYFRAME"]`` and the document ``"subversion": "p1"``: OpenToonz's
+    own key-frame symbol, which its import turns into a cell mark.
     """
     check_header(cut, scene)
-    tracks = sheet_tracks(plan)
+    tracks = sheet_tracks(plan) if tracks is None else tracks
     n = plan.n_frames
-    frames_of = [[{"data": [{"id": 0, "values": [d]}], "frame": f} for f, d in t.changes()]
-                 + [{"data": [{"id": 0, "values": [NULL_CELL]}], "frame": n}] for t in tracks]
+    keys = {int(k) for k in plan.time_map.keys if 0 <= int(k) < n} if mark_keys else set()
+
+    def entry(frame: int, value: str, key: bool = False) -> dict:
+        data: dict = {"id": 0, "values": [value]}
+        if key:
+            data["options"] = [OPTION_KEYFRAME]
+        return {"data": [data], "frame": frame}
+
+    frames_of = []
+    for no, t in enumerate(tracks):
+        changes = dict(t.changes())
+        marked = keys if no == 0 else set()
+        frames_of.append([entry(f, changes.get(f, t.ids[f]), f in marked)
+                          for f in sorted(set(changes) | marked)] + [entry(n, NULL_CELL)])
     doc = {
         "header": {"cut": str(cut), "scene": str(scene)},
         "timeTables": [{
@@ -152,6 +177,7 @@ def to_xdts(plan: Plan, *, cut: str = "1", scene: str = "1") -> str:
             "timeTableHeaders": [{"fieldId": 0, "names": [t.name for t in tracks]}],
         }],
         "version": XDTS_VERSION,
+        **({"subversion": XDTS_KEY_SUBVERSION} if keys else {}),
     }
     text = json.dumps(doc, indent=2, ensure_ascii=False)
     for no, frames in enumerate(frames_of):
@@ -228,13 +254,18 @@ def timesheet_format(path: Path, fmt: str | None) -> str:
 
 
 def write_timesheet(plan: Plan, path: str | Path, fmt: str | None = None, *,
-                    cut: str = "1", scene: str = "1") -> Path:
-    """Write the XDTS or CSV timesheet of ``plan`` to ``path`` (atomically); return the path."""
+                    cut: str = "1", scene: str = "1", tracks: list[Track] | None = None,
+                    mark_keys: bool = True) -> Path:
+    """Write the XDTS or CSV timesheet of ``plan`` to ``path`` (atomically); return the path.
+
+    ``tracks`` and ``mark_keys`` are `to_xdts`'s (XDTS only).
+    """
     path = Path(path)
     fmt = timesheet_format(path, fmt)
     if not path.parent.is_dir():
         raise OutputError(f"folder '{path.parent}' does not exist; create it or choose another "
                           "--out", file=path)
-    text = to_xdts(plan, cut=cut, scene=scene) if fmt == "xdts" else to_exposure_csv(plan)
+    text = (to_xdts(plan, cut=cut, scene=scene, tracks=tracks, mark_keys=mark_keys)
+            if fmt == "xdts" else to_exposure_csv(plan))
     write_text(path, text)
     return path
