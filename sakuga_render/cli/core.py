@@ -11,7 +11,7 @@ from ..io.atomic import write_text
 from .common import (EPILOG, add_input_flags, add_render_output_flags, check_output_not_input,
                      check_render_flags, open_from_args, render_with_args)
 
-__all__ = ["add_commands", "cmd_render", "cmd_plan", "write_plan"]
+__all__ = ["add_commands", "cmd_render", "cmd_plan", "cmd_sample", "write_plan"]
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -39,6 +39,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sample(args: argparse.Namespace) -> int:
+    """``sakuga-render sample DIR``: the sample character, and what to run next."""
+    from ..sample import write_sample
+
+    result = write_sample(args.dir, force=args.force)
+    if not args.quiet:
+        print("\n".join(result.lines()))
+    return 0
+
+
 def add_plan_output_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", choices=["json", "csv"], default="json")
     p.add_argument("-o", "--output", type=Path, metavar="FILE", help="write to FILE, not stdout")
@@ -58,4 +68,16 @@ def add_commands(sub: Any) -> dict[str, Any]:
     add_input_flags(p)
     add_plan_output_flags(p)
     p.set_defaults(func=cmd_plan)
-    return {"render": cmd_render, "plan": cmd_plan}
+
+    s = sub.add_parser("sample", help="write the sample character hana and its shots into DIR",
+                       epilog=EPILOG, description="Write the bundled sample character (rigs, "
+                       "motions, the shots wave, talk and pan, dialogue.wav, part images) into "
+                       "DIR/hana/, a self-contained folder that renders wherever it is; print "
+                       "the commands to run next.")
+    s.add_argument("dir", type=Path, metavar="DIR", help="a new or empty folder")
+    s.add_argument("--force", action="store_true",
+                   help="write into a folder that is not empty (replaces the sample's own files "
+                   "in DIR/hana/, nothing else)")
+    s.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    s.set_defaults(func=cmd_sample)
+    return {"render": cmd_render, "plan": cmd_plan, "sample": cmd_sample}
