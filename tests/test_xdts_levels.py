@@ -181,6 +181,12 @@ def test_rerun_replaces_its_own_levels_and_refuses_others(tmp_path, capsys):
     code, _, err = _cli(["timesheet", shot_path, "-o", out / "mini.xdts"], capsys)
     assert code == 2 and "files that are not this XDTS's levels (notes.txt)" in err
     assert _snapshot(out) == {**before, "eyes/notes.txt": b"mine"}
+    # a folder of drawings without our index is someone else's too
+    (tmp_path / "new" / "body").mkdir(parents=True)
+    (tmp_path / "new" / "body" / "body.0001.png").write_bytes(b"theirs")
+    code, _, err = _cli(["timesheet", shot_path, "-o", tmp_path / "new" / "mini.xdts"], capsys)
+    assert code == 2 and "files that are not this XDTS's levels (body.0001.png)" in err
+    assert sorted(p.name for p in (tmp_path / "new").rglob("*")) == ["body", "body.0001.png"]
 
 
 def test_flags_and_bad_combinations(tmp_path, capsys):

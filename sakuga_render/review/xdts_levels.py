@@ -125,10 +125,11 @@ def check_level_folders(xdts: Path, tracks: Sequence[str]) -> None:
                 owner = json.loads(index.read_text(encoding="utf-8")).get("xdts")
             except (ValueError, OSError, AttributeError):
                 owner = None
-        others = [p.name for p in sorted(sub.iterdir()) if not _own_file(track, p.name)]
-        if others or (owner != xdts.name and any(sub.iterdir())):
+        entries = sorted(p.name for p in sub.iterdir())
+        others = [name for name in entries if not _own_file(track, name)]
+        if others or (entries and owner != xdts.name):
             whose = (f"the levels of {owner}" if isinstance(owner, str) and not others
-                     else f"files that are not this XDTS's levels ({(others or ['...'])[0]})")
+                     else f"files that are not this XDTS's levels ({(others or entries)[0]})")
             raise OutputError(f"the level folder {sub}/ holds {whose}; write {xdts.name} into "
                               "a folder of its own (OpenToonz looks for the levels in folders "
                               "named after the tracks beside the XDTS)", file=xdts)
