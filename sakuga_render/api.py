@@ -32,7 +32,8 @@ from .plan import Plan, build_plan
 from .shot import SakugaSettings, apply_overrides
 
 __all__ = ["OpenShot", "open_shot", "plan_for", "dialogue_of", "smooth_plan", "render_shot",
-           "write_graphs", "write_sheet", "write_movie", "write_timesheet", "write_review_page"]
+           "write_graphs", "write_sheet", "write_movie", "write_timesheet", "levels_by_default",
+           "write_review_page"]
 
 
 @dataclass(frozen=True)
@@ -161,14 +162,15 @@ def write_movie(shot: OpenShot, path: str | Path, *, scale: float = 0.5, burn_in
 
 
 def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
-                    cut: str = "1", scene: str = "1", levels: bool | None = None,
+                    cut: str = "1", scene: str = "1", levels: bool = False,
                     mark_keys: bool = True) -> Path:
-    """The XDTS or CSV exposure sheet; an XDTS with its drawing levels beside it.
+    """The XDTS or CSV exposure sheet; with ``levels``, an XDTS with its drawing levels.
 
     ``levels``: write one drawing folder per track beside the XDTS
-    (`sakuga_render.review.xdts_levels`); default: for an XDTS of a shot
-    that can be drawn. ``mark_keys``: OpenToonz's key-frame option on the key
-    cells. Every check comes before the first file is written.
+    (`sakuga_render.review.xdts_levels`; off by default here, as they cost a
+    render of every distinct drawing; the command line turns them on for an
+    XDTS of a rig, `levels_by_default`). ``mark_keys``: OpenToonz's key-frame
+    option on the key cells. Every check comes before the first file is written.
     """
     from .errors import OutputError
     from .review.timesheet import check_header, timesheet_format
@@ -181,8 +183,6 @@ def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
     if levels and fmt != "xdts":
         raise OutputError("--levels: only an XDTS has drawing levels; write NAME.xdts, or drop "
                           "--levels", file=path)
-    if levels is None:
-        levels = fmt == "xdts" and isinstance(shot.opened.rig, RenderableRig)
     tracks = None
     if levels:
         rig = shot.renderable_rig()
@@ -192,6 +192,11 @@ def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
         check_level_folders(path, level_track_names(shot.plan))
         tracks = write_levels(rig, shot.plan, path).tracks
     return write(shot.plan, path, fmt, cut=cut, scene=scene, tracks=tracks, mark_keys=mark_keys)
+
+
+def levels_by_default(shot: OpenShot, fmt: str) -> bool:
+    """Whether ``timesheet`` writes drawing levels without ``--levels``: for an XDTS of a rig."""
+    return fmt == "xdts" and isinstance(shot.opened.rig, RenderableRig)
 
 
 def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5):
