@@ -22,20 +22,17 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
-from PIL import Image
 
 from .interfaces import RenderableRig
 from .plan import Plan
 from .camera import camera_values, view_matrix
 from .pose import Pose
-from .raster import Source, Sources, _decode, composite, prepare_source
+from .raster import (Source, Sources, _decode, composite, composite_premultiplied, over,
+                     premultiplied_background, prepare_source, unpremultiply, warp_layer)
 from .transform import scale as scale_matrix
 from .transform import translate
 
 __all__ = ["FrameSource", "CameraPose", "output_size"]
-
-#: How the camera resamples the character layer and the paintings (sharper than bilinear).
-CAMERA_RESAMPLE = Image.Resampling.BICUBIC
 
 
 def _affine6(m: np.ndarray) -> tuple[float, ...]:
@@ -103,7 +100,7 @@ class FrameSource:
         self._sources = sources
         self.background = background if background is not None else rig.canvas.background
         self._last: tuple[bytes, np.ndarray] | None = None
-        self._character: tuple[bytes, Image.Image] | None = None
+        self._character: tuple[bytes, np.ndarray] | None = None
         self._paintings: list[Source] | None = None
         self.camera = plan.has_camera
         if self.camera:
@@ -194,31 +191,36 @@ class FrameSource:
             return self._through_camera(pose)
         return composite(pose, self.sources, self.size, self.background)
 
-    def character_layer(self, pose: CameraPose) -> Image.Image:
-        """The character of ``pose`` composited once (premultiplied ``RGBa``), cached while equal."""
+    def character_layer(self, pose: CameraPose) -> np.ndarray:
+        """The character of ``pose`` composited once (premultiplied uint8 RGBA), cached while equal."""
         key = pose.character_fingerprint()
         if self._character is None or self._character[0] != key:
-            rgba = composite(Pose(pose.parts), self.sources, self.layer_size, (0, 0, 0, 0))
-            self._character = (key, Image.fromarray(rgba, "RGBA").convert("RGBa"))
+            pixels = composite_premultiplied(Pose(pose.parts), self.sources, self.layer_size,
+                                             (0, 0, 0, 0))
+            self._character = (key, pixels)
         return self._character[1]
 
     def _through_camera(self, pose: CameraPose) -> np.ndarray:
-        canvas = Image.new("RGBA", self.size, tuple(self.background))
-        layers = [(src.image, m) for src, m in zip(self.paintings, pose.backdrops)]
+        """The paintings and the character layer moved by the camera, over the background:
+        a whole-pixel move copies the pixels, any other is resampled (`warp_layer`)."""
+        width, height = self.size
+        canvas = premultiplied_background(self.size, self.background)
+        layers = [(src.pixels, m) for src, m in zip(self.paintings, pose.backdrops)]
         layers.append((self.character_layer(pose), pose.view))
-        for image, m6 in layers:
+        for pixels, m6 in layers:
             m = np.vstack([np.array(m6).reshape(2, 3), [0.0, 0.0, 1.0]])
             if np.array_equal(m[:2, :2], np.eye(2)) and float(m[0, 2]).is_integer() \
                     and float(m[1, 2]).is_integer():
                 # a whole-pixel move: the pixels themselves, no resampling
                 x, y = int(m[0, 2]), int(m[1, 2])
-                seen = image.crop((-x, -y, -x + self.size[0], -y + self.size[1]))
+                ih, iw = pixels.shape[:2]
+                x0, y0 = max(0, x), max(0, y)
+                x1, y1 = min(width, x + iw), min(height, y + ih)
+                if x1 > x0 and y1 > y0:
+                    over(canvas, pixels[y0 - y:y1 - y, x0 - x:x1 - x], x0, y0)
             else:
-                inv = np.linalg.inv(m)
-                seen = image.transform(self.size, Image.Transform.AFFINE,
-                                       tuple(inv[:2].ravel()), resample=CAMERA_RESAMPLE)
-            canvas.alpha_composite(seen.convert("RGBA"))
-        return np.asarray(canvas)
+                over(canvas, warp_layer(pixels, m, self.size), 0, 0)
+        return unpremultiply(canvas, opaque=self.background[3] == 255)
 
     def rgba(self, frame: int) -> np.ndarray:
         """Frame ``frame`` as straight-alpha uint8 RGBA ``(h, w, 4)``."""

@@ -198,6 +198,13 @@ def composite(pose: Pose, sources: Sources, size: tuple[int, int],
     composited onto a premultiplied canvas (`over`); no full-canvas
     temporary is made per part.
     """
+    canvas = composite_premultiplied(pose, sources, size, background)
+    return unpremultiply(canvas, opaque=background[3] == 255)
+
+
+def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
+                            background: tuple[int, int, int, int]) -> np.ndarray:
+    """`composite` before un-premultiplying: the premultiplied uint8 canvas."""
     canvas = premultiplied_background(size, background)
     for part in pose.parts:
         src = sources[part.name][part.drawing]
@@ -221,7 +228,22 @@ def composite(pose: Pose, sources: Sources, size: tuple[int, int],
 
             layer = cv2.LUT(layer, lut)
         over(canvas, layer, x0, y0, part.blend)
-    return unpremultiply(canvas, opaque=background[3] == 255)
+    return canvas
+
+
+def warp_layer(pixels: np.ndarray, matrix: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A premultiplied image moved by ``matrix`` (its px -> frame px) onto a ``size`` frame.
+
+    Bicubic (the camera's resampling), transparent outside, colour clamped to
+    alpha after the cubic's overshoot so the result stays premultiplied.
+    """
+    import cv2
+
+    inv = _UNCENTRE @ np.linalg.inv(matrix) @ _CENTRE  # frame px -> image px, pixel centres
+    seen = cv2.warpAffine(pixels, inv[:2], size, flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
+    alpha = cv2.extractChannel(seen, 3)
+    return cv2.min(seen, cv2.merge((alpha, alpha, alpha, alpha)))
 
 
 def unpremultiply(canvas: np.ndarray, opaque: bool = False) -> np.ndarray:

@@ -12,6 +12,7 @@ import pytest
 
 from sakuga_render import api
 from sakuga_render.camera import view_matrix
+from sakuga_render.raster import unpremultiply
 from sakuga_render.errors import SakugaError
 from sakuga_render.frames import CameraPose, FrameSource
 from sakuga_render.layers import Selector
@@ -223,7 +224,7 @@ def test_whole_pixel_pan_moves_the_pixels_exactly(pan):
     layer = source.character_layer(pose)
     shifted = CameraPose(pose.parts, (1.0, 0.0, -7.0, 0.0, 1.0, -3.0), ())
     img = source.composite(shifted)
-    ref = np.asarray(layer.convert("RGBA"))
+    ref = unpremultiply(layer)
     # where the character is opaque, the frame is the layer's pixel, shifted
     ys, xs = np.nonzero(ref[3:100, 7:200, 3] == 255)
     assert len(ys) > 100
