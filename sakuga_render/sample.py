@@ -4,7 +4,7 @@ The sample is the repository's ``rigs/hana/*.json`` and ``*.wav`` (the rigs,
 motions, shots and dialogue) and ``sample_parts/*.png`` and ``README.md``
 (the part images and their description). A wheel carries them as package data in
 ``sakuga_render/sample_data/hana/`` and ``sakuga_render/sample_data/parts/``
-(copied there by ``setup.py`` when the wheel is built, so the repository
+(copied there by ``tools/sample_build.py`` when the wheel is built, so the repository
 holds them once); a checkout reads them from ``rigs/`` and ``sample_parts/``.
 
 `write_sample` writes ``DIR/hana/`` as a **self-contained** folder: the rigs'

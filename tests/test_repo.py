@@ -66,3 +66,15 @@ def test_timing_model_doc_exists():
     # the README and the code modules point to the page
     for name in ("README.md", "sakuga_render/timing.py", "sakuga_render/shapes.py", "sakuga_render/plan.py"):
         assert "docs/timing-model.md" in (ROOT / name).read_text(encoding="utf-8"), name
+
+
+def test_top_level_is_the_fixed_layout():
+    """The repository's top level is fixed: these files and folders, nothing else tracked."""
+    import subprocess
+
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
+                             check=True).stdout.split()
+    if not tracked:  # not a git checkout (an unpacked sdist): nothing to check
+        return
+    top = {p.split("/", 1)[0] for p in tracked}
+    assert top <= {*TOP_FILES, *FOLDERS, ".gitignore"}, sorted(top - {*TOP_FILES, *FOLDERS})

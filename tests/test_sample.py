@@ -74,12 +74,13 @@ def test_sample_refuses_a_folder_in_use(tmp_path, capsys):
 
 
 def test_the_built_package_carries_the_sample(tmp_path):
-    """What the wheel holds (setup.py's build_py, which `pip wheel .` runs): the sample's data
-    inside the package; `sample` from that package, run from an unrelated folder, renders."""
+    """What the wheel holds (setuptools' build_py as pyproject.toml configures it, with
+    tools/sample_build.py: what `pip wheel .` runs): the sample's data inside the package;
+    `sample` from that package, run from an unrelated folder, renders."""
     lib = tmp_path / "lib"
     build = subprocess.run(
-        [sys.executable, "setup.py", "-q", "build_py", "--build-lib", str(lib)],
-        cwd=ROOT, capture_output=True, text=True)
+        [sys.executable, "-c", "from setuptools import setup; setup()", "-q", "build_py",
+         "--build-lib", str(lib)], cwd=ROOT, capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
     data = lib / "sakuga_render" / "sample_data"
     assert sorted(p.name for p in (data / "hana").iterdir()) == sorted(

@@ -1,18 +1,19 @@
-"""Build hook: the wheel carries the sample character as package data.
+"""Build hooks (pyproject.toml ``[tool.setuptools.cmdclass]``): the wheel carries the sample.
 
 The sample lives once in the repository (``rigs/hana/*.json``, ``*.wav`` and
 ``sample_parts/*.png``, its README); building copies it into ``sakuga_render/sample_data/``
 inside the build, where ``sakuga_render.sample`` finds it after ``pip
-install``. Everything else is configured in pyproject.toml.
+install``; a source distribution carries the same files and this module, so a wheel built
+from it has them too. Everything else is configured in pyproject.toml.
 """
 
 import shutil
 from pathlib import Path
 
-from setuptools import setup
 from setuptools.command.build_py import build_py
+from setuptools.command.sdist import sdist
 
-ROOT = Path(__file__).resolve().parent
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def sample_files():
@@ -34,4 +35,9 @@ class BuildWithSample(build_py):
             shutil.copyfile(src, dest)
 
 
-setup(cmdclass={"build_py": BuildWithSample})
+class SdistWithSample(sdist):
+    def add_defaults(self):
+        super().add_defaults()
+        self.filelist.append("tools/sample_build.py")
+        for src, _ in sample_files():
+            self.filelist.append(src.relative_to(ROOT).as_posix())
