@@ -36,8 +36,8 @@ class BuildWithSample(build_py):
 
 
 class SdistWithSample(sdist):
-    def add_defaults(self):
-        super().add_defaults()
-        self.filelist.append("tools/sample_build.py")
-        for src, _ in sample_files():
-            self.filelist.append(src.relative_to(ROOT).as_posix())
+    def make_distribution(self):
+        # the files egg_info listed, plus this module (pyproject.toml names it) and the sample
+        self.filelist.extend(["tools/sample_build.py",
+                              *(src.relative_to(ROOT).as_posix() for src, _ in sample_files())])
+        super().make_distribution()
