@@ -38,7 +38,7 @@ preview: $(STAMP)
 	$(BIN)/sakuga-render plan $(PAN) -o $(OUT)/pan.plan.json
 	$(BIN)/sakuga-render graphs $(PAN) -o $(OUT)/graphs
 	$(BIN)/sakuga-render movie $(PAN) -o $(OUT)/pan.preview.mp4
-	$(BIN)/sakuga-render timesheet $(PAN) -o $(OUT)/pan/pan.xdts
+	$(BIN)/sakuga-render timesheet $(PAN) --no-levels -o $(OUT)/pan/pan.xdts
 	@echo
 	@echo "preview written to $(OUT)/:"
 	@echo "  smooth/wave.####.png|exr   the original motion (PNG + OpenEXR sequences)"
