@@ -332,6 +332,13 @@ def fsync_cases(repeats: int) -> list[str]:
     return lines + [""]
 
 
+def compile_bytecode(tree: Path) -> None:
+    """Start-up as installed: the tree's bytecode cached even where PYTHONDONTWRITEBYTECODE
+    is set (it would add ~0.2 s of compiling to every process)."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", "sakuga_render"], cwd=tree,
+                   check=False, capture_output=True)
+
+
 def update_section(lines: list[str]) -> None:
     """Replace (or append) the section starting with ``lines[0]`` in bench/results.md."""
     text = RESULTS.read_text() if RESULTS.exists() else ""
@@ -373,7 +380,8 @@ def spine_section(repeats: int) -> list[str]:
     lines = [head, "", f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Every "
              "frame of the animation, smooth (a new pose each frame), the same camera (ours: "
              "`--canvas 1280x720`, content centred) and background; **ours** = `sakuga-render "
-             "spine render SKELETON --smooth --format png --jobs 1` in a fresh process, **canvaskit** = "
+             "spine render SKELETON --smooth --format png --jobs 1` in a fresh process (bytecode compiled "
+             "beforehand, as installed), **canvaskit** = "
              f"`node tools/spine_reference/render.mjs` (@esotericsoftware/spine-canvaskit {ck_version}, "
              "Skia's CPU raster in WebAssembly, one thread) writing the same PNG files; wall time "
              f"of each process, start included, medians of {repeats} interleaved runs. "
@@ -588,6 +596,7 @@ def main() -> None:
         return
     if args.spine_only:
         print("bench: Spine vs spine-canvaskit ...", flush=True)
+        compile_bytecode(ROOT)
         update_section(spine_section(args.repeats))
         print(f"bench: wrote {RESULTS}")
         return
@@ -610,10 +619,8 @@ def main() -> None:
     trees["new"] = (ROOT, [])
     trees["new, pillow PNG"] = (ROOT, ["--png-encoder", "pillow"])
 
-    for tree, _ in trees.values():  # start-up as installed: bytecode cached even where
-        # PYTHONDONTWRITEBYTECODE is set (it would add ~0.2 s of compiling to every process)
-        subprocess.run([sys.executable, "-m", "compileall", "-q", "sakuga_render"], cwd=tree,
-                       check=False, capture_output=True)
+    for tree, _ in trees.values():
+        compile_bytecode(tree)
     steps: dict = {}
     renders: dict = {}
     ctx = {"args": args, "started": started, "load_start": load_start, "trees": trees, "base": base,
