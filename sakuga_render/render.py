@@ -157,9 +157,28 @@ def _load_worker(setup: _Setup) -> None:
     _WORKER["source"] = source
 
 
-def _init_worker(setup: _Setup | None, worker: bool = False) -> None:
-    """Start a render process: load ``setup`` (None: a forked worker inherited it loaded)."""
+def _die_with(parent: int) -> None:
+    """Have the kernel kill this worker when its render process dies (Linux).
+
+    A worker ignores SIGTERM and SIGINT (the render stops it between drawings), so
+    a render killed outright (SIGKILL, out of memory) would leave it waiting forever
+    on the result pipe its sibling workers still hold open."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent:  # it died before the request was made
+        os._exit(1)
+
+
+def _init_worker(setup: _Setup | None, worker: bool = False, parent: int | None = None) -> None:
+    """Start a render process: load ``setup`` (None: a forked worker inherited it loaded);
+    a worker of the process ``parent`` dies with it (`_die_with`)."""
     if worker:
+        if parent is not None:
+            _die_with(parent)
         # Ctrl-C reaches the whole process group: a worker finishes its drawing and the
         # parent decides when to stop
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -489,7 +508,7 @@ def _render_parallel(setup: _Setup, jobs: int, work, writer: _RunWriter, stop) -
         _load_worker(setup)
     try:
         pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker,
-                                   initargs=(None if method == "fork" else setup, True))
+                                   initargs=(None if method == "fork" else setup, True, os.getpid()))
         # a forked pool starts all its processes on the first submit; then this process
         # lets go of the part images
         _render_in(pool, window, work, writer, stop, started=_WORKER.clear)

@@ -265,6 +265,27 @@ def test_valid_documents_render(mini_docs, tmp_path):
     assert plan.n_frames == 24 and np.all(np.isfinite(plan.time_map.tau))
 
 
+def _children(pid):
+    """The process ids whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _alive(pid):
+    """Whether ``pid`` runs (a zombie waiting to be reaped counts as dead)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def test_killed_render_resumes_to_the_same_frames(tmp_path):
     """SIGKILL (no chance to clean up) at some moment, then --resume: same files as a full render."""
     out = tmp_path / "o"
@@ -274,8 +295,15 @@ def test_killed_render_resumes_to_the_same_frames(tmp_path):
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(list(out.glob("*.png"))) < 20:
         time.sleep(0.02)
+    workers = _children(proc.pid)
     proc.kill()
     proc.wait(timeout=30)
+    # its workers die with it (they ignore SIGTERM; without the kernel's parent-death signal
+    # they would wait forever on the result pipe)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.05)
+    assert workers and not [w for w in workers if _alive(w)]
     # whatever is visible under a frame name is a whole file (temporaries are hidden names)
     for p in frames_in(out):
         if p.suffix == ".png":
