@@ -69,12 +69,14 @@ spine-reference: $(STAMP)
 	$(BIN)/python tests/spine/make_fixtures.py
 	cd tools/spine_reference && npm ci && node reference.mjs
 
-# Every official example skeleton against spine-core 4.2.119 (bones and vertices) and
-# spine-canvaskit (pixels); EXAMPLES is the spine-runtimes examples/ folder (not run in CI)
+# Every official example skeleton against spine-core 4.2.119 (bones and vertices, physics
+# played from frame 0); EXAMPLES is the spine-runtimes examples/ folder (not run in CI).
+# CONFORMANCE_ARGS: e.g. --skin NAME, --only STEM, --exports 3 (play our sakuga exports)
 EXAMPLES ?= examples
+CONFORMANCE_ARGS ?=
 spine-conformance: $(STAMP)
 	cd tools/spine_reference && npm ci
-	$(BIN)/python tools/spine_reference/conformance.py $(EXAMPLES) --markdown
+	$(BIN)/python tools/spine_reference/conformance.py $(EXAMPLES) --markdown $(CONFORMANCE_ARGS)
 
 SKELETON ?= tests/spine/mesh42.json
 spine-pixels: $(STAMP)

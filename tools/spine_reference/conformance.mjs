@@ -7,9 +7,12 @@
 // Animation.apply (alpha 1, MixBlend.setup), updateWorldTransform; then every bone's
 // [a, b, c, d, worldX, worldY] (y up, skeleton at the origin, scale 1) and, per slot, its
 // attachment's name and world vertices (regions: the four corners with their UVs; meshes and
-// clipping polygons: every vertex). Physics constraints are stepped as the runtime steps
-// them when an animation is played from frame 0 at 24 fps (Skeleton.update(1 / 24) between
-// frames, Physics.update). The atlas is read by spine-core's own loader (no textures).
+// clipping polygons: every vertex). Every animation is played from frame 0 as a runtime plays
+// it, as reference.mjs plays physics42: frame f is Skeleton.update(1 / 24) (f > 0), the
+// setup pose, Animation.apply from the frame before ((f - 1) / 24, -1 for frame 0) to f / 24,
+// so that physics reset keys fire when the playback passes them, then
+// updateWorldTransform(Physics.update). The atlas is read by spine-core's own loader (no
+// textures); the skeleton may be any 4.2 JSON (conformance.py --exports plays our exports).
 
 import fs from "node:fs";
 
@@ -36,7 +39,7 @@ function main() {
     for (let f = 0; f < n; f++) {
       if (f > 0) skeleton.update(1 / 24);
       skeleton.setToSetupPose();
-      anim.apply(skeleton, f / 24, f / 24, false, [], 1, S.MixBlend.setup, S.MixDirection.mixIn);
+      anim.apply(skeleton, f ? (f - 1) / 24 : -1, f / 24, false, [], 1, S.MixBlend.setup, S.MixDirection.mixIn);
       skeleton.updateWorldTransform(S.Physics.update);
       const bones = skeleton.bones.map((b) => (b.active ? [b.a, b.b, b.c, b.d, b.worldX, b.worldY].map(round) : null));
       const slots = skeleton.slots.map((slot) => {

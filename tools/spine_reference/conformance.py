@@ -3,17 +3,27 @@
 Run (needs Node.js and ``npm ci`` in this folder; not run in CI)::
 
     make spine-conformance EXAMPLES=/path/to/spine-runtimes/examples
-    python tools/spine_reference/conformance.py EXAMPLES [--only NAME ...] [--markdown]
+    python tools/spine_reference/conformance.py EXAMPLES|SKELETON.json ... [--only NAME ...]
+        [--skin NAME] [--exports KOMA] [--markdown]
 
 For every ``EXAMPLES/*/export/*.json`` skeleton (with its atlas found as
 ``sakuga-render`` finds it: ``NAME.atlas``, for ``NAME-ess`` / ``NAME-pro`` also
 ``NAME.atlas``) and every animation, it poses the skeleton at every 24 fps
 frame with ``conformance.mjs`` (spine-core 4.2.119) and with
-`sakuga_render.io.spine.load_spine` (smooth: channel values at ``f / 24`` s),
+`sakuga_render.io.spine.load_spine` (smooth: channel values at ``f / 24`` s;
+physics simulated from frame 0),
 and reports the largest difference, in pixels, of every bone's world
 transform ``(a, b, c, d, x, y)`` and of every shown attachment's world
 vertices (region corners, mesh and clipping vertices), and the frames where
 the shown attachment differs. A skeleton we refuse is listed with the reason.
+The runtime plays every animation from frame 0 as a game plays it
+(``Skeleton.update(1 / 24)``, the animation applied from the frame before, so
+physics reset keys fire; as ``reference.mjs`` plays ``physics42``).
+
+``--exports KOMA`` instead exports every animation with sakuga timing (on
+KOMA, spacing ``both``; `sakuga_render.io.spine.export_document`), plays each
+export with spine-core and compares it with the plan's poses, bones and
+vertices (the export's physics is baked).
 Exit status 1 when an error is over 1e-3 px.
 """
 
@@ -24,6 +34,7 @@ import json
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,13 +73,18 @@ def _region_corners(rig, si: int, drawable, world, uvs) -> np.ndarray:
     return np.array(out)
 
 
-def compare_animation(imp, frames: list[dict], name: str, animation: str) -> Result:
-    """Compare one animation's reference frames with our import of it."""
+def compare_animation(imp, frames: list[dict], name: str, animation: str,
+                      values_at: Callable[[int], Mapping] | None = None) -> Result:
+    """Compare one animation's reference frames with our import of it, posed at frame ``f``
+    with ``values_at(f)`` (default: the smooth playback, channel values at ``f / 24`` s)."""
     rig, motion = imp.rig, imp.motion
+    if values_at is None:
+        def values_at(f: int) -> Mapping:
+            return {c.target: float(c.at_seconds(f / 24)[0]) for c in motion.channels}
     res = Result(name, animation, len(frames))
     deforms = {(d.skin, d.slot, d.key): d for d in rig.deforms}
     for f, ref in enumerate(frames):
-        values = {c.target: float(c.at_seconds(f / 24)[0]) for c in motion.channels}
+        values = values_at(f)
         world = rig.world(values)
         for w, active, expected in zip(world, rig.active_bones, ref["bones"]):
             if active and expected is not None:
@@ -105,6 +121,53 @@ def compare_animation(imp, frames: list[dict], name: str, animation: str) -> Res
     return res
 
 
+def runtime_poses(skeleton: Path, atlas: Path, skin: str | None = None) -> dict:
+    """``conformance.mjs``'s output for ``skeleton`` (spine-core playing every animation)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "ref.json"
+        done = subprocess.run(["node", str(HERE / "conformance.mjs"), str(skeleton), str(atlas),
+                               str(out), *(["--skin", skin] if skin else [])],
+                              capture_output=True, text=True, cwd=HERE)
+        if done.returncode != 0:
+            raise RuntimeError(done.stderr.strip()[-200:])
+        return json.loads(out.read_text())
+
+
+def check_exports(path: Path, koma: int, skin: str | None = None) -> list[Result]:
+    """Export every animation of ``path`` with sakuga timing (on ``koma``, spacing ``both``),
+    play each export with spine-core and compare it with the plan's poses (bones and
+    vertices; the export's physics is baked)."""
+    from sakuga_render.io.spine import export_document, load_spine
+    from sakuga_render.io.spine.rig import atlas_candidates
+    from sakuga_render.io.spine.skeleton import read_skeleton
+    from sakuga_render.plan import build_plan
+    from sakuga_render.shot import SakugaSettings
+    from sakuga_render.timing import Spacing
+
+    name = f"{path.stem} (export on {koma}s)"
+    atlas = next((c for c in atlas_candidates(path) if c.is_file()), None)
+    if atlas is None:
+        return [Result(name, "-", note="no atlas: the runtime's loader needs one")]
+    results = []
+    for anim in read_skeleton(path).animation_names:
+        imp = load_spine(path, atlas=atlas, animation=anim, skin=skin, canvas_size=(64, 64),
+                         origin=(0, 0))
+        plan = build_plan(anim, imp.rig, imp.motion, SakugaSettings(koma=koma, spacing=Spacing.BOTH))
+        doc, new = export_document(imp, plan)
+        doc["animations"] = {new: doc["animations"][new]}  # only the export is played
+        with tempfile.TemporaryDirectory() as tmp:
+            exported = Path(tmp) / f"{path.stem}.json"
+            exported.write_text(json.dumps(doc))
+            try:
+                frames = runtime_poses(exported, atlas, skin)["animations"][new]
+            except RuntimeError as e:
+                results.append(Result(name, anim, note=f"runtime failed: {e}"))
+                continue
+        frames = frames[:plan.n_frames]  # the export ends at its last key
+        results.append(compare_animation(imp, frames, name, anim, plan.values_at))
+    return results
+
+
 def examples(root: Path) -> list[Path]:
     return sorted(root.glob("*/export/*.json"))
 
@@ -125,14 +188,10 @@ def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
         return [Result(name, "-", note=f"refused: {str(e).split(': ', 1)[-1][:120]}")]
     if atlas is None:
         return [Result(name, "-", note="no atlas: the runtime's loader needs one")]
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "ref.json"
-        done = subprocess.run(["node", str(HERE / "conformance.mjs"), str(path), str(atlas), str(out),
-                               *(["--skin", skin] if skin else [])],
-                              capture_output=True, text=True, cwd=HERE)
-        if done.returncode != 0:
-            return [Result(name, "-", note=f"runtime failed: {done.stderr.strip()[-200:]}")]
-        ref = json.loads(out.read_text())
+    try:
+        ref = runtime_poses(path, atlas, skin)
+    except RuntimeError as e:
+        return [Result(name, "-", note=f"runtime failed: {e}")]
     results = []
     for anim in skel.animation_names:
         imp = load_spine(path, atlas=atlas, animation=anim, skin=skin, canvas_size=(64, 64),
@@ -142,31 +201,46 @@ def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
 
 
 def markdown(results: list[Result]) -> str:
-    lines = ["| skeleton | animation | frames | bones max err (px) | vertices max err (px) | "
-             "attachment mismatches |", "|---|---|---:|---:|---:|---:|"]
-    for r in results:
-        if r.note:
-            lines.append(f"| {r.skeleton} | {r.animation} | | {r.note} | | |")
-        else:
-            lines.append(f"| {r.skeleton} | {r.animation} | {r.frames} | {r.bone_err:.1e} | "
-                         f"{r.vertex_err:.1e} | {r.attachment_mismatches} |")
+    """One row per skeleton: its animations and frames, the largest errors, the frames whose
+    shown attachment differs (the table of docs/spine.md)."""
+    lines = ["| skeleton | animations | frames | bones max err (px) | vertices max err (px) | "
+             "attachments differing |", "|---|---:|---:|---:|---:|---:|"]
+    names = list(dict.fromkeys(r.skeleton for r in results))
+    for name in names:
+        rs = [r for r in results if r.skeleton == name]
+        if rs[0].note and len(rs) == 1:
+            lines.append(f"| {name} | | | {rs[0].note} | | |")
+            continue
+        bad = [r for r in rs if r.note]
+        note = "".join(f" ({r.animation}: {r.note})" for r in bad)
+        lines.append(f"| {name}{note} | {len(rs)} | {sum(r.frames for r in rs)} | "
+                     f"{max(r.bone_err for r in rs):.1e} | {max(r.vertex_err for r in rs):.1e} | "
+                     f"{sum(r.attachment_mismatches for r in rs)} |")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("examples", type=Path, help="the spine-runtimes examples/ folder")
+    p.add_argument("paths", type=Path, nargs="+",
+                   help="the spine-runtimes examples/ folder (its */export/*.json) or skeleton files")
     p.add_argument("--only", action="append", help="skeleton file stem(s) to check")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table at the end")
     p.add_argument("--skin", help="the skin to wear (default: the default skin)")
+    p.add_argument("--exports", type=int, metavar="KOMA", default=0,
+                   help="instead export every animation on KOMA (spacing both) and compare "
+                        "spine-core playing each export with the plan's poses")
     args = p.parse_args(argv)
-    files = [f for f in examples(args.examples) if not args.only or f.stem in args.only]
+    files = [f for root in args.paths for f in (examples(root) if root.is_dir() else [root])
+             if not args.only or f.stem in args.only]
     if not files:
-        print(f"conformance.py: no */export/*.json under {args.examples}", file=sys.stderr)
+        print(f"conformance.py: no skeleton (no */export/*.json under {args.paths[0]})",
+              file=sys.stderr)
         return 2
     results: list[Result] = []
     for f in files:
-        for r in check_skeleton(f, args.skin):
+        found = check_exports(f, args.exports, args.skin) if args.exports else \
+            check_skeleton(f, args.skin)
+        for r in found:
             results.append(r)
             state = r.note or (f"bones {r.bone_err:.1e} px, vertices {r.vertex_err:.1e} px, "
                                f"{r.attachment_mismatches} attachment mismatches")

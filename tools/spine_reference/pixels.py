@@ -3,7 +3,8 @@
 Run (needs Node.js and ``npm ci`` in this folder; not run in CI)::
 
     python tools/spine_reference/pixels.py SKELETON.json [--atlas A.atlas | --images DIR]
-        [--animation NAME ...] [--frames 0-47] [--size 1280x720] [--background transparent]
+        [--animation NAME ...] [--frames 0-47] [--step N | --samples N] [--size 1280x720]
+        [--background transparent]
         [--keep DIR]
 
 For every animation (default: all of the skeleton's) it renders the frames
@@ -150,6 +151,13 @@ def compare_folders(ours: Path, reference: Path, frames: list[int]) -> list[floa
             for f in frames]
 
 
+def spread(lo: int, hi: int, n: int) -> list[int]:
+    """``n`` frames from ``lo`` to ``hi`` (both included when n > 1), evenly spaced, no repeats."""
+    if n <= 1 or hi <= lo:
+        return [lo]
+    return sorted({round(lo + (hi - lo) * k / (n - 1)) for k in range(n)})
+
+
 def animation_frames(skeleton: Path, animation: str | None) -> int:
     """The 24 fps frame count of an animation (ours: 0 .. floor(24 d))."""
     from sakuga_render.io.spine.skeleton import read_animation, read_skeleton
@@ -209,6 +217,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--skin")
     p.add_argument("--frames", help="A-B (default: every frame of each animation)")
     p.add_argument("--step", type=int, default=1, help="compare every N-th frame (default 1)")
+    p.add_argument("--samples", type=int, metavar="N",
+                   help="compare N frames spread evenly over each animation (first and last "
+                        "included) instead of every --step-th")
     p.add_argument("--size", default="1280x720")
     p.add_argument("--background", action="append",
                    help="transparent or #RRGGBB (repeatable; default: both transparent and #e9eef4)")
@@ -244,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         n = animation_frames(args.skeleton, name)
         lo, hi = (int(v) for v in args.frames.split("-")) if args.frames else (0, n - 1)
         hi = min(hi, n - 1)
-        frames = list(range(lo, hi + 1, args.step))
+        frames = spread(lo, hi, args.samples) if args.samples else list(range(lo, hi + 1, args.step))
         cam = camera(args.skeleton, atlas=atlas, images=args.images, animation=name,
                      size=size, skin=args.skin)  # type: ignore[arg-type]
         for bg in backgrounds:
@@ -252,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
                 root = args.keep / f"{name}_{bg.strip('#')}" if args.keep else Path(tmp)
                 kw = dict(atlas=atlas, images=args.images, animation=name, background=bg,
                           skin=args.skin)
-                spans = [(lo, hi)] if args.step == 1 else [(f, f) for f in frames]
+                spans = [(lo, hi)] if frames == list(range(lo, hi + 1)) else [(f, f) for f in frames]
                 ours_s = render_ours(args.skeleton, root / "ours", cam, spans=spans, **kw)
                 ck = render_canvaskit(args.skeleton, root / "canvaskit", cam, frames=frames, **kw)
                 dbs = compare_folders(root / "ours", root / "canvaskit", frames)
@@ -260,6 +271,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{str(name):24s} {bg:12s} {len(frames):6d} {min(dbs):7.2f} "
                   f"{sum(dbs) / len(dbs):7.2f} {len(frames) / ours_s:8.1f} "
                   f"{len(frames) / (ck['seconds'] + ck['encode_seconds']):7.1f}", flush=True)
+            if min(dbs) < 40:
+                print("    below 40 dB: " + ", ".join(f"frame {f} {db:.1f}"
+                                                       for f, db in zip(frames, dbs) if db < 40))
     return 0 if worst >= 40 else 1
 
 

@@ -11,7 +11,10 @@
 //        [--background transparent|#RRGGBB|#RRGGBBAA]  [--out DIR --name NAME]
 //
 // Frame i is the animation posed at i / 24 s (setup pose, Animation.apply with alpha 1
-// and MixBlend.setup, updateWorldTransform), as our renderer samples it. With --out each
+// and MixBlend.setup, updateWorldTransform), as our renderer samples it; a skeleton with
+// physics constraints is played from frame 0 as a runtime plays it (Skeleton.update(1 / 24),
+// the animation applied from the frame before, Physics.update; as conformance.mjs), the
+// frames not asked for stepped but not drawn, as our smooth render simulates. With --out each
 // frame is written as NAME.####.png (straight RGBA, as ours); without, frames are only
 // drawn and read back (for timing). The last line of stdout is JSON:
 // {"frames": n, "seconds": render time, "encode_seconds": PNG encoding time}.
@@ -119,11 +122,25 @@ async function main() {
   if (args.out) fs.mkdirSync(args.out, { recursive: true });
   let seconds = 0;
   let encodeSeconds = 0;
+  // With physics, the frames in between are played too (not drawn), from frame 0.
+  const physics = data.physicsConstraints.length > 0;
+  let played = -1;
   for (const f of frames) {
     const t0 = process.hrtime.bigint();
-    skeleton.setToSetupPose();
-    if (anim) anim.apply(skeleton, f / 24, f / 24, false, [], 1, MixBlend.setup, MixDirection.mixIn);
-    skeleton.updateWorldTransform(Physics.pose);
+    if (physics) {
+      if (f <= played) throw new Error("physics: give the frames in increasing order");
+      for (let k = played + 1; k <= f; k++) {
+        if (k) skeleton.update(1 / 24);
+        skeleton.setToSetupPose();
+        if (anim) anim.apply(skeleton, k ? (k - 1) / 24 : -1, k / 24, false, [], 1, MixBlend.setup, MixDirection.mixIn);
+        skeleton.updateWorldTransform(Physics.update);
+      }
+      played = f;
+    } else {
+      skeleton.setToSetupPose();
+      if (anim) anim.apply(skeleton, f / 24, f / 24, false, [], 1, MixBlend.setup, MixDirection.mixIn);
+      skeleton.updateWorldTransform(Physics.pose);
+    }
     canvas.clear(background);
     renderer.render(canvas, skeleton);
     const pixels = canvas.readPixels(0, 0, info);
