@@ -5,7 +5,8 @@ Run (needs Node.js and ``npm ci`` in this folder; not run in CI)::
     python tools/spine_reference/pixels.py SKELETON.json [--atlas A.atlas | --images DIR]
         [--animation NAME ...] [--frames 0-47] [--step N | --samples N] [--size 1280x720]
         [--background transparent]
-        [--keep DIR]
+        [--keep DIR]   (with --keep: sides.FRAME.png, ours | canvaskit | difference x4, for
+                        every frame below 40 dB)
 
 For every animation (default: all of the skeleton's) it renders the frames
 twice on the same camera and background: with ``sakuga-render spine render
@@ -158,6 +159,20 @@ def spread(lo: int, hi: int, n: int) -> list[int]:
     return sorted({round(lo + (hi - lo) * k / (n - 1)) for k in range(n)})
 
 
+def side_by_side(ours: np.ndarray, reference: np.ndarray) -> Image.Image:
+    """Ours | the reference | their difference (x4), over grey so transparency shows."""
+    grey = np.full(ours.shape[:2] + (3,), 128.0)
+
+    def over(im: np.ndarray) -> np.ndarray:
+        a = im[..., 3:4] / 255.0
+        return im[..., :3] * a + grey * (1 - a)
+
+    diff = np.clip(np.abs(premultiplied(ours) - premultiplied(reference))[..., :3] * 4, 0, 255)
+    row = np.concatenate([over(ours.astype(np.float64)), over(reference.astype(np.float64)), diff],
+                         axis=1)
+    return Image.fromarray(np.round(row).astype(np.uint8))
+
+
 def animation_frames(skeleton: Path, animation: str | None) -> int:
     """The 24 fps frame count of an animation (ours: 0 .. floor(24 d))."""
     from sakuga_render.io.spine.skeleton import read_animation, read_skeleton
@@ -267,6 +282,11 @@ def main(argv: list[str] | None = None) -> int:
                 ours_s = render_ours(args.skeleton, root / "ours", cam, spans=spans, **kw)
                 ck = render_canvaskit(args.skeleton, root / "canvaskit", cam, frames=frames, **kw)
                 dbs = compare_folders(root / "ours", root / "canvaskit", frames)
+                for f, db in zip(frames, dbs):
+                    if args.keep and db < 40:  # ours | canvaskit | difference, to look at
+                        side_by_side(read_rgba(root / "ours" / f"frame.{f:04d}.png"),
+                                     read_rgba(root / "canvaskit" / f"frame.{f:04d}.png")).save(
+                            root / f"sides.{f:04d}.png")
             worst = min(worst, min(dbs))
             print(f"{str(name):24s} {bg:12s} {len(frames):6d} {min(dbs):7.2f} "
                   f"{sum(dbs) / len(dbs):7.2f} {len(frames) / ours_s:8.1f} "
