@@ -79,9 +79,10 @@ spine-conformance: $(STAMP)
 	$(BIN)/python tools/spine_reference/conformance.py $(EXAMPLES) --markdown $(CONFORMANCE_ARGS)
 
 SKELETON ?= tests/spine/mesh42.json
+PIXELS_ARGS ?=
 spine-pixels: $(STAMP)
 	cd tools/spine_reference && npm ci
-	$(BIN)/python tools/spine_reference/pixels.py $(SKELETON)
+	$(BIN)/python tools/spine_reference/pixels.py $(SKELETON) $(PIXELS_ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check sakuga_render tests
