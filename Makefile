@@ -69,17 +69,20 @@ spine-reference: $(STAMP)
 	$(BIN)/python tests/spine/make_fixtures.py
 	cd tools/spine_reference && npm ci && node reference.mjs
 
-# Every official example skeleton against spine-core 4.2.119 (bones and vertices) and
-# spine-canvaskit (pixels); EXAMPLES is the spine-runtimes examples/ folder (not run in CI)
+# Every official example skeleton against spine-core 4.2.119 (bones and vertices, physics
+# played from frame 0); EXAMPLES is the spine-runtimes examples/ folder (not run in CI).
+# CONFORMANCE_ARGS: e.g. --skin NAME, --only STEM, --exports 3 (play our sakuga exports)
 EXAMPLES ?= examples
+CONFORMANCE_ARGS ?=
 spine-conformance: $(STAMP)
 	cd tools/spine_reference && npm ci
-	$(BIN)/python tools/spine_reference/conformance.py $(EXAMPLES) --markdown
+	$(BIN)/python tools/spine_reference/conformance.py $(EXAMPLES) --markdown $(CONFORMANCE_ARGS)
 
 SKELETON ?= tests/spine/mesh42.json
+PIXELS_ARGS ?=
 spine-pixels: $(STAMP)
 	cd tools/spine_reference && npm ci
-	$(BIN)/python tools/spine_reference/pixels.py $(SKELETON)
+	$(BIN)/python tools/spine_reference/pixels.py $(SKELETON) $(PIXELS_ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check sakuga_render tests
