@@ -55,7 +55,7 @@ from ..io.images import encode_png
 from ..motion import Target
 from ..plan import Plan
 from ..pose import PartPose, Pose
-from ..raster import composite
+from ..raster import composite_premultiplied
 from ..shapes import Shape
 from .timesheet import Track, sheet_tracks
 
@@ -204,9 +204,11 @@ def _support(src: FrameSource, pose: Pose, parts: tuple[PartPose, ...]) -> np.nd
     """
     import cv2
 
+    # only the alpha is used: the premultiplied canvas has it (no un-premultiplying)
     if not isinstance(pose, CameraPose):
-        return composite(Pose(parts), src.sources, src.size, (0, 0, 0, 0))[..., 3] > 0
-    layer = composite(Pose(parts), src.sources, src.layer_size, (0, 0, 0, 0))[..., 3] > 0
+        return composite_premultiplied(Pose(parts), src.sources, src.size, (0, 0, 0, 0))[..., 3] > 0
+    layer = composite_premultiplied(Pose(parts), src.sources, src.layer_size,
+                                    (0, 0, 0, 0))[..., 3] > 0
     m = np.array(pose.view, dtype=np.float64).reshape(2, 3)
     return cv2.warpAffine(layer.astype(np.uint8) * 255, m, src.size, flags=cv2.INTER_LINEAR) > 0
 
@@ -265,12 +267,12 @@ def write_levels(rig: RenderableRig, plan: Plan, xdts: str | Path) -> LevelsResu
     # the body drawing of every frame: the plan's drawing number and the face-less picture
     body_fp = [_with_parts(p, tuple(q for q in p.parts if q.name not in face_names)
                            ).fingerprint() for p in poses]
-    layer_numbers = [tuple(int(tm.drawing[i]) for _, tm in plan.layer_time_maps())
-                     for i in range(n)]
-    body_key = [(layer_numbers[i], body_fp[i]) for i in range(n)]
-    body_ids: dict[tuple, int] = {}
-    for k in body_key:
-        body_ids.setdefault(k, len(body_ids) + 1)
+    time_maps = [tm for _, tm in plan.layer_time_maps()]
+    body_key = [(tuple(int(tm.drawing[i]) for tm in time_maps), body_fp[i]) for i in range(n)]
+    frames_of: dict[tuple, list[int]] = {}  # each body drawing's frames, in order of first use
+    for i, k in enumerate(body_key):
+        frames_of.setdefault(k, []).append(i)
+    body_ids = {k: number for number, k in enumerate(frames_of, start=1)}
     state = [[Pose(parts_of(p, s)).fingerprint() for p in poses] for s in part_sets]
 
     cells: dict[str, list[str]] = {name: [""] * n for name in names}
@@ -280,7 +282,7 @@ def write_levels(rig: RenderableRig, plan: Plan, xdts: str | Path) -> LevelsResu
     for name in names:
         (folder / name).mkdir(exist_ok=True)
     for key, number in body_ids.items():
-        frames = [i for i in range(n) if body_key[i] == key]
+        frames = frames_of[key]
         first = poses[frames[0]]
         # each face track's region on this body drawing: where its parts land in any shape shown
         regions = []
