@@ -31,12 +31,16 @@ def write_plan(plan: Any, fmt: str, output: Path | None) -> None:
         sys.stdout.write(text)
 
 
-def cmd_plan(args: argparse.Namespace) -> int:
-    shot = open_from_args(args)
+def plan_command(args: argparse.Namespace, shot: Any) -> int:
+    """``plan``: the opened ``shot``'s plan to ``-o`` (never one of its inputs) or stdout."""
     if args.output:
         check_output_not_input(args.output, shot)
     write_plan(shot.plan, args.format, args.output)
     return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    return plan_command(args, open_from_args(args))
 
 
 def cmd_sample(args: argparse.Namespace) -> int:

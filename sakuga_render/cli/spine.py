@@ -24,7 +24,7 @@ from ..errors import SakugaError
 from .common import (EPILOG as MAIN_EPILOG, Parser, add_render_output_flags, add_sakuga_flags,
                      add_spine_input_flags, check_output_not_input, check_render_flags, dispatcher,
                      open_from_args, render_with_args)
-from .core import add_plan_output_flags, write_plan
+from .core import add_plan_output_flags, plan_command
 
 __all__ = ["add_commands", "cmd_export_spine"]
 
@@ -52,11 +52,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    shot = _open(args)
-    if args.output:
-        check_output_not_input(args.output, shot)
-    write_plan(shot.plan, args.format, args.output)
-    return 0
+    return plan_command(args, _open(args))
 
 
 def cmd_export_spine(args: argparse.Namespace) -> int:
