@@ -99,7 +99,8 @@ class FrameSource:
         self.proxy_scale = min(1.0, sx, sy)
         self._sources = sources
         self.background = background if background is not None else rig.canvas.background
-        self._last: tuple[bytes, np.ndarray] | None = None
+        self._last: tuple[bytes, np.ndarray] | None = None  # the last image shown, by pose
+        self._last_frame: int | None = None  # the frame `rgba` showed it for last
         self._character: tuple[bytes, np.ndarray] | None = None
         self._paintings: list[Source] | None = None
         self.camera = plan.has_camera
@@ -175,7 +176,10 @@ class FrameSource:
         run_pose: Pose | None = None
         run_fp: bytes | None = None
         run_start = first
+        repeats = self.plan.repeats_previous
         for i in range(first, last + 1):
+            if i > run_start and repeats[i]:
+                continue  # the previous frame's values and shapes: its pose
             pose = self.pose(i)
             fp = pose.fingerprint()
             if fp != run_fp:
@@ -224,12 +228,17 @@ class FrameSource:
 
     def rgba(self, frame: int) -> np.ndarray:
         """Frame ``frame`` as straight-alpha uint8 RGBA ``(h, w, 4)``."""
+        if self._last is not None and self._last_frame is not None and \
+                frame == self._last_frame + 1 and self.plan.repeats_previous[frame]:
+            self._last_frame = frame  # the previous frame's values and shapes: its image
+            return self._last[1]
         pose = self.pose(frame)
         fp = pose.fingerprint()
         if self._last is None or self._last[0] != fp:
             img = self.composite(pose)
             img.setflags(write=False)
             self._last = (fp, img)
+        self._last_frame = frame
         return self._last[1]
 
     def rgb(self, frame: int) -> np.ndarray:

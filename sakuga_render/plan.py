@@ -12,6 +12,7 @@ import io
 import json
 from collections import Counter
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -85,6 +86,26 @@ class Plan:
     def values_at(self, frame: int) -> dict[Target, float]:
         """Every animated channel's value at output ``frame``."""
         return {c.target: float(c.values[frame]) for c in self.channels}
+
+    @cached_property
+    def repeats_previous(self) -> np.ndarray:
+        """Per frame, whether it shows exactly the previous frame's channel values (bit for bit)
+        and shapes (frame 0: False).
+
+        A rig's pose is a function of those alone, so such a frame has the previous frame's
+        pose: `sakuga_render.frames.FrameSource` does not pose it again (a held drawing costs
+        a comparison, not a pose).
+        """
+        same = np.ones(self.n_frames, dtype=bool)
+        same[:1] = False
+        for c in self.channels:
+            bits = np.ascontiguousarray(c.values, dtype=np.float64).view(np.int64)
+            same[1:] &= bits[1:] == bits[:-1]
+            if c.shapes is not None:
+                same[1:] &= np.array([a is b for a, b in zip(c.shapes[1:], c.shapes[:-1])],
+                                     dtype=bool)
+        same.setflags(write=False)
+        return same
 
     def shapes_at(self, frame: int) -> dict[str, Shape]:
         """The mouth and eye shapes the plan paints at ``frame`` (parameter name -> `Shape`).

@@ -235,7 +235,9 @@ def header_frame(source: FrameSource, pose: Pose, start: int, frames: list[int],
     origin = start
     if start == first:
         fingerprint = pose.fingerprint()
-        while origin > 0 and source.pose(origin - 1).fingerprint() == fingerprint:
+        repeats = source.plan.repeats_previous
+        while origin > 0 and (repeats[origin]
+                              or source.pose(origin - 1).fingerprint() == fingerprint):
             origin -= 1
     return origin
 

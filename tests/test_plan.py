@@ -338,3 +338,27 @@ def test_segment_override_keeps_its_key(mini_rig):
     s = SakugaSettings(koma=3, segments=((21, (("koma", 2),)),))
     plan = build_plan("k", mini_rig, motion, s)
     assert 21 in plan.time_map.keys and 20 not in plan.time_map.keys
+
+
+@pytest.mark.parametrize("shot_name", ["wave", "talk", "pan"])
+def test_repeated_values_are_the_previous_pose(shot_name):
+    """A frame `Plan.repeats_previous` flags poses as the frame before it, and the frame
+    source's runs (which skip posing such frames) are the runs of the frames' own poses."""
+    from sakuga_render.api import open_shot
+    from sakuga_render.frames import FrameSource
+
+    opened = open_shot(ROOT / "rigs" / "hana" / f"{shot_name}.shot.json")
+    rig, plan = opened.renderable_rig(), opened.plan
+    source = FrameSource(rig, plan, (480, 270), sources={})
+    prints = [source.pose(i).fingerprint() for i in range(plan.n_frames)]
+    repeats = plan.repeats_previous
+    assert not repeats[0]
+    for i in np.flatnonzero(repeats):
+        assert prints[i] == prints[i - 1], i
+    if shot_name != "pan":  # pan's camera moves on every frame
+        assert repeats.sum() > plan.n_frames // 2  # held drawings are most frames on 3s
+    own = [i for i in range(plan.n_frames) if i == 0 or prints[i] != prints[i - 1]]
+    for first in (0, 7):
+        got = [(a, b) for _, a, b in source.runs(first, plan.n_frames - 1)]
+        starts = [first] + [i for i in own if i > first]
+        assert got == list(zip(starts, [s - 1 for s in starts[1:]] + [plan.n_frames - 1]))
