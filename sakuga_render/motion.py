@@ -74,8 +74,8 @@ class Key:
     in_handle: tuple[float, float] | None = None
 
 
-def _bezier_segment(t: np.ndarray, k0: Key, k1: Key) -> np.ndarray:
-    """Evaluate the cubic bezier segment k0 -> k1 at times ``t`` (inside the segment)."""
+def _bezier_controls(k0: Key, k1: Key) -> tuple[float, float, float, float, float, float]:
+    """The segment k0 -> k1 as normalised control times ``x1, x2`` and values ``y0..y3``."""
     length = k1.frame - k0.frame
     odt, odv = k0.out_handle if k0.out_handle is not None else (length / 3.0, 0.0)
     idt, idv = k1.in_handle if k1.in_handle is not None else (-length / 3.0, 0.0)
@@ -85,9 +85,14 @@ def _bezier_segment(t: np.ndarray, k0: Key, k1: Key) -> np.ndarray:
     if reach > length:  # handles overlap in time: shrink both (keeps x(s) monotonic)
         f = length / reach
         odt, odv, idt, idv = odt * f, odv * f, idt * f, idv * f
-    x1, x2 = odt / length, 1.0 + idt / length  # normalised control times
-    y0, y1, y2, y3 = k0.value, k0.value + odv, k1.value + idv, k1.value
-    u = (t - k0.frame) / length
+    return (odt / length, 1.0 + idt / length,
+            k0.value, k0.value + odv, k1.value + idv, k1.value)
+
+
+def _bezier(u: np.ndarray, controls: np.ndarray) -> np.ndarray:
+    """Cubic bezier segments at normalised times ``u`` (0..1 inside each segment), one row of
+    `_bezier_controls` per time: every segment of a channel solved at once."""
+    x1, x2, y0, y1, y2, y3 = controls.T
     # solve x(s) = u by bisection: x is monotonic in s; 52 halvings reach float precision
     lo = np.zeros_like(u)
     hi = np.ones_like(u)
@@ -125,6 +130,9 @@ class Channel:
         out[t < keys[0].frame] = keys[0].value
         frames = np.array([k.frame for k in keys])
         seg = np.searchsorted(frames, t, side="right") - 1
+        curved = np.zeros(t.shape, dtype=bool)
+        u = np.zeros(t.shape, dtype=np.float64)
+        controls = np.zeros(t.shape + (6,), dtype=np.float64)
         for i, (k0, k1) in enumerate(zip(keys, keys[1:])):
             mask = seg == i
             if not mask.any():
@@ -135,7 +143,11 @@ class Channel:
             elif k0.interp is Interp.LINEAR:
                 out[mask] = k0.value + (k1.value - k0.value) * (ts - k0.frame) / (k1.frame - k0.frame)
             else:
-                out[mask] = _bezier_segment(ts, k0, k1)
+                curved |= mask
+                u[mask] = (ts - k0.frame) / (k1.frame - k0.frame)
+                controls[mask] = _bezier_controls(k0, k1)
+        if curved.any():
+            out[curved] = _bezier(u[curved], controls[curved])
         return out
 
 

@@ -250,7 +250,7 @@ def probe_image(path: Path, node: Node) -> tuple[int, int]:
     from .io.part_images import ImageTooLarge, UnreadableImage, decode_rgba
 
     try:
-        return decode_rgba(path, MAX_IMAGE_PIXELS).size
+        return decode_rgba(path, MAX_IMAGE_PIXELS, keep=True).size  # kept for the renderer
     except ImageTooLarge as exc:
         if exc.size is None:
             raise node.error(f"image '{path.name}' is too large to decode safely; scale it down",

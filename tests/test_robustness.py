@@ -782,3 +782,26 @@ def test_huge_key_values_are_refused_in_one_line(tmp_path):
     with pytest.raises(SakugaError) as err:
         load_motion(motion_path, open_rig(rig_path))
     assert str(err.value).endswith("keys[1].value is -1e+308; a key's value must be within ±1e+09")
+
+
+def test_an_image_checked_by_the_loader_is_decoded_once_unless_it_changed(tmp_path, monkeypatch):
+    """The loader's check keeps what it decoded for the renderer's decode of the same file;
+    a file rewritten in between is decoded again (its new pixels, or its refusal)."""
+    from sakuga_render.io import part_images
+
+    path = tmp_path / "p.png"
+    Image.new("RGBA", (8, 6), (200, 10, 10, 255)).save(path)
+    decodes = []
+    real = part_images._decode_rgba
+    monkeypatch.setattr(part_images, "_decode_rgba", lambda p, n: decodes.append(p) or real(p, n))
+    checked = part_images.decode_rgba(path, 10_000, keep=True)
+    assert part_images.decode_rgba(path, 10_000) is checked and len(decodes) == 1
+    assert part_images.decode_rgba(path, 10_000) is not checked and len(decodes) == 2  # taken once
+    part_images.decode_rgba(path, 10_000, keep=True)
+    Image.new("RGBA", (9, 6), (10, 200, 10, 255)).save(path)  # rewritten: another size and time
+    again = part_images.decode_rgba(path, 10_000)
+    assert len(decodes) == 4 and again.size == (9, 6) and again.getpixel((0, 0))[1] == 200
+    part_images.decode_rgba(path, 10_000, keep=True)
+    path.write_bytes(path.read_bytes()[:-20])  # now broken: refused, not the kept pixels
+    with pytest.raises(part_images.UnreadableImage):
+        part_images.decode_rgba(path, 10_000)

@@ -18,6 +18,11 @@ workers too. What it guarantees:
   ``tRNS`` grey (Pillow compares it unscaled); floating-point and 32-bit integer pixels (TIFF) and a
   16-bit colour key that cannot be matched after the reduction are refused.
 
+A loader that decodes an image only to check it passes ``keep=True``: the
+decoded image is then kept (up to `KEEP_PIXELS` in all) and handed to the next
+decode of the same, unchanged file (the renderer's preparation in the same
+process) instead of decoding the file again.
+
 No warning reaches stderr: Pillow's warnings (palette transparency, EXIF)
 are silenced inside the decode.
 """
@@ -162,16 +167,33 @@ def ensure_decodes(path: str | Path, max_pixels: int) -> None:
     decode_rgba(path, max_pixels)
 
 
-def decode_rgba(path: str | Path, max_pixels: int) -> Image.Image:
+#: Images decoded with ``keep=True``, each with its file's stamp, for the next decode of it.
+_KEPT: dict[str, tuple[tuple[int, int, int], Image.Image]] = {}
+#: The most pixels `_KEPT` holds (128 MB of RGBA); a further image is decoded again when asked.
+KEEP_PIXELS = 32 * 1024 * 1024
+
+
+def decode_rgba(path: str | Path, max_pixels: int, keep: bool = False) -> Image.Image:
     """Decode the whole image at ``path`` into straight-alpha 8-bit ``RGBA``.
 
-    Raises `ImageTooLarge` (checked before decoding) or `UnreadableImage`.
+    ``keep=True`` (for a caller that only reads the image) keeps the result
+    for the next call on the same unchanged file, which returns it instead of
+    decoding again (the image is then that caller's). Raises `ImageTooLarge` (checked before decoding) or
+    `UnreadableImage`.
     """
     path = Path(path)
     stamp = _stamp(path) if path.exists() else None
+    kept = _KEPT.pop(str(path), None)
+    if kept is not None and stamp is not None and kept[0] == stamp:
+        if keep:
+            _KEPT[str(path)] = kept
+        return kept[1]
     image = _decode_rgba(path, max_pixels)
     if stamp is not None:
         _DECODED[str(path)] = stamp
+        held = sum(im.width * im.height for _, im in _KEPT.values())
+        if keep and held + image.width * image.height <= KEEP_PIXELS:
+            _KEPT[str(path)] = (stamp, image)
     return image
 
 
