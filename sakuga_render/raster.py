@@ -14,16 +14,14 @@ opaque).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from PIL import Image
 
-from .errors import ImageError
 from .pose import Pose
-from .raster_mesh import clip_layer, dark_tint, mesh_layer
+from .raster_mesh import clip_layer, dark_tint, mesh_layer, pixel_box
 from .rig import Rig
 from .transform import scale as scale_matrix
 from .transform import translate
@@ -51,17 +49,13 @@ class Source:
 
 def _decode(path) -> Image.Image:
     """The drawing's pixels as straight RGBA, decoded as the rig's loader checked them."""
-    from .io.part_images import ImageTooLarge, UnreadableImage, decode_rgba
+    from .io.part_images import ImageTooLarge, UnreadableImage, decode_rgba, refusal
     from .rig import MAX_IMAGE_PIXELS
 
     try:
         return decode_rgba(path, MAX_IMAGE_PIXELS)
-    except ImageTooLarge:
-        raise ImageError(f"the image is over the limit of {MAX_IMAGE_PIXELS} pixels; scale it "
-                         "down", file=path) from None
-    except UnreadableImage as exc:
-        raise ImageError(f"cannot decode the image ({exc}); export it again as PNG",
-                         file=path) from None
+    except (ImageTooLarge, UnreadableImage) as exc:
+        raise refusal(path, exc, MAX_IMAGE_PIXELS) from None
 
 
 #: Every part's prepared drawings: part (or slot) name -> one `Source` per drawing.
@@ -135,17 +129,13 @@ def warp_part(src: Source, matrix: np.ndarray, size: tuple[int, int]
     part covers no canvas pixel. Bilinear, on premultiplied colour, with a
     transparent outside.
     """
-    width, height = size
     m = matrix @ src.to_drawing  # source px -> canvas px
     sh, sw = src.pixels.shape[:2]
     corners = np.array([[0, 0, 1], [sw, 0, 1], [0, sh, 1], [sw, sh, 1]], dtype=np.float64)
-    pts = corners @ m.T
-    x0 = max(0, math.floor(pts[:, 0].min()))
-    y0 = max(0, math.floor(pts[:, 1].min()))
-    x1 = min(width, math.ceil(pts[:, 0].max()))
-    y1 = min(height, math.ceil(pts[:, 1].max()))
-    if x1 <= x0 or y1 <= y0:
+    box = pixel_box(corners @ m.T, size)
+    if box is None:
         return None
+    x0, y0, x1, y1 = box
     try:
         inv = np.linalg.inv(m) @ translate(x0, y0)  # box px -> source px (corner convention)
     except np.linalg.LinAlgError:

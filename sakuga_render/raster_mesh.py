@@ -42,6 +42,19 @@ from .pose import PartPose
 SUPERSAMPLE = 4
 
 
+def pixel_box(points: np.ndarray, size: tuple[int, int]) -> tuple[int, int, int, int] | None:
+    """The whole canvas pixels ``(x0, y0, x1, y1)`` (end exclusive) covering ``points``
+    (``(n, 2+)`` canvas px) inside a ``size`` canvas; None when that is empty."""
+    width, height = size
+    x0 = max(0, math.floor(points[:, 0].min()))
+    y0 = max(0, math.floor(points[:, 1].min()))
+    x1 = min(width, math.ceil(points[:, 0].max()))
+    y1 = min(height, math.ceil(points[:, 1].max()))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return x0, y0, x1, y1
+
+
 def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
                size: tuple[int, int]) -> tuple[np.ndarray, tuple[int, int]] | None:
     """The premultiplied ``RGBa`` layer of a mesh part and its top-left on the canvas
@@ -53,13 +66,10 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
     tris = np.asarray(mesh.triangles, dtype=np.int64).reshape(-1, 3)
     if len(tris) == 0 or not np.isfinite(pts).all():
         return None
-    width, height = size
-    x0 = max(0, math.floor(pts[:, 0].min()))
-    y0 = max(0, math.floor(pts[:, 1].min()))
-    x1 = min(width, math.ceil(pts[:, 0].max()))
-    y1 = min(height, math.ceil(pts[:, 1].max()))
-    if x1 <= x0 or y1 <= y0:
+    box = pixel_box(pts, size)
+    if box is None:
         return None
+    x0, y0, x1, y1 = box
     w, h = x1 - x0, y1 - y0
     s = SUPERSAMPLE
     corners = pts[tris]  # (n, 3, 2)

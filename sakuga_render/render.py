@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ImageError, OutputError
+from .errors import OutputError
 from .frames import FrameSource, output_size
 from .interfaces import RenderableRig
 from .io.atomic import atomic_path, write_bytes
@@ -316,7 +316,7 @@ _NOT_IMAGES = (".json", ".atlas", ".txt")
 
 def _check_images_decode(rig: RenderableRig) -> None:
     """Raise `ImageError` unless every image the rig reads decodes (see `io.part_images`)."""
-    from .io.part_images import ImageTooLarge, UnreadableImage, ensure_decodes
+    from .io.part_images import ImageTooLarge, UnreadableImage, ensure_decodes, refusal
     from .rig import MAX_IMAGE_PIXELS
 
     for path in rig.input_files():
@@ -324,12 +324,8 @@ def _check_images_decode(rig: RenderableRig) -> None:
             continue
         try:
             ensure_decodes(path, MAX_IMAGE_PIXELS)
-        except ImageTooLarge:
-            raise ImageError(f"the image is over the limit of {MAX_IMAGE_PIXELS} pixels; "
-                             "scale it down", file=path) from None
-        except UnreadableImage as exc:
-            raise ImageError(f"cannot decode the image ({exc}); export it again as PNG",
-                             file=path) from None
+        except (ImageTooLarge, UnreadableImage) as exc:
+            raise refusal(path, exc, MAX_IMAGE_PIXELS) from None
 
 
 # -- the driver -----------------------------------------------------------------

@@ -38,6 +38,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from ..errors import ImageError
+
 
 class UnreadableImage(Exception):
     """The file is not a complete, decodable image; ``str()`` says why (no file name)."""
@@ -50,6 +52,15 @@ class ImageTooLarge(Exception):
     def __init__(self, size: tuple[int, int] | None):
         super().__init__("too large")
         self.size = size
+
+
+def refusal(path: str | Path, exc: ImageTooLarge | UnreadableImage, max_pixels: int
+            ) -> ImageError:
+    """The one-line error that refuses an image `decode_rgba` could not take (the renderer's)."""
+    if isinstance(exc, ImageTooLarge):
+        return ImageError(f"the image is over the limit of {max_pixels} pixels; scale it down",
+                          file=path)
+    return ImageError(f"cannot decode the image ({exc}); export it again as PNG", file=path)
 
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
