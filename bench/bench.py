@@ -100,8 +100,10 @@ clock = time.process_time  # every thread of the process (a writer may use its o
 try:  # this tree: the Python API and the frame source
     from sakuga_render.api import open_shot
     from sakuga_render.frames import FrameSource
+    t = clock()
     opened = open_shot("rigs/hana/wave.shot.json")
     rig, plan = opened.renderable_rig(), opened.plan
+    open_s = clock() - t
     size = (rig.canvas.width, rig.canvas.height)
     def all_runs():
         return list(FrameSource(rig, plan, size, sources={}).runs(0, plan.n_frames - 1))
@@ -112,9 +114,11 @@ except ImportError:  # the baseline's modules
     from sakuga_render.rig import load_rig
     from sakuga_render.shot import load_shot
     from sakuga_render.transform import scale
+    t = clock()
     shot = load_shot(Path("rigs/hana/wave.shot.json"))
     rig = load_rig(shot.rig_path)
     plan = build_plan(shot.name, rig, load_motion(shot.motion_path, rig), shot.settings)
+    open_s = clock() - t
     size = (rig.canvas.width, rig.canvas.height)
     def all_runs():
         return list(_runs(rig, plan, scale(1.0), 0, plan.n_frames - 1))
@@ -149,6 +153,7 @@ for i, (pose, _, _) in enumerate(runs):
     for p in out.iterdir():
         p.unlink()
 print(json.dumps({"drawings": len(runs), "frames": plan.n_frames, "load_sources": load_s,
+                  "open": open_s,
                   "pose_per_frame": pose_s / plan.n_frames,
                   "steps": {k: float(np.median(v)) for k, v in steps.items()},
                   "sizes": {k: float(np.median(v)) for k, v in sizes.items()}}))
@@ -435,12 +440,13 @@ def write_farm_shots() -> list[Path]:
     """``FARM_SHOTS`` copies of the sample shot under other names and mouth seeds."""
     folder = OUT / "farm-shots"
     folder.mkdir(parents=True, exist_ok=True)
-    doc = json.loads(SHOT.read_text())
+    shot = ROOT / SHOT
+    doc = json.loads(shot.read_text())
     paths = []
     for i in range(FARM_SHOTS):
         p = folder / f"cut{i + 1}.shot.json"
-        p.write_text(json.dumps({**doc, "name": f"cut{i + 1}", "rig": str(SHOT.parent / doc["rig"]),
-                                 "motion": str(SHOT.parent / doc["motion"]),
+        p.write_text(json.dumps({**doc, "name": f"cut{i + 1}", "rig": str(shot.parent / doc["rig"]),
+                                 "motion": str(shot.parent / doc["motion"]),
                                  "sakuga": {**doc["sakuga"], "seed": 100 + i}}))
         paths.append(p)
     return paths
@@ -481,7 +487,7 @@ def scheduler_rate(n_tasks: int = 2000, threads: int = 8) -> dict:
     with LocalCluster(n_workers=2, threads_per_worker=threads, dashboard_address=None,
                       host="127.0.0.1", silence_logs=logging.CRITICAL) as cluster, \
             Client(cluster) as client:
-        shots, _ = farm.prepare_shots([SHOT], farm.FarmOptions(OUT / "noop"))
+        shots, _ = farm.prepare_shots([ROOT / SHOT], farm.FarmOptions(OUT / "noop"))
         task = shots[0].task
         client.gather(client.map(farm.noop_chunk, [task] * 20, range(20), range(20), pure=False))
         t = time.perf_counter()
@@ -753,9 +759,15 @@ def write_results(ctx: dict) -> None:
                  + (f" | **{tot[ref] / tot['new']:.1f}x** |" if ref else " |"))
     pose_ms = {n: 1000 * med([s["pose_per_frame"] for s in steps[n]]) for n in snames}
     load_ms = {n: 1000 * med([s["load_sources"] for s in steps[n]]) for n in snames}
-    lines += ["| pose (per frame, every frame) | " + " | ".join(f"{pose_ms[n]:.2f} ms" for n in snames)
-              + (" |" if ref else "|"),
-              "| decoding the part images (once per process) | "
+    open_ms = {n: 1000 * med([s.get("open", float("nan")) for s in steps[n]]) for n in snames}
+    lines += ["| finding the runs: posing the frames, per frame of the shot (this tree poses only "
+              "a frame whose channel values differ from the previous frame's) | "
+              + " | ".join(f"{pose_ms[n]:.2f} ms" for n in snames) + (" |" if ref else "|"),
+              "| opening the shot, once per process (read and check the files, decoding the "
+              "part images; the plan) | "
+              + " | ".join(f"{open_ms[n]:.0f} ms" for n in snames) + (" |" if ref else "|"),
+              "| preparing the part images, once per process (premultiply, pad; this tree "
+              "takes the images the loader's check decoded, today's decodes them again) | "
               + " | ".join(f"{load_ms[n]:.0f} ms" for n in snames) + (" |" if ref else "|"), "",
               "Median file sizes: " + "; ".join(
                   f"{n}: PNG {med([s['sizes']['png'] for s in steps[n]]) / 1024:.0f} KiB, EXR "
