@@ -129,7 +129,10 @@ class RenderableRig(Protocol):
 
     def pose(self, values: Values, root: np.ndarray | None = None,
              shapes: Shapes | None = None) -> Pose:
-        """Every visible part of one frame; ``root`` is a canvas matrix (e.g. a proxy scale)."""
+        """Every visible part of one frame; ``root`` is a canvas matrix (e.g. a proxy scale).
+
+        A function of its arguments alone: a frame whose values and shapes are the previous
+        frame's is not posed again (`sakuga_render.plan.Plan.repeats_previous`)."""
         ...
 
     def load_sources(self, proxy_scale: float = 1.0) -> Sources:
