@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import SettingsError
 from .motion import Target
-from .timing import FoundKey, SegmentTiming, Spacing, TimeMap
+from .timing import FoundKey, SegmentTiming, TimeMap
 
 __all__ = ["BODY_LAYER", "CAMERA_LAYER", "SELECTOR_KINDS", "Selector", "LayerSettings",
            "LayerPlan", "camera_layer", "assign_layers", "exposure_of", "layer_summary"]
@@ -66,28 +66,15 @@ class Selector:
 
 @dataclass(frozen=True)
 class LayerSettings(SegmentTiming):
-    """A named layer's channels and timing (the same fields as the shot-wide timing)."""
+    """A named layer's channels and timing (the fields of `SegmentTiming`, by keyword)."""
 
     name: str
     selectors: tuple[Selector, ...]
-    keys: tuple[int, ...] | None = None
-    keys_min_spacing: int = 6
-    koma: int = 3
-    spacing: Spacing = Spacing.EVEN
-    tame: float = 2.0
-    tsume: float = 2.0
-    segments: tuple[tuple[int, tuple[tuple[str, Any], ...]], ...] = ()
     path: str = ""  # the JSON path, for messages (``sakuga.layers[0]``)
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "name": self.name, "channels": [s.to_json() for s in self.selectors],
-            "keys": list(self.keys) if self.keys is not None else "auto",
-            "keys_min_spacing": self.keys_min_spacing, "koma": self.koma,
-            "spacing": self.spacing.value, "tame": self.tame, "tsume": self.tsume,
-            "segments": [{"key": k, **{f: (v.value if isinstance(v, Spacing) else v)
-                                       for f, v in fields}} for k, fields in self.segments],
-        }
+        return {"name": self.name, "channels": [s.to_json() for s in self.selectors],
+                **self.timing_json()}
 
 
 def camera_layer(path: str = "") -> LayerSettings:

@@ -24,6 +24,7 @@ from .timing import SegmentTiming, Spacing
 SHOT_SCHEMA = "sakuga_render.shot"
 SHOT_VERSION = 1
 SEGMENT_FIELDS = ("koma", "spacing", "tame", "tsume")
+_DEFAULT_TIMING = SegmentTiming()
 
 
 @dataclass(frozen=True)
@@ -57,22 +58,15 @@ class EyeSettings:
     tolerance: float = 0.05
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SakugaSettings(SegmentTiming):
     """Everything the plan needs besides the rig and the motion.
 
-    ``keys`` None means automatic (the body channels' keyframe times, or keys
-    found from the motion when it is baked). ``segments`` maps a segment's
-    start key to the fields it overrides (a subset of koma/spacing/tame/tsume).
+    The shot-wide timing is the fields of `SegmentTiming` (``keys``,
+    ``keys_min_spacing``, ``koma``, ``spacing``, ``tame``, ``tsume``,
+    ``segments``); every field is given by keyword.
     """
 
-    keys: tuple[int, ...] | None = None
-    keys_min_spacing: int = 6
-    koma: int = 3
-    spacing: Spacing = Spacing.EVEN
-    tame: float = 2.0
-    tsume: float = 2.0
-    segments: tuple[tuple[int, tuple[tuple[str, Any], ...]], ...] = ()
     mouth: MouthSettings = field(default_factory=MouthSettings)
     eyes: EyeSettings = field(default_factory=EyeSettings)
     seed: int = 0
@@ -85,12 +79,7 @@ class SakugaSettings(SegmentTiming):
     def to_json(self) -> dict[str, Any]:
         """The resolved settings, as the plan reports them."""
         return {
-            "keys": list(self.keys) if self.keys is not None else "auto",
-            "keys_min_spacing": self.keys_min_spacing,
-            "koma": self.koma, "spacing": self.spacing.value,
-            "tame": self.tame, "tsume": self.tsume,
-            "segments": [{"key": k, **{f: (v.value if isinstance(v, Spacing) else v)
-                                       for f, v in fields}} for k, fields in self.segments],
+            **self.timing_json(),
             "mouth": {"koma": self.mouth.koma, "r_mid": self.mouth.r_mid,
                       "tolerance": self.mouth.tolerance,
                       "cues": [list(c) for c in self.mouth.cues] if self.mouth.cues else None,
@@ -199,14 +188,7 @@ def load_shot(path: str | Path) -> Shot:
 
 def read_settings(sn: Node) -> SakugaSettings:
     """Read the ``sakuga`` object of a shot file."""
-    keys = _read_keys(sn)
-    min_spacing = checks.KEYS_MIN_SPACING.check_field(
-        sn, "keys_min_spacing", sn.get("keys_min_spacing", "integer", 6))
-    koma = _koma(sn, "koma", 3)
-    spacing = _spacing(sn, "spacing", "even")
-    tame = _strength(sn, "tame", 2.0)
-    tsume = _strength(sn, "tsume", 2.0)
-    segments = _read_segments(sn)
+    timing = _read_timing(sn)
     layers = _read_layers(sn)
     mouth = MouthSettings()
     mn = sn.node("mouth", "object", None)
@@ -249,8 +231,27 @@ def read_settings(sn: Node) -> SakugaSettings:
     seed = sn.get("seed", "integer", 0)
     smooth = sn.get("smooth", "boolean", False)
     sn.finish()
-    return SakugaSettings(keys, min_spacing, koma, spacing, tame, tsume, segments,
-                          mouth, eyes, seed, smooth, layers)
+    return SakugaSettings(**timing, mouth=mouth, eyes=eyes, seed=seed, smooth=smooth,
+                          layers=layers)
+
+
+def _read_timing(node: Node, koma: int | None = None) -> dict[str, Any]:
+    """The `SegmentTiming` fields of the ``sakuga`` object or a layer, by keyword.
+
+    An absent field is the `SegmentTiming` default (``koma``: the one given, if any).
+    """
+    default = _DEFAULT_TIMING
+    return {
+        "keys": _read_keys(node),
+        "keys_min_spacing": checks.KEYS_MIN_SPACING.check_field(
+            node, "keys_min_spacing",
+            node.get("keys_min_spacing", "integer", default.keys_min_spacing)),
+        "koma": _koma(node, "koma", default.koma if koma is None else koma),
+        "spacing": _spacing(node, "spacing", default.spacing.value),
+        "tame": _strength(node, "tame", default.tame),
+        "tsume": _strength(node, "tsume", default.tsume),
+        "segments": _read_segments(node),
+    }
 
 
 def _read_segments(node: Node) -> tuple[tuple[int, tuple[tuple[str, Any], ...]], ...]:
@@ -306,14 +307,8 @@ def _read_layers(sn: Node) -> tuple[LayerSettings, ...]:
         if not selectors and name != CAMERA_LAYER:
             raise ln.error("has no channels; list the channels it times (a bone, part, "
                            "parameter, or a glob like \"hair_*\")", SettingsError)
-        is_camera = name == CAMERA_LAYER
-        layers.append(LayerSettings(
-            name, selectors, _read_keys(ln),
-            checks.KEYS_MIN_SPACING.check_field(ln, "keys_min_spacing",
-                                                ln.get("keys_min_spacing", "integer", 6)),
-            _koma(ln, "koma", 1 if is_camera else 3), _spacing(ln, "spacing", "even"),
-            _strength(ln, "tame", 2.0), _strength(ln, "tsume", 2.0), _read_segments(ln),
-            ln.path))
+        timing = _read_timing(ln, koma=1 if name == CAMERA_LAYER else None)
+        layers.append(LayerSettings(name, selectors, ln.path, **timing))
         ln.finish()
     return tuple(layers)
 

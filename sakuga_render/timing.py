@@ -182,19 +182,37 @@ def _check_spec(spec: object, what: str) -> SegmentSpec:
 # one segment
 
 
+@dataclass(frozen=True, kw_only=True)
 class SegmentTiming:
     """What settings that time segments share (the shot-wide timing and a timing layer).
 
-    A subclass (a frozen dataclass) has the fields ``koma``, ``spacing``,
-    ``tame``, ``tsume`` and ``segments`` (segment start key -> the fields it
-    overrides); this turns them into `SegmentSpec` values for `body_time_map`.
+    The fields and their defaults, given by keyword: ``keys`` (None: automatic,
+    the body channels' keyframe times or keys found in a baked motion),
+    ``keys_min_spacing``, ``koma``, ``spacing``, ``tame``, ``tsume`` and
+    ``segments`` (segment start key -> the fields it overrides, a subset of
+    koma/spacing/tame/tsume). A subclass (a frozen dataclass) adds its own
+    fields; this turns the timing into `SegmentSpec` values for
+    `body_time_map` and renders it for the plan (`timing_json`).
     """
 
-    koma: int
-    spacing: Spacing
-    tame: float
-    tsume: float
-    segments: tuple[tuple[int, tuple[tuple[str, Any], ...]], ...]
+    keys: tuple[int, ...] | None = None
+    keys_min_spacing: int = 6
+    koma: int = 3
+    spacing: Spacing = Spacing.EVEN
+    tame: float = 2.0
+    tsume: float = 2.0
+    segments: tuple[tuple[int, tuple[tuple[str, Any], ...]], ...] = ()
+
+    def timing_json(self) -> dict[str, Any]:
+        """The timing fields as the plan reports them (``keys`` ``"auto"`` when automatic)."""
+        return {
+            "keys": list(self.keys) if self.keys is not None else "auto",
+            "keys_min_spacing": self.keys_min_spacing,
+            "koma": self.koma, "spacing": self.spacing.value,
+            "tame": self.tame, "tsume": self.tsume,
+            "segments": [{"key": k, **{f: (v.value if isinstance(v, Spacing) else v)
+                                       for f, v in fields}} for k, fields in self.segments],
+        }
 
     def default_spec(self) -> SegmentSpec:
         """The timing of every segment without an override."""

@@ -15,8 +15,10 @@ from sakuga_render.camera import view_matrix
 from sakuga_render.raster import unpremultiply
 from sakuga_render.errors import SakugaError
 from sakuga_render.frames import CameraPose, FrameSource
-from sakuga_render.layers import Selector
+from sakuga_render.layers import LayerSettings, Selector
 from sakuga_render.motion import Target
+from sakuga_render.shot import SakugaSettings
+from sakuga_render.timing import SegmentTiming, Spacing
 
 ROOT = Path(__file__).resolve().parent.parent
 PAN = ROOT / "rigs" / "hana" / "pan.shot.json"
@@ -188,6 +190,25 @@ def test_selector_matching():
     assert not Selector("part", "hair_back").matches(hair)
     assert Selector("camera", "zoom").matches(Target("camera", "camera", "zoom"))
     assert not Selector("camera", "zoom").matches(Target("camera", "camera", "x"))
+
+
+def test_layer_and_shot_share_timing_fields_defaults_and_json():
+    """One definition (`SegmentTiming`): the same defaults, by keyword only, one JSON rendering."""
+    timing = {"keys": (0, 12, 30), "keys_min_spacing": 4, "koma": 2, "spacing": Spacing.TAME,
+              "tame": 3.0, "segments": ((12, (("spacing", Spacing.TSUME), ("koma", 1))),)}
+    layer = LayerSettings("hair", (Selector("glob", "hair_*"),), **timing)
+    shot = SakugaSettings(**timing)
+    names = [f.name for f in dataclasses.fields(SegmentTiming)]
+    assert [getattr(layer, n) for n in names] == [getattr(shot, n) for n in names]
+    default_layer = LayerSettings("hair", ())
+    assert all(getattr(default_layer, n) == getattr(SakugaSettings(), n) for n in names)
+    layer_json, shot_json = layer.to_json(), shot.to_json()
+    assert {n: layer_json[n] for n in names} == {n: shot_json[n] for n in names}
+    assert layer_json["keys"] == [0, 12, 30] and layer_json["spacing"] == "tame"
+    assert layer_json["segments"] == [{"key": 12, "spacing": "tsume", "koma": 1}]
+    assert SakugaSettings().to_json()["keys"] == "auto"
+    with pytest.raises(TypeError):
+        SakugaSettings(None)
 
 
 def test_view_matrix_pans_zooms_and_rolls_about_the_centre():
