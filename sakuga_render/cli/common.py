@@ -11,6 +11,7 @@ import argparse
 import os
 import signal
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -22,8 +23,9 @@ from ..rig import Role, parse_colour
 from ..shot import parse_keys_flag
 from ..timing import Spacing
 
-__all__ = ["EPILOG", "Parser", "add_sakuga_flags", "add_input_flags", "add_spine_input_flags",
-           "add_live2d_role_flags", "add_render_output_flags", "overrides", "input_options",
+__all__ = ["EPILOG", "Parser", "add_command", "add_quiet_flag", "add_sakuga_flags",
+           "add_input_flags", "add_spine_input_flags", "add_live2d_role_flags",
+           "add_render_output_flags", "overrides", "input_options",
            "open_from_args", "background_flag", "render_with_args", "print_warnings",
            "parse_ids", "pair", "dispatcher"]
 
@@ -47,7 +49,27 @@ def dispatcher(name: str):
     return {name: run}
 
 
+def add_command(sub: Any, name: str, func: Callable[[argparse.Namespace], int],
+                flags: Sequence[Callable[[argparse.ArgumentParser], object]] = (),
+                **parser_kw: Any) -> argparse.ArgumentParser:
+    """A leaf command ``name`` of the sub-parsers ``sub``, run by ``func``.
+
+    ``flags`` add their arguments to its parser in order (the order of ``--help``);
+    ``parser_kw`` are the parser's (``help``, ``epilog``, ``description``). Returns the parser.
+    """
+    p: argparse.ArgumentParser = sub.add_parser(name, **parser_kw)
+    for add in flags:
+        add(p)
+    p.set_defaults(func=func)
+    return p
+
+
 # -- flag groups ------------------------------------------------------------------------------
+
+def add_quiet_flag(group: Any) -> None:
+    """``--quiet`` of a command that prints one result line (a render's has its own, for progress)."""
+    group.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
 
 def add_sakuga_flags(p: argparse.ArgumentParser, *, audio: bool = True) -> Any:
     """The sakuga settings flags (shared by every command that plans a shot); returns the group."""

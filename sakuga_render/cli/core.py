@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from ..io.atomic import write_text
-from .common import (EPILOG, add_input_flags, add_render_output_flags, check_output_not_input,
-                     check_render_flags, open_from_args, render_with_args)
+from .common import (EPILOG, add_command, add_input_flags, add_quiet_flag, add_render_output_flags,
+                     check_output_not_input, check_render_flags, open_from_args, render_with_args)
 
 __all__ = ["add_commands", "cmd_render", "cmd_plan", "cmd_sample", "write_plan"]
 
@@ -59,29 +59,23 @@ def add_plan_output_flags(p: argparse.ArgumentParser) -> None:
 
 
 def add_commands(sub: Any) -> dict[str, Any]:
-    r = sub.add_parser("render", help="render frames to PNG / OpenEXR sequences", epilog=EPILOG,
-                       description="Render a shot (or a rig and a motion, or a Spine skeleton) to "
-                       "image sequences NAME.####.png / NAME.####.exr in --out.")
-    add_input_flags(r)
-    add_render_output_flags(r)
-    r.set_defaults(func=cmd_render)
-
-    p = sub.add_parser("plan", help="print the per-frame timing plan (JSON or CSV)",
-                       epilog=EPILOG, description="Compute the whole-shot plan: body source time, "
-                       "drawing numbers, keys, mouth and eye values and shapes, and a summary.")
-    add_input_flags(p)
-    add_plan_output_flags(p)
-    p.set_defaults(func=cmd_plan)
-
-    s = sub.add_parser("sample", help="write the sample character hana and its shots into DIR",
-                       epilog=EPILOG, description="Write the bundled sample character (rigs, "
-                       "motions, the shots wave, talk and pan, dialogue.wav, part images) into "
-                       "DIR/hana/, a self-contained folder that renders wherever it is; print "
-                       "the commands to run next.")
+    add_command(sub, "render", cmd_render, (add_input_flags, add_render_output_flags),
+                help="render frames to PNG / OpenEXR sequences", epilog=EPILOG,
+                description="Render a shot (or a rig and a motion, or a Spine skeleton) to "
+                "image sequences NAME.####.png / NAME.####.exr in --out.")
+    add_command(sub, "plan", cmd_plan, (add_input_flags, add_plan_output_flags),
+                help="print the per-frame timing plan (JSON or CSV)",
+                epilog=EPILOG, description="Compute the whole-shot plan: body source time, "
+                "drawing numbers, keys, mouth and eye values and shapes, and a summary.")
+    s = add_command(sub, "sample", cmd_sample,
+                    help="write the sample character hana and its shots into DIR",
+                    epilog=EPILOG, description="Write the bundled sample character (rigs, "
+                    "motions, the shots wave, talk and pan, dialogue.wav, part images) into "
+                    "DIR/hana/, a self-contained folder that renders wherever it is; print "
+                    "the commands to run next.")
     s.add_argument("dir", type=Path, metavar="DIR", help="a new or empty folder")
     s.add_argument("--force", action="store_true",
                    help="write into a folder that is not empty (replaces the sample's own files "
                    "in DIR/hana/, nothing else)")
-    s.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    s.set_defaults(func=cmd_sample)
+    add_quiet_flag(s)
     return {"render": cmd_render, "plan": cmd_plan, "sample": cmd_sample}

@@ -22,8 +22,8 @@ from ..api import open_shot
 from ..errors import OutputError, SettingsError
 from ..formats import InputOptions
 from ..rig import Role
-from .common import (EPILOG, Parser, add_live2d_role_flags, add_sakuga_flags, dispatcher,
-                     overrides, parse_ids, print_warnings)
+from .common import (EPILOG, Parser, add_live2d_role_flags, add_quiet_flag, add_sakuga_flags,
+                     dispatcher, overrides, parse_ids, print_warnings)
 from .core import add_plan_output_flags, write_plan
 
 __all__ = ["add_commands", "load_live2d_inputs", "cmd_convert", "cmd_plan"]
@@ -166,7 +166,7 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
                    "motion without one is cross-faded over the runtime's default 1 s; 0: the "
                    "first drawing shows at once)")
     c.add_argument("--fade-out", metavar="S", help="Meta.FadeOutTime of the output, seconds")
-    c.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_quiet_flag(c)
     c.set_defaults(func=cmd_convert)
     p = lsub.add_parser("plan", help="print the per-frame timing plan of a motion3.json",
                         description="The whole motion's plan on the 24 fps timeline: body source "

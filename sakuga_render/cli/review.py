@@ -18,7 +18,8 @@ from typing import Any
 
 from .. import api
 from ..errors import OutputError
-from .common import EPILOG, add_input_flags, check_output_not_input, open_from_args, shot_input_files
+from .common import (EPILOG, add_command, add_input_flags, add_quiet_flag, check_output_not_input,
+                     open_from_args, shot_input_files)
 
 __all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet", "cmd_review"]
 
@@ -197,37 +198,45 @@ def cmd_review(args: argparse.Namespace) -> int:
 # parsers
 
 
+def _add_review_command(sub: Any, name: str, func: Callable[[argparse.Namespace], int], *,
+                        out_metavar: str, out_help: str, out_required: bool = True,
+                        **parser_kw: Any) -> Any:
+    """A review command: the inputs and flags of ``plan``, then its ``output`` group with
+    ``-o/--out``; returns the group (the command adds its own options, then `add_quiet_flag`)."""
+    p = add_command(sub, name, func, (add_input_flags,), epilog=EPILOG, **parser_kw)
+    o = p.add_argument_group("output")
+    o.add_argument("-o", "--out", required=out_required, type=Path, metavar=out_metavar,
+                   help=out_help)
+    return o
+
+
 def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     """Add ``graphs``, ``sheet``, ``movie`` and ``timesheet`` to ``sub`` (argparse sub-parsers).
 
     Returns ``{"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
     "timesheet": cmd_timesheet}`` for the CLI's dispatch.
     """
-    g = sub.add_parser(
-        "graphs", help="motion graphs: smooth curves vs sakuga steps (PNG per channel group)",
-        epilog=EPILOG, description="Plot every animated channel: the smooth original as a line, "
+    o = _add_review_command(
+        sub, "graphs", cmd_graphs,
+        help="motion graphs: smooth curves vs sakuga steps (PNG per channel group)",
+        description="Plot every animated channel: the smooth original as a line, "
         "the sakuga values as steps, keys in red, on a frame axis at 24 fps; one PNG per "
-        "channel group (body, each limb, mouth, eyes) named NAME_GROUP.png in --out.")
-    add_input_flags(g)
-    o = g.add_argument_group("output")
-    o.add_argument("-o", "--out", required=True, type=Path, metavar="DIR",
-                   help="output folder (created if needed)")
+        "channel group (body, each limb, mouth, eyes) named NAME_GROUP.png in --out.",
+        out_metavar="DIR", out_help="output folder (created if needed)")
     o.add_argument("--name", help="file prefix (default: the shot's name)")
     o.add_argument("--arc", nargs="?", const="auto", metavar="PART",
                    help="also plot the arc of PART's tip (NAME_arc.png): its path, a dot per "
                    "drawing, spacing charts between keys; PART defaults to the part on the "
                    "deepest bone (the hand)")
-    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_quiet_flag(o)
 
-    s = sub.add_parser(
-        "sheet", help="contact sheet: chosen frames, smooth above and sakuga below (PNG)",
-        epilog=EPILOG, description="Render chosen frames smooth (top row) and sakuga (bottom "
+    o = _add_review_command(
+        sub, "sheet", cmd_sheet,
+        help="contact sheet: chosen frames, smooth above and sakuga below (PNG)",
+        description="Render chosen frames smooth (top row) and sakuga (bottom "
         "row), each numbered and marked KEY / INBETWEEN / HELD. Default frames: the 16 "
-        "consecutive frames with the most whole blinks, then keys, then new drawings.")
-    add_input_flags(s)
-    o = s.add_argument_group("output")
-    o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
-                   help="the PNG, or a folder for NAME.sheet.png")
+        "consecutive frames with the most whole blinks, then keys, then new drawings.",
+        out_metavar="FILE|DIR", out_help="the PNG, or a folder for NAME.sheet.png")
     o.add_argument("--frames", metavar="A-B|LIST", help="frames to show: 10-25 or 0,3,6 "
                    "(default: a window around keys and blinks)")
     o.add_argument("--scale", type=float, metavar="S",
@@ -237,17 +246,16 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("--crop", choices=["character", "face", "canvas"], default="character",
                    help="what a cell shows: the character (default), a close-up of the face "
                    "(mouth and eyes), or the whole canvas")
-    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_quiet_flag(o)
 
-    m = sub.add_parser(
-        "movie", help="side-by-side preview movie, smooth | sakuga (MP4, GIF or animated PNG)",
-        epilog=EPILOG, description="Write the smooth and the sakuga versions side by side at "
+    o = _add_review_command(
+        sub, "movie", cmd_movie,
+        help="side-by-side preview movie, smooth | sakuga (MP4, GIF or animated PNG)",
+        description="Write the smooth and the sakuga versions side by side at "
         "24 fps: H.264 MP4 (yuv420p, plays everywhere), or GIF / animated PNG. Without an "
-        "ffmpeg, an MP4 request writes an animated PNG instead.")
-    add_input_flags(m)
-    o = m.add_argument_group("output")
-    o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
-                   help="the movie (.mp4, .gif, .png), or a folder for NAME.preview.mp4")
+        "ffmpeg, an MP4 request writes an animated PNG instead.",
+        out_metavar="FILE|DIR",
+        out_help="the movie (.mp4, .gif, .png), or a folder for NAME.preview.mp4")
     o.add_argument("--format", choices=["mp4", "gif", "png"],
                    help="mp4 (default), gif, or png (animated PNG); default: from the file name")
     o.add_argument("--scale", type=float, default=0.5, metavar="S",
@@ -256,17 +264,16 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("--burn-in", action=argparse.BooleanOptionalAction, default=True,
                    help="draw frame number, drawing number and a red dot where a new drawing "
                    "starts (default on)")
-    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_quiet_flag(o)
 
-    t = sub.add_parser(
-        "timesheet", help="exposure sheet: XDTS (OpenToonz, CLIP STUDIO) or CSV",
-        epilog=EPILOG, description="Write the timing as an exposure sheet: tracks body (the "
+    o = _add_review_command(
+        sub, "timesheet", cmd_timesheet,
+        help="exposure sheet: XDTS (OpenToonz, CLIP STUDIO) or CSV",
+        description="Write the timing as an exposure sheet: tracks body (the "
         "body drawing numbers), mouth and eyes (1 closed, 2 mid, 3 open). XDTS lists the "
-        "frames where a drawing changes; CSV lists every frame.")
-    add_input_flags(t)
-    o = t.add_argument_group("output")
-    o.add_argument("-o", "--out", required=True, type=Path, metavar="FILE|DIR",
-                   help="the .xdts or .csv file, or a folder for NAME.xdts / NAME.exposure.csv")
+        "frames where a drawing changes; CSV lists every frame.",
+        out_metavar="FILE|DIR",
+        out_help="the .xdts or .csv file, or a folder for NAME.xdts / NAME.exposure.csv")
     o.add_argument("--format", choices=["xdts", "csv"],
                    help="xdts (default) or csv; default: from the file name")
     o.add_argument("--cut", default="1", help="XDTS cut number, 1-4 digits (default 1)")
@@ -278,20 +285,19 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("--key-marks", action=argparse.BooleanOptionalAction, default=True,
                    help="mark the key drawings with OpenToonz's key-frame option (default on; "
                    "--no-key-marks: plain XDTS for other programs)")
-    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_quiet_flag(o)
 
-    v = sub.add_parser(
-        "review", help="review page in the browser: player, smooth | sakuga, onion skin, "
+    o = _add_review_command(
+        sub, "review", cmd_review,
+        help="review page in the browser: player, smooth | sakuga, onion skin, "
         "exposure sheet, graphs (static HTML; --serve for live re-timing)",
-        epilog=EPILOG, description="Write a self-contained review page (index.html, data.js, "
+        description="Write a self-contained review page (index.html, data.js, "
         "img/) that opens from file://: the frames at 24 fps with play, scrub and keys, smooth "
         "and sakuga side by side, toggled or wiped, onion skin, the exposure sheet, the motion "
         "graphs and the plan's summary. --serve serves it on 127.0.0.1 with koma, spacing, "
-        "tame, tsume and seed editable in the page.")
-    add_input_flags(v)
-    o = v.add_argument_group("output")
-    o.add_argument("-o", "--out", type=Path, metavar="DIR",
-                   help="the page's folder (created if needed; optional with --serve)")
+        "tame, tsume and seed editable in the page.",
+        out_metavar="DIR", out_required=False,
+        out_help="the page's folder (created if needed; optional with --serve)")
     o.add_argument("--scale", type=float, default=0.5, metavar="S",
                    help="proxy size of the drawings, in (0, 1] (default 0.5: 960x540 for a "
                    "1920x1080 rig)")
@@ -299,10 +305,6 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
                    help="serve the page on 127.0.0.1 and re-plan live from the page's controls")
     o.add_argument("--port", type=int, default=8024, help="port of --serve (default 8024; 0: any "
                    "free port)")
-    o.add_argument("--quiet", action="store_true", help="print nothing but errors")
-
-    for parser, func in ((g, cmd_graphs), (s, cmd_sheet), (m, cmd_movie), (t, cmd_timesheet),
-                         (v, cmd_review)):
-        parser.set_defaults(func=func)
+    add_quiet_flag(o)
     return {"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
             "timesheet": cmd_timesheet, "review": cmd_review}

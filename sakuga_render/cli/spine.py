@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SakugaError
-from .common import (EPILOG as MAIN_EPILOG, Parser, add_render_output_flags, add_sakuga_flags,
-                     add_spine_input_flags, check_output_not_input, check_render_flags, dispatcher,
-                     open_from_args, render_with_args)
+from .common import (EPILOG as MAIN_EPILOG, Parser, add_command, add_render_output_flags,
+                     add_sakuga_flags, add_spine_input_flags, check_output_not_input,
+                     check_render_flags, dispatcher, open_from_args, render_with_args)
 from .core import add_plan_output_flags, plan_command
 
 __all__ = ["add_commands", "cmd_export_spine"]
@@ -78,23 +78,19 @@ def add_commands(sub: Any) -> dict[str, Any]:
                         "with region attachments and apply the sakuga stage to one animation.")
     ssub = sp.add_subparsers(dest="spine_command", required=True, parser_class=Parser,
                              metavar="{render,plan}")
-    r = ssub.add_parser("render", help="render the animation to PNG / OpenEXR sequences",
-                        epilog=epilog, description="Render a Spine animation with sakuga timing "
-                        "to NAME.####.png / NAME.####.exr in --out.")
-    _add_import_flags(r)
-    add_render_output_flags(r)
-    r.set_defaults(func=_cmd_render)
-    p = ssub.add_parser("plan", help="print the per-frame timing plan (JSON or CSV)",
-                        epilog=epilog, description="The whole animation's plan on the 24 fps "
-                        "timeline: body source time, drawings, keys, mouth and eye values.")
-    _add_import_flags(p)
-    add_plan_output_flags(p)
-    p.set_defaults(func=_cmd_plan)
-    e = sub.add_parser("export-spine", help="write the sakuga timing back into a Spine JSON",
-                       epilog=epilog, description="Write the skeleton JSON with one more "
-                       "animation: stepped keys at each drawing of the sakuga plan, and the "
-                       "mouth and eye attachment switches.")
-    _add_import_flags(e)
+    add_command(ssub, "render", _cmd_render, (_add_import_flags, add_render_output_flags),
+                help="render the animation to PNG / OpenEXR sequences",
+                epilog=epilog, description="Render a Spine animation with sakuga timing "
+                "to NAME.####.png / NAME.####.exr in --out.")
+    add_command(ssub, "plan", _cmd_plan, (_add_import_flags, add_plan_output_flags),
+                help="print the per-frame timing plan (JSON or CSV)",
+                epilog=epilog, description="The whole animation's plan on the 24 fps "
+                "timeline: body source time, drawings, keys, mouth and eye values.")
+    e = add_command(sub, "export-spine", cmd_export_spine, (_add_import_flags,),
+                    help="write the sakuga timing back into a Spine JSON",
+                    epilog=epilog, description="Write the skeleton JSON with one more "
+                    "animation: stepped keys at each drawing of the sakuga plan, and the "
+                    "mouth and eye attachment switches.")
     o = e.add_argument_group("export")
     o.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.json",
                    help="the skeleton JSON to write (may be the input itself)")
@@ -102,5 +98,4 @@ def add_commands(sub: Any) -> dict[str, Any]:
                    help="name of the new animation (default: ANIMATION_sakuga)")
     o.add_argument("--replace", action="store_true",
                    help="replace the source animation instead of adding one")
-    e.set_defaults(func=cmd_export_spine)
     return {**dispatcher("spine"), "export-spine": cmd_export_spine}
