@@ -12,6 +12,7 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -113,6 +114,70 @@ def add_live2d_role_flags(group: Any) -> None:
                        "repaint)")
 
 
+@dataclass(frozen=True)
+class SpineRoleFlags:
+    """The four flags that give a Spine rig's mouth or eyes (one definition for ``--help`` and
+    for reading them): ``--WORD-slot(s)`` with ``--WORD-attachments`` or ``--WORD-frames``, or
+    ``--WORD-bone(s)``. ``many``: the slots and bones are comma-separated lists."""
+
+    role: Role
+    word: str  # "mouth", "eye"
+    slot: str  # the slot flag, "--mouth-slot"
+    bone: str  # the bone flag, "--mouth-bone"
+    many: bool
+    states: str  # the metavar of the three drawings, closed to open
+    bone_metavar: str
+    bone_help: str
+
+    @property
+    def attachments(self) -> str:
+        return f"--{self.word}-attachments"
+
+    @property
+    def frames(self) -> str:
+        return f"--{self.word}-frames"
+
+    @property
+    def slot_metavar(self) -> str:
+        return "SLOT,SLOT" if self.many else "SLOT"
+
+    def add_to(self, group: Any) -> None:
+        """Add the four flags to ``group`` (slot, attachments, frames, bone)."""
+        slots, owner = ("slots", "slots'") if self.many else ("slot", "slot's")
+        group.add_argument(self.slot, metavar=self.slot_metavar, help=f"{slots} whose attachment "
+                           f"switches among the three {self.word} drawings")
+        group.add_argument(self.attachments, metavar=self.states,
+                           help=f"the {self.word} {owner} three attachment names (default: found "
+                           "by name)")
+        group.add_argument(self.frames, metavar=self.states,
+                           help=f"or: the {self.word} {owner} image sequence frames (0-based; "
+                           f"default 0,1,2 for {slots if self.many else 'a slot'} whose only "
+                           "attachment is a 3-frame sequence)")
+        group.add_argument(self.bone, metavar=self.bone_metavar, help=self.bone_help)
+
+    def values(self, args: argparse.Namespace, flag: str) -> list[str]:
+        """What ``flag`` (the slot or the bone flag) gives: none, one, or (``many``) a list."""
+        text = getattr(args, _dest(flag), None)
+        if not text:
+            return []
+        return _list(text) if self.many else [text]
+
+
+def _dest(flag: str) -> str:
+    return flag[2:].replace("-", "_")
+
+
+#: The Spine role flags, in the order of ``--help``.
+SPINE_ROLE_FLAGS = (
+    SpineRoleFlags(Role.MOUTH_OPEN, "mouth", "--mouth-slot", "--mouth-bone", many=False,
+                   states="CLOSED,MID,OPEN", bone_metavar="BONE.PROP",
+                   bone_help="or: a bone value that opens the mouth, e.g. jaw.scaleY"),
+    SpineRoleFlags(Role.EYE_OPEN, "eye", "--eye-slots", "--eye-bones", many=True,
+                   states="CLOSED,HALF,OPEN", bone_metavar="BONE.PROP,...",
+                   bone_help="or: bone values that open the eyes, e.g. lid_l.scaleY,lid_r.scaleY"),
+)
+
+
 def add_spine_input_flags(p: argparse.ArgumentParser) -> None:
     """The options of a Spine skeleton input (images, animation, skin, canvas, roles)."""
     g = p.add_argument_group("Spine input (a Spine skeleton .json or .spine-shot.json)")
@@ -134,24 +199,8 @@ def add_spine_input_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--margin", type=float, metavar="PX", help="margin around the content "
                    "(default 5%% of the larger side, at least 16)")
     r = p.add_argument_group("Spine roles (mouth and eyes for the sakuga repaint)")
-    r.add_argument("--mouth-slot", metavar="SLOT", help="slot whose attachment switches among "
-                   "the three mouth drawings")
-    r.add_argument("--mouth-attachments", metavar="CLOSED,MID,OPEN",
-                   help="the mouth slot's three attachment names (default: found by name)")
-    r.add_argument("--mouth-frames", metavar="CLOSED,MID,OPEN",
-                   help="or: the mouth slot's image sequence frames (0-based; default 0,1,2 for "
-                   "a slot whose only attachment is a 3-frame sequence)")
-    r.add_argument("--mouth-bone", metavar="BONE.PROP", help="or: a bone value that opens the "
-                   "mouth, e.g. jaw.scaleY")
-    r.add_argument("--eye-slots", metavar="SLOT,SLOT", help="slots whose attachment switches "
-                   "among the three eye drawings")
-    r.add_argument("--eye-attachments", metavar="CLOSED,HALF,OPEN",
-                   help="the eye slots' three attachment names (default: found by name)")
-    r.add_argument("--eye-frames", metavar="CLOSED,HALF,OPEN",
-                   help="or: the eye slots' image sequence frames (0-based; default 0,1,2 for "
-                   "slots whose only attachment is a 3-frame sequence)")
-    r.add_argument("--eye-bones", metavar="BONE.PROP,...", help="or: bone values that open the "
-                   "eyes, e.g. lid_l.scaleY,lid_r.scaleY")
+    for flags in SPINE_ROLE_FLAGS:
+        flags.add_to(r)
 
 
 def add_input_flags(p: argparse.ArgumentParser) -> None:
@@ -259,9 +308,8 @@ def parse_ids(text: str | None, flag: str) -> tuple[str, ...] | None:
 
 def _spine_roles(args: argparse.Namespace) -> tuple[Any, ...]:
     """The roles given by ``--mouth-slot`` ... ``--eye-bones`` (empty: none given)."""
-    if not any(getattr(args, f, None) for f in ("mouth_slot", "mouth_attachments", "mouth_bone",
-                                                 "mouth_frames", "eye_slots", "eye_attachments",
-                                                 "eye_frames", "eye_bones")):
+    if not any(getattr(args, _dest(f), None) for flags in SPINE_ROLE_FLAGS
+               for f in (flags.slot, flags.attachments, flags.bone, flags.frames)):
         return ()
     from ..io.spine.rig import RoleSpec
 
@@ -283,33 +331,26 @@ def _spine_roles(args: argparse.Namespace) -> tuple[Any, ...]:
                               "closed to open (e.g. 0,1,2)")
         return int(items[0]), int(items[1]), int(items[2])
 
-    if getattr(args, "mouth_frames", None) and not args.mouth_slot:
-        raise SakugaError("--mouth-frames needs --mouth-slot SLOT")
-    if getattr(args, "eye_frames", None) and not args.eye_slots:
-        raise SakugaError("--eye-frames needs --eye-slots SLOT,SLOT")
-    if args.mouth_attachments and not args.mouth_slot:
-        raise SakugaError("--mouth-attachments needs --mouth-slot SLOT")
-    if args.eye_attachments and not args.eye_slots:
-        raise SakugaError("--eye-attachments needs --eye-slots SLOT,SLOT")
-    if args.mouth_slot and args.mouth_bone:
-        raise SakugaError("give --mouth-slot or --mouth-bone, not both")
-    if args.eye_slots and args.eye_bones:
-        raise SakugaError("give --eye-slots or --eye-bones, not both")
+    def given(flag: str) -> Any:
+        return getattr(args, _dest(flag), None)
+
+    for kind in ("frames", "attachments"):
+        for flags in SPINE_ROLE_FLAGS:
+            flag = getattr(flags, kind)
+            if given(flag) and not given(flags.slot):
+                raise SakugaError(f"{flag} needs {flags.slot} {flags.slot_metavar}")
+    for flags in SPINE_ROLE_FLAGS:
+        if given(flags.slot) and given(flags.bone):
+            raise SakugaError(f"give {flags.slot} or {flags.bone}, not both")
     roles = []
-    if args.mouth_slot:
-        roles.append(RoleSpec(Role.MOUTH_OPEN, slot=args.mouth_slot,
-                              attachments=names(args.mouth_attachments, "--mouth-attachments"),
-                              frames=frames(getattr(args, "mouth_frames", None), "--mouth-frames"),
-                              origin="--mouth-slot"))
-    if args.mouth_bone:
-        roles.append(RoleSpec(Role.MOUTH_OPEN, bone_value=args.mouth_bone, origin="--mouth-bone"))
-    for slot in _list(args.eye_slots or ""):
-        roles.append(RoleSpec(Role.EYE_OPEN, slot=slot,
-                              attachments=names(args.eye_attachments, "--eye-attachments"),
-                              frames=frames(getattr(args, "eye_frames", None), "--eye-frames"),
-                              origin="--eye-slots"))
-    for bone in _list(args.eye_bones or ""):
-        roles.append(RoleSpec(Role.EYE_OPEN, bone_value=bone, origin="--eye-bones"))
+    for flags in SPINE_ROLE_FLAGS:
+        for slot in flags.values(args, flags.slot):
+            roles.append(RoleSpec(flags.role, slot=slot,
+                                  attachments=names(given(flags.attachments), flags.attachments),
+                                  frames=frames(given(flags.frames), flags.frames),
+                                  origin=flags.slot))
+        for bone in flags.values(args, flags.bone):
+            roles.append(RoleSpec(flags.role, bone_value=bone, origin=flags.bone))
     return tuple(roles)
 
 
