@@ -317,15 +317,8 @@ def speech_ranges(
 
     The ``(first, last)`` pairs of :func:`find_speech`'s speech ranges: a
     mouth held open (constant, or only opening or closing) is not speech.
-
-    Parameters
-    ----------
-    v : numpy.ndarray
-        The smooth mouth value per frame.
-    low, high : float
-        ``M_min`` and ``M_max`` (see :func:`levels`), ``low < high``.
-    tolerance : float
-        Fraction of the range, ``0 <= tolerance < 1`` (default 5 %).
+    ``v``, ``low``, ``high`` and ``tolerance`` are those of :func:`find_speech`
+    (its default ``held_frames``).
 
     Returns
     -------
