@@ -32,6 +32,7 @@ from sakuga_render.plan import build_plan
 from sakuga_render.render import render_frame
 from sakuga_render.rig import Role
 from sakuga_render.shot import SakugaSettings
+from sakuga_render.timebase import n_frames_of
 from sakuga_render.timing import Spacing
 
 FIX = Path(__file__).parent / "spine"
@@ -162,6 +163,11 @@ def test_the_runtime_plays_the_export_with_the_plan_timing(export):
                      roles=ROLES if export.get("roles", True) else (), **_images(export))
     settings = SakugaSettings(koma=export["koma"], spacing=Spacing(export["spacing"]))
     plan = build_plan(export["name"], imp.rig, imp.motion, settings)
+    # the runtime's duration (its latest key) is the plan's last frame's start: it plays the
+    # plan's frames, and our importer reads the export back with as many
+    last = (plan.n_frames - 1) / 24
+    assert last <= ref["duration"] < last + 1e-6 and n_frames_of(ref["duration"]) == plan.n_frames
+    assert [s["frame"] for s in ref["samples"]] == list(range(plan.n_frames))
     doc, name = export_document(imp, plan)
     assert name == export["animation_played"]
     committed = json.loads((FIX / export["skeleton"]).read_text())
@@ -540,6 +546,75 @@ def test_export_key_times_are_safe_in_float32():
         t = spine_time(f)
         assert t <= f / 24 and float(np.float32(t)) <= f / 24
         assert f / 24 - t <= 2 * float(np.spacing(np.float32(f / 24)))
+        end = spine_time(f, up=True)  # the end key: float32 keeps it at (not before) frame f
+        assert end >= f / 24 and float(np.float32(end)) >= f / 24
+        assert end - f / 24 <= 2 * float(np.spacing(np.float32(f / 24)))
+        assert n_frames_of(float(np.float32(end))) == f + 1
+    assert [n_frames_of(float(np.float32(spine_time(f)))) for f in (48, 49)] == [49, 49]
+
+
+def test_the_end_key_holds_what_the_latest_timeline_holds():
+    from sakuga_render.io.spine.export import _last_to_the_end
+
+    rotate = [{"time": 0.0, "value": 5, "curve": "stepped"}, {"time": 1.5, "value": 7}]
+    anim = {"slots": {"m": {"attachment": [{"time": 0.0, "name": "a"},
+                                           {"time": 1.0, "name": None}]}},
+            "bones": {"b": {"rotate": rotate}}}
+    _last_to_the_end(anim, 50, True, "root")  # frame 49: 2.0416667 s
+    assert rotate == [{"time": 0.0, "value": 5, "curve": "stepped"},
+                      {"time": 1.5, "value": 7, "curve": "stepped"},
+                      {"time": 2.0416667, "value": 7}]
+    assert len(anim["slots"]["m"]["attachment"]) == 2  # one key at the end is enough
+    _last_to_the_end(anim, 50, True, "root")
+    assert len(rotate) == 3  # already there
+    anim = {"slots": {"m": {"attachment": [{"time": 0.0, "name": "a"}]}}}  # no curves
+    _last_to_the_end(anim, 25, True, "root")
+    assert anim["slots"]["m"]["attachment"][-1] == {"time": 1.0, "name": "a"}
+    anim = {"events": [{"time": 2.01, "name": "step"}]}  # an event at the end already
+    _last_to_the_end(anim, 49, False, "root")
+    assert anim == {"events": [{"time": 2.01, "name": "step"}]}
+    anim = {"events": [{"time": 1.0, "name": "step"}]}  # no timeline: the root holds its setup
+    _last_to_the_end(anim, 49, False, "root")
+    assert anim["bones"] == {"root": {"rotate": [{"time": 0.0, "angle": 0},
+                                                 {"time": 2.0, "angle": 0}]}}
+
+
+def _face_variant(tmp_path, name: str, edit) -> Path:
+    doc = json.loads((FIX / "face42.json").read_text())
+    edit(doc["animations"]["talk"])
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _pose_of(rig, values, shapes=None) -> list:
+    return [(p.name, p.drawing, p.opacity, np.round(p.matrix, 6).tolist())
+            for p in rig.pose(values, shapes=shapes).parts]
+
+
+@pytest.mark.parametrize("name, edit, koma", [
+    # nothing moves but the face's sequences (last change at 1.5 s); a colour key at 2 s
+    # that changes nothing: the plan holds its last drawing over frames 36-48
+    ("held", lambda a: (a.pop("bones"), a.update(slots={"head": {"rgba": [
+        {"time": 0, "color": "ffffffff"}, {"time": 2, "color": "ffffffff"}]}})), 2),
+    # the head nods until frame 49: 49 / 24 s is 2.0416665 in float32 rounded down
+    ("float32", lambda a: a["bones"]["head"]["rotate"].append({"time": 49 / 24, "value": 3}), 3),
+])
+def test_export_lasts_the_plans_frames(tmp_path, name, edit, koma):
+    """Re-imported, an export has the plan's frames (its end key at the last frame's start,
+    rounded up to float32) and every frame's pose."""
+    source = _face_variant(tmp_path, name, edit)
+    imp = load_spine(source, roles=ROLES, images=FIX / "images")  # the face's sequences
+    plan = build_plan(name, imp.rig, imp.motion, SakugaSettings(koma=koma, seed=2))
+    assert plan.n_frames == {"held": 49, "float32": 50}[name]
+    out, anim = export_spine(imp, plan, tmp_path / f"{name}_sakuga.json")
+    again = load_spine(out, animation=anim, images=FIX / "images")  # plain Spine: no roles
+    assert again.motion.n_frames == plan.n_frames
+    assert again.motion.duration == pytest.approx((plan.n_frames - 1) / 24, abs=1e-6)
+    for f in range(plan.n_frames):
+        replay = _values_at_seconds(again.motion, f / 24)
+        assert _pose_of(again.rig, replay) == _pose_of(imp.rig, plan.values_at(f),
+                                                       plan.shapes_at(f)), f
 
 
 # -- unsupported features and bad input -------------------------------------------------------

@@ -506,8 +506,9 @@ EXPORTS = [
 ROLE_FLAGS = dict(mouth_slot="mouth", eye_slots=("eye_l", "eye_r"))
 
 
-def export_case(case: dict, out_dir: Path) -> Path:
-    """Export one sakuga case with the package (mouth and eyes as roles)."""
+def export_case(case: dict, out_dir: Path) -> int:
+    """Export one sakuga case with the package (mouth and eyes as roles); returns the plan's
+    frame count."""
     sys.path.insert(0, str(ROOT))
     from sakuga_render.io.spine import RoleSpec, export_spine, load_spine
     from sakuga_render.plan import build_plan
@@ -526,7 +527,7 @@ def export_case(case: dict, out_dir: Path) -> Path:
     plan = build_plan(case["name"], imp.rig, imp.motion, settings)
     out = out_dir / f"{case['name']}.json"
     export_spine(imp, plan, out)
-    return out
+    return plan.n_frames
 
 
 def main() -> None:
@@ -555,10 +556,10 @@ def main() -> None:
     out_dir = HERE / "exported"
     out_dir.mkdir(exist_ok=True)
     for e in EXPORTS + make_rigs.EXPORTS:
-        export_case(e, out_dir)
+        n_frames = export_case(e, out_dir)
         exports.append({**e, "skeleton": f"exported/{e['name']}.json",
                         "animation_played": f"{e['animation']}_sakuga",
-                        "frames": list(range(49))})
+                        "frames": list(range(n_frames))})
     (HERE / "cases.json").write_text(json.dumps({"cases": cases, "exports": exports}, indent=1)
                                      + "\n")
     print(f"wrote the Spine fixtures in {HERE}")

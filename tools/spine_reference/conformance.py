@@ -23,8 +23,9 @@ physics reset keys fire; as ``reference.mjs`` plays ``physics42``).
 ``--exports KOMA`` instead exports every animation with sakuga timing (on
 KOMA, spacing ``both``; `sakuga_render.io.spine.export_document`), plays each
 export with spine-core and compares it with the plan's poses, bones and
-vertices (the export's physics is baked).
-Exit status 1 when an error is over 1e-3 px.
+vertices (the export's physics is baked), and its length in frames (spine-core's
+``floor(24 * duration) + 1``) with the plan's.
+Exit status 1 when an error is over 1e-3 px or an export's length differs.
 """
 
 from __future__ import annotations
@@ -54,11 +55,14 @@ class Result:
     vertex_err: float = 0.0
     attachment_mismatches: int = 0
     note: str = ""
+    #: an export: the plan's frames, which the runtime must play (``frames``)
+    plan_frames: int | None = None
 
     @property
     def ok(self) -> bool:
         return (not self.note and self.bone_err <= TARGET_PX and self.vertex_err <= TARGET_PX
-                and not self.attachment_mismatches)
+                and not self.attachment_mismatches
+                and self.plan_frames in (None, self.frames))
 
 
 def _region_corners(rig, si: int, drawable, world, uvs) -> np.ndarray:
@@ -163,8 +167,9 @@ def check_exports(path: Path, koma: int, skin: str | None = None) -> list[Result
             except RuntimeError as e:
                 results.append(Result(name, anim, note=f"runtime failed: {e}"))
                 continue
-        frames = frames[:plan.n_frames]  # the export ends at its last key
-        results.append(compare_animation(imp, frames, name, anim, plan.values_at))
+        res = compare_animation(imp, frames[:plan.n_frames], name, anim, plan.values_at)
+        res.frames, res.plan_frames = len(frames), plan.n_frames  # the export's length
+        results.append(res)
     return results
 
 
@@ -244,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
             results.append(r)
             state = r.note or (f"bones {r.bone_err:.1e} px, vertices {r.vertex_err:.1e} px, "
                                f"{r.attachment_mismatches} attachment mismatches")
+            if r.plan_frames not in (None, r.frames):
+                state += f"; the runtime plays {r.frames} frames, the plan has {r.plan_frames}"
             print(f"{r.skeleton:24s} {r.animation:22s} {r.frames:5d}  {state}", flush=True)
     if args.markdown:
         print(markdown(results))

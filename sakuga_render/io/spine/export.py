@@ -14,7 +14,9 @@ animation instead):
 * a mouth or eye slot role gets an attachment key wherever the plan's shape
   changes (closed / mid / open); a bone role's value gets a key wherever it
   changes;
-* event keys are copied unchanged.
+* event keys are copied unchanged;
+* the animation lasts the plan's frames: it ends at the last frame's start
+  (`_last_to_the_end`), so it imports again with the plan's frame count.
 
 Key times are ``frame / 24`` seconds, written as the largest float32 value
 not above it (the runtimes store key times as float32), so a runtime sampling
@@ -54,21 +56,27 @@ _COMBINED_3 = (("rotate", ("rotation",), ("angle",)), ("translate", ("x", "y"), 
                ("shear", ("shearX", "shearY"), ("x", "y")))
 
 
-def spine_time(frame: int) -> float:
-    """``frame / 24`` as the largest float32 (and its shortest decimal) not above it.
+def spine_time(frame: int, *, up: bool = False) -> float:
+    """``frame / 24`` as the largest float32 not above it (``up``: the smallest not below it),
+    written as the shortest decimal that reads back as that float32 and is on the same side
+    of ``frame / 24``.
 
-    >>> spine_time(10), spine_time(12)
-    (0.41666666, 0.5)
+    >>> spine_time(10), spine_time(12), spine_time(10, up=True), spine_time(12, up=True)
+    (0.41666666, 0.5, 0.4166667, 0.5)
     """
     exact = frame / FPS
     t32 = np.float32(exact)
+    step = np.float32(np.inf if up else -np.inf)
+
+    def beside(value: float) -> bool:
+        return value >= exact if up else value <= exact
+
     while True:
-        if float(t32) <= exact:
-            text = np.format_float_positional(t32, unique=True, trim="-")
-            value = float(text)
-            if value <= exact and float(np.float32(value)) <= exact:
+        if beside(float(t32)):
+            value = float(np.format_float_positional(t32, unique=True, trim="-"))
+            if beside(value) and beside(float(np.float32(value))):
                 return value
-        t32 = np.nextafter(t32, np.float32(-np.inf))
+        t32 = np.nextafter(t32, step)
 
 
 def _num(v: float) -> float | int:
@@ -266,11 +274,51 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
     src_anim = skel.doc["animations"][source]
     if "events" in src_anim:
         anim["events"] = copy.deepcopy(src_anim["events"])
+    _last_to_the_end(anim, plan.n_frames, four, rig.bones[0].name)
 
     doc = copy.deepcopy(skel.doc)
     anims = doc.setdefault("animations", {})
     anims[new_name] = anim
     return doc, new_name
+
+
+def _key_lists(node: Any) -> list[list[dict]]:
+    """Every timeline (a list of keys) in an animation's JSON, in document order."""
+    if isinstance(node, list):
+        return [node] if node and all(isinstance(k, dict) for k in node) else []
+    if isinstance(node, dict):
+        return [tl for v in node.values() for tl in _key_lists(v)]
+    return []
+
+
+def _last_to_the_end(anim: dict, n_frames: int, four: bool, root: str) -> None:
+    """Make ``anim`` last exactly the plan's ``n_frames``: a Spine animation lasts until its
+    latest key (its duration), and our importer plays a duration ``d`` as frames
+    ``0 .. floor(24 d)``, so the export must end at the last frame's start, ``(n - 1) / 24``
+    (`spine_time` rounded up, so that float32 keeps it there). Unless a key is there already,
+    the timeline that ends last (the first of them) gets a copy of its last key at that time:
+    it holds the value it already holds, no pose changes (a stepped timeline's last key
+    becomes stepped; any other holds an equal value, which every curve interpolates exactly).
+    Without any timeline the root bone gets a rotate timeline holding its setup rotation."""
+    end_time = spine_time(n_frames - 1, up=True)
+    end = np.float32(end_time)
+
+    def last(keys: list[dict]) -> np.float32:
+        return np.float32(keys[-1].get("time", 0.0)) if keys else np.float32(-1)
+
+    timelines = [tl for k, v in anim.items() if k != "events" for tl in _key_lists(v)]
+    if max(map(last, [*timelines, anim.get("events", [])])) >= end:
+        return
+    if not timelines:
+        field = "value" if four else "angle"
+        anim.setdefault("bones", {})[root] = {"rotate": [{"time": 0.0, field: 0},
+                                                         {"time": end_time, field: 0}]}
+        return
+    keys = max(timelines, key=last)
+    if any("curve" in k for k in keys):
+        keys[-1]["curve"] = "stepped"
+    keys.append({**copy.deepcopy({k: v for k, v in keys[-1].items() if k != "curve"}),
+                 "time": end_time})
 
 
 def _moved_bones(rig, kind: str, j: int) -> tuple[int, ...]:
