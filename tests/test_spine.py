@@ -159,8 +159,12 @@ def test_the_runtime_plays_the_export_with_the_plan_timing(export):
                 name = None
             assert name == s["slots"][si][0], (s["frame"], slot.name)
 
-    imp = load_spine(FIX / export["source"], animation=export["animation"],
-                     roles=ROLES if export.get("roles", True) else (), **_images(export))
+    roles = ROLES if export.get("roles", True) else ()
+    if "mouth_frames" in export:  # the mouth is a sequence role
+        roles = (RoleSpec(Role.MOUTH_OPEN, slot="mouth", frames=tuple(export["mouth_frames"]),
+                          origin="--mouth-frames"), *roles[1:])
+    imp = load_spine(FIX / export["source"], animation=export["animation"], roles=roles,
+                     **_images(export))
     settings = SakugaSettings(koma=export["koma"], spacing=Spacing(export["spacing"]))
     plan = build_plan(export["name"], imp.rig, imp.motion, settings)
     # the runtime's duration (its latest key) is the plan's last frame's start: it plays the
@@ -192,7 +196,9 @@ def test_the_runtime_plays_the_export_with_the_plan_timing(export):
                         for c, v in zip(("dr", "dg", "db"), slot.dark)]
                 assert np.allclose(dark, s["dark"][si], atol=1 / 255), (s["frame"], slot.name)
             ref_seq = (s.get("seq") or [None] * (si + 1))[si]
-            name = imp.rig.attachment_of(si, values)
+            name = imp.rig.attachment_of(si, values, plan.shapes_at(s["frame"]))
+            if imp.rig.active_bones[slot.bone]:  # the attachment the runtime shows
+                assert name == s["slots"][si][0], (s["frame"], slot.name)
             if ref_seq is not None and name in imp.rig.lookup[si]:  # the sequence frame
                 di = imp.rig.lookup[si][name]
                 frames = imp.rig.drawables[si][di].frames

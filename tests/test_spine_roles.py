@@ -2,7 +2,8 @@
 
 The rig (written by ``tests/spine/make_rigs.py``) draws its mouth as a 3-frame region
 sequence (closed, mid, open) and its eyes as a region and a mesh sequence (closed, half,
-open; setup frame 2), with sequence timelines that talk and blink.
+open; setup frame 2), with sequence timelines that talk and blink. ``mask42.json`` is the same
+face with attachment timelines on those slots (the mouth swaps to ``shout``, the eyes hide).
 """
 
 from __future__ import annotations
@@ -142,3 +143,110 @@ def test_cli_mouth_frames_and_shot_file(tmp_path, capsys):
     assert "eye_r:shape" in capsys.readouterr().out
     assert main(["spine", "plan", str(FACE), "--mouth-slot", "mouth", "--mouth-frames", "0,1"]) == 2
     assert "--mouth-frames '0,1': expected three sequence frame numbers" in capsys.readouterr().err
+
+
+# -- attachment timelines on a sequence role's slot (tests/spine/mask42.json) ----------------
+
+MASK = FIX / "mask42.json"
+#: the mouth has two attachments (its sequence and ``shout``): its frames are named
+MASK_ROLES = (RoleSpec(Role.MOUTH_OPEN, slot="mouth", frames=(0, 1, 2), origin="--mouth-frames"),
+              *ROLES[1:])
+
+
+def _shown(rig, slot: str, values, shapes=None) -> tuple[str | None, int | None]:
+    """What the slot draws in the pose: its attachment and, for a sequence, the frame."""
+    si = rig.slot_index(slot)
+    part = next((p for p in rig.pose(values, shapes=shapes).parts if p.name == slot), None)
+    if part is None:
+        return None, None
+    name = rig.attachment_of(si, values, shapes)
+    first = rig.drawables[si][rig.lookup[si][name]]
+    return name, first.frames.index(part.drawing) if first.frames else None
+
+
+def test_sequence_role_slot_shows_what_its_attachment_timeline_says():
+    """The slot hides (``null``) and swaps (``shout``) as its timeline says; while it shows
+    the role's sequence, the role picks the frame (the smooth value, the plan's shapes)."""
+    imp = load_spine(MASK, roles=MASK_ROLES)
+    rig = imp.rig
+    smooth = build_plan("mask", rig, imp.motion, SakugaSettings(smooth=True))
+    mouth = [_shown(rig, "mouth", smooth.values_at(f)) for f in range(smooth.n_frames)]
+    eyes = [_shown(rig, "eye_l", smooth.values_at(f)) for f in range(smooth.n_frames)]
+    assert [f for f, (name, _) in enumerate(mouth) if name == "shout"] == list(range(24, 30))
+    assert [f for f, (name, _) in enumerate(eyes) if name is None] == list(range(12, 18))
+    talk = _shown_by_keys(smooth.n_frames, TALK + [(27, 2), (33, 1)], 0)
+    assert [k for name, k in mouth if name == "mouth"] == [
+        k for f, k in enumerate(talk) if not 24 <= f < 30]
+    assert all(name == "eye" for f, (name, _) in enumerate(eyes) if not 12 <= f < 18)
+    plan = build_plan("mask", rig, imp.motion, SakugaSettings(koma=2, seed=3))
+    seen, checked = set(), 0
+    for f in range(plan.n_frames):
+        values, shapes = plan.values_at(f), plan.shapes_at(f)
+        timeline = rig.attachment_names[rig.slot_index("mouth")][
+            int(values[Target("part", "mouth", "attachment")])]
+        name, k = _shown(rig, "mouth", values, shapes)
+        assert name == timeline, f
+        if name == "mouth" and shapes.get("mouth") is not None:
+            assert k == ("closed", "mid", "open").index(shapes["mouth"].value), f
+            checked += 1
+        seen.add(name)
+    assert seen == {"mouth", "shout"} and checked >= 20
+
+
+def test_export_keeps_a_sequence_role_slots_attachment_timeline(tmp_path):
+    imp = load_spine(MASK, roles=MASK_ROLES)
+    plan = build_plan("mask", imp.rig, imp.motion, SakugaSettings(koma=3, seed=1))
+    out, name = export_spine(imp, plan, tmp_path / "mask_sakuga.json")
+    slots = json.loads(out.read_text())["animations"][name]["slots"]
+    assert [k["name"] for k in slots["eye_l"]["attachment"]] == ["eye", None, "eye"]
+    assert [k["name"] for k in slots["mouth"]["attachment"]] == ["mouth", "shout", "mouth"]
+    again = load_spine(out, animation=name, images=FIX / "images")  # plain Spine: no roles
+    assert again.motion.n_frames == plan.n_frames
+    for f in range(plan.n_frames):
+        replay = {c.target: float(c.at_seconds(f / 24)[0]) for c in again.motion.channels}
+        for slot in ("mouth", "eye_l", "eye_r"):
+            assert _shown(again.rig, slot, replay) == \
+                _shown(imp.rig, slot, plan.values_at(f), plan.shapes_at(f)), (f, slot)
+
+
+def test_a_sequence_role_on_a_slot_that_never_shows_it_is_an_error(tmp_path):
+    doc = json.loads(MASK.read_text())
+    doc["slots"][1]["attachment"] = "shout"
+    del doc["animations"]["talk"]["slots"]["mouth"]
+    path = tmp_path / "shout.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(SakugaError) as e:
+        load_spine(path, roles=MASK_ROLES, images=FIX / "images")
+    assert str(e.value) == (
+        f"{path}: --mouth-frames mouth: the animation 'talk' never shows the sequence 'mouth' "
+        "in the slot (it shows 'shout': slots[1].attachment); show it in the setup pose or the "
+        "slot's attachment timeline, or give the role to another slot")
+    doc["animations"]["talk"]["slots"]["mouth"] = {"attachment": [{"time": 0.5, "name": None}]}
+    path.write_text(json.dumps(doc))
+    with pytest.raises(SakugaError) as e:
+        load_spine(path, roles=MASK_ROLES, images=FIX / "images")
+    assert "(it shows 'shout', no attachment: animations.talk.slots.mouth.attachment); " \
+        in str(e.value)
+
+
+def test_a_fourth_frame_is_allowed_only_while_the_slot_hides_the_sequence(tmp_path):
+    import shutil
+    shutil.copytree(FIX / "images", tmp_path / "images")
+    shutil.copy(FIX / "images" / "mouthseq1.png", tmp_path / "images" / "mouthseq4.png")
+    doc = json.loads(MASK.read_text())
+    doc["skins"][0]["attachments"]["mouth"]["mouth"]["sequence"]["count"] = 4
+    anim = doc["animations"]["talk"]
+    anim["attachments"]["default"]["mouth"]["mouth"]["sequence"] = [
+        {"time": 0.5, "mode": "hold", "index": 3}, {"time": 0.75, "mode": "hold", "index": 1}]
+    anim["slots"]["mouth"] = {"attachment": [{"time": 0.5, "name": None},
+                                             {"time": 0.75, "name": "mouth"}]}
+    path = tmp_path / "four.json"
+    path.write_text(json.dumps(doc))
+    imp = load_spine(path, roles=MASK_ROLES, images=tmp_path / "images")
+    plan = build_plan("four", imp.rig, imp.motion, SakugaSettings(smooth=True))
+    assert [_shown(imp.rig, "mouth", plan.values_at(f)) for f in (11, 12, 17, 18)] == [
+        ("mouth", 0), (None, None), (None, None), ("mouth", 1)]
+    anim["slots"]["mouth"]["attachment"][0]["name"] = "mouth"  # frame 3 shown: an error
+    path.write_text(json.dumps(doc))
+    with pytest.raises(SakugaError, match="shows frame 3 of the sequence 'mouth'"):
+        load_spine(path, roles=MASK_ROLES, images=tmp_path / "images")

@@ -507,8 +507,8 @@ ROLE_FLAGS = dict(mouth_slot="mouth", eye_slots=("eye_l", "eye_r"))
 
 
 def export_case(case: dict, out_dir: Path) -> int:
-    """Export one sakuga case with the package (mouth and eyes as roles); returns the plan's
-    frame count."""
+    """Export one sakuga case with the package (mouth and eyes as roles; the mouth's
+    sequence frames ``mouth_frames``); returns the plan's frame count."""
     sys.path.insert(0, str(ROOT))
     from sakuga_render.io.spine import RoleSpec, export_spine, load_spine
     from sakuga_render.plan import build_plan
@@ -516,7 +516,8 @@ def export_case(case: dict, out_dir: Path) -> int:
     from sakuga_render.shot import SakugaSettings
     from sakuga_render.timing import Spacing
 
-    roles = [RoleSpec(Role.MOUTH_OPEN, slot="mouth", origin="--mouth-slot"),
+    frames = tuple(case["mouth_frames"]) if "mouth_frames" in case else None
+    roles = [RoleSpec(Role.MOUTH_OPEN, slot="mouth", frames=frames, origin="--mouth-slot"),
              RoleSpec(Role.EYE_OPEN, slot="eye_l", origin="--eye-slots"),
              RoleSpec(Role.EYE_OPEN, slot="eye_r", origin="--eye-slots")]
     images = ({"atlas": HERE / case["atlas"]} if "atlas" in case

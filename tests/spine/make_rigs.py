@@ -648,3 +648,36 @@ RIGS["face42"] = face_doc
 SEQUENCE_IMAGES.update({"mouthseq1": "mouth_closed", "mouthseq2": "mouth_mid",
                         "mouthseq3": "mouth_open", "eyeseq0": "eye_closed", "eyeseq1": "eye_half",
                         "eyeseq2": "eye_open"})
+
+
+def mask_doc() -> dict:
+    """`face_doc`'s face with attachment timelines on its sequence-role slots (what
+    `--mouth-frames` / `--eye-frames` must keep): the mouth swaps to another attachment
+    (``shout``, a plain region) from 1.0 s to 1.25 s while its sequence timeline talks on,
+    the eyes are hidden (``null``) from 0.5 s to 0.75 s; the head's nod ends at 1 s and is
+    held to the last key at frame 49 (2.0417 s: an end that float32 keeps only when rounded
+    up, and a last drawing the sakuga plan holds)."""
+    doc = face_doc()
+    doc["skeleton"]["hash"] = "mask42"
+    doc["skins"][0]["attachments"]["mouth"]["shout"] = {"path": "mouth_open", "y": -24,
+                                                        "width": 30, "height": 26}
+    end = 49 / 24
+    anim = doc["animations"]["talk"]
+    anim["bones"]["head"]["rotate"] = [{"value": 0}, {"time": 1, "value": 8},
+                                       {"time": end, "value": 8}]
+    anim["attachments"]["default"]["mouth"]["mouth"]["sequence"] += [
+        {"time": 1.125, "mode": "hold", "index": 2}, {"time": 1.375, "mode": "hold", "index": 1}]
+    anim["slots"] = {"mouth": {"attachment": [{"time": 1.0, "name": "shout"},
+                                              {"time": 1.25, "name": "mouth"}]}}
+    for eye in ("eye_l", "eye_r"):
+        anim["slots"][eye] = {"attachment": [{"time": 0.5, "name": None},
+                                             {"time": 0.75, "name": "eye"}]}
+    return doc
+
+
+RIGS["mask42"] = mask_doc
+CASES.append({"name": "mask42", "skeleton": "mask42.json", "runtime": "4.2", "images": "images",
+              "samples": [{"skin": None, "animation": "talk", "times": TIMES}]})
+EXPORTS.append({"name": "mask42_sakuga", "source": "mask42.json", "runtime": "4.2",
+                "images": "images", "animation": "talk", "koma": 3, "spacing": "both",
+                "mouth_frames": [0, 1, 2], "meshes": True})

@@ -12,8 +12,9 @@ animation instead):
 * slot attachments, draw order and (4.2) inheritance get a key where they
   change;
 * a mouth or eye slot role gets an attachment key wherever the plan's shape
-  changes (closed / mid / open); a bone role's value gets a key wherever it
-  changes;
+  changes (closed / mid / open); a sequence role a ``hold`` key of its frame
+  wherever it changes, and its slot its own attachment keys; a bone role's value
+  gets a key wherever it changes;
 * event keys are copied unchanged;
 * the animation lasts the plan's frames: it ends at the last frame's start
   (`_last_to_the_end`), so it imports again with the plan's frame count.
@@ -207,7 +208,7 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                 else:
                     tls["attachment"] = [{"time": spine_time(f), "name": role.attachments[idx[f]]}
                                          for f in _changes(idx)]
-        else:
+        if role is None or role.frames is not None:  # a sequence role's slot: its own timeline
             t = Target("part", slot.name, "attachment")
             if t in values:
                 v = values[t]

@@ -328,10 +328,12 @@ class SpineRig:
 
         A slot with a mouth or eye role shows the attachment of its shape
         (closed, mid, open); without a shape (a smooth plan), the attachment
-        whose level is nearest the parameter's value.
+        whose level is nearest the parameter's value. A sequence role's slot
+        shows what its attachment timeline (or setup pose) says, as any slot:
+        the role picks the frame while that is the role's sequence (`frame_of`).
         """
         for r in self.roles:
-            if r.slot == slot:
+            if r.slot == slot and r.frames is None:
                 k = role_drawing(r, values, shapes)
                 if k is None:
                     break
@@ -967,7 +969,8 @@ def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[
                         sequences.setdefault(k, a)
             seq_att = _sequence_role_attachment(spec, skel.slots[si], candidates, sequences)
             if seq_att is not None:
-                binding, channel = _bind_sequence_role(spec, si, seq_att, anim)
+                binding, channel = _bind_sequence_role(spec, skel, si, seq_att, anim,
+                                                       attachment_names[si])
                 bindings.append(binding)
                 if channel is not None:
                     channels.append(channel)
@@ -1056,9 +1059,14 @@ def _sequence_role_attachment(spec: RoleSpec, slot: SlotData, regions: Sequence[
     return setup if setup is not None else next(iter(sequences.values()))
 
 
-def _bind_sequence_role(spec: RoleSpec, si: int, att: AttachmentData, anim: AnimationData | None
+def _bind_sequence_role(spec: RoleSpec, skel: SkeletonData, si: int, att: AttachmentData,
+                        anim: AnimationData | None, names: Sequence[str | None]
                         ) -> tuple[RoleBinding, SequenceRoleChannel | None]:
-    """A sequence role's binding and its smooth channel (None without a sequence timeline)."""
+    """A sequence role's binding and its smooth channel (None without a sequence timeline).
+
+    The slot shows what its attachment timeline ``names`` (or its setup attachment) says;
+    a slot that never shows the sequence is refused (the role would drive nothing), and
+    only the frames shown while the sequence is in the slot must be the role's three."""
     assert att.seq is not None and spec.slot is not None
     count, setup = att.seq[0], att.seq[3]
     flag = "--mouth-frames" if spec.role is Role.MOUTH_OPEN else "--eye-frames"
@@ -1078,22 +1086,35 @@ def _bind_sequence_role(spec: RoleSpec, si: int, att: AttachmentData, anim: Anim
                             f"(frames 0..{count - 1})")
     binding = RoleBinding(spec.slot, spec.role, slot=si, attachments=(att.key, att.key, att.key),
                           frames=frames, skin=att.skin)
+    n = n_frames_of(anim.duration) if anim is not None else 1
+    times = np.arange(n, dtype=np.float64) / FPS
+    base = next((c for c in anim.channels if c.target == Target("part", spec.slot, "attachment")),
+                None) if anim is not None else None
+    in_slot = [names[int(round(i))] for i in base.at_seconds(times)] if base is not None \
+        else [skel.slots[si].attachment] * n
+    if att.key not in in_slot:
+        what = f"the animation '{anim.name}'" if anim is not None else "the setup pose"
+        shown = sorted({"no attachment" if a is None else f"'{a}'" for a in in_slot})
+        where = base.where if base is not None else f"slots[{si}].attachment"
+        raise SettingsError(f"{spec.origin} {spec.slot}: {what} never shows the sequence "
+                            f"'{att.key}' in the slot (it shows {', '.join(shown)}: {where}); "
+                            "show it in the setup pose or the slot's attachment timeline, or "
+                            "give the role to another slot", file=skel.path)
     seq = next((q for q in (anim.sequences if anim is not None else ())
                 if (q.skin, q.slot, q.key) == (att.skin, si, att.key)), None)
     if seq is None or anim is None:
         return binding, None
-    n = n_frames_of(anim.duration)
     levels = tuple(ROLE_LEVELS[frames.index(k)] if k in frames else 0.0 for k in range(count))
     probe = SequenceRoleChannel(Target("parameter", spec.slot), seq, count, setup, levels, ())
-    shown = [probe.frame_at(f / FPS) for f in range(n)]
-    stray = sorted({k for k in shown if k not in frames})
+    shown_frames = [probe.frame_at(t) for t in times]
+    stray = sorted({k for k, a in zip(shown_frames, in_slot) if k not in frames and a == att.key})
     if stray:
         drawings = ", ".join(f"{sh} {k}" for sh, k in zip(shapes, frames))
         raise SettingsError(f"{spec.origin} {spec.slot}: the animation '{anim.name}' shows frame "
                             f"{stray[0]} of the sequence '{att.key}' ({seq.where}), which is none "
                             f"of its three drawings ({drawings}); key only those frames or name "
                             f"them with {flag}")
-    changes = tuple(float(f) for f in range(n) if f == 0 or shown[f] != shown[f - 1])
+    changes = tuple(float(f) for f in range(n) if f == 0 or shown_frames[f] != shown_frames[f - 1])
     return binding, replace(probe, key_frames=changes)
 
 
