@@ -20,7 +20,8 @@ Rules taken from opentoonz/opentoonz ``toonz/sources/toonz/xdtsio.cpp`` and
   ``OPTION_KEYFRAME`` marks its row; the last cell, if not empty, extends to
   ``duration``.
 * Columns are numbered by ``trackNo`` and composited in column order, column
-  0 at the bottom, each "over" the ones below (straight alpha).
+  0 at the bottom, each "over" the ones below (`over`: ``overPix`` of
+  ``tpixelutils.h``, in 8 bits a channel).
 """
 
 from __future__ import annotations
@@ -120,31 +121,65 @@ def suggested_levels(path: Path, level_names: list[str]) -> dict[str, dict[int |
     return out
 
 
+@dataclass
+class Drawing:
+    """A decoded drawing (uint8 straight RGBA) and where it is opaque / partly transparent."""
+
+    pixels: np.ndarray
+    opaque: np.ndarray | None  # flat indices of its opaque pixels, None: every pixel
+    partial: np.ndarray  # flat indices of the pixels with 0 < alpha < 255
+
+    @classmethod
+    def load(cls, path: Path) -> Drawing:
+        with Image.open(path) as im:
+            pixels = np.asarray(im.convert("RGBA"))
+        a = pixels[..., 3].reshape(-1)
+        opaque = None if (a == 255).all() else np.flatnonzero(a == 255)
+        return cls(pixels, opaque, np.flatnonzero(a - 1 < 254))  # uint8: 0 - 1 wraps to 255
+
+
+def over(bottom: np.ndarray | None, top: Drawing) -> np.ndarray:
+    """``top`` "over" ``bottom`` (uint8 straight RGBA, 8 bits a channel; None: transparent).
+
+    As OpenToonz's ``overPix`` (``tpixelutils.h``): an opaque top pixel
+    replaces the bottom one, a transparent one keeps it; the others get
+    ``a = ta + ba (1 - ta)``, ``rgb = (t ta + b ba (1 - ta)) / a``, in exact
+    integers rounded to 8 bits, as an 8-bit raster holds every column's
+    result. Only the pixels a drawing covers are computed. Returns the result
+    (``bottom`` itself, changed, unless it was None).
+    """
+    if top.opaque is None:
+        return top.pixels.copy()
+    out = np.zeros_like(top.pixels) if bottom is None else bottom
+    flat_b, flat_t = out.reshape(-1, 4), top.pixels.reshape(-1, 4)
+    flat_b[top.opaque] = flat_t[top.opaque]
+    if top.partial.size:
+        t, b = flat_t[top.partial].astype(np.int64), flat_b[top.partial].astype(np.int64)
+        sa, da = t[:, 3:], b[:, 3:]
+        a2 = 255 * sa + da * (255 - sa)  # 255 x the alpha (0..255): > 0 as sa > 0
+        rgb = 255 * t[:, :3] * sa + b[:, :3] * da * (255 - sa)
+        mixed = np.empty_like(t)
+        mixed[:, :3] = (2 * rgb + a2) // (2 * a2)  # rounded to the nearest
+        mixed[:, 3:] = (2 * a2 + 255) // 510
+        flat_b[top.partial] = mixed.astype(np.uint8)
+    return out
+
+
 def import_frames(path: Path) -> Iterator[np.ndarray]:
-    """Every frame of the imported scene, composited as OpenToonz stacks its columns."""
+    """Every frame of the imported scene, composited as OpenToonz stacks its columns:
+    column 0 over a transparent raster, each next column `over` the result."""
     duration, columns, _ = read(path)
     levels = suggested_levels(path, list(dict.fromkeys(c.name for _, c in columns)))
-    images: dict[Path, np.ndarray] = {}
-
-    def image(p: Path) -> np.ndarray:
-        if p not in images:
-            with Image.open(p) as im:
-                images[p] = np.asarray(im.convert("RGBA"))
-        return images[p].astype(np.float64) / 255.0
-
+    drawings: dict[Path, Drawing] = {}
     for row in range(duration):
         out: np.ndarray | None = None
         for _, col in columns:
             fid = col.cells[row] if row < len(col.cells) else None
             if fid is None:
                 continue
-            src = image(levels[col.name][fid])
-            if out is None:
-                out = np.zeros_like(src)
-            sa, da = src[..., 3:], out[..., 3:]
-            a = sa + da * (1 - sa)
-            rgb = np.where(a > 0, (src[..., :3] * sa + out[..., :3] * da * (1 - sa))
-                           / np.where(a > 0, a, 1), 0)
-            out = np.concatenate([rgb, a], axis=-1)
+            p = levels[col.name][fid]
+            if p not in drawings:
+                drawings[p] = Drawing.load(p)
+            out = over(out, drawings[p])
         assert out is not None
-        yield np.rint(out * 255).astype(np.uint8)
+        yield out

@@ -59,8 +59,10 @@ def _assert_import_is_the_render(shot_path: Path, xdts: Path, **overrides):
     for i, got in enumerate(ot.import_frames(xdts)):
         want = src.rgba(i)
         assert got.shape == want.shape
-        diff = np.abs(got.astype(int) - want.astype(int)).max(axis=-1)
-        assert not diff.any(), f"frame {i}: {int((diff > 0).sum())} pixels differ by up to {diff.max()}"
+        if not np.array_equal(got, want):
+            diff = np.abs(got.astype(int) - want.astype(int)).max(axis=-1)
+            raise AssertionError(f"frame {i}: {int((diff > 0).sum())} pixels differ by up to "
+                                 f"{diff.max()}")
         frames += 1
     assert frames == shot.plan.n_frames
     return shot, columns
