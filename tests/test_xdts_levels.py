@@ -15,6 +15,7 @@ from rigkit import mini_character, write_json
 from sakuga_render import api
 from sakuga_render.cli import main
 from sakuga_render.frames import FrameSource, output_size
+from sakuga_render.review.timesheet import sheet_tracks
 from sakuga_render.review.xdts_levels import LEVEL_INDEX, opentoonz_level_name
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -216,3 +217,77 @@ def test_flags_and_bad_combinations(tmp_path, capsys):
     ("sakuga-levels.json", None), ("body.txt", None)])
 def test_opentoonz_level_names(name, level):
     assert opentoonz_level_name(name) == level
+
+
+def _motion_keys(shot_path: Path, **keys) -> None:
+    """Give the mini shot's face parameters other keys (``eye_r_open=[...]``)."""
+    motion = shot_path.parent / "m.motion.json"
+    doc = json.loads(motion.read_text())
+    for channel in doc["channels"]:
+        if channel.get("parameter") in keys:
+            channel["keys"] = keys[channel["parameter"]]
+    write_json(motion, doc)
+
+
+def test_a_wink_gives_a_level_per_eye(tmp_path, capsys):
+    """The eyes close at different frames (a wink each): one track and one level per eye
+    parameter, each eye's drawings its own region, and the import is still the render."""
+    shot_path = _mini(tmp_path / "in")
+    _motion_keys(shot_path, eye_r_open=[{"frame": 0, "value": 1}, {"frame": 12, "value": 1},
+                                        {"frame": 14, "value": 0}, {"frame": 18, "value": 0},
+                                        {"frame": 20, "value": 1}])
+    out = tmp_path / "out"
+    code, said, err = _cli(["timesheet", shot_path, "-o", out / "mini.xdts"], capsys)
+    assert (code, err) == (0, "")
+    shot, columns = _assert_import_is_the_render(shot_path, out / "mini.xdts")
+    assert [c.name for _, c in columns] == ["body", "mouth", "eye_l_open", "eye_r_open"]
+    plan_ids = {c.target.name: c for c in shot.plan.channels if c.role == "eye"}
+    assert set(plan_ids) == {"eye_l_open", "eye_r_open"}
+    # one eye closed while the other is open, both ways round: that is why they are two tracks
+    ids = {t.name: t.ids for t in sheet_tracks(shot.plan)}
+    pairs = set(zip(ids["eye_l_open"], ids["eye_r_open"]))
+    assert {("1", "3"), ("3", "1")} <= pairs
+    for t in plan_ids:  # each eye level shows its closed and open shapes
+        index = json.loads((out / t / LEVEL_INDEX).read_text())
+        assert index["track"] == t and {d["shape_id"] for d in index["drawings"]} >= {"1", "3"}
+    # each eye's drawings cover its own eye only: the left level is left of the right one
+    regions = {}
+    for t in plan_ids:
+        seen = np.zeros((48, 64), bool)
+        for p in (out / t).glob("*.png"):
+            with Image.open(p) as im:
+                seen |= np.asarray(im.convert("RGBA"))[..., 3] > 0
+        regions[t] = np.flatnonzero(seen.any(axis=0))
+    assert regions["eye_l_open"].max() < regions["eye_r_open"].min()
+
+
+@pytest.mark.parametrize("still", ["mouth", "eyes"])
+def test_a_face_part_that_never_changes(tmp_path, capsys, still):
+    """A mouth that stays shut the whole shot (one shape), or eyes drawn as one image that no
+    eye parameter switches (no part moves with them): their levels still import as the render."""
+    shot_path = _mini(tmp_path / "in")
+    if still == "mouth":
+        _motion_keys(shot_path, mouth_open=[{"frame": 0, "value": 0}])
+    else:
+        rig = tmp_path / "in" / "rig.json"
+        doc = json.loads(rig.read_text())
+        for part in doc["parts"]:
+            if part["name"].startswith("eye"):
+                del part["drawings"]
+                part["image"] = "eye_open.png"
+        write_json(rig, doc)
+    code, said, err = _cli(["timesheet", shot_path, "-o", tmp_path / "out" / "mini.xdts"], capsys)
+    assert (code, err) == (0, "")
+    shot, columns = _assert_import_is_the_render(shot_path, tmp_path / "out" / "mini.xdts")
+    cells = {c.name: c.cells for _, c in columns}
+    n_body = len(set(cells["body"]))
+    if still == "mouth":
+        # one shape on every frame: one mouth drawing per body drawing, never two
+        assert len(set(cells["mouth"])) == n_body
+    else:
+        # nothing moves with the eye parameters: the eye drawings are empty, the body has the eyes
+        assert set(cells["eyes"]) == set(range(1, len(set(cells["eyes"])) + 1))
+        assert len(set(cells["eyes"])) >= n_body
+        for p in sorted((tmp_path / "out" / "eyes").glob("*.png")):
+            with Image.open(p) as im:
+                assert not np.asarray(im.convert("RGBA"))[..., 3].any()
