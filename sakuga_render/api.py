@@ -170,12 +170,17 @@ def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
     (`sakuga_render.review.xdts_levels`; off by default here, as they cost a
     render of every distinct drawing; the command line turns them on for an
     XDTS of a rig, `levels_by_default`). ``mark_keys``: OpenToonz's key-frame
-    option on the key cells. Every check comes before the first file is written.
+    option on the key cells. The level folders an earlier run wrote for this
+    XDTS and this run does not write again (all of them without ``levels``)
+    are removed, as OpenToonz would import them with it
+    (`sakuga_render.review.xdts_levels.earlier_levels`). Every check comes
+    before the first file is written.
     """
     from .errors import OutputError
     from .review.timesheet import check_header, timesheet_format
     from .review.timesheet import write_timesheet as write
-    from .review.xdts_levels import check_level_folders, level_track_names, write_levels
+    from .review.xdts_levels import (check_level_folders, earlier_levels, level_track_names,
+                                     remove_levels, write_levels)
 
     path = Path(path)
     check_header(cut, scene)
@@ -184,14 +189,21 @@ def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
         raise OutputError("--levels: only an XDTS has drawing levels; write NAME.xdts, or drop "
                           "--levels", file=path)
     tracks = None
+    # an earlier run's level folders of this XDTS that this run does not write again: OpenToonz
+    # would import them with it, so they go (after the checks, once the new files are written)
+    names = level_track_names(shot.plan) if levels else []
+    stale = earlier_levels(path, names) if fmt == "xdts" and path.parent.is_dir() else []
     if levels:
         rig = shot.renderable_rig()
         if not path.parent.is_dir():
             raise OutputError(f"folder '{path.parent}' does not exist; create it or choose "
                               "another --out", file=path)
-        check_level_folders(path, level_track_names(shot.plan))
+        check_level_folders(path, names)
         tracks = write_levels(rig, shot.plan, path).tracks
-    return write(shot.plan, path, fmt, cut=cut, scene=scene, tracks=tracks, mark_keys=mark_keys)
+    written = write(shot.plan, path, fmt, cut=cut, scene=scene, tracks=tracks,
+                    mark_keys=mark_keys)
+    remove_levels(stale)
+    return written
 
 
 def levels_by_default(shot: OpenShot, fmt: str) -> bool:

@@ -219,6 +219,11 @@ def test_opentoonz_level_names(name, level):
     assert opentoonz_level_name(name) == level
 
 
+#: keys of ``eye_r_open`` that close the right eye later than the left one blinks
+WINK = [{"frame": 0, "value": 1}, {"frame": 12, "value": 1}, {"frame": 14, "value": 0},
+        {"frame": 18, "value": 0}, {"frame": 20, "value": 1}]
+
+
 def _motion_keys(shot_path: Path, **keys) -> None:
     """Give the mini shot's face parameters other keys (``eye_r_open=[...]``)."""
     motion = shot_path.parent / "m.motion.json"
@@ -233,9 +238,7 @@ def test_a_wink_gives_a_level_per_eye(tmp_path, capsys):
     """The eyes close at different frames (a wink each): one track and one level per eye
     parameter, each eye's drawings its own region, and the import is still the render."""
     shot_path = _mini(tmp_path / "in")
-    _motion_keys(shot_path, eye_r_open=[{"frame": 0, "value": 1}, {"frame": 12, "value": 1},
-                                        {"frame": 14, "value": 0}, {"frame": 18, "value": 0},
-                                        {"frame": 20, "value": 1}])
+    _motion_keys(shot_path, eye_r_open=WINK)
     out = tmp_path / "out"
     code, said, err = _cli(["timesheet", shot_path, "-o", out / "mini.xdts"], capsys)
     assert (code, err) == (0, "")
@@ -291,3 +294,53 @@ def test_a_face_part_that_never_changes(tmp_path, capsys, still):
         for p in sorted((tmp_path / "out" / "eyes").glob("*.png")):
             with Image.open(p) as im:
                 assert not np.asarray(im.convert("RGBA"))[..., 3].any()
+
+
+def test_no_levels_removes_the_levels_this_xdts_wrote_before(tmp_path, capsys):
+    """``--no-levels`` after a run with levels: OpenToonz would import the old drawings with the
+    new sheet, so exactly those files go; another XDTS's levels and anyone's files stay."""
+    shot_path = _mini(tmp_path / "in")
+    out = tmp_path / "out"
+    assert _cli(["timesheet", shot_path, "-o", out / "mini.xdts"], capsys)[0] == 0
+    (out / "other").mkdir()
+    assert _cli(["timesheet", shot_path, "-o", out / "other" / "o.xdts"], capsys)[0] == 0
+    (out / "notes").mkdir()
+    (out / "notes" / "body.0001.png").write_bytes(b"mine")
+    (out / "mini.sheet.png").write_bytes(b"mine too")
+    theirs = {k: v for k, v in _snapshot(out).items()
+              if not k.startswith(("body", "mouth", "eyes", "mini.xdts"))}
+    # a file the index does not list in one of the folders: refused, nothing written or removed
+    (out / "mouth" / "mouth.0099.png").write_bytes(b"?")
+    before = _snapshot(out)
+    code, _, err = _cli(["timesheet", shot_path, "-o", out / "mini.xdts", "--no-levels"], capsys)
+    assert code == 2 and err.count("\n") == 1 and f"{out / 'mouth'}/" in err
+    assert "also holds mouth.0099.png, which its sakuga-levels.json does not list" in err
+    assert _snapshot(out) == before
+    (out / "mouth" / "mouth.0099.png").unlink()
+    code, said, err = _cli(["timesheet", shot_path, "-o", out / "mini.xdts", "--no-levels"],
+                           capsys)
+    assert (code, err) == (0, "")
+    assert "; removed its earlier levels: body/ " in said and "mouth/ " in said and "eyes/" in said
+    assert _snapshot(out) == {**theirs, "mini.xdts": (out / "mini.xdts").read_bytes()}
+    _, columns, _ = ot.read(out / "mini.xdts")
+    assert ot.suggested_levels(out / "mini.xdts", [c.name for _, c in columns]) == {}
+    # again: nothing left to remove, nothing said about it
+    code, said, _ = _cli(["timesheet", shot_path, "-o", out / "mini.xdts", "--no-levels"], capsys)
+    assert code == 0 and "removed" not in said
+
+
+def test_levels_of_tracks_gone_from_the_sheet_are_removed(tmp_path, capsys):
+    """A wink made two eye tracks; without it the sheet has one ``eyes`` track: the levels of
+    the earlier eye tracks go, so the folder holds exactly this sheet's levels."""
+    shot_path = _mini(tmp_path / "in")
+    motion = (tmp_path / "in" / "m.motion.json").read_bytes()
+    _motion_keys(shot_path, eye_r_open=WINK)
+    out = tmp_path / "out"
+    assert _cli(["timesheet", shot_path, "-o", out / "mini.xdts"], capsys)[0] == 0
+    assert {"eye_l_open", "eye_r_open"} <= {p.name for p in out.iterdir()}
+    (tmp_path / "in" / "m.motion.json").write_bytes(motion)
+    code, said, err = _cli(["timesheet", shot_path, "-o", out / "mini.xdts"], capsys)
+    assert (code, err) == (0, "")
+    assert sorted(p.name for p in out.iterdir()) == ["body", "eyes", "mini.xdts", "mouth"]
+    assert said.count("levels:") == 1 and "eye_l_open" not in said
+    _assert_import_is_the_render(shot_path, out / "mini.xdts")

@@ -153,13 +153,15 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
     path = _output_file(args.out, default)
     check_output_not_input(path, shot)
     with_levels = args.levels if args.levels is not None else api.levels_by_default(shot, fmt)
+    earlier = level_summary(path) if not with_levels and fmt == "xdts" else ""
     api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene,
                         levels=with_levels, mark_keys=args.key_marks)
     tracks = sheet_tracks(shot.plan)
     levels = level_summary(path) if with_levels else ""
     _say(args, f"wrote {path} ({shot.plan.n_frames} frames; tracks: "
          + ", ".join(f"{t.name} {len(set(t.ids))} drawings" for t in tracks) + ")"
-         + (f"; {levels}" if levels else ""))
+         + (f"; {levels}" if levels else "")
+         + (f"; removed its earlier {earlier}" if earlier else ""))
     return 0
 
 

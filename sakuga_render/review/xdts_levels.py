@@ -33,7 +33,10 @@ drawing is cleared inside the face regions so the result is exact too.
 
 Each level folder also holds ``sakuga-levels.json`` (which XDTS it belongs
 to, and what each drawing shows); OpenToonz ignores it (not an image), and
-it lets a later run replace its own levels but refuse another shot's.
+it lets a later run replace its own levels but refuse another shot's. A
+later run of the same XDTS that does not write a folder again (``--no-levels``,
+or a track the sheet no longer has) removes the files its index lists
+(`earlier_levels`), so OpenToonz never imports old drawings with a new sheet.
 """
 
 from __future__ import annotations
@@ -60,7 +63,8 @@ from ..shapes import Shape
 from .timesheet import Track, sheet_tracks
 
 __all__ = ["LEVEL_INDEX", "LevelsResult", "OPENTOONZ_IMAGE_SUFFIXES", "level_file",
-           "opentoonz_level_name", "check_level_folders", "level_track_names", "level_summary", "write_levels"]
+           "opentoonz_level_name", "check_level_folders", "earlier_levels", "remove_levels",
+           "level_track_names", "level_summary", "write_levels"]
 
 #: The index file in each level folder (not an image: OpenToonz's import never picks it).
 LEVEL_INDEX = "sakuga-levels.json"
@@ -93,6 +97,64 @@ def _own_file(track: str, name: str) -> bool:
     return name == LEVEL_INDEX or re.fullmatch(re.escape(track) + r"\.\d{4,}\.png", name) is not None
 
 
+def _index(sub: Path) -> dict | None:
+    """The ``sakuga-levels.json`` of a level folder, or None (none, unreadable, not ours)."""
+    try:
+        doc = json.loads((sub / LEVEL_INDEX).read_text(encoding="utf-8"))
+    except (ValueError, OSError):
+        return None
+    return doc if isinstance(doc, dict) and doc.get("schema") == LEVEL_SCHEMA else None
+
+
+def _levels_of(xdts: Path) -> list[tuple[Path, dict]]:
+    """The level folders beside ``xdts`` whose index says they are its levels (folder and index)."""
+    out = []
+    for index in sorted(xdts.parent.glob(f"*/{LEVEL_INDEX}")):
+        doc = _index(index.parent)
+        if doc is not None and doc.get("xdts") == xdts.name and doc.get("track") == index.parent.name:
+            out.append((index.parent, doc))
+    return out
+
+
+def earlier_levels(xdts: str | Path, keep: Sequence[str] = ()) -> list[Path]:
+    """The files of ``xdts``' levels from an earlier run that this run must remove.
+
+    Every level folder beside ``xdts`` whose index names ``xdts``, except the
+    ``keep`` tracks (the levels being written again replace their own): its
+    index and the drawings the index lists. OpenToonz's import would
+    otherwise take such a folder for a track of the same name. Refuses, in
+    one line, a folder that holds anything else as well (its index does not
+    prove it ours: nothing is removed). Writes nothing.
+    """
+    xdts = Path(xdts)
+    files = []
+    for sub, doc in _levels_of(xdts):
+        if sub.name in keep:
+            continue
+        listed = {LEVEL_INDEX}
+        for d in doc.get("drawings", []):
+            if isinstance(d, dict) and isinstance(d.get("drawing"), int):
+                listed.add(level_file(sub.parent, sub.name, d["drawing"]).name)
+        entries = sorted(p.name for p in sub.iterdir())
+        others = [name for name in entries if name not in listed]
+        if others:
+            raise OutputError(
+                f"the level folder {sub}/ of an earlier run of {xdts.name} also holds {others[0]}, "
+                f"which its {LEVEL_INDEX} does not list; move that out of {sub.name}/ (OpenToonz "
+                "would import the folder with the XDTS) and run again", file=xdts)
+        files += [sub / name for name in entries]
+    return files
+
+
+def remove_levels(files: Sequence[Path]) -> None:
+    """Remove `earlier_levels`' files, and each folder they leave empty."""
+    for p in files:
+        p.unlink(missing_ok=True)
+    for sub in sorted({p.parent for p in files}):
+        if sub.is_dir() and not any(sub.iterdir()):
+            sub.rmdir()
+
+
 def check_level_folders(xdts: Path, tracks: Sequence[str]) -> None:
     """Refuse, in one line, to write levels that OpenToonz would not find, or files not ours.
 
@@ -118,13 +180,7 @@ def check_level_folders(xdts: Path, tracks: Sequence[str]) -> None:
         if not sub.is_dir():
             raise OutputError(f"{sub} is a file where the level folder '{track}/' goes; move it, "
                               "or write the XDTS into another folder", file=xdts)
-        owner = None
-        index = sub / LEVEL_INDEX
-        if index.is_file():
-            try:
-                owner = json.loads(index.read_text(encoding="utf-8")).get("xdts")
-            except (ValueError, OSError, AttributeError):
-                owner = None
+        owner = (_index(sub) or {}).get("xdts")
         entries = sorted(p.name for p in sub.iterdir())
         others = [name for name in entries if not _own_file(track, name)]
         if others or (entries and owner != xdts.name):
@@ -227,16 +283,8 @@ def level_track_names(plan: Plan) -> list[str]:
 
 def level_summary(xdts: str | Path) -> str:
     """``levels: body/ 33 drawings, ...`` for the level folders of ``xdts`` ("" if none)."""
-    xdts = Path(xdts)
-    parts = []
-    for index in sorted(xdts.parent.glob(f"*/{LEVEL_INDEX}")):
-        try:
-            doc = json.loads(index.read_text(encoding="utf-8"))
-        except (ValueError, OSError):
-            continue
-        if isinstance(doc, dict) and doc.get("xdts") == xdts.name:
-            parts.append((doc.get("order", 0), f"{index.parent.name}/ {len(doc['drawings'])} "
-                          "drawings"))
+    parts = [(doc.get("order", 0), f"{sub.name}/ {len(doc.get('drawings', []))} drawings")
+             for sub, doc in _levels_of(Path(xdts))]
     return "levels: " + ", ".join(p for _, p in sorted(parts)) if parts else ""
 
 
