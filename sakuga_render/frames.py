@@ -28,7 +28,8 @@ from .plan import Plan
 from .camera import camera_values, view_matrix
 from .pose import Pose
 from .raster import (Source, Sources, _decode, composite, composite_premultiplied, over,
-                     premultiplied_background, prepare_source, unpremultiply, warp_layer)
+                     placed_box, premultiplied_background, prepare_source, unpremultiply,
+                     warp_layer, whole_pixel_move)
 from .transform import scale as scale_matrix
 from .transform import translate
 
@@ -207,21 +208,17 @@ class FrameSource:
     def _through_camera(self, pose: CameraPose) -> np.ndarray:
         """The paintings and the character layer moved by the camera, over the background:
         a whole-pixel move copies the pixels, any other is resampled (`warp_layer`)."""
-        width, height = self.size
         canvas = premultiplied_background(self.size, self.background)
         layers = [(src.pixels, m) for src, m in zip(self.paintings, pose.backdrops)]
         layers.append((self.character_layer(pose), pose.view))
         for pixels, m6 in layers:
             m = np.vstack([np.array(m6).reshape(2, 3), [0.0, 0.0, 1.0]])
-            if np.array_equal(m[:2, :2], np.eye(2)) and float(m[0, 2]).is_integer() \
-                    and float(m[1, 2]).is_integer():
-                # a whole-pixel move: the pixels themselves, no resampling
-                x, y = int(m[0, 2]), int(m[1, 2])
-                ih, iw = pixels.shape[:2]
-                x0, y0 = max(0, x), max(0, y)
-                x1, y1 = min(width, x + iw), min(height, y + ih)
-                if x1 > x0 and y1 > y0:
-                    over(canvas, pixels[y0 - y:y1 - y, x0 - x:x1 - x], x0, y0)
+            move = whole_pixel_move(m)
+            if move is not None:  # the pixels themselves, no resampling
+                box = placed_box((pixels.shape[1], pixels.shape[0]), *move, self.size)
+                if box is not None:
+                    rows, cols, src_rows, src_cols = box
+                    over(canvas, pixels[src_rows, src_cols], cols.start, rows.start)
             else:
                 over(canvas, warp_layer(pixels, m, self.size), 0, 0)
         return unpremultiply(canvas, opaque=self.background[3] == 255)

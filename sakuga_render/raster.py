@@ -221,15 +221,75 @@ def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
     return canvas
 
 
+#: OpenCV's warps place a source position to 1/32 px (``INTER_TAB_SIZE``)
+_WARP_STEP = 1.0 / 32.0
+
+
+def _frame_to_image(matrix: np.ndarray) -> np.ndarray:
+    """Frame px -> image px of an image moved by ``matrix`` (its px -> frame px), as OpenCV's
+    warps index pixels (by their centres)."""
+    return _UNCENTRE @ np.linalg.inv(matrix) @ _CENTRE
+
+
+def whole_pixel_move(matrix: np.ndarray) -> tuple[int, int] | None:
+    """``(x, y)`` when ``matrix`` moves an image by whole pixels only (its pixels are copied,
+    not resampled), else None."""
+    if np.array_equal(matrix[:2, :2], np.eye(2)) and float(matrix[0, 2]).is_integer() \
+            and float(matrix[1, 2]).is_integer():
+        return int(matrix[0, 2]), int(matrix[1, 2])
+    return None
+
+
+def placed_box(image_size: tuple[int, int], x: int, y: int, size: tuple[int, int]
+               ) -> tuple[slice, slice, slice, slice] | None:
+    """An image of ``image_size`` (w, h) with its top-left at frame px ``(x, y)``, clipped to a
+    ``size`` frame: ``(frame rows, frame columns, image rows, image columns)``, or None."""
+    x0, y0 = max(0, x), max(0, y)
+    x1, y1 = min(size[0], x + image_size[0]), min(size[1], y + image_size[1])
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return slice(y0, y1), slice(x0, x1), slice(y0 - y, y1 - y), slice(x0 - x, x1 - x)
+
+
+def warp_layer_reach(mask: np.ndarray, matrix: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """The frame pixels that `warp_layer` of an image takes from its pixels where ``mask`` is set.
+
+    ``mask`` is a bool ``(h, w)`` array on the image's grid; returns a bool
+    ``(height, width)`` array for a ``size`` frame. `warp_layer`'s bicubic
+    reads, for a frame pixel, the 4 x 4 image pixels from ``floor(p) - 1`` to
+    ``floor(p) + 2`` around ``p``, the pixel's centre mapped into the image
+    (`_frame_to_image`, the warp's own map); ``p`` is taken a 1/32 px either
+    way, the step OpenCV rounds it to. So a pixel outside the result shows
+    the same whatever those image pixels hold.
+    """
+    import cv2
+
+    inv = _frame_to_image(matrix)
+    h, w = mask.shape
+    xs = np.arange(size[0], dtype=np.float64)[None, :]
+    ys = np.arange(size[1], dtype=np.float64)[:, None]
+    counts = cv2.integral(mask.astype(np.uint8))  # (h + 1, w + 1): pixels set above-left
+    box = []
+    for row, limit in ((inv[0], w), (inv[1], h)):
+        p = row[0] * xs + row[1] * ys + row[2]
+        lo = np.clip(np.floor(p - _WARP_STEP) - 1, 0, limit).astype(np.int64)
+        hi = np.clip(np.floor(p + _WARP_STEP) + 3, 0, limit).astype(np.int64)  # exclusive
+        box.append((lo, hi))
+    (x0, x1), (y0, y1) = box
+    n = counts[y1, x1] - counts[y0, x1] - counts[y1, x0] + counts[y0, x0]
+    return n > 0
+
+
 def warp_layer(pixels: np.ndarray, matrix: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """A premultiplied image moved by ``matrix`` (its px -> frame px) onto a ``size`` frame.
 
     Bicubic (the camera's resampling), transparent outside, colour clamped to
     alpha after the cubic's overshoot so the result stays premultiplied.
+    `warp_layer_reach` says which frame pixels an image pixel reaches.
     """
     import cv2
 
-    inv = _UNCENTRE @ np.linalg.inv(matrix) @ _CENTRE  # frame px -> image px, pixel centres
+    inv = _frame_to_image(matrix)  # frame px -> image px, pixel centres
     seen = cv2.warpAffine(pixels, inv[:2], size, flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
                           borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
     alpha = cv2.extractChannel(seen, 3)

@@ -146,3 +146,37 @@ def test_blend_modes(tmp_path, blend, expected):
 def test_tint_multiplies_colour(tmp_path):
     got = _blend_case(tmp_path, "normal", tint=(1.0, 0.5, 0.0))
     assert np.abs(got.astype(int) - (100, 100, 0, 255)).max() <= 1
+
+
+@pytest.mark.parametrize("zoom,rot,dx,dy", [(1.0, 0.0, 0.5, 0.25), (1.3, 0.0, 0.37, -2.2),
+                                           (2.7, 11.0, 3.1, 1.9), (0.6, -25.0, -1.4, 0.8),
+                                           (1.0 + 1 / 64, 0.0, 1 / 64, -1 / 64)])
+def test_warp_layer_reach_is_where_the_warp_takes_the_pixels(zoom, rot, dx, dy):
+    """`warp_layer_reach` of a mask: outside it, the camera's warp shows the same whatever the
+    masked pixels hold; inside it, it reads them (the reach is no wider than the bicubic's)."""
+    from sakuga_render.raster import warp_layer, warp_layer_reach
+    from sakuga_render.transform import affine_matrix, translate
+    from sakuga_render.transform import scale as scale_matrix
+
+    rng = np.random.default_rng(7)
+    image = rng.integers(0, 256, (40, 50, 4), dtype=np.uint8)
+    image[..., :3] = np.minimum(image[..., :3], image[..., 3:])  # premultiplied
+    mask = np.zeros((40, 50), bool)
+    mask[12:19, 20:23] = True
+    mask[30, 8] = True
+    m = translate(32 + dx, 24 + dy) @ affine_matrix(rotation_deg=rot) @ scale_matrix(zoom) \
+        @ translate(-25, -20)
+    reach = warp_layer_reach(mask, m, (64, 48))
+    changed = np.zeros((48, 64), bool)
+    for seed in range(4):  # other pixels under the mask: the frame changes inside the reach only
+        other = image.copy()
+        other[mask] = np.random.default_rng(seed).integers(0, 256, (int(mask.sum()), 4))
+        other[..., :3] = np.minimum(other[..., :3], other[..., 3:])
+        changed |= (warp_layer(other, m, (64, 48)) != warp_layer(image, m, (64, 48))).any(axis=-1)
+    assert changed.any() and not (changed & ~reach).any()
+    # and the reach is the bicubic's: every pixel in it is a pixel or two (where OpenCV's 1/32 px
+    # step may round a position into the next pixel) from one that changed
+    import cv2
+
+    near = cv2.dilate(changed.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert not (reach & ~near).any(), int((reach & ~near).sum())

@@ -344,3 +344,32 @@ def test_levels_of_tracks_gone_from_the_sheet_are_removed(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["body", "eyes", "mini.xdts", "mouth"]
     assert said.count("levels:") == 1 and "eye_l_open" not in said
     _assert_import_is_the_render(shot_path, out / "mini.xdts")
+
+
+def _face_regions(folder: Path, track: str) -> np.ndarray:
+    """Where any drawing of a face level is not transparent."""
+    seen = None
+    for p in sorted((folder / track).glob("*.png")):
+        with Image.open(p) as im:
+            a = np.asarray(im.convert("RGBA"))[..., 3] > 0
+        seen = a if seen is None else seen | a
+    assert seen is not None
+    return seen
+
+
+def test_a_camera_grows_no_face_region(tmp_path, capsys):
+    """A camera that moves the picture by whole pixels copies them: the face regions are the
+    regions without a camera, moved alike (no margin for the camera's resampling)."""
+    shot_path = _mini(tmp_path / "in")
+    assert _cli(["timesheet", shot_path, "-o", tmp_path / "still" / "mini.xdts"], capsys)[0] == 0
+    motion = tmp_path / "in" / "m.motion.json"
+    doc = json.loads(motion.read_text())
+    doc["channels"].append({"camera": "x", "keys": [{"frame": 0, "value": 3}]})
+    write_json(motion, doc)
+    assert _cli(["timesheet", shot_path, "-o", tmp_path / "cam" / "mini.xdts"], capsys)[0] == 0
+    assert api.open_shot(shot_path).plan.has_camera
+    _assert_import_is_the_render(shot_path, tmp_path / "cam" / "mini.xdts")
+    for track in ("mouth", "eyes"):
+        still = _face_regions(tmp_path / "still", track)
+        moved = _face_regions(tmp_path / "cam", track)
+        assert not still[:, :3].any() and (moved == np.roll(still, -3, axis=1)).all(), track

@@ -20,7 +20,9 @@ be laid over a body level. The levels are therefore:
   rendered frame's pixels over the face part's region at one body drawing
   with one shape, transparent elsewhere. The region is where that face
   track's parts land in any of the shapes it shows on that body drawing
-  (grown by a pixel, or by the camera's resampling reach), minus the regions
+  (through a camera: the frame pixels its move takes from there, exactly as
+  the frame is made), grown by a pixel (not for exactness, which needs no
+  margin: the cel keeps a rim of what surrounds the part), minus the regions
   of the tracks above it, so each pixel has one owner. A face drawing is
   reused by every frame with the same body drawing and shape (a mouth that
   flaps closed-open-closed on one body drawing uses two drawings).
@@ -42,7 +44,6 @@ or a track the sheet no longer has) removes the files its index lists
 from __future__ import annotations
 
 import json
-import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -58,7 +59,7 @@ from ..io.images import encode_png
 from ..motion import Target
 from ..plan import Plan
 from ..pose import PartPose, Pose
-from ..raster import composite_premultiplied
+from ..raster import composite_premultiplied, placed_box, warp_layer_reach, whole_pixel_move
 from ..shapes import Shape
 from .timesheet import Track, sheet_tracks
 
@@ -243,30 +244,30 @@ def _with_parts(pose: Pose, parts: tuple[PartPose, ...]) -> Pose:
     return Pose(parts)
 
 
-def _reach(pose: Pose) -> int:
-    """Pixels a region is grown by: 1, or the camera resampling's reach (bicubic: 2 source px)."""
-    if isinstance(pose, CameraPose):
-        m = np.array(pose.view, dtype=np.float64).reshape(2, 3)[:, :2]
-        return 1 + math.ceil(2.0 * float(np.linalg.svd(m, compute_uv=False).max())) + 1
-    return 1
-
-
 def _support(src: FrameSource, pose: Pose, parts: tuple[PartPose, ...]) -> np.ndarray:
-    """Where ``parts`` of ``pose`` draw in the frame (alpha > 0), before `_grow`.
+    """Where ``parts`` of ``pose`` change the frame: where they draw (alpha > 0), before `_grow`.
 
-    Through a camera the parts are drawn in the character layer and that
-    mask is mapped to the frame (bilinear, any coverage counts); `_reach`
-    covers the camera's bicubic resampling around it.
+    Through a camera the parts are drawn in the character layer, and the
+    frame pixels are those the camera's move takes from there, as the frame
+    itself is made: the pixels copied for a whole-pixel move, else those
+    whose bicubic samples reach them (`warp_layer_reach`). Exact, so no
+    margin is needed.
     """
-    import cv2
-
     # only the alpha is used: the premultiplied canvas has it (no un-premultiplying)
     if not isinstance(pose, CameraPose):
         return composite_premultiplied(Pose(parts), src.sources, src.size, (0, 0, 0, 0))[..., 3] > 0
     layer = composite_premultiplied(Pose(parts), src.sources, src.layer_size,
                                     (0, 0, 0, 0))[..., 3] > 0
-    m = np.array(pose.view, dtype=np.float64).reshape(2, 3)
-    return cv2.warpAffine(layer.astype(np.uint8) * 255, m, src.size, flags=cv2.INTER_LINEAR) > 0
+    m = np.vstack([np.array(pose.view, dtype=np.float64).reshape(2, 3), [0.0, 0.0, 1.0]])
+    move = whole_pixel_move(m)
+    if move is None:
+        return warp_layer_reach(layer, m, src.size)
+    out = np.zeros((src.size[1], src.size[0]), dtype=bool)
+    box = placed_box(src.layer_size, *move, src.size)
+    if box is not None:
+        rows, cols, layer_rows, layer_cols = box
+        out[rows, cols] = layer[layer_rows, layer_cols]
+    return out
 
 
 def _grow(mask: np.ndarray, px: int) -> np.ndarray:
@@ -342,7 +343,7 @@ def write_levels(rig: RenderableRig, plan: Plan, xdts: str | Path) -> LevelsResu
                     continue
                 done.add(state[t][i])
                 mask |= _support(src, poses[i], parts_of(poses[i], parts))
-            regions.append(_grow(mask, _reach(first)) if mask.any() else mask)
+            regions.append(_grow(mask, 1) if mask.any() else mask)
         owned = []
         above = np.zeros((size[1], size[0]), dtype=bool)
         for region in reversed(regions):
