@@ -283,7 +283,8 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o.add_argument("--levels", action=argparse.BooleanOptionalAction, default=None,
                    help="beside the XDTS, one folder of drawings per track (body/, mouth/, "
                    "eyes/) that OpenToonz's XDTS import finds, so the import shows the render "
-                   "(default on for an XDTS of a rig; --no-levels: the sheet alone)")
+                   "(default on for an XDTS of a rig; --no-levels: the sheet alone, and the levels an "
+                   "earlier run wrote for this XDTS removed)")
     o.add_argument("--key-marks", action=argparse.BooleanOptionalAction, default=True,
                    help="mark the key drawings with OpenToonz's key-frame option (default on; "
                    "--no-key-marks: plain XDTS for other programs)")

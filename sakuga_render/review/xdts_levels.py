@@ -104,7 +104,9 @@ def _index(sub: Path) -> dict | None:
         doc = json.loads((sub / LEVEL_INDEX).read_text(encoding="utf-8"))
     except (ValueError, OSError):
         return None
-    return doc if isinstance(doc, dict) and doc.get("schema") == LEVEL_SCHEMA else None
+    ours = isinstance(doc, dict) and doc.get("schema") == LEVEL_SCHEMA \
+        and isinstance(doc.get("drawings"), list)
+    return doc if ours else None
 
 
 def _levels_of(xdts: Path) -> list[tuple[Path, dict]]:
@@ -133,11 +135,11 @@ def earlier_levels(xdts: str | Path, keep: Sequence[str] = ()) -> list[Path]:
         if sub.name in keep:
             continue
         listed = {LEVEL_INDEX}
-        for d in doc.get("drawings", []):
+        for d in doc["drawings"]:
             if isinstance(d, dict) and isinstance(d.get("drawing"), int):
                 listed.add(level_file(sub.parent, sub.name, d["drawing"]).name)
         entries = sorted(p.name for p in sub.iterdir())
-        others = [name for name in entries if name not in listed]
+        others = [name for name in entries if name not in listed or not (sub / name).is_file()]
         if others:
             raise OutputError(
                 f"the level folder {sub}/ of an earlier run of {xdts.name} also holds {others[0]}, "
@@ -284,7 +286,7 @@ def level_track_names(plan: Plan) -> list[str]:
 
 def level_summary(xdts: str | Path) -> str:
     """``levels: body/ 33 drawings, ...`` for the level folders of ``xdts`` ("" if none)."""
-    parts = [(doc.get("order", 0), f"{sub.name}/ {len(doc.get('drawings', []))} drawings")
+    parts = [(doc.get("order", 0), f"{sub.name}/ {len(doc['drawings'])} drawings")
              for sub, doc in _levels_of(Path(xdts))]
     return "levels: " + ", ".join(p for _, p in sorted(parts)) if parts else ""
 
