@@ -39,6 +39,7 @@ import numpy as np
 
 from ...motion import Target
 from .bones import RAD_DEG, SPINE_PI, BoneLocal, world_transform
+from .constraints import ConstraintData
 
 PI2 = SPINE_PI * 2
 INV_PI2 = 1 / PI2
@@ -51,11 +52,9 @@ _MEMO = 1024
 
 
 @dataclass(frozen=True)
-class PhysicsData:
+class PhysicsData(ConstraintData):
     """A physics constraint's setup: its bone, what it moves and the spring's values."""
 
-    name: str
-    order: int
     bone: int
     x: float = 0.0
     y: float = 0.0
@@ -72,7 +71,6 @@ class PhysicsData:
     gravity: float = 0.0
     mix: float = 1.0
     globals: frozenset = frozenset()  # the values a timeline of every constraint ("") sets
-    skin_required: bool = False
 
 
 def physics_setup(c: PhysicsData) -> tuple[float, ...]:

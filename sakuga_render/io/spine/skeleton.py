@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -35,8 +36,8 @@ from ...errors import DuplicateNameError, ReferenceError_, SakugaError, SchemaEr
 from ...jsondoc import Node, load_json, one_of
 from ...motion import Target
 from .bones import INHERIT_MODES, BoneLocal
-from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, PathData,
-                          TransformData, ik_setup, path_setup, transform_setup)
+from .constraints import (IK_VALUES, MIX_FIELDS, PATH_VALUES, TRANSFORM_VALUES, ConstraintData,
+                          IkData, PathData, TransformData, ik_setup, path_setup, transform_setup)
 from .physics import PHYSICS_VALUES, PhysicsData, physics_setup
 from .curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
                      bezier_from_normalised, unwrap_rotations)
@@ -49,6 +50,8 @@ INVISIBLE_TYPES = ("boundingbox", "path", "point")
 DARK = ("dr", "dg", "db")
 #: Target of the draw-order channel (its value indexes `AnimationData.draw_orders`).
 DRAW_ORDER = Target("drawOrder", "drawOrder", "index")
+_T = TypeVar("_T")
+_C = TypeVar("_C", bound=ConstraintData)
 
 
 @dataclass(frozen=True)
@@ -394,109 +397,135 @@ def read_skeleton(path: str | Path) -> SkeletonData:
                         physics, reference_scale)
 
 
+def _index_of(n: Node, key: str, name: str, index: Mapping[str, _T], what: str,
+              file: Path | str) -> _T:
+    """``index[name]``: the bone (slot) that field ``key`` of ``n`` names (checked)."""
+    if name not in index:
+        raise ReferenceError_(f"{n.path}.{key} '{name}' is not a {what}"
+                              f"{did_you_mean(name, index)}", file=file)
+    return index[name]
+
+
+def _constraint_nodes(doc: Node, kind: str) -> Iterator[Node]:
+    """The constraints of ``kind`` (``ik``, ``transform``, ``path``, ``physics``) in ``doc``."""
+    for n in doc.elements(kind, []):
+        n.expect("object")
+        yield n
+
+
+def _constraint(cls: type[_C], n: Node, rest: Callable[[Node], dict[str, Any]],
+                **read: Any) -> _C:
+    """Constraint ``n`` as a ``cls``: ``read`` (fields the caller has read), the fields every
+    kind has (`ConstraintData`) and the kind's ``rest(n)``, read after ``name`` and ``order``
+    and before ``skin`` (so a file with two errors is told the same first one as ever)."""
+    name, order = n.get("name", "string"), int(n.get("order", "integer", 0))
+    fields = rest(n)
+    return cls(name=name, order=order, **read, **fields,
+               skin_required=bool(n.get("skin", "boolean", False)))
+
+
+def _constraint_bones(n: Node, bone_index: dict[str, int], targets: dict[str, int],
+                      file: Path, counts: tuple[int, ...] | None, target_what: str = "bone"
+                      ) -> dict[str, Any]:
+    """A constraint's ``bones`` (indices, checked) and ``target`` (an index into ``targets``:
+    bones, or a path constraint's slots), as keyword arguments. ``counts``: how many bones it
+    may have (``()``: one or more; None: any number)."""
+    names = [bn.expect("string") for bn in n.elements("bones")]
+    if counts is not None:
+        if len(names) not in counts and counts:
+            raise n.error(f"has {len(names)} bones; an IK constraint needs 1 or 2 (parent, "
+                          "child)")
+        if not names:
+            raise n.error("has no bones; list the bones the constraint moves")
+    bones = tuple(_index_of(n, f"bones[{k}]", b, bone_index, "bone", file)
+                  for k, b in enumerate(names))
+    target = _index_of(n, "target", n.get("target", "string"), targets, target_what, file)
+    return {"bones": bones, "target": target}
+
+
+def _mixes(n: Node, four: bool, count: int) -> tuple[float, ...]:
+    """The mixes of a transform (``count`` 6) or path (3) constraint, or of one key of its mix
+    timeline: the first ``count`` of `TRANSFORM_VALUES`. 4.x: ``mixY`` defaults to ``mixX``,
+    ``mixScaleY`` to ``mixScaleX``; 3.x: one mix for both axes of translate and scale."""
+    scales = count > 3
+    mixes: tuple[float, ...]
+    if four:
+        x = _number(n, "mixX", 1.0)
+        sx = _number(n, "mixScaleX", 1.0) if scales else 1.0
+        mixes = (_number(n, "mixRotate", 1.0), x, _number(n, "mixY", x))
+        if scales:
+            mixes += (sx, _number(n, "mixScaleY", sx), _number(n, "mixShearY", 1.0))
+        return mixes
+    t = _number(n, "translateMix", 1.0)
+    sc = _number(n, "scaleMix", 1.0) if scales else 1.0
+    mixes = (_number(n, "rotateMix", 1.0), t, t)
+    if scales:
+        mixes += (sc, sc, _number(n, "shearMix", 1.0))
+    return mixes
+
+
+def _mix_fields(n: Node, four: bool, count: int) -> dict[str, Any]:
+    """A transform (``count`` 6) or path (3) constraint's `_mixes` as keyword arguments."""
+    return dict(zip(MIX_FIELDS, _mixes(n, four, count)))
+
+
 def _read_physics(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[PhysicsData, ...]:
     """The ``physics`` constraints (4.2) with spine-core's defaults."""
     out = []
-    for n in doc.elements("physics", []):
-        n.expect("object")
-        bone = n.get("bone", "string")
-        if bone not in bone_index:
-            raise ReferenceError_(f"{n.path}.bone '{bone}' is not a bone"
-                                  f"{did_you_mean(bone, bone_index)}", file=file)
+    for n in _constraint_nodes(doc, "physics"):
+        bone = _index_of(n, "bone", n.get("bone", "string"), bone_index, "bone", file)
         fps, mass = _number(n, "fps", 60.0), _number(n, "mass", 1.0)
         for key, v in (("fps", fps), ("mass", mass)):
             if not (v > 0 and math.isfinite(v)):
                 raise SchemaError(f"{n.path}.{key} is {v:g}; a physics constraint needs a "
                                   f"positive {key}", file=file)
         globals_ = frozenset(p for p in PHYSICS_VALUES if n.get(f"{p}Global", "boolean", False))
-        out.append(PhysicsData(
-            n.get("name", "string"), int(n.get("order", "integer", 0)), bone_index[bone],
-            _number(n, "x", 0.0), _number(n, "y", 0.0), _number(n, "rotate", 0.0),
-            _number(n, "scaleX", 0.0), _number(n, "shearX", 0.0), _number(n, "limit", 5000.0),
-            1 / fps, _number(n, "inertia", 1.0), _number(n, "strength", 100.0),
-            _number(n, "damping", 1.0), 1 / mass, _number(n, "wind", 0.0),
-            _number(n, "gravity", 0.0), _number(n, "mix", 1.0), globals_,
-            bool(n.get("skin", "boolean", False))))
+        out.append(_constraint(PhysicsData, n, lambda n: dict(
+            x=_number(n, "x", 0.0), y=_number(n, "y", 0.0), rotate=_number(n, "rotate", 0.0),
+            scale_x=_number(n, "scaleX", 0.0), shear_x=_number(n, "shearX", 0.0),
+            limit=_number(n, "limit", 5000.0), inertia=_number(n, "inertia", 1.0),
+            strength=_number(n, "strength", 100.0), damping=_number(n, "damping", 1.0),
+            wind=_number(n, "wind", 0.0), gravity=_number(n, "gravity", 0.0),
+            mix=_number(n, "mix", 1.0)), bone=bone, step=1 / fps, mass_inverse=1 / mass,
+            globals=globals_))
     return tuple(out)
 
 
 def _read_paths(doc: Node, file: Path, bone_index: dict[str, int], slot_index: dict[str, int],
                 version) -> tuple[PathData, ...]:
     out = []
-    four = version[0] >= 4
-    for n in doc.elements("path", []):
-        n.expect("object")
-        names = [bn.expect("string") for bn in n.elements("bones")]
-        bones = []
-        for k, b in enumerate(names):
-            if b not in bone_index:
-                raise ReferenceError_(f"{n.path}.bones[{k}] '{b}' is not a bone"
-                                      f"{did_you_mean(b, bone_index)}", file=file)
-            bones.append(bone_index[b])
-        target = n.get("target", "string")
-        if target not in slot_index:
-            raise ReferenceError_(f"{n.path}.target '{target}' is not a slot"
-                                  f"{did_you_mean(target, slot_index)}", file=file)
-        if four:
-            mix_x = _number(n, "mixX", 1.0)
-            mixes = (_number(n, "mixRotate", 1.0), mix_x, _number(n, "mixY", mix_x))
-        else:
-            t = _number(n, "translateMix", 1.0)
-            mixes = (_number(n, "rotateMix", 1.0), t, t)
-        out.append(PathData(n.get("name", "string"), int(n.get("order", "integer", 0)),
-                            tuple(bones), slot_index[target],
-                            one_of(n, "positionMode", ["percent", "fixed"], "percent"),
-                            one_of(n, "spacingMode", ["length", "fixed", "percent",
-                                                      "proportional"], "length"),
-                            one_of(n, "rotateMode", ["tangent", "chain", "chainScale"],
-                                   "tangent"),
-                            _number(n, "rotation", 0.0), _number(n, "position", 0.0),
-                            _number(n, "spacing", 0.0), *mixes,
-                            skin_required=bool(n.get("skin", "boolean", False))))
+    for n in _constraint_nodes(doc, "path"):
+        bones = _constraint_bones(n, bone_index, slot_index, file, None, "slot")
+        mixes = _mix_fields(n, version[0] >= 4, 3)
+        out.append(_constraint(PathData, n, lambda n: dict(
+            position_mode=one_of(n, "positionMode", ["percent", "fixed"], "percent"),
+            spacing_mode=one_of(n, "spacingMode", ["length", "fixed", "percent", "proportional"],
+                                "length"),
+            rotate_mode=one_of(n, "rotateMode", ["tangent", "chain", "chainScale"], "tangent"),
+            offset_rotation=_number(n, "rotation", 0.0), position=_number(n, "position", 0.0),
+            spacing=_number(n, "spacing", 0.0)), **bones, **mixes))
     return tuple(out)
-
-
-def _constraint_bones(n: Node, bone_index: dict[str, int], file: Path, counts: tuple[int, ...]
-                      ) -> tuple[tuple[int, ...], int]:
-    """A constraint's ``bones`` and ``target`` as bone indices (checked)."""
-    names = [bn.expect("string") for bn in n.elements("bones")]
-    if len(names) not in counts and counts:
-        raise n.error(f"has {len(names)} bones; an IK constraint needs 1 or 2 (parent, child)")
-    if not names:
-        raise n.error("has no bones; list the bones the constraint moves")
-    out = []
-    for k, b in enumerate(names):
-        if b not in bone_index:
-            raise ReferenceError_(f"{n.path}.bones[{k}] '{b}' is not a bone"
-                                  f"{did_you_mean(b, bone_index)}", file=file)
-        out.append(bone_index[b])
-    target = n.get("target", "string")
-    if target not in bone_index:
-        raise ReferenceError_(f"{n.path}.target '{target}' is not a bone"
-                              f"{did_you_mean(target, bone_index)}", file=file)
-    return tuple(out), bone_index[target]
 
 
 def _read_iks(doc: Node, file: Path, bone_index: dict[str, int], version) -> tuple[IkData, ...]:
     out = []
     parents = {i: p for i, p in enumerate(_parents(doc, bone_index))}
-    for n in doc.elements("ik", []):
-        n.expect("object")
-        bones, target = _constraint_bones(n, bone_index, file, (1, 2))
-        if parents[bones[0]] < 0:
+    for n in _constraint_nodes(doc, "ik"):
+        bones = _constraint_bones(n, bone_index, bone_index, file, (1, 2))
+        first, *second = bones["bones"]
+        if parents[first] < 0:
             raise n.error(f"moves the root bone '{n.value['bones'][0]}'; an IK constraint's "
                           "first bone needs a parent")
-        if len(bones) == 2 and parents[bones[1]] != bones[0]:
+        if second and parents[second[0]] != first:
             raise n.error(f"bones '{n.value['bones'][1]}' is not a child of "
                           f"'{n.value['bones'][0]}'; a two-bone IK constraint lists a parent "
                           "and its child")
-        out.append(IkData(n.get("name", "string"), int(n.get("order", "integer", 0)), bones,
-                          target, _number(n, "mix", 1.0), _number(n, "softness", 0.0),
-                          1 if n.get("bendPositive", "boolean", True) else -1,
-                          bool(n.get("compress", "boolean", False)),
-                          bool(n.get("stretch", "boolean", False)),
-                          bool(n.get("uniform", "boolean", False)),
-                          bool(n.get("skin", "boolean", False))))
+        out.append(_constraint(IkData, n, lambda n: dict(
+            mix=_number(n, "mix", 1.0), softness=_number(n, "softness", 0.0),
+            bend=1 if n.get("bendPositive", "boolean", True) else -1,
+            compress=bool(n.get("compress", "boolean", False)),
+            stretch=bool(n.get("stretch", "boolean", False)),
+            uniform=bool(n.get("uniform", "boolean", False))), **bones))
     return tuple(out)
 
 
@@ -511,25 +540,16 @@ def _parents(doc: Node, bone_index: dict[str, int]) -> list[int]:
 def _read_transforms(doc: Node, file: Path, bone_index: dict[str, int], version
                      ) -> tuple[TransformData, ...]:
     out = []
-    four = version[0] >= 4
-    for n in doc.elements("transform", []):
-        n.expect("object")
-        bones, target = _constraint_bones(n, bone_index, file, ())
-        if four:
-            mix_x = _number(n, "mixX", 1.0)
-            mix_sx = _number(n, "mixScaleX", 1.0)
-            mixes = (_number(n, "mixRotate", 1.0), mix_x, _number(n, "mixY", mix_x), mix_sx,
-                     _number(n, "mixScaleY", mix_sx), _number(n, "mixShearY", 1.0))
-        else:  # 3.x: one mix for both axes of translate and scale
-            t, sc = _number(n, "translateMix", 1.0), _number(n, "scaleMix", 1.0)
-            mixes = (_number(n, "rotateMix", 1.0), t, t, sc, sc, _number(n, "shearMix", 1.0))
-        out.append(TransformData(n.get("name", "string"), int(n.get("order", "integer", 0)),
-                                 bones, target, bool(n.get("local", "boolean", False)),
-                                 bool(n.get("relative", "boolean", False)),
-                                 _number(n, "rotation", 0.0), _number(n, "x", 0.0),
-                                 _number(n, "y", 0.0), _number(n, "scaleX", 0.0),
-                                 _number(n, "scaleY", 0.0), _number(n, "shearY", 0.0), *mixes,
-                                 skin_required=bool(n.get("skin", "boolean", False))))
+    for n in _constraint_nodes(doc, "transform"):
+        bones = _constraint_bones(n, bone_index, bone_index, file, ())
+        mixes = _mix_fields(n, version[0] >= 4, 6)
+        out.append(_constraint(TransformData, n, lambda n: dict(
+            local=bool(n.get("local", "boolean", False)),
+            relative=bool(n.get("relative", "boolean", False)),
+            offset_rotation=_number(n, "rotation", 0.0), offset_x=_number(n, "x", 0.0),
+            offset_y=_number(n, "y", 0.0), offset_scale_x=_number(n, "scaleX", 0.0),
+            offset_scale_y=_number(n, "scaleY", 0.0), offset_shear_y=_number(n, "shearY", 0.0)),
+            **bones, **mixes))
     return tuple(out)
 
 
@@ -1231,10 +1251,7 @@ def _draw_order(kn: Node, skel: SkeletonData, slots: dict) -> tuple[int, ...]:
     moved: set[int] = set()
     for on in kn.elements("offsets"):
         sname = on.get("slot", "string")
-        if sname not in slots:
-            raise ReferenceError_(f"{on.path}.slot '{sname}' is not a slot"
-                                  f"{did_you_mean(sname, slots)}", file=kn.file)
-        si = slots[sname][0]
+        si = _index_of(on, "slot", sname, slots, "slot", kn.file)[0]
         pos = si + on.get("offset", "integer")
         if not 0 <= pos < n or order[pos] is not None or si in moved:
             raise on.error(f"moves slot '{sname}' to position {pos}, which is outside the "
