@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -726,6 +726,16 @@ def _max_time(value: Any) -> float:
     return best
 
 
+def _of_skeleton(parent: Node, name: str, kind: str, names: Collection[str], what: str) -> Node:
+    """Field ``name`` of an animation's ``parent`` (JSON ``kind``): the timelines of ``what``
+    (``"a bone"``, ...) ``name``, which must be one of the skeleton's ``names``."""
+    node = parent.node(name, kind)
+    if name not in names:
+        raise ReferenceError_(f"{node.path} is not {what} of the skeleton"
+                              f"{did_you_mean(name, names)}", file=parent.file)
+    return node
+
+
 class _Timeline:
     """Reads the keys of one timeline: times, per-value raw numbers and curves."""
 
@@ -751,7 +761,7 @@ class _Timeline:
         key, default = self.value_keys[j], self.defaults[j]
         return [float(kn.get(key, "number", default)) for kn in self.keys]
 
-    def curves(self, j: int, count: int, values: list[float]) -> tuple[Curve, ...]:
+    def curves(self, j: int, count: int, values: Sequence[float]) -> tuple[Curve, ...]:
         """The curve of value ``j`` (of ``count``) leaving each key."""
         out = []
         for i, kn in enumerate(self.keys):
@@ -807,21 +817,17 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
         bn_all = an.node("bones", "object")
         table = _BONE_TIMELINES_4 if four else _BONE_TIMELINES_3
         for bone_name in bn_all.value:
-            bnode = bn_all.node(bone_name, "object")
-            if bone_name not in bones:
-                raise ReferenceError_(f"{bnode.path} is not a bone of the skeleton"
-                                      f"{did_you_mean(bone_name, bones)}", file=file)
+            bnode = _of_skeleton(bn_all, bone_name, "object", bones, "a bone")
             _, bone = bones[bone_name]
             for tl_name in bnode.value:
                 tnode = bnode.node(tl_name, "array")
                 if tl_name == "inherit" and four:
                     tl = _Timeline(skel, tnode, ("inherit",), (0.0,))
                     modes = [one_of(kn, "inherit", list(INHERIT_MODES), "normal") for kn in tl.keys]
-                    put(SpineChannel(Target("bone", bone_name, "inherit"), tuple(tl.times),
-                                     tuple(float(INHERIT_MODES.index(m)) for m in modes),
-                                     tuple(STEPPED_CURVE for _ in modes),
-                                     float(INHERIT_MODES.index(bone.setup.inherit)), step=True,
-                                     where=tnode.path))
+                    put(_stepped_channel(Target("bone", bone_name, "inherit"), tl.times,
+                                         [float(INHERIT_MODES.index(m)) for m in modes],
+                                         float(INHERIT_MODES.index(bone.setup.inherit)),
+                                         tnode.path))
                     continue
                 if tl_name not in table:
                     issues.append(Issue(tnode.path, f"is an unknown bone timeline '{tl_name}' "
@@ -854,10 +860,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
     if an.has("slots"):
         sn_all = an.node("slots", "object")
         for slot_name in sn_all.value:
-            snode = sn_all.node(slot_name, "object")
-            if slot_name not in slots:
-                raise ReferenceError_(f"{snode.path} is not a slot of the skeleton"
-                                      f"{did_you_mean(slot_name, slots)}", file=file)
+            snode = _of_skeleton(sn_all, slot_name, "object", slots, "a slot")
             si, slot = slots[slot_name]
             for tl_name in snode.value:
                 tnode = snode.node(tl_name, "array")
@@ -872,11 +875,9 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
                             table_names.append(nm)
                     attachment_names[si] = tuple(table_names)
                     tl = _Timeline(skel, tnode, (), ())
-                    put(SpineChannel(Target("part", slot_name, "attachment"), tuple(tl.times),
-                                     tuple(float(table_names.index(nm)) for nm in names),
-                                     tuple(STEPPED_CURVE for _ in names),
-                                     float(table_names.index(slot.attachment)), step=True,
-                                     where=tnode.path))
+                    put(_stepped_channel(Target("part", slot_name, "attachment"), tl.times,
+                                         [float(table_names.index(nm)) for nm in names],
+                                         float(table_names.index(slot.attachment)), tnode.path))
                     continue
                 colour_layout = _colour_timeline(tl_name, four)
                 if colour_layout is None:
@@ -936,8 +937,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
         if keys:
             if any(b < a for a, b in zip(times, times[1:])):
                 raise dnode.error("keys need non-decreasing times")
-            put(SpineChannel(DRAW_ORDER, tuple(times), tuple(raw),
-                             tuple(STEPPED_CURVE for _ in raw), 0.0, step=True, where=dnode.path))
+            put(_stepped_channel(DRAW_ORDER, times, raw, 0.0, dnode.path))
 
     _constraint_timelines(skel, an, put)
     sequences: list[SequenceData] = []
@@ -946,8 +946,7 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
     timed: list[DeformData | SequenceData] = [*deforms, *sequences]
     for d in timed:  # time channels (see DeformData, SequenceData), running
         run = d.times + ((duration,) if duration > d.times[-1] else ())  # to the end
-        put(SpineChannel(d.target, run, run, tuple(LINEAR_CURVE for _ in run), -1.0,
-                         where=d.where))
+        put(_time_channel(d.target, run, -1.0, d.where))
 
     resets = _physics_timelines(skel, an, put, issues, duration)
     return AnimationData(name, _max_time(an.value), tuple(channels.values()), attachment_names,
@@ -1033,15 +1032,9 @@ def _deform_timelines(skel: SkeletonData, an: Node, issues: list[Issue],
     skins = {s.name for s in skel.skins}
     root = an.node(key, "object")
     for skin in root.value:
-        sk = root.node(skin, "object")
-        if skin not in skins:
-            raise ReferenceError_(f"{sk.path} is not a skin of the skeleton"
-                                  f"{did_you_mean(skin, skins)}", file=skel.path)
+        sk = _of_skeleton(root, skin, "object", skins, "a skin")
         for slot in sk.value:
-            sn = sk.node(slot, "object")
-            if slot not in slots:
-                raise ReferenceError_(f"{sn.path} is not a slot of the skeleton"
-                                      f"{did_you_mean(slot, slots)}", file=skel.path)
+            sn = _of_skeleton(sk, slot, "object", slots, "a slot")
             for att in sn.value:
                 if skel.is_4x:
                     an_ = sn.node(att, "object")
@@ -1086,11 +1079,39 @@ def _fraction_curve(c: Curve, times: list[float], i: int) -> Curve:
     return Curve(BEZIER, (cx1, 1.0 - cy1, cx2, 1.0 - cy2))
 
 
+def _curve_channels(put, tl: _Timeline, kind: str, name: str, props: Sequence[str],
+                    columns: Sequence[Sequence[float]], setup: Sequence[float]) -> None:
+    """One channel ``Target(kind, name, prop)`` per value of a timeline whose keys each hold
+    ``len(props)`` curved values (``columns[j]``: value ``j`` of every key)."""
+    times = tuple(tl.times)
+    for j, prop in enumerate(props):
+        put(SpineChannel(Target(kind, name, prop), times, tuple(columns[j]),
+                         tl.curves(j, len(props), columns[j]), setup[j], where=tl.node.path))
+
+
+def _stepped_channel(target: Target, times: Sequence[float], raw: Sequence[float],
+                     setup: float, where: str) -> SpineChannel:
+    """A channel that only takes key values (a flag, an attachment, a draw order)."""
+    return SpineChannel(target, tuple(times), tuple(raw), tuple(STEPPED_CURVE for _ in raw),
+                        setup, step=True, where=where)
+
+
+def _time_channel(target: Target, run: tuple[float, ...], setup: float,
+                  where: str) -> SpineChannel:
+    """A channel of the animation time at which something is read (it runs linearly along
+    ``run``, so the sakuga stage re-times it)."""
+    return SpineChannel(target, run, run, tuple(LINEAR_CURVE for _ in run), setup, where=where)
+
+
+def _columns(rows: Sequence[Sequence[float]], count: int) -> list[list[float]]:
+    """Per-key rows of ``count`` values as ``count`` columns."""
+    return [[row[j] for row in rows] for j in range(count)]
+
+
 def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
     """IK and transform constraint timelines as channels ``Target("ik" | "transform", NAME,
     VALUE)`` (`IK_VALUES`, `TRANSFORM_VALUES`); the values are absolute (not offsets from the
     setup pose), flags are stepped: ``bendPositive`` +1/-1, ``compress``/``stretch`` 0/1."""
-    file = skel.path
     four = skel.is_4x
     for key, table in (("ik", skel.iks), ("transform", skel.transforms), ("path", skel.paths)):
         if not an.has(key):
@@ -1098,55 +1119,33 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
         all_tl = an.node(key, "object")
         by_name = {c.name: c for c in table}
         for cname in all_tl.value:
-            tnode = all_tl.node(cname, "object" if key == "path" else "array")
-            if cname not in by_name:
-                what = "an IK" if key == "ik" else "a transform"
-                raise ReferenceError_(f"{tnode.path} is not {what} constraint of the skeleton"
-                                      f"{did_you_mean(cname, by_name)}", file=file)
+            what = "an IK constraint" if key == "ik" else "a transform constraint"
+            tnode = _of_skeleton(all_tl, cname, "object" if key == "path" else "array", by_name,
+                                 what)
             if not tnode.value:
                 continue  # the runtimes skip an empty constraint timeline
             c = by_name[cname]
-            if key == "path":
-                assert isinstance(c, PathData)
-                _path_timelines(skel, all_tl.node(cname, "object"), c, put)
+            if isinstance(c, PathData):
+                _path_timelines(skel, tnode, c, put)
                 continue
             tl = _Timeline(skel, tnode, (), ())
-            times = tuple(tl.times)
-            if key == "ik":
-                assert isinstance(c, IkData)
-                setup = ik_setup(c)
-                columns = [[float(kn.get("mix", "number", 1.0)) for kn in tl.keys],
-                           [float(kn.get("softness", "number", 0.0)) for kn in tl.keys]]
-                for j, prop in enumerate(IK_VALUES[:2]):
-                    put(SpineChannel(Target("ik", cname, prop), times, tuple(columns[j]),
-                                     tl.curves(j, 2, columns[j]), setup[j], where=tnode.path))
-                for j, (prop, default) in enumerate((("bendPositive", True), ("compress", False),
-                                                     ("stretch", False)), start=2):
-                    flags = [kn.get(prop, "boolean", default) for kn in tl.keys]
-                    raw = tuple((1.0 if f else -1.0) if prop == "bendPositive" else float(f)
-                                for f in flags)
-                    put(SpineChannel(Target("ik", cname, prop), times, raw,
-                                     tuple(STEPPED_CURVE for _ in raw), setup[j], step=True,
-                                     where=tnode.path))
-            else:
-                assert isinstance(c, TransformData)
-                setup = transform_setup(c)
-                columns = [[] for _ in TRANSFORM_VALUES]
-                for kn in tl.keys:
-                    if four:
-                        mx = _number(kn, "mixX", 1.0)
-                        msx = _number(kn, "mixScaleX", 1.0)
-                        vals = (_number(kn, "mixRotate", 1.0), mx, _number(kn, "mixY", mx), msx,
-                                _number(kn, "mixScaleY", msx), _number(kn, "mixShearY", 1.0))
-                    else:
-                        t, sc = _number(kn, "translateMix", 1.0), _number(kn, "scaleMix", 1.0)
-                        vals = (_number(kn, "rotateMix", 1.0), t, t, sc, sc,
-                                _number(kn, "shearMix", 1.0))
-                    for j, v in enumerate(vals):
-                        columns[j].append(v)
-                for j, prop in enumerate(TRANSFORM_VALUES):
-                    put(SpineChannel(Target("transform", cname, prop), times, tuple(columns[j]),
-                                     tl.curves(j, 6, columns[j]), setup[j], where=tnode.path))
+            if isinstance(c, TransformData):
+                _curve_channels(put, tl, key, cname, TRANSFORM_VALUES,
+                                _columns([_mixes(kn, four, 6) for kn in tl.keys], 6),
+                                transform_setup(c))
+                continue
+            assert isinstance(c, IkData)
+            setup = ik_setup(c)
+            _curve_channels(put, tl, key, cname, IK_VALUES[:2],
+                            [[_number(kn, prop, default) for kn in tl.keys]
+                             for prop, default in (("mix", 1.0), ("softness", 0.0))], setup)
+            for j, (prop, default) in enumerate((("bendPositive", True), ("compress", False),
+                                                 ("stretch", False)), start=2):
+                flags = [kn.get(prop, "boolean", default) for kn in tl.keys]
+                raw = [(1.0 if f else -1.0) if prop == "bendPositive" else float(f)
+                       for f in flags]
+                put(_stepped_channel(Target("ik", cname, prop), tl.times, raw, setup[j],
+                                     tnode.path))
 
 
 def _path_timelines(skel: SkeletonData, node: Node, c: PathData, put) -> None:
@@ -1160,23 +1159,13 @@ def _path_timelines(skel: SkeletonData, node: Node, c: PathData, put) -> None:
         tl = _Timeline(skel, tnode, (), ())
         if tl_name in ("position", "spacing"):
             vkey = "value" if four else tl_name
-            col = [_number(kn, vkey, 0.0) for kn in tl.keys]
-            put(SpineChannel(Target("path", c.name, tl_name), tuple(tl.times), tuple(col),
-                             tl.curves(0, 1, col), setup[tl_name], where=tnode.path))
+            _curve_channels(put, tl, "path", c.name, (tl_name,),
+                            [[_number(kn, vkey, 0.0) for kn in tl.keys]], (setup[tl_name],))
         elif tl_name == "mix":
-            cols: list[list[float]] = [[], [], []]
-            for kn in tl.keys:
-                if four:
-                    mx = _number(kn, "mixX", 1.0)
-                    vals = (_number(kn, "mixRotate", 1.0), mx, _number(kn, "mixY", mx))
-                else:
-                    t = _number(kn, "translateMix", 1.0)
-                    vals = (_number(kn, "rotateMix", 1.0), t, t)
-                for j, v in enumerate(vals):
-                    cols[j].append(v)
-            for j, prop in enumerate(("mixRotate", "mixX", "mixY")):
-                put(SpineChannel(Target("path", c.name, prop), tuple(tl.times), tuple(cols[j]),
-                                 tl.curves(j, 3, cols[j]), setup[prop], where=tnode.path))
+            props = PATH_VALUES[2:]
+            _curve_channels(put, tl, "path", c.name, props,
+                            _columns([_mixes(kn, four, 3) for kn in tl.keys], 3),
+                            [setup[p] for p in props])
         else:
             raise tnode.error(f"is an unknown path constraint timeline '{tl_name}' (expected "
                               "position, spacing or mix)")
@@ -1199,10 +1188,8 @@ def _physics_timelines(skel: SkeletonData, an: Node, put, issues: list[Issue],
     if an.has("physics"):
         root = an.node("physics", "object")
         for cname in root.value:
-            cn = root.node(cname, "object")
-            if cname and cname not in by_name:
-                raise ReferenceError_(f"{cn.path} is not a physics constraint of the skeleton"
-                                      f"{did_you_mean(cname, by_name)}", file=skel.path)
+            cn = (_of_skeleton(root, cname, "object", by_name, "a physics constraint") if cname
+                  else root.node(cname, "object"))  # "": a timeline of every constraint
             for tl_name in cn.value:
                 tnode = cn.node(tl_name, "array")
                 if not tnode.value:
@@ -1227,8 +1214,7 @@ def _physics_timelines(skel: SkeletonData, an: Node, put, issues: list[Issue],
     keys = sorted({t for _, ts in resets for t in ts if 0 < t < duration})
     run = (0.0, *keys, duration) if duration > 0 else (0.0,)
     for c in skel.physics:
-        put(SpineChannel(Target("physics", c.name, "time"), run, run,
-                         tuple(LINEAR_CURVE for _ in run), 0.0, where=f"physics.{c.name}"))
+        put(_time_channel(Target("physics", c.name, "time"), run, 0.0, f"physics.{c.name}"))
     return tuple(resets)
 
 
