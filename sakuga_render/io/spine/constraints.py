@@ -41,7 +41,7 @@ own (``relative``).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -510,21 +510,13 @@ class _Skeleton:
                     w[4] += (ox - w[4]) * m_x
                     w[5] += (oy - w[5]) * m_y
             if m_sx != 0:
-                if c.relative:
-                    s = (math.sqrt(ta * ta + tc * tc) - 1 + c.offset_scale_x) * m_sx + 1
-                else:
-                    s = math.sqrt(w[0] * w[0] + w[2] * w[2])
-                    if s != 0:
-                        s = (s + (math.sqrt(ta * ta + tc * tc) - s + c.offset_scale_x) * m_sx) / s
+                s = _axis_scale(c.relative, math.sqrt(ta * ta + tc * tc), w[0], w[2],
+                                c.offset_scale_x, m_sx)
                 w[0] *= s
                 w[2] *= s
             if m_sy != 0:
-                if c.relative:
-                    s = (math.sqrt(tb * tb + td * td) - 1 + c.offset_scale_y) * m_sy + 1
-                else:
-                    s = math.sqrt(w[1] * w[1] + w[3] * w[3])
-                    if s != 0:
-                        s = (s + (math.sqrt(tb * tb + td * td) - s + c.offset_scale_y) * m_sy) / s
+                s = _axis_scale(c.relative, math.sqrt(tb * tb + td * td), w[1], w[3],
+                                c.offset_scale_y, m_sy)
                 w[1] *= s
                 w[3] *= s
             if m_shy > 0:
@@ -566,6 +558,18 @@ class _Skeleton:
                 if m_shy != 0:
                     shy += (tshy - shy + c.offset_shear_y) * m_shy
             self.update(i, x, y, rot, sx, sy, shx, shy)
+
+
+def _axis_scale(relative: bool, target: float, a: float, c: float, offset: float,
+                mix: float) -> float:
+    """What a world-space transform constraint multiplies a bone's world axis ``(a, c)`` by,
+    ``target`` being the length of the target's axis."""
+    if relative:
+        return (target - 1 + offset) * mix + 1
+    s = math.sqrt(a * a + c * c)
+    if s != 0:
+        s = (s + (target - s + offset) * mix) / s
+    return s
 
 
 def _div(a: float, b: float) -> float:
@@ -728,6 +732,38 @@ def _forward_lengths(x1: float, y1: float, cx1: float, cy1: float, cx2: float, c
     return out
 
 
+def _stops(c: PathData, spaces: Sequence[float], position: float, path_length: float,
+           closed: bool) -> Iterator[tuple[int, float, float, int]]:
+    """Per space, where its bone goes along the path: ``(i, space, p, at)``, ``space`` in
+    path units (``spacingMode``), ``p`` the distance from the path's start (``position``,
+    by ``positionMode``, plus the spaces so far; taken round a closed path), ``at`` -1 before
+    the start of an open path, +1 after its end, 0 on it."""
+    if c.position_mode == "percent":
+        position *= path_length
+    mult = {"percent": path_length, "proportional": path_length / len(spaces)}.get(
+        c.spacing_mode, 1.0)
+    for i in range(len(spaces)):
+        space = spaces[i] * mult
+        position += space
+        p = position
+        if closed:
+            p = math.fmod(p, path_length)
+            if p < 0:
+                p += path_length
+            yield i, space, p, 0
+        else:
+            yield i, space, p, -1 if p < 0 else 1 if p > path_length else 0
+
+
+def _locate(p: float, ends: Sequence[float], k: int) -> tuple[int, float]:
+    """The first span from ``k`` on whose end (``ends``: cumulative lengths) ``p`` does not
+    pass, and where ``p`` is in that span (0..1)."""
+    while p > ends[k]:
+        k += 1
+    length = ends[k]
+    return k, p / length if k == 0 else (p - ends[k - 1]) / (length - ends[k - 1])
+
+
 def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tangents):
     """``3 * len(spaces)`` values: x, y, rotation of each point along the path."""
     n_spaces = len(spaces)
@@ -740,37 +776,20 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
         lengths = shape.lengths
         curve_count -= 1 if closed else 2
         path_length = lengths[curve_count]
-        if c.position_mode == "percent":
-            position *= path_length
-        mult = {"percent": path_length, "proportional": path_length / n_spaces}.get(
-            c.spacing_mode, 1.0)
         w: list[float] = [0.0] * 8
         curve = 0
-        for i in range(n_spaces):
-            space = spaces[i] * mult
-            position += space
-            p = position
-            if closed:
-                p = math.fmod(p, path_length)
-                if p < 0:
-                    p += path_length
-                curve = 0
-            elif p < 0:
+        for i, space, p, at in _stops(c, spaces, position, path_length, closed):
+            if at < 0:
                 out[3 * i:3 * i + 3] = _before(p, all_w[2:6], 0)
                 prev_curve = -2
                 continue
-            elif p > path_length:
+            if at > 0:
                 out[3 * i:3 * i + 3] = _after(p - path_length, all_w[vlen - 6:vlen - 2], 0)
                 prev_curve = -3
                 continue
-            while True:
-                length = lengths[curve]
-                if p > length:
-                    curve += 1
-                    continue
-                p = p / length if curve == 0 else (p - lengths[curve - 1]) / (
-                    length - lengths[curve - 1])
-                break
+            if closed:
+                curve = 0
+            curve, p = _locate(p, lengths, curve)
             if curve != prev_curve:
                 prev_curve = curve
                 if closed and curve == curve_count:
@@ -796,54 +815,39 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
         path_length += seg[-1]
         curves.append(path_length)
         x1, y1 = w6[4], w6[5]
-    if c.position_mode == "percent":
-        position *= path_length
-    mult = {"percent": path_length, "proportional": path_length / n_spaces}.get(
-        c.spacing_mode, 1.0)
     curve = segment = 0
     curve_length = 0.0
     segments: list[float] = []
     pts = (0.0,) * 8
-    for i in range(n_spaces):
-        space = spaces[i] * mult
-        position += space
-        p = position
-        if closed:
-            p = math.fmod(p, path_length)
-            if p < 0:
-                p += path_length
-            curve = 0
-        elif p < 0:
+    for i, space, p, at in _stops(c, spaces, position, path_length, closed):
+        if at < 0:
             out[3 * i:3 * i + 3] = _before(p, world, 0)
             continue
-        elif p > path_length:
+        if at > 0:
             out[3 * i:3 * i + 3] = _after(p - path_length, world, vlen - 4)
             continue
-        while True:
-            length = curves[curve]
-            if p > length:
-                curve += 1
-                continue
-            p = p / length if curve == 0 else (p - curves[curve - 1]) / (length - curves[curve - 1])
-            break
+        if closed:
+            curve = 0
+        curve, p = _locate(p, curves, curve)
         if curve != prev_curve:
             prev_curve = curve
             pts = tuple(world[curve * 6:curve * 6 + 8])
             segments = _forward_lengths(*pts, k1=0.03, k2=0.006, k3=0.3, steps=10)
             curve_length = segments[-1]
             segment = 0
-        p *= curve_length
-        while True:
-            length = segments[segment]
-            if p > length:
-                segment += 1
-                continue
-            p = p / length if segment == 0 else segment + (p - segments[segment - 1]) / (
-                length - segments[segment - 1])
-            break
+        segment, p = _locate(p * curve_length, segments, segment)
+        if segment != 0:
+            p = segment + p
         out[3 * i:3 * i + 3] = _curve_position(
             p * 0.1, *pts, tangents=tangents or (i > 0 and space == 0))
     return out
+
+
+def _world_length(sk: _Skeleton, b: int) -> float:
+    """Bone ``b``'s length in world units."""
+    w = sk.world[b]
+    x, y = sk.lengths[b] * w[0], sk.lengths[b] * w[2]
+    return math.sqrt(x * x + y * y)
 
 
 def _apply_path(sk: "_Skeleton", c: PathData, shape: PathShape, slot_bone: int,
@@ -860,42 +864,28 @@ def _apply_path(sk: "_Skeleton", c: PathData, shape: PathShape, slot_bone: int,
     if c.spacing_mode == "percent":
         if scale:
             for i in range(n_spaces - 1):
-                w = sk.world[bones[i]]
-                x, y = sk.lengths[bones[i]] * w[0], sk.lengths[bones[i]] * w[2]
-                lengths[i] = math.sqrt(x * x + y * y)
+                lengths[i] = _world_length(sk, bones[i])
         for i in range(1, n_spaces):
             spaces[i] = spacing
-    elif c.spacing_mode == "proportional":
+    else:  # proportional, length, fixed: spaces follow the bones' world lengths
+        proportional = c.spacing_mode == "proportional"
         total = 0.0
         for i in range(n_spaces - 1):
             setup_length = sk.lengths[bones[i]]
             if setup_length < _EPSILON:
-                lengths[i] = 0.0
-                spaces[i + 1] = spacing
-            else:
-                w = sk.world[bones[i]]
-                x, y = setup_length * w[0], setup_length * w[2]
-                length = math.sqrt(x * x + y * y)
-                lengths[i] = length
+                spaces[i + 1] = spacing  # (its length stays 0)
+                continue
+            length = lengths[i] = _world_length(sk, bones[i])
+            if proportional:
                 spaces[i + 1] = length
                 total += length
-        if total > 0:
+            else:
+                spaces[i + 1] = ((setup_length + spacing) if c.spacing_mode == "length"
+                                 else spacing) * length / setup_length
+        if proportional and total > 0:
             total = n_spaces / total * spacing
             for i in range(1, n_spaces):
                 spaces[i] *= total
-    else:
-        for i in range(n_spaces - 1):
-            setup_length = sk.lengths[bones[i]]
-            if setup_length < _EPSILON:
-                lengths[i] = 0.0
-                spaces[i + 1] = spacing
-            else:
-                w = sk.world[bones[i]]
-                x, y = setup_length * w[0], setup_length * w[2]
-                length = math.sqrt(x * x + y * y)
-                lengths[i] = length
-                spaces[i + 1] = ((setup_length + spacing) if c.spacing_mode == "length"
-                                 else spacing) * length / setup_length
     verts = list(shape.vertices(sk.world))  # type: ignore[operator]
     pos = _world_positions(c, shape, verts, spaces, position, tangents)
     bx, by = pos[0], pos[1]
