@@ -166,70 +166,61 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
                 unplace(children[b])
             placed[b] = False
 
-    def is_active(kind: str, c) -> bool:
-        return active[c.target] and (not c.skin_required or (kind, c.name) in skin_constraints)
+    def is_active(kind: str, c: ConstraintData, bone: int) -> bool:
+        return active[bone] and (not c.skin_required or (kind, c.name) in skin_constraints)
 
-    ik_active = [is_active("ik", c) for c in iks]
-    tc_active = [is_active("transform", c) for c in transforms]
-    pc_active = [active[pb[0]] and (not c.skin_required or ("path", c.name) in skin_constraints)
-                 for c, pb in zip(paths, path_bones)]
-    ph_active = [active[c.bone] and (not c.skin_required or ("physics", c.name) in
-                                     skin_constraints) for c in physics]
-    count = len(iks) + len(transforms) + len(paths) + len(physics)
-    for order in range(count):
-        j = next((j for j, c in enumerate(iks) if c.order == order), None)
-        if j is not None:
-            if ik_active[j]:
-                ik = iks[j]
-                place(ik.target)
-                parent = ik.bones[0]
-                place(parent)
-                if len(ik.bones) == 1:
-                    cache.append(("ik", j))
-                    unplace(children[parent])
-                else:
-                    child = ik.bones[-1]
-                    place(child)
-                    cache.append(("ik", j))
-                    unplace(children[parent])
-                    placed[child] = True
-            continue
-        j = next((j for j, c in enumerate(transforms) if c.order == order), None)
-        if j is None and not any(c.order == order for c in paths):
-            j = next((j for j, c in enumerate(physics) if c.order == order), None)
-            if j is not None and ph_active[j]:
-                bone = physics[j].bone
-                place(bone)
-                cache.append(("physics", j))
-                unplace(children[bone])
-                placed[bone] = True
-            continue
-        if j is None:
-            j = next((j for j, c in enumerate(paths) if c.order == order), None)
-            if j is not None and pc_active[j]:
-                for b in path_bones[j][1:]:
-                    place(b)
-                pc = paths[j]
-                for b in pc.bones:
-                    place(b)
-                cache.append(("path", j))
-                for b in pc.bones:
-                    unplace(children[b])
-                for b in pc.bones:
-                    placed[b] = True
-            continue
-        if tc_active[j]:
-            tc = transforms[j]
-            place(tc.target)
-            for b in tc.bones:
-                if tc.local and parents[b] >= 0:
-                    place(parents[b])
-                place(b)
-            cache.append(("transform", j))
-            for b in tc.bones:
-                unplace(children[b])
-            for b in tc.bones:
-                placed[b] = True
+    def add(entry: tuple[str, int], moved: Sequence[int], settled: Sequence[int]) -> None:
+        """A constraint after the bones it reads; the children of the bones it moves are
+        computed again after it, the ``settled`` bones are not."""
+        cache.append(entry)
+        for b in moved:
+            unplace(children[b])
+        for b in settled:
+            placed[b] = True
+
+    def sort_ik(j: int) -> None:
+        ik = iks[j]
+        place(ik.target)
+        place(ik.bones[0])
+        child = ik.bones[1:]  # a two-bone IK's child: placed before it, not again after
+        for b in child:
+            place(b)
+        add(("ik", j), ik.bones[:1], child)
+
+    def sort_transform(j: int) -> None:
+        tc = transforms[j]
+        place(tc.target)
+        for b in tc.bones:
+            if tc.local and parents[b] >= 0:
+                place(parents[b])
+            place(b)
+        add(("transform", j), tc.bones, tc.bones)
+
+    def sort_path(j: int) -> None:
+        for b in (*path_bones[j][1:], *paths[j].bones):
+            place(b)
+        add(("path", j), paths[j].bones, paths[j].bones)
+
+    def sort_physics(j: int) -> None:
+        bone = physics[j].bone
+        place(bone)
+        add(("physics", j), [bone], [bone])
+
+    ik_active = [is_active("ik", c, c.target) for c in iks]
+    tc_active = [is_active("transform", c, c.target) for c in transforms]
+    pc_active = [is_active("path", c, pb[0]) for c, pb in zip(paths, path_bones)]
+    ph_active = [is_active("physics", c, c.bone) for c in physics]
+    # for equal orders: IK, then transform, path and physics constraints
+    kinds: tuple[tuple[Sequence, list[bool], Callable[[int], None]], ...] = (
+        (iks, ik_active, sort_ik), (transforms, tc_active, sort_transform),
+        (paths, pc_active, sort_path), (physics, ph_active, sort_physics))
+    for order in range(sum(len(table) for table, _, _ in kinds)):
+        for table, is_on, sort in kinds:
+            j = next((j for j, c in enumerate(table) if c.order == order), None)
+            if j is not None:
+                if is_on[j]:
+                    sort(j)
+                break
     for i in range(n):
         place(i)
     return tuple(cache), tuple(ik_active), tuple(tc_active)
