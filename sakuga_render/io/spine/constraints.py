@@ -681,15 +681,18 @@ def _curve_position(p: float, x1: float, y1: float, cx1: float, cy1: float, cx2:
     return x, y, r
 
 
-def _before(p, w, i):
-    x1, y1 = w[i], w[i + 1]
-    r = math.atan2(w[i + 3] - y1, w[i + 2] - x1)
-    return x1 + p * math.cos(r), y1 + p * math.sin(r), r
-
-
-def _after(p, w, i):
-    x1, y1 = w[i + 2], w[i + 3]
-    r = math.atan2(y1 - w[i + 1], x1 - w[i])
+def _beyond(p: float, at: int, w: Sequence[float], path_length: float
+            ) -> tuple[float, float, float]:
+    """x, y, rotation of the point ``p`` along an open path (world vertices ``w``) before its
+    start (``at`` -1: on the line of its first control segment) or after its end (+1)."""
+    if at < 0:
+        x1, y1 = w[2], w[3]
+        r = math.atan2(w[5] - y1, w[4] - x1)
+    else:
+        p -= path_length
+        k = len(w) - 6
+        x1, y1 = w[k + 2], w[k + 3]
+        r = math.atan2(y1 - w[k + 1], x1 - w[k])
     return x1 + p * math.cos(r), y1 + p * math.sin(r), r
 
 
@@ -770,17 +773,11 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
         w: list[float] = [0.0] * 8
         curve = 0
         for i, space, p, at in _stops(c, spaces, position, path_length, closed):
-            if at < 0:
-                out[3 * i:3 * i + 3] = _before(p, all_w[2:6], 0)
-                prev_curve = -2
+            if at != 0:
+                out[3 * i:3 * i + 3] = _beyond(p, at, all_w, path_length)
+                prev_curve = -2 if at < 0 else -3
                 continue
-            if at > 0:
-                out[3 * i:3 * i + 3] = _after(p - path_length, all_w[vlen - 6:vlen - 2], 0)
-                prev_curve = -3
-                continue
-            if closed:
-                curve = 0
-            curve, p = _locate(p, lengths, curve)
+            curve, p = _locate(p, lengths, 0 if closed else curve)  # closed: from the start
             if curve != prev_curve:
                 prev_curve = curve
                 if closed and curve == curve_count:
@@ -811,15 +808,10 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
     segments: list[float] = []
     pts = (0.0,) * 8
     for i, space, p, at in _stops(c, spaces, position, path_length, closed):
-        if at < 0:
-            out[3 * i:3 * i + 3] = _before(p, world, 0)
+        if at != 0:
+            out[3 * i:3 * i + 3] = _beyond(p, at, all_w, path_length)
             continue
-        if at > 0:
-            out[3 * i:3 * i + 3] = _after(p - path_length, world, vlen - 4)
-            continue
-        if closed:
-            curve = 0
-        curve, p = _locate(p, curves, curve)
+        curve, p = _locate(p, curves, 0 if closed else curve)  # closed: from the start
         if curve != prev_curve:
             prev_curve = curve
             pts = tuple(world[curve * 6:curve * 6 + 8])
