@@ -484,7 +484,7 @@ def scheduler_rate(n_tasks: int = 2000, threads: int = 8) -> dict:
 
     from sakuga_render import farm
 
-    with LocalCluster(n_workers=2, threads_per_worker=threads, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=threads, dashboard_address="127.0.0.1:0",
                       host="127.0.0.1", silence_logs=logging.CRITICAL) as cluster, \
             Client(cluster) as client:
         shots, _ = farm.prepare_shots([ROOT / SHOT], farm.FarmOptions(OUT / "noop"))

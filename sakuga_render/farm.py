@@ -432,8 +432,11 @@ def farm_client(scheduler: str | None = None, workers: int | None = None,
             client.close()
         return
     n = workers or len(os.sched_getaffinity(0)) or 1
+    # the scheduler serves HTTP (health, metrics) even without a dashboard, by default on port
+    # 8787, with a warning when that is taken (another Dask, a notebook): any free port on
+    # 127.0.0.1 instead, asked for as such, so nothing is printed and nothing listens outside
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, host="127.0.0.1",
+                           dashboard_address="127.0.0.1:0", host="127.0.0.1",
                            silence_logs=logging.CRITICAL)
     try:
         client = Client(cluster)

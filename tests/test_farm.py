@@ -57,6 +57,29 @@ def test_farm_on_a_local_cluster_matches_render(tmp_path, reference, capsys):
     assert manifest["completed"] == [[0, 40]] and manifest["source"] == str(WAVE.resolve())
 
 
+def test_a_local_cluster_does_not_need_port_8787(tmp_path, capsys):
+    """Dask's scheduler serves HTTP on port 8787 by default, and warns when another program
+    holds it (another Dask, a notebook): the farm asks for any free port, so with 8787 taken
+    it renders as usual and warns nothing (and warnings are errors in the tests)."""
+    import socket
+
+    holder = socket.socket()
+    try:
+        holder.bind(("127.0.0.1", 8787))
+        holder.listen()
+    except OSError:
+        pass  # already taken by another program: the case itself
+    try:
+        out = tmp_path / "farm"
+        assert main(["farm", str(WAVE), "--out", str(out), "--frames", "0-5", "--jobs", "1",
+                     *SCALE]) == 0
+    finally:
+        holder.close()
+    captured = capsys.readouterr()
+    assert "farm: 1 shots, 6 frames" in captured.out
+    assert "8787" not in captured.err and "arn" not in captured.err  # no warning: a progress bar
+
+
 def test_a_chunk_that_starts_inside_a_held_drawing(tmp_path):
     """render_range of chunks (every boundary inside a hold, --link too) gives the bytes of one
     render of the whole range: a run begun in an earlier chunk is rendered again from its
