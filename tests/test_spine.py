@@ -962,3 +962,35 @@ def test_two_colour_tint_lights_the_light_and_darkens_the_dark():
     # straight colour = texture x light + (1 - texture) x dark
     assert tuple(out[0, 0]) == (255, 128, 64, 255)
     assert tuple(out[1, 0]) == (51, 102, 153, 255)
+
+
+def test_a_path_constraint_without_bones_moves_nothing(tmp_path):
+    """A path constraint whose ``bones`` list is empty moves nothing, as in spine-core (it
+    raised ZeroDivisionError here): the skeleton poses as if the constraint were not there."""
+    doc = json.loads((FIX / "path42.json").read_text())
+    empty, without = json.loads(json.dumps(doc)), json.loads(json.dumps(doc))
+    empty["path"][0]["bones"] = []
+    without["path"] = doc["path"][1:]
+    for order, constraint in enumerate(without["path"]):  # the runtimes skip a gap in orders
+        constraint["order"] = order
+    for animation in without["animations"].values():
+        animation.get("path", {}).pop("pa", None)
+    poses = []
+    for name, d in (("empty", empty), ("without", without)):
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(d))
+        imp = load_spine(path, images=FIX / "images", animation="move")
+        poses.append([np.array(imp.rig.world(_values_at_seconds(imp.motion, t)))
+                      for t in (0.0, 0.3, 0.75, 1.2)])
+    for a, b in zip(*poses):
+        assert np.array_equal(a, b)
+
+
+def test_an_unknown_constraint_in_an_animation_names_its_kind(tmp_path):
+    doc = json.loads((FIX / "path42.json").read_text())
+    doc["animations"]["move"].setdefault("path", {})["nope"] = {}
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(SakugaError, match=r"animations\.move\.path\.nope is not a path constraint "
+                                          "of the skeleton"):
+        load_spine(path, images=FIX / "images", animation="move")

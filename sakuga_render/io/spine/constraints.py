@@ -836,7 +836,7 @@ def _world_length(sk: _Skeleton, b: int) -> float:
 def _apply_path(sk: "_Skeleton", c: PathData, shape: PathShape, slot_bone: int,
                 vals: Sequence[float]) -> None:
     position, spacing, m_rot, m_x, m_y = vals
-    if m_rot == 0 and m_x == 0 and m_y == 0:
+    if (m_rot == 0 and m_x == 0 and m_y == 0) or not c.bones:  # no bones: nothing to move
         return
     tangents, scale = c.rotate_mode == "tangent", c.rotate_mode == "chainScale"
     bones = c.bones

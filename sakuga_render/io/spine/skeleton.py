@@ -1119,7 +1119,8 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
         all_tl = an.node(key, "object")
         by_name = {c.name: c for c in table}
         for cname in all_tl.value:
-            what = "an IK constraint" if key == "ik" else "a transform constraint"
+            what = {"ik": "an IK constraint", "transform": "a transform constraint",
+                    "path": "a path constraint"}[key]
             tnode = _of_skeleton(all_tl, cname, "object" if key == "path" else "array", by_name,
                                  what)
             if not tnode.value:
