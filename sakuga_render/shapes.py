@@ -819,7 +819,11 @@ def rest_level(v: np.ndarray, low: float, high: float) -> float:
     low, high = _check_levels(low, high)
     x = _curve(np.ravel(v), "eye values")
     upper = x[x >= low + 0.5 * (high - low)]
-    return float(np.median(upper)) if upper.size else float(high)
+    if not upper.size:
+        return float(high)
+    # np.median's value (the mean of the middle one or two), without the numpy.ma import it costs
+    ordered = np.sort(upper)
+    return float(np.mean(ordered[[(upper.size - 1) // 2, upper.size // 2]]))
 
 
 def find_blinks(v: np.ndarray, low: float, high: float, tolerance: float = 0.05) -> list[Blink]:
