@@ -214,6 +214,8 @@ CASES = [  # (key, label, flags, frames of output)
     ("smooth2", "smooth PNG+EXR, --jobs 2", ["--smooth", "--jobs", "2"]),
     ("proxy2", "sakuga --scale 0.5 PNG+EXR, --jobs 2", ["--scale", "0.5", "--jobs", "2"]),
     ("exr1", "sakuga PNG+EXR, --jobs 1", ["--jobs", "1"]),
+    ("alpha2", "sakuga PNG+EXR on a transparent canvas, --jobs 2",
+     ["--background", "transparent", "--jobs", "2"]),
 ]
 #: cases also run with --png-encoder pillow
 PILLOW_CASES = ("png2",)

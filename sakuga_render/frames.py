@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .interfaces import RenderableRig
+from .memory import keep_freed_memory
 from .plan import Plan
 from .camera import camera_values, view_matrix
 from .pose import Pose
@@ -90,6 +91,7 @@ class FrameSource:
     def __init__(self, rig: RenderableRig, plan: Plan, size: tuple[int, int], *,
                  box: tuple[int, int, int, int] | None = None, sources: Sources | None = None,
                  background: tuple[int, int, int, int] | None = None):
+        keep_freed_memory()  # every drawing's large arrays reuse the last one's (memory.py)
         self.rig = rig
         self.plan = plan
         self.size = (int(size[0]), int(size[1]))

@@ -15,7 +15,7 @@ opaque).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cache, cached_property
 
 import numpy as np
 from PIL import Image
@@ -303,9 +303,21 @@ def unpremultiply(canvas: np.ndarray, opaque: bool = False) -> np.ndarray:
     """
     if opaque:
         return canvas
-    h, w = canvas.shape[:2]
-    im = Image.frombuffer("RGBa", (w, h), np.ascontiguousarray(canvas), "raw", "RGBa", 0, 1)
-    return np.asarray(im.convert("RGBA")).copy()
+    import cv2
+
+    out = np.array(canvas, dtype=np.uint8, order="C", copy=True)
+    # Pillow's rule: colour * 255 // alpha (at most 255) where 0 < alpha < 255, else unchanged;
+    # only those pixels are computed (a character's edges: about 1 % of a frame)
+    partial = np.flatnonzero(cv2.inRange(out[..., 3], 1, 254))
+    if partial.size:
+        flat = out.reshape(-1, 4)
+        px = flat[partial]
+        # float32 gives the integer quotient exactly: 255 * colour and alpha are exact, the
+        # quotient is correctly rounded, and a non-integer one is 1/255 or more from an integer
+        q = np.floor(px[:, :3].astype(np.float32) * np.float32(255)
+                     / px[:, 3:].astype(np.float32))
+        flat[partial, :3] = np.minimum(q, 255).astype(np.uint8)
+    return out
 
 
 def _blend_into(region: np.ndarray, layer: np.ndarray, mode: str) -> None:
@@ -342,12 +354,63 @@ _ALPHA_LUT16 = (np.arange(256, dtype=np.float32) / 255.0).astype(np.float16)
 _OPAQUE_LUT = np.stack([_LINEAR_LUT16] * 3 + [_ALPHA_LUT16], axis=-1).view(np.uint16)[None].copy()
 
 
+@cache
+def premultiplied_bits() -> np.ndarray:
+    """The rule for a frame that is not opaque, as one table: entry ``a * 256 + v`` holds the
+    bits of the half (uint16) of straight sRGB value ``v`` at alpha ``a``, linear and
+    premultiplied: ``half(linear(v) * (a / 255))``, the product in float32. Entry
+    ``a * 256 + 255`` is alpha ``a``'s own half (``linear(255)`` is 1)."""
+    alpha = np.arange(256, dtype=np.float32) * np.float32(1 / 255)
+    table = (_LINEAR_LUT[None, :] * alpha[:, None]).astype(np.float16).view(np.uint16).ravel()
+    table.setflags(write=False)
+    return table
+
+
+#: the low and high bytes of `premultiplied_bits` at alpha 255 (every value's linear half)
+_OPAQUE_LO = (premultiplied_bits()[255 * 256:] & 0xFF).astype(np.uint8)
+_OPAQUE_HI = (premultiplied_bits()[255 * 256:] >> 8).astype(np.uint8)
+#: 255 where alpha is not 0 (at alpha 0 every value's premultiplied half is 0, as value 0's)
+_VISIBLE = np.array([0] + [255] * 255, dtype=np.uint8)
+
+
+def partial_pixels(alpha: np.ndarray) -> np.ndarray:
+    """The flat indices of the pixels whose alpha is neither 0 nor 255."""
+    import cv2
+
+    return np.flatnonzero(cv2.inRange(alpha, 1, 254))
+
+
+def premultiplied_bytes(value: np.ndarray, alpha: np.ndarray, partial: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The low and high bytes (two uint8 arrays of ``value``'s shape) of `premultiplied_bits`
+    of one uint8 channel ``value`` at ``alpha``: a per-value look-up where alpha is 255, 0 where
+    it is 0, the (value, alpha) table only at ``partial`` (`partial_pixels`: a character's
+    edges, about 1 % of a frame)."""
+    import cv2
+
+    shown = cv2.bitwise_and(value, cv2.LUT(alpha, _VISIBLE))
+    lo, hi = cv2.LUT(shown, _OPAQUE_LO), cv2.LUT(shown, _OPAQUE_HI)
+    if partial.size:
+        index = np.left_shift(alpha.reshape(-1)[partial], 8, dtype=np.uint16)
+        index |= value.reshape(-1)[partial]
+        bits = premultiplied_bits()[index]
+        lo.reshape(-1)[partial] = bits & 0xFF
+        hi.reshape(-1)[partial] = bits >> 8
+    return lo, hi
+
+
+#: each alpha's own half (`premultiplied_bits` at value 255), and its low and high bytes
+_ALPHA_BITS = premultiplied_bits()[255::256].copy()
+ALPHA_LO, ALPHA_HI = (_ALPHA_BITS & 0xFF).astype(np.uint8), (_ALPHA_BITS >> 8).astype(np.uint8)
+
+
 def to_linear_premultiplied(rgba8: np.ndarray) -> np.ndarray:
     """Straight sRGB uint8 RGBA -> scene-linear premultiplied RGBA as float16 (what EXR stores).
 
     Computed from the PNG's own 8-bit values, so decoding the PNG to linear
-    gives the EXR's pixels (to half-float precision). An opaque frame is one
-    table look-up per value.
+    gives the EXR's pixels (to half-float precision): table look-ups, per
+    channel for an opaque frame, per (value, alpha) pair otherwise
+    (`premultiplied_bits`).
     """
     import cv2
 
@@ -355,7 +418,11 @@ def to_linear_premultiplied(rgba8: np.ndarray) -> np.ndarray:
     alpha = cv2.extractChannel(rgba8, 3)
     if cv2.minMaxLoc(alpha)[0] == 255:  # opaque: premultiplying changes nothing
         return cv2.LUT(rgba8, _OPAQUE_LUT).view(np.float16)
-    out32 = np.take(_LINEAR_LUT, rgba8)
-    out32[..., 3] = alpha * np.float32(1 / 255)
-    out32[..., :3] *= out32[..., 3:4]
-    return out32.astype(np.float16)
+    partial = partial_pixels(alpha)
+    r, g, b, _ = cv2.split(rgba8)
+    out = np.empty(rgba8.shape, dtype=np.uint16)
+    for k, c in enumerate((r, g, b)):
+        lo, hi = premultiplied_bytes(c, alpha, partial)
+        out[..., k] = np.left_shift(hi, 8, dtype=np.uint16) | lo
+    out[..., 3] = _ALPHA_BITS[alpha]
+    return out.view(np.float16)

@@ -216,3 +216,55 @@ def test_own_exr_writer_compresses_a_flat_frame_and_stores_noise_plain(tmp_path)
     path.write_bytes(plain)
     assert np.array_equal(OpenEXR.File(str(path)).channels()["RGBA"].pixels.view(np.uint16), bits)
     assert exr.encode_half(noise, "zip", {}) == plain  # deterministic
+
+
+def _every_value_at_every_alpha() -> np.ndarray:
+    """A 256 x 256 straight RGBA image: row = alpha, column = value (R), other channels shifted."""
+    a = np.repeat(np.arange(256, dtype=np.uint8), 256)
+    v = np.tile(np.arange(256, dtype=np.uint8), 256)
+    return np.stack([v, np.roll(v, 7), np.roll(v, 91), a], axis=-1).reshape(256, 256, 4)
+
+
+def test_linear_premultiplied_halves_of_every_value_at_every_alpha():
+    """The tables (`premultiplied_bits`, a per-value look-up where alpha is 0 or 255) give the
+    rule's halves for all 65 536 (value, alpha) pairs: half(linear(v) * (a / 255)) in float32."""
+    from sakuga_render.raster import srgb_to_linear
+
+    img = _every_value_at_every_alpha()
+    lut = srgb_to_linear(np.arange(256, dtype=np.float32) / 255.0)
+    lut[255] = 1.0  # white exactly
+    want = np.take(lut, img)
+    want[..., 3] = img[..., 3] * np.float32(1 / 255)
+    want[..., :3] *= want[..., 3:4]
+    got = to_linear_premultiplied(img)
+    assert np.array_equal(got.view(np.uint16), want.astype(np.float16).view(np.uint16))
+
+
+def test_unpremultiply_is_pillows_for_every_colour_at_every_alpha():
+    """Premultiplied -> straight: Pillow's RGBa -> RGBA for all 65 536 (colour, alpha) pairs
+    (colour above alpha too: clipped to 255)."""
+    from PIL import Image
+
+    from sakuga_render.raster import unpremultiply
+
+    img = _every_value_at_every_alpha()
+    want = np.asarray(Image.frombuffer("RGBa", (256, 256), img.tobytes(), "raw", "RGBa", 0, 1)
+                      .convert("RGBA"))
+    got = unpremultiply(img)
+    assert np.array_equal(got, want) and got is not img
+    assert unpremultiply(img, opaque=True) is img
+
+
+def test_freed_frame_buffers_are_kept_for_the_next_drawing():
+    """glibc (every Linux this runs on in CI) takes the memory policy of `sakuga_render.memory`,
+    once per process; a frame source sets it."""
+    import sys
+
+    from sakuga_render import memory
+
+    if sys.platform.startswith("linux"):
+        import platform
+
+        assert memory.keep_freed_memory() is (platform.libc_ver()[0] == "glibc")
+    assert memory.keep_freed_memory() is memory.keep_freed_memory()
+    assert memory._done == [memory.keep_freed_memory()]

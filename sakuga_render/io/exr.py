@@ -199,23 +199,25 @@ def half_planes(half: np.ndarray) -> list[np.ndarray]:
     return [b[..., 6], b[..., 4], b[..., 2], b[..., 0], b[..., 7], b[..., 5], b[..., 3], b[..., 1]]
 
 
-def srgb8_planes(rgba8: np.ndarray) -> list[Plane] | None:
-    """The byte planes of an opaque straight sRGB uint8 RGBA frame, linearised by table look-ups.
-
-    None when the frame is not opaque (its colour must then be premultiplied).
-    """
+def srgb8_planes(rgba8: np.ndarray) -> list[Plane]:
+    """The byte planes of a straight sRGB uint8 RGBA frame, linear and premultiplied, by table
+    look-ups (`sakuga_render.raster.to_linear_premultiplied`'s tables): an opaque frame's
+    colour per value (alpha is 1.0 everywhere), another frame's per (value, alpha) pair."""
     import cv2
 
-    from ..raster import _LINEAR_LUT16
+    from ..raster import (ALPHA_HI, ALPHA_LO, _LINEAR_LUT16, partial_pixels,
+                          premultiplied_bytes)
 
     rgba8 = np.ascontiguousarray(rgba8)
     r, g, b, a = cv2.split(rgba8)
-    if cv2.minMaxLoc(a)[0] != 255:
-        return None
-    bits = _LINEAR_LUT16.view(np.uint16)
-    lo, hi = (bits & 0xFF).astype(np.uint8), (bits >> 8).astype(np.uint8)
-    one = int(np.float16(1.0).view(np.uint16))  # alpha 1.0 everywhere
-    return [one & 0xFF, (b, lo), (g, lo), (r, lo), one >> 8, (b, hi), (g, hi), (r, hi)]
+    if cv2.minMaxLoc(a)[0] == 255:
+        bits = _LINEAR_LUT16.view(np.uint16)
+        lo, hi = (bits & 0xFF).astype(np.uint8), (bits >> 8).astype(np.uint8)
+        one = int(np.float16(1.0).view(np.uint16))  # alpha 1.0 everywhere
+        return [one & 0xFF, (b, lo), (g, lo), (r, lo), one >> 8, (b, hi), (g, hi), (r, hi)]
+    partial = partial_pixels(a)
+    (blo, bhi), (glo, ghi), (rlo, rhi) = (premultiplied_bytes(c, a, partial) for c in (b, g, r))
+    return [(a, ALPHA_LO), blo, glo, rlo, (a, ALPHA_HI), bhi, ghi, rhi]
 
 
 def encode_half(half: np.ndarray, compression: str,
@@ -227,9 +229,4 @@ def encode_half(half: np.ndarray, compression: str,
 def encode_srgb8(rgba8: np.ndarray, compression: str,
                  extra: dict[str, int | str | Fraction | tuple[float, ...]]) -> bytes:
     """A straight sRGB uint8 RGBA frame as its linear premultiplied half EXR (see the module)."""
-    planes = srgb8_planes(rgba8)
-    if planes is None:
-        from ..raster import to_linear_premultiplied
-
-        return encode_half(to_linear_premultiplied(rgba8), compression, extra)
-    return encode_planes(planes, compression, extra)
+    return encode_planes(srgb8_planes(rgba8), compression, extra)
