@@ -303,12 +303,10 @@ def unpremultiply(canvas: np.ndarray, opaque: bool = False) -> np.ndarray:
     """
     if opaque:
         return canvas
-    import cv2
-
     out = np.array(canvas, dtype=np.uint8, order="C", copy=True)
     # Pillow's rule: colour * 255 // alpha (at most 255) where 0 < alpha < 255, else unchanged;
     # only those pixels are computed (a character's edges: about 1 % of a frame)
-    partial = np.flatnonzero(cv2.inRange(out[..., 3], 1, 254))
+    partial = partial_pixels(out[..., 3])
     if partial.size:
         flat = out.reshape(-1, 4)
         px = flat[partial]
@@ -348,10 +346,6 @@ def srgb_to_linear(v: np.ndarray) -> np.ndarray:
 _LINEAR_LUT = srgb_to_linear(np.arange(256, dtype=np.float32) / 255.0)
 _LINEAR_LUT[255] = 1.0  # exactly white
 _LINEAR_LUT16 = _LINEAR_LUT.astype(np.float16)
-_ALPHA_LUT16 = (np.arange(256, dtype=np.float32) / 255.0).astype(np.float16)
-# one fused per-channel table for opaque frames: sRGB -> linear half on R, G, B and a/255 on A,
-# as the bit patterns of the halves (OpenCV's LUT maps uint8 to uint16)
-_OPAQUE_LUT = np.stack([_LINEAR_LUT16] * 3 + [_ALPHA_LUT16], axis=-1).view(np.uint16)[None].copy()
 
 
 @cache
@@ -359,16 +353,22 @@ def premultiplied_bits() -> np.ndarray:
     """The rule for a frame that is not opaque, as one table: entry ``a * 256 + v`` holds the
     bits of the half (uint16) of straight sRGB value ``v`` at alpha ``a``, linear and
     premultiplied: ``half(linear(v) * (a / 255))``, the product in float32. Entry
-    ``a * 256 + 255`` is alpha ``a``'s own half (``linear(255)`` is 1)."""
+    ``a * 256 + 255`` is alpha ``a``'s own half (``linear(255)`` is 1), and the row of alpha
+    255 is `_LINEAR_LUT16` (``a / 255`` is exactly 1 there)."""
     alpha = np.arange(256, dtype=np.float32) * np.float32(1 / 255)
     table = (_LINEAR_LUT[None, :] * alpha[:, None]).astype(np.float16).view(np.uint16).ravel()
     table.setflags(write=False)
     return table
 
 
-#: the low and high bytes of `premultiplied_bits` at alpha 255 (every value's linear half)
-_OPAQUE_LO = (premultiplied_bits()[255 * 256:] & 0xFF).astype(np.uint8)
-_OPAQUE_HI = (premultiplied_bits()[255 * 256:] >> 8).astype(np.uint8)
+_LINEAR_BITS = _LINEAR_LUT16.view(np.uint16)
+_ALPHA_BITS = premultiplied_bits()[255::256].copy()  # each alpha's own half
+#: the low and high bytes of every value's linear half and of every alpha's own half
+LINEAR_LO, LINEAR_HI = (_LINEAR_BITS & 0xFF).astype(np.uint8), (_LINEAR_BITS >> 8).astype(np.uint8)
+ALPHA_LO, ALPHA_HI = (_ALPHA_BITS & 0xFF).astype(np.uint8), (_ALPHA_BITS >> 8).astype(np.uint8)
+# one fused per-channel table for opaque frames: the linear half on R, G, B and alpha's own half
+# on A, as the bit patterns of the halves (OpenCV's LUT maps uint8 to uint16)
+_OPAQUE_LUT = np.stack([_LINEAR_BITS] * 3 + [_ALPHA_BITS], axis=-1)[None].copy()
 #: 255 where alpha is not 0 (at alpha 0 every value's premultiplied half is 0, as value 0's)
 _VISIBLE = np.array([0] + [255] * 255, dtype=np.uint8)
 
@@ -389,7 +389,7 @@ def premultiplied_bytes(value: np.ndarray, alpha: np.ndarray, partial: np.ndarra
     import cv2
 
     shown = cv2.bitwise_and(value, cv2.LUT(alpha, _VISIBLE))
-    lo, hi = cv2.LUT(shown, _OPAQUE_LO), cv2.LUT(shown, _OPAQUE_HI)
+    lo, hi = cv2.LUT(shown, LINEAR_LO), cv2.LUT(shown, LINEAR_HI)
     if partial.size:
         index = np.left_shift(alpha.reshape(-1)[partial], 8, dtype=np.uint16)
         index |= value.reshape(-1)[partial]
@@ -397,11 +397,6 @@ def premultiplied_bytes(value: np.ndarray, alpha: np.ndarray, partial: np.ndarra
         lo.reshape(-1)[partial] = bits & 0xFF
         hi.reshape(-1)[partial] = bits >> 8
     return lo, hi
-
-
-#: each alpha's own half (`premultiplied_bits` at value 255), and its low and high bytes
-_ALPHA_BITS = premultiplied_bits()[255::256].copy()
-ALPHA_LO, ALPHA_HI = (_ALPHA_BITS & 0xFF).astype(np.uint8), (_ALPHA_BITS >> 8).astype(np.uint8)
 
 
 def to_linear_premultiplied(rgba8: np.ndarray) -> np.ndarray:

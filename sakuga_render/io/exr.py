@@ -27,10 +27,11 @@ deflate the result as a zlib stream; a chunk that would not get smaller is
 stored uncompressed instead (readers tell the two apart by the size).
 
 Here the low and high bytes are built as eight 8-bit planes (low A, B, G, R,
-then high A, B, G, R): for an opaque frame straight from the sRGB values by
-table look-ups (the colour tables of `sakuga_render.raster`, alpha constant
-1.0), otherwise from the premultiplied halves. Deterministic: no timestamps,
-and the same input bytes give the same file bytes.
+then high A, B, G, R), straight from the sRGB values by table look-ups (the
+tables of `sakuga_render.raster`): for an opaque frame per value (alpha
+constant 1.0), otherwise per (value, alpha) pair at the partly transparent
+pixels (`encode_half` takes halves already made). Deterministic: no
+timestamps, and the same input bytes give the same file bytes.
 """
 
 from __future__ import annotations
@@ -205,16 +206,15 @@ def srgb8_planes(rgba8: np.ndarray) -> list[Plane]:
     colour per value (alpha is 1.0 everywhere), another frame's per (value, alpha) pair."""
     import cv2
 
-    from ..raster import (ALPHA_HI, ALPHA_LO, _LINEAR_LUT16, partial_pixels,
+    from ..raster import (ALPHA_HI, ALPHA_LO, LINEAR_HI, LINEAR_LO, partial_pixels,
                           premultiplied_bytes)
 
     rgba8 = np.ascontiguousarray(rgba8)
     r, g, b, a = cv2.split(rgba8)
-    if cv2.minMaxLoc(a)[0] == 255:
-        bits = _LINEAR_LUT16.view(np.uint16)
-        lo, hi = (bits & 0xFF).astype(np.uint8), (bits >> 8).astype(np.uint8)
-        one = int(np.float16(1.0).view(np.uint16))  # alpha 1.0 everywhere
-        return [one & 0xFF, (b, lo), (g, lo), (r, lo), one >> 8, (b, hi), (g, hi), (r, hi)]
+    if cv2.minMaxLoc(a)[0] == 255:  # alpha 1.0 everywhere
+        lo, hi = LINEAR_LO, LINEAR_HI
+        return [int(ALPHA_LO[255]), (b, lo), (g, lo), (r, lo), int(ALPHA_HI[255]),
+                (b, hi), (g, hi), (r, hi)]
     partial = partial_pixels(a)
     (blo, bhi), (glo, ghi), (rlo, rhi) = (premultiplied_bytes(c, a, partial) for c in (b, g, r))
     return [(a, ALPHA_LO), blo, glo, rlo, (a, ALPHA_HI), bhi, ghi, rhi]
