@@ -107,3 +107,10 @@ def mini_character(folder: Path, n_frames: int = 24) -> tuple[Path, Path, Path]:
         "schema": "sakuga_render.shot", "version": 1, "name": "mini", "rig": "rig.json",
         "motion": "m.motion.json", "sakuga": {"koma": 3, "spacing": "both", "seed": 3}})
     return rig, motion, shot
+
+
+def frames_in(folder):
+    """The frame files (PNG, EXR) of a render folder, sorted; not the hidden temporaries a
+    killed render leaves (``.NAME.####.tmpPID.png``)."""
+    return sorted(p for p in folder.iterdir()
+                  if p.suffix in (".png", ".exr") and not p.name.startswith("."))

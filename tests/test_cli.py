@@ -10,7 +10,7 @@ from PIL import Image
 
 from sakuga_render.cli import main
 
-from rigkit import mini_character
+from rigkit import frames_in, mini_character
 
 
 def run(*args):
@@ -18,10 +18,6 @@ def run(*args):
     proc = subprocess.run([sys.executable, "-m", "sakuga_render.cli", *map(str, args)],
                           capture_output=True, text=True)
     return proc.returncode, proc.stdout, proc.stderr
-
-
-def frames_in(folder):
-    return sorted(p for p in folder.iterdir() if p.suffix in (".png", ".exr"))
 
 
 def test_render_writes_png_and_exr_sequences(tmp_path):

@@ -27,14 +27,10 @@ from sakuga_render.render import render_frame
 from sakuga_render.cutout import open_rig
 from sakuga_render.shot import load_shot
 
-from rigkit import mini_character
+from rigkit import frames_in, mini_character
 
 ROOT = Path(__file__).resolve().parent.parent
 SHOT = ROOT / "rigs" / "hana" / "wave.shot.json"
-
-
-def frames_in(folder):
-    return sorted(p for p in folder.iterdir() if p.suffix in (".png", ".exr"))
 
 
 def test_resume_skips_complete_frames_and_matches_a_full_render(tmp_path, capsys):
