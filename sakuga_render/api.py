@@ -211,9 +211,20 @@ def levels_by_default(shot: OpenShot, fmt: str) -> bool:
     return fmt == "xdts" and isinstance(shot.opened.rig, RenderableRig)
 
 
-def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5):
-    """The self-contained review page (``index.html``, ``data.js``, ``img/``) in ``folder``."""
-    from .review.page import write_page
+def shot_file_of(shot: OpenShot) -> Path | None:
+    """The ``.shot.json`` the shot was opened from (what a review "save" writes), or None."""
+    return shot.path if shot.opened.format == "shot" else None
 
+
+def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5,
+                      command_inputs: Sequence[str] | None = None):
+    """The self-contained review page (``index.html``, ``data.js``, ``img/``) in ``folder``.
+
+    ``command_inputs``: the inputs as the user typed them, for the command the
+    page shows to save a choice (default: the shot file's path)."""
+    from .review.page import decision_data, write_page
+
+    shot_file = shot_file_of(shot)
+    inputs = list(command_inputs) if command_inputs is not None else [str(shot_file or shot.source)]
     return write_page(folder, shot.name, shot.renderable_rig(), shot.plan, smooth_plan(shot),
-                      scale=scale)
+                      scale=scale, decision=decision_data(shot_file, inputs, shot.settings))

@@ -382,3 +382,106 @@ def test_audio_driven_mouth_row_carries_the_dialogue():
     assert mouth["audio"]["loudness"] == [round(float(v), 4) for v in plan.audio.heard]
     assert all(r["audio"] is None for name, rows in groups.items() if name != "mouth"
                for r in rows)
+
+
+# ---------------------------------------------------------------------------
+# saving the decision
+
+
+def _serve(shot_path: Path, folder: Path):
+    """``review SHOT --serve`` on a free port: the process and the page's URL."""
+    proc = subprocess.Popen([sys.executable, "-m", "sakuga_render.cli", "review", str(shot_path),
+                             "-o", str(folder), "--serve", "--port", "0",
+                             "--scale", str(SCALE), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    line = proc.stdout.readline()
+    m = re.match(r"serving (http://127\.0\.0\.1:\d+/) ", line)
+    if not m:
+        proc.terminate()
+        raise AssertionError((line, proc.communicate(timeout=30)[1]))
+    return proc, m.group(1)
+
+
+def _type(b: Browser, field: str, text: str) -> None:
+    b.evaluate(f"(() => {{ const k = document.getElementById('{field}'); k.focus(); k.select(); }})()")
+    b.call("Input.insertText", {"text": text})
+
+
+def test_served_page_saves_to_the_shot_and_undoes(browser, tmp_path):
+    from sakuga_render.shot import load_shot
+    from test_review_decision import shot_copy
+
+    path = shot_copy(tmp_path)
+    before = path.read_text()
+    settings = load_shot(path).settings
+    proc, url = _serve(path, tmp_path / "page")
+    try:
+        b = browser
+        b.events.clear()
+        b.navigate(url)
+        b.wait_for("document.body.dataset.ready === '1'")
+        b.wait_for("!document.getElementById('save').hidden")
+        assert b.evaluate("document.getElementById('save').disabled") is True  # nothing chosen
+        _type(b, "live-koma", "2")
+        b.wait_for("sakugaReview.state.version >= 1")
+        assert b.evaluate("document.getElementById('decision-command').textContent") == \
+            f"sakuga-render review {path} --koma 2 --save"
+        b.evaluate("document.getElementById('save').click()")
+        b.wait_for("document.body.dataset.saves === '1'")
+        assert load_shot(path).settings == apply_overrides(settings, koma=2)
+        assert path.read_text() == before.replace('"koma": 3,\n    "spacing"',
+                                                  '"koma": 2,\n    "spacing"')
+        assert (tmp_path / "wave.shot.json.bak").read_text() == before
+        assert "saved koma 2 into" in b.evaluate("document.getElementById('save-status').textContent")
+        # the saved values are the page's new base: nothing left to save
+        assert b.evaluate("document.getElementById('save').disabled") is True
+        assert b.evaluate("document.getElementById('decision-note').textContent").endswith(
+            "has these settings")
+        # the server saves this shot only, and only into its own file
+        status = b.evaluate("fetch('/api/save', {method: 'POST', headers: {'Content-Type': "
+                            "'application/json'}, body: JSON.stringify({shot: 'talk', changes: "
+                            "{koma: 1}})}).then(r => r.json().then(d => [r.status, d.error]))",
+                            await_promise=True)
+        assert status == [400, "this server saves the shot 'wave' only, not 'talk'"]
+        assert load_shot(path).settings.koma == 2
+        b.evaluate("document.getElementById('undo').click()")
+        b.wait_for("document.body.dataset.saves === '2'")
+        assert path.read_text() == before and not (tmp_path / "wave.shot.json.bak").exists()
+        assert b.evaluate("document.getElementById('live-koma').value") == "3"
+        assert b.evaluate("document.getElementById('undo').hidden") is True
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["page", "wave.shot.json"]
+        errors = [e for e in b.console_errors() if "400 (Bad Request)" not in e]
+        assert errors == []
+    finally:
+        proc.terminate()  # the server this test started, by its own handle
+        proc.communicate(timeout=30)
+
+
+def test_static_page_shows_the_command_that_saves(browser, tmp_path, capsys):
+    import shlex
+
+    from sakuga_render.shot import load_shot
+    from test_review_decision import shot_copy
+
+    path = shot_copy(tmp_path)
+    settings = load_shot(path).settings
+    assert main(["review", str(path), "-o", str(tmp_path / "page"), "--scale", str(SCALE),
+                 "--quiet"]) == 0
+    b = browser
+    b.events.clear()
+    b.navigate((tmp_path / "page" / "index.html").as_uri())
+    b.wait_for("document.body.dataset.ready === '1'")
+    assert b.evaluate("document.getElementById('save').hidden") is True  # no server
+    assert b.evaluate("document.getElementById('live').hidden") is False
+    _type(b, "live-tame", "3")
+    b.evaluate("(() => { const s = document.getElementById('live-spacing'); s.value = 'even'; "
+               "s.dispatchEvent(new Event('input', {bubbles: true})); })()")
+    command = b.evaluate("document.getElementById('decision-command').textContent")
+    assert command == f"sakuga-render review {path} --spacing even --tame 3 --save"
+    assert "not served: paste this" in b.evaluate(
+        "document.getElementById('decision-note').textContent")
+    # the command does what it says
+    words = shlex.split(command)
+    assert main(words[1:]) == 0
+    assert load_shot(path).settings == apply_overrides(settings, spacing=Spacing.EVEN, tame=3.0)
+    assert b.console_errors() == []

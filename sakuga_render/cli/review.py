@@ -171,6 +171,8 @@ def cmd_review(args: argparse.Namespace) -> int:
 
     from ..review.page import LiveSession, check_out, serve
 
+    if args.save:
+        return _save_to_shot(args)
     if args.out is None and not args.serve:
         raise OutputError("give -o DIR for the page (or --serve to serve it from a temporary "
                           "folder)")
@@ -184,15 +186,33 @@ def cmd_review(args: argparse.Namespace) -> int:
     rig = shot.renderable_rig()
     with tempfile.TemporaryDirectory(prefix="sakuga-review-") as tmp:
         folder = args.out if args.out is not None else Path(tmp)
-        result = api.write_review_page(shot, folder, scale=args.scale)
+        result = api.write_review_page(shot, folder, scale=args.scale,
+                                       command_inputs=[str(p) for p in getattr(args, "inputs", None) or []] or None)
         _say(args, result.line())
         if not args.serve:
             return 0
         origin = "--keys" if args.keys is not None else (str(shot.path) if shot.path else None)
         session = LiveSession(folder, shot.name, rig, shot.motion, shot.settings,
-                              scale=args.scale, settings_file=origin)
+                              scale=args.scale, settings_file=origin,
+                              shot_file=api.shot_file_of(shot))
         serve(session, args.port, quiet=args.quiet,
               ready=lambda url: print(f"serving {url} (127.0.0.1 only; Ctrl-C stops)", flush=True))
+    return 0
+
+
+def _save_to_shot(args: argparse.Namespace) -> int:
+    """``review SHOT --koma 2 ... --save``: write the sakuga flags into the shot file, and stop."""
+    from ..review.decision import save_decision
+
+    if args.serve or args.out is not None:
+        raise OutputError("--save writes the flags into the shot file and stops; leave out "
+                          "--serve and -o (then run review again to see the page)")
+    shot = open_from_args(args)
+    shot_file = api.shot_file_of(shot)
+    if shot_file is None:
+        raise OutputError("--save writes into a .shot.json, and the inputs are "
+                          f"{shot.opened.format}; write a shot file that names them")
+    _say(args, save_decision(shot_file, shot.settings).line())
     return 0
 
 
@@ -308,6 +328,10 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
                    help="serve the page on 127.0.0.1 and re-plan live from the page's controls")
     o.add_argument("--port", type=int, default=8024, help="port of --serve (default 8024; 0: any "
                    "free port)")
+    o.add_argument("--save", action="store_true",
+                   help="write the given --koma, --spacing, --tame, --tsume, --seed into the "
+                   "shot file (keeping its text; the old one as SHOT.bak) and stop; the page "
+                   "shows this command for what was chosen in it")
     add_quiet_flag(o)
     return {"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
             "timesheet": cmd_timesheet, "review": cmd_review}

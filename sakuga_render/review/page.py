@@ -27,7 +27,10 @@ those settings and returns new data. A drawing already rendered keeps its
 image; a new drawing comes as its pose (per part: source image, 2x3 matrix,
 opacity, blend), which the page composites in a canvas from the proxy part
 images (``parts/``), so a re-timing shows in well under a second without
-waiting for the renderer.
+waiting for the renderer. ``POST /api/save`` writes the page's values into
+the shot file and ``POST /api/undo`` puts it back
+(`sakuga_render.review.decision`); the page's ``decision`` data says which
+file and the ``review ... --save`` command that a static page shows instead.
 """
 
 from __future__ import annotations
@@ -235,8 +238,13 @@ def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, An
 
 
 def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingPool,
-              sakuga: Frames, smooth: Frames) -> dict[str, Any]:
-    """Everything the page shows (see the module docstring); drawings go into ``pool``."""
+              sakuga: Frames, smooth: Frames, decision: dict[str, Any] | None = None
+              ) -> dict[str, Any]:
+    """Everything the page shows (see the module docstring); drawings go into ``pool``.
+
+    ``decision``: ``{"shot_file", "inputs", "values"}``, what the page needs to
+    show the command that saves a choice into the shot (None: nothing to save into).
+    """
     if smooth_plan.n_frames != plan.n_frames:
         raise OutputError(f"the smooth plan has {smooth_plan.n_frames} frames, the sakuga plan "
                           f"{plan.n_frames}; build both from the same shot")
@@ -249,6 +257,7 @@ def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingP
         "sakuga": versions["sakuga"], "smooth": versions["smooth"],
         "xsheet": _xsheet(plan), "graphs": _graphs(plan, smooth_plan, rig),
         "settings": plan.settings.to_json(), "summary": plan.summary(),
+        "decision": decision,
     }
 
 
@@ -285,8 +294,8 @@ def check_out(folder: Path) -> None:
 
 
 def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan: Plan, *,
-               scale: float = DEFAULT_SCALE, progress: Callable[[int], None] | None = None
-               ) -> PageResult:
+               scale: float = DEFAULT_SCALE, progress: Callable[[int], None] | None = None,
+               decision: dict[str, Any] | None = None) -> PageResult:
     """Write the static review page of ``plan`` (sakuga) and ``smooth_plan`` into ``folder``.
 
     ``folder`` is created when needed; files of an earlier page there are
@@ -300,7 +309,7 @@ def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan:
     pool = _ProgressPool(size, progress)
     data = page_data(name, rig, plan, smooth_plan, pool,
                      FrameRenderer(rig, plan, size, sources=sources),
-                     FrameRenderer(rig, smooth_plan, size, sources=sources))
+                     FrameRenderer(rig, smooth_plan, size, sources=sources), decision)
     img = folder / "img"
     img.mkdir(parents=True, exist_ok=True)
     for n, png in pool.png.items():
@@ -338,6 +347,22 @@ _BLENDS = {"normal": "source-over", "additive": "lighter", "multiply": "multiply
            "screen": "screen"}
 
 
+def live_values(settings) -> dict[str, Any]:
+    """The values of `LIVE_FIELDS` in ``settings`` (what the page's controls show)."""
+    return {"koma": settings.koma, "spacing": settings.spacing.value, "tame": settings.tame,
+            "tsume": settings.tsume, "seed": settings.seed}
+
+
+def decision_data(shot_file: Path | None, inputs: list[str], settings) -> dict[str, Any]:
+    """The page's ``decision``: the shot file a choice is saved into, the inputs as typed (for
+    the ``review ... --save`` command it shows), the controls' values and choices."""
+    from ..timing import Spacing
+
+    return {"shot_file": str(shot_file) if shot_file is not None else None, "inputs": inputs,
+            "fields": list(LIVE_FIELDS), "spacings": [x.value for x in Spacing],
+            "values": live_values(settings)}
+
+
 class _PoseCache:
     """A renderer's poses, evaluated once (the smooth version does not change in live mode)."""
 
@@ -361,13 +386,17 @@ class LiveSession:
     """
 
     def __init__(self, folder: Path, name: str, rig: Rig, motion, settings, *,
-                 scale: float = DEFAULT_SCALE, settings_file: str | None = None):
+                 scale: float = DEFAULT_SCALE, settings_file: str | None = None,
+                 shot_file: Path | None = None):
         from ..plan import build_plan
         from ..shot import apply_overrides
 
         self.folder, self.name, self.rig, self.motion = Path(folder), name, rig, motion
         self.settings = settings
         self.settings_file = settings_file
+        #: the ``.shot.json`` that "save to shot" writes (None: the inputs are not a shot file)
+        self.shot_file = Path(shot_file) if shot_file is not None else None
+        self._saves: list[tuple[Any, Any]] = []  # (Saved, settings before it), for undo
         self.size = panel_size(rig, scale)
         self.proxy = min(1.0, self.size[0] / rig.canvas.width, self.size[1] / rig.canvas.height)
         self.sources = rig.load_sources(self.proxy)
@@ -463,14 +492,59 @@ class LiveSession:
                         "composited": len(data["poses"])}
         return data
 
+    def save(self, request: dict[str, Any]) -> dict[str, Any]:
+        """Write the page's values into the shot file (`sakuga_render.review.decision`).
+
+        ``request`` is ``{"shot": NAME, "changes": {...}}``: ``NAME`` must be
+        this session's shot, ``changes`` the fields the page changed (as for
+        ``/api/plan``). The file written is always this session's shot file.
+        """
+        from .decision import save_decision
+
+        if set(request) - {"shot", "changes"}:
+            raise SakugaError("a save is {\"shot\": NAME, \"changes\": {...}}; unknown field "
+                              f"{sorted(set(request) - {'shot', 'changes'})[0]!r}")
+        if request.get("shot") != self.name:
+            raise SakugaError(f"this server saves the shot {self.name!r} only, not "
+                              f"{request.get('shot')!r}")
+        if self.shot_file is None:
+            raise SakugaError("the page was opened from a rig and a motion, not a .shot.json: "
+                              "there is no shot file to save into; write one (README: Files: rig, motion, shot)")
+        changes = request.get("changes", {})
+        if not isinstance(changes, dict):
+            raise SakugaError("changes: expected a JSON object of settings")
+        chosen = self.settings_with(changes)
+        with self.lock:
+            saved = save_decision(self.shot_file, chosen)
+            if saved.fields:
+                self._saves.append((saved, self.settings))
+            self.settings = chosen
+        return {"saved": saved.to_json(), "line": saved.line(), "undo": bool(self._saves),
+                **self.session()}
+
+    def undo(self) -> dict[str, Any]:
+        """Put the shot file back as it was before the last save."""
+        from .decision import undo_save
+
+        with self.lock:
+            if not self._saves:
+                raise SakugaError("nothing to undo: no save since the page was served")
+            saved, before = self._saves[-1]
+            undo_save(saved)
+            self._saves.pop()
+            self.settings = before
+        return {"line": f"undone: {saved.shot_file} is as before the save",
+                "undo": bool(self._saves), **self.session()}
+
     def session(self) -> dict[str, Any]:
         """What the page needs to show its live controls."""
         from ..timing import Spacing
 
-        s = self.settings
         return {"fields": list(LIVE_FIELDS), "spacings": [x.value for x in Spacing],
-                "values": {"koma": s.koma, "spacing": s.spacing.value, "tame": s.tame,
-                           "tsume": s.tsume, "seed": s.seed},
+                "values": live_values(self.settings),
+                "shot": self.name,
+                "save": str(self.shot_file) if self.shot_file is not None else None,
+                "undo": bool(self._saves),
                 "background": list(opaque_background(self.rig.canvas.background))}
 
 
@@ -501,14 +575,16 @@ def _handler(session: LiveSession, quiet: bool):
             return super().do_GET()
 
         def do_POST(self):
-            if self.path != "/api/plan":
+            endpoints = {"/api/plan": session.replan, "/api/save": session.save,
+                         "/api/undo": lambda _body: session.undo()}
+            if self.path not in endpoints:
                 return self._json(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint {self.path}"})
             try:
                 length = int(self.headers.get("Content-Length", "0"))
-                changes = json.loads(self.rfile.read(length) or b"{}")
-                if not isinstance(changes, dict):
-                    raise SakugaError("expected a JSON object of settings")
-                return self._json(HTTPStatus.OK, session.replan(changes))
+                body = json.loads(self.rfile.read(length) or b"{}")
+                if not isinstance(body, dict):
+                    raise SakugaError("expected a JSON object")
+                return self._json(HTTPStatus.OK, endpoints[self.path](body))
             except json.JSONDecodeError as exc:
                 return self._json(HTTPStatus.BAD_REQUEST, {"error": f"bad JSON: {exc}"})
             except SakugaError as exc:

@@ -446,15 +446,91 @@
       })
       .catch((err) => { $("live-status").textContent = "server: " + err.message; });
   }
+  function fillControls(c) {
+    const sel = $("live-spacing");
+    sel.textContent = "";
+    for (const s of c.spacings) { const o = document.createElement("option"); o.value = o.textContent = s; sel.appendChild(o); }
+    for (const k of c.fields) $("live-" + k).value = c.values[k];
+  }
   function startLive(session) {
     S.live = session;
     background = `rgb(${session.background.slice(0, 3).join(",")})`;
-    const sel = $("live-spacing");
-    for (const s of session.spacings) { const o = document.createElement("option"); o.value = o.textContent = s; sel.appendChild(o); }
-    for (const k of session.fields) $("live-" + k).value = session.values[k];
+    fillControls(session);
     $("live").hidden = false;
+    $("live-status").textContent = "";
     $("live").addEventListener("input", () => { clearTimeout(liveTimer); liveTimer = setTimeout(replan, 150); });
     $("live").addEventListener("submit", (e) => { e.preventDefault(); replan(); });
+    $("save").hidden = !session.save;
+    $("undo").hidden = !session.undo;
+    updateDecision();
+  }
+
+  // ---------------------------------------------------------------- saving the decision
+  const DECISION = D.decision || null;
+  const shellWord = (w) => (/^[\w@%+=:,./-]+$/.test(w) ? w : "'" + w.replace(/'/g, "'\\''") + "'");
+  function chosen() {
+    // served: the fields changed from the server's values; static: from the page's own
+    if (S.live) return liveValues();
+    const out = {};
+    for (const k of DECISION.fields) {
+      const v = $("live-" + k).value;
+      if (v !== "" && v !== String(DECISION.values[k])) out[k] = v;
+    }
+    return out;
+  }
+  function updateDecision() {
+    if (!DECISION) return;
+    $("decision").hidden = false;
+    const ch = chosen();
+    const flags = Object.entries(ch).map(([k, v]) => `--${k} ${shellWord(String(v))}`);
+    const words = ["sakuga-render", "review", ...DECISION.inputs.map(shellWord), ...flags, "--save"];
+    $("decision-command").textContent = words.join(" ");
+    if (!DECISION.shot_file) {
+      $("decision-note").textContent = "the inputs are not a .shot.json: nothing to save into";
+      $("decision-command").textContent = "";
+      return;
+    }
+    $("decision-note").textContent = !flags.length ? `${DECISION.shot_file} has these settings`
+      : S.live ? `save writes ${Object.keys(ch).join(", ")} into ${DECISION.shot_file}`
+      : `not served: paste this to write ${Object.keys(ch).join(", ")} into ${DECISION.shot_file}`;
+    $("save").disabled = !flags.length;
+  }
+  function post(url, body) {
+    return fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) })
+      .then((r) => r.json().then((doc) => [r.ok, doc]));
+  }
+  function afterSave([ok, doc]) {
+    if (!ok) { $("save-status").textContent = "not saved: " + doc.error; return; }
+    S.live.values = doc.values;
+    fillControls(doc);
+    $("undo").hidden = !doc.undo;
+    $("save-status").textContent = doc.line;
+    S.saves = (S.saves || 0) + 1;
+    document.body.dataset.saves = S.saves;
+    updateDecision();
+  }
+  $("save").addEventListener("click", () => {
+    $("save-status").textContent = "saving...";
+    post("/api/save", { shot: S.live.shot, changes: liveValues() }).then(afterSave,
+      (err) => { $("save-status").textContent = "server: " + err.message; });
+  });
+  $("undo").addEventListener("click", () => {
+    post("/api/undo", {}).then(afterSave, (err) => { $("save-status").textContent = "server: " + err.message; });
+  });
+  $("copy-command").addEventListener("click", () => {
+    const text = $("decision-command").textContent;
+    if (navigator.clipboard) navigator.clipboard.writeText(text).catch(() => {});
+    const r = document.createRange(); r.selectNodeContents($("decision-command"));
+    const sel = window.getSelection(); sel.removeAllRanges(); sel.addRange(r);
+  });
+  if (DECISION) {
+    // not served (yet): the controls choose the values of the command to paste
+    fillControls(DECISION);
+    $("live").hidden = false;
+    $("live-status").textContent = "not served: choose values for the command below (review --serve re-times live)";
+    $("live").addEventListener("input", updateDecision);
+    $("live").addEventListener("submit", (e) => e.preventDefault());
+    updateDecision();
   }
 
   // ---------------------------------------------------------------- setup
