@@ -502,3 +502,33 @@ def test_graphs_eye_rows_merge_only_when_in_sync_and_arc_plot(mini, tmp_path):
     assert _run(["graphs", mini.shot_path, "-o", tmp_path / "g", "--arc"])[0] == 0
     assert (tmp_path / "g" / "mini_arc.png").is_file()
 
+
+
+def test_sheet_box_is_what_the_camera_shows(repo_root):
+    """A panning camera moves the character in the frame: the sheet's box follows it there."""
+    from sakuga_render.api import open_shot
+    from sakuga_render.camera import camera_values, view_matrix
+
+    opened = open_shot(repo_root / "rigs" / "hana" / "pan.shot.json")
+    rig, plan = opened.renderable_rig(), opened.plan
+    canvas = (rig.canvas.width, rig.canvas.height)
+    frames = [0, plan.n_frames - 1]
+    x0, y0, x1, y1 = sheet.character_box(rig, [plan], frames, pad=0.0)
+    seen = []
+    for f in frames:
+        view = view_matrix(camera_values(plan.values_at(f)), canvas)
+        assert not np.allclose(view, np.eye(3)) or f == 0
+        for part in rig.pose(plan.values_at(f), None, plan.shapes_at(f)).parts:
+            w, h = rig.drawing_size(part)
+            seen.append((view @ part.matrix @ np.array([w / 2, h / 2, 1.0]))[:2])
+    seen = np.clip(np.array(seen), 0, canvas)
+    assert np.all(seen[:, 0] >= x0 - 1) and np.all(seen[:, 0] <= x1 + 1)
+    assert np.all(seen[:, 1] >= y0 - 1) and np.all(seen[:, 1] <= y1 + 1)
+
+
+def test_sheet_words_of_layers_are_drawing_numbers():
+    tracks = [timesheet.Track("hair", ("1", "1", "2")),
+              timesheet.Track("mouth", ("1", "3", "3"), ("mouth_open",))]
+    assert sheet._feature_words(tracks, 0) == [("hair 1", True), ("mouth closed", True)]
+    assert sheet._feature_words(tracks, 1) == [("hair 1", False), ("mouth open", True)]
+    assert sheet._feature_words(tracks, 2) == [("hair 2", True), ("mouth open", False)]

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from ..camera import camera_values, view_matrix
 from ..errors import OutputError
 from ..io.atomic import write_bytes
 from ..plan import Plan
@@ -109,22 +110,26 @@ CROPS = ("character", "face", "canvas")
 
 def character_box(rig: RenderableRig, plans: list[Plan], frames: list[int], pad: float = 0.04,
                   parts: set[str] | None = None) -> tuple[int, int, int, int]:
-    """Canvas-pixel box ``(x0, y0, x1, y1)`` around the parts in ``frames`` of ``plans``.
+    """Frame-pixel box ``(x0, y0, x1, y1)`` around the parts in ``frames`` of ``plans``.
 
     The union of the parts' transformed image rectangles (only ``parts``, if
-    given), padded by ``pad`` times the larger side, clipped to the canvas;
-    the whole canvas when nothing is visible.
+    given) as the frame shows them (through the plan's camera, if it has one),
+    padded by ``pad`` times the larger side, clipped to the canvas; the whole
+    canvas when nothing is visible.
     """
     W, H = rig.canvas.width, rig.canvas.height
     lo = np.array([np.inf, np.inf])
     hi = np.array([-np.inf, -np.inf])
     for plan in plans:
         for f in frames:
-            for part in rig.pose(plan.values_at(f), None, plan.shapes_at(f)).parts:
+            values = plan.values_at(f)
+            view = view_matrix(camera_values(values), (W, H)) if plan.has_camera else np.eye(3)
+            for part in rig.pose(values, None, plan.shapes_at(f)).parts:
                 if parts is not None and part.name not in parts:
                     continue
                 w, h = rig.drawing_size(part)
-                pts = np.array([[0, 0, 1], [w, 0, 1], [0, h, 1], [w, h, 1]], float) @ part.matrix.T
+                pts = (np.array([[0, 0, 1], [w, 0, 1], [0, h, 1], [w, h, 1]], float)
+                       @ (view @ part.matrix).T)
                 lo = np.minimum(lo, pts[:, :2].min(axis=0))
                 hi = np.maximum(hi, pts[:, :2].max(axis=0))
     if not np.all(np.isfinite(lo)):
@@ -195,8 +200,11 @@ _SAME = (165, 165, 165)
 
 
 def _feature_words(features: list[Track], f: int) -> list[tuple[str, bool]]:
-    """``[("mouth open", changed), ...]``: each mouth / eye track's drawing at frame ``f``."""
-    return [(f"{t.name} {_SHAPE_WORDS.get(t.ids[f], t.ids[f])}",
+    """``[("mouth open", changed), ("hair 16", changed), ...]``: each track's drawing at ``f``.
+
+    A mouth / eye track's drawing is its shape's word; a layer's, its drawing number.
+    """
+    return [(f"{t.name} {_SHAPE_WORDS.get(t.ids[f], t.ids[f]) if t.params else t.ids[f]}",
              f == 0 or t.ids[f] != t.ids[f - 1]) for t in features]
 
 
