@@ -60,7 +60,7 @@ def view_matrix(camera: tuple[float, float, float, float], canvas: tuple[int, in
 
     >>> view_matrix((0.0, 0.0, 1.0, 0.0), (1920, 1080)).tolist() == np.eye(3).tolist()
     True
-    >>> view_matrix((100.0, 0.0, 1.0, 0.0), (1920, 1080), 0.5)[0, 2]
+    >>> float(view_matrix((100.0, 0.0, 1.0, 0.0), (1920, 1080), 0.5)[0, 2])
     -50.0
     """
     x, y, zoom, rot = camera
