@@ -49,7 +49,7 @@ class Source:
 
 def _decode(path) -> Image.Image:
     """The drawing's pixels as straight RGBA, decoded as the rig's loader checked them."""
-    from .io.part_images import ImageTooLarge, UnreadableImage, decode_rgba, refusal
+    from .part_images import ImageTooLarge, UnreadableImage, decode_rgba, refusal
     from .rig import MAX_IMAGE_PIXELS
 
     try:

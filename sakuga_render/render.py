@@ -33,7 +33,7 @@ from .interfaces import RenderableRig
 from .io.atomic import atomic_path, write_bytes
 from .io.images import ensure_output_folder, frame_path
 from .io.manifest import Manifest, check_folder, inputs_hash, manifest_path, stale_temporaries
-from .io.names import name_problem
+from .names import name_problem
 from .io.overwrite import check_render_folder
 from .io.writers import WRITERS, FrameWriter, WriterOptions, make_writers
 from .limits import MAX_JOBS
@@ -315,8 +315,8 @@ _NOT_IMAGES = (".json", ".atlas", ".txt")
 
 
 def _check_images_decode(rig: RenderableRig) -> None:
-    """Raise `ImageError` unless every image the rig reads decodes (see `io.part_images`)."""
-    from .io.part_images import ImageTooLarge, UnreadableImage, ensure_decodes, refusal
+    """Raise `ImageError` unless every image the rig reads decodes (see `sakuga_render.part_images`)."""
+    from .part_images import ImageTooLarge, UnreadableImage, ensure_decodes, refusal
     from .rig import MAX_IMAGE_PIXELS
 
     for path in rig.input_files():

@@ -245,9 +245,9 @@ def probe_image(path: Path, node: Node) -> tuple[int, int]:
 
     Refuses an image over `MAX_IMAGE_PIXELS` (before decoding it), a file that
     is not a complete image (a bad CRC, pixel data that ends early), and pixel
-    modes that cannot be converted exactly (see `sakuga_render.io.part_images`).
+    modes that cannot be converted exactly (see `sakuga_render.part_images`).
     """
-    from .io.part_images import ImageTooLarge, UnreadableImage, decode_rgba
+    from .part_images import ImageTooLarge, UnreadableImage, decode_rgba
 
     try:
         return decode_rgba(path, MAX_IMAGE_PIXELS, keep=True).size  # kept for the renderer

@@ -15,7 +15,7 @@ from typing import Any
 from . import checks
 from .audio import AudioThresholds
 from .camera import Background
-from .io.names import name_problem
+from .names import name_problem
 from .errors import SettingsError
 from .jsondoc import Node, load_json, one_of
 from .layers import CAMERA_LAYER, SELECTOR_KINDS, LayerSettings, Selector

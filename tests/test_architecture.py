@@ -109,7 +109,7 @@ def test_the_stages_do_not_import_the_edges():
             "sakuga_render.pose", "sakuga_render.raster", "sakuga_render.rig",
             "sakuga_render.checks", "sakuga_render.timebase"]
     edges = ("sakuga_render.cli", "sakuga_render.api", "sakuga_render.formats",
-             "sakuga_render.render", "sakuga_render.review")
+             "sakuga_render.render", "sakuga_render.review", "sakuga_render.io")
     for mod in pure:
         bad = sorted(t for t in graph[mod] if t.startswith(edges))
         assert not bad, f"{mod} imports {bad}"
@@ -129,6 +129,14 @@ def _imported_top_names() -> set[str]:
             elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
                 names.add(node.module.split(".")[0])
     return names
+
+
+def test_the_edge_check_sees_lazy_imports_of_io():
+    """An import inside a function counts: the check above would catch `rig` decoding through `io`."""
+    graph = import_graph()
+    assert "sakuga_render.part_images" in graph["sakuga_render.rig"]
+    assert "sakuga_render.part_images" in graph["sakuga_render.raster"]
+    assert "sakuga_render.names" in graph["sakuga_render.shot"]
 
 
 def test_every_declared_dependency_is_imported():

@@ -404,7 +404,7 @@ def test_shot_names_must_be_plain_file_names(tmp_path, name, problem):
 
 
 def test_long_names_are_refused():
-    from sakuga_render.io.names import name_problem
+    from sakuga_render.names import name_problem
 
     assert name_problem("x" * 200) is None
     assert name_problem("x" * 201) == "is 201 bytes long, over the limit of 200; give a shorter name"

@@ -619,7 +619,7 @@ def test_fuzzed_part_images_decode_exactly_or_are_refused(tmp_path):
     with one line naming the file; a render of a loaded rig never fails."""
     from pngkit import expected_rgba
 
-    from sakuga_render.io.part_images import decode_rgba
+    from sakuga_render.part_images import decode_rgba
 
     _, _, shot_path = mini_character(tmp_path)
     image = tmp_path / "body.png"
@@ -783,7 +783,7 @@ def test_huge_key_values_are_refused_in_one_line(tmp_path):
 def test_an_image_checked_by_the_loader_is_decoded_once_unless_it_changed(tmp_path, monkeypatch):
     """The loader's check keeps what it decoded for the renderer's decode of the same file;
     a file rewritten in between is decoded again (its new pixels, or its refusal)."""
-    from sakuga_render.io import part_images
+    from sakuga_render import part_images
 
     path = tmp_path / "p.png"
     Image.new("RGBA", (8, 6), (200, 10, 10, 255)).save(path)

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from ..errors import ImageError
+from .errors import ImageError
 
 
 class UnreadableImage(Exception):
