@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, overload
 
@@ -47,6 +47,32 @@ MAX_INT_DIGITS = 300
 #: Largest magnitude of an integer field: integers beyond 2**53 are not exact in float64
 #: (nor interoperable in JSON, RFC 7493), and no count, size or frame of ours comes close.
 MAX_INTEGER = 2**53
+
+
+#: How a document of an older version becomes one of the next version, per schema:
+#: ``UPGRADES[schema][v]`` takes a version-``v`` document (a dict, which it must not change) and
+#: returns the same content as a version ``v + 1`` document. A change of a file format bumps
+#: its ``*_VERSION`` and adds its step here, so files of every earlier version keep loading
+#: (as OpenTimelineIO registers one upgrade function per schema version). Every format is
+#: at its first version today: the table is empty.
+Upgrade = Callable[[dict[str, Any]], dict[str, Any]]
+UPGRADES: dict[str, dict[int, Upgrade]] = {}
+
+
+def oldest_version(schema: str, version: int, upgrades: dict[str, dict[int, Upgrade]] | None = None
+                   ) -> int:
+    """The oldest version of ``schema`` that upgrades, step by step, to ``version``.
+
+    >>> oldest_version("sakuga_render.shot", 1)
+    1
+    >>> oldest_version("x", 3, {"x": {1: dict, 2: dict}})
+    1
+    """
+    steps = UPGRADES.get(schema, {}) if upgrades is None else upgrades.get(schema, {})
+    oldest = version
+    while oldest - 1 in steps:
+        oldest -= 1
+    return oldest
 
 
 class HugeNumber(float):
@@ -238,17 +264,26 @@ class Node:
                 )
 
     def header(self, schema: str, version: int) -> None:
-        """Check the ``schema`` and ``version`` header of a document."""
+        """Check the ``schema`` and ``version`` header of a document, upgrading an older one.
+
+        A document of an older version that `UPGRADES` can bring up to ``version`` is
+        replaced (``self.value``) by its upgraded content; any other version is refused.
+        """
         name = self.get("schema", "string")
         if name != schema:
             raise Node(name, self.file, "schema").error(
                 f"is '{name}', expected '{schema}' (is this the right kind of file?)"
             )
         got = self.get("version", "integer")
-        if got != version:
-            raise Node(got, self.file, "version").error(
-                f"is {got}, this sakuga_render reads version {version}"
-            )
+        oldest = oldest_version(schema, version)
+        if not oldest <= got <= version:
+            reads = f"version {version}" if oldest == version else f"versions {oldest} to {version}"
+            fix = "; a newer sakuga_render wrote it: upgrade sakuga_render" if got > version else ""
+            raise Node(got, self.file, "version").error(f"is {got}, this sakuga_render reads {reads}{fix}")
+        value = self.value
+        for v in range(got, version):
+            value = UPGRADES[schema][v](value)
+        self.value = value
 
 
 def one_of(node: Node, key: str, choices: list[str] | tuple[str, ...], default: Any = _MISSING) -> Any:
