@@ -3,10 +3,35 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
+
+#: The repository (the sample character is in ``ROOT / "rigs" / "hana"``).
+ROOT = Path(__file__).resolve().parent.parent
+#: The sample's shots.
+WAVE = ROOT / "rigs" / "hana" / "wave.shot.json"
+TALK = ROOT / "rigs" / "hana" / "talk.shot.json"
+PAN = ROOT / "rigs" / "hana" / "pan.shot.json"
+
+
+def run(*args, cwd=None) -> tuple[int, str, str]:
+    """Run the console entry point in a subprocess (a real process: exit code, streams)."""
+    proc = subprocess.run([sys.executable, "-m", "sakuga_render.cli", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def cli(argv, capsys) -> tuple[int, str, str]:
+    """Run the CLI's ``main`` in this process: (exit code, stdout, stderr)."""
+    from sakuga_render.cli import main
+
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 def write_png(path: Path, rgba: np.ndarray) -> Path:

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import os
 import re
-from pathlib import Path
 
 from sakuga_render import api
 from sakuga_render.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
+from rigkit import ROOT
 
 
 def _readme_example() -> str:

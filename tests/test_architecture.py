@@ -12,7 +12,7 @@ import re
 import tomllib
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from rigkit import ROOT
 PACKAGE = ROOT / "sakuga_render"
 
 

@@ -4,12 +4,12 @@ shapes, determinism, one-line errors, and the plan / movie / graphs / CLI wiring
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.util
 import json
 import re
 import struct
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +33,9 @@ from sakuga_render.shapes import Shape, holds_track, mouth_holds, pause_shape
 from sakuga_render.shot import MouthSettings, apply_overrides, load_shot
 
 from mouthkit import check_layout, check_minimum_hold
-from rigkit import mini_character, write_json
+import rigkit
+from rigkit import ROOT, mini_character, write_json
 
-ROOT = Path(__file__).resolve().parent.parent
 TALK = ROOT / "rigs" / "hana" / "talk.shot.json"
 DIALOGUE = ROOT / "rigs" / "hana" / "dialogue.wav"
 C, M, O = Shape.CLOSED, Shape.MID, Shape.OPEN
@@ -107,10 +107,7 @@ def bursts(rate: int, duration: float, syllables, f0: float = 200.0) -> np.ndarr
     return x
 
 
-def run(*args):
-    proc = subprocess.run([sys.executable, "-m", "sakuga_render.cli", *map(str, args)],
-                          capture_output=True, text=True, cwd=ROOT)
-    return proc.returncode, proc.stdout, proc.stderr
+run = functools.partial(rigkit.run, cwd=ROOT)
 
 
 def first_open(shapes) -> int:

@@ -17,7 +17,7 @@ import pytest
 from sakuga_render.audio import FPS, Wav, frame_envelope, mouth_from_audio, sustained
 from sakuga_render.shapes import Shape
 
-ROOT = Path(__file__).resolve().parent.parent
+from rigkit import ROOT
 _spec = importlib.util.spec_from_file_location("audio_cases", ROOT / "bench" / "audio_cases.py")
 audio_cases = importlib.util.module_from_spec(_spec)
 sys.modules["audio_cases"] = audio_cases  # its dataclasses look their module up

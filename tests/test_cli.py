@@ -10,14 +10,7 @@ from PIL import Image
 
 from sakuga_render.cli import main
 
-from rigkit import frames_in, mini_character
-
-
-def run(*args):
-    """Run the console entry point in a subprocess (a real process: exit code, streams)."""
-    proc = subprocess.run([sys.executable, "-m", "sakuga_render.cli", *map(str, args)],
-                          capture_output=True, text=True)
-    return proc.returncode, proc.stdout, proc.stderr
+from rigkit import frames_in, mini_character, run
 
 
 def test_render_writes_png_and_exr_sequences(tmp_path):

@@ -16,8 +16,7 @@ from sakuga_render import farm
 from sakuga_render.cli import main
 from sakuga_render.render import RenderOptions, output_digest, render, render_range
 
-ROOT = Path(__file__).resolve().parent.parent
-WAVE = ROOT / "rigs" / "hana" / "wave.shot.json"
+from rigkit import ROOT, WAVE
 TALK = ROOT / "rigs" / "hana" / "talk.shot.json"
 SCALE = ["--scale", "0.25"]
 

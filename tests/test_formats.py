@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,9 +13,9 @@ from sakuga_render.cli import main
 from sakuga_render.errors import SakugaError
 from sakuga_render.formats import InputOptions, open_inputs
 
-ROOT = Path(__file__).resolve().parent.parent
+from rigkit import ROOT, WAVE
 SPINE = ROOT / "tests" / "spine"
-SHOT = ROOT / "rigs" / "hana" / "wave.shot.json"
+SHOT = WAVE
 
 
 def test_each_reader_is_chosen_by_suffix_or_schema(tmp_path):

@@ -19,7 +19,7 @@ from sakuga_render.render import render_frame
 from sakuga_render.cutout import open_rig
 from sakuga_render.shot import apply_overrides, load_shot
 
-ROOT = Path(__file__).resolve().parent.parent
+from rigkit import ROOT
 GOLDEN = ROOT / "tests" / "golden"
 PIXEL_TOLERANCE = 2        # 8-bit levels
 FRACTION_TOLERANCE = 0.001  # of all pixels

@@ -5,7 +5,6 @@ import json
 import subprocess
 import sys
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,9 +19,8 @@ from sakuga_render.motion import Target
 from sakuga_render.shot import SakugaSettings
 from sakuga_render.timing import SegmentTiming, Spacing
 
-ROOT = Path(__file__).resolve().parent.parent
+from rigkit import ROOT, WAVE
 PAN = ROOT / "rigs" / "hana" / "pan.shot.json"
-WAVE = ROOT / "rigs" / "hana" / "wave.shot.json"
 
 
 @pytest.fixture(scope="module")

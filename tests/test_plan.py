@@ -17,9 +17,8 @@ from sakuga_render.shot import SakugaSettings, apply_overrides, load_shot
 from sakuga_render.timing import Spacing
 
 from mouthkit import check_layout, check_minimum_hold, check_shapes
-from rigkit import mini_character, write_json
+from rigkit import ROOT, mini_character, write_json
 
-ROOT = Path(__file__).resolve().parent.parent
 PAPER_KEYS = (0, 10, 25, 35, 50, 60, 75, 85, 100)
 
 
@@ -341,13 +340,12 @@ def test_segment_override_keeps_its_key(mini_rig):
 
 
 @pytest.mark.parametrize("shot_name", ["wave", "talk", "pan"])
-def test_repeated_values_are_the_previous_pose(shot_name):
+def test_repeated_values_are_the_previous_pose(shot_name, sample_shot):
     """A frame `Plan.repeats_previous` flags poses as the frame before it, and the frame
     source's runs (which skip posing such frames) are the runs of the frames' own poses."""
-    from sakuga_render.api import open_shot
     from sakuga_render.frames import FrameSource
 
-    opened = open_shot(ROOT / "rigs" / "hana" / f"{shot_name}.shot.json")
+    opened = sample_shot(shot_name)
     rig, plan = opened.renderable_rig(), opened.plan
     source = FrameSource(rig, plan, (480, 270), sources={})
     prints = [source.pose(i).fingerprint() for i in range(plan.n_frames)]

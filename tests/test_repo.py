@@ -4,7 +4,7 @@ import ast
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from rigkit import ROOT
 DOC = ROOT / "docs" / "timing-model.md"
 
 # the files a reader or a tool opens: top-level files and the project's folders

@@ -504,12 +504,11 @@ def test_graphs_eye_rows_merge_only_when_in_sync_and_arc_plot(mini, tmp_path):
 
 
 
-def test_sheet_box_is_what_the_camera_shows(repo_root):
+def test_sheet_box_is_what_the_camera_shows(sample_shot):
     """A panning camera moves the character in the frame: the sheet's box follows it there."""
-    from sakuga_render.api import open_shot
     from sakuga_render.camera import camera_values, view_matrix
 
-    opened = open_shot(repo_root / "rigs" / "hana" / "pan.shot.json")
+    opened = sample_shot("pan")
     rig, plan = opened.renderable_rig(), opened.plan
     canvas = (rig.canvas.width, rig.canvas.height)
     frames = [0, plan.n_frames - 1]

@@ -31,8 +31,8 @@ from sakuga_render.timing import Spacing
 sys.path.insert(0, str(Path(__file__).parent))
 from cdp import Browser, chromium_path  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-SHOT = ROOT / "rigs" / "hana" / "wave.shot.json"
+from rigkit import ROOT, WAVE
+SHOT = WAVE
 SCALE = 0.2  # 384x216 drawings: small enough to be quick, large enough to tell frames apart
 
 

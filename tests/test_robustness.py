@@ -27,10 +27,9 @@ from sakuga_render.render import render_frame
 from sakuga_render.cutout import open_rig
 from sakuga_render.shot import load_shot
 
-from rigkit import frames_in, mini_character
+from rigkit import ROOT, WAVE, frames_in, mini_character
 
-ROOT = Path(__file__).resolve().parent.parent
-SHOT = ROOT / "rigs" / "hana" / "wave.shot.json"
+SHOT = WAVE
 
 
 def test_resume_skips_complete_frames_and_matches_a_full_render(tmp_path, capsys):

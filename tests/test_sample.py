@@ -12,15 +12,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from sakuga_render.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def _cli(argv, capsys):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from rigkit import ROOT
+from rigkit import cli as _cli
 
 
 def _png(path: Path) -> np.ndarray:

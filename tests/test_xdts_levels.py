@@ -11,20 +11,13 @@ import pytest
 from PIL import Image
 
 import opentoonz_xdts as ot
-from rigkit import mini_character, write_json
+from rigkit import ROOT, mini_character, write_json
+from rigkit import cli as _cli
 from sakuga_render import api
-from sakuga_render.cli import main
 from sakuga_render.frames import FrameSource, output_size
 from sakuga_render.review.timesheet import sheet_tracks
 from sakuga_render.review.xdts_levels import LEVEL_INDEX, opentoonz_level_name
 
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def _cli(argv, capsys):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def _mini(folder: Path, **canvas) -> Path:
