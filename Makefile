@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT := out/preview
 
-.PHONY: install preview test golden-update lint bench spine-reference spine-conformance spine-pixels clean
+.PHONY: install preview test test-fast golden-update lint bench spine-reference spine-conformance spine-pixels clean
 
 install: $(STAMP)
 
@@ -56,6 +56,9 @@ preview: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
 
 golden-update: $(STAMP)
 	$(BIN)/python -m pytest -q tests/test_golden.py --golden-update
