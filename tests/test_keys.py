@@ -74,3 +74,20 @@ def test_merged_keys_are_a_koma_apart_and_cover_every_point(n, koma, times):
     for k in keys:
         for p in k.points:
             assert min(abs(round(p) - f) for f in frames) == abs(round(p) - k.frame)
+
+
+@settings(max_examples=150, deadline=None)
+@given(n=st.integers(2, 120), koma=st.integers(1, 6),
+       times=st.lists(st.lists(st.floats(-5, 130, allow_nan=False), max_size=12), max_size=4),
+       overrides=st.dictionaries(st.integers(0, 119), st.integers(1, 6), max_size=4))
+def test_no_segment_is_shorter_than_its_koma_whatever_the_overrides(n, koma, times, overrides):
+    """With per-segment overrides (fixed keys with their own koma), every segment is at least the
+    koma of the key it starts at, except a segment between two keys that are fixed anyway."""
+    overrides = {f: k for f, k in overrides.items() if 0 < f < n - 1}
+    fixed = {0, n - 1} | set(overrides)
+    gap = overrides.get
+    frames = frames_of(merge_key_times({f"c{i}": ts for i, ts in enumerate(times)}, n,
+                                       lambda f: gap(f, koma), fixed=overrides))
+    assert set(overrides) <= set(frames)
+    for a, b in zip(frames, frames[1:]):
+        assert b - a >= gap(a, koma) or (a in fixed and b in fixed), (a, b, frames)
