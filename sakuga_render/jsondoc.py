@@ -111,19 +111,37 @@ def load_json(path: str | Path) -> Any:
         ) from None
     except OSError as exc:
         raise SakugaError(f"cannot read: {exc.strerror}", file=path) from None
+    return parse_json(text, file=path)
+
+
+def _no_constant(name: str) -> Any:
+    raise _Constant(name)
+
+
+class _Constant(Exception):
+    pass
+
+
+def parse_json(text: str, *, file: str | Path | None = None, constants: bool = True) -> Any:
+    """Parse JSON ``text`` (from ``file``, named in the message) like `load_json`;
+    ``constants=False`` also refuses ``NaN`` and ``Infinity`` (not JSON, but Python reads them)."""
     try:
-        return json.loads(text, object_pairs_hook=_reject_duplicate_keys, parse_int=_parse_int)
+        return json.loads(text, object_pairs_hook=_reject_duplicate_keys, parse_int=_parse_int,
+                          parse_constant=None if constants else _no_constant)
+    except _Constant as exc:
+        raise JsonSyntaxError(f"holds {exc.args[0]}, which is not JSON; give a number",
+                              file=file) from None
     except json.JSONDecodeError as exc:
         raise JsonSyntaxError(
             f"invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}; fix the syntax there",
-            file=path,
+            file=file,
         ) from None
     except _DuplicateKey as exc:
         raise JsonSyntaxError(
-            f"the key '{exc.args[0]}' appears twice in one object; keep one of them", file=path
+            f"the key '{exc.args[0]}' appears twice in one object; keep one of them", file=file
         ) from None
     except RecursionError:
-        raise JsonSyntaxError("nested too deeply to be a valid document", file=path) from None
+        raise JsonSyntaxError("nested too deeply to be a valid document", file=file) from None
 
 
 def _describe(value: Any) -> str:

@@ -24,3 +24,11 @@ MAX_JOBS = max(64, os.cpu_count() or 1)
 MAX_KEY_VALUE = 1e9
 #: Pixels of one part image (8192 x 8192), checked from the header before decoding.
 MAX_IMAGE_PIXELS = 64 * 1024 * 1024
+#: Bytes of one request body to the review server (``review --serve``): a settings object is
+#: well under a kilobyte, so a larger ``Content-Length`` is refused (413) before reading it.
+MAX_REQUEST_BYTES = 1024 * 1024
+#: Nesting of a request body's JSON: a settings object is one level deep.
+MAX_REQUEST_JSON_DEPTH = 32
+#: Seconds the review server waits on a client's socket (a request line, headers or a body
+#: that does not arrive is answered 408 or dropped, never waited for without end).
+REQUEST_TIMEOUT = 10.0

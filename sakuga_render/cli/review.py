@@ -170,6 +170,7 @@ def cmd_review(args: argparse.Namespace) -> int:
     import tempfile
 
     from ..review.page import LiveSession, check_out, serve
+    from ..review.server import check_host_name
 
     if args.save:
         return _save_to_shot(args)
@@ -180,6 +181,9 @@ def cmd_review(args: argparse.Namespace) -> int:
         raise OutputError(f"--scale {args.scale:g}: expected a factor in (0, 1] (default 0.5)")
     if not 0 <= args.port <= 65535:
         raise OutputError(f"--port {args.port}: expected 0-65535 (0 picks a free port)")
+    hosts = tuple(check_host_name(h) for h in args.host or ())
+    if hosts and not args.serve:
+        raise OutputError("--host names a host of --serve; add --serve")
     if args.out is not None:
         check_out(args.out)
     shot = open_from_args(args, renderable=True)
@@ -195,7 +199,7 @@ def cmd_review(args: argparse.Namespace) -> int:
         session = LiveSession(folder, shot.name, rig, shot.motion, shot.settings,
                               scale=args.scale, settings_file=origin,
                               shot_file=api.shot_file_of(shot))
-        serve(session, args.port, quiet=args.quiet,
+        serve(session, args.port, quiet=args.quiet, hosts=hosts,
               ready=lambda url: print(f"serving {url} (127.0.0.1 only; Ctrl-C stops)", flush=True))
     return 0
 
@@ -332,6 +336,11 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
                    help="write the given --koma, --spacing, --tame, --tsume, --seed into the "
                    "shot file (keeping its text; the old one as SHOT.bak) and stop; the page "
                    "shows this command for what was chosen in it")
+    o.add_argument("--host", action="append", metavar="NAME[:PORT]",
+                   help="with --serve, also accept requests addressed to NAME (a name of this "
+                   "machine or an SSH tunnel's; repeatable). Without it only 127.0.0.1, "
+                   "localhost and [::1] with --port are answered; the server listens on "
+                   "127.0.0.1 either way")
     add_quiet_flag(o)
     return {"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
             "timesheet": cmd_timesheet, "review": cmd_review}

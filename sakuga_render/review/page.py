@@ -43,21 +43,22 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from http import HTTPStatus
-from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 from PIL import Image
 
-from ..errors import OutputError, SakugaError
+from .. import checks
+from ..errors import OutputError, SakugaError, SettingsError
 from ..io.atomic import write_bytes, write_text
+from ..jsondoc import MAX_INTEGER
 from ..interfaces import HasBones
 from ..interfaces import RenderableRig as Rig
 from ..plan import Plan
 from ..pose import Pose
 from .graphs import channel_groups
+from .server import Endpoint, serve_folder
 from .movie import FPS, FrameRenderer, opaque_background, panel_size
 from .timesheet import sheet_tracks
 
@@ -70,6 +71,7 @@ __all__ = [
     "page_data",
     "write_page",
     "LiveSession",
+    "endpoints",
     "serve",
     "seconds_frames",
     "check_out",
@@ -363,6 +365,36 @@ def decision_data(shot_file: Path | None, inputs: list[str], settings) -> dict[s
             "values": live_values(settings)}
 
 
+_INTEGER_TEXT = re.compile(r"[+-]?[0-9]{1,30}")
+_NUMBER_TEXT = re.compile(r"[+-]?(?:[0-9]{1,30}(?:\.[0-9]{0,30})?|\.[0-9]{1,30})"
+                          r"(?:[eE][+-]?[0-9]{1,4})?")
+
+
+def _shown(value: Any) -> str:
+    text = repr(value) if isinstance(value, str) else json.dumps(value, allow_nan=True)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _page_number(changes: dict[str, Any], key: str, *, integer: bool = False
+                 ) -> Any:
+    """``changes[key]`` as the page sends it (a JSON number or the text of a form field) read
+    as an integer or a number; None when absent or empty; else a `SettingsError`."""
+    v = changes.get(key)
+    if v is None or v == "":
+        return None
+    if isinstance(v, str) and (_INTEGER_TEXT if integer else _NUMBER_TEXT).fullmatch(v.strip()):
+        return int(v) if integer else float(v)
+    if checks.is_int(v):
+        return int(v) if integer else float(v)
+    if not integer and checks.is_real(v):
+        return float(v)
+    if integer and checks.is_real(v):
+        if key == "koma":
+            checks.KOMA.check(v, flag=key)
+        raise SettingsError(f"{key} {_shown(v)}: expected a whole number")
+    raise SettingsError(f"{key} {_shown(v)}: expected {'an integer' if integer else 'a number'}")
+
+
 class _PoseCache:
     """A renderer's poses, evaluated once (the smooth version does not change in live mode)."""
 
@@ -451,26 +483,25 @@ class LiveSession:
 
         unknown = sorted(set(changes) - set(LIVE_FIELDS))
         if unknown:
-            raise SakugaError(f"unknown setting {unknown[0]!r}; the page can change "
-                              + ", ".join(LIVE_FIELDS))
-
-        def num(key, kind):
-            v = changes.get(key)
-            if v is None or v == "":
-                return None
-            try:
-                return kind(v)
-            except (TypeError, ValueError):
-                raise SakugaError(f"{key} {v!r}: expected a number") from None
+            raise SettingsError(f"unknown setting {_shown(unknown[0])}; the page can change "
+                                + ", ".join(LIVE_FIELDS))
 
         spacing = changes.get("spacing") or None
-        if spacing is not None and spacing not in {s.value for s in Spacing}:
-            raise SakugaError(f"spacing {spacing!r}: choose from "
-                              + ", ".join(s.value for s in Spacing))
-        return apply_overrides(self.settings, koma=num("koma", int),
+        if spacing is not None and (not isinstance(spacing, str)
+                                    or spacing not in {s.value for s in Spacing}):
+            raise SettingsError(f"spacing {_shown(spacing)}: choose from "
+                                + ", ".join(s.value for s in Spacing))
+        koma = _page_number(changes, "koma", integer=True)
+        if koma is not None:
+            checks.KOMA.check(koma, flag="koma")
+        seed = _page_number(changes, "seed", integer=True)
+        if seed is not None and abs(seed) > MAX_INTEGER:
+            raise SettingsError(f"seed {seed}: expected an integer of at most {MAX_INTEGER} "
+                                "(2**53) in size")
+        return apply_overrides(self.settings, koma=koma,
                                spacing=Spacing(spacing) if spacing else None,
-                               tame=num("tame", float), tsume=num("tsume", float),
-                               seed=num("seed", int))
+                               tame=_page_number(changes, "tame"),
+                               tsume=_page_number(changes, "tsume"), seed=seed)
 
     def replan(self, changes: dict[str, Any]) -> dict[str, Any]:
         """The page data for the shot with ``changes``; new drawings as poses (``poses``)."""
@@ -548,69 +579,19 @@ class LiveSession:
                 "background": list(opaque_background(self.rig.canvas.background))}
 
 
-def _handler(session: LiveSession, quiet: bool):
-    class Handler(SimpleHTTPRequestHandler):
-        def __init__(self, *a, **kw):
-            super().__init__(*a, directory=str(session.folder), **kw)
-
-        def log_message(self, fmt, *args):  # noqa: D401 - stdlib signature
-            if not quiet:
-                super().log_message(fmt, *args)
-
-        def end_headers(self):
-            self.send_header("Cache-Control", "no-cache")
-            super().end_headers()
-
-        def _json(self, status: int, doc: Any) -> None:
-            body = json.dumps(doc, separators=(",", ":")).encode()
-            self.send_response(status)
-            self.send_header("Content-Type", "application/json")
-            self.send_header("Content-Length", str(len(body)))
-            self.end_headers()
-            self.wfile.write(body)
-
-        def do_GET(self):
-            if self.path == "/api/session":
-                return self._json(HTTPStatus.OK, session.session())
-            return super().do_GET()
-
-        def do_POST(self):
-            endpoints = {"/api/plan": session.replan, "/api/save": session.save,
-                         "/api/undo": lambda _body: session.undo()}
-            if self.path not in endpoints:
-                return self._json(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint {self.path}"})
-            try:
-                length = int(self.headers.get("Content-Length", "0"))
-                body = json.loads(self.rfile.read(length) or b"{}")
-                if not isinstance(body, dict):
-                    raise SakugaError("expected a JSON object")
-                return self._json(HTTPStatus.OK, endpoints[self.path](body))
-            except json.JSONDecodeError as exc:
-                return self._json(HTTPStatus.BAD_REQUEST, {"error": f"bad JSON: {exc}"})
-            except SakugaError as exc:
-                return self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc)})
-
-    return Handler
+def endpoints(session: LiveSession) -> dict[str, Endpoint]:
+    """The live page's API; every call passes the checks of :mod:`.server`."""
+    return {"/api/session": Endpoint("GET", lambda _doc: session.session()),
+            "/api/plan": Endpoint("POST", session.replan),
+            "/api/save": Endpoint("POST", session.save),
+            "/api/undo": Endpoint("POST", lambda _doc: session.undo())}
 
 
 def serve(session: LiveSession, port: int = 8024, *, quiet: bool = False,
-          ready: Callable[[str], None] | None = None) -> None:
+          hosts: tuple[str, ...] = (), ready: Callable[[str], None] | None = None) -> None:
     """Serve the page and its live re-planning on ``127.0.0.1:port`` until interrupted.
 
-    ``port`` 0 picks a free port. ``ready`` is called with the page's URL once
-    the server listens.
+    ``port`` 0 picks a free port; ``hosts`` are further ``Host`` names to accept.
+    ``ready`` is called with the page's URL once the server listens.
     """
-    try:
-        server = ThreadingHTTPServer(("127.0.0.1", port), _handler(session, quiet))
-    except OSError as exc:
-        raise OutputError(f"cannot listen on 127.0.0.1:{port} ({exc.strerror}); choose another "
-                          "--port (0 picks a free one)") from None
-    server.daemon_threads = True
-    url = f"http://127.0.0.1:{server.server_address[1]}/"
-    if ready is not None:
-        ready(url)
-    try:
-        server.serve_forever()
-    finally:
-        server.server_close()
-
+    serve_folder(session.folder, endpoints(session), port, hosts=hosts, quiet=quiet, ready=ready)
