@@ -240,16 +240,18 @@ def open_inputs(paths: Sequence[str | Path], options: InputOptions | None = None
     """Open the user's input files with the reader that takes them (one-line errors)."""
     given = [Path(p) for p in paths]
     opts = options or InputOptions()
+    # every path the user gave, --model included: outputs may not replace one of them
+    named = tuple(given) + ((Path(opts.live2d_model),) if opts.live2d_model is not None else ())
     if not 1 <= len(given) <= 2:
         raise SakugaError(f"expected a shot file, or a rig and a motion (got {len(given)} paths)")
     docs: list[Any] = []
     for reader in READERS:  # by suffix alone first: no file is parsed twice for a shot
         if reader.takes(given, [None] * len(given)):
-            return replace(reader.read(given, opts), inputs=tuple(given))
+            return replace(reader.read(given, opts), inputs=named)
     docs = [load_json(p) for p in given]
     for reader in READERS:
         if reader.takes(given, docs):
-            return replace(reader.read(given, opts), inputs=tuple(given))
+            return replace(reader.read(given, opts), inputs=named)
     if len(given) == 1 and _schema(docs[0]) in ("sakuga_render.rig", "sakuga_render.motion"):
         raise SakugaError(f"{given[0]}: a {_schema(docs[0]).split('.')[1]} alone is not a shot; "
                           "give a rig and a motion, or a .shot.json naming both")

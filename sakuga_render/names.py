@@ -7,7 +7,9 @@ temporaries), no control characters, at most `MAX_NAME_BYTES` bytes.
 
 from __future__ import annotations
 
+import os
 import unicodedata
+from pathlib import Path
 
 #: Longest name in UTF-8 bytes: with ``.manifest.json``, a frame number and a temporary's
 #: ``.tmpPID`` it stays below the 255-byte file-name limit of common file systems.
@@ -43,3 +45,12 @@ def name_problem(name: str) -> str | None:
         return (f"is {len(name.encode('utf-8'))} bytes long, over the limit of {MAX_NAME_BYTES}; "
                 "give a shorter name")
     return None
+
+
+def is_inside(path: str | Path, folder: str | Path) -> bool:
+    """True when ``path``, symlinks seen through, is ``folder`` or below it: the one test of
+    "stays inside a folder" (a rig's image root, a shot's paintings, a command's output
+    folders, the review server's files)."""
+    real_root = os.path.normcase(os.path.realpath(folder))
+    real = os.path.normcase(os.path.realpath(path))
+    return os.path.commonpath([real_root, real]) == real_root

@@ -15,6 +15,7 @@ from pathlib import Path
 from .errors import (CycleError, DuplicateNameError, ImageError, ReferenceError_, SchemaError,
                      did_you_mean)
 from . import limits
+from .names import is_inside
 from .jsondoc import Node, load_json, one_of
 from .timebase import FPS
 from .transform import AFFINE_FIELDS, Affine
@@ -228,9 +229,8 @@ def resolve_image(root: Path, rel: str, node: Node) -> Path:
         raise node.error(f"'{rel}' leaves the image root with '..'; keep images inside {root}",
                          ImageError)
     full = root / p
-    real_root = Path(os.path.realpath(root))
-    real = Path(os.path.realpath(full))
-    if real != real_root and real_root not in real.parents:
+    if not is_inside(full, root):
+        real = os.path.realpath(full)
         raise node.error(f"'{rel}' resolves outside the image root (a symlink to {real}); "
                          f"copy the image into {root}", ImageError)
     if not full.exists():

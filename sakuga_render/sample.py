@@ -16,12 +16,14 @@ leave the rig's project (`sakuga_render.rig.project_folder`) is unchanged.
 
 from __future__ import annotations
 
+import os
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import OutputError, SakugaError
 from .io.atomic import write_bytes
+from .io.overwrite import check_stays_inside
 
 __all__ = ["SAMPLE_NAME", "PARTS_FOLDER", "SampleResult", "sample_sources", "write_sample"]
 
@@ -78,6 +80,9 @@ class SampleResult:
 
 
 def _check_dest(dest: Path, force: bool) -> Path:
+    if os.path.islink(dest) and not dest.exists():
+        raise OutputError(f"{dest} is a symlink to {os.readlink(dest)}, which does not exist; "
+                          "create that folder, or give another folder for the sample")
     if dest.exists() and not dest.is_dir():
         raise OutputError(f"{dest} is a file; give a folder for the sample")
     if dest.is_dir() and any(dest.iterdir()) and not force:
@@ -85,6 +90,7 @@ def _check_dest(dest: Path, force: bool) -> Path:
                           f"the sample's files ({SAMPLE_NAME}/) into it")
     folder = dest / SAMPLE_NAME
     for sub in (folder, folder / PARTS_FOLDER):
+        check_stays_inside(dest, sub, "folder")
         if sub.exists() and not sub.is_dir():
             raise OutputError(f"{sub} is a file where the sample's folder goes; move it")
     return folder
@@ -100,7 +106,11 @@ def write_sample(dest: str | Path, *, force: bool = False) -> SampleResult:
     dest = Path(dest)
     folder = _check_dest(dest, force)
     rig_files, part_files = sample_sources()
-    (folder / PARTS_FOLDER).mkdir(parents=True, exist_ok=True)
+    try:
+        (folder / PARTS_FOLDER).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the sample's folder {folder / PARTS_FOLDER} "
+                          f"({exc.strerror}); give a folder you can write") from None
     written = []
     for src in rig_files:
         data = src.read_bytes()

@@ -15,10 +15,11 @@ from typing import Any
 from . import checks
 from .audio import AudioThresholds
 from .camera import Background
-from .names import name_problem
-from .errors import SettingsError
+from .names import is_inside, name_problem
+from .errors import ImageError, SettingsError
 from .jsondoc import Node, load_json, one_of
 from .layers import CAMERA_LAYER, SELECTOR_KINDS, LayerSettings, Selector
+from .rig import project_folder
 from .timing import SegmentTiming, Spacing
 
 SHOT_SCHEMA = "sakuga_render.shot"
@@ -331,6 +332,12 @@ def read_backgrounds(doc: Node) -> tuple[Background, ...]:
                 "is empty; give the painting's PNG, relative to the shot file", SettingsError)
         parallax = float(checks.PARALLAX.check_field(bn, "parallax",
                                                      bn.get("parallax", "number", 1.0)))
+        project = project_folder(Path(bn.file))
+        if not is_inside(Path(bn.file).parent / image, project):
+            raise Node(image, bn.file, bn.child_path("image")).error(
+                f"is '{image}', which leads outside the project {project}; copy the painting "
+                "into it (a shot's paintings stay in its project, as a rig's images do)",
+                ImageError)
         if not (Path(bn.file).parent / image).is_file():
             raise Node(image, bn.file, bn.child_path("image")).error(
                 f"is '{image}', which is not a file; give the painting's PNG, relative to the "

@@ -800,3 +800,131 @@ def test_an_image_checked_by_the_loader_is_decoded_once_unless_it_changed(tmp_pa
     path.write_bytes(path.read_bytes()[:-20])  # now broken: refused, not the kept pixels
     with pytest.raises(part_images.UnreadableImage):
         part_images.decode_rgba(path, 10_000)
+
+
+# -- writing through symlinks, and onto inputs ------------------------------------------
+
+def _user_folder(tmp_path):
+    """A folder of the user's that no command may write in (a file named like a drawing)."""
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "0123456789abcdef.png").write_bytes(b"the user's own file")
+    (user / "mini.0001.png").write_bytes(b"the user's own file")
+    return user
+
+
+def test_review_page_image_folder_that_is_a_symlink_out_is_refused(tmp_path, capsys):
+    _, _, shot = mini_character(tmp_path / "rig")
+    user = _user_folder(tmp_path)
+    for sub in ("img", "parts"):
+        page = tmp_path / f"page_{sub}"
+        page.mkdir()
+        os.symlink(user, page / sub)
+        refused(tmp_path, capsys, ["review", shot, "-o", page],
+                f"{page / sub} leads outside {page} (a symlink to {user}), and this command "
+                "writes files in it; remove the link, or choose another -o")
+    # a link that stays inside the page folder is followed
+    page = tmp_path / "page_ok"
+    (page / "drawings").mkdir(parents=True)
+    os.symlink(page / "drawings", page / "img")
+    assert main(["review", str(shot), "-o", str(page), "--quiet", "--scale", "0.5"]) == 0
+    assert list((page / "drawings").glob("*.png"))
+
+
+@pytest.mark.parametrize("levels", ["--levels", "--no-levels"])
+def test_timesheet_level_folder_that_is_a_symlink_out_is_refused(tmp_path, capsys, levels):
+    _, _, shot = mini_character(tmp_path / "rig")
+    out = tmp_path / "x"
+    out.mkdir()
+    assert main(["timesheet", str(shot), "-o", str(out / "mini.xdts"), "--quiet"]) == 0
+    level = next(p for p in sorted(out.iterdir()) if p.is_dir())
+    user = tmp_path / "user"
+    level.rename(user)  # the user moved the level folder away and linked it back
+    os.symlink(user, level)
+    refused(tmp_path, capsys, ["timesheet", shot, "-o", out / "mini.xdts", levels],
+            f"{level} leads outside {out} (a symlink to {user}), and this command writes files "
+            "in it; remove the link, or choose another -o")
+    assert user.is_dir() and list(user.iterdir())
+
+
+def test_sample_does_not_write_through_a_symlink(tmp_path, capsys, monkeypatch):
+    user = _user_folder(tmp_path)
+    dest = tmp_path / "dest"
+    dest.mkdir()
+    os.symlink(user, dest / "hana")
+    refused(tmp_path, capsys, ["sample", dest, "--force"],
+            f"{dest / 'hana'} leads outside {dest} (a symlink to {user}), and this command "
+            "writes files in it; remove the link, or choose another folder")
+    (dest / "hana").unlink()
+    (dest / "hana").mkdir()
+    os.symlink(user, dest / "hana" / "parts")
+    refused(tmp_path, capsys, ["sample", dest, "--force"],
+            f"{dest / 'hana' / 'parts'} leads outside {dest} (a symlink to {user}), and this "
+            "command writes files in it; remove the link, or choose another folder")
+    dangling = tmp_path / "dangling"
+    os.symlink(tmp_path / "gone", dangling)
+    refused(tmp_path, capsys, ["sample", dangling],
+            f"{dangling} is a symlink to {tmp_path / 'gone'}, which does not exist; create that "
+            "folder, or give another folder for the sample")
+    # a folder that cannot be written (root writes anywhere, so the refusal is simulated)
+    real_mkdir = Path.mkdir
+
+    def read_only(self, *a, **k):
+        if self.is_relative_to(tmp_path / "ro"):
+            raise PermissionError(13, "Permission denied", str(self))
+        return real_mkdir(self, *a, **k)
+
+    (tmp_path / "ro").mkdir()
+    monkeypatch.setattr(Path, "mkdir", read_only)
+    refused(tmp_path, capsys, ["sample", tmp_path / "ro"],
+            f"cannot create the sample's folder {tmp_path / 'ro' / 'hana' / 'parts'} "
+            "(Permission denied); give a folder you can write")
+
+
+def _shot_with_painting(tmp_path, image="bg.png"):
+    from rigkit import solid, write_png
+
+    _, _, shot = mini_character(tmp_path / "rig")
+    painting = write_png(tmp_path / "rig" / "bg.png", solid(80, 48, (90, 120, 60, 255)))
+    doc = json.loads(shot.read_text())
+    shot.write_text(json.dumps({**doc, "background": [{"image": image, "x": -8, "y": 0}]}))
+    return shot, painting
+
+
+@pytest.mark.parametrize("command", [["sheet"], ["plan"], ["movie", "--format", "png"]])
+def test_outputs_may_not_replace_the_background_painting(tmp_path, capsys, command):
+    shot, painting = _shot_with_painting(tmp_path)
+    refused(tmp_path, capsys, [command[0], shot, "-o", painting, *command[1:]],
+            f"-o {painting} is an input of this command ({painting}); writing it would destroy "
+            "it: choose another output path")
+
+
+def test_background_painting_may_not_leave_the_project(tmp_path, capsys):
+    from rigkit import solid, write_png
+
+    write_png(tmp_path / "outside.png", solid(80, 48))
+    shot, _ = _shot_with_painting(tmp_path, "../outside.png")
+    refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
+            f"{shot}: background[0].image is '../outside.png', which leads outside the project "
+            f"{tmp_path / 'rig'}; copy the painting into it (a shot's paintings stay in its "
+            "project, as a rig's images do)")
+    os.symlink(tmp_path / "outside.png", tmp_path / "rig" / "link.png")
+    shot, _ = _shot_with_painting(tmp_path / "b", "link.png")
+    os.symlink(tmp_path / "outside.png", tmp_path / "b" / "rig" / "link.png")
+    refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
+            f"{shot}: background[0].image is 'link.png', which leads outside the project "
+            f"{tmp_path / 'b' / 'rig'}; copy the painting into it (a shot's paintings stay in its "
+            "project, as a rig's images do)")
+
+
+@pytest.mark.parametrize("command", [["live2d", "convert"], ["plan"]])
+def test_outputs_may_not_replace_the_live2d_model(tmp_path, capsys, command):
+    from live2d_kit import model3, talking_motion, write
+
+    src = tmp_path / "m.motion3.json"
+    write(src, talking_motion(wrong_counts=False))
+    model = tmp_path / "Mao.model3.json"
+    model.write_text(json.dumps(model3()), encoding="utf-8")
+    refused(tmp_path, capsys, [*command, src, "--model", model, "-o", model],
+            f"-o {model} is an input of this command ({model}); writing it would destroy it: "
+            "choose another output path")

@@ -439,10 +439,11 @@ def check_render_flags(args: argparse.Namespace) -> None:
 
 
 def shot_input_files(shot: OpenShot) -> list[Path]:
-    """Every file the opened inputs were read from: the paths given, the shot, rig and motion
-    files, the dialogue WAV and the rig's own files (its images). Outputs may not be these."""
+    """Every file the opened inputs were read from: the paths given (``--model`` too), the
+    shot, rig and motion files, the dialogue WAV, the background paintings and the rig's own
+    files (its images). Outputs may not be these."""
     files = [*shot.opened.inputs, shot.opened.path, getattr(shot.motion, "path", None),
-             shot.settings.mouth.audio]
+             shot.settings.mouth.audio, *(bg.image for bg in shot.settings.backgrounds)]
     input_files = getattr(shot.rig, "input_files", None)
     return [Path(p) for p in files if p] + (list(input_files()) if input_files else [])
 

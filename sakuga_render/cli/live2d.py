@@ -124,7 +124,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
     out = _output_path(Path(args.output), source)
     from ..io.overwrite import check_output_file
 
-    check_output_file(out, [source], "-o")
+    check_output_file(out, [source, *([args.model] if getattr(args, "model", None) else [])],
+                      "-o")
     fade_in = _fade_seconds(getattr(args, "fade_in", None), "--fade-in")
     fade_out = _fade_seconds(getattr(args, "fade_out", None), "--fade-out")
     name, rig, motion, plan = load_live2d_inputs(source, args)

@@ -13,6 +13,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from ..errors import OutputError
+from ..names import is_inside
 from .manifest import SEQUENCE_RE
 
 
@@ -60,3 +61,15 @@ def check_graph_folder(folder: str | Path, prefix: str, inputs: Iterable[str | P
         if base.startswith(start) and base.endswith(".png"):
             raise OutputError(f"--out {folder} holds the input {p}, which the graphs "
                               f"{prefix}_*.png may replace; choose another --out or --name")
+
+
+def check_stays_inside(folder: str | Path, path: str | Path, flag: str) -> None:
+    """Raise `OutputError` when ``path``, a folder below the output ``folder`` that a command
+    writes or removes files in, is a symlink (or lies behind one) that leads outside ``folder``.
+
+    A file replaced by an atomic rename replaces a symlink itself, so files need no such
+    check; folders do, as their files would be written through the link."""
+    if os.path.lexists(path) and not is_inside(path, folder):
+        raise OutputError(f"{path} leads outside {folder} (a symlink to "
+                          f"{os.path.realpath(path)}), and this command writes files in it; "
+                          f"remove the link, or choose another {flag}")

@@ -52,6 +52,7 @@ from PIL import Image
 from .. import checks
 from ..errors import OutputError, SakugaError, SettingsError
 from ..io.atomic import write_bytes, write_text
+from ..io.overwrite import check_stays_inside
 from ..jsondoc import MAX_INTEGER
 from ..interfaces import HasBones
 from ..interfaces import RenderableRig as Rig
@@ -289,10 +290,14 @@ def _write_assets(folder: Path) -> None:
 
 
 def check_out(folder: Path) -> None:
-    """Refuse an ``--out`` that is a file (a folder that does not exist yet is created)."""
+    """Refuse an ``--out`` that is a file (a folder that does not exist yet is created), and
+    an ``img/`` or ``parts/`` in it that is a symlink leading out of it (the page writes and
+    removes drawings there)."""
     if folder.exists() and not folder.is_dir():
         raise OutputError("--out must be a folder for the review page (index.html, data.js, "
                           "img/)", file=folder)
+    for sub in ("img", "parts"):
+        check_stays_inside(folder, folder / sub, "-o")
 
 
 def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan: Plan, *,

@@ -38,6 +38,7 @@ from typing import Any
 from urllib.parse import unquote_to_bytes, urlsplit
 
 from ..errors import OutputError, SakugaError
+from ..names import is_inside
 from ..jsondoc import parse_json
 from ..limits import MAX_REQUEST_BYTES, MAX_REQUEST_JSON_DEPTH, REQUEST_TIMEOUT
 
@@ -173,12 +174,11 @@ def _static_path(folder: str, url_path: str) -> str:
     if ".." in parts:
         raise RequestRefused(HTTPStatus.NOT_FOUND, "no such file")
     real = os.path.realpath(os.path.join(folder, *parts))
-    if os.path.commonpath([folder, real]) != folder:
+    if not is_inside(real, folder):
         raise RequestRefused(HTTPStatus.NOT_FOUND, "no such file")  # a symlink out of the folder
     if os.path.isdir(real):
         index = os.path.realpath(os.path.join(real, "index.html"))
-        if not (path.endswith("/") and os.path.isfile(index)
-                and os.path.commonpath([folder, index]) == folder):
+        if not (path.endswith("/") and os.path.isfile(index) and is_inside(index, folder)):
             raise RequestRefused(HTTPStatus.NOT_FOUND, "folders are not listed")
         return index
     if not os.path.isfile(real):

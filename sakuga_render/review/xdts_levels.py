@@ -55,6 +55,7 @@ from ..errors import OutputError
 from ..frames import CameraPose, FrameSource, output_size
 from ..interfaces import RenderableRig
 from ..io.atomic import write_bytes, write_text
+from ..io.overwrite import check_stays_inside
 from ..io.images import encode_png
 from ..motion import Target
 from ..plan import Plan
@@ -132,6 +133,7 @@ def earlier_levels(xdts: str | Path, keep: Sequence[str] = ()) -> list[Path]:
     xdts = Path(xdts)
     files = []
     for sub, doc in _levels_of(xdts):
+        check_stays_inside(xdts.parent, sub, "-o")
         if sub.name in keep:
             continue
         listed = {LEVEL_INDEX}
@@ -178,6 +180,7 @@ def check_level_folders(xdts: Path, tracks: Sequence[str]) -> None:
                     "it, or write the XDTS into another folder", file=xdts)
     for track in tracks:
         sub = folder / track
+        check_stays_inside(folder, sub, "-o")
         if not sub.exists():
             continue
         if not sub.is_dir():
