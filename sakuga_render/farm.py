@@ -44,6 +44,7 @@ import numpy as np
 from . import __version__
 from .errors import OutputError, SakugaError
 from .frames import FrameSource, output_size
+from .io.frame_check import whole_frames
 from .io.images import ensure_output_folder, frame_path
 from .io.manifest import Manifest, check_folder, manifest_path, stale_temporaries
 from .plan import Plan
@@ -106,6 +107,7 @@ class FarmShot:
     saved: float = 0.0
     failed: str | None = None
     seconds_per_frame: float = 0.1  # estimated, for the default chunk size
+    size: tuple[int, int] = (0, 0)  # the frames' width and height (to re-check kept frames)
 
     @property
     def out(self) -> Path:
@@ -333,10 +335,15 @@ def prepare_shots(paths: Sequence[str | Path], opts: FarmOptions,
     good: list[tuple] = []
     bad: list[str] = []
     names: dict[str, Path] = {}
+    given: dict[Path, Path] = {}
     out_root = Path(opts.out_dir).resolve()
     for raw in paths:
         path = Path(raw)
         try:
+            if path.resolve() in given:
+                raise FarmError(f"is given twice (also as {given[path.resolve()]}); give each "
+                                "shot once", file=path)
+            given[path.resolve()] = path
             shot = open_shot(path, **(overrides or {}))
             rig, plan, settings = shot.renderable_rig(), shot.plan, shot.settings
             if settings.mouth.audio is not None:  # workers may run in other folders
@@ -345,7 +352,8 @@ def prepare_shots(paths: Sequence[str | Path], opts: FarmOptions,
             name = plan.name
             if name in names:
                 raise FarmError(f"has the shot name '{name}', as {names[name]} has; each shot "
-                                f"renders into DIR/NAME: give one of them another \"name\"")
+                                f"renders into DIR/NAME: give one of them another \"name\"",
+                                file=path)
             names[name] = path
             first, last = (parse_frames(opts.frames, plan.n_frames) if opts.frames
                            else (0, plan.n_frames - 1))
@@ -362,16 +370,16 @@ def prepare_shots(paths: Sequence[str | Path], opts: FarmOptions,
             task = ShotTask(str(path.resolve()), settings, ropts, digest, env, topic)
             size = output_size(rig, opts.proxy_scale)
             good.append((path, name, plan, task, first, last,
-                         estimated_seconds_per_frame(plan, size, opts.formats)))
+                         estimated_seconds_per_frame(plan, size, opts.formats), size))
         except SakugaError as exc:
             text = str(exc)
             bad.append(text if text.startswith(str(path)) else f"shot {path}: {text}")
     shots = []
-    for path, name, plan, task, first, last, cost in good:
+    for path, name, plan, task, first, last, cost, size in good:
         manifest = Manifest(task.options.source, name, task.digest, [first, last],
                             list(opts.formats))
         shots.append(FarmShot(path, name, plan, task, first, last, [], manifest,
-                              seconds_per_frame=cost))
+                              seconds_per_frame=cost, size=size))
     return shots, bad
 
 
@@ -387,6 +395,11 @@ def assign_chunks(shots: list[FarmShot], chunk: int | None, workers: int) -> Non
                                   chunk_frames(s.seconds_per_frame, total, workers))
 
 
+def _frame_files(s: FarmShot) -> Callable[[int], list[Path]]:
+    """A frame's files of shot ``s`` (one per format)."""
+    return lambda f: [frame_path(s.out, s.name, f, e) for e in s.task.options.formats]
+
+
 def _open_folders(shots: list[FarmShot], resume: bool) -> list[str]:
     """Create each shot's folder, read its manifest (``--resume``), remove stale temporaries."""
     notes = []
@@ -399,10 +412,9 @@ def _open_folders(shots: list[FarmShot], resume: bool) -> list[str]:
         elif resume and previous is not None:
             notes.append(f"{s.name}: the inputs or settings changed since the last render: "
                          "rendering every frame again")
-        if resume:
-            exts = s.task.options.formats
-            s.done_before = {f for f in kept if s.first <= f <= s.last and all(
-                frame_path(s.out, s.name, f, e).exists() for e in exts)}
+        if resume:  # each kept frame's files re-checked (io/frame_check), as `render` does
+            s.done_before = whole_frames((f for f in kept if s.first <= f <= s.last),
+                                         _frame_files(s), s.size)
         s.manifest.completed = kept | s.done_before
         for tmp in stale_temporaries(s.out, s.name):
             tmp.unlink(missing_ok=True)
@@ -410,22 +422,54 @@ def _open_folders(shots: list[FarmShot], resume: bool) -> list[str]:
     return notes
 
 
+#: Seconds to wait for a ``--scheduler`` to connect and answer (a scheduler that accepts the
+#: connection and never answers is given up on after this).
+SCHEDULER_TIMEOUT = 10.0
+
+
+def _connect(client_class: Any, scheduler: str, timeout: float) -> Any:
+    """A client of ``scheduler`` within ``timeout`` seconds, or a `FarmError`.
+
+    Dask's own timeout covers the TCP connection, not the handshake after it, so
+    a peer that accepts and stays silent would hang the job: the client is made
+    in a daemon thread, given up on after the timeout (the thread ends with the process).
+    """
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = client_class(scheduler, timeout=timeout)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=connect, name="sakuga-farm-connect", daemon=True)
+    thread.start()
+    thread.join(timeout + 1.0)
+    fix = ("start one with `dask scheduler` and `dask worker ADDRESS` (see README, \"Render "
+           "farm\")")
+    if thread.is_alive():
+        raise FarmError(f"--scheduler {scheduler}: accepted the connection but did not answer "
+                        f"within {timeout:g} s (is it a Dask scheduler?); {fix}")
+    exc = box.get("error")
+    if isinstance(exc, (OSError, TimeoutError, ValueError)):
+        raise FarmError(f"--scheduler {scheduler}: cannot connect ({exc}); {fix}") from None
+    if exc is not None:
+        raise exc
+    return box["client"]
+
+
 @contextmanager
 def farm_client(scheduler: str | None = None, workers: int | None = None,
-                timeout: float = 10.0) -> Iterator:
-    """A `distributed.Client`: on the cluster at ``scheduler``, or on a new `LocalCluster`
-    of ``workers`` single-threaded processes (default: one per core), closed on exit."""
+                timeout: float | None = None) -> Iterator:
+    """A `distributed.Client`: on the cluster at ``scheduler`` (given up on after ``timeout``
+    seconds, default `SCHEDULER_TIMEOUT`), or on a new `LocalCluster` of ``workers``
+    single-threaded processes (default: one per core), closed on exit."""
     from distributed import Client, LocalCluster
 
     for name in ("distributed", "tornado", "bokeh"):
         logging.getLogger(name).setLevel(logging.CRITICAL)
     if scheduler:
-        try:
-            client = Client(scheduler, timeout=timeout)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise FarmError(f"--scheduler {scheduler}: cannot connect ({exc}); start one with "
-                            "`dask scheduler` and `dask worker ADDRESS` (see README, \"Render "
-                            "farm\")") from None
+        client = _connect(Client, scheduler, SCHEDULER_TIMEOUT if timeout is None else timeout)
         try:
             yield client
         finally:
@@ -481,8 +525,9 @@ def run_farm(client, shots: list[FarmShot], opts: FarmOptions,
     by_shot: dict[str, list] = {}
     work = [(s, a, b) for s in shots for a, b in s.pending]
     n_pending = Counter(s.name for s, _, _ in work)
-    for s in shots:
-        summary.skipped += len(s.done_before)
+    for s in shots:  # the frames of the chunks not rendered again
+        summary.skipped += len(s.done_before) - sum(
+            1 for a, b in s.pending for f in range(a, b + 1) if f in s.done_before)
     if work:  # one message to the scheduler for the whole job
         keys = [f"render-{s.name}-{a:06d}-{b:06d}-{topic[-12:]}" for s, a, b in work]
         submitted = client.map(render_chunk, [s.task for s, _, _ in work],

@@ -34,6 +34,7 @@ from .io.atomic import atomic_path, write_bytes
 from .io.images import ensure_output_folder, frame_path
 from .io.manifest import Manifest, check_folder, inputs_hash, manifest_path, stale_temporaries
 from .names import name_problem
+from .io.frame_check import whole_frames
 from .io.overwrite import check_render_folder
 from .io.writers import WRITERS, FrameWriter, WriterOptions, make_writers
 from .limits import MAX_JOBS
@@ -116,6 +117,12 @@ def _writer_options(opts: RenderOptions, rig: RenderableRig) -> WriterOptions:
     return WriterOptions(opts.png_level, opts.exr_compression, rig.canvas.fps, opts.png_encoder)
 
 
+def check_jobs(jobs: int) -> None:
+    """Refuse a worker count (``--jobs``, of ``render`` and ``farm``) outside 1..`MAX_JOBS`."""
+    if not 1 <= jobs <= MAX_JOBS:
+        raise OutputError(f"--jobs {jobs}: expected 1 to {MAX_JOBS} worker processes")
+
+
 def check_options(opts: RenderOptions) -> None:
     """Validate render options (raise `OutputError` naming the flag)."""
     if not 0.0 < opts.proxy_scale <= 1.0:
@@ -124,8 +131,7 @@ def check_options(opts: RenderOptions) -> None:
     for writer in WRITERS.values():  # every output flag is checked, whichever formats are asked
         writer.configure(options)
     make_writers(opts.formats, options)
-    if not 1 <= opts.jobs <= MAX_JOBS:
-        raise OutputError(f"--jobs {opts.jobs}: expected 1 to {MAX_JOBS} worker processes")
+    check_jobs(opts.jobs)
     if opts.name is not None and (problem := name_problem(opts.name)) is not None:
         raise OutputError(f"--name '{opts.name}' {problem}")
 
@@ -386,9 +392,9 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     previous = Manifest.load(manifest_path(out, name))
     done_before: set[int] = set()
     if opts.resume and previous is not None:
-        if previous.inputs == digest:
-            done_before = {f for f in previous.completed if first <= f <= last
-                           and all(p.exists() for p in paths_of(f).values())}
+        if previous.inputs == digest:  # each kept frame's files re-checked (io/frame_check)
+            done_before = whole_frames((f for f in previous.completed if first <= f <= last),
+                                       lambda f: paths_of(f).values(), size)
         else:
             summary.notes.append("the inputs or settings changed since the last render: "
                                  "rendering every frame again")

@@ -120,13 +120,31 @@ def test_bad_shot_is_refused_before_anything_starts(tmp_path, capsys):
     assert main(["farm", str(WAVE), str(bad), "--out", str(out), *SCALE]) == 2
     err = capsys.readouterr().err.splitlines()
     assert err == [f"sakuga-render: error: {bad}: sakuga.koma is 0; koma is the frames each "
-                   "drawing is held, an integer >= 1",
-                   "sakuga-render: error: 1 bad shot, nothing rendered (the 1 good ones not "
-                   "started): fix it, or add --keep-going to render the others"]
+                   "drawing is held, an integer >= 1; a bad shot, nothing rendered (the 1 good "
+                   "ones not started): fix it, or add --keep-going to render the others"]
     assert not out.exists()
-    # two shots of one name would render into one folder
-    assert main(["farm", str(WAVE), str(WAVE), "--out", str(out)]) == 2
-    assert "has the shot name 'wave', as" in capsys.readouterr().err
+    # two shots of one name would render into one folder; one shot given twice likewise
+    other = tmp_path / "other" / "wave.shot.json"
+    other.parent.mkdir()
+    doc = json.loads(WAVE.read_text())
+    doc.update(rig=str(ROOT / "rigs/hana/rig.json"), motion=str(ROOT / "rigs/hana/wave.motion.json"))
+    other.write_text(json.dumps(doc))
+    for second, problem in ((other, f"has the shot name 'wave', as {WAVE} has; each shot renders "
+                             "into DIR/NAME: give one of them another \"name\""),
+                            (WAVE.parent.parent / "hana" / ".." / "hana" / WAVE.name,
+                             f"is given twice (also as {WAVE}); give each shot once")):
+        assert main(["farm", str(WAVE), str(second), "--out", str(out), *SCALE]) == 2
+        err = capsys.readouterr().err
+        assert err == (f"sakuga-render: error: {second}: {problem}; a bad shot, nothing rendered "
+                       "(the 1 good ones not started): fix it, or add --keep-going to render the "
+                       "others\n")
+    # two bad shots: a line each, the last saying nothing was rendered
+    assert main(["farm", str(bad), str(WAVE), str(bad), "--out", str(out), *SCALE]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and err[1].endswith("; 2 bad shots, nothing rendered (the 1 good ones "
+                                             "not started): fix them, or add --keep-going to "
+                                             "render the others")
+    assert not out.exists()
     # --keep-going renders the good ones, and still exits 2
     assert main(["farm", str(bad), str(WAVE), "--out", str(out), "--frames", "0-5",
                  "--jobs", "1", "--keep-going", "--quiet", *SCALE]) == 2
@@ -290,3 +308,81 @@ def test_output_digest_is_the_manifest_digest(tmp_path):
     render(rig, plan, opts)
     manifest = json.loads((tmp_path / "wave.manifest.json").read_text())
     assert manifest["inputs"] == output_digest(rig, plan, opts)
+
+
+def _spoil(out, name, frames):
+    """Replace kept frames as a crash or a user might: garbage, an empty file (a --no-fsync
+    render cut by a power loss), half a file, a whole frame of another size."""
+    from PIL import Image
+
+    (out / f"{name}.{frames[0]:04d}.png").write_bytes(b"not a png at all" * 100)
+    (out / f"{name}.{frames[1]:04d}.png").write_bytes(b"")
+    half = out / f"{name}.{frames[2]:04d}.exr"
+    half.write_bytes(half.read_bytes()[: half.stat().st_size // 2])
+    Image.new("RGBA", (8, 8)).save(out / f"{name}.{frames[3]:04d}.png")
+    png = out / f"{name}.{frames[4]:04d}.png"
+    data = bytearray(png.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # one byte of the pixel data changed
+    png.write_bytes(bytes(data))
+
+
+def test_farm_resume_renders_spoiled_frames_again(tmp_path, reference, client):
+    opts = farm.FarmOptions(tmp_path, ("png", "exr"), "0-40", 0.25, chunk=10)
+    shots, _ = farm.prepare_shots([WAVE], opts)
+    farm.run_farm(client, shots, opts)
+    out = tmp_path / "wave"
+    _spoil(out, "wave", [3, 5, 12, 15, 40])  # in the chunks 0-9, 10-19 and 40-40
+    opts = farm.FarmOptions(tmp_path, ("png", "exr"), "0-40", 0.25, chunk=10, resume=True)
+    shots, _ = farm.prepare_shots([WAVE], opts)
+    summary = farm.run_farm(client, shots, opts)
+    assert summary.skipped == 20 and summary.frames == 21
+    assert_same_folder(out, reference / "wave")
+
+
+@pytest.mark.parametrize("completed", ["[[0, Infinity]]", "[[0, 1e12]]", "[[0, 1000000000000]]",
+                                       "[[-5, 3]]", "[[3, 1]]", "[[true, 2]]", "7", "[[0]]"])
+def test_farm_resume_with_a_manifest_claiming_impossible_frames(tmp_path, reference, client,
+                                                                completed):
+    opts = farm.FarmOptions(tmp_path, ("png", "exr"), "0-40", 0.25, chunk=41)
+    shots, _ = farm.prepare_shots([WAVE], opts)
+    farm.run_farm(client, shots, opts)
+    path = tmp_path / "wave" / "wave.manifest.json"
+    doc = json.loads(path.read_text())
+    path.write_text(json.dumps(doc).replace(json.dumps(doc["completed"]), completed))
+    opts = farm.FarmOptions(tmp_path, ("png", "exr"), "0-40", 0.25, chunk=41, resume=True)
+    shots, _ = farm.prepare_shots([WAVE], opts)
+    summary = farm.run_farm(client, shots, opts)  # an unreadable manifest: render every frame
+    assert summary.skipped == 0 and summary.frames == 41
+    assert_same_folder(tmp_path / "wave", reference / "wave")
+
+
+def test_a_scheduler_that_never_answers_is_given_up_on(tmp_path, capsys, monkeypatch):
+    import socket
+
+    silent = socket.socket()
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(4)  # accepts (the kernel completes the handshake) and never says a word
+    address = f"tcp://127.0.0.1:{silent.getsockname()[1]}"
+    monkeypatch.setattr(farm, "SCHEDULER_TIMEOUT", 1.0)
+    t0 = time.monotonic()
+    try:
+        assert main(["farm", str(WAVE), "--out", str(tmp_path / "out"), "--scheduler", address,
+                     *SCALE]) == 2
+    finally:
+        silent.close()
+    assert time.monotonic() - t0 < 30
+    err = capsys.readouterr().err
+    assert err == (f"sakuga-render: error: --scheduler {address}: accepted the connection but "
+                   "did not answer within 1 s (is it a Dask scheduler?); start one with `dask "
+                   "scheduler` and `dask worker ADDRESS` (see README, \"Render farm\")\n")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("jobs", ["0", "1000"])
+def test_farm_worker_count_is_bounded(tmp_path, capsys, jobs):
+    from sakuga_render.limits import MAX_JOBS
+
+    assert main(["farm", str(WAVE), "--out", str(tmp_path / "out"), "--jobs", jobs]) == 2
+    assert capsys.readouterr().err == (f"sakuga-render: error: --jobs {jobs}: expected 1 to "
+                                       f"{MAX_JOBS} worker processes\n")
+    assert not (tmp_path / "out").exists()

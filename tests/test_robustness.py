@@ -928,3 +928,60 @@ def test_outputs_may_not_replace_the_live2d_model(tmp_path, capsys, command):
     refused(tmp_path, capsys, [*command, src, "--model", model, "-o", model],
             f"-o {model} is an input of this command ({model}); writing it would destroy it: "
             "choose another output path")
+
+
+# -- resume re-checks each kept frame -----------------------------------------------------
+
+def test_render_resume_renders_spoiled_frames_again(tmp_path, capsys):
+    from test_farm import _spoil
+
+    _, _, shot = mini_character(tmp_path / "rig")
+    full, part = tmp_path / "full", tmp_path / "part"
+    for out in (full, part):
+        assert main(["render", str(shot), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
+    _spoil(part, "mini", [2, 3, 7, 11, 20])
+    assert main(["render", str(shot), "--out", str(part), "--jobs", "1", "--resume"]) == 0
+    assert "rendered 5 frames" in capsys.readouterr().out
+    assert [p.name for p in frames_in(part)] == [p.name for p in frames_in(full)]
+    for p in frames_in(full):
+        assert p.read_bytes() == (part / p.name).read_bytes(), p.name
+
+
+@pytest.mark.parametrize("completed", ["[[0, Infinity]]", "[[0, 1e12]]", "[[0, 1000000000000]]",
+                                       "[[0, 5], [3, -1]]", "{}", "[[null, 2]]"])
+def test_render_resume_with_a_manifest_claiming_impossible_frames(tmp_path, capsys, completed):
+    _, _, shot = mini_character(tmp_path / "rig")
+    out = tmp_path / "o"
+    assert main(["render", str(shot), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
+    before = {p.name: p.read_bytes() for p in frames_in(out)}
+    path = out / "mini.manifest.json"
+    doc = json.loads(path.read_text())
+    path.write_text(json.dumps(doc).replace(json.dumps(doc["completed"]), completed))
+    assert main(["render", str(shot), "--out", str(out), "--jobs", "1", "--resume"]) == 0
+    captured = capsys.readouterr()
+    assert "rendered 24 frames" in captured.out and "Traceback" not in captured.err
+    assert {p.name: p.read_bytes() for p in frames_in(out)} == before
+    assert json.loads(path.read_text())["completed"] == [[0, 23]]
+
+
+def test_frame_checks_find_every_kind_of_damage(tmp_path):
+    from sakuga_render.io.frame_check import exr_is_whole, png_is_whole
+
+    _, _, shot = mini_character(tmp_path / "rig")
+    out = tmp_path / "o"
+    assert main(["render", str(shot), "--out", str(out), "--quiet", "--frames", "0-0",
+                 "--format", "png,exr"]) == 0
+    png, exr = (out / "mini.0000.png").read_bytes(), (out / "mini.0000.exr").read_bytes()
+    size = (64, 48)
+    assert png_is_whole(png, size) and exr_is_whole(exr, size)
+    for check, data in ((png_is_whole, png), (exr_is_whole, exr)):
+        assert not check(b"", size)
+        assert not check(data[:-1], size)
+        assert not check(data + b"\0", size)
+        assert not check(data[: len(data) // 2], size)
+        assert not check(data, (64, 47)) and not check(data, (63, 48))
+        assert not check(bytes(reversed(data)), size)
+    for i in range(8, len(png)):  # any changed byte after the signature: a length, kind or CRC
+        spoiled = bytearray(png)
+        spoiled[i] ^= 0x40
+        assert not png_is_whole(bytes(spoiled), size), i

@@ -47,15 +47,14 @@ def add_commands(sub: Any) -> dict[str, Any]:
 
 def cmd_farm(args: argparse.Namespace) -> int:
     from ..farm import FarmOptions, assign_chunks, farm_client, prepare_shots, run_farm
-    from ..render import parse_formats
+    from ..render import check_jobs, parse_formats
 
     if args.name:
         raise OutputError("farm: --name is not for many shots; each shot's frames are named "
                           "after the shot (its \"name\" field)")
     if args.chunk is not None and args.chunk < 1:
         raise OutputError(f"--chunk {args.chunk}: expected 1 or more frames per task")
-    if args.jobs < 1:
-        raise OutputError(f"--jobs {args.jobs}: expected 1 or more worker processes")
+    check_jobs(args.jobs)
     if args.scheduler is not None and "://" not in args.scheduler:
         raise OutputError(f"--scheduler {args.scheduler}: expected an address like "
                           "tcp://HOST:8786")
@@ -63,14 +62,15 @@ def cmd_farm(args: argparse.Namespace) -> int:
                        args.png_level, args.exr_compression, background_flag(args), args.link,
                        args.resume, args.force, args.chunk, args.keep_going)
     shots, bad = prepare_shots(args.shots, opts, overrides(args))
+    if bad and not args.keep_going:
+        # one line per bad shot, the last one saying that nothing was rendered
+        n, many = len(shots), len(bad) > 1
+        bad[-1] += (f"; {len(bad) if many else 'a'} bad shot{'s' if many else ''}, nothing "
+                    f"rendered{f' (the {n} good ones not started)' if n else ''}: fix "
+                    f"{'them' if many else 'it'}, or add --keep-going to render the others")
     for line in bad:
         print(f"sakuga-render: error: {line}", file=sys.stderr)
     if bad and not args.keep_going:
-        n = len(shots)
-        print(f"sakuga-render: error: {len(bad)} bad shot{'s' if len(bad) > 1 else ''}, "
-              f"nothing rendered{f' (the {n} good ones not started)' if n else ''}: fix "
-              f"{'them' if len(bad) > 1 else 'it'}, or add --keep-going to render the others",
-              file=sys.stderr)
         return 2
     notes: list[str] = []
     summary = None

@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import OutputError
+from ..limits import MAX_FRAMES
 from .atomic import write_text
 
 MANIFEST_SCHEMA = "sakuga_render.manifest"
@@ -61,9 +62,17 @@ def to_ranges(frames: set[int]) -> list[list[int]]:
 
 
 def from_ranges(ranges) -> set[int]:
+    """``[[0, 2], [5, 5]]`` -> ``{0, 1, 2, 5}``; a `ValueError` for anything else (a range
+    that is not two integers ``0 <= a <= b``, or more frames than a shot may have)."""
     frames: set[int] = set()
-    for a, b in ranges:
-        frames.update(range(int(a), int(b) + 1))
+    for pair in ranges:
+        if not (isinstance(pair, list) and len(pair) == 2
+                and all(type(v) is int and 0 <= v < MAX_FRAMES for v in pair)
+                and pair[0] <= pair[1]):
+            raise ValueError(f"not a range of frames: {str(pair)[:40]}")
+        frames.update(range(pair[0], pair[1] + 1))
+        if len(frames) > MAX_FRAMES:
+            raise ValueError("more frames than a shot may have")
     return frames
 
 
@@ -96,7 +105,7 @@ class Manifest:
                 return None
             return cls(str(doc["source"]), str(doc["name"]), str(doc["inputs"]),
                        list(doc["frames"]), list(doc["formats"]), from_ranges(doc["completed"]))
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
             return None
 
 
