@@ -4,6 +4,7 @@ prints a traceback, and the server keeps answering; with a small fuzz of malform
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import socket
@@ -25,23 +26,19 @@ from rigkit import mini_character
 TIMEOUT = 0.5  # the server's socket timeout in these tests (REQUEST_TIMEOUT is 10 s)
 
 
-@pytest.fixture(scope="module")
-def live(tmp_path_factory):
-    """A served page of the mini character, with a secret beside the page folder and symlinks
-    inside it that lead to the secret (a file and a folder) and to a file of the page."""
-    root = tmp_path_factory.mktemp("served")
+def _page(root: Path):
+    """The mini character's page in ``root/page``: (shot path, shot, rig, folder)."""
     _, _, shot_path = mini_character(root / "rig", n_frames=12)
     shot = api.open_shot(shot_path)
     rig = shot.renderable_rig()
     folder = root / "page"
     write_page(folder, shot.name, rig, shot.plan, api.smooth_plan(shot), scale=0.5)
-    secret = root / "secret"
-    secret.mkdir()
-    (secret / "key.txt").write_text("top secret")
-    os.symlink(secret / "key.txt", folder / "leak.txt")
-    os.symlink(secret, folder / "leakdir")
-    os.symlink(folder / "data.json", folder / "same.json")
-    session = LiveSession(folder, shot.name, rig, shot.motion, shot.settings, scale=0.5)
+    return shot_path, shot, rig, folder
+
+
+@contextlib.contextmanager
+def serving(session: LiveSession, folder: Path):
+    """``session`` served on a free port in a thread (socket timeout `TIMEOUT`): the port."""
     mp = pytest.MonkeyPatch()
     mp.setattr(server_module, "REQUEST_TIMEOUT", TIMEOUT)
     srv = server_module.make_server(folder, endpoints(session), 0, hosts=("studio-pc",),
@@ -49,10 +46,29 @@ def live(tmp_path_factory):
     mp.undo()
     thread = threading.Thread(target=srv.serve_forever, daemon=True)
     thread.start()
-    yield srv.server_address[1], folder
-    srv.shutdown()
-    srv.server_close()
-    thread.join(timeout=10)
+    try:
+        yield srv.server_address[1]
+    finally:
+        srv.shutdown()
+        srv.server_close()
+        thread.join(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    """A served page of the mini character, with a secret beside the page folder and symlinks
+    inside it that lead to the secret (a file and a folder) and to a file of the page."""
+    root = tmp_path_factory.mktemp("served")
+    _, shot, rig, folder = _page(root)
+    secret = root / "secret"
+    secret.mkdir()
+    (secret / "key.txt").write_text("top secret")
+    os.symlink(secret / "key.txt", folder / "leak.txt")
+    os.symlink(secret, folder / "leakdir")
+    os.symlink(folder / "data.json", folder / "same.json")
+    session = LiveSession(folder, shot.name, rig, shot.motion, shot.settings, scale=0.5)
+    with serving(session, folder) as port:
+        yield port, folder
 
 
 def raw(port: int, data: bytes, *, wait: float = 5.0) -> tuple[int | None, bytes]:
@@ -314,3 +330,29 @@ def test_request_limits_are_the_documented_ones():
     assert f"{limits.MAX_REQUEST_BYTES} bytes" in readme
     assert f"nested at most {limits.MAX_REQUEST_JSON_DEPTH} deep" in readme
     assert f"{limits.REQUEST_TIMEOUT:g} s" in readme
+
+
+def test_saving_to_the_shot_goes_through_the_same_checks(tmp_path):
+    """POST /api/save writes the shot file: a cross-site or form post, a foreign Host or a bad
+    body leave it as it was; the page's own request saves."""
+    shot_path, shot, rig, folder = _page(tmp_path)
+    before = shot_path.read_bytes()
+    session = LiveSession(folder, shot.name, rig, shot.motion, shot.settings, scale=0.5,
+                          shot_file=shot_path)
+    body = json.dumps({"shot": shot.name, "changes": {"koma": "2"}}).encode()
+    with serving(session, folder) as port:
+        for headers, status in (({"Origin": "http://attacker.example"}, 403),
+                                ({"Content-Type": "text/plain"}, 415),
+                                ({"Sec-Fetch-Site": "cross-site"}, 403),
+                                ({"Host": "attacker.example"}, 403),
+                                ({"Content-Length": "-1"}, 400)):
+            assert request(port, "POST", "/api/save", body, headers=headers)[0] == status
+            assert request(port, "POST", "/api/undo", b"{}", headers=headers)[0] == status
+        for bad in (b'{"shot": "mini", "changes": {"koma": 2.5}}', b'{"shot": ["mini"]}',
+                    b'{"shot": "mini", "changes": [1]}', b'[' * 5000 + b']' * 5000):
+            assert request(port, "POST", "/api/save", bad)[0] == 400
+        assert shot_path.read_bytes() == before and not list(tmp_path.rglob("*.bak"))
+        answer = request(port, "POST", "/api/save", body,
+                         headers={"Origin": f"http://127.0.0.1:{port}"})
+        assert answer[0] == 200, answer
+    assert json.loads(shot_path.read_text())["sakuga"]["koma"] == 2
