@@ -23,7 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import SettingsError
 from .interfaces import RenderableRig
+from .limits import MAX_CAMERA_LAYER_PIXELS
 from .memory import keep_freed_memory
 from .plan import Plan
 from .camera import camera_values, view_matrix
@@ -126,6 +128,16 @@ class FrameSource:
             hi = np.maximum(hi, seen[:, :2].max(axis=0))
         x0, y0 = math.floor(lo[0]) - 1, math.floor(lo[1]) - 1
         self.layer_size = (math.ceil(hi[0]) + 1 - x0, math.ceil(hi[1]) + 1 - y0)
+        lw, lh = self.layer_size
+        if lw * lh > MAX_CAMERA_LAYER_PIXELS:
+            views = np.array(self._views)
+            raise SettingsError(
+                f"the camera sees {lw}x{lh} px of the character's plane over the shot "
+                f"(camera.x {views[:, 0].min():g} to {views[:, 0].max():g} px, camera.y "
+                f"{views[:, 1].min():g} to {views[:, 1].max():g} px, zoom down to "
+                f"{views[:, 2].min():g}), over the limit of {MAX_CAMERA_LAYER_PIXELS} pixels; "
+                "pan less far or zoom out less (or split the shot, or render smaller with "
+                "--scale)")
         self.layer_origin = (x0, y0)
         #: canvas px -> character-layer px
         self.layer_root = translate(-x0, -y0) @ self.root

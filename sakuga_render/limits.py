@@ -32,3 +32,7 @@ MAX_REQUEST_JSON_DEPTH = 32
 #: Seconds the review server waits on a client's socket (a request line, headers or a body
 #: that does not arrive is answered 408 or dropped, never waited for without end).
 REQUEST_TIMEOUT = 10.0
+#: Pixels of a camera shot's character layer: what the camera sees of the character's
+#: plane over the whole shot (its pan and zoom-out), composited once per drawing. 1 GiB of
+#: RGBA; a 1920x1080 canvas zoomed out to 0.25 and panned across 4 canvases is 36 Mpx.
+MAX_CAMERA_LAYER_PIXELS = 4 * MAX_CANVAS_PIXELS

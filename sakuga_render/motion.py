@@ -219,6 +219,27 @@ def _read_target(n: Node, rig: RigNames) -> Target:
     return Target(kind, name, prop)
 
 
+#: Samples per frame at which a camera zoom curve is checked to stay within its range.
+ZOOM_SAMPLES_PER_FRAME = 16
+
+
+def _check_zoom_curve(channel: Channel, node: Node) -> None:
+    """Refuse a zoom curve that leaves ``MIN_ZOOM..MAX_ZOOM`` between its keys (bezier handles
+    that overshoot: a zoom near 0 would make the camera see an enormous plane)."""
+    first, last = channel.keys[0].frame, channel.keys[-1].frame
+    n = max(2, min(int((last - first) * ZOOM_SAMPLES_PER_FRAME) + 1, 4 * MAX_FRAMES))
+    t = np.linspace(first, last, n)
+    v = channel.evaluate(t)
+    bad = (v < MIN_ZOOM) | (v > MAX_ZOOM)
+    if bad.any():
+        i = int(np.argmin(v)) if v.min() < MIN_ZOOM else int(np.argmax(v))
+        word = "dips" if v[i] < MIN_ZOOM else "rises"
+        raise node.error(f"(camera zoom) {word} to {v[i]:.3g} at frame {t[i]:.4g}, between its "
+                         f"keys (the bezier handles overshoot); a camera zoom is a factor from "
+                         f"{MIN_ZOOM:g} to {MAX_ZOOM:g}: shorten the handles there, or use "
+                         "linear keys")
+
+
 def load_motion(path: str | Path, rig: RigNames) -> Motion:
     """Load and validate a ``.motion.json`` against ``rig``."""
     path = Path(path)
@@ -271,5 +292,7 @@ def load_motion(path: str | Path, rig: RigNames) -> Motion:
             raise n.error("keys is empty; give at least one key")
         n.finish()
         channels.append(Channel(target, tuple(keys)))
+        if target == Target("camera", "camera", "zoom"):
+            _check_zoom_curve(channels[-1], n)
     doc.finish()
     return Motion(name, path, n_frames, tuple(channels))

@@ -19,7 +19,7 @@ from .names import is_inside, name_problem
 from .errors import ImageError, SettingsError
 from .jsondoc import Node, load_json, one_of
 from .layers import CAMERA_LAYER, SELECTOR_KINDS, LayerSettings, Selector
-from .rig import project_folder
+from .rig import probe_image, project_folder
 from .timing import SegmentTiming, Spacing
 
 SHOT_SCHEMA = "sakuga_render.shot"
@@ -182,7 +182,7 @@ def load_shot(path: str | Path) -> Shot:
     if sn is not None:
         settings = read_settings(sn)
     if doc.has("background"):
-        settings = replace(settings, backgrounds=read_backgrounds(doc))
+        settings = replace(settings, backgrounds=read_backgrounds(doc, path.parent / rig_rel))
     doc.finish()
     return Shot(name, path.parent / rig_rel, path.parent / motion_rel, settings, path)
 
@@ -314,11 +314,13 @@ def _read_layers(sn: Node) -> tuple[LayerSettings, ...]:
     return tuple(layers)
 
 
-def read_backgrounds(doc: Node) -> tuple[Background, ...]:
+def read_backgrounds(doc: Node, rig: Path | None = None) -> tuple[Background, ...]:
     """The shot's ``background``: one painting ``{image, x, y, parallax}`` or a list, back to front.
 
-    ``image`` is relative to the shot file; ``x``, ``y`` its top-left corner on
-    the canvas (px); ``parallax`` how far it moves with the camera (default 1).
+    ``image`` is relative to the shot file, and must stay inside the shot's
+    project or its ``rig``'s (`sakuga_render.rig.project_folder`); ``x``, ``y``
+    its top-left corner on the canvas (px); ``parallax`` how far it moves with
+    the camera (default 1).
     """
     raw = doc.get("background", ("object", "array"))
     nodes = [doc.node("background", "object")] if isinstance(raw, dict) \
@@ -333,15 +335,19 @@ def read_backgrounds(doc: Node) -> tuple[Background, ...]:
         parallax = float(checks.PARALLAX.check_field(bn, "parallax",
                                                      bn.get("parallax", "number", 1.0)))
         project = project_folder(Path(bn.file))
-        if not is_inside(Path(bn.file).parent / image, project):
+        projects = [project] + ([project_folder(rig)] if rig is not None else [])
+        if not any(is_inside(Path(bn.file).parent / image, p) for p in projects):
             raise Node(image, bn.file, bn.child_path("image")).error(
                 f"is '{image}', which leads outside the project {project}; copy the painting "
-                "into it (a shot's paintings stay in its project, as a rig's images do)",
+                "into it (a shot's paintings stay in its project or its rig's, as a rig's "
+                "images do)",
                 ImageError)
         if not (Path(bn.file).parent / image).is_file():
             raise Node(image, bn.file, bn.child_path("image")).error(
                 f"is '{image}', which is not a file; give the painting's PNG, relative to the "
                 "shot file", SettingsError)
+        # decoded now, as a rig's images are: a painting that loads renders
+        probe_image(Path(bn.file).parent / image, Node(image, bn.file, bn.child_path("image")))
         out.append(Background(Path(bn.file).parent / image, float(bn.get("x", "number", 0.0)),
                               float(bn.get("y", "number", 0.0)), parallax))
         bn.finish()

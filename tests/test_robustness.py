@@ -907,14 +907,13 @@ def test_background_painting_may_not_leave_the_project(tmp_path, capsys):
     refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
             f"{shot}: background[0].image is '../outside.png', which leads outside the project "
             f"{tmp_path / 'rig'}; copy the painting into it (a shot's paintings stay in its "
-            "project, as a rig's images do)")
-    os.symlink(tmp_path / "outside.png", tmp_path / "rig" / "link.png")
-    shot, _ = _shot_with_painting(tmp_path / "b", "link.png")
+            "project or its rig's, as a rig's images do)")
+    shot, _ = _shot_with_painting(tmp_path / "b", "link.png")  # a link out of the project
     os.symlink(tmp_path / "outside.png", tmp_path / "b" / "rig" / "link.png")
     refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
             f"{shot}: background[0].image is 'link.png', which leads outside the project "
             f"{tmp_path / 'b' / 'rig'}; copy the painting into it (a shot's paintings stay in its "
-            "project, as a rig's images do)")
+            "project or its rig's, as a rig's images do)")
 
 
 @pytest.mark.parametrize("command", [["live2d", "convert"], ["plan"]])
@@ -985,3 +984,73 @@ def test_frame_checks_find_every_kind_of_damage(tmp_path):
         spoiled = bytearray(png)
         spoiled[i] ^= 0x40
         assert not png_is_whole(bytes(spoiled), size), i
+
+
+# -- camera and paintings ---------------------------------------------------------------
+
+def _camera_shot(tmp_path, channel):
+    _, motion, shot = mini_character(tmp_path / "rig")
+    doc = json.loads(motion.read_text())
+    doc["channels"].append(channel)
+    motion.write_text(json.dumps(doc))
+    return motion, shot
+
+
+@pytest.mark.parametrize("out_handle,value", [([5, -30], "-12.3"), ([5, -2.225], "0.0111")])
+def test_a_zoom_curve_that_dips_out_of_range_is_refused(tmp_path, capsys, out_handle, value):
+    """Keys of zoom 1 whose bezier handle dips to -12 or to 0.01 between them."""
+    motion, shot = _camera_shot(tmp_path, {"camera": "zoom", "keys": [
+        {"frame": 0, "value": 1, "interp": "bezier", "out": out_handle}, {"frame": 23, "value": 1}]})
+    err = None
+    for command in (["render", shot, "--out", tmp_path / "out"], ["plan", shot]):
+        before = snapshot(tmp_path)
+        assert main([str(a) for a in command]) == 2
+        err = capsys.readouterr().err
+        assert snapshot(tmp_path) == before
+    assert err.count("\n") == 1 and err.startswith(
+        f"sakuga-render: error: {motion}: channels[4] (camera zoom) dips to {value} at frame ")
+    assert err.endswith("between its keys (the bezier handles overshoot); a camera zoom is a "
+                        "factor from 0.25 to 16: shorten the handles there, or use linear keys\n")
+
+
+def test_a_pan_too_far_for_the_character_layer_is_refused_before_any_output(tmp_path, capsys):
+    from sakuga_render.limits import MAX_CAMERA_LAYER_PIXELS
+
+    _, shot = _camera_shot(tmp_path, {"camera": "x", "keys": [{"frame": 0, "value": 0},
+                                                               {"frame": 23, "value": 1e9}]})
+    for command, seen in ((["render", shot, "--out", tmp_path / "out"], "1000000066x50"),
+                          (["sheet", shot, "-o", tmp_path / "s.png"], "4000000154x166")):
+        refused(tmp_path, capsys, command,
+                f"the camera sees {seen} px of the character's plane over the shot "
+                "(camera.x 0 to 1e+09 px, camera.y 0 to 0 px, zoom down to 1), over the limit "
+                f"of {MAX_CAMERA_LAYER_PIXELS} pixels; pan less far or zoom out less (or split "
+                "the shot, or render smaller with --scale)")
+
+
+def test_a_long_pan_and_a_zoom_out_within_the_limits_render(tmp_path):
+    _, motion, shot = mini_character(tmp_path / "rig")
+    doc = json.loads(motion.read_text())
+    doc["channels"] += [{"camera": "x", "keys": [{"frame": 0, "value": 0},
+                                                 {"frame": 23, "value": 5000}]},
+                        {"camera": "zoom", "keys": [{"frame": 0, "value": 1},
+                                                    {"frame": 23, "value": 0.25}]}]
+    motion.write_text(json.dumps(doc))
+    assert main(["render", str(shot), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert len(frames_in(tmp_path / "o")) == 48
+
+
+def test_a_painting_that_does_not_decode_or_is_too_large_is_refused_before_any_output(
+        tmp_path, capsys, monkeypatch):
+    shot, painting = _shot_with_painting(tmp_path)
+    good = painting.read_bytes()
+    painting.write_bytes(short_idat_png(80, 48))
+    for command in (["render", shot, "--out", tmp_path / "out"], ["plan", shot],
+                    ["review", shot, "-o", tmp_path / "page"]):
+        refused(tmp_path, capsys, command,
+                f"{shot}: background[0].image 'bg.png' is not a readable image (the pixel data "
+                "ends early, 5136 of 15408 bytes); export it again as PNG")
+    painting.write_bytes(good)
+    monkeypatch.setattr(rig_module, "MAX_IMAGE_PIXELS", 1000)
+    refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
+            f"{shot}: background[0].image image 'bg.png' is 80x48 pixels, over the limit of 1000 "
+            "pixels; scale it down")
