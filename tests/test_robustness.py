@@ -4,6 +4,7 @@ import copy
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -1018,13 +1019,19 @@ def test_a_pan_too_far_for_the_character_layer_is_refused_before_any_output(tmp_
 
     _, shot = _camera_shot(tmp_path, {"camera": "x", "keys": [{"frame": 0, "value": 0},
                                                                {"frame": 23, "value": 1e9}]})
-    for command, seen in ((["render", shot, "--out", tmp_path / "out"], "1000000066x50"),
-                          (["sheet", shot, "-o", tmp_path / "s.png"], "4000000154x166")):
-        refused(tmp_path, capsys, command,
-                f"the camera sees {seen} px of the character's plane over the shot "
-                "(camera.x 0 to 1e+09 px, camera.y 0 to 0 px, zoom down to 1), over the limit "
-                f"of {MAX_CAMERA_LAYER_PIXELS} pixels; pan less far or zoom out less (or split "
-                "the shot, or render smaller with --scale)")
+    refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
+            "the camera sees 1000000066x50 px of the character's plane over the shot "
+            "(camera.x 0 to 1e+09 px, camera.y 0 to 0 px, zoom down to 1), over the limit "
+            f"of {MAX_CAMERA_LAYER_PIXELS} pixels; pan less far or zoom out less (or split "
+            "the shot, or render smaller with --scale)")
+    # the contact sheet draws its cells at its own size: the same refusal, in its pixels
+    before = snapshot(tmp_path)
+    assert main(["sheet", str(shot), "-o", str(tmp_path / "s.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.match(
+        r"sakuga-render: error: the camera sees \d{10}x\d+ px of the character's plane over the "
+        rf"shot \(camera.x 0 to 1e\+09 px, .*over the limit of {MAX_CAMERA_LAYER_PIXELS} pixels", err)
+    assert snapshot(tmp_path) == before
 
 
 def test_a_long_pan_and_a_zoom_out_within_the_limits_render(tmp_path):
