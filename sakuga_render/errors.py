@@ -66,6 +66,14 @@ class SettingsError(SakugaError):
     """Sakuga settings are invalid (koma, spacing strength, keys, seed, ...)."""
 
 
+class SegmentOverrideError(SettingsError):
+    """A per-segment override names a frame that does not start a segment (``frame``)."""
+
+    def __init__(self, message: str, *, frame: int, field: str | None = "segments"):
+        super().__init__(message, field=field)
+        self.frame = frame
+
+
 class OutputError(SakugaError):
     """The output cannot be written (folder not writable, unknown format, ...)."""
 

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import SettingsError
+from .errors import SegmentOverrideError, SettingsError
 from .interfaces import HasParameters, MotionSource
 from .layers import (BODY_LAYER, LayerPlan, LayerSettings, assign_layers, exposure_of,
                      layer_summary)
@@ -329,11 +329,11 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
             else:
                 keys, key_source, found, merged = _auto_keys(motion, body, n, settings)
             tm = body_time_map(keys, n, settings.default_spec(), settings.segment_specs())
+        except SegmentOverrideError as exc:  # name the fix (issue 18)
+            fixed = SettingsError(f"{exc.detail}; add {exc.frame} to the keys, or remove the "
+                                  f"segment override with \"key\": {exc.frame}", field=exc.field)
+            raise settings_error(f"sakuga.{exc.field}", fixed) from None
         except SettingsError as exc:
-            if "does not start a segment" in exc.detail:  # name the fix (issue 18)
-                at = exc.detail.split("at frame ", 1)[1].split(" ", 1)[0]
-                exc = SettingsError(f"{exc.detail}; add {at} to the keys, or remove the "
-                                    f"segment override with \"key\": {at}", field=exc.field)
             raise settings_error(f"sakuga.{exc.field or 'keys'}", exc) from None
 
     channels: list[ChannelPlan] = [ChannelPlan(c.target, "body", c.evaluate(tm.tau))

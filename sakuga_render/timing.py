@@ -32,7 +32,7 @@ import numpy as np
 
 from sakuga_render import checks
 from sakuga_render.checks import is_int, is_real, show
-from sakuga_render.errors import SettingsError, did_you_mean
+from sakuga_render.errors import SegmentOverrideError, SettingsError, did_you_mean
 
 __all__ = [
     "Spacing",
@@ -597,11 +597,13 @@ def body_time_map(
     key_list = ", ".join(str(k) for k in keys)
     for frame, spec in (segments or {}).items():
         whole = _whole_frame(frame)
-        if whole is None or whole not in starts_of_segments:
-            raise SettingsError(
-                f"segment override at frame {show(frame)} does not start a segment (keys: {key_list})",
-                field="segments",
-            )
+        if whole is None:  # not a frame at all: nothing to add to the keys
+            raise SettingsError(f"segment override at frame {show(frame)} does not start a "
+                                f"segment (keys: {key_list})", field="segments")
+        if whole not in starts_of_segments:
+            raise SegmentOverrideError(
+                f"segment override at frame {whole} does not start a segment (keys: {key_list})",
+                frame=whole)
         overrides[whole] = _check_spec(spec, f"segment override at frame {whole}")
 
     n = keys[-1] + 1

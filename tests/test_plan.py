@@ -216,7 +216,9 @@ def test_mouth_cues_replace_the_channels_speech(sample):
     ({"keys": [0, 500]}, "sakuga.keys: key 500 is outside the shot (frames 0-100)"),
     ({"keys": [0, 12.5]}, "sakuga.keys[1] is 12.5, expected an integer"),
     ({"segments": [{"key": 12, "koma": 2}]},
-     "sakuga.segments: segment override at frame 12 does not start a segment"),
+     "sakuga.segments: segment override at frame 12 does not start a segment (keys: 0, 10, 25, "
+     "35, 50, 60, 75, 85, 100); add 12 to the keys, or remove the segment override with "
+     "\"key\": 12"),
     ({"mouth": {"r_mid": 1.5}}, "sakuga.mouth.r_mid is 1.5, expected a fraction strictly "
                                 "between 0 and 1"),
     ({"kooma": 2}, "sakuga: unknown field 'kooma'; did you mean 'koma'?"),

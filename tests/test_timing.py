@@ -728,3 +728,14 @@ def test_find_keys_errors(curves, kwargs, message):
     with pytest.raises(SettingsError) as err:
         find_keys(curves, **kwargs)
     assert str(err.value) == message
+
+
+def test_a_misplaced_override_is_a_typed_error_naming_its_frame():
+    from sakuga_render.errors import SegmentOverrideError
+
+    with pytest.raises(SegmentOverrideError) as err:
+        body_time_map([0, 10, 25], 26, SegmentSpec(koma=3), {12: SegmentSpec(koma=2)})
+    assert err.value.frame == 12 and err.value.field == "segments"
+    with pytest.raises(SettingsError) as err:  # not a frame at all: no frame to add to the keys
+        body_time_map([0, 10, 25], 26, SegmentSpec(koma=3), {10.5: SegmentSpec(koma=2)})
+    assert not isinstance(err.value, SegmentOverrideError)
