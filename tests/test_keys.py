@@ -91,3 +91,35 @@ def test_no_segment_is_shorter_than_its_koma_whatever_the_overrides(n, koma, tim
     assert set(overrides) <= set(frames)
     for a, b in zip(frames, frames[1:]):
         assert b - a >= gap(a, koma) or (a in fixed and b in fixed), (a, b, frames)
+
+
+def test_a_turn_beats_a_larger_bend_of_more_channels():
+    """Significance: a channel turning comes first, however far other channels bend from their
+    straight inbetween (here four channels at 21 that slow down, not turn)."""
+    n = 40
+    t = np.arange(n, dtype=np.float64)
+    curves = {"a": np.interp(t, [0, 20, 39], [0, 5, 4.9])}          # turns at 20
+    times = {"a": [0, 20, 39]}
+    for name in "bcde":
+        curves[name] = np.interp(t, [0, 21, 39], [0, 90, 100])     # bends at 21
+        times[name] = [0, 21, 39]
+    assert frames_of(merge_key_times(times, n, 3, curves=curves)) == [0, 20, 39]
+    del curves["a"], times["a"]
+    assert frames_of(merge_key_times(times, n, 3, curves=curves)) == [0, 21, 39]
+
+
+def test_a_point_halfway_between_two_keys_belongs_to_the_earlier():
+    keys = merge_key_times({"a": [0, 5, 10]}, 11, 6)
+    assert [(k.frame, k.points) for k in keys] == [(0, (0.0, 5.0)), (10, (10.0,))]
+
+
+def test_coming_to_rest_is_not_a_turn():
+    """A channel that stops at 20 (flat after it) does not turn there: the larger bend wins."""
+    n = 40
+    t = np.arange(n, dtype=np.float64)
+    curves = {"a": np.interp(t, [0, 20, 39], [0, 10, 10])}           # comes to rest at 20
+    times = {"a": [0, 20, 39]}
+    for name in "bcde":
+        curves[name] = np.interp(t, [0, 21, 39], [0, 90, 100])      # bends at 21
+        times[name] = [0, 21, 39]
+    assert frames_of(merge_key_times(times, n, 3, curves=curves)) == [0, 21, 39]

@@ -739,3 +739,8 @@ def test_a_misplaced_override_is_a_typed_error_naming_its_frame():
     with pytest.raises(SettingsError) as err:  # not a frame at all: no frame to add to the keys
         body_time_map([0, 10, 25], 26, SegmentSpec(koma=3), {10.5: SegmentSpec(koma=2)})
     assert not isinstance(err.value, SegmentOverrideError)
+
+
+def test_keys_one_frame_out_of_order_are_refused():
+    with pytest.raises(SettingsError, match=r"^keys must be in increasing order \(9 comes after 10\)$"):
+        normalize_keys([0, 10, 9], 20)
