@@ -70,6 +70,10 @@ def test_exr_header_chromaticities_and_colour_space(tmp_path):
     header = OpenEXR.File(str(path), header_only=True).header()
     assert header["colorInteropID"] == "lin_rec709_scene"
     assert np.allclose(header["chromaticities"], REC709_CHROMATICITIES, atol=1e-6)
+    # Rec. 709 primaries and the D65 white point (ITU-R BT.709, CIE xy), scanlines top to bottom
+    assert np.allclose(header["chromaticities"], (0.64, 0.33, 0.30, 0.60, 0.15, 0.06, 0.3127, 0.3290),
+                       atol=1e-6)
+    assert header["lineOrder"] == OpenEXR.INCREASING_Y
     assert header["sakuga:frame"] == 9 and header["FramesPerSecond"] == 25
     assert header["compression"] == OpenEXR.ZIP_COMPRESSION
     inp = oiio.ImageInput.open(str(path))
@@ -223,6 +227,21 @@ def _every_value_at_every_alpha() -> np.ndarray:
     a = np.repeat(np.arange(256, dtype=np.uint8), 256)
     v = np.tile(np.arange(256, dtype=np.uint8), 256)
     return np.stack([v, np.roll(v, 7), np.roll(v, 91), a], axis=-1).reshape(256, 256, 4)
+
+
+def test_the_linear_transfer_is_the_srgb_standard():
+    """EXR frames are the PNG decoded with IEC 61966-2-1's sRGB transfer function (the standard's
+    formula and constants written out here, not the project's)."""
+    from sakuga_render.raster import srgb_to_linear
+
+    v = np.arange(256, dtype=np.float64) / 255.0
+    standard = np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+    assert np.allclose(srgb_to_linear(v.astype(np.float32)), standard, rtol=2e-6, atol=1e-7)
+    assert float(standard[128]) == pytest.approx(0.2158605, abs=1e-6)  # mid grey, a known value
+    img = np.full((1, 256, 4), 255, dtype=np.uint8)
+    img[0, :, 0] = np.arange(256)
+    got = to_linear_premultiplied(img)[0, :, 0].astype(np.float64)
+    assert np.allclose(got, standard, rtol=1e-3, atol=1e-4)  # half precision
 
 
 def test_linear_premultiplied_halves_of_every_value_at_every_alpha():

@@ -531,3 +531,16 @@ def test_sheet_words_of_layers_are_drawing_numbers():
     assert sheet._feature_words(tracks, 0) == [("hair 1", True), ("mouth closed", True)]
     assert sheet._feature_words(tracks, 1) == [("hair 1", False), ("mouth open", True)]
     assert sheet._feature_words(tracks, 2) == [("hair 2", True), ("mouth open", False)]
+
+
+def test_sheet_frames_out_of_order_each_show_their_own_drawing(mini, tmp_path):
+    frames = [8, 3, 20, 6, 4, 3]
+    res = sheet.write_sheet(mini.rig, mini.plan, mini.smooth, tmp_path / "s.png", frames,
+                            scale=1.0, columns=6, crop="canvas")
+    img = _rgb(res.path)
+    w, h = res.cell_size
+    for f, ((tx, ty), (bx, by)) in zip(frames, res.cells):
+        alone = movie.FrameRenderer(mini.rig, mini.plan, (w, h))  # a fresh renderer per frame
+        assert np.array_equal(img[by:by + h, bx:bx + w], alone.rgb(f)), f
+        smooth = movie.FrameRenderer(mini.rig, mini.smooth, (w, h))
+        assert np.array_equal(img[ty:ty + h, tx:tx + w], smooth.rgb(f)), f
