@@ -29,7 +29,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: The tests each area's bugs are run against (fast ones; the slow ones add little here).
+#: The tests each area's bugs are run against (fast ones; the slow ones add little here), plus
+#: the package's docstring examples (`make test` runs them too).
+DOCTESTS = "sakuga_render"
 AREAS = {
     "timing": ["tests/test_timing.py", "tests/test_plan.py", "tests/test_golden.py"],
     "keys": ["tests/test_keys.py", "tests/test_plan.py", "tests/test_timing.py"],
@@ -37,7 +39,7 @@ AREAS = {
               "tests/test_golden.py"],
     "eyes": ["tests/test_shapes.py", "tests/test_plan.py", "tests/test_golden.py"],
     "audio": ["tests/test_audio.py", "tests/test_audio_cases.py"],
-    "raster": ["tests/test_raster.py", "tests/test_raster_mesh.py", "tests/test_golden.py",
+    "raster": ["tests/test_raster.py", "tests/test_encoders.py", "tests/test_raster_mesh.py", "tests/test_golden.py",
                "tests/test_warp_reference.py", "tests/test_layers.py"],
     "camera": ["tests/test_layers.py", "tests/test_warp_reference.py", "tests/test_review.py"],
     "writers": ["tests/test_encoders.py", "tests/test_cli.py", "tests/test_golden.py"],
@@ -212,7 +214,7 @@ def run(mutants: list[Mutant], timeout: float) -> list[tuple[Mutant, str, float]
             start = time.monotonic()
             try:
                 proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-m", "not slow",
-                                       "-p", "no:cacheprovider", *AREAS[m.area]], cwd=copy, env=env,
+                                       "-p", "no:cacheprovider", DOCTESTS, *AREAS[m.area]], cwd=copy, env=env,
                                       capture_output=True, text=True, timeout=timeout)
                 verdict = "caught" if proc.returncode != 0 else "missed"
             except subprocess.TimeoutExpired:
