@@ -11,7 +11,8 @@ Known formats:
 * our shot (``.shot.json``, schema ``sakuga_render.shot``);
 * our rig and motion (``rig.json`` + ``NAME.motion.json``, in either order);
 * a Spine shot (``.spine-shot.json``, schema ``sakuga_render.spine_shot``);
-* a Spine skeleton JSON (3.7, 3.8, 4.x) with its ``.atlas`` or loose images;
+* a Spine skeleton JSON (3.7, 3.8, 4.x) or binary ``.skel`` (3.8, 4.0-4.2) with its
+  ``.atlas`` or loose images;
 * a Live2D Cubism motion (``.motion3.json``), which has parameters but no
   pixels (plan, graphs and timesheet take it; render refuses it).
 
@@ -159,6 +160,12 @@ def _read_rig_motion(paths: Sequence[Path], opts: InputOptions) -> Opened:
                   f"{rig_path.resolve()} + {motion_path.resolve()}", "rig + motion")
 
 
+def is_skel(path: Path) -> bool:
+    """A Spine binary skeleton, by its name (``.skel``, ``.skel.bytes``)."""
+    from .io.spine.binary import is_skel as binary
+    return binary(path)
+
+
 def _read_spine(paths: Sequence[Path], opts: InputOptions) -> Opened:
     from .io.spine import load_spine
     from .io.spine.shot import SPINE_SHOT_SCHEMA, SpineShot, read_spine_shot
@@ -169,7 +176,7 @@ def _read_spine(paths: Sequence[Path], opts: InputOptions) -> Opened:
                             "--mouth-bone or --eye-bones")
     path = Path(paths[0])
     shot = SpineShot(skeleton=path, settings=SakugaSettings())
-    if _schema(load_json(path)) == SPINE_SHOT_SCHEMA:
+    if not is_skel(path) and _schema(load_json(path)) == SPINE_SHOT_SCHEMA:
         shot = read_spine_shot(path)
     imp = load_spine(shot.skeleton, atlas=opts.atlas or (None if opts.images else shot.atlas),
                      images=opts.images or (None if opts.atlas else shot.images),
@@ -224,8 +231,10 @@ READERS: list[Reader] = [
     Reader("Live2D motion", "a Live2D .motion3.json",
            lambda p, d: len(p) == 1 and (_suffix(p[0], ".motion3.json") or _is_motion3(d[0])),
            _read_live2d),
-    Reader("Spine skeleton", "a Spine skeleton .json (with its .atlas) or a .spine-shot.json",
-           lambda p, d: len(p) == 1 and (_schema(d[0]) == "sakuga_render.spine_shot" or
+    Reader("Spine skeleton", "a Spine skeleton .json or binary .skel (with its .atlas) or a "
+           ".spine-shot.json",
+           lambda p, d: len(p) == 1 and (is_skel(p[0]) or
+                                         _schema(d[0]) == "sakuga_render.spine_shot" or
                                          _is_spine_skeleton(d[0])),
            _read_spine),
 ]

@@ -317,7 +317,7 @@ def _link(src: Path, dst: Path, durable: bool = True) -> None:
 
 
 #: Input files that are not images (a Spine skeleton and its atlas).
-_NOT_IMAGES = (".json", ".atlas", ".txt")
+_NOT_IMAGES = (".json", ".atlas", ".txt", ".skel", ".bytes")
 
 
 def _check_images_decode(rig: RenderableRig) -> None:

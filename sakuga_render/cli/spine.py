@@ -5,9 +5,9 @@ Wiring only (the work is in `sakuga_render.io.spine`; inputs are opened by
 `add_commands` adds the parsers to the CLI's sub-parsers and returns
 ``{command: function}``::
 
-    sakuga-render spine render SKELETON.json [--atlas A.atlas | --images DIR] --out DIR
-    sakuga-render spine plan   SKELETON.json [...] [--format json|csv] [-o FILE]
-    sakuga-render export-spine SKELETON.json [...] -o OUT.json
+    sakuga-render spine render SKELETON.json|.skel [--atlas A.atlas | --images DIR] --out DIR
+    sakuga-render spine plan   SKELETON.json|.skel [...] [--format json|csv] [-o FILE]
+    sakuga-render export-spine SKELETON.json|.skel [...] -o OUT.json
 
 ``SKELETON`` may also be a Spine shot file (``"schema": "sakuga_render.spine_shot"``)
 naming the skeleton, images, animation, skin, roles, canvas and sakuga
@@ -33,7 +33,8 @@ EPILOG = "Docs: docs/spine.md (Spine import, roles, export)."
 
 def _add_import_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("skeleton", type=Path, metavar="SKELETON",
-                   help="a Spine skeleton .json (3.7, 3.8, 4.x) or a .spine-shot.json")
+                   help="a Spine skeleton .json (3.7, 3.8, 4.x), a binary .skel (3.8, 4.0-4.2) "
+                   "or a .spine-shot.json")
     add_spine_input_flags(p)
     add_sakuga_flags(p)
 
@@ -57,7 +58,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 def cmd_export_spine(args: argparse.Namespace) -> int:
     from ..io.spine import export_spine
+    from ..io.spine.binary import is_skel
 
+    if is_skel(args.output):
+        raise SakugaError(f"-o {args.output}: export-spine writes Spine JSON, not a binary "
+                          ".skel; name the output .json (Spine imports it with Import Data)")
     shot = _open(args)
     imp, plan = shot.opened.native, shot.plan
     if imp.rig.animation is None:
@@ -65,7 +70,9 @@ def cmd_export_spine(args: argparse.Namespace) -> int:
     check_output_not_input(args.output, shot)
     out, name = export_spine(imp, plan, args.output, name=args.export_name, replace=args.replace)
     summary = plan.summary()
-    print(f"wrote {out}: animation '{name}' ({summary['drawings']} drawings over "
+    binary = (f" as Spine {imp.skeleton.version_text} JSON (the input {imp.rig.path.name} is "
+              "binary; export-spine writes JSON)" if is_skel(imp.rig.path) else "")
+    print(f"wrote {out}{binary}: animation '{name}' ({summary['drawings']} drawings over "
           f"{plan.n_frames} frames at 24 fps)")
     return 0
 
@@ -74,8 +81,9 @@ def add_commands(sub: Any) -> dict[str, Any]:
     """Add ``spine`` (``render``, ``plan``) and ``export-spine``; return ``{command: function}``."""
     epilog = f"{MAIN_EPILOG} {EPILOG}"
     sp = sub.add_parser("spine", help="render or plan a Spine skeleton's animation",
-                        epilog=epilog, description="Import a Spine JSON skeleton (3.7, 3.8, 4.x) "
-                        "with region attachments and apply the sakuga stage to one animation.")
+                        epilog=epilog, description="Import a Spine skeleton (JSON 3.7, 3.8, 4.x or "
+                        "binary .skel 3.8, 4.0-4.2) with region attachments and apply the "
+                        "sakuga stage to one animation.")
     ssub = sp.add_subparsers(dest="spine_command", required=True, parser_class=Parser,
                              metavar="{render,plan}")
     add_command(ssub, "render", _cmd_render, (_add_import_flags, add_render_output_flags),
@@ -88,7 +96,7 @@ def add_commands(sub: Any) -> dict[str, Any]:
                 "timeline: body source time, drawings, keys, mouth and eye values.")
     e = add_command(sub, "export-spine", cmd_export_spine, (_add_import_flags,),
                     help="write the sakuga timing back into a Spine JSON",
-                    epilog=epilog, description="Write the skeleton JSON with one more "
+                    epilog=epilog, description="Write the skeleton JSON (also for a .skel input) with one more "
                     "animation: stepped keys at each drawing of the sakuga plan, and the "
                     "mouth and eye attachment switches.")
     o = e.add_argument_group("export")

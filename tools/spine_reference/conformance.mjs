@@ -1,7 +1,7 @@
 // Bone world transforms and attachment world vertices of a Spine skeleton, every animation at
 // every 24 fps frame, computed by spine-core 4.2.119: the reference of conformance.py.
 //
-//   node conformance.mjs SKELETON.json ATLAS.atlas OUT.json [--skin NAME]
+//   node conformance.mjs SKELETON.json|SKELETON.skel ATLAS.atlas OUT.json [--skin NAME]
 //
 // Per animation and frame f (time f / 24 s, frames 0 .. floor(24 * duration)): the setup pose,
 // Animation.apply (alpha 1, MixBlend.setup), updateWorldTransform; then every bone's
@@ -12,7 +12,8 @@
 // setup pose, Animation.apply from the frame before ((f - 1) / 24, -1 for frame 0) to f / 24,
 // so that physics reset keys fire when the playback passes them, then
 // updateWorldTransform(Physics.update). The atlas is read by spine-core's own loader (no
-// textures); the skeleton may be any 4.2 JSON (conformance.py --exports plays our exports).
+// textures); the skeleton may be any 4.2 JSON (conformance.py --exports plays our exports) or
+// 4.2 binary (.skel, read by spine-core's SkeletonBinary).
 
 import fs from "node:fs";
 
@@ -25,8 +26,10 @@ function main() {
   const atlas = new S.TextureAtlas(fs.readFileSync(atlasFile, "utf8"));
   const texture = { setFilters() {}, setWraps() {}, dispose() {} };
   for (const page of atlas.pages) page.setTexture(texture);
-  const data = new S.SkeletonJson(new S.AtlasAttachmentLoader(atlas))
-    .readSkeletonData(fs.readFileSync(skeletonFile, "utf8"));
+  const loader = new S.AtlasAttachmentLoader(atlas);
+  const data = /\.skel(\.bytes)?$/i.test(skeletonFile)
+    ? new S.SkeletonBinary(loader).readSkeletonData(new Uint8Array(fs.readFileSync(skeletonFile)))
+    : new S.SkeletonJson(loader).readSkeletonData(fs.readFileSync(skeletonFile, "utf8"));
   const out = { package: "@esotericsoftware/spine-core@4.2.119", bones: data.bones.map((b) => b.name),
                 slots: data.slots.map((s) => s.name), animations: {} };
   const round = (v) => Math.round(v * 1e6) / 1e6;

@@ -59,6 +59,7 @@ from ...shapes import Shape
 from ...jsondoc import Node
 from ...limits import MAX_FRAMES
 from ...transform import translate
+from .binary import skel_stem
 from .atlas import Region, decode_page, loose_region, read_atlas, region_image
 from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
 from ...timebase import n_frames_of
@@ -561,16 +562,18 @@ def sequence_path(path: str, seq: tuple[int, int, int, int], index: int) -> str:
 
 
 def atlas_candidates(skeleton: Path) -> list[Path]:
-    """The atlases tried for a skeleton, in order: ``NAME.atlas`` beside ``NAME.json``,
+    """The atlases tried for a skeleton, in order: ``NAME.atlas`` beside ``NAME.json``
+    (or ``NAME.skel``),
     then, for Spine's edition suffixes (``NAME-ess.json``, ``NAME-pro.json``), ``NAME.atlas``
     and ``NAME-pma.atlas``.
 
     >>> [p.name for p in atlas_candidates(Path("hero-pro.json"))]
     ['hero-pro.atlas', 'hero.atlas', 'hero-pma.atlas']
     """
-    out = [skeleton.with_suffix(".atlas")]
-    base = re.sub(r"-(ess|pro)$", "", skeleton.stem)
-    if base != skeleton.stem:
+    stem = skel_stem(skeleton)  # NAME.json, NAME.skel, NAME.skel.bytes
+    out = [skeleton.with_name(f"{stem}.atlas")]
+    base = re.sub(r"-(ess|pro)$", "", stem)
+    if base != stem:
         out += [skeleton.with_name(f"{base}.atlas"), skeleton.with_name(f"{base}-pma.atlas")]
     return out
 
@@ -589,7 +592,6 @@ def _image_source(skel: SkeletonData, atlas: Path | None, images: Path | None
                                 "part PNGs")
         return "images", folder
     here = skel.path.parent
-    same = skel.path.with_suffix(".atlas")
     for candidate in atlas_candidates(skel.path):
         if candidate.is_file():
             return "atlas", candidate
@@ -601,7 +603,8 @@ def _image_source(skel: SkeletonData, atlas: Path | None, images: Path | None
         if c.is_dir():
             return "images", c
     tried = f", no images folder {skel.images!r}" if skel.images else ", no images folder"
-    raise SettingsError(f"{skel.path}: no images found (no {same.name}{tried}); "
+    first = atlas_candidates(skel.path)[0].name
+    raise SettingsError(f"{skel.path}: no images found (no {first}{tried}); "
                         "pass --atlas FILE.atlas or --images DIR")
 
 
@@ -898,7 +901,8 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 hi = lo + 1.0
             parameters.append(Parameter(b.parameter, lo, hi, float(setup), b.role))
 
-    rig = SpineRig(name or (anim_name and f"{file.stem}_{anim_name}") or file.stem, file,
+    stem = skel_stem(file)
+    rig = SpineRig(name or (anim_name and f"{stem}_{anim_name}") or stem, file,
                    Canvas(1, 1, FPS, background), tuple(parameters), skel.bones, skel.slots,
                    tuple(drawables), tuple(lookups), tuple(attachment_names), draw_orders,
                    tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),

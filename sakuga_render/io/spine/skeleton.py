@@ -35,6 +35,7 @@ import numpy as np
 from ...errors import DuplicateNameError, ReferenceError_, SakugaError, SchemaError, did_you_mean
 from ...jsondoc import Node, load_json, one_of
 from ...motion import Target
+from .binary import is_skel, read_skel
 from .bones import INHERIT_MODES, BoneLocal
 from .constraints import (IK_VALUES, MIX_FIELDS, PATH_VALUES, TRANSFORM_VALUES, ConstraintData,
                           IkData, PathData, TransformData, ik_setup, path_setup, transform_setup)
@@ -315,9 +316,10 @@ def _check_is_spine(doc: Node, path: Path) -> None:
                           "with Export > JSON)", file=path)
 
 def read_skeleton(path: str | Path) -> SkeletonData:
-    """Parse a Spine skeleton JSON file (animations are parsed by `read_animation`)."""
+    """Parse a Spine skeleton: a JSON file, or a binary ``.skel`` read as the JSON document of
+    its version (`binary.read_skel`); animations are parsed by `read_animation`."""
     path = Path(path)
-    doc = Node(load_json(path), path)
+    doc = Node(read_skel(path) if is_skel(path) else load_json(path), path)
     doc.expect("object")
     _check_is_spine(doc, path)
     version, version_text = _version(doc, path)
