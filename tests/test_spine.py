@@ -42,6 +42,14 @@ ROLES = (RoleSpec(Role.MOUTH_OPEN, slot="mouth", origin="--mouth-slot"),
          RoleSpec(Role.EYE_OPEN, slot="eye_l", origin="--eye-slots"),
          RoleSpec(Role.EYE_OPEN, slot="eye_r", origin="--eye-slots"))
 
+#: the runtime cases again from their binary fixtures (``tests/spine/skel/``, make_skel.py), and
+#: kumo41 as 4.0 bytes: the same poses as the runtime's
+SKEL_CASES = [{**c, "skeleton": f"skel/{c['name']}.skel"} for c in CASES["cases"]
+              if (FIX / "skel" / f"{c['name']}.skel").is_file()]
+SKEL_CASES += [{**c, "skeleton": "skel/kumo40.skel"} for c in CASES["cases"]
+               if c["name"] == "kumo41"]
+
+
 def _images(case: dict) -> dict:
     return {"atlas": FIX / case["atlas"]} if "atlas" in case else {"images": FIX / case["images"]}
 
@@ -50,7 +58,7 @@ _LOADED: dict = {}
 
 
 def _load(case: dict, skin, animation, roles=()):
-    key = (case["name"], skin, animation, roles)
+    key = (case["skeleton"], skin, animation, roles)
     if key not in _LOADED:
         _LOADED[key] = load_spine(FIX / case["skeleton"], skin=skin, animation=animation,
                                   roles=roles, **_images(case))
@@ -63,7 +71,7 @@ def _values_at_seconds(motion, t: float) -> dict:
 
 # -- conformance with the official runtimes ---------------------------------------------------
 
-@pytest.mark.parametrize("case", CASES["cases"], ids=lambda c: c["name"])
+@pytest.mark.parametrize("case", CASES["cases"] + SKEL_CASES, ids=lambda c: c["skeleton"])
 def test_world_transforms_match_the_runtime(case):
     ref = json.loads((FIX / "reference" / f"{case['name']}.json").read_text())
     worst = 0.0

@@ -306,8 +306,9 @@ class _Reader:
         if h is not None:
             head["hash"] = h
         head["spine"] = inp.string()
-        for key in ("x", "y", "width", "height"):
-            head[key] = inp.f32()
+        bounds = [inp.f32() for _ in range(4)]
+        if bounds[2] or bounds[3]:  # no size: the skeleton's bounds were never computed
+            head.update(zip(("x", "y", "width", "height"), bounds))
         if self.version >= (4, 2):
             head["referenceScale"] = inp.f32()
         self.nonessential = inp.bool()
@@ -1083,8 +1084,10 @@ class _Reader42(_Reader41):
             self.vertices(a, count, bool(flags & 128))
             a["uvs"] = inp.f32s(2 * count)
             n = (2 * count - a["hull"] - 2) * 3  # a triangulated polygon's 2V - H - 2
-            if n < 0 or n > inp.left:
+            if n < 0:
                 raise inp.damaged(f"a mesh of {count} vertices and a hull of {a['hull']}")
+            if n > inp.left:  # a varint each
+                raise inp.truncated()
             a["triangles"] = [inp.varint() for _ in range(n)]
             if self.nonessential:
                 a["edges"] = [inp.varint() for _ in range(inp.count("edge"))]

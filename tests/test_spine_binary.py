@@ -1,0 +1,243 @@
+"""Spine binary skeletons (.skel): the same data and poses as the JSON, and hostile files.
+
+The fixtures in ``tests/spine/skel/`` are the test rigs encoded by the test-side encoder
+``tests/skelkit.py`` (``tests/spine/make_skel.py``) in Spine 3.8, 4.0, 4.1 and 4.2. The
+official examples' .skel files are checked by ``tools/spine_reference/skel_vs_json.py`` and
+``conformance.py`` (not in CI: not in the repository); `test_spine.py` compares the fixtures
+of the runtime cases with the official runtimes' poses.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sakuga_render.errors import SakugaError, SchemaError
+from sakuga_render.io.spine import load_spine
+from sakuga_render.io.spine.binary import read_skel, read_skel_bytes
+from sakuga_render.io.spine.skeleton import read_animation, read_skeleton
+
+from skelkit import encode
+
+FIX = Path(__file__).parent / "spine"
+SKEL = FIX / "skel"
+sys.path.insert(0, str(FIX))
+from make_skel import FIXTURES, document  # noqa: E402
+
+IMAGES = {"kumo38": {"atlas": FIX / "kumo38.atlas"}, "kumo42": {"atlas": FIX / "kumo42.atlas"}}
+
+
+def _json_twin(name: str, tmp_path: Path) -> Path:
+    """The JSON document a fixture was encoded from, written beside nothing (a temp file)."""
+    doc, _ = document(name)
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _differences(a, b, where: str, out: list[str]) -> None:
+    """Where two parsed skeletons / animations differ (numbers within float32 rounding)."""
+    if dataclasses.is_dataclass(a):
+        assert type(a) is type(b), where
+        for f in dataclasses.fields(a):
+            if f.name not in ("path", "doc", "where"):
+                _differences(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}", out)
+    elif isinstance(a, dict):
+        if set(a) != set(b):
+            out.append(f"{where}: keys differ")
+        for k in set(a) & set(b):
+            _differences(a[k], b[k], f"{where}[{k!r}]", out)
+    elif isinstance(a, (tuple, list)):
+        if len(a) != len(b):
+            out.append(f"{where}: {len(a)} vs {len(b)}")
+        for i, (x, y) in enumerate(zip(a, b)):
+            _differences(x, y, f"{where}[{i}]", out)
+    elif isinstance(a, float) and not isinstance(b, bool):
+        if not math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-6):
+            out.append(f"{where}: {a!r} vs {b!r}")
+    elif a != b:
+        out.append(f"{where}: {a!r} vs {b!r}")
+
+
+def test_fixtures_are_what_make_skel_writes():
+    for name in FIXTURES:
+        doc, version = document(name)
+        assert (SKEL / f"{name}.skel").read_bytes() == encode(doc, version), name
+
+
+@pytest.mark.parametrize("name", list(FIXTURES))
+def test_a_skel_reads_as_the_same_skeleton_as_its_json(name, tmp_path):
+    twin = _json_twin(name, tmp_path)
+    sb, sj = read_skeleton(SKEL / f"{name}.skel"), read_skeleton(twin)
+    assert sb.version == FIXTURES[name][1] and sb.version_text == sj.version_text
+    out: list[str] = []
+    _differences(sb, sj, "skeleton", out)
+    for anim in sj.animation_names:
+        _differences(read_animation(sb, anim), read_animation(sj, anim), anim, out)
+    assert not out, out[:5]
+    assert sb.bones and sb.skins and sj.animation_names  # something was compared
+
+
+@pytest.mark.parametrize("name", ["kumo38", "kumo40", "mesh40", "clip41", "path41", "physics42",
+                                  "seq42", "ik40"])
+def test_a_skel_poses_as_its_json(name, tmp_path):
+    twin = _json_twin(name, tmp_path)
+    images = IMAGES.get(FIXTURES[name][0], {"images": FIX / "images"})
+    for anim in read_skeleton(twin).animation_names:
+        ib = load_spine(SKEL / f"{name}.skel", animation=anim, **images)
+        ij = load_spine(twin, animation=anim, **images)
+        assert ib.motion.n_frames == ij.motion.n_frames > 1
+        for f in range(ib.motion.n_frames):
+            vb = {c.target: float(c.at_seconds(f / 24)[0]) for c in ib.motion.channels}
+            vj = {c.target: float(c.at_seconds(f / 24)[0]) for c in ij.motion.channels}
+            assert np.max(np.abs(np.array(ib.rig.world(vb)) - np.array(ij.rig.world(vj)))) < 1e-4
+            for si in range(len(ij.rig.slots)):
+                assert ib.rig.attachment_of(si, vb) == ij.rig.attachment_of(si, vj)
+
+
+def test_version_differences_are_read_from_the_layout():
+    """The same rig in 4.0, 4.1 and 4.2 bytes: different files, the same skeleton."""
+    files = {v: (SKEL / f"mesh{v}.skel").read_bytes() for v in ("40", "41", "42")}
+    assert len(set(files.values())) == 3
+    docs = {v: read_skel(SKEL / f"mesh{v}.skel") for v in files}
+    assert "deform" in docs["40"]["animations"]["move"]  # 4.0 JSON's layout
+    assert "attachments" in docs["41"]["animations"]["move"]
+    assert "inherit" in json.dumps(docs["42"]["bones"]) and "transform" in json.dumps(
+        docs["41"]["bones"])
+
+
+# -- hostile files ----------------------------------------------------------------------------
+
+def _one_line_error(data: bytes, name: str = "bad.skel") -> str:
+    with pytest.raises(SakugaError) as e:
+        doc = read_skel_bytes(data, Path(name))
+        read_skeleton_doc_check(doc)
+    text = str(e.value)
+    assert text.startswith(f"{name}: ") and "\n" not in text
+    return text
+
+
+def read_skeleton_doc_check(doc: dict) -> None:
+    """A decoded document must be JSON (it is what export-spine writes)."""
+    json.dumps(doc, allow_nan=False)
+
+
+@pytest.mark.parametrize("name", ["kumo38", "kumo41", "kumo40", "physics42", "mesh42", "ik40"])
+def test_truncated_anywhere_is_one_line(name):
+    data = (SKEL / f"{name}.skel").read_bytes()
+    cuts = sorted(set(range(0, 200)) | set(range(200, len(data), 7)))
+    for n in cuts:
+        text = _one_line_error(data[:n])
+        assert "truncated" in text or "not a Spine binary skeleton" in text, (n, text)
+
+
+@pytest.mark.parametrize("name", ["kumo38", "kumo41", "physics42", "clip42"])
+def test_a_damaged_byte_is_an_error_or_a_skeleton_never_a_crash(name):
+    data = (SKEL / f"{name}.skel").read_bytes()
+    rng = np.random.default_rng(7)
+    for pos in rng.integers(0, len(data), 300):
+        for value in (0x00, 0xFF, 0x7F, data[pos] ^ 0x01):
+            bad = bytearray(data)
+            bad[pos] = value
+            try:
+                doc = read_skel_bytes(bytes(bad), Path("bad.skel"))
+            except SakugaError as e:
+                assert str(e).startswith("bad.skel: ") and "\n" not in str(e)
+                continue
+            assert isinstance(doc, dict)
+
+
+def test_garbage_json_and_unknown_versions_are_named():
+    rng = np.random.default_rng(3)
+    text = _one_line_error(bytes(rng.integers(0, 256, 4000, dtype=np.uint8)))
+    assert "not a Spine binary skeleton" in text
+    assert "holds JSON text" in _one_line_error(b'{"bones": []}')
+    data = (SKEL / "kumo42.skel").read_bytes()
+    assert b"4.2.35" in data[:20]
+    for version, expect in ((b"4.3.01", "Spine 4.3.01 binary"), (b"3.7.94", "Spine 3.7.94"),
+                            (b"5.0.00", "Spine 5.0.00")):
+        text = _one_line_error(data.replace(b"4.2.35", version, 1))
+        assert expect in text and "3.8, 4.0, 4.1, 4.2" in text and "JSON" in text
+    kumo38 = (SKEL / "kumo38.skel").read_bytes()
+    assert "3.8.75" in _one_line_error(kumo38.replace(b"3.8.99", b"3.8.75", 1))
+    assert "bytes follow the last animation" in _one_line_error(data + b"\0\0")
+
+
+def test_huge_counts_are_refused_before_anything_is_allocated():
+    data = encode({"skeleton": {"spine": "4.2.35"}, "bones": [{"name": "root"}]}, (4, 2))
+    start = 8 + 7 + 20 + 1  # hash, version, bounds and reference scale, no nonessential data
+    assert data[start] == 0 and read_skel_bytes(data, Path("ok.skel"))["bones"] == [
+        {"name": "root", "rotation": 0.0, "x": 0.0, "y": 0.0, "scaleX": 1.0, "scaleY": 1.0,
+         "shearX": 0.0, "shearY": 0.0, "length": 0.0, "inherit": "normal", "skin": False}]
+    # the string table's count: 2**31 - 1
+    huge = data[:start] + bytes([0xFF, 0xFF, 0xFF, 0xFF, 0x07]) + data[start + 1:]
+    tracemalloc.start()
+    text = _one_line_error(huge)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert "counts 2147483647 string items" in text and "truncated or damaged" in text
+    assert peak < 2_000_000
+    # a vertex count far beyond the file in a mesh
+    mesh = bytearray((SKEL / "mesh42.skel").read_bytes())
+    with pytest.raises(SchemaError):
+        for pos in range(len(mesh) - 5):
+            bad = bytes(mesh[:pos]) + b"\xff\xff\xff\xff\x07" + bytes(mesh[pos + 1:])
+            try:
+                read_skel_bytes(bad, Path("m.skel"))
+            except SchemaError as e:
+                if "counts 2147483647" in str(e):
+                    raise
+
+
+def run(*args):
+    proc = subprocess.run([sys.executable, "-m", "sakuga_render.cli", *map(str, args)],
+                          capture_output=True, text=True)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def test_cli_takes_a_skel_everywhere_and_export_writes_json(tmp_path):
+    skel = SKEL / "kumo42.skel"
+    atlas = FIX / "kumo42.atlas"
+    code, out, err = run("spine", "plan", skel, "--atlas", atlas, "--format", "csv")
+    assert code == 0, err
+    code_j, out_j, _ = run("spine", "plan", FIX / "kumo42.json", "--format", "csv")
+    assert out == out_j  # the same plan as the JSON's
+    code, out, err = run("spine", "render", skel, "--atlas", atlas, "--out", tmp_path / "r",
+                         "--frames", "0-1", "--format", "png")
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "r").glob("*.png")) == [
+        "kumo42_talk.0000.png", "kumo42_talk.0001.png"]
+    target = tmp_path / "kumo_sakuga.json"
+    code, out, err = run("export-spine", skel, "--atlas", atlas, "-o", target)
+    assert code == 0, err
+    assert "as Spine 4.2.35 JSON" in out and "kumo42.skel is binary" in out
+    doc = json.loads(target.read_text())
+    assert doc["skeleton"]["spine"] == "4.2.35" and "talk_sakuga" in doc["animations"]
+    again = read_skeleton(target)
+    assert [b.name for b in again.bones] == [b.name for b in read_skeleton(skel).bones]
+
+
+def test_cli_bad_skel_is_one_line_and_writes_nothing(tmp_path):
+    data = (SKEL / "kumo42.skel").read_bytes()
+    bad = tmp_path / "cut.skel"
+    bad.write_bytes(data[:len(data) // 2])
+    target = tmp_path / "out.json"
+    for args in (("spine", "plan", bad), ("export-spine", bad, "-o", target),
+                 ("spine", "render", bad, "--out", tmp_path / "r")):
+        code, out, err = run(*args)
+        assert code == 2 and out == ""
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "cut.skel" in lines[0] and "truncated" in lines[0], err
+        assert "Traceback" not in err
+    assert not target.exists() and not (tmp_path / "r").exists()
+    code, _, err = run("export-spine", SKEL / "kumo42.skel", "--atlas", FIX / "kumo42.atlas",
+                       "-o", tmp_path / "x.skel")
+    assert code == 2 and "writes Spine JSON" in err and not (tmp_path / "x.skel").exists()
