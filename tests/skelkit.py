@@ -181,7 +181,12 @@ class Encoder:
             o.string(name)
             self.animation(an)
 
-    def _bones_of(self, c: dict) -> None:
+    def _head(self, c: dict, skin: bool) -> None:
+        """A constraint's name, order, (``skin``: its skin flag,) bones and target bone."""
+        self.o.string(c["name"])
+        self.o.varint(c.get("order", 0))
+        if skin:
+            self.o.bool(c.get("skin", False))
         self.o.varint(len(c["bones"]))
         for b in c["bones"]:
             self.o.varint(self.bones.index(b))
@@ -190,11 +195,7 @@ class Encoder:
         o, d, v = self.o, self.doc, self.v
         o.varint(len(self.iks))
         for c in d.get("ik", []):
-            o.string(c["name"])
-            o.varint(c.get("order", 0))
-            if v < (4, 2):
-                o.bool(c.get("skin", False))
-            self._bones_of(c)
+            self._head(c, v < (4, 2))
             o.varint(self.bones.index(c["target"]))
             mix, soft = c.get("mix", 1), c.get("softness", 0)
             bend = c.get("bendPositive", True)
@@ -219,11 +220,7 @@ class Encoder:
                 o.f(soft)
         o.varint(len(self.transforms))
         for c in d.get("transform", []):
-            o.string(c["name"])
-            o.varint(c.get("order", 0))
-            if v < (4, 2):
-                o.bool(c.get("skin", False))
-            self._bones_of(c)
+            self._head(c, v < (4, 2))
             o.varint(self.bones.index(c["target"]))
             offsets = [c.get(k, 0) for k in ("rotation", "x", "y", "scaleX", "scaleY", "shearY")]
             if self.four:
@@ -256,10 +253,7 @@ class Encoder:
                     o.f(x)
         o.varint(len(self.paths))
         for c in d.get("path", []):
-            o.string(c["name"])
-            o.varint(c.get("order", 0))
-            o.bool(c.get("skin", False))
-            self._bones_of(c)
+            self._head(c, True)
             o.varint(self.slots.index(c["target"]))
             pm = ["fixed", "percent"].index(c.get("positionMode", "percent"))
             sm = ["length", "fixed", "percent", "proportional"].index(c.get("spacingMode", "length"))
@@ -627,8 +621,8 @@ class Encoder:
 
     def animation(self, an: dict) -> None:
         o, four = self.o, self.four
-        if four:
-            o.varint(0)  # the timeline count (the runtimes ignore it)
+        if four:  # the number of timelines (the runtimes read and ignore it)
+            o.varint(self.timeline_count(an))
         slots = an.get("slots", {})
         o.varint(len(slots))
         for slot, tls in slots.items():
@@ -739,6 +733,16 @@ class Encoder:
             if data.get("audio"):
                 o.f(k.get("volume", 1))
                 o.f(k.get("balance", 0))
+
+    @staticmethod
+    def timeline_count(an: dict) -> int:
+        n = sum(len(t) for key in ("slots", "bones", "path", "physics")
+                for t in an.get(key, {}).values())
+        n += len(an.get("ik", {})) + len(an.get("transform", {}))
+        n += sum(len(tls) for slots in an.get("attachments", {}).values()
+                 for atts in slots.values() for tls in atts.values())
+        n += sum(len(atts) for slots in an.get("deform", {}).values() for atts in slots.values())
+        return n + bool(an.get("drawOrder")) + bool(an.get("events"))
 
     def slot_timeline(self, name: str, keys: list) -> None:
         o = self.o

@@ -18,6 +18,11 @@ with `sakuga_render.io.spine` (the binary reader and the JSON reader) and compar
   the largest difference in pixels.
 
 It prints one line per skeleton, and with ``--markdown`` a table for docs/spine.md.
+
+``--encoder`` instead checks the tests' encoder (``tests/skelkit.py``) against the official
+files: each ``.skel`` is decoded, encoded again (with the file's own string table) and decoded
+once more; the two decodings must be the same document, and the line says whether the bytes
+are the official bytes.
 """
 
 from __future__ import annotations
@@ -70,6 +75,30 @@ def data_differences(a: Any, b: Any, where: str, out: list[str], tol: float) -> 
             out.append(f"{where}: {a!r} vs {b!r}")
     elif a != b:
         out.append(f"{where}: {a!r} vs {b!r}")
+
+
+def canonical(anim):
+    """An animation with what the two exports may write differently but means the same made
+    alike: the curve of a segment between two equal values (stepped, linear or a Bezier all
+    hold the value) and a deform key's zeros (JSON leaves out leading and trailing zeros, the
+    binary may not)."""
+    from sakuga_render.io.spine.curves import LINEAR_CURVE
+
+    channels = []
+    for c in anim.channels:
+        curves = tuple(LINEAR_CURVE if i + 1 < len(c.raw) and c.raw[i] == c.raw[i + 1] else cv
+                       for i, cv in enumerate(c.curves))
+        channels.append(dataclasses.replace(c, curves=curves))
+    deforms = []
+    for d in anim.deforms:
+        keys = []
+        for offset, values in d.keys:
+            dense = [0.0] * offset + list(values)
+            while dense and dense[-1] == 0:
+                dense.pop()
+            keys.append((0, tuple(dense)))
+        deforms.append(dataclasses.replace(d, keys=tuple(keys)))
+    return dataclasses.replace(anim, channels=tuple(channels), deforms=tuple(deforms))
 
 
 def _region_corners(rig, si: int, drawable, world) -> np.ndarray:
@@ -135,8 +164,8 @@ def check(skel_path: Path, json_path: Path, frames: int, tol: float) -> Result:
     data_differences(sb, sj, "skeleton", res.data, tol)
     atlas = next((c for c in atlas_candidates(json_path) if c.is_file()), None)
     for anim in sb.animation_names:
-        data_differences(read_animation(sb, anim), read_animation(sj, anim), f"animations.{anim}",
-                         res.data, tol)
+        data_differences(canonical(read_animation(sb, anim)), canonical(read_animation(sj, anim)),
+                         f"animations.{anim}", res.data, tol)
         try:
             ib = load_spine(skel_path, atlas=atlas, animation=anim, canvas_size=(64, 64),
                             origin=(0, 0), skip_unsupported=True)
@@ -179,6 +208,23 @@ def pairs(paths: list[Path]) -> list[tuple[Path, Path]]:
     return out
 
 
+def check_encoder(skel_path: Path) -> tuple[bool, bool, str]:
+    """(same document, same bytes, note) for one official ``.skel`` (see ``--encoder``)."""
+    sys.path.insert(0, str(HERE.parent.parent / "tests"))
+    from skelkit import encode, string_table
+
+    from sakuga_render.io.spine.binary import _version_of, read_skel_bytes
+
+    data = skel_path.read_bytes()
+    version, _ = _version_of(data, skel_path)
+    doc = read_skel_bytes(data, skel_path)
+    again = encode(doc, version, string_table(data, version))
+    same_doc = read_skel_bytes(again, skel_path) == doc
+    first = next((i for i in range(min(len(data), len(again))) if data[i] != again[i]), None)
+    note = "" if again == data else f"bytes differ from byte {first} ({len(again)} vs {len(data)})"
+    return same_doc, again == data, note
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("paths", type=Path, nargs="+", help="export folders or .skel files")
@@ -186,7 +232,22 @@ def main(argv: list[str] | None = None) -> int:
                    help="frames per animation (spread over it; default: every frame)")
     p.add_argument("--tol", type=float, default=0.006, help="data tolerance (default 0.006)")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table at the end")
+    p.add_argument("--encoder", action="store_true",
+                   help="check tests/skelkit.py's encoder against the .skel files instead")
     args = p.parse_args(argv)
+    if args.encoder:
+        from sakuga_render.io.spine.binary import is_skel
+
+        files = [f for q in args.paths for f in (sorted(q.iterdir()) if q.is_dir() else [q])
+                 if is_skel(f)]
+        ok = 0
+        for f in files:
+            same_doc, same_bytes, note = check_encoder(f)
+            ok += same_doc
+            print(f"{f.name:32s} {'same document' if same_doc else 'DIFFERENT DOCUMENT'}, "
+                  f"{'the official bytes' if same_bytes else note}")
+        print(f"{ok} of {len(files)} decode to the same document after encoding")
+        return 0 if ok == len(files) else 1
     found = pairs(args.paths)
     if not found:
         print("skel_vs_json.py: no NAME.skel with a NAME.json beside it", file=sys.stderr)

@@ -334,16 +334,17 @@ class _Reader:
         if self.nonessential:
             b["color"] = inp.color()
             self.bone_nonessential(b)
-        if b["name"] in self.bones:
-            raise inp.damaged(f"a second bone is named '{b['name']}'")
-        self.bones.append(b["name"])
+        self._unique(self.bones, b["name"], "bone")
         return b
 
+    def _unique(self, names: list[str], name: str, what: str) -> None:
+        """Add ``name`` to ``names`` (a second ``what`` of that name: the file is damaged)."""
+        if name in names:
+            raise self.inp.damaged(f"a second {what} is named '{name}'")
+        names.append(name)
+
     def inherit(self, b: dict[str, Any]) -> None:
-        mode = self.inp.varint()
-        if not 0 <= mode < len(INHERIT):
-            raise self.inp.damaged(f"transform mode {mode} is unknown (0-{len(INHERIT) - 1})")
-        b["transform"] = INHERIT[mode]
+        b["transform"] = self._mode(INHERIT, "transform mode")
 
     def bone_nonessential(self, b: dict[str, Any]) -> None:
         pass
@@ -360,14 +361,9 @@ class _Reader:
         attachment = inp.ref()
         if attachment is not None:
             s["attachment"] = attachment
-        blend = inp.varint()
-        if not 0 <= blend < len(BLEND):
-            raise inp.damaged(f"blend mode {blend} is unknown (0-{len(BLEND) - 1})")
-        s["blend"] = BLEND[blend]
+        s["blend"] = self._mode(BLEND, "blend mode")
         self.slot_nonessential(s)
-        if s["name"] in self.slots:
-            raise inp.damaged(f"a second slot is named '{s['name']}'")
-        self.slots.append(s["name"])
+        self._unique(self.slots, s["name"], "slot")
         return s
 
     def slot_nonessential(self, s: dict[str, Any]) -> None:
@@ -425,8 +421,9 @@ class _Reader:
 
     spacing_modes: tuple[str, ...] = SPACING_MODES
 
-    def _mode(self, names: tuple[str, ...], what: str) -> str:
-        k = self.inp.varint()
+    def _mode(self, names: tuple[str, ...], what: str, k: int | None = None) -> str:
+        """``names[k]`` of a mode read as a varint (or given), checked."""
+        k = self.inp.varint() if k is None else k
         if not 0 <= k < len(names):
             raise self.inp.damaged(f"{what} {k} is unknown (0-{len(names) - 1})")
         return names[k]
@@ -588,21 +585,23 @@ class _Reader:
     def timeline_count(self) -> None:
         self.inp.varint()  # the number of timelines (4.x; the runtimes ignore it too)
 
-    def _owned(self, what: str, names: list[str]) -> list[str]:
-        """The owners (slots, bones, ...) of a section: a count, then per owner its index."""
-        return [names[self.inp.index(what, len(names))] for _ in range(self.inp.count(what))]
-
-    def slot_timelines(self) -> dict[str, Any]:
+    def owner_timelines(self, what: str, names: list[str], read) -> dict[str, Any]:
+        """Timelines grouped by owner (a slot, a bone, a path constraint): a count of owners,
+        per owner its index and a count of its timelines, per timeline its type byte and key
+        count, then what ``read(type, frames) -> (JSON name, keys)`` reads."""
         inp = self.inp
         out: dict[str, Any] = {}
-        for _ in range(inp.count("slot")):
-            slot = self.slots[inp.index("a timeline's slot", len(self.slots))]
-            tls = out.setdefault(slot, {})
-            for _ in range(inp.count("slot timeline")):
+        for _ in range(inp.count(what)):
+            owner = names[inp.index(f"a timeline's {what}", len(names))]
+            tls = out.setdefault(owner, {})
+            for _ in range(inp.count(f"{what} timeline")):
                 kind, frames = inp.byte(), inp.count("frame")
-                name, keys = self.slot_timeline(kind, frames)
+                name, keys = read(kind, frames)
                 tls[name] = keys
         return out
+
+    def slot_timelines(self) -> dict[str, Any]:
+        return self.owner_timelines("slot", self.slots, self.slot_timeline)
 
     def draw_order(self) -> list[dict[str, Any]]:
         inp = self.inp
@@ -706,16 +705,7 @@ class _Reader:
                            "scaley", "shear", "shearx", "sheary")
 
     def bone_timelines(self) -> dict[str, Any]:
-        inp = self.inp
-        out: dict[str, Any] = {}
-        for _ in range(inp.count("bone")):
-            bone = self.bones[inp.index("a timeline's bone", len(self.bones))]
-            tls = out.setdefault(bone, {})
-            for _ in range(inp.count("bone timeline")):
-                kind, frames = inp.byte(), inp.count("frame")
-                name, keys = self.bone_timeline(kind, frames)
-                tls[name] = keys
-        return out
+        return self.owner_timelines("bone", self.bones, self.bone_timeline)
 
     def bone_timeline(self, kind: int, frames: int) -> tuple[str, list[dict[str, Any]]]:
         names = self.bone_timeline_names
@@ -763,18 +753,14 @@ class _Reader:
         return out
 
     def path_timelines(self) -> dict[str, Any]:
-        inp = self.inp
-        out: dict[str, Any] = {}
-        for _ in range(inp.count("path constraint")):
-            c = self.paths[inp.index("a path constraint", len(self.paths))]
-            tls = out.setdefault(c["name"], {})
-            for _ in range(inp.count("path timeline")):
-                kind = inp.byte()
-                if kind not in (0, 1, 2):
-                    raise inp.damaged(f"path timeline type {kind} is unknown (0-2)")
-                name = ("position", "spacing", "mix")[kind]
-                tls[name] = self.path_keys(name, inp.count("frame"))
-        return out
+        return self.owner_timelines("path constraint", [p["name"] for p in self.paths],
+                                    self.path_timeline)
+
+    def path_timeline(self, kind: int, frames: int) -> tuple[str, list[dict[str, Any]]]:
+        if kind not in (0, 1, 2):
+            raise self.inp.damaged(f"path timeline type {kind} is unknown (0-2)")
+        name = ("position", "spacing", "mix")[kind]
+        return name, self.path_keys(name, frames)
 
     def path_keys(self, name: str, frames: int) -> list[dict[str, Any]]:
         return self.keys4(frames, self.path_mixes if name == "mix" else ("value",))
@@ -959,10 +945,7 @@ class _Reader42(_Reader41):
     version = (4, 2)
 
     def inherit(self, b: dict[str, Any]) -> None:
-        mode = self.inp.byte()
-        if not 0 <= mode < len(INHERIT):
-            raise self.inp.damaged(f"inherit mode {mode} is unknown (0-{len(INHERIT) - 1})")
-        b["inherit"] = INHERIT[mode]
+        b["inherit"] = self._mode(INHERIT, "inherit mode", self.inp.byte())
 
     def bone_nonessential(self, b: dict[str, Any]) -> None:
         icon = self.inp.string()
@@ -1146,10 +1129,7 @@ class _Reader42(_Reader41):
             keys = []
             for _ in range(frames):
                 key: dict[str, Any] = {"time": self.inp.f32()}
-                mode = self.inp.byte()
-                if not 0 <= mode < len(INHERIT):
-                    raise self.inp.damaged(f"inherit mode {mode} is unknown")
-                key["inherit"] = INHERIT[mode]
+                key["inherit"] = self._mode(INHERIT, "inherit mode", self.inp.byte())
                 keys.append(key)
             return "inherit", keys
         return super().bone_timeline(kind, frames)
