@@ -2,6 +2,7 @@
 // every 24 fps frame, computed by spine-core 4.2.119: the reference of conformance.py.
 //
 //   node conformance.mjs SKELETON.json|SKELETON.skel ATLAS.atlas OUT.json [--skin NAME]
+//       [--runtime 4.1|4.2]  (default 4.2; 4.1: spine-core 4.1.56, for 4.1 skeletons)
 //
 // Per animation and frame f (time f / 24 s, frames 0 .. floor(24 * duration)): the setup pose,
 // Animation.apply (alpha 1, MixBlend.setup), updateWorldTransform; then every bone's
@@ -17,20 +18,26 @@
 
 import fs from "node:fs";
 
-import * as S from "spine-core-4.2";
+import * as S42 from "spine-core-4.2";
+import * as S41 from "spine-core-4.1";
 
 function main() {
   const [skeletonFile, atlasFile, outFile, ...rest] = process.argv.slice(2);
   const skinIndex = rest.indexOf("--skin");
   const skin = skinIndex >= 0 ? rest[skinIndex + 1] : null;
+  const runtimeIndex = rest.indexOf("--runtime");
+  const runtime = runtimeIndex >= 0 ? rest[runtimeIndex + 1] : "4.2";
+  const S = { "4.1": S41, "4.2": S42 }[runtime];
+  const physics = S.Physics ? S.Physics.update : undefined; // 4.1 has no physics
   const atlas = new S.TextureAtlas(fs.readFileSync(atlasFile, "utf8"));
-  const texture = { setFilters() {}, setWraps() {}, dispose() {} };
-  for (const page of atlas.pages) page.setTexture(texture);
+  for (const page of atlas.pages) // 4.1 asks a mesh's texture for its size
+    page.setTexture({ setFilters() {}, setWraps() {}, dispose() {},
+                      getImage: () => ({ width: page.width, height: page.height }) });
   const loader = new S.AtlasAttachmentLoader(atlas);
   const data = /\.skel(\.bytes)?$/i.test(skeletonFile)
     ? new S.SkeletonBinary(loader).readSkeletonData(new Uint8Array(fs.readFileSync(skeletonFile)))
     : new S.SkeletonJson(loader).readSkeletonData(fs.readFileSync(skeletonFile, "utf8"));
-  const out = { package: "@esotericsoftware/spine-core@4.2.119", bones: data.bones.map((b) => b.name),
+  const out = { package: runtime === "4.1" ? "@esotericsoftware/spine-core@4.1.56" : "@esotericsoftware/spine-core@4.2.119", bones: data.bones.map((b) => b.name),
                 slots: data.slots.map((s) => s.name), animations: {} };
   const round = (v) => Math.round(v * 1e6) / 1e6;
   for (const anim of data.animations) {
@@ -40,10 +47,10 @@ function main() {
     const n = Math.floor(24 * anim.duration + 1e-9) + 1;
     const frames = [];
     for (let f = 0; f < n; f++) {
-      if (f > 0) skeleton.update(1 / 24);
+      if (f > 0 && skeleton.update) skeleton.update(1 / 24); // 4.1: no physics clock
       skeleton.setToSetupPose();
       anim.apply(skeleton, f ? (f - 1) / 24 : -1, f / 24, false, [], 1, S.MixBlend.setup, S.MixDirection.mixIn);
-      skeleton.updateWorldTransform(S.Physics.update);
+      skeleton.updateWorldTransform(physics);
       const bones = skeleton.bones.map((b) => (b.active ? [b.a, b.b, b.c, b.d, b.worldX, b.worldY].map(round) : null));
       const slots = skeleton.slots.map((slot) => {
         const a = slot.bone.active ? slot.getAttachment() : null;

@@ -125,12 +125,15 @@ def compare_animation(imp, frames: list[dict], name: str, animation: str,
     return res
 
 
-def runtime_poses(skeleton: Path, atlas: Path, skin: str | None = None) -> dict:
-    """``conformance.mjs``'s output for ``skeleton`` (spine-core playing every animation)."""
+def runtime_poses(skeleton: Path, atlas: Path, skin: str | None = None,
+                  runtime: str = "4.2") -> dict:
+    """``conformance.mjs``'s output for ``skeleton`` (spine-core ``runtime``, 4.2 or 4.1, playing
+    every animation)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ref.json"
         done = subprocess.run(["node", str(HERE / "conformance.mjs"), str(skeleton), str(atlas),
-                               str(out), *(["--skin", skin] if skin else [])],
+                               str(out), *(["--skin", skin] if skin else []),
+                               "--runtime", runtime],
                               capture_output=True, text=True, cwd=HERE)
         if done.returncode != 0:
             raise RuntimeError(done.stderr.strip()[-200:])
@@ -194,7 +197,8 @@ def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
     if atlas is None:
         return [Result(name, "-", note="no atlas: the runtime's loader needs one")]
     try:
-        ref = runtime_poses(path, atlas, skin)
+        # a 4.1 skeleton with spine-core 4.1 (its SkeletonBinary reads only 4.1 .skel files)
+        ref = runtime_poses(path, atlas, skin, "4.1" if skel.version == (4, 1) else "4.2")
     except RuntimeError as e:
         return [Result(name, "-", note=f"runtime failed: {e}")]
     results = []

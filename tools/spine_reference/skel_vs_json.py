@@ -77,20 +77,23 @@ def data_differences(a: Any, b: Any, where: str, out: list[str], tol: float) -> 
         out.append(f"{where}: {a!r} vs {b!r}")
 
 
-def canonical(anim):
+def canonical(anim, tol: float):
     """An animation with what the two exports may write differently but means the same made
-    alike: the curve of a segment between two equal values (stepped, linear or a Bezier all
-    hold the value) and a deform key's zeros (JSON leaves out leading and trailing zeros, the
-    binary may not)."""
+    alike: channels and deform timelines in one order (by target), the curve of a segment
+    between two values equal within ``tol`` (JSON's rounding makes some equal, and the
+    editor then writes linear, where the binary keeps a Bezier or stepped curve between
+    nearly equal values), and a deform key's zeros (JSON leaves out leading and trailing
+    zeros, the binary may not)."""
     from sakuga_render.io.spine.curves import LINEAR_CURVE
 
     channels = []
-    for c in anim.channels:
-        curves = tuple(LINEAR_CURVE if i + 1 < len(c.raw) and c.raw[i] == c.raw[i + 1] else cv
-                       for i, cv in enumerate(c.curves))
+    for c in sorted(anim.channels, key=lambda c: (c.target.kind, c.target.name, str(c.target.prop))):
+        curves = tuple(LINEAR_CURVE if i + 1 < len(c.raw) and math.isclose(
+            c.raw[i], c.raw[i + 1], rel_tol=tol, abs_tol=tol) else cv
+            for i, cv in enumerate(c.curves))
         channels.append(dataclasses.replace(c, curves=curves))
     deforms = []
-    for d in anim.deforms:
+    for d in sorted(anim.deforms, key=lambda d: (d.skin, d.slot, d.key)):
         keys = []
         for offset, values in d.keys:
             dense = [0.0] * offset + list(values)
@@ -164,8 +167,9 @@ def check(skel_path: Path, json_path: Path, frames: int, tol: float) -> Result:
     data_differences(sb, sj, "skeleton", res.data, tol)
     atlas = next((c for c in atlas_candidates(json_path) if c.is_file()), None)
     for anim in sb.animation_names:
-        data_differences(canonical(read_animation(sb, anim)), canonical(read_animation(sj, anim)),
-                         f"animations.{anim}", res.data, tol)
+        data_differences(canonical(read_animation(sb, anim), tol),
+                         canonical(read_animation(sj, anim), tol), f"animations.{anim}", res.data,
+                         tol)
         try:
             ib = load_spine(skel_path, atlas=atlas, animation=anim, canvas_size=(64, 64),
                             origin=(0, 0), skip_unsupported=True)
