@@ -77,31 +77,44 @@ def data_differences(a: Any, b: Any, where: str, out: list[str], tol: float) -> 
         out.append(f"{where}: {a!r} vs {b!r}")
 
 
-def canonical(anim, tol: float):
-    """An animation with what the two exports may write differently but means the same made
-    alike: channels and deform timelines in one order (by target), the curve of a segment
-    between two values equal within ``tol`` (JSON's rounding makes some equal, and the
-    editor then writes linear, where the binary keeps a Bezier or stepped curve between
-    nearly equal values), and a deform key's zeros (JSON leaves out leading and trailing
+def canonical(ab, aj, tol: float):
+    """Two animations (of the .skel, of the .json) with what the two exports may write
+    differently but means the same made alike: channels and deform timelines in one order (by
+    target); a segment whose two values are equal within ``tol`` in either file linear in
+    both (JSON's rounding makes some equal, and the editor then writes linear, where the
+    binary keeps a Bezier or stepped curve between nearly equal values); a deform key's
+    values within ``tol`` of 0 at its ends left out (JSON leaves out leading and trailing
     zeros, the binary may not)."""
     from sakuga_render.io.spine.curves import LINEAR_CURVE
 
-    channels = []
-    for c in sorted(anim.channels, key=lambda c: (c.target.kind, c.target.name, str(c.target.prop))):
-        curves = tuple(LINEAR_CURVE if i + 1 < len(c.raw) and math.isclose(
-            c.raw[i], c.raw[i + 1], rel_tol=tol, abs_tol=tol) else cv
-            for i, cv in enumerate(c.curves))
-        channels.append(dataclasses.replace(c, curves=curves))
-    deforms = []
-    for d in sorted(anim.deforms, key=lambda d: (d.skin, d.slot, d.key)):
+    def key(c):
+        return (c.target.kind, c.target.name, str(c.target.prop))
+
+    def flat(c, other) -> tuple:
+        def near(ch, i: int) -> bool:
+            return i + 1 < len(ch.raw) and math.isclose(ch.raw[i], ch.raw[i + 1], rel_tol=tol,
+                                                        abs_tol=tol)
+        return tuple(LINEAR_CURVE if near(c, i) or (other is not None and len(other.raw) ==
+                                                    len(c.raw) and near(other, i)) else cv
+                     for i, cv in enumerate(c.curves))
+
+    def dense(d):
         keys = []
         for offset, values in d.keys:
-            dense = [0.0] * offset + list(values)
-            while dense and dense[-1] == 0:
-                dense.pop()
-            keys.append((0, tuple(dense)))
-        deforms.append(dataclasses.replace(d, keys=tuple(keys)))
-    return dataclasses.replace(anim, channels=tuple(channels), deforms=tuple(deforms))
+            v = [0.0] * offset + list(values)
+            while v and abs(v[-1]) <= tol:
+                v.pop()
+            keys.append((0, tuple(v)))
+        return dataclasses.replace(d, keys=tuple(keys))
+
+    out = []
+    for a, b in ((ab, aj), (aj, ab)):
+        others = {key(c): c for c in b.channels}
+        channels = tuple(dataclasses.replace(c, curves=flat(c, others.get(key(c))))
+                         for c in sorted(a.channels, key=key))
+        deforms = tuple(dense(d) for d in sorted(a.deforms, key=lambda d: (d.skin, d.slot, d.key)))
+        out.append(dataclasses.replace(a, channels=channels, deforms=deforms))
+    return out[0], out[1]
 
 
 def _region_corners(rig, si: int, drawable, world) -> np.ndarray:
@@ -167,9 +180,8 @@ def check(skel_path: Path, json_path: Path, frames: int, tol: float) -> Result:
     data_differences(sb, sj, "skeleton", res.data, tol)
     atlas = next((c for c in atlas_candidates(json_path) if c.is_file()), None)
     for anim in sb.animation_names:
-        data_differences(canonical(read_animation(sb, anim), tol),
-                         canonical(read_animation(sj, anim), tol), f"animations.{anim}", res.data,
-                         tol)
+        data_differences(*canonical(read_animation(sb, anim), read_animation(sj, anim), tol),
+                         f"animations.{anim}", res.data, tol)
         try:
             ib = load_spine(skel_path, atlas=atlas, animation=anim, canvas_size=(64, 64),
                             origin=(0, 0), skip_unsupported=True)
