@@ -12,7 +12,9 @@ a bug is *caught* when a test fails. The working tree is never touched.
     python tools/plant_bugs.py --list           # the mutants, without running anything
 
 Each mutant names a snippet that must occur exactly once in the package (so the list
-fails loudly, naming the mutant, when the code it plants into has changed).
+fails loudly, naming the mutant, when the code it plants into has changed). A change that
+cannot alter any result (an *equivalent* mutant, such as moving the middle drawing of
+``both`` spacing to the other half, where both formulas give 1/2) is not listed.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ ROOT = Path(__file__).resolve().parent.parent
 #: The tests each area's bugs are run against (fast ones; the slow ones add little here), plus
 #: the package's docstring examples (`make test` runs them too).
 DOCTESTS = "sakuga_render"
+#: The edges of the rules that planted bugs showed unheld (every area runs them: they are quick).
+EDGES = "tests/test_rule_edges.py"
 AREAS = {
     "timing": ["tests/test_timing.py", "tests/test_plan.py", "tests/test_golden.py"],
     "keys": ["tests/test_keys.py", "tests/test_plan.py", "tests/test_timing.py"],
@@ -70,9 +74,6 @@ MUTANTS = [
            "        tau = a + length * spec.tame ** (j - d + 1)\n", "tame's exponent off by one"),
     Mutant("timing.tsume_sign", "        tau = b - length * spec.tsume ** (-j)\n",
            "        tau = b - length * spec.tsume ** (-j - 1)\n", "tsume's exponent off by one"),
-    Mutant("timing.both_half", "        first = j <= c  # each half on its own elements (see spacing_chart)",
-           "        first = j < c  # each half on its own elements (see spacing_chart)",
-           "the middle drawing of 'both' on the tsume side"),
     Mutant("timing.last_key_tau", "    tau[last] = float(last)\n", "    tau[last] = float(last - 1)\n",
            "the last key shows the frame before"),
     Mutant("timing.key_flag_span", "        is_key[a : a + holds[0]] = True",
@@ -129,7 +130,8 @@ MUTANTS = [
     Mutant("eyes.merge_touching", "        if out and b.closing_start <= out[-1].end:",
            "        if out and b.closing_start < out[-1].end:", "windows that touch are not merged"),
     Mutant("eyes.gap_frames", "BLINK_GAP_FRAMES = 6", "BLINK_GAP_FRAMES = 5", "a shorter gap splits a blink"),
-    Mutant("eyes.closing_open", "        for f in range(b.closing_start, b.c_start):\n            track[f] = Shape.OPEN",
+    Mutant("eyes.closing_open",
+           "        for f in range(b.closing_start, b.c_start):\n            track[f] = Shape.OPEN",
            "        for f in range(b.closing_start, b.c_start):\n            track[f] = Shape.MID",
            "a mid drawing on the way down"),
     Mutant("eyes.overlap_check", "        if previous is not None and b.closing_start <= previous.end:",
@@ -165,7 +167,8 @@ MUTANTS = [
            "    region[..., :3] = np.rint(np.clip(rgb, 0.0, 1.0) * 255.0)", "colour above its alpha"),
     # camera
     Mutant("camera.roll_sign", "m = translate(cx, cy) @ affine_matrix(rotation_deg=-rot) @ scale_matrix(zoom)",
-           "m = translate(cx, cy) @ affine_matrix(rotation_deg=rot) @ scale_matrix(zoom)", "the roll turns the picture with the camera"),
+           "m = translate(cx, cy) @ affine_matrix(rotation_deg=rot) @ scale_matrix(zoom)",
+           "the roll turns the picture with the camera"),
     Mutant("camera.parallax", "    return m @ translate(-cx - parallax * x, -cy - parallax * y)",
            "    return m @ translate(-cx - parallax * x, -cy - y)", "parallax ignored on y"),
     # writers
@@ -175,7 +178,8 @@ MUTANTS = [
            "REC709_CHROMATICITIES = (0.64, 0.33, 0.30, 0.60, 0.15, 0.06, 0.3127, 0.3127)", "a wrong white point"),
     Mutant("writers.exr_window", "    box = struct.pack(\"<4i\", 0, 0, width - 1, height - 1)",
            "    box = struct.pack(\"<4i\", 0, 0, width, height - 1)", "the data window one pixel wide"),
-    Mutant("writers.exr_attr_order", "    head = b\"\".join(_attribute(n, *attrs[n]) for n in sorted(attrs, key=str.encode))",
+    Mutant("writers.exr_attr_order",
+           "    head = b\"\".join(_attribute(n, *attrs[n]) for n in sorted(attrs, key=str.encode))",
            "    head = b\"\".join(_attribute(n, *attrs[n]) for n in attrs)", "attributes unsorted"),
 ]
 
@@ -214,7 +218,8 @@ def run(mutants: list[Mutant], timeout: float) -> list[tuple[Mutant, str, float]
             start = time.monotonic()
             try:
                 proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-m", "not slow",
-                                       "-p", "no:cacheprovider", DOCTESTS, *AREAS[m.area]], cwd=copy, env=env,
+                                       "-p", "no:cacheprovider", DOCTESTS, EDGES,
+                                       *AREAS[m.area]], cwd=copy, env=env,
                                       capture_output=True, text=True, timeout=timeout)
                 verdict = "caught" if proc.returncode != 0 else "missed"
             except subprocess.TimeoutExpired:
