@@ -241,3 +241,17 @@ def test_cli_bad_skel_is_one_line_and_writes_nothing(tmp_path):
     code, _, err = run("export-spine", SKEL / "kumo42.skel", "--atlas", FIX / "kumo42.atlas",
                        "-o", tmp_path / "x.skel")
     assert code == 2 and "writes Spine JSON" in err and not (tmp_path / "x.skel").exists()
+
+
+def test_unitys_skel_bytes_name_is_a_binary_skeleton_too(tmp_path):
+    """Unity's spine-unity names the export NAME.skel.bytes: read as NAME.skel (its atlas
+    NAME.atlas beside it, its frames named NAME_...)."""
+    skel = tmp_path / "kumo42.skel.bytes"
+    skel.write_bytes((SKEL / "kumo42.skel").read_bytes())
+    (tmp_path / "kumo42.atlas").write_text((FIX / "kumo42.atlas").read_text())
+    (tmp_path / "kumo42.png").write_bytes((FIX / "kumo42.png").read_bytes())
+    code, out, err = run("spine", "plan", skel, "--format", "csv")
+    assert code == 0, err
+    assert out == run("spine", "plan", FIX / "kumo42.json", "--format", "csv")[1]
+    imp = load_spine(skel)
+    assert imp.rig.name == "kumo42_talk" and imp.skeleton.version == (4, 2)

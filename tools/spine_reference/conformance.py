@@ -3,8 +3,12 @@
 Run (needs Node.js and ``npm ci`` in this folder; not run in CI)::
 
     make spine-conformance EXAMPLES=/path/to/spine-runtimes/examples
-    python tools/spine_reference/conformance.py EXAMPLES|SKELETON.json ... [--only NAME ...]
-        [--skin NAME] [--exports KOMA] [--markdown]
+    python tools/spine_reference/conformance.py EXAMPLES|SKELETON.json|SKELETON.skel ...
+        [--only NAME ...] [--skin NAME] [--exports KOMA] [--spine-ts FILE] [--markdown]
+
+A binary ``.skel`` is read by the runtime's own ``SkeletonBinary`` of its version:
+spine-core 4.2.119 (4.2), 4.1.56 (4.1), or the official spine-ts 3.8 build
+(``spine-ts/build/spine-core.js`` of the spine-runtimes 3.8 branch, ``--spine-ts FILE``).
 
 For every ``EXAMPLES/*/export/*.json`` skeleton (with its atlas found as
 ``sakuga-render`` finds it: ``NAME.atlas``, for ``NAME-ess`` / ``NAME-pro`` also
@@ -125,15 +129,21 @@ def compare_animation(imp, frames: list[dict], name: str, animation: str,
     return res
 
 
+#: the official spine-ts 3.8 build (``spine-ts/build/spine-core.js`` of the 3.8 branch of
+#: spine-runtimes), for 3.8 binary skeletons (``--spine-ts``)
+SPINE_TS: list[str] = []
+
+
 def runtime_poses(skeleton: Path, atlas: Path, skin: str | None = None,
                   runtime: str = "4.2") -> dict:
-    """``conformance.mjs``'s output for ``skeleton`` (spine-core ``runtime``, 4.2 or 4.1, playing
-    every animation)."""
+    """``conformance.mjs``'s output for ``skeleton`` (spine-core ``runtime``, 4.2 or 4.1, or
+    spine-ts 3.8, playing every animation)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ref.json"
         done = subprocess.run(["node", str(HERE / "conformance.mjs"), str(skeleton), str(atlas),
                                str(out), *(["--skin", skin] if skin else []),
-                               "--runtime", runtime],
+                               "--runtime", runtime,
+                               *(["--spine-ts", SPINE_TS[0]] if runtime == "3.8" else [])],
                               capture_output=True, text=True, cwd=HERE)
         if done.returncode != 0:
             raise RuntimeError(done.stderr.strip()[-200:])
@@ -197,8 +207,11 @@ def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
     if atlas is None:
         return [Result(name, "-", note="no atlas: the runtime's loader needs one")]
     try:
-        # a 4.1 skeleton with spine-core 4.1 (its SkeletonBinary reads only 4.1 .skel files)
-        ref = runtime_poses(path, atlas, skin, "4.1" if skel.version == (4, 1) else "4.2")
+        # a 4.1 or 3.8 binary with its own runtime (a SkeletonBinary reads only its version)
+        runtime = {(4, 1): "4.1", (3, 8): "3.8"}.get(skel.version, "4.2")
+        if runtime == "3.8" and not SPINE_TS:
+            return [Result(name, "-", note="a 3.8 skeleton needs --spine-ts FILE")]
+        ref = runtime_poses(path, atlas, skin, runtime)
     except RuntimeError as e:
         return [Result(name, "-", note=f"runtime failed: {e}")]
     results = []
@@ -235,10 +248,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", action="append", help="skeleton file stem(s) to check")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table at the end")
     p.add_argument("--skin", help="the skin to wear (default: the default skin)")
+    p.add_argument("--spine-ts", metavar="FILE",
+                   help="spine-ts/build/spine-core.js of the 3.8 branch, to play 3.8 skeletons")
     p.add_argument("--exports", type=int, metavar="KOMA", default=0,
                    help="instead export every animation on KOMA (spacing both) and compare "
                         "spine-core playing each export with the plan's poses")
     args = p.parse_args(argv)
+    if args.spine_ts:
+        SPINE_TS[:] = [str(Path(args.spine_ts).resolve())]
     files = [f for root in args.paths for f in (examples(root) if root.is_dir() else [root])
              if not args.only or f.stem in args.only]
     if not files:

@@ -177,6 +177,9 @@ def check(skel_path: Path, json_path: Path, frames: int, tol: float) -> Result:
     sb = dataclasses.replace(sb, iks=tuple(dataclasses.replace(c, bend=sj.iks[i].bend)
                                            if i in one_bone and i < len(sj.iks) else c
                                            for i, c in enumerate(sb.iks)))
+    # a skin's bones are a set (the exports list them in different orders)
+    sb, sj = (dataclasses.replace(s, skins=tuple(dataclasses.replace(k, bones=tuple(sorted(
+        k.bones))) for k in s.skins)) for s in (sb, sj))
     data_differences(sb, sj, "skeleton", res.data, tol)
     atlas = next((c for c in atlas_candidates(json_path) if c.is_file()), None)
     for anim in sb.animation_names:
