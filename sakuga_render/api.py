@@ -26,7 +26,7 @@ from typing import Any
 
 from .audio import Wav, read_wav
 from .errors import SakugaError
-from .formats import InputOptions, Opened, open_inputs
+from .formats import Opened, ReaderOptions, open_inputs
 from .interfaces import HasBones, HasParameters, MotionSource, RenderableRig
 from .plan import Plan, build_plan
 from .shot import SakugaSettings, apply_overrides
@@ -91,7 +91,8 @@ def plan_for(name: str, rig: HasParameters, motion: MotionSource, settings: Saku
                       dialogue=dialogue_of(settings))
 
 
-def open_shot(*inputs: str | Path, options: InputOptions | None = None,
+def open_shot(*inputs: str | Path,
+              options: ReaderOptions | Sequence[ReaderOptions] | None = None,
               **overrides: Any) -> OpenShot:
     """Open ``inputs`` (a shot; a rig and a motion; a Spine skeleton; a Live2D motion) and plan them.
 

@@ -34,15 +34,14 @@ from .interfaces import HasParameters, MotionSource, RenderableRig
 from .jsondoc import load_json
 from .shot import SakugaSettings
 
-__all__ = ["InputOptions", "Opened", "Reader", "READERS", "open_inputs", "known_formats"]
+__all__ = ["SpineOptions", "Live2DOptions", "ReaderOptions", "Opened", "Reader", "READERS", "open_inputs", "known_formats"]
 
 
 @dataclass(frozen=True)
-class InputOptions:
-    """Options of the foreign formats (each reader takes what concerns it; see `docs/spine.md`
-    and `docs/live2d.md`). ``None`` means "as the file says, or the default"."""
+class SpineOptions:
+    """The options of a Spine skeleton (`docs/spine.md`); ``None`` means "as the file says, or
+    the default". Only the Spine reader takes them."""
 
-    # Spine
     atlas: Path | None = None
     images: Path | None = None
     animation: str | None = None
@@ -52,14 +51,11 @@ class InputOptions:
     canvas: tuple[int, int] | None = None
     origin: tuple[float, float] | None = None
     margin: float | None = None
+    #: the canvas colour (``--background``, which every format's render also takes: never refused)
     background: tuple[int, int, int, int] | None = None
-    # Live2D
-    mouth_ids: tuple[str, ...] | None = None
-    eye_ids: tuple[str, ...] | None = None
-    live2d_model: Path | None = None  # a .model3.json whose LipSync / EyeBlink groups give the ids
 
-    def spine_given(self) -> list[str]:
-        """The Spine options that were set, as their flags (to refuse them for other formats)."""
+    def given(self) -> list[str]:
+        """The options that were set, as their flags (what another reader refuses)."""
         flags = {"--atlas": self.atlas, "--images": self.images, "--animation": self.animation,
                  "--skin": self.skin, "--canvas": self.canvas, "--origin": self.origin,
                  "--margin": self.margin}
@@ -70,9 +66,22 @@ class InputOptions:
             given.append("--skip-unsupported")
         return given
 
-    def live2d_given(self) -> list[str]:
+
+@dataclass(frozen=True)
+class Live2DOptions:
+    """The options of a Live2D motion (`docs/live2d.md`). Only the Live2D reader takes them."""
+
+    mouth_ids: tuple[str, ...] | None = None
+    eye_ids: tuple[str, ...] | None = None
+    model: Path | None = None  # a .model3.json whose LipSync / EyeBlink groups give the ids
+
+    def given(self) -> list[str]:
         return [f for f, v in (("--mouth", self.mouth_ids), ("--eyes", self.eye_ids),
-                               ("--model", self.live2d_model)) if v is not None]
+                               ("--model", self.model)) if v is not None]
+
+
+#: a reader's options (each reader takes its own type, or none)
+ReaderOptions = SpineOptions | Live2DOptions
 
 
 @dataclass(frozen=True)
@@ -113,7 +122,12 @@ class Reader:
     looks_like: str
     #: does it take these paths? (``docs`` are the decoded JSON documents, None if not JSON)
     takes: Callable[[Sequence[Path], Sequence[Any]], bool]
-    read: Callable[[Sequence[Path], InputOptions], Opened]
+    #: reads them with its options (an instance of ``options``, or None for its defaults)
+    read: Callable[[Sequence[Path], Any], Opened]
+    #: its options type, None if it takes none; it is handed only options of that type
+    options: type | None = None
+    #: what it is, in "--flag is not an option of ..." messages
+    what: str = ""
 
 
 def _schema(doc: Any) -> Any:
@@ -126,19 +140,11 @@ def _suffix(path: Path, ending: str) -> bool:
 
 # -- readers ------------------------------------------------------------------------------------
 
-def _refuse_foreign(opts: InputOptions, what: str) -> None:
-    given = opts.spine_given() + opts.live2d_given()
-    if given:
-        raise SettingsError(f"{given[0]} is not an option of {what}; it applies to "
-                            f"{'a Spine skeleton' if given[0] in opts.spine_given() else 'a Live2D motion'}")
-
-
-def _read_shot(paths: Sequence[Path], opts: InputOptions) -> Opened:
+def _read_shot(paths: Sequence[Path], opts: None) -> Opened:
     from .cutout import open_rig
     from .motion import load_motion
     from .shot import load_shot
 
-    _refuse_foreign(opts, "a shot file")
     shot = load_shot(paths[0])
     rig = open_rig(shot.rig_path)
     motion = load_motion(shot.motion_path, rig)
@@ -146,11 +152,10 @@ def _read_shot(paths: Sequence[Path], opts: InputOptions) -> Opened:
                   str(shot.path), shot.path)
 
 
-def _read_rig_motion(paths: Sequence[Path], opts: InputOptions) -> Opened:
+def _read_rig_motion(paths: Sequence[Path], opts: None) -> Opened:
     from .cutout import open_rig
     from .motion import MOTION_SCHEMA, load_motion
 
-    _refuse_foreign(opts, "a rig and a motion")
     rig_path, motion_path = map(Path, paths)
     if _schema(load_json(rig_path)) == MOTION_SCHEMA:
         rig_path, motion_path = motion_path, rig_path
@@ -166,14 +171,11 @@ def is_skel(path: Path) -> bool:
     return binary(path)
 
 
-def _read_spine(paths: Sequence[Path], opts: InputOptions) -> Opened:
+def _read_spine(paths: Sequence[Path], opts: SpineOptions | None) -> Opened:
     from .io.spine import load_spine
     from .io.spine.shot import SPINE_SHOT_SCHEMA, SpineShot, read_spine_shot
 
-    if opts.live2d_given():
-        raise SettingsError(f"{opts.live2d_given()[0]} names Live2D parameter ids; a Spine "
-                            "skeleton's mouth and eyes are given with --mouth-slot, --eye-slots, "
-                            "--mouth-bone or --eye-bones")
+    opts = opts or SpineOptions()
     path = Path(paths[0])
     shot = SpineShot(skeleton=path, settings=SakugaSettings())
     if not is_skel(path) and _schema(load_json(path)) == SPINE_SHOT_SCHEMA:
@@ -192,14 +194,12 @@ def _read_spine(paths: Sequence[Path], opts: InputOptions) -> Opened:
                   str(shot.path) if shot.path else None, shot.path, tuple(imp.warnings), imp)
 
 
-def _read_live2d(paths: Sequence[Path], opts: InputOptions) -> Opened:
+def _read_live2d(paths: Sequence[Path], opts: Live2DOptions | None) -> Opened:
     from .io.live2d import motion_of, read_model3_groups, read_motion3, rig_of
 
-    if opts.spine_given():
-        raise SettingsError(f"{opts.spine_given()[0]} is an option of a Spine skeleton, not of "
-                            "a Live2D motion")
+    opts = opts or Live2DOptions()
     path = Path(paths[0])
-    model = read_model3_groups(opts.live2d_model) if opts.live2d_model is not None else None
+    model = read_model3_groups(opts.model) if opts.model is not None else None
     motion = motion_of(read_motion3(path))
     rig = rig_of(motion, opts.mouth_ids, opts.eye_ids, model=model)
     return Opened(motion.name, rig, motion, SakugaSettings(), str(path.resolve()),
@@ -225,18 +225,18 @@ READERS: list[Reader] = [
            lambda p, d: len(p) == 1 and (_suffix(p[0], ".shot.json") and
                                          not _suffix(p[0], ".spine-shot.json")
                                          or _schema(d[0]) == "sakuga_render.shot"),
-           _read_shot),
+           _read_shot, what="a shot file"),
     Reader("rig + motion", "a rig.json and a .motion.json",
-           lambda p, d: len(p) == 2, _read_rig_motion),
+           lambda p, d: len(p) == 2, _read_rig_motion, what="a rig and a motion"),
     Reader("Live2D motion", "a Live2D .motion3.json",
            lambda p, d: len(p) == 1 and (_suffix(p[0], ".motion3.json") or _is_motion3(d[0])),
-           _read_live2d),
+           _read_live2d, Live2DOptions, "a Live2D motion"),
     Reader("Spine skeleton", "a Spine skeleton .json or binary .skel (with its .atlas) or a "
            ".spine-shot.json",
            lambda p, d: len(p) == 1 and (is_skel(p[0]) or
                                          _schema(d[0]) == "sakuga_render.spine_shot" or
                                          _is_spine_skeleton(d[0])),
-           _read_spine),
+           _read_spine, SpineOptions, "a Spine skeleton"),
 ]
 
 
@@ -245,22 +245,48 @@ def known_formats() -> str:
     return "; ".join(r.looks_like for r in READERS)
 
 
-def open_inputs(paths: Sequence[str | Path], options: InputOptions | None = None) -> Opened:
-    """Open the user's input files with the reader that takes them (one-line errors)."""
+def _options_for(reader: Reader, options: Sequence[ReaderOptions]) -> Any:
+    """The options of ``reader``'s own type; any other with a flag set is refused (one line)."""
+    mine = None
+    for opts in options:
+        if reader.options is not None and isinstance(opts, reader.options):
+            mine = opts
+        elif opts.given():
+            owner = next((r.what for r in READERS if r.options is type(opts)), "another format")
+            raise SettingsError(f"{opts.given()[0]} is not an option of {reader.what}; it applies "
+                                f"to {owner}")
+    return mine
+
+
+def _read(reader: Reader, given: list[Path], options: Sequence[ReaderOptions],
+          named: tuple[Path, ...]) -> Opened:
+    return replace(reader.read(given, _options_for(reader, options)), inputs=named)
+
+
+def open_inputs(paths: Sequence[str | Path],
+                options: ReaderOptions | Sequence[ReaderOptions] | None = None) -> Opened:
+    """Open the user's input files with the reader that takes them (one-line errors).
+
+    ``options``: reader options (`SpineOptions`, `Live2DOptions`), each handed only to the
+    reader of its own type; one that the chosen reader does not take is refused if it sets
+    anything."""
     given = [Path(p) for p in paths]
-    opts = options or InputOptions()
+    opts: Sequence[ReaderOptions] = () if options is None else \
+        (options,) if isinstance(options, (SpineOptions, Live2DOptions)) else tuple(options)
     # every path the user gave, --model included: outputs may not replace one of them
-    named = tuple(given) + ((Path(opts.live2d_model),) if opts.live2d_model is not None else ())
+    model = next((o.model for o in opts if isinstance(o, Live2DOptions) and o.model is not None),
+                 None)
+    named = tuple(given) + ((Path(model),) if model is not None else ())
     if not 1 <= len(given) <= 2:
         raise SakugaError(f"expected a shot file, or a rig and a motion (got {len(given)} paths)")
     docs: list[Any] = []
     for reader in READERS:  # by suffix alone first: no file is parsed twice for a shot
         if reader.takes(given, [None] * len(given)):
-            return replace(reader.read(given, opts), inputs=named)
+            return _read(reader, given, opts, named)
     docs = [load_json(p) for p in given]
     for reader in READERS:
         if reader.takes(given, docs):
-            return replace(reader.read(given, opts), inputs=named)
+            return _read(reader, given, opts, named)
     if len(given) == 1 and _schema(docs[0]) in ("sakuga_render.rig", "sakuga_render.motion"):
         raise SakugaError(f"{given[0]}: a {_schema(docs[0]).split('.')[1]} alone is not a shot; "
                           "give a rig and a motion, or a .shot.json naming both")

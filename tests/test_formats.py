@@ -11,7 +11,7 @@ from PIL import Image
 from sakuga_render import api
 from sakuga_render.cli import main
 from sakuga_render.errors import SakugaError
-from sakuga_render.formats import InputOptions, open_inputs
+from sakuga_render.formats import Live2DOptions, SpineOptions, open_inputs
 
 from rigkit import ROOT, WAVE
 SPINE = ROOT / "tests" / "spine"
@@ -46,7 +46,27 @@ def test_unknown_file_is_one_line_naming_the_known_formats(tmp_path):
 
 def test_spine_options_are_refused_for_our_shot():
     with pytest.raises(SakugaError, match="^--animation is not an option of a shot file"):
-        open_inputs([SHOT], InputOptions(animation="walk"))
+        open_inputs([SHOT], SpineOptions(animation="walk"))
+
+
+def test_each_reader_is_handed_only_its_own_options(tmp_path):
+    import live2d_kit as kit
+
+    motion3 = kit.write(tmp_path / "a.motion3.json", kit.talking_motion(30))
+    with pytest.raises(SakugaError, match="^--mouth is not an option of a Spine skeleton; it "
+                                          "applies to a Live2D motion$"):
+        open_inputs([SPINE / "kumo42.json"], Live2DOptions(mouth_ids=("ParamMouthOpenY",)))
+    with pytest.raises(SakugaError, match="^--skin is not an option of a Live2D motion; it "
+                                          "applies to a Spine skeleton$"):
+        open_inputs([motion3], [SpineOptions(skin="red"), Live2DOptions()])
+    with pytest.raises(SakugaError, match="^--model is not an option of a rig and a motion"):
+        open_inputs([ROOT / "rigs/hana/rig.json", ROOT / "rigs/hana/wave.motion.json"],
+                    Live2DOptions(model=tmp_path / "m.model3.json"))
+    # options that set nothing (every command's defaults) go to nobody; the own ones are read
+    opened = open_inputs([motion3], [SpineOptions(background=(1, 2, 3, 255)),
+                                     Live2DOptions(mouth_ids=("ParamMouthOpenY",))])
+    assert opened.format == "Live2D motion"
+    assert dict(opened.rig.role_sources)["mouth"] == "--mouth"
 
 
 def test_render_and_review_commands_take_a_spine_skeleton(tmp_path, capsys):

@@ -24,7 +24,7 @@ import pytest
 from PIL import Image
 
 from sakuga_render import api
-from sakuga_render.formats import InputOptions
+from sakuga_render.formats import SpineOptions
 from sakuga_render.render import render_frame
 
 SPINE = Path(__file__).parent / "spine"
@@ -43,7 +43,7 @@ _spec.loader.exec_module(pixels)
 def _shot(case: dict):
     images = {"atlas": SPINE / case["atlas"]} if "atlas" in case else \
         {"images": SPINE / case["images"]}
-    options = InputOptions(animation=case["animation"], canvas=tuple(case["size"]),
+    options = SpineOptions(animation=case["animation"], canvas=tuple(case["size"]),
                            origin=tuple(case["origin"]), **images)
     return api.open_shot(SPINE / case["skeleton"], options=options, smooth=True)
 

@@ -18,7 +18,7 @@ from typing import Any, NoReturn
 
 from ..api import OpenShot, open_shot
 from ..errors import SakugaError
-from ..formats import InputOptions
+from ..formats import Live2DOptions, ReaderOptions, SpineOptions
 from ..jsondoc import Node
 from ..rig import Role, parse_colour
 from ..shot import parse_keys_flag
@@ -28,7 +28,7 @@ __all__ = ["EPILOG", "Parser", "add_command", "add_quiet_flag", "add_sakuga_flag
            "add_input_flags", "add_spine_input_flags", "add_live2d_role_flags",
            "add_render_output_flags", "overrides", "input_options",
            "open_from_args", "background_flag", "render_with_args", "print_warnings",
-           "parse_ids", "pair", "dispatcher"]
+           "live2d_options", "parse_ids", "pair", "dispatcher"]
 
 EPILOG = "Docs: README.md (commands), docs/formats.md (rig, motion and shot files)."
 
@@ -362,19 +362,25 @@ def background_flag(args: argparse.Namespace) -> tuple[int, int, int, int] | Non
                         "transparent")
 
 
-def input_options(args: argparse.Namespace) -> InputOptions:
-    """The format options of the flags (Spine images, animation, roles; Live2D ids)."""
+def input_options(args: argparse.Namespace) -> list[ReaderOptions]:
+    """The reader options of the flags: Spine's (images, animation, roles) and Live2D's (ids);
+    each reader takes its own and refuses the other's (`sakuga_render.formats.open_inputs`)."""
     canvas = pair(args.canvas, "--canvas", int, "x,") if getattr(args, "canvas", None) else None
     origin = pair(args.origin, "--origin") if getattr(args, "origin", None) else None
-    return InputOptions(
-        atlas=getattr(args, "atlas", None), images=getattr(args, "images", None),
-        animation=getattr(args, "animation", None), skin=getattr(args, "skin", None),
-        roles=_spine_roles(args), skip_unsupported=getattr(args, "skip_unsupported", False),
-        canvas=canvas, origin=origin, margin=getattr(args, "margin", None),
-        background=background_flag(args),
-        mouth_ids=parse_ids(getattr(args, "mouth", None), "--mouth"),
-        eye_ids=parse_ids(getattr(args, "eyes", None), "--eyes"),
-        live2d_model=getattr(args, "model", None))
+    return [SpineOptions(
+                atlas=getattr(args, "atlas", None), images=getattr(args, "images", None),
+                animation=getattr(args, "animation", None), skin=getattr(args, "skin", None),
+                roles=_spine_roles(args), skip_unsupported=getattr(args, "skip_unsupported", False),
+                canvas=canvas, origin=origin, margin=getattr(args, "margin", None),
+                background=background_flag(args)),
+            live2d_options(args)]
+
+
+def live2d_options(args: argparse.Namespace) -> Live2DOptions:
+    """The Live2D flags (``--mouth``, ``--eyes``, ``--model``) as the Live2D reader's options."""
+    return Live2DOptions(mouth_ids=parse_ids(getattr(args, "mouth", None), "--mouth"),
+                         eye_ids=parse_ids(getattr(args, "eyes", None), "--eyes"),
+                         model=getattr(args, "model", None))
 
 
 def print_warnings(warnings: tuple[str, ...] | list[str], quiet: bool = False) -> None:

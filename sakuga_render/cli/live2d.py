@@ -20,10 +20,9 @@ from typing import Any
 
 from ..api import open_shot
 from ..errors import OutputError, SettingsError
-from ..formats import InputOptions
 from ..rig import Role
 from .common import (EPILOG, Parser, add_live2d_role_flags, add_quiet_flag, add_sakuga_flags,
-                     dispatcher, overrides, parse_ids, print_warnings)
+                     dispatcher, live2d_options, overrides, print_warnings)
 from .core import add_plan_output_flags, write_plan
 
 __all__ = ["add_commands", "load_live2d_inputs", "cmd_convert", "cmd_plan"]
@@ -43,10 +42,7 @@ def load_live2d_inputs(path: str | Path, args: argparse.Namespace) -> tuple[str,
     ``tsume``, ``keys``, ``seed``, ``smooth``); ``model`` (a ``.model3.json`` whose
     ``LipSync`` / ``EyeBlink`` groups give the ids), ``mouth`` and ``eyes`` are optional.
     """
-    options = InputOptions(mouth_ids=parse_ids(getattr(args, "mouth", None), "--mouth"),
-                           eye_ids=parse_ids(getattr(args, "eyes", None), "--eyes"),
-                           live2d_model=getattr(args, "model", None))
-    shot = open_shot(Path(path), options=options, **overrides(args))
+    shot = open_shot(Path(path), options=live2d_options(args), **overrides(args))
     if shot.opened.format != "Live2D motion":
         raise OutputError(f"{path}: not a Live2D motion ({shot.opened.format}); use "
                           "`sakuga-render plan` for it")
