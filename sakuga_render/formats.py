@@ -34,7 +34,8 @@ from .interfaces import HasParameters, MotionSource, RenderableRig
 from .jsondoc import load_json
 from .shot import SakugaSettings
 
-__all__ = ["SpineOptions", "Live2DOptions", "ReaderOptions", "Opened", "Reader", "READERS", "open_inputs", "known_formats"]
+__all__ = ["SpineOptions", "Live2DOptions", "ReaderOptions", "Opened", "Reader", "READERS",
+           "open_inputs", "known_formats"]
 
 
 @dataclass(frozen=True)
