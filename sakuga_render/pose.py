@@ -16,8 +16,6 @@ from .shapes import Shape
 from .transform import AFFINE_FIELDS, Affine, translate
 
 
-#: Blend modes a part can composite with (as Spine's slots).
-BLEND_MODES = ("normal", "additive", "multiply", "screen")
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,7 +34,8 @@ class PartPose:
     """One part in one frame: which drawing, its image->canvas matrix, opacity, tint, blend.
 
     ``tint`` multiplies the drawing's colour (straight RGB factors 0..1, as a
-    Spine slot colour); ``blend`` is one of `BLEND_MODES`.
+    Spine slot colour); ``blend`` is one of `BLEND_MODES`; ``clip_to`` names the parts
+    whose drawn alpha (their union) this part is clipped to (a clipping mask).
     """
 
     name: str
@@ -48,6 +47,7 @@ class PartPose:
     mesh: MeshPose | None = None  # triangles instead of ``matrix`` (see `MeshPose`)
     clip: np.ndarray | None = None  # a polygon (canvas px, (k, 2)) the part is clipped to
     dark: tuple[float, float, float] | None = None  # two-colour tint: the dark colour (RGB)
+    clip_to: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -70,6 +70,8 @@ class Pose:
                 chunks.append(b"dark" + np.array(p.dark, dtype=np.float64).tobytes())
             if p.clip is not None:
                 chunks.append(b"clip" + np.asarray(p.clip, dtype=np.float64).tobytes())
+            if p.clip_to:
+                chunks.append(b"clip_to\0" + "\0".join(p.clip_to).encode() + b"\0")
         return b"".join(chunks)
 
 
@@ -127,5 +129,6 @@ def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | N
         m = m @ translate(-part.pivot[0], -part.pivot[1])
         if root is not None:
             m = root @ m
-        parts.append(PartPose(part.name, drawing, m, opacity))
+        parts.append(PartPose(part.name, drawing, m, opacity, blend=part.blend,
+                              clip_to=part.clip_to))
     return Pose(tuple(parts))

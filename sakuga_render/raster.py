@@ -20,6 +20,7 @@ from functools import cache, cached_property
 import numpy as np
 from PIL import Image
 
+from .blend import blend_into
 from .pose import Pose
 from .raster_mesh import clip_layer, dark_tint, mesh_layer, pixel_box
 from .rig import Rig
@@ -96,9 +97,11 @@ def load_sources(rig: Rig, proxy_scale: float = 1.0) -> Sources:
     for part in rig.parts:
         drawn = []
         for d in part.drawings:
-            key = str(d.image)
+            key = str(d.image) if part.mask is None else f"{d.image}\0{part.mask}"
             if key not in cache:
                 im = _decode(d.image)
+                if part.mask is not None:  # a layer mask moves with its part: baked in once
+                    im = masked(im, _decode(part.mask))
                 w, h = im.size
                 size = None
                 if proxy_scale < 1.0:
@@ -107,6 +110,14 @@ def load_sources(rig: Rig, proxy_scale: float = 1.0) -> Sources:
             drawn.append(cache[key])
         sources[part.name] = tuple(drawn)
     return sources
+
+
+def masked(image: Image.Image, mask: Image.Image) -> Image.Image:
+    """Straight RGBA ``image`` with its alpha scaled by the grey of ``mask`` (same size)."""
+    from PIL import ImageChops
+
+    r, g, b, a = image.convert("RGBA").split()
+    return Image.merge("RGBA", (r, g, b, ImageChops.multiply(a, mask.convert("L"))))
 
 
 def premultiplied_background(size: tuple[int, int], background: tuple[int, int, int, int]
@@ -152,16 +163,16 @@ def over(canvas: np.ndarray, layer: np.ndarray, x0: int, y0: int, blend: str = "
     """Composite a premultiplied ``layer`` onto the premultiplied ``canvas`` at ``(x0, y0)``, in place.
 
     ``normal`` is Porter-Duff "over" (``dst = src + dst * (1 - src_alpha)``,
-    8-bit, rounded); the other `sakuga_render.pose.BLEND_MODES` use Spine's PMA
-    equations. ``layer`` must lie inside the canvas. Part drawers (warped
-    images, meshes) all end here.
+    8-bit, rounded); the other `sakuga_render.blend.BLEND_MODES` are drawn by
+    `sakuga_render.blend.blend_into`. ``layer`` must lie inside the canvas. Part
+    drawers (warped images, meshes) all end here.
     """
     import cv2
 
     h, w = layer.shape[:2]
     region = canvas[y0:y0 + h, x0:x0 + w]
     if blend != "normal":
-        _blend_into(region, layer, blend)
+        blend_into(region, layer, blend)
         return
     inv = cv2.bitwise_not(cv2.extractChannel(layer, 3))
     kept = cv2.multiply(region, cv2.merge((inv, inv, inv, inv)), scale=1 / 255)
@@ -196,6 +207,9 @@ def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
                             background: tuple[int, int, int, int]) -> np.ndarray:
     """`composite` before un-premultiplying: the premultiplied uint8 canvas."""
     canvas = premultiplied_background(size, background)
+    # the parts another part is clipped to keep their drawn alpha (none in most rigs)
+    bases = {name for part in pose.parts for name in part.clip_to}
+    drawn_alpha: dict[str, tuple[int, int, np.ndarray]] = {}
     for part in pose.parts:
         src = sources[part.name][part.drawing]
         if part.mesh is not None:  # textured triangles (Spine meshes): raster_mesh
@@ -217,8 +231,34 @@ def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
             import cv2
 
             layer = cv2.LUT(layer, lut)
+        if part.clip_to:  # a clipping mask: only where the parts it is clipped to were drawn
+            layer = clip_to_drawn(layer, x0, y0, [drawn_alpha.get(n) for n in part.clip_to])
+        if part.name in bases:
+            import cv2
+
+            drawn_alpha[part.name] = (x0, y0, cv2.extractChannel(layer, 3))
         over(canvas, layer, x0, y0, part.blend)
     return canvas
+
+
+def clip_to_drawn(layer: np.ndarray, x0: int, y0: int,
+                  bases: list[tuple[int, int, np.ndarray] | None]) -> np.ndarray:
+    """``layer`` (premultiplied, top-left at canvas ``(x0, y0)``) scaled by the union of the
+    ``bases``' drawn alphas (``(x, y, alpha)`` each, None for a base not drawn this frame):
+    ``1 - prod(1 - alpha)``, the alpha of the bases drawn over each other."""
+    h, w = layer.shape[:2]
+    clear = np.ones((h, w), dtype=np.float32)
+    for base in bases:
+        if base is None:
+            continue
+        bx, by, alpha = base
+        box = placed_box((alpha.shape[1], alpha.shape[0]), bx - x0, by - y0, (w, h))
+        if box is None:
+            continue
+        rows, cols, brows, bcols = box
+        clear[rows, cols] *= 1.0 - alpha[brows, bcols].astype(np.float32) * np.float32(1 / 255)
+    keep = (1.0 - clear)[..., None]
+    return np.rint(layer.astype(np.float32) * keep).astype(np.uint8)
 
 
 #: OpenCV's warps place a source position to 1/32 px (``INTER_TAB_SIZE``)
@@ -316,25 +356,6 @@ def unpremultiply(canvas: np.ndarray, opaque: bool = False) -> np.ndarray:
                      / px[:, 3:].astype(np.float32))
         flat[partial, :3] = np.minimum(q, 255).astype(np.uint8)
     return out
-
-
-def _blend_into(region: np.ndarray, layer: np.ndarray, mode: str) -> None:
-    """Composite a premultiplied layer with a non-"over" blend mode (Spine's PMA equations)."""
-    dst = region.astype(np.float32) / 255.0
-    src = layer.astype(np.float32) / 255.0
-    d_rgb, d_a = dst[..., :3], dst[..., 3:4]
-    s_rgb, s_a = src[..., :3], src[..., 3:4]
-    if mode == "additive":  # (ONE, ONE) on colour and alpha (GL) / Plus (Skia): alpha adds too
-        rgb, a = s_rgb + d_rgb, s_a + d_a
-    elif mode == "multiply":  # (DST_COLOR, ONE_MINUS_SRC_ALPHA)
-        rgb, a = s_rgb * d_rgb + d_rgb * (1 - s_a), s_a + d_a * (1 - s_a)
-    elif mode == "screen":  # (ONE, ONE_MINUS_SRC_COLOR)
-        rgb, a = s_rgb + d_rgb * (1 - s_rgb), s_a + d_a * (1 - s_a)
-    else:
-        raise ValueError(f"unknown blend mode {mode!r}")
-    a = np.clip(a, 0.0, 1.0)
-    region[..., :3] = np.rint(np.clip(rgb, 0.0, a) * 255.0)  # premultiplied: colour <= alpha
-    region[..., 3:] = np.rint(a * 255.0)
 
 
 def srgb_to_linear(v: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ from pathlib import Path
 from .errors import (CycleError, DuplicateNameError, ImageError, ReferenceError_, SchemaError,
                      did_you_mean)
 from . import limits
+from .blend import BLEND_MODES
 from .names import is_inside
 from .jsondoc import Node, load_json, one_of
 from .timebase import FPS
@@ -92,6 +93,12 @@ class PartData:
     opacity: float
     deform_parameter: str | None
     deform_keys: tuple[DeformKey, ...]
+    #: how it composites (`sakuga_render.blend.BLEND_MODES`)
+    blend: str = "normal"
+    #: the parts (earlier in draw order) whose drawn alpha clips it: a clipping mask
+    clip_to: tuple[str, ...] = ()
+    #: a greyscale layer mask the size of its drawings (white shows, black hides)
+    mask: Path | None = None
 
     def drawing_index(self, value: float) -> int:
         """Index of the drawing whose ``at`` is nearest ``value`` (ties: the earlier one)."""
@@ -144,7 +151,8 @@ class Rig:
 
     def input_files(self) -> list[Path]:
         """Every file the rendered pixels depend on (for the render manifest's digest)."""
-        return [self.path, *sorted({d.image for p in self.parts for d in p.drawings})]
+        images = {d.image for p in self.parts for d in p.drawings}
+        return [self.path, *sorted(images | {p.mask for p in self.parts if p.mask is not None})]
 
 
 def parse_colour(node: Node, key: str, default: str) -> tuple[int, int, int, int]:
@@ -392,6 +400,20 @@ def load_rig(path: str | Path) -> Rig:
         if not 0.0 <= opacity <= 1.0:
             raise Node(opacity, path, n.child_path("opacity")).error(
                 f"is {opacity}, expected 0..1")
+        blend = one_of(n, "blend", list(BLEND_MODES), "normal")
+        clip_value = n.get("clip_to", ("string", "array"), [])
+        clip_node = Node(clip_value, path, n.child_path("clip_to"))
+        clip_to = (clip_value,) if isinstance(clip_value, str) else \
+            tuple(c.expect("string") for c in clip_node.items())
+        mask = None
+        if n.has("mask"):
+            rel = n.get("mask", "string")
+            mnode = Node(rel, path, n.child_path("mask"))
+            mask = resolve_image(image_root, rel, mnode)
+            if probe_image(mask, mnode) != drawings[0].size:
+                mw, mh = probe_image(mask, mnode)
+                raise mnode.error(f"is {mw}x{mh} but the part's drawings are {w}x{h}; give a "
+                                  "mask the size of the drawings", ImageError)
         deform_param = None
         keys: list[DeformKey] = []
         if n.has("deform"):
@@ -410,8 +432,19 @@ def load_rig(path: str | Path) -> Rig:
         parts.append((float(order), idx, PartData(
             pname, bone, tuple(drawings), switch, (float(pivot[0]), float(pivot[1])),
             (float(offset[0]), float(offset[1])), float(order), float(opacity),
-            deform_param, tuple(keys))))
+            deform_param, tuple(keys), blend, clip_to, mask)))
     doc.finish()
     parts.sort(key=lambda t: (t[0], t[1]))
+    drawn_before: set[str] = set()
+    for _, idx, part in parts:
+        for base in part.clip_to:
+            if base not in drawn_before:
+                node = Node(base, path, f"parts[{idx}].clip_to")
+                if base in (p.name for _, _, p in parts):
+                    raise node.error(f"'{base}' is drawn after '{part.name}'; a part is clipped "
+                                     "to parts drawn before it (give it a lower order)")
+                raise node.error(f"'{base}' is not a part{did_you_mean(base, drawn_before)}",
+                                 ReferenceError_)
+        drawn_before.add(part.name)
     return Rig(name, path, canvas, sorted_bones, tuple(params.values()),
                tuple(p for _, _, p in parts))

@@ -1,0 +1,124 @@
+"""Blend modes, clipping masks and layer masks: one compositor for rigs, Spine and imports."""
+
+import numpy as np
+import pytest
+
+from sakuga_render.blend import BLEND_MODES, SEPARABLE, blend_into
+from sakuga_render.cutout import open_rig
+from sakuga_render.errors import SakugaError
+from sakuga_render.pose import evaluate_pose
+from sakuga_render.raster import composite, load_sources
+
+from rigkit import rig_doc, solid, write_rig
+
+
+def px(rgb, a=255):
+    """One premultiplied uint8 pixel of straight ``rgb`` at alpha ``a``."""
+    return np.array([[[*(round(c * a / 255) for c in rgb), a]]], dtype=np.uint8)
+
+
+def blended(backdrop, source, mode):
+    region = backdrop.copy()
+    blend_into(region, source, mode)
+    return region[0, 0].tolist()
+
+
+# Photoshop's formulas written out on one pair of straight colours (0..1): backdrop b, source s
+B, S = 0.8, 0.3
+EXPECTED = {
+    "multiply": B * S, "screen": B + S - B * S, "overlay": 1 - 2 * (1 - B) * (1 - S),
+    "darken": S, "lighten": B, "color_dodge": min(1, B / (1 - S)),
+    "color_burn": 1 - min(1, (1 - B) / S), "hard_light": 2 * B * S,
+    "soft_light": 2 * B * S + B * B * (1 - 2 * S), "difference": B - S,
+    "exclusion": B + S - 2 * B * S, "linear_dodge": min(1, B + S), "linear_burn": B + S - 1,
+    "linear_light": B + 2 * S - 1, "vivid_light": 1 - min(1, (1 - B) / (2 * S)),
+    "pin_light": min(B, 2 * S), "subtract": B - S, "divide": min(1, B / S),
+}
+
+
+@pytest.mark.parametrize("mode", sorted(SEPARABLE))
+def test_each_mode_over_an_opaque_backdrop_is_its_formula(mode):
+    b, s = round(B * 255), round(S * 255)
+    out = blended(px((b, b, b)), px((s, s, s)), mode)
+    want = round(max(0.0, EXPECTED[mode]) * 255)
+    assert abs(out[0] - want) <= 1 and out[3] == 255, (mode, out, want)
+
+
+@pytest.mark.parametrize("mode", sorted(SEPARABLE))
+def test_every_mode_draws_as_normal_over_a_transparent_backdrop(mode):
+    src = px((200, 40, 90), 128)
+    assert blended(np.zeros_like(src), src, mode) == src[0, 0].tolist()
+
+
+def test_a_half_transparent_source_fades_the_mode_in():
+    # multiply at alpha 0.5 over opaque grey 204: halfway between 204 and 204 * 0.3
+    out = blended(px((204, 204, 204)), px((77, 77, 77), 128), "multiply")
+    assert abs(out[0] - round(204 * (1 - 128 / 255) + 204 * 77 / 255 * 128 / 255)) <= 1
+
+
+def test_additive_is_plus_on_colour_and_alpha():
+    assert blended(px((100, 50, 0), 100), px((100, 250, 10), 100), "additive") == \
+        [round(100 * 100 / 255) * 2, min(255, 20 + 98), 4, 200]
+
+
+def test_every_mode_is_a_blend_mode_of_the_rig_format():
+    assert BLEND_MODES[:2] == ("normal", "additive")
+    assert set(BLEND_MODES[2:]) == set(SEPARABLE)
+    with pytest.raises(ValueError):
+        blend_into(px((0, 0, 0)), px((0, 0, 0)), "dissolve")
+
+
+def two_parts(tmp_path, top: dict, images: dict | None = None):
+    doc = rig_doc(canvas={"width": 16, "height": 16, "fps": 24, "background": "#cccccc"},
+                  bones=[{"name": "root", "parent": None, "x": 8, "y": 8}],
+                  parts=[{"name": "base", "bone": "root", "image": "base.png", "order": 0},
+                         {"name": "top", "bone": "root", "image": "top.png", "order": 1, **top}])
+    base = np.zeros((16, 16, 4), np.uint8)
+    base[:, :8] = (0, 0, 255, 255)  # the left half only
+    imgs = {"base.png": base, "top.png": solid(16, 16, (255, 0, 0, 255)), **(images or {})}
+    rig = open_rig(write_rig(tmp_path, doc, imgs))
+    return composite(evaluate_pose(rig, {}), load_sources(rig), (16, 16), (204, 204, 204, 255))
+
+
+def test_a_part_blends_with_its_mode(tmp_path):
+    out = two_parts(tmp_path, {"blend": "multiply"})
+    assert out[4, 2].tolist() == [0, 0, 0, 255]  # red x blue
+    assert out[4, 12].tolist() == [204, 0, 0, 255]  # red x grey
+    normal = two_parts(tmp_path / "n", {})
+    assert normal[4, 12].tolist() == [255, 0, 0, 255]
+
+
+def test_a_clipped_part_shows_only_where_its_base_was_drawn(tmp_path):
+    out = two_parts(tmp_path, {"clip_to": "base", "opacity": 1.0})
+    assert out[4, 2].tolist() == [255, 0, 0, 255]  # over the base: drawn
+    assert out[4, 12].tolist() == [204, 204, 204, 255]  # beside it: clipped away
+    listed = two_parts(tmp_path / "l", {"clip_to": ["base"]})
+    assert np.array_equal(out, listed)
+
+
+def test_a_layer_mask_hides_where_it_is_black(tmp_path):
+    mask = np.zeros((16, 16, 4), np.uint8)
+    mask[8:] = (255, 255, 255, 255)  # the bottom half shows
+    mask[:8, :, 3] = 255
+    out = two_parts(tmp_path, {"mask": "top.mask.png"}, {"top.mask.png": mask})
+    assert out[2, 12].tolist() == [204, 204, 204, 255]
+    assert out[12, 12].tolist() == [255, 0, 0, 255]
+    assert out[2, 2].tolist() == [0, 0, 255, 255]
+
+
+@pytest.mark.parametrize("field,value,message", [
+    ("blend", "multipy", r"parts\[1\].blend is 'multipy', expected one of .*did you mean 'multiply'"),
+    ("clip_to", "nose", r"parts\[1\].clip_to 'nose' is not a part"),
+    ("mask", "small.png", r"parts\[1\].mask is 4x4 but the part's drawings are 16x16"),
+])
+def test_bad_fields_are_one_line(tmp_path, field, value, message):
+    with pytest.raises(SakugaError, match=message):
+        two_parts(tmp_path, {field: value}, {"small.png": solid(4, 4)})
+
+
+def test_a_part_is_clipped_only_to_parts_drawn_before_it(tmp_path):
+    doc = rig_doc(parts=[{"name": "a", "bone": "root", "image": "box.png", "order": 0,
+                          "clip_to": "b"},
+                         {"name": "b", "bone": "root", "image": "box.png", "order": 1}])
+    with pytest.raises(SakugaError, match="'b' is drawn after 'a'"):
+        open_rig(write_rig(tmp_path, doc))
