@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["BLEND_MODES", "blend_into"]
+__all__ = ["BLEND_MODES", "SEPARABLE", "NON_SEPARABLE", "blend_into"]
 
 F = np.ndarray
 _Separable = Callable[[F, F], F]
@@ -60,7 +60,12 @@ def _soft_light(b: F, s: F) -> F:
 
 
 def _vivid_light(b: F, s: F) -> F:
-    return np.where(s <= 0.5, _color_burn(b, 2.0 * s), _color_dodge(b, 2.0 * s - 1.0))
+    # Photoshop's: colour burn by 2s below half, colour dodge by 2s - 1 above; at the source's
+    # ends the source decides (s = 0 gives 0, s = 1 gives 1, whatever the backdrop)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        burn = 1.0 - np.minimum(1.0, (1.0 - b) / np.maximum(2.0 * s, 1e-12))
+        dodge = np.minimum(1.0, b / np.maximum(2.0 * (1.0 - s), 1e-12))
+    return np.where(s <= 0.5, np.where(s <= 0.0, 0.0, burn), np.where(s >= 1.0, 1.0, dodge))
 
 
 def _pin_light(b: F, s: F) -> F:
@@ -95,8 +100,48 @@ SEPARABLE: dict[str, _Separable] = {
     "divide": _divide,
 }
 
+def _lum(c: F) -> F:
+    return 0.3 * c[..., 0:1] + 0.59 * c[..., 1:2] + 0.11 * c[..., 2:3]
+
+
+def _clip_colour(c: F) -> F:
+    lum = _lum(c)
+    lo, hi = c.min(axis=-1, keepdims=True), c.max(axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(lo < 0.0, lum + (c - lum) * lum / np.maximum(lum - lo, 1e-12), c)
+        c = np.where(hi > 1.0, lum + (c - lum) * (1.0 - lum) / np.maximum(hi - lum, 1e-12), c)
+    return c
+
+
+def _set_lum(c: F, lum: F) -> F:
+    return _clip_colour(c + (lum - _lum(c)))
+
+
+def _sat(c: F) -> F:
+    return c.max(axis=-1, keepdims=True) - c.min(axis=-1, keepdims=True)
+
+
+def _set_sat(c: F, sat: F) -> F:
+    lo, hi = c.min(axis=-1, keepdims=True), c.max(axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = (c - lo) * sat / np.maximum(hi - lo, 1e-12)
+    return np.where(hi > lo, out, 0.0)
+
+
+#: the non-separable modes: ``B(backdrop, source)`` on whole straight RGB colours (W3C's
+#: SetLum / SetSat; ``darker_color`` / ``lighter_color`` keep the colour of lower / higher
+#: luminosity, as Photoshop does)
+NON_SEPARABLE: dict[str, _Separable] = {
+    "hue": lambda b, s: _set_lum(_set_sat(s, _sat(b)), _lum(b)),
+    "saturation": lambda b, s: _set_lum(_set_sat(b, _sat(s)), _lum(b)),
+    "color": lambda b, s: _set_lum(s, _lum(b)),
+    "luminosity": lambda b, s: _set_lum(b, _lum(s)),
+    "darker_color": lambda b, s: np.where(_lum(s) < _lum(b), s, b),
+    "lighter_color": lambda b, s: np.where(_lum(s) > _lum(b), s, b),
+}
+
 #: every mode a part can composite with (``normal`` is source-over; ``additive`` is "plus")
-BLEND_MODES: tuple[str, ...] = ("normal", "additive", *SEPARABLE)
+BLEND_MODES: tuple[str, ...] = ("normal", "additive", *SEPARABLE, *NON_SEPARABLE)
 
 
 def _straight(rgb: F, a: F) -> F:
@@ -104,17 +149,28 @@ def _straight(rgb: F, a: F) -> F:
         return np.where(a > 0.0, np.minimum(rgb / np.maximum(a, 1e-12), 1.0), 0.0)
 
 
-def blend_into(region: np.ndarray, layer: np.ndarray, mode: str) -> None:
+def blend_into(region: np.ndarray, layer: np.ndarray, mode: str, *, atop: bool = False) -> None:
     """Composite the premultiplied uint8 ``layer`` onto ``region`` (same shape) with ``mode``,
-    in place (`BLEND_MODES` but ``normal``, which `sakuga_render.raster.over` draws)."""
+    in place (`BLEND_MODES` but ``normal``, which `sakuga_render.raster.over` draws).
+
+    ``atop`` composites a clipped layer onto its clipping base: only where the base is, the
+    base's alpha kept (``co = cb * (1 - as) + as * ab * B(Cb, Cs)``, ``ao = ab``; any mode,
+    ``normal`` included)."""
     dst = region.astype(np.float32) * np.float32(1 / 255)
     src = layer.astype(np.float32) * np.float32(1 / 255)
     d_rgb, d_a = dst[..., :3], dst[..., 3:4]
     s_rgb, s_a = src[..., :3], src[..., 3:4]
-    if mode == "additive":  # (ONE, ONE) on colour and alpha (GL) / Plus (Skia, svg:plus)
+    if atop:
+        formula = (lambda b, s: s) if mode == "normal" else \
+            SEPARABLE["linear_dodge"] if mode == "additive" else \
+            SEPARABLE.get(mode) or NON_SEPARABLE[mode]
+        mixed = formula(_straight(d_rgb, d_a), _straight(s_rgb, s_a))
+        rgb, a = d_rgb * (1.0 - s_a) + s_a * d_a * mixed, d_a
+    elif mode == "additive":  # (ONE, ONE) on colour and alpha (GL) / Plus (Skia, svg:plus)
         rgb, a = s_rgb + d_rgb, s_a + d_a
-    elif mode in SEPARABLE:
-        mixed = SEPARABLE[mode](_straight(d_rgb, d_a), _straight(s_rgb, s_a))
+    elif mode in SEPARABLE or mode in NON_SEPARABLE:
+        formula = SEPARABLE.get(mode) or NON_SEPARABLE[mode]
+        mixed = formula(_straight(d_rgb, d_a), _straight(s_rgb, s_a))
         rgb = s_rgb * (1.0 - d_a) + d_rgb * (1.0 - s_a) + s_a * d_a * mixed
         a = s_a + d_a * (1.0 - s_a)
     else:

@@ -21,7 +21,7 @@ import numpy as np
 from PIL import Image
 
 from .blend import blend_into
-from .pose import Pose
+from .pose import PartPose, Pose
 from .raster_mesh import clip_layer, dark_tint, mesh_layer, pixel_box
 from .rig import Rig
 from .transform import scale as scale_matrix
@@ -210,7 +210,11 @@ def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
     # the parts another part is clipped to keep their drawn alpha (none in most rigs)
     bases = {name for part in pose.parts for name in part.clip_to}
     drawn_alpha: dict[str, tuple[int, int, np.ndarray]] = {}
+    group: ClippingGroup | None = None  # a base and the parts clipped to it, drawn together
     for part in pose.parts:
+        if group is not None and part.clip_to != (group.base.name,):
+            group.draw(canvas)
+            group = None
         src = sources[part.name][part.drawing]
         if part.mesh is not None:  # textured triangles (Spine meshes): raster_mesh
             drawn = mesh_layer(part, src.image, src.to_drawing, size)
@@ -226,6 +230,13 @@ def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
             layer = clip_layer(layer, (x0, y0), part.clip)
         if part.dark is not None:  # Spine two-colour tint (raster_mesh)
             layer, part = dark_tint(layer, part)
+        if group is not None:  # clipped to the base before it: drawn onto the base
+            group.clip(part, layer, x0, y0)
+            continue
+        if part.name in bases and len(part.clip_to) == 0:
+            group = ClippingGroup(part, layer, x0, y0)
+            drawn_alpha[part.name] = (x0, y0, layer[..., 3])
+            continue
         lut = tint_lut(part.opacity, part.tint)
         if lut is not None:  # premultiplied: colour bands carry the opacity too
             import cv2
@@ -238,7 +249,50 @@ def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
 
             drawn_alpha[part.name] = (x0, y0, cv2.extractChannel(layer, 3))
         over(canvas, layer, x0, y0, part.blend)
+    if group is not None:
+        group.draw(canvas)
     return canvas
+
+
+class ClippingGroup:
+    """A clipping base and the parts right after it that are clipped to it, composited as
+    Photoshop composites a clipping group: each clipped part onto the base alone (`atop`: only
+    where the base is, in its mode), then the whole onto the canvas with the base's opacity and
+    mode. A part clipped to parts drawn earlier (not right before it) is clipped by their
+    alpha instead (`clip_to_drawn`)."""
+
+    def __init__(self, base: PartPose, layer: np.ndarray, x0: int, y0: int):
+        self.base, self.x0, self.y0 = base, x0, y0
+        lut = tint_lut(1.0, base.tint)
+        if lut is not None:
+            import cv2
+
+            layer = cv2.LUT(layer, lut)
+        self.layer = np.array(layer, copy=True)
+
+    def clip(self, part: PartPose, layer: np.ndarray, x0: int, y0: int) -> None:
+        from .blend import blend_into
+
+        lut = tint_lut(part.opacity, part.tint)
+        if lut is not None:
+            import cv2
+
+            layer = cv2.LUT(layer, lut)
+        h, w = self.layer.shape[:2]
+        box = placed_box((layer.shape[1], layer.shape[0]), x0 - self.x0, y0 - self.y0, (w, h))
+        if box is not None:
+            rows, cols, lrows, lcols = box
+            blend_into(self.layer[rows, cols], np.ascontiguousarray(layer[lrows, lcols]),
+                       part.blend, atop=True)
+
+    def draw(self, canvas: np.ndarray) -> None:
+        layer = self.layer
+        lut = tint_lut(self.base.opacity)
+        if lut is not None:
+            import cv2
+
+            layer = cv2.LUT(layer, lut)
+        over(canvas, layer, self.x0, self.y0, self.base.blend)
 
 
 def clip_to_drawn(layer: np.ndarray, x0: int, y0: int,

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sakuga_render.blend import BLEND_MODES, SEPARABLE, blend_into
+from sakuga_render.blend import BLEND_MODES, NON_SEPARABLE, SEPARABLE, blend_into
 from sakuga_render.cutout import open_rig
 from sakuga_render.errors import SakugaError
 from sakuga_render.pose import evaluate_pose
@@ -61,9 +61,30 @@ def test_additive_is_plus_on_colour_and_alpha():
         [round(100 * 100 / 255) * 2, min(255, 20 + 98), 4, 200]
 
 
+def test_non_separable_modes_mix_hue_saturation_and_luminosity():
+    red, grey = px((255, 0, 0)), px((128, 128, 128))
+    # colour: the source's hue and saturation at the backdrop's luminosity (0.3 R + 0.59 G + 0.11 B)
+    out = blended(grey, red, "color")
+    assert abs((0.3 * out[0] + 0.59 * out[1] + 0.11 * out[2]) - 128) <= 1.5 and out[0] > out[1]
+    assert blended(red, grey, "luminosity")[1] == blended(red, grey, "luminosity")[2]
+    assert blended(grey, red, "saturation") == grey[0, 0].tolist()  # grey has no hue to keep
+    assert blended(px((200, 0, 0)), px((0, 0, 200)), "darker_color") == [0, 0, 200, 255]
+    assert blended(px((200, 0, 0)), px((0, 0, 200)), "lighter_color") == [200, 0, 0, 255]
+
+
+def test_atop_draws_only_where_the_base_is_and_keeps_its_alpha():
+    base = px((0, 0, 255), 128)
+    region = base.copy()
+    blend_into(region, px((255, 0, 0)), "normal", atop=True)
+    assert region[0, 0].tolist() == [128, 0, 0, 128]  # the base's edge pixel, recoloured
+    region = np.zeros_like(base)
+    blend_into(region, px((255, 0, 0)), "multiply", atop=True)
+    assert region[0, 0].tolist() == [0, 0, 0, 0]
+
+
 def test_every_mode_is_a_blend_mode_of_the_rig_format():
     assert BLEND_MODES[:2] == ("normal", "additive")
-    assert set(BLEND_MODES[2:]) == set(SEPARABLE)
+    assert set(BLEND_MODES[2:]) == set(SEPARABLE) | set(NON_SEPARABLE)
     with pytest.raises(ValueError):
         blend_into(px((0, 0, 0)), px((0, 0, 0)), "dissolve")
 
@@ -94,6 +115,25 @@ def test_a_clipped_part_shows_only_where_its_base_was_drawn(tmp_path):
     assert out[4, 12].tolist() == [204, 204, 204, 255]  # beside it: clipped away
     listed = two_parts(tmp_path / "l", {"clip_to": ["base"]})
     assert np.array_equal(out, listed)
+
+
+def test_a_clipped_part_recolours_its_base_edge_as_photoshop_does(tmp_path):
+    base = np.zeros((16, 16, 4), np.uint8)
+    base[:, :8] = (0, 0, 255, 255)
+    base[:, 8] = (0, 0, 255, 128)  # a soft edge
+    top = {"clip_to": "base", "opacity": 0.5}
+    doc = rig_doc(canvas={"width": 16, "height": 16, "fps": 24, "background": "#000000"},
+                  bones=[{"name": "root", "parent": None, "x": 8, "y": 8}],
+                  parts=[{"name": "base", "bone": "root", "image": "base.png", "order": 0,
+                          "opacity": 0.5},
+                         {"name": "top", "bone": "root", "image": "top.png", "order": 1, **top}])
+    rig = open_rig(write_rig(tmp_path, doc, {"base.png": base,
+                                             "top.png": solid(16, 16, (255, 0, 0, 255))}))
+    out = composite(evaluate_pose(rig, {}), load_sources(rig), (16, 16), (0, 0, 0, 255))
+    # the clipping group (blue, half red atop it) drawn at the base's opacity over black
+    assert out[4, 2].tolist() == [64, 0, 64, 255]
+    assert out[4, 8].tolist() == [32, 0, 32, 255]  # the edge: the same colour, half as much
+    assert out[4, 12].tolist() == [0, 0, 0, 255]
 
 
 def test_a_layer_mask_hides_where_it_is_black(tmp_path):
