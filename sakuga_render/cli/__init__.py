@@ -15,7 +15,7 @@ import sys
 from typing import Any
 
 from ..errors import SakugaError
-from . import core, farm, live2d, review, spine
+from . import core, farm, importer, live2d, review, spine
 from .common import EPILOG, Parser
 
 __all__ = ["build_parser", "main", "Parser"]
@@ -29,7 +29,7 @@ def build_parser() -> Parser:
 
     parser.add_argument("--version", action="version", version=f"sakuga-render {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for group in (core, review, live2d, spine, farm):
+    for group in (core, importer, review, live2d, spine, farm):
         group.add_commands(sub)
     return parser
 
