@@ -574,6 +574,72 @@ def profile_composite() -> str:
     return "\n".join(lines[start:start + 11])
 
 
+#: Compositing the sample's distinct drawings on one core, as they are (every part normal) and
+#: with three parts given modes the importer writes (blush multiply, nose clipped to the face,
+#: bangs screen); prints ``{"normal": ms, "modes": ms}`` per drawing (the best of 5 passes).
+BLEND_STEP = r"""
+import json, sys, time
+from dataclasses import replace
+import cv2
+cv2.setNumThreads(1)
+from sakuga_render.api import open_shot
+from sakuga_render.frames import FrameSource
+from sakuga_render.pose import Pose
+from sakuga_render.raster import composite_premultiplied
+opened = open_shot(sys.argv[1])
+rig, plan = opened.renderable_rig(), opened.plan
+sources = rig.load_sources(1.0)
+size = (rig.canvas.width, rig.canvas.height)
+poses = [pose for pose, _, _ in FrameSource(rig, plan, size, sources=sources).runs(
+    0, plan.n_frames - 1)]
+variants = {"normal": poses}
+if sys.argv[2] == "modes":
+    change = {"blush": {"blend": "multiply"}, "nose": {"clip_to": ("face",)},
+              "bangs": {"blend": "screen"}}
+    variants["modes"] = [Pose(tuple(replace(p, **change.get(p.name, {})) for p in pose.parts))
+                         for pose in poses]
+out = {}
+for name, group in variants.items():
+    best = None
+    for _ in range(5):
+        t = time.process_time()
+        for pose in group:
+            composite_premultiplied(pose, sources, size, rig.canvas.background)
+        ms = (time.process_time() - t) / len(group) * 1000
+        best = ms if best is None else min(best, ms)
+    out[name] = best
+print(json.dumps(out))
+"""
+
+
+def blend_section(repeats: int, baseline: str) -> list[str]:
+    """The cost of blend modes and clipping: this tree's compositing with and without them,
+    and ``baseline``'s (the compositor before modes) on the same drawings."""
+    base = baseline_tree(baseline)
+    runs: dict[str, list[dict]] = {"baseline": [], "new": []}
+    for _ in range(repeats):
+        if base is not None:
+            runs["baseline"].append(run_py(BLEND_STEP, [SHOT, "normal"], base))
+        runs["new"].append(run_py(BLEND_STEP, [SHOT, "modes"], ROOT))
+    if base is not None:
+        shutil.rmtree(base, ignore_errors=True)
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    lines = ["## Blend modes and clipping", "",
+             f"Measured {stamp} (`bench/bench.py --blend-only`): compositing the sample's "
+             "distinct drawings on one core (CPU time per drawing, the best of 5 passes, median "
+             f"of {repeats} processes); **baseline** = commit `{baseline}` (source-over only), "
+             "**new** = this tree; *modes* gives three of the 18 parts a mode or a clip "
+             "(blush multiply, nose clipped to the face, bangs screen).", "",
+             "| tree | all parts normal | three parts with modes |", "|---|---|---|"]
+    if runs["baseline"]:
+        lines.append(f"| baseline | {med([r['normal'] for r in runs['baseline']]):.1f} ms | |")
+    lines.append(f"| new | {med([r['normal'] for r in runs['new']]):.1f} ms | "
+                 f"{med([r['modes'] for r in runs['new']]):.1f} ms |")
+    lines += ["", f"Machine: {'; '.join(m[2:] for m in machine()[:2])}; load average at the end "
+                  f"{os.getloadavg()[0]:.1f}.", ""]
+    return lines
+
+
 def med(values) -> float:
     return statistics.median(values)
 
@@ -588,6 +654,10 @@ def main() -> None:
                     help="run only the Spine vs spine-canvaskit section and update it in results.md")
     ap.add_argument("--farm-only", action="store_true",
                     help="run only the render farm section and update it in results.md")
+    ap.add_argument("--blend-only", action="store_true",
+                    help="run only the blend-mode compositing section (against --blend-baseline)")
+    ap.add_argument("--blend-baseline", default="ba1b274",
+                    help="the commit before blend modes, for --blend-only (default ba1b274)")
     ap.add_argument("--baseline", default=DEFAULT_BASELINE,
                     help=f"git commit of today's pipeline (default {DEFAULT_BASELINE}); 'none' skips it")
     ap.add_argument("--step-repeats", type=int, help="runs of the per-step measure (default --repeats)")
@@ -606,6 +676,11 @@ def main() -> None:
         print("bench: Spine vs spine-canvaskit ...", flush=True)
         compile_bytecode(ROOT)
         update_section(spine_section(args.repeats))
+        print(f"bench: wrote {RESULTS}")
+        return
+    if args.blend_only:
+        print("bench: blend modes and clipping ...", flush=True)
+        update_section(blend_section(args.repeats, args.blend_baseline))
         print(f"bench: wrote {RESULTS}")
         return
     if args.farm_only:

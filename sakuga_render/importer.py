@@ -389,7 +389,7 @@ class _Builder:
         self.warnings.append(f"warning: {self.doc.path}: {where}{text}")
 
     def checked(self, layer: Layer, plain: str) -> str:
-        from .io.names import name_problem
+        from .names import name_problem
 
         name = plain or ("group" if layer.is_group else "layer")
         problem = name_problem(name)

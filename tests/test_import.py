@@ -238,6 +238,10 @@ def _bad_files(tmp: Path) -> dict[str, tuple[Path, str]]:
     cases["bomb.ora"] = (_zip(tmp / "bomb.ora", {"stack.xml": _stack(),
                                                  "data/a.png": bytes(4 * 1024 * 1024)}),
                          "unpacks to 4194304 bytes, over the limit")
+    deep = "".join(f'<stack name="g{i}">' for i in range(150)) + "</stack>" * 150
+    cases["deep.ora"] = (_zip(tmp / "deep.ora", {"stack.xml": (
+        f'<image w="8" h="8"><stack>{deep}</stack></image>').encode()}),
+        "nests stacks more than 100 deep")
     cases["notzip.ora"] = (tmp / "notzip.ora", "not a readable zip")
     (tmp / "notzip.ora").write_bytes(b"PK\x03\x04 nope")
     return cases
@@ -265,6 +269,17 @@ def test_bad_files_are_one_line_exit_2_and_write_nothing(tmp_path, capsys, monke
         assert not out.exists(), name
         assert sorted(os.walk(tmp_path)) == before, name  # nothing written anywhere
     assert not (tmp_path.parent / "evil.png").exists()
+
+
+def test_stack_xml_attributes_not_read_are_noted(tmp_path, capsys):
+    stack_xml = ('<image w="8" h="8"><stack><layer name="a" src="data/a.png" x="0" y="0" '
+                 'glow="1" blur="2"/></stack></image>')
+    ora = _zip(tmp_path / "x.ora", {"stack.xml": stack_xml.encode(), "data/a.png": _png()})
+    assert main(["import", str(ora), "-o", str(tmp_path / "r")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"sakuga-render: warning: {ora}: {note}" for note in (
+        "no mergedimage.png of the canvas size", "stack.xml attribute 'blur' is not read",
+        "stack.xml attribute 'glow' is not read")]
 
 
 def test_an_existing_folder_is_refused_unless_empty_or_forced(tmp_path, capsys):

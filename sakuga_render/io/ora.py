@@ -44,6 +44,8 @@ ORA_BLEND = {
     "gimp:linear-light": "linear_light", "gimp:vivid-light": "vivid_light",
     "gimp:pin-light": "pin_light", "gimp:linear-burn": "linear_burn",
 }
+#: the most layers and the deepest nesting of groups a file may have (a drawing has far fewer)
+MAX_LAYERS, MAX_DEPTH = 10000, 100
 #: the largest a stack.xml may unpack to (a layer tree of thousands of layers is far less)
 MAX_STACK_BYTES = 8 * 1024 * 1024
 #: the most a PNG member may unpack to: an 8192 x 8192 RGBA image, 16-bit, plus its filters
@@ -117,11 +119,21 @@ def _blend(node: Any, notes: list[str]) -> str:
     return blend
 
 
+#: the stack.xml attributes read (others are noted, one line each)
+KNOWN_ATTRIBUTES = {"name", "src", "x", "y", "opacity", "visibility", "composite-op",
+                    "isolation", "selected"}
+
+
 def _node(path: Path, zf: zipfile.ZipFile, node: Any, where: str,
-          count: list[int]) -> Layer | None:
+          count: list[int], depth: int = 1, unknown: set[str] | None = None) -> Layer | None:
+    if unknown is not None:
+        unknown.update(set(node.attrib) - KNOWN_ATTRIBUTES)
     count[0] += 1
-    if count[0] > 10000:
-        raise refuse(path, "stack.xml has more than 10000 layers; this is not a drawing")
+    if count[0] > MAX_LAYERS:
+        raise refuse(path, f"stack.xml has more than {MAX_LAYERS} layers; this is not a drawing")
+    if depth > MAX_DEPTH:
+        raise refuse(path, f"stack.xml nests stacks more than {MAX_DEPTH} deep; this is not a "
+                           "drawing")
     name = node.get("name", "")
     here = f"{where}/{name}" if where else name
     label = f"layer '{here}'"
@@ -133,8 +145,8 @@ def _node(path: Path, zf: zipfile.ZipFile, node: Any, where: str,
         isolation = node.get("isolation", "auto")
         if isolation == "auto" and blend == "normal" and opacity == 1.0:
             blend = "pass_through"  # nothing makes it isolated: the same pixels either way
-        children = [c for c in (_node(path, zf, child, here, count) for child in node)
-                    if c is not None]
+        children = [c for c in (_node(path, zf, child, here, count, depth + 1, unknown)
+                                for child in node) if c is not None]
         return Layer(name, here, visible, opacity, blend, children=children[::-1],
                      unsupported=notes)
     if node.tag != "layer":
@@ -184,7 +196,8 @@ def read_ora(path: str | Path) -> Document:
         top = root.find("stack")
         assert top is not None
         count = [0]
-        layers = [c for c in (_node(path, zf, child, "", count) for child in top)
+        unknown: set[str] = set()
+        layers = [c for c in (_node(path, zf, child, "", count, 1, unknown) for child in top)
                   if c is not None][::-1]
         composite = None
         if "mergedimage.png" in zf.namelist():
@@ -194,4 +207,5 @@ def read_ora(path: str | Path) -> Document:
     if not layers:
         raise refuse(path, "has no layers; save the layered drawing")
     notes = [] if composite is not None else ["no mergedimage.png of the canvas size"]
+    notes += [f"stack.xml attribute '{a}' is not read" for a in sorted(unknown)]
     return Document(str(path), "ORA", int(w), int(h), layers, composite, notes)

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ImageError
 from .layered import Document, Layer, LayerMask, check_canvas, refuse
 
 __all__ = ["read_psd", "PSD_BLEND"]
@@ -98,7 +99,13 @@ def _unsupported(layer: Any, kind: str) -> list[str]:
     return notes
 
 
-def _layer(path: str, layer: Any, where: str) -> Layer:
+#: the deepest nesting of groups read (Photoshop itself allows 10)
+MAX_DEPTH = 100
+
+
+def _layer(path: str, layer: Any, where: str, depth: int = 1) -> Layer:
+    if depth > MAX_DEPTH:
+        raise refuse(path, f"groups nest more than {MAX_DEPTH} deep; this is not a drawing")
     kind = layer.kind
     name = str(layer.name).rstrip("\0")  # Krita pads its Unicode names with a NUL
     here = f"{where}/{name}" if where else name
@@ -114,7 +121,7 @@ def _layer(path: str, layer: Any, where: str) -> Layer:
     out = Layer(name, here, bool(layer.visible), opacity, blend, bool(layer.clipping),
                 mask=_mask(path, layer, notes), unsupported=notes)
     if kind in ("group", "artboard"):  # an artboard is drawn as a group (its frame is not)
-        out.children = [_layer(path, child, here) for child in layer]
+        out.children = [_layer(path, child, here, depth + 1) for child in layer]
         return out
     if kind in _DRAWN_KINDS or kind in _FILL_KINDS:
         if layer.width > 0 and layer.height > 0:
@@ -189,6 +196,8 @@ def read_psd(path: str | Path) -> Document:
         psd.compatibility_mode = CompatibilityMode.CLIP_STUDIO_PAINT
         layers = [_layer(str(path), layer, "") for layer in psd]
         composite = _composite(path, psd) if psd.has_preview() else None
+    except ImageError:
+        raise
     except Exception as exc:  # noqa: BLE001 - psd-tools raises many kinds on a broken file
         detail = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
         raise refuse(path, f"is not a readable PSD ({detail}); it may be cut short: save it "
