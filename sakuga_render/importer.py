@@ -801,6 +801,9 @@ def check_output(out: Path, force: bool) -> None:
     parts = out / PARTS_FOLDER
     if parts.exists() and not parts.is_dir():
         raise OutputError(f"'{parts}' is a file where the part images go; move it", file=out)
+    from .io.overwrite import check_stays_inside
+
+    check_stays_inside(out, parts, "-o")  # parts/ linking out would be written through
 
 
 def write_import(imported: Imported, out: str | Path, *, force: bool = False) -> list[Path]:

@@ -293,3 +293,10 @@ def test_an_existing_folder_is_refused_unless_empty_or_forced(tmp_path, capsys):
     assert main(["import", str(src), "-o", str(out), "--force", "--quiet"]) == 0
     assert (out / "notes.txt").read_text() == "mine" and (out / "rig.json").is_file()
     shutil.rmtree(out)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out.mkdir()
+    (out / "parts").symlink_to(elsewhere)  # parts/ leading out of the folder
+    assert main(["import", str(src), "-o", str(out), "--force"]) == 2
+    assert "leads outside" in capsys.readouterr().err
+    assert not any(elsewhere.iterdir()) and sorted(p.name for p in out.iterdir()) == ["parts"]
