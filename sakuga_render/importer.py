@@ -324,17 +324,26 @@ def _visible_box(layer: Layer) -> tuple[int, int, int, int] | None:
     return _Piece(layer.pixels, layer.left, layer.top).box()
 
 
-def _merged(layer: Layer, force_visible: bool = False) -> _Piece | None:
-    """A layer or a whole group as one piece of straight pixels (its own mode, opacity and
-    mask left out: the part that draws it carries them)."""
+def _merged(layer: Layer, with_mask: bool = False) -> _Piece | None:
+    """A layer or a whole group as one piece of straight pixels (its own mode and opacity left
+    out, and its mask unless ``with_mask``: the part that draws it carries them)."""
     if not layer.is_group:
-        return None if layer.pixels is None else _Piece(layer.pixels, layer.left, layer.top)
+        if layer.pixels is None:
+            return None
+        if with_mask and layer.mask is not None:
+            h, w = layer.pixels.shape[:2]
+            pm = _scaled(_premultiplied(layer.pixels),
+                         _mask_over(layer.mask, layer.left, layer.top, w, h) / np.float32(255))
+            return _Piece(_straight(pm), layer.left, layer.top)
+        return _Piece(layer.pixels, layer.left, layer.top)
     assert layer.children is not None
     box = _visible_box(layer)
     if box is None:
         return None
     x0, y0, x1, y1 = box
     pm = flatten(layer.children, x1 - x0, y1 - y0, x0, y0)
+    if with_mask and layer.mask is not None:
+        pm = _scaled(pm, _mask_over(layer.mask, x0, y0, x1 - x0, y1 - y0) / np.float32(255))
     return _Piece(_straight(pm), x0, y0)
 
 
@@ -588,7 +597,7 @@ class _Builder:
         assert layer.children is not None
         kids: list[tuple[Layer, _Piece]] = []
         for child in layer.children:
-            piece = _merged(child) if "ignore" not in tags_of(child.name)[0] else None
+            piece = _merged(child, True) if "ignore" not in tags_of(child.name)[0] else None
             if piece is not None:
                 kids.append((child, piece))
         if not kids:
@@ -608,7 +617,7 @@ class _Builder:
         others = []
         for child in layer.children:
             role = self.roles.of(child.name, among)
-            piece = _merged(child) if role is not None else None
+            piece = _merged(child, True) if role is not None else None
             if role is not None and piece is not None and role not in found:
                 found[role] = (child, piece)
             elif "ignore" not in tags_of(child.name)[0]:

@@ -282,6 +282,15 @@ def test_stack_xml_attributes_not_read_are_noted(tmp_path, capsys):
         "stack.xml attribute 'glow' is not read")]
 
 
+def test_a_bad_dialogue_is_refused_before_anything_is_written(tmp_path, capsys):
+    wav = tmp_path / "voice.wav"
+    wav.write_bytes(b"RIFF\x04\x00\x00\x00WAVE")
+    out = tmp_path / "rig"
+    assert main(["import", str(FILES / "mask.psd"), "-o", str(out), "--audio", str(wav)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(wav) in err[0] and not out.exists()
+
+
 def test_an_existing_folder_is_refused_unless_empty_or_forced(tmp_path, capsys):
     out = tmp_path / "rig"
     out.mkdir()
