@@ -123,3 +123,11 @@ def test_coming_to_rest_is_not_a_turn():
         curves[name] = np.interp(t, [0, 21, 39], [0, 90, 100])      # bends at 21
         times[name] = [0, 21, 39]
     assert frames_of(merge_key_times(times, n, 3, curves=curves)) == [0, 21, 39]
+
+
+def test_a_candidate_needs_its_own_segments_koma_before_the_next_key():
+    """The segment a candidate starts has the koma of that segment, not of the one before it
+    (here an override on 2s at 10, the shot on 6s: 27 is 3 frames from the end, too close)."""
+    koma = {10: 2}.get
+    keys = merge_key_times({"a": [0, 10, 27, 30]}, 31, lambda f: koma(f, 6), fixed=[10])
+    assert frames_of(keys) == [0, 10, 30]
