@@ -44,3 +44,28 @@ def test_multiply_keeps_over_alpha():
     over(canvas, layer, 0, 0, "multiply")
     s_a = d_a = 128 / 255
     assert abs(int(canvas[0, 0, 3]) - round((s_a + d_a * (1 - s_a)) * 255)) <= 1
+
+
+def _exr_attribute_names(data: bytes) -> list[str]:
+    import struct
+
+    names, i = [], 8  # magic number and version
+    while data[i] != 0:
+        end = data.index(b"\0", i)
+        name = data[i:end].decode()
+        kind_end = data.index(b"\0", end + 1)
+        (size,) = struct.unpack_from("<i", data, kind_end + 1)
+        names.append(name)
+        i = kind_end + 5 + size
+    return names
+
+
+def test_exr_attributes_are_written_in_openexrs_order():
+    """writers.exr_attr_order: the header lists its attributes sorted by name, as OpenEXR's own
+    writer does (so the bytes do not depend on the order the code builds them in)."""
+    from sakuga_render.io.images import encode_exr
+
+    data = encode_exr(np.zeros((2, 3, 4), dtype=np.float16), frame=1)
+    names = _exr_attribute_names(data)
+    assert {"channels", "compression", "dataWindow", "lineOrder", "chromaticities"} <= set(names)
+    assert names == sorted(names, key=str.encode)

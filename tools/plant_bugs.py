@@ -14,7 +14,8 @@ a bug is *caught* when a test fails. The working tree is never touched.
 Each mutant names a snippet that must occur exactly once in the package (so the list
 fails loudly, naming the mutant, when the code it plants into has changed). A change that
 cannot alter any result (an *equivalent* mutant, such as moving the middle drawing of
-``both`` spacing to the other half, where both formulas give 1/2) is not listed.
+``both`` spacing to the other half, where both formulas give 1/2, or clipping a blended
+colour to 1 instead of its alpha, which the compositing formulas never exceed) is not listed.
 """
 
 from __future__ import annotations
@@ -159,12 +160,13 @@ MUTANTS = [
            "        flat[partial, :3] = np.minimum(q, 254).astype(np.uint8)", "colour capped one below white"),
     Mutant("raster.unpremultiply_round", "        q = np.floor(px[:, :3].astype(np.float32) * np.float32(255)",
            "        q = np.rint(px[:, :3].astype(np.float32) * np.float32(255)", "rounding, not Pillow's floor"),
-    Mutant("raster.multiply_alpha", "        rgb, a = s_rgb * d_rgb + d_rgb * (1 - s_a), s_a + d_a * (1 - s_a)",
-           "        rgb, a = s_rgb * d_rgb + d_rgb * (1 - s_a), s_a + d_a", "multiply's alpha adds"),
-    Mutant("raster.screen", "        rgb, a = s_rgb + d_rgb * (1 - s_rgb), s_a + d_a * (1 - s_a)",
-           "        rgb, a = s_rgb + d_rgb * (1 - s_a), s_a + d_a * (1 - s_a)", "screen is over"),
-    Mutant("raster.colour_in_alpha", "    region[..., :3] = np.rint(np.clip(rgb, 0.0, a) * 255.0)",
-           "    region[..., :3] = np.rint(np.clip(rgb, 0.0, 1.0) * 255.0)", "colour above its alpha"),
+    Mutant("raster.over_alpha", "        a = s_a + d_a * (1.0 - s_a)\n", "        a = s_a + d_a\n",
+           "a blend mode's alpha adds (W3C: over)"),
+    Mutant("raster.screen", "    return b + s - b * s", "    return b + s", "screen adds"),
+    Mutant("raster.multiply", '"multiply": lambda b, s: b * s,', '"multiply": lambda b, s: s,',
+           "multiply draws as normal"),
+    Mutant("raster.backdrop_term", "rgb = s_rgb * (1.0 - d_a) + d_rgb * (1.0 - s_a) + s_a * d_a * mixed",
+           "rgb = d_rgb * (1.0 - s_a) + s_a * d_a * mixed", "a mode's layer vanishes over transparency"),
     # camera
     Mutant("camera.roll_sign", "m = translate(cx, cy) @ affine_matrix(rotation_deg=-rot) @ scale_matrix(zoom)",
            "m = translate(cx, cy) @ affine_matrix(rotation_deg=rot) @ scale_matrix(zoom)",
