@@ -69,3 +69,13 @@ def test_exr_attributes_are_written_in_openexrs_order():
     names = _exr_attribute_names(data)
     assert {"channels", "compression", "dataWindow", "lineOrder", "chromaticities"} <= set(names)
     assert names == sorted(names, key=str.encode)
+
+
+@pytest.mark.parametrize("mode", ["multiply", "screen", "overlay", "darken", "lighten"])
+def test_a_blended_layer_over_transparency_is_the_layer(mode):
+    """raster.backdrop_term: with nothing below, any mode shows the layer itself (W3C: the
+    source term cs (1 - ab))."""
+    canvas = np.zeros((1, 2, 4), dtype=np.uint8)
+    layer = np.array([[[100, 50, 25, 128], [200, 100, 0, 255]]], dtype=np.uint8)
+    over(canvas, layer, 0, 0, mode)
+    assert np.abs(canvas.astype(int) - layer.astype(int)).max() <= 1
