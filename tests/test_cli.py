@@ -83,6 +83,41 @@ def test_help_for_every_command():
         assert code == 0 and "usage: sakuga-render" in out
 
 
+def _parsers(parser, path=()):
+    """Every parser of the command line with its command path: ``((), main), (("render",), p)...``"""
+    import argparse
+
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _parsers(sub, (*path, name))
+
+
+def test_every_help_shows_one_example_that_parses():
+    """issue 29: `--help` of each command ends with one example, of that command, whose
+    options all exist (a renamed option makes it fail)."""
+    import shlex
+
+    from sakuga_render.cli import build_parser
+
+    seen = []
+    for path, parser in _parsers(build_parser()):
+        help_text = parser.format_help()
+        assert help_text.count("\nexample:\n") == 1, path
+        example = help_text.rpartition("example:\n")[2].strip()
+        first = example.split(" && ")[-1] if not path else example
+        argv = shlex.split(first)
+        assert argv[0] == "sakuga-render", (path, example)
+        assert argv[1:1 + len(path)] == list(path) or not path, (path, example)
+        parsed = build_parser().parse_args(argv[1:])  # SystemExit(2) on an unknown option
+        assert parsed.func is not None
+        seen.append(" ".join(path))
+    assert {"render", "plan", "sheet", "movie", "timesheet", "review", "graphs", "sample",
+            "live2d convert", "live2d plan", "spine render", "spine plan", "export-spine",
+            "farm"} <= set(seen)
+
+
 @pytest.mark.parametrize("breakage,needle", [
     (lambda p: p.write_text('{"schema": "sakuga_render.rig",\n "version": 1,,}'),
      "invalid JSON at line 2, column 15: Expecting property name"),

@@ -605,13 +605,17 @@ def test_bad_values_and_settings_are_one_line_errors(tmp_path):
 
 def test_missing_output_folder_and_bad_flags_write_nothing(cases, tmp_path, capsys):
     case = cases[30, False]
-    assert main(["live2d", "convert", case.src, "-o", tmp_path / "no" / "x.motion3.json"]) == 2
-    assert "does not exist; create it or choose another -o" in capsys.readouterr().err
-    out = tmp_path / "x.motion3.json"
+    # -o in a folder that does not exist yet: created (as -o DIR/ is)
+    assert main(["live2d", "convert", case.src, "-o", tmp_path / "new" / "x.motion3.json"]) == 0
+    assert (tmp_path / "new" / "x.motion3.json").is_file()
+    assert main(["live2d", "convert", case.src, "-o", f"{tmp_path / 'dir'}/", "--quiet"]) == 0
+    assert (tmp_path / "dir" / "talk.sakuga.motion3.json").is_file()
+    capsys.readouterr()
+    out = tmp_path / "no" / "x.motion3.json"
     for bad in (["--koma", "0"], ["--tame", "1"], ["--keys", "0,500"], ["--eyes", "ParamEye"]):
         assert main(["live2d", "convert", case.src, "-o", out, *bad]) == 2, bad
         assert capsys.readouterr().err.count("\n") == 1
-    assert not out.exists()
+    assert not out.parent.exists()  # bad input: not even the folder
 
 
 # ---------------------------------------------------------------------------

@@ -416,7 +416,7 @@ def test_commands_refuse_bad_output_before_loading(mini, tmp_path):
     blocker.write_text("x")
     code, msg = _run(["movie", mini.shot_path, "-o", blocker / "x.mp4"])
     assert code == 2 and "\n" not in msg
-    assert msg == f"{blocker / 'x.mp4'}: '{blocker}' is a file, not a folder; choose another --out"
+    assert msg == f"{blocker / 'x.mp4'}: '{blocker}' is a file, not a folder; choose another -o"
     code, msg = _run(["movie", "no-such.shot.json", "-o", tmp_path / "nowhere" / "x.mp4"])
     assert code == 2 and not (tmp_path / "nowhere").exists()  # bad input: nothing created
     code, msg = _run(["timesheet", "no-such.shot.json", "-o", tmp_path / "t.doc"])
@@ -433,8 +433,12 @@ def test_every_command_creates_its_output_folder(mini, tmp_path):
     new = tmp_path / "new"
     assert _run(["movie", shot, "-o", f"{new / 'm'}/", "--format", "gif", "--scale", "1"])[0] == 0
     assert (new / "m" / "mini.preview.gif").is_file()
+    (new / "m2").mkdir()  # an existing folder without the trailing slash
     assert _run(["movie", shot, "-o", new / "m2", "--format", "gif", "--scale", "1"])[0] == 0
-    assert (new / "m2" / "mini.preview.gif").is_file()  # no suffix: a folder
+    assert (new / "m2" / "mini.preview.gif").is_file()
+    code, msg = _run(["movie", shot, "-o", new / "m3", "--format", "gif"])  # neither: a file name
+    assert code == 2 and "unknown movie suffix ''; name it m3.gif" in msg
+    assert not (new / "m3").exists()
     assert _run(["sheet", shot, "-o", new / "s" / "x.png", "--frames", "0-3"])[0] == 0
     assert (new / "s" / "x.png").is_file()
     assert _run(["timesheet", shot, "-o", f"{new / 't'}/"])[0] == 0
@@ -445,6 +449,10 @@ def test_every_command_creates_its_output_folder(mini, tmp_path):
 
     assert main(["plan", str(shot), "-o", str(new / "p" / "mini.plan.json")]) == 0
     assert (new / "p" / "mini.plan.json").is_file()
+    assert main(["plan", str(shot), "-o", f"{new / 'q'}/", "--format", "csv"]) == 0
+    assert (new / "q" / "mini.plan.csv").read_text().startswith("frame,")
+    assert main(["plan", str(shot), "-o", str(new / "q")]) == 0  # now an existing folder
+    assert (new / "q" / "mini.plan.json").is_file()
 
 
 def test_mp4_is_bt709_tv_range_and_tagged(tmp_path):

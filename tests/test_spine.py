@@ -8,7 +8,6 @@ Node.js is not needed here: only the committed references are read.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import pickle
@@ -749,9 +748,10 @@ def test_dict_skins_fall_back_to_default():
 # -- the command line -------------------------------------------------------------------------
 
 def _run(argv):
+    from sakuga_render.cli import Parser
     from sakuga_render.cli.spine import add_commands
-    parser = argparse.ArgumentParser(prog="sakuga-render")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = Parser(prog="sakuga-render")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     commands = add_commands(sub)
     args = parser.parse_args(argv)
     return commands[args.command](args)
@@ -771,6 +771,11 @@ def test_cli_plan_and_export(tmp_path, capsys):
                  "-o", str(out), "--export-name", "talk_anime"]) == 0
     assert "talk_anime" in json.loads(out.read_text())["animations"]
     assert capsys.readouterr().out.startswith(f"wrote {out}: animation 'talk_anime' (")
+    # issue 29: -o DIR/ (created) gets NAME.sakuga.json and DIR/NAME.plan.json
+    assert _run(["export-spine", skel, "-o", f"{tmp_path / 'new'}/"]) == 0
+    assert "animations" in json.loads((tmp_path / "new" / "kumo42.sakuga.json").read_text())
+    assert _run(["spine", "plan", skel, "-o", str(tmp_path / "new")]) == 0  # an existing folder
+    assert json.loads((tmp_path / "new" / "kumo42_talk.plan.json").read_text())["shot"] == "kumo42_talk"
 
 
 def test_cli_render_frames_and_shot_file(tmp_path, capsys):

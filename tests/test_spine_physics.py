@@ -8,7 +8,6 @@ references.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -102,9 +101,11 @@ def test_a_frame_range_rendered_alone_equals_the_full_render(tmp_path):
               "--koma", "2", "--spacing", "both", "--format", "png", "--quiet", "--no-fsync"]
 
     def run(out, *extra):
+        from sakuga_render.cli import Parser
         from sakuga_render.cli.spine import add_commands
-        parser = argparse.ArgumentParser(prog="sakuga-render")
-        commands = add_commands(parser.add_subparsers(dest="command", required=True))
+        parser = Parser(prog="sakuga-render")
+        commands = add_commands(parser.add_subparsers(dest="command", required=True,
+                                                      parser_class=Parser))
         args = parser.parse_args([*common, "--out", str(out), *extra])
         assert commands[args.command](args) == 0
 

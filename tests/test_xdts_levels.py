@@ -189,8 +189,15 @@ def test_flags_and_bad_combinations(tmp_path, capsys):
     shot_path = _mini(tmp_path / "in")
     code, _, err = _cli(["timesheet", shot_path, "-o", tmp_path / "a.csv", "--levels"], capsys)
     assert code == 2 and err == (f"sakuga-render: error: {tmp_path / 'a.csv'}: --levels: only an "
-                                 "XDTS has drawing levels; write NAME.xdts, or drop --levels\n")
+                                 "XDTS has drawing levels (a CSV lists each track's drawing numbers per "
+                                 "frame); write NAME.xdts, or drop --levels\n")
     assert not (tmp_path / "a.csv").exists() and not (tmp_path / "body").exists()
+    # issue 29: -o X.csv as the README shows it: the CSV, its drawing numbers per track, no levels
+    code, out, err = _cli(["timesheet", shot_path, "-o", tmp_path / "c.csv"], capsys)
+    assert (code, err) == (0, "") and "levels are XDTS only" in out
+    assert (tmp_path / "c.csv").read_text().startswith("frame,body,mouth,eyes\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.csv", "in"]
+    (tmp_path / "c.csv").unlink()
     assert _cli(["timesheet", shot_path, "-o", tmp_path / "a.xdts", "--no-levels",
                  "--no-key-marks"], capsys)[:3:2] == (0, "")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.xdts", "in"]

@@ -23,6 +23,8 @@ __all__ = ["build_parser", "main", "Parser"]
 
 def build_parser() -> Parser:
     parser = Parser(prog="sakuga-render", epilog=EPILOG,
+                    example="sakuga-render sample . && sakuga-render render hana/wave.shot.json "
+                    "--out out/wave",
                     description="Render cut-out character motion with Japanese limited-"
                     "animation timing (koma, tame/tsume, three-shape mouth, blinks).")
     from .. import __version__

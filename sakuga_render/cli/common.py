@@ -17,24 +17,35 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from ..api import OpenShot, open_shot
-from ..errors import SakugaError
+from ..errors import OutputError, SakugaError
 from ..formats import Live2DOptions, ReaderOptions, SpineOptions
 from ..jsondoc import Node
 from ..rig import Role, parse_colour
 from ..shot import parse_keys_flag
 from ..timing import Spacing
 
-__all__ = ["EPILOG", "Parser", "add_command", "add_quiet_flag", "add_sakuga_flags",
+__all__ = ["EPILOG", "Parser", "Output", "add_output_flag", "add_command", "add_quiet_flag", "add_sakuga_flags",
            "add_input_flags", "add_spine_input_flags", "add_live2d_role_flags",
            "add_render_output_flags", "overrides", "input_options",
            "open_from_args", "background_flag", "render_with_args", "print_warnings",
            "live2d_options", "parse_ids", "pair", "dispatcher"]
 
-EPILOG = "Docs: README.md (commands), docs/formats.md (rig, motion and shot files)."
+EPILOG = "Docs: docs/cli.md (every command and option), docs/formats.md (rig, motion and shot files)."
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that reports usage errors as one line with exit status 2."""
+    """argparse that reports usage errors as one line with exit status 2.
+
+    ``example``: one command line shown at the end of ``--help`` (kept as written, not rewrapped).
+    """
+
+    def __init__(self, *args: Any, example: str | None = None, **kw: Any):
+        super().__init__(*args, **kw)
+        self.example = example
+
+    def format_help(self) -> str:
+        text = super().format_help()
+        return f"{text}\nexample:\n  {self.example}\n" if self.example else text
 
     def error(self, message: str) -> NoReturn:
         # one prefix for every error, argparse's and ours: "sakuga-render: error: ..."; the
@@ -63,6 +74,60 @@ def add_command(sub: Any, name: str, func: Callable[[argparse.Namespace], int],
         add(p)
     p.set_defaults(func=func)
     return p
+
+
+# -- output paths ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Output:
+    """What ``-o`` names: a file, or a folder (one that exists, or any path ending in ``/``, as
+    with ``cp`` and ``mv``) that receives ``NAME.EXT`` under the command's own default name.
+
+    One rule for every command with ``-o`` (docs/cli.md, "Output paths"). ``check`` runs before
+    the inputs are loaded; ``file(default)`` is the path to write; ``make_folder(default)``
+    creates its folder (after the inputs are checked, so bad input writes nothing).
+    """
+
+    text: str
+    flag: str = "-o"
+
+    @property
+    def path(self) -> Path:
+        return Path(self.text)
+
+    @property
+    def is_folder(self) -> bool:
+        return self.text.endswith(("/", os.sep)) or self.path.is_dir()
+
+    def file(self, default_name: str) -> Path:
+        """The file to write: ``-o`` itself, or ``-o/default_name`` for a folder."""
+        return self.path / default_name if self.is_folder else self.path
+
+    def check(self) -> None:
+        """Refuse an ``-o`` whose folder is blocked by a file (a missing folder is created)."""
+        folder = self.path if self.is_folder else self.path.parent
+        for p in (folder, *folder.parents):
+            if p.exists():
+                if not p.is_dir():
+                    raise OutputError(f"'{p}' is a file, not a folder; choose another {self.flag}",
+                                      file=self.text)
+                return
+
+    def make_folder(self, default_name: str) -> Path:
+        """Create the folder of `file` (and its parents); return `file`."""
+        from ..io.atomic import make_folder
+
+        path = self.file(default_name)
+        make_folder(path.parent, self.flag)
+        return path
+
+
+def add_output_flag(group: Any, metavar: str, help: str, *, required: bool = True,
+                    flags: Sequence[str] = ("-o", "--output"), dest: str = "output") -> None:
+    """``-o`` of a command that writes one file: a FILE, or a DIR/ for its default name."""
+    group.add_argument(*flags, dest=dest, required=required, metavar=metavar,
+                       type=lambda text: Output(text, flags[0]),
+                       help=f"{help}; a folder (existing, or ending in /) gets the default name")
 
 
 # -- flag groups ------------------------------------------------------------------------------

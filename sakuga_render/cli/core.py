@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from ..io.atomic import write_text
-from .common import (EPILOG, add_command, add_input_flags, add_quiet_flag, add_render_output_flags,
-                     check_output_not_input, check_render_flags, open_from_args, render_with_args)
+from .common import (EPILOG, Output, add_command, add_input_flags, add_output_flag, add_quiet_flag,
+                     add_render_output_flags, check_render_flags, open_from_args, render_with_args,
+                     shot_input_files)
 
 __all__ = ["add_commands", "cmd_render", "cmd_plan", "cmd_sample", "write_plan"]
 
@@ -19,27 +21,29 @@ def cmd_render(args: argparse.Namespace) -> int:
     return render_with_args(args, open_from_args(args, renderable=True))
 
 
-def write_plan(plan: Any, fmt: str, output: Path | None) -> None:
-    """The plan as JSON or CSV, to a file (atomically) or to stdout."""
+def write_plan(plan: Any, fmt: str, output: Output | None, inputs: Sequence[str | Path] = ()) -> None:
+    """The plan as JSON or CSV, to ``-o`` (a file, or ``DIR/NAME.plan.json|csv``; atomically,
+    never one of ``inputs``) or to stdout."""
     text = plan.to_json() if fmt == "json" else plan.to_csv()
     if output:
-        from ..io.atomic import make_folder
+        from ..io.overwrite import check_output_file
 
-        make_folder(Path(output).parent, "-o")
-        write_text(output, text)
+        default = f"{plan.name}.plan.{fmt}"
+        check_output_file(output.file(default), inputs, output.flag)
+        write_text(output.make_folder(default), text)
     else:
         sys.stdout.write(text)
 
 
 def plan_command(args: argparse.Namespace, shot: Any) -> int:
     """``plan``: the opened ``shot``'s plan to ``-o`` (never one of its inputs) or stdout."""
-    if args.output:
-        check_output_not_input(args.output, shot)
-    write_plan(shot.plan, args.format, args.output)
+    write_plan(shot.plan, args.format, args.output, shot_input_files(shot))
     return 0
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    if args.output:
+        args.output.check()
     return plan_command(args, open_from_args(args))
 
 
@@ -55,20 +59,24 @@ def cmd_sample(args: argparse.Namespace) -> int:
 
 def add_plan_output_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", choices=["json", "csv"], default="json")
-    p.add_argument("-o", "--output", type=Path, metavar="FILE", help="write to FILE, not stdout")
+    add_output_flag(p, "FILE|DIR/", "write to FILE (or DIR/NAME.plan.json|csv), not stdout",
+                    required=False)
 
 
 def add_commands(sub: Any) -> dict[str, Any]:
     add_command(sub, "render", cmd_render, (add_input_flags, add_render_output_flags),
                 help="render frames to PNG / OpenEXR sequences", epilog=EPILOG,
+                example="sakuga-render render hana/wave.shot.json --out out/wave --koma 2",
                 description="Render a shot (or a rig and a motion, or a Spine skeleton) to "
                 "image sequences NAME.####.png / NAME.####.exr in --out.")
     add_command(sub, "plan", cmd_plan, (add_input_flags, add_plan_output_flags),
                 help="print the per-frame timing plan (JSON or CSV)",
+                example="sakuga-render plan hana/wave.shot.json --format csv -o out/",
                 epilog=EPILOG, description="Compute the whole-shot plan: body source time, "
                 "drawing numbers, keys, mouth and eye values and shapes, and a summary.")
     s = add_command(sub, "sample", cmd_sample,
                     help="write the sample character hana and its shots into DIR",
+                    example="sakuga-render sample ~/hana-sample",
                     epilog=EPILOG, description="Write the bundled sample character (rigs, "
                     "motions, the shots wave, talk and pan, dialogue.wav, part images) into "
                     "DIR/hana/, a self-contained folder that renders wherever it is; print "

@@ -23,6 +23,8 @@ FARM_EPILOG = ("Every shot renders into DIR/NAME/ as `render SHOT --out DIR/NAME
 
 def add_commands(sub: Any) -> dict[str, Any]:
     f = sub.add_parser("farm", help="render many shots as chunks on a Dask cluster",
+                       example="sakuga-render farm hana/wave.shot.json hana/talk.shot.json "
+                       "--out out/farm",
                        epilog=f"{EPILOG} {FARM_EPILOG}",
                        description="Render shots in chunks of frames as Dask tasks, on a "
                        "local cluster (one worker process per core) or a running one "

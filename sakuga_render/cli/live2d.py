@@ -21,8 +21,8 @@ from typing import Any
 from ..api import open_shot
 from ..errors import OutputError, SettingsError
 from ..rig import Role
-from .common import (EPILOG, Parser, add_live2d_role_flags, add_quiet_flag, add_sakuga_flags,
-                     dispatcher, live2d_options, overrides, print_warnings)
+from .common import (EPILOG, Parser, add_live2d_role_flags, add_output_flag, add_quiet_flag,
+                     add_sakuga_flags, dispatcher, live2d_options, overrides, print_warnings)
 from .core import add_plan_output_flags, write_plan
 
 __all__ = ["add_commands", "load_live2d_inputs", "cmd_convert", "cmd_plan"]
@@ -49,18 +49,11 @@ def load_live2d_inputs(path: str | Path, args: argparse.Namespace) -> tuple[str,
     return shot.name, shot.rig, shot.motion, shot.plan
 
 
-def _output_path(out: Path, source: Path) -> Path:
-    """``-o`` as a file, or a folder for ``NAME.sakuga.motion3.json``; its folder must exist."""
-    if out.is_dir() or str(out).endswith(("/", "\\")):
-        folder = out
-        name = source.name
-        stem = name[: -len(".motion3.json")] if name.lower().endswith(".motion3.json") \
-            else source.stem
-        out = folder / f"{stem}.sakuga.motion3.json"
-    if not out.parent.is_dir():
-        raise OutputError(f"folder '{out.parent}' does not exist; create it or choose another -o",
-                          file=out)
-    return out
+def _converted_name(source: Path) -> str:
+    """The default file name of ``live2d convert -o DIR/``: ``NAME.sakuga.motion3.json``."""
+    name = source.name
+    stem = name[: -len(".motion3.json")] if name.lower().endswith(".motion3.json") else source.stem
+    return f"{stem}.sakuga.motion3.json"
 
 
 def _fade_text(meta: dict, key: str) -> str:
@@ -117,17 +110,18 @@ def cmd_convert(args: argparse.Namespace) -> int:
     from ..io.live2d import converted_document, dumps
 
     source = Path(args.input)
-    out = _output_path(Path(args.output), source)
+    args.output.check()
+    out = args.output.file(_converted_name(source))
     from ..io.overwrite import check_output_file
 
     check_output_file(out, [source, *([args.model] if getattr(args, "model", None) else [])],
-                      "-o")
+                      args.output.flag)
     fade_in = _fade_seconds(getattr(args, "fade_in", None), "--fade-in")
     fade_out = _fade_seconds(getattr(args, "fade_out", None), "--fade-out")
     name, rig, motion, plan = load_live2d_inputs(source, args)
     document = converted_document(motion.doc, plan, fade_in=fade_in, fade_out=fade_out)
     text = dumps(document)
-    write_text(out, text)
+    write_text(args.output.make_folder(out.name), text)
     if not args.quiet:
         print_warnings(_notes(motion))
         print(_summary(out, motion, rig, plan, document["Meta"]))
@@ -136,12 +130,12 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     """``sakuga-render live2d plan IN``: the per-frame plan (24 fps) as JSON or CSV."""
-    if args.output is not None and not Path(args.output).parent.is_dir():
-        raise OutputError(f"folder '{Path(args.output).parent}' does not exist; create it or "
-                          "choose another -o", file=args.output)
+    if args.output is not None:
+        args.output.check()
     name, rig, motion, plan = load_live2d_inputs(Path(args.input), args)
     print_warnings(_notes(motion))
-    write_plan(plan, args.format, args.output)
+    write_plan(plan, args.format, args.output,
+               [args.input, *([args.model] if getattr(args, "model", None) else [])])
     return 0
 
 
@@ -149,15 +143,17 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     """Add ``live2d`` (sub-commands ``convert``, ``plan``) to ``sub``; return ``{"live2d": run}``."""
     epilog = EPILOG.rstrip(".") + ", docs/live2d.md (Live2D)."
     l2 = sub.add_parser("live2d", help="convert Live2D Cubism motions (.motion3.json)",
+                        example="sakuga-render live2d convert talk.motion3.json -o out/",
                         description=DESCRIPTION, epilog=epilog)
     lsub = l2.add_subparsers(dest="live2d_command", required=True, parser_class=Parser,
                              metavar="{convert,plan}")
     c = lsub.add_parser("convert", help="write the sakuga version of a motion3.json",
+                        example="sakuga-render live2d convert talk.motion3.json --koma 2 -o out/",
                         description=DESCRIPTION + " Model curves, fades, UserData and Meta are "
                         "kept; counts are exact.", epilog=epilog)
     c.add_argument("input", metavar="IN.motion3.json", help="the Live2D motion")
-    c.add_argument("-o", "--output", required=True, metavar="OUT.motion3.json",
-                   help="the converted motion (or a folder for NAME.sakuga.motion3.json)")
+    add_output_flag(c, "OUT.motion3.json|DIR/",
+                    "the converted motion (or DIR/NAME.sakuga.motion3.json)")
     add_live2d_role_flags(add_sakuga_flags(c, audio=False))
     c.add_argument("--fade-in", metavar="S", help="Meta.FadeInTime of the output, seconds (a "
                    "motion without one is cross-faded over the runtime's default 1 s; 0: the "
@@ -166,6 +162,7 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     add_quiet_flag(c)
     c.set_defaults(func=cmd_convert)
     p = lsub.add_parser("plan", help="print the per-frame timing plan of a motion3.json",
+                        example="sakuga-render live2d plan talk.motion3.json --format csv -o out/",
                         description="The whole motion's plan on the 24 fps timeline: body source "
                         "time, drawings, keys, mouth and eye values and shapes, and a summary.",
                         epilog=epilog)

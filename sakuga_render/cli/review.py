@@ -11,44 +11,16 @@ anything is wrong. The work is done by `sakuga_render.api`.
 from __future__ import annotations
 
 import argparse
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from .. import api
 from ..errors import OutputError
-from .common import (EPILOG, add_command, add_input_flags, add_quiet_flag, check_output_not_input,
+from .common import (EPILOG, add_command, add_input_flags, add_output_flag, add_quiet_flag, check_output_not_input,
                      open_from_args, shot_input_files)
 
 __all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet", "cmd_review"]
-
-
-def _is_folder(out: Path) -> bool:
-    """``-o`` names a folder: an existing one, or a name without a suffix (``-o out/``)."""
-    return out.is_dir() or str(out).endswith((os.sep, "/")) or out.suffix == ""
-
-
-def _check_parent(out: Path) -> None:
-    """Refuse an output whose folder is blocked by a file (a missing folder is created later)."""
-    folder = out if _is_folder(out) else out.parent
-    for p in (folder, *folder.parents):
-        if p.exists():
-            if not p.is_dir():
-                raise OutputError(f"'{p}' is a file, not a folder; choose another --out",
-                                  file=out)
-            return
-
-
-def _make_folder(out: Path) -> None:
-    """Create the output's folder (after the inputs are checked: bad input writes nothing)."""
-    from ..io.atomic import make_folder
-
-    make_folder(out if _is_folder(out) else out.parent)
-
-
-def _output_file(out: Path, default_name: str) -> Path:
-    return out / default_name if _is_folder(out) else out
 
 
 def _say(args, text: str) -> None:
@@ -94,9 +66,11 @@ def cmd_sheet(args: argparse.Namespace) -> int:
     """``sakuga-render sheet``: the contact sheet PNG."""
     from ..review.sheet import CROPS, parse_frame_list
 
-    _check_parent(args.out)
-    if not _is_folder(args.out) and args.out.suffix.lower() != ".png":
-        raise OutputError(f"a contact sheet is a PNG; name it {args.out.stem}.png", file=args.out)
+    out = args.out
+    out.check()
+    if not out.is_folder and out.path.suffix.lower() != ".png":
+        raise OutputError(f"-o: a contact sheet is a PNG; name it {out.path.stem}.png (or give a "
+                          "folder, DIR/)", file=out.text)
     if args.scale is not None and not 0.0 < args.scale <= 4.0:
         raise OutputError(f"--scale {args.scale:g}: expected a factor in (0, 4]")
     if args.columns < 1:
@@ -105,9 +79,9 @@ def cmd_sheet(args: argparse.Namespace) -> int:
         raise OutputError(f"--crop '{args.crop}': choose from {', '.join(CROPS)}")
     shot = open_from_args(args, renderable=True)
     frames = parse_frame_list(args.frames, shot.plan.n_frames) if args.frames else None
-    _make_folder(args.out)
-    path = _output_file(args.out, f"{shot.name}.sheet.png")
-    check_output_not_input(path, shot)
+    default = f"{shot.name}.sheet.png"
+    check_output_not_input(out.file(default), shot)
+    path = out.make_folder(default)
     result = api.write_sheet(shot, path, frames, scale=args.scale, columns=args.columns,
                              crop=args.crop)
     _say(args, result.line())
@@ -118,17 +92,17 @@ def cmd_movie(args: argparse.Namespace) -> int:
     """``sakuga-render movie``: the side-by-side preview movie."""
     from ..review.movie import MOVIE_FORMATS, movie_format
 
-    _check_parent(args.out)
+    out = args.out
+    out.check()
     if not 0.0 < args.scale <= 1.0:
         raise OutputError(f"--scale {args.scale:g}: expected a factor in (0, 1], e.g. 0.5 for "
                           "960x540 per side")
-    if not _is_folder(args.out):
-        movie_format(args.out, args.format)  # check the suffix before loading anything
+    if not out.is_folder:
+        movie_format(out.path, args.format)  # check the suffix before loading anything
     shot = open_from_args(args, renderable=True)
-    fmt = args.format or "mp4"
-    _make_folder(args.out)
-    path = _output_file(args.out, f"{shot.name}.preview{MOVIE_FORMATS[fmt]}")
-    check_output_not_input(path, shot)
+    default = f"{shot.name}.preview{MOVIE_FORMATS[args.format or 'mp4']}"
+    check_output_not_input(out.file(default), shot)
+    path = out.make_folder(default)
     result = api.write_movie(shot, path, scale=args.scale, burn_in=args.burn_in, fmt=args.format)
     _say(args, result.line())
     return 0
@@ -139,19 +113,20 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
     from ..review.timesheet import check_header, sheet_tracks, timesheet_format
     from ..review.xdts_levels import level_summary
 
-    _check_parent(args.out)
+    out = args.out
+    out.check()
     check_header(args.cut, args.scene)
-    if not _is_folder(args.out):
-        fmt = timesheet_format(args.out, args.format)
-        if args.levels and fmt != "xdts":
-            raise OutputError("--levels: only an XDTS has drawing levels; write NAME.xdts, or "
-                              "drop --levels", file=args.out)
-    shot = open_from_args(args, renderable=bool(args.levels))
     fmt = args.format or "xdts"
-    _make_folder(args.out)
+    if not out.is_folder:
+        fmt = timesheet_format(out.path, args.format)
+    if args.levels and fmt != "xdts":
+        raise OutputError("--levels: only an XDTS has drawing levels (a CSV lists each track's "
+                          "drawing numbers per frame); write NAME.xdts, or drop --levels",
+                          file=out.text)
+    shot = open_from_args(args, renderable=bool(args.levels))
     default = f"{shot.name}.xdts" if fmt == "xdts" else f"{shot.name}.exposure.csv"
-    path = _output_file(args.out, default)
-    check_output_not_input(path, shot)
+    check_output_not_input(out.file(default), shot)
+    path = out.make_folder(default)
     with_levels = args.levels if args.levels is not None else api.levels_by_default(shot, fmt)
     earlier = level_summary(path) if not with_levels and fmt == "xdts" else ""
     api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene,
@@ -161,6 +136,8 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
     _say(args, f"wrote {path} ({shot.plan.n_frames} frames; tracks: "
          + ", ".join(f"{t.name} {len(set(t.ids))} drawings" for t in tracks) + ")"
          + (f"; {levels}" if levels else "")
+         + ("; drawing levels are XDTS only: the CSV lists each track's drawing numbers"
+            if fmt == "csv" and args.levels is None else "")
          + (f"; removed its earlier {earlier}" if earlier else ""))
     return 0
 
@@ -226,13 +203,17 @@ def _save_to_shot(args: argparse.Namespace) -> int:
 
 def _add_review_command(sub: Any, name: str, func: Callable[[argparse.Namespace], int], *,
                         out_metavar: str, out_help: str, out_required: bool = True,
-                        **parser_kw: Any) -> Any:
+                        out_file: bool = True, **parser_kw: Any) -> Any:
     """A review command: the inputs and flags of ``plan``, then its ``output`` group with
-    ``-o/--out``; returns the group (the command adds its own options, then `add_quiet_flag`)."""
+    ``-o/--out``, a FILE or DIR/ (`Output`; ``out_file=False``: a folder, a `Path`); returns the
+    group (the command adds its own options, then `add_quiet_flag`)."""
     p = add_command(sub, name, func, (add_input_flags,), epilog=EPILOG, **parser_kw)
     o = p.add_argument_group("output")
-    o.add_argument("-o", "--out", required=out_required, type=Path, metavar=out_metavar,
-                   help=out_help)
+    if out_file:
+        add_output_flag(o, out_metavar, out_help, flags=("-o", "--out"), dest="out")
+    else:
+        o.add_argument("-o", "--out", required=out_required, type=Path, metavar=out_metavar,
+                       help=out_help)
     return o
 
 
@@ -245,10 +226,11 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o = _add_review_command(
         sub, "graphs", cmd_graphs,
         help="motion graphs: smooth curves vs sakuga steps (PNG per channel group)",
+        example="sakuga-render graphs hana/wave.shot.json -o out/graphs --arc",
         description="Plot every animated channel: the smooth original as a line, "
         "the sakuga values as steps, keys in red, on a frame axis at 24 fps; one PNG per "
         "channel group (body, each limb, mouth, eyes) named NAME_GROUP.png in --out.",
-        out_metavar="DIR", out_help="output folder (created if needed)")
+        out_metavar="DIR", out_help="output folder (created if needed)", out_file=False)
     o.add_argument("--name", help="file prefix (default: the shot's name)")
     o.add_argument("--arc", nargs="?", const="auto", metavar="PART",
                    help="also plot the arc of PART's tip (NAME_arc.png): its path, a dot per "
@@ -259,10 +241,11 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o = _add_review_command(
         sub, "sheet", cmd_sheet,
         help="contact sheet: chosen frames, smooth above and sakuga below (PNG)",
+        example="sakuga-render sheet hana/wave.shot.json --frames 10-25 -o out/",
         description="Render chosen frames smooth (top row) and sakuga (bottom "
         "row), each numbered and marked KEY / INBETWEEN / HELD. Default frames: the 16 "
         "consecutive frames with the most whole blinks, then keys, then new drawings.",
-        out_metavar="FILE|DIR", out_help="the PNG, or a folder for NAME.sheet.png")
+        out_metavar="FILE.png|DIR/", out_help="the PNG (or DIR/NAME.sheet.png)")
     o.add_argument("--frames", metavar="A-B|LIST", help="frames to show: 10-25 or 0,3,6 "
                    "(default: a window around keys and blinks)")
     o.add_argument("--scale", type=float, metavar="S",
@@ -277,11 +260,12 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o = _add_review_command(
         sub, "movie", cmd_movie,
         help="side-by-side preview movie, smooth | sakuga (MP4, GIF or animated PNG)",
+        example="sakuga-render movie hana/wave.shot.json -o out/wave.preview.mp4",
         description="Write the smooth and the sakuga versions side by side at "
         "24 fps: H.264 MP4 (yuv420p, plays everywhere), or GIF / animated PNG. Without an "
         "ffmpeg, an MP4 request writes an animated PNG instead.",
-        out_metavar="FILE|DIR",
-        out_help="the movie (.mp4, .gif, .png), or a folder for NAME.preview.mp4")
+        out_metavar="FILE|DIR/",
+        out_help="the movie: .mp4, .gif, .png (or DIR/NAME.preview.mp4)")
     o.add_argument("--format", choices=["mp4", "gif", "png"],
                    help="mp4 (default), gif, or png (animated PNG); default: from the file name")
     o.add_argument("--scale", type=float, default=0.5, metavar="S",
@@ -295,11 +279,13 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
     o = _add_review_command(
         sub, "timesheet", cmd_timesheet,
         help="exposure sheet: XDTS (OpenToonz, CLIP STUDIO) or CSV",
+        example="sakuga-render timesheet hana/wave.shot.json -o out/wave.xdts",
         description="Write the timing as an exposure sheet: tracks body (the "
         "body drawing numbers), mouth and eyes (1 closed, 2 mid, 3 open). XDTS lists the "
         "frames where a drawing changes; CSV lists every frame.",
-        out_metavar="FILE|DIR",
-        out_help="the .xdts or .csv file, or a folder for NAME.xdts / NAME.exposure.csv")
+        out_metavar="FILE|DIR/",
+        out_help="the .xdts or .csv file (or DIR/NAME.xdts, DIR/NAME.exposure.csv with --format "
+        "csv)")
     o.add_argument("--format", choices=["xdts", "csv"],
                    help="xdts (default) or csv; default: from the file name")
     o.add_argument("--cut", default="1", help="XDTS cut number, 1-4 digits (default 1)")
@@ -318,12 +304,13 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
         sub, "review", cmd_review,
         help="review page in the browser: player, smooth | sakuga, onion skin, "
         "exposure sheet, graphs (static HTML; --serve for live re-timing)",
+        example="sakuga-render review hana/wave.shot.json -o out/review",
         description="Write a self-contained review page (index.html, data.js, "
         "img/) that opens from file://: the frames at 24 fps with play, scrub and keys, smooth "
         "and sakuga side by side, toggled or wiped, onion skin, the exposure sheet, the motion "
         "graphs and the plan's summary. --serve serves it on 127.0.0.1 with koma, spacing, "
         "tame, tsume and seed editable in the page.",
-        out_metavar="DIR", out_required=False,
+        out_metavar="DIR", out_required=False, out_file=False,
         out_help="the page's folder (created if needed; optional with --serve)")
     o.add_argument("--scale", type=float, default=0.5, metavar="S",
                    help="proxy size of the drawings, in (0, 1] (default 0.5: 960x540 for a "

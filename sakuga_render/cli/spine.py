@@ -23,7 +23,7 @@ from typing import Any
 from ..errors import SakugaError
 from .common import (EPILOG as MAIN_EPILOG, Parser, add_command, add_render_output_flags,
                      add_sakuga_flags, add_spine_input_flags, check_output_not_input,
-                     check_render_flags, dispatcher, open_from_args, render_with_args)
+                     check_render_flags, dispatcher, add_output_flag, open_from_args, render_with_args)
 from .core import add_plan_output_flags, plan_command
 
 __all__ = ["add_commands", "cmd_export_spine"]
@@ -60,15 +60,21 @@ def cmd_export_spine(args: argparse.Namespace) -> int:
     from ..io.spine import export_spine
     from ..io.spine.binary import is_skel
 
-    if is_skel(args.output):
-        raise SakugaError(f"-o {args.output}: export-spine writes Spine JSON, not a binary "
+    args.output.check()
+    if not args.output.is_folder and is_skel(args.output.path):
+        raise SakugaError(f"-o {args.output.text}: export-spine writes Spine JSON, not a binary "
                           ".skel; name the output .json (Spine imports it with Import Data)")
     shot = _open(args)
     imp, plan = shot.opened.native, shot.plan
     if imp.rig.animation is None:
         raise SakugaError("the skeleton has no animations; nothing to export", file=imp.rig.path)
-    check_output_not_input(args.output, shot)
-    out, name = export_spine(imp, plan, args.output, name=args.export_name, replace=args.replace)
+    given = Path(args.skeleton).name
+    stem = next((given[:-len(x)] for x in (".skel.bytes", ".skel", ".json") if given.endswith(x)),
+                given)
+    default = f"{stem}.sakuga.json"
+    check_output_not_input(args.output.file(default), shot, args.output.flag)
+    out, name = export_spine(imp, plan, args.output.make_folder(default), name=args.export_name,
+                             replace=args.replace)
     summary = plan.summary()
     binary = (f" as Spine {imp.skeleton.version_text} JSON (the input {imp.rig.path.name} is "
               "binary; export-spine writes JSON)" if is_skel(imp.rig.path) else "")
@@ -81,6 +87,7 @@ def add_commands(sub: Any) -> dict[str, Any]:
     """Add ``spine`` (``render``, ``plan``) and ``export-spine``; return ``{command: function}``."""
     epilog = f"{MAIN_EPILOG} {EPILOG}"
     sp = sub.add_parser("spine", help="render or plan a Spine skeleton's animation",
+                        example="sakuga-render spine render kumo.json --animation talk --out out/kumo",
                         epilog=epilog, description="Import a Spine skeleton (JSON 3.7, 3.8, 4.x or "
                         "binary .skel 3.8, 4.0-4.2) with region attachments and apply the "
                         "sakuga stage to one animation.")
@@ -88,20 +95,23 @@ def add_commands(sub: Any) -> dict[str, Any]:
                              metavar="{render,plan}")
     add_command(ssub, "render", _cmd_render, (_add_import_flags, add_render_output_flags),
                 help="render the animation to PNG / OpenEXR sequences",
+                example="sakuga-render spine render kumo.json --animation talk --out out/kumo",
                 epilog=epilog, description="Render a Spine animation with sakuga timing "
                 "to NAME.####.png / NAME.####.exr in --out.")
     add_command(ssub, "plan", _cmd_plan, (_add_import_flags, add_plan_output_flags),
                 help="print the per-frame timing plan (JSON or CSV)",
+                example="sakuga-render spine plan kumo.json --animation talk -o out/",
                 epilog=epilog, description="The whole animation's plan on the 24 fps "
                 "timeline: body source time, drawings, keys, mouth and eye values.")
     e = add_command(sub, "export-spine", cmd_export_spine, (_add_import_flags,),
                     help="write the sakuga timing back into a Spine JSON",
-                    epilog=epilog, description="Write the skeleton JSON (also for a .skel input) with one more "
+                    example="sakuga-render export-spine kumo.json --animation talk -o out/",
+                    epilog=epilog, description="Write the skeleton JSON (also for a .skel input) "
+                    "with one more "
                     "animation: stepped keys at each drawing of the sakuga plan, and the "
                     "mouth and eye attachment switches.")
     o = e.add_argument_group("export")
-    o.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.json",
-                   help="the skeleton JSON to write (may be the input itself)")
+    add_output_flag(o, "OUT.json|DIR/", "the skeleton JSON to write (or DIR/NAME.sakuga.json)")
     o.add_argument("--export-name", metavar="NAME",
                    help="name of the new animation (default: ANIMATION_sakuga)")
     o.add_argument("--replace", action="store_true",
