@@ -5,7 +5,8 @@ the same checks, messages and bytes::
 
     from sakuga_render import api
 
-    shot = api.open_shot("rigs/hana/wave.shot.json", koma=2)
+    api.write_sample("hana-sample", force=True)   # the sample character, from the package
+    shot = api.open_shot("hana-sample/hana/wave.shot.json", koma=2)
     print(shot.plan.summary()["drawings"])
     api.render_shot(shot, "out/wave", formats=("png",), scale=0.25)
     api.write_timesheet(shot, "out/wave.xdts")
@@ -33,7 +34,7 @@ from .shot import SakugaSettings, apply_overrides
 
 __all__ = ["OpenShot", "open_shot", "plan_for", "dialogue_of", "smooth_plan", "render_shot",
            "write_graphs", "write_sheet", "write_movie", "write_timesheet", "levels_by_default",
-           "write_review_page"]
+           "write_review_page", "write_sample"]
 
 
 @dataclass(frozen=True)
@@ -229,3 +230,11 @@ def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5,
     inputs = list(command_inputs) if command_inputs is not None else [str(shot_file or shot.source)]
     return write_page(folder, shot.name, shot.renderable_rig(), shot.plan, smooth_plan(shot),
                       scale=scale, decision=decision_data(shot_file, inputs, shot.settings))
+
+
+def write_sample(dest: str | Path, *, force: bool = False):
+    """The sample character into ``dest/hana/`` (`sakuga_render.sample.write_sample`: refuses a
+    file or a folder that is not empty unless ``force``); returns what was written."""
+    from .sample import write_sample as write
+
+    return write(dest, force=force)

@@ -445,8 +445,7 @@ def _connect(client_class: Any, scheduler: str, timeout: float) -> Any:
     thread = threading.Thread(target=connect, name="sakuga-farm-connect", daemon=True)
     thread.start()
     thread.join(timeout + 1.0)
-    fix = ("start one with `dask scheduler` and `dask worker ADDRESS` (see README, \"Render "
-           "farm\")")
+    fix = "start one with `dask scheduler` and `dask worker ADDRESS` (see docs/farm.md)"
     if thread.is_alive():
         raise FarmError(f"--scheduler {scheduler}: accepted the connection but did not answer "
                         f"within {timeout:g} s (is it a Dask scheduler?); {fix}")

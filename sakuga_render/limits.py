@@ -1,4 +1,4 @@
-"""The documented size limits of every input (README, "Robustness").
+"""The documented size limits of every input (docs/cli.md, "Robustness").
 
 Each limit is checked while the inputs are read, before any output exists,
 with a one-line message naming the file, the field and the limit.

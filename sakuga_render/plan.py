@@ -130,7 +130,7 @@ class Plan:
 
     # -- reports --------------------------------------------------------------
     def rows(self) -> list[dict[str, Any]]:
-        """One row per frame (see the README's "plan output" section)."""
+        """One row per frame (see docs/cli.md, "The plan")."""
         tm = self.time_map
         out = []
         for i in range(self.n_frames):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 
 from sakuga_render import api
@@ -19,9 +18,7 @@ def _readme_example() -> str:
 
 def test_readme_api_example_runs(tmp_path, capsys, monkeypatch):
     code = _readme_example()
-    monkeypatch.chdir(tmp_path)
-    os.symlink(ROOT / "rigs", tmp_path / "rigs")
-    os.symlink(ROOT / "sample_parts", tmp_path / "sample_parts")
+    monkeypatch.chdir(tmp_path)  # an empty folder: the example needs no checkout
     exec(compile(code, "README.md", "exec"), {})
     out = capsys.readouterr().out
     assert re.search(r"^\d+ drawings, \d+ keys$", out, re.M), out

@@ -374,7 +374,7 @@ def test_a_scheduler_that_never_answers_is_given_up_on(tmp_path, capsys, monkeyp
     err = capsys.readouterr().err
     assert err == (f"sakuga-render: error: --scheduler {address}: accepted the connection but "
                    "did not answer within 1 s (is it a Dask scheduler?); start one with `dask "
-                   "scheduler` and `dask worker ADDRESS` (see README, \"Render farm\")\n")
+                   "scheduler` and `dask worker ADDRESS` (see docs/farm.md)\n")
     assert not (tmp_path / "out").exists()
 
 
