@@ -32,6 +32,9 @@ from .interfaces import HasBones, HasParameters, MotionSource, RenderableRig
 from .plan import Plan, build_plan
 from .shot import SakugaSettings, apply_overrides
 
+#: A progress callback: called with the number of units (frames, drawings, cells) just done.
+Progress = Callable[[int], None]
+
 __all__ = ["OpenShot", "open_shot", "plan_for", "dialogue_of", "smooth_plan", "render_shot",
            "write_graphs", "write_sheet", "write_movie", "write_timesheet", "levels_by_default",
            "write_review_page", "write_sample"]
@@ -137,30 +140,33 @@ def render_shot(shot: OpenShot, out: str | Path, *, formats: Sequence[str] = ("p
     return render(shot.renderable_rig(), shot.plan, opts, progress=progress, stop=stop)
 
 
-def write_graphs(shot: OpenShot, out: str | Path, *, name: str | None = None) -> list[Path]:
-    """One motion-graph PNG per channel group into the folder ``out``."""
+def write_graphs(shot: OpenShot, out: str | Path, *, name: str | None = None,
+                 progress: Progress | None = None) -> list[Path]:
+    """One motion-graph PNG per channel group into the folder ``out`` (``progress(1)`` per
+    graph written)."""
     from .review.graphs import write_graphs as write
 
     rig = shot.rig if isinstance(shot.rig, HasBones) else None
-    return write(shot.plan, shot.motion, out, rig=rig, name=name)
+    return write(shot.plan, shot.motion, out, rig=rig, name=name, progress=progress)
 
 
 def write_sheet(shot: OpenShot, path: str | Path, frames: list[int] | None = None, *,
-                scale: float | None = None, columns: int = 8, crop: str = "character"):
-    """The contact sheet PNG (smooth above, sakuga below)."""
+                scale: float | None = None, columns: int = 8, crop: str = "character",
+                progress: Progress | None = None):
+    """The contact sheet PNG (smooth above, sakuga below; ``progress(1)`` per cell)."""
     from .review.sheet import write_sheet as write
 
     return write(shot.renderable_rig(), shot.plan, smooth_plan(shot), path, frames, scale=scale,
-                 columns=columns, crop=crop)
+                 columns=columns, crop=crop, progress=progress)
 
 
 def write_movie(shot: OpenShot, path: str | Path, *, scale: float = 0.5, burn_in: bool = True,
-                fmt: str | None = None):
-    """The side-by-side preview movie (MP4, GIF or animated PNG)."""
+                fmt: str | None = None, progress: Progress | None = None):
+    """The side-by-side preview movie (MP4, GIF or animated PNG; ``progress(1)`` per frame)."""
     from .review.movie import write_movie as write
 
     return write(shot.renderable_rig(), shot.plan, smooth_plan(shot), path, scale=scale,
-                 burn_in=burn_in, fmt=fmt)
+                 burn_in=burn_in, fmt=fmt, progress=progress)
 
 
 def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
@@ -219,8 +225,10 @@ def shot_file_of(shot: OpenShot) -> Path | None:
 
 
 def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5,
-                      command_inputs: Sequence[str] | None = None):
-    """The self-contained review page (``index.html``, ``data.js``, ``img/``) in ``folder``.
+                      command_inputs: Sequence[str] | None = None,
+                      progress: Progress | None = None):
+    """The self-contained review page (``index.html``, ``data.js``, ``img/``) in ``folder``
+    (``progress(1)`` per distinct drawing rendered).
 
     ``command_inputs``: the inputs as the user typed them, for the command the
     page shows to save a choice (default: the shot file's path)."""
@@ -229,7 +237,8 @@ def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5,
     shot_file = shot_file_of(shot)
     inputs = list(command_inputs) if command_inputs is not None else [str(shot_file or shot.source)]
     return write_page(folder, shot.name, shot.renderable_rig(), shot.plan, smooth_plan(shot),
-                      scale=scale, decision=decision_data(shot_file, inputs, shot.settings))
+                      scale=scale, decision=decision_data(shot_file, inputs, shot.settings),
+                      progress=progress)
 
 
 def write_sample(dest: str | Path, *, force: bool = False):

@@ -319,8 +319,11 @@ def split_even(first: int, last: int, at_most: int) -> list[tuple[int, int]]:
 
 
 def prepare_shots(paths: Sequence[str | Path], opts: FarmOptions,
-                  overrides: dict[str, Any] | None = None) -> tuple[list[FarmShot], list[str]]:
-    """Load, plan and check every shot before anything is written or submitted.
+                  overrides: dict[str, Any] | None = None,
+                  progress: Callable[[int], None] | None = None
+                  ) -> tuple[list[FarmShot], list[str]]:
+    """Load, plan and check every shot before anything is written or submitted
+    (``progress(1)`` per shot checked).
 
     Returns the good shots (without chunks yet: see `assign_chunks`) and one
     line per bad shot (naming it). Nothing is written; the output folders are
@@ -374,6 +377,8 @@ def prepare_shots(paths: Sequence[str | Path], opts: FarmOptions,
         except SakugaError as exc:
             text = str(exc)
             bad.append(text if text.startswith(str(path)) else f"shot {path}: {text}")
+        if progress is not None:
+            progress(1)
     shots = []
     for path, name, plan, task, first, last, cost, size in good:
         manifest = Manifest(task.options.source, name, task.digest, [first, last],

@@ -325,3 +325,44 @@ def test_start_number_shifts_the_file_numbers_only(tmp_path, capsys):
     assert main(["render", str(shot), "--out", str(tmp_path / "c"), "--start-number", "-1"]) == 2
     assert "--start-number -1: expected an integer >= 0" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+
+
+def _stderr_on_a_terminal(argv, cwd) -> tuple[int, str]:
+    """Run the CLI with stderr on a pseudo-terminal (as in a shell): (exit code, what it shows)."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # 100 columns
+    proc = subprocess.Popen([sys.executable, "-m", "sakuga_render.cli", *map(str, argv)],
+                            cwd=cwd, stdout=subprocess.DEVNULL, stderr=follower)
+    os.close(follower)
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(leader, 65536)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(leader)
+    return proc.wait(), shown.decode("utf-8", "replace")
+
+
+def test_review_steps_show_progress_on_a_terminal_only(tmp_path):
+    """issue 29: graphs, sheet and movie show the render's tqdm bar on a terminal; nothing with
+    --quiet or when stderr is a pipe."""
+    _, _, shot = mini_character(tmp_path / "in")
+    sheet = ["sheet", shot, "--frames", "0-3", "-o", tmp_path / "s.png"]
+    # the sheet: two cells (smooth, sakuga) per frame; the movie: a frame each
+    for argv, bar in ((sheet, "sheet:"), (["graphs", shot, "-o", tmp_path / "g"], "graphs:"),
+                      (["movie", shot, "-o", tmp_path / "m.gif", "--scale", "0.5"], "movie:")):
+        code, shown = _stderr_on_a_terminal(argv, tmp_path)
+        assert code == 0 and bar in shown, (argv, shown)
+        assert argv is not sheet or "/8 [" in shown
+    assert _stderr_on_a_terminal([*sheet, "--quiet"], tmp_path) == (0, "")
+    assert run(*sheet)[::2] == (0, "")  # stderr a pipe: no bar

@@ -24,7 +24,8 @@ from ..rig import Role, parse_colour
 from ..shot import parse_keys_flag
 from ..timing import Spacing
 
-__all__ = ["EPILOG", "Parser", "Output", "add_output_flag", "add_command", "add_quiet_flag", "add_sakuga_flags",
+__all__ = ["EPILOG", "Parser", "Output", "Progress", "add_output_flag", "add_command",
+           "add_quiet_flag", "add_sakuga_flags",
            "add_input_flags", "add_spine_input_flags", "add_live2d_role_flags",
            "add_render_output_flags", "overrides", "input_options",
            "open_from_args", "background_flag", "render_with_args", "print_warnings",
@@ -527,22 +528,25 @@ def check_output_not_input(path: Path, shot: OpenShot, flag: str = "-o") -> None
 
 
 class Progress:
-    """A tqdm progress bar on stderr (frames, frames per second); silent with --quiet.
+    """The one progress bar of every step that can take more than a moment: a tqdm bar on
+    stderr (``unit``s done of ``total``, and their rate; ``total`` None: a count); silent with
+    --quiet and when stderr is not a terminal (a pipe, a log file, a test).
 
-    The bar appears with the first frames done, so an input refused before any output
-    exists prints its one line alone."""
+    Called with the number of units just finished. The bar appears with the first ones, so
+    an input refused before any output exists prints its one line alone."""
 
-    def __init__(self, total: int, quiet: bool, label: str):
-        self.bar: Any = None  # a tqdm bar, made on the first finished frames
-        self.quiet, self.total, self.label = quiet, total, label
+    def __init__(self, total: int | None, quiet: bool, label: str, unit: str = "frame"):
+        self.bar: Any = None  # a tqdm bar, made on the first finished units
+        self.quiet = quiet or not _is_terminal(sys.stderr)
+        self.total, self.label, self.unit = total, label, unit
 
     def __enter__(self) -> Progress:
         return self
 
-    def __call__(self, n: int) -> None:
+    def __call__(self, n: int = 1) -> None:
         if self.bar is None and not self.quiet:
             from tqdm import tqdm
-            self.bar = tqdm(total=self.total, desc=self.label, unit="frame", file=sys.stderr,
+            self.bar = tqdm(total=self.total, desc=self.label, unit=self.unit, file=sys.stderr,
                             dynamic_ncols=True, leave=False)
         if self.bar is not None:
             self.bar.update(n)
@@ -550,6 +554,11 @@ class Progress:
     def __exit__(self, *exc: object) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def _is_terminal(stream: Any) -> bool:
+    isatty = getattr(stream, "isatty", None)
+    return bool(isatty and isatty())
 
 
 class StopOnSignals:

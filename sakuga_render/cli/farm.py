@@ -63,7 +63,8 @@ def cmd_farm(args: argparse.Namespace) -> int:
     opts = FarmOptions(args.out, parse_formats(args.format), args.frames, args.scale,
                        args.png_level, args.exr_compression, background_flag(args), args.link,
                        args.resume, args.force, args.chunk, args.keep_going)
-    shots, bad = prepare_shots(args.shots, opts, overrides(args))
+    with Progress(len(args.shots), args.quiet, "checking shots", unit="shot") as bar:
+        shots, bad = prepare_shots(args.shots, opts, overrides(args), progress=bar)
     if bad and not args.keep_going:
         # one line per bad shot, the last one saying that nothing was rendered
         n, many = len(shots), len(bad) > 1

@@ -17,8 +17,8 @@ from typing import Any
 
 from .. import api
 from ..errors import OutputError
-from .common import (EPILOG, add_command, add_input_flags, add_output_flag, add_quiet_flag, check_output_not_input,
-                     open_from_args, shot_input_files)
+from .common import (EPILOG, Progress, add_command, add_input_flags, add_output_flag, add_quiet_flag,
+                     check_output_not_input, open_from_args, shot_input_files)
 
 __all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet", "cmd_review"]
 
@@ -51,7 +51,8 @@ def cmd_graphs(args: argparse.Namespace) -> int:
     from ..io.overwrite import check_graph_folder
 
     check_graph_folder(args.out, args.name or shot.name, shot_input_files(shot))
-    paths = api.write_graphs(shot, args.out, name=args.name)
+    with Progress(None, args.quiet, "graphs", unit="graph") as bar:
+        paths = api.write_graphs(shot, args.out, name=args.name, progress=bar)
     if arc is not None:
         from ..review.arc import write_arc
 
@@ -64,7 +65,7 @@ def cmd_graphs(args: argparse.Namespace) -> int:
 
 def cmd_sheet(args: argparse.Namespace) -> int:
     """``sakuga-render sheet``: the contact sheet PNG."""
-    from ..review.sheet import CROPS, parse_frame_list
+    from ..review.sheet import CROPS, default_frames, parse_frame_list
 
     out = args.out
     out.check()
@@ -82,8 +83,10 @@ def cmd_sheet(args: argparse.Namespace) -> int:
     default = f"{shot.name}.sheet.png"
     check_output_not_input(out.file(default), shot)
     path = out.make_folder(default)
-    result = api.write_sheet(shot, path, frames, scale=args.scale, columns=args.columns,
-                             crop=args.crop)
+    frames = frames if frames is not None else default_frames(shot.plan)
+    with Progress(2 * len(frames), args.quiet, "sheet", unit="cell") as bar:
+        result = api.write_sheet(shot, path, frames, scale=args.scale, columns=args.columns,
+                                 crop=args.crop, progress=bar)
     _say(args, result.line())
     return 0
 
@@ -103,7 +106,9 @@ def cmd_movie(args: argparse.Namespace) -> int:
     default = f"{shot.name}.preview{MOVIE_FORMATS[args.format or 'mp4']}"
     check_output_not_input(out.file(default), shot)
     path = out.make_folder(default)
-    result = api.write_movie(shot, path, scale=args.scale, burn_in=args.burn_in, fmt=args.format)
+    with Progress(shot.plan.n_frames, args.quiet, "movie") as bar:
+        result = api.write_movie(shot, path, scale=args.scale, burn_in=args.burn_in,
+                                 fmt=args.format, progress=bar)
     _say(args, result.line())
     return 0
 
@@ -167,8 +172,10 @@ def cmd_review(args: argparse.Namespace) -> int:
     rig = shot.renderable_rig()
     with tempfile.TemporaryDirectory(prefix="sakuga-review-") as tmp:
         folder = args.out if args.out is not None else Path(tmp)
-        result = api.write_review_page(shot, folder, scale=args.scale,
-                                       command_inputs=[str(p) for p in getattr(args, "inputs", None) or []] or None)
+        with Progress(None, args.quiet, "review page", unit="drawing") as bar:
+            result = api.write_review_page(
+                shot, folder, scale=args.scale, progress=bar,
+                command_inputs=[str(p) for p in getattr(args, "inputs", None) or []] or None)
         _say(args, result.line())
         if not args.serve:
             return 0

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import io
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -362,7 +363,8 @@ def _figure(group: ChannelGroup, plan: Plan, motion: MotionSource | None):
 
 
 def write_graphs(plan: Plan, motion: MotionSource | None, out_dir: str | Path, *,
-                 rig: HasBones | None = None, name: str | None = None) -> list[Path]:
+                 rig: HasBones | None = None, name: str | None = None,
+                 progress: Callable[[int], None] | None = None) -> list[Path]:
     """Write one motion-graph PNG per channel group into ``out_dir``; return their paths.
 
     Parameters
@@ -377,6 +379,8 @@ def write_graphs(plan: Plan, motion: MotionSource | None, out_dir: str | Path, *
         Used to group bones by limb (see the module docstring).
     name : str, optional
         File prefix, default the plan's name.
+    progress : callable, optional
+        Called with 1 per graph written.
 
     Returns
     -------
@@ -399,4 +403,6 @@ def write_graphs(plan: Plan, motion: MotionSource | None, out_dir: str | Path, *
         path = out / f"{prefix}_{g.name}.png"
         write_bytes(path, buf.getvalue())
         paths.append(path)
+        if progress is not None:
+            progress(1)
     return paths

@@ -482,7 +482,7 @@ def write_movie(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | P
         available, an animated PNG is written next to it instead (same name,
         ``.png``) and the result's ``note`` says so.
     progress : callable, optional
-        Called with each finished frame number.
+        Called with 1 per finished frame.
 
     Returns
     -------
@@ -531,10 +531,10 @@ def write_movie(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | P
                 raise OutputError(f"cannot start the H.264 encoder ({type(exc).__name__}: "
                                   f"{str(exc)[:120]}); try --format png", file=path) from None
             try:
-                for i, img in frames():
+                for _, img in frames():
                     writer.append_data(img)
                     if progress is not None:
-                        progress(i)
+                        progress(1)
             except BaseException as exc:
                 try:
                     writer.close()
@@ -552,10 +552,10 @@ def write_movie(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | P
         else:
             with open(tmp, "wb") as fh:
                 w = ApngWriter(fh, out_size, n) if fmt == "png" else GifWriter(fh, out_size)
-                for i, img in frames():
+                for _, img in frames():
                     w.append(img)
                     if progress is not None:
-                        progress(i)
+                        progress(1)
                 w.close()
     return MovieResult(path, fmt, n, out_size, note,
                        wav.path if wav is not None and fmt == "mp4" else None)

@@ -15,6 +15,7 @@ boxes over the chosen frames of both plans, padded, inside the canvas.
 from __future__ import annotations
 
 import io
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -187,11 +188,16 @@ class SheetResult:
 
 
 def _render_cells(rig: RenderableRig, plan: Plan, frames: list[int], box, scale: float,
-                  sources) -> list[np.ndarray]:
+                  sources, progress: Callable[[int], None] | None = None) -> list[np.ndarray]:
     x0, y0, x1, y1 = box
     size = (max(1, round((x1 - x0) * scale)), max(1, round((y1 - y0) * scale)))
     r = FrameRenderer(rig, plan, size, box=box, sources=sources)
-    return [np.array(r.rgb(f)) for f in frames]
+    cells = []
+    for f in frames:
+        cells.append(np.array(r.rgb(f)))
+        if progress is not None:
+            progress(1)
+    return cells
 
 
 _SHAPE_WORDS = {"1": "closed", "2": "mid", "3": "open"}
@@ -235,7 +241,8 @@ def _draw_features(draw: ImageDraw.ImageDraw, features: list[Track], f: int,
 
 def write_sheet(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | Path,
                 frames: list[int] | None = None, *, scale: float | None = None,
-                columns: int = 8, crop: str = "character") -> SheetResult:
+                columns: int = 8, crop: str = "character",
+                progress: Callable[[int], None] | None = None) -> SheetResult:
     """Write the contact sheet PNG of ``frames`` (default :func:`default_frames`).
 
     Parameters
@@ -254,6 +261,8 @@ def write_sheet(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | P
         Frames per strip; more frames wrap into further strips.
     crop : {'character', 'face', 'canvas'}
         The region the cells show (:func:`crop_box`).
+    progress : callable, optional
+        Called with 1 per cell rendered (two per frame: smooth and sakuga).
 
     Returns
     -------
@@ -275,8 +284,8 @@ def write_sheet(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | P
     if not 0.0 < scale <= MAX_SCALE:
         raise OutputError(f"--scale {scale:g}: expected a factor in (0, {MAX_SCALE:g}]")
     sources = rig.load_sources(min(1.0, scale))
-    top = _render_cells(rig, smooth_plan, frames, box, scale, sources)
-    bottom = _render_cells(rig, plan, frames, box, scale, sources)
+    top = _render_cells(rig, smooth_plan, frames, box, scale, sources, progress)
+    bottom = _render_cells(rig, plan, frames, box, scale, sources, progress)
     ch, cw = top[0].shape[:2]
 
     # layout
