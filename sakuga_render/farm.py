@@ -156,7 +156,7 @@ def environment() -> tuple[tuple[str, str], ...]:
     worker started from another checkout of the project is told apart.
     """
     if not _ENVIRONMENT:
-        import OpenImageIO
+        import cv2
         import PIL
 
         h = hashlib.sha256()
@@ -166,7 +166,7 @@ def environment() -> tuple[tuple[str, str], ...]:
         _ENVIRONMENT.append((("python", platform.python_version()),
                              ("sakuga_render", f"{__version__} (code {h.hexdigest()[:12]})"),
                              ("numpy", np.__version__), ("Pillow", PIL.__version__),
-                             ("OpenImageIO", OpenImageIO.__version__)))
+                             ("OpenCV", cv2.__version__)))
     return _ENVIRONMENT[0]
 
 
@@ -215,8 +215,8 @@ def _worker_shot(task: ShotTask):
                              for k, v in mine if theirs.get(k) != v)
             raise FarmError(f"worker {_worker_name()} runs {diff}; start every worker from "
                             "the project's environment (the same checkout and constraints.txt)")
-        import OpenImageIO as oiio
-        oiio.attribute("threads", 1)  # one render per worker thread
+        import cv2
+        cv2.setNumThreads(1)  # one render per worker thread
         _, rig, plan = load_shot_plan(task.shot_path, task.settings)
         if output_digest(rig, plan, task.options) != task.digest:
             raise FarmError(f"worker {_worker_name()} reads other input files than the driver "
@@ -468,7 +468,11 @@ def farm_client(scheduler: str | None = None, workers: int | None = None,
     """A `distributed.Client`: on the cluster at ``scheduler`` (given up on after ``timeout``
     seconds, default `SCHEDULER_TIMEOUT`), or on a new `LocalCluster` of ``workers``
     single-threaded processes (default: one per core), closed on exit."""
-    from distributed import Client, LocalCluster
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise FarmError("farm needs Dask, an optional part of sakuga_render: pip install "
+                        "'sakuga_render[farm]' (or make install in a checkout)") from None
 
     for name in ("distributed", "tornado", "bokeh"):
         logging.getLogger(name).setLevel(logging.CRITICAL)

@@ -150,3 +150,45 @@ def test_every_declared_dependency_is_imported():
         if module not in imported:
             unused.append(name)
     assert not unused, f"declared but never imported: {unused}"
+
+
+def _third_party_users() -> dict[str, set[str]]:
+    """``top-level module -> the package files that import it`` (inside functions too)."""
+    users: dict[str, set[str]] = {}
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module] if isinstance(node, ast.ImportFrom) and node.module
+                     and not node.level else [])
+            for name in names:
+                users.setdefault(name.split(".")[0], set()).add(path.relative_to(PACKAGE).as_posix())
+    return users
+
+
+def test_each_extra_serves_its_one_path_and_the_core_renders():
+    """issue 29: the plain install carries what rendering needs; an extra is only imported by
+    the path it serves (the farm, MP4 movies), and the test-only libraries not at all."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    extras = {name: {re.split(r"[<>=!~\[; ]", spec, maxsplit=1)[0].lower() for spec in specs}
+              for name, specs in project["optional-dependencies"].items()}
+    core = {re.split(r"[<>=!~\[; ]", spec, maxsplit=1)[0].lower() for spec in project["dependencies"]}
+    assert extras["farm"] == {"dask", "distributed"} and extras["movie"] == {"imageio", "imageio-ffmpeg"}
+    assert {"scikit-image", "openimageio"} <= extras["test"]
+    assert not core & set().union(*extras.values())
+    users = _third_party_users()
+    assert users.get("dask", set()) | users.get("distributed", set()) == {"farm.py"}
+    assert users.get("imageio", set()) | users.get("imageio_ffmpeg", set()) == {"review/movie.py"}
+    assert "skimage" not in users and "OpenImageIO" not in users
+
+
+def test_the_farm_without_its_extra_names_it(monkeypatch):
+    import sys
+
+    import pytest
+
+    from sakuga_render import farm
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if Dask were not installed
+    with pytest.raises(farm.FarmError, match=r"pip install 'sakuga_render\[farm\]'"):
+        with farm.farm_client(None, 1):
+            pass

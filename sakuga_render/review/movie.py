@@ -499,8 +499,8 @@ def write_movie(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | P
     if fmt == "mp4" and ffmpeg_exe() is None:
         path = path.with_suffix(".png")
         fmt = "png"
-        note = ("no ffmpeg found (the imageio-ffmpeg wheel ships one: pip install "
-                "imageio-ffmpeg); wrote an animated PNG instead")
+        note = ("no ffmpeg found (the movie extra brings one: pip install "
+                "'sakuga_render[movie]'); wrote an animated PNG instead")
     if wav is not None and fmt != "mp4":
         note = ((note + "; ") if note else "") + (
             f"{'an animated PNG' if fmt == 'png' else 'a GIF'} has no sound: the audio of "
