@@ -10,6 +10,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Protocol
 
@@ -128,27 +129,41 @@ class Channel:
         keys = self.keys
         out = np.full(t.shape, keys[-1].value, dtype=np.float64)
         out[t < keys[0].frame] = keys[0].value
-        frames = np.array([k.frame for k in keys])
+        if len(keys) < 2:
+            return out
+        frames, values, kind, controls = self._segments
+        # every time inside a segment at once (numpy over the times, not a pass per segment)
         seg = np.searchsorted(frames, t, side="right") - 1
-        curved = np.zeros(t.shape, dtype=bool)
-        u = np.zeros(t.shape, dtype=np.float64)
-        controls = np.zeros(t.shape + (6,), dtype=np.float64)
-        for i, (k0, k1) in enumerate(zip(keys, keys[1:])):
-            mask = seg == i
-            if not mask.any():
-                continue
-            ts = t[mask]
-            if k0.interp is Interp.STEPPED:
-                out[mask] = k0.value
-            elif k0.interp is Interp.LINEAR:
-                out[mask] = k0.value + (k1.value - k0.value) * (ts - k0.frame) / (k1.frame - k0.frame)
-            else:
-                curved |= mask
-                u[mask] = (ts - k0.frame) / (k1.frame - k0.frame)
-                controls[mask] = _bezier_controls(k0, k1)
+        inside = np.flatnonzero((seg >= 0) & (seg < len(keys) - 1))
+        s = seg[inside]
+        ts, k, f0, v0 = t[inside], kind[s], frames[s], values[s]
+        f1, v1 = frames[s + 1], values[s + 1]
+        stepped, linear, curved = k == _STEPPED, k == _LINEAR, k == _CURVED
+        out[inside[stepped]] = v0[stepped]
+        out[inside[linear]] = (v0[linear] + (v1[linear] - v0[linear]) * (ts[linear] - f0[linear])
+                               / (f1[linear] - f0[linear]))
         if curved.any():
-            out[curved] = _bezier(u[curved], controls[curved])
+            u = (ts[curved] - f0[curved]) / (f1[curved] - f0[curved])
+            out[inside[curved]] = _bezier(u, controls[s[curved]])
         return out
+
+    @cached_property
+    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The keys as arrays: frames, values, each segment's interpolation (`_STEPPED`,
+        `_LINEAR`, `_CURVED`) and its bezier controls (`_bezier_controls`; zeros if not curved)."""
+        keys = self.keys
+        kind = np.array([_STEPPED if k.interp is Interp.STEPPED else
+                         _LINEAR if k.interp is Interp.LINEAR else _CURVED for k in keys[:-1]],
+                        dtype=np.int8)
+        controls = np.array([_bezier_controls(k0, k1) if c == _CURVED else (0.0,) * 6
+                             for k0, k1, c in zip(keys, keys[1:], kind)],
+                            dtype=np.float64).reshape(-1, 6)
+        return (np.array([k.frame for k in keys], dtype=np.float64),
+                np.array([k.value for k in keys], dtype=np.float64), kind, controls)
+
+
+#: `Channel._segments` kinds.
+_STEPPED, _LINEAR, _CURVED = 0, 1, 2
 
 
 @dataclass(frozen=True)

@@ -53,3 +53,39 @@ def test_curve_passes_through_every_key(spec):
     keys = tuple(Key(float(f), v, i) for f, (_, v, i) in zip(frames, spec))
     ch = Channel(P, keys)
     assert np.allclose(ch.evaluate(frames), [k.value for k in keys], atol=1e-9)
+
+
+def _one_segment_at_a_time(ch: Channel, t: np.ndarray) -> np.ndarray:
+    """A reference: each time alone, through the two keys around it (a one-segment channel)."""
+    out = []
+    for x in t:
+        keys = ch.keys
+        if x < keys[0].frame:
+            out.append(keys[0].value)
+            continue
+        i = int(np.searchsorted([k.frame for k in keys], x, side="right")) - 1
+        if i >= len(keys) - 1:
+            out.append(keys[-1].value)
+            continue
+        k0, k1 = keys[i], keys[i + 1]
+        if k0.interp is Interp.STEPPED:
+            out.append(k0.value)
+        elif k0.interp is Interp.LINEAR:
+            out.append(k0.value + (k1.value - k0.value) * (x - k0.frame) / (k1.frame - k0.frame))
+        else:
+            out.append(float(Channel(P, (k0, k1)).evaluate(np.array([x]))[0]))
+    return np.array(out)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.5, 20), st.floats(-100, 100), st.sampled_from(list(Interp)),
+                          st.one_of(st.none(), st.tuples(st.floats(0, 10), st.floats(-50, 50)))),
+                min_size=1, max_size=8))
+def test_every_segment_at_once_is_each_segment_alone(spec):
+    """issue 29: the channel is evaluated for all its times at once (numpy over the times, one
+    gather per segment kind): the same bits as one segment at a time."""
+    frames = np.cumsum([s[0] for s in spec])
+    keys = tuple(Key(float(f), v, i, out_handle=h) for f, (_, v, i, h) in zip(frames, spec))
+    ch = Channel(P, keys)
+    t = np.linspace(frames[0] - 3, frames[-1] + 3, 97)
+    assert ch.evaluate(t).tobytes() == _one_segment_at_a_time(ch, t).tobytes()
