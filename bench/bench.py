@@ -41,6 +41,7 @@ import json
 import os
 import platform
 import pstats
+import resource
 import shutil
 import statistics
 import subprocess
@@ -360,6 +361,119 @@ def update_section(lines: list[str]) -> None:
 
 
 
+# -- the plan: cost against shot length ------------------------------------------------------
+
+#: Frames of the plan cases: the sample's 101, then up to a 30-minute shot (43 201 frames).
+PLAN_FRAMES = (101, 2401, 6001, 12001, 24001, 43201)
+PLAN_TARGET_US = 50.0  # issue 29: at most 50 us per frame beyond the 101-frame plan
+PLAN_TARGET_S = 3.0  # ... and `plan` of 43 201 frames under 3 s
+
+PLAN_RUNNER = """
+import json, resource, sys, time
+from sakuga_render.api import plan_for
+from sakuga_render.formats import open_inputs
+opened = open_inputs([sys.argv[1]])
+t = time.process_time()
+plan = plan_for(opened.name, opened.rig, opened.motion, opened.settings,
+                settings_file=opened.settings_file)
+build = time.process_time() - t
+hwm = [int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM")][0]
+print(json.dumps({"frames": plan.n_frames, "build": build, "rss_kb": hwm}))
+"""
+
+
+def plan_command_cost(tree: Path, shot: Path) -> dict:
+    """``sakuga-render plan SHOT -o FILE`` in a fresh process of ``tree``: wall, CPU, peak RSS."""
+    out = OUT / "plan-out.json"
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "sakuga_render.cli", "plan", str(shot), "-o", str(out)],
+                   cwd=tree, check=True, capture_output=True)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    out.unlink(missing_ok=True)
+    return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+            "rss_mb": after.ru_maxrss / 1024}
+
+
+def plan_section(repeats: int, baseline: str) -> list[str]:
+    """Markdown lines: the timing stage's CPU time against the shot's length, this tree against
+    ``baseline`` (a git ref) in the same run, interleaved; and a plot, bench/plan_cost.png."""
+    base = baseline_tree(baseline)
+    trees = {"this tree": ROOT, **({f"baseline {baseline}": base} if base is not None else {})}
+    for tree in trees.values():
+        compile_bytecode(tree)
+    cost: dict[str, dict[int, list[float]]] = {name: {} for name in trees}
+    rss: dict[str, dict[int, float]] = {name: {} for name in trees}
+    shots = {n: write_long_shot((n - 1) // 100) for n in PLAN_FRAMES}
+    loads = []
+    for _ in range(repeats):
+        for n, shot in shots.items():
+            for name, tree in trees.items():
+                loads.append(os.getloadavg()[0])
+                r = run_py(PLAN_RUNNER, [str(shot)], tree)
+                cost[name].setdefault(n, []).append(r["build"])
+                rss[name][n] = max(rss[name].get(n, 0.0), r["rss_kb"] / 1024)
+    commands = {name: [plan_command_cost(tree, shots[PLAN_FRAMES[-1]]) for _ in range(repeats)]
+                for name, tree in trees.items()}
+    if base is not None:
+        shutil.rmtree(base, ignore_errors=True)
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    lines = ["## Plan: the timing stage against the shot's length", "",
+             f"Measured {stamp} (`bench/bench.py --plan-only`), on the machine below; median of "
+             f"{repeats} fresh processes per case, CPU seconds of `build_plan` alone (the shot "
+             "loaded first), the sample motion repeated to each length (`write_long_shot`), "
+             f"this tree and the baseline interleaved (load average {min(loads):.1f}-"
+             f"{max(loads):.1f}). Per frame: the cost beyond the 101-frame plan, "
+             "`(t(n) - t(101)) / (n - 101)`; target <= 50 us. Plot: `bench/plan_cost.png`.", "",
+             *machine(), "",
+             "| frames | " + " | ".join(f"{name}: s | {name}: us/frame beyond 101 | {name}: peak "
+                                       "RSS MB" for name in trees) + " |",
+             "|---|" + "---|---|---|" * len(trees)]
+    for n in PLAN_FRAMES:
+        cells = []
+        for name in trees:
+            t, t0 = med(cost[name][n]), med(cost[name][PLAN_FRAMES[0]])
+            per = f"{1e6 * (t - t0) / (n - PLAN_FRAMES[0]):.1f}" if n > PLAN_FRAMES[0] else ""
+            cells += [f"{t:.3f}", per, f"{rss[name][n]:.0f}"]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    lines += ["", f"`sakuga-render plan` of the {PLAN_FRAMES[-1]}-frame shot to a JSON file "
+              "(process start, loading, planning and writing; the median of "
+              f"{repeats}; target under {PLAN_TARGET_S:g} s quiet, i.e. in CPU seconds here):", "",
+              "| tree | wall s | CPU s | peak RSS MB |", "|---|---|---|---|"]
+    for name, runs in commands.items():
+        lines.append(f"| {name} | {med([r['wall'] for r in runs]):.2f} | "
+                     f"{med([r['cpu'] for r in runs]):.2f} | {max(r['rss_mb'] for r in runs):.0f} |")
+    plot_plan_cost(cost, ROOT / "bench" / "plan_cost.png")
+    return lines + [""]
+
+
+def plot_plan_cost(cost: dict[str, dict[int, list[float]]], path: Path) -> None:
+    """CPU seconds of the plan against the frame count, one line per tree, the target's slope."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 4), dpi=100)
+    ax = fig.add_subplot()
+    for name, by_n in cost.items():
+        ns = sorted(by_n)
+        ax.plot(ns, [med(by_n[n]) for n in ns], marker="o", label=name)
+    first = next(iter(cost.values()))
+    t0 = med(first[PLAN_FRAMES[0]])
+    ns = [PLAN_FRAMES[0], PLAN_FRAMES[-1]]
+    ax.plot(ns, [t0, t0 + PLAN_TARGET_US * 1e-6 * (ns[1] - ns[0])], ls="--", color="grey",
+            label="target: 50 us per frame beyond 101")
+    ax.set_xlabel("frames of the shot (24 fps; 43 201 = 30 minutes)")
+    ax.set_ylabel("build_plan CPU s")
+    ax.set_title("The timing stage's cost against the shot's length")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, metadata={"Software": None})
+
+
 # -- Spine: ours against spine-canvaskit ---------------------------------------------------
 
 #: (skeleton, images or atlas, animation) of the committed test rigs
@@ -652,6 +766,10 @@ def main() -> None:
                     help="only the fsync comparison (updates its section of results.md)")
     ap.add_argument("--spine-only", action="store_true",
                     help="run only the Spine vs spine-canvaskit section and update it in results.md")
+    ap.add_argument("--plan-only", action="store_true",
+                    help="run only the plan against shot length section (and bench/plan_cost.png)")
+    ap.add_argument("--plan-baseline", default="main",
+                    help="git ref the plan section measures against (default main)")
     ap.add_argument("--farm-only", action="store_true",
                     help="run only the render farm section and update it in results.md")
     ap.add_argument("--blend-only", action="store_true",
@@ -682,6 +800,12 @@ def main() -> None:
         print("bench: blend modes and clipping ...", flush=True)
         update_section(blend_section(args.repeats, args.blend_baseline))
         print(f"bench: wrote {RESULTS}")
+        return
+    if args.plan_only:
+        print("bench: the plan against shot length ...", flush=True)
+        update_section(plan_section(args.repeats, args.plan_baseline))
+        shutil.rmtree(OUT, ignore_errors=True)
+        print(f"bench: wrote {RESULTS} and bench/plan_cost.png")
         return
     if args.farm_only:
         print("bench: render farm ...", flush=True)
@@ -721,7 +845,7 @@ def main() -> None:
         renders.update(render_cases(trees, args.repeats, [case]))
         write_results(ctx)
     if args.quick:  # the sections not measured are kept from the last full run
-        keep_sections(kept, ("## Durable frames", "## Render farm", "## Spine:", NOTES))
+        keep_sections(kept, ("## Durable frames", "## Render farm", "## Spine:", "## Plan:", NOTES))
         shutil.rmtree(OUT, ignore_errors=True)
         if base is not None:
             shutil.rmtree(base, ignore_errors=True)
@@ -740,6 +864,8 @@ def main() -> None:
     RESULTS.write_text(splice_section(RESULTS.read_text(), farm_section(args.repeats)))
     print("bench: Spine vs spine-canvaskit ...", flush=True)
     update_section(spine_section(args.repeats))
+    print("bench: the plan against shot length ...", flush=True)
+    update_section(plan_section(args.repeats, args.plan_baseline))
     keep_sections(kept, (NOTES,))
     shutil.rmtree(OUT, ignore_errors=True)
     if base is not None:
