@@ -324,7 +324,8 @@ def test_unexpected_failure_is_one_line(tmp_path, capfd):
 
 
 def test_request_limits_are_the_documented_ones():
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    # the limits table ("Robustness") is in docs/cli.md, the command line reference
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
     from sakuga_render import limits
 
     assert f"{limits.MAX_REQUEST_BYTES} bytes" in readme
