@@ -115,7 +115,7 @@ def test_every_help_shows_one_example_that_parses():
         seen.append(" ".join(path))
     assert {"render", "plan", "sheet", "movie", "timesheet", "review", "graphs", "sample",
             "live2d convert", "live2d plan", "spine render", "spine plan", "export-spine",
-            "farm"} <= set(seen)
+            "farm", "import"} <= set(seen)
 
 
 @pytest.mark.parametrize("breakage,needle", [

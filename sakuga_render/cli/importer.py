@@ -51,6 +51,7 @@ def add_commands(sub: Any) -> None:
 
     add_command(sub, "import", cmd_import, [flags],
                 help="a layered PSD / ORA character to a rig folder (docs/import.md)",
+                example="sakuga-render import CHAR.psd -o CHAR/ --audio VOICE.wav",
                 description="Turn a layered drawing into a rig: groups become bones, layers "
                             "parts, the mouth and eye groups the three-shape mouth and blinks; "
                             "writes DIR/rig.json, DIR/parts/*.png and DIR/rest.shot.json "
