@@ -36,3 +36,12 @@ REQUEST_TIMEOUT = 10.0
 #: plane over the whole shot (its pan and zoom-out), composited once per drawing. 1 GiB of
 #: RGBA; a 1920x1080 canvas zoomed out to 0.25 and panned across 4 canvases is 36 Mpx.
 MAX_CAMERA_LAYER_PIXELS = 4 * MAX_CANVAS_PIXELS
+#: Triangles of one Spine mesh attachment (a mesh drawn in Spine has hundreds; each
+#: triangle is warped on every drawing, so a million would take minutes per frame).
+MAX_MESH_TRIANGLES = 100_000
+#: Physics steps per output frame of a Spine physics constraint (its ``fps`` over 24): the
+#: spring is stepped in Python, so a step of 1e-9 s (40 million steps a frame) would hang.
+#: 100 allows an ``fps`` of 2400 (Spine's default is 60).
+MAX_PHYSICS_STEPS_PER_FRAME = 100
+#: Images of one Spine sequence attachment (``sequence.count``).
+MAX_SEQUENCE_IMAGES = 10_000

@@ -1061,3 +1061,189 @@ def test_a_painting_that_does_not_decode_or_is_too_large_is_refused_before_any_o
     refused(tmp_path, capsys, ["render", shot, "--out", tmp_path / "out"],
             f"{shot}: background[0].image image 'bg.png' is 80x48 pixels, over the limit of 1000 "
             "pixels; scale it down")
+
+
+# -- hostile Spine skeletons: one line, before any output ----------------------------------
+
+SPINE = ROOT / "tests" / "spine"
+
+
+def _spine_case(tmp_path, fixture, edit):
+    """A copy of the fixture ``fixture`` (with its loose images) changed by ``edit(doc)``."""
+    import shutil
+
+    doc = json.loads((SPINE / fixture).read_text())
+    text = edit(doc)
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    path = tmp_path / fixture
+    path.write_text(text if isinstance(text, str) else json.dumps(doc))
+    if not (tmp_path / "images").exists():
+        shutil.copytree(SPINE / "images", tmp_path / "images")
+    return path
+
+
+def _attachment(doc, slot, name):
+    return next(sk["attachments"][slot][name] for sk in doc["skins"]
+                if name in sk["attachments"].get(slot, {}))
+
+
+def _spine_refused(tmp_path, capsys, path, expected):
+    refused(tmp_path, capsys, ["spine", "render", path, "--images", tmp_path / "images",
+                               "--out", tmp_path / "out", "--frames", "0-3"],
+            f"{path}: {expected}")
+
+
+def test_spine_mesh_over_the_triangle_limit_is_refused(tmp_path, capsys):
+    from sakuga_render.limits import MAX_MESH_TRIANGLES
+
+    def edit(doc):
+        _attachment(doc, "body", "torso")["triangles"] = [0, 1, 2] * 1_000_000
+
+    path = _spine_case(tmp_path, "mesh42.json", edit)
+    _spine_refused(tmp_path, capsys, path,
+                   f"skins[0].attachments.body.torso has 1000000 triangles, over the limit of "
+                   f"{MAX_MESH_TRIANGLES} triangles of a mesh; simplify the mesh in Spine")
+
+
+@pytest.mark.parametrize("fixture,slot,name,change,expected", [
+    ("path42.json", "track", "track", {"vertexCount": 0, "vertices": [], "lengths": []},
+     ".vertexCount is 0; an open path needs at least 6 vertices (two points with their "
+     "handles), in threes; export it again"),
+    ("path42.json", "track", "track", {"vertexCount": 90},
+     ".vertexCount is 90, but its 18 vertex numbers cannot hold 90 vertices; export it again"),
+    ("path42.json", "track", "track", {"vertexCount": 8},
+     ".vertexCount is 8; an open path needs at least 6 vertices (two points with their "
+     "handles), in threes; export it again"),
+    ("path42.json", "track", "track", {"vertexCount": 6},
+     " has 18 vertex numbers, which are neither 12 coordinates nor 6 weighted vertices (its "
+     "vertexCount gives 6 vertices); export it again"),
+    ("clip42.json", "clip", "clip", {"vertexCount": 50},
+     ".vertexCount is 50, but its 10 vertex numbers cannot hold 50 vertices; export it again"),
+    ("mesh42.json", "body", "torso", {"uvs": "NAN"},
+     ".uvs[0] is nan; give finite texture coordinates (export it again)"),
+    ("mesh42.json", "body", "torso", {"vertices": 1e308},
+     ".vertices[0] is 1e+308; a vertex coordinate must be within ±1e+09"),
+    ("mesh42.json", "body", "torso", {"vertices": "x"},
+     ".vertices[0] is \"x\", expected a number; export it again"),
+    ("mesh42.json", "body", "torso", {"triangles": 2.5},
+     ".triangles[0] is 2.5, expected a whole number; export it again"),
+    ("mesh42.json", "body", "torso", {"triangles": 9},
+     " has uvs, triangles and vertices that do not fit together (uvs in pairs, triangles in "
+     "threes naming vertices); export it again"),
+])
+def test_spine_vertex_data_that_does_not_fit_is_refused(tmp_path, capsys, fixture, slot, name,
+                                                        change, expected):
+    def edit(doc):
+        a = _attachment(doc, slot, name)
+        for key, value in change.items():
+            if key in ("uvs", "vertices", "triangles") and not isinstance(value, list):
+                a[key][0] = value
+            else:
+                a[key] = value
+        return json.dumps(doc).replace('"NAN"', "NaN")
+
+    path = _spine_case(tmp_path, fixture, edit)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and no numpy warning on the way
+        _spine_refused(tmp_path, capsys, path, f"skins[0].attachments.{slot}.{name}{expected}")
+
+
+@pytest.mark.parametrize("bone", [-3, 5, 1.5])
+def test_spine_weight_of_a_bone_that_is_not_there_is_refused(tmp_path, capsys, bone):
+    def edit(doc):
+        assert len(doc["bones"]) == 5
+        _attachment(doc, "arm", "arm_upper")["vertices"][1] = bone
+
+    path = _spine_case(tmp_path, "mesh42.json", edit)
+    _spine_refused(tmp_path, capsys, path,
+                   f"skins[0].attachments.arm.arm_upper.vertices[1] is the bone index {bone:g}, "
+                   "not one of the skeleton's 5 bones (0..4); export it again")
+
+
+def test_a_spine_clipping_polygon_of_fewer_than_three_vertices_clips_nothing(tmp_path, capsys):
+    """As Spine's runtimes (clipStart): the frames equal those without the clipping attachment."""
+    def edit(doc):
+        _attachment(doc, "clip", "clip").update(vertexCount=0, vertices=[])
+
+    empty = _spine_case(tmp_path / "a", "clip42.json", edit)
+    none = _spine_case(tmp_path / "b", "clip42.json",
+                       lambda doc: [sk["attachments"].get("clip", {}).pop("clip", None)
+                                    for sk in doc["skins"]] and None)
+    for path in (empty, none):
+        assert main(["spine", "render", str(path), "--images", str(path.parent / "images"),
+                     "--out", str(path.parent / "out"), "--frames", "0-3", "--name", "f"]) == 0
+        err = capsys.readouterr().err
+        assert (f"sakuga-render: {empty}: warning: skins[0].attachments.clip.clip is a clipping "
+                "polygon of 0 vertices: it clips nothing\n" in err) == (path == empty)
+    for a, b in zip(frames_in(empty.parent / "out"), frames_in(none.parent / "out")):
+        assert a.read_bytes() == b.read_bytes()
+
+
+@pytest.mark.parametrize("change,expected", [
+    ({"strength": 1e300}, "the physics constraint 'hair0' diverges at frame 1 (strength 1e+300, "
+     "mass 1, damping 0.9): its spring leaves the finite numbers; lower its strength or raise "
+     "its mass"),
+    ({"mass": 1e-300}, "the physics constraint 'hair0' diverges at frame 1 (strength 140, mass "
+     "1e-300, damping 0.9): its spring leaves the finite numbers; lower its strength or raise "
+     "its mass"),
+    ({"fps": 1e9}, "the physics constraint 'hair0' steps 4.17e+07 times a frame (fps 1e+09 at 24 "
+     "fps), over the limit of 100; give it an fps of at most 2400 (Spine's default is 60)"),
+])
+def test_spine_physics_that_cannot_be_simulated_is_refused_at_once(tmp_path, capsys, change,
+                                                                  expected):
+    path = _spine_case(tmp_path, "physics42.json", lambda doc: doc["physics"][0].update(change))
+    t0 = time.monotonic()
+    _spine_refused(tmp_path, capsys, path, expected)
+    assert time.monotonic() - t0 < 30  # no hang
+
+
+def test_spine_physics_at_the_step_limit_plays(tmp_path):
+    from sakuga_render.io.spine.rig import load_spine
+
+    path = _spine_case(tmp_path, "physics42.json", lambda doc: doc["physics"][0].update(fps=2400))
+    assert load_spine(path, images=tmp_path / "images").rig.physics is not None
+
+
+@pytest.mark.parametrize("sequence,expected", [
+    ({"count": "HUGE"}, "count is a 10000-digit number, expected an integer"),
+    ({"count": 10**12}, "count is 1000000000000; a sequence has 1 to 10000 images"),
+    ({"count": 0}, "count is 0; a sequence has 1 to 10000 images"),
+    ({"start": -1}, "start is -1; the first image's number is 0 to 1000000000"),
+    ({"digits": 10**6}, "digits is 1000000; an image number has at most 9 digits (2: name01)"),
+])
+def test_spine_sequence_counts_are_bounded(tmp_path, capsys, sequence, expected):
+    def edit(doc):
+        _attachment(doc, "cloth", "cloth")["sequence"].update(sequence)
+        return json.dumps(doc).replace('"HUGE"', "9" * 10000)
+
+    path = _spine_case(tmp_path, "seq42.json", edit)
+    _spine_refused(tmp_path, capsys, path,
+                   f"skins[0].attachments.cloth.cloth.sequence.{expected}")
+
+
+def test_spine_atlas_region_outside_its_page_is_refused_before_any_output(tmp_path, capsys):
+    import shutil
+
+    for p in ("kumo42.json", "kumo42.png"):
+        shutil.copy(SPINE / p, tmp_path / p)
+    atlas = (SPINE / "kumo42.atlas").read_text()
+    assert "bounds:106,32,11,11" in atlas
+    (tmp_path / "kumo42.atlas").write_text(atlas.replace("bounds:106,32,11,11",
+                                                         "bounds:120,250,30,30"))
+    refused(tmp_path, capsys, ["spine", "render", tmp_path / "kumo42.json", "--atlas",
+                               tmp_path / "kumo42.atlas", "--out", tmp_path / "out"],
+            f"{tmp_path / 'kumo42.png'}: region 'hand' (120,250)-(150,280) lies outside its page "
+            "(128x256); export the atlas again")
+
+
+def test_the_limits_added_for_hostile_input_are_documented_in_the_readme_table():
+    from sakuga_render import limits
+
+    table = [line for line in (ROOT / "README.md").read_text().splitlines() if line.startswith("|")]
+    for value, words in ((limits.MAX_MESH_TRIANGLES, "triangles"),
+                         (limits.MAX_PHYSICS_STEPS_PER_FRAME, "steps per frame"),
+                         (limits.MAX_SEQUENCE_IMAGES, "sequence"),
+                         (limits.MAX_CAMERA_LAYER_PIXELS, "character layer"),
+                         (limits.MAX_REQUEST_BYTES, "request body"),
+                         (limits.MAX_JOBS if limits.MAX_JOBS == 64 else 64, "`--jobs` of `render` and `farm`")):
+        assert any(words in line and str(value) in line for line in table), (value, words)

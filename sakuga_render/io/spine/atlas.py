@@ -249,13 +249,44 @@ def decode_page(page: Page) -> Image.Image:
     return rgba.convert("RGBa")
 
 
+def _outside(region: Region, size: tuple[int, int]) -> ImageError | None:
+    """The refusal of a region that does not lie inside its page of ``size``, or None."""
+    left, top, right, bottom = region.footprint
+    pw, ph = size
+    if left < 0 or top < 0 or right > pw or bottom > ph:
+        return ImageError(f"region '{region.name}' ({left},{top})-({right},{bottom}) lies outside "
+                          f"its page ({pw}x{ph}); export the atlas again", file=region.page.image)
+    return None
+
+
+def check_region(region: Region) -> None:
+    """Refuse a region outside its page, from the page image's header (read once per page),
+    while the skeleton loads: before any output (a page that does not decode at all is
+    refused with the other images before the render starts)."""
+    path = Path(region.page.image)
+    try:
+        stamp = path.stat()
+        key = (str(path), stamp.st_mtime_ns, stamp.st_size)
+        size = _PAGE_SIZES.get(key)
+        if size is None:
+            with Image.open(path) as im:
+                size = _PAGE_SIZES[key] = im.size
+    except (OSError, ValueError, Image.DecompressionBombError):
+        return
+    problem = _outside(region, size)
+    if problem is not None:
+        raise problem
+
+
+_PAGE_SIZES: dict[tuple[str, int, int], tuple[int, int]] = {}
+
+
 def region_image(region: Region, page_image: Image.Image) -> Image.Image:
     """The region's kept rectangle, upright, ``width x height`` premultiplied pixels."""
     left, top, right, bottom = region.footprint
-    pw, ph = page_image.size
-    if left < 0 or top < 0 or right > pw or bottom > ph:
-        raise ImageError(f"region '{region.name}' ({left},{top})-({right},{bottom}) lies outside "
-                         f"its page ({pw}x{ph}); export the atlas again", file=region.page.image)
+    problem = _outside(region, page_image.size)
+    if problem is not None:
+        raise problem
     crop = page_image.crop((left, top, right, bottom))
     if region.rotate == 90:
         # stored a quarter turn counter-clockwise: a quarter turn clockwise brings it back

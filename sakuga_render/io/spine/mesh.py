@@ -22,10 +22,13 @@ The runtimes store vertices as float32; so does this reader.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from ...limits import MAX_KEY_VALUE, MAX_MESH_TRIANGLES
 
 from .bones import World
 from .curves import LINEAR, STEPPED, bezier_polyline, _polyline_value
@@ -49,6 +52,62 @@ class MeshGeometry:
     def n_values(self) -> int:
         """Length of a deform vector (2 per vertex, or 2 per weight entry)."""
         return 2 * (len(self.local) if self.local is not None else len(self.xy))  # type: ignore[arg-type]
+
+
+def _is_index(v: float, n: int) -> bool:
+    return math.isfinite(v) and v == int(v) and 0 <= v < n
+
+
+def _coordinate_problem(v: Sequence[float], i: int) -> str | None:
+    x = v[i]
+    if not (math.isfinite(x) and abs(x) <= MAX_KEY_VALUE):
+        return f".vertices[{i}] is {x:g}; a vertex coordinate must be within ±{MAX_KEY_VALUE:g}"
+    return None
+
+
+def vertices_problem(geo: AttachmentData, n_bones: int) -> str | None:
+    """What is wrong with a mesh's, path's or clipping polygon's vertex data (to follow
+    ``geo.where`` in a message), or None: every number finite, the triangles within
+    `MAX_MESH_TRIANGLES` naming vertices, a path of whole points, and the vertices either
+    ``x, y`` per vertex or weighted (a bone count, then ``bone, x, y, weight`` per bone, each
+    bone one of the skeleton's ``n_bones``) for exactly the attachment's vertex count."""
+    uvs, tris, v = geo.uvs, geo.triangles, geo.vertices
+    n = len(uvs) // 2
+    if len(tris) > 3 * MAX_MESH_TRIANGLES:
+        return (f" has {len(tris) // 3} triangles, over the limit of {MAX_MESH_TRIANGLES} "
+                "triangles of a mesh; simplify the mesh in Spine")
+    if len(uvs) % 2 or len(tris) % 3 or not all(_is_index(t, n) for t in tris):
+        return (" has uvs, triangles and vertices that do not fit together (uvs in pairs, "
+                "triangles in threes naming vertices); export it again")
+    for i, u in enumerate(uvs):
+        if not math.isfinite(u):
+            return f".uvs[{i}] is {u}; give finite texture coordinates (export it again)"
+    if geo.kind == "path":
+        need = 3 if geo.closed else 6
+        if n < need or n % 3:
+            return (f".vertexCount is {n}; {'a closed' if geo.closed else 'an open'} path "
+                    f"needs at least {need} vertices ({'one point' if geo.closed else 'two points'}"
+                    " with their handles), in threes; export it again")
+    counted = "vertexCount" if geo.kind in ("path", "clipping") else "uvs"
+    layout = (f" has {len(v)} vertex numbers, which are neither {2 * n} coordinates nor {n} "
+              f"weighted vertices (its {counted} gives {n} vertices); export it again")
+    if len(v) == 2 * n:
+        return next((p for i in range(len(v)) if (p := _coordinate_problem(v, i))), None)
+    i = 0
+    for _ in range(n):
+        if i >= len(v) or not _is_index(v[i], len(v)) or i + 1 + 4 * int(v[i]) > len(v):
+            return layout
+        count = int(v[i])
+        i += 1
+        for _ in range(count):
+            if not _is_index(v[i], n_bones):
+                return (f".vertices[{i}] is the bone index {v[i]:g}, not one of the "
+                        f"skeleton's {n_bones} bones (0..{n_bones - 1}); export it again")
+            for k in (i + 1, i + 2, i + 3):
+                if (p := _coordinate_problem(v, k)) is not None:
+                    return p
+            i += 4
+    return layout if i != len(v) else None
 
 
 def mesh_geometry(geo: AttachmentData, width: float, height: float,

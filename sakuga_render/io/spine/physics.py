@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from ...limits import MAX_PHYSICS_STEPS_PER_FRAME
 from ...motion import Target
 from .bones import RAD_DEG, SPINE_PI, BoneLocal, world_transform
 from .constraints import ConstraintData
@@ -378,10 +379,24 @@ class PhysicsTrack:
         return on_physics
 
 
+class PhysicsLimit(Exception):
+    """A constraint that cannot be simulated: ``constraints[index]`` needs more than
+    `MAX_PHYSICS_STEPS_PER_FRAME` steps a frame (``frame`` None), or its spring leaves the
+    finite numbers at ``frame`` (strengths or masses that make it explode)."""
+
+    def __init__(self, index: int, frame: int | None, steps: float = 0.0):
+        super().__init__(index, frame, steps)
+        self.index, self.frame, self.steps = index, frame, steps
+
+
 def simulate(constraints: Sequence[PhysicsData], resets, reference_scale: float, fps: float,
              channels: Sequence, n_frames: int, solve: Solver) -> PhysicsTrack:
     """Play the animation from frame 0 at ``fps`` as a runtime plays it and record every
-    constraint's state after each frame (see the module docstring)."""
+    constraint's state after each frame (see the module docstring). Raises `PhysicsLimit`."""
+    for j, c in enumerate(constraints):
+        steps = 1 / (c.step * fps)
+        if not steps <= MAX_PHYSICS_STEPS_PER_FRAME:
+            raise PhysicsLimit(j, None, steps)
     frames = np.arange(n_frames, dtype=np.float64)
     curves = {ch.target: ch.at_seconds(frames / fps) for ch in channels}
     track = PhysicsTrack(tuple(constraints), tuple(resets), reference_scale, fps,
@@ -394,9 +409,17 @@ def simulate(constraints: Sequence[PhysicsData], resets, reference_scale: float,
             time += 1 / fps
         values = {t: float(v[k]) for t, v in curves.items()}
         track._fire_resets(states, (k - 1) / fps if k else -1.0, k / fps, time)
-        solve(values, track._stepper(states, values, time))
+        try:
+            solve(values, track._stepper(states, values, time))
+            failed = False
+        except (ValueError, OverflowError, ZeroDivisionError):  # math.cos(inf), inf ** x, ...
+            failed = True  # a state left the finite numbers
+        rows = [st.row() for st in states]
+        bad = [j for j, row in enumerate(rows) if not all(map(math.isfinite, row))]
+        if bad or failed:
+            raise PhysicsLimit(bad[0] if bad else 0, k)
         track.times[k] = time
-        track.states[k] = [st.row() for st in states]
+        track.states[k] = rows
     return track
 
 

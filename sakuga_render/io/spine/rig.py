@@ -50,25 +50,26 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from ...errors import ImageError, ReferenceError_, SakugaError, SettingsError, did_you_mean
+from ...errors import (ImageError, ReferenceError_, SakugaError, SchemaError, SettingsError,
+                      did_you_mean)
 from ...motion import Target
 from ...pose import MeshPose, PartPose, Pose
 from ...raster import Source, Sources, prepare_source
 from ...rig import Canvas, Parameter, Role, probe_image
 from ...shapes import Shape
 from ...jsondoc import Node
-from ...limits import MAX_FRAMES
+from ...limits import MAX_FRAMES, MAX_PHYSICS_STEPS_PER_FRAME
 from ...transform import translate
 from .binary import skel_stem
-from .atlas import Region, decode_page, loose_region, read_atlas, region_image
+from .atlas import Region, check_region, decode_page, loose_region, read_atlas, region_image
 from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
 from ...timebase import n_frames_of
 from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, PathData,
                           PathShape, TransformData, ik_setup, path_setup, solve,
                           transform_setup, update_cache)
 from .curves import FPS, SpineChannel
-from .physics import PhysicsTrack, simulate
-from .mesh import MeshGeometry, deform_vector, mesh_geometry, world_vertices
+from .physics import PhysicsData, PhysicsLimit, PhysicsTrack, simulate
+from .mesh import MeshGeometry, deform_vector, mesh_geometry, vertices_problem, world_vertices
 from .skeleton import (DARK, DRAW_ORDER, AnimationData, AttachmentData, BoneData, DeformData,
                        Issue, SequenceData, SkeletonData, SlotData, attachment_issue,
                        check_animation_name, read_animation, read_skeleton, summarise_issues)
@@ -668,6 +669,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
     skel = read_skeleton(skeleton)
     warnings: list[str] = []
     file = skel.path
+    check_geometry(skel)
     anim_name = check_animation_name(skel, animation)
     anim = read_animation(skel, anim_name) if anim_name is not None else None
     if anim is not None and n_frames_of(anim.duration) > MAX_FRAMES:
@@ -799,6 +801,11 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 items.append(Drawable(key, att.name, att.where, None, np.eye(3), att.color, 1.0,
                                       geo, path=(att.closed, att.constant_speed, att.lengths)))
                 continue
+            if att.kind == "clipping" and len(att.uvs) < 6:  # as the runtimes (clipStart) do
+                if shown:
+                    warnings.append(f"{file}: warning: {att.where} is a clipping polygon of "
+                                    f"{len(att.uvs) // 2} vertices: it clips nothing")
+                continue
             if att.kind == "clipping":
                 end = skel.slot_index(att.end) if att.end in {s.name for s in skel.slots} else -1
                 geo = mesh_geometry(att, 0.0, 0.0, (att.skin, si, key))
@@ -813,6 +820,8 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 region = None
                 if kind == "atlas":
                     region = regions.get(path)
+                    if region is not None:
+                        check_region(region)
                     if region is None:
                         msg = (f"{att.where} needs the region '{path}', which is not in "
                                f"{where.name}; pack the atlas again with that image")
@@ -910,11 +919,39 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                    skel.transforms, cache, anim.deforms if anim is not None else (),
                    anim.sequences if anim is not None else (), skel.paths)
     if skel.physics:  # the smooth playback, simulated once from frame 0 (docs/spine.md)
-        rig = replace(rig, physics=simulate(
-            skel.physics, anim.physics_resets if anim is not None else (),
-            skel.reference_scale, FPS, motion.channels, n_frames, rig.solve_world))
+        try:
+            rig = replace(rig, physics=simulate(
+                skel.physics, anim.physics_resets if anim is not None else (),
+                skel.reference_scale, FPS, motion.channels, n_frames, rig.solve_world))
+        except PhysicsLimit as exc:
+            raise _physics_refusal(skel.physics[exc.index], exc, file) from None
     rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
     return SpineImport(rig, motion, skel, anim, warnings)
+
+
+def _physics_refusal(c: PhysicsData, exc: PhysicsLimit, file: Path) -> SakugaError:
+    """The one-line refusal of a physics constraint `simulate` cannot play."""
+    if exc.frame is None:
+        return SchemaError(
+            f"the physics constraint '{c.name}' steps {exc.steps:.3g} times a frame (fps "
+            f"{1 / c.step:g} at {FPS} fps), over the limit of {MAX_PHYSICS_STEPS_PER_FRAME}; "
+            f"give it an fps of at most {MAX_PHYSICS_STEPS_PER_FRAME * FPS} (Spine's default "
+            "is 60)", file=file)
+    return SchemaError(
+        f"the physics constraint '{c.name}' diverges at frame {exc.frame} (strength "
+        f"{c.strength:g}, mass {1 / c.mass_inverse:g}, damping {c.damping:g}): its spring "
+        "leaves the finite numbers; lower its strength or raise its mass", file=file)
+
+
+def check_geometry(skel: SkeletonData) -> None:
+    """Refuse, in one line, any skin's mesh, path or clipping polygon whose vertex data does
+    not fit (`sakuga_render.io.spine.mesh.vertices_problem`), before anything uses it."""
+    for s in skel.skins:
+        for a in s.attachments.values():
+            if a.kind in ("mesh", "path", "clipping"):
+                problem = vertices_problem(a, len(skel.bones))
+                if problem is not None:
+                    raise SchemaError(f"{a.where}{problem}", file=skel.path)
 
 
 def _mesh_of(skel: SkeletonData, att: AttachmentData, slot: int, key: str, region: Region
@@ -932,16 +969,7 @@ def _mesh_of(skel: SkeletonData, att: AttachmentData, slot: int, key: str, regio
         geo = parent
         if att.timelines:
             deform_key = (parent.skin, slot, parent.key)
-    try:
-        mesh = mesh_geometry(geo, region.original_width, region.original_height, deform_key)
-    except (ValueError, IndexError):
-        raise SakugaError(f"{geo.where}.vertices does not fit its {len(geo.uvs) // 2} uvs; "
-                          "export the skeleton again", file=skel.path) from None
-    if mesh.bones is not None and len(mesh.bones) and mesh.bones.max() >= len(skel.bones):
-        raise SakugaError(f"{geo.where}.vertices names bone {int(mesh.bones.max())}, but the "
-                          f"skeleton has {len(skel.bones)} bones; export the skeleton again",
-                          file=skel.path)
-    return mesh
+    return mesh_geometry(geo, region.original_width, region.original_height, deform_key)
 
 
 def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[RoleSpec],

@@ -34,6 +34,7 @@ import numpy as np
 
 from ...errors import DuplicateNameError, ReferenceError_, SakugaError, SchemaError, did_you_mean
 from ...jsondoc import Node, load_json, one_of
+from ...limits import MAX_SEQUENCE_IMAGES
 from ...motion import Target
 from .binary import is_skel, read_skel
 from .bones import INHERIT_MODES, BoneLocal
@@ -560,10 +561,16 @@ def _sequence(n: Node) -> tuple[int, int, int, int] | None:
     if not n.has("sequence"):
         return None
     sn = n.node("sequence", "object")
-    count = int(sn.get("count", "integer", 0))
-    if count < 1:
-        raise sn.error(f"count is {count}; a sequence needs at least one image")
-    return (count, int(sn.get("start", "integer", 1)), int(sn.get("digits", "integer", 0)),
+    values = {}
+    for key, default, lo, hi, meaning in (
+            ("count", 0, 1, MAX_SEQUENCE_IMAGES, "a sequence has 1 to {hi} images"),
+            ("start", 1, 0, 10**9, "the first image's number is 0 to {hi}"),
+            ("digits", 0, 0, 9, "an image number has at most {hi} digits (2: name01)")):
+        v = values[key] = int(sn.get(key, "integer", default))
+        if not lo <= v <= hi:
+            raise Node(v, sn.file, sn.child_path(key)).error(
+                f"is {v}; {meaning.format(hi=hi)}")
+    return (values["count"], values["start"], values["digits"],
             int(sn.get("setup", "integer", 0)))
 
 
@@ -573,6 +580,34 @@ def _read_attachment(n: Node, skin: str, slot: int, key: str, file: Path) -> Att
         from dataclasses import replace
         a = replace(a, seq=_sequence(n))
     return a
+
+
+def _floats(n: Node, key: str, whole: bool = False) -> tuple[float, ...]:
+    """The array ``n[key]`` of numbers (whole numbers with ``whole``) as float32 values; a
+    number too large for float32 is kept as it is, for `mesh.vertices_problem` to name."""
+    values = n.node(key, "array").value
+    for i, v in enumerate(values):
+        if not (isinstance(v, (int, float)) and not isinstance(v, bool)) or \
+                (whole and not (math.isfinite(v) and v == int(v))):
+            raise Node(v, n.file, f"{n.path}.{key}[{i}]").error(
+                f"is {_json_text(v)}, expected {'a whole number' if whole else 'a number'}; "
+                "export it again")
+    return tuple(f32(v) if abs(v) <= _F32_MAX else float(v) for v in values)
+
+
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+def _vertex_count(n: Node) -> int:
+    """A path's or clipping polygon's ``vertexCount``, at most what its ``vertices`` can hold
+    (two numbers a vertex at the least)."""
+    count = int(n.get("vertexCount", "integer"))
+    held = len(n.value.get("vertices", [])) if isinstance(n.value.get("vertices"), list) else 0
+    if not 0 <= count <= held // 2:
+        raise Node(count, n.file, f"{n.path}.vertexCount").error(
+            f"is {count}, but its {held} vertex numbers cannot hold {count} vertices; export it "
+            "again")
+    return count
 
 
 def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
@@ -592,18 +627,14 @@ def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
                                   parent_skin=n.get("skin", "string", None, nullable=True),
                                   timelines=bool(n.get("timelines", "boolean",
                                                        n.get("deform", "boolean", True))))
-        uvs = tuple(f32(n.node("uvs", "array").value[k]) for k in range(len(n.value["uvs"])))
-        tris = tuple(int(v) for v in n.node("triangles", "array").value)
-        verts = tuple(f32(v) for v in n.node("vertices", "array").value)
-        if len(uvs) % 2 or len(tris) % 3 or any(not 0 <= t < len(uvs) // 2 for t in tris):
-            raise n.error("has uvs, triangles and vertices that do not fit together (uvs in "
-                          "pairs, triangles in threes naming vertices); export it again")
+        uvs, verts = _floats(n, "uvs"), _floats(n, "vertices")
+        tris = tuple(int(v) for v in _floats(n, "triangles", whole=True))
+        # how they fit together, and the limits: `mesh.vertices_problem` (for every reader)
         return AttachmentData(skin, slot, key, kind, name, path, n.path, color=color,
                               sequence=n.has("sequence"), uvs=uvs, triangles=tris,
                               vertices=verts)
     if kind == "path":
-        count = int(n.get("vertexCount", "integer"))
-        verts = tuple(f32(v) for v in n.node("vertices", "array").value)
+        count, verts = _vertex_count(n), _floats(n, "vertices")
         lengths = [f32(v) for v in n.node("lengths", "array").value] if n.has("lengths") else []
         lengths += [0.0] * max(0, count // 3 - len(lengths))
         return AttachmentData(skin, slot, key, kind, name, path, n.path, uvs=(0.0,) * (2 * count),
@@ -611,8 +642,7 @@ def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
                               constant_speed=bool(n.get("constantSpeed", "boolean", True)),
                               lengths=tuple(lengths))
     if kind == "clipping":
-        count = int(n.get("vertexCount", "integer"))
-        verts = tuple(f32(v) for v in n.node("vertices", "array").value)
+        count, verts = _vertex_count(n), _floats(n, "vertices")
         return AttachmentData(skin, slot, key, kind, name, path, n.path, uvs=(0.0,) * (2 * count),
                               vertices=verts, end=n.get("end", "string", None, nullable=True))
     if kind != "region":
