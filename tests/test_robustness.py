@@ -1245,5 +1245,5 @@ def test_the_limits_added_for_hostile_input_are_documented_in_the_readme_table()
                          (limits.MAX_SEQUENCE_IMAGES, "sequence"),
                          (limits.MAX_CAMERA_LAYER_PIXELS, "character layer"),
                          (limits.MAX_REQUEST_BYTES, "request body"),
-                         (limits.MAX_JOBS if limits.MAX_JOBS == 64 else 64, "`--jobs` of `render` and `farm`")):
+                         (64, "`--jobs` of `render` and `farm`")):
         assert any(words in line and str(value) in line for line in table), (value, words)
