@@ -1236,10 +1236,11 @@ def test_spine_atlas_region_outside_its_page_is_refused_before_any_output(tmp_pa
             "(128x256); export the atlas again")
 
 
-def test_the_limits_added_for_hostile_input_are_documented_in_the_readme_table():
+def test_the_limits_added_for_hostile_input_are_documented_in_the_limits_table():
     from sakuga_render import limits
 
-    table = [line for line in (ROOT / "README.md").read_text().splitlines() if line.startswith("|")]
+    table = [line for line in (ROOT / "docs" / "cli.md").read_text().splitlines()
+             if line.startswith("|")]
     for value, words in ((limits.MAX_MESH_TRIANGLES, "triangles"),
                          (limits.MAX_PHYSICS_STEPS_PER_FRAME, "steps per frame"),
                          (limits.MAX_SEQUENCE_IMAGES, "sequence"),
