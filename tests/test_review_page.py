@@ -292,13 +292,13 @@ def test_static_page_in_chromium(browser, wave, page):
     b.evaluate(f"sakugaReview.seek({nxt})")
     _settle(b)
     plain = _canvas_png(b, "sakuga")
-    b.key("o", "KeyO", 79)
+    b.key("n", "KeyN", 78)
     _settle(b)
     onion = _canvas_png(b, "sakuga")
     assert np.abs(plain - onion).mean() > 0.3
 
     # play: space starts, frames advance, space stops
-    b.key("o", "KeyO", 79)
+    b.key("n", "KeyN", 78)
     b.evaluate("sakugaReview.seek(0)")
     b.key(" ", "Space", 32)
     b.wait_for("sakugaReview.state.frame > 5")
@@ -485,3 +485,236 @@ def test_static_page_shows_the_command_that_saves(browser, tmp_path, capsys):
     assert main(words[1:]) == 0
     assert load_shot(path).settings == apply_overrides(settings, spacing=Spacing.EVEN, tame=3.0)
     assert b.console_errors() == []
+
+
+# ---------------------------------------------------------------------------
+# sound, dialogue track, camera column, player
+
+
+TALK = ROOT / "rigs" / "hana" / "talk.shot.json"
+
+
+@pytest.fixture(scope="module")
+def talk_page(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("talk")
+    assert main(["review", str(TALK), "-o", str(folder), "--scale", str(SCALE), "--quiet"]) == 0
+    return folder
+
+
+def test_talk_page_carries_its_dialogue(talk_page):
+    import wave as wavefile
+
+    from sakuga_render.audio import read_wav, shot_samples
+
+    shot = api.open_shot(TALK)
+    plan = shot.plan
+    data = _data(talk_page)
+    n = plan.n_frames
+    wav = read_wav(ROOT / "rigs" / "hana" / "dialogue.wav")
+    assert data["audio"]["url"] == "audio/dialogue.wav"
+    # the page's sound is the shot's length, sample for sample what the movie carries
+    with wavefile.open(str(talk_page / "audio" / "dialogue.wav"), "rb") as w:
+        assert (w.getnchannels(), w.getsampwidth(), w.getframerate()) == (1, 2, wav.rate)
+        pcm = np.frombuffer(w.readframes(w.getnframes()), "<i2")
+    want = np.round(np.clip(shot_samples(wav, n), -1, 1) * 32767).astype("<i2")
+    assert np.array_equal(pcm, want) and len(pcm) == round(n * wav.rate / 24)
+    # the waveform: 4 peaks a frame, loud in the speech the plan found and quiet outside it
+    peaks = np.array(data["waveform"]["peak"]).reshape(n, data["waveform"]["bins_per_frame"])
+    assert peaks.max() == 1.0
+    speech = np.zeros(n, bool)
+    for a, b in data["dialogue"]["speech_audio"]:
+        speech[a:b + 1] = True
+    assert data["dialogue"]["speech_audio"] == [list(r) for r in plan.audio.audio_ranges]
+    assert peaks[speech].max(axis=1).mean() > 4 * peaks[~speech].max(axis=1).mean()
+    f = int(np.argmax(peaks.max(axis=1)))
+    a = round(f * wav.rate / 24)
+    assert abs(np.abs(wav.samples[a:a + wav.rate // 24]).max() / np.abs(wav.samples).max()
+               - peaks[f].max()) < 1e-3
+    holds = data["dialogue"]["holds"]
+    assert [h["shape"] for h in holds] == [h.shape.value for h in plan.audio.holds]
+    assert data["pan"] is None  # no camera in the talk shot
+
+
+def test_pan_column_of_a_camera_move(browser, tmp_path):
+    shot = api.open_shot(ROOT / "rigs" / "hana" / "pan.shot.json")
+    from sakuga_render.review.page import _pan
+
+    pan = _pan(shot.plan)
+    cam = [c for c in shot.plan.channels if c.target.kind == "camera"]
+    assert pan["channels"] == [c.target.label for c in cam] == ["camera.x"]
+    assert pan["values"][0] == [round(float(v), 4) for v in cam[0].values]
+    moves = np.abs(np.diff(cam[0].values)) > 1e-9
+    assert pan["moves"] == [False] + [bool(m) for m in moves]
+    # in the page: a PAN column, the camera's place where its move starts and where it ends
+    assert main(["review", str(ROOT / "rigs" / "hana" / "pan.shot.json"), "-o",
+                 str(tmp_path / "page"), "--scale", "0.1", "--quiet"]) == 0
+    assert _data(tmp_path / "page")["pan"] == pan
+    b = browser
+    b.navigate((tmp_path / "page" / "index.html").as_uri())
+    b.wait_for("document.body.dataset.ready === '1'")
+    heads = b.evaluate("Array.from(document.querySelectorAll('#xsheet th')).map(t => t.textContent)")
+    assert heads == ["sec+fr", "body", "hair", "camera", "PAN", "mouth", "eyes"] or \
+        heads[-1] == "PAN"
+    cells = b.evaluate("Array.from(document.querySelectorAll('#xsheet tbody td.pan'))"
+                       ".map(td => [td.textContent, td.classList.contains('hold')])")
+    n = shot.plan.n_frames
+    x = cam[0].values
+    last = max(f for f in range(n) if pan["moves"][f])
+    labelled = [f for f, (text, _) in enumerate(cells) if text]
+    assert labelled[0] == 0 and cells[0][0] == f"x {round(float(x[0]), 1):g}"
+    assert last in labelled and cells[last][0] == f"x {round(float(x[last]), 1):g}"
+    assert all(hold for f, (text, hold) in enumerate(cells) if 0 < f < last and not text)
+    assert b.console_errors() == []
+
+
+def _frame_and_sound(b: Browser):
+    """The page's frame, the sound's position (in frames) that picked it, and whether the
+    sound is paused, read together after an animation frame."""
+    state = b.evaluate("new Promise(r => requestAnimationFrame(() => setTimeout(() => "
+                       "r([sakugaReview.state.frame, sakugaReview.state.clock, "
+                       "sakugaReview.state.heard, sakugaAudio.currentTime, sakugaAudio.paused]))))",
+                       await_promise=True)
+    frame, clock, heard, now, paused = state
+    if clock == "sound":  # the frame on screen is the sound's frame at that moment
+        assert frame == int(heard * 24 + 1e-6) and now >= heard, state
+    return frame, now * 24, paused, clock
+
+
+def test_talk_page_plays_its_dialogue_in_sync_in_chromium(browser, talk_page):
+    b = browser
+    b.events.clear()
+    b.navigate((talk_page / "index.html").as_uri())
+    b.wait_for("document.body.dataset.ready === '1' && sakugaAudio.readyState >= 2")
+    data = _data(talk_page)
+    n = data["n_frames"]
+    # the sheet's dialogue track: one cell a frame, its bars the waveform, speech in yellow
+    cells = b.evaluate("Array.from(document.querySelectorAll('#xsheet tbody td.snd')).map(td => "
+                       "[td.classList.contains('speech'), td.children.length, "
+                       "parseFloat(td.children[1].style.width)])")
+    assert len(cells) == n and all(c[1] == 4 for c in cells)
+    speech = {f for a, z in data["dialogue"]["speech_audio"] for f in range(a, z + 1)}
+    assert {f for f, c in enumerate(cells) if c[0]} == speech
+    assert [c[2] for c in cells] == [round(100 * data["waveform"]["peak"][4 * f + 1], 1)
+                                     for f in range(n)]
+    # play from frame 30: the sound starts at 30/24 s and the frames follow its clock
+    b.evaluate("sakugaReview.seek(30)")
+    b.key(" ", "Space", 32)
+    b.wait_for("!sakugaAudio.paused && sakugaAudio.currentTime > 0")
+    assert b.evaluate("sakugaReview.state.soundFrom") == 30
+    assert b.evaluate("sakugaAudio.currentTime") * 24 >= 30
+    for _ in range(4):
+        frame, heard, paused, clock = _frame_and_sound(b)
+        assert not paused and clock == "sound"
+    b.key("k", "KeyK", 75)  # stop: the sound stops with the picture
+    assert b.evaluate("sakugaAudio.paused") is True
+    # loop in 10, out 20: the sound goes back to frame 10 with the picture
+    b.evaluate("sakugaReview.seek(10)")
+    b.key("i", "KeyI", 73)
+    b.evaluate("sakugaReview.seek(20)")
+    b.key("o", "KeyO", 79)
+    assert b.evaluate("sakugaReview.range()") == [10, 20]
+    assert b.evaluate("document.getElementById('range-info').textContent") == \
+        "loop 10-20 (0+10-0+20)"
+    b.key("Home", "Home", 36)
+    assert b.evaluate("sakugaReview.state.frame") == 10
+    b.key("l", "KeyL", 76)
+    seen = set()
+    for _ in range(30):
+        frame, heard, paused, clock = _frame_and_sound(b)
+        seen.add(frame)
+        assert 10 <= frame <= 20 and 9.99 <= heard <= 24, (frame, heard)
+        if len(seen) > 8 and frame < 14 and max(seen) >= 18:
+            break
+    assert max(seen) >= 18 and min(seen) <= 13  # it wrapped round to the in point
+    assert b.evaluate("sakugaReview.state.soundFrom") == 10
+    # speed 0.5x plays the sound at half rate; J plays backwards without sound
+    b.key("s", "KeyS", 83)
+    assert b.evaluate("[sakugaReview.state.speed, sakugaAudio.playbackRate]") == [0.5, 0.5]
+    b.key("j", "KeyJ", 74)
+    b.wait_for("sakugaAudio.paused")
+    f1 = b.evaluate("sakugaReview.state.frame")
+    b.wait_for(f"sakugaReview.state.frame !== {f1}")
+    assert b.evaluate("document.body.dataset.playing") == "backward"
+    b.key("k", "KeyK", 75)
+    b.key("s", "KeyS", 83)
+    b.key("x", "KeyX", 88)
+    assert b.evaluate("sakugaReview.range()") == [0, n - 1]
+    # scrubbing plays the frame's sound, then stops
+    b.evaluate("(() => { const s = document.getElementById('scrub'); s.value = 50; "
+               "s.dispatchEvent(new Event('input', {bubbles: true})); })()")
+    assert abs(b.evaluate("sakugaAudio.currentTime") * 24 - 50) < 1
+    b.wait_for("sakugaAudio.paused")
+    assert b.evaluate("sakugaAudio.currentTime") * 24 < 54
+    # m turns the sound off: playing keeps it quiet
+    b.key("m", "KeyM", 77)
+    b.key(" ", "Space", 32)
+    b.wait_for("sakugaReview.state.frame > 53")
+    assert b.evaluate("sakugaAudio.paused") is True
+    b.key(" ", "Space", 32)
+    assert b.console_errors() == []
+
+
+def test_player_burn_in_onion_help_and_errors_in_chromium(browser, wave, page):
+    from sakuga_render.review.movie import timecode
+
+    shot, rig, motion, plan, smooth = wave
+    folder, _ = page
+    b = browser
+    b.events.clear()
+    b.navigate((folder / "index.html").as_uri())
+    b.wait_for("document.body.dataset.ready === '1'")
+    _natural_size(b)
+    assert b.evaluate("document.getElementById('sound-label').hidden") is True  # no dialogue
+    f = 22
+    b.evaluate(f"sakugaReview.seek({f})")
+    _settle(b)
+    plain = _canvas_png(b, "sakuga")
+    # burn-in: frame number and timecode bottom left, the drawing and exposure bottom right
+    b.key("b", "KeyB", 66)
+    _settle(b)
+    burnt = _canvas_png(b, "sakuga")
+    h, w = plain.shape[:2]
+    changed = np.abs(burnt - plain).max(axis=2) > 30
+    assert changed[h - h // 6:, : w // 3].mean() > 0.05 and changed[h - h // 6:, -w // 3:].mean() > 0.05
+    assert changed[: h - h // 5].mean() == 0  # nothing above the burn-in line
+    assert b.evaluate(f"sakugaReview.timecode({24 * 61 + 5})") == timecode(24 * 61 + 5) == \
+        "00:01:01:05"
+    b.key("b", "KeyB", 66)
+    # onion skin of 2 drawings before and after shows more ghosts than of 1
+    b.key("n", "KeyN", 78)
+    _settle(b)
+    one = _canvas_png(b, "sakuga")
+    b.evaluate("(() => { const s = document.getElementById('onion-n'); s.value = '2'; "
+               "s.dispatchEvent(new Event('change')); })()")
+    _settle(b)
+    two = _canvas_png(b, "sakuga")
+    assert np.abs(one - plain).mean() > 0.3 and np.abs(two - one).mean() > 0.1
+    starts = [g for g in range(plan.n_frames) if plan.time_map.starts[g]]
+    current = max(g for g in starts if g <= f)
+    before = [g for g in starts if g < current]
+    after = [g for g in starts if g > f]
+    assert b.evaluate(f"sakugaReview.onionFrames(sakugaReview.data().sakuga, {f})") == \
+        [[-1, before[-1]], [-2, before[-2]], [1, after[0]], [2, after[1]]]
+    b.key("n", "KeyN", 78)
+    # the keys' help opens with ? and closes with Escape
+    assert b.evaluate("document.getElementById('help').hidden") is True
+    b.key("?", "Slash", 191)
+    assert b.evaluate("document.getElementById('help').hidden") is False
+    assert "loop in: this frame" in b.evaluate("document.getElementById('help-body').textContent")
+    b.key("Escape", "Escape", 27)
+    assert b.evaluate("document.getElementById('help').hidden") is True
+    # , and . step frames as the arrows do; full screen shows the viewer alone
+    b.key(".", "Period", 190)
+    assert b.evaluate("sakugaReview.state.frame") == f + 1
+    b.key(",", "Comma", 188)
+    assert b.evaluate("sakugaReview.state.frame") == f
+    b.key("f", "KeyF", 70)
+    b.wait_for("document.fullscreenElement && document.fullscreenElement.id === 'viewer'")
+    b.key("f", "KeyF", 70)
+    b.wait_for("!document.fullscreenElement")
+    # an error in the page is shown in the page, not only in the console
+    assert b.evaluate("document.getElementById('errors').hidden") is True
+    b.evaluate("setTimeout(() => { throw new Error('boom'); }, 0)")
+    b.wait_for("!document.getElementById('errors').hidden")
+    assert "page error" in b.evaluate("document.getElementById('errors').textContent")
+    assert "boom" in b.evaluate("document.getElementById('errors').textContent")

@@ -186,6 +186,16 @@ def _text_box(draw: ImageDraw.ImageDraw, xy: tuple[int, int], text: str, font,
     return rect
 
 
+def timecode(frame: int, fps: int = FPS) -> str:
+    """SMPTE-style timecode ``HH:MM:SS:FF`` of a 0-based frame (non-drop, ``fps`` a second).
+
+    >>> timecode(0), timecode(23), timecode(24), timecode(24 * 3661 + 5)
+    ('00:00:00:00', '00:00:00:23', '00:00:01:00', '01:01:01:05')
+    """
+    s, f = divmod(int(frame), fps)
+    return f"{s // 3600:02d}:{s // 60 % 60:02d}:{s % 60:02d}:{f:02d}"
+
+
 def hold_position(plan: Plan, frame: int) -> tuple[int, int]:
     """``(position, length)`` of ``frame`` in its body drawing's hold, 1-based.
 
@@ -206,7 +216,7 @@ def compose_frame(smooth: np.ndarray, sakuga: np.ndarray, frame: int, plan: Plan
     """Put two RGB panels side by side and draw the labels and (optionally) the burn-in.
 
     Labels "smooth" and "sakuga" are always drawn (top left of each panel).
-    Burn-in: ``frame N`` on both panels; on the sakuga panel the body drawing
+    Burn-in: ``frame N  HH:MM:SS:FF`` (its `timecode`) on both panels; on the sakuga panel the body drawing
     number and its exposure (key in red, inbetween, held), and a red dot at the
     top right on frames where a new drawing starts.
     """
@@ -225,8 +235,9 @@ def compose_frame(smooth: np.ndarray, sakuga: np.ndarray, frame: int, plan: Plan
     if burn_in:
         tm = plan.time_map
         exposure = plan.exposure(frame)
-        _text_box(draw, (m, h - m), f"frame {frame}", small, anchor="ld")
-        _text_box(draw, (w + m, h - m), f"frame {frame}", small, anchor="ld")
+        stamp = f"frame {frame}  {timecode(frame)}"
+        _text_box(draw, (m, h - m), stamp, small, anchor="ld")
+        _text_box(draw, (w + m, h - m), stamp, small, anchor="ld")
         colour = {"key": (255, 120, 110), "inbetween": (140, 200, 255),
                   "held": (200, 200, 200)}[exposure]
         pos, length = hold_position(plan, frame)
@@ -449,7 +460,7 @@ def _mp4_writer(tmp: Path, audio: tuple[Path, int] | None = None):
                           ffmpeg_log_level="error", output_params=params, **extra)
 
 
-def _dialogue(plan: Plan):
+def dialogue_wav(plan: Plan):
     """The WAV the plan's mouth follows (read again for a smooth plan), or None."""
     if plan.audio is not None:
         return plan.audio.wav
@@ -495,7 +506,7 @@ def write_movie(rig: RenderableRig, plan: Plan, smooth_plan: Plan, path: str | P
                           f"{plan.n_frames}; build both from the same shot", file=path)
     size = panel_size(rig, scale)
     note = None
-    wav = _dialogue(plan)  # a broken WAV stops here, before anything is written
+    wav = dialogue_wav(plan)  # a broken WAV stops here, before anything is written
     if fmt == "mp4" and ffmpeg_exe() is None:
         path = path.with_suffix(".png")
         fmt = "png"

@@ -51,7 +51,7 @@ from PIL import Image
 
 from .. import checks
 from ..errors import OutputError, SakugaError, SettingsError
-from ..io.atomic import write_bytes, write_text
+from ..io.atomic import atomic_path, write_bytes, write_text
 from ..io.overwrite import check_stays_inside
 from ..jsondoc import MAX_INTEGER
 from ..interfaces import HasBones
@@ -60,7 +60,7 @@ from ..plan import Plan
 from ..pose import Pose
 from .graphs import channel_groups
 from .server import Endpoint, serve_folder
-from .movie import FPS, FrameRenderer, opaque_background, panel_size
+from .movie import FPS, FrameRenderer, dialogue_wav, opaque_background, panel_size
 from .timesheet import sheet_tracks
 
 __all__ = [
@@ -240,6 +240,64 @@ def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, An
     return groups
 
 
+#: Waveform bins per frame in the page's dialogue track (each the peak of |sample| in 1/96 s).
+WAVE_BINS = 4
+
+
+def sound_data(wav, n_frames: int) -> tuple[dict[str, Any], dict[str, Any], np.ndarray]:
+    """The page's ``audio`` and ``waveform`` entries and the mono samples it plays.
+
+    The sound is the shot's length exactly, as the movie carries it
+    (`sakuga_render.audio.shot_samples`: cut at the shot's end, or padded with
+    silence): sample ``round(f * rate / 24)`` plays at frame ``f``. The
+    waveform holds, per frame, `WAVE_BINS` peaks of ``|sample|`` as fractions of
+    the loudest sample of the clip.
+    """
+    from ..audio import shot_samples
+
+    x = shot_samples(wav, n_frames)
+    edges = np.round(np.arange(n_frames * WAVE_BINS + 1) * wav.rate / (FPS * WAVE_BINS)
+                     ).astype(np.int64)
+    edges = np.clip(edges, 0, len(x))
+    mag = np.abs(x)
+    peaks = np.array([mag[a:b].max() if b > a else 0.0 for a, b in zip(edges[:-1], edges[1:])])
+    top = float(mag.max()) if len(mag) else 0.0
+    norm = peaks / top if top > 0 else peaks
+    url = f"audio/{Path(str(wav.path)).stem}.wav"
+    audio = {"url": url, "file": Path(str(wav.path)).name, "rate": int(wav.rate),
+             "format": wav.describe(), "duration_s": round(len(x) / wav.rate, 4),
+             "note": "mono, 16-bit, cut or padded to the shot's length as in the movie"}
+    waveform = {"bins_per_frame": WAVE_BINS, "peak": _round(norm),
+                "peak_dbfs": round(20 * float(np.log10(top)), 2) if top > 0 else None}
+    return audio, waveform, x
+
+
+def _dialogue(plan: Plan) -> dict[str, Any] | None:
+    """What the dialogue track shows beside the sheet: speech and the mouth's holds."""
+    if plan.audio is None:
+        return None
+    a = plan.audio
+    return {"file": Path(str(a.wav.path)).name, "offset_frames": a.offset,
+            "speech_audio": [list(r) for r in a.audio_ranges],
+            "speech": [list(r) for r in a.ranges],
+            "holds": [{"frames": [h.first, h.last], "shape": h.shape.value, "kind": h.kind}
+                      for h in a.holds]}
+
+
+def _pan(plan: Plan) -> dict[str, Any] | None:
+    """The camera's column: its channels' values per frame and where it moves (None: no camera)."""
+    chans = [c for c in plan.channels if c.target.kind == "camera"]
+    if not chans:
+        return None
+    values = np.array([c.values for c in chans], dtype=np.float64)
+    moving = np.zeros(plan.n_frames, dtype=bool)
+    if plan.n_frames > 1:
+        step = np.any(np.abs(np.diff(values, axis=1)) > 1e-9, axis=0)
+        moving[1:] = step  # frame f shows a new camera position
+    return {"channels": [c.target.label for c in chans],
+            "values": [_round(v) for v in values], "moves": [bool(m) for m in moving]}
+
+
 def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingPool,
               sakuga: Frames, smooth: Frames, decision: dict[str, Any] | None = None
               ) -> dict[str, Any]:
@@ -260,7 +318,7 @@ def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingP
         "sakuga": versions["sakuga"], "smooth": versions["smooth"],
         "xsheet": _xsheet(plan), "graphs": _graphs(plan, smooth_plan, rig),
         "settings": plan.settings.to_json(), "summary": plan.summary(),
-        "decision": decision,
+        "decision": decision, "dialogue": _dialogue(plan), "pan": _pan(plan),
     }
 
 
@@ -317,6 +375,10 @@ def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan:
     data = page_data(name, rig, plan, smooth_plan, pool,
                      FrameRenderer(rig, plan, size, sources=sources),
                      FrameRenderer(rig, smooth_plan, size, sources=sources), decision)
+    wav = dialogue_wav(plan)
+    sound = None
+    if wav is not None:
+        data["audio"], data["waveform"], sound = sound_data(wav, plan.n_frames)
     img = folder / "img"
     img.mkdir(parents=True, exist_ok=True)
     for n, png in pool.png.items():
@@ -326,6 +388,13 @@ def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan:
     for old in img.iterdir():
         if _IMG_RE.match(old.name) and old.name not in pool.png:
             old.unlink()
+    if sound is not None:
+        from ..audio import write_pcm16
+
+        (folder / "audio").mkdir(exist_ok=True)
+        assert wav is not None
+        with atomic_path(folder / data["audio"]["url"]) as tmp:
+            write_pcm16(tmp, sound, wav.rate)
     _write_assets(folder)
     write_text(folder / "data.js", _data_js(data))
     write_text(folder / "data.json", json.dumps(data, indent=1, ensure_ascii=False) + "\n")

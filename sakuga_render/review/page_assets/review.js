@@ -11,7 +11,8 @@
     return;
   }
   const S = { frame: 0, playing: false, mode: "side", showing: "sakuga", wipe: 0.5,
-              onion: false, loop: true, version: 0, live: null, lastShownMs: null };
+              onion: false, onionN: 1, loop: true, version: 0, live: null, lastShownMs: null,
+              dir: 1, speed: 1, inPt: null, outPt: null, burnIn: false, sound: true };
   const urlImages = new Map();   // url -> {el, promise}
   let drawables = [];            // per image index: {el, ready, promise}
   let tinted = new Map();        // "idx:colour" -> canvas
@@ -97,15 +98,52 @@
     if (clipX !== undefined) { ctx.beginPath(); ctx.rect(clipX, 0, D.size[0] - clipX, D.size[1]); ctx.clip(); }
     ctx.drawImage(d.el, 0, 0);
     if (S.onion) {
-      const a = holdStart(v, f), b = nextStart(v, f);
-      // darken: a ghost shows only where it is darker than the frame (its lines and fills)
+      // darken: a ghost shows only where it is darker than the frame (its lines and fills);
+      // N drawings before in red, N after in green, fainter with distance
       ctx.globalCompositeOperation = "darken";
-      ctx.globalAlpha = 0.6;
-      if (a > 0) { const t = tint(v.images[a - 1], "#ff8c8c"); if (t) ctx.drawImage(t, 0, 0); }
-      if (b < D.n_frames) { const t = tint(v.images[b], "#7ed67e"); if (t) ctx.drawImage(t, 0, 0); }
+      for (const [k, g] of onionFrames(v, f)) {
+        const t = tint(v.images[g], k < 0 ? "#ff8c8c" : "#7ed67e");
+        ctx.globalAlpha = 0.6 / Math.abs(k);
+        if (t) ctx.drawImage(t, 0, 0);
+      }
     }
     ctx.restore();
+    if (S.burnIn) burnIn(ctx, which, f);
     return d.name;
+  }
+
+  // [k, frame]: the first frame of the k-th drawing before (k < 0) or after (k > 0) frame f's
+  function onionFrames(v, f) {
+    const out = [];
+    let a = holdStart(v, f);
+    for (let k = 1; k <= S.onionN && a > 0; k++) { a = holdStart(v, a - 1); out.push([-k, a]); }
+    let b = f;
+    for (let k = 1; k <= S.onionN; k++) { b = nextStart(v, b); if (b >= D.n_frames) break; out.push([k, b]); }
+    return out;
+  }
+  function timecode(f) {
+    const s = Math.floor(f / D.fps), p = (x) => String(x).padStart(2, "0");
+    return `${p(Math.floor(s / 3600))}:${p(Math.floor(s / 60) % 60)}:${p(s % 60)}:${p(f % D.fps)}`;
+  }
+  function burnIn(ctx, which, f) {
+    // as the movie's burn-in: frame number and timecode; on sakuga the drawing and its exposure
+    const [w, h] = D.size, fs = Math.max(9, Math.round(h / 24)), m = Math.max(3, fs >> 1);
+    ctx.save();
+    ctx.font = `${fs}px "DejaVu Sans", sans-serif`;
+    ctx.textBaseline = "bottom";
+    const box = (text, x, y, colour, right) => {
+      const tw = ctx.measureText(text).width, x0 = right ? x - tw : x;
+      ctx.fillStyle = "rgb(24,24,32)"; ctx.fillRect(x0 - 3, y - fs - 3, tw + 6, fs + 5);
+      ctx.fillStyle = colour; ctx.fillText(text, x0, y);
+    };
+    box(`frame ${f}  ${timecode(f)}`, m, h - m, "#fff", false);
+    const v = D[which];
+    if (which !== "smooth" && v.exposure) {
+      const a = holdStart(v, f), b = nextStart(v, f), ex = v.exposure[f];
+      const colour = { key: "rgb(255,120,110)", inbetween: "rgb(140,200,255)", held: "rgb(200,200,200)" }[ex];
+      box(`drawing ${v.drawing[f]} (${f - a + 1}/${b - a})  ${ex.toUpperCase()}`, w - m, h - m, colour, true);
+    }
+    ctx.restore();
   }
 
   let pendingRedraw = false;
@@ -172,25 +210,105 @@
       setFrame(Math.min(nextStart(v, S.frame), D.n_frames - 1));
     }
   }
+  // the frames played: the loop in/out points, else the whole shot
+  function range() {
+    const a = S.inPt === null ? 0 : S.inPt, b = S.outPt === null ? D.n_frames - 1 : S.outPt;
+    return a <= b ? [a, b] : [b, a];
+  }
   let t0 = 0, f0 = 0;
-  function play(on) {
+  // play(true, dir): forwards (1) or backwards (-1) at S.speed; with sound, forwards follows
+  // the audio's clock (the sound is the master, as in an editing program)
+  function play(on, dir) {
     S.playing = on;
+    if (dir !== undefined) S.dir = dir;
     $("play").textContent = on ? "pause" : "play";
+    document.body.dataset.playing = on ? (S.dir > 0 ? "forward" : "backward") : "";
     if (on) {
-      if (S.frame >= D.n_frames - 1) S.frame = 0;
+      const [a, b] = range();
+      if (S.dir > 0 && (S.frame >= b || S.frame < a)) S.frame = a;
+      if (S.dir < 0 && (S.frame <= a || S.frame > b)) S.frame = b;
       f0 = S.frame; t0 = performance.now();
+      Sound.start(S.frame);
       requestAnimationFrame(tick);
+    } else {
+      Sound.stop();
     }
   }
   function tick(now) {
     if (!S.playing) return;
-    let f = f0 + Math.floor((now - t0) * D.fps / 1000);
-    if (f >= D.n_frames) {
-      if (S.loop) { f0 = 0; t0 = now; f = 0; } else { setFrame(D.n_frames - 1); play(false); return; }
+    const [a, b] = range();
+    const heard = Sound.time();
+    if (heard === null && Sound.starting(now)) {
+      f0 = S.frame; t0 = now; S.clock = "waiting for the sound";
+      requestAnimationFrame(tick); return;
+    }
+    let f = heard !== null ? Math.floor(heard * D.fps + 1e-6)
+      : f0 + S.dir * Math.floor((now - t0) * D.fps * S.speed / 1000);
+    S.clock = heard !== null ? "sound" : "page";  // which clock picked this frame
+    S.heard = heard;
+    if (f > b || f < a) {
+      if (S.loop) {
+        f = S.dir > 0 ? a : b; f0 = f; t0 = now; S.clock = "loop";
+        Sound.start(f);
+      } else { setFrame(S.dir > 0 ? b : a); play(false); return; }
     }
     if (f !== S.frame) setFrame(f);
     requestAnimationFrame(tick);
   }
+  function setSpeed(x) { S.speed = x; $("speed").value = String(x); Sound.rate(x); if (S.playing) play(true); }
+  function setInOut(which, f) {
+    if (which === "in") S.inPt = f; else if (which === "out") S.outPt = f; else { S.inPt = S.outPt = null; }
+    const [a, b] = range();
+    $("range-info").textContent = S.inPt === null && S.outPt === null ? "" : `loop ${a}-${b} (${D.labels[a]}-${D.labels[b]})`;
+    markRange();
+  }
+
+  // ---------------------------------------------------------------- sound
+  // The shot's dialogue (audio/NAME.wav, the shot's length): an <audio> element, which plays
+  // from file:// too. Playing seeks it to the frame's time; scrubbing plays one frame of it.
+  const Sound = (() => {
+    let el = null, scrubTimer = null, startedAt = 0;
+    const ready = () => el && S.sound && S.dir > 0 && el.readyState >= 2;
+    return {
+      load(audio) {
+        if (!audio) return;
+        el = new Audio(audio.url);
+        el.preload = "auto";
+        el.preservesPitch = true;
+        el.addEventListener("error", () => showError("cannot play " + audio.url));
+        window.sakugaAudio = el;
+      },
+      has: () => el !== null,
+      start(f) {
+        if (!el || !S.sound || S.dir < 0) { if (el) el.pause(); return; }
+        clearTimeout(scrubTimer);
+        el.playbackRate = S.speed;
+        el.currentTime = f / D.fps;
+        S.soundFrom = f;
+        startedAt = performance.now();
+        const p = el.play();
+        if (p) p.catch((err) => showError("sound: " + err.message));
+      },
+      // the sound was asked to play and has not started yet (the frame waits for it, 1 s at most)
+      starting(now) {
+        return el !== null && S.sound && S.dir > 0 && !el.error && now - startedAt < 1000 &&
+          (el.paused || el.seeking || el.readyState < 2);
+      },
+      stop() { if (el) { clearTimeout(scrubTimer); el.pause(); } },
+      // the audio's position while it plays forwards, else null (the page's clock then)
+      time() { return ready() && !el.paused && !el.seeking ? el.currentTime : null; },
+      rate(x) { if (el) el.playbackRate = x; },
+      scrub(f) {
+        if (!el || !S.sound || S.playing) return;
+        el.currentTime = f / D.fps;
+        el.playbackRate = 1;
+        const p = el.play();
+        if (p) p.catch(() => {});
+        clearTimeout(scrubTimer);
+        scrubTimer = setTimeout(() => el.pause(), 2000 / D.fps);
+      },
+    };
+  })();
 
   function updateInfo() {
     const f = S.frame, v = D.sakuga;
@@ -214,6 +332,24 @@
       th.textContent = t.name;
       if (t.legend) th.title = Object.entries(t.legend).map(([k, v]) => `${k} ${v}`).join(", ");
       head.appendChild(th);
+    }
+    const pan = D.pan, wave = D.waveform;
+    const panLabel = (f) => pan.channels.map((c, i) => `${c.replace(/^camera\./, "")} ${+pan.values[i][f].toFixed(1)}`).join(" ");
+    const panEnd = new Set(), panStart = new Set();
+    if (pan) for (let f = 1; f < D.n_frames; f++) {
+      if (pan.moves[f] && !pan.moves[f - 1]) panStart.add(f - 1);
+      if (pan.moves[f] && (f + 1 >= D.n_frames || !pan.moves[f + 1])) panEnd.add(f);
+    }
+    if (pan) {
+      const th = document.createElement("th"); th.textContent = "PAN"; th.className = "pan";
+      th.title = "the camera: " + pan.channels.join(", ") + " where a move starts and ends"; head.appendChild(th);
+    }
+    const speechAt = new Set();
+    if (wave) {
+      const th = document.createElement("th"); th.textContent = "sound"; th.className = "snd";
+      th.title = `${D.audio.file}: the waveform per frame (peak of 1/${D.fps * wave.bins_per_frame} s); yellow: speech found`;
+      head.appendChild(th);
+      for (const [a, b] of (D.dialogue && D.dialogue.speech_audio) || []) for (let f = a; f <= b; f++) speechAt.add(f);
     }
     const body = table.createTBody();
     sheetRows = [];
@@ -240,13 +376,37 @@
         }
         if (f + 1 < D.n_frames && t.ids[f + 1] !== t.ids[f] && !isNew) td.classList.add("end");
       }
+      if (pan) {
+        const td = tr.insertCell();
+        td.classList.add("pan");
+        if (panStart.has(f) || panEnd.has(f) || f === 0) {
+          const span = document.createElement("span"); span.textContent = panLabel(f); td.appendChild(span);
+          if (panEnd.has(f)) td.classList.add("pan-end");
+        } else if (pan.moves[f]) td.classList.add("hold");
+      }
+      if (wave) {
+        const td = tr.insertCell();
+        td.className = "snd" + (speechAt.has(f) ? " speech" : "");
+        const k = wave.bins_per_frame;
+        for (let j = 0; j < k; j++) {
+          const bar = document.createElement("i");
+          bar.style.width = (100 * wave.peak[f * k + j]).toFixed(1) + "%";
+          td.appendChild(bar);
+        }
+      }
       tr.addEventListener("click", () => { play(false); setFrame(f); });
       sheetRows.push(tr);
     }
     const legend = document.createElement("caption");
     legend.style.captionSide = "bottom";
-    legend.textContent = "mouth / eyes: 1 closed, 2 mid, 3 open; keys circled red";
+    legend.textContent = "mouth / eyes: 1 closed, 2 mid, 3 open; keys circled red" +
+      (wave ? "; sound: the dialogue's waveform, speech in yellow" : "") + (pan ? "; PAN: the camera's moves" : "");
     table.appendChild(legend);
+    markRange();
+  }
+  function markRange() {
+    const [a, b] = range(), on = S.inPt !== null || S.outPt !== null;
+    sheetRows.forEach((tr, f) => tr.classList.toggle("in-range", on && f >= a && f <= b));
   }
   let currentRow = null;
   function updateSheet() {
@@ -412,7 +572,16 @@
   }
 
   // ---------------------------------------------------------------- live mode
-  function showError(msg) { $("status").textContent = msg; console.warn(msg); }
+  function showError(msg) {
+    const box = $("errors");
+    const line = document.createElement("div");
+    line.textContent = msg;
+    box.appendChild(line);
+    box.hidden = false;
+    console.warn(msg);
+  }
+  window.addEventListener("error", (ev) => showError("page error: " + ev.message));
+  window.addEventListener("unhandledrejection", (ev) => showError("page error: " + (ev.reason && ev.reason.message || ev.reason)));
   let liveTimer = null, liveSeq = 0;
   function liveValues() {
     const out = {};
@@ -535,6 +704,8 @@
 
   // ---------------------------------------------------------------- setup
   function setData(doc) {
+    // a re-plan leaves out what it cannot change: the sound, its waveform, the decision
+    for (const k of ["audio", "waveform", "decision"]) if (doc[k] === undefined && D) doc[k] = D[k];
     D = doc;
     $("title").textContent = `${D.shot}: sakuga review`;
     document.title = `${D.shot} review`;
@@ -566,11 +737,21 @@
   $("next").addEventListener("click", () => { play(false); setFrame(S.frame + 1); });
   $("prev-drawing").addEventListener("click", () => { play(false); stepDrawing(-1); });
   $("next-drawing").addEventListener("click", () => { play(false); stepDrawing(1); });
-  $("scrub").addEventListener("input", (e) => { play(false); setFrame(+e.target.value); });
+  $("scrub").addEventListener("input", (e) => { play(false); setFrame(+e.target.value); Sound.scrub(S.frame); });
   $("mode").addEventListener("change", (e) => setMode(e.target.value));
   $("toggle").addEventListener("click", toggle);
   $("onion").addEventListener("change", (e) => setOnion(e.target.checked));
   $("loop").addEventListener("change", (e) => { S.loop = e.target.checked; });
+  $("speed").addEventListener("change", (e) => setSpeed(+e.target.value));
+  $("burn-in").addEventListener("change", (e) => setBurnIn(e.target.checked));
+  $("sound").addEventListener("change", (e) => setSound(e.target.checked));
+  $("onion-n").addEventListener("change", (e) => { S.onionN = +e.target.value; draw(); });
+  $("set-in").addEventListener("click", () => setInOut("in", S.frame));
+  $("set-out").addEventListener("click", () => setInOut("out", S.frame));
+  $("clear-range").addEventListener("click", () => setInOut("clear"));
+  $("fullscreen").addEventListener("click", fullScreen);
+  $("help-button").addEventListener("click", () => { $("help").hidden = !$("help").hidden; });
+  $("help-close").addEventListener("click", () => { $("help").hidden = true; });
   $("wipe").addEventListener("input", (e) => { S.wipe = e.target.value / 1000; draw(); });
   let dragging = false;
   const wipeAt = (ev) => {
@@ -582,28 +763,63 @@
   $("single").addEventListener("pointerdown", (ev) => { if (S.mode === "wipe") { dragging = true; wipeAt(ev); } });
   window.addEventListener("pointermove", (ev) => { if (dragging) wipeAt(ev); });
   window.addEventListener("pointerup", () => { dragging = false; });
+  // key: [what the help lists, action]
+  const KEYS = {
+    " ": ["play / pause", () => play(!S.playing, 1)],
+    l: ["play forwards (again: 1x / 2x)", () => { if (S.playing && S.dir > 0) setSpeed(S.speed >= 1 ? 2 : 1); play(true, 1); }],
+    k: ["stop", () => play(false)],
+    j: ["play backwards (no sound)", () => play(true, -1)],
+    ArrowLeft: ["previous frame", (step) => step(-1)],
+    ArrowRight: ["next frame", (step) => step(1)],
+    ",": ["previous frame", (step) => step(-1)],
+    ".": ["next frame", (step) => step(1)],
+    "[": ["previous drawing", () => { play(false); stepDrawing(-1); }],
+    "]": ["next drawing", () => { play(false); stepDrawing(1); }],
+    Home: ["first frame (of the loop)", () => { play(false); setFrame(range()[0]); }],
+    End: ["last frame (of the loop)", () => { play(false); setFrame(range()[1]); }],
+    i: ["loop in: this frame", () => setInOut("in", S.frame)],
+    o: ["loop out: this frame", () => setInOut("out", S.frame)],
+    x: ["clear loop in / out", () => setInOut("clear")],
+    s: ["speed 0.5x / 1x", () => setSpeed(S.speed === 0.5 ? 1 : 0.5)],
+    t: ["toggle smooth / sakuga", () => toggle()],
+    n: ["onion skin on / off", () => setOnion(!S.onion)],
+    b: ["burn-in on / off", () => setBurnIn(!S.burnIn)],
+    m: ["sound on / off", () => setSound(!S.sound)],
+    f: ["full screen", () => fullScreen()],
+    "?": ["this help", () => { $("help").hidden = !$("help").hidden; }],
+    Escape: ["close the help", () => { $("help").hidden = true; }],
+  };
+  function setBurnIn(on) { S.burnIn = on; $("burn-in").checked = on; draw(); }
+  function setSound(on) { S.sound = on; $("sound").checked = on; if (!on) Sound.stop(); else if (S.playing) Sound.start(S.frame); }
+  function fullScreen() {
+    const v = $("viewer");
+    if (document.fullscreenElement) document.exitFullscreen();
+    else if (v.requestFullscreen) v.requestFullscreen().catch((err) => showError("full screen: " + err.message));
+  }
+  function buildHelp() {
+    const rows = Object.entries(KEYS).map(([k, [what]]) => [k === " " ? "space" : k, what]);
+    const t = table(["key", "does"], rows);
+    $("help-body").textContent = "";
+    $("help-body").appendChild(t);
+  }
   document.addEventListener("keydown", (ev) => {
     const t = ev.target;
     if ((t.tagName === "INPUT" && t.type !== "range" && t.type !== "checkbox") || t.tagName === "SELECT" || t.tagName === "TEXTAREA") return;
-    const keys = {
-      " ": () => play(!S.playing),
-      ArrowLeft: () => { play(false); setFrame(S.frame - 1); },
-      ArrowRight: () => { play(false); setFrame(S.frame + 1); },
-      "[": () => { play(false); stepDrawing(-1); },
-      "]": () => { play(false); stepDrawing(1); },
-      Home: () => { play(false); setFrame(0); },
-      End: () => { play(false); setFrame(D.n_frames - 1); },
-      t: toggle, o: () => setOnion(!S.onion),
-    };
-    const fn = keys[ev.key];
-    if (fn) { ev.preventDefault(); fn(); }
+    if (ev.ctrlKey || ev.metaKey || ev.altKey) return;
+    const step = (d) => { play(false); setFrame(S.frame + d); Sound.scrub(S.frame); };
+    const fn = KEYS[ev.key];
+    if (fn) { ev.preventDefault(); fn[1](step); }
   });
 
   window.sakugaReview = {
-    state: S, seek: setFrame, setMode, toggle, setOnion, play,
+    state: S, seek: setFrame, setMode, toggle, setOnion, play, setSpeed, setInOut, setBurnIn,
+    setSound, range, timecode, onionFrames,
     data: () => D,
     ready: () => drawables.length > 0 && drawables.every((d) => d.ready),
   };
+  Sound.load(D.audio);
+  if (!Sound.has()) $("sound-label").hidden = true;
+  buildHelp();
   setData(D).then(() => { document.body.dataset.ready = "1"; draw(); });
   setMode("side");
   if (location.protocol === "http:" || location.protocol === "https:") {
