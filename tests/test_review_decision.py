@@ -16,7 +16,8 @@ from sakuga_render.review.decision import backup_path, edit_shot_text, save_deci
 from sakuga_render.shot import apply_overrides, load_shot
 from sakuga_render.timing import Spacing
 
-ROOT = Path(__file__).resolve().parents[1]
+from rigkit import ROOT
+
 HANA = ROOT / "rigs" / "hana"
 
 

@@ -208,6 +208,25 @@ def _natural_size(b: Browser) -> None:
                "document.head.appendChild(s); })()")
 
 
+def _open(b: Browser, url: str, natural: bool = True) -> None:
+    """Load the page at ``url`` afresh (events cleared) and wait until its drawings are ready."""
+    b.events.clear()
+    b.navigate(url)
+    b.wait_for("document.body.dataset.ready === '1'")
+    if natural:
+        _natural_size(b)
+
+
+def _press_and_look(b: Browser, frame: int, key: str, code: str, keycode: int):
+    """The sakuga panel at ``frame`` before and after pressing ``key``."""
+    b.evaluate(f"sakugaReview.seek({frame})")
+    _settle(b)
+    before = _canvas_png(b, "sakuga")
+    b.key(key, code, keycode)
+    _settle(b)
+    return before, _canvas_png(b, "sakuga")
+
+
 def _settle(b: Browser) -> None:
     b.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))",
                await_promise=True)
@@ -217,10 +236,7 @@ def test_static_page_in_chromium(browser, wave, page):
     shot, rig, motion, plan, smooth = wave
     folder, _ = page
     b = browser
-    b.events.clear()
-    b.navigate((folder / "index.html").as_uri())
-    b.wait_for("document.body.dataset.ready === '1'")
-    _natural_size(b)
+    _open(b, (folder / "index.html").as_uri())
     data = _data(folder)
     size = tuple(data["size"])
     n = plan.n_frames
@@ -289,12 +305,7 @@ def test_static_page_in_chromium(browser, wave, page):
 
     # onion skin changes the picture of a frame between two different drawings
     b.evaluate("sakugaReview.setMode('side')")
-    b.evaluate(f"sakugaReview.seek({nxt})")
-    _settle(b)
-    plain = _canvas_png(b, "sakuga")
-    b.key("n", "KeyN", 78)
-    _settle(b)
-    onion = _canvas_png(b, "sakuga")
+    plain, onion = _press_and_look(b, nxt, "n", "KeyN", 78)
     assert np.abs(plain - onion).mean() > 0.3
 
     # play: space starts, frames advance, space stops
@@ -660,19 +671,11 @@ def test_player_burn_in_onion_help_and_errors_in_chromium(browser, wave, page):
     shot, rig, motion, plan, smooth = wave
     folder, _ = page
     b = browser
-    b.events.clear()
-    b.navigate((folder / "index.html").as_uri())
-    b.wait_for("document.body.dataset.ready === '1'")
-    _natural_size(b)
+    _open(b, (folder / "index.html").as_uri())
     assert b.evaluate("document.getElementById('sound-label').hidden") is True  # no dialogue
     f = 22
-    b.evaluate(f"sakugaReview.seek({f})")
-    _settle(b)
-    plain = _canvas_png(b, "sakuga")
     # burn-in: frame number and timecode bottom left, the drawing and exposure bottom right
-    b.key("b", "KeyB", 66)
-    _settle(b)
-    burnt = _canvas_png(b, "sakuga")
+    plain, burnt = _press_and_look(b, f, "b", "KeyB", 66)
     h, w = plain.shape[:2]
     changed = np.abs(burnt - plain).max(axis=2) > 30
     assert changed[h - h // 6:, : w // 3].mean() > 0.05 and changed[h - h // 6:, -w // 3:].mean() > 0.05
