@@ -29,6 +29,10 @@ CPU seconds are given beside wall seconds (they move less with the load).
   (``tools/spine_reference/render.mjs``) on the same skeletons, frames and
   camera at 1280x720, PNG files, one process each (``--spine-only`` runs just
   that; skipped with a one-line reason without node or the npm packages).
+* the review page (``--review-only`` runs just that): the live re-plan's server time, the
+  time from a change in the page to the re-timed frame on screen (headless Chromium), and
+  the time to write the page of a 1001-frame shot, against the page before the speed work
+  (``--review-baseline``), in the same run.
 
 """
 
@@ -781,6 +785,11 @@ def main() -> None:
     ap.add_argument("--step-repeats", type=int, help="runs of the per-step measure (default --repeats)")
     ap.add_argument("--cases", default=",".join(k for k, _, _ in CASES),
                     help="comma-separated render cases (default all)")
+    ap.add_argument("--review-only", action="store_true",
+                    help="run only the review page section and update it in results.md")
+    ap.add_argument("--review-baseline", default=REVIEW_BASELINE,
+                    help=f"git commit of the review page before the speed work (default "
+                    f"{REVIEW_BASELINE})")
     ap.add_argument("--quick", action="store_true",
                     help="only the steps and the sample renders (no long shot, profile, fsync, farm)")
     args = ap.parse_args()
@@ -806,6 +815,12 @@ def main() -> None:
         update_section(plan_section(args.repeats, args.plan_baseline))
         shutil.rmtree(OUT, ignore_errors=True)
         print(f"bench: wrote {RESULTS} and bench/plan_cost.png")
+        return
+    if args.review_only:
+        print("bench: review page ...", flush=True)
+        update_section(review_section(args.repeats, args.review_baseline))
+        shutil.rmtree(OUT, ignore_errors=True)
+        print(f"bench: wrote {RESULTS}")
         return
     if args.farm_only:
         print("bench: render farm ...", flush=True)
@@ -866,11 +881,160 @@ def main() -> None:
     update_section(spine_section(args.repeats))
     print("bench: the plan against shot length ...", flush=True)
     update_section(plan_section(args.repeats, args.plan_baseline))
+    print("bench: review page ...", flush=True)
+    update_section(review_section(args.repeats, args.review_baseline))
     keep_sections(kept, (NOTES,))
     shutil.rmtree(OUT, ignore_errors=True)
     if base is not None:
         shutil.rmtree(base, ignore_errors=True)
     print(f"bench: wrote {RESULTS}")
+
+
+# -- the review page: live re-plan, time to screen, a long shot's page -----------------------
+
+#: The review page before the speed work of issue 28 (pose memo, lazy poses, no debounce).
+REVIEW_BASELINE = "ba1b274"
+#: The changes a director tries, in order (each a POST /api/plan body).
+REVIEW_CHANGES = [{"koma": 2}, {"koma": 3}, {"koma": 2, "tame": 3}, {"koma": 4},
+                  {"spacing": "even"}, {"koma": 2}, {"tame": 3}, {}]
+
+REVIEW_REPLAN = """
+import json, sys, tempfile, time
+from pathlib import Path
+from sakuga_render import api
+from sakuga_render.review.page import LiveSession
+shot = api.open_shot(sys.argv[1])
+changes, repeats = json.loads(sys.argv[2]), int(sys.argv[3])
+folder = Path(tempfile.mkdtemp(prefix="sakuga-bench-review-"))
+api.write_review_page(shot, folder, scale=0.5)
+s = LiveSession(folder, shot.name, shot.renderable_rig(), shot.motion, shot.settings,
+                scale=0.5, settings_file=str(shot.path))
+lazy = hasattr(s, "poses")
+out = []
+for r in range(repeats):
+    for ch in changes:
+        c0, w0 = time.process_time(), time.perf_counter()
+        doc = s.replan(dict(ch, frame=40) if lazy else ch)
+        c1, w1 = time.process_time(), time.perf_counter()
+        ids = [i for _, i in doc.get("pending", [])]
+        for k in range(0, len(ids), 48):  # what the page asks for next, in its batches
+            s.poses({"ids": ids[k:k + 48]})
+        c2, w2 = time.process_time(), time.perf_counter()
+        out.append({"change": ch, "round": r, "cpu": c1 - c0, "wall": w1 - w0,
+                    "rest_cpu": c2 - c1, "rest_wall": w2 - w1, "new": doc["live"]["composited"]})
+print(json.dumps(out))
+"""
+
+
+def _median_ms(values) -> str:
+    return f"{1000 * statistics.median(values):.1f}" if values else ""
+
+
+def review_screen(tree: Path, repeats: int) -> list[tuple[float, float | None]]:
+    """Seconds from typing a koma into the served page to the re-timed frame on screen, and to
+    the server's answer arriving in the page (None where the page does not say)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from cdp import Browser, chromium_path  # type: ignore[import-not-found]
+
+    exe = chromium_path()
+    if exe is None:
+        return []
+    folder = Path(tempfile.mkdtemp(prefix="sakuga-bench-page-"))
+    proc = subprocess.Popen([sys.executable, "-m", "sakuga_render.cli", "review", SHOT, "-o",
+                             str(folder), "--serve", "--port", "0", "--quiet"], cwd=tree,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    times = []
+    try:
+        url = proc.stdout.readline().split()[1]
+        b = Browser(exe, size=(1800, 1200))
+        try:
+            b.navigate(url)
+            b.wait_for("document.body.dataset.ready === '1'")
+            b.wait_for("!document.getElementById('live').hidden")
+            b.evaluate("sakugaReview.seek(40)")
+            for r in range(repeats):
+                for koma in ("2", "4", "3", "2", "3"):
+                    b.evaluate("(() => { const k = document.getElementById('live-koma'); "
+                               "k.focus(); k.select(); window.__v0 = document.body.dataset.version; })()")
+                    b.evaluate("window.__t0 = performance.now()")
+                    b.call("Input.insertText", {"text": koma})
+                    ms = b.evaluate("new Promise(r => { const f = (now) => document.body.dataset."
+                                    "version !== window.__v0 ? r(now - window.__t0) : "
+                                    "requestAnimationFrame(f); requestAnimationFrame(f); })",
+                                    await_promise=True)
+                    answered = b.evaluate("document.body.dataset.answeredMs")
+                    times.append((ms / 1000, int(answered) / 1000 if answered else None))
+                    time.sleep(0.5)  # let the drawings of this timing arrive before the next
+        finally:
+            b.close()
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)
+        shutil.rmtree(folder, ignore_errors=True)
+    return times
+
+
+def review_section(repeats: int, baseline: str) -> list[str]:
+    """The review page: re-plan server time, time to screen, a 1001-frame shot's page."""
+    base = baseline_tree(baseline)
+    trees = ([(f"before (`{baseline}`)", base)] if base is not None else []) + [("this tree", ROOT)]
+    load0 = os.getloadavg()[0]
+    replan: dict[str, list] = {}
+    screen: dict[str, list[tuple[float, float | None]]] = {}
+    page: dict[str, dict] = {}
+    long_shot = write_long_shot(10)
+    for name, tree in trees:
+        compile_bytecode(tree)
+        replan[name] = json.loads(subprocess.run(
+            [sys.executable, "-c", REVIEW_REPLAN, SHOT, json.dumps(REVIEW_CHANGES),
+             str(repeats)], cwd=tree, capture_output=True, text=True,
+            check=True).stdout.strip().splitlines()[-1])
+        screen[name] = review_screen(tree, repeats)
+        out = OUT / f"review-long-{len(page)}"
+        page[name] = run_py(RUNNER, ["review", str(long_shot), "-o", str(out), "--quiet"], tree)
+        shutil.rmtree(out, ignore_errors=True)
+    if base is not None:
+        shutil.rmtree(base, ignore_errors=True)
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    lines = ["## Review page: live re-plan, time to screen, a long shot's page", "",
+             f"Measured {stamp} (`bench/bench.py --review-only`, or the full run) on "
+             f"{platform.machine()} with {os.cpu_count()} cores shared with other users "
+             f"(load {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end), both "
+             "trees in the same run. **Re-plan**: `LiveSession.replan` of the sample "
+             "(`wave`, 101 frames, `--scale 0.5`) for each change "
+             + ", ".join(json.dumps(c) for c in REVIEW_CHANGES)
+             + f" in turn, {repeats} rounds; medians, CPU (process time) and wall. This tree "
+             "answers with the frame on screen posed and the other new drawings pending; "
+             "*rest* is the server time of the `/api/poses` requests the page then makes "
+             "for them (in the background, after the frame is on screen). **To screen**: "
+             "headless Chromium (software, 1800x1200) on the served page at frame 40, from "
+             "typing a koma (2, 4, 3, 2, 3) to the animation frame after the re-timed frame is "
+             "drawn (the page's `data-version` changes), median and max. **Long page**: "
+             "`sakuga-render review` of the sample's motion repeated 10 times (1001 frames), "
+             "a fresh process, wall and CPU s.", "",
+             "| tree | re-plan CPU ms (first round / later) | re-plan wall ms | rest CPU ms "
+             "(first round, all) | to screen ms (median / max) | of which to the answer ms | "
+             "1001-frame page wall s | CPU s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, _ in trees:
+        rows = replan[name]
+        first = [r["cpu"] for r in rows if r["round"] == 0]
+        later = [r["cpu"] for r in rows if r["round"] > 0]
+        scr = [t for t, _ in screen[name]]
+        ans = [a for _, a in screen[name] if a is not None]
+        rest = sum(r["rest_cpu"] for r in rows if r["round"] == 0)
+        lines.append(f"| {name} | {_median_ms(first)} / {_median_ms(later) or '-'} | "
+                     f"{_median_ms([r['wall'] for r in rows])} | {1000 * rest:.0f} | "
+                     + (f"{_median_ms(scr)} / {1000 * max(scr):.0f}" if scr else "no chromium")
+                     + f" | {_median_ms(ans) or 'not reported'}"
+                     + f" | {page[name]['wall']:.2f} | {page[name]['cpu']:.2f} |")
+    lines += ["", "Each re-plan, CPU ms (first round): " + "; ".join(
+        f"{name}: " + ", ".join(f"{json.dumps(r['change'])} {1000 * r['cpu']:.0f}"
+                                for r in replan[name] if r["round"] == 0) for name, _ in trees),
+              "", "Each time to screen, ms: " + "; ".join(
+        f"{name}: " + ", ".join(f"{1000 * t:.0f}" for t, _ in screen[name]) for name, _ in trees),
+              ""]
+    return lines
 
 
 #: A hand-written section of results.md (measurements by hand, with their dates) that every

@@ -160,15 +160,46 @@ def test_live_session_replans(wave, page, tmp_path):
     session = LiveSession(tmp_path / "live", shot.name, rig, motion, shot.settings, scale=SCALE)
     same = session.replan({})
     assert same["poses"] == {} and all(same["images"])  # every drawing is already on disk
-    doc = session.replan({"koma": 2, "spacing": "even", "seed": 3})
+    # the frame the page shows (here 40) has its new drawing posed at once; the other new
+    # drawings are pending until the page asks for them
+    doc = session.replan({"koma": 2, "spacing": "even", "seed": 3, "frame": 40})
     want = build_plan(shot.name, rig, motion,
                       apply_overrides(shot.settings, koma=2, seed=3, spacing=Spacing.EVEN))
     assert doc["summary"] == json.loads(json.dumps(want.summary()))
-    assert doc["poses"] and all(doc["images"][int(i)] is None for i in doc["poses"])
-    for layers in doc["poses"].values():
+    size = panel_size(rig, SCALE)
+    new = {f for f in range(want.n_frames)
+           if _expected_name(rig, want, f, size)[4:] not in session.on_disk}
+    at40 = doc["sakuga"]["images"][40]
+    assert 40 in new and list(doc["poses"]) == [at40] and doc["images"][at40] is None
+    pending = dict(doc["pending"])
+    assert {doc["sakuga"]["images"][f] for f in new} - {at40} <= set(pending)
+    assert all(doc["images"][i] is None for i in pending)
+    got = session.poses({"ids": list(pending.values())})["drawings"]
+    assert set(got) == set(pending.values())
+    # a pending drawing is either one already on disk (other values, the same picture) or a pose
+    by_index = {i: got[p] for i, p in pending.items()}
+    for f in range(want.n_frames):
+        i = doc["sakuga"]["images"][f]
+        if i in by_index:
+            name = _expected_name(rig, want, f, size)
+            assert by_index[i] == ({"image": name} if f not in new else by_index[i])
+            assert ("layers" in by_index[i]) == (f in new)
+    for layers in [doc["poses"][at40]] + [d["layers"] for d in got.values() if "layers" in d]:
         for url, m, opacity, blend in layers:
             assert blend in ("source-over", "lighter", "multiply", "screen")
             assert (tmp_path / "live" / url).is_file() and len(m) == 6 and 0 < opacity <= 1
+    # a pose the page gets is the renderer's pose of that frame
+    f = min(f for f in new if doc["sakuga"]["images"][f] in pending)
+    pose = FrameRenderer(rig, want, size, sources=session.sources).pose(f)
+    assert got[pending[doc["sakuga"]["images"][f]]]["layers"] == session._pose_json(pose)
+    # asked again after another re-plan, an old drawing is refused in one line
+    session.replan({"koma": 3})
+    with pytest.raises(Exception, match="it was re-planned since"):
+        session.poses({"ids": list(pending.values())[:1]})
+    with pytest.raises(Exception, match="ask at most"):
+        session.poses({"ids": ["~x"] * 300})
+    with pytest.raises(Exception, match="frame 500"):
+        session.replan({"frame": 500})
     with pytest.raises(Exception, match="koma is the frames"):
         session.replan({"koma": 0})
     with pytest.raises(Exception, match="spacing 'wobbly'"):
@@ -348,6 +379,9 @@ def test_served_page_replans_live(browser, wave, tmp_path):
         b.evaluate("(() => { const k = document.getElementById('live-koma'); k.focus(); k.select(); })()")
         b.call("Input.insertText", {"text": "2"})
         b.wait_for("sakugaReview.state.version >= 1")
+        # the frame on screen comes first, then every new drawing the server poses when asked
+        b.wait_for("document.body.dataset.complete === '1'")
+        assert int(b.evaluate("document.body.dataset.shownMs")) > 0
         want = build_plan(shot.name, rig, motion, apply_overrides(shot.settings, koma=2))
         assert b.evaluate("sakugaReview.data().settings.koma") == 2
         assert b.evaluate("sakugaReview.data().summary.drawings") == want.summary()["drawings"] \

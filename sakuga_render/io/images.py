@@ -68,7 +68,7 @@ def add_srgb_chunk(png: bytes) -> bytes:
 
 
 def encode_png(rgba8: np.ndarray, compress_level: int = 1, encoder: str = "fpng") -> bytes:
-    """Encode straight-alpha sRGB uint8 RGBA as PNG bytes with an ``sRGB`` chunk.
+    """Encode straight-alpha sRGB uint8 RGBA (or opaque RGB) as PNG bytes with an ``sRGB`` chunk.
 
     ``encoder`` is ``"fpng"`` (fast; ``compress_level`` is not used) or
     ``"pillow"`` (zlib at ``compress_level`` 0-9). Deterministic: no timestamps.
@@ -79,7 +79,8 @@ def encode_png(rgba8: np.ndarray, compress_level: int = 1, encoder: str = "fpng"
         png = fpng.from_ndarray(np.ascontiguousarray(rgba8))
     elif encoder == "pillow":
         buf = io.BytesIO()
-        Image.fromarray(rgba8, "RGBA").save(buf, format="PNG", compress_level=compress_level)
+        Image.fromarray(rgba8, "RGBA" if rgba8.shape[2] == 4 else "RGB").save(
+            buf, format="PNG", compress_level=compress_level)
         png = buf.getvalue()
     else:
         raise ValueError(f"unknown PNG encoder {encoder!r}; choose from {', '.join(PNG_ENCODERS)}")

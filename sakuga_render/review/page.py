@@ -47,12 +47,12 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-from PIL import Image
 
 from .. import checks
 from ..errors import OutputError, SakugaError, SettingsError
 from ..io.atomic import atomic_path, write_bytes, write_text
 from ..io.overwrite import check_stays_inside
+from ..io.images import encode_png
 from ..jsondoc import MAX_INTEGER
 from ..interfaces import HasBones
 from ..interfaces import RenderableRig as Rig
@@ -120,62 +120,129 @@ class DrawingPool:
     composited: new drawings keep their pose (:attr:`poses`) for the browser.
     """
 
-    def __init__(self, size: tuple[int, int], *, render: bool = True, png_level: int = 6):
+    def __init__(self, size: tuple[int, int], *, render: bool = True, png_level: int = 6,
+                 png_encoder: str = "fpng"):
         self.size = size
         self.render = render
-        self.png_level = png_level
+        self.png_level = png_level  # for the "pillow" encoder (fpng has one level)
+        self.png_encoder = png_encoder
         self.names: list[str] = []
         self.png: dict[str, bytes] = {}
         self.poses: dict[str, Any] = {}
         self._by_name: dict[str, int] = {}
 
     def index(self, renderer: Frames, frame: int) -> int:
-        pose = renderer.pose(frame)
-        name = _digest(pose.fingerprint(), self.size) + ".png"
+        named = getattr(renderer, "named_pose", None)
+        if named is not None:
+            name, pose = named(frame)
+        else:
+            pose = renderer.pose(frame)
+            name = _digest(pose.fingerprint(), self.size) + ".png"
         if name in self._by_name:
             return self._by_name[name]
         if self.render:
-            buf = io.BytesIO()
-            Image.fromarray(np.ascontiguousarray(renderer.rgb(frame)), "RGB").save(
-                buf, format="PNG", compress_level=self.png_level)
-            self.png[name] = buf.getvalue()
+            self.png[name] = encode_png(np.ascontiguousarray(renderer.rgb(frame)),
+                                        self.png_level, self.png_encoder)
         else:
-            self.poses[name] = pose
+            self.poses[name] = pose  # None: a drawing not posed yet (`PoseMemo.frames`, lazy)
         self._by_name[name] = len(self.names)
         self.names.append(name)
         return self._by_name[name]
 
 
-class _SameValues:
-    """A renderer whose ``pose(frame)`` is evaluated once per distinct set of channel values.
+class PoseMemo:
+    """Poses and drawing names of one rig at one size, by the channel values that make them.
 
-    The frames of a held drawing have the same values, so on 3s about a
-    third of the poses are evaluated (what makes a live re-plan quick).
+    A rig's pose is a function of a frame's channel values and shapes alone
+    (`sakuga_render.plan.Plan.repeats_previous`), so a frame whose values and
+    shapes were seen before, in this plan or in an earlier plan of the same
+    shot, gets that pose and its ``HASH.png`` name without posing again. On
+    3s two frames in three are held; a live re-plan meets again every drawing
+    that an earlier timing also had (the keys, the smooth version's frames).
+    Keeps at most ``limit`` poses (the oldest go first).
     """
 
-    def __init__(self, renderer):
-        self._r = renderer
-        self._key: tuple | None = None
-        self._pose = None
+    def __init__(self, size: tuple[int, int], limit: int = 20000):
+        self.size = size
+        self.limit = limit
+        self._memo: dict[bytes, tuple[str, Pose]] = {}
+        self._layouts: dict[tuple[str, ...], bytes] = {}
+        self.posed = 0  # poses evaluated (the rest came from the memo)
+        #: the drawings that lazy frames named but did not pose: ``~DIGEST`` -> (renderer, key, frame)
+        self.pending: dict[str, tuple[Any, bytes, int]] = {}
 
-    def pose(self, frame: int):
-        plan = self._r.plan if hasattr(self._r, "plan") else None
-        if plan is None:
-            return self._r.pose(frame)
-        key = (tuple(float(c.values[frame]) for c in plan.channels),
-               tuple(sorted((k, str(v)) for k, v in plan.shapes_at(frame).items())))
-        if key != self._key:
-            self._key, self._pose = key, self._r.pose(frame)
-        return self._pose
+    def frames(self, renderer, *, lazy: bool = False) -> "_MemoFrames":
+        """``renderer`` (a `FrameRenderer`) seen through the memo.
 
-    def rgb(self, frame: int):
+        ``lazy``: a drawing not in the memo is not posed; ``named_pose`` gives
+        it a name ``~DIGEST`` (of its channel values) and no pose, and
+        `resolve` poses it later. A live re-plan poses only what the page shows
+        first and sends the rest when the page asks (``/api/poses``).
+        """
+        return _MemoFrames(self, renderer, lazy)
+
+    def resolve(self, pending: str) -> tuple[str, Pose]:
+        """The drawing name and pose of a lazy ``~DIGEST`` of the latest lazy frames."""
+        if pending not in self.pending:
+            raise SakugaError(f"no drawing {pending!r} in the latest re-plan (it was re-planned "
+                              "since)")
+        renderer, key, frame = self.pending[pending]
+        return self.named_pose(renderer, key, frame)
+
+    def _keys(self, plan: Plan) -> list[bytes]:
+        layout = tuple(c.target.label for c in plan.channels)
+        tag = self._layouts.setdefault(layout, len(self._layouts).to_bytes(4, "little"))
+        n = plan.n_frames
+        values = (np.ascontiguousarray(np.stack([np.asarray(c.values, dtype=np.float64)
+                                                 for c in plan.channels], axis=1))
+                  if plan.channels else np.zeros((n, 0)))
+        shaped = [c for c in plan.channels if c.shapes is not None]
+        keys = []
+        for f in range(n):
+            shapes = "".join(f"{c.target.name}={c.shapes[f]}," for c in shaped
+                             if c.shapes is not None and c.shapes[f] is not None)
+            keys.append(tag + values[f].tobytes() + shapes.encode())
+        return keys
+
+    def named_pose(self, renderer, key: bytes, frame: int) -> tuple[str, Pose]:
+        hit = self._memo.get(key)
+        if hit is None:
+            pose = renderer.pose(frame)
+            hit = (_digest(pose.fingerprint(), self.size) + ".png", pose)
+            self.posed += 1
+            if len(self._memo) >= self.limit:
+                del self._memo[next(iter(self._memo))]
+            self._memo[key] = hit
+        return hit
+
+
+class _MemoFrames:
+    """One plan's frames through a `PoseMemo`: ``pose``, ``named_pose`` and ``rgb`` of a frame."""
+
+    def __init__(self, memo: PoseMemo, renderer, lazy: bool = False):
+        self._memo, self._r, self._lazy = memo, renderer, lazy
+        self._keys = memo._keys(renderer.plan)
+        if lazy:
+            memo.pending = {}
+
+    def named_pose(self, frame: int) -> tuple[str, Any]:
+        key = self._keys[frame]
+        if self._lazy and key not in self._memo._memo:
+            name = "~" + hashlib.blake2b(key, digest_size=8).hexdigest()
+            self._memo.pending.setdefault(name, (self._r, key, frame))
+            return name, None
+        return self._memo.named_pose(self._r, key, frame)
+
+    def pose(self, frame: int) -> Pose:
+        return self._memo.named_pose(self._r, self._keys[frame], frame)[1]
+
+    def rgb(self, frame: int) -> np.ndarray:
         return self._r.rgb(frame)
 
 
-def _version(plan: Plan, renderer: Frames, pool: DrawingPool) -> dict[str, Any]:
+def _version(plan: Plan, frames: Frames, pool: DrawingPool) -> dict[str, Any]:
     tm = plan.time_map
     n = plan.n_frames
-    frames = _SameValues(renderer)
     return {
         "images": [pool.index(frames, i) for i in range(n)],
         "drawing": [int(d) for d in tm.drawing],
@@ -372,9 +439,11 @@ def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan:
     size = panel_size(rig, scale)
     sources = rig.load_sources(min(1.0, size[0] / rig.canvas.width, size[1] / rig.canvas.height))
     pool = _ProgressPool(size, progress)
+    memo = PoseMemo(size)
     data = page_data(name, rig, plan, smooth_plan, pool,
-                     FrameRenderer(rig, plan, size, sources=sources),
-                     FrameRenderer(rig, smooth_plan, size, sources=sources), decision)
+                     memo.frames(FrameRenderer(rig, plan, size, sources=sources)),
+                     memo.frames(FrameRenderer(rig, smooth_plan, size, sources=sources)),
+                     decision)
     wav = dialogue_wav(plan)
     sound = None
     if wav is not None:
@@ -417,6 +486,8 @@ class _ProgressPool(DrawingPool):
 # ---------------------------------------------------------------------------
 # live mode
 
+#: Drawings one ``/api/poses`` request may ask for.
+MAX_POSES = 256
 #: The settings the page can change, and how each is checked (see `LiveSession.replan`).
 LIVE_FIELDS = ("koma", "spacing", "tame", "tsume", "seed")
 _BLENDS = {"normal": "source-over", "additive": "lighter", "multiply": "multiply",
@@ -469,20 +540,6 @@ def _page_number(changes: dict[str, Any], key: str, *, integer: bool = False
     raise SettingsError(f"{key} {_shown(v)}: expected {'an integer' if integer else 'a number'}")
 
 
-class _PoseCache:
-    """A renderer's poses, evaluated once (the smooth version does not change in live mode)."""
-
-    def __init__(self, renderer: FrameRenderer):
-        self._renderer = renderer
-        self._poses = [renderer.pose(i) for i in range(renderer.plan.n_frames)]
-
-    def rgb(self, frame: int) -> np.ndarray:
-        return self._renderer.rgb(frame)
-
-    def pose(self, frame: int):
-        return self._poses[frame]
-
-
 class LiveSession:
     """A shot re-planned on request, for the served page.
 
@@ -514,10 +571,20 @@ class LiveSession:
             from ..audio import read_wav
 
             self.dialogue = read_wav(settings.mouth.audio)
-        self._smooth = _PoseCache(FrameRenderer(rig, self.smooth_plan, self.size,
-                                                sources=self.sources))
+        self.memo = PoseMemo(self.size)
+        self._smooth = self.memo.frames(FrameRenderer(rig, self.smooth_plan, self.size,
+                                                      sources=self.sources))
+        # the page's own drawings (the shot's timing and the smooth frames) are in the memo
+        # from the start: a re-plan poses only drawings that no earlier timing had
+        own = self.memo.frames(FrameRenderer(rig, build_plan(
+            name, rig, motion, settings, settings_file=settings_file, dialogue=self.dialogue),
+            self.size, sources=self.sources))
+        for f in range(self.smooth_plan.n_frames):
+            own.named_pose(f)
+            self._smooth.named_pose(f)
         self.parts = self._write_parts()
         self.on_disk = {p.name for p in (self.folder / "img").glob("*.png")}
+        self._layers: dict[str, list[list[Any]]] = {}  # a drawing's pose as the page takes it
 
     def _write_parts(self) -> dict[str, list[str]]:
         out: dict[str, list[str]] = {}
@@ -577,25 +644,74 @@ class LiveSession:
                                tame=_page_number(changes, "tame"),
                                tsume=_page_number(changes, "tsume"), seed=seed)
 
+    def _drawing_json(self, name: str, pose) -> dict[str, Any]:
+        """How the page gets a drawing: its image on disk, or its pose to composite."""
+        if name in self.on_disk:
+            return {"image": f"img/{name}"}
+        layers = self._layers.get(name)
+        if layers is None:
+            layers = self._layers[name] = self._pose_json(pose)
+        return {"layers": layers}
+
     def replan(self, changes: dict[str, Any]) -> dict[str, Any]:
-        """The page data for the shot with ``changes``; new drawings as poses (``poses``)."""
+        """The page data for the shot with ``changes``.
+
+        Drawings on disk come as ``images`` URLs, drawings posed before as
+        ``poses`` (layers to composite), and drawings never seen as
+        ``pending`` ``[index, "~DIGEST"]`` pairs that ``/api/poses`` poses
+        when the page asks. ``changes["frame"]`` (optional) is the frame the
+        page shows: its drawing is posed now, so it is on screen at once.
+        """
         from ..plan import build_plan
 
         t0 = time.perf_counter()
+        changes = dict(changes)
+        frame = changes.pop("frame", None)
         settings = self.settings_with(changes)
         with self.lock:
             plan = build_plan(self.name, self.rig, self.motion, settings,
                               settings_file=self.settings_file, dialogue=self.dialogue)
+            if frame is not None and (isinstance(frame, bool) or not isinstance(frame, int)
+                                      or not 0 <= frame < plan.n_frames):
+                raise SakugaError(f"frame {frame!r}: expected 0-{plan.n_frames - 1}")
             pool = DrawingPool(self.size, render=False)
-            data = page_data(self.name, self.rig, plan, self.smooth_plan, pool,
-                             FrameRenderer(self.rig, plan, self.size, sources=self.sources),
+            sakuga = self.memo.frames(FrameRenderer(self.rig, plan, self.size,
+                                                    sources=self.sources), lazy=True)
+            data = page_data(self.name, self.rig, plan, self.smooth_plan, pool, sakuga,
                              self._smooth)
-        data["images"] = [f"img/{n}" if n in self.on_disk else None for n in pool.names]
-        data["poses"] = {i: self._pose_json(pool.poses[n]) for i, n in enumerate(pool.names)
-                         if n not in self.on_disk}
+            names = list(pool.names)
+            if frame is not None:  # the frame on screen: pose its drawing now
+                i = data["sakuga"]["images"][frame]
+                if pool.poses[names[i]] is None:
+                    names[i], pool.poses[names[i]] = self.memo.resolve(names[i])
+            data["images"], data["poses"], pending = [], {}, []
+            for i, n in enumerate(names):
+                if n.startswith("~"):
+                    data["images"].append(None)
+                    pending.append([i, n])
+                    continue
+                got = self._drawing_json(n, pool.poses.get(n))
+                data["images"].append(got.get("image"))
+                if "layers" in got:
+                    data["poses"][i] = got["layers"]
+            data["pending"] = pending
         data["live"] = {"ms": round(1000 * (time.perf_counter() - t0)),
-                        "composited": len(data["poses"])}
+                        "composited": len(data["poses"]) + len(pending)}
         return data
+
+    def poses(self, request: dict[str, Any]) -> dict[str, Any]:
+        """``{"ids": ["~DIGEST", ...]}`` of the latest re-plan -> ``{"drawings": {id: {...}}}``:
+        each drawing's ``image`` (a file already rendered) or ``layers`` (its pose)."""
+        ids = request.get("ids")
+        if set(request) - {"ids"} or not isinstance(ids, list) or not all(
+                isinstance(i, str) for i in ids):
+            raise SakugaError('expected {"ids": ["~DIGEST", ...]}')
+        if len(ids) > MAX_POSES:
+            raise SakugaError(f"{len(ids)} drawings asked at once; ask at most {MAX_POSES}")
+        t0 = time.perf_counter()
+        with self.lock:
+            out = {i: self._drawing_json(*self.memo.resolve(i)) for i in ids}
+        return {"drawings": out, "ms": round(1000 * (time.perf_counter() - t0))}
 
     def save(self, request: dict[str, Any]) -> dict[str, Any]:
         """Write the page's values into the shot file (`sakuga_render.review.decision`).
@@ -657,6 +773,7 @@ def endpoints(session: LiveSession) -> dict[str, Endpoint]:
     """The live page's API; every call passes the checks of :mod:`.server`."""
     return {"/api/session": Endpoint("GET", lambda _doc: session.session()),
             "/api/plan": Endpoint("POST", session.replan),
+            "/api/poses": Endpoint("POST", session.poses),
             "/api/save": Endpoint("POST", session.save),
             "/api/undo": Endpoint("POST", lambda _doc: session.undo())}
 

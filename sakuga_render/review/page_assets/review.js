@@ -49,22 +49,57 @@
     return c;
   }
 
+  // a drawing from its pose: composited once its part images are loaded
+  function fromLayers(d, layers) {
+    const parts = [...new Set(layers.map((l) => l[0]))].map((u) => loadUrl(u).promise);
+    return Promise.all(parts).then(() => { d.el = composite(layers); d.ready = true; });
+  }
   function buildDrawables() {
     tinted = new Map();
+    const later = new Map((D.pending || []).map(([i, id]) => [i, id]));
     drawables = D.images.map((url, i) => {
       const d = { el: null, ready: false, name: url || ("pose:" + i) };
       if (url) {
         const e = loadUrl(url);
         d.promise = e.promise.then((el) => { d.el = el; d.ready = true; });
+      } else if (later.has(i)) {
+        // not posed yet: the server poses it when asked (fetchPending), the page composites it
+        d.pendingId = later.get(i);
+        d.promise = new Promise((res, rej) => { d.resolve = res; d.reject = rej; });
       } else {
-        const layers = D.poses[i];
-        const parts = [...new Set(layers.map((l) => l[0]))].map((u) => loadUrl(u).promise);
-        d.promise = Promise.all(parts).then(() => { d.el = composite(layers); d.ready = true; });
+        d.promise = fromLayers(d, D.poses[i]);
       }
       d.promise.catch((err) => showError(err.message));
       return d;
     });
     return Promise.all(drawables.map((d) => d.promise));
+  }
+  // ask the server for the drawings it has not posed, those nearest the current frame first
+  function fetchPending(seq) {
+    const first = new Map();
+    for (const which of ["sakuga", "smooth"]) D[which].images.forEach((idx, f) => {
+      const dist = Math.abs(f - S.frame);
+      if (drawables[idx].pendingId && !(first.get(idx) <= dist)) first.set(idx, dist);
+    });
+    const order = [...first.keys()].sort((a, b) => first.get(a) - first.get(b));
+    const batches = [];
+    for (let k = 0; k < order.length; k += 48) batches.push(order.slice(k, k + 48));
+    let chain = Promise.resolve();
+    for (const batch of batches) chain = chain.then(() => {
+      if (seq !== liveSeq) return null;
+      return post("/api/poses", { ids: batch.map((i) => drawables[i].pendingId) }).then(([ok, doc]) => {
+        if (seq !== liveSeq) return null;
+        if (!ok) { for (const i of batch) drawables[i].reject(new Error(doc.error)); return null; }
+        return Promise.all(batch.map((i) => {
+          const d = drawables[i], got = doc.drawings[d.pendingId];
+          const p = got.image ? loadUrl(got.image).promise.then((el) => { d.el = el; d.ready = true; })
+            : fromLayers(d, got.layers);
+          d.name = got.image || d.name;
+          return p.then(d.resolve, d.reject);
+        }));
+      });
+    });
+    return chain;
   }
 
   function tint(idx, colour) {
@@ -93,7 +128,8 @@
     const v = D[which];
     const idx = v.images[f];
     const d = drawables[idx];
-    if (!d || !d.ready) { pending(); return false; }
+    if (!d) return false;
+    if (!d.ready) { pending(d); return false; }
     ctx.save();
     if (clipX !== undefined) { ctx.beginPath(); ctx.rect(clipX, 0, D.size[0] - clipX, D.size[1]); ctx.clip(); }
     ctx.drawImage(d.el, 0, 0);
@@ -146,11 +182,14 @@
     ctx.restore();
   }
 
-  let pendingRedraw = false;
-  function pending() {
-    if (pendingRedraw) return;
-    pendingRedraw = true;
-    Promise.all(drawables.map((d) => d.promise)).then(() => { pendingRedraw = false; draw(); }, () => {});
+  // a frame whose drawing is not ready is drawn again when it is
+  let redrawAsked = false;
+  function pending(d) {
+    d.promise.then(() => {
+      if (redrawAsked) return;
+      redrawAsked = true;
+      requestAnimationFrame(() => { redrawAsked = false; draw(); });
+    }, () => {});
   }
 
   function sizeCanvas(c) {
@@ -162,11 +201,12 @@
     const f = S.frame;
     const panels = $("panels");
     panels.className = "mode-" + S.mode;
+    let complete = true;  // every panel shows its drawing (none is waiting for its pose)
     if (S.mode === "side") {
       for (const which of ["smooth", "sakuga"]) {
         const c = $(which);
         const name = drawVersion(sizeCanvas(c), which, f);
-        if (name) { c.dataset.image = name; c.dataset.frame = f; }
+        if (name) { c.dataset.image = name; c.dataset.frame = f; } else complete = false;
       }
     } else {
       const c = $("single");
@@ -185,12 +225,12 @@
         }
         $("single-caption").textContent = "smooth | sakuga (wipe)";
       }
-      if (name) { c.dataset.image = name; c.dataset.frame = f; }
+      if (name) { c.dataset.image = name; c.dataset.frame = f; } else complete = false;
     }
     updateInfo();
     updateSheet();
     updateGraphs();
-    if (S.afterDraw) { const cb = S.afterDraw; S.afterDraw = null; cb(); }
+    if (S.afterDraw && complete) { const cb = S.afterDraw; S.afterDraw = null; cb(); }
   }
 
   // ---------------------------------------------------------------- transport
@@ -582,7 +622,7 @@
   }
   window.addEventListener("error", (ev) => showError("page error: " + ev.message));
   window.addEventListener("unhandledrejection", (ev) => showError("page error: " + (ev.reason && ev.reason.message || ev.reason)));
-  let liveTimer = null, liveSeq = 0;
+  let liveSeq = 0;
   function liveValues() {
     const out = {};
     for (const k of S.live.fields) {
@@ -592,28 +632,47 @@
     }
     return out;
   }
+  // One request at a time: a change made while one is on its way is sent when it returns
+  // (the latest values only). The time to screen runs from the change (S.changedAt) to the
+  // animation frame after the re-timed frame was drawn.
+  let inFlight = false, dirty = false;
   function replan() {
-    const seq = ++liveSeq, t = performance.now();
+    if (inFlight) { dirty = true; return; }
+    inFlight = true; dirty = false;
+    const seq = ++liveSeq, t = S.changedAt || performance.now();
     $("live-status").textContent = "re-planning...";
-    fetch("/api/plan", { method: "POST", headers: { "Content-Type": "application/json" },
-                         body: JSON.stringify(liveValues()) })
-      .then((r) => r.json().then((doc) => [r.ok, doc]))
+    const body = liveValues();
+    body.frame = S.frame;
+    post("/api/plan", body)
       .then(([ok, doc]) => {
+        inFlight = false;
+        if (dirty) { replan(); return; }
         if (seq !== liveSeq) return;
         if (!ok) { $("live-status").textContent = doc.error; return; }
-        setData(doc).then(() => {
-          if (seq !== liveSeq) return;
-          S.afterDraw = () => {
-            S.lastShownMs = Math.round(performance.now() - t);
-            S.version++;
-            document.body.dataset.version = S.version;
-            $("live-status").textContent = `re-planned: ${doc.summary.drawings} body drawings, ` +
-              `${doc.live.composited} new drawings composited in the browser; plan ${doc.live.ms} ms, shown after ${S.lastShownMs} ms`;
-          };
-          draw();
+        const answered = Math.round(performance.now() - t);
+        const rest = setData(doc, true);
+        S.afterDraw = () => requestAnimationFrame((now) => {
+          S.lastShownMs = Math.round(now - t);
+          S.version++;
+          document.body.dataset.version = S.version;
+          document.body.dataset.shownMs = S.lastShownMs;
+          document.body.dataset.answeredMs = answered;
+          $("live-status").textContent = `re-planned: ${doc.summary.drawings} body drawings, ` +
+            `${doc.live.composited} new drawings composited in the browser; plan ${doc.live.ms} ms (server), ` +
+            `answer after ${answered} ms, on screen ${S.lastShownMs} ms after the change`;
+          // then the sheet, graphs and summary, and the drawings not posed yet
+          const version = S.version;
+          setTimeout(() => {
+            if (seq !== liveSeq) return;
+            rest();
+            fetchPending(seq).then(() => Promise.all(drawables.map((d) => d.promise))).then(() => {
+              if (seq === liveSeq) document.body.dataset.complete = version;
+            }, () => {});
+          }, 0);
         });
+        draw();
       })
-      .catch((err) => { $("live-status").textContent = "server: " + err.message; });
+      .catch((err) => { inFlight = false; $("live-status").textContent = "server: " + err.message; });
   }
   function fillControls(c) {
     const sel = $("live-spacing");
@@ -627,7 +686,7 @@
     fillControls(session);
     $("live").hidden = false;
     $("live-status").textContent = "";
-    $("live").addEventListener("input", () => { clearTimeout(liveTimer); liveTimer = setTimeout(replan, 150); });
+    $("live").addEventListener("input", () => { S.changedAt = performance.now(); replan(); });
     $("live").addEventListener("submit", (e) => { e.preventDefault(); replan(); });
     $("save").hidden = !session.save;
     $("undo").hidden = !session.undo;
@@ -703,7 +762,9 @@
   }
 
   // ---------------------------------------------------------------- setup
-  function setData(doc) {
+  // live: only the drawings; returns what rebuilds the sheet, graphs and summary, to run once
+  // the frame is on screen
+  function setData(doc, live) {
     // a re-plan leaves out what it cannot change: the sound, its waveform, the decision
     for (const k of ["audio", "waveform", "decision"]) if (doc[k] === undefined && D) doc[k] = D[k];
     D = doc;
@@ -712,9 +773,9 @@
     $("scrub").max = D.n_frames - 1;
     if (S.frame >= D.n_frames) S.frame = D.n_frames - 1;
     const loaded = buildDrawables();
-    buildSheet(); currentRow = null;
-    buildGraphs();
-    buildSummary();
+    const rest = () => { buildSheet(); currentRow = null; buildGraphs(); buildSummary(); updateSheet(); updateGraphs(); };
+    if (live) { loaded.catch(() => {}); return rest; }
+    rest();
     $("status").textContent = `${D.n_frames} frames at ${D.fps} fps, ${D.images.length} distinct drawings (${D.size[0]}x${D.size[1]})`;
     return loaded;
   }
