@@ -952,7 +952,7 @@ def review_screen(tree: Path, repeats: int) -> list[tuple[float, float | None]]:
             b.wait_for("document.body.dataset.ready === '1'")
             b.wait_for("!document.getElementById('live').hidden")
             b.evaluate("sakugaReview.seek(40)")
-            for r in range(repeats):
+            for _ in range(repeats):
                 for koma in ("2", "4", "3", "2", "3"):
                     b.evaluate("(() => { const k = document.getElementById('live-koma'); "
                                "k.focus(); k.select(); window.__v0 = document.body.dataset.version; })()")

@@ -756,3 +756,58 @@ def test_player_burn_in_onion_help_and_errors_in_chromium(browser, wave, page):
     b.wait_for("!document.getElementById('errors').hidden")
     assert "page error" in b.evaluate("document.getElementById('errors').textContent")
     assert "boom" in b.evaluate("document.getElementById('errors').textContent")
+
+
+def test_served_page_compares_two_timings_frame_for_frame(browser, wave, tmp_path):
+    shot, rig, motion, plan, smooth = wave
+    proc, url = _serve(SHOT, tmp_path / "page")
+    try:
+        b = browser
+        _open(b, url)
+        b.wait_for("!document.getElementById('ab-controls').hidden")
+        assert b.evaluate("document.getElementById('ab').disabled") is True  # nothing kept yet
+        b.evaluate("document.getElementById('keep-take').click()")  # B: the shot's koma 3
+        _type(b, "live-koma", "2")
+        b.wait_for("document.body.dataset.complete === '1'")
+        b.key("a", "KeyA", 65)
+        assert b.evaluate("document.body.dataset.ab") == "1"
+        size = panel_size(rig, SCALE)
+        want = build_plan(shot.name, rig, motion, apply_overrides(shot.settings, koma=2))
+        f = next(g for g in range(30, plan.n_frames)
+                 if _expected_name(rig, plan, g, size) != _expected_name(rig, want, g, size))
+        b.evaluate(f"sakugaReview.seek({f})")
+        _settle(b)
+        # left: B, the kept koma 3 drawing of this frame (its file); right: A, the live koma 2
+        assert b.evaluate("document.getElementById('smooth').dataset.image") == \
+            _expected_name(rig, plan, f, size)
+        assert b.evaluate("document.querySelector('#fig-smooth figcaption').textContent") \
+            .startswith("B: koma 3")
+        assert b.evaluate("document.querySelector('#fig-sakuga figcaption').textContent") \
+            .startswith("A: live koma 2")
+        left = _canvas_png(b, "smooth")
+        on_disk = np.asarray(Image.open(tmp_path / "page" / _expected_name(rig, plan, f, size))
+                             .convert("RGB"))
+        assert np.abs(left - on_disk).mean() < 1.0
+        right = _canvas_png(b, "sakuga")
+        rendered = FrameRenderer(rig, want, size).rgb(f).astype(np.int16)
+        assert np.abs(right - rendered).mean() < 1.5
+        # frame-locked: stepping moves both; toggled on one view, t switches between B and A
+        b.key("ArrowRight", "ArrowRight", 39)
+        assert b.evaluate("document.getElementById('smooth').dataset.frame") == str(f + 1)
+        assert b.evaluate("document.getElementById('sakuga').dataset.frame") == str(f + 1)
+        b.evaluate("sakugaReview.setMode('toggle')")
+        b.key("t", "KeyT", 84)
+        assert b.evaluate("document.getElementById('single-caption').textContent").startswith("B:")
+        assert b.evaluate("document.getElementById('single').dataset.image") == \
+            _expected_name(rig, plan, f + 1, size)
+        b.key("t", "KeyT", 84)
+        assert b.evaluate("document.getElementById('single-caption').textContent") \
+            .startswith("A: live")
+        b.key("a", "KeyA", 65)  # A/B off: smooth | sakuga again
+        b.evaluate("sakugaReview.setMode('side')")
+        assert b.evaluate("document.getElementById('smooth').dataset.image") == \
+            _expected_name(rig, smooth, f + 1, size)
+        assert b.console_errors() == []
+    finally:
+        proc.terminate()  # the server this test started, by its own handle
+        proc.communicate(timeout=30)

@@ -102,20 +102,21 @@
     return chain;
   }
 
-  function tint(idx, colour) {
+  function tint(idx, colour, dr, cache) {
+    dr = dr || drawables; cache = cache || tinted;
     const key = idx + ":" + colour;
-    let c = tinted.get(key);
-    if (!c && drawables[idx].ready) {
+    let c = cache.get(key);
+    if (!c && dr[idx].ready) {
       const [w, h] = D.size;
       c = document.createElement("canvas");
       c.width = w; c.height = h;
       const ctx = c.getContext("2d");
-      ctx.drawImage(drawables[idx].el, 0, 0);
+      ctx.drawImage(dr[idx].el, 0, 0);
       // lighten with the tint: the (light) background vanishes, dark lines take the tint
       ctx.globalCompositeOperation = "lighten";
       ctx.fillStyle = colour;
       ctx.fillRect(0, 0, w, h);
-      tinted.set(key, c);
+      cache.set(key, c);
     }
     return c;
   }
@@ -124,10 +125,13 @@
   function holdStart(v, f) { let a = f; while (a > 0 && !v.starts[a]) a--; return a; }
   function nextStart(v, f) { let b = f + 1; while (b < D.n_frames && !v.starts[b]) b++; return b; }
 
+  // which: "smooth", "sakuga" (the live timing) or "take" (the kept timing B of the A/B)
   function drawVersion(ctx, which, f, clipX) {
-    const v = D[which];
+    const take = which === "take" && S.take;
+    const v = take ? S.take.v : D[which];
+    const dr = take ? S.take.drawables : drawables;
     const idx = v.images[f];
-    const d = drawables[idx];
+    const d = dr[idx];
     if (!d) return false;
     if (!d.ready) { pending(d); return false; }
     ctx.save();
@@ -138,7 +142,7 @@
       // N drawings before in red, N after in green, fainter with distance
       ctx.globalCompositeOperation = "darken";
       for (const [k, g] of onionFrames(v, f)) {
-        const t = tint(v.images[g], k < 0 ? "#ff8c8c" : "#7ed67e");
+        const t = tint(v.images[g], k < 0 ? "#ff8c8c" : "#7ed67e", dr, take ? S.take.tinted : tinted);
         ctx.globalAlpha = 0.6 / Math.abs(k);
         if (t) ctx.drawImage(t, 0, 0);
       }
@@ -202,9 +206,12 @@
     const panels = $("panels");
     panels.className = "mode-" + S.mode;
     let complete = true;  // every panel shows its drawing (none is waiting for its pose)
+    const other = S.ab && S.take ? "take" : "smooth";  // what the sakuga is compared with
+    $("fig-smooth").querySelector("figcaption").textContent = other === "take" ? "B: " + S.take.label : "smooth";
+    $("fig-sakuga").querySelector("figcaption").textContent = other === "take" ? "A: live " + takeLabel(D.settings) : "sakuga";
     if (S.mode === "side") {
-      for (const which of ["smooth", "sakuga"]) {
-        const c = $(which);
+      for (const [which, id] of [[other, "smooth"], ["sakuga", "sakuga"]]) {
+        const c = $(id);
         const name = drawVersion(sizeCanvas(c), which, f);
         if (name) { c.dataset.image = name; c.dataset.frame = f; } else complete = false;
       }
@@ -213,17 +220,19 @@
       const ctx = sizeCanvas(c);
       let name;
       if (S.mode === "toggle") {
-        name = drawVersion(ctx, S.showing, f);
-        $("single-caption").textContent = S.showing;
+        const showing = S.showing === "sakuga" ? "sakuga" : other;
+        name = drawVersion(ctx, showing, f);
+        $("single-caption").textContent = showing === "take" ? "B: " + S.take.label
+          : other === "take" ? "A: live " + takeLabel(D.settings) : showing;
       } else {
         const x = Math.round(S.wipe * D.size[0]);
-        const left = drawVersion(ctx, "smooth", f);
+        const left = drawVersion(ctx, other, f);
         const right = left && drawVersion(ctx, "sakuga", f, x);
         if (right) {
           ctx.fillStyle = "#fff"; ctx.fillRect(x - 1, 0, 2, D.size[1]);
           name = left + "|" + right;
         }
-        $("single-caption").textContent = "smooth | sakuga (wipe)";
+        $("single-caption").textContent = other === "take" ? "B | A (wipe)" : "smooth | sakuga (wipe)";
       }
       if (name) { c.dataset.image = name; c.dataset.frame = f; } else complete = false;
     }
@@ -689,6 +698,7 @@
     $("live").addEventListener("input", () => { S.changedAt = performance.now(); replan(); });
     $("live").addEventListener("submit", (e) => { e.preventDefault(); replan(); });
     $("save").hidden = !session.save;
+    $("ab-controls").hidden = false;
     $("undo").hidden = !session.undo;
     updateDecision();
   }
@@ -730,6 +740,7 @@
   function afterSave([ok, doc]) {
     if (!ok) { $("save-status").textContent = "not saved: " + doc.error; return; }
     S.live.values = doc.values;
+    if (doc.saved) keepTake("saved " + takeLabel(D.settings));
     fillControls(doc);
     $("undo").hidden = !doc.undo;
     $("save-status").textContent = doc.line;
@@ -805,6 +816,8 @@
   $("loop").addEventListener("change", (e) => { S.loop = e.target.checked; });
   $("speed").addEventListener("change", (e) => setSpeed(+e.target.value));
   $("burn-in").addEventListener("change", (e) => setBurnIn(e.target.checked));
+  $("keep-take").addEventListener("click", () => keepTake());
+  $("ab").addEventListener("change", (e) => setAB(e.target.checked));
   $("sound").addEventListener("change", (e) => setSound(e.target.checked));
   $("onion-n").addEventListener("change", (e) => { S.onionN = +e.target.value; draw(); });
   $("set-in").addEventListener("click", () => setInOut("in", S.frame));
@@ -842,7 +855,8 @@
     o: ["loop out: this frame", () => setInOut("out", S.frame)],
     x: ["clear loop in / out", () => setInOut("clear")],
     s: ["speed 0.5x / 1x", () => setSpeed(S.speed === 0.5 ? 1 : 0.5)],
-    t: ["toggle smooth / sakuga", () => toggle()],
+    t: ["toggle smooth / sakuga (A / B with A/B on)", () => toggle()],
+    a: ["A/B: the live timing against the kept take", () => setAB(!S.ab)],
     n: ["onion skin on / off", () => setOnion(!S.onion)],
     b: ["burn-in on / off", () => setBurnIn(!S.burnIn)],
     m: ["sound on / off", () => setSound(!S.sound)],
@@ -850,6 +864,20 @@
     "?": ["this help", () => { $("help").hidden = !$("help").hidden; }],
     Escape: ["close the help", () => { $("help").hidden = true; }],
   };
+  // A/B: the live timing against a kept one (koma 2 against 3, a saved take against the live one),
+  // frame for frame, side by side, toggled (t) or wiped
+  function takeLabel(st) { return `koma ${st.koma} ${st.spacing} tame ${st.tame} tsume ${st.tsume} seed ${st.seed}`; }
+  function keepTake(label) {
+    S.take = { label: label || takeLabel(D.settings), v: D.sakuga, drawables, tinted: new Map() };
+    $("ab").disabled = false;
+    $("ab-label").title = "B: " + S.take.label;
+    if (S.ab) draw();
+  }
+  function setAB(on) {
+    S.ab = on && !!S.take; $("ab").checked = S.ab;
+    document.body.dataset.ab = S.ab ? "1" : "";
+    draw();
+  }
   function setBurnIn(on) { S.burnIn = on; $("burn-in").checked = on; draw(); }
   function setSound(on) { S.sound = on; $("sound").checked = on; if (!on) Sound.stop(); else if (S.playing) Sound.start(S.frame); }
   function fullScreen() {
@@ -874,7 +902,7 @@
 
   window.sakugaReview = {
     state: S, seek: setFrame, setMode, toggle, setOnion, play, setSpeed, setInOut, setBurnIn,
-    setSound, range, timecode, onionFrames,
+    setSound, range, timecode, onionFrames, keepTake, setAB,
     data: () => D,
     ready: () => drawables.length > 0 && drawables.every((d) => d.ready),
   };
