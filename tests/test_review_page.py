@@ -769,6 +769,7 @@ def test_served_page_compares_two_timings_frame_for_frame(browser, wave, tmp_pat
         b.evaluate("document.getElementById('keep-take').click()")  # B: the shot's koma 3
         _type(b, "live-koma", "2")
         b.wait_for("document.body.dataset.complete === '1'")
+        b.evaluate("document.activeElement.blur()")  # keys go to the player, not the field
         b.key("a", "KeyA", 65)
         assert b.evaluate("document.body.dataset.ab") == "1"
         size = panel_size(rig, SCALE)
