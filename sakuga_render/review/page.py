@@ -18,7 +18,11 @@ The data (:func:`page_data`) holds, per version, one image index per frame;
 for the sakuga version also the drawing numbers, drawing starts, keys and
 exposures; the exposure sheet tracks (:func:`sakuga_render.review.timesheet.sheet_tracks`);
 the graph rows (smooth and sakuga values per moving channel, by group);
-the plan's summary and resolved settings.
+the plan's summary and resolved settings; with dialogue the sound the page
+plays (``audio/NAME.wav``, :func:`sound_data`), its ``waveform`` and the
+``dialogue`` (speech, mouth holds); with a camera its ``pan`` column. Poses
+are looked up in a :class:`PoseMemo` by channel values, so a frame seen
+before is not posed again.
 
 Live mode (:class:`LiveSession`, :func:`serve`): a stdlib HTTP server on
 127.0.0.1 serves the page and answers ``POST /api/plan`` with
@@ -27,7 +31,9 @@ those settings and returns new data. A drawing already rendered keeps its
 image; a new drawing comes as its pose (per part: source image, 2x3 matrix,
 opacity, blend), which the page composites in a canvas from the proxy part
 images (``parts/``), so a re-timing shows in well under a second without
-waiting for the renderer. ``POST /api/save`` writes the page's values into
+waiting for the renderer; a drawing no earlier timing had is named
+(``pending``) and posed when the page asks (``POST /api/poses``), except the
+one of the frame on screen. ``POST /api/save`` writes the page's values into
 the shot file and ``POST /api/undo`` puts it back
 (`sakuga_render.review.decision`); the page's ``decision`` data says which
 file and the ``review ... --save`` command that a static page shows instead.
