@@ -1011,7 +1011,8 @@ def review_section(repeats: int, baseline: str) -> list[str]:
              "typing a koma (2, 4, 3, 2, 3) to the animation frame after the re-timed frame is "
              "drawn (the page's `data-version` changes), median and max. **Long page**: "
              "`sakuga-render review` of the sample's motion repeated 10 times (1001 frames), "
-             "a fresh process, wall and CPU s.", "",
+             "a fresh process, wall and CPU s (its drawings repeat every 100 frames, which this "
+             "tree's pose memo finds and the tree before did not).", "",
              "| tree | re-plan CPU ms (first round / later) | re-plan wall ms | rest CPU ms "
              "(first round, all) | to screen ms (median / max) | of which to the answer ms | "
              "1001-frame page wall s | CPU s |",
