@@ -484,12 +484,22 @@ def plot_plan_cost(cost: dict[str, dict[int, list[float]]], path: Path) -> None:
 SPINE_CASES = [("tests/spine/kumo42.json", ("atlas", "tests/spine/kumo42.atlas"), "talk"),
                ("tests/spine/mesh42.json", ("images", "tests/spine/images"), "move"),
                ("tests/spine/clip42.json", ("images", "tests/spine/images"), None)]
+#: The official example rigs of issue 25 (``--spine-examples DIR``: the spine-runtimes
+#: ``examples/`` folder, not in the repository): paths relative to it, straight atlases
+SPINE_EXAMPLE_CASES = [
+    ("spineboy/export/spineboy-pro.json", ("atlas", "spineboy/export/spineboy.atlas"), "walk"),
+    ("raptor/export/raptor-pro.json", ("atlas", "raptor/export/raptor.atlas"), "walk"),
+    ("celestial-circus/export/celestial-circus-pro.json",
+     ("atlas", "celestial-circus/export/celestial-circus.atlas"), "swing")]
 SPINE_SIZE = (1280, 720)
-SPINE_TARGET = 4.0  # issue 14: at least 4x faster than spine-canvaskit
+SPINE_TARGET = 4.0  # issue 14: at least 4x faster than spine-canvaskit (the test rigs)
+SPINE_EXAMPLE_TARGET = 6.0  # issue 25: at least 6x on the official example rigs
 
 
-def spine_section(repeats: int) -> list[str]:
-    """Markdown lines: our Spine render against spine-canvaskit's, interleaved runs."""
+def spine_section(repeats: int, examples: Path | None = None) -> list[str]:
+    """Markdown lines: our Spine render against spine-canvaskit's, interleaved runs, on the
+    committed test rigs and (``examples``: the spine-runtimes ``examples/`` folder) on
+    `SPINE_EXAMPLE_CASES`."""
     sys.path.insert(0, str(ROOT / "tools" / "spine_reference"))
     import pixels  # tools/spine_reference/pixels.py
 
@@ -502,7 +512,8 @@ def spine_section(repeats: int) -> list[str]:
 
     ck_version = json.loads((ROOT / "tools/spine_reference/node_modules/@esotericsoftware/"
                              "spine-canvaskit/package.json").read_text())["version"]
-    lines = [head, "", f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Every "
+    lines = [head, "", f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on:", "",
+             *machine(), "", "Every "
              "frame of the animation, smooth (a new pose each frame), the same camera (ours: "
              "`--canvas 1280x720`, content centred) and background; **ours** = `sakuga-render "
              "spine render SKELETON --smooth --format png --jobs 1` in a fresh process (bytecode compiled "
@@ -510,14 +521,19 @@ def spine_section(repeats: int) -> list[str]:
              f"`node tools/spine_reference/render.mjs` (@esotericsoftware/spine-canvaskit {ck_version}, "
              "Skia's CPU raster in WebAssembly, one thread) writing the same PNG files; wall time "
              f"of each process, start included, medians of {repeats} interleaved runs. "
-             "Both run on one core.", "",
+             "Both run on one core. The official example rigs (`bench/bench.py --spine-examples "
+             "EXAMPLES`, the spine-runtimes `examples/` folder, not in the repository) use their "
+             "straight-alpha atlases.", "",
              "| skeleton | frames | ours s | ours fps | canvaskit s | canvaskit fps | canvaskit "
              "draw only fps | ours / canvaskit | target |", "|---|---|---|---|---|---|---|---|---|"]
-    for skel_rel, (kind, src), anim in SPINE_CASES:
-        skel = ROOT / skel_rel
+    cases = [(ROOT, case, SPINE_TARGET) for case in SPINE_CASES]
+    if examples is not None:
+        cases += [(examples, case, SPINE_EXAMPLE_TARGET) for case in SPINE_EXAMPLE_CASES]
+    for base, (skel_rel, (kind, src), anim), target in cases:
+        skel = base / skel_rel
         anim = anim or read_skeleton(skel).animation_names[0]
-        kw = {"atlas": ROOT / src, "images": None} if kind == "atlas" else \
-            {"atlas": None, "images": ROOT / src}
+        kw = {"atlas": base / src, "images": None} if kind == "atlas" else \
+            {"atlas": None, "images": base / src}
         cam = pixels.camera(skel, animation=anim, size=SPINE_SIZE, **kw)
         n = pixels.animation_frames(skel, anim)
         ours: list[float] = []
@@ -526,7 +542,7 @@ def spine_section(repeats: int) -> list[str]:
         for r in range(repeats):
             out = OUT / f"spine-{skel.stem}-{r}"
             shutil.rmtree(out, ignore_errors=True)
-            flags = ["--atlas", str(ROOT / src)] if kind == "atlas" else ["--images", str(ROOT / src)]
+            flags = ["--atlas", str(base / src)] if kind == "atlas" else ["--images", str(base / src)]
             ours.append(run_render(["spine", "render", str(skel), *flags, "--animation", anim,
                                     "--smooth", "--canvas", "x".join(map(str, SPINE_SIZE)),
                                     "--origin", f"{cam.origin[0]!r},{cam.origin[1]!r}",
@@ -540,7 +556,7 @@ def spine_section(repeats: int) -> list[str]:
         ratio = med(ck) / med(ours)
         lines.append(f"| {skel.name} ({anim}) | {n} | {med(ours):.2f} | {n / med(ours):.1f} | "
                      f"{med(ck):.2f} | {n / med(ck):.1f} | {n / med(ck_draw):.1f} | {ratio:.1f}x | "
-                     f">= {SPINE_TARGET:.0f}x ({'met' if ratio >= SPINE_TARGET else 'not met'}) |")
+                     f">= {target:.0f}x ({'met' if ratio >= target else 'not met'}) |")
         print(f"  spine {skel.name}: ours {med(ours):.2f} s, canvaskit {med(ck):.2f} s "
               f"({ratio:.1f}x)", flush=True)
     lines += ["", f"Load average (1 min) at the end: {os.getloadavg()[0]:.1f} on 2 cores (shared).",
@@ -774,6 +790,9 @@ def main() -> None:
                     help="run only the plan against shot length section (and bench/plan_cost.png)")
     ap.add_argument("--plan-baseline", default="main",
                     help="git ref the plan section measures against (default main)")
+    ap.add_argument("--spine-examples", type=Path, metavar="EXAMPLES",
+                    help="also time the official example rigs (spineboy-pro, raptor-pro, "
+                         "celestial-circus-pro) from this spine-runtimes examples/ folder")
     ap.add_argument("--farm-only", action="store_true",
                     help="run only the render farm section and update it in results.md")
     ap.add_argument("--blend-only", action="store_true",
@@ -802,7 +821,7 @@ def main() -> None:
     if args.spine_only:
         print("bench: Spine vs spine-canvaskit ...", flush=True)
         compile_bytecode(ROOT)
-        update_section(spine_section(args.repeats))
+        update_section(spine_section(args.repeats, args.spine_examples))
         print(f"bench: wrote {RESULTS}")
         return
     if args.blend_only:
@@ -878,7 +897,7 @@ def main() -> None:
     print("bench: render farm ...", flush=True)
     RESULTS.write_text(splice_section(RESULTS.read_text(), farm_section(args.repeats)))
     print("bench: Spine vs spine-canvaskit ...", flush=True)
-    update_section(spine_section(args.repeats))
+    update_section(spine_section(args.repeats, args.spine_examples))
     print("bench: the plan against shot length ...", flush=True)
     update_section(plan_section(args.repeats, args.plan_baseline))
     print("bench: review page ...", flush=True)

@@ -3,35 +3,46 @@
 A mesh part (`sakuga_render.pose.MeshPose`) is drawn as one layer over the
 bounding box of its canvas points, then composited once like any part (tint,
 opacity, blend mode), so the mesh's own edges blend with the canvas exactly
-once:
+once. The rule, per pixel:
 
-* **coverage**: each pixel is sampled at 4 x 4 points; a sample belongs to the
-  last triangle (in draw order) that contains it, and the pixel's coverage is
-  the fraction of its samples inside the mesh. Neighbouring triangles share
-  their edge's samples (each sample counts once), so a mesh's inner edges
-  have full coverage: no cracks and no doubly blended seams; only the mesh's
-  outline is anti-aliased;
-* **colour**: the pixel centre is mapped through the affine map (canvas ->
-  drawing pixels) of the triangle that owns most of its samples (ties: the
-  later) and sampled
-  bilinearly from the premultiplied source. Neighbouring triangles' maps agree
-  on their shared edge, so the texture is continuous across it;
-* premultiplied colour times coverage is the layer, as Pillow's ``RGBa``.
+* **samples**: each pixel is sampled at 4 x 4 points; a sample is inside a
+  triangle (whatever its winding: a mirrored or folded triangle is turned
+  round first) when its three edge functions are > 0, or = 0 on an edge the
+  triangle owns. An edge's function is evaluated from its endpoints in one
+  order whichever triangle it belongs to, so the two triangles sharing an
+  edge see exactly opposite values and exactly one of them owns it: side by
+  side triangles share no sample and leave none out (no crack, no doubly
+  blended seam); only the mesh's outline is anti-aliased;
+* **colour**: every triangle with a sample in the pixel has its colour there:
+  the pixel centre mapped through its affine map (canvas -> drawing pixels)
+  and sampled bilinearly from the premultiplied source. Neighbouring
+  triangles' maps agree on their shared edge, so the texture is continuous
+  across it;
+* **compositing**: at each sample the triangles holding it are composited in
+  draw order, a later one over the earlier ones (premultiplied "over"), as
+  the runtimes draw them: where a mesh folds over itself, the part of it
+  underneath shows through the transparent texels of the part on top. The
+  pixel is the mean of its 16 samples (none inside: transparent);
+* premultiplied colour is the layer, as Pillow's ``RGBa``.
 
 Pixel centres are at ``+0.5`` in canvas and source coordinates, as in
 Pillow's affine transform used for plain parts.
 
-How it is computed (the cost follows the mesh's edges, not its samples): along
-each row of samples a triangle holds one run of samples, whose ends are found
-from its edge functions (evaluated exactly as the rule states); a pixel whose
-samples are all in one triangle's runs is that triangle's in one look-up, and
-only the pixels a run ends in are sampled, as 16-bit masks.
+How it is computed (the cost follows the mesh's pixels and edges, not its
+samples): along each row of samples a triangle holds one run of samples,
+whose ends are found from its edge functions (evaluated exactly as the rule
+states); a pixel wholly inside a triangle's runs is one (pixel, triangle)
+pair holding all 16 samples, the pixels a run ends in are pairs with a
+16-bit mask of their samples. A pixel of one pair, or of pairs whose masks
+do not meet, is the sum of its pairs' colours times their share of samples;
+only the pixels where masks meet (a fold) are composited sample by sample.
 """
 
 from __future__ import annotations
 
 import math
 import weakref
+from typing import NamedTuple
 
 import numpy as np
 from PIL import Image
@@ -40,6 +51,8 @@ from .pose import PartPose
 
 #: Samples per pixel side for coverage.
 SUPERSAMPLE = 4
+#: The sample mask of a whole pixel.
+_ALL = (1 << SUPERSAMPLE ** 2) - 1
 
 
 def pixel_box(points: np.ndarray, size: tuple[int, int]) -> tuple[int, int, int, int] | None:
@@ -58,7 +71,8 @@ def pixel_box(points: np.ndarray, size: tuple[int, int]) -> tuple[int, int, int,
 def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
                size: tuple[int, int]) -> tuple[np.ndarray, tuple[int, int]] | None:
     """The premultiplied ``RGBa`` layer of a mesh part and its top-left on the canvas
-    (None: it covers no pixel). ``to_drawing`` maps source pixels to drawing pixels."""
+    (None: it covers no pixel). ``to_drawing`` maps source pixels to drawing pixels (a
+    scale and a move, as `sakuga_render.raster.Source` has it)."""
     mesh = part.mesh
     assert mesh is not None
     pts = np.asarray(mesh.points, dtype=np.float64)
@@ -71,62 +85,137 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
         return None
     x0, y0, x1, y1 = box
     w, h = x1 - x0, y1 - y0
-    s = SUPERSAMPLE
     corners = pts[tris]  # (n, 3, 2)
-    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    areas = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    valid = np.abs(areas) >= 1e-12  # degenerate triangles: not drawn
-    covered = _coverage(corners, areas, valid, (x0, y0, x1, y1))
-    if covered is None:
+    pairs = _pairs(corners, box)
+    if pairs is None:
         return None
-    where, tri_of, counts = covered
-    # every triangle's affine map canvas -> drawing px
+    # every triangle's affine map canvas -> source px (drawing px through to_drawing)
+    fd = np.linalg.inv(to_drawing)
     ones = np.ones((len(tris), 1, 3))
     dst = np.concatenate([corners.transpose(0, 2, 1), ones], axis=1)
     src = np.concatenate([uv[tris].transpose(0, 2, 1), ones], axis=1)
-    dst[~valid] = np.eye(3)
-    inverse = (src @ np.linalg.inv(dst))[:, :2]
-    coef = np.take(np.ascontiguousarray(inverse.reshape(-1, 6).T), tri_of, axis=1)
-    yy, xx = np.divmod(where, w)
-    cx, cy = xx + x0 + 0.5, yy + y0 + 0.5
-    dx, dy = coef[0] * cx, coef[3] * cx
-    dx += coef[1] * cy
-    dx += coef[2]
-    dy += coef[4] * cy
-    dy += coef[5]
+    flat = np.abs(np.linalg.det(dst)) < 1e-12  # degenerate: holds no sample, any map
+    dst[flat] = np.eye(3)
+    m = fd @ src @ np.linalg.inv(dst)  # (n, 3, 3)
+    # along a row of pixels the map is linear in the pixel's index in the box:
+    # u = a * index + k, with the row's own k
+    row_tri, row_y = pairs.rows
+    mt = m[row_tri]
+    base = (row_y - y0) * w - x0 - 0.5  # index - base = the centre's canvas x
+    cy = row_y + 0.5
     # an outline pixel's centre may lie outside the mesh: sample the texture inside the
     # mesh's drawing box (coverage alone anti-aliases the outline, not the padding too)
-    lo, hi = uv.min(axis=0) + 0.5, uv.max(axis=0) - 0.5
-    np.minimum(np.maximum(dx, lo[0], out=dx), max(lo[0], hi[0]), out=dx)
-    np.minimum(np.maximum(dy, lo[1], out=dy), max(lo[1], hi[1]), out=dy)
-    fd = np.linalg.inv(to_drawing)
-    maps, mx, my = _texel_maps(len(where))
-    mx[:] = fd[0, 0] * dx + fd[0, 1] * dy + fd[0, 2]  # float32 source pixels
-    my[:] = fd[1, 0] * dx + fd[1, 1] * dy + fd[1, 2]
-    mx -= 0.5  # texel centres at + 0.5
-    my -= 0.5
-    colour = _bilinear(_texels(image), maps)[:len(where)]
-    colour *= (counts / float(s * s)).astype(np.float32)[:, None]
-    out = np.zeros(h * w, dtype=np.uint32)  # a pixel's four bytes as one value
-    # premultiplied colour <= 255 times coverage <= 1: whole values 0..255
-    out[where] = np.rint(colour, out=colour).astype(np.uint8).view(np.uint32)[:, 0]
-    return out.view(np.uint8).reshape(h, w, 4), (x0, y0)
+    lo = uv.min(axis=0) + 0.5
+    hi = np.maximum(uv.max(axis=0) - 0.5, lo)
+    corner = np.sort(fd[:2, :2] @ np.array([[lo[0], hi[0]], [lo[1], hi[1]]]) + fd[:2, 2:])
+    # the runs' pixels: each run's first pixel and steps along it (float32 is exact to
+    # far under OpenCV's 1/32 texel there), then the other pairs' pixels
+    n_run = int(pairs.run_len.sum())
+    step, run_pix = _ramps(pairs.run_start, pairs.run_len)
+    maps, mx, my = _texel_maps(n_run + len(pairs.pix))
+    rr = pairs.run_row
+    for axis, out in ((0, mx), (1, my)):
+        a = mt[:, axis, 0]
+        k = mt[:, axis, 1] * cy + mt[:, axis, 2] - a * base - 0.5  # texel centres at + 0.5
+        ra = a[rr]
+        v = np.repeat(ra.astype(np.float32), pairs.run_len) * step
+        v += np.repeat((ra * pairs.run_start + k[rr]).astype(np.float32), pairs.run_len)
+        out[:n_run] = v
+        v2 = a[pairs.row] * pairs.pix
+        v2 += k[pairs.row]
+        out[n_run:] = v2
+        np.maximum(out, corner[axis, 0] - 0.5, out=out)
+        np.minimum(out, corner[axis, 1] - 0.5, out=out)
+    colour = _bilinear(_texels(image), maps)[:n_run + len(pairs.pix)]
+    layer = np.zeros(h * w, dtype=np.uint32)  # a pixel's four bytes as one value
+    layer[run_pix] = colour[:n_run].view(np.uint32)[:, 0]
+    _composite(pairs.pix, pairs.tri, pairs.bits, colour[n_run:], layer)
+    return layer.view(np.uint8).reshape(h, w, 4), (x0, y0)
 
 
-def _coverage(corners: np.ndarray, areas: np.ndarray, valid: np.ndarray,
-              box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The pixels of ``box`` (canvas px ``x0, y0, x1, y1``) that the ``valid`` triangles
-    ``corners`` (``(n, 3, 2)`` canvas px; ``areas``: twice their signed areas) cover:
-    their flat indices in the box (row-major, ascending), the triangle owning most of each
-    one's samples and how many of its samples are inside the mesh (None: no pixel).
+def _ramps(start: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The steps ``0 .. length[i] - 1`` of every run one after another (float32) and the
+    run's values ``start[i] + step`` (int64)."""
+    step, which = _spans(np.zeros_like(length), length)
+    return step.astype(np.float32), step + np.repeat(start, length)
 
-    A pixel whose samples are all inside one triangle (and no later one's) is that
-    triangle's, whole; only the pixels a triangle's edge crosses are sampled, each
-    (triangle, pixel) as a 16-bit mask of its samples inside."""
+
+def _composite(pix: np.ndarray, tri: np.ndarray, bits: np.ndarray, colour: np.ndarray,
+               out: np.ndarray) -> None:
+    """Write into ``out`` (pixels, their four bytes as one uint32 value) the pixels of
+    (pixel, triangle) pairs ``pix``, ``tri`` with sample masks ``bits`` and premultiplied
+    colours ``colour`` (``(pairs, 4)`` uint8): at each sample the triangles holding it
+    composited in draw order (a later one over), the mean of the pixel's samples, rounded."""
+    if not len(pix):
+        return
+    s2 = SUPERSAMPLE ** 2
+    order = np.argsort(pix * (int(tri.max()) + 1) + tri)  # by pixel, then draw order
+    p, b = pix[order], bits[order]
+    new = np.concatenate([[True], p[1:] != p[:-1]])
+    first = np.flatnonzero(new)
+    alone = np.diff(np.append(first, len(p))) == 1
+    whole = alone & (b[first] == _ALL)  # a whole pixel of one pair: its colour
+    out[p[first[whole]]] = colour[order[first[whole]]].view(np.uint32)[:, 0]
+    if whole.all():
+        return
+    c = colour[order].astype(np.float32)
+    held_n = np.bitwise_count(b)
+    weight = (held_n.astype(np.float32) / s2)[:, None]
+    # the pixels where two masks meet: per sample, each pair's colour times what the later
+    # pairs holding that sample let through
+    meet = np.bitwise_count(np.bitwise_or.reduceat(b, first)) < np.add.reduceat(
+        held_n.astype(np.int64), first)
+    group = np.cumsum(new) - 1
+    fold = np.flatnonzero(meet[group])
+    if len(fold):
+        fg = group[fold]
+        held = ((b[fold, None] >> np.arange(s2)) & 1).astype(bool)  # (k, 16)
+        clear = 1.0 - c[fold, 3:4] / np.float32(255.0)  # what each pair lets through
+        through = np.ones(held.shape, dtype=np.float32)
+        for gap in range(1, int(np.diff(np.append(first, len(p))).max())):
+            later = (fg[gap:] == fg[:-gap])[:, None] & held[gap:]
+            through[:-gap] *= np.where(later, clear[gap:], np.float32(1.0))
+        weight[fold] = (np.where(held, through, 0).sum(axis=1, dtype=np.float32) / s2)[:, None]
+    rest = first[~whole]
+    out[p[rest]] = _bytes(np.add.reduceat(c * weight, first)[~whole])
+
+
+def _bytes(value: np.ndarray) -> np.ndarray:
+    """``(n, 4)`` float32 values 0..255 as whole bytes, each pixel's four as one uint32."""
+    return np.rint(value, out=value).astype(np.uint8).view(np.uint32)[:, 0]
+
+
+class Pairs(NamedTuple):
+    """A mesh's samples in a box as (pixel, triangle) pairs (`_pairs`). Pixels are flat
+    indices in the box (row-major); a pair's mask holds its samples inside (bit ``s i +
+    j``: sample row ``i``, column ``j``, s = `SUPERSAMPLE`); ``row``: the (triangle, pixel
+    row) it comes from, an index into ``rows``."""
+
+    #: whole pixels no other pair touches, as runs along a row: first pixel, count, row
+    run_start: np.ndarray
+    run_len: np.ndarray
+    run_row: np.ndarray
+    #: the other pairs: pixel, triangle, mask, row
+    pix: np.ndarray
+    tri: np.ndarray
+    bits: np.ndarray
+    row: np.ndarray
+    #: every (triangle, pixel row): its triangle and canvas pixel row
+    rows: tuple[np.ndarray, np.ndarray]
+
+
+def _pairs(corners: np.ndarray, box: tuple[int, int, int, int]) -> Pairs | None:
+    """The (pixel, triangle) pairs of triangles ``corners`` (``(n, 3, 2)`` canvas px) in
+    ``box`` (canvas px ``x0, y0, x1, y1``) with a sample inside (None: no pair).
+
+    A pixel wholly inside a triangle's runs of samples holds all 16 samples, found from
+    the runs' ends alone; along a pixel row such pixels form one run, kept as a run when
+    no other pair touches its pixels (the inside of a mesh whose triangles lie side by
+    side). Only the pixels a run of samples ends in are sampled."""
     x0, y0, x1, y1 = box
-    w, h = x1 - x0, y1 - y0
+    w = x1 - x0
     s = SUPERSAMPLE
-    spans = _sample_spans(corners, areas, valid, box)
+    spans = _sample_spans(corners, box)
     if spans is None:
         return None
     tri, row, lo, hi = spans
@@ -140,57 +229,47 @@ def _coverage(corners: np.ndarray, areas: np.ndarray, valid: np.ndarray,
     some = lo < hi
     t0 = np.where(some, lo // s, w).min(axis=0)
     t1 = np.where(some, (hi - 1) // s + 1, 0).max(axis=0)
-    owner = np.full(h * w, -1, dtype=np.int64)
-    idx, which = _spans(base[full] + f0[full], base[full] + f1[full])
-    np.maximum.at(owner, idx, tri[full][which])  # a later triangle takes a pixel it covers
-    counts = np.where(owner >= 0, s * s, 0)
-    # the partly covered pixels: the hull less the fully covered columns, as (pixel,
-    # triangle) pairs; under a later triangle's whole pixel there is nothing to sample
-    pix, which = _spans(np.concatenate([t0, np.where(full, f1, t1)]),
-                        np.concatenate([np.where(full, f0, t1), t1]))
-    prow = np.concatenate([np.arange(len(tri))] * 2)[which]
-    pix += base[prow]
-    pk = tri[prow]
-    later = np.flatnonzero(pk > owner[pix])
-    if len(later):
-        pix, prow, pk = pix[later], prow[later], pk[later]
-        col = (pix % w) * s
-        bits = np.zeros(len(pix), dtype=np.int64)
-        for i in range(s):  # sample row i: bits s i .. s i + s - 1
-            a = np.clip(lo[i, prow] - col, 0, s)
-            b = np.clip(hi[i, prow] - col, 0, s)
-            bits |= _ROW_BITS[a, b] << (s * i)
-        mixed, kept, n_kept = _last_wins(pix, pk, bits, len(corners))
-        under = owner[mixed]
-        n_under = np.where(under >= 0, s * s - np.bitwise_count(kept), 0)
-        best = np.where(n_under > n_kept[1], under, np.where(n_kept[1] > 0, n_kept[0], -1))
-        counts[mixed] = np.where(under >= 0, s * s, np.bitwise_count(kept))
-        owner[mixed] = best  # the triangle owning most samples (ties: the later)
-    where = np.flatnonzero(owner >= 0)
-    if not len(where):
+    f0, f1 = np.where(full, f0, t1), np.where(full, f1, t1)
+    # the partly covered pixels: [t0, f0) and [f1, t1)
+    m = len(tri)
+    pix, which = _spans(np.concatenate([base + t0, base + f1]),
+                        np.concatenate([base + f0, base + t1]))
+    prow = which - np.where(which >= m, m, 0)
+    col = (pix - base[prow]) * s
+    # sample row i: bits s i .. s i + s - 1
+    a = np.minimum(np.maximum(lo[:, prow] - col, 0), s)
+    b = np.minimum(np.maximum(hi[:, prow] - col, 0), s)
+    bits = np.bitwise_or.reduce(_ROW_BITS[a, b] << (s * np.arange(s))[:, None], axis=0)
+    keep = np.flatnonzero(bits)
+    pix, bits, prow = pix[keep], bits[keep], prow[keep]
+    # the runs of whole pixels, in pixel order: touched where they overlap another run or
+    # a partly covered pair lies in them (a run is the last one starting at or before it)
+    runs = np.flatnonzero(full)
+    start, stop = base[runs] + f0[runs], base[runs] + f1[runs]
+    order = np.argsort(start, kind="stable")
+    runs, start, stop = runs[order], start[order], stop[order]
+    touched = np.zeros(len(runs), dtype=bool)
+    if len(runs) > 1:
+        reach = np.maximum.accumulate(stop)
+        touched[1:] = start[1:] < reach[:-1]
+        touched[:-1] |= stop[:-1] > start[1:]
+    if len(pix) and len(runs):
+        k = np.searchsorted(start, pix, side="right") - 1
+        inside = np.flatnonzero(k >= 0)
+        inside = inside[pix[inside] < stop[k[inside]]]
+        touched[k[inside]] = True
+    # a touched run's pixels join the pairs (whole)
+    t_runs = np.flatnonzero(touched)
+    tpix, twhich = _spans(start[t_runs], stop[t_runs])
+    trow = runs[t_runs][twhich]
+    pix = np.concatenate([tpix, pix])
+    prow = np.concatenate([trow, prow])
+    bits = np.concatenate([np.full(len(tpix), _ALL, dtype=np.int64), bits])
+    clean = np.flatnonzero(~touched)
+    if not len(pix) and not len(clean):
         return None
-    return where, owner[where], counts[where]
-
-
-def _last_wins(pix: np.ndarray, tri: np.ndarray, bits: np.ndarray, n_tri: int
-               ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-    """Sample masks ``bits`` of (pixel, triangle) pairs -> per pixel (ascending): the pixel,
-    the samples any of its triangles holds and (the triangle owning most samples, how
-    many; ties: the later) when a sample belongs to the last triangle holding it."""
-    order = np.argsort(pix * (n_tri + 1) + tri)
-    pix, tri, bits = pix[order], tri[order], bits[order]
-    new = np.concatenate([[True], pix[1:] != pix[:-1]])
-    first = np.flatnonzero(new)
-    group = np.cumsum(new)
-    taken = np.zeros_like(bits)  # the samples later triangles of the pixel hold
-    gap = 1
-    while gap < len(pix) and (same := group[gap:] == group[:-gap]).any():
-        taken[:-gap] |= np.where(same, bits[gap:], 0)
-        gap += 1
-    own = np.bitwise_count(bits & ~taken).astype(np.int64)
-    best = np.maximum.reduceat(own * (n_tri + 1) + tri, first)
-    return pix[first], np.bitwise_or.reduceat(bits, first), (best % (n_tri + 1),
-                                                              best // (n_tri + 1))
+    return Pairs(start[clean], stop[clean] - start[clean], runs[clean],
+                 pix, tri[prow], bits, prow, (tri, row))
 
 
 #: The sample bits ``a .. b - 1`` of one row of samples (none when ``b <= a``).
@@ -207,79 +286,88 @@ def _spans(starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.arange(int(n.sum())) + np.repeat(starts - offsets, n), which
 
 
-def _sample_spans(corners: np.ndarray, areas: np.ndarray, valid: np.ndarray,
-                  box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+def edge_functions(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                  np.ndarray, np.ndarray]:
+    """The rule's three edge functions of every triangle ``corners`` (``(n, 3, 2)``):
+    ``(p, q, ax, ay, owned)``, each ``(3, n)``, so that a point ``(x, y)`` is inside edge
+    ``e`` when ``p (y - ay) - q (x - ax)`` is > 0, or = 0 and ``owned``.
+
+    Each edge is taken from its endpoint that sorts first (x, then y) whichever triangle
+    it belongs to, and the triangle's winding only flips the sign, so the two triangles
+    of a shared edge compute exactly opposite values and exactly one owns it (the one
+    whose edge, counter-clockwise in y-down canvas pixels, runs down, or right when
+    level)."""
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    sign = np.where(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] >= 0, 1.0, -1.0)
+    a = corners.transpose(1, 2, 0)  # (3, 2, n): edge e runs from corner e to corner e + 1
+    b = np.roll(a, -1, axis=0)
+    swap = (b[:, 0] < a[:, 0]) | ((b[:, 0] == a[:, 0]) & (b[:, 1] < a[:, 1]))
+    start = np.where(swap[:, None], b, a)
+    end = np.where(swap[:, None], a, b)
+    g = np.where(swap, -sign, sign)
+    p, q = g * (end[:, 0] - start[:, 0]), g * (end[:, 1] - start[:, 1])
+    owned = (q > 0) | ((q == 0) & (p > 0))
+    return p, q, start[:, 0], start[:, 1], owned
+
+
+def _sample_spans(corners: np.ndarray, box: tuple[int, int, int, int]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Each triangle's samples, row by row: for every (triangle, pixel row) its triangle,
     its pixel row and per sample row (``(SUPERSAMPLE, rows)``) the first and after-last
-    sample column (canvas
-    samples: column ``j`` at x ``(j + 0.5) / SUPERSAMPLE``) inside the triangle, in
-    draw order. A sample is inside when its three edge functions are >= 0 (on a shared
-    edge: inside both), evaluated exactly as written; each edge's bound is estimated,
-    then moved to the exact sample (the edge function is monotonic along a row).
-    Degenerate triangles and those outside ``box`` have no rows."""
+    sample column (canvas samples: column ``j`` at x ``(j + 0.5) / SUPERSAMPLE``) inside
+    the triangle (`edge_functions`), in draw order. Degenerate triangles (no sample
+    inside) and those outside ``box`` have no rows.
+
+    Along a row of samples an edge function is linear: where it crosses 0 bounds the
+    samples inside it. Its float crossing is exact to far better than 1e-9 sample, so it
+    decides every sample but one that lies within that of the crossing: that one sample
+    is decided by evaluating the edge function there, exactly as the rule states."""
     x0, y0, x1, y1 = box
     s = SUPERSAMPLE
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     tx0 = np.clip(np.floor(corners[:, :, 0].min(axis=1)), x0, x1).astype(np.int64)
     ty0 = np.clip(np.floor(corners[:, :, 1].min(axis=1)), y0, y1).astype(np.int64)
     tx1 = np.clip(np.ceil(corners[:, :, 0].max(axis=1)), x0, x1).astype(np.int64)
     ty1 = np.clip(np.ceil(corners[:, :, 1].max(axis=1)), y0, y1).astype(np.int64)
-    ids = np.flatnonzero(valid & (tx1 > tx0) & (ty1 > ty0))
+    ids = np.flatnonzero((area >= 1e-12) & (tx1 > tx0) & (ty1 > ty0))
     if not len(ids):
         return None
     row, which = _spans(ty0[ids], ty1[ids])
     tri = ids[which]
-    m = len(tri)
-    gy = ((row * s + np.arange(s)[:, None]) + 0.5) / s  # (s, m): the sample rows
-    c = corners[tri]  # (m, 3, 2)
-    sign = np.where(areas[tri] > 0, 1.0, -1.0)
-    # the three edges a -> b of every row's triangle, one after another: (3, s, m)
-    ea, eb = c.transpose(1, 2, 0), np.roll(c, -1, axis=1).transpose(1, 2, 0)  # (3, 2, m)
-    p = (sign * (eb[:, 0] - ea[:, 0]))[:, None]
-    q = np.broadcast_to((sign * (eb[:, 1] - ea[:, 1]))[:, None], (3, s, m))
-    cst = p * (gy - ea[:, 1][:, None])  # inside: cst - q * (x - a.x) >= 0 at x
-    first = np.broadcast_to(tx0[tri] * s, (3, s, m))
-    end = np.broadcast_to(tx1[tri] * s, (3, s, m))
-    ax = np.broadcast_to(ea[:, 0][:, None], (3, s, m))
-    bound = _edge_bounds(cst.ravel(), q.ravel(), ax.ravel(), first.ravel(),
-                         end.ravel()).reshape(3, s, m)
-    upper = q >= 0
-    lo = np.where(upper, first, bound).max(axis=0)
-    hi = np.where(upper, bound, end).min(axis=0)
-    return tri, row, lo, hi
-
-
-def _edge_bounds(cst: np.ndarray, q: np.ndarray, ax: np.ndarray, first: np.ndarray,
-                 end: np.ndarray) -> np.ndarray:
-    """Where the samples with ``cst - q * (x - ax) >= 0`` (x of sample column ``j``:
-    ``(j + 0.5) / SUPERSAMPLE``) end along a row of samples ``first .. end - 1`` (``q >=
-    0``: they run from the row's start; the after-last column) or begin (``q < 0``: they
-    run to the row's end). The bound is estimated, then moved to the exact sample."""
-    s = SUPERSAMPLE
-
-    def inside(j: np.ndarray) -> np.ndarray:
-        return cst - q * ((j + 0.5) / s - ax) >= 0
-
-    down = q < 0
-    step = np.where(down, -1, 1)  # towards the outside
+    gy0 = (row * s + 0.5) / s  # (m,): the first sample row; sample row i at gy0 + i / s
+    p, q, ax, ay, owned = (v[:, which] for v in edge_functions(corners[ids]))  # (3, m)
+    first, end = (tx0[tri] * s).astype(np.float64), (tx1[tri] * s).astype(np.float64)
+    step = np.arange(s)[:, None]  # (s, 1)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        est = (ax + cst / q) * s - 0.5
-    est[q == 0] = np.where(cst[q == 0] >= 0, end[q == 0], first[q == 0] - 1)  # all or none
-    est = np.nan_to_num(est, nan=0.0, posinf=1e18, neginf=-1e18)
-    # the last inside sample (q >= 0) or the first (q < 0)
-    j = np.where(down, np.clip(np.ceil(est), first, end),
-                 np.clip(np.floor(est), first - 1, end - 1)).astype(np.int64)
-    while True:  # out while the next sample is inside
-        nxt = j + step
-        move = (nxt >= first) & (nxt < end) & inside(nxt)
-        if not move.any():
-            break
-        j[move] = nxt[move]
-    while True:  # in while this sample is outside
-        move = (j >= first) & (j < end) & ~inside(j)
-        if not move.any():
-            break
-        j[move] -= step[move]
-    return np.where(down, j, j + 1)
+        slope = p / q  # where the function is 0 moves by p / q px a sample row, p / q samples
+        cross0 = slope * (gy0 - ay)  # x - ax where it is 0 on the first sample row
+        est = ((ax + cross0) * s - 0.5)[:, None] + slope[:, None] * step  # (3, s, m) columns
+        tol = (1e-9 * s) * (1.0 + np.abs(ax) + np.abs(cross0) + np.abs(slope))
+        near = np.rint(est)
+        unsure = ~(np.abs(est - near) > tol[:, None])
+    # q > 0: samples j < est inside, q < 0: j > est; either way the bound is floor + 1
+    bound = np.floor(est) + 1.0
+    level = q == 0  # all or none
+    unsure &= ~level[:, None]
+    fix = np.nonzero(unsure)
+    if len(fix[0]):  # decided by the rule itself
+        e, i, r = fix
+        j = near[fix]
+        v = p[e, r] * (gy0[r] + i / s - ay[e, r]) - q[e, r] * ((j + 0.5) / s - ax[e, r])
+        inside = (v > 0) | ((v == 0) & owned[e, r])
+        bound[fix] = np.where(inside == (q[e, r] > 0), j + 1.0, j)
+    if level.any():
+        e, r = np.nonzero(level)
+        cst = p[e, r][:, None] * (gy0[r][:, None] + step.T / s - ay[e, r][:, None])
+        bound[e, :, r] = np.where((cst > 0) | ((cst == 0) & owned[e, r][:, None]),
+                                  -np.inf, np.inf)
+    upper = (q > 0)[:, None]  # inside up to the bound (else: from it)
+    lo = np.where(upper, -np.inf, bound).max(axis=0)
+    hi = np.where(upper, bound, np.inf).min(axis=0)
+    lo = np.minimum(np.maximum(lo, first), end).astype(np.int64)
+    hi = np.minimum(np.maximum(hi, first), end).astype(np.int64)
+    return tri, row, lo, hi
 
 
 def clip_layer(layer: np.ndarray, at: tuple[int, int], polygon: np.ndarray) -> np.ndarray:
@@ -317,11 +405,11 @@ _TEXELS: dict[int, tuple[weakref.ref, np.ndarray]] = {}
 
 
 def _texels(image: Image.Image) -> np.ndarray:
-    """``image`` as a float32 array, converted once per image (a mesh is drawn every frame)."""
+    """``image`` as a uint8 array, converted once per image (a mesh is drawn every frame)."""
     hit = _TEXELS.get(id(image))
     if hit is not None and hit[0]() is image:
         return hit[1]
-    arr = np.asarray(image, dtype=np.float32)
+    arr = np.asarray(image, dtype=np.uint8)
     arr.flags.writeable = False
     if len(_TEXELS) > 256:
         _TEXELS.clear()
@@ -339,9 +427,10 @@ def _texel_maps(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _bilinear(texels: np.ndarray, maps: np.ndarray) -> np.ndarray:
-    """Bilinear samples (``(points, 4)``) of an ``(h, w, 4)`` float32 array at the points
-    ``maps`` (``(2, rows, cols)`` x and y, texel centre ``i`` at ``i``); outside: clamped
-    to the edge texels (OpenCV's ``remap``, which places a point to 1/32 texel)."""
+    """Bilinear samples (``(points, 4)`` uint8, rounded) of an ``(h, w, 4)`` uint8 array at
+    the points ``maps`` (``(2, rows, cols)`` x and y, texel centre ``i`` at ``i``);
+    outside: clamped to the edge texels (OpenCV's ``remap``, which places a point to 1/32
+    texel)."""
     import cv2
 
     out = cv2.remap(texels, maps[0], maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

@@ -86,6 +86,34 @@ def test_our_frames_are_within_40_db_of_spine_canvaskit(case):
     assert len(seen) == 2 * len(case["frames"])
 
 
+@pytest.mark.parametrize("case", CASES["cases"], ids=lambda c: c["case"])
+def test_no_pixel_the_reference_covers_is_left_transparent(case):
+    # issue 25: folded and mirrored triangles draw, shared edges leave no crack; fold42
+    # folds a mesh's transparent corner over its opaque part (a hole before)
+    shot = _shot(case)
+    rig, plan = shot.renderable_rig(), shot.plan
+    for f in case["frames"]:
+        ours = render_frame(rig, plan, f, background=(0, 0, 0, 0))
+        with Image.open(REF / f"{case['case']}.transparent.{f:04d}.png") as im:
+            ref = np.asarray(im.convert("RGBA"))
+        holes = pixels.uncovered(ours, ref)
+        assert not holes.any(), (case["case"], f, int(holes.sum()), np.argwhere(holes)[:5])
+        assert (ref[..., 3] >= pixels.COVERED_ALPHA).sum() > 500  # there is something to cover
+
+
+def test_uncovered_is_inside_the_reference_less_its_silhouette():
+    ref = np.zeros((9, 9, 4), dtype=np.uint8)
+    ref[2:7, 2:7, 3] = 255
+    ours = ref.copy()
+    assert not pixels.uncovered(ours, ref).any()
+    ours[2, 2:7, 3] = 0  # the silhouette's band: not counted
+    assert not pixels.uncovered(ours, ref).any()
+    ours[4, 4, 3] = pixels.TRANSPARENT_ALPHA - 1  # inside: a crack
+    assert np.argwhere(pixels.uncovered(ours, ref)).tolist() == [[4, 4]]
+    ours[4, 4, 3] = pixels.TRANSPARENT_ALPHA
+    assert not pixels.uncovered(ours, ref).any()
+
+
 def test_psnr_is_over_premultiplied_rgba():
     a = np.zeros((4, 4, 4), dtype=np.uint8)
     b = a.copy()

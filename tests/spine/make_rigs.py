@@ -681,3 +681,43 @@ CASES.append({"name": "mask42", "skeleton": "mask42.json", "runtime": "4.2", "im
 EXPORTS.append({"name": "mask42_sakuga", "source": "mask42.json", "runtime": "4.2",
                 "images": "images", "animation": "talk", "koma": 3, "spacing": "both",
                 "mouth_frames": [0, 1, 2], "meshes": True})
+
+
+def fold_doc() -> dict:
+    """A mesh folding over itself (the crack test of issue 25, `tests/test_spine_pixels.py`):
+    a strip of five quads over ``hair`` (a half disc, its top corners transparent) whose
+    right part a deform timeline folds back over the left, so its triangles turn over
+    (the other winding) and their transparent texels lie over the left part's opaque
+    ones, drawn after them; the bone turns meanwhile, so no edge stays level."""
+    uvs: list = []
+    vertices: list = []
+    for j in range(2):
+        for i in range(6):
+            uvs += [i / 5, j]
+            vertices += [-50 + 20 * i, 25 - 50 * j]
+    triangles: list = []
+    for i in range(5):
+        a, b, c, d = i, i + 1, 6 + i, 7 + i
+        triangles += [a, b, c, b, d, c]
+    folded = []  # columns 4 and 5 mirrored about column 3 (x = 10), the tip a little down
+    for _ in range(2):
+        for i in range(6):
+            dx = -2 * (20 * i - 60) if i > 3 else 0
+            folded += [dx, -6 if i == 5 else 0]
+    anim = {
+        "bones": {"strip": {"rotate": [{"value": 0}, {"time": 2, "value": 25}]}},
+        "attachments": {"default": {"hair": {"hair": {"deform": [
+            {}, {"time": 1, "vertices": folded}, {"time": 2}]}}}},
+    }
+    return {"skeleton": {"hash": "fold42", "spine": SPINE, "images": "./images/"},
+            "bones": [{"name": "root"},
+                      {"name": "strip", "parent": "root", "y": 40, "rotation": 12, "scaleX": 2,
+                       "scaleY": 2}],
+            "slots": [{"name": "hair", "bone": "strip", "attachment": "hair"}],
+            "skins": [{"name": "default", "attachments": {"hair": {"hair": {
+                "type": "mesh", "uvs": uvs, "triangles": triangles, "vertices": vertices,
+                "hull": 12, "width": 100, "height": 50}}}}],
+            "animations": {"fold": anim}}
+
+
+RIGS["fold42"] = fold_doc

@@ -13,7 +13,9 @@ twice on the same camera and background: with ``sakuga-render spine render
 SKELETON --smooth --canvas WxH --origin OX,OY --format png`` (our pipeline,
 PNG files, one job) and with ``render.mjs`` (spine-canvaskit, headless), and
 prints one line per animation: min and mean PSNR over the frames, our frames
-per second and canvaskit's. The camera is ours: ``--canvas WxH`` centres the
+per second and canvaskit's, and (transparent background) how many pixels the
+reference covers that ours leaves transparent (`uncovered`: cracks and holes,
+the silhouette's 1 px band not counted). The camera is ours: ``--canvas WxH`` centres the
 content's bounds (`sakuga_render.io.spine.rig.content_bounds`), which gives
 the origin both renderers are then told.
 
@@ -57,6 +59,25 @@ def psnr(ours: np.ndarray, reference: np.ndarray) -> float:
         raise ValueError(f"sizes differ: {ours.shape} vs {reference.shape}")
     mse = float(np.mean((premultiplied(ours) - premultiplied(reference)) ** 2))
     return IDENTICAL_DB if mse == 0 else min(IDENTICAL_DB, 10 * math.log10(255.0 ** 2 / mse))
+
+
+#: A pixel's alpha from which it counts as covered (in the reference), and below which
+#: it counts as left transparent (in ours)
+COVERED_ALPHA = 128
+TRANSPARENT_ALPHA = 64
+
+
+def uncovered(ours: np.ndarray, reference: np.ndarray, band: int = 1) -> np.ndarray:
+    """The pixels (a boolean mask) that the reference covers (alpha >= `COVERED_ALPHA`)
+    and ours leaves transparent (alpha < `TRANSPARENT_ALPHA`), except a ``band`` px band
+    along the reference's silhouette (where anti-aliasing differs): cracks, holes. Both
+    straight RGBA uint8 over a transparent background."""
+    import cv2
+
+    covered = (reference[..., 3] >= COVERED_ALPHA).astype(np.uint8)
+    inner = cv2.erode(covered, np.ones((2 * band + 1, 2 * band + 1), np.uint8),
+                      borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    return inner & (ours[..., 3] < TRANSPARENT_ALPHA)
 
 
 def read_rgba(path: Path) -> np.ndarray:
@@ -190,7 +211,8 @@ def animation_frames(skeleton: Path, animation: str | None) -> int:
 FIXTURES = [("mesh42", "mesh42.json", ("images", "images"), "move", (0, 24)),
             ("clip42", "clip42.json", ("images", "images"), "move", (12, 36)),
             ("seq42", "seq42.json", ("images", "images"), "move", (10, 40)),
-            ("kumo42", "kumo42.json", ("atlas", "kumo38.atlas"), "talk", (6, 30))]
+            ("kumo42", "kumo42.json", ("atlas", "kumo38.atlas"), "talk", (6, 30)),
+            ("fold42", "fold42.json", ("images", "images"), "fold", (18, 24))]
 FIXTURE_BACKGROUNDS = {"opaque": "#e9eef4", "transparent": "transparent"}
 FIXTURE_SIZE = (1280, 720)
 
@@ -264,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     size = tuple(int(v) for v in args.size.split("x"))
     backgrounds = args.background or ["transparent", "#e9eef4"]
     print(f"{'animation':24s} {'background':12s} {'frames':>6s} {'min dB':>7s} {'mean dB':>7s} "
-          f"{'ours fps':>8s} {'ck fps':>7s}")
+          f"{'ours fps':>8s} {'ck fps':>7s} {'uncov px':>8s}")
     worst = IDENTICAL_DB
     for name in names:
         n = animation_frames(args.skeleton, name)
@@ -282,6 +304,9 @@ def main(argv: list[str] | None = None) -> int:
                 ours_s = render_ours(args.skeleton, root / "ours", cam, spans=spans, **kw)
                 ck = render_canvaskit(args.skeleton, root / "canvaskit", cam, frames=frames, **kw)
                 dbs = compare_folders(root / "ours", root / "canvaskit", frames)
+                holes = [int(uncovered(read_rgba(root / "ours" / f"frame.{f:04d}.png"),
+                                       read_rgba(root / "canvaskit" / f"frame.{f:04d}.png")).sum())
+                         for f in frames] if bg == "transparent" else []
                 for f, db in zip(frames, dbs):
                     if args.keep and db < 40:  # ours | canvaskit | difference, to look at
                         side_by_side(read_rgba(root / "ours" / f"frame.{f:04d}.png"),
@@ -290,7 +315,11 @@ def main(argv: list[str] | None = None) -> int:
             worst = min(worst, min(dbs))
             print(f"{str(name):24s} {bg:12s} {len(frames):6d} {min(dbs):7.2f} "
                   f"{sum(dbs) / len(dbs):7.2f} {len(frames) / ours_s:8.1f} "
-                  f"{len(frames) / (ck['seconds'] + ck['encode_seconds']):7.1f}", flush=True)
+                  f"{len(frames) / (ck['seconds'] + ck['encode_seconds']):7.1f} "
+                  f"{sum(holes) if holes else '-':>8}", flush=True)
+            if any(holes):
+                print("    uncovered: " + ", ".join(f"frame {f} {n} px"
+                                                    for f, n in zip(frames, holes) if n))
             if min(dbs) < 40:
                 print("    below 40 dB: " + ", ".join(f"frame {f} {db:.1f}"
                                                        for f, db in zip(frames, dbs) if db < 40))
