@@ -22,7 +22,7 @@ from PIL import Image
 
 from .blend import blend_into
 from .pose import PartPose, Pose
-from .raster_mesh import clip_layer, dark_tint, mesh_layer, pixel_box
+from .raster_mesh import clip_layer, dark_tint, mesh_layers, pixel_box
 from .rig import Rig
 from .transform import scale as scale_matrix
 from .transform import translate
@@ -211,13 +211,17 @@ def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
     bases = {name for part in pose.parts for name in part.clip_to}
     drawn_alpha: dict[str, tuple[int, int, np.ndarray]] = {}
     group: ClippingGroup | None = None  # a base and the parts clipped to it, drawn together
+    meshes = [p for p in pose.parts if p.mesh is not None]  # textured triangles: raster_mesh
+    layers = dict(zip(map(id, meshes), mesh_layers(
+        [(p, sources[p.name][p.drawing].image, sources[p.name][p.drawing].to_drawing)
+         for p in meshes], size)))
     for part in pose.parts:
         if group is not None and part.clip_to != (group.base.name,):
             group.draw(canvas)
             group = None
         src = sources[part.name][part.drawing]
-        if part.mesh is not None:  # textured triangles (Spine meshes): raster_mesh
-            drawn = mesh_layer(part, src.image, src.to_drawing, size)
+        if part.mesh is not None:
+            drawn = layers[id(part)]
             if drawn is None:
                 continue
             layer, (x0, y0) = drawn

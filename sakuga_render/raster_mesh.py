@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -73,64 +74,105 @@ def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
     """The premultiplied ``RGBa`` layer of a mesh part and its top-left on the canvas
     (None: it covers no pixel). ``to_drawing`` maps source pixels to drawing pixels (a
     scale and a move, as `sakuga_render.raster.Source` has it)."""
-    mesh = part.mesh
-    assert mesh is not None
-    pts = np.asarray(mesh.points, dtype=np.float64)
-    uv = np.asarray(mesh.source, dtype=np.float64)
-    tris = np.asarray(mesh.triangles, dtype=np.int64).reshape(-1, 3)
-    if len(tris) == 0 or not np.isfinite(pts).all():
-        return None
-    box = pixel_box(pts, size)
-    if box is None:
-        return None
-    x0, y0, x1, y1 = box
-    w, h = x1 - x0, y1 - y0
-    corners = pts[tris]  # (n, 3, 2)
-    pairs = _pairs(corners, box)
+    return mesh_layers([(part, image, to_drawing)], size)[0]
+
+
+def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
+                size: tuple[int, int]) -> list[tuple[np.ndarray, tuple[int, int]] | None]:
+    """`mesh_layer` of every ``(part, image, to_drawing)`` (a frame's meshes), computed
+    together: each mesh in its own box, their triangles in one pass."""
+    out: list[tuple[np.ndarray, tuple[int, int]] | None] = [None] * len(meshes)
+    drawn = []  # (index, box, uv, fd, corners, uv corners)
+    for i, (part, _, to_drawing) in enumerate(meshes):
+        mesh = part.mesh
+        assert mesh is not None
+        pts = np.asarray(mesh.points, dtype=np.float64)
+        tris = np.asarray(mesh.triangles, dtype=np.int64).reshape(-1, 3)
+        if len(tris) == 0 or not np.isfinite(pts).all():
+            continue
+        box = pixel_box(pts, size)
+        if box is None:
+            continue
+        uv = np.asarray(mesh.source, dtype=np.float64)
+        drawn.append((i, box, uv, np.linalg.inv(to_drawing), pts[tris], uv[tris]))
+    if not drawn:
+        return out
+    n_tri = np.array([len(d[4]) for d in drawn])
+    boxes = np.array([d[1] for d in drawn], dtype=np.int64)  # (meshes, 4)
+    areas = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    offsets = np.cumsum(areas) - areas
+    mesh_of = np.repeat(np.arange(len(drawn)), n_tri)  # each triangle's mesh
+    corners = np.concatenate([d[4] for d in drawn])  # (n, 3, 2)
+    pairs = _pairs(corners, boxes[mesh_of], offsets[mesh_of])
     if pairs is None:
-        return None
+        return out
     # every triangle's affine map canvas -> source px (drawing px through to_drawing)
-    fd = np.linalg.inv(to_drawing)
-    ones = np.ones((len(tris), 1, 3))
+    ones = np.ones((len(corners), 1, 3))
     dst = np.concatenate([corners.transpose(0, 2, 1), ones], axis=1)
-    src = np.concatenate([uv[tris].transpose(0, 2, 1), ones], axis=1)
+    src = np.concatenate([np.concatenate([d[5] for d in drawn]).transpose(0, 2, 1), ones],
+                         axis=1)
     flat = np.abs(np.linalg.det(dst)) < 1e-12  # degenerate: holds no sample, any map
     dst[flat] = np.eye(3)
-    m = fd @ src @ np.linalg.inv(dst)  # (n, 3, 3)
-    # along a row of pixels the map is linear in the pixel's index in the box:
+    m = np.array([d[3] for d in drawn])[mesh_of] @ src @ np.linalg.inv(dst)  # (n, 3, 3)
+    # along a row of pixels the map is linear in the pixel's index in the layers:
     # u = a * index + k, with the row's own k
     row_tri, row_y = pairs.rows
     mt = m[row_tri]
-    base = (row_y - y0) * w - x0 - 0.5  # index - base = the centre's canvas x
+    row_box = boxes[mesh_of[row_tri]]
+    base = offsets[mesh_of[row_tri]] + (row_y - row_box[:, 1]) * (row_box[:, 2] - row_box[:, 0]) \
+        - row_box[:, 0] - 0.5  # index - base = the centre's canvas x
     cy = row_y + 0.5
-    # an outline pixel's centre may lie outside the mesh: sample the texture inside the
-    # mesh's drawing box (coverage alone anti-aliases the outline, not the padding too)
-    lo = uv.min(axis=0) + 0.5
-    hi = np.maximum(uv.max(axis=0) - 0.5, lo)
-    corner = np.sort(fd[:2, :2] @ np.array([[lo[0], hi[0]], [lo[1], hi[1]]]) + fd[:2, 2:])
-    # the runs' pixels: each run's first pixel and steps along it (float32 is exact to
-    # far under OpenCV's 1/32 texel there), then the other pairs' pixels
+    # the runs' pixels, each run's first pixel and steps along it (float32 is exact to far
+    # under OpenCV's 1/32 texel there), then the other pairs' pixels; per mesh, in order
     n_run = int(pairs.run_len.sum())
     step, run_pix = _ramps(pairs.run_start, pairs.run_len)
-    maps, mx, my = _texel_maps(n_run + len(pairs.pix))
+    pair_order = np.argsort(mesh_of[pairs.tri], kind="stable")
+    pix, prow = pairs.pix[pair_order], pairs.row[pair_order]
     rr = pairs.run_row
-    for axis, out in ((0, mx), (1, my)):
+    coords = np.empty((2, n_run + len(pix)), dtype=np.float32)
+    for axis in (0, 1):
         a = mt[:, axis, 0]
         k = mt[:, axis, 1] * cy + mt[:, axis, 2] - a * base - 0.5  # texel centres at + 0.5
         ra = a[rr]
         v = np.repeat(ra.astype(np.float32), pairs.run_len) * step
         v += np.repeat((ra * pairs.run_start + k[rr]).astype(np.float32), pairs.run_len)
-        out[:n_run] = v
-        v2 = a[pairs.row] * pairs.pix
-        v2 += k[pairs.row]
-        out[n_run:] = v2
-        np.maximum(out, corner[axis, 0] - 0.5, out=out)
-        np.minimum(out, corner[axis, 1] - 0.5, out=out)
-    colour = _bilinear(_texels(image), maps)[:n_run + len(pairs.pix)]
-    layer = np.zeros(h * w, dtype=np.uint32)  # a pixel's four bytes as one value
-    layer[run_pix] = colour[:n_run].view(np.uint32)[:, 0]
-    _composite(pairs.pix, pairs.tri, pairs.bits, colour[n_run:], layer)
-    return layer.view(np.uint8).reshape(h, w, 4), (x0, y0)
+        coords[axis, :n_run] = v
+        v2 = a[prow] * pix
+        v2 += k[prow]
+        coords[axis, n_run:] = v2
+    run_at = np.searchsorted(run_pix, offsets)  # each mesh's share of the runs' pixels
+    pair_at = np.searchsorted(mesh_of[pairs.tri][pair_order], np.arange(len(drawn)))
+    ends = np.append(offsets + areas, 0)
+    layers = np.zeros(int(ends[-2]), dtype=np.uint32)  # a pixel's four bytes as one value
+    colour = np.empty((len(pix), 4), dtype=np.uint8)
+    covers = []  # the meshes with a sample inside
+    for j, (i, _, uv, fd, _, _) in enumerate(drawn):
+        r0, r1 = run_at[j], run_at[j + 1] if j + 1 < len(drawn) else n_run
+        p0, p1 = pair_at[j], pair_at[j + 1] if j + 1 < len(drawn) else len(pix)
+        if r1 == r0 and p1 == p0:
+            continue
+        covers.append(j)
+        # an outline pixel's centre may lie outside the mesh: sample the texture inside
+        # the mesh's drawing box (coverage alone anti-aliases the outline, not the padding)
+        lo = uv.min(axis=0) + 0.5
+        hi = np.maximum(uv.max(axis=0) - 0.5, lo)
+        corner = np.sort(fd[:2, :2] @ np.array([[lo[0], hi[0]], [lo[1], hi[1]]]) + fd[:2, 2:])
+        n = (r1 - r0) + (p1 - p0)
+        maps, mx, my = _texel_maps(n)
+        for axis, dest in ((0, mx), (1, my)):
+            dest[:r1 - r0] = coords[axis, r0:r1]
+            dest[r1 - r0:] = coords[axis, n_run + p0:n_run + p1]
+            np.maximum(dest, corner[axis, 0] - 0.5, out=dest)
+            np.minimum(dest, corner[axis, 1] - 0.5, out=dest)
+        texels = _bilinear(_texels(meshes[i][1]), maps)[:n]
+        layers[run_pix[r0:r1]] = texels[:r1 - r0].view(np.uint32)[:, 0]
+        colour[p0:p1] = texels[r1 - r0:]
+    _composite(pix, pairs.tri[pair_order], pairs.bits[pair_order], colour, layers)
+    for j in covers:
+        i, (x0, y0, x1, y1) = drawn[j][:2]
+        out[i] = layers[offsets[j]:offsets[j] + areas[j]].view(np.uint8).reshape(
+            y1 - y0, x1 - x0, 4), (x0, y0)
+    return out
 
 
 def _ramps(start: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -204,23 +246,28 @@ class Pairs(NamedTuple):
     rows: tuple[np.ndarray, np.ndarray]
 
 
-def _pairs(corners: np.ndarray, box: tuple[int, int, int, int]) -> Pairs | None:
+def _pairs(corners: np.ndarray, box: tuple[int, int, int, int] | np.ndarray,
+           offset: np.ndarray | None = None) -> Pairs | None:
     """The (pixel, triangle) pairs of triangles ``corners`` (``(n, 3, 2)`` canvas px) in
-    ``box`` (canvas px ``x0, y0, x1, y1``) with a sample inside (None: no pair).
+    ``box`` (canvas px ``x0, y0, x1, y1``; or each triangle's, ``(n, 4)``, its pixels
+    numbered from its ``offset``) with a sample inside (None: no pair).
 
     A pixel wholly inside a triangle's runs of samples holds all 16 samples, found from
     the runs' ends alone; along a pixel row such pixels form one run, kept as a run when
     no other pair touches its pixels (the inside of a mesh whose triangles lie side by
     side). Only the pixels a run of samples ends in are sampled."""
-    x0, y0, x1, y1 = box
-    w = x1 - x0
+    boxes = np.broadcast_to(np.asarray(box, dtype=np.int64), (len(corners), 4))
     s = SUPERSAMPLE
-    spans = _sample_spans(corners, box)
+    spans = _sample_spans(corners, boxes)
     if spans is None:
         return None
     tri, row, lo, hi = spans
+    x0, y0, x1 = boxes[tri, 0], boxes[tri, 1], boxes[tri, 2]
+    w = x1 - x0
     lo, hi = lo - s * x0, hi - s * x0  # (s, rows): sample columns of the box
     base = (row - y0) * w
+    if offset is not None:
+        base += offset[tri]
     # the pixels whose samples are all inside: columns [f0, f1) of the row
     f0 = -(-lo.max(axis=0) // s)
     f1 = hi.min(axis=0) // s
@@ -310,26 +357,28 @@ def edge_functions(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     return p, q, start[:, 0], start[:, 1], owned
 
 
-def _sample_spans(corners: np.ndarray, box: tuple[int, int, int, int]
+def _sample_spans(corners: np.ndarray, boxes: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Each triangle's samples, row by row: for every (triangle, pixel row) its triangle,
     its pixel row and per sample row (``(SUPERSAMPLE, rows)``) the first and after-last
     sample column (canvas samples: column ``j`` at x ``(j + 0.5) / SUPERSAMPLE``) inside
     the triangle (`edge_functions`), in draw order. Degenerate triangles (no sample
-    inside) and those outside ``box`` have no rows.
+    inside) and those outside their box (``boxes``: each one's ``x0, y0, x1, y1``) have
+    no rows.
 
     Along a row of samples an edge function is linear: where it crosses 0 bounds the
     samples inside it. Its float crossing is exact to far better than 1e-9 sample, so it
     decides every sample but one that lies within that of the crossing: that one sample
     is decided by evaluating the edge function there, exactly as the rule states."""
-    x0, y0, x1, y1 = box
+    x0, y0, x1, y1 = boxes.T
     s = SUPERSAMPLE
     e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
     area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    tx0 = np.clip(np.floor(corners[:, :, 0].min(axis=1)), x0, x1).astype(np.int64)
-    ty0 = np.clip(np.floor(corners[:, :, 1].min(axis=1)), y0, y1).astype(np.int64)
-    tx1 = np.clip(np.ceil(corners[:, :, 0].max(axis=1)), x0, x1).astype(np.int64)
-    ty1 = np.clip(np.ceil(corners[:, :, 1].max(axis=1)), y0, y1).astype(np.int64)
+    lo_xy, hi_xy = np.floor(corners.min(axis=1)), np.ceil(corners.max(axis=1))
+    tx0 = np.minimum(np.maximum(lo_xy[:, 0], x0), x1).astype(np.int64)
+    ty0 = np.minimum(np.maximum(lo_xy[:, 1], y0), y1).astype(np.int64)
+    tx1 = np.minimum(np.maximum(hi_xy[:, 0], x0), x1).astype(np.int64)
+    ty1 = np.minimum(np.maximum(hi_xy[:, 1], y0), y1).astype(np.int64)
     ids = np.flatnonzero((area >= 1e-12) & (tx1 > tx0) & (ty1 > ty0))
     if not len(ids):
         return None

@@ -207,3 +207,26 @@ def test_a_mesh_of_many_pixels_is_drawn():
     inner = layer[2:-2, 2:-2]
     assert (inner == (200, 100, 50, 255)).all()
     assert 0 < layer[0, 5, 3] < 255  # an anti-aliased outline
+
+
+def test_a_frames_meshes_drawn_together_are_each_drawn_alone():
+    # mesh_layers (a frame's meshes in one pass) gives each mesh's mesh_layer: one mesh
+    # folded, one off the canvas, one partly off it, one degenerate
+    rng = np.random.default_rng(7)
+    tex = Image.fromarray(rng.integers(0, 256, (30, 40, 4), dtype=np.uint8), "RGBA").convert("RGBa")
+    items = []
+    for k, (n, size, fold, at) in enumerate([(3, 20.0, True, (5, 6)), (2, 9.0, False, (-50, 3)),
+                                              (4, 25.0, False, (50, -8)), (1, 0.0, False, (9, 9))]):
+        pts, tris = _mesh(np.random.default_rng(k), n, size, fold)
+        src = (pts - pts.min(axis=0)) / max(size, 1.0) * [39, 29]
+        part = PartPose(f"p{k}", 0, np.eye(3), 1.0, mesh=MeshPose(src, pts + at, tris))
+        items.append((part, tex, np.eye(3)))
+    from sakuga_render.raster_mesh import mesh_layers
+    together = mesh_layers(items, (64, 48))
+    alone = [mesh_layer(*item, (64, 48)) for item in items]
+    assert [g is None for g in together] == [False, True, False, True]
+    for g, a in zip(together, alone):
+        assert (g is None) == (a is None)
+        if g is not None:
+            assert g[1] == a[1]
+            np.testing.assert_array_equal(g[0], a[0])
