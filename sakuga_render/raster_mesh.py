@@ -212,14 +212,18 @@ def _composite(pix: np.ndarray, tri: np.ndarray, bits: np.ndarray, colour: np.nd
     if len(fold):
         fg = group[fold]
         held = ((b[fold, None] >> np.arange(s2)) & 1).astype(bool)  # (k, 16)
-        clear = 1.0 - c[fold, 3:4] / np.float32(255.0)  # what each pair lets through
+        opaque = c[fold, 3:4] / np.float32(255.0)  # what each pair does not let through
         through = np.ones(held.shape, dtype=np.float32)
         for gap in range(1, int(np.diff(np.append(first, len(p))).max())):
             later = (fg[gap:] == fg[:-gap])[:, None] & held[gap:]
-            through[:-gap] *= np.where(later, clear[gap:], np.float32(1.0))
-        weight[fold] = (np.where(held, through, 0).sum(axis=1, dtype=np.float32) / s2)[:, None]
-    rest = first[~whole]
-    out[p[rest]] = _bytes(np.add.reduceat(c * weight, first)[~whole])
+            through[:-gap] *= 1 - later * opaque[gap:]
+        weight[fold] = ((held * through).sum(axis=1, dtype=np.float32) / s2)[:, None]
+    rest = np.flatnonzero(~whole)  # the groups' sums: differences of running sums
+    total = np.cumsum(c * weight, axis=0, dtype=np.float64)
+    last = np.append(first[1:], len(p)) - 1
+    sums = total[last[rest]]
+    sums[first[rest] > 0] -= total[first[rest][first[rest] > 0] - 1]
+    out[p[first[rest]]] = _bytes(sums.astype(np.float32))
 
 
 def _bytes(value: np.ndarray) -> np.ndarray:
@@ -274,8 +278,8 @@ def _pairs(corners: np.ndarray, box: tuple[int, int, int, int] | np.ndarray,
     full = f1 > f0
     # the pixels with a sample inside: columns [t0, t1) (their hull)
     some = lo < hi
-    t0 = np.where(some, lo // s, w).min(axis=0)
-    t1 = np.where(some, (hi - 1) // s + 1, 0).max(axis=0)
+    t0 = np.minimum(np.min(lo // s, axis=0, where=some, initial=np.iinfo(np.int64).max), w)
+    t1 = np.max((hi - 1) // s + 1, axis=0, where=some, initial=0)
     f0, f1 = np.where(full, f0, t1), np.where(full, f1, t1)
     # the partly covered pixels: [t0, f0) and [f1, t1)
     m = len(tri)
@@ -283,10 +287,11 @@ def _pairs(corners: np.ndarray, box: tuple[int, int, int, int] | np.ndarray,
                         np.concatenate([base + f0, base + t1]))
     prow = which - np.where(which >= m, m, 0)
     col = (pix - base[prow]) * s
-    # sample row i: bits s i .. s i + s - 1
+    # sample row i: its samples a .. b - 1 are bits s i + a .. s i + b - 1
     a = np.minimum(np.maximum(lo[:, prow] - col, 0), s)
-    b = np.minimum(np.maximum(hi[:, prow] - col, 0), s)
-    bits = np.bitwise_or.reduce(_ROW_BITS[a, b] << (s * np.arange(s))[:, None], axis=0)
+    b = np.minimum(np.maximum(hi[:, prow] - col, a), s)
+    shift = (s * np.arange(s))[:, None]
+    bits = ((1 << (b + shift)) - (1 << (a + shift))).sum(axis=0)
     keep = np.flatnonzero(bits)
     pix, bits, prow = pix[keep], bits[keep], prow[keep]
     # the runs of whole pixels, in pixel order: touched where they overlap another run or
@@ -317,11 +322,6 @@ def _pairs(corners: np.ndarray, box: tuple[int, int, int, int] | np.ndarray,
         return None
     return Pairs(start[clean], stop[clean] - start[clean], runs[clean],
                  pix, tri[prow], bits, prow, (tri, row))
-
-
-#: The sample bits ``a .. b - 1`` of one row of samples (none when ``b <= a``).
-_ROW_BITS = np.array([[((1 << b) - 1) & ~((1 << a) - 1) for b in range(SUPERSAMPLE + 1)]
-                      for a in range(SUPERSAMPLE + 1)], dtype=np.int64)
 
 
 def _spans(starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -391,7 +391,8 @@ def _sample_spans(corners: np.ndarray, boxes: np.ndarray
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         slope = p / q  # where the function is 0 moves by p / q px a sample row, p / q samples
         cross0 = slope * (gy0 - ay)  # x - ax where it is 0 on the first sample row
-        est = ((ax + cross0) * s - 0.5)[:, None] + slope[:, None] * step  # (3, s, m) columns
+        est = np.empty((3, s, len(tri)))  # (3, s, m) columns (C order: reduced over edges)
+        np.add(((ax + cross0) * s - 0.5)[:, None], slope[:, None] * step, out=est)
         tol = (1e-9 * s) * (1.0 + np.abs(ax) + np.abs(cross0) + np.abs(slope))
         near = np.rint(est)
         unsure = ~(np.abs(est - near) > tol[:, None])
@@ -411,9 +412,9 @@ def _sample_spans(corners: np.ndarray, boxes: np.ndarray
         cst = p[e, r][:, None] * (gy0[r][:, None] + step.T / s - ay[e, r][:, None])
         bound[e, :, r] = np.where((cst > 0) | ((cst == 0) & owned[e, r][:, None]),
                                   -np.inf, np.inf)
-    upper = (q > 0)[:, None]  # inside up to the bound (else: from it)
-    lo = np.where(upper, -np.inf, bound).max(axis=0)
-    hi = np.where(upper, bound, np.inf).min(axis=0)
+    upper = np.broadcast_to((q > 0)[:, None], bound.shape)  # inside up to the bound (else: from it)
+    lo = np.max(bound, axis=0, where=~upper, initial=-np.inf)
+    hi = np.min(bound, axis=0, where=upper, initial=np.inf)
     lo = np.minimum(np.maximum(lo, first), end).astype(np.int64)
     hi = np.minimum(np.maximum(hi, first), end).astype(np.int64)
     return tri, row, lo, hi
