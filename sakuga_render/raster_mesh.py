@@ -218,12 +218,11 @@ def _composite(pix: np.ndarray, tri: np.ndarray, bits: np.ndarray, colour: np.nd
             later = (fg[gap:] == fg[:-gap])[:, None] & held[gap:]
             through[:-gap] *= 1 - later * opaque[gap:]
         weight[fold] = ((held * through).sum(axis=1, dtype=np.float32) / s2)[:, None]
-    rest = np.flatnonzero(~whole)  # the groups' sums: differences of running sums
-    total = np.cumsum(c * weight, axis=0, dtype=np.float64)
-    last = np.append(first[1:], len(p)) - 1
-    sums = total[last[rest]]
-    sums[first[rest] > 0] -= total[first[rest][first[rest] > 0] - 1]
-    out[p[first[rest]]] = _bytes(sums.astype(np.float32))
+    rest = first[~whole]  # the groups' sums: differences of running sums
+    total = np.zeros((len(p) + 1, 4))
+    np.cumsum(c * weight, axis=0, dtype=np.float64, out=total[1:])
+    stop = np.append(first[1:], len(p))[~whole]
+    out[p[rest]] = _bytes((total[stop] - total[rest]).astype(np.float32))
 
 
 def _bytes(value: np.ndarray) -> np.ndarray:
