@@ -28,7 +28,10 @@ CPU seconds are given beside wall seconds (they move less with the load).
   spine-canvaskit renderer run headless in Node.js
   (``tools/spine_reference/render.mjs``) on the same skeletons, frames and
   camera at 1280x720, PNG files, one process each (``--spine-only`` runs just
-  that; skipped with a one-line reason without node or the npm packages).
+  that; skipped with a one-line reason without node or the npm packages), on
+  the committed test rigs and, with ``--spine-examples EXAMPLES`` (the
+  spine-runtimes ``examples/`` folder, not in the repository), on the official
+  spineboy-pro, raptor-pro and celestial-circus-pro.
 * the review page (``--review-only`` runs just that): the live re-plan's server time, the
   time from a change in the page to the re-timed frame on screen (headless Chromium), and
   the time to write the page of a 1001-frame shot, against the page before the speed work

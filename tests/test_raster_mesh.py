@@ -84,23 +84,24 @@ def _all_pairs(corners, box):
 CASES = [(1, 3, 40.0, False), (2, 6, 55.5, True), (3, 12, 30.0, True), (4, 2, 3.0, True)]
 
 
-def _box(pts: np.ndarray) -> tuple[int, int, int, int]:
-    return (int(np.floor(pts[:, 0].min())), int(np.floor(pts[:, 1].min())),
-            int(np.ceil(pts[:, 0].max())), int(np.ceil(pts[:, 1].max())))
+def _case(seed: int, n: int, size: float, fold: bool):
+    """A `_mesh`'s random generator (after it), triangles' corners and box."""
+    rng = np.random.default_rng(seed)
+    pts, tris = _mesh(rng, n, size, fold)
+    box = (int(np.floor(pts[:, 0].min())), int(np.floor(pts[:, 1].min())),
+           int(np.ceil(pts[:, 0].max())), int(np.ceil(pts[:, 1].max())))
+    return rng, pts[tris], box
 
 
 @pytest.mark.parametrize("seed,n,size,fold", CASES)
 def test_pairs_are_the_sampled_rule(seed, n, size, fold):
-    rng = np.random.default_rng(seed)
-    pts, tris = _mesh(rng, n, size, fold)
-    corners = pts[tris]
-    box = _box(pts)
+    _, corners, box = _case(seed, n, size, fold)
     pix, tri, bits = _all_pairs(corners, box)
     want = _sampled(corners, box)
     have = np.zeros_like(want)
     have[pix, tri] = bits
     np.testing.assert_array_equal(have, want)
-    assert len(np.unique(pix * len(tris) + tri)) == len(pix)  # one pair per (pixel, triangle)
+    assert len(np.unique(pix * len(corners) + tri)) == len(pix)  # one pair per (pixel, triangle)
     stacked = np.bitwise_count(want).sum(axis=1)  # samples held, counted per triangle
     union = np.bitwise_count(np.bitwise_or.reduce(want, axis=1))
     if fold:  # some samples are held by a triangle over another
@@ -152,14 +153,11 @@ def _brute_composite(corners, box, colour_of) -> np.ndarray:
 
 @pytest.mark.parametrize("seed,n,size,fold", CASES)
 def test_each_sample_composites_its_triangles_in_draw_order(seed, n, size, fold):
-    rng = np.random.default_rng(seed)
-    pts, tris = _mesh(rng, n, size, fold)
-    corners = pts[tris]
-    box = _box(pts)
+    rng, corners, box = _case(seed, n, size, fold)
     h, w = box[3] - box[1], box[2] - box[0]
     # every triangle's own colour per pixel (premultiplied, some transparent, some opaque)
-    alpha = rng.choice([0.0, 40.0, 255.0], size=(len(tris), h, w, 1))
-    colour_of = np.concatenate([rng.uniform(0, 1, (len(tris), h, w, 3)) * alpha, alpha],
+    alpha = rng.choice([0.0, 40.0, 255.0], size=(len(corners), h, w, 1))
+    colour_of = np.concatenate([rng.uniform(0, 1, (len(corners), h, w, 3)) * alpha, alpha],
                                axis=3)
     pix, tri, bits = _all_pairs(corners, box)
     colour_of = np.rint(colour_of)
