@@ -94,7 +94,8 @@ def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
         if box is None:
             continue
         uv = np.asarray(mesh.source, dtype=np.float64)
-        drawn.append((i, box, uv, np.linalg.inv(to_drawing), pts[tris], uv[tris]))
+        drawn.append((i, box, uv, np.linalg.inv(to_drawing), np.take(pts, tris, axis=0),
+                      np.take(uv, tris, axis=0)))
     if not drawn:
         return out
     n_tri = np.array([len(d[4]) for d in drawn])
@@ -103,7 +104,7 @@ def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
     offsets = np.cumsum(areas) - areas
     mesh_of = np.repeat(np.arange(len(drawn)), n_tri)  # each triangle's mesh
     corners = np.concatenate([d[4] for d in drawn])  # (n, 3, 2)
-    pairs = _pairs(corners, boxes[mesh_of], offsets[mesh_of])
+    pairs = _pairs(corners, np.take(boxes, mesh_of, axis=0), np.take(offsets, mesh_of))
     if pairs is None:
         return out
     # every triangle's affine map canvas -> source px (drawing px through to_drawing)
@@ -113,35 +114,38 @@ def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
                          axis=1)
     flat = np.abs(np.linalg.det(dst)) < 1e-12  # degenerate: holds no sample, any map
     dst[flat] = np.eye(3)
-    m = np.array([d[3] for d in drawn])[mesh_of] @ src @ np.linalg.inv(dst)  # (n, 3, 3)
+    m = np.take(np.array([d[3] for d in drawn]), mesh_of, axis=0) @ src @ np.linalg.inv(dst)
     # along a row of pixels the map is linear in the pixel's index in the layers:
     # u = a * index + k, with the row's own k
     row_tri, row_y = pairs.rows
-    mt = m[row_tri]
-    row_box = boxes[mesh_of[row_tri]]
-    base = offsets[mesh_of[row_tri]] + (row_y - row_box[:, 1]) * (row_box[:, 2] - row_box[:, 0]) \
+    mt = np.take(m, row_tri, axis=0)
+    row_mesh = np.take(mesh_of, row_tri)
+    row_box = np.take(boxes, row_mesh, axis=0)
+    base = np.take(offsets, row_mesh) + (row_y - row_box[:, 1]) * (row_box[:, 2] - row_box[:, 0]) \
         - row_box[:, 0] - 0.5  # index - base = the centre's canvas x
     cy = row_y + 0.5
     # the runs' pixels, each run's first pixel and steps along it (float32 is exact to far
     # under OpenCV's 1/32 texel there), then the other pairs' pixels; per mesh, in order
     n_run = int(pairs.run_len.sum())
     step, run_pix = _ramps(pairs.run_start, pairs.run_len)
-    pair_order = np.argsort(mesh_of[pairs.tri], kind="stable")
-    pix, prow = pairs.pix[pair_order], pairs.row[pair_order]
+    pair_mesh = np.take(mesh_of, pairs.tri)
+    pair_order = np.argsort(pair_mesh, kind="stable")
+    pix, prow = np.take(pairs.pix, pair_order), np.take(pairs.row, pair_order)
     rr = pairs.run_row
     coords = np.empty((2, n_run + len(pix)), dtype=np.float32)
     for axis in (0, 1):
         a = mt[:, axis, 0]
         k = mt[:, axis, 1] * cy + mt[:, axis, 2] - a * base - 0.5  # texel centres at + 0.5
-        ra = a[rr]
+        ra = np.take(a, rr)
         v = np.repeat(ra.astype(np.float32), pairs.run_len) * step
-        v += np.repeat((ra * pairs.run_start + k[rr]).astype(np.float32), pairs.run_len)
+        v += np.repeat((ra * pairs.run_start + np.take(k, rr)).astype(np.float32),
+                       pairs.run_len)
         coords[axis, :n_run] = v
-        v2 = a[prow] * pix
-        v2 += k[prow]
+        v2 = np.take(a, prow) * pix
+        v2 += np.take(k, prow)
         coords[axis, n_run:] = v2
     run_at = np.searchsorted(run_pix, offsets)  # each mesh's share of the runs' pixels
-    pair_at = np.searchsorted(mesh_of[pairs.tri][pair_order], np.arange(len(drawn)))
+    pair_at = np.searchsorted(np.take(pair_mesh, pair_order), np.arange(len(drawn)))
     ends = np.append(offsets + areas, 0)
     layers = np.zeros(int(ends[-2]), dtype=np.uint32)  # a pixel's four bytes as one value
     colour = np.empty((len(pix), 4), dtype=np.uint8)
@@ -167,7 +171,8 @@ def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
         texels = _bilinear(_texels(meshes[i][1]), maps)[:n]
         layers[run_pix[r0:r1]] = texels[:r1 - r0].view(np.uint32)[:, 0]
         colour[p0:p1] = texels[r1 - r0:]
-    _composite(pix, pairs.tri[pair_order], pairs.bits[pair_order], colour, layers)
+    _composite(pix, np.take(pairs.tri, pair_order), np.take(pairs.bits, pair_order), colour,
+               layers)
     for j in covers:
         i, (x0, y0, x1, y1) = drawn[j][:2]
         out[i] = layers[offsets[j]:offsets[j] + areas[j]].view(np.uint8).reshape(
@@ -192,15 +197,16 @@ def _composite(pix: np.ndarray, tri: np.ndarray, bits: np.ndarray, colour: np.nd
         return
     s2 = SUPERSAMPLE ** 2
     order = np.argsort(pix * (int(tri.max()) + 1) + tri)  # by pixel, then draw order
-    p, b = pix[order], bits[order]
+    p, b = np.take(pix, order), np.take(bits, order)
     new = np.concatenate([[True], p[1:] != p[:-1]])
     first = np.flatnonzero(new)
     alone = np.diff(np.append(first, len(p))) == 1
-    whole = alone & (b[first] == _ALL)  # a whole pixel of one pair: its colour
-    out[p[first[whole]]] = colour[order[first[whole]]].view(np.uint32)[:, 0]
+    whole = alone & (np.take(b, first) == _ALL)  # a whole pixel of one pair: its colour
+    lone = np.compress(whole, first)
+    out[np.take(p, lone)] = np.take(colour.view(np.uint32)[:, 0], np.take(order, lone))
     if whole.all():
         return
-    c = colour[order].astype(np.float32)
+    c = np.take(colour, order, axis=0).astype(np.float32)
     held_n = np.bitwise_count(b)
     weight = (held_n.astype(np.float32) / s2)[:, None]
     # the pixels where two masks meet: per sample, each pair's colour times what the later
@@ -208,21 +214,22 @@ def _composite(pix: np.ndarray, tri: np.ndarray, bits: np.ndarray, colour: np.nd
     meet = np.bitwise_count(np.bitwise_or.reduceat(b, first)) < np.add.reduceat(
         held_n.astype(np.int64), first)
     group = np.cumsum(new) - 1
-    fold = np.flatnonzero(meet[group])
+    fold = np.flatnonzero(np.take(meet, group))
     if len(fold):
-        fg = group[fold]
-        held = ((b[fold, None] >> np.arange(s2)) & 1).astype(bool)  # (k, 16)
-        opaque = c[fold, 3:4] / np.float32(255.0)  # what each pair does not let through
+        fg = np.take(group, fold)
+        held = ((np.take(b, fold)[:, None] >> np.arange(s2)) & 1).astype(bool)  # (k, 16)
+        opaque = np.take(c[:, 3], fold)[:, None] / np.float32(255.0)  # what it does not let through
         through = np.ones(held.shape, dtype=np.float32)
         for gap in range(1, int(np.diff(np.append(first, len(p))).max())):
             later = (fg[gap:] == fg[:-gap])[:, None] & held[gap:]
             through[:-gap] *= 1 - later * opaque[gap:]
         weight[fold] = ((held * through).sum(axis=1, dtype=np.float32) / s2)[:, None]
-    rest = first[~whole]  # the groups' sums: differences of running sums
+    rest = np.compress(~whole, first)  # the groups' sums: differences of running sums
     total = np.zeros((len(p) + 1, 4))
     np.cumsum(c * weight, axis=0, dtype=np.float64, out=total[1:])
-    stop = np.append(first[1:], len(p))[~whole]
-    out[p[rest]] = _bytes((total[stop] - total[rest]).astype(np.float32))
+    stop = np.compress(~whole, np.append(first[1:], len(p)))
+    out[np.take(p, rest)] = _bytes((np.take(total, stop, axis=0)
+                                    - np.take(total, rest, axis=0)).astype(np.float32))
 
 
 def _bytes(value: np.ndarray) -> np.ndarray:
@@ -265,12 +272,12 @@ def _pairs(corners: np.ndarray, box: tuple[int, int, int, int] | np.ndarray,
     if spans is None:
         return None
     tri, row, lo, hi = spans
-    x0, y0, x1 = boxes[tri, 0], boxes[tri, 1], boxes[tri, 2]
+    x0, y0, x1 = (np.take(boxes[:, c], tri) for c in range(3))
     w = x1 - x0
     lo, hi = lo - s * x0, hi - s * x0  # (s, rows): sample columns of the box
     base = (row - y0) * w
     if offset is not None:
-        base += offset[tri]
+        base += np.take(offset, tri)
     # the pixels whose samples are all inside: columns [f0, f1) of the row
     f0 = -(-lo.max(axis=0) // s)
     f1 = hi.min(axis=0) // s
@@ -285,20 +292,21 @@ def _pairs(corners: np.ndarray, box: tuple[int, int, int, int] | np.ndarray,
     pix, which = _spans(np.concatenate([base + t0, base + f1]),
                         np.concatenate([base + f0, base + t1]))
     prow = which - np.where(which >= m, m, 0)
-    col = (pix - base[prow]) * s
+    col = (pix - np.take(base, prow)) * s
     # sample row i: its samples a .. b - 1 are bits s i + a .. s i + b - 1
-    a = np.minimum(np.maximum(lo[:, prow] - col, 0), s)
-    b = np.minimum(np.maximum(hi[:, prow] - col, a), s)
+    a = np.minimum(np.maximum(np.take(lo, prow, axis=1) - col, 0), s)
+    b = np.minimum(np.maximum(np.take(hi, prow, axis=1) - col, a), s)
     shift = (s * np.arange(s))[:, None]
     bits = ((1 << (b + shift)) - (1 << (a + shift))).sum(axis=0)
     keep = np.flatnonzero(bits)
-    pix, bits, prow = pix[keep], bits[keep], prow[keep]
+    pix, bits, prow = np.take(pix, keep), np.take(bits, keep), np.take(prow, keep)
     # the runs of whole pixels, in pixel order: touched where they overlap another run or
     # a partly covered pair lies in them (a run is the last one starting at or before it)
     runs = np.flatnonzero(full)
-    start, stop = base[runs] + f0[runs], base[runs] + f1[runs]
+    start = np.take(base, runs) + np.take(f0, runs)
+    stop = np.take(base, runs) + np.take(f1, runs)
     order = np.argsort(start, kind="stable")
-    runs, start, stop = runs[order], start[order], stop[order]
+    runs, start, stop = np.take(runs, order), np.take(start, order), np.take(stop, order)
     touched = np.zeros(len(runs), dtype=bool)
     if len(runs) > 1:
         reach = np.maximum.accumulate(stop)
@@ -307,20 +315,21 @@ def _pairs(corners: np.ndarray, box: tuple[int, int, int, int] | np.ndarray,
     if len(pix) and len(runs):
         k = np.searchsorted(start, pix, side="right") - 1
         inside = np.flatnonzero(k >= 0)
-        inside = inside[pix[inside] < stop[k[inside]]]
-        touched[k[inside]] = True
+        inside = np.compress(np.take(pix, inside) < np.take(stop, np.take(k, inside)), inside)
+        touched[np.take(k, inside)] = True
     # a touched run's pixels join the pairs (whole)
     t_runs = np.flatnonzero(touched)
-    tpix, twhich = _spans(start[t_runs], stop[t_runs])
-    trow = runs[t_runs][twhich]
+    tpix, twhich = _spans(np.take(start, t_runs), np.take(stop, t_runs))
+    trow = np.take(np.take(runs, t_runs), twhich)
     pix = np.concatenate([tpix, pix])
     prow = np.concatenate([trow, prow])
     bits = np.concatenate([np.full(len(tpix), _ALL, dtype=np.int64), bits])
     clean = np.flatnonzero(~touched)
     if not len(pix) and not len(clean):
         return None
-    return Pairs(start[clean], stop[clean] - start[clean], runs[clean],
-                 pix, tri[prow], bits, prow, (tri, row))
+    c_start = np.take(start, clean)
+    return Pairs(c_start, np.take(stop, clean) - c_start, np.take(runs, clean),
+                 pix, np.take(tri, prow), bits, prow, (tri, row))
 
 
 def _spans(starts: np.ndarray, stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -382,10 +391,12 @@ def _sample_spans(corners: np.ndarray, boxes: np.ndarray
     if not len(ids):
         return None
     row, which = _spans(ty0[ids], ty1[ids])
-    tri = ids[which]
+    tri = np.take(ids, which)
     gy0 = (row * s + 0.5) / s  # (m,): the first sample row; sample row i at gy0 + i / s
-    p, q, ax, ay, owned = (v[:, which] for v in edge_functions(corners[ids]))  # (3, m)
-    first, end = (tx0[tri] * s).astype(np.float64), (tx1[tri] * s).astype(np.float64)
+    p, q, ax, ay, owned = (np.take(v, which, axis=1)  # (3, m)
+                           for v in edge_functions(np.take(corners, ids, axis=0)))
+    first = (np.take(tx0, tri) * s).astype(np.float64)
+    end = (np.take(tx1, tri) * s).astype(np.float64)
     step = np.arange(s)[:, None]  # (s, 1)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         slope = p / q  # where the function is 0 moves by p / q px a sample row, p / q samples
