@@ -96,8 +96,28 @@ def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
         uv = np.asarray(mesh.source, dtype=np.float64)
         drawn.append((i, box, uv, np.linalg.inv(to_drawing), np.take(pts, tris, axis=0),
                       np.take(uv, tris, axis=0)))
-    if not drawn:
-        return out
+    batch: list = []  # at most _BATCH_PIXELS of boxes at once (a mesh alone may be more)
+    for d in drawn:
+        x0, y0, x1, y1 = d[1]
+        area = (x1 - x0) * (y1 - y0)
+        if batch and sum((b[1][2] - b[1][0]) * (b[1][3] - b[1][1]) for b in batch) + area \
+                > _BATCH_PIXELS:
+            _draw_batch(batch, meshes, out)
+            batch = []
+        batch.append(d)
+    if batch:
+        _draw_batch(batch, meshes, out)
+    return out
+
+
+#: The most box pixels `mesh_layers` draws in one pass (64 MiB of layers)
+_BATCH_PIXELS = 1 << 24
+
+
+def _draw_batch(drawn: list, meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
+                out: list) -> None:
+    """`mesh_layers` of the meshes ``drawn`` (index, box, uv, drawing -> source, corners,
+    uv corners) into ``out``."""
     n_tri = np.array([len(d[4]) for d in drawn])
     boxes = np.array([d[1] for d in drawn], dtype=np.int64)  # (meshes, 4)
     areas = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
@@ -106,7 +126,7 @@ def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
     corners = np.concatenate([d[4] for d in drawn])  # (n, 3, 2)
     pairs = _pairs(corners, np.take(boxes, mesh_of, axis=0), np.take(offsets, mesh_of))
     if pairs is None:
-        return out
+        return
     # every triangle's affine map canvas -> source px (drawing px through to_drawing)
     ones = np.ones((len(corners), 1, 3))
     dst = np.concatenate([corners.transpose(0, 2, 1), ones], axis=1)
@@ -177,7 +197,6 @@ def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
         i, (x0, y0, x1, y1) = drawn[j][:2]
         out[i] = layers[offsets[j]:offsets[j] + areas[j]].view(np.uint8).reshape(
             y1 - y0, x1 - x0, 4), (x0, y0)
-    return out
 
 
 def _ramps(start: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -207,9 +207,13 @@ def test_a_mesh_of_many_pixels_is_drawn():
     assert 0 < layer[0, 5, 3] < 255  # an anti-aliased outline
 
 
-def test_a_frames_meshes_drawn_together_are_each_drawn_alone():
-    # mesh_layers (a frame's meshes in one pass) gives each mesh's mesh_layer: one mesh
-    # folded, one off the canvas, one partly off it, one degenerate
+@pytest.mark.parametrize("batch", [1 << 24, 700])
+def test_a_frames_meshes_drawn_together_are_each_drawn_alone(batch, monkeypatch):
+    # mesh_layers (a frame's meshes in one pass, or in passes of at most `batch` box
+    # pixels) gives each mesh's mesh_layer: one mesh folded, one off the canvas, one
+    # partly off it, one degenerate
+    import sakuga_render.raster_mesh as raster_mesh
+    monkeypatch.setattr(raster_mesh, "_BATCH_PIXELS", batch)
     rng = np.random.default_rng(7)
     tex = Image.fromarray(rng.integers(0, 256, (30, 40, 4), dtype=np.uint8), "RGBA").convert("RGBa")
     items = []
