@@ -37,7 +37,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from sakuga_render.audio import FPS, Wav, mouth_from_audio, read_wav  # noqa: E402
+from sakuga_render.audio import FPS, Wav, read_wav  # noqa: E402
+from sakuga_render.face.mouth import mouth_from_audio  # noqa: E402
 from sakuga_render.shapes import Shape  # noqa: E402
 
 RATE = 16000

@@ -1,11 +1,12 @@
-"""Audio-driven mouth: three-shape lip flaps (口パク) that follow a dialogue WAV.
+"""Dialogue audio: reading a WAV and finding its speech for the mouth (口パク).
 
 The paper's mouth is random; its future work asks for consistency with the
-voice. This module reads a dialogue recording and turns it into the mouth's
-speech ranges and shapes while keeping the anime rules of
-``docs/timing-model.md``, Mouth (three shapes, holds of at least
-``n_mouth`` frames, never the same shape twice in a row, closed in
-silence). ``docs/audio.md`` explains the design; in short:
+voice. This module reads a dialogue recording and analyses it: its noise
+floor and speech level, the loudness per frame and the speech ranges
+(:func:`analyse_speech`, a :class:`SpeechAnalysis`). The mouth's holds and
+shapes are chosen from that analysis by `sakuga_render.face.mouth`, under
+the anime rules of ``docs/timing-model.md``, Mouth. ``docs/audio.md``
+explains the design; in short:
 
 * **Reading** (:func:`read_wav`): RIFF/WAVE, PCM 8/16/24/32-bit integer or
   32/64-bit IEEE float, plain or ``WAVE_FORMAT_EXTENSIBLE``, mono or stereo
@@ -31,16 +32,9 @@ silence). ``docs/audio.md`` explains the design; in short:
   ``m + offset``, so a burst starting at ``t`` seconds opens the mouth at
   frame ``round(24 t) - offset`` (clamped to the shot). A negative offset
   makes the mouth lag.
-* **Holds**: :func:`sakuga_render.shapes.mouth_holds` (minimum hold, phrase
-  ends on the grid, the pause rule, the speech or body phase).
-* **Shapes** (:func:`pick_shape`, :func:`avoid_repeat`, :func:`onset_shape`):
-  each speech hold's loudness is closed below ``mid``, mid below ``open``,
-  else open. A pick equal to the previous hold's shape moves to the nearest
-  other shape: closed -> mid, open -> mid, mid -> closed or open, whichever
-  threshold the loudness is closer to (a tie goes to open); a range's first
-  hold is never closed; a medium pause rests (open -> mid), or closes when
-  the next syllable's own shape is the rest's. No randomness: the same audio
-  gives the same frames.
+* **Loudness** (:meth:`SpeechAnalysis.loudness`): the normalised sustained
+  RMS of the sound a stretch of mouth frames shows (what
+  `sakuga_render.face.mouth` picks a hold's shape from).
 """
 
 from __future__ import annotations
@@ -48,7 +42,6 @@ from __future__ import annotations
 import math
 import struct
 import wave
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,7 +50,6 @@ import numpy as np
 
 from . import checks
 from .errors import SakugaError, SettingsError
-from .shapes import MouthHold, Shape, holds_track, mouth_holds, pause_limits, pause_shape
 from .timebase import FPS
 
 __all__ = [
@@ -67,15 +59,10 @@ __all__ = [
     "read_wav",
     "write_pcm16",
     "AudioThresholds",
-    "Hold",
-    "MouthAudio",
     "frame_envelope",
     "find_speech",
-    "pick_shape",
-    "avoid_repeat",
-    "onset_shape",
-    "mouth_from_audio",
-    "shape_levels",
+    "SpeechAnalysis",
+    "analyse_speech",
     "shot_samples",
     "MIN_RATE",
     "MAX_OFFSET",
@@ -386,7 +373,7 @@ class AudioThresholds:
     gap : int or None
         Silences of at most this many frames inside speech are joined into one
         range (the mouth keeps flapping over them). None: 0, no joining; pauses
-        follow the pause rule of :func:`sakuga_render.shapes.mouth_holds`.
+        follow the pause rule of :func:`sakuga_render.face.mouth.mouth_holds`.
     """
 
     speech_on: float = 0.25
@@ -590,76 +577,21 @@ def find_speech(envelope: np.ndarray, on: float, off: float, gap: int,
     return [(s, e) for s, e in merged if e - s + 1 >= min_frames]
 
 
-_NAMED = {Shape.CLOSED: 0, Shape.MID: 1, Shape.OPEN: 2}
-
-
-def pick_shape(loudness: float, mid: float, open_: float) -> Shape:
-    """The shape of a hold's loudness: closed below ``mid``, open from ``open_``, else mid.
-
-    >>> [pick_shape(r, 0.3, 0.6).value for r in (0.1, 0.3, 0.59, 0.6, 1.4)]
-    ['closed', 'mid', 'mid', 'open', 'open']
-    """
-    if loudness < mid:
-        return Shape.CLOSED
-    return Shape.MID if loudness < open_ else Shape.OPEN
-
-
-def avoid_repeat(shape: Shape, previous: Shape | None, loudness: float, mid: float,
-                 open_: float) -> Shape:
-    """The no-repeat rule: a pick equal to ``previous`` moves to the nearest other shape.
-
-    closed -> mid and open -> mid; mid -> closed when the loudness is closer
-    to the ``mid`` threshold than to ``open_``, else open (a tie goes to open).
-
-    >>> [avoid_repeat(Shape.MID, Shape.MID, r, 0.3, 0.6).value for r in (0.4, 0.45, 0.5)]
-    ['closed', 'open', 'open']
-    >>> avoid_repeat(Shape.OPEN, Shape.OPEN, 0.9, 0.3, 0.6).value
-    'mid'
-    >>> avoid_repeat(Shape.OPEN, Shape.MID, 0.9, 0.3, 0.6).value
-    'open'
-    """
-    if shape is not previous:
-        return shape
-    if shape is not Shape.MID:
-        return Shape.MID
-    return Shape.CLOSED if (loudness - mid) < (open_ - loudness) else Shape.OPEN
-
-
-# ---------------------------------------------------------------------------
-# the mouth track
-
-
 @dataclass(frozen=True)
-class Hold:
-    """One mouth hold: frames, loudness, the threshold pick and the shape shown.
+class SpeechAnalysis:
+    """What the analysis of a dialogue recording finds for one shot: levels, envelopes, speech.
 
-    ``kind`` is ``"speech"`` (the shape follows the loudness) or ``"pause"``
-    (a medium pause: the mouth rests, :func:`sakuga_render.shapes.pause_shape`;
-    ``pick`` is then that shape too).
-    """
-
-    first: int
-    last: int
-    loudness: float
-    pick: Shape
-    shape: Shape
-    kind: str = "speech"
-
-
-@dataclass(frozen=True)
-class MouthAudio:
-    """The audio-driven mouth of one shot: what was read, found and chosen.
-
-    Frames ``ranges``, ``holds`` and ``shapes`` are mouth frames (the drawing
-    shown at output frame ``i``); ``heard`` and ``audio_ranges`` are on the
-    sound's own frame grid (frame ``j`` is the sound at ``j / 24`` s): mouth
-    frame ``m`` follows sound frame ``m + offset``. ``heard`` and ``fine`` are
-    normalised: 0 at the noise floor, 1 at the speech level.
+    Frames ``ranges`` are mouth frames (the drawing shown at output frame
+    ``i``); ``heard`` and ``audio_ranges`` are on the sound's own frame grid
+    (frame ``j`` is the sound at ``j / 24`` s): mouth frame ``m`` follows
+    sound frame ``m + offset``. ``heard`` and ``fine`` are normalised: 0 at
+    the noise floor, 1 at the speech level. :meth:`loudness` measures a
+    stretch of mouth frames. The mouth's holds and shapes are chosen from it
+    by `sakuga_render.face.mouth`.
     """
 
     wav: Wav
     n_frames: int
-    koma: int
     offset: int
     thresholds: AudioThresholds
     gap: int
@@ -668,14 +600,26 @@ class MouthAudio:
     fine: np.ndarray = field(repr=False, compare=False)  # normalised, FINE bins per frame
     audio_ranges: tuple[tuple[int, int], ...] = ()
     ranges: tuple[tuple[int, int], ...] = ()
-    holds: tuple[Hold, ...] = ()
-    shapes: tuple[Shape, ...] = ()
     floor: float = 0.0  # the noise floor (linear RMS)
-    phase: str = "speech"
+    # the sustained envelope's mean squares on the sound frames grid_start, grid_start + 1, ...
+    sustained_ms: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0))
+    grid_start: int = 0
 
     @property
     def shot_duration(self) -> float:
         return self.n_frames / FPS
+
+    def normalise(self, v: np.ndarray) -> np.ndarray:
+        """RMS values as fractions of the way from the noise floor (0) to the speech level (1)."""
+        if self.level > 0:
+            return np.maximum(np.asarray(v, dtype=np.float64) - self.floor, 0.0) / \
+                (self.level - self.floor)
+        return np.zeros_like(np.asarray(v, dtype=np.float64))
+
+    def loudness(self, first: int, last: int) -> float:
+        """The normalised sustained RMS of the sound the mouth frames ``first..last`` show."""
+        a, b = first + self.offset - self.grid_start, last + self.offset - self.grid_start + 1
+        return float(self.normalise(np.sqrt(np.mean(self.sustained_ms[a:b])))) if b > a else 0.0
 
     def coverage(self) -> str:
         """How the audio's length compares with the shot's, in words."""
@@ -693,7 +637,7 @@ class MouthAudio:
         return self.floor + fraction * (self.level - self.floor)
 
     def summary(self) -> dict[str, Any]:
-        """The plan summary's ``audio`` entry."""
+        """The sound's part of the plan summary's ``audio`` entry (file, levels, thresholds)."""
         lead = ("the mouth leads the sound by" if self.offset >= 0 else
                 "the mouth lags the sound by")
 
@@ -701,7 +645,6 @@ class MouthAudio:
             return round(20.0 * math.log10(v), 2) if v > 0 else None
 
         th = self.thresholds
-        short, long_ = pause_limits(self.koma)
         return {
             "file": str(self.wav.path),
             "format": self.wav.describe(),
@@ -723,16 +666,6 @@ class MouthAudio:
             "thresholds_dbfs": ({name: dbfs(self.threshold_rms(getattr(th, name)))
                                  for name in ("speech_on", "speech_off", "mid", "open")}
                                 if self.level > 0 else None),
-            "pauses": {"held_below": short, "closed_from": long_,
-                       "rule": f"a pause of fewer than {short} frames holds the shape, "
-                               f"{short}-{long_ - 1} frames rests on mid, {long_} or more "
-                               "closes the mouth"},
-            "phase": self.phase,
-            "speech_ranges_audio": [list(r) for r in self.audio_ranges],
-            "speech_ranges": [list(r) for r in self.ranges],
-            "holds": [{"frames": [h.first, h.last], "kind": h.kind,
-                       "loudness": round(h.loudness, 4),
-                       "pick": h.pick.value, "shape": h.shape.value} for h in self.holds],
         }
 
 
@@ -744,24 +677,9 @@ def _check_int(name: str, value: object, minimum: int, maximum: int | None = Non
     raise SettingsError(f"{name} must be an integer {rng} (got {value!r})")
 
 
-def onset_shape(pick: Shape, previous: Shape, loudness: float, mid: float,
-                open_: float) -> Shape:
-    """The first hold of a range: :func:`avoid_repeat`, and never closed (a range opens the
-    mouth): a closed result becomes mid, or open after a mid rest.
-
-    >>> onset_shape(Shape.CLOSED, Shape.MID, 0.1, 0.3, 0.6).value
-    'open'
-    """
-    shape = avoid_repeat(pick, previous, loudness, mid, open_)
-    if shape is Shape.CLOSED:
-        shape = Shape.OPEN if previous is Shape.MID else Shape.MID
-    return shape
-
-
-def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
-                     thresholds: AudioThresholds | None = None, *,
-                     body_starts: Sequence[int] | None = None) -> MouthAudio:
-    """The mouth of a shot of ``n_frames`` frames from a dialogue recording.
+def analyse_speech(wav: Wav, n_frames: int, offset: int = 1,
+                   thresholds: AudioThresholds | None = None) -> SpeechAnalysis:
+    """The speech of a shot of ``n_frames`` frames in a dialogue recording.
 
     Parameters
     ----------
@@ -770,27 +688,19 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
         a shorter clip is silence after its end.
     n_frames : int
         Frames in the shot (24 fps), ``>= 1``.
-    koma : int
-        Frames per mouth drawing (``n_mouth``), ``>= 1``.
     offset : int
         Frames the mouth drawing leads the sound by (negative: lags), at most
         :data:`MAX_OFFSET` either way.
     thresholds : AudioThresholds, optional
         Default :class:`AudioThresholds` ().
-    body_starts : sequence of int, optional
-        The body's drawing frames: the mouth's changes go on them where the
-        minimum hold allows (the ``body`` phase); None: the ``speech`` phase.
 
     Returns
     -------
-    MouthAudio
-        ``shapes`` has one shape per frame: the holds of
-        :func:`sakuga_render.shapes.mouth_holds` over the speech ranges,
-        shaped by their loudness, never twice the same in a row, closed
-        elsewhere.
+    SpeechAnalysis
+        The floor and speech level, the normalised envelopes, the speech
+        ranges on the sound's grid and on the mouth's.
     """
     n = _check_int("n_frames", n_frames, 1)
-    koma = int(checks.MOUTH_KOMA.check(koma))
     offset = int(checks.AUDIO_OFFSET.check(offset))
     th = (thresholds if thresholds is not None else AudioThresholds()).check()
     gap = 0 if th.gap is None else th.gap
@@ -811,79 +721,25 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
     level = speech_level(env[-lo:-lo + n], floor)
     if level > 0:
         floor = min(floor, level * 10.0 ** (-FLOOR_MARGIN_DB / 20.0))
-        span = level - floor
-
-        def norm(v: np.ndarray) -> np.ndarray:
-            return np.maximum(np.asarray(v, dtype=np.float64) - floor, 0.0) / span
-    else:
-        def norm(v: np.ndarray) -> np.ndarray:
-            return np.zeros_like(np.asarray(v, dtype=np.float64))
-
-    heard = norm(env[-lo:-lo + n])
+    scale = SpeechAnalysis(wav, n, offset, th, gap, level, np.zeros(0), np.zeros(0),
+                           floor=floor)
+    heard = scale.normalise(env[-lo:-lo + n])
     energy = _Energy(x)
     bins = np.arange(n * FINE + 1, dtype=np.int64)
     edges = (bins * 2 - FINE) * rate  # bin b starts at (b / FINE - 1/2) frames
     edges = (edges + 24 * FINE) // (48 * FINE)
-    fine = norm(energy.rms(edges[:-1], edges[1:]))
+    fine = scale.normalise(energy.rms(edges[:-1], edges[1:]))
 
     audio_ranges = tuple(find_speech(heard, th.speech_on, th.speech_off, gap, min_frames=1,
                                      back=True))
     # the mouth frame m shows the sound of frame m + offset
-    mouth_env = norm(env[offset - lo:offset - lo + n])
+    mouth_env = scale.normalise(env[offset - lo:offset - lo + n])
     ranges = tuple(find_speech(mouth_env, th.speech_on, th.speech_off, gap, min_frames=1,
                                back=True))
-    # sub-window energies of the sustained envelope, to measure a hold's loudness
-    sustained_ms = np.square(env)
-
-    def loudness(first: int, last: int) -> float:
-        a, b = first + offset - lo, last + offset - lo + 1
-        return float(norm(np.sqrt(np.mean(sustained_ms[a:b])))) if b > a else 0.0
-
-    layout = mouth_holds(n, ranges, koma, body_starts=body_starts)
-
-    def hold_loudness(h: MouthHold) -> float:
-        # the speech under the hold (not the pause it may be held over)
-        s, e = ranges[h.range_index]
-        a, b = max(h.first, s), min(h.last, e)
-        return loudness(a, b) if b >= a else loudness(h.first, h.last)
-
-    holds: list[Hold] = []
-    previous = Shape.CLOSED
-    for j, h in enumerate(layout):
-        if h.kind == "closed":
-            previous = Shape.CLOSED
-            continue
-        if h.kind == "pause":
-            shape = pause_shape(previous)
-            after = layout[j + 1] if j + 1 < len(layout) else None
-            if after is not None and after.onset:
-                # the next syllable's own shape: rest on it and the syllable would have to
-                # change shape to be seen; the mouth closes in the pause instead
-                nr = hold_loudness(after)
-                own = pick_shape(nr, th.mid, th.open)
-                if (own if own is not Shape.CLOSED else Shape.MID) is shape:
-                    shape = Shape.CLOSED
-            holds.append(Hold(h.first, h.last, loudness(h.first, h.last), shape, shape,
-                              "pause"))
-            previous = shape
-            continue
-        r = hold_loudness(h)
-        pick = pick_shape(r, th.mid, th.open)
-        if h.onset:
-            shape = onset_shape(pick, previous, r, th.mid, th.open)
-        else:
-            shape = avoid_repeat(pick, previous, r, th.mid, th.open)
-        holds.append(Hold(h.first, h.last, r, pick, shape))
-        previous = shape
-    shapes = holds_track(n, [MouthHold(h.first, h.last, h.kind, 0, 0) for h in holds],
-                         [h.shape for h in holds])
     heard.setflags(write=False)
     fine.setflags(write=False)
-    return MouthAudio(wav, n, koma, offset, th, gap, level, heard, fine, audio_ranges, ranges,
-                      tuple(holds), tuple(shapes), floor,
-                      "speech" if body_starts is None else "body")
-
-
-def shape_levels(shapes: Sequence[Shape]) -> np.ndarray:
-    """0 / 1 / 2 for closed / mid / open (how open the mouth is), for statistics."""
-    return np.array([_NAMED[s] for s in shapes], dtype=np.int64)
+    # sub-window energies of the sustained envelope, to measure a hold's loudness
+    sustained_ms = np.square(env)
+    sustained_ms.setflags(write=False)
+    return SpeechAnalysis(wav, n, offset, th, gap, level, heard, fine, audio_ranges, ranges,
+                          floor, sustained_ms, lo)

@@ -11,42 +11,36 @@ import csv
 import io
 import json
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .channels import ChannelPlan
 from .errors import SegmentOverrideError, SettingsError
+from .face.brows import BrowPlan, plan_brows
+from .face.eyes import EyePlan, plan_eyes
+from .face.gaze import GazePlan, plan_gaze
+from .face.mouth import MouthPlan, plan_mouth
 from .interfaces import HasParameters, MotionSource
 from .layers import (BODY_LAYER, LayerPlan, LayerSettings, assign_layers, exposure_of,
                      layer_summary)
 from .limits import MAX_FRAMES
 from .motion import Target
 from .rig import Role
-from .shapes import (Blink, Shape, find_blinks, find_speech, levels, merge_blinks, mouth_track,
-                     repaint_eye)
+from .shapes import Shape
 from .shot import SakugaSettings
 from .keys import MergedKey, merge_key_times
 from .timing import FoundKey, TimeMap, body_time_map, find_keys, identity_time_map, is_baked
 
 if TYPE_CHECKING:
-    from .audio import MouthAudio, Wav
+    from .audio import Wav
+
+__all__ = ["PLAN_SCHEMA", "PLAN_VERSION", "ChannelPlan", "Plan", "build_plan"]
 
 PLAN_SCHEMA = "sakuga_render.plan"
 PLAN_VERSION = 1
-
-
-@dataclass(frozen=True)
-class ChannelPlan:
-    """One animated channel over the shot: its role, per-frame values and (mouth/eye) shapes."""
-
-    target: Target
-    role: str  # "body", "mouth" or "eye"
-    values: np.ndarray
-    shapes: tuple[Shape | None, ...] | None = None
-    levels: tuple[float, float, float] | None = None  # (low, mid, high) for mouth/eye
-    layer: str = BODY_LAYER  # the timing layer of a body-role channel (`sakuga_render.layers`)
 
 
 @dataclass(frozen=True)
@@ -60,13 +54,11 @@ class Plan:
     key_source: str  # "explicit", "keyframes", "found" or "smooth"
     found_keys: tuple[FoundKey, ...]
     channels: tuple[ChannelPlan, ...]
-    speech: tuple[tuple[str, tuple[tuple[int, int], ...]], ...]
-    blinks: tuple[Blink, ...]
-    blink_channels: tuple[tuple[str, ...], ...]  # the eye parameters taking part in each blink
-    audio: MouthAudio | None = None  # the dialogue that drives the mouth, when one is given
+    mouth: MouthPlan = field(default_factory=MouthPlan)  # speech ranges, rules, dialogue
+    eyes: EyePlan = field(default_factory=EyePlan)  # the blinks and their eye channels
+    gaze: GazePlan = field(default_factory=GazePlan)
+    brows: BrowPlan = field(default_factory=BrowPlan)
     key_points: tuple[MergedKey, ...] = ()  # keys from point times: the point times merged per key
-    # per mouth parameter, (first, last, rule) of every speech and held range, in order
-    speech_rules: tuple[tuple[str, tuple[tuple[int, int, str], ...]], ...] = ()
     layers: tuple[LayerPlan, ...] = ()  # the named timing layers (the body is `time_map`)
 
     @property
@@ -169,16 +161,17 @@ class Plan:
             "keys": [{"frame": int(k), "source": self.key_source,
                       **({"reason": found[k]} if k in found else {}),
                       **({"points": points[k]} if k in points else {})} for k in tm.keys],
-            "speech_ranges": {label: [list(r) for r in ranges] for label, ranges in self.speech},
+            "speech_ranges": {label: [list(r) for r in ranges]
+                              for label, ranges in self.mouth.speech},
             "speech_rules": {label: [{"range": [a, b], "rule": rule} for a, b, rule in rules]
-                             for label, rules in self.speech_rules},
+                             for label, rules in self.mouth.speech_rules},
             "blinks": [{"channels": list(members),
                         "closing_start": b.closing_start, "c_start": b.c_start, "c_end": b.c_end,
                         "open_frame": b.open_frame, "o_semi": b.o_semi, "o_term": b.o_term,
                         "n_eye": b.n_eye, "window": [b.closing_start, b.end]}
-                       for b, members in zip(self.blinks, self.blink_channels)],
+                       for b, members in zip(self.eyes.blinks, self.eyes.blink_channels)],
             **({"mouth": mouth} if mouth is not None else {}),
-            **({"audio": self.audio.summary()} if self.audio is not None else {}),
+            **({"audio": self.mouth.audio.summary()} if self.mouth.audio is not None else {}),
             **({"layers": self._layers_summary()} if self.layers else {}),
         }
 
@@ -214,6 +207,7 @@ class Plan:
                 "mouth_changes": int(changes.sum()),
                 "on_body_drawings": int((changes & starts).sum()),
                 "changes_after_a_change": int((new[1:] & new[:-1]).sum())}
+
     def _layers_summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
         body = [c.target.label for c in self.channels if c.role == "body" and c.layer == BODY_LAYER]
@@ -306,7 +300,6 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
     if not 1 <= n <= MAX_FRAMES:
         raise SettingsError(f"the motion has {n} frames; shots have 1 to {MAX_FRAMES} frames "
                             "(two hours at 24 fps)", file=getattr(motion, "path", None))
-    frames = np.arange(n, dtype=np.float64)
     params = {p.name: p for p in rig.parameters}
     roles = {c.target: _role(params, c.target) for c in motion.channels}
     named, layer_of = assign_layers([c.target for c in motion.channels], roles, settings.layers,
@@ -359,155 +352,13 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
                                      tuple(c.target.label for c in timed)))
         channels += [ChannelPlan(c.target, "body", c.evaluate(ltm.tau), layer=layer.name)
                      for c in timed]
-    speech: list[tuple[str, tuple[tuple[int, int], ...]]] = []
-    speech_rules: list[tuple[str, tuple[tuple[int, int, str], ...]]] = []
-
-    # mouth: every mouth_open parameter that is animated (or has cues or audio)
-    mouth_params = [p for p in rig.parameters if p.role is Role.MOUTH_OPEN]
-    audio = None
-    # the body phase: the mouth changes on the body's drawing frames where it can
-    body_starts = (np.flatnonzero(tm.starts).tolist() if settings.mouth.phase == "body"
-                   else None)
-    if settings.mouth.audio is not None and not settings.smooth:
-        from .audio import mouth_from_audio
-
-        if dialogue is None:
-            raise SettingsError(f"sakuga.mouth.audio names {settings.mouth.audio} but no decoded "
-                                "dialogue was given: pass dialogue=read_wav(path) (or plan the "
-                                "shot with sakuga_render.api)", file=settings_file)
-        try:
-            audio = mouth_from_audio(dialogue, n, settings.mouth.koma,
-                                     settings.mouth.audio_offset, settings.mouth.audio_thresholds,
-                                     body_starts=body_starts)
-        except SettingsError as exc:
-            raise settings_error("sakuga.mouth", exc) from None
-    for p in mouth_params:
-        target = Target("parameter", p.name)
-        ch = motion.channel(target)
-        if ch is None and settings.mouth.cues is None and audio is None:
-            continue
-        smooth_v = ch.evaluate(frames) if ch is not None else np.full(n, p.default)
-        low, mid, high = levels(smooth_v, p.min, p.max, settings.mouth.r_mid)
-        if settings.smooth:
-            channels.append(ChannelPlan(target, "mouth", smooth_v, None, (low, mid, high)))
-            continue
-        if audio is not None:
-            ranges, shapes = audio.ranges, audio.shapes
-        elif settings.mouth.cues is not None:
-            for a, b in settings.mouth.cues:
-                if not (0 <= a and b <= n - 1):
-                    raise SettingsError(f"sakuga.mouth.cues: [{a}, {b}] is outside the shot "
-                                        f"(frames 0-{n - 1})", file=settings_file)
-            ranges = tuple(settings.mouth.cues)
-        held: list = []
-        if audio is not None:
-            rules = tuple((a, b, "audio") for a, b in ranges)
-        elif settings.mouth.cues is not None:
-            rules = tuple((a, b, "cues") for a, b in ranges)
-        else:
-            found_speech, held = find_speech(smooth_v, low, high, settings.mouth.tolerance)
-            ranges = tuple((r.first, r.last) for r in found_speech)
-            rules = tuple((r.first, r.last, r.rule) for r in found_speech + held)
-        if audio is None:
-            shapes = tuple(mouth_track(n, ranges, settings.mouth.koma, settings.seed,
-                                       body_starts=body_starts))
-        value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
-        values = np.array([value_of[s] for s in shapes], dtype=np.float64)
-        if held:
-            # a held mouth is not speech: it keeps the original, on the body's holds
-            values, shapes = _held_mouth(ch, tm, ranges, values, shapes, low,
-                                         settings.mouth.tolerance * (high - low))
-        channels.append(ChannelPlan(target, "mouth", values, shapes, (low, mid, high)))
-        speech.append((p.name, ranges))
-        speech_rules.append((p.name, tuple(sorted(rules))))
-
-    # eyes: blinks found per channel, merged across channels so left and right stay in sync
-    eye_targets = [Target("parameter", p.name) for p in rig.parameters
-                   if p.role is Role.EYE_OPEN and motion.channel(Target("parameter", p.name))]
-    blinks: list[Blink] = []
-    blink_members: list[tuple[str, list[Blink]]] = []
-    eye_info = []
-    for target in eye_targets:
-        p = params[target.name]
-        channel = motion.channel(target)
-        assert channel is not None  # eye_targets are the animated eye parameters
-        smooth_v = channel.evaluate(frames)
-        lv = levels(smooth_v, p.min, p.max, settings.eyes.r_mid)
-        eye_info.append((target, smooth_v, lv))
-    if settings.smooth:
-        for target, smooth_v, lv in eye_info:
-            channels.append(ChannelPlan(target, "eye", smooth_v, None, lv))
-    elif eye_info:
-        per_channel = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance)
-                       for _, v, lv in eye_info]
-        shared = _shared_blinks(per_channel, n)
-        blinks = [b for b, _ in shared]
-        for k, ((target, _, (low, mid, high)), own) in enumerate(zip(eye_info, per_channel)):
-            # this eye repaints the shared windows it takes part in (a wink stays one-eyed)
-            mine = [b for b, owner in shared
-                    if (owner is None and any(_overlap(b, o) for o in own)) or owner == k]
-            channels.append(_eye_channel(motion, target, tm, mine, (low, mid, high), n,
-                                         settings.eyes.r_mid))
-            blink_members.append((target.name, mine))
-
-    members = tuple(tuple(name for name, mine in blink_members if b in mine) for b in blinks)
+    # the face: each part times its own channels against the body's drawings
+    mouth_channels, mouth = plan_mouth(rig.parameters, motion, settings, tm, dialogue=dialogue,
+                                       settings_file=settings_file)
+    eye_channels, eyes = plan_eyes(rig.parameters, motion, settings, tm)
+    gaze_channels, gaze = plan_gaze(rig.parameters, motion, settings, tm)
+    brow_channels, brows = plan_brows(rig.parameters, motion, settings, tm)
+    channels += mouth_channels + eye_channels + gaze_channels + brow_channels
     return Plan(name, n, settings, tm, key_source, tuple(found), tuple(channels),
-                tuple(speech), tuple(blinks), members, audio, merged, tuple(speech_rules),
-                tuple(layer_plans))
-
-
-def _held_mouth(ch, tm: TimeMap, ranges: tuple, values: np.ndarray, shapes: tuple,
-                low: float, t: float) -> tuple[np.ndarray, tuple]:
-    """Outside speech, a mouth held open (not talking) keeps the original on the body's holds.
-
-    A frame outside the speech ranges shows the mouth at its body time, shape
-    ``None``, where that value is open (more than ``t`` above ``low``) and
-    the body time is not inside a speech range; elsewhere it stays closed.
-    """
-    n = len(values)
-    speech = np.zeros(n, dtype=bool)
-    for a, b in ranges:
-        speech[a:b + 1] = True
-    at_body = ch.evaluate(tm.tau)
-    lo = np.clip(np.floor(tm.tau).astype(int), 0, n - 1)
-    hi = np.clip(np.ceil(tm.tau).astype(int), 0, n - 1)
-    held = ~speech & (at_body - low > t) & ~speech[lo] & ~speech[hi]
-    values = np.where(held, at_body, values)
-    return values, tuple(None if h else s for h, s in zip(held, shapes))
-
-
-def _shared_blinks(per_channel: list[list[Blink]], n: int) -> list[tuple[Blink, int | None]]:
-    """The blinks of all eye channels, merged across channels so left and right stay in sync.
-
-    Overlapping blinks of the eyes become one shared window
-    (`merge_blinks`), except where one eye blinks twice while the other is
-    closed once (one eye winks open in the middle): there each eye keeps its
-    own blinks, so an eye is never painted closed while it is open. Each item
-    is ``(blink, None)`` for a shared blink or ``(blink, k)`` for one of
-    channel ``k`` alone.
-    """
-    out: list[tuple[Blink, int | None]] = []
-    for m in merge_blinks(per_channel, n):
-        owns = [[o for o in own if _overlap(m, o)] for own in per_channel]
-        if any(len(o) > 1 for o in owns):
-            out += sorted(((b, k) for k, o in enumerate(owns) for b in o),
-                          key=lambda item: (item[0].closing_start, item[0].end, item[1]))
-        else:
-            out.append((m, None))
-    return out
-
-
-def _overlap(a: Blink, b: Blink) -> bool:
-    return a.closing_start <= b.end and b.closing_start <= a.end
-
-
-def _eye_channel(motion: MotionSource, target: Target, tm: TimeMap, blinks: list[Blink],
-                 lv: tuple[float, float, float], n: int, r_mid: float) -> ChannelPlan:
-    """An eye channel: three drawings around each blink, the body time map elsewhere
-    (`sakuga_render.shapes.repaint_eye`)."""
-    ch = motion.channel(target)
-    assert ch is not None  # an eye channel is an animated eye parameter
-    smooth = ch.evaluate(np.arange(n, dtype=np.float64))
-    values, shapes = repaint_eye(smooth, ch.evaluate(tm.tau), tm.tau, blinks, lv[0], lv[2], r_mid,
-                                 tm.drawing)
-    return ChannelPlan(target, "eye", values, tuple(shapes), lv)
+                mouth=mouth, eyes=eyes, gaze=gaze, brows=brows, key_points=merged,
+                layers=tuple(layer_plans))

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from sakuga_render.shapes import MouthHold, Shape, pause_limits, pause_shape
+from sakuga_render.face.mouth import MouthHold, pause_limits, pause_shape
+from sakuga_render.shapes import Shape
 
 C, M, O = Shape.CLOSED, Shape.MID, Shape.OPEN
 

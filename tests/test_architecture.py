@@ -102,12 +102,50 @@ def test_the_cycle_finder_finds_cycles():
     assert find_cycle({"a": {"b"}, "b": set()}) is None
 
 
+#: the face parts, one module each (issue 27)
+FACE = ["sakuga_render.face.mouth", "sakuga_render.face.eyes", "sakuga_render.face.gaze",
+        "sakuga_render.face.brows"]
+
+
+def test_the_face_data_flows_one_way():
+    """sound analysis and shape levels -> the face parts -> the plan, never back."""
+    graph = import_graph()
+    face = {m for m in graph if m.startswith("sakuga_render.face")}
+    assert set(FACE) <= face
+    below = {"sakuga_render.audio": face | {"sakuga_render.shapes", "sakuga_render.plan"},
+             "sakuga_render.shapes": face | {"sakuga_render.audio", "sakuga_render.plan"},
+             **{m: {"sakuga_render.plan"} for m in face}}
+    for mod, forbidden in below.items():
+        bad = sorted(graph[mod] & forbidden)
+        assert not bad, f"{mod} imports {bad}"
+    assert set(FACE) <= graph["sakuga_render.plan"], "build_plan calls every part's plan_*"
+
+
+def _imports_inside_functions(path: Path) -> list[str]:
+    out = []
+    for fn in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            out += [f"{path.name}:{node.lineno}" for node in ast.walk(fn)
+                    if isinstance(node, (ast.Import, ast.ImportFrom))]
+    return out
+
+
+def test_the_plan_and_the_face_import_nothing_lazily():
+    """No import inside a function of the plan, the shapes, the audio analysis or the face
+    parts: a lazy import there would hide a cycle from `test_no_import_cycle`'s reader."""
+    mods = _modules()
+    lazy = [hit for m in ["sakuga_render.plan", "sakuga_render.shapes", "sakuga_render.audio",
+                          *FACE]
+            for hit in _imports_inside_functions(mods[m])]
+    assert not lazy, f"imports inside functions: {lazy}"
+
+
 def test_the_stages_do_not_import_the_edges():
     """Pure stages import no loader, writer, CLI or API module (data flows one way)."""
     graph = import_graph()
     pure = ["sakuga_render.timing", "sakuga_render.shapes", "sakuga_render.plan",
             "sakuga_render.pose", "sakuga_render.raster", "sakuga_render.rig",
-            "sakuga_render.checks", "sakuga_render.timebase"]
+            "sakuga_render.checks", "sakuga_render.timebase", *FACE]
     edges = ("sakuga_render.cli", "sakuga_render.api", "sakuga_render.formats",
              "sakuga_render.render", "sakuga_render.review", "sakuga_render.io")
     for mod in pure:

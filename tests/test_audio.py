@@ -19,9 +19,9 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from sakuga_render import audio
-from sakuga_render.audio import (AudioError, AudioThresholds, avoid_repeat, find_speech,
-                                 mouth_from_audio, onset_shape, pick_shape, read_wav,
-                                 shape_levels)
+from sakuga_render.audio import AudioError, AudioThresholds, find_speech, read_wav
+from sakuga_render.face.mouth import (avoid_repeat, holds_track, mouth_from_audio, mouth_holds,
+                                      onset_shape, pause_shape, pick_shape, shape_levels)
 from sakuga_render.cli import main
 from sakuga_render.errors import SakugaError, SchemaError, SettingsError
 from sakuga_render.motion import load_motion
@@ -29,7 +29,7 @@ from sakuga_render.api import plan_for
 from sakuga_render.plan import build_plan
 from sakuga_render.review import graphs, movie
 from sakuga_render.cutout import open_rig
-from sakuga_render.shapes import Shape, holds_track, mouth_holds, pause_shape
+from sakuga_render.shapes import Shape
 from sakuga_render.shot import MouthSettings, apply_overrides, load_shot
 
 from mouthkit import check_layout, check_minimum_hold

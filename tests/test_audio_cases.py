@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sakuga_render.audio import FPS, Wav, frame_envelope, mouth_from_audio, sustained
+from sakuga_render.audio import FPS, Wav, frame_envelope, sustained
+from sakuga_render.face.mouth import mouth_from_audio
 from sakuga_render.shapes import Shape
 
 from rigkit import ROOT

@@ -26,7 +26,8 @@ from sakuga_render.io import live2d as l2
 from sakuga_render.cli.live2d import add_commands, load_live2d_inputs
 from sakuga_render.motion import Target
 from sakuga_render.rig import Role
-from sakuga_render.shapes import Shape, mouth_holds
+from sakuga_render.face.mouth import mouth_holds
+from sakuga_render.shapes import Shape
 
 VARIANTS = [(30, False), (30, True), (60, False), (60, True)]
 
@@ -360,7 +361,7 @@ def test_mouth_has_three_shapes_on_threes_inside_speech_and_is_closed_outside(ca
     low, mid, high = channel_plan(case.plan, "ParamMouthOpenY").levels
     smooth = case.motion.channel(Target("parameter", "ParamMouthOpenY")).evaluate(np.arange(n))
     assert (low, mid, high) == (0.0, smooth.max() / 2, smooth.max())  # M_min, M_mid, M_max
-    ranges = dict(case.plan.speech)["ParamMouthOpenY"]
+    ranges = dict(case.plan.mouth.speech)["ParamMouthOpenY"]
     assert len(ranges) == 2
     inside = np.zeros(n, dtype=bool)
     for (s, e), (a_s, b_s) in zip(ranges, kit.SPEECH_S):
@@ -389,7 +390,7 @@ def test_eyes_blink_open_closed_mid_open_in_sync_fast_and_slow(cases, variant):
     left, right = out["ParamEyeLOpen"].evaluate(centres), out["ParamEyeROpen"].evaluate(centres)
     assert left.tolist() == right.tolist()
     low, mid, high = channel_plan(case.plan, "ParamEyeLOpen").levels
-    blinks = case.plan.blinks
+    blinks = case.plan.eyes.blinks
     assert [b.n_eye for b in blinks] == [1, 3]
     assert blinks[0].c_start < 30 < 60 < blinks[1].c_start  # the fast one at 1.0 s, then the slow
     for b in blinks:
@@ -405,7 +406,7 @@ def test_eyes_blink_open_closed_mid_open_in_sync_fast_and_slow(cases, variant):
     for b in blinks:
         outside[b.closing_start:b.end + 1] = False
     assert set(left[outside].tolist()) == {high}
-    assert case.plan.blink_channels == (("ParamEyeLOpen", "ParamEyeROpen"),) * 2
+    assert case.plan.eyes.blink_channels == (("ParamEyeLOpen", "ParamEyeROpen"),) * 2
 
 
 def test_round_trip_on_ones_changes_nothing(cases, tmp_path):
@@ -434,7 +435,7 @@ def test_round_trip_repaints_the_mouth_again_but_keeps_its_shapes(cases, tmp_pat
         if cid != "ParamMouthOpenY":
             assert second[cid].tolist() == first[cid].tolist(), cid
     speech = np.zeros(97, dtype=bool)
-    for s, e in dict(case.plan.speech)["ParamMouthOpenY"]:
+    for s, e in dict(case.plan.mouth.speech)["ParamMouthOpenY"]:
         # (before the minimum hold: exactly the ranges) the second repaint's phrase ends may
         # close up to two holds later on the grid (the first repaint's holds are its speech)
         speech[max(0, s - 1):e + 7] = True
@@ -465,7 +466,7 @@ def test_cubism2_ids_and_role_flags(tmp_path):
     _, rig, _, plan = load_live2d_inputs(src, flags())
     assert rig.role_ids(Role.MOUTH_OPEN) == ("PARAM_MOUTH_OPEN_Y",)
     assert rig.role_ids(Role.EYE_OPEN) == ("PARAM_EYE_L_OPEN", "PARAM_EYE_R_OPEN")
-    assert [b.n_eye for b in plan.blinks] == [1, 3]
+    assert [b.n_eye for b in plan.eyes.blinks] == [1, 3]
     _, rig, _, plan = load_live2d_inputs(src, flags(eyes="PARAM_EYE_L_OPEN", mouth="none"))
     assert rig.role_ids(Role.EYE_OPEN) == ("PARAM_EYE_L_OPEN",) and \
         rig.role_ids(Role.MOUTH_OPEN) == ()
@@ -653,7 +654,7 @@ def plan_of(tmp_path, doc, name="m", **kw):
 def eye_windows(plan):
     """Each blink's window from the last open frame before it to the first open frame after."""
     n = plan.n_frames
-    return [(b, max(b.closing_start - 1, 0), min(b.open_frame, n - 1)) for b in plan.blinks]
+    return [(b, max(b.closing_start - 1, 0), min(b.open_frame, n - 1)) for b in plan.eyes.blinks]
 
 
 def assert_eye_invariants(motion, plan):
@@ -680,8 +681,8 @@ def assert_eye_invariants(motion, plan):
 
 def test_wide_eyed_peak_between_two_blinks_keeps_the_eye_open(tmp_path):
     motion, plan = plan_of(tmp_path, kit.wide_eyed_motion())
-    assert len(plan.blinks) == 2  # not merged into one 2.4 s "blink"
-    first, second = plan.blinks
+    assert len(plan.eyes.blinks) == 2  # not merged into one 2.4 s "blink"
+    first, second = plan.eyes.blinks
     assert first.c_start <= 24 and second.c_start >= 72
     left = next(c for c in plan.channels if c.target.name == "ParamEyeLOpen")
     # between the blinks the eye is open: the resting 1.0 and the wide-eyed 1.2
@@ -692,9 +693,9 @@ def test_wide_eyed_peak_between_two_blinks_keeps_the_eye_open(tmp_path):
 
 def test_reopened_eye_returns_to_its_pre_blink_level(tmp_path):
     motion, plan = plan_of(tmp_path, kit.reopen_wider_motion())
-    assert len(plan.blinks) == 2
+    assert len(plan.eyes.blinks) == 2
     left = next(c for c in plan.channels if c.target.name == "ParamEyeLOpen")
-    opens = [left.values[b.mid_end + 1] for b in plan.blinks]
+    opens = [left.values[b.mid_end + 1] for b in plan.eyes.blinks]
     assert opens == [0.9, 1.2]  # the level before each blink, not the motion's maximum
     assert_eye_invariants(motion, plan)
 
@@ -703,7 +704,7 @@ def test_reopened_eye_returns_to_its_pre_blink_level(tmp_path):
 @pytest.mark.parametrize("koma", [2, 3])
 def test_blink_at_a_body_drawing_boundary_shows_three_values(tmp_path, offset, koma):
     motion, plan = plan_of(tmp_path, kit.blink_at_boundary_motion(offset), koma=koma)
-    (b,) = plan.blinks
+    (b,) = plan.eyes.blinks
     left = next(c for c in plan.channels if c.target.name == "ParamEyeLOpen")
     _, first, last = eye_windows(plan)[0]
     # no 0.975 / 0.952 next to the three drawings: the last open frame shows the open drawing
@@ -717,7 +718,7 @@ def test_blink_at_a_body_drawing_boundary_shows_three_values(tmp_path, offset, k
 def test_held_mouth_is_not_speech(tmp_path, kind):
     motion, plan = plan_of(tmp_path, kit.held_mouth_motion(kind))
     mouth = next(c for c in plan.channels if c.role == "mouth")
-    assert dict(plan.speech)["ParamMouthOpenY"] == ()
+    assert dict(plan.mouth.speech)["ParamMouthOpenY"] == ()
     original = motion.channel(mouth.target).evaluate(plan.time_map.tau)
     # the held mouth keeps the original, on the body's holds: no flapping
     assert mouth.values.tolist() == original.tolist()
@@ -731,7 +732,7 @@ def test_talking_mouth_rule_is_reported(cases):
     rules = cases[30, False].plan.summary()["speech_rules"]["ParamMouthOpenY"]
     speech = [r for r in rules if r["rule"].startswith("moves: the mouth turns")]
     assert [r["range"] for r in speech] == [list(r) for r in
-                                           dict(cases[30, False].plan.speech)["ParamMouthOpenY"]]
+                                           dict(cases[30, False].plan.mouth.speech)["ParamMouthOpenY"]]
 
 
 @pytest.mark.parametrize("koma", [2, 3, 4])

@@ -12,7 +12,8 @@ from sakuga_render.errors import SakugaError
 from sakuga_render.motion import Channel, Interp, Key, Motion, Target, load_motion
 from sakuga_render.plan import build_plan
 from sakuga_render.cutout import open_rig
-from sakuga_render.shapes import Shape, mouth_holds
+from sakuga_render.face.mouth import mouth_holds
+from sakuga_render.shapes import Shape
 from sakuga_render.shot import SakugaSettings, apply_overrides, load_shot
 from sakuga_render.timing import Spacing
 
@@ -62,7 +63,7 @@ def test_sample_mouth_three_shapes(sample_plan):
     mouth = channel(sample_plan, "mouth_open")
     low, mid, high = mouth.levels
     assert (low, mid, high) == (0.0, 0.5, 1.0)
-    ranges = dict(sample_plan.speech)["mouth_open"]
+    ranges = dict(sample_plan.mouth.speech)["mouth_open"]
     assert len(ranges) >= 1
     # (before the minimum hold: holds of 3 from each range's first frame, the last cut short,
     # closed outside the ranges) the holds of mouth_holds in the body phase, each at least
@@ -79,7 +80,7 @@ def test_sample_mouth_three_shapes(sample_plan):
 
 
 def test_sample_blinks_fast_and_slow(sample_plan):
-    blinks = sample_plan.blinks
+    blinks = sample_plan.eyes.blinks
     assert len(blinks) == 2
     fast, slow = blinks
     assert fast.o_term <= 3 and fast.n_eye == 1
@@ -180,7 +181,7 @@ def test_a_wink_stays_one_eyed(tmp_path):
     write_json(motion_path, doc)
     rig = open_rig(rig_path)
     plan = build_plan("m", rig, load_motion(motion_path, rig), SakugaSettings())
-    assert len(plan.blinks) == 1 and plan.blink_channels == (("eye_l_open",),)
+    assert len(plan.eyes.blinks) == 1 and plan.eyes.blink_channels == (("eye_l_open",),)
     assert np.all(channel(plan, "eye_r_open").values == 1.0)
     assert set(channel(plan, "eye_l_open").values) == {0.0, 0.5, 1.0}
 
@@ -191,7 +192,7 @@ def test_mouth_cues_replace_the_channels_speech(sample):
                                                                           phase="speech"))
     plan = build_plan(shot.name, rig, motion, s)
     mouth = channel(plan, "mouth_open")
-    assert dict(plan.speech)["mouth_open"] == ((5, 20),)
+    assert dict(plan.mouth.speech)["mouth_open"] == ((5, 20),)
     assert np.all(mouth.values[:5] == 0) and np.all(mouth.values[21:] == 0)
     assert mouth.values[5] != 0
     # the body phase (the default): the onset moves to the body's drawing at frame 4
@@ -298,7 +299,7 @@ def test_plan_invariants_on_random_shots(mini_rig, spec):
             held = chans[1].evaluate(tm.tau)
             assert np.array_equal(c.values[~shaped], held[~shaped])
         if c.role == "eye":
-            for b in plan.blinks:
+            for b in plan.eyes.blinks:
                 # issue 13: each blink has its own open level (the eye's level before it)
                 window = c.values[b.closing_start:b.end + 1]
                 assert len(set(window)) <= 3 and window.min() >= c.levels[0]

@@ -131,7 +131,7 @@ def test_channel_groups_follow_limbs_and_skip_still_channels(tmp_path):
 def test_default_frames_hold_a_whole_blink_and_keys(mini):
     frames = sheet.default_frames(mini.plan, 10)
     assert frames == list(range(frames[0], frames[0] + 10))
-    blink = mini.plan.blinks[0]
+    blink = mini.plan.eyes.blinks[0]
     assert frames[0] <= blink.closing_start and blink.end <= frames[-1]
     assert any(k in frames for k in mini.plan.time_map.keys)
     assert sheet.default_frames(mini.plan, 100) == list(range(24))  # a short shot: all of it

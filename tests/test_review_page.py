@@ -424,7 +424,7 @@ def test_audio_driven_mouth_row_carries_the_dialogue():
     groups = {g["name"]: g["rows"] for g in _graphs(plan, api.smooth_plan(shot), shot.rig)}
     (mouth,) = groups["mouth"]
     assert mouth["audio"]["file"] == "dialogue.wav"
-    assert mouth["audio"]["loudness"] == [round(float(v), 4) for v in plan.audio.heard]
+    assert mouth["audio"]["loudness"] == [round(float(v), 4) for v in plan.mouth.audio.heard]
     assert all(r["audio"] is None for name, rows in groups.items() if name != "mouth"
                for r in rows)
 

@@ -10,24 +10,18 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from sakuga_render.errors import SettingsError
-from sakuga_render.shapes import (
+from sakuga_render.face.eyes import (
     Blink,
-    Shape,
     blink_open_level,
     eye_koma,
     eye_track,
     find_blinks,
-    find_speech,
+    merge_blinks,
     repaint_eye,
     rest_level,
-    holds_track,
-    levels,
-    merge_blinks,
-    mouth_holds,
-    mouth_track,
-    shape_value,
-    speech_ranges,
 )
+from sakuga_render.face.mouth import find_speech, holds_track, mouth_holds, mouth_track, speech_ranges
+from sakuga_render.shapes import Shape, levels, shape_value
 
 from mouthkit import check_layout, check_minimum_hold, check_shapes, runs
 

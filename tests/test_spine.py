@@ -481,7 +481,7 @@ def test_plan_keys_are_the_animations_key_times_and_holds_are_on_koma():
     runs = [shapes[i] for i in range(len(shapes)) if i == 0 or shapes[i] != shapes[i - 1]]
     assert all(a != b for a, b in zip(runs, runs[1:]))
     # two blinks (a fast and a slow one), both eyes in sync
-    assert len(plan.blinks) == 2 and all(m == ("eye_l", "eye_r") for m in plan.blink_channels)
+    assert len(plan.eyes.blinks) == 2 and all(m == ("eye_l", "eye_r") for m in plan.eyes.blink_channels)
 
 
 def test_role_attachments_inferred_from_names_or_given():

@@ -82,7 +82,7 @@ def _summary(path: Path, motion: Any, rig: Any, plan: Any, meta: dict | None = N
     s = plan.summary()
     return (f"wrote {path}: {len(motion.channels)} curves stepped at 24 fps on "
             f"{plan.settings.koma}s ({s['drawings']} drawings, {len(s['keys'])} keys), mouth "
-            f"{mouth}, eyes {eyes} ({len(plan.blinks)} blinks), {n_model} Model curve"
+            f"{mouth}, eyes {eyes} ({len(plan.eyes.blinks)} blinks), {n_model} Model curve"
             f"{'s' if n_model != 1 else ''} copied{ids}; Fps {doc.fps:g} and Duration "
             f"{doc.duration:g} s kept{fades}")
 

@@ -208,7 +208,7 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n
     tm = plan.time_map_of(c.layer)  # a layer's channel steps on its own layer's drawings
     ch = motion.channel(c.target) if motion is not None else None
     fine = np.linspace(0.0, n - 1, max(2, 8 * (n - 1) + 1))
-    if ch is not None and c.role == "mouth" and plan.audio is not None:
+    if ch is not None and c.role == "mouth" and plan.mouth.audio is not None:
         # the dialogue drives this mouth: the motion's own curve is shown faint, for reference
         ax.plot(fine, ch.evaluate(fine), color=SMOOTH_COLOUR, lw=1.2, ls=(0, (3, 2)), alpha=0.7,
                 label="motion's mouth curve (not used: the audio drives the mouth)", zorder=2)
@@ -253,12 +253,12 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n
         span = hi - lo if hi != lo else 1.0
         ax.set_ylim(lo - 0.12 * span, hi + 0.12 * span)
     if c.role == "mouth":
-        ranges = dict(plan.speech).get(c.target.name, ())
+        ranges = dict(plan.mouth.speech).get(c.target.name, ())
         for i, (a, b) in enumerate(ranges):
             ax.axvspan(a, b + 1, color=SPEECH_COLOUR, alpha=0.18, lw=0, zorder=0,
                        label="speech range" if i == 0 else None)
     if c.role == "eye":
-        mine = [b for b, members in zip(plan.blinks, plan.blink_channels)
+        mine = [b for b, members in zip(plan.eyes.blinks, plan.eyes.blink_channels)
                 if c.target.name in members]
         for i, blink in enumerate(mine):
             b_ = blink
@@ -277,7 +277,7 @@ def _draw_audio(ax, plan: Plan, n: int) -> None:
     """The dialogue row under the mouth channel (see the module docstring)."""
     from ..audio import FINE
 
-    a = plan.audio
+    a = plan.mouth.audio
     assert a is not None  # drawn only for a plan with dialogue
     th = a.thresholds
     x_fine = (np.arange(a.fine.size) + 0.5) / FINE
@@ -331,7 +331,7 @@ def _figure(group: ChannelGroup, plan: Plan, motion: MotionSource | None):
     from matplotlib.figure import Figure
 
     n = plan.n_frames
-    audio_row = group.name == "mouth" and plan.audio is not None
+    audio_row = group.name == "mouth" and plan.mouth.audio is not None
     shown, merged = _rows(group)
     rows = len(shown) + (1 if audio_row else 0)
     w, h = figure_size_px(rows)

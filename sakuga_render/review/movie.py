@@ -462,8 +462,8 @@ def _mp4_writer(tmp: Path, audio: tuple[Path, int] | None = None):
 
 def dialogue_wav(plan: Plan):
     """The WAV the plan's mouth follows (read again for a smooth plan), or None."""
-    if plan.audio is not None:
-        return plan.audio.wav
+    if plan.mouth.audio is not None:
+        return plan.mouth.audio.wav
     if plan.settings.mouth.audio is not None:
         from ..audio import read_wav
 

@@ -299,11 +299,11 @@ def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, An
             chans = [chans[0]]
         for c in chans:
             row_audio = None
-            if c.role == "mouth" and plan.audio is not None:
+            if c.role == "mouth" and plan.mouth.audio is not None:
                 # the dialogue drives this mouth: its loudness per frame (as a fraction of the
                 # clip's loud level), drawn under the row; the motion's curve is not used
-                row_audio = {"file": Path(str(plan.audio.wav.path)).name,
-                             "loudness": _round(plan.audio.heard)}
+                row_audio = {"file": Path(str(plan.mouth.audio.wav.path)).name,
+                             "loudness": _round(plan.mouth.audio.heard)}
             rows.append({"label": label or c.target.label, "role": c.role, "audio": row_audio,
                          "smooth": _round(smooth_of.get(c.target, c.values)),
                          "smooth_more": more if label else [],

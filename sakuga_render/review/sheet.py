@@ -71,7 +71,7 @@ def default_frames(plan: Plan, count: int = DEFAULT_COUNT) -> list[int]:
     best, best_score = 0, None
     for a in range(0, n - count + 1):
         b = a + count - 1
-        score = (100 * sum(1 for bl in plan.blinks if a <= bl.closing_start and bl.end <= b)
+        score = (100 * sum(1 for bl in plan.eyes.blinks if a <= bl.closing_start and bl.end <= b)
                  + 10 * int(keys[a:b + 1].sum()) + int(starts[a:b + 1].sum()))
         if best_score is None or score > best_score:
             best, best_score = a, score
