@@ -5,7 +5,8 @@ Pure functions over numpy arrays and immutable values, no I/O. A face part
 :func:`levels` finds the three parameter values a channel shows them with
 and :func:`shape_value` turns a shape into its value. The timing of each
 part (when which drawing shows) is `sakuga_render.face`: the mouth
-(`sakuga_render.face.mouth`), the eyes (`sakuga_render.face.eyes`).
+(`sakuga_render.face.mouth`), the eyes (`sakuga_render.face.eyes`); the
+model is ``docs/timing-model.md``, Mouth and Eyes.
 """
 
 from __future__ import annotations

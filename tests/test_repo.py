@@ -64,7 +64,8 @@ def test_timing_model_doc_exists():
             defined[file] = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
         assert func in defined[file], f"docs/timing-model.md names {file}::{func}, which does not exist"
     # the README and the code modules point to the page
-    for name in ("README.md", "sakuga_render/timing.py", "sakuga_render/shapes.py", "sakuga_render/plan.py"):
+    for name in ("README.md", "sakuga_render/timing.py", "sakuga_render/shapes.py", "sakuga_render/plan.py",
+                 "sakuga_render/face/mouth.py", "sakuga_render/face/eyes.py"):
         assert "docs/timing-model.md" in (ROOT / name).read_text(encoding="utf-8"), name
 
 
