@@ -569,14 +569,14 @@ def test_talk_page_carries_its_dialogue(talk_page):
     speech = np.zeros(n, bool)
     for a, b in data["dialogue"]["speech_audio"]:
         speech[a:b + 1] = True
-    assert data["dialogue"]["speech_audio"] == [list(r) for r in plan.audio.audio_ranges]
+    assert data["dialogue"]["speech_audio"] == [list(r) for r in plan.mouth.audio.audio_ranges]
     assert peaks[speech].max(axis=1).mean() > 4 * peaks[~speech].max(axis=1).mean()
     f = int(np.argmax(peaks.max(axis=1)))
     a = round(f * wav.rate / 24)
     assert abs(np.abs(wav.samples[a:a + wav.rate // 24]).max() / np.abs(wav.samples).max()
                - peaks[f].max()) < 1e-3
     holds = data["dialogue"]["holds"]
-    assert [h["shape"] for h in holds] == [h.shape.value for h in plan.audio.holds]
+    assert [h["shape"] for h in holds] == [h.shape.value for h in plan.mouth.audio.holds]
     assert data["pan"] is None  # no camera in the talk shot
 
 

@@ -347,9 +347,9 @@ def sound_data(wav, n_frames: int) -> tuple[dict[str, Any], dict[str, Any], np.n
 
 def _dialogue(plan: Plan) -> dict[str, Any] | None:
     """What the dialogue track shows beside the sheet: speech and the mouth's holds."""
-    if plan.audio is None:
+    if plan.mouth.audio is None:
         return None
-    a = plan.audio
+    a = plan.mouth.audio
     return {"file": Path(str(a.wav.path)).name, "offset_frames": a.offset,
             "speech_audio": [list(r) for r in a.audio_ranges],
             "speech": [list(r) for r in a.ranges],
