@@ -3,12 +3,20 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from sakuga_render.audio import find_speech, speech_level
 from sakuga_render.camera import view_matrix
+from sakuga_render.errors import SettingsError
+from sakuga_render.face.eyes import Blink, eye_track, find_blinks, merge_blinks
+from sakuga_render.face.mouth import avoid_repeat, mouth_holds
 from sakuga_render.raster import over
+from sakuga_render.shapes import Shape
 
 
 def test_a_syllable_reaches_back_over_its_rise_to_the_first_frame():
@@ -79,3 +87,93 @@ def test_a_blended_layer_over_transparency_is_the_layer(mode):
     layer = np.array([[[100, 50, 25, 128], [200, 100, 0, 255]]], dtype=np.uint8)
     over(canvas, layer, 0, 0, mode)
     assert np.abs(canvas.astype(int) - layer.astype(int)).max() <= 1
+
+
+def test_a_phrase_end_halfway_between_two_grid_frames_closes_late():
+    """mouth.phrase_end_tie: on 2s, speech 2-6 ends halfway between the last change (6) and the
+    next grid frame (8): the last hold is completed (closes late, at 8), not dropped."""
+    holds = mouth_holds(12, [(2, 6)], 2)
+    assert [(h.first, h.last, h.kind) for h in holds] == [
+        (2, 3, "speech"), (4, 5, "speech"), (6, 7, "speech"), (8, 11, "closed")]
+
+
+def test_an_onset_off_the_body_drawings_moves_a_frame_earlier_first():
+    """mouth.onset_order: with body drawings one frame before and after, the mouth leads."""
+    holds = mouth_holds(30, [(10, 20)], 3, body_starts=[0, 9, 11, 14, 17, 20, 23])
+    assert holds[0].first == 9 and holds[0].kind == "speech"
+
+
+def test_a_no_repeat_tie_goes_to_open():
+    """mouth.repeat_tie: a repeated mid exactly halfway between the thresholds opens."""
+    assert avoid_repeat(Shape.MID, Shape.MID, 0.5, 0.25, 0.75) is Shape.OPEN
+    assert avoid_repeat(Shape.MID, Shape.MID, 0.5 - 2 ** -20, 0.25, 0.75) is Shape.CLOSED
+
+
+def test_a_half_open_gap_of_six_frames_splits_a_blink_five_do_not():
+    """eyes.gap_frames: an eye that half opens between two closings is one blink unless it stays
+    half open for BLINK_GAP_FRAMES (6) frames."""
+    def blinks(gap):
+        v = np.array([1.0] * 10 + [0.0] * 2 + [0.7] * gap + [0.0] * 2 + [1.0] * 10)
+        return find_blinks(v, 0.0, 1.0)
+    assert len(blinks(5)) == 1
+    assert len(blinks(6)) == 2
+
+
+def test_blink_windows_that_touch_are_refused_by_eye_track():
+    """eyes.overlap_check: two windows sharing a frame overlap (merge them first)."""
+    a = Blink.from_runs(2, 4, 5, 8, 40)
+    b = Blink.from_runs(a.end, a.end + 2, a.end + 3, a.end + 6, 40)
+    with pytest.raises(SettingsError, match="overlap; merge them with merge_blinks first"):
+        eye_track(40, [a, b])
+    assert len(merge_blinks([[a], [b]], 40)) == 1
+
+
+@settings(max_examples=300, deadline=None)
+@given(koma=st.integers(1, 3), s=st.integers(2, 40), length=st.integers(0, 30),
+       starts=st.one_of(st.none(), st.lists(st.integers(0, 79), min_size=5, max_size=30)))
+@example(koma=3, s=4, length=0, starts=[4, 9, 10, 13, 25])         # one hold: closed 2 late
+@example(koma=3, s=24, length=13, starts=[0, 5, 18, 20, 27, 32, 34, 43])  # closed 2 early
+def test_a_phrase_ends_within_one_frame_on_every_phase(koma, s, length, starts):
+    """Phrase end: whatever the body's drawings, a phrase followed by a long pause closes at most
+    one frame early or late (on 1s, 2s and 3s), in the speech and the body phase."""
+    e = s + koma - 1 + length
+    holds = mouth_holds(80, [(s, e)], koma, body_starts=starts)
+    close = next(h.first for h in holds if h.kind == "closed" and h.first > s)
+    assert abs(close - (e + 1)) <= 1, [(h.first, h.last, h.kind) for h in holds]
+
+
+def test_every_frame_of_a_speech_hold_shows_a_mouth_drawing(tmp_path):
+    """After a phrase end the last speech hold runs on to the grid; where a held-open mouth
+    follows, those frames still show the hold's drawing, never the raw mouth value."""
+    from pathlib import Path
+
+    from rigkit import mini_character
+    from sakuga_render.cutout import open_rig
+    from sakuga_render.motion import Channel, Key, Motion, Target
+    from sakuga_render.plan import build_plan
+    from sakuga_render.shot import SakugaSettings
+
+    from dataclasses import replace
+
+    rig = open_rig(mini_character(tmp_path)[0])
+    n, checked = 60, 0
+    for (end, arm_key), phase in itertools.product(((18, 19), (25, 25), (21, 22)), ("speech", "body")):
+        keys = [(0, 0.0), (10, 0.0)] + [(f, 1.0 if i % 2 == 0 else 0.3)
+                                        for i, f in enumerate(range(11, end, 2))]
+        keys += [(end + 1, 0.9), (end + 20, 0.9), (end + 24, 0.0), (59, 0.0)]
+        mouth = tuple(Key(float(a), v) for a, v in keys)
+        arm = tuple(Key(float(a), v) for a, v in ((0, 0.0), (arm_key, 20.0), (59, 0.0)))
+        motion = Motion("k", Path("k"), n, (Channel(Target("bone", "arm", "rotation_deg"), arm),
+                                            Channel(Target("parameter", "mouth_open"), mouth)))
+        settings_ = SakugaSettings(koma=3)
+        settings_ = replace(settings_, mouth=replace(settings_.mouth, phase=phase))
+        plan = build_plan("k", rig, motion, settings_)
+        ch = next(c for c in plan.channels if c.role == "mouth")
+        ranges = dict(plan.mouth.speech)["mouth_open"]
+        starts = np.flatnonzero(plan.time_map.starts).tolist() if phase == "body" else None
+        for h in mouth_holds(n, ranges, 3, body_starts=starts):
+            if h.kind != "closed":
+                for i in range(h.first, h.last + 1):
+                    assert ch.shapes[i] is not None, (end, ranges, i)
+                    checked += 1
+    assert checked > 20

@@ -409,6 +409,8 @@ def mouth_holds(
             continue  # a short pause: the last shape is held until the next onset
         c = events[-1][0]
         late = next_change(c)
+        if late - (e + 1) > 1:  # the body's next drawing is too far: close on the mouth's own grid
+            late = max(c + koma, e + 1)
         early = c if events[-1][1] == "speech" and events[-1][3] > 0 else None
         end = early if early is not None and (e + 1 - early) < (late - (e + 1)) else late
         kind = "pause" if gap is not None and gap < long_ else "closed"
@@ -797,7 +799,8 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
         if held:
             # a held mouth is not speech: it keeps the original, on the body's holds
             assert ch is not None  # held ranges are found on the animated channel
-            values, shapes = _held_mouth(ch, tm, ranges, values, shapes, low,
+            drawn = mouth_holds(n, ranges, settings.mouth.koma, body_starts=body_starts)
+            values, shapes = _held_mouth(ch, tm, ranges, drawn, values, shapes, low,
                                          settings.mouth.tolerance * (high - low))
         channels.append(ChannelPlan(target, "mouth", values, shapes, (low, mid, high)))
         speech.append((p.name, ranges))
@@ -805,21 +808,27 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
     return channels, MouthPlan(tuple(speech), tuple(speech_rules), audio)
 
 
-def _held_mouth(ch, tm: TimeMap, ranges: tuple, values: np.ndarray, shapes: tuple,
-                low: float, t: float) -> tuple[np.ndarray, tuple]:
+def _held_mouth(ch, tm: TimeMap, ranges: tuple, drawn: Sequence[MouthHold], values: np.ndarray,
+                shapes: tuple, low: float, t: float) -> tuple[np.ndarray, tuple]:
     """Outside speech, a mouth held open (not talking) keeps the original on the body's holds.
 
-    A frame outside the speech ranges shows the mouth at its body time, shape
-    ``None``, where that value is open (more than ``t`` above ``low``) and
-    the body time is not inside a speech range; elsewhere it stays closed.
+    A frame that no speech or pause hold of the mouth covers (``drawn``: the
+    holds of `mouth_holds`, which run on to the grid after a phrase ends) shows
+    the mouth at its body time, shape ``None``, where that value is open (more
+    than ``t`` above ``low``) and the body time is not inside a speech range;
+    elsewhere it stays closed.
     """
     n = len(values)
     speech = np.zeros(n, dtype=bool)
     for a, b in ranges:
         speech[a:b + 1] = True
+    talking = speech.copy()
+    for h in drawn:
+        if h.kind != "closed":
+            talking[h.first:h.last + 1] = True
     at_body = ch.evaluate(tm.tau)
     lo = np.clip(np.floor(tm.tau).astype(int), 0, n - 1)
     hi = np.clip(np.ceil(tm.tau).astype(int), 0, n - 1)
-    held = ~speech & (at_body - low > t) & ~speech[lo] & ~speech[hi]
+    held = ~talking & (at_body - low > t) & ~speech[lo] & ~speech[hi]
     values = np.where(held, at_body, values)
     return values, tuple(None if h else s for h, s in zip(held, shapes))
