@@ -529,12 +529,6 @@ def speech_level(envelope: np.ndarray, floor: float = 0.0) -> float:
     return float(np.percentile(env[env >= gate], LOUD_PERCENTILE))
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return [(int(s), int(e) - 1) for s, e in zip(edges[::2], edges[1::2])]
-
-
 def find_speech(envelope: np.ndarray, on: float, off: float, gap: int,
                 min_frames: int = MIN_SPEECH_FRAMES, *,
                 back: bool = False) -> list[tuple[int, int]]:
@@ -569,7 +563,7 @@ def find_speech(envelope: np.ndarray, on: float, off: float, gap: int,
                 mask[j] = True
                 j -= 1
     merged: list[tuple[int, int]] = []
-    for s, e in _runs(mask):
+    for s, e in checks.true_runs(mask):
         if merged and s - merged[-1][1] - 1 <= gap:
             merged[-1] = (merged[-1][0], e)
         else:

@@ -33,9 +33,9 @@ from .errors import SettingsError
 if TYPE_CHECKING:
     from .jsondoc import Node
 
-__all__ = ["Rule", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET", "KEYS_MIN_SPACING",
-           "RATIO", "LAYER_NAME", "PARALLAX", "MOUTH_PHASE", "MOUTH_PHASES", "MAX_AUDIO_OFFSET", "is_int", "is_real",
-           "show"]
+__all__ = ["Rule", "check_count", "true_runs", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET",
+           "KEYS_MIN_SPACING", "RATIO", "LAYER_NAME", "PARALLAX", "MOUTH_PHASE", "MOUTH_PHASES",
+           "MAX_AUDIO_OFFSET", "is_int", "is_real", "show"]
 
 #: ``|audio_offset|`` at most one second: a larger number is usually milliseconds.
 MAX_AUDIO_OFFSET = 24
@@ -54,6 +54,32 @@ def is_real(value: object) -> TypeGuard[SupportsFloat]:
 def show(value: object) -> str:
     """How a bad value appears in a message: strings quoted, numbers plain."""
     return repr(value) if isinstance(value, str) else str(value)
+
+
+def check_count(name: str, value: object, minimum: int = 1) -> int:
+    """Validate an integer ``>= minimum`` given to a pure stage and return it as ``int``.
+
+    >>> check_count("n_frames", 3)
+    3
+    >>> check_count("n_frames", 0)
+    Traceback (most recent call last):
+    ...
+    sakuga_render.errors.SettingsError: n_frames must be an integer >= 1 (got 0)
+    """
+    if not is_int(value) or int(value) < minimum:
+        raise SettingsError(f"{name} must be an integer >= {minimum} (got {show(value)})")
+    return int(value)
+
+
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True as inclusive ``(first, last)`` index pairs.
+
+    >>> true_runs(np.array([0, 1, 1, 0, 1], dtype=bool))
+    [(1, 2), (4, 4)]
+    """
+    m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return [(int(s), int(e) - 1) for s, e in zip(edges[::2], edges[1::2])]
 
 
 def _flag_value(value: object) -> str:

@@ -17,7 +17,7 @@ from typing import SupportsFloat, TypeGuard
 
 import numpy as np
 
-from sakuga_render.checks import is_int, is_real, show
+from sakuga_render.checks import is_real, show
 from sakuga_render.errors import SettingsError
 
 __all__ = [
@@ -25,11 +25,9 @@ __all__ = [
     "levels",
     "shape_value",
     "finite",
-    "check_count",
     "check_fraction",
     "check_curve",
     "check_levels",
-    "true_runs",
 ]
 
 
@@ -48,13 +46,6 @@ class Shape(str, enum.Enum):
 def finite(value: object) -> TypeGuard[SupportsFloat]:
     """A real, finite number."""
     return is_real(value) and math.isfinite(float(value))
-
-
-def check_count(name: str, value: object, minimum: int = 1) -> int:
-    """Validate an integer ``>= minimum``."""
-    if not is_int(value) or int(value) < minimum:
-        raise SettingsError(f"{name} must be an integer >= {minimum} (got {show(value)})")
-    return int(value)
 
 
 def check_fraction(name: str, value: object, low: float, high: float, *, low_open: bool) -> float:
@@ -82,13 +73,6 @@ def check_levels(low: object, high: object) -> tuple[float, float]:
     if finite(low) and finite(high) and float(high) > float(low):
         return float(low), float(high)
     raise SettingsError(f"high level must be above low level (low {show(low)}, high {show(high)})")
-
-
-def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Maximal runs of True as inclusive ``(first, last)`` frame pairs."""
-    m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return [(int(s), int(e) - 1) for s, e in zip(edges[::2], edges[1::2])]
 
 
 # ---------------------------------------------------------------------------

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from sakuga_render import checks
-from sakuga_render.checks import is_int, is_real, show
+from sakuga_render.checks import check_count, is_int, is_real, show, true_runs
 from sakuga_render.errors import SegmentOverrideError, SettingsError, did_you_mean
 
 __all__ = [
@@ -76,13 +76,6 @@ def _whole_frame(value: object) -> int | None:
         if math.isfinite(f) and f.is_integer():
             return int(f)
     return None
-
-
-def _check_count(name: str, value: object, minimum: int = 1) -> int:
-    """Validate an integer setting ``>= minimum`` and return it as ``int``."""
-    if not is_int(value) or int(value) < minimum:
-        raise SettingsError(f"{name} must be an integer >= {minimum} (got {show(value)})")
-    return int(value)
 
 
 # ---------------------------------------------------------------------------
@@ -252,7 +245,7 @@ def drawings_in_segment(length: int, spec: SegmentSpec) -> int:
     >>> drawings_in_segment(10, SegmentSpec(koma=1, spacing="nakanashi"))
     1
     """
-    length = _check_count("segment length", length)
+    length = check_count("segment length", length)
     spec = _check_spec(spec, "spec")
     if spec.spacing is Spacing.NAKANASHI:
         return 1
@@ -308,7 +301,7 @@ def spacing_chart(n_drawings: int, spec: SegmentSpec) -> np.ndarray:
     >>> spacing_chart(6, SegmentSpec(koma=2, spacing="both")).tolist()
     [0.0, 0.125, 0.25, 0.5, 0.75, 0.875]
     """
-    d = _check_count("n_drawings", n_drawings)
+    d = check_count("n_drawings", n_drawings)
     spec = _check_spec(spec, "spec")
     sp = spec.spacing
     if sp is Spacing.NAKANASHI and d != 1:
@@ -438,7 +431,7 @@ def normalize_keys(keys: Sequence[int], n_frames: int) -> tuple[int, ...]:
     ...
     sakuga_render.errors.SettingsError: keys must be in increasing order (25 comes after 35)
     """
-    n_frames = _check_count("n_frames", n_frames)
+    n_frames = check_count("n_frames", n_frames)
     last = n_frames - 1
     frames: list[int] = []
     for value in list(keys):
@@ -638,7 +631,7 @@ def identity_time_map(n_frames: int) -> TimeMap:
     >>> identity_time_map(4).tau.tolist()
     [0.0, 1.0, 2.0, 3.0]
     """
-    n_frames = _check_count("n_frames", n_frames)
+    n_frames = check_count("n_frames", n_frames)
     keys = (0,) if n_frames == 1 else (0, n_frames - 1)
     is_key = np.zeros(n_frames, dtype=np.bool_)
     is_key[list(keys)] = True
@@ -687,7 +680,7 @@ def is_baked(key_frames: Sequence[Sequence[float]], n_frames: int) -> bool:
     >>> is_baked([[0, 10, 25, 35, 50]], 60)
     False
     """
-    n_frames = _check_count("n_frames", n_frames)
+    n_frames = check_count("n_frames", n_frames)
     for times in key_frames:
         t = np.asarray(list(times), dtype=np.float64)
         t = t[np.isfinite(t)]
@@ -728,13 +721,6 @@ REST_MIN_FRAMES = 3
 _SPEED_RADIUS = 2
 
 _REVERSAL, _REST = 0, 1  # kinds, in order of priority
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Maximal runs of True as inclusive ``(first, last)`` index pairs."""
-    m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return [(int(s), int(e) - 1) for s, e in zip(edges[::2], edges[1::2])]
 
 
 def turning_points(x: np.ndarray, h: float) -> list[int]:
@@ -789,7 +775,7 @@ def _still_runs(x: np.ndarray, threshold: float) -> list[tuple[int, int]]:
     flat = np.zeros(n, dtype=bool)  # both one-frame steps are small
     flat[1:-1] = (step[:-1] <= threshold) & (step[1:] <= threshold)
     runs: list[tuple[int, int]] = []
-    for p, q in _runs((speed <= threshold) | flat):
+    for p, q in true_runs((speed <= threshold) | flat):
         while p > 0 and step[p - 1] <= threshold:
             p -= 1
         while q < n - 1 and step[q] <= threshold:
@@ -907,7 +893,7 @@ def find_keys(curves: Mapping[str, np.ndarray], min_spacing: int = 6) -> list[Fo
     >>> find_keys({"arm.rotation_deg": np.sin(2 * np.pi * t / 48)})[1].reason
     'arm.rotation_deg reverses'
     """
-    min_spacing = _check_count("min_spacing", min_spacing)
+    min_spacing = check_count("min_spacing", min_spacing)
     if not curves:
         raise SettingsError("find_keys needs at least one curve")
     arrays: dict[str, np.ndarray] = {}

@@ -23,7 +23,8 @@ from ..interfaces import MotionSource
 from ..motion import Target
 from ..checks import is_int, show
 from ..rig import Parameter, Role
-from ..shapes import Shape, check_count, check_curve, check_fraction, check_levels, levels, true_runs
+from ..checks import check_count, true_runs
+from ..shapes import Shape, check_curve, check_fraction, check_levels, levels
 from ..shot import SakugaSettings
 from ..timing import TimeMap
 

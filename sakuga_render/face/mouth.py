@@ -45,8 +45,8 @@ from ..errors import SettingsError
 from ..interfaces import MotionSource
 from ..motion import Target
 from ..rig import Parameter, Role
-from ..shapes import (Shape, check_count, check_curve, check_fraction, check_levels, levels,
-                      true_runs)
+from ..checks import check_count, true_runs
+from ..shapes import Shape, check_curve, check_fraction, check_levels, levels
 from ..shot import SakugaSettings
 from ..timing import TimeMap, turning_points
 
