@@ -821,29 +821,23 @@ def main() -> None:
         print("bench: fsync vs --no-fsync ...", flush=True)
         update_section(fsync_cases(args.repeats))
         return
-    if args.spine_only:
-        print("bench: Spine vs spine-canvaskit ...", flush=True)
-        compile_bytecode(ROOT)
-        update_section(spine_section(args.repeats, args.spine_examples))
-        print(f"bench: wrote {RESULTS}")
-        return
-    if args.blend_only:
-        print("bench: blend modes and clipping ...", flush=True)
-        update_section(blend_section(args.repeats, args.blend_baseline))
-        print(f"bench: wrote {RESULTS}")
-        return
-    if args.plan_only:
-        print("bench: the plan against shot length ...", flush=True)
-        update_section(plan_section(args.repeats, args.plan_baseline))
-        shutil.rmtree(OUT, ignore_errors=True)
-        print(f"bench: wrote {RESULTS} and bench/plan_cost.png")
-        return
-    if args.review_only:
-        print("bench: review page ...", flush=True)
-        update_section(review_section(args.repeats, args.review_baseline))
-        shutil.rmtree(OUT, ignore_errors=True)
-        print(f"bench: wrote {RESULTS}")
-        return
+    # one section alone: (flag given, what it measures, the section, what else it writes)
+    alone = [
+        (args.spine_only, "Spine vs spine-canvaskit",
+         lambda: (compile_bytecode(ROOT), spine_section(args.repeats, args.spine_examples))[1], ""),
+        (args.blend_only, "blend modes and clipping",
+         lambda: blend_section(args.repeats, args.blend_baseline), ""),
+        (args.plan_only, "the plan against shot length",
+         lambda: plan_section(args.repeats, args.plan_baseline), " and bench/plan_cost.png"),
+        (args.review_only, "review page", lambda: review_section(args.repeats, args.review_baseline), ""),
+    ]
+    for given, what, section, also in alone:
+        if given:
+            print(f"bench: {what} ...", flush=True)
+            update_section(section())
+            shutil.rmtree(OUT, ignore_errors=True)
+            print(f"bench: wrote {RESULTS}{also}")
+            return
     if args.farm_only:
         print("bench: render farm ...", flush=True)
         section = farm_section(args.repeats)
