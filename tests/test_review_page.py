@@ -644,7 +644,11 @@ def test_talk_page_plays_its_dialogue_in_sync_in_chromium(browser, talk_page):
     # play from frame 30: the sound starts at 30/24 s and the frames follow its clock
     b.evaluate("sakugaReview.seek(30)")
     b.key(" ", "Space", 32)
-    b.wait_for("!sakugaAudio.paused && sakugaAudio.currentTime > 0")
+    # the audio has started when it plays and its seek is done (setting currentTime alone makes
+    # it > 0 at once); the page's clock then reads the sound (a loaded machine may take > 1 s to
+    # start it, when the page runs on its own clock until the sound plays)
+    b.wait_for("!sakugaAudio.paused && !sakugaAudio.seeking && sakugaAudio.readyState >= 3 && "
+               "sakugaReview.state.clock === 'sound'")
     assert b.evaluate("sakugaReview.state.soundFrom") == 30
     assert b.evaluate("sakugaAudio.currentTime") * 24 >= 30
     for _ in range(4):
