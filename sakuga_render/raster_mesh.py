@@ -69,18 +69,12 @@ def pixel_box(points: np.ndarray, size: tuple[int, int]) -> tuple[int, int, int,
     return x0, y0, x1, y1
 
 
-def mesh_layer(part: PartPose, image: Image.Image, to_drawing: np.ndarray,
-               size: tuple[int, int]) -> tuple[np.ndarray, tuple[int, int]] | None:
-    """The premultiplied ``RGBa`` layer of a mesh part and its top-left on the canvas
-    (None: it covers no pixel). ``to_drawing`` maps source pixels to drawing pixels (a
-    scale and a move, as `sakuga_render.raster.Source` has it)."""
-    return mesh_layers([(part, image, to_drawing)], size)[0]
-
-
 def mesh_layers(meshes: Sequence[tuple[PartPose, Image.Image, np.ndarray]],
                 size: tuple[int, int]) -> list[tuple[np.ndarray, tuple[int, int]] | None]:
-    """`mesh_layer` of every ``(part, image, to_drawing)`` (a frame's meshes), computed
-    together: each mesh in its own box, their triangles in one pass."""
+    """The premultiplied ``RGBa`` layer and canvas top-left of each ``(part, image,
+    to_drawing)`` (a frame's meshes; None where a mesh covers no pixel), computed together:
+    each mesh in its own box, their triangles in one pass. ``to_drawing`` maps source pixels
+    to drawing pixels (a scale and a move, as `sakuga_render.raster.Source` has it)."""
     out: list[tuple[np.ndarray, tuple[int, int]] | None] = [None] * len(meshes)
     drawn = []  # (index, box, uv, fd, corners, uv corners)
     for i, (part, _, to_drawing) in enumerate(meshes):

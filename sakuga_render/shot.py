@@ -24,7 +24,6 @@ from .timing import SegmentTiming, Spacing
 
 SHOT_SCHEMA = "sakuga_render.shot"
 SHOT_VERSION = 1
-SEGMENT_FIELDS = ("koma", "spacing", "tame", "tsume")
 _DEFAULT_TIMING = SegmentTiming()
 
 

@@ -83,7 +83,3 @@ def scale(sx: float, sy: float | None = None) -> np.ndarray:
     return np.diag([sx, sx if sy is None else sy, 1.0])
 
 
-def apply(m: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Apply a 3x3 matrix to an (N, 2) array of points."""
-    pts = np.asarray(points, dtype=np.float64)
-    return pts @ m[:2, :2].T + m[:2, 2]

@@ -6,9 +6,14 @@ import pytest
 from sakuga_render.motion import Target
 from sakuga_render.pose import bone_world_matrices, evaluate_pose
 from sakuga_render.rig import load_rig
-from sakuga_render.transform import Affine, affine_matrix, apply
+from sakuga_render.transform import Affine, affine_matrix
 
 from rigkit import rig_doc, solid, write_rig
+
+
+def apply(m, points):
+    """A 3x3 matrix applied to (N, 2) points."""
+    return np.asarray(points, dtype=np.float64) @ m[:2, :2].T + m[:2, 2]
 
 
 def test_quarter_turn_is_exact():

@@ -12,7 +12,12 @@ import pytest
 from PIL import Image
 
 from sakuga_render.pose import MeshPose, PartPose
-from sakuga_render.raster_mesh import _ALL, SUPERSAMPLE, _composite, _pairs, mesh_layer
+from sakuga_render.raster_mesh import _ALL, SUPERSAMPLE, _composite, _pairs, mesh_layers
+
+
+def mesh_layer(part, image, to_drawing, size):
+    """One mesh's layer and top-left (None: it covers no pixel)."""
+    return mesh_layers([(part, image, to_drawing)], size)[0]
 
 
 def _inside(corners: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:

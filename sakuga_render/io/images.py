@@ -34,7 +34,6 @@ from PIL import Image
 from ..errors import OutputError
 from .atomic import write_bytes
 
-FORMATS = ("png", "exr")
 #: PNG encoders: fpng (fast, the default) and Pillow (zlib at a chosen level)
 PNG_ENCODERS = ("fpng", "pillow")
 EXR_COMPRESSIONS = ("zip", "none", "rle", "zips", "piz", "dwaa")
