@@ -16,7 +16,7 @@ from sakuga_render.errors import SettingsError
 from sakuga_render.face.eyes import Blink, eye_track, find_blinks, merge_blinks
 from sakuga_render.face.mouth import avoid_repeat, mouth_holds
 from sakuga_render.raster import over
-from sakuga_render.shapes import Shape
+from sakuga_render.shapes import Shape, check_curve, levels
 
 
 def test_a_syllable_reaches_back_over_its_rise_to_the_first_frame():
@@ -177,3 +177,25 @@ def test_every_frame_of_a_speech_hold_shows_a_mouth_drawing(tmp_path):
                     assert ch.shapes[i] is not None, (end, ranges, i)
                     checked += 1
     assert checked > 20
+
+
+# --- shapes.levels and check_curve: the edges a mutation-testing run found unheld
+
+
+def test_levels_of_a_still_motion_fall_back_to_the_parameters_range_whatever_its_width():
+    # still: the motion moves at most 1e-6 of the parameter's range (-30 .. 30: 6e-5)
+    assert levels(np.array([0.0, 5e-5, 1e-5]), -30.0, 30.0) == (-30.0, 0.0, 30.0)
+    # the threshold is on the range's width: 6e-5 over -30 .. 30 is not still
+    assert levels(np.array([0.0, 7e-5]), -30.0, 30.0) == (0.0, 3.5e-5, 7e-5)
+    # exactly at the threshold is still
+    assert levels(np.array([0.0, 0.5]), 0.0, 500_000.0)[2] == 500_000.0
+
+
+def test_levels_refuse_a_parameter_range_upside_down():
+    with pytest.raises(SettingsError, match="min < max"):
+        levels(np.zeros(3), 1.0, 0.0)
+
+
+def test_a_curve_error_names_the_first_bad_frame_and_its_value():
+    with pytest.raises(SettingsError, match=r"^values: frame 1 is nan \(values must be finite\)$"):
+        check_curve(np.array([0.0, np.nan, np.inf]), "values")
