@@ -15,6 +15,7 @@ from sakuga_render.camera import view_matrix
 from sakuga_render.errors import SettingsError
 from sakuga_render.face.eyes import Blink, eye_track, find_blinks, merge_blinks
 from sakuga_render.face.mouth import avoid_repeat, mouth_holds
+from sakuga_render.face.mouth import find_speech as find_speech_ranges
 from sakuga_render.raster import over
 from sakuga_render.shapes import Shape, check_curve, levels
 
@@ -199,3 +200,20 @@ def test_levels_refuse_a_parameter_range_upside_down():
 def test_a_curve_error_names_the_first_bad_frame_and_its_value():
     with pytest.raises(SettingsError, match=r"^values: frame 1 is nan \(values must be finite\)$"):
         check_curve(np.array([0.0, np.nan, np.inf]), "values")
+
+
+# --- face.mouth.find_speech: held stretches
+
+
+def test_a_mouth_held_open_then_wider_is_two_held_stretches():
+    v = np.concatenate([np.zeros(5), np.full(14, 0.5), np.full(14, 1.0), np.zeros(5)])
+    speech, held = find_speech_ranges(v, 0.0, 1.0)
+    assert speech == [] and [(r.first, r.last) for r in held] == [(5, 18), (19, 32)]
+
+
+def test_the_last_frame_of_an_open_run_can_be_a_held_stretch_of_its_own():
+    v = np.concatenate([np.zeros(5), np.full(3, 0.5), [0.9]])
+    speech, held = find_speech_ranges(v, 0.0, 1.0, held_frames=1)
+    assert speech == [] and [(r.first, r.last, r.rule) for r in held] == [
+        (5, 7, "held: the mouth stays open without moving for 3 frames"),
+        (8, 8, "held: the mouth stays open without moving for 1 frames")]
