@@ -1,10 +1,13 @@
-"""Golden frames: a few frames of the sample shot at quarter size against tests/golden/.
+"""Golden frames and plans: a few frames of the sample shot at quarter size, and the sample
+shots' plans (JSON and CSV, as `sakuga-render plan` writes them), against tests/golden/.
 
 Two-level tolerance (as Manim's frame tests): a pixel "differs" when any
 channel differs by more than PIXEL_TOLERANCE, and the test fails when more
 than FRACTION_TOLERANCE of the pixels differ. A missing reference fails;
 ``make golden-update`` (pytest --golden-update) rewrites the references; a
-failure writes ``tests/golden/diff/<name>.png`` (reference | render | diff).
+failure writes ``tests/golden/diff/<name>.png`` (reference | render | diff). A plan must
+match its reference byte for byte once the repository's own path is written ``<repo>``:
+any change to a timing, mouth or eye rule, a rounding or a field shows there.
 """
 
 from pathlib import Path
@@ -19,7 +22,7 @@ from sakuga_render.render import render_frame
 from sakuga_render.cutout import open_rig
 from sakuga_render.shot import apply_overrides, load_shot
 
-from rigkit import ROOT
+from rigkit import PAN, ROOT, TALK, WAVE, cli
 GOLDEN = ROOT / "tests" / "golden"
 PIXEL_TOLERANCE = 2        # 8-bit levels
 FRACTION_TOLERANCE = 0.001  # of all pixels
@@ -96,3 +99,48 @@ def test_harness_fails_on_missing_and_changed_references(tmp_path):
         check_golden(tmp_path, "a", tweaked)
     with Image.open(tmp_path / "diff" / "a.png") as im:
         assert im.size == (90, 20)
+
+
+#: (shot, format): the sample's three shots as JSON, the talk shot (its mouth) as CSV too
+PLAN_CASES = [(WAVE, "json"), (TALK, "json"), (PAN, "json"), (TALK, "csv")]
+
+
+def check_golden_text(path: Path, got: str, update: bool = False) -> None:
+    """Compare ``got`` with the text file ``path`` exactly (or rewrite it)."""
+    if update:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(got, encoding="utf-8")
+        return
+    if not path.exists():
+        pytest.fail(f"missing reference {path}; run `make golden-update`")
+    ref = path.read_text(encoding="utf-8")
+    if got != ref:
+        ref_lines, got_lines = ref.splitlines(), got.splitlines()
+        at = next((i for i, (a, b) in enumerate(zip(ref_lines, got_lines)) if a != b),
+                  min(len(ref_lines), len(got_lines)))
+        pytest.fail(f"{path.name} differs from line {at + 1}: reference "
+                    f"{ref_lines[at] if at < len(ref_lines) else '<end>'!r}, now "
+                    f"{got_lines[at] if at < len(got_lines) else '<end>'!r}; if the change is "
+                    "meant, run `make golden-update`")
+
+
+@pytest.mark.parametrize("shot,fmt", PLAN_CASES, ids=lambda v: getattr(v, "stem", v))
+def test_golden_plan(tmp_path, capsys, golden_update, shot, fmt):
+    out = tmp_path / f"plan.{fmt}"
+    code, _, err = cli(["plan", shot, "--format", fmt, "-o", out], capsys)
+    assert code == 0, err
+    text = out.read_text(encoding="utf-8").replace(str(ROOT), "<repo>")
+    check_golden_text(GOLDEN / "plans" / f"{shot.name.split('.')[0]}.plan.{fmt}", text,
+                      golden_update)
+
+
+def test_text_harness_fails_on_missing_and_changed_references(tmp_path):
+    ref = tmp_path / "a.txt"
+    with pytest.raises(pytest.fail.Exception, match="missing reference"):
+        check_golden_text(ref, "x\ny\n")
+    check_golden_text(ref, "x\ny\n", update=True)
+    check_golden_text(ref, "x\ny\n")
+    with pytest.raises(pytest.fail.Exception, match=r"differs from line 2: reference 'y', now 'z'"):
+        check_golden_text(ref, "x\nz\n")
+    with pytest.raises(pytest.fail.Exception, match=r"line 3: reference '<end>', now 'w'"):
+        check_golden_text(ref, "x\ny\nw\n")

@@ -217,3 +217,11 @@ def test_the_last_frame_of_an_open_run_can_be_a_held_stretch_of_its_own():
     assert speech == [] and [(r.first, r.last, r.rule) for r in held] == [
         (5, 7, "held: the mouth stays open without moving for 3 frames"),
         (8, 8, "held: the mouth stays open without moving for 1 frames")]
+
+
+def test_the_onset_of_a_touching_range_keeps_its_frame():
+    # on 4s, speech 1-5 and 6-7 (touching: one phrase, a pause of 0 frames): the first
+    # range's hold runs on to the next range's onset at 6, which keeps its frame (a hold
+    # from 5 would open the next drawing a frame before its speech)
+    holds = mouth_holds(9, [(1, 5), (6, 7)], 4, body_starts=[1])
+    assert [(h.first, h.last, h.kind) for h in holds] == [(1, 5, "speech"), (6, 8, "speech")]
