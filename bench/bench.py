@@ -511,7 +511,7 @@ def spine_section(repeats: int, examples: Path | None = None) -> list[str]:
     if why:
         print(f"bench: Spine case skipped: {why}", flush=True)
         return [head, "", f"Not measured in this run: {why}.", ""]
-    from sakuga_render.io.spine.skeleton import read_skeleton
+    from sakuga_render.io.spine.json_reader import read_skeleton
 
     ck_version = json.loads((ROOT / "tools/spine_reference/node_modules/@esotericsoftware/"
                              "spine-canvaskit/package.json").read_text())["version"]

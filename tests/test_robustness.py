@@ -423,7 +423,7 @@ def test_spine_render_refuses_our_own_rig(tmp_path, capsys):
     assert err.startswith(f"sakuga-render: error: {other}: not an input sakuga-render reads")
     assert err.count("\n") == 1 and snapshot(tmp_path) == before
     # the Spine reader's own entry check, for callers of the importer
-    from sakuga_render.io.spine.skeleton import read_skeleton
+    from sakuga_render.io.spine.json_reader import read_skeleton
 
     with pytest.raises(SakugaError) as info:
         read_skeleton(rig)

@@ -21,11 +21,11 @@ from sakuga_render.errors import SakugaError
 from sakuga_render.io.spine import (DRAW_ORDER, RoleSpec, export_document, export_spine,
                                     load_spine, read_atlas, read_skeleton)
 from sakuga_render.io.spine.atlas import decode_page, region_image
-from sakuga_render.io.spine.bones import BoneLocal, world_transform
-from sakuga_render.io.spine.curves import (BEZIER, Curve, SpineChannel, bezier_from_normalised,
+from sakuga_render.spine.bones import BoneLocal, world_transform
+from sakuga_render.spine.curves import (BEZIER, Curve, SpineChannel, bezier_from_normalised,
                                            unwrap_rotations, wrap_degrees)
 from sakuga_render.io.spine.export import spine_time
-from sakuga_render.io.spine.skeleton import read_animation
+from sakuga_render.io.spine import read_animation
 from sakuga_render.motion import Target
 from sakuga_render.plan import build_plan
 from sakuga_render.render import render_frame

@@ -23,7 +23,7 @@ import pytest
 from sakuga_render.errors import SakugaError, SchemaError
 from sakuga_render.io.spine import load_spine
 from sakuga_render.io.spine.binary import read_skel, read_skel_bytes
-from sakuga_render.io.spine.skeleton import read_animation, read_skeleton
+from sakuga_render.io.spine import read_animation, read_skeleton
 
 from skelkit import encode
 

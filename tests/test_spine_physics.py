@@ -16,8 +16,8 @@ import pytest
 
 from sakuga_render.errors import SakugaError
 from sakuga_render.io.spine import export_document, load_spine
-from sakuga_render.io.spine.physics import PhysicsData, local_of, reset_fires
-from sakuga_render.io.spine.bones import BoneLocal, world_transform
+from sakuga_render.spine.physics import PhysicsData, local_of, reset_fires
+from sakuga_render.spine.bones import BoneLocal, world_transform
 from sakuga_render.motion import Target
 from sakuga_render.plan import build_plan
 from sakuga_render.shot import SakugaSettings

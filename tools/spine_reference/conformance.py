@@ -156,7 +156,7 @@ def check_exports(path: Path, koma: int, skin: str | None = None) -> list[Result
     vertices; the export's physics is baked)."""
     from sakuga_render.io.spine import export_document, load_spine
     from sakuga_render.io.spine.rig import atlas_candidates
-    from sakuga_render.io.spine.skeleton import read_skeleton
+    from sakuga_render.io.spine.json_reader import read_skeleton
     from sakuga_render.plan import build_plan
     from sakuga_render.shot import SakugaSettings
     from sakuga_render.timing import Spacing
@@ -195,7 +195,7 @@ def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
     from sakuga_render.errors import SakugaError
     from sakuga_render.io.spine import load_spine
     from sakuga_render.io.spine.rig import atlas_candidates
-    from sakuga_render.io.spine.skeleton import read_skeleton
+    from sakuga_render.io.spine.json_reader import read_skeleton
 
     name = path.stem if skin is None else f"{path.stem} ({skin})"
     atlas = next((c for c in atlas_candidates(path) if c.is_file()), None)

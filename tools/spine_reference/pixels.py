@@ -196,7 +196,7 @@ def side_by_side(ours: np.ndarray, reference: np.ndarray) -> Image.Image:
 
 def animation_frames(skeleton: Path, animation: str | None) -> int:
     """The 24 fps frame count of an animation (ours: 0 .. floor(24 d))."""
-    from sakuga_render.io.spine.skeleton import read_animation, read_skeleton
+    from sakuga_render.io.spine import read_animation, read_skeleton
     from sakuga_render.timebase import n_frames_of
 
     if animation is None:
@@ -272,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.skeleton is None:
         p.error("give a SKELETON (or --fixtures)")
     from sakuga_render.io.spine.rig import atlas_candidates
-    from sakuga_render.io.spine.skeleton import read_skeleton
+    from sakuga_render.io.spine.json_reader import read_skeleton
 
     atlas = args.atlas
     if atlas is None and args.images is None:

@@ -85,7 +85,7 @@ def canonical(ab, aj, tol: float):
     binary keeps a Bezier or stepped curve between nearly equal values); a deform key's
     values within ``tol`` of 0 at its ends left out (JSON leaves out leading and trailing
     zeros, the binary may not)."""
-    from sakuga_render.io.spine.curves import LINEAR_CURVE
+    from sakuga_render.spine.curves import LINEAR_CURVE
 
     def key(c):
         return (c.target.kind, c.target.name, str(c.target.prop))
@@ -163,7 +163,7 @@ def check(skel_path: Path, json_path: Path, frames: int, tol: float) -> Result:
     from sakuga_render.errors import SakugaError
     from sakuga_render.io.spine import load_spine
     from sakuga_render.io.spine.rig import atlas_candidates
-    from sakuga_render.io.spine.skeleton import read_animation, read_skeleton
+    from sakuga_render.io.spine import read_animation, read_skeleton
 
     res = Result(skel_path.name)
     try:

@@ -11,16 +11,17 @@ See ``docs/spine.md`` for what is supported and how roles (mouth, eyes) are
 assigned.
 """
 
+from ...spine.bones import INHERIT_MODES, BoneLocal, world_transform
+from ...spine.curves import FPS, Curve, SpineChannel
+from ...spine.model import DRAW_ORDER, Issue, SkeletonData, read_animation
 from .atlas import Page, Region, read_atlas
-from .bones import INHERIT_MODES, BoneLocal, world_transform
-from .curves import FPS, Curve, SpineChannel
 from .export import export_spine, export_document
+from .json_reader import read_skeleton
 from .rig import RoleSpec, SpineImport, SpineMotion, SpineRig, load_spine
-from .skeleton import DRAW_ORDER, Issue, read_animation, read_skeleton
 
 __all__ = [
     "FPS", "DRAW_ORDER", "INHERIT_MODES", "BoneLocal", "Curve", "Issue", "Page", "Region",
-    "RoleSpec", "SpineChannel", "SpineImport", "SpineMotion", "SpineRig", "export_document",
+    "RoleSpec", "SkeletonData", "SpineChannel", "SpineImport", "SpineMotion", "SpineRig", "export_document",
     "export_spine", "load_spine", "read_animation", "read_atlas", "read_skeleton",
     "world_transform",
 ]

@@ -39,14 +39,13 @@ from ...errors import SakugaError
 from ...io.atomic import write_text
 from ...motion import Target
 from ...plan import Plan
-from .bones import BONE_PROPERTIES, INHERIT_MODES
-from .mesh import deform_vector
-from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, ik_setup,
-                          path_setup, transform_setup)
-from .curves import FPS
-from .physics import local_of
+from ...spine.bones import BONE_PROPERTIES, INHERIT_MODES
+from ...spine.curves import FPS
+from ...spine.mesh import deform_vector
+from ...spine.model import (DARK, DRAW_ORDER, IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData,
+                            ik_setup, path_setup, transform_setup)
+from ...spine.physics import local_of
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
-from .skeleton import DARK, DRAW_ORDER
 
 _AXIS_4 = {"rotation": ("rotate", "value"), "x": ("translatex", "value"),
            "y": ("translatey", "value"), "scaleX": ("scalex", "value"),

@@ -61,18 +61,20 @@ from ...jsondoc import Node
 from ...limits import MAX_FRAMES, MAX_PHYSICS_STEPS_PER_FRAME
 from ...transform import translate
 from .binary import skel_stem
-from .atlas import Region, check_region, decode_page, loose_region, read_atlas, region_image
-from .bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
+from ...spine.bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
+from ...spine.constraints import PathShape, solve, update_cache
+from ...spine.curves import FPS, SpineChannel
+from ...spine.mesh import (MeshGeometry, deform_vector, mesh_geometry, vertices_problem,
+                           world_vertices)
+from ...spine.model import (DARK, DRAW_ORDER, IK_VALUES, PATH_VALUES, TRANSFORM_VALUES,
+                            AnimationData, AttachmentData, BoneData, DeformData, IkData, Issue,
+                            PathData, SequenceData, SkeletonData, SlotData, TransformData,
+                            attachment_issue, check_animation_name, ik_setup, path_setup,
+                            read_animation, summarise_issues, transform_setup)
+from ...spine.physics import PhysicsData, PhysicsLimit, PhysicsTrack, simulate
 from ...timebase import n_frames_of
-from .constraints import (IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData, PathData,
-                          PathShape, TransformData, ik_setup, path_setup, solve,
-                          transform_setup, update_cache)
-from .curves import FPS, SpineChannel
-from .physics import PhysicsData, PhysicsLimit, PhysicsTrack, simulate
-from .mesh import MeshGeometry, deform_vector, mesh_geometry, vertices_problem, world_vertices
-from .skeleton import (DARK, DRAW_ORDER, AnimationData, AttachmentData, BoneData, DeformData,
-                       Issue, SequenceData, SkeletonData, SlotData, attachment_issue,
-                       check_animation_name, read_animation, read_skeleton, summarise_issues)
+from .atlas import Region, check_region, decode_page, loose_region, read_atlas, region_image
+from .json_reader import read_skeleton
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
 #: The three drawings of a role, low to high parameter value.

@@ -28,11 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...limits import MAX_KEY_VALUE, MAX_MESH_TRIANGLES
+from ..limits import MAX_KEY_VALUE, MAX_MESH_TRIANGLES
 
 from .bones import World
 from .curves import LINEAR, STEPPED, bezier_polyline, _polyline_value
-from .skeleton import AttachmentData, DeformData
+from .model import AttachmentData, DeformData
 
 
 @dataclass(frozen=True, eq=False)

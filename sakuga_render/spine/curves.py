@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...motion import Target
-from ...timebase import FPS  # Spine seconds are sampled on the 24 fps output timeline
+from ..motion import Target
+from ..timebase import FPS  # Spine seconds are sampled on the 24 fps output timeline
 
 #: Parameter steps of the runtimes' Bezier polyline.
 BEZIER_STEPS = 10

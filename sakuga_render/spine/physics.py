@@ -37,46 +37,17 @@ from typing import Any
 
 import numpy as np
 
-from ...limits import MAX_PHYSICS_STEPS_PER_FRAME
-from ...motion import Target
+from ..limits import MAX_PHYSICS_STEPS_PER_FRAME
+from ..motion import Target
 from .bones import RAD_DEG, SPINE_PI, BoneLocal, world_transform
-from .constraints import ConstraintData
+from .model import PHYSICS_VALUES, PhysicsData, physics_setup
 
 PI2 = SPINE_PI * 2
 INV_PI2 = 1 / PI2
-#: The animated values of a physics constraint (its timelines'), in this order.
-PHYSICS_VALUES = ("inertia", "strength", "damping", "mass", "wind", "gravity", "mix")
 #: Frames are told from in-between times to this precision (seconds).
 _SNAP = 1e-9
 #: In-between states kept at most (then forgotten and computed again when asked).
 _MEMO = 1024
-
-
-@dataclass(frozen=True)
-class PhysicsData(ConstraintData):
-    """A physics constraint's setup: its bone, what it moves and the spring's values."""
-
-    bone: int
-    x: float = 0.0
-    y: float = 0.0
-    rotate: float = 0.0
-    scale_x: float = 0.0
-    shear_x: float = 0.0
-    limit: float = 5000.0
-    step: float = 1 / 60
-    inertia: float = 1.0
-    strength: float = 100.0
-    damping: float = 1.0
-    mass_inverse: float = 1.0
-    wind: float = 0.0
-    gravity: float = 0.0
-    mix: float = 1.0
-    globals: frozenset = frozenset()  # the values a timeline of every constraint ("") sets
-
-
-def physics_setup(c: PhysicsData) -> tuple[float, ...]:
-    """`PHYSICS_VALUES` of the setup pose (``mass`` as the mass)."""
-    return (c.inertia, c.strength, c.damping, 1 / c.mass_inverse, c.wind, c.gravity, c.mix)
 
 
 #: The fields of a constraint's simulation state, in the order `PhysicsTrack` stores them.

@@ -42,86 +42,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from .bones import DEG_RAD, RAD_DEG, SPINE_PI, BoneLocal, World, world_transform
+from .model import ConstraintData, IkData, PathData, TransformData
 
 PI2 = SPINE_PI * 2
-
-
-@dataclass(frozen=True)
-class ConstraintData:
-    """What every constraint kind has (spine-core's ``ConstraintData``): its name, its place
-    in the update order (see `update_cache`) and whether only a skin that lists it applies it."""
-
-    name: str
-    order: int
-    skin_required: bool = field(default=False, kw_only=True)
-
-
-@dataclass(frozen=True)
-class BonesToTarget(ConstraintData):
-    """A constraint that moves ``bones`` after a ``target`` (a bone; a path constraint's: a slot)."""
-
-    bones: tuple[int, ...]
-    target: int
-
-
-@dataclass(frozen=True, kw_only=True)
-class RotateXYMixes:
-    """What a transform and a path constraint share: how much of the way each bone turns
-    (``mix_rotate``) and moves (``mix_x``, ``mix_y``), and the rotation offset (degrees)."""
-
-    mix_rotate: float = 1.0
-    mix_x: float = 1.0
-    mix_y: float = 1.0
-    offset_rotation: float = 0.0
-
-
-@dataclass(frozen=True, kw_only=True)
-class IkData(BonesToTarget):
-    """An IK constraint's setup: bones (1 or 2, parent first), target and mix values."""
-
-    mix: float = 1.0
-    softness: float = 0.0
-    bend: int = 1  # +1: bendPositive, -1: negative
-    compress: bool = False
-    stretch: bool = False
-    uniform: bool = False
-
-
-@dataclass(frozen=True, kw_only=True)
-class TransformData(BonesToTarget, RotateXYMixes):
-    """A transform constraint's setup: bones, target, space, offsets and mixes."""
-
-    local: bool = False
-    relative: bool = False
-    offset_x: float = 0.0
-    offset_y: float = 0.0
-    offset_scale_x: float = 0.0
-    offset_scale_y: float = 0.0
-    offset_shear_y: float = 0.0
-    mix_scale_x: float = 1.0
-    mix_scale_y: float = 1.0
-    mix_shear_y: float = 1.0
-
-
-#: The animated values of each constraint kind (its timeline's), in this order.
-IK_VALUES = ("mix", "softness", "bendPositive", "compress", "stretch")
-TRANSFORM_VALUES = ("mixRotate", "mixX", "mixY", "mixScaleX", "mixScaleY", "mixShearY")
-#: The fields of `TransformData` that hold `TRANSFORM_VALUES` (a `PathData` has the first 3).
-MIX_FIELDS = ("mix_rotate", "mix_x", "mix_y", "mix_scale_x", "mix_scale_y", "mix_shear_y")
-
-
-def ik_setup(c: IkData) -> tuple[float, ...]:
-    """``IK_VALUES`` of the setup pose (bendPositive +1/-1, flags 0/1)."""
-    return (c.mix, c.softness, float(c.bend), float(c.compress), float(c.stretch))
-
-
-def transform_setup(c: TransformData) -> tuple[float, ...]:
-    return (c.mix_rotate, c.mix_x, c.mix_y, c.mix_scale_x, c.mix_scale_y, c.mix_shear_y)
 
 
 # -- the update cache ---------------------------------------------------------------------------
@@ -629,23 +557,7 @@ def _solve(sk: _Skeleton, cache, iks, ik_values, transforms, transform_values, p
 
 # -- path constraints ---------------------------------------------------------------------------
 
-@dataclass(frozen=True, kw_only=True)
-class PathData(BonesToTarget, RotateXYMixes):
-    """A path constraint: bones placed along the path attachment of slot ``target``."""
-
-    position_mode: str = "percent"  # fixed | percent
-    spacing_mode: str = "length"  # length | fixed | percent | proportional
-    rotate_mode: str = "tangent"  # tangent | chain | chainScale
-    position: float = 0.0
-    spacing: float = 0.0
-
-
-PATH_VALUES = ("position", "spacing", "mixRotate", "mixX", "mixY")
 _EPSILON = 0.00001
-
-
-def path_setup(c: PathData) -> tuple[float, ...]:
-    return (c.position, c.spacing, c.mix_rotate, c.mix_x, c.mix_y)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,4 +1,4 @@
-"""Reading Spine skeleton JSON (3.7, 3.8, 4.x): bones, slots, skins, region attachments, animations.
+"""Reading Spine skeleton JSON (3.7, 3.8, 4.x) into the data model (`sakuga_render.spine.model`).
 
 The reader follows Spine's JSON format (esotericsoftware.com/spine-json-format)
 and its runtimes' behaviour; every problem is a one-line `SakugaError` naming
@@ -26,210 +26,28 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 
-from ...errors import DuplicateNameError, ReferenceError_, SakugaError, SchemaError, did_you_mean
+from ...errors import DuplicateNameError, ReferenceError_, SchemaError, did_you_mean
 from ...jsondoc import Node, load_json, one_of
 from ...limits import MAX_SEQUENCE_IMAGES
 from ...motion import Target
 from .binary import is_skel, read_skel
-from .bones import INHERIT_MODES, BoneLocal
-from .constraints import (IK_VALUES, MIX_FIELDS, PATH_VALUES, TRANSFORM_VALUES, ConstraintData,
-                          IkData, PathData, TransformData, ik_setup, path_setup, transform_setup)
-from .physics import PHYSICS_VALUES, PhysicsData, physics_setup
-from .curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
-                     bezier_from_normalised, unwrap_rotations)
+from ...spine.bones import INHERIT_MODES, BoneLocal
+from ...spine.curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
+                             bezier_from_normalised, unwrap_rotations)
+from ...spine.model import (ATTACHMENT_TYPES, BLEND_MODES, DARK, DRAW_ORDER, IK_VALUES, MIX_FIELDS,
+                            PATH_VALUES, PHYSICS_VALUES, SEQUENCE_MODES, TRANSFORM_VALUES,
+                            AnimationData, AttachmentData, BoneData, ConstraintData, DeformData,
+                            IkData, Issue, PathData, PhysicsData, SequenceData, SkeletonData,
+                            SkinData, SlotData, TransformData, ik_setup, path_setup,
+                            physics_setup, transform_setup)
 
-BLEND_MODES = ("normal", "additive", "multiply", "screen")
-ATTACHMENT_TYPES = ("region", "mesh", "linkedmesh", "boundingbox", "path", "point", "clipping")
-#: Attachments that draw nothing (their absence changes no pixel).
-INVISIBLE_TYPES = ("boundingbox", "path", "point")
-#: Channel properties of a slot's dark colour (two-colour tint), after r, g, b, a.
-DARK = ("dr", "dg", "db")
-#: Target of the draw-order channel (its value indexes `AnimationData.draw_orders`).
-DRAW_ORDER = Target("drawOrder", "drawOrder", "index")
 _T = TypeVar("_T")
 _C = TypeVar("_C", bound=ConstraintData)
-
-
-@dataclass(frozen=True)
-class Issue:
-    """A feature the importer does not render: where it is, what it is, whether it shows."""
-
-    where: str
-    what: str
-    visible: bool
-    kind: str = ""  # the feature, for the summary of a refusal ("mesh attachment", ...)
-
-    def text(self) -> str:
-        return f"{self.where} {self.what}"
-
-
-def summarise_issues(issues: list[Issue]) -> str:
-    """One line naming every kind of feature in ``issues`` with how often and where.
-
-    The first issue is given in full (with its fix); every kind follows as
-    ``kind (count: where, where, ...)``, the places shortened after four.
-    """
-    if len(issues) == 1:
-        return issues[0].text()
-    groups: dict[str, list[str]] = {}
-    for issue in issues:
-        groups.setdefault(issue.kind or issue.what, []).append(issue.where)
-    parts = []
-    for kind, wheres in groups.items():
-        shown = ", ".join(wheres[:4]) + (", ..." if len(wheres) > 4 else "")
-        parts.append(f"{kind} ({len(wheres)}: {shown})")
-    return f"{issues[0].text()}; all unsupported features: " + "; ".join(parts)
-
-
-@dataclass(frozen=True)
-class BoneData:
-    """A bone's setup pose (``parent`` is an index into the bones, -1 for a root)."""
-
-    name: str
-    parent_index: int
-    parent: str | None
-    setup: BoneLocal
-    skin_required: bool = False
-    length: float = 0.0
-
-
-@dataclass(frozen=True)
-class SlotData:
-    """A slot in setup draw order: its bone, colour (RGBA 0..1), attachment and blend mode."""
-
-    name: str
-    bone: int
-    color: tuple[float, float, float, float]
-    attachment: str | None
-    blend: str
-    dark: tuple[float, float, float] | None = None  # two-colour tint: the dark colour (RGB)
-
-
-@dataclass(frozen=True)
-class AttachmentData:
-    """A skin's attachment for one slot (region fields; other types only name and kind)."""
-
-    skin: str
-    slot: int
-    key: str
-    kind: str
-    name: str
-    path: str
-    where: str
-    x: float = 0.0
-    y: float = 0.0
-    rotation: float = 0.0
-    scale_x: float = 1.0
-    scale_y: float = 1.0
-    width: float | None = None
-    height: float | None = None
-    color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
-    sequence: bool = False
-    # meshes: region UVs (0..1 of the original frame, y down), triangles (vertex indices),
-    # vertices as written (x, y per vertex, or weighted: count, then bone, x, y, weight ...)
-    uvs: tuple[float, ...] = ()
-    triangles: tuple[int, ...] = ()
-    vertices: tuple[float, ...] = ()
-    # linked meshes: the parent mesh (key in the skin ``parent_skin``, default "default")
-    parent: str | None = None
-    parent_skin: str | None = None
-    timelines: bool = True  # a linked mesh follows its parent's deform timelines
-    end: str | None = None  # clipping: the last slot it clips (None: to the end)
-    seq: tuple[int, int, int, int] | None = None  # a sequence: count, start, digits, setup
-    closed: bool = False  # a path
-    constant_speed: bool = True  # a path
-    lengths: tuple[float, ...] = ()  # a path: the length at the end of each curve
-
-
-@dataclass(frozen=True)
-class SkinData:
-    name: str
-    attachments: dict  # (slot index, key) -> AttachmentData
-    bones: tuple[int, ...]
-    where: str
-    constraints: frozenset = frozenset()  # ("ik" | "transform" | ..., name) the skin lists
-
-
-@dataclass(frozen=True)
-class SkeletonData:
-    """A parsed skeleton: setup pose, skins, and its animations (parsed on demand)."""
-
-    path: Path
-    version: tuple[int, int]
-    version_text: str
-    bones: tuple[BoneData, ...]
-    slots: tuple[SlotData, ...]
-    skins: tuple[SkinData, ...]
-    animation_names: tuple[str, ...]
-    images: str | None
-    bounds: tuple[float, float, float, float] | None  # x, y, width, height (y up)
-    issues: tuple[Issue, ...]
-    doc: Any = field(repr=False, compare=False, default=None)
-    iks: tuple[IkData, ...] = ()
-    transforms: tuple[TransformData, ...] = ()
-    paths: tuple[PathData, ...] = ()
-    physics: tuple[PhysicsData, ...] = ()
-    reference_scale: float = 100.0  # skeleton.referenceScale: physics wind and gravity units
-
-    @property
-    def is_4x(self) -> bool:
-        return self.version[0] >= 4
-
-    def bone_index(self, name: str) -> int:
-        return next(i for i, b in enumerate(self.bones) if b.name == name)
-
-    def slot_index(self, name: str) -> int:
-        return next(i for i, s in enumerate(self.slots) if s.name == name)
-
-    def skin(self, name: str) -> SkinData | None:
-        return next((s for s in self.skins if s.name == name), None)
-
-
-@dataclass(frozen=True)
-class AnimationData:
-    """One animation as scalar channels, with the lists its step channels index.
-
-    ``attachment_names[slot]`` lists the names an attachment channel's value
-    indexes (index 0 is "no attachment"); ``draw_orders[k]`` is the slot order
-    of draw-order key ``k`` (``draw_orders[0]`` the setup order).
-    """
-
-    name: str
-    duration: float  # seconds: the last key time of any timeline
-    channels: tuple[SpineChannel, ...]
-    attachment_names: dict  # slot index -> tuple[str | None, ...]
-    draw_orders: tuple[tuple[int, ...], ...]
-    issues: tuple[Issue, ...]
-    deforms: tuple[DeformData, ...] = ()
-    sequences: tuple[SequenceData, ...] = ()
-    #: physics reset timelines: (constraint index, or -1 for every one; key times)
-    physics_resets: tuple[tuple[int, tuple[float, ...]], ...] = ()
-
-
-@dataclass(frozen=True)
-class DeformData:
-    """A deform timeline of one skin's mesh in one slot: per key, the offset into the vertex
-    values and the values written there (the rest are 0); ``curves`` interpolate the key
-    fraction 0..1. Its channel ``Target("deform", "SKIN/SLOT/KEY", "time")`` carries the
-    animation time (seconds) at which it is read, so the sakuga stage re-times it."""
-
-    skin: str
-    slot: int
-    key: str
-    times: tuple[float, ...]
-    keys: tuple[tuple[int, tuple[float, ...]], ...]
-    curves: tuple[Curve, ...]
-    where: str
-
-    @property
-    def target(self) -> Target:
-        return Target("deform", f"{self.skin}/{self.slot}/{self.key}", "time")
 
 
 # -- small readers ---------------------------------------------------------------------------
@@ -318,7 +136,8 @@ def _check_is_spine(doc: Node, path: Path) -> None:
 
 def read_skeleton(path: str | Path) -> SkeletonData:
     """Parse a Spine skeleton: a JSON file, or a binary ``.skel`` read as the JSON document of
-    its version (`binary.read_skel`); animations are parsed by `read_animation`."""
+    its version (`binary.read_skel`); its animations are parsed on demand by
+    `read_json_animation`, through `sakuga_render.spine.model.read_animation`."""
     path = Path(path)
     doc = Node(read_skel(path) if is_skel(path) else load_json(path), path)
     doc.expect("object")
@@ -397,7 +216,7 @@ def read_skeleton(path: str | Path) -> SkeletonData:
     names = tuple(anims.value) if anims is not None else ()
     return SkeletonData(path, version, version_text, tuple(bones), tuple(slots), tuple(skins),
                         names, images, bounds, tuple(issues), doc.value, iks, transforms, paths,
-                        physics, reference_scale)
+                        physics, reference_scale, animation_reader=read_json_animation)
 
 
 def _index_of(n: Node, key: str, name: str, index: Mapping[str, _T], what: str,
@@ -712,16 +531,6 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
     return skins
 
 
-def attachment_issue(a: AttachmentData) -> Issue | None:
-    """Why an attachment is not drawn (None: it is drawn: region, mesh, linked mesh or
-    clipping, with or without an image sequence)."""
-    if a.kind in ("region", "mesh", "linkedmesh", "clipping", "path"):  # paths: read by constraints
-        return None
-    article = "an" if a.kind[0] in "aeiou" else "a"
-    return Issue(a.where, f"is {article} {a.kind} attachment (draws nothing; ignored)", False,
-                 f"{a.kind} attachment")
-
-
 # -- animations -----------------------------------------------------------------------------
 
 _BONE_TIMELINES_3 = {"rotate": ("rotation",), "translate": ("x", "y"), "scale": ("scaleX", "scaleY"),
@@ -830,7 +639,7 @@ class _Timeline:
         return tuple(out)
 
 
-def read_animation(skel: SkeletonData, name: str) -> AnimationData:
+def read_json_animation(skel: SkeletonData, name: str) -> AnimationData:
     """Parse animation ``name`` of ``skel`` into scalar channels (see `AnimationData`)."""
     file = skel.path
     anims = Node(skel.doc, file).node("animations", "object")
@@ -984,55 +793,6 @@ def read_animation(skel: SkeletonData, name: str) -> AnimationData:
     return AnimationData(name, _max_time(an.value), tuple(channels.values()), attachment_names,
                          tuple(draw_orders), tuple(issues), tuple(deforms), tuple(sequences),
                          resets)
-
-
-SEQUENCE_MODES = ("hold", "once", "loop", "pingpong", "onceReverse", "loopReverse",
-                  "pingpongReverse")
-
-
-@dataclass(frozen=True)
-class SequenceData:
-    """A sequence timeline of one skin's attachment in one slot: per key a mode (index into
-    `SEQUENCE_MODES`), a frame index and a delay (seconds per frame). Its channel
-    ``Target("sequence", "SKIN/SLOT/KEY", "time")`` carries the animation time it is read at."""
-
-    skin: str
-    slot: int
-    key: str
-    times: tuple[float, ...]
-    modes: tuple[int, ...]
-    indices: tuple[int, ...]
-    delays: tuple[float, ...]
-    where: str
-
-    @property
-    def target(self) -> Target:
-        return Target("sequence", f"{self.skin}/{self.slot}/{self.key}", "time")
-
-    def index_at(self, t: float, count: int) -> int:
-        """The frame shown at ``t`` seconds of a sequence of ``count`` frames (-1: before the
-        first key, the setup frame), as the runtimes count it."""
-        if t < self.times[0]:
-            return -1
-        i = int(np.searchsorted(np.asarray(self.times), t, side="right")) - 1
-        index, mode, delay = self.indices[i], SEQUENCE_MODES[self.modes[i]], self.delays[i]
-        if mode == "hold":
-            return index
-        index += int((t - self.times[i]) / delay + 0.00001) if delay > 0 else 0
-        n = 2 * count - 2
-        if mode == "once":
-            return min(count - 1, index)
-        if mode == "loop":
-            return index % count
-        if mode == "pingpong":
-            index = 0 if n == 0 else index % n
-            return n - index if index >= count else index
-        if mode == "onceReverse":
-            return max(count - 1 - index, 0)
-        if mode == "loopReverse":
-            return count - 1 - index % count
-        index = 0 if n == 0 else (index + count - 1) % n  # pingpongReverse
-        return n - index if index >= count else index
 
 
 def _sequence_timeline(skel: SkeletonData, tnode: Node, skin: str, slot: int, key: str
@@ -1279,14 +1039,3 @@ def _draw_order(kn: Node, skel: SkeletonData, slots: dict) -> tuple[int, ...]:
         moved.add(si)
     rest = iter(i for i in range(n) if i not in moved)
     return tuple(o if o is not None else next(rest) for o in order)
-
-
-def check_animation_name(skel: SkeletonData, name: str | None) -> str | None:
-    """The animation to use: ``name`` (checked), else the first one (None: no animations)."""
-    if name is None:
-        return skel.animation_names[0] if skel.animation_names else None
-    if name not in skel.animation_names:
-        raise SakugaError(f"--animation '{name}' is not an animation of the skeleton "
-                          f"(animations: {', '.join(skel.animation_names) or 'none'})"
-                          f"{did_you_mean(name, skel.animation_names)}", file=skel.path)
-    return name
