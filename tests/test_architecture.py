@@ -145,11 +145,26 @@ def test_the_stages_do_not_import_the_edges():
     graph = import_graph()
     pure = ["sakuga_render.timing", "sakuga_render.shapes", "sakuga_render.plan",
             "sakuga_render.pose", "sakuga_render.raster", "sakuga_render.rig",
-            "sakuga_render.checks", "sakuga_render.timebase", *FACE]
+            "sakuga_render.checks", "sakuga_render.timebase", *FACE,
+            *sorted(m for m in graph if m.startswith("sakuga_render.spine"))]
     edges = ("sakuga_render.cli", "sakuga_render.api", "sakuga_render.formats",
              "sakuga_render.render", "sakuga_render.review", "sakuga_render.io")
     for mod in pure:
         bad = sorted(t for t in graph[mod] if t.startswith(edges))
+        assert not bad, f"{mod} imports {bad}"
+
+
+def test_the_spine_model_and_pose_math_do_no_io():
+    """`sakuga_render.spine` (the skeleton data model every reader produces, and the pose
+    math) imports no reader, loader or writer: the readers import it, never the reverse."""
+    graph = import_graph()
+    spine = sorted(m for m in graph if m.startswith("sakuga_render.spine"))
+    assert {"sakuga_render.spine.model", "sakuga_render.spine.bones",
+            "sakuga_render.spine.constraints", "sakuga_render.spine.physics",
+            "sakuga_render.spine.mesh", "sakuga_render.spine.curves"} <= set(spine)
+    for mod in spine:
+        bad = sorted(t for t in graph[mod] if t.startswith(("sakuga_render.io", "sakuga_render.cli",
+                                                             "sakuga_render.formats")))
         assert not bad, f"{mod} imports {bad}"
 
 

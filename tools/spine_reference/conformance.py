@@ -155,7 +155,7 @@ def check_exports(path: Path, koma: int, skin: str | None = None) -> list[Result
     play each export with spine-core and compare it with the plan's poses (bones and
     vertices; the export's physics is baked)."""
     from sakuga_render.io.spine import export_document, load_spine
-    from sakuga_render.io.spine.rig import atlas_candidates
+    from sakuga_render.io.spine.images import atlas_candidates
     from sakuga_render.io.spine.json_reader import read_skeleton
     from sakuga_render.plan import build_plan
     from sakuga_render.shot import SakugaSettings
@@ -194,7 +194,7 @@ def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
     """Every animation of one skeleton (one Result with a note if we, or the runtime, refuse it)."""
     from sakuga_render.errors import SakugaError
     from sakuga_render.io.spine import load_spine
-    from sakuga_render.io.spine.rig import atlas_candidates
+    from sakuga_render.io.spine.images import atlas_candidates
     from sakuga_render.io.spine.json_reader import read_skeleton
 
     name = path.stem if skin is None else f"{path.stem} ({skin})"

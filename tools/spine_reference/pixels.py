@@ -271,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.skeleton is None:
         p.error("give a SKELETON (or --fixtures)")
-    from sakuga_render.io.spine.rig import atlas_candidates
+    from sakuga_render.io.spine.images import atlas_candidates
     from sakuga_render.io.spine.json_reader import read_skeleton
 
     atlas = args.atlas

@@ -16,7 +16,7 @@ from ...spine.curves import FPS, Curve, SpineChannel
 from ...spine.model import DRAW_ORDER, Issue, SkeletonData, read_animation
 from .atlas import Page, Region, read_atlas
 from .export import export_spine, export_document
-from .json_reader import read_skeleton
+from .readers import read_skeleton
 from .rig import RoleSpec, SpineImport, SpineMotion, SpineRig, load_spine
 
 __all__ = [

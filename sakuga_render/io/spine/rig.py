@@ -55,9 +55,8 @@ from ...errors import (ImageError, ReferenceError_, SakugaError, SchemaError, Se
 from ...motion import Target
 from ...pose import MeshPose, PartPose, Pose
 from ...raster import Source, Sources, prepare_source
-from ...rig import Canvas, Parameter, Role, probe_image
+from ...rig import Canvas, Parameter, Role
 from ...shapes import Shape
-from ...jsondoc import Node
 from ...limits import MAX_FRAMES, MAX_PHYSICS_STEPS_PER_FRAME
 from ...transform import translate
 from .binary import skel_stem
@@ -68,15 +67,15 @@ from ...spine.mesh import (MeshGeometry, deform_vector, mesh_geometry, vertices_
                            world_vertices)
 from ...spine.model import (DARK, DRAW_ORDER, IK_VALUES, PATH_VALUES, TRANSFORM_VALUES,
                             AnimationData, AttachmentData, BoneData, DeformData, IkData, Issue,
-                            PathData, SequenceData, SkeletonData, SlotData, TransformData,
+                            PathData, SequenceData, SkeletonData, SkinData, SlotData, TransformData,
                             attachment_issue, check_animation_name, ik_setup, path_setup,
                             read_animation, summarise_issues, transform_setup)
 from ...spine.physics import PhysicsData, PhysicsLimit, PhysicsTrack, simulate
 from ...timebase import n_frames_of
-from .atlas import Region, check_region, decode_page, loose_region, read_atlas, region_image
-from .json_reader import read_skeleton
+from .atlas import Region, decode_page, region_image
+from .images import AttachmentLoader, attachment_loader
+from .readers import read_skeleton
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
 #: The three drawings of a role, low to high parameter value.
 ROLE_SHAPES = {Role.MOUTH_OPEN: ("closed", "mid", "open"), Role.EYE_OPEN: ("closed", "half", "open")}
 ROLE_LEVELS = (0.0, 0.5, 1.0)
@@ -526,19 +525,6 @@ class SpineImport:
 
 # -- loading ----------------------------------------------------------------------------------
 
-def _find_image(folder: Path, rel: str, where: str, file: Path) -> Path | None:
-    """``folder/rel`` with an image suffix; a path leaving the folder is refused."""
-    if Path(rel).is_absolute() or ".." in Path(rel).parts:
-        raise ImageError(f"{where}.path '{rel}' leaves the images folder; keep the images inside "
-                         f"{folder}", file=file)
-    for suffix in IMAGE_SUFFIXES:
-        p = folder / f"{rel}{suffix}"
-        if p.is_file():
-            return p
-    p = folder / rel
-    return p if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES else None
-
-
 def role_drawing(r: RoleBinding, values: Mapping[Target, float],
                  shapes: Mapping[str, Shape] | None = None) -> int | None:
     """Which of a slot role's three drawings shows (0 closed, 1 mid, 2 open): the plan's
@@ -564,53 +550,6 @@ def sequence_path(path: str, seq: tuple[int, int, int, int], index: int) -> str:
     return path + "0" * max(0, seq[2] - len(frame)) + frame
 
 
-def atlas_candidates(skeleton: Path) -> list[Path]:
-    """The atlases tried for a skeleton, in order: ``NAME.atlas`` beside ``NAME.json``
-    (or ``NAME.skel``),
-    then, for Spine's edition suffixes (``NAME-ess.json``, ``NAME-pro.json``), ``NAME.atlas``
-    and ``NAME-pma.atlas``.
-
-    >>> [p.name for p in atlas_candidates(Path("hero-pro.json"))]
-    ['hero-pro.atlas', 'hero.atlas', 'hero-pma.atlas']
-    """
-    stem = skel_stem(skeleton)  # NAME.json, NAME.skel, NAME.skel.bytes
-    out = [skeleton.with_name(f"{stem}.atlas")]
-    base = re.sub(r"-(ess|pro)$", "", stem)
-    if base != stem:
-        out += [skeleton.with_name(f"{base}.atlas"), skeleton.with_name(f"{base}-pma.atlas")]
-    return out
-
-
-def _image_source(skel: SkeletonData, atlas: Path | None, images: Path | None
-                  ) -> tuple[str, Path]:
-    """``("atlas", path)`` or ``("images", folder)``: given, or found next to the skeleton."""
-    if atlas is not None and images is not None:
-        raise SettingsError("give --atlas or --images, not both")
-    if atlas is not None:
-        return "atlas", Path(atlas)
-    if images is not None:
-        folder = Path(images)
-        if not folder.is_dir():
-            raise SettingsError(f"--images {folder}: not a folder; point it at the folder of the "
-                                "part PNGs")
-        return "images", folder
-    here = skel.path.parent
-    for candidate in atlas_candidates(skel.path):
-        if candidate.is_file():
-            return "atlas", candidate
-    # skeleton.images is written relative to the Spine project, which the export folder
-    # usually sits in (the official examples: NAME/export/NAME.json, NAME/images/)
-    candidates = [here / skel.images, here.parent / skel.images] if skel.images else []
-    candidates.append(here / "images")
-    for c in candidates:
-        if c.is_dir():
-            return "images", c
-    tried = f", no images folder {skel.images!r}" if skel.images else ", no images folder"
-    first = atlas_candidates(skel.path)[0].name
-    raise SettingsError(f"{skel.path}: no images found (no {first}{tried}); "
-                        "pass --atlas FILE.atlas or --images DIR")
-
-
 def _infer_attachments(role: Role, slot: str, candidates: Sequence[str], origin: str
                        ) -> tuple[str, str, str]:
     shapes = ROLE_SHAPES[role]
@@ -630,7 +569,7 @@ def _infer_attachments(role: Role, slot: str, candidates: Sequence[str], origin:
                         f"name them in that order with {flag} {order}")
 
 
-def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
+def load_spine(skeleton: str | Path | SkeletonData, *, atlas: str | Path | None = None,
                images: str | Path | None = None, animation: str | None = None,
                skin: str | None = None, roles: Sequence[RoleSpec] = (),
                skip_unsupported: bool = False, canvas_size: tuple[int, int] | None = None,
@@ -641,8 +580,9 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
 
     Parameters
     ----------
-    skeleton : path
-        The skeleton ``.json`` (Spine 3.7, 3.8 or 4.x).
+    skeleton : path or SkeletonData
+        The skeleton ``.json`` (Spine 3.7, 3.8 or 4.x), or a skeleton a reader
+        has already made (`sakuga_render.spine.model.SkeletonData`).
     atlas, images : path, optional
         A ``.atlas`` file, or a folder of loose images named after the
         attachments' paths; default: ``<skeleton>.atlas``, else the skeleton's
@@ -668,66 +608,15 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
     SakugaError
         One line naming the file, the place and the fix.
     """
-    skel = read_skeleton(skeleton)
+    skel = skeleton if isinstance(skeleton, SkeletonData) else read_skeleton(skeleton)
     warnings: list[str] = []
     file = skel.path
     check_geometry(skel)
     anim_name = check_animation_name(skel, animation)
-    anim = read_animation(skel, anim_name) if anim_name is not None else None
-    if anim is not None and n_frames_of(anim.duration) > MAX_FRAMES:
-        raise SettingsError(f"animations.{anim.name} lasts {anim.duration:g} s, over the limit of "
-                            f"{MAX_FRAMES} frames (two hours at 24 fps); shorten its last key",
-                            file=file)
-
-    # skins: the active one, then "default"
-    default = skel.skin("default")
-    active = None
-    if skin is not None:
-        active = skel.skin(skin)
-        if active is None:
-            names = [s.name for s in skel.skins]
-            raise SakugaError(f"--skin '{skin}' is not a skin of the skeleton (skins: "
-                              f"{', '.join(names) or 'none'}){did_you_mean(skin, names)}", file=file)
-    elif default is None and skel.skins:
-        names = [s.name for s in skel.skins]
-        raise SakugaError(f"the skeleton has no 'default' skin; choose one with --skin (skins: "
-                          f"{', '.join(names)})", file=file)
-    if active is not None:
-        chain = [active] + ([default] if default is not None and default is not active else [])
-    else:
-        chain = [default] if default is not None else []
-
-    def resolve(slot: int, name: str) -> AttachmentData | None:
-        for s in chain:
-            a = s.attachments.get((slot, name))
-            if a is not None:
-                return a
-        return None
-
-    # bones a skin requires
-    active_bones = [not b.skin_required for b in skel.bones]
-    for s in chain[:1] if active is not None else []:
-        for bi in s.bones:
-            while bi >= 0:
-                active_bones[bi] = True
-                bi = skel.bones[bi].parent_index
-
-    cache: tuple[tuple[str, int], ...] = ()
-    if skel.iks or skel.transforms or skel.paths or skel.physics:
-        path_bones = []
-        for c in skel.paths:  # the bones the target slot's path attachments read (all skins)
-            bone = skel.slots[c.target].bone
-            read = [bone]
-            for s in skel.skins:
-                for (si, _), a in s.attachments.items():
-                    if si != c.target or a.kind != "path":
-                        continue
-                    geo = mesh_geometry(a, 0.0, 0.0, (a.skin, si, a.key))
-                    read += [bone] if geo.bones is None else [int(b) for b in geo.bones]
-            path_bones.append(read)
-        cache, _, _ = update_cache([b.parent_index for b in skel.bones], active_bones, skel.iks,
-                                   skel.transforms, active.constraints if active is not None
-                                   else frozenset(), skel.paths, path_bones, skel.physics)
+    anim = _read_motion(skel, anim_name)
+    active, chain = choose_skins(skel, skin)
+    active_bones = _active_bones(skel, active)
+    cache = _update_order(skel, active_bones, active)
 
     attachment_names: list[tuple[str | None, ...]] = []
     for si, slot in enumerate(skel.slots):
@@ -768,21 +657,121 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
         for issue in anim.issues:
             report(issue, True)
 
-    # images
-    kind, where = _image_source(skel, Path(atlas) if atlas else None,
-                                Path(images) if images else None)
-    files: list[Path] = [file]
-    regions: dict[str, Region] = {}
-    if kind == "atlas":
-        pages, atlas_regions = read_atlas(where)
-        files.append(where)
-        for r in atlas_regions:
-            regions.setdefault(r.name, r)
-        files.extend(p.image for p in pages)
+    loader = attachment_loader(skel, Path(atlas) if atlas else None,
+                               Path(images) if images else None)
+    drawables, lookups = _drawables(skel, chain, used, loader, report, warnings)
+    if errors:
+        raise SakugaError(f"{summarise_issues(errors)}; or pass --skip-unsupported to render "
+                          "without them", file=file)
+
+    motion, draw_orders = _motion(skel, anim, anim_name, replaced, role_channels)
+    parameters = _role_parameters(skel, bindings, role_channels, drawables, lookups,
+                                  motion.n_frames)
+    stem = skel_stem(file)  # NAME.json, NAME.skel, NAME.skel.bytes
+    rig = SpineRig(name or (anim_name and f"{stem}_{anim_name}") or stem, file,
+                   Canvas(1, 1, FPS, background), tuple(parameters), skel.bones, skel.slots,
+                   tuple(drawables), tuple(lookups), tuple(attachment_names), draw_orders,
+                   tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),
+                   tuple(dict.fromkeys([file, *loader.files()])), skel.version, skin, anim_name,
+                   skel.iks, skel.transforms, cache, anim.deforms if anim is not None else (),
+                   anim.sequences if anim is not None else (), skel.paths)
+    if skel.physics:  # the smooth playback, simulated once from frame 0 (docs/spine.md)
+        try:
+            rig = replace(rig, physics=simulate(
+                skel.physics, anim.physics_resets if anim is not None else (),
+                skel.reference_scale, FPS, motion.channels, motion.n_frames, rig.solve_world))
+        except PhysicsLimit as exc:
+            raise _physics_refusal(skel.physics[exc.index], exc, file) from None
+    rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
+    return SpineImport(rig, motion, skel, anim, warnings)
+
+
+# -- the stages of load_spine -------------------------------------------------------------------
+
+def _read_motion(skel: SkeletonData, name: str | None) -> AnimationData | None:
+    """Animation ``name`` (None: no animation), checked against the frame limit."""
+    anim = read_animation(skel, name) if name is not None else None
+    if anim is not None and n_frames_of(anim.duration) > MAX_FRAMES:
+        raise SettingsError(f"animations.{anim.name} lasts {anim.duration:g} s, over the limit of "
+                            f"{MAX_FRAMES} frames (two hours at 24 fps); shorten its last key",
+                            file=skel.path)
+    return anim
+
+
+def choose_skins(skel: SkeletonData, skin: str | None
+                 ) -> tuple[SkinData | None, list[SkinData]]:
+    """``(active skin, skins searched for an attachment in order)``: the skin named ``skin``,
+    then ``default`` for what it lacks."""
+    file = skel.path
+    default = skel.skin("default")
+    active = None
+    if skin is not None:
+        active = skel.skin(skin)
+        if active is None:
+            names = [s.name for s in skel.skins]
+            raise SakugaError(f"--skin '{skin}' is not a skin of the skeleton (skins: "
+                              f"{', '.join(names) or 'none'}){did_you_mean(skin, names)}", file=file)
+    elif default is None and skel.skins:
+        names = [s.name for s in skel.skins]
+        raise SakugaError(f"the skeleton has no 'default' skin; choose one with --skin (skins: "
+                          f"{', '.join(names)})", file=file)
+    if active is not None:
+        chain = [active] + ([default] if default is not None and default is not active else [])
+    else:
+        chain = [default] if default is not None else []
+    return active, chain
+
+
+def _active_bones(skel: SkeletonData, active: SkinData | None) -> list[bool]:
+    """Which bones are active: those no skin requires, and the active skin's with their
+    parents."""
+    active_bones = [not b.skin_required for b in skel.bones]
+    for bi in active.bones if active is not None else ():
+        while bi >= 0:
+            active_bones[bi] = True
+            bi = skel.bones[bi].parent_index
+    return active_bones
+
+
+def _update_order(skel: SkeletonData, active_bones: Sequence[bool], active: SkinData | None
+                  ) -> tuple[tuple[str, int], ...]:
+    """The update cache (`constraints.update_cache`); empty without constraints."""
+    if not (skel.iks or skel.transforms or skel.paths or skel.physics):
+        return ()
+    path_bones = []
+    for c in skel.paths:  # the bones the target slot's path attachments read (all skins)
+        bone = skel.slots[c.target].bone
+        read = [bone]
+        for s in skel.skins:
+            for (si, _), a in s.attachments.items():
+                if si != c.target or a.kind != "path":
+                    continue
+                geo = mesh_geometry(a, 0.0, 0.0, (a.skin, si, a.key))
+                read += [bone] if geo.bones is None else [int(b) for b in geo.bones]
+        path_bones.append(read)
+    cache, _, _ = update_cache([b.parent_index for b in skel.bones], active_bones, skel.iks,
+                               skel.transforms, active.constraints if active is not None
+                               else frozenset(), skel.paths, path_bones, skel.physics)
+    return cache
+
+
+def _drawables(skel: SkeletonData, chain: Sequence[SkinData], used: Mapping[int, set[str]],
+               loader: AttachmentLoader, report, warnings: list[str]
+               ) -> tuple[list[tuple[Drawable, ...]], list[dict]]:
+    """Per slot, the drawables of the attachments the skins in ``chain`` give it (the first
+    skin that has a key wins) and the lookup key -> index; an image a shown attachment
+    needs and ``loader`` lacks is an error, one a hidden attachment needs a warning."""
+    file = skel.path
+
+    def resolve(slot: int, name: str) -> AttachmentData | None:
+        for s in chain:
+            a = s.attachments.get((slot, name))
+            if a is not None:
+                return a
+        return None
 
     drawables: list[tuple[Drawable, ...]] = []
     lookups: list[dict] = []
-    loose: dict[str, Region] = {}
     for si, slot in enumerate(skel.slots):
         items: list[Drawable] = []
         lookup: dict[str, int] = {}
@@ -819,38 +808,17 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                 sequence_path(att.path, att.seq, i) for i in range(att.seq[0])]
             made: list[Drawable] | None = []
             for path in paths:
-                region = None
-                if kind == "atlas":
-                    region = regions.get(path)
-                    if region is not None:
-                        check_region(region)
-                    if region is None:
-                        msg = (f"{att.where} needs the region '{path}', which is not in "
-                               f"{where.name}; pack the atlas again with that image")
-                        if shown:
-                            raise ImageError(msg, file=file)
-                        warnings.append(f"{file}: warning: {msg} (not shown by this animation)")
-                        made = None
-                        break
-                else:
-                    region = loose.get(path)
-                    if region is None:
-                        img = _find_image(where, path, att.where, file)
-                        if img is None:
-                            msg = (f"{att.where} needs the image '{path}.png', which is not in "
-                                   f"{where}; copy it there or pass --atlas")
-                            if shown:
-                                raise ImageError(msg, file=file)
-                            warnings.append(f"{file}: warning: {msg} (not shown by this "
-                                            "animation)")
-                            made = None
-                            break
-                        size = probe_image(img, Node(path, file, att.where))
-                        region = loose[path] = loose_region(path, img, size)
-                        files.append(img)
+                region = loader.region(path, att.where)
+                if region is None:
+                    msg = f"{att.where} {loader.missing(path)}"
+                    if shown:
+                        raise ImageError(msg, file=file)
+                    warnings.append(f"{file}: warning: {msg} (not shown by this animation)")
+                    made = None
+                    break
                 if region.original_width <= 0 or region.original_height <= 0:
                     raise ImageError(f"region '{region.name}' has no size; export the atlas again",
-                                     file=where)
+                                     file=loader.where)
                 mesh = None
                 if att.kind in ("mesh", "linkedmesh"):
                     mesh = _mesh_of(skel, att, si, key, region)
@@ -874,11 +842,14 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
                             "which no skin in use has (the slot draws nothing then, as in Spine)")
         drawables.append(tuple(items))
         lookups.append(lookup)
-    if errors:
-        raise SakugaError(f"{summarise_issues(errors)}; or pass --skip-unsupported to render "
-                          "without them", file=file)
+    return drawables, lookups
 
-    # the motion
+
+def _motion(skel: SkeletonData, anim: AnimationData | None, anim_name: str | None,
+            replaced: set[Target], role_channels: list
+            ) -> tuple[SpineMotion, tuple[tuple[int, ...], ...]]:
+    """The motion (the animation's channels, the roles' in place of those they replace) and
+    the draw orders its draw-order channel indexes; no animation: the setup pose, one frame."""
     if anim is not None:
         channels = [c for c in anim.channels if c.target not in replaced] + role_channels
         n_frames = n_frames_of(anim.duration)
@@ -887,8 +858,14 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
     else:
         channels, n_frames, duration = [], 1, 0.0
         draw_orders = (tuple(range(len(skel.slots))),)
-    motion = SpineMotion(anim_name or "setup", file, n_frames, tuple(channels), duration)
+    return (SpineMotion(anim_name or "setup", skel.path, n_frames, tuple(channels), duration),
+            draw_orders)
 
+
+def _role_parameters(skel: SkeletonData, bindings: Sequence[RoleBinding], role_channels: list,
+                     drawables: Sequence[tuple[Drawable, ...]], lookups: Sequence[dict],
+                     n_frames: int) -> list[Parameter]:
+    """The rig's parameters: one per role, with its range and setup value."""
     parameters = []
     for b in bindings:
         if b.slot is not None:
@@ -911,24 +888,7 @@ def load_spine(skeleton: str | Path, *, atlas: str | Path | None = None,
             if hi <= lo:
                 hi = lo + 1.0
             parameters.append(Parameter(b.parameter, lo, hi, float(setup), b.role))
-
-    stem = skel_stem(file)
-    rig = SpineRig(name or (anim_name and f"{stem}_{anim_name}") or stem, file,
-                   Canvas(1, 1, FPS, background), tuple(parameters), skel.bones, skel.slots,
-                   tuple(drawables), tuple(lookups), tuple(attachment_names), draw_orders,
-                   tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),
-                   tuple(dict.fromkeys(files)), skel.version, skin, anim_name, skel.iks,
-                   skel.transforms, cache, anim.deforms if anim is not None else (),
-                   anim.sequences if anim is not None else (), skel.paths)
-    if skel.physics:  # the smooth playback, simulated once from frame 0 (docs/spine.md)
-        try:
-            rig = replace(rig, physics=simulate(
-                skel.physics, anim.physics_resets if anim is not None else (),
-                skel.reference_scale, FPS, motion.channels, n_frames, rig.solve_world))
-        except PhysicsLimit as exc:
-            raise _physics_refusal(skel.physics[exc.index], exc, file) from None
-    rig = _place_on_canvas(rig, motion, canvas_size, origin, margin)
-    return SpineImport(rig, motion, skel, anim, warnings)
+    return parameters
 
 
 def _physics_refusal(c: PhysicsData, exc: PhysicsLimit, file: Path) -> SakugaError:
