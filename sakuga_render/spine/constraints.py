@@ -715,6 +715,12 @@ def _world_positions(c: PathData, shape: PathShape, all_w, spaces, position, tan
         path_length += seg[-1]
         curves.append(path_length)
         x1, y1 = w6[4], w6[5]
+    if c.position_mode == "fixed" and c.fixed_position_of_lengths:
+        # 3.x: a fixed position is along the editor's path length (the attachment's
+        # ``lengths``), stretched to the length the path has now
+        written = shape.lengths[curve_count - 1] if len(shape.lengths) >= curve_count else 0.0
+        if written != 0:
+            position *= path_length / written
     curve = segment = 0
     curve_length = 0.0
     segments: list[float] = []

@@ -149,6 +149,9 @@ class PathData(BonesToTarget, RotateXYMixes):
     rotate_mode: str = "tangent"  # tangent | chain | chainScale
     position: float = 0.0
     spacing: float = 0.0
+    #: 3.x runtimes: a fixed position along a constant-speed path is in the units of the path's
+    #: ``lengths`` as written, scaled to the path's current length
+    fixed_position_of_lengths: bool = False
 
 
 PATH_VALUES = ("position", "spacing", "mixRotate", "mixX", "mixY")

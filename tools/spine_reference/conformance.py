@@ -1,14 +1,10 @@
-"""Example-wide conformance: our bones and attachment vertices against spine-core 4.2.119.
+"""Example-wide conformance: our bones and attachment vertices against the runtime of each version.
 
 Run (needs Node.js and ``npm ci`` in this folder; not run in CI)::
 
     make spine-conformance EXAMPLES=/path/to/spine-runtimes/examples
-    python tools/spine_reference/conformance.py EXAMPLES|SKELETON.json|SKELETON.skel ...
-        [--only NAME ...] [--skin NAME] [--exports KOMA] [--spine-ts FILE] [--markdown]
-
-A binary ``.skel`` is read by the runtime's own ``SkeletonBinary`` of its version:
-spine-core 4.2.119 (4.2), 4.1.56 (4.1), or the official spine-ts 3.8 build
-(``spine-ts/build/spine-core.js`` of the spine-runtimes 3.8 branch, ``--spine-ts FILE``).
+    python tools/spine_reference/conformance.py EXAMPLES|SKELETON.json ... [--only NAME ...]
+        [--skin NAME] [--exports KOMA] [--markdown]
 
 For every ``EXAMPLES/*/export/*.json`` skeleton (with its atlas found as
 ``sakuga-render`` finds it: ``NAME.atlas``, for ``NAME-ess`` / ``NAME-pro`` also
@@ -129,21 +125,52 @@ def compare_animation(imp, frames: list[dict], name: str, animation: str,
     return res
 
 
-#: the official spine-ts 3.8 build (``spine-ts/build/spine-core.js`` of the 3.8 branch of
-#: spine-runtimes), for 3.8 binary skeletons (``--spine-ts``)
+#: ``--spine-runtimes GITDIR``: a spine-runtimes git directory holding the 3.7 / 3.8 branches,
+#: whose ``spine-ts/build/spine-core.js`` is the official runtime of those versions
+SPINE_RUNTIMES: list[Path] = []
+#: ``--spine-ts FILE``: a spine-ts 3.x build (``spine-ts/build/spine-core.js``) to use instead
 SPINE_TS: list[str] = []
+#: ``--runtime VERSION``: play every skeleton with that runtime instead of its own version's
+RUNTIME_OVERRIDE: list[str] = []
+
+
+def _spine_ts(version: str, tmp: Path) -> list[str]:
+    """``--spine-ts FILE`` for a 3.x runtime: its build taken out of the spine-runtimes git dir."""
+    if not version.startswith("3."):
+        return []
+    if SPINE_TS:
+        return ["--spine-ts", SPINE_TS[0]]
+    if not SPINE_RUNTIMES:
+        raise RuntimeError(f"a Spine {version} skeleton needs --spine-runtimes GITDIR or "
+                           f"--spine-ts FILE (the spine-ts {version} build is not on npm)")
+    out = tmp / f"spine-core-{version}.js"
+    done = subprocess.run(["git", f"--git-dir={SPINE_RUNTIMES[0]}", "show",
+                           f"{version}:spine-ts/build/spine-core.js"], capture_output=True)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr.decode(errors="replace").strip()[-200:])
+    out.write_bytes(done.stdout)
+    return ["--spine-ts", str(out)]
+
+
+def runtime_version(skeleton: Path) -> str:
+    """The runtime a skeleton is played with: its own editor version's (``--runtime`` overrides)."""
+    if RUNTIME_OVERRIDE:
+        return RUNTIME_OVERRIDE[0]
+    from sakuga_render.io.spine import read_skeleton
+    major, minor = read_skeleton(skeleton).version
+    return f"{major}.{minor}"
 
 
 def runtime_poses(skeleton: Path, atlas: Path, skin: str | None = None,
-                  runtime: str = "4.2") -> dict:
-    """``conformance.mjs``'s output for ``skeleton`` (spine-core ``runtime``, 4.2 or 4.1, or
-    spine-ts 3.8, playing every animation)."""
+                  version: str | None = None) -> dict:
+    """``conformance.mjs``'s output for ``skeleton``: the runtime of ``version`` (default: the
+    skeleton's own, `runtime_version`) playing every animation."""
+    version = version or runtime_version(skeleton)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ref.json"
         done = subprocess.run(["node", str(HERE / "conformance.mjs"), str(skeleton), str(atlas),
-                               str(out), *(["--skin", skin] if skin else []),
-                               "--runtime", runtime,
-                               *(["--spine-ts", SPINE_TS[0]] if runtime == "3.8" else [])],
+                               str(out), "--runtime", version, *_spine_ts(version, Path(tmp)),
+                               *(["--skin", skin] if skin else [])],
                               capture_output=True, text=True, cwd=HERE)
         if done.returncode != 0:
             raise RuntimeError(done.stderr.strip()[-200:])
@@ -207,11 +234,7 @@ def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
     if atlas is None:
         return [Result(name, "-", note="no atlas: the runtime's loader needs one")]
     try:
-        # a 4.1 or 3.8 binary with its own runtime (a SkeletonBinary reads only its version)
-        runtime = {(4, 1): "4.1", (3, 8): "3.8"}.get(skel.version, "4.2")
-        if runtime == "3.8" and not SPINE_TS:
-            return [Result(name, "-", note="a 3.8 skeleton needs --spine-ts FILE")]
-        ref = runtime_poses(path, atlas, skin, runtime)
+        ref = runtime_poses(path, atlas, skin)
     except RuntimeError as e:
         return [Result(name, "-", note=f"runtime failed: {e}")]
     results = []
@@ -248,14 +271,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", action="append", help="skeleton file stem(s) to check")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table at the end")
     p.add_argument("--skin", help="the skin to wear (default: the default skin)")
-    p.add_argument("--spine-ts", metavar="FILE",
-                   help="spine-ts/build/spine-core.js of the 3.8 branch, to play 3.8 skeletons")
     p.add_argument("--exports", type=int, metavar="KOMA", default=0,
                    help="instead export every animation on KOMA (spacing both) and compare "
                         "spine-core playing each export with the plan's poses")
+    p.add_argument("--runtime", metavar="VERSION",
+                   help="play every skeleton with this runtime (3.7, 3.8, 4.0-4.3; default: the "
+                        "skeleton's own version)")
+    p.add_argument("--spine-runtimes", type=Path, metavar="GITDIR",
+                   help="a spine-runtimes git directory, for the spine-ts 3.7 / 3.8 builds")
+    p.add_argument("--spine-ts", type=Path, metavar="FILE",
+                   help="instead, the spine-ts build (spine-ts/build/spine-core.js of the "
+                        "3.7 or 3.8 branch) to play 3.x skeletons with")
     args = p.parse_args(argv)
+    if args.spine_runtimes:
+        SPINE_RUNTIMES.append(args.spine_runtimes)
     if args.spine_ts:
-        SPINE_TS[:] = [str(Path(args.spine_ts).resolve())]
+        SPINE_TS.append(str(args.spine_ts.resolve()))
+    if args.runtime:
+        RUNTIME_OVERRIDE.append(args.runtime)
     files = [f for root in args.paths for f in (examples(root) if root.is_dir() else [root])
              if not args.only or f.stem in args.only]
     if not files:

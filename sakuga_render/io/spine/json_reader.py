@@ -39,6 +39,7 @@ from .binary import is_skel, read_skel
 from ...spine.bones import INHERIT_MODES, BoneLocal
 from ...spine.curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
                              bezier_from_normalised, unwrap_rotations)
+from .versions import DIALECTS, Dialect, dialect_of
 from ...spine.model import (ATTACHMENT_TYPES, BLEND_MODES, DARK, DRAW_ORDER, IK_VALUES, MIX_FIELDS,
                             PATH_VALUES, PHYSICS_VALUES, SEQUENCE_MODES, TRANSFORM_VALUES,
                             AnimationData, AttachmentData, BoneData, ConstraintData, DeformData,
@@ -87,11 +88,12 @@ def _version(doc: Node, file: Path) -> tuple[tuple[int, int], str]:
         else:
             version = (4, 1)
         text = ""
-    if version < (3, 7) or version[0] >= 5:
-        raise SchemaError(f"skeleton.spine '{text}': Spine {version[0]}.{version[1]} files are "
-                          "not supported (3.7, 3.8 and 4.x are); export the skeleton again from "
-                          "Spine 3.8 or 4.x", file=file)
+    dialect_of(version, text, file)  # refuses a version without a dialect, naming it
     return version, text
+
+
+def _dialect(skel: SkeletonData) -> Dialect:
+    return DIALECTS[skel.version]
 
 
 def _json_text(value: Any) -> str:
@@ -113,9 +115,9 @@ def _unique_names(nodes: list[Node], what: str, file: Path) -> dict[str, Node]:
 
 # -- the skeleton ---------------------------------------------------------------------------
 
-#: The top-level fields of a Spine skeleton JSON (3.7 to 4.2).
+#: The top-level fields of a Spine skeleton JSON (3.7 to 4.3).
 SPINE_TOP_LEVEL = ("skeleton", "bones", "slots", "ik", "transform", "path", "physics", "skins",
-                   "events", "animations")
+                   "events", "animations", "constraints")
 
 
 def _check_is_spine(doc: Node, path: Path) -> None:
@@ -161,7 +163,12 @@ def read_skeleton(path: str | Path) -> SkeletonData:
     by_name = _unique_names(bone_nodes, "bone", path)
     index = {name: i for i, name in enumerate(by_name)}
     bones: list[BoneData] = []
-    inherit_key = "inherit" if version >= (4, 2) else "transform"
+    dialect = DIALECTS[version]
+    if doc.has("constraints"):
+        raise doc.node("constraints", "array").error(
+            f"is Spine 4.3's list of constraints, but skeleton.spine says {version_text or '?'}; "
+            "export the skeleton again")
+    inherit_key = dialect.inherit_key
     for i, (name, n) in enumerate(by_name.items()):
         parent = n.get("parent", "string", None, nullable=True)
         pidx = -1
@@ -204,9 +211,9 @@ def read_skeleton(path: str | Path) -> SkeletonData:
 
     skins = _read_skins(doc, path, slot_index, index, issues)
 
-    iks = _read_iks(doc, path, index, version)
-    transforms = _read_transforms(doc, path, index, version)
-    paths = _read_paths(doc, path, index, slot_index, version)
+    iks = _read_iks(doc, path, index)
+    transforms = _read_transforms(doc, path, index, dialect)
+    paths = _read_paths(doc, path, index, slot_index, dialect)
     physics = _read_physics(doc, path, index)
     reference_scale = 100.0
     if doc.has("skeleton"):
@@ -265,13 +272,14 @@ def _constraint_bones(n: Node, bone_index: dict[str, int], targets: dict[str, in
     return {"bones": bones, "target": target}
 
 
-def _mixes(n: Node, four: bool, count: int) -> tuple[float, ...]:
+def _mixes(n: Node, split: bool, count: int) -> tuple[float, ...]:
     """The mixes of a transform (``count`` 6) or path (3) constraint, or of one key of its mix
-    timeline: the first ``count`` of `TRANSFORM_VALUES`. 4.x: ``mixY`` defaults to ``mixX``,
-    ``mixScaleY`` to ``mixScaleX``; 3.x: one mix for both axes of translate and scale."""
+    timeline: the first ``count`` of `TRANSFORM_VALUES`. ``split`` (4.x, `Dialect.split_mixes`):
+    ``mixY`` defaults to ``mixX``, ``mixScaleY`` to ``mixScaleX``; 3.x: one mix for both axes
+    of translate and scale."""
     scales = count > 3
     mixes: tuple[float, ...]
-    if four:
+    if split:
         x = _number(n, "mixX", 1.0)
         sx = _number(n, "mixScaleX", 1.0) if scales else 1.0
         mixes = (_number(n, "mixRotate", 1.0), x, _number(n, "mixY", x))
@@ -286,9 +294,9 @@ def _mixes(n: Node, four: bool, count: int) -> tuple[float, ...]:
     return mixes
 
 
-def _mix_fields(n: Node, four: bool, count: int) -> dict[str, Any]:
+def _mix_fields(n: Node, split: bool, count: int) -> dict[str, Any]:
     """A transform (``count`` 6) or path (3) constraint's `_mixes` as keyword arguments."""
-    return dict(zip(MIX_FIELDS, _mixes(n, four, count)))
+    return dict(zip(MIX_FIELDS, _mixes(n, split, count)))
 
 
 def _read_physics(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[PhysicsData, ...]:
@@ -314,22 +322,23 @@ def _read_physics(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[Ph
 
 
 def _read_paths(doc: Node, file: Path, bone_index: dict[str, int], slot_index: dict[str, int],
-                version) -> tuple[PathData, ...]:
+                dialect: Dialect) -> tuple[PathData, ...]:
     out = []
     for n in _constraint_nodes(doc, "path"):
         bones = _constraint_bones(n, bone_index, slot_index, file, None, "slot")
-        mixes = _mix_fields(n, version[0] >= 4, 3)
+        mixes = _mix_fields(n, dialect.split_mixes, 3)
         out.append(_constraint(PathData, n, lambda n: dict(
             position_mode=one_of(n, "positionMode", ["percent", "fixed"], "percent"),
             spacing_mode=one_of(n, "spacingMode", ["length", "fixed", "percent", "proportional"],
                                 "length"),
             rotate_mode=one_of(n, "rotateMode", ["tangent", "chain", "chainScale"], "tangent"),
             offset_rotation=_number(n, "rotation", 0.0), position=_number(n, "position", 0.0),
-            spacing=_number(n, "spacing", 0.0)), **bones, **mixes))
+            spacing=_number(n, "spacing", 0.0)), **bones, **mixes,
+            fixed_position_of_lengths=dialect.fixed_path_position_of_lengths))
     return tuple(out)
 
 
-def _read_iks(doc: Node, file: Path, bone_index: dict[str, int], version) -> tuple[IkData, ...]:
+def _read_iks(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[IkData, ...]:
     out = []
     parents = {i: p for i, p in enumerate(_parents(doc, bone_index))}
     for n in _constraint_nodes(doc, "ik"):
@@ -359,12 +368,12 @@ def _parents(doc: Node, bone_index: dict[str, int]) -> list[int]:
     return out
 
 
-def _read_transforms(doc: Node, file: Path, bone_index: dict[str, int], version
+def _read_transforms(doc: Node, file: Path, bone_index: dict[str, int], dialect: Dialect
                      ) -> tuple[TransformData, ...]:
     out = []
     for n in _constraint_nodes(doc, "transform"):
         bones = _constraint_bones(n, bone_index, bone_index, file, ())
-        mixes = _mix_fields(n, version[0] >= 4, 6)
+        mixes = _mix_fields(n, dialect.split_mixes, 6)
         out.append(_constraint(TransformData, n, lambda n: dict(
             local=bool(n.get("local", "boolean", False)),
             relative=bool(n.get("relative", "boolean", False)),
@@ -533,11 +542,6 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
 
 # -- animations -----------------------------------------------------------------------------
 
-_BONE_TIMELINES_3 = {"rotate": ("rotation",), "translate": ("x", "y"), "scale": ("scaleX", "scaleY"),
-                     "shear": ("shearX", "shearY")}
-_BONE_TIMELINES_4 = {**_BONE_TIMELINES_3, "translatex": ("x",), "translatey": ("y",),
-                     "scalex": ("scaleX",), "scaley": ("scaleY",), "shearx": ("shearX",),
-                     "sheary": ("shearY",)}
 _PROPERTY_DEFAULTS = {"rotation": 0.0, "x": 0.0, "y": 0.0, "scaleX": 1.0, "scaleY": 1.0,
                       "shearX": 0.0, "shearY": 0.0}
 
@@ -615,7 +619,7 @@ class _Timeline:
                 out.append(STEPPED_CURVE)
             elif c == "linear":
                 out.append(LINEAR_CURVE)
-            elif self.skel.is_4x:
+            elif not _dialect(self.skel).normalised_curves:
                 if not (isinstance(c, list) and len(c) >= 4 * count):
                     raise Node(c, kn.file, where).error(
                         f"expected \"stepped\" or {4 * count} numbers (cx1, cy1, cx2, cy2 for "
@@ -648,21 +652,27 @@ def read_json_animation(skel: SkeletonData, name: str) -> AnimationData:
     channels: dict[Target, SpineChannel] = {}
     bones = {b.name: (i, b) for i, b in enumerate(skel.bones)}
     slots = {s.name: (i, s) for i, s in enumerate(skel.slots)}
-    four = skel.is_4x
+    dialect = _dialect(skel)
 
     def put(ch: SpineChannel) -> None:
         channels.pop(ch.target, None)  # a later timeline of the same value wins, as when applied
         channels[ch.target] = ch
 
+    for section in an.value:
+        if section not in dialect.animation_sections:
+            issues.append(Issue(an.child_path(section), f"is not an animation field of Spine "
+                                f"{skel.version[0]}.{skel.version[1]} JSON (ignored; the fields are "
+                                f"{', '.join(dialect.animation_sections)})", True,
+                                "unknown animation field"))
     if an.has("bones"):
         bn_all = an.node("bones", "object")
-        table = _BONE_TIMELINES_4 if four else _BONE_TIMELINES_3
+        table = dialect.bone_timelines or {}
         for bone_name in bn_all.value:
             bnode = _of_skeleton(bn_all, bone_name, "object", bones, "a bone")
             _, bone = bones[bone_name]
             for tl_name in bnode.value:
                 tnode = bnode.node(tl_name, "array")
-                if tl_name == "inherit" and four:
+                if tl_name == "inherit" and dialect.inherit_timeline:
                     tl = _Timeline(skel, tnode, ("inherit",), (0.0,))
                     modes = [one_of(kn, "inherit", list(INHERIT_MODES), "normal") for kn in tl.keys]
                     put(_stepped_channel(Target("bone", bone_name, "inherit"), tl.times,
@@ -677,7 +687,7 @@ def read_json_animation(skel: SkeletonData, name: str) -> AnimationData:
                 props = table[tl_name]
                 vkeys: tuple[str, ...]
                 if tl_name == "rotate":
-                    vkeys = ("value",) if four else ("angle",)
+                    vkeys = (dialect.rotate_key,)
                 elif len(props) == 2:
                     vkeys = ("x", "y")
                 else:
@@ -686,7 +696,7 @@ def read_json_animation(skel: SkeletonData, name: str) -> AnimationData:
                 tl = _Timeline(skel, tnode, vkeys, (default,) * len(vkeys))
                 for j, prop in enumerate(props):
                     raw = tl.values(j)
-                    if prop == "rotation" and not four:
+                    if prop == "rotation" and dialect.is_3x:  # the short way round
                         raw = unwrap_rotations(raw)
                     setup = getattr(bone.setup, prop)
                     if prop.startswith("scale"):
@@ -720,7 +730,7 @@ def read_json_animation(skel: SkeletonData, name: str) -> AnimationData:
                                          [float(table_names.index(nm)) for nm in names],
                                          float(table_names.index(slot.attachment)), tnode.path))
                     continue
-                colour_layout = _colour_timeline(tl_name, four)
+                colour_layout = (dialect.colour_timelines or {}).get(tl_name)
                 if colour_layout is None:
                     what = ("is a sequence timeline (not supported: use an attachment timeline)"
                             if tl_name == "sequence" else
@@ -813,11 +823,14 @@ def _sequence_timeline(skel: SkeletonData, tnode: Node, skin: str, slot: int, ke
 
 def _deform_timelines(skel: SkeletonData, an: Node, issues: list[Issue],
                       sequences: list | None = None) -> list[DeformData]:
-    """Deform timelines: 4.x ``attachments.SKIN.SLOT.ATTACHMENT.deform``, 3.x
-    ``deform.SKIN.SLOT.ATTACHMENT``; 4.x sequence timelines go to ``sequences``."""
+    """Deform timelines: 4.1+ ``attachments.SKIN.SLOT.ATTACHMENT.deform``, 3.x and 4.0
+    ``deform.SKIN.SLOT.ATTACHMENT`` (`Dialect.deform_section`); 4.1+ sequence timelines go to
+    ``sequences``."""
     sequences = [] if sequences is None else sequences
     out: list[DeformData] = []
-    key = "attachments" if skel.is_4x else "deform"
+    dialect = _dialect(skel)
+    key = dialect.deform_section
+    nested = key == "attachments"  # 4.1+: ATTACHMENT.deform and ATTACHMENT.sequence
     if not an.has(key):
         return out
     slots = {s.name: i for i, s in enumerate(skel.slots)}
@@ -828,7 +841,7 @@ def _deform_timelines(skel: SkeletonData, an: Node, issues: list[Issue],
         for slot in sk.value:
             sn = _of_skeleton(sk, slot, "object", slots, "a slot")
             for att in sn.value:
-                if skel.is_4x:
+                if nested:
                     an_ = sn.node(att, "object")
                     for tl_name in an_.value:
                         if tl_name == "sequence":
@@ -855,7 +868,7 @@ def _deform_timelines(skel: SkeletonData, an: Node, issues: list[Issue],
                     keys.append((int(kn.get("offset", "integer", 0)), vals))
                 # the curves interpolate the key fraction: values 0 -> 1 on every segment
                 curves = tl.curves(0, 1, [0.0 if i % 2 == 0 else 1.0 for i in range(len(keys))])
-                if not skel.is_4x:
+                if dialect.normalised_curves:
                     curves = tuple(_fraction_curve(c, tl.times, i) for i, c in enumerate(curves))
                 out.append(DeformData(skin, slots[slot], att, tuple(tl.times), tuple(keys),
                                       curves, tnode.path))
@@ -904,11 +917,13 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
     """IK and transform constraint timelines as channels ``Target("ik" | "transform", NAME,
     VALUE)`` (`IK_VALUES`, `TRANSFORM_VALUES`); the values are absolute (not offsets from the
     setup pose), flags are stepped: ``bendPositive`` +1/-1, ``compress``/``stretch`` 0/1."""
-    four = skel.is_4x
+    dialect = _dialect(skel)
+    split = dialect.split_mixes
     for key, table in (("ik", skel.iks), ("transform", skel.transforms), ("path", skel.paths)):
-        if not an.has(key):
+        section = dialect.path_section if key == "path" else key  # 3.7: "paths"
+        if not an.has(section):
             continue
-        all_tl = an.node(key, "object")
+        all_tl = an.node(section, "object")
         by_name = {c.name: c for c in table}
         for cname in all_tl.value:
             what = {"ik": "an IK constraint", "transform": "a transform constraint",
@@ -924,7 +939,7 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
             tl = _Timeline(skel, tnode, (), ())
             if isinstance(c, TransformData):
                 _curve_channels(put, tl, key, cname, TRANSFORM_VALUES,
-                                _columns([_mixes(kn, four, 6) for kn in tl.keys], 6),
+                                _columns([_mixes(kn, split, 6) for kn in tl.keys], 6),
                                 transform_setup(c))
                 continue
             assert isinstance(c, IkData)
@@ -944,20 +959,20 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
 def _path_timelines(skel: SkeletonData, node: Node, c: PathData, put) -> None:
     """A path constraint's ``position``, ``spacing`` and ``mix`` timelines (absolute)."""
     setup = dict(zip(PATH_VALUES, path_setup(c)))
-    four = skel.is_4x
+    dialect = _dialect(skel)
     for tl_name in node.value:
         tnode = node.node(tl_name, "array")
         if not tnode.value:
             continue
         tl = _Timeline(skel, tnode, (), ())
         if tl_name in ("position", "spacing"):
-            vkey = "value" if four else tl_name
+            vkey = dialect.path_value_key or tl_name
             _curve_channels(put, tl, "path", c.name, (tl_name,),
                             [[_number(kn, vkey, 0.0) for kn in tl.keys]], (setup[tl_name],))
         elif tl_name == "mix":
             props = PATH_VALUES[2:]
             _curve_channels(put, tl, "path", c.name, props,
-                            _columns([_mixes(kn, four, 3) for kn in tl.keys], 3),
+                            _columns([_mixes(kn, dialect.split_mixes, 3) for kn in tl.keys], 3),
                             [setup[p] for p in props])
         else:
             raise tnode.error(f"is an unknown path constraint timeline '{tl_name}' (expected "
@@ -1009,15 +1024,6 @@ def _physics_timelines(skel: SkeletonData, an: Node, put, issues: list[Issue],
     for c in skel.physics:
         put(_time_channel(Target("physics", c.name, "time"), run, 0.0, f"physics.{c.name}"))
     return tuple(resets)
-
-
-def _colour_timeline(name: str, four: bool) -> tuple[str, str, bool, int] | None:
-    """``(key field, components, has a dark colour, values per key)`` of a colour timeline."""
-    if four:
-        return {"rgba": ("color", "rgba", False, 4), "rgb": ("color", "rgb", False, 3),
-                "alpha": ("value", "a", False, 1), "rgba2": ("light", "rgba", True, 7),
-                "rgb2": ("light", "rgb", True, 6)}.get(name)
-    return {"color": ("color", "rgba", False, 4), "twoColor": ("light", "rgba", True, 7)}.get(name)
 
 
 def _draw_order(kn: Node, skel: SkeletonData, slots: dict) -> tuple[int, ...]:

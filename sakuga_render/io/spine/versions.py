@@ -1,0 +1,131 @@
+"""What each Spine editor version writes differently in its skeleton JSON: one `Dialect` each.
+
+The JSON reader (`sakuga_render.io.spine.json_reader`) reads every version
+with the same code; wherever versions differ it asks the file's `Dialect`
+(chosen by `dialect_of` from ``skeleton.spine``), so each difference is
+stated here once:
+
+========  ===============================================================
+3.7       skins as a dict ``{skin: {slot: {key: attachment}}}``; curves
+          ``[c1, c2, c3, c4]`` (normalised); path timelines under
+          ``paths``
+3.8       skins as a list; curves ``curve: c1`` with ``c2``, ``c3``,
+          ``c4`` beside it; path timelines under ``path``
+3.x       rotate keys ``angle`` turning the short way; ``rotateMix`` /
+          ``translateMix`` / ``scaleMix`` / ``shearMix``; ``color`` and
+          ``twoColor`` slot timelines; ``deform.SKIN.SLOT.ATTACHMENT``
+          with curves over the key fraction; path keys ``position`` /
+          ``spacing``; a fixed position on a constant-speed path is
+          scaled from the written ``lengths`` to the path's length
+4.0       Bezier control points per value (absolute); ``value`` keys;
+          per-axis bone timelines; ``mixRotate``, ``mixX``, ``mixY``...;
+          ``rgba``, ``rgb``, ``alpha``, ``rgba2``, ``rgb2``; deform
+          timelines still under ``deform.SKIN.SLOT.ATTACHMENT``
+4.1       deform and sequence timelines under
+          ``attachments.SKIN.SLOT.ATTACHMENT.deform`` / ``.sequence``
+4.2       ``inherit`` (was ``transform``) and its timeline; physics
+          constraints and timelines; ``referenceScale``
+========  ===============================================================
+
+Spine 4.3 (one ``constraints`` list with a ``type`` per constraint, sliders)
+is recognised and refused with a message naming it; so is any version
+before 3.7 or after 4.3.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from ...errors import SchemaError
+
+_BONE_3 = {"rotate": ("rotation",), "translate": ("x", "y"), "scale": ("scaleX", "scaleY"),
+           "shear": ("shearX", "shearY")}
+_BONE_4 = {**_BONE_3, "translatex": ("x",), "translatey": ("y",), "scalex": ("scaleX",),
+           "scaley": ("scaleY",), "shearx": ("shearX",), "sheary": ("shearY",)}
+#: colour timelines: name -> (key field, components, has a dark colour, values per key)
+_COLOUR_3 = {"color": ("color", "rgba", False, 4), "twoColor": ("light", "rgba", True, 7)}
+_COLOUR_4 = {"rgba": ("color", "rgba", False, 4), "rgb": ("color", "rgb", False, 3),
+             "alpha": ("value", "a", False, 1), "rgba2": ("light", "rgba", True, 7),
+             "rgb2": ("light", "rgb", True, 6)}
+_TOP_LEVEL = ("skeleton", "bones", "slots", "ik", "transform", "path", "skins", "events",
+              "animations")
+
+
+@dataclass(frozen=True)
+class Dialect:
+    """One editor version's JSON layout (see the module docstring)."""
+
+    version: tuple[int, int]
+    skins_as_dict: bool = False
+    #: ``"array"`` (3.7 ``[c1..c4]``), ``"c2c3c4"`` (3.8) or ``"per value"`` (4.x absolute points)
+    curves: str = "per value"
+    inherit_key: str = "transform"
+    #: the key of a rotate timeline's value (3.x ``angle``); 3.x turns the short way between keys
+    rotate_key: str = "value"
+    bone_timelines: dict | None = None
+    colour_timelines: dict | None = None
+    split_mixes: bool = True  # mixRotate, mixX, mixY... (3.x: rotateMix, translateMix...)
+    path_section: str = "path"  # the animation's path constraint timelines
+    #: the value key of ``position`` / ``spacing`` path keys (None: the timeline's name)
+    path_value_key: str | None = "value"
+    #: deform timelines: ``"deform"`` (deform.SKIN.SLOT.ATTACHMENT) or ``"attachments"``
+    #: (attachments.SKIN.SLOT.ATTACHMENT.deform, with sequence timelines beside them)
+    deform_section: str = "attachments"
+    physics: bool = False
+    inherit_timeline: bool = False
+    #: 3.x: a fixed path position along a constant-speed path is scaled from the written
+    #: lengths to the path's length (`PathData.fixed_position_of_lengths`)
+    fixed_path_position_of_lengths: bool = False
+
+    @property
+    def is_3x(self) -> bool:
+        return self.version[0] == 3
+
+    @property
+    def normalised_curves(self) -> bool:
+        """Curves written between each key's values (3.x), not as absolute control points."""
+        return self.curves != "per value"
+
+    @property
+    def top_level(self) -> tuple[str, ...]:
+        return _TOP_LEVEL + (("physics",) if self.physics else ())
+
+    @property
+    def animation_sections(self) -> tuple[str, ...]:
+        """The fields an animation may have (``events`` change no pose: read, not drawn)."""
+        out = ("bones", "slots", "ik", "transform", self.path_section, self.deform_section,
+               "drawOrder", "draworder", "events")
+        return out + (("physics",) if self.physics else ())
+
+
+_38 = Dialect((3, 8), curves="c2c3c4", rotate_key="angle", bone_timelines=_BONE_3,
+              colour_timelines=_COLOUR_3, split_mixes=False, path_value_key=None,
+              deform_section="deform", fixed_path_position_of_lengths=True)
+_41 = Dialect((4, 1), bone_timelines=_BONE_4, colour_timelines=_COLOUR_4)
+DIALECTS = {
+    (3, 7): replace(_38, version=(3, 7), skins_as_dict=True, curves="array", path_section="paths"),
+    (3, 8): _38,
+    (4, 0): replace(_41, version=(4, 0), deform_section="deform"),
+    (4, 1): _41,
+    (4, 2): replace(_41, version=(4, 2), inherit_key="inherit", physics=True,
+                    inherit_timeline=True),
+}
+KNOWN = ", ".join(f"{a}.{b}" for a, b in DIALECTS)
+
+
+def dialect_of(version: tuple[int, int], text: str, file: Path | str) -> Dialect:
+    """The dialect of a file of editor ``version`` (``text``: ``skeleton.spine`` as written);
+    a version without one is refused naming it."""
+    if version in DIALECTS:
+        return DIALECTS[version]
+    name = f"Spine {version[0]}.{version[1]}"
+    if version == (4, 3):
+        why = (f"{name} JSON (its one 'constraints' list with a 'type' per constraint, sliders) "
+               "is not read yet")
+    elif version < (3, 7):
+        why = f"{name} files are not supported"
+    else:
+        why = f"{name} is a version this reader does not know"
+    raise SchemaError(f"skeleton.spine '{text}': {why} ({KNOWN} are); export the skeleton again "
+                      "from one of those", file=file)

@@ -1,0 +1,159 @@
+"""Small skeletons in the JSON of one editor version each, where that version's layout differs,
+with reference poses from the official runtime of that version.
+
+``path37.json``
+    Spine 3.7: path constraints (open constant-speed and closed weighted
+    variable-speed paths; ``rotateMix`` / ``translateMix``) whose timelines
+    are under the animation's ``paths`` (3.8 on: ``path``), keys ``position``
+    / ``spacing`` / ``rotateMix``, curves as ``[c1, c2, c3, c4]``, skins as a
+    dict, rotate keys ``angle``.
+``deform40.json``
+    Spine 4.0: meshes (unweighted, weighted, linked) with deform timelines
+    under ``deform.SKIN.SLOT.ATTACHMENT`` (4.1 on: ``attachments...deform``)
+    and 4.x curves (absolute control points).
+
+Both use the loose images of ``tests/spine/images`` through ``versions.atlas``
+(one page per image, the 3.x atlas syntax every runtime reads), which this
+script writes too. References (``tests/spine/reference/NAME_runtime.json``,
+committed) are written by ``tools/spine_reference/conformance.mjs`` with the
+runtime of the skeleton's version; the 3.7 runtime is the official spine-ts
+3.7 build, taken out of a spine-runtimes git directory::
+
+    python tests/spine/make_versions.py --spine-runtimes /path/to/spine-runtimes.git
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+TOOLS = HERE.parent.parent / "tools" / "spine_reference"
+sys.path.insert(0, str(HERE))
+from make_rigs import mesh_doc  # noqa: E402
+
+ATLAS = "versions.atlas"
+_IMAGES = ("arm_upper", "torso", "torso_alt")
+
+
+def path37_doc() -> dict:
+    bones = [{"name": "root"}, {"name": "base", "parent": "root", "y": 20, "rotation": 5},
+             {"name": "ring", "parent": "root", "x": 120, "y": 80, "rotation": 20},
+             {"name": "ring2", "parent": "ring", "x": 30, "rotation": 10}]
+    for chain, n in (("a", 4), ("b", 3), ("c", 2)):
+        parent = "root"
+        for k in range(n):
+            bones.append({"name": f"{chain}{k}", "parent": parent, "x": 0 if k == 0 else 25,
+                          "length": 25 if k < n - 1 else 20})
+            parent = f"{chain}{k}"
+    ring = []
+    for k in range(6):  # a closed path over two bones (weighted), 2 curves
+        a = 2 * math.pi * k / 6
+        x, y = round(40 * math.cos(a), 3), round(30 * math.sin(a), 3)
+        ring += [2, 2, x, y, 0.6, 3, x - 30, y, 0.4]
+    slots = [{"name": "track", "bone": "base", "attachment": "track"},
+             {"name": "ring", "bone": "ring", "attachment": "ring"}]
+    slots += [{"name": b["name"], "bone": b["name"], "attachment": "arm_upper"}
+              for b in bones if b["name"][0] in "abc" and len(b["name"]) == 2]
+    skin = {"track": {"track": {"type": "path", "vertexCount": 9, "lengths": [80.0, 160.0, 250.0],
+                                "vertices": [-40, 0, -20, 0, 0, 10, 20, 20, 40, 60, 60, 70, 80,
+                                             80, 100, 60, 130, 40]}},
+            "ring": {"ring": {"type": "path", "vertexCount": 6, "closed": True,
+                              "constantSpeed": False, "lengths": [95.0, 190.0],
+                              "vertices": ring}}}
+    for s in slots[2:]:
+        skin[s["name"]] = {"arm_upper": {"x": 12, "scaleX": 0.5, "width": 56, "height": 18}}
+    paths = [
+        {"name": "pa", "order": 0, "bones": ["a0", "a1", "a2", "a3"], "target": "track",
+         "position": 0.1, "spacing": 2, "rotateMix": 0.9},
+        {"name": "pb", "order": 1, "bones": ["b0", "b1", "b2"], "target": "ring",
+         "spacingMode": "percent", "rotateMode": "chainScale", "spacing": 0.3, "rotation": 15},
+        {"name": "pc", "order": 2, "bones": ["c0", "c1"], "target": "track",
+         "positionMode": "fixed", "spacingMode": "fixed", "rotateMode": "chain",
+         "position": 30, "spacing": 40, "translateMix": 0.7},
+    ]
+    anim = {"bones": {"base": {"rotate": [{"time": 0, "angle": 0}, {"time": 2, "angle": 25}]},
+                      "ring2": {"rotate": [{"time": 0, "angle": 0}, {"time": 1, "angle": 40},
+                                           {"time": 2, "angle": 0}]}},
+            "paths": {"pa": {"position": [{"time": 0, "position": 0.1,
+                                           "curve": [0.25, 0, 0.75, 1]},
+                                          {"time": 2, "position": 1.2}],
+                             "spacing": [{"time": 0, "spacing": 2},
+                                         {"time": 1, "spacing": 10}, {"time": 2, "spacing": 0}],
+                             "mix": [{"time": 0, "rotateMix": 0.9},
+                                     {"time": 1, "rotateMix": 0.3, "translateMix": 0.5},
+                                     {"time": 2}]},
+                      "pc": {"position": [{"time": 0.5, "position": 30, "curve": "stepped"},
+                                          {"time": 1.5, "position": 90}]}}}
+    return {"skeleton": {"hash": "path37", "spine": "3.7.94", "images": "./images/"},
+            "bones": bones, "slots": slots, "path": paths, "skins": {"default": skin},
+            "animations": {"move": anim}}
+
+
+def deform40_doc() -> dict:
+    """`make_rigs.mesh_doc` in Spine 4.0's layout: deform timelines under ``deform``."""
+    doc = mesh_doc()
+    doc["skeleton"] = {"hash": "deform40", "spine": "4.0.64", "images": "./images/"}
+    anim = doc["animations"]["move"]
+    anim["deform"] = {skin: {slot: {att: tl["deform"] for att, tl in atts.items()}
+                             for slot, atts in slots.items()}
+                      for skin, slots in anim.pop("attachments").items()}
+    return doc
+
+
+RIGS = {"path37": (path37_doc, "3.7"), "deform40": (deform40_doc, "4.0")}
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    b = path.read_bytes()
+    return int.from_bytes(b[16:20], "big"), int.from_bytes(b[20:24], "big")
+
+
+def atlas_text() -> str:
+    """One page per image (the whole image one region), in the 3.x atlas syntax."""
+    out = []
+    for name in _IMAGES:
+        w, h = _png_size(HERE / "images" / f"{name}.png")
+        out += ["", f"images/{name}.png", f"size: {w},{h}", "format: RGBA8888",
+                "filter: Linear,Linear", "repeat: none", name, "  rotate: false", "  xy: 0, 0",
+                f"  size: {w}, {h}", f"  orig: {w}, {h}", "  offset: 0, 0", "  index: -1"]
+    return "\n".join(out) + "\n"
+
+
+def write(spine_runtimes: Path | None) -> None:
+    (HERE / ATLAS).write_text(atlas_text())
+    for name, (make, version) in RIGS.items():
+        (HERE / f"{name}.json").write_text(json.dumps(make(), indent=1) + "\n")
+        if version.startswith("3.") and spine_runtimes is None:
+            print(f"make_versions.py: {name}: no --spine-runtimes, reference not written",
+                  file=sys.stderr)
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            extra = []
+            if version.startswith("3."):
+                build = Path(tmp) / "spine-core.js"
+                build.write_bytes(subprocess.run(
+                    ["git", f"--git-dir={spine_runtimes}", "show",
+                     f"{version}:spine-ts/build/spine-core.js"], check=True,
+                    capture_output=True).stdout)
+                extra = ["--spine-ts", str(build)]
+            out = HERE / "reference" / f"{name}_runtime.json"
+            subprocess.run(["node", str(TOOLS / "conformance.mjs"), str(HERE / f"{name}.json"),
+                            str(HERE / ATLAS), str(out), "--runtime", version, *extra],
+                           check=True, cwd=TOOLS)
+            ref = json.loads(out.read_text())
+            if version.startswith("3."):  # the build, not the temporary file, names the runtime
+                ref["package"] = f"spine-ts {version} (spine-runtimes {version}:spine-ts/build)"
+            out.write_text(json.dumps(ref) + "\n")
+
+
+if __name__ == "__main__":
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--spine-runtimes", type=Path, metavar="GITDIR",
+                   help="a spine-runtimes git directory (the 3.7 runtime: spine-ts's build)")
+    write(p.parse_args().spine_runtimes)

@@ -1,0 +1,126 @@
+"""One JSON dialect per Spine editor version (`sakuga_render.io.spine.versions`), checked against
+the official runtime of that version on small skeletons written in its layout.
+
+``tests/spine/make_versions.py`` writes the skeletons and, with
+``tools/spine_reference/conformance.mjs``, their reference poses from the
+runtime of their version (spine-ts 3.7 for ``path37``, spine-core 4.0 for
+``deform40``); the comparison is the tool's own (`conformance.compare_animation`:
+every bone's world transform and every shown attachment's world vertices at
+every 24 fps frame).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from sakuga_render.errors import SakugaError
+from sakuga_render.io.spine import load_spine, read_skeleton
+from sakuga_render.io.spine.versions import DIALECTS
+
+ROOT = Path(__file__).resolve().parent.parent
+FIX = ROOT / "tests" / "spine"
+sys.path.insert(0, str(ROOT / "tools" / "spine_reference"))
+from conformance import compare_animation  # noqa: E402
+
+TOLERANCE_PX = 1e-4
+
+
+@pytest.mark.parametrize("name, version", [("path37", (3, 7)), ("deform40", (4, 0))])
+def test_each_version_matches_its_own_runtime(name, version):
+    ref = json.loads((FIX / "reference" / f"{name}_runtime.json").read_text())
+    assert ref["package"].startswith("spine-ts 3.7" if version == (3, 7)
+                                     else "@esotericsoftware/spine-core@4.0")
+    assert read_skeleton(FIX / f"{name}.json").version == version
+    for anim, frames in ref["animations"].items():
+        imp = load_spine(FIX / f"{name}.json", atlas=FIX / "versions.atlas", animation=anim,
+                         canvas_size=(64, 64), origin=(0, 0))
+        assert not imp.warnings
+        res = compare_animation(imp, frames, name, anim)
+        assert res.frames == 49
+        assert res.bone_err < TOLERANCE_PX, (anim, res.bone_err)
+        assert res.vertex_err < TOLERANCE_PX, (anim, res.vertex_err)
+        assert res.attachment_mismatches == 0
+
+
+def test_the_rigs_move_what_their_version_reads_differently():
+    """The 3.7 path timelines (``paths``) and the 4.0 deform timelines (``deform``) are read:
+    without them the runtime's poses are far away."""
+    path37 = load_spine(FIX / "path37.json", atlas=FIX / "versions.atlas")
+    assert {c.target.kind for c in path37.motion.channels} >= {"path"}
+    deform40 = load_spine(FIX / "deform40.json", atlas=FIX / "versions.atlas")
+    assert len(deform40.rig.deforms) == 3
+
+
+def _write(tmp_path: Path, doc: dict, name: str = "s.json") -> Path:
+    path = tmp_path / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_a_section_of_another_version_is_named_not_dropped(tmp_path):
+    """A 3.8 file with 3.7's ``paths`` (or any field an animation of its version does not
+    have) is refused with the field named; --skip-unsupported renders without it, saying so."""
+    doc = json.loads((FIX / "path37.json").read_text())
+    doc["skeleton"]["spine"] = "3.8.99"
+    doc["skins"] = [{"name": "default", "attachments": doc["skins"]["default"]}]
+    for tl in doc["animations"]["move"]["paths"]["pa"].values():
+        for key in tl:
+            if isinstance(key.get("curve"), list):  # 3.8 curves: c1 with c2, c3, c4 beside
+                c1, c2, c3, c4 = key["curve"]
+                key.update(curve=c1, c2=c2, c3=c3, c4=c4)
+    path = _write(tmp_path, doc)
+    with pytest.raises(SakugaError) as e:
+        load_spine(path, atlas=FIX / "versions.atlas")
+    assert str(e.value).startswith(
+        f"{path}: animations.move.paths is not an animation field of Spine 3.8 JSON (ignored; "
+        "the fields are bones, slots, ik, transform, path, deform, drawOrder, draworder, events)")
+    imp = load_spine(path, atlas=FIX / "versions.atlas", skip_unsupported=True)
+    assert any("skipped: animations.move.paths is not an animation field" in w
+               for w in imp.warnings)
+    doc["animations"]["move"]["path"] = doc["animations"]["move"].pop("paths")
+    fixed = load_spine(_write(tmp_path, doc, "t.json"), atlas=FIX / "versions.atlas")
+    assert not fixed.warnings and any(c.target.kind == "path" for c in fixed.motion.channels)
+
+
+@pytest.mark.parametrize("spine, message", [
+    ("4.3.39", "skeleton.spine '4.3.39': Spine 4.3 JSON (its one 'constraints' list with a "
+               "'type' per constraint, sliders) is not read yet (3.7, 3.8, 4.0, 4.1, 4.2 are); "
+               "export the skeleton again from one of those"),
+    ("4.4.01", "skeleton.spine '4.4.01': Spine 4.4 is a version this reader does not know (3.7, "
+               "3.8, 4.0, 4.1, 4.2 are); export the skeleton again from one of those"),
+    ("5.0.1", "skeleton.spine '5.0.1': Spine 5.0 is a version this reader does not know (3.7, "
+              "3.8, 4.0, 4.1, 4.2 are); export the skeleton again from one of those"),
+])
+def test_an_unknown_version_is_named(tmp_path, spine, message):
+    doc = json.loads((FIX / "deform40.json").read_text())
+    doc["skeleton"]["spine"] = spine
+    path = _write(tmp_path, doc)
+    with pytest.raises(SakugaError) as e:
+        load_spine(path, atlas=FIX / "versions.atlas")
+    assert str(e.value) == f"{path}: {message}"
+
+
+def test_a_43_constraints_list_in_an_older_file_is_named(tmp_path):
+    doc = copy.deepcopy(json.loads((FIX / "deform40.json").read_text()))
+    doc["constraints"] = [{"type": "slider", "name": "s"}]
+    path = _write(tmp_path, doc)
+    with pytest.raises(SakugaError) as e:
+        load_spine(path, atlas=FIX / "versions.atlas")
+    assert str(e.value) == (f"{path}: constraints is Spine 4.3's list of constraints, but "
+                            "skeleton.spine says 4.0.64; export the skeleton again")
+
+
+def test_every_dialect_differs_where_its_version_differs():
+    """The differences the versions' runtimes read, each stated once."""
+    assert [v for v, d in DIALECTS.items() if d.path_section == "paths"] == [(3, 7)]
+    assert [v for v, d in DIALECTS.items() if d.deform_section == "deform"] == [(3, 7), (3, 8),
+                                                                                 (4, 0)]
+    assert [v for v, d in DIALECTS.items() if d.normalised_curves] == [(3, 7), (3, 8)]
+    assert [v for v, d in DIALECTS.items() if d.inherit_key == "inherit"] == [(4, 2)]
+    assert [v for v, d in DIALECTS.items() if d.fixed_path_position_of_lengths] == [(3, 7),
+                                                                                    (3, 8)]
