@@ -54,3 +54,25 @@ def is_inside(path: str | Path, folder: str | Path) -> bool:
     real_root = os.path.normcase(os.path.realpath(folder))
     real = os.path.normcase(os.path.realpath(path))
     return os.path.commonpath([real_root, real]) == real_root
+
+
+def safe_name(text: str) -> str:
+    """``text`` made a name `name_problem` accepts: path separators become ``-`` (a Spine
+    animation ``emotes/angry`` names ``emotes-angry``), ``..`` and refused characters go,
+    a leading dot is dropped, and the name is cut to `MAX_NAME_BYTES`.
+
+    >>> safe_name("chibi_emotes/angry")
+    'chibi_emotes-angry'
+    >>> safe_name("../../etc")
+    '-etc'
+    """
+    out = "".join("-" if ch in "/\\" else ch for ch in text
+                  if unicodedata.category(ch) not in _REFUSED)
+    while ".." in out:
+        out = out.replace("..", ".")
+    while out.startswith("-.") or out.startswith("."):
+        out = out[1:]
+    out = out.lstrip(".")
+    raw = out.encode("utf-8")[:MAX_NAME_BYTES]
+    out = raw.decode("utf-8", errors="ignore")
+    return out or "spine"

@@ -124,3 +124,72 @@ def test_every_dialect_differs_where_its_version_differs():
     assert [v for v, d in DIALECTS.items() if d.inherit_key == "inherit"] == [(4, 2)]
     assert [v for v, d in DIALECTS.items() if d.fixed_path_position_of_lengths] == [(3, 7),
                                                                                     (3, 8)]
+
+
+# -- names and options a user expects (issue 25, item 5) ---------------------------------------
+
+KUMO = FIX / "kumo42.json"
+
+
+def test_an_animation_in_a_folder_renders_without_name(tmp_path, capsys):
+    """``emotes/talk`` (Spine's animation folders) names its frames ``kumo_emotes-talk``,
+    inside --out, with no --name."""
+    from sakuga_render.cli import main
+    doc = json.loads(KUMO.read_text())
+    doc["animations"]["emotes/talk"] = doc["animations"].pop("talk")
+    doc["animations"]["../../up"] = doc["animations"]["wrap"]
+    skel = _write(tmp_path, doc, "kumo.json")
+    for part in ("kumo42.atlas", "kumo42.png"):
+        (tmp_path / part).write_bytes((FIX / part).read_bytes())
+    (tmp_path / "kumo.atlas").write_bytes((FIX / "kumo42.atlas").read_bytes())
+    out = tmp_path / "out"
+    assert main(["spine", "render", str(skel), "--animation", "emotes/talk", "--skin", "alt",
+                 "--out", str(out), "--frames", "0-1", "--format", "png", "--jobs", "1"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "kumo_emotes-talk.0000.png", "kumo_emotes-talk.0001.png",
+        "kumo_emotes-talk.manifest.json"]
+    assert main(["spine", "render", str(skel), "--animation", "../../up", "--skin", "alt",
+                 "--out", str(out / "up"), "--frames", "0", "--format", "png", "--jobs", "1"]) == 0
+    assert sorted(p.name for p in (out / "up").iterdir()) == ["kumo_.-.-up.0000.png",
+                                                             "kumo_.-.-up.manifest.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kumo.atlas", "kumo.json",
+                                                         "kumo42.atlas", "kumo42.png", "out"]
+
+
+def test_unchosen_skins_are_named_and_skins_combine(tmp_path):
+    imp = load_spine(KUMO, atlas=FIX / "kumo42.atlas")
+    assert imp.warnings[-1] == (
+        f"{KUMO}: warning: no --skin chosen, and 1 attachment(s) the slots show are in no skin "
+        "in use (ribbon: ribbon); the skeleton's skins: alt (choose one with --skin NAME, or "
+        "wear several with --skin A,B)")
+    assert not any("no --skin chosen" in w for w in load_spine(
+        KUMO, atlas=FIX / "kumo42.atlas", skin="alt").warnings)
+    # a second skin "hat" gives the head another drawing: worn with alt, both show
+    doc = json.loads(KUMO.read_text())
+    doc["skins"].append({"name": "hat", "attachments": {"head": {"head": {
+        "name": "star", "width": 30, "height": 24}}}})
+    path = _write(tmp_path, doc, "kumo.json")
+    (tmp_path / "kumo.atlas").write_bytes((FIX / "kumo42.atlas").read_bytes())
+    (tmp_path / "kumo42.png").write_bytes((FIX / "kumo42.png").read_bytes())
+    both = load_spine(path, skin="alt,hat")
+    rig = both.rig
+    head, ribbon = rig.slot_index("head"), rig.slot_index("ribbon")
+    assert rig.drawables[head][rig.lookup[head]["head"]].region.name == "star"  # hat's
+    assert "ribbon" in rig.lookup[ribbon]  # alt's
+    assert rig.skin == "alt,hat" and rig.active_bones[load_spine(path).skeleton.bone_index(
+        "ribbon")]
+    later = load_spine(path, skin="hat,alt").rig  # the later skin wins a key both have
+    assert later.drawables[head][later.lookup[head]["head"]].region.name == "star"
+    with pytest.raises(SakugaError, match=r"--skin 'hta' is not a skin of the skeleton \(skins: "
+                       r"default, alt, hat\); did you mean 'hat'\?"):
+        load_spine(path, skin="alt,hta")
+
+
+def test_a_negative_origin_is_a_value(tmp_path):
+    from sakuga_render.cli import main
+    out = tmp_path / "out"
+    assert main(["spine", "render", str(KUMO), "--skin", "alt", "--origin", "-200,300",
+                 "--canvas", "64x64", "--out", str(out), "--frames", "0", "--format", "png", "--jobs", "1"]) == 0
+    assert [p.name for p in out.glob("*.png")] == ["kumo42_talk.0000.png"]
+    imp = load_spine(KUMO, skin="alt", canvas_size=(64, 64), origin=(-200.0, 300.0))
+    assert tuple(imp.rig.to_canvas[:2, 2]) == (-200.0, 300.0)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -35,14 +36,18 @@ EPILOG = "Docs: docs/cli.md (every command and option), docs/formats.md (rig, mo
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that reports usage errors as one line with exit status 2.
+    """argparse that reports usage errors as one line with exit status 2, and takes a value
+    that starts with a negative number (``--origin -200,300``) as a value, not an option.
 
     ``example``: one command line shown at the end of ``--help`` (kept as written, not rewrapped).
     """
 
-    def __init__(self, *args: Any, example: str | None = None, **kw: Any):
+    def __init__(self, *args: Any, example: str | None = None, **kw: Any) -> None:
         super().__init__(*args, **kw)
         self.example = example
+        # argparse's own test for "a negative number, not an option", widened to X,Y pairs
+        self._negative_number_matcher = re.compile(
+            r"^-\d+$|^-\d*\.\d+$|^-\d*\.?\d+,-?\d*\.?\d+$")
 
     def format_help(self) -> str:
         text = super().format_help()

@@ -58,6 +58,7 @@ from ...raster import Source, Sources, prepare_source
 from ...rig import Canvas, Parameter, Role
 from ...shapes import Shape
 from ...limits import MAX_FRAMES, MAX_PHYSICS_STEPS_PER_FRAME
+from ...names import safe_name
 from ...transform import translate
 from .binary import skel_stem
 from ...spine.bones import DEG_RAD, INHERIT_MODES, BoneLocal, World, world_transform
@@ -659,7 +660,8 @@ def load_spine(skeleton: str | Path | SkeletonData, *, atlas: str | Path | None 
 
     loader = attachment_loader(skel, Path(atlas) if atlas else None,
                                Path(images) if images else None)
-    drawables, lookups = _drawables(skel, chain, used, loader, report, warnings)
+    unchosen = [s.name for s in skel.skins if s.name != "default"] if skin is None else []
+    drawables, lookups = _drawables(skel, chain, used, loader, report, warnings, unchosen)
     if errors:
         raise SakugaError(f"{summarise_issues(errors)}; or pass --skip-unsupported to render "
                           "without them", file=file)
@@ -668,7 +670,7 @@ def load_spine(skeleton: str | Path | SkeletonData, *, atlas: str | Path | None 
     parameters = _role_parameters(skel, bindings, role_channels, drawables, lookups,
                                   motion.n_frames)
     stem = skel_stem(file)  # NAME.json, NAME.skel, NAME.skel.bytes
-    rig = SpineRig(name or (anim_name and f"{stem}_{anim_name}") or stem, file,
+    rig = SpineRig(name or safe_name(f"{stem}_{anim_name}" if anim_name else stem), file,
                    Canvas(1, 1, FPS, background), tuple(parameters), skel.bones, skel.slots,
                    tuple(drawables), tuple(lookups), tuple(attachment_names), draw_orders,
                    tuple(active_bones), tuple(bindings), np.diag([1.0, -1.0, 1.0]),
@@ -701,16 +703,25 @@ def _read_motion(skel: SkeletonData, name: str | None) -> AnimationData | None:
 def choose_skins(skel: SkeletonData, skin: str | None
                  ) -> tuple[SkinData | None, list[SkinData]]:
     """``(active skin, skins searched for an attachment in order)``: the skin named ``skin``,
-    then ``default`` for what it lacks."""
+    then ``default`` for what it lacks. ``skin`` may combine skins, ``A,B`` (a skin of that
+    very name first): their attachments, bones and constraints together, a later skin's
+    attachment winning over an earlier one's for the same slot and name, as the runtimes'
+    ``Skin.addSkin`` combines them."""
     file = skel.path
     default = skel.skin("default")
     active = None
     if skin is not None:
-        active = skel.skin(skin)
-        if active is None:
-            names = [s.name for s in skel.skins]
-            raise SakugaError(f"--skin '{skin}' is not a skin of the skeleton (skins: "
-                              f"{', '.join(names) or 'none'}){did_you_mean(skin, names)}", file=file)
+        parts = [skin] if skel.skin(skin) is not None else skin.split(",")
+        chosen = []
+        names = [s.name for s in skel.skins]
+        for part in parts:
+            found = skel.skin(part.strip())
+            if found is None:
+                raise SakugaError(f"--skin '{part.strip()}' is not a skin of the skeleton (skins: "
+                                  f"{', '.join(names) or 'none'}){did_you_mean(part.strip(), names)}",
+                                  file=file)
+            chosen.append(found)
+        active = chosen[0] if len(chosen) == 1 else _combined_skin(chosen)
     elif default is None and skel.skins:
         names = [s.name for s in skel.skins]
         raise SakugaError(f"the skeleton has no 'default' skin; choose one with --skin (skins: "
@@ -720,6 +731,17 @@ def choose_skins(skel: SkeletonData, skin: str | None
     else:
         chain = [default] if default is not None else []
     return active, chain
+
+
+def _combined_skin(skins: Sequence[SkinData]) -> SkinData:
+    """Skins worn together (``--skin A,B``): the later one's attachment wins a key."""
+    attachments: dict = {}
+    bones: list[int] = []
+    for s in skins:
+        attachments.update(s.attachments)
+        bones += [b for b in s.bones if b not in bones]
+    return SkinData(",".join(s.name for s in skins), attachments, tuple(bones),
+                    skins[-1].where, frozenset().union(*(s.constraints for s in skins)))
 
 
 def _active_bones(skel: SkeletonData, active: SkinData | None) -> list[bool]:
@@ -756,12 +778,15 @@ def _update_order(skel: SkeletonData, active_bones: Sequence[bool], active: Skin
 
 
 def _drawables(skel: SkeletonData, chain: Sequence[SkinData], used: Mapping[int, set[str]],
-               loader: AttachmentLoader, report, warnings: list[str]
-               ) -> tuple[list[tuple[Drawable, ...]], list[dict]]:
+               loader: AttachmentLoader, report, warnings: list[str],
+               unchosen: Sequence[str] = ()) -> tuple[list[tuple[Drawable, ...]], list[dict]]:
     """Per slot, the drawables of the attachments the skins in ``chain`` give it (the first
     skin that has a key wins) and the lookup key -> index; an image a shown attachment
-    needs and ``loader`` lacks is an error, one a hidden attachment needs a warning."""
+    needs and ``loader`` lacks is an error, one a hidden attachment needs a warning.
+    ``unchosen``: no skin was chosen and the skeleton has these others, so the attachments
+    no skin in use has are told in one line naming them."""
     file = skel.path
+    lacking: list[tuple[str, str]] = []
 
     def resolve(slot: int, name: str) -> AttachmentData | None:
         for s in chain:
@@ -838,10 +863,24 @@ def _drawables(skel: SkeletonData, chain: Sequence[SkinData], used: Mapping[int,
                 made[0] = replace(made[0], frames=frames, seq_setup=att.seq[3])
             items.extend(made)
         for missing in sorted(used[si] - set(keys)):
+            if unchosen:
+                lacking.append((slot.name, missing))
+                continue
             warnings.append(f"{file}: warning: slot '{slot.name}' shows attachment '{missing}', "
                             "which no skin in use has (the slot draws nothing then, as in Spine)")
         drawables.append(tuple(items))
         lookups.append(lookup)
+    if lacking:  # no skin chosen: the skins there are, named once
+        if len(lacking) <= 3:
+            warnings.extend(f"{file}: warning: slot '{s}' shows attachment '{m}', which no skin "
+                            "in use has (the slot draws nothing then, as in Spine)"
+                            for s, m in lacking)
+        listed = ", ".join(f"{s}: {m}" for s, m in lacking[:3]) + (
+            ", ..." if len(lacking) > 3 else "")
+        warnings.append(f"{file}: warning: no --skin chosen, and {len(lacking)} attachment(s) the "
+                        f"slots show are in no skin in use ({listed}); the skeleton's skins: "
+                        f"{', '.join(unchosen)} (choose one with --skin NAME, or wear several "
+                        "with --skin A,B)")
     return drawables, lookups
 
 
