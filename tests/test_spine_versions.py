@@ -193,3 +193,23 @@ def test_a_negative_origin_is_a_value(tmp_path):
     assert [p.name for p in out.glob("*.png")] == ["kumo42_talk.0000.png"]
     imp = load_spine(KUMO, skin="alt", canvas_size=(64, 64), origin=(-200.0, 300.0))
     assert tuple(imp.rig.to_canvas[:2, 2]) == (-200.0, 300.0)
+
+
+@pytest.mark.parametrize("name, section", [("path37", "paths"), ("deform40", "deform")])
+def test_an_export_keeps_its_versions_layout(tmp_path, name, section):
+    """export-spine writes path and deform timelines where the skeleton's own version reads
+    them (3.7 ``paths``, 3.x / 4.0 ``deform``), so its runtime plays them."""
+    from sakuga_render.io.spine import export_document
+    from sakuga_render.plan import build_plan
+    from sakuga_render.shot import SakugaSettings
+    imp = load_spine(FIX / f"{name}.json", atlas=FIX / "versions.atlas", canvas_size=(64, 64),
+                     origin=(0, 0))
+    plan = build_plan("move", imp.rig, imp.motion, SakugaSettings(koma=2))
+    doc, new = export_document(imp, plan)
+    assert section in doc["animations"][new]
+    path = _write(tmp_path, doc, f"{name}.json")
+    again = load_spine(path, atlas=FIX / "versions.atlas", animation=new, canvas_size=(64, 64),
+                       origin=(0, 0))
+    assert not again.warnings
+    kind = "path" if name == "path37" else "deform"
+    assert any(c.target.kind == kind for c in again.motion.channels)

@@ -46,6 +46,7 @@ from ...spine.model import (DARK, DRAW_ORDER, IK_VALUES, PATH_VALUES, TRANSFORM_
                             ik_setup, path_setup, transform_setup)
 from ...spine.physics import local_of
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
+from .versions import DIALECTS
 
 _AXIS_4 = {"rotation": ("rotate", "value"), "x": ("translatex", "value"),
            "y": ("translatey", "value"), "scaleX": ("scalex", "value"),
@@ -255,12 +256,13 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
         anim["drawOrder"] = keys
     for key, out in _constraint_timelines(imp, values, frames_of, four).items():
         anim[key] = out
+    dialect = DIALECTS[skel.version]
     paths = _path_timelines(imp, values, frames_of, four)
     if paths:
-        anim["path"] = paths
+        anim[dialect.path_section] = paths  # 3.7: "paths"
     deform = _deform_timelines(imp, values, frames_of)
     if deform:
-        if four:
+        if dialect.deform_section == "attachments":  # 4.1 on; 3.x and 4.0: "deform"
             anim["attachments"] = {skin: {slot: {att: {"deform": keys} for att, keys in atts.items()}
                                           for slot, atts in slots.items()}
                                    for skin, slots in deform.items()}
