@@ -213,3 +213,18 @@ def test_an_export_keeps_its_versions_layout(tmp_path, name, section):
     assert not again.warnings
     kind = "path" if name == "path37" else "deform"
     assert any(c.target.kind == kind for c in again.motion.channels)
+
+
+def test_a_field_no_version_has_is_reported(tmp_path):
+    """A field neither the runtimes nor the editor write (a typo such as ``rotaton``) is
+    named in a warning, on bones, slots, constraints, skins and attachments."""
+    doc = json.loads((FIX / "path37.json").read_text())
+    doc["bones"][1]["rotaton"] = 30
+    doc["path"][0]["spaceing"] = 3
+    doc["skins"]["default"]["a0"]["arm_upper"]["scalex"] = 2
+    imp = load_spine(_write(tmp_path, doc), atlas=FIX / "versions.atlas")
+    unknown = [w.split(": warning: ", 1)[1] for w in imp.warnings]
+    assert unknown == [
+        "bones[1].rotaton is a field Spine 3.7 JSON does not have (ignored)",
+        "path[0].spaceing is a field Spine 3.7 JSON does not have (ignored)",
+        "skins.default.a0.arm_upper.scalex is a field Spine 3.7 JSON does not have (ignored)"]

@@ -39,7 +39,8 @@ from .binary import is_skel, read_skel
 from ...spine.bones import INHERIT_MODES, BoneLocal
 from ...spine.curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
                              bezier_from_normalised, unwrap_rotations)
-from .versions import DIALECTS, Dialect, dialect_of
+from .versions import (ATTACHMENT_FIELDS, CONSTRAINT_FIELDS, DIALECTS, FIELDS, Dialect,
+                       dialect_of)
 from ...spine.model import (ATTACHMENT_TYPES, BLEND_MODES, DARK, DRAW_ORDER, IK_VALUES, MIX_FIELDS,
                             PATH_VALUES, PHYSICS_VALUES, SEQUENCE_MODES, TRANSFORM_VALUES,
                             AnimationData, AttachmentData, BoneData, ConstraintData, DeformData,
@@ -210,6 +211,7 @@ def read_skeleton(path: str | Path) -> SkeletonData:
         slot_index[name] = i
 
     skins = _read_skins(doc, path, slot_index, index, issues)
+    _report_unknown_fields(doc, dialect, issues)
 
     iks = _read_iks(doc, path, index)
     transforms = _read_transforms(doc, path, index, dialect)
@@ -224,6 +226,46 @@ def read_skeleton(path: str | Path) -> SkeletonData:
     return SkeletonData(path, version, version_text, tuple(bones), tuple(slots), tuple(skins),
                         names, images, bounds, tuple(issues), doc.value, iks, transforms, paths,
                         physics, reference_scale, animation_reader=read_json_animation)
+
+
+def _unknown(n: Node, known: tuple[str, ...], dialect: Dialect, issues: list[Issue]) -> None:
+    if not isinstance(n.value, dict):
+        return
+    for key in n.value:
+        if key not in known:
+            issues.append(Issue(n.child_path(key), "is a field Spine "
+                                f"{dialect.version[0]}.{dialect.version[1]} JSON does not have "
+                                "(ignored)", False, "unknown field"))
+
+
+def _report_unknown_fields(doc: Node, dialect: Dialect, issues: list[Issue]) -> None:
+    """An `Issue` (a warning) for every field of the skeleton, its bones, slots, constraints,
+    skins and attachments that is not in `versions.FIELDS` (what the runtimes and the editor
+    write)."""
+    if doc.has("skeleton"):
+        _unknown(doc.node("skeleton", "object"), FIELDS["skeleton"], dialect, issues)
+    for section, kind in (("bones", "bone"), ("slots", "slot")):
+        for n in doc.elements(section, []):
+            _unknown(n, FIELDS[kind], dialect, issues)
+    for kind, known in CONSTRAINT_FIELDS.items():
+        for n in doc.elements(kind, []):
+            _unknown(n, known, dialect, issues)
+    if not doc.has("skins"):
+        return
+    raw = doc.value["skins"]
+    skins = ([(n, n.node("attachments", "object") if n.has("attachments") else None)
+              for n in doc.elements("skins")] if isinstance(raw, list) else
+             [(None, doc.node("skins", "object").node(name, "object")) for name in raw])
+    for skin, atts in skins:
+        if skin is not None:
+            _unknown(skin, FIELDS["skin"], dialect, issues)
+        for slot in (atts.value if atts is not None else {}):
+            sn = atts.node(slot, "object")  # type: ignore[union-attr]
+            for key in sn.value:
+                an = sn.node(key, "object")
+                fields = ATTACHMENT_FIELDS.get(an.value.get("type", "region"))
+                if fields is not None:  # an unknown type is an error of its own
+                    _unknown(an, fields, dialect, issues)
 
 
 def _index_of(n: Node, key: str, name: str, index: Mapping[str, _T], what: str,

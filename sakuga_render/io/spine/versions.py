@@ -48,6 +48,44 @@ _COLOUR_3 = {"color": ("color", "rgba", False, 4), "twoColor": ("light", "rgba",
 _COLOUR_4 = {"rgba": ("color", "rgba", False, 4), "rgb": ("color", "rgb", False, 3),
              "alpha": ("value", "a", False, 1), "rgba2": ("light", "rgba", True, 7),
              "rgb2": ("light", "rgb", True, 6)}
+_ATTACHMENT = ("type", "name", "path", "color", "sequence")
+_MESH = _ATTACHMENT + ("uvs", "triangles", "vertices", "hull", "edges", "width", "height")
+_LINKED = _ATTACHMENT + ("parent", "skin", "timelines", "deform", "width", "height")
+_POLYGON = _ATTACHMENT + ("vertexCount", "vertices")
+_CONSTRAINT = ("name", "order", "skin")
+_MIXES_3 = ("rotateMix", "translateMix", "scaleMix", "shearMix")
+_MIXES_4 = ("mixRotate", "mixX", "mixY", "mixScaleX", "mixScaleY", "mixShearY")
+#: The fields of each object of a skeleton JSON (3.7 to 4.2): what the runtimes read, and what
+#: the editor writes for itself (``hash``, ``audio``, ``fps``, a bone's ``color`` and
+#: ``icon``, a mesh's ``hull``, ``edges``, ``width`` and ``height``). Any other field is
+#: reported (`json_reader`), not dropped silently.
+FIELDS: dict[str, tuple[str, ...]] = {
+    "skeleton": ("spine", "hash", "x", "y", "width", "height", "images", "audio", "fps",
+                 "referenceScale"),
+    "bone": ("name", "parent", "length", "x", "y", "rotation", "scaleX", "scaleY", "shearX",
+             "shearY", "transform", "inherit", "skin", "color", "icon", "visible"),
+    "slot": ("name", "bone", "color", "dark", "attachment", "blend", "visible"),
+    "skin": ("name", "attachments", "bones", "ik", "transform", "path", "physics"),
+}
+CONSTRAINT_FIELDS: dict[str, tuple[str, ...]] = {
+    "ik": _CONSTRAINT + ("bones", "target", "mix", "softness", "bendPositive", "compress",
+                         "stretch", "uniform"),
+    "transform": _CONSTRAINT + ("bones", "target", "rotation", "x", "y", "scaleX", "scaleY",
+                                "shearY", "local", "relative") + _MIXES_3 + _MIXES_4,
+    "path": _CONSTRAINT + ("bones", "target", "positionMode", "spacingMode", "rotateMode",
+                           "rotation", "position", "spacing") + _MIXES_3 + _MIXES_4[:3],
+    "physics": _CONSTRAINT + ("bone", "x", "y", "rotate", "scaleX", "shearX", "limit", "fps",
+                              "inertia", "strength", "damping", "mass", "wind", "gravity", "mix",
+                              "inertiaGlobal", "strengthGlobal", "dampingGlobal", "massGlobal",
+                              "windGlobal", "gravityGlobal", "mixGlobal"),
+}
+ATTACHMENT_FIELDS: dict[str, tuple[str, ...]] = {
+    "region": _ATTACHMENT + ("x", "y", "rotation", "scaleX", "scaleY", "width", "height"),
+    "mesh": _MESH, "skinnedmesh": _MESH, "weightedmesh": _MESH, "linkedmesh": _LINKED,
+    "boundingbox": _POLYGON, "clipping": _POLYGON + ("end",),
+    "path": _POLYGON + ("closed", "constantSpeed", "lengths"),
+    "point": _ATTACHMENT + ("x", "y", "rotation"),
+}
 _TOP_LEVEL = ("skeleton", "bones", "slots", "ik", "transform", "path", "skins", "events",
               "animations")
 
