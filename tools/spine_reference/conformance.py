@@ -182,14 +182,13 @@ def check_exports(path: Path, koma: int, skin: str | None = None) -> list[Result
     play each export with spine-core and compare it with the plan's poses (bones and
     vertices; the export's physics is baked)."""
     from sakuga_render.io.spine import export_document, load_spine
-    from sakuga_render.io.spine.images import atlas_candidates
     from sakuga_render.io.spine.json_reader import read_skeleton
     from sakuga_render.plan import build_plan
     from sakuga_render.shot import SakugaSettings
     from sakuga_render.timing import Spacing
 
     name = f"{path.stem} (export on {koma}s)"
-    atlas = next((c for c in atlas_candidates(path) if c.is_file()), None)
+    atlas = find_atlas(path)
     if atlas is None:
         return [Result(name, "-", note="no atlas: the runtime's loader needs one")]
     results = []
@@ -213,6 +212,17 @@ def check_exports(path: Path, koma: int, skin: str | None = None) -> list[Result
     return results
 
 
+def find_atlas(skeleton: Path) -> Path | None:
+    """The atlas ``sakuga-render`` finds (`atlas_candidates`), else the one straight atlas
+    beside the skeleton (``stretchyman-stretchy-ik-pro.json`` shares ``stretchyman.atlas``)."""
+    from sakuga_render.io.spine.images import atlas_candidates
+    found = next((c for c in atlas_candidates(skeleton) if c.is_file()), None)
+    if found is None:
+        straight = sorted(a for a in skeleton.parent.glob("*.atlas") if "-pma" not in a.stem)
+        found = straight[0] if len(straight) == 1 else None
+    return found
+
+
 def examples(root: Path) -> list[Path]:
     return sorted(root.glob("*/export/*.json"))
 
@@ -221,11 +231,10 @@ def check_skeleton(path: Path, skin: str | None = None) -> list[Result]:
     """Every animation of one skeleton (one Result with a note if we, or the runtime, refuse it)."""
     from sakuga_render.errors import SakugaError
     from sakuga_render.io.spine import load_spine
-    from sakuga_render.io.spine.images import atlas_candidates
     from sakuga_render.io.spine.json_reader import read_skeleton
 
     name = path.stem if skin is None else f"{path.stem} ({skin})"
-    atlas = next((c for c in atlas_candidates(path) if c.is_file()), None)
+    atlas = find_atlas(path)
     try:
         skel = read_skeleton(path)
         load_spine(path, atlas=atlas, animation=None, skin=skin) if atlas else load_spine(path)
