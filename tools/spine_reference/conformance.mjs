@@ -112,7 +112,8 @@ function main() {
           const v = new Array(8).fill(0);
           if (v43) a.computeWorldVertices(slot, a.getOffsets(slot.appliedPose), v, 0, 2);
           else a.computeWorldVertices(rt.major === 3 || rt.minor === 0 ? slot.bone : slot, v, 0, 2);
-          return [a.name, "region", v.map(round), Array.from(a.uvs)];
+          const uvs = v43 ? a.sequence.getUVs(a.sequence.resolveIndex(slot.appliedPose)) : a.uvs;
+          return [a.name, "region", v.map(round), Array.from(uvs)];
         }
         if (a instanceof S.MeshAttachment || a instanceof S.ClippingAttachment) {
           const v = new Array(a.worldVerticesLength).fill(0);
