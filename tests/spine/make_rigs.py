@@ -431,6 +431,30 @@ EXPORTS.append({"name": "seq42_sakuga", "source": "seq42.json", "runtime": "4.2"
                 "roles": False, "meshes": True})
 
 
+def path_parts(bones: list[dict], chains: str) -> tuple[list[dict], dict]:
+    """The slots and path attachments of `path_doc` (also `make_versions.path37_doc`): an open
+    constant-speed path ``track`` on bone ``base``, a closed weighted variable-speed path
+    ``ring`` over ``ring`` and ``ring2``, and a slot per bone of the ``chains``."""
+    open_path = {"type": "path", "vertexCount": 9, "lengths": [80.0, 160.0, 250.0],
+                 "vertices": [-40, 0, -20, 0, 0, 10, 20, 20, 40, 60, 60, 70, 80, 80, 100, 60,
+                              130, 40]}
+    ring = []
+    for k in range(6):  # a closed path over two bones (weighted), 2 curves
+        import math
+        a = 2 * math.pi * k / 6
+        x, y = round(40 * math.cos(a), 3), round(30 * math.sin(a), 3)
+        ring += [2, 2, x, y, 0.6, 3, x - 30, y, 0.4]
+    slots = [{"name": "track", "bone": "base", "attachment": "track"},
+             {"name": "ring", "bone": "ring", "attachment": "ring"}]
+    slots += [{"name": b["name"], "bone": b["name"], "attachment": "arm_upper"}
+              for b in bones if b["name"][0] in chains and len(b["name"]) == 2]
+    attachments = {"track": {"track": {**open_path, "constantSpeed": True}},
+                   "ring": {"ring": {"type": "path", "vertexCount": 6, "closed": True,
+                                     "constantSpeed": False, "lengths": [95.0, 190.0],
+                                     "vertices": ring}}}
+    return slots, attachments
+
+
 def path_doc() -> dict:
     """Path constraints: a chain along an open constant-speed path (tangent, percent
     position, length spacing), a chain along a closed, weighted, variable-speed path
@@ -445,23 +469,7 @@ def path_doc() -> dict:
             bones.append({"name": f"{chain}{k}", "parent": parent, "x": 0 if k == 0 else 25,
                           "length": 25 if k < n - 1 else 0 if chain == "a" else 20})
             parent = f"{chain}{k}"
-    open_path = {"type": "path", "vertexCount": 9, "lengths": [80.0, 160.0, 250.0],
-                 "vertices": [-40, 0, -20, 0, 0, 10, 20, 20, 40, 60, 60, 70, 80, 80, 100, 60,
-                              130, 40]}
-    ring = []
-    for k in range(6):  # a closed path over two bones (weighted), 2 curves
-        import math
-        a = 2 * math.pi * k / 6
-        x, y = round(40 * math.cos(a), 3), round(30 * math.sin(a), 3)
-        ring += [2, 2, x, y, 0.6, 3, x - 30, y, 0.4]
-    slots = [{"name": "track", "bone": "base", "attachment": "track"},
-             {"name": "ring", "bone": "ring", "attachment": "ring"}]
-    slots += [{"name": b["name"], "bone": b["name"], "attachment": "arm_upper"}
-              for b in bones if b["name"][0] in "abcd" and len(b["name"]) == 2]
-    attachments = {"track": {"track": {**open_path, "constantSpeed": True}},
-                   "ring": {"ring": {"type": "path", "vertexCount": 6, "closed": True,
-                                     "constantSpeed": False, "lengths": [95.0, 190.0],
-                                     "vertices": ring}}}
+    slots, attachments = path_parts(bones, "abcd")
     for s in slots[2:]:
         attachments[s["name"]] = {"arm_upper": _region("arm_upper", x=12, scaleX=0.5)}
     paths = [

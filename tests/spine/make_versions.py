@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import subprocess
 import sys
 import tempfile
@@ -35,7 +34,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 TOOLS = HERE.parent.parent / "tools" / "spine_reference"
 sys.path.insert(0, str(HERE))
-from make_rigs import mesh_doc  # noqa: E402
+from make_rigs import mesh_doc, path_parts  # noqa: E402
 
 ATLAS = "versions.atlas"
 _IMAGES = ("arm_upper", "torso", "torso_alt")
@@ -51,21 +50,7 @@ def path37_doc() -> dict:
             bones.append({"name": f"{chain}{k}", "parent": parent, "x": 0 if k == 0 else 25,
                           "length": 25 if k < n - 1 else 20})
             parent = f"{chain}{k}"
-    ring = []
-    for k in range(6):  # a closed path over two bones (weighted), 2 curves
-        a = 2 * math.pi * k / 6
-        x, y = round(40 * math.cos(a), 3), round(30 * math.sin(a), 3)
-        ring += [2, 2, x, y, 0.6, 3, x - 30, y, 0.4]
-    slots = [{"name": "track", "bone": "base", "attachment": "track"},
-             {"name": "ring", "bone": "ring", "attachment": "ring"}]
-    slots += [{"name": b["name"], "bone": b["name"], "attachment": "arm_upper"}
-              for b in bones if b["name"][0] in "abc" and len(b["name"]) == 2]
-    skin = {"track": {"track": {"type": "path", "vertexCount": 9, "lengths": [80.0, 160.0, 250.0],
-                                "vertices": [-40, 0, -20, 0, 0, 10, 20, 20, 40, 60, 60, 70, 80,
-                                             80, 100, 60, 130, 40]}},
-            "ring": {"ring": {"type": "path", "vertexCount": 6, "closed": True,
-                              "constantSpeed": False, "lengths": [95.0, 190.0],
-                              "vertices": ring}}}
+    slots, skin = path_parts(bones, "abc")
     for s in slots[2:]:
         skin[s["name"]] = {"arm_upper": {"x": 12, "scaleX": 0.5, "width": 56, "height": 18}}
     paths = [
