@@ -2,7 +2,8 @@
 // every 24 fps frame, computed by the official runtime of the skeleton's version: the
 // reference of conformance.py.
 //
-//   node conformance.mjs SKELETON.json|SKELETON.skel ATLAS.atlas OUT.json --runtime VERSION [--skin NAME]
+//   node conformance.mjs SKELETON.json|SKELETON.skel ATLAS.atlas OUT.json --runtime VERSION
+//        [--skin NAME[,NAME...]]
 //        [--spine-ts FILE]
 //
 // VERSION is the runtime to play it with (conformance.py passes the skeleton's own version):
@@ -84,7 +85,11 @@ function main() {
   const v43 = rt.major === 4 && rt.minor >= 3;
   for (const anim of data.animations) {
     const skeleton = new S.Skeleton(data);
-    if (skin) (skeleton.setSkinByName ? skeleton.setSkinByName(skin) : skeleton.setSkin(skin));
+    if (skin && skin.includes(",") && !data.findSkin(skin)) { // skins worn together: Skin.addSkin
+      const combined = new S.Skin(skin);
+      for (const name of skin.split(",")) combined.addSkin(data.findSkin(name));
+      skeleton.setSkin(combined);
+    } else if (skin) (skeleton.setSkinByName ? skeleton.setSkinByName(skin) : skeleton.setSkin(skin));
     if (v43) skeleton.setupPoseSlots(); else skeleton.setSlotsToSetupPose();
     const n = Math.floor(24 * anim.duration + 1e-9) + 1;
     const frames = [];
