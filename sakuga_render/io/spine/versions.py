@@ -65,7 +65,7 @@ FIELDS: dict[str, tuple[str, ...]] = {
     "bone": ("name", "parent", "length", "x", "y", "rotation", "scaleX", "scaleY", "shearX",
              "shearY", "transform", "inherit", "skin", "color", "icon", "visible"),
     "slot": ("name", "bone", "color", "dark", "attachment", "blend", "visible"),
-    "skin": ("name", "attachments", "bones", "ik", "transform", "path", "physics"),
+    "skin": ("name", "attachments", "bones", "ik", "transform", "path", "physics", "color"),
 }
 CONSTRAINT_FIELDS: dict[str, tuple[str, ...]] = {
     "ik": _CONSTRAINT + ("bones", "target", "mix", "softness", "bendPositive", "compress",
