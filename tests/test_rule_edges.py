@@ -4,17 +4,19 @@
 from __future__ import annotations
 
 import itertools
+import wave
 
 import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from sakuga_render.audio import find_speech, speech_level
+from sakuga_render.audio import find_speech, read_wav, speech_level
 from sakuga_render.camera import view_matrix
 from sakuga_render.errors import SettingsError
-from sakuga_render.face.eyes import Blink, eye_track, find_blinks, merge_blinks
-from sakuga_render.face.mouth import avoid_repeat, mouth_holds
+from sakuga_render.face.eyes import (Blink, _walk, blink_open_level, eye_track, find_blinks,
+                                     merge_blinks, repaint_eye)
+from sakuga_render.face.mouth import avoid_repeat, mouth_from_audio, mouth_holds
 from sakuga_render.face.mouth import find_speech as find_speech_ranges
 from sakuga_render.raster import over
 from sakuga_render.shapes import Shape, check_curve, levels
@@ -225,3 +227,100 @@ def test_the_onset_of_a_touching_range_keeps_its_frame():
     # from 5 would open the next drawing a frame before its speech)
     holds = mouth_holds(9, [(1, 5), (6, 7)], 4, body_starts=[1])
     assert [(h.first, h.last, h.kind) for h in holds] == [(1, 5, "speech"), (6, 8, "speech")]
+
+
+# --- face.eyes: the walk over a blink's closing and opening, blink grouping, windows
+
+
+def _walk_reference(x, i, step, eps):
+    """The documented walk, plainly: follow the curve while it rises; a flat step (within
+    eps) is crossed when one of the next two frames after it rises above the frame."""
+    n = len(x)
+    while 0 <= i + step < n:
+        nxt = x[i + step]
+        if nxt > x[i] + eps:
+            i += step
+            continue
+        if nxt >= x[i] - eps and any(0 <= i + k * step < n and x[i + k * step] > x[i] + eps
+                                     for k in (2, 3)):
+            i += step
+            continue
+        return i
+    return i
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from([0.0, 0.25, 0.5, 0.75, 1.0]), min_size=1, max_size=14))
+@example([1.0, 0.5, 0.5, 1.0, 0.0])
+@example([0.5, 0.5, 0.75, 0.0])
+def test_the_blink_walk_follows_its_rule_in_both_directions(values):
+    x = np.array(values)
+    for eps in (1e-9, 0.25):  # 0.25: a value exactly eps above is not a rise
+        for step in (1, -1):
+            for i in range(len(x)):
+                assert _walk(x, i, step, eps) == _walk_reference(x, i, step, eps), \
+                    (values, i, step, eps)
+
+
+def test_a_short_full_reopening_splits_two_blinks():
+    # the eye opens fully (to its resting level) for two frames between the closed runs
+    v = np.array([1, 1, 1, 0, 0, 1, 1, 0, 0, 1, 1, 1, 1, 1], dtype=float)
+    assert [(b.c_start, b.c_end) for b in find_blinks(v, 0.0, 1.0)] == [(3, 4), (7, 8)]
+
+
+def test_blinks_split_on_six_half_open_frames_counted_strictly():
+    # between the closed runs the eye stays below its resting level; five of the six gap
+    # frames are more than half open and one sits below the middle: one blink
+    gap = [0.8, 0.8, 0.3, 0.8, 0.8, 0.8]
+    v = np.array([1, 1, 1, 0, 0, *gap, 0, 0, 1, 1, 1, 1], dtype=float)
+    assert [(b.c_start, b.c_end) for b in find_blinks(v, 0.0, 1.0)] == [(3, 12)]
+    gap[2] = 0.8  # six more than half open: two blinks
+    v = np.array([1, 1, 1, 0, 0, *gap, 0, 0, 1, 1, 1, 1], dtype=float)
+    assert [(b.c_start, b.c_end) for b in find_blinks(v, 0.0, 1.0)] == [(3, 4), (11, 12)]
+
+
+def test_eye_track_refuses_a_window_before_the_shot():
+    b = Blink(-1, 0, 0, 2, 1, 1, 1, 0, 1, 1, 1)
+    with pytest.raises(SettingsError, match="outside the shot"):
+        eye_track(10, [b])
+
+
+def test_a_blink_at_the_motions_start_opens_to_the_top_of_the_rise_after_it():
+    v = np.array([0.0, 0.0, 0.5, 0.9, 0.9, 1.0, 0.7, 0.6])
+    b = Blink.from_runs(0, 0, 1, 3, len(v))
+    assert blink_open_level(v, b, 1.2) == 1.0  # not the last frame's 0.6
+
+
+def test_a_held_drawing_inside_a_blink_window_shows_the_open_level():
+    # frames 10-13 blink; frame 16's body time (12.5) falls inside the window: it shows
+    # the open level the blink returns to, never a half-closed eye
+    n = 20
+    smooth = np.ones(n)
+    smooth[10:14] = [0.5, 0.0, 0.0, 0.5]
+    tau = np.arange(n, dtype=float)
+    tau[16] = 12.5
+    b, = find_blinks(smooth, 0.0, 1.0)
+    values, _ = repaint_eye(smooth, np.interp(tau, np.arange(n), smooth), tau, [b], 0.0, 1.0)
+    assert values[16] == 1.0
+
+
+def test_a_long_shot_ending_with_closed_eyes_repaints():
+    n = 300
+    smooth = np.ones(n)
+    smooth[-3:] = [0.5, 0.0, 0.0]
+    b, = find_blinks(smooth, 0.0, 1.0)
+    assert b.open_frame == n
+    values, shapes = repaint_eye(smooth, smooth, np.arange(n, dtype=float), [b], 0.0, 1.0)
+    assert values[-1] == 0.0 and shapes[-1] is Shape.CLOSED
+
+
+@pytest.mark.parametrize("n_frames", [0, -1, 2.5, True])
+def test_a_mouth_from_audio_needs_a_shot_of_at_least_one_frame(tmp_path, n_frames):
+    with wave.open(str(tmp_path / "a.wav"), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(bytes(1600))
+    wav = read_wav(tmp_path / "a.wav")
+    with pytest.raises(SettingsError, match=r"n_frames must be an integer >= 1"):
+        mouth_from_audio(wav, n_frames)
