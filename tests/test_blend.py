@@ -162,3 +162,109 @@ def test_a_part_is_clipped_only_to_parts_drawn_before_it(tmp_path):
                          {"name": "b", "bone": "root", "image": "box.png", "order": 1}])
     with pytest.raises(SakugaError, match="'b' is drawn after 'a'"):
         open_rig(write_rig(tmp_path, doc))
+
+
+# --- every mode on a grid of colours, against the formulas written out one value at a time
+# (Photoshop's, as documented for each mode; W3C Compositing's SetLum / SetSat / ClipColor)
+
+
+def _dodge(b, s):
+    return 0.0 if b == 0 else 1.0 if s >= 1 else min(1.0, b / (1 - s))
+
+
+def _burn(b, s):
+    return 1.0 if b == 1 else 0.0 if s <= 0 else 1 - min(1.0, (1 - b) / s)
+
+
+def _hard(b, s):
+    return 2 * b * s if s <= 0.5 else 1 - 2 * (1 - b) * (1 - s)
+
+
+FORMULAS = {
+    "multiply": lambda b, s: b * s,
+    "screen": lambda b, s: 1 - (1 - b) * (1 - s),
+    "overlay": lambda b, s: _hard(s, b),
+    "darken": min, "lighten": max,
+    "color_dodge": _dodge, "color_burn": _burn, "hard_light": _hard,
+    "soft_light": lambda b, s: (2 * b * s + b * b * (1 - 2 * s) if s <= 0.5
+                                else 2 * b * (1 - s) + b ** 0.5 * (2 * s - 1)),
+    "difference": lambda b, s: abs(b - s),
+    "exclusion": lambda b, s: b + s - 2 * b * s,
+    "linear_dodge": lambda b, s: min(1.0, b + s),
+    "linear_burn": lambda b, s: max(0.0, b + s - 1),
+    "linear_light": lambda b, s: min(1.0, max(0.0, b + 2 * s - 1)),
+    "vivid_light": lambda b, s: (0.0 if s <= 0 else _burn(b, 2 * s)) if s <= 0.5
+    else (1.0 if s >= 1 else _dodge(b, 2 * s - 1)),
+    "pin_light": lambda b, s: min(b, 2 * s) if s <= 0.5 else max(b, 2 * s - 1),
+    "subtract": lambda b, s: max(0.0, b - s),
+    "divide": lambda b, s: (0.0 if b == 0 else 1.0) if s == 0 else min(1.0, b / s),
+}
+LEVELS = [0.0, 0.1, 0.25, 0.4, 0.5, 0.6, 0.75, 0.9, 1.0]
+
+
+@pytest.mark.parametrize("mode", sorted(SEPARABLE))
+def test_each_separable_mode_is_its_formula_on_a_grid(mode):
+    assert set(FORMULAS) == set(SEPARABLE)
+    b, s = np.meshgrid(LEVELS, LEVELS, indexing="ij")
+    got = SEPARABLE[mode](b, s)
+    want = np.vectorize(FORMULAS[mode])(b, s)
+    bad = np.argwhere(np.abs(got - want) > 1e-9)
+    assert bad.size == 0, [(b[i, j], s[i, j], got[i, j], want[i, j]) for i, j in bad[:4]]
+
+
+def _lum3(c):
+    return 0.3 * c[0] + 0.59 * c[1] + 0.11 * c[2]
+
+
+def _clip3(c):
+    lum, lo, hi = _lum3(c), min(c), max(c)
+    if lo < 0:
+        c = [lum + (x - lum) * lum / (lum - lo) for x in c]
+    if hi > 1:
+        c = [lum + (x - lum) * (1 - lum) / (hi - lum) for x in c]
+    return c
+
+
+def _set_lum3(c, lum):
+    d = lum - _lum3(c)
+    return _clip3([x + d for x in c])
+
+
+def _set_sat3(c, sat):
+    order = sorted(range(3), key=lambda k: c[k])
+    lo, mid, hi = order
+    out = [0.0, 0.0, 0.0]
+    if c[hi] > c[lo]:
+        out[mid] = (c[mid] - c[lo]) * sat / (c[hi] - c[lo])
+        out[hi] = sat
+    return out
+
+
+def _sat3(c):
+    return max(c) - min(c)
+
+
+NON_SEPARABLE_FORMULAS = {
+    "hue": lambda b, s: _set_lum3(_set_sat3(s, _sat3(b)), _lum3(b)),
+    "saturation": lambda b, s: _set_lum3(_set_sat3(b, _sat3(s)), _lum3(b)),
+    "color": lambda b, s: _set_lum3(s, _lum3(b)),
+    "luminosity": lambda b, s: _set_lum3(b, _lum3(s)),
+    "darker_color": lambda b, s: s if _lum3(s) < _lum3(b) else b,
+    "lighter_color": lambda b, s: s if _lum3(s) > _lum3(b) else b,
+}
+
+
+@pytest.mark.parametrize("mode", sorted(NON_SEPARABLE))
+def test_each_non_separable_mode_is_its_formula(mode):
+    assert set(NON_SEPARABLE_FORMULAS) == set(NON_SEPARABLE)
+    rng = np.random.default_rng(5)
+    colours = [*rng.random((40, 3)), [0.5, 0.5, 0.5], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0],
+               [1.0, 1.0, 0.0], [0.0, 1.0, 1.0], [0.2, 0.9, 0.9], [0.9, 0.05, 0.1], [1, 1, 1],
+               [0, 0, 0], [0.3, 0.3, 0.9]]
+    pairs = [(b, s) for b in colours for s in colours[::3]]
+    b = np.array([p[0] for p in pairs], dtype=np.float64)
+    s = np.array([p[1] for p in pairs], dtype=np.float64)
+    got = NON_SEPARABLE[mode](b, s)
+    want = np.array([NON_SEPARABLE_FORMULAS[mode](list(p[0]), list(p[1])) for p in pairs])
+    bad = np.flatnonzero(np.abs(got - want).max(axis=1) > 1e-9)
+    assert bad.size == 0, [(pairs[i], got[i], want[i]) for i in bad[:3]]

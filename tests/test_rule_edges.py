@@ -4,9 +4,11 @@
 from __future__ import annotations
 
 import itertools
+import math
 import wave
 
 import numpy as np
+from PIL import Image
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
@@ -18,7 +20,8 @@ from sakuga_render.face.eyes import (Blink, _walk, blink_open_level, eye_track, 
                                      merge_blinks, repaint_eye)
 from sakuga_render.face.mouth import avoid_repeat, mouth_from_audio, mouth_holds
 from sakuga_render.face.mouth import find_speech as find_speech_ranges
-from sakuga_render.raster import over
+from sakuga_render.raster import Source, over, placed_box, warp_part
+from sakuga_render.transform import affine_matrix, translate
 from sakuga_render.shapes import Shape, check_curve, levels
 
 
@@ -324,3 +327,28 @@ def test_a_mouth_from_audio_needs_a_shot_of_at_least_one_frame(tmp_path, n_frame
     wav = read_wav(tmp_path / "a.wav")
     with pytest.raises(SettingsError, match=r"n_frames must be an integer >= 1"):
         mouth_from_audio(wav, n_frames)
+
+
+# --- raster: placing and warping a drawing
+
+
+@pytest.mark.parametrize("x,y", [(0, -20), (0, 100), (-20, 0), (100, 0), (-10, -10)])
+def test_an_image_entirely_outside_the_frame_is_placed_nowhere(x, y):
+    assert placed_box((10, 10), x, y, (100, 100)) is None
+
+
+def test_an_image_across_the_frame_edge_is_clipped_to_it():
+    assert placed_box((10, 10), -3, 95, (100, 100)) == (
+        slice(95, 100), slice(0, 7), slice(0, 5), slice(3, 10))
+
+
+@pytest.mark.parametrize("degrees", [30, 120, 210, 300])
+def test_a_turned_drawing_is_warped_into_the_box_of_all_its_corners(degrees):
+    size = (200, 200)
+    src = Source(Image.new("RGBa", (40, 30), (255, 255, 255, 255)), np.eye(3))
+    matrix = translate(100.3, 99.6) @ affine_matrix(rotation_deg=degrees)
+    corners = np.array([[0, 0, 1], [40, 0, 1], [0, 30, 1], [40, 30, 1]], float) @ matrix.T
+    x0, y0, layer = warp_part(src, matrix, size)
+    assert (x0, y0) == (math.floor(corners[:, 0].min()), math.floor(corners[:, 1].min()))
+    assert layer.shape[:2] == (math.ceil(corners[:, 1].max()) - y0,
+                               math.ceil(corners[:, 0].max()) - x0)
