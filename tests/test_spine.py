@@ -709,7 +709,7 @@ def test_each_unsupported_feature_is_named(tmp_path, change, message):
      "bones[0].parent 'root' comes after the bone 'arm'; Spine lists parents before their "
      "children (export the skeleton again from Spine)"),
     ({"skeleton": {"spine": "3.6.53"}},
-     "skeleton.spine '3.6.53': Spine 3.6 files are not supported (3.7, 3.8, 4.0, 4.1, 4.2 are); "
+     "skeleton.spine '3.6.53': Spine 3.6 files are not supported (3.7, 3.8, 4.0, 4.1, 4.2, 4.3 are); "
      "export the skeleton again from one of those"),
     ({"slots": [{"name": "body", "bone": "root", "attachment": "box", "blend": "add"}]},
      "slots[0].blend is 'add', expected one of normal, additive, multiply, screen"),

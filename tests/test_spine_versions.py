@@ -4,7 +4,9 @@ the official runtime of that version on small skeletons written in its layout.
 ``tests/spine/make_versions.py`` writes the skeletons and, with
 ``tools/spine_reference/conformance.mjs``, their reference poses from the
 runtime of their version (spine-ts 3.7 for ``path37``, spine-core 4.0 for
-``deform40``); the comparison is the tool's own (`conformance.compare_animation`:
+``deform40``, spine-core 4.3.13 for the 4.3 rigs, the 4.2 feature rigs in 4.3's
+layout by ``tools/spine_reference/spine43.py``); the comparison is the tool's own
+(`conformance.compare_animation`:
 every bone's world transform and every shown attachment's world vertices at
 every 24 fps frame).
 """
@@ -30,18 +32,23 @@ from conformance import compare_animation  # noqa: E402
 TOLERANCE_PX = 1e-4
 
 
-@pytest.mark.parametrize("name, version", [("path37", (3, 7)), ("deform40", (4, 0))])
+RUNTIMES = {(3, 7): "spine-ts 3.7", (4, 0): "@esotericsoftware/spine-core@4.0.31",
+            (4, 3): "@esotericsoftware/spine-core@4.3.13"}
+RIGS_43 = ("ik43", "transform43", "path43", "mesh43", "mapping43")
+
+
+@pytest.mark.parametrize("name, version", [("path37", (3, 7)), ("deform40", (4, 0)),
+                                           *((n, (4, 3)) for n in RIGS_43)])
 def test_each_version_matches_its_own_runtime(name, version):
     ref = json.loads((FIX / "reference" / f"{name}_runtime.json").read_text())
-    assert ref["package"].startswith("spine-ts 3.7" if version == (3, 7)
-                                     else "@esotericsoftware/spine-core@4.0")
+    assert ref["package"].startswith(RUNTIMES[version])
     assert read_skeleton(FIX / f"{name}.json").version == version
     for anim, frames in ref["animations"].items():
         imp = load_spine(FIX / f"{name}.json", atlas=FIX / "versions.atlas", animation=anim,
                          canvas_size=(64, 64), origin=(0, 0))
         assert not imp.warnings
         res = compare_animation(imp, frames, name, anim)
-        assert res.frames == 49
+        assert res.frames == len(frames) >= 25
         assert res.bone_err < TOLERANCE_PX, (anim, res.bone_err)
         assert res.vertex_err < TOLERANCE_PX, (anim, res.vertex_err)
         assert res.attachment_mismatches == 0
@@ -88,13 +95,12 @@ def test_a_section_of_another_version_is_named_not_dropped(tmp_path):
 
 
 @pytest.mark.parametrize("spine, message", [
-    ("4.3.39", "skeleton.spine '4.3.39': Spine 4.3 JSON (its one 'constraints' list with a "
-               "'type' per constraint, sliders) is not read yet (3.7, 3.8, 4.0, 4.1, 4.2 are); "
-               "export the skeleton again from one of those"),
     ("4.4.01", "skeleton.spine '4.4.01': Spine 4.4 is a version this reader does not know (3.7, "
-               "3.8, 4.0, 4.1, 4.2 are); export the skeleton again from one of those"),
+               "3.8, 4.0, 4.1, 4.2, 4.3 are); export the skeleton again from one of those"),
     ("5.0.1", "skeleton.spine '5.0.1': Spine 5.0 is a version this reader does not know (3.7, "
-              "3.8, 4.0, 4.1, 4.2 are); export the skeleton again from one of those"),
+              "3.8, 4.0, 4.1, 4.2, 4.3 are); export the skeleton again from one of those"),
+    ("3.6.53", "skeleton.spine '3.6.53': Spine 3.6 files are not supported (3.7, 3.8, 4.0, "
+               "4.1, 4.2, 4.3 are); export the skeleton again from one of those"),
 ])
 def test_an_unknown_version_is_named(tmp_path, spine, message):
     doc = json.loads((FIX / "deform40.json").read_text())
@@ -121,7 +127,9 @@ def test_every_dialect_differs_where_its_version_differs():
     assert [v for v, d in DIALECTS.items() if d.deform_section == "deform"] == [(3, 7), (3, 8),
                                                                                  (4, 0)]
     assert [v for v, d in DIALECTS.items() if d.normalised_curves] == [(3, 7), (3, 8)]
-    assert [v for v, d in DIALECTS.items() if d.inherit_key == "inherit"] == [(4, 2)]
+    assert [v for v, d in DIALECTS.items() if d.inherit_key == "inherit"] == [(4, 2), (4, 3)]
+    assert [v for v, d in DIALECTS.items() if d.constraints_list] == [(4, 3)]
+    assert [v for v, d in DIALECTS.items() if not d.key_mix_scale_y_of_x] == [(4, 3)]
     assert [v for v, d in DIALECTS.items() if d.fixed_path_position_of_lengths] == [(3, 7),
                                                                                     (3, 8)]
 
@@ -228,3 +236,126 @@ def test_a_field_no_version_has_is_reported(tmp_path):
         "bones[1].rotaton is a field Spine 3.7 JSON does not have (ignored)",
         "path[0].spaceing is a field Spine 3.7 JSON does not have (ignored)",
         "skins.default.a0.arm_upper.scalex is a field Spine 3.7 JSON does not have (ignored)"]
+
+
+# -- Spine 4.3 (issue 25, item 2 and 3) ---------------------------------------------------------
+
+def test_43_rigs_are_read_from_the_constraints_list():
+    """Each 4.3 rig holds the constraints of its 4.2 original, read from one list in its
+    update order (the 4.2 ``order``s), and poses them: without the constraints (mixes 0) the
+    runtime's poses are far away."""
+    for n in ("ik", "transform", "path"):
+        new, old = read_skeleton(FIX / f"{n}43.json"), read_skeleton(FIX / f"{n}42.json")
+        assert "constraints" in new.doc and n not in new.doc
+        kind = {"ik": "iks", "transform": "transforms", "path": "paths"}[n]
+        assert [(c.name, c.bones, c.target) for c in getattr(new, kind)] == [
+            (c.name, c.bones, c.target) for c in sorted(getattr(old, kind),
+                                                       key=lambda c: c.order)]
+        assert [c.order for c in getattr(new, kind)] == sorted(c.order for c in
+                                                              getattr(new, kind))
+    old_t = {c.name: c for c in read_skeleton(FIX / "transform42.json").transforms}
+    for c in read_skeleton(FIX / "transform43.json").transforms:  # localSource, additive, mixes
+        o = old_t[c.name]
+        assert (c.local, c.relative, c.mix_rotate, c.mix_scale_y) == (
+            o.local, o.relative, o.mix_rotate, o.mix_scale_y)
+    assert any(c.uniform for c in read_skeleton(FIX / "ik43.json").iks)  # scaleY: "uniform"
+    linked = [a for s in read_skeleton(FIX / "mesh43.json").skins
+              for a in s.attachments.values() if a.kind == "linkedmesh"]
+    assert linked and all(a.parent for a in linked)  # its "source"
+
+
+def _doc43(name: str = "transform43") -> dict:
+    return json.loads((FIX / f"{name}.json").read_text())
+
+
+def _refusal(tmp_path: Path, doc: dict) -> str:
+    path = _write(tmp_path, doc)
+    with pytest.raises(SakugaError) as e:
+        load_spine(path, atlas=FIX / "versions.atlas")
+    text = str(e.value)
+    assert "\n" not in text and text.startswith(f"{path}: ")
+    return text[len(f"{path}: "):]
+
+
+def test_43_transform_mappings_are_read_in_order(tmp_path):
+    """A 4.3 transform constraint's ``properties``: each source property with its offset and
+    the properties it sets (offset, max, scale; spine-core 4.3's defaults 0, 1, 1), in the
+    file's order; a property nothing is set to has mix 0 (`mapping43` is posed by them)."""
+    by = {c.name: c for c in read_skeleton(FIX / "mapping43.json").transforms}
+    aw = by["aw"]
+    assert aw.mappings == (("rotate", 0.0, (("x", 0.0, 1.0, 0.5), ("rotate", 0.0, 1.0, 1.0))),
+                           ("x", 10.0, (("y", 5.0, 1.0, -1.0),)),
+                           ("scaleX", 0.0, (("shearY", 0.0, 1.0, 20.0),)))
+    assert aw.mix_scale_x == 0.0 and aw.mix_scale_y == 0.0 and aw.mix_x == 0.6
+    assert by["rw"].clamp and not by["aw"].clamp
+    assert by["al"].local_source and not by["al"].local
+    assert by["rl"].local and not by["rl"].local_source and by["rl"].relative
+    doc = _doc43("mapping43")
+    doc["constraints"][0]["properties"]["rotate"]["to"]["rotaton"] = {}
+    assert _refusal(tmp_path, doc).startswith(
+        "constraints[0].properties.rotate.to.rotaton is not a property a transform constraint "
+        "sets (properties: rotate, x, y, scaleX, scaleY, shearY); did you mean 'rotate'?")
+
+
+@pytest.mark.parametrize("constraint, message", [
+    ({"type": "slider", "name": "sl", "animation": "move", "bone": "root", "property": "x"},
+     "constraints[0] is the slider constraint 'sl': a slider plays an animation by a bone's "
+     "value, which sakuga-render does not pose yet; remove it in Spine or export the skeleton "
+     "from Spine 4.2"),
+    ({"type": "physics", "name": "ph", "bone": "root", "rotate": 1},
+     "constraints[0] is the physics constraint 'ph': Spine 4.3 physics interpolates its springs "
+     "between steps, which sakuga-render does not pose yet (Spine 4.2 physics is posed); "
+     "remove it in Spine or export the skeleton from Spine 4.2"),
+    ({"type": "spring", "name": "sp"}, "constraints[0].type is 'spring', expected one of ik, "
+     "transform, path, physics, slider"),
+])
+def test_43_what_is_not_posed_is_refused_naming_the_kind(tmp_path, constraint, message):
+    doc = _doc43()
+    doc["constraints"].insert(0, constraint)
+    assert _refusal(tmp_path, doc) == message
+
+
+def test_43_other_new_fields_are_refused_or_named(tmp_path):
+    doc = _doc43("ik43")
+    ik = next(c for c in doc["constraints"] if c["type"] == "ik")
+    i = doc["constraints"].index(ik)
+    ik["scaleY"] = "volume"
+    assert _refusal(tmp_path, doc).startswith(
+        f"constraints[{i}].scaleY is 'volume': the IK constraint '{ik['name']}' keeps the "
+        "bone's volume as it stretches (Spine 4.3)")
+    ik["scaleY"] = "uniform"
+    doc["ik"] = []
+    assert _refusal(tmp_path, doc).startswith(
+        "ik is a list of the constraints of Spine 4.2 and before, but Spine 4.3 lists every "
+        "constraint in 'constraints'")
+    mesh = _doc43("mesh43")
+    linked = next((slot, key) for slot, atts in mesh["skins"][0]["attachments"].items()
+                  for key, a in atts.items() if a.get("type") == "linkedmesh")
+    mesh["skins"][0]["attachments"][linked[0]][linked[1]]["slot"] = "other"
+    assert "is a linked mesh whose source mesh is in the slot 'other' (Spine 4.3)" in \
+        _refusal(tmp_path, mesh)
+    clip = json.loads((FIX / "clip42.json").read_text())
+    from spine43 import to43
+    clip = to43(clip)
+    for atts in clip["skins"][0]["attachments"].values():
+        for a in atts.values():
+            if a.get("type") == "clipping":
+                a["inverse"] = True
+    assert ".inverse is true: the clipping polygon hides what is inside it (Spine 4.3)" in \
+        _refusal(tmp_path, clip)
+    # a 4.3 draw order folder timeline is named, not dropped
+    doc = _doc43("path43")
+    doc["animations"]["move"]["drawOrderFolder"] = [{"slots": [], "keys": []}]
+    assert _refusal(tmp_path, doc).startswith(
+        "animations.move.drawOrderFolder is a Spine 4.3 drawOrderFolder timeline, which "
+        "sakuga-render does not read yet (ignored)")
+
+
+def test_43_key_defaults_differ_from_42():
+    """A 4.3 transform key's mixScaleY defaults to 1, not to its mixScaleX (spine-core 4.3's
+    SkeletonJson); the converter writes the 4.2 value out."""
+    assert not DIALECTS[(4, 3)].key_mix_scale_y_of_x and DIALECTS[(4, 2)].key_mix_scale_y_of_x
+    from spine43 import to43
+    doc = to43({"skeleton": {"spine": "4.2.35"}, "bones": [{"name": "root"}],
+                "animations": {"a": {"transform": {"t": [{"time": 0, "mixScaleX": 0.5}]}}}})
+    assert doc["animations"]["a"]["transform"]["t"][0]["mixScaleY"] == 0.5

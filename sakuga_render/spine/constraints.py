@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bones import DEG_RAD, RAD_DEG, SPINE_PI, BoneLocal, World, world_transform
-from .model import ConstraintData, IkData, PathData, TransformData
+from .model import TRANSFORM_PROPERTIES, ConstraintData, IkData, PathData, TransformData
 
 PI2 = SPINE_PI * 2
 
@@ -117,6 +117,16 @@ def update_cache(parents: Sequence[int], active: Sequence[bool], iks: Sequence[I
 
     def sort_transform(j: int) -> None:
         tc = transforms[j]
+        if tc.mappings is not None:  # Spine 4.3: a local source or target is not placed first
+            if not tc.local_source:
+                place(tc.target)
+            if not tc.local:
+                for b in tc.bones:
+                    place(b)
+            add(("transform", j), tc.bones, () if tc.local else tc.bones)
+            if tc.local:  # its world transform is computed from its new local values after it
+                unplace(list(tc.bones))
+            return
         place(tc.target)
         for b in tc.bones:
             if tc.local and parents[b] >= 0:
@@ -398,10 +408,104 @@ class _Skeleton:
         m_rot, m_x, m_y, m_sx, m_sy, m_shy = mixes
         if m_rot == 0 and m_x == 0 and m_y == 0 and m_sx == 0 and m_sy == 0 and m_shy == 0:
             return
-        if c.local:
+        if c.mappings is not None:
+            self._transform_mapped(c, mixes)
+        elif c.local:
             self._transform_local(c, mixes)
         else:
             self._transform_world(c, mixes)
+
+    def _transform_mapped(self, c: TransformData, mixes: Sequence[float]) -> None:
+        """A Spine 4.3 transform constraint: each mapped property of the target (its local or
+        world value, `_mapped_from`) minus the property's offset, scaled and offset for each
+        property it sets (clamped), set on each bone's local or world transform in order
+        (`_mapped_to`). A local bone's world transform is computed after it (`update_cache`)."""
+        for i in c.bones:
+            for prop, from_offset, tos in c.mappings or ():
+                value = self._mapped_from(c, prop) - from_offset
+                for to, offset, top, scale in tos:
+                    mix = mixes[TRANSFORM_PROPERTIES.index(to)]
+                    if mix == 0:
+                        continue
+                    v = offset + value * scale
+                    if c.clamp:
+                        v = min(max(v, min(offset, top)), max(offset, top))
+                    self._mapped_to(i, to, v, mix, c.local, c.relative)
+            if not c.local:
+                self.update_applied(i)
+
+    def _mapped_from(self, c: TransformData, prop: str) -> float:
+        """Property ``prop`` of ``c``'s target (its source) with ``c``'s offset, as spine-core
+        4.3's ``From*.value`` computes it (world: degrees, world units)."""
+        k = TRANSFORM_PROPERTIES.index(prop)
+        offset = (c.offset_rotation, c.offset_x, c.offset_y, c.offset_scale_x,
+                  c.offset_scale_y, c.offset_shear_y)[k]
+        if c.local_source:
+            return self.applied[c.target][(2, 0, 1, 3, 4, 6)[k]] + offset
+        a, b, cc, d, wx, wy = self.world[c.target]
+        if prop == "rotate":
+            v = math.atan2(cc, a) * RAD_DEG + (offset if a * d - b * cc > 0 else -offset)
+            return v + 360 if v < 0 else v
+        if prop == "x":
+            return c.offset_x * a + c.offset_y * b + wx
+        if prop == "y":
+            return c.offset_x * cc + c.offset_y * d + wy
+        if prop == "scaleX":
+            return math.sqrt(a * a + cc * cc) + offset
+        if prop == "scaleY":
+            return math.sqrt(b * b + d * d) + offset
+        return (math.atan2(d, b) - math.atan2(cc, a)) * RAD_DEG - 90 + offset
+
+    def _mapped_to(self, i: int, prop: str, v: float, mix: float, local: bool,
+                   additive: bool) -> None:
+        """Set property ``prop`` of bone ``i`` towards ``v`` by ``mix``, as spine-core 4.3's
+        ``To*.apply`` does."""
+        if local:
+            k = (2, 0, 1, 3, 4, 6)[TRANSFORM_PROPERTIES.index(prop)]
+            ap = self.applied[i]
+            if prop in ("scaleX", "scaleY"):
+                if additive:
+                    ap[k] *= 1 + (v - 1) * mix
+                elif ap[k] != 0:
+                    ap[k] += (v - ap[k]) * mix
+            else:
+                ap[k] += (v if additive else v - ap[k]) * mix
+            return
+        w = self.world[i]
+        if prop == "rotate":
+            a, b, cc, d = w[0], w[1], w[2], w[3]
+            r = v * DEG_RAD
+            if not additive:
+                r -= math.atan2(cc, a)
+            r = _wrap_pi(r) * mix
+            cos, sin = math.cos(r), math.sin(r)
+            w[0], w[1] = cos * a - sin * cc, cos * b - sin * d
+            w[2], w[3] = sin * a + cos * cc, sin * b + cos * d
+        elif prop in ("x", "y"):
+            k = 4 if prop == "x" else 5
+            w[k] += (v if additive else v - w[k]) * mix
+        elif prop in ("scaleX", "scaleY"):
+            p, q = (0, 2) if prop == "scaleX" else (1, 3)
+            if additive:
+                s = 1 + (v - 1) * mix
+            else:
+                s = math.sqrt(w[p] * w[p] + w[q] * w[q])
+                if s == 0:
+                    return
+                s = 1 + (v - s) * mix / s
+            w[p] *= s
+            w[q] *= s
+        else:  # shearY
+            b, d = w[1], w[3]
+            by = math.atan2(d, b)
+            r = (v + 90) * DEG_RAD
+            if additive:
+                r -= SPINE_PI / 2
+            else:
+                r = _wrap_pi(r - (by - math.atan2(w[2], w[0])))
+            r = by + r * mix
+            s = math.sqrt(b * b + d * d)
+            w[1], w[3] = math.cos(r) * s, math.sin(r) * s
 
     def _transform_world(self, c: TransformData, mixes: Sequence[float]) -> None:
         m_rot, m_x, m_y, m_sx, m_sy, m_shy = mixes

@@ -110,10 +110,23 @@ class IkData(BonesToTarget):
 
 @dataclass(frozen=True, kw_only=True)
 class TransformData(BonesToTarget, RotateXYMixes):
-    """A transform constraint's setup: bones, target, space, offsets and mixes."""
+    """A transform constraint's setup: bones, target, space, offsets and mixes.
+
+    ``mappings`` (Spine 4.3; None before): the properties it maps, in order,
+    ``((from, from_offset, ((to, offset, max, scale), ...)), ...)`` with the
+    names of `TRANSFORM_PROPERTIES`; it then reads its target's local
+    values with ``local_source``, sets the bones' local values with
+    ``local`` (4.3's ``localTarget``), adds with ``relative`` (``additive``)
+    and keeps each value between its offset and max with ``clamp``, as
+    spine-core 4.3 does (`sakuga_render.spine.constraints`).
+    """
 
     local: bool = False
     relative: bool = False
+    mappings: tuple[tuple[str, float, tuple[tuple[str, float, float, float], ...]], ...] | None \
+        = None
+    local_source: bool = False
+    clamp: bool = False
     offset_x: float = 0.0
     offset_y: float = 0.0
     offset_scale_x: float = 0.0
@@ -127,6 +140,8 @@ class TransformData(BonesToTarget, RotateXYMixes):
 #: The animated values of each constraint kind (its timeline's), in this order.
 IK_VALUES = ("mix", "softness", "bendPositive", "compress", "stretch")
 TRANSFORM_VALUES = ("mixRotate", "mixX", "mixY", "mixScaleX", "mixScaleY", "mixShearY")
+#: The properties a Spine 4.3 transform constraint maps, in the order of `TRANSFORM_VALUES`.
+TRANSFORM_PROPERTIES = ("rotate", "x", "y", "scaleX", "scaleY", "shearY")
 #: The fields of `TransformData` that hold `TRANSFORM_VALUES` (a `PathData` has the first 3).
 MIX_FIELDS = ("mix_rotate", "mix_x", "mix_y", "mix_scale_x", "mix_scale_y", "mix_shear_y")
 

@@ -11,6 +11,15 @@ with reference poses from the official runtime of that version.
     Spine 4.0: meshes (unweighted, weighted, linked) with deform timelines
     under ``deform.SKIN.SLOT.ATTACHMENT`` (4.1 on: ``attachments...deform``)
     and 4.x curves (absolute control points).
+``ik43.json``, ``transform43.json``, ``path43.json``, ``mesh43.json``, ``mapping43.json``
+    Spine 4.3: the 4.2 feature rigs ``ik42``, ``transform42``, ``path42`` and
+    ``mesh42`` written in 4.3's layout by ``tools/spine_reference/spine43.py``
+    (one ``constraints`` list with a ``type`` each, a transform constraint's
+    ``source`` and property mappings, a path constraint's ``slot``, IK
+    ``scaleY: "uniform"``, a linked mesh's ``source``), posed by spine-core
+    4.3.13; ``mapping43`` adds what only 4.3's transform constraints do (one
+    property mapped to another, scaled and offset; clamped values; a local
+    source with world targets and the other way round).
 
 Both use the loose images of ``tests/spine/images`` through ``versions.atlas``
 (one page per image, the 3.x atlas syntax every runtime reads), which this
@@ -34,10 +43,12 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 TOOLS = HERE.parent.parent / "tools" / "spine_reference"
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(TOOLS))
 from make_rigs import mesh_doc, path_parts  # noqa: E402
+from spine43 import to43  # noqa: E402
 
 ATLAS = "versions.atlas"
-_IMAGES = ("arm_upper", "torso", "torso_alt")
+_IMAGES = ("arm_upper", "torso", "torso_alt", "arm_lower", "hand", "leg", "star")
 
 
 def path37_doc() -> dict:
@@ -91,7 +102,34 @@ def deform40_doc() -> dict:
     return doc
 
 
-RIGS = {"path37": (path37_doc, "3.7"), "deform40": (deform40_doc, "4.0")}
+def _as43(name: str):
+    """The 4.2 feature rig ``name`` (``tests/spine/NAME42.json``) in the Spine 4.3 layout."""
+    return lambda: to43(json.loads((HERE / f"{name}42.json").read_text()))
+
+
+def mapping43_doc() -> dict:
+    """``transform43`` with what only 4.3's transform constraints do: a property mapped to
+    another (scaled, offset), clamped values, a local source with world targets and a world
+    source with local targets."""
+    doc = _as43("transform")()
+    doc["skeleton"]["hash"] = "mapping43"
+    by = {c["name"]: c for c in doc["constraints"]}
+    by["aw"]["properties"] = {"rotate": {"to": {"x": {"scale": 0.5}, "rotate": {}}},
+                              "x": {"offset": 10, "to": {"y": {"scale": -1, "offset": 5}}},
+                              "scaleX": {"to": {"shearY": {"scale": 20}}}}
+    by["rw"]["properties"] = {"rotate": {"to": {"rotate": {"offset": -10, "max": 20}}},
+                              "y": {"to": {"scaleY": {"offset": 1, "max": 1.3, "scale": 0.01}}}}
+    by["rw"]["clamp"] = True
+    by["al"]["localTarget"] = False
+    by["rl"]["localSource"] = False
+    by["follow"]["properties"] = {"shearY": {"to": {"rotate": {"scale": -1}}},
+                                  "y": {"to": {"x": {}}}}
+    return doc
+
+
+RIGS = {"path37": (path37_doc, "3.7"), "deform40": (deform40_doc, "4.0"),
+        **{f"{n}43": (_as43(n), "4.3") for n in ("ik", "transform", "path", "mesh")},
+        "mapping43": (mapping43_doc, "4.3")}
 
 
 def _png_size(path: Path) -> tuple[int, int]:

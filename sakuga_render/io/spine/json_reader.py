@@ -39,10 +39,11 @@ from .binary import is_skel, read_skel
 from ...spine.bones import INHERIT_MODES, BoneLocal
 from ...spine.curves import (BEZIER, LINEAR_CURVE, STEPPED_CURVE, Curve, SpineChannel,
                              bezier_from_normalised, unwrap_rotations)
-from .versions import (ATTACHMENT_FIELDS, CONSTRAINT_FIELDS, DIALECTS, FIELDS, Dialect,
+from .versions import (CONSTRAINT_FIELDS, CONSTRAINT_FIELDS_43, DIALECTS, Dialect,
                        dialect_of)
 from ...spine.model import (ATTACHMENT_TYPES, BLEND_MODES, DARK, DRAW_ORDER, IK_VALUES, MIX_FIELDS,
-                            PATH_VALUES, PHYSICS_VALUES, SEQUENCE_MODES, TRANSFORM_VALUES,
+                            PATH_VALUES, PHYSICS_VALUES, SEQUENCE_MODES, TRANSFORM_PROPERTIES,
+                            TRANSFORM_VALUES,
                             AnimationData, AttachmentData, BoneData, ConstraintData, DeformData,
                             IkData, Issue, PathData, PhysicsData, SequenceData, SkeletonData,
                             SkinData, SlotData, TransformData, ik_setup, path_setup,
@@ -165,10 +166,12 @@ def read_skeleton(path: str | Path) -> SkeletonData:
     index = {name: i for i, name in enumerate(by_name)}
     bones: list[BoneData] = []
     dialect = DIALECTS[version]
-    if doc.has("constraints"):
+    if doc.has("constraints") and not dialect.constraints_list:
         raise doc.node("constraints", "array").error(
             f"is Spine 4.3's list of constraints, but skeleton.spine says {version_text or '?'}; "
             "export the skeleton again")
+    if dialect.constraints_list:
+        _check_constraints_list(doc, path)
     inherit_key = dialect.inherit_key
     for i, (name, n) in enumerate(by_name.items()):
         parent = n.get("parent", "string", None, nullable=True)
@@ -210,13 +213,13 @@ def read_skeleton(path: str | Path) -> SkeletonData:
         slots.append(SlotData(name, index[bone], color, attachment, blend, dark))
         slot_index[name] = i
 
-    skins = _read_skins(doc, path, slot_index, index, issues)
+    skins = _read_skins(doc, path, slot_index, index, issues, dialect)
     _report_unknown_fields(doc, dialect, issues)
 
-    iks = _read_iks(doc, path, index)
+    iks = _read_iks(doc, path, index, dialect)
     transforms = _read_transforms(doc, path, index, dialect)
     paths = _read_paths(doc, path, index, slot_index, dialect)
-    physics = _read_physics(doc, path, index)
+    physics = _read_physics(doc, path, index, dialect)
     reference_scale = 100.0
     if doc.has("skeleton"):
         reference_scale = _number(doc.node("skeleton", "object"), "referenceScale", 100.0)
@@ -242,11 +245,15 @@ def _report_unknown_fields(doc: Node, dialect: Dialect, issues: list[Issue]) -> 
     """An `Issue` (a warning) for every field of the skeleton, its bones, slots, constraints,
     skins and attachments that is not in `versions.FIELDS` (what the runtimes and the editor
     write)."""
+    fields = dialect.fields
     if doc.has("skeleton"):
-        _unknown(doc.node("skeleton", "object"), FIELDS["skeleton"], dialect, issues)
+        _unknown(doc.node("skeleton", "object"), fields["skeleton"], dialect, issues)
     for section, kind in (("bones", "bone"), ("slots", "slot")):
         for n in doc.elements(section, []):
-            _unknown(n, FIELDS[kind], dialect, issues)
+            _unknown(n, fields[kind], dialect, issues)
+    if dialect.constraints_list:
+        for n in doc.elements("constraints", []):
+            _unknown(n, CONSTRAINT_FIELDS_43[n.value["type"]], dialect, issues)
     for kind, known in CONSTRAINT_FIELDS.items():
         for n in doc.elements(kind, []):
             _unknown(n, known, dialect, issues)
@@ -258,14 +265,14 @@ def _report_unknown_fields(doc: Node, dialect: Dialect, issues: list[Issue]) -> 
              [(None, doc.node("skins", "object").node(name, "object")) for name in raw])
     for skin, atts in skins:
         if skin is not None:
-            _unknown(skin, FIELDS["skin"], dialect, issues)
+            _unknown(skin, fields["skin"], dialect, issues)
         for slot in (atts.value if atts is not None else {}):
             sn = atts.node(slot, "object")  # type: ignore[union-attr]
             for key in sn.value:
                 an = sn.node(key, "object")
-                fields = ATTACHMENT_FIELDS.get(an.value.get("type", "region"))
-                if fields is not None:  # an unknown type is an error of its own
-                    _unknown(an, fields, dialect, issues)
+                att_fields = dialect.attachment_fields.get(an.value.get("type", "region"))
+                if att_fields is not None:  # an unknown type is an error of its own
+                    _unknown(an, att_fields, dialect, issues)
 
 
 def _index_of(n: Node, key: str, name: str, index: Mapping[str, _T], what: str,
@@ -277,11 +284,78 @@ def _index_of(n: Node, key: str, name: str, index: Mapping[str, _T], what: str,
     return index[name]
 
 
-def _constraint_nodes(doc: Node, kind: str) -> Iterator[Node]:
-    """The constraints of ``kind`` (``ik``, ``transform``, ``path``, ``physics``) in ``doc``."""
+def _constraint_nodes(doc: Node, kind: str, dialect: Dialect) -> Iterator[Node]:
+    """The constraints of ``kind`` (``ik``, ``transform``, ``path``, ``physics``) in ``doc``;
+    in 4.3's one ``constraints`` list, those of that ``type``, each with its place in the list
+    as its ``order``."""
+    if dialect.constraints_list:
+        for i, n in enumerate(doc.elements("constraints", [])):
+            if n.value["type"] == kind:
+                yield Node({**n.value, "order": i}, n.file, n.path)
+        return
     for n in doc.elements(kind, []):
         n.expect("object")
         yield n
+
+
+#: 4.3 constraint kinds this reader does not pose, and why (named when a skeleton has one)
+_NOT_POSED_43 = {
+    "slider": "a slider plays an animation by a bone's value, which sakuga-render does not "
+              "pose yet",
+    "physics": "Spine 4.3 physics interpolates its springs between steps, which sakuga-render "
+               "does not pose yet (Spine 4.2 physics is posed)",
+}
+
+
+def _check_constraints_list(doc: Node, file: Path) -> None:
+    """Refuse what a 4.3 ``constraints`` list holds that this reader cannot pose the way
+    spine-core 4.3 poses it: one line naming the constraint and its kind; and the per-kind
+    lists of 4.2 beside it."""
+    for kind in ("ik", "transform", "path", "physics"):
+        if doc.has(kind):
+            raise doc.node(kind, "array").error(
+                "is a list of the constraints of Spine 4.2 and before, but Spine 4.3 lists "
+                "every constraint in 'constraints'; export the skeleton again")
+    for n in doc.elements("constraints", []):
+        n.expect("object")
+        kind = one_of(n, "type", list(CONSTRAINT_FIELDS_43), None)
+        name = n.get("name", "string")
+        if kind in _NOT_POSED_43:
+            raise n.error(f"is the {kind} constraint '{name}': {_NOT_POSED_43[kind]}; remove it "
+                          "in Spine or export the skeleton from Spine 4.2")
+        if kind == "ik" and one_of(n, "scaleY", ["none", "uniform", "volume"], "none") == \
+                "volume":
+            raise Node("volume", n.file, n.child_path("scaleY")).error(
+                f"is 'volume': the IK constraint '{name}' keeps the bone's volume as it "
+                "stretches (Spine 4.3), which sakuga-render does not pose yet; choose 'uniform' "
+                "or 'none' in Spine")
+
+
+def _mappings_43(n: Node) -> tuple:
+    """A 4.3 transform constraint's ``properties``: ``((from, offset, ((to, offset, max,
+    scale), ...)), ...)`` in the file's order (`TransformData.mappings`), with spine-core
+    4.3's defaults (offsets 0, max 1, scale 1); a property without a ``to`` maps nothing."""
+    out = []
+    props = n.node("properties", "object") if n.has("properties") else Node({}, n.file, n.path)
+    for source in props.value:
+        if source not in TRANSFORM_PROPERTIES:
+            raise props.node(source, "object").error(
+                f"is not a property a transform constraint reads (properties: "
+                f"{', '.join(TRANSFORM_PROPERTIES)}){did_you_mean(source, TRANSFORM_PROPERTIES)}")
+        en = props.node(source, "object")
+        to = en.node("to", "object") if en.has("to") else Node({}, en.file, en.path)
+        tos = []
+        for target in to.value:
+            tn = to.node(target, "object")
+            if target not in TRANSFORM_PROPERTIES:
+                raise tn.error(f"is not a property a transform constraint sets (properties: "
+                               f"{', '.join(TRANSFORM_PROPERTIES)})"
+                               f"{did_you_mean(target, TRANSFORM_PROPERTIES)}")
+            tos.append((target, _number(tn, "offset", 0.0), _number(tn, "max", 1.0),
+                        _number(tn, "scale", 1.0)))
+        if tos:
+            out.append((source, _number(en, "offset", 0.0), tuple(tos)))
+    return tuple(out)
 
 
 def _constraint(cls: type[_C], n: Node, rest: Callable[[Node], dict[str, Any]],
@@ -296,8 +370,8 @@ def _constraint(cls: type[_C], n: Node, rest: Callable[[Node], dict[str, Any]],
 
 
 def _constraint_bones(n: Node, bone_index: dict[str, int], targets: dict[str, int],
-                      file: Path, counts: tuple[int, ...] | None, target_what: str = "bone"
-                      ) -> dict[str, Any]:
+                      file: Path, counts: tuple[int, ...] | None, target_what: str = "bone",
+                      target_key: str = "target") -> dict[str, Any]:
     """A constraint's ``bones`` (indices, checked) and ``target`` (an index into ``targets``:
     bones, or a path constraint's slots), as keyword arguments. ``counts``: how many bones it
     may have (``()``: one or more; None: any number)."""
@@ -310,11 +384,11 @@ def _constraint_bones(n: Node, bone_index: dict[str, int], targets: dict[str, in
             raise n.error("has no bones; list the bones the constraint moves")
     bones = tuple(_index_of(n, f"bones[{k}]", b, bone_index, "bone", file)
                   for k, b in enumerate(names))
-    target = _index_of(n, "target", n.get("target", "string"), targets, target_what, file)
+    target = _index_of(n, target_key, n.get(target_key, "string"), targets, target_what, file)
     return {"bones": bones, "target": target}
 
 
-def _mixes(n: Node, split: bool, count: int) -> tuple[float, ...]:
+def _mixes(n: Node, split: bool, count: int, scale_y_of_x: bool = True) -> tuple[float, ...]:
     """The mixes of a transform (``count`` 6) or path (3) constraint, or of one key of its mix
     timeline: the first ``count`` of `TRANSFORM_VALUES`. ``split`` (4.x, `Dialect.split_mixes`):
     ``mixY`` defaults to ``mixX``, ``mixScaleY`` to ``mixScaleX``; 3.x: one mix for both axes
@@ -326,7 +400,8 @@ def _mixes(n: Node, split: bool, count: int) -> tuple[float, ...]:
         sx = _number(n, "mixScaleX", 1.0) if scales else 1.0
         mixes = (_number(n, "mixRotate", 1.0), x, _number(n, "mixY", x))
         if scales:
-            mixes += (sx, _number(n, "mixScaleY", sx), _number(n, "mixShearY", 1.0))
+            mixes += (sx, _number(n, "mixScaleY", sx if scale_y_of_x else 1.0),
+                      _number(n, "mixShearY", 1.0))
         return mixes
     t = _number(n, "translateMix", 1.0)
     sc = _number(n, "scaleMix", 1.0) if scales else 1.0
@@ -341,10 +416,11 @@ def _mix_fields(n: Node, split: bool, count: int) -> dict[str, Any]:
     return dict(zip(MIX_FIELDS, _mixes(n, split, count)))
 
 
-def _read_physics(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[PhysicsData, ...]:
+def _read_physics(doc: Node, file: Path, bone_index: dict[str, int], dialect: Dialect
+                  ) -> tuple[PhysicsData, ...]:
     """The ``physics`` constraints (4.2) with spine-core's defaults."""
     out = []
-    for n in _constraint_nodes(doc, "physics"):
+    for n in _constraint_nodes(doc, "physics", dialect):
         bone = _index_of(n, "bone", n.get("bone", "string"), bone_index, "bone", file)
         fps, mass = _number(n, "fps", 60.0), _number(n, "mass", 1.0)
         for key, v in (("fps", fps), ("mass", mass)):
@@ -366,8 +442,9 @@ def _read_physics(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[Ph
 def _read_paths(doc: Node, file: Path, bone_index: dict[str, int], slot_index: dict[str, int],
                 dialect: Dialect) -> tuple[PathData, ...]:
     out = []
-    for n in _constraint_nodes(doc, "path"):
-        bones = _constraint_bones(n, bone_index, slot_index, file, None, "slot")
+    for n in _constraint_nodes(doc, "path", dialect):
+        bones = _constraint_bones(n, bone_index, slot_index, file, None, "slot",
+                                  dialect.target_key("path"))
         mixes = _mix_fields(n, dialect.split_mixes, 3)
         out.append(_constraint(PathData, n, lambda n: dict(
             position_mode=one_of(n, "positionMode", ["percent", "fixed"], "percent"),
@@ -380,10 +457,11 @@ def _read_paths(doc: Node, file: Path, bone_index: dict[str, int], slot_index: d
     return tuple(out)
 
 
-def _read_iks(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[IkData, ...]:
+def _read_iks(doc: Node, file: Path, bone_index: dict[str, int], dialect: Dialect
+              ) -> tuple[IkData, ...]:
     out = []
     parents = {i: p for i, p in enumerate(_parents(doc, bone_index))}
-    for n in _constraint_nodes(doc, "ik"):
+    for n in _constraint_nodes(doc, "ik", dialect):
         bones = _constraint_bones(n, bone_index, bone_index, file, (1, 2))
         first, *second = bones["bones"]
         if parents[first] < 0:
@@ -398,7 +476,8 @@ def _read_iks(doc: Node, file: Path, bone_index: dict[str, int]) -> tuple[IkData
             bend=1 if n.get("bendPositive", "boolean", True) else -1,
             compress=bool(n.get("compress", "boolean", False)),
             stretch=bool(n.get("stretch", "boolean", False)),
-            uniform=bool(n.get("uniform", "boolean", False))), **bones))
+            uniform=(n.get("scaleY", "string", "none") == "uniform" if dialect.constraints_list
+                     else bool(n.get("uniform", "boolean", False)))), **bones))
     return tuple(out)
 
 
@@ -413,16 +492,28 @@ def _parents(doc: Node, bone_index: dict[str, int]) -> list[int]:
 def _read_transforms(doc: Node, file: Path, bone_index: dict[str, int], dialect: Dialect
                      ) -> tuple[TransformData, ...]:
     out = []
-    for n in _constraint_nodes(doc, "transform"):
-        bones = _constraint_bones(n, bone_index, bone_index, file, ())
+    # 4.3: local is localTarget (localSource apart), relative is additive
+    local, relative = ("localTarget", "additive") if dialect.constraints_list else (
+        "local", "relative")
+    for n in _constraint_nodes(doc, "transform", dialect):
+        bones = _constraint_bones(n, bone_index, bone_index, file, (), "bone",
+                                  dialect.target_key("transform"))
         mixes = _mix_fields(n, dialect.split_mixes, 6)
+        more: dict[str, Any] = {}
+        if dialect.constraints_list:  # 4.3: a property it sets nothing to is not mixed
+            mappings = _mappings_43(n)
+            mapped = {to for _, _, tos in mappings for to, *_ in tos}
+            mixes = {f: (m if p in mapped else 0.0)
+                     for (f, m), p in zip(mixes.items(), TRANSFORM_PROPERTIES)}
+            more = dict(mappings=mappings, clamp=bool(n.get("clamp", "boolean", False)),
+                        local_source=bool(n.get("localSource", "boolean", False)))
         out.append(_constraint(TransformData, n, lambda n: dict(
-            local=bool(n.get("local", "boolean", False)),
-            relative=bool(n.get("relative", "boolean", False)),
+            local=bool(n.get(local, "boolean", False)),
+            relative=bool(n.get(relative, "boolean", False)),
             offset_rotation=_number(n, "rotation", 0.0), offset_x=_number(n, "x", 0.0),
             offset_y=_number(n, "y", 0.0), offset_scale_x=_number(n, "scaleX", 0.0),
             offset_scale_y=_number(n, "scaleY", 0.0), offset_shear_y=_number(n, "shearY", 0.0)),
-            **bones, **mixes))
+            **bones, **mixes, **more))
     return tuple(out)
 
 
@@ -444,8 +535,9 @@ def _sequence(n: Node) -> tuple[int, int, int, int] | None:
             int(sn.get("setup", "integer", 0)))
 
 
-def _read_attachment(n: Node, skin: str, slot: int, key: str, file: Path) -> AttachmentData:
-    a = _read_attachment_fields(n, skin, slot, key, file)
+def _read_attachment(n: Node, skin: str, slot: int, key: str, file: Path,
+                     linked: str = "parent") -> AttachmentData:
+    a = _read_attachment_fields(n, skin, slot, key, file, linked)
     if a.kind in ("region", "mesh", "linkedmesh") and a.sequence:
         from dataclasses import replace
         a = replace(a, seq=_sequence(n))
@@ -480,8 +572,10 @@ def _vertex_count(n: Node) -> int:
     return count
 
 
-def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
-                            ) -> AttachmentData:
+def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path,
+                            linked: str = "parent") -> AttachmentData:
+    """One attachment; ``linked``: the field naming a linked mesh's source mesh
+    (`Dialect.linked_mesh_key`)."""
     n.expect("object")
     kind = n.get("type", "string", "region")
     if kind == "skinnedmesh" or kind == "weightedmesh":
@@ -490,10 +584,14 @@ def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
     path = n.get("path", "string", name)
     if kind in ("mesh", "linkedmesh"):
         color = parse_color(n.get("color", "string", "FFFFFFFF"), f"{n.path}.color", file)
-        if kind == "linkedmesh" or n.has("parent"):
+        if kind == "linkedmesh" or n.has(linked):
+            if linked == "source" and n.has("slot"):
+                raise n.error(f"is a linked mesh whose source mesh is in the slot "
+                              f"'{n.get('slot', 'string')}' (Spine 4.3), which sakuga-render "
+                              "does not read yet; link it to a mesh of its own slot")
             return AttachmentData(skin, slot, key, "linkedmesh", name, path, n.path,
                                   color=color, sequence=n.has("sequence"),
-                                  parent=n.get("parent", "string"),
+                                  parent=n.get(linked, "string"),
                                   parent_skin=n.get("skin", "string", None, nullable=True),
                                   timelines=bool(n.get("timelines", "boolean",
                                                        n.get("deform", "boolean", True))))
@@ -512,6 +610,10 @@ def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
                               constant_speed=bool(n.get("constantSpeed", "boolean", True)),
                               lengths=tuple(lengths))
     if kind == "clipping":
+        if n.get("inverse", "boolean", False):
+            raise Node(True, n.file, n.child_path("inverse")).error(
+                "is true: the clipping polygon hides what is inside it (Spine 4.3), which "
+                "sakuga-render does not draw yet")
         count, verts = _vertex_count(n), _floats(n, "vertices")
         return AttachmentData(skin, slot, key, kind, name, path, n.path, uvs=(0.0,) * (2 * count),
                               vertices=verts, end=n.get("end", "string", None, nullable=True))
@@ -529,7 +631,7 @@ def _read_attachment_fields(n: Node, skin: str, slot: int, key: str, file: Path
 
 
 def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: dict[str, int],
-                issues: list[Issue]) -> list[SkinData]:
+                issues: list[Issue], dialect: Dialect) -> list[SkinData]:
     if not doc.has("skins"):
         return []
     raw = doc.get("skins", ("array", "object"))
@@ -571,7 +673,7 @@ def _read_skins(doc: Node, file: Path, slot_index: dict[str, int], bone_index: d
             sn.expect("object")
             for key, value in slot_map.items():
                 a = _read_attachment(Node(value, file, f"{sn.path}.{key}"), name,
-                                     slot_index[slot_name], key, file)
+                                     slot_index[slot_name], key, file, dialect.linked_mesh_key)
                 if a.kind not in ATTACHMENT_TYPES:
                     raise SchemaError(f"{a.where}.type is '{a.kind}', expected one of "
                                       f"{', '.join(ATTACHMENT_TYPES)}{did_you_mean(a.kind, ATTACHMENT_TYPES)}",
@@ -706,6 +808,10 @@ def read_json_animation(skel: SkeletonData, name: str) -> AnimationData:
                                 f"{skel.version[0]}.{skel.version[1]} JSON (ignored; the fields are "
                                 f"{', '.join(dialect.animation_sections)})", True,
                                 "unknown animation field"))
+        elif section in dialect.unread_sections:
+            issues.append(Issue(an.child_path(section), f"is a Spine {skel.version[0]}."
+                                f"{skel.version[1]} {section} timeline, which sakuga-render "
+                                "does not read yet (ignored)", True, f"{section} timeline"))
     if an.has("bones"):
         bn_all = an.node("bones", "object")
         table = dialect.bone_timelines or {}
@@ -981,7 +1087,8 @@ def _constraint_timelines(skel: SkeletonData, an: Node, put) -> None:
             tl = _Timeline(skel, tnode, (), ())
             if isinstance(c, TransformData):
                 _curve_channels(put, tl, key, cname, TRANSFORM_VALUES,
-                                _columns([_mixes(kn, split, 6) for kn in tl.keys], 6),
+                                _columns([_mixes(kn, split, 6, dialect.key_mix_scale_y_of_x)
+                                          for kn in tl.keys], 6),
                                 transform_setup(c))
                 continue
             assert isinstance(c, IkData)

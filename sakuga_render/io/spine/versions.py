@@ -25,11 +25,23 @@ stated here once:
           ``attachments.SKIN.SLOT.ATTACHMENT.deform`` / ``.sequence``
 4.2       ``inherit`` (was ``transform``) and its timeline; physics
           constraints and timelines; ``referenceScale``
+4.3       one ``constraints`` list, each with its ``type``, in update order
+          (no ``order``); a transform constraint's ``source``, its
+          ``localSource`` / ``localTarget`` / ``additive`` and its
+          ``properties`` mapping; a path constraint's ``slot``; an IK
+          constraint's ``scaleY`` mode (was ``uniform``); a linked mesh's
+          ``source`` (was ``parent``); a transform key's ``mixScaleY``
+          defaults to 1 (was its ``mixScaleX``)
 ========  ===============================================================
 
-Spine 4.3 (one ``constraints`` list with a ``type`` per constraint, sliders)
-is recognised and refused with a message naming it; so is any version
-before 3.7 or after 4.3.
+4.3's transform constraints (any property mapped to any other, scaled,
+offset, clamped; local or world source and bones) are posed as spine-core
+4.3 poses them (`sakuga_render.spine.constraints`). What 4.3 has and this
+reader does not pose is refused in one line naming it (`json_reader`):
+sliders, physics (4.3 interpolates its springs between steps), IK's
+``volume`` stretch, an inverse clipping polygon, a linked mesh whose source is
+in another slot; a 4.3 slider or draw order folder timeline is named. A
+version before 3.7 or after 4.3 is refused naming it.
 """
 
 from __future__ import annotations
@@ -67,6 +79,12 @@ FIELDS: dict[str, tuple[str, ...]] = {
     "slot": ("name", "bone", "color", "dark", "attachment", "blend", "visible"),
     "skin": ("name", "attachments", "bones", "ik", "transform", "path", "physics", "color"),
 }
+#: What 4.3 adds to `FIELDS` (the bone icon's size and turn are the editor's).
+FIELDS_43: dict[str, tuple[str, ...]] = {
+    "skeleton": FIELDS["skeleton"], "slot": FIELDS["slot"],
+    "bone": FIELDS["bone"] + ("iconSize", "iconRotation"),
+    "skin": FIELDS["skin"] + ("slider",),
+}
 CONSTRAINT_FIELDS: dict[str, tuple[str, ...]] = {
     "ik": _CONSTRAINT + ("bones", "target", "mix", "softness", "bendPositive", "compress",
                          "stretch", "uniform"),
@@ -79,6 +97,22 @@ CONSTRAINT_FIELDS: dict[str, tuple[str, ...]] = {
                               "inertiaGlobal", "strengthGlobal", "dampingGlobal", "massGlobal",
                               "windGlobal", "gravityGlobal", "mixGlobal"),
 }
+#: The fields of each kind of constraint in 4.3's ``constraints`` list.
+CONSTRAINT_FIELDS_43: dict[str, tuple[str, ...]] = {
+    "ik": ("type", "name", "skin", "bones", "target", "scaleY", "mix", "softness",
+           "bendPositive", "compress", "stretch"),
+    "transform": ("type", "name", "skin", "bones", "source", "localSource", "localTarget",
+                  "additive", "clamp", "properties", "rotation", "x", "y", "scaleX", "scaleY",
+                  "shearY") + _MIXES_4,
+    "path": ("type", "name", "skin", "bones", "slot", "positionMode", "spacingMode",
+             "rotateMode", "rotation", "position", "spacing") + _MIXES_4[:3],
+    "physics": ("type", "name", "skin", "bone", "x", "y", "rotate", "scaleX", "scaleY",
+                "shearX", "limit", "fps", "inertia", "strength", "damping", "mass", "wind",
+                "gravity", "mix", "inertiaGlobal", "strengthGlobal", "dampingGlobal",
+                "massGlobal", "windGlobal", "gravityGlobal", "mixGlobal"),
+    "slider": ("type", "name", "skin", "additive", "loop", "mix", "bone", "property", "from",
+               "to", "scale", "max", "local", "time", "animation"),
+}
 ATTACHMENT_FIELDS: dict[str, tuple[str, ...]] = {
     "region": _ATTACHMENT + ("x", "y", "rotation", "scaleX", "scaleY", "width", "height"),
     "mesh": _MESH, "skinnedmesh": _MESH, "weightedmesh": _MESH, "linkedmesh": _LINKED,
@@ -86,6 +120,9 @@ ATTACHMENT_FIELDS: dict[str, tuple[str, ...]] = {
     "path": _POLYGON + ("closed", "constantSpeed", "lengths"),
     "point": _ATTACHMENT + ("x", "y", "rotation"),
 }
+ATTACHMENT_FIELDS_43 = {**ATTACHMENT_FIELDS, "linkedmesh": _LINKED + ("source", "slot"),
+                        "mesh": _MESH + ("source", "slot", "skin", "timelines"),
+                        "clipping": _POLYGON + ("end", "convex", "inverse")}
 _TOP_LEVEL = ("skeleton", "bones", "slots", "ik", "transform", "path", "skins", "events",
               "animations")
 
@@ -115,6 +152,34 @@ class Dialect:
     #: 3.x: a fixed path position along a constant-speed path is scaled from the written
     #: lengths to the path's length (`PathData.fixed_position_of_lengths`)
     fixed_path_position_of_lengths: bool = False
+    #: 4.3: the constraints in one ``constraints`` list, each with its ``type``, in update
+    #: order; a transform constraint's ``source`` and a path constraint's ``slot`` (were
+    #: ``target``), IK's ``scaleY`` mode, a linked mesh's ``source`` (was ``parent``)
+    constraints_list: bool = False
+    #: a transform key's ``mixScaleY`` defaults to its ``mixScaleX`` (4.3: to 1)
+    key_mix_scale_y_of_x: bool = True
+    #: fields an animation of this version may have that this reader does not read (named)
+    unread_sections: tuple[str, ...] = ()
+
+    @property
+    def linked_mesh_key(self) -> str:
+        """The field naming a linked mesh's source mesh."""
+        return "source" if self.constraints_list else "parent"
+
+    def target_key(self, kind: str) -> str:
+        """The field naming what a constraint of ``kind`` follows (``ik``, ``transform``,
+        ``path``)."""
+        if self.constraints_list and kind != "ik":
+            return "source" if kind == "transform" else "slot"
+        return "target"
+
+    @property
+    def fields(self) -> dict[str, tuple[str, ...]]:
+        return FIELDS_43 if self.constraints_list else FIELDS
+
+    @property
+    def attachment_fields(self) -> dict[str, tuple[str, ...]]:
+        return ATTACHMENT_FIELDS_43 if self.constraints_list else ATTACHMENT_FIELDS
 
     @property
     def is_3x(self) -> bool:
@@ -134,7 +199,7 @@ class Dialect:
         """The fields an animation may have (``events`` change no pose: read, not drawn)."""
         out = ("bones", "slots", "ik", "transform", self.path_section, self.deform_section,
                "drawOrder", "draworder", "events")
-        return out + (("physics",) if self.physics else ())
+        return out + (("physics",) if self.physics else ()) + self.unread_sections
 
 
 _38 = Dialect((3, 8), curves="c2c3c4", rotate_key="angle", bone_timelines=_BONE_3,
@@ -149,6 +214,9 @@ DIALECTS = {
     (4, 2): replace(_41, version=(4, 2), inherit_key="inherit", physics=True,
                     inherit_timeline=True),
 }
+DIALECTS[(4, 3)] = replace(DIALECTS[(4, 2)], version=(4, 3), constraints_list=True,
+                           key_mix_scale_y_of_x=False,
+                           unread_sections=("slider", "drawOrderFolder"))
 KNOWN = ", ".join(f"{a}.{b}" for a, b in DIALECTS)
 
 
@@ -158,10 +226,7 @@ def dialect_of(version: tuple[int, int], text: str, file: Path | str) -> Dialect
     if version in DIALECTS:
         return DIALECTS[version]
     name = f"Spine {version[0]}.{version[1]}"
-    if version == (4, 3):
-        why = (f"{name} JSON (its one 'constraints' list with a 'type' per constraint, sliders) "
-               "is not read yet")
-    elif version < (3, 7):
+    if version < (3, 7):
         why = f"{name} files are not supported"
     else:
         why = f"{name} is a version this reader does not know"
