@@ -33,7 +33,8 @@ from .errors import SettingsError
 if TYPE_CHECKING:
     from .jsondoc import Node
 
-__all__ = ["Rule", "check_count", "true_runs", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET",
+__all__ = ["QUICK", "BROW_LEAD", "TURN_DEG",
+           "Rule", "check_count", "true_runs", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET",
            "KEYS_MIN_SPACING", "RATIO", "LAYER_NAME", "PARALLAX", "MOUTH_PHASE", "MOUTH_PHASES",
            "MAX_AUDIO_OFFSET", "is_int", "is_real", "show"]
 
@@ -183,6 +184,17 @@ LAYER_NAME = Rule(
 PARALLAX = Rule("parallax", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) >= 0.0,
                 "parallax is how far the painting moves with the camera (1: with the character, "
                 "0.5: half as far, 0: fixed), a number >= 0", "a finite number >= 0")
+#: Frames a quick move (a dart of the gaze or a brow snap) takes at most in the motion.
+QUICK = Rule("quick", _count(1), "a move of at most this many frames is a dart (snapped in at "
+             "most two drawings), an integer >= 1 (12: half a second)", "an integer >= 1")
+#: The brows lead the mouth by this many frames (0: on the mouth's frame).
+BROW_LEAD = Rule("brow lead", lambda v: is_int(v) and 0 <= int(v) <= 6,
+                 "the frames a brow change leads the mouth's onset by, an integer from 0 to 6 "
+                 "(1 or 2 is usual)", "an integer from 0 to 6")
+#: A head turn of at least this many degrees gets a blink.
+TURN_DEG = Rule("turn", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) > 0.0,
+                "a head turn of at least this many degrees gets a blink, a number > 0",
+                "a finite number > 0")
 FADE = Rule("fade", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) >= 0.0,
             "give the fade in seconds, a number >= 0 (0: no fade, the first drawing shows at once)",
             "a finite number of seconds >= 0", "0 means no fade")

@@ -19,8 +19,8 @@ import numpy as np
 
 from .channels import ChannelPlan
 from .errors import SegmentOverrideError, SettingsError
-from .face.brows import BrowPlan, plan_brows
-from .face.eyes import EyePlan, plan_eyes
+from .face.brows import BrowPlan, mouth_onsets, plan_brows
+from .face.eyes import EyePlan, found_blinks, plan_eyes
 from .face.gaze import GazePlan, plan_gaze
 from .face.mouth import MouthPlan, plan_mouth
 from .interfaces import HasParameters, MotionSource
@@ -168,8 +168,12 @@ class Plan:
             "blinks": [{"channels": list(members),
                         "closing_start": b.closing_start, "c_start": b.c_start, "c_end": b.c_end,
                         "open_frame": b.open_frame, "o_semi": b.o_semi, "o_term": b.o_term,
-                        "n_eye": b.n_eye, "window": [b.closing_start, b.end]}
-                       for b, members in zip(self.eyes.blinks, self.eyes.blink_channels)],
+                        "n_eye": b.n_eye, "window": [b.closing_start, b.end],
+                        **({"reason": why} if why != "motion" else {})}
+                       for b, members, why in zip(self.eyes.blinks, self.eyes.blink_channels,
+                                                  self.eyes.reasons)],
+            **({"gaze": self.gaze.summary()} if self.gaze.channels else {}),
+            **({"brows": self.brows.summary()} if self.brows.channels else {}),
             **({"mouth": mouth} if mouth is not None else {}),
             **({"audio": self.mouth.audio.summary()} if self.mouth.audio is not None else {}),
             **({"layers": self._layers_summary()} if self.layers else {}),
@@ -250,7 +254,8 @@ class Plan:
 def _role(params: dict, target: Target) -> str:
     if target.kind != "parameter" or target.name not in params:
         return "body"
-    return {Role.MOUTH_OPEN: "mouth", Role.EYE_OPEN: "eye"}.get(params[target.name].role, "body")
+    return {Role.MOUTH_OPEN: "mouth", Role.EYE_OPEN: "eye", Role.GAZE: "gaze",
+            Role.BROW: "brow"}.get(params[target.name].role, "body")
 
 
 def _auto_keys(motion: MotionSource, body: list, n_frames: int,
@@ -355,9 +360,12 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
     # the face: each part times its own channels against the body's drawings
     mouth_channels, mouth = plan_mouth(rig.parameters, motion, settings, tm, dialogue=dialogue,
                                        settings_file=settings_file)
-    eye_channels, eyes = plan_eyes(rig.parameters, motion, settings, tm)
-    gaze_channels, gaze = plan_gaze(rig.parameters, motion, settings, tm)
-    brow_channels, brows = plan_brows(rig.parameters, motion, settings, tm)
+    gaze_channels, gaze = plan_gaze(
+        rig.parameters, motion, settings, tm, blinks=found_blinks(rig.parameters, motion, settings),
+        eyes=any(p.role is Role.EYE_OPEN for p in rig.parameters), settings_file=settings_file)
+    eye_channels, eyes = plan_eyes(rig.parameters, motion, settings, tm, added=gaze.blinks)
+    brow_channels, brows = plan_brows(rig.parameters, motion, settings, tm,
+                                      onsets=mouth_onsets(mouth_channels))
     channels += mouth_channels + eye_channels + gaze_channels + brow_channels
     return Plan(name, n, settings, tm, key_source, tuple(found), tuple(channels),
                 mouth=mouth, eyes=eyes, gaze=gaze, brows=brows, key_points=merged,

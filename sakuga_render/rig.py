@@ -32,6 +32,8 @@ class Role(str, enum.Enum):
 
     MOUTH_OPEN = "mouth_open"
     EYE_OPEN = "eye_open"
+    GAZE = "gaze"  # where the eyes look: pupils / irises that move inside the eyes
+    BROW = "brow"  # a brow pose (height, angle, form)
 
 
 @dataclass(frozen=True)
@@ -434,6 +436,14 @@ def load_rig(path: str | Path) -> Rig:
             (float(offset[0]), float(offset[1])), float(order), float(opacity),
             deform_param, tuple(keys), blend, clip_to, mask)))
     doc.finish()
+    for pname, n in _unique(param_nodes, "parameter").items():
+        role = params[pname].role
+        if role in (Role.GAZE, Role.BROW) and not any(
+                pname in (p.switch_parameter, p.deform_parameter) for _, _, p in parts):
+            what = "a pupil or iris part" if role is Role.GAZE else "a brow part"
+            raise Node(role.value, path, n.child_path("role")).error(
+                f"is '{role.value}' but no part moves with '{pname}'; add {what} whose deform "
+                f"(or drawings) names parameter '{pname}', or remove the role")
     parts.sort(key=lambda t: (t[0], t[1]))
     drawn_before: set[str] = set()
     for _, idx, part in parts:

@@ -58,6 +58,50 @@ class EyeSettings:
     tolerance: float = 0.05
 
 
+#: The Live2D and own-rig channels whose turn is the head's (degrees): a wide one gets a blink.
+HEAD_CHANNELS = ("ParamAngleX", "ParamAngleY", "PARAM_ANGLE_X", "PARAM_ANGLE_Y",
+                 "head.rotation_deg")
+
+
+@dataclass(frozen=True)
+class GazeSettings:
+    """Gaze darts (`sakuga_render.face.gaze`): what a dart is and when it gets a blink.
+
+    ``quick``: a move of the gaze taking at most this many frames in the motion
+    is a dart (the new pose in one drawing, or two with the cushion);
+    ``cushion``: a dart shows one drawing most of the way before the pose;
+    ``blink``: a dart at least this wide (a fraction of the gaze parameter's
+    range) gets a blink on it; ``turn``: so does a head turn of at least this
+    many degrees on one of ``head`` (channel labels); ``looks``: per gaze
+    parameter, ``(frame, value)`` poses from the shot that replace its curve.
+    """
+
+    quick: int = 12
+    cushion: bool = True
+    blink: float = 0.5
+    turn: float = 20.0
+    head: tuple[str, ...] = HEAD_CHANNELS
+    looks: tuple[tuple[str, tuple[tuple[int, float], ...]], ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        return {"quick": self.quick, "cushion": self.cushion, "blink": self.blink,
+                "turn": self.turn, "head": list(self.head),
+                "looks": {name: [[f, v] for f, v in poses] for name, poses in self.looks}}
+
+
+@dataclass(frozen=True)
+class BrowSettings:
+    """Brow snaps (`sakuga_render.face.brows`): ``quick`` and ``cushion`` as for the gaze;
+    ``lead``: a brow change near the mouth's onset comes this many frames before it."""
+
+    quick: int = 12
+    cushion: bool = True
+    lead: int = 2
+
+    def to_json(self) -> dict[str, Any]:
+        return {"quick": self.quick, "cushion": self.cushion, "lead": self.lead}
+
+
 @dataclass(frozen=True, kw_only=True)
 class SakugaSettings(SegmentTiming):
     """Everything the plan needs besides the rig and the motion.
@@ -69,6 +113,8 @@ class SakugaSettings(SegmentTiming):
 
     mouth: MouthSettings = field(default_factory=MouthSettings)
     eyes: EyeSettings = field(default_factory=EyeSettings)
+    gaze: GazeSettings = field(default_factory=GazeSettings)
+    brows: BrowSettings = field(default_factory=BrowSettings)
     seed: int = 0
     smooth: bool = False
     #: named timing layers (``sakuga.layers``); the shot-wide fields above time the body
@@ -88,6 +134,7 @@ class SakugaSettings(SegmentTiming):
                       "audio_thresholds": self.mouth.audio_thresholds.to_json(),
                       "phase": self.mouth.phase},
             "eyes": {"r_mid": self.eyes.r_mid, "tolerance": self.eyes.tolerance},
+            "gaze": self.gaze.to_json(), "brows": self.brows.to_json(),
             "seed": self.seed, "smooth": self.smooth,
             **({"layers": [layer.to_json() for layer in self.layers]} if self.layers else {}),
             **({"background": [b.to_json() for b in self.backgrounds]}
@@ -228,11 +275,66 @@ def read_settings(sn: Node) -> SakugaSettings:
     if en is not None:
         eyes = EyeSettings(_ratio(en, "r_mid", 0.5), _ratio(en, "tolerance", 0.05))
         en.finish()
+    gaze = _read_gaze(sn.node("gaze", "object", None))
+    brows = _read_brows(sn.node("brows", "object", None))
     seed = sn.get("seed", "integer", 0)
     smooth = sn.get("smooth", "boolean", False)
     sn.finish()
-    return SakugaSettings(**timing, mouth=mouth, eyes=eyes, seed=seed, smooth=smooth,
-                          layers=layers)
+    return SakugaSettings(**timing, mouth=mouth, eyes=eyes, gaze=gaze, brows=brows, seed=seed,
+                          smooth=smooth, layers=layers)
+
+
+def _quick(node: Node) -> int:
+    return int(checks.QUICK.check_field(node, "quick", node.get("quick", "integer", 12)))
+
+
+def _read_gaze(gn: Node | None) -> GazeSettings:
+    """The ``gaze`` object of the sakuga settings."""
+    if gn is None:
+        return GazeSettings()
+    d = GazeSettings()
+    blink = float(checks.RATIO.check_field(gn, "blink", gn.get("blink", "number", d.blink)))
+    turn = float(checks.TURN_DEG.check_field(gn, "turn", gn.get("turn", "number", d.turn)))
+    head = d.head
+    if gn.has("head"):
+        head = tuple(hn.expect("string") for hn in gn.elements("head"))
+    looks: list[tuple[str, tuple[tuple[int, float], ...]]] = []
+    ln = gn.node("looks", "object", None)
+    if ln is not None:
+        for name in ln.expect("object"):
+            poses: list[tuple[int, float]] = []
+            last = -1
+            for pn in ln.elements(name):
+                pair = pn.expect("array")
+                if len(pair) != 2:
+                    raise pn.error("expected [frame, value]", SettingsError)
+                frame = Node(pair[0], pn.file, f"{pn.path}[0]").expect("integer")
+                value = Node(pair[1], pn.file, f"{pn.path}[1]").expect("number")
+                if frame <= last:
+                    raise pn.error(f"frame {frame} does not come after {last}; list the looks "
+                                   "in frame order", SettingsError)
+                last = frame
+                poses.append((int(frame), float(value)))
+            if not poses:
+                raise Node(ln.value[name], ln.file, ln.child_path(name)).error(
+                    "is empty; give [frame, value] poses", SettingsError)
+            looks.append((name, tuple(poses)))
+        ln.finish()
+    gaze = GazeSettings(_quick(gn), gn.get("cushion", "boolean", d.cushion), blink, turn, head,
+                        tuple(looks))
+    gn.finish()
+    return gaze
+
+
+def _read_brows(bn: Node | None) -> BrowSettings:
+    """The ``brows`` object of the sakuga settings."""
+    if bn is None:
+        return BrowSettings()
+    d = BrowSettings()
+    lead = int(checks.BROW_LEAD.check_field(bn, "lead", bn.get("lead", "integer", d.lead)))
+    brows = BrowSettings(_quick(bn), bn.get("cushion", "boolean", d.cushion), lead)
+    bn.finish()
+    return brows
 
 
 def _read_timing(node: Node, koma: int | None = None) -> dict[str, Any]:

@@ -110,8 +110,8 @@ def test_part_on_unknown_bone(tmp_path):
 def test_unknown_role(tmp_path):
     doc = rig_doc(parameters=[{"name": "p", "role": "mouth"}])
     err, msg = rig_error(tmp_path, doc)
-    assert msg == ("RIG: parameters[0].role is 'mouth', expected one of mouth_open, eye_open; "
-                   "did you mean 'mouth_open'?")
+    assert msg == ("RIG: parameters[0].role is 'mouth', expected one of mouth_open, eye_open, "
+                   "gaze, brow; did you mean 'mouth_open'?")
 
 
 def test_missing_part_image(tmp_path):

@@ -80,9 +80,16 @@ def _summary(path: Path, motion: Any, rig: Any, plan: Any, meta: dict | None = N
         return (f"wrote {path}: {len(doc.curves)} curves copied unchanged (smooth), counts "
                 f"recounted{fades}")
     s = plan.summary()
+    face = ""
+    if plan.gaze.channels:
+        darts = sum(1 for made in plan.gaze.changes for c in made if c.kind in ("dart", "blink"))
+        face += (f", gaze {', '.join(plan.gaze.channels)} ({darts} darts, "
+                 f"{len(plan.gaze.blinks)} blinks on darts and turns)")
+    if plan.brows.channels:
+        face += f", brows {', '.join(plan.brows.channels)}"
     return (f"wrote {path}: {len(motion.channels)} curves stepped at 24 fps on "
             f"{plan.settings.koma}s ({s['drawings']} drawings, {len(s['keys'])} keys), mouth "
-            f"{mouth}, eyes {eyes} ({len(plan.eyes.blinks)} blinks), {n_model} Model curve"
+            f"{mouth}, eyes {eyes} ({len(plan.eyes.blinks)} blinks){face}, {n_model} Model curve"
             f"{'s' if n_model != 1 else ''} copied{ids}; Fps {doc.fps:g} and Duration "
             f"{doc.duration:g} s kept{fades}")
 

@@ -39,6 +39,7 @@ __all__ = [
     "blink_open_level",
     "repaint_eye",
     "EyePlan",
+    "found_blinks",
     "plan_eyes",
 ]
 
@@ -560,50 +561,79 @@ def repaint_eye(
 
 @dataclass(frozen=True)
 class EyePlan:
-    """The eyes of a planned shot, beside their channels (role ``eye``): the blinks, and per
-    blink the eye parameters taking part in it."""
+    """The eyes of a planned shot, beside their channels (role ``eye``): the blinks, per
+    blink the eye parameters taking part in it, and why each blink is there (``motion``: found
+    in the eye curves; ``dart``, ``turn``: asked for by the gaze, `sakuga_render.face.gaze`)."""
 
     blinks: tuple[Blink, ...] = ()
     blink_channels: tuple[tuple[str, ...], ...] = ()
+    reasons: tuple[str, ...] = ()
+
+
+def _eye_curves(parameters: Sequence[Parameter], motion: MotionSource, settings: SakugaSettings,
+                every: bool = False) -> list[tuple[Target, np.ndarray, tuple[float, float, float]]]:
+    """``(target, smooth values, levels)`` of the animated eye parameters (``every``: of all
+    eye parameters, an unanimated one at its default)."""
+    n = motion.n_frames
+    frames = np.arange(n, dtype=np.float64)
+    out = []
+    for p in parameters:
+        if p.role is not Role.EYE_OPEN:
+            continue
+        target = Target("parameter", p.name)
+        channel = motion.channel(target)
+        if channel is None and not every:
+            continue
+        smooth_v = channel.evaluate(frames) if channel is not None else np.full(n, p.default)
+        out.append((target, smooth_v, levels(smooth_v, p.min, p.max, settings.eyes.r_mid)))
+    return out
+
+
+def found_blinks(parameters: Sequence[Parameter], motion: MotionSource,
+                 settings: SakugaSettings) -> list[Blink]:
+    """The blinks of the motion's eye curves, shared across the eyes (none when smooth)."""
+    if settings.smooth:
+        return []
+    info = _eye_curves(parameters, motion, settings)
+    per_channel = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance) for _, v, lv in info]
+    return [b for b, _ in _shared_blinks(per_channel, motion.n_frames)] if info else []
 
 
 def plan_eyes(parameters: Sequence[Parameter], motion: MotionSource, settings: SakugaSettings,
-              tm: TimeMap) -> tuple[list[ChannelPlan], EyePlan]:
+              tm: TimeMap, *, added: Sequence[tuple[Blink, str]] = ()
+              ) -> tuple[list[ChannelPlan], EyePlan]:
     """The eye channels of a shot: blinks found per animated ``eye_open`` parameter, merged
-    across channels so left and right stay in sync; the body's time map ``tm`` elsewhere."""
+    across channels so left and right stay in sync; the body's time map ``tm`` elsewhere.
+
+    ``added``: blinks (with their reason) both eyes take part in besides the
+    motion's, e.g. on a gaze dart or a head turn; an eye parameter the motion
+    does not animate then blinks from its default.
+    """
     n = motion.n_frames
-    frames = np.arange(n, dtype=np.float64)
-    params = {p.name: p for p in parameters}
-    eye_targets = [Target("parameter", p.name) for p in parameters
-                   if p.role is Role.EYE_OPEN and motion.channel(Target("parameter", p.name))]
-    channels: list[ChannelPlan] = []
-    blinks: list[Blink] = []
-    blink_members: list[tuple[str, list[Blink]]] = []
-    eye_info = []
-    for target in eye_targets:
-        p = params[target.name]
-        channel = motion.channel(target)
-        assert channel is not None  # eye_targets are the animated eye parameters
-        smooth_v = channel.evaluate(frames)
-        lv = levels(smooth_v, p.min, p.max, settings.eyes.r_mid)
-        eye_info.append((target, smooth_v, lv))
     if settings.smooth:
-        for target, smooth_v, lv in eye_info:
-            channels.append(ChannelPlan(target, "eye", smooth_v, None, lv))
-    elif eye_info:
-        per_channel = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance)
-                       for _, v, lv in eye_info]
-        shared = _shared_blinks(per_channel, n)
-        blinks = [b for b, _ in shared]
-        for k, ((target, _, (low, mid, high)), own) in enumerate(zip(eye_info, per_channel)):
-            # this eye repaints the shared windows it takes part in (a wink stays one-eyed)
-            mine = [b for b, owner in shared
-                    if (owner is None and any(_overlap(b, o) for o in own)) or owner == k]
-            channels.append(_eye_channel(motion, target, tm, mine, (low, mid, high), n,
-                                         settings.eyes.r_mid))
-            blink_members.append((target.name, mine))
+        return [ChannelPlan(t, "eye", v, None, lv)
+                for t, v, lv in _eye_curves(parameters, motion, settings)], EyePlan()
+    eye_info = _eye_curves(parameters, motion, settings, every=bool(added))
+    if not eye_info:
+        return [], EyePlan()
+    channels: list[ChannelPlan] = []
+    blink_members: list[tuple[str, list[Blink]]] = []
+    per_channel = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance) for _, v, lv in eye_info]
+    shared = _shared_blinks(per_channel, n)
+    extra = [b for b, _ in added if not any(_overlap(b, s) for s, _ in shared)]
+    why = {b: r for b, r in added}
+    shared = sorted(shared + [(b, -1) for b in extra], key=lambda item: item[0].closing_start)
+    blinks = [b for b, _ in shared]
+    for k, ((target, smooth_v, (low, mid, high)), own) in enumerate(zip(eye_info, per_channel)):
+        # this eye repaints the shared windows it takes part in (a wink stays one-eyed)
+        mine = [b for b, owner in shared
+                if (owner is None and any(_overlap(b, o) for o in own)) or owner in (k, -1)]
+        channels.append(_eye_channel(motion, target, tm, mine, (low, mid, high), n,
+                                     settings.eyes.r_mid, smooth_v))
+        blink_members.append((target.name, mine))
     members = tuple(tuple(name for name, mine in blink_members if b in mine) for b in blinks)
-    return channels, EyePlan(tuple(blinks), members)
+    reasons = tuple(why.get(b, "motion") if owner == -1 else "motion" for b, owner in shared)
+    return channels, EyePlan(tuple(blinks), members, reasons)
 
 
 def _shared_blinks(per_channel: list[list[Blink]], n: int) -> list[tuple[Blink, int | None]]:
@@ -632,12 +662,12 @@ def _overlap(a: Blink, b: Blink) -> bool:
 
 
 def _eye_channel(motion: MotionSource, target: Target, tm: TimeMap, blinks: list[Blink],
-                 lv: tuple[float, float, float], n: int, r_mid: float) -> ChannelPlan:
+                 lv: tuple[float, float, float], n: int, r_mid: float,
+                 smooth: np.ndarray) -> ChannelPlan:
     """An eye channel: three drawings around each blink, the body time map elsewhere
-    (:func:`repaint_eye`)."""
+    (:func:`repaint_eye`); ``smooth`` is its curve (an unanimated eye's default)."""
     ch = motion.channel(target)
-    assert ch is not None  # an eye channel is an animated eye parameter
-    smooth = ch.evaluate(np.arange(n, dtype=np.float64))
-    values, shapes = repaint_eye(smooth, ch.evaluate(tm.tau), tm.tau, blinks, lv[0], lv[2], r_mid,
+    at_body = ch.evaluate(tm.tau) if ch is not None else np.full(n, float(smooth[0]))
+    values, shapes = repaint_eye(smooth, at_body, tm.tau, blinks, lv[0], lv[2], r_mid,
                                  tm.drawing)
     return ChannelPlan(target, "eye", values, tuple(shapes), lv)

@@ -74,6 +74,8 @@ __all__ = [
     "TARGETS",
     "DEFAULT_MOUTH_IDS",
     "DEFAULT_EYE_IDS",
+    "DEFAULT_GAZE_IDS",
+    "DEFAULT_BROW_IDS",
     "RUNTIME_DEFAULT_FADE_S",
     "ModelGroups",
     "read_model3_groups",
@@ -106,6 +108,13 @@ TARGETS = ("Model", "Parameter", "PartOpacity")
 DEFAULT_MOUTH_IDS = ("ParamMouthOpenY", "PARAM_MOUTH_OPEN_Y")
 #: Parameter ids repainted with the anime blink unless ``--eyes`` says otherwise.
 DEFAULT_EYE_IDS = ("ParamEyeLOpen", "ParamEyeROpen", "PARAM_EYE_L_OPEN", "PARAM_EYE_R_OPEN")
+#: The Cubism standard gaze parameters (`Role.GAZE`: timed as darts, `sakuga_render.face.gaze`).
+DEFAULT_GAZE_IDS = ("ParamEyeBallX", "ParamEyeBallY", "ParamEyeBallForm", "PARAM_EYE_BALL_X",
+                    "PARAM_EYE_BALL_Y", "PARAM_EYE_BALL_FORM")
+#: The Cubism standard brow parameters (`Role.BROW`, `sakuga_render.face.brows`).
+DEFAULT_BROW_IDS = tuple(f"ParamBrow{side}{what}" for side in "LR"
+                         for what in ("Y", "X", "Angle", "Form")) + tuple(
+    f"PARAM_BROW_{side}_{what}" for side in "LR" for what in ("Y", "X", "ANGLE", "FORM"))
 
 _META_COUNTS = ("CurveCount", "TotalSegmentCount", "TotalPointCount")
 _USER_DATA_COUNTS = ("UserDataCount", "TotalUserDataSize")
@@ -657,8 +666,10 @@ def rig_of(motion: Live2DMotion, mouth_ids: Sequence[str] | None = None,
     says where each role's ids came from. Mouth and
     eye parameters get the Cubism convention range 0..1 (default 0 for a
     mouth, 1 for an eye), widened to the motion's values when they go
-    outside it; every other parameter is a body channel whose range is its
-    values' range.
+    outside it; the standard eye-ball and brow ids (`DEFAULT_GAZE_IDS`,
+    `DEFAULT_BROW_IDS`) are gaze and brow parameters, range -1..1 widened
+    likewise (default 0); every other parameter is a body channel whose
+    range is its values' range.
     """
     file = str(motion.path)
     params = [c for c in motion.channels if c.target.kind == "parameter"]
@@ -696,7 +707,10 @@ def rig_of(motion: Live2DMotion, mouth_ids: Sequence[str] | None = None,
         v = np.concatenate([c.evaluate(frames), c.curve.values])
         lo, hi = float(v.min()), float(v.max())
         given = roles.get(c.target.name)
-        if given is None:
+        if given is None and c.target.name in DEFAULT_GAZE_IDS + DEFAULT_BROW_IDS:
+            role = Role.GAZE if c.target.name in DEFAULT_GAZE_IDS else Role.BROW
+            out.append(Parameter(c.target.name, min(-1.0, lo), max(1.0, hi), 0.0, role))
+        elif given is None:
             if hi <= lo:
                 lo, hi = lo - 1.0, hi + 1.0
             out.append(Parameter(c.target.name, lo, hi, float(c.evaluate(0.0)[0]), None))
