@@ -33,7 +33,7 @@ from .errors import SettingsError
 if TYPE_CHECKING:
     from .jsondoc import Node
 
-__all__ = ["QUICK", "BROW_LEAD", "TURN_DEG",
+__all__ = ["MOUTH_LANGUAGES", "QUICK", "BROW_LEAD", "TURN_DEG",
            "Rule", "check_count", "true_runs", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET",
            "KEYS_MIN_SPACING", "RATIO", "LAYER_NAME", "PARALLAX", "MOUTH_PHASE", "MOUTH_PHASES",
            "MAX_AUDIO_OFFSET", "is_int", "is_real", "show"]
@@ -184,6 +184,8 @@ LAYER_NAME = Rule(
 PARALLAX = Rule("parallax", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) >= 0.0,
                 "parallax is how far the painting moves with the camera (1: with the character, "
                 "0.5: half as far, 0: fixed), a number >= 0", "a finite number >= 0")
+#: The languages a line of dialogue may be in (``mouth.language``; ``auto``: by its characters).
+MOUTH_LANGUAGES = ("auto", "ja", "en")
 #: Frames a quick move (a dart of the gaze or a brow snap) takes at most in the motion.
 QUICK = Rule("quick", _count(1), "a move of at most this many frames is a dart (snapped in at "
              "most two drawings), an integer >= 1 (12: half a second)", "an integer >= 1")

@@ -143,6 +143,8 @@ class Plan:
                 shape = c.shapes[i] if c.shapes is not None else None
                 row[c.target.label] = {"value": round(float(c.values[i]), 6),
                                        "shape": shape.value if shape is not None else None}
+                if c.role == "mouth" and self.mouth.sounds:
+                    row[c.target.label]["vowel"] = self.mouth.sounds[i]
             out.append(row)
         return out
 
@@ -175,6 +177,9 @@ class Plan:
             **({"gaze": self.gaze.summary()} if self.gaze.channels else {}),
             **({"brows": self.brows.summary()} if self.brows.channels else {}),
             **({"mouth": mouth} if mouth is not None else {}),
+            **({"line": {"sounds": "".join(self.mouth.line),
+                         "shouts": [list(r) for r in self.mouth.shouts]}}
+               if self.mouth.line else {}),
             **({"audio": self.mouth.audio.summary()} if self.mouth.audio is not None else {}),
             **({"layers": self._layers_summary()} if self.layers else {}),
         }
@@ -234,7 +239,11 @@ class Plan:
         buf = io.StringIO()
         cols = ["frame", "body_time", "drawing", "key", "exposure"]
         extra = [c.target.label for c in self.channels if c.role != "body"]
-        header = cols + [f"{label}{suffix}" for label in extra for suffix in (":value", ":shape")]
+        said = {c.target.label for c in self.channels if c.role == "mouth"} \
+            if self.mouth.sounds else set()
+        header = cols + [f"{label}{suffix}" for label in extra
+                         for suffix in ((":value", ":shape", ":vowel") if label in said
+                                        else (":value", ":shape"))]
         names = [name for name, _ in self.layer_time_maps()] if self.layers else []
         header += [f"layer:{name}{suffix}" for name in names for suffix in (":drawing", ":exposure")]
         w = csv.writer(buf, lineterminator="\n")
@@ -245,6 +254,8 @@ class Plan:
             for label in extra:
                 cell = row[label]
                 line += [f"{cell['value']:.6f}", cell["shape"] or ""]
+                if label in said:
+                    line.append(cell["vowel"] or "")
             for name in names:
                 line += [row["layers"][name]["drawing"], row["layers"][name]["exposure"]]
             w.writerow(line)

@@ -38,6 +38,8 @@ class MouthSettings:
     mouth's changes fall: ``"body"`` (default) on the body's drawing frames where
     the minimum hold allows, so the whole face changes on the same frames;
     ``"speech"`` every ``koma`` frames from each speech range's first frame.
+    ``line`` (a line of dialogue, Japanese or English; ``language`` ``auto``,
+    ``ja`` or ``en``) times the shapes to its vowels (`sakuga_render.face.vowels`).
     """
 
     koma: int = 3
@@ -48,6 +50,8 @@ class MouthSettings:
     audio_offset: int = 1
     audio_thresholds: AudioThresholds = field(default_factory=AudioThresholds)
     phase: str = "body"
+    line: str | None = None
+    language: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -132,7 +136,8 @@ class SakugaSettings(SegmentTiming):
                       "audio": str(self.mouth.audio) if self.mouth.audio is not None else None,
                       "audio_offset": self.mouth.audio_offset,
                       "audio_thresholds": self.mouth.audio_thresholds.to_json(),
-                      "phase": self.mouth.phase},
+                      "phase": self.mouth.phase, "line": self.mouth.line,
+                      "language": self.mouth.language},
             "eyes": {"r_mid": self.eyes.r_mid, "tolerance": self.eyes.tolerance},
             "gaze": self.gaze.to_json(), "brows": self.brows.to_json(),
             "seed": self.seed, "smooth": self.smooth,
@@ -266,9 +271,15 @@ def read_settings(sn: Node) -> SakugaSettings:
         offset = _audio_offset(mn)
         thresholds = _audio_thresholds(mn)
         phase = one_of(mn, "phase", list(checks.MOUTH_PHASES), "body")
+        line = mn.get("line", "string", None, nullable=True)
+        if line is not None and not line.strip():
+            raise Node(line, mn.file, mn.child_path("line")).error(
+                "is empty; give the words the mouth says (kana, kanji or English), or null",
+                SettingsError)
+        language = one_of(mn, "language", list(checks.MOUTH_LANGUAGES), "auto")
         mouth = MouthSettings(_koma(mn, "koma", 3), _ratio(mn, "r_mid", 0.5),
                               _ratio(mn, "tolerance", 0.05), cues, audio, offset, thresholds,
-                              phase)
+                              phase, line, language)
         mn.finish()
     eyes = EyeSettings()
     en = sn.node("eyes", "object", None)

@@ -49,6 +49,7 @@ from ..checks import check_count, true_runs
 from ..shapes import Shape, check_curve, check_fraction, check_levels, levels
 from ..shot import SakugaSettings
 from ..timing import TimeMap, turning_points
+from .vowels import VOWEL_SHAPES, vowels_of
 
 __all__ = [
     "HELD_MOUTH_FRAMES",
@@ -69,6 +70,11 @@ __all__ = [
     "MouthAudio",
     "mouth_from_audio",
     "shape_levels",
+    "SHOUT_FRAMES",
+    "SHOUT_LEVEL",
+    "shout_runs",
+    "spread_sounds",
+    "vowel_holds",
     "MouthPlan",
     "plan_mouth",
 ]
@@ -670,6 +676,7 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
     speech = analyse_speech(wav, n, offset, thresholds)
     th, ranges = speech.thresholds, speech.ranges
     layout = mouth_holds(n, ranges, koma, body_starts=body_starts)
+    shouts = shout_runs(speech)
 
     def hold_loudness(h: MouthHold) -> float:
         # the speech under the hold (not the pause it may be held over)
@@ -703,6 +710,8 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
             shape = onset_shape(pick, previous, r, th.mid, th.open)
         else:
             shape = avoid_repeat(pick, previous, r, th.mid, th.open)
+        if _in_shout(h, shouts):
+            shape = Shape.OPEN  # a shout holds the open mouth (no flapping)
         holds.append(Hold(h.first, h.last, r, pick, shape))
         previous = shape
     shapes = holds_track(n, [MouthHold(h.first, h.last, h.kind, 0, 0) for h in holds],
@@ -712,9 +721,113 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
                       phase="speech" if body_starts is None else "body")
 
 
+#: A shout: at least this many mouth frames (0.75 s) ...
+SHOUT_FRAMES = 18
+#: ... each at least this loud (a fraction of the speech level, `SpeechAnalysis.loudness`).
+SHOUT_LEVEL = 0.8
+
+
+def shout_runs(speech: SpeechAnalysis) -> list[tuple[int, int]]:
+    """The shouts of a dialogue: runs of at least `SHOUT_FRAMES` mouth frames each at least
+    `SHOUT_LEVEL` loud (a loud, long vowel); the mouth holds open over them."""
+    loud = np.array([speech.loudness(f, f) >= SHOUT_LEVEL for f in range(speech.n_frames)])
+    return [(a, b) for a, b in true_runs(loud) if b - a + 1 >= SHOUT_FRAMES]
+
+
+def _in_shout(h: MouthHold, shouts: Sequence[tuple[int, int]]) -> bool:
+    return any(a <= h.first and h.last <= b + 1 for a, b in shouts)
+
+
 def shape_levels(shapes: Sequence[Shape]) -> np.ndarray:
     """0 / 1 / 2 for closed / mid / open (how open the mouth is), for statistics."""
     return np.array([_NAMED[s] for s in shapes], dtype=np.int64)
+
+
+# ---------------------------------------------------------------------------
+# the mouth from the words of a line
+
+
+def spread_sounds(sounds: Sequence[str], ranges: Sequence[tuple[int, int]]
+                  ) -> list[list[str]]:
+    """The sounds of a line per speech range.
+
+    The line's phrases (cut at its pauses ``|``) go to groups of ranges cut
+    at the widest silences between them (one phrase per group, when there are
+    at least as many ranges as phrases; else the whole line over all the
+    ranges); inside a group a phrase's sounds are spread by voiced time. A
+    lengthened ``-`` goes on with the vowel before it.
+
+    >>> spread_sounds(list("ai|ue"), [(0, 5), (10, 15)])
+    [['a', 'i'], ['u', 'e']]
+    >>> spread_sounds(list("ai|ueo"), [(0, 5), (20, 25), (27, 32)])
+    [['a', 'i'], ['u', 'e'], ['o']]
+    """
+    held: list[str] = []
+    for s in sounds:
+        if s == "-":  # a lengthened vowel goes on (nothing to lengthen: nothing)
+            if held and held[-1] != "|":
+                held.append(held[-1])
+        else:
+            held.append(s)
+    phrases = [list(p) for p in "".join(held).split("|") if p]
+    if not ranges:
+        return []
+    if not 1 < len(phrases) <= len(ranges):
+        phrases = [[x for p in phrases for x in p]]
+    widest = sorted(range(len(ranges) - 1),
+                    key=lambda i: (-(ranges[i + 1][0] - ranges[i][1]), i))[:len(phrases) - 1]
+    bounds = [0] + sorted(i + 1 for i in widest) + [len(ranges)]
+    out: list[list[str]] = []
+    for phrase, (g0, g1) in zip(phrases, zip(bounds, bounds[1:])):
+        frames = [b - a + 1 for a, b in ranges[g0:g1]]
+        total = sum(frames)
+        start = 0
+        for k in range(len(frames)):
+            end = round(len(phrase) * sum(frames[:k + 1]) / total)
+            # a range gets at least one sound (the one where the phrase is at its start)
+            out.append(phrase[start:end] or phrase[min(start, len(phrase) - 1):][:1])
+            start = end
+    return out
+
+
+def vowel_holds(n_frames: int, ranges: Sequence[tuple[int, int]], sounds: Sequence[str],
+                n_mouth: int = 3, *, body_starts: Sequence[int] | None = None,
+                shouts: Sequence[tuple[int, int]] = ()
+                ) -> tuple[list[MouthHold], list[Shape], list[str | None]]:
+    """The mouth saying a line: :func:`mouth_holds` over the speech ranges, each speech hold
+    showing the sound at its middle frame (the range's sounds, :func:`spread_sounds`, spread
+    evenly over its frames) as its shape (`VOWEL_SHAPES`: a / o open, i / e mid, u / n
+    closed). The same vowel on consecutive holds is one held shape, not a flap. A pause
+    rests (:func:`pause_shape`), a long pause or the end closes; a hold inside a shout is
+    open. Returns the holds, their shapes and their sounds (None for pauses and closings).
+
+    >>> holds, shapes, said = vowel_holds(20, [(2, 13)], list("aiuo"), 3)
+    >>> said, [s.value for s in shapes]
+    (['a', 'i', 'u', 'o', None], ['open', 'mid', 'closed', 'open', 'closed'])
+    """
+    per_range = spread_sounds(sounds, ranges)
+    holds = mouth_holds(n_frames, ranges, n_mouth, body_starts=body_starts)
+    shapes: list[Shape] = []
+    said: list[str | None] = []
+    previous = Shape.CLOSED
+    for h in holds:
+        sound: str | None = None
+        if h.kind == "closed":
+            shape = Shape.CLOSED
+        elif h.kind == "pause":
+            shape = pause_shape(previous)
+        else:
+            s, e = ranges[h.range_index]
+            mine = per_range[h.range_index]
+            a, b = max(h.first, s), min(h.last, e)
+            middle = (a + b) / 2 if b >= a else (h.first + h.last) / 2
+            k = min(int((middle - s + 0.5) * len(mine) / (e - s + 1)), len(mine) - 1)
+            sound = mine[max(k, 0)] if mine else "n"
+            shape = Shape.OPEN if _in_shout(h, shouts) else VOWEL_SHAPES[sound]
+        shapes.append(shape)
+        said.append(sound)
+        previous = shape
+    return holds, shapes, said
 
 
 # ---------------------------------------------------------------------------
@@ -733,6 +846,11 @@ class MouthPlan:
     speech: tuple[tuple[str, tuple[tuple[int, int], ...]], ...] = ()
     speech_rules: tuple[tuple[str, tuple[tuple[int, int, str], ...]], ...] = ()
     audio: MouthAudio | None = None
+    #: with a line of dialogue (``mouth.line``): its sounds, and per frame the sound the mouth
+    #: shows (None outside speech holds)
+    line: tuple[str, ...] = ()
+    sounds: tuple[str | None, ...] = ()
+    shouts: tuple[tuple[int, int], ...] = ()
 
 
 def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: SakugaSettings,
@@ -761,6 +879,14 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
                                      body_starts=body_starts)
         except SettingsError as exc:
             raise SettingsError(f"sakuga.mouth: {exc.detail}", file=settings_file) from None
+    line: list[str] | None = None
+    if settings.mouth.line is not None and not settings.smooth:
+        try:
+            line = vowels_of(settings.mouth.line, settings.mouth.language)
+        except SettingsError as exc:
+            raise SettingsError(f"sakuga.mouth.line: {exc.detail}", file=settings_file) from None
+    shouts = shout_runs(audio) if audio is not None else []
+    said_per_frame: list[str | None] = []
     channels: list[ChannelPlan] = []
     speech: list[tuple[str, tuple[tuple[int, int], ...]]] = []
     speech_rules: list[tuple[str, tuple[tuple[int, int, str], ...]]] = []
@@ -791,7 +917,14 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
             found_speech, held = find_speech(smooth_v, low, high, settings.mouth.tolerance)
             ranges = tuple((r.first, r.last) for r in found_speech)
             rules = tuple((r.first, r.last, r.rule) for r in found_speech + held)
-        if audio is None:
+        if line is not None:
+            holds, hold_shapes, said = vowel_holds(n, ranges, line, settings.mouth.koma,
+                                                   body_starts=body_starts, shouts=shouts)
+            shapes = tuple(holds_track(n, holds, hold_shapes))
+            said_per_frame = [None] * n
+            for h, sound in zip(holds, said):
+                said_per_frame[h.first:h.last + 1] = [sound] * (h.last - h.first + 1)
+        elif audio is None:
             shapes = tuple(mouth_track(n, ranges, settings.mouth.koma, settings.seed,
                                        body_starts=body_starts))
         value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
@@ -805,7 +938,8 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
         channels.append(ChannelPlan(target, "mouth", values, shapes, (low, mid, high)))
         speech.append((p.name, ranges))
         speech_rules.append((p.name, tuple(sorted(rules))))
-    return channels, MouthPlan(tuple(speech), tuple(speech_rules), audio)
+    return channels, MouthPlan(tuple(speech), tuple(speech_rules), audio,
+                               tuple(line or ()), tuple(said_per_frame), tuple(shouts))
 
 
 def _held_mouth(ch, tm: TimeMap, ranges: tuple, drawn: Sequence[MouthHold], values: np.ndarray,
