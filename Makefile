@@ -18,6 +18,7 @@ $(STAMP): pyproject.toml constraints.txt
 SHOT := rigs/hana/wave.shot.json
 TALK := rigs/hana/talk.shot.json
 PAN := rigs/hana/pan.shot.json
+LOOK := rigs/hana/look.shot.json
 
 preview: $(STAMP)
 	$(BIN)/sakuga-render render $(SHOT) --smooth --out $(OUT)/smooth
@@ -39,6 +40,12 @@ preview: $(STAMP)
 	$(BIN)/sakuga-render graphs $(PAN) -o $(OUT)/graphs
 	$(BIN)/sakuga-render movie $(PAN) -o $(OUT)/pan.preview.mp4
 	$(BIN)/sakuga-render timesheet $(PAN) --no-levels -o $(OUT)/pan/pan.xdts
+	$(BIN)/sakuga-render render $(LOOK) --format png --scale 0.5 --out $(OUT)/look
+	$(BIN)/sakuga-render plan $(LOOK) -o $(OUT)/look.plan.json
+	$(BIN)/sakuga-render graphs $(LOOK) -o $(OUT)/graphs
+	$(BIN)/sakuga-render sheet $(LOOK) --frames 18-65 --crop face -o $(OUT)/look.sheet-face.png
+	$(BIN)/sakuga-render movie $(LOOK) -o $(OUT)/look.preview.mp4
+	$(BIN)/sakuga-render timesheet $(LOOK) --no-levels -o $(OUT)/look/look.xdts
 	@echo
 	@echo "preview written to $(OUT)/:"
 	@echo "  smooth/wave.####.png|exr   the original motion (PNG + OpenEXR sequences)"
@@ -53,6 +60,10 @@ preview: $(STAMP)
 	@echo "  talk.plan.json, graphs/talk_mouth.png   its plan and mouth graph (audio envelope)"
 	@echo "  pan/pan.####.png, pan.preview.mp4   a camera pan over a background: camera on 1s,"
 	@echo "                             body on 3s, hair and ribbon on 2s (pan.plan.json, pan/pan.xdts)"
+	@echo "  look/look.####.png, look.preview.mp4   face acting: she looks off (a dart), looks back"
+	@echo "                             with a blink on the head turn, raises her brows and says"
+	@echo "                             \"ほら、あっちを見て！\" (the mouth on its vowels; look.plan.json,"
+	@echo "                             look.sheet-face.png, graphs/look_*.png, look/look.xdts)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

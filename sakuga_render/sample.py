@@ -70,7 +70,7 @@ class SampleResult:
         return [
             f"wrote the sample character {SAMPLE_NAME} to {self.folder}/ ({len(self.files)} "
             f"files: shots {', '.join(p.name for p in shots)}, their rigs and motions, "
-            f"dialogue.wav, the part images in {PARTS_FOLDER}/)",
+            f"the dialogue WAVs, the part images in {PARTS_FOLDER}/)",
             "next:",
             f"  sakuga-render render {wave} --out {out}/wave",
             f"  sakuga-render movie {wave} -o {out}/",

@@ -558,8 +558,37 @@ def eye_geometry():
 LASH_W = [(0, 3.0), (0.25, 7.5), (0.6, 10.0), (0.9, 9.0), (1, 5.0)]
 
 
-def draw_eye_open(c, lid=None):
-    """The open eye; with `lid` (a lid path) the part above it is hidden."""
+#: How far the pupils (iris and pupil) move inside the eye for gaze_x = -1 / +1 (final px).
+GAZE_X = 8
+
+
+def draw_iris(c, vis, dx=0.0):
+    """The iris, pupil and highlights, ``dx`` off the eye's centre, inside the mask ``vis``."""
+    iris = ellipse(2 + dx, 2, 25, 38)
+    im = ImageChops.multiply(vis, c.mask(iris))
+    c.fill([iris], IRIS, im)
+    c.fill([shift([(-30, -45), (32, -45), (32, -9), (2, -3), (-30, -9)], dx)], IRIS_DK, im)
+    c.fill([ellipse(2 + dx, 24, 17, 13)], IRIS_LT, im)
+    c.fill([ellipse(2 + dx, 6, 10, 16)], PUPIL, im)
+    c.stroke(iris, closed=True, clip=vis)
+    c.fill([ellipse(-8 + dx, -11, 8, 10)], WHITE, vis)
+    c.fill([ellipse(13 + dx, 22, 4, 4)], WHITE, vis)
+
+
+def pupil_room(c):
+    """Where the moving pupils may show: inside the white of the open eye at every gaze
+    (the sclera at -GAZE_X .. +GAZE_X), clear of the lash line drawn over it."""
+    lash, sclera = eye_geometry()
+    room = c.mask(sclera)
+    for k in range(-4, 5):
+        room = ImageChops.multiply(room, c.mask(shift(sclera, -k * GAZE_X / 4, 0)))
+    # the lash ribbon's lower half lies inside the sclera: keep the pupils under it
+    return room.filter(ImageFilter.MinFilter(2 * round(3 * SS * EYE_SCALE) + 1))
+
+
+def draw_eye_open(c, lid=None, iris=True):
+    """The open eye; with `lid` (a lid path) the part above it is hidden; without `iris` the
+    white of the eye only (the pupils are their own part, `part_pupil`)."""
     lash, sclera = eye_geometry()
     vis = c.mask(sclera)
     top = lash
@@ -568,15 +597,8 @@ def draw_eye_open(c, lid=None):
         top = lid
     c.fill([sclera], SCLERA, vis)
     c.fill([top + shift(top, 0, 9)[::-1]], SCLERA_SH, vis)
-    iris = ellipse(2, 2, 25, 38)
-    im = ImageChops.multiply(vis, c.mask(iris))
-    c.fill([iris], IRIS, im)
-    c.fill([[(-30, -45), (32, -45), (32, -9), (2, -3), (-30, -9)]], IRIS_DK, im)
-    c.fill([ellipse(2, 24, 17, 13)], IRIS_LT, im)
-    c.fill([ellipse(2, 6, 10, 16)], PUPIL, im)
-    c.stroke(iris, closed=True, clip=vis)
-    c.fill([ellipse(-8, -11, 8, 10)], WHITE, vis)
-    c.fill([ellipse(13, 22, 4, 4)], WHITE, vis)
+    if iris:
+        draw_iris(c, vis)
     # upper lash line with an outer flick
     c.fill([ribbon(top, LASH_W)], LINE)
     end = top[-1]
@@ -592,7 +614,7 @@ def part_eye(side):
     bounds = (-85, -80, 85, 80)
     canv = {k: Canvas(bounds, anchor=(0, 0), flip=(s < 0), scale=EYE_SCALE)
             for k in ("closed", "half", "open")}
-    draw_eye_open(canv["open"])
+    draw_eye_open(canv["open"], iris=False)
     lid = smooth([(-39, -5), (-22, -3), (0, -2), (22, -4), (38, -9), (45, -13)], n=12)
     draw_eye_open(canv["half"], lid=lid)
     # eyelid crease above the lowered lid
@@ -605,6 +627,18 @@ def part_eye(side):
         cl.fill([ribbon(smooth(lash, n=8), [(0, 5.5), (1, 1.2)])], LINE)
     cl.fill([ellipse(-38, -2, 1.6, 1.6)], LINE)
     return {f"eye_{side}": canv}
+
+
+def part_pupil(side):
+    """The pupils of one eye, drawn over the white of the open eye and moved by gaze_x (a
+    deform): closed and half (the half eye draws its own iris, under the lid) are empty."""
+    s = 1 if side == "l" else -1
+    bounds = (-85, -80, 85, 80)
+    canv = {k: Canvas(bounds, anchor=(0, 0), flip=(s < 0), scale=EYE_SCALE)
+            for k in ("closed", "half", "open")}
+    c = canv["open"]
+    draw_iris(c, pupil_room(c))
+    return {f"pupil_{side}": canv}
 
 
 def part_mouth():
@@ -805,6 +839,8 @@ def build(out_dir: Path):
         ("mouth", "head", MOUTH, 33, part_mouth),
         ("eye_r", "head", (-EYE_X, EYE_Y), 34, lambda: part_eye("r")),
         ("eye_l", "head", (EYE_X, EYE_Y), 34, lambda: part_eye("l")),
+        ("pupil_r", "head", (-EYE_X, EYE_Y), 34.5, lambda: part_pupil("r")),
+        ("pupil_l", "head", (EYE_X, EYE_Y), 34.5, lambda: part_pupil("l")),
         ("brow_r", "head", (-BROW_X, BROW_Y), 35, lambda: part_brow("r")),
         ("brow_l", "head", (BROW_X, BROW_Y), 35, lambda: part_brow("l")),
         ("bangs", "head", None, 40, part_bangs),
@@ -842,6 +878,19 @@ def build(out_dir: Path):
                 {"at": 0.0, "image": files[0]}, {"at": 0.5, "image": files[1]},
                 {"at": 1.0, "image": files[2]}]}
             entry["deform"] = {"parameter": param, "keys": squash_keys(EYE_DEFORM)}
+        elif name.startswith("pupil_"):
+            # shown with the open eye only; moved by the gaze, the same way in both eyes
+            entry["drawings"] = {"parameter": f"eye_{name[-1]}_open", "images": [
+                {"at": 0.0, "image": files[0]}, {"at": 0.5, "image": files[1]},
+                {"at": 1.0, "image": files[2]}]}
+            entry["deform"] = {"parameter": "gaze_x", "keys": [
+                {"at": -1.0, "x": -GAZE_X * EYE_SCALE}, {"at": 1.0, "x": GAZE_X * EYE_SCALE}]}
+        elif name.startswith("brow_"):
+            # raised: up and, on the outer end, a little higher (the brows lift and arch)
+            turn = -5 if name == "brow_l" else 5
+            entry["deform"] = {"parameter": "brow_raise", "keys": [
+                {"at": -1.0, "y": 7, "rotation_deg": -turn},
+                {"at": 0.0}, {"at": 1.0, "y": -14, "rotation_deg": turn}]}
         elif name == "mouth":
             entry["drawings"] = {"parameter": "mouth_open", "images": [
                 {"at": 0.0, "image": files[0]}, {"at": 0.5, "image": files[1]},
@@ -865,6 +914,8 @@ def rig_document(parts):
             {"name": "mouth_open", "min": 0, "max": 1, "default": 0, "role": "mouth_open"},
             {"name": "eye_l_open", "min": 0, "max": 1, "default": 1, "role": "eye_open"},
             {"name": "eye_r_open", "min": 0, "max": 1, "default": 1, "role": "eye_open"},
+            {"name": "gaze_x", "min": -1, "max": 1, "default": 0, "role": "gaze"},
+            {"name": "brow_raise", "min": -1, "max": 1, "default": 0, "role": "brow"},
         ],
         "parts": [e for e, _ in parts],
     }

@@ -16,6 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 WAVE = ROOT / "rigs" / "hana" / "wave.shot.json"
 TALK = ROOT / "rigs" / "hana" / "talk.shot.json"
 PAN = ROOT / "rigs" / "hana" / "pan.shot.json"
+LOOK = ROOT / "rigs" / "hana" / "look.shot.json"
 
 
 def run(*args, cwd=None) -> tuple[int, str, str]:

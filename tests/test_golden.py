@@ -22,7 +22,7 @@ from sakuga_render.render import render_frame
 from sakuga_render.cutout import open_rig
 from sakuga_render.shot import apply_overrides, load_shot
 
-from rigkit import PAN, ROOT, TALK, WAVE, cli
+from rigkit import LOOK, PAN, ROOT, TALK, WAVE, cli
 GOLDEN = ROOT / "tests" / "golden"
 PIXEL_TOLERANCE = 2        # 8-bit levels
 FRACTION_TOLERANCE = 0.001  # of all pixels
@@ -84,6 +84,24 @@ def test_golden_frame(sample, golden_update, mode, frame):
     check_golden(GOLDEN, f"wave_{mode}_{frame:04d}", got, golden_update)
 
 
+# the look shot (issue 27): looking off (the dart's pose), the blink on the head turn, brows up
+# and the open mouth of "a" in the line
+LOOK_FRAMES = [26, 51, 62]
+
+
+@pytest.fixture
+def look(sample_shot):
+    shot = sample_shot("look")
+    return shot.rig, shot.plan
+
+
+@pytest.mark.parametrize("frame", LOOK_FRAMES)
+def test_golden_look_frame(look, golden_update, frame):
+    rig, plan = look
+    got = render_frame(rig, plan, frame, proxy_scale=SCALE)
+    check_golden(GOLDEN, f"look_sakuga_{frame:04d}", got, golden_update)
+
+
 def test_harness_fails_on_missing_and_changed_references(tmp_path):
     img = np.zeros((20, 30, 4), np.uint8)
     img[..., 3] = 255
@@ -101,8 +119,10 @@ def test_harness_fails_on_missing_and_changed_references(tmp_path):
         assert im.size == (90, 20)
 
 
-#: (shot, format): the sample's three shots as JSON, the talk shot (its mouth) as CSV too
-PLAN_CASES = [(WAVE, "json"), (TALK, "json"), (PAN, "json"), (TALK, "csv")]
+#: (shot, format): the sample's four shots as JSON, the talk and look shots (their mouths) as
+#: CSV too
+PLAN_CASES = [(WAVE, "json"), (TALK, "json"), (PAN, "json"), (LOOK, "json"), (TALK, "csv"),
+              (LOOK, "csv")]
 
 
 def check_golden_text(path: Path, got: str, update: bool = False) -> None:
