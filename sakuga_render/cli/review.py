@@ -139,7 +139,7 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
     tracks = sheet_tracks(shot.plan)
     levels = level_summary(path) if with_levels else ""
     _say(args, f"wrote {path} ({shot.plan.n_frames} frames; tracks: "
-         + ", ".join(f"{t.name} {len(set(t.ids))} drawings" for t in tracks) + ")"
+         + ", ".join(f"{t.name} {len(set(t.ids) - {''})} drawings" for t in tracks) + ")"
          + (f"; {levels}" if levels else "")
          + ("; drawing levels are XDTS only: the CSV lists each track's drawing numbers"
             if fmt == "csv" and args.levels is None else "")

@@ -129,7 +129,8 @@ def channel_groups(plan: Plan, rig: HasBones | None = None, motion: MotionSource
 
     A channel moves when its sakuga values or (given ``motion``) its smooth
     curve are not constant. Groups come in the rig's bone order (``body``
-    first for a usual rig), then ``mouth``, ``eyes``, ``parts``, ``params``.
+    first for a usual rig), then ``mouth``, ``eyes``, ``gaze``, ``brows``,
+    ``parts``, ``params``.
     """
     order = {b.name: i for i, b in enumerate(rig.bones)} if rig is not None else {}
     n = plan.n_frames
@@ -145,6 +146,10 @@ def channel_groups(plan: Plan, rig: HasBones | None = None, motion: MotionSource
             name, rank = "mouth", 1e6
         elif c.role == "eye":
             name, rank = "eyes", 1e6 + 1
+        elif c.role == "gaze":
+            name, rank = "gaze", 1e6 + 1.3
+        elif c.role == "brow":
+            name, rank = "brows", 1e6 + 1.6
         elif c.target.kind == "bone":
             name, rank = _bone_group(rig, c.target.name), order.get(c.target.name, 1e5 + idx)
         elif c.target.kind == "camera":

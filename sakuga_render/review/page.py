@@ -304,6 +304,8 @@ def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, An
                 # clip's loud level), drawn under the row; the motion's curve is not used
                 row_audio = {"file": Path(str(plan.mouth.audio.wav.path)).name,
                              "loudness": _round(plan.mouth.audio.heard)}
+            if c.role == "mouth" and plan.mouth.sounds and row_audio is not None:
+                row_audio["vowels"] = list(plan.mouth.sounds)  # what the mouth says, per frame
             rows.append({"label": label or c.target.label, "role": c.role, "audio": row_audio,
                          "smooth": _round(smooth_of.get(c.target, c.values)),
                          "smooth_more": more if label else [],

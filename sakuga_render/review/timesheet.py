@@ -10,10 +10,18 @@ starts. Both files here hold the same tracks (:func:`sheet_tracks`):
   with that layer's drawing numbers;
 * one track per mouth parameter (``mouth`` when there is one), drawings
   ``1`` closed, ``2`` mid, ``3`` open;
+* ``vowels`` (the dialogue column, セリフ), after the mouth, when the mouth
+  says a line (``mouth.line``): the vowel each mouth drawing shows (``a``
+  ``i`` ``u`` ``e`` ``o``, ``n`` closed), empty between the words;
 * ``eyes``, one track for all eye parameters when they show the same drawing
   on every frame (else one per eye parameter), drawings numbered like the
   mouth. Outside blinks an eye follows the body time map; it is then given
-  the drawing of the level (closed / mid / open) nearest its value.
+  the drawing of the level (closed / mid / open) nearest its value;
+* ``gaze`` and ``brows`` when the rig has gaze / brow parameters: each pose
+  of the part (all its parameters' values together) is a drawing, numbered
+  ``1, 2, 3 ...`` in the order they first show (a dart's cushion is a
+  drawing of its own). With ``--levels`` the XDTS holds the tracks that have
+  drawing levels (body, mouth, eyes) only.
 
 **XDTS** (read by OpenToonz and CLIP STUDIO PAINT): the line
 ``exchangeDigitalTimeSheet Save Data``, then JSON: ``header`` (cut, scene),
@@ -119,12 +127,35 @@ def sheet_tracks(plan: Plan) -> list[Track]:
         tracks.append(Track("mouth", _shape_ids(mouths[0]), (mouths[0].target.name,)))
     else:
         tracks += [Track(c.target.name, _shape_ids(c), (c.target.name,)) for c in mouths]
+    if plan.mouth.sounds:
+        tracks.append(Track("vowels", tuple(v or "" for v in plan.mouth.sounds)))
     eye_ids = [_shape_ids(c) for c in eyes]
     if eyes and all(ids == eye_ids[0] for ids in eye_ids):
         tracks.append(Track("eyes", eye_ids[0], tuple(c.target.name for c in eyes)))
     else:
         tracks += [Track(c.target.name, ids, (c.target.name,)) for c, ids in zip(eyes, eye_ids)]
+    for name, role in (("gaze", "gaze"), ("brows", "brow")):
+        part = [c for c in plan.channels if c.role == role]
+        if part:
+            tracks.append(Track(name, _pose_ids(part)))
     return tracks
+
+
+def _pose_ids(channels: list[ChannelPlan]) -> tuple[str, ...]:
+    """A part's drawing per frame: its poses (the values of all its channels together)
+    numbered ``1, 2, 3 ...`` in the order they first show.
+
+    >>> from sakuga_render.motion import Target
+    >>> c = ChannelPlan(Target("parameter", "gaze_x"), "gaze", np.array([0, 0, .6, .8, 0]))
+    >>> _pose_ids([c])
+    ('1', '1', '2', '3', '1')
+    """
+    number: dict[tuple[float, ...], int] = {}
+    out = []
+    for i in range(len(channels[0].values)):
+        pose = tuple(float(c.values[i]) for c in channels)
+        out.append(str(number.setdefault(pose, len(number) + 1)))
+    return tuple(out)
 
 
 def check_header(cut: str, scene: str) -> None:
@@ -160,7 +191,7 @@ def to_xdts(plan: Plan, *, cut: str = "1", scene: str = "1", tracks: list[Track]
     for no, t in enumerate(tracks):
         changes = dict(t.changes())
         marked = keys if no == 0 else set()
-        frames_of.append([entry(f, changes.get(f, t.ids[f]), f in marked)
+        frames_of.append([entry(f, changes.get(f, t.ids[f]) or NULL_CELL, f in marked)
                           for f in sorted(set(changes) | marked)] + [entry(n, NULL_CELL)])
     doc = {
         "header": {"cut": str(cut), "scene": str(scene)},

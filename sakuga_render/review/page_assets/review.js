@@ -540,6 +540,13 @@
           row.audio.loudness.forEach((v, f) => { dA += `L${X(f).toFixed(2)},${YA(v).toFixed(2)}H${X(f + 1).toFixed(2)}`; });
           dA += `L${X(n).toFixed(2)},${y1}Z`;
           el("path", { d: dA, class: "audio" }, svg);
+          // the line's vowels (mouth.line): a letter where each vowel's drawing starts
+          (row.audio.vowels || []).forEach((v, f) => {
+            if (v && v !== row.audio.vowels[f - 1]) {
+              const t = el("text", { x: X(f) + 1, y: y0 + 9, class: "vowel" }, svg);
+              t.textContent = v;
+            }
+          });
         }
         for (const other of row.smooth_more || [])
           el("polyline", { points: other.map((v, f) => `${X(f + 0.5).toFixed(2)},${Y(v).toFixed(2)}`).join(" "), class: "smooth", "stroke-dasharray": "3 2" }, svg);
