@@ -312,3 +312,57 @@ def test_bad_brow_lead_is_one_line(tmp_path):
         open_shot(shot)
     assert "sakuga.brows.lead is 9; the frames a brow change leads the mouth's onset by" \
         in str(err.value)
+
+
+# ---------------------------------------------------------------------------
+# the sample's look shot and where its timing is read
+
+
+@pytest.fixture(scope="module")
+def look_shot():
+    from rigkit import LOOK
+    return open_shot(LOOK)
+
+
+def test_the_look_shot_looks_off_looks_back_with_a_blink_and_says_its_line(look_shot):
+    from sakuga_render.face.vowels import VOWEL_SHAPES
+    plan = look_shot.plan
+    (gaze,) = plan.gaze.changes
+    # she looks off: a dart with its cushion; she looks back under a blink on the head turn
+    assert [c.kind for c in gaze] == ["cushion", "dart", "blink"]
+    (turn,) = [b for b, why in plan.gaze.blinks if why == "turn"]
+    assert gaze[2].frame == turn.c_start
+    eye = {c.target.name: c for c in plan.channels}["eye_l_open"]
+    assert eye.shapes[turn.c_start].value == "closed"
+    # she raises her brows brows.lead frames before the line
+    mouth = {c.target.name: c for c in plan.channels}["mouth_open"]
+    onset = int(np.flatnonzero(np.asarray(mouth.values) > mouth.levels[0])[0])
+    assert plan.brows.changes[0][0].frame == onset - plan.settings.brows.lead
+    # the mouth follows the vowels of "ほら、あっちを見て！"
+    assert plan.mouth.line == tuple("oa|anioie|")
+    said = [(f, v) for f, v in enumerate(plan.mouth.sounds) if v is not None]
+    assert said and all(mouth.shapes[f] is VOWEL_SHAPES[v] for f, v in said)
+    assert {v for _, v in said} >= {"o", "a", "i"}
+    # every face drawing is held the koma
+    for c in plan.channels:
+        if c.role in ("gaze", "brow", "mouth"):
+            assert all(b - a + 1 >= KOMA for a, b in holds(c.values)[1:-1]), c.target.name
+
+
+def test_the_timesheet_has_vowel_gaze_and_brow_columns(look_shot, tmp_path):
+    from sakuga_render.review.timesheet import read_xdts, sheet_tracks, to_exposure_csv, to_xdts
+    plan = look_shot.plan
+    names = [t.name for t in sheet_tracks(plan)]
+    assert names == ["body", "mouth", "vowels", "eyes", "gaze", "brows"]
+    rows = to_exposure_csv(plan).splitlines()
+    assert rows[0] == "frame,body,mouth,vowels,eyes,gaze,brows"
+    cells = {name: [r.split(",")[k + 1] for r in rows[1:]] for k, name in enumerate(names)}
+    assert cells["vowels"] == [v or "" for v in plan.mouth.sounds]
+    gaze = {c.target.name: c for c in plan.channels}["gaze_x"].values
+    # a new gaze drawing exactly where the gaze changes; the cushion is a drawing of its own
+    changed = [f for f in range(1, plan.n_frames) if cells["gaze"][f] != cells["gaze"][f - 1]]
+    assert changed == [f for f in range(1, plan.n_frames) if gaze[f] != gaze[f - 1]]
+    assert cells["gaze"][changed[0]] == "2" and cells["gaze"][changed[-1]] == "1"
+    _, _, tracks = read_xdts(to_xdts(plan))
+    assert tracks["vowels"] == [v for v in plan.mouth.sounds]
+    assert tracks["brows"] == cells["brows"]
