@@ -21,7 +21,8 @@ from PIL import Image
 from sakuga_render import audio
 from sakuga_render.audio import AudioError, AudioThresholds, find_speech, read_wav
 from sakuga_render.face.mouth import (avoid_repeat, holds_track, mouth_from_audio, mouth_holds,
-                                      onset_shape, pause_shape, pick_shape, shape_levels)
+                                      onset_shape, pause_shape, pick_shape, shape_levels,
+                                      shout_runs)
 from sakuga_render.cli import main
 from sakuga_render.errors import SakugaError, SchemaError, SettingsError
 from sakuga_render.motion import load_motion
@@ -334,6 +335,7 @@ def _check_invariants(m, n, koma, gap, body_starts=None):
                                                              for h in drawn]
     assert shapes == holds_track(n, drawn, [h.shape for h in m.holds])
     previous = C
+    shouts = shout_runs(m)
     given_holds = iter(m.holds)
     for lay in layout:
         if lay.kind == "closed":
@@ -344,10 +346,13 @@ def _check_invariants(m, n, koma, gap, body_starts=None):
             assert h.shape in (pause_shape(previous), C)
         else:
             assert h.pick is pick_shape(h.loudness, m.thresholds.mid, m.thresholds.open)
-            rule = onset_shape if lay.onset else avoid_repeat
-            assert h.shape is rule(h.pick, previous, h.loudness, m.thresholds.mid,
-                                   m.thresholds.open)
-            assert h.shape is not previous  # no repeat; an onset is not closed
+            if any(a <= h.first and h.last <= b + 1 for a, b in shouts):
+                assert h.shape is O  # a shout holds the open mouth (issue 27)
+            else:
+                rule = onset_shape if lay.onset else avoid_repeat
+                assert h.shape is rule(h.pick, previous, h.loudness, m.thresholds.mid,
+                                       m.thresholds.open)
+                assert h.shape is not previous  # no repeat; an onset is not closed
         previous = h.shape
 
 
