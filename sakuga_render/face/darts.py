@@ -171,7 +171,7 @@ def dart_track(values: np.ndarray, moves: Sequence[Move], koma: int, quick: int,
         steps: list[tuple[int, np.ndarray, str]]
         if mv.frames <= quick:
             wide = mv.size >= CUSHION_MIN
-            room = j + 1 >= len(moves) or natural(j + 1) >= f + 2 * koma
+            room = (j + 1 >= len(moves) or natural(j + 1) >= f + 2 * koma) and f + koma < n
             chained = j > 0 and moves[j - 1].last >= mv.first  # no hold since the move before
             if j in blinked:
                 steps = [(f, new, "blink")]
