@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..shapes import true_runs
+from ..checks import true_runs
 from ..timing import is_baked, turning_points
 
 __all__ = ["STILL", "CUSHION_AT", "CUSHION_MIN", "Move", "Change", "find_moves", "dart_track",
