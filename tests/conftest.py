@@ -58,7 +58,7 @@ def repo_root():
 
 @pytest.fixture(scope="session")
 def sample_shot():
-    """The sample's shots (``wave``, ``talk``, ``pan``) opened once a session, by name.
+    """The sample's shots (``wave``, ``talk``, ``pan``, ``look``) opened once a session, by name.
 
     An `api.OpenShot` (rig, settings, plan) that tests share: read it, never change it.
     """

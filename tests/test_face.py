@@ -13,9 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import live2d_kit as kit
-from rigkit import mini_character, rig_doc, write_json, write_rig
+from rigkit import cli, mini_character, rig_doc, write_json, write_rig
 from sakuga_render.api import open_shot
-from sakuga_render.cli import main
 from sakuga_render.errors import SakugaError
 from sakuga_render.face.darts import CUSHION_AT, dart_track, find_moves
 from sakuga_render.io import live2d as l2
@@ -269,8 +268,9 @@ def test_a_gaze_role_without_its_parts_is_one_line(tmp_path, capsys):
         "duration_frames": 10, "channels": []})
     out = tmp_path / "out"
     out.mkdir()
-    assert main(["plan", str(path), str(motion), "-o", str(out / "p.json")]) == 2
-    lines = capsys.readouterr().err.strip().splitlines()
+    code, _, err = cli(["plan", path, motion, "-o", out / "p.json"], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and "no part moves with 'look'" in lines[0]
     assert list(out.iterdir()) == []
 
@@ -318,10 +318,9 @@ def test_bad_brow_lead_is_one_line(tmp_path):
 # the sample's look shot and where its timing is read
 
 
-@pytest.fixture(scope="module")
-def look_shot():
-    from rigkit import LOOK
-    return open_shot(LOOK)
+@pytest.fixture
+def look_shot(sample_shot):
+    return sample_shot("look")
 
 
 def test_the_look_shot_looks_off_looks_back_with_a_blink_and_says_its_line(look_shot):

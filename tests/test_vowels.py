@@ -17,17 +17,15 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from mouthkit import check_minimum_hold, runs
-from rigkit import mini_character
+from rigkit import ROOT, cli, mini_character
 from sakuga_render import audio
 from sakuga_render.api import open_shot
-from sakuga_render.cli import main
 from sakuga_render.errors import SakugaError
 from sakuga_render.face.mouth import (SHOUT_FRAMES, mouth_from_audio, shout_runs, spread_sounds,
                                       vowel_holds)
 from sakuga_render.face.vowels import VOWEL_SHAPES, kana_vowels, vowels_of
 from sakuga_render.shapes import Shape
 
-ROOT = Path(__file__).resolve().parent.parent
 SPEECH = ROOT / "tests" / "speech" / "look_en.wav"
 C, M, O = Shape.CLOSED, Shape.MID, Shape.OPEN
 
@@ -144,8 +142,9 @@ def test_a_shout_holds_the_open_mouth():
 def test_a_word_the_dictionary_lacks_is_one_line(tmp_path, capsys):
     shot = speaking_shot(tmp_path, "Look at the zorbleflux!")
     out = tmp_path / "out"
-    assert main(["plan", str(shot), "-o", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    code, _, stderr = cli(["plan", shot, "-o", out], capsys)
+    assert code == 2
+    err = stderr.strip().splitlines()
     assert len(err) == 1 and "sakuga.mouth.line: the word 'zorbleflux' is not in the CMU" in err[0]
     assert not out.exists()
 
