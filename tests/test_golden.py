@@ -23,6 +23,7 @@ from sakuga_render.cutout import open_rig
 from sakuga_render.shot import apply_overrides, load_shot
 
 from rigkit import LOOK, PAN, ROOT, TALK, WAVE, cli
+
 GOLDEN = ROOT / "tests" / "golden"
 PIXEL_TOLERANCE = 2        # 8-bit levels
 FRACTION_TOLERANCE = 0.001  # of all pixels
