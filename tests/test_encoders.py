@@ -74,6 +74,9 @@ def test_exr_header_chromaticities_and_colour_space(tmp_path):
     assert np.allclose(header["chromaticities"], (0.64, 0.33, 0.30, 0.60, 0.15, 0.06, 0.3127, 0.3290),
                        atol=1e-6)
     assert header["lineOrder"] == OpenEXR.INCREASING_Y
+    # the screen window: centred, one unit wide, square pixels (OpenEXR's defaults)
+    assert tuple(header["screenWindowCenter"]) == (0.0, 0.0)
+    assert header["screenWindowWidth"] == 1.0 and header["pixelAspectRatio"] == 1.0
     assert header["sakuga:frame"] == 9 and header["FramesPerSecond"] == 25
     assert header["compression"] == OpenEXR.ZIP_COMPRESSION
     inp = oiio.ImageInput.open(str(path))

@@ -49,8 +49,8 @@ __all__ = ["LINES_PER_CHUNK", "ZIP_LEVEL", "encode_planes", "encode_half", "enco
 LINES_PER_CHUNK = {"zip": 16, "zips": 1, "none": 1}
 #: ISA-L deflate level (0-3): 1 is as fast as 0 for a frame of the sample and ~20 % smaller.
 ZIP_LEVEL = 1
-#: OpenEXR's ``compression`` attribute values.
-COMPRESSION_ID = {"none": 0, "rle": 1, "zips": 2, "zip": 3, "piz": 4, "dwaa": 8}
+#: OpenEXR's ``compression`` attribute values of the compressions this writer writes.
+COMPRESSION_ID = {"none": 0, "zips": 2, "zip": 3}
 #: The channels in the order the file stores them (by name).
 CHANNELS = ("A", "B", "G", "R")
 _HALF = 1  # pixel type of a channel: UINT 0, HALF 1, FLOAT 2
