@@ -34,7 +34,7 @@ TOLERANCE_PX = 1e-4
 
 RUNTIMES = {(3, 7): "spine-ts 3.7", (4, 0): "@esotericsoftware/spine-core@4.0.31",
             (4, 3): "@esotericsoftware/spine-core@4.3.13"}
-RIGS_43 = ("ik43", "transform43", "path43", "mesh43", "mapping43")
+RIGS_43 = ("ik43", "transform43", "path43", "mesh43", "mapping43", "physics43")
 
 
 @pytest.mark.parametrize("name, version", [("path37", (3, 7)), ("deform40", (4, 0)),
@@ -302,10 +302,6 @@ def test_43_transform_mappings_are_read_in_order(tmp_path):
      "constraints[0] is the slider constraint 'sl': a slider plays an animation by a bone's "
      "value, which sakuga-render does not pose yet; remove it in Spine or export the skeleton "
      "from Spine 4.2"),
-    ({"type": "physics", "name": "ph", "bone": "root", "rotate": 1},
-     "constraints[0] is the physics constraint 'ph': Spine 4.3 physics interpolates its springs "
-     "between steps, which sakuga-render does not pose yet (Spine 4.2 physics is posed); "
-     "remove it in Spine or export the skeleton from Spine 4.2"),
     ({"type": "spring", "name": "sp"}, "constraints[0].type is 'spring', expected one of ik, "
      "transform, path, physics, slider"),
 ])
@@ -349,6 +345,29 @@ def test_43_other_new_fields_are_refused_or_named(tmp_path):
     assert _refusal(tmp_path, doc).startswith(
         "animations.move.drawOrderFolder is a Spine 4.3 drawOrderFolder timeline, which "
         "sakuga-render does not read yet (ignored)")
+
+
+def test_43_physics_is_drawn_between_its_steps():
+    """4.3 physics: its defaults (inertia 0.5, damping 0.85, a mix key 1), ``scaleY`` modes,
+    and the spring drawn between its last two steps (`PhysicsData.lag`): ``physics43`` matches
+    spine-core 4.3.13 (above); played with 4.2's rule it is 25 px away."""
+    from dataclasses import replace
+    doc = {"skeleton": {"spine": "4.3.00"}, "bones": [{"name": "root"}, {"name": "b",
+           "parent": "root", "length": 10}], "constraints": [
+               {"type": "physics", "name": "p", "bone": "b", "scaleX": 1, "scaleY": "volume"}]}
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        c = read_skeleton(_write(Path(tmp), doc)).physics[0]
+    assert (c.inertia, c.damping, c.lag, c.scale_y_mode) == (0.5, 0.85, True, "volume")
+    assert not read_skeleton(FIX / "physics42.json").physics[0].lag
+    ref = json.loads((FIX / "reference" / "physics43_runtime.json").read_text())
+    imp = load_spine(FIX / "physics43.json", atlas=FIX / "versions.atlas", canvas_size=(64, 64),
+                     origin=(0, 0))
+    skel = replace(imp.skeleton, physics=tuple(replace(p, lag=False)
+                                               for p in imp.skeleton.physics))
+    old = load_spine(skel, atlas=FIX / "versions.atlas", canvas_size=(64, 64), origin=(0, 0))
+    res = compare_animation(old, ref["animations"]["move"], "physics43", "move")
+    assert res.bone_err > 1.0
 
 
 def test_43_key_defaults_differ_from_42():

@@ -200,6 +200,12 @@ class PhysicsData(ConstraintData):
     gravity: float = 0.0
     mix: float = 1.0
     globals: frozenset = frozenset()  # the values a timeline of every constraint ("") sets
+    #: Spine 4.3: the spring's offsets are drawn between the last two steps, by the time
+    #: left over (``xLag``... in spine-core 4.3); 4.2 draws the last step's
+    lag: bool = False
+    #: Spine 4.3: what stretching the bone does to its y axis: ``none``, ``uniform`` (scaled
+    #: as x) or ``volume`` (the inverse, as spine-core 4.3 approximates it)
+    scale_y_mode: str = "none"
 
 
 def physics_setup(c: PhysicsData) -> tuple[float, ...]:

@@ -1,4 +1,4 @@
-"""Spine 4.2 physics constraints: the spring simulation, stepped as spine-core steps it.
+"""Spine 4.2 and 4.3 physics constraints: the spring simulation, stepped as spine-core steps it.
 
 A physics constraint moves one bone (``x``, ``y``: its position; ``rotate``,
 ``shearX``: its x axis; ``scaleX``: its length) as if it were a weight on a
@@ -25,7 +25,12 @@ same whatever frame range is rendered.
 
 The formulas follow spine-core 4.2's ``PhysicsConstraint.update`` (learnt
 from it, written anew here), with the skeleton at the origin with scale 1
-and y up.
+and y up. Spine 4.3 (`PhysicsData.lag`) draws the spring between its last two
+steps: each update keeps how far the last steps moved each offset (its lag)
+and shows the offset less the lag times ``1 - remaining / step``, the part
+of a step the time left over has not reached; and it can scale the bone's y
+axis with x (`PhysicsData.scale_y_mode`). With no lag kept the formulas are
+4.2's.
 """
 
 from __future__ import annotations
@@ -53,7 +58,8 @@ _MEMO = 1024
 #: The fields of a constraint's simulation state, in the order `PhysicsTrack` stores them.
 STATE_FIELDS = ("reset", "ux", "uy", "cx", "cy", "tx", "ty", "x_offset", "x_velocity",
                 "y_offset", "y_velocity", "rotate_offset", "rotate_velocity", "scale_offset",
-                "scale_velocity", "remaining", "last_time")
+                "scale_velocity", "remaining", "last_time", "x_lag", "y_lag", "rotate_lag",
+                "scale_lag")
 
 
 class PhysicsState:
@@ -77,6 +83,10 @@ class PhysicsState:
     scale_velocity: float
     remaining: float
     last_time: float
+    x_lag: float
+    y_lag: float
+    rotate_lag: float
+    scale_lag: float
 
     def __init__(self, row: Sequence[float] | np.ndarray | None = None):
         if row is None:  # a new constraint: nothing simulated yet
@@ -91,7 +101,8 @@ class PhysicsState:
         """The runtime's ``reset``: the spring at rest, restarting at skeleton time ``time``."""
         self.remaining, self.last_time, self.reset = 0.0, time, 1.0
         for name in ("x_offset", "x_velocity", "y_offset", "y_velocity", "rotate_offset",
-                     "rotate_velocity", "scale_offset", "scale_velocity"):
+                     "rotate_velocity", "scale_offset", "scale_velocity", "x_lag", "y_lag",
+                     "rotate_lag", "scale_lag"):
             setattr(self, name, 0.0)
 
 
@@ -111,15 +122,16 @@ def apply_physics(world: list[float], length: float, c: PhysicsData, st: Physics
     move_x, move_y = c.x > 0, c.y > 0
     turn, stretch = c.rotate > 0 or c.shear_x > 0, c.scale_x > 0
     if time is not None:
-        _step(world, length, c, st, inertia, strength, damping, 1 / mass, wind, gravity, mix,
-              time, reference_scale, move_x, move_y, turn, stretch)
+        z = _step(world, length, c, st, inertia, strength, damping, 1 / mass, wind, gravity,
+                  mix, time, reference_scale, move_x, move_y, turn, stretch)
     else:
+        z = _behind(c, st.remaining)
         if move_x:
-            world[4] += st.x_offset * mix * c.x
+            world[4] += (st.x_offset - st.x_lag * z) * mix * c.x
         if move_y:
-            world[5] += st.y_offset * mix * c.y
+            world[5] += (st.y_offset - st.y_lag * z) * mix * c.y
     if turn:
-        o = st.rotate_offset * mix
+        o = (st.rotate_offset - st.rotate_lag * z) * mix
         a, b, cc, d = world[:4]
         if c.shear_x > 0:
             r = 0.0
@@ -137,20 +149,33 @@ def apply_physics(world: list[float], length: float, c: PhysicsData, st: Physics
             b, d = cos * b - sin * d, sin * b + cos * d
         world[:4] = [a, b, cc, d]
     if stretch:
-        s = 1 + st.scale_offset * mix * c.scale_x
+        s = 1 + (st.scale_offset - st.scale_lag * z) * mix * c.scale_x
         world[0] *= s
         world[2] *= s
+        if c.scale_y_mode != "none":
+            if c.scale_y_mode == "volume":
+                s = abs(s)
+                s = 1 / s if s >= 0.7 else 4 - 3.67347 * s
+            world[1] *= s
+            world[3] *= s
     if time is not None:
         st.tx, st.ty = length * world[0], length * world[2]
     return True
 
 
+def _behind(c: PhysicsData, left: float) -> float:
+    """How much of its lag a 4.3 spring is drawn behind (0 without a lag: 4.2)."""
+    return max(0.0, 1 - left / c.step) if c.lag else 0.0
+
+
 def _step(w: list[float], length: float, c: PhysicsData, st: PhysicsState, inertia: float,
           strength: float, damping: float, mass_inverse: float, wind: float, gravity: float,
           mix: float, time: float, f: float, move_x: bool, move_y: bool, turn: bool,
-          stretch: bool) -> None:
-    """One ``Physics.update`` of the spring up to skeleton ``time`` (translation applied)."""
+          stretch: bool) -> float:
+    """One ``Physics.update`` of the spring up to skeleton ``time`` (translation applied);
+    returns how much of the rotate and scale lags to draw behind (`_behind`)."""
     delta = max(time - st.last_time, 0.0)
+    before = st.remaining
     st.remaining += delta
     st.last_time = time
     bx, by = w[4], w[5]
@@ -158,7 +183,8 @@ def _step(w: list[float], length: float, c: PhysicsData, st: PhysicsState, inert
         st.reset = 0.0
         st.ux, st.uy = bx, by
         st.cx, st.cy = w[4], w[5]
-        return
+        return 0.0
+    z = 0.0
     left, t, d = st.remaining, c.step, -1.0
     q = c.limit * delta  # the skeleton's scale is 1
     if move_x or move_y:
@@ -171,6 +197,7 @@ def _step(w: list[float], length: float, c: PhysicsData, st: PhysicsState, inert
         if left >= t:
             d = damping ** (60 * t)
             m, wx, gy = mass_inverse * t, wind * f, gravity * f
+            xs, ys = st.x_offset, st.y_offset
             while True:
                 if move_x:
                     st.x_velocity += (wx - st.x_offset * strength) * m
@@ -183,24 +210,31 @@ def _step(w: list[float], length: float, c: PhysicsData, st: PhysicsState, inert
                 left -= t
                 if left < t:
                     break
+            if c.lag:
+                st.x_lag, st.y_lag = st.x_offset - xs, st.y_offset - ys
+        z = _behind(c, left)
         if move_x:
-            w[4] += st.x_offset * mix * c.x
+            w[4] += (st.x_offset - st.x_lag * z) * mix * c.x
         if move_y:
-            w[5] += st.y_offset * mix * c.y
+            w[5] += (st.y_offset - st.y_lag * z) * mix * c.y
     if turn or stretch:
         ca = math.atan2(w[2], w[0])
         dx, dy = _clamp(st.cx - w[4], q), _clamp(st.cy - w[5], q)
         mr = 0.0
+        behind = _behind(c, before)  # of the lags of the update before
         if turn:
             mr = (c.rotate + c.shear_x) * mix
-            r = math.atan2(dy + st.ty, dx + st.tx) - ca - st.rotate_offset * mr
+            zr = st.rotate_lag * behind
+            r = math.atan2(dy + st.ty, dx + st.tx) - ca - (st.rotate_offset - zr) * mr
             st.rotate_offset += (r - math.ceil(r * INV_PI2 - 0.5) * PI2) * inertia
-            r = st.rotate_offset * mr + ca
+            r = (st.rotate_offset - zr) * mr + ca
         else:
             r = ca
         cos, sin = math.cos(r), math.sin(r)
         if stretch:
             reach = length * math.sqrt(w[0] * w[0] + w[2] * w[2])
+            if not turn:
+                reach -= st.scale_lag * behind
             if reach > 0:
                 st.scale_offset += (dx * cos + dy * sin) * inertia / reach
         left = st.remaining
@@ -208,6 +242,7 @@ def _step(w: list[float], length: float, c: PhysicsData, st: PhysicsState, inert
             if d == -1.0:
                 d = damping ** (60 * t)
             m, h = mass_inverse * t, length / f
+            rs, ss = st.rotate_offset, st.scale_offset
             while True:
                 left -= t
                 if stretch:
@@ -225,8 +260,12 @@ def _step(w: list[float], length: float, c: PhysicsData, st: PhysicsState, inert
                 if turn:  # the direction the spring pulls along follows the rotation
                     r = st.rotate_offset * mr + ca
                     cos, sin = math.cos(r), math.sin(r)
+            if c.lag:
+                st.rotate_lag, st.scale_lag = st.rotate_offset - rs, st.scale_offset - ss
+        z = _behind(c, left)
     st.remaining = left
     st.cx, st.cy = w[4], w[5]
+    return z
 
 
 # -- the simulation of the smooth playback --------------------------------------------------------

@@ -128,7 +128,7 @@ def mapping43_doc() -> dict:
 
 
 RIGS = {"path37": (path37_doc, "3.7"), "deform40": (deform40_doc, "4.0"),
-        **{f"{n}43": (_as43(n), "4.3") for n in ("ik", "transform", "path", "mesh")},
+        **{f"{n}43": (_as43(n), "4.3") for n in ("ik", "transform", "path", "mesh", "physics")},
         "mapping43": (mapping43_doc, "4.3")}
 
 

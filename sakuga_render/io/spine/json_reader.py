@@ -302,8 +302,6 @@ def _constraint_nodes(doc: Node, kind: str, dialect: Dialect) -> Iterator[Node]:
 _NOT_POSED_43 = {
     "slider": "a slider plays an animation by a bone's value, which sakuga-render does not "
               "pose yet",
-    "physics": "Spine 4.3 physics interpolates its springs between steps, which sakuga-render "
-               "does not pose yet (Spine 4.2 physics is posed)",
 }
 
 
@@ -420,6 +418,7 @@ def _read_physics(doc: Node, file: Path, bone_index: dict[str, int], dialect: Di
                   ) -> tuple[PhysicsData, ...]:
     """The ``physics`` constraints (4.2) with spine-core's defaults."""
     out = []
+    inertia, damping = dialect.physics_defaults
     for n in _constraint_nodes(doc, "physics", dialect):
         bone = _index_of(n, "bone", n.get("bone", "string"), bone_index, "bone", file)
         fps, mass = _number(n, "fps", 60.0), _number(n, "mass", 1.0)
@@ -428,14 +427,18 @@ def _read_physics(doc: Node, file: Path, bone_index: dict[str, int], dialect: Di
                 raise SchemaError(f"{n.path}.{key} is {v:g}; a physics constraint needs a "
                                   f"positive {key}", file=file)
         globals_ = frozenset(p for p in PHYSICS_VALUES if n.get(f"{p}Global", "boolean", False))
+        more: dict[str, Any] = {}
+        if dialect.physics_lag:
+            more = dict(lag=True, scale_y_mode=one_of(n, "scaleY", ["none", "uniform", "volume"],
+                                                      "none"))
         out.append(_constraint(PhysicsData, n, lambda n: dict(
             x=_number(n, "x", 0.0), y=_number(n, "y", 0.0), rotate=_number(n, "rotate", 0.0),
             scale_x=_number(n, "scaleX", 0.0), shear_x=_number(n, "shearX", 0.0),
-            limit=_number(n, "limit", 5000.0), inertia=_number(n, "inertia", 1.0),
-            strength=_number(n, "strength", 100.0), damping=_number(n, "damping", 1.0),
+            limit=_number(n, "limit", 5000.0), inertia=_number(n, "inertia", inertia),
+            strength=_number(n, "strength", 100.0), damping=_number(n, "damping", damping),
             wind=_number(n, "wind", 0.0), gravity=_number(n, "gravity", 0.0),
             mix=_number(n, "mix", 1.0)), bone=bone, step=1 / fps, mass_inverse=1 / mass,
-            globals=globals_))
+            globals=globals_, **more))
     return tuple(out)
 
 
@@ -1151,7 +1154,8 @@ def _physics_timelines(skel: SkeletonData, an: Node, put, issues: list[Issue],
                 tnode = cn.node(tl_name, "array")
                 if not tnode.value:
                     continue  # the runtime skips an empty timeline
-                tl = _Timeline(skel, tnode, ("value",), (0.0,))
+                default = _dialect(skel).physics_mix_key if tl_name == "mix" else 0.0
+                tl = _Timeline(skel, tnode, ("value",), (default,))
                 if tl_name == "reset":
                     resets.append((by_name[cname] if cname else -1, tuple(tl.times)))
                     continue

@@ -31,15 +31,17 @@ stated here once:
           ``properties`` mapping; a path constraint's ``slot``; an IK
           constraint's ``scaleY`` mode (was ``uniform``); a linked mesh's
           ``source`` (was ``parent``); a transform key's ``mixScaleY``
-          defaults to 1 (was its ``mixScaleX``)
+          defaults to 1 (was its ``mixScaleX``); physics drawn between its
+          last two steps, its ``scaleY`` mode, ``inertia`` and ``damping``
+          defaulting to 0.5 and 0.85 (were 1), a physics ``mix`` key to 1
+          (was 0)
 ========  ===============================================================
 
 4.3's transform constraints (any property mapped to any other, scaled,
 offset, clamped; local or world source and bones) are posed as spine-core
 4.3 poses them (`sakuga_render.spine.constraints`). What 4.3 has and this
 reader does not pose is refused in one line naming it (`json_reader`):
-sliders, physics (4.3 interpolates its springs between steps), IK's
-``volume`` stretch, an inverse clipping polygon, a linked mesh whose source is
+sliders, IK's ``volume`` stretch, an inverse clipping polygon, a linked mesh whose source is
 in another slot; a 4.3 slider or draw order folder timeline is named. A
 version before 3.7 or after 4.3 is refused naming it.
 """
@@ -160,6 +162,12 @@ class Dialect:
     key_mix_scale_y_of_x: bool = True
     #: fields an animation of this version may have that this reader does not read (named)
     unread_sections: tuple[str, ...] = ()
+    #: a physics constraint's ``inertia`` and ``damping`` when not written (4.3: 0.5, 0.85)
+    physics_defaults: tuple[float, float] = (1.0, 1.0)
+    #: a physics ``mix`` key's value when not written (4.3: 1)
+    physics_mix_key: float = 0.0
+    #: 4.3: physics drawn between its last two steps (`PhysicsData.lag`), ``scaleY`` modes
+    physics_lag: bool = False
 
     @property
     def linked_mesh_key(self) -> str:
@@ -216,7 +224,8 @@ DIALECTS = {
 }
 DIALECTS[(4, 3)] = replace(DIALECTS[(4, 2)], version=(4, 3), constraints_list=True,
                            key_mix_scale_y_of_x=False,
-                           unread_sections=("slider", "drawOrderFolder"))
+                           unread_sections=("slider", "drawOrderFolder"),
+                           physics_defaults=(0.5, 0.85), physics_mix_key=1.0, physics_lag=True)
 KNOWN = ", ".join(f"{a}.{b}" for a, b in DIALECTS)
 
 
