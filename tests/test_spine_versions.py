@@ -37,7 +37,8 @@ RUNTIMES = {(3, 7): "spine-ts 3.7", (4, 0): "@esotericsoftware/spine-core@4.0.31
 RIGS_43 = ("ik43", "transform43", "path43", "mesh43", "mapping43", "physics43")
 
 
-@pytest.mark.parametrize("name, version", [("path37", (3, 7)), ("deform40", (4, 0)),
+@pytest.mark.parametrize("name, version", [("path37", (3, 7)), ("ik37", (3, 7)),
+                                           ("deform40", (4, 0)),
                                            *((n, (4, 3)) for n in RIGS_43)])
 def test_each_version_matches_its_own_runtime(name, version):
     ref = json.loads((FIX / "reference" / f"{name}_runtime.json").read_text())
@@ -52,6 +53,20 @@ def test_each_version_matches_its_own_runtime(name, version):
         assert res.bone_err < TOLERANCE_PX, (anim, res.bone_err)
         assert res.vertex_err < TOLERANCE_PX, (anim, res.vertex_err)
         assert res.attachment_mismatches == 0
+
+
+def test_3x_stretching_ik_keeps_its_childs_y_offset():
+    """Spine 3.x's two-bone IK keeps the child's y offset while it stretches (4.0 on: drops
+    it): ``ik37`` is 3.3 px off spine-ts 3.7 the 4.x way (3.7's stretchyman-stretchy-ik-pro
+    was 7.1e-2 px)."""
+    assert all(c.stretch_keeps_child_y for c in read_skeleton(FIX / "ik37.json").iks)
+    assert not any(c.stretch_keeps_child_y for c in read_skeleton(FIX / "ik42.json").iks)
+    from dataclasses import replace
+    ref = json.loads((FIX / "reference" / "ik37_runtime.json").read_text())
+    skel = read_skeleton(FIX / "ik37.json")
+    skel = replace(skel, iks=tuple(replace(c, stretch_keeps_child_y=False) for c in skel.iks))
+    imp = load_spine(skel, atlas=FIX / "versions.atlas", canvas_size=(64, 64), origin=(0, 0))
+    assert compare_animation(imp, ref["animations"]["move"], "ik37", "move").bone_err > 1.0
 
 
 def test_the_rigs_move_what_their_version_reads_differently():

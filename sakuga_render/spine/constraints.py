@@ -281,7 +281,8 @@ class _Skeleton:
         self.update(i, x0, y0, rot + rotation_ik * alpha, sx, sy, shx, shy)
 
     def ik2(self, parent: int, child: int, tx_w: float, ty_w: float, bend: int, stretch: bool,
-            uniform: bool, softness: float, alpha: float) -> None:
+            uniform: bool, softness: float, alpha: float, keep_child_y: bool = False) -> None:
+        """Two-bone IK (``keep_child_y``: Spine 3.x, `IkData.stretch_keeps_child_y`)."""
         if self.inherit[parent] != "normal" or self.inherit[child] != "normal":
             return
         px, py, prot, psx, psy, _, _ = self.applied[parent]
@@ -300,7 +301,7 @@ class _Skeleton:
             os2 = 0.0
         a, b, c, d, pwx, pwy = self.world[parent]
         u = abs(psx - psy) <= 0.0001
-        if not u or stretch:
+        if not u or (stretch and not keep_child_y):
             cy = 0.0
             cwx, cwy = a * cx + pwx, c * cx + pwy
         else:
@@ -646,7 +647,7 @@ def _solve(sk: _Skeleton, cache, iks, ik_values, transforms, transform_values, p
                 sk.ik1(c.bones[0], tw[4], tw[5], compress != 0, stretch != 0, c.uniform, mix)
             else:
                 sk.ik2(c.bones[0], c.bones[1], tw[4], tw[5], 1 if bend > 0 else -1,
-                       stretch != 0, c.uniform, softness, mix)
+                       stretch != 0, c.uniform, softness, mix, c.stretch_keeps_child_y)
         elif kind == "transform":
             sk.transform(transforms[j], transform_values[j])
         elif kind == "physics":

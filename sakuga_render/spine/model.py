@@ -106,6 +106,9 @@ class IkData(BonesToTarget):
     compress: bool = False
     stretch: bool = False
     uniform: bool = False
+    #: Spine 3.x: a stretching two-bone IK keeps its child's y offset (4.0 on: drops it, as
+    #: when the parent's scale is not uniform)
+    stretch_keeps_child_y: bool = False
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -7,6 +7,11 @@ with reference poses from the official runtime of that version.
     are under the animation's ``paths`` (3.8 on: ``path``), keys ``position``
     / ``spacing`` / ``rotateMix``, curves as ``[c1, c2, c3, c4]``, skins as a
     dict, rotate keys ``angle``.
+``ik37.json``
+    Spine 3.7: two-bone IK constraints that stretch (``stretch``), whose
+    child bone sits off its parent's axis (a y offset, which 3.x keeps while
+    stretching and 4.0 on drop), bending both ways, with mix and
+    bendPositive keys.
 ``deform40.json``
     Spine 4.0: meshes (unweighted, weighted, linked) with deform timelines
     under ``deform.SKIN.SLOT.ATTACHMENT`` (4.1 on: ``attachments...deform``)
@@ -91,6 +96,36 @@ def path37_doc() -> dict:
             "animations": {"move": anim}}
 
 
+def ik37_doc() -> dict:
+    bones = [{"name": "root"}, {"name": "hip", "parent": "root", "y": 40, "rotation": 10},
+             {"name": "t1", "parent": "root", "x": 150, "y": 20},
+             {"name": "t2", "parent": "root", "x": -120, "y": -30}]
+    for leg, rot in (("a", -80.0), ("b", -100.0)):
+        bones += [{"name": f"{leg}1", "parent": "hip", "x": 8, "y": -1.5, "rotation": rot,
+                   "length": 60},
+                  {"name": f"{leg}2", "parent": f"{leg}1", "x": 60, "y": -2.5, "rotation": -20,
+                   "length": 55}]
+    slots = [{"name": b["name"], "bone": b["name"], "attachment": "arm_upper"}
+             for b in bones[4:]]
+    skin = {s["name"]: {"arm_upper": {"x": 25, "rotation": 0, "width": 56, "height": 18}}
+            for s in slots}
+    ik = [{"name": "ia", "order": 0, "bones": ["a1", "a2"], "target": "t1", "stretch": True,
+           "bendPositive": False},
+          {"name": "ib", "order": 1, "bones": ["b1", "b2"], "target": "t2", "stretch": True,
+           "mix": 0.8}]
+    anim = {"bones": {"t1": {"translate": [{"time": 0, "x": 0, "y": 0},
+                                           {"time": 1, "x": 120, "y": -60,
+                                            "curve": [0.25, 0, 0.75, 1]},
+                                           {"time": 2, "x": -90, "y": 10}]},
+                      "t2": {"translate": [{"time": 0}, {"time": 2, "x": -100, "y": 80}]},
+                      "hip": {"rotate": [{"time": 0, "angle": 0}, {"time": 2, "angle": -30}]}},
+            "ik": {"ib": [{"time": 0, "mix": 0.8}, {"time": 1, "mix": 1, "bendPositive": False},
+                          {"time": 2, "mix": 0.4}]}}
+    return {"skeleton": {"hash": "ik37", "spine": "3.7.94", "images": "./images/"},
+            "bones": bones, "slots": slots, "ik": ik, "skins": {"default": skin},
+            "animations": {"move": anim}}
+
+
 def deform40_doc() -> dict:
     """`make_rigs.mesh_doc` in Spine 4.0's layout: deform timelines under ``deform``."""
     doc = mesh_doc()
@@ -127,7 +162,8 @@ def mapping43_doc() -> dict:
     return doc
 
 
-RIGS = {"path37": (path37_doc, "3.7"), "deform40": (deform40_doc, "4.0"),
+RIGS = {"path37": (path37_doc, "3.7"), "ik37": (ik37_doc, "3.7"),
+        "deform40": (deform40_doc, "4.0"),
         **{f"{n}43": (_as43(n), "4.3") for n in ("ik", "transform", "path", "mesh", "physics")},
         "mapping43": (mapping43_doc, "4.3")}
 

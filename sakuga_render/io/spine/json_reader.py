@@ -480,7 +480,8 @@ def _read_iks(doc: Node, file: Path, bone_index: dict[str, int], dialect: Dialec
             compress=bool(n.get("compress", "boolean", False)),
             stretch=bool(n.get("stretch", "boolean", False)),
             uniform=(n.get("scaleY", "string", "none") == "uniform" if dialect.constraints_list
-                     else bool(n.get("uniform", "boolean", False)))), **bones))
+                     else bool(n.get("uniform", "boolean", False)))), **bones,
+            stretch_keeps_child_y=dialect.is_3x))
     return tuple(out)
 
 

@@ -16,7 +16,8 @@ stated here once:
           ``twoColor`` slot timelines; ``deform.SKIN.SLOT.ATTACHMENT``
           with curves over the key fraction; path keys ``position`` /
           ``spacing``; a fixed position on a constant-speed path is
-          scaled from the written ``lengths`` to the path's length
+          scaled from the written ``lengths`` to the path's length; a
+          stretching two-bone IK keeps its child's y offset
 4.0       Bezier control points per value (absolute); ``value`` keys;
           per-axis bone timelines; ``mixRotate``, ``mixX``, ``mixY``...;
           ``rgba``, ``rgb``, ``alpha``, ``rgba2``, ``rgb2``; deform
