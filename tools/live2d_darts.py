@@ -5,8 +5,11 @@
 For every ``ParamEyeBall*`` and ``ParamBrow*`` curve of each motion, the
 *quick moves* of the original are the pairs of consecutive curve points, at
 most 12 frames (24 fps) apart, whose values differ by more than 5 % of the
-curve's range (a Live2D eye-ball or brow pose is keyed point to point). The
-planned channel (the curve `sakuga-render live2d convert` writes) is then:
+curve's range (a Live2D eye-ball or brow pose is keyed point to point). Each
+motion is converted with `sakuga-render live2d convert --koma N` into a
+scratch folder and the curve it wrote is read back (its value on every frame
+of the 24 fps timeline; it must equal the plan's, or the motion is reported).
+That written curve is then:
 
 * **a dart** at a quick move when it shows at most 2 new drawings from the
   frame after the first point to the koma after the second (or to the next
@@ -23,7 +26,10 @@ docs/live2d.md, "Gaze and brows", for the measured figures.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +37,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from sakuga_render.api import open_shot  # noqa: E402
+from sakuga_render.cli import main as cli_main  # noqa: E402
+from sakuga_render.io import live2d as l2  # noqa: E402
 
 QUICK_FRAMES = 12
 MIN_CHANGE = 0.05
@@ -44,11 +52,28 @@ def _runs(v: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), ends.tolist()))
 
 
+def converted(path: Path, koma: int, n: int) -> dict:
+    """Per frame, the value of every curve that ``live2d convert`` writes for ``path``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / path.name
+        with contextlib.redirect_stdout(io.StringIO()):
+            code = cli_main(["live2d", "convert", str(path), "-o", str(out), "--koma", str(koma)])
+        if code != 0:
+            raise SystemExit(f"{path}: live2d convert failed (exit {code})")
+        motion = l2.motion_of(l2.read_motion3(out))
+    frames = np.arange(n, dtype=np.float64)
+    return {ch.target: ch.evaluate(frames) for ch in motion.channels}
+
+
 def measure(path: Path, koma: int) -> tuple[int, int, int, int]:
     """``(quick moves, darts, short holds, channels)`` of one motion."""
     shot = open_shot(path, koma=koma)
-    planned = {c.target: c.values for c in shot.plan.channels}
     n = shot.plan.n_frames
+    planned = converted(path, koma, n)
+    for c in shot.plan.channels:
+        if c.target in planned and not np.allclose(planned[c.target], c.values, atol=1e-6):
+            print(f"{path.name}: the written {c.target.name} differs from the plan's",
+                  file=sys.stderr)
     quick = darts = short = channels = 0
     for ch in shot.motion.channels:
         if ch.target.kind != "parameter" or not ch.target.name.startswith(FACE_PREFIXES):
