@@ -12,8 +12,9 @@ of the 24 fps timeline; it must equal the plan's, or the motion is reported).
 That written curve is then:
 
 * **a dart** at a quick move when it shows at most 2 new drawings from the
-  frame after the first point to the koma after the second (or to the next
-  move's first point, if sooner);
+  frame after the first point to the koma after the second (or, if sooner,
+  to the frame before the one nearest the next move's first point: that
+  frame's drawing is the next move's);
 * **short** where one of its holds (a run of equal values) is shorter than
   the koma, other than the shot's first and last.
 
@@ -95,7 +96,7 @@ def measure(path: Path, koma: int) -> tuple[int, int, int, int]:
             first = int(round(a)) + 1
             last = int(np.ceil(b)) + koma
             if k + 1 < len(moves):
-                last = min(last, max(int(round(moves[k + 1][0])), first))
+                last = min(last, max(int(round(moves[k + 1][0])) - 1, first))
             last = min(last, n - 1)
             changes = int(np.count_nonzero(v[first:last + 1] != v[first - 1:last]))
             darts += changes <= 2
