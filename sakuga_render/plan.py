@@ -178,7 +178,9 @@ class Plan:
             **({"brows": self.brows.summary()} if self.brows.channels else {}),
             **({"mouth": mouth} if mouth is not None else {}),
             **({"line": {"sounds": "".join(self.mouth.line),
-                         "shouts": [list(r) for r in self.mouth.shouts]}}
+                         "shouts": [list(r) for r in self.mouth.shouts],
+                         "syllables": [[y.text, y.sound, y.first, y.last]
+                                       for y in self.mouth.syllables]}}
                if self.mouth.line else {}),
             **({"audio": self.mouth.audio.summary()} if self.mouth.audio is not None else {}),
             **({"layers": self._layers_summary()} if self.layers else {}),

@@ -339,6 +339,11 @@ def test_the_look_shot_looks_off_looks_back_with_a_blink_and_says_its_line(look_
     assert plan.brows.changes[0][0].frame == onset - plan.settings.brows.lead
     # the mouth follows the vowels of "ほら、あっちを見て！"
     assert plan.mouth.line == tuple("oa|anioie|")
+    # each sound with its kana and where it is said, in order, inside the speech
+    assert [(y.text, y.sound) for y in plan.mouth.syllables] == list(zip("ほらあっちをみて",
+                                                                       "oaanioie"))
+    starts = [y.first for y in plan.mouth.syllables]
+    assert starts == sorted(starts) and starts[0] == plan.mouth.speech[0][1][0][0]
     said = [(f, v) for f, v in enumerate(plan.mouth.sounds) if v is not None]
     assert said and all(mouth.shapes[f] is VOWEL_SHAPES[v] for f, v in said)
     assert {v for _, v in said} >= {"o", "a", "i"}

@@ -22,8 +22,8 @@ from sakuga_render import audio
 from sakuga_render.api import open_shot
 from sakuga_render.errors import SakugaError
 from sakuga_render.face.mouth import (SHOUT_FRAMES, mouth_from_audio, shout_runs, spread_sounds,
-                                      vowel_holds)
-from sakuga_render.face.vowels import VOWEL_SHAPES, kana_vowels, vowels_of
+                                      syllable_times, vowel_holds)
+from sakuga_render.face.vowels import VOWEL_SHAPES, kana_vowels, syllables_of, vowels_of
 from sakuga_render.shapes import Shape
 
 SPEECH = ROOT / "tests" / "speech" / "look_en.wav"
@@ -35,6 +35,9 @@ def test_japanese_vowels_from_kana_and_kanji():
     assert "".join(vowels_of("今日はいい天気")) == "onii" + "a" + "iieni"
     assert "".join(vowels_of("キャー！")) == "a-|"
     assert "".join(kana_vowels("あっち")) == "ani"  # っ closes the mouth for a moment
+    # the text of each sound: the kana of the reading (a kanji read), a small kana joined
+    assert syllables_of("見て、ちょっと") == [("み", "i"), ("て", "e"), ("、", "|"), ("ちょ", "o"),
+                                          ("っ", "n"), ("と", "o")]
 
 
 def test_english_vowels_from_the_cmu_dictionary():
@@ -88,6 +91,21 @@ def test_vowel_holds_keep_the_koma_and_the_body_phase(sounds, gaps_lengths, koma
     it = iter(flat)
     assert all(any(v == x for x in it)
                for v in once([v for h, v in zip(holds, said) if h.kind == "speech"]))
+    # where each sound is said: every spread sound in order, each in its range, the ranges'
+    # frames covered once in order, and a speech hold says the sound of its middle frame
+    timed = syllable_times([(str(k), x) for k, x in enumerate(sounds)], ranges)
+    assert [y.sound for y in timed] == [x for p in spread_sounds(sounds, ranges) for x in p]
+    assert all(any(a <= y.first <= y.last <= b for a, b in ranges) for y in timed)
+    covered = [f for y in timed for f in range(y.first, y.last + 1)]
+    assert sorted(set(covered)) == [f for a, b in ranges for f in range(a, b + 1)]
+    assert all(x <= y for x, y in zip(covered, covered[1:]))
+    for h, v in zip(holds, said):
+        if h.kind == "speech":
+            a, b = ranges[h.range_index]
+            lo, hi = max(h.first, a), min(h.last, b)
+            middle = (lo + hi) / 2 if hi >= lo else (h.first + h.last) / 2
+            near = {min(max(f, a), b) for f in (int(np.floor(middle)), int(np.ceil(middle)))}
+            assert v in {y.sound for y in timed if any(y.first <= f <= y.last for f in near)}
 
 
 def speaking_shot(tmp_path, line, wav=SPEECH, **mouth):
@@ -120,6 +138,12 @@ def test_real_speech_the_mouth_says_the_vowels_of_its_line(tmp_path):
     doc = json.loads(plan.to_json())
     assert doc["frames"][ranges[0][0] + 1][mouth.target.label]["vowel"] == "e"
     assert doc["summary"]["line"]["sounds"] == "ei|uoee|"
+    # each sound with the word that says it and the frames it is said on
+    words = [(y[0], y[1]) for y in doc["summary"]["line"]["syllables"]]
+    assert words == [("Hey", "e"), ("Hey", "i"), ("Look", "u"), ("over", "o"), ("over", "e"),
+                     ("there", "e")]
+    for _, _, first, last in doc["summary"]["line"]["syllables"]:
+        assert any(a <= first <= last <= b for a, b in ranges)
     header = plan.to_csv().splitlines()[0].split(",")
     assert f"{mouth.target.label}:vowel" in header
 

@@ -49,7 +49,7 @@ from ..checks import check_count, true_runs
 from ..shapes import Shape, check_curve, check_fraction, check_levels, levels
 from ..shot import SakugaSettings
 from ..timing import TimeMap, turning_points
-from .vowels import VOWEL_SHAPES, vowels_of
+from .vowels import VOWEL_SHAPES, syllables_of
 
 __all__ = [
     "HELD_MOUTH_FRAMES",
@@ -74,6 +74,9 @@ __all__ = [
     "SHOUT_LEVEL",
     "shout_runs",
     "spread_sounds",
+    "spread_syllables",
+    "Syllable",
+    "syllable_times",
     "vowel_holds",
     "MouthPlan",
     "plan_mouth",
@@ -747,6 +750,49 @@ def shape_levels(shapes: Sequence[Shape]) -> np.ndarray:
 # the mouth from the words of a line
 
 
+def spread_syllables(syllables: Sequence[tuple[str, str]], ranges: Sequence[tuple[int, int]]
+                     ) -> list[list[tuple[str, str]]]:
+    """The ``(text, sound)`` of a line per speech range (:func:`spread_sounds`, with the text).
+
+    A lengthened ``-`` keeps its own text and says the vowel before it.
+
+    >>> spread_syllables([("ほ", "o"), ("ー", "-"), ("、", "|"), ("ら", "a")], [(0, 5), (9, 12)])
+    [[('ほ', 'o'), ('ー', 'o')], [('ら', 'a')]]
+    """
+    held: list[tuple[str, str]] = []
+    for text, sound in syllables:
+        if sound == "-":  # a lengthened vowel goes on (nothing to lengthen: nothing)
+            if held and held[-1][1] != "|":
+                held.append((text, held[-1][1]))
+        else:
+            held.append((text, sound))
+    phrases: list[list[tuple[str, str]]] = [[]]
+    for item in held:
+        if item[1] == "|":
+            phrases.append([])
+        else:
+            phrases[-1].append(item)
+    phrases = [p for p in phrases if p]
+    if not ranges:
+        return []
+    if not 1 < len(phrases) <= len(ranges):
+        phrases = [[x for p in phrases for x in p]]
+    widest = sorted(range(len(ranges) - 1),
+                    key=lambda i: (-(ranges[i + 1][0] - ranges[i][1]), i))[:len(phrases) - 1]
+    bounds = [0] + sorted(i + 1 for i in widest) + [len(ranges)]
+    out: list[list[tuple[str, str]]] = []
+    for phrase, (g0, g1) in zip(phrases, zip(bounds, bounds[1:])):
+        frames = [b - a + 1 for a, b in ranges[g0:g1]]
+        total = sum(frames)
+        start = 0
+        for k in range(len(frames)):
+            end = round(len(phrase) * sum(frames[:k + 1]) / total)
+            # a range gets at least one sound (the one where the phrase is at its start)
+            out.append(phrase[start:end] or phrase[min(start, len(phrase) - 1):][:1])
+            start = end
+    return out
+
+
 def spread_sounds(sounds: Sequence[str], ranges: Sequence[tuple[int, int]]
                   ) -> list[list[str]]:
     """The sounds of a line per speech range.
@@ -762,32 +808,45 @@ def spread_sounds(sounds: Sequence[str], ranges: Sequence[tuple[int, int]]
     >>> spread_sounds(list("ai|ueo"), [(0, 5), (20, 25), (27, 32)])
     [['a', 'i'], ['u', 'e'], ['o']]
     """
-    held: list[str] = []
-    for s in sounds:
-        if s == "-":  # a lengthened vowel goes on (nothing to lengthen: nothing)
-            if held and held[-1] != "|":
-                held.append(held[-1])
-        else:
-            held.append(s)
-    phrases = [list(p) for p in "".join(held).split("|") if p]
-    if not ranges:
-        return []
-    if not 1 < len(phrases) <= len(ranges):
-        phrases = [[x for p in phrases for x in p]]
-    widest = sorted(range(len(ranges) - 1),
-                    key=lambda i: (-(ranges[i + 1][0] - ranges[i][1]), i))[:len(phrases) - 1]
-    bounds = [0] + sorted(i + 1 for i in widest) + [len(ranges)]
-    out: list[list[str]] = []
-    for phrase, (g0, g1) in zip(phrases, zip(bounds, bounds[1:])):
-        frames = [b - a + 1 for a, b in ranges[g0:g1]]
-        total = sum(frames)
-        start = 0
-        for k in range(len(frames)):
-            end = round(len(phrase) * sum(frames[:k + 1]) / total)
-            # a range gets at least one sound (the one where the phrase is at its start)
-            out.append(phrase[start:end] or phrase[min(start, len(phrase) - 1):][:1])
-            start = end
-    return out
+    return [[sound for _, sound in r] for r in spread_syllables([(x, x) for x in sounds], ranges)]
+
+
+def _sound_index(t: float, first: int, last: int, count: int) -> int:
+    """Which of ``count`` sounds spread evenly over the frames ``first..last`` frame ``t`` is in."""
+    return max(min(int((t - first + 0.5) * count / (last - first + 1)), count - 1), 0)
+
+
+@dataclass(frozen=True)
+class Syllable:
+    """One sound of a line where it is said: its text (a kana, an English word), its sound
+    (``a i u e o n``) and its frames ``first..last`` (inclusive) inside a speech range."""
+
+    text: str
+    sound: str
+    first: int
+    last: int
+
+
+def syllable_times(syllables: Sequence[tuple[str, str]], ranges: Sequence[tuple[int, int]]
+                   ) -> tuple[Syllable, ...]:
+    """Where each sound of a line is said: :func:`spread_syllables` over the speech ranges,
+    each range's sounds spread evenly over its frames (the frames a mouth hold looks at to
+    pick its sound, :func:`vowel_holds`). A sound with no frame of its own (more sounds than
+    frames) gets the frame of the one before it.
+
+    >>> [(s.text, s.first, s.last) for s in syllable_times([("a", "a"), ("i", "i")], [(4, 9)])]
+    [('a', 4, 6), ('i', 7, 9)]
+    """
+    out: list[Syllable] = []
+    for (first, last), mine in zip(ranges, spread_syllables(syllables, ranges)):
+        owner = [_sound_index(f, first, last, len(mine)) for f in range(first, last + 1)]
+        at = first
+        for k, (text, sound) in enumerate(mine):
+            frames = [first + i for i, o in enumerate(owner) if o == k]
+            a, b = (frames[0], frames[-1]) if frames else (at, at)
+            out.append(Syllable(text, sound, a, b))
+            at = b
+    return tuple(out)
 
 
 def vowel_holds(n_frames: int, ranges: Sequence[tuple[int, int]], sounds: Sequence[str],
@@ -821,8 +880,7 @@ def vowel_holds(n_frames: int, ranges: Sequence[tuple[int, int]], sounds: Sequen
             mine = per_range[h.range_index]
             a, b = max(h.first, s), min(h.last, e)
             middle = (a + b) / 2 if b >= a else (h.first + h.last) / 2
-            k = min(int((middle - s + 0.5) * len(mine) / (e - s + 1)), len(mine) - 1)
-            sound = mine[max(k, 0)] if mine else "n"
+            sound = mine[_sound_index(middle, s, e, len(mine))] if mine else "n"
             shape = Shape.OPEN if _in_shout(h, shouts) else VOWEL_SHAPES[sound]
         shapes.append(shape)
         said.append(sound)
@@ -851,6 +909,9 @@ class MouthPlan:
     line: tuple[str, ...] = ()
     sounds: tuple[str | None, ...] = ()
     shouts: tuple[tuple[int, int], ...] = ()
+    #: with a line: each of its sounds with its text and the frames it is said on
+    #: (:func:`syllable_times`; the mouth's holds show the sound at their middle)
+    syllables: tuple[Syllable, ...] = ()
 
 
 def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: SakugaSettings,
@@ -880,9 +941,12 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
         except SettingsError as exc:
             raise SettingsError(f"sakuga.mouth: {exc.detail}", file=settings_file) from None
     line: list[str] | None = None
+    said_line: list[tuple[str, str]] = []
+    timed: tuple[Syllable, ...] = ()
     if settings.mouth.line is not None and not settings.smooth:
         try:
-            line = vowels_of(settings.mouth.line, settings.mouth.language)
+            said_line = syllables_of(settings.mouth.line, settings.mouth.language)
+            line = [sound for _, sound in said_line]
         except SettingsError as exc:
             raise SettingsError(f"sakuga.mouth.line: {exc.detail}", file=settings_file) from None
     shouts = shout_runs(audio) if audio is not None else []
@@ -922,6 +986,7 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
                                                    body_starts=body_starts, shouts=shouts)
             shapes = tuple(holds_track(n, holds, hold_shapes))
             said_per_frame = [None] * n
+            timed = syllable_times(said_line, ranges)
             for h, sound in zip(holds, said):
                 said_per_frame[h.first:h.last + 1] = [sound] * (h.last - h.first + 1)
         elif audio is None:
@@ -939,7 +1004,7 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
         speech.append((p.name, ranges))
         speech_rules.append((p.name, tuple(sorted(rules))))
     return channels, MouthPlan(tuple(speech), tuple(speech_rules), audio,
-                               tuple(line or ()), tuple(said_per_frame), tuple(shouts))
+                               tuple(line or ()), tuple(said_per_frame), tuple(shouts), timed)
 
 
 def _held_mouth(ch, tm: TimeMap, ranges: tuple, drawn: Sequence[MouthHold], values: np.ndarray,
