@@ -1,4 +1,12 @@
-"""Key selection from keyframe times: one rule for our motions, Live2D curves and Spine timelines.
+"""Where a shot's keys come from: found in a baked motion's curves, or merged from point times.
+
+One rule for our motions, Live2D curves and Spine timelines (`auto_keys`):
+a *baked* motion (:func:`is_baked`: sampled per frame by an exporter, or
+motion-captured) has keyframe times that mean nothing, so its keys are found
+in the sampled curves (:func:`find_keys`: reversals, rests and starts); a
+hand-keyed motion's keys are its point times (:func:`merge_key_times`).
+`sakuga_render.timing` then times the segments between the keys (holds and
+spacing).
 
 A hand-keyed motion's keys are its channels' point (keyframe) times, but the
 channels of a real motion are rarely keyed on the same frames: a head
@@ -21,9 +29,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sakuga_render.checks import check_count, show, true_runs
 from sakuga_render.errors import SettingsError
+from sakuga_render.interfaces import MotionSource
+from sakuga_render.timing import SegmentTiming
 
-__all__ = ["MergedKey", "merge_key_times"]
+__all__ = [
+    "MergedKey",
+    "merge_key_times",
+    "FoundKey",
+    "is_baked",
+    "find_keys",
+    "turning_points",
+    "auto_keys",
+    "REST_SPEED",
+    "REVERSAL_RETURN",
+    "REST_MIN_FRAMES",
+    "BAKED_MIN_KEYS",
+]
 
 
 @dataclass(frozen=True)
@@ -165,3 +188,332 @@ def merge_key_times(
                 key = lo if f - lo <= hi - f else hi
             points[key].add(t)
     return [MergedKey(k, tuple(sorted(points[k]))) for k in kept]
+
+
+# ---------------------------------------------------------------------------
+# baked motions and key finding
+
+#: A channel is baked when it has more than this many keys ...
+BAKED_MIN_KEYS = 8
+
+
+def is_baked(key_frames: Sequence[Sequence[float]], n_frames: int) -> bool:
+    """Whether a motion's keyframe times are useless as sakuga keys.
+
+    Rule: the motion is *baked* (sampled per frame by an exporter, or
+    motion-captured) when **some** body channel has keys on at least half of
+    the shot's frames *and* more than :data:`BAKED_MIN_KEYS` (8) keys. A
+    channel's key count is the number of distinct frames ``round(t)`` inside
+    ``0 .. n_frames - 1`` among its key times ``t`` (output frames); keys
+    outside the shot and non-finite times are not counted. When baked, use
+    :func:`find_keys` on the sampled curves instead of the keyframe times.
+
+    Parameters
+    ----------
+    key_frames : sequence of sequence of float
+        Per body channel, its keyframe times in output frames.
+    n_frames : int
+        Frames in the shot.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> is_baked([[0, 10, 25], list(range(60))], 60)
+    True
+    >>> is_baked([[0, 10, 25, 35, 50]], 60)
+    False
+    """
+    n_frames = check_count("n_frames", n_frames)
+    for times in key_frames:
+        t = np.asarray(list(times), dtype=np.float64)
+        t = t[np.isfinite(t)]
+        frames = np.unique(np.rint(t))
+        count = int(np.count_nonzero((frames >= 0) & (frames <= n_frames - 1)))
+        if count > BAKED_MIN_KEYS and 2 * count >= n_frames:
+            return True
+    return False
+
+
+@dataclass(frozen=True)
+class FoundKey:
+    """A key frame proposed by :func:`find_keys`, with why it was chosen.
+
+    Attributes
+    ----------
+    frame : int
+        Output frame.
+    reason : str
+        ``"start"``, ``"end"``, or one or more of ``"<channel> reverses"``,
+        ``"<channel> comes to rest"``, ``"<channel> starts to move"`` joined
+        with ``"; "``.
+    """
+
+    frame: int
+    reason: str
+
+
+#: A frame is still when the curve moves at most this fraction of the
+#: channel's range per frame.
+REST_SPEED = 0.005
+#: A turn is a reversal when the curve comes back by at least this fraction
+#: of the channel's range (hysteresis against noise).
+REVERSAL_RETURN = 0.05
+#: A rest (hold) must cover at least this many frames.
+REST_MIN_FRAMES = 3
+#: Half-width (frames) of the central difference used to find still frames.
+_SPEED_RADIUS = 2
+
+_REVERSAL, _REST = 0, 1  # kinds, in order of priority
+
+
+def turning_points(x: np.ndarray, h: float) -> list[int]:
+    """Frames of the turning points of ``x`` that reverse by at least ``h``.
+
+    Hysteresis (the "zig-zag" filter): a candidate maximum is confirmed once
+    the curve has fallen ``h`` below it (and a minimum once it has risen
+    ``h``), so wiggles smaller than ``h`` never count. The candidate is the
+    first frame reaching the extreme value. The leg from frame 0 to the first
+    turn must itself be at least ``h`` long; the unconfirmed last candidate
+    and turns at the first/last frame are not reported.
+    """
+    n = len(x)
+    out: list[int] = []
+    hi = lo = 0
+    direction = 0
+    cand = 0
+    for i in range(1, n):
+        xi = x[i]
+        if direction == 0:
+            if xi > x[hi]:
+                hi = i
+            if xi < x[lo]:
+                lo = i
+            if x[hi] - x[lo] >= h:
+                # the first leg is long enough; its end (frame i, the later of
+                # hi and lo) is the first candidate turn, its start is dropped
+                direction, cand = (1, hi) if hi > lo else (-1, lo)
+        elif direction == 1:
+            if xi > x[cand]:
+                cand = i
+            elif x[cand] - xi >= h:
+                out.append(cand)
+                direction, cand = -1, i
+        else:
+            if xi < x[cand]:
+                cand = i
+            elif xi - x[cand] >= h:
+                out.append(cand)
+                direction, cand = 1, i
+    return [f for f in out if 0 < f < n - 1]
+
+
+def _still_runs(x: np.ndarray, threshold: float) -> list[tuple[int, int]]:
+    """Inclusive frame runs where ``x`` is at rest (see :func:`find_keys`)."""
+    n = len(x)
+    idx = np.arange(n)
+    lo = np.clip(idx - _SPEED_RADIUS, 0, n - 1)
+    hi = np.clip(idx + _SPEED_RADIUS, 0, n - 1)
+    speed = np.abs(x[hi] - x[lo]) / (hi - lo)
+    step = np.abs(np.diff(x))  # step[i] = |x[i+1] - x[i]|
+    flat = np.zeros(n, dtype=bool)  # both one-frame steps are small
+    flat[1:-1] = (step[:-1] <= threshold) & (step[1:] <= threshold)
+    runs: list[tuple[int, int]] = []
+    for p, q in true_runs((speed <= threshold) | flat):
+        while p > 0 and step[p - 1] <= threshold:
+            p -= 1
+        while q < n - 1 and step[q] <= threshold:
+            q += 1
+        if runs and p <= runs[-1][1] + 1:
+            runs[-1] = (runs[-1][0], max(q, runs[-1][1]))
+        else:
+            runs.append((p, q))
+    return [(p, q) for p, q in runs if q - p + 1 >= REST_MIN_FRAMES]
+
+
+def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str, float]]:
+    """Key candidates of one channel: ``(frame, kind, verb, swing)``.
+
+    ``swing`` is the larger of the moves (as a fraction of the channel's
+    range) between this candidate and the channel's neighbouring candidates
+    (or the first/last frame).
+    """
+    n = len(x)
+    if n < 3:
+        return []
+    span = float(x.max() - x.min())
+    if not span > 1e-9 * max(1.0, float(np.abs(x).max())):
+        return []  # a constant channel
+    turns = turning_points(x, REVERSAL_RETURN * span)
+    used: set[int] = set()
+    events: list[tuple[int, int, str]] = []
+    for p, q in _still_runs(x, REST_SPEED * span):
+        # turns in (or one frame off, for noise) this still run belong to it
+        inside = [t for t in turns if p - 1 <= t <= q + 1 and t not in used]
+        used.update(inside)
+        if inside and q - p < min_spacing:
+            # a short slow turn: one reversal key, at the middle of the frames
+            # that reach the turn's extreme value
+            t = inside[0]
+            ties = [f for f in range(min(p, t), max(q, t) + 1) if abs(x[f] - x[t]) <= 1e-9 * span]
+            events.append((ties[(len(ties) - 1) // 2], _REVERSAL, "reverses"))
+            continue
+        if p > 0:
+            events.append((p, _REST, "comes to rest"))
+        if q < n - 1:
+            events.append((q, _REST, "starts to move"))
+    events += [(t, _REVERSAL, "reverses") for t in turns if t not in used]
+    events = [e for e in events if 0 < e[0] < n - 1]
+    events.sort()
+    frames = [0] + [e[0] for e in events] + [n - 1]
+    out = []
+    for k, (frame, kind, verb) in enumerate(events, start=1):
+        swing = max(abs(x[frame] - x[frames[k - 1]]), abs(x[frames[k + 1]] - x[frame])) / span
+        out.append((frame, kind, verb, float(swing)))
+    return out
+
+
+def find_keys(curves: Mapping[str, np.ndarray], min_spacing: int = 6) -> list[FoundKey]:
+    """Propose body keys from smooth (or baked) curves.
+
+    Parameters
+    ----------
+    curves : mapping of str to numpy.ndarray
+        Channel name -> its values sampled at integer frames ``0 .. N-1``
+        (all the same length ``N >= 1``, finite).
+    min_spacing : int
+        Minimum distance (frames) between consecutive keys, ``>= 1``.
+
+    Returns
+    -------
+    list of FoundKey
+        Sorted by frame; always starts with ``0`` (``"start"``) and ends with
+        ``N - 1`` (``"end"``; one key ``"start; end"`` when ``N == 1``).
+
+    Notes
+    -----
+    **Candidates, per channel** ``x`` with range ``R = max(x) - min(x)``
+    (channels with ``R`` below ``1e-9`` of their magnitude are constant and
+    ignored; so are curves of fewer than 3 frames):
+
+    * *still frames*: the central speed ``|x[i+2] - x[i-2]| / 4`` (clipped at
+      the ends) is at most ``REST_SPEED * R`` (0.5 % of the range per frame),
+      or both one-frame steps ``|x[i] - x[i-1]|`` and ``|x[i+1] - x[i]|`` are;
+      each run of still frames is widened while the raw one-frame step stays
+      under the same threshold (so a hold starts exactly where the curve
+      stops), and runs of fewer than ``REST_MIN_FRAMES`` (3) frames are
+      dropped. The smoothing makes a noisy hold one run, and a flat top held
+      several frames is one rest, not many extrema;
+    * *reversals*: turning points of a zig-zag filter with hysteresis
+      ``REVERSAL_RETURN * R`` (5 % of the range): a turn counts only when the
+      curve then comes back by at least that much, so noise is no reversal;
+    * a still run ``[p, q]`` that contains a reversal and is shorter than
+      ``min_spacing`` (``q - p < min_spacing``) is **one** key, ``"<channel>
+      reverses"``, at the middle of its frames that reach the extreme value;
+      every other still run gives ``"<channel> comes to rest"`` at ``p`` and
+      ``"<channel> starts to move"`` at ``q`` (neither at the shot's first or
+      last frame); other reversals give ``"<channel> reverses"`` at the
+      turning frame.
+
+    **Merging**: candidates of all channels on the same frame become one key;
+    its reasons are joined with ``"; "``, reversals first, then by larger
+    swing, then by channel name. A candidate's *swing* is the larger of the
+    channel's moves to its neighbouring candidates, as a fraction of the
+    channel's range; a frame's score is the sum of its candidates' swings.
+
+    **Thinning** (deterministic): frames 0 and ``N - 1`` are always kept.
+    The other frames are taken greedily in the order (1) frames with a
+    reversal before frames with only rests/starts, (2) larger score first,
+    (3) earlier frame first; a frame is kept when it is at least
+    ``min_spacing`` frames from every frame kept so far. So consecutive keys
+    are ``>= min_spacing`` apart (except ``0`` and ``N - 1`` themselves when
+    the shot is shorter than ``min_spacing``).
+
+    Examples
+    --------
+    >>> t = np.arange(97)
+    >>> [k.frame for k in find_keys({"arm.rotation_deg": np.sin(2 * np.pi * t / 48)})]
+    [0, 12, 36, 60, 84, 96]
+    >>> find_keys({"arm.rotation_deg": np.sin(2 * np.pi * t / 48)})[1].reason
+    'arm.rotation_deg reverses'
+    """
+    min_spacing = check_count("min_spacing", min_spacing)
+    if not curves:
+        raise SettingsError("find_keys needs at least one curve")
+    arrays: dict[str, np.ndarray] = {}
+    n = None
+    first = None
+    for name, values in curves.items():
+        x = np.asarray(values, dtype=np.float64)
+        if x.ndim != 1:
+            raise SettingsError(f"curve {show(name)} must be one-dimensional (got shape {x.shape})")
+        if n is None:
+            n, first = len(x), name
+        elif len(x) != n:
+            raise SettingsError(f"curve {show(name)} has {len(x)} frames but {show(first)} has {n}")
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            raise SettingsError(f"curve {show(name)} has a non-finite value at frame {int(bad[0])}")
+        arrays[str(name)] = x
+    assert n is not None
+    if n == 0:
+        raise SettingsError("curves have no frames")
+    last = n - 1
+    if last == 0:
+        return [FoundKey(0, "start; end")]
+
+    by_frame: dict[int, list[tuple[int, float, str, str]]] = {}
+    for name in sorted(arrays):
+        for frame, kind, verb, swing in _channel_events(arrays[name], min_spacing):
+            by_frame.setdefault(frame, []).append((kind, -swing, name, f"{name} {verb}"))
+
+    def priority(frame: int) -> tuple[int, float, int]:
+        cands = by_frame[frame]
+        kind = min(c[0] for c in cands)
+        score = sum(-c[1] for c in cands)
+        return (kind, -score, frame)
+
+    kept = [0, last]
+    for frame in sorted(by_frame, key=priority):
+        i = bisect.bisect_left(kept, frame)
+        if frame - kept[i - 1] >= min_spacing and kept[i] - frame >= min_spacing:
+            kept.insert(i, frame)
+
+    out = [FoundKey(0, "start")]
+    for frame in kept[1:-1]:
+        reasons = [c[3] for c in sorted(by_frame[frame])]
+        out.append(FoundKey(frame, "; ".join(reasons)))
+    out.append(FoundKey(last, "end"))
+    return out
+
+
+def auto_keys(motion: MotionSource, body: list, n_frames: int,
+              settings: SegmentTiming
+              ) -> tuple[tuple[int, ...], str, tuple[FoundKey, ...], tuple[MergedKey, ...]]:
+    """Keys from the motion: found keys (baked), or the merged point times (hand-keyed).
+
+    On ``n``\\ s no segment is shorter than ``n`` (see `sakuga_render.keys`):
+    found keys are at least ``max(keys_min_spacing, koma)`` apart, point times
+    closer than the koma are merged into one key. Segment overrides keep their
+    keys.
+    """
+    key_frames = [c.key_frames for c in body]
+    frames = np.arange(n_frames, dtype=np.float64)
+    if body and is_baked(key_frames, n_frames):
+        curves = {c.target.label: c.evaluate(frames) for c in body}
+        spacing = max(settings.keys_min_spacing, settings.koma)
+        found = tuple(find_keys(curves, min_spacing=spacing))
+        return tuple(k.frame for k in found), "found", found, ()
+    specs = settings.segment_specs()
+    koma = settings.default_spec().koma
+
+    def gap(frame: int) -> int:
+        spec = specs.get(frame)
+        return spec.koma if spec is not None else koma
+
+    curves = {c.target.label: c.evaluate(frames) for c in body}
+    merged = tuple(merge_key_times({c.target.label: c.key_frames for c in body}, n_frames, gap,
+                                   curves=curves, fixed=specs))
+    return tuple(k.frame for k in merged), "keyframes", (), merged

@@ -22,7 +22,8 @@ import numpy as np
 
 from .errors import SettingsError
 from .motion import Target
-from .timing import FoundKey, SegmentTiming, TimeMap
+from .keys import FoundKey
+from .timing import SegmentTiming, TimeMap
 
 __all__ = ["BODY_LAYER", "CAMERA_LAYER", "SELECTOR_KINDS", "Selector", "LayerSettings",
            "LayerPlan", "camera_layer", "assign_layers", "exposure_of", "layer_summary"]

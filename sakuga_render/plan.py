@@ -24,15 +24,14 @@ from .face.eyes import EyePlan, found_blinks, plan_eyes
 from .face.gaze import GazePlan, plan_gaze
 from .face.mouth import MouthPlan, plan_mouth
 from .interfaces import HasParameters, MotionSource
-from .layers import (BODY_LAYER, LayerPlan, LayerSettings, assign_layers, exposure_of,
-                     layer_summary)
+from .layers import BODY_LAYER, LayerPlan, assign_layers, exposure_of, layer_summary
 from .limits import MAX_FRAMES
 from .motion import Target
 from .rig import Role
 from .shapes import Shape
 from .shot import SakugaSettings
-from .keys import MergedKey, merge_key_times
-from .timing import FoundKey, TimeMap, body_time_map, find_keys, identity_time_map, is_baked
+from .keys import FoundKey, MergedKey, auto_keys
+from .timing import TimeMap, body_time_map, identity_time_map
 
 if TYPE_CHECKING:
     from .audio import Wav
@@ -271,36 +270,6 @@ def _role(params: dict, target: Target) -> str:
             Role.BROW: "brow"}.get(params[target.name].role, "body")
 
 
-def _auto_keys(motion: MotionSource, body: list, n_frames: int,
-               settings: SakugaSettings | LayerSettings
-               ) -> tuple[tuple[int, ...], str, tuple[FoundKey, ...], tuple[MergedKey, ...]]:
-    """Keys from the motion: found keys (baked), or the merged point times (hand-keyed).
-
-    On ``n``\\ s no segment is shorter than ``n`` (see `sakuga_render.keys`):
-    found keys are at least ``max(keys_min_spacing, koma)`` apart, point times
-    closer than the koma are merged into one key. Segment overrides keep their
-    keys.
-    """
-    key_frames = [c.key_frames for c in body]
-    frames = np.arange(n_frames, dtype=np.float64)
-    if body and is_baked(key_frames, n_frames):
-        curves = {c.target.label: c.evaluate(frames) for c in body}
-        spacing = max(settings.keys_min_spacing, settings.koma)
-        found = tuple(find_keys(curves, min_spacing=spacing))
-        return tuple(k.frame for k in found), "found", found, ()
-    specs = settings.segment_specs()
-    koma = settings.default_spec().koma
-
-    def gap(frame: int) -> int:
-        spec = specs.get(frame)
-        return spec.koma if spec is not None else koma
-
-    curves = {c.target.label: c.evaluate(frames) for c in body}
-    merged = tuple(merge_key_times({c.target.label: c.key_frames for c in body}, n_frames, gap,
-                                   curves=curves, fixed=specs))
-    return tuple(k.frame for k in merged), "keyframes", (), merged
-
-
 def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: SakugaSettings,
                *, settings_file: str | None = None, dialogue: Wav | None = None) -> Plan:
     """Compute the plan of a whole shot (see ``docs/timing-model.md``). Pure: no file is read.
@@ -338,7 +307,7 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
             if settings.keys is not None:
                 keys, key_source, found = settings.keys, "explicit", ()
             else:
-                keys, key_source, found, merged = _auto_keys(motion, body, n, settings)
+                keys, key_source, found, merged = auto_keys(motion, body, n, settings)
             tm = body_time_map(keys, n, settings.default_spec(), settings.segment_specs())
         except SegmentOverrideError as exc:  # name the fix (issue 18)
             fixed = SettingsError(f"{exc.detail}; add {exc.frame} to the keys, or remove the "
@@ -359,7 +328,7 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
             if layer.keys is not None:
                 lkeys, lsource, lfound = layer.keys, "explicit", ()
             else:
-                lkeys, lsource, lfound, _ = _auto_keys(motion, timed, n, layer)
+                lkeys, lsource, lfound, _ = auto_keys(motion, timed, n, layer)
             try:
                 ltm = body_time_map(lkeys, n, layer.default_spec(), layer.segment_specs())
             except SettingsError as exc:

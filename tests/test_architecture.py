@@ -143,7 +143,7 @@ def test_the_plan_and_the_face_import_nothing_lazily():
 def test_the_stages_do_not_import_the_edges():
     """Pure stages import no loader, writer, CLI or API module (data flows one way)."""
     graph = import_graph()
-    pure = ["sakuga_render.timing", "sakuga_render.shapes", "sakuga_render.plan",
+    pure = ["sakuga_render.timing", "sakuga_render.keys", "sakuga_render.shapes", "sakuga_render.plan",
             "sakuga_render.pose", "sakuga_render.raster", "sakuga_render.rig",
             "sakuga_render.checks", "sakuga_render.timebase", *FACE,
             *sorted(m for m in graph if m.startswith("sakuga_render.spine"))]

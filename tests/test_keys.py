@@ -1,4 +1,5 @@
-"""Key selection from point times (sakuga_render.keys): merging, significance, fixed keys."""
+"""Key selection (sakuga_render.keys): merging point times (significance, fixed keys), the baked
+rule and key finding in sampled curves."""
 
 import numpy as np
 import pytest
@@ -6,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sakuga_render.errors import SettingsError
-from sakuga_render.keys import MergedKey, merge_key_times
+from sakuga_render.keys import FoundKey, MergedKey, find_keys, is_baked, merge_key_times
 
 
 def frames_of(keys):
@@ -131,3 +132,211 @@ def test_a_candidate_needs_its_own_segments_koma_before_the_next_key():
     koma = {10: 2}.get
     keys = merge_key_times({"a": [0, 10, 27, 30]}, 31, lambda f: koma(f, 6), fixed=[10])
     assert frames_of(keys) == [0, 10, 30]
+
+
+# ---------------------------------------------------------------------------
+# is_baked
+
+
+def test_is_baked_rule():
+    assert is_baked([list(range(100))], 100)
+    assert is_baked([[0, 50], np.arange(0, 100, 2)], 100)  # 50 keys on 100 frames: half
+    assert not is_baked([np.arange(0, 101, 2)[:50]], 101)  # 50 keys on 101 frames: less than half
+    assert is_baked([range(9)], 18)  # 9 > 8 keys on half the frames
+    assert not is_baked([range(8)], 10)  # only 8 keys: a short hand-keyed shot
+    assert not is_baked([[0, 10, 25, 35, 50, 60, 75, 85, 100]], 101)
+    assert not is_baked([], 100)
+    # sub-frame keys on the same frame count once; keys outside the shot do not count
+    assert not is_baked([np.arange(0, 10, 0.1)], 100)
+    assert not is_baked([np.arange(100, 200)], 100)
+
+
+# ---------------------------------------------------------------------------
+# find_keys
+
+
+def smoothstep(u):
+    u = np.clip(u, 0.0, 1.0)
+    return 3 * u * u - 2 * u**3
+
+
+def test_find_keys_sine_extrema():
+    t = np.arange(97)
+    found = find_keys({"arm_l_upper.rotation_deg": 30 * np.sin(2 * np.pi * t / 48)})
+    assert frames_of(found) == [0, 12, 36, 60, 84, 96]
+    assert found[0] == FoundKey(0, "start") and found[-1] == FoundKey(96, "end")
+    assert all(k.reason == "arm_l_upper.rotation_deg reverses" for k in found[1:-1])
+
+
+def test_find_keys_sine_with_phase_and_offset():
+    t = np.arange(97)
+    x = 5 + 3 * np.sin(2 * np.pi * t / 40 + 0.3)  # extrema at t = 8.09 + 20k
+    assert frames_of(find_keys({"x": x})) == [0, 8, 28, 48, 68, 88, 96]
+
+
+@pytest.mark.parametrize("ease", ["smooth", "linear"])
+def test_find_keys_move_hold_move_rest_points(ease):
+    t = np.arange(81)
+    if ease == "smooth":
+        x = 40 * (smoothstep(t / 20) - smoothstep((t - 40) / 20))
+    else:
+        x = np.interp(t, [0, 20, 40, 60, 80], [0, 40, 40, 0, 0])
+    found = find_keys({"torso.rotation_deg": x})
+    assert found == [
+        FoundKey(0, "start"),
+        FoundKey(20, "torso.rotation_deg comes to rest"),
+        FoundKey(40, "torso.rotation_deg starts to move"),
+        FoundKey(60, "torso.rotation_deg comes to rest"),
+        FoundKey(80, "end"),
+    ]
+
+
+def test_find_keys_hold_at_start_then_move_same_direction():
+    t = np.arange(61)
+    x = np.interp(t, [0, 15, 30, 40, 60], [0, 0, 10, 10, 20])
+    assert find_keys({"x": x}) == [
+        FoundKey(0, "start"),
+        FoundKey(15, "x starts to move"),
+        FoundKey(30, "x comes to rest"),
+        FoundKey(40, "x starts to move"),
+        FoundKey(60, "end"),
+    ]
+
+
+def test_find_keys_short_flat_top_is_one_key():
+    # a triangle with a 4-frame flat top at 20-23: one reversal in its middle
+    x = np.interp(np.arange(50), [0, 20, 23, 49], [0, 10, 10, 0])
+    found = find_keys({"x": x})
+    assert frames_of(found) == [0, 21, 49]
+    assert found[1].reason == "x reverses"
+
+
+def test_find_keys_noisy_plateau_is_one_rest():
+    rng = np.random.default_rng(7)
+    t = np.arange(81)
+    x = np.interp(t, [0, 20, 40, 60, 80], [0, 10, 10, 0, 0]) + rng.normal(0, 0.01, t.size)
+    found = find_keys({"x": x})
+    frames = frames_of(found)
+    assert len(frames) == 5
+    assert all(abs(f - g) <= 2 for f, g in zip(frames, [0, 20, 40, 60, 80]))
+
+
+def test_find_keys_ignores_constant_channels_and_merges_reasons():
+    t = np.arange(97)
+    s = np.sin(2 * np.pi * t / 48)
+    alone = find_keys({"a": s})
+    assert find_keys({"a": s, "flat": np.full(97, 3.0), "zero": np.zeros(97)}) == alone
+    both = find_keys({"b": 2 * s, "a": s})
+    assert frames_of(both) == frames_of(alone)
+    # same relative swing: reasons ordered by channel name
+    assert both[1].reason == "a reverses; b reverses"
+
+
+def test_find_keys_reversal_beats_nearby_rest():
+    t = np.arange(61)
+    a = np.interp(t, [0, 30, 60], [0, 10, 0])  # reverses at 30
+    b = np.interp(t, [0, 27, 60], [0, 10, 10])  # comes to rest at 27 (3 frames away)
+    found = find_keys({"a": a, "b": b})
+    assert frames_of(found) == [0, 30, 60]
+    assert found[1].reason == "a reverses"
+
+
+def test_find_keys_larger_movement_wins():
+    t = np.arange(61)
+    a = np.interp(t, [0, 30, 60], [0, 10, 0])  # reverses at 30: swing 100 % of its range
+    b = np.interp(t, [0, 15, 27, 45, 60], [0, 10, 8, 10, 0])  # reverses at 15, 27 (swing 20 %), 45
+    found = find_keys({"a": a, "b": b})
+    assert frames_of(found) == [0, 15, 30, 45, 60]
+    assert [k.reason for k in found[1:-1]] == ["b reverses", "a reverses", "b reverses"]
+
+
+def test_find_keys_earlier_wins_a_tie():
+    t = np.arange(61)
+    a = np.interp(t, [0, 28, 60], [0, 10, 0])
+    b = np.interp(t, [0, 32, 60], [0, 10, 0])
+    assert find_keys({"a": a, "b": b}) == [FoundKey(0, "start"), FoundKey(28, "a reverses"), FoundKey(60, "end")]
+
+
+@pytest.mark.parametrize(
+    "min_spacing, expected",
+    [
+        # the slow turn at each extremum is still for 3 frames (11-13): with
+        # min_spacing 1 both its ends can be kept, so it is a rest, not one reversal
+        (1, [0, 11, 13, 35, 37, 59, 61, 83, 85, 96]),
+        (2, [0, 11, 13, 35, 37, 59, 61, 83, 85, 96]),
+        (3, [0, 12, 36, 60, 84, 96]),
+        (6, [0, 12, 36, 60, 84, 96]),
+        (12, [0, 12, 36, 60, 84, 96]),
+        # 12 and 84 are 12 frames from the ends: dropped, the ends always stay
+        (13, [0, 36, 60, 96]),
+        # equal candidates: earliest first, so 12 (too near 0) then 36, then 60 is too near 36
+        (25, [0, 36, 96]),
+        (40, [0, 96]),
+    ],
+)
+def test_find_keys_min_spacing(min_spacing, expected):
+    t = np.arange(97)
+    assert frames_of(find_keys({"a": np.sin(2 * np.pi * t / 48)}, min_spacing=min_spacing)) == expected
+
+
+def test_find_keys_short_curves():
+    assert frames_of(find_keys({"a": np.sin(2 * np.pi * np.arange(10) / 10)})) == [0, 9]
+    assert find_keys({"a": np.array([4.0])}) == [FoundKey(0, "start; end")]
+    assert find_keys({"a": np.array([1.0, 2.0])}) == [FoundKey(0, "start"), FoundKey(1, "end")]
+    assert find_keys({"a": np.array([1.0, 2.0, 1.0])}, min_spacing=1) == [FoundKey(0, "start"), FoundKey(2, "end")]
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.integers(1, 300),
+    st.integers(1, 12),
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["walk", "noise", "sine"]),
+)
+def test_find_keys_baked_noisy_curves_are_thinned(n, min_spacing, seed, kind):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)
+    curves = {
+        "walk": np.cumsum(rng.normal(0, 1, n)),
+        "noise": rng.normal(0, 1, n),
+        "sine": np.sin(2 * np.pi * t / rng.uniform(5, 80)) + rng.normal(0, 0.05, n),
+    }
+    found = find_keys({kind: curves[kind], "other": rng.normal(0, 1, n)}, min_spacing=min_spacing)
+    frames = frames_of(found)
+    assert frames[0] == 0 and frames[-1] == n - 1
+    assert found[0].reason == ("start" if n > 1 else "start; end")
+    assert found[-1].reason in ("end", "start; end")
+    assert frames == sorted(set(frames))
+    assert all(b - a >= min_spacing for a, b in zip(frames, frames[1:])) or frames == [0, n - 1]
+    assert all(k.reason for k in found)
+    # a constant channel alone proposes only the ends
+    assert find_keys({"flat": np.ones(n)}, min_spacing=min_spacing) == (
+        [FoundKey(0, "start; end")] if n == 1 else [FoundKey(0, "start"), FoundKey(n - 1, "end")]
+    )
+
+
+def test_find_keys_deterministic_and_order_independent():
+    rng = np.random.default_rng(3)
+    curves = {name: np.cumsum(rng.normal(0, 1, 200)) for name in ("c", "a", "b")}
+    first = find_keys(curves)
+    assert find_keys(dict(reversed(list(curves.items())))) == first
+    assert find_keys(curves) == first
+    frames = frames_of(first)
+    assert all(b - a >= 6 for a, b in zip(frames, frames[1:]))
+
+
+@pytest.mark.parametrize(
+    "curves, kwargs, message",
+    [
+        ({}, {}, "find_keys needs at least one curve"),
+        ({"a": np.zeros(5), "b": np.zeros(4)}, {}, "curve 'b' has 4 frames but 'a' has 5"),
+        ({"a": np.array([0.0, np.nan, 1.0])}, {}, "curve 'a' has a non-finite value at frame 1"),
+        ({"a": np.zeros((2, 2))}, {}, "curve 'a' must be one-dimensional (got shape (2, 2))"),
+        ({"a": np.zeros(0)}, {}, "curves have no frames"),
+        ({"a": np.zeros(5)}, {"min_spacing": 0}, "min_spacing must be an integer >= 1 (got 0)"),
+    ],
+)
+def test_find_keys_errors(curves, kwargs, message):
+    with pytest.raises(SettingsError) as err:
+        find_keys(curves, **kwargs)
+    assert str(err.value) == message

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import true_runs
-from ..timing import is_baked, turning_points
+from ..keys import is_baked, turning_points
 
 __all__ = ["STILL", "CUSHION_AT", "CUSHION_MIN", "Move", "Change", "find_moves", "dart_track",
            "normalised", "channel_moves", "part_summary"]
@@ -86,7 +86,7 @@ def channel_moves(curves: Sequence[np.ndarray], ranges: Sequence[tuple[float, fl
                   tolerance: float) -> list[list[Move]]:
     """The moves of each channel of a part (:func:`find_moves` on its curve as a fraction of
     its range), cut on its own keys when the motion is hand-keyed (not
-    `sakuga_render.timing.is_baked`)."""
+    `sakuga_render.keys.is_baked`)."""
     baked = is_baked(key_frames, n)
     return [find_moves(normalised([c], [r]), tolerance, () if baked else keys, koma)
             for c, r, keys in zip(curves, ranges, key_frames)]

@@ -48,7 +48,8 @@ from ..rig import Parameter, Role
 from ..checks import check_count, true_runs
 from ..shapes import Shape, check_curve, check_fraction, check_levels, levels
 from ..shot import SakugaSettings
-from ..timing import TimeMap, turning_points
+from ..keys import turning_points
+from ..timing import TimeMap
 from .vowels import VOWEL_SHAPES, syllables_of
 
 __all__ = [
