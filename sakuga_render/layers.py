@@ -26,7 +26,8 @@ from .keys import FoundKey
 from .timing import SegmentTiming, TimeMap
 
 __all__ = ["BODY_LAYER", "CAMERA_LAYER", "SELECTOR_KINDS", "Selector", "LayerSettings",
-           "LayerPlan", "camera_layer", "assign_layers", "exposure_of", "layer_summary"]
+           "LayerPlan", "camera_layer", "assign_layers", "EXPOSURES", "exposure_codes",
+           "exposure_of", "exposures", "layer_summary"]
 
 #: The default layer: every channel no layer names (timed by the shot-wide settings).
 BODY_LAYER = "body"
@@ -143,11 +144,24 @@ def assign_layers(targets: Sequence[Target], roles: Mapping[Target, str],
     return tuple(used), out
 
 
+#: A frame's exposure by its code (`exposure_codes`): 0 held, 1 a new inbetween, 2 a new key.
+EXPOSURES = ("held", "inbetween", "key")
+
+
+def exposure_codes(starts: np.ndarray, is_key: np.ndarray) -> np.ndarray:
+    """Per frame, the index in `EXPOSURES` of its exposure: held where no new drawing starts,
+    else a key or an inbetween drawing (``starts``, ``is_key``: a `TimeMap`'s, or one frame's)."""
+    return np.asarray(starts, dtype=np.int8) * (1 + np.asarray(is_key, dtype=np.int8))
+
+
 def exposure_of(tm: TimeMap, frame: int) -> str:
     """``key`` / ``inbetween`` when a new drawing of ``tm`` starts at ``frame``, else ``held``."""
-    if not tm.starts[frame]:
-        return "held"
-    return "key" if tm.is_key[frame] else "inbetween"
+    return EXPOSURES[int(exposure_codes(tm.starts[frame], tm.is_key[frame]))]
+
+
+def exposures(tm: TimeMap) -> np.ndarray:
+    """`exposure_of` every frame of ``tm`` at once (an object array of the names)."""
+    return np.array(EXPOSURES, dtype=object)[exposure_codes(tm.starts, tm.is_key)]
 
 
 def layer_summary(tm: TimeMap, n_frames: int) -> dict[str, Any]:

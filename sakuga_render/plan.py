@@ -11,6 +11,7 @@ import csv
 import io
 import json
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
@@ -24,7 +25,8 @@ from .face.eyes import EyePlan, found_blinks, plan_eyes
 from .face.gaze import GazePlan, plan_gaze
 from .face.mouth import MouthPlan, plan_mouth
 from .interfaces import HasParameters, MotionSource
-from .layers import BODY_LAYER, LayerPlan, assign_layers, exposure_of, layer_summary
+from .layers import (BODY_LAYER, LayerPlan, assign_layers, exposure_of, exposures,
+                     layer_summary)
 from .limits import MAX_FRAMES
 from .motion import Target
 from .rig import Role
@@ -36,7 +38,7 @@ from .timing import TimeMap, body_time_map, identity_time_map
 if TYPE_CHECKING:
     from .audio import Wav
 
-__all__ = ["PLAN_SCHEMA", "PLAN_VERSION", "ChannelPlan", "Plan", "build_plan"]
+__all__ = ["PLAN_SCHEMA", "PLAN_VERSION", "CHUNK_FRAMES", "ChannelPlan", "Plan", "build_plan"]
 
 PLAN_SCHEMA = "sakuga_render.plan"
 PLAN_VERSION = 1
@@ -114,39 +116,9 @@ class Plan:
 
     def exposure(self, frame: int) -> str:
         """``key`` / ``inbetween`` when a new body drawing starts at ``frame``, else ``held``."""
-        tm = self.time_map
-        if not tm.starts[frame]:
-            return "held"
-        return "key" if tm.is_key[frame] else "inbetween"
+        return exposure_of(self.time_map, frame)
 
     # -- reports --------------------------------------------------------------
-    def rows(self) -> list[dict[str, Any]]:
-        """One row per frame (see docs/cli.md, "The plan")."""
-        tm = self.time_map
-        out = []
-        for i in range(self.n_frames):
-            row: dict[str, Any] = {
-                "frame": i,
-                "body_time": round(float(tm.tau[i]), 6),
-                "drawing": int(tm.drawing[i]),
-                "key": bool(tm.is_key[i]),
-                "exposure": self.exposure(i),
-            }
-            if self.layers:
-                row["layers"] = {name: {"drawing": int(ltm.drawing[i]),
-                                        "exposure": exposure_of(ltm, i)}
-                                 for name, ltm in self.layer_time_maps()}
-            for c in self.channels:
-                if c.role == "body":
-                    continue
-                shape = c.shapes[i] if c.shapes is not None else None
-                row[c.target.label] = {"value": round(float(c.values[i]), 6),
-                                       "shape": shape.value if shape is not None else None}
-                if c.role == "mouth" and self.mouth.sounds:
-                    row[c.target.label]["vowel"] = self.mouth.sounds[i]
-            out.append(row)
-        return out
-
     def summary(self) -> dict[str, Any]:
         tm = self.time_map
         starts = np.flatnonzero(tm.starts)
@@ -230,37 +202,151 @@ class Plan:
                             **layer_summary(lp.time_map, self.n_frames)}
         return out
 
-    def to_json(self) -> str:
+    def row_fields(self) -> tuple[list[Field], list[Field], list[Field]]:
+        """The fields of the plan's rows, as per-frame columns: ``(frame fields, layers,
+        channels)``, each a list of ``(name, leaf or sub-fields)``; a leaf is ``(kind,
+        per-frame values)``, kind ``int``, ``real`` (written rounded to 6 decimals), ``bool``
+        or ``text`` (a string, a `Shape` or None); a mouth channel of a shot with a line also
+        has its ``vowel``. One definition of a row for `rows`,
+        `json_chunks` and `csv_chunks`; see docs/cli.md, "The plan"."""
+        tm = self.time_map
+        top: list[Field] = [("frame", ("int", np.arange(self.n_frames))),
+                            ("body_time", ("real", tm.tau)), ("drawing", ("int", tm.drawing)),
+                            ("key", ("bool", tm.is_key)), ("exposure", ("text", exposures(tm)))]
+        layers: list[Field] = [(name, [("drawing", ("int", ltm.drawing)),
+                                       ("exposure", ("text", exposures(ltm)))])
+                               for name, ltm in self.layer_time_maps()] if self.layers else []
+        none = (None,) * self.n_frames
+        said: list[Field] = [("vowel", ("text", self.mouth.sounds))] if self.mouth.sounds else []
+        channels: list[Field] = [
+            (c.target.label, [("value", ("real", c.values)),
+                              ("shape", ("text", c.shapes if c.shapes is not None else none)),
+                              *(said if c.role == "mouth" else [])])
+            for c in self.channels if c.role != "body"]
+        return top, layers, channels
+
+    def _json_fields(self) -> list[Field]:
+        top, layers, channels = self.row_fields()
+        return top + ([("layers", layers)] if layers else []) + channels
+
+    def rows(self, first: int = 0, last: int | None = None) -> list[dict[str, Any]]:
+        """One row per frame of ``first .. last`` (default: all) as the plan JSON's
+        ``frames`` holds them (see docs/cli.md, "The plan")."""
+        last = self.n_frames - 1 if last is None else last
+        return _row_dicts(self._json_fields(), first, last + 1)
+
+    def json_chunks(self) -> Iterator[str]:
+        """The plan JSON (`to_json`) in pieces of at most `CHUNK_FRAMES` frames: a long shot is
+        written as it goes, holding one piece's text, not the whole document."""
         doc = {"schema": PLAN_SCHEMA, "version": PLAN_VERSION, "shot": self.name,
-               "settings": self.settings.to_json(), "summary": self.summary(),
-               "frames": self.rows()}
-        return json.dumps(doc, indent=1, ensure_ascii=False) + "\n"
+               "settings": self.settings.to_json(), "summary": self.summary(), "frames": []}
+        head = json.dumps(doc, indent=1, ensure_ascii=False)
+        assert head.endswith(' "frames": []\n}')
+        yield head[:-len("[]\n}")] + "[\n"
+        fields = self._json_fields()
+        row = "  {\n" + _json_template(fields, 3) + "\n  }"
+        leaves = list(_leaves(fields))
+        for lo in range(0, self.n_frames, CHUNK_FRAMES):
+            hi = min(self.n_frames, lo + CHUNK_FRAMES)
+            cells = [_cells(kind, values[lo:hi], "json") for kind, values in leaves]
+            yield (",\n" if lo else "") + ",\n".join(row % line for line in zip(*cells))
+        yield "\n ]\n}\n"
+
+    def to_json(self) -> str:
+        return "".join(self.json_chunks())
+
+    def csv_chunks(self) -> Iterator[str]:
+        """The plan CSV (`to_csv`) in pieces of at most `CHUNK_FRAMES` frames: the frame
+        fields, then each channel's (``LABEL:value``, ``LABEL:shape``), then each layer's
+        (``layer:NAME:drawing``, ``layer:NAME:exposure``)."""
+        top, layers, channels = self.row_fields()
+        columns = top + [(f"{label}:{name}", leaf) for label, sub in channels
+                         for name, leaf in sub]
+        columns += [(f"layer:{layer}:{name}", leaf) for layer, sub in layers for name, leaf in sub]
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow([name for name, _ in columns])
+        for lo in range(0, self.n_frames, CHUNK_FRAMES):
+            hi = min(self.n_frames, lo + CHUNK_FRAMES)
+            w.writerows(zip(*[_cells(kind, values[lo:hi], "csv")
+                              for _, (kind, values) in columns]))
+            yield buf.getvalue()
+            buf.seek(0)
+            buf.truncate()
 
     def to_csv(self) -> str:
-        buf = io.StringIO()
-        cols = ["frame", "body_time", "drawing", "key", "exposure"]
-        extra = [c.target.label for c in self.channels if c.role != "body"]
-        said = {c.target.label for c in self.channels if c.role == "mouth"} \
-            if self.mouth.sounds else set()
-        header = cols + [f"{label}{suffix}" for label in extra
-                         for suffix in ((":value", ":shape", ":vowel") if label in said
-                                        else (":value", ":shape"))]
-        names = [name for name, _ in self.layer_time_maps()] if self.layers else []
-        header += [f"layer:{name}{suffix}" for name in names for suffix in (":drawing", ":exposure")]
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(header)
-        for row in self.rows():
-            line = [row["frame"], f"{row['body_time']:.6f}", row["drawing"],
-                    int(row["key"]), row["exposure"]]
-            for label in extra:
-                cell = row[label]
-                line += [f"{cell['value']:.6f}", cell["shape"] or ""]
-                if label in said:
-                    line.append(cell["vowel"] or "")
-            for name in names:
-                line += [row["layers"][name]["drawing"], row["layers"][name]["exposure"]]
-            w.writerow(line)
-        return buf.getvalue()
+        return "".join(self.csv_chunks())
+
+
+#: Frames per piece of the streamed plan (`Plan.json_chunks`, `Plan.csv_chunks`).
+CHUNK_FRAMES = 4096
+
+#: A row field: ``(name, (kind, per-frame values))`` or ``(name, [sub-fields])``.
+Field = tuple[str, Any]
+
+
+def _leaves(fields: list[Field]) -> Iterator[tuple[str, Any]]:
+    """The leaves of ``fields`` in order (depth first)."""
+    for _, node in fields:
+        if isinstance(node, list):
+            yield from _leaves(node)
+        else:
+            yield node
+
+
+def _plain(value: Any) -> Any:
+    """A text leaf's value as the row holds it: a `Shape` as its name, a string, or None."""
+    return value.value if isinstance(value, Shape) else value
+
+
+def _cells(kind: str, values: Any, form: str) -> list[Any]:
+    """One leaf's values over some frames as ``form``: ``json`` (JSON text), ``csv`` (the
+    CSV cell) or ``row`` (the row's Python value). Each distinct value is formatted once."""
+    if kind == "real":  # rounded to 6 decimals; distinct by bits (0.0 and -0.0 apart)
+        bits = np.ascontiguousarray(values, dtype=np.float64).view(np.int64)
+        distinct, where = np.unique(bits, return_inverse=True)
+        rounded = [round(v, 6) for v in distinct.view(np.float64).tolist()]
+        text = (rounded if form == "row" else [json.dumps(v) for v in rounded] if form == "json"
+                else [f"{v:.6f}" for v in rounded])
+        return np.array(text, dtype=object)[where.reshape(-1)].tolist()
+    if kind == "int":
+        ints = np.asarray(values, dtype=np.int64).tolist()
+        return ints if form == "row" else list(map(str, ints))
+    if kind == "bool":
+        flags = np.asarray(values, dtype=bool).tolist()
+        if form == "row":
+            return flags
+        yes, no = ("true", "false") if form == "json" else ("1", "0")
+        return [yes if f else no for f in flags]
+    memo = {v: _plain(v) for v in set(values)}
+    if form == "json":
+        memo = {v: json.dumps(p, ensure_ascii=False) for v, p in memo.items()}
+    elif form == "csv":
+        memo = {v: p or "" for v, p in memo.items()}
+    return [memo[v] for v in values]
+
+
+def _row_dicts(fields: list[Field], lo: int, hi: int) -> list[dict[str, Any]]:
+    """The rows of frames ``lo .. hi - 1`` as dicts (nested fields as nested dicts)."""
+    columns = [(name, _row_dicts(node, lo, hi) if isinstance(node, list)
+                else _cells(node[0], node[1][lo:hi], "row")) for name, node in fields]
+    return [{name: col[i] for name, col in columns} for i in range(hi - lo)]
+
+
+def _json_template(fields: list[Field], depth: int) -> str:
+    """A row's JSON as ``json.dumps(row, indent=1)`` lays it out ``depth`` deep, with ``%s``
+    for each leaf's text."""
+    pad = " " * depth
+    lines = []
+    for name, node in fields:
+        key = json.dumps(name, ensure_ascii=False).replace("%", "%%")
+        if not isinstance(node, list):
+            lines.append(f"{pad}{key}: %s")
+        elif node:
+            lines.append(f"{pad}{key}: {{\n{_json_template(node, depth + 1)}\n{pad}}}")
+        else:
+            lines.append(f"{pad}{key}: {{}}")
+    return ",\n".join(lines)
 
 
 def _role(params: dict, target: Target) -> str:

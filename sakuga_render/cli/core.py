@@ -23,16 +23,17 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def write_plan(plan: Any, fmt: str, output: Output | None, inputs: Sequence[str | Path] = ()) -> None:
     """The plan as JSON or CSV, to ``-o`` (a file, or ``DIR/NAME.plan.json|csv``; atomically,
-    never one of ``inputs``) or to stdout."""
-    text = plan.to_json() if fmt == "json" else plan.to_csv()
+    never one of ``inputs``) or to stdout, written as it goes (`Plan.json_chunks`)."""
+    pieces = plan.json_chunks() if fmt == "json" else plan.csv_chunks()
     if output:
         from ..io.overwrite import check_output_file
 
         default = f"{plan.name}.plan.{fmt}"
         check_output_file(output.file(default), inputs, output.flag)
-        write_text(output.make_folder(default), text)
+        write_text(output.make_folder(default), pieces)
     else:
-        sys.stdout.write(text)
+        for piece in pieces:
+            sys.stdout.write(piece)
 
 
 def plan_command(args: argparse.Namespace, shot: Any) -> int:

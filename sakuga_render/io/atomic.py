@@ -15,7 +15,7 @@ import errno
 import os
 from contextlib import contextmanager
 from pathlib import Path
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 from ..errors import OutputError
 
@@ -83,9 +83,13 @@ def write_bytes(path: str | Path, data: bytes, *, durable: bool = True) -> None:
             fh.write(data)
 
 
-def write_text(path: str | Path, text: str, *, durable: bool = True) -> None:
-    """Write UTF-8 ``text`` to ``path`` atomically."""
-    write_bytes(path, text.encode("utf-8"), durable=durable)
+def write_text(path: str | Path, text: str | Iterable[str], *, durable: bool = True) -> None:
+    """Write UTF-8 ``text`` to ``path`` atomically: a string, or its pieces in order (each
+    written as it comes, so a long text is never held whole; e.g. `Plan.json_chunks`)."""
+    with atomic_path(path, durable=durable) as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            for piece in [text] if isinstance(text, str) else text:
+                fh.write(piece)
 
 
 def _remove(p: Path) -> None:
