@@ -462,6 +462,30 @@ def test_merge_blinks_chain_and_growth():
     assert (merged[0].c_start, merged[0].c_end, merged[0].open_frame) == (10, 14, 15)
 
 
+@st.composite
+def some_blinks(draw, n=120):
+    """Blinks anywhere in an ``n``-frame shot, in any order, overlapping or not."""
+    out = []
+    for _ in range(draw(st.integers(0, 12))):
+        closing = draw(st.integers(0, n - 1))
+        c0 = draw(st.integers(closing, min(n - 1, closing + 4)))
+        c1 = draw(st.integers(c0, min(n - 1, c0 + 6)))
+        out.append(Blink.from_runs(closing, c0, c1, min(n, c1 + 1 + draw(st.integers(0, 8))), n))
+    return out
+
+
+@PROPS
+@given(st.lists(some_blinks(), min_size=1, max_size=3), some_blinks())
+def test_the_blinks_overlapping_each_shared_window_are_the_pairs_that_overlap(eyes, other):
+    """The one-pass overlap lookup (`_overlapping`) against the test of every pair."""
+    from sakuga_render.face.eyes import _overlap, _overlapping
+
+    windows = merge_blinks(eyes, 120)
+    for blinks in [*eyes, other]:
+        assert _overlapping(windows, blinks) == [[b for b in blinks if _overlap(w, b)]
+                                                 for w in windows]
+
+
 # ---------------------------------------------------------------------------
 # eyes: the pattern as a property
 

@@ -12,6 +12,7 @@ of `sakuga_render.plan.build_plan`.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -626,12 +627,14 @@ def plan_eyes(parameters: Sequence[Parameter], motion: MotionSource, settings: S
     blinks = [b for b, _ in shared]
     for k, ((target, smooth_v, (low, mid, high)), own) in enumerate(zip(eye_info, per_channel)):
         # this eye repaints the shared windows it takes part in (a wink stays one-eyed)
-        mine = [b for b, owner in shared
-                if (owner is None and any(_overlap(b, o) for o in own)) or owner in (k, -1)]
+        windows = [b for b, owner in shared if owner is None]
+        hit = {b for b, hits in zip(windows, _overlapping(windows, own)) if hits}
+        mine = [b for b, owner in shared if (owner is None and b in hit) or owner in (k, -1)]
         channels.append(_eye_channel(motion, target, tm, mine, (low, mid, high), n,
                                      settings.eyes.r_mid, smooth_v))
         blink_members.append((target.name, mine))
-    members = tuple(tuple(name for name, mine in blink_members if b in mine) for b in blinks)
+    takes_part = [(name, set(mine)) for name, mine in blink_members]
+    members = tuple(tuple(name for name, mine in takes_part if b in mine) for b in blinks)
     reasons = tuple(why.get(b, "motion") if owner == -1 else "motion" for b, owner in shared)
     return channels, EyePlan(tuple(blinks), members, reasons)
 
@@ -647,8 +650,10 @@ def _shared_blinks(per_channel: list[list[Blink]], n: int) -> list[tuple[Blink, 
     channel ``k`` alone.
     """
     out: list[tuple[Blink, int | None]] = []
-    for m in merge_blinks(per_channel, n):
-        owns = [[o for o in own if _overlap(m, o)] for own in per_channel]
+    merged = merge_blinks(per_channel, n)
+    overlapping = [_overlapping(merged, own) for own in per_channel]
+    for i, m in enumerate(merged):
+        owns = [per_window[i] for per_window in overlapping]
         if any(len(o) > 1 for o in owns):
             out += sorted(((b, k) for k, o in enumerate(owns) for b in o),
                           key=lambda item: (item[0].closing_start, item[0].end, item[1]))
@@ -659,6 +664,19 @@ def _shared_blinks(per_channel: list[list[Blink]], n: int) -> list[tuple[Blink, 
 
 def _overlap(a: Blink, b: Blink) -> bool:
     return a.closing_start <= b.end and b.closing_start <= a.end
+
+
+def _overlapping(windows: Sequence[Blink], blinks: Sequence[Blink]) -> list[list[Blink]]:
+    """Per window of ``windows`` (in frame order and apart, as `merge_blinks` gives them), the
+    blinks of ``blinks`` that `_overlap` it, in their order: one bisection per blink, not a
+    test of every pair (a long shot has thousands of blinks)."""
+    starts = [w.closing_start for w in windows]
+    ends = [w.end for w in windows]
+    out: list[list[Blink]] = [[] for _ in windows]
+    for b in blinks:
+        for i in range(bisect.bisect_left(ends, b.closing_start), bisect.bisect_right(starts, b.end)):
+            out[i].append(b)
+    return out
 
 
 def _eye_channel(motion: MotionSource, target: Target, tm: TimeMap, blinks: list[Blink],
