@@ -129,6 +129,8 @@ def render_shot(shot: OpenShot, out: str | Path, *, formats: Sequence[str] = ("p
                 inputs: Sequence[Path] = (), durable: bool = True):
     """Render the shot's frames to ``out`` (`sakuga_render.render.render`); return its summary.
 
+    ``frames``: an inclusive range ``(first, last)`` inside the shot (default: all); one
+    outside it is an `OutputError` before anything is written, as ``--frames`` is.
     ``inputs``: files besides the rig's own that no output may replace (shot, motion, WAV);
     ``durable``: fsync every frame and its folder (`sakuga_render.io.atomic`)."""
     from .render import RenderOptions, render

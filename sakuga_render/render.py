@@ -107,10 +107,19 @@ def parse_frames(text: str, n_frames: int) -> tuple[int, int]:
             raise ValueError
     except ValueError:
         raise OutputError(f"--frames '{text}': expected A-B (e.g. 0-100) or one frame") from None
-    if not (0 <= a <= b <= n_frames - 1):
-        raise OutputError(f"--frames {text} is outside the shot (frames 0-{n_frames - 1}) or "
-                          "ends before it starts")
+    check_frames(a, b, n_frames, f"--frames {text}")
     return a, b
+
+
+def check_frames(first: int, last: int, n_frames: int, shown: str | None = None) -> None:
+    """Refuse a frame range ``first..last`` (inclusive) that is not inside the shot's frames
+    ``0 .. n_frames - 1`` or ends before it starts (`OutputError`; ``shown``: how the user
+    wrote it, default ``frames FIRST-LAST``)."""
+    shown = shown or f"frames {first}-{last}"
+    whole = all(isinstance(f, (int, np.integer)) and not isinstance(f, bool) for f in (first, last))
+    if not (whole and 0 <= first <= last <= n_frames - 1):
+        raise OutputError(f"{shown} is outside the shot (frames 0-{n_frames - 1}) or ends "
+                          "before it starts")
 
 
 def _writer_options(opts: RenderOptions, rig: RenderableRig) -> WriterOptions:
@@ -360,6 +369,7 @@ def render(rig: RenderableRig, plan: Plan, opts: RenderOptions,
     check_options(opts)
     start = time.perf_counter()
     first, last = opts.frames if opts.frames is not None else (0, plan.n_frames - 1)
+    check_frames(first, last, plan.n_frames)  # before anything is written
     size = output_size(rig, opts.proxy_scale)
     background = opts.background if opts.background is not None else rig.canvas.background
     writers = make_writers(opts.formats, _writer_options(opts, rig))
@@ -479,6 +489,7 @@ def render_range(rig: RenderableRig, plan: Plan, opts: RenderOptions, first: int
     hard-linked frames of a whole render do. ``source`` is a `FrameSource` of
     this rig, plan and size to reuse (its part images stay loaded).
     """
+    check_frames(first, last, plan.n_frames)
     start = time.perf_counter()
     size = output_size(rig, opts.proxy_scale)
     background = opts.background if opts.background is not None else rig.canvas.background

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import re
 
+import pytest
+
 from sakuga_render import api
 from sakuga_render.cli import main
+from sakuga_render.errors import OutputError
 
 from rigkit import ROOT
 
@@ -34,3 +37,30 @@ def test_api_plan_equals_cli_plan(tmp_path):
     assert main(["plan", str(ROOT / "rigs/hana/wave.shot.json"), "--koma", "2", "--tame", "3",
                  "-o", str(out)]) == 0
     assert out.read_text() == shot.plan.to_json()
+
+
+@pytest.mark.parametrize("frames", [(95, 120), (101, 101), (-1, 3), (10, 5), (0.0, 3), (True, 3)])
+def test_a_frame_range_outside_the_shot_is_refused_before_anything_is_written(sample_shot, tmp_path,
+                                                                              frames):
+    """render_shot(frames=...) past the end (or not whole frames) is one clear error, as
+    `--frames` is on the command line, and no folder, frame or manifest is written."""
+    out = tmp_path / "out"
+    with pytest.raises(OutputError) as err:
+        api.render_shot(sample_shot("wave"), out, frames=frames, formats=("png",), scale=0.25)
+    assert str(err.value) == (f"frames {frames[0]}-{frames[1]} is outside the shot (frames 0-100) "
+                              "or ends before it starts")
+    assert not out.exists()
+    from sakuga_render.render import RenderOptions, render_range
+
+    with pytest.raises(OutputError, match="is outside the shot"):  # the farm's task checks too
+        render_range(sample_shot("wave").renderable_rig(), sample_shot("wave").plan,
+                     RenderOptions(out, ("png",)), *frames)
+
+
+def test_frames_past_the_end_from_the_command_line_exit_2(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["render", str(ROOT / "rigs/hana/wave.shot.json"), "--frames", "95-120",
+                 "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err == ("sakuga-render: error: --frames 95-120 is outside the shot "
+                                       "(frames 0-100) or ends before it starts\n")
+    assert not out.exists()
