@@ -402,7 +402,7 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
         except SettingsError as exc:
             raise settings_error(f"sakuga.{exc.field or 'keys'}", exc) from None
 
-    channels: list[ChannelPlan] = [ChannelPlan(c.target, "body", c.evaluate(tm.tau))
+    channels: list[ChannelPlan] = [ChannelPlan(c.target, "body", tm.sample(c.evaluate))
                                    for c in body]
     layer_plans: list[LayerPlan] = []
     for layer in named:
@@ -423,7 +423,7 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
                 raise settings_error(where, exc) from None
         layer_plans.append(LayerPlan(layer.name, layer, ltm, lsource, tuple(lfound),
                                      tuple(c.target.label for c in timed)))
-        channels += [ChannelPlan(c.target, "body", c.evaluate(ltm.tau), layer=layer.name)
+        channels += [ChannelPlan(c.target, "body", ltm.sample(c.evaluate), layer=layer.name)
                      for c in timed]
     # the face: each part times its own channels against the body's drawings
     mouth_channels, mouth = plan_mouth(rig.parameters, motion, settings, tm, dialogue=dialogue,

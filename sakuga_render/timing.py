@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -524,6 +525,23 @@ class TimeMap:
         """int64 hold length (frames) of each drawing, in order."""
         s = self.start_frames
         return np.diff(np.append(s, self.n_frames)).astype(np.int64)
+
+    def sample(self, curve: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+        """``curve(tau)``: ``curve`` (elementwise, e.g. a channel's ``evaluate``) is called once
+        on the distinct source times, as the frames of a held drawing share theirs (on 3s a
+        third of the work).
+
+        >>> identity_time_map(3).sample(lambda t: 2 * t).tolist()
+        [0.0, 2.0, 4.0]
+        """
+        times, where = self._distinct_times
+        return np.asarray(curve(times))[where]
+
+    @cached_property
+    def _distinct_times(self) -> tuple[np.ndarray, np.ndarray]:
+        """The distinct values of ``tau`` (told apart by their bits) and where each frame's is."""
+        distinct, where = np.unique(self.tau.view(np.int64), return_inverse=True)
+        return distinct.view(np.float64), where.reshape(-1)
 
 
 def body_time_map(

@@ -529,3 +529,20 @@ def test_a_misplaced_override_is_a_typed_error_naming_its_frame():
 def test_keys_one_frame_out_of_order_are_refused():
     with pytest.raises(SettingsError, match=r"^keys must be in increasing order \(9 comes after 10\)$"):
         normalize_keys([0, 10, 9], 20)
+
+
+def test_sampling_a_curve_calls_it_once_per_distinct_time():
+    tm = body_time_map([0, 10, 25, 35], 36, SegmentSpec(koma=3, spacing=Spacing.BOTH))
+    calls = []
+
+    def curve(t):
+        calls.append(np.array(t))
+        return np.sin(t) * 1e3 - t
+
+    values = tm.sample(curve)
+    assert len(calls) == 1 and len(calls[0]) == len(np.unique(tm.tau)) == tm.n_drawings
+    assert np.array_equal(values.view(np.int64), curve(tm.tau).view(np.int64))
+    # times told apart by their bits: 0.0 and -0.0 are two times
+    signed = TimeMap((0, 2), np.array([0.0, -0.0, 2.0]), np.array([1, 2, 3]),
+                     np.ones(3, dtype=bool), np.array([True, False, True]))
+    assert np.signbit(signed.sample(lambda t: t)).tolist() == [False, True, False]
