@@ -16,6 +16,10 @@ Measured, never asserted. In one run, so both see the same machine load:
   half, EXR encode, file writes;
 * a 2401-frame shot against a 101-frame one (new pipeline) for time per frame
   and peak memory; and a profile of the new compositing.
+* the plan against the shot's length (``--plan-only`` runs just that): ``build_plan``'s CPU
+  time from 101 to 100 001 frames (bench/plan_cost.png), the ``plan`` command's time and
+  peak memory and ``render --frames 0-2`` of 10 001-, 43 201- and 100 001-frame shots,
+  against ``--plan-baseline``, in the same run;
 
 The machine is shared: the load average is recorded next to every figure, and
 CPU seconds are given beside wall seconds (they move less with the load).
@@ -48,7 +52,6 @@ import json
 import os
 import platform
 import pstats
-import resource
 import shutil
 import statistics
 import subprocess
@@ -370,8 +373,11 @@ def update_section(lines: list[str]) -> None:
 
 # -- the plan: cost against shot length ------------------------------------------------------
 
-#: Frames of the plan cases: the sample's 101, then up to a 30-minute shot (43 201 frames).
-PLAN_FRAMES = (101, 2401, 6001, 12001, 24001, 43201)
+#: Frames of the plan cases: the sample's 101, then up to a 30-minute shot (43 201 frames) and
+#: a 69-minute one (100 001).
+PLAN_FRAMES = (101, 2401, 6001, 12001, 24001, 43201, 100001)
+#: Shots the `plan` command writes and `render --frames 0-2` renders, each in a fresh process.
+PLAN_COMMAND_FRAMES = (10001, 43201, 100001)
 PLAN_TARGET_US = 50.0  # issue 29: at most 50 us per frame beyond the 101-frame plan
 PLAN_TARGET_S = 3.0  # ... and `plan` of 43 201 frames under 3 s
 
@@ -389,40 +395,60 @@ print(json.dumps({"frames": plan.n_frames, "build": build, "rss_kb": hwm}))
 """
 
 
+def command_cost(tree: Path, args: list[str]) -> dict:
+    """``sakuga-render ARGS`` in a fresh process of ``tree``: wall, CPU and the process's own
+    peak RSS (its VmHWM: ``RUSAGE_CHILDREN`` would give the largest child so far)."""
+    r = run_py(RUNNER, args, tree)
+    if r["code"] != 0:
+        raise SystemExit(f"bench: sakuga-render {' '.join(args)} exited {r['code']}")
+    return {"wall": r["wall"], "cpu": r["cpu"], "rss_mb": r["rss_self_kb"] / 1024}
+
+
 def plan_command_cost(tree: Path, shot: Path) -> dict:
     """``sakuga-render plan SHOT -o FILE`` in a fresh process of ``tree``: wall, CPU, peak RSS."""
     out = OUT / "plan-out.json"
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "sakuga_render.cli", "plan", str(shot), "-o", str(out)],
-                   cwd=tree, check=True, capture_output=True)
-    wall = time.perf_counter() - t
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cost = command_cost(tree, ["plan", str(shot), "-o", str(out)])
     out.unlink(missing_ok=True)
-    return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
-            "rss_mb": after.ru_maxrss / 1024}
+    return cost
+
+
+def render_three_cost(tree: Path, shot: Path) -> dict:
+    """``sakuga-render render SHOT --frames 0-2`` (PNG, one process) of ``tree``."""
+    out = OUT / "render-three"
+    shutil.rmtree(out, ignore_errors=True)
+    cost = command_cost(tree, ["render", str(shot), "--frames", "0-2", "--format", "png",
+                               "--jobs", "1", "--out", str(out), "--quiet"])
+    shutil.rmtree(out, ignore_errors=True)
+    return cost
 
 
 def plan_section(repeats: int, baseline: str) -> list[str]:
     """Markdown lines: the timing stage's CPU time against the shot's length, this tree against
-    ``baseline`` (a git ref) in the same run, interleaved; and a plot, bench/plan_cost.png."""
+    ``baseline`` (a git ref) in the same run, interleaved; the `plan` command's time and peak
+    memory and `render --frames 0-2` of long shots; and a plot, bench/plan_cost.png."""
     base = baseline_tree(baseline)
     trees = {"this tree": ROOT, **({f"baseline {baseline}": base} if base is not None else {})}
     for tree in trees.values():
         compile_bytecode(tree)
     cost: dict[str, dict[int, list[float]]] = {name: {} for name in trees}
     rss: dict[str, dict[int, float]] = {name: {} for name in trees}
-    shots = {n: write_long_shot((n - 1) // 100) for n in PLAN_FRAMES}
+    shots = {n: write_long_shot((n - 1) // 100) for n in {*PLAN_FRAMES, *PLAN_COMMAND_FRAMES}}
     loads = []
     for _ in range(repeats):
-        for n, shot in shots.items():
+        for n in PLAN_FRAMES:
             for name, tree in trees.items():
                 loads.append(os.getloadavg()[0])
-                r = run_py(PLAN_RUNNER, [str(shot)], tree)
+                r = run_py(PLAN_RUNNER, [str(shots[n])], tree)
                 cost[name].setdefault(n, []).append(r["build"])
                 rss[name][n] = max(rss[name].get(n, 0.0), r["rss_kb"] / 1024)
-    commands = {name: [plan_command_cost(tree, shots[PLAN_FRAMES[-1]]) for _ in range(repeats)]
-                for name, tree in trees.items()}
+    commands: dict[tuple[str, int], list[dict]] = {}
+    renders: dict[tuple[str, int], list[dict]] = {}
+    for _ in range(repeats):
+        for n in PLAN_COMMAND_FRAMES:
+            for name, tree in trees.items():
+                loads.append(os.getloadavg()[0])
+                commands.setdefault((name, n), []).append(plan_command_cost(tree, shots[n]))
+                renders.setdefault((name, n), []).append(render_three_cost(tree, shots[n]))
     if base is not None:
         shutil.rmtree(base, ignore_errors=True)
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
@@ -444,13 +470,22 @@ def plan_section(repeats: int, baseline: str) -> list[str]:
             per = f"{1e6 * (t - t0) / (n - PLAN_FRAMES[0]):.1f}" if n > PLAN_FRAMES[0] else ""
             cells += [f"{t:.3f}", per, f"{rss[name][n]:.0f}"]
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
-    lines += ["", f"`sakuga-render plan` of the {PLAN_FRAMES[-1]}-frame shot to a JSON file "
-              "(process start, loading, planning and writing; the median of "
-              f"{repeats}; target under {PLAN_TARGET_S:g} s quiet, i.e. in CPU seconds here):", "",
-              "| tree | wall s | CPU s | peak RSS MB |", "|---|---|---|---|"]
-    for name, runs in commands.items():
-        lines.append(f"| {name} | {med([r['wall'] for r in runs]):.2f} | "
-                     f"{med([r['cpu'] for r in runs]):.2f} | {max(r['rss_mb'] for r in runs):.0f} |")
+    lines += ["", "`sakuga-render plan SHOT -o FILE.json` (process start, loading, planning and "
+              "writing) and `sakuga-render render SHOT --frames 0-2 --format png --jobs 1` (the "
+              f"same, then 3 frames at 1080p), fresh processes, the median of {repeats} (peak "
+              f"RSS: the largest); target: `plan` of {PLAN_FRAMES[-2]} frames under "
+              f"{PLAN_TARGET_S:g} s quiet, i.e. in CPU seconds here:", "",
+              "| tree | frames | plan wall s | plan CPU s | plan peak RSS MB | render 0-2 wall s "
+              "| render 0-2 CPU s | render 0-2 peak RSS MB |", "|---|---|---|---|---|---|---|---|"]
+    for name in trees:
+        for n in PLAN_COMMAND_FRAMES:
+            runs, three = commands[(name, n)], renders[(name, n)]
+            lines.append(f"| {name} | {n} | {med([r['wall'] for r in runs]):.2f} | "
+                         f"{med([r['cpu'] for r in runs]):.2f} | "
+                         f"{max(r['rss_mb'] for r in runs):.0f} | "
+                         f"{med([r['wall'] for r in three]):.2f} | "
+                         f"{med([r['cpu'] for r in three]):.2f} | "
+                         f"{max(r['rss_mb'] for r in three):.0f} |")
     plot_plan_cost(cost, ROOT / "bench" / "plan_cost.png")
     return lines + [""]
 
