@@ -229,11 +229,10 @@ class Plan:
         top, layers, channels = self.row_fields()
         return top + ([("layers", layers)] if layers else []) + channels
 
-    def rows(self, first: int = 0, last: int | None = None) -> list[dict[str, Any]]:
-        """One row per frame of ``first .. last`` (default: all) as the plan JSON's
-        ``frames`` holds them (see docs/cli.md, "The plan")."""
-        last = self.n_frames - 1 if last is None else last
-        return _row_dicts(self._json_fields(), first, last + 1)
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per frame, as the plan JSON's ``frames`` holds them (see docs/cli.md,
+        "The plan")."""
+        return _row_dicts(self._json_fields(), 0, self.n_frames)
 
     def json_chunks(self) -> Iterator[str]:
         """The plan JSON (`to_json`) in pieces of at most `CHUNK_FRAMES` frames: a long shot is

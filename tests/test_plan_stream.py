@@ -42,6 +42,8 @@ def reference_rows(plan: Plan) -> list[dict]:
                 shape = c.shapes[i] if c.shapes is not None else None
                 row[c.target.label] = {"value": round(float(c.values[i]), 6),
                                        "shape": None if shape is None else shape.value}
+                if c.role == "mouth" and plan.mouth.sounds:  # a shot with a line
+                    row[c.target.label]["vowel"] = plan.mouth.sounds[i]
         rows.append(row)
     return rows
 
@@ -55,17 +57,20 @@ def reference_json(plan: Plan) -> str:
 
 def reference_csv(plan: Plan) -> str:
     labels = [c.target.label for c in plan.channels if c.role != "body"]
+    said = {c.target.label for c in plan.channels if c.role == "mouth" and plan.mouth.sounds}
     layers = [name for name, _ in plan.layer_time_maps()] if plan.layers else []
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["frame", "body_time", "drawing", "key", "exposure"]
-               + [f"{label}:{field}" for label in labels for field in ("value", "shape")]
+               + [f"{label}:{field}" for label in labels
+                  for field in ("value", "shape", *(["vowel"] if label in said else []))]
                + [f"layer:{name}:{field}" for name in layers for field in ("drawing", "exposure")])
     for row in reference_rows(plan):
         w.writerow([row["frame"], f"{row['body_time']:.6f}", row["drawing"], int(row["key"]),
                     row["exposure"]]
                    + [cell for label in labels
-                      for cell in (f"{row[label]['value']:.6f}", row[label]["shape"] or "")]
+                      for cell in (f"{row[label]['value']:.6f}", row[label]["shape"] or "",
+                                   *([row[label]["vowel"] or ""] if label in said else []))]
                    + [cell for name in layers
                       for cell in (row["layers"][name]["drawing"], row["layers"][name]["exposure"])])
     return buf.getvalue()
@@ -81,7 +86,7 @@ def awkward(plan: Plan) -> Plan:
     return replace(plan, channels=plan.channels + (odd,))
 
 
-@pytest.mark.parametrize("name", ["wave", "talk", "pan"])
+@pytest.mark.parametrize("name", ["wave", "talk", "pan", "look"])
 def test_the_plan_text_is_its_rows_laid_out_by_json_and_csv(sample_shot, name):
     plan = sample_shot(name).plan
     assert plan.to_json() == reference_json(plan)
@@ -89,6 +94,8 @@ def test_the_plan_text_is_its_rows_laid_out_by_json_and_csv(sample_shot, name):
     assert plan.rows() == reference_rows(plan)
     if name == "pan":
         assert plan.layers and "layers" in plan.rows()[0]  # the layers' fields are covered
+    if name == "look":
+        assert plan.mouth.sounds and "vowel" in plan.rows()[0]["mouth_open"]  # and the vowels
 
 
 def test_awkward_values_and_labels_are_written_as_json_and_csv_write_them(sample_shot):
