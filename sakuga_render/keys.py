@@ -494,7 +494,7 @@ def auto_keys(motion: MotionSource, body: list, n_frames: int,
               ) -> tuple[tuple[int, ...], str, tuple[FoundKey, ...], tuple[MergedKey, ...]]:
     """Keys from the motion: found keys (baked), or the merged point times (hand-keyed).
 
-    On ``n``\\ s no segment is shorter than ``n`` (see `sakuga_render.keys`):
+    On ``n``\\ s no segment is shorter than ``n`` (see `merge_key_times`):
     found keys are at least ``max(keys_min_spacing, koma)`` apart, point times
     closer than the koma are merged into one key. Segment overrides keep their
     keys.
