@@ -67,6 +67,12 @@ AREAS = {
                     "tests/test_golden.py")),
     "writers": Area(("sakuga_render/io/exr.py", "sakuga_render/io/writers.py"),
                     ("tests/test_encoders.py", "tests/test_cli.py", "tests/test_golden.py")),
+    "audio": Area(("sakuga_render/audio.py",),
+                  ("tests/test_audio.py", "tests/test_audio_cases.py", "tests/test_plan.py",
+                   "tests/test_golden.py", "tests/test_rule_edges.py")),
+    "camera": Area(("sakuga_render/camera.py", "sakuga_render/layers.py"),
+                   ("tests/test_layers.py", "tests/test_raster.py", "tests/test_review.py",
+                    "tests/test_golden.py", "tests/test_rule_edges.py")),
 }
 
 #: cosmic-ray operators that make plausible bugs (prefixes of its operator names).
