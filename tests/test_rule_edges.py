@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from sakuga_render.audio import find_speech, read_wav, speech_level
 from sakuga_render.camera import view_matrix
 from sakuga_render.errors import SettingsError
+from sakuga_render.keys import find_keys, merge_key_times
 from sakuga_render.face.eyes import (Blink, _walk, blink_open_level, eye_track, find_blinks,
                                      merge_blinks, repaint_eye)
 from sakuga_render.face.mouth import avoid_repeat, mouth_from_audio, mouth_holds
@@ -352,3 +353,36 @@ def test_a_turned_drawing_is_warped_into_the_box_of_all_its_corners(degrees):
     assert (x0, y0) == (math.floor(corners[:, 0].min()), math.floor(corners[:, 1].min()))
     assert layer.shape[:2] == (math.ceil(corners[:, 1].max()) - y0,
                                math.ceil(corners[:, 0].max()) - x0)
+
+
+# --- keys: key finding in a baked motion, and merging keyed points
+
+
+def test_a_motion_baked_on_2s_has_the_keys_of_its_smooth_motion():
+    t = np.arange(97)
+    smooth = np.sin(2 * np.pi * t / 48)
+    on2 = np.sin(2 * np.pi * (2 * (t // 2)) / 48)
+    assert [(k.frame, k.reason) for k in find_keys({"a": on2})] == \
+        [(k.frame, k.reason) for k in find_keys({"a": smooth})]
+
+
+def test_a_turn_one_frame_before_a_rest_belongs_to_the_rest():
+    x = np.concatenate([np.linspace(0, 1, 21), np.full(20, 0.5), np.linspace(0.5, 0, 20)])
+    assert [(k.frame, k.reason) for k in find_keys({"a": x})] == \
+        [(0, "start"), (21, "a comes to rest"), (41, "a starts to move"), (60, "end")]
+
+
+def test_a_reversal_on_the_frame_before_the_last_is_a_key():
+    y = np.concatenate([np.linspace(0, 1, 19), [0.5]])
+    assert [(k.frame, k.reason) for k in find_keys({"a": y}, min_spacing=1)] == \
+        [(0, "start"), (18, "a reverses"), (19, "end")]
+
+
+def test_significance_holds_in_a_shot_longer_than_256_frames():
+    n = 400
+    t = np.arange(n, dtype=float)
+    head = t / n
+    arm = np.where(t <= 201, t, 402 - t)  # turns at 201
+    keys = merge_key_times({"head": [0, 200, n - 1], "arm": [0, 201, n - 1]}, n, 3,
+                           curves={"head": head, "arm": arm})
+    assert [k.frame for k in keys] == [0, 201, n - 1]
