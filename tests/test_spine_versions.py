@@ -34,7 +34,7 @@ TOLERANCE_PX = 1e-4
 
 RUNTIMES = {(3, 7): "spine-ts 3.7", (4, 0): "@esotericsoftware/spine-core@4.0.31",
             (4, 3): "@esotericsoftware/spine-core@4.3.13"}
-RIGS_43 = ("ik43", "transform43", "path43", "mesh43", "mapping43", "physics43")
+RIGS_43 = ("ik43", "transform43", "path43", "mesh43", "mapping43", "physics43", "shear43")
 
 
 @pytest.mark.parametrize("name, version", [("path37", (3, 7)), ("ik37", (3, 7)),
@@ -383,6 +383,32 @@ def test_43_physics_is_drawn_between_its_steps():
     old = load_spine(skel, atlas=FIX / "versions.atlas", canvas_size=(64, 64), origin=(0, 0))
     res = compare_animation(old, ref["animations"]["move"], "physics43", "move")
     assert res.bone_err > 1.0
+
+
+def test_43_bones_get_their_local_values_back_whole():
+    """A 4.3 bone a constraint turned gets local values that give its world transform back
+    whole (spine-core 4.3's updateLocalTransform); 4.2's way (scaleY times the shear's cosine)
+    puts ``shear43``'s physics bones 2 px off once the parent's physics moves them."""
+    from sakuga_render.spine.constraints import _Skeleton
+    from sakuga_render.spine.bones import BoneLocal
+    parent = BoneLocal(0, 0, 25, 1.6, 0.6, 0, 0, "normal")
+    for mode in ("normal", "onlyTranslation", "noRotationOrReflection", "noScale",
+                 "noScaleOrReflection"):
+        child = BoneLocal(10, 4, -40, 1.3, 0.8, 12, 8, mode)
+        sk = _Skeleton([-1, 0], [0, 50], [parent, child], exact_locals=True)
+        sk.update(0, *sk.applied[0])
+        sk.update(1, *sk.applied[1])
+        before = list(sk.world[1])
+        sk.update_applied(1)
+        sk.update(1, *sk.applied[1])
+        assert max(abs(p - q) for p, q in zip(before, sk.world[1])) < 1e-9, mode
+    ref = json.loads((FIX / "reference" / "shear43_runtime.json").read_text())
+    imp = load_spine(FIX / "shear43.json", atlas=FIX / "versions.atlas", canvas_size=(64, 64),
+                     origin=(0, 0))
+    from dataclasses import replace
+    old = replace(imp.rig, version=(4, 2))
+    res = compare_animation(replace(imp, rig=old), ref["animations"]["move"], "shear43", "move")
+    assert res.vertex_err > 1.0
 
 
 def test_43_key_defaults_differ_from_42():

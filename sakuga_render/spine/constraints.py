@@ -170,7 +170,8 @@ class _Skeleton:
     """Mutable bone state while one pose is solved: applied values and world transforms."""
 
     def __init__(self, parents: Sequence[int], lengths: Sequence[float],
-                 locals_: Sequence[BoneLocal]):
+                 locals_: Sequence[BoneLocal], exact_locals: bool = False):
+        self.exact_locals = exact_locals  # Spine 4.3's updateLocalTransform (`_local_43`)
         self.parents = parents
         self.lengths = lengths
         self.inherit = [b.inherit for b in locals_]
@@ -189,7 +190,13 @@ class _Skeleton:
                                                        self.inherit[i]), parent))
 
     def update_applied(self, i: int) -> None:
-        """Applied values that give bone ``i``'s (changed) world transform back."""
+        """Applied values that give bone ``i``'s (changed) world transform back: as spine-core
+        4.2 computes them (``updateAppliedTransform``: no shearX, and a sheared bone's scaleY
+        is its axis's length times the shear's cosine, so a sheared world transform does not
+        come back whole), or with `exact_locals` as 4.3 does (`_local_43`: it does)."""
+        if self.exact_locals:
+            self._local_43(i)
+            return
         a, b, c, d, wx, wy = self.world[i]
         p = self.parents[i]
         if p < 0:
@@ -236,6 +243,45 @@ class _Skeleton:
         else:
             self.applied[i] = [ax, ay, 90 - math.atan2(rd, rb) * RAD_DEG, 0.0,
                                math.sqrt(rb * rb + rd * rd), 0.0, 0.0]
+
+    def _local_43(self, i: int) -> None:
+        """spine-core 4.3's ``BonePose.updateLocalTransform`` (skeleton scale 1): the local
+        values of bone ``i`` that give its world transform back whole."""
+        a, b, c, d, wx, wy = self.world[i]
+        p = self.parents[i]
+        ap = self.applied[i]
+        if p < 0:
+            ap[0], ap[1] = wx, wy
+            _set5(ap, a, b, c, d, 0.0)
+            return
+        pa, pb, pc, pd, pwx, pwy = self.world[p]
+        pad = pa * pd - pb * pc
+        pid = _div(1.0, pad)
+        ia, ib, ic, id_ = pd * pid, pb * pid, pc * pid, pa * pid
+        dx, dy = wx - pwx, wy - pwy
+        ap[0], ap[1] = dx * ia - dy * ib, dy * id_ - dx * ic
+        mode = self.inherit[i]
+        if mode == "normal":
+            _set5(ap, ia * a - ib * c, ia * b - ib * d, id_ * c - ic * a, id_ * d - ic * b, 0.0)
+        elif mode == "onlyTranslation":
+            _set5(ap, a, b, c, d, 0.0)
+        elif mode == "noRotationOrReflection":
+            s, det = _div(1.0, pa * pa + pc * pc), _div(1.0, abs(pad))
+            _set5(ap, (pa * a + pc * c) * s, (pa * b + pc * d) * s, (pa * c - pc * a) * det,
+                  (pa * d - pc * b) * det, math.atan2(pc, pa) * RAD_DEG)
+        else:  # noScale, noScaleOrReflection
+            tx, ty = pd * a - pb * c, pa * c - pc * a
+            if pad < 0:
+                tx, ty = -tx, -ty
+            r = math.atan2(ty, tx) * RAD_DEG
+            ap[2] = r
+            cos, sin = math.cos(r * DEG_RAD), math.sin(r * DEG_RAD)
+            za, zc = pa * cos + pb * sin, pc * cos + pd * sin
+            s = _div(1.0, math.sqrt(za * za + zc * zc))
+            za, zc = za * s, zc * s
+            si = -1.0 if mode == "noScale" and pad < 0 else 1.0
+            _set4(ap, za * a + zc * c, za * b + zc * d, (za * c - zc * a) * si,
+                  (za * d - zc * b) * si)
 
     # -- IK ---------------------------------------------------------------------------------
     def ik1(self, i: int, tx_w: float, ty_w: float, compress: bool, stretch: bool,
@@ -596,6 +642,52 @@ def _axis_scale(relative: bool, target: float, a: float, c: float, offset: float
     return s
 
 
+_EPSILON2 = 0.00001 * 0.00001
+
+
+def _wrap_180(v: float) -> float:
+    return v - 360 if v > 180 else v + 360 if v <= -180 else v
+
+
+def _set4(ap: list[float], ra: float, rb: float, rc: float, rd: float) -> None:
+    """spine-core 4.3's ``BonePose.set4``: shearX, scaleX, scaleY, shearY of ``ap`` (applied
+    ``[x, y, rotation, scaleX, scaleY, shearX, shearY]``) from a local matrix, rotation kept."""
+    x, y = ra * ra + rc * rc, rb * rb + rd * rd
+    ap[5], ap[3] = (math.atan2(rc, ra) * RAD_DEG, math.sqrt(x)) if x > _EPSILON2 else (0.0, 0.0)
+    ap[4] = math.sqrt(y)
+    if y > _EPSILON2:
+        shy = math.atan2(rd, rb) * RAD_DEG
+        if ra * rd - rb * rc < 0:
+            ap[4], shy = -ap[4], shy + 90
+        else:
+            shy -= 90
+        ap[6] = _wrap_180(shy)
+    else:
+        ap[6] = 0.0
+
+
+def _set5(ap: list[float], ra: float, rb: float, rc: float, rd: float, ro: float) -> None:
+    """spine-core 4.3's ``BonePose.set5``: rotation (plus ``ro``), scales and shearY of ``ap``
+    from a local matrix, no shearX."""
+    ap[5] = 0.0
+    x, y = ra * ra + rc * rc, rb * rb + rd * rd
+    if x > _EPSILON2:
+        r = math.atan2(rc, ra) * RAD_DEG
+        ap[2], ap[3], ap[4] = r + ro, math.sqrt(x), math.sqrt(y)
+        if y > _EPSILON2:
+            shy = math.atan2(rd, rb) * RAD_DEG
+            if ra * rd - rb * rc < 0:
+                ap[4], shy = -ap[4], shy + 90 - r
+            else:
+                shy -= 90 + r
+            ap[6] = _wrap_180(shy)
+        else:
+            ap[6] = 0.0
+    else:
+        ap[3], ap[4], ap[6] = 0.0, math.sqrt(y), 0.0
+        ap[2] = (math.atan2(rd, rb) * RAD_DEG - 90 + ro) if y > _EPSILON2 else ro
+
+
 def _div(a: float, b: float) -> float:
     """``a / b`` with JavaScript's rules for zero (the runtimes do not stop there)."""
     if b != 0:
@@ -619,16 +711,19 @@ def solve(parents: Sequence[int], lengths: Sequence[float], locals_: Sequence[Bo
           transform_values: Sequence[Sequence[float]], paths: Sequence[PathData] = (),
           path_values: Sequence[Sequence[float]] = (),
           path_shapes: Sequence[tuple[PathShape, int] | None] = (),
-          on_physics: Callable[[_Skeleton, int], None] | None = None) -> list[World]:
+          on_physics: Callable[[_Skeleton, int], None] | None = None,
+          exact_locals: bool = False) -> list[World]:
     """Every bone's world transform, walking ``cache`` (see `update_cache`).
 
     ``ik_values[j]`` are constraint ``j``'s `IK_VALUES` this frame,
     ``transform_values[j]`` its `TRANSFORM_VALUES`; ``on_physics(skeleton, j)``
     applies physics constraint ``j`` (`physics.PhysicsTrack`; None: no physics).
-    Bones not in the cache (inactive) keep an identity transform.
+    Bones not in the cache (inactive) keep an identity transform. ``exact_locals``: a bone a
+    constraint moved gets its local values back as Spine 4.3 computes them
+    (`_Skeleton.update_applied`).
     """
     with np.errstate(all="ignore"):  # degenerate bones give inf/nan, as in the runtimes
-        return _solve(_Skeleton(parents, lengths, locals_), cache, iks, ik_values, transforms,
+        return _solve(_Skeleton(parents, lengths, locals_, exact_locals), cache, iks, ik_values, transforms,
                       transform_values, paths, path_values, path_shapes, on_physics)
 
 

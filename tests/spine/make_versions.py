@@ -24,7 +24,9 @@ with reference poses from the official runtime of that version.
     ``scaleY: "uniform"``, a linked mesh's ``source``), posed by spine-core
     4.3.13; ``mapping43`` adds what only 4.3's transform constraints do (one
     property mapped to another, scaled and offset; clamped values; a local
-    source with world targets and the other way round).
+    source with world targets and the other way round); ``shear43``: physics
+    turning bones under an unevenly scaled parent, updated before the physics
+    moving that parent.
 
 Both use the loose images of ``tests/spine/images`` through ``versions.atlas``
 (one page per image, the 3.x atlas syntax every runtime reads), which this
@@ -162,10 +164,41 @@ def mapping43_doc() -> dict:
     return doc
 
 
+def shear43_doc() -> dict:
+    """Spine 4.3 physics turning bones under a parent scaled unevenly (so the turned bones'
+    world transforms are sheared against it), updated before the physics that moves that
+    parent: the bones get their local values back as 4.3 computes them (exactly)."""
+    bones = [{"name": "root"},
+             {"name": "base", "parent": "root", "y": 30, "rotation": 25, "scaleX": 1.6,
+              "scaleY": 0.6},
+             {"name": "arm", "parent": "base", "x": 10, "y": 4, "rotation": -40, "length": 50},
+             {"name": "hand", "parent": "arm", "x": 50, "rotation": 30, "length": 40,
+              "shearY": 8}]
+    slots = [{"name": n, "bone": n, "attachment": "arm_upper"} for n in ("arm", "hand")]
+    skin = {"name": "default", "attachments": {n: {"arm_upper": {"x": 22, "width": 56,
+                                                                 "height": 18}}
+                                               for n in ("arm", "hand")}}
+    constraints = [
+        {"type": "physics", "name": "arm", "bone": "arm", "rotate": 1, "inertia": 0.6,
+         "strength": 80, "damping": 0.7},
+        {"type": "physics", "name": "hand", "bone": "hand", "rotate": 0.8, "scaleX": 0.5,
+         "damping": 0.9},
+        {"type": "physics", "name": "base", "bone": "base", "x": 1, "y": 1, "strength": 60}]
+    anim = {"bones": {"base": {"translate": [{"time": 0, "x": 0, "y": 0},
+                                             {"time": 0.5, "x": 90, "y": -40},
+                                             {"time": 1.2, "x": -60, "y": 30},
+                                             {"time": 2, "x": 0, "y": 0}],
+                               "rotate": [{"time": 0, "value": 0}, {"time": 1, "value": 35},
+                                          {"time": 2, "value": 0}]}}}
+    return {"skeleton": {"hash": "shear43", "spine": "4.3.00", "images": "./images/"},
+            "bones": bones, "slots": slots, "constraints": constraints, "skins": [skin],
+            "animations": {"move": anim}}
+
+
 RIGS = {"path37": (path37_doc, "3.7"), "ik37": (ik37_doc, "3.7"),
         "deform40": (deform40_doc, "4.0"),
         **{f"{n}43": (_as43(n), "4.3") for n in ("ik", "transform", "path", "mesh", "physics")},
-        "mapping43": (mapping43_doc, "4.3")}
+        "mapping43": (mapping43_doc, "4.3"), "shear43": (shear43_doc, "4.3")}
 
 
 def _png_size(path: Path) -> tuple[int, int]:

@@ -299,7 +299,7 @@ class SpineRig:
         return solve([b.parent_index for b in self.bones], [b.length for b in self.bones],
                      locals_, self.cache, self.iks, ik_values, self.transforms, tc_values,
                      self.paths, pc_values, [self._path_shape(c, values) for c in self.paths],
-                     on_physics)
+                     on_physics, exact_locals=self.version >= (4, 3))
 
     def _path_shape(self, c: PathData, values: Mapping[Target, float]
                     ) -> tuple[PathShape, int] | None:

@@ -35,7 +35,8 @@ stated here once:
           defaults to 1 (was its ``mixScaleX``); physics drawn between its
           last two steps, its ``scaleY`` mode, ``inertia`` and ``damping``
           defaulting to 0.5 and 0.85 (were 1), a physics ``mix`` key to 1
-          (was 0)
+          (was 0); a bone a constraint moved gets its local values back
+          whole (`sakuga_render.spine.constraints`, ``exact_locals``)
 ========  ===============================================================
 
 4.3's transform constraints (any property mapped to any other, scaled,
