@@ -39,7 +39,9 @@ class MouthSettings:
     the minimum hold allows, so the whole face changes on the same frames;
     ``"speech"`` every ``koma`` frames from each speech range's first frame.
     ``line`` (a line of dialogue, Japanese or English; ``language`` ``auto``,
-    ``ja`` or ``en``) times the shapes to its vowels (`sakuga_render.face.vowels`).
+    ``ja`` or ``en``) times the shapes to its vowels (`sakuga_render.face.vowels`);
+    ``phones`` takes the vowels from the ``audio`` itself instead (offline phone
+    recognition, `sakuga_render.face.phones`).
     """
 
     koma: int = 3
@@ -52,6 +54,7 @@ class MouthSettings:
     phase: str = "body"
     line: str | None = None
     language: str = "auto"
+    phones: bool = False
 
 
 @dataclass(frozen=True)
@@ -137,7 +140,7 @@ class SakugaSettings(SegmentTiming):
                       "audio_offset": self.mouth.audio_offset,
                       "audio_thresholds": self.mouth.audio_thresholds.to_json(),
                       "phase": self.mouth.phase, "line": self.mouth.line,
-                      "language": self.mouth.language},
+                      "language": self.mouth.language, "phones": self.mouth.phones},
             "eyes": {"r_mid": self.eyes.r_mid, "tolerance": self.eyes.tolerance},
             "gaze": self.gaze.to_json(), "brows": self.brows.to_json(),
             "seed": self.seed, "smooth": self.smooth,
@@ -277,9 +280,17 @@ def read_settings(sn: Node) -> SakugaSettings:
                 "is empty; give the words the mouth says (kana, kanji or English), or null",
                 SettingsError)
         language = one_of(mn, "language", list(checks.MOUTH_LANGUAGES), "auto")
+        phones = mn.get("phones", "boolean", False)
+        if phones and audio is None:
+            raise Node(phones, mn.file, mn.child_path("phones")).error(
+                "is true but the mouth has no audio; the vowels are recognised in the "
+                "dialogue: give mouth.audio (a WAV), or set phones to false", SettingsError)
+        if phones and line is not None:
+            raise mn.error("has both a line and phones; the vowels come from one of them: "
+                           "remove one", SettingsError)
         mouth = MouthSettings(_koma(mn, "koma", 3), _ratio(mn, "r_mid", 0.5),
                               _ratio(mn, "tolerance", 0.05), cues, audio, offset, thresholds,
-                              phase, line, language)
+                              phase, line, language, phones)
         mn.finish()
     eyes = EyeSettings()
     en = sn.node("eyes", "object", None)

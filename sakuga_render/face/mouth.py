@@ -50,6 +50,7 @@ from ..shapes import Shape, check_curve, check_fraction, check_levels, levels
 from ..shot import SakugaSettings
 from ..keys import turning_points
 from ..timing import TimeMap
+from .phones import heard_sounds, recognise_phones
 from .vowels import VOWEL_SHAPES, syllables_of
 
 __all__ = [
@@ -79,6 +80,8 @@ __all__ = [
     "Syllable",
     "syllable_times",
     "vowel_holds",
+    "heard_holds",
+    "heard_syllables",
     "MouthPlan",
     "plan_mouth",
 ]
@@ -850,6 +853,25 @@ def syllable_times(syllables: Sequence[tuple[str, str]], ranges: Sequence[tuple[
     return tuple(out)
 
 
+def heard_syllables(heard: Sequence[tuple[str, str] | None]) -> tuple[Syllable, ...]:
+    """Where each heard sound is (``heard``: per frame ``(phone, sound)`` or None): one
+    `Syllable` per run of frames hearing the same phone and sound.
+
+    >>> [(y.text, y.sound, y.first, y.last)
+    ...  for y in heard_syllables([None, ("AY", "a"), ("AY", "a"), ("AY", "i"), None])]
+    [('AY', 'a', 1, 2), ('AY', 'i', 3, 3)]
+    """
+    out: list[Syllable] = []
+    for f, x in enumerate(heard):
+        if x is None:
+            continue
+        if out and out[-1].last == f - 1 and (out[-1].text, out[-1].sound) == x:
+            out[-1] = Syllable(x[0], x[1], out[-1].first, f)
+        else:
+            out.append(Syllable(x[0], x[1], f, f))
+    return tuple(out)
+
+
 def vowel_holds(n_frames: int, ranges: Sequence[tuple[int, int]], sounds: Sequence[str],
                 n_mouth: int = 3, *, body_starts: Sequence[int] | None = None,
                 shouts: Sequence[tuple[int, int]] = ()
@@ -866,7 +888,47 @@ def vowel_holds(n_frames: int, ranges: Sequence[tuple[int, int]], sounds: Sequen
     (['a', 'i', 'u', 'o', None], ['open', 'mid', 'closed', 'open', 'closed'])
     """
     per_range = spread_sounds(sounds, ranges)
+
+    def sound_of(r: int, middle: float, a: int, b: int) -> str:
+        mine = per_range[r]
+        return mine[_sound_index(middle, *ranges[r], len(mine))] if mine else "n"
+
     holds = mouth_holds(n_frames, ranges, n_mouth, body_starts=body_starts)
+    return (holds, *_say(holds, ranges, shouts, sound_of))
+
+
+def heard_holds(n_frames: int, ranges: Sequence[tuple[int, int]], heard: Sequence[str | None],
+                n_mouth: int = 3, *, body_starts: Sequence[int] | None = None,
+                shouts: Sequence[tuple[int, int]] = ()
+                ) -> tuple[list[MouthHold], list[Shape], list[str | None]]:
+    """The mouth saying what is heard (``heard``: per frame a sound or None,
+    `sakuga_render.face.phones.heard_sounds`): as :func:`vowel_holds`, each speech hold
+    showing the sound heard on its middle frame (the middle of its speech frames, a half
+    rounded up); where nothing is heard there, the sound heard most often on its speech
+    frames (the earliest of a tie), else on its speech range (the voice is there: the
+    recogniser missed it), else closed (``n``).
+
+    >>> holds, shapes, said = heard_holds(12, [(2, 9)], [None] * 3 + list("aaai") + [None] * 5)
+    >>> said, [s.value for s in shapes]
+    (['a', 'i', 'a', None], ['open', 'mid', 'open', 'closed'])
+    """
+    def most_heard(a: int, b: int) -> str | None:
+        seen = [x for x in heard[a:b + 1] if x is not None]
+        return max(seen, key=lambda x: (seen.count(x), -seen.index(x))) if seen else None
+
+    def sound_of(r: int, middle: float, a: int, b: int) -> str:
+        f = min(max(int(np.floor(middle + 0.5)), a), b)
+        return heard[f] or most_heard(a, b) or most_heard(*ranges[r]) or "n"
+
+    holds = mouth_holds(n_frames, ranges, n_mouth, body_starts=body_starts)
+    return (holds, *_say(holds, ranges, shouts, sound_of))
+
+
+def _say(holds: Sequence[MouthHold], ranges: Sequence[tuple[int, int]],
+         shouts: Sequence[tuple[int, int]], sound_of) -> tuple[list[Shape], list[str | None]]:
+    """The shapes and sounds of the holds of a mouth that says sounds (:func:`vowel_holds`):
+    ``sound_of(range_index, middle, first, last)`` is the sound of a speech hold whose speech
+    frames are ``first..last`` (``middle`` their middle)."""
     shapes: list[Shape] = []
     said: list[str | None] = []
     previous = Shape.CLOSED
@@ -878,15 +940,14 @@ def vowel_holds(n_frames: int, ranges: Sequence[tuple[int, int]], sounds: Sequen
             shape = pause_shape(previous)
         else:
             s, e = ranges[h.range_index]
-            mine = per_range[h.range_index]
             a, b = max(h.first, s), min(h.last, e)
             middle = (a + b) / 2 if b >= a else (h.first + h.last) / 2
-            sound = mine[_sound_index(middle, s, e, len(mine))] if mine else "n"
+            sound = sound_of(h.range_index, middle, *((a, b) if b >= a else (s, e)))
             shape = Shape.OPEN if _in_shout(h, shouts) else VOWEL_SHAPES[sound]
         shapes.append(shape)
         said.append(sound)
         previous = shape
-    return holds, shapes, said
+    return shapes, said
 
 
 # ---------------------------------------------------------------------------
@@ -950,6 +1011,14 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
             line = [sound for _, sound in said_line]
         except SettingsError as exc:
             raise SettingsError(f"sakuga.mouth.line: {exc.detail}", file=settings_file) from None
+    heard: list[tuple[str, str] | None] | None = None
+    if settings.mouth.phones and audio is not None and dialogue is not None:
+        try:
+            heard = heard_sounds(recognise_phones(dialogue), n, settings.mouth.audio_offset)
+        except SettingsError as exc:
+            raise SettingsError(f"sakuga.mouth.phones: {exc.detail}", file=settings_file) from None
+        timed = heard_syllables(heard)
+        line = [y.sound for y in timed]
     shouts = shout_runs(audio) if audio is not None else []
     said_per_frame: list[str | None] = []
     channels: list[ChannelPlan] = []
@@ -983,11 +1052,16 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
             ranges = tuple((r.first, r.last) for r in found_speech)
             rules = tuple((r.first, r.last, r.rule) for r in found_speech + held)
         if line is not None:
-            holds, hold_shapes, said = vowel_holds(n, ranges, line, settings.mouth.koma,
-                                                   body_starts=body_starts, shouts=shouts)
+            if heard is not None:
+                holds, hold_shapes, said = heard_holds(
+                    n, ranges, [x and x[1] for x in heard], settings.mouth.koma,
+                    body_starts=body_starts, shouts=shouts)
+            else:
+                holds, hold_shapes, said = vowel_holds(n, ranges, line, settings.mouth.koma,
+                                                       body_starts=body_starts, shouts=shouts)
+                timed = syllable_times(said_line, ranges)
             shapes = tuple(holds_track(n, holds, hold_shapes))
             said_per_frame = [None] * n
-            timed = syllable_times(said_line, ranges)
             for h, sound in zip(holds, said):
                 said_per_frame[h.first:h.last + 1] = [sound] * (h.last - h.first + 1)
         elif audio is None:
