@@ -370,3 +370,14 @@ def test_the_timesheet_has_vowel_gaze_and_brow_columns(look_shot, tmp_path):
     _, _, tracks = read_xdts(to_xdts(plan))
     assert tracks["vowels"] == [v for v in plan.mouth.sounds]
     assert tracks["brows"] == cells["brows"]
+
+
+@pytest.mark.parametrize("koma", [2, 3])
+def test_a_blink_is_near_a_dart_within_six_frames_of_its_window(koma):
+    from sakuga_render.face.eyes import Blink
+    from sakuga_render.face.gaze import _near
+    b = Blink.from_runs(28, 30, 31, 34, 100)  # its window: 28 .. 33
+    assert (b.closing_start, b.end) == (28, 33)
+    # within 6 frames before its closing or after its end: near (no blink of its own)
+    assert _near(22, [b], koma) and _near(39, [b], koma)
+    assert not _near(21, [b], koma) and not _near(40, [b], koma)
