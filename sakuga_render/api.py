@@ -37,7 +37,7 @@ Progress = Callable[[int], None]
 
 __all__ = ["OpenShot", "open_shot", "plan_for", "dialogue_of", "smooth_plan", "render_shot",
            "write_graphs", "write_sheet", "write_movie", "write_timesheet", "levels_by_default",
-           "write_review_page", "write_sample"]
+           "notes_file", "read_notes", "write_review_page", "write_sample"]
 
 
 @dataclass(frozen=True)
@@ -173,8 +173,10 @@ def write_movie(shot: OpenShot, path: str | Path, *, scale: float = 0.5, burn_in
 
 def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
                     cut: str = "1", scene: str = "1", levels: bool = False,
-                    mark_keys: bool = True) -> Path:
+                    mark_keys: bool = True, notes: list | None = None) -> Path:
     """The XDTS or CSV exposure sheet; with ``levels``, an XDTS with its drawing levels.
+
+    ``notes``: review notes for the CSV's ``note`` column (`read_notes`; an XDTS has no memo).
 
     ``levels``: write one drawing folder per track beside the XDTS
     (`sakuga_render.review.xdts_levels`; off by default here, as they cost a
@@ -211,7 +213,7 @@ def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
         check_level_folders(path, names)
         tracks = write_levels(rig, shot.plan, path).tracks
     written = write(shot.plan, path, fmt, cut=cut, scene=scene, tracks=tracks,
-                    mark_keys=mark_keys)
+                    mark_keys=mark_keys, notes=notes)
     remove_levels(stale)
     return written
 
@@ -226,6 +228,22 @@ def shot_file_of(shot: OpenShot) -> Path | None:
     return shot.path if shot.opened.format == "shot" else None
 
 
+def notes_file(shot: OpenShot) -> Path:
+    """The shot's review notes, ``NAME.notes.json`` beside its shot file
+    (`sakuga_render.review.notes.notes_path`)."""
+    from .review.notes import notes_path
+
+    return notes_path(shot_file_of(shot), shot.name, shot.opened.inputs)
+
+
+def read_notes(shot: OpenShot):
+    """The shot's review notes (`notes_file`; none when it does not exist), checked against the
+    shot's frames: a bad file is a one-line `SakugaError`."""
+    from .review.notes import read_notes as read
+
+    return read(notes_file(shot), shot.name, shot.plan.n_frames)
+
+
 def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5,
                       command_inputs: Sequence[str] | None = None,
                       progress: Progress | None = None):
@@ -234,13 +252,14 @@ def write_review_page(shot: OpenShot, folder: str | Path, *, scale: float = 0.5,
 
     ``command_inputs``: the inputs as the user typed them, for the command the
     page shows to save a choice (default: the shot file's path)."""
-    from .review.page import decision_data, write_page
+    from .review.page import decision_data, notes_data, write_page
 
     shot_file = shot_file_of(shot)
     inputs = list(command_inputs) if command_inputs is not None else [str(shot_file or shot.source)]
+    notes = notes_data(notes_file(shot), read_notes(shot))  # a bad notes file stops here
     return write_page(folder, shot.name, shot.renderable_rig(), shot.plan, smooth_plan(shot),
                       scale=scale, decision=decision_data(shot_file, inputs, shot.settings),
-                      progress=progress)
+                      notes=notes, progress=progress)
 
 
 def write_sample(dest: str | Path, *, force: bool = False):

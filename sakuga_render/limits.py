@@ -45,3 +45,8 @@ MAX_MESH_TRIANGLES = 100_000
 MAX_PHYSICS_STEPS_PER_FRAME = 100
 #: Images of one Spine sequence attachment (``sequence.count``).
 MAX_SEQUENCE_IMAGES = 10_000
+#: Notes of one shot (``NAME.notes.json``): a director's notes on frames and ranges. With
+#: `MAX_NOTE_CHARS` the whole list stays under the review server's `MAX_REQUEST_BYTES`.
+MAX_NOTES = 500
+#: Characters of one note's text.
+MAX_NOTE_CHARS = 1000

@@ -598,8 +598,7 @@ def test_pan_column_of_a_camera_move(browser, tmp_path):
     b.navigate((tmp_path / "page" / "index.html").as_uri())
     b.wait_for("document.body.dataset.ready === '1'")
     heads = b.evaluate("Array.from(document.querySelectorAll('#xsheet th')).map(t => t.textContent)")
-    assert heads == ["sec+fr", "body", "hair", "camera", "PAN", "mouth", "eyes"] or \
-        heads[-1] == "PAN"
+    assert heads[-2:] == ["PAN", "note"] and "PAN" not in heads[:-2]
     cells = b.evaluate("Array.from(document.querySelectorAll('#xsheet tbody td.pan'))"
                        ".map(td => [td.textContent, td.classList.contains('hold')])")
     n = shot.plan.n_frames

@@ -1,4 +1,4 @@
-"""The review commands: ``graphs``, ``sheet``, ``movie``, ``timesheet`` and ``review``.
+"""The review commands: ``graphs``, ``sheet``, ``movie``, ``timesheet``, ``review``, ``notes``.
 
 ``add_commands(sub)`` adds the four sub-commands to the ``sakuga-render``
 sub-parser and returns ``{"graphs": fn, ...}``; each ``fn(args)`` returns the
@@ -20,7 +20,8 @@ from ..errors import OutputError
 from .common import (EPILOG, Progress, add_command, add_input_flags, add_output_flag, add_quiet_flag,
                      check_output_not_input, open_from_args, shot_input_files)
 
-__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet", "cmd_review"]
+__all__ = ["add_commands", "cmd_graphs", "cmd_sheet", "cmd_movie", "cmd_timesheet", "cmd_review",
+           "cmd_notes"]
 
 
 def _say(args, text: str) -> None:
@@ -129,13 +130,14 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
                           "drawing numbers per frame); write NAME.xdts, or drop --levels",
                           file=out.text)
     shot = open_from_args(args, renderable=bool(args.levels))
+    notes = api.read_notes(shot)  # a bad notes file stops here, before anything is written
     default = f"{shot.name}.xdts" if fmt == "xdts" else f"{shot.name}.exposure.csv"
     check_output_not_input(out.file(default), shot)
     path = out.make_folder(default)
     with_levels = args.levels if args.levels is not None else api.levels_by_default(shot, fmt)
     earlier = level_summary(path) if not with_levels and fmt == "xdts" else ""
     api.write_timesheet(shot, path, args.format, cut=args.cut, scene=args.scene,
-                        levels=with_levels, mark_keys=args.key_marks)
+                        levels=with_levels, mark_keys=args.key_marks, notes=notes)
     tracks = sheet_tracks(shot.plan)
     levels = level_summary(path) if with_levels else ""
     _say(args, f"wrote {path} ({shot.plan.n_frames} frames; tracks: "
@@ -143,8 +145,15 @@ def cmd_timesheet(args: argparse.Namespace) -> int:
          + (f"; {levels}" if levels else "")
          + ("; drawing levels are XDTS only: the CSV lists each track's drawing numbers"
             if fmt == "csv" and args.levels is None else "")
-         + (f"; removed its earlier {earlier}" if earlier else ""))
+         + (f"; removed its earlier {earlier}" if earlier else "")
+         + (_notes_said(notes, fmt, api.notes_file(shot)) if notes else ""))
     return 0
+
+
+def _notes_said(notes: list, fmt: str, path: Path) -> str:
+    n = f"{len(notes)} note{'s' if len(notes) != 1 else ''} of {path}"
+    return (f"; {n} in its note column" if fmt == "csv" else
+            f"; {n} not in it (XDTS has no memo field; a .csv timesheet has a note column)")
 
 
 def cmd_review(args: argparse.Namespace) -> int:
@@ -182,7 +191,8 @@ def cmd_review(args: argparse.Namespace) -> int:
         origin = "--keys" if args.keys is not None else (str(shot.path) if shot.path else None)
         session = LiveSession(folder, shot.name, rig, shot.motion, shot.settings,
                               scale=args.scale, settings_file=origin,
-                              shot_file=api.shot_file_of(shot))
+                              shot_file=api.shot_file_of(shot), notes_file=api.notes_file(shot),
+                              notes=api.read_notes(shot))
         serve(session, args.port, quiet=args.quiet, hosts=hosts,
               ready=lambda url: print(f"serving {url} (127.0.0.1 only; Ctrl-C stops)", flush=True))
     return 0
@@ -201,6 +211,44 @@ def _save_to_shot(args: argparse.Namespace) -> int:
         raise OutputError("--save writes into a .shot.json, and the inputs are "
                           f"{shot.opened.format}; write a shot file that names them")
     _say(args, save_decision(shot_file, shot.settings).line())
+    return 0
+
+
+def cmd_notes(args: argparse.Namespace) -> int:
+    """``sakuga-render notes``: list the shot's review notes, add one, or remove one."""
+    from ..review.notes import Note, parse_frames, parse_notes, write_notes
+    from ..review.page import seconds_frames
+
+    if args.add is not None and args.remove is not None:
+        raise OutputError("--add and --remove: give one of them (run notes again for the other)")
+    shot = open_from_args(args)
+    path = api.notes_file(shot)
+    notes = api.read_notes(shot)
+    n = shot.plan.n_frames
+    if args.add is not None:
+        first, last = parse_frames(args.add[0], n)
+        notes = parse_notes([*(x.to_json() for x in notes),
+                             Note(first, last, args.add[1]).to_json()], n, where="--add")
+        write_notes(path, shot.name, notes)
+        _say(args, f"added a note on {Note(first, last, '').frames_label()}; "
+             f"{len(notes)} in {path}")
+    elif args.remove is not None:
+        if not 1 <= args.remove <= len(notes):
+            raise OutputError(f"--remove {args.remove}: {path} has "
+                              + (f"notes 1-{len(notes)}" if notes else "no notes")
+                              + "; run notes without --remove to see them")
+        gone = notes.pop(args.remove - 1)
+        write_notes(path, shot.name, notes)
+        _say(args, f"removed note {args.remove} ({gone.frames_label()}: {gone.text}); "
+             f"{len(notes)} left in {path}")
+    else:
+        if not notes:
+            print(f"no notes ({path} does not exist or is empty); add one with "
+                  "--add FRAMES TEXT or in the review page")
+        for i, note in enumerate(notes, 1):
+            labels = (seconds_frames(note.first) if note.first == note.last
+                      else f"{seconds_frames(note.first)}-{seconds_frames(note.last)}")
+            print(f"{i}. {note.frames_label()} ({labels}): {note.text}")
     return 0
 
 
@@ -336,5 +384,21 @@ def add_commands(sub: Any) -> dict[str, Callable[[argparse.Namespace], int]]:
                    "localhost and [::1] with --port are answered; the server listens on "
                    "127.0.0.1 either way")
     add_quiet_flag(o)
+
+    p = add_command(sub, "notes", cmd_notes, (add_input_flags,), epilog=EPILOG,
+                    help="the shot's review notes (NAME.notes.json beside the shot): list, add, "
+                    "remove",
+                    example='sakuga-render notes hana/wave.shot.json --add 12-20 "hold the key '
+                    'longer"',
+                    description="List the review notes of a shot, the notes a director keeps "
+                    "on frames and frame ranges in the review page (NAME.notes.json beside the "
+                    "shot file), numbered; --add or --remove one. The review page shows them on "
+                    "the sheet and the timeline; a CSV timesheet carries them in its note "
+                    "column.")
+    o = p.add_argument_group("notes")
+    o.add_argument("--add", nargs=2, metavar=("FRAMES", "TEXT"),
+                   help="add a note on FRAMES (a frame, 12, or a range, 12-20) saying TEXT")
+    o.add_argument("--remove", type=int, metavar="N", help="remove note N of the list")
+    add_quiet_flag(o)
     return {"graphs": cmd_graphs, "sheet": cmd_sheet, "movie": cmd_movie,
-            "timesheet": cmd_timesheet, "review": cmd_review}
+            "timesheet": cmd_timesheet, "review": cmd_review, "notes": cmd_notes}

@@ -76,6 +76,7 @@ __all__ = [
     "DrawingPool",
     "PageResult",
     "page_data",
+    "notes_data",
     "write_page",
     "LiveSession",
     "endpoints",
@@ -373,6 +374,14 @@ def _pan(plan: Plan) -> dict[str, Any] | None:
             "values": [_round(v) for v in values], "moves": [bool(m) for m in moving]}
 
 
+def notes_data(path: Path | None, notes: list) -> dict[str, Any]:
+    """The page's ``notes``: the notes file (``file`` its name, ``path`` as given; None: the
+    page has none) and its notes (`sakuga_render.review.notes`)."""
+    return {"file": path.name if path is not None else None,
+            "path": str(path) if path is not None else None,
+            "notes": [n.to_json() for n in notes]}
+
+
 def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingPool,
               sakuga: Frames, smooth: Frames, decision: dict[str, Any] | None = None
               ) -> dict[str, Any]:
@@ -435,12 +444,14 @@ def check_out(folder: Path) -> None:
 
 def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan: Plan, *,
                scale: float = DEFAULT_SCALE, progress: Callable[[int], None] | None = None,
-               decision: dict[str, Any] | None = None) -> PageResult:
+               decision: dict[str, Any] | None = None,
+               notes: dict[str, Any] | None = None) -> PageResult:
     """Write the static review page of ``plan`` (sakuga) and ``smooth_plan`` into ``folder``.
 
     ``folder`` is created when needed; files of an earlier page there are
     replaced, and drawings in ``img/`` that this page does not use are removed.
-    ``progress`` is called with 1 per distinct drawing rendered.
+    ``progress`` is called with 1 per distinct drawing rendered. ``notes``: the page's
+    notes (`notes_data`; None: no notes file).
     """
     folder = Path(folder)
     check_out(folder)
@@ -452,6 +463,7 @@ def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan:
                      memo.frames(FrameRenderer(rig, plan, size, sources=sources)),
                      memo.frames(FrameRenderer(rig, smooth_plan, size, sources=sources)),
                      decision)
+    data["notes"] = notes if notes is not None else notes_data(None, [])
     wav = dialogue_wav(plan)
     sound = None
     if wav is not None:
@@ -558,7 +570,8 @@ class LiveSession:
 
     def __init__(self, folder: Path, name: str, rig: Rig, motion, settings, *,
                  scale: float = DEFAULT_SCALE, settings_file: str | None = None,
-                 shot_file: Path | None = None):
+                 shot_file: Path | None = None, notes_file: Path | None = None,
+                 notes: list | None = None):
         from ..plan import build_plan
         from ..shot import apply_overrides
 
@@ -568,6 +581,9 @@ class LiveSession:
         #: the ``.shot.json`` that "save to shot" writes (None: the inputs are not a shot file)
         self.shot_file = Path(shot_file) if shot_file is not None else None
         self._saves: list[tuple[Any, Any]] = []  # (Saved, settings before it), for undo
+        #: the ``NAME.notes.json`` that ``/api/notes`` writes (None: the page keeps no notes file)
+        self.notes_file = Path(notes_file) if notes_file is not None else None
+        self.notes = list(notes or [])  # as in the file: what a reloaded page shows
         self.size = panel_size(rig, scale)
         self.proxy = min(1.0, self.size[0] / rig.canvas.width, self.size[1] / rig.canvas.height)
         self.sources = rig.load_sources(self.proxy)
@@ -751,6 +767,32 @@ class LiveSession:
         return {"saved": saved.to_json(), "line": saved.line(), "undo": bool(self._saves),
                 **self.session()}
 
+    def save_notes(self, request: dict[str, Any]) -> dict[str, Any]:
+        """Write the page's notes into this session's notes file (`sakuga_render.review.notes`).
+
+        ``request`` is ``{"shot": NAME, "notes": [{"frames": [A, B], "text": ...}, ...]}``, the
+        whole list; ``NAME`` must be this session's shot. Every note is checked before the
+        file is replaced (atomically); the file written is always this session's notes file.
+        """
+        from .notes import parse_notes, write_notes
+
+        if set(request) - {"shot", "notes"}:
+            raise SakugaError('notes are {"shot": NAME, "notes": [...]}; unknown field '
+                              f"{sorted(set(request) - {'shot', 'notes'})[0]!r}")
+        if request.get("shot") != self.name:
+            raise SakugaError(f"this server keeps the notes of the shot {self.name!r} only, not "
+                              f"{request.get('shot')!r}")
+        if self.notes_file is None:
+            raise SakugaError("this page has no notes file to write; serve it with "
+                              "sakuga-render review SHOT --serve")
+        notes = parse_notes(request.get("notes"), self.smooth_plan.n_frames)
+        with self.lock:
+            write_notes(self.notes_file, self.name, notes)
+            self.notes = notes
+        return {"notes": [n.to_json() for n in notes],
+                "line": f"wrote {len(notes)} note{'s' if len(notes) != 1 else ''} into "
+                        f"{self.notes_file}"}
+
     def undo(self) -> dict[str, Any]:
         """Put the shot file back as it was before the last save."""
         from .decision import undo_save
@@ -774,6 +816,8 @@ class LiveSession:
                 "shot": self.name,
                 "save": str(self.shot_file) if self.shot_file is not None else None,
                 "undo": bool(self._saves),
+                "notes": str(self.notes_file) if self.notes_file is not None else None,
+                "note_list": [n.to_json() for n in self.notes],
                 "background": list(opaque_background(self.rig.canvas.background))}
 
 
@@ -783,7 +827,8 @@ def endpoints(session: LiveSession) -> dict[str, Endpoint]:
             "/api/plan": Endpoint("POST", session.replan),
             "/api/poses": Endpoint("POST", session.poses),
             "/api/save": Endpoint("POST", session.save),
-            "/api/undo": Endpoint("POST", lambda _doc: session.undo())}
+            "/api/undo": Endpoint("POST", lambda _doc: session.undo()),
+            "/api/notes": Endpoint("POST", session.save_notes)}
 
 
 def serve(session: LiveSession, port: int = 8024, *, quiet: bool = False,

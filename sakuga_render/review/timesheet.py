@@ -32,7 +32,9 @@ the frames where the drawing changes (0-based) and end with
 the track names by ``trackNo``.
 
 **CSV**: a header ``frame,<track>,...`` and one row per frame (0-based, as
-the plan) with every track's drawing id on every frame.
+the plan) with every track's drawing id on every frame; with review notes a
+last ``note`` column (the memo) with the notes on each frame. XDTS has no
+memo field, so its notes stay in the CSV and ``NAME.notes.json``.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from ..errors import OutputError, SakugaError
 from ..io.atomic import write_text
 from ..plan import ChannelPlan, Plan
 from ..shapes import Shape
+from .notes import Note
 
 __all__ = [
     "XDTS_HEADER",
@@ -252,18 +255,25 @@ def read_xdts(text: str) -> tuple[str, int, dict[str, list[str | None]]]:
     return str(table.get("name", "")), duration, out
 
 
-def to_exposure_csv(plan: Plan) -> str:
+def to_exposure_csv(plan: Plan, notes: list[Note] | None = None) -> str:
     """The plan as a CSV exposure sheet: ``frame,<track>,...``, one row per frame.
+
+    With ``notes`` (the review notes, `sakuga_render.review.notes`) a last
+    column ``note`` (the sheet's memo) holds on every frame the text of the
+    notes on it, joined by `` / ``.
 
     >>> # frame,body,mouth,eyes
     >>> # 0,1,1,3
     """
+    from .notes import note_column
+
     tracks = sheet_tracks(plan)
+    memo = note_column(notes, plan.n_frames) if notes else None
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["frame"] + [t.name for t in tracks])
+    w.writerow(["frame"] + [t.name for t in tracks] + (["note"] if memo else []))
     for i in range(plan.n_frames):
-        w.writerow([i] + [t.ids[i] for t in tracks])
+        w.writerow([i] + [t.ids[i] for t in tracks] + ([memo[i]] if memo else []))
     return buf.getvalue()
 
 
@@ -286,10 +296,12 @@ def timesheet_format(path: Path, fmt: str | None) -> str:
 
 def write_timesheet(plan: Plan, path: str | Path, fmt: str | None = None, *,
                     cut: str = "1", scene: str = "1", tracks: list[Track] | None = None,
-                    mark_keys: bool = True) -> Path:
+                    mark_keys: bool = True, notes: list[Note] | None = None) -> Path:
     """Write the XDTS or CSV timesheet of ``plan`` to ``path`` (atomically); return the path.
 
-    ``tracks`` and ``mark_keys`` are `to_xdts`'s (XDTS only).
+    ``tracks`` and ``mark_keys`` are `to_xdts`'s (XDTS only); ``notes`` go into the CSV's
+    ``note`` column (an XDTS has no memo field: its fields are cells, dialogue and
+    camerawork, and a note written into either would be read as a line or a camera move).
     """
     path = Path(path)
     fmt = timesheet_format(path, fmt)
@@ -297,6 +309,6 @@ def write_timesheet(plan: Plan, path: str | Path, fmt: str | None = None, *,
         raise OutputError(f"folder '{path.parent}' does not exist; create it or choose another "
                           "--out", file=path)
     text = (to_xdts(plan, cut=cut, scene=scene, tracks=tracks, mark_keys=mark_keys)
-            if fmt == "xdts" else to_exposure_csv(plan))
+            if fmt == "xdts" else to_exposure_csv(plan, notes))
     write_text(path, text)
     return path

@@ -400,6 +400,9 @@
       head.appendChild(th);
       for (const [a, b] of (D.dialogue && D.dialogue.speech_audio) || []) for (let f = a; f <= b; f++) speechAt.add(f);
     }
+    const noteAt = Notes.byFrame();
+    { const th = document.createElement("th"); th.textContent = "note"; th.className = "note";
+      th.title = "the notes on each frame (the list below the player)"; head.appendChild(th); }
     const body = table.createTBody();
     sheetRows = [];
     for (let f = 0; f < D.n_frames; f++) {
@@ -443,13 +446,24 @@
           td.appendChild(bar);
         }
       }
+      {
+        const td = tr.insertCell(), on = noteAt[f];
+        td.className = "note" + (on.length ? " on" : "");
+        const starting = on.filter((n) => n.frames[0] === f);
+        if (starting.length) {
+          td.classList.add("first");
+          td.textContent = starting.map((n) => n.text).join(" / ");
+        }
+        if (on.length) td.title = on.map((n) => `${Notes.label(n)}: ${n.text}`).join("\n");
+      }
       tr.addEventListener("click", () => { play(false); setFrame(f); });
       sheetRows.push(tr);
     }
     const legend = document.createElement("caption");
     legend.style.captionSide = "bottom";
     legend.textContent = "mouth / eyes: 1 closed, 2 mid, 3 open; keys circled red" +
-      (wave ? "; sound: the dialogue's waveform, speech in yellow" : "") + (pan ? "; PAN: the camera's moves" : "");
+      (wave ? "; sound: the dialogue's waveform, speech in yellow" : "") + (pan ? "; PAN: the camera's moves" : "") +
+      "; note: the notes, blue over their frames";
     table.appendChild(legend);
     markRange();
   }
@@ -459,6 +473,7 @@
   }
   let currentRow = null;
   function updateSheet() {
+    Notes.update();
     const tr = sheetRows[S.frame];
     if (tr === currentRow) return;
     if (currentRow) currentRow.classList.remove("current");
@@ -707,6 +722,7 @@
     $("save").hidden = !session.save;
     $("ab-controls").hidden = false;
     $("undo").hidden = !session.undo;
+    Notes.serve(session);
     updateDecision();
   }
 
@@ -779,12 +795,177 @@
     updateDecision();
   }
 
+  // ---------------------------------------------------------------- notes
+  // A note on a frame or a range ({frames: [a, b], text}), kept in NAME.notes.json beside the
+  // shot: served, every change is written through POST /api/notes; not served, the page
+  // offers the file as a download and shows its JSON to paste.
+  const Notes = (() => {
+    const info = D.notes || { file: null, path: null, notes: [] };
+    let list = info.notes.map((n) => ({ frames: [n.frames[0], n.frames[1]], text: n.text }));
+    let editing = null, served = false, writes = 0;
+    const label = (n) => n.frames[0] === n.frames[1] ? String(n.frames[0]) : `${n.frames[0]}-${n.frames[1]}`;
+    const longLabel = (n) => `${label(n)} (${D.labels[n.frames[0]]}${n.frames[0] === n.frames[1] ? "" : "-" + D.labels[n.frames[1]]})`;
+    const sort = () => list.sort((x, y) => x.frames[0] - y.frames[0] || x.frames[1] - y.frames[1]);
+    const fileName = () => info.file || `${D.shot}.notes.json`;
+    // the notes file's text, as sakuga_render.review.notes.notes_text writes it
+    function fileText() {
+      const body = list.map((n) => `  {"frames": [${n.frames[0]}, ${n.frames[1]}], "text": ${JSON.stringify(n.text)}}`);
+      return `{\n "schema": "sakuga_render.notes",\n "version": 1,\n "shot": ${JSON.stringify(D.shot)},\n "notes": [` +
+        (body.length ? "\n" + body.join(",\n") + "\n ]" : "]") + "\n}\n";
+    }
+    function byFrame() {
+      const at = Array.from({ length: D.n_frames }, () => []);
+      for (const n of list) for (let f = n.frames[0]; f <= Math.min(n.frames[1], D.n_frames - 1); f++) at[f].push(n);
+      return at;
+    }
+    function parseFrames(text) {
+      text = text.trim();
+      let a, b;
+      if (text === "") [a, b] = S.inPt !== null || S.outPt !== null ? range() : [S.frame, S.frame];
+      else {
+        const m = /^(\d+)(?:\s*-\s*(\d+))?$/.exec(text);
+        if (!m) throw new Error(`frames "${text}": give a frame (12) or a range (12-20)`);
+        a = +m[1]; b = m[2] === undefined ? a : +m[2];
+      }
+      if (b < a) throw new Error(`frames ${a}-${b} end before they start`);
+      if (b > D.n_frames - 1) throw new Error(`frames ${a}-${b} are outside the shot (frames 0-${D.n_frames - 1})`);
+      return [a, b];
+    }
+    function status(text) { $("notes-status").textContent = text; }
+    function seekTo(n) { play(false); setFrame(n.frames[0]); }
+    function renderList() {
+      const ol = $("note-list");
+      ol.textContent = "";
+      list.forEach((n, i) => {
+        const li = document.createElement("li");
+        li.dataset.index = i;
+        const fr = document.createElement("span"); fr.className = "frames"; fr.textContent = longLabel(n);
+        const tx = document.createElement("span"); tx.className = "text"; tx.textContent = n.text;
+        li.append(fr, tx);
+        for (const [what, fn] of [["edit", () => edit(i)], ["remove", () => remove(i)]]) {
+          const bt = document.createElement("button"); bt.type = "button"; bt.textContent = what;
+          bt.className = what;
+          bt.addEventListener("click", (ev) => { ev.stopPropagation(); fn(); });
+          li.appendChild(bt);
+        }
+        li.addEventListener("click", () => seekTo(n));
+        ol.appendChild(li);
+      });
+      const strip = $("note-strip");
+      strip.textContent = "";
+      const w = 100 / D.n_frames;
+      list.forEach((n, i) => {
+        const m = document.createElement("i");
+        m.style.left = (n.frames[0] * w).toFixed(3) + "%";
+        m.style.width = ((n.frames[1] - n.frames[0] + 1) * w).toFixed(3) + "%";
+        m.title = `${longLabel(n)}: ${n.text}`;
+        m.dataset.index = i;
+        m.addEventListener("click", () => seekTo(n));
+        strip.appendChild(m);
+      });
+      const head = document.createElement("b"); head.id = "note-playhead"; strip.appendChild(head);
+      $("notes-file").textContent = info.path ? info.path : "";
+      $("notes-json").value = fileText();
+      update(true);
+    }
+    let shownFrame = -1;
+    function update(force) {
+      if (!force && shownFrame === S.frame) return;
+      shownFrame = S.frame;
+      const head = $("note-playhead");
+      if (head) head.style.left = ((S.frame + 0.5) * 100 / D.n_frames).toFixed(3) + "%";
+      const on = (n) => n.frames[0] <= S.frame && S.frame <= n.frames[1];
+      $("note-list").querySelectorAll("li").forEach((li) => li.classList.toggle("current", on(list[+li.dataset.index])));
+      $("note-strip").querySelectorAll("i").forEach((m) => m.classList.toggle("current", on(list[+m.dataset.index])));
+    }
+    // after a change: redraw the list, strip and sheet; keep the file (served) or offer it
+    function changed(what) {
+      sort();
+      renderList();
+      if (sheetRows.length) { buildSheet(); currentRow = null; updateSheet(); }
+      if (served) {
+        status("saving the notes...");
+        post("/api/notes", { shot: D.shot, notes: list }).then(([ok, doc]) => {
+          if (!ok) { status("notes not saved: " + doc.error); showError("notes not saved: " + doc.error); return; }
+          writes++;
+          document.body.dataset.notesSaved = writes;
+          status(`${what}; ${doc.line}`);
+        }, (err) => status("server: " + err.message));
+      } else {
+        offer();
+        status(`${what}; not served: download ${fileName()} and put it beside the shot` +
+          (info.path ? ` (${info.path})` : "") + ", or paste the JSON below (review --serve writes it)");
+      }
+    }
+    function offer() {
+      const link = $("notes-download");
+      if (link.href && link.href.startsWith("blob:")) URL.revokeObjectURL(link.href);
+      link.href = URL.createObjectURL(new Blob([fileText()], { type: "application/json" }));
+      link.download = fileName();
+      link.textContent = `download ${fileName()}`;
+      $("notes-export").hidden = false;
+    }
+    function submit() {
+      let frames;
+      try { frames = parseFrames($("note-frames").value); } catch (err) { status(err.message); return; }
+      const text = $("note-text").value.trim();
+      if (!text) { status("write the note's text first"); return; }
+      let what;
+      if (editing !== null) { list[editing] = { frames, text }; what = `note ${label(list[editing])} changed`; }
+      else { list.push({ frames, text }); what = `note ${label({ frames })} added`; }
+      reset();
+      changed(what);
+    }
+    function edit(i) {
+      editing = i;
+      $("note-frames").value = label(list[i]);
+      $("note-text").value = list[i].text;
+      $("note-add").textContent = "update note";
+      $("note-cancel").hidden = false;
+      $("note-text").focus();
+    }
+    function reset() {
+      editing = null;
+      $("note-frames").value = ""; $("note-text").value = "";
+      $("note-add").textContent = "add note";
+      $("note-cancel").hidden = true;
+    }
+    function remove(i) {
+      const n = list.splice(i, 1)[0];
+      if (editing !== null) reset();
+      changed(`note ${label(n)} removed`);
+    }
+    $("note-form").addEventListener("submit", (ev) => { ev.preventDefault(); submit(); });
+    $("note-cancel").addEventListener("click", reset);
+    return {
+      byFrame, label, update, render: renderList, fileText,
+      list: () => list.map((n) => ({ frames: n.frames.slice(), text: n.text })),
+      serve(session) {
+        served = !!session.notes;
+        if (served) {
+          // the server's notes are the file's now (the page's data.js has those of its start)
+          info.path = session.notes;
+          list = session.note_list.map((n) => ({ frames: [n.frames[0], n.frames[1]], text: n.text }));
+          if (editing !== null) reset();
+          renderList();
+          if (sheetRows.length) { buildSheet(); currentRow = null; updateSheet(); }
+        }
+        status(served ? `changes are written into ${info.path}` : "");
+      },
+      start() {
+        renderList();
+        if (!list.length) status("no notes yet: type one and add it (on the loop in-out, else this frame)");
+        else if (!served) offer();
+      },
+    };
+  })();
+
   // ---------------------------------------------------------------- setup
   // live: only the drawings; returns what rebuilds the sheet, graphs and summary, to run once
   // the frame is on screen
   function setData(doc, live) {
     // a re-plan leaves out what it cannot change: the sound, its waveform, the decision
-    for (const k of ["audio", "waveform", "decision"]) if (doc[k] === undefined && D) doc[k] = D[k];
+    for (const k of ["audio", "waveform", "decision", "notes"]) if (doc[k] === undefined && D) doc[k] = D[k];
     D = doc;
     $("title").textContent = `${D.shot}: sakuga review`;
     document.title = `${D.shot} review`;
@@ -909,13 +1090,15 @@
 
   window.sakugaReview = {
     state: S, seek: setFrame, setMode, toggle, setOnion, play, setSpeed, setInOut, setBurnIn,
-    setSound, range, timecode, onionFrames, keepTake, setAB,
+    setSound, range, timecode, onionFrames, keepTake, setAB, notes: () => Notes.list(),
+    notesText: () => Notes.fileText(),
     data: () => D,
     ready: () => drawables.length > 0 && drawables.every((d) => d.ready),
   };
   Sound.load(D.audio);
   if (!Sound.has()) $("sound-label").hidden = true;
   buildHelp();
+  Notes.start();
   setData(D).then(() => { document.body.dataset.ready = "1"; draw(); });
   setMode("side");
   if (location.protocol === "http:" || location.protocol === "https:") {
