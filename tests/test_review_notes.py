@@ -21,7 +21,7 @@ from sakuga_render.review.timesheet import read_xdts
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_review_decision import shot_copy  # noqa: E402
-from test_review_page import SCALE, _data, _serve, _type, browser  # noqa: E402,F401
+from test_review_page import SCALE, _data, _open, _serve, _type, browser  # noqa: E402,F401
 
 N = 101  # frames of the sample shot
 
@@ -185,9 +185,7 @@ def test_static_page_notes_add_edit_remove_and_download(browser, tmp_path):  # n
     assert data["notes"] == {"file": "wave.notes.json", "path": str(path),
                              "notes": [{"frames": [40, 44], "text": "arm late"}]}
     b = browser
-    b.events.clear()
-    b.navigate((tmp_path / "page" / "index.html").as_uri())
-    b.wait_for("document.body.dataset.ready === '1'")
+    _open(b, (tmp_path / "page" / "index.html").as_uri(), natural=False)
     # read back from the file: listed, on the sheet, on the timeline strip
     assert _list(b) == ["40-44 (1+16-1+20) arm late"]
     cells = _sheet_notes(b)
@@ -242,9 +240,7 @@ def test_served_page_writes_the_notes_file_and_reads_it_back(browser, tmp_path):
     proc, url = _serve(shot, tmp_path / "page")
     try:
         b = browser
-        b.events.clear()
-        b.navigate(url)
-        b.wait_for("document.body.dataset.ready === '1'")
+        _open(b, url, natural=False)
         b.wait_for("document.getElementById('notes-file').textContent !== ''")
         assert b.evaluate("document.getElementById('notes-file').textContent") == str(path)
         b.evaluate("sakugaReview.seek(22)")

@@ -737,6 +737,16 @@ class LiveSession:
             out = {i: self._drawing_json(*self.memo.resolve(i)) for i in ids}
         return {"drawings": out, "ms": round(1000 * (time.perf_counter() - t0))}
 
+    def _check_request(self, request: dict[str, Any], field: str, shape: str, does: str) -> None:
+        """Refuse a request with fields other than ``shot`` and ``field``, or for another shot
+        (``shape`` says what the request is, ``does`` what this server does for its shot)."""
+        unknown = sorted(set(request) - {"shot", field})
+        if unknown:
+            raise SakugaError(f"{shape}; unknown field {unknown[0]!r}")
+        if request.get("shot") != self.name:
+            raise SakugaError(f"this server {does} {self.name!r} only, not "
+                              f"{request.get('shot')!r}")
+
     def save(self, request: dict[str, Any]) -> dict[str, Any]:
         """Write the page's values into the shot file (`sakuga_render.review.decision`).
 
@@ -746,12 +756,8 @@ class LiveSession:
         """
         from .decision import save_decision
 
-        if set(request) - {"shot", "changes"}:
-            raise SakugaError("a save is {\"shot\": NAME, \"changes\": {...}}; unknown field "
-                              f"{sorted(set(request) - {'shot', 'changes'})[0]!r}")
-        if request.get("shot") != self.name:
-            raise SakugaError(f"this server saves the shot {self.name!r} only, not "
-                              f"{request.get('shot')!r}")
+        self._check_request(request, "changes", 'a save is {"shot": NAME, "changes": {...}}',
+                            "saves the shot")
         if self.shot_file is None:
             raise SakugaError("the page was opened from a rig and a motion, not a .shot.json: "
                               "there is no shot file to save into; write one (README: Files: rig, motion, shot)")
@@ -776,12 +782,8 @@ class LiveSession:
         """
         from .notes import parse_notes, write_notes
 
-        if set(request) - {"shot", "notes"}:
-            raise SakugaError('notes are {"shot": NAME, "notes": [...]}; unknown field '
-                              f"{sorted(set(request) - {'shot', 'notes'})[0]!r}")
-        if request.get("shot") != self.name:
-            raise SakugaError(f"this server keeps the notes of the shot {self.name!r} only, not "
-                              f"{request.get('shot')!r}")
+        self._check_request(request, "notes", 'notes are {"shot": NAME, "notes": [...]}',
+                            "keeps the notes of the shot")
         if self.notes_file is None:
             raise SakugaError("this page has no notes file to write; serve it with "
                               "sakuga-render review SHOT --serve")
