@@ -253,5 +253,9 @@ class FrameSource:
         return self._last[1]
 
     def rgb(self, frame: int) -> np.ndarray:
-        """Frame ``frame`` as uint8 RGB (meant for an opaque background)."""
-        return self.rgba(frame)[..., :3]
+        """Frame ``frame`` as C-contiguous uint8 RGB (meant for an opaque background): a copy
+        by OpenCV, which drops the alpha about 20x faster than numpy's strided copy (the
+        review page's PNG encoder and the movie want contiguous rows)."""
+        import cv2
+
+        return cv2.cvtColor(self.rgba(frame), cv2.COLOR_RGBA2RGB)

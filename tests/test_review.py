@@ -167,6 +167,14 @@ def test_sheet_cells_are_the_renders(mini, tmp_path):
     assert len({cell[f].tobytes() for f in frames}) > 2  # the cells differ
 
 
+def test_frame_rgb_is_the_contiguous_colour_of_rgba(mini):
+    r = movie.FrameRenderer(mini.rig, mini.plan, (128, 96))
+    for f in (0, 5, 9):
+        rgb, rgba = r.rgb(f), r.rgba(f)
+        assert rgb.flags.c_contiguous and rgb.dtype == np.uint8 and rgb.shape == (96, 128, 3)
+        assert np.array_equal(rgb, rgba[..., :3]) and rgb.base is not rgba
+
+
 def test_sheet_default_selection_and_crop(mini, tmp_path):
     res = sheet.write_sheet(mini.rig, mini.plan, mini.smooth, tmp_path / "s.png")
     assert len(res.frames) == sheet.DEFAULT_COUNT

@@ -182,7 +182,8 @@ def test_live_session_replans(wave, page, tmp_path):
         i = doc["sakuga"]["images"][f]
         if i in by_index:
             name = _expected_name(rig, want, f, size)
-            assert by_index[i] == ({"image": name} if f not in new else by_index[i])
+            assert by_index[i] == ({"image": name, "name": name[4:]} if f not in new
+                                   else by_index[i])
             assert ("layers" in by_index[i]) == (f in new)
     for layers in [doc["poses"][at40]] + [d["layers"] for d in got.values() if "layers" in d]:
         for url, m, opacity, blend in layers:
@@ -192,6 +193,14 @@ def test_live_session_replans(wave, page, tmp_path):
     f = min(f for f in new if doc["sakuga"]["images"][f] in pending)
     pose = FrameRenderer(rig, want, size, sources=session.sources).pose(f)
     assert got[pending[doc["sakuga"]["images"][f]]]["layers"] == session._pose_json(pose)
+    # a timing tried before is not planned again: the same plan, its drawings posed now
+    planned = session.planned
+    again = session.replan({"koma": 2, "spacing": "even", "seed": 3, "frame": 40})
+    assert session.planned == planned and again["pending"] == []
+    assert again["summary"] == doc["summary"] and again["xsheet"] == doc["xsheet"]
+    assert again["sakuga"]["drawing"] == doc["sakuga"]["drawing"]
+    assert [again["names"][i] for i in again["sakuga"]["images"]] == \
+        [_expected_name(rig, want, f, size)[4:] for f in range(want.n_frames)]
     # asked again after another re-plan, an old drawing is refused in one line
     session.replan({"koma": 3})
     with pytest.raises(Exception, match="it was re-planned since"):
@@ -405,6 +414,19 @@ def test_served_page_replans_live(browser, wave, tmp_path):
         assert diff.mean() < 1.5 and np.percentile(diff, 99) < 40
         old = FrameRenderer(rig, plan, panel_size(rig, SCALE)).rgb(f).astype(np.int16)
         assert np.abs(shown - old).mean() > 2 * diff.mean()  # it is the re-timed frame
+        # back to a timing tried before: its drawings come from the page's own store, none
+        # is composited again (koma 3's are files, koma 2's were composited above)
+        for version, koma in ((2, "3"), (3, "2")):
+            composites = b.evaluate("sakugaReview.state.composites")
+            b.evaluate("(() => { const k = document.getElementById('live-koma'); k.focus(); "
+                       "k.select(); })()")
+            b.call("Input.insertText", {"text": koma})
+            b.wait_for(f"document.body.dataset.complete === '{version}'")
+        assert b.evaluate("sakugaReview.state.composites") == composites
+        assert b.evaluate("sakugaReview.data().summary.drawings") == want.summary()["drawings"]
+        b.evaluate(f"sakugaReview.seek({f})")
+        _settle(b)
+        assert np.abs(_canvas_png(b, "sakuga") - shown).max() == 0  # the same drawing
         # a bad value is reported in the page, and nothing breaks
         b.evaluate("(() => { const k = document.getElementById('live-tame'); k.value = '0.5'; "
                    "k.dispatchEvent(new Event('input', {bubbles: true})); })()")

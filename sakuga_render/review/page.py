@@ -148,8 +148,7 @@ class DrawingPool:
         if name in self._by_name:
             return self._by_name[name]
         if self.render:
-            self.png[name] = encode_png(np.ascontiguousarray(renderer.rgb(frame)),
-                                        self.png_level, self.png_encoder)
+            self.png[name] = encode_png(renderer.rgb(frame), self.png_level, self.png_encoder)
         else:
             self.poses[name] = pose  # None: a drawing not posed yet (`PoseMemo.frames`, lazy)
         self._by_name[name] = len(self.names)
@@ -473,7 +472,10 @@ def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan:
     for n, png in pool.png.items():
         target = img / n
         if not (target.is_file() and target.read_bytes() == png):
-            write_bytes(target, png)
+            # renamed into place, not synced one by one (a fsync per drawing was a tenth of a
+            # long page's time): a drawing a crash leaves unwritten or short differs from its
+            # PNG and is written again by the next `review`
+            write_bytes(target, png, durable=False)
     for old in img.iterdir():
         if _IMG_RE.match(old.name) and old.name not in pool.png:
             old.unlink()
@@ -508,6 +510,8 @@ class _ProgressPool(DrawingPool):
 
 #: Drawings one ``/api/poses`` request may ask for.
 MAX_POSES = 256
+#: Plans a live session keeps, by their settings (`LiveSession.replan`).
+PLANS_KEPT = 32
 #: The settings the page can change, and how each is checked (see `LiveSession.replan`).
 LIVE_FIELDS = ("koma", "spacing", "tame", "tsume", "seed")
 _BLENDS = {"normal": "source-over", "additive": "lighter", "multiply": "multiply",
@@ -600,15 +604,19 @@ class LiveSession:
                                                       sources=self.sources))
         # the page's own drawings (the shot's timing and the smooth frames) are in the memo
         # from the start: a re-plan poses only drawings that no earlier timing had
-        own = self.memo.frames(FrameRenderer(rig, build_plan(
-            name, rig, motion, settings, settings_file=settings_file, dialogue=self.dialogue),
-            self.size, sources=self.sources))
+        own_plan = build_plan(name, rig, motion, settings, settings_file=settings_file,
+                              dialogue=self.dialogue)
+        own = self.memo.frames(FrameRenderer(rig, own_plan, self.size, sources=self.sources))
         for f in range(self.smooth_plan.n_frames):
             own.named_pose(f)
             self._smooth.named_pose(f)
         self.parts = self._write_parts()
         self.on_disk = {p.name for p in (self.folder / "img").glob("*.png")}
         self._layers: dict[str, list[list[Any]]] = {}  # a drawing's pose as the page takes it
+        #: the plans of the settings tried, the latest `PLANS_KEPT` (a plan is a pure function
+        #: of the settings: going back to koma 2 after koma 3 is not planned again)
+        self._plans: dict[Any, Plan] = {settings: own_plan}
+        self.planned = 0  # plans built for re-plans (the rest came from `_plans`)
 
     def _write_parts(self) -> dict[str, list[str]]:
         out: dict[str, list[str]] = {}
@@ -671,11 +679,11 @@ class LiveSession:
     def _drawing_json(self, name: str, pose) -> dict[str, Any]:
         """How the page gets a drawing: its image on disk, or its pose to composite."""
         if name in self.on_disk:
-            return {"image": f"img/{name}"}
+            return {"image": f"img/{name}", "name": name}
         layers = self._layers.get(name)
         if layers is None:
             layers = self._layers[name] = self._pose_json(pose)
-        return {"layers": layers}
+        return {"layers": layers, "name": name}
 
     def replan(self, changes: dict[str, Any]) -> dict[str, Any]:
         """The page data for the shot with ``changes``.
@@ -693,8 +701,14 @@ class LiveSession:
         frame = changes.pop("frame", None)
         settings = self.settings_with(changes)
         with self.lock:
-            plan = build_plan(self.name, self.rig, self.motion, settings,
-                              settings_file=self.settings_file, dialogue=self.dialogue)
+            plan = self._plans.pop(settings, None)
+            if plan is None:
+                self.planned += 1
+                plan = build_plan(self.name, self.rig, self.motion, settings,
+                                  settings_file=self.settings_file, dialogue=self.dialogue)
+            self._plans[settings] = plan  # the latest last
+            if len(self._plans) > PLANS_KEPT:
+                del self._plans[next(iter(self._plans))]
             if frame is not None and (isinstance(frame, bool) or not isinstance(frame, int)
                                       or not 0 <= frame < plan.n_frames):
                 raise SakugaError(f"frame {frame!r}: expected 0-{plan.n_frames - 1}")
@@ -719,6 +733,9 @@ class LiveSession:
                 if "layers" in got:
                     data["poses"][i] = got["layers"]
             data["pending"] = pending
+            # each drawing's name (HASH.png, or ~DIGEST until posed): the page keeps the
+            # drawings it composited by name, so a timing seen before is not composited again
+            data["names"] = names
         data["live"] = {"ms": round(1000 * (time.perf_counter() - t0)),
                         "composited": len(data["poses"]) + len(pending)}
         return data
@@ -820,6 +837,7 @@ class LiveSession:
                 "undo": bool(self._saves),
                 "notes": str(self.notes_file) if self.notes_file is not None else None,
                 "note_list": [n.to_json() for n in self.notes],
+                "parts": sorted({u for urls in self.parts.values() for u in urls}),
                 "background": list(opaque_background(self.rig.canvas.background))}
 
 

@@ -23,8 +23,8 @@
     let e = urlImages.get(url);
     if (!e) {
       const el = new Image();
-      e = { el, promise: new Promise((res, rej) => {
-        el.onload = () => res(el);
+      e = { el, loaded: false, promise: new Promise((res, rej) => {
+        el.onload = () => { e.loaded = true; res(el); };
         el.onerror = () => rej(new Error("cannot load " + url));
       }) };
       el.src = url;
@@ -34,6 +34,7 @@
   }
 
   function composite(layers) {
+    S.composites = (S.composites || 0) + 1;
     const [w, h] = D.size;
     const c = document.createElement("canvas");
     c.width = w; c.height = h;
@@ -49,17 +50,34 @@
     return c;
   }
 
-  // a drawing from its pose: composited once its part images are loaded
-  function fromLayers(d, layers) {
-    const parts = [...new Set(layers.map((l) => l[0]))].map((u) => loadUrl(u).promise);
-    return Promise.all(parts).then(() => { d.el = composite(layers); d.ready = true; });
+  // The drawings composited from their poses, by name (HASH.png), the latest COMPOSITED_KEEP:
+  // a timing tried before (koma 2, then 3, then 2 again) shows its drawings without compositing.
+  const composited = new Map(), COMPOSITED_KEEP = 160;
+  function keepComposited(name, canvas) {
+    if (!name) return;
+    composited.delete(name);
+    composited.set(name, canvas);
+    if (composited.size > COMPOSITED_KEEP) composited.delete(composited.keys().next().value);
+  }
+  // a drawing from its pose: composited at once when its part images are loaded (the frame on
+  // screen is then drawn in the same task as the answer), else once they are
+  function fromLayers(d, layers, name) {
+    const done = () => { d.el = composite(layers); d.ready = true; keepComposited(name, d.el); };
+    const parts = [...new Set(layers.map((l) => l[0]))].map((u) => loadUrl(u));
+    if (parts.every((e) => e.loaded)) { done(); return Promise.resolve(); }
+    return Promise.all(parts.map((e) => e.promise)).then(done);
   }
   function buildDrawables() {
     tinted = new Map();
     const later = new Map((D.pending || []).map(([i, id]) => [i, id]));
     drawables = D.images.map((url, i) => {
-      const d = { el: null, ready: false, name: url || ("pose:" + i) };
-      if (url) {
+      const name = D.names && D.names[i];
+      const d = { el: null, ready: false, name: url || ("pose:" + (name || i)) };
+      const kept = name && composited.get(name);
+      if (kept) {
+        d.el = kept; d.ready = true; d.promise = Promise.resolve();
+        keepComposited(name, kept);
+      } else if (url) {
         const e = loadUrl(url);
         d.promise = e.promise.then((el) => { d.el = el; d.ready = true; });
       } else if (later.has(i)) {
@@ -67,7 +85,7 @@
         d.pendingId = later.get(i);
         d.promise = new Promise((res, rej) => { d.resolve = res; d.reject = rej; });
       } else {
-        d.promise = fromLayers(d, D.poses[i]);
+        d.promise = fromLayers(d, D.poses[i], name);
       }
       d.promise.catch((err) => showError(err.message));
       return d;
@@ -91,9 +109,10 @@
         if (seq !== liveSeq) return null;
         if (!ok) { for (const i of batch) drawables[i].reject(new Error(doc.error)); return null; }
         return Promise.all(batch.map((i) => {
-          const d = drawables[i], got = doc.drawings[d.pendingId];
+          const d = drawables[i], got = doc.drawings[d.pendingId], kept = composited.get(got.name);
           const p = got.image ? loadUrl(got.image).promise.then((el) => { d.el = el; d.ready = true; })
-            : fromLayers(d, got.layers);
+            : kept ? Promise.resolve().then(() => { d.el = kept; d.ready = true; })
+            : fromLayers(d, got.layers, got.name);
           d.name = got.image || d.name;
           return p.then(d.resolve, d.reject);
         }));
@@ -714,6 +733,8 @@
   function startLive(session) {
     S.live = session;
     background = `rgb(${session.background.slice(0, 3).join(",")})`;
+    // the proxy part images the new drawings are composited from, loaded before the first change
+    for (const url of session.parts || []) loadUrl(url).promise.catch(() => {});
     fillControls(session);
     $("live").hidden = false;
     $("live-status").textContent = "";
