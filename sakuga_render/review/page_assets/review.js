@@ -885,10 +885,20 @@
         strip.appendChild(m);
       });
       const head = document.createElement("b"); head.id = "note-playhead"; strip.appendChild(head);
+      alignStrip();
       $("notes-file").textContent = info.path ? info.path : "";
       $("notes-json").value = fileText();
       update(true);
     }
+    // the strip lies under the scrub bar, frame for frame
+    function alignStrip() {
+      const strip = $("note-strip"), sc = $("scrub").getBoundingClientRect();
+      const box = strip.parentNode.getBoundingClientRect();
+      if (!sc.width) return;
+      strip.style.marginLeft = (sc.left - box.left).toFixed(1) + "px";
+      strip.style.width = sc.width.toFixed(1) + "px";
+    }
+    window.addEventListener("resize", alignStrip);
     let shownFrame = -1;
     function update(force) {
       if (!force && shownFrame === S.frame) return;
