@@ -602,6 +602,35 @@ def test_talk_page_carries_its_dialogue(talk_page):
     assert data["pan"] is None  # no camera in the talk shot
 
 
+def test_look_page_shows_the_lines_vowels_under_the_waveform(browser, tmp_path):
+    shot = api.open_shot(ROOT / "rigs" / "hana" / "look.shot.json")
+    plan = shot.plan
+    assert main(["review", str(ROOT / "rigs" / "hana" / "look.shot.json"), "-o",
+                 str(tmp_path / "page"), "--scale", "0.1", "--quiet"]) == 0
+    d = _data(tmp_path / "page")["dialogue"]
+    assert d["line"] == shot.settings.mouth.line == "ほら、あっちを見て！"
+    assert d["sounds"] == "".join(plan.mouth.line) and set(d["sounds"]) >= set("oai")
+    assert d["vowels"] == list(plan.mouth.sounds) and len(d["vowels"]) == plan.n_frames
+    # where each vowel's mouth drawing starts, on the frame the mouth opens for it
+    starts = {f: v for f, v in enumerate(d["vowels"]) if v and (f == 0 or d["vowels"][f - 1] != v)}
+    assert len(starts) >= 6
+    vowel_track = next(t for t in sheet_tracks(plan) if t.name == "vowels")
+    assert all(vowel_track.ids[f] == v for f, v in starts.items())
+    b = browser
+    _open(b, (tmp_path / "page" / "index.html").as_uri(), natural=False)
+    shown = b.evaluate("Object.fromEntries([...document.querySelectorAll('#xsheet tbody tr')]"
+                       ".filter(tr => tr.querySelector('td.snd b.vowel'))"
+                       ".map(tr => [tr.dataset.frame, tr.querySelector('td.snd').dataset.vowel]))")
+    assert {int(f): v for f, v in shown.items()} == starts
+    # each vowel starts inside a stretch of speech the mouth found (the sheet's yellow rows
+    # are the audio's, one frame later by the shot's audio_offset)
+    speech = {f for a, b2 in d["speech"] for f in range(a, b2 + 1)}
+    assert all(f in speech for f in starts)
+    assert b.console_errors() == []
+    # the talk shot has no line: no vowels
+    assert api.open_shot(TALK).plan.mouth.line == ()
+
+
 def test_pan_column_of_a_camera_move(browser, tmp_path):
     shot = api.open_shot(ROOT / "rigs" / "hana" / "pan.shot.json")
     from sakuga_render.review.page import _pan

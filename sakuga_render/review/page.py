@@ -20,7 +20,8 @@ exposures; the exposure sheet tracks (:func:`sakuga_render.review.timesheet.shee
 the graph rows (smooth and sakuga values per moving channel, by group);
 the plan's summary and resolved settings; with dialogue the sound the page
 plays (``audio/NAME.wav``, :func:`sound_data`), its ``waveform`` and the
-``dialogue`` (speech, mouth holds); with a camera its ``pan`` column. Poses
+``dialogue`` (speech, mouth holds; with a line of dialogue its text and the
+vowel of each frame); with a camera its ``pan`` column; the shot's ``notes``. Poses
 are looked up in a :class:`PoseMemo` by channel values, so a frame seen
 before is not posed again.
 
@@ -352,11 +353,17 @@ def _dialogue(plan: Plan) -> dict[str, Any] | None:
     if plan.mouth.audio is None:
         return None
     a = plan.mouth.audio
+    said = plan.mouth.sounds if plan.mouth.line else ()
     return {"file": Path(str(a.wav.path)).name, "offset_frames": a.offset,
             "speech_audio": [list(r) for r in a.audio_ranges],
             "speech": [list(r) for r in a.ranges],
             "holds": [{"frames": [h.first, h.last], "shape": h.shape.value, "kind": h.kind}
-                      for h in a.holds]}
+                      for h in a.holds],
+            # with a line of dialogue (mouth.line): its text, its sounds, and per frame the
+            # sound the mouth shows (None: a pause or a closed mouth), as the sheet aligns them
+            "line": plan.settings.mouth.line if said else None,
+            "sounds": "".join(plan.mouth.line) if said else None,
+            "vowels": list(said) if said else None}
 
 
 def _pan(plan: Plan) -> dict[str, Any] | None:

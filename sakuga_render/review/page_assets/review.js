@@ -413,9 +413,11 @@
       th.title = "the camera: " + pan.channels.join(", ") + " where a move starts and ends"; head.appendChild(th);
     }
     const speechAt = new Set();
+    const said = D.dialogue && D.dialogue.vowels;  // the line's vowel on each frame (or null)
     if (wave) {
       const th = document.createElement("th"); th.textContent = "sound"; th.className = "snd";
-      th.title = `${D.audio.file}: the waveform per frame (peak of 1/${D.fps * wave.bins_per_frame} s); yellow: speech found`;
+      th.title = `${D.audio.file}: the waveform per frame (peak of 1/${D.fps * wave.bins_per_frame} s); yellow: speech found` +
+        (said ? `; the line "${D.dialogue.line}" (${D.dialogue.sounds}): each vowel where its mouth drawing starts` : "");
       head.appendChild(th);
       for (const [a, b] of (D.dialogue && D.dialogue.speech_audio) || []) for (let f = a; f <= b; f++) speechAt.add(f);
     }
@@ -464,6 +466,10 @@
           bar.style.width = (100 * wave.peak[f * k + j]).toFixed(1) + "%";
           td.appendChild(bar);
         }
+        if (said && said[f] && said[f] !== said[f - 1]) {
+          const v = document.createElement("b"); v.className = "vowel"; v.textContent = said[f];
+          td.appendChild(v); td.dataset.vowel = said[f];
+        }
       }
       {
         const td = tr.insertCell(), on = noteAt[f];
@@ -481,7 +487,7 @@
     const legend = document.createElement("caption");
     legend.style.captionSide = "bottom";
     legend.textContent = "mouth / eyes: 1 closed, 2 mid, 3 open; keys circled red" +
-      (wave ? "; sound: the dialogue's waveform, speech in yellow" : "") + (pan ? "; PAN: the camera's moves" : "") +
+      (wave ? "; sound: the dialogue's waveform, speech in yellow" + (said ? ", the line's vowels where they start" : "") : "") + (pan ? "; PAN: the camera's moves" : "") +
       "; note: the notes, blue over their frames";
     table.appendChild(legend);
     markRange();
