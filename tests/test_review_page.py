@@ -602,7 +602,7 @@ def test_talk_page_carries_its_dialogue(talk_page):
     assert data["pan"] is None  # no camera in the talk shot
 
 
-def test_look_page_shows_the_lines_vowels_under_the_waveform(browser, tmp_path):
+def test_look_page_shows_the_lines_syllables_under_the_waveform(browser, tmp_path):
     shot = api.open_shot(ROOT / "rigs" / "hana" / "look.shot.json")
     plan = shot.plan
     assert main(["review", str(ROOT / "rigs" / "hana" / "look.shot.json"), "-o",
@@ -611,21 +611,25 @@ def test_look_page_shows_the_lines_vowels_under_the_waveform(browser, tmp_path):
     assert d["line"] == shot.settings.mouth.line == "ほら、あっちを見て！"
     assert d["sounds"] == "".join(plan.mouth.line) and set(d["sounds"]) >= set("oai")
     assert d["vowels"] == list(plan.mouth.sounds) and len(d["vowels"]) == plan.n_frames
-    # where each vowel's mouth drawing starts, on the frame the mouth opens for it
-    starts = {f: v for f, v in enumerate(d["vowels"]) if v and (f == 0 or d["vowels"][f - 1] != v)}
-    assert len(starts) >= 6
+    syl = [(y.text, y.sound, y.first, y.last) for y in plan.mouth.syllables]
+    assert [(y["text"], y["sound"], *y["frames"]) for y in d["syllables"]] == syl
+    assert "".join(t for t, *_ in syl) == "ほらあっちをみて" and len(syl) == 8
+    # each syllable is said inside a stretch of speech the mouth found, in order
+    speech = {f for a, b2 in d["speech"] for f in range(a, b2 + 1)}
+    assert all(a in speech and b2 in speech and a <= b2 for _, _, a, b2 in syl)
+    assert all(s1[3] < s2[2] for s1, s2 in zip(syl, syl[1:]))
+    # the mouth shows the syllable's sound on its frames (the vowels track of the sheet)
     vowel_track = next(t for t in sheet_tracks(plan) if t.name == "vowels")
-    assert all(vowel_track.ids[f] == v for f, v in starts.items())
+    assert all(v in vowel_track.ids[a:b2 + 1] for _, v, a, b2 in syl)
     b = browser
     _open(b, (tmp_path / "page" / "index.html").as_uri(), natural=False)
-    shown = b.evaluate("Object.fromEntries([...document.querySelectorAll('#xsheet tbody tr')]"
-                       ".filter(tr => tr.querySelector('td.snd b.vowel'))"
-                       ".map(tr => [tr.dataset.frame, tr.querySelector('td.snd').dataset.vowel]))")
-    assert {int(f): v for f, v in shown.items()} == starts
-    # each vowel starts inside a stretch of speech the mouth found (the sheet's yellow rows
-    # are the audio's, one frame later by the shot's audio_offset)
-    speech = {f for a, b2 in d["speech"] for f in range(a, b2 + 1)}
-    assert all(f in speech for f in starts)
+    shown = b.evaluate("[...document.querySelectorAll('#xsheet tbody tr')].map(tr => { "
+                       "const td = tr.querySelector('td.snd'); return [td.dataset.syllable || '', "
+                       "td.classList.contains('syl'), td.classList.contains('syl-end')]; })")
+    assert [(f, t) for f, (t, _, _) in enumerate(shown) if t] == [(a, t) for t, _, a, _ in syl]
+    assert [f for f, (_, on, _) in enumerate(shown) if on] == \
+        [f for *_, a, b2 in syl for f in range(a, b2 + 1)]
+    assert [f for f, (_, _, end) in enumerate(shown) if end] == [b2 for *_, b2 in syl]
     assert b.console_errors() == []
     # the talk shot has no line: no vowels
     assert api.open_shot(TALK).plan.mouth.line == ()

@@ -359,10 +359,13 @@ def _dialogue(plan: Plan) -> dict[str, Any] | None:
             "speech": [list(r) for r in a.ranges],
             "holds": [{"frames": [h.first, h.last], "shape": h.shape.value, "kind": h.kind}
                       for h in a.holds],
-            # with a line of dialogue (mouth.line): its text, its sounds, and per frame the
-            # sound the mouth shows (None: a pause or a closed mouth), as the sheet aligns them
+            # with a line of dialogue (mouth.line): its text, its sounds, each syllable (a kana
+            # or an English word) where it is said, and per frame the sound the mouth shows
+            # (None: a pause or a closed mouth), all on the sheet's (the mouth's) frames
             "line": plan.settings.mouth.line if said else None,
             "sounds": "".join(plan.mouth.line) if said else None,
+            "syllables": [{"text": y.text, "sound": y.sound, "frames": [y.first, y.last]}
+                          for y in plan.mouth.syllables] if said else None,
             "vowels": list(said) if said else None}
 
 

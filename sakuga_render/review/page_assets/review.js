@@ -413,11 +413,17 @@
       th.title = "the camera: " + pan.channels.join(", ") + " where a move starts and ends"; head.appendChild(th);
     }
     const speechAt = new Set();
-    const said = D.dialogue && D.dialogue.vowels;  // the line's vowel on each frame (or null)
+    // the line's syllables (mouth.line): each written where it is said, a bracket over its frames
+    const sylAt = new Map(), sylIn = new Map();
+    for (const y of (D.dialogue && D.dialogue.syllables) || []) {
+      sylAt.set(y.frames[0], (sylAt.get(y.frames[0]) || []).concat([y]));
+      for (let f = y.frames[0]; f <= y.frames[1]; f++) sylIn.set(f, y);
+    }
+    const said = sylAt.size > 0;
     if (wave) {
       const th = document.createElement("th"); th.textContent = "sound"; th.className = "snd";
       th.title = `${D.audio.file}: the waveform per frame (peak of 1/${D.fps * wave.bins_per_frame} s); yellow: speech found` +
-        (said ? `; the line "${D.dialogue.line}" (${D.dialogue.sounds}): each vowel where its mouth drawing starts` : "");
+        (said ? `; the line "${D.dialogue.line}" (${D.dialogue.sounds}): each syllable on the frames it is said (the mouth's frames)` : "");
       head.appendChild(th);
       for (const [a, b] of (D.dialogue && D.dialogue.speech_audio) || []) for (let f = a; f <= b; f++) speechAt.add(f);
     }
@@ -466,9 +472,17 @@
           bar.style.width = (100 * wave.peak[f * k + j]).toFixed(1) + "%";
           td.appendChild(bar);
         }
-        if (said && said[f] && said[f] !== said[f - 1]) {
-          const v = document.createElement("b"); v.className = "vowel"; v.textContent = said[f];
-          td.appendChild(v); td.dataset.vowel = said[f];
+        const y = sylIn.get(f);
+        if (y) {
+          td.classList.add("syl");
+          if (y.frames[1] === f) td.classList.add("syl-end");
+          td.title = `${y.text} (${y.sound}) frames ${y.frames[0]}-${y.frames[1]}`;
+        }
+        if (sylAt.has(f)) {
+          const v = document.createElement("b"); v.className = "syllable";
+          const here = sylAt.get(f), text = here.map((x) => x.text).join("");
+          v.textContent = text + " " + here.map((x) => x.sound).join("");
+          td.appendChild(v); td.dataset.syllable = text;
         }
       }
       {
@@ -487,7 +501,7 @@
     const legend = document.createElement("caption");
     legend.style.captionSide = "bottom";
     legend.textContent = "mouth / eyes: 1 closed, 2 mid, 3 open; keys circled red" +
-      (wave ? "; sound: the dialogue's waveform, speech in yellow" + (said ? ", the line's vowels where they start" : "") : "") + (pan ? "; PAN: the camera's moves" : "") +
+      (wave ? "; sound: the dialogue's waveform, speech in yellow" + (said ? ", the line's syllables where they are said" : "") : "") + (pan ? "; PAN: the camera's moves" : "") +
       "; note: the notes, blue over their frames";
     table.appendChild(legend);
     markRange();
