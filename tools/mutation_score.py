@@ -8,11 +8,12 @@ an added or dropped ``not``, a dropped unary minus, a loop that runs zero times,
 ``continue``. (cosmic-ray's bitwise and shift replacements are left out: no one types ``<<`` for
 ``+`` by mistake, and they only inflate the score with type errors.)
 
-Running all of them (about 5 000 in the core) takes many CPU hours, so the tool runs a random
+Running all of them (about 8 000 in the core) takes many CPU hours, so the tool runs a random
 sample of each area, chosen by ``--seed``: a sampled share is an unbiased estimate of the whole
 share, and the same seed on the same commit picks the same mutants. Each mutant is planted in
 a copy of the tracked files (the working tree is never touched) and that area's fast tests run
-against it (``pytest -x -m "not slow"`` with the module's own doctests); a mutant is *killed*
+against it (``pytest -x -m "not slow"`` with the module's own doctests, which must first pass
+on the unchanged code, or nothing is measured); a mutant is *killed*
 when a test fails or times out, and *survives* when every test passes.
 
     python tools/mutation_score.py --sample 30            # 30 mutants an area, a table
@@ -97,10 +98,24 @@ def _copy_head(dest: Path) -> str:
     return commit
 
 
-def _config(area: Area, timeout: float) -> str:
+def _test_command(area: Area) -> str:
     tests = " ".join(shlex.quote(p) for p in (*area.modules, *area.tests))
-    command = (f"{shlex.quote(sys.executable)} -m pytest -x -q -m 'not slow' -p no:cacheprovider "
-               f"{tests}")
+    return (f"{shlex.quote(sys.executable)} -m pytest -x -q -m 'not slow' -p no:cacheprovider "
+            f"{tests}")
+
+
+def _baseline(name: str, copy: Path, env: dict[str, str]) -> None:
+    """The area's tests must pass on the unchanged code, or every mutant would count as killed."""
+    proc = subprocess.run(shlex.split(_test_command(AREAS[name])), cwd=copy, env=env,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        tail = "\n".join(proc.stdout.strip().splitlines()[-5:])
+        raise SystemExit(f"{name}: the tests fail without any mutant (is `make install` current?); "
+                         f"nothing measured:\n{tail}")
+
+
+def _config(area: Area, timeout: float) -> str:
+    command = _test_command(area)
     modules = ", ".join(f'"{m}"' for m in area.modules)
     return (f"[cosmic-ray]\nmodule-path = [{modules}]\ntimeout = {timeout}\n"
             f"excluded-modules = []\ntest-command = \"{command}\"\n\n"
@@ -120,6 +135,7 @@ def run_area(name: str, copy: Path, sample: int, seed: int, timeout: float
     env = {**os.environ, "PYTHONPATH": str(copy)}
     config = copy / f"cosmic-ray-{name}.toml"
     db = copy / f"cosmic-ray-{name}.sqlite"
+    _baseline(name, copy, env)
     config.write_text(_config(area, timeout), encoding="utf-8")
     _cosmic_ray("init", str(config), str(db), cwd=copy, env=env)
     with sqlite3.connect(db) as con:
