@@ -13,6 +13,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -722,7 +723,8 @@ def test_talk_page_plays_its_dialogue_in_sync_in_chromium(browser, talk_page):
     assert b.evaluate("sakugaReview.state.frame") == 10
     b.key("l", "KeyL", 76)
     seen = set()
-    for _ in range(30):
+    end = time.monotonic() + 30  # a loaded machine may sample few frames a loop: look longer
+    while time.monotonic() < end:
         frame, heard, paused, clock = _frame_and_sound(b)
         seen.add(frame)
         # (the sound may run past the out point until the next animation frame sends it back)
