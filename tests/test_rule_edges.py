@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from sakuga_render.audio import find_speech, read_wav, speech_level
 from sakuga_render.camera import view_matrix
 from sakuga_render.errors import SettingsError
-from sakuga_render.keys import find_keys, merge_key_times
+from sakuga_render.keys import find_keys, merge_key_times, turning_points
 from sakuga_render.face.eyes import (Blink, _walk, blink_open_level, eye_track, find_blinks,
                                      merge_blinks, repaint_eye)
 from sakuga_render.face.mouth import avoid_repeat, mouth_from_audio, mouth_holds
@@ -386,3 +386,22 @@ def test_significance_holds_in_a_shot_longer_than_256_frames():
     keys = merge_key_times({"head": [0, 200, n - 1], "arm": [0, 201, n - 1]}, n, 3,
                            curves={"head": head, "arm": arm})
     assert [k.frame for k in keys] == [0, 201, n - 1]
+
+
+def test_a_reversal_on_the_second_frame_is_a_key():
+    x = np.array([0, 1, 0.5, 0.0, -0.5, -1, -1.5, -2, -2.5, -3.0])
+    assert turning_points(x, 0.2) == [1]
+    assert [(k.frame, k.reason) for k in find_keys({"a": x}, min_spacing=1)] == \
+        [(0, "start"), (1, "a reverses"), (9, "end")]
+
+
+def test_a_channel_still_within_its_magnitudes_precision_is_constant():
+    # 1e6 with 1e-4 of float noise: below 1e-9 of its magnitude, so no key at all
+    x = 1e6 + np.array([0, 1e-4, 0, -1e-4, 0, 1e-4, 0, 0, 0, 0.0])
+    assert [k.frame for k in find_keys({"a": x}, min_spacing=1)] == [0, 9]
+
+
+def test_found_keys_are_six_frames_apart_at_least_by_default():
+    t = np.arange(40)
+    zigzag = np.abs((t % 12) - 6.0)  # turns every 6 frames
+    assert [k.frame for k in find_keys({"a": zigzag})] == [0, 6, 12, 18, 24, 30, 39]
