@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 __all__ = ["MOUTH_LANGUAGES", "QUICK", "BROW_LEAD", "TURN_DEG",
            "Rule", "check_count", "true_runs", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET",
            "KEYS_MIN_SPACING", "RATIO", "LAYER_NAME", "PARALLAX", "MOUTH_PHASE", "MOUTH_PHASES",
-           "MAX_AUDIO_OFFSET", "is_int", "is_real", "show"]
+           "MAX_AUDIO_OFFSET", "is_int", "is_real", "finite", "show"]
 
 #: ``|audio_offset|`` at most one second: a larger number is usually milliseconds.
 MAX_AUDIO_OFFSET = 24
@@ -50,6 +50,11 @@ def is_int(value: object) -> TypeGuard[SupportsIndex]:
 def is_real(value: object) -> TypeGuard[SupportsFloat]:
     """True for real numbers (Python or numpy), never for ``bool``."""
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def finite(value: object) -> TypeGuard[SupportsFloat]:
+    """A real, finite number (never a ``bool``)."""
+    return is_real(value) and math.isfinite(float(value))
 
 
 def show(value: object) -> str:
@@ -140,11 +145,7 @@ def _count(minimum: int) -> Callable[[Any], bool]:
 
 
 def _strength(v: Any) -> bool:
-    return is_real(v) and math.isfinite(float(v)) and float(v) > 1.0
-
-
-def _finite(v: Any) -> bool:
-    return is_real(v) and math.isfinite(float(v))
+    return finite(v) and float(v) > 1.0
 
 
 def _strength_rule(name: str) -> Rule:
@@ -152,7 +153,7 @@ def _strength_rule(name: str) -> Rule:
                 f"a {name} strength must be > 1 (2 halves each step); use spacing 'even' for "
                 "evenly spaced inbetweens",
                 "> 1", "use spacing 'even' for evenly spaced inbetweens",
-                kind_valid=_finite, kind_requirement="a finite number > 1")
+                kind_valid=finite, kind_requirement="a finite number > 1")
 
 
 KOMA = Rule("koma", _count(1), "koma is the frames each drawing is held, an integer >= 1",
@@ -181,7 +182,7 @@ LAYER_NAME = Rule(
     "a layer name is a letter then letters, digits, '_' or '-', and not 'body' (the default "
     "layer, timed by the shot-wide settings)",
     "a letter then letters, digits, '_' or '-', not 'body'")
-PARALLAX = Rule("parallax", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) >= 0.0,
+PARALLAX = Rule("parallax", lambda v: finite(v) and float(v) >= 0.0,
                 "parallax is how far the painting moves with the camera (1: with the character, "
                 "0.5: half as far, 0: fixed), a number >= 0", "a finite number >= 0")
 #: The languages a line of dialogue may be in (``mouth.language``; ``auto``: by its characters).
@@ -194,9 +195,9 @@ BROW_LEAD = Rule("brow lead", lambda v: is_int(v) and 0 <= int(v) <= 6,
                  "the frames a brow change leads the mouth's onset by, an integer from 0 to 6 "
                  "(1 or 2 is usual)", "an integer from 0 to 6")
 #: A head turn of at least this many degrees gets a blink.
-TURN_DEG = Rule("turn", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) > 0.0,
+TURN_DEG = Rule("turn", lambda v: finite(v) and float(v) > 0.0,
                 "a head turn of at least this many degrees gets a blink, a number > 0",
                 "a finite number > 0")
-FADE = Rule("fade", lambda v: is_real(v) and math.isfinite(float(v)) and float(v) >= 0.0,
+FADE = Rule("fade", lambda v: finite(v) and float(v) >= 0.0,
             "give the fade in seconds, a number >= 0 (0: no fade, the first drawing shows at once)",
             "a finite number of seconds >= 0", "0 means no fade")

@@ -13,18 +13,16 @@ from __future__ import annotations
 
 import enum
 import math
-from typing import SupportsFloat, TypeGuard
 
 import numpy as np
 
-from sakuga_render.checks import is_real, show
+from sakuga_render.checks import finite, show
 from sakuga_render.errors import SettingsError
 
 __all__ = [
     "Shape",
     "levels",
     "shape_value",
-    "finite",
     "check_fraction",
     "check_curve",
     "check_levels",
@@ -41,11 +39,6 @@ class Shape(str, enum.Enum):
 
 # ---------------------------------------------------------------------------
 # checks shared by the face modules (sakuga_render.face)
-
-
-def finite(value: object) -> TypeGuard[SupportsFloat]:
-    """A real, finite number."""
-    return is_real(value) and math.isfinite(float(value))
 
 
 def check_fraction(name: str, value: object, low: float, high: float, *, low_open: bool) -> float:

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from sakuga_render.audio import find_speech, read_wav, speech_level
 from sakuga_render.camera import view_matrix
+from sakuga_render.checks import finite
 from sakuga_render.errors import SettingsError
 from sakuga_render.keys import find_keys, merge_key_times, turning_points
 from sakuga_render.face.eyes import (Blink, _walk, blink_open_level, eye_track, find_blinks,
@@ -405,3 +406,15 @@ def test_found_keys_are_six_frames_apart_at_least_by_default():
     t = np.arange(40)
     zigzag = np.abs((t % 12) - 6.0)  # turns every 6 frames
     assert [k.frame for k in find_keys({"a": zigzag})] == [0, 6, 12, 18, 24, 30, 39]
+
+
+def test_a_curve_must_be_one_dimensional_not_a_scalar():
+    with pytest.raises(SettingsError, match=r"values must be one-dimensional \(got shape \(\)\)"):
+        check_curve(3.0, "values")
+
+
+@pytest.mark.parametrize("value,want", [(1.5, True), (0, True), (math.nan, False),
+                                        (math.inf, False), (-math.inf, False), ("1", False),
+                                        (None, False)])
+def test_finite_is_a_real_finite_number(value, want):
+    assert finite(value) is want
