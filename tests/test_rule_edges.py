@@ -20,7 +20,8 @@ from sakuga_render.errors import SettingsError
 from sakuga_render.keys import find_keys, merge_key_times, turning_points
 from sakuga_render.face.eyes import (Blink, _walk, blink_open_level, eye_track, find_blinks,
                                      merge_blinks, repaint_eye)
-from sakuga_render.face.mouth import avoid_repeat, mouth_from_audio, mouth_holds
+from sakuga_render.face.mouth import (MouthHold, _in_shout, avoid_repeat, mouth_from_audio,
+                                     mouth_holds)
 from sakuga_render.face.mouth import find_speech as find_speech_ranges
 from sakuga_render.raster import Source, over, placed_box, warp_part
 from sakuga_render.transform import affine_matrix, translate
@@ -418,3 +419,11 @@ def test_a_curve_must_be_one_dimensional_not_a_scalar():
                                         (None, False)])
 def test_finite_is_a_real_finite_number(value, want):
     assert finite(value) is want
+
+
+@pytest.mark.parametrize("first,last,inside", [(12, 15, True), (10, 21, True), (9, 15, False),
+                                               (12, 22, False)])
+def test_a_hold_is_in_a_shout_when_it_starts_inside_and_ends_by_the_frame_after(first, last,
+                                                                                 inside):
+    hold = MouthHold(first, last, "speech", 0, 0)
+    assert _in_shout(hold, [(30, 40), (10, 20)]) is inside
