@@ -23,7 +23,7 @@ from sakuga_render.face.eyes import (Blink, _walk, blink_open_level, eye_track, 
 from sakuga_render.face.mouth import (MouthHold, _in_shout, avoid_repeat, mouth_from_audio,
                                      mouth_holds)
 from sakuga_render.face.mouth import find_speech as find_speech_ranges
-from sakuga_render.raster import Source, over, placed_box, warp_part
+from sakuga_render.raster import Source, over, placed_box, srgb_to_linear, warp_part
 from sakuga_render.transform import affine_matrix, translate
 from sakuga_render.shapes import Shape, check_curve, levels
 
@@ -427,3 +427,13 @@ def test_a_hold_is_in_a_shout_when_it_starts_inside_and_ends_by_the_frame_after(
                                                                                  inside):
     hold = MouthHold(first, last, "speech", 0, 0)
     assert _in_shout(hold, [(30, 40), (10, 20)]) is inside
+
+
+def test_srgb_decoding_matches_openimageios_on_every_8_bit_level():
+    # an independent reference: OpenImageIO's own sRGB -> linear conversion (its OCIO config)
+    import OpenImageIO as oiio
+
+    v = np.arange(256, dtype=np.float32) / 255
+    buf = oiio.ImageBuf(np.repeat(v.reshape(1, 256, 1), 3, axis=2).copy())
+    theirs = oiio.ImageBufAlgo.colorconvert(buf, "sRGB", "linear").get_pixels(oiio.FLOAT)[0, :, 0]
+    assert np.abs(srgb_to_linear(v) - theirs).max() < 1e-4
