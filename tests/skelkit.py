@@ -1,8 +1,9 @@
 """A test-side encoder of Spine binary skeletons: a skeleton JSON document -> ``.skel`` bytes.
 
-It writes the layout of Spine 3.8, 4.0, 4.1 and 4.2 as the official runtimes' SkeletonBinary
-read it, from a JSON document of that version (the editor's defaults applied where the JSON
-omits a field), so the tests can commit small ``.skel`` fixtures made from the test rigs and
+It writes the layout of Spine 3.8, 4.0, 4.1, 4.2 and 4.3 as the official runtimes'
+SkeletonBinary read it (4.3: spine-core 4.3.13's, which reads the 4.3 fixtures in
+``make_skel.py --reference``), from a JSON document of that version (the editor's defaults
+applied where the JSON omits a field), so the tests can commit small ``.skel`` fixtures made from the test rigs and
 build hostile files. It shares no code with `sakuga_render.io.spine.binary`; it is checked
 against the official example exports by `tests/test_spine_binary.py` where they are available
 (``SPINE_EXAMPLES``): decoding an official ``.skel`` and encoding the result again gives the
@@ -22,6 +23,8 @@ TYPES = ["region", "boundingbox", "mesh", "linkedmesh", "path", "point", "clippi
 MODES = ["hold", "once", "loop", "pingpong", "onceReverse", "loopReverse", "pingpongReverse"]
 PHYSICS = {"inertia": 0, "strength": 1, "damping": 2, "mass": 4, "wind": 5, "gravity": 6,
            "mix": 7, "reset": 8}
+SCALE_Y = ["none", "uniform", "volume"]
+PROPS = ["rotate", "x", "y", "scaleX", "scaleY", "shearY"]
 BONE_3 = {"rotate": 0, "translate": 1, "scale": 2, "shear": 3}
 BONE_4 = {"rotate": 0, "translate": 1, "translatex": 2, "translatey": 3, "scale": 4, "scalex": 5,
           "scaley": 6, "shear": 7, "shearx": 8, "sheary": 9, "inherit": 10}
@@ -83,10 +86,17 @@ class Encoder:
         self.slots = [s["name"] for s in doc.get("slots", [])]
         self.skin_list = self._skins()
         self.skins = [s["name"] for s in self.skin_list]
-        self.iks = [c["name"] for c in doc.get("ik", [])]
-        self.transforms = [c["name"] for c in doc.get("transform", [])]
-        self.paths = [c["name"] for c in doc.get("path", [])]
-        self.physics = [c["name"] for c in doc.get("physics", [])]
+        self.c43 = version >= (4, 3)  # one constraints list; timelines index into it
+        if self.c43:
+            listed = doc.get("constraints", [])
+            self.cnames = [c["name"] for c in listed]
+            self.iks = self.transforms = self.paths = self.physics = self.cnames
+            self.sliders = [c for c in listed if c["type"] == "slider"]
+        else:
+            self.iks = [c["name"] for c in doc.get("ik", [])]
+            self.transforms = [c["name"] for c in doc.get("transform", [])]
+            self.paths = [c["name"] for c in doc.get("path", [])]
+            self.physics = [c["name"] for c in doc.get("physics", [])]
         self.events = list(doc.get("events", {}))
         sk = doc.get("skeleton", {})
         self.nonessential = "fps" in sk or "images" in sk
@@ -149,18 +159,24 @@ class Encoder:
             if i:
                 o.varint(self.bones.index(b["parent"]))
             for k, default in (("rotation", 0), ("x", 0), ("y", 0), ("scaleX", 1), ("scaleY", 1),
-                               ("shearX", 0), ("shearY", 0), ("length", 0)):
+                               ("shearX", 0), ("shearY", 0)):
                 o.f(b.get(k, default))
             mode = INHERIT.index(b.get("inherit", b.get("transform", "normal")))
-            if self.v >= (4, 2):
+            if self.c43:  # 4.3: the inherit mode before the length
                 o.byte(mode)
-            else:
+            o.f(b.get("length", 0))
+            if self.v >= (4, 2) and not self.c43:
+                o.byte(mode)
+            elif not self.c43:
                 o.varint(mode)
             o.bool(b.get("skin", False))
             if self.nonessential:
                 o.int32(color(b.get("color"), "989898ff"))
                 if self.v >= (4, 2):
                     o.string(b.get("icon"))
+                    if self.c43:
+                        o.f(b.get("iconSize", 0))
+                        o.f(b.get("iconRotation", 0))
                     o.bool(b.get("visible", True))
         o.varint(len(self.slots))
         for s in d.get("slots", []):
@@ -172,7 +188,10 @@ class Encoder:
             o.varint(BLEND.index(s.get("blend", "normal")))
             if self.v >= (4, 2) and self.nonessential:
                 o.bool(s.get("visible", True))
-        self.constraints()
+        if self.c43:
+            self.constraints43()
+        else:
+            self.constraints()
         self.skins_()
         self.events_()
         anims = d.get("animations", {})
@@ -180,6 +199,143 @@ class Encoder:
         for name, an in anims.items():
             o.string(name)
             self.animation(an)
+        if self.c43:
+            for c in self.sliders:
+                o.varint(list(anims).index(c["animation"]))
+
+    def constraints43(self) -> None:
+        """4.3's one constraints list: name, type byte, then the kind's layout (JSON's
+        defaults applied where the JSON omits a field)."""
+        o = self.o
+        listed = self.doc.get("constraints", [])
+        o.varint(len(listed))
+        for c in listed:
+            o.string(c["name"])
+            kind = c["type"]
+            o.byte(["ik", "path", "transform", "physics", "slider"].index(kind))
+            if kind != "physics" and kind != "slider":
+                o.varint(len(c["bones"]))
+                for b in c["bones"]:
+                    o.varint(self.bones.index(b))
+            getattr(self, f"{kind}43")(c)
+
+    def ik43(self, c: dict) -> None:
+        o = self.o
+        o.varint(self.bones.index(c["target"]))
+        mode = SCALE_Y.index(c["scaleY"]) if "scaleY" in c else None
+        mix, soft = c.get("mix", 1), c.get("softness", 0)
+        flags = (1 if c.get("skin") else 0) | (2 if mode is not None else 0)
+        flags |= (0 if c.get("bendPositive", True) else 4) | (8 if c.get("compress") else 0)
+        flags |= (16 if c.get("stretch") else 0) | (32 if mix else 0)
+        flags |= (64 if mix and mix != 1 else 0) | (128 if soft else 0)
+        o.byte(flags)
+        if mode is not None:
+            o.byte(mode)
+        if mix and mix != 1:
+            o.f(mix)
+        if soft:
+            o.f(soft)
+
+    def transform43(self, c: dict) -> None:
+        o = self.o
+        o.varint(self.bones.index(c["source"]))
+        props = {k: v for k, v in c.get("properties", {}).items() if v.get("to")}
+        flags = (1 if c.get("skin") else 0) | (2 if c.get("localSource") else 0)
+        flags |= (4 if c.get("localTarget") else 0) | (8 if c.get("additive") else 0)
+        o.byte(flags | (16 if c.get("clamp") else 0) | len(props) << 5)
+        used = set()
+        for name, entry in props.items():
+            o.byte(PROPS.index(name))
+            o.f(entry.get("offset", 0))
+            o.byte(len(entry["to"]))
+            for to, t in entry["to"].items():
+                used.add(to)
+                o.byte(PROPS.index(to))
+                for k, default in (("offset", 0), ("max", 1), ("scale", 1)):
+                    o.f(t.get(k, default))
+        offsets = [c.get(k, 0) for k in ("rotation", "x", "y", "scaleX", "scaleY", "shearY")]
+        o.byte(sum(1 << i for i, x in enumerate(offsets) if x))
+        for x in offsets:
+            if x:
+                o.f(x)
+        mixes = [0.0] * 6  # spine-core 4.3: a mix is 1 by default only where a property maps
+        for i, (to, key) in enumerate(zip(PROPS, ("mixRotate", "mixX", "mixY", "mixScaleX",
+                                                  "mixScaleY", "mixShearY"))):
+            if to in used:
+                default = mixes[i - 1] if key in ("mixY", "mixScaleY") else 1
+                mixes[i] = c.get(key, default)
+        o.byte(sum(1 << i for i, x in enumerate(mixes) if x))
+        for x in mixes:
+            if x:
+                o.f(x)
+
+    def path43(self, c: dict) -> None:
+        o = self.o
+        o.varint(self.slots.index(c["slot"]))
+        pm = ["fixed", "percent"].index(c.get("positionMode", "percent"))
+        sm = ["length", "fixed", "percent", "proportional"].index(c.get("spacingMode", "length"))
+        rm = ["tangent", "chain", "chainScale"].index(c.get("rotateMode", "tangent"))
+        rot = c.get("rotation", 0)
+        o.byte((1 if c.get("skin") else 0) | pm << 1 | sm << 2 | rm << 4 | (128 if rot else 0))
+        if rot:
+            o.f(rot)
+        mx = c.get("mixX", 1)
+        for x in (c.get("position", 0), c.get("spacing", 0), c.get("mixRotate", 1), mx,
+                  c.get("mixY", mx)):
+            o.f(x)
+
+    def physics43(self, c: dict) -> None:
+        """A physics constraint from its bone on (4.2 and 4.3)."""
+        o = self.o
+        o.varint(self.bones.index(c["bone"]))
+        vals = [c.get(k, 0) for k in ("x", "y", "rotate", "scaleX", "shearX")]
+        mode = SCALE_Y.index(c.get("scaleY", "none"))
+        if mode:  # the scaleY mode rides on scaleX: -1 - x uniform, -2 - x volume
+            vals[3] = -mode - vals[3]
+        limit, mass = c.get("limit", 5000), c.get("mass", 1)
+        flags = (1 if c.get("skin") else 0) | sum(2 << i for i, x in enumerate(vals) if x)
+        o.byte(flags | (64 if limit != 5000 else 0) | (128 if mass != 1 else 0))
+        for x in vals:
+            if x:
+                o.f(x)
+        if limit != 5000:
+            o.f(limit)
+        o.byte(int(c.get("fps", 60)))
+        inertia, damping = (0.5, 0.85) if self.c43 else (1, 1)  # 4.3 changed the defaults
+        for k, default in (("inertia", inertia), ("strength", 100), ("damping", damping)):
+            o.f(c.get(k, default))
+        if mass != 1:
+            o.f(1 / mass)
+        o.f(c.get("wind", 0))
+        o.f(c.get("gravity", 0))
+        mix = c.get("mix", 1)
+        flags = sum(1 << i for i, k in enumerate(("inertia", "strength", "damping", "mass",
+                                                   "wind", "gravity", "mix"))
+                    if c.get(f"{k}Global"))
+        o.byte(flags | (128 if mix != 1 else 0))
+        if mix != 1:
+            o.f(mix)
+
+    def slider43(self, c: dict) -> None:
+        o = self.o
+        bone = c.get("bone")
+        value = c.get("max") if bone and self.nonessential else c.get("time")
+        mix = c.get("mix", 1)
+        flags = (1 if c.get("skin") else 0) | (2 if c.get("loop") else 0)
+        flags |= (4 if c.get("additive") else 0) | (8 if value else 0)
+        flags |= (16 if mix else 0) | (32 if mix and mix != 1 else 0)
+        flags |= (64 if bone else 0) | (128 if c.get("local") else 0)
+        o.byte(flags)
+        if value:
+            o.f(value)
+        if mix and mix != 1:
+            o.f(mix)
+        if bone:
+            o.varint(self.bones.index(bone))
+            o.f(c.get("from", 0))
+            o.byte(PROPS.index(c["property"]))
+            o.f(c.get("to", 0))
+            o.f(c.get("scale", 1))
 
     def _head(self, c: dict, skin: bool) -> None:
         """A constraint's name, order, (``skin``: its skin flag,) bones and target bone."""
@@ -282,34 +438,7 @@ class Encoder:
             for c in d.get("physics", []):
                 o.string(c["name"])
                 o.varint(c.get("order", 0))
-                o.varint(self.bones.index(c["bone"]))
-                vals = [c.get(k, 0) for k in ("x", "y", "rotate", "scaleX", "shearX")]
-                limit, mass = c.get("limit", 5000), c.get("mass", 1)
-                flags = 1 if c.get("skin") else 0
-                for bit, x in zip((2, 4, 8, 16, 32), vals):
-                    flags |= bit if x else 0
-                flags |= (64 if limit != 5000 else 0) | (128 if mass != 1 else 0)
-                o.byte(flags)
-                for x in vals:
-                    if x:
-                        o.f(x)
-                if limit != 5000:
-                    o.f(limit)
-                o.byte(int(c.get("fps", 60)))
-                for k, default in (("inertia", 1), ("strength", 100), ("damping", 1)):
-                    o.f(c.get(k, default))
-                if mass != 1:
-                    o.f(1 / mass)
-                o.f(c.get("wind", 0))
-                o.f(c.get("gravity", 0))
-                mix = c.get("mix", 1)
-                flags = 0
-                for bit, k in zip((1, 2, 4, 8, 16, 32, 64), ("inertia", "strength", "damping",
-                                                             "mass", "wind", "gravity", "mix")):
-                    flags |= bit if c.get(f"{k}Global") else 0
-                o.byte(flags | (128 if mix != 1 else 0))
-                if mix != 1:
-                    o.f(mix)
+                self.physics43(c)
 
     # -- skins
     def skins_(self) -> None:
@@ -335,6 +464,13 @@ class Encoder:
             lists = [("ik", self.iks), ("transform", self.transforms), ("path", self.paths)]
             if self.v >= (4, 2):
                 lists.append(("physics", self.physics))
+            if self.c43:  # one list of indices into the constraints
+                listed = [n for key in ("ik", "transform", "path", "physics", "slider")
+                          for n in s.get(key, [])]
+                o.varint(len(listed))
+                for n in listed:
+                    o.varint(self.cnames.index(n))
+                lists = []
             for key, names in lists:
                 o.varint(len(s.get(key, [])))
                 for n in s.get(key, []):
@@ -346,6 +482,7 @@ class Encoder:
         atts = {k: v for k, v in s.get("attachments", {}).items() if v}
         o.varint(len(atts))
         for slot, entries in atts.items():
+            self.slot = slot
             o.varint(self.slots.index(slot))
             o.varint(len(entries))
             for key, a in entries.items():
@@ -362,6 +499,12 @@ class Encoder:
             for x in vs:
                 self.o.f(x)
             return
+        if self.c43:  # 4.3: the length of the bones array (per vertex its count and bones)
+            i = total = 0
+            for _ in range(count):
+                total += 1 + int(vs[i])
+                i += 1 + 4 * int(vs[i])
+            self.o.varint(total)
         i = 0
         for _ in range(count):
             n = int(vs[i])
@@ -480,6 +623,8 @@ class Encoder:
             flags |= 128 if a.get("timelines", True) else 0
         elif kind in ("boundingbox", "clipping"):
             flags |= 16 if self.vertices(a, count) else 0
+            if self.c43:
+                flags |= (32 if a.get("convex") else 0) | (64 if a.get("inverse") else 0)
         elif kind == "path":
             flags |= (16 if a.get("closed") else 0) | (32 if a.get("constantSpeed", True) else 0)
             flags |= 64 if self.vertices(a, count) else 0
@@ -507,6 +652,8 @@ class Encoder:
                 o.f(x)
             for t in a["triangles"]:
                 o.varint(t)
+            if self.c43:
+                o.varint(0)  # timeline slots: the linked meshes of other slots (none)
             if self.nonessential:
                 edges = a.get("edges", [])
                 o.varint(len(edges))
@@ -515,8 +662,10 @@ class Encoder:
                 o.f(a.get("width", 0))
                 o.f(a.get("height", 0))
         elif kind == "linkedmesh":
+            if self.c43:
+                o.varint(self.slots.index(a.get("slot", self.slot)))
             o.varint(self.skins.index(a.get("skin", "default")))
-            self.ref(a["parent"])
+            self.ref(a["source" if self.c43 else "parent"])
             if self.nonessential:
                 o.f(a.get("width", 0))
                 o.f(a.get("height", 0))
@@ -665,7 +814,8 @@ class Encoder:
                 def w(k: dict) -> None:
                     mx, msx = k.get("mixX", 1), k.get("mixScaleX", 1)
                     for x in (k.get("mixRotate", 1), mx, k.get("mixY", mx), msx,
-                              k.get("mixScaleY", msx), k.get("mixShearY", 1)):
+                              k.get("mixScaleY", 1 if self.c43 else msx),
+                              k.get("mixShearY", 1)):
                         o.f(x)
                 self.keys4(keys, w, 6)
             else:
@@ -705,17 +855,28 @@ class Encoder:
                         for k in keys:
                             o.f(k.get("time", 0))
                     else:
-                        self.keys4(keys, self.floats(("value", 0)), 1)
+                        self.keys4(keys, self.floats(("value", 1 if tl == "mix" and self.c43
+                                                      else 0)), 1)
+        if self.c43:
+            sliders = an.get("slider", {})
+            o.varint(len(sliders))
+            for name, tls in sliders.items():
+                o.varint(self.cnames.index(name))
+                o.varint(len(tls))
+                for tl, keys in tls.items():
+                    o.byte(["time", "mix"].index(tl))
+                    o.varint(len(keys))
+                    self.keys4(keys, self.floats(("value", 0)), 1)
         self.attachment_timelines(an)
-        order = an.get("drawOrder", an.get("draworder", []))
-        o.varint(len(order))
-        for k in order:
-            o.f(k.get("time", 0))
-            offs = k.get("offsets", [])
-            o.varint(len(offs))
-            for off in offs:
-                o.varint(self.slots.index(off["slot"]))
-                o.varint(off["offset"])
+        self.draw_order(an.get("drawOrder", an.get("draworder", [])), self.slots)
+        if self.c43:
+            folders = an.get("drawOrderFolder", [])
+            o.varint(len(folders))
+            for folder in folders:
+                o.varint(len(folder["slots"]))
+                for slot in folder["slots"]:
+                    o.varint(self.slots.index(slot))
+                self.draw_order(folder.get("keys", []), folder["slots"])
         events = an.get("events", [])
         o.varint(len(events))
         for k in events:
@@ -733,12 +894,27 @@ class Encoder:
             if data.get("audio"):
                 o.f(k.get("volume", 1))
                 o.f(k.get("balance", 0))
+        if self.c43 and self.nonessential:
+            o.int32(color(an.get("color"), "ffffffff"))
+
+    def draw_order(self, order: list, slots: list[str]) -> None:
+        """Draw order keys, each slot by its index in ``slots``."""
+        o = self.o
+        o.varint(len(order))
+        for k in order:
+            o.f(k.get("time", 0))
+            offs = k.get("offsets", [])
+            o.varint(len(offs))
+            for off in offs:
+                o.varint(slots.index(off["slot"]))
+                o.varint(off["offset"])
 
     @staticmethod
     def timeline_count(an: dict) -> int:
         n = sum(len(t) for key in ("slots", "bones", "path", "physics")
                 for t in an.get(key, {}).values())
         n += len(an.get("ik", {})) + len(an.get("transform", {}))
+        n += sum(len(t) for t in an.get("slider", {}).values()) + len(an.get("drawOrderFolder", []))
         n += sum(len(tls) for slots in an.get("attachments", {}).values()
                  for atts in slots.values() for tls in atts.values())
         n += sum(len(atts) for slots in an.get("deform", {}).values() for atts in slots.values())

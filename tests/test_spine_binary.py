@@ -10,6 +10,7 @@ of the runtime cases with the official runtimes' poses.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import subprocess
@@ -26,6 +27,10 @@ from sakuga_render.io.spine.binary import read_skel, read_skel_bytes
 from sakuga_render.io.spine import read_animation, read_skeleton
 
 from skelkit import encode
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tools" / "spine_reference"))
+from conformance import compare_animation  # noqa: E402
 
 FIX = Path(__file__).parent / "spine"
 SKEL = FIX / "skel"
@@ -87,7 +92,8 @@ def test_a_skel_reads_as_the_same_skeleton_as_its_json(name, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["kumo38", "kumo40", "mesh40", "clip41", "path41", "physics42",
-                                  "seq42", "ik40"])
+                                  "seq42", "ik40", "ik43", "transform43", "mapping43", "path43",
+                                  "physics43", "mesh43", "shear43"])
 def test_a_skel_poses_as_its_json(name, tmp_path):
     twin = _json_twin(name, tmp_path)
     images = IMAGES.get(FIXTURES[name][0], {"images": FIX / "images"})
@@ -101,6 +107,103 @@ def test_a_skel_poses_as_its_json(name, tmp_path):
             assert np.max(np.abs(np.array(ib.rig.world(vb)) - np.array(ij.rig.world(vj)))) < 1e-4
             for si in range(len(ij.rig.slots)):
                 assert ib.rig.attachment_of(si, vb) == ij.rig.attachment_of(si, vj)
+
+
+RIGS_43 = [n for n, (_, v) in FIXTURES.items() if v == (4, 3)]
+
+
+@pytest.mark.parametrize("name", RIGS_43)
+def test_a_43_skel_decodes_to_its_document(name):
+    """Decoding a 4.3 fixture gives the JSON document it was encoded from: encoded again, the
+    same bytes; the constraints in the same order, with the same kinds and fields (the
+    decoder writes spine-core's defaults where the JSON left a field out)."""
+    data = (SKEL / f"{name}.skel").read_bytes()
+    doc, _ = document(name)
+    decoded = read_skel_bytes(data, Path(f"{name}.skel"))
+    assert encode(decoded, (4, 3)) == data
+    assert decoded["skeleton"]["spine"] == doc["skeleton"]["spine"]
+    assert [b["name"] for b in decoded["bones"]] == [b["name"] for b in doc["bones"]]
+    assert [(c["type"], c["name"]) for c in decoded.get("constraints", [])] == [
+        (c["type"], c["name"]) for c in doc.get("constraints", [])]
+    mixes = dict(zip(("mixRotate", "mixX", "mixY", "mixScaleX", "mixScaleY", "mixShearY"),
+                     ("rotate", "x", "y", "scaleX", "scaleY", "shearY")))
+    for mine, theirs in zip(decoded.get("constraints", []), doc.get("constraints", [])):
+        mapped = {to for e in theirs.get("properties", {}).values() for to in e.get("to", {})}
+        for key, value in theirs.items():
+            if theirs["type"] == "transform" and key in mixes and mixes[key] not in mapped:
+                value = 0  # spine-core 4.3: a property nothing maps to is not mixed
+            if key != "properties":
+                assert mine[key] == pytest.approx(value), (name, mine["name"], key)
+        for prop, entry in theirs.get("properties", {}).items():
+            assert mine["properties"][prop]["offset"] == entry.get("offset", 0)
+            for to, t in entry.get("to", {}).items():
+                assert mine["properties"][prop]["to"][to] == {
+                    "offset": t.get("offset", 0), "max": t.get("max", 1),
+                    "scale": t.get("scale", 1)}, (name, prop, to)
+    assert list(decoded.get("animations", {})) == list(doc.get("animations", {}))
+
+
+@pytest.mark.parametrize("name", RIGS_43)
+def test_spine_core_43_reads_our_skel_and_poses_it_as_we_do(name):
+    """spine-core 4.3.13's own SkeletonBinary read the fixture (``make_skel.py --reference``):
+    its poses of the .skel are our reader's poses of it (every bone and attachment vertex,
+    every 24 fps frame of every animation), and the runtime's poses of the JSON it came
+    from."""
+    ref = json.loads((FIX / "reference" / f"{name}_skel_runtime.json").read_text())
+    assert ref["package"] == "@esotericsoftware/spine-core@4.3.13"
+    assert ref["skel_sha256"] == hashlib.sha256((SKEL / f"{name}.skel").read_bytes()).hexdigest()
+    from_json = json.loads((FIX / "reference" / f"{name}_runtime.json").read_text())
+    assert list(ref["animations"]) == list(from_json["animations"])
+    for anim, frames in ref["animations"].items():
+        for f, (a, b) in enumerate(zip(frames, from_json["animations"][anim], strict=True)):
+            assert [s and s[:2] for s in a["slots"]] == [s and s[:2] for s in b["slots"]]
+            assert [x is None for x in a["bones"]] == [x is None for x in b["bones"]]
+            shown = [(x, y) for x, y in zip(a["bones"], b["bones"]) if x is not None]
+            assert np.abs(np.array(shown, float)[:, 0] - np.array(shown, float)[:, 1]).max() \
+                < 1e-4, (anim, f)
+        imp = load_spine(SKEL / f"{name}.skel", atlas=FIX / "versions.atlas", animation=anim,
+                         canvas_size=(64, 64), origin=(0, 0))
+        assert not imp.warnings
+        res = compare_animation(imp, frames, name, anim)
+        assert res.frames == len(frames) >= 25
+        assert res.bone_err < 1e-4 and res.vertex_err < 1e-4, (anim, res.bone_err, res.vertex_err)
+        assert res.attachment_mismatches == 0
+
+
+def _refusal(doc: dict, tmp_path: Path, name: str) -> tuple[str, str]:
+    """The one-line errors of ``doc`` read as JSON and as the .skel encoded from it."""
+    (tmp_path / f"{name}.json").write_text(json.dumps(doc))
+    (tmp_path / f"{name}.skel").write_bytes(encode(doc, (4, 3)))
+    out = []
+    for suffix in (".json", ".skel"):
+        with pytest.raises(SakugaError) as e:
+            load_spine(tmp_path / f"{name}{suffix}", images=FIX / "images")
+        assert "\n" not in str(e.value)
+        out.append(str(e.value).split(": ", 1)[1])
+    return out[0], out[1]
+
+
+def test_what_43_json_refuses_a_43_skel_refuses_the_same_way(tmp_path):
+    base, _ = document("ik43")
+    cases = []
+    doc = json.loads(json.dumps(base))  # a slider
+    doc["constraints"].append({"type": "slider", "name": "sl", "bone": "arm", "property": "x",
+                               "from": 0, "to": 1, "scale": 0.5, "animation": "move"})
+    cases.append(("slider", doc, "is the slider constraint 'sl'"))
+    doc = json.loads(json.dumps(base))  # IK keeping the bone's volume
+    doc["constraints"][0]["scaleY"] = "volume"
+    cases.append(("volume", doc, "is 'volume': the IK constraint 'tail'"))
+    mesh, _ = document("mesh43")
+    doc = json.loads(json.dumps(mesh))  # an inverse clipping polygon
+    slot = doc["slots"][0]["name"]
+    doc["skins"][0]["attachments"][slot]["clip"] = {
+        "type": "clipping", "end": slot, "vertexCount": 3, "vertices": [0, 0, 10, 0, 0, 10],
+        "inverse": True}
+    cases.append(("inverse", doc, "inverse"))
+    for name, doc, expect in cases:
+        from_json, from_skel = _refusal(doc, tmp_path, name)
+        assert expect in from_json, (name, from_json)
+        assert from_skel.split(": ", 1)[-1] == from_json.split(": ", 1)[-1], (name, from_skel)
 
 
 def test_version_differences_are_read_from_the_layout():
@@ -130,7 +233,8 @@ def read_skeleton_doc_check(doc: dict) -> None:
     json.dumps(doc, allow_nan=False)
 
 
-@pytest.mark.parametrize("name", ["kumo38", "kumo41", "kumo40", "physics42", "mesh42", "ik40"])
+@pytest.mark.parametrize("name", ["kumo38", "kumo41", "kumo40", "physics42", "mesh42", "ik40",
+                                  "physics43", "mapping43", "mesh43", "path43"])
 def test_truncated_anywhere_is_one_line(name):
     data = (SKEL / f"{name}.skel").read_bytes()
     cuts = sorted(set(range(0, 200)) | set(range(200, len(data), 7)))
@@ -139,7 +243,8 @@ def test_truncated_anywhere_is_one_line(name):
         assert "truncated" in text or "not a Spine binary skeleton" in text, (n, text)
 
 
-@pytest.mark.parametrize("name", ["kumo38", "kumo41", "physics42", "clip42"])
+@pytest.mark.parametrize("name", ["kumo38", "kumo41", "physics42", "clip42", "mapping43",
+                                  "mesh43"])
 def test_a_damaged_byte_is_an_error_or_a_skeleton_never_a_crash(name):
     data = (SKEL / f"{name}.skel").read_bytes()
     rng = np.random.default_rng(7)
@@ -162,10 +267,10 @@ def test_garbage_json_and_unknown_versions_are_named():
     assert "holds JSON text" in _one_line_error(b'{"bones": []}')
     data = (SKEL / "kumo42.skel").read_bytes()
     assert b"4.2.35" in data[:20]
-    for version, expect in ((b"4.3.01", "Spine 4.3.01 binary"), (b"3.7.94", "Spine 3.7.94"),
+    for version, expect in ((b"4.4.01", "Spine 4.4.01 binary"), (b"3.7.94", "Spine 3.7.94"),
                             (b"5.0.00", "Spine 5.0.00")):
         text = _one_line_error(data.replace(b"4.2.35", version, 1))
-        assert expect in text and "3.8, 4.0, 4.1, 4.2" in text and "JSON" in text
+        assert expect in text and "3.8, 4.0, 4.1, 4.2, 4.3" in text and "JSON" in text
     kumo38 = (SKEL / "kumo38.skel").read_bytes()
     assert "3.8.75" in _one_line_error(kumo38.replace(b"3.8.99", b"3.8.75", 1))
     assert "bytes follow the last animation" in _one_line_error(data + b"\0\0")

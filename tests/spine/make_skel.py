@@ -4,13 +4,22 @@ Run from the repository root: ``python tests/spine/make_skel.py`` (``tests/test_
 checks the committed files are what this writes). Each rig is encoded by the test-side encoder
 ``tests/skelkit.py`` in its own version (``kumo38`` 3.8, ``kumo41`` 4.1, the ``*42`` rigs 4.2),
 and some in older versions through `downgrade` (``kumo40``; ``ik``, ``transform``, ``path``,
-``mesh`` and ``clip`` as 4.1 and 4.0), so every version's layout of every section has a fixture.
+``mesh`` and ``clip`` as 4.1 and 4.0), so every version's layout of every section has a fixture;
+the 4.3 rigs (``*43``, 4.3's one constraints list) as 4.3.
+
+``python tests/spine/make_skel.py --reference`` also has spine-core 4.3.13's own SkeletonBinary
+read each 4.3 fixture and pose it (``tools/spine_reference/conformance.mjs``; Node and
+``npm ci`` in ``tools/spine_reference``) into ``tests/spine/reference/NAME_skel_runtime.json``
+(committed, with the SHA-256 of the bytes it read), which ``tests/test_spine_binary.py``
+compares with our reader's poses of the same file.
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -26,6 +35,8 @@ FIXTURES = {
                                               "path", "physics", "mask")},
     **{f"{n}{v}": (f"{n}42", (4, int(v[1]))) for n in ("ik", "transform", "path", "mesh", "clip")
        for v in ("40", "41")},
+    **{f"{n}43": (f"{n}43", (4, 3)) for n in ("ik", "transform", "mapping", "path", "physics",
+                                              "mesh", "shear")},
 }
 
 
@@ -68,14 +79,29 @@ def document(name: str) -> tuple[dict, tuple[int, int]]:
     return doc, version
 
 
-def main() -> None:
+def main(reference: bool = False) -> None:
     out = HERE / "skel"
     out.mkdir(exist_ok=True)
     for name in FIXTURES:
         doc, version = document(name)
         (out / f"{name}.skel").write_bytes(encode(doc, version))
         print(f"wrote {out / name}.skel")
+        if reference and version == (4, 3):
+            write_reference(name)
+
+
+def write_reference(name: str) -> None:
+    """spine-core 4.3.13's poses of the fixture ``name`` (read by its SkeletonBinary)."""
+    skel = HERE / "skel" / f"{name}.skel"
+    target = HERE / "reference" / f"{name}_skel_runtime.json"
+    tools = HERE.parent.parent / "tools" / "spine_reference"
+    subprocess.run(["node", str(tools / "conformance.mjs"), str(skel), str(HERE / "versions.atlas"),
+                    str(target), "--runtime", "4.3"], check=True, cwd=tools)
+    ref = json.loads(target.read_text())
+    ref["skel_sha256"] = hashlib.sha256(skel.read_bytes()).hexdigest()
+    target.write_text(json.dumps(ref) + "\n")
+    print(f"wrote {target}")
 
 
 if __name__ == "__main__":
-    main()
+    main(reference="--reference" in sys.argv[1:])

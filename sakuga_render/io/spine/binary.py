@@ -1,4 +1,4 @@
-"""Reading Spine binary skeletons (``.skel``) of Spine 3.8, 4.0, 4.1 and 4.2.
+"""Reading Spine binary skeletons (``.skel``) of Spine 3.8, 4.0, 4.1, 4.2 and 4.3.
 
 A ``.skel`` holds the same data as the editor's JSON export of the same
 project, in a compact byte layout that changed with each editor version. The
@@ -26,8 +26,15 @@ The layout (from Spine's "binary export format" and the official runtimes'
   events, and animations: slot, bone, IK, transform, path, (4.2) physics,
   deform/sequence, draw order and event timelines.
 
+4.3 (written from spine-core 4.3.13's ``SkeletonBinary``, npm) lists every
+constraint in one list with a type byte, and is decoded into the 4.3 JSON layout
+(``constraints``), so what the 4.3 JSON reader refuses (sliders, IK ``volume``,
+inverse clipping, linked meshes from another slot) a 4.3 ``.skel`` is refused
+the same way. It is verified on files the tests' encoder wrote, which
+spine-core 4.3.13 read and posed as this reader does, not on editor exports.
+
 Each version's differences live in one `_Reader` subclass (`_Reader38`,
-`_Reader40`, `_Reader41`, `_Reader42`). A truncated or damaged file, a version
+`_Reader40`, `_Reader41`, `_Reader42`, `_Reader43`). A truncated or damaged file, a version
 we do not read, or counts larger than the bytes left could hold: one line
 naming the file, the section and the fix (a `SchemaError`); nothing is
 allocated for a count before the bytes for it are known to be there.
@@ -48,7 +55,7 @@ from ...errors import SakugaError, SchemaError
 #: File name endings of a binary skeleton (``.skel.bytes``: Unity's name for it).
 SKEL_SUFFIXES = (".skel", ".skel.bytes")
 #: The editor versions whose binary layout this module reads.
-VERSIONS = ((3, 8), (4, 0), (4, 1), (4, 2))
+VERSIONS = ((3, 8), (4, 0), (4, 1), (4, 2), (4, 3))
 #: A .skel larger than this is refused before it is read (the official examples are < 1 MiB).
 MAX_SKEL_BYTES = 512 * 1024 * 1024
 
@@ -63,6 +70,10 @@ SEQUENCE_MODES = ("hold", "once", "loop", "pingpong", "onceReverse", "loopRevers
                   "pingpongReverse")
 PHYSICS_TIMELINES = {0: "inertia", 1: "strength", 2: "damping", 4: "mass", 5: "wind",
                      6: "gravity", 7: "mix", 8: "reset"}
+#: 4.3: how a constraint changes scaleY with scaleX (IK, physics)
+SCALE_Y_MODES = ("none", "uniform", "volume")
+#: 4.3: the bone properties a transform constraint or a slider maps, by their binary index
+PROPERTIES = ("rotate", "x", "y", "scaleX", "scaleY", "shearY")
 PHYSICS_GLOBALS = ("inertia", "strength", "damping", "mass", "wind", "gravity", "mix")
 _VERSION = re.compile(r"^(\d{1,3})\.(\d{1,3})(\.[0-9A-Za-z._-]{0,32})?$")
 _F32 = struct.Struct(">f")
@@ -245,6 +256,7 @@ class _Reader:
         self.physics: list[str] = []
         self.skins: list[str] = []
         self.events: list[tuple[str, dict]] = []
+        self.slot_index = 0  # the slot whose attachments are being read
 
     # -- the whole file
     def document(self) -> dict[str, Any]:
@@ -260,13 +272,7 @@ class _Reader:
         if not doc["bones"]:
             raise inp.damaged("the skeleton has no bones")
         doc["slots"] = [self.slot(i) for i in range(self._count("slots", "slot"))]
-        for key, read in (("ik", self.ik), ("transform", self.transform), ("path", self.path),
-                          ("physics", self.physics_constraint)):
-            if key == "physics" and self.version < (4, 2):
-                continue
-            items = [read(i) for i in range(self._count(f"{key} constraints", "constraint"))]
-            if items:
-                doc[key] = items
+        self.read_constraints(doc)
         skins = self.read_skins()
         if skins:
             doc["skins"] = skins
@@ -284,10 +290,24 @@ class _Reader:
             animations[name] = self.animation()
         if animations:
             doc["animations"] = animations
+        self.after_animations(doc, list(animations))
         if inp.left:
             inp.where = "the end of the file"
             raise inp.damaged(f"{inp.left} bytes follow the last animation")
         return doc
+
+    def read_constraints(self, doc: dict[str, Any]) -> None:
+        """The constraint lists, one per kind (4.3: one list, `_Reader43`)."""
+        for key, read in (("ik", self.ik), ("transform", self.transform), ("path", self.path),
+                          ("physics", self.physics_constraint)):
+            if key == "physics" and self.version < (4, 2):
+                continue
+            items = [read(i) for i in range(self._count(f"{key} constraints", "constraint"))]
+            if items:
+                doc[key] = items
+
+    def after_animations(self, doc: dict[str, Any], animations: list[str]) -> None:
+        """What follows the animations (4.3: each slider's animation)."""
 
     def _count(self, section: str, what: str) -> int:
         self.inp.where = f"the {section}"
@@ -327,9 +347,9 @@ class _Reader:
         b: dict[str, Any] = {"name": inp.name("a bone")}
         if i > 0:
             b["parent"] = self.bones[inp.index("the parent bone", i)]
-        for key in ("rotation", "x", "y", "scaleX", "scaleY", "shearX", "shearY", "length"):
+        for key in ("rotation", "x", "y", "scaleX", "scaleY", "shearX", "shearY"):
             b[key] = inp.f32()
-        self.inherit(b)
+        self.length_and_inherit(b)
         b["skin"] = inp.bool()
         if self.nonessential:
             b["color"] = inp.color()
@@ -342,6 +362,10 @@ class _Reader:
         if name in names:
             raise self.inp.damaged(f"a second {what} is named '{name}'")
         names.append(name)
+
+    def length_and_inherit(self, b: dict[str, Any]) -> None:
+        b["length"] = self.inp.f32()
+        self.inherit(b)
 
     def inherit(self, b: dict[str, Any]) -> None:
         b["transform"] = self._mode(INHERIT, "transform mode")
@@ -460,11 +484,7 @@ class _Reader:
             self.skin_nonessential(skin)
             skin["bones"] = [self.bones[inp.index("a skin bone", len(self.bones))]
                              for _ in range(inp.count("bone"))]
-            for key, names in self.skin_constraint_lists():
-                listed = [names[inp.index(f"a skin {key} constraint", len(names))]
-                          for _ in range(inp.count(f"{key} constraint"))]
-                if listed:
-                    skin[key] = listed
+            self.skin_constraints(skin)
             if not skin["bones"]:
                 del skin["bones"]
             self.skins.append(skin["name"])
@@ -477,6 +497,15 @@ class _Reader:
     def skin_nonessential(self, skin: dict[str, Any]) -> None:
         pass
 
+    def skin_constraints(self, skin: dict[str, Any]) -> None:
+        """The constraints a skin adds: a list per kind (4.3: one list, `_Reader43`)."""
+        inp = self.inp
+        for key, names in self.skin_constraint_lists():
+            listed = [names[inp.index(f"a skin {key} constraint", len(names))]
+                      for _ in range(inp.count(f"{key} constraint"))]
+            if listed:
+                skin[key] = listed
+
     def skin_constraint_lists(self) -> list[tuple[str, list]]:
         return [("ik", self.iks), ("transform", self.transforms),
                 ("path", [p["name"] for p in self.paths])]
@@ -487,7 +516,8 @@ class _Reader:
         attachments: dict[str, dict[str, Any]] = {}
         for _ in range(slot_count):
             inp.where = where
-            slot = self.slots[inp.index("a skin slot", len(self.slots))]
+            self.slot_index = inp.index("a skin slot", len(self.slots))
+            slot = self.slots[self.slot_index]
             entries = attachments.setdefault(slot, {})
             for _ in range(inp.count("attachment")):
                 inp.where = f"{where} ('{skin['name']}'), slot '{slot}'"
@@ -561,11 +591,7 @@ class _Reader:
         where = inp.where
         self.timeline_count()
         an: dict[str, Any] = {}
-        sections = (("slots", self.slot_timelines), ("bones", self.bone_timelines),
-                    ("ik", self.ik_timelines), ("transform", self.transform_timelines),
-                    ("path", self.path_timelines), ("physics", self.physics_timelines),
-                    (self.deform_key, self.deform_timelines))
-        for key, read in sections:
+        for key, read in self.timeline_sections():
             inp.where = f"{where}, {key} timelines"
             value = read()
             if value:
@@ -574,26 +600,46 @@ class _Reader:
         order = self.draw_order()
         if order:
             an["drawOrder"] = order
+        self.draw_order_folders(an, where)
         inp.where = f"{where}, the event timeline"
         events = self.event_timeline()
         if events:
             an["events"] = events
+        self.animation_nonessential(an)
         return an
+
+    def timeline_sections(self) -> list[tuple[str, Any]]:
+        """The timeline sections of an animation in file order: (JSON name, reader)."""
+        return [("slots", self.slot_timelines), ("bones", self.bone_timelines),
+                ("ik", self.ik_timelines), ("transform", self.transform_timelines),
+                ("path", self.path_timelines), ("physics", self.physics_timelines),
+                (self.deform_key, self.deform_timelines)]
+
+    def draw_order_folders(self, an: dict[str, Any], where: str) -> None:
+        """4.3's draw order folder timelines (`_Reader43`)."""
+
+    def animation_nonessential(self, an: dict[str, Any]) -> None:
+        """4.3's animation colour (`_Reader43`)."""
+
+    def constraint_ref(self, kind: str, names: list[str]) -> str:
+        """The name of the ``kind`` constraint a timeline names by index (4.3: an index
+        into the one constraints list)."""
+        return names[self.inp.index(f"a timeline's {kind} constraint", len(names))]
 
     deform_key = "attachments"
 
     def timeline_count(self) -> None:
         self.inp.varint()  # the number of timelines (4.x; the runtimes ignore it too)
 
-    def owner_timelines(self, what: str, names: list[str], read) -> dict[str, Any]:
+    def owner_timelines(self, what: str, names: list[str], read, owner=None) -> dict[str, Any]:
         """Timelines grouped by owner (a slot, a bone, a path constraint): a count of owners,
         per owner its index and a count of its timelines, per timeline its type byte and key
         count, then what ``read(type, frames) -> (JSON name, keys)`` reads."""
         inp = self.inp
         out: dict[str, Any] = {}
         for _ in range(inp.count(what)):
-            owner = names[inp.index(f"a timeline's {what}", len(names))]
-            tls = out.setdefault(owner, {})
+            name = (owner() if owner else names[inp.index(f"a timeline's {what}", len(names))])
+            tls = out.setdefault(name, {})
             for _ in range(inp.count(f"{what} timeline")):
                 kind, frames = inp.byte(), inp.count("frame")
                 name, keys = read(kind, frames)
@@ -603,14 +649,17 @@ class _Reader:
     def slot_timelines(self) -> dict[str, Any]:
         return self.owner_timelines("slot", self.slots, self.slot_timeline)
 
-    def draw_order(self) -> list[dict[str, Any]]:
+    def draw_order(self, slots: list[str] | None = None) -> list[dict[str, Any]]:
+        """Draw order keys; a slot is named by its index in ``slots`` (a 4.3 draw order
+        folder's slots; else the skeleton's)."""
         inp = self.inp
+        slots = self.slots if slots is None else slots
         out = []
         for _ in range(inp.count("draw order key", 5)):
             key: dict[str, Any] = {"time": inp.f32()}
             offsets = []
             for _ in range(inp.count("draw order offset", 2)):
-                slot = self.slots[inp.index("a draw order slot", len(self.slots))]
+                slot = slots[inp.index("a draw order slot", len(slots))]
                 offsets.append({"slot": slot, "offset": inp.varint()})
             if offsets:
                 key["offsets"] = offsets
@@ -719,7 +768,7 @@ class _Reader:
         inp = self.inp
         out: dict[str, Any] = {}
         for _ in range(inp.count("ik constraint")):
-            name = self.iks[inp.index("an IK constraint", len(self.iks))]
+            name = self.constraint_ref("ik", self.iks)
             out[name] = self.ik_keys(inp.count("frame"))
         return out
 
@@ -748,13 +797,14 @@ class _Reader:
         inp = self.inp
         out: dict[str, Any] = {}
         for _ in range(inp.count("transform constraint")):
-            name = self.transforms[inp.index("a transform constraint", len(self.transforms))]
+            name = self.constraint_ref("transform", self.transforms)
             out[name] = self.keys4(inp.count("frame"), self.transform_mixes)
         return out
 
     def path_timelines(self) -> dict[str, Any]:
-        return self.owner_timelines("path constraint", [p["name"] for p in self.paths],
-                                    self.path_timeline)
+        paths = [p["name"] for p in self.paths]
+        return self.owner_timelines("path constraint", paths, self.path_timeline,
+                                    lambda: self.constraint_ref("path", paths))
 
     def path_timeline(self, kind: int, frames: int) -> tuple[str, list[dict[str, Any]]]:
         if kind not in (0, 1, 2):
@@ -1004,11 +1054,19 @@ class _Reader42(_Reader41):
         inp = self.inp
         inp.where = f"physics constraints[{i}]"
         c: dict[str, Any] = {"name": inp.name("a physics constraint"), "order": inp.varint()}
+        self.physics_values(c)
+        self.physics.append(c["name"])
+        return c
+
+    def physics_values(self, c: dict[str, Any]) -> None:
+        """A physics constraint from its bone on (4.2 and 4.3)."""
+        inp = self.inp
         c["bone"] = self.bones[inp.index("the physics bone", len(self.bones))]
         flags = inp.ubyte()
         c["skin"] = bool(flags & 1)
         for bit, key in ((2, "x"), (4, "y"), (8, "rotate"), (16, "scaleX"), (32, "shearX")):
             c[key] = inp.f32() if flags & bit else 0.0
+        self.physics_scale_y(c)
         c["limit"] = inp.f32() if flags & 64 else 5000.0
         fps = inp.ubyte()
         if fps == 0:
@@ -1025,8 +1083,9 @@ class _Reader42(_Reader41):
             if flags & bit:
                 c[f"{key}Global"] = True
         c["mix"] = inp.f32() if flags & 128 else 1.0
-        self.physics.append(c["name"])
-        return c
+
+    def physics_scale_y(self, c: dict[str, Any]) -> None:
+        """4.3: the scaleY mode, which rides on scaleX."""
 
     def skin_name(self) -> str:
         return self.inp.name("a skin")
@@ -1072,21 +1131,24 @@ class _Reader42(_Reader41):
             if n > inp.left:  # a varint each
                 raise inp.truncated()
             a["triangles"] = [inp.varint() for _ in range(n)]
+            self.mesh_timeline_slots(a)
             if self.nonessential:
                 a["edges"] = [inp.varint() for _ in range(inp.count("edge"))]
                 a["width"], a["height"] = inp.f32(), inp.f32()
         elif kind == "linkedmesh":
             a["timelines"] = bool(flags & 128)
+            self.linked_source_slot(a)
             skin = inp.varint()  # may be a skin read later: checked in read_skins
             if skin < 0:
                 raise inp.damaged(f"linked mesh skin index {skin} is out of range")
             a["_skin_index"] = skin  # resolved once every skin is read (see read_skins)
-            a["parent"] = inp.ref_name("a linked mesh's parent")
+            a[self.linked_key] = inp.ref_name("a linked mesh's source")
             if self.nonessential:
                 a["width"], a["height"] = inp.f32(), inp.f32()
         elif kind in ("boundingbox", "clipping"):
             if kind == "clipping":
                 a["end"] = self.slots[inp.index("the clipping end slot", len(self.slots))]
+                self.clipping_flags(a, flags)
             count = inp.count("vertex", 8)
             a["vertexCount"] = count
             self.vertices(a, count, bool(flags & 16))
@@ -1102,6 +1164,17 @@ class _Reader42(_Reader41):
             a["rotation"], a["x"], a["y"] = inp.f32(), inp.f32(), inp.f32()
             self.nonessential_color(a)
         return a
+
+    linked_key = "parent"
+
+    def mesh_timeline_slots(self, a: dict[str, Any]) -> None:
+        """4.3: the other slots whose linked meshes take this mesh's timelines."""
+
+    def linked_source_slot(self, a: dict[str, Any]) -> None:
+        """4.3: the slot of a linked mesh's source mesh."""
+
+    def clipping_flags(self, a: dict[str, Any], flags: int) -> None:
+        """4.3: a clipping polygon's ``convex`` and ``inverse``."""
 
     def read_skins(self) -> list[dict[str, Any]]:
         skins = super().read_skins()
@@ -1153,14 +1226,19 @@ class _Reader42(_Reader41):
             out.append(key)
         return out
 
+    def physics_owner(self) -> str:
+        """The physics constraint a timeline names: index + 1, 0 every constraint (JSON's
+        ``""``)."""
+        k = self.inp.varint() - 1
+        if not -1 <= k < len(self.physics):
+            raise self.inp.damaged(f"physics constraint index {k} is out of range")
+        return self.physics[k] if k >= 0 else ""
+
     def physics_timelines(self) -> dict[str, Any]:
         inp = self.inp
         out: dict[str, Any] = {}
         for _ in range(inp.count("physics constraint")):
-            k = inp.varint() - 1  # -1: every constraint (JSON's "")
-            if not -1 <= k < len(self.physics):
-                raise inp.damaged(f"physics constraint index {k} is out of range")
-            tls = out.setdefault(self.physics[k] if k >= 0 else "", {})
+            tls = out.setdefault(self.physics_owner(), {})
             for _ in range(inp.count("physics timeline")):
                 kind, frames = inp.byte(), inp.count("frame")
                 if kind not in PHYSICS_TIMELINES:
@@ -1171,6 +1249,251 @@ class _Reader42(_Reader41):
                 else:
                     tls[name] = self.keys4(frames, ("value",))
         return out
+
+
+class _Reader43(_Reader42):
+    """Spine 4.3: one constraints list (a type byte each, in update order, no ``order``); a
+    transform constraint's property mappings; IK's and physics' scaleY modes; sliders; the
+    bone's length after its inherit mode; a skin's constraints in one list; a mesh's timeline
+    slots, a linked mesh's source slot, a clipping polygon's convex / inverse flags; slider
+    and draw order folder timelines; an animation's colour (nonessential)."""
+
+    version = (4, 3)
+    linked_key = "source"
+
+    def __init__(self, inp: _Input):
+        super().__init__(inp)
+        self.constraints: list[dict[str, Any]] = []
+
+    def length_and_inherit(self, b: dict[str, Any]) -> None:
+        self.inherit(b)
+        b["length"] = self.inp.f32()
+
+    def bone_nonessential(self, b: dict[str, Any]) -> None:
+        inp = self.inp
+        icon = inp.string()
+        if icon is not None:
+            b["icon"] = icon
+        b["iconSize"], b["iconRotation"] = inp.f32(), inp.f32()
+        b["visible"] = inp.bool()
+
+    # -- constraints
+    def read_constraints(self, doc: dict[str, Any]) -> None:
+        inp = self.inp
+        readers = {0: ("ik", self.ik43), 1: ("path", self.path43),
+                   2: ("transform", self.transform43), 3: ("physics", self.physics43),
+                   4: ("slider", self.slider43)}
+        for i in range(self._count("constraints", "constraint")):
+            inp.where = f"constraints[{i}]"
+            name = inp.name("a constraint")
+            kind = inp.byte()
+            if kind not in readers:
+                raise inp.damaged(f"constraint type {kind} is unknown (0-4)")
+            key, read = readers[kind]
+            inp.where = f"the {key} constraint '{name}'"
+            if any(c["name"] == name for c in self.constraints):
+                raise inp.damaged(f"a second constraint is named '{name}'")
+            c: dict[str, Any] = {"type": key, "name": name}
+            read(c)
+            self.constraints.append(c)
+            {"ik": self.iks, "transform": self.transforms, "physics": self.physics}.get(
+                key, []).append(name)
+            if key == "path":
+                self.paths.append(c)
+        if self.constraints:
+            doc["constraints"] = self.constraints
+
+    def _bones(self, c: dict[str, Any]) -> None:
+        inp = self.inp
+        c["bones"] = [self.bones[inp.index("a constrained bone", len(self.bones))]
+                      for _ in range(inp.count("bone"))]
+
+    def _bone(self, what: str) -> str:
+        return self.bones[self.inp.index(what, len(self.bones))]
+
+    def _scale_y(self, c: dict[str, Any], mode: int) -> None:
+        if not 0 <= mode < len(SCALE_Y_MODES):
+            raise self.inp.damaged(f"scaleY mode {mode} is unknown (0-2)")
+        if mode:
+            c["scaleY"] = SCALE_Y_MODES[mode]
+
+    def ik43(self, c: dict[str, Any]) -> None:
+        inp = self.inp
+        self._bones(c)
+        c["target"] = self._bone("the target bone")
+        flags = inp.ubyte()
+        c["skin"] = bool(flags & 1)
+        if flags & 2:
+            self._scale_y(c, inp.ubyte())
+        c["bendPositive"] = not flags & 4
+        c["compress"], c["stretch"] = bool(flags & 8), bool(flags & 16)
+        c["mix"] = (inp.f32() if flags & 64 else 1.0) if flags & 32 else 0.0
+        c["softness"] = inp.f32() if flags & 128 else 0.0
+
+    def _property(self, what: str) -> str:
+        k = self.inp.byte()
+        if not 0 <= k < len(PROPERTIES):
+            raise self.inp.damaged(f"{what} {k} is unknown (0-{len(PROPERTIES) - 1})")
+        return PROPERTIES[k]
+
+    def transform43(self, c: dict[str, Any]) -> None:
+        inp = self.inp
+        self._bones(c)
+        c["source"] = self._bone("the source bone")
+        flags = inp.ubyte()
+        c["skin"] = bool(flags & 1)
+        c["localSource"], c["localTarget"] = bool(flags & 2), bool(flags & 4)
+        c["additive"], c["clamp"] = bool(flags & 8), bool(flags & 16)
+        properties: dict[str, Any] = {}
+        for _ in range(flags >> 5):
+            name = self._property("transform property")
+            if name in properties:
+                raise inp.damaged(f"the property '{name}' is mapped twice")
+            entry: dict[str, Any] = {"offset": inp.f32(), "to": {}}
+            for _ in range(inp.ubyte()):
+                to = self._property("transform target property")
+                if to in entry["to"]:
+                    raise inp.damaged(f"'{name}' is mapped to '{to}' twice")
+                entry["to"][to] = {"offset": inp.f32(), "max": inp.f32(), "scale": inp.f32()}
+            properties[name] = entry
+        c["properties"] = properties
+        flags = inp.ubyte()
+        for bit, key in zip((1, 2, 4, 8, 16, 32),
+                            ("rotation", "x", "y", "scaleX", "scaleY", "shearY")):
+            c[key] = inp.f32() if flags & bit else 0.0
+        flags = inp.ubyte()
+        for bit, key in zip((1, 2, 4, 8, 16, 32), self.transform_mixes):
+            c[key] = inp.f32() if flags & bit else 0.0
+
+    def path43(self, c: dict[str, Any]) -> None:
+        inp = self.inp
+        self._bones(c)
+        c["slot"] = self.slots[inp.index("the path slot", len(self.slots))]
+        flags = inp.ubyte()
+        c["skin"] = bool(flags & 1)
+        c["positionMode"] = POSITION_MODES[(flags >> 1) & 1]
+        spacing, rotate = (flags >> 2) & 3, (flags >> 4) & 3
+        if rotate >= len(ROTATE_MODES):
+            raise inp.damaged(f"rotate mode {rotate} is unknown (0-2)")
+        c["spacingMode"], c["rotateMode"] = SPACING_MODES[spacing], ROTATE_MODES[rotate]
+        c["rotation"] = inp.f32() if flags & 128 else 0.0
+        self.path_values(c)
+
+    def physics43(self, c: dict[str, Any]) -> None:
+        self.physics_values(c)
+
+    def physics_scale_y(self, c: dict[str, Any]) -> None:
+        if c["scaleX"] < 0:  # -1 - scaleX: uniform, -2 - scaleX: volume
+            mode = 2 if c["scaleX"] < -2 else 1
+            c["scaleX"] = _shortest(-mode - c["scaleX"])
+            self._scale_y(c, mode)
+
+    def slider43(self, c: dict[str, Any]) -> None:
+        inp = self.inp
+        flags = inp.ubyte()
+        c["skin"], c["loop"], c["additive"] = bool(flags & 1), bool(flags & 2), bool(flags & 4)
+        if flags & 8:
+            c["max" if self.nonessential and flags & 64 else "time"] = inp.f32()
+        c["mix"] = (inp.f32() if flags & 32 else 1.0) if flags & 16 else 0.0
+        if flags & 64:
+            c["local"] = bool(flags & 128)
+            c["bone"] = self._bone("the slider's bone")
+            c["from"] = inp.f32()
+            c["property"] = self._property("slider property")
+            c["to"], c["scale"] = inp.f32(), inp.f32()
+
+    def after_animations(self, doc: dict[str, Any], animations: list[str]) -> None:
+        inp = self.inp
+        inp.where = "the sliders' animations"
+        for c in self.constraints:
+            if c["type"] == "slider":
+                c["animation"] = animations[inp.index("a slider's animation", len(animations))]
+
+    # -- skins and attachments
+    def skin_constraints(self, skin: dict[str, Any]) -> None:
+        inp = self.inp
+        for _ in range(inp.count("constraint")):
+            c = self.constraints[inp.index("a skin constraint", len(self.constraints))]
+            skin.setdefault(c["type"], []).append(c["name"])
+
+    def mesh_timeline_slots(self, a: dict[str, Any]) -> None:
+        slots = [self.slots[self.inp.index("a timeline slot", len(self.slots))]
+                 for _ in range(self.inp.count("timeline slot"))]
+        if slots:  # what JSON derives from linked meshes in other slots (refused there too)
+            raise self.inp.damaged(
+                f"the mesh's deform keys also drive linked meshes in the slots {slots}, which "
+                "sakuga-render does not pose yet; keep each linked mesh in its source mesh's "
+                "slot in Spine")
+
+    def linked_source_slot(self, a: dict[str, Any]) -> None:
+        k = self.inp.index("a linked mesh's source slot", len(self.slots))
+        if k != self.slot_index:
+            a["slot"] = self.slots[k]
+
+    def clipping_flags(self, a: dict[str, Any], flags: int) -> None:
+        a["convex"], a["inverse"] = bool(flags & 32), bool(flags & 64)
+
+    def vertices(self, a: dict[str, Any], count: int, weighted: bool) -> None:
+        """4.3: weighted vertices after the length of their bones array (per vertex its bone
+        count and bones), which must be what the vertices hold."""
+        entries = self.inp.count("vertex bone entry") if weighted else 0
+        super().vertices(a, count, weighted)
+        if weighted:
+            vs, i, held = a["vertices"], 0, 0
+            for _ in range(count):
+                held += 1 + int(vs[i])
+                i += 1 + 4 * int(vs[i])
+            if held != entries:
+                raise self.inp.damaged(f"the weighted vertices hold {held} bone entries, not the "
+                                       f"{entries} the attachment counts")
+
+    # -- animations
+    def constraint_ref(self, kind: str, names: list[str]) -> str:
+        return self._constraint_at(self.inp.varint(), kind)
+
+    def _constraint_at(self, k: int, kind: str) -> str:
+        """The name of constraint ``k``, which a ``kind`` timeline names."""
+        if not 0 <= k < len(self.constraints):
+            raise self.inp.damaged(f"a {kind} timeline's constraint index {k} is out of range "
+                                   f"(the skeleton has {len(self.constraints)})")
+        c = self.constraints[k]
+        if c["type"] != kind:
+            raise self.inp.damaged(f"a {kind} timeline names the {c['type']} constraint "
+                                   f"'{c['name']}'")
+        return c["name"]
+
+    def physics_owner(self) -> str:
+        k = self.inp.varint() - 1
+        return "" if k == -1 else self._constraint_at(k, "physics")
+
+    def timeline_sections(self) -> list[tuple[str, Any]]:
+        return [*super().timeline_sections()[:-1], ("slider", self.slider_timelines),
+                super().timeline_sections()[-1]]
+
+    def slider_timelines(self) -> dict[str, Any]:
+        sliders = [c["name"] for c in self.constraints if c["type"] == "slider"]
+        return self.owner_timelines("slider", sliders, self.slider_timeline,
+                                    lambda: self.constraint_ref("slider", sliders))
+
+    def slider_timeline(self, kind: int, frames: int) -> tuple[str, list[dict[str, Any]]]:
+        if kind not in (0, 1):
+            raise self.inp.damaged(f"slider timeline type {kind} is unknown (0 time, 1 mix)")
+        return ("time", "mix")[kind], self.keys4(frames, ("value",))
+
+    def draw_order_folders(self, an: dict[str, Any], where: str) -> None:
+        inp = self.inp
+        inp.where = f"{where}, the draw order folder timelines"
+        folders = []
+        for _ in range(inp.count("draw order folder")):
+            slots = [self.slots[inp.index("a draw order folder slot", len(self.slots))]
+                     for _ in range(inp.count("folder slot"))]
+            folders.append({"slots": slots, "keys": self.draw_order(slots)})
+        if folders:
+            an["drawOrderFolder"] = folders
+
+    def animation_nonessential(self, an: dict[str, Any]) -> None:
+        if self.nonessential:
+            an["color"] = self.inp.color()
 
 
 class _Reader38(_Reader40):
@@ -1268,7 +1591,8 @@ class _Reader38(_Reader40):
 
 
 _READERS: dict[tuple[int, int], type[_Reader]] = {
-    (3, 8): _Reader38, (4, 0): _Reader40, (4, 1): _Reader41, (4, 2): _Reader42}
+    (3, 8): _Reader38, (4, 0): _Reader40, (4, 1): _Reader41, (4, 2): _Reader42,
+    (4, 3): _Reader43}
 
 
 def _version_of(data: bytes, file: Path) -> tuple[tuple[int, int], str]:

@@ -164,6 +164,9 @@ class Dialect:
     key_mix_scale_y_of_x: bool = True
     #: fields an animation of this version may have that this reader does not read (named)
     unread_sections: tuple[str, ...] = ()
+    #: fields of an animation that change no pose and are read silently (4.3: the editor's
+    #: ``color`` of the animation, which a 4.3 binary export keeps with its nonessential data)
+    editor_animation_fields: tuple[str, ...] = ()
     #: a physics constraint's ``inertia`` and ``damping`` when not written (4.3: 0.5, 0.85)
     physics_defaults: tuple[float, float] = (1.0, 1.0)
     #: a physics ``mix`` key's value when not written (4.3: 1)
@@ -209,7 +212,8 @@ class Dialect:
         """The fields an animation may have (``events`` change no pose: read, not drawn)."""
         out = ("bones", "slots", "ik", "transform", self.path_section, self.deform_section,
                "drawOrder", "draworder", "events")
-        return out + (("physics",) if self.physics else ()) + self.unread_sections
+        return (out + (("physics",) if self.physics else ()) + self.unread_sections
+                + self.editor_animation_fields)
 
 
 _38 = Dialect((3, 8), curves="c2c3c4", rotate_key="angle", bone_timelines=_BONE_3,
@@ -227,6 +231,7 @@ DIALECTS = {
 DIALECTS[(4, 3)] = replace(DIALECTS[(4, 2)], version=(4, 3), constraints_list=True,
                            key_mix_scale_y_of_x=False,
                            unread_sections=("slider", "drawOrderFolder"),
+                           editor_animation_fields=("color",),
                            physics_defaults=(0.5, 0.85), physics_mix_key=1.0, physics_lag=True)
 KNOWN = ", ".join(f"{a}.{b}" for a, b in DIALECTS)
 
