@@ -12,8 +12,11 @@ Running all of them (about 8 000 in the core) takes many CPU hours, so the tool 
 sample of each area, chosen by ``--seed``: a sampled share is an unbiased estimate of the whole
 share, and the same seed on the same commit picks the same mutants. Each mutant is planted in
 a copy of the tracked files (the working tree is never touched) and that area's fast tests run
-against it (``pytest -x -m "not slow"`` with the module's own doctests, which must first pass
-on the unchanged code, or nothing is measured); a mutant is *killed*
+against it first (``pytest -x -m "not slow"`` with the module's own doctests); a mutant those
+let pass is then run against a wider suite, ``--confirm``: ``fast`` (the default) is the whole
+fast loop, ``pytest -m "not slow"`` over every test and doctest, ``full`` is everything
+``make test`` runs, ``area`` stops at the area's own tests (quicker, and a lower bound). Every
+suite used must first pass on the unchanged code, or nothing is measured. A mutant is *killed*
 when a test fails or times out, and *survives* when every test passes.
 
     python tools/mutation_score.py --sample 30            # 30 mutants an area, a table
@@ -95,27 +98,40 @@ def _copy_head(dest: Path) -> str:
                          capture_output=True, check=True).stdout
     with tarfile.open(fileobj=io.BytesIO(tar)) as archive:
         archive.extractall(dest, filter="data")
+    # a repository of its own, for the tests that read the tracked files (tests/test_repo.py)
+    git = ["git", "-c", "user.name=mutation", "-c", "user.email=mutation@localhost"]
+    for args in (["init", "-q"], ["add", "-A"], ["commit", "-q", "-m", commit]):
+        subprocess.run([*git, *args], cwd=dest, check=True, capture_output=True)
     return commit
 
 
-def _test_command(area: Area) -> str:
+_PYTEST = f"{shlex.quote(sys.executable)} -m pytest -x -q -p no:cacheprovider"
+
+#: The wider suite a mutant that passes its area's tests runs against (see the module docstring).
+CONFIRM = {"area": None, "fast": f"{_PYTEST} -m 'not slow'", "full": _PYTEST}
+
+
+def _area_command(area: Area) -> str:
     tests = " ".join(shlex.quote(p) for p in (*area.modules, *area.tests))
-    return (f"{shlex.quote(sys.executable)} -m pytest -x -q -m 'not slow' -p no:cacheprovider "
-            f"{tests}")
+    return f"{_PYTEST} -m 'not slow' {tests}"
 
 
-def _baseline(name: str, copy: Path, env: dict[str, str]) -> None:
-    """The area's tests must pass on the unchanged code, or every mutant would count as killed."""
-    proc = subprocess.run(shlex.split(_test_command(AREAS[name])), cwd=copy, env=env,
-                          capture_output=True, text=True)
+def _baseline(label: str, command: str, copy: Path, env: dict[str, str]) -> None:
+    """A suite must pass on the unchanged code, or every mutant would count as killed."""
+    proc = subprocess.run(shlex.split(command), cwd=copy, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         tail = "\n".join(proc.stdout.strip().splitlines()[-5:])
-        raise SystemExit(f"{name}: the tests fail without any mutant (is `make install` current?); "
+        raise SystemExit(f"{label}: the tests fail without any mutant (is `make install` current?); "
                          f"nothing measured:\n{tail}")
 
 
-def _config(area: Area, timeout: float) -> str:
-    command = _test_command(area)
+def _config(name: str, area: Area, copy: Path, confirm: str, timeout: float) -> str:
+    # the area's tests, then (only if they all pass) the wider suite: the first failure kills
+    script = copy / f"mutant-tests-{name}.sh"
+    wider = CONFIRM[confirm]
+    script.write_text("set -e\n" + _area_command(area) + "\n" + (f"{wider}\n" if wider else ""),
+                      encoding="utf-8")
+    command = f"sh {shlex.quote(str(script))}"
     modules = ", ".join(f'"{m}"' for m in area.modules)
     return (f"[cosmic-ray]\nmodule-path = [{modules}]\ntimeout = {timeout}\n"
             f"excluded-modules = []\ntest-command = \"{command}\"\n\n"
@@ -128,15 +144,15 @@ def _cosmic_ray(*args: str, cwd: Path, env: dict[str, str]) -> None:
                    stdout=subprocess.DEVNULL)
 
 
-def run_area(name: str, copy: Path, sample: int, seed: int, timeout: float
+def run_area(name: str, copy: Path, sample: int, seed: int, confirm: str, timeout: float
              ) -> list[tuple[str, str, str]]:
     """Sample ``sample`` plausible mutants of one area, run them; (outcome, operator, diff) each."""
     area = AREAS[name]
     env = {**os.environ, "PYTHONPATH": str(copy)}
     config = copy / f"cosmic-ray-{name}.toml"
     db = copy / f"cosmic-ray-{name}.sqlite"
-    _baseline(name, copy, env)
-    config.write_text(_config(area, timeout), encoding="utf-8")
+    _baseline(name, _area_command(area), copy, env)
+    config.write_text(_config(name, area, copy, confirm, timeout), encoding="utf-8")
     _cosmic_ray("init", str(config), str(db), cwd=copy, env=env)
     with sqlite3.connect(db) as con:
         specs = con.execute("SELECT job_id, operator_name, module_path, start_pos_row "
@@ -164,6 +180,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="an area to run (repeatable; default: every area)")
     parser.add_argument("--sample", type=int, default=30, help="mutants an area (default 30)")
     parser.add_argument("--seed", type=int, default=1, help="chooses the sample (default 1)")
+    parser.add_argument("--confirm", choices=sorted(CONFIRM), default="fast",
+                        help="the suite a mutant that passes its area's tests must also pass to "
+                             "survive: fast (every not-slow test, the default), full (make test), "
+                             "area (none)")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds a mutant")
     parser.add_argument("--report", type=Path, help="write the table and every survivor's diff here")
     args = parser.parse_args(argv)
@@ -173,12 +193,17 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="mutation-") as tmp:
         copy = Path(tmp)
         commit = _copy_head(copy)
+        wider = CONFIRM[args.confirm]
+        if wider:
+            _baseline(f"--confirm {args.confirm}", wider, copy,
+                      {**os.environ, "PYTHONPATH": str(copy)})
         lines.append(f"mutation score at {commit[:12]}, seed {args.seed}, "
-                     f"{args.sample} sampled mutants an area\n")
+                     f"{args.sample} sampled mutants an area, survivors confirmed against "
+                     f"--confirm {args.confirm}\n")
         lines.append("| area | killed | survived | other | score |\n|---|---:|---:|---:|---:|")
         survivors = []
         for name in names:
-            results = run_area(name, copy, args.sample, args.seed, args.timeout)
+            results = run_area(name, copy, args.sample, args.seed, args.confirm, args.timeout)
             killed = sum(o == "killed" for o, _, _ in results)
             survived = sum(o == "survived" for o, _, _ in results)
             other = len(results) - killed - survived
