@@ -91,7 +91,10 @@ def sdk_value(segments, t):
 
 
 def curve(segments, restricted=False):
-    return l2._curve_from(list(segments), restricted)
+    """A curve from a bare ``Segments`` list, read as the reader reads a motion's."""
+    raw = {"Target": "Parameter", "Id": "p", "Segments": list(segments)}
+    return l2._parse_segments(list(segments), "<segments>", "Curves[0]", restricted,
+                              "Parameter", "p", raw)
 
 
 def at(c, *times):

@@ -258,7 +258,8 @@ class Curve:
           parameter ``s``, where ``s = u`` when ``AreBeziersRestricted`` is true and
           ``s`` solves ``x(s) = t`` (see ``_time_parameter_cardano``) when false.
 
-        >>> c = _curve_from([0.0, 0.0, 0, 1.0, 1.0, 2, 2.0, 0.5, 3, 3.0, 0.0])
+        >>> c = _parse_segments([0.0, 0.0, 0, 1.0, 1.0, 2, 2.0, 0.5, 3, 3.0, 0.0],
+        ...                     "<doc>", "Curves[0]", False, "Parameter", "p", {})
         >>> c.evaluate(np.array([-1.0, 0.25, 1.0, 1.5, 2.0, 2.5, 3.0, 9.0])).tolist()
         [0.0, 0.25, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]
         """
@@ -370,13 +371,6 @@ def _parse_segments(values: list, file: str, path: str, restricted: bool, target
         pos += need + 1
     return Curve(target, curve_id, np.array(times), np.array(vals), np.array(kinds, dtype=np.int64),
                  np.array(handles, dtype=np.float64).reshape(-1, 4), restricted, raw, path)
-
-
-def _curve_from(segments: list, restricted: bool = False) -> Curve:
-    """A `Curve` from a bare ``Segments`` list (tests and examples)."""
-    raw = {"Target": "Parameter", "Id": "p", "Segments": list(segments)}
-    return _parse_segments(list(segments), "<segments>", "Curves[0]", restricted, "Parameter",
-                           "p", raw)
 
 
 # ---------------------------------------------------------------------------

@@ -26,8 +26,6 @@ from .curves import Curve, SpineChannel
 
 BLEND_MODES = ("normal", "additive", "multiply", "screen")
 ATTACHMENT_TYPES = ("region", "mesh", "linkedmesh", "boundingbox", "path", "point", "clipping")
-#: Attachments that draw nothing (their absence changes no pixel).
-INVISIBLE_TYPES = ("boundingbox", "path", "point")
 #: Channel properties of a slot's dark colour (two-colour tint), after r, g, b, a.
 DARK = ("dr", "dg", "db")
 #: Target of the draw-order channel (its value indexes `AnimationData.draw_orders`).
