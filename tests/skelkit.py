@@ -652,8 +652,17 @@ class Encoder:
                 o.f(x)
             for t in a["triangles"]:
                 o.varint(t)
-            if self.c43:
-                o.varint(0)  # timeline slots: the linked meshes of other slots (none)
+            if self.c43:  # timeline slots: other slots' linked meshes inheriting its timelines
+                slots = a.get("_timelineSlots") or list(dict.fromkeys(
+                    other for sk in self.skin_list
+                    for other, entries in sk.get("attachments", {}).items()
+                    for b in entries.values()
+                    if b.get("type") == "linkedmesh" and b.get("slot", other) == self.slot
+                    and other != self.slot and b.get("source") == key
+                    and b.get("timelines", True)))
+                o.varint(len(slots))
+                for other in slots:
+                    o.varint(self.slots.index(other))
             if self.nonessential:
                 edges = a.get("edges", [])
                 o.varint(len(edges))

@@ -200,10 +200,27 @@ def test_what_43_json_refuses_a_43_skel_refuses_the_same_way(tmp_path):
         "type": "clipping", "end": slot, "vertexCount": 3, "vertices": [0, 0, 10, 0, 0, 10],
         "inverse": True}
     cases.append(("inverse", doc, "inverse"))
+    doc = json.loads(json.dumps(mesh))  # a linked mesh whose source is in another slot
+    atts = doc["skins"][0]["attachments"]
+    del atts["copy"]["torso"]
+    atts["copy"]["torso_link"]["slot"] = "body"  # so the body's mesh lists the slot 'copy'
+    cases.append(("cross-slot", doc, "is a linked mesh whose source mesh is in the slot 'body'"))
     for name, doc, expect in cases:
         from_json, from_skel = _refusal(doc, tmp_path, name)
         assert expect in from_json, (name, from_json)
         assert from_skel.split(": ", 1)[-1] == from_json.split(": ", 1)[-1], (name, from_skel)
+
+
+def test_a_mesh_listing_a_timeline_slot_no_linked_mesh_inherits_is_damaged(tmp_path):
+    """A 4.3 mesh's timeline slots are derived from the linked meshes of other slots that
+    inherit its timelines: one naming a slot with no such linked mesh is a damaged file."""
+    mesh, _ = document("mesh43")
+    doc = json.loads(json.dumps(mesh))
+    doc["skins"][0]["attachments"]["body"]["torso"]["_timelineSlots"] = ["copy"]
+    (tmp_path / "dangling.skel").write_bytes(encode(doc, (4, 3)))
+    with pytest.raises(SakugaError, match="lists the slot 'copy' for its timelines, but no "
+                                          "linked mesh there inherits them; the file is damaged"):
+        load_spine(tmp_path / "dangling.skel", images=FIX / "images")
 
 
 def test_version_differences_are_read_from_the_layout():

@@ -1419,11 +1419,30 @@ class _Reader43(_Reader42):
     def mesh_timeline_slots(self, a: dict[str, Any]) -> None:
         slots = [self.slots[self.inp.index("a timeline slot", len(self.slots))]
                  for _ in range(self.inp.count("timeline slot"))]
-        if slots:  # what JSON derives from linked meshes in other slots (refused there too)
-            raise self.inp.damaged(
-                f"the mesh's deform keys also drive linked meshes in the slots {slots}, which "
-                "sakuga-render does not pose yet; keep each linked mesh in its source mesh's "
-                "slot in Spine")
+        if slots:  # derived data: checked against the linked meshes in read_skins
+            a["_timeline_slots"] = (slots, self.inp.where, self.inp.pos)
+
+    def read_skins(self) -> list[dict[str, Any]]:
+        """A mesh's timeline slots are what JSON derives from the linked meshes that inherit
+        its timelines from another slot: each must be there (then the JSON reader refuses
+        those linked meshes with its own line), or the file is damaged."""
+        skins = super().read_skins()
+        inheriting = {(a.get("skin", "default"), a["slot"], a["source"], slot)
+                      for skin in skins for slot, entries in skin["attachments"].items()
+                      for a in entries.values()
+                      if a.get("type") == "linkedmesh" and "slot" in a
+                      and a.get("timelines", True)}
+        for skin in skins:
+            for slot, entries in skin["attachments"].items():
+                for key, a in entries.items():
+                    listed, where, pos = a.pop("_timeline_slots", ((), "", 0))
+                    for other in listed:
+                        if (skin["name"], slot, key, other) not in inheriting:
+                            self.inp.where, self.inp.pos = where, pos
+                            raise self.inp.damaged(
+                                f"the mesh lists the slot '{other}' for its timelines, but no "
+                                f"linked mesh there inherits them")
+        return skins
 
     def linked_source_slot(self, a: dict[str, Any]) -> None:
         k = self.inp.index("a linked mesh's source slot", len(self.slots))
