@@ -151,7 +151,8 @@ def run_area(name: str, copy: Path, sample: int, seed: int, confirm: str, timeou
     env = {**os.environ, "PYTHONPATH": str(copy)}
     config = copy / f"cosmic-ray-{name}.toml"
     db = copy / f"cosmic-ray-{name}.sqlite"
-    _baseline(name, _area_command(area), copy, env)
+    if confirm == "area":  # (a wider suite, checked once in main, holds these tests too)
+        _baseline(name, _area_command(area), copy, env)
     config.write_text(_config(name, area, copy, confirm, timeout), encoding="utf-8")
     _cosmic_ray("init", str(config), str(db), cwd=copy, env=env)
     with sqlite3.connect(db) as con:
