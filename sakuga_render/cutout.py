@@ -18,7 +18,7 @@ from .motion import Target
 from .pose import PartPose, Pose, evaluate_pose
 from .raster import Sources, load_sources
 from .rig import BoneData, Canvas, Parameter, PartData, Rig, Role, load_rig
-from .shapes import Shape
+from .shapes import Drawn
 
 __all__ = ["CutoutRig", "open_rig"]
 
@@ -65,7 +65,7 @@ class CutoutRig:
 
     # -- RenderableRig -----------------------------------------------------------------------
     def pose(self, values: Mapping[Target, float], root: np.ndarray | None = None,
-             shapes: Mapping[str, Shape] | None = None) -> Pose:
+             shapes: Mapping[str, Drawn] | None = None) -> Pose:
         """The `Pose` of one frame (`sakuga_render.pose.evaluate_pose`)."""
         return evaluate_pose(self.data, values, root, shapes)
 

@@ -31,15 +31,15 @@ from .motion import Target
 from .pose import PartPose, Pose
 from .raster import Sources
 from .rig import Canvas, Parameter
-from .shapes import Shape
+from .shapes import Drawn
 
 __all__ = ["ChannelSource", "MotionSource", "HasParameters", "HasBones", "BoneNames",
            "RenderableRig", "Values", "Shapes"]
 
 #: One frame's channel values: a target (bone property, part property, parameter) -> value.
 Values = Mapping[Target, float]
-#: One frame's mouth and eye shapes: parameter name -> `Shape`, for channels the plan repainted.
-Shapes = Mapping[str, Shape]
+#: One frame's mouth and eye shapes: parameter name -> `Shape` (or a mouth's `Vowel`), for channels the plan repainted.
+Shapes = Mapping[str, Drawn]
 
 
 class ChannelSource(Protocol):

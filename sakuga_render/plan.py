@@ -30,7 +30,7 @@ from .layers import (BODY_LAYER, LayerPlan, assign_layers, exposure_of, exposure
 from .limits import MAX_FRAMES
 from .motion import Target
 from .rig import Role
-from .shapes import Shape
+from .shapes import Drawn, Shape, Vowel
 from .shot import SakugaSettings
 from .keys import FoundKey, MergedKey, auto_keys
 from .timing import TimeMap, body_time_map, identity_time_map
@@ -100,13 +100,14 @@ class Plan:
         same.setflags(write=False)
         return same
 
-    def shapes_at(self, frame: int) -> dict[str, Shape]:
-        """The mouth and eye shapes the plan paints at ``frame`` (parameter name -> `Shape`).
+    def shapes_at(self, frame: int) -> dict[str, Drawn]:
+        """The mouth and eye shapes the plan paints at ``frame`` (parameter name -> `Shape`,
+        or for a vowel mouth's speech the `Vowel` whose drawing it shows).
 
         A rig maps these to its drawings; a channel showing its smooth value
         at ``frame`` (an eye outside a blink) has no shape there.
         """
-        out: dict[str, Shape] = {}
+        out: dict[str, Drawn] = {}
         for c in self.channels:
             if c.shapes is not None:
                 s = c.shapes[frame]
@@ -159,11 +160,13 @@ class Plan:
 
     def new_image_frames(self) -> np.ndarray:
         """Frames showing a new image: frame 0 and every frame where any channel's value
-        differs from the frame before (body, mouth or eyes)."""
+        differs from the frame before (body, mouth or eyes), or a vowel mouth's drawing."""
         new = np.zeros(self.n_frames, dtype=bool)
         new[0] = True
         for c in self.channels:
             new[1:] |= np.asarray(c.values[1:]) != np.asarray(c.values[:-1])
+            if c.role == "mouth":
+                new[1:] |= c.vowel_changes()
         return new
 
     def mouth_summary(self) -> dict[str, Any] | None:
@@ -171,8 +174,9 @@ class Plan:
 
         ``new_image_frames``: frames where the picture changes (any channel);
         ``body_drawings``: frames where a new body drawing starts; ``mouth_changes``:
-        frames where a mouth shape changes, ``on_body_drawings`` of them on a body drawing
-        frame; ``changes_after_a_change``: new-image frames right after another one.
+        frames where a mouth drawing changes (its value, or a vowel mouth's vowel drawing),
+        ``on_body_drawings`` of them on a body drawing frame; ``changes_after_a_change``:
+        new-image frames right after another one.
         """
         mouths = [c for c in self.channels if c.role == "mouth" and c.shapes is not None]
         if not mouths:
@@ -182,6 +186,7 @@ class Plan:
         for c in mouths:
             v = np.asarray(c.values)
             changes[1:] |= v[1:] != v[:-1]
+            changes[1:] |= c.vowel_changes()
         new = self.new_image_frames()
         return {"phase": self.settings.mouth.phase,
                 "new_image_frames": int(new.sum()),
@@ -294,8 +299,9 @@ def _leaves(fields: list[Field]) -> Iterator[tuple[str, Any]]:
 
 
 def _plain(value: Any) -> Any:
-    """A text leaf's value as the row holds it: a `Shape` as its name, a string, or None."""
-    return value.value if isinstance(value, Shape) else value
+    """A text leaf's value as the row holds it: a `Shape` or `Vowel` as its name, a string,
+    or None."""
+    return value.value if isinstance(value, (Shape, Vowel)) else value
 
 
 def _cells(kind: str, values: Any, form: str) -> list[Any]:

@@ -12,7 +12,7 @@ import numpy as np
 
 from .motion import Target
 from .rig import PartData, Rig
-from .shapes import Shape
+from .shapes import Drawn
 from .transform import AFFINE_FIELDS, Affine, translate
 
 
@@ -86,27 +86,18 @@ def bone_world_matrices(rig: Rig, values: Mapping[Target, float]) -> dict[str, n
     return world
 
 
-def shape_drawing(part: PartData, shape: Shape) -> int:
-    """The drawing of a switched part that shows ``shape`` (the cut-out rig's one mapping).
-
-    The part's drawings in order of their ``at`` value: closed is the lowest,
-    open the highest, mid the middle one (with two drawings, the first).
-    """
-    order = sorted(range(len(part.drawings)), key=lambda i: (part.drawings[i].at, i))
-    if shape is Shape.CLOSED:
-        return order[0]
-    if shape is Shape.OPEN:
-        return order[-1]
-    return order[(len(order) - 1) // 2]
+def shape_drawing(part: PartData, shape: Drawn) -> int:
+    """The drawing of a switched part that shows ``shape`` (`PartData.shape_drawing`)."""
+    return part.shape_drawing(shape)
 
 
 def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | None = None,
-                  shapes: Mapping[str, Shape] | None = None) -> Pose:
+                  shapes: Mapping[str, Drawn] | None = None) -> Pose:
     """Pose every part: ``matrix = root @ bone.world @ T(offset) @ D(value) @ T(-pivot)``.
 
     ``values`` maps channel targets to this frame's values (missing: setup);
     ``root`` is an optional canvas matrix (e.g. a proxy scale); ``shapes``
-    (parameter name -> `Shape`, from `Plan.shapes_at`) picks the drawing of
+    (parameter name -> `Shape` or `Vowel`, from `Plan.shapes_at`) picks the drawing of
     a part switched by a repainted parameter (`shape_drawing`); other
     switched parts show the drawing whose ``at`` is nearest the value.
     """

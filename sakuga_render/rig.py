@@ -16,6 +16,7 @@ from .errors import (CycleError, DuplicateNameError, ImageError, ReferenceError_
                      did_you_mean)
 from . import limits
 from .blend import BLEND_MODES
+from .shapes import VOWELS, Drawn, Shape, Vowel
 from .names import is_inside
 from .jsondoc import Node, load_json, one_of
 from .timebase import FPS
@@ -57,22 +58,33 @@ class BoneData:
 
 @dataclass(frozen=True)
 class Parameter:
-    """A rig parameter: a named scalar with a range, a setup value and a role."""
+    """A rig parameter: a named scalar with a range, a setup value and a role.
+
+    ``vowels``: a ``mouth_open`` parameter whose parts have vowel drawings (a vowel mouth,
+    ``docs/formats.md``): the vowels they have their own drawing for, in `VOWELS` order
+    (empty: a three-shape mouth).
+    """
 
     name: str
     min: float
     max: float
     default: float
     role: Role | None
+    vowels: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
 class Drawing:
-    """One drawing of a part: its image, and the parameter value it stands for."""
+    """One drawing of a part: its image, and the parameter value it stands for.
+
+    A vowel drawing of a mouth (``vowel``: ``a i u e o n``) is shown for its vowel only,
+    never for a value (its ``at`` is not used).
+    """
 
     at: float
     image: Path
     size: tuple[int, int]
+    vowel: str | None = None
 
 
 @dataclass(frozen=True)
@@ -103,15 +115,39 @@ class PartData:
     mask: Path | None = None
 
     def drawing_index(self, value: float) -> int:
-        """Index of the drawing whose ``at`` is nearest ``value`` (ties: the earlier one)."""
+        """Index of the drawing whose ``at`` is nearest ``value`` (ties: the earlier one);
+        vowel drawings are shown for their vowel only (`shape_drawing`)."""
         if len(self.drawings) == 1:
             return 0
         best, best_d = 0, None
         for i, d in enumerate(self.drawings):
+            if d.vowel is not None:
+                continue
             dist = abs(d.at - value)
             if best_d is None or dist < best_d:
                 best, best_d = i, dist
         return best
+
+    def shape_drawing(self, shape: Drawn) -> int:
+        """The drawing that shows ``shape`` (the cut-out rig's one mapping).
+
+        The part's value drawings in order of their ``at`` value: closed is the lowest,
+        open the highest, mid the middle one (with two drawings, the first). A vowel shows
+        its own drawing, or where the part has none its three-shape stand-in
+        (`Vowel.shape`).
+        """
+        if isinstance(shape, Vowel):
+            own = next((i for i, d in enumerate(self.drawings) if d.vowel == shape.value), None)
+            if own is not None:
+                return own
+            shape = shape.shape
+        order = sorted((i for i, d in enumerate(self.drawings) if d.vowel is None),
+                       key=lambda i: (self.drawings[i].at, i))
+        if shape is Shape.CLOSED:
+            return order[0]
+        if shape is Shape.OPEN:
+            return order[-1]
+        return order[(len(order) - 1) // 2]
 
     def deform(self, value: float) -> Affine:
         """The deform at parameter ``value``: piecewise linear in the keys, clamped."""
@@ -273,6 +309,37 @@ def probe_image(path: Path, node: Node) -> tuple[int, int]:
                          "PNG", ImageError) from None
 
 
+#: The vowels a vowel mouth must draw (``n``, the lips closed, may be its closed drawing).
+NEEDED_VOWELS = ("a", "i", "u", "e", "o")
+
+
+def _vowel_drawings(vn: Node, root: Path, size: tuple[int, int]) -> list[Drawing]:
+    """A mouth part's vowel drawings, ``drawings.vowels``: ``{"a": IMAGE, ...}``, each of
+    `NEEDED_VOWELS` (``n`` optional), each the size of the part's drawings."""
+    out = []
+    for key in vn.value:
+        if key not in VOWELS:
+            raise vn.error(f"has '{key}', which is not a vowel; name the drawings "
+                           f"{', '.join(VOWELS)} (n: the lips closed){did_you_mean(key, VOWELS)}")
+    for vowel in VOWELS:
+        if vowel not in vn.value:
+            if vowel in NEEDED_VOWELS:
+                raise vn.error(f"has no '{vowel}' drawing; give a drawing for each of "
+                               f"{', '.join(NEEDED_VOWELS)} (n is optional: the closed drawing)")
+            continue
+        rel = vn.get(vowel, "string")
+        inode = Node(rel, vn.file, vn.child_path(vowel))
+        full = resolve_image(root, rel, inode)
+        got = probe_image(full, inode)
+        if got != size:
+            raise inode.error(f"image is {got[0]}x{got[1]} but the part's drawings are "
+                              f"{size[0]}x{size[1]}; draw the vowel mouths on canvases of the "
+                              "same size", ImageError)
+        out.append(Drawing(0.0, full, got, vowel))
+    vn.finish()
+    return out
+
+
 def load_rig(path: str | Path) -> Rig:
     """Load and validate ``rig.json``; raise a one-line `SakugaError` on bad input."""
     path = Path(path)
@@ -380,6 +447,7 @@ def load_rig(path: str | Path) -> Rig:
                 size = probe_image(full, Node(rel, path, en.child_path("image")))
                 drawings.append(Drawing(float(at), full, size))
                 en.finish()
+            vn = dn.node("vowels", "object", None)
             dn.finish()
             if not drawings:
                 raise dn.error("images is empty; list at least one drawing")
@@ -389,6 +457,12 @@ def load_rig(path: str | Path) -> Rig:
                         f"image is {d.size[0]}x{d.size[1]} but the first drawing is "
                         f"{drawings[0].size[0]}x{drawings[0].size[1]}; draw all of a part's "
                         "drawings on canvases of the same size", ImageError)
+            if vn is not None:
+                if params[switch].role is not Role.MOUTH_OPEN:
+                    raise vn.error(f"are vowel mouth drawings, but '{switch}' is not a mouth: "
+                                   f"give parameter '{switch}' the role 'mouth_open', or remove "
+                                   "vowels")
+                drawings += _vowel_drawings(vn, image_root, drawings[0].size)
         else:
             rel = n.get("image", "string")
             inode = Node(rel, path, n.child_path("image"))
@@ -436,6 +510,12 @@ def load_rig(path: str | Path) -> Rig:
             (float(offset[0]), float(offset[1])), float(order), float(opacity),
             deform_param, tuple(keys), blend, clip_to, mask)))
     doc.finish()
+    for pname in params:
+        own = {d.vowel for _, _, p in parts if p.switch_parameter == pname for d in p.drawings}
+        vowels = tuple(v for v in VOWELS if v in own)
+        if vowels:
+            params[pname] = Parameter(pname, params[pname].min, params[pname].max,
+                                      params[pname].default, params[pname].role, vowels)
     for pname, n in _unique(param_nodes, "parameter").items():
         role = params[pname].role
         if role in (Role.GAZE, Role.BROW) and not any(

@@ -21,6 +21,10 @@ from sakuga_render.errors import SettingsError
 
 __all__ = [
     "Shape",
+    "Vowel",
+    "VOWELS",
+    "Drawn",
+    "three_shape",
     "levels",
     "shape_value",
     "check_fraction",
@@ -35,6 +39,44 @@ class Shape(str, enum.Enum):
     CLOSED = "closed"
     MID = "mid"
     OPEN = "open"
+
+
+class Vowel(str, enum.Enum):
+    """A vowel mouth drawing (母音の口: あ い う え お, ``n`` the lips closed on ん / m b p).
+
+    A rig whose mouth has vowel drawings (``docs/formats.md``, "Vowel mouths") shows
+    the said vowel's own drawing; a rig without them stands in its three-shape drawing,
+    :attr:`shape` (the three-shape convention: a / o open, i / e mid, u / n closed).
+    """
+
+    A = "a"
+    I = "i"  # noqa: E741 (the vowel's name)
+    U = "u"
+    E = "e"
+    O = "o"  # noqa: E741
+    N = "n"
+
+    @property
+    def shape(self) -> Shape:
+        """The three-shape drawing that stands in for this vowel on a three-shape rig."""
+        return _VOWEL_SHAPE[self.value]
+
+
+_VOWEL_SHAPE = {"a": Shape.OPEN, "o": Shape.OPEN, "i": Shape.MID, "e": Shape.MID,
+                "u": Shape.CLOSED, "n": Shape.CLOSED}
+#: The vowel drawings a vowel mouth can have, in their order (``n`` optional in a rig).
+VOWELS = tuple(v.value for v in Vowel)
+#: What a face channel shows on a frame: one of its three shapes or a vowel drawing.
+Drawn = Shape | Vowel
+
+
+def three_shape(drawn: Drawn) -> Shape:
+    """The three-shape level of a drawing: a shape itself, a vowel its :attr:`Vowel.shape`.
+
+    >>> three_shape(Vowel.E), three_shape(Shape.OPEN)
+    (<Shape.MID: 'mid'>, <Shape.OPEN: 'open'>)
+    """
+    return drawn.shape if isinstance(drawn, Vowel) else Shape(drawn)
 
 
 # ---------------------------------------------------------------------------
@@ -124,8 +166,9 @@ def levels(
     return (low, low + r_mid * (high - low), high)
 
 
-def shape_value(shape: Shape, level: tuple[float, float, float]) -> float:
-    """The parameter value of a shape: closed -> low, mid -> mid, open -> high.
+def shape_value(shape: Drawn, level: tuple[float, float, float]) -> float:
+    """The parameter value of a shape: closed -> low, mid -> mid, open -> high (a vowel
+    drawing: the value of its three-shape level, `three_shape`).
 
     Examples
     --------
@@ -133,4 +176,4 @@ def shape_value(shape: Shape, level: tuple[float, float, float]) -> float:
     0.4
     """
     low, mid, high = level
-    return {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}[Shape(shape)]
+    return {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}[three_shape(shape)]

@@ -383,13 +383,15 @@ def downsample(im, size):
     return rgb_
 
 
-def finish(canvases):
+def finish(canvases, fit=None):
     """Crop every canvas to the union of their content (+ border), downsample.
 
-    Returns (images, pivot) where pivot is the anchor in image pixels.
+    With ``fit`` the crop is the union of the first ``fit`` canvases' content only, and
+    the others must lie inside it (the mouth's vowel drawings: its three shapes keep
+    their images). Returns (images, pivot) where pivot is the anchor in image pixels.
     """
     box = None
-    for c in canvases:
+    for c in canvases[:fit]:
         b = c.img.getchannel("A").getbbox()
         if b is None:
             continue
@@ -403,6 +405,11 @@ def finish(canvases):
     c0 = canvases[0]
     if l < 0 or t < 0 or r > c0.size[0] or b > c0.size[1]:
         raise SystemExit(f"draw_parts: a part does not fit its canvas ({box} in {c0.size})")
+    for c in canvases[fit or len(canvases):]:
+        x0, y0, x1, y1 = c.img.getchannel("A").getbbox() or box
+        if x0 < l or y0 < t or x1 > r or y1 > b:
+            raise SystemExit(f"draw_parts: a vowel mouth reaches outside the mouth's crop "
+                             f"({(x0, y0, x1, y1)} in {(l, t, r, b)})")
     images = [downsample(c.img.crop((l, t, r, b)), ((r - l) // SS, (b - t) // SS))
               for c in canvases]
     origin = (c0.x0 + l // SS, c0.y0 + t // SS)      # crop corner in bone space
@@ -656,7 +663,49 @@ def part_mouth():
         m = c.figure([shape], MOUTH_IN)
         tx, ty, trx, try_ = tongue
         c.fill([ellipse(tx, ty, trx, try_)], TONGUE, m)
+    canv.update(vowel_mouths(bounds))
     return {"mouth": canv}
+
+
+#: The vowel mouths after the three shapes (part "mouth", drawings.vowels in the rig).
+VOWEL_MOUTHS = ("a", "i", "u", "e", "o")
+
+
+def vowel_mouths(bounds):
+    """The five vowel mouths (あ い う え お), inside the three shapes' crop.
+
+    a: wide and deep, the upper teeth showing; i: wide and flat, the teeth across
+    (a grin); u: small and round (pursed lips); e: wide and half open, teeth on top;
+    o: a tall oval.
+    """
+    canv = {k: Canvas(bounds, anchor=(0, 0)) for k in VOWEL_MOUTHS}
+
+    def mouth(c, top, bot, teeth=None, tongue=None):
+        m = c.figure([top + bot[1:-1]], MOUTH_IN)
+        if teeth is not None:
+            c.fill([teeth], WHITE, m)
+        if tongue is not None:
+            c.fill([ellipse(*tongue)], TONGUE, m)
+
+    w, y = 19, -12
+    mouth(canv["a"], qbez((-w, y), (0, y + 1), (w, y), 14),
+          cbez((w, y), (w * 0.9, y + 32), (-w * 0.9, y + 32), (-w, y), 22),
+          teeth=[(-w, y - 2), (w, y - 2), (w * 0.8, y + 4), (-w * 0.8, y + 4)],
+          tongue=(0, 11, 11, 6))
+    w, y = 20, -4
+    mouth(canv["i"], qbez((-w, y - 2), (0, y + 1), (w, y - 2), 14),
+          cbez((w, y - 2), (w * 0.7, y + 9), (-w * 0.7, y + 9), (-w, y - 2), 22),
+          teeth=[(-w, y - 4), (w, y - 4), (w, y + 2.2), (-w, y + 2.2)])
+    canv["u"].figure([ellipse(0, 1, 6, 5)], MOUTH_IN)
+    w, y = 16, -7
+    mouth(canv["e"], qbez((-w, y), (0, y + 1), (w, y), 14),
+          cbez((w, y), (w * 0.8, y + 17), (-w * 0.8, y + 17), (-w, y), 22),
+          teeth=[(-w, y - 2), (w, y - 2), (w * 0.8, y + 3), (-w * 0.8, y + 3)],
+          tongue=(0, 5, 6, 3))
+    c = canv["o"]
+    m = c.figure([ellipse(0, 1.5, 11, 13.5)], MOUTH_IN)
+    c.fill([ellipse(0, 10, 7.5, 5)], TONGUE, m)
+    return canv
 
 
 def part_neck():
@@ -852,7 +901,8 @@ def build(out_dir: Path):
         entry = {"name": name, "bone": bone}
         if isinstance(drawn, dict):                     # several drawings
             keys = list(drawn)
-            images, pivot = finish([drawn[k] for k in keys])
+            vowels = [k for k in keys if k in VOWEL_MOUTHS] if name == "mouth" else []
+            images, pivot = finish([drawn[k] for k in keys], len(keys) - len(vowels) or None)
             files = []
             for k, im in zip(keys, images):
                 fname = f"{name}_{k}.png"
@@ -894,7 +944,8 @@ def build(out_dir: Path):
         elif name == "mouth":
             entry["drawings"] = {"parameter": "mouth_open", "images": [
                 {"at": 0.0, "image": files[0]}, {"at": 0.5, "image": files[1]},
-                {"at": 1.0, "image": files[2]}]}
+                {"at": 1.0, "image": files[2]}],
+                "vowels": {k: f for k, f in zip(keys, files) if k in VOWEL_MOUTHS}}
             entry["deform"] = {"parameter": "mouth_open", "keys": squash_keys(MOUTH_DEFORM)}
         elif name == "blush":
             entry["opacity"] = 0.85

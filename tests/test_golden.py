@@ -103,6 +103,28 @@ def test_golden_look_frame(look, golden_update, frame):
     check_golden(GOLDEN, f"look_sakuga_{frame:04d}", got, golden_update)
 
 
+# the look shot's mouth at half size, cut around it: each vowel said on its own drawing
+# (o, a, n on the closed drawing, i, e); at quarter size a mouth is too few pixels to tell
+LOOK_MOUTH_FRAMES = [62, 66, 81, 86, 106]
+
+
+def mouth_crop(rig, plan, frame: int, scale: float = 0.5) -> np.ndarray:
+    """The frame at ``scale``, cut to 80x56 pixels around the mouth part's pivot."""
+    img = render_frame(rig, plan, frame, proxy_scale=scale)
+    part = rig.data.part("mouth")
+    pose = rig.pose(plan.values_at(frame), None, plan.shapes_at(frame))
+    m = next(p for p in pose.parts if p.name == "mouth").matrix
+    x, y = (np.asarray(m)[:2] @ np.array([part.pivot[0], part.pivot[1], 1.0])) * scale
+    x, y = int(round(x)), int(round(y))
+    return img[y - 28:y + 28, x - 40:x + 40]
+
+
+@pytest.mark.parametrize("frame", LOOK_MOUTH_FRAMES)
+def test_golden_look_mouth(look, golden_update, frame):
+    rig, plan = look
+    check_golden(GOLDEN, f"look_mouth_{frame:04d}", mouth_crop(rig, plan, frame), golden_update)
+
+
 def test_harness_fails_on_missing_and_changed_references(tmp_path):
     img = np.zeros((20, 30, 4), np.uint8)
     img[..., 3] = 255

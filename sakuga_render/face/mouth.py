@@ -33,7 +33,7 @@ import bisect
 import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -46,7 +46,8 @@ from ..interfaces import MotionSource
 from ..motion import Target
 from ..rig import Parameter, Role
 from ..checks import check_count, true_runs
-from ..shapes import Shape, check_curve, check_fraction, check_levels, levels
+from ..shapes import (Drawn, Shape, Vowel, check_curve, check_fraction, check_levels, levels,
+                      three_shape)
 from ..shot import SakugaSettings
 from ..keys import turning_points
 from ..timing import TimeMap
@@ -457,9 +458,13 @@ def pause_shape(previous: Shape) -> Shape:
     return Shape.MID if previous is Shape.OPEN else Shape(previous)
 
 
-def holds_track(n_frames: int, holds: Sequence[MouthHold], shapes: Sequence[Shape]) -> list[Shape]:
+_Track = TypeVar("_Track", Shape, Drawn)
+
+
+def holds_track(n_frames: int, holds: Sequence[MouthHold], shapes: Sequence[_Track]
+                ) -> list[_Track]:
     """One shape per frame from holds and their shapes (closed outside the holds)."""
-    track = [Shape.CLOSED] * n_frames
+    track: list[_Track] = [Shape.CLOSED] * n_frames
     for h, shape in zip(holds, shapes):
         track[h.first:h.last + 1] = [shape] * (h.last - h.first + 1)
     return track
@@ -874,14 +879,16 @@ def heard_syllables(heard: Sequence[tuple[str, str] | None]) -> tuple[Syllable, 
 
 def vowel_holds(n_frames: int, ranges: Sequence[tuple[int, int]], sounds: Sequence[str],
                 n_mouth: int = 3, *, body_starts: Sequence[int] | None = None,
-                shouts: Sequence[tuple[int, int]] = ()
-                ) -> tuple[list[MouthHold], list[Shape], list[str | None]]:
+                shouts: Sequence[tuple[int, int]] = (), vowels: Sequence[str] = ()
+                ) -> tuple[list[MouthHold], list[Drawn], list[str | None]]:
     """The mouth saying a line: :func:`mouth_holds` over the speech ranges, each speech hold
     showing the sound at its middle frame (the range's sounds, :func:`spread_sounds`, spread
     evenly over its frames) as its shape (`VOWEL_SHAPES`: a / o open, i / e mid, u / n
     closed). The same vowel on consecutive holds is one held shape, not a flap. A pause
     rests (:func:`pause_shape`), a long pause or the end closes; a hold inside a shout is
-    open. Returns the holds, their shapes and their sounds (None for pauses and closings).
+    open. On a vowel mouth (``vowels``: the vowels the rig draws, `Parameter.vowels`) a
+    speech hold outside a shout shows its vowel's own drawing (a `Vowel`) where the rig has
+    one. Returns the holds, their shapes and their sounds (None for pauses and closings).
 
     >>> holds, shapes, said = vowel_holds(20, [(2, 13)], list("aiuo"), 3)
     >>> said, [s.value for s in shapes]
@@ -894,19 +901,19 @@ def vowel_holds(n_frames: int, ranges: Sequence[tuple[int, int]], sounds: Sequen
         return mine[_sound_index(middle, *ranges[r], len(mine))] if mine else "n"
 
     holds = mouth_holds(n_frames, ranges, n_mouth, body_starts=body_starts)
-    return (holds, *_say(holds, ranges, shouts, sound_of))
+    return (holds, *_say(holds, ranges, shouts, sound_of, vowels))
 
 
 def heard_holds(n_frames: int, ranges: Sequence[tuple[int, int]], heard: Sequence[str | None],
                 n_mouth: int = 3, *, body_starts: Sequence[int] | None = None,
-                shouts: Sequence[tuple[int, int]] = ()
-                ) -> tuple[list[MouthHold], list[Shape], list[str | None]]:
+                shouts: Sequence[tuple[int, int]] = (), vowels: Sequence[str] = ()
+                ) -> tuple[list[MouthHold], list[Drawn], list[str | None]]:
     """The mouth saying what is heard (``heard``: per frame a sound or None,
     `sakuga_render.face.phones.heard_sounds`): as :func:`vowel_holds`, each speech hold
     showing the sound heard on its middle frame (the middle of its speech frames, a half
     rounded up); where nothing is heard there, the sound heard most often on its speech
     frames (the earliest of a tie), else on its speech range (the voice is there: the
-    recogniser missed it), else closed (``n``).
+    recogniser missed it), else closed (``n``). ``vowels`` as for :func:`vowel_holds`.
 
     >>> holds, shapes, said = heard_holds(12, [(2, 9)], [None] * 3 + list("aaai") + [None] * 5)
     >>> said, [s.value for s in shapes]
@@ -921,19 +928,22 @@ def heard_holds(n_frames: int, ranges: Sequence[tuple[int, int]], heard: Sequenc
         return heard[f] or most_heard(a, b) or most_heard(*ranges[r]) or "n"
 
     holds = mouth_holds(n_frames, ranges, n_mouth, body_starts=body_starts)
-    return (holds, *_say(holds, ranges, shouts, sound_of))
+    return (holds, *_say(holds, ranges, shouts, sound_of, vowels))
 
 
 def _say(holds: Sequence[MouthHold], ranges: Sequence[tuple[int, int]],
-         shouts: Sequence[tuple[int, int]], sound_of) -> tuple[list[Shape], list[str | None]]:
+         shouts: Sequence[tuple[int, int]], sound_of, vowels: Sequence[str] = ()
+         ) -> tuple[list[Drawn], list[str | None]]:
     """The shapes and sounds of the holds of a mouth that says sounds (:func:`vowel_holds`):
     ``sound_of(range_index, middle, first, last)`` is the sound of a speech hold whose speech
-    frames are ``first..last`` (``middle`` their middle)."""
-    shapes: list[Shape] = []
+    frames are ``first..last`` (``middle`` their middle); a sound in ``vowels`` (outside a
+    shout) shows its own drawing."""
+    shapes: list[Drawn] = []
     said: list[str | None] = []
-    previous = Shape.CLOSED
+    previous: Shape = Shape.CLOSED
     for h in holds:
         sound: str | None = None
+        shape: Drawn
         if h.kind == "closed":
             shape = Shape.CLOSED
         elif h.kind == "pause":
@@ -943,10 +953,11 @@ def _say(holds: Sequence[MouthHold], ranges: Sequence[tuple[int, int]],
             a, b = max(h.first, s), min(h.last, e)
             middle = (a + b) / 2 if b >= a else (h.first + h.last) / 2
             sound = sound_of(h.range_index, middle, *((a, b) if b >= a else (s, e)))
-            shape = Shape.OPEN if _in_shout(h, shouts) else VOWEL_SHAPES[sound]
+            shape = (Shape.OPEN if _in_shout(h, shouts) else Vowel(sound) if sound in vowels
+                     else VOWEL_SHAPES[sound])
         shapes.append(shape)
         said.append(sound)
-        previous = shape
+        previous = three_shape(shape)
     return shapes, said
 
 
@@ -1024,6 +1035,7 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
     channels: list[ChannelPlan] = []
     speech: list[tuple[str, tuple[tuple[int, int], ...]]] = []
     speech_rules: list[tuple[str, tuple[tuple[int, int, str], ...]]] = []
+    shapes: tuple[Drawn, ...]
     for p in mouth_params:
         target = Target("parameter", p.name)
         ch = motion.channel(target)
@@ -1055,10 +1067,11 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
             if heard is not None:
                 holds, hold_shapes, said = heard_holds(
                     n, ranges, [x and x[1] for x in heard], settings.mouth.koma,
-                    body_starts=body_starts, shouts=shouts)
+                    body_starts=body_starts, shouts=shouts, vowels=p.vowels)
             else:
                 holds, hold_shapes, said = vowel_holds(n, ranges, line, settings.mouth.koma,
-                                                       body_starts=body_starts, shouts=shouts)
+                                                       body_starts=body_starts, shouts=shouts,
+                                                       vowels=p.vowels)
                 timed = syllable_times(said_line, ranges)
             shapes = tuple(holds_track(n, holds, hold_shapes))
             said_per_frame = [None] * n
@@ -1068,7 +1081,7 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
             shapes = tuple(mouth_track(n, ranges, settings.mouth.koma, settings.seed,
                                        body_starts=body_starts))
         value_of = {Shape.CLOSED: low, Shape.MID: mid, Shape.OPEN: high}
-        values = np.array([value_of[s] for s in shapes], dtype=np.float64)
+        values = np.array([value_of[three_shape(s)] for s in shapes], dtype=np.float64)
         if held:
             # a held mouth is not speech: it keeps the original, on the body's holds
             assert ch is not None  # held ranges are found on the animated channel

@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 from ..checks import MOUTH_LANGUAGES
 from ..errors import SettingsError
-from ..shapes import Shape
+from ..shapes import Vowel
 
 __all__ = ["LANGUAGES", "SOUNDS", "VOWEL_SHAPES", "vowels_of", "syllables_of", "language_of",
            "kana_vowels", "kana_syllables", "arpabet_vowels"]
@@ -43,8 +43,7 @@ LANGUAGES = MOUTH_LANGUAGES
 #: Every sound :func:`vowels_of` returns.
 SOUNDS = ("a", "i", "u", "e", "o", "n", "-", "|")
 #: The three-shape convention: a / o open, i / e mid, u / n (and silence) closed.
-VOWEL_SHAPES = {"a": Shape.OPEN, "o": Shape.OPEN, "i": Shape.MID, "e": Shape.MID,
-                "u": Shape.CLOSED, "n": Shape.CLOSED}
+VOWEL_SHAPES = {v.value: v.shape for v in Vowel}
 
 _INSTALL = "pip install 'sakuga_render[vowels]'"
 

@@ -45,6 +45,7 @@ from ..errors import OutputError
 from ..io.atomic import write_bytes
 from ..interfaces import HasBones, MotionSource
 from ..plan import ChannelPlan, Plan
+from ..shapes import Vowel
 
 __all__ = [
     "DPI",
@@ -235,7 +236,7 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n
         keys = np.flatnonzero(tm.starts & tm.is_key)
     else:
         change = np.ones(n, dtype=bool)
-        change[1:] = c.values[1:] != c.values[:-1]
+        change[1:] = (c.values[1:] != c.values[:-1]) | c.vowel_changes()
         new, keys = np.flatnonzero(change), np.array([], dtype=int)
     ax.plot(new, c.values[new], "o", ms=3.5, color=SAKUGA_COLOUR, label="new drawing", zorder=4)
     if c.role == "body":  # the body's keys mean nothing on a mouth or eye row
@@ -257,6 +258,13 @@ def _draw_channel(ax, c: ChannelPlan, plan: Plan, motion: MotionSource | None, n
                         textcoords="offset points", va="center", fontsize=8.5, color="#666666")
         span = hi - lo if hi != lo else 1.0
         ax.set_ylim(lo - 0.12 * span, hi + 0.12 * span)
+    if c.role == "mouth" and c.shapes is not None:
+        for f in new:  # a vowel mouth: the vowel whose own drawing starts here
+            drawn = c.shapes[f]
+            if isinstance(drawn, Vowel):
+                ax.annotate(drawn.value, xy=(f + 0.5, c.values[f]), xytext=(0, 3),
+                            textcoords="offset points", ha="center", va="bottom", fontsize=8,
+                            color=SAKUGA_COLOUR, fontweight="bold")
     if c.role == "mouth":
         ranges = dict(plan.mouth.speech).get(c.target.name, ())
         for i, (a, b) in enumerate(ranges):

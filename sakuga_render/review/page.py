@@ -68,7 +68,7 @@ from ..pose import Pose
 from .graphs import channel_groups
 from .server import Endpoint, serve_folder
 from .movie import FPS, FrameRenderer, dialogue_wav, opaque_background, panel_size
-from .timesheet import sheet_tracks
+from .timesheet import VOWEL_IDS, sheet_tracks
 
 __all__ = [
     "PAGE_SCHEMA",
@@ -269,7 +269,9 @@ def _xsheet(plan: Plan) -> list[dict[str, Any]]:
         out.append({"name": t.name, "ids": list(t.ids),
                     "keys": [bool(tm.is_key[i] and tm.starts[i]) if body else False
                              for i in range(plan.n_frames)],
-                    "legend": None if body else {"1": "closed", "2": "mid", "3": "open"}})
+                    "legend": None if body else {
+                        "1": "closed", "2": "mid", "3": "open",
+                        **{i: f"vowel {v.value}" for v, i in VOWEL_IDS.items() if i in t.ids}}})
     return out
 
 

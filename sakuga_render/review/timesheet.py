@@ -9,7 +9,8 @@ starts. Both files here hold the same tracks (:func:`sheet_tracks`):
 * one track per named timing layer (``hair``, ``camera`` ...), after ``body``,
   with that layer's drawing numbers;
 * one track per mouth parameter (``mouth`` when there is one), drawings
-  ``1`` closed, ``2`` mid, ``3`` open;
+  ``1`` closed, ``2`` mid, ``3`` open; a vowel mouth (a rig with vowel
+  drawings) also ``4`` a, ``5`` i, ``6`` u, ``7`` e, ``8`` o, ``9`` n;
 * ``vowels`` (the dialogue column, セリフ), after the mouth, when the mouth
   says a line (``mouth.line``): the vowel each mouth drawing shows (``a``
   ``i`` ``u`` ``e`` ``o``, ``n`` closed), empty between the words;
@@ -51,7 +52,7 @@ import numpy as np
 from ..errors import OutputError, SakugaError
 from ..io.atomic import write_text
 from ..plan import ChannelPlan, Plan
-from ..shapes import Shape
+from ..shapes import Shape, Vowel
 from .notes import Note
 
 __all__ = [
@@ -61,6 +62,7 @@ __all__ = [
     "OPTION_KEYFRAME",
     "XDTS_KEY_SUBVERSION",
     "SHAPE_IDS",
+    "VOWEL_IDS",
     "TIMESHEET_FORMATS",
     "Track",
     "sheet_tracks",
@@ -80,6 +82,8 @@ OPTION_KEYFRAME = "OPTION_KEYFRAME"
 XDTS_KEY_SUBVERSION = "p1"
 #: Drawing ids of the three mouth / eye drawings.
 SHAPE_IDS = {Shape.CLOSED: "1", Shape.MID: "2", Shape.OPEN: "3"}
+#: Drawing ids of a vowel mouth's vowel drawings, after the three shapes.
+VOWEL_IDS = {v: str(4 + i) for i, v in enumerate(Vowel)}
 #: ``--format`` choices and their file suffixes.
 TIMESHEET_FORMATS = {"xdts": ".xdts", "csv": ".csv"}
 _ORDER = (Shape.CLOSED, Shape.MID, Shape.OPEN)
@@ -115,7 +119,7 @@ def _shape_ids(c: ChannelPlan) -> tuple[str, ...]:
         shape = c.shapes[i] if c.shapes is not None else None
         if shape is None:
             shape = _ORDER[int(np.argmin(np.abs(levels - float(v))))]
-        ids.append(SHAPE_IDS[Shape(shape)])
+        ids.append(VOWEL_IDS[shape] if isinstance(shape, Vowel) else SHAPE_IDS[Shape(shape)])
     return tuple(ids)
 
 
