@@ -345,7 +345,10 @@ def test_the_look_shot_looks_off_looks_back_with_a_blink_and_says_its_line(look_
     starts = [y.first for y in plan.mouth.syllables]
     assert starts == sorted(starts) and starts[0] == plan.mouth.speech[0][1][0][0]
     said = [(f, v) for f, v in enumerate(plan.mouth.sounds) if v is not None]
-    assert said and all(mouth.shapes[f] is VOWEL_SHAPES[v] for f, v in said)
+    # hana's mouth draws a i u e o (a vowel mouth): each vowel on its own drawing, at its level
+    from sakuga_render.shapes import Vowel, three_shape
+    assert said and all(mouth.shapes[f] is (Vowel(v) if v in "aiueo" else VOWEL_SHAPES[v])
+                        and three_shape(mouth.shapes[f]) is VOWEL_SHAPES[v] for f, v in said)
     assert {v for _, v in said} >= {"o", "a", "i"}
     # every face drawing is held the koma
     for c in plan.channels:
