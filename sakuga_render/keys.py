@@ -266,6 +266,9 @@ REST_MIN_FRAMES = 3
 #: Half-width (frames) of the central difference used to find still frames.
 _SPEED_RADIUS = 2
 
+#: Longest hold (frames) still read as one drawing of a motion already timed on koma.
+STEPPED_MAX_KOMA = 8
+
 _REVERSAL, _REST = 0, 1  # kinds, in order of priority
 
 
@@ -333,6 +336,40 @@ def _still_runs(x: np.ndarray, threshold: float) -> list[tuple[int, int]]:
     return [(p, q) for p, q in runs if q - p + 1 >= REST_MIN_FRAMES]
 
 
+def unstep(x: np.ndarray, span: float) -> np.ndarray:
+    """A channel already timed on 3s or more, as the line through its drawings.
+
+    Runs of equal values (within ``1e-9 * span``) are the channel's drawings.
+    When the most common run length ``k`` (the shorter on a tie) is between 3
+    and :data:`STEPPED_MAX_KOMA`, and runs of at most ``k`` frames hold at
+    least half the frames, the channel is *stepped*: each run of at most ``k``
+    frames becomes one point, its value at its first frame, and a longer run
+    (a hold longer than a drawing: a rest) two points, at its first and last
+    frame; the curve is the straight line through the points (flat after the
+    last). Any other channel (smooth, on 1s or 2s) is returned unchanged.
+
+    >>> unstep(np.array([0.0, 0, 0, 3, 3, 3, 6, 6, 6, 9, 9, 9, 9, 9, 9, 9]), 9.0).tolist()
+    [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0]
+    >>> unstep(np.array([0.0, 0, 1, 1, 2, 2]), 2.0).tolist()  # on 2s: unchanged
+    [0.0, 0.0, 1.0, 1.0, 2.0, 2.0]
+    """
+    n = len(x)
+    starts = np.flatnonzero(np.r_[True, np.abs(np.diff(x)) > 1e-9 * span])
+    ends = np.r_[starts[1:] - 1, n - 1]
+    lengths = ends - starts + 1
+    k = int(np.argmax(np.bincount(lengths)))
+    if not 3 <= k <= STEPPED_MAX_KOMA or 2 * int(lengths[lengths <= k].sum()) < n:
+        return x
+    frames, values = [], []
+    for p, q in zip(starts.tolist(), ends.tolist()):
+        frames.append(p)
+        values.append(x[p])
+        if q - p + 1 > k:
+            frames.append(q)
+            values.append(x[p])
+    return np.interp(np.arange(n, dtype=np.float64), frames, values)
+
+
 def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str, float]]:
     """Key candidates of one channel: ``(frame, kind, verb, swing)``.
 
@@ -346,6 +383,7 @@ def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str
     span = float(x.max() - x.min())
     if not span > 1e-9 * max(1.0, float(np.abs(x).max())):
         return []  # a constant channel
+    x = unstep(x, span)  # a motion already on 3s or more: keys of the motion, not its drawings
     turns = turning_points(x, REVERSAL_RETURN * span)
     used: set[int] = set()
     events: list[tuple[int, int, str]] = []
@@ -396,7 +434,9 @@ def find_keys(curves: Mapping[str, np.ndarray], min_spacing: int = 6) -> list[Fo
     -----
     **Candidates, per channel** ``x`` with range ``R = max(x) - min(x)``
     (channels with ``R`` below ``1e-9`` of their magnitude are constant and
-    ignored; so are curves of fewer than 3 frames):
+    ignored; so are curves of fewer than 3 frames; a channel already held on
+    3s or more is first read as the line through its drawings, see
+    :func:`unstep`):
 
     * *still frames*: the central speed ``|x[i+2] - x[i-2]| / 4`` (clipped at
       the ends) is at most ``REST_SPEED * R`` (0.5 % of the range per frame),

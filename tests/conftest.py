@@ -18,6 +18,7 @@ SLOW_TESTS = {
     "test_a_character_imports_to_a_talking_shot_that_moves_mouth_and_eyes",
     "test_a_damaged_byte_is_an_error_or_a_skeleton_never_a_crash",
     "test_a_dead_worker_is_one_line_and_keeps_complete_frames",
+    "test_a_sample_motion_baked_on_3s_plans_the_keys_of_the_smooth_one",
     "test_a_frame_range_rendered_alone_equals_the_full_render",
     "test_a_line_without_a_vowel_is_one_line",
     "test_a_linked_frame_range_starting_inside_a_hold_writes_the_whole_renders_bytes",
