@@ -96,7 +96,7 @@ def raw(port: int, data: bytes, *, wait: float = 5.0) -> tuple[int | None, bytes
 
 def request(port: int, method: str, path: str, body: bytes | None = None, *,
             headers: dict[str, str] | None = None) -> tuple[int | None, bytes]:
-    h = {"Host": f"127.0.0.1:{port}"}
+    h = {"Host": f"127.0.0.1:{port}", "Connection": "close"}  # `raw` reads until the close
     if body is not None:
         h |= {"Content-Type": "application/json", "Content-Length": str(len(body))}
     h |= headers or {}
@@ -185,13 +185,47 @@ def test_a_body_that_never_arrives_times_out(live, capfd):
         answer = b""
         while chunk := s.recv(65536):
             answer += chunk
-    assert answer.startswith(b"HTTP/1.0 408 ") and b"did not arrive within 0.5 s" in answer
+    assert answer.startswith(b"HTTP/1.1 408 ") and b"did not arrive within 0.5 s" in answer
     assert TIMEOUT <= time.monotonic() - t0 < TIMEOUT + 5
     # a client that connects and sends nothing is dropped, and others are answered meanwhile
     with socket.create_connection(("127.0.0.1", port), timeout=10) as idle:
         assert request(port, "GET", "/api/session")[0] == 200
         assert idle.recv(10) == b""
     assert "Traceback" not in capfd.readouterr().err
+
+
+def _answers(f) -> list[tuple[int, bytes]]:
+    """Read HTTP answers (each with a Content-Length) from the socket file ``f`` until EOF."""
+    out = []
+    while line := f.readline():
+        head = [line]
+        while (h := f.readline()) not in (b"\r\n", b""):
+            head.append(h)
+        length = next(int(h.split(b":")[1]) for h in head if h.lower().startswith(b"content-length"))
+        out.append((int(line.split()[1]), f.read(length)))
+    return out
+
+
+def test_a_connection_is_kept_for_the_next_request(live):
+    """HTTP/1.1 keep-alive: a re-plan goes out on the open connection, and a body the
+    server does not read (a GET's) closes the connection rather than being read as a request."""
+    port, folder = live
+    host = f"Host: 127.0.0.1:{port}\r\n"
+    plan = (f"POST /api/plan HTTP/1.1\r\n{host}Content-Type: application/json\r\n"
+            "Content-Length: 13\r\n\r\n{\"koma\": \"2\"}").encode()
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s, s.makefile("rb") as f:
+        s.sendall(f"GET /api/session HTTP/1.1\r\n{host}\r\n".encode())
+        s.sendall(plan)
+        s.sendall(f"GET /data.js HTTP/1.1\r\n{host}Connection: close\r\n\r\n".encode())
+        got = _answers(f)
+    assert [g[0] for g in got] == [200, 200, 200]
+    assert json.loads(got[1][1])["settings"]["koma"] == 2
+    assert got[2][1] == (folder / "data.js").read_bytes()
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s, s.makefile("rb") as f:
+        s.sendall(f"GET /data.js HTTP/1.1\r\n{host}Content-Length: {len(plan)}\r\n\r\n"
+                  .encode() + plan)
+        got = _answers(f)  # the server closes after the GET: the POST in its body is not run
+    assert [g[0] for g in got] == [200]
 
 
 @pytest.mark.parametrize("host,status", [
@@ -249,7 +283,7 @@ def test_same_origin_calls_are_answered(live):
 
 
 GOOD = (b"POST /api/plan HTTP/1.1\r\nHost: 127.0.0.1:PORT\r\nContent-Type: application/json\r\n"
-        b"Content-Length: 13\r\n\r\n{\"koma\": \"2\"}")
+        b"Connection: close\r\nContent-Length: 13\r\n\r\n{\"koma\": \"2\"}")
 
 
 @st.composite

@@ -193,6 +193,13 @@ def _handler_class(folder: Path, endpoints: Mapping[str, Endpoint], hosts: froze
 
     class Handler(SimpleHTTPRequestHandler):
         timeout = REQUEST_TIMEOUT
+        # keep-alive: the page's next re-plan goes out on an open connection to a thread
+        # waiting for it (HTTP/1.0 opened a connection and started a thread per request);
+        # each answer leaves in one write (the headers buffered with the body) and at once
+        # (no Nagle delay waiting for the browser's ACK of the previous write)
+        protocol_version = "HTTP/1.1"
+        disable_nagle_algorithm = True
+        wbufsize = 1 << 16
 
         def __init__(self, *a, **kw):
             super().__init__(*a, directory=root, **kw)
@@ -249,6 +256,10 @@ def _handler_class(folder: Path, endpoints: Mapping[str, Endpoint], hosts: froze
             return read_json_object(self.headers, self.rfile, self.timeout)
 
         def _route(self) -> None:
+            if self.command != "POST" and (self.headers.get("Transfer-Encoding") is not None
+                                           or (self.headers.get("Content-Length") or "0")
+                                           .strip() != "0"):
+                self.close_connection = True  # a body nobody reads: not the next request
             try:
                 self._check_host()
                 path = urlsplit(self.path).path
