@@ -626,11 +626,16 @@ def test_look_page_shows_the_lines_syllables_under_the_waveform(browser, tmp_pat
     _open(b, (tmp_path / "page" / "index.html").as_uri(), natural=False)
     shown = b.evaluate("[...document.querySelectorAll('#xsheet tbody tr')].map(tr => { "
                        "const td = tr.querySelector('td.snd'); return [td.dataset.syllable || '', "
-                       "td.classList.contains('syl'), td.classList.contains('syl-end')]; })")
-    assert [(f, t) for f, (t, _, _) in enumerate(shown) if t] == [(a, t) for t, _, a, _ in syl]
-    assert [f for f, (_, on, _) in enumerate(shown) if on] == \
+                       "td.classList.contains('syl'), td.classList.contains('syl-end'), "
+                       "td.textContent]; })")
+    assert [(f, t) for f, (t, *_) in enumerate(shown) if t] == [(a, t) for t, _, a, _ in syl]
+    # the sound shows once, in the vowels column: the syllable is written without it
+    assert [text for t, _, _, text in shown if t] == [t for t, *_ in syl]
+    heads = b.evaluate("[...document.querySelectorAll('#xsheet thead th')].map(th => th.textContent)")
+    assert "vowels" in heads
+    assert [f for f, (_, on, *_) in enumerate(shown) if on] == \
         [f for *_, a, b2 in syl for f in range(a, b2 + 1)]
-    assert [f for f, (_, _, end) in enumerate(shown) if end] == [b2 for *_, b2 in syl]
+    assert [f for f, (_, _, end, _) in enumerate(shown) if end] == [b2 for *_, b2 in syl]
     assert b.console_errors() == []
     # the talk shot has no line: no vowels
     assert api.open_shot(TALK).plan.mouth.line == ()

@@ -420,6 +420,9 @@
       for (let f = y.frames[0]; f <= y.frames[1]; f++) sylIn.set(f, y);
     }
     const said = sylAt.size > 0;
+    // the sound each syllable is said with shows once: in the vowels column when the sheet has
+    // one (the mouth's drawings), else beside the syllable
+    const vowelColumn = D.xsheet.some((t) => t.name === "vowels");
     if (wave) {
       const th = document.createElement("th"); th.textContent = "sound"; th.className = "snd";
       th.title = `${D.audio.file}: the waveform per frame (peak of 1/${D.fps * wave.bins_per_frame} s); yellow: speech found` +
@@ -481,7 +484,7 @@
         if (sylAt.has(f)) {
           const v = document.createElement("b"); v.className = "syllable";
           const here = sylAt.get(f), text = here.map((x) => x.text).join("");
-          v.textContent = text + " " + here.map((x) => x.sound).join("");
+          v.textContent = vowelColumn ? text : text + " " + here.map((x) => x.sound).join("");
           td.appendChild(v); td.dataset.syllable = text;
         }
       }
