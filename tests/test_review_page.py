@@ -202,6 +202,31 @@ def test_live_session_replans(wave, page, tmp_path):
     assert again["sakuga"]["drawing"] == doc["sakuga"]["drawing"]
     assert [again["names"][i] for i in again["sakuga"]["images"]] == \
         [_expected_name(rig, want, f, size)[4:] for f in range(want.n_frames)]
+    # the drawings the page says it has come as their names only: no layers, no image
+    have = [again["names"][i] for i in again["poses"]]
+    assert have
+    held = session.replan({"koma": 2, "spacing": "even", "seed": 3, "frame": 40, "have": have})
+    assert held["poses"] == {} and held["names"] == again["names"]
+    assert all(held["images"][again["names"].index(n)] is None for n in have)
+    assert held["images"] == [None if n in have else u
+                              for n, u in zip(again["names"], again["images"])]
+    with pytest.raises(Exception, match="have: expected a list"):
+        session.replan({"have": "x.png"})
+    # a re-plan that comes while drawings are posed stops the posing at the next drawing
+    doc = session.replan({"koma": 4, "frame": 40})
+    ids = [p for _, p in doc["pending"]]
+    assert len(ids) >= 3
+    resolve = session.memo.resolve
+
+    def resolve_then_replan(i):
+        session._replans += 1  # what `replan` does first, as if it came from another thread
+        session.memo.resolve = resolve
+        return resolve(i)
+
+    session.memo.resolve = resolve_then_replan
+    part = session.poses({"ids": ids})
+    assert list(part["drawings"]) == ids[:1] and part["stale"]
+    assert not session.poses({"ids": ids[1:]})["stale"]
     # asked again after another re-plan, an old drawing is refused in one line
     session.replan({"koma": 3})
     with pytest.raises(Exception, match="it was re-planned since"):

@@ -178,15 +178,17 @@ class PoseMemo:
         #: the drawings that lazy frames named but did not pose: ``~DIGEST`` -> (renderer, key, frame)
         self.pending: dict[str, tuple[Any, bytes, int]] = {}
 
-    def frames(self, renderer, *, lazy: bool = False) -> "_MemoFrames":
+    def frames(self, renderer, *, lazy: bool = False,
+               keys: list[bytes] | None = None) -> "_MemoFrames":
         """``renderer`` (a `FrameRenderer`) seen through the memo.
 
         ``lazy``: a drawing not in the memo is not posed; ``named_pose`` gives
         it a name ``~DIGEST`` (of its channel values) and no pose, and
         `resolve` poses it later. A live re-plan poses only what the page shows
-        first and sends the rest when the page asks (``/api/poses``).
+        first and sends the rest when the page asks (``/api/poses``). ``keys``: the plan's
+        `keys`, when kept from before.
         """
-        return _MemoFrames(self, renderer, lazy)
+        return _MemoFrames(self, renderer, lazy, keys)
 
     def resolve(self, pending: str) -> tuple[str, Pose]:
         """The drawing name and pose of a lazy ``~DIGEST`` of the latest lazy frames."""
@@ -196,7 +198,8 @@ class PoseMemo:
         renderer, key, frame = self.pending[pending]
         return self.named_pose(renderer, key, frame)
 
-    def _keys(self, plan: Plan) -> list[bytes]:
+    def keys(self, plan: Plan) -> list[bytes]:
+        """Per frame of ``plan``, what its pose is a function of (its memo key)."""
         layout = tuple(c.target.label for c in plan.channels)
         tag = self._layouts.setdefault(layout, len(self._layouts).to_bytes(4, "little"))
         n = plan.n_frames
@@ -226,9 +229,10 @@ class PoseMemo:
 class _MemoFrames:
     """One plan's frames through a `PoseMemo`: ``pose``, ``named_pose`` and ``rgb`` of a frame."""
 
-    def __init__(self, memo: PoseMemo, renderer, lazy: bool = False):
+    def __init__(self, memo: PoseMemo, renderer, lazy: bool = False,
+                 keys: list[bytes] | None = None):
         self._memo, self._r, self._lazy = memo, renderer, lazy
-        self._keys = memo._keys(renderer.plan)
+        self._keys = keys if keys is not None else memo.keys(renderer.plan)
         if lazy:
             memo.pending = {}
 
@@ -247,11 +251,11 @@ class _MemoFrames:
         return self._r.rgb(frame)
 
 
-def _version(plan: Plan, frames: Frames, pool: DrawingPool) -> dict[str, Any]:
+def _timing(plan: Plan) -> dict[str, Any]:
+    """A version's frames as the page reads them (all but its images)."""
     tm = plan.time_map
     n = plan.n_frames
     return {
-        "images": [pool.index(frames, i) for i in range(n)],
         "drawing": [int(d) for d in tm.drawing],
         "starts": [bool(s) for s in tm.starts],
         "key": [bool(k) for k in tm.is_key],
@@ -393,10 +397,10 @@ def notes_data(path: Path | None, notes: list) -> dict[str, Any]:
             "notes": [n.to_json() for n in notes]}
 
 
-def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingPool,
-              sakuga: Frames, smooth: Frames, decision: dict[str, Any] | None = None
-              ) -> dict[str, Any]:
-    """Everything the page shows (see the module docstring); drawings go into ``pool``.
+def plan_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, size: tuple[int, int],
+              decision: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What the page shows of ``plan`` and ``smooth_plan``, all but the drawings (`page_data`
+    adds them): a pure function of the two plans, which a live session keeps per timing.
 
     ``decision``: ``{"shot_file", "inputs", "values"}``, what the page needs to
     show the command that saves a choice into the shot (None: nothing to save into).
@@ -404,17 +408,40 @@ def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingP
     if smooth_plan.n_frames != plan.n_frames:
         raise OutputError(f"the smooth plan has {smooth_plan.n_frames} frames, the sakuga plan "
                           f"{plan.n_frames}; build both from the same shot")
-    versions = {"sakuga": _version(plan, sakuga, pool), "smooth": _version(smooth_plan, smooth, pool)}
     return {
         "schema": PAGE_SCHEMA, "version": 1, "shot": name, "fps": FPS,
-        "n_frames": plan.n_frames, "size": list(pool.size),
+        "n_frames": plan.n_frames, "size": list(size),
         "labels": [seconds_frames(i) for i in range(plan.n_frames)],
-        "images": [f"img/{n}" for n in pool.names],
-        "sakuga": versions["sakuga"], "smooth": versions["smooth"],
+        "sakuga": _timing(plan), "smooth": _timing(smooth_plan),
         "xsheet": _xsheet(plan), "graphs": _graphs(plan, smooth_plan, rig),
         "settings": plan.settings.to_json(), "summary": plan.summary(),
         "decision": decision, "dialogue": _dialogue(plan), "pan": _pan(plan),
     }
+
+
+def with_drawings(data: dict[str, Any], pool: DrawingPool, sakuga: Frames,
+                  smooth: Frames) -> dict[str, Any]:
+    """`plan_data`'s ``data`` with each version's drawing per frame (an index into ``images``,
+    the drawings' files), the drawings going into ``pool``; ``data`` is left as it is."""
+    n = data["n_frames"]
+    index = {"sakuga": [pool.index(sakuga, i) for i in range(n)],
+             "smooth": [pool.index(smooth, i) for i in range(n)]}
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in index:
+            value = {"images": index[key], **value}
+        out[key] = value
+        if key == "labels":
+            out["images"] = [f"img/{name}" for name in pool.names]
+    return out
+
+
+def page_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, pool: DrawingPool,
+              sakuga: Frames, smooth: Frames, decision: dict[str, Any] | None = None
+              ) -> dict[str, Any]:
+    """Everything the page shows (see the module docstring); drawings go into ``pool``."""
+    return with_drawings(plan_data(name, rig, plan, smooth_plan, pool.size, decision), pool,
+                         sakuga, smooth)
 
 
 @dataclass(frozen=True)
@@ -522,6 +549,8 @@ class _ProgressPool(DrawingPool):
 
 #: Drawings one ``/api/poses`` request may ask for.
 MAX_POSES = 256
+#: Names of drawings the page holds that one ``/api/plan`` request may give (``have``).
+MAX_HAVE = 1000
 #: Plans a live session keeps, by their settings (`LiveSession.replan`).
 PLANS_KEPT = 32
 #: The settings the page can change, and how each is checked (see `LiveSession.replan`).
@@ -576,6 +605,16 @@ def _page_number(changes: dict[str, Any], key: str, *, integer: bool = False
     raise SettingsError(f"{key} {_shown(v)}: expected {'an integer' if integer else 'a number'}")
 
 
+@dataclass(frozen=True)
+class _Timing:
+    """One timing a live session tried: its plan, `plan_data`, renderer and memo keys."""
+
+    plan: Plan
+    data: dict[str, Any]
+    renderer: Any
+    keys: list[bytes]
+
+
 class LiveSession:
     """A shot re-planned on request, for the served page.
 
@@ -625,10 +664,18 @@ class LiveSession:
         self.parts = self._write_parts()
         self.on_disk = {p.name for p in (self.folder / "img").glob("*.png")}
         self._layers: dict[str, list[list[Any]]] = {}  # a drawing's pose as the page takes it
-        #: the plans of the settings tried, the latest `PLANS_KEPT` (a plan is a pure function
-        #: of the settings: going back to koma 2 after koma 3 is not planned again)
-        self._plans: dict[Any, Plan] = {settings: own_plan}
+        #: the timings tried, the latest `PLANS_KEPT`, by their settings: each one's plan, its
+        #: page data without the drawings (`plan_data`) and its frames' memo keys, all pure
+        #: functions of the settings: going back to koma 2 after koma 3 plans nothing again
+        self._plans: dict[Any, _Timing] = {settings: self._timing(own_plan)}
         self.planned = 0  # plans built for re-plans (the rest came from `_plans`)
+        #: counts the re-plans asked for: a `poses` request stops when a re-plan comes
+        self._replans = 0
+
+    def _timing(self, plan: Plan) -> "_Timing":
+        renderer = FrameRenderer(self.rig, plan, self.size, sources=self.sources)
+        return _Timing(plan, plan_data(self.name, self.rig, plan, self.smooth_plan, self.size),
+                       renderer, self.memo.keys(plan))
 
     def _write_parts(self) -> dict[str, list[str]]:
         out: dict[str, list[str]] = {}
@@ -705,30 +752,39 @@ class LiveSession:
         ``pending`` ``[index, "~DIGEST"]`` pairs that ``/api/poses`` poses
         when the page asks. ``changes["frame"]`` (optional) is the frame the
         page shows: its drawing is posed now, so it is on screen at once.
+        ``changes["have"]`` (optional): the names (``HASH.png``) of the drawings
+        the page holds composited; they come as their name only (no layers).
         """
         from ..plan import build_plan
 
         t0 = time.perf_counter()
+        self._replans += 1  # a `poses` request under way stops at its next drawing
         changes = dict(changes)
         frame = changes.pop("frame", None)
+        have = changes.pop("have", None)
+        if have is not None and not (isinstance(have, list) and len(have) <= MAX_HAVE
+                                     and all(isinstance(h, str) for h in have)):
+            raise SakugaError(f'have: expected a list of at most {MAX_HAVE} drawing names '
+                              '("HASH.png")')
+        held = frozenset(have or ())
         settings = self.settings_with(changes)
         with self.lock:
-            plan = self._plans.pop(settings, None)
-            if plan is None:
+            timing = self._plans.pop(settings, None)
+            if timing is None:
                 self.planned += 1
-                plan = build_plan(self.name, self.rig, self.motion, settings,
-                                  settings_file=self.settings_file, dialogue=self.dialogue)
-            self._plans[settings] = plan  # the latest last
+                timing = self._timing(build_plan(self.name, self.rig, self.motion, settings,
+                                                 settings_file=self.settings_file,
+                                                 dialogue=self.dialogue))
+            self._plans[settings] = timing  # the latest last
             if len(self._plans) > PLANS_KEPT:
                 del self._plans[next(iter(self._plans))]
+            n_frames = timing.plan.n_frames
             if frame is not None and (isinstance(frame, bool) or not isinstance(frame, int)
-                                      or not 0 <= frame < plan.n_frames):
-                raise SakugaError(f"frame {frame!r}: expected 0-{plan.n_frames - 1}")
+                                      or not 0 <= frame < n_frames):
+                raise SakugaError(f"frame {frame!r}: expected 0-{n_frames - 1}")
             pool = DrawingPool(self.size, render=False)
-            sakuga = self.memo.frames(FrameRenderer(self.rig, plan, self.size,
-                                                    sources=self.sources), lazy=True)
-            data = page_data(self.name, self.rig, plan, self.smooth_plan, pool, sakuga,
-                             self._smooth)
+            sakuga = self.memo.frames(timing.renderer, lazy=True, keys=timing.keys)
+            data = with_drawings(timing.data, pool, sakuga, self._smooth)
             names = list(pool.names)
             if frame is not None:  # the frame on screen: pose its drawing now
                 i = data["sakuga"]["images"][frame]
@@ -739,6 +795,9 @@ class LiveSession:
                 if n.startswith("~"):
                     data["images"].append(None)
                     pending.append([i, n])
+                    continue
+                if n in held and n not in self.on_disk:
+                    data["images"].append(None)  # the page has it: its name is enough
                     continue
                 got = self._drawing_json(n, pool.poses.get(n))
                 data["images"].append(got.get("image"))
@@ -762,9 +821,14 @@ class LiveSession:
         if len(ids) > MAX_POSES:
             raise SakugaError(f"{len(ids)} drawings asked at once; ask at most {MAX_POSES}")
         t0 = time.perf_counter()
-        with self.lock:
-            out = {i: self._drawing_json(*self.memo.resolve(i)) for i in ids}
-        return {"drawings": out, "ms": round(1000 * (time.perf_counter() - t0))}
+        replans, out = self._replans, {}
+        for i in ids:  # the lock is let go between drawings, so a re-plan is not kept waiting
+            with self.lock:
+                if self._replans != replans:
+                    break  # a re-plan came: these drawings are no longer the page's
+                out[i] = self._drawing_json(*self.memo.resolve(i))
+        return {"drawings": out, "ms": round(1000 * (time.perf_counter() - t0)),
+                "stale": len(out) < len(ids)}
 
     def _check_request(self, request: dict[str, Any], field: str, shape: str, does: str) -> None:
         """Refuse a request with fields other than ``shot`` and ``field``, or for another shot
