@@ -19,15 +19,21 @@
   let background = "rgb(200,200,200)";
 
   // ---------------------------------------------------------------- drawings
+  // an image file, decoded off the main thread (createImageBitmap) before it is first drawn:
+  // drawing an <img> the first time decodes it on the main thread, in the middle of a re-plan
   function loadUrl(url) {
     let e = urlImages.get(url);
     if (!e) {
-      const el = new Image();
-      e = { el, loaded: false, promise: new Promise((res, rej) => {
-        el.onload = () => { e.loaded = true; res(el); };
-        el.onerror = () => rej(new Error("cannot load " + url));
+      const img = new Image();
+      e = { el: img, loaded: false, promise: new Promise((res, rej) => {
+        img.onload = () => {
+          const done = (el) => { e.el = el; e.loaded = true; res(el); };
+          if (window.createImageBitmap) createImageBitmap(img).then(done, () => done(img));
+          else done(img);
+        };
+        img.onerror = () => rej(new Error("cannot load " + url));
       }) };
-      el.src = url;
+      img.src = url;
       urlImages.set(url, e);
     }
     return e;
@@ -52,20 +58,61 @@
 
   // The drawings composited from their poses, by name (HASH.png), the latest COMPOSITED_KEEP:
   // a timing tried before (koma 2, then 3, then 2 again) shows its drawings without compositing.
+  // The names a re-plan request said the page has (`have`) are kept until its answer is in.
   const composited = new Map(), COMPOSITED_KEEP = 160;
+  let pinned = new Set();
   function keepComposited(name, canvas) {
     if (!name) return;
     composited.delete(name);
     composited.set(name, canvas);
-    if (composited.size > COMPOSITED_KEEP) composited.delete(composited.keys().next().value);
+    for (const old of composited.keys()) {
+      if (composited.size <= COMPOSITED_KEEP) break;
+      if (!pinned.has(old)) composited.delete(old);
+    }
   }
-  // a drawing from its pose: composited at once when its part images are loaded (the frame on
-  // screen is then drawn in the same task as the answer), else once they are
+  // A drawing from its pose is composited when it is first drawn (compositeNow: the frame on
+  // screen, in the same task as the answer) or, before that, by the queue: a few per task at
+  // background priority, so a change typed meanwhile is not kept waiting behind them.
+  function partsOf(layers) { return [...new Set(layers.map((l) => l[0]))].map((u) => loadUrl(u)); }
+  function compositeNow(d) {
+    if (d.ready) return true;
+    if (!d.layers || !partsOf(d.layers).every((e) => e.loaded)) return false;
+    d.el = composite(d.layers); d.ready = true; keepComposited(d.layerName, d.el);
+    d.layers = null;
+    d.resolve();
+    return true;
+  }
+  let queue = [], pumping = false;
+  function inBackground(task) {
+    if (window.scheduler && scheduler.postTask) scheduler.postTask(task, { priority: "background" });
+    else setTimeout(task, 0);
+  }
+  function pump() {
+    const t0 = performance.now();
+    while (queue.length && performance.now() - t0 < 8) {
+      const d = queue[0];
+      if (d.ready) { queue.shift(); continue; }
+      const parts = partsOf(d.layers);
+      if (!parts.every((e) => e.loaded)) {  // its part images first, then back in the queue
+        queue.shift();
+        Promise.all(parts.map((e) => e.promise)).then(() => enqueue(d), d.reject);
+        continue;
+      }
+      queue.shift();
+      compositeNow(d);
+    }
+    pumping = queue.length > 0;
+    if (pumping) inBackground(pump);
+  }
+  function enqueue(d) {
+    queue.push(d);
+    if (!pumping) { pumping = true; inBackground(pump); }
+  }
   function fromLayers(d, layers, name) {
-    const done = () => { d.el = composite(layers); d.ready = true; keepComposited(name, d.el); };
-    const parts = [...new Set(layers.map((l) => l[0]))].map((u) => loadUrl(u));
-    if (parts.every((e) => e.loaded)) { done(); return Promise.resolve(); }
-    return Promise.all(parts.map((e) => e.promise)).then(done);
+    d.layers = layers; d.layerName = name;
+    if (!d.resolve) d.promise = new Promise((res, rej) => { d.resolve = res; d.reject = rej; });
+    if (!compositeNow(d)) enqueue(d);
+    return d.promise;
   }
   function buildDrawables() {
     tinted = new Map();
@@ -84,12 +131,19 @@
         // not posed yet: the server poses it when asked (fetchPending), the page composites it
         d.pendingId = later.get(i);
         d.promise = new Promise((res, rej) => { d.resolve = res; d.reject = rej; });
+      } else if (D.poses[i]) {
+        // its pose: composited when first drawn, or by the queue before that
+        d.layers = D.poses[i]; d.layerName = name;
+        d.promise = new Promise((res, rej) => { d.resolve = res; d.reject = rej; });
+        queue.push(d);
       } else {
-        d.promise = fromLayers(d, D.poses[i], name);
+        d.promise = Promise.reject(new Error(`drawing ${name}: the server sent neither its image nor its pose`));
       }
       d.promise.catch((err) => showError(err.message));
       return d;
     });
+    pinned = new Set();
+    if (queue.length && !pumping) { pumping = true; inBackground(pump); }
     return Promise.all(drawables.map((d) => d.promise));
   }
   // ask the server for the drawings it has not posed, those nearest the current frame first
@@ -109,12 +163,17 @@
         if (seq !== liveSeq) return null;
         if (!ok) { for (const i of batch) drawables[i].reject(new Error(doc.error)); return null; }
         return Promise.all(batch.map((i) => {
-          const d = drawables[i], got = doc.drawings[d.pendingId], kept = composited.get(got.name);
-          const p = got.image ? loadUrl(got.image).promise.then((el) => { d.el = el; d.ready = true; })
-            : kept ? Promise.resolve().then(() => { d.el = kept; d.ready = true; })
-            : fromLayers(d, got.layers, got.name);
+          const d = drawables[i], got = doc.drawings[d.pendingId];
+          if (!got) {  // another page re-planned on this server meanwhile
+            d.reject(new Error("the server re-planned for another page; change a value again"));
+            return null;
+          }
+          const kept = composited.get(got.name);
           d.name = got.image || d.name;
-          return p.then(d.resolve, d.reject);
+          if (got.image) return loadUrl(got.image).promise.then((el) => { d.el = el; d.ready = true; }).then(d.resolve, d.reject);
+          if (kept) { d.el = kept; d.ready = true; d.resolve(); return null; }
+          fromLayers(d, got.layers, got.name);
+          return null;  // composited by the queue (or when drawn)
         }));
       });
     });
@@ -125,7 +184,7 @@
     dr = dr || drawables; cache = cache || tinted;
     const key = idx + ":" + colour;
     let c = cache.get(key);
-    if (!c && dr[idx].ready) {
+    if (!c && (dr[idx].ready || compositeNow(dr[idx]))) {
       const [w, h] = D.size;
       c = document.createElement("canvas");
       c.width = w; c.height = h;
@@ -152,7 +211,7 @@
     const idx = v.images[f];
     const d = dr[idx];
     if (!d) return false;
-    if (!d.ready) { pending(d); return false; }
+    if (!d.ready && !compositeNow(d)) { pending(d); return false; }
     ctx.save();
     if (clipX !== undefined) { ctx.beginPath(); ctx.rect(clipX, 0, D.size[0] - clipX, D.size[1]); ctx.clip(); }
     ctx.drawImage(d.el, 0, 0);
@@ -714,17 +773,31 @@
     inFlight = true; dirty = false;
     const seq = ++liveSeq, t = S.changedAt || performance.now();
     $("live-status").textContent = "re-planning...";
+    queue = [];  // what the timing shown until now still had to composite: this one first
     const body = liveValues();
     body.frame = S.frame;
-    post("/api/plan", body)
+    // the drawings the page has composited come as their names only (kept until the answer)
+    body.have = [...composited.keys()];
+    pinned = new Set(body.have);
+    // when each step was done, in ms after the change (data-timing; bench/bench.py reads it)
+    const mark = { change: t, sent: performance.now() - t };
+    post("/api/plan", body, mark)
       .then(([ok, doc]) => {
         inFlight = false;
         if (dirty) { replan(); return; }
         if (seq !== liveSeq) return;
         if (!ok) { $("live-status").textContent = doc.error; return; }
         const answered = Math.round(performance.now() - t);
+        mark.parsed = performance.now() - t; mark.server = doc.live.ms;
         const rest = setData(doc, true);
-        S.afterDraw = () => requestAnimationFrame((now) => {
+        mark.set = performance.now() - t;
+        // on screen: the animation frame after the re-timed frame was drawn into its canvas
+        // (its callbacks run just before that frame is painted)
+        S.afterDraw = () => { mark.drawn = performance.now() - t; requestAnimationFrame(() => {
+          const now = performance.now();
+          mark.shown = now - t;
+          document.body.dataset.shownAt = now;
+          document.body.dataset.timing = JSON.stringify(mark);
           S.lastShownMs = Math.round(now - t);
           S.version++;
           document.body.dataset.version = S.version;
@@ -733,16 +806,21 @@
           $("live-status").textContent = `re-planned: ${doc.summary.drawings} body drawings, ` +
             `${doc.live.composited} new drawings composited in the browser; plan ${doc.live.ms} ms (server), ` +
             `answer after ${answered} ms, on screen ${S.lastShownMs} ms after the change`;
-          // then the sheet, graphs and summary, and the drawings not posed yet
+          // then the drawings not posed yet, and the sheet, graphs and summary, each in a task
+          // of its own (a change typed meanwhile comes between them, and stops them)
           const version = S.version;
           setTimeout(() => {
             if (seq !== liveSeq) return;
-            rest();
             fetchPending(seq).then(() => Promise.all(drawables.map((d) => d.promise))).then(() => {
               if (seq === liveSeq) document.body.dataset.complete = version;
             }, () => {});
+            let chain = Promise.resolve();
+            for (const step of rest) chain = chain.then(() => new Promise((res) => setTimeout(() => {
+              if (seq === liveSeq) step();
+              res();
+            }, 0)));
           }, 0);
-        });
+        }); };
         draw();
       })
       .catch((err) => { inFlight = false; $("live-status").textContent = "server: " + err.message; });
@@ -800,9 +878,9 @@
       : `not served: paste this to write ${Object.keys(ch).join(", ")} into ${DECISION.shot_file}`;
     $("save").disabled = !flags.length;
   }
-  function post(url, body) {
+  function post(url, body, mark) {
     return fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) })
-      .then((r) => r.json().then((doc) => [r.ok, doc]));
+      .then((r) => { if (mark) mark.headers = performance.now() - mark.change; return r.json().then((doc) => [r.ok, doc]); });
   }
   function afterSave([ok, doc]) {
     if (!ok) { $("save-status").textContent = "not saved: " + doc.error; return; }
@@ -1015,8 +1093,8 @@
   })();
 
   // ---------------------------------------------------------------- setup
-  // live: only the drawings; returns what rebuilds the sheet, graphs and summary, to run once
-  // the frame is on screen
+  // live: only the drawings; returns the steps that rebuild the sheet, graphs and summary, to
+  // run once the frame is on screen
   function setData(doc, live) {
     // a re-plan leaves out what it cannot change: the sound, its waveform, the decision
     for (const k of ["audio", "waveform", "decision", "notes"]) if (doc[k] === undefined && D) doc[k] = D[k];
@@ -1026,9 +1104,10 @@
     $("scrub").max = D.n_frames - 1;
     if (S.frame >= D.n_frames) S.frame = D.n_frames - 1;
     const loaded = buildDrawables();
-    const rest = () => { buildSheet(); currentRow = null; buildGraphs(); buildSummary(); updateSheet(); updateGraphs(); };
+    const rest = [() => { buildSheet(); currentRow = null; updateSheet(); },
+                  () => { buildGraphs(); updateGraphs(); }, buildSummary];
     if (live) { loaded.catch(() => {}); return rest; }
-    rest();
+    for (const step of rest) step();
     $("status").textContent = `${D.n_frames} frames at ${D.fps} fps, ${D.images.length} distinct drawings (${D.size[0]}x${D.size[1]})`;
     return loaded;
   }
