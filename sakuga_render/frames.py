@@ -256,6 +256,14 @@ class FrameSource:
         """Frame ``frame`` as C-contiguous uint8 RGB (meant for an opaque background): a copy
         by OpenCV, which drops the alpha about 20x faster than numpy's strided copy (the
         review page's PNG encoder and the movie want contiguous rows)."""
-        import cv2
+        return _rgb(self.rgba(frame))
 
-        return cv2.cvtColor(self.rgba(frame), cv2.COLOR_RGBA2RGB)
+    def rgb_of(self, pose: Pose) -> np.ndarray:
+        """``pose`` (`pose` of a frame, posed already) as `rgb` gives its frame."""
+        return _rgb(self.composite(pose))
+
+
+def _rgb(rgba: np.ndarray) -> np.ndarray:
+    import cv2
+
+    return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)

@@ -112,11 +112,11 @@ def _digest(fingerprint: bytes, size: tuple[int, int]) -> str:
 
 
 class Frames(Protocol):
-    """What the page needs of a frame source: a frame's pose and its pixels."""
+    """What the page needs of a frame source: a frame's pose, and a pose's pixels."""
 
     def pose(self, frame: int) -> Pose: ...
 
-    def rgb(self, frame: int) -> np.ndarray: ...
+    def rgb_of(self, pose: Pose) -> np.ndarray: ...
 
 
 class DrawingPool:
@@ -129,7 +129,7 @@ class DrawingPool:
     """
 
     def __init__(self, size: tuple[int, int], *, render: bool = True, png_level: int = 6,
-                 png_encoder: str = "fpng"):
+                 png_encoder: str = "fpng", progress: Callable[[int], None] | None = None):
         self.size = size
         self.render = render
         self.png_level = png_level  # for the "pillow" encoder (fpng has one level)
@@ -138,6 +138,7 @@ class DrawingPool:
         self.png: dict[str, bytes] = {}
         self.poses: dict[str, Any] = {}
         self._by_name: dict[str, int] = {}
+        self._progress = progress  # called with 1 per drawing rendered
 
     def index(self, renderer: Frames, frame: int) -> int:
         named = getattr(renderer, "named_pose", None)
@@ -148,8 +149,10 @@ class DrawingPool:
             name = _digest(pose.fingerprint(), self.size) + ".png"
         if name in self._by_name:
             return self._by_name[name]
-        if self.render:
-            self.png[name] = encode_png(renderer.rgb(frame), self.png_level, self.png_encoder)
+        if self.render:  # from the pose it has (`rgb(frame)` would pose the frame again)
+            self.png[name] = encode_png(renderer.rgb_of(pose), self.png_level, self.png_encoder)
+            if self._progress is not None:
+                self._progress(1)
         else:
             self.poses[name] = pose  # None: a drawing not posed yet (`PoseMemo.frames`, lazy)
         self._by_name[name] = len(self.names)
@@ -227,7 +230,8 @@ class PoseMemo:
 
 
 class _MemoFrames:
-    """One plan's frames through a `PoseMemo`: ``pose``, ``named_pose`` and ``rgb`` of a frame."""
+    """One plan's frames through a `PoseMemo`: ``pose`` and ``named_pose`` of a frame, ``rgb_of``
+    a pose."""
 
     def __init__(self, memo: PoseMemo, renderer, lazy: bool = False,
                  keys: list[bytes] | None = None):
@@ -247,8 +251,8 @@ class _MemoFrames:
     def pose(self, frame: int) -> Pose:
         return self._memo.named_pose(self._r, self._keys[frame], frame)[1]
 
-    def rgb(self, frame: int) -> np.ndarray:
-        return self._r.rgb(frame)
+    def rgb_of(self, pose: Pose) -> np.ndarray:
+        return self._r.rgb_of(pose)
 
 
 def _timing(plan: Plan) -> dict[str, Any]:
@@ -495,7 +499,7 @@ def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan:
     check_out(folder)
     size = panel_size(rig, scale)
     sources = rig.load_sources(min(1.0, size[0] / rig.canvas.width, size[1] / rig.canvas.height))
-    pool = _ProgressPool(size, progress)
+    pool = DrawingPool(size, progress=progress)
     memo = PoseMemo(size)
     data = page_data(name, rig, plan, smooth_plan, pool,
                      memo.frames(FrameRenderer(rig, plan, size, sources=sources)),
@@ -529,19 +533,6 @@ def write_page(folder: str | Path, name: str, rig: Rig, plan: Plan, smooth_plan:
     write_text(folder / "data.js", _data_js(data))
     write_text(folder / "data.json", json.dumps(data, indent=1, ensure_ascii=False) + "\n")
     return PageResult(folder, plan.n_frames, len(pool.names), size)
-
-
-class _ProgressPool(DrawingPool):
-    def __init__(self, size, progress):
-        super().__init__(size)
-        self._progress = progress
-
-    def index(self, renderer, frame):
-        before = len(self.names)
-        i = super().index(renderer, frame)
-        if self._progress is not None and len(self.names) > before:
-            self._progress(1)
-        return i
 
 
 # ---------------------------------------------------------------------------
