@@ -39,16 +39,23 @@
     return e;
   }
 
-  function composite(layers) {
+  // a drawing's parts drawn by their matrices into a canvas of the page's size times `scale`
+  // (a draft, DRAFT_SCALE: a quarter of the pixels, reusing a draft canvas no drawing shows)
+  const DRAFT_SCALE = 0.5, spareDrafts = [];
+  function composite(layers, scale) {
     S.composites = (S.composites || 0) + 1;
-    const [w, h] = D.size;
-    const c = document.createElement("canvas");
-    c.width = w; c.height = h;
+    const k = scale || 1, w = Math.round(D.size[0] * k), h = Math.round(D.size[1] * k);
+    const c = (k < 1 && spareDrafts.pop()) || document.createElement("canvas");
+    if (c.width !== w) c.width = w;
+    if (c.height !== h) c.height = h;
     const ctx = c.getContext("2d");
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.globalAlpha = 1;
+    ctx.globalCompositeOperation = "source-over";
     ctx.fillStyle = background;
     ctx.fillRect(0, 0, w, h);
     for (const [url, m, opacity, blend] of layers) {
-      ctx.setTransform(m[0], m[1], m[2], m[3], m[4], m[5]);
+      ctx.setTransform(m[0] * k, m[1] * k, m[2] * k, m[3] * k, m[4] * k, m[5] * k);
       ctx.globalAlpha = opacity;
       ctx.globalCompositeOperation = blend;
       ctx.drawImage(urlImages.get(url).el, 0, 0);
@@ -74,11 +81,20 @@
   // screen, in the same task as the answer) or, before that, by the queue: a few per task at
   // background priority, so a change typed meanwhile is not kept waiting behind them.
   function partsOf(layers) { return [...new Set(layers.map((l) => l[0]))].map((u) => loadUrl(u)); }
-  function compositeNow(d) {
-    if (d.ready) return true;
-    if (!d.layers || !partsOf(d.layers).every((e) => e.loaded)) return false;
-    d.el = composite(d.layers); d.ready = true; keepComposited(d.layerName, d.el);
+  // draft: the frame a re-plan's answer shows is composited at DRAFT_SCALE first, and at the
+  // page's size by the queue right after (then drawn again); the promise is kept until then
+  function compositeNow(d, draft) {
+    if (d.ready && (!d.draft || draft)) return true;
+    if (!d.layers || !partsOf(d.layers).every((e) => e.loaded)) return d.ready;
+    if (draft) {
+      d.el = composite(d.layers, DRAFT_SCALE); d.ready = true; d.draft = true;
+      enqueue(d);
+      return true;
+    }
+    const was = d.draft ? d.el : null;
+    d.el = composite(d.layers); d.ready = true; d.draft = false; keepComposited(d.layerName, d.el);
     d.layers = null;
+    if (was) { spareDrafts.push(was); tinted = new Map(); redraw(); }
     d.resolve();
     return true;
   }
@@ -91,7 +107,7 @@
     const t0 = performance.now();
     while (queue.length && performance.now() - t0 < 8) {
       const d = queue[0];
-      if (d.ready) { queue.shift(); continue; }
+      if (d.ready && !d.draft) { queue.shift(); continue; }
       const parts = partsOf(d.layers);
       if (!parts.every((e) => e.loaded)) {  // its part images first, then back in the queue
         queue.shift();
@@ -211,10 +227,10 @@
     const idx = v.images[f];
     const d = dr[idx];
     if (!d) return false;
-    if (!d.ready && !compositeNow(d)) { pending(d); return false; }
+    if (!compositeNow(d, S.drafting)) { pending(d); return false; }
     ctx.save();
     if (clipX !== undefined) { ctx.beginPath(); ctx.rect(clipX, 0, D.size[0] - clipX, D.size[1]); ctx.clip(); }
-    ctx.drawImage(d.el, 0, 0);
+    ctx.drawImage(d.el, 0, 0, D.size[0], D.size[1]);
     if (S.onion) {
       // darken: a ghost shows only where it is darker than the frame (its lines and fills);
       // N drawings before in red, N after in green, fainter with distance
@@ -266,13 +282,12 @@
 
   // a frame whose drawing is not ready is drawn again when it is
   let redrawAsked = false;
-  function pending(d) {
-    d.promise.then(() => {
-      if (redrawAsked) return;
-      redrawAsked = true;
-      requestAnimationFrame(() => { redrawAsked = false; draw(); });
-    }, () => {});
+  function redraw() {
+    if (redrawAsked) return;
+    redrawAsked = true;
+    requestAnimationFrame(() => { redrawAsked = false; draw(); });
   }
+  function pending(d) { d.promise.then(redraw, () => {}); }
 
   function sizeCanvas(c) {
     if (c.width !== D.size[0] || c.height !== D.size[1]) { c.width = D.size[0]; c.height = D.size[1]; }
@@ -791,6 +806,7 @@
         mark.parsed = performance.now() - t; mark.server = doc.live.ms;
         const rest = setData(doc, true);
         mark.set = performance.now() - t;
+        S.drafting = true;  // this draw may show the frame's new drawing as a draft
         // on screen: the animation frame after the re-timed frame was drawn into its canvas
         // (its callbacks run just before that frame is painted)
         S.afterDraw = () => { mark.drawn = performance.now() - t; requestAnimationFrame(() => {
@@ -822,6 +838,7 @@
           }, 0);
         }); };
         draw();
+        S.drafting = false;
       })
       .catch((err) => { inFlight = false; $("live-status").textContent = "server: " + err.message; });
   }
