@@ -458,8 +458,9 @@
     const ex = v.exposure[f];
     let extra = "";
     for (const t of D.xsheet) if (t.name !== "body") extra += `  ${t.name} ${t.ids[f]}`;
-    $("frame-info").innerHTML = `frame ${f} (${D.labels[f]})  drawing ${v.drawing[f]} ` +
+    const html = `frame ${f} (${D.labels[f]})  drawing ${v.drawing[f]} ` +
       `(${f - a + 1}/${b - a}) <span class="ex-${ex}">${ex.toUpperCase()}</span>${extra}`;
+    if (html !== S.infoShown) { $("frame-info").innerHTML = html; S.infoShown = html; }  // no relayout when the same
   }
 
   // ---------------------------------------------------------------- exposure sheet
