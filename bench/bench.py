@@ -943,8 +943,9 @@ def main() -> None:
 
 # -- the review page: live re-plan, time to screen, a long shot's page -----------------------
 
-#: The review page before the speed work of issue 28 (pose memo, lazy poses, no debounce).
-REVIEW_BASELINE = "ba1b274"
+#: The review page before this session's speed work of issue 28 (keep-alive, the page data per
+#: timing, the re-timed frame first; the page's drawings by threads).
+REVIEW_BASELINE = "5ae45ae"
 #: The changes a director tries, in order (each a POST /api/plan body).
 REVIEW_CHANGES = [{"koma": 2}, {"koma": 3}, {"koma": 2, "tame": 3}, {"koma": 4},
                   {"spacing": "even"}, {"koma": 2}, {"tame": 3}, {}]
@@ -981,9 +982,12 @@ def _median_ms(values) -> str:
     return f"{1000 * statistics.median(values):.1f}" if values else ""
 
 
-def review_screen(tree: Path, repeats: int) -> list[tuple[float, float | None]]:
-    """Seconds from typing a koma into the served page to the re-timed frame on screen, and to
-    the server's answer arriving in the page (None where the page does not say)."""
+def review_screen(tree: Path, repeats: int) -> list[dict]:
+    """Each change typed into the served page of ``tree``: ms from typing a koma to the re-timed
+    frame on screen, as the page measures it (``shown``: the animation frame after the frame
+    was drawn, None in a tree whose page does not say) and as this bench's own
+    animation-frame loop sees it (``loop``: one frame late when its callback runs before the
+    page's), the answer's arrival (``answer``), and the page's ``data-timing`` steps."""
     sys.path.insert(0, str(ROOT / "tests"))
     from cdp import Browser, chromium_path  # type: ignore[import-not-found]
 
@@ -994,7 +998,7 @@ def review_screen(tree: Path, repeats: int) -> list[tuple[float, float | None]]:
     proc = subprocess.Popen([sys.executable, "-m", "sakuga_render.cli", "review", SHOT, "-o",
                              str(folder), "--serve", "--port", "0", "--quiet"], cwd=tree,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    times = []
+    out = []
     try:
         url = proc.stdout.readline().split()[1]
         b = Browser(exe, size=(1800, 1200))
@@ -1004,35 +1008,54 @@ def review_screen(tree: Path, repeats: int) -> list[tuple[float, float | None]]:
             b.wait_for("!document.getElementById('live').hidden")
             b.evaluate("sakugaReview.seek(40)")
             for _ in range(repeats):
-                for koma in ("2", "4", "3", "2", "3"):
+                for koma in REVIEW_KOMAS:
                     b.evaluate("(() => { const k = document.getElementById('live-koma'); "
                                "k.focus(); k.select(); window.__v0 = document.body.dataset.version; })()")
                     b.evaluate("window.__t0 = performance.now()")
                     b.call("Input.insertText", {"text": koma})
-                    ms = b.evaluate("new Promise(r => { const f = (now) => document.body.dataset."
-                                    "version !== window.__v0 ? r(now - window.__t0) : "
-                                    "requestAnimationFrame(f); requestAnimationFrame(f); })",
-                                    await_promise=True)
-                    answered = b.evaluate("document.body.dataset.answeredMs")
-                    times.append((ms / 1000, int(answered) / 1000 if answered else None))
-                    time.sleep(0.5)  # let the drawings of this timing arrive before the next
+                    loop = b.evaluate("new Promise(r => { const f = (now) => document.body.dataset."
+                                      "version !== window.__v0 ? r(now - window.__t0) : "
+                                      "requestAnimationFrame(f); requestAnimationFrame(f); })",
+                                      await_promise=True)
+                    got = b.evaluate("JSON.stringify({at: document.body.dataset.shownAt, t0: "
+                                     "window.__t0, answered: document.body.dataset.answeredMs, "
+                                     "timing: document.body.dataset.timing})")
+                    got = json.loads(got)
+                    at, answered, timing = (got.get(k) for k in ("at", "answered", "timing"))
+                    out.append({"koma": koma, "loop": loop,
+                                "shown": float(at) - got["t0"] if at else None,
+                                "answer": int(answered) if answered else None,
+                                "timing": json.loads(timing) if timing else None})
+                    time.sleep(0.5)  # a director looks at the frame before the next change
         finally:
             b.close()
     finally:
         proc.terminate()
         proc.communicate(timeout=30)
         shutil.rmtree(folder, ignore_errors=True)
-    return times
+    return out
+
+
+#: The koma typed into the page, in turn (3 is the shot's own: its drawings are files).
+REVIEW_KOMAS = ("2", "4", "3", "2", "3")
+#: The issue's targets (issue 28, item 7).
+REVIEW_TARGETS = {"replan_ms": 30, "screen_ms": 150, "long_page_s": 5}
+
+
+def _met(value: float, target: float) -> str:
+    return f"<= {target:g}: {'met' if value <= target else '**not met**'}"
 
 
 def review_section(repeats: int, baseline: str) -> list[str]:
-    """The review page: re-plan server time, time to screen, a 1001-frame shot's page."""
+    """The review page: re-plan server time, time to screen, a 1001-frame shot's page; the
+    trees interleaved (a browser session, then a long page, of each in turn)."""
     base = baseline_tree(baseline)
     trees = ([(f"before (`{baseline}`)", base)] if base is not None else []) + [("this tree", ROOT)]
     load0 = os.getloadavg()[0]
+    loads = [load0]
     replan: dict[str, list] = {}
-    screen: dict[str, list[tuple[float, float | None]]] = {}
-    page: dict[str, dict] = {}
+    screen: dict[str, list[dict]] = {name: [] for name, _ in trees}
+    page: dict[str, list[dict]] = {name: [] for name, _ in trees}
     long_shot = write_long_shot(10)
     for name, tree in trees:
         compile_bytecode(tree)
@@ -1040,52 +1063,111 @@ def review_section(repeats: int, baseline: str) -> list[str]:
             [sys.executable, "-c", REVIEW_REPLAN, SHOT, json.dumps(REVIEW_CHANGES),
              str(repeats)], cwd=tree, capture_output=True, text=True,
             check=True).stdout.strip().splitlines()[-1])
-        screen[name] = review_screen(tree, repeats)
-        out = OUT / f"review-long-{len(page)}"
-        page[name] = run_py(RUNNER, ["review", str(long_shot), "-o", str(out), "--quiet"], tree)
-        shutil.rmtree(out, ignore_errors=True)
+    rounds = max(repeats, 4)  # 5 changes a round: at least 20 changes per tree
+    for r in range(rounds):
+        for name, tree in trees:
+            screen[name] += review_screen(tree, 1)
+            loads.append(os.getloadavg()[0])
+            if r < repeats:
+                out = OUT / f"review-long-{r}"
+                page[name].append(run_py(RUNNER, ["review", str(long_shot), "-o", str(out),
+                                                  "--quiet"], tree))
+                shutil.rmtree(out, ignore_errors=True)
+                loads.append(os.getloadavg()[0])
     if base is not None:
         shutil.rmtree(base, ignore_errors=True)
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    names = [name for name, _ in trees]
+    med = statistics.median
+
+    def fig(name: str) -> dict:
+        rows = replan[name]
+        scr = screen[name]
+        shown = [x["shown"] for x in scr if x["shown"] is not None]
+        own = shown or [x["loop"] for x in scr]
+        return {"first": med([r["cpu"] for r in rows if r["round"] == 0]) * 1000,
+                "later": (med([r["cpu"] for r in rows if r["round"] > 0]) * 1000
+                          if repeats > 1 else float("nan")),
+                "wall": med([r["wall"] for r in rows]) * 1000,
+                "rest": sum(r["rest_cpu"] for r in rows if r["round"] == 0) * 1000,
+                "screen": (med(own), max(own)) if own else None, "own": bool(shown),
+                "loop": (med([x["loop"] for x in scr]), max(x["loop"] for x in scr)) if scr else None,
+                "answer": med([x["answer"] for x in scr if x["answer"] is not None])
+                if any(x["answer"] is not None for x in scr) else None,
+                "page_wall": med([p["wall"] for p in page[name]]),
+                "page_walls": [p["wall"] for p in page[name]],
+                "page_cpu": med([p["cpu"] for p in page[name]]), "changes": len(scr)}
+
+    figs = {name: fig(name) for name in names}
+    now = figs[names[-1]]
+    t = REVIEW_TARGETS
+
+    def both(key: str, fmt: str) -> str:
+        return " | ".join(fmt.format(figs[n][key]) if figs[n][key] is not None else "-"
+                          for n in names)
+
+    def pair(key: str) -> str:
+        return " | ".join(f"{figs[n][key][0]:.0f} / {figs[n][key][1]:.0f}"
+                          if figs[n][key] else "no chromium" for n in names)
+
     lines = ["## Review page: live re-plan, time to screen, a long shot's page", "",
-             f"Measured {stamp} (`bench/bench.py --review-only`, or the full run) on "
-             f"{platform.machine()} with {os.cpu_count()} cores shared with other users "
-             f"(load {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end), both "
-             "trees in the same run. **Re-plan**: `LiveSession.replan` of the sample "
+             f"Measured {stamp} (`bench/bench.py --review-only --review-baseline {baseline}`, or "
+             f"the full run) on {platform.machine()} with {os.cpu_count()} cores shared with "
+             f"other users, load average {min(loads):.1f}-{max(loads):.1f} (1 min; "
+             f"{load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end), both trees in "
+             "the same run, interleaved. **Re-plan**: `LiveSession.replan` of the sample "
              "(`wave`, 101 frames, `--scale 0.5`) for each change "
              + ", ".join(json.dumps(c) for c in REVIEW_CHANGES)
-             + f" in turn, {repeats} rounds; medians, CPU (process time) and wall. This tree "
-             "answers with the frame on screen posed and the other new drawings pending; "
-             "*rest* is the server time of the `/api/poses` requests the page then makes "
-             "for them (in the background, after the frame is on screen). **To screen**: "
-             "headless Chromium (software, 1800x1200) on the served page at frame 40, from "
-             "typing a koma (2, 4, 3, 2, 3) to the animation frame after the re-timed frame is "
-             "drawn (the page's `data-version` changes), median and max. **Long page**: "
-             "`sakuga-render review` of the sample's motion repeated 10 times (1001 frames), "
-             "a fresh process, wall and CPU s (its drawings repeat every 100 frames, which this "
-             "tree's pose memo finds and the tree before did not).", "",
-             "| tree | re-plan CPU ms (first round / later) | re-plan wall ms | rest CPU ms "
-             "(first round, all) | to screen ms (median / max) | of which to the answer ms | "
-             "1001-frame page wall s | CPU s |",
-             "|---|---|---|---|---|---|---|---|"]
-    for name, _ in trees:
-        rows = replan[name]
-        first = [r["cpu"] for r in rows if r["round"] == 0]
-        later = [r["cpu"] for r in rows if r["round"] > 0]
-        scr = [t for t, _ in screen[name]]
-        ans = [a for _, a in screen[name] if a is not None]
-        rest = sum(r["rest_cpu"] for r in rows if r["round"] == 0)
-        lines.append(f"| {name} | {_median_ms(first)} / {_median_ms(later) or '-'} | "
-                     f"{_median_ms([r['wall'] for r in rows])} | {1000 * rest:.0f} | "
-                     + (f"{_median_ms(scr)} / {1000 * max(scr):.0f}" if scr else "no chromium")
-                     + f" | {_median_ms(ans) or 'not reported'}"
-                     + f" | {page[name]['wall']:.2f} | {page[name]['cpu']:.2f} |")
-    lines += ["", "Each re-plan, CPU ms (first round): " + "; ".join(
+             + f" in turn, {repeats} rounds; medians of CPU (process time) and wall; the first "
+             "round plans each timing, later rounds meet timings tried before. *rest*: the "
+             "server CPU of the `/api/poses` requests the page then makes for the drawings "
+             "not posed yet (in the background, after the frame is on screen). **To screen**: "
+             "headless Chromium (software, 1800x1200) on the served page at frame 40; "
+             f"{now['changes']} changes per tree (koma {', '.join(REVIEW_KOMAS)}, {rounds} "
+             "browser sessions, 0.5 s apart), from the bench typing the koma (before the input "
+             "event is sent) to the animation frame after the re-timed frame is drawn, median "
+             "and max; measured by the page (`data-shownAt`) where it says, else (the tree "
+             "before) by the bench's own animation-frame loop, which sees a frame late when its "
+             "callback runs before the page's (that loop's figure is given for both). **Long "
+             "page**: `sakuga-render review` of the sample's motion repeated 10 times (1001 "
+             f"frames), a fresh process, {repeats} runs per tree, median wall and CPU s.", "",
+             "| | " + " | ".join(names) + " | target (this tree) |",
+             "|---|" + "---|" * len(names) + "---|",
+             f"| re-plan server CPU ms, first try | {both('first', '{:.1f}')} | "
+             f"{_met(now['first'], t['replan_ms'])} |",
+             f"| re-plan server CPU ms, timing tried before | {both('later', '{:.1f}')} | "
+             f"{_met(now['later'], t['replan_ms'])} |",
+             f"| re-plan server wall ms (median) | {both('wall', '{:.1f}')} | |",
+             f"| rest: server CPU ms of the poses asked after (first round, all) | "
+             f"{both('rest', '{:.0f}')} | |",
+             f"| new frame on screen ms after typing, median / max | {pair('screen')} | "
+             + (f"median {_met(now['screen'][0], t['screen_ms'])}; max "
+                f"{_met(now['screen'][1], t['screen_ms'])}" if now["screen"] else "") + " |",
+             f"| the same seen by the bench's animation-frame loop, median / max | "
+             f"{pair('loop')} | |",
+             f"| of which until the answer is in, median | {both('answer', '{:.0f}')} | |",
+             f"| page of a 1001-frame shot, wall s (median of {repeats}) | "
+             f"{both('page_wall', '{:.2f}')} | {_met(now['page_wall'], t['long_page_s'])} |",
+             f"| the same, CPU s (process and threads) | {both('page_cpu', '{:.2f}')} | |", ""]
+    steps = [x["timing"] for x in screen[names[-1]] if x["timing"]]
+    if steps:
+        keys = [k for k in steps[0] if k not in ("change", "server")]
+        lines += ["Where this tree's time to screen goes (the page's `data-timing`, ms after "
+                  "the input event, medians): " + ", ".join(
+                      f"{k} {med([s[k] for s in steps if k in s]):.0f}" for k in keys)
+                  + f"; the server's own ms in the answer {med([s['server'] for s in steps]):.0f}"
+                  + ".", ""]
+    lines += ["Each re-plan, CPU ms (first round): " + "; ".join(
         f"{name}: " + ", ".join(f"{json.dumps(r['change'])} {1000 * r['cpu']:.0f}"
-                                for r in replan[name] if r["round"] == 0) for name, _ in trees),
+                                for r in replan[name] if r["round"] == 0) for name in names),
               "", "Each time to screen, ms: " + "; ".join(
-        f"{name}: " + ", ".join(f"{1000 * t:.0f}" for t, _ in screen[name]) for name, _ in trees),
+        f"{name}: " + ", ".join(f"{x['shown'] if x['shown'] is not None else x['loop']:.0f}"
+                                for x in screen[name]) for name in names),
+              "", "Each 1001-frame page, wall s: " + "; ".join(
+        f"{name}: " + ", ".join(f"{w:.2f}" for w in figs[name]["page_walls"]) for name in names),
               ""]
+    for line in lines[6:16]:
+        print("bench:", line)
     return lines
 
 
