@@ -37,9 +37,9 @@ class Background:
     """A painting placed in the shot: its image, its top-left corner on the canvas, its parallax."""
 
     image: Path
-    x: float = 0.0
-    y: float = 0.0
-    parallax: float = 1.0
+    x: float
+    y: float
+    parallax: float  # the shot file's default (1) is read_backgrounds'
 
     def to_json(self) -> dict[str, Any]:
         return {"image": str(self.image), "x": self.x, "y": self.y, "parallax": self.parallax}

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from collections import Counter
 
+import cv2
 import numpy as np
 import pytest
 
@@ -301,3 +302,136 @@ def test_movie_burn_in_names_the_layers(pan):
     with_layers = compose_frame(blank, blank, 5, pan.plan)
     plain = compose_frame(blank, blank, 5, dataclasses.replace(pan.plan, layers=()))
     assert not np.array_equal(with_layers, plain)
+
+
+def _fresh(text):
+    """``text`` as a new string object, equal to but not identical with the literal (as a name
+    read from a shot file is): a rule that compares names must use ``==``, not ``is``."""
+    return "".join(list(text))
+
+
+#: Names that sort before, between and after each other and the layer names, so that a
+#: comparison of names by order (``<=``, ``>=``) gives another answer than equality.
+_NAMES = ("arm", "body", "camera", "hand_l", "hand_l2", "mouth_open", "zed")
+_PROPS = ("rotation_deg", "x", "y", "zoom")
+
+
+def _all_targets():
+    return [Target(_fresh(kind), _fresh(name), _fresh(prop))
+            for kind in ("bone", "part", "parameter") for name in _NAMES for prop in _PROPS
+            ] + [Target(_fresh("camera"), _fresh("camera"), _fresh(p)) for p in _PROPS]
+
+
+def test_selector_matches_exactly_what_the_docs_say_on_every_pair():
+    """A selector names a bone / part / parameter by kind and name, a camera property by its
+    property, a glob by the label; checked against that rule written out, on every pair of a
+    set of names sorting before and after each other, built at run time (never identical)."""
+    import fnmatch
+
+    def reference(kind, pattern, t):
+        if kind == "glob":
+            return fnmatch.fnmatchcase(f"{t.name}.{t.prop}", pattern)
+        if kind == "camera":
+            return t.kind == "camera" and t.prop == pattern
+        return t.kind == kind and t.name == pattern
+
+    targets = _all_targets()
+    seen = Counter()
+    for kind in ("bone", "part", "parameter", "camera", "glob"):
+        patterns = _PROPS if kind == "camera" else _NAMES + ("hand_*", "*.zoom", "camera.*")
+        for pattern in patterns:
+            sel = Selector(_fresh(kind), _fresh(pattern))
+            for t in targets:
+                want = reference(kind, pattern, t)
+                assert sel.matches(t) is want, (kind, pattern, t)
+                seen[want] += 1
+    assert seen[True] > 50 and seen[False] > 1000
+    # by hand: the property, not the order of the names
+    assert not Selector("camera", _fresh("x")).matches(Target("camera", "camera", "zoom"))
+    assert not Selector("camera", _fresh("zoom")).matches(Target("camera", "camera", "x"))
+    assert not Selector("bone", "hand_l").matches(Target("part", "hand_l", "x"))
+    assert not Selector("part", "hand_l").matches(Target("bone", "hand_l", "x"))
+
+
+def _layer(name, *selectors):
+    return LayerSettings(_fresh(name), tuple(Selector(k, _fresh(p), f"L.{name}")
+                                             for k, p in selectors))
+
+
+def test_assign_layers_maps_exactly_the_body_channels_whatever_the_other_roles_are_called():
+    """Only body-role channels are in the map (roles sorting before and after ``body``)."""
+    from sakuga_render.layers import assign_layers
+    targets = [Target("bone", n, "x") for n in ("a", "b", "c", "d", "e")]
+    roles = {t: _fresh(r) for t, r in zip(targets, ("body", "arm", "mouth", "aaa", "body"))}
+    used, out = assign_layers(targets, roles, [_layer("hair", ("bone", "e"))])
+    assert out == {targets[0]: "body", targets[4]: "hair"}
+    assert [lay.name for lay in used] == ["hair"]
+
+
+@pytest.mark.parametrize("name", ["arm", "zed", "cam", "cameras"])
+def test_leftover_camera_channels_get_the_camera_layer_whatever_the_other_layers_are_called(
+        name):
+    from sakuga_render.layers import assign_layers
+    cam = Target("camera", "camera", "x")
+    bone = Target("bone", "hand_l", "x")
+    used, out = assign_layers([bone, cam], {bone: "body", cam: "body"},
+                              [_layer(name, ("bone", "hand_l"))])
+    assert [lay.name for lay in used] == [name, "camera"]
+    assert used[1].koma == 1 and out == {bone: name, cam: "camera"}
+
+
+def test_a_layer_named_camera_is_the_camera_layer():
+    """A layer named ``camera`` (the name read from a file, so equal but not identical) stops
+    the camera layer being added; camera channels it does not name stay in ``body``."""
+    from sakuga_render.layers import assign_layers
+    cam, zoom = Target("camera", "camera", "x"), Target("camera", "camera", "zoom")
+    roles = {cam: "body", zoom: "body"}
+    used, out = assign_layers([cam, zoom], roles, [_layer("camera", ("camera", "zoom"))])
+    assert [lay.name for lay in used] == ["camera"] and out == {cam: "body", zoom: "camera"}
+    # named without channels: every camera channel, with the shot's settings given
+    bare = LayerSettings(_fresh("camera"), (), koma=3)
+    used, out = assign_layers([cam, zoom], roles, [bare])
+    assert [(lay.name, lay.koma) for lay in used] == [("camera", 3)]
+    assert out == {cam: "camera", zoom: "camera"}
+
+
+def test_the_camera_layer_may_name_camera_channels_the_motion_lacks():
+    """``camera.*`` in the layer named camera is no error in a motion without a camera (the
+    layer a shot gets by default); any other selector naming nothing is one, and so is
+    ``camera.*`` in a layer of another name."""
+    from sakuga_render.layers import assign_layers
+    bone = Target("bone", "hand_l", "x")
+    roles = {bone: "body"}
+    for layer in (LayerSettings(_fresh("camera"), ()), _layer("camera", ("glob", "camera.*"))):
+        used, out = assign_layers([bone], roles, [layer])
+        assert [lay.name for lay in used] == ["camera"] and out == {bone: "body"}
+    for layer in (_layer("camera", ("glob", "camera.z*")), _layer("camera", ("camera", "zoom")),
+                  _layer("cam", ("glob", "camera.*")), _layer("zed", ("glob", "camera.*")),
+                  _layer("arm", ("glob", "camera.*"))):
+        with pytest.raises(SakugaError, match="names no channel"):
+            assign_layers([bone], roles, [layer])
+
+
+@pytest.mark.parametrize("name", ["arm", "zed"])
+def test_only_the_layer_named_camera_gets_the_camera_channels_by_default(name):
+    """A layer without channels is the camera's only when named ``camera``; under any other
+    name it times nothing, and the camera layer is still added for the camera channels."""
+    from sakuga_render.layers import assign_layers
+    cam = Target("camera", "camera", "x")
+    used, out = assign_layers([cam], {cam: "body"}, [LayerSettings(_fresh(name), ())])
+    assert [(lay.name, lay.selectors) for lay in used] == [
+        (name, ()), ("camera", (Selector("glob", "camera.*"),))]
+    assert out == {cam: "camera"}
+
+
+def test_a_background_without_position_or_parallax_is_at_the_corner_moving_with_the_camera(
+        tmp_path):
+    from sakuga_render.camera import Background
+    from sakuga_render.shot import load_shot
+    image = tmp_path / "bg.png"
+    cv2.imwrite(str(image), np.zeros((2, 3, 4), np.uint8))
+    path = _shot_with(tmp_path, background={"image": str(image)})
+    assert load_shot(path).settings.backgrounds == (Background(image, 0.0, 0.0, 1.0),)
+    path = _shot_with(tmp_path, background=[{"image": str(image), "x": -3, "y": 4.5,
+                                             "parallax": 0.25}])
+    assert load_shot(path).settings.backgrounds == (Background(image, -3.0, 4.5, 0.25),)
