@@ -122,10 +122,9 @@ def _sat(c: F) -> F:
 
 
 def _set_sat(c: F, sat: F) -> F:
+    # a grey ``c`` (max = min) gives 0 on every channel, as W3C's SetSat: ``c - lo`` is 0 there
     lo, hi = c.min(axis=-1, keepdims=True), c.max(axis=-1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = (c - lo) * sat / np.maximum(hi - lo, 1e-12)
-    return np.where(hi > lo, out, 0.0)
+    return (c - lo) * sat / np.maximum(hi - lo, 1e-12)
 
 
 #: the non-separable modes: ``B(backdrop, source)`` on whole straight RGB colours (W3C's

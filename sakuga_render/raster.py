@@ -388,8 +388,10 @@ def warp_layer(pixels: np.ndarray, matrix: np.ndarray, size: tuple[int, int]) ->
     import cv2
 
     inv = _frame_to_image(matrix)  # frame px -> image px, pixel centres
+    # outside the image: OpenCV's default border value, 0 (transparent; any colour there would
+    # be clamped to its alpha, 0, below)
     seen = cv2.warpAffine(pixels, inv[:2], size, flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
-                          borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
+                          borderMode=cv2.BORDER_CONSTANT)
     alpha = cv2.extractChannel(seen, 3)
     return cv2.min(seen, cv2.merge((alpha, alpha, alpha, alpha)))
 

@@ -290,3 +290,30 @@ def test_freed_frame_buffers_are_kept_for_the_next_drawing():
         assert memory.keep_freed_memory() is (platform.libc_ver()[0] == "glibc")
     assert memory.keep_freed_memory() is memory.keep_freed_memory()
     assert memory._done == [memory.keep_freed_memory()]
+
+
+@pytest.mark.parametrize("low", [0, 1, 254, 255])
+def test_only_an_opaque_frame_takes_the_per_value_tables(monkeypatch, low):
+    """An opaque frame (every alpha 255) is converted by one per-channel look-up, with no
+    per-pixel (value, alpha) work, and its EXR's alpha plane is one byte for the whole frame;
+    a frame with one pixel less than opaque (the others opaque) gets the (value, alpha) rule
+    there. Both give the rule's halves."""
+    import sakuga_render.raster as raster
+    from sakuga_render.io import exr
+
+    img = photo(9, 7, seed=2, opaque=True)
+    img[3, 4, 3] = low
+    lut = raster.srgb_to_linear(np.arange(256, dtype=np.float32) / 255.0)
+    lut[255] = 1.0
+    want = np.take(lut, img)
+    want[..., 3] = img[..., 3] * np.float32(1 / 255)
+    want[..., :3] *= want[..., 3:4]
+    want_bits = want.astype(np.float16).view(np.uint16)
+    if low == 255:
+        def refuse(alpha):
+            raise AssertionError("an opaque frame needs no per-pixel work")
+        monkeypatch.setattr(raster, "partial_pixels", refuse)
+    assert np.array_equal(to_linear_premultiplied(img).view(np.uint16), want_bits)
+    planes = exr.srgb8_planes(img)
+    assert isinstance(planes[0], int) is (low == 255) and isinstance(planes[4], int) is (low == 255)
+    assert exr.encode_srgb8(img, "zip", {}) == exr.encode_half(want.astype(np.float16), "zip", {})

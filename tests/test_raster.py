@@ -180,3 +180,57 @@ def test_warp_layer_reach_is_where_the_warp_takes_the_pixels(zoom, rot, dx, dy):
 
     near = cv2.dilate(changed.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
     assert not (reach & ~near).any(), int((reach & ~near).sum())
+
+
+def _source_coords(matrix, size):
+    """Each frame pixel's centre mapped back through ``matrix`` (image px -> frame px), in
+    image px (corner convention): two ``(height, width)`` arrays."""
+    inv = np.linalg.inv(matrix)
+    xs, ys = np.meshgrid(np.arange(size[0]) + 0.5, np.arange(size[1]) + 0.5)
+    return inv[0, 0] * xs + inv[0, 1] * ys + inv[0, 2], inv[1, 0] * xs + inv[1, 1] * ys + inv[1, 2]
+
+
+@pytest.mark.parametrize("angle,scale", [(33.0, 1.37), (-71.0, 0.6), (45.0, 2.5)])
+def test_a_tilted_part_leaves_every_pixel_it_does_not_reach_as_it_was(tmp_path, angle, scale):
+    """Bilinear reads a pixel or less past the drawing's edge: every canvas pixel whose centre
+    maps more than a pixel outside the drawing keeps the background exactly, inside the
+    part's box too (its corners, where the warp reads outside the image), and the canvas
+    inside shows the part."""
+    from sakuga_render.transform import affine_matrix, translate
+    from sakuga_render.transform import scale as scale_matrix
+
+    rig = tilted_white_box(tmp_path, angle, scale)
+    for bg in ((128, 128, 128, 255), (40, 90, 200, 255), (0, 0, 0, 0)):
+        out = render(rig, {}, bg=bg)
+        m = translate(31.3, 23.7) @ affine_matrix(rotation_deg=angle) @ scale_matrix(scale) \
+            @ translate(-10, -7)  # the drawing (20 x 14) about its centre, on the bone
+        u, v = _source_coords(m, (64, 48))
+        far = (u < -1) | (u > 21) | (v < -1) | (v > 15)
+        inside = (u > 1) & (u < 19) & (v > 1) & (v < 13)
+        assert far.sum() > 1000 and inside.sum() > 50
+        assert (out[far] == bg).all(), np.unique(out[far].reshape(-1, 4), axis=0)[:4]
+        assert (out[inside] == (255, 255, 255, 255)).all()
+
+
+@pytest.mark.parametrize("dx,dy,zoom", [(5.5, -3.25, 1.0), (-7.0, 2.0, 1.0), (3.3, 4.1, 1.7)])
+def test_the_camera_warp_is_transparent_where_the_image_is_not(dx, dy, zoom):
+    """`warp_layer` of an image moved off part of the frame: every frame pixel whose centre
+    maps more than two pixels outside the image (the bicubic's reach) is transparent, 0 on
+    every channel; inside, an opaque image stays opaque; the result is premultiplied (colour
+    <= alpha) everywhere."""
+    from sakuga_render.raster import warp_layer
+    from sakuga_render.transform import scale as scale_matrix
+    from sakuga_render.transform import translate
+
+    rng = np.random.default_rng(11)
+    image = rng.integers(0, 256, (48, 64, 4), dtype=np.uint8)
+    image[..., 3] = 255
+    m = translate(dx, dy) @ scale_matrix(zoom)
+    out = warp_layer(image, m, (64, 48))
+    u, v = _source_coords(m, (64, 48))
+    far = (u < -2) | (u > 66) | (v < -2) | (v > 50)
+    near = (u > 2) & (u < 62) & (v > 2) & (v < 46)
+    assert far.sum() > 50 and near.sum() > 500
+    assert (out[far] == 0).all()
+    assert (out[near][:, 3] == 255).all()
+    assert (out[..., :3] <= out[..., 3:]).all()

@@ -144,11 +144,10 @@ def encode_planes(planes: Sequence[Plane], compression: str,
         # every chunk's bytes reordered (low bytes, then high bytes) in one buffer
         buf = np.empty(height * line_bytes, dtype=np.uint8)
         by_line = buf.reshape(height, line_bytes)
-        full = height // lines
-        parts = [(buf[:full * lines * line_bytes].reshape(full, 2, lines, 4, width), 0, full * lines)]
-        if height % lines:
-            tail = buf[full * lines * line_bytes:].reshape(1, 2, height % lines, 4, width)
-            parts.append((tail, full * lines, height))
+        # the whole chunks, then the last one's lines (none when the height is a multiple)
+        full = height // lines * lines
+        parts = [(buf[:full * line_bytes].reshape(full // lines, 2, lines, 4, width), 0, full),
+                 (buf[full * line_bytes:].reshape(1, 2, height - full, 4, width), full, height)]
         for half in (0, 1):
             for k in range(4):
                 p = planes[4 * half + k]
