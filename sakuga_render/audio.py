@@ -409,9 +409,10 @@ class AudioThresholds:
                 "open": self.open, "gap": self.gap}
 
 
-def _sample_at(half_frames, rate: int) -> np.ndarray:
-    """The sample index of the time ``half_frames / 48`` s, rounded half up, in integers."""
-    return (np.asarray(half_frames, dtype=np.int64) * int(rate) + 24) // 48
+def _sample_at(half_frames, rate: int, per: int = 1) -> np.ndarray:
+    """The sample index of the time ``half_frames / (48 * per)`` s (in half frames, or in
+    halves of a frame's ``per`` bins), rounded half up, in integers."""
+    return (np.asarray(half_frames, dtype=np.int64) * int(rate) + 24 * per) // (48 * per)
 
 
 class _Energy:
@@ -720,8 +721,7 @@ def analyse_speech(wav: Wav, n_frames: int, offset: int = 1,
     heard = scale.normalise(env[-lo:-lo + n])
     energy = _Energy(x)
     bins = np.arange(n * FINE + 1, dtype=np.int64)
-    edges = (bins * 2 - FINE) * rate  # bin b starts at (b / FINE - 1/2) frames
-    edges = (edges + 24 * FINE) // (48 * FINE)
+    edges = _sample_at(bins * 2 - FINE, rate, FINE)  # bin b starts at (b / FINE - 1/2) frames
     fine = scale.normalise(energy.rms(edges[:-1], edges[1:]))
 
     audio_ranges = tuple(find_speech(heard, th.speech_on, th.speech_off, gap, min_frames=1,

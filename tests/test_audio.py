@@ -671,3 +671,51 @@ def test_the_sample_dialogue_is_small_and_regenerates(tmp_path):
     mod.main(["-o", str(tmp_path / "again.wav")])
     again = read_wav(tmp_path / "again.wav")
     assert np.max(np.abs(again.samples - wav.samples)) <= 2 / 32768
+
+
+@pytest.mark.parametrize("bits", [8, 16, 24, 32])
+def test_pcm_codes_decode_to_their_value_at_every_edge(tmp_path, bits):
+    """Every edge of a PCM width (the most negative code, -1, 0, 1, the most positive, and
+    the codes beside the sign bit's) decodes to ``code / 2 ** (bits - 1)`` exactly: the most
+    negative code is -1.0, never +1.0; 8-bit is unsigned about 128 (the codes written out
+    byte by byte here, not by an encoder)."""
+    full = 2 ** (bits - 1)
+    codes = sorted({-full, -full + 1, -full + 2, -2, -1, 0, 1, 2, full // 2, full - 2, full - 1})
+    if bits == 8:
+        data = bytes(c + 128 for c in codes)
+    else:
+        data = b"".join(c.to_bytes(bits // 8, "little", signed=True) for c in codes)
+    body = fmt_chunk(PCM, 1, 8000, bits) + chunk(b"data", data)
+    path = tmp_path / "edges.wav"
+    path.write_bytes(b"RIFF" + struct.pack("<I", 4 + len(body)) + b"WAVE" + body)
+    got = read_wav(path).samples
+    assert got.tolist() == [c / full for c in codes]
+    assert got[0] == -1.0 and got[-1] == (full - 1) / full
+
+
+@pytest.mark.parametrize("rate", [16000, 22050, 44100, 7919])
+def test_the_fine_envelope_is_the_rms_of_each_eighth_of_a_frame(tmp_path, rate):
+    """The graphs' fine envelope: bin ``b`` is the RMS of samples ``[round((b / FINE - 1/2)
+    rate / 24), round(((b + 1) / FINE - 1/2) rate / 24))`` (half up; silence outside the
+    shot's sound), on the speech scale; the edges computed here in exact fractions."""
+    from fractions import Fraction
+    import math
+
+    n = 30
+    x = bursts(rate, 1.5, [(0.3, 0.7, 0.8), (0.9, 1.1, 0.3)])
+    x += np.random.default_rng(rate).normal(0.0, 0.002, x.size)
+    wav = read_wav(write_wav(tmp_path / "f.wav", x, rate, "float64"))
+    a = audio.analyse_speech(wav, n)
+    assert a.level > 0 and a.fine.shape == (n * audio.FINE,)
+    shot = wav.samples[:math.floor(Fraction(n * rate, 24) + Fraction(1, 2))]
+
+    def edge(b):
+        return math.floor((Fraction(b, audio.FINE) - Fraction(1, 2)) * rate / 24 + Fraction(1, 2))
+
+    ref = []
+    for b in range(n * audio.FINE):
+        s0, s1 = edge(b), edge(b + 1)
+        inside = shot[max(s0, 0):max(min(s1, shot.size), 0)]
+        ref.append(math.sqrt(float(np.sum(inside ** 2)) / max(s1 - s0, 1)))
+    np.testing.assert_allclose(a.fine, a.normalise(np.array(ref)), rtol=1e-9, atol=1e-8)  # sums
+    assert a.fine.max() > 0.5
