@@ -435,3 +435,27 @@ def test_a_background_without_position_or_parallax_is_at_the_corner_moving_with_
     path = _shot_with(tmp_path, background=[{"image": str(image), "x": -3, "y": 4.5,
                                              "parallax": 0.25}])
     assert load_shot(path).settings.backgrounds == (Background(image, -3.0, 4.5, 0.25),)
+
+
+@pytest.mark.parametrize("role", ["mouth", "eye", "brow", "aaa", "zzz"])
+def test_a_layer_naming_a_channel_of_any_role_but_body_is_refused(role):
+    from sakuga_render.layers import assign_layers
+    t = Target("parameter", "p_x")
+    with pytest.raises(SakugaError, match=f"p_x is the {role}; the mouth and eyes keep"):
+        assign_layers([t], {t: _fresh(role)}, [_layer("face", ("parameter", "p_x"))])
+    used, out = assign_layers([t], {t: _fresh("body")}, [_layer("face", ("parameter", "p_x"))])
+    assert out == {t: "face"}
+
+
+@pytest.mark.parametrize("first,second", [("arm", "zed"), ("zed", "arm"), ("hair", "hair2")])
+def test_a_channel_is_timed_by_one_layer(first, second):
+    """Two layers naming one channel is refused, whichever name sorts first; one layer naming
+    it twice (a bone and a glob) is not, and the first selector's path is kept."""
+    from sakuga_render.layers import assign_layers
+    t = Target("bone", "hair_back", "rotation_deg")
+    roles = {t: "body"}
+    with pytest.raises(SakugaError, match=f"hair_back.rotation_deg is already in layer '{first}'"):
+        assign_layers([t], roles, [_layer(first, ("bone", "hair_back")),
+                                   _layer(second, ("glob", "hair_*"))])
+    used, out = assign_layers([t], roles, [_layer(first, ("bone", "hair_back"), ("glob", "hair*"))])
+    assert out == {t: first}
