@@ -459,3 +459,29 @@ def test_a_channel_is_timed_by_one_layer(first, second):
                                    _layer(second, ("glob", "hair_*"))])
     used, out = assign_layers([t], roles, [_layer(first, ("bone", "hair_back"), ("glob", "hair*"))])
     assert out == {t: first}
+
+
+@pytest.mark.parametrize("canvas", [(1920, 1080), (641, 359), (7, 5), (1, 1)])
+def test_view_matrix_is_its_formula_on_odd_and_even_canvases(canvas):
+    """Every point: ``c + zoom * R(-roll) (p - c - parallax * (x, y))``, ``c`` the canvas's
+    exact centre (half a pixel in on an odd side), ``R`` a turn the way a bone's rotation turns
+    (clockwise on the y-down canvas), written out per value."""
+    import math
+
+    rng = np.random.default_rng(canvas[0])
+    points = rng.uniform(-50, 2000, (40, 2))
+    for _ in range(12):
+        x, y = rng.uniform(-300, 300, 2)
+        zoom, roll, parallax = rng.uniform(0.3, 3.0), rng.uniform(-180, 180), rng.uniform(0, 2)
+        m = view_matrix((x, y, zoom, roll), canvas, parallax)
+        cx, cy = canvas[0] / 2, canvas[1] / 2
+        t = math.radians(-roll)
+        for px, py in points:
+            dx, dy = px - cx - parallax * x, py - cy - parallax * y
+            want = (cx + zoom * (math.cos(t) * dx - math.sin(t) * dy),
+                    cy + zoom * (math.sin(t) * dx + math.cos(t) * dy), 1.0)
+            assert np.allclose(m @ (px, py, 1.0), want, rtol=0, atol=1e-9)
+    # by hand, on a 5 x 3 canvas (centre 2.5, 1.5): a camera rolled 90 degrees turns the
+    # picture the other way, so the point right of the centre goes up
+    assert np.allclose(view_matrix((0, 0, 1, 90), (5, 3)) @ (3.5, 1.5, 1), (2.5, 0.5, 1))
+    assert np.allclose(view_matrix((0, 0, 2, 0), (5, 3)) @ (0, 0, 1), (-2.5, -1.5, 1))
