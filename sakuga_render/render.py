@@ -40,6 +40,7 @@ from .io.writers import WRITERS, FrameWriter, WriterOptions, make_writers
 from .limits import MAX_JOBS
 from .plan import Plan
 from .pose import Pose
+from .timebase import FPS
 
 
 @dataclass(frozen=True)
@@ -136,7 +137,7 @@ def check_options(opts: RenderOptions) -> None:
     """Validate render options (raise `OutputError` naming the flag)."""
     if not 0.0 < opts.proxy_scale <= 1.0:
         raise OutputError(f"--scale {opts.proxy_scale:g}: expected a factor in (0, 1]")
-    options = WriterOptions(opts.png_level, opts.exr_compression, png_encoder=opts.png_encoder)
+    options = WriterOptions(opts.png_level, opts.exr_compression, FPS, opts.png_encoder)  # no rate checked
     for writer in WRITERS.values():  # every output flag is checked, whichever formats are asked
         writer.configure(options)
     make_writers(opts.formats, options)

@@ -406,6 +406,8 @@ def test_hysteresis_gaps_and_clicks():
     assert find_speech(env, 0.25, 0.12, gap=1) == [(2, 6), (12, 13)]
     assert find_speech(env, 0.25, 0.12, gap=5) == [(2, 13)]
     assert find_speech(env, 0.25, 0.25, gap=0) == []  # no hysteresis: only clicks, dropped
+    assert find_speech(envelope=env, on=0.25, off=0.12, gap=0, min_frames=1) == [  # by name
+        (2, 4), (6, 6), (12, 13)]
     # through the audio (pauses are no longer joined by default, the pause rule draws them):
     # a pause shorter than a hold holds the shape, three holds or more close the mouth
     short = track(bursts(RATE, 2.0, [(0.5, 0.75, 0.9), (0.75 + 2 / 24, 1.1, 0.9)]), 48, offset=0)

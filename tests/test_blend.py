@@ -80,6 +80,9 @@ def test_atop_draws_only_where_the_base_is_and_keeps_its_alpha():
     region = np.zeros_like(base)
     blend_into(region, px((255, 0, 0)), "multiply", atop=True)
     assert region[0, 0].tolist() == [0, 0, 0, 0]
+    region = base.copy()  # the arguments by name
+    blend_into(region=region, layer=px((255, 0, 0)), mode="multiply", atop=True)
+    assert region[0, 0].tolist() == [0, 0, 0, 128]
 
 
 def test_every_mode_is_a_blend_mode_of_the_rig_format():

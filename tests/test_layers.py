@@ -390,7 +390,7 @@ def test_a_layer_named_camera_is_the_camera_layer():
     assert [lay.name for lay in used] == ["camera"] and out == {cam: "body", zoom: "camera"}
     # named without channels: every camera channel, with the shot's settings given
     bare = LayerSettings(_fresh("camera"), (), koma=3)
-    used, out = assign_layers([cam, zoom], roles, [bare])
+    used, out = assign_layers(targets=[cam, zoom], roles=roles, layers=[bare], file="s.json")
     assert [(lay.name, lay.koma) for lay in used] == [("camera", 3)]
     assert out == {cam: "camera", zoom: "camera"}
 

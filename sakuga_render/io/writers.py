@@ -17,7 +17,6 @@ from typing import Protocol
 import numpy as np
 
 from ..errors import OutputError
-from ..timebase import FPS
 from .images import EXR_COMPRESSIONS, PNG_ENCODERS, encode_exr, encode_png, exr_attributes, set_exr_frame
 
 __all__ = ["FrameWriter", "WriterOptions", "PngWriter", "ExrWriter", "WRITERS", "make_writers"]
@@ -25,12 +24,13 @@ __all__ = ["FrameWriter", "WriterOptions", "PngWriter", "ExrWriter", "WRITERS", 
 
 @dataclass(frozen=True)
 class WriterOptions:
-    """The output flags writers read (each writer takes what concerns it)."""
+    """The output flags writers read (each writer takes what concerns it; their defaults are
+    the command line's)."""
 
-    png_level: int = 1
-    exr_compression: str = "zip"
-    fps: int = FPS
-    png_encoder: str = "fpng"
+    png_level: int
+    exr_compression: str
+    fps: int
+    png_encoder: str
 
 
 class FrameWriter(Protocol):
@@ -62,10 +62,10 @@ class PngWriter:
     ``encoder`` is fpng (fast) or Pillow (zlib ``level`` 0-9): the same pixels, different bytes.
     """
 
-    level: int = 1
+    level: int
+    encoder: str
     name: str = "png"
     suffix: str = "png"
-    encoder: str = "fpng"
 
     @classmethod
     def configure(cls, opts: WriterOptions) -> PngWriter:
@@ -74,7 +74,7 @@ class PngWriter:
         if opts.png_encoder not in PNG_ENCODERS:
             raise OutputError(f"--png-encoder: unknown '{opts.png_encoder}'; choose from "
                               f"{', '.join(PNG_ENCODERS)}")
-        return cls(opts.png_level, encoder=opts.png_encoder)
+        return cls(opts.png_level, opts.png_encoder)
 
     def encode(self, rgba8: np.ndarray, frame: int) -> bytes:
         return encode_png(rgba8, self.level, self.encoder)
@@ -92,8 +92,8 @@ class ExrWriter:
     deterministic.
     """
 
-    compression: str = "zip"
-    fps: int = FPS
+    compression: str
+    fps: int
     name: str = "exr"
     suffix: str = "exr"
 
@@ -122,8 +122,7 @@ class ExrWriter:
 WRITERS: dict[str, type[PngWriter] | type[ExrWriter]] = {"png": PngWriter, "exr": ExrWriter}
 
 
-def make_writers(names: tuple[str, ...], opts: WriterOptions = WriterOptions()
-                 ) -> tuple[FrameWriter, ...]:
+def make_writers(names: tuple[str, ...], opts: WriterOptions) -> tuple[FrameWriter, ...]:
     """The configured writers of ``names`` (from ``--format``); an unknown name is an error."""
     out: list[FrameWriter] = []
     for name in names:
