@@ -234,3 +234,80 @@ def test_the_camera_warp_is_transparent_where_the_image_is_not(dx, dy, zoom):
     assert (out[far] == 0).all()
     assert (out[near][:, 3] == 255).all()
     assert (out[..., :3] <= out[..., 3:]).all()
+
+
+def test_a_background_is_premultiplied_as_pillow_premultiplies_every_colour_at_every_alpha():
+    """`premultiplied_background` of every (colour, alpha) pair: Pillow's RGBA -> RGBa."""
+    from PIL import Image
+
+    from sakuga_render.raster import premultiplied_background
+
+    want = np.asarray(Image.frombuffer(
+        "RGBA", (256, 256), np.stack(np.meshgrid(np.arange(256), np.arange(256)) * 2, axis=-1)
+        .astype(np.uint8).tobytes(), "raw", "RGBA", 0, 1).convert("RGBa"))
+    for a in range(256):
+        for c in (1, 128, 254, a, (a * 7) % 256):
+            got = premultiplied_background((3, 2), (c, 255 - c, c // 2, a))
+            px = [want[a, c, 0], want[a, 255 - c, 0], want[a, c // 2, 0], a]
+            assert got.shape == (2, 3, 4) and (got == px).all(), (c, a, got[0, 0], px)
+
+
+@pytest.mark.parametrize("opacity,tint", [(1.0, (1.0, 1.0, 1.0)), (0.5, (1.0, 1.0, 1.0)),
+                                          (1.0, (1.0, 0.5, 1.0)), (0.3, (0.2, 1.0, 0.9)),
+                                          (1.0, (1.0, 1.0, 0.0))])
+def test_tint_lut_scales_each_channel_by_its_factor(opacity, tint):
+    """Entry ``v`` of channel ``k``: ``v * factor_k`` rounded (colour by tint * opacity, alpha
+    by opacity); None exactly when every factor is 1."""
+    from sakuga_render.raster import tint_lut
+
+    lut = tint_lut(opacity, tint)
+    factors = [t * opacity for t in tint] + [opacity]
+    if all(f == 1.0 for f in factors):
+        assert lut is None
+        return
+    assert lut.shape == (1, 256, 4) and lut.dtype == np.uint8
+    for k, f in enumerate(factors):
+        assert lut[0, :, k].tolist() == [min(255, round(v * f)) for v in range(256)], k
+
+
+@pytest.mark.parametrize("matrix,want", [
+    (np.eye(3), (0, 0)),
+    (np.array([[1.0, 0, 3], [0, 1, -7], [0, 0, 1]]), (3, -7)),
+    (np.array([[1.0, 0, -2], [0, 1, 0.5], [0, 0, 1]]), None),
+    (np.array([[1.0, 0, 0.25], [0, 1, 4], [0, 0, 1]]), None),
+    (np.array([[1.0, 0, 3], [0, 1.0001, 2], [0, 0, 1]]), None),
+    (np.array([[1.0, 0.01, 3], [0, 1, 2], [0, 0, 1]]), None),
+    (np.array([[-1.0, 0, 3], [0, -1, 2], [0, 0, 1]]), None),
+])
+def test_whole_pixel_move_is_a_move_by_whole_pixels_only(matrix, want):
+    from sakuga_render.raster import whole_pixel_move
+
+    assert whole_pixel_move(matrix) == want
+
+
+def test_clip_to_drawn_keeps_the_union_of_the_bases_alphas():
+    """Per pixel: ``rint(layer * (1 - prod(1 - alpha_i / 255)))`` over the bases covering it
+    (a base not drawn, None, or lying outside the layer, clips nothing there)."""
+    from sakuga_render.raster import clip_to_drawn
+
+    rng = np.random.default_rng(4)
+    layer = rng.integers(0, 256, (6, 8, 4), dtype=np.uint8)
+    a1 = rng.integers(0, 256, (4, 5), dtype=np.uint8)
+    a2 = rng.integers(0, 256, (5, 3), dtype=np.uint8)
+    x0, y0 = 10, 20
+    bases = [(8, 21, a1), None, (14, 18, a2), (40, 40, a1)]
+    got = clip_to_drawn(layer, x0, y0, bases)
+    want = np.zeros_like(layer)
+    for y in range(6):
+        for x in range(8):
+            clear = 1.0
+            for base in bases:
+                if base is None:
+                    continue
+                bx, by, alpha = base
+                u, v = x0 + x - bx, y0 + y - by
+                if 0 <= v < alpha.shape[0] and 0 <= u < alpha.shape[1]:
+                    clear *= 1.0 - alpha[v, u] / 255.0
+            want[y, x] = [round(float(c) * (1.0 - clear)) for c in layer[y, x]]
+    assert np.array_equal(got, want)
+    assert (got[:, 5:] == 0).any() and (got[:3, :3] > 0).any()
