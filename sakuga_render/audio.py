@@ -478,7 +478,7 @@ def sustained(samples: np.ndarray, rate: int, frames: np.ndarray) -> np.ndarray:
     b = np.arange(SUB * int(frames[0]) - pad, SUB * (int(frames[-1]) + 1) + pad + 1,
                   dtype=np.int64)
     # sub-window b covers [b / SUB - 1/2, (b + 1) / SUB - 1/2) frames, rounded half up
-    edges = ((2 * b - SUB) * int(rate) + 24 * SUB) // (48 * SUB)
+    edges = _sample_at(2 * b - SUB, rate, SUB)
     energy = _Energy(np.asarray(samples, dtype=np.float64))
     ms = np.square(energy.rms(edges[:-1], edges[1:]))
     runs = np.lib.stride_tricks.sliding_window_view(ms, SUSTAIN_BINS).min(axis=1)
@@ -558,7 +558,7 @@ def find_speech(envelope: np.ndarray, on: float, off: float, gap: int,
     for i, v in enumerate(env):
         talking = v >= on if not talking else v >= off
         mask[i] = talking
-        if back and talking and (i == 0 or not mask[i - 1]):
+        if back and talking:  # reaches back from a range's first frame (else i - 1 is held)
             j = i - 1
             while j >= 0 and not mask[j] and env[j] >= off:
                 mask[j] = True

@@ -721,3 +721,98 @@ def test_the_fine_envelope_is_the_rms_of_each_eighth_of_a_frame(tmp_path, rate):
         ref.append(math.sqrt(float(np.sum(inside ** 2)) / max(s1 - s0, 1)))
     np.testing.assert_allclose(a.fine, a.normalise(np.array(ref)), rtol=1e-9, atol=1e-8)  # sums
     assert a.fine.max() > 0.5
+
+
+@pytest.mark.parametrize("rate,first", [(16000, 0), (22050, -2), (44100, 3), (8000, -1)])
+def test_the_sustained_envelope_is_its_opening_written_out(rate, first):
+    """`sustained`, from its docstring: sub-window ``b`` is samples ``[round((b / SUB - 1/2)
+    rate / 24), round(((b + 1) / SUB - 1/2) rate / 24))`` (half up, exact fractions here;
+    silence outside the clip), its mean square opened by runs of SUSTAIN_BINS (a sub-window
+    keeps the largest minimum of the runs it lies in), a frame the RMS of its SUB opened
+    sub-windows. Bursts of 1 to 9 sub-windows, some on frame boundaries."""
+    from fractions import Fraction
+    import math
+
+    rng = np.random.default_rng(rate)
+    x = rng.normal(0.0, 0.003, int(rate * 1.2))
+    sub = rate / 96.0
+    for start, length, amp in [(20, 1, 0.9), (37, 3, 0.5), (50, 5, 0.7), (61, 6, 0.4),
+                               (80, 9, 0.8), (95, 2, 0.6), (3, 7, 0.3)]:
+        a = int(round(start * sub))
+        x[a:a + int(round(length * sub))] += amp * np.sin(np.arange(int(round(length * sub))))
+    frames = np.arange(first, first + 28)
+    got = audio.sustained(x, rate, frames)
+    S, SUB = audio.SUSTAIN_BINS, audio.SUB
+
+    def edge(b):
+        return math.floor((Fraction(b, SUB) - Fraction(1, 2)) * rate / 24 + Fraction(1, 2))
+
+    def ms(b):
+        s0, s1 = edge(b), edge(b + 1)
+        inside = x[max(s0, 0):max(min(s1, x.size), 0)]
+        return float(np.sum(inside ** 2)) / max(s1 - s0, 1)
+
+    cache = {}
+    for f, value in zip(frames, got):
+        opened = []
+        for b in range(SUB * f, SUB * f + SUB):
+            best = 0.0
+            for j in range(b - S + 1, b + 1):
+                run = [cache.setdefault(k, ms(k)) for k in range(j, j + S)]
+                best = max(best, min(run))
+            opened.append(best)
+        assert value == pytest.approx(math.sqrt(sum(opened) / SUB), rel=1e-9, abs=1e-9), f
+    assert got.max() > 0.2
+
+
+def _speech_reference(env, on, off, gap, min_frames, back):
+    """find_speech from its docstring, written another way: each range grows from a frame
+    >= on forwards while >= off (and, with back, backwards over frames >= off no earlier range
+    holds); ranges at most ``gap`` frames apart are joined; short ones are dropped."""
+    n = len(env)
+    held = [False] * n
+    i = 0
+    while i < n:
+        if env[i] >= on and not held[i]:
+            e = i
+            while e + 1 < n and env[e + 1] >= off:
+                e += 1
+            s = i
+            if back:
+                while s - 1 >= 0 and not held[s - 1] and env[s - 1] >= off:
+                    s -= 1
+            for k in range(s, e + 1):
+                held[k] = True
+            i = e + 1
+        else:
+            i += 1
+    runs, k = [], 0
+    while k < n:
+        if held[k]:
+            s = k
+            while k + 1 < n and held[k + 1]:
+                k += 1
+            if runs and s - runs[-1][1] - 1 <= gap:
+                runs[-1] = (runs[-1][0], k)
+            else:
+                runs.append((s, k))
+        k += 1
+    return [(s, e) for s, e in runs if e - s + 1 >= min_frames]
+
+
+def test_find_speech_is_its_rule_on_envelopes_full_of_ties():
+    """On 3000 envelopes whose values are the thresholds themselves, just either side of them,
+    0 and 1 (every tie of >= against >), for every gap, minimum length and reach back."""
+    on, off = 0.25, 0.125
+    values = [0.0, off - 1e-9, off, off + 1e-9, on - 1e-9, on, on + 1e-9, 1.0]
+    rng = np.random.default_rng(31)
+    seen = set()
+    for trial in range(3000):
+        n = int(rng.integers(1, 14))
+        env = [values[v] for v in rng.integers(0, len(values), n)]
+        gap, min_frames, back = int(rng.integers(0, 3)), int(rng.integers(1, 4)), bool(trial % 2)
+        want = _speech_reference(env, on, off, gap, min_frames, back)
+        got = find_speech(np.array(env), on, off, gap, min_frames, back=back)
+        assert got == want, (env, gap, min_frames, back)
+        seen.add(len(want))
+    assert seen >= {0, 1, 2, 3}
