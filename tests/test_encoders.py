@@ -317,3 +317,56 @@ def test_only_an_opaque_frame_takes_the_per_value_tables(monkeypatch, low):
     planes = exr.srgb8_planes(img)
     assert isinstance(planes[0], int) is (low == 255) and isinstance(planes[4], int) is (low == 255)
     assert exr.encode_srgb8(img, "zip", {}) == exr.encode_half(want.astype(np.float16), "zip", {})
+
+
+def test_exr_header_fields_are_the_openexr_layouts_byte_for_byte():
+    """Each attribute of io/exr.py's header decoded by the OpenEXR file layout, written out
+    here: the channel list (name, pixel type HALF = 1, pLinear 0, three reserved zero bytes,
+    x and y sampling 1, a closing zero byte), the windows, the line order, the floats."""
+    from sakuga_render.io import exr
+
+    data = exr.header_bytes(41, 37, "zips", {"sakuga:frame": 12})
+    assert data[:8] == b"\x76\x2f\x31\x01\x02\x00\x00\x00"
+    attrs, i = {}, 8
+    while data[i] != 0:
+        end = data.index(b"\0", i)
+        kind_end = data.index(b"\0", end + 1)
+        (size,) = struct.unpack_from("<i", data, kind_end + 1)
+        value = data[kind_end + 5:kind_end + 5 + size]
+        attrs[data[i:end].decode()] = (data[end + 1:kind_end].decode(), value)
+        i = kind_end + 5 + size
+    assert i == len(data) - 1
+    channel = b"\x01\x00\x00\x00" + b"\x00" + b"\x00\x00\x00" + b"\x01\x00\x00\x00" * 2
+    assert attrs["channels"] == ("chlist", b"".join(c + b"\0" + channel for c in
+                                                    (b"A", b"B", b"G", b"R")) + b"\0")
+    assert attrs["compression"] == ("compression", b"\x02")
+    box = struct.pack("<4i", 0, 0, 40, 36)
+    assert attrs["dataWindow"] == ("box2i", box) and attrs["displayWindow"] == ("box2i", box)
+    assert attrs["lineOrder"] == ("lineOrder", b"\x00")
+    assert attrs["pixelAspectRatio"] == ("float", struct.pack("<f", 1.0))
+    assert attrs["screenWindowCenter"] == ("v2f", struct.pack("<2f", 0.0, 0.0))
+    assert attrs["screenWindowWidth"] == ("float", struct.pack("<f", 1.0))
+    assert attrs["sakuga:frame"] == ("int", struct.pack("<i", 12))
+    assert exr.COMPRESSION_ID == {"none": 0, "zips": 2, "zip": 3}  # OpenEXR's Compression enum
+
+
+@pytest.mark.parametrize("shrink", [0, 1])
+def test_a_chunk_that_does_not_get_smaller_is_stored_as_plain_lines(monkeypatch, shrink):
+    """A deflated chunk as large as its plain lines is stored plain (a reader tells the two
+    apart by the size alone); one byte smaller, it is stored deflated."""
+    from sakuga_render.io import exr
+
+    img = photo(5, 3, seed=1, opaque=True)
+    plain = np.ascontiguousarray(to_linear_premultiplied(img)).view(np.uint8)  # (3, 5, 8) RGBA
+    monkeypatch.setattr(exr, "_deflate", lambda d: b"\xaa" * (len(d) - shrink))
+    data = exr.encode_srgb8(img, "zip", {})
+    head = exr.header_bytes(5, 3, "zip", {})
+    (offset,) = struct.unpack_from("<Q", data, len(head))
+    y, size = struct.unpack_from("<ii", data, offset)
+    stored = data[offset + 8:offset + 8 + size]
+    assert (y, size, offset + 8 + size) == (0, 3 * 5 * 8 - shrink, len(data))
+    if shrink:
+        assert stored == b"\xaa" * size
+    else:  # per line A, B, G, R, each as the line's little-endian halves
+        lines = plain.reshape(3, 5, 4, 2)[:, :, ::-1, :].transpose(0, 2, 1, 3)
+        assert stored == lines.tobytes()
