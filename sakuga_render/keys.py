@@ -148,28 +148,29 @@ def merge_key_times(
     kept = sorted({0, last} | {int(f) for f in fixed if 0 <= int(f) <= last})
 
     per_channel = {name: _point_frames(times, last) for name, times in point_times.items()}
-    # significance of each candidate frame: (has an extreme, summed swing, channels)
+    # significance of each candidate frame: has an extreme, (summed swing, channels)
     score: dict[int, list[float]] = {}
+    extremes: set[int] = set()
     for name in sorted(per_channel):
         frames = sorted({f for f, _ in per_channel[name]})
         x = None if curves is None else np.asarray(curves.get(name), dtype=np.float64)
         span = 0.0 if x is None or x.ndim != 1 or len(x) != n_frames else float(np.ptp(x))
         for i, f in enumerate(frames):
-            entry = score.setdefault(f, [0.0, 0.0, 0.0])
-            entry[2] += 1.0
+            entry = score.setdefault(f, [0.0, 0.0])
+            entry[1] += 1.0
             if x is not None and span > 0.0:
                 prev_f = frames[i - 1] if i > 0 else 0
                 next_f = frames[i + 1] if i + 1 < len(frames) else last
                 before, after = x[f] - x[prev_f], x[next_f] - x[f]
                 if next_f > prev_f:
                     straight = x[prev_f] + (x[next_f] - x[prev_f]) * (f - prev_f) / (next_f - prev_f)
-                    entry[1] += abs(x[f] - straight) / span
+                    entry[0] += abs(x[f] - straight) / span
                 if before * after < 0:
-                    entry[0] = 1.0
+                    extremes.add(f)
 
-    def order(f: int) -> tuple[float, float, float, int]:
-        extreme, swing, count = score[f]
-        return (-extreme, -swing, -count, f)
+    def order(f: int) -> tuple[bool, float, float, int]:
+        swing, count = score[f]
+        return (f not in extremes, -swing, -count, f)
 
     for f in sorted((f for f in score if f not in kept), key=order):
         i = bisect.bisect_left(kept, f)
@@ -180,8 +181,8 @@ def merge_key_times(
     points: dict[int, set[float]] = {k: set() for k in kept}
     for pts in per_channel.values():
         for f, t in pts:
-            i = bisect.bisect_left(kept, f)
-            if i < len(kept) and kept[i] == f:
+            i = bisect.bisect_left(kept, f)  # < len(kept): the last frame is kept
+            if kept[i] == f:
                 key = f
             else:
                 lo, hi = kept[i - 1], kept[i]

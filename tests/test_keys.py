@@ -7,7 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sakuga_render.errors import SettingsError
-from sakuga_render.keys import FoundKey, MergedKey, find_keys, is_baked, merge_key_times
+from sakuga_render.keys import (FoundKey, MergedKey, find_keys, is_baked, merge_key_times,
+                                turning_points)
 
 
 def frames_of(keys):
@@ -340,3 +341,256 @@ def test_find_keys_errors(curves, kwargs, message):
     with pytest.raises(SettingsError) as err:
         find_keys(curves, **kwargs)
     assert str(err.value) == message
+
+
+# ---------------------------------------------------------------------------
+# find_keys against a reference written from its docstring and docs/timing-model.md
+# ("Found keys"), compared on many generated motions: holds (exact and noisy), eased and
+# linear moves, sines, motions baked on 2s and 3s, turns on the first and last frames.
+
+REST, REVERSAL = 1, 0  # a reversal sorts before a rest
+
+
+def ref_turning_points(x, h):
+    """Zig-zag turns, one leg at a time: a leg's extreme is confirmed by the first later frame
+    that has come back ``h`` from it; the turn is the first frame reaching that extreme."""
+    x = [float(v) for v in x]
+    n = len(x)
+    start = None
+    for i in range(n):  # the first leg: the first frame whose range from frame 0 reaches h
+        if max(x[:i + 1]) - min(x[:i + 1]) >= h:
+            start, up = i, x[i] == max(x[:i + 1])  # the leg ends at frame i, its new extreme
+            break
+    turns = []
+    while start is not None:
+        sign = 1.0 if up else -1.0
+        best, nxt = start, None
+        for k in range(start + 1, n):
+            if sign * (x[k] - x[best]) > 0:
+                best = k
+            elif sign * (x[best] - x[k]) >= h:
+                nxt = k
+                break
+        if nxt is None:
+            break
+        turns.append(best)
+        start, up = nxt, not up
+    return [t for t in turns if 0 < t < n - 1]
+
+
+def ref_still_runs(x, threshold):
+    n = len(x)
+    still = []
+    for i in range(n):
+        a, b = max(i - 2, 0), min(i + 2, n - 1)
+        speed = abs(x[b] - x[a]) / (b - a)
+        both = 0 < i < n - 1 and abs(x[i] - x[i - 1]) <= threshold \
+            and abs(x[i + 1] - x[i]) <= threshold
+        still.append(speed <= threshold or both)
+    wide = list(still)
+    for i in range(n):  # widen every run while the one-frame step stays small
+        if still[i]:
+            p = i
+            while p > 0 and abs(x[p] - x[p - 1]) <= threshold:
+                p -= 1
+                wide[p] = True
+            q = i
+            while q < n - 1 and abs(x[q + 1] - x[q]) <= threshold:
+                q += 1
+                wide[q] = True
+    runs, i = [], 0
+    while i < n:
+        if wide[i]:
+            j = i
+            while j + 1 < n and wide[j + 1]:
+                j += 1
+            if j - i + 1 >= 3:
+                runs.append((i, j))
+            i = j + 1
+        else:
+            i += 1
+    return runs
+
+
+def ref_candidates(x, min_spacing):
+    """(frame, kind, verb, swing) of one channel."""
+    x = np.asarray(x, dtype=np.float64)
+    n = len(x)
+    if n < 3:
+        return []
+    r = float(x.max() - x.min())
+    if r <= 1e-9 * max(1.0, float(np.abs(x).max())):
+        return []
+    turns = ref_turning_points(x, 0.05 * r)
+    taken, events = set(), []
+    for p, q in ref_still_runs(x, 0.005 * r):
+        mine = [t for t in turns if p - 1 <= t <= q + 1 and t not in taken]
+        taken |= set(mine)
+        if mine and q - p < min_spacing:
+            t = mine[0]
+            extreme = [f for f in range(min(p, t), max(q, t) + 1) if abs(x[f] - x[t]) <= 1e-9 * r]
+            events.append((extreme[(len(extreme) - 1) // 2], REVERSAL, "reverses"))
+        else:
+            if p != 0:
+                events.append((p, REST, "comes to rest"))
+            if q != n - 1:
+                events.append((q, REST, "starts to move"))
+    events += [(t, REVERSAL, "reverses") for t in turns if t not in taken]
+    events = sorted(e for e in events if e[0] not in (0, n - 1))
+    out = []
+    for k, (f, kind, verb) in enumerate(events):
+        before = events[k - 1][0] if k > 0 else 0
+        after = events[k + 1][0] if k + 1 < len(events) else n - 1
+        out.append((f, kind, verb, max(abs(x[f] - x[before]), abs(x[after] - x[f])) / r))
+    return out
+
+
+def ref_find_keys(curves, min_spacing=6):
+    n = len(next(iter(curves.values())))
+    if n == 1:
+        return [(0, "start; end")]
+    cands = {}
+    for name in sorted(curves):
+        for f, kind, verb, swing in ref_candidates(curves[name], min_spacing):
+            cands.setdefault(f, []).append((kind, -swing, name, f"{name} {verb}"))
+    order = sorted(cands, key=lambda f: (min(c[0] for c in cands[f]),
+                                         -sum(-c[1] for c in cands[f]), f))
+    kept = [0, n - 1]
+    for f in order:
+        if all(abs(f - k) >= min_spacing for k in kept):
+            kept.append(f)
+    inner = sorted(set(kept) - {0, n - 1})
+    return [(0, "start")] + [(f, "; ".join(c[3] for c in sorted(cands[f]))) for f in inner] \
+        + [(n - 1, "end")]
+
+
+def generated_motion(rng, n):
+    """A channel of ``n`` frames made of holds, eased and linear moves, sine stretches, noise."""
+    x, value = [], float(rng.uniform(-1, 1))
+    while len(x) < n:
+        kind = rng.integers(0, 6)
+        length = int(rng.integers(1, 14))
+        if kind == 0:        # an exact hold
+            x += [value] * length
+        elif kind == 1:      # a noisy hold
+            x += list(value + rng.normal(0, 0.002, length))
+        elif kind in (2, 3):  # an eased or a linear move
+            to = value + float(rng.choice([-1, 1]) * rng.uniform(0.05, 2))
+            s = np.linspace(0, 1, length + 1)[1:]
+            s = s * s * (3 - 2 * s) if kind == 2 else s
+            x += list(value + (to - value) * s)
+            value = to
+        elif kind == 4:      # a stretch of sine
+            x += list(value + rng.uniform(0.1, 1) * np.sin(np.arange(length) * rng.uniform(0.2, 1.5)))
+        else:                # a jump
+            value += float(rng.normal(0, 0.5))
+            x.append(value)
+    x = np.array(x[:n])
+    koma = int(rng.choice([1, 1, 2, 3]))  # baked on 2s or 3s: each value held
+    x = x[(np.arange(n) // koma) * koma]
+    return np.round(x, int(rng.choice([3, 6, 12])))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_turning_points_match_a_reference_on_generated_motions(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(25):
+        n = int(rng.integers(1, 60))
+        x = generated_motion(rng, n)
+        h = float(rng.choice([1e-6, 0.01, 0.05, 0.3]) * (np.ptp(x) if n else 1.0) or 1e-3)
+        assert turning_points(x, h) == ref_turning_points(x, h), (list(x), h)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_found_keys_match_a_reference_on_generated_motions(seed):
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(12):
+        n = int(rng.integers(1, 70))
+        curves = {name: generated_motion(rng, n) for name in "abc"[:int(rng.integers(1, 4))]}
+        min_spacing = int(rng.integers(1, 9))
+        got = [(k.frame, k.reason) for k in find_keys(curves, min_spacing=min_spacing)]
+        assert got == ref_find_keys(curves, min_spacing), ({k: list(v) for k, v in curves.items()},
+                                                            min_spacing)
+
+
+def test_a_still_run_on_the_first_two_frames_is_too_short_to_be_a_rest():
+    """Frames 0 and 1 are still, frame 2 is not: a run of 2 frames, no rest; widening stops at
+    frame 0 (it does not wrap round to the shot's still last frames)."""
+    x = np.array([0, -0.25, 0.75, 1.2, 10, 30, 60, 100, 100, 100])
+    assert [(k.frame, k.reason) for k in find_keys({"a": x}, min_spacing=1)] == \
+        [(0, "start"), (7, "a comes to rest"), (9, "end")]
+    assert ref_find_keys({"a": x}, 1) == [(0, "start"), (7, "a comes to rest"), (9, "end")]
+
+
+# ---------------------------------------------------------------------------
+# merge_key_times against a reference written from its docstring, on generated point times
+
+
+def ref_merge_key_times(point_times, n, gap, curves=None, fixed=()):
+    last = n - 1
+    frames_of_channel = {name: sorted({round(t) for t in ts if 0 <= round(t) <= last})
+                         for name, ts in point_times.items()}
+    significance = {}  # frame -> [extreme, distance, channels]
+    for name, frames in frames_of_channel.items():
+        x = None if curves is None else curves.get(name)
+        for i, f in enumerate(frames):
+            s = significance.setdefault(f, [False, 0.0, 0])
+            s[2] += 1
+            if x is None or np.ptp(x) == 0:
+                continue
+            a = frames[i - 1] if i else 0
+            b = frames[i + 1] if i + 1 < len(frames) else last
+            if b != a:
+                s[1] += abs(x[f] - (x[a] + (x[b] - x[a]) * (f - a) / (b - a))) / np.ptp(x)
+            s[0] = s[0] or (x[f] - x[a]) * (x[b] - x[f]) < 0
+    keys = {0, last} | {f for f in fixed if 0 <= f <= last}
+    for f in sorted(significance, key=lambda f: (not significance[f][0], -significance[f][1],
+                                                  -significance[f][2], f)):
+        if f in keys:
+            continue
+        before = max(k for k in keys if k < f)
+        after = min(k for k in keys if k > f)
+        if f - before >= gap(before) and after - f >= gap(f):
+            keys.add(f)
+    keys = sorted(keys)
+    points = {k: set() for k in keys}
+    for ts in point_times.values():
+        for t in ts:
+            if 0 <= round(t) <= last:
+                f = round(t)
+                points[min(keys, key=lambda k: (abs(k - f), k))].add(float(t))
+    return [(k, tuple(sorted(points[k]))) for k in keys]
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_merged_keys_match_a_reference_on_generated_point_times(seed):
+    """Channels keyed near the same frames (a pool of poses, each channel a frame or two off,
+    some at 30 fps), curves of different ranges, per-segment overrides as fixed keys."""
+    rng = np.random.default_rng(200 + seed)
+    for _ in range(40):
+        n = int(rng.integers(1, 50))
+        koma = int(rng.integers(1, 7))
+        overrides = {int(f): int(rng.integers(1, 7)) for f in rng.integers(0, n, 2)
+                     if 0 < f < n - 1 and rng.random() < 0.4}
+        pool = rng.integers(-2, n + 2, int(rng.integers(1, 8)))
+        names = ["c%d" % i for i in range(int(rng.integers(0, 5)))]
+        times = {}
+        for name in names:
+            ts = rng.choice(pool, int(rng.integers(0, len(pool) + 1)), replace=False)
+            ts = ts + rng.choice([0, 0, 1, -1], len(ts))
+            times[name] = list(ts * 1.0 if rng.random() < 0.7 else ts * 0.8)  # or 30 fps points
+        curves = None if rng.random() < 0.2 else {
+            name: (np.cumsum(rng.normal(0, 1, n)) * 10.0 ** rng.integers(-2, 3)
+                   if rng.random() < 0.8 else np.zeros(n)) for name in names}
+
+        def gap(f, overrides=overrides, koma=koma):
+            return overrides.get(f, koma)
+        got = [(k.frame, k.points) for k in merge_key_times(times, n, gap, curves=curves,
+                                                            fixed=overrides)]
+        assert got == ref_merge_key_times(times, n, gap, curves, overrides), (times, n, koma,
+                                                                              overrides)
+
+
+def test_a_key_exactly_the_koma_before_the_next_is_kept():
+    assert frames_of(merge_key_times({"a": [0, 5, 10]}, 11, 5)) == [0, 5, 10]
+    assert frames_of(merge_key_times({"a": [0, 5, 10]}, 11, 6)) == [0, 10]
