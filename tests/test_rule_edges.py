@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import math
 import wave
+from pathlib import Path
 
 import numpy as np
 from PIL import Image
@@ -18,8 +19,11 @@ from sakuga_render.camera import view_matrix
 from sakuga_render.checks import finite
 from sakuga_render.errors import SettingsError
 from sakuga_render.keys import find_keys, merge_key_times, turning_points
-from sakuga_render.face.eyes import (Blink, _walk, blink_open_level, eye_track, find_blinks,
-                                     merge_blinks, repaint_eye)
+from sakuga_render.motion import Channel, Key, Motion, Target
+from sakuga_render.rig import Parameter, Role
+from sakuga_render.shot import SakugaSettings
+from sakuga_render.face.eyes import (Blink, _eye_curves, _walk, blink_open_level, eye_track,
+                                     find_blinks, merge_blinks, repaint_eye, rest_level)
 from sakuga_render.face.mouth import (MouthHold, _in_shout, avoid_repeat, mouth_from_audio,
                                      mouth_holds)
 from sakuga_render.face.mouth import find_speech as find_speech_ranges
@@ -437,3 +441,68 @@ def test_srgb_decoding_matches_openimageios_on_every_8_bit_level():
     buf = oiio.ImageBuf(np.repeat(v.reshape(1, 256, 1), 3, axis=2).copy())
     theirs = oiio.ImageBufAlgo.colorconvert(buf, "sRGB", "linear").get_pixels(oiio.FLOAT)[0, :, 0]
     assert np.abs(srgb_to_linear(v) - theirs).max() < 1e-4
+
+
+# --- eyes: the rest level, the tolerance on any range, the frames around a repainted blink
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_rest_level_is_the_median_of_the_frames_at_least_half_open(seed):
+    rng = np.random.default_rng(seed)
+    for size in range(1, 12):
+        low, high = sorted(rng.uniform(-2, 3, 2))
+        v = rng.uniform(low, high, size)
+        upper = v[v >= low + 0.5 * (high - low)]
+        want = float(np.median(upper)) if upper.size else float(high)
+        assert rest_level(v, low, high) == pytest.approx(want, abs=1e-12), (v, low, high)
+
+
+def test_an_empty_eye_curve_has_no_blinks():
+    assert find_blinks(np.zeros(0), 0.0, 1.0) == []
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_blinks_do_not_depend_on_the_eyes_units(seed):
+    """The tolerance is a fraction of the range: the same curve on a range of 0.25, 2 or 8
+    (scaled exactly, by powers of two, and shifted) closes and opens on the same frames."""
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        v = rng.choice([0.0, 0.03125, 0.0625, 0.25, 0.5, 0.75, 0.875, 1.0], int(rng.integers(1, 30)))
+        tolerance = float(rng.choice([0.0, 0.03, 0.05, 0.1, 0.2]))
+        want = find_blinks(v, 0.0, 1.0, tolerance)
+        for scale, shift in ((0.25, 0.0), (2.0, 0.0), (8.0, -4.0), (4.0, 16.0)):
+            assert find_blinks(v * scale + shift, shift, scale + shift, tolerance) == want, \
+                (list(v), tolerance, scale, shift)
+
+
+def test_the_frame_after_a_repainted_blink_shows_its_own_body_time():
+    """A blink's window ends on its open frame (8); the last frame (9), on its own body time,
+    shows the eye there (0.9), not the blink's open level; a body time between 7 and 8 (both
+    painted) shows the open level."""
+    smooth = np.array([1, 1, 0.5, 0, 0, 0.5, 0.8, 1, 1, 0.9])
+    b = Blink.from_runs(2, 3, 4, 8, 10)
+    tau = np.arange(10, dtype=float)
+    values, shapes = repaint_eye(smooth, smooth, tau, [b], 0.0, 1.0)
+    assert shapes[8] is Shape.OPEN and shapes[9] is None
+    assert values[9] == 0.9
+    tau[9] = 7.5
+    values, _ = repaint_eye(smooth, np.interp(tau, np.arange(10), smooth), tau, [b], 0.0, 1.0)
+    assert values[9] == 1.0
+    tau[9] = 8.5  # between the window's open frame and frame 9: the open level
+    values, _ = repaint_eye(smooth, np.interp(tau, np.arange(10), smooth), tau, [b], 0.0, 1.0)
+    assert values[9] == 1.0
+
+
+def test_unanimated_eye_parameters_blink_only_when_a_blink_is_added():
+    """`_eye_curves`: the animated eye parameters; with ``every`` (a dart's or a turn's blink
+    added) also an unanimated one, at its default."""
+    params = [Parameter("EyeL", 0.0, 1.0, 1.0, Role.EYE_OPEN),
+              Parameter("EyeR", 0.0, 1.0, 0.75, Role.EYE_OPEN),
+              Parameter("Mouth", 0.0, 1.0, 0.0, Role.MOUTH_OPEN)]
+    motion = Motion("m", Path("m"), 5, (Channel(Target("parameter", "EyeL"),
+                                                (Key(0, 1.0), Key(4, 0.0))),))
+    names = [(t.name, list(v)) for t, v, _ in _eye_curves(params, motion, SakugaSettings())]
+    assert names == [("EyeL", [1.0, 0.75, 0.5, 0.25, 0.0])]
+    names = [(t.name, list(v)) for t, v, _ in _eye_curves(params, motion, SakugaSettings(),
+                                                        every=True)]
+    assert names == [("EyeL", [1.0, 0.75, 0.5, 0.25, 0.0]), ("EyeR", [0.75] * 5)]

@@ -525,8 +525,9 @@ def repaint_eye(
             level = float(level_at[b.closing_start - 1])
         level_of = {Shape.CLOSED: float(low), Shape.MID: float(low) + r_mid * (level - float(low)),
                     Shape.OPEN: level}
-        first = b.closing_start - 1 if b.closing_start > 0 and not painted[b.closing_start - 1] \
-            else b.closing_start
+        # from the last open frame (repainted alike when the previous blink painted it: the
+        # same open level and shape)
+        first = max(b.closing_start - 1, 0)
         last = b.open_frame if b.mid_end < b.open_frame < n else b.end
         for f in range(first, last + 1):
             shape = track[f] or Shape.OPEN
