@@ -506,3 +506,65 @@ def test_unanimated_eye_parameters_blink_only_when_a_blink_is_added():
     names = [(t.name, list(v)) for t, v, _ in _eye_curves(params, motion, SakugaSettings(),
                                                         every=True)]
     assert names == [("EyeL", [1.0, 0.75, 0.5, 0.25, 0.0]), ("EyeR", [0.75] * 5)]
+
+
+# --- mouth: speech found on any range, a held mouth outside speech
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_speech_does_not_depend_on_the_mouths_units(seed):
+    """The tolerance is a fraction of the range (also with no tolerance, on a range around 0):
+    the same curve scaled exactly by powers of two and shifted has the same speech and held
+    ranges, with the same rules."""
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        v = rng.choice([0.0, 0.03125, 0.25, 0.5, 0.75, 1.0], int(rng.integers(1, 40)))
+        v[rng.integers(0, len(v), 3) % len(v)] = 1.0  # a range of 0 .. 1
+        v[0] = 0.0
+        tolerance = float(rng.choice([0.0, 0.05, 0.1]))
+        held_frames = int(rng.integers(1, 6))
+
+        def found(x, low, high, tolerance=tolerance, held_frames=held_frames):
+            speech, held = find_speech_ranges(x, low, high, tolerance, held_frames=held_frames)
+            return [(r.first, r.last, r.rule) for r in speech], \
+                [(r.first, r.last, r.rule) for r in held]
+        want = found(v, 0.0, 1.0)
+        for scale, shift in ((0.25, 0.0), (2.0, -1.0), (8.0, -4.0), (4.0, 16.0)):
+            assert found(v * scale + shift, shift, scale + shift) == want, \
+                (list(v), tolerance, held_frames, scale, shift)
+
+
+def test_a_held_mouth_shows_its_body_time_unless_that_is_inside_speech():
+    """Outside the mouth's speech holds an open mouth shows its body time, shape None, unless
+    that body time falls inside a speech range (frames 7, 8: on or next to the range's
+    frames 3 and 4; frame 1: halfway to its first frame 2), where it stays closed."""
+    from types import SimpleNamespace
+    from sakuga_render.face.mouth import _held_mouth
+
+    n = 10
+    ch = Channel(Target("parameter", "Mouth"), (Key(0, 0.8),))
+    tau = np.arange(n, dtype=float)
+    tau[[1, 7, 8]] = [1.5, 3.0, 4.5]
+    drawn = [MouthHold(2, 4, "speech", 0, 0), MouthHold(5, 9, "closed", 0, -1)]
+    values, shapes = _held_mouth(ch, SimpleNamespace(tau=tau), ((2, 4),), drawn, np.zeros(n),
+                                 (Shape.CLOSED,) * n, 0.0, 0.05)
+    held = [0, 5, 6, 9]
+    assert [f for f in range(n) if shapes[f] is None] == held
+    assert values.tolist() == [0.8 if f in held else 0.0 for f in range(n)]
+
+
+def test_the_plans_values_are_immutable():
+    """The stages' results are frozen (the review server keeps the plans of the settings tried
+    and shares them; a stage must not change another's result)."""
+    import dataclasses
+    import sakuga_render.face.eyes as eyes
+    import sakuga_render.face.mouth as mouth
+    import sakuga_render.keys as keys
+    import sakuga_render.plan as plan
+    import sakuga_render.shapes as shapes
+    import sakuga_render.timing as timing
+
+    classes = [c for m in (eyes, mouth, keys, plan, shapes, timing) for c in vars(m).values()
+               if isinstance(c, type) and dataclasses.is_dataclass(c) and c.__module__ == m.__name__]
+    assert len(classes) >= 12
+    assert [c.__name__ for c in classes if not c.__dataclass_params__.frozen] == []  # type: ignore[attr-defined]
