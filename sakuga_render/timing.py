@@ -297,9 +297,7 @@ def spacing_chart(n_drawings: int, spec: SegmentSpec) -> np.ndarray:
     sp = spec.spacing
     if sp is Spacing.NAKANASHI and d != 1:
         raise SettingsError(f"nakanashi has one drawing per segment (got n_drawings {d})")
-    if d == 1:
-        return np.zeros(1, dtype=np.float64)
-    j = np.arange(d, dtype=np.float64)
+    j = np.arange(d, dtype=np.float64)  # D = 1 (nakanashi): u_0 = 0 below, on any branch
     if sp is Spacing.EVEN:
         u = j / d
     elif sp is Spacing.TAME:
@@ -367,7 +365,7 @@ def _drawing_times(a: int, b: int, d: int, spec: SegmentSpec) -> np.ndarray:
     length = b - a
     j = np.arange(d, dtype=np.float64)
     sp = spec.spacing
-    if d == 1 or sp is Spacing.NAKANASHI:
+    if sp is Spacing.NAKANASHI:  # one drawing (so is every segment of D = 1: tau_0 = a below)
         return np.full(1, float(a))
     if sp is Spacing.EVEN:
         tau = a + (length * j) / d

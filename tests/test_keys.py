@@ -594,3 +594,10 @@ def test_merged_keys_match_a_reference_on_generated_point_times(seed):
 def test_a_key_exactly_the_koma_before_the_next_is_kept():
     assert frames_of(merge_key_times({"a": [0, 5, 10]}, 11, 5)) == [0, 5, 10]
     assert frames_of(merge_key_times({"a": [0, 5, 10]}, 11, 6)) == [0, 10]
+
+
+def test_merge_key_times_takes_the_curves_and_fixed_keys_by_name_only():
+    assert frames_of(merge_key_times(point_times={"a": [0, 5]}, n_frames=11, min_gap=3,
+                                     fixed=[8])) == [0, 5, 8, 10]
+    with pytest.raises(TypeError):
+        merge_key_times({"a": [0, 5]}, 11, 3, None)  # type: ignore[misc]
