@@ -378,9 +378,7 @@ def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str
     range) between this candidate and the channel's neighbouring candidates
     (or the first/last frame).
     """
-    n = len(x)
-    if n < 3:
-        return []
+    n = len(x)  # >= 2 (find_keys answers a 1-frame shot itself); with 2 frames no candidate
     span = float(x.max() - x.min())
     if not span > 1e-9 * max(1.0, float(np.abs(x).max())):
         return []  # a constant channel
