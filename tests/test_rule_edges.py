@@ -141,6 +141,13 @@ def test_blink_windows_that_touch_are_refused_by_eye_track():
     assert len(merge_blinks([[a], [b]], 40)) == 1
 
 
+def check_phrase_end(koma, s, length, starts):
+    e = s + koma - 1 + length
+    holds = mouth_holds(80, [(s, e)], koma, body_starts=starts)
+    close = next(h.first for h in holds if h.kind == "closed" and h.first > s)
+    assert abs(close - (e + 1)) <= 1, [(h.first, h.last, h.kind) for h in holds]
+
+
 @settings(max_examples=300, deadline=None)
 @given(koma=st.integers(1, 3), s=st.integers(2, 40), length=st.integers(0, 30),
        starts=st.one_of(st.none(), st.lists(st.integers(0, 79), min_size=5, max_size=30)))
@@ -149,10 +156,19 @@ def test_blink_windows_that_touch_are_refused_by_eye_track():
 def test_a_phrase_ends_within_one_frame_on_every_phase(koma, s, length, starts):
     """Phrase end: whatever the body's drawings, a phrase followed by a long pause closes at most
     one frame early or late (on 1s, 2s and 3s), in the speech and the body phase."""
-    e = s + koma - 1 + length
-    holds = mouth_holds(80, [(s, e)], koma, body_starts=starts)
-    close = next(h.first for h in holds if h.kind == "closed" and h.first > s)
-    assert abs(close - (e + 1)) <= 1, [(h.first, h.last, h.kind) for h in holds]
+    check_phrase_end(koma, s, length, starts)
+
+
+@pytest.mark.parametrize("sample", range(3))
+def test_a_phrase_ends_within_one_frame_on_a_fixed_sample(sample):
+    """The slow test above on a fixed sample, for the fast loop: every phrase length on 1s, 2s
+    and 3s, in the speech phase and on random body drawings."""
+    rng = np.random.default_rng(sample)
+    for koma in (1, 2, 3):
+        for length in range(0, 16):
+            starts = None if sample == 0 else \
+                sorted({int(f) for f in rng.integers(0, 80, int(rng.integers(5, 30)))})
+            check_phrase_end(koma, int(rng.integers(2, 41)), length, starts)
 
 
 def test_every_frame_of_a_speech_hold_shows_a_mouth_drawing(tmp_path):
@@ -568,3 +584,12 @@ def test_the_plans_values_are_immutable():
                if isinstance(c, type) and dataclasses.is_dataclass(c) and c.__module__ == m.__name__]
     assert len(classes) >= 12
     assert [c.__name__ for c in classes if not c.__dataclass_params__.frozen] == []  # type: ignore[attr-defined]
+
+
+def test_a_phrase_end_far_from_the_bodys_next_drawing_closes_after_the_speech():
+    """Body phase on 4s: the last change is at 10, the body's next drawing (17) is too far
+    from the speech's end (14), so the mouth closes on its own grid, but never on a speech
+    frame: at 15, not at 10 + 4 = 14."""
+    holds = mouth_holds(30, [(2, 14)], 4, body_starts=[0, 2, 6, 10, 17, 21, 25])
+    assert [(h.first, h.last, h.kind) for h in holds] == [
+        (2, 5, "speech"), (6, 9, "speech"), (10, 14, "speech"), (15, 29, "closed")]

@@ -133,11 +133,9 @@ def body_starts(draw, n):
     return starts
 
 
-@PROPS
-@given(speech(), st.integers(1, 5), st.integers(-(2**40), 2**40), st.booleans(), st.data())
-def test_mouth_invariants(shot, n_mouth, seed, body, data):
-    n, ranges = shot
-    starts = data.draw(body_starts(n)) if body else None
+def check_mouth(n, ranges, n_mouth, seed, starts):
+    """The mouth track's invariants for one shot (``starts``: the body phase, or None)."""
+    body = starts is not None
     track = mouth_track(n, ranges, n_mouth=n_mouth, seed=seed, body_starts=starts)
     assert len(track) == n and set(track) <= {C, M, O}
     holds = mouth_holds(n, ranges, n_mouth, body_starts=starts)
@@ -154,6 +152,28 @@ def test_mouth_invariants(shot, n_mouth, seed, body, data):
     # same seed, same track
     assert mouth_track(n, list(reversed(ranges)), n_mouth=n_mouth, seed=seed,
                        body_starts=starts) == track
+
+
+@PROPS
+@given(speech(), st.integers(1, 5), st.integers(-(2**40), 2**40), st.booleans(), st.data())
+def test_mouth_invariants(shot, n_mouth, seed, body, data):
+    n, ranges = shot
+    check_mouth(n, ranges, n_mouth, seed, data.draw(body_starts(n)) if body else None)
+
+
+@pytest.mark.parametrize("sample", range(4))
+def test_mouth_invariants_on_a_fixed_sample(sample):
+    """`test_mouth_invariants` (a slow test) on a fixed sample of short shots, for the fast loop."""
+    rng = np.random.default_rng(sample)
+    for _ in range(40):
+        n = int(rng.integers(1, 70))
+        bounds = [0, *sorted({int(c) for c in rng.integers(0, n + 1, int(rng.integers(0, 9)))}), n]
+        ranges = [(a, b - 1) for i, (a, b) in enumerate(zip(bounds, bounds[1:]))
+                  if i % 2 == 1 and b > a]
+        # the body phase: body drawings of 1 to 6 frames from frame 0
+        starts = None if rng.random() < 0.4 else \
+            [0, *[int(f) for f in np.cumsum(rng.integers(1, 7, n)) if f < n]]
+        check_mouth(n, ranges, int(rng.integers(1, 6)), int(rng.integers(-2**40, 2**40)), starts)
 
 
 def test_touching_ranges_never_repeat_a_shape():
