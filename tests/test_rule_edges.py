@@ -288,6 +288,19 @@ def test_the_blink_walk_follows_its_rule_in_both_directions(values):
                     (values, i, step, eps)
 
 
+@pytest.mark.parametrize("sample", range(3))
+def test_the_blink_walk_follows_its_rule_on_a_fixed_sample(sample):
+    """The slow test above on a fixed sample of curves, for the fast loop."""
+    rng = np.random.default_rng(sample)
+    for _ in range(60):
+        x = rng.choice([0.0, 0.25, 0.5, 0.75, 1.0], int(rng.integers(1, 15)))
+        for eps in (1e-9, 0.25):
+            for step in (1, -1):
+                for i in range(len(x)):
+                    assert _walk(x, i, step, eps) == _walk_reference(x, i, step, eps), \
+                        (list(x), i, step, eps)
+
+
 def test_a_short_full_reopening_splits_two_blinks():
     # the eye opens fully (to its resting level) for two frames between the closed runs
     v = np.array([1, 1, 1, 0, 0, 1, 1, 0, 0, 1, 1, 1, 1, 1], dtype=float)

@@ -506,6 +506,31 @@ def test_the_blinks_overlapping_each_shared_window_are_the_pairs_that_overlap(ey
                                                  for w in windows]
 
 
+@pytest.mark.parametrize("sample", range(3))
+def test_the_blinks_overlapping_each_shared_window_on_a_fixed_sample(sample):
+    """The slow test above on a fixed sample, for the fast loop."""
+    from sakuga_render.face.eyes import _overlap, _overlapping
+
+    rng = np.random.default_rng(sample)
+    n = 120
+
+    def blinks():
+        out = []
+        for _ in range(int(rng.integers(0, 13))):
+            closing = int(rng.integers(0, n))
+            c0 = int(rng.integers(closing, min(n - 1, closing + 4) + 1))
+            c1 = int(rng.integers(c0, min(n - 1, c0 + 6) + 1))
+            out.append(Blink.from_runs(closing, c0, c1, min(n, c1 + 1 + int(rng.integers(0, 9))),
+                                       n))
+        return out
+    for _ in range(20):
+        eyes = [blinks() for _ in range(int(rng.integers(1, 4)))]
+        windows = merge_blinks(eyes, n)
+        for channel in [*eyes, blinks()]:
+            assert _overlapping(windows, channel) == [[b for b in channel if _overlap(w, b)]
+                                                      for w in windows]
+
+
 # ---------------------------------------------------------------------------
 # eyes: the pattern as a property
 
