@@ -311,7 +311,8 @@ def turning_points(x: np.ndarray, h: float) -> list[int]:
             elif xi - x[cand] >= h:
                 out.append(cand)
                 direction, cand = 1, i
-    return [f for f in out if 0 < f < n - 1]
+    # a confirmed turn is never the last frame; frame 0 only with h = 0 and a flat start
+    return [f for f in out if f > 0]
 
 
 def _still_runs(x: np.ndarray, threshold: float) -> list[tuple[int, int]]:

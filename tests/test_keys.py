@@ -601,3 +601,8 @@ def test_merge_key_times_takes_the_curves_and_fixed_keys_by_name_only():
                                      fixed=[8])) == [0, 5, 8, 10]
     with pytest.raises(TypeError):
         merge_key_times({"a": [0, 5]}, 11, 3, None)  # type: ignore[misc]
+
+
+def test_no_turn_on_the_first_frame_even_without_hysteresis():
+    assert turning_points(np.array([0.0, 0.0, 1.0, 0.0]), 0.0) == [2]
+    assert turning_points(np.array([0.0, 1.0, 0.0]), 0.0) == [1]
