@@ -22,8 +22,9 @@ from sakuga_render.keys import find_keys, merge_key_times, turning_points
 from sakuga_render.motion import Channel, Key, Motion, Target
 from sakuga_render.rig import Parameter, Role
 from sakuga_render.shot import SakugaSettings
-from sakuga_render.face.eyes import (Blink, _eye_curves, _walk, blink_open_level, eye_track,
-                                     find_blinks, merge_blinks, repaint_eye, rest_level)
+from sakuga_render.face.eyes import (BLINK_GAP_FRAMES, Blink, _eye_curves, _walk,
+                                     blink_open_level, eye_track, find_blinks, merge_blinks,
+                                     repaint_eye, rest_level)
 from sakuga_render.face.mouth import (MouthHold, _in_shout, avoid_repeat, mouth_from_audio,
                                      mouth_holds)
 from sakuga_render.face.mouth import find_speech as find_speech_ranges
@@ -606,3 +607,78 @@ def test_a_phrase_end_far_from_the_bodys_next_drawing_closes_after_the_speech():
     holds = mouth_holds(30, [(2, 14)], 4, body_starts=[0, 2, 6, 10, 17, 21, 25])
     assert [(h.first, h.last, h.kind) for h in holds] == [
         (2, 5, "speech"), (6, 9, "speech"), (10, 14, "speech"), (15, 29, "closed")]
+
+
+def _find_blinks_reference(v, low, high, tolerance):
+    """`find_blinks` as its docstring says, plainly (the walk is `_walk_reference`)."""
+    x = [float(a) for a in v]
+    n = len(x)
+    t = tolerance * (high - low)
+    eps = 1e-9 * (high - low)
+    upper = sorted(a for a in x if a >= low + 0.5 * (high - low))
+    rest = (upper[(len(upper) - 1) // 2] + upper[len(upper) // 2]) / 2 if upper else high
+    runs = []
+    for f in range(n):
+        if x[f] <= low + t:
+            if runs and runs[-1][1] == f - 1:
+                runs[-1][1] = f
+            else:
+                runs.append([f, f])
+
+    def pre(s):  # the top of the descent into the closed run starting at s
+        return None if s == 0 else x[_walk_reference(x, s - 1, -1, eps)]
+    groups = []
+    for s, e in runs:
+        if groups:
+            gap = x[groups[-1][1] + 1:s]
+            ref = rest if pre(groups[-1][0]) is None else min(pre(groups[-1][0]), rest)
+            half_open = sum(1 for a in gap if a > low + 0.5 * (ref - low))
+            if not (max(gap) >= ref - t or half_open >= BLINK_GAP_FRAMES):
+                groups[-1][1] = e  # the eye did not reopen: one blink
+                continue
+        groups.append([s, e])
+    blinks = []
+    for s, e in groups:
+        level = pre(s)
+        if level is None:
+            closing_start = s
+        else:
+            top = _walk_reference(x, s - 1, -1, eps)
+            closing_start = max(f for f in range(top, s) if x[f] >= level - t) + 1
+        open_frame = n
+        if e < n - 1:
+            peak = _walk_reference(x, e + 1, 1, eps)
+            ref = x[peak] if level is None else min(level, x[peak])
+            still_opening = peak == n - 1 and level is not None and x[peak] < level - t
+            if not still_opening:
+                open_frame = next((f for f in range(e + 1, peak + 1) if x[f] >= ref - t), n)
+        blinks.append(Blink.from_runs(closing_start, s, e, open_frame, n))
+    return merge_blinks([blinks], n)
+
+
+@pytest.mark.parametrize("sample", range(8))
+def test_blinks_match_a_reference_on_generated_curves(sample):
+    """Eye curves on a grid of sixteenths (so every threshold, low + t, a level - t, the middle,
+    falls exactly on values the curve takes), with tolerance 1/16 or 1/8: closings, wide-eyed
+    peaks, half reopenings, flat steps, eyes closed at the start or the end."""
+    rng = np.random.default_rng(sample)
+    for _ in range(25):
+        x, value = [], float(rng.choice([0.75, 0.875, 1.0]))
+        n = int(rng.integers(1, 60))
+        while len(x) < n:
+            kind = rng.integers(0, 4)
+            if kind == 0:   # rest, maybe wide-eyed
+                value = float(rng.choice([0.5, 0.75, 0.8125, 0.875, 0.9375, 1.0]))
+                x += [value] * int(rng.integers(1, 8))
+            elif kind == 1:  # a blink: down, closed, up (steps of sixteenths)
+                down = list(np.linspace(value, 0, int(rng.integers(1, 4)) + 1)[1:-1])
+                up = list(np.linspace(0, value, int(rng.integers(1, 5)) + 1)[1:])
+                x += down + [float(rng.choice([0.0, 0.0625]))] * int(rng.integers(1, 5)) + up
+            elif kind == 2:  # a half reopening
+                x += [float(rng.choice([0.25, 0.4375, 0.5, 0.5625]))] * int(rng.integers(1, 8))
+            else:            # one frame anywhere
+                x.append(float(rng.integers(0, 17)) / 16)
+        v = np.round(np.array(x[:n]) * 16) / 16
+        tolerance = float(rng.choice([0.0625, 0.125]))
+        assert find_blinks(v, 0.0, 1.0, tolerance) == _find_blinks_reference(v, 0.0, 1.0, tolerance), \
+            (list(v), tolerance)
