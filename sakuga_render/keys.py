@@ -398,12 +398,12 @@ def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str
             ties = [f for f in range(min(p, t), max(q, t) + 1) if abs(x[f] - x[t]) <= 1e-9 * span]
             events.append((ties[(len(ties) - 1) // 2], _REVERSAL, "reverses"))
             continue
-        if p > 0:
-            events.append((p, _REST, "comes to rest"))
-        if q < n - 1:
-            events.append((q, _REST, "starts to move"))
+        events.append((p, _REST, "comes to rest"))
+        events.append((q, _REST, "starts to move"))
     events += [(t, _REVERSAL, "reverses") for t in turns if t not in used]
-    events = [e for e in events if 0 < e[0] < n - 1]
+    # a candidate on the first or last frame (a rest from frame 0, a move until the end) is
+    # never a key: those frames are keys already, and a candidate is kept only min_spacing
+    # frames from the kept keys on both sides (`find_keys`)
     events.sort()
     frames = [0] + [e[0] for e in events] + [n - 1]
     out = []
