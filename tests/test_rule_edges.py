@@ -627,32 +627,31 @@ def _find_blinks_reference(v, low, high, tolerance):
 
     def pre(s):  # the top of the descent into the closed run starting at s
         return None if s == 0 else x[_walk_reference(x, s - 1, -1, eps)]
-    groups = []
-    for s, e in runs:
-        if groups:
-            gap = x[groups[-1][1] + 1:s]
-            ref = rest if pre(groups[-1][0]) is None else min(pre(groups[-1][0]), rest)
-            half_open = sum(1 for a in gap if a > low + 0.5 * (ref - low))
-            if not (max(gap) >= ref - t or half_open >= BLINK_GAP_FRAMES):
-                groups[-1][1] = e  # the eye did not reopen: one blink
-                continue
-        groups.append([s, e])
-    blinks = []
-    for s, e in groups:
+
+    def reopened(s, between):  # between the blink starting at s and the next closed run
+        ref = rest if pre(s) is None else min(pre(s), rest)
+        return max(between) >= ref - t or \
+            sum(a > low + 0.5 * (ref - low) for a in between) >= BLINK_GAP_FRAMES
+
+    def blink(s, e):
         level = pre(s)
-        if level is None:
-            closing_start = s
+        start = s if level is None else \
+            max(f for f in range(_walk_reference(x, s - 1, -1, eps), s) if x[f] >= level - t) + 1
+        if e == n - 1:
+            return Blink.from_runs(start, s, e, n, n)
+        peak = _walk_reference(x, e + 1, 1, eps)
+        if peak == n - 1 and level is not None and x[peak] < level - t:  # still opening
+            return Blink.from_runs(start, s, e, n, n)
+        ref = x[peak] if level is None else min(level, x[peak])
+        return Blink.from_runs(start, s, e, next(
+            (f for f in range(e + 1, peak + 1) if x[f] >= ref - t), n), n)
+    groups = runs[:1]
+    for s, e in runs[1:]:
+        if reopened(groups[-1][0], x[groups[-1][1] + 1:s]):
+            groups.append([s, e])
         else:
-            top = _walk_reference(x, s - 1, -1, eps)
-            closing_start = max(f for f in range(top, s) if x[f] >= level - t) + 1
-        open_frame = n
-        if e < n - 1:
-            peak = _walk_reference(x, e + 1, 1, eps)
-            ref = x[peak] if level is None else min(level, x[peak])
-            still_opening = peak == n - 1 and level is not None and x[peak] < level - t
-            if not still_opening:
-                open_frame = next((f for f in range(e + 1, peak + 1) if x[f] >= ref - t), n)
-        blinks.append(Blink.from_runs(closing_start, s, e, open_frame, n))
+            groups[-1][1] = e  # one blink
+    blinks = [blink(s, e) for s, e in groups]
     return merge_blinks([blinks], n)
 
 
