@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sakuga_render.errors import SettingsError
-from sakuga_render.keys import (FoundKey, MergedKey, find_keys, is_baked, merge_key_times,
-                                turning_points)
+from sakuga_render.keys import (STEPPED_MAX_KOMA, FoundKey, MergedKey, find_keys, is_baked,
+                                merge_key_times, turning_points)
 
 
 def frames_of(keys):
@@ -412,6 +412,25 @@ def ref_still_runs(x, threshold):
     return runs
 
 
+def ref_unstep(x, r):
+    """A channel on 3s or more (its drawings: runs of values equal within 1e-9 of its range)
+    as the line through its drawings: a drawing's first frame, and a hold's last frame too."""
+    runs = [[0, 0]]
+    for f in range(1, len(x)):
+        if abs(x[f] - x[f - 1]) <= 1e-9 * r:
+            runs[-1][1] = f
+        else:
+            runs.append([f, f])
+    lengths = [q - p + 1 for p, q in runs]
+    k = min(lengths, key=lambda m: (-lengths.count(m), m))
+    if not 3 <= k <= STEPPED_MAX_KOMA or sum(m for m in lengths if m <= k) < len(x) / 2:
+        return x
+    points = []
+    for p, q in runs:
+        points += [(p, x[p])] + ([(q, x[p])] if q - p + 1 > k else [])
+    return np.interp(np.arange(len(x)), [f for f, _ in points], [v for _, v in points])
+
+
 def ref_candidates(x, min_spacing):
     """(frame, kind, verb, swing) of one channel."""
     x = np.asarray(x, dtype=np.float64)
@@ -421,6 +440,7 @@ def ref_candidates(x, min_spacing):
     r = float(x.max() - x.min())
     if r <= 1e-9 * max(1.0, float(np.abs(x).max())):
         return []
+    x = ref_unstep(x, r)
     turns = ref_turning_points(x, 0.05 * r)
     taken, events = set(), []
     for p, q in ref_still_runs(x, 0.005 * r):
@@ -486,7 +506,7 @@ def generated_motion(rng, n):
             value += float(rng.normal(0, 0.5))
             x.append(value)
     x = np.array(x[:n])
-    koma = int(rng.choice([1, 1, 2, 3]))  # baked on 2s or 3s: each value held
+    koma = int(rng.choice([1, 1, 2, 3, 4, 6]))  # baked on 2s, 3s ...: each value held
     x = x[(np.arange(n) // koma) * koma]
     return np.round(x, int(rng.choice([3, 6, 12])))
 
@@ -606,3 +626,13 @@ def test_merge_key_times_takes_the_curves_and_fixed_keys_by_name_only():
 def test_no_turn_on_the_first_frame_even_without_hysteresis():
     assert turning_points(np.array([0.0, 0.0, 1.0, 0.0]), 0.0) == [2]
     assert turning_points(np.array([0.0, 1.0, 0.0]), 0.0) == [1]
+
+
+def test_a_channel_with_exactly_half_its_frames_on_3s_is_stepped():
+    from sakuga_render.keys import unstep
+
+    drawn = [0.0] * 3 + [1.0] * 3 + [2.0] * 3 + [3.0] * 3   # 12 frames on 3s
+    x = np.array(drawn + [4.0] * 12)                          # and a hold of 12: half
+    assert unstep(x, 4.0).tolist() == pytest.approx([f / 3 for f in range(13)] + [4.0] * 11)
+    x = np.array(drawn + [4.0] * 13)                          # less than half: as it is
+    assert unstep(x, 4.0).tolist() == x.tolist()
