@@ -681,3 +681,41 @@ def test_blinks_match_a_reference_on_generated_curves(sample):
         tolerance = float(rng.choice([0.0625, 0.125]))
         assert find_blinks(v, 0.0, 1.0, tolerance) == _find_blinks_reference(v, 0.0, 1.0, tolerance), \
             (list(v), tolerance)
+
+
+def test_a_shout_is_at_least_18_loud_frames():
+    """`shout_runs`: runs of SHOUT_FRAMES (18) mouth frames or more, each at least SHOUT_LEVEL
+    loud; 17 are not a shout."""
+    from types import SimpleNamespace
+    from sakuga_render.face.mouth import SHOUT_FRAMES, SHOUT_LEVEL, shout_runs
+
+    level = [0.2] * 3 + [SHOUT_LEVEL] * 18 + [0.5] * 2 + [1.0] * 17 + [0.1]
+    speech = SimpleNamespace(n_frames=len(level), loudness=lambda a, b: level[a])
+    assert SHOUT_FRAMES == 18 and shout_runs(speech) == [(3, 20)]
+
+
+def test_the_same_sound_heard_twice_apart_is_two_syllables():
+    from sakuga_render.face.mouth import heard_syllables
+
+    heard = [("AY", "a"), ("AY", "a"), None, ("AY", "a"), ("M", "n"), ("AY", "a")]
+    assert [(y.text, y.first, y.last) for y in heard_syllables(heard)] == [
+        ("AY", 0, 1), ("AY", 3, 3), ("M", 4, 4), ("AY", 5, 5)]
+
+
+def test_as_many_phrases_as_ranges_is_one_phrase_a_range():
+    """Two phrases over two ranges of different lengths: each range says its own phrase (not
+    the whole line spread by voiced time)."""
+    from sakuga_render.face.mouth import spread_sounds
+
+    assert spread_sounds(list("a|iue"), [(0, 5), (10, 11)]) == [["a"], ["i", "u", "e"]]
+    assert spread_sounds(list("a|i|ue"), [(0, 5), (10, 11)]) == [["a", "i", "u"], ["e"]]
+
+
+def test_a_heard_hold_says_the_sound_on_its_middle_frame_a_half_rounded_up():
+    """The last hold (8-10) has speech on 8 and 9: its middle, 8.5, rounds up to 9 ('o')."""
+    from sakuga_render.face.mouth import heard_holds
+
+    heard = [None, None, "a", "a", "a", "i", "i", "i", "e", "o", None, None]
+    holds, _, said = heard_holds(12, [(2, 9)], heard)
+    assert [(h.first, h.last) for h in holds] == [(2, 4), (5, 7), (8, 10), (11, 11)]
+    assert said == ["a", "i", "o", None]
