@@ -719,3 +719,22 @@ def test_a_heard_hold_says_the_sound_on_its_middle_frame_a_half_rounded_up():
     holds, _, said = heard_holds(12, [(2, 9)], heard)
     assert [(h.first, h.last) for h in holds] == [(2, 4), (5, 7), (8, 10), (11, 11)]
     assert said == ["a", "i", "o", None]
+
+
+def test_every_blink_of_a_short_shot_has_the_documented_windows():
+    """`Blink.from_runs` against its attributes' documentation, for every blink of shots of
+    1 to 9 frames (paper eqs. 6 and 7, the windows clipped to the shot)."""
+    for n in range(1, 10):
+        for cs, c0, c1, of in itertools.product(range(n), range(n), range(n), range(n + 1)):
+            if not cs <= c0 <= c1 < of:
+                continue
+            b = Blink.from_runs(cs, c0, c1, of, n)
+            o_semi = of - c1
+            o_term = c1 - c0 + o_semi
+            n_eye = 1 if o_term <= 3 else 2 if o_term <= 5 else 3
+            closed_end = min(max(c1, c0 + n_eye - 1), n - 1)
+            mid = [f for f in range(closed_end + 1, closed_end + 1 + n_eye) if f < n]
+            assert (b.o_semi, b.o_term, b.n_eye, b.closed_end) == (o_semi, o_term, n_eye,
+                                                                   closed_end)
+            assert list(range(b.mid_start, b.mid_end + 1)) == mid and b.mid_start == closed_end + 1
+            assert b.end == min(max(of - 1, closed_end + len(mid)), n - 1)
