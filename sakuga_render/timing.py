@@ -21,7 +21,6 @@ or merged from point times) is `sakuga_render.keys`.
 from __future__ import annotations
 
 import enum
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -64,7 +63,7 @@ def _whole_frame(value: object) -> int | None:
         return int(value)
     if is_real(value):
         f = float(value)
-        if math.isfinite(f) and f.is_integer():
+        if f.is_integer():  # False for NaN and the infinities too
             return int(f)
     return None
 
@@ -348,9 +347,7 @@ def segment_holds(length: int, spec: SegmentSpec) -> list[int]:
     [2]
     """
     d = drawings_in_segment(length, spec)
-    if d == 1:
-        return [int(length)]
-    n = spec.koma
+    n = spec.koma  # D = 1 (a short segment, nakanashi): the key holds n + (L - n) = L frames
     return [n + (int(length) - d * n)] + [n] * (d - 1)
 
 

@@ -546,3 +546,10 @@ def test_sampling_a_curve_calls_it_once_per_distinct_time():
     signed = TimeMap((0, 2), np.array([0.0, -0.0, 2.0]), np.array([1, 2, 3]),
                      np.ones(3, dtype=bool), np.array([True, False, True]))
     assert np.signbit(signed.sample(lambda t: t)).tolist() == [False, True, False]
+
+
+def test_keys_next_to_the_shots_first_and_last_frame_are_kept_and_the_ends_added():
+    assert normalize_keys([1, 99], 101) == (0, 1, 99, 100)
+    assert normalize_keys([0, 100], 101) == (0, 100)
+    assert normalize_keys([], 1) == (0,)
+    assert normalize_keys([np.float64(3.0)], 5) == (0, 3, 4)
