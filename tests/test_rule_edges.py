@@ -738,3 +738,40 @@ def test_every_blink_of_a_short_shot_has_the_documented_windows():
                                                                    closed_end)
             assert list(range(b.mid_start, b.mid_end + 1)) == mid and b.mid_start == closed_end + 1
             assert b.end == min(max(of - 1, closed_end + len(mid)), n - 1)
+
+
+@pytest.mark.parametrize("gap", range(0, 12))
+def test_a_pause_between_two_phrases_is_held_rests_or_closes_by_its_length(gap):
+    """On 3s, speech 2-10 then 12 frames after a pause of ``gap`` frames: fewer than 3 (a hold)
+    the last shape is held to the next onset, 3 to 8 a pause hold (the mouth rests), 9 (three
+    holds) or more closed; each the whole pause, from the phrase end on the grid (11)."""
+    s1 = 11 + gap
+    holds = mouth_holds(40, [(2, 10), (s1, s1 + 11)], 3)
+    pause = [] if gap < 3 else [(11, s1 - 1, "pause" if gap < 9 else "closed")]
+    assert [(h.first, h.last, h.kind) for h in holds] == [
+        (2, 4, "speech"), (5, 7, "speech"), (8, 10 if gap >= 3 else s1 - 1, "speech"), *pause,
+        *[(s1 + 3 * i, s1 + 3 * i + 2, "speech") for i in range(4)], (s1 + 12, 39, "closed")]
+
+
+def test_speech_ranges_sharing_a_frame_overlap():
+    with pytest.raises(SettingsError, match="speech ranges 2-4 and 4-6 overlap"):
+        mouth_holds(10, [(2, 4), (4, 6)], 3)
+
+
+def test_a_short_pause_closes_early_so_that_the_next_onset_is_on_a_body_drawing():
+    """Body phase on 2s: speech 0-9 and 12-14. A rest from the phrase end on the grid (11)
+    leaves no room before the next onset, so the phrase closes early (at 9: the pause is one
+    hold, 9-10) and the next range opens on the body drawing a frame before its speech (11),
+    which is the earliest frame a hold after the pause may start."""
+    holds = mouth_holds(15, [(0, 9), (12, 14)], 2, body_starts=[0, 2, 5, 9, 10, 11, 13, 15])
+    assert [(h.first, h.last, h.kind) for h in holds] == [
+        (0, 1, "speech"), (2, 4, "speech"), (5, 6, "speech"), (7, 8, "speech"), (9, 10, "pause"),
+        (11, 12, "speech"), (13, 14, "speech")]
+
+
+def test_body_drawings_outside_the_shot_are_no_drawings_for_the_mouth():
+    """A body start at frame 23 of a 23-frame shot (one past the end) does not hold the
+    mouth's last hold open: on 4s, speech 19-21 opens at 18 and closes at 22 (its own grid)."""
+    starts = [0, 1, 3, 4, 5, 6, 7, 8, 10, 11, 12, 13, 15, 16, 18, 20, 21, 23]
+    holds = mouth_holds(23, [(19, 21)], 4, body_starts=starts)
+    assert [(h.first, h.last, h.kind) for h in holds] == [(18, 21, "speech"), (22, 22, "closed")]
