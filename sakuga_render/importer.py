@@ -433,7 +433,8 @@ class _Builder:
     def add_part(self, name: str, bone: str, drawings: list[tuple[float, _Piece]],
                  box: tuple[int, int, int, int], *, opacity: float = 1.0, blend: str = "normal",
                  clip_to: Sequence[str] = (), mask: np.ndarray | None = None,
-                 parameter: str | None = None, depth: int = 0) -> str:
+                 parameter: str | None = None, depth: int = 0,
+                 vowels: Sequence[tuple[str, _Piece]] = ()) -> str:
         part = self.unique(name, self._names)
         bx, by = self.pivots[bone]
         x0, y0, x1, y1 = box
@@ -444,6 +445,9 @@ class _Builder:
             doc["drawings"] = {"parameter": parameter, "images": [
                 {"at": at, "image": self.image(f"{part}_{i}", piece.on(box))}
                 for i, (at, piece) in enumerate(drawings)]}
+            if vowels:  # a vowel mouth (docs/formats.md, "Vowel mouths")
+                doc["drawings"]["vowels"] = {v: self.image(f"{part}_{v}", piece.on(box))
+                                             for v, piece in vowels}
         doc["pivot"] = [_num(bx - x0), _num(by - y0)]
         doc["order"] = len(self.parts)
         if opacity < 1.0:
@@ -464,7 +468,8 @@ class _Builder:
         if mask is not None:
             extra.append("masked")
         if parameter is not None:
-            extra.append(f"{len(drawings)} drawings by {parameter}")
+            extra.append(f"{len(drawings)} drawings by {parameter}"
+                         + (f", vowels {' '.join(v for v, _ in vowels)}" if vowels else ""))
         self.tree.append(f"{'  ' * depth}part {part} {x1 - x0}x{y1 - y0} at {x0},{y0}"
                          + (f" ({'; '.join(extra)})" if extra else ""))
         return part
@@ -578,8 +583,8 @@ class _Builder:
 
     def switched(self, layer: Layer, name: str, bone: str, clip_to: Sequence[str], depth: int,
                  drawings: list[tuple[float, _Piece]], parameter: str,
-                 shown: Layer | None) -> list[str]:
-        box = _union(p.box() for _, p in drawings)
+                 shown: Layer | None, vowels: Sequence[tuple[str, _Piece]] = ()) -> list[str]:
+        box = _union(p.box() for _, p in [*drawings, *vowels])
         if box is None:
             return []
         source = shown or layer
@@ -590,7 +595,8 @@ class _Builder:
         blend = source.blend if source.blend != "pass_through" else "normal"
         opacity = layer.opacity * (shown.opacity if shown is not None else 1.0)
         return [self.add_part(name, bone, drawings, box, opacity=opacity, blend=blend,
-                              clip_to=clip_to, mask=mask, parameter=parameter, depth=depth)]
+                              clip_to=clip_to, mask=mask, parameter=parameter, depth=depth,
+                              vowels=vowels)]
 
     def slot(self, layer: Layer, name: str, bone: str, clip_to: Sequence[str],
              depth: int) -> list[str]:
@@ -695,17 +701,24 @@ class _Builder:
         param = self.add_parameter("mouth_open", dict((s, at) for at, s in shapes)[shown],
                                    "mouth_open")
         self.mouth = param
+        # all five vowels: a vowel mouth, each vowel said on its own drawing
+        vowels = ([(v, found[v][1]) for v in VOWELS] if all(v in found for v in VOWELS)
+                  else [])
         made = self.switched(layer, name, bone, clip_to, depth,
-                             [(at, found[s][1]) for at, s in shapes], param, found[shown][0])
+                             [(at, found[s][1]) for at, s in shapes], param, found[shown][0],
+                             vowels)
         self.tree[-1] += (f" [mouth: {', '.join(s for _, s in shapes)}"
-                          + (f"; {', '.join(stood_in)}" if stood_in else "") + "]")
+                          + (f"; {', '.join(stood_in)}" if stood_in else "")
+                          + ("; vowel mouth a i u e o" if vowels else "") + "]")
         box = _union(p.box() for _, p in [found[s] for s in found])
-        for vowel in VOWELS:  # kept for vowel timing: drawn by nothing yet (opacity 0)
+        for vowel in [] if vowels else VOWELS:
+            # some vowels only: kept as hidden parts (a vowel mouth needs all five)
             if vowel in found and box is not None:
                 part = self.add_part(f"{name}_{vowel}", bone, [(0.0, found[vowel][1])], box,
                                      depth=depth)
                 self.parts[-1]["opacity"] = 0
-                self.tree[-1] += " [vowel, hidden]"
+                self.tree[-1] += (" [vowel, hidden: a vowel mouth needs all of a i u e o; found "
+                                  f"{' '.join(v for v in VOWELS if v in found)}]")
                 del part
         self.unrecognised.extend(o.path for o in others if o.visible)
         return made + self.walk(others, bone, depth)

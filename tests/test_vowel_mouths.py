@@ -285,3 +285,61 @@ def test_heard_vowels_and_shouts_on_a_vowel_mouth():
         elif h.kind == "pause":
             assert s in (Shape.MID, Shape.CLOSED), h
     assert any(h.kind == "speech" and h.first >= 19 for h in holds)
+
+
+def test_a_psd_or_ora_mouth_group_with_the_five_vowels_imports_as_a_vowel_mouth(tmp_path,
+                                                                                 capsys):
+    """The importer's layer names: a mouth group (口) holding a i u e o (or あ い う え お) besides
+    its three shapes becomes a vowel mouth (drawings.vowels), and a shot saying a line shows
+    each imported vowel drawing."""
+    from PIL import Image
+
+    import layeredkit as kit
+    from sakuga_render.cli import main
+    from sakuga_render.rig import load_rig
+
+    scale = 0.2
+
+    def edit(nodes):
+        head = next(n for n in nodes if n["name"] == "head")
+        mouth = next(n for n in head["children"] if n["name"] == "口")
+        closed = next(c for c in mouth["children"] if c["name"] == "閉じ")
+        for v, kana in zip("aiueo", "あいうえお"):
+            im = Image.open(ROOT / "sample_parts" / f"mouth_{v}.png").convert("RGBA")
+            small = im.resize(closed["image"].size, Image.Resampling.LANCZOS)
+            mouth["children"].insert(0, kit.layer(kana if v in "ae" else v, small, closed["x"],
+                                                  closed["y"], visibility="hidden"))
+
+    size, nodes = kit.hana_layers(scale)
+    edit(nodes)
+    ora = kit.write_ora(tmp_path / "hana.ora", size, nodes)
+    out = tmp_path / "rig"
+    assert main(["import", str(ora), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "[mouth: closed, mid, open; vowel mouth a i u e o]" in printed
+    assert "vowels a i u e o" in printed and "[vowel, hidden" not in printed
+    rig = load_rig(out / "rig.json")
+    (mouth_param,) = [p for p in rig.parameters if p.role is not None
+                      and p.role.value == "mouth_open"]
+    assert mouth_param.vowels == tuple("aiueo")
+    part = next(p for p in rig.parts if p.switch_parameter == mouth_param.name)
+    assert [d.vowel for d in part.drawings] == [None, None, None, *"aiueo"]
+    assert not any(p.opacity == 0 for p in rig.parts)
+    shot = json.loads((out / "rest.shot.json").read_text())
+    shot["sakuga"]["mouth"] = {"line": "あいうえお", "cues": [[0, 0]]}
+    (out / "say.shot.json").write_text(json.dumps(shot))
+    opened = open_shot(out / "say.shot.json")
+    said = opened.plan.mouth.sounds[0]
+    assert said in "aiueo" and mouth_of(opened.plan).shapes[0] is Vowel(said)
+    pose = opened.rig.pose(opened.plan.values_at(0), None, opened.plan.shapes_at(0))
+    drawn = next(p for p in pose.parts if p.name == part.name).drawing
+    assert part.drawings[drawn].vowel == said
+    # some vowels only: they stay hidden parts, and the import says why
+    size, nodes = kit.hana_layers(scale)
+    edit(nodes)
+    head = next(n for n in nodes if n["name"] == "head")
+    mouth = next(n for n in head["children"] if n["name"] == "口")
+    mouth["children"] = [c for c in mouth["children"] if c["name"] not in ("う", "u")]
+    ora2 = kit.write_ora(tmp_path / "four.ora", size, nodes)
+    assert main(["import", str(ora2), "-o", str(tmp_path / "four")]) == 0
+    assert "a vowel mouth needs all of a i u e o; found a i e o" in capsys.readouterr().out
