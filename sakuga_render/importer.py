@@ -702,16 +702,16 @@ class _Builder:
                                    "mouth_open")
         self.mouth = param
         # all five vowels: a vowel mouth, each vowel said on its own drawing
-        vowels = ([(v, found[v][1]) for v in VOWELS] if all(v in found for v in VOWELS)
+        pieces = ([(v, found[v][1]) for v in VOWELS] if all(v in found for v in VOWELS)
                   else [])
         made = self.switched(layer, name, bone, clip_to, depth,
                              [(at, found[s][1]) for at, s in shapes], param, found[shown][0],
-                             vowels)
+                             pieces)
         self.tree[-1] += (f" [mouth: {', '.join(s for _, s in shapes)}"
                           + (f"; {', '.join(stood_in)}" if stood_in else "")
-                          + ("; vowel mouth a i u e o" if vowels else "") + "]")
+                          + ("; vowel mouth a i u e o" if pieces else "") + "]")
         box = _union(p.box() for _, p in [found[s] for s in found])
-        for vowel in [] if vowels else VOWELS:
+        for vowel in () if pieces else VOWELS:
             # some vowels only: kept as hidden parts (a vowel mouth needs all five)
             if vowel in found and box is not None:
                 part = self.add_part(f"{name}_{vowel}", bone, [(0.0, found[vowel][1])], box,

@@ -343,3 +343,98 @@ def test_a_psd_or_ora_mouth_group_with_the_five_vowels_imports_as_a_vowel_mouth(
     ora2 = kit.write_ora(tmp_path / "four.ora", size, nodes)
     assert main(["import", str(ora2), "-o", str(tmp_path / "four")]) == 0
     assert "a vowel mouth needs all of a i u e o; found a i e o" in capsys.readouterr().out
+
+
+# -- Spine: a mouth slot whose attachments are named by vowel ------------------------------
+
+SPINE = ROOT / "tests" / "spine"
+#: The tint of each vowel attachment of the test skeleton (all drawn with the open region).
+SPINE_TINTS = {"a": "ff0000ff", "i": "00ff00ff", "u": "0000ffff", "e": "ffff00ff",
+               "o": "00ffffff"}
+
+
+def vowel_kumo(tmp_path, vowels_only=False):
+    """kumo42 with vowel attachments ``mouth_a`` ... ``mouth_o`` in its mouth slot (the open
+    mouth's region, each tinted its own colour); with ``vowels_only`` the slot has no
+    closed / mid / open attachments (its talk animation keys the vowels instead)."""
+    import shutil
+
+    doc = json.loads((SPINE / "kumo42.json").read_text())
+    mouth = doc["skins"][0]["attachments"]["mouth"]
+    for v, tint in SPINE_TINTS.items():
+        mouth[f"mouth_{v}"] = {"path": "mouth_open", "width": 24, "height": 20, "color": tint}
+    if vowels_only:
+        for k in ("mouth_closed", "mouth_mid", "mouth_open"):
+            del mouth[k]
+        mouth["mouth_u"] = {"path": "mouth_closed", "width": 24, "height": 20}
+        mouth["mouth_e"] = {"path": "mouth_mid", "width": 24, "height": 20}
+        swap = {"mouth_closed": "mouth_u", "mouth_mid": "mouth_e", "mouth_open": "mouth_a"}
+        doc["slots"] = [{**s, "attachment": swap.get(s.get("attachment"), s.get("attachment"))}
+                        for s in doc["slots"]]
+        for key in doc["animations"]["talk"]["slots"]["mouth"]["attachment"]:
+            key["name"] = swap[key["name"]]
+    for f in ("kumo42.atlas", "kumo42.png"):
+        shutil.copy(SPINE / f, tmp_path / f)
+    path = tmp_path / "kumo42.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def spine_vowel_plan(path, line="あいうえおあいうえお"):
+    from sakuga_render.io.spine import RoleSpec, load_spine
+    from sakuga_render.plan import build_plan
+    from sakuga_render.rig import Role
+    from sakuga_render.shot import MouthSettings, SakugaSettings
+
+    imp = load_spine(path, atlas=path.with_suffix(".atlas"), animation="talk",
+                     roles=[RoleSpec(Role.MOUTH_OPEN, slot="mouth", origin="--mouth-slot")])
+    settings = SakugaSettings(koma=2, mouth=MouthSettings(koma=2, line=line, cues=((2, 30),)))
+    return imp, build_plan("kumo", imp.rig, imp.motion, settings)
+
+
+def test_a_spine_mouth_slot_with_vowel_attachments_is_a_vowel_mouth(tmp_path):
+    from sakuga_render.io.spine.export import export_document
+
+    imp, plan = spine_vowel_plan(vowel_kumo(tmp_path))
+    (role,) = [r for r in imp.rig.roles if r.parameter == "mouth"]
+    assert role.attachments == ("mouth_closed", "mouth_mid", "mouth_open")
+    assert role.vowels == tuple((v, f"mouth_{v}") for v in "aiueo")
+    assert next(p for p in imp.rig.parameters if p.name == "mouth").vowels == tuple("aiueo")
+    mouth = mouth_of(plan)
+    slot = next(i for i, s in enumerate(imp.rig.slots) if s.name == "mouth")
+    shown = []
+    for f, sound in enumerate(plan.mouth.sounds):
+        if sound is None:
+            continue
+        assert mouth.shapes[f] is Vowel(sound)
+        name = imp.rig.attachment_of(slot, plan.values_at(f), plan.shapes_at(f))
+        assert name == f"mouth_{sound}", (f, sound, name)
+        shown.append(name)
+    assert set(shown) == {f"mouth_{v}" for v in "aiueo"}
+    # the export keys the vowel attachments where the plan shows them
+    doc, anim = export_document(imp, plan)
+    keys = doc["animations"][anim]["slots"]["mouth"]["attachment"]
+    keyed = {k["name"] for k in keys}
+    assert {f"mouth_{v}" for v in "aiueo"} <= keyed
+    at = {round(k.get("time", 0.0) * 24): k["name"] for k in keys}
+    for f, name in sorted(at.items()):
+        want = mouth.shapes[f]
+        assert name == (f"mouth_{want.value}" if isinstance(want, Vowel) else
+                        role.attachments[("closed", "mid", "open").index(want.value)]), (f, name)
+
+
+def test_a_spine_slot_of_vowel_mouths_only_stands_in_its_three_shapes(tmp_path):
+    imp, plan = spine_vowel_plan(vowel_kumo(tmp_path, vowels_only=True))
+    (role,) = [r for r in imp.rig.roles if r.parameter == "mouth"]
+    assert role.attachments == ("mouth_u", "mouth_e", "mouth_a")  # closed u, mid e, open a
+    assert role.vowels == tuple((v, f"mouth_{v}") for v in "aiueo")
+    # the animation keys vowel drawings: the smooth value is their three-shape level
+    from sakuga_render.motion import Target
+
+    ch = imp.motion.channel(Target("parameter", "mouth"))
+    assert ch.evaluate(np.array([0.0, 6.0, 9.0])).tolist() == [0.0, 1.0, 0.5]
+    slot = next(i for i, s in enumerate(imp.rig.slots) if s.name == "mouth")
+    for f, sound in enumerate(plan.mouth.sounds):
+        if sound is not None:
+            assert imp.rig.attachment_of(slot, plan.values_at(f), plan.shapes_at(f)) == \
+                f"mouth_{sound}"

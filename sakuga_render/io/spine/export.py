@@ -45,6 +45,7 @@ from ...spine.mesh import deform_vector
 from ...spine.model import (DARK, DRAW_ORDER, IK_VALUES, PATH_VALUES, TRANSFORM_VALUES, IkData,
                             ik_setup, path_setup, transform_setup)
 from ...spine.physics import local_of
+from ...shapes import three_shape
 from .rig import ROLE_LEVELS, SHAPE_ORDER, SpineImport
 from .versions import DIALECTS
 
@@ -199,15 +200,18 @@ def export_document(imp: SpineImport, plan: Plan, *, name: str | None = None,
                 idx = np.abs(values[t][:, None] - np.array(ROLE_LEVELS)[None, :]).argmin(axis=1)
                 shapes = shapes_of.get(t)
                 if shapes is not None:
-                    idx = np.array([SHAPE_ORDER.index(sh) if sh is not None else k
+                    idx = np.array([SHAPE_ORDER.index(three_shape(sh)) if sh is not None else k
                                     for sh, k in zip(shapes, idx)])
                 if role.frames is not None:  # a sequence role: hold keys of its frames
                     role_sequences.append((role.skin, slot.name, role.attachments[0], [
                         {"time": spine_time(f), "mode": "hold", "index": role.frames[idx[f]]}
                         for f in _changes(idx)]))
-                else:
-                    tls["attachment"] = [{"time": spine_time(f), "name": role.attachments[idx[f]]}
-                                         for f in _changes(idx)]
+                else:  # a vowel mouth's vowel frames show their vowel's attachment
+                    shown = np.array([role.vowel_attachment(sh) or role.attachments[k]
+                                      for sh, k in zip(shapes or [None] * len(idx), idx)],
+                                     dtype=object)
+                    tls["attachment"] = [{"time": spine_time(f), "name": shown[f]}
+                                         for f in _changes(shown)]
         if role is None or role.frames is not None:  # a sequence role's slot: its own timeline
             t = Target("part", slot.name, "attachment")
             if t in values:

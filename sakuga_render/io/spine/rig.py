@@ -56,7 +56,7 @@ from ...motion import Target
 from ...pose import MeshPose, PartPose, Pose
 from ...raster import Source, Sources, prepare_source
 from ...rig import Canvas, Parameter, Role
-from ...shapes import Shape
+from ...shapes import VOWELS, Drawn, Shape, Vowel, three_shape
 from ...limits import MAX_FRAMES, MAX_PHYSICS_STEPS_PER_FRAME
 from ...names import safe_name
 from ...transform import translate
@@ -82,6 +82,12 @@ ROLE_SHAPES = {Role.MOUTH_OPEN: ("closed", "mid", "open"), Role.EYE_OPEN: ("clos
 ROLE_LEVELS = (0.0, 0.5, 1.0)
 #: The plan's shapes in the order of a role's three attachments.
 SHAPE_ORDER = (Shape.CLOSED, Shape.MID, Shape.OPEN)
+#: A vowel attachment's name: its last word is the vowel (``mouth_a``, ``Mouth-A``, ``a``) or
+#: its kana (``mouth_あ``).
+_VOWEL_KANA = dict(zip("あいうえおん", VOWELS))
+#: The drawings a vowel mouth slot stands in for its three shapes when it has no attachment
+#: named closed / mid / open: closed n (else u), mid e (else i), open a.
+_VOWEL_STAND_INS = (("n", "u"), ("e", "i"), ("a",))
 _NAME_PATTERNS = {  # tried in this order: "half_open" is a mid drawing, not an open one
     "mid": r"mid|half|semi|middle", "half": r"mid|half|semi|middle",
     "closed": r"clos|shut", "open": r"open",
@@ -122,6 +128,14 @@ class RoleBinding:
     #: ``attachments[0]`` (all three attachments are that one) in skin ``skin``
     frames: tuple[int, int, int] | None = None
     skin: str = ""
+    #: a vowel mouth slot: ``(vowel, attachment)`` of each vowel drawing (`vowel_attachments`)
+    vowels: tuple[tuple[str, str], ...] = ()
+
+    def vowel_attachment(self, shape: Drawn | None) -> str | None:
+        """The attachment of the plan's vowel ``shape``, if this slot draws that vowel."""
+        if isinstance(shape, Vowel):
+            return dict(self.vowels).get(shape.value)
+        return None
 
 
 @dataclass(frozen=True)
@@ -327,7 +341,7 @@ class SpineRig:
 
     # -- slots -----------------------------------------------------------------------------
     def attachment_of(self, slot: int, values: Mapping[Target, float],
-                      shapes: Mapping[str, Shape] | None = None) -> str | None:
+                      shapes: Mapping[str, Drawn] | None = None) -> str | None:
         """The attachment name slot ``slot`` shows for ``values`` (and the plan's ``shapes``).
 
         A slot with a mouth or eye role shows the attachment of its shape
@@ -338,6 +352,9 @@ class SpineRig:
         """
         for r in self.roles:
             if r.slot == slot and r.frames is None:
+                vowel = r.vowel_attachment(shapes.get(r.parameter) if shapes else None)
+                if vowel is not None:
+                    return vowel
                 k = role_drawing(r, values, shapes)
                 if k is None:
                     break
@@ -351,7 +368,7 @@ class SpineRig:
         return self.draw_orders[int(round(values.get(DRAW_ORDER, 0.0)))]
 
     def pose(self, values: Mapping[Target, float], root: np.ndarray | None = None,
-             shapes: Mapping[str, Shape] | None = None) -> Pose:
+             shapes: Mapping[str, Drawn] | None = None) -> Pose:
         """Pose every visible region attachment, in draw order.
 
         ``matrix = root @ to_canvas @ bone.world @ attachment``; colour = slot
@@ -375,7 +392,7 @@ class SpineRig:
         return Pose(tuple(parts))
 
     def frame_of(self, si: int, di: int, values: Mapping[Target, float],
-                 shapes: Mapping[str, Shape] | None = None) -> int:
+                 shapes: Mapping[str, Drawn] | None = None) -> int:
         """The drawable drawn for drawable ``di`` of slot ``si``: itself, or for an image
         sequence the frame its sequence timeline (or its setup frame) shows, or for a
         sequence role the frame of the role's shape."""
@@ -396,7 +413,7 @@ class SpineRig:
         return d.frames[min(index, len(d.frames) - 1)]
 
     def _slot_part(self, si: int, values: Mapping[Target, float], world: list[World],
-                   deforms: dict, base: np.ndarray, shapes: Mapping[str, Shape] | None = None):
+                   deforms: dict, base: np.ndarray, shapes: Mapping[str, Drawn] | None = None):
         """Slot ``si``'s part, or ``(polygon, end slot)`` for a clipping attachment, or None."""
         slot = self.slots[si]
         if not self.active_bones[slot.bone]:
@@ -527,13 +544,13 @@ class SpineImport:
 # -- loading ----------------------------------------------------------------------------------
 
 def role_drawing(r: RoleBinding, values: Mapping[Target, float],
-                 shapes: Mapping[str, Shape] | None = None) -> int | None:
+                 shapes: Mapping[str, Drawn] | None = None) -> int | None:
     """Which of a slot role's three drawings shows (0 closed, 1 mid, 2 open): the plan's
     shape, or without one (a smooth plan) the level nearest the parameter's value; None
     when the values do not set the parameter."""
     shape = shapes.get(r.parameter) if shapes else None
     if shape is not None and r.attachments is not None:
-        return SHAPE_ORDER.index(shape)
+        return SHAPE_ORDER.index(three_shape(shape))
     v = values.get(Target("parameter", r.parameter))
     if v is None:
         return None
@@ -549,6 +566,31 @@ def sequence_path(path: str, seq: tuple[int, int, int, int], index: int) -> str:
     """
     frame = str(seq[1] + index)
     return path + "0" * max(0, seq[2] - len(frame)) + frame
+
+
+def vowel_of(name: str) -> str | None:
+    """The vowel an attachment's name says (its last word, or its kana), or None.
+
+    >>> [vowel_of(n) for n in ("mouth_a", "Mouth-O", "mouth_open", "口/あ", "n")]
+    ['a', 'o', None, 'a', 'n']
+    """
+    last = re.split(r"[_\-./ ]", name.strip())[-1]
+    last = _VOWEL_KANA.get(last, last.lower())
+    return last if last in VOWELS else None
+
+
+def vowel_attachments(candidates: Sequence[str]) -> tuple[tuple[str, str], ...]:
+    """A mouth slot's vowel drawings: ``(vowel, attachment)`` of the attachments named by a
+    vowel (`vowel_of`; the first of each vowel), when all of a i u e o are there (n
+    optional); else none (a vowel mouth draws all five)."""
+    found: dict[str, str] = {}
+    for name in candidates:
+        v = vowel_of(name)
+        if v is not None:
+            found.setdefault(v, name)
+    if not all(v in found for v in VOWELS[:5]):
+        return ()
+    return tuple((v, found[v]) for v in VOWELS if v in found)
 
 
 def _infer_attachments(role: Role, slot: str, candidates: Sequence[str], origin: str
@@ -917,7 +959,11 @@ def _role_parameters(skel: SkeletonData, bindings: Sequence[RoleBinding], role_c
                 first = drawables[b.slot][di].seq_setup if di is not None else -1
                 default_v = ROLE_LEVELS[b.frames.index(first)] if first in b.frames else \
                     (0.0 if b.role is Role.MOUTH_OPEN else 1.0)
-            parameters.append(Parameter(b.parameter, 0.0, 1.0, default_v, b.role))
+            vowel = dict((a, v) for v, a in b.vowels).get(setup or "")
+            if vowel is not None:  # the setup pose shows a vowel drawing: its level
+                default_v = ROLE_LEVELS[SHAPE_ORDER.index(Vowel(vowel).shape)]
+            parameters.append(Parameter(b.parameter, 0.0, 1.0, default_v, b.role,
+                                        tuple(v for v, _ in b.vowels)))
         else:
             ch = next(c for c in role_channels if c.target.name == b.parameter)
             v = ch.evaluate(np.arange(n_frames, dtype=np.float64))
@@ -1021,8 +1067,21 @@ def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[
                                             f"{', '.join(candidates) or 'none'})"
                                             f"{did_you_mean(n, candidates)}")
             else:
-                names = _infer_attachments(spec.role, spec.slot, candidates, spec.origin)
-            bindings.append(RoleBinding(spec.slot, spec.role, slot=si, attachments=names))
+                try:
+                    names = _infer_attachments(spec.role, spec.slot, candidates, spec.origin)
+                except SettingsError:
+                    # a slot of vowel mouths only: its three shapes are vowels
+                    only = dict(vowel_attachments(candidates)) if spec.role is Role.MOUTH_OPEN \
+                        else {}
+                    if not only:
+                        raise
+                    closed, mid, opened = (next(only[v] for v in vs if v in only)
+                                           for vs in _VOWEL_STAND_INS)
+                    names = (closed, mid, opened)
+            vowels = (vowel_attachments(candidates) if spec.role is Role.MOUTH_OPEN
+                      else ())
+            bindings.append(RoleBinding(spec.slot, spec.role, slot=si, attachments=names,
+                                        vowels=vowels))
             target = Target("part", spec.slot, "attachment")
             base = next((c for c in anim.channels if c.target == target), None) if anim else None
             if base is not None:
@@ -1032,9 +1091,12 @@ def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[
                 if base.times[0] > 0:
                     shown_idx.add(int(base.setup))  # the setup attachment shows before the first key
                 levels = []
+                vowel_names = dict((a, v) for v, a in vowels)
                 for k, n in enumerate(table):
                     if n in names:
                         levels.append(ROLE_LEVELS[names.index(n)])
+                    elif n in vowel_names:  # a vowel drawing keyed by the animator: its level
+                        levels.append(ROLE_LEVELS[SHAPE_ORDER.index(Vowel(vowel_names[n]).shape)])
                     elif k not in shown_idx:
                         levels.append(0.0)  # a table entry the animation never shows
                     else:
