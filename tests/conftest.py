@@ -14,6 +14,8 @@ from rigkit import ROOT  # noqa: E402  (the tests folder is on sys.path from her
 #: took 0.3 s or more (``pytest --durations``), which were three quarters of the fast loop.
 SLOW_MODULES = {"test_farm.py", "test_review_page.py"}
 SLOW_TESTS = {
+    "test_a_vowel_mouth_shows_each_vowels_own_drawing",
+    "test_a_psd_or_ora_mouth_group_with_the_five_vowels_imports_as_a_vowel_mouth",
     "test_a_body_that_never_arrives_times_out", "test_a_camera_grows_no_face_region",
     "test_a_character_imports_to_a_talking_shot_that_moves_mouth_and_eyes",
     "test_a_damaged_byte_is_an_error_or_a_skeleton_never_a_crash",
