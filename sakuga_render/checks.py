@@ -33,7 +33,7 @@ from .errors import SettingsError
 if TYPE_CHECKING:
     from .jsondoc import Node
 
-__all__ = ["MOUTH_LANGUAGES", "QUICK", "BROW_LEAD", "TURN_DEG",
+__all__ = ["MOUTH_LANGUAGES", "QUICK", "BROW_LEAD", "TURN_DEG", "SHOUT_SHAKE",
            "Rule", "check_count", "true_runs", "KOMA", "MOUTH_KOMA", "TAME", "TSUME", "AUDIO_OFFSET",
            "KEYS_MIN_SPACING", "RATIO", "LAYER_NAME", "PARALLAX", "MOUTH_PHASE", "MOUTH_PHASES",
            "MAX_AUDIO_OFFSET", "is_int", "is_real", "finite", "show"]
@@ -194,6 +194,12 @@ QUICK = Rule("quick", _count(1), "a move of at most this many frames is a dart (
 BROW_LEAD = Rule("brow lead", lambda v: is_int(v) and 0 <= int(v) <= 6,
                  "the frames a brow change leads the mouth's onset by, an integer from 0 to 6 "
                  "(1 or 2 is usual)", "an integer from 0 to 6")
+#: The shout's shake (ブレ): how far the character moves on each frame of a shout, canvas px.
+MAX_SHOUT_SHAKE = 8
+SHOUT_SHAKE = Rule("shout shake", lambda v: is_int(v) and 0 <= int(v) <= MAX_SHOUT_SHAKE,
+                   "the pixels a shout shakes the character by on every frame (ブレ on 1s), an "
+                   f"integer from 0 to {MAX_SHOUT_SHAKE} (0: no shake; 1 or 2 is usual)",
+                   f"an integer from 0 to {MAX_SHOUT_SHAKE}")
 #: A head turn of at least this many degrees gets a blink.
 TURN_DEG = Rule("turn", lambda v: finite(v) and float(v) > 0.0,
                 "a head turn of at least this many degrees gets a blink, a number > 0",

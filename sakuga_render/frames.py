@@ -126,8 +126,11 @@ class FrameSource:
             seen = corners @ (self.root @ np.linalg.inv(view_matrix(cam, canvas)) @ root_inv).T
             lo = np.minimum(lo, seen[:, :2].min(axis=0))
             hi = np.maximum(hi, seen[:, :2].max(axis=0))
-        x0, y0 = math.floor(lo[0]) - 1, math.floor(lo[1]) - 1
-        self.layer_size = (math.ceil(hi[0]) + 1 - x0, math.ceil(hi[1]) + 1 - y0)
+        # a shout's shake moves the character: the grid reaches that far past the camera's view
+        reach = max((max(abs(dx), abs(dy)) for dx, dy in self.plan.mouth.shake), default=0)
+        margin = 1 + math.ceil(reach * max(self.root[0, 0], self.root[1, 1]))
+        x0, y0 = math.floor(lo[0]) - margin, math.floor(lo[1]) - margin
+        self.layer_size = (math.ceil(hi[0]) + margin - x0, math.ceil(hi[1]) + margin - y0)
         lw, lh = self.layer_size
         if lw * lh > MAX_CAMERA_LAYER_PIXELS:
             views = np.array(self._views)
@@ -178,11 +181,16 @@ class FrameSource:
         return self._sources
 
     def pose(self, frame: int) -> Pose:
-        """The pose of ``frame`` in output pixels."""
+        """The pose of ``frame`` in output pixels; a shout's shake moves the whole character
+        by its offset in canvas pixels (`MouthPlan.shake`), the backgrounds stay."""
         plan = self.plan
+        dx, dy = plan.mouth.shake_at(frame)
+        shake = translate(dx, dy) if dx or dy else None
         if not self.camera:
-            return self.rig.pose(plan.values_at(frame), self.root, plan.shapes_at(frame))
-        pose = self.rig.pose(plan.values_at(frame), self.layer_root, plan.shapes_at(frame))
+            root = self.root if shake is None else self.root @ shake
+            return self.rig.pose(plan.values_at(frame), root, plan.shapes_at(frame))
+        root = self.layer_root if shake is None else self.layer_root @ shake
+        pose = self.rig.pose(plan.values_at(frame), root, plan.shapes_at(frame))
         view, drops = self.frame_views(frame)
         return CameraPose(pose.parts, view, drops)
 

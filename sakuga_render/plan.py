@@ -31,6 +31,7 @@ from .limits import MAX_FRAMES
 from .motion import Target
 from .rig import Role
 from .shapes import Drawn, Shape, Vowel
+from .checks import true_runs
 from .shot import SakugaSettings
 from .keys import FoundKey, MergedKey, auto_keys
 from .timing import TimeMap, body_time_map, identity_time_map
@@ -91,6 +92,9 @@ class Plan:
         """
         same = np.ones(self.n_frames, dtype=bool)
         same[:1] = False
+        if self.mouth.shake:  # the shout's shake moves the character on every shaken frame
+            shake = np.asarray(self.mouth.shake)
+            same[1:] &= (shake[1:] == shake[:-1]).all(axis=1)
         for c in self.channels:
             bits = np.ascontiguousarray(c.values, dtype=np.float64).view(np.int64)
             same[1:] &= bits[1:] == bits[:-1]
@@ -155,14 +159,19 @@ class Plan:
                                        for y in self.mouth.syllables]}}
                if self.mouth.line else {}),
             **({"audio": self.mouth.audio.summary()} if self.mouth.audio is not None else {}),
+            **({"shake": self._shake_summary()} if self.mouth.shake else {}),
             **({"layers": self._layers_summary()} if self.layers else {}),
         }
 
     def new_image_frames(self) -> np.ndarray:
         """Frames showing a new image: frame 0 and every frame where any channel's value
-        differs from the frame before (body, mouth or eyes), or a vowel mouth's drawing."""
+        differs from the frame before (body, mouth or eyes), a vowel mouth's drawing, or the
+        shout's shake."""
         new = np.zeros(self.n_frames, dtype=bool)
         new[0] = True
+        if self.mouth.shake:
+            shake = np.asarray(self.mouth.shake)
+            new[1:] |= (shake[1:] != shake[:-1]).any(axis=1)
         for c in self.channels:
             new[1:] |= np.asarray(c.values[1:]) != np.asarray(c.values[:-1])
             if c.role == "mouth":
@@ -195,6 +204,12 @@ class Plan:
                 "on_body_drawings": int((changes & starts).sum()),
                 "changes_after_a_change": int((new[1:] & new[:-1]).sum())}
 
+    def _shake_summary(self) -> dict[str, Any]:
+        """The shout's shake: its pixels and the runs of frames it moves the character on."""
+        moved = [dx != 0 or dy != 0 for dx, dy in self.mouth.shake]
+        return {"px": self.settings.mouth.shout_shake, "on": "1s",
+                "frames": [list(r) for r in true_runs(np.array(moved))]}
+
     def _layers_summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
         body = [c.target.label for c in self.channels if c.role == "body" and c.layer == BODY_LAYER]
@@ -218,6 +233,9 @@ class Plan:
         top: list[Field] = [("frame", ("int", np.arange(self.n_frames))),
                             ("body_time", ("real", tm.tau)), ("drawing", ("int", tm.drawing)),
                             ("key", ("bool", tm.is_key)), ("exposure", ("text", exposures(tm)))]
+        if self.mouth.shake:  # the shout's shake: the character's offset, canvas px
+            shake = np.asarray(self.mouth.shake, dtype=np.int64)
+            top.append(("shake", [("x", ("int", shake[:, 0])), ("y", ("int", shake[:, 1]))]))
         layers: list[Field] = [(name, [("drawing", ("int", ltm.drawing)),
                                        ("exposure", ("text", exposures(ltm)))])
                                for name, ltm in self.layer_time_maps()] if self.layers else []
@@ -261,11 +279,14 @@ class Plan:
 
     def csv_chunks(self) -> Iterator[str]:
         """The plan CSV (`to_csv`) in pieces of at most `CHUNK_FRAMES` frames: the frame
-        fields, then each channel's (``LABEL:value``, ``LABEL:shape``), then each layer's
-        (``layer:NAME:drawing``, ``layer:NAME:exposure``)."""
+        fields (a shaking shot's ``shake:x``, ``shake:y`` after them), then each channel's
+        (``LABEL:value``, ``LABEL:shape``), then each layer's (``layer:NAME:drawing``,
+        ``layer:NAME:exposure``)."""
         top, layers, channels = self.row_fields()
-        columns = top + [(f"{label}:{name}", leaf) for label, sub in channels
-                         for name, leaf in sub]
+        columns = [(name, node) for name, node in top if not isinstance(node, list)]
+        columns += [(f"{name}:{n}", leaf) for name, node in top if isinstance(node, list)
+                    for n, leaf in node]
+        columns += [(f"{label}:{name}", leaf) for label, sub in channels for name, leaf in sub]
         columns += [(f"layer:{layer}:{name}", leaf) for layer, sub in layers for name, leaf in sub]
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")

@@ -41,7 +41,9 @@ class MouthSettings:
     ``line`` (a line of dialogue, Japanese or English; ``language`` ``auto``,
     ``ja`` or ``en``) times the shapes to its vowels (`sakuga_render.face.vowels`);
     ``phones`` takes the vowels from the ``audio`` itself instead (offline phone
-    recognition, `sakuga_render.face.phones`).
+    recognition, `sakuga_render.face.phones`). ``shout_shake``: the pixels a
+    shout (`sakuga_render.face.mouth.shout_runs`) shakes the character by on
+    every frame (ブレ on 1s; 0: no shake).
     """
 
     koma: int = 3
@@ -55,6 +57,7 @@ class MouthSettings:
     line: str | None = None
     language: str = "auto"
     phones: bool = False
+    shout_shake: int = 2
 
 
 @dataclass(frozen=True)
@@ -140,7 +143,10 @@ class SakugaSettings(SegmentTiming):
                       "audio_offset": self.mouth.audio_offset,
                       "audio_thresholds": self.mouth.audio_thresholds.to_json(),
                       "phase": self.mouth.phase, "line": self.mouth.line,
-                      "language": self.mouth.language, "phones": self.mouth.phones},
+                      "language": self.mouth.language, "phones": self.mouth.phones,
+                      # written when set: a plan's summary has the shake it made ("shake")
+                      **({"shout_shake": self.mouth.shout_shake}
+                         if self.mouth.shout_shake != MouthSettings.shout_shake else {})},
             "eyes": {"r_mid": self.eyes.r_mid, "tolerance": self.eyes.tolerance},
             "gaze": self.gaze.to_json(), "brows": self.brows.to_json(),
             "seed": self.seed, "smooth": self.smooth,
@@ -288,9 +294,11 @@ def read_settings(sn: Node) -> SakugaSettings:
         if phones and line is not None:
             raise mn.error("has both a line and phones; the vowels come from one of them: "
                            "remove one", SettingsError)
+        shake = int(checks.SHOUT_SHAKE.check_field(
+            mn, "shout_shake", mn.get("shout_shake", "integer", MouthSettings.shout_shake)))
         mouth = MouthSettings(_koma(mn, "koma", 3), _ratio(mn, "r_mid", 0.5),
                               _ratio(mn, "tolerance", 0.05), cues, audio, offset, thresholds,
-                              phase, line, language, phones)
+                              phase, line, language, phones, shake)
         mn.finish()
     eyes = EyeSettings()
     en = sn.node("eyes", "object", None)

@@ -14,6 +14,9 @@ from rigkit import ROOT  # noqa: E402  (the tests folder is on sys.path from her
 #: took 0.3 s or more (``pytest --durations``), which were three quarters of the fast loop.
 SLOW_MODULES = {"test_farm.py", "test_review_page.py"}
 SLOW_TESTS = {
+    "test_the_shake_is_the_same_for_any_jobs_and_frame_range", "test_the_look_shot_shouts_and_shakes",
+    "test_a_shout_holds_the_open_mouth_and_shakes_the_whole_character",
+    "test_the_look_shot_shake_moves_its_frames",
     "test_a_vowel_mouth_shows_each_vowels_own_drawing",
     "test_a_psd_or_ora_mouth_group_with_the_five_vowels_imports_as_a_vowel_mouth",
     "test_a_body_that_never_arrives_times_out", "test_a_camera_grows_no_face_region",

@@ -337,14 +337,17 @@ def test_the_look_shot_looks_off_looks_back_with_a_blink_and_says_its_line(look_
     mouth = {c.target.name: c for c in plan.channels}["mouth_open"]
     onset = int(np.flatnonzero(np.asarray(mouth.values) > mouth.levels[0])[0])
     assert plan.brows.changes[0][0].frame == onset - plan.settings.brows.lead
-    # the mouth follows the vowels of "ほら、あっちを見て！"
-    assert plan.mouth.line == tuple("oa|anioie|")
+    # the mouth follows the vowels of "ほら、あっちを見て！ねえーっ！" (the last phrase shouted)
+    assert plan.mouth.line == tuple("oa|anioie|ee-n|")
     # each sound with its kana and where it is said, in order, inside the speech
-    assert [(y.text, y.sound) for y in plan.mouth.syllables] == list(zip("ほらあっちをみて",
-                                                                       "oaanioie"))
+    assert [(y.text, y.sound) for y in plan.mouth.syllables] == list(zip("ほらあっちをみてねえーっ",
+                                                                       "oaanioieeeen"))
     starts = [y.first for y in plan.mouth.syllables]
     assert starts == sorted(starts) and starts[0] == plan.mouth.speech[0][1][0][0]
-    said = [(f, v) for f, v in enumerate(plan.mouth.sounds) if v is not None]
+    shouted = {f for a, b in plan.mouth.shouts for f in range(a, b + 2)}
+    said = [(f, v) for f, v in enumerate(plan.mouth.sounds) if v is not None
+            and not (f in shouted and mouth.shapes[f].value == "open")]  # the shout: open
+    assert len(said) < len([v for v in plan.mouth.sounds if v is not None])
     # hana's mouth draws a i u e o (a vowel mouth): each vowel on its own drawing, at its level
     from sakuga_render.shapes import Vowel, three_shape
     assert said and all(mouth.shapes[f] is (Vowel(v) if v in "aiueo" else VOWEL_SHAPES[v])
@@ -362,7 +365,7 @@ def test_the_timesheet_has_vowel_gaze_and_brow_columns(look_shot, tmp_path):
     names = [t.name for t in sheet_tracks(plan)]
     assert names == ["body", "mouth", "vowels", "eyes", "gaze", "brows"]
     rows = to_exposure_csv(plan).splitlines()
-    assert rows[0] == "frame,body,mouth,vowels,eyes,gaze,brows"
+    assert rows[0] == "frame,body,mouth,vowels,eyes,gaze,brows,shake"  # the shout's shake
     cells = {name: [r.split(",")[k + 1] for r in rows[1:]] for k, name in enumerate(names)}
     assert cells["vowels"] == [v or "" for v in plan.mouth.sounds]
     gaze = {c.target.name: c for c in plan.channels}["gaze_x"].values

@@ -86,8 +86,8 @@ def test_golden_frame(sample, golden_update, mode, frame):
 
 
 # the look shot (issue 27): looking off (the dart's pose), the blink on the head turn, brows up
-# and the open mouth of "a" in the line
-LOOK_FRAMES = [26, 51, 62]
+# and the open mouth of "a" in the line, and the shout's open mouth shaken off its place
+LOOK_FRAMES = [26, 51, 62, 121]
 
 
 @pytest.fixture

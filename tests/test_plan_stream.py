@@ -33,6 +33,8 @@ def reference_rows(plan: Plan) -> list[dict]:
         row: dict = {"frame": i, "body_time": round(float(tm.tau[i]), 6),
                      "drawing": int(tm.drawing[i]), "key": bool(tm.is_key[i]),
                      "exposure": _exposure(tm.starts, tm.is_key, i)}
+        if plan.mouth.shake:  # the shout's shake (a shot with a shout)
+            row["shake"] = {"x": plan.mouth.shake[i][0], "y": plan.mouth.shake[i][1]}
         if plan.layers:
             row["layers"] = {name: {"drawing": int(ltm.drawing[i]),
                                     "exposure": _exposure(ltm.starts, ltm.is_key, i)}
@@ -61,13 +63,15 @@ def reference_csv(plan: Plan) -> str:
     layers = [name for name, _ in plan.layer_time_maps()] if plan.layers else []
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["frame", "body_time", "drawing", "key", "exposure"]
+    shake = ["shake:x", "shake:y"] if plan.mouth.shake else []
+    w.writerow(["frame", "body_time", "drawing", "key", "exposure"] + shake
                + [f"{label}:{field}" for label in labels
                   for field in ("value", "shape", *(["vowel"] if label in said else []))]
                + [f"layer:{name}:{field}" for name in layers for field in ("drawing", "exposure")])
     for row in reference_rows(plan):
         w.writerow([row["frame"], f"{row['body_time']:.6f}", row["drawing"], int(row["key"]),
                     row["exposure"]]
+                   + ([row["shake"]["x"], row["shake"]["y"]] if shake else [])
                    + [cell for label in labels
                       for cell in (f"{row[label]['value']:.6f}", row[label]["shape"] or "",
                                    *([row[label]["vowel"] or ""] if label in said else []))]
@@ -96,6 +100,7 @@ def test_the_plan_text_is_its_rows_laid_out_by_json_and_csv(sample_shot, name):
         assert plan.layers and "layers" in plan.rows()[0]  # the layers' fields are covered
     if name == "look":
         assert plan.mouth.sounds and "vowel" in plan.rows()[0]["mouth_open"]  # and the vowels
+        assert plan.mouth.shake and "shake" in plan.rows()[0]  # and the shout's shake
 
 
 def test_awkward_values_and_labels_are_written_as_json_and_csv_write_them(sample_shot):

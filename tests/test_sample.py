@@ -29,7 +29,7 @@ def test_sample_is_a_self_contained_folder_that_renders_anywhere(tmp_path, capsy
     assert f"sakuga-render render {hana / 'wave.shot.json'} --out {tmp_path / 'd' / 'out'}/wave" \
         in said
     names = sorted(p.name for p in hana.iterdir())
-    assert names == ["dialogue.wav", "look.motion.json", "look.shot.json", "look.wav",
+    assert names == ["dialogue.wav", "look.motion.json", "look.shot.json", "look.wav", "look_shout.wav",
                      "pan.motion.json", "pan.rig.json", "pan.shot.json", "parts",
                      "rig.json", "talk.shot.json", "wave.motion.json", "wave.shot.json"]
     assert sorted(p.name for p in (hana / "parts").iterdir()) == sorted(

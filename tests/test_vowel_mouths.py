@@ -176,14 +176,18 @@ def test_the_review_pages_sheet_names_the_vowel_drawings(tmp_path):
 
 def test_the_look_shot_shows_its_vowels(sample_shot):
     """The sample: hana's mouth has the five vowel drawings; the look shot's line (o a | a n
-    i o | i e) shows each vowel said on its own drawing, n the closed one."""
+    i o | i e, then the shout) shows each vowel said on its own drawing, n the closed one,
+    the shout the open one."""
     opened = sample_shot("look")
     mouth = mouth_of(opened.plan)
     part = opened.rig.data.part("mouth")
     assert {d.vowel for d in part.drawings} == {None, *"aiueo"}
     pose_parts = {}
+    shouted = {f for a, b in opened.plan.mouth.shouts for f in range(a, b + 2)}
     for f, sound in enumerate(opened.plan.mouth.sounds):
         if sound is None:
+            continue
+        if f in shouted and mouth.shapes[f] is Shape.OPEN:  # the shout holds the open mouth
             continue
         want = Vowel(sound) if sound in "aiueo" else Shape.CLOSED
         assert mouth.shapes[f] is want, (f, sound)
@@ -251,9 +255,11 @@ def test_a_vowel_role_on_the_look_shot_plans_with_the_cli(tmp_path, capsys):
     code, _, err = cli(["plan", LOOK, "-o", out], capsys)
     assert code == 0, err
     doc = json.loads(out.read_text())
-    said = {r["mouth_open"]["vowel"]: r["mouth_open"]["shape"] for r in doc["frames"]
+    said = {(r["mouth_open"]["vowel"], r["mouth_open"]["shape"]) for r in doc["frames"]
             if r["mouth_open"]["vowel"]}
-    assert said == {"o": "o", "a": "a", "i": "i", "e": "e", "n": "closed"}
+    # each vowel on its own drawing, n closed; in the shout (ねえーっ) the open mouth
+    assert said == {("o", "o"), ("a", "a"), ("i", "i"), ("e", "e"), ("n", "closed"),
+                    ("e", "open"), ("n", "open")}
 
 
 def test_open_shot_refuses_a_vowel_rig_without_a_vowel(tmp_path):

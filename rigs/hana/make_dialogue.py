@@ -18,10 +18,17 @@ Deterministic: a fixed seed and no clock. Mono, 16-bit PCM, 16 kHz, 4.5 s
 (about 140 KB), a little longer than the shot (the plan reports the extra
 0.29 s as ignored).
 
+``--shout`` writes ``rigs/hana/look_shout.wav`` instead, the look shot's
+dialogue: ``rigs/hana/look.wav`` (espeak-ng's "ほら、あっちを見て！") with a shout
+after it, "ねえーっ！" (SHOUT: a short n, then a long e at a raised pitch, as
+loud as the line's loud syllables, nine tenths of their RMS: a loud, long
+vowel), 6.5 s in all.
+
 Usage, from the repository root::
 
     .venv/bin/python rigs/hana/make_dialogue.py            # writes rigs/hana/dialogue.wav
     .venv/bin/python rigs/hana/make_dialogue.py -o x.wav
+    .venv/bin/python rigs/hana/make_dialogue.py --shout    # writes rigs/hana/look_shout.wav
 """
 
 from __future__ import annotations
@@ -87,10 +94,13 @@ def _f0(t: np.ndarray, start: float, dur: float) -> np.ndarray:
     return decl * (1.0 + 0.06 * np.sin(np.pi * np.clip(u, 0, 1)))
 
 
-def _voiced(start: float, dur: float, vowel: str, rng: np.random.Generator) -> np.ndarray:
+def _voiced(start: float, dur: float, vowel: str, rng: np.random.Generator,
+            pitch: float | None = None) -> np.ndarray:
     n = int(round(dur * RATE))
     t = start + np.arange(n) / RATE
-    f0 = _f0(t, start, dur) * (1.0 + 0.004 * rng.standard_normal(n).cumsum() / np.sqrt(n))
+    contour = _f0(t, start, dur) if pitch is None else \
+        pitch * (1.0 + 0.06 * np.sin(np.pi * np.clip((t - start) / dur, 0, 1)))
+    f0 = contour * (1.0 + 0.004 * rng.standard_normal(n).cumsum() / np.sqrt(n))
     phase = 2.0 * np.pi * np.cumsum(f0) / RATE
     out = np.zeros(n)
     k_max = int(0.45 * RATE / f0.max())
@@ -130,6 +140,45 @@ def dialogue(seed: int = SEED) -> np.ndarray:
     return np.clip(x, -1.0, 1.0)
 
 
+#: The look shot's shout after its line: (start s, duration s, vowel), at SHOUT_PITCH Hz.
+SHOUT = [(4.90, 0.07, "n"), (4.97, 1.15, "e")]
+SHOUT_PITCH = 330.0
+#: The shout's RMS, a fraction of the line's loud syllables' (a little under them, so the
+#: clip's speech level, and with it the line's speech, stays the line's own).
+SHOUT_LEVEL = 0.9
+SHOUT_DURATION = 6.5
+
+
+def _read(path: Path) -> np.ndarray:
+    with wave.open(str(path), "rb") as w:
+        assert (w.getnchannels(), w.getsampwidth(), w.getframerate()) == (1, 2, RATE)
+        return np.frombuffer(w.readframes(w.getnframes()), "<i2").astype(np.float64) / 32767.0
+
+
+def _loud_rms(x: np.ndarray) -> float:
+    """The RMS of a clip's loud 1/24 s windows (the 95th percentile of those within 20 dB
+    of the loudest): how loud its loud syllables are."""
+    n = RATE // 24
+    rms = np.sqrt(np.mean(x[:len(x) // n * n].reshape(-1, n) ** 2, axis=1))
+    voiced = rms[rms >= rms.max() / 10.0]
+    return float(np.percentile(voiced, 95))
+
+
+def look_shout(line: np.ndarray, seed: int = SEED) -> np.ndarray:
+    """``line`` (look.wav) with the shout appended, at `SHOUT_LEVEL` of its loud syllables."""
+    rng = np.random.default_rng(seed)
+    shout = np.zeros(int(round(SHOUT_DURATION * RATE)))
+    for start, dur, vowel in SHOUT:
+        v = _voiced(start, dur, vowel, rng, SHOUT_PITCH)
+        i = int(round(start * RATE))
+        shout[i:i + len(v)] += v / np.max(np.abs(v))
+    body = shout[int(round(5.2 * RATE)):int(round(5.8 * RATE))]
+    shout *= SHOUT_LEVEL * _loud_rms(line) / np.sqrt(np.mean(body ** 2))
+    x = shout  # no noise floor of its own: the line's silence stays as it was recorded
+    x[:len(line)] += line
+    return np.clip(x, -1.0, 1.0)
+
+
 def write(path: Path, x: np.ndarray) -> None:
     pcm = np.round(x * 32767.0).astype("<i2")
     tmp = path.with_name(f".{path.name}.tmp")
@@ -145,7 +194,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("-o", "--out", type=Path, default=Path(__file__).with_name("dialogue.wav"),
                     help="the WAV to write (default: rigs/hana/dialogue.wav)")
+    ap.add_argument("--shout", action="store_true",
+                    help="write the look shot's dialogue (look.wav and a shout) instead")
     args = ap.parse_args(argv)
+    if args.shout:
+        here = Path(__file__).parent
+        out = args.out if args.out != here / "dialogue.wav" else here / "look_shout.wav"
+        write(out, look_shout(_read(here / "look.wav")))
+        print(f"wrote {out} ({SHOUT_DURATION} s: look.wav and the shout)")
+        return 0
     write(args.out, dialogue())
     print(f"wrote {args.out} ({DURATION} s, {RATE} Hz, mono 16-bit PCM, "
           f"{len(SYLLABLES)} syllables)")

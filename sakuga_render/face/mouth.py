@@ -76,6 +76,8 @@ __all__ = [
     "SHOUT_FRAMES",
     "SHOUT_LEVEL",
     "shout_runs",
+    "SHAKE_DIRECTIONS",
+    "shout_shake",
     "spread_sounds",
     "spread_syllables",
     "Syllable",
@@ -750,6 +752,46 @@ def _in_shout(h: MouthHold, shouts: Sequence[tuple[int, int]]) -> bool:
     return any(a <= h.first and h.last <= b + 1 for a, b in shouts)
 
 
+#: The eight ways the character may stand off its place in a shake (x, y; y down).
+SHAKE_DIRECTIONS = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+
+
+def shout_shake(holds: Sequence[MouthHold], shouts: Sequence[tuple[int, int]], n_frames: int,
+                px: int, seed: int = 0) -> tuple[tuple[int, int], ...]:
+    """The shout's shake (ブレ) on 1s: per frame the character's offset ``(dx, dy)`` in canvas
+    pixels, ``(0, 0)`` outside a shout (empty when nothing shakes).
+
+    The frames of the speech holds inside a shout (the held open mouth, `_in_shout`) shake:
+    on each a new offset of ``px`` pixels (each axis ``-px``, 0 or ``px``, not both 0:
+    `SHAKE_DIRECTIONS`), never the previous frame's, the pick among the other seven by
+    ``blake2b(f"{seed}:shake:{frame}")`` (8 bytes, big-endian) modulo 7 (the first frame of
+    a shake: among all eight). No randomness beyond the seed: the same plan on any machine.
+
+    >>> shout_shake([MouthHold(2, 4, "speech", 0, 0)], [(2, 4)], 6, 1)
+    ((0, 0), (0, 0), (0, -1), (0, 1), (1, 1), (0, 0))
+    """
+    px = check_count("shout_shake", px, 0)
+    shaken = np.zeros(n_frames, dtype=bool)
+    for h in holds:
+        if h.kind == "speech" and _in_shout(h, shouts):
+            shaken[h.first:h.last + 1] = True
+    if px == 0 or not shaken.any():
+        return ()
+    out: list[tuple[int, int]] = []
+    previous: tuple[int, int] | None = None
+    for f in range(n_frames):
+        if not shaken[f]:
+            out.append((0, 0))
+            previous = None
+            continue
+        choices = [(dx * px, dy * px) for dx, dy in SHAKE_DIRECTIONS
+                   if (dx * px, dy * px) != previous]
+        digest = hashlib.blake2b(f"{seed}:shake:{f}".encode("ascii"), digest_size=8).digest()
+        previous = choices[int.from_bytes(digest, "big") % len(choices)]
+        out.append(previous)
+    return tuple(out)
+
+
 def shape_levels(shapes: Sequence[Shape]) -> np.ndarray:
     """0 / 1 / 2 for closed / mid / open (how open the mouth is), for statistics."""
     return np.array([_NAMED[s] for s in shapes], dtype=np.int64)
@@ -985,6 +1027,13 @@ class MouthPlan:
     #: with a line: each of its sounds with its text and the frames it is said on
     #: (:func:`syllable_times`; the mouth's holds show the sound at their middle)
     syllables: tuple[Syllable, ...] = ()
+    #: the shout's shake (:func:`shout_shake`): per frame the character's offset ``(dx, dy)``
+    #: in canvas px (empty: nothing shakes)
+    shake: tuple[tuple[int, int], ...] = ()
+
+    def shake_at(self, frame: int) -> tuple[int, int]:
+        """The character's offset at ``frame`` (``(0, 0)`` where it does not shake)."""
+        return self.shake[frame] if self.shake else (0, 0)
 
 
 def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: SakugaSettings,
@@ -1091,8 +1140,14 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
         channels.append(ChannelPlan(target, "mouth", values, shapes, (low, mid, high)))
         speech.append((p.name, ranges))
         speech_rules.append((p.name, tuple(sorted(rules))))
+    shake: tuple[tuple[int, int], ...] = ()
+    if shouts and audio is not None and channels:
+        shake = shout_shake(mouth_holds(n, audio.ranges, settings.mouth.koma,
+                                        body_starts=body_starts), shouts, n,
+                            settings.mouth.shout_shake, settings.seed)
     return channels, MouthPlan(tuple(speech), tuple(speech_rules), audio,
-                               tuple(line or ()), tuple(said_per_frame), tuple(shouts), timed)
+                               tuple(line or ()), tuple(said_per_frame), tuple(shouts), timed,
+                               shake)
 
 
 def _held_mouth(ch, tm: TimeMap, ranges: tuple, drawn: Sequence[MouthHold], values: np.ndarray,

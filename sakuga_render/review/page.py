@@ -68,7 +68,7 @@ from ..pose import Pose
 from .graphs import channel_groups
 from .server import Endpoint, serve_folder
 from .movie import FPS, FrameRenderer, dialogue_wav, opaque_background, panel_size
-from .timesheet import VOWEL_IDS, sheet_tracks
+from .timesheet import VOWEL_IDS, shake_column, sheet_tracks
 
 __all__ = [
     "PAGE_SCHEMA",
@@ -214,7 +214,8 @@ class PoseMemo:
         for f in range(n):
             shapes = "".join(f"{c.target.name}={c.shapes[f]}," for c in shaped
                              if c.shapes is not None and c.shapes[f] is not None)
-            keys.append(tag + values[f].tobytes() + shapes.encode())
+            shake = "shake={},{}".format(*plan.mouth.shake[f]) if plan.mouth.shake else ""
+            keys.append(tag + values[f].tobytes() + shapes.encode() + shake.encode())
         return keys
 
     def named_pose(self, renderer, key: bytes, frame: int) -> tuple[str, Pose]:
@@ -393,6 +394,14 @@ def _pan(plan: Plan) -> dict[str, Any] | None:
             "values": [_round(v) for v in values], "moves": [bool(m) for m in moving]}
 
 
+def _shake(plan: Plan) -> dict[str, Any] | None:
+    """The shake column (ブレ): the shout's shake in pixels and the sheet's text of each frame
+    (`sakuga_render.review.timesheet.shake_column`; None: nothing shakes)."""
+    if not plan.mouth.shake:
+        return None
+    return {"px": plan.settings.mouth.shout_shake, "cells": shake_column(plan)}
+
+
 def notes_data(path: Path | None, notes: list) -> dict[str, Any]:
     """The page's ``notes``: the notes file (``file`` its name, ``path`` as given; None: the
     page has none) and its notes (`sakuga_render.review.notes`)."""
@@ -420,6 +429,7 @@ def plan_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, size: tuple[in
         "xsheet": _xsheet(plan), "graphs": _graphs(plan, smooth_plan, rig),
         "settings": plan.settings.to_json(), "summary": plan.summary(),
         "decision": decision, "dialogue": _dialogue(plan), "pan": _pan(plan),
+        "shake": _shake(plan),
     }
 
 

@@ -33,9 +33,12 @@ the frames where the drawing changes (0-based) and end with
 the track names by ``trackNo``.
 
 **CSV**: a header ``frame,<track>,...`` and one row per frame (0-based, as
-the plan) with every track's drawing id on every frame; with review notes a
+the plan) with every track's drawing id on every frame; when a shout shakes
+the character a ``shake`` column (ブレ, `shake_column`); with review notes a
 last ``note`` column (the memo) with the notes on each frame. XDTS has no
-memo field, so its notes stay in the CSV and ``NAME.notes.json``.
+memo field, so its notes stay in the CSV and ``NAME.notes.json``, and no
+camera-instruction field, so the shake is in the CSV (and in the frames and
+levels themselves).
 """
 
 from __future__ import annotations
@@ -72,6 +75,7 @@ __all__ = [
     "read_xdts",
     "timesheet_format",
     "write_timesheet",
+    "shake_column",
 ]
 
 XDTS_HEADER = "exchangeDigitalTimeSheet Save Data"
@@ -273,12 +277,21 @@ def to_exposure_csv(plan: Plan, notes: list[Note] | None = None) -> str:
 
     tracks = sheet_tracks(plan)
     memo = note_column(notes, plan.n_frames) if notes else None
+    shake = shake_column(plan)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["frame"] + [t.name for t in tracks] + (["note"] if memo else []))
+    w.writerow(["frame"] + [t.name for t in tracks] + (["shake"] if shake else [])
+               + (["note"] if memo else []))
     for i in range(plan.n_frames):
-        w.writerow([i] + [t.ids[i] for t in tracks] + ([memo[i]] if memo else []))
+        w.writerow([i] + [t.ids[i] for t in tracks] + ([shake[i]] if shake else [])
+                   + ([memo[i]] if memo else []))
     return buf.getvalue()
+
+
+def shake_column(plan: Plan) -> list[str]:
+    """The sheet's shake column (ブレ, a 撮影 instruction): on each frame a shout shakes the
+    character, its offset ``x+2 y-2`` (canvas px, y down); empty elsewhere (no column: [])."""
+    return [f"x{dx:+d} y{dy:+d}" if dx or dy else "" for dx, dy in plan.mouth.shake]
 
 
 def timesheet_format(path: Path, fmt: str | None) -> str:

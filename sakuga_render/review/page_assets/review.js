@@ -487,6 +487,12 @@
       const th = document.createElement("th"); th.textContent = "PAN"; th.className = "pan";
       th.title = "the camera: " + pan.channels.join(", ") + " where a move starts and ends"; head.appendChild(th);
     }
+    const shake = D.shake;
+    if (shake) {
+      const th = document.createElement("th"); th.textContent = "shake"; th.className = "shake";
+      th.title = `ブレ, the shout's shake: the character moves ${shake.px} px on every frame (on 1s); x, y in canvas px`;
+      head.appendChild(th);
+    }
     const speechAt = new Set();
     // the line's syllables (mouth.line): each written where it is said, a bracket over its frames
     const sylAt = new Map(), sylIn = new Map();
@@ -540,6 +546,11 @@
           const span = document.createElement("span"); span.textContent = panLabel(f); td.appendChild(span);
           if (panEnd.has(f)) td.classList.add("pan-end");
         } else if (pan.moves[f]) td.classList.add("hold");
+      }
+      if (shake) {
+        const td = tr.insertCell();
+        td.className = "shake";
+        if (shake.cells[f]) { const span = document.createElement("span"); span.textContent = shake.cells[f]; td.appendChild(span); }
       }
       if (wave) {
         const td = tr.insertCell();
