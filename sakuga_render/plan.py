@@ -21,7 +21,7 @@ import numpy as np
 from .channels import ChannelPlan
 from .errors import SegmentOverrideError, SettingsError
 from .face.brows import BrowPlan, mouth_onsets, plan_brows
-from .face.eyes import EyePlan, found_blinks, plan_eyes
+from .face.eyes import EyePlan, found_blinks, motion_blinks, plan_eyes
 from .face.gaze import GazePlan, plan_gaze
 from .face.mouth import MouthPlan, plan_mouth
 from .interfaces import HasParameters, MotionSource
@@ -454,10 +454,13 @@ def build_plan(name: str, rig: HasParameters, motion: MotionSource, settings: Sa
     # the face: each part times its own channels against the body's drawings
     mouth_channels, mouth = plan_mouth(rig.parameters, motion, settings, tm, dialogue=dialogue,
                                        settings_file=settings_file)
+    blinked = motion_blinks(rig.parameters, motion, settings)  # found once, for gaze and eyes
     gaze_channels, gaze = plan_gaze(
-        rig.parameters, motion, settings, tm, blinks=found_blinks(rig.parameters, motion, settings),
+        rig.parameters, motion, settings, tm,
+        blinks=found_blinks(rig.parameters, motion, settings, blinked),
         eyes=any(p.role is Role.EYE_OPEN for p in rig.parameters), settings_file=settings_file)
-    eye_channels, eyes = plan_eyes(rig.parameters, motion, settings, tm, added=gaze.blinks)
+    eye_channels, eyes = plan_eyes(rig.parameters, motion, settings, tm, added=gaze.blinks,
+                                   found=blinked)
     brow_channels, brows = plan_brows(rig.parameters, motion, settings, tm,
                                       onsets=mouth_onsets(mouth_channels))
     channels += mouth_channels + eye_channels + gaze_channels + brow_channels

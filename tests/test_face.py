@@ -387,3 +387,26 @@ def test_a_blink_is_near_a_dart_within_six_frames_of_its_window(koma):
     # within 6 frames before its closing or after its end: near (no blink of its own)
     assert _near(22, [b], koma) and _near(39, [b], koma)
     assert not _near(21, [b], koma) and not _near(40, [b], koma)
+
+
+@pytest.mark.parametrize("name", ["wave", "look"])
+def test_a_plan_finds_each_eye_curves_blinks_once(name, monkeypatch):
+    """find_blinks runs once per animated eye curve and plan (the gaze and the eyes share what
+    it found); the plans' bytes are the golden ones (tests/test_golden.py)."""
+    from rigkit import ROOT
+    from sakuga_render import api
+    from sakuga_render.face import eyes as eyes_module
+    from sakuga_render.motion import Target
+
+    calls = []
+    real = eyes_module.find_blinks
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(eyes_module, "find_blinks", counted)
+    opened = api.open_shot(ROOT / "rigs" / "hana" / f"{name}.shot.json")
+    animated = [p for p in opened.rig.parameters if p.role is Role.EYE_OPEN
+                and opened.motion.channel(Target("parameter", p.name)) is not None]
+    assert animated and len(calls) == len(animated)

@@ -13,7 +13,7 @@ of `sakuga_render.plan.build_plan`.
 from __future__ import annotations
 
 import bisect
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +41,7 @@ __all__ = [
     "repaint_eye",
     "EyePlan",
     "found_blinks",
+    "motion_blinks",
     "plan_eyes",
 ]
 
@@ -591,25 +592,39 @@ def _eye_curves(parameters: Sequence[Parameter], motion: MotionSource, settings:
     return out
 
 
+def motion_blinks(parameters: Sequence[Parameter], motion: MotionSource,
+                  settings: SakugaSettings) -> dict[Target, list[Blink]]:
+    """The blinks :func:`find_blinks` finds in each animated eye curve, by its target (none
+    when smooth): found once a plan, for the gaze (`found_blinks`) and the eyes
+    (:func:`plan_eyes`)."""
+    if settings.smooth:
+        return {}
+    return {t: find_blinks(v, lv[0], lv[2], settings.eyes.tolerance)
+            for t, v, lv in _eye_curves(parameters, motion, settings)}
+
+
 def found_blinks(parameters: Sequence[Parameter], motion: MotionSource,
-                 settings: SakugaSettings) -> list[Blink]:
-    """The blinks of the motion's eye curves, shared across the eyes (none when smooth)."""
+                 settings: SakugaSettings, found: Mapping[Target, list[Blink]] | None = None
+                 ) -> list[Blink]:
+    """The blinks of the motion's eye curves, shared across the eyes (none when smooth);
+    ``found``: the blinks of each curve already found (`motion_blinks`)."""
     if settings.smooth:
         return []
-    info = _eye_curves(parameters, motion, settings)
-    per_channel = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance) for _, v, lv in info]
-    return [b for b, _ in _shared_blinks(per_channel, motion.n_frames)] if info else []
+    per = motion_blinks(parameters, motion, settings) if found is None else found
+    return [b for b, _ in _shared_blinks(list(per.values()), motion.n_frames)] if per else []
 
 
 def plan_eyes(parameters: Sequence[Parameter], motion: MotionSource, settings: SakugaSettings,
-              tm: TimeMap, *, added: Sequence[tuple[Blink, str]] = ()
+              tm: TimeMap, *, added: Sequence[tuple[Blink, str]] = (),
+              found: Mapping[Target, list[Blink]] | None = None
               ) -> tuple[list[ChannelPlan], EyePlan]:
     """The eye channels of a shot: blinks found per animated ``eye_open`` parameter, merged
     across channels so left and right stay in sync; the body's time map ``tm`` elsewhere.
 
     ``added``: blinks (with their reason) both eyes take part in besides the
     motion's, e.g. on a gaze dart or a head turn; an eye parameter the motion
-    does not animate then blinks from its default.
+    does not animate then blinks from its default. ``found``: the blinks of each
+    animated eye curve already found (`motion_blinks`; else they are found here).
     """
     n = motion.n_frames
     if settings.smooth:
@@ -620,7 +635,9 @@ def plan_eyes(parameters: Sequence[Parameter], motion: MotionSource, settings: S
         return [], EyePlan()
     channels: list[ChannelPlan] = []
     blink_members: list[tuple[str, list[Blink]]] = []
-    per_channel = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance) for _, v, lv in eye_info]
+    per_channel = [found[t] if found is not None and t in found
+                   else find_blinks(v, lv[0], lv[2], settings.eyes.tolerance)
+                   for t, v, lv in eye_info]
     shared = _shared_blinks(per_channel, n)
     extra = [b for b, _ in added if not any(_overlap(b, s) for s, _ in shared)]
     why = {b: r for b, r in added}
