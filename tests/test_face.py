@@ -410,3 +410,41 @@ def test_a_plan_finds_each_eye_curves_blinks_once(name, monkeypatch):
     animated = [p for p in opened.rig.parameters if p.role is Role.EYE_OPEN
                 and opened.motion.channel(Target("parameter", p.name)) is not None]
     assert animated and len(calls) == len(animated)
+
+
+def test_the_xdts_dialogue_field_carries_the_lines_syllables(look_shot, tmp_path):
+    """XDTS field 3 (the dialogue, セリフ): each syllable at its first frame as [speaker, text],
+    SYMBOL_HYPHEN over its other frames; OpenToonz reads the cell field alone (its xdtsio.cpp
+    takes the field and header of fieldId 0), so its import is unchanged by it."""
+    from dataclasses import replace
+
+    import opentoonz_xdts as ot
+    from sakuga_render.review.timesheet import DIALOGUE_FIELD, HYPHEN, sheet_tracks, to_xdts
+    plan = look_shot.plan
+    numeric = [t for t in sheet_tracks(plan) if t.name != "vowels"]  # drawing numbers only
+    text = to_xdts(plan, tracks=numeric, speaker="hana")
+    table = json.loads(text.partition("\n")[2])["timeTables"][0]
+    (field,) = [f for f in table["fields"] if f["fieldId"] == DIALOGUE_FIELD == 3]
+    assert [h["names"] for h in table["timeTableHeaders"] if h["fieldId"] == 3] == [["hana"]]
+    (track,) = field["tracks"]
+    frames = {fr["frame"]: fr["data"][0]["values"] for fr in track["frames"]}
+    said = plan.mouth.syllables
+    assert said and len(frames) == sum(y.last - y.first + 1 for y in said)
+    for y in said:
+        assert frames[y.first] == ["hana", y.text]
+        assert all(frames[f] == [HYPHEN] for f in range(y.first + 1, y.last + 1))
+    with_line, without = tmp_path / "a.xdts", tmp_path / "b.xdts"
+    with_line.write_text(text, encoding="utf-8")
+    silent = replace(plan, mouth=replace(plan.mouth, syllables=()))
+    without.write_text(to_xdts(silent, tracks=numeric), encoding="utf-8")
+    assert "fieldId\": 3" not in without.read_text(encoding="utf-8")
+    assert ot.read(with_line) == ot.read(without)
+
+
+def test_the_timesheet_command_names_the_character_as_the_speaker(tmp_path, capsys):
+    from rigkit import LOOK
+    out = tmp_path / "look.xdts"
+    code, _, err = cli(["timesheet", LOOK, "--no-levels", "-o", out], capsys)
+    assert code == 0, err
+    table = json.loads(out.read_text(encoding="utf-8").partition("\n")[2])["timeTables"][0]
+    assert [h["names"] for h in table["timeTableHeaders"] if h["fieldId"] == 3] == [["hana"]]

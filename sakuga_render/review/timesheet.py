@@ -62,6 +62,9 @@ __all__ = [
     "XDTS_HEADER",
     "XDTS_VERSION",
     "NULL_CELL",
+    "HYPHEN",
+    "DIALOGUE_FIELD",
+    "dialogue_frames",
     "OPTION_KEYFRAME",
     "XDTS_KEY_SUBVERSION",
     "SHAPE_IDS",
@@ -81,6 +84,10 @@ __all__ = [
 XDTS_HEADER = "exchangeDigitalTimeSheet Save Data"
 XDTS_VERSION = 5
 NULL_CELL = "SYMBOL_NULL_CELL"
+#: XDTS's "continue the previous instruction" symbol (any field)
+HYPHEN = "SYMBOL_HYPHEN"
+#: The XDTS field of the dialogue (セリフ: the speaker and the line's timing); the cells are 0
+DIALOGUE_FIELD = 3
 #: OpenToonz's key-frame option of a cell, and the subversion that tells its import to read it
 OPTION_KEYFRAME = "OPTION_KEYFRAME"
 XDTS_KEY_SUBVERSION = "p1"
@@ -176,8 +183,29 @@ def check_header(cut: str, scene: str) -> None:
             raise OutputError(f"--{what} '{value}': XDTS wants 1 to 4 digits, e.g. --{what} 12")
 
 
+def dialogue_frames(plan: Plan, speaker: str) -> list[dict]:
+    """The XDTS dialogue field's frames (``fieldId`` 3, セリフ): each syllable of the line
+    (`Plan.mouth.syllables`) at its first frame as ``[speaker, text]``, ``SYMBOL_HYPHEN``
+    on its other frames (the XDTS way to say the line goes on); syllables sharing a frame
+    are one entry, their texts joined (an English word's sounds are the word once)."""
+    said: list[list] = []  # [first, last, text]
+    for y in plan.mouth.syllables:
+        if said and y.first <= said[-1][1]:
+            if not said[-1][2].endswith(y.text):
+                said[-1][2] += y.text
+            said[-1][1] = max(said[-1][1], y.last)
+        else:
+            said.append([y.first, y.last, y.text])
+    out = []
+    for first, last, text in said:
+        out.append({"data": [{"id": 0, "values": [speaker, text]}], "frame": first})
+        out += [{"data": [{"id": 0, "values": [HYPHEN]}], "frame": f}
+                for f in range(first + 1, last + 1)]
+    return out
+
+
 def to_xdts(plan: Plan, *, cut: str = "1", scene: str = "1", tracks: list[Track] | None = None,
-            mark_keys: bool = True) -> str:
+            mark_keys: bool = True, speaker: str | None = None) -> str:
     """The plan as XDTS text (header line, then JSON), see the module docstring.
 
     ``cut`` and ``scene`` are 1 to 4 digits (what OpenToonz accepts).
@@ -185,11 +213,14 @@ def to_xdts(plan: Plan, *, cut: str = "1", scene: str = "1", tracks: list[Track]
     passes the tracks of its drawing levels). With ``mark_keys`` the cells of
     the first track where a key drawing starts carry ``"options":
     ["OPTION_KEYFRAME"]`` and the document ``"subversion": "p1"``: OpenToonz's
-    own key-frame symbol, which its import turns into a cell mark.
+    own key-frame symbol, which its import turns into a cell mark. A shot that
+    says a line has a dialogue field too (`dialogue_frames`; ``speaker`` its
+    speaker's name, default the shot's).
     """
     check_header(cut, scene)
     tracks = sheet_tracks(plan) if tracks is None else tracks
     n = plan.n_frames
+    dialogue = dialogue_frames(plan, speaker or plan.name) if plan.mouth.syllables else []
     keys = {int(k) for k in plan.time_map.keys if 0 <= int(k) < n} if mark_keys else set()
 
     def entry(frame: int, value: str, key: bool = False) -> dict:
@@ -214,15 +245,18 @@ def to_xdts(plan: Plan, *, cut: str = "1", scene: str = "1", tracks: list[Track]
                     "frames": f"\0frames{no}\0",  # placeholder: one line per frame entry
                     "trackNo": no,
                 } for no in range(len(tracks))],
-            }],
+            }] + ([{"fieldId": DIALOGUE_FIELD, "tracks": [{
+                "frames": f"\0frames{len(tracks)}\0", "trackNo": 0}]}] if dialogue else []),
             "name": plan.name,
-            "timeTableHeaders": [{"fieldId": 0, "names": [t.name for t in tracks]}],
+            "timeTableHeaders": [{"fieldId": 0, "names": [t.name for t in tracks]}]
+            + ([{"fieldId": DIALOGUE_FIELD, "names": [speaker or plan.name]}]
+               if dialogue else []),
         }],
         "version": XDTS_VERSION,
         **({"subversion": XDTS_KEY_SUBVERSION} if keys else {}),
     }
     text = json.dumps(doc, indent=2, ensure_ascii=False)
-    for no, frames in enumerate(frames_of):
+    for no, frames in enumerate(frames_of + ([dialogue] if dialogue else [])):
         placeholder = json.dumps(f"\0frames{no}\0")
         at = text.index(placeholder)
         indent = " " * (at - text.rindex("\n", 0, at) - 1 - len('"frames": '))
@@ -313,10 +347,11 @@ def timesheet_format(path: Path, fmt: str | None) -> str:
 
 def write_timesheet(plan: Plan, path: str | Path, fmt: str | None = None, *,
                     cut: str = "1", scene: str = "1", tracks: list[Track] | None = None,
-                    mark_keys: bool = True, notes: list[Note] | None = None) -> Path:
+                    mark_keys: bool = True, notes: list[Note] | None = None,
+                    speaker: str | None = None) -> Path:
     """Write the XDTS or CSV timesheet of ``plan`` to ``path`` (atomically); return the path.
 
-    ``tracks`` and ``mark_keys`` are `to_xdts`'s (XDTS only); ``notes`` go into the CSV's
+    ``tracks``, ``mark_keys`` and ``speaker`` are `to_xdts`'s (XDTS only); ``notes`` go into the CSV's
     ``note`` column (an XDTS has no memo field: its fields are cells, dialogue and
     camerawork, and a note written into either would be read as a line or a camera move).
     """
@@ -325,7 +360,7 @@ def write_timesheet(plan: Plan, path: str | Path, fmt: str | None = None, *,
     if not path.parent.is_dir():
         raise OutputError(f"folder '{path.parent}' does not exist; create it or choose another "
                           "--out", file=path)
-    text = (to_xdts(plan, cut=cut, scene=scene, tracks=tracks, mark_keys=mark_keys)
-            if fmt == "xdts" else to_exposure_csv(plan, notes))
+    text = (to_xdts(plan, cut=cut, scene=scene, tracks=tracks, mark_keys=mark_keys,
+                    speaker=speaker) if fmt == "xdts" else to_exposure_csv(plan, notes))
     write_text(path, text)
     return path
