@@ -634,12 +634,12 @@ def test_look_page_shows_the_lines_syllables_under_the_waveform(browser, tmp_pat
     assert main(["review", str(ROOT / "rigs" / "hana" / "look.shot.json"), "-o",
                  str(tmp_path / "page"), "--scale", "0.1", "--quiet"]) == 0
     d = _data(tmp_path / "page")["dialogue"]
-    assert d["line"] == shot.settings.mouth.line == "ほら、あっちを見て！"
+    assert d["line"] == shot.settings.mouth.line == "ほら、あっちを見て！ねえーっ！"
     assert d["sounds"] == "".join(plan.mouth.line) and set(d["sounds"]) >= set("oai")
     assert d["vowels"] == list(plan.mouth.sounds) and len(d["vowels"]) == plan.n_frames
     syl = [(y.text, y.sound, y.first, y.last) for y in plan.mouth.syllables]
     assert [(y["text"], y["sound"], *y["frames"]) for y in d["syllables"]] == syl
-    assert "".join(t for t, *_ in syl) == "ほらあっちをみて" and len(syl) == 8
+    assert "".join(t for t, *_ in syl) == "ほらあっちをみてねえーっ" and len(syl) == 12
     # each syllable is said inside a stretch of speech the mouth found, in order
     speech = {f for a, b2 in d["speech"] for f in range(a, b2 + 1)}
     assert all(a in speech and b2 in speech and a <= b2 for _, _, a, b2 in syl)
@@ -661,6 +661,12 @@ def test_look_page_shows_the_lines_syllables_under_the_waveform(browser, tmp_pat
     assert [f for f, (_, on, *_) in enumerate(shown) if on] == \
         [f for *_, a, b2 in syl for f in range(a, b2 + 1)]
     assert [f for f, (_, _, end, _) in enumerate(shown) if end] == [b2 for *_, b2 in syl]
+    # the shout's shake (ブレ): its column, each shaken frame's offset
+    from sakuga_render.review.timesheet import shake_column
+    assert "shake" in heads
+    cells = b.evaluate("[...document.querySelectorAll('#xsheet tbody tr')].map(tr => "
+                       "tr.querySelector('td.shake').textContent)")
+    assert cells == shake_column(plan) and sum(1 for c in cells if c) >= 18
     assert b.console_errors() == []
     # the talk shot has no line: no vowels
     assert api.open_shot(TALK).plan.mouth.line == ()
