@@ -194,7 +194,7 @@ def test_the_review_page_names_each_shaken_frame_its_own_drawing(tmp_path):
     from sakuga_render.review.page import PoseMemo
 
     plan = open_shot(shouting_shot(tmp_path)).plan
-    keys = PoseMemo((64, 48))._keys(plan)
+    keys = PoseMemo((64, 48)).keys(plan)
     moved = [f for f in range(plan.n_frames) if plan.mouth.shake_at(f) != (0, 0)]
     same_values = [f for f in moved if plan.values_at(f) == plan.values_at(f - 1)
                    and plan.shapes_at(f) == plan.shapes_at(f - 1)]
