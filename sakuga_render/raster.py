@@ -90,7 +90,7 @@ def prepare_source(image: Image.Image, size: tuple[int, int] | None = None,
 def load_sources(rig: Rig, proxy_scale: float = 1.0) -> Sources:
     """Decode every drawing of every part of ``rig`` once and prepare it (`prepare_source`).
 
-    With ``proxy_scale < 1`` the images are first reduced by that factor.
+    With ``proxy_scale < 1`` (it is at most 1) the images are first reduced by that factor.
     """
     sources: Sources = {}
     cache: dict[str, Source] = {}
@@ -102,10 +102,8 @@ def load_sources(rig: Rig, proxy_scale: float = 1.0) -> Sources:
                 im = _decode(d.image)
                 if part.mask is not None:  # a layer mask moves with its part: baked in once
                     im = masked(im, _decode(part.mask))
-                w, h = im.size
-                size = None
-                if proxy_scale < 1.0:
-                    size = (max(1, round(w * proxy_scale)), max(1, round(h * proxy_scale)))
+                w, h = im.size  # at scale 1 the size is the image's: prepare_source keeps it
+                size = (max(1, round(w * proxy_scale)), max(1, round(h * proxy_scale)))
                 cache[key] = prepare_source(im, size)
             drawn.append(cache[key])
         sources[part.name] = tuple(drawn)

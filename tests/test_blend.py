@@ -271,3 +271,15 @@ def test_each_non_separable_mode_is_its_formula(mode):
     want = np.array([NON_SEPARABLE_FORMULAS[mode](list(p[0]), list(p[1])) for p in pairs])
     bad = np.flatnonzero(np.abs(got - want).max(axis=1) > 1e-9)
     assert bad.size == 0, [(pairs[i], got[i], want[i]) for i in bad[:3]]
+
+
+@pytest.mark.parametrize("mode", ["multiply", "screen", "overlay", "hue", "color_burn"])
+def test_a_backdrop_colour_above_its_alpha_mixes_as_full_colour(mode):
+    """Colour above alpha (not premultiplied data) is read as straight 1.0 by the mode: under an
+    opaque source a backdrop of colour 200 at alpha 100 gives what colour 100 at 100 gives."""
+    src = px((90, 160, 30))
+    over_full = np.array([[[100, 40, 0, 100]]], dtype=np.uint8)  # premultiplied as they are
+    over_more = np.array([[[200, 40, 0, 100]]], dtype=np.uint8)
+    blend_into(over_full, src, mode)
+    blend_into(over_more, src, mode)
+    assert over_full.tolist() == over_more.tolist()

@@ -311,3 +311,26 @@ def test_clip_to_drawn_keeps_the_union_of_the_bases_alphas():
             want[y, x] = [round(float(c) * (1.0 - clear)) for c in layer[y, x]]
     assert np.array_equal(got, want)
     assert (got[:, 5:] == 0).any() and (got[:3, :3] > 0).any()
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.5])
+def test_a_part_keeps_its_coverage_and_its_whole_fringe_on_every_side(tmp_path, scale):
+    """Bilinear on an opaque 10 x 6 box placed at (20.7, 10.7), scaled: the alpha it covers
+    sums to its area (each pixel rounded: within half a level per edge pixel), and its fringe
+    reaches half a texel past each edge, past the pixel the edge lies in when scaled up, on
+    every side; nothing beyond."""
+    doc = rig_doc(bones=[{"name": "root", "parent": None, "x": 20.7, "y": 10.7,
+                          "scale_x": scale, "scale_y": scale}],
+                  parts=[{"name": "box", "bone": "root", "image": "box.png", "pivot": [0, 0]}])
+    rig = open_rig(write_rig(tmp_path, doc, {"box.png": solid(10, 6)}))
+    alpha = render(rig, {})[..., 3].astype(np.int64)
+    w, h = 10 * scale, 6 * scale
+    fringe = 4 * (w + h + 4) * scale
+    assert abs(int(alpha.sum()) - w * h * 255) <= fringe
+    centres = np.arange(64) + 0.5
+    reach = scale / 2  # half a texel, in canvas pixels
+    for profile, lo, hi in ((alpha.max(axis=0), 20.7, 20.7 + w), (alpha.max(axis=1), 10.7, 10.7 + h)):
+        c = centres[:profile.size]
+        inside = (c > lo - reach + 0.1) & (c < hi + reach - 0.1)
+        outside = (c < lo - reach - 0.1) | (c > hi + reach + 0.1)
+        assert (profile[inside] > 0).all() and (profile[outside] == 0).all(), profile
