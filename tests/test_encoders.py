@@ -370,3 +370,34 @@ def test_a_chunk_that_does_not_get_smaller_is_stored_as_plain_lines(monkeypatch,
     else:  # per line A, B, G, R, each as the line's little-endian halves
         lines = plain.reshape(3, 5, 4, 2)[:, :, ::-1, :].transpose(0, 2, 1, 3)
         assert stored == lines.tobytes()
+
+
+@pytest.mark.parametrize("compression", ["zip", "zips", "none", "rle", "piz", "dwaa"])
+def test_the_exr_writer_writes_every_compression_it_offers(tmp_path, compression):
+    """`--exr-compression`'s every value through the renderer's writer: a file OpenEXR reads
+    with that compression, the frame number and rate in its header, and the PNG's pixels
+    linearised (exactly for the lossless ones); a held drawing's copy differs only in the
+    frame number."""
+    import OpenEXR
+
+    from sakuga_render.io.images import EXR_COMPRESSIONS
+    from sakuga_render.io.writers import WriterOptions, make_writers
+
+    assert compression in EXR_COMPRESSIONS
+    (writer,) = make_writers(("exr",), WriterOptions(1, compression, 25, "fpng"))
+    img = photo(40, 24, seed=4)
+    want = to_linear_premultiplied(img)
+    data = writer.encode(img, 7)
+    for frame, blob in ((7, data), (11, writer.retarget(data, 11))):
+        path = tmp_path / f"{compression}.{frame}.exr"
+        path.write_bytes(blob)
+        f = OpenEXR.File(str(path))
+        name = "NO_COMPRESSION" if compression == "none" else f"{compression.upper()}_COMPRESSION"
+        assert f.header()["compression"] == getattr(OpenEXR, name)
+        assert f.header()["sakuga:frame"] == frame and f.header()["FramesPerSecond"] == 25
+        got = f.channels()["RGBA"].pixels
+        if compression == "dwaa":  # lossy: close
+            assert np.abs(got.astype(np.float32) - want.astype(np.float32)).max() < 0.05
+        else:
+            assert np.array_equal(got.view(np.uint16), want.view(np.uint16))
+    assert len(writer.retarget(data, 11)) == len(data) and writer.retarget(data, 7) == data
