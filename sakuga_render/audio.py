@@ -270,7 +270,7 @@ def read_wav(path: str | Path) -> Wav:
         if guid[2:] != _GUID_TAIL:
             raise _fail(path, f"extensible sub-format {guid.hex()} is not PCM or float; "
                         + _CONVERT)
-        tag = int.from_bytes(guid[:2], "little")
+        (tag,) = struct.unpack_from("<H", guid)
         kind = f"extensible sub-format {tag}"
     if tag not in (1, 3):
         name = _FORMAT_NAMES.get(tag, "unknown")
@@ -707,8 +707,9 @@ def analyse_speech(wav: Wav, n_frames: int, offset: int = 1,
     grid = np.arange(lo, hi + 1)
     env = sustained(x, rate, grid)
     raw = frame_envelope(x, rate, np.arange(n))
-    # the floor from the frames whose window lies inside the recording
-    inside = _sample_at(2 * np.arange(n) - 1, rate) >= 0
+    # the floor from the frames whose window lies inside the recording (frame 0's starts half
+    # a frame before it)
+    inside = np.arange(n) >= 1
     inside &= _sample_at(2 * np.arange(n) + 1, rate) <= min(len(wav.samples), len(x))
     # a clip of less than FLOOR_MIN_FRAMES (usually all speech) cannot tell its noise from its
     # speech: its floor is 0 and the thresholds are fractions of the speech level

@@ -816,3 +816,58 @@ def test_find_speech_is_its_rule_on_envelopes_full_of_ties():
         assert got == want, (env, gap, min_frames, back)
         seen.add(len(want))
     assert seen >= {0, 1, 2, 3}
+
+
+def test_the_speech_level_gates_at_minus_60_dbfs_and_6_db_above_the_floor():
+    """Exactly at the gates (the dB figures converted by hand): a loudest frame of -60 dBFS
+    (RMS 0.001) is speech, a hair below it silence; voiced frames are those at least 6 dB
+    (x 1.99526) above the floor."""
+    from sakuga_render.audio import speech_level
+
+    assert speech_level(np.full(5, 0.001)) == 0.001
+    assert speech_level(np.full(5, 0.000999)) == 0.0
+    floor = 0.01  # 6 dB above: 0.0199526
+    assert speech_level(np.array([0.0199] * 20 + [0.0201]), floor) == pytest.approx(0.0201)
+    assert speech_level(np.full(8, 0.0199), floor) == 0.0  # nothing 6 dB above the floor
+    assert speech_level(np.array([0.01996] * 3), floor) == pytest.approx(0.01996)
+
+
+@pytest.mark.parametrize("seconds", [3.0, 23000 / 16000])  # frame 34's window ends at 23000
+def test_the_noise_floor_is_the_10th_percentile_of_the_frames_inside_the_clip(tmp_path, seconds):
+    """The floor: the 10th percentile of the RMS of the frames whose whole window (half a frame
+    either side) lies inside the clip (not frame 0, not a frame past its end), windows in exact
+    fractions here; a clip shorter than the shot is silence after its end."""
+    from fractions import Fraction
+    import math
+
+    rate, n = 16000, 48
+    rng = np.random.default_rng(int(seconds * 10))
+    x = rng.normal(0, 1, int(rate * seconds)) * np.repeat(rng.uniform(0.001, 0.02, 200),
+                                                          int(rate / 24))[:int(rate * seconds)]
+    x[int(0.5 * rate):int(0.8 * rate)] += 0.5 * np.sin(np.arange(int(0.3 * rate)) * 0.1)
+    wav = read_wav(write_wav(tmp_path / "n.wav", x, rate, "float64"))
+    a = audio.analyse_speech(wav, n)
+
+    def edge(half_frames):
+        return math.floor(Fraction(half_frames * rate, 48) + Fraction(1, 2))
+
+    rms = []
+    for i in range(n):
+        s0, s1 = edge(2 * i - 1), edge(2 * i + 1)
+        if s0 >= 0 and s1 <= wav.samples.size:
+            rms.append(math.sqrt(float(np.sum(wav.samples[s0:s1] ** 2)) / (s1 - s0)))
+    assert len(rms) == (n - 1 if seconds > 2 else 34)
+    assert a.level > 4 * a.floor > 0
+    assert a.floor == pytest.approx(float(np.percentile(rms, 10.0)), rel=1e-9)
+
+
+def test_an_extensible_format_chunk_longer_than_40_bytes_is_read(tmp_path):
+    """WAVE_FORMAT_EXTENSIBLE with bytes after its 40 (a larger cbSize) is still PCM."""
+    head = struct.pack("<HHIIHH", 0xFFFE, 1, 8000, 16000, 2, 16)
+    head += struct.pack("<HHI", 24, 16, 0x4) + struct.pack("<H", PCM) + GUID_TAIL + b"\0\0"
+    body = chunk(b"fmt ", head) + chunk(b"data", encode(np.array([0.5, -0.25, 0.0]), PCM, 16))
+    path = tmp_path / "x.wav"
+    path.write_bytes(b"RIFF" + struct.pack("<I", 4 + len(body)) + b"WAVE" + body)
+    wav = read_wav(path)
+    assert (wav.rate, wav.bits, wav.encoding) == (8000, 16, "pcm")
+    assert wav.samples.tolist() == [0.5, -0.25, 0.0]
