@@ -63,6 +63,7 @@ from ..io.images import encode_png
 from ..jsondoc import MAX_INTEGER
 from ..interfaces import HasBones
 from ..interfaces import RenderableRig as Rig
+from ..layers import exposures
 from ..plan import Plan
 from ..pose import Pose
 from .graphs import channel_groups
@@ -259,14 +260,26 @@ class _MemoFrames:
 def _timing(plan: Plan) -> dict[str, Any]:
     """A version's frames as the page reads them (all but its images)."""
     tm = plan.time_map
-    n = plan.n_frames
     return {
-        "drawing": [int(d) for d in tm.drawing],
-        "starts": [bool(s) for s in tm.starts],
-        "key": [bool(k) for k in tm.is_key],
-        "exposure": [plan.exposure(i) for i in range(n)],
+        "drawing": np.asarray(tm.drawing).astype(int).tolist(),
+        "starts": np.asarray(tm.starts, dtype=bool).tolist(),
+        "key": np.asarray(tm.is_key, dtype=bool).tolist(),
+        "exposure": exposures(tm).tolist(),  # `Plan.exposure` of every frame
         "body_time": [round(float(t), 4) for t in tm.tau],
     }
+
+
+@dataclass(frozen=True)
+class SmoothData:
+    """What `plan_data` shows of the smooth plan whatever the timing (a live session keeps it):
+    its frames (`_timing`) and each channel's values as the graphs give them."""
+
+    timing: dict[str, Any]
+    rows: dict[Any, list[float]]
+
+    @classmethod
+    def of(cls, smooth_plan: Plan) -> "SmoothData":
+        return cls(_timing(smooth_plan), {c.target: _round(c.values) for c in smooth_plan.channels})
 
 
 def _xsheet(plan: Plan) -> list[dict[str, Any]]:
@@ -288,14 +301,16 @@ def _round(values) -> list[float]:
     return [round(float(v), 4) for v in values]
 
 
-def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, Any]]:
-    """Graph rows per channel group.
+def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None,
+            smooth: SmoothData | None = None) -> list[dict[str, Any]]:
+    """Graph rows per channel group (``smooth``: `SmoothData.of` ``smooth_plan``, when kept).
 
     Eyes whose sakuga values agree on every frame (blinks in sync) share one
     row labelled ``eye_l_open = eye_r_open``; the originals of the other eyes
     are kept in ``smooth_more`` when they differ from the first's.
     """
     smooth_of = {c.target: c.values for c in smooth_plan.channels}
+    rounded = (smooth or SmoothData.of(smooth_plan)).rows
     groups = []
     for g in channel_groups(plan, rig if isinstance(rig, HasBones) else None):
         rows = []
@@ -305,7 +320,7 @@ def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, An
         if g.name == "eyes" and len(chans) > 1 and all(
                 np.array_equal(c.values, chans[0].values) for c in chans[1:]):
             first = smooth_of.get(chans[0].target, chans[0].values)
-            more = [_round(smooth_of[c.target]) for c in chans[1:]
+            more = [rounded[c.target] for c in chans[1:]
                     if c.target in smooth_of and not np.array_equal(smooth_of[c.target], first)]
             label = " = ".join(c.target.label for c in g.channels)
             chans = [chans[0]]
@@ -319,7 +334,7 @@ def _graphs(plan: Plan, smooth_plan: Plan, rig: Rig | None) -> list[dict[str, An
             if c.role == "mouth" and plan.mouth.sounds and row_audio is not None:
                 row_audio["vowels"] = list(plan.mouth.sounds)  # what the mouth says, per frame
             rows.append({"label": label or c.target.label, "role": c.role, "audio": row_audio,
-                         "smooth": _round(smooth_of.get(c.target, c.values)),
+                         "smooth": rounded[c.target] if c.target in rounded else _round(c.values),
                          "smooth_more": more if label else [],
                          "sakuga": _round(c.values),
                          "levels": list(c.levels) if c.levels is not None else None})
@@ -411,13 +426,16 @@ def notes_data(path: Path | None, notes: list) -> dict[str, Any]:
 
 
 def plan_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, size: tuple[int, int],
-              decision: dict[str, Any] | None = None) -> dict[str, Any]:
+              decision: dict[str, Any] | None = None, smooth: SmoothData | None = None
+              ) -> dict[str, Any]:
     """What the page shows of ``plan`` and ``smooth_plan``, all but the drawings (`page_data`
-    adds them): a pure function of the two plans, which a live session keeps per timing.
+    adds them): a pure function of the two plans, which a live session keeps per timing
+    (and ``smooth``, `SmoothData.of` ``smooth_plan``, for every timing).
 
     ``decision``: ``{"shot_file", "inputs", "values"}``, what the page needs to
     show the command that saves a choice into the shot (None: nothing to save into).
     """
+    smooth = smooth or SmoothData.of(smooth_plan)
     if smooth_plan.n_frames != plan.n_frames:
         raise OutputError(f"the smooth plan has {smooth_plan.n_frames} frames, the sakuga plan "
                           f"{plan.n_frames}; build both from the same shot")
@@ -425,8 +443,8 @@ def plan_data(name: str, rig: Rig, plan: Plan, smooth_plan: Plan, size: tuple[in
         "schema": PAGE_SCHEMA, "version": 1, "shot": name, "fps": FPS,
         "n_frames": plan.n_frames, "size": list(size),
         "labels": [seconds_frames(i) for i in range(plan.n_frames)],
-        "sakuga": _timing(plan), "smooth": _timing(smooth_plan),
-        "xsheet": _xsheet(plan), "graphs": _graphs(plan, smooth_plan, rig),
+        "sakuga": _timing(plan), "smooth": smooth.timing,
+        "xsheet": _xsheet(plan), "graphs": _graphs(plan, smooth_plan, rig, smooth),
         "settings": plan.settings.to_json(), "summary": plan.summary(),
         "decision": decision, "dialogue": _dialogue(plan), "pan": _pan(plan),
         "shake": _shake(plan),
@@ -652,6 +670,7 @@ class LiveSession:
 
             self.dialogue = read_wav(settings.mouth.audio)
         self.memo = PoseMemo(self.size)
+        self._smooth_data = SmoothData.of(self.smooth_plan)
         self._smooth = self.memo.frames(FrameRenderer(rig, self.smooth_plan, self.size,
                                                       sources=self.sources))
         # the page's own drawings (the shot's timing and the smooth frames) are in the memo
@@ -675,7 +694,8 @@ class LiveSession:
 
     def _timing(self, plan: Plan) -> "_Timing":
         renderer = FrameRenderer(self.rig, plan, self.size, sources=self.sources)
-        return _Timing(plan, plan_data(self.name, self.rig, plan, self.smooth_plan, self.size),
+        return _Timing(plan, plan_data(self.name, self.rig, plan, self.smooth_plan, self.size,
+                                       smooth=self._smooth_data),
                        renderer, self.memo.keys(plan))
 
     def _write_parts(self) -> dict[str, list[str]]:
