@@ -1006,7 +1006,13 @@ def review_screen(tree: Path, repeats: int) -> list[dict]:
             b.navigate(url)
             b.wait_for("document.body.dataset.ready === '1'")
             b.wait_for("!document.getElementById('live').hidden")
+            # the page loaded: its part images in (a tree before data-live-ready: a second)
+            if not b.evaluate("new Promise(r => { const t = performance.now(); const f = () => "
+                              "document.body.dataset.liveReady ? r(true) : performance.now() - t "
+                              "> 1000 ? r(false) : setTimeout(f, 20); f(); })", await_promise=True):
+                b.wait_for("document.body.dataset.ready === '1'")
             b.evaluate("sakugaReview.seek(40)")
+            time.sleep(0.5)  # a director looks at the page before the first change
             for _ in range(repeats):
                 for koma in REVIEW_KOMAS:
                     b.evaluate("(() => { const k = document.getElementById('live-koma'); "
@@ -1122,7 +1128,9 @@ def review_section(repeats: int, baseline: str) -> list[str]:
              "round plans each timing, later rounds meet timings tried before. *rest*: the "
              "server CPU of the `/api/poses` requests the page then makes for the drawings "
              "not posed yet (in the background, after the frame is on screen). **To screen**: "
-             "headless Chromium (software, 1800x1200) on the served page at frame 40; "
+             "headless Chromium (software, 1800x1200) on the served page at frame 40, once it "
+             "has loaded (its part images in: `data-live-ready`; a tree before it, 1 s) and "
+             "0.5 s after; "
              f"{now['changes']} changes per tree (koma {', '.join(REVIEW_KOMAS)}, {rounds} "
              "browser sessions, 0.5 s apart), from the bench typing the koma (before the input "
              "event is sent) to the animation frame after the re-timed frame is drawn, median "

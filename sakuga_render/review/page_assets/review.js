@@ -864,7 +864,9 @@
     S.live = session;
     background = `rgb(${session.background.slice(0, 3).join(",")})`;
     // the proxy part images the new drawings are composited from, loaded before the first change
-    for (const url of session.parts || []) loadUrl(url).promise.catch(() => {});
+    // (data-live-ready: all of them are in, decoded)
+    Promise.all((session.parts || []).map((url) => loadUrl(url).promise))
+      .then(() => { document.body.dataset.liveReady = "1"; }, () => {});
     fillControls(session);
     $("live").hidden = false;
     $("live-status").textContent = "";
