@@ -60,6 +60,9 @@
       ctx.globalCompositeOperation = blend;
       ctx.drawImage(urlImages.get(url).el, 0, 0);
     }
+    // the canvas records its drawing and rasterises it when first read: read a pixel now, so a
+    // drawing composited in the background is not rasterised in the middle of a later re-plan
+    if (k === 1) ctx.getImageData(0, 0, 1, 1);
     return c;
   }
 
@@ -98,12 +101,18 @@
     d.resolve();
     return true;
   }
-  let queue = [], pumping = false;
+  // held from a change until its frame is on screen: nothing competes with that frame
+  let queue = [], pumping = false, held = false;
+  function hold(on) {
+    held = on;
+    if (!on && queue.length && !pumping) { pumping = true; inBackground(pump); }
+  }
   function inBackground(task) {
     if (window.scheduler && scheduler.postTask) scheduler.postTask(task, { priority: "background" });
     else setTimeout(task, 0);
   }
   function pump() {
+    if (held) { pumping = false; return; }
     const t0 = performance.now();
     while (queue.length && performance.now() - t0 < 8) {
       const d = queue[0];
@@ -122,7 +131,7 @@
   }
   function enqueue(d) {
     queue.push(d);
-    if (!pumping) { pumping = true; inBackground(pump); }
+    if (!pumping && !held) { pumping = true; inBackground(pump); }
   }
   function fromLayers(d, layers, name) {
     d.layers = layers; d.layerName = name;
@@ -159,7 +168,7 @@
       return d;
     });
     pinned = new Set();
-    if (queue.length && !pumping) { pumping = true; inBackground(pump); }
+    if (queue.length && !pumping && !held) { pumping = true; inBackground(pump); }
     return Promise.all(drawables.map((d) => d.promise));
   }
   // ask the server for the drawings it has not posed, those nearest the current frame first
@@ -228,6 +237,12 @@
     const d = dr[idx];
     if (!d) return false;
     if (!compositeNow(d, S.drafting)) { pending(d); return false; }
+    // a panel that shows this drawing already is not drawn again (after a re-plan, the smooth
+    // panel and a frame whose drawing stayed): names are of the pixels (HASH.png)
+    const key = clipX === undefined && !S.onion && !S.burnIn && d.name.endsWith(".png")
+      ? `${which}|${d.name}|${d.draft ? "draft" : ""}` : "";
+    if (key && ctx.canvas.dataset.shows === key) return d.name;
+    ctx.canvas.dataset.shows = key;
     ctx.save();
     if (clipX !== undefined) { ctx.beginPath(); ctx.rect(clipX, 0, D.size[0] - clipX, D.size[1]); ctx.clip(); }
     ctx.drawImage(d.el, 0, 0, D.size[0], D.size[1]);
@@ -290,7 +305,9 @@
   function pending(d) { d.promise.then(redraw, () => {}); }
 
   function sizeCanvas(c) {
-    if (c.width !== D.size[0] || c.height !== D.size[1]) { c.width = D.size[0]; c.height = D.size[1]; }
+    if (c.width !== D.size[0] || c.height !== D.size[1]) {
+      c.width = D.size[0]; c.height = D.size[1]; c.dataset.shows = "";  // cleared
+    }
     return c.getContext("2d");
   }
 
@@ -333,6 +350,7 @@
     updateSheet();
     updateGraphs();
     if (S.afterDraw && complete) { const cb = S.afterDraw; S.afterDraw = null; cb(); }
+    else if (!complete) hold(false);  // its drawing waits for part images: let the queue run
   }
 
   // ---------------------------------------------------------------- transport
@@ -801,6 +819,7 @@
     const seq = ++liveSeq, t = S.changedAt || performance.now();
     $("live-status").textContent = "re-planning...";
     queue = [];  // what the timing shown until now still had to composite: this one first
+    hold(true);
     const body = liveValues();
     body.frame = S.frame;
     // the drawings the page has composited come as their names only (kept until the answer)
@@ -813,7 +832,7 @@
         inFlight = false;
         if (dirty) { replan(); return; }
         if (seq !== liveSeq) return;
-        if (!ok) { $("live-status").textContent = doc.error; return; }
+        if (!ok) { hold(false); $("live-status").textContent = doc.error; return; }
         const answered = Math.round(performance.now() - t);
         mark.parsed = performance.now() - t; mark.server = doc.live.ms;
         const rest = setData(doc, true);
@@ -823,6 +842,7 @@
         // (its callbacks run just before that frame is painted)
         S.afterDraw = () => { mark.drawn = performance.now() - t; requestAnimationFrame(() => {
           const now = performance.now();
+          hold(false);  // the frame is on screen: the rest may run
           mark.shown = now - t;
           document.body.dataset.shownAt = now;
           document.body.dataset.timing = JSON.stringify(mark);
@@ -852,7 +872,7 @@
         draw();
         S.drafting = false;
       })
-      .catch((err) => { inFlight = false; $("live-status").textContent = "server: " + err.message; });
+      .catch((err) => { inFlight = false; hold(false); $("live-status").textContent = "server: " + err.message; });
   }
   function fillControls(c) {
     const sel = $("live-spacing");
