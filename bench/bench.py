@@ -261,9 +261,10 @@ def render_cases(trees: dict[str, tuple[Path, list[str]]], repeats: int, cases) 
 
 # -- long shot ------------------------------------------------------------------------
 
-def write_long_shot(repeats: int) -> Path:
-    """The sample motion repeated ``repeats`` times (100 frames each) as one long shot."""
-    src = json.loads((ROOT / "rigs/hana/wave.motion.json").read_text())
+def write_long_shot(repeats: int, tree: Path = ROOT) -> Path:
+    """The sample motion repeated ``repeats`` times (100 frames each) as one long shot, on the
+    rig of ``tree`` (another commit's code reads its own rig)."""
+    src = json.loads((tree / "rigs/hana/wave.motion.json").read_text())
     channels = []
     for ch in src["channels"]:
         keys = []
@@ -273,14 +274,14 @@ def write_long_shot(repeats: int) -> Path:
                     continue
                 keys.append({**k, "frame": k["frame"] + 100 * r})
         channels.append({**ch, "keys": keys})
-    folder = OUT / "long"
+    folder = OUT / ("long" if tree == ROOT else f"long-{tree.name}")
     folder.mkdir(parents=True, exist_ok=True)
     motion = folder / f"long{repeats}.motion.json"
     motion.write_text(json.dumps({**src, "name": f"long{repeats}",
                                   "duration_frames": 100 * repeats + 1, "channels": channels}))
     shot = folder / f"long{repeats}.shot.json"
     shot.write_text(json.dumps({"schema": "sakuga_render.shot", "version": 1,
-                                "name": f"long{repeats}", "rig": str(ROOT / "rigs/hana/rig.json"),
+                                "name": f"long{repeats}", "rig": str(tree / "rigs/hana/rig.json"),
                                 "motion": motion.name,
                                 "sakuga": {"koma": 3, "spacing": "both", "seed": 7}}))
     return shot
@@ -1062,7 +1063,7 @@ def review_section(repeats: int, baseline: str) -> list[str]:
     replan: dict[str, list] = {}
     screen: dict[str, list[dict]] = {name: [] for name, _ in trees}
     page: dict[str, list[dict]] = {name: [] for name, _ in trees}
-    long_shot = write_long_shot(10)
+    long_shots = {name: write_long_shot(10, tree) for name, tree in trees}
     for name, tree in trees:
         compile_bytecode(tree)
         replan[name] = json.loads(subprocess.run(
@@ -1076,8 +1077,12 @@ def review_section(repeats: int, baseline: str) -> list[str]:
             loads.append(os.getloadavg()[0])
             if r < repeats:
                 out = OUT / f"review-long-{r}"
-                page[name].append(run_py(RUNNER, ["review", str(long_shot), "-o", str(out),
-                                                  "--quiet"], tree))
+                got = run_py(RUNNER, ["review", str(long_shots[name]), "-o", str(out),
+                                      "--quiet"], tree)
+                if got["code"] != 0:
+                    raise SystemExit(f"bench: the long page failed in {tree} (exit "
+                                     f"{got['code']}); run review on {long_shots[name]} there")
+                page[name].append(got)
                 shutil.rmtree(out, ignore_errors=True)
                 loads.append(os.getloadavg()[0])
     if base is not None:
