@@ -21,6 +21,7 @@ SLOW_TESTS = {
     "test_a_spine_mouth_slot_with_vowel_attachments_is_a_vowel_mouth",
     "test_the_plan_sheet_and_page_show_the_shake",
     "test_a_psd_or_ora_mouth_group_with_the_five_vowels_imports_as_a_vowel_mouth",
+    "test_the_exr_writer_writes_the_same_bytes_in_every_process",
     "test_a_body_that_never_arrives_times_out", "test_a_camera_grows_no_face_region",
     "test_a_character_imports_to_a_talking_shot_that_moves_mouth_and_eyes",
     "test_a_damaged_byte_is_an_error_or_a_skeleton_never_a_crash",

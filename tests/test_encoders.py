@@ -209,7 +209,7 @@ def test_own_exr_writer_compresses_a_flat_frame_and_stores_noise_plain(tmp_path)
 
     flat = np.full((64, 64, 4), 255, dtype=np.uint8)
     small = exr.encode_srgb8(flat, "zip", {})
-    assert len(small) < 64 * 64 * 8 / 50  # four chunks of one colour deflate to almost nothing
+    assert len(small) < 64 * 64 * 8 / 20  # four chunks of one colour deflate to little (1.2 KB)
     # random finite halves do not shrink: every chunk stored as plain lines
     bits = np.random.default_rng(9).integers(0, 1 << 16, size=(64, 64, 4), dtype=np.uint16)
     bits[(bits & 0x7C00) == 0x7C00] &= 0xBFFF  # no infinity, no NaN
@@ -401,3 +401,28 @@ def test_the_exr_writer_writes_every_compression_it_offers(tmp_path, compression
         else:
             assert np.array_equal(got.view(np.uint16), want.view(np.uint16))
     assert len(writer.retarget(data, 11)) == len(data) and writer.retarget(data, 7) == data
+
+
+def test_the_exr_writer_writes_the_same_bytes_in_every_process(tmp_path, sample_shot):
+    """The same frames give the same EXR bytes in any process (a render's workers, a resumed
+    render): 16 fresh processes encode three full-size frames of the sample. ISA-L's levels 1
+    and 2 failed this in about one process of ten (other matches, the same pixels)."""
+    import hashlib
+    import subprocess
+    import sys
+
+    from sakuga_render.io import exr
+    from sakuga_render.render import render_frame
+
+    shot = sample_shot("wave")
+    frames = np.stack([render_frame(shot.rig, shot.plan, f) for f in (0, 22, 40)])
+    np.save(tmp_path / "frames.npy", frames)
+    here = hashlib.sha256(b"".join(exr.encode_srgb8(f, "zip", {}) for f in frames)).hexdigest()
+    code = ("import hashlib, sys, numpy as np; from sakuga_render.io import exr; "
+            "f = np.load(sys.argv[1]); print(hashlib.sha256(b''.join("
+            "exr.encode_srgb8(x, 'zip', {}) for x in f)).hexdigest())")
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "frames.npy")],
+                              stdout=subprocess.PIPE, text=True) for _ in range(16)]
+    digests = [p.communicate()[0].strip() for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    assert set(digests) == {here}

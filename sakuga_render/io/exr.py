@@ -47,8 +47,10 @@ __all__ = ["LINES_PER_CHUNK", "ZIP_LEVEL", "encode_planes", "encode_half", "enco
 
 #: Lines per chunk of the compressions written here (the others go through OpenEXR's bindings).
 LINES_PER_CHUNK = {"zip": 16, "zips": 1, "none": 1}
-#: ISA-L deflate level (0-3): 1 is as fast as 0 for a frame of the sample and ~20 % smaller.
-ZIP_LEVEL = 1
+#: ISA-L deflate level (0-3). 0, as fast as 1 and 2 but ~20 % larger: levels 1 and 2 are not
+#: deterministic (in about one process of ten their match finder picks other matches for a
+#: frame of the sample: the same pixels, other bytes), and 3 is six times slower.
+ZIP_LEVEL = 0
 #: OpenEXR's ``compression`` attribute values of the compressions this writer writes.
 COMPRESSION_ID = {"none": 0, "zips": 2, "zip": 3}
 #: The channels in the order the file stores them (by name).
