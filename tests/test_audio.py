@@ -786,17 +786,16 @@ def _speech_reference(env, on, off, gap, min_frames, back):
             i = e + 1
         else:
             i += 1
-    runs, k = [], 0
-    while k < n:
-        if held[k]:
-            s = k
-            while k + 1 < n and held[k + 1]:
-                k += 1
-            if runs and s - runs[-1][1] - 1 <= gap:
-                runs[-1] = (runs[-1][0], k)
-            else:
-                runs.append((s, k))
-        k += 1
+    import itertools
+
+    runs, at = [], 0
+    for on_, group in itertools.groupby(held):
+        length = len(list(group))
+        if on_ and runs and at - runs[-1][1] - 1 <= gap:
+            runs[-1] = (runs[-1][0], at + length - 1)
+        elif on_:
+            runs.append((at, at + length - 1))
+        at += length
     return [(s, e) for s, e in runs if e - s + 1 >= min_frames]
 
 
