@@ -105,3 +105,18 @@ def test_a_sample_motion_baked_on_3s_plans_the_keys_of_the_smooth_one():
     keys = plan.time_map.keys
     assert len(keys) == len(smooth) >= 6, (keys, smooth)
     assert all(abs(a - b) <= 3 for a, b in zip(keys, smooth)), (keys, smooth)
+
+
+def test_a_hold_one_frame_longer_than_the_drawings_is_a_rest():
+    # drawings of 3 frames and one of 4: the 4-frame hold keeps both its ends
+    x = np.array([0.0] * 3 + [1.0] * 3 + [2.0] * 4 + [3.0] * 3 + [4.0] * 3)
+    expected = [0, 1 / 3, 2 / 3, 1, 4 / 3, 5 / 3, 2, 2, 2, 2, 3, 10 / 3, 11 / 3, 4, 4, 4]
+    assert np.allclose(unstep(x, 4.0), expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e6])
+def test_unstep_does_not_depend_on_the_channel_units(scale):
+    x = on(SINE, 3)
+    assert np.allclose(unstep(x * scale, 2.0 * scale), unstep(x, 2.0) * scale, rtol=1e-12,
+                       atol=0)
+    assert not np.array_equal(unstep(x * scale, 2.0 * scale), x * scale)  # it was unstepped
