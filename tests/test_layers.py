@@ -485,3 +485,12 @@ def test_view_matrix_is_its_formula_on_odd_and_even_canvases(canvas):
     # picture the other way, so the point right of the centre goes up
     assert np.allclose(view_matrix((0, 0, 1, 90), (5, 3)) @ (3.5, 1.5, 1), (2.5, 0.5, 1))
     assert np.allclose(view_matrix((0, 0, 2, 0), (5, 3)) @ (0, 0, 1), (-2.5, -1.5, 1))
+
+
+def test_a_selector_naming_nothing_lists_the_body_channels_there_are():
+    from sakuga_render.layers import assign_layers
+    a, m = Target("bone", "arm", "x"), Target("parameter", "mouth_open")
+    with pytest.raises(SakugaError, match=r"names no channel of the motion \(channels: arm.x\)"):
+        assign_layers([a, m], {a: "body", m: "mouth"}, [_layer("l", ("bone", "leg"))])
+    with pytest.raises(SakugaError, match=r"names no channel of the motion \(channels: none\)"):
+        assign_layers([m], {m: "mouth"}, [_layer("l", ("bone", "leg"))])

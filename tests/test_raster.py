@@ -334,3 +334,12 @@ def test_a_part_keeps_its_coverage_and_its_whole_fringe_on_every_side(tmp_path, 
         inside = (c > lo - reach + 0.1) & (c < hi + reach - 0.1)
         outside = (c < lo - reach - 0.1) | (c > hi + reach + 0.1)
         assert (profile[inside] > 0).all() and (profile[outside] == 0).all(), profile
+
+
+def test_tint_lut_without_a_tint_scales_by_the_opacity_alone():
+    """A clipping group's opacity (no tint given): every channel by the opacity, none at 1."""
+    from sakuga_render.raster import tint_lut
+
+    assert tint_lut(1.0) is None
+    assert np.array_equal(tint_lut(0.4), tint_lut(0.4, (1.0, 1.0, 1.0)))
+    assert tint_lut(0.4)[0, 200].tolist() == [80, 80, 80, 80]
