@@ -775,3 +775,70 @@ def test_body_drawings_outside_the_shot_are_no_drawings_for_the_mouth():
     starts = [0, 1, 3, 4, 5, 6, 7, 8, 10, 11, 12, 13, 15, 16, 18, 20, 21, 23]
     holds = mouth_holds(23, [(19, 21)], 4, body_starts=starts)
     assert [(h.first, h.last, h.kind) for h in holds] == [(18, 21, "speech"), (22, 22, "closed")]
+
+
+def test_an_eye_that_winks_open_inside_the_others_blink_keeps_its_own_blinks():
+    """`_shared_blinks`: eye 0 closes once (9-19), eye 1 twice inside it (9-12, 14-17): each eye
+    keeps its own blinks, in frame order (on the same closing frame the shorter first)."""
+    from sakuga_render.face.eyes import _shared_blinks
+
+    one = Blink.from_runs(9, 10, 16, 18, 30)
+    first, second = Blink.from_runs(9, 10, 11, 13, 30), Blink.from_runs(14, 15, 16, 18, 30)
+    assert _shared_blinks([[one], [first, second]], 30) == [(first, 1), (one, 0), (second, 1)]
+    both = Blink.from_runs(9, 10, 11, 13, 30)
+    assert _shared_blinks([[first], [both]], 30) == [(merge_blinks([[first], [both]], 30)[0],
+                                                      None)]
+
+
+def test_merged_blinks_close_with_the_first_eye_to_close():
+    """The blink that starts closing first (8) closes later (12) than the other (11 from 9)."""
+    a, b = Blink.from_runs(8, 12, 13, 16, 40), Blink.from_runs(9, 11, 12, 15, 40)
+    merged, = merge_blinks([[a], [b]], 40)
+    assert (merged.closing_start, merged.c_start, merged.c_end, merged.open_frame) == (8, 11, 13, 16)
+
+
+def test_eye_track_refuses_a_window_past_the_shot():
+    b = Blink(7, 8, 8, 10, 2, 2, 1, 8, 9, 9, 10)  # ends on frame 10 of a 10-frame shot
+    with pytest.raises(SettingsError, match="outside the shot"):
+        eye_track(10, [b])
+
+
+def test_the_mid_drawing_is_between_the_closed_level_and_the_open_one():
+    """With the closed level at 0.2 and the eye open at 1.0, mid (r_mid 0.5) is 0.6."""
+    smooth = np.array([1, 1, 0.5, 0.2, 0.2, 0.5, 1, 1, 1, 1])
+    b = Blink.from_runs(2, 3, 4, 6, 10)
+    values, shapes = repaint_eye(smooth, smooth, np.arange(10, dtype=float), [b], 0.2, 1.0)
+    assert "".join(s.value[0] if s else "." for s in shapes) == ".ooccmo..."
+    assert values[1:7].tolist() == pytest.approx([1.0, 1.0, 0.2, 0.2, 0.6, 1.0])
+
+
+def _blinking_eye(n=21):
+    params = [Parameter("EyeL", 0.0, 1.0, 1.0, Role.EYE_OPEN)]
+    keys = (Key(0, 1.0), Key(8, 1.0), Key(10, 0.0), Key(12, 0.0), Key(14, 1.0), Key(n - 1, 1.0))
+    return params, Motion("m", Path("m"), n, (Channel(Target("parameter", "EyeL"), keys),))
+
+
+def test_a_smooth_shot_finds_no_blinks():
+    from sakuga_render.face.eyes import found_blinks
+
+    params, motion = _blinking_eye()
+    assert [(b.c_start, b.c_end) for b in found_blinks(params, motion, SakugaSettings())] == \
+        [(10, 12)]
+    assert found_blinks(params, motion, SakugaSettings(smooth=True)) == []
+
+
+def test_an_added_blink_inside_a_found_one_is_the_found_one():
+    """A dart's blink overlapping the motion's own is not a second blink; one apart is."""
+    from sakuga_render.face.eyes import plan_eyes
+    from sakuga_render.timing import identity_time_map
+
+    params, motion = _blinking_eye()
+    tm = identity_time_map(21)
+    inside = Blink.from_runs(9, 10, 11, 13, 21)
+    apart = Blink.from_runs(16, 17, 18, 20, 21)
+    _, eyes = plan_eyes(params, motion, SakugaSettings(), tm, added=[(inside, "dart")])
+    assert [(b.c_start, b.c_end) for b in eyes.blinks] == [(10, 12)]
+    assert eyes.reasons == ("motion",)
+    _, eyes = plan_eyes(params, motion, SakugaSettings(), tm, added=[(apart, "turn")])
+    assert [(b.c_start, b.c_end) for b in eyes.blinks] == [(10, 12), (17, 18)]
+    assert eyes.reasons == ("motion", "turn")

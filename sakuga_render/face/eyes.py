@@ -703,7 +703,7 @@ def _eye_channel(motion: MotionSource, target: Target, tm: TimeMap, blinks: list
     """An eye channel: three drawings around each blink, the body time map elsewhere
     (:func:`repaint_eye`); ``smooth`` is its curve (an unanimated eye's default)."""
     ch = motion.channel(target)
-    at_body = ch.evaluate(tm.tau) if ch is not None else np.full(n, float(smooth[0]))
+    at_body = ch.evaluate(tm.tau) if ch is not None else smooth  # unanimated: its default
     values, shapes = repaint_eye(smooth, at_body, tm.tau, blinks, lv[0], lv[2], r_mid,
                                  tm.drawing)
     return ChannelPlan(target, "eye", values, tuple(shapes), lv)
