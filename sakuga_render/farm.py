@@ -474,7 +474,11 @@ def farm_client(scheduler: str | None = None, workers: int | None = None,
         raise FarmError("farm needs Dask, an optional part of sakuga_render: pip install "
                         "'sakuga_render[farm]' (or make install in a checkout)") from None
 
-    for name in ("distributed", "tornado", "bokeh"):
+    quiet = ("distributed", "tornado", "bokeh")
+    # Dask's logging config gives some children levels of their own (distributed.client:
+    # warning, which prints "Couldn't gather ... rescheduling" when a worker dies): all of them
+    for name in [*quiet, *(n for n in logging.root.manager.loggerDict if n.startswith(
+            tuple(f"{q}." for q in quiet)))]:
         logging.getLogger(name).setLevel(logging.CRITICAL)
     if scheduler:
         client = _connect(Client, scheduler, SCHEDULER_TIMEOUT if timeout is None else timeout)

@@ -386,3 +386,25 @@ def test_farm_worker_count_is_bounded(tmp_path, capsys, jobs):
     assert capsys.readouterr().err == (f"sakuga-render: error: --jobs {jobs}: expected 1 to "
                                        f"{MAX_JOBS} worker processes\n")
     assert not (tmp_path / "out").exists()
+
+
+def test_the_farm_silences_every_dask_logger_it_imports():
+    """Dask's own logging config gives distributed.client a level of its own (warning), so
+    quieting 'distributed' alone still printed "Couldn't gather 1 keys, rescheduling" when a
+    worker died mid-task: after farm_client, no Dask logger prints below CRITICAL."""
+    import logging
+
+    import distributed  # noqa: F401  (its import sets the config's levels)
+
+    from sakuga_render.errors import SakugaError
+    from sakuga_render.farm import farm_client
+
+    logging.getLogger("distributed.client").setLevel(logging.WARNING)  # as Dask's config has it
+    with pytest.raises(SakugaError):
+        with farm_client(scheduler="tcp://127.0.0.1:1", timeout=0.1):
+            pass
+    names = [n for n in logging.root.manager.loggerDict
+             if n.split(".")[0] in ("distributed", "tornado", "bokeh")]
+    assert "distributed.client" in names
+    loud = [n for n in names if logging.getLogger(n).getEffectiveLevel() < logging.CRITICAL]
+    assert not loud, loud
