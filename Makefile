@@ -62,7 +62,8 @@ preview: $(STAMP)
 	@echo "                             body on 3s, hair and ribbon on 2s (pan.plan.json, pan/pan.xdts)"
 	@echo "  look/look.####.png, look.preview.mp4   face acting: she looks off (a dart), looks back"
 	@echo "                             with a blink on the head turn, raises her brows and says"
-	@echo "                             \"ほら、あっちを見て！\" (the mouth on its vowels; look.plan.json,"
+	@echo "                             \"ほら、あっちを見て！ねえーっ！\" (the mouth on its vowel drawings,"
+	@echo "                             the shout held open and shaking on 1s; look.plan.json,"
 	@echo "                             look.sheet-face.png, graphs/look_*.png, look/look.xdts)"
 
 test: $(STAMP)
