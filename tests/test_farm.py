@@ -264,7 +264,7 @@ def test_worker_killed_mid_task_loses_nothing(tmp_path, reference):
                     watch.scheduler_info(n_workers=-1)["workers"].items()}
             out = tmp_path / "farm"
             cmd = [sys.executable, "-m", "sakuga_render.cli", "farm", str(WAVE), str(TALK),
-                   "--out", str(out), "--frames", "0-40", "--chunk", "5", "--scheduler", address,
+                   "--out", str(out), "--frames", "0-40", "--chunk", "20", "--scheduler", address,
                    *SCALE]
             job = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True)
