@@ -213,10 +213,10 @@ def write_timesheet(shot: OpenShot, path: str | Path, fmt: str | None = None, *,
         check_level_folders(path, names)
         tracks = write_levels(rig, shot.plan, path).tracks
     # the dialogue field's speaker: the character (the rig's name)
-    speaker = getattr(shot.opened.rig, "name", None) or None
+    speaker = getattr(shot.opened.rig, "name", None)
     written = write(shot.plan, path, fmt, cut=cut, scene=scene, tracks=tracks,
                     mark_keys=mark_keys, notes=notes,
-                    speaker=speaker if isinstance(speaker, str) else None)
+                    speaker=speaker if isinstance(speaker, str) and speaker else None)
     remove_levels(stale)
     return written
 

@@ -93,8 +93,7 @@ class Plan:
         same = np.ones(self.n_frames, dtype=bool)
         same[:1] = False
         if self.mouth.shake:  # the shout's shake moves the character on every shaken frame
-            shake = np.asarray(self.mouth.shake)
-            same[1:] &= (shake[1:] == shake[:-1]).all(axis=1)
+            same[1:] &= ~self.mouth.shake_changes()
         for c in self.channels:
             bits = np.ascontiguousarray(c.values, dtype=np.float64).view(np.int64)
             same[1:] &= bits[1:] == bits[:-1]
@@ -170,8 +169,7 @@ class Plan:
         new = np.zeros(self.n_frames, dtype=bool)
         new[0] = True
         if self.mouth.shake:
-            shake = np.asarray(self.mouth.shake)
-            new[1:] |= (shake[1:] != shake[:-1]).any(axis=1)
+            new[1:] |= self.mouth.shake_changes()
         for c in self.channels:
             new[1:] |= np.asarray(c.values[1:]) != np.asarray(c.values[:-1])
             if c.role == "mouth":

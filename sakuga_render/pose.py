@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .motion import Target
-from .rig import PartData, Rig
+from .rig import Rig
 from .shapes import Drawn
 from .transform import AFFINE_FIELDS, Affine, translate
 
@@ -86,11 +86,6 @@ def bone_world_matrices(rig: Rig, values: Mapping[Target, float]) -> dict[str, n
     return world
 
 
-def shape_drawing(part: PartData, shape: Drawn) -> int:
-    """The drawing of a switched part that shows ``shape`` (`PartData.shape_drawing`)."""
-    return part.shape_drawing(shape)
-
-
 def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | None = None,
                   shapes: Mapping[str, Drawn] | None = None) -> Pose:
     """Pose every part: ``matrix = root @ bone.world @ T(offset) @ D(value) @ T(-pivot)``.
@@ -98,7 +93,7 @@ def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | N
     ``values`` maps channel targets to this frame's values (missing: setup);
     ``root`` is an optional canvas matrix (e.g. a proxy scale); ``shapes``
     (parameter name -> `Shape` or `Vowel`, from `Plan.shapes_at`) picks the drawing of
-    a part switched by a repainted parameter (`shape_drawing`); other
+    a part switched by a repainted parameter (`PartData.shape_drawing`); other
     switched parts show the drawing whose ``at`` is nearest the value.
     """
     world = bone_world_matrices(rig, values)
@@ -112,7 +107,7 @@ def evaluate_pose(rig: Rig, values: Mapping[Target, float], root: np.ndarray | N
         drawing = 0
         if part.switch_parameter is not None:
             shape = shapes.get(part.switch_parameter) if shapes else None
-            drawing = (shape_drawing(part, shape) if shape is not None
+            drawing = (part.shape_drawing(shape) if shape is not None
                        else part.drawing_index(params[part.switch_parameter]))
         m = world[part.bone] @ translate(*part.offset)
         if part.deform_parameter:

@@ -137,7 +137,8 @@ def check_options(opts: RenderOptions) -> None:
     """Validate render options (raise `OutputError` naming the flag)."""
     if not 0.0 < opts.proxy_scale <= 1.0:
         raise OutputError(f"--scale {opts.proxy_scale:g}: expected a factor in (0, 1]")
-    options = WriterOptions(opts.png_level, opts.exr_compression, FPS, opts.png_encoder)  # no rate checked
+    # the frame rate is no flag (no writer checks it): the project's own
+    options = WriterOptions(opts.png_level, opts.exr_compression, FPS, opts.png_encoder)
     for writer in WRITERS.values():  # every output flag is checked, whichever formats are asked
         writer.configure(options)
     make_writers(opts.formats, options)

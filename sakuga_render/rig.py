@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import (CycleError, DuplicateNameError, ImageError, ReferenceError_, SchemaError,
@@ -514,8 +514,7 @@ def load_rig(path: str | Path) -> Rig:
         own = {d.vowel for _, _, p in parts if p.switch_parameter == pname for d in p.drawings}
         vowels = tuple(v for v in VOWELS if v in own)
         if vowels:
-            params[pname] = Parameter(pname, params[pname].min, params[pname].max,
-                                      params[pname].default, params[pname].role, vowels)
+            params[pname] = replace(params[pname], vowels=vowels)
     for pname, n in _unique(param_nodes, "parameter").items():
         role = params[pname].role
         if role in (Role.GAZE, Role.BROW) and not any(

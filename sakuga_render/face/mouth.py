@@ -1035,6 +1035,12 @@ class MouthPlan:
         """The character's offset at ``frame`` (``(0, 0)`` where it does not shake)."""
         return self.shake[frame] if self.shake else (0, 0)
 
+    def shake_changes(self) -> np.ndarray:
+        """Per frame after the first, whether the character's offset differs from the frame
+        before (no frames when nothing shakes)."""
+        shake = np.asarray(self.shake, dtype=np.int64).reshape(-1, 2)
+        return (shake[1:] != shake[:-1]).any(axis=1)
+
 
 def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: SakugaSettings,
                tm: TimeMap, *, dialogue: Wav | None = None, settings_file: str | None = None

@@ -24,8 +24,8 @@ __all__ = ["FrameWriter", "WriterOptions", "PngWriter", "ExrWriter", "WRITERS", 
 
 @dataclass(frozen=True)
 class WriterOptions:
-    """The output flags writers read (each writer takes what concerns it; their defaults are
-    the command line's)."""
+    """The output flags writers read (each writer takes what concerns it). No defaults: the
+    caller passes every field (the command line's values)."""
 
     png_level: int
     exr_compression: str

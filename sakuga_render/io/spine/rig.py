@@ -1055,6 +1055,8 @@ def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[
                     channels.append(channel)
                     replaced.add(channel.sequence.target)
                 continue
+            vowels = (vowel_attachments(candidates) if spec.role is Role.MOUTH_OPEN
+                      else ())
             if spec.attachments is not None:
                 names = tuple(spec.attachments)
                 if len(names) != 3:
@@ -1071,15 +1073,12 @@ def _bind_roles(skel: SkeletonData, anim: AnimationData | None, roles: Sequence[
                     names = _infer_attachments(spec.role, spec.slot, candidates, spec.origin)
                 except SettingsError:
                     # a slot of vowel mouths only: its three shapes are vowels
-                    only = dict(vowel_attachments(candidates)) if spec.role is Role.MOUTH_OPEN \
-                        else {}
-                    if not only:
+                    if not vowels:
                         raise
+                    only = dict(vowels)
                     closed, mid, opened = (next(only[v] for v in vs if v in only)
                                            for vs in _VOWEL_STAND_INS)
                     names = (closed, mid, opened)
-            vowels = (vowel_attachments(candidates) if spec.role is Role.MOUTH_OPEN
-                      else ())
             bindings.append(RoleBinding(spec.slot, spec.role, slot=si, attachments=names,
                                         vowels=vowels))
             target = Target("part", spec.slot, "attachment")
