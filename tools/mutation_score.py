@@ -30,6 +30,7 @@ so that it can be told which, and docs/development.md records the last measured 
 from __future__ import annotations
 
 import argparse
+import ast
 import io
 import os
 import random
@@ -90,6 +91,34 @@ PLAUSIBLE = (
           for b in ("Add", "Sub", "Mul", "Div", "FloorDiv", "Mod") if a != b)
 
 
+def _function_rows(copy: Path, modules: tuple[str, ...], names: tuple[str, ...]
+                   ) -> dict[str, set[int]]:
+    """The source rows of the named functions (or methods) in each module: ``--function``."""
+    rows: dict[str, set[int]] = {}
+    found = set()
+    for module in modules:
+        tree = ast.parse((copy / module).read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name in names:
+                found.add(node.name)
+                end = node.end_lineno or node.lineno
+                rows.setdefault(module, set()).update(range(node.lineno, end + 1))
+    missing = sorted(set(names) - found)
+    if missing:
+        raise SystemExit(f"--function: no function {', '.join(missing)} in {', '.join(modules)}")
+    return rows
+
+
+def _is_keyword_marker(copy: Path, module: str, row: int, col: int) -> bool:
+    """A bare ``*`` in a parameter list (keyword-only marker) that cosmic-ray takes for ``*``.
+
+    Turning it into ``/`` is no operator change anyone makes by mistake, so it is not planted.
+    """
+    lines = (copy / module).read_text(encoding="utf-8").splitlines()
+    rest = lines[row - 1][col + 1:].lstrip() if row <= len(lines) else ""
+    return lines[row - 1][col:col + 1] == "*" and rest.startswith(",")
+
+
 def _copy_head(dest: Path) -> str:
     """The tracked files of HEAD into ``dest``; returns the commit."""
     commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
@@ -144,9 +173,10 @@ def _cosmic_ray(*args: str, cwd: Path, env: dict[str, str]) -> None:
                    stdout=subprocess.DEVNULL)
 
 
-def run_area(name: str, copy: Path, sample: int, seed: int, confirm: str, timeout: float
-             ) -> list[tuple[str, str, str]]:
-    """Sample ``sample`` plausible mutants of one area, run them; (outcome, operator, diff) each."""
+def run_area(name: str, copy: Path, sample: int | None, seed: int, confirm: str, timeout: float,
+             functions: tuple[str, ...] = ()) -> list[tuple[str, str, str]]:
+    """Sample ``sample`` plausible mutants of one area (every one when None), optionally only
+    those inside ``functions``, run them; (outcome, operator, diff) each."""
     area = AREAS[name]
     env = {**os.environ, "PYTHONPATH": str(copy)}
     config = copy / f"cosmic-ray-{name}.toml"
@@ -156,12 +186,17 @@ def run_area(name: str, copy: Path, sample: int, seed: int, confirm: str, timeou
     config.write_text(_config(name, area, copy, confirm, timeout), encoding="utf-8")
     _cosmic_ray("init", str(config), str(db), cwd=copy, env=env)
     with sqlite3.connect(db) as con:
-        specs = con.execute("SELECT job_id, operator_name, module_path, start_pos_row "
-                            "FROM mutation_specs ORDER BY module_path, start_pos_row, "
-                            "start_pos_col, operator_name, occurrence").fetchall()
-        plausible = [s for s in specs if s[1].startswith(PLAUSIBLE)]
-        chosen = {s[0] for s in random.Random(f"{seed}:{name}").sample(
-            plausible, min(sample, len(plausible)))}
+        specs = con.execute("SELECT job_id, operator_name, module_path, start_pos_row, "
+                            "start_pos_col FROM mutation_specs ORDER BY module_path, "
+                            "start_pos_row, start_pos_col, operator_name, occurrence").fetchall()
+        plausible = [s for s in specs if s[1].startswith(PLAUSIBLE)
+                     and not (s[1].startswith("core/ReplaceBinaryOperator_Mul_")
+                              and _is_keyword_marker(copy, s[2], s[3], s[4]))]
+        if functions:
+            rows = _function_rows(copy, area.modules, functions)
+            plausible = [s for s in plausible if s[3] in rows.get(s[2], set())]
+        count = len(plausible) if sample is None else min(sample, len(plausible))
+        chosen = {s[0] for s in random.Random(f"{seed}:{name}").sample(plausible, count)}
         con.executemany("INSERT INTO work_results (worker_outcome, output, test_outcome, diff, "
                         "job_id) VALUES ('skipped', 'not sampled', NULL, NULL, ?)",
                         [(s[0],) for s in specs if s[0] not in chosen])
@@ -180,6 +215,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--area", action="append", choices=sorted(AREAS),
                         help="an area to run (repeatable; default: every area)")
     parser.add_argument("--sample", type=int, default=30, help="mutants an area (default 30)")
+    parser.add_argument("--all", action="store_true",
+                        help="run every plausible mutant of the selection, not a sample")
+    parser.add_argument("--function", action="append", default=[],
+                        help="only the mutants inside this function or method of the area's "
+                             "modules (repeatable): to check a reference test exhaustively")
     parser.add_argument("--seed", type=int, default=1, help="chooses the sample (default 1)")
     parser.add_argument("--confirm", choices=sorted(CONFIRM), default="fast",
                         help="the suite a mutant that passes its area's tests must also pass to "
@@ -204,7 +244,8 @@ def main(argv: list[str] | None = None) -> int:
         lines.append("| area | killed | survived | other | score |\n|---|---:|---:|---:|---:|")
         survivors = []
         for name in names:
-            results = run_area(name, copy, args.sample, args.seed, args.confirm, args.timeout)
+            results = run_area(name, copy, None if args.all else args.sample, args.seed,
+                               args.confirm, args.timeout, tuple(args.function))
             killed = sum(o == "killed" for o, _, _ in results)
             survived = sum(o == "survived" for o, _, _ in results)
             other = len(results) - killed - survived
