@@ -111,11 +111,13 @@ FINE = 8
 _CONVERT = "convert it, e.g. ffmpeg -i IN -ac 1 -c:a pcm_s16le OUT.wav"
 _REEXPORT = "re-export or re-copy the file"
 _GUID_TAIL = b"\x00\x00\x00\x00\x10\x00\x80\x00\x00\xaa\x00\x38\x9b\x71"
+#: The names of the WAVE format tags a refused file is likely to carry (Microsoft's mmreg.h;
+#: PCM 0x0001 and IEEE float 0x0003 are read, so they are never named in a refusal).
 _FORMAT_NAMES = {
-    0x0001: "PCM", 0x0002: "Microsoft ADPCM", 0x0003: "IEEE float", 0x0006: "A-law",
-    0x0007: "mu-law", 0x0011: "IMA ADPCM", 0x0016: "ITU G.723 ADPCM", 0x0031: "GSM 6.10",
-    0x0040: "G.721 ADPCM", 0x0050: "MPEG", 0x0055: "MP3", 0x00FF: "AAC", 0x0161: "WMA",
-    0x2000: "AC-3", 0x674F: "Vorbis", 0xF1AC: "FLAC",
+    0x0002: "Microsoft ADPCM", 0x0006: "A-law", 0x0007: "mu-law", 0x0011: "IMA ADPCM",
+    0x0014: "G.723 ADPCM", 0x0031: "GSM 6.10", 0x0040: "G.721 ADPCM", 0x0050: "MPEG",
+    0x0055: "MP3", 0x00FF: "AAC", 0x0161: "WMA", 0x2000: "AC-3", 0x674F: "Vorbis",
+    0xF1AC: "FLAC",
 }
 _MAGIC = {b"OggS": "an Ogg file", b"fLaC": "a FLAC file", b"ID3": "an MP3 file",
           b"FORM": "an AIFF file", b"\xff\xfb": "an MP3 file", b"\xff\xf3": "an MP3 file",
@@ -398,8 +400,7 @@ class AudioThresholds:
         if self.mid >= self.open:
             raise SettingsError(f"audio threshold mid {self.mid:g} is not below open "
                                 f"{self.open:g}; give mid < open")
-        if self.gap is not None and (not isinstance(self.gap, int) or isinstance(self.gap, bool)
-                                     or self.gap < 0):
+        if self.gap is not None and not (checks.is_int(self.gap) and int(self.gap) >= 0):
             raise SettingsError(f"audio threshold gap is {self.gap!r}, expected an integer "
                                 ">= 0 (frames of silence bridged inside speech)")
         return self
@@ -572,6 +573,19 @@ def find_speech(envelope: np.ndarray, on: float, off: float, gap: int,
     return [(s, e) for s, e in merged if e - s + 1 >= min_frames]
 
 
+def normalise(v: np.ndarray, floor: float, level: float) -> np.ndarray:
+    """RMS values ``v`` as fractions of the way from the noise ``floor`` (0; below it, 0 too)
+    to the speech ``level`` (1); all 0 when there is no speech (``level`` 0).
+
+    >>> normalise(np.array([0.0, 0.25, 0.75, 1.25]), 0.25, 0.75).tolist()
+    [0.0, 0.0, 1.0, 2.0]
+    """
+    v = np.asarray(v, dtype=np.float64)
+    if level:
+        return np.maximum(v - floor, 0.0) / (level - floor)
+    return np.zeros_like(v)
+
+
 @dataclass(frozen=True)
 class SpeechAnalysis:
     """What the analysis of a dialogue recording finds for one shot: levels, envelopes, speech.
@@ -593,12 +607,12 @@ class SpeechAnalysis:
     level: float  # the speech level (linear RMS), 0.0 for a silent clip
     heard: np.ndarray = field(repr=False, compare=False)  # normalised sustained envelope
     fine: np.ndarray = field(repr=False, compare=False)  # normalised, FINE bins per frame
-    audio_ranges: tuple[tuple[int, int], ...] = ()
-    ranges: tuple[tuple[int, int], ...] = ()
-    floor: float = 0.0  # the noise floor (linear RMS)
+    audio_ranges: tuple[tuple[int, int], ...]
+    ranges: tuple[tuple[int, int], ...]
+    floor: float  # the noise floor (linear RMS)
     # the sustained envelope's mean squares on the sound frames grid_start, grid_start + 1, ...
-    sustained_ms: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0))
-    grid_start: int = 0
+    sustained_ms: np.ndarray = field(repr=False, compare=False)
+    grid_start: int
 
     @property
     def shot_duration(self) -> float:
@@ -606,10 +620,7 @@ class SpeechAnalysis:
 
     def normalise(self, v: np.ndarray) -> np.ndarray:
         """RMS values as fractions of the way from the noise floor (0) to the speech level (1)."""
-        if self.level > 0:
-            return np.maximum(np.asarray(v, dtype=np.float64) - self.floor, 0.0) / \
-                (self.level - self.floor)
-        return np.zeros_like(np.asarray(v, dtype=np.float64))
+        return normalise(v, self.floor, self.level)
 
     def loudness(self, first: int, last: int) -> float:
         """The normalised sustained RMS of the sound the mouth frames ``first..last`` show."""
@@ -649,9 +660,9 @@ class SpeechAnalysis:
             "offset_frames": self.offset,
             "offset": f"{lead} {abs(self.offset)} frame{'s' if abs(self.offset) != 1 else ''}",
             "floor_dbfs": dbfs(self.floor),
-            "speech_level_dbfs": dbfs(self.level) if self.level > 0 else None,
-            "loud_level_dbfs": dbfs(self.level) if self.level > 0 else None,
-            "silent": self.level == 0.0,
+            "speech_level_dbfs": dbfs(self.level),
+            "loud_level_dbfs": dbfs(self.level),
+            "silent": not self.level,
             "thresholds": {**th.to_json(), "gap": self.gap,
                            "sustain_ms": round(1000.0 * SUSTAIN_BINS / (SUB * FPS), 1),
                            "unit": "RMS as a fraction of the way from the noise floor (the "
@@ -660,16 +671,8 @@ class SpeechAnalysis:
                                    "voiced frames' sustained RMS)"},
             "thresholds_dbfs": ({name: dbfs(self.threshold_rms(getattr(th, name)))
                                  for name in ("speech_on", "speech_off", "mid", "open")}
-                                if self.level > 0 else None),
+                                if self.level else None),
         }
-
-
-def _check_int(name: str, value: object, minimum: int, maximum: int | None = None) -> int:
-    if checks.is_int(value) and int(value) >= minimum and (maximum is None or
-                                                           int(value) <= maximum):
-        return int(value)
-    rng = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
-    raise SettingsError(f"{name} must be an integer {rng} (got {value!r})")
 
 
 def analyse_speech(wav: Wav, n_frames: int, offset: int = 1,
@@ -695,7 +698,9 @@ def analyse_speech(wav: Wav, n_frames: int, offset: int = 1,
         The floor and speech level, the normalised envelopes, the speech
         ranges on the sound's grid and on the mouth's.
     """
-    n = _check_int("n_frames", n_frames, 1)
+    if not (checks.is_int(n_frames) and int(n_frames) >= 1):
+        raise SettingsError(f"n_frames must be an integer >= 1 (got {n_frames!r})")
+    n = int(n_frames)
     offset = int(checks.AUDIO_OFFSET.check(offset))
     th = (thresholds if thresholds is not None else AudioThresholds()).check()
     gap = 0 if th.gap is None else th.gap
@@ -714,21 +719,17 @@ def analyse_speech(wav: Wav, n_frames: int, offset: int = 1,
     # a clip of less than FLOOR_MIN_FRAMES (usually all speech) cannot tell its noise from its
     # speech: its floor is 0 and the thresholds are fractions of the speech level
     floor = noise_floor(raw[inside]) if inside.sum() >= FLOOR_MIN_FRAMES else 0.0
-    level = speech_level(env[-lo:-lo + n], floor)
-    if level > 0:
-        floor = min(floor, level * 10.0 ** (-FLOOR_MARGIN_DB / 20.0))
-    scale = SpeechAnalysis(wav, n, offset, th, gap, level, np.zeros(0), np.zeros(0),
-                           floor=floor)
-    heard = scale.normalise(env[-lo:-lo + n])
+    level = speech_level(env[-lo:-lo + n], floor)  # 0, or at least FLOOR_MARGIN_DB over it
+    heard = normalise(env[-lo:-lo + n], floor, level)
     energy = _Energy(x)
     bins = np.arange(n * FINE + 1, dtype=np.int64)
     edges = _sample_at(bins * 2 - FINE, rate, FINE)  # bin b starts at (b / FINE - 1/2) frames
-    fine = scale.normalise(energy.rms(edges[:-1], edges[1:]))
+    fine = normalise(energy.rms(edges[:-1], edges[1:]), floor, level)
 
     audio_ranges = tuple(find_speech(heard, th.speech_on, th.speech_off, gap, min_frames=1,
                                      back=True))
     # the mouth frame m shows the sound of frame m + offset
-    mouth_env = scale.normalise(env[offset - lo:offset - lo + n])
+    mouth_env = normalise(env[offset - lo:offset - lo + n], floor, level)
     ranges = tuple(find_speech(mouth_env, th.speech_on, th.speech_off, gap, min_frames=1,
                                back=True))
     heard.setflags(write=False)
