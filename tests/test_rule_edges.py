@@ -584,19 +584,18 @@ def test_a_held_mouth_shows_its_body_time_unless_that_is_inside_speech():
 
 
 def test_the_plans_values_are_immutable():
-    """The stages' results are frozen (the review server keeps the plans of the settings tried
-    and shares them; a stage must not change another's result)."""
+    """The stages' inputs and results are frozen (the review server keeps the plans of the
+    settings tried and shares them; a stage must not change another's result)."""
     import dataclasses
-    import sakuga_render.face.eyes as eyes
-    import sakuga_render.face.mouth as mouth
-    import sakuga_render.keys as keys
-    import sakuga_render.plan as plan
-    import sakuga_render.shapes as shapes
-    import sakuga_render.timing as timing
+    import importlib
 
-    classes = [c for m in (eyes, mouth, keys, plan, shapes, timing) for c in vars(m).values()
+    names = ("face.eyes", "face.mouth", "face.darts", "face.phones", "keys", "plan", "shapes",
+             "timing", "audio", "camera", "layers", "raster", "motion", "pose", "rig", "frames",
+             "cutout", "shot")
+    modules = [importlib.import_module(f"sakuga_render.{n}") for n in names]
+    classes = [c for m in modules for c in vars(m).values()
                if isinstance(c, type) and dataclasses.is_dataclass(c) and c.__module__ == m.__name__]
-    assert len(classes) >= 12
+    assert len(classes) >= 40
     assert [c.__name__ for c in classes if not c.__dataclass_params__.frozen] == []  # type: ignore[attr-defined]
 
 
