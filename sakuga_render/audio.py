@@ -318,7 +318,7 @@ def read_wav(path: str | Path) -> Wav:
     elif bits == 16:
         x = np.frombuffer(data, dtype="<i2", count=count, offset=start) / 32768.0
     elif bits == 24:
-        b = np.frombuffer(data, dtype=np.uint8, count=size, offset=start).reshape(-1, 3)
+        b = np.frombuffer(data, dtype=np.uint8, count=size, offset=start).reshape(count, 3)
         v = b[:, 0].astype(np.int32) | (b[:, 1].astype(np.int32) << 8) | (
             b[:, 2].astype(np.int32) << 16)
         v = np.where(v >= 1 << 23, v - (1 << 24), v)
@@ -346,10 +346,9 @@ def write_pcm16(path: str | Path, samples: np.ndarray, rate: int) -> None:
 def shot_samples(wav: Wav, n_frames: int) -> np.ndarray:
     """The mono samples of exactly the shot's length, ``round(n_frames * rate / 24)``: the
     audio cut after the shot's end, or padded with silence when it is shorter."""
-    n = int(_sample_at(2 * int(n_frames), wav.rate))
-    x = wav.samples[:n]
-    if len(x) < n:
-        x = np.concatenate([x, np.zeros(n - len(x))])
+    x = np.zeros(int(_sample_at(2 * int(n_frames), wav.rate)))
+    kept = wav.samples[:len(x)]
+    x[:len(kept)] = kept
     return x
 
 

@@ -182,3 +182,14 @@ def test_offset_in_words(offset, words):
     (24001, "the audio is 0.50 s shorter than the shot: silence after 0.50 s (frame 13)")])
 def test_coverage_in_words(samples, words):
     assert analyse_speech(_wav(np.zeros(samples), 48000), 24, offset=0).coverage() == words
+
+
+def test_shot_samples_cut_or_padded_to_the_shot():
+    from sakuga_render.audio import shot_samples
+    x = np.linspace(-0.5, 0.5, 1000)
+    # 2 frames at 16 kHz: round(2 * 16000 / 24) = 1333 samples; the 333 after the audio are 0
+    got = shot_samples(_wav(x), 2)
+    assert len(got) == 1333 and got[:1000].tolist() == x.tolist() and not got[1000:].any()
+    assert shot_samples(_wav(x), 1).tolist() == x[:667].tolist()  # 666.67 rounds to 667
+    assert len(shot_samples(_wav(x[:2]), 3)) == 2000
+    assert shot_samples(_wav(x), 1).dtype == np.float64
