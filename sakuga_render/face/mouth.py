@@ -395,51 +395,49 @@ def mouth_holds(
             return starts[i]
         return want
 
-    def onset(s: int, earliest: int) -> int:
-        t = max(s, earliest)
-        if starts is None or t in start_set:
-            return t
-        for cand in (t - 1, t + 1):
-            if cand >= earliest and cand in start_set:
-                return cand
-        return t
+    def onset(s: int) -> int:
+        # the range's first frame, else the body drawing one frame before it (the mouth
+        # leads) or after it, else its first frame (no body drawings: the speech phase)
+        for f in (s, s - 1, s + 1):
+            if f in start_set:
+                return f
+        return s
 
     events: list[tuple[int, str, int, int]] = []  # (frame, kind, range index, hold index)
     for k, (s, e) in enumerate(checked):
         nxt = checked[k + 1][0] if k + 1 < len(checked) else None
-        gap = nxt - e - 1 if nxt is not None else None
-        free = onset(s, 0)  # where this range's onset goes when nothing is in the way
-        index = 0
-        if events:
-            if (onset(s, events[-1][0] + koma) > free and events[-1][1] == "speech"
-                    and events[-1][3] > 0 and onset(s, events[-2][0] + koma) <= free):
-                events.pop()  # the hold before runs to the onset (it would be too short)
-            if onset(s, events[-1][0] + koma) > free and events[-1][1] == "speech":
-                index = 1  # no room for an onset: this range continues the hold before
-        if index == 0:
-            events.append((onset(s, events[-1][0] + koma if events else 0), "speech", k, 0))
+        first = onset(s)
+        continues = False
+        if events and events[-1][0] + koma > first:  # the hold before would be too short
+            if events[-1][3] > 0:
+                events.pop()  # its change is dropped: the hold before runs to the onset
+            else:
+                continues = True  # a range of one hold: this range continues it
+        if not continues:
+            events.append((first, "speech", k, 0))
+        i = 1
         while next_change(events[-1][0]) <= e:
-            events.append((next_change(events[-1][0]), "speech", k, index or 1))
-            index = (index or 1) + 1
-        if gap is not None and gap < short:
+            events.append((next_change(events[-1][0]), "speech", k, i))
+            i += 1
+        if nxt is not None and nxt - e - 1 < short:
             continue  # a short pause: the last shape is held until the next onset
         c = events[-1][0]
         late = next_change(c)
         if late - (e + 1) > 1:  # the body's next drawing is too far: close on the mouth's own grid
             late = max(c + koma, e + 1)
-        early = c if events[-1][1] == "speech" and events[-1][3] > 0 else None
-        end = early if early is not None and (e + 1 - early) < (late - (e + 1)) else late
-        kind = "pause" if gap is not None and gap < long_ else "closed"
-        if kind == "pause" and nxt is not None:
-            free_next = onset(nxt, 0)
-            if onset(nxt, end + koma) > free_next:
-                if end == late and early is not None and onset(nxt, early + koma) <= free_next:
-                    end = early
-                else:
+        # closing early drops the last hold (its speech joins the hold before); never an onset
+        can_drop = events[-1][3] > 0
+        drop = can_drop and (e + 1 - c) < (late - (e + 1))
+        kind = "closed"
+        if nxt is not None and nxt - e - 1 < long_:
+            kind = "pause"
+            if (c if drop else late) + koma > onset(nxt):  # the rest would be too short
+                if not can_drop or c + koma > onset(nxt):
                     continue  # no room for a rest: hold the shape over the pause
-        if end == early:
+                drop = True
+        if drop:
             events.pop()
-        events.append((end, kind, k, -1))
+        events.append((c if drop else late, kind, k, -1))
 
     holds: list[MouthHold] = []
     for j, (first, kind, k, i) in enumerate(events):
