@@ -202,6 +202,11 @@ def test_mouth_cues_replace_the_channels_speech(sample):
     assert plan.time_map.starts[4] and np.all(mouth.values[:4] == 0) and mouth.values[4] != 0
     changes = np.flatnonzero(np.diff(mouth.values)) + 1
     assert all(plan.time_map.starts[f] for f in changes)
+    # cues on the shot's first and last frames are inside it
+    s = SakugaSettings(keys=PAPER_KEYS, mouth=shot.settings.mouth.__class__(cues=((0, 100),)))
+    plan = build_plan(shot.name, rig, motion, s)
+    assert dict(plan.mouth.speech)["mouth_open"] == ((0, 100),)
+    assert channel(plan, "mouth_open").values[0] != 0
 
 
 # -- settings errors name the shot file and the field ----------------------------
@@ -223,6 +228,10 @@ def test_mouth_cues_replace_the_channels_speech(sample):
     ({"mouth": {"r_mid": 1.5}}, "sakuga.mouth.r_mid is 1.5, expected a fraction strictly "
                                 "between 0 and 1"),
     ({"kooma": 2}, "sakuga: unknown field 'kooma'; did you mean 'koma'?"),
+    ({"mouth": {"cues": [[5, 101]]}},
+     "sakuga.mouth.cues: [5, 101] is outside the shot (frames 0-100)"),
+    ({"mouth": {"cues": [[0, 10], [-1, 4]]}},
+     "sakuga.mouth.cues: [-1, 4] is outside the shot (frames 0-100)"),
 ])
 def test_settings_errors(tmp_path, sample, sakuga, expected):
     shot_doc = json.loads((ROOT / "rigs/hana/wave.shot.json").read_text())

@@ -440,12 +440,11 @@ def mouth_holds(
         events.append((c if drop else late, kind, k, -1))
 
     holds: list[MouthHold] = []
-    for j, (first, kind, k, i) in enumerate(events):
+    stops = [event[0] for event in events[1:]] + [n_frames]  # each hold ends before the next
+    for (first, kind, k, i), stop in zip(events, stops):
         if first >= n_frames:
             break
-        stop = events[j + 1][0] if j + 1 < len(events) else n_frames
-        last = min(stop, n_frames) - 1
-        holds.append(MouthHold(first, last, kind, k, i))
+        holds.append(MouthHold(first, min(stop, n_frames) - 1, kind, k, i))
     return holds
 
 
@@ -1173,8 +1172,9 @@ def _held_mouth(ch, tm: TimeMap, ranges: tuple, drawn: Sequence[MouthHold], valu
         if h.kind != "closed":
             talking[h.first:h.last + 1] = True
     at_body = ch.evaluate(tm.tau)
-    lo = np.clip(np.floor(tm.tau).astype(int), 0, n - 1)
-    hi = np.clip(np.ceil(tm.tau).astype(int), 0, n - 1)
+    # the frames either side of the body time (which lies on 0 .. n - 1: the shot's first
+    # and last frames are keys)
+    lo, hi = np.floor(tm.tau).astype(int), np.ceil(tm.tau).astype(int)
     held = ~talking & (at_body - low > t) & ~speech[lo] & ~speech[hi]
     values = np.where(held, at_body, values)
     return values, tuple(None if h else s for h, s in zip(held, shapes))
