@@ -33,7 +33,7 @@ import bisect
 import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -298,8 +298,8 @@ class MouthHold:
 
     @property
     def onset(self) -> bool:
-        """True for the first speech hold of a range."""
-        return self.kind == "speech" and self.index == 0
+        """True for the first speech hold of a range (pauses and closings have index -1)."""
+        return self.index == 0
 
 
 def pause_limits(n_mouth: int) -> tuple[int, int]:
@@ -457,10 +457,25 @@ def pause_shape(previous: Shape) -> Shape:
     return Shape.MID if previous is Shape.OPEN else Shape(previous)
 
 
+def _quiet_shape(kind: str, previous: Shape) -> Shape | None:
+    """The shape of a pause (:func:`pause_shape`) or a closing (closed); None for speech."""
+    return {"pause": pause_shape(previous), "closed": Shape.CLOSED}.get(kind)
+
+
 _Track = TypeVar("_Track", Shape, Drawn)
 
 
-def holds_track(n_frames: int, holds: Sequence[MouthHold], shapes: Sequence[_Track]
+class _Span(Protocol):
+    """Frames ``first..last`` (inclusive): a `MouthHold` or a `Hold`."""
+
+    @property
+    def first(self) -> int: ...
+
+    @property
+    def last(self) -> int: ...
+
+
+def holds_track(n_frames: int, holds: Sequence[_Span], shapes: Sequence[_Track]
                 ) -> list[_Track]:
     """One shape per frame from holds and their shapes (closed outside the holds)."""
     track: list[_Track] = [Shape.CLOSED] * n_frames
@@ -535,11 +550,8 @@ def mouth_track(
     shapes: list[Shape] = []
     previous = Shape.CLOSED
     for h in holds:
-        if h.kind == "closed":
-            shape = Shape.CLOSED
-        elif h.kind == "pause":
-            shape = pause_shape(previous)
-        else:
+        shape = _quiet_shape(h.kind, previous)
+        if shape is None:
             banned = {previous, Shape.CLOSED} if h.onset else {previous}
             shape = _pick(seed, checked[h.range_index][0], h.index,
                           [sh for sh in Shape if sh not in banned])
@@ -701,10 +713,10 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
         if h.kind == "closed":
             previous = Shape.CLOSED
             continue
-        if h.kind == "pause":
-            shape = pause_shape(previous)
-            after = layout[j + 1] if j + 1 < len(layout) else None
-            if after is not None and after.onset:
+        shape = _quiet_shape(h.kind, previous)
+        if shape is not None:  # a pause: the mouth rests
+            after = layout[j + 1]  # (a pause always has the next range's onset after it)
+            if after.onset:
                 # the next syllable's own shape: rest on it and the syllable would have to
                 # change shape to be seen; the mouth closes in the pause instead
                 nr = hold_loudness(after)
@@ -725,8 +737,7 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
             shape = Shape.OPEN  # a shout holds the open mouth (no flapping)
         holds.append(Hold(h.first, h.last, r, pick, shape))
         previous = shape
-    shapes = holds_track(n, [MouthHold(h.first, h.last, h.kind, 0, 0) for h in holds],
-                         [h.shape for h in holds])
+    shapes = holds_track(n, holds, [h.shape for h in holds])
     return MouthAudio(**{f: getattr(speech, f) for f in speech.__dataclass_fields__},
                       koma=koma, holds=tuple(holds), shapes=tuple(shapes),
                       phase="speech" if body_starts is None else "body")
@@ -770,7 +781,7 @@ def shout_shake(holds: Sequence[MouthHold], shouts: Sequence[tuple[int, int]], n
     px = check_count("shout_shake", px, 0)
     shaken = np.zeros(n_frames, dtype=bool)
     for h in holds:
-        if h.kind == "speech" and _in_shout(h, shouts):
+        if h.index >= 0 and _in_shout(h, shouts):  # a speech hold (pauses and closings: -1)
             shaken[h.first:h.last + 1] = True
     if px == 0 or not shaken.any():
         return ()
@@ -982,12 +993,8 @@ def _say(holds: Sequence[MouthHold], ranges: Sequence[tuple[int, int]],
     previous: Shape = Shape.CLOSED
     for h in holds:
         sound: str | None = None
-        shape: Drawn
-        if h.kind == "closed":
-            shape = Shape.CLOSED
-        elif h.kind == "pause":
-            shape = pause_shape(previous)
-        else:
+        shape: Drawn | None = _quiet_shape(h.kind, previous)
+        if shape is None:
             s, e = ranges[h.range_index]
             a, b = max(h.first, s), min(h.last, e)
             middle = (a + b) / 2 if b >= a else (h.first + h.last) / 2
@@ -1169,7 +1176,7 @@ def _held_mouth(ch, tm: TimeMap, ranges: tuple, drawn: Sequence[MouthHold], valu
         speech[a:b + 1] = True
     talking = speech.copy()
     for h in drawn:
-        if h.kind != "closed":
+        if h.kind in ("speech", "pause"):
             talking[h.first:h.last + 1] = True
     at_body = ch.evaluate(tm.tau)
     # the frames either side of the body time (which lies on 0 .. n - 1: the shot's first
