@@ -517,3 +517,19 @@ def test_a_mouth_that_only_opens_is_held_even_at_tolerance_0():
         (1, 6, "held: the mouth opens or closes without turning")]
     speech, _ = mouth_module.find_speech(x * 1e9, 0.0, 1e9, tolerance=0.0, held_frames=12)
     assert speech == []
+
+
+def test_a_heard_hold_without_a_sound_on_its_middle_says_the_most_heard_on_all_its_frames():
+    # the hold 2-6 hears nothing on its middle frame 4: "a" twice (its last frame too) wins
+    # over "i" once; without its last frame it would be a tie, which the earliest wins
+    heard = [None, None, "i", "a", None, None, "a"] + [None] * 5
+    holds, shapes, said = mouth_module.heard_holds(12, [(2, 6)], heard, 5)
+    assert [(h.first, h.last, h.kind) for h in holds] == [(2, 6, "speech"), (7, 11, "closed")]
+    assert said == ["a", None] and shapes == [O, C]
+    heard[6] = None
+    assert mouth_module.heard_holds(12, [(2, 6)], heard, 5)[2] == ["i", None]
+    # nothing heard on the hold at all: the most heard on its range; nothing: closed (n)
+    heard = [None] * 8 + ["e", "o", "e", None]
+    holds, shapes, said = mouth_module.heard_holds(12, [(2, 11)], heard, 3)
+    assert said[:2] == ["e", "e"] and shapes[:2] == [M, M]
+    assert mouth_module.heard_holds(12, [(2, 4)], [None] * 12, 3)[2] == ["n", None]

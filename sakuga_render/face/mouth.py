@@ -454,7 +454,10 @@ def pause_shape(previous: Shape) -> Shape:
     >>> [pause_shape(s).value for s in Shape]
     ['closed', 'mid', 'mid']
     """
-    return Shape.MID if previous is Shape.OPEN else Shape(previous)
+    return _REST[previous]
+
+
+_REST = {Shape.CLOSED: Shape.CLOSED, Shape.MID: Shape.MID, Shape.OPEN: Shape.MID}
 
 
 def _quiet_shape(kind: str, previous: Shape) -> Shape | None:
@@ -648,6 +651,10 @@ class MouthAudio(SpeechAnalysis):
         }
 
 
+#: an onset's own shape: a closed pick opens to mid (see :func:`onset_shape`)
+_OPENED = {Shape.CLOSED: Shape.MID}
+
+
 def onset_shape(pick: Shape, previous: Shape, loudness: float, mid: float,
                 open_: float) -> Shape:
     """The first hold of a range: :func:`avoid_repeat`, and never closed (a range opens the
@@ -657,9 +664,9 @@ def onset_shape(pick: Shape, previous: Shape, loudness: float, mid: float,
     'open'
     """
     shape = avoid_repeat(pick, previous, loudness, mid, open_)
-    if shape is Shape.CLOSED:
-        shape = Shape.OPEN if previous is Shape.MID else Shape.MID
-    return shape
+    if shape in (Shape.MID, Shape.OPEN):
+        return shape
+    return Shape.OPEN if previous is Shape.MID else Shape.MID
 
 
 def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
@@ -721,7 +728,7 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
                 # change shape to be seen; the mouth closes in the pause instead
                 nr = hold_loudness(after)
                 own = pick_shape(nr, th.mid, th.open)
-                if (own if own is not Shape.CLOSED else Shape.MID) is shape:
+                if _OPENED.get(own, own) is shape:  # (an onset is never closed)
                     shape = Shape.CLOSED
             holds.append(Hold(h.first, h.last, speech.loudness(h.first, h.last), shape, shape,
                               "pause"))
