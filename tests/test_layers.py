@@ -128,7 +128,8 @@ def _shot_with(tmp_path, layers=None, background=None, camera=False):
      "sakuga.layers[0].channels[0]: mouth_open is the mouth; the mouth and eyes keep"),
     ([{"name": "a", "channels": [{"bone": "hair_back"}]},
       {"name": "b", "channels": ["hair_*"]}],
-     "sakuga.layers[1].channels[0]: hair_back.rotation_deg is already in layer 'a'"),
+     "sakuga.layers[1].channels[0]: hair_back.rotation_deg is already in layer 'a' "
+     "(sakuga.layers[0].channels[0]); a channel is timed by one layer"),
     ([{"name": "body", "channels": ["hair_*"]}], "sakuga.layers[0].name is body; a layer name"),
     ([{"name": "a", "channels": ["hair_*"]}, {"name": "a", "channels": ["bangs*"]}],
      "sakuga.layers[1].name is 'a' again"),
