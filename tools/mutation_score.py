@@ -55,11 +55,12 @@ class Area:
 #: The core's areas: their modules and the tests each area's mutants run against.
 AREAS = {
     "timing": Area(("sakuga_render/timing.py", "sakuga_render/keys.py"),
-                   ("tests/test_timing.py", "tests/test_keys.py", "tests/test_keys_stepped.py",
+                   ("tests/test_timing_reference.py", "tests/test_timing.py", "tests/test_keys.py",
+                    "tests/test_keys_stepped.py",
                     "tests/test_plan.py", "tests/test_golden.py", "tests/test_rule_edges.py")),
     "shapes": Area(("sakuga_render/shapes.py",),
-                   ("tests/test_shapes.py", "tests/test_plan.py", "tests/test_golden.py",
-                    "tests/test_rule_edges.py")),
+                   ("tests/test_shapes_reference.py", "tests/test_shapes.py", "tests/test_plan.py",
+                    "tests/test_golden.py", "tests/test_rule_edges.py")),
     "mouth": Area(("sakuga_render/face/mouth.py",),
                   ("tests/test_mouth_reference.py", "tests/test_shapes.py", "tests/test_audio.py", "tests/test_audio_cases.py",
                    "tests/test_vowel_mouths.py", "tests/test_shout_shake.py",
