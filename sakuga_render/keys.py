@@ -319,8 +319,8 @@ def _still_runs(x: np.ndarray, threshold: float) -> list[tuple[int, int]]:
     """Inclusive frame runs where ``x`` is at rest (see :func:`find_keys`)."""
     n = len(x)
     idx = np.arange(n)
-    lo = np.clip(idx - _SPEED_RADIUS, 0, n - 1)
-    hi = np.clip(idx + _SPEED_RADIUS, 0, n - 1)
+    lo = np.maximum(idx - _SPEED_RADIUS, 0)  # (each bound can only be passed on one side)
+    hi = np.minimum(idx + _SPEED_RADIUS, n - 1)
     speed = np.abs(x[hi] - x[lo]) / (hi - lo)
     step = np.abs(np.diff(x))  # step[i] = |x[i+1] - x[i]|
     flat = np.zeros(n, dtype=bool)  # both one-frame steps are small

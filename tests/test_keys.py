@@ -636,3 +636,10 @@ def test_a_channel_with_exactly_half_its_frames_on_3s_is_stepped():
     assert unstep(x, 4.0).tolist() == pytest.approx([f / 3 for f in range(13)] + [4.0] * 11)
     x = np.array(drawn + [4.0] * 13)                          # less than half: as it is
     assert unstep(x, 4.0).tolist() == x.tolist()
+
+
+def test_fixed_frames_outside_the_shot_are_no_keys():
+    for fixed in ([10], [11], [-1], [-5, 25]):
+        assert frames_of(merge_key_times({"a": [0, 5]}, 10, 3, fixed=fixed)) == [0, 5, 9]
+    assert frames_of(merge_key_times({}, 10, 3, fixed=[9, 0, 4.0])) == [0, 4, 9]
+    assert frames_of(merge_key_times({"a": [3, 4]}, 10, 3, fixed=[2])) == [0, 2, 9]
