@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -148,31 +149,31 @@ def merge_key_times(
     kept = sorted({0, last} | {int(f) for f in fixed if 0 <= int(f) <= last})
 
     per_channel = {name: _point_frames(times, last) for name, times in point_times.items()}
-    # significance of each candidate frame: has an extreme, (summed swing, channels)
-    score: dict[int, list[float]] = {}
+    # significance of each candidate frame: has an extreme, its bends (summed), its channels
+    channels: Counter[int] = Counter()
+    bends: dict[int, list[float]] = {}
     extremes: set[int] = set()
     for name in sorted(per_channel):
         frames = sorted({f for f, _ in per_channel[name]})
+        channels.update(frames)
         x = None if curves is None else np.asarray(curves.get(name), dtype=np.float64)
-        span = 0.0 if x is None or x.ndim != 1 or len(x) != n_frames else float(np.ptp(x))
+        if x is None or x.ndim != 1 or len(x) != n_frames or not np.ptp(x) > 0:
+            continue  # no curve to measure (or a flat one): the channel only counts
+        span = float(np.ptp(x))
         for i, f in enumerate(frames):
-            entry = score.setdefault(f, [0.0, 0.0])
-            entry[1] += 1.0
-            if x is not None and span > 0.0:
-                prev_f = frames[i - 1] if i > 0 else 0
-                next_f = frames[i + 1] if i + 1 < len(frames) else last
-                before, after = x[f] - x[prev_f], x[next_f] - x[f]
-                if next_f > prev_f:
-                    straight = x[prev_f] + (x[next_f] - x[prev_f]) * (f - prev_f) / (next_f - prev_f)
-                    entry[0] += abs(x[f] - straight) / span
-                if before * after < 0:
-                    extremes.add(f)
+            prev_f = frames[i - 1] if i > 0 else 0
+            next_f = frames[i + 1] if i + 1 < len(frames) else last
+            before, after = x[f] - x[prev_f], x[next_f] - x[f]
+            if next_f > prev_f:
+                straight = x[prev_f] + (x[next_f] - x[prev_f]) * (f - prev_f) / (next_f - prev_f)
+                bends.setdefault(f, []).append(abs(x[f] - straight) / span)
+            if before * after < 0:
+                extremes.add(f)
 
-    def order(f: int) -> tuple[bool, float, float, int]:
-        swing, count = score[f]
-        return (f not in extremes, -swing, -count, f)
+    def order(f: int) -> tuple[bool, float, int, int]:
+        return (f not in extremes, -sum(bends.get(f, ())), -channels[f], f)
 
-    for f in sorted((f for f in score if f not in kept), key=order):
+    for f in sorted((f for f in channels if f not in kept), key=order):
         i = bisect.bisect_left(kept, f)
         before, after = kept[i - 1], kept[i]
         if f - before >= gap_of(before) and after - f >= gap_of(f):

@@ -643,3 +643,18 @@ def test_fixed_frames_outside_the_shot_are_no_keys():
         assert frames_of(merge_key_times({"a": [0, 5]}, 10, 3, fixed=fixed)) == [0, 5, 9]
     assert frames_of(merge_key_times({}, 10, 3, fixed=[9, 0, 4.0])) == [0, 4, 9]
     assert frames_of(merge_key_times({"a": [3, 4]}, 10, 3, fixed=[2])) == [0, 2, 9]
+
+
+def test_curves_that_cannot_be_measured_leave_only_the_channel_count():
+    """A curve of the wrong length or shape, or a flat one, is no curve: the candidates are
+    then ordered by their channels, then the earlier frame; a small curve (range 0.5) is one."""
+    times = {"a": [0, 4, 10], "b": [0, 5, 10], "c": [5]}
+    t = np.arange(11, dtype=np.float64)
+    bent_at_4 = np.interp(t, [0, 4, 10], [0, 0.5, 0])
+    for curves in (None, {}, {"a": bent_at_4[:10]}, {"a": np.stack([bent_at_4] * 2)},
+                   {"a": np.zeros(11)}, {"b": np.full(11, 3.0)}):
+        assert frames_of(merge_key_times(times, 11, 3, curves=curves)) == [0, 5, 10], curves
+    assert frames_of(merge_key_times(times, 11, 3, curves={"a": bent_at_4})) == [0, 4, 10]
+    # a bend without an extreme: the larger bend wins over more channels
+    rising = np.interp(t, [0, 4, 10], [0, 0.45, 0.5])
+    assert frames_of(merge_key_times(times, 11, 3, curves={"a": rising})) == [0, 4, 10]
