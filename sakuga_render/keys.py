@@ -271,7 +271,7 @@ _SPEED_RADIUS = 2
 #: Longest hold (frames) still read as one drawing of a motion already timed on koma.
 STEPPED_MAX_KOMA = 8
 
-_REVERSAL, _REST = 0, 1  # kinds, in order of priority
+_REVERSAL, _REST = False, True  # kinds, in order of priority (only their order matters)
 
 
 def turning_points(x: np.ndarray, h: float) -> list[int]:
@@ -373,7 +373,7 @@ def unstep(x: np.ndarray, span: float) -> np.ndarray:
     return np.interp(np.arange(n, dtype=np.float64), frames, values)
 
 
-def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str, float]]:
+def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, bool, str, float]]:
     """Key candidates of one channel: ``(frame, kind, verb, swing)``.
 
     ``swing`` is the larger of the moves (as a fraction of the channel's
@@ -387,7 +387,7 @@ def _channel_events(x: np.ndarray, min_spacing: int) -> list[tuple[int, int, str
     x = unstep(x, span)  # a motion already on 3s or more: keys of the motion, not its drawings
     turns = turning_points(x, REVERSAL_RETURN * span)
     used: set[int] = set()
-    events: list[tuple[int, int, str]] = []
+    events: list[tuple[int, bool, str]] = []
     for p, q in _still_runs(x, REST_SPEED * span):
         # turns in (or one frame off, for noise) this still run belong to it
         inside = [t for t in turns if p - 1 <= t <= q + 1 and t not in used]

@@ -658,3 +658,19 @@ def test_curves_that_cannot_be_measured_leave_only_the_channel_count():
     # a bend without an extreme: the larger bend wins over more channels
     rising = np.interp(t, [0, 4, 10], [0, 0.45, 0.5])
     assert frames_of(merge_key_times(times, 11, 3, curves={"a": rising})) == [0, 4, 10]
+
+
+def test_a_central_speed_exactly_at_the_threshold_is_still():
+    """Steps of 0.5 and 0 alternating: no frame has both steps small, but the central speed
+    ``|x[i+2] - x[i-2]| / 4`` is exactly 0.25 (and 0.5 / 2 at the ends): at most the
+    threshold is still, so the whole curve is one run."""
+    from sakuga_render.keys import _still_runs
+
+    x = np.array([0, 0.5, 0.5, 1, 1, 1.5, 1.5, 2, 2, 2.5])
+    assert _still_runs(x, 0.25) == [(0, 9)]
+    assert ref_still_runs(x, 0.25) == [(0, 9)]
+    assert _still_runs(x, np.nextafter(0.25, 0)) == []
+    # the one-frame steps at the threshold widen a run, above it they do not
+    x = np.array([0, 0, 0, 0, 1, 2, 2.25, 2.5, 5, 9])
+    assert _still_runs(x, 0.25) == [(0, 3), (5, 7)]  # 2, 2.25, 2.5: both steps at it
+    assert _still_runs(x, np.nextafter(0.25, 0)) == [(0, 3)]
