@@ -306,11 +306,12 @@ def spacing_chart(n_drawings: int, spec: SegmentSpec) -> np.ndarray:
     else:  # BOTH
         # each half on its own elements: the other half's power would overflow (np.where
         # evaluates both), e.g. with a strength of 1e300 or thousands of drawings
+        # (both halves give 0.5 at j = c: the middle drawing is in the first)
         c = d / 2.0
-        first = j <= c
+        m = d // 2 + 1  # the first half, j <= c
         u = np.empty_like(j)
-        u[first] = 0.5 * spec.tame ** (j[first] - c)
-        u[~first] = 1.0 - 0.5 * spec.tsume ** (c - j[~first])
+        u[:m] = 0.5 * spec.tame ** (j[:m] - c)
+        u[m:] = 1.0 - 0.5 * spec.tsume ** (c - j[m:])
     u[0] = 0.0
     return u
 
@@ -363,7 +364,7 @@ def _drawing_times(a: int, b: int, d: int, spec: SegmentSpec) -> np.ndarray:
     j = np.arange(d, dtype=np.float64)
     sp = spec.spacing
     if sp is Spacing.NAKANASHI:  # one drawing (so is every segment of D = 1: tau_0 = a below)
-        return np.full(1, float(a))
+        return np.array([float(a)])
     if sp is Spacing.EVEN:
         tau = a + (length * j) / d
     elif sp is Spacing.TAME:
@@ -372,10 +373,10 @@ def _drawing_times(a: int, b: int, d: int, spec: SegmentSpec) -> np.ndarray:
         tau = b - length * spec.tsume ** (-j)
     else:  # BOTH
         c = d / 2.0
-        first = j <= c  # each half on its own elements (see spacing_chart)
+        m = d // 2 + 1  # the first half, j <= c; each half on its own (see spacing_chart)
         tau = np.empty_like(j)
-        tau[first] = a + length * (0.5 * spec.tame ** (j[first] - c))
-        tau[~first] = b - length * (0.5 * spec.tsume ** (c - j[~first]))
+        tau[:m] = a + length * (0.5 * spec.tame ** (j[:m] - c))
+        tau[m:] = b - length * (0.5 * spec.tsume ** (c - j[m:]))
     tau[0] = float(a)
     return tau
 
