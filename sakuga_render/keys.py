@@ -164,9 +164,9 @@ def merge_key_times(
             prev_f = frames[i - 1] if i > 0 else 0
             next_f = frames[i + 1] if i + 1 < len(frames) else last
             before, after = x[f] - x[prev_f], x[next_f] - x[f]
-            if next_f > prev_f:
-                straight = x[prev_f] + (x[next_f] - x[prev_f]) * (f - prev_f) / (next_f - prev_f)
-                bends.setdefault(f, []).append(abs(x[f] - straight) / span)
+            # (next_f > prev_f: both are f only when the shot is one frame, and its curve is flat)
+            straight = x[prev_f] + (x[next_f] - x[prev_f]) * (f - prev_f) / (next_f - prev_f)
+            bends.setdefault(f, []).append(abs(x[f] - straight) / span)
             if before * after < 0:
                 extremes.add(f)
 

@@ -674,3 +674,40 @@ def test_a_central_speed_exactly_at_the_threshold_is_still():
     x = np.array([0, 0, 0, 0, 1, 2, 2.25, 2.5, 5, 9])
     assert _still_runs(x, 0.25) == [(0, 3), (5, 7)]  # 2, 2.25, 2.5: both steps at it
     assert _still_runs(x, np.nextafter(0.25, 0)) == [(0, 3)]
+
+
+def test_a_point_level_with_its_neighbour_is_no_extreme():
+    """A channel that holds up to its point at 4, then rises, does not turn there: the larger
+    bend (the other channel's, at 5) wins. Turning at 4 instead, it would win."""
+    t = np.arange(11, dtype=np.float64)
+    times = {"a": [0, 4, 10], "b": [0, 5, 10]}
+    held = np.interp(t, [0, 4, 10], [0, 0, 1])        # bend 0.4 at 4, level with frame 0
+    bent = np.interp(t, [0, 5, 10], [0, 0.95, 1])     # bend 0.45 at 5
+    assert frames_of(merge_key_times(times, 11, 3, curves={"a": held, "b": bent})) == [0, 5, 10]
+    turned = np.interp(t, [0, 4, 10], [0.1, 0, 1])     # turns at 4
+    assert frames_of(merge_key_times(times, 11, 3, curves={"a": turned, "b": bent})) == [0, 4, 10]
+
+
+def test_is_baked_counts_only_the_frames_inside_the_shot():
+    assert not is_baked([range(10, 19)], 18)   # 10..17 inside: 8 keys
+    assert is_baked([range(9, 19)], 18)        # 9..17: 9 keys on half the frames
+    assert not is_baked([range(-1, 8)], 18)    # 0..7 inside: 8 keys
+    assert is_baked([range(-1, 9)], 18)
+    assert not is_baked([[np.nan] * 20 + list(range(8)), [np.inf, -np.inf]], 16)
+    # ten times, six frames (half-way times round to even): 9, 9, 8, 6, 6, 4, 4, 2, 2, 0
+    assert not is_baked([[9.4, 8.6, 7.5, 6.5, 5.5, 4.5, 3.5, 2.5, 1.5, 0.5]], 10)
+    assert is_baked([[t + 0.4 for t in range(9)]], 18)
+    with pytest.raises(SettingsError) as err:
+        is_baked([[0]], 0)
+    assert str(err.value) == "n_frames must be an integer >= 1 (got 0)"
+
+
+def test_a_turn_that_comes_back_exactly_h_counts():
+    assert turning_points(np.array([0.0, 2, 1, 2, 0]), 1.0) == [1, 2, 3]
+    assert turning_points(np.array([0.0, 2, 1, 2, 0]), np.nextafter(1.0, 2)) == [1]
+    assert turning_points(np.array([0.0, 1, 0]), 1.0) == [1]
+    assert turning_points(np.array([0.0, 1, 0]), np.nextafter(1.0, 2)) == []
+    assert turning_points(np.array([0.0, -1, 0, -1]), 1.0) == [1, 2]
+    # the first frame reaching the extreme is the turn
+    assert turning_points(np.array([0.0, 1, 1, 0, 0, 1]), 0.5) == [1, 3]
+    assert turning_points(np.array([0.0, -1, -1, 0, 0, -1]), 0.5) == [1, 3]
