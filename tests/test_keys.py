@@ -711,3 +711,15 @@ def test_a_turn_that_comes_back_exactly_h_counts():
     # the first frame reaching the extreme is the turn
     assert turning_points(np.array([0.0, 1, 1, 0, 0, 1]), 0.5) == [1, 3]
     assert turning_points(np.array([0.0, -1, -1, 0, 0, -1]), 0.5) == [1, 3]
+
+
+def test_a_channel_is_constant_below_a_billionth_of_its_magnitude_or_of_one():
+    """Constant: a range at most 1e-9 times the larger of 1 and the channel's largest |value|."""
+    t = np.arange(97)
+    sine = np.sin(2 * np.pi * t / 48)
+    moving = [0, 12, 36, 60, 84, 96]
+    for offset, amplitude, expected in ((0.0, 0.75e-9, moving), (0.0, 0.4e-9, [0, 96]),
+                                        (1000.0, 0.75e-6, moving), (1000.0, 0.75e-9, [0, 96]),
+                                        (-1000.0, 0.6e-6, moving), (-1000.0, 0.4e-6, [0, 96])):
+        x = offset + amplitude * sine
+        assert frames_of(find_keys({"a": x})) == expected, (offset, amplitude)
