@@ -723,3 +723,62 @@ def test_a_channel_is_constant_below_a_billionth_of_its_magnitude_or_of_one():
                                         (-1000.0, 0.6e-6, moving), (-1000.0, 0.4e-6, [0, 96])):
         x = offset + amplitude * sine
         assert frames_of(find_keys({"a": x})) == expected, (offset, amplitude)
+
+
+# ---------------------------------------------------------------------------
+# auto_keys: found keys in a baked motion, merged point times in a hand-keyed one
+
+
+class _Channel:
+    def __init__(self, label, key_frames, curve):
+        self.target = type("T", (), {"label": label})()
+        self.key_frames = key_frames
+        self._curve = np.asarray(curve, dtype=np.float64)
+
+    def evaluate(self, t):
+        return np.interp(t, np.arange(len(self._curve)), self._curve)
+
+
+def test_auto_keys_of_a_baked_motion_are_found_a_koma_or_the_spacing_apart():
+    from sakuga_render.keys import auto_keys
+    from sakuga_render.timing import SegmentTiming
+
+    n = 97
+    walk = np.cumsum(np.random.default_rng(321).normal(0, 1, n))  # keys 6, 8, 10 apart differ
+    body = [_Channel("arm", list(range(n)), walk), _Channel("head", [0, 96], np.zeros(n))]
+    for koma, spacing in ((3, 6), (8, 6), (2, 10), (6, 6)):
+        keys, source, found, merged = auto_keys(None, body, n, SegmentTiming(koma=koma,
+                                                                            keys_min_spacing=spacing))
+        expected = find_keys({"arm": walk, "head": np.zeros(n)}, min_spacing=max(koma, spacing))
+        assert (keys, source, found, merged) == (tuple(k.frame for k in expected), "found",
+                                                 tuple(expected), ())
+    assert auto_keys(None, body, n, SegmentTiming(koma=8))[0] == (0, 8, 19, 29, 38, 49, 57, 71, 79, 96)
+    # 40 keys on 97 frames: not baked, the point times are the keys
+    body = [_Channel("arm", list(range(0, 97, 24)) + [7.4], SINE_97)]
+    keys, source, found, merged = auto_keys(None, body, n, SegmentTiming(koma=3))
+    assert (keys, source, found) == ((0, 7, 24, 48, 72, 96), "keyframes", ())
+    assert [m.points for m in merged] == [(0.0,), (7.4,), (24.0,), (48.0,), (72.0,), (96.0,)]
+
+
+def test_auto_keys_of_a_hand_keyed_motion_use_each_segments_koma():
+    from sakuga_render.keys import auto_keys
+    from sakuga_render.timing import SegmentTiming
+
+    n = 31
+    body = [_Channel("arm", [0, 16, 20, 30], np.linspace(0, 1, n))]
+
+    def keys_of(**timing):
+        return auto_keys(None, body, n, SegmentTiming(**timing))[0]
+
+    assert keys_of(koma=3) == (0, 16, 20, 30)
+    assert keys_of(koma=3, segments=((16, (("koma", 5),)),)) == (0, 16, 30)   # 20 - 16 < 5
+    assert keys_of(koma=5, segments=((16, (("koma", 2),)),)) == (0, 16, 20, 30)
+    assert keys_of(koma=5) == (0, 16, 30)
+    # an override's frame is a key even without a point there
+    assert keys_of(koma=3, segments=((8, (("spacing", "tame"),)),)) == (0, 8, 16, 20, 30)
+    # no body channel: the first and last frame
+    assert auto_keys(None, [], n, SegmentTiming()) == ((0, 30), "keyframes", (),
+                                                       (MergedKey(0, ()), MergedKey(30, ())))
+
+
+SINE_97 = np.sin(2 * np.pi * np.arange(97) / 48)
