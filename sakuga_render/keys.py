@@ -332,8 +332,8 @@ def _still_runs(x: np.ndarray, threshold: float) -> list[tuple[int, int]]:
             p -= 1
         while q < n - 1 and step[q] <= threshold:
             q += 1
-        if runs and p <= runs[-1][1] + 1:
-            runs[-1] = (runs[-1][0], max(q, runs[-1][1]))
+        if runs and p <= runs[-1][1] + 1:  # (widened, it ends where the run before it does, or later)
+            runs[-1] = (runs[-1][0], q)
         else:
             runs.append((p, q))
     return [(p, q) for p, q in runs if q - p + 1 >= REST_MIN_FRAMES]

@@ -354,3 +354,11 @@ def test_segment_spec_converts_only_what_it_uses():
     assert (s.tame, s.tsume) == (0, 0) and type(s.tame) is int
     s = SegmentSpec(spacing="nakanashi", tame=0)
     assert s.spacing is Spacing.NAKANASHI
+
+
+def test_the_documented_defaults():
+    s = SegmentSpec()
+    assert (s.koma, s.spacing, s.tame, s.tsume) == (3, Spacing.EVEN, 2.0, 2.0)
+    assert SegmentTiming().timing_json() == {"keys": "auto", "keys_min_spacing": 6, "koma": 3,
+                                             "spacing": "even", "tame": 2.0, "tsume": 2.0,
+                                             "segments": []}
