@@ -159,7 +159,7 @@ def levels(
         )
     pmin, pmax = float(pmin), float(pmax)
     x = check_curve(np.ravel(values), "values")
-    if x.size == 0 or float(x.max() - x.min()) <= 1e-6 * (pmax - pmin):
+    if not x.size or float(x.max() - x.min()) <= 1e-6 * (pmax - pmin):
         low, high = pmin, pmax
     else:
         low, high = float(x.min()), float(x.max())
