@@ -66,7 +66,7 @@ AREAS = {
                    "tests/test_vowel_mouths.py", "tests/test_shout_shake.py",
                    "tests/test_plan.py", "tests/test_golden.py", "tests/test_rule_edges.py")),
     "eyes": Area(("sakuga_render/face/eyes.py",),
-                 ("tests/test_shapes.py", "tests/test_face.py", "tests/test_plan.py",
+                 ("tests/test_eyes_reference.py", "tests/test_shapes.py", "tests/test_face.py", "tests/test_plan.py",
                   "tests/test_golden.py", "tests/test_rule_edges.py")),
     "raster": Area(("sakuga_render/raster.py", "sakuga_render/blend.py"),
                    ("tests/test_raster.py", "tests/test_blend.py", "tests/test_layers.py",
