@@ -677,3 +677,222 @@ def test_repaint_eye_errors():
     assert str(err.value) == "body times: frame 2 is inf (values must be finite)"
     values, _ = repaint_eye(v, v, np.arange(4.0), [b], 0.0, 1.0, 0.999)
     assert values[2] == pytest.approx(0.999)
+
+
+# ---------------------------------------------------------------------------
+# the eyes of a shot: _shared_blinks, plan_eyes, motion_blinks, found_blinks
+
+
+def test_overlap_counts_a_shared_frame_and_not_touching_windows():
+    from sakuga_render.face.eyes import _overlap
+
+    a = Blink.from_runs(2, 3, 3, 5, 20)           # window 2-4
+    for cs, expected in ((1, True), (4, True), (5, False)):
+        b = Blink.from_runs(cs, cs, cs, cs + 2, 20)  # window cs-(cs+1)
+        assert _overlap(a, b) is expected and _overlap(b, a) is expected, cs
+    assert _overlap(a, Blink.from_runs(0, 0, 0, 1, 20)) is False  # window 0-1 ends before 2
+
+
+def ref_shared(own, n):
+    """docs/timing-model.md, "Merging across eyes" and "winks"."""
+    def overlaps(a, b):
+        return a.closing_start <= b.end and b.closing_start <= a.end
+    out = []
+    for m in merge_blinks(own, n):
+        per_eye = [[b for b in blinks if overlaps(m, b)] for blinks in own]
+        if any(len(mine) >= 2 for mine in per_eye):
+            out += sorted(((b, k) for k, mine in enumerate(per_eye) for b in mine),
+                          key=lambda item: (item[0].closing_start, item[0].end, item[1]))
+        else:
+            out.append((m, None))
+    return out
+
+
+def test_shared_blinks_against_the_reference():
+    from sakuga_render.face.eyes import _shared_blinks
+
+    rng = np.random.default_rng(310)
+    for _ in range(200):
+        n = int(rng.integers(1, 50))
+        own = [merge_blinks([random_blinks(rng, n, int(rng.integers(0, 5)))], n)
+               for _ in range(int(rng.integers(1, 4)))]
+        assert _shared_blinks(own, n) == ref_shared(own, n)
+
+
+def eye_rig_motion(curves, n, extra_params=()):
+    """Parameters and a motion whose channels take exactly the given per-frame values (linear
+    keys on every frame); a name mapped to None is an eye parameter the motion leaves alone."""
+    from sakuga_render.motion import Channel, Key, Motion, Target
+    from sakuga_render.rig import Parameter, Role
+    from pathlib import Path
+
+    params = [Parameter(name, 0.0, 1.25, 1.0, Role.EYE_OPEN) for name in curves]
+    params += list(extra_params)
+    channels = tuple(Channel(Target("parameter", name), tuple(Key(f, float(v[f])) for f in range(n)))
+                     for name, v in curves.items() if v is not None)
+    return params, Motion("m", Path("m"), n, channels)
+
+
+def stepped_time_map(n, koma, shift):
+    from sakuga_render.timing import TimeMap
+
+    tau = np.clip((np.arange(n) // koma) * koma + shift, 0, n - 1).astype(float)
+    drawing = np.arange(n) // koma + 1
+    starts = np.r_[True, drawing[1:] != drawing[:-1]]
+    keys = (0,) if n == 1 else (0, n - 1)
+    return TimeMap(keys, tau, drawing, starts, np.zeros(n, dtype=bool))
+
+
+def ref_plan(params, motion, settings, tm, added):
+    """plan_eyes from its docstring and docs/timing-model.md: which eyes, which blinks each
+    repaints, and every channel's values through repaint_eye."""
+    from sakuga_render.motion import Target
+    from sakuga_render.rig import Role
+    from sakuga_render.shapes import levels
+
+    n = motion.n_frames
+    eyes = []
+    for p in params:
+        ch = motion.channel(Target("parameter", p.name))
+        if p.role == Role.EYE_OPEN and (ch is not None or added):
+            v = ch.evaluate(np.arange(n, dtype=float)) if ch is not None else np.full(n, p.default)
+            at_body = ch.evaluate(tm.tau) if ch is not None else v
+            eyes.append((p.name, v, at_body, levels(v, p.min, p.max, settings.eyes.r_mid)))
+    if not eyes:
+        return [], ((), (), ())
+    own = [find_blinks(v, lv[0], lv[2], settings.eyes.tolerance) for _, v, _, lv in eyes]
+    shared = ref_shared(own, n)
+
+    def overlaps(a, b):
+        return a.closing_start <= b.end and b.closing_start <= a.end
+    extra = [(b, -1) for b, _ in added if not any(overlaps(b, s) for s, _ in shared)]
+    every = sorted(shared + extra, key=lambda item: item[0].closing_start)
+    out, takes = [], []
+    for k, ((name, v, at_body, lv), mine_own) in enumerate(zip(eyes, own)):
+        mine = [b for b, owner in every
+                if owner in (k, -1) or (owner is None and any(overlaps(b, o) for o in mine_own))]
+        values, shapes = repaint_eye(v, at_body, tm.tau, mine, lv[0], lv[2], settings.eyes.r_mid,
+                                     tm.drawing)
+        out.append((name, values.tolist(), tuple(shapes), lv))
+        takes.append((name, mine))
+    reasons = dict((b, r) for b, r in added)
+    return out, (tuple(b for b, _ in every),
+                 tuple(tuple(name for name, mine in takes if b in mine) for b, _ in every),
+                 tuple(reasons[b] if owner == -1 else "motion" for b, owner in every))
+
+
+def plan_cases(seed, count):
+    from sakuga_render.rig import Parameter, Role
+    from sakuga_render.shot import EyeSettings, SakugaSettings
+
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        n = int(rng.integers(2, 40))
+        left = blink_curve(rng, n)
+        lag = int(rng.integers(0, 4))
+        right = np.r_[np.full(lag, left[0]), left][:n] if rng.integers(0, 3) else blink_curve(rng, n)
+        curves = {"EyeL": left, "EyeR": right}
+        if rng.integers(0, 3) == 0:
+            curves["EyeC"] = None if rng.integers(0, 2) else np.ones(n)  # unanimated / still
+        mouth = Parameter("Mouth", 0.0, 1.0, 0.0, Role.MOUTH_OPEN)
+        params, motion = eye_rig_motion(curves, n, [mouth])
+        added = [(b, str(rng.choice(["dart", "turn"])))
+                 for b in merge_blinks([random_blinks(rng, n, int(rng.integers(0, 3)))], n)]
+        settings = SakugaSettings(eyes=EyeSettings(r_mid=float(rng.choice([0.5, 0.25])),
+                                                   tolerance=float(rng.choice([0.05, 0.25]))))
+        tm = stepped_time_map(n, int(rng.integers(1, 4)), int(rng.integers(0, 2)))
+        yield params, motion, settings, tm, added
+
+
+@pytest.mark.parametrize("chunk", range(3))
+def test_plan_eyes_against_the_reference(chunk):
+    from sakuga_render.face.eyes import plan_eyes
+
+    for params, motion, settings, tm, added in plan_cases(311 + chunk, 25):
+        channels, eyes = plan_eyes(params, motion, settings, tm, added=added)
+        ref_channels, ref_eyes = ref_plan(params, motion, settings, tm, added)
+        assert [(c.target.name, c.values.tolist(), c.shapes, c.levels) for c in channels] == \
+            ref_channels
+        assert all(c.role == "eye" and c.target.kind == "parameter" for c in channels)
+        assert (eyes.blinks, eyes.blink_channels, eyes.reasons) == ref_eyes
+
+
+def test_plan_eyes_by_hand():
+    from sakuga_render.face.eyes import EyePlan, found_blinks, motion_blinks, plan_eyes
+    from sakuga_render.motion import Target
+    from sakuga_render.rig import Parameter, Role
+    from sakuga_render.shot import SakugaSettings
+    from sakuga_render.timing import identity_time_map
+
+    n = 12
+    left = np.array([1.0, 1.0, 0.5, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    params, motion = eye_rig_motion({"EyeL": left, "EyeStill": None}, n)
+    tm = identity_time_map(n)
+    (b,) = find_blinks(left, 0.0, 1.0, 0.05)
+    channels, eyes = plan_eyes(params, motion, SakugaSettings(), tm)
+    assert [c.target.name for c in channels] == ["EyeL"]  # the unanimated eye is left alone
+    assert eyes == EyePlan((b,), (("EyeL",),), ("motion",))
+    assert channels[0].levels == (0.0, 0.5, 1.0)
+    assert channels[0].values.tolist() == [1.0, 1.0, 1.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    # a dart's blink at the start that never reopens: both eyes take part, the unanimated one
+    # at its default (its levels: the parameter's range, its open level the highest, 1.25)
+    dart = Blink.from_runs(0, 2, 3, n, n)
+    open_params, open_motion = eye_rig_motion({"EyeL": np.ones(n), "EyeStill": None}, n)
+    channels, eyes = plan_eyes(open_params, open_motion, SakugaSettings(), tm,
+                               added=[(dart, "dart")])
+    assert [c.target.name for c in channels] == ["EyeL", "EyeStill"]
+    assert eyes == EyePlan((dart,), (("EyeL", "EyeStill"),), ("dart",))
+    for c in channels:
+        assert c.levels == (0.0, 0.625, 1.25)
+        assert c.values.tolist() == [1.25, 1.25, 0.0, 0.0, 0.0, 0.625, 0.625, 0.625, 1.25, 1.25,
+                                     1.25, 1.25]
+    # a dart's blink over the motion's own is the motion's
+    channels, eyes = plan_eyes(params, motion, SakugaSettings(), tm, added=[(dart, "dart")])
+    assert eyes.reasons == ("motion",) and eyes.blink_channels == (("EyeL",),)
+    assert [c.target.name for c in channels] == ["EyeL", "EyeStill"]
+    # smooth: the animated eyes keep their curves, no shapes, no blinks
+    channels, eyes = plan_eyes(params, motion, SakugaSettings(smooth=True), tm,
+                               added=[(dart, "dart")])
+    assert [(c.target.name, c.values.tolist(), c.shapes, c.levels) for c in channels] == \
+        [("EyeL", left.tolist(), None, (0.0, 0.5, 1.0))]
+    assert eyes == EyePlan()
+    assert motion_blinks(params, motion, SakugaSettings(smooth=True)) == {}
+    assert motion_blinks(params, motion, SakugaSettings()) == {Target("parameter", "EyeL"): [b]}
+    assert found_blinks(params, motion, SakugaSettings()) == [b]
+    assert found_blinks(params, motion, SakugaSettings(), {}) == []
+    other = Blink.from_runs(7, 8, 8, 10, n)
+    assert found_blinks(params, motion, SakugaSettings(),
+                        {Target("parameter", "EyeL"): [other]}) == [other]
+    # the blinks given as found are the ones painted
+    channels, eyes = plan_eyes(params, motion, SakugaSettings(), tm,
+                               found={Target("parameter", "EyeL"): [other]})
+    assert eyes.blinks == (other,)
+    # no eye parameter, or none animated and no blink asked for: no eye channels
+    mouth = Parameter("Mouth", 0.0, 1.0, 0.0, Role.MOUTH_OPEN)
+    _, still_motion = eye_rig_motion({"EyeStill": None}, n)
+    assert plan_eyes([mouth], motion, SakugaSettings(), tm, added=[(dart, "dart")]) == \
+        ([], EyePlan())
+    assert plan_eyes(params, still_motion, SakugaSettings(), tm) == ([], EyePlan())
+
+
+def test_an_eye_takes_the_shared_blink_it_is_part_of_and_no_other():
+    from sakuga_render.face.eyes import plan_eyes
+    from sakuga_render.timing import identity_time_map
+
+    n = 20
+    left = np.ones(n)
+    left[3:5] = 0.0                       # both eyes blink on 3-4 ...
+    right = left.copy()
+    right[12:14] = 0.0                    # ... and the right eye once more (a wink) on 12-13
+    params, motion = eye_rig_motion({"EyeL": left, "EyeR": right}, n)
+    channels, eyes = plan_eyes(params, motion, SakugaSettings_default(), identity_time_map(n))
+    assert [(b.c_start, b.c_end) for b in eyes.blinks] == [(3, 4), (12, 13)]
+    assert eyes.blink_channels == (("EyeL", "EyeR"), ("EyeR",))
+    assert channels[0].values[10:16].tolist() == [1.0] * 6
+    assert channels[1].values[11:16].tolist() == [1.0, 0.0, 0.0, 0.5, 1.0]
+
+
+def SakugaSettings_default():
+    from sakuga_render.shot import SakugaSettings
+
+    return SakugaSettings()
