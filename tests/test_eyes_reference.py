@@ -271,7 +271,7 @@ def test_walk_against_the_reference_on_a_grid_of_stepped_curves():
         i = int(rng.integers(0, n))
         eps = float(rng.choice([0.0, 1.0]))
         for step in (1, -1):
-            assert _walk(x, i, step, eps) == ref_walk(list(x), i, step, eps), (x, i, step, eps)
+            assert _walk(x, i, step > 0, eps) == ref_walk(list(x), i, step, eps), (x, i, step, eps)
         assert _walk_back(x, i, eps) == ref_walk(list(x), i, -1, eps)
         assert _walk_forward(x, i, eps) == ref_walk(list(x), i, 1, eps)
 
@@ -297,7 +297,7 @@ def test_walk_against_the_reference_on_a_grid_of_stepped_curves():
 ])
 def test_walk_by_hand(x, i, step, expected):
     x = np.array(x, dtype=np.float64)
-    assert _walk(x, i, step, 1e-9) == expected
+    assert _walk(x, i, step > 0, 1e-9) == expected
     assert (_walk_forward if step > 0 else _walk_back)(x, i, 1e-9) == expected
 
 
@@ -896,3 +896,19 @@ def SakugaSettings_default():
     from sakuga_render.shot import SakugaSettings
 
     return SakugaSettings()
+
+
+def test_repaint_eye_a_body_time_between_two_windows_takes_the_earlier_one():
+    """Frames 1-5 and 6-10 are painted by two blinks with their own open levels (1.0, 0.75); a
+    frame whose body time is 5.5 shows the level of frame 5 (the floor), 6.5 that of frame 6."""
+    x = np.ones(14)
+    x[6] = 0.75
+    a, b = Blink.from_runs(2, 3, 3, 5, 14), Blink.from_runs(7, 8, 8, 10, 14)
+    tau = np.arange(14.0)
+    tau[12], tau[13] = 5.5, 6.5
+    at_body = np.full(14, 0.5)
+    kept = at_body.copy()
+    values, _ = repaint_eye(x, at_body, tau, [b, a], 0.0, 1.0)
+    assert values.tolist() == [0.5, 1.0, 1.0, 0.0, 0.5, 1.0, 0.75, 0.75, 0.0, 0.375, 0.75, 0.5,
+                               1.0, 0.75]
+    assert np.array_equal(at_body, kept)  # the caller's array is not written to

@@ -285,7 +285,7 @@ def test_the_blink_walk_follows_its_rule_in_both_directions(values):
     for eps in (1e-9, 0.25):  # 0.25: a value exactly eps above is not a rise
         for step in (1, -1):
             for i in range(len(x)):
-                assert _walk(x, i, step, eps) == _walk_reference(x, i, step, eps), \
+                assert _walk(x, i, step > 0, eps) == _walk_reference(x, i, step, eps), \
                     (values, i, step, eps)
 
 
@@ -298,7 +298,7 @@ def test_the_blink_walk_follows_its_rule_on_a_fixed_sample(sample):
         for eps in (1e-9, 0.25):
             for step in (1, -1):
                 for i in range(len(x)):
-                    assert _walk(x, i, step, eps) == _walk_reference(x, i, step, eps), \
+                    assert _walk(x, i, step > 0, eps) == _walk_reference(x, i, step, eps), \
                         (list(x), i, step, eps)
 
 

@@ -169,37 +169,32 @@ BLINK_GAP_FRAMES = 6
 _WALK_LOOKAHEAD = 3
 
 
-def _walk(x: np.ndarray, i: int, step: int, eps: float) -> int:
-    """From frame ``i`` follow the curve in direction ``step`` (+1 or -1) while it rises.
+def _walk(x: np.ndarray, i: int, forward: bool, eps: float) -> int:
+    """From frame ``i`` follow the curve forward (or back) while it rises.
 
-    A flat step (equal within ``eps``) is crossed when the curve rises again
-    within :data:`_WALK_LOOKAHEAD` frames (an eased opening that pauses).
-    Returns the frame where the rise stops.
+    The walk steps to the next frame while that frame is not lower (within
+    ``eps``) and the curve rises above ``x[i] + eps`` within the next
+    :data:`_WALK_LOOKAHEAD` frames: on the next frame itself, or after a flat
+    step of up to two frames (an eased opening that pauses). Returns the frame
+    where the rise stops.
     """
-    n = len(x)
-    while 0 <= i + step < n:
-        nxt = x[i + step]
-        if nxt > x[i] + eps:
-            i += step
-            continue
-        ahead = x[i + 2 * step: i + step * (_WALK_LOOKAHEAD + 1): step] if step > 0 else \
-            x[max(i - _WALK_LOOKAHEAD, 0): max(i - 1, 0)][::-1]
-        if nxt >= x[i] - eps and ahead.size and ahead.max() > x[i] + eps:
-            i += step
-            continue
-        break
+    for j in range(i + 1, len(x)) if forward else range(i - 1, -1, -1):
+        ahead = x[j:j + _WALK_LOOKAHEAD] if forward else x[max(j - _WALK_LOOKAHEAD + 1, 0):i]
+        if not (x[j] >= x[i] - eps and ahead.max() > x[i] + eps):
+            break
+        i = j
     return i
 
 
 def _walk_back(x: np.ndarray, i: int, eps: float) -> int:
     """From frame ``i`` go back while the curve keeps rising backwards (it was descending
     towards ``i``); the frame where that stops, the top of the descent."""
-    return _walk(x, i, -1, eps)
+    return _walk(x, i, False, eps)
 
 
 def _walk_forward(x: np.ndarray, i: int, eps: float) -> int:
     """From frame ``i`` go forward while the curve keeps rising; the top of the rise."""
-    return _walk(x, i, 1, eps)
+    return _walk(x, i, True, eps)
 
 
 def rest_level(v: np.ndarray, low: float, high: float) -> float:
@@ -297,7 +292,7 @@ def find_blinks(v: np.ndarray, low: float, high: float, tolerance: float = 0.05)
             pre = pre_level(groups[-1][0])
             ref = rest if pre is None else min(pre, rest)
             half = np.count_nonzero(gap > low + 0.5 * (ref - low))
-            if not (gap.size and (gap.max() >= ref - t or half >= BLINK_GAP_FRAMES)):
+            if not (gap.max() >= ref - t or half >= BLINK_GAP_FRAMES):  # (runs are apart)
                 groups[-1][1] = e
                 continue
         groups.append([s, e])
@@ -306,10 +301,8 @@ def find_blinks(v: np.ndarray, low: float, high: float, tolerance: float = 0.05)
         pre = pre_level(s)
         if pre is None:
             closing_start = s
-        else:
-            top = _walk_back(x, s - 1, eps)
-            last_open = top + int(np.flatnonzero(x[top:s] >= pre - t)[-1])
-            closing_start = last_open + 1
+        else:  # the last open frame: the top of the descent is one, so it is the top or after it
+            closing_start = int(np.flatnonzero(x[:s] >= pre - t)[-1]) + 1
         if e == n - 1:
             open_frame = n
         else:
@@ -318,8 +311,8 @@ def find_blinks(v: np.ndarray, low: float, high: float, tolerance: float = 0.05)
             if peak == n - 1 and pre is not None and x[peak] < pre - t:
                 open_frame = n  # still opening when the motion ends: not open again
             else:
-                hits = np.flatnonzero(x[e + 1 : peak + 1] >= ref - t)
-                open_frame = e + 1 + int(hits[0]) if hits.size else n
+                # the first open frame (the top of the rise is one: ref <= x[peak])
+                open_frame = e + 1 + int(np.flatnonzero(x[e + 1 : peak + 1] >= ref - t)[0])
         blinks.append(Blink.from_runs(closing_start, s, e, open_frame, n))
     return merge_blinks([blinks], n)
 
@@ -457,10 +450,10 @@ def blink_open_level(v: np.ndarray, blink: Blink, high: float) -> float:
     1.0
     """
     x = check_curve(v, "eye values")
-    eps = 1e-9 * max(1.0, float(np.abs(x).max())) if x.size else 0.0
     if blink.closing_start > 0:
         return float(x[blink.closing_start - 1])
     if blink.open_frame < len(x):
+        eps = 1e-9 * max(1.0, float(np.abs(x).max()))
         return float(x[_walk_forward(x, blink.open_frame, eps)])
     return float(high)
 
@@ -520,7 +513,7 @@ def repaint_eye(
     level_at = np.zeros(n, dtype=np.float64)
     for b in sorted(blinks, key=lambda b: b.closing_start):
         level = blink_open_level(x, b, high)
-        if b.closing_start > 0 and painted[b.closing_start - 1]:
+        if b.closing_start and painted[b.closing_start - 1]:
             # the eye reopened for the previous blink and closes again at once: the same open
             # drawing, so the frames between the two blinks show one open value
             level = float(level_at[b.closing_start - 1])
@@ -528,8 +521,10 @@ def repaint_eye(
                     Shape.OPEN: level}
         # from the last open frame (repainted alike when the previous blink painted it: the
         # same open level and shape)
+        # to the first open frame after it when that is after the mid drawing (the window
+        # ends on the frame before it) and in the shot, else to the window's end
         first = max(b.closing_start - 1, 0)
-        last = b.open_frame if b.mid_end < b.open_frame < n else b.end
+        last = max(b.end, min(b.open_frame, n - 1))
         for f in range(first, last + 1):
             shape = track[f] or Shape.OPEN
             shapes[f] = shape
@@ -552,9 +547,9 @@ def repaint_eye(
         d = np.asarray(drawing)
         free = ~painted
         cut = np.flatnonzero((d[1:] != d[:-1]) | (free[1:] != free[:-1])) + 1
-        for a, b in zip(np.concatenate(([0], cut)), np.concatenate((cut, [n]))):
-            if free[a]:
-                values[a:b] = max(float(values[a:b].max()), float(x[a:b].max()))
+        for run in np.split(np.arange(n), cut):
+            if free[run[0]]:
+                values[run] = max(float(values[run].max()), float(x[run].max()))
     return values, shapes
 
 
@@ -611,7 +606,7 @@ def found_blinks(parameters: Sequence[Parameter], motion: MotionSource,
     if settings.smooth:
         return []
     per = motion_blinks(parameters, motion, settings) if found is None else found
-    return [b for b, _ in _shared_blinks(list(per.values()), motion.n_frames)] if per else []
+    return [b for b, _ in _shared_blinks(list(per.values()), motion.n_frames)]
 
 
 def plan_eyes(parameters: Sequence[Parameter], motion: MotionSource, settings: SakugaSettings,
