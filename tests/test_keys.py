@@ -1,6 +1,8 @@
 """Key selection (sakuga_render.keys): merging point times (significance, fixed keys), the baked
 rule and key finding in sampled curves."""
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -782,3 +784,35 @@ def test_auto_keys_of_a_hand_keyed_motion_use_each_segments_koma():
 
 
 SINE_97 = np.sin(2 * np.pi * np.arange(97) / 48)
+
+
+@pytest.mark.parametrize("n", range(8))
+def test_turning_points_match_the_reference_on_every_curve_of_three_levels(n):
+    """Every curve of n frames over the values 0, 1, 2 (ties, plateaus, turns that come back
+    exactly h), for h = 0.5, 1 and 2."""
+    for values in itertools.product((0.0, 1.0, 2.0), repeat=n):
+        x = np.array(values)
+        for h in (0.5, 1.0, 2.0):
+            assert turning_points(x, h) == ref_turning_points(x, h), (values, h)
+
+
+@pytest.mark.parametrize("n", range(2, 7))
+def test_still_runs_match_the_reference_on_every_curve_of_three_levels(n):
+    from sakuga_render.keys import _still_runs
+
+    for values in itertools.product((0.0, 1.0, 2.0), repeat=n):
+        x = np.array(values)
+        for threshold in (0.0, 0.5, 1.0, 2.0):
+            assert _still_runs(x, threshold) == ref_still_runs(x, threshold), (values, threshold)
+
+
+def test_turning_points_by_hand():
+    # the leg from frame 0 to the first turn must be h long: 0 -> 0.5 is not, 0.5 -> -0.6 is
+    assert turning_points(np.array([0.0, 0.5, -0.6, 0.5]), 1.0) == [2]
+    assert turning_points(np.array([0.0, -0.5, 0.6, -0.5]), 1.0) == [2]
+    # h = 0: a frame that does not go on past the extreme confirms it (a flat start is frame 0)
+    assert turning_points(np.array([0.0, 0, -1, 0]), 0.0) == [2]
+    assert turning_points(np.array([0.0, 0, 0, 1, 0]), 0.0) == [3]
+    assert turning_points(np.array([0.0, 1, 1, 0]), 0.0) == [1]
+    assert turning_points(np.array([0.0, 0, 0]), 0.0) == []
+    assert turning_points(np.array([]), 1.0) == [] and turning_points(np.array([3.0]), 0.0) == []
