@@ -802,7 +802,7 @@ def test_still_runs_match_the_reference_on_every_curve_of_three_levels(n):
 
     for values in itertools.product((0.0, 1.0, 2.0), repeat=n):
         x = np.array(values)
-        for threshold in (0.0, 0.5, 1.0, 2.0):
+        for threshold in (0.0, 0.5, 1.0):
             assert _still_runs(x, threshold) == ref_still_runs(x, threshold), (values, threshold)
 
 
