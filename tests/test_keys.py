@@ -816,3 +816,28 @@ def test_turning_points_by_hand():
     assert turning_points(np.array([0.0, 1, 1, 0]), 0.0) == [1]
     assert turning_points(np.array([0.0, 0, 0]), 0.0) == []
     assert turning_points(np.array([]), 1.0) == [] and turning_points(np.array([3.0]), 0.0) == []
+
+
+def _compositions(n):
+    """Every way of cutting n frames into runs (run lengths, in order)."""
+    for cuts in itertools.product((False, True), repeat=n - 1):
+        lengths, run = [], 1
+        for cut in cuts:
+            if cut:
+                lengths.append(run)
+                run = 0
+            run += 1
+        yield lengths + [run]
+
+
+@pytest.mark.parametrize("n", range(1, 13))
+def test_unstep_matches_the_reference_on_every_cut_into_drawings(n):
+    """Every way of cutting n frames into held drawings (ties of the commonest length, runs
+    one frame longer than it, exactly half the frames in drawings)."""
+    from sakuga_render.keys import unstep
+
+    for lengths in _compositions(n):
+        x = np.repeat([(7.0 * r) % 5 for r in range(len(lengths))], lengths)
+        span = float(np.ptp(x)) or 1.0
+        got = unstep(x, span)
+        assert np.array_equal(got, ref_unstep(x, span)), lengths
