@@ -841,3 +841,26 @@ def test_unstep_matches_the_reference_on_every_cut_into_drawings(n):
         span = float(np.ptp(x)) or 1.0
         got = unstep(x, span)
         assert np.array_equal(got, ref_unstep(x, span)), lengths
+
+
+@pytest.mark.parametrize("min_spacing", [1, 2, 3])
+def test_found_keys_match_the_reference_on_every_short_curve_of_three_levels(min_spacing):
+    for n in range(3, 7):
+        for values in itertools.product((0.0, 1.0, 2.0), repeat=n):
+            x = np.array(values)
+            got = [(k.frame, k.reason) for k in find_keys({"a": x}, min_spacing=min_spacing)]
+            assert got == ref_find_keys({"a": x}, min_spacing), values
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_found_keys_of_two_channels_on_four_levels_match_the_reference(seed):
+    """Two channels keyed on the same frames or next to them: merged reasons, summed scores,
+    ties between frames and kinds."""
+    rng = np.random.default_rng(3210 + seed)
+    for _ in range(150):
+        n = int(rng.integers(3, 12))
+        curves = {name: rng.integers(0, 4, n).astype(np.float64) for name in ("b", "a")}
+        min_spacing = int(rng.integers(1, 5))
+        got = [(k.frame, k.reason) for k in find_keys(curves, min_spacing=min_spacing)]
+        assert got == ref_find_keys(curves, min_spacing), ({k: v.tolist() for k, v in curves.items()},
+                                                            min_spacing)
