@@ -864,3 +864,22 @@ def test_found_keys_of_two_channels_on_four_levels_match_the_reference(seed):
         got = [(k.frame, k.reason) for k in find_keys(curves, min_spacing=min_spacing)]
         assert got == ref_find_keys(curves, min_spacing), ({k: v.tolist() for k, v in curves.items()},
                                                             min_spacing)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_merged_keys_of_short_shots_on_few_levels_match_the_reference(seed):
+    """Short shots keyed on most frames, half-frame point times (rounded to even), curves on a
+    few levels (equal bends, points level with a neighbour), fixed keys: ties everywhere."""
+    rng = np.random.default_rng(3220 + seed)
+    for _ in range(300):
+        n = int(rng.integers(1, 10))
+        names = ["c%d" % i for i in range(int(rng.integers(1, 4)))]
+        times = {name: list(rng.integers(-1, 2 * n + 1, int(rng.integers(0, n + 2))) / 2.0)
+                 for name in names}
+        curves = {name: rng.integers(0, 3, n).astype(np.float64) for name in names
+                  if rng.random() < 0.8}
+        koma = int(rng.integers(1, 4))
+        fixed = [int(f) for f in rng.integers(-1, n + 1, int(rng.integers(0, 3)))]
+        gap = (lambda f, koma=koma: koma) if rng.random() < 0.5 else (lambda f, koma=koma: koma + f % 2)
+        got = [(k.frame, k.points) for k in merge_key_times(times, n, gap, curves=curves, fixed=fixed)]
+        assert got == ref_merge_key_times(times, n, gap, curves, fixed), (times, n, koma, fixed)
