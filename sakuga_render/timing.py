@@ -636,7 +636,7 @@ def identity_time_map(n_frames: int) -> TimeMap:
     [0.0, 1.0, 2.0, 3.0]
     """
     n_frames = check_count("n_frames", n_frames)
-    keys = (0,) if n_frames == 1 else (0, n_frames - 1)
+    keys = normalize_keys((), n_frames)
     is_key = np.zeros(n_frames, dtype=np.bool_)
     is_key[list(keys)] = True
     return TimeMap(

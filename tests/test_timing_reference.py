@@ -362,3 +362,15 @@ def test_the_documented_defaults():
     assert SegmentTiming().timing_json() == {"keys": "auto", "keys_min_spacing": 6, "koma": 3,
                                              "spacing": "even", "tame": 2.0, "tsume": 2.0,
                                              "segments": []}
+
+
+def test_time_maps_are_unhashable_and_timings_keyword_only():
+    tm = identity_time_map(3)
+    with pytest.raises(TypeError, match="unhashable type: 'TimeMap'"):
+        hash(tm)
+    scalar = np.zeros(())
+    with pytest.raises(ValueError, match="^TimeMap arrays must be one-dimensional"):
+        TimeMap(keys=(0,), tau=scalar, drawing=scalar, starts=scalar, is_key=scalar)
+    with pytest.raises(TypeError):
+        SegmentTiming((0, 5))  # type: ignore[misc]
+    assert hash(SegmentSpec()) == hash(SegmentSpec(koma=3))
