@@ -883,3 +883,10 @@ def test_merged_keys_of_short_shots_on_few_levels_match_the_reference(seed):
         gap = (lambda f, koma=koma: koma) if rng.random() < 0.5 else (lambda f, koma=koma: koma + f % 2)
         got = [(k.frame, k.points) for k in merge_key_times(times, n, gap, curves=curves, fixed=fixed)]
         assert got == ref_merge_key_times(times, n, gap, curves, fixed), (times, n, koma, fixed)
+
+
+def test_found_keys_are_six_frames_apart_by_default():
+    walk = np.cumsum(np.random.default_rng(321).normal(0, 1, 97))
+    assert frames_of(find_keys({"arm": walk})) == [0, 7, 16, 22, 29, 38, 49, 57, 71, 79, 86, 96]
+    assert frames_of(find_keys({"arm": walk}, min_spacing=5)) != frames_of(find_keys({"arm": walk}))
+    assert frames_of(find_keys({"arm": walk}, min_spacing=7)) != frames_of(find_keys({"arm": walk}))
