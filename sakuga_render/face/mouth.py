@@ -404,12 +404,12 @@ def mouth_holds(
         return s
 
     events: list[tuple[int, str, int, int]] = []  # (frame, kind, range index, hold index)
-    for k, (s, e) in enumerate(checked):
-        nxt = checked[k + 1][0] if k + 1 < len(checked) else None
+    following: list[int | None] = [r[0] for r in checked[1:]]
+    for k, ((s, e), nxt) in enumerate(zip(checked, following + [None])):
         first = onset(s)
         continues = False
         if events and events[-1][0] + koma > first:  # the hold before would be too short
-            if events[-1][3] > 0:
+            if events[-1][3]:  # (a speech hold's index: 0 for its range's onset)
                 events.pop()  # its change is dropped: the hold before runs to the onset
             else:
                 continues = True  # a range of one hold: this range continues it
@@ -426,7 +426,7 @@ def mouth_holds(
         if late - (e + 1) > 1:  # the body's next drawing is too far: close on the mouth's own grid
             late = max(c + koma, e + 1)
         # closing early drops the last hold (its speech joins the hold before); never an onset
-        can_drop = events[-1][3] > 0
+        can_drop = bool(events[-1][3])  # not its onset
         drop = can_drop and (e + 1 - c) < (late - (e + 1))
         kind = "closed"
         if nxt is not None and nxt - e - 1 < long_:
