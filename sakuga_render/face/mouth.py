@@ -460,6 +460,11 @@ def pause_shape(previous: Shape) -> Shape:
 _REST = {Shape.CLOSED: Shape.CLOSED, Shape.MID: Shape.MID, Shape.OPEN: Shape.MID}
 
 
+#: the kinds of hold that show a drawing of their own (a closing shows the closed mouth, as
+#: the frames outside every hold do)
+_TALKING = ("speech", "pause")
+
+
 def _quiet_shape(kind: str, previous: Shape) -> Shape | None:
     """The shape of a pause (:func:`pause_shape`) or a closing (closed); None for speech."""
     return {"pause": pause_shape(previous), "closed": Shape.CLOSED}.get(kind)
@@ -717,19 +722,17 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
     holds: list[Hold] = []
     previous = Shape.CLOSED
     for j, h in enumerate(layout):
-        if h.kind == "closed":
+        if h.kind not in _TALKING:  # a closing: closed, as outside every hold
             previous = Shape.CLOSED
             continue
         shape = _quiet_shape(h.kind, previous)
         if shape is not None:  # a pause: the mouth rests
-            after = layout[j + 1]  # (a pause always has the next range's onset after it)
-            if after.onset:
-                # the next syllable's own shape: rest on it and the syllable would have to
-                # change shape to be seen; the mouth closes in the pause instead
-                nr = hold_loudness(after)
-                own = pick_shape(nr, th.mid, th.open)
-                if _OPENED.get(own, own) is shape:  # (an onset is never closed)
-                    shape = Shape.CLOSED
+            # the next syllable's own shape (a pause always has the next range's onset after
+            # it): rest on it and the syllable would have to change shape to be seen; the
+            # mouth closes in the pause instead
+            own = pick_shape(hold_loudness(layout[j + 1]), th.mid, th.open)
+            if _OPENED.get(own, own) is shape:  # (an onset is never closed)
+                shape = Shape.CLOSED
             holds.append(Hold(h.first, h.last, speech.loudness(h.first, h.last), shape, shape,
                               "pause"))
             previous = shape
@@ -790,7 +793,7 @@ def shout_shake(holds: Sequence[MouthHold], shouts: Sequence[tuple[int, int]], n
     for h in holds:
         if h.index >= 0 and _in_shout(h, shouts):  # a speech hold (pauses and closings: -1)
             shaken[h.first:h.last + 1] = True
-    if px == 0 or not shaken.any():
+    if not px or not shaken.any():
         return ()
     out: list[tuple[int, int]] = []
     previous: tuple[int, int] | None = None
@@ -1183,7 +1186,7 @@ def _held_mouth(ch, tm: TimeMap, ranges: tuple, drawn: Sequence[MouthHold], valu
         speech[a:b + 1] = True
     talking = speech.copy()
     for h in drawn:
-        if h.kind in ("speech", "pause"):
+        if h.kind in _TALKING:
             talking[h.first:h.last + 1] = True
     at_body = ch.evaluate(tm.tau)
     # the frames either side of the body time (which lies on 0 .. n - 1: the shot's first
