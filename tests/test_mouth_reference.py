@@ -23,7 +23,7 @@ from sakuga_render.face import mouth as mouth_module
 from sakuga_render.face.mouth import (SHAKE_DIRECTIONS, SHOUT_FRAMES, SHOUT_LEVEL, MouthHold,
                                       mouth_from_audio, mouth_holds, mouth_track, shout_runs,
                                       shout_shake)
-from sakuga_render.shapes import Shape
+from sakuga_render.shapes import Shape, Vowel
 
 C, M, O = Shape.CLOSED, Shape.MID, Shape.OPEN
 
@@ -533,3 +533,210 @@ def test_a_heard_hold_without_a_sound_on_its_middle_says_the_most_heard_on_all_i
     holds, shapes, said = mouth_module.heard_holds(12, [(2, 11)], heard, 3)
     assert said[:2] == ["e", "e"] and shapes[:2] == [M, M]
     assert mouth_module.heard_holds(12, [(2, 4)], [None] * 12, 3)[2] == ["n", None]
+
+
+# ---------------------------------------------------------------------------
+# the mouth saying a line
+
+
+def reference_spread(syllables, ranges):
+    """`spread_syllables` from its docstring and `spread_sounds`'s."""
+    said = []
+    for text, sound in syllables:
+        if sound != "-":
+            said.append((text, sound))
+        elif said and said[-1][1] != "|":
+            said.append((text, said[-1][1]))  # a lengthened vowel says the vowel before it
+    phrases, current = [], []
+    for item in said + [("", "|")]:
+        if item[1] == "|":
+            if current:
+                phrases.append(current)
+            current = []
+        else:
+            current.append(item)
+    if not ranges:
+        return []
+    if len(phrases) < 2 or len(phrases) > len(ranges):
+        phrases = [[x for p in phrases for x in p]]
+    # cut at the widest silences (the earlier of a tie), one phrase a group
+    silences = [(ranges[i + 1][0] - ranges[i][1], i) for i in range(len(ranges) - 1)]
+    widest = sorted(silences, key=lambda w: (-w[0], w[1]))[:len(phrases) - 1]
+    cuts = [0] + sorted(i + 1 for _, i in widest) + [len(ranges)]
+    out = []
+    for phrase, g0, g1 in zip(phrases, cuts, cuts[1:]):
+        frames = [b - a + 1 for a, b in ranges[g0:g1]]
+        before = 0
+        for k in range(len(frames)):
+            upto = round(len(phrase) * sum(frames[:k + 1]) / sum(frames))
+            mine = phrase[before:upto]
+            if not mine and phrase:  # at least one sound: the one where the phrase is
+                mine = [phrase[min(before, len(phrase) - 1)]]
+            out.append(mine)
+            before = upto
+    return out
+
+
+def reference_times(syllables, ranges):
+    """`syllable_times`: each range's sounds spread evenly over its frames."""
+    out = []
+    for (first, last), mine in zip(ranges, reference_spread(syllables, ranges)):
+        frames = last - first + 1
+        owner = [min(int((f - first + 0.5) * len(mine) / frames), len(mine) - 1)
+                 for f in range(first, last + 1)]
+        at = first
+        for k, (text, sound) in enumerate(mine):
+            own = [first + i for i, o in enumerate(owner) if o == k]
+            a, b = (own[0], own[-1]) if own else (at, at)
+            out.append((text, sound, a, b))
+            at = b
+    return out
+
+
+def random_line(rng):
+    syllables = [(f"t{k}", rng.choice("aiueon-|--||")) for k in range(rng.randint(0, 12))]
+    ranges, f = [], rng.randint(0, 3)
+    for _ in range(rng.randint(0, 5)):
+        e = f + rng.choice([0, 1, 2, 5, 11])
+        ranges.append((f, e))
+        f = e + 1 + rng.choice([1, 2, 4, 4, 9])
+    return syllables, ranges
+
+
+@pytest.mark.parametrize("part", range(3))
+def test_a_line_is_spread_and_timed_by_its_rule_on_random_lines(part):
+    rng = random.Random(f"line:{part}")
+    for _ in range(300):
+        syllables, ranges = random_line(rng)
+        assert mouth_module.spread_syllables(syllables, ranges) == \
+            reference_spread(syllables, ranges), (syllables, ranges)
+        assert [(y.text, y.sound, y.first, y.last)
+                for y in mouth_module.syllable_times(syllables, ranges)] == \
+            reference_times(syllables, ranges), (syllables, ranges)
+
+
+def test_spreading_a_line_worked_by_hand():
+    # two phrases over three ranges: cut at the widest silence (10 frames, between 1 and 2)
+    said = [("あ", "a"), ("ー", "-"), ("、", "|"), ("い", "i"), ("う", "u"), ("え", "e")]
+    assert mouth_module.spread_syllables(said, [(0, 3), (6, 9), (20, 21)]) == [
+        [("あ", "a")], [("ー", "a")], [("い", "i"), ("う", "u"), ("え", "e")]]
+    # a tie of silences cuts at the first; a lengthening after a pause says nothing
+    assert mouth_module.spread_sounds(list("a|-i"), [(0, 1), (5, 6), (10, 11)]) == [
+        ["a"], ["i"], ["i"]]
+    # more phrases than ranges: the whole line over the ranges, by voiced frames (3 + 1)
+    assert mouth_module.spread_sounds(list("a|i|u|e"), [(0, 2), (6, 6)]) == [
+        ["a", "i", "u"], ["e"]]
+    assert mouth_module.spread_sounds(list("ai"), []) == []
+    # fewer sounds than ranges: every range says one (the phrase's sound where it is)
+    assert mouth_module.spread_sounds(["o"], [(0, 1), (4, 5), (8, 9)]) == [["o"], ["o"], ["o"]]
+    times = mouth_module.syllable_times([("a", "a"), ("i", "i"), ("u", "u")], [(4, 5)])
+    assert [(y.text, y.first, y.last) for y in times] == [("a", 4, 4), ("i", 4, 4), ("u", 5, 5)]
+
+
+def reference_said(n, ranges, sounds, koma, body, shouts, vowels):
+    """`vowel_holds` from its docstring: each speech hold shows the sound at the middle of its
+    speech frames."""
+    per_range = reference_spread([(x, x) for x in sounds], ranges)
+    lay = reference_holds(n, ranges, koma, body)
+    shapes, said, previous = [], [], C
+    for first, last, kind, r, index in lay:
+        sound = None
+        if kind == "closed":
+            shape = C
+        elif kind == "pause":
+            shape = M if previous is O else previous
+        else:
+            s, e = ranges[r]
+            a, b = max(first, s), min(last, e)
+            middle = (a + b) / 2 if a <= b else (first + last) / 2
+            mine = [x for _, x in per_range[r]]
+            if mine:
+                k = int((middle - s + 0.5) * len(mine) / (e - s + 1))
+                sound = mine[max(0, min(k, len(mine) - 1))]
+            else:
+                sound = "n"
+            if any(p <= first and last <= q + 1 for p, q in shouts):
+                shape = O
+            elif sound in vowels:
+                shape = Vowel(sound)
+            else:
+                shape = {"a": O, "o": O, "i": M, "e": M, "u": C, "n": C}[sound]
+        shapes.append(shape)
+        said.append(sound)
+        previous = shape.shape if isinstance(shape, Vowel) else shape
+    return [(h[0], h[1], h[2]) for h in lay], shapes, said
+
+
+@pytest.mark.parametrize("part", range(3))
+def test_the_vowel_mouth_is_its_rule_on_random_lines(part):
+    rng = random.Random(f"vowels:{part}")
+    for _ in range(120):
+        koma = rng.randint(1, 4)
+        n, ranges, starts = random_shot(rng, koma, rng.random() < 0.5)
+        sounds = [rng.choice("aiueon-|") for _ in range(rng.randint(0, 14))]
+        shouts = [] if rng.random() < 0.6 else [(rng.randint(0, n - 1), rng.randint(0, n))]
+        vowels = rng.choice([(), ("a", "i", "u", "e", "o", "n"), ("o",)])
+        holds, shapes, said = mouth_module.vowel_holds(n, ranges, sounds, koma,
+                                                       body_starts=starts, shouts=shouts,
+                                                       vowels=vowels)
+        assert ([(h.first, h.last, h.kind) for h in holds], shapes, said) == \
+            reference_said(n, ranges, sounds, koma, starts, shouts, vowels), \
+            (n, ranges, sounds, koma, starts, shouts, vowels)
+
+
+def reference_heard(n, ranges, heard, koma, body, shouts):
+    """`heard_holds` from its docstring: the sound heard on the middle frame (a half rounded
+    up), else the most heard on the hold's speech frames, else on its range, else ``n``."""
+    def most(a, b):
+        seen = [x for x in heard[a:b + 1] if x is not None]
+        if not seen:
+            return None
+        best = max(seen.count(x) for x in seen)
+        return next(x for x in seen if seen.count(x) == best)  # the earliest of a tie
+
+    lay = reference_holds(n, ranges, koma, body)
+    shapes, said, previous = [], [], C
+    for first, last, kind, r, index in lay:
+        sound = None
+        if kind == "closed":
+            shape = C
+        elif kind == "pause":
+            shape = M if previous is O else previous
+        else:
+            s, e = ranges[r]
+            a, b = max(first, s), min(last, e)
+            if a > b:
+                a, b, middle = s, e, (first + last) / 2
+            else:
+                middle = (a + b) / 2
+            f = min(max(int(middle + 0.5), a), b)
+            sound = heard[f] or most(a, b) or most(s, e) or "n"
+            shape = O if any(p <= first and last <= q + 1 for p, q in shouts) else \
+                {"a": O, "o": O, "i": M, "e": M, "u": C, "n": C}[sound]
+        shapes.append(shape)
+        said.append(sound)
+        previous = shape
+    return [(h[0], h[1], h[2]) for h in lay], shapes, said
+
+
+@pytest.mark.parametrize("part", range(2))
+def test_the_heard_mouth_is_its_rule_on_random_recognitions(part):
+    rng = random.Random(f"heard:{part}")
+    for _ in range(120):
+        koma = rng.randint(1, 4)
+        n, ranges, starts = random_shot(rng, koma, rng.random() < 0.5)
+        heard = [rng.choice([None, None, "a", "i", "u", "e", "o", "n"]) for _ in range(n)]
+        shouts = [] if rng.random() < 0.6 else [(rng.randint(0, n - 1), rng.randint(0, n))]
+        holds, shapes, said = mouth_module.heard_holds(n, ranges, heard, koma,
+                                                       body_starts=starts, shouts=shouts)
+        assert ([(h.first, h.last, h.kind) for h in holds], shapes, said) == \
+            reference_heard(n, ranges, heard, koma, starts, shouts), \
+            (n, ranges, heard, koma, starts, shouts)
+
+
+def test_heard_syllables_are_the_runs_of_one_phone_and_sound():
+    heard = [("AY", "a"), ("AY", "a"), None, ("AY", "a"), ("K", "n"), ("K", "u"), ("K", "u")]
+    assert [(y.text, y.sound, y.first, y.last)
+            for y in mouth_module.heard_syllables(heard)] == [
+        ("AY", "a", 0, 1), ("AY", "a", 3, 3), ("K", "n", 4, 4), ("K", "u", 5, 6)]
+    assert mouth_module.heard_syllables([]) == ()

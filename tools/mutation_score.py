@@ -62,7 +62,7 @@ AREAS = {
                    ("tests/test_shapes_reference.py", "tests/test_shapes.py", "tests/test_plan.py",
                     "tests/test_golden.py", "tests/test_rule_edges.py")),
     "mouth": Area(("sakuga_render/face/mouth.py",),
-                  ("tests/test_mouth_reference.py", "tests/test_shapes.py", "tests/test_audio.py", "tests/test_audio_cases.py",
+                  ("tests/test_mouth_reference.py", "tests/test_vowels.py", "tests/test_shapes.py", "tests/test_audio.py", "tests/test_audio_cases.py",
                    "tests/test_vowel_mouths.py", "tests/test_shout_shake.py",
                    "tests/test_plan.py", "tests/test_golden.py", "tests/test_rule_edges.py")),
     "eyes": Area(("sakuga_render/face/eyes.py",),
