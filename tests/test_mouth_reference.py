@@ -639,7 +639,7 @@ def reference_said(n, ranges, sounds, koma, body, shouts, vowels):
     per_range = reference_spread([(x, x) for x in sounds], ranges)
     lay = reference_holds(n, ranges, koma, body)
     shapes, said, previous = [], [], C
-    for first, last, kind, r, index in lay:
+    for first, last, kind, r, _ in lay:
         sound = None
         if kind == "closed":
             shape = C
@@ -696,7 +696,7 @@ def reference_heard(n, ranges, heard, koma, body, shouts):
 
     lay = reference_holds(n, ranges, koma, body)
     shapes, said, previous = [], [], C
-    for first, last, kind, r, index in lay:
+    for first, last, kind, r, _ in lay:
         sound = None
         if kind == "closed":
             shape = C
