@@ -740,3 +740,108 @@ def test_heard_syllables_are_the_runs_of_one_phone_and_sound():
             for y in mouth_module.heard_syllables(heard)] == [
         ("AY", "a", 0, 1), ("AY", "a", 3, 3), ("K", "n", 4, 4), ("K", "u", 5, 6)]
     assert mouth_module.heard_syllables([]) == ()
+
+
+# ---------------------------------------------------------------------------
+# the mouth of a planned shot
+
+
+@pytest.fixture(scope="module")
+def wave_shot():
+    from rigkit import ROOT
+    from sakuga_render.cutout import open_rig
+    from sakuga_render.motion import load_motion
+    from sakuga_render.shot import load_shot
+
+    shot = load_shot(ROOT / "rigs" / "hana" / "wave.shot.json")
+    rig = open_rig(shot.rig_path)
+    return shot, rig, load_motion(shot.motion_path, rig)
+
+
+def talking_wav(n_frames):
+    """Two loud syllables (frames 10-30 and 50-70 on the sound's grid)."""
+    rate = 8000
+    t = np.arange(rate * n_frames // 24) / rate
+    tone = sum(np.sin(2 * np.pi * k * 200 * t + k) / k for k in range(1, 5)) / 1.6
+    x = np.where(((t >= 10 / 24) & (t < 31 / 24)) | ((t >= 50 / 24) & (t < 71 / 24)), 0.8, 0.0)
+    return audio.Wav(Path("talk.wav"), rate, 1, 16, "pcm", x * tone)
+
+
+def plan_with(wave_shot, dialogue=None, **mouth):
+    from dataclasses import replace
+
+    from sakuga_render.plan import build_plan
+
+    shot, rig, motion = wave_shot
+    settings = replace(shot.settings, mouth=replace(shot.settings.mouth, **mouth))
+    return build_plan(shot.name, rig, motion, settings, settings_file="s.shot.json",
+                      dialogue=dialogue)
+
+
+def test_a_plan_with_audio_but_no_dialogue_says_how_to_give_it(wave_shot):
+    from sakuga_render.errors import SettingsError
+
+    with pytest.raises(SettingsError) as info:
+        plan_with(wave_shot, audio=Path("talk.wav"))
+    assert str(info.value) == (
+        "s.shot.json: sakuga.mouth.audio names talk.wav but no decoded dialogue was given: "
+        "pass dialogue=read_wav(path) (or plan the shot with sakuga_render.api)")
+    # a smooth shot needs none (its mouth is the motion's)
+    from dataclasses import replace
+
+    from sakuga_render.plan import build_plan
+
+    shot, rig, motion = wave_shot
+    smooth = replace(shot.settings, smooth=True,
+                     mouth=replace(shot.settings.mouth, audio=Path("talk.wav")))
+    plan = build_plan(shot.name, rig, motion, smooth)
+    assert plan.mouth.audio is None
+
+
+def test_the_audio_mouths_errors_name_the_shot_and_the_setting(wave_shot):
+    from sakuga_render.errors import SettingsError
+
+    with pytest.raises(SettingsError) as info:
+        plan_with(wave_shot, talking_wav(101), audio=Path("talk.wav"), audio_offset=30)
+    assert str(info.value) == ("s.shot.json: sakuga.mouth: audio offset must be an integer "
+                               "from -24 to 24 (got 30)")
+
+
+def test_the_mouth_says_the_phones_it_hears(wave_shot, monkeypatch):
+    from sakuga_render.errors import SettingsError
+    from sakuga_render.face.phones import Phone, heard_sounds
+
+    phones = [Phone("SIL", 0.0, 0.4), Phone("HH", 0.4, 0.5), Phone("AA", 0.5, 0.9),
+              Phone("IY", 0.9, 1.3), Phone("SIL", 1.3, 2.1), Phone("UW", 2.1, 3.0),
+              Phone("SIL", 3.0, 4.3)]
+    monkeypatch.setattr(mouth_module, "recognise_phones", lambda wav: phones)
+    dialogue = talking_wav(101)
+    plan = plan_with(wave_shot, dialogue, audio=Path("talk.wav"), phones=True, phase="speech")
+    heard = heard_sounds(phones, 101, 1)
+    syllables = mouth_module.heard_syllables(heard)
+    assert plan.mouth.syllables == syllables and len(syllables) >= 3
+    assert plan.mouth.line == tuple(y.sound for y in syllables)
+    ranges = plan.mouth.audio.ranges
+    vowels = next(p for p in wave_shot[1].parameters if p.name == "mouth_open").vowels
+    assert vowels  # (the sample's mouth draws its vowels)
+    holds, shapes, said = mouth_module.heard_holds(101, ranges, [x and x[1] for x in heard], 3,
+                                                   shouts=shout_runs(plan.mouth.audio),
+                                                   vowels=vowels)
+    track = mouth_module.holds_track(101, holds, shapes)
+    mouth = next(c for c in plan.channels if c.target.label == "mouth_open")
+    assert list(mouth.shapes) == track
+    want = [None] * 101
+    for h, sound in zip(holds, said):
+        want[h.first:h.last + 1] = [sound] * (h.last - h.first + 1)
+    assert list(plan.mouth.sounds) == want and "a" in want and "u" in want
+    # without phones: the loudness mouth, no sounds
+    plain = plan_with(wave_shot, dialogue, audio=Path("talk.wav"), phase="speech")
+    assert plain.mouth.line == () and plain.mouth.sounds == ()
+
+    def deaf(wav):
+        raise SettingsError("phone recognition needs pocketsphinx")
+    monkeypatch.setattr(mouth_module, "recognise_phones", deaf)
+    with pytest.raises(SettingsError) as info:
+        plan_with(wave_shot, dialogue, audio=Path("talk.wav"), phones=True)
+    assert str(info.value) == ("s.shot.json: sakuga.mouth.phones: phone recognition needs "
+                               "pocketsphinx")
