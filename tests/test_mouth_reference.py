@@ -845,3 +845,113 @@ def test_the_mouth_says_the_phones_it_hears(wave_shot, monkeypatch):
         plan_with(wave_shot, dialogue, audio=Path("talk.wav"), phones=True)
     assert str(info.value) == ("s.shot.json: sakuga.mouth.phones: phone recognition needs "
                                "pocketsphinx")
+
+
+# ---------------------------------------------------------------------------
+# speech and held mouths on the mouth channel, by their rules
+
+
+def reference_find_speech(x, low, high, tolerance, held_frames):
+    """`find_speech` from its docstring (the turns are `keys.turning_points`')."""
+    from sakuga_render.keys import turning_points
+
+    t = tolerance * (high - low)
+    turns = turning_points(np.asarray(x, dtype=np.float64), max(t, 1e-6 * (high - low)))
+    speech, held = [], []
+    f, n = 0, len(x)
+    while f < n:
+        if not x[f] - low > t:
+            f += 1
+            continue
+        g = f
+        while g + 1 < n and x[g + 1] - low > t:
+            g += 1
+        # held stretches, greedy from the left
+        stretches, i = [], f
+        while i <= g:
+            j = i
+            while j < g and max(x[i:j + 2]) - min(x[i:j + 2]) <= t:
+                j += 1
+            if j - i + 1 >= held_frames:
+                stretches.append((i, j))
+                i = j + 1
+            else:
+                i += 1
+        start = f
+        pieces = []
+        for p, q in stretches:
+            if p > start:
+                pieces.append((start, p - 1))
+            held.append((p, q, f"held: the mouth stays open without moving for {q - p + 1} "
+                               "frames"))
+            start = q + 1
+        if start <= g:
+            pieces.append((start, g))
+        for p, q in pieces:
+            k = sum(p <= turn <= q for turn in turns)
+            if k == 1:
+                speech.append((p, q, "moves: the mouth turns 1 time"))
+            elif k:
+                speech.append((p, q, f"moves: the mouth turns {k} times"))
+            else:
+                held.append((p, q, "held: the mouth opens or closes without turning"))
+        f = g + 1
+    return speech, sorted(held, key=lambda r: r[0])
+
+
+@pytest.mark.parametrize("part", range(3))
+def test_speech_and_held_mouths_are_their_rule_on_random_curves(part):
+    rng = random.Random(f"speech:{part}")
+    for _ in range(200):
+        n = rng.randint(1, 40)
+        # quarter steps with a tolerance of a quarter: stretches exactly at the tolerance
+        x = [rng.choice((0.0, 0.0, 0.25, 0.5, 0.75, 1.0)) for _ in range(n)]
+        if rng.random() < 0.5:  # runs of one value (held stretches)
+            a = rng.randint(0, n - 1)
+            x[a:a + rng.randint(1, 14)] = [rng.choice((0.5, 0.75, 1.0))] * 14
+            x = x[:n]
+        tolerance, held_frames = rng.choice([(0.25, 3), (0.25, 1), (0.0, 4), (0.2, 12)])
+        speech, held = mouth_module.find_speech(np.array(x), 0.0, 1.0, tolerance, held_frames)
+        want = reference_find_speech(x, 0.0, 1.0, tolerance, held_frames)
+        assert ([(r.first, r.last, r.rule) for r in speech],
+                [(r.first, r.last, r.rule) for r in held]) == want, (x, tolerance, held_frames)
+        assert mouth_module.speech_ranges(np.array(x), 0.0, 1.0, tolerance) == [
+            (a, b) for a, b, _ in reference_find_speech(x, 0.0, 1.0, tolerance, 12)[0]]
+
+
+class _Curve:
+    """A channel whose value at a (fractional) time is the linear interpolation of ``v``."""
+
+    def __init__(self, v):
+        self.v = np.asarray(v, dtype=np.float64)
+
+    def evaluate(self, times):
+        return np.interp(np.asarray(times, dtype=np.float64), np.arange(len(self.v)), self.v)
+
+
+def test_a_held_mouth_keeps_its_body_time_value_where_no_talking_hold_is(monkeypatch):
+    from sakuga_render.timing import TimeMap
+
+    rng = random.Random("held")
+    for _ in range(200):
+        koma = rng.randint(1, 4)
+        n, ranges, _ = random_shot(rng, koma, False)
+        drawn = mouth_holds(n, ranges, koma)
+        v = [rng.choice((0.0, 0.1, 0.2, 0.6, 1.0)) for _ in range(n)]
+        tau = np.sort(np.array([rng.choice((f, f + 0.5, f - 0.25)) for f in range(n)]))
+        tau = np.clip(tau, 0, n - 1)
+        tm = TimeMap(keys=(0, n - 1), tau=tau, drawing=np.arange(1, n + 1),
+                     starts=np.ones(n, dtype=bool), is_key=np.zeros(n, dtype=bool))
+        values = np.full(n, -1.0)
+        shapes = tuple([C] * n)
+        got_values, got_shapes = mouth_module._held_mouth(_Curve(v), tm, tuple(ranges), drawn,
+                                                          values, shapes, 0.0, 0.1)
+        speech = {f for a, b in ranges for f in range(a, b + 1)}
+        talking = speech | {f for h in drawn if h.kind != "closed"
+                            for f in range(h.first, h.last + 1)}
+        at = _Curve(v).evaluate(tau)
+        for f in range(n):
+            held = (f not in talking and at[f] > 0.1 and int(np.floor(tau[f])) not in speech
+                    and int(np.ceil(tau[f])) not in speech)
+            assert got_values[f] == (at[f] if held else -1.0), (f, v, tau, ranges)
+            assert got_shapes[f] is (None if held else C)
