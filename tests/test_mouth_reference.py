@@ -633,10 +633,11 @@ def test_spreading_a_line_worked_by_hand():
     assert [(y.text, y.first, y.last) for y in times] == [("a", 4, 4), ("i", 4, 4), ("u", 5, 5)]
 
 
-def reference_said(n, ranges, sounds, koma, body, shouts, vowels):
-    """`vowel_holds` from its docstring: each speech hold shows the sound at the middle of its
-    speech frames."""
-    per_range = reference_spread([(x, x) for x in sounds], ranges)
+def reference_saying(n, ranges, koma, body, shouts, vowels, sound_of):
+    """The holds, shapes and sounds of a mouth that says sounds (`vowel_holds`,
+    `heard_holds`): ``sound_of(r, first, last)`` is a speech hold's sound; its shape is the
+    sound's (a / o open, i / e mid, u / n closed), its own drawing when the rig has it, open in
+    a shout; a pause rests, a closing closes."""
     lay = reference_holds(n, ranges, koma, body)
     shapes, said, previous = [], [], C
     for first, last, kind, r, _ in lay:
@@ -646,15 +647,7 @@ def reference_said(n, ranges, sounds, koma, body, shouts, vowels):
         elif kind == "pause":
             shape = M if previous is O else previous
         else:
-            s, e = ranges[r]
-            a, b = max(first, s), min(last, e)
-            middle = (a + b) / 2 if a <= b else (first + last) / 2
-            mine = [x for _, x in per_range[r]]
-            if mine:
-                k = int((middle - s + 0.5) * len(mine) / (e - s + 1))
-                sound = mine[max(0, min(k, len(mine) - 1))]
-            else:
-                sound = "n"
+            sound = sound_of(r, first, last)
             if any(p <= first and last <= q + 1 for p, q in shouts):
                 shape = O
             elif sound in vowels:
@@ -667,14 +660,38 @@ def reference_said(n, ranges, sounds, koma, body, shouts, vowels):
     return [(h[0], h[1], h[2]) for h in lay], shapes, said
 
 
+def reference_said(n, ranges, sounds, koma, body, shouts, vowels):
+    """`vowel_holds` from its docstring: each speech hold shows the sound at the middle of its
+    speech frames."""
+    per_range = reference_spread([(x, x) for x in sounds], ranges)
+
+    def sound_of(r, first, last):
+        s, e = ranges[r]
+        a, b = max(first, s), min(last, e)
+        middle = (a + b) / 2 if a <= b else (first + last) / 2
+        mine = [x for _, x in per_range[r]]
+        if not mine:
+            return "n"
+        k = int((middle - s + 0.5) * len(mine) / (e - s + 1))
+        return mine[max(0, min(k, len(mine) - 1))]
+
+    return reference_saying(n, ranges, koma, body, shouts, vowels, sound_of)
+
+
+def random_saying(rng):
+    """koma, a random shot (speech or body phase) and sometimes a shout."""
+    koma = rng.randint(1, 4)
+    n, ranges, starts = random_shot(rng, koma, rng.random() < 0.5)
+    shouts = [] if rng.random() < 0.6 else [(rng.randint(0, n - 1), rng.randint(0, n))]
+    return koma, n, ranges, starts, shouts
+
+
 @pytest.mark.parametrize("part", range(3))
 def test_the_vowel_mouth_is_its_rule_on_random_lines(part):
     rng = random.Random(f"vowels:{part}")
     for _ in range(120):
-        koma = rng.randint(1, 4)
-        n, ranges, starts = random_shot(rng, koma, rng.random() < 0.5)
+        koma, n, ranges, starts, shouts = random_saying(rng)
         sounds = [rng.choice("aiueon-|") for _ in range(rng.randint(0, 14))]
-        shouts = [] if rng.random() < 0.6 else [(rng.randint(0, n - 1), rng.randint(0, n))]
         vowels = rng.choice([(), ("a", "i", "u", "e", "o", "n"), ("o",)])
         holds, shapes, said = mouth_module.vowel_holds(n, ranges, sounds, koma,
                                                        body_starts=starts, shouts=shouts,
@@ -694,39 +711,25 @@ def reference_heard(n, ranges, heard, koma, body, shouts):
         best = max(seen.count(x) for x in seen)
         return next(x for x in seen if seen.count(x) == best)  # the earliest of a tie
 
-    lay = reference_holds(n, ranges, koma, body)
-    shapes, said, previous = [], [], C
-    for first, last, kind, r, _ in lay:
-        sound = None
-        if kind == "closed":
-            shape = C
-        elif kind == "pause":
-            shape = M if previous is O else previous
+    def sound_of(r, first, last):
+        s, e = ranges[r]
+        a, b = max(first, s), min(last, e)
+        if a > b:
+            a, b, middle = s, e, (first + last) / 2
         else:
-            s, e = ranges[r]
-            a, b = max(first, s), min(last, e)
-            if a > b:
-                a, b, middle = s, e, (first + last) / 2
-            else:
-                middle = (a + b) / 2
-            f = min(max(int(middle + 0.5), a), b)
-            sound = heard[f] or most(a, b) or most(s, e) or "n"
-            shape = O if any(p <= first and last <= q + 1 for p, q in shouts) else \
-                {"a": O, "o": O, "i": M, "e": M, "u": C, "n": C}[sound]
-        shapes.append(shape)
-        said.append(sound)
-        previous = shape
-    return [(h[0], h[1], h[2]) for h in lay], shapes, said
+            middle = (a + b) / 2
+        f = min(max(int(middle + 0.5), a), b)
+        return heard[f] or most(a, b) or most(s, e) or "n"
+
+    return reference_saying(n, ranges, koma, body, shouts, (), sound_of)
 
 
 @pytest.mark.parametrize("part", range(2))
 def test_the_heard_mouth_is_its_rule_on_random_recognitions(part):
     rng = random.Random(f"heard:{part}")
     for _ in range(120):
-        koma = rng.randint(1, 4)
-        n, ranges, starts = random_shot(rng, koma, rng.random() < 0.5)
+        koma, n, ranges, starts, shouts = random_saying(rng)
         heard = [rng.choice([None, None, "a", "i", "u", "e", "o", "n"]) for _ in range(n)]
-        shouts = [] if rng.random() < 0.6 else [(rng.randint(0, n - 1), rng.randint(0, n))]
         holds, shapes, said = mouth_module.heard_holds(n, ranges, heard, koma,
                                                        body_starts=starts, shouts=shouts)
         assert ([(h.first, h.last, h.kind) for h in holds], shapes, said) == \
@@ -955,3 +958,19 @@ def test_a_held_mouth_keeps_its_body_time_value_where_no_talking_hold_is(monkeyp
                     and int(np.ceil(tau[f])) not in speech)
             assert got_values[f] == (at[f] if held else -1.0), (f, v, tau, ranges)
             assert got_shapes[f] is (None if held else C)
+
+
+def test_the_shake_per_frame_and_its_changes():
+    plan = mouth_module.MouthPlan(shake=((0, 0), (2, 0), (2, 0), (0, -2), (0, 0)))
+    assert [plan.shake_at(f) for f in range(5)] == [(0, 0), (2, 0), (2, 0), (0, -2), (0, 0)]
+    assert plan.shake_changes().tolist() == [True, False, True, True]
+    still = mouth_module.MouthPlan()
+    assert still.shake_at(7) == (0, 0) and still.shake_changes().tolist() == []
+    # one axis changing is a change
+    assert mouth_module.MouthPlan(shake=((1, 1), (1, -1), (-1, -1))).shake_changes().tolist() \
+        == [True, True]
+
+
+def test_shape_levels_are_0_1_2():
+    assert mouth_module.shape_levels([C, M, O, O, C]).tolist() == [0, 1, 2, 2, 0]
+    assert mouth_module.shape_levels([]).tolist() == []

@@ -1092,9 +1092,9 @@ def plan_mouth(parameters: Sequence[Parameter], motion: MotionSource, settings: 
         except SettingsError as exc:
             raise SettingsError(f"sakuga.mouth.line: {exc.detail}", file=settings_file) from None
     heard: list[tuple[str, str] | None] | None = None
-    if settings.mouth.phones and audio is not None and dialogue is not None:
+    if settings.mouth.phones and audio is not None:
         try:
-            heard = heard_sounds(recognise_phones(dialogue), n, settings.mouth.audio_offset)
+            heard = heard_sounds(recognise_phones(audio.wav), n, settings.mouth.audio_offset)
         except SettingsError as exc:
             raise SettingsError(f"sakuga.mouth.phones: {exc.detail}", file=settings_file) from None
         timed = heard_syllables(heard)
