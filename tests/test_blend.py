@@ -88,7 +88,7 @@ def test_atop_draws_only_where_the_base_is_and_keeps_its_alpha():
 def test_every_mode_is_a_blend_mode_of_the_rig_format():
     assert BLEND_MODES[:2] == ("normal", "additive")
     assert set(BLEND_MODES[2:]) == set(SEPARABLE) | set(NON_SEPARABLE)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"^unknown blend mode 'dissolve'$"):
         blend_into(px((0, 0, 0)), px((0, 0, 0)), "dissolve")
 
 
@@ -283,3 +283,65 @@ def test_a_backdrop_colour_above_its_alpha_mixes_as_full_colour(mode):
     blend_into(over_full, src, mode)
     blend_into(over_more, src, mode)
     assert over_full.tolist() == over_more.tolist()
+
+
+# --- blend_into as a whole: the W3C compositing formulas written out per pixel, in float64
+
+
+def _reference_pixel(d, s, mode, atop):
+    """One premultiplied uint8 pixel ``s`` composited onto ``d`` by the formulas of the module
+    docstring (and `blend_into`'s for ``atop``), unrounded, in 0..255."""
+    ab, as_ = d[3] / 255.0, s[3] / 255.0
+    dp, sp = [c / 255.0 for c in d[:3]], [c / 255.0 for c in s[:3]]
+    cb = [min(c / ab, 1.0) if ab > 0 else 0.0 for c in dp]
+    cs = [min(c / as_, 1.0) if as_ > 0 else 0.0 for c in sp]
+    if mode == "normal":
+        mixed = cs
+    elif mode == "additive" and atop:
+        mixed = [min(1.0, b + x) for b, x in zip(cb, cs)]
+    elif mode in FORMULAS:
+        mixed = [FORMULAS[mode](b, x) for b, x in zip(cb, cs)]
+    elif mode in NON_SEPARABLE_FORMULAS:
+        mixed = NON_SEPARABLE_FORMULAS[mode](cb, cs)
+    if atop:
+        rgb = [b * (1 - as_) + as_ * ab * m for b, m in zip(dp, mixed)]
+        a = ab
+    elif mode == "additive":
+        rgb, a = [b + x for b, x in zip(dp, sp)], min(1.0, ab + as_)
+    else:
+        rgb = [x * (1 - ab) + b * (1 - as_) + as_ * ab * m for b, x, m in zip(dp, sp, mixed)]
+        a = as_ + ab * (1 - as_)
+    return [min(max(c, 0.0), a) * 255 for c in rgb] + [a * 255]
+
+
+def _pixels(rng, n):
+    """``n`` premultiplied pixels: random, with every alpha end (0, 255) and some colour above
+    alpha (not premultiplied data: read as straight 1.0)."""
+    p = rng.integers(0, 256, (n, 4)).astype(np.uint8)
+    p[: n // 4, 3] = 255
+    p[n // 4: n // 3, 3] = 0
+    p[n // 3:, :3] = np.minimum(p[n // 3:, :3], p[n // 3:, 3:])
+    p[n // 3: n // 3 + 4] = [[0, 0, 0, 255], [255, 255, 255, 255], [128, 128, 128, 255],
+                             [255, 0, 0, 255]]
+    return p
+
+
+@pytest.mark.parametrize("atop", [False, True])
+@pytest.mark.parametrize("mode", [m for m in BLEND_MODES])
+def test_blend_into_is_the_w3c_formula_on_random_pixels(mode, atop):
+    """Every mode (and every mode atop a base), on 300 random backdrop/source pairs: each value
+    the formula's, rounded to the nearest level (float32 inside: within 0.5 + 1e-3)."""
+    if mode == "normal" and not atop:
+        with pytest.raises(ValueError, match=r"^unknown blend mode 'normal'$"):  # over() draws it
+            blend_into(px((0, 0, 0)), px((0, 0, 0)), mode)
+        return
+    rng = np.random.default_rng(len(mode) * 7 + atop)
+    d, s = _pixels(rng, 300), _pixels(rng, 300)[::-1].copy()
+    region = d.reshape(15, 20, 4).copy()
+    blend_into(region, s.reshape(15, 20, 4), mode, atop=atop)
+    got = region.reshape(-1, 4).astype(np.float64)
+    want = np.array([_reference_pixel(d[i].tolist(), s[i].tolist(), mode, atop)
+                     for i in range(300)])
+    bad = np.argwhere(np.abs(got - want) > 0.5 + 1e-3)
+    assert bad.size == 0, [(d[i].tolist(), s[i].tolist(), got[i].tolist(), want[i].round(2).tolist())
+                           for i, _ in bad[:3]]

@@ -426,3 +426,154 @@ def test_the_exr_writer_writes_the_same_bytes_in_every_process(tmp_path, sample_
     digests = [p.communicate()[0].strip() for p in procs]
     assert all(p.returncode == 0 for p in procs)
     assert set(digests) == {here}
+
+
+# --- the writers' checks and the EXR header's typed attributes, value by value
+
+
+@pytest.mark.parametrize("level", range(-2, 12))
+def test_png_level_is_0_to_9_and_reaches_the_encoder(level):
+    """`--png-level` 0..9 configures a PNG writer that encodes at that zlib level; any other
+    level is refused with the flag's one line."""
+    from sakuga_render.errors import OutputError
+    from sakuga_render.io.writers import PngWriter, WriterOptions
+
+    opts = WriterOptions(level, "zip", 24, "pillow")
+    if not 0 <= level <= 9:
+        with pytest.raises(OutputError) as err:
+            PngWriter.configure(opts)
+        assert str(err.value) == f"--png-level {level}: expected 0 (fastest) to 9 (smallest)"
+        return
+    writer = PngWriter.configure(opts)
+    assert (writer.level, writer.encoder, writer.name, writer.suffix) == (level, "pillow", "png", "png")
+    img = photo(12, 8, seed=level + 3)
+    data = writer.encode(img, 5)
+    assert data == encode_png(img, level, "pillow")
+    assert writer.retarget(data, 9) is data  # a PNG copy is the same bytes
+    flat = np.zeros((32, 32, 4), dtype=np.uint8)  # the level reaches zlib: stored vs deflated
+    assert (len(writer.encode(flat, 5)) > flat.size) is (level == 0)
+
+
+def test_every_writer_flag_error_is_its_one_line():
+    """Each refused writer flag names the flag, the value and the choices (the texts users read)."""
+    from sakuga_render.errors import OutputError
+    from sakuga_render.io.writers import WriterOptions, make_writers
+
+    cases = [
+        (("png",), WriterOptions(1, "zip", 24, "gif"),
+         "--png-encoder: unknown 'gif'; choose from fpng, pillow"),
+        (("exr",), WriterOptions(1, "b44", 24, "fpng"),
+         "--exr-compression: unknown 'b44'; choose from zip, none, rle, zips, piz, dwaa"),
+        (("png", "tiff"), WriterOptions(1, "zip", 24, "fpng"),
+         "--format: unknown format 'tiff'; choose from png, exr"),
+    ]
+    for names, opts, message in cases:
+        with pytest.raises(OutputError) as err:
+            make_writers(names, opts)
+        assert str(err.value) == message
+    # the exr writer does not read the PNG flags, nor the PNG writer the EXR ones
+    png, exr_writer = make_writers(("png", "exr"), WriterOptions(9, "zips", 30, "fpng"))
+    assert (png.name, png.suffix, png.level, png.encoder) == ("png", "png", 9, "fpng")
+    assert (exr_writer.name, exr_writer.suffix, exr_writer.compression, exr_writer.fps) == \
+        ("exr", "exr", "zips", 30)
+    (only,) = make_writers(("exr",), WriterOptions(12, "piz", 24, "gif"))
+    assert only.compression == "piz"
+    assert make_writers((), WriterOptions(12, "b44", 24, "gif")) == ()
+
+
+def test_writers_and_their_options_are_frozen():
+    """A configured writer is shared by the render's frames: it cannot be changed under them."""
+    import dataclasses
+
+    from sakuga_render.io.writers import ExrWriter, PngWriter, WriterOptions
+
+    for obj, field in ((PngWriter(1, "fpng"), "level"), (ExrWriter("zip", 24), "fps"),
+                       (WriterOptions(1, "zip", 24, "fpng"), "png_level")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, field, 3)
+
+
+def _header_attributes(data: bytes) -> dict[str, tuple[str, bytes]]:
+    """The attributes of an EXR header, decoded by the OpenEXR file layout (written out here)."""
+    assert data[:8] == b"\x76\x2f\x31\x01\x02\x00\x00\x00"
+    attrs, i = {}, 8
+    while data[i] != 0:
+        end = data.index(b"\0", i)
+        kind_end = data.index(b"\0", end + 1)
+        (size,) = struct.unpack_from("<i", data, kind_end + 1)
+        attrs[data[i:end].decode()] = (data[end + 1:kind_end].decode(),
+                                       data[kind_end + 5:kind_end + 5 + size])
+        i = kind_end + 5 + size
+    return attrs
+
+
+def test_exr_header_extra_attributes_are_typed_by_their_value():
+    """An int is an ``int``, a str a ``string``, a Fraction a ``rational`` (int32 numerator,
+    uint32 denominator), 8 floats ``chromaticities``; attributes sorted by name; a bool or any
+    other value is refused, naming it."""
+    from fractions import Fraction
+
+    from sakuga_render.io import exr
+
+    chroma = (0.64, 0.33, 0.3, 0.6, 0.15, 0.06, 0.3127, 0.329)
+    data = exr.header_bytes(3, 2, "none", {"zz": -7, "note": "héllo", "rate": Fraction(-30000, 1001),
+                                          "chromaticities": chroma})
+    attrs = _header_attributes(data)
+    assert list(attrs) == sorted(attrs) and len(data) == data.index(b"zz\0") + 3 + 4 + 4 + 4 + 1
+    assert attrs["zz"] == ("int", struct.pack("<i", -7))
+    assert attrs["note"] == ("string", "héllo".encode())
+    assert attrs["rate"] == ("rational", struct.pack("<iI", -30000, 1001))
+    assert attrs["chromaticities"] == ("chromaticities", struct.pack("<8f", *chroma))
+    assert attrs["compression"] == ("compression", b"\x00")
+    assert attrs["dataWindow"] == ("box2i", struct.pack("<4i", 0, 0, 2, 1))
+    for bad in (True, 1.5, None, [1]):
+        with pytest.raises(TypeError) as err:
+            exr.header_bytes(3, 2, "zip", {"x": bad})
+        assert str(err.value) == f"EXR attribute x: unsupported value {bad!r}"
+
+
+@pytest.mark.parametrize("compression", ["zip", "zips", "none"])
+@pytest.mark.parametrize("height", [1, 2, 15, 16, 17, 32, 33])
+@pytest.mark.parametrize("opaque", [False, True])
+def test_own_exr_chunks_are_laid_out_as_the_file_layout_says(compression, height, opaque):
+    """Parsed here from the bytes: the offset table points at each chunk in turn, each chunk
+    starts with its first line's y and its data's size, the last ends the file; the chunks,
+    inflated and un-predicted where they are compressed, hold each line's A, B, G, R halves."""
+    import zlib
+
+    from sakuga_render.io import exr
+
+    width = 64
+    img = photo(width, height, seed=height, opaque=opaque)
+    img[: (height + 1) // 2] = (40, 40, 40, 255)  # flat lines: deflated; noise: stored plain
+    half = to_linear_premultiplied(img)
+    data = exr.encode_srgb8(img, compression, {})
+    head = exr.header_bytes(width, height, compression, {})
+    assert data.startswith(head)
+    lines = {"zip": 16, "zips": 1, "none": 1}[compression]
+    n = -(-height // lines)
+    offsets = struct.unpack_from(f"<{n}Q", data, len(head))
+    at = len(head) + 8 * n
+    plain = np.ascontiguousarray(half).view(np.uint8).reshape(height, width, 4, 2)
+    deflated = 0
+    for i, offset in enumerate(offsets):
+        assert offset == at
+        y, size = struct.unpack_from("<ii", data, offset)
+        rows = min(lines, height - i * lines)
+        assert y == i * lines
+        stored = data[offset + 8:offset + 8 + size]
+        want = plain[y:y + rows, :, ::-1, :].transpose(0, 2, 1, 3).tobytes()  # A, B, G, R
+        if compression == "none" or size == len(want):
+            assert stored == want
+        else:
+            pred = np.frombuffer(zlib.decompress(stored), dtype=np.uint8)  # undo the predictor
+            raw = (pred[0] + np.cumsum(np.r_[0, pred[1:].astype(np.int64) - 128])) % 256
+            half_bytes = raw.astype(np.uint8)
+            mid = len(half_bytes) // 2
+            unshuffled = np.empty_like(half_bytes)
+            unshuffled[0::2], unshuffled[1::2] = half_bytes[:mid], half_bytes[mid:]
+            assert unshuffled.tobytes() == want
+            deflated += 1
+        at = offset + 8 + size
+    assert at == len(data)
+    assert (deflated > 0) is (compression != "none")
