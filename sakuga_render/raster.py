@@ -237,7 +237,7 @@ def composite_premultiplied(pose: Pose, sources: Sources, size: tuple[int, int],
             continue
         if part.name in bases and len(part.clip_to) == 0:
             group = ClippingGroup(part, layer, x0, y0)
-            drawn_alpha[part.name] = (x0, y0, layer[..., 3])
+            drawn_alpha[part.name] = (x0, y0, group.drawn_alpha())
             continue
         lut = tint_lut(part.opacity, part.tint)
         if lut is not None:  # premultiplied: colour bands carry the opacity too
@@ -271,6 +271,15 @@ class ClippingGroup:
 
             layer = cv2.LUT(layer, lut)
         self.layer = np.array(layer, copy=True)
+
+    def drawn_alpha(self) -> np.ndarray:
+        """The base's alpha as the group is drawn, its opacity included (the parts clipped to it
+        keep its alpha): what a part clipped to it later, or to a list holding it, is scaled by."""
+        import cv2
+
+        alpha = cv2.extractChannel(self.layer, 3)
+        lut = tint_lut(self.base.opacity)
+        return alpha if lut is None else cv2.LUT(alpha, np.ascontiguousarray(lut[..., 3]))
 
     def clip(self, part: PartPose, layer: np.ndarray, x0: int, y0: int) -> None:
         from .blend import blend_into
