@@ -144,8 +144,8 @@ BLEND_MODES: tuple[str, ...] = ("normal", "additive", *SEPARABLE, *NON_SEPARABLE
 
 
 def _straight(rgb: F, a: F) -> F:
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(a > 0.0, np.minimum(rgb / np.maximum(a, 1e-12), 1.0), 0.0)
+    # (where a is 0 any value does: each use of a straight colour is multiplied by its alpha)
+    return np.minimum(rgb / np.maximum(a, 1e-12), 1.0)
 
 
 def blend_into(region: np.ndarray, layer: np.ndarray, mode: str, *, atop: bool = False) -> None:

@@ -284,3 +284,52 @@ def test_a_part_scaled_to_nothing_or_off_the_canvas_draws_nothing_and_the_next_p
         pose = Pose((gone, PartPose("b", 0, translate(1, 1), 1.0)))
         got = composite_premultiplied(pose, sources, (W, H), (0, 0, 0, 0))
         assert (got[1:4, 1:5] == 255).all() and got[..., 3].sum() == 12 * 255
+
+
+def _reach_reference(mask, matrix, size):
+    """`warp_layer_reach` per frame pixel as its docstring says: the pixel's centre mapped into
+    the image (pixel centres at whole numbers), taken 1/32 px either way; the 4 x 4 pixels
+    from floor(p) - 1 to floor(p) + 2 of either."""
+    inv = np.linalg.inv(matrix)
+    h, w = mask.shape
+    out = np.zeros((size[1], size[0]), bool)
+    for y in range(size[1]):
+        for x in range(size[0]):
+            u, v, _ = inv @ (x + 0.5, y + 0.5, 1.0) - (0.5, 0.5, 0.0)
+            cols = range(max(0, int(np.floor(u - 1 / 32)) - 1), min(w, int(np.floor(u + 1 / 32)) + 3))
+            rows = range(max(0, int(np.floor(v - 1 / 32)) - 1), min(h, int(np.floor(v + 1 / 32)) + 3))
+            out[y, x] = any(mask[r, c] for r in rows for c in cols)
+    return out
+
+
+@pytest.mark.parametrize("dx,dy,zoom,rot", [
+    (1 / 32 + 1e-4, -(1 / 32 - 1e-4), 1.0, 0.0),  # a position just past a 1/32 step, and short
+    (-(1 / 32 + 1e-4), 1 / 32 - 1e-4, 1.0, 0.0),
+    (1 - 1 / 32 + 1e-4, 3 - 1 / 32 - 1e-4, 1.0, 0.0),
+    (-1.5, 2.25, 1.0, 0.0), (0.3, -0.7, 1.7, 0.0), (2.2, 1.1, 0.8, 17.0), (-3.0, -2.0, 1.0, 0.0)])
+def test_warp_layer_reach_is_its_docstrings_rule_per_pixel(dx, dy, zoom, rot):
+    from sakuga_render.raster import warp_layer_reach
+    from sakuga_render.transform import affine_matrix
+    from sakuga_render.transform import scale as scale_matrix
+
+    mask = np.random.default_rng(2).random((7, 9)) < 0.08
+    mask[0, 0] = mask[6, 8] = True  # the image's corners: the clip to its edges
+    m = translate(4 + dx, 3 + dy) @ affine_matrix(rotation_deg=rot) @ scale_matrix(zoom)
+    got = warp_layer_reach(mask, m, (W + 3, H + 2))
+    want = _reach_reference(mask, m, (W + 3, H + 2))
+    assert want.any() and not want.all()
+    assert np.array_equal(got, want), np.argwhere(got != want)[:5]
+
+
+def test_srgb_decoding_is_linear_up_to_and_at_its_threshold():
+    """IEC 61966-2-1: ``v / 12.92`` for ``v <= 0.04045`` (the two pieces differ there in float32:
+    the threshold itself takes the linear one), the power curve above."""
+    from sakuga_render.raster import srgb_to_linear
+
+    v = np.array([0.0, 0.02, 0.04045, np.nextafter(np.float32(0.04045), np.float32(1)), 0.5, 1.0],
+                 dtype=np.float32)
+    got = srgb_to_linear(v)
+    want = np.where(np.arange(6) < 3, v / np.float32(12.92),
+                    ((v + np.float32(0.055)) / np.float32(1.055)) ** np.float32(2.4))
+    assert got.dtype == np.float32 and np.array_equal(got, want.astype(np.float32))
+    assert got[2] != ((v[2] + np.float32(0.055)) / np.float32(1.055)) ** np.float32(2.4)

@@ -566,6 +566,10 @@ def test_own_exr_chunks_are_laid_out_as_the_file_layout_says(compression, height
         if compression == "none" or size == len(want):
             assert stored == want
         else:
+            from isal import isal_zlib
+
+            # ISA-L's level 0, the deterministic one (levels 1 and 2 are not: see ZIP_LEVEL)
+            assert isal_zlib.compress(zlib.decompress(stored), 0) == stored
             pred = np.frombuffer(zlib.decompress(stored), dtype=np.uint8)  # undo the predictor
             raw = (pred[0] + np.cumsum(np.r_[0, pred[1:].astype(np.int64) - 128])) % 256
             half_bytes = raw.astype(np.uint8)
