@@ -40,16 +40,16 @@ def _hard_light(b: F, s: F) -> F:
     return np.where(s <= 0.5, 2.0 * s * b, _screen(b, 2.0 * s - 1.0))
 
 
+# colour dodge and colour burn need no case of their own at the ends: b = 0 divides to 0, and
+# a divisor floored at 1e-12 takes any other straight colour (at least 1/255) past 1
+
+
 def _color_dodge(b: F, s: F) -> F:
-    with np.errstate(divide="ignore", invalid="ignore"):
-        q = np.minimum(1.0, b / np.maximum(1.0 - s, 1e-12))
-    return np.where(b <= 0.0, 0.0, np.where(s >= 1.0, 1.0, q))
+    return np.minimum(1.0, b / np.maximum(1.0 - s, 1e-12))
 
 
 def _color_burn(b: F, s: F) -> F:
-    with np.errstate(divide="ignore", invalid="ignore"):
-        q = 1.0 - np.minimum(1.0, (1.0 - b) / np.maximum(s, 1e-12))
-    return np.where(b >= 1.0, 1.0, np.where(s <= 0.0, 0.0, q))
+    return 1.0 - np.minimum(1.0, (1.0 - b) / np.maximum(s, 1e-12))
 
 
 def _soft_light(b: F, s: F) -> F:
