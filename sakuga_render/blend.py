@@ -62,9 +62,9 @@ def _soft_light(b: F, s: F) -> F:
 def _vivid_light(b: F, s: F) -> F:
     # Photoshop's: colour burn by 2s below half, colour dodge by 2s - 1 above; at the source's
     # ends the source decides (s = 0 gives 0, s = 1 gives 1, whatever the backdrop)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        burn = 1.0 - np.minimum(1.0, (1.0 - b) / np.maximum(2.0 * s, 1e-12))
-        dodge = np.minimum(1.0, b / np.maximum(2.0 * (1.0 - s), 1e-12))
+    with np.errstate(divide="ignore", invalid="ignore"):  # (the ends are not taken from these)
+        burn = 1.0 - np.minimum(1.0, (1.0 - b) / (2.0 * s))
+        dodge = np.minimum(1.0, b / (2.0 * (1.0 - s)))
     return np.where(s <= 0.5, np.where(s <= 0.0, 0.0, burn), np.where(s >= 1.0, 1.0, dodge))
 
 
@@ -73,8 +73,8 @@ def _pin_light(b: F, s: F) -> F:
 
 
 def _divide(b: F, s: F) -> F:
-    with np.errstate(divide="ignore", invalid="ignore"):
-        q = np.minimum(1.0, b / np.maximum(s, 1e-12))
+    with np.errstate(divide="ignore", invalid="ignore"):  # (s = 0 is not taken from q)
+        q = np.minimum(1.0, b / s)
     return np.where(s <= 0.0, np.where(b <= 0.0, 0.0, 1.0), q)
 
 
@@ -107,9 +107,10 @@ def _lum(c: F) -> F:
 def _clip_colour(c: F) -> F:
     lum = _lum(c)
     lo, hi = c.min(axis=-1, keepdims=True), c.max(axis=-1, keepdims=True)
+    # (where lo < 0, lum - lo > 0: the luminosity of a colour is in 0..1; where hi > 1, hi - lum > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        c = np.where(lo < 0.0, lum + (c - lum) * lum / np.maximum(lum - lo, 1e-12), c)
-        c = np.where(hi > 1.0, lum + (c - lum) * (1.0 - lum) / np.maximum(hi - lum, 1e-12), c)
+        c = np.where(lo < 0.0, lum + (c - lum) * lum / (lum - lo), c)
+        c = np.where(hi > 1.0, lum + (c - lum) * (1.0 - lum) / (hi - lum), c)
     return c
 
 
@@ -157,8 +158,8 @@ def blend_into(region: np.ndarray, layer: np.ndarray, mode: str, *, atop: bool =
     ``normal`` included)."""
     dst = region.astype(np.float32) * np.float32(1 / 255)
     src = layer.astype(np.float32) * np.float32(1 / 255)
-    d_rgb, d_a = dst[..., :3], dst[..., 3:4]
-    s_rgb, s_a = src[..., :3], src[..., 3:4]
+    d_rgb, d_a = dst[..., :3], dst[..., 3:]
+    s_rgb, s_a = src[..., :3], src[..., 3:]
     if atop:
         formula = (lambda b, s: s) if mode == "normal" else \
             SEPARABLE["linear_dodge"] if mode == "additive" else \
@@ -174,6 +175,6 @@ def blend_into(region: np.ndarray, layer: np.ndarray, mode: str, *, atop: bool =
         a = s_a + d_a * (1.0 - s_a)
     else:
         raise ValueError(f"unknown blend mode {mode!r}")
-    a = np.clip(a, 0.0, 1.0)
-    region[..., :3] = np.rint(np.clip(rgb, 0.0, a) * 255.0)  # premultiplied: colour <= alpha
+    a = np.minimum(a, 1.0)  # (additive's sum; colour and alpha are never below 0)
+    region[..., :3] = np.rint(np.minimum(rgb, a) * 255.0)  # premultiplied: colour <= alpha
     region[..., 3:] = np.rint(a * 255.0)
