@@ -333,3 +333,37 @@ def test_srgb_decoding_is_linear_up_to_and_at_its_threshold():
                     ((v + np.float32(0.055)) / np.float32(1.055)) ** np.float32(2.4))
     assert got.dtype == np.float32 and np.array_equal(got, want.astype(np.float32))
     assert got[2] != ((v[2] + np.float32(0.055)) / np.float32(1.055)) ** np.float32(2.4)
+
+
+@pytest.mark.parametrize("rot", [0.0, 30.0, 90.0, 145.0, -60.0, 200.0])
+@pytest.mark.parametrize("at,zoom", [((6.3, 4.6), 1.0), ((5.0, 3.0), 0.7), ((7.71, 2.2), 1.9)])
+def test_warp_part_fills_the_canvas_box_of_its_padded_rectangle(rot, at, zoom):
+    """`warp_part`'s layer is the canvas pixels of the bounding box of the drawing's padded
+    rectangle (the corners (-2, -2) and (w + 2, h + 2) in drawing px) moved by the matrix,
+    clipped to the canvas: the box from the four corners, whichever is the extreme."""
+    import math
+
+    from sakuga_render.raster import warp_part
+    from sakuga_render.transform import affine_matrix
+
+    img = np.full((3, 5, 4), 255, np.uint8)
+    src = _sources({"a": img})["a"][0]
+    m = affine_matrix(at[0], at[1], rot, zoom, zoom * 1.3)
+    corners = np.array([[-2, -2, 1], [7, -2, 1], [-2, 5, 1], [7, 5, 1]], float) @ m.T
+    x0, y0 = max(0, math.floor(corners[:, 0].min())), max(0, math.floor(corners[:, 1].min()))
+    x1, y1 = min(W, math.ceil(corners[:, 0].max())), min(H, math.ceil(corners[:, 1].max()))
+    got = warp_part(src, m, (W, H))
+    assert got is not None
+    assert (got[0], got[1], got[2].shape) == (x0, y0, (y1 - y0, x1 - x0, 4))
+
+
+def test_the_shared_linear_tables_cannot_be_written():
+    """`premultiplied_bits` is made once a process and shared by every frame: read-only, so no
+    caller can change another frame's pixels through it."""
+    from sakuga_render.raster import premultiplied_bits
+
+    table = premultiplied_bits()
+    assert table is premultiplied_bits() and table.shape == (65536,) and table.dtype == np.uint16
+    assert not table.flags.writeable
+    with pytest.raises(ValueError):
+        table[0] = 1
