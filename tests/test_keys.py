@@ -890,3 +890,13 @@ def test_found_keys_are_six_frames_apart_by_default():
     assert frames_of(find_keys({"arm": walk})) == [0, 7, 16, 22, 29, 38, 49, 57, 71, 79, 86, 96]
     assert frames_of(find_keys({"arm": walk}, min_spacing=5)) != frames_of(find_keys({"arm": walk}))
     assert frames_of(find_keys({"arm": walk}, min_spacing=7)) != frames_of(find_keys({"arm": walk}))
+
+
+def test_a_curve_with_no_range_to_measure_is_not_measured():
+    """A curve whose range is not a positive number (a NaN in it) ranks nothing, like a flat one."""
+    t = np.arange(11, dtype=np.float64)
+    times = {"a": [0, 4, 10], "b": [0, 5, 10]}
+    bent = np.interp(t, [0, 5, 10], [0, 0.95, 1])
+    broken = np.interp(t, [0, 4, 10], [0, 0.5, 0])
+    broken[7] = np.nan
+    assert frames_of(merge_key_times(times, 11, 3, curves={"a": broken, "b": bent})) == [0, 5, 10]
