@@ -182,12 +182,9 @@ def merge_key_times(
     points: dict[int, set[float]] = {k: set() for k in kept}
     for pts in per_channel.values():
         for f, t in pts:
-            i = bisect.bisect_left(kept, f)  # < len(kept): the last frame is kept
-            if kept[i] == f:
-                key = f
-            else:
-                lo, hi = kept[i - 1], kept[i]
-                key = lo if f - lo <= hi - f else hi
+            # the keys at or before and at or after f (f itself when it is a key)
+            lo, hi = kept[bisect.bisect_right(kept, f) - 1], kept[bisect.bisect_left(kept, f)]
+            key = lo if f - lo <= hi - f else hi
             points[key].add(t)
     return [MergedKey(k, tuple(sorted(points[k]))) for k in kept]
 
