@@ -609,11 +609,11 @@ def repaint_cases(seed, count):
 
 
 @pytest.mark.parametrize("chunk", range(2))
-@pytest.mark.parametrize("r_mid", [0.5, 0.25])
-def test_repaint_eye_against_the_reference(r_mid, chunk):
+@pytest.mark.parametrize(("r_mid", "low"), [(0.5, 0.0), (0.25, 0.25)])
+def test_repaint_eye_against_the_reference(r_mid, low, chunk):
     for v, at_body, tau, blinks, drawing in repaint_cases(3090 + 10 * chunk + int(r_mid * 4), 125):
-        values, shapes = repaint_eye(v, at_body, tau, blinks, 0.0, 1.25, r_mid, drawing)
-        ref_values, ref_shapes = ref_repaint(v, at_body, tau, blinks, 0.0, 1.25, r_mid, drawing)
+        values, shapes = repaint_eye(v, at_body, tau, blinks, low, 1.25, r_mid, drawing)
+        ref_values, ref_shapes = ref_repaint(v, at_body, tau, blinks, low, 1.25, r_mid, drawing)
         assert shapes == ref_shapes, (v.tolist(), tau.tolist(), blinks)
         assert values.tolist() == ref_values, (v.tolist(), tau.tolist(), blinks)
 
@@ -791,6 +791,8 @@ def plan_cases(seed, count):
         left = blink_curve(rng, n)
         lag = int(rng.integers(0, 4))
         right = np.r_[np.full(lag, left[0]), left][:n] if rng.integers(0, 3) else blink_curve(rng, n)
+        if rng.integers(0, 3) == 0:  # closed above the parameter's minimum
+            left, right = 0.25 + 0.75 * left, 0.25 + 0.75 * right
         curves = {"EyeL": left, "EyeR": right}
         if rng.integers(0, 3) == 0:
             curves["EyeC"] = None if rng.integers(0, 2) else np.ones(n)  # unanimated / still
