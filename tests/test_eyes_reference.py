@@ -914,3 +914,23 @@ def test_repaint_eye_a_body_time_between_two_windows_takes_the_earlier_one():
     assert values.tolist() == [0.5, 1.0, 1.0, 0.0, 0.5, 1.0, 0.75, 0.75, 0.0, 0.375, 0.75, 0.5,
                                1.0, 0.75]
     assert np.array_equal(at_body, kept)  # the caller's array is not written to
+
+
+def test_repaint_eye_blinks_one_frame_apart_keep_their_own_levels():
+    """The first blink paints 1-5; the second's last open frame is 6, not painted by it: the
+    second takes its own open level (0.75), not the first one's."""
+    x = np.ones(14)
+    x[6] = 0.75
+    a, b = Blink.from_runs(2, 3, 3, 5, 14), Blink.from_runs(7, 8, 8, 10, 14)
+    values, _ = repaint_eye(x, x, np.arange(14.0), [a, b], 0.0, 1.0)
+    assert values[5:11].tolist() == [1.0, 0.75, 0.75, 0.0, 0.375, 0.75]
+
+
+def test_repaint_eye_a_drawing_number_shown_again_later_is_another_drawing():
+    """The body drawings' frames are runs of one number: drawing 1 shown again after drawing 2
+    (a timesheet reusing a drawing) is held on its own frames."""
+    x = np.array([1.0, 0.5, 0.25, 0.75, 0.5, 0.5])
+    values, _ = repaint_eye(x, x, np.arange(6.0), [], 0.0, 1.0, 0.5, np.array([2, 2, 1, 1, 1, 3]))
+    assert values.tolist() == [1.0, 1.0, 0.75, 0.75, 0.75, 0.5]
+    values, _ = repaint_eye(x, x, np.arange(6.0), [], 0.0, 1.0, 0.5, np.array([1, 1, 2, 2, 1, 1]))
+    assert values.tolist() == [1.0, 1.0, 0.75, 0.75, 0.5, 0.5]

@@ -509,14 +509,13 @@ def repaint_eye(
     tau = check_curve(tau, "body times")
     track = eye_track(n, blinks)
     shapes: list[Shape | None] = list(track)
-    painted = np.zeros(n, dtype=bool)
-    level_at = np.zeros(n, dtype=np.float64)
+    level_at = np.full(n, np.nan)  # the open level of the window painting each frame (NaN: none)
     for b in sorted(blinks, key=lambda b: b.closing_start):
-        level = blink_open_level(x, b, high)
-        if b.closing_start and painted[b.closing_start - 1]:
-            # the eye reopened for the previous blink and closes again at once: the same open
-            # drawing, so the frames between the two blinks show one open value
-            level = float(level_at[b.closing_start - 1])
+        # when the previous blink painted the last open frame (the eye reopened for it and
+        # closes again at once), its open level is this one's: the frames between the two
+        # blinks show one open value
+        before = level_at[b.closing_start - 1] if b.closing_start else np.nan
+        level = blink_open_level(x, b, high) if np.isnan(before) else float(before)
         level_of = {Shape.CLOSED: float(low), Shape.MID: float(low) + r_mid * (level - float(low)),
                     Shape.OPEN: level}
         # from the last open frame (repainted alike when the previous blink painted it: the
@@ -529,8 +528,8 @@ def repaint_eye(
             shape = track[f] or Shape.OPEN
             shapes[f] = shape
             values[f] = level_of[shape]
-        painted[first:last + 1] = True
         level_at[first:last + 1] = level
+    painted = ~np.isnan(level_at)
     lo = np.clip(np.floor(tau).astype(int), 0, n - 1)
     hi = np.clip(np.ceil(tau).astype(int), 0, n - 1)
     for i in range(n):
@@ -547,8 +546,8 @@ def repaint_eye(
         d = np.asarray(drawing)
         free = ~painted
         cut = np.flatnonzero((d[1:] != d[:-1]) | (free[1:] != free[:-1])) + 1
-        for run in np.split(np.arange(n), cut):
-            if free[run[0]]:
+        for run in np.split(np.arange(n), cut):  # each run is free or painted throughout
+            if free[run].all():
                 values[run] = max(float(values[run].max()), float(x[run].max()))
     return values, shapes
 
