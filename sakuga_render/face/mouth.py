@@ -123,7 +123,7 @@ def _held_stretches(x: np.ndarray, first: int, last: int, t: float, min_frames: 
     while i <= last:
         lo = hi = float(x[i])
         j = i
-        while j < last and max(hi, x[j + 1]) - min(lo, x[j + 1]) <= t:
+        while j + 1 <= last and max(hi, x[j + 1]) - min(lo, x[j + 1]) <= t:  # (grows by 1)
             j += 1
             lo, hi = min(lo, float(x[j])), max(hi, float(x[j]))
         if j - i + 1 >= min_frames:
