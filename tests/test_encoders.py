@@ -319,23 +319,30 @@ def test_only_an_opaque_frame_takes_the_per_value_tables(monkeypatch, low):
     assert exr.encode_srgb8(img, "zip", {}) == exr.encode_half(want.astype(np.float16), "zip", {})
 
 
-def test_exr_header_fields_are_the_openexr_layouts_byte_for_byte():
-    """Each attribute of io/exr.py's header decoded by the OpenEXR file layout, written out
-    here: the channel list (name, pixel type HALF = 1, pLinear 0, three reserved zero bytes,
-    x and y sampling 1, a closing zero byte), the windows, the line order, the floats."""
-    from sakuga_render.io import exr
-
-    data = exr.header_bytes(41, 37, "zips", {"sakuga:frame": 12})
+def _header_attributes(data: bytes) -> dict[str, tuple[str, bytes]]:
+    """The attributes of an EXR header (all of ``data``: the magic number and version, then
+    name, type, size, value each, closed by a zero byte), decoded by the OpenEXR file layout
+    (written out here)."""
     assert data[:8] == b"\x76\x2f\x31\x01\x02\x00\x00\x00"
     attrs, i = {}, 8
     while data[i] != 0:
         end = data.index(b"\0", i)
         kind_end = data.index(b"\0", end + 1)
         (size,) = struct.unpack_from("<i", data, kind_end + 1)
-        value = data[kind_end + 5:kind_end + 5 + size]
-        attrs[data[i:end].decode()] = (data[end + 1:kind_end].decode(), value)
+        attrs[data[i:end].decode()] = (data[end + 1:kind_end].decode(),
+                                       data[kind_end + 5:kind_end + 5 + size])
         i = kind_end + 5 + size
     assert i == len(data) - 1
+    return attrs
+
+
+def test_exr_header_fields_are_the_openexr_layouts_byte_for_byte():
+    """Each attribute of io/exr.py's header decoded by the OpenEXR file layout, written out
+    here: the channel list (name, pixel type HALF = 1, pLinear 0, three reserved zero bytes,
+    x and y sampling 1, a closing zero byte), the windows, the line order, the floats."""
+    from sakuga_render.io import exr
+
+    attrs = _header_attributes(exr.header_bytes(41, 37, "zips", {"sakuga:frame": 12}))
     channel = b"\x01\x00\x00\x00" + b"\x00" + b"\x00\x00\x00" + b"\x01\x00\x00\x00" * 2
     assert attrs["channels"] == ("chlist", b"".join(c + b"\0" + channel for c in
                                                     (b"A", b"B", b"G", b"R")) + b"\0")
@@ -491,20 +498,6 @@ def test_writers_and_their_options_are_frozen():
                        (WriterOptions(1, "zip", 24, "fpng"), "png_level")):
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(obj, field, 3)
-
-
-def _header_attributes(data: bytes) -> dict[str, tuple[str, bytes]]:
-    """The attributes of an EXR header, decoded by the OpenEXR file layout (written out here)."""
-    assert data[:8] == b"\x76\x2f\x31\x01\x02\x00\x00\x00"
-    attrs, i = {}, 8
-    while data[i] != 0:
-        end = data.index(b"\0", i)
-        kind_end = data.index(b"\0", end + 1)
-        (size,) = struct.unpack_from("<i", data, kind_end + 1)
-        attrs[data[i:end].decode()] = (data[end + 1:kind_end].decode(),
-                                       data[kind_end + 5:kind_end + 5 + size])
-        i = kind_end + 5 + size
-    return attrs
 
 
 def test_exr_header_extra_attributes_are_typed_by_their_value():
