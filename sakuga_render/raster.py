@@ -479,11 +479,11 @@ def premultiplied_bytes(value: np.ndarray, alpha: np.ndarray, partial: np.ndarra
     shown = cv2.bitwise_and(value, cv2.LUT(alpha, _VISIBLE))
     lo, hi = cv2.LUT(shown, LINEAR_LO), cv2.LUT(shown, LINEAR_HI)
     if partial.size:
-        index = np.left_shift(alpha.reshape(-1)[partial], 8, dtype=np.uint16)
-        index |= value.reshape(-1)[partial]
+        index = np.left_shift(alpha.ravel()[partial], 8, dtype=np.uint16)
+        index |= value.ravel()[partial]
         bits = premultiplied_bits()[index]
-        lo.reshape(-1)[partial] = bits & 0xFF
-        hi.reshape(-1)[partial] = bits >> 8
+        lo.ravel()[partial] = bits & 0xFF
+        hi.ravel()[partial] = bits >> 8
     return lo, hi
 
 

@@ -381,6 +381,8 @@ def test_from_runs_takes_numpy_integers():
     (1, 0, 0, 1, 5),    # closing after the closed run's start
     (0, 1, 0, 2, 5),    # the closed run backwards
     (0, 0, 1, 1, 5),    # open on the last closed frame
+    (0, 0, 3, 2, 5),    # open before the closed run ends
+    (0, 2, 4, 1, 5),    # open before the closed run starts
     (0, 0, 0, 6, 5),    # open past the shot's end + 1
 ])
 def test_from_runs_refuses_each_broken_order(args):

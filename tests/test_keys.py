@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from sakuga_render.errors import SettingsError
 from sakuga_render.keys import (STEPPED_MAX_KOMA, FoundKey, MergedKey, find_keys, is_baked,
-                                merge_key_times, turning_points)
+                                merge_key_times, turning_points, unstep)
 
 
 def frames_of(keys):
@@ -59,6 +59,24 @@ def test_no_points_gives_first_and_last():
     assert merge_key_times({"a": [0]}, 1, 3) == [MergedKey(0, (0.0,))]
     with pytest.raises(SettingsError, match=r"^n_frames must be an integer >= 1"):
         merge_key_times({}, 0, 3)
+    for bad in (10.0, True, "10"):  # a count, not a float, bool or string
+        with pytest.raises(SettingsError) as err:
+            merge_key_times({}, bad, 3)
+        assert str(err.value) == f"n_frames must be an integer >= 1 (got {bad!r})"
+
+
+def test_unstep_tells_drawings_apart_by_a_billionth_of_the_span():
+    """Equal within 1e-9 * span is one drawing, at every scale of the channel (a rotation of
+    thousands of degrees, a scale of a few thousandths)."""
+    for span in (1e-3, 1.0, 4000.0):
+        held = np.repeat([0.0, 1.0, 2.0, 3.0], 4) * span / 3.0  # drawings on 4s
+        tiny = 0.5e-9 * span  # noise inside a drawing: still one drawing
+        noisy = held + np.tile([0.0, tiny, 0.0, tiny], 4)
+        np.testing.assert_allclose(unstep(noisy, span), unstep(held, span), rtol=0, atol=span * 1e-8)
+        assert unstep(held, span)[2] == pytest.approx(span / 3.0 * 0.5)  # between the keys 0 and 4
+        step = 2e-9 * span  # a step over the tolerance: another drawing (on 1s, kept as is)
+        apart = held + np.arange(16) * step
+        assert unstep(apart, span).tolist() == apart.tolist()
 
 
 @settings(max_examples=80, deadline=None)

@@ -633,10 +633,10 @@ class MouthAudio(SpeechAnalysis):
     """The audio-driven mouth of one shot: what was read and found (`SpeechAnalysis`) and the
     holds and shapes chosen from it (mouth frames; ``shapes`` has one per frame)."""
 
-    koma: int = 3
-    holds: tuple[Hold, ...] = ()
-    shapes: tuple[Shape, ...] = ()
-    phase: str = "speech"
+    koma: int
+    holds: tuple[Hold, ...]
+    shapes: tuple[Shape, ...]
+    phase: str  # "speech" or "body" (the phase its onsets snap to)
 
     def summary(self) -> dict[str, Any]:
         """The plan summary's ``audio`` entry."""
