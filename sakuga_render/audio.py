@@ -242,8 +242,6 @@ def read_wav(path: str | Path) -> Wav:
             if cid == b"data":
                 raise _fail(path, f"truncated: the data chunk declares {size} bytes but only "
                             f"{available} follow; {_REEXPORT}")
-            if fmt is not None and body is not None:
-                break  # a damaged chunk after the audio: the audio is whole
             raise _fail(path, f"truncated: chunk '{_chunk_name(cid)}' at byte {pos} declares "
                         f"{size} bytes but only {available} follow; {_REEXPORT}")
         if cid == b"fmt ":
@@ -251,7 +249,7 @@ def read_wav(path: str | Path) -> Wav:
         elif cid == b"data":
             body = (start, size)
         if fmt is not None and body is not None:
-            break
+            break  # the audio is whole: what follows (even a damaged chunk) is not read
         pos = start + size + (size & 1)
     if fmt is None:
         raise _fail(path, "has no 'fmt ' chunk: a damaged or truncated WAV; " + _REEXPORT)

@@ -193,3 +193,39 @@ def test_shot_samples_cut_or_padded_to_the_shot():
     assert shot_samples(_wav(x), 1).tolist() == x[:667].tolist()  # 666.67 rounds to 667
     assert len(shot_samples(_wav(x[:2]), 3)) == 2000
     assert shot_samples(_wav(x), 1).dtype == np.float64
+
+
+def test_an_overrunning_chunk_is_named_and_one_after_the_audio_is_not_read(tmp_path):
+    from test_audio import wav_bytes
+
+    path = tmp_path / "x.wav"
+    fmt = fmt_chunk(1, 1, 16000, 16)
+    body = b"fmt " + (1000).to_bytes(4, "little") + fmt[8:]  # the fmt chunk overruns the file
+    path.write_bytes(b"RIFF" + (4 + len(body)).to_bytes(4, "little") + b"WAVE" + body)
+    with pytest.raises(AudioError) as e:
+        read_wav(path)
+    assert f"truncated: chunk 'fmt ' at byte 12 declares 1000 bytes but only {len(fmt) - 8} " \
+        "follow; re-export or re-copy the file" in str(e.value)
+    # a damaged chunk after the fmt and data chunks: the audio is whole, and read
+    x = np.linspace(-0.5, 0.5, 100)
+    whole = wav_bytes(x, 16000)
+    path.write_bytes(whole + b"junk" + (999).to_bytes(4, "little") + b"\0" * 8)
+    assert read_wav(path).samples.tolist() == read_wav_bytes(tmp_path, whole).samples.tolist()
+
+
+def read_wav_bytes(tmp_path: Path, data: bytes) -> Wav:
+    path = tmp_path / "whole.wav"
+    path.write_bytes(data)
+    return read_wav(path)
+
+
+def test_write_pcm16_round_trip_clips_to_full_scale(tmp_path):
+    from sakuga_render.audio import write_pcm16
+
+    x = np.array([-2.0, -1.0, -0.5, 0.0, 0.25, 0.5, 1.0, 3.0])
+    write_pcm16(tmp_path / "o.wav", x, 8000)
+    w = read_wav(tmp_path / "o.wav")
+    assert (w.rate, w.channels, w.bits, w.encoding) == (8000, 1, 16, "pcm")
+    codes = np.round(np.clip(x, -1.0, 1.0) * 32767.0)  # full scale is 32767 either way
+    assert (w.samples * 32768.0).tolist() == codes.tolist()
+    assert read_wav(tmp_path / "o.wav") == w  # a Wav compares by its header, not its samples
