@@ -229,3 +229,8 @@ def test_write_pcm16_round_trip_clips_to_full_scale(tmp_path):
     codes = np.round(np.clip(x, -1.0, 1.0) * 32767.0)  # full scale is 32767 either way
     assert (w.samples * 32768.0).tolist() == codes.tolist()
     assert read_wav(tmp_path / "o.wav") == w  # a Wav compares by its header, not its samples
+
+
+def test_the_mouth_leads_the_sound_by_one_frame_by_default():
+    a = analyse_speech(_wav(np.zeros(16000)), 24)
+    assert a.offset == 1 and a.summary()["offset"] == "the mouth leads the sound by 1 frame"

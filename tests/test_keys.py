@@ -918,3 +918,15 @@ def test_a_curve_with_no_range_to_measure_is_not_measured():
     broken = np.interp(t, [0, 4, 10], [0, 0.5, 0])
     broken[7] = np.nan
     assert frames_of(merge_key_times(times, 11, 3, curves={"a": broken, "b": bent})) == [0, 5, 10]
+
+
+def test_find_keys_takes_curves_of_one_long_length():
+    """Curves of the same length are one shot's, however long (a length compared by identity
+    would pass only under 257 frames, where Python shares its small integers)."""
+    t = np.arange(300)
+    a, b = np.sin(2 * np.pi * t / 120), np.cos(2 * np.pi * t / 120)
+    keys = find_keys({"a": a, "b": b})
+    assert keys[0].frame == 0 and keys[-1].frame == 299
+    with pytest.raises(SettingsError) as err:
+        find_keys({"a": a, "b": b[:299]})
+    assert str(err.value) == "curve 'b' has 299 frames but 'a' has 300"
