@@ -695,9 +695,7 @@ def analyse_speech(wav: Wav, n_frames: int, offset: int = 1,
         The floor and speech level, the normalised envelopes, the speech
         ranges on the sound's grid and on the mouth's.
     """
-    if not (checks.is_int(n_frames) and int(n_frames) >= 1):
-        raise SettingsError(f"n_frames must be an integer >= 1 (got {n_frames!r})")
-    n = int(n_frames)
+    n = checks.check_count("n_frames", n_frames)
     offset = int(checks.AUDIO_OFFSET.check(offset))
     th = (thresholds if thresholds is not None else AudioThresholds()).check()
     gap = 0 if th.gap is None else th.gap

@@ -142,8 +142,7 @@ def merge_key_times(
     >>> [(k.frame, k.points) for k in keys]
     [(0, (0.0,)), (12, (12.0,)), (34, (34.0, 35.0)), (48, (48.0,))]
     """
-    if isinstance(n_frames, bool) or not isinstance(n_frames, int) or n_frames < 1:
-        raise SettingsError(f"n_frames must be an integer >= 1 (got {n_frames!r})")
+    n_frames = check_count("n_frames", n_frames)
     gap_of = min_gap if callable(min_gap) else (lambda _frame, g=min_gap: g)
     last = n_frames - 1
     kept = sorted({0, last} | {int(f) for f in fixed if 0 <= int(f) <= last})

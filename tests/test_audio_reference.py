@@ -196,7 +196,7 @@ def test_shot_samples_cut_or_padded_to_the_shot():
 
 
 def test_an_overrunning_chunk_is_named_and_one_after_the_audio_is_not_read(tmp_path):
-    from test_audio import wav_bytes
+    from test_audio import wav_bytes, write_wav
 
     path = tmp_path / "x.wav"
     fmt = fmt_chunk(1, 1, 16000, 16)
@@ -210,13 +210,8 @@ def test_an_overrunning_chunk_is_named_and_one_after_the_audio_is_not_read(tmp_p
     x = np.linspace(-0.5, 0.5, 100)
     whole = wav_bytes(x, 16000)
     path.write_bytes(whole + b"junk" + (999).to_bytes(4, "little") + b"\0" * 8)
-    assert read_wav(path).samples.tolist() == read_wav_bytes(tmp_path, whole).samples.tolist()
-
-
-def read_wav_bytes(tmp_path: Path, data: bytes) -> Wav:
-    path = tmp_path / "whole.wav"
-    path.write_bytes(data)
-    return read_wav(path)
+    assert read_wav(path).samples.tolist() == \
+        read_wav(write_wav(tmp_path / "whole.wav", x, 16000)).samples.tolist()
 
 
 def test_write_pcm16_round_trip_clips_to_full_scale(tmp_path):

@@ -704,9 +704,7 @@ def mouth_from_audio(wav: Wav, n_frames: int, koma: int = 3, offset: int = 1,
         over the speech ranges (`sakuga_render.audio.analyse_speech`), shaped
         by their loudness, never twice the same in a row, closed elsewhere.
     """
-    if not (checks.is_int(n_frames) and int(n_frames) >= 1):
-        raise SettingsError(f"n_frames must be an integer >= 1 (got {n_frames!r})")
-    n = int(n_frames)
+    n = checks.check_count("n_frames", n_frames)
     koma = int(checks.MOUTH_KOMA.check(koma))
     speech = analyse_speech(wav, n, offset, thresholds)
     th, ranges = speech.thresholds, speech.ranges

@@ -47,9 +47,9 @@ __all__ = ["LINES_PER_CHUNK", "ZIP_LEVEL", "encode_planes", "encode_half", "enco
 
 #: Lines per chunk of the compressions written here (the others go through OpenEXR's bindings).
 LINES_PER_CHUNK = {"zip": 16, "zips": 1, "none": 1}
-#: The compressions whose table planes are looked up straight into each chunk (16 lines a
-#: chunk: one look-up a chunk); a chunk of one line is cheaper looked up whole and copied.
-_LOOKED_UP_PER_CHUNK = ("zip",)
+#: The compressions whose table planes are looked up straight into each chunk (one look-up
+#: a chunk of many lines); a chunk of one line is cheaper looked up whole and copied.
+_LOOKED_UP_PER_CHUNK = tuple(c for c, lines in LINES_PER_CHUNK.items() if lines > 1)
 #: ISA-L deflate level (0-3). 0, as fast as 1 and 2 but ~20 % larger: levels 1 and 2 are not
 #: deterministic (in about one process of ten their match finder picks other matches for a
 #: frame of the sample: the same pixels, other bytes), and 3 is six times slower.
